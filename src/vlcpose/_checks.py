@@ -1,0 +1,40 @@
+"""Argument checks shared by the public entry points; each raises an error of ours naming the argument."""
+
+import numpy as np
+
+from .errors import NonFiniteError, ShapeError
+
+
+def as_float_array(value, name: str) -> np.ndarray:
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise ShapeError(f"{name} must be a numeric array, got {type(value).__name__}") from exc
+    return array
+
+
+def trailing_shape(value, name: str, shape: tuple[int, ...], batch: bool = True) -> np.ndarray:
+    """Return `value` as float with trailing dimensions `shape`, optionally one leading batch axis."""
+    array = as_float_array(value, name)
+    ok_single = array.shape == shape
+    ok_batch = batch and array.ndim == len(shape) + 1 and array.shape[1:] == shape
+    if not (ok_single or ok_batch):
+        expected = f"{shape} or (N, {', '.join(map(str, shape))})" if batch else f"{shape}"
+        raise ShapeError(f"{name} must have shape {expected}, got {array.shape}")
+    return array
+
+
+def finite(array: np.ndarray, name: str) -> np.ndarray:
+    if not np.all(np.isfinite(array)):
+        raise NonFiniteError(f"{name} must be finite, found NaN or infinity")
+    return array
+
+
+def positive_scalar(value, name: str) -> float:
+    try:
+        number = float(value)
+    except (TypeError, ValueError) as exc:
+        raise ShapeError(f"{name} must be a number, got {value!r}") from exc
+    if not np.isfinite(number) or number <= 0:
+        raise NonFiniteError(f"{name} must be a finite positive number, got {value!r}")
+    return number

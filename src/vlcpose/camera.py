@@ -1,0 +1,165 @@
+"""The pinhole camera with OpenCV's lens distortion model (frames and units: docs/conventions.md)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._checks import as_float_array, finite, positive_scalar
+from .errors import CameraError, ShapeError
+
+# OpenCV's coefficient vector lengths: (k1, k2, p1, p2[, k3[, k4, k5, k6[, s1, s2, s3, s4]]]).
+_DIST_LENGTHS = (4, 5, 8, 12)
+_UNDISTORT_ITERATIONS = 30
+_UNDISTORT_TOLERANCE = 1e-15
+
+
+@dataclass(frozen=True)
+class Camera:
+    """A calibrated pinhole camera.
+
+    fx, fy: focal lengths in pixels; cx, cy: principal point in pixels (OpenCV's origin, the
+    centre of the top-left pixel is (0, 0)); width, height: image size in pixels; dist: OpenCV
+    distortion coefficients (4, 5, 8 or 12 of them) or None for an ideal pinhole.
+    """
+
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    width: int
+    height: int
+    dist: tuple[float, ...] | None = None
+
+    def __post_init__(self):
+        for name in ("fx", "fy"):
+            object.__setattr__(self, name, positive_scalar(getattr(self, name), name))
+        for name in ("cx", "cy"):
+            value = as_float_array(getattr(self, name), name)
+            if value.shape != () or not np.isfinite(value):
+                raise CameraError(f"{name} must be a finite number, got {getattr(self, name)!r}")
+            object.__setattr__(self, name, float(value))
+        for name in ("width", "height"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not float(value).is_integer() or value <= 0:
+                raise CameraError(f"{name} must be a positive whole number of pixels, got {value!r}")
+            object.__setattr__(self, name, int(value))
+        if self.dist is not None:
+            coefficients = as_float_array(self.dist, "dist").ravel()
+            if coefficients.size not in _DIST_LENGTHS:
+                raise CameraError(
+                    f"dist must hold 4, 5, 8 or 12 OpenCV coefficients, got {coefficients.size}"
+                    " (the 14-coefficient tilted-sensor model is not supported)"
+                )
+            finite(coefficients, "dist")
+            padded = np.zeros(12)
+            padded[: coefficients.size] = coefficients
+            object.__setattr__(self, "dist", None if not padded.any() else tuple(padded))
+
+    @classmethod
+    def from_matrix(cls, K, size, dist=None) -> Camera:
+        """From OpenCV's 3x3 camera matrix `K` and `size` = (width, height) in pixels."""
+        matrix = as_float_array(K, "K")
+        if matrix.shape != (3, 3):
+            raise ShapeError(f"K must have shape (3, 3), got {matrix.shape}")
+        finite(matrix, "K")
+        pattern_ok = matrix[1, 0] == 0.0 and np.array_equal(matrix[2], (0.0, 0.0, 1.0))
+        if not pattern_ok or abs(matrix[0, 1]) > 1e-9 * abs(matrix[0, 0]):
+            raise CameraError(f"K must be [[fx, 0, cx], [0, fy, cy], [0, 0, 1]] (no skew), got {matrix.tolist()}")
+        try:
+            width, height = size
+        except (TypeError, ValueError) as exc:
+            raise ShapeError(f"size must be (width, height), got {size!r}") from exc
+        return cls(matrix[0, 0], matrix[1, 1], matrix[0, 2], matrix[1, 2], width, height, dist)
+
+    @classmethod
+    def from_pixel_size(cls, f, dx, dy, u0, v0, width, height, dist=None) -> Camera:
+        """The paper's Table III form: focal length `f` and pixel pitch `dx`, `dy` in one unit.
+
+        The focal ratios are fu = f/dx and fv = f/dy, eq. (1).
+        """
+        f, dx, dy = (positive_scalar(v, n) for v, n in ((f, "f"), (dx, "dx"), (dy, "dy")))
+        return cls(f / dx, f / dy, u0, v0, width, height, dist)
+
+    @property
+    def matrix(self) -> np.ndarray:
+        """OpenCV's camera matrix K, (3, 3)."""
+        return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
+
+    def project(self, points_camera) -> np.ndarray:
+        """Pixels of camera-frame points.
+
+        points_camera: (..., 3) float, metres, camera frame. Returns (..., 2) float pixels; a point
+        with z <= 0 (behind or on the camera's plane) has no image and gives NaN.
+        """
+        points = as_float_array(points_camera, "points_camera")
+        if points.ndim < 1 or points.shape[-1] != 3:
+            raise ShapeError(f"points_camera must have shape (..., 3), got {points.shape}")
+        z = points[..., 2]
+        in_front = z > 0
+        safe_z = np.where(in_front, z, 1.0)
+        normalised = points[..., :2] / safe_z[..., None]
+        distorted = self._distort(normalised)
+        pixels = np.stack(
+            (self.fx * distorted[..., 0] + self.cx, self.fy * distorted[..., 1] + self.cy), axis=-1
+        )
+        return np.where(in_front[..., None], pixels, np.nan)
+
+    def rays(self, pixels) -> np.ndarray:
+        """Viewing rays of pixels, undistorted when `dist` is set.
+
+        pixels: (..., 2) float. Returns (..., 3) float, camera frame, each ray scaled to z = 1 (a
+        point on the ray is any positive multiple). A pixel whose undistortion does not converge
+        (outside the region where the distortion model is invertible) gives NaN.
+        """
+        pix = as_float_array(pixels, "pixels")
+        if pix.ndim < 1 or pix.shape[-1] != 2:
+            raise ShapeError(f"pixels must have shape (..., 2), got {pix.shape}")
+        distorted = np.stack(((pix[..., 0] - self.cx) / self.fx, (pix[..., 1] - self.cy) / self.fy), axis=-1)
+        normalised = self._undistort(distorted)
+        return np.concatenate((normalised, np.ones(normalised.shape[:-1] + (1,))), axis=-1)
+
+    def _distort(self, xy: np.ndarray) -> np.ndarray:
+        """OpenCV's distortion of normalised image coordinates, (..., 2) -> (..., 2)."""
+        if self.dist is None:
+            return xy
+        k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3, s4 = self.dist
+        x, y = xy[..., 0], xy[..., 1]
+        r2 = x * x + y * y
+        r4 = r2 * r2
+        radial = (1 + r2 * (k1 + r2 * (k2 + r2 * k3))) / (1 + r2 * (k4 + r2 * (k5 + r2 * k6)))
+        xd = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x) + s1 * r2 + s2 * r4
+        yd = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y + s3 * r2 + s4 * r4
+        return np.stack((xd, yd), axis=-1)
+
+    def _undistort(self, distorted: np.ndarray) -> np.ndarray:
+        """Invert `_distort` by Newton's method with a finite-difference Jacobian.
+
+        OpenCV's undistortPoints uses a few fixed-point steps, which stop short of machine
+        precision under strong distortion; Newton converges to it.
+        """
+        if self.dist is None:
+            return distorted
+        xy = distorted.copy()
+        step = 1e-7
+        converged = np.zeros(xy.shape[:-1], dtype=bool)
+        for _ in range(_UNDISTORT_ITERATIONS):
+            residual = self._distort(xy) - distorted
+            converged = np.max(np.abs(residual), axis=-1) < _UNDISTORT_TOLERANCE
+            if converged.all():
+                break
+            dx = (self._distort(xy + (step, 0.0)) - self._distort(xy - (step, 0.0))) / (2 * step)
+            dy = (self._distort(xy + (0.0, step)) - self._distort(xy - (0.0, step))) / (2 * step)
+            det = dx[..., 0] * dy[..., 1] - dy[..., 0] * dx[..., 1]
+            det = np.where(np.abs(det) > 1e-12, det, np.nan)
+            xy = xy - np.stack(
+                (
+                    (dy[..., 1] * residual[..., 0] - dy[..., 0] * residual[..., 1]) / det,
+                    (-dx[..., 1] * residual[..., 0] + dx[..., 0] * residual[..., 1]) / det,
+                ),
+                axis=-1,
+            )
+        residual = self._distort(xy) - distorted
+        good = np.max(np.abs(residual), axis=-1) < 1e-10
+        return np.where(good[..., None], xy, np.nan)

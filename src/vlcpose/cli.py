@@ -1,0 +1,102 @@
+"""The `vlcpose` command: `demo` and `simulate`."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+
+from . import rotation
+from .errors import VlcposeError
+from .sim import observe, orientation_errors, random_scenes, table2_camera, table2_luminaire
+from .solvers import SOLVERS
+from .solving import solve
+
+
+def _format_pose(pose) -> str:
+    phi, theta, psi = np.degrees(pose.euler())
+    x, y, z = pose.position
+    return f"position ({x:8.4f}, {y:8.4f}, {z:8.4f}) m   euler phi/theta/psi ({phi:8.3f}, {theta:8.3f}, {psi:8.3f}) deg"
+
+
+def demo(args) -> int:
+    """One Table II scene with a tilted luminaire, solved by every method."""
+    luminaire = table2_luminaire(width=args.width, tilt_deg=args.tilt)
+    scenes = random_scenes(1, luminaire=luminaire, seed=args.seed)
+    truth = scenes.poses[0]
+    pixels = observe(scenes.pixels, args.sigma, args.images, seed=args.seed + 1)[0]
+    print(f"Table II scene: luminaire {1.2:.2f} m x {args.width:.2f} m at the ceiling centre, tilted"
+          f" {args.tilt:g} deg about Y; pixel noise {args.sigma:g} px averaged over {args.images} images (seed {args.seed})")
+    print(f"image points p1..p4 (px): {np.array2string(pixels, precision=2, separator=', ').replace(chr(10), '')}")
+    print(f"{'truth':26s} {_format_pose(truth)}")
+    runs = [(name, {}) for name in SOLVERS] + [("vp4l-dh", {"camera_height": truth.position[2]})]
+    for name, options in runs:
+        label = name + (" (height known)" if options else "")
+        result = solve(pixels, scenes.camera, luminaire, method=name, **options)
+        error_cm = 100 * np.linalg.norm(result.pose.position - truth.position)
+        angle = np.degrees(rotation.angle_between(result.pose.rotation, truth.rotation))
+        print(f"{label:26s} {_format_pose(result.pose)}   error {error_cm:6.2f} cm {angle:5.2f} deg"
+              f"   reproj {result.reprojection_rms:6.2f} px   status {result.status}")
+    return 0
+
+
+def simulate(args) -> int:
+    """Seeded Monte Carlo on Table II scenes: mean errors as the paper's Figs. 3-8 report them."""
+    luminaire = table2_luminaire(width=args.width, tilt_deg=args.tilt, tilt_axis=tuple(args.tilt_axis))
+    scenes = random_scenes(args.runs, luminaire=luminaire, seed=args.seed, height_range=tuple(args.height_range))
+    pixels = observe(scenes.pixels, args.sigma, args.images, seed=args.seed + 1)
+    print(f"{args.runs} runs, seed {args.seed}: width {args.width:g} m, tilt {args.tilt:g} deg about"
+          f" {tuple(args.tilt_axis)}, noise {args.sigma:g} px over {args.images} images, camera height"
+          f" {args.height_range[0]:g}-{args.height_range[1]:g} m")
+    print(f"{'method':24s} {'E_P mean':>9s} {'median':>8s} {'p95':>8s}  {'E_O mean phi/theta/psi (deg)':>29s}  {'ok':>6s}")
+    for name in args.method:
+        options = {"camera_height": scenes.poses.position[:, 2]} if args.known_height else {}
+        result = solve(pixels, scenes.camera, luminaire, method=name, **options)
+        error = 100 * np.linalg.norm(result.pose.position - scenes.poses.position, axis=1)
+        euler = np.degrees(orientation_errors(result.pose, scenes.poses))
+        mean_euler = "/".join(f"{v:.2f}" for v in np.nanmean(euler, axis=0))
+        print(f"{name:24s} {np.nanmean(error):8.2f}c {np.nanmedian(error):7.2f}c {np.nanpercentile(error, 95):7.2f}c"
+              f"  {mean_euler:>29s}  {np.mean(result.ok):6.1%}")
+    print("E_P in cm over all runs (a degenerate run, NaN, is left out); ok = share of poses with status ok")
+    return 0
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="vlcpose", description="Camera pose from one VLC luminaire (V-P4L).")
+    commands = parser.add_subparsers(dest="command", required=True)
+
+    p = commands.add_parser("demo", help="simulate one scene and solve it with every method")
+    p.add_argument("--tilt", type=float, default=20.0, help="luminaire tilt about Y, degrees (default 20)")
+    p.add_argument("--width", type=float, default=0.4, help="luminaire width, metres (default 0.4)")
+    p.add_argument("--sigma", type=float, default=2.0, help="pixel noise per image (default 2)")
+    p.add_argument("--images", type=int, default=20, help="images averaged (default 20)")
+    p.add_argument("--seed", type=int, default=7)
+    p.set_defaults(run=demo)
+
+    p = commands.add_parser("simulate", help="Monte Carlo accuracy on the paper's Table II scenes")
+    p.add_argument("--method", nargs="+", default=["vp4l"], choices=sorted(SOLVERS))
+    p.add_argument("--runs", type=int, default=1000)
+    p.add_argument("--tilt", type=float, default=0.0, help="degrees")
+    p.add_argument("--tilt-axis", type=float, nargs=3, default=(0.0, 1.0, 0.0))
+    p.add_argument("--width", type=float, default=0.4, help="metres")
+    p.add_argument("--sigma", type=float, default=2.0, help="pixels, per image")
+    p.add_argument("--images", type=int, default=20)
+    p.add_argument("--height-range", type=float, nargs=2, default=(0.0, 2.0), help="camera heights, metres")
+    p.add_argument("--known-height", action="store_true", help="give the solvers the true camera height (2D)")
+    p.add_argument("--seed", type=int, default=0)
+    p.set_defaults(run=simulate)
+    return parser
+
+
+def main(argv=None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        return args.run(args)
+    except VlcposeError as exc:
+        print(f"vlcpose: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

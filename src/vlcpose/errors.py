@@ -1,0 +1,37 @@
+"""The exceptions of vlcpose: every bad input raises a subclass of :class:`VlcposeError`."""
+
+
+class VlcposeError(ValueError):
+    """Base of every exception vlcpose raises for bad input or unusable geometry."""
+
+
+class ShapeError(VlcposeError):
+    """An array argument has the wrong shape."""
+
+
+class NonFiniteError(VlcposeError):
+    """An array argument holds NaN or infinity where a finite value is needed."""
+
+
+class CameraError(VlcposeError):
+    """Camera intrinsics or distortion coefficients are invalid."""
+
+
+class LuminaireError(VlcposeError):
+    """Luminaire vertices are not a planar, non-degenerate parallelogram."""
+
+
+class PoseError(VlcposeError):
+    """A rotation is not a rotation matrix, or a pose is otherwise malformed."""
+
+
+class OcclusionError(VlcposeError):
+    """A hidden vertex cannot be recovered from the edge lines given."""
+
+
+class DegenerateGeometryError(VlcposeError):
+    """The image points admit no pose (collinear, crossing the horizon, zero area)."""
+
+
+class OptionError(VlcposeError):
+    """A solver was called with an unknown method or an invalid option."""

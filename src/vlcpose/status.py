@@ -1,0 +1,27 @@
+"""The statuses a pose result can carry, as small integer codes inside the solvers."""
+
+OK = 0
+DEGENERATE = 1
+BEHIND_CAMERA = 2
+NOT_LEVEL = 3
+SEARCH_EDGE = 4
+INCONSISTENT = 5
+
+NAMES = {
+    OK: "ok",
+    DEGENERATE: "degenerate",
+    BEHIND_CAMERA: "behind-camera",
+    NOT_LEVEL: "not-level",
+    SEARCH_EDGE: "search-edge",
+    INCONSISTENT: "inconsistent",
+}
+
+MEANINGS = {
+    "ok": "a pose the solver trusts",
+    "degenerate": "the image points admit no pose; the pose is NaN",
+    "behind-camera": "the pose puts a luminaire vertex on or behind the camera's plane",
+    "not-level": "vp4l-basic was asked to solve a luminaire that is not level; its model does not hold",
+    "search-edge": "the height search of eqs. (34)-(36) found its minimum at an end of its range",
+    "inconsistent": "the pose does not explain the image points: reprojection RMS above max_reprojection"
+    " times the luminaire's image diagonal",
+}
