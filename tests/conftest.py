@@ -1,0 +1,74 @@
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, settings
+from hypothesis import strategies as st
+
+import vlcpose
+from vlcpose.sim import random_scenes
+
+settings.register_profile(
+    "vlcpose",
+    deadline=None,
+    max_examples=40,
+    print_blob=True,
+    suppress_health_check=[HealthCheck.too_slow],
+)
+settings.load_profile("vlcpose")
+
+
+@st.composite
+def cameras(draw, distorted=False):
+    """Random pinhole cameras, fx != fy in general, with a moderate OpenCV distortion if asked."""
+    fx = draw(st.floats(400.0, 1200.0))
+    fy = fx * draw(st.floats(0.85, 1.15))
+    width, height = draw(st.sampled_from([(640, 480), (1280, 720), (1920, 1200)]))
+    cx = width / 2 + draw(st.floats(-20.0, 20.0))
+    cy = height / 2 + draw(st.floats(-20.0, 20.0))
+    dist = None
+    if distorted:
+        dist = (
+            draw(st.floats(-0.3, 0.3)),
+            draw(st.floats(-0.1, 0.1)),
+            draw(st.floats(-0.002, 0.002)),
+            draw(st.floats(-0.002, 0.002)),
+            draw(st.floats(-0.02, 0.02)),
+        )
+    return vlcpose.Camera(fx, fy, cx, cy, width, height, dist)
+
+
+@st.composite
+def luminaires(draw, tilted=None):
+    """Random rectangles on a 3 m ceiling; `tilted` True forces a tilt of 5-40 degrees about a
+    random horizontal-ish axis, False forces level, None draws either."""
+    length = draw(st.floats(0.3, 1.5))
+    width = draw(st.floats(0.1, 1.0))
+    center = (draw(st.floats(1.5, 3.5)), draw(st.floats(1.5, 3.5)), 3.0)
+    if tilted is None:
+        tilted = draw(st.booleans())
+    if not tilted:
+        return vlcpose.Luminaire.rectangle(length, width, center, 0.0, (0, 0, 1))
+    azimuth = draw(st.floats(-np.pi, np.pi))
+    elevation = draw(st.floats(-0.5, 0.5))
+    axis = (np.cos(azimuth) * np.cos(elevation), np.sin(azimuth) * np.cos(elevation), np.sin(elevation))
+    return vlcpose.Luminaire.rectangle(length, width, center, draw(st.floats(5.0, 40.0)), axis)
+
+
+@st.composite
+def scenes(draw, tilted=None, distorted=False, count=3):
+    camera = draw(cameras(distorted=distorted))
+    luminaire = draw(luminaires(tilted=tilted))
+    seed = draw(st.integers(0, 2**31 - 1))
+    return random_scenes(count, camera, luminaire, seed=seed)
+
+
+@pytest.fixture
+def table2_scenes():
+    return random_scenes(200, seed=11)
+
+
+def position_error(result, scenes) -> np.ndarray:
+    return np.linalg.norm(result.pose.position - scenes.poses.position, axis=-1)
+
+
+def rotation_error(result, scenes) -> np.ndarray:
+    return vlcpose.rotation.angle_between(result.pose.rotation, scenes.poses.rotation)

@@ -1,0 +1,85 @@
+import cv2
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+import vlcpose
+from vlcpose.sim import table3_camera
+
+from .conftest import cameras
+
+
+def test_table3_form_gives_focal_ratios():
+    camera = table3_camera()
+    assert camera.fx == pytest.approx(0.8 / 5.84e-4, rel=1e-12)
+    assert camera.fy == camera.fx
+    assert (camera.cx, camera.cy, camera.width, camera.height) == (960.0, 600.0, 1920, 1200)
+
+
+def test_from_matrix_round_trips_and_rejects_skew():
+    K = np.array([[900.0, 0, 310], [0, 880, 250], [0, 0, 1]])
+    camera = vlcpose.Camera.from_matrix(K, (640, 480), dist=(0.1, 0.01, 0, 0))
+    np.testing.assert_array_equal(camera.matrix, K)
+    skewed = K.copy()
+    skewed[0, 1] = 3.0
+    with pytest.raises(vlcpose.CameraError, match="skew"):
+        vlcpose.Camera.from_matrix(skewed, (640, 480))
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(fx=-1.0), "fx"),
+        (dict(fy=np.nan), "fy"),
+        (dict(cx=np.inf), "cx"),
+        (dict(width=0), "width"),
+        (dict(height=2.5), "height"),
+        (dict(dist=(0.1, 0.2, 0.3)), "dist"),
+        (dict(dist=(0.1, np.nan, 0, 0)), "dist"),
+    ],
+)
+def test_bad_intrinsics_raise_naming_the_argument(kwargs, match):
+    args = dict(fx=800.0, fy=800.0, cx=320.0, cy=240.0, width=640, height=480)
+    args.update(kwargs)
+    with pytest.raises(vlcpose.VlcposeError, match=match):
+        vlcpose.Camera(**args)
+
+
+@given(cameras(distorted=True), st.integers(0, 2**31 - 1))
+def test_project_matches_opencv(camera, seed):
+    rng = np.random.default_rng(seed)
+    points = np.column_stack((rng.uniform(-0.5, 0.5, (20, 2)), rng.uniform(1.0, 4.0, 20)))
+    dist = np.zeros(5) if camera.dist is None else np.array(camera.dist)
+    expected, _ = cv2.projectPoints(points, np.zeros(3), np.zeros(3), camera.matrix, dist)
+    np.testing.assert_allclose(camera.project(points), expected[:, 0], atol=1e-7)
+
+
+@given(cameras(distorted=True), st.integers(0, 2**31 - 1))
+def test_rays_invert_project_exactly(camera, seed):
+    rng = np.random.default_rng(seed)
+    points = np.column_stack((rng.uniform(-0.4, 0.4, (50, 2)), np.full(50, 1.0)))
+    rays = camera.rays(camera.project(points))
+    np.testing.assert_allclose(rays, points, atol=1e-12)
+
+
+def test_rays_agree_with_opencv_undistort():
+    camera = vlcpose.Camera(800, 790, 330, 235, 640, 480, dist=(-0.2, 0.05, 0.001, -0.001, 0.0))
+    pixels = np.array([[10.0, 20.0], [320.0, 240.0], [600.0, 450.0], [100.0, 400.0]])
+    criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 200, 1e-15)
+    expected = cv2.undistortPoints(pixels[:, None], camera.matrix, np.array(camera.dist), None, None, None, criteria)
+    np.testing.assert_allclose(camera.rays(pixels)[:, :2], expected[:, 0], atol=1e-9)
+
+
+def test_points_behind_the_camera_have_no_pixel():
+    camera = vlcpose.Camera(800, 800, 320, 240, 640, 480)
+    pixels = camera.project([[0.1, 0.2, -1.0], [0.0, 0.0, 0.0], [0.1, 0.1, 2.0]])
+    assert np.isnan(pixels[:2]).all() and np.isfinite(pixels[2]).all()
+
+
+def test_project_rejects_wrong_shape():
+    camera = vlcpose.Camera(800, 800, 320, 240, 640, 480)
+    with pytest.raises(vlcpose.ShapeError, match="points_camera"):
+        camera.project(np.zeros((4, 2)))
+    with pytest.raises(vlcpose.ShapeError, match="pixels"):
+        camera.rays(np.zeros((4, 3)))
