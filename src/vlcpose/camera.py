@@ -6,6 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from numba import njit
+
 from ._checks import as_float_array, finite, positive_scalar
 from .errors import CameraError, ShapeError
 
@@ -87,6 +89,11 @@ class Camera:
         """OpenCV's camera matrix K, (3, 3)."""
         return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
 
+    @property
+    def coefficients(self) -> np.ndarray:
+        """The 12 OpenCV distortion coefficients, zero-padded (all zero for an ideal pinhole)."""
+        return np.zeros(12) if self.dist is None else np.array(self.dist)
+
     def project(self, points_camera) -> np.ndarray:
         """Pixels of camera-frame points.
 
@@ -96,15 +103,10 @@ class Camera:
         points = as_float_array(points_camera, "points_camera")
         if points.ndim < 1 or points.shape[-1] != 3:
             raise ShapeError(f"points_camera must have shape (..., 3), got {points.shape}")
-        z = points[..., 2]
-        in_front = z > 0
-        safe_z = np.where(in_front, z, 1.0)
-        normalised = points[..., :2] / safe_z[..., None]
-        distorted = self._distort(normalised)
-        pixels = np.stack(
-            (self.fx * distorted[..., 0] + self.cx, self.fy * distorted[..., 1] + self.cy), axis=-1
-        )
-        return np.where(in_front[..., None], pixels, np.nan)
+        flat = np.ascontiguousarray(points.reshape(-1, 3))
+        pixels = np.empty((flat.shape[0], 2))
+        _project_batch(flat, self.fx, self.fy, self.cx, self.cy, self.coefficients, pixels)
+        return pixels.reshape(points.shape[:-1] + (2,))
 
     def rays(self, pixels) -> np.ndarray:
         """Viewing rays of pixels, undistorted when `dist` is set.
@@ -124,14 +126,10 @@ class Camera:
         """OpenCV's distortion of normalised image coordinates, (..., 2) -> (..., 2)."""
         if self.dist is None:
             return xy
-        k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3, s4 = self.dist
-        x, y = xy[..., 0], xy[..., 1]
-        r2 = x * x + y * y
-        r4 = r2 * r2
-        radial = (1 + r2 * (k1 + r2 * (k2 + r2 * k3))) / (1 + r2 * (k4 + r2 * (k5 + r2 * k6)))
-        xd = x * radial + 2 * p1 * x * y + p2 * (r2 + 2 * x * x) + s1 * r2 + s2 * r4
-        yd = y * radial + p1 * (r2 + 2 * y * y) + 2 * p2 * x * y + s3 * r2 + s4 * r4
-        return np.stack((xd, yd), axis=-1)
+        flat = np.ascontiguousarray(xy.reshape(-1, 2))
+        out = np.empty_like(flat)
+        _distort_batch(flat, self.coefficients, out)
+        return out.reshape(xy.shape)
 
     def _undistort(self, distorted: np.ndarray) -> np.ndarray:
         """Invert `_distort` by Newton's method with a finite-difference Jacobian.
@@ -163,3 +161,36 @@ class Camera:
         residual = self._distort(xy) - distorted
         good = np.max(np.abs(residual), axis=-1) < 1e-10
         return np.where(good[..., None], xy, np.nan)
+
+
+@njit(cache=True, inline="always")
+def distort(x, y, d):
+    """OpenCV's lens model on one normalised point (x, y); d: the 12 coefficients
+    (k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3, s4)."""
+    r2 = x * x + y * y
+    r4 = r2 * r2
+    radial = (1 + r2 * (d[0] + r2 * (d[1] + r2 * d[4]))) / (1 + r2 * (d[5] + r2 * (d[6] + r2 * d[7])))
+    xd = x * radial + 2 * d[2] * x * y + d[3] * (r2 + 2 * x * x) + d[8] * r2 + d[9] * r4
+    yd = y * radial + d[2] * (r2 + 2 * y * y) + 2 * d[3] * x * y + d[10] * r2 + d[11] * r4
+    return xd, yd
+
+
+@njit(cache=True, inline="always")
+def project_point(p, fx, fy, cx, cy, d):
+    """Pixel (u, v) of one camera-frame point p (3-tuple); NaN when p is not in front."""
+    if not p[2] > 0:
+        return np.nan, np.nan
+    xd, yd = distort(p[0] / p[2], p[1] / p[2], d)
+    return fx * xd + cx, fy * yd + cy
+
+
+@njit(cache=True)
+def _project_batch(points, fx, fy, cx, cy, d, out):
+    for i in range(points.shape[0]):
+        out[i, 0], out[i, 1] = project_point((points[i, 0], points[i, 1], points[i, 2]), fx, fy, cx, cy, d)
+
+
+@njit(cache=True)
+def _distort_batch(xy, d, out):
+    for i in range(xy.shape[0]):
+        out[i, 0], out[i, 1] = distort(xy[i, 0], xy[i, 1], d)

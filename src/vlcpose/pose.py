@@ -53,6 +53,16 @@ class Pose:
         object.__setattr__(self, "position", position)
 
     @classmethod
+    def _trusted(cls, rotation: np.ndarray, position: np.ndarray) -> Pose:
+        """A pose from the solvers, whose rotations are orthonormal by construction (or NaN)."""
+        pose = object.__new__(cls)
+        rotation.setflags(write=False)
+        position.setflags(write=False)
+        object.__setattr__(pose, "rotation", rotation)
+        object.__setattr__(pose, "position", position)
+        return pose
+
+    @classmethod
     def from_euler(cls, phi, theta, psi, position) -> Pose:
         """From the paper's Euler angles (radians), R = Rz(psi) @ Ry(theta) @ Rx(phi), eq. (16)."""
         return cls(rot.from_euler(phi, theta, psi), position)
@@ -101,7 +111,7 @@ class Pose:
     def __getitem__(self, index) -> Pose:
         if not self.is_batch:
             raise TypeError("a single pose cannot be indexed")
-        return Pose(self.rotation[index], self.position[index])
+        return Pose._trusted(self.rotation[index], self.position[index])
 
     def __repr__(self) -> str:
         if self.is_batch:

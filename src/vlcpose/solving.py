@@ -10,6 +10,7 @@ import numpy as np
 from . import status
 from ._checks import positive_scalar, trailing_shape
 from .camera import Camera
+from .assessment import assess
 from .errors import CameraError, DegenerateGeometryError, LuminaireError, OptionError, ShapeError
 from .luminaire import Luminaire
 from .occlusion import hidden_mask, recover_hidden
@@ -102,6 +103,7 @@ def _check_options(method: str, options: dict):
 
 
 DEFAULT_MAX_REPROJECTION = 0.1
+_STATUS_NAMES = np.array([status.NAMES[code] for code in range(max(status.NAMES) + 1)])
 
 
 def solve(
@@ -141,25 +143,14 @@ def solve(
         _raise_if_degenerate(frame.reason)
     estimate = SOLVERS[method](frame, luminaire, **options)
 
+    # Scenes Section III could not reconstruct carry a NaN pose, which assess marks degenerate.
     codes = estimate.status.copy()
-    rotation, position = estimate.rotation.copy(), estimate.position.copy()
-    degenerate = (frame.reason != REASON_NONE) | ~(
-        np.all(np.isfinite(rotation), axis=(1, 2)) & np.all(np.isfinite(position), axis=1)
-    )
-    if single and degenerate[0]:
+    rotation, position = estimate.rotation, estimate.position
+    rms = assess(rotation, position, codes, batch, camera, luminaire.vertices_world, max_reprojection)
+    if single and codes[0] == status.DEGENERATE:
         raise DegenerateGeometryError("points: the solver found no finite pose for these points")
-    rotation[degenerate], position[degenerate] = np.nan, np.nan
-    pose = Pose(rotation, position)
-
-    vertices_camera = pose.world_to_camera(np.broadcast_to(luminaire.vertices_world, (len(batch), 4, 3)))
-    behind = np.any(vertices_camera[..., 2] <= 0, axis=1) & ~degenerate
-    codes[behind] = status.BEHIND_CAMERA
-    codes[degenerate] = status.DEGENERATE
-    residual = camera.project(vertices_camera) - batch
-    rms = np.sqrt(np.mean(np.sum(residual**2, axis=-1), axis=-1))
-    diagonal = np.maximum(np.linalg.norm(batch[:, 2] - batch[:, 0], axis=-1), np.linalg.norm(batch[:, 3] - batch[:, 1], axis=-1))
-    codes[(codes == status.OK) & ~(rms <= max_reprojection * diagonal)] = status.INCONSISTENT
-    names = np.array([status.NAMES[int(c)] for c in range(max(status.NAMES) + 1)])[codes]
+    pose = Pose._trusted(rotation, position)
+    names = _STATUS_NAMES[codes]
     ok = codes == status.OK
     if single:
         return PoseResult(pose[0], float(rms[0]), bool(ok[0]), str(names[0]), method, batch[0])

@@ -49,7 +49,7 @@ def _search_range(luminaire: Luminaire, room_height, steps) -> tuple[float, tupl
 def vp4l_basic(frame: CameraFrameLuminaire, luminaire: Luminaire, *, camera_height=None) -> vp4l.Estimate:
     """Section IV, eqs. (17)-(28): for a level luminaire; t_z by eq. (28) unless `camera_height` is given."""
     heights = _camera_height(camera_height, frame.normal_camera.shape[0])
-    return vp4l.basic(frame, luminaire.vertices_world, luminaire.is_level, heights)
+    return vp4l.basic(frame, luminaire, heights)
 
 
 def vp4l_dh(
@@ -60,9 +60,9 @@ def vp4l_dh(
     the luminaire's highest vertex) with grid steps `steps` in metres."""
     heights = _camera_height(camera_height, frame.normal_camera.shape[0])
     if heights is not None:
-        return vp4l.dh_plan(frame, luminaire.vertices_world, heights)
+        return vp4l.dh_plan(frame, luminaire, heights)
     room_height, steps = _search_range(luminaire, room_height, steps)
-    return vp4l.dh_search(frame, luminaire.vertices_world, room_height, steps)
+    return vp4l.dh_search(frame, luminaire, room_height, steps)
 
 
 def vp4l_algorithm(

@@ -11,9 +11,13 @@ puts P_i on the ray r_i; eqs. (11)-(12) fix the scale from the known area S.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
+
+from .vec3 import cross, dot, row, scale, sub, unit
 
 # Reasons a scene is degenerate, reported in the error message of a single scene.
 REASON_NONE = 0
@@ -43,7 +47,7 @@ class CameraFrameLuminaire:
     vertices_camera: (N, 4, 3) P_1^c..P_4^c (eq. (10)).
     chirality: (N,) +1 or -1, the sign that turns `normal_camera` into the right-hand normal of
         the vertex order P1 -> P2 -> P3, so `R @ (chirality * normal_camera) = order_normal_world`.
-    reason: (N,) int, REASON_NONE for a usable scene, else why not.
+    reason: (N,) int8, REASON_NONE for a usable scene, else why not; the arrays are NaN there.
     """
 
     normal_camera: np.ndarray
@@ -52,9 +56,70 @@ class CameraFrameLuminaire:
     reason: np.ndarray
 
 
-def _unit(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    norm = np.linalg.norm(v, axis=-1)
-    return v / np.where(norm > 0, norm, 1.0)[..., None], norm
+@njit(cache=True)
+def _convex(rays) -> bool:
+    """Consecutive turns of p1 p2 p3 p4 in the normalised image plane share one sign."""
+    positive = negative = 0
+    for i in range(4):
+        j, k = (i + 1) % 4, (i + 2) % 4
+        ex = rays[j, 0] / rays[j, 2] - rays[i, 0] / rays[i, 2]
+        ey = rays[j, 1] / rays[j, 2] - rays[i, 1] / rays[i, 2]
+        fx = rays[k, 0] / rays[k, 2] - rays[j, 0] / rays[j, 2]
+        fy = rays[k, 1] / rays[k, 2] - rays[j, 1] / rays[j, 2]
+        turn = ex * fy - ey * fx
+        positive += turn > 0
+        negative += turn < 0
+    return positive == 4 or negative == 4
+
+
+@njit(cache=True)
+def _reconstruct_scene(rays, area, normal_out, vertices_out):
+    """One scene of eqs. (3)-(12); writes the outputs, returns (reason, chirality)."""
+    for i in range(4):
+        for k in range(3):
+            if not math.isfinite(rays[i, k]):
+                return REASON_NON_FINITE, 1.0
+    r = (unit(row(rays, 0))[0], unit(row(rays, 1))[0], unit(row(rays, 2))[0], unit(row(rays, 3))[0])
+    # Eq. (4): normals of the lateral faces Pi_12, Pi_23, Pi_34, Pi_41.
+    n12, s12 = unit(cross(r[0], r[1]))
+    n23, s23 = unit(cross(r[1], r[2]))
+    n34, s34 = unit(cross(r[2], r[3]))
+    n41, s41 = unit(cross(r[3], r[0]))
+    if min(s12, s23, s34, s41) < _EPS_ANGLE:
+        return REASON_COINCIDENT, 1.0
+    # Eq. (6): v_L34 . n_12 = 0 and v_L41 . n_23 = 0 with v_Lij = n_LED x n_ij.
+    direction_12, sin_12 = unit(cross(n34, n12))
+    direction_23, sin_23 = unit(cross(n41, n23))
+    normal, sin_normal = unit(cross(direction_12, direction_23))
+    if sin_12 < _EPS_ANGLE or sin_23 < _EPS_ANGLE or sin_normal < _EPS_ANGLE:
+        return REASON_COLLINEAR, 1.0
+    if not _convex(rays):
+        return REASON_NON_CONVEX, 1.0
+    # Eqs. (7)-(8) with the sign of (5): the plane n . x = d > 0 lies in front along every ray.
+    if dot(normal, r[0]) + dot(normal, r[1]) + dot(normal, r[2]) + dot(normal, r[3]) < 0:
+        normal = scale(normal, -1.0)
+    c0, c1, c2, c3 = dot(normal, r[0]), dot(normal, r[1]), dot(normal, r[2]), dot(normal, r[3])
+    if min(c0, c1, c2, c3) < _EPS_GRAZING:
+        return REASON_HORIZON, 1.0
+    # Eqs. (9)-(12): P_i^c on ray r_i and on the plane; the area S sets the distance.
+    q = (scale(r[0], 1.0 / c0), scale(r[1], 1.0 / c1), scale(r[2], 1.0 / c2), scale(r[3], 1.0 / c3))
+    signed_area = 0.5 * dot(cross(sub(q[2], q[0]), sub(q[3], q[1])), normal)
+    distance = math.sqrt(area / abs(signed_area))
+    for k in range(3):
+        normal_out[k] = normal[k]
+    for i in range(4):
+        for k in range(3):
+            vertices_out[i, k] = q[i][k] * distance
+    return REASON_NONE, 1.0 if signed_area >= 0 else -1.0
+
+
+@njit(cache=True)
+def _reconstruct_batch(rays, area, normal, vertices, chirality, reason):
+    for n in range(rays.shape[0]):
+        reason[n], chirality[n] = _reconstruct_scene(rays[n], area, normal[n], vertices[n])
+        if reason[n] != REASON_NONE:
+            normal[n] = np.nan
+            vertices[n] = np.nan
 
 
 def reconstruct(rays: np.ndarray, area: float) -> CameraFrameLuminaire:
@@ -63,53 +128,8 @@ def reconstruct(rays: np.ndarray, area: float) -> CameraFrameLuminaire:
     rays: (N, 4, 3) float, camera frame, viewing rays of p1..p4 (any positive scale).
     area: S, the luminaire's area in m^2.
     """
-    reason = np.full(rays.shape[0], REASON_NONE, dtype=np.int8)
-    finite_rays = np.all(np.isfinite(rays), axis=(1, 2))
-    reason[~finite_rays] = REASON_NON_FINITE
-    r, _ = _unit(np.where(finite_rays[:, None, None], rays, (0.0, 0.0, 1.0)))
-    r_next = np.roll(r, -1, axis=1)
-    # Eq. (4): normals of the lateral faces Pi_12, Pi_23, Pi_34, Pi_41.
-    face_normals, face_sin = _unit(np.cross(r, r_next))
-    reason[(reason == REASON_NONE) & np.any(face_sin < _EPS_ANGLE, axis=1)] = REASON_COINCIDENT
-
-    # Convexity in the normalised image plane: consecutive turns share one sign.
-    xy = r[..., :2] / r[..., 2:3]
-    edge = np.roll(xy, -1, axis=1) - xy
-    turn = edge[..., 0] * np.roll(edge, -1, axis=1)[..., 1] - edge[..., 1] * np.roll(edge, -1, axis=1)[..., 0]
-    convex = np.all(turn > 0, axis=1) | np.all(turn < 0, axis=1)
-
-    # Eq. (6): v_L34 . n_12 = 0 and v_L41 . n_23 = 0 with v_Lij = n_LED x n_ij.
-    n12, n23, n34, n41 = (face_normals[:, k] for k in range(4))
-    direction_12, sin_12 = _unit(np.cross(n34, n12))
-    direction_23, sin_23 = _unit(np.cross(n41, n23))
-    normal, sin_normal = _unit(np.cross(direction_12, direction_23))
-    separable = (sin_12 > _EPS_ANGLE) & (sin_23 > _EPS_ANGLE) & (sin_normal > _EPS_ANGLE)
-    reason[(reason == REASON_NONE) & ~separable] = REASON_COLLINEAR
-    reason[(reason == REASON_NONE) & ~convex] = REASON_NON_CONVEX
-
-    # Eqs. (7)-(8) with the sign of (5): the plane n . x = d > 0 is in front along every ray.
-    cosines = np.einsum("nk,nik->ni", normal, r)
-    sign = np.where(cosines.sum(axis=1) >= 0, 1.0, -1.0)
-    normal = normal * sign[:, None]
-    cosines = cosines * sign[:, None]
-    reason[(reason == REASON_NONE) & np.any(cosines < _EPS_GRAZING, axis=1)] = REASON_HORIZON
-
-    # Eqs. (9)-(12): P_i^c on ray r_i and on the plane; the area S sets the distance.
-    usable = reason == REASON_NONE
-    safe_cos = np.where(usable[:, None], cosines, 1.0)
-    unit_plane = r / safe_cos[..., None]
-    diagonal_cross = np.cross(unit_plane[:, 2] - unit_plane[:, 0], unit_plane[:, 3] - unit_plane[:, 1])
-    signed_area = 0.5 * np.einsum("nk,nk->n", diagonal_cross, normal)
-    safe_area = np.where(usable & (np.abs(signed_area) > 0), np.abs(signed_area), 1.0)
-    distance = np.sqrt(area / safe_area)
-    vertices = unit_plane * distance[:, None, None]
-
-    nan = ~usable
-    normal[nan] = np.nan
-    vertices[nan] = np.nan
-    return CameraFrameLuminaire(
-        normal_camera=normal,
-        vertices_camera=vertices,
-        chirality=np.where(signed_area >= 0, 1.0, -1.0),
-        reason=reason,
-    )
+    n = rays.shape[0]
+    normal, vertices = np.empty((n, 3)), np.empty((n, 4, 3))
+    chirality, reason = np.empty(n), np.empty(n, dtype=np.int8)
+    _reconstruct_batch(np.ascontiguousarray(rays, dtype=float), float(area), normal, vertices, chirality, reason)
+    return CameraFrameLuminaire(normal, vertices, chirality, reason)

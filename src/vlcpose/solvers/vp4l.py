@@ -1,34 +1,35 @@
 """Sections IV and V: the basic V-P4L algorithm and its height correction V-P4L-DH (Algorithm 1).
 
-Every function works on a batch of N scenes that share one luminaire; arrays carry the batch
-on their leading axes and broadcast, so the height search evaluates a grid of candidate camera
-heights per scene without a Python loop over scenes.
+Each step is a small compiled function of one scene, named for the equations it implements;
+the batch functions loop over scenes in compiled code (Numba), so a batch of any size runs
+without a Python loop over scenes and the height search needs no per-candidate arrays.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from .. import status
-from ..rotation import rot_z
-from .camera_frame import CameraFrameLuminaire
-
-# Scenes per block in the height search, so the (scenes, candidates, 4) arrays stay small.
-_SEARCH_BLOCK = 1 << 14
+from ..luminaire import Luminaire
+from .camera_frame import REASON_NONE, CameraFrameLuminaire
+from .vec3 import dot, row
 
 
 @dataclass(frozen=True, eq=False)
 class Estimate:
-    """A solver's raw output: rotation (N, 3, 3) world_from_camera, position (N, 3), status (N,)."""
+    """A solver's raw output: rotation (N, 3, 3) world_from_camera, position (N, 3), status (N,) int8."""
 
     rotation: np.ndarray
     position: np.ndarray
     status: np.ndarray
 
 
-def tilt_from_third_row(c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+@njit(cache=True, inline="always")
+def tilt_from_third_row(c):
     """Eqs. (18) and (30): (phi, theta) from the third row (c1, c2, c3) of Ry(theta) Rx(phi).
 
     theta = -arcsin(c1) as the paper's first equation; phi = atan2(c2, c3), the ratio of the
@@ -36,50 +37,88 @@ def tilt_from_third_row(c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     covers a camera rolled past 90 degrees). c1 is clipped to [-1, 1] because the LLS estimate
     of eq. (29) is not a unit vector under noise.
     """
-    theta = -np.arcsin(np.clip(c[..., 0], -1.0, 1.0))
-    phi = np.arctan2(c[..., 1], c[..., 2])
+    theta = -math.asin(min(1.0, max(-1.0, c[0])))
+    phi = math.atan2(c[1], c[2])
     return phi, theta
 
 
-def tilt_rows(phi: np.ndarray, theta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Eq. (20): the rows (a, b, c) of Ry(theta) Rx(phi), each (..., 3)."""
-    sp, cp, st, ct = np.sin(phi), np.cos(phi), np.sin(theta), np.cos(theta)
-    a = np.stack((ct, st * sp, st * cp), axis=-1)
-    b = np.stack((np.zeros_like(cp), cp, -sp), axis=-1)
-    c = np.stack((-st, ct * sp, ct * cp), axis=-1)
-    return a, b, c
+@njit(cache=True, inline="always")
+def tilt_rows(phi, theta):
+    """Eq. (20): the rows (a, b, c) of Ry(theta) Rx(phi)."""
+    sp, cp, st, ct = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta)
+    return (ct, st * sp, st * cp), (0.0, cp, -sp), (-st, ct * sp, ct * cp)
 
 
+@njit(cache=True)
 def yaw_and_plan_position(a, b, vertices_camera, vertices_world):
     """Eqs. (21)-(26): the LLS estimate of x = (cos psi, sin psi, t_x, t_y).
 
-    a, b: (..., 3) rows of eq. (20); vertices_camera: (..., 4, 3), broadcasting against them;
-    vertices_world: (4, 3). Stacks all four vertices (eq. (26) names one pair, with
-    inconsistent indices; the LLS over all four uses all the data). The normal equations of
-    this 8 x 4 system have the closed form of a 2D similarity fit, used here. Returns psi
-    = atan2(sin, cos) of the estimate, t_x, t_y, each (...,); NaN where the fit is undefined.
+    Stacks all four vertices (eq. (26) names one pair, with inconsistent indices; the LLS over
+    all four uses all the data). The normal equations of this 8 x 4 system have the closed form
+    of a 2D similarity fit, used here. Returns psi = atan2(sin, cos) of the estimate, t_x, t_y;
+    NaN where the fit is undefined.
     """
-    x = np.sum(a[..., None, :] * vertices_camera, axis=-1)
-    y = np.sum(b[..., None, :] * vertices_camera, axis=-1)
-    xw, yw = vertices_world[:, 0], vertices_world[:, 1]
-    x_mean, y_mean = x.mean(axis=-1), y.mean(axis=-1)
-    dx, dy = x - x_mean[..., None], y - y_mean[..., None]
-    dxw, dyw = xw - xw.mean(), yw - yw.mean()
-    spread = np.sum(dx * dx + dy * dy, axis=-1)
-    spread = np.where(spread > 0, spread, np.nan)
-    cos_psi = np.sum(dx * dxw + dy * dyw, axis=-1) / spread
-    sin_psi = np.sum(dx * dyw - dy * dxw, axis=-1) / spread
-    t_x = xw.mean() - cos_psi * x_mean + sin_psi * y_mean
-    t_y = yw.mean() - sin_psi * x_mean - cos_psi * y_mean
-    return np.arctan2(sin_psi, cos_psi), t_x, t_y
+    p = (row(vertices_camera, 0), row(vertices_camera, 1), row(vertices_camera, 2), row(vertices_camera, 3))
+    x = (dot(a, p[0]), dot(a, p[1]), dot(a, p[2]), dot(a, p[3]))
+    y = (dot(b, p[0]), dot(b, p[1]), dot(b, p[2]), dot(b, p[3]))
+    x_mean, y_mean = 0.25 * (x[0] + x[1] + x[2] + x[3]), 0.25 * (y[0] + y[1] + y[2] + y[3])
+    xw_mean = 0.25 * (vertices_world[0, 0] + vertices_world[1, 0] + vertices_world[2, 0] + vertices_world[3, 0])
+    yw_mean = 0.25 * (vertices_world[0, 1] + vertices_world[1, 1] + vertices_world[2, 1] + vertices_world[3, 1])
+    spread = cos_sum = sin_sum = 0.0
+    for i in range(4):
+        dx, dy = x[i] - x_mean, y[i] - y_mean
+        dxw, dyw = vertices_world[i, 0] - xw_mean, vertices_world[i, 1] - yw_mean
+        spread += dx * dx + dy * dy
+        cos_sum += dx * dxw + dy * dyw
+        sin_sum += dx * dyw - dy * dxw
+    if not spread > 0.0:
+        return np.nan, np.nan, np.nan
+    cos_psi, sin_psi = cos_sum / spread, sin_sum / spread
+    t_x = xw_mean - cos_psi * x_mean + sin_psi * y_mean
+    t_y = yw_mean - sin_psi * x_mean - cos_psi * y_mean
+    return math.atan2(sin_psi, cos_psi), t_x, t_y
 
 
-def _rotation(psi, a, b, c) -> np.ndarray:
-    """Eq. (16): Rz(psi) @ [a; b; c] with the rows of eq. (20) already at hand."""
-    return rot_z(psi) @ np.stack((a, b, c), axis=-2)
+@njit(cache=True, inline="always")
+def _write_pose(psi, a, b, c, t_x, t_y, t_z, rotation_out, position_out):
+    """Eq. (16): R_c^w = Rz(psi) @ [a; b; c], rows of eq. (20); and t_c^w = (t_x, t_y, t_z)."""
+    cz, sz = math.cos(psi), math.sin(psi)
+    for k in range(3):
+        rotation_out[0, k] = cz * a[k] - sz * b[k]
+        rotation_out[1, k] = sz * a[k] + cz * b[k]
+        rotation_out[2, k] = c[k]
+    position_out[0], position_out[1], position_out[2] = t_x, t_y, t_z
 
 
-def basic(frame: CameraFrameLuminaire, vertices_world: np.ndarray, level: bool, camera_height=None) -> Estimate:
+@njit(cache=True)
+def _basic_batch(normal, vertices, chirality, reason, vertices_world, up, heights, rotation, position):
+    mean_z = 0.25 * (vertices_world[0, 2] + vertices_world[1, 2] + vertices_world[2, 2] + vertices_world[3, 2])
+    for n in range(normal.shape[0]):
+        if reason[n] != REASON_NONE:
+            continue
+        s = chirality[n] * up
+        phi, theta = tilt_from_third_row((s * normal[n, 0], s * normal[n, 1], s * normal[n, 2]))
+        a, b, c = tilt_rows(phi, theta)
+        psi, t_x, t_y = yaw_and_plan_position(a, b, vertices[n], vertices_world)
+        t_z = heights[n]
+        if math.isnan(t_z):
+            # Eq. (28): the mean over the four vertices of z_i^w - c . P_i^c.
+            v = vertices[n]
+            t_z = mean_z - 0.25 * (dot(c, row(v, 0)) + dot(c, row(v, 1)) + dot(c, row(v, 2)) + dot(c, row(v, 3)))
+        _write_pose(psi, a, b, c, t_x, t_y, t_z, rotation[n], position[n])
+
+
+def _outputs(n: int):
+    return np.full((n, 3, 3), np.nan), np.full((n, 3), np.nan)
+
+
+def _heights(camera_height, n: int) -> np.ndarray:
+    if camera_height is None:
+        return np.full(n, np.nan)
+    return np.ascontiguousarray(np.broadcast_to(np.asarray(camera_height, dtype=float), (n,)))
+
+
+def basic(frame: CameraFrameLuminaire, luminaire: Luminaire, camera_height=None) -> Estimate:
     """Section IV, the basic V-P4L for a level luminaire: eqs. (17)-(28).
 
     Eq. (17) with n_LED^w = (0, 0, 1) makes the camera-frame normal the third row of R_c^w;
@@ -88,78 +127,122 @@ def basic(frame: CameraFrameLuminaire, vertices_world: np.ndarray, level: bool, 
     `camera_height` where given (Algorithm 1, line 15). A luminaire that is not `level` is
     still solved (the paper does so in Fig. 3) but its status says "not-level".
     """
-    up = np.sign(_order_normal(vertices_world)[2]) or 1.0
-    c = frame.normal_camera * (frame.chirality * up)[:, None]
-    phi, theta = tilt_from_third_row(c)
-    a, b, c_row = tilt_rows(phi, theta)
-    psi, t_x, t_y = yaw_and_plan_position(a, b, frame.vertices_camera, vertices_world)
-    if camera_height is None:
-        heights = np.sum(c_row[:, None, :] * frame.vertices_camera, axis=-1)
-        t_z = np.mean(vertices_world[:, 2] - heights, axis=-1)
-    else:
-        t_z = np.broadcast_to(camera_height, t_x.shape).astype(float)
-    codes = np.full(t_x.shape, status.OK if level else status.NOT_LEVEL, dtype=np.int8)
-    return Estimate(_rotation(psi, a, b, c_row), np.stack((t_x, t_y, t_z), axis=-1), codes)
+    n = frame.reason.shape[0]
+    rotation, position = _outputs(n)
+    up = 1.0 if luminaire.order_normal[2] >= 0 else -1.0
+    _basic_batch(
+        frame.normal_camera, frame.vertices_camera, frame.chirality, frame.reason,
+        luminaire.vertices_world, up, _heights(camera_height, n), rotation, position,
+    )
+    codes = np.full(n, status.OK if luminaire.is_level else status.NOT_LEVEL, dtype=np.int8)
+    return Estimate(rotation, position, codes)
 
 
-def height_coefficients(vertices_camera: np.ndarray, vertices_world: np.ndarray):
+@njit(cache=True)
+def height_coefficients(vertices_camera, vertices_world):
     """Eq. (29) as c(t_z) = g - t_z h: the LLS solution of c . P_i^c = z_i^w - t_z is linear in t_z.
 
-    vertices_camera: (N, 4, 3). Returns g, h, each (N, 3): the normal equations
-    (sum P P^T) c = sum P (z - t_z), solved by the adjugate of the 3 x 3 matrix.
+    The normal equations (sum P P^T) c = sum P (z - t_z) are solved by the adjugate of the
+    3 x 3 matrix. Returns g, h (3-tuples); NaN when the matrix is singular.
     """
-    p = vertices_camera
-    m = np.einsum("nik,nil->nkl", p, p)
-    rows = m[:, 0], m[:, 1], m[:, 2]
-    adjugate = np.stack((np.cross(rows[1], rows[2]), np.cross(rows[2], rows[0]), np.cross(rows[0], rows[1])), axis=-1)
-    det = np.einsum("nk,nk->n", rows[0], adjugate[:, :, 0])
-    det = np.where(np.abs(det) > 0, det, np.nan)
-    inverse = adjugate / det[:, None, None]
-    g = np.einsum("nkl,nl->nk", inverse, np.einsum("nik,i->nk", p, vertices_world[:, 2]))
-    h = np.einsum("nkl,nl->nk", inverse, p.sum(axis=1))
+    m = np.zeros((3, 3))
+    pz = np.zeros(3)
+    p1 = np.zeros(3)
+    for i in range(4):
+        for k in range(3):
+            pz[k] += vertices_camera[i, k] * vertices_world[i, 2]
+            p1[k] += vertices_camera[i, k]
+            for l in range(3):
+                m[k, l] += vertices_camera[i, k] * vertices_camera[i, l]
+    inverse = np.empty((3, 3))
+    for k in range(3):
+        k1, k2 = (k + 1) % 3, (k + 2) % 3
+        for l in range(3):
+            l1, l2 = (l + 1) % 3, (l + 2) % 3
+            inverse[l, k] = m[k1, l1] * m[k2, l2] - m[k1, l2] * m[k2, l1]
+    det = m[0, 0] * inverse[0, 0] + m[0, 1] * inverse[1, 0] + m[0, 2] * inverse[2, 0]
+    if det == 0.0:
+        det = np.nan
+    g = (dot(row(inverse, 0), pz) / det, dot(row(inverse, 1), pz) / det, dot(row(inverse, 2), pz) / det)
+    h = (dot(row(inverse, 0), p1) / det, dot(row(inverse, 1), p1) / det, dot(row(inverse, 2), p1) / det)
     return g, h
 
 
-def _plan_solution(g, h, t_z, vertices_camera, vertices_world):
-    """Eq. (30) then (20)-(26) at candidate heights t_z (N, ...) broadcasting with g, h (N, ..., 3)."""
-    c = g - t_z[..., None] * h
-    phi, theta = tilt_from_third_row(c)
-    a, b, c_row = tilt_rows(phi, theta)
+@njit(cache=True, inline="always")
+def plan_at_height(g, h, t_z, vertices_camera, vertices_world):
+    """Eq. (30) then (20)-(26) at camera height t_z: (psi, t_x, t_y, a, b, c)."""
+    c_hat = (g[0] - t_z * h[0], g[1] - t_z * h[1], g[2] - t_z * h[2])
+    phi, theta = tilt_from_third_row(c_hat)
+    a, b, c = tilt_rows(phi, theta)
     psi, t_x, t_y = yaw_and_plan_position(a, b, vertices_camera, vertices_world)
-    return phi, theta, psi, a, b, c_row, t_x, t_y
+    return psi, t_x, t_y, a, b, c
 
 
-def dh_plan(frame: CameraFrameLuminaire, vertices_world: np.ndarray, camera_height) -> Estimate:
+@njit(cache=True)
+def _dh_plan_batch(vertices, reason, vertices_world, heights, rotation, position):
+    for n in range(vertices.shape[0]):
+        if reason[n] != REASON_NONE:
+            continue
+        g, h = height_coefficients(vertices[n], vertices_world)
+        psi, t_x, t_y, a, b, c = plan_at_height(g, h, heights[n], vertices[n], vertices_world)
+        _write_pose(psi, a, b, c, t_x, t_y, heights[n], rotation[n], position[n])
+
+
+def dh_plan(frame: CameraFrameLuminaire, luminaire: Luminaire, camera_height) -> Estimate:
     """Section V-A, V-P4L-DH 2D localisation with the camera height t_z known: eqs. (29)-(30), (20)-(26).
 
     camera_height: scalar or (N,), metres.
     """
-    g, h = height_coefficients(frame.vertices_camera, vertices_world)
-    t_z = np.broadcast_to(np.asarray(camera_height, dtype=float), g.shape[:1])
-    phi, theta, psi, a, b, c_row, t_x, t_y = _plan_solution(g, h, t_z, frame.vertices_camera, vertices_world)
-    codes = np.full(t_z.shape, status.OK, dtype=np.int8)
-    return Estimate(_rotation(psi, a, b, c_row), np.stack((t_x, t_y, t_z), axis=-1), codes)
-
-
-def normal_mismatch(frame: CameraFrameLuminaire, g, h, t_z, vertices_world) -> np.ndarray:
-    """Eqs. (31)-(33): Delta G(t_z) = |n_LED^w - R_c^w(t_z) n_LED^c| at candidates t_z (N, G).
-
-    n_LED^w (eq. (32)) is taken as the unit normal on the camera's side of the vertex order, so
-    it is the one R_c^w maps n_LED^c to (eq. (32) leaves its length and sign to the order).
-    """
-    normal_world = _order_normal(vertices_world)[None, :] * frame.chirality[:, None]
-    n = frame.normal_camera[:, None, :]
-    _, _, psi, a, b, c_row, _, _ = _plan_solution(
-        g[:, None, :], h[:, None, :], t_z, frame.vertices_camera[:, None], vertices_world
+    n = frame.reason.shape[0]
+    rotation, position = _outputs(n)
+    _dh_plan_batch(
+        frame.vertices_camera, frame.reason, luminaire.vertices_world, _heights(camera_height, n), rotation, position
     )
-    tilted = np.stack((np.sum(a * n, -1), np.sum(b * n, -1), np.sum(c_row * n, -1)), axis=-1)
-    cos, sin = np.cos(psi), np.sin(psi)
-    estimated = np.stack(
-        (cos * tilted[..., 0] - sin * tilted[..., 1], sin * tilted[..., 0] + cos * tilted[..., 1], tilted[..., 2]),
-        axis=-1,
-    )
-    mismatch = np.linalg.norm(normal_world[:, None, :] - estimated, axis=-1)
-    return np.where(np.isfinite(mismatch), mismatch, np.inf)
+    return Estimate(rotation, position, np.full(n, status.OK, dtype=np.int8))
+
+
+@njit(cache=True)
+def normal_mismatch(normal_camera, normal_world, g, h, t_z, vertices_camera, vertices_world):
+    """Eqs. (31)-(33): Delta G(t_z) = |n_LED^w - R_c^w(t_z) n_LED^c|; +inf where undefined."""
+    psi, _, _, a, b, c = plan_at_height(g, h, t_z, vertices_camera, vertices_world)
+    tilted = (dot(a, normal_camera), dot(b, normal_camera), dot(c, normal_camera))
+    cz, sz = math.cos(psi), math.sin(psi)
+    dx = normal_world[0] - (cz * tilted[0] - sz * tilted[1])
+    dy = normal_world[1] - (sz * tilted[0] + cz * tilted[1])
+    dz = normal_world[2] - tilted[2]
+    mismatch = math.sqrt(dx * dx + dy * dy + dz * dz)
+    return mismatch if math.isfinite(mismatch) else np.inf
+
+
+@njit(cache=True)
+def _dh_search_batch(normal, vertices, chirality, reason, vertices_world, order_normal_world,
+                     grid, offsets, offset_counts, rotation, position, at_edge):
+    for n in range(normal.shape[0]):
+        if reason[n] != REASON_NONE:
+            continue
+        g, h = height_coefficients(vertices[n], vertices_world)
+        nc = row(normal, n)
+        # Eq. (32)'s normal, on the camera's side: the one R_c^w maps n_LED^c to.
+        nw = (order_normal_world[0] * chirality[n], order_normal_world[1] * chirality[n],
+              order_normal_world[2] * chirality[n])
+        best, best_index, count = 0.0, 0, grid.size
+        smallest = np.inf
+        for j in range(grid.size):
+            value = normal_mismatch(nc, nw, g, h, grid[j], vertices[n], vertices_world)
+            if value < smallest:
+                smallest, best, best_index = value, grid[j], j
+        # Eq. (36): each finer step searches strictly inside the previous best's neighbourhood.
+        for level in range(offsets.shape[0]):
+            centre, count = best, offset_counts[level]
+            smallest = np.inf
+            for j in range(count):
+                candidate = centre + offsets[level, j]
+                value = normal_mismatch(nc, nw, g, h, candidate, vertices[n], vertices_world)
+                if value < smallest:
+                    smallest, best, best_index = value, candidate, j
+        at_edge[n] = best_index == 0 or best_index == count - 1
+        psi, t_x, t_y, a, b, c = plan_at_height(g, h, best, vertices[n], vertices_world)
+        _write_pose(psi, a, b, c, t_x, t_y, best, rotation[n], position[n])
 
 
 def search_grids(room_height: float, steps: tuple[float, ...]):
@@ -180,7 +263,7 @@ def search_grids(room_height: float, steps: tuple[float, ...]):
     return grid, offsets
 
 
-def dh_search(frame: CameraFrameLuminaire, vertices_world: np.ndarray, room_height: float, steps) -> Estimate:
+def dh_search(frame: CameraFrameLuminaire, luminaire: Luminaire, room_height: float, steps) -> Estimate:
     """Section V-B, V-P4L-DH 3D localisation: the K-step segmentation search of eqs. (31)-(36).
 
     Minimises Delta G over t_z in [0, room_height] on the grid of step steps[0], then on each
@@ -188,34 +271,17 @@ def dh_search(frame: CameraFrameLuminaire, vertices_world: np.ndarray, room_heig
     at the best t_z (Algorithm 1, line 29). A best t_z at an end of the last step's candidates
     means the search did not bracket a minimum: status "search-edge".
     """
-    g, h = height_coefficients(frame.vertices_camera, vertices_world)
     grid, offsets = search_grids(room_height, steps)
-    n = g.shape[0]
-    best = np.empty(n)
-    at_edge = np.zeros(n, dtype=bool)
-    for start in range(0, n, _SEARCH_BLOCK):
-        block = slice(start, min(start + _SEARCH_BLOCK, n))
-        sub = _block(frame, block)
-        candidates = np.broadcast_to(grid, (block.stop - block.start, grid.size))
-        for level in range(len(steps)):
-            if level:
-                candidates = best_block[:, None] + offsets[level - 1][None, :]
-            mismatch = normal_mismatch(sub, g[block], h[block], candidates, vertices_world)
-            index = np.argmin(mismatch, axis=1)
-            best_block = np.take_along_axis(candidates, index[:, None], axis=1)[:, 0]
-        best[block] = best_block
-        at_edge[block] = (index == 0) | (index == candidates.shape[1] - 1)
-    estimate = dh_plan(frame, vertices_world, best)
-    codes = np.where(at_edge, status.SEARCH_EDGE, estimate.status).astype(np.int8)
-    return Estimate(estimate.rotation, estimate.position, codes)
-
-
-def _block(frame: CameraFrameLuminaire, block: slice) -> CameraFrameLuminaire:
-    return CameraFrameLuminaire(
-        frame.normal_camera[block], frame.vertices_camera[block], frame.chirality[block], frame.reason[block]
+    padded = np.zeros((len(offsets), max((o.size for o in offsets), default=0)))
+    for k, o in enumerate(offsets):
+        padded[k, : o.size] = o
+    counts = np.array([o.size for o in offsets], dtype=np.int64)
+    n = frame.reason.shape[0]
+    rotation, position = _outputs(n)
+    at_edge = np.zeros(n, dtype=np.bool_)
+    _dh_search_batch(
+        frame.normal_camera, frame.vertices_camera, frame.chirality, frame.reason, luminaire.vertices_world,
+        luminaire.order_normal, grid, padded, counts, rotation, position, at_edge,
     )
-
-
-def _order_normal(vertices_world: np.ndarray) -> np.ndarray:
-    n = np.cross(vertices_world[2] - vertices_world[0], vertices_world[3] - vertices_world[1])
-    return n / np.linalg.norm(n)
+    codes = np.where(at_edge, status.SEARCH_EDGE, status.OK).astype(np.int8)
+    return Estimate(rotation, position, codes)

@@ -1,0 +1,98 @@
+"""Poses per second of each vlcpose solver on batches, beside OpenCV's solvePnP on the same scenes.
+
+Run: .venv/bin/python benchmarks/bench_solvers.py [--batch 100000] [--repeats 5]
+Prints medians over repeats; one core (the solvers are single-threaded NumPy).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import cv2  # noqa: E402
+import numpy as np  # noqa: E402
+
+import vlcpose  # noqa: E402
+from vlcpose.sim import observe, random_scenes, table2_luminaire  # noqa: E402
+
+
+def _median_seconds(run, repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        run()
+        times.append(time.perf_counter() - start)
+    return float(np.median(times))
+
+
+def _opencv_per_call(pixels, camera, luminaire, flag, calls: int, repeats: int):
+    object_points = np.ascontiguousarray(luminaire.vertices_world)
+    K, dist = camera.matrix, np.zeros(5)
+    image_points = [np.ascontiguousarray(p) for p in pixels[:calls]]
+
+    def run():
+        for p in image_points:
+            cv2.solvePnP(object_points, p, K, dist, flags=flag)
+
+    seconds = _median_seconds(run, repeats) / calls
+    positions = []
+    for p in image_points:
+        _, rvec, tvec = cv2.solvePnP(object_points, p, K, dist, flags=flag)
+        positions.append(vlcpose.Pose.from_opencv(rvec, tvec).position)
+    return seconds, np.array(positions)
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--batch", type=int, default=100_000)
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--opencv-calls", type=int, default=5_000)
+    args = parser.parse_args()
+    cv2.setNumThreads(1)
+
+    cases = [("level (tilt 0)", table2_luminaire(0.4, 0.0)), ("tilted 20 deg", table2_luminaire(0.4, 20.0))]
+    runs = [
+        ("vp4l-basic", {}, 0),
+        ("vp4l-dh", {"camera_height": None}, 1),
+        ("vp4l-dh", {}, 1),
+        ("vp4l", {}, None),
+    ]
+    print(f"batch {args.batch} scenes, median of {args.repeats} runs, Table II camera, 2 px noise over 20 images")
+    print(f"{'case':16s} {'method':28s} {'poses/s':>12s} {'us/pose':>9s} {'mean E_P cm':>12s}")
+    for label, luminaire in cases:
+        scenes = random_scenes(args.batch, luminaire=luminaire, seed=1)
+        pixels = observe(scenes.pixels, 2.0, 20, seed=2)
+        truth = scenes.poses.position
+        ours_per_pose = {}
+        for method, options, case_index in runs:
+            if case_index is not None and cases[case_index][0] != label:
+                continue
+            if "camera_height" in options:
+                options = {"camera_height": truth[:, 2]}
+                name = method + " (height known)"
+            else:
+                name = method + (" (3D search)" if method == "vp4l-dh" else "")
+            result = vlcpose.solve(pixels, scenes.camera, luminaire, method=method, **options)
+            seconds = _median_seconds(
+                lambda: vlcpose.solve(pixels, scenes.camera, luminaire, method=method, **options), args.repeats
+            )
+            error = 100 * np.nanmean(np.linalg.norm(result.pose.position - truth, axis=1))
+            ours_per_pose[name] = seconds / args.batch
+            print(f"{label:16s} {name:28s} {args.batch / seconds:12,.0f} {1e6 * seconds / args.batch:9.3f} {error:12.2f}")
+        for flag_name, flag in (("SOLVEPNP_IPPE", cv2.SOLVEPNP_IPPE), ("SOLVEPNP_SQPNP", cv2.SOLVEPNP_SQPNP)):
+            per_call, positions = _opencv_per_call(pixels, scenes.camera, luminaire, flag, args.opencv_calls, args.repeats)
+            error = 100 * np.nanmean(np.linalg.norm(positions - truth[: len(positions)], axis=1))
+            print(f"{label:16s} {'OpenCV ' + flag_name:28s} {1 / per_call:12,.0f} {1e6 * per_call:9.3f} {error:12.2f}"
+                  f"   (per call, {args.opencv_calls} calls)")
+            for name, ours in ours_per_pose.items():
+                print(f"{'':16s}   speed-up of {name} over {flag_name}: {per_call / ours:8.1f}x")
+    print("E_P: mean position error against the truth on the same noisy points (OpenCV gets the"
+          " correspondences, as V-P4L gets them from VLC).")
+
+
+if __name__ == "__main__":
+    main()

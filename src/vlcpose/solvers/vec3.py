@@ -1,0 +1,44 @@
+"""3-vectors as tuples inside compiled kernels: small pure functions Numba inlines."""
+
+import math
+
+from numba import njit
+
+
+@njit(cache=True, inline="always")
+def dot(a, b):
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+@njit(cache=True, inline="always")
+def cross(a, b):
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+@njit(cache=True, inline="always")
+def sub(a, b):
+    return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
+
+
+@njit(cache=True, inline="always")
+def scale(a, s):
+    return (a[0] * s, a[1] * s, a[2] * s)
+
+
+@njit(cache=True, inline="always")
+def norm(a):
+    return math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
+
+
+@njit(cache=True, inline="always")
+def unit(a):
+    """(a / |a|, |a|); a zero vector stays zero."""
+    n = norm(a)
+    if n == 0.0:
+        return a, 0.0
+    return (a[0] / n, a[1] / n, a[2] / n), n
+
+
+@njit(cache=True, inline="always")
+def row(array, i):
+    return (array[i, 0], array[i, 1], array[i, 2])
