@@ -91,7 +91,9 @@ def main():
             for name, ours in ours_per_pose.items():
                 print(f"{'':16s}   speed-up of {name} over {flag_name}: {per_call / ours:8.1f}x")
     print("E_P: mean position error against the truth on the same noisy points (OpenCV gets the"
-          " correspondences, as V-P4L gets them from VLC).")
+          " correspondences, as V-P4L gets them from VLC). IPPE fails on the level luminaire: its"
+          " object points share z = 3 m with the plane's normal facing -z in the camera, a case"
+          " IPPE mishandles in the world frame; timing is still per call.")
 
 
 if __name__ == "__main__":
