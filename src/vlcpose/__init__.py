@@ -20,6 +20,7 @@ from .luminaire import Luminaire
 from .pose import Pose
 from .solvers import SOLVERS
 from .solving import LuminaireInCamera, PoseResult, luminaire_in_camera, solve
+from .uncertainty import crlb
 
 __version__ = "0.1.0"
 
@@ -39,6 +40,7 @@ __all__ = [
     "SOLVERS",
     "ShapeError",
     "VlcposeError",
+    "crlb",
     "luminaire_in_camera",
     "solve",
 ]

@@ -118,61 +118,62 @@ class Camera:
         pix = as_float_array(pixels, "pixels")
         if pix.ndim < 1 or pix.shape[-1] != 2:
             raise ShapeError(f"pixels must have shape (..., 2), got {pix.shape}")
-        distorted = np.stack(((pix[..., 0] - self.cx) / self.fx, (pix[..., 1] - self.cy) / self.fy), axis=-1)
-        normalised = self._undistort(distorted)
-        return np.concatenate((normalised, np.ones(normalised.shape[:-1] + (1,))), axis=-1)
-
-    def _distort(self, xy: np.ndarray) -> np.ndarray:
-        """OpenCV's distortion of normalised image coordinates, (..., 2) -> (..., 2)."""
-        if self.dist is None:
-            return xy
-        flat = np.ascontiguousarray(xy.reshape(-1, 2))
-        out = np.empty_like(flat)
-        _distort_batch(flat, self.coefficients, out)
-        return out.reshape(xy.shape)
-
-    def _undistort(self, distorted: np.ndarray) -> np.ndarray:
-        """Invert `_distort` by Newton's method with a finite-difference Jacobian.
-
-        OpenCV's undistortPoints uses a few fixed-point steps, which stop short of machine
-        precision under strong distortion; Newton converges to it.
-        """
-        if self.dist is None:
-            return distorted
-        xy = distorted.copy()
-        step = 1e-7
-        converged = np.zeros(xy.shape[:-1], dtype=bool)
-        for _ in range(_UNDISTORT_ITERATIONS):
-            residual = self._distort(xy) - distorted
-            converged = np.max(np.abs(residual), axis=-1) < _UNDISTORT_TOLERANCE
-            if converged.all():
-                break
-            dx = (self._distort(xy + (step, 0.0)) - self._distort(xy - (step, 0.0))) / (2 * step)
-            dy = (self._distort(xy + (0.0, step)) - self._distort(xy - (0.0, step))) / (2 * step)
-            det = dx[..., 0] * dy[..., 1] - dy[..., 0] * dx[..., 1]
-            det = np.where(np.abs(det) > 1e-12, det, np.nan)
-            xy = xy - np.stack(
-                (
-                    (dy[..., 1] * residual[..., 0] - dy[..., 0] * residual[..., 1]) / det,
-                    (-dx[..., 1] * residual[..., 0] + dx[..., 0] * residual[..., 1]) / det,
-                ),
-                axis=-1,
-            )
-        residual = self._distort(xy) - distorted
-        good = np.max(np.abs(residual), axis=-1) < 1e-10
-        return np.where(good[..., None], xy, np.nan)
+        flat = np.ascontiguousarray(pix.reshape(-1, 2))
+        out = np.empty((flat.shape[0], 3))
+        _rays_batch(flat, self.fx, self.fy, self.cx, self.cy, self.coefficients, self.dist is not None, out)
+        return out.reshape(pix.shape[:-1] + (3,))
 
 
 @njit(cache=True, inline="always")
 def distort(x, y, d):
     """OpenCV's lens model on one normalised point (x, y); d: the 12 coefficients
-    (k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3, s4)."""
+    (k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3, s4). Returns (xd, yd)."""
     r2 = x * x + y * y
     r4 = r2 * r2
     radial = (1 + r2 * (d[0] + r2 * (d[1] + r2 * d[4]))) / (1 + r2 * (d[5] + r2 * (d[6] + r2 * d[7])))
     xd = x * radial + 2 * d[2] * x * y + d[3] * (r2 + 2 * x * x) + d[8] * r2 + d[9] * r4
     yd = y * radial + d[2] * (r2 + 2 * y * y) + 2 * d[3] * x * y + d[10] * r2 + d[11] * r4
     return xd, yd
+
+
+@njit(cache=True, inline="always")
+def distort_jacobian(x, y, d):
+    """The 2 x 2 derivative of `distort` at (x, y): (dxd/dx, dxd/dy, dyd/dx, dyd/dy)."""
+    r2 = x * x + y * y
+    a = 1 + r2 * (d[0] + r2 * (d[1] + r2 * d[4]))
+    b = 1 + r2 * (d[5] + r2 * (d[6] + r2 * d[7]))
+    da = d[0] + r2 * (2 * d[1] + 3 * r2 * d[4])
+    db = d[5] + r2 * (2 * d[6] + 3 * r2 * d[7])
+    radial = a / b
+    dradial = (da * b - a * db) / (b * b)
+    xx = radial + 2 * x * x * dradial + 2 * d[2] * y + 6 * d[3] * x + 2 * d[8] * x + 4 * d[9] * r2 * x
+    xy = 2 * x * y * dradial + 2 * d[2] * x + 2 * d[3] * y + 2 * d[8] * y + 4 * d[9] * r2 * y
+    yx = 2 * x * y * dradial + 2 * d[2] * x + 2 * d[3] * y + 2 * d[10] * x + 4 * d[11] * r2 * x
+    yy = radial + 2 * y * y * dradial + 6 * d[2] * y + 2 * d[3] * x + 2 * d[10] * y + 4 * d[11] * r2 * y
+    return xx, xy, yx, yy
+
+
+@njit(cache=True, inline="always")
+def undistort(xd, yd, d):
+    """Invert `distort` by Newton's method (OpenCV's undistortPoints takes a few fixed-point
+    steps, which stop short of machine precision under strong distortion). NaN if it fails."""
+    x, y = xd, yd
+    for _ in range(_UNDISTORT_ITERATIONS):
+        ex, ey = distort(x, y, d)
+        ex -= xd
+        ey -= yd
+        if abs(ex) < _UNDISTORT_TOLERANCE and abs(ey) < _UNDISTORT_TOLERANCE:
+            return x, y
+        jxx, jxy, jyx, jyy = distort_jacobian(x, y, d)
+        det = jxx * jyy - jxy * jyx
+        if not abs(det) > 1e-12:
+            return np.nan, np.nan
+        x -= (jyy * ex - jxy * ey) / det
+        y -= (-jyx * ex + jxx * ey) / det
+    ex, ey = distort(x, y, d)
+    if abs(ex - xd) < 1e-10 and abs(ey - yd) < 1e-10:
+        return x, y
+    return np.nan, np.nan
 
 
 @njit(cache=True, inline="always")
@@ -191,6 +192,9 @@ def _project_batch(points, fx, fy, cx, cy, d, out):
 
 
 @njit(cache=True)
-def _distort_batch(xy, d, out):
-    for i in range(xy.shape[0]):
-        out[i, 0], out[i, 1] = distort(xy[i, 0], xy[i, 1], d)
+def _rays_batch(pixels, fx, fy, cx, cy, d, distorted, out):
+    for i in range(pixels.shape[0]):
+        x, y = (pixels[i, 0] - cx) / fx, (pixels[i, 1] - cy) / fy
+        if distorted:
+            x, y = undistort(x, y, d)
+        out[i, 0], out[i, 1], out[i, 2] = x, y, 1.0

@@ -9,14 +9,22 @@ import numpy as np
 
 from . import status
 from ._checks import positive_scalar, trailing_shape
-from .camera import Camera
 from .assessment import assess
+from .camera import Camera
 from .errors import CameraError, DegenerateGeometryError, LuminaireError, OptionError, ShapeError
 from .luminaire import Luminaire
 from .occlusion import hidden_mask, recover_hidden
 from .pose import Pose
-from .solvers import SOLVERS
-from .solvers.camera_frame import REASON_NONE, REASON_TEXT, CameraFrameLuminaire, reconstruct
+from .solvers import SOLVERS, Observation
+from .solvers.camera_frame import REASON_NONE, REASON_TEXT, reconstruct
+
+DEFAULT_METHOD = "ml"
+DEFAULT_MAX_REPROJECTION = 0.1
+_STATUS_NAMES = np.array([status.NAMES[code] for code in range(max(status.NAMES) + 1)])
+_OPTIONS = {
+    name: tuple(p.name for p in inspect.signature(solver).parameters.values() if p.kind is p.KEYWORD_ONLY)
+    for name, solver in SOLVERS.items()
+}
 
 
 @dataclass(frozen=True, eq=False)
@@ -30,6 +38,10 @@ class PoseResult:
     status: str or (N,) str: "ok" or why not (see `vlcpose.status.MEANINGS`).
     method: the solver's name.
     points: (4, 2) or (N, 4, 2) pixels the pose was fitted to, hidden vertices recovered.
+    covariance: (6, 6) or (N, 6, 6), the covariance of (rotation perturbation, position) at the
+        pixel sigma (docs/conventions.md, "Uncertainty"), for the maximum-likelihood method;
+        None for the others, whose estimates are not efficient.
+    alternative: for "ml", the second pose of an "ambiguous" scene (NaN where there is none).
     """
 
     pose: Pose
@@ -38,6 +50,8 @@ class PoseResult:
     status: str | np.ndarray
     method: str
     points: np.ndarray
+    covariance: np.ndarray | None = None
+    alternative: Pose | None = None
 
     def __len__(self) -> int:
         return len(self.pose)
@@ -65,17 +79,14 @@ def _check_inputs(points, camera, luminaire, edge_lines):
     hidden = hidden_mask(batch)
     if edge_lines is not None and single:
         edge_lines = trailing_shape(edge_lines, "edge_lines", (4, 3), batch=False)
-    recovered = recover_hidden(batch, edge_lines, hidden)
-    return recovered, single
+    return recover_hidden(batch, edge_lines, hidden), single
 
 
-def _frame(points, camera, luminaire) -> CameraFrameLuminaire:
-    return reconstruct(camera.rays(points), luminaire.area)
-
-
-def _raise_if_degenerate(reason: np.ndarray):
-    if reason[0] != REASON_NONE:
-        raise DegenerateGeometryError(f"points: {REASON_TEXT[int(reason[0])]}")
+def _observe(points, camera: Camera, luminaire: Luminaire, single: bool) -> Observation:
+    frame = reconstruct(camera.rays(points), luminaire.area)
+    if single and frame.reason[0] != REASON_NONE:
+        raise DegenerateGeometryError(f"points: {REASON_TEXT[int(frame.reason[0])]}")
+    return Observation(points, camera, frame)
 
 
 def luminaire_in_camera(points, camera: Camera, luminaire: Luminaire, edge_lines=None) -> LuminaireInCamera:
@@ -86,9 +97,8 @@ def luminaire_in_camera(points, camera: Camera, luminaire: Luminaire, edge_lines
     `DegenerateGeometryError`; in a batch such scenes come back as NaN.
     """
     batch, single = _check_inputs(points, camera, luminaire, edge_lines)
-    frame = _frame(batch, camera, luminaire)
+    frame = _observe(batch, camera, luminaire, single).frame
     if single:
-        _raise_if_degenerate(frame.reason)
         return LuminaireInCamera(frame.normal_camera[0], frame.vertices_camera[0])
     return LuminaireInCamera(frame.normal_camera, frame.vertices_camera)
 
@@ -96,21 +106,16 @@ def luminaire_in_camera(points, camera: Camera, luminaire: Luminaire, edge_lines
 def _check_options(method: str, options: dict):
     if method not in SOLVERS:
         raise OptionError(f"method must be one of {sorted(SOLVERS)}, got {method!r}")
-    allowed = [p.name for p in inspect.signature(SOLVERS[method]).parameters.values() if p.kind is p.KEYWORD_ONLY]
-    unknown = sorted(set(options) - set(allowed))
+    unknown = sorted(set(options) - set(_OPTIONS[method]))
     if unknown:
-        raise OptionError(f"method {method!r} takes options {allowed}, not {unknown}")
-
-
-DEFAULT_MAX_REPROJECTION = 0.1
-_STATUS_NAMES = np.array([status.NAMES[code] for code in range(max(status.NAMES) + 1)])
+        raise OptionError(f"method {method!r} takes options {list(_OPTIONS[method])}, not {unknown}")
 
 
 def solve(
     points,
     camera: Camera,
     luminaire: Luminaire,
-    method: str = "vp4l",
+    method: str = DEFAULT_METHOD,
     edge_lines=None,
     max_reprojection: float = DEFAULT_MAX_REPROJECTION,
     **options,
@@ -121,16 +126,18 @@ def solve(
         broadcast order. A row of NaN marks a hidden vertex, recovered as the intersection of its
         two adjacent lines in `edge_lines`.
     camera: the calibrated `Camera`; luminaire: the decoded `Luminaire`.
-    method: a name in `vlcpose.SOLVERS`: "vp4l" (Algorithm 1), "vp4l-basic" (Section IV) or
-        "vp4l-dh" (Section V).
+    method: a name in `vlcpose.SOLVERS`: "ml" (default: maximum likelihood, at the Cramer-Rao
+        bound), "absolute" (Section III plus absolute orientation), or the paper's "vp4l"
+        (Algorithm 1), "vp4l-basic" (Section IV), "vp4l-dh" (Section V).
     edge_lines: (4, 3) or (N, 4, 3) float, image lines l12, l23, l34, l41 as (a, b, c) with
         a u + b v + c = 0, needed only for hidden vertices.
     max_reprojection: a pose whose reprojection RMS exceeds this fraction of the luminaire's
         longer image diagonal gets status "inconsistent" (the V-P4L estimates are not
         maximum-likelihood, so their residual has no chi-square law to test against; this
         catches the height search of eqs. (34)-(36) settling in a wrong basin).
-    options: the method's keywords: camera_height (scalar or (N,), metres; vp4l, vp4l-basic,
-        vp4l-dh), room_height (metres) and steps (metres, coarse to fine; vp4l, vp4l-dh).
+    options: the method's keywords: sigma_px (pixels; ml), camera_height (scalar or (N,),
+        metres; ml, vp4l, vp4l-basic, vp4l-dh), room_height (metres) and steps (metres, coarse to
+        fine; ml, vp4l, vp4l-dh).
 
     For one scene, points that admit no pose raise `DegenerateGeometryError`; in a batch such a
     scene gets a NaN pose and status "degenerate". Any pose the solver doubts has `.ok` false.
@@ -138,10 +145,8 @@ def solve(
     _check_options(method, options)
     max_reprojection = positive_scalar(max_reprojection, "max_reprojection")
     batch, single = _check_inputs(points, camera, luminaire, edge_lines)
-    frame = _frame(batch, camera, luminaire)
-    if single:
-        _raise_if_degenerate(frame.reason)
-    estimate = SOLVERS[method](frame, luminaire, **options)
+    observation = _observe(batch, camera, luminaire, single)
+    estimate = SOLVERS[method](observation, luminaire, **options)
 
     # Scenes Section III could not reconstruct carry a NaN pose, which assess marks degenerate.
     codes = estimate.status.copy()
@@ -149,9 +154,15 @@ def solve(
     rms = assess(rotation, position, codes, batch, camera, luminaire.vertices_world, max_reprojection)
     if single and codes[0] == status.DEGENERATE:
         raise DegenerateGeometryError("points: the solver found no finite pose for these points")
-    pose = Pose._trusted(rotation, position)
     names = _STATUS_NAMES[codes]
     ok = codes == status.OK
+    covariance = estimate.covariance
+    alternative = None
+    if estimate.alternative_rotation is not None:
+        alternative = Pose._trusted(estimate.alternative_rotation, estimate.alternative_position)
     if single:
-        return PoseResult(pose[0], float(rms[0]), bool(ok[0]), str(names[0]), method, batch[0])
-    return PoseResult(pose, rms, ok, names, method, batch)
+        return PoseResult(
+            Pose._trusted(rotation[0], position[0]), float(rms[0]), bool(ok[0]), str(names[0]), method, batch[0],
+            None if covariance is None else covariance[0], None if alternative is None else alternative[0],
+        )
+    return PoseResult(Pose._trusted(rotation, position), rms, ok, names, method, batch, covariance, alternative)

@@ -6,6 +6,7 @@ BEHIND_CAMERA = 2
 NOT_LEVEL = 3
 SEARCH_EDGE = 4
 INCONSISTENT = 5
+AMBIGUOUS = 6
 
 NAMES = {
     OK: "ok",
@@ -14,6 +15,7 @@ NAMES = {
     NOT_LEVEL: "not-level",
     SEARCH_EDGE: "search-edge",
     INCONSISTENT: "inconsistent",
+    AMBIGUOUS: "ambiguous",
 }
 
 MEANINGS = {
@@ -23,5 +25,7 @@ MEANINGS = {
     "not-level": "vp4l-basic was asked to solve a luminaire that is not level; its model does not hold",
     "search-edge": "the height search of eqs. (34)-(36) found its minimum at an end of its range",
     "inconsistent": "the pose does not explain the image points: reprojection RMS above max_reprojection"
-    " times the luminaire's image diagonal",
+    " times the luminaire's image diagonal, or (ml) a residual beyond the chi-square bound at sigma_px",
+    "ambiguous": "(ml) a second, distinct pose fits the image points as well as the noise allows;"
+    " both are returned",
 }

@@ -1,20 +1,41 @@
 """The solvers, one name each: the table `solve`, the CLI and the benchmarks dispatch through.
 
-Every solver has the signature `solver(frame, luminaire, **options) -> Estimate`, where
-`frame` is Section III's camera-frame luminaire for a batch of N scenes.
+Every solver has the signature `solver(observation, luminaire, **options) -> Estimate`, where
+`observation` holds the batch of N scenes' pixels, the camera and Section III's camera-frame
+luminaire.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
+from .. import status
 from .._checks import as_float_array, positive_scalar
+from ..camera import Camera
 from ..errors import OptionError
 from ..luminaire import Luminaire
-from . import vp4l
+from . import absolute_orientation
+from . import ml, vp4l
 from .camera_frame import CameraFrameLuminaire
+from .vp4l import Estimate
 
 DEFAULT_STEPS = (0.10, 0.01)
+DEFAULT_SIGMA_PX = 1.0
+# Upper-tail probability of the chi-square tests of "ml": a pose consistent with the noise is
+# called inconsistent, or a wrong branch taken for a clear one, at most this often.
+TEST_PROBABILITY = 1e-6
+
+
+@dataclass(frozen=True, eq=False)
+class Observation:
+    """One batch of N scenes as the solvers see it: points (N, 4, 2) pixels, hidden vertices
+    recovered; the camera; and Section III's reconstruction from them."""
+
+    points: np.ndarray
+    camera: Camera
+    frame: CameraFrameLuminaire
 
 
 def _camera_height(camera_height, n: int):
@@ -46,37 +67,70 @@ def _search_range(luminaire: Luminaire, room_height, steps) -> tuple[float, tupl
     return room_height, steps
 
 
-def vp4l_basic(frame: CameraFrameLuminaire, luminaire: Luminaire, *, camera_height=None) -> vp4l.Estimate:
+def vp4l_basic(observation: Observation, luminaire: Luminaire, *, camera_height=None) -> Estimate:
     """Section IV, eqs. (17)-(28): for a level luminaire; t_z by eq. (28) unless `camera_height` is given."""
-    heights = _camera_height(camera_height, frame.normal_camera.shape[0])
-    return vp4l.basic(frame, luminaire, heights)
+    heights = _camera_height(camera_height, observation.points.shape[0])
+    return vp4l.basic(observation.frame, luminaire, heights)
 
 
 def vp4l_dh(
-    frame: CameraFrameLuminaire, luminaire: Luminaire, *, camera_height=None, room_height=None, steps=DEFAULT_STEPS
-) -> vp4l.Estimate:
+    observation: Observation, luminaire: Luminaire, *, camera_height=None, room_height=None, steps=DEFAULT_STEPS
+) -> Estimate:
     """Section V: 2D localisation, eqs. (29)-(30) and (20)-(26), when `camera_height` is known;
     else 3D localisation by the K-step search of eqs. (31)-(36) over [0, `room_height`] (default:
     the luminaire's highest vertex) with grid steps `steps` in metres."""
-    heights = _camera_height(camera_height, frame.normal_camera.shape[0])
+    heights = _camera_height(camera_height, observation.points.shape[0])
     if heights is not None:
-        return vp4l.dh_plan(frame, luminaire, heights)
+        return vp4l.dh_plan(observation.frame, luminaire, heights)
     room_height, steps = _search_range(luminaire, room_height, steps)
-    return vp4l.dh_search(frame, luminaire, room_height, steps)
+    return vp4l.dh_search(observation.frame, luminaire, room_height, steps)
 
 
 def vp4l_algorithm(
-    frame: CameraFrameLuminaire, luminaire: Luminaire, *, camera_height=None, room_height=None, steps=DEFAULT_STEPS
-) -> vp4l.Estimate:
+    observation: Observation, luminaire: Luminaire, *, camera_height=None, room_height=None, steps=DEFAULT_STEPS
+) -> Estimate:
     """Algorithm 1: the basic algorithm when the luminaire is level (line 11), else V-P4L-DH."""
     if luminaire.is_level:
         if room_height is not None or tuple(steps) != DEFAULT_STEPS:
             _search_range(luminaire, room_height, steps)
-        return vp4l_basic(frame, luminaire, camera_height=camera_height)
-    return vp4l_dh(frame, luminaire, camera_height=camera_height, room_height=room_height, steps=steps)
+        return vp4l_basic(observation, luminaire, camera_height=camera_height)
+    return vp4l_dh(observation, luminaire, camera_height=camera_height, room_height=room_height, steps=steps)
+
+
+def absolute(observation: Observation, luminaire: Luminaire) -> Estimate:
+    """Section III's camera-frame vertices plus absolute orientation: any tilt, no height search."""
+    return Estimate(*absolute_orientation.absolute(observation.frame, luminaire))
+
+
+def maximum_likelihood(
+    observation: Observation, luminaire: Luminaire, *, sigma_px=DEFAULT_SIGMA_PX, camera_height=None,
+    room_height=None, steps=DEFAULT_STEPS,
+) -> Estimate:
+    """The maximum-likelihood pose: Levenberg-Marquardt on the reprojection error, started from
+    the absolute-orientation pose, its mirror branch and V-P4L (Algorithm 1, with the options
+    given), keeping only poses with every vertex in front of the camera.
+
+    sigma_px: the pixel noise's standard deviation, for the covariance and the chi-square tests
+    (status "ambiguous" when a second minimum is as plausible, "inconsistent" when the best is
+    not plausible). camera_height, room_height, steps: passed to the V-P4L start.
+    """
+    sigma_px = positive_scalar(sigma_px, "sigma_px")
+    paper = vp4l_algorithm(observation, luminaire, camera_height=camera_height, room_height=room_height, steps=steps)
+    first = absolute_orientation.absolute(observation.frame, luminaire)
+    second = absolute_orientation.mirror(observation.frame, luminaire)
+    starts = (
+        np.stack((first[0], second[0], paper.rotation), axis=1),
+        np.stack((first[1], second[1], paper.position), axis=1),
+    )
+    rotation, position, alt_rotation, alt_position, covariance, codes = ml.maximum_likelihood(
+        starts, observation.points, observation.camera, luminaire.vertices_world, sigma_px, TEST_PROBABILITY
+    )
+    return Estimate(rotation, position, codes, covariance, alt_rotation, alt_position)
 
 
 SOLVERS = {
+    "ml": maximum_likelihood,
+    "absolute": absolute,
     "vp4l": vp4l_algorithm,
     "vp4l-basic": vp4l_basic,
     "vp4l-dh": vp4l_dh,

@@ -21,11 +21,16 @@ from .vec3 import dot, row
 
 @dataclass(frozen=True, eq=False)
 class Estimate:
-    """A solver's raw output: rotation (N, 3, 3) world_from_camera, position (N, 3), status (N,) int8."""
+    """A solver's raw output: rotation (N, 3, 3) world_from_camera, position (N, 3), status (N,)
+    int8; a maximum-likelihood solver adds the covariance (N, 6, 6) and the alternative pose of
+    an ambiguous scene (NaN where there is none)."""
 
     rotation: np.ndarray
     position: np.ndarray
     status: np.ndarray
+    covariance: np.ndarray | None = None
+    alternative_rotation: np.ndarray | None = None
+    alternative_position: np.ndarray | None = None
 
 
 @njit(cache=True, inline="always")

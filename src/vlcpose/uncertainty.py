@@ -1,0 +1,73 @@
+"""The Cramer-Rao lower bound of the pose from the four vertex pixels.
+
+Parametrisation (docs/conventions.md, "Uncertainty"): a rotation perturbation omega in the world
+frame, radians, with rotation = exp([omega]x) rotation_true, then the camera position in the
+world, metres. With independent Gaussian pixel noise of standard deviation sigma on each
+coordinate, the Fisher information is J^T J / sigma^2 where J (8, 6) is the Jacobian of the
+eight projected coordinates, and the bound is its inverse.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from ._checks import positive_scalar
+from .camera import Camera
+from .errors import CameraError, LuminaireError, PoseError
+from .luminaire import Luminaire
+from .pose import Pose
+from .solvers.ml import cholesky, cholesky_solve, evaluate, normal_matrix
+
+
+@njit(cache=True)
+def _crlb_batch(rotation, position, vertices_world, fx, fy, cx, cy, d, distorted, sigma, out):
+    jacobian, residual = np.empty((8, 6)), np.empty(8)
+    hessian, lower = np.empty((6, 6)), np.empty((6, 6))
+    gradient, column = np.empty(6), np.empty(6)
+    anywhere = np.zeros((4, 2))
+    for n in range(rotation.shape[0]):
+        _, front = evaluate(rotation[n], position[n], vertices_world, anywhere, fx, fy, cx, cy, d, distorted,
+                            jacobian, residual)
+        normal_matrix(jacobian, residual, hessian, gradient)
+        if not front or not cholesky(hessian, lower):
+            out[n] = np.nan
+            continue
+        for c in range(6):
+            for a in range(6):
+                gradient[a] = 1.0 if a == c else 0.0
+            cholesky_solve(lower, gradient, column)
+            for a in range(6):
+                out[n, a, c] = sigma * sigma * column[a]
+
+
+def crlb(camera: Camera, luminaire: Luminaire, pose: Pose, sigma_px) -> np.ndarray:
+    """The Cramer-Rao bound sigma^2 (J^T J)^-1 on the covariance of (omega, position).
+
+    pose: the true `Pose`, one or a batch of N. sigma_px: pixel noise standard deviation per
+    coordinate. Returns (6, 6) or (N, 6, 6); NaN where a vertex is behind the camera or the
+    pose is unobservable. The position RMS bound is `sqrt(trace(bound[..., 3:, 3:]))`.
+    """
+    if not isinstance(camera, Camera):
+        raise CameraError(f"camera must be a vlcpose.Camera, got {type(camera).__name__}")
+    if not isinstance(luminaire, Luminaire):
+        raise LuminaireError(f"luminaire must be a vlcpose.Luminaire, got {type(luminaire).__name__}")
+    if not isinstance(pose, Pose):
+        raise PoseError(f"pose must be a vlcpose.Pose, got {type(pose).__name__}")
+    sigma = positive_scalar(sigma_px, "sigma_px")
+    rotation = np.ascontiguousarray(pose.rotation.reshape(-1, 3, 3))
+    position = np.ascontiguousarray(pose.position.reshape(-1, 3))
+    out = np.empty((rotation.shape[0], 6, 6))
+    _crlb_batch(rotation, position, luminaire.vertices_world, camera.fx, camera.fy, camera.cx, camera.cy,
+                camera.coefficients, camera.dist is not None, sigma, out)
+    return out if pose.is_batch else out[0]
+
+
+def position_rms(covariance: np.ndarray) -> np.ndarray:
+    """sqrt(trace) of the position block of (..., 6, 6) covariances: metres."""
+    return np.sqrt(np.trace(covariance[..., 3:, 3:], axis1=-2, axis2=-1))
+
+
+def rotation_rms(covariance: np.ndarray) -> np.ndarray:
+    """sqrt(trace) of the rotation block of (..., 6, 6) covariances: radians."""
+    return np.sqrt(np.trace(covariance[..., :3, :3], axis1=-2, axis2=-1))

@@ -1,0 +1,157 @@
+"""The maximum-likelihood solver (solvers/ml.py) and absolute orientation (solvers/absolute_orientation.py)."""
+
+import numpy as np
+import pytest
+from hypothesis import given
+
+import vlcpose
+from vlcpose import rotation as rot
+from vlcpose.sim import observe, random_scenes, table2_luminaire
+from vlcpose.solvers import ml
+from vlcpose.uncertainty import position_rms
+
+from .conftest import position_error, rotation_error, scenes
+
+EXACT = 1e-9
+
+
+@given(scenes(distorted=True))
+def test_ml_and_absolute_are_exact_on_noise_free_scenes(s):
+    for method in ("ml", "absolute"):
+        result = vlcpose.solve(s.pixels, s.camera, s.luminaire, method=method)
+        assert position_error(result, s).max() < EXACT, f"{method}, seed {s.seed}"
+        assert rotation_error(result, s).max() < EXACT, f"{method}, seed {s.seed}"
+
+
+@given(scenes(distorted=True))
+def test_every_start_that_reaches_the_truth_is_exact(s):
+    # Refinement from the absolute pose, from V-P4L and from the truth itself lands on the truth.
+    obs_result = vlcpose.solve(s.pixels, s.camera, s.luminaire, method="absolute")
+    paper = vlcpose.solve(s.pixels, s.camera, s.luminaire, method="vp4l")
+    for start in (obs_result.pose, paper.pose, s.poses):
+        starts = (start.rotation[:, None].copy(), start.position[:, None].copy())
+        rotation, position, *_ = ml.maximum_likelihood(starts, s.pixels, s.camera, s.luminaire.vertices_world, 1.0, 1e-6)
+        ok = np.isfinite(position).all(axis=1)
+        assert np.linalg.norm(position - s.poses.position, axis=1)[ok].max(initial=0) < EXACT, f"seed {s.seed}"
+
+
+def _scene_arrays(s, i):
+    return (np.ascontiguousarray(s.poses.rotation[i]), np.ascontiguousarray(s.poses.position[i]),
+            s.luminaire.vertices_world, np.ascontiguousarray(s.pixels[i]))
+
+
+@given(scenes(distorted=True, count=1))
+def test_jacobian_matches_finite_differences(s):
+    rotation, position, world, pixels = _scene_arrays(s, 0)
+    c = s.camera
+    jacobian, residual = np.empty((8, 6)), np.empty(8)
+    ml.evaluate(rotation, position, world, pixels, c.fx, c.fy, c.cx, c.cy, c.coefficients, c.dist is not None,
+                jacobian, residual)
+    numeric = np.empty((8, 6))
+    h = 1e-6
+    for k in range(6):
+        results = []
+        for sign in (1, -1):
+            delta = np.zeros(6)
+            delta[k] = sign * h
+            r = rot.from_rotvec(delta[:3]) @ rotation
+            out = np.empty(8)
+            ml.evaluate(r, position + delta[3:], world, pixels, c.fx, c.fy, c.cx, c.cy, c.coefficients,
+                        c.dist is not None, np.empty((8, 6)), out)
+            results.append(out)
+        numeric[:, k] = (results[0] - results[1]) / (2 * h)
+    scale = np.abs(jacobian).max()
+    np.testing.assert_allclose(jacobian, numeric, atol=1e-6 * scale)
+
+
+def test_distortion_jacobian_matches_finite_differences():
+    from vlcpose.camera import distort, distort_jacobian
+
+    d = np.array([-0.25, 0.08, 0.001, -0.002, 0.01, 0.02, -0.01, 0.005, 0.001, -0.001, 0.002, 0.0005])
+    for x, y in ((0.1, -0.2), (0.35, 0.25), (-0.3, 0.05)):
+        analytic = np.array(distort_jacobian(x, y, d)).reshape(2, 2)
+        h = 1e-7
+        dx = (np.array(distort(x + h, y, d)) - np.array(distort(x - h, y, d))) / (2 * h)
+        dy = (np.array(distort(x, y + h, d)) - np.array(distort(x, y - h, d))) / (2 * h)
+        np.testing.assert_allclose(analytic, np.column_stack((dx, dy)), atol=1e-7)
+
+
+def test_the_mirror_pose_behind_the_camera_is_rejected():
+    # For a planar target the pose turned by a half turn H about the plane's normal and moved to
+    # t' = C + H (C - t) sees every vertex at -P^c: behind the camera, with identical ratios
+    # x/z, y/z, so the same pixels. A refinement that ignored cheirality could end there.
+    s = random_scenes(50, seed=31)
+    n = s.luminaire.order_normal
+    half_turn = 2 * np.outer(n, n) - np.eye(3)
+    centre = s.luminaire.center
+    mirror_rotation = half_turn @ s.poses.rotation
+    mirror_position = centre + (centre - s.poses.position) @ half_turn.T
+    mirror = vlcpose.Pose(mirror_rotation, mirror_position)
+    vertices = np.broadcast_to(s.luminaire.vertices_world, (50, 4, 3))
+    np.testing.assert_allclose(mirror.world_to_camera(vertices), -s.poses.world_to_camera(vertices), atol=1e-12)
+    starts = (mirror_rotation[:, None].copy(), mirror_position[:, None].copy())
+    _, position, _, _, _, codes = ml.maximum_likelihood(starts, s.pixels, s.camera, s.luminaire.vertices_world, 1.0, 1e-6)
+    assert np.all(codes == vlcpose.status.DEGENERATE) and np.isnan(position).all()
+    # Among the real starts the solution in front wins.
+    result = vlcpose.solve(s.pixels, s.camera, s.luminaire)
+    assert result.ok.all() and position_error(result, s).max() < EXACT
+
+
+def test_ml_reaches_the_cramer_rao_bound_and_its_covariance_matches_the_scatter():
+    lum = table2_luminaire(0.4, 20.0)
+    s = random_scenes(4000, luminaire=lum, seed=32)
+    sigma = 2.0 / np.sqrt(20)
+    pixels = observe(s.pixels, sigma, 1, seed=33)
+    result = vlcpose.solve(pixels, s.camera, lum, sigma_px=sigma)
+    bound = vlcpose.crlb(s.camera, lum, s.poses, sigma)
+    error = position_error(result, s)
+    ratio = np.sqrt(np.mean(error[result.ok] ** 2) / np.mean(position_rms(bound[result.ok]) ** 2))
+    # 4000 scenes: the RMS ratio's sampling error is about 2 %.
+    assert 0.93 < ratio < 1.07, f"RMS / CRLB = {ratio:.3f} (seed 32)"
+    assert result.ok.mean() > 0.99
+
+
+def test_covariance_matches_monte_carlo_scatter_of_one_scene():
+    lum = table2_luminaire(0.4, 10.0)
+    s = random_scenes(1, luminaire=lum, seed=34)
+    sigma, runs = 0.5, 4000
+    pixels = observe(np.repeat(s.pixels, runs, axis=0), sigma, 1, seed=35)
+    result = vlcpose.solve(pixels, s.camera, lum, sigma_px=sigma)
+    truth = s.poses[0]
+    omega = rot.to_rotvec(result.pose.rotation @ truth.rotation.T)
+    deviation = np.column_stack((omega, result.pose.position - truth.position))
+    scatter = np.cov(deviation.T)
+    predicted = result.covariance.mean(axis=0)
+    # Variances agree within sampling error (about 2.2 % for 4000 runs; 10 % allowed).
+    np.testing.assert_allclose(np.diag(scatter), np.diag(predicted), rtol=0.10)
+    bound = vlcpose.crlb(s.camera, lum, truth, sigma)
+    np.testing.assert_allclose(np.diag(predicted), np.diag(bound), rtol=0.02)
+
+
+def test_ambiguous_scene_carries_both_poses():
+    # A small, distant, nearly fronto-parallel luminaire: the planar two-fold ambiguity is real.
+    lum = vlcpose.Luminaire.rectangle(0.2, 0.2, (2.5, 2.5, 3.0))
+    s = random_scenes(400, luminaire=lum, seed=36, height_range=(0.0, 0.3))
+    pixels = observe(s.pixels, 2.0, 1, seed=37)
+    result = vlcpose.solve(pixels, s.camera, lum, sigma_px=2.0)
+    ambiguous = result.status == "ambiguous"
+    assert ambiguous.any()
+    assert not result.ok[ambiguous].any()
+    assert np.isfinite(result.alternative.position[ambiguous]).all()
+    gap = np.linalg.norm(result.alternative.position - result.pose.position, axis=1)
+    assert np.all(gap[ambiguous] > 1e-3)
+
+
+def test_sigma_px_is_checked():
+    s = random_scenes(2, seed=38)
+    with pytest.raises(vlcpose.VlcposeError, match="sigma_px"):
+        vlcpose.solve(s.pixels, s.camera, s.luminaire, sigma_px=0.0)
+
+
+def test_crlb_checks_its_arguments():
+    s = random_scenes(2, seed=39)
+    with pytest.raises(vlcpose.PoseError):
+        vlcpose.crlb(s.camera, s.luminaire, "pose", 1.0)
+    with pytest.raises(vlcpose.VlcposeError, match="sigma_px"):
+        vlcpose.crlb(s.camera, s.luminaire, s.poses, -1.0)
+    assert vlcpose.crlb(s.camera, s.luminaire, s.poses[0], 1.0).shape == (6, 6)
