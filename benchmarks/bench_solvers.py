@@ -19,6 +19,13 @@ import numpy as np  # noqa: E402
 import vlcpose  # noqa: E402
 from vlcpose.sim import observe, random_scenes, table2_luminaire  # noqa: E402
 
+try:
+    import poselib
+except ImportError:  # the bench extra installs it; without it the PoseLib rows are left out
+    poselib = None
+
+SIGMA_PX = 2.0 / np.sqrt(20)
+
 
 def _median_seconds(run, repeats: int) -> float:
     times = []
@@ -46,6 +53,35 @@ def _opencv_per_call(pixels, camera, luminaire, flag, calls: int, repeats: int):
     return seconds, np.array(positions)
 
 
+def _poselib_per_call(pixels, camera, luminaire, calls: int, repeats: int):
+    cam = {"model": "PINHOLE", "width": camera.width, "height": camera.height,
+           "params": [camera.fx, camera.fy, camera.cx, camera.cy]}
+    world = np.ascontiguousarray(luminaire.vertices_world)
+    image_points = [np.ascontiguousarray(p) for p in pixels[:calls]]
+    options = {"max_reproj_error": 1e3, "min_iterations": 4, "max_iterations": 4}
+
+    def run():
+        for p in image_points:
+            poselib.estimate_absolute_pose(p, world, cam, options)
+
+    seconds = _median_seconds(run, repeats) / calls
+    positions = []
+    for p in image_points:
+        pose, _ = poselib.estimate_absolute_pose(p, world, cam, options)
+        positions.append(-np.asarray(pose.R).T @ np.asarray(pose.t))
+    return seconds, np.array(positions)
+
+
+def _single_call(pixels, camera, luminaire, method, options, calls: int, repeats: int) -> float:
+    image_points = list(pixels[:calls])
+
+    def run():
+        for p in image_points:
+            vlcpose.solve(p, camera, luminaire, method=method, **options)
+
+    return _median_seconds(run, repeats) / calls
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--batch", type=int, default=100_000)
@@ -56,6 +92,8 @@ def main():
 
     cases = [("level (tilt 0)", table2_luminaire(0.4, 0.0)), ("tilted 20 deg", table2_luminaire(0.4, 20.0))]
     runs = [
+        ("ml", {"sigma_px": SIGMA_PX}, None),
+        ("absolute", {}, None),
         ("vp4l-basic", {}, 0),
         ("vp4l-dh", {"camera_height": None}, 1),
         ("vp4l-dh", {}, 1),
@@ -83,13 +121,19 @@ def main():
             error = 100 * np.nanmean(np.linalg.norm(result.pose.position - truth, axis=1))
             ours_per_pose[name] = seconds / args.batch
             print(f"{label:16s} {name:28s} {args.batch / seconds:12,.0f} {1e6 * seconds / args.batch:9.3f} {error:12.2f}")
-        for flag_name, flag in (("SOLVEPNP_IPPE", cv2.SOLVEPNP_IPPE), ("SOLVEPNP_SQPNP", cv2.SOLVEPNP_SQPNP)):
-            per_call, positions = _opencv_per_call(pixels, scenes.camera, luminaire, flag, args.opencv_calls, args.repeats)
+        peers = [("OpenCV " + name, _opencv_per_call(pixels, scenes.camera, luminaire, flag, args.opencv_calls, args.repeats))
+                 for name, flag in (("SOLVEPNP_IPPE", cv2.SOLVEPNP_IPPE), ("SOLVEPNP_SQPNP", cv2.SOLVEPNP_SQPNP))]
+        if poselib is not None:
+            peers.append(("PoseLib 2.0.5", _poselib_per_call(pixels, scenes.camera, luminaire, args.opencv_calls, args.repeats)))
+        for peer, (per_call, positions) in peers:
             error = 100 * np.nanmean(np.linalg.norm(positions - truth[: len(positions)], axis=1))
-            print(f"{label:16s} {'OpenCV ' + flag_name:28s} {1 / per_call:12,.0f} {1e6 * per_call:9.3f} {error:12.2f}"
+            print(f"{label:16s} {peer:28s} {1 / per_call:12,.0f} {1e6 * per_call:9.3f} {error:12.2f}"
                   f"   (per call, {args.opencv_calls} calls)")
             for name, ours in ours_per_pose.items():
-                print(f"{'':16s}   speed-up of {name} over {flag_name}: {per_call / ours:8.1f}x")
+                print(f"{'':16s}   speed-up of {name} over {peer}: {per_call / ours:8.1f}x")
+        for method, options in (("ml", {"sigma_px": SIGMA_PX}), ("vp4l", {})):
+            single = _single_call(pixels, scenes.camera, luminaire, method, options, args.opencv_calls, args.repeats)
+            print(f"{label:16s} {method + ' single (4, 2) calls':28s} {1 / single:12,.0f} {1e6 * single:9.3f}")
     print("E_P: mean position error against the truth on the same noisy points (OpenCV gets the"
           " correspondences, as V-P4L gets them from VLC). IPPE fails on the level luminaire: its"
           " object points share z = 3 m with the plane's normal facing -z in the camera, a case"

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -89,10 +90,12 @@ class Camera:
         """OpenCV's camera matrix K, (3, 3)."""
         return np.array([[self.fx, 0.0, self.cx], [0.0, self.fy, self.cy], [0.0, 0.0, 1.0]])
 
-    @property
+    @cached_property
     def coefficients(self) -> np.ndarray:
         """The 12 OpenCV distortion coefficients, zero-padded (all zero for an ideal pinhole)."""
-        return np.zeros(12) if self.dist is None else np.array(self.dist)
+        coefficients = np.zeros(12) if self.dist is None else np.array(self.dist)
+        coefficients.setflags(write=False)
+        return coefficients
 
     def project(self, points_camera) -> np.ndarray:
         """Pixels of camera-frame points.

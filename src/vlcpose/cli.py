@@ -30,9 +30,11 @@ def demo(args) -> int:
           f" {args.tilt:g} deg about Y; pixel noise {args.sigma:g} px averaged over {args.images} images (seed {args.seed})")
     print(f"image points p1..p4 (px): {np.array2string(pixels, precision=2, separator=', ').replace(chr(10), '')}")
     print(f"{'truth':26s} {_format_pose(truth)}")
-    runs = [(name, {}) for name in SOLVERS] + [("vp4l-dh", {"camera_height": truth.position[2]})]
+    sigma_px = max(args.sigma, 1e-3) / np.sqrt(args.images)
+    runs = [(name, {"sigma_px": sigma_px} if name == "ml" else {}) for name in SOLVERS]
+    runs.append(("vp4l-dh", {"camera_height": truth.position[2]}))
     for name, options in runs:
-        label = name + (" (height known)" if options else "")
+        label = name + (" (height known)" if "camera_height" in options else "")
         result = solve(pixels, scenes.camera, luminaire, method=name, **options)
         error_cm = 100 * np.linalg.norm(result.pose.position - truth.position)
         angle = np.degrees(rotation.angle_between(result.pose.rotation, truth.rotation))
@@ -52,6 +54,8 @@ def simulate(args) -> int:
     print(f"{'method':24s} {'E_P mean':>9s} {'median':>8s} {'p95':>8s}  {'E_O mean phi/theta/psi (deg)':>29s}  {'ok':>6s}")
     for name in args.method:
         options = {"camera_height": scenes.poses.position[:, 2]} if args.known_height else {}
+        if name == "ml":
+            options["sigma_px"] = max(args.sigma, 1e-3) / np.sqrt(args.images)
         result = solve(pixels, scenes.camera, luminaire, method=name, **options)
         error = 100 * np.linalg.norm(result.pose.position - scenes.poses.position, axis=1)
         euler = np.degrees(orientation_errors(result.pose, scenes.poses))
@@ -75,7 +79,7 @@ def _parser() -> argparse.ArgumentParser:
     p.set_defaults(run=demo)
 
     p = commands.add_parser("simulate", help="Monte Carlo accuracy on the paper's Table II scenes")
-    p.add_argument("--method", nargs="+", default=["vp4l"], choices=sorted(SOLVERS))
+    p.add_argument("--method", nargs="+", default=["ml", "vp4l"], choices=sorted(SOLVERS))
     p.add_argument("--runs", type=int, default=1000)
     p.add_argument("--tilt", type=float, default=0.0, help="degrees")
     p.add_argument("--tilt-axis", type=float, nargs=3, default=(0.0, 1.0, 0.0))

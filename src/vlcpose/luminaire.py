@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -78,20 +79,22 @@ class Luminaire:
         tilt = rot.from_rotvec(axis / axis_norm * np.radians(float(tilt_deg)))
         return cls(center + half @ tilt.T, tolerance)
 
-    @property
+    @cached_property
     def area(self) -> float:
         """Area S of the quadrilateral, m^2: half the norm of the cross product of its diagonals."""
         v = self.vertices_world
         return 0.5 * float(np.linalg.norm(np.cross(v[2] - v[0], v[3] - v[1])))
 
-    @property
+    @cached_property
     def order_normal(self) -> np.ndarray:
         """Unit normal by the right-hand rule of the order P1 -> P2 -> P3, (3,)."""
         v = self.vertices_world
         n = np.cross(v[2] - v[0], v[3] - v[1])
-        return n / np.linalg.norm(n)
+        n = n / np.linalg.norm(n)
+        n.setflags(write=False)
+        return n
 
-    @property
+    @cached_property
     def normal(self) -> np.ndarray:
         """Unit normal n_LED^w, (3,), on the +Z side as the paper's (0, 0, 1) for a level luminaire.
 
@@ -100,11 +103,11 @@ class Luminaire:
         n = self.order_normal
         return -n if n[2] < 0 else n
 
-    @property
+    @cached_property
     def center(self) -> np.ndarray:
         return self.vertices_world.mean(axis=0)
 
-    @property
+    @cached_property
     def is_level(self) -> bool:
         """All four vertices at one height within `tolerance` (Algorithm 1, line 11)."""
         z = self.vertices_world[:, 2]

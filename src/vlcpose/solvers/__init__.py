@@ -116,12 +116,7 @@ def maximum_likelihood(
     """
     sigma_px = positive_scalar(sigma_px, "sigma_px")
     paper = vp4l_algorithm(observation, luminaire, camera_height=camera_height, room_height=room_height, steps=steps)
-    first = absolute_orientation.absolute(observation.frame, luminaire)
-    second = absolute_orientation.mirror(observation.frame, luminaire)
-    starts = (
-        np.stack((first[0], second[0], paper.rotation), axis=1),
-        np.stack((first[1], second[1], paper.position), axis=1),
-    )
+    starts = absolute_orientation.starts(observation.frame, luminaire, paper.rotation, paper.position)
     rotation, position, alt_rotation, alt_position, covariance, codes = ml.maximum_likelihood(
         starts, observation.points, observation.camera, luminaire.vertices_world, sigma_px, TEST_PROBABILITY
     )

@@ -127,7 +127,9 @@ def _absolute_batch(normal, vertices, chirality, reason, order_normal_world, ver
 def absolute(frame, luminaire: Luminaire):
     """Section III's camera-frame luminaire plus absolute orientation: (rotation (N, 3, 3), position (N, 3), status)."""
     n = frame.reason.shape[0]
-    rotation, position = np.full((n, 3, 3), np.nan), np.full((n, 3), np.nan)
+    rotation, position = np.empty((n, 3, 3)), np.empty((n, 3))
+    rotation.fill(np.nan)
+    position.fill(np.nan)
     _absolute_batch(
         frame.normal_camera, frame.vertices_camera, frame.chirality, frame.reason,
         luminaire.order_normal, luminaire.vertices_world, rotation, position,
@@ -136,21 +138,30 @@ def absolute(frame, luminaire: Luminaire):
 
 
 @njit(cache=True)
-def _mirror_batch(normal, vertices, chirality, reason, order_normal_world, vertices_world, rotation, position):
+def _starts_batch(normal, vertices, chirality, reason, order_normal_world, vertices_world,
+                  paper_rotation, paper_position, rotation, position):
     turned = np.empty((4, 3))
     for n in range(normal.shape[0]):
+        rotation[n, 2] = paper_rotation[n]
+        position[n, 2] = paper_position[n]
         if reason[n] != REASON_NONE:
+            rotation[n, :2] = np.nan
+            position[n, :2] = np.nan
             continue
+        absolute_orientation(scale(row(normal, n), chirality[n]), vertices[n], order_normal_world, vertices_world,
+                             rotation[n, 0], position[n, 0])
         mirrored = mirror_branch(row(normal, n), vertices[n], turned)
-        absolute_orientation(scale(mirrored, chirality[n]), turned, order_normal_world, vertices_world, rotation[n], position[n])
+        absolute_orientation(scale(mirrored, chirality[n]), turned, order_normal_world, vertices_world,
+                             rotation[n, 1], position[n, 1])
 
 
-def mirror(frame, luminaire: Luminaire):
-    """The absolute-orientation pose of the other planar branch (see `mirror_branch`), (N, 3, 3), (N, 3)."""
+def starts(frame, luminaire: Luminaire, paper_rotation, paper_position):
+    """The three starts of the maximum-likelihood refinement: the absolute-orientation pose, its
+    mirror branch, and the paper's pose. Returns rotations (N, 3, 3, 3) and positions (N, 3, 3)."""
     n = frame.reason.shape[0]
-    rotation, position = np.full((n, 3, 3), np.nan), np.full((n, 3), np.nan)
-    _mirror_batch(
-        frame.normal_camera, frame.vertices_camera, frame.chirality, frame.reason,
-        luminaire.order_normal, luminaire.vertices_world, rotation, position,
+    rotation, position = np.empty((n, 3, 3, 3)), np.empty((n, 3, 3))
+    _starts_batch(
+        frame.normal_camera, frame.vertices_camera, frame.chirality, frame.reason, luminaire.order_normal,
+        luminaire.vertices_world, paper_rotation, paper_position, rotation, position,
     )
     return rotation, position

@@ -270,6 +270,9 @@ def _ml_batch(start_rotation, start_position, vertices_world, points, fx, fy, cx
             centre[k] += 0.25 * vertices_world[i, k]
     limit = quantile * sigma * sigma
     for n in range(start_rotation.shape[0]):
+        rotation[n], position[n] = np.nan, np.nan
+        alternative_rotation[n], alternative_position[n] = np.nan, np.nan
+        covariance[n] = np.nan
         count = 0
         for s in range(starts):
             if not _finite_pose(start_rotation[n, s], start_position[n, s]):
@@ -335,9 +338,9 @@ def maximum_likelihood(starts, points, camera, vertices_world, sigma_px: float, 
     """
     start_rotation, start_position = starts
     n = points.shape[0]
-    rotation, position = np.full((n, 3, 3), np.nan), np.full((n, 3), np.nan)
-    alternative_rotation, alternative_position = np.full((n, 3, 3), np.nan), np.full((n, 3), np.nan)
-    covariance = np.full((n, 6, 6), np.nan)
+    rotation, position = np.empty((n, 3, 3)), np.empty((n, 3))
+    alternative_rotation, alternative_position = np.empty((n, 3, 3)), np.empty((n, 3))
+    covariance = np.empty((n, 6, 6))
     codes = np.empty(n, dtype=np.int8)
     _ml_batch(
         np.ascontiguousarray(start_rotation), np.ascontiguousarray(start_position), vertices_world,

@@ -114,7 +114,11 @@ def _basic_batch(normal, vertices, chirality, reason, vertices_world, up, height
 
 
 def _outputs(n: int):
-    return np.full((n, 3, 3), np.nan), np.full((n, 3), np.nan)
+    """NaN rotation (n, 3, 3) and position (n, 3): what a scene the kernels skip keeps."""
+    rotation, position = np.empty((n, 3, 3)), np.empty((n, 3))
+    rotation.fill(np.nan)
+    position.fill(np.nan)
+    return rotation, position
 
 
 def _heights(camera_height, n: int) -> np.ndarray:
