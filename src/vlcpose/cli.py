@@ -66,6 +66,15 @@ def simulate(args) -> int:
     return 0
 
 
+def reproduce_command(args) -> int:
+    """The paper's figures as PNG, CSV and Markdown."""
+    from .reproduce import reproduce
+
+    for path in reproduce(args.figures, runs=args.runs, seed=args.seed, out=args.out):
+        print(path)
+    return 0
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="vlcpose", description="Camera pose from one VLC luminaire (V-P4L).")
     commands = parser.add_subparsers(dest="command", required=True)
@@ -90,6 +99,15 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--known-height", action="store_true", help="give the solvers the true camera height (2D)")
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(run=simulate)
+
+    from .reproduce import ALL
+
+    p = commands.add_parser("reproduce", help="regenerate the paper's Figs. 3-8 and 10 (plot, CSV, table)")
+    p.add_argument("figures", nargs="+", choices=list(ALL) + ["all"])
+    p.add_argument("--runs", type=int, default=1000, help="Monte Carlo runs per point (default 1000)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", default="results", help="output folder (default results/)")
+    p.set_defaults(run=reproduce_command)
     return parser
 
 
