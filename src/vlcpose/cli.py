@@ -70,7 +70,8 @@ def reproduce_command(args) -> int:
     """The paper's figures as PNG, CSV and Markdown."""
     from .reproduce import reproduce
 
-    for path in reproduce(args.figures, runs=args.runs, seed=args.seed, out=args.out):
+    scene_options = {"height_range": tuple(args.height_range), "aim_offset_deg": args.aim_offset}
+    for path in reproduce(args.figures, runs=args.runs, seed=args.seed, out=args.out, scene_options=scene_options):
         print(path)
     return 0
 
@@ -107,6 +108,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--runs", type=int, default=1000, help="Monte Carlo runs per point (default 1000)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default="results", help="output folder (default results/)")
+    p.add_argument("--height-range", type=float, nargs=2, default=(0.0, 2.0),
+                   help="receiver heights, metres (default 0 2; the paper does not state them)")
+    p.add_argument("--aim-offset", type=float, default=10.0,
+                   help="largest angle between the optical axis and the luminaire, degrees (default 10)")
     p.set_defaults(run=reproduce_command)
     return parser
 

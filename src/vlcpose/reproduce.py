@@ -57,10 +57,11 @@ def _pose_point(result, scenes) -> Point:
     return _summary(error, orientation_errors(result.pose, scenes.poses), len(scenes))
 
 
-def simulate_point(width, tilt, sigma_px, runs, seed, occluded=False, baselines=True) -> dict[str, Point]:
-    """Every curve at one condition of Table II."""
+def simulate_point(width, tilt, sigma_px, runs, seed, occluded=False, baselines=True, scene_options=None) -> dict[str, Point]:
+    """Every curve at one condition of Table II. scene_options: keywords of
+    `vlcpose.sim.random_scenes` (the receiver rule: height_range, aim_offset_deg, margin_px)."""
     luminaire = table2_luminaire(width, tilt)
-    scenes = random_scenes(runs, luminaire=luminaire, seed=seed)
+    scenes = random_scenes(runs, luminaire=luminaire, seed=seed, **(scene_options or {}))
     height = scenes.poses.position[:, 2]
     if occluded:
         points, lines = occluded_observation(scenes, sigma_px, IMAGES, seed + 1)
@@ -152,14 +153,16 @@ class _Progress:
             sys.stderr.flush()
 
 
-def simulate_series(names, runs: int, seed: int, progress: _Progress | None = None) -> dict[str, list[Point]]:
+def simulate_series(names, runs: int, seed: int, progress: _Progress | None = None,
+                    scene_options=None) -> dict[str, list[Point]]:
     """Every curve of the named series at each of its x values: {"series:curve": [Point per x]}."""
     out: dict[str, list[Point]] = {}
     for series_index, name in enumerate(names):
         make, xs, baselines = _SERIES[name]
         for i, x in enumerate(xs):
             point_seed = seed + 100_000 * (list(_SERIES).index(name) + 1) + 1000 * i
-            for curve, point in simulate_point(runs=runs, seed=point_seed, baselines=baselines, **make(x)).items():
+            point = simulate_point(runs=runs, seed=point_seed, baselines=baselines, scene_options=scene_options, **make(x))
+            for curve, point in point.items():
                 out.setdefault(f"{name}:{curve}", []).append(point)
             if progress:
                 progress.step(f"{name} {x:g}")
@@ -280,14 +283,15 @@ def write_experiment(data, out: Path):
     plt.close(fig)
 
 
-def reproduce(names, runs: int = 1000, seed: int = 0, out: str | Path = "results") -> list[Path]:
-    """Write the named figures (or "all") to `out`; returns the files written."""
+def reproduce(names, runs: int = 1000, seed: int = 0, out: str | Path = "results", scene_options=None) -> list[Path]:
+    """Write the named figures (or "all") to `out`; returns the files written. scene_options:
+    the receiver rule's keywords for the Table II figures (see `simulate_point`)."""
     names = list(ALL) if "all" in names else list(dict.fromkeys(names))
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     series = sorted({s for n in names if n in FIGURES for s in FIGURES[n].cases}, key=list(_SERIES).index)
     progress = _Progress(sum(len(_SERIES[s][1]) for s in series) + ("fig10" in names))
-    data = simulate_series(series, runs, seed, progress)
+    data = simulate_series(series, runs, seed, progress, scene_options)
     written = []
     for name in names:
         if name == "fig10":
