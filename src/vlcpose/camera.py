@@ -58,7 +58,7 @@ class Camera:
             finite(coefficients, "dist")
             padded = np.zeros(12)
             padded[: coefficients.size] = coefficients
-            object.__setattr__(self, "dist", None if not padded.any() else tuple(padded))
+            object.__setattr__(self, "dist", None if not padded.any() else tuple(float(v) for v in padded))
 
     @classmethod
     def from_matrix(cls, K, size, dist=None) -> Camera:

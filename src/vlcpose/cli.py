@@ -21,6 +21,13 @@ def _format_pose(pose) -> str:
 
 
 def demo(args) -> int:
+    """The bundled default capture, the paper's experiment: rendered, located, compared with the truth."""
+    from .demo import run_demo
+
+    return run_demo(seed=args.seed, out=args.out)
+
+
+def solvers_demo(args) -> int:
     """One Table II scene with a tilted luminaire, solved by every method."""
     luminaire = table2_luminaire(width=args.width, tilt_deg=args.tilt)
     scenes = random_scenes(1, luminaire=luminaire, seed=args.seed)
@@ -40,6 +47,46 @@ def demo(args) -> int:
         angle = np.degrees(rotation.angle_between(result.pose.rotation, truth.rotation))
         print(f"{label:26s} {_format_pose(result.pose)}   error {error_cm:6.2f} cm {angle:5.2f} deg"
               f"   reproj {result.reprojection_rms:6.2f} px   status {result.status}")
+    return 0
+
+
+def render_command(args) -> int:
+    """A synthetic capture of a bundled scene, to .npz, a PNG folder or a video."""
+    from .demo import default_capture
+    from .io import save_capture
+
+    capture = default_capture(seed=args.seed, seconds=args.seconds, mode=args.mode, roi=not args.full_frames)
+    save_capture(capture, args.out)
+    print(f"wrote {capture.frames.shape[0]} frames of {capture.frames.shape[2]} x {capture.frames.shape[1]} px to"
+          f" {args.out} (chip rate {capture.chip_rate:g}/s)")
+    return 0
+
+
+def locate_command(args) -> int:
+    """Poses from a capture file."""
+    from .io import load_camera, load_capture, write_poses
+    from .locate import locate
+
+    capture = load_capture(args.input, fps=args.fps)
+    camera = load_camera(args.camera) if args.camera else None
+    total = capture.frames.shape[0]
+
+    def progress(done, total):
+        if total >= 2000:
+            print(f"\rgeometry: {done}/{total} frames", end="", file=sys.stderr, flush=True)
+
+    options = {"sigma_px": args.sigma_px} if args.method == "ml" else {}
+    located = locate(capture, camera, method=args.method, chip_rate=args.chip_rate, progress=progress, **options)
+    if total >= 2000:
+        print(file=sys.stderr)
+    ok = located.result.ok
+    print(f"luminaire {located.luminaire_id} decoded from {len(located.packets)} VLC frame(s):"
+          f" {np.round(located.luminaire.vertices_world, 3).tolist()} m")
+    print(f"{located.frame_indices.size} poses, {int(ok.sum())} ok; last: {_format_pose(located.result.pose[-1])}"
+          f" status {located.result.status[-1]}")
+    if args.out:
+        write_poses(located, args.out)
+        print(f"wrote {args.out}")
     return 0
 
 
@@ -80,13 +127,36 @@ def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="vlcpose", description="Camera pose from one VLC luminaire (V-P4L).")
     commands = parser.add_subparsers(dest="command", required=True)
 
-    p = commands.add_parser("demo", help="simulate one scene and solve it with every method")
+    p = commands.add_parser("demo", help="render the paper's experiment, locate the camera, compare with the truth")
+    p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--out", default="results/demo_scene.png", help="picture of the scene (default results/demo_scene.png)")
+    p.set_defaults(run=demo)
+
+    p = commands.add_parser("render", help="render a synthetic capture (.npz, PNG folder or video)")
+    p.add_argument("--out", required=True, help="capture.npz, a folder name, or video.avi")
+    p.add_argument("--mode", choices=("leds", "panel"), default="leds")
+    p.add_argument("--seconds", type=float, default=1.6)
+    p.add_argument("--full-frames", action="store_true", help="full frames at 165 fps instead of a 1920 x 60 ROI at 1500 fps")
+    p.add_argument("--seed", type=int, default=1)
+    p.set_defaults(run=render_command)
+
+    p = commands.add_parser("locate", help="poses from a capture: .npz, a folder of images or a video")
+    p.add_argument("input")
+    p.add_argument("--camera", help="camera file: JSON/YAML with fx, fy, cx, cy, width, height, dist, or OpenCV's calibration output")
+    p.add_argument("--chip-rate", type=float, help="VLC chips per second (default: the capture's)")
+    p.add_argument("--fps", type=float, help="frame rate of a folder of images (or to override a video's)")
+    p.add_argument("--method", default="ml", choices=sorted(SOLVERS))
+    p.add_argument("--sigma-px", type=float, default=0.1, help="corner noise for ml, pixels (default 0.1)")
+    p.add_argument("--out", help="poses.csv or poses.json")
+    p.set_defaults(run=locate_command)
+
+    p = commands.add_parser("solvers-demo", help="simulate one scene and solve it with every method")
     p.add_argument("--tilt", type=float, default=20.0, help="luminaire tilt about Y, degrees (default 20)")
     p.add_argument("--width", type=float, default=0.4, help="luminaire width, metres (default 0.4)")
     p.add_argument("--sigma", type=float, default=2.0, help="pixel noise per image (default 2)")
     p.add_argument("--images", type=int, default=20, help="images averaged (default 20)")
     p.add_argument("--seed", type=int, default=7)
-    p.set_defaults(run=demo)
+    p.set_defaults(run=solvers_demo)
 
     p = commands.add_parser("simulate", help="Monte Carlo accuracy on the paper's Table II scenes")
     p.add_argument("--method", nargs="+", default=["ml", "vp4l"], choices=sorted(SOLVERS))

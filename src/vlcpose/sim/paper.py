@@ -18,6 +18,7 @@ EXPERIMENT_POINTS = np.array([(x, y) for x in (5, 25, 45) for y in (5, 25, 45)])
 EXPERIMENT_HEIGHT = 0.27
 EXPERIMENT_TILT_DEG = 10.0
 EXPERIMENT_RECEIVER_TILT_DEG = 10.0
+EXPERIMENT_MARGIN_PX = 10
 # Pixel noise of an LED centroid on the Table III camera, and the survey error of the LED
 # coordinates (docs/reproduction.md).
 EXPERIMENT_SIGMA_PX = 0.5
@@ -72,7 +73,8 @@ def experiment_luminaire(tilted: bool) -> Luminaire:
 def experiment_scenes(tilted: bool, repeats: int, seed: int) -> Scenes:
     """The nine receiver points of Fig. 10 at 27 cm, each `repeats` times, with random tilts:
     the optical axis up (+Z^w) turned by up to EXPERIMENT_RECEIVER_TILT_DEG in a uniform
-    direction, and a uniform yaw; a tilt that loses an LED from the image is drawn again."""
+    direction, and a uniform yaw; a tilt that puts an LED within EXPERIMENT_MARGIN_PX of the
+    image border is drawn again."""
     rng = np.random.default_rng(seed)
     camera = table3_camera()
     luminaire = experiment_luminaire(tilted)
@@ -91,7 +93,9 @@ def experiment_scenes(tilted: bool, repeats: int, seed: int) -> Scenes:
         rotation[pending] = _align_batch(np.array([0.0, 0.0, 1.0]), axis) @ rot.rot_z(rng.uniform(-np.pi, np.pi, m))
         poses = Pose(rotation[pending], position[pending])
         pixels = camera.project(poses.world_to_camera(np.broadcast_to(luminaire.vertices_world, (m, 4, 3))))
-        inside = np.all((pixels >= 0) & (pixels <= (camera.width - 1, camera.height - 1)), axis=(1, 2))
+        margin = EXPERIMENT_MARGIN_PX
+        inside = np.all((pixels >= margin) & (pixels <= (camera.width - 1 - margin, camera.height - 1 - margin)),
+                        axis=(1, 2))
         pending = pending[~inside]
     poses = Pose(rotation, position)
     vertices = poses.world_to_camera(np.broadcast_to(luminaire.vertices_world, (n, 4, 3)))

@@ -13,16 +13,9 @@ from __future__ import annotations
 import numpy as np
 
 
-def stream(chips: np.ndarray, chip_rate: float, sample_rate: float, duration: float, seed: int,
-           snr_db: float = 20.0, clock_error: float = 0.0, exposure: float | None = None,
-           drop_rate: float = 0.0, drift: float = 0.0, amplitude: float = 1.0, ambient: float = 2.0):
-    """(samples (M,), sample_times (M,), start_time of the chip sequence) for `duration` seconds."""
-    rng = np.random.default_rng(seed)
-    rate = chip_rate * (1.0 + clock_error)
-    exposure = 0.5 / sample_rate if exposure is None else exposure
-    start = -rng.uniform(0.0, chips.size / rate)  # the transmitter's phase
-    times = np.arange(int(duration * sample_rate)) / sample_rate + rng.uniform(0.0, 1.0 / sample_rate)
-    # Integrate the chip waveform over [t, t + exposure) exactly: cumulative on-time.
+def on_fraction(chips: np.ndarray, rate: float, start: float, times: np.ndarray, exposure: float) -> np.ndarray:
+    """Share of [t, t + exposure) the LED is on, for a chip sequence repeated from `start` at
+    `rate` chips/s: the exposure integral of the on-off waveform, exact."""
     period = chips.size / rate
     cumulative = np.concatenate(([0.0], np.cumsum(chips))) / rate
 
@@ -32,7 +25,19 @@ def stream(chips: np.ndarray, chip_rate: float, sample_rate: float, duration: fl
         within = phase - index / rate
         return cycles * cumulative[-1] + cumulative[index] + chips[index] * within
 
-    light = amplitude * (on_time(times + exposure) - on_time(times)) / exposure
+    return (on_time(times + exposure) - on_time(times)) / exposure
+
+
+def stream(chips: np.ndarray, chip_rate: float, sample_rate: float, duration: float, seed: int,
+           snr_db: float = 20.0, clock_error: float = 0.0, exposure: float | None = None,
+           drop_rate: float = 0.0, drift: float = 0.0, amplitude: float = 1.0, ambient: float = 2.0):
+    """(samples (M,), sample_times (M,), start_time of the chip sequence) for `duration` seconds."""
+    rng = np.random.default_rng(seed)
+    rate = chip_rate * (1.0 + clock_error)
+    exposure = 0.5 / sample_rate if exposure is None else exposure
+    start = -rng.uniform(0.0, chips.size / rate)  # the transmitter's phase
+    times = np.arange(int(duration * sample_rate)) / sample_rate + rng.uniform(0.0, 1.0 / sample_rate)
+    light = amplitude * on_fraction(chips, rate, start, times, exposure)
     base = ambient * (1.0 + drift * np.sin(2 * np.pi * times / 7.3 + rng.uniform(0, 2 * np.pi)))
     sigma = amplitude / 2.0 / np.sqrt(10 ** (snr_db / 10.0))
     samples = base + light + rng.normal(0.0, sigma, times.size)

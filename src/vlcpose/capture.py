@@ -1,0 +1,103 @@
+"""A capture: camera frames with their times, and what is known of how they were taken.
+
+Saved as an `.npz` with the arrays below and the camera and ground truth as JSON text.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .camera import Camera
+from .errors import VlcposeError
+from .luminaire import Luminaire
+from .pose import Pose
+
+
+class CaptureError(VlcposeError):
+    """A capture or capture file that cannot be used: missing, unreadable or inconsistent."""
+
+
+@dataclass(frozen=True, eq=False)
+class Capture:
+    """frames: (T, H, W) uint8 or uint16 images; times: (T,) seconds, increasing.
+
+    key_frame: a full frame (H_full, W_full) when `frames` are a region of interest, with
+    `roi_origin` = (row, col) of the region in the full frame; the geometry is measured on the
+    key frame and the VLC stream on the region. camera, chip_rate, truth (per-frame `Pose`) and
+    luminaire are what the renderer knew; a real capture may lack them.
+    """
+
+    frames: np.ndarray
+    times: np.ndarray
+    camera: Camera | None = None
+    chip_rate: float | None = None
+    key_frame: np.ndarray | None = None
+    roi_origin: tuple[int, int] | None = None
+    truth: Pose | None = None
+    luminaire: Luminaire | None = None
+
+    def __post_init__(self):
+        frames = np.asarray(self.frames)
+        times = np.asarray(self.times, dtype=float)
+        if frames.ndim != 3 or frames.shape[0] == 0:
+            raise CaptureError(f"frames must have shape (T, H, W) with T >= 1, got {frames.shape}")
+        if times.shape != frames.shape[:1] or not np.all(np.isfinite(times)):
+            raise CaptureError(f"times must be {frames.shape[0]} finite seconds, got shape {times.shape}")
+        if times.size > 1 and not np.all(np.diff(times) > 0):
+            raise CaptureError("times must be strictly increasing")
+        if (self.key_frame is None) != (self.roi_origin is None):
+            raise CaptureError("a region-of-interest capture needs both key_frame and roi_origin")
+        object.__setattr__(self, "frames", frames)
+        object.__setattr__(self, "times", times)
+
+    def save(self, path) -> None:
+        meta = {
+            "camera": None if self.camera is None else _camera_dict(self.camera),
+            "chip_rate": self.chip_rate,
+            "roi_origin": None if self.roi_origin is None else list(map(int, self.roi_origin)),
+            "luminaire": None if self.luminaire is None else self.luminaire.vertices_world.tolist(),
+        }
+        arrays = {"frames": self.frames, "times": self.times, "meta": np.array(json.dumps(meta))}
+        if self.key_frame is not None:
+            arrays["key_frame"] = self.key_frame
+        if self.truth is not None:
+            arrays["truth_rotation"] = self.truth.rotation
+            arrays["truth_position"] = self.truth.position
+        np.savez_compressed(path, **arrays)
+
+    @classmethod
+    def load(cls, path) -> Capture:
+        path = Path(path)
+        if not path.is_file():
+            raise CaptureError(f"capture file {str(path)!r} does not exist")
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                meta = json.loads(str(data["meta"]))
+                frames, times = data["frames"], data["times"]
+                key = data["key_frame"] if "key_frame" in data else None
+                truth = (Pose(data["truth_rotation"], data["truth_position"])
+                         if "truth_rotation" in data else None)
+        except (OSError, ValueError, KeyError, EOFError) as exc:
+            raise CaptureError(f"{str(path)!r} is not a vlcpose capture: {exc}") from exc
+        camera = None if meta.get("camera") is None else camera_from_dict(meta["camera"])
+        luminaire = None if meta.get("luminaire") is None else Luminaire(np.array(meta["luminaire"]))
+        origin = None if meta.get("roi_origin") is None else tuple(meta["roi_origin"])
+        return cls(frames, times, camera, meta.get("chip_rate"), key, origin, truth, luminaire)
+
+
+def _camera_dict(camera: Camera) -> dict:
+    return {"fx": camera.fx, "fy": camera.fy, "cx": camera.cx, "cy": camera.cy, "width": camera.width,
+            "height": camera.height, "dist": None if camera.dist is None else list(camera.dist)}
+
+
+def camera_from_dict(values: dict) -> Camera:
+    """A Camera from {fx, fy, cx, cy, width, height, dist}; a missing field is named."""
+    missing = [k for k in ("fx", "fy", "cx", "cy", "width", "height") if k not in values]
+    if missing:
+        raise CaptureError(f"camera description lacks {', '.join(missing)}")
+    return Camera(values["fx"], values["fy"], values["cx"], values["cy"], values["width"], values["height"],
+                  values.get("dist"))
