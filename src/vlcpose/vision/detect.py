@@ -64,7 +64,8 @@ def detect_leds(image, count: int = 4) -> np.ndarray:
     found, labels, stats, centres = cv2.connectedComponentsWithStats(mask, connectivity=8)
     if found - 1 < count:
         raise DetectionError(f"image: found {found - 1} bright blobs, expected {count} LEDs")
-    flux = np.bincount(labels.ravel(), weights=gray.ravel(), minlength=found)[1:] - background * stats[1:, cv2.CC_STAT_AREA]
+    lit = mask.astype(bool)
+    flux = np.bincount(labels[lit], weights=gray[lit], minlength=found)[1:] - background * stats[1:, cv2.CC_STAT_AREA]
     chosen = 1 + np.argsort(-flux)[:count]
     return np.array([_centroid(gray, centres[k], background) for k in chosen])
 
