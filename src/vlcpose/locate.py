@@ -17,6 +17,7 @@ import numpy as np
 
 from .camera import Camera
 from .capture import Capture, CaptureError
+from .errors import VlcposeError
 from .luminaire import Luminaire
 from .solving import PoseResult, solve
 from .vision.detect import DetectionError, detect_leds, detect_luminaire
@@ -173,17 +174,18 @@ def locate(capture: Capture, camera: Camera | None = None, method: str = "ml", c
 
 def _direction(vertices, lines, hidden, transmitter, camera, luminaire, method, options) -> bool:
     """Which way round the image cycle P2 follows P1: the correspondence whose pose is ok and on
-    the luminaire's lit side (the mirrored one is never, docs/robustness of issue 7 aside)."""
+    the luminaire's lit side. The other direction is a mirrored correspondence, whose pose is
+    never ok for a rectangle that is not a square (tests/test_vp4l.py); for a square the lit side
+    decides. Returns True for the reversed direction."""
     scores = []
     for reverse in (False, True):
         order = _cyclic(transmitter, reverse)
         points = np.where(hidden[order][:, None], np.nan, vertices[order])
         try:
             result = solve(points, camera, luminaire, method=method, edge_lines=_lines_for(order, lines), **options)
-        except DetectionError:
-            raise
-        except Exception:  # noqa: BLE001 - a degenerate direction simply loses
-            scores.append((0, 0, np.inf))
+        except VlcposeError:
+            # A direction whose points admit no pose loses to the other.
+            scores.append((0, 0, -np.inf))
             continue
         lit = float(np.dot(result.pose.position - luminaire.center, luminaire.normal)) < 0
         scores.append((int(result.ok), int(lit), -result.reprojection_rms))
