@@ -1,3 +1,5 @@
+import os
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, settings
@@ -13,7 +15,10 @@ settings.register_profile(
     print_blob=True,
     suppress_health_check=[HealthCheck.too_slow],
 )
-settings.load_profile("vlcpose")
+# CI runs the same examples every time (a failure there is reproducible from its log); a
+# developer's run explores new ones.
+settings.register_profile("ci", parent=settings.get_profile("vlcpose"), derandomize=True)
+settings.load_profile("ci" if os.environ.get("CI") else "vlcpose")
 
 
 @st.composite

@@ -6,6 +6,8 @@ Saved as an `.npz` with the arrays below and the camera and ground truth as JSON
 from __future__ import annotations
 
 import json
+import zipfile
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -81,8 +83,10 @@ class Capture:
                 key = data["key_frame"] if "key_frame" in data else None
                 truth = (Pose(data["truth_rotation"], data["truth_position"])
                          if "truth_rotation" in data else None)
-        except (OSError, ValueError, KeyError, EOFError) as exc:
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
             raise CaptureError(f"{str(path)!r} is not a vlcpose capture: {exc}") from exc
+        if not isinstance(meta, dict):
+            raise CaptureError(f"{str(path)!r} is not a vlcpose capture: its metadata is not an object")
         camera = None if meta.get("camera") is None else camera_from_dict(meta["camera"])
         luminaire = None if meta.get("luminaire") is None else Luminaire(np.array(meta["luminaire"]))
         origin = None if meta.get("roi_origin") is None else tuple(meta["roi_origin"])

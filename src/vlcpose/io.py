@@ -118,12 +118,16 @@ def load_camera(path) -> Camera:
         return _from_opencv_fields(values, path)
     try:
         storage = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ | cv2.FILE_STORAGE_FORMAT_AUTO)
-    except cv2.error as exc:
+    except (cv2.error, SystemError) as exc:  # OpenCV's parser reports some malformed files as SystemError
         raise CaptureError(f"camera file {str(path)!r} cannot be parsed as YAML/JSON/XML: {exc}") from exc
     if not storage.isOpened():
         raise CaptureError(f"camera file {str(path)!r} cannot be parsed as YAML/JSON/XML")
-    values = {key: _node_value(storage.getNode(key)) for key in storage.root().keys()}
-    storage.release()
+    try:
+        values = {key: _node_value(storage.getNode(key)) for key in storage.root().keys()}
+    except (cv2.error, SystemError, UnicodeDecodeError) as exc:
+        raise CaptureError(f"camera file {str(path)!r} cannot be parsed as YAML/JSON/XML: {exc}") from exc
+    finally:
+        storage.release()
     if "fx" in values:
         return _camera(values, path)
     return _from_opencv_fields(values, path)

@@ -6,12 +6,17 @@ from ._checks import as_float_array
 from .errors import NonFiniteError, OcclusionError, ShapeError
 
 # Edge lines are given as l12, l23, l34, l41; vertex k (0-based) lies on lines k-1 and k.
+# Larger pixel coordinates are no camera's: they would only overflow the arithmetic.
+MAX_PIXEL = 1e9
 _ADJACENT_LINES = ((3, 0), (0, 1), (1, 2), (2, 3))
 
 
 def hidden_mask(points: np.ndarray) -> np.ndarray:
     """(N, 4) bools: which vertices are hidden (a NaN row). Raises on a partial NaN or infinity."""
-    if np.isfinite(points).all():
+    finite = np.isfinite(points)
+    if np.any(np.abs(points[finite]) > MAX_PIXEL):
+        raise NonFiniteError(f"points must be pixel coordinates within +-{MAX_PIXEL:g}")
+    if finite.all():
         return np.zeros(points.shape[:2], dtype=bool)
     nan = np.isnan(points)
     if np.any(nan.any(axis=-1) & ~nan.all(axis=-1)):

@@ -36,12 +36,12 @@ class LuminaireDetection:
 
 def _gray(image, name="image") -> np.ndarray:
     array = as_float_array(image, name)
+    if array.ndim not in (2, 3) or min(array.shape[:2]) < 8:
+        raise DetectionError(f"{name} must be a 2-D (or colour) image of at least 8 x 8 pixels, got shape {array.shape}")
+    if not np.all(np.isfinite(array)) or np.abs(array).max() > 1e30:
+        raise DetectionError(f"{name} must hold finite pixel values (below 1e30)")
     if array.ndim == 3:
         array = array.mean(axis=2)
-    if array.ndim != 2 or min(array.shape) < 8:
-        raise DetectionError(f"{name} must be a 2-D image of at least 8 x 8 pixels, got shape {array.shape}")
-    if not np.all(np.isfinite(array)):
-        raise DetectionError(f"{name} must be finite")
     return np.ascontiguousarray(array, dtype=np.float32)
 
 

@@ -38,8 +38,8 @@ def _check_stream(samples, sample_times, chip_rate):
     t = as_float_array(sample_times, "sample_times")
     if x.ndim != 1 or t.shape != x.shape:
         raise VlcError(f"samples and sample_times must be 1-D of one length, got {x.shape} and {t.shape}")
-    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(t))):
-        raise VlcError("samples and sample_times must be finite")
+    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(t))) or x.size and np.abs(x).max() > 1e30:
+        raise VlcError("samples and sample_times must be finite (samples below 1e30)")
     if x.size > 1 and not np.all(np.diff(t) > 0):
         raise VlcError("sample_times must be strictly increasing")
     return x, t, positive_scalar(chip_rate, "chip_rate")
@@ -154,8 +154,9 @@ def find_transmitter(tracks) -> int:
     to its level.
     """
     series = [as_float_array(track, f"tracks[{k}]") for k, track in enumerate(tracks)]
-    if not series or any(s.ndim != 1 or s.size < 8 or not np.all(np.isfinite(s)) for s in series):
-        raise VlcError("tracks must be one or more finite 1-D brightness series of at least 8 frames")
+    if not series or any(s.ndim != 1 or s.size < 8 or not np.all(np.isfinite(s)) or np.abs(s).max() > 1e30
+                         for s in series):
+        raise VlcError("tracks must be one or more finite 1-D brightness series (below 1e30) of at least 8 frames")
     score = np.array([np.std(np.diff(s)) / max(np.median(np.abs(s)), 1e-12) for s in series])
     order = np.argsort(-score)
     if len(series) > 1 and not score[order[0]] >= 3.0 * score[order[1]]:
