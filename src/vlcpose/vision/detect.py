@@ -17,6 +17,8 @@ _EDGE_SAMPLES = 60
 _PROFILE_HALF = 4.0
 _HIDDEN_PX = 3.0
 _SPOT_RADIUS = 4
+_POOL = 4
+_BOX_MARGIN = 12
 
 
 class DetectionError(VlcposeError):
@@ -35,14 +37,18 @@ class LuminaireDetection:
 
 
 def _gray(image, name="image") -> np.ndarray:
-    array = as_float_array(image, name)
+    """The image as a 2-D array; integer images keep their type (no full-frame copy), float
+    images must be finite and below 1e30; colour is averaged."""
+    array = np.asarray(image)
+    if array.dtype.kind not in "uif" or array.dtype.kind == "f" and array.dtype.itemsize > 8:
+        array = as_float_array(image, name)
     if array.ndim not in (2, 3) or min(array.shape[:2]) < 8:
         raise DetectionError(f"{name} must be a 2-D (or colour) image of at least 8 x 8 pixels, got shape {array.shape}")
-    if not np.all(np.isfinite(array)) or np.abs(array).max() > 1e30:
+    if array.dtype.kind == "f" and (not np.all(np.isfinite(array)) or np.abs(array).max() > 1e30):
         raise DetectionError(f"{name} must hold finite pixel values (below 1e30)")
     if array.ndim == 3:
-        array = array.mean(axis=2)
-    return np.ascontiguousarray(array, dtype=np.float32)
+        array = array.mean(axis=2, dtype=np.float32)
+    return array
 
 
 def _levels(gray: np.ndarray):
@@ -50,40 +56,56 @@ def _levels(gray: np.ndarray):
     return float(np.median(gray[::4, ::4])), float(gray.max())
 
 
+def _pooled(gray: np.ndarray) -> np.ndarray:
+    """The maximum over each 4 x 4 block: small bright features survive, at a sixteenth of the pixels."""
+    # A 4 x 4 dilation sampled every 4th pixel: OpenCV's dilation is far faster than NumPy's
+    # reduction over strided axes. Block (i, j) covers rows 4i-1 .. 4i+2 (the anchor is centred).
+    source = gray if gray.dtype in (np.uint8, np.uint16, np.float32) else gray.astype(np.float32)
+    return cv2.dilate(source, np.ones((_POOL, _POOL), np.uint8))[::_POOL, ::_POOL]
+
+
 def detect_leds(image, count: int = 4) -> np.ndarray:
     """Intensity-weighted sub-pixel centroids (count, 2) of the `count` brightest compact blobs.
 
-    Each centroid weighs the pixels of a window around the blob by their level above the
-    background (the image's median). Raises DetectionError when fewer blobs are found.
+    Blobs are found on the 4 x 4 block maxima of the image; each centroid then weighs the
+    full-resolution pixels of a window around the blob by their level above the background (the
+    image's median), re-centring the window until it settles. Raises DetectionError when fewer
+    blobs are found.
     """
     gray = _gray(image)
     background, bright = _levels(gray)
     if bright - background <= 0:
         raise DetectionError("image: no LED brighter than the background")
-    mask = (gray > background + 0.3 * (bright - background)).astype(np.uint8)
+    pooled = _pooled(gray)
+    mask = (pooled > background + 0.3 * (bright - background)).astype(np.uint8)
     found, labels, stats, centres = cv2.connectedComponentsWithStats(mask, connectivity=8)
     if found - 1 < count:
         raise DetectionError(f"image: found {found - 1} bright blobs, expected {count} LEDs")
     lit = mask.astype(bool)
-    flux = np.bincount(labels[lit], weights=gray[lit], minlength=found)[1:] - background * stats[1:, cv2.CC_STAT_AREA]
+    flux = np.bincount(labels[lit], weights=pooled[lit].astype(float), minlength=found)[1:]
     chosen = 1 + np.argsort(-flux)[:count]
-    return np.array([_centroid(gray, centres[k], background) for k in chosen])
+    return np.array([_centroid(gray, centres[k] * _POOL, background) for k in chosen])
 
 
 def _centroid(gray: np.ndarray, start: np.ndarray, background: float) -> np.ndarray:
-    """Intensity-weighted centroid over a window of radius _SPOT_RADIUS px, re-centred twice;
-    the background is subtracted, not clipped, so that noise does not pull the centroid."""
+    """Intensity-weighted centroid over a window of radius _SPOT_RADIUS px, re-centred until it
+    moves less than 0.01 px; the background is subtracted, not clipped, so that noise does not
+    pull the centroid."""
     centre = np.asarray(start, float)
-    for _ in range(3):
+    for _ in range(8):
         c, r = int(round(centre[0])), int(round(centre[1]))
         r0, r1 = max(0, r - _SPOT_RADIUS), min(gray.shape[0], r + _SPOT_RADIUS + 1)
         c0, c1 = max(0, c - _SPOT_RADIUS), min(gray.shape[1], c + _SPOT_RADIUS + 1)
-        patch = gray[r0:r1, c0:c1] - background
+        patch = gray[r0:r1, c0:c1].astype(np.float64) - background
         total = patch.sum()
         if not total > 0:
             raise DetectionError("image: an LED blob has no flux above the background")
-        centre = np.array([(patch.sum(axis=0) * np.arange(c0, c1)).sum() / total,
-                           (patch.sum(axis=1) * np.arange(r0, r1)).sum() / total])
+        moved = np.array([(patch.sum(axis=0) * np.arange(c0, c1)).sum() / total,
+                          (patch.sum(axis=1) * np.arange(r0, r1)).sum() / total])
+        settled = np.abs(moved - centre).max() < 0.01 and (int(round(moved[0])), int(round(moved[1]))) == (c, r)
+        centre = moved
+        if settled:
+            break
     return centre
 
 
@@ -130,8 +152,18 @@ def detect_luminaire(image) -> LuminaireDetection:
     if bright - background <= 0:
         raise DetectionError("image: nothing brighter than the background")
     threshold = background + 0.5 * (bright - background)
-    mask = (gray > threshold).astype(np.uint8)
-    contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    # Locate the region on the 4 x 4 block maxima, then outline it at full resolution inside its box.
+    coarse = (_pooled(gray) > threshold).astype(np.uint8)
+    contours, _ = cv2.findContours(coarse, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+    if not contours:
+        raise DetectionError("image: no luminaire found")
+    x, y, w, h = cv2.boundingRect(max(contours, key=cv2.contourArea))
+    r0, c0 = max(0, _POOL * y - _POOL), max(0, _POOL * x - _POOL)
+    r1, c1 = min(gray.shape[0], _POOL * (y + h) + _POOL), min(gray.shape[1], _POOL * (x + w) + _POOL)
+    mask = np.zeros(gray.shape, np.uint8)
+    mask[r0:r1, c0:c1] = gray[r0:r1, c0:c1] > threshold
+    contours, _ = cv2.findContours(mask[r0:r1, c0:c1], cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE,
+                                   offset=(c0, r0))
     if not contours:
         raise DetectionError("image: no luminaire found")
     contour = max(contours, key=cv2.contourArea)
@@ -142,9 +174,16 @@ def detect_luminaire(image) -> LuminaireDetection:
         raise DetectionError("image: the bright region is not a quadrilateral")
     sides = np.linalg.norm(np.roll(polygon, -1, axis=0) - polygon, axis=1)
     keep = np.sort(np.argsort(-sides)[:4])
-    inside = float(np.median(gray[::2, ::2][mask[::2, ::2] > 0]))
-    lines = np.array([_refine_edge(gray, polygon[i], polygon[(i + 1) % polygon.shape[0]], inside, background)
-                      for i in keep])
+    inside = float(np.median(gray[r0:r1:2, c0:c1:2][mask[r0:r1:2, c0:c1:2] > 0]))
+    # Sub-pixel work on a float copy of the luminaire's bounding box only.
+    x, y, w, h = cv2.boundingRect(contour)
+    r0, c0 = max(0, y - _BOX_MARGIN), max(0, x - _BOX_MARGIN)
+    box = gray[r0: y + h + _BOX_MARGIN, c0: x + w + _BOX_MARGIN].astype(np.float32)
+    offset = np.array([c0, r0], float)
+    lines = np.array([_refine_edge(box, polygon[i] - offset, polygon[(i + 1) % polygon.shape[0]] - offset, inside,
+                                   background) for i in keep])
+    # Back to full-image coordinates: a u + b v + c = 0 with u = u' + c0, v = v' + r0.
+    lines[:, 2] -= lines[:, 0] * offset[0] + lines[:, 1] * offset[1]
     corners = []
     for k in range(4):
         meet = np.cross(lines[k - 1], lines[k])
