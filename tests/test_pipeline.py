@@ -67,12 +67,18 @@ def _full_frames(luminaire, poses, mode, seconds=2.1, occluder=None, seed=23):
     return render(SMALL, luminaire, poses, times, encode(luminaire, 9), 400.0, mode=mode, occluder=occluder, seed=seed)
 
 
-def test_full_frame_point_leds_static():
+def test_full_frame_point_leds_static_and_through_a_video(tmp_path):
     lum = vlcpose.Luminaire.rectangle(0.5, 0.4, (2.5, 2.5, 3.0))
     truth = _below(lum)
-    located = locate(_full_frames(lum, truth, "leds"), sigma_px=0.05)
+    capture = _full_frames(lum, truth, "leds")
+    located = locate(capture, sigma_px=0.05)
     assert located.luminaire_id == 9 and located.mode == "leds"
     assert np.linalg.norm(located.result.pose.position - truth.position, axis=1).max() < 0.01
+    save_capture(capture, tmp_path / "capture.avi")
+    video = load_capture(tmp_path / "capture.avi")
+    assert video.frames.shape == capture.frames.shape
+    from_video = locate(video, SMALL, chip_rate=400.0, sigma_px=0.05)
+    assert np.linalg.norm(from_video.result.pose.position - truth.position, axis=1).max() < 0.01
 
 
 def test_full_frame_panel_moving():

@@ -52,8 +52,8 @@ def _gray(image, name="image") -> np.ndarray:
 
 
 def _levels(gray: np.ndarray):
-    """(background, bright) levels: the median of a 4 x 4 subsample, and the maximum."""
-    return float(np.median(gray[::4, ::4])), float(gray.max())
+    """(background, bright) levels: the median of an 8 x 8 subsample, and the maximum."""
+    return float(np.median(gray[::8, ::8])), float(gray.max())
 
 
 def _pooled(gray: np.ndarray) -> np.ndarray:
@@ -153,17 +153,16 @@ def detect_luminaire(image) -> LuminaireDetection:
         raise DetectionError("image: nothing brighter than the background")
     threshold = background + 0.5 * (bright - background)
     # Locate the region on the 4 x 4 block maxima, then outline it at full resolution inside its box.
-    coarse = (_pooled(gray) > threshold).astype(np.uint8)
+    # A panel is large: plain subsampling finds it (point LEDs need the block maxima instead).
+    coarse = (gray[::_POOL, ::_POOL] > threshold).astype(np.uint8)
     contours, _ = cv2.findContours(coarse, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
     if not contours:
         raise DetectionError("image: no luminaire found")
     x, y, w, h = cv2.boundingRect(max(contours, key=cv2.contourArea))
-    r0, c0 = max(0, _POOL * y - _POOL), max(0, _POOL * x - _POOL)
-    r1, c1 = min(gray.shape[0], _POOL * (y + h) + _POOL), min(gray.shape[1], _POOL * (x + w) + _POOL)
-    mask = np.zeros(gray.shape, np.uint8)
-    mask[r0:r1, c0:c1] = gray[r0:r1, c0:c1] > threshold
-    contours, _ = cv2.findContours(mask[r0:r1, c0:c1], cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE,
-                                   offset=(c0, r0))
+    r0, c0 = max(0, _POOL * (y - 1)), max(0, _POOL * (x - 1))
+    r1, c1 = min(gray.shape[0], _POOL * (y + h + 1)), min(gray.shape[1], _POOL * (x + w + 1))
+    region_mask = (gray[r0:r1, c0:c1] > threshold).astype(np.uint8)
+    contours, _ = cv2.findContours(region_mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE, offset=(c0, r0))
     if not contours:
         raise DetectionError("image: no luminaire found")
     contour = max(contours, key=cv2.contourArea)
@@ -174,7 +173,7 @@ def detect_luminaire(image) -> LuminaireDetection:
         raise DetectionError("image: the bright region is not a quadrilateral")
     sides = np.linalg.norm(np.roll(polygon, -1, axis=0) - polygon, axis=1)
     keep = np.sort(np.argsort(-sides)[:4])
-    inside = float(np.median(gray[r0:r1:2, c0:c1:2][mask[r0:r1:2, c0:c1:2] > 0]))
+    inside = float(np.median(gray[r0:r1:4, c0:c1:4][region_mask[::4, ::4] > 0]))
     # Sub-pixel work on a float copy of the luminaire's bounding box only.
     x, y, w, h = cv2.boundingRect(contour)
     r0, c0 = max(0, y - _BOX_MARGIN), max(0, x - _BOX_MARGIN)
