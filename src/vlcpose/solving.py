@@ -137,7 +137,7 @@ def solve(
         catches the height search of eqs. (34)-(36) settling in a wrong basin).
     options: the method's keywords: sigma_px (pixels; ml), camera_height (scalar or (N,),
         metres; ml, vp4l, vp4l-basic, vp4l-dh), room_height (metres) and steps (metres, coarse to
-        fine; ml, vp4l, vp4l-dh).
+        fine; vp4l, vp4l-dh).
 
     For one scene, points that admit no pose raise `DegenerateGeometryError`; in a batch such a
     scene gets a NaN pose and status "degenerate". Any pose the solver doubts has `.ok` false.

@@ -104,19 +104,28 @@ def absolute(observation: Observation, luminaire: Luminaire) -> Estimate:
 
 def maximum_likelihood(
     observation: Observation, luminaire: Luminaire, *, sigma_px=DEFAULT_SIGMA_PX, camera_height=None,
-    room_height=None, steps=DEFAULT_STEPS,
 ) -> Estimate:
     """The maximum-likelihood pose: Levenberg-Marquardt on the reprojection error, started from
-    the absolute-orientation pose, its mirror branch and V-P4L (Algorithm 1, with the options
-    given), keeping only poses with every vertex in front of the camera.
+    the absolute-orientation pose, its mirror branch and V-P4L, keeping only poses with every
+    vertex in front of the camera.
+
+    The V-P4L start is Algorithm 1 with `camera_height` when it is given or the luminaire is
+    level; for a tilted luminaire of unknown height it is V-P4L-DH's 2D localisation (Section
+    V-A) at the absolute-orientation pose's height, since the K-step search of Section V-B would
+    cost more than the whole refinement and lands in the same basin.
 
     sigma_px: the pixel noise's standard deviation, for the covariance and the chi-square tests
     (status "ambiguous" when a second minimum is as plausible, "inconsistent" when the best is
-    not plausible). camera_height, room_height, steps: passed to the V-P4L start.
+    not plausible).
     """
     sigma_px = positive_scalar(sigma_px, "sigma_px")
-    paper = vp4l_algorithm(observation, luminaire, camera_height=camera_height, room_height=room_height, steps=steps)
-    starts = absolute_orientation.starts(observation.frame, luminaire, paper.rotation, paper.position)
+    first_rotation, first_position, _ = absolute_orientation.absolute(observation.frame, luminaire)
+    if camera_height is not None or luminaire.is_level:
+        paper = vp4l_algorithm(observation, luminaire, camera_height=camera_height)
+    else:
+        paper = vp4l.dh_plan(observation.frame, luminaire, first_position[:, 2])
+    starts = absolute_orientation.starts(observation.frame, luminaire, (first_rotation, first_position),
+                                         (paper.rotation, paper.position))
     rotation, position, alt_rotation, alt_position, covariance, codes = ml.maximum_likelihood(
         starts, observation.points, observation.camera, luminaire.vertices_world, sigma_px, TEST_PROBABILITY
     )

@@ -138,30 +138,28 @@ def absolute(frame, luminaire: Luminaire):
 
 
 @njit(cache=True)
-def _starts_batch(normal, vertices, chirality, reason, order_normal_world, vertices_world,
-                  paper_rotation, paper_position, rotation, position):
+def _mirror_starts(normal, vertices, chirality, reason, order_normal_world, vertices_world, rotation, position):
     turned = np.empty((4, 3))
     for n in range(normal.shape[0]):
-        rotation[n, 2] = paper_rotation[n]
-        position[n, 2] = paper_position[n]
         if reason[n] != REASON_NONE:
-            rotation[n, :2] = np.nan
-            position[n, :2] = np.nan
+            rotation[n] = np.nan
+            position[n] = np.nan
             continue
-        absolute_orientation(scale(row(normal, n), chirality[n]), vertices[n], order_normal_world, vertices_world,
-                             rotation[n, 0], position[n, 0])
         mirrored = mirror_branch(row(normal, n), vertices[n], turned)
         absolute_orientation(scale(mirrored, chirality[n]), turned, order_normal_world, vertices_world,
-                             rotation[n, 1], position[n, 1])
+                             rotation[n], position[n])
 
 
-def starts(frame, luminaire: Luminaire, paper_rotation, paper_position):
-    """The three starts of the maximum-likelihood refinement: the absolute-orientation pose, its
-    mirror branch, and the paper's pose. Returns rotations (N, 3, 3, 3) and positions (N, 3, 3)."""
+def starts(frame, luminaire: Luminaire, absolute_pose, paper_pose):
+    """The three starts of the maximum-likelihood refinement: the absolute-orientation pose
+    (rotation, position) given, its mirror branch, and the paper's pose given. Returns rotations
+    (N, 3, 3, 3) and positions (N, 3, 3)."""
     n = frame.reason.shape[0]
     rotation, position = np.empty((n, 3, 3, 3)), np.empty((n, 3, 3))
-    _starts_batch(
-        frame.normal_camera, frame.vertices_camera, frame.chirality, frame.reason, luminaire.order_normal,
-        luminaire.vertices_world, paper_rotation, paper_position, rotation, position,
-    )
+    rotation[:, 0], position[:, 0] = absolute_pose
+    rotation[:, 2], position[:, 2] = paper_pose
+    mirror_rotation, mirror_position = np.empty((n, 3, 3)), np.empty((n, 3))
+    _mirror_starts(frame.normal_camera, frame.vertices_camera, frame.chirality, frame.reason, luminaire.order_normal,
+                   luminaire.vertices_world, mirror_rotation, mirror_position)
+    rotation[:, 1], position[:, 1] = mirror_rotation, mirror_position
     return rotation, position
