@@ -143,24 +143,20 @@ def _oracle(points, scenes, sigma):
     return rotation, position, (time.perf_counter() - start) / len(points)
 
 
-def _row(name, rotations, positions, seconds, scenes, bound_position, bound_rotation, ok=None):
+def _row(name, rotations, positions, seconds, scenes, scene_bound, bound_position, bound_rotation, ok=None):
     error = np.linalg.norm(positions - scenes.poses.position, axis=1)
     angle = rot.angle_between(rotations, scenes.poses.rotation)
     failed = ~np.isfinite(error)
     error = np.where(failed, np.inf, error)
     angle = np.where(np.isfinite(angle), angle, np.pi)
     kept = np.ones(len(error), bool) if ok is None else ok
-    gross = (error > 5 * position_rms_per_scene(bound_position)) & (error > 0.05)
+    gross = (error > 5 * scene_bound) & (error > 0.05)
     rms_position = np.sqrt(np.mean(np.minimum(error[kept], 1e3) ** 2))
     rms_rotation = np.sqrt(np.mean(angle[kept] ** 2))
     flagged = "" if ok is None else f"{1 - ok.mean():7.2%}"
     print(f"    {name:18s} {rms_position / bound_position:8.3f} {rms_rotation / bound_rotation:8.3f}"
           f" {100 * np.median(error[kept]):8.2f} {100 * np.percentile(error[kept], 95):8.2f}"
           f" {int(np.sum(gross & kept)):6d} {flagged:>8s} {1e6 * seconds:9.2f}")
-
-
-def position_rms_per_scene(bound):
-    return bound
 
 
 def main():
@@ -184,11 +180,8 @@ def main():
               f" {'gross':>6s} {'flagged':>8s} {'us/pose':>9s}")
 
         def row(name, rotations, positions, seconds, ok=None):
-            _row(name, rotations, positions, seconds, scenes, bound_position, bound_rotation, ok)
-            return None
+            _row(name, rotations, positions, seconds, scenes, scene_position_bound, bound_position, bound_rotation, ok)
 
-        global position_rms_per_scene
-        position_rms_per_scene = lambda _bound: scene_position_bound  # noqa: E731
         row("oracle (truth start)", *_oracle(points, scenes, sigma))
         for method in ("ml", "absolute", "vp4l"):
             rotations, positions, seconds, ok = _ours(points, scenes, method, sigma)

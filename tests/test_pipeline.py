@@ -9,12 +9,12 @@ import pytest
 import vlcpose
 from vlcpose.capture import Capture, CaptureError
 from vlcpose.cli import main
-from vlcpose.io import load_camera, load_capture, save_capture, write_poses
+from vlcpose.io import load_camera, load_capture, save_capture
 from vlcpose.locate import locate
 from vlcpose.sim import look_at
 from vlcpose.sim.paper import experiment_luminaire, experiment_scenes
 from vlcpose.sim.render import render
-from vlcpose.vision import DetectionError, detect_leds, detect_luminaire
+from vlcpose.vision import detect_leds, detect_luminaire
 from vlcpose.vlc import encode
 
 SMALL = vlcpose.Camera(420.0, 420.0, 239.5, 179.5, 480, 360)

@@ -8,7 +8,8 @@ import vlcpose
 from vlcpose.cli import main
 from vlcpose.reproduce import experiment, simulate_point
 from vlcpose.sim import random_scenes
-from vlcpose.sim.paper import experiment_scenes, fit_line, occluded_observation
+from vlcpose.lines import fit_line
+from vlcpose.sim.paper import experiment_scenes, occluded_observation
 
 
 def test_points_at_fixed_seeds_match_the_paper_within_bands():

@@ -9,7 +9,7 @@ import numpy as np
 
 from . import rotation
 from .errors import VlcposeError
-from .sim import observe, orientation_errors, random_scenes, table2_camera, table2_luminaire
+from .sim import observe, orientation_errors, random_scenes, table2_luminaire
 from .solvers import SOLVERS
 from .solving import solve
 

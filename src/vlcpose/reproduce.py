@@ -157,7 +157,7 @@ def simulate_series(names, runs: int, seed: int, progress: _Progress | None = No
                     scene_options=None) -> dict[str, list[Point]]:
     """Every curve of the named series at each of its x values: {"series:curve": [Point per x]}."""
     out: dict[str, list[Point]] = {}
-    for series_index, name in enumerate(names):
+    for name in names:
         make, xs, baselines = _SERIES[name]
         for i, x in enumerate(xs):
             point_seed = seed + 100_000 * (list(_SERIES).index(name) + 1) + 1000 * i

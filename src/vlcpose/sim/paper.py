@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .. import rotation as rot
+from ..lines import fit_line
 from ..luminaire import Luminaire
 from ..pose import Pose
 from .scenes import Scenes, table3_camera
@@ -48,16 +49,6 @@ def occluded_observation(scenes: Scenes, sigma_px: float, images: int, seed: int
         samples = (samples + rng.normal(0.0, sigma_px, samples.shape)).transpose(1, 0, 2, 3).reshape(n, -1, 2)
         lines[:, line] = fit_line(samples)
     return points, lines
-
-
-def fit_line(samples: np.ndarray) -> np.ndarray:
-    """Total-least-squares lines (N, 3), (a, b, c) with a^2 + b^2 = 1, through points (N, K, 2)."""
-    centre = samples.mean(axis=1)
-    offset = samples - centre[:, None]
-    scatter = np.einsum("nki,nkj->nij", offset, offset)
-    _, vectors = np.linalg.eigh(scatter)
-    normal = vectors[:, :, 0]
-    return np.column_stack((normal, -np.einsum("nk,nk->n", normal, centre)))
 
 
 def experiment_luminaire(tilted: bool) -> Luminaire:

@@ -11,7 +11,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import status
 from .._checks import as_float_array, positive_scalar
 from ..camera import Camera
 from ..errors import OptionError

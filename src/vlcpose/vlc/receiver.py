@@ -12,7 +12,7 @@ import numpy as np
 
 from .._checks import as_float_array, positive_scalar
 from ..luminaire import Luminaire
-from .frame import FRAME_BITS, FRAME_CHIPS, SFD, VlcError, crc_ok, parse
+from .frame import FRAME_CHIPS, SFD, VlcError, crc_ok, parse
 from .manchester import soft_bits
 
 MAX_CLOCK_ERROR = 0.025
