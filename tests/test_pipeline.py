@@ -194,3 +194,13 @@ def test_locate_command_writes_poses(tmp_path, capsys):
     assert abs(poses["poses"][-1]["x"] - truth.position[0]) < 0.01
     assert len((tmp_path / "poses.csv").read_text().splitlines()) == len(poses["poses"]) + 1
     assert "decoded" in capsys.readouterr().out
+
+
+def test_render_command_writes_npz_and_png_folder(tmp_path, capsys):
+    assert main(["render", "--out", str(tmp_path / "c.npz"), "--seconds", "0.1"]) == 0
+    capture = load_capture(tmp_path / "c.npz")
+    assert capture.frames.shape == (150, 60, 1920) and capture.key_frame.shape == (1200, 1920)
+    assert capture.camera == vlcpose.sim.table3_camera() and capture.chip_rate == 600.0
+    assert main(["render", "--out", str(tmp_path / "frames"), "--seconds", "0.02"]) == 0
+    assert len(list((tmp_path / "frames").glob("*.png"))) == 30
+    assert "wrote" in capsys.readouterr().out
