@@ -87,8 +87,10 @@ class Pose:
         return rot.to_rotvec(camera_from_world), tvec
 
     def euler(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(phi, theta, psi) in radians with rotation = Rz(psi) @ Ry(theta) @ Rx(phi), eqs. (13)-(16)."""
-        return rot.to_euler(self.rotation)
+        """(phi, theta, psi) in radians with rotation = Rz(psi) @ Ry(theta) @ Rx(phi), eqs. (13)-(16):
+        three floats, or three (N,) arrays for a batch."""
+        angles = rot.to_euler(self.rotation)
+        return angles if self.is_batch else tuple(float(a) for a in angles)
 
     def world_to_camera(self, points_world) -> np.ndarray:
         """Camera-frame coordinates of world points.
