@@ -168,9 +168,13 @@ def test_grazing_view_is_degenerate_not_a_pose():
     assert np.isnan(result.pose.position[3]).all() and np.isfinite(result.pose.position[:3]).all()
 
 
-def test_mirrored_vertex_order_is_never_ok():
+def test_mirrored_vertex_order_is_never_ok_and_is_named():
     for tilt in (0.0, 20.0):
         lum = table2_luminaire(0.4, tilt)
         s = random_scenes(500, luminaire=lum, seed=9)
-        result = vlcpose.solve(s.pixels[:, [0, 3, 2, 1]], s.camera, lum)
-        assert not result.ok.any()
+        for method in ("ml", "vp4l"):
+            result = vlcpose.solve(s.pixels[:, [0, 3, 2, 1]], s.camera, lum, method=method)
+            assert not result.ok.any()
+            assert np.mean(result.status == "mirrored") > 0.98, (tilt, method)
+        unchecked = vlcpose.solve(s.pixels[:, [0, 3, 2, 1]], s.camera, lum, check_mirror=False)
+        assert not unchecked.ok.any() and not np.any(unchecked.status == "mirrored")

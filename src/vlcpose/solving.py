@@ -103,6 +103,24 @@ def luminaire_in_camera(points, camera: Camera, luminaire: Luminaire, edge_lines
     return LuminaireInCamera(frame.normal_camera, frame.vertices_camera)
 
 
+_REVERSED = [0, 3, 2, 1]
+_NOT_A_MATCHING_PROBLEM = (status.OK, status.DEGENERATE, status.NOT_LEVEL)
+
+
+def _mark_mirrored(codes, points, camera, luminaire, method, max_reprojection, options):
+    """Status "mirrored" for the doubtful scenes that are trustworthy with p2 and p4 swapped."""
+    doubtful = ~np.isin(codes, _NOT_A_MATCHING_PROBLEM)
+    if not doubtful.any():
+        return
+    n = points.shape[0]
+    subset = {k: (np.asarray(v)[doubtful] if np.ndim(v) == 1 and np.shape(v)[0] == n else v)
+              for k, v in options.items()}
+    swapped = solve(points[doubtful][:, _REVERSED], camera, luminaire, method, None, max_reprojection,
+                    check_mirror=False, **subset)
+    index = np.flatnonzero(doubtful)[swapped.ok]
+    codes[index] = status.MIRRORED
+
+
 def _check_options(method: str, options: dict):
     if method not in SOLVERS:
         raise OptionError(f"method must be one of {sorted(SOLVERS)}, got {method!r}")
@@ -118,6 +136,7 @@ def solve(
     method: str = DEFAULT_METHOD,
     edge_lines=None,
     max_reprojection: float = DEFAULT_MAX_REPROJECTION,
+    check_mirror: bool = True,
     **options,
 ) -> PoseResult:
     """The camera's pose from the image of one luminaire.
@@ -135,6 +154,8 @@ def solve(
         longer image diagonal gets status "inconsistent" (the V-P4L estimates are not
         maximum-likelihood, so their residual has no chi-square law to test against; this
         catches the height search of eqs. (34)-(36) settling in a wrong basin).
+    check_mirror: re-solve every doubtful scene with the vertex order reversed; if that one is
+        trustworthy the scene's status becomes "mirrored" (a square luminaire cannot tell).
     options: the method's keywords: sigma_px (pixels; ml), camera_height (scalar or (N,),
         metres; ml, vp4l, vp4l-basic, vp4l-dh), room_height (metres) and steps (metres, coarse to
         fine; vp4l, vp4l-dh).
@@ -154,6 +175,8 @@ def solve(
     rms = assess(rotation, position, codes, batch, camera, luminaire.vertices_world, max_reprojection)
     if single and codes[0] == status.DEGENERATE:
         raise DegenerateGeometryError("points: the solver found no finite pose for these points")
+    if check_mirror:
+        _mark_mirrored(codes, batch, camera, luminaire, method, max_reprojection, options)
     names = _STATUS_NAMES[codes]
     ok = codes == status.OK
     covariance = estimate.covariance

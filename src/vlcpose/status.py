@@ -7,6 +7,7 @@ NOT_LEVEL = 3
 SEARCH_EDGE = 4
 INCONSISTENT = 5
 AMBIGUOUS = 6
+MIRRORED = 7
 
 NAMES = {
     OK: "ok",
@@ -16,6 +17,7 @@ NAMES = {
     SEARCH_EDGE: "search-edge",
     INCONSISTENT: "inconsistent",
     AMBIGUOUS: "ambiguous",
+    MIRRORED: "mirrored",
 }
 
 MEANINGS = {
@@ -28,4 +30,6 @@ MEANINGS = {
     " times the luminaire's image diagonal, or (ml) a residual beyond the chi-square bound at sigma_px",
     "ambiguous": "(ml) a second, distinct pose fits the image points as well as the noise allows;"
     " both are returned",
+    "mirrored": "the points fit the luminaire only in the reversed order p1, p4, p3, p2: the vertex order is"
+    " mirrored (check how P1..P4 were matched)",
 }
