@@ -204,3 +204,15 @@ def test_render_command_writes_npz_and_png_folder(tmp_path, capsys):
     assert main(["render", "--out", str(tmp_path / "frames"), "--seconds", "0.02"]) == 0
     assert len(list((tmp_path / "frames").glob("*.png"))) == 30
     assert "wrote" in capsys.readouterr().out
+
+
+def test_frames_without_the_luminaire_get_no_pose_and_the_rest_are_located():
+    lum = vlcpose.Luminaire.rectangle(0.5, 0.4, (2.5, 2.5, 3.0))
+    truth = _below(lum)
+    capture = _full_frames(lum, truth, "leds")
+    frames = capture.frames.copy()
+    frames[:160] = np.median(frames[0])  # the first ten windows: the camera sees nothing
+    blinded = Capture(frames, capture.times, capture.camera, capture.chip_rate)
+    located = locate(blinded, sigma_px=0.05)
+    assert located.frame_indices.min() >= 160
+    assert np.linalg.norm(located.result.pose.position - truth.position, axis=1).max() < 0.01

@@ -126,12 +126,17 @@ def locate(capture: Capture, camera: Camera | None = None, method: str = "ml", c
     origin = capture.roi_origin if roi else (0, 0)
     starts = [0] if roi else list(range(0, frames.shape[0], window))
     geometry = capture.key_frame[None] if roi else None
-    mode = mode or _mode(capture.key_frame if roi else frames[:window].max(axis=0))
-
     vertices, lines, hidden, previous = [], [], [], None
     for count, start in enumerate(starts):
         image = geometry[0] if roi else frames[start: start + window].max(axis=0)
-        points, edge_lines, gone = _detect(image, mode)
+        try:
+            # The kind of luminaire is decided on the first window that shows one.
+            mode = mode or _mode(image)
+            points, edge_lines, gone = _detect(image, mode)
+        except DetectionError:
+            # The luminaire is out of view or cut in this window: its frames get no pose.
+            vertices.append(None), lines.append(None), hidden.append(None)
+            continue
         order = np.arange(4) if previous is None else _align(previous, points)
         previous = points[order]
         vertices.append(points[order])
@@ -139,16 +144,26 @@ def locate(capture: Capture, camera: Camera | None = None, method: str = "ml", c
         hidden.append(gone[order])
         if progress:
             progress(min((count + 1) * (window if not roi else frames.shape[0]), frames.shape[0]), frames.shape[0])
+    valid = [w for w, v in enumerate(vertices) if v is not None]
+    if not valid:
+        raise DetectionError(f"capture: no luminaire found in any of its {frames.shape[0]} frames")
+    first = valid[0]
 
-    signal = _brightness(frames, vertices[0], origin)
-    inside = np.flatnonzero(np.all(np.isfinite(signal), axis=1) & ~hidden[0])
+    # The light of each vertex, read where that window's detection put it.
+    per_frame = np.zeros(frames.shape[0], int) if roi else np.repeat(np.arange(len(starts)), window)[: frames.shape[0]]
+    seen = np.isin(per_frame, valid)
+    signal = np.full((4, frames.shape[0]), np.nan)
+    for w in valid:
+        span = per_frame == w
+        signal[:, span] = _brightness(frames[span], vertices[w], origin)
+    inside = np.flatnonzero(np.all(np.isfinite(signal[:, seen]), axis=1) & ~hidden[first])
     if inside.size == 0:
         raise DetectionError("capture: no vertex of the luminaire lies inside the frames to read its light")
     try:
-        transmitter = int(inside[find_transmitter(signal[inside])]) if inside.size > 1 else int(inside[0])
+        transmitter = int(inside[find_transmitter(signal[inside][:, seen])]) if inside.size > 1 else int(inside[0])
     except VlcError as exc:
         raise DetectionError(f"capture: {exc}") from exc
-    packets: list[Packet] = decode(signal[transmitter], times, chip_rate)
+    packets: list[Packet] = decode(signal[transmitter, seen], times[seen], chip_rate)
     if not packets:
         raise CaptureError("capture: the transmitting LED was found but no VLC frame decoded from it"
                            f" ({times[-1] - times[0]:.2f} s of frames; one frame takes {FRAME_CHIPS / chip_rate:.2f} s)")
@@ -157,18 +172,17 @@ def locate(capture: Capture, camera: Camera | None = None, method: str = "ml", c
         raise CaptureError("capture: the decoded VLC frames disagree; more than one transmitter in view?")
     luminaire, luminaire_id = packets[0].luminaire, packets[0].luminaire_id
 
-    per_frame = np.repeat(np.arange(len(starts)), window)[: frames.shape[0]] if not roi else np.zeros(frames.shape[0], int)
     decoded_at = packets[0].time + FRAME_CHIPS / chip_rate
-    chosen = np.flatnonzero(times >= decoded_at)
+    chosen = np.flatnonzero(seen & (times >= decoded_at))
     if chosen.size == 0:
-        chosen = np.array([frames.shape[0] - 1])
-    direction = _direction(vertices[0], lines[0], hidden[0], transmitter, camera, luminaire, method, options)
+        chosen = np.flatnonzero(seen)[-1:]
+    direction = _direction(vertices[first], lines[first], hidden[first], transmitter, camera, luminaire, method,
+                           options)
     order = _cyclic(transmitter, direction)
-    points = np.stack([np.where(h[order][:, None], np.nan, v[order]) for v, h in zip(vertices, hidden)])
-    edge = None if lines[0] is None else np.stack([_lines_for(order, l) for l in lines])
     windows = per_frame[chosen]
-    result = solve(points[windows], camera, luminaire, method=method,
-                   edge_lines=None if edge is None else edge[windows], **options)
+    points = np.stack([np.where(hidden[w][order][:, None], np.nan, vertices[w][order]) for w in windows])
+    edge = None if lines[first] is None else np.stack([_lines_for(order, lines[w]) for w in windows])
+    result = solve(points, camera, luminaire, method=method, edge_lines=edge, **options)
     return Located(chosen, times[chosen], result, luminaire, luminaire_id, packets, result.points, mode)
 
 
