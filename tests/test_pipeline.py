@@ -1,4 +1,4 @@
-"""Rendered captures through detection, tracking, decoding and solving (sim/render.py, vision/, locate.py, io.py)."""
+"""Rendered captures through detection, tracking, decoding and solving (sim/render.py, vision/, pipeline.py, io.py)."""
 
 import json
 
@@ -10,7 +10,7 @@ import vlcpose
 from vlcpose.capture import Capture, CaptureError
 from vlcpose.cli import main
 from vlcpose.io import load_camera, load_capture, save_capture
-from vlcpose.locate import locate
+from vlcpose.pipeline import locate
 from vlcpose.sim import look_at
 from vlcpose.sim.paper import experiment_luminaire, experiment_scenes
 from vlcpose.sim.render import render
@@ -216,3 +216,8 @@ def test_frames_without_the_luminaire_get_no_pose_and_the_rest_are_located():
     located = locate(blinded, sigma_px=0.05)
     assert located.frame_indices.min() >= 160
     assert np.linalg.norm(located.result.pose.position - truth.position, axis=1).max() < 0.01
+
+
+def test_package_level_names():
+    assert vlcpose.locate is locate and vlcpose.Capture is Capture
+    assert vlcpose.vlc.encode is encode

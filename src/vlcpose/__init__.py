@@ -21,8 +21,23 @@ from .pose import Pose
 from .solvers import SOLVERS
 from .solving import LuminaireInCamera, PoseResult, luminaire_in_camera, solve
 from .uncertainty import crlb
+from . import sim, vlc  # noqa: E402  (subpackages used as vlcpose.sim..., vlcpose.vlc...)
 
 __version__ = "0.1.0"
+
+# Image work needs OpenCV; it is imported on first use so that `import vlcpose` stays light.
+_LAZY = {"locate": ("pipeline", "locate"), "Capture": ("capture", "Capture"), "vision": ("vision", None),
+         "io": ("io", None)}
+
+
+def __getattr__(name):
+    if name not in _LAZY:
+        raise AttributeError(f"module 'vlcpose' has no attribute {name!r}")
+    import importlib
+
+    module_name, attribute = _LAZY[name]
+    module = importlib.import_module(f".{module_name}", __name__)
+    return module if attribute is None else getattr(module, attribute)
 
 __all__ = [
     "Camera",
@@ -41,6 +56,8 @@ __all__ = [
     "ShapeError",
     "VlcposeError",
     "crlb",
+    "locate",
+    "Capture",
     "luminaire_in_camera",
     "solve",
 ]

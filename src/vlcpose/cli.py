@@ -65,7 +65,7 @@ def render_command(args) -> int:
 def locate_command(args) -> int:
     """Poses from a capture file."""
     from .io import load_camera, load_capture, write_poses
-    from .locate import locate
+    from .pipeline import locate
 
     capture = load_capture(args.input, fps=args.fps)
     camera = load_camera(args.camera) if args.camera else None

@@ -9,7 +9,7 @@ import numpy as np
 
 from . import rotation as rot
 from .capture import Capture
-from .locate import locate
+from .pipeline import locate
 from .pose import Pose
 from .sim.paper import experiment_luminaire, experiment_scenes
 from .sim.render import render
