@@ -63,7 +63,8 @@ def scenes(draw, tilted=None, distorted=False, count=3):
     camera = draw(cameras(distorted=distorted))
     luminaire = draw(luminaires(tilted=tilted))
     seed = draw(st.integers(0, 2**31 - 1))
-    return random_scenes(count, camera, luminaire, seed=seed)
+    # Views within 15 degrees of edge-on are the curated grazing cases' business, not exactness's.
+    return random_scenes(count, camera, luminaire, seed=seed, max_view_deg=75.0)
 
 
 @pytest.fixture

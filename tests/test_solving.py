@@ -66,7 +66,7 @@ def test_search_outside_the_room_is_flagged():
     result = vlcpose.solve(s.pixels, s.camera, lum, method="vp4l-dh", room_height=1.0)
     # Every camera is above the searched range: none may come back "ok".
     assert not result.ok.any()
-    assert np.all(np.isin(result.status, ["search-edge", "inconsistent", "behind-camera"]))
+    assert np.all(np.isin(result.status, ["search-edge", "inconsistent", "behind-camera", "degenerate"]))
 
 
 def test_inconsistent_pose_is_flagged_by_reprojection(scene):

@@ -108,17 +108,23 @@ _NOT_A_MATCHING_PROBLEM = (status.OK, status.DEGENERATE, status.NOT_LEVEL)
 
 
 def _mark_mirrored(codes, points, camera, luminaire, method, max_reprojection, options):
-    """Status "mirrored" for the doubtful scenes that are trustworthy with p2 and p4 swapped."""
+    """Status "mirrored" for the doubtful scenes that the maximum-likelihood solver, with its
+    chi-square test, trusts with p2 and p4 swapped but not in the order given. The strict test
+    is what makes this a diagnosis: the looser checks of the paper's estimators could accept
+    either order."""
     doubtful = ~np.isin(codes, _NOT_A_MATCHING_PROBLEM)
     if not doubtful.any():
         return
     n = points.shape[0]
     subset = {k: (np.asarray(v)[doubtful] if np.ndim(v) == 1 and np.shape(v)[0] == n else v)
-              for k, v in options.items()}
-    swapped = solve(points[doubtful][:, _REVERSED], camera, luminaire, method, None, max_reprojection,
-                    check_mirror=False, **subset)
-    index = np.flatnonzero(doubtful)[swapped.ok]
-    codes[index] = status.MIRRORED
+              for k, v in options.items() if k in _OPTIONS["ml"]}
+    candidates = points[doubtful]
+    swapped = solve(candidates[:, _REVERSED], camera, luminaire, "ml", None, max_reprojection,
+                    check_mirror=False, **subset).ok
+    if method != "ml":
+        swapped &= ~solve(candidates, camera, luminaire, "ml", None, max_reprojection, check_mirror=False,
+                          **subset).ok
+    codes[np.flatnonzero(doubtful)[swapped]] = status.MIRRORED
 
 
 def _check_options(method: str, options: dict):
@@ -154,8 +160,9 @@ def solve(
         longer image diagonal gets status "inconsistent" (the V-P4L estimates are not
         maximum-likelihood, so their residual has no chi-square law to test against; this
         catches the height search of eqs. (34)-(36) settling in a wrong basin).
-    check_mirror: re-solve every doubtful scene with the vertex order reversed; if that one is
-        trustworthy the scene's status becomes "mirrored" (a square luminaire cannot tell).
+    check_mirror: re-solve every doubtful scene by maximum likelihood in the order given and
+        reversed (p1, p4, p3, p2); if only the reversed one is trustworthy the scene's status
+        becomes "mirrored" (a square luminaire cannot tell).
     options: the method's keywords: sigma_px (pixels; ml), camera_height (scalar or (N,),
         metres; ml, vp4l, vp4l-basic, vp4l-dh), room_height (metres) and steps (metres, coarse to
         fine; vp4l, vp4l-dh).

@@ -84,9 +84,12 @@ def random_scenes(
     height_range=(0.0, 2.0),
     aim_offset_deg: float = 10.0,
     margin_px: float = 5.0,
+    max_view_deg: float | None = None,
 ) -> Scenes:
     """`n` random scenes of `luminaire` (default: Table II, 40 cm, level) seen by `camera`
-    (default: Table II's), drawn by the rule in this module's docstring from `seed`."""
+    (default: Table II's), drawn by the rule in this module's docstring from `seed`.
+    max_view_deg: if given, also reject cameras that see the luminaire's centre further than
+    this from its normal (near edge-on views, whose pose is ill-conditioned)."""
     camera = camera or table2_camera()
     luminaire = luminaire or table2_luminaire()
     if n < 1:
@@ -118,6 +121,9 @@ def random_scenes(
             & np.all((pix[..., 1] >= margin_px) & (pix[..., 1] <= camera.height - 1 - margin_px), axis=1)
             & ((position - center) @ lit_side > 0)
         )
+        if max_view_deg is not None:
+            sight = (position - center) / np.linalg.norm(position - center, axis=-1, keepdims=True)
+            inside &= sight @ lit_side > np.cos(np.radians(max_view_deg))
         keep = np.flatnonzero(inside)[: n - accepted]
         rotations.append(rotation[keep])
         positions.append(position[keep])

@@ -151,30 +151,44 @@ def basic(frame: CameraFrameLuminaire, luminaire: Luminaire, camera_height=None)
 def height_coefficients(vertices_camera, vertices_world):
     """Eq. (29) as c(t_z) = g - t_z h: the LLS solution of c . P_i^c = z_i^w - t_z is linear in t_z.
 
-    The normal equations (sum P P^T) c = sum P (z - t_z) are solved by the adjugate of the
-    3 x 3 matrix. Returns g, h (3-tuples); NaN when the matrix is singular.
+    Solved by a QR factorisation of the 4 x 3 matrix of the P_i^c (Gram-Schmidt, twice for
+    orthogonality): the normal equations would square its condition number, which is large
+    when the luminaire is small or seen obliquely. Returns g, h (3-tuples); NaN when singular.
     """
-    m = np.zeros((3, 3))
-    pz = np.zeros(3)
-    p1 = np.zeros(3)
-    for i in range(4):
-        for k in range(3):
-            pz[k] += vertices_camera[i, k] * vertices_world[i, 2]
-            p1[k] += vertices_camera[i, k]
-            for l in range(3):
-                m[k, l] += vertices_camera[i, k] * vertices_camera[i, l]
-    inverse = np.empty((3, 3))
-    for k in range(3):
-        k1, k2 = (k + 1) % 3, (k + 2) % 3
-        for l in range(3):
-            l1, l2 = (l + 1) % 3, (l + 2) % 3
-            inverse[l, k] = m[k1, l1] * m[k2, l2] - m[k1, l2] * m[k2, l1]
-    det = m[0, 0] * inverse[0, 0] + m[0, 1] * inverse[1, 0] + m[0, 2] * inverse[2, 0]
-    if det == 0.0:
-        det = np.nan
-    g = (dot(row(inverse, 0), pz) / det, dot(row(inverse, 1), pz) / det, dot(row(inverse, 2), pz) / det)
-    h = (dot(row(inverse, 0), p1) / det, dot(row(inverse, 1), p1) / det, dot(row(inverse, 2), p1) / det)
-    return g, h
+    q = np.empty((4, 3))
+    r = np.zeros((3, 3))
+    for j in range(3):
+        for i in range(4):
+            q[i, j] = vertices_camera[i, j]
+        for _ in range(2):
+            for k in range(j):
+                projection = 0.0
+                for i in range(4):
+                    projection += q[i, k] * q[i, j]
+                r[k, j] += projection
+                for i in range(4):
+                    q[i, j] -= projection * q[i, k]
+        norm = 0.0
+        for i in range(4):
+            norm += q[i, j] * q[i, j]
+        norm = math.sqrt(norm)
+        if not norm > 0.0:
+            return (np.nan, np.nan, np.nan), (np.nan, np.nan, np.nan)
+        r[j, j] = norm
+        for i in range(4):
+            q[i, j] /= norm
+    g, h = np.empty(3), np.empty(3)
+    for j in range(3):
+        g[j] = q[0, j] * vertices_world[0, 2] + q[1, j] * vertices_world[1, 2] + q[2, j] * vertices_world[2, 2] \
+            + q[3, j] * vertices_world[3, 2]
+        h[j] = q[0, j] + q[1, j] + q[2, j] + q[3, j]
+    for j in range(2, -1, -1):
+        for k in range(j + 1, 3):
+            g[j] -= r[j, k] * g[k]
+            h[j] -= r[j, k] * h[k]
+        g[j] /= r[j, j]
+        h[j] /= r[j, j]
+    return (g[0], g[1], g[2]), (h[0], h[1], h[2])
 
 
 @njit(cache=True, inline="always")
