@@ -31,14 +31,15 @@ REASON_TEXT = {
     REASON_COINCIDENT: "two image points coincide",
     REASON_COLLINEAR: "the image points are collinear or the edge directions cannot be separated",
     REASON_NON_CONVEX: "the image quadrilateral p1 p2 p3 p4 is not convex (self-intersecting or a reflex corner)",
-    REASON_HORIZON: "the luminaire is seen edge-on (a ray within 1 degree of its plane) or its plane passes behind the camera",
+    REASON_HORIZON: "the luminaire is seen edge-on (a ray within 0.1 degree of its plane) or its plane passes behind the camera",
     REASON_NON_FINITE: "an image point has no ray (undistortion failed or a hidden vertex could not be recovered)",
 }
 
 _EPS_ANGLE = 1e-9
-# A vertex ray within 1 degree of the luminaire's plane: the view is edge-on, and the pose's
-# sensitivity to the pixels is unbounded for practical purposes.
-_EPS_GRAZING = 0.0175
+# A vertex ray within 0.1 degree of the luminaire's plane: the view is edge-on, and the pose's
+# sensitivity to the pixels is unbounded for practical purposes (at 1 degree "ml" still finds
+# the pose at the Cramer-Rao bound, so the limit stays well below that).
+_EPS_GRAZING = 0.00175
 
 
 @dataclass(frozen=True, eq=False)
