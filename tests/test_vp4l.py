@@ -173,7 +173,7 @@ def test_mirrored_vertex_order_is_never_ok_and_is_named():
         lum = table2_luminaire(0.4, tilt)
         s = random_scenes(500, luminaire=lum, seed=9)
         for method in ("ml", "vp4l"):
-            result = vlcpose.solve(s.pixels[:, [0, 3, 2, 1]], s.camera, lum, method=method)
+            result = vlcpose.solve(s.pixels[:, [0, 3, 2, 1]], s.camera, lum, method=method, check_mirror=True)
             assert not result.ok.any()
             assert np.mean(result.status == "mirrored") > 0.98, (tilt, method)
         unchecked = vlcpose.solve(s.pixels[:, [0, 3, 2, 1]], s.camera, lum, check_mirror=False)

@@ -14,10 +14,12 @@ _ADJACENT_LINES = ((3, 0), (0, 1), (1, 2), (2, 3))
 def hidden_mask(points: np.ndarray) -> np.ndarray:
     """(N, 4) bools: which vertices are hidden (a NaN row). Raises on a partial NaN or infinity."""
     finite = np.isfinite(points)
+    if finite.all():
+        if np.abs(points).max() > MAX_PIXEL:
+            raise NonFiniteError(f"points must be pixel coordinates within +-{MAX_PIXEL:g}")
+        return np.zeros(points.shape[:2], dtype=bool)
     if np.any(np.abs(points[finite]) > MAX_PIXEL):
         raise NonFiniteError(f"points must be pixel coordinates within +-{MAX_PIXEL:g}")
-    if finite.all():
-        return np.zeros(points.shape[:2], dtype=bool)
     nan = np.isnan(points)
     if np.any(nan.any(axis=-1) & ~nan.all(axis=-1)):
         raise NonFiniteError("points: a vertex row has one NaN coordinate; a hidden vertex is a row of two NaNs")

@@ -104,15 +104,15 @@ def luminaire_in_camera(points, camera: Camera, luminaire: Luminaire, edge_lines
 
 
 _REVERSED = [0, 3, 2, 1]
-_NOT_A_MATCHING_PROBLEM = (status.OK, status.DEGENERATE, status.NOT_LEVEL)
 
 
 def _mark_mirrored(codes, points, camera, luminaire, method, max_reprojection, options):
-    """Status "mirrored" for the doubtful scenes that the maximum-likelihood solver, with its
+    """Status "mirrored" for the doubtful scenes (not ok, not degenerate, not the basic method's
+    level mismatch) that the maximum-likelihood solver, with its
     chi-square test, trusts with p2 and p4 swapped but not in the order given. The strict test
     is what makes this a diagnosis: the looser checks of the paper's estimators could accept
     either order."""
-    doubtful = ~np.isin(codes, _NOT_A_MATCHING_PROBLEM)
+    doubtful = (codes != status.OK) & (codes != status.DEGENERATE) & (codes != status.NOT_LEVEL)
     if not doubtful.any():
         return
     n = points.shape[0]
@@ -121,9 +121,12 @@ def _mark_mirrored(codes, points, camera, luminaire, method, max_reprojection, o
     candidates = points[doubtful]
     swapped = solve(candidates[:, _REVERSED], camera, luminaire, "ml", None, max_reprojection,
                     check_mirror=False, **subset).ok
-    if method != "ml":
-        swapped &= ~solve(candidates, camera, luminaire, "ml", None, max_reprojection, check_mirror=False,
-                          **subset).ok
+    if method != "ml" and swapped.any():
+        # The given order must fail the same strict test, not only the method's looser one.
+        given = solve(candidates[swapped], camera, luminaire, "ml", None, max_reprojection, check_mirror=False,
+                      **{k: (v[swapped] if np.ndim(v) == 1 and np.shape(v)[0] == swapped.size else v)
+                         for k, v in subset.items()}).ok
+        swapped[np.flatnonzero(swapped)[given]] = False
     codes[np.flatnonzero(doubtful)[swapped]] = status.MIRRORED
 
 
@@ -142,7 +145,7 @@ def solve(
     method: str = DEFAULT_METHOD,
     edge_lines=None,
     max_reprojection: float = DEFAULT_MAX_REPROJECTION,
-    check_mirror: bool = True,
+    check_mirror: bool | None = None,
     **options,
 ) -> PoseResult:
     """The camera's pose from the image of one luminaire.
@@ -160,9 +163,11 @@ def solve(
         longer image diagonal gets status "inconsistent" (the V-P4L estimates are not
         maximum-likelihood, so their residual has no chi-square law to test against; this
         catches the height search of eqs. (34)-(36) settling in a wrong basin).
-    check_mirror: re-solve every doubtful scene by maximum likelihood in the order given and
-        reversed (p1, p4, p3, p2); if only the reversed one is trustworthy the scene's status
-        becomes "mirrored" (a square luminaire cannot tell).
+    check_mirror: re-solve every doubtful scene by maximum likelihood with the order reversed
+        (p1, p4, p3, p2); if that one is trustworthy and the given order is not, the scene's
+        status becomes "mirrored" (a square luminaire cannot tell). Default: on for "ml", off
+        for the paper's methods, whose loose fits leave many scenes doubtful and would make
+        the check cost more than the solve.
     options: the method's keywords: sigma_px (pixels; ml), camera_height (scalar or (N,),
         metres; ml, vp4l, vp4l-basic, vp4l-dh), room_height (metres) and steps (metres, coarse to
         fine; vp4l, vp4l-dh).
@@ -182,7 +187,7 @@ def solve(
     rms = assess(rotation, position, codes, batch, camera, luminaire.vertices_world, max_reprojection)
     if single and codes[0] == status.DEGENERATE:
         raise DegenerateGeometryError("points: the solver found no finite pose for these points")
-    if check_mirror:
+    if method == DEFAULT_METHOD if check_mirror is None else check_mirror:
         _mark_mirrored(codes, batch, camera, luminaire, method, max_reprojection, options)
     names = _STATUS_NAMES[codes]
     ok = codes == status.OK
