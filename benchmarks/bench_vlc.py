@@ -15,17 +15,12 @@ import time
 import numpy as np
 
 import vlcpose
-from vlcpose.vlc import FRAME_CHIPS, decode, encode
-from vlcpose.vlc.channel import stream
+from vlcpose.vlc import decode, encode
+from vlcpose.vlc.channel import stream, whole_frames
 from vlcpose.vlc.frame import FRAME_BITS, crc_ok, parse
 
 SAMPLE_RATE = 1500.0
 LUMINAIRE = vlcpose.Luminaire(np.array([[0, 0, 1750], [0, 400, 1750], [400, 400, 1750], [400, 0, 1750]]) / 1000)
-
-
-def _frames_inside(start, rate, t):
-    period = FRAME_CHIPS / rate
-    return int(max(0, np.floor((t[-1] - start) / period) - np.ceil((t[0] - start) / period)))
 
 
 def success_rate(snr_db: float, samples_per_chip: float, streams: int, seed: int):
@@ -41,7 +36,7 @@ def success_rate(snr_db: float, samples_per_chip: float, streams: int, seed: int
         wrong += sum(p.luminaire_id != 1 or not np.allclose(p.luminaire.vertices_world, LUMINAIRE.vertices_world)
                      for p in packets)
         got += len(packets)
-        expected += _frames_inside(start, chip_rate * (1 + clock_error), t)
+        expected += whole_frames(start, chip_rate * (1 + clock_error), t)
     return min(got, expected) / max(expected, 1), wrong
 
 

@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 import vlcpose
 from vlcpose.vlc import FRAME_CHIPS, VlcError, decode, decode_rolling_shutter, encode, find_transmitter
 from vlcpose.vlc import rolling_shutter_frames
-from vlcpose.vlc.channel import stream
+from vlcpose.vlc.channel import stream, whole_frames
 from vlcpose.vlc.frame import FRAME_BITS, PAYLOAD_BITS, crc32c_bits, crc_ok, frame_bits, parse
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -124,14 +124,6 @@ def test_encode_rejects_what_the_frame_cannot_carry():
         encode(np.zeros((4, 3)))
 
 
-def _frames_inside(start, rate, t):
-    """How many whole frames of a stream starting at `start` lie within the sample times."""
-    period = FRAME_CHIPS / rate
-    first = np.ceil((t[0] - start) / period)
-    last = np.floor((t[-1] - start) / period) - 1
-    return int(max(0, last - first + 1))
-
-
 @pytest.mark.parametrize("samples_per_chip", [2.0, 2.37, 3.0, 4.0])
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_decode_under_all_the_impairments(samples_per_chip, seed):
@@ -141,7 +133,7 @@ def test_decode_under_all_the_impairments(samples_per_chip, seed):
     x, t, start = stream(encode(EXPERIMENT, 1), chip_rate, 1500.0, 4.0, seed, snr_db=10.0, clock_error=clock_error,
                          exposure=rng.uniform(0.2, 1.0) / 1500.0, drop_rate=0.01, drift=0.3)
     packets = decode(x, t, chip_rate)
-    assert len(packets) >= _frames_inside(start, chip_rate * (1 + clock_error), t)
+    assert len(packets) >= whole_frames(start, chip_rate * (1 + clock_error), t)
     for packet in packets:
         assert packet.luminaire_id == 1
         np.testing.assert_allclose(packet.luminaire.vertices_world, EXPERIMENT.vertices_world, atol=1e-12)
@@ -163,7 +155,7 @@ def test_truncated_and_concatenated_streams():
     period = FRAME_CHIPS / chip_rate
     cut = t < start + period * (np.ceil((t[0] - start) / period) + 1.5)
     truncated = decode(x[cut], t[cut], chip_rate)
-    assert len(truncated) == _frames_inside(start, chip_rate, t[cut])
+    assert len(truncated) == whole_frames(start, chip_rate, t[cut])
     assert decode(x[:100], t[:100], chip_rate) == []
 
 

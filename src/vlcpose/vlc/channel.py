@@ -12,6 +12,16 @@ from __future__ import annotations
 
 import numpy as np
 
+from .frame import FRAME_CHIPS
+
+
+def whole_frames(start: float, rate: float, times: np.ndarray) -> int:
+    """How many whole frames of a stream whose first frame began at `start` (repeating every
+    FRAME_CHIPS / `rate` seconds) lie between the first and last of `times`: the packets a
+    perfect receiver would report."""
+    period = FRAME_CHIPS / rate
+    return int(max(0, np.floor((times[-1] - start) / period) - np.ceil((times[0] - start) / period)))
+
 
 def on_fraction(chips: np.ndarray, rate: float, start: float, times: np.ndarray, exposure: float) -> np.ndarray:
     """Share of [t, t + exposure) the LED is on, for a chip sequence repeated from `start` at
