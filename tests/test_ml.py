@@ -155,3 +155,62 @@ def test_crlb_checks_its_arguments():
     with pytest.raises(vlcpose.VlcposeError, match="sigma_px"):
         vlcpose.crlb(s.camera, s.luminaire, s.poses, -1.0)
     assert vlcpose.crlb(s.camera, s.luminaire, s.poses[0], 1.0).shape == (6, 6)
+
+
+def test_ldlt_inverse_matches_numpy_and_refuses_a_singular_matrix():
+    rng = np.random.default_rng(51)
+    factor, unit, column = np.empty((6, 6)), np.empty(6), np.empty(6)
+    for _ in range(20):
+        a = rng.normal(size=(8, 6))
+        matrix = a.T @ a
+        out = np.empty((6, 6))
+        assert ml.inverse_normal(matrix, 2.5, factor, unit, column, out)
+        np.testing.assert_allclose(out, 2.5 * np.linalg.inv(matrix), rtol=1e-9, atol=1e-12)
+    rank_deficient = np.outer(np.arange(6.0), np.arange(6.0))
+    assert not ml.inverse_normal(rank_deficient, 1.0, factor, unit, column, np.empty((6, 6)))
+
+
+def test_the_step_retraction_is_a_rotation_that_agrees_with_the_exponential_to_second_order():
+    rng = np.random.default_rng(52)
+    start = rot.from_rotvec(rng.normal(size=3))
+    for size in (1e-1, 1e-2, 1e-3):
+        omega = size * rng.normal(size=3)
+        out = np.empty((3, 3))
+        ml.rotate_left(*omega, start, out)
+        np.testing.assert_allclose(out @ out.T, np.eye(3), atol=1e-14)
+        exact = rot.from_rotvec(omega) @ start
+        # The difference is third order in |omega|.
+        assert np.abs(out - exact).max() < 0.1 * np.linalg.norm(omega) ** 3 + 1e-15
+
+
+def test_a_start_in_a_minimums_basin_is_explained_and_the_other_branch_is_not():
+    lum = table2_luminaire(0.4, 20.0)
+    s = random_scenes(50, luminaire=lum, seed=53)
+    pixels = observe(s.pixels, 0.45, 1, seed=54)
+    result = vlcpose.solve(pixels, s.camera, lum, sigma_px=0.45)
+    c = s.camera
+    centre = tuple(lum.center)
+    explained_near = explained_mirror = 0
+    for i in np.flatnonzero(result.ok):
+        rotation, position = result.pose.rotation[i].copy(), result.pose.position[i].copy()
+        jacobian, residual = np.empty((8, 6)), np.empty(8)
+        cost, _ = ml.evaluate(rotation, position, lum.vertices_world, pixels[i], c.fx, c.fy, c.cx, c.cy,
+                              c.coefficients, False, jacobian, residual)
+        hessian = jacobian.T @ jacobian
+        # A pose 2 standard deviations away along a random direction of the covariance.
+        rng = np.random.default_rng(i)
+        offset = np.linalg.cholesky(result.covariance[i]) @ rng.normal(size=6)
+        offset *= 2.0 / np.linalg.norm(np.linalg.solve(np.linalg.cholesky(result.covariance[i]), offset))
+        near_rotation = rot.from_rotvec(offset[:3]) @ rotation
+        near_position = position + offset[3:]
+        near_cost, _ = ml.evaluate(near_rotation, near_position, lum.vertices_world, pixels[i], c.fx, c.fy, c.cx,
+                                   c.cy, c.coefficients, False, jacobian, residual)
+        explained_near += ml._explained(near_cost, near_rotation, near_position, rotation, position, cost, hessian,
+                                        centre)
+        # The mirror pose behind the camera reprojects identically but is far away: never explained.
+        half_turn = 2 * np.outer(lum.order_normal, lum.order_normal) - np.eye(3)
+        mirror_rotation = half_turn @ rotation
+        mirror_position = lum.center + half_turn @ (lum.center - position)
+        explained_mirror += ml._explained(cost, mirror_rotation, mirror_position, rotation, position, cost, hessian,
+                                          centre)
+    assert explained_near == result.ok.sum() and explained_mirror == 0

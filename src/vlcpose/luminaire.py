@@ -108,6 +108,25 @@ class Luminaire:
         return self.vertices_world.mean(axis=0)
 
     @cached_property
+    def world_from_luminaire(self) -> np.ndarray:
+        """(3, 3), columns e1, e2, e3 of the luminaire's own frame: e1 along P1 -> P2, e3 the
+        order normal, e2 = e3 x e1; its origin is `center`."""
+        e3 = self.order_normal
+        e1 = self.vertices_world[1] - self.vertices_world[0]
+        e1 = e1 - np.dot(e1, e3) * e3
+        e1 = e1 / np.linalg.norm(e1)
+        frame = np.column_stack((e1, np.cross(e3, e1), e3))
+        frame.setflags(write=False)
+        return frame
+
+    @cached_property
+    def vertices_luminaire(self) -> np.ndarray:
+        """(4, 2) metres: P1..P4 in the luminaire's frame (their third coordinate is zero)."""
+        local = np.ascontiguousarray((self.vertices_world - self.center) @ self.world_from_luminaire[:, :2])
+        local.setflags(write=False)
+        return local
+
+    @cached_property
     def is_level(self) -> bool:
         """All four vertices at one height within `tolerance` (Algorithm 1, line 11)."""
         z = self.vertices_world[:, 2]

@@ -16,7 +16,7 @@ from .luminaire import Luminaire
 from .occlusion import hidden_mask, recover_hidden
 from .pose import Pose
 from .solvers import SOLVERS, Observation
-from .solvers.camera_frame import REASON_NONE, REASON_TEXT, reconstruct
+from .solvers.camera_frame import REASON_NONE, REASON_TEXT
 
 DEFAULT_METHOD = "ml"
 DEFAULT_MAX_REPROJECTION = 0.1
@@ -82,11 +82,12 @@ def _check_inputs(points, camera, luminaire, edge_lines):
     return recover_hidden(batch, edge_lines, hidden), single
 
 
-def _observe(points, camera: Camera, luminaire: Luminaire, single: bool) -> Observation:
-    frame = reconstruct(camera.rays(points), luminaire.area)
-    if single and frame.reason[0] != REASON_NONE:
-        raise DegenerateGeometryError(f"points: {REASON_TEXT[int(frame.reason[0])]}")
-    return Observation(points, camera, frame)
+def _raise_degenerate(observation: Observation):
+    """For one scene that has no pose: say why, from Section III's reconstruction if it failed."""
+    reason = int(observation.frame.reason[0])
+    if reason != REASON_NONE:
+        raise DegenerateGeometryError(f"points: {REASON_TEXT[reason]}")
+    raise DegenerateGeometryError("points: the solver found no finite pose for these points")
 
 
 def luminaire_in_camera(points, camera: Camera, luminaire: Luminaire, edge_lines=None) -> LuminaireInCamera:
@@ -97,7 +98,10 @@ def luminaire_in_camera(points, camera: Camera, luminaire: Luminaire, edge_lines
     `DegenerateGeometryError`; in a batch such scenes come back as NaN.
     """
     batch, single = _check_inputs(points, camera, luminaire, edge_lines)
-    frame = _observe(batch, camera, luminaire, single).frame
+    observation = Observation(batch, camera, luminaire.area)
+    frame = observation.frame
+    if single and frame.reason[0] != REASON_NONE:
+        _raise_degenerate(observation)
     if single:
         return LuminaireInCamera(frame.normal_camera[0], frame.vertices_camera[0])
     return LuminaireInCamera(frame.normal_camera, frame.vertices_camera)
@@ -178,7 +182,7 @@ def solve(
     _check_options(method, options)
     max_reprojection = positive_scalar(max_reprojection, "max_reprojection")
     batch, single = _check_inputs(points, camera, luminaire, edge_lines)
-    observation = _observe(batch, camera, luminaire, single)
+    observation = Observation(batch, camera, luminaire.area)
     estimate = SOLVERS[method](observation, luminaire, **options)
 
     # Scenes Section III could not reconstruct carry a NaN pose, which assess marks degenerate.
@@ -186,7 +190,7 @@ def solve(
     rotation, position = estimate.rotation, estimate.position
     rms = assess(rotation, position, codes, batch, camera, luminaire.vertices_world, max_reprojection)
     if single and codes[0] == status.DEGENERATE:
-        raise DegenerateGeometryError("points: the solver found no finite pose for these points")
+        _raise_degenerate(observation)
     if method == DEFAULT_METHOD if check_mirror is None else check_mirror:
         _mark_mirrored(codes, batch, camera, luminaire, method, max_reprojection, options)
     names = _STATUS_NAMES[codes]

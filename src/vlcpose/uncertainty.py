@@ -17,7 +17,7 @@ from .camera import Camera
 from .errors import CameraError, LuminaireError, PoseError
 from .luminaire import Luminaire
 from .pose import Pose
-from .solvers.ml import cholesky, cholesky_solve, evaluate, normal_matrix
+from .solvers.ml import evaluate, inverse_normal, normal_matrix
 
 
 @njit(cache=True)
@@ -30,15 +30,8 @@ def _crlb_batch(rotation, position, vertices_world, fx, fy, cx, cy, d, distorted
         _, front = evaluate(rotation[n], position[n], vertices_world, anywhere, fx, fy, cx, cy, d, distorted,
                             jacobian, residual)
         normal_matrix(jacobian, residual, hessian, gradient)
-        if not front or not cholesky(hessian, lower):
+        if not front or not inverse_normal(hessian, sigma * sigma, lower, gradient, column, out[n]):
             out[n] = np.nan
-            continue
-        for c in range(6):
-            for a in range(6):
-                gradient[a] = 1.0 if a == c else 0.0
-            cholesky_solve(lower, gradient, column)
-            for a in range(6):
-                out[n, a, c] = sigma * sigma * column[a]
 
 
 def crlb(camera: Camera, luminaire: Luminaire, pose: Pose, sigma_px) -> np.ndarray:

@@ -8,6 +8,7 @@ luminaire.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -17,7 +18,7 @@ from ..errors import OptionError
 from ..luminaire import Luminaire
 from . import absolute_orientation
 from . import ml, vp4l
-from .camera_frame import CameraFrameLuminaire
+from .camera_frame import CameraFrameLuminaire, reconstruct
 from .vp4l import Estimate
 
 DEFAULT_STEPS = (0.10, 0.01)
@@ -30,11 +31,17 @@ TEST_PROBABILITY = 1e-6
 @dataclass(frozen=True, eq=False)
 class Observation:
     """One batch of N scenes as the solvers see it: points (N, 4, 2) pixels, hidden vertices
-    recovered; the camera; and Section III's reconstruction from them."""
+    recovered; the camera; the luminaire's area S (m^2); and Section III's reconstruction from
+    them, computed when a solver first asks (the maximum-likelihood solver does its own, fused
+    with the rest of its pass)."""
 
     points: np.ndarray
     camera: Camera
-    frame: CameraFrameLuminaire
+    area: float
+
+    @cached_property
+    def frame(self) -> CameraFrameLuminaire:
+        return reconstruct(self.camera.rays(self.points), self.area)
 
 
 def _camera_height(camera_height, n: int):
@@ -118,15 +125,11 @@ def maximum_likelihood(
     not plausible).
     """
     sigma_px = positive_scalar(sigma_px, "sigma_px")
-    first_rotation, first_position, _ = absolute_orientation.absolute(observation.frame, luminaire)
-    if camera_height is not None or luminaire.is_level:
-        paper = vp4l_algorithm(observation, luminaire, camera_height=camera_height)
-    else:
-        paper = vp4l.dh_plan(observation.frame, luminaire, first_position[:, 2])
-    starts = absolute_orientation.starts(observation.frame, luminaire, (first_rotation, first_position),
-                                         (paper.rotation, paper.position))
-    rotation, position, alt_rotation, alt_position, covariance, codes = ml.maximum_likelihood(
-        starts, observation.points, observation.camera, luminaire.vertices_world, sigma_px, TEST_PROBABILITY
+    n = observation.points.shape[0]
+    heights = _camera_height(camera_height, n)
+    heights = np.full(n, np.nan) if heights is None else np.ascontiguousarray(np.broadcast_to(heights, (n,)))
+    rotation, position, alt_rotation, alt_position, covariance, codes = ml.solve_batch(
+        observation.points, observation.camera, luminaire, heights, sigma_px, TEST_PROBABILITY, luminaire.is_level
     )
     return Estimate(rotation, position, codes, covariance, alt_rotation, alt_position)
 

@@ -76,7 +76,7 @@ def _convex(rays) -> bool:
 
 
 @njit(cache=True)
-def _reconstruct_scene(rays, area, normal_out, vertices_out):
+def reconstruct_scene(rays, area, normal_out, vertices_out):
     """One scene of eqs. (3)-(12); writes the outputs, returns (reason, chirality)."""
     for i in range(4):
         for k in range(3):
@@ -119,7 +119,7 @@ def _reconstruct_scene(rays, area, normal_out, vertices_out):
 @njit(cache=True)
 def _reconstruct_batch(rays, area, normal, vertices, chirality, reason):
     for n in range(rays.shape[0]):
-        reason[n], chirality[n] = _reconstruct_scene(rays[n], area, normal[n], vertices[n])
+        reason[n], chirality[n] = reconstruct_scene(rays[n], area, normal[n], vertices[n])
         if reason[n] != REASON_NONE:
             normal[n] = np.nan
             vertices[n] = np.nan

@@ -15,20 +15,38 @@ import numpy as np
 from numba import njit
 
 from .. import status
-from ..camera import distort, distort_jacobian
+from ..camera import distort, distort_jacobian, undistort
+from .absolute_orientation import absolute_orientation
+from .camera_frame import REASON_NONE, reconstruct_scene
+from .planar import adjugate, planar_branches, square_to_quad
+from .vec3 import scale
+from .vp4l import basic_scene, dh_plan_scene
 
 MAX_ITERATIONS = 30
+_ATTEMPTS = 12
+_DAMPING_START = 1e-6
+_DAMPING_REJECTED = 1e-4
+_DAMPING_FLOOR = 1e-12
 # Floating-point contraction and reassociation only: NaN and infinity keep their meaning.
 _FAST = {"contract", "reassoc", "arcp", "nsz"}
 # Two poses closer than this (radians, and metres relative to their distance) are one minimum.
 _SAME_ROTATION = 1e-5
 _SAME_POSITION = 1e-5
-# A refinement this much closer (times the above) to a known minimum is taken to be joining it.
-_JOIN = 100.0
 # Stop when the step's predicted decrease is below this fraction of the cost (far below the
 # noise: the pose moves by about 1e-5 of its standard deviation), or the cost is exact.
 _CONVERGED = 1e-10
 _EXACT_COST = 1e-24
+# A minimum whose sum of squares exceeds `implausible` (4 times the chi-square limit) is never
+# returned as ok nor makes a scene ambiguous: it is located to this looser fraction of its cost,
+# which Gauss-Newton, converging only linearly on large residuals, reaches in far fewer steps.
+_CONVERGED_IMPLAUSIBLE = 1e-4
+_IMPLAUSIBLE = 4.0
+# The quadratic model of a minimum is trusted within this rotation (radians) and this
+# fraction of the camera's distance to the luminaire.
+_BASIN_ROTATION = 0.1
+_BASIN_POSITION = 0.1
+# ... and its sum of squares is the quadratic model's to this fraction.
+_BASIN_FIT = 0.25
 
 
 def chi_square_2dof(probability: float) -> float:
@@ -37,7 +55,7 @@ def chi_square_2dof(probability: float) -> float:
     return -2.0 * math.log(probability)
 
 
-@njit(cache=True, fastmath=_FAST)
+@njit(cache=True, inline="always", fastmath=_FAST)
 def evaluate(rotation, position, vertices_world, points, fx, fy, cx, cy, d, distorted, jacobian, residual):
     """Residuals (8,) pixels, projected minus observed, u then v per vertex, and their Jacobian
     (8, 6) with respect to (omega, t); `distorted` is False for an ideal pinhole, which skips the
@@ -86,7 +104,7 @@ def _jacobian_row(jacobian, k, c0, c1, c2, rotation, o0, o1, o2):
     jacobian[k, 3], jacobian[k, 4], jacobian[k, 5] = -b0, -b1, -b2
 
 
-@njit(cache=True, fastmath=_FAST)
+@njit(cache=True, inline="always", fastmath=_FAST)
 def normal_matrix(jacobian, residual, hessian, gradient):
     """J^T J (6, 6) and J^T r (6,)."""
     for a in range(6):
@@ -102,52 +120,72 @@ def normal_matrix(jacobian, residual, hessian, gradient):
             hessian[b, a] = h
 
 
-@njit(cache=True, fastmath=_FAST)
-def cholesky(matrix, lower) -> bool:
-    """lower (6, 6) with lower lower^T = matrix; False if not positive definite."""
-    for i in range(6):
-        for j in range(i + 1):
+@njit(cache=True, inline="always", fastmath=_FAST)
+def ldlt(matrix, factor) -> bool:
+    """Factor a symmetric (6, 6) matrix as L D L^T: `factor` gets L's strict lower triangle and
+    1 / D on its diagonal (the solves then multiply instead of divide). False unless positive
+    definite."""
+    for j in range(6):
+        pivot = matrix[j, j]
+        for k in range(j):
+            pivot -= factor[j, k] * factor[j, k] / factor[k, k]
+        if not pivot > 0.0:
+            return False
+        inverse = 1.0 / pivot
+        factor[j, j] = inverse
+        for i in range(j + 1, 6):
             s = matrix[i, j]
             for k in range(j):
-                s -= lower[i, k] * lower[j, k]
-            if i == j:
-                if not s > 0.0:
-                    return False
-                lower[i, i] = math.sqrt(s)
-            else:
-                lower[i, j] = s / lower[j, j]
+                s -= factor[i, k] * factor[j, k] / factor[k, k]
+            factor[i, j] = s * inverse
     return True
 
 
-@njit(cache=True, fastmath=_FAST)
-def cholesky_solve(lower, rhs, out):
+@njit(cache=True, inline="always", fastmath=_FAST)
+def ldlt_solve(factor, rhs, out):
+    """out = (L D L^T)^-1 rhs from `ldlt`'s factor."""
     for i in range(6):
         s = rhs[i]
         for k in range(i):
-            s -= lower[i, k] * out[k]
-        out[i] = s / lower[i, i]
+            s -= factor[i, k] * out[k]
+        out[i] = s
+    for i in range(6):
+        out[i] *= factor[i, i]
     for i in range(5, -1, -1):
         s = out[i]
         for k in range(i + 1, 6):
-            s -= lower[k, i] * out[k]
-        out[i] = s / lower[i, i]
+            s -= factor[k, i] * out[k]
+        out[i] = s
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FAST)
+def inverse_normal(hessian, scale, factor, unit_vector, column, out) -> bool:
+    """out = scale * hessian^-1 for the (6, 6) normal matrix J^T J; False when it is singular."""
+    if not ldlt(hessian, factor):
+        return False
+    for c in range(6):
+        for i in range(6):
+            unit_vector[i] = 1.0 if i == c else 0.0
+        ldlt_solve(factor, unit_vector, column)
+        for i in range(6):
+            out[i, c] = scale * column[i]
+    return True
+
+
+@njit(cache=True, inline="always", fastmath=_FAST)
 def rotate_left(omega0, omega1, omega2, rotation, out):
-    """out = exp([omega]x) @ rotation (Rodrigues)."""
-    angle2 = omega0 * omega0 + omega1 * omega1 + omega2 * omega2
-    angle = math.sqrt(angle2)
-    if angle < 1e-8:
-        a, b = 1.0 - angle2 / 6.0, 0.5 - angle2 / 24.0
-    else:
-        a, b = math.sin(angle) / angle, (1.0 - math.cos(angle)) / angle2
-    e00 = 1.0 - b * (omega1 * omega1 + omega2 * omega2)
-    e11 = 1.0 - b * (omega0 * omega0 + omega2 * omega2)
-    e22 = 1.0 - b * (omega0 * omega0 + omega1 * omega1)
-    e01, e10 = -a * omega2 + b * omega0 * omega1, a * omega2 + b * omega0 * omega1
-    e02, e20 = a * omega1 + b * omega0 * omega2, -a * omega1 + b * omega0 * omega2
-    e12, e21 = -a * omega0 + b * omega1 * omega2, a * omega0 + b * omega1 * omega2
+    """out = C(omega) @ rotation, C(omega) the rotation about omega by 2 atan(|omega| / 2), from
+    the unit quaternion along (1, omega / 2). It agrees with exp([omega]x) to second order, which
+    is all a retraction for the refinement needs (its minima do not depend on it), and takes no
+    trigonometric function."""
+    h0, h1, h2 = 0.5 * omega0, 0.5 * omega1, 0.5 * omega2
+    scale = 2.0 / (1.0 + h0 * h0 + h1 * h1 + h2 * h2)
+    e00 = 1.0 - scale * (h1 * h1 + h2 * h2)
+    e11 = 1.0 - scale * (h0 * h0 + h2 * h2)
+    e22 = 1.0 - scale * (h0 * h0 + h1 * h1)
+    e01, e10 = scale * (h0 * h1 - h2), scale * (h0 * h1 + h2)
+    e02, e20 = scale * (h0 * h2 + h1), scale * (h0 * h2 - h1)
+    e12, e21 = scale * (h1 * h2 - h0), scale * (h1 * h2 + h0)
     for j in range(3):
         r0, r1, r2 = rotation[0, j], rotation[1, j], rotation[2, j]
         out[0, j] = e00 * r0 + e01 * r1 + e02 * r2
@@ -155,38 +193,65 @@ def rotate_left(omega0, omega1, omega2, rotation, out):
         out[2, j] = e20 * r0 + e21 * r1 + e22 * r2
 
 
-@njit(cache=True, fastmath=_FAST)
-def refine(rotation, position, vertices_world, points, fx, fy, cx, cy, d, distorted, max_iterations,
-           jacobian, residual, trial_rotation, trial_position, trial_jacobian, trial_residual,
-           hessian, gradient, damped, lower, step, known_rotation, known_position, known_count, scale):
+@njit(cache=True)
+def workspace(starts):
+    """The scratch arrays of `refine` and `refine_scene`, allocated once per batch: a refinement
+    allocates nothing."""
+    return (np.empty((8, 6)), np.empty(8), np.empty((8, 6)), np.empty(8), np.empty((3, 3)), np.empty(3),
+            np.empty((6, 6)), np.empty(6), np.empty((6, 6)), np.empty((6, 6)), np.empty(6),
+            np.empty((starts, 3, 3)), np.empty((starts, 3)), np.empty(starts), np.empty((starts, 6, 6)),
+            np.empty((3, 3)), np.empty(3), np.empty(starts))
+
+
+@njit(cache=True, inline="always")
+def _copy_pose(rotation, position, rotation_out, position_out):
+    for i in range(3):
+        position_out[i] = position[i]
+        for j in range(3):
+            rotation_out[i, j] = rotation[i, j]
+
+
+@njit(cache=True, inline="always", fastmath=_FAST)
+def refine(rotation, position, vertices_world, points, fx, fy, cx, cy, d, distorted, work, known_count,
+           implausible, centre):
     """Levenberg-Marquardt from (rotation, position), in place. Returns the final sum of squared
     residuals, +inf if the start has a vertex behind the camera or is not finite, -1 - k when
-    the refinement joined minimum k of the `known_count` already found (known_rotation (K, 3, 3),
-    known_position (K, 3)): it stops there rather than converge again to a known minimum."""
+    the refinement entered the quadratic basin of minimum k of the `known_count` already found
+    (in `work`): it stops there rather than converge again to a known minimum. Minima whose sum
+    of squares exceeds `implausible` are located more loosely. The normal matrix J^T J at the
+    final pose is left in work[6]."""
+    (jacobian, residual, trial_jacobian, trial_residual, trial_rotation, trial_position,
+     hessian, gradient, damped, lower, step, known_rotation, known_position, known_cost, known_hessian, _, _, _) = work
     cost, front = evaluate(rotation, position, vertices_world, points, fx, fy, cx, cy, d, distorted, jacobian, residual)
     if not front or not math.isfinite(cost):
         return np.inf
-    damping = 1e-9
-    for _ in range(max_iterations):
+    # Nielsen's damping rule: relative (Marquardt) damping that shrinks after a good step and
+    # grows geometrically after each rejected one, kept from one iteration to the next.
+    damping, growth = _DAMPING_START, 2.0
+    fresh = False
+    for _ in range(MAX_ITERATIONS):
         if cost < _EXACT_COST:
             break
         normal_matrix(jacobian, residual, hessian, gradient)
+        fresh = True
         accepted = converged = False
-        for _attempt in range(12):
-            for a in range(6):
-                for b in range(6):
-                    damped[a, b] = hessian[a, b]
-                damped[a, a] = hessian[a, a] * (1.0 + damping) + 1e-300
-            damping = max(damping * 10.0, 1e-6)
-            if not cholesky(damped, lower):
+        for _attempt in range(_ATTEMPTS):
+            for i in range(6):
+                for j in range(6):
+                    damped[i, j] = hessian[i, j]
+                damped[i, i] = hessian[i, i] * (1.0 + damping) + 1e-300
+            if not ldlt(damped, lower):
+                damping, growth = max(damping * growth, _DAMPING_REJECTED), 2.0 * growth
                 continue
-            cholesky_solve(lower, gradient, step)
-            # The model's decrease, g^T (H + D)^-1 g: when it is below rounding, this is a minimum.
-            predicted = 0.0
-            for a in range(6):
-                predicted += gradient[a] * step[a]
-                step[a] = -step[a]
-            if predicted <= _CONVERGED * cost:
+            ldlt_solve(lower, gradient, step)
+            # The damped model's decrease is g^T (H + D)^-1 g + step^T D step; below rounding
+            # its first term says this is a minimum.
+            predicted = damping_term = 0.0
+            for i in range(6):
+                predicted += gradient[i] * step[i]
+                damping_term += hessian[i, i] * step[i] * step[i]
+                step[i] = -step[i]
+            if predicted <= (_CONVERGED_IMPLAUSIBLE if cost > implausible else _CONVERGED) * cost:
                 converged = True
                 break
             rotate_left(step[0], step[1], step[2], rotation, trial_rotation)
@@ -195,20 +260,26 @@ def refine(rotation, position, vertices_world, points, fx, fy, cx, cy, d, distor
             trial_cost, trial_front = evaluate(trial_rotation, trial_position, vertices_world, points,
                                                fx, fy, cx, cy, d, distorted, trial_jacobian, trial_residual)
             if trial_front and trial_cost < cost:
+                ratio = (cost - trial_cost) / (predicted + damping * damping_term)
+                excess = 2.0 * ratio - 1.0
+                damping = max(damping * max(1.0 / 3.0, 1.0 - excess * excess * excess), _DAMPING_FLOOR)
+                growth = 2.0
                 accepted = True
                 break
+            damping, growth = max(damping * growth, _DAMPING_REJECTED), 2.0 * growth
         if converged or not accepted:
             break
-        rotation[:, :] = trial_rotation
-        position[:] = trial_position
-        jacobian[:, :] = trial_jacobian
-        residual[:] = trial_residual
+        _copy_pose(trial_rotation, trial_position, rotation, position)
+        jacobian, trial_jacobian = trial_jacobian, jacobian
+        residual, trial_residual = trial_residual, residual
         cost = trial_cost
-        damping = 1e-9
+        fresh = False
         for k in range(known_count):
-            if not _distinct(rotation, position, known_rotation[k], known_position[k],
-                             _JOIN * _SAME_ROTATION, _JOIN * _SAME_POSITION * scale):
+            if _explained(cost, rotation, position, known_rotation[k], known_position[k], known_cost[k],
+                          known_hessian[k], centre):
                 return -1.0 - k
+    if not fresh:
+        normal_matrix(jacobian, residual, hessian, gradient)
     return cost
 
 
@@ -226,6 +297,48 @@ def _distinct(rotation_a, position_a, rotation_b, position_b, rotation_tolerance
 
 
 @njit(cache=True, inline="always")
+def _rows_dot(a, i, b, j):
+    """Entry (i, j) of a b^T."""
+    return a[i, 0] * b[j, 0] + a[i, 1] * b[j, 1] + a[i, 2] * b[j, 2]
+
+
+@njit(cache=True)
+def _rotation_log(rotation_a, rotation_b):
+    """omega with exp([omega]x) rotation_b = rotation_a; NaN past 3 radians, where the logarithm
+    is ill-conditioned (and no start that far is near a minimum)."""
+    trace = _rows_dot(rotation_a, 0, rotation_b, 0) + _rows_dot(rotation_a, 1, rotation_b, 1) \
+        + _rows_dot(rotation_a, 2, rotation_b, 2)
+    angle = math.acos(min(1.0, max(-1.0, 0.5 * (trace - 1.0))))
+    if angle > 3.0:
+        return np.nan, np.nan, np.nan
+    factor = 0.5 + angle * angle / 12.0 if angle < 1e-4 else 0.5 * angle / math.sin(angle)
+    return (factor * (_rows_dot(rotation_a, 2, rotation_b, 1) - _rows_dot(rotation_a, 1, rotation_b, 2)),
+            factor * (_rows_dot(rotation_a, 0, rotation_b, 2) - _rows_dot(rotation_a, 2, rotation_b, 0)),
+            factor * (_rows_dot(rotation_a, 1, rotation_b, 0) - _rows_dot(rotation_a, 0, rotation_b, 1)))
+
+
+@njit(cache=True)
+def _explained(cost, rotation, position, known_rotation, known_position, known_cost, known_hessian, centre):
+    """Whether a pose lies in a known minimum's quadratic basin: within _BASIN_ROTATION of it,
+    and within _BASIN_POSITION of the minimum's distance to the luminaire's `centre`, with a sum of squares that is the minimum's plus the
+    Gauss-Newton quadratic form of the offset, to 10 %. A refinement from there would only
+    converge to that minimum again."""
+    omega = _rotation_log(rotation, known_rotation)
+    offset = (omega[0], omega[1], omega[2], position[0] - known_position[0], position[1] - known_position[1],
+              position[2] - known_position[2])
+    distance2 = ((known_position[0] - centre[0]) ** 2 + (known_position[1] - centre[1]) ** 2
+                 + (known_position[2] - centre[2]) ** 2)
+    if not (omega[0] ** 2 + omega[1] ** 2 + omega[2] ** 2 <= _BASIN_ROTATION ** 2
+            and offset[3] ** 2 + offset[4] ** 2 + offset[5] ** 2 <= _BASIN_POSITION ** 2 * distance2):
+        return False
+    quadratic = 0.0
+    for i in range(6):
+        for j in range(6):
+            quadratic += offset[i] * known_hessian[i, j] * offset[j]
+    return abs(cost - known_cost - quadratic) <= _BASIN_FIT * quadratic + 1e-12 * (known_cost + quadratic)
+
+
+@njit(cache=True, inline="always")
 def _finite_pose(rotation, position) -> bool:
     for i in range(3):
         if not math.isfinite(position[i]):
@@ -237,97 +350,117 @@ def _finite_pose(rotation, position) -> bool:
 
 
 @njit(cache=True)
-def _covariance(jacobian, sigma2, hessian, gradient, lower, column, out) -> bool:
-    """out = sigma^2 (J^T J)^-1; False when J^T J is singular."""
-    normal_matrix(jacobian, np.zeros(8), hessian, gradient)
-    if not cholesky(hessian, lower):
-        return False
-    for c in range(6):
-        for a in range(6):
-            gradient[a] = 1.0 if a == c else 0.0
-        cholesky_solve(lower, gradient, column)
-        for a in range(6):
-            out[a, c] = sigma2 * column[a]
-    return True
+def _nan_scene(rotation, position, alternative_rotation, alternative_position, covariance):
+    for i in range(3):
+        position[i] = alternative_position[i] = np.nan
+        for j in range(3):
+            rotation[i, j] = alternative_rotation[i, j] = np.nan
+    for i in range(6):
+        for j in range(6):
+            covariance[i, j] = np.nan
+
+
+@njit(cache=True, inline="always")
+def refine_scene(start_rotation, start_position, starts, vertices_world, centre, points, fx, fy, cx, cy, d, distorted,
+                 sigma, limit, work, rotation, position, alternative_rotation, alternative_position, covariance):
+    """One scene: refine from each of the first `starts` starts (start_rotation (K, 3, 3),
+    start_position (K, 3)) in order of their sum of squares; a start that is not finite or has a
+    vertex behind the camera is skipped, as is one already in a found minimum's quadratic basin.
+    Keep the distinct minima in front of the camera; write the best and its covariance, and the
+    runner-up when it makes the scene "ambiguous" (its sum of squares within `limit`, pixels^2).
+    Returns the status code, "inconsistent" when the best's sum of squares exceeds `limit`."""
+    (jacobian, residual, _, _, _, _, hessian, gradient, damped, lower, step, found_rotation, found_position,
+     found_cost, found_hessian, current_rotation, current_position, start_cost) = work
+    _nan_scene(rotation, position, alternative_rotation, alternative_position, covariance)
+    # Starts in order of their sum of squares: the best one usually lies in the best minimum's
+    # basin, and later ones are then often found to be in it already.
+    for s in range(starts):
+        start_cost[s] = np.inf
+        if _finite_pose(start_rotation[s], start_position[s]):
+            cost, front = evaluate(start_rotation[s], start_position[s], vertices_world, points, fx, fy, cx, cy, d,
+                                   distorted, jacobian, residual)
+            if front and math.isfinite(cost):
+                start_cost[s] = cost
+    count = 0
+    for _ in range(starts):
+        s = np.argmin(start_cost[:starts])
+        cost = start_cost[s]
+        if not cost < np.inf:
+            break
+        start_cost[s] = np.inf
+        _copy_pose(start_rotation[s], start_position[s], current_rotation, current_position)
+        known = False
+        for k in range(count):
+            known = known or _explained(cost, current_rotation, current_position, found_rotation[k],
+                                        found_position[k], found_cost[k], found_hessian[k], centre)
+        if known:
+            continue
+        cost = refine(current_rotation, current_position, vertices_world, points, fx, fy, cx, cy, d, distorted, work,
+                      count, _IMPLAUSIBLE * limit, centre)
+        if not cost < np.inf or cost < 0.0:
+            continue
+        distance = math.sqrt((current_position[0] - centre[0]) ** 2 + (current_position[1] - centre[1]) ** 2
+                             + (current_position[2] - centre[2]) ** 2)
+        duplicate = -1
+        for k in range(count):
+            if not _distinct(current_rotation, current_position, found_rotation[k], found_position[k],
+                             _SAME_ROTATION, _SAME_POSITION * distance):
+                duplicate = k
+        if duplicate >= 0:
+            found_cost[duplicate] = min(found_cost[duplicate], cost)
+            continue
+        _copy_pose(current_rotation, current_position, found_rotation[count], found_position[count])
+        found_cost[count] = cost
+        for i in range(6):
+            for j in range(6):
+                found_hessian[count, i, j] = hessian[i, j]
+        count += 1
+    if count == 0:
+        return status.DEGENERATE
+    best, alternative = 0, -1
+    for k in range(1, count):
+        if found_cost[k] < found_cost[best]:
+            best = k
+    for k in range(count):
+        if k != best and (alternative < 0 or found_cost[k] < found_cost[alternative]):
+            alternative = k
+    _copy_pose(found_rotation[best], found_position[best], rotation, position)
+    if not inverse_normal(found_hessian[best], sigma * sigma, lower, gradient, step, covariance):
+        return status.DEGENERATE
+    if alternative >= 0 and found_cost[alternative] <= limit:
+        _copy_pose(found_rotation[alternative], found_position[alternative], alternative_rotation,
+                   alternative_position)
+        return status.AMBIGUOUS
+    if found_cost[best] > limit:
+        return status.INCONSISTENT
+    return status.OK
+
+
+@njit(cache=True, inline="always")
+def _centroid(points):
+    return (0.25 * (points[0, 0] + points[1, 0] + points[2, 0] + points[3, 0]),
+            0.25 * (points[0, 1] + points[1, 1] + points[2, 1] + points[3, 1]),
+            0.25 * (points[0, 2] + points[1, 2] + points[2, 2] + points[3, 2]))
 
 
 @njit(cache=True)
-def _ml_batch(start_rotation, start_position, vertices_world, points, fx, fy, cx, cy, d, distorted, max_iterations,
-              sigma, quantile, rotation, position, alternative_rotation, alternative_position, covariance, codes):
-    starts = start_rotation.shape[1]
-    jacobian, trial_jacobian = np.empty((8, 6)), np.empty((8, 6))
-    residual, trial_residual = np.empty(8), np.empty(8)
-    trial_rotation, trial_position = np.empty((3, 3)), np.empty(3)
-    hessian, damped, lower = np.empty((6, 6)), np.empty((6, 6)), np.empty((6, 6))
-    gradient, step = np.empty(6), np.empty(6)
-    # The distinct minima found so far in a scene, with their costs and Jacobians.
-    found_rotation, found_position = np.empty((starts, 3, 3)), np.empty((starts, 3))
-    found_cost, found_jacobian = np.empty(starts), np.empty((starts, 8, 6))
-    current_rotation, current_position = np.empty((3, 3)), np.empty(3)
-    centre = np.zeros(3)
-    for i in range(4):
-        for k in range(3):
-            centre[k] += 0.25 * vertices_world[i, k]
-    limit = quantile * sigma * sigma
+def _ml_batch(start_rotation, start_position, vertices_world, points, fx, fy, cx, cy, d, distorted, sigma, limit,
+              rotation, position, alternative_rotation, alternative_position, covariance, codes):
+    work = workspace(start_rotation.shape[1])
+    centre = _centroid(vertices_world)
     for n in range(start_rotation.shape[0]):
-        rotation[n], position[n] = np.nan, np.nan
-        alternative_rotation[n], alternative_position[n] = np.nan, np.nan
-        covariance[n] = np.nan
-        count = 0
-        for s in range(starts):
-            if not _finite_pose(start_rotation[n, s], start_position[n, s]):
-                continue
-            current_rotation[:, :] = start_rotation[n, s]
-            current_position[:] = start_position[n, s]
-            scale = math.sqrt((current_position[0] - centre[0]) ** 2 + (current_position[1] - centre[1]) ** 2
-                              + (current_position[2] - centre[2]) ** 2)
-            cost = refine(current_rotation, current_position, vertices_world, points[n], fx, fy, cx, cy, d, distorted,
-                          max_iterations, jacobian, residual, trial_rotation, trial_position, trial_jacobian,
-                          trial_residual, hessian, gradient, damped, lower, step, found_rotation, found_position,
-                          count, scale)
-            if not cost < np.inf or cost < 0.0:
-                continue
-            duplicate = -1
-            for k in range(count):
-                if not _distinct(current_rotation, current_position, found_rotation[k], found_position[k],
-                                 _SAME_ROTATION, _SAME_POSITION * scale):
-                    duplicate = k
-            if duplicate >= 0:
-                if cost < found_cost[duplicate]:
-                    found_cost[duplicate] = cost
-                continue
-            found_rotation[count] = current_rotation
-            found_position[count] = current_position
-            found_cost[count] = cost
-            found_jacobian[count] = jacobian
-            count += 1
-        if count == 0:
-            codes[n] = status.DEGENERATE
-            continue
-        best, alternative = 0, -1
-        for k in range(1, count):
-            if found_cost[k] < found_cost[best]:
-                best = k
-        for k in range(count):
-            if k != best and (alternative < 0 or found_cost[k] < found_cost[alternative]):
-                alternative = k
-        rotation[n] = found_rotation[best]
-        position[n] = found_position[best]
-        if alternative >= 0:
-            alternative_rotation[n] = found_rotation[alternative]
-            alternative_position[n] = found_position[alternative]
-        if not _covariance(found_jacobian[best], sigma * sigma, hessian, gradient, lower, step, covariance[n]):
-            codes[n] = status.DEGENERATE
-        elif alternative >= 0 and found_cost[alternative] <= limit:
-            codes[n] = status.AMBIGUOUS
-        elif found_cost[best] > limit:
-            codes[n] = status.INCONSISTENT
-        else:
-            codes[n] = status.OK
+        codes[n] = refine_scene(start_rotation[n], start_position[n], start_rotation.shape[1], vertices_world, centre,
+                                points[n], fx, fy, cx, cy, d, distorted, sigma, limit, work, rotation[n], position[n],
+                                alternative_rotation[n], alternative_position[n], covariance[n])
+
+
+def _outputs(n: int):
+    return (np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 6, 6)),
+            np.empty(n, dtype=np.int8))
 
 
 def maximum_likelihood(starts, points, camera, vertices_world, sigma_px: float, probability: float):
-    """Refine every scene from each start and keep the best pose in front of the camera.
+    """Refine every scene from each start given and keep the best pose in front of the camera.
 
     starts: (rotations (N, K, 3, 3), positions (N, K, 3)), NaN for a start a scene lacks.
     points: (N, 4, 2) pixels. A second, distinct minimum whose sum of squares is within the
@@ -337,15 +470,73 @@ def maximum_likelihood(starts, points, camera, vertices_world, sigma_px: float, 
     (N, 6, 6), status codes (N,).
     """
     start_rotation, start_position = starts
-    n = points.shape[0]
-    rotation, position = np.empty((n, 3, 3)), np.empty((n, 3))
-    alternative_rotation, alternative_position = np.empty((n, 3, 3)), np.empty((n, 3))
-    covariance = np.empty((n, 6, 6))
-    codes = np.empty(n, dtype=np.int8)
+    outputs = _outputs(points.shape[0])
+    sigma = float(sigma_px)
     _ml_batch(
         np.ascontiguousarray(start_rotation), np.ascontiguousarray(start_position), vertices_world,
         np.ascontiguousarray(points), camera.fx, camera.fy, camera.cx, camera.cy, camera.coefficients,
-        camera.dist is not None, MAX_ITERATIONS, float(sigma_px), chi_square_2dof(probability), rotation, position,
-        alternative_rotation, alternative_position, covariance, codes,
+        camera.dist is not None, sigma, chi_square_2dof(probability) * sigma * sigma, *outputs,
     )
-    return rotation, position, alternative_rotation, alternative_position, covariance, codes
+    return outputs
+
+
+_STARTS = 4
+
+
+@njit(cache=True)
+def _solve_batch(points, fx, fy, cx, cy, d, distorted, vertices_world, order_normal_world, area, world_from_luminaire,
+                 vertices_luminaire, level, up, heights, sigma, limit, rotation, position, alternative_rotation,
+                 alternative_position, covariance, codes):
+    work = workspace(_STARTS)
+    centre = _centroid(vertices_world)
+    x = (vertices_luminaire[0, 0], vertices_luminaire[1, 0], vertices_luminaire[2, 0], vertices_luminaire[3, 0])
+    y = (vertices_luminaire[0, 1], vertices_luminaire[1, 1], vertices_luminaire[2, 1], vertices_luminaire[3, 1])
+    luminaire_from_square = adjugate(square_to_quad(x, y))
+    rays, normal, vertices = np.empty((4, 3)), np.empty(3), np.empty((4, 3))
+    start_rotation, start_position = np.empty((_STARTS, 3, 3)), np.empty((_STARTS, 3))
+    for n in range(points.shape[0]):
+        for i in range(4):
+            u, v = (points[n, i, 0] - cx) / fx, (points[n, i, 1] - cy) / fy
+            if distorted:
+                u, v = undistort(u, v, d)
+            rays[i, 0], rays[i, 1], rays[i, 2] = u, v, 1.0
+        reason, chirality = reconstruct_scene(rays, area, normal, vertices)
+        if reason != REASON_NONE:
+            _nan_scene(rotation[n], position[n], alternative_rotation[n], alternative_position[n], covariance[n])
+            codes[n] = status.DEGENERATE
+            continue
+        if not planar_branches(rays, vertices_luminaire, luminaire_from_square, world_from_luminaire, centre,
+                               start_rotation, start_position):
+            start_rotation[:2] = np.nan
+            start_position[:2] = np.nan
+        absolute_orientation(scale(normal, chirality), vertices, order_normal_world, vertices_world,
+                             start_rotation[2], start_position[2])
+        if level:
+            basic_scene(normal, vertices, chirality, vertices_world, up, heights[n], start_rotation[3], start_position[3])
+        else:
+            height = heights[n] if math.isfinite(heights[n]) else start_position[2, 2]
+            dh_plan_scene(vertices, vertices_world, height, start_rotation[3], start_position[3])
+        codes[n] = refine_scene(start_rotation, start_position, _STARTS, vertices_world, centre, points[n], fx, fy, cx,
+                                cy, d, distorted, sigma, limit, work, rotation[n], position[n], alternative_rotation[n],
+                                alternative_position[n], covariance[n])
+
+
+def solve_batch(points, camera, luminaire, heights, sigma_px: float, probability: float, paper_basic: bool):
+    """The whole maximum-likelihood solver in one compiled pass per scene: Section III's
+    reconstruction, the four starts (both branches of the planar ambiguity from the homography,
+    `planar.planar_branches`; absolute orientation; V-P4L: the basic algorithm when
+    `paper_basic`, else V-P4L-DH 2D at `heights` or at the absolute pose's height where
+    `heights` is NaN), and `refine_scene`.
+
+    points: (N, 4, 2) pixels; heights: (N,) metres or NaN. Returns what `maximum_likelihood` does.
+    """
+    outputs = _outputs(points.shape[0])
+    sigma = float(sigma_px)
+    _solve_batch(
+        np.ascontiguousarray(points), camera.fx, camera.fy, camera.cx, camera.cy, camera.coefficients,
+        camera.dist is not None, luminaire.vertices_world, luminaire.order_normal, luminaire.area,
+        luminaire.world_from_luminaire, luminaire.vertices_luminaire, paper_basic,
+        1.0 if luminaire.order_normal[2] >= 0 else -1.0, heights, sigma, chi_square_2dof(probability) * sigma * sigma,
+        *outputs,
+    )
+    return outputs

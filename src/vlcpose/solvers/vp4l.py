@@ -96,21 +96,25 @@ def _write_pose(psi, a, b, c, t_x, t_y, t_z, rotation_out, position_out):
 
 
 @njit(cache=True)
+def basic_scene(normal, vertices_camera, chirality, vertices_world, up, t_z, rotation_out, position_out):
+    """One scene of eqs. (17)-(28); t_z by eq. (28) when it is NaN."""
+    s = chirality * up
+    phi, theta = tilt_from_third_row((s * normal[0], s * normal[1], s * normal[2]))
+    a, b, c = tilt_rows(phi, theta)
+    psi, t_x, t_y = yaw_and_plan_position(a, b, vertices_camera, vertices_world)
+    if math.isnan(t_z):
+        # Eq. (28): the mean over the four vertices of z_i^w - c . P_i^c.
+        t_z = 0.0
+        for i in range(4):
+            t_z += 0.25 * (vertices_world[i, 2] - dot(c, row(vertices_camera, i)))
+    _write_pose(psi, a, b, c, t_x, t_y, t_z, rotation_out, position_out)
+
+
+@njit(cache=True)
 def _basic_batch(normal, vertices, chirality, reason, vertices_world, up, heights, rotation, position):
-    mean_z = 0.25 * (vertices_world[0, 2] + vertices_world[1, 2] + vertices_world[2, 2] + vertices_world[3, 2])
     for n in range(normal.shape[0]):
-        if reason[n] != REASON_NONE:
-            continue
-        s = chirality[n] * up
-        phi, theta = tilt_from_third_row((s * normal[n, 0], s * normal[n, 1], s * normal[n, 2]))
-        a, b, c = tilt_rows(phi, theta)
-        psi, t_x, t_y = yaw_and_plan_position(a, b, vertices[n], vertices_world)
-        t_z = heights[n]
-        if math.isnan(t_z):
-            # Eq. (28): the mean over the four vertices of z_i^w - c . P_i^c.
-            v = vertices[n]
-            t_z = mean_z - 0.25 * (dot(c, row(v, 0)) + dot(c, row(v, 1)) + dot(c, row(v, 2)) + dot(c, row(v, 3)))
-        _write_pose(psi, a, b, c, t_x, t_y, t_z, rotation[n], position[n])
+        if reason[n] == REASON_NONE:
+            basic_scene(normal[n], vertices[n], chirality[n], vertices_world, up, heights[n], rotation[n], position[n])
 
 
 def _outputs(n: int):
@@ -147,6 +151,17 @@ def basic(frame: CameraFrameLuminaire, luminaire: Luminaire, camera_height=None)
     return Estimate(rotation, position, codes)
 
 
+@njit(cache=True, inline="always")
+def _dot4(a, b):
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3]
+
+
+@njit(cache=True, inline="always")
+def _minus4(a, s, b):
+    """a - s b for 4-tuples."""
+    return a[0] - s * b[0], a[1] - s * b[1], a[2] - s * b[2], a[3] - s * b[3]
+
+
 @njit(cache=True)
 def height_coefficients(vertices_camera, vertices_world):
     """Eq. (29) as c(t_z) = g - t_z h: the LLS solution of c . P_i^c = z_i^w - t_z is linear in t_z.
@@ -155,40 +170,42 @@ def height_coefficients(vertices_camera, vertices_world):
     orthogonality): the normal equations would square its condition number, which is large
     when the luminaire is small or seen obliquely. Returns g, h (3-tuples); NaN when singular.
     """
-    q = np.empty((4, 3))
-    r = np.zeros((3, 3))
-    for j in range(3):
-        for i in range(4):
-            q[i, j] = vertices_camera[i, j]
-        for _ in range(2):
-            for k in range(j):
-                projection = 0.0
-                for i in range(4):
-                    projection += q[i, k] * q[i, j]
-                r[k, j] += projection
-                for i in range(4):
-                    q[i, j] -= projection * q[i, k]
-        norm = 0.0
-        for i in range(4):
-            norm += q[i, j] * q[i, j]
-        norm = math.sqrt(norm)
-        if not norm > 0.0:
-            return (np.nan, np.nan, np.nan), (np.nan, np.nan, np.nan)
-        r[j, j] = norm
-        for i in range(4):
-            q[i, j] /= norm
-    g, h = np.empty(3), np.empty(3)
-    for j in range(3):
-        g[j] = q[0, j] * vertices_world[0, 2] + q[1, j] * vertices_world[1, 2] + q[2, j] * vertices_world[2, 2] \
-            + q[3, j] * vertices_world[3, 2]
-        h[j] = q[0, j] + q[1, j] + q[2, j] + q[3, j]
-    for j in range(2, -1, -1):
-        for k in range(j + 1, 3):
-            g[j] -= r[j, k] * g[k]
-            h[j] -= r[j, k] * h[k]
-        g[j] /= r[j, j]
-        h[j] /= r[j, j]
-    return (g[0], g[1], g[2]), (h[0], h[1], h[2])
+    nan3 = (np.nan, np.nan, np.nan)
+    v = vertices_camera
+    q0 = (v[0, 0], v[1, 0], v[2, 0], v[3, 0])
+    r00 = math.sqrt(_dot4(q0, q0))
+    if not r00 > 0.0:
+        return nan3, nan3
+    q0 = (q0[0] / r00, q0[1] / r00, q0[2] / r00, q0[3] / r00)
+    q1 = (v[0, 1], v[1, 1], v[2, 1], v[3, 1])
+    r01 = _dot4(q0, q1)
+    q1 = _minus4(q1, r01, q0)
+    again = _dot4(q0, q1)
+    r01 += again
+    q1 = _minus4(q1, again, q0)
+    r11 = math.sqrt(_dot4(q1, q1))
+    if not r11 > 0.0:
+        return nan3, nan3
+    q1 = (q1[0] / r11, q1[1] / r11, q1[2] / r11, q1[3] / r11)
+    q2 = (v[0, 2], v[1, 2], v[2, 2], v[3, 2])
+    r02, r12 = _dot4(q0, q2), _dot4(q1, q2)
+    q2 = _minus4(_minus4(q2, r02, q0), r12, q1)
+    again0, again1 = _dot4(q0, q2), _dot4(q1, q2)
+    r02 += again0
+    r12 += again1
+    q2 = _minus4(_minus4(q2, again0, q0), again1, q1)
+    r22 = math.sqrt(_dot4(q2, q2))
+    if not r22 > 0.0:
+        return nan3, nan3
+    q2 = (q2[0] / r22, q2[1] / r22, q2[2] / r22, q2[3] / r22)
+    z = (vertices_world[0, 2], vertices_world[1, 2], vertices_world[2, 2], vertices_world[3, 2])
+    ones = (1.0, 1.0, 1.0, 1.0)
+    # Back substitution of R x = Q^T b for b = z (giving g) and b = 1 (giving h).
+    g2, h2 = _dot4(q2, z) / r22, _dot4(q2, ones) / r22
+    g1, h1 = (_dot4(q1, z) - r12 * g2) / r11, (_dot4(q1, ones) - r12 * h2) / r11
+    g0 = (_dot4(q0, z) - r01 * g1 - r02 * g2) / r00
+    h0 = (_dot4(q0, ones) - r01 * h1 - r02 * h2) / r00
+    return (g0, g1, g2), (h0, h1, h2)
 
 
 @njit(cache=True, inline="always")
@@ -202,13 +219,18 @@ def plan_at_height(g, h, t_z, vertices_camera, vertices_world):
 
 
 @njit(cache=True)
+def dh_plan_scene(vertices_camera, vertices_world, t_z, rotation_out, position_out):
+    """One scene of eqs. (29)-(30), (20)-(26) at camera height t_z."""
+    g, h = height_coefficients(vertices_camera, vertices_world)
+    psi, t_x, t_y, a, b, c = plan_at_height(g, h, t_z, vertices_camera, vertices_world)
+    _write_pose(psi, a, b, c, t_x, t_y, t_z, rotation_out, position_out)
+
+
+@njit(cache=True)
 def _dh_plan_batch(vertices, reason, vertices_world, heights, rotation, position):
     for n in range(vertices.shape[0]):
-        if reason[n] != REASON_NONE:
-            continue
-        g, h = height_coefficients(vertices[n], vertices_world)
-        psi, t_x, t_y, a, b, c = plan_at_height(g, h, heights[n], vertices[n], vertices_world)
-        _write_pose(psi, a, b, c, t_x, t_y, heights[n], rotation[n], position[n])
+        if reason[n] == REASON_NONE:
+            dh_plan_scene(vertices[n], vertices_world, heights[n], rotation[n], position[n])
 
 
 def dh_plan(frame: CameraFrameLuminaire, luminaire: Luminaire, camera_height) -> Estimate:
