@@ -131,9 +131,19 @@ def main():
                   f"   (per call, {args.opencv_calls} calls)")
             for name, ours in ours_per_pose.items():
                 print(f"{'':16s}   speed-up of {name} over {peer}: {per_call / ours:8.1f}x")
+        singles = {}
         for method, options in (("ml", {"sigma_px": SIGMA_PX}), ("vp4l", {})):
-            single = _single_call(pixels, scenes.camera, luminaire, method, options, args.opencv_calls, args.repeats)
-            print(f"{label:16s} {method + ' single (4, 2) calls':28s} {1 / single:12,.0f} {1e6 * single:9.3f}")
+            singles[method] = _single_call(pixels, scenes.camera, luminaire, method, options, args.opencv_calls,
+                                           args.repeats)
+            print(f"{label:16s} {method + ' single (4, 2) calls':28s} {1 / singles[method]:12,.0f}"
+                  f" {1e6 * singles[method]:9.3f}")
+        if poselib is not None:
+            poselib_call = dict(peers)["PoseLib 2.0.5"][0]
+            ml_batch = ours_per_pose["ml"]
+            print(f"{'':16s}   issue 4 targets: ml batch {1 / ml_batch:,.0f} poses/s (1,000,000 asked;"
+                  f" 10 x the PoseLib loop here is {10 / poselib_call:,.0f}/s, ratio to PoseLib loop"
+                  f" {poselib_call / ml_batch:.1f}); ml single call / PoseLib call = {singles['ml'] / poselib_call:.2f}"
+                  f" (at most 1 asked)")
     print("E_P: mean position error against the truth on the same noisy points (OpenCV gets the"
           " correspondences, as V-P4L gets them from VLC). IPPE fails on the level luminaire: its"
           " object points share z = 3 m with the plane's normal facing -z in the camera, a case"

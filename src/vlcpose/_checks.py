@@ -1,5 +1,7 @@
 """Argument checks shared by the public entry points; each raises an error of ours naming the argument."""
 
+import math
+
 import numpy as np
 
 from .errors import NonFiniteError, ShapeError
@@ -35,6 +37,6 @@ def positive_scalar(value, name: str) -> float:
         number = float(value)
     except (TypeError, ValueError) as exc:
         raise ShapeError(f"{name} must be a number, got {value!r}") from exc
-    if not np.isfinite(number) or number <= 0:
+    if not math.isfinite(number) or number <= 0:
         raise NonFiniteError(f"{name} must be a finite positive number, got {value!r}")
     return number

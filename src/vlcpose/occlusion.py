@@ -1,6 +1,7 @@
 """Hidden vertices recovered from edge lines (end of Section V, Fig. 2)."""
 
 import numpy as np
+from numba import njit
 
 from ._checks import as_float_array
 from .errors import NonFiniteError, OcclusionError, ShapeError
@@ -9,6 +10,16 @@ from .errors import NonFiniteError, OcclusionError, ShapeError
 # Larger pixel coordinates are no camera's: they would only overflow the arithmetic.
 MAX_PIXEL = 1e9
 _ADJACENT_LINES = ((3, 0), (0, 1), (1, 2), (2, 3))
+
+
+@njit(cache=True)
+def all_visible(points) -> bool:
+    """Whether every coordinate of points (N, 4, 2) is a finite pixel within +-MAX_PIXEL: the
+    common case, checked in one compiled pass (NumPy's reductions cost more on one scene)."""
+    for value in points.ravel():
+        if not abs(value) <= MAX_PIXEL:
+            return False
+    return True
 
 
 def hidden_mask(points: np.ndarray) -> np.ndarray:

@@ -13,7 +13,7 @@ from .assessment import assess
 from .camera import Camera
 from .errors import CameraError, DegenerateGeometryError, LuminaireError, OptionError, ShapeError
 from .luminaire import Luminaire
-from .occlusion import hidden_mask, recover_hidden
+from .occlusion import all_visible, hidden_mask, recover_hidden
 from .pose import Pose
 from .solvers import SOLVERS, Observation
 from .solvers.camera_frame import REASON_NONE, REASON_TEXT
@@ -25,6 +25,7 @@ _OPTIONS = {
     name: tuple(p.name for p in inspect.signature(solver).parameters.values() if p.kind is p.KEYWORD_ONLY)
     for name, solver in SOLVERS.items()
 }
+_OPTION_SETS = {name: frozenset(names) for name, names in _OPTIONS.items()}
 
 
 @dataclass(frozen=True, eq=False)
@@ -76,10 +77,11 @@ def _check_inputs(points, camera, luminaire, edge_lines):
     batch = array[None] if single else array
     if batch.shape[0] == 0:
         raise ShapeError("points holds an empty batch (N = 0)")
-    hidden = hidden_mask(batch)
     if edge_lines is not None and single:
         edge_lines = trailing_shape(edge_lines, "edge_lines", (4, 3), batch=False)
-    return recover_hidden(batch, edge_lines, hidden), single
+    if all_visible(np.ascontiguousarray(batch)):
+        return batch, single
+    return recover_hidden(batch, edge_lines, hidden_mask(batch)), single
 
 
 def _raise_degenerate(observation: Observation):
@@ -98,7 +100,7 @@ def luminaire_in_camera(points, camera: Camera, luminaire: Luminaire, edge_lines
     `DegenerateGeometryError`; in a batch such scenes come back as NaN.
     """
     batch, single = _check_inputs(points, camera, luminaire, edge_lines)
-    observation = Observation(batch, camera, luminaire.area)
+    observation = Observation(batch, camera, luminaire.area, DEFAULT_MAX_REPROJECTION)
     frame = observation.frame
     if single and frame.reason[0] != REASON_NONE:
         _raise_degenerate(observation)
@@ -116,6 +118,8 @@ def _mark_mirrored(codes, points, camera, luminaire, method, max_reprojection, o
     chi-square test, trusts with p2 and p4 swapped but not in the order given. The strict test
     is what makes this a diagnosis: the looser checks of the paper's estimators could accept
     either order."""
+    if (codes == status.OK).all():
+        return
     doubtful = (codes != status.OK) & (codes != status.DEGENERATE) & (codes != status.NOT_LEVEL)
     if not doubtful.any():
         return
@@ -137,7 +141,9 @@ def _mark_mirrored(codes, points, camera, luminaire, method, max_reprojection, o
 def _check_options(method: str, options: dict):
     if method not in SOLVERS:
         raise OptionError(f"method must be one of {sorted(SOLVERS)}, got {method!r}")
-    unknown = sorted(set(options) - set(_OPTIONS[method]))
+    if options.keys() <= _OPTION_SETS[method]:
+        return
+    unknown = sorted(set(options) - _OPTION_SETS[method])
     if unknown:
         raise OptionError(f"method {method!r} takes options {list(_OPTIONS[method])}, not {unknown}")
 
@@ -182,26 +188,32 @@ def solve(
     _check_options(method, options)
     max_reprojection = positive_scalar(max_reprojection, "max_reprojection")
     batch, single = _check_inputs(points, camera, luminaire, edge_lines)
-    observation = Observation(batch, camera, luminaire.area)
+    observation = Observation(batch, camera, luminaire.area, max_reprojection)
     estimate = SOLVERS[method](observation, luminaire, **options)
 
     # Scenes Section III could not reconstruct carry a NaN pose, which assess marks degenerate.
     codes = estimate.status.copy()
     rotation, position = estimate.rotation, estimate.position
-    rms = assess(rotation, position, codes, batch, camera, luminaire.vertices_world, max_reprojection)
+    rms = estimate.reprojection_rms
+    if rms is None:
+        rms = assess(rotation, position, codes, batch, camera, luminaire.vertices_world, max_reprojection)
     if single and codes[0] == status.DEGENERATE:
         _raise_degenerate(observation)
     if method == DEFAULT_METHOD if check_mirror is None else check_mirror:
         _mark_mirrored(codes, batch, camera, luminaire, method, max_reprojection, options)
-    names = _STATUS_NAMES[codes]
-    ok = codes == status.OK
     covariance = estimate.covariance
-    alternative = None
-    if estimate.alternative_rotation is not None:
-        alternative = Pose._trusted(estimate.alternative_rotation, estimate.alternative_position)
+    has_alternative = estimate.alternative_rotation is not None
     if single:
+        code = int(codes[0])
+        alternative = None
+        if has_alternative:
+            alternative = Pose._trusted(estimate.alternative_rotation[0], estimate.alternative_position[0])
         return PoseResult(
-            Pose._trusted(rotation[0], position[0]), float(rms[0]), bool(ok[0]), str(names[0]), method, batch[0],
-            None if covariance is None else covariance[0], None if alternative is None else alternative[0],
+            Pose._trusted(rotation[0], position[0]), float(rms[0]), code == status.OK, status.NAMES[code], method,
+            batch[0], None if covariance is None else covariance[0], alternative,
         )
-    return PoseResult(Pose._trusted(rotation, position), rms, ok, names, method, batch, covariance, alternative)
+    alternative = None
+    if has_alternative:
+        alternative = Pose._trusted(estimate.alternative_rotation, estimate.alternative_position)
+    return PoseResult(Pose._trusted(rotation, position), rms, codes == status.OK, _STATUS_NAMES[codes], method, batch,
+                      covariance, alternative)

@@ -26,18 +26,21 @@ DEFAULT_SIGMA_PX = 1.0
 # Upper-tail probability of the chi-square tests of "ml": a pose consistent with the noise is
 # called inconsistent, or a wrong branch taken for a clear one, at most this often.
 TEST_PROBABILITY = 1e-6
+_NO_HEIGHTS = np.empty(0)
 
 
 @dataclass(frozen=True, eq=False)
 class Observation:
     """One batch of N scenes as the solvers see it: points (N, 4, 2) pixels, hidden vertices
-    recovered; the camera; the luminaire's area S (m^2); and Section III's reconstruction from
-    them, computed when a solver first asks (the maximum-likelihood solver does its own, fused
-    with the rest of its pass)."""
+    recovered; the camera; the luminaire's area S (m^2); `solve`'s max_reprojection, for a
+    solver that assesses its own poses; and Section III's reconstruction from them, computed
+    when a solver first asks (the maximum-likelihood solver does its own, fused with the rest of
+    its pass)."""
 
     points: np.ndarray
     camera: Camera
     area: float
+    max_reprojection: float
 
     @cached_property
     def frame(self) -> CameraFrameLuminaire:
@@ -127,11 +130,12 @@ def maximum_likelihood(
     sigma_px = positive_scalar(sigma_px, "sigma_px")
     n = observation.points.shape[0]
     heights = _camera_height(camera_height, n)
-    heights = np.full(n, np.nan) if heights is None else np.ascontiguousarray(np.broadcast_to(heights, (n,)))
-    rotation, position, alt_rotation, alt_position, covariance, codes = ml.solve_batch(
-        observation.points, observation.camera, luminaire, heights, sigma_px, TEST_PROBABILITY, luminaire.is_level
+    heights = _NO_HEIGHTS if heights is None else np.ascontiguousarray(np.broadcast_to(heights, (n,)))
+    rotation, position, alt_rotation, alt_position, covariance, codes, rms = ml.solve_batch(
+        observation.points, observation.camera, luminaire, heights, sigma_px, TEST_PROBABILITY, luminaire.is_level,
+        observation.max_reprojection,
     )
-    return Estimate(rotation, position, codes, covariance, alt_rotation, alt_position)
+    return Estimate(rotation, position, codes, covariance, alt_rotation, alt_position, rms)
 
 
 SOLVERS = {

@@ -368,7 +368,8 @@ def refine_scene(start_rotation, start_position, starts, vertices_world, centre,
     vertex behind the camera is skipped, as is one already in a found minimum's quadratic basin.
     Keep the distinct minima in front of the camera; write the best and its covariance, and the
     runner-up when it makes the scene "ambiguous" (its sum of squares within `limit`, pixels^2).
-    Returns the status code, "inconsistent" when the best's sum of squares exceeds `limit`."""
+    Returns the status code ("inconsistent" when the best's sum of squares exceeds `limit`) and
+    that sum of squares (NaN when no minimum was found)."""
     (jacobian, residual, _, _, _, _, hessian, gradient, damped, lower, step, found_rotation, found_position,
      found_cost, found_hessian, current_rotation, current_position, start_cost) = work
     _nan_scene(rotation, position, alternative_rotation, alternative_position, covariance)
@@ -416,7 +417,7 @@ def refine_scene(start_rotation, start_position, starts, vertices_world, centre,
                 found_hessian[count, i, j] = hessian[i, j]
         count += 1
     if count == 0:
-        return status.DEGENERATE
+        return status.DEGENERATE, np.nan
     best, alternative = 0, -1
     for k in range(1, count):
         if found_cost[k] < found_cost[best]:
@@ -425,15 +426,16 @@ def refine_scene(start_rotation, start_position, starts, vertices_world, centre,
         if k != best and (alternative < 0 or found_cost[k] < found_cost[alternative]):
             alternative = k
     _copy_pose(found_rotation[best], found_position[best], rotation, position)
+    cost = found_cost[best]
     if not inverse_normal(found_hessian[best], sigma * sigma, lower, gradient, step, covariance):
-        return status.DEGENERATE
+        return status.DEGENERATE, cost
     if alternative >= 0 and found_cost[alternative] <= limit:
         _copy_pose(found_rotation[alternative], found_position[alternative], alternative_rotation,
                    alternative_position)
-        return status.AMBIGUOUS
-    if found_cost[best] > limit:
-        return status.INCONSISTENT
-    return status.OK
+        return status.AMBIGUOUS, cost
+    if cost > limit:
+        return status.INCONSISTENT, cost
+    return status.OK, cost
 
 
 @njit(cache=True, inline="always")
@@ -449,9 +451,9 @@ def _ml_batch(start_rotation, start_position, vertices_world, points, fx, fy, cx
     work = workspace(start_rotation.shape[1])
     centre = _centroid(vertices_world)
     for n in range(start_rotation.shape[0]):
-        codes[n] = refine_scene(start_rotation[n], start_position[n], start_rotation.shape[1], vertices_world, centre,
-                                points[n], fx, fy, cx, cy, d, distorted, sigma, limit, work, rotation[n], position[n],
-                                alternative_rotation[n], alternative_position[n], covariance[n])
+        codes[n], _ = refine_scene(start_rotation[n], start_position[n], start_rotation.shape[1], vertices_world,
+                                   centre, points[n], fx, fy, cx, cy, d, distorted, sigma, limit, work, rotation[n],
+                                   position[n], alternative_rotation[n], alternative_position[n], covariance[n])
 
 
 def _outputs(n: int):
@@ -483,10 +485,17 @@ def maximum_likelihood(starts, points, camera, vertices_world, sigma_px: float, 
 _STARTS = 4
 
 
+@njit(cache=True, inline="always")
+def _image_diagonal(points):
+    """The longer diagonal of p1 p2 p3 p4, pixels."""
+    return max(math.hypot(points[2, 0] - points[0, 0], points[2, 1] - points[0, 1]),
+               math.hypot(points[3, 0] - points[1, 0], points[3, 1] - points[1, 1]))
+
+
 @njit(cache=True)
 def _solve_batch(points, fx, fy, cx, cy, d, distorted, vertices_world, order_normal_world, area, world_from_luminaire,
-                 vertices_luminaire, level, up, heights, sigma, limit, rotation, position, alternative_rotation,
-                 alternative_position, covariance, codes):
+                 vertices_luminaire, level, up, heights, sigma, limit, max_reprojection, rotation, position,
+                 alternative_rotation, alternative_position, covariance, codes, rms):
     work = workspace(_STARTS)
     centre = _centroid(vertices_world)
     x = (vertices_luminaire[0, 0], vertices_luminaire[1, 0], vertices_luminaire[2, 0], vertices_luminaire[3, 0])
@@ -503,7 +512,7 @@ def _solve_batch(points, fx, fy, cx, cy, d, distorted, vertices_world, order_nor
         reason, chirality = reconstruct_scene(rays, area, normal, vertices)
         if reason != REASON_NONE:
             _nan_scene(rotation[n], position[n], alternative_rotation[n], alternative_position[n], covariance[n])
-            codes[n] = status.DEGENERATE
+            codes[n], rms[n] = status.DEGENERATE, np.nan
             continue
         if not planar_branches(rays, vertices_luminaire, luminaire_from_square, world_from_luminaire, centre,
                                start_rotation, start_position):
@@ -511,32 +520,41 @@ def _solve_batch(points, fx, fy, cx, cy, d, distorted, vertices_world, order_nor
             start_position[:2] = np.nan
         absolute_orientation(scale(normal, chirality), vertices, order_normal_world, vertices_world,
                              start_rotation[2], start_position[2])
+        height = heights[n] if heights.shape[0] > 0 else np.nan
         if level:
-            basic_scene(normal, vertices, chirality, vertices_world, up, heights[n], start_rotation[3], start_position[3])
+            basic_scene(normal, vertices, chirality, vertices_world, up, height, start_rotation[3], start_position[3])
         else:
-            height = heights[n] if math.isfinite(heights[n]) else start_position[2, 2]
+            height = height if math.isfinite(height) else start_position[2, 2]
             dh_plan_scene(vertices, vertices_world, height, start_rotation[3], start_position[3])
-        codes[n] = refine_scene(start_rotation, start_position, _STARTS, vertices_world, centre, points[n], fx, fy, cx,
-                                cy, d, distorted, sigma, limit, work, rotation[n], position[n], alternative_rotation[n],
-                                alternative_position[n], covariance[n])
+        code, cost = refine_scene(start_rotation, start_position, _STARTS, vertices_world, centre, points[n], fx, fy,
+                                  cx, cy, d, distorted, sigma, limit, work, rotation[n], position[n],
+                                  alternative_rotation[n], alternative_position[n], covariance[n])
+        # assessment.assess's rules; every minimum is finite and in front by construction.
+        rms[n] = math.sqrt(0.25 * cost)
+        if code == status.OK and not rms[n] <= max_reprojection * _image_diagonal(points[n]):
+            code = status.INCONSISTENT
+        codes[n] = code
 
 
-def solve_batch(points, camera, luminaire, heights, sigma_px: float, probability: float, paper_basic: bool):
+def solve_batch(points, camera, luminaire, heights, sigma_px: float, probability: float, paper_basic: bool,
+                max_reprojection: float):
     """The whole maximum-likelihood solver in one compiled pass per scene: Section III's
     reconstruction, the four starts (both branches of the planar ambiguity from the homography,
     `planar.planar_branches`; absolute orientation; V-P4L: the basic algorithm when
     `paper_basic`, else V-P4L-DH 2D at `heights` or at the absolute pose's height where
     `heights` is NaN), and `refine_scene`.
 
-    points: (N, 4, 2) pixels; heights: (N,) metres or NaN. Returns what `maximum_likelihood` does.
+    points: (N, 4, 2) pixels; heights: (N,) metres or NaN, or (0,) for none. Returns what
+    `maximum_likelihood` does and the reprojection RMS (N,) pixels, with `assessment.assess`'s
+    rules applied (max_reprojection: a fraction of the longer image diagonal).
     """
-    outputs = _outputs(points.shape[0])
+    outputs = _outputs(points.shape[0]) + (np.empty(points.shape[0]),)
     sigma = float(sigma_px)
     _solve_batch(
         np.ascontiguousarray(points), camera.fx, camera.fy, camera.cx, camera.cy, camera.coefficients,
         camera.dist is not None, luminaire.vertices_world, luminaire.order_normal, luminaire.area,
         luminaire.world_from_luminaire, luminaire.vertices_luminaire, paper_basic,
         1.0 if luminaire.order_normal[2] >= 0 else -1.0, heights, sigma, chi_square_2dof(probability) * sigma * sigma,
-        *outputs,
+        float(max_reprojection), *outputs,
     )
     return outputs

@@ -23,7 +23,8 @@ from .vec3 import dot, row
 class Estimate:
     """A solver's raw output: rotation (N, 3, 3) world_from_camera, position (N, 3), status (N,)
     int8; a maximum-likelihood solver adds the covariance (N, 6, 6) and the alternative pose of
-    an ambiguous scene (NaN where there is none)."""
+    an ambiguous scene (NaN where there is none), and the reprojection RMS (N,) pixels when it
+    has assessed its poses itself (`vlcpose.assessment.assess`'s rules)."""
 
     rotation: np.ndarray
     position: np.ndarray
@@ -31,6 +32,7 @@ class Estimate:
     covariance: np.ndarray | None = None
     alternative_rotation: np.ndarray | None = None
     alternative_position: np.ndarray | None = None
+    reprojection_rms: np.ndarray | None = None
 
 
 @njit(cache=True, inline="always")
