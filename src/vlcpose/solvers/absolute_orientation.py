@@ -17,7 +17,7 @@ from numba import njit
 from .. import status
 from ..luminaire import Luminaire
 from .camera_frame import REASON_NONE
-from .vec3 import cross, dot, row, scale, sub, unit
+from .vec3 import centroid, cross, dot, row, scale, sub, unit
 
 
 @njit(cache=True, inline="always")
@@ -44,21 +44,13 @@ def _apply(m, v):
     return dot(m[0], v), dot(m[1], v), dot(m[2], v)
 
 
-@njit(cache=True, inline="always")
-def _centroid(points):
-    """The mean of the four rows of points (4, 3)."""
-    return (0.25 * (points[0, 0] + points[1, 0] + points[2, 0] + points[3, 0]),
-            0.25 * (points[0, 1] + points[1, 1] + points[2, 1] + points[3, 1]),
-            0.25 * (points[0, 2] + points[1, 2] + points[2, 2] + points[3, 2]))
-
-
 @njit(cache=True)
 def absolute_orientation(normal_camera, vertices_camera, order_normal_world, vertices_world, rotation_out, position_out):
     """world_from_camera (rotation_out) and camera centre (position_out) that carry the
     camera-frame vertices (4, 3) with their order normal `normal_camera` onto the world vertices."""
     first = align(normal_camera, order_normal_world)
-    centre_c = _centroid(vertices_camera)
-    centre_w = _centroid(vertices_world)
+    centre_c = centroid(vertices_camera)
+    centre_w = centroid(vertices_world)
     n = order_normal_world
     sin_sum = cos_sum = 0.0
     for i in range(4):

@@ -19,7 +19,7 @@ from ..camera import distort, distort_jacobian, undistort
 from .absolute_orientation import absolute_orientation
 from .camera_frame import REASON_NONE, reconstruct_scene
 from .planar import adjugate, planar_branches, square_to_quad
-from .vec3 import scale
+from .vec3 import centroid, scale
 from .vp4l import basic_scene, dh_plan_scene
 
 MAX_ITERATIONS = 30
@@ -438,18 +438,11 @@ def refine_scene(start_rotation, start_position, starts, vertices_world, centre,
     return status.OK, cost
 
 
-@njit(cache=True, inline="always")
-def _centroid(points):
-    return (0.25 * (points[0, 0] + points[1, 0] + points[2, 0] + points[3, 0]),
-            0.25 * (points[0, 1] + points[1, 1] + points[2, 1] + points[3, 1]),
-            0.25 * (points[0, 2] + points[1, 2] + points[2, 2] + points[3, 2]))
-
-
 @njit(cache=True)
 def _ml_batch(start_rotation, start_position, vertices_world, points, fx, fy, cx, cy, d, distorted, sigma, limit,
               rotation, position, alternative_rotation, alternative_position, covariance, codes):
     work = workspace(start_rotation.shape[1])
-    centre = _centroid(vertices_world)
+    centre = centroid(vertices_world)
     for n in range(start_rotation.shape[0]):
         codes[n], _ = refine_scene(start_rotation[n], start_position[n], start_rotation.shape[1], vertices_world,
                                    centre, points[n], fx, fy, cx, cy, d, distorted, sigma, limit, work, rotation[n],
@@ -497,7 +490,7 @@ def _solve_batch(points, fx, fy, cx, cy, d, distorted, vertices_world, order_nor
                  vertices_luminaire, level, up, heights, sigma, limit, max_reprojection, rotation, position,
                  alternative_rotation, alternative_position, covariance, codes, rms):
     work = workspace(_STARTS)
-    centre = _centroid(vertices_world)
+    centre = centroid(vertices_world)
     x = (vertices_luminaire[0, 0], vertices_luminaire[1, 0], vertices_luminaire[2, 0], vertices_luminaire[3, 0])
     y = (vertices_luminaire[0, 1], vertices_luminaire[1, 1], vertices_luminaire[2, 1], vertices_luminaire[3, 1])
     luminaire_from_square = adjugate(square_to_quad(x, y))

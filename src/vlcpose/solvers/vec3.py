@@ -42,3 +42,11 @@ def unit(a):
 @njit(cache=True, inline="always")
 def row(array, i):
     return (array[i, 0], array[i, 1], array[i, 2])
+
+
+@njit(cache=True, inline="always")
+def centroid(points):
+    """The mean of the four rows of points (4, 3)."""
+    return (0.25 * (points[0, 0] + points[1, 0] + points[2, 0] + points[3, 0]),
+            0.25 * (points[0, 1] + points[1, 1] + points[2, 1] + points[3, 1]),
+            0.25 * (points[0, 2] + points[1, 2] + points[2, 2] + points[3, 2]))
