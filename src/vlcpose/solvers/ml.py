@@ -4,7 +4,9 @@ The pose is parametrised as in docs/conventions.md ("Uncertainty"): a rotation p
 omega in the world frame, R = exp([omega]x) R0, and the camera position t in the world. Each
 scene is refined from several starts; every accepted step keeps all four vertices in front of
 the camera (cheirality), so a refinement cannot slide to the mirror pose behind the camera,
-which reprojects identically.
+which reprojects identically. `solve_batch` is the whole solver from pixels to status in one
+compiled pass per scene; `maximum_likelihood` refines from starts given (the benchmark's
+truth-started oracle).
 """
 
 from __future__ import annotations
@@ -319,10 +321,11 @@ def _rotation_log(rotation_a, rotation_b):
 
 @njit(cache=True)
 def _explained(cost, rotation, position, known_rotation, known_position, known_cost, known_hessian, centre):
-    """Whether a pose lies in a known minimum's quadratic basin: within _BASIN_ROTATION of it,
-    and within _BASIN_POSITION of the minimum's distance to the luminaire's `centre`, with a sum of squares that is the minimum's plus the
-    Gauss-Newton quadratic form of the offset, to 10 %. A refinement from there would only
-    converge to that minimum again."""
+    """Whether a pose (with sum of squares `cost`) lies in a known minimum's quadratic basin:
+    within _BASIN_ROTATION of it, within _BASIN_POSITION of the minimum's distance to the
+    luminaire's `centre`, and with `cost` the minimum's plus the Gauss-Newton quadratic form of
+    the offset, to _BASIN_FIT. A refinement from there would only converge to that minimum
+    again."""
     omega = _rotation_log(rotation, known_rotation)
     offset = (omega[0], omega[1], omega[2], position[0] - known_position[0], position[1] - known_position[1],
               position[2] - known_position[2])
