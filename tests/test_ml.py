@@ -214,3 +214,24 @@ def test_a_start_in_a_minimums_basin_is_explained_and_the_other_branch_is_not():
         explained_mirror += ml._explained(cost, mirror_rotation, mirror_position, rotation, position, cost, hessian,
                                           centre)
     assert explained_near == result.ok.sum() and explained_mirror == 0
+
+
+def test_poses_whose_error_bars_exceed_a_tenth_of_the_distance_are_uncertain_and_no_ok_pose_is_gross():
+    lum = table2_luminaire(0.4, 20.0)
+    s = random_scenes(3000, luminaire=lum, seed=55)
+    sigma = 4.0
+    pixels = observe(s.pixels, sigma, 1, seed=56)
+    result = vlcpose.solve(pixels, s.camera, lum, sigma_px=sigma)
+    spread = np.sqrt(np.trace(result.covariance[:, 3:, 3:], axis1=1, axis2=2))
+    relative = spread / np.linalg.norm(result.pose.position - lum.center, axis=1)
+    uncertain = result.status == "uncertain"
+    assert uncertain.any() and not result.ok[uncertain].any()
+    assert np.all(relative[uncertain] > ml.MAX_RELATIVE_DEVIATION)
+    assert np.all(relative[result.ok] <= ml.MAX_RELATIVE_DEVIATION)
+    # Gross failure as the issue defines it: beyond 5 times the scene's bound and beyond 5 cm.
+    bound = position_rms(vlcpose.crlb(s.camera, lum, s.poses, sigma))
+    error = position_error(result, s)
+    assert not np.any(result.ok & (error > 5 * bound) & (error > 0.05)), "seed 55"
+    # At the Table II noise nothing is that uncertain.
+    quiet = vlcpose.solve(observe(s.pixels, 0.45, 1, seed=57), s.camera, lum, sigma_px=0.45)
+    assert not np.any(quiet.status == "uncertain")

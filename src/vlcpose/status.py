@@ -8,6 +8,7 @@ SEARCH_EDGE = 4
 INCONSISTENT = 5
 AMBIGUOUS = 6
 MIRRORED = 7
+UNCERTAIN = 8
 
 NAMES = {
     OK: "ok",
@@ -18,6 +19,7 @@ NAMES = {
     INCONSISTENT: "inconsistent",
     AMBIGUOUS: "ambiguous",
     MIRRORED: "mirrored",
+    UNCERTAIN: "uncertain",
 }
 
 MEANINGS = {
@@ -32,4 +34,6 @@ MEANINGS = {
     " both are returned",
     "mirrored": "the points fit the luminaire only in the reversed order p1, p4, p3, p2: the vertex order is"
     " mirrored (check how P1..P4 were matched)",
+    "uncertain": "(ml) the pose fits, but its position standard deviation exceeds a tenth of its distance to"
+    " the luminaire: the first-order covariance, and so the pose's error bars, cannot be trusted there",
 }

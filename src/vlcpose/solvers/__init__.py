@@ -115,8 +115,9 @@ def maximum_likelihood(
     observation: Observation, luminaire: Luminaire, *, sigma_px=DEFAULT_SIGMA_PX, camera_height=None,
 ) -> Estimate:
     """The maximum-likelihood pose: Levenberg-Marquardt on the reprojection error, started from
-    the absolute-orientation pose, its mirror branch and V-P4L, keeping only poses with every
-    vertex in front of the camera.
+    both branches of the planar ambiguity (from the luminaire's homography), the
+    absolute-orientation pose and V-P4L, keeping only poses with every vertex in front of the
+    camera (`ml.solve_batch`).
 
     The V-P4L start is Algorithm 1 with `camera_height` when it is given or the luminaire is
     level; for a tilted luminaire of unknown height it is V-P4L-DH's 2D localisation (Section

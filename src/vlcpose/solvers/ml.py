@@ -49,6 +49,10 @@ _BASIN_ROTATION = 0.1
 _BASIN_POSITION = 0.1
 # ... and its sum of squares is the quadratic model's to this fraction.
 _BASIN_FIT = 0.25
+# A pose whose position standard deviation exceeds this fraction of its distance to the
+# luminaire is "uncertain": the reprojection is then far from linear over the error ellipsoid,
+# and at 4 px the poses past it include every one more than 5 times the Cramer-Rao bound off.
+MAX_RELATIVE_DEVIATION = 0.1
 
 
 def chi_square_2dof(probability: float) -> float:
@@ -482,6 +486,15 @@ _STARTS = 4
 
 
 @njit(cache=True, inline="always")
+def _relative_deviation(position, covariance, centre):
+    """The position's standard deviation (root of the covariance's position trace) over the
+    camera's distance to the luminaire's centre."""
+    spread = covariance[3, 3] + covariance[4, 4] + covariance[5, 5]
+    distance2 = (position[0] - centre[0]) ** 2 + (position[1] - centre[1]) ** 2 + (position[2] - centre[2]) ** 2
+    return math.sqrt(spread / distance2)
+
+
+@njit(cache=True, inline="always")
 def _image_diagonal(points):
     """The longer diagonal of p1 p2 p3 p4, pixels."""
     return max(math.hypot(points[2, 0] - points[0, 0], points[2, 1] - points[0, 1]),
@@ -529,6 +542,8 @@ def _solve_batch(points, fx, fy, cx, cy, d, distorted, vertices_world, order_nor
         rms[n] = math.sqrt(0.25 * cost)
         if code == status.OK and not rms[n] <= max_reprojection * _image_diagonal(points[n]):
             code = status.INCONSISTENT
+        if code == status.OK and not _relative_deviation(position[n], covariance[n], centre) <= MAX_RELATIVE_DEVIATION:
+            code = status.UNCERTAIN
         codes[n] = code
 
 
