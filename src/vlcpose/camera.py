@@ -97,6 +97,14 @@ class Camera:
         coefficients.setflags(write=False)
         return coefficients
 
+    @cached_property
+    def parameters(self) -> np.ndarray:
+        """(16,): fx, fy, cx, cy and the 12 `coefficients`, the camera in one array as compiled
+        solvers take it (one argument passes faster than sixteen)."""
+        parameters = np.concatenate(((self.fx, self.fy, self.cx, self.cy), self.coefficients))
+        parameters.setflags(write=False)
+        return parameters
+
     def project(self, points_camera) -> np.ndarray:
         """Pixels of camera-frame points.
 

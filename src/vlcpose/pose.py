@@ -58,8 +58,7 @@ class Pose:
         pose = object.__new__(cls)
         rotation.setflags(write=False)
         position.setflags(write=False)
-        object.__setattr__(pose, "rotation", rotation)
-        object.__setattr__(pose, "position", position)
+        pose.__dict__.update(rotation=rotation, position=position)
         return pose
 
     @classmethod

@@ -26,6 +26,8 @@ _OPTIONS = {
     for name, solver in SOLVERS.items()
 }
 _OPTION_SETS = {name: frozenset(names) for name, names in _OPTIONS.items()}
+# The alternative of a single scene that has none; read-only, so one instance serves every result.
+_NO_POSE = Pose._trusted(np.full((3, 3), np.nan), np.full(3, np.nan))
 
 
 @dataclass(frozen=True, eq=False)
@@ -57,6 +59,15 @@ class PoseResult:
     def __len__(self) -> int:
         return len(self.pose)
 
+    @classmethod
+    def _trusted(cls, pose, reprojection_rms, ok, status, method, points, covariance, alternative) -> PoseResult:
+        """A result of `solve`'s own making, set without the frozen dataclass's per-field
+        __setattr__ (which costs a tenth of a single-scene call)."""
+        result = object.__new__(cls)
+        result.__dict__.update(pose=pose, reprojection_rms=reprojection_rms, ok=ok, status=status, method=method,
+                               points=points, covariance=covariance, alternative=alternative)
+        return result
+
 
 @dataclass(frozen=True, eq=False)
 class LuminaireInCamera:
@@ -84,9 +95,10 @@ def _check_inputs(points, camera, luminaire, edge_lines):
     return recover_hidden(batch, edge_lines, hidden_mask(batch)), single
 
 
-def _raise_degenerate(observation: Observation):
-    """For one scene that has no pose: say why, from Section III's reconstruction if it failed."""
-    reason = int(observation.frame.reason[0])
+def _raise_degenerate(observation: Observation, frame=None):
+    """For one scene that has no pose: say why, from Section III's reconstruction (`frame`, or
+    made here) if it failed."""
+    reason = int((observation.reconstruct() if frame is None else frame).reason[0])
     if reason != REASON_NONE:
         raise DegenerateGeometryError(f"points: {REASON_TEXT[reason]}")
     raise DegenerateGeometryError("points: the solver found no finite pose for these points")
@@ -101,9 +113,9 @@ def luminaire_in_camera(points, camera: Camera, luminaire: Luminaire, edge_lines
     """
     batch, single = _check_inputs(points, camera, luminaire, edge_lines)
     observation = Observation(batch, camera, luminaire.area, DEFAULT_MAX_REPROJECTION)
-    frame = observation.frame
+    frame = observation.reconstruct()
     if single and frame.reason[0] != REASON_NONE:
-        _raise_degenerate(observation)
+        _raise_degenerate(observation, frame)
     if single:
         return LuminaireInCamera(frame.normal_camera[0], frame.vertices_camera[0])
     return LuminaireInCamera(frame.normal_camera, frame.vertices_camera)
@@ -188,34 +200,40 @@ def solve(
     scene gets a NaN pose and status "degenerate". Any pose the solver doubts has `.ok` false.
     """
     _check_options(method, options)
-    max_reprojection = positive_scalar(max_reprojection, "max_reprojection")
+    if max_reprojection is not DEFAULT_MAX_REPROJECTION:
+        max_reprojection = positive_scalar(max_reprojection, "max_reprojection")
     batch, single = _check_inputs(points, camera, luminaire, edge_lines)
     observation = Observation(batch, camera, luminaire.area, max_reprojection)
     estimate = SOLVERS[method](observation, luminaire, **options)
 
     # Scenes Section III could not reconstruct carry a NaN pose, which assess marks degenerate.
-    codes = estimate.status.copy()
+    codes = estimate.status
     rotation, position = estimate.rotation, estimate.position
     rms = estimate.reprojection_rms
     if rms is None:
+        codes = codes.copy()
         rms = assess(rotation, position, codes, batch, camera, luminaire.vertices_world, max_reprojection)
-    if single and codes[0] == status.DEGENERATE:
+    code = int(codes[0]) if single else None
+    if code == status.DEGENERATE:
         _raise_degenerate(observation)
-    if method == DEFAULT_METHOD if check_mirror is None else check_mirror:
+    if code != status.OK and (method == DEFAULT_METHOD if check_mirror is None else check_mirror):
+        codes = codes.copy()
         _mark_mirrored(codes, batch, camera, luminaire, method, max_reprojection, options)
+        code = int(codes[0]) if single else None
     covariance = estimate.covariance
     has_alternative = estimate.alternative_rotation is not None
     if single:
-        code = int(codes[0])
         alternative = None
         if has_alternative:
-            alternative = Pose._trusted(estimate.alternative_rotation[0], estimate.alternative_position[0])
-        return PoseResult(
+            alternative = _NO_POSE
+            if estimate.status[0] == status.AMBIGUOUS:
+                alternative = Pose._trusted(estimate.alternative_rotation[0], estimate.alternative_position[0])
+        return PoseResult._trusted(
             Pose._trusted(rotation[0], position[0]), float(rms[0]), code == status.OK, status.NAMES[code], method,
             batch[0], None if covariance is None else covariance[0], alternative,
         )
     alternative = None
     if has_alternative:
         alternative = Pose._trusted(estimate.alternative_rotation, estimate.alternative_position)
-    return PoseResult(Pose._trusted(rotation, position), rms, codes == status.OK, _STATUS_NAMES[codes], method, batch,
-                      covariance, alternative)
+    return PoseResult._trusted(Pose._trusted(rotation, position), rms, codes == status.OK, _STATUS_NAMES[codes], method,
+                               batch, covariance, alternative)

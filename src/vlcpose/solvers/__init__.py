@@ -1,14 +1,13 @@
 """The solvers, one name each: the table `solve`, the CLI and the benchmarks dispatch through.
 
 Every solver has the signature `solver(observation, luminaire, **options) -> Estimate`, where
-`observation` holds the batch of N scenes' pixels, the camera and Section III's camera-frame
-luminaire.
+`observation` holds the batch of N scenes' pixels and the camera, and reconstructs Section
+III's camera-frame luminaire from them when asked.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from functools import cached_property
+from typing import NamedTuple
 
 import numpy as np
 
@@ -29,21 +28,20 @@ TEST_PROBABILITY = 1e-6
 _NO_HEIGHTS = np.empty(0)
 
 
-@dataclass(frozen=True, eq=False)
-class Observation:
+class Observation(NamedTuple):
     """One batch of N scenes as the solvers see it: points (N, 4, 2) pixels, hidden vertices
-    recovered; the camera; the luminaire's area S (m^2); `solve`'s max_reprojection, for a
-    solver that assesses its own poses; and Section III's reconstruction from them, computed
-    when a solver first asks (the maximum-likelihood solver does its own, fused with the rest of
-    its pass)."""
+    recovered; the camera; the luminaire's area S (m^2); and `solve`'s max_reprojection, for a
+    solver that assesses its own poses. An immutable record: it is made for every call of
+    `solve`, where a frozen dataclass would cost more than a single scene's solver."""
 
     points: np.ndarray
     camera: Camera
     area: float
     max_reprojection: float
 
-    @cached_property
-    def frame(self) -> CameraFrameLuminaire:
+    def reconstruct(self) -> CameraFrameLuminaire:
+        """Section III's reconstruction from the points, computed on each call (each solver asks
+        once; the maximum-likelihood solver does its own, fused with the rest of its pass)."""
         return reconstruct(self.camera.rays(self.points), self.area)
 
 
@@ -79,7 +77,7 @@ def _search_range(luminaire: Luminaire, room_height, steps) -> tuple[float, tupl
 def vp4l_basic(observation: Observation, luminaire: Luminaire, *, camera_height=None) -> Estimate:
     """Section IV, eqs. (17)-(28): for a level luminaire; t_z by eq. (28) unless `camera_height` is given."""
     heights = _camera_height(camera_height, observation.points.shape[0])
-    return vp4l.basic(observation.frame, luminaire, heights)
+    return vp4l.basic(observation.reconstruct(), luminaire, heights)
 
 
 def vp4l_dh(
@@ -90,9 +88,9 @@ def vp4l_dh(
     the luminaire's highest vertex) with grid steps `steps` in metres."""
     heights = _camera_height(camera_height, observation.points.shape[0])
     if heights is not None:
-        return vp4l.dh_plan(observation.frame, luminaire, heights)
+        return vp4l.dh_plan(observation.reconstruct(), luminaire, heights)
     room_height, steps = _search_range(luminaire, room_height, steps)
-    return vp4l.dh_search(observation.frame, luminaire, room_height, steps)
+    return vp4l.dh_search(observation.reconstruct(), luminaire, room_height, steps)
 
 
 def vp4l_algorithm(
@@ -108,7 +106,7 @@ def vp4l_algorithm(
 
 def absolute(observation: Observation, luminaire: Luminaire) -> Estimate:
     """Section III's camera-frame vertices plus absolute orientation: any tilt, no height search."""
-    return Estimate(*absolute_orientation.absolute(observation.frame, luminaire))
+    return Estimate(*absolute_orientation.absolute(observation.reconstruct(), luminaire))
 
 
 def maximum_likelihood(
@@ -133,7 +131,7 @@ def maximum_likelihood(
     heights = _camera_height(camera_height, n)
     heights = _NO_HEIGHTS if heights is None else np.ascontiguousarray(np.broadcast_to(heights, (n,)))
     rotation, position, alt_rotation, alt_position, covariance, codes, rms = ml.solve_batch(
-        observation.points, observation.camera, luminaire, heights, sigma_px, TEST_PROBABILITY, luminaire.is_level,
+        observation.points, observation.camera, luminaire, heights, sigma_px, TEST_PROBABILITY,
         observation.max_reprojection,
     )
     return Estimate(rotation, position, codes, covariance, alt_rotation, alt_position, rms)

@@ -11,6 +11,7 @@ truth-started oracle).
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -47,6 +48,7 @@ _IMPLAUSIBLE = 4.0
 # fraction of the camera's distance to the luminaire.
 _BASIN_ROTATION = 0.1
 _BASIN_POSITION = 0.1
+_BASIN_TRACE = 1.0 + 2.0 * math.cos(_BASIN_ROTATION)
 # ... and its sum of squares is the quadratic model's to this fraction.
 _BASIN_FIT = 0.25
 # A pose whose position standard deviation exceeds this fraction of its distance to the
@@ -62,10 +64,12 @@ def chi_square_2dof(probability: float) -> float:
 
 
 @njit(cache=True, inline="always", fastmath=_FAST)
-def evaluate(rotation, position, vertices_world, points, fx, fy, cx, cy, d, distorted, jacobian, residual):
+def evaluate(rotation, position, vertices_world, points, fx, fy, cx, cy, d, distorted, jacobian, residual,
+             derivatives=True):
     """Residuals (8,) pixels, projected minus observed, u then v per vertex, and their Jacobian
-    (8, 6) with respect to (omega, t); `distorted` is False for an ideal pinhole, which skips the
-    lens model. Returns (sum of squares, all vertices in front)."""
+    (8, 6) with respect to (omega, t), left unwritten when `derivatives` is False; `distorted`
+    is False for an ideal pinhole, which skips the lens model. Returns (sum of squares, all
+    vertices in front)."""
     cost = 0.0
     for i in range(4):
         o0 = vertices_world[i, 0] - position[0]
@@ -79,15 +83,14 @@ def evaluate(rotation, position, vertices_world, points, fx, fy, cx, cy, d, dist
             return np.inf, False
         iz = 1.0 / p2
         x, y = p0 * iz, p1 * iz
-        if distorted:
-            xd, yd = distort(x, y, d)
-            jxx, jxy, jyx, jyy = distort_jacobian(x, y, d)
-        else:
-            xd, yd, jxx, jxy, jyx, jyy = x, y, 1.0, 0.0, 0.0, 1.0
+        xd, yd = distort(x, y, d) if distorted else (x, y)
         ru = fx * xd + cx - points[i, 0]
         rv = fy * yd + cy - points[i, 1]
         residual[2 * i], residual[2 * i + 1] = ru, rv
         cost += ru * ru + rv * rv
+        if not derivatives:
+            continue
+        jxx, jxy, jyx, jyy = distort_jacobian(x, y, d) if distorted else (1.0, 0.0, 0.0, 1.0)
         # A = d(u, v)/dPc = diag(fx, fy) J_dist [[1/z, 0, -x/z], [0, 1/z, -y/z]].
         a00, a01 = fx * jxx * iz, fx * jxy * iz
         a02 = -(a00 * x + a01 * y)
@@ -129,12 +132,13 @@ def normal_matrix(jacobian, residual, hessian, gradient):
 @njit(cache=True, inline="always", fastmath=_FAST)
 def ldlt(matrix, factor) -> bool:
     """Factor a symmetric (6, 6) matrix as L D L^T: `factor` gets L's strict lower triangle and
-    1 / D on its diagonal (the solves then multiply instead of divide). False unless positive
+    1 / D on its diagonal (the solves then multiply instead of divide); its strict upper triangle
+    holds L^T D, so that the factorisation takes six divisions in all. False unless positive
     definite."""
     for j in range(6):
         pivot = matrix[j, j]
         for k in range(j):
-            pivot -= factor[j, k] * factor[j, k] / factor[k, k]
+            pivot -= factor[j, k] * factor[k, j]
         if not pivot > 0.0:
             return False
         inverse = 1.0 / pivot
@@ -142,7 +146,8 @@ def ldlt(matrix, factor) -> bool:
         for i in range(j + 1, 6):
             s = matrix[i, j]
             for k in range(j):
-                s -= factor[i, k] * factor[j, k] / factor[k, k]
+                s -= factor[i, k] * factor[k, j]
+            factor[j, i] = s
             factor[i, j] = s * inverse
     return True
 
@@ -201,12 +206,24 @@ def rotate_left(omega0, omega1, omega2, rotation, out):
 
 @njit(cache=True)
 def workspace(starts):
-    """The scratch arrays of `refine` and `refine_scene`, allocated once per batch: a refinement
-    allocates nothing."""
-    return (np.empty((8, 6)), np.empty(8), np.empty((8, 6)), np.empty(8), np.empty((3, 3)), np.empty(3),
-            np.empty((6, 6)), np.empty(6), np.empty((6, 6)), np.empty((6, 6)), np.empty(6),
-            np.empty((starts, 3, 3)), np.empty((starts, 3)), np.empty(starts), np.empty((starts, 6, 6)),
-            np.empty((3, 3)), np.empty(3), np.empty(starts))
+    """The scratch arrays of `refine` and `refine_scene`, views of one allocation made once per
+    batch: a refinement allocates nothing, and a single scene pays for one allocation, not 18."""
+    buffer = np.empty(256 + 50 * starts)
+    jacobian, trial_jacobian = buffer[0:48].reshape(8, 6), buffer[48:96].reshape(8, 6)
+    residual, trial_residual = buffer[96:104], buffer[104:112]
+    trial_rotation, trial_position = buffer[112:121].reshape(3, 3), buffer[121:124]
+    hessian, damped, lower = buffer[124:160].reshape(6, 6), buffer[160:196].reshape(6, 6), buffer[196:232].reshape(6, 6)
+    gradient, step = buffer[232:238], buffer[238:244]
+    current_rotation, current_position = buffer[244:253].reshape(3, 3), buffer[253:256]
+    k = 256
+    known_rotation, k = buffer[k:k + 9 * starts].reshape(starts, 3, 3), k + 9 * starts
+    known_position, k = buffer[k:k + 3 * starts].reshape(starts, 3), k + 3 * starts
+    known_cost, k = buffer[k:k + starts], k + starts
+    known_hessian, k = buffer[k:k + 36 * starts].reshape(starts, 6, 6), k + 36 * starts
+    start_cost = buffer[k:k + starts]
+    return (jacobian, residual, trial_jacobian, trial_residual, trial_rotation, trial_position, hessian, gradient,
+            damped, lower, step, known_rotation, known_position, known_cost, known_hessian, current_rotation,
+            current_position, start_cost)
 
 
 @njit(cache=True, inline="always")
@@ -217,7 +234,7 @@ def _copy_pose(rotation, position, rotation_out, position_out):
             rotation_out[i, j] = rotation[i, j]
 
 
-@njit(cache=True, inline="always", fastmath=_FAST)
+@njit(cache=True, fastmath=_FAST)
 def refine(rotation, position, vertices_world, points, fx, fy, cx, cy, d, distorted, work, known_count,
            implausible, centre):
     """Levenberg-Marquardt from (rotation, position), in place. Returns the final sum of squared
@@ -308,36 +325,31 @@ def _rows_dot(a, i, b, j):
     return a[i, 0] * b[j, 0] + a[i, 1] * b[j, 1] + a[i, 2] * b[j, 2]
 
 
-@njit(cache=True)
-def _rotation_log(rotation_a, rotation_b):
-    """omega with exp([omega]x) rotation_b = rotation_a; NaN past 3 radians, where the logarithm
-    is ill-conditioned (and no start that far is near a minimum)."""
-    trace = _rows_dot(rotation_a, 0, rotation_b, 0) + _rows_dot(rotation_a, 1, rotation_b, 1) \
-        + _rows_dot(rotation_a, 2, rotation_b, 2)
-    angle = math.acos(min(1.0, max(-1.0, 0.5 * (trace - 1.0))))
-    if angle > 3.0:
-        return np.nan, np.nan, np.nan
-    factor = 0.5 + angle * angle / 12.0 if angle < 1e-4 else 0.5 * angle / math.sin(angle)
-    return (factor * (_rows_dot(rotation_a, 2, rotation_b, 1) - _rows_dot(rotation_a, 1, rotation_b, 2)),
-            factor * (_rows_dot(rotation_a, 0, rotation_b, 2) - _rows_dot(rotation_a, 2, rotation_b, 0)),
-            factor * (_rows_dot(rotation_a, 1, rotation_b, 0) - _rows_dot(rotation_a, 0, rotation_b, 1)))
-
-
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _explained(cost, rotation, position, known_rotation, known_position, known_cost, known_hessian, centre):
     """Whether a pose (with sum of squares `cost`) lies in a known minimum's quadratic basin:
-    within _BASIN_ROTATION of it, within _BASIN_POSITION of the minimum's distance to the
-    luminaire's `centre`, and with `cost` the minimum's plus the Gauss-Newton quadratic form of
+    within _BASIN_POSITION of the minimum's distance to the luminaire's `centre`, within
+    _BASIN_ROTATION of it, and with `cost` the minimum's plus the Gauss-Newton quadratic form of
     the offset, to _BASIN_FIT. A refinement from there would only converge to that minimum
     again."""
-    omega = _rotation_log(rotation, known_rotation)
-    offset = (omega[0], omega[1], omega[2], position[0] - known_position[0], position[1] - known_position[1],
-              position[2] - known_position[2])
+    offset3, offset4, offset5 = (position[0] - known_position[0], position[1] - known_position[1],
+                                 position[2] - known_position[2])
     distance2 = ((known_position[0] - centre[0]) ** 2 + (known_position[1] - centre[1]) ** 2
                  + (known_position[2] - centre[2]) ** 2)
-    if not (omega[0] ** 2 + omega[1] ** 2 + omega[2] ** 2 <= _BASIN_ROTATION ** 2
-            and offset[3] ** 2 + offset[4] ** 2 + offset[5] ** 2 <= _BASIN_POSITION ** 2 * distance2):
+    if not offset3 * offset3 + offset4 * offset4 + offset5 * offset5 <= _BASIN_POSITION ** 2 * distance2:
         return False
+    # The trace of M = rotation known_rotation^T is 1 + 2 cos(angle between them).
+    trace = _rows_dot(rotation, 0, known_rotation, 0) + _rows_dot(rotation, 1, known_rotation, 1) \
+        + _rows_dot(rotation, 2, known_rotation, 2)
+    if not trace >= _BASIN_TRACE:
+        return False
+    # The rotation offset as 2 tan(angle / 2) along the axis, 2 vee(M - M^T) / (1 + trace): the
+    # rotation vector to within 0.1 % inside the basin, and free of trigonometric functions.
+    factor = 2.0 / (1.0 + trace)
+    offset = (factor * (_rows_dot(rotation, 2, known_rotation, 1) - _rows_dot(rotation, 1, known_rotation, 2)),
+              factor * (_rows_dot(rotation, 0, known_rotation, 2) - _rows_dot(rotation, 2, known_rotation, 0)),
+              factor * (_rows_dot(rotation, 1, known_rotation, 0) - _rows_dot(rotation, 0, known_rotation, 1)),
+              offset3, offset4, offset5)
     quadratic = 0.0
     for i in range(6):
         for j in range(6):
@@ -386,7 +398,7 @@ def refine_scene(start_rotation, start_position, starts, vertices_world, centre,
         start_cost[s] = np.inf
         if _finite_pose(start_rotation[s], start_position[s]):
             cost, front = evaluate(start_rotation[s], start_position[s], vertices_world, points, fx, fy, cx, cy, d,
-                                   distorted, jacobian, residual)
+                                   distorted, jacobian, residual, False)
             if front and math.isfinite(cost):
                 start_cost[s] = cost
     count = 0
@@ -501,10 +513,32 @@ def _image_diagonal(points):
                math.hypot(points[3, 0] - points[1, 0], points[3, 1] - points[1, 1]))
 
 
+def _luminaire_vector(luminaire) -> np.ndarray:
+    """(35,): the luminaire in one array as `_solve_batch` takes it: vertices_world (4, 3), order_normal (3,),
+    world_from_luminaire (3, 3), vertices_luminaire (4, 2), area, is_level, and +1 or -1 as the
+    order normal faces up or down."""
+    vector = np.concatenate((luminaire.vertices_world.ravel(), luminaire.order_normal,
+                             luminaire.world_from_luminaire.ravel(), luminaire.vertices_luminaire.ravel(),
+                             (luminaire.area, float(luminaire.is_level),
+                              1.0 if luminaire.order_normal[2] >= 0 else -1.0)))
+    vector.setflags(write=False)
+    return vector
+
+
+# Luminaires are immutable and hash by identity.
+_luminaire_vectors = functools.lru_cache(maxsize=16)(_luminaire_vector)
+
+
 @njit(cache=True)
-def _solve_batch(points, fx, fy, cx, cy, d, distorted, vertices_world, order_normal_world, area, world_from_luminaire,
-                 vertices_luminaire, level, up, heights, sigma, limit, max_reprojection, rotation, position,
+def _solve_batch(points, camera, luminaire, heights, sigma, limit, max_reprojection, rotation, position,
                  alternative_rotation, alternative_position, covariance, codes, rms):
+    fx, fy, cx, cy, d = camera[0], camera[1], camera[2], camera[3], camera[4:16]
+    distorted = False
+    for k in range(12):
+        distorted = distorted or d[k] != 0.0
+    vertices_world, order_normal_world = luminaire[0:12].reshape(4, 3), luminaire[12:15]
+    world_from_luminaire, vertices_luminaire = luminaire[15:24].reshape(3, 3), luminaire[24:32].reshape(4, 2)
+    area, level, up = luminaire[32], luminaire[33] != 0.0, luminaire[34]
     work = workspace(_STARTS)
     centre = centroid(vertices_world)
     x = (vertices_luminaire[0, 0], vertices_luminaire[1, 0], vertices_luminaire[2, 0], vertices_luminaire[3, 0])
@@ -547,13 +581,12 @@ def _solve_batch(points, fx, fy, cx, cy, d, distorted, vertices_world, order_nor
         codes[n] = code
 
 
-def solve_batch(points, camera, luminaire, heights, sigma_px: float, probability: float, paper_basic: bool,
-                max_reprojection: float):
+def solve_batch(points, camera, luminaire, heights, sigma_px: float, probability: float, max_reprojection: float):
     """The whole maximum-likelihood solver in one compiled pass per scene: Section III's
     reconstruction, the four starts (both branches of the planar ambiguity from the homography,
-    `planar.planar_branches`; absolute orientation; V-P4L: the basic algorithm when
-    `paper_basic`, else V-P4L-DH 2D at `heights` or at the absolute pose's height where
-    `heights` is NaN), and `refine_scene`.
+    `planar.planar_branches`; absolute orientation; V-P4L: the basic algorithm for a level
+    luminaire, else V-P4L-DH 2D at `heights` or at the absolute pose's height where `heights`
+    is NaN), and `refine_scene`.
 
     points: (N, 4, 2) pixels; heights: (N,) metres or NaN, or (0,) for none. Returns what
     `maximum_likelihood` does and the reprojection RMS (N,) pixels, with `assessment.assess`'s
@@ -561,11 +594,6 @@ def solve_batch(points, camera, luminaire, heights, sigma_px: float, probability
     """
     outputs = _outputs(points.shape[0]) + (np.empty(points.shape[0]),)
     sigma = float(sigma_px)
-    _solve_batch(
-        np.ascontiguousarray(points), camera.fx, camera.fy, camera.cx, camera.cy, camera.coefficients,
-        camera.dist is not None, luminaire.vertices_world, luminaire.order_normal, luminaire.area,
-        luminaire.world_from_luminaire, luminaire.vertices_luminaire, paper_basic,
-        1.0 if luminaire.order_normal[2] >= 0 else -1.0, heights, sigma, chi_square_2dof(probability) * sigma * sigma,
-        float(max_reprojection), *outputs,
-    )
+    _solve_batch(np.ascontiguousarray(points), camera.parameters, _luminaire_vectors(luminaire), heights, sigma,
+                 chi_square_2dof(probability) * sigma * sigma, float(max_reprojection), *outputs)
     return outputs

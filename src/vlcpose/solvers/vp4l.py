@@ -8,7 +8,7 @@ without a Python loop over scenes and the height search needs no per-candidate a
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -19,8 +19,7 @@ from .camera_frame import REASON_NONE, CameraFrameLuminaire
 from .vec3 import dot, row
 
 
-@dataclass(frozen=True, eq=False)
-class Estimate:
+class Estimate(NamedTuple):
     """A solver's raw output: rotation (N, 3, 3) world_from_camera, position (N, 3), status (N,)
     int8; a maximum-likelihood solver adds the covariance (N, 6, 6) and the alternative pose of
     an ambiguous scene (NaN where there is none), and the reprojection RMS (N,) pixels when it
