@@ -83,3 +83,10 @@ def test_project_rejects_wrong_shape():
         camera.project(np.zeros((4, 2)))
     with pytest.raises(vlcpose.ShapeError, match="pixels"):
         camera.rays(np.zeros((4, 3)))
+
+
+def test_parameters_hold_the_intrinsics_then_the_coefficients_read_only():
+    camera = vlcpose.Camera(800.0, 810.0, 320.0, 240.0, 640, 480, (0.1, -0.02, 0.001, 0.002, 0.003))
+    np.testing.assert_array_equal(camera.parameters[:4], (800.0, 810.0, 320.0, 240.0))
+    np.testing.assert_array_equal(camera.parameters[4:], camera.coefficients)
+    assert camera.parameters.shape == (16,) and not camera.parameters.flags.writeable

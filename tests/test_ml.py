@@ -142,6 +142,39 @@ def test_ambiguous_scene_carries_both_poses():
     assert np.all(gap[ambiguous] > 1e-3)
 
 
+def test_single_calls_give_the_batch_rows_alternatives_included():
+    # solve builds single results on a path of its own; they must be the batch's rows.
+    lum = vlcpose.Luminaire.rectangle(0.2, 0.2, (2.5, 2.5, 3.0))
+    s = random_scenes(60, luminaire=lum, seed=36, height_range=(0.0, 0.3))
+    pixels = observe(s.pixels, 0.5, 1, seed=37)
+    batch = vlcpose.solve(pixels, s.camera, lum, sigma_px=0.5)
+    assert {"ambiguous", "ok", "uncertain"} <= set(batch.status)
+    for i in range(len(pixels)):
+        one = vlcpose.solve(pixels[i], s.camera, lum, sigma_px=0.5)
+        assert one.status == batch.status[i] and one.ok == batch.ok[i], f"scene {i}"
+        np.testing.assert_array_equal(one.pose.position, batch.pose.position[i])
+        np.testing.assert_array_equal(one.pose.rotation, batch.pose.rotation[i])
+        np.testing.assert_array_equal(one.covariance, batch.covariance[i])
+        np.testing.assert_array_equal(one.alternative.position, batch.alternative.position[i])
+        assert one.reprojection_rms == batch.reprojection_rms[i]
+        assert not one.alternative.position.flags.writeable and not one.pose.rotation.flags.writeable
+
+
+def test_cost_only_evaluation_matches_the_full_one():
+    s = random_scenes(20, seed=41)
+    pixels = observe(s.pixels, 1.0, 1, seed=42)
+    full_jacobian, full_residual = np.empty((8, 6)), np.empty(8)
+    residual = np.empty(8)
+    for i in range(20):
+        args = (s.poses.rotation[i], s.poses.position[i], s.luminaire.vertices_world, pixels[i], s.camera.fx,
+                s.camera.fy, s.camera.cx, s.camera.cy, s.camera.coefficients, False)
+        cost, front = ml.evaluate(*args, full_jacobian, full_residual)
+        cost_only, front_only = ml.evaluate(*args, np.empty((8, 6)), residual, False)
+        assert cost_only == cost and front_only == front
+        np.testing.assert_array_equal(residual, full_residual)
+        assert cost == pytest.approx(np.sum(full_residual ** 2), rel=1e-12)
+
+
 def test_sigma_px_is_checked():
     s = random_scenes(2, seed=38)
     with pytest.raises(vlcpose.VlcposeError, match="sigma_px"):
