@@ -59,3 +59,15 @@ def test_bad_arrays_raise_shape_and_finiteness_errors():
         vlcpose.Luminaire([[0, 0, 0], [0, 1, 0], [1, 1, 0]])
     with pytest.raises(vlcpose.NonFiniteError, match="vertices_world.*finite"):
         vlcpose.Luminaire([[0, 0, 0], [0, 1, 0], [1, 1, 0], [1, np.nan, 0]])
+
+
+def test_parameters_pack_the_geometry_read_only():
+    lum = vlcpose.Luminaire.rectangle(0.4, 0.2, (1.0, 2.0, 3.0), tilt_deg=20.0)
+    p = lum.parameters
+    np.testing.assert_array_equal(p[:12].reshape(4, 3), lum.vertices_world)
+    np.testing.assert_array_equal(p[12:15], lum.order_normal)
+    np.testing.assert_array_equal(p[15:24].reshape(3, 3), lum.world_from_luminaire)
+    np.testing.assert_array_equal(p[24:32].reshape(4, 2), lum.vertices_luminaire)
+    assert (p[32], p[33], p[34]) == (lum.area, 0.0, 1.0 if lum.order_normal[2] >= 0 else -1.0)
+    assert p.shape == (35,) and not p.flags.writeable
+    assert vlcpose.Luminaire.rectangle(0.4, 0.2, (1.0, 2.0, 3.0)).parameters[33] == 1.0

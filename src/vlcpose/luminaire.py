@@ -132,5 +132,16 @@ class Luminaire:
         z = self.vertices_world[:, 2]
         return bool(z.max() - z.min() <= self.tolerance)
 
+    @cached_property
+    def parameters(self) -> np.ndarray:
+        """(35,): the luminaire in one array as compiled solvers take it: vertices_world (4, 3),
+        order_normal (3,), world_from_luminaire (3, 3), vertices_luminaire (4, 2), area,
+        is_level (1 or 0), and +1 or -1 as the order normal faces up or down."""
+        parameters = np.concatenate((self.vertices_world.ravel(), self.order_normal, self.world_from_luminaire.ravel(),
+                                     self.vertices_luminaire.ravel(),
+                                     (self.area, float(self.is_level), 1.0 if self.order_normal[2] >= 0 else -1.0)))
+        parameters.setflags(write=False)
+        return parameters
+
     def __repr__(self) -> str:
         return f"Luminaire(vertices_world={self.vertices_world.tolist()})"

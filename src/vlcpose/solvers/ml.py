@@ -11,7 +11,6 @@ truth-started oracle).
 
 from __future__ import annotations
 
-import functools
 import math
 
 import numpy as np
@@ -513,22 +512,6 @@ def _image_diagonal(points):
                math.hypot(points[3, 0] - points[1, 0], points[3, 1] - points[1, 1]))
 
 
-def _luminaire_vector(luminaire) -> np.ndarray:
-    """(35,): the luminaire in one array as `_solve_batch` takes it: vertices_world (4, 3), order_normal (3,),
-    world_from_luminaire (3, 3), vertices_luminaire (4, 2), area, is_level, and +1 or -1 as the
-    order normal faces up or down."""
-    vector = np.concatenate((luminaire.vertices_world.ravel(), luminaire.order_normal,
-                             luminaire.world_from_luminaire.ravel(), luminaire.vertices_luminaire.ravel(),
-                             (luminaire.area, float(luminaire.is_level),
-                              1.0 if luminaire.order_normal[2] >= 0 else -1.0)))
-    vector.setflags(write=False)
-    return vector
-
-
-# Luminaires are immutable and hash by identity.
-_luminaire_vectors = functools.lru_cache(maxsize=16)(_luminaire_vector)
-
-
 @njit(cache=True)
 def _solve_batch(points, camera, luminaire, heights, sigma, limit, max_reprojection, rotation, position,
                  alternative_rotation, alternative_position, covariance, codes, rms):
@@ -594,6 +577,6 @@ def solve_batch(points, camera, luminaire, heights, sigma_px: float, probability
     """
     outputs = _outputs(points.shape[0]) + (np.empty(points.shape[0]),)
     sigma = float(sigma_px)
-    _solve_batch(np.ascontiguousarray(points), camera.parameters, _luminaire_vectors(luminaire), heights, sigma,
+    _solve_batch(np.ascontiguousarray(points), camera.parameters, luminaire.parameters, heights, sigma,
                  chi_square_2dof(probability) * sigma * sigma, float(max_reprojection), *outputs)
     return outputs
