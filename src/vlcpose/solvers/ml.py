@@ -456,9 +456,20 @@ def refine_scene(start_rotation, start_position, starts, vertices_world, centre,
     return status.OK, cost
 
 
+@njit(cache=True, inline="always")
+def _camera_terms(camera):
+    """fx, fy, cx, cy, the 12 coefficients and whether any is non-zero, from `Camera.parameters`."""
+    d = camera[4:16]
+    distorted = False
+    for k in range(12):
+        distorted = distorted or d[k] != 0.0
+    return camera[0], camera[1], camera[2], camera[3], d, distorted
+
+
 @njit(cache=True)
-def _ml_batch(start_rotation, start_position, vertices_world, points, fx, fy, cx, cy, d, distorted, sigma, limit,
-              rotation, position, alternative_rotation, alternative_position, covariance, codes):
+def _ml_batch(start_rotation, start_position, vertices_world, points, camera, sigma, limit, rotation, position,
+              alternative_rotation, alternative_position, covariance, codes):
+    fx, fy, cx, cy, d, distorted = _camera_terms(camera)
     work = workspace(start_rotation.shape[1])
     centre = centroid(vertices_world)
     for n in range(start_rotation.shape[0]):
@@ -487,8 +498,8 @@ def maximum_likelihood(starts, points, camera, vertices_world, sigma_px: float, 
     sigma = float(sigma_px)
     _ml_batch(
         np.ascontiguousarray(start_rotation), np.ascontiguousarray(start_position), vertices_world,
-        np.ascontiguousarray(points), camera.fx, camera.fy, camera.cx, camera.cy, camera.coefficients,
-        camera.dist is not None, sigma, chi_square_2dof(probability) * sigma * sigma, *outputs,
+        np.ascontiguousarray(points), camera.parameters, sigma, chi_square_2dof(probability) * sigma * sigma,
+        *outputs,
     )
     return outputs
 
@@ -515,10 +526,7 @@ def _image_diagonal(points):
 @njit(cache=True)
 def _solve_batch(points, camera, luminaire, heights, sigma, limit, max_reprojection, rotation, position,
                  alternative_rotation, alternative_position, covariance, codes, rms):
-    fx, fy, cx, cy, d = camera[0], camera[1], camera[2], camera[3], camera[4:16]
-    distorted = False
-    for k in range(12):
-        distorted = distorted or d[k] != 0.0
+    fx, fy, cx, cy, d, distorted = _camera_terms(camera)
     vertices_world, order_normal_world = luminaire[0:12].reshape(4, 3), luminaire[12:15]
     world_from_luminaire, vertices_luminaire = luminaire[15:24].reshape(3, 3), luminaire[24:32].reshape(4, 2)
     area, level, up = luminaire[32], luminaire[33] != 0.0, luminaire[34]
