@@ -7,10 +7,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import assume, given
+from hypothesis import assume, given, reject
 from hypothesis import strategies as st
 
 import vlcpose
+from vlcpose.errors import LuminaireError
 from vlcpose.vlc import FRAME_CHIPS, VlcError, decode, decode_rolling_shutter, encode, find_transmitter
 from vlcpose.vlc import rolling_shutter_frames
 from vlcpose.vlc.channel import stream, whole_frames
@@ -34,7 +35,10 @@ def luminaires_mm(draw):
 
 @given(luminaires_mm(), st.integers(0, 65535))
 def test_frame_round_trips_any_parallelogram(vertices_mm, luminaire_id):
-    luminaire = vlcpose.Luminaire(vertices_mm / 1000.0, tolerance=0.01)
+    try:
+        luminaire = vlcpose.Luminaire(vertices_mm / 1000.0)
+    except LuminaireError:
+        reject()  # a sliver: no receiver would accept it, so no sender may broadcast it
     chips = encode(luminaire, luminaire_id)
     assert chips.shape == (FRAME_CHIPS,) and chips.dtype == np.uint8 and FRAME_CHIPS <= 450
     bits = frame_bits(luminaire, luminaire_id)
@@ -42,6 +46,15 @@ def test_frame_round_trips_any_parallelogram(vertices_mm, luminaire_id):
     decoded_id, decoded = parse(bits)
     assert decoded_id == luminaire_id
     np.testing.assert_allclose(decoded.vertices_world, luminaire.vertices_world, atol=1e-9)
+
+
+def test_a_luminaire_no_receiver_accepts_is_not_encoded():
+    # Valid at the sender's 1 cm tolerance, but a sliver at the receiver's default (14 mm here,
+    # 0.2 % of the 7 m diagonal): broadcasting it would give receivers nothing.
+    edges = np.array([[0, 0, 0], [2222, 0, 0], [7072, 1, 45], [4850, 1, 45]]) / 1000.0
+    sliver = vlcpose.Luminaire(edges + (1.0, 2.0, 3.0), tolerance=0.01)
+    with pytest.raises(VlcError, match="luminaire: a receiver would refuse it"):
+        encode(sliver)
 
 
 def test_coordinates_round_to_the_millimetre():

@@ -59,8 +59,17 @@ def _crc_matrix():
 _CRC_A, _CRC_C = _crc_matrix()
 
 
+def _decoded(p1, e2, e4) -> Luminaire:
+    """The luminaire a receiver rebuilds from the broadcast millimetres (P3 = P1 + e2 + e4, so an
+    exact parallelogram), with the default tolerance: a receiver does not know the sender's."""
+    p1, e2, e4 = (np.asarray(v, dtype=float) / 1000.0 for v in (p1, e2, e4))
+    return Luminaire(np.stack((p1, p1 + e2, p1 + e2 + e4, p1 + e4)))
+
+
 def quantise(luminaire: Luminaire):
-    """(p1, e2, e4) integer millimetres: P1, P2 - P1 and P4 - P1 rounded to 1 mm."""
+    """(p1, e2, e4) integer millimetres: P1, P2 - P1 and P4 - P1 rounded to 1 mm. Raises
+    `VlcError` unless they fit the frame's fields and a receiver would accept the luminaire
+    they describe (`parse`), so that nothing is broadcast that no receiver can use."""
     v = luminaire.vertices_world * 1000.0
     p1 = np.rint(v[0]).astype(np.int64)
     e2 = np.rint(v[1] - v[0]).astype(np.int64)
@@ -70,6 +79,10 @@ def quantise(luminaire: Luminaire):
         if np.any(values < -limit) or np.any(values >= limit):
             raise VlcError(f"luminaire: {name} = {values.tolist()} mm does not fit in {width}-bit fields"
                            f" (range +-{limit / 1000:g} m)")
+    try:
+        _decoded(p1, e2, e4)
+    except VlcposeError as exc:
+        raise VlcError(f"luminaire: a receiver would refuse it as broadcast (1 mm, default tolerance): {exc}") from exc
     return p1, e2, e4
 
 
@@ -131,9 +144,7 @@ def parse(bits: np.ndarray):
         values.append(_unsigned(field) if name in _UNSIGNED else _signed(field))
         offset += width
     _, luminaire_id, *coordinates = values
-    p1, e2, e4 = (np.array(coordinates[k: k + 3], dtype=float) / 1000.0 for k in (0, 3, 6))
-    vertices = np.stack((p1, p1 + e2, p1 + e2 + e4, p1 + e4))
     try:
-        return luminaire_id, Luminaire(vertices)
+        return luminaire_id, _decoded(coordinates[0:3], coordinates[3:6], coordinates[6:9])
     except VlcposeError:
         return None
