@@ -7,7 +7,12 @@ import numpy as np
 from .errors import NonFiniteError, ShapeError
 
 
+_FLOAT = np.dtype(float)
+
+
 def as_float_array(value, name: str) -> np.ndarray:
+    if type(value) is np.ndarray and value.dtype is _FLOAT:
+        return value
     try:
         array = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as exc:

@@ -53,12 +53,15 @@ class Pose:
         object.__setattr__(self, "position", position)
 
     @classmethod
-    def _trusted(cls, rotation: np.ndarray, position: np.ndarray) -> Pose:
-        """A pose from the solvers, whose rotations are orthonormal by construction (or NaN)."""
+    def _trusted(cls, rotation: np.ndarray, position: np.ndarray, read_only: bool = False) -> Pose:
+        """A pose from the solvers, whose rotations are orthonormal by construction (or NaN);
+        `read_only`: the arrays are read-only already."""
         pose = object.__new__(cls)
-        rotation.setflags(write=False)
-        position.setflags(write=False)
-        pose.__dict__.update(rotation=rotation, position=position)
+        if not read_only:
+            rotation.setflags(write=False)
+            position.setflags(write=False)
+        fields = pose.__dict__
+        fields["rotation"], fields["position"] = rotation, position
         return pose
 
     @classmethod

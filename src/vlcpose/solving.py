@@ -15,7 +15,7 @@ from .errors import CameraError, DegenerateGeometryError, LuminaireError, Option
 from .luminaire import Luminaire
 from .occlusion import all_visible, hidden_mask, recover_hidden
 from .pose import Pose
-from .solvers import SOLVERS, Observation
+from .solvers import SOLVERS, Estimate, Observation, SceneEstimate
 from .solvers.camera_frame import REASON_NONE, REASON_TEXT
 
 DEFAULT_METHOD = "ml"
@@ -64,8 +64,10 @@ class PoseResult:
         """A result of `solve`'s own making, set without the frozen dataclass's per-field
         __setattr__ (which costs a tenth of a single-scene call)."""
         result = object.__new__(cls)
-        result.__dict__.update(pose=pose, reprojection_rms=reprojection_rms, ok=ok, status=status, method=method,
-                               points=points, covariance=covariance, alternative=alternative)
+        fields = result.__dict__
+        fields["pose"], fields["reprojection_rms"], fields["ok"], fields["status"] = pose, reprojection_rms, ok, status
+        fields["method"], fields["points"], fields["covariance"], fields["alternative"] = (method, points, covariance,
+                                                                                           alternative)
         return result
 
 
@@ -203,8 +205,13 @@ def solve(
     if max_reprojection is not DEFAULT_MAX_REPROJECTION:
         max_reprojection = positive_scalar(max_reprojection, "max_reprojection")
     batch, single = _check_inputs(points, camera, luminaire, edge_lines)
-    observation = Observation(batch, camera, luminaire.area, max_reprojection)
+    observation = Observation(batch, camera, luminaire.area, max_reprojection, single)
     estimate = SOLVERS[method](observation, luminaire, **options)
+    mirror = method == DEFAULT_METHOD if check_mirror is None else check_mirror
+    if single:
+        if not isinstance(estimate, SceneEstimate):
+            estimate = _first_scene(estimate, batch, camera, luminaire, max_reprojection)
+        return _scene_result(estimate, observation, luminaire, method, max_reprojection, mirror, options)
 
     # Scenes Section III could not reconstruct carry a NaN pose, which assess marks degenerate.
     codes = estimate.status
@@ -213,27 +220,51 @@ def solve(
     if rms is None:
         codes = codes.copy()
         rms = assess(rotation, position, codes, batch, camera, luminaire.vertices_world, max_reprojection)
-    code = int(codes[0]) if single else None
-    if code == status.DEGENERATE:
-        _raise_degenerate(observation)
-    if code != status.OK and (method == DEFAULT_METHOD if check_mirror is None else check_mirror):
+    if mirror and not (codes == status.OK).all():
         codes = codes.copy()
         _mark_mirrored(codes, batch, camera, luminaire, method, max_reprojection, options)
-        code = int(codes[0]) if single else None
-    covariance = estimate.covariance
-    has_alternative = estimate.alternative_rotation is not None
-    if single:
-        alternative = None
-        if has_alternative:
-            alternative = _NO_POSE
-            if estimate.status[0] == status.AMBIGUOUS:
-                alternative = Pose._trusted(estimate.alternative_rotation[0], estimate.alternative_position[0])
-        return PoseResult._trusted(
-            Pose._trusted(rotation[0], position[0]), float(rms[0]), code == status.OK, status.NAMES[code], method,
-            batch[0], None if covariance is None else covariance[0], alternative,
-        )
     alternative = None
-    if has_alternative:
+    if estimate.alternative_rotation is not None:
         alternative = Pose._trusted(estimate.alternative_rotation, estimate.alternative_position)
     return PoseResult._trusted(Pose._trusted(rotation, position), rms, codes == status.OK, _STATUS_NAMES[codes], method,
-                               batch, covariance, alternative)
+                               batch, estimate.covariance, alternative)
+
+
+def _first_scene(estimate: Estimate, points, camera, luminaire, max_reprojection) -> SceneEstimate:
+    """A one-row `Estimate` as a `SceneEstimate`, assessed (`assess`) if its solver did not."""
+    codes, rms = estimate.status, estimate.reprojection_rms
+    if rms is None:
+        codes = codes.copy()
+        rms = assess(estimate.rotation, estimate.position, codes, points, camera, luminaire.vertices_world,
+                     max_reprojection)
+    rotation, position = estimate.rotation[0], estimate.position[0]
+    rotation.setflags(write=False)
+    position.setflags(write=False)
+    ambiguous = codes[0] == status.AMBIGUOUS and estimate.alternative_rotation is not None
+    return SceneEstimate(rotation, position, int(codes[0]),
+                         None if estimate.covariance is None else estimate.covariance[0],
+                         estimate.alternative_rotation[0] if ambiguous else None,
+                         estimate.alternative_position[0] if ambiguous else None, float(rms[0]))
+
+
+def _scene_result(scene: SceneEstimate, observation: Observation, luminaire, method, max_reprojection, mirror,
+                  options) -> PoseResult:
+    """`solve`'s result for one scene: raises if it has no pose, checks the mirror order if
+    asked. A maximum-likelihood result (it has a covariance) always carries an alternative, the
+    shared NaN pose when the scene is not ambiguous."""
+    code = scene.status
+    if code == status.DEGENERATE:
+        _raise_degenerate(observation)
+    if code != status.OK and mirror:
+        codes = np.array([code], dtype=np.int8)
+        _mark_mirrored(codes, observation.points, observation.camera, luminaire, method, max_reprojection, options)
+        code = int(codes[0])
+    alternative = None
+    if scene.covariance is not None:
+        alternative = _NO_POSE
+        if scene.alternative_rotation is not None:
+            alternative = Pose._trusted(scene.alternative_rotation, scene.alternative_position, read_only=True)
+    return PoseResult._trusted(
+        Pose._trusted(scene.rotation, scene.position, read_only=True), scene.reprojection_rms, code == status.OK,
+        status.NAMES[code], method, observation.points[0], scene.covariance, alternative,
+    )

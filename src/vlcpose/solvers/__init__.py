@@ -2,7 +2,8 @@
 
 Every solver has the signature `solver(observation, luminaire, **options) -> Estimate`, where
 `observation` holds the batch of N scenes' pixels and the camera, and reconstructs Section
-III's camera-frame luminaire from them when asked.
+III's camera-frame luminaire from them when asked. For an observation of a single scene a
+solver may return a `SceneEstimate` instead, without the batch axis.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ from ..luminaire import Luminaire
 from . import absolute_orientation
 from . import ml, vp4l
 from .camera_frame import CameraFrameLuminaire, reconstruct
-from .vp4l import Estimate
+from .vp4l import Estimate, SceneEstimate
 
 DEFAULT_STEPS = (0.10, 0.01)
 DEFAULT_SIGMA_PX = 1.0
@@ -30,14 +31,16 @@ _NO_HEIGHTS = np.empty(0)
 
 class Observation(NamedTuple):
     """One batch of N scenes as the solvers see it: points (N, 4, 2) pixels, hidden vertices
-    recovered; the camera; the luminaire's area S (m^2); and `solve`'s max_reprojection, for a
-    solver that assesses its own poses. An immutable record: it is made for every call of
+    recovered; the camera; the luminaire's area S (m^2); `solve`'s max_reprojection, for a
+    solver that assesses its own poses; and whether the caller gave one scene (N = 1), which
+    lets a solver return a `SceneEstimate`. An immutable record: it is made for every call of
     `solve`, where a frozen dataclass would cost more than a single scene's solver."""
 
     points: np.ndarray
     camera: Camera
     area: float
     max_reprojection: float
+    single: bool = False
 
     def reconstruct(self) -> CameraFrameLuminaire:
         """Section III's reconstruction from the points, computed on each call (each solver asks
@@ -111,7 +114,7 @@ def absolute(observation: Observation, luminaire: Luminaire) -> Estimate:
 
 def maximum_likelihood(
     observation: Observation, luminaire: Luminaire, *, sigma_px=DEFAULT_SIGMA_PX, camera_height=None,
-) -> Estimate:
+) -> Estimate | SceneEstimate:
     """The maximum-likelihood pose: Levenberg-Marquardt on the reprojection error, started from
     both branches of the planar ambiguity (from the luminaire's homography), the
     absolute-orientation pose and V-P4L, keeping only poses with every vertex in front of the
@@ -125,10 +128,17 @@ def maximum_likelihood(
     sigma_px: the pixel noise's standard deviation, for the covariance and the chi-square tests
     (status "ambiguous" when a second minimum is as plausible, "inconsistent" when the best is
     not plausible).
+
+    For a single scene it returns a `SceneEstimate` (`ml.solve_one`), for a batch an `Estimate`.
     """
-    sigma_px = positive_scalar(sigma_px, "sigma_px")
+    if sigma_px is not DEFAULT_SIGMA_PX:
+        sigma_px = positive_scalar(sigma_px, "sigma_px")
     n = observation.points.shape[0]
     heights = _camera_height(camera_height, n)
+    if observation.single:
+        return ml.solve_one(observation.points, observation.camera, luminaire,
+                            np.nan if heights is None else float(heights.reshape(-1)[0]), sigma_px, TEST_PROBABILITY,
+                            observation.max_reprojection)
     heights = _NO_HEIGHTS if heights is None else np.ascontiguousarray(np.broadcast_to(heights, (n,)))
     rotation, position, alt_rotation, alt_position, covariance, codes, rms = ml.solve_batch(
         observation.points, observation.camera, luminaire, heights, sigma_px, TEST_PROBABILITY,

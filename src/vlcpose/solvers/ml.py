@@ -22,7 +22,7 @@ from .absolute_orientation import absolute_orientation
 from .camera_frame import REASON_NONE, reconstruct_scene
 from .planar import adjugate, planar_branches, square_to_quad
 from .vec3 import centroid, scale
-from .vp4l import basic_scene, dh_plan_scene
+from .vp4l import SceneEstimate, basic_scene, dh_plan_scene
 
 MAX_ITERATIONS = 30
 _ATTEMPTS = 12
@@ -205,24 +205,28 @@ def rotate_left(omega0, omega1, omega2, rotation, out):
 
 @njit(cache=True)
 def workspace(starts):
-    """The scratch arrays of `refine` and `refine_scene`, views of one allocation made once per
-    batch: a refinement allocates nothing, and a single scene pays for one allocation, not 18."""
-    buffer = np.empty(256 + 50 * starts)
+    """The scratch arrays of `refine`, `refine_scene` and `_solve_scene`, views of one allocation
+    made once per batch: a refinement allocates nothing, and a single scene pays for one
+    allocation, not 23."""
+    buffer = np.empty(283 + 62 * starts)
     jacobian, trial_jacobian = buffer[0:48].reshape(8, 6), buffer[48:96].reshape(8, 6)
     residual, trial_residual = buffer[96:104], buffer[104:112]
     trial_rotation, trial_position = buffer[112:121].reshape(3, 3), buffer[121:124]
     hessian, damped, lower = buffer[124:160].reshape(6, 6), buffer[160:196].reshape(6, 6), buffer[196:232].reshape(6, 6)
     gradient, step = buffer[232:238], buffer[238:244]
     current_rotation, current_position = buffer[244:253].reshape(3, 3), buffer[253:256]
-    k = 256
+    rays, normal, vertices = buffer[256:268].reshape(4, 3), buffer[268:271], buffer[271:283].reshape(4, 3)
+    k = 283
     known_rotation, k = buffer[k:k + 9 * starts].reshape(starts, 3, 3), k + 9 * starts
     known_position, k = buffer[k:k + 3 * starts].reshape(starts, 3), k + 3 * starts
     known_cost, k = buffer[k:k + starts], k + starts
     known_hessian, k = buffer[k:k + 36 * starts].reshape(starts, 6, 6), k + 36 * starts
-    start_cost = buffer[k:k + starts]
+    start_cost, k = buffer[k:k + starts], k + starts
+    start_rotation, k = buffer[k:k + 9 * starts].reshape(starts, 3, 3), k + 9 * starts
+    start_position = buffer[k:k + 3 * starts].reshape(starts, 3)
     return (jacobian, residual, trial_jacobian, trial_residual, trial_rotation, trial_position, hessian, gradient,
             damped, lower, step, known_rotation, known_position, known_cost, known_hessian, current_rotation,
-            current_position, start_cost)
+            current_position, start_cost, rays, normal, vertices, start_rotation, start_position)
 
 
 @njit(cache=True, inline="always")
@@ -243,7 +247,7 @@ def refine(rotation, position, vertices_world, points, fx, fy, cx, cy, d, distor
     of squares exceeds `implausible` are located more loosely. The normal matrix J^T J at the
     final pose is left in work[6]."""
     (jacobian, residual, trial_jacobian, trial_residual, trial_rotation, trial_position,
-     hessian, gradient, damped, lower, step, known_rotation, known_position, known_cost, known_hessian, _, _, _) = work
+     hessian, gradient, damped, lower, step, known_rotation, known_position, known_cost, known_hessian) = work[:15]
     cost, front = evaluate(rotation, position, vertices_world, points, fx, fy, cx, cy, d, distorted, jacobian, residual)
     if not front or not math.isfinite(cost):
         return np.inf
@@ -389,7 +393,7 @@ def refine_scene(start_rotation, start_position, starts, vertices_world, centre,
     Returns the status code ("inconsistent" when the best's sum of squares exceeds `limit`) and
     that sum of squares (NaN when no minimum was found)."""
     (jacobian, residual, _, _, _, _, hessian, gradient, damped, lower, step, found_rotation, found_position,
-     found_cost, found_hessian, current_rotation, current_position, start_cost) = work
+     found_cost, found_hessian, current_rotation, current_position, start_cost) = work[:18]
     _nan_scene(rotation, position, alternative_rotation, alternative_position, covariance)
     # Starts in order of their sum of squares: the best one usually lies in the best minimum's
     # basin, and later ones are then often found to be in it already.
@@ -523,53 +527,78 @@ def _image_diagonal(points):
                math.hypot(points[3, 0] - points[1, 0], points[3, 1] - points[1, 1]))
 
 
+@njit(cache=True, inline="always")
+def _luminaire_terms(luminaire):
+    """The fields of `Luminaire.parameters`, and the projective map from the unit square to the
+    luminaire's own frame that `planar.planar_branches` takes."""
+    vertices_luminaire = luminaire[24:32].reshape(4, 2)
+    x = (vertices_luminaire[0, 0], vertices_luminaire[1, 0], vertices_luminaire[2, 0], vertices_luminaire[3, 0])
+    y = (vertices_luminaire[0, 1], vertices_luminaire[1, 1], vertices_luminaire[2, 1], vertices_luminaire[3, 1])
+    return (luminaire[0:12].reshape(4, 3), luminaire[12:15], luminaire[15:24].reshape(3, 3), vertices_luminaire,
+            luminaire[32], luminaire[33] != 0.0, luminaire[34], adjugate(square_to_quad(x, y)))
+
+
+@njit(cache=True)
+def _solve_scene(points, camera_terms, luminaire_terms, centre, height, sigma, limit, max_reprojection, work, rotation,
+                 position, alternative_rotation, alternative_position, covariance):
+    """One scene of `solve_batch`, pixels `points` (4, 2) and camera height `height` (NaN when not
+    given); writes the outputs and returns (status code, reprojection RMS). Compiled once for
+    the batch and the single-scene entry, so that both give the same bits."""
+    fx, fy, cx, cy, d, distorted = camera_terms
+    (vertices_world, order_normal_world, world_from_luminaire, vertices_luminaire, area, level, up,
+     luminaire_from_square) = luminaire_terms
+    rays, normal, vertices, start_rotation, start_position = work[18:]
+    for i in range(4):
+        u, v = (points[i, 0] - cx) / fx, (points[i, 1] - cy) / fy
+        if distorted:
+            u, v = undistort(u, v, d)
+        rays[i, 0], rays[i, 1], rays[i, 2] = u, v, 1.0
+    reason, chirality = reconstruct_scene(rays, area, normal, vertices)
+    if reason != REASON_NONE:
+        _nan_scene(rotation, position, alternative_rotation, alternative_position, covariance)
+        return status.DEGENERATE, np.nan
+    if not planar_branches(rays, vertices_luminaire, luminaire_from_square, world_from_luminaire, centre,
+                           start_rotation, start_position):
+        start_rotation[:2] = np.nan
+        start_position[:2] = np.nan
+    absolute_orientation(scale(normal, chirality), vertices, order_normal_world, vertices_world,
+                         start_rotation[2], start_position[2])
+    if level:
+        basic_scene(normal, vertices, chirality, vertices_world, up, height, start_rotation[3], start_position[3])
+    else:
+        height = height if math.isfinite(height) else start_position[2, 2]
+        dh_plan_scene(vertices, vertices_world, height, start_rotation[3], start_position[3])
+    code, cost = refine_scene(start_rotation, start_position, _STARTS, vertices_world, centre, points, fx, fy, cx, cy, d,
+                              distorted, sigma, limit, work, rotation, position, alternative_rotation,
+                              alternative_position, covariance)
+    # assessment.assess's rules; every minimum is finite and in front by construction.
+    rms = math.sqrt(0.25 * cost)
+    if code == status.OK and not rms <= max_reprojection * _image_diagonal(points):
+        code = status.INCONSISTENT
+    if code == status.OK and not _relative_deviation(position, covariance, centre) <= MAX_RELATIVE_DEVIATION:
+        code = status.UNCERTAIN
+    return code, rms
+
+
 @njit(cache=True)
 def _solve_batch(points, camera, luminaire, heights, sigma, limit, max_reprojection, rotation, position,
                  alternative_rotation, alternative_position, covariance, codes, rms):
-    fx, fy, cx, cy, d, distorted = _camera_terms(camera)
-    vertices_world, order_normal_world = luminaire[0:12].reshape(4, 3), luminaire[12:15]
-    world_from_luminaire, vertices_luminaire = luminaire[15:24].reshape(3, 3), luminaire[24:32].reshape(4, 2)
-    area, level, up = luminaire[32], luminaire[33] != 0.0, luminaire[34]
+    camera_terms, luminaire_terms = _camera_terms(camera), _luminaire_terms(luminaire)
     work = workspace(_STARTS)
-    centre = centroid(vertices_world)
-    x = (vertices_luminaire[0, 0], vertices_luminaire[1, 0], vertices_luminaire[2, 0], vertices_luminaire[3, 0])
-    y = (vertices_luminaire[0, 1], vertices_luminaire[1, 1], vertices_luminaire[2, 1], vertices_luminaire[3, 1])
-    luminaire_from_square = adjugate(square_to_quad(x, y))
-    rays, normal, vertices = np.empty((4, 3)), np.empty(3), np.empty((4, 3))
-    start_rotation, start_position = np.empty((_STARTS, 3, 3)), np.empty((_STARTS, 3))
+    centre = centroid(luminaire_terms[0])
     for n in range(points.shape[0]):
-        for i in range(4):
-            u, v = (points[n, i, 0] - cx) / fx, (points[n, i, 1] - cy) / fy
-            if distorted:
-                u, v = undistort(u, v, d)
-            rays[i, 0], rays[i, 1], rays[i, 2] = u, v, 1.0
-        reason, chirality = reconstruct_scene(rays, area, normal, vertices)
-        if reason != REASON_NONE:
-            _nan_scene(rotation[n], position[n], alternative_rotation[n], alternative_position[n], covariance[n])
-            codes[n], rms[n] = status.DEGENERATE, np.nan
-            continue
-        if not planar_branches(rays, vertices_luminaire, luminaire_from_square, world_from_luminaire, centre,
-                               start_rotation, start_position):
-            start_rotation[:2] = np.nan
-            start_position[:2] = np.nan
-        absolute_orientation(scale(normal, chirality), vertices, order_normal_world, vertices_world,
-                             start_rotation[2], start_position[2])
         height = heights[n] if heights.shape[0] > 0 else np.nan
-        if level:
-            basic_scene(normal, vertices, chirality, vertices_world, up, height, start_rotation[3], start_position[3])
-        else:
-            height = height if math.isfinite(height) else start_position[2, 2]
-            dh_plan_scene(vertices, vertices_world, height, start_rotation[3], start_position[3])
-        code, cost = refine_scene(start_rotation, start_position, _STARTS, vertices_world, centre, points[n], fx, fy,
-                                  cx, cy, d, distorted, sigma, limit, work, rotation[n], position[n],
-                                  alternative_rotation[n], alternative_position[n], covariance[n])
-        # assessment.assess's rules; every minimum is finite and in front by construction.
-        rms[n] = math.sqrt(0.25 * cost)
-        if code == status.OK and not rms[n] <= max_reprojection * _image_diagonal(points[n]):
-            code = status.INCONSISTENT
-        if code == status.OK and not _relative_deviation(position[n], covariance[n], centre) <= MAX_RELATIVE_DEVIATION:
-            code = status.UNCERTAIN
-        codes[n] = code
+        codes[n], rms[n] = _solve_scene(points[n], camera_terms, luminaire_terms, centre, height, sigma, limit,
+                                        max_reprojection, work, rotation[n], position[n], alternative_rotation[n],
+                                        alternative_position[n], covariance[n])
+
+
+@njit(cache=True)
+def _solve_one(points, camera, luminaire, height, sigma, limit, max_reprojection, poses, covariance):
+    luminaire_terms = _luminaire_terms(luminaire)
+    return _solve_scene(points[0], _camera_terms(camera), luminaire_terms, centroid(luminaire_terms[0]), height, sigma,
+                        limit, max_reprojection, workspace(_STARTS), poses[0:3], poses[3], poses[4:7], poses[7],
+                        covariance)
 
 
 def solve_batch(points, camera, luminaire, heights, sigma_px: float, probability: float, max_reprojection: float):
@@ -588,3 +617,18 @@ def solve_batch(points, camera, luminaire, heights, sigma_px: float, probability
     _solve_batch(np.ascontiguousarray(points), camera.parameters, luminaire.parameters, heights, sigma,
                  chi_square_2dof(probability) * sigma * sigma, float(max_reprojection), *outputs)
     return outputs
+
+
+def solve_one(points, camera, luminaire, height: float, sigma_px: float, probability: float, max_reprojection: float):
+    """`solve_batch` for one scene, points (1, 4, 2) pixels and camera height `height` (NaN when
+    not given). Returns a `vp4l.SceneEstimate`; its rotation and position are read-only views of
+    one (8, 3) array that also holds the alternative pose: a single call makes two arrays for
+    its results, where a batch of one makes seven."""
+    poses, covariance = np.empty((8, 3)), np.empty((6, 6))
+    sigma = float(sigma_px)
+    code, rms = _solve_one(points, camera.parameters, luminaire.parameters, height, sigma,
+                           chi_square_2dof(probability) * sigma * sigma, max_reprojection, poses, covariance)
+    poses.setflags(write=False)
+    if code == status.AMBIGUOUS:
+        return SceneEstimate(poses[0:3], poses[3], code, covariance, poses[4:7], poses[7], rms)
+    return SceneEstimate(poses[0:3], poses[3], code, covariance, None, None, rms)

@@ -34,6 +34,22 @@ class Estimate(NamedTuple):
     reprojection_rms: np.ndarray | None = None
 
 
+class SceneEstimate(NamedTuple):
+    """A solver's raw output for one scene (`Observation.single`), which a solver may return
+    instead of an `Estimate` of one row: rotation (3, 3), position (3,), status code (int);
+    covariance (6, 6) for a maximum-likelihood solver, else None; the alternative pose of an
+    ambiguous scene ((3, 3), (3,)), else None; the reprojection RMS (float, pixels) when the
+    solver has assessed its pose itself, else None. Arrays are read-only."""
+
+    rotation: np.ndarray
+    position: np.ndarray
+    status: int
+    covariance: np.ndarray | None = None
+    alternative_rotation: np.ndarray | None = None
+    alternative_position: np.ndarray | None = None
+    reprojection_rms: float | None = None
+
+
 @njit(cache=True, inline="always")
 def tilt_from_third_row(c):
     """Eqs. (18) and (30): (phi, theta) from the third row (c1, c2, c3) of Ry(theta) Rx(phi).
