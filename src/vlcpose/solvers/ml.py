@@ -208,22 +208,22 @@ def workspace(starts):
     """The scratch arrays of `refine`, `refine_scene` and `_solve_scene`, views of one allocation
     made once per batch: a refinement allocates nothing, and a single scene pays for one
     allocation, not 23."""
-    buffer = np.empty(283 + 62 * starts)
+    buffer = np.empty(256 + 62 * starts + 27)
     jacobian, trial_jacobian = buffer[0:48].reshape(8, 6), buffer[48:96].reshape(8, 6)
     residual, trial_residual = buffer[96:104], buffer[104:112]
     trial_rotation, trial_position = buffer[112:121].reshape(3, 3), buffer[121:124]
     hessian, damped, lower = buffer[124:160].reshape(6, 6), buffer[160:196].reshape(6, 6), buffer[196:232].reshape(6, 6)
     gradient, step = buffer[232:238], buffer[238:244]
     current_rotation, current_position = buffer[244:253].reshape(3, 3), buffer[253:256]
-    rays, normal, vertices = buffer[256:268].reshape(4, 3), buffer[268:271], buffer[271:283].reshape(4, 3)
-    k = 283
+    k = 256
     known_rotation, k = buffer[k:k + 9 * starts].reshape(starts, 3, 3), k + 9 * starts
     known_position, k = buffer[k:k + 3 * starts].reshape(starts, 3), k + 3 * starts
     known_cost, k = buffer[k:k + starts], k + starts
     known_hessian, k = buffer[k:k + 36 * starts].reshape(starts, 6, 6), k + 36 * starts
     start_cost, k = buffer[k:k + starts], k + starts
     start_rotation, k = buffer[k:k + 9 * starts].reshape(starts, 3, 3), k + 9 * starts
-    start_position = buffer[k:k + 3 * starts].reshape(starts, 3)
+    start_position, k = buffer[k:k + 3 * starts].reshape(starts, 3), k + 3 * starts
+    rays, normal, vertices = buffer[k:k + 12].reshape(4, 3), buffer[k + 12:k + 15], buffer[k + 15:k + 27].reshape(4, 3)
     return (jacobian, residual, trial_jacobian, trial_residual, trial_rotation, trial_position, hessian, gradient,
             damped, lower, step, known_rotation, known_position, known_cost, known_hessian, current_rotation,
             current_position, start_cost, rays, normal, vertices, start_rotation, start_position)
@@ -538,12 +538,13 @@ def _luminaire_terms(luminaire):
             luminaire[32], luminaire[33] != 0.0, luminaire[34], adjugate(square_to_quad(x, y)))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _solve_scene(points, camera_terms, luminaire_terms, centre, height, sigma, limit, max_reprojection, work, rotation,
                  position, alternative_rotation, alternative_position, covariance):
     """One scene of `solve_batch`, pixels `points` (4, 2) and camera height `height` (NaN when not
-    given); writes the outputs and returns (status code, reprojection RMS). Compiled once for
-    the batch and the single-scene entry, so that both give the same bits."""
+    given); writes the outputs and returns (status code, reprojection RMS). Inlined into the
+    batch loop and the single-scene entry alike (as a call it measured 3-7 % slower on
+    batches); tests check that both give the same bits."""
     fx, fy, cx, cy, d, distorted = camera_terms
     (vertices_world, order_normal_world, world_from_luminaire, vertices_luminaire, area, level, up,
      luminaire_from_square) = luminaire_terms
