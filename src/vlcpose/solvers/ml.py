@@ -205,28 +205,19 @@ def rotate_left(omega0, omega1, omega2, rotation, out):
 
 @njit(cache=True)
 def workspace(starts):
-    """The scratch arrays of `refine`, `refine_scene` and `_solve_scene`, views of one allocation
-    made once per batch: a refinement allocates nothing, and a single scene pays for one
-    allocation, not 23."""
-    buffer = np.empty(256 + 62 * starts + 27)
-    jacobian, trial_jacobian = buffer[0:48].reshape(8, 6), buffer[48:96].reshape(8, 6)
-    residual, trial_residual = buffer[96:104], buffer[104:112]
-    trial_rotation, trial_position = buffer[112:121].reshape(3, 3), buffer[121:124]
-    hessian, damped, lower = buffer[124:160].reshape(6, 6), buffer[160:196].reshape(6, 6), buffer[196:232].reshape(6, 6)
-    gradient, step = buffer[232:238], buffer[238:244]
-    current_rotation, current_position = buffer[244:253].reshape(3, 3), buffer[253:256]
-    k = 256
-    known_rotation, k = buffer[k:k + 9 * starts].reshape(starts, 3, 3), k + 9 * starts
-    known_position, k = buffer[k:k + 3 * starts].reshape(starts, 3), k + 3 * starts
-    known_cost, k = buffer[k:k + starts], k + starts
-    known_hessian, k = buffer[k:k + 36 * starts].reshape(starts, 6, 6), k + 36 * starts
-    start_cost, k = buffer[k:k + starts], k + starts
-    start_rotation, k = buffer[k:k + 9 * starts].reshape(starts, 3, 3), k + 9 * starts
-    start_position, k = buffer[k:k + 3 * starts].reshape(starts, 3), k + 3 * starts
-    rays, normal, vertices = buffer[k:k + 12].reshape(4, 3), buffer[k + 12:k + 15], buffer[k + 15:k + 27].reshape(4, 3)
-    return (jacobian, residual, trial_jacobian, trial_residual, trial_rotation, trial_position, hessian, gradient,
-            damped, lower, step, known_rotation, known_position, known_cost, known_hessian, current_rotation,
-            current_position, start_cost, rays, normal, vertices, start_rotation, start_position)
+    """The scratch arrays of `refine`, `refine_scene` and `_solve_scene`, made once per batch
+    (a refinement allocates nothing) as views of seven arrays, one per shape: an index gives
+    a view for free, where a reshape in compiled code costs about 45 ns."""
+    matrices6 = np.empty((3 + starts, 6, 6))
+    jacobians, residuals, vectors6 = np.empty((2, 8, 6)), np.empty((2, 8)), np.empty((2, 6))
+    rotations = np.empty((2 + 2 * starts, 3, 3))
+    vectors3 = np.empty((11 + 2 * starts, 3))
+    costs = np.empty((2, starts))
+    k = 11 + starts
+    return (jacobians[0], residuals[0], jacobians[1], residuals[1], rotations[0], vectors3[0], matrices6[0], vectors6[0],
+            matrices6[1], matrices6[2], vectors6[1], rotations[2:2 + starts], vectors3[11:11 + starts], costs[0],
+            matrices6[3:], rotations[1], vectors3[1], costs[1], vectors3[3:7], vectors3[2], vectors3[7:11],
+            rotations[2 + starts:], vectors3[k:])
 
 
 @njit(cache=True, inline="always")
