@@ -48,6 +48,15 @@ def test_tolerance_admits_millimetre_quantisation():
     assert vlcpose.Luminaire(quantised).area == pytest.approx(lum.area, rel=1e-2)
 
 
+def test_the_normal_faces_up_whichever_way_the_order_runs():
+    lum = vlcpose.Luminaire.rectangle(1.2, 0.4, (2.5, 2.5, 3.0), tilt_deg=20.0)
+    reversed_order = vlcpose.Luminaire(lum.vertices_world[[0, 3, 2, 1]])
+    assert lum.order_sign == -1.0 and reversed_order.order_sign == 1.0  # rectangle() runs clockwise from above
+    np.testing.assert_allclose(reversed_order.normal, lum.normal, atol=1e-15)
+    np.testing.assert_allclose(lum.normal, -lum.order_normal, atol=1e-15)
+    assert lum.normal[2] > 0 and not lum.normal.flags.writeable
+
+
 def test_vertical_normal_keeps_vertex_order():
     lum = vlcpose.Luminaire([[0, 0, 0], [0, 0, 1], [1, 0, 1], [1, 0, 0]])
     np.testing.assert_allclose(lum.normal, lum.order_normal)
@@ -68,6 +77,6 @@ def test_parameters_pack_the_geometry_read_only():
     np.testing.assert_array_equal(p[12:15], lum.order_normal)
     np.testing.assert_array_equal(p[15:24].reshape(3, 3), lum.world_from_luminaire)
     np.testing.assert_array_equal(p[24:32].reshape(4, 2), lum.vertices_luminaire)
-    assert (p[32], p[33], p[34]) == (lum.area, 0.0, 1.0 if lum.order_normal[2] >= 0 else -1.0)
+    assert (p[32], p[33], p[34]) == (lum.area, 0.0, lum.order_sign)
     assert p.shape == (35,) and not p.flags.writeable
     assert vlcpose.Luminaire.rectangle(0.4, 0.2, (1.0, 2.0, 3.0)).parameters[33] == 1.0

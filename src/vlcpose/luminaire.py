@@ -100,8 +100,15 @@ class Luminaire:
 
         A vertical luminaire (normal in the XY plane) keeps `order_normal`.
         """
-        n = self.order_normal
-        return -n if n[2] < 0 else n
+        normal = self.order_normal * self.order_sign
+        normal.setflags(write=False)
+        return normal
+
+    @cached_property
+    def order_sign(self) -> float:
+        """+1.0 when the order normal faces up (or sideways, z = 0), -1.0 when down: the sign
+        that turns `order_normal` into `normal`."""
+        return 1.0 if self.order_normal[2] >= 0 else -1.0
 
     @cached_property
     def center(self) -> np.ndarray:
@@ -136,10 +143,10 @@ class Luminaire:
     def parameters(self) -> np.ndarray:
         """(35,): the luminaire in one array as compiled solvers take it: vertices_world (4, 3),
         order_normal (3,), world_from_luminaire (3, 3), vertices_luminaire (4, 2), area,
-        is_level (1 or 0), and +1 or -1 as the order normal faces up or down."""
+        is_level (1 or 0), and `order_sign`."""
         parameters = np.concatenate((self.vertices_world.ravel(), self.order_normal, self.world_from_luminaire.ravel(),
                                      self.vertices_luminaire.ravel(),
-                                     (self.area, float(self.is_level), 1.0 if self.order_normal[2] >= 0 else -1.0)))
+                                     (self.area, float(self.is_level), self.order_sign)))
         parameters.setflags(write=False)
         return parameters
 

@@ -159,10 +159,9 @@ def basic(frame: CameraFrameLuminaire, luminaire: Luminaire, camera_height=None)
     """
     n = frame.reason.shape[0]
     rotation, position = _outputs(n)
-    up = 1.0 if luminaire.order_normal[2] >= 0 else -1.0
     _basic_batch(
         frame.normal_camera, frame.vertices_camera, frame.chirality, frame.reason,
-        luminaire.vertices_world, up, _heights(camera_height, n), rotation, position,
+        luminaire.vertices_world, luminaire.order_sign, _heights(camera_height, n), rotation, position,
     )
     codes = np.full(n, status.OK if luminaire.is_level else status.NOT_LEVEL, dtype=np.int8)
     return Estimate(rotation, position, codes)
