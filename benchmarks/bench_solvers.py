@@ -82,11 +82,52 @@ def _single_call(pixels, camera, luminaire, method, options, calls: int, repeats
     return _median_seconds(run, repeats) / calls
 
 
+def _head_to_head(runs: dict, repeats: int) -> dict:
+    """Median seconds of each run in `runs` (name -> (callable, poses per call)), per pose, with
+    the runs alternated within every repeat, so that a machine whose speed drifts during the
+    benchmark (a shared VM) slows all of them alike; and the median over repeats of each run's
+    time over the first run's."""
+    times = {name: [] for name in runs}
+    for _ in range(repeats):
+        for name, (run, poses) in runs.items():
+            start = time.perf_counter()
+            run()
+            times[name].append((time.perf_counter() - start) / poses)
+    first = np.array(next(iter(times.values())))
+    return {name: (float(np.median(t)), float(np.median(np.array(t) / first))) for name, t in times.items()}
+
+
+def _targets(pixels, camera, luminaire, calls: int, repeats: int):
+    """Issue 4's speed targets, PoseLib's Python loop against ml's batch and single calls,
+    alternated (`_head_to_head`)."""
+    cam = {"model": "PINHOLE", "width": camera.width, "height": camera.height,
+           "params": [camera.fx, camera.fy, camera.cx, camera.cy]}
+    world = np.ascontiguousarray(luminaire.vertices_world)
+    image_points = [np.ascontiguousarray(p) for p in pixels[:calls]]
+    options = {"max_reproj_error": 1e3, "min_iterations": 4, "max_iterations": 4}
+    batch = np.ascontiguousarray(pixels[: 4 * calls])
+
+    def poselib_loop():
+        for p in image_points:
+            poselib.estimate_absolute_pose(p, world, cam, options)
+
+    def ml_single():
+        for p in image_points:
+            vlcpose.solve(p, camera, luminaire, sigma_px=SIGMA_PX)
+
+    def ml_batch():
+        vlcpose.solve(batch, camera, luminaire, sigma_px=SIGMA_PX)
+
+    return _head_to_head({"PoseLib loop": (poselib_loop, calls), "ml single": (ml_single, calls),
+                          "ml batch": (ml_batch, len(batch))}, repeats)
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--batch", type=int, default=100_000)
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--opencv-calls", type=int, default=5_000)
+    parser.add_argument("--target-repeats", type=int, default=11)
     args = parser.parse_args()
     cv2.setNumThreads(1)
 
@@ -138,12 +179,14 @@ def main():
             print(f"{label:16s} {method + ' single (4, 2) calls':28s} {1 / singles[method]:12,.0f}"
                   f" {1e6 * singles[method]:9.3f}")
         if poselib is not None:
-            poselib_call = dict(peers)["PoseLib 2.0.5"][0]
-            ml_batch = ours_per_pose["ml"]
-            print(f"{'':16s}   issue 4 targets: ml batch {1 / ml_batch:,.0f} poses/s (1,000,000 asked;"
-                  f" 10 x the PoseLib loop here is {10 / poselib_call:,.0f}/s, ratio to PoseLib loop"
-                  f" {poselib_call / ml_batch:.1f}); ml single call / PoseLib call = {singles['ml'] / poselib_call:.2f}"
-                  f" (at most 1 asked)")
+            head = _targets(pixels, scenes.camera, luminaire, args.opencv_calls, args.target_repeats)
+            poselib_call, _ = head["PoseLib loop"]
+            (single, single_ratio), (batch, batch_ratio) = head["ml single"], head["ml batch"]
+            print(f"{'':16s}   issue 4 targets, alternated {args.target_repeats} times (PoseLib {1e6 * poselib_call:.2f} us"
+                  f" per call, ml single {1e6 * single:.2f} us, ml batch of {4 * args.opencv_calls}"
+                  f" {1 / batch:,.0f} poses/s): ml batch 1,000,000 poses/s asked, and 10 x the PoseLib loop,"
+                  f" here {10 / poselib_call:,.0f}/s; ml batch is {1 / batch_ratio:.1f} x the PoseLib loop."
+                  f" ml single call / PoseLib call = {single_ratio:.2f} (at most 1 asked)")
     print("E_P: mean position error against the truth on the same noisy points (OpenCV gets the"
           " correspondences, as V-P4L gets them from VLC). IPPE fails on the level luminaire: its"
           " object points share z = 3 m with the plane's normal facing -z in the camera, a case"
