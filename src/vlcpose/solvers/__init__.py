@@ -134,7 +134,7 @@ def maximum_likelihood(
     if sigma_px is not DEFAULT_SIGMA_PX:
         sigma_px = positive_scalar(sigma_px, "sigma_px")
     n = observation.points.shape[0]
-    heights = _camera_height(camera_height, n)
+    heights = None if camera_height is None else _camera_height(camera_height, n)
     if observation.single:
         return ml.solve_one(observation.points, observation.camera, luminaire,
                             np.nan if heights is None else float(heights.reshape(-1)[0]), sigma_px, TEST_PROBABILITY,

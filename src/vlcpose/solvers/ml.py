@@ -11,6 +11,7 @@ truth-started oracle).
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -56,6 +57,7 @@ _BASIN_FIT = 0.25
 MAX_RELATIVE_DEVIATION = 0.1
 
 
+@functools.lru_cache(maxsize=16)
 def chi_square_2dof(probability: float) -> float:
     """The quantile of the chi-square law with 2 degrees of freedom (8 residuals - 6 parameters):
     P(X > q) = `probability` gives q = -2 ln(probability)."""
