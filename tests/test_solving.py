@@ -21,6 +21,24 @@ def test_single_and_batch_result_shapes(scene):
     assert len(many) == 4
 
 
+@pytest.mark.parametrize("method", sorted(vlcpose.SOLVERS))
+def test_single_calls_equal_the_batch_rows_for_every_method(method):
+    # Single scenes take their own path (a SceneEstimate for "ml"); a batch of one does not.
+    lum = table2_luminaire(0.4, 20.0)
+    s = random_scenes(6, luminaire=lum, seed=23)
+    batch = vlcpose.solve(s.pixels, s.camera, lum, method=method)
+    for i in range(6):
+        one = vlcpose.solve(s.pixels[i], s.camera, lum, method=method)
+        assert one.status == batch.status[i] and one.ok == batch.ok[i] and isinstance(one.ok, bool)
+        np.testing.assert_array_equal(one.pose.rotation, batch.pose.rotation[i])
+        np.testing.assert_array_equal(one.pose.position, batch.pose.position[i])
+        assert one.reprojection_rms == batch.reprojection_rms[i]
+        assert (one.covariance is None) == (batch.covariance is None) == (method != "ml")
+        assert not one.pose.rotation.flags.writeable and not one.pose.position.flags.writeable
+    first = vlcpose.solve(s.pixels[:1], s.camera, lum, method=method)
+    assert first.pose.rotation.shape == (1, 3, 3) and first.status.shape == (1,)
+
+
 @pytest.mark.parametrize(
     "points, error, match",
     [
