@@ -152,11 +152,13 @@ def test_single_calls_give_the_batch_rows_alternatives_included():
     for i in range(len(pixels)):
         one = vlcpose.solve(pixels[i], s.camera, lum, sigma_px=0.5)
         assert one.status == batch.status[i] and one.ok == batch.ok[i], f"scene {i}"
-        np.testing.assert_array_equal(one.pose.position, batch.pose.position[i])
-        np.testing.assert_array_equal(one.pose.rotation, batch.pose.rotation[i])
-        np.testing.assert_array_equal(one.covariance, batch.covariance[i])
-        np.testing.assert_array_equal(one.alternative.position, batch.alternative.position[i])
-        assert one.reprojection_rms == batch.reprojection_rms[i]
+        # Equal to rounding: under fastmath, LLVM may contract the same inlined arithmetic
+        # differently in the two compiled entries (it depends on what the cache held).
+        np.testing.assert_allclose(one.pose.position, batch.pose.position[i], rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(one.pose.rotation, batch.pose.rotation[i], rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(one.covariance, batch.covariance[i], rtol=1e-9, atol=0)
+        np.testing.assert_allclose(one.alternative.position, batch.alternative.position[i], rtol=1e-12, atol=1e-12)
+        assert one.reprojection_rms == pytest.approx(batch.reprojection_rms[i], rel=1e-9, abs=1e-12)
         assert not one.alternative.position.flags.writeable and not one.pose.rotation.flags.writeable
 
 

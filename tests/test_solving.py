@@ -30,9 +30,9 @@ def test_single_calls_equal_the_batch_rows_for_every_method(method):
     for i in range(6):
         one = vlcpose.solve(s.pixels[i], s.camera, lum, method=method)
         assert one.status == batch.status[i] and one.ok == batch.ok[i] and isinstance(one.ok, bool)
-        np.testing.assert_array_equal(one.pose.rotation, batch.pose.rotation[i])
-        np.testing.assert_array_equal(one.pose.position, batch.pose.position[i])
-        assert one.reprojection_rms == batch.reprojection_rms[i]
+        np.testing.assert_allclose(one.pose.rotation, batch.pose.rotation[i], rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(one.pose.position, batch.pose.position[i], rtol=1e-12, atol=1e-12)
+        assert one.reprojection_rms == pytest.approx(batch.reprojection_rms[i], rel=1e-9, abs=1e-12)
         assert (one.covariance is None) == (batch.covariance is None) == (method != "ml")
         assert not one.pose.rotation.flags.writeable and not one.pose.position.flags.writeable
     first = vlcpose.solve(s.pixels[:1], s.camera, lum, method=method)

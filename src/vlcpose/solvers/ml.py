@@ -115,19 +115,97 @@ def _jacobian_row(jacobian, k, c0, c1, c2, rotation, o0, o1, o2):
 
 
 @njit(cache=True, inline="always", fastmath=_FAST)
-def normal_matrix(jacobian, residual, hessian, gradient):
-    """J^T J (6, 6) and J^T r (6,)."""
+def normal_equations(jacobian, residual):
+    """J^T J as its upper triangle row by row, a 21-tuple (h00, h01, ..., h05, h11, ..., h55),
+    and J^T r, a 6-tuple. Tuples rather than arrays: in a refinement they stay in registers,
+    and the damped solves that follow (`damped_step`) take half the time they took on arrays."""
+    h00 = h01 = h02 = h03 = h04 = h05 = h11 = h12 = h13 = h14 = h15 = h22 = h23 = h24 = h25 = 0.0
+    h33 = h34 = h35 = h44 = h45 = h55 = g0 = g1 = g2 = g3 = g4 = g5 = 0.0
+    for k in range(8):
+        a0, a1, a2 = jacobian[k, 0], jacobian[k, 1], jacobian[k, 2]
+        a3, a4, a5 = jacobian[k, 3], jacobian[k, 4], jacobian[k, 5]
+        r = residual[k]
+        g0, g1, g2, g3, g4, g5 = g0 + a0 * r, g1 + a1 * r, g2 + a2 * r, g3 + a3 * r, g4 + a4 * r, g5 + a5 * r
+        h00, h01, h02, h03, h04, h05 = h00 + a0 * a0, h01 + a0 * a1, h02 + a0 * a2, h03 + a0 * a3, h04 + a0 * a4, h05 + a0 * a5
+        h11, h12, h13, h14, h15 = h11 + a1 * a1, h12 + a1 * a2, h13 + a1 * a3, h14 + a1 * a4, h15 + a1 * a5
+        h22, h23, h24, h25 = h22 + a2 * a2, h23 + a2 * a3, h24 + a2 * a4, h25 + a2 * a5
+        h33, h34, h35, h44, h45, h55 = h33 + a3 * a3, h34 + a3 * a4, h35 + a3 * a5, h44 + a4 * a4, h45 + a4 * a5, h55 + a5 * a5
+    return ((h00, h01, h02, h03, h04, h05, h11, h12, h13, h14, h15, h22, h23, h24, h25, h33, h34, h35, h44, h45, h55),
+            (g0, g1, g2, g3, g4, g5))
+
+
+@njit(cache=True, inline="always")
+def store_normal(upper, hessian):
+    """Write `normal_equations`' 21-tuple into the symmetric (6, 6) array `hessian`."""
+    k = 0
     for a in range(6):
-        g = 0.0
-        for k in range(8):
-            g += jacobian[k, a] * residual[k]
-        gradient[a] = g
         for b in range(a, 6):
-            h = 0.0
-            for k in range(8):
-                h += jacobian[k, a] * jacobian[k, b]
-            hessian[a, b] = h
-            hessian[b, a] = h
+            hessian[a, b] = hessian[b, a] = upper[k]
+            k += 1
+
+
+@njit(cache=True, inline="always", fastmath=_FAST)
+def normal_matrix(jacobian, residual, hessian, gradient):
+    """J^T J (6, 6) and J^T r (6,) into arrays."""
+    upper, g = normal_equations(jacobian, residual)
+    store_normal(upper, hessian)
+    for a in range(6):
+        gradient[a] = g[a]
+
+
+@njit(cache=True, inline="always", fastmath=_FAST)
+def damped_step(h, g, scale):
+    """x = (H + (scale - 1) diag(H))^-1 g by an unrolled L D L^T, from `normal_equations`' H
+    (21-tuple) and g (6-tuple); (False, zeros) unless the damped matrix is positive definite.
+    t_ij below is L_ij D_j, so that six divisions do."""
+    zero = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    (h00, h01, h02, h03, h04, h05, h11, h12, h13, h14, h15, h22, h23, h24, h25, h33, h34, h35, h44, h45, h55) = h
+    d0 = h00 * scale + 1e-300
+    if not d0 > 0.0:
+        return False, zero
+    i0 = 1.0 / d0
+    l10, l20, l30, l40, l50 = h01 * i0, h02 * i0, h03 * i0, h04 * i0, h05 * i0
+    d1 = h11 * scale + 1e-300 - l10 * h01
+    if not d1 > 0.0:
+        return False, zero
+    i1 = 1.0 / d1
+    t21, t31, t41, t51 = h12 - l20 * h01, h13 - l30 * h01, h14 - l40 * h01, h15 - l50 * h01
+    l21, l31, l41, l51 = t21 * i1, t31 * i1, t41 * i1, t51 * i1
+    d2 = h22 * scale + 1e-300 - l20 * h02 - l21 * t21
+    if not d2 > 0.0:
+        return False, zero
+    i2 = 1.0 / d2
+    t32, t42, t52 = h23 - l30 * h02 - l31 * t21, h24 - l40 * h02 - l41 * t21, h25 - l50 * h02 - l51 * t21
+    l32, l42, l52 = t32 * i2, t42 * i2, t52 * i2
+    d3 = h33 * scale + 1e-300 - l30 * h03 - l31 * t31 - l32 * t32
+    if not d3 > 0.0:
+        return False, zero
+    i3 = 1.0 / d3
+    t43, t53 = h34 - l40 * h03 - l41 * t31 - l42 * t32, h35 - l50 * h03 - l51 * t31 - l52 * t32
+    l43, l53 = t43 * i3, t53 * i3
+    d4 = h44 * scale + 1e-300 - l40 * h04 - l41 * t41 - l42 * t42 - l43 * t43
+    if not d4 > 0.0:
+        return False, zero
+    i4 = 1.0 / d4
+    t54 = h45 - l50 * h04 - l51 * t41 - l52 * t42 - l53 * t43
+    l54 = t54 * i4
+    d5 = h55 * scale + 1e-300 - l50 * h05 - l51 * t51 - l52 * t52 - l53 * t53 - l54 * t54
+    if not d5 > 0.0:
+        return False, zero
+    i5 = 1.0 / d5
+    g0, g1, g2, g3, g4, g5 = g
+    y1 = g1 - l10 * g0
+    y2 = g2 - l20 * g0 - l21 * y1
+    y3 = g3 - l30 * g0 - l31 * y1 - l32 * y2
+    y4 = g4 - l40 * g0 - l41 * y1 - l42 * y2 - l43 * y3
+    y5 = g5 - l50 * g0 - l51 * y1 - l52 * y2 - l53 * y3 - l54 * y4
+    x5 = y5 * i5
+    x4 = y4 * i4 - l54 * x5
+    x3 = y3 * i3 - l43 * x4 - l53 * x5
+    x2 = y2 * i2 - l32 * x3 - l42 * x4 - l52 * x5
+    x1 = y1 * i1 - l21 * x2 - l31 * x3 - l41 * x4 - l51 * x5
+    x0 = g0 * i0 - l10 * x1 - l20 * x2 - l30 * x3 - l40 * x4 - l50 * x5
+    return True, (x0, x1, x2, x3, x4, x5)
 
 
 @njit(cache=True, inline="always", fastmath=_FAST)
@@ -210,16 +288,16 @@ def workspace(starts):
     """The scratch arrays of `refine`, `refine_scene` and `_solve_scene`, made once per batch
     (a refinement allocates nothing) as views of seven arrays, one per shape: an index gives
     a view for free, where a reshape in compiled code costs about 45 ns."""
-    matrices6 = np.empty((3 + starts, 6, 6))
+    matrices6 = np.empty((2 + starts, 6, 6))
     jacobians, residuals, vectors6 = np.empty((2, 8, 6)), np.empty((2, 8)), np.empty((2, 6))
     rotations = np.empty((2 + 2 * starts, 3, 3))
     vectors3 = np.empty((11 + 2 * starts, 3))
     costs = np.empty((2, starts))
     k = 11 + starts
     return (jacobians[0], residuals[0], jacobians[1], residuals[1], rotations[0], vectors3[0], matrices6[0], vectors6[0],
-            matrices6[1], matrices6[2], vectors6[1], rotations[2:2 + starts], vectors3[11:11 + starts], costs[0],
-            matrices6[3:], rotations[1], vectors3[1], costs[1], vectors3[3:7], vectors3[2], vectors3[7:11],
-            rotations[2 + starts:], vectors3[k:])
+            matrices6[1], vectors6[1], rotations[2:2 + starts], vectors3[11:11 + starts], costs[0], matrices6[2:],
+            rotations[1], vectors3[1], costs[1], vectors3[3:7], vectors3[2], vectors3[7:11], rotations[2 + starts:],
+            vectors3[k:])
 
 
 @njit(cache=True, inline="always")
@@ -238,44 +316,42 @@ def refine(rotation, position, vertices_world, points, fx, fy, cx, cy, d, distor
     the refinement entered the quadratic basin of minimum k of the `known_count` already found
     (in `work`): it stops there rather than converge again to a known minimum. Minima whose sum
     of squares exceeds `implausible` are located more loosely. The normal matrix J^T J at the
-    final pose is left in work[6]."""
+    final pose is left in work[6] (`hessian`)."""
     (jacobian, residual, trial_jacobian, trial_residual, trial_rotation, trial_position,
-     hessian, gradient, damped, lower, step, known_rotation, known_position, known_cost, known_hessian) = work[:15]
+     hessian, _, _, _, known_rotation, known_position, known_cost, known_hessian) = work[:14]
     cost, front = evaluate(rotation, position, vertices_world, points, fx, fy, cx, cy, d, distorted, jacobian, residual)
     if not front or not math.isfinite(cost):
         return np.inf
     # Nielsen's damping rule: relative (Marquardt) damping that shrinks after a good step and
     # grows geometrically after each rejected one, kept from one iteration to the next.
     damping, growth = _DAMPING_START, 2.0
-    fresh = False
+    upper, gradient = normal_equations(jacobian, residual)
+    fresh = True
     for _ in range(MAX_ITERATIONS):
         if cost < _EXACT_COST:
             break
-        normal_matrix(jacobian, residual, hessian, gradient)
-        fresh = True
+        if not fresh:
+            upper, gradient = normal_equations(jacobian, residual)
+            fresh = True
+        diagonal = (upper[0], upper[6], upper[11], upper[15], upper[18], upper[20])
         accepted = converged = False
         for _attempt in range(_ATTEMPTS):
-            for i in range(6):
-                for j in range(6):
-                    damped[i, j] = hessian[i, j]
-                damped[i, i] = hessian[i, i] * (1.0 + damping) + 1e-300
-            if not ldlt(damped, lower):
+            solved, step = damped_step(upper, gradient, 1.0 + damping)
+            if not solved:
                 damping, growth = max(damping * growth, _DAMPING_REJECTED), 2.0 * growth
                 continue
-            ldlt_solve(lower, gradient, step)
             # The damped model's decrease is g^T (H + D)^-1 g + step^T D step; below rounding
             # its first term says this is a minimum.
             predicted = damping_term = 0.0
             for i in range(6):
                 predicted += gradient[i] * step[i]
-                damping_term += hessian[i, i] * step[i] * step[i]
-                step[i] = -step[i]
+                damping_term += diagonal[i] * step[i] * step[i]
             if predicted <= (_CONVERGED_IMPLAUSIBLE if cost > implausible else _CONVERGED) * cost:
                 converged = True
                 break
-            rotate_left(step[0], step[1], step[2], rotation, trial_rotation)
+            rotate_left(-step[0], -step[1], -step[2], rotation, trial_rotation)
             for k in range(3):
-                trial_position[k] = position[k] + step[3 + k]
+                trial_position[k] = position[k] - step[3 + k]
             trial_cost, trial_front = evaluate(trial_rotation, trial_position, vertices_world, points,
                                                fx, fy, cx, cy, d, distorted, trial_jacobian, trial_residual)
             if trial_front and trial_cost < cost:
@@ -298,7 +374,8 @@ def refine(rotation, position, vertices_world, points, fx, fy, cx, cy, d, distor
                           known_hessian[k], centre):
                 return -1.0 - k
     if not fresh:
-        normal_matrix(jacobian, residual, hessian, gradient)
+        upper, gradient = normal_equations(jacobian, residual)
+    store_normal(upper, hessian)
     return cost
 
 
@@ -385,8 +462,8 @@ def refine_scene(start_rotation, start_position, starts, vertices_world, centre,
     runner-up when it makes the scene "ambiguous" (its sum of squares within `limit`, pixels^2).
     Returns the status code ("inconsistent" when the best's sum of squares exceeds `limit`) and
     that sum of squares (NaN when no minimum was found)."""
-    (jacobian, residual, _, _, _, _, hessian, gradient, damped, lower, step, found_rotation, found_position,
-     found_cost, found_hessian, current_rotation, current_position, start_cost) = work[:18]
+    (jacobian, residual, _, _, _, _, hessian, gradient, lower, step, found_rotation, found_position, found_cost,
+     found_hessian, current_rotation, current_position, start_cost) = work[:17]
     _nan_scene(rotation, position, alternative_rotation, alternative_position, covariance)
     # Starts in order of their sum of squares: the best one usually lies in the best minimum's
     # basin, and later ones are then often found to be in it already.
@@ -537,11 +614,11 @@ def _solve_scene(points, camera_terms, luminaire_terms, centre, height, sigma, l
     """One scene of `solve_batch`, pixels `points` (4, 2) and camera height `height` (NaN when not
     given); writes the outputs and returns (status code, reprojection RMS). Inlined into the
     batch loop and the single-scene entry alike (as a call it measured 3-7 % slower on
-    batches); tests check that both give the same bits."""
+    batches); both give the same results to rounding."""
     fx, fy, cx, cy, d, distorted = camera_terms
     (vertices_world, order_normal_world, world_from_luminaire, vertices_luminaire, area, level, up,
      luminaire_from_square) = luminaire_terms
-    rays, normal, vertices, start_rotation, start_position = work[18:]
+    rays, normal, vertices, start_rotation, start_position = work[17:]
     for i in range(4):
         u, v = (points[i, 0] - cx) / fx, (points[i, 1] - cy) / fy
         if distorted:
