@@ -22,6 +22,8 @@ def as_float_array(value, name: str) -> np.ndarray:
 
 def trailing_shape(value, name: str, shape: tuple[int, ...], batch: bool = True) -> np.ndarray:
     """Return `value` as float with trailing dimensions `shape`, optionally one leading batch axis."""
+    if type(value) is np.ndarray and value.dtype is _FLOAT and value.shape == shape:
+        return value  # the common case (one scene of a solver call), without the general checks
     array = as_float_array(value, name)
     ok_single = array.shape == shape
     ok_batch = batch and array.ndim == len(shape) + 1 and array.shape[1:] == shape

@@ -20,8 +20,6 @@ from .solvers.camera_frame import REASON_NONE, REASON_TEXT
 
 DEFAULT_METHOD = "ml"
 DEFAULT_MAX_REPROJECTION = 0.1
-_SCENE_SHAPE = (4, 2)
-_FLOAT = np.dtype(float)
 _STATUS_NAMES = np.array([status.NAMES[code] for code in range(max(status.NAMES) + 1)])
 _OPTIONS = {
     name: tuple(p.name for p in inspect.signature(solver).parameters.values() if p.kind is p.KEYWORD_ONLY)
@@ -87,10 +85,7 @@ def _check_inputs(points, camera, luminaire, edge_lines):
         raise CameraError(f"camera must be a vlcpose.Camera, got {type(camera).__name__}")
     if not isinstance(luminaire, Luminaire):
         raise LuminaireError(f"luminaire must be a vlcpose.Luminaire, got {type(luminaire).__name__}")
-    if type(points) is np.ndarray and points.shape == _SCENE_SHAPE and points.dtype is _FLOAT:
-        array = points  # the common single call, without trailing_shape's general checks
-    else:
-        array = trailing_shape(points, "points", _SCENE_SHAPE)
+    array = trailing_shape(points, "points", (4, 2))
     single = array.ndim == 2
     batch = array[None] if single else array
     if batch.shape[0] == 0:
