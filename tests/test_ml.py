@@ -156,7 +156,8 @@ def test_single_calls_give_the_batch_rows_alternatives_included():
         # differently in the two compiled entries (it depends on what the cache held).
         np.testing.assert_allclose(one.pose.position, batch.pose.position[i], rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(one.pose.rotation, batch.pose.rotation[i], rtol=1e-12, atol=1e-12)
-        np.testing.assert_allclose(one.covariance, batch.covariance[i], rtol=1e-9, atol=0)
+        scale = np.abs(batch.covariance[i]).max()  # entries near zero differ by rounding of the largest
+        np.testing.assert_allclose(one.covariance, batch.covariance[i], rtol=0, atol=1e-9 * scale)
         np.testing.assert_allclose(one.alternative.position, batch.alternative.position[i], rtol=1e-12, atol=1e-12)
         assert one.reprojection_rms == pytest.approx(batch.reprojection_rms[i], rel=1e-9, abs=1e-12)
         assert not one.alternative.position.flags.writeable and not one.pose.rotation.flags.writeable
@@ -194,15 +195,14 @@ def test_crlb_checks_its_arguments():
 
 def test_ldlt_inverse_matches_numpy_and_refuses_a_singular_matrix():
     rng = np.random.default_rng(51)
-    factor, unit, column = np.empty((6, 6)), np.empty(6), np.empty(6)
     for _ in range(20):
         a = rng.normal(size=(8, 6))
         matrix = a.T @ a
         out = np.empty((6, 6))
-        assert ml.inverse_normal(matrix, 2.5, factor, unit, column, out)
+        assert ml.inverse_normal(matrix, 2.5, out)
         np.testing.assert_allclose(out, 2.5 * np.linalg.inv(matrix), rtol=1e-9, atol=1e-12)
     rank_deficient = np.outer(np.arange(6.0), np.arange(6.0))
-    assert not ml.inverse_normal(rank_deficient, 1.0, factor, unit, column, np.empty((6, 6)))
+    assert not ml.inverse_normal(rank_deficient, 1.0, np.empty((6, 6)))
 
 
 def test_the_step_retraction_is_a_rotation_that_agrees_with_the_exponential_to_second_order():

@@ -23,14 +23,13 @@ from .solvers.ml import evaluate, inverse_normal, normal_matrix
 @njit(cache=True)
 def _crlb_batch(rotation, position, vertices_world, fx, fy, cx, cy, d, distorted, sigma, out):
     jacobian, residual = np.empty((8, 6)), np.empty(8)
-    hessian, lower = np.empty((6, 6)), np.empty((6, 6))
-    gradient, column = np.empty(6), np.empty(6)
+    hessian, gradient = np.empty((6, 6)), np.empty(6)
     anywhere = np.zeros((4, 2))
     for n in range(rotation.shape[0]):
         _, front = evaluate(rotation[n], position[n], vertices_world, anywhere, fx, fy, cx, cy, d, distorted,
                             jacobian, residual)
         normal_matrix(jacobian, residual, hessian, gradient)
-        if not front or not inverse_normal(hessian, sigma * sigma, lower, gradient, column, out[n]):
+        if not front or not inverse_normal(hessian, sigma * sigma, out[n]):
             out[n] = np.nan
 
 

@@ -154,45 +154,52 @@ def normal_matrix(jacobian, residual, hessian, gradient):
 
 
 @njit(cache=True, inline="always", fastmath=_FAST)
-def damped_step(h, g, scale):
-    """x = (H + (scale - 1) diag(H))^-1 g by an unrolled L D L^T, from `normal_equations`' H
-    (21-tuple) and g (6-tuple); (False, zeros) unless the damped matrix is positive definite.
-    t_ij below is L_ij D_j, so that six divisions do."""
-    zero = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+def _ldlt_factor(h, scale, floor):
+    """L D L^T of H + (scale - 1) diag(H) + floor I, H from `normal_equations`' 21-tuple, unrolled:
+    (True, (1/D_0..1/D_5, then L's strict lower triangle row by row)), or (False, zeros) unless
+    positive definite. t_ij below is L_ij D_j, so that six divisions do."""
+    zero = (0.0,) * 21
     (h00, h01, h02, h03, h04, h05, h11, h12, h13, h14, h15, h22, h23, h24, h25, h33, h34, h35, h44, h45, h55) = h
-    d0 = h00 * scale + 1e-300
+    d0 = h00 * scale + floor
     if not d0 > 0.0:
         return False, zero
     i0 = 1.0 / d0
     l10, l20, l30, l40, l50 = h01 * i0, h02 * i0, h03 * i0, h04 * i0, h05 * i0
-    d1 = h11 * scale + 1e-300 - l10 * h01
+    d1 = h11 * scale + floor - l10 * h01
     if not d1 > 0.0:
         return False, zero
     i1 = 1.0 / d1
     t21, t31, t41, t51 = h12 - l20 * h01, h13 - l30 * h01, h14 - l40 * h01, h15 - l50 * h01
     l21, l31, l41, l51 = t21 * i1, t31 * i1, t41 * i1, t51 * i1
-    d2 = h22 * scale + 1e-300 - l20 * h02 - l21 * t21
+    d2 = h22 * scale + floor - l20 * h02 - l21 * t21
     if not d2 > 0.0:
         return False, zero
     i2 = 1.0 / d2
     t32, t42, t52 = h23 - l30 * h02 - l31 * t21, h24 - l40 * h02 - l41 * t21, h25 - l50 * h02 - l51 * t21
     l32, l42, l52 = t32 * i2, t42 * i2, t52 * i2
-    d3 = h33 * scale + 1e-300 - l30 * h03 - l31 * t31 - l32 * t32
+    d3 = h33 * scale + floor - l30 * h03 - l31 * t31 - l32 * t32
     if not d3 > 0.0:
         return False, zero
     i3 = 1.0 / d3
     t43, t53 = h34 - l40 * h03 - l41 * t31 - l42 * t32, h35 - l50 * h03 - l51 * t31 - l52 * t32
     l43, l53 = t43 * i3, t53 * i3
-    d4 = h44 * scale + 1e-300 - l40 * h04 - l41 * t41 - l42 * t42 - l43 * t43
+    d4 = h44 * scale + floor - l40 * h04 - l41 * t41 - l42 * t42 - l43 * t43
     if not d4 > 0.0:
         return False, zero
     i4 = 1.0 / d4
     t54 = h45 - l50 * h04 - l51 * t41 - l52 * t42 - l53 * t43
     l54 = t54 * i4
-    d5 = h55 * scale + 1e-300 - l50 * h05 - l51 * t51 - l52 * t52 - l53 * t53 - l54 * t54
+    d5 = h55 * scale + floor - l50 * h05 - l51 * t51 - l52 * t52 - l53 * t53 - l54 * t54
     if not d5 > 0.0:
         return False, zero
-    i5 = 1.0 / d5
+    return True, (i0, i1, i2, i3, i4, 1.0 / d5, l10, l20, l21, l30, l31, l32, l40, l41, l42, l43, l50, l51, l52, l53,
+                  l54)
+
+
+@njit(cache=True, inline="always", fastmath=_FAST)
+def _ldlt_solve(f, g):
+    """(L D L^T)^-1 g, a 6-tuple, from `_ldlt_factor`'s tuple."""
+    i0, i1, i2, i3, i4, i5, l10, l20, l21, l30, l31, l32, l40, l41, l42, l43, l50, l51, l52, l53, l54 = f
     g0, g1, g2, g3, g4, g5 = g
     y1 = g1 - l10 * g0
     y2 = g2 - l20 * g0 - l21 * y1
@@ -205,58 +212,31 @@ def damped_step(h, g, scale):
     x2 = y2 * i2 - l32 * x3 - l42 * x4 - l52 * x5
     x1 = y1 * i1 - l21 * x2 - l31 * x3 - l41 * x4 - l51 * x5
     x0 = g0 * i0 - l10 * x1 - l20 * x2 - l30 * x3 - l40 * x4 - l50 * x5
-    return True, (x0, x1, x2, x3, x4, x5)
+    return x0, x1, x2, x3, x4, x5
 
 
 @njit(cache=True, inline="always", fastmath=_FAST)
-def ldlt(matrix, factor) -> bool:
-    """Factor a symmetric (6, 6) matrix as L D L^T: `factor` gets L's strict lower triangle and
-    1 / D on its diagonal (the solves then multiply instead of divide); its strict upper triangle
-    holds L^T D, so that the factorisation takes six divisions in all. False unless positive
-    definite."""
-    for j in range(6):
-        pivot = matrix[j, j]
-        for k in range(j):
-            pivot -= factor[j, k] * factor[k, j]
-        if not pivot > 0.0:
-            return False
-        inverse = 1.0 / pivot
-        factor[j, j] = inverse
-        for i in range(j + 1, 6):
-            s = matrix[i, j]
-            for k in range(j):
-                s -= factor[i, k] * factor[k, j]
-            factor[j, i] = s
-            factor[i, j] = s * inverse
-    return True
-
-
-@njit(cache=True, inline="always", fastmath=_FAST)
-def ldlt_solve(factor, rhs, out):
-    """out = (L D L^T)^-1 rhs from `ldlt`'s factor."""
-    for i in range(6):
-        s = rhs[i]
-        for k in range(i):
-            s -= factor[i, k] * out[k]
-        out[i] = s
-    for i in range(6):
-        out[i] *= factor[i, i]
-    for i in range(5, -1, -1):
-        s = out[i]
-        for k in range(i + 1, 6):
-            s -= factor[k, i] * out[k]
-        out[i] = s
+def damped_step(h, g, scale):
+    """x = (H + (scale - 1) diag(H))^-1 g from `normal_equations`' H (21-tuple) and g (6-tuple);
+    (False, zeros) unless the damped matrix is positive definite."""
+    solved, factor = _ldlt_factor(h, scale, 1e-300)
+    if not solved:
+        return False, (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    return True, _ldlt_solve(factor, g)
 
 
 @njit(cache=True, fastmath=_FAST)
-def inverse_normal(hessian, scale, factor, unit_vector, column, out) -> bool:
+def inverse_normal(hessian, scale, out) -> bool:
     """out = scale * hessian^-1 for the (6, 6) normal matrix J^T J; False when it is singular."""
-    if not ldlt(hessian, factor):
+    upper = (hessian[0, 0], hessian[0, 1], hessian[0, 2], hessian[0, 3], hessian[0, 4], hessian[0, 5], hessian[1, 1],
+             hessian[1, 2], hessian[1, 3], hessian[1, 4], hessian[1, 5], hessian[2, 2], hessian[2, 3], hessian[2, 4],
+             hessian[2, 5], hessian[3, 3], hessian[3, 4], hessian[3, 5], hessian[4, 4], hessian[4, 5], hessian[5, 5])
+    solved, factor = _ldlt_factor(upper, 1.0, 0.0)
+    if not solved:
         return False
     for c in range(6):
-        for i in range(6):
-            unit_vector[i] = 1.0 if i == c else 0.0
-        ldlt_solve(factor, unit_vector, column)
+        column = _ldlt_solve(factor, (1.0 if c == 0 else 0.0, 1.0 if c == 1 else 0.0, 1.0 if c == 2 else 0.0,
+                                      1.0 if c == 3 else 0.0, 1.0 if c == 4 else 0.0, 1.0 if c == 5 else 0.0))
         for i in range(6):
             out[i, c] = scale * column[i]
     return True
@@ -286,18 +266,16 @@ def rotate_left(omega0, omega1, omega2, rotation, out):
 @njit(cache=True)
 def workspace(starts):
     """The scratch arrays of `refine`, `refine_scene` and `_solve_scene`, made once per batch
-    (a refinement allocates nothing) as views of seven arrays, one per shape: an index gives
+    (a refinement allocates nothing) as views of six arrays, one per shape: an index gives
     a view for free, where a reshape in compiled code costs about 45 ns."""
-    matrices6 = np.empty((2 + starts, 6, 6))
-    jacobians, residuals, vectors6 = np.empty((2, 8, 6)), np.empty((2, 8)), np.empty((2, 6))
+    matrices6, jacobians, residuals = np.empty((1 + starts, 6, 6)), np.empty((2, 8, 6)), np.empty((2, 8))
     rotations = np.empty((2 + 2 * starts, 3, 3))
     vectors3 = np.empty((11 + 2 * starts, 3))
     costs = np.empty((2, starts))
     k = 11 + starts
-    return (jacobians[0], residuals[0], jacobians[1], residuals[1], rotations[0], vectors3[0], matrices6[0], vectors6[0],
-            matrices6[1], vectors6[1], rotations[2:2 + starts], vectors3[11:11 + starts], costs[0], matrices6[2:],
-            rotations[1], vectors3[1], costs[1], vectors3[3:7], vectors3[2], vectors3[7:11], rotations[2 + starts:],
-            vectors3[k:])
+    return (jacobians[0], residuals[0], jacobians[1], residuals[1], rotations[0], vectors3[0], matrices6[0],
+            rotations[2:2 + starts], vectors3[11:11 + starts], costs[0], matrices6[1:], rotations[1], vectors3[1],
+            costs[1], vectors3[3:7], vectors3[2], vectors3[7:11], rotations[2 + starts:], vectors3[k:])
 
 
 @njit(cache=True, inline="always")
@@ -318,7 +296,7 @@ def refine(rotation, position, vertices_world, points, fx, fy, cx, cy, d, distor
     of squares exceeds `implausible` are located more loosely. The normal matrix J^T J at the
     final pose is left in work[6] (`hessian`)."""
     (jacobian, residual, trial_jacobian, trial_residual, trial_rotation, trial_position,
-     hessian, _, _, _, known_rotation, known_position, known_cost, known_hessian) = work[:14]
+     hessian, known_rotation, known_position, known_cost, known_hessian) = work[:11]
     cost, front = evaluate(rotation, position, vertices_world, points, fx, fy, cx, cy, d, distorted, jacobian, residual)
     if not front or not math.isfinite(cost):
         return np.inf
@@ -462,8 +440,8 @@ def refine_scene(start_rotation, start_position, starts, vertices_world, centre,
     runner-up when it makes the scene "ambiguous" (its sum of squares within `limit`, pixels^2).
     Returns the status code ("inconsistent" when the best's sum of squares exceeds `limit`) and
     that sum of squares (NaN when no minimum was found)."""
-    (jacobian, residual, _, _, _, _, hessian, gradient, lower, step, found_rotation, found_position, found_cost,
-     found_hessian, current_rotation, current_position, start_cost) = work[:17]
+    (jacobian, residual, _, _, _, _, hessian, found_rotation, found_position, found_cost, found_hessian,
+     current_rotation, current_position, start_cost) = work[:14]
     _nan_scene(rotation, position, alternative_rotation, alternative_position, covariance)
     # Starts in order of their sum of squares: the best one usually lies in the best minimum's
     # basin, and later ones are then often found to be in it already.
@@ -519,7 +497,7 @@ def refine_scene(start_rotation, start_position, starts, vertices_world, centre,
             alternative = k
     _copy_pose(found_rotation[best], found_position[best], rotation, position)
     cost = found_cost[best]
-    if not inverse_normal(found_hessian[best], sigma * sigma, lower, gradient, step, covariance):
+    if not inverse_normal(found_hessian[best], sigma * sigma, covariance):
         return status.DEGENERATE, cost
     if alternative >= 0 and found_cost[alternative] <= limit:
         _copy_pose(found_rotation[alternative], found_position[alternative], alternative_rotation,
@@ -618,7 +596,7 @@ def _solve_scene(points, camera_terms, luminaire_terms, centre, height, sigma, l
     fx, fy, cx, cy, d, distorted = camera_terms
     (vertices_world, order_normal_world, world_from_luminaire, vertices_luminaire, area, level, up,
      luminaire_from_square) = luminaire_terms
-    rays, normal, vertices, start_rotation, start_position = work[17:]
+    rays, normal, vertices, start_rotation, start_position = work[14:]
     for i in range(4):
         u, v = (points[i, 0] - cx) / fx, (points[i, 1] - cy) / fy
         if distorted:
