@@ -134,6 +134,9 @@ def normal_equations(jacobian, residual):
             (g0, g1, g2, g3, g4, g5))
 
 
+_NO_NORMAL = (0.0,) * 21
+
+
 @njit(cache=True, inline="always")
 def store_normal(upper, hessian):
     """Write `normal_equations`' 21-tuple into the symmetric (6, 6) array `hessian`."""
@@ -268,13 +271,13 @@ def workspace(starts):
     """The scratch arrays of `refine`, `refine_scene` and `_solve_scene`, made once per batch
     (a refinement allocates nothing) as views of six arrays, one per shape: an index gives
     a view for free, where a reshape in compiled code costs about 45 ns."""
-    matrices6, jacobians, residuals = np.empty((1 + starts, 6, 6)), np.empty((2, 8, 6)), np.empty((2, 8))
+    hessians, jacobians, residuals = np.empty((starts, 6, 6)), np.empty((2, 8, 6)), np.empty((2, 8))
     rotations = np.empty((2 + 2 * starts, 3, 3))
     vectors3 = np.empty((11 + 2 * starts, 3))
     costs = np.empty((2, starts))
     k = 11 + starts
-    return (jacobians[0], residuals[0], jacobians[1], residuals[1], rotations[0], vectors3[0], matrices6[0],
-            rotations[2:2 + starts], vectors3[11:11 + starts], costs[0], matrices6[1:], rotations[1], vectors3[1],
+    return (jacobians[0], residuals[0], jacobians[1], residuals[1], rotations[0], vectors3[0],
+            rotations[2:2 + starts], vectors3[11:11 + starts], costs[0], hessians, rotations[1], vectors3[1],
             costs[1], vectors3[3:7], vectors3[2], vectors3[7:11], rotations[2 + starts:], vectors3[k:])
 
 
@@ -293,13 +296,13 @@ def refine(rotation, position, vertices_world, points, fx, fy, cx, cy, d, distor
     residuals, +inf if the start has a vertex behind the camera or is not finite, -1 - k when
     the refinement entered the quadratic basin of minimum k of the `known_count` already found
     (in `work`): it stops there rather than converge again to a known minimum. Minima whose sum
-    of squares exceeds `implausible` are located more loosely. The normal matrix J^T J at the
-    final pose is left in work[6] (`hessian`)."""
+    of squares exceeds `implausible` are located more loosely. Returns with it the normal
+    matrix J^T J at the final pose, as `normal_equations`' 21-tuple (zeros after +inf or -1 - k)."""
     (jacobian, residual, trial_jacobian, trial_residual, trial_rotation, trial_position,
-     hessian, known_rotation, known_position, known_cost, known_hessian) = work[:11]
+     known_rotation, known_position, known_cost, known_hessian) = work[:10]
     cost, front = evaluate(rotation, position, vertices_world, points, fx, fy, cx, cy, d, distorted, jacobian, residual)
     if not front or not math.isfinite(cost):
-        return np.inf
+        return np.inf, _NO_NORMAL
     # Nielsen's damping rule: relative (Marquardt) damping that shrinks after a good step and
     # grows geometrically after each rejected one, kept from one iteration to the next.
     damping, growth = _DAMPING_START, 2.0
@@ -350,11 +353,10 @@ def refine(rotation, position, vertices_world, points, fx, fy, cx, cy, d, distor
         for k in range(known_count):
             if _explained(cost, rotation, position, known_rotation[k], known_position[k], known_cost[k],
                           known_hessian[k], centre):
-                return -1.0 - k
+                return -1.0 - k, _NO_NORMAL
     if not fresh:
         upper, gradient = normal_equations(jacobian, residual)
-    store_normal(upper, hessian)
-    return cost
+    return cost, upper
 
 
 @njit(cache=True)
@@ -440,8 +442,8 @@ def refine_scene(start_rotation, start_position, starts, vertices_world, centre,
     runner-up when it makes the scene "ambiguous" (its sum of squares within `limit`, pixels^2).
     Returns the status code ("inconsistent" when the best's sum of squares exceeds `limit`) and
     that sum of squares (NaN when no minimum was found)."""
-    (jacobian, residual, _, _, _, _, hessian, found_rotation, found_position, found_cost, found_hessian,
-     current_rotation, current_position, start_cost) = work[:14]
+    (jacobian, residual, _, _, _, _, found_rotation, found_position, found_cost, found_hessian, current_rotation,
+     current_position, start_cost) = work[:13]
     _nan_scene(rotation, position, alternative_rotation, alternative_position, covariance)
     # Starts in order of their sum of squares: the best one usually lies in the best minimum's
     # basin, and later ones are then often found to be in it already.
@@ -466,8 +468,8 @@ def refine_scene(start_rotation, start_position, starts, vertices_world, centre,
                                         found_position[k], found_cost[k], found_hessian[k], centre)
         if known:
             continue
-        cost = refine(current_rotation, current_position, vertices_world, points, fx, fy, cx, cy, d, distorted, work,
-                      count, _IMPLAUSIBLE * limit, centre)
+        cost, upper = refine(current_rotation, current_position, vertices_world, points, fx, fy, cx, cy, d, distorted,
+                             work, count, _IMPLAUSIBLE * limit, centre)
         if not cost < np.inf or cost < 0.0:
             continue
         distance = math.sqrt((current_position[0] - centre[0]) ** 2 + (current_position[1] - centre[1]) ** 2
@@ -482,9 +484,7 @@ def refine_scene(start_rotation, start_position, starts, vertices_world, centre,
             continue
         _copy_pose(current_rotation, current_position, found_rotation[count], found_position[count])
         found_cost[count] = cost
-        for i in range(6):
-            for j in range(6):
-                found_hessian[count, i, j] = hessian[i, j]
+        store_normal(upper, found_hessian[count])
         count += 1
     if count == 0:
         return status.DEGENERATE, np.nan
@@ -596,7 +596,7 @@ def _solve_scene(points, camera_terms, luminaire_terms, centre, height, sigma, l
     fx, fy, cx, cy, d, distorted = camera_terms
     (vertices_world, order_normal_world, world_from_luminaire, vertices_luminaire, area, level, up,
      luminaire_from_square) = luminaire_terms
-    rays, normal, vertices, start_rotation, start_position = work[14:]
+    rays, normal, vertices, start_rotation, start_position = work[13:]
     for i in range(4):
         u, v = (points[i, 0] - cx) / fx, (points[i, 1] - cy) / fy
         if distorted:
