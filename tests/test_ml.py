@@ -152,8 +152,8 @@ def test_single_calls_give_the_batch_rows_alternatives_included():
     for i in range(len(pixels)):
         one = vlcpose.solve(pixels[i], s.camera, lum, sigma_px=0.5)
         assert one.status == batch.status[i] and one.ok == batch.ok[i], f"scene {i}"
-        # Equal to rounding: under fastmath, LLVM may contract the same inlined arithmetic
-        # differently in the two compiled entries (it depends on what the cache held).
+        # Equal to rounding: the batch runs the same arithmetic in SIMD lanes (lockstep), which
+        # the compiler may contract differently under fastmath.
         np.testing.assert_allclose(one.pose.position, batch.pose.position[i], rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(one.pose.rotation, batch.pose.rotation[i], rtol=1e-12, atol=1e-12)
         scale = np.abs(batch.covariance[i]).max()  # entries near zero differ by rounding of the largest

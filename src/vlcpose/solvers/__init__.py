@@ -17,7 +17,7 @@ from ..camera import Camera
 from ..errors import OptionError
 from ..luminaire import Luminaire
 from . import absolute_orientation
-from . import ml, vp4l
+from . import lockstep, ml, vp4l
 from .camera_frame import CameraFrameLuminaire, reconstruct
 from .vp4l import Estimate, SceneEstimate
 
@@ -118,7 +118,7 @@ def maximum_likelihood(
     """The maximum-likelihood pose: Levenberg-Marquardt on the reprojection error, started from
     both branches of the planar ambiguity (from the luminaire's homography), the
     absolute-orientation pose and V-P4L, keeping only poses with every vertex in front of the
-    camera (`ml.solve_batch`).
+    camera (`lockstep.solve_batch`).
 
     The V-P4L start is Algorithm 1 with `camera_height` when it is given or the luminaire is
     level; for a tilted luminaire of unknown height it is V-P4L-DH's 2D localisation (Section
@@ -140,7 +140,7 @@ def maximum_likelihood(
                             np.nan if heights is None else float(heights.reshape(-1)[0]), sigma_px, TEST_PROBABILITY,
                             observation.max_reprojection)
     heights = _NO_HEIGHTS if heights is None else np.ascontiguousarray(np.broadcast_to(heights, (n,)))
-    rotation, position, alt_rotation, alt_position, covariance, codes, rms = ml.solve_batch(
+    rotation, position, alt_rotation, alt_position, covariance, codes, rms = lockstep.solve_batch(
         observation.points, observation.camera, luminaire, heights, sigma_px, TEST_PROBABILITY,
         observation.max_reprojection,
     )

@@ -4,9 +4,9 @@ The pose is parametrised as in docs/conventions.md ("Uncertainty"): a rotation p
 omega in the world frame, R = exp([omega]x) R0, and the camera position t in the world. Each
 scene is refined from several starts; every accepted step keeps all four vertices in front of
 the camera (cheirality), so a refinement cannot slide to the mirror pose behind the camera,
-which reprojects identically. `solve_batch` is the whole solver from pixels to status in one
-compiled pass per scene; `maximum_likelihood` refines from starts given (the benchmark's
-truth-started oracle).
+which reprojects identically. `solve_one` is the whole solver from pixels to status for one
+scene, and `lockstep.solve_batch` runs the same steps on a batch, several scenes at a time;
+`maximum_likelihood` refines from starts given (the benchmark's truth-started oracle).
 """
 
 from __future__ import annotations
@@ -26,24 +26,27 @@ from .vec3 import centroid, scale
 from .vp4l import SceneEstimate, basic_scene, dh_plan_scene
 
 MAX_ITERATIONS = 30
-_ATTEMPTS = 12
-_DAMPING_START = 1e-6
-_DAMPING_REJECTED = 1e-4
-_DAMPING_FLOOR = 1e-12
+ATTEMPTS = 12
+DAMPING_START = 1e-6
+DAMPING_REJECTED = 1e-4
+DAMPING_FLOOR = 1e-12
 # Floating-point contraction and reassociation only: NaN and infinity keep their meaning.
-_FAST = {"contract", "reassoc", "arcp", "nsz"}
+FAST = {"contract", "reassoc", "arcp", "nsz"}
+# Every kernel divides under NumPy's error model: a division by zero gives an infinity or NaN,
+# which the tests that follow it catch (`> 0.0`, `isfinite`), where Python's model would raise;
+# and a division that cannot raise is one the compiler can run in SIMD lanes (`lockstep`).
 # Two poses closer than this (radians, and metres relative to their distance) are one minimum.
 _SAME_ROTATION = 1e-5
 _SAME_POSITION = 1e-5
 # Stop when the step's predicted decrease is below this fraction of the cost (far below the
 # noise: the pose moves by about 1e-5 of its standard deviation), or the cost is exact.
-_CONVERGED = 1e-10
-_EXACT_COST = 1e-24
+CONVERGED = 1e-10
+EXACT_COST = 1e-24
 # A minimum whose sum of squares exceeds `implausible` (4 times the chi-square limit) is never
 # returned as ok nor makes a scene ambiguous: it is located to this looser fraction of its cost,
 # which Gauss-Newton, converging only linearly on large residuals, reaches in far fewer steps.
-_CONVERGED_IMPLAUSIBLE = 1e-4
-_IMPLAUSIBLE = 4.0
+CONVERGED_IMPLAUSIBLE = 1e-4
+IMPLAUSIBLE = 4.0
 # The quadratic model of a minimum is trusted within this rotation (radians) and this
 # fraction of the camera's distance to the luminaire.
 _BASIN_ROTATION = 0.1
@@ -64,80 +67,107 @@ def chi_square_2dof(probability: float) -> float:
     return -2.0 * math.log(probability)
 
 
-@njit(cache=True, inline="always", fastmath=_FAST)
+@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
+def rows9(rotation):
+    """A (3, 3) array as the 9-tuple of its rows."""
+    return (rotation[0, 0], rotation[0, 1], rotation[0, 2], rotation[1, 0], rotation[1, 1], rotation[1, 2],
+            rotation[2, 0], rotation[2, 1], rotation[2, 2])
+
+
+@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
+def project_vertex(q, t, w0, w1, w2, u, v, fx, fy, cx, cy, d, distorted):
+    """One vertex (w0, w1, w2) in the world, observed at pixel (u, v), for the pose with
+    world_from_camera `q` (9-tuple, rows) and position `t`: (in front, residual u, residual v,
+    x, y, 1/z, Pw - t). Pc = R^T (Pw - t)."""
+    o0, o1, o2 = w0 - t[0], w1 - t[1], w2 - t[2]
+    p0 = q[0] * o0 + q[3] * o1 + q[6] * o2
+    p1 = q[1] * o0 + q[4] * o1 + q[7] * o2
+    p2 = q[2] * o0 + q[5] * o1 + q[8] * o2
+    front = p2 > 0.0
+    iz = 1.0 / p2 if front else 0.0
+    x, y = p0 * iz, p1 * iz
+    xd, yd = distort(x, y, d) if distorted else (x, y)
+    return front, fx * xd + cx - u, fy * yd + cy - v, x, y, iz, o0, o1, o2
+
+
+@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
+def vertex_rows(q, x, y, iz, o0, o1, o2, fx, fy, d, distorted):
+    """The two Jacobian rows (6-tuples, d(u, v)/d(omega, t)) of `project_vertex`'s vertex:
+    dPc/domega = R^T [Pw - t]x, dPc/dt = -R^T."""
+    jxx, jxy, jyx, jyy = distort_jacobian(x, y, d) if distorted else (1.0, 0.0, 0.0, 1.0)
+    # A = d(u, v)/dPc = diag(fx, fy) J_dist [[1/z, 0, -x/z], [0, 1/z, -y/z]].
+    a00, a01 = fx * jxx * iz, fx * jxy * iz
+    a02 = -(a00 * x + a01 * y)
+    a10, a11 = fy * jyx * iz, fy * jyy * iz
+    a12 = -(a10 * x + a11 * y)
+    return _jacobian_row(a00, a01, a02, q, o0, o1, o2), _jacobian_row(a10, a11, a12, q, o0, o1, o2)
+
+
+@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
 def evaluate(rotation, position, vertices_world, points, fx, fy, cx, cy, d, distorted, jacobian, residual,
              derivatives=True):
     """Residuals (8,) pixels, projected minus observed, u then v per vertex, and their Jacobian
     (8, 6) with respect to (omega, t), left unwritten when `derivatives` is False; `distorted`
     is False for an ideal pinhole, which skips the lens model. Returns (sum of squares, all
     vertices in front)."""
+    q = rows9(rotation)
     cost = 0.0
     for i in range(4):
-        o0 = vertices_world[i, 0] - position[0]
-        o1 = vertices_world[i, 1] - position[1]
-        o2 = vertices_world[i, 2] - position[2]
-        # Pc = R^T (Pw - t); dPc/domega = R^T [Pw - t]x, dPc/dt = -R^T.
-        p0 = rotation[0, 0] * o0 + rotation[1, 0] * o1 + rotation[2, 0] * o2
-        p1 = rotation[0, 1] * o0 + rotation[1, 1] * o1 + rotation[2, 1] * o2
-        p2 = rotation[0, 2] * o0 + rotation[1, 2] * o1 + rotation[2, 2] * o2
-        if not p2 > 0.0:
+        front, ru, rv, x, y, iz, o0, o1, o2 = project_vertex(
+            q, position, vertices_world[i, 0], vertices_world[i, 1], vertices_world[i, 2], points[i, 0], points[i, 1],
+            fx, fy, cx, cy, d, distorted)
+        if not front:
             return np.inf, False
-        iz = 1.0 / p2
-        x, y = p0 * iz, p1 * iz
-        xd, yd = distort(x, y, d) if distorted else (x, y)
-        ru = fx * xd + cx - points[i, 0]
-        rv = fy * yd + cy - points[i, 1]
         residual[2 * i], residual[2 * i + 1] = ru, rv
         cost += ru * ru + rv * rv
         if not derivatives:
             continue
-        jxx, jxy, jyx, jyy = distort_jacobian(x, y, d) if distorted else (1.0, 0.0, 0.0, 1.0)
-        # A = d(u, v)/dPc = diag(fx, fy) J_dist [[1/z, 0, -x/z], [0, 1/z, -y/z]].
-        a00, a01 = fx * jxx * iz, fx * jxy * iz
-        a02 = -(a00 * x + a01 * y)
-        a10, a11 = fy * jyx * iz, fy * jyy * iz
-        a12 = -(a10 * x + a11 * y)
-        _jacobian_row(jacobian, 2 * i, a00, a01, a02, rotation, o0, o1, o2)
-        _jacobian_row(jacobian, 2 * i + 1, a10, a11, a12, rotation, o0, o1, o2)
+        row_u, row_v = vertex_rows(q, x, y, iz, o0, o1, o2, fx, fy, d, distorted)
+        for k in range(6):
+            jacobian[2 * i, k], jacobian[2 * i + 1, k] = row_u[k], row_v[k]
     return cost, True
 
 
-@njit(cache=True, inline="always", fastmath=_FAST)
-def _jacobian_row(jacobian, k, c0, c1, c2, rotation, o0, o1, o2):
-    """Row k from one row (c0, c1, c2) of A: b = A R^T; rotation columns b x (Pw - t), position -b."""
-    b0 = c0 * rotation[0, 0] + c1 * rotation[0, 1] + c2 * rotation[0, 2]
-    b1 = c0 * rotation[1, 0] + c1 * rotation[1, 1] + c2 * rotation[1, 2]
-    b2 = c0 * rotation[2, 0] + c1 * rotation[2, 1] + c2 * rotation[2, 2]
-    jacobian[k, 0] = b1 * o2 - b2 * o1
-    jacobian[k, 1] = b2 * o0 - b0 * o2
-    jacobian[k, 2] = b0 * o1 - b1 * o0
-    jacobian[k, 3], jacobian[k, 4], jacobian[k, 5] = -b0, -b1, -b2
+@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
+def _jacobian_row(c0, c1, c2, q, o0, o1, o2):
+    """One Jacobian row from one row (c0, c1, c2) of A: b = A R^T; rotation columns b x (Pw - t),
+    position -b."""
+    b0 = c0 * q[0] + c1 * q[1] + c2 * q[2]
+    b1 = c0 * q[3] + c1 * q[4] + c2 * q[5]
+    b2 = c0 * q[6] + c1 * q[7] + c2 * q[8]
+    return b1 * o2 - b2 * o1, b2 * o0 - b0 * o2, b0 * o1 - b1 * o0, -b0, -b1, -b2
 
 
-@njit(cache=True, inline="always", fastmath=_FAST)
+NO_NORMAL = (0.0,) * 21
+
+
+@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
+def accumulate(upper, gradient, row, r):
+    """`normal_equations`' tuples with one more row (6-tuple) of J and its residual r."""
+    (h00, h01, h02, h03, h04, h05, h11, h12, h13, h14, h15, h22, h23, h24, h25, h33, h34, h35, h44, h45, h55) = upper
+    g0, g1, g2, g3, g4, g5 = gradient
+    a0, a1, a2, a3, a4, a5 = row
+    return ((h00 + a0 * a0, h01 + a0 * a1, h02 + a0 * a2, h03 + a0 * a3, h04 + a0 * a4, h05 + a0 * a5,
+             h11 + a1 * a1, h12 + a1 * a2, h13 + a1 * a3, h14 + a1 * a4, h15 + a1 * a5,
+             h22 + a2 * a2, h23 + a2 * a3, h24 + a2 * a4, h25 + a2 * a5,
+             h33 + a3 * a3, h34 + a3 * a4, h35 + a3 * a5, h44 + a4 * a4, h45 + a4 * a5, h55 + a5 * a5),
+            (g0 + a0 * r, g1 + a1 * r, g2 + a2 * r, g3 + a3 * r, g4 + a4 * r, g5 + a5 * r))
+
+
+@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
 def normal_equations(jacobian, residual):
     """J^T J as its upper triangle row by row, a 21-tuple (h00, h01, ..., h05, h11, ..., h55),
     and J^T r, a 6-tuple. Tuples rather than arrays: in a refinement they stay in registers,
     and the damped solves that follow (`damped_step`) take half the time they took on arrays."""
-    h00 = h01 = h02 = h03 = h04 = h05 = h11 = h12 = h13 = h14 = h15 = h22 = h23 = h24 = h25 = 0.0
-    h33 = h34 = h35 = h44 = h45 = h55 = g0 = g1 = g2 = g3 = g4 = g5 = 0.0
+    upper, gradient = NO_NORMAL, (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     for k in range(8):
-        a0, a1, a2 = jacobian[k, 0], jacobian[k, 1], jacobian[k, 2]
-        a3, a4, a5 = jacobian[k, 3], jacobian[k, 4], jacobian[k, 5]
-        r = residual[k]
-        g0, g1, g2, g3, g4, g5 = g0 + a0 * r, g1 + a1 * r, g2 + a2 * r, g3 + a3 * r, g4 + a4 * r, g5 + a5 * r
-        h00, h01, h02, h03, h04, h05 = h00 + a0 * a0, h01 + a0 * a1, h02 + a0 * a2, h03 + a0 * a3, h04 + a0 * a4, h05 + a0 * a5
-        h11, h12, h13, h14, h15 = h11 + a1 * a1, h12 + a1 * a2, h13 + a1 * a3, h14 + a1 * a4, h15 + a1 * a5
-        h22, h23, h24, h25 = h22 + a2 * a2, h23 + a2 * a3, h24 + a2 * a4, h25 + a2 * a5
-        h33, h34, h35, h44, h45, h55 = h33 + a3 * a3, h34 + a3 * a4, h35 + a3 * a5, h44 + a4 * a4, h45 + a4 * a5, h55 + a5 * a5
-    return ((h00, h01, h02, h03, h04, h05, h11, h12, h13, h14, h15, h22, h23, h24, h25, h33, h34, h35, h44, h45, h55),
-            (g0, g1, g2, g3, g4, g5))
+        upper, gradient = accumulate(upper, gradient, (jacobian[k, 0], jacobian[k, 1], jacobian[k, 2], jacobian[k, 3],
+                                                       jacobian[k, 4], jacobian[k, 5]), residual[k])
+    return upper, gradient
 
 
-_NO_NORMAL = (0.0,) * 21
 
-
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def store_normal(upper, hessian):
     """Write `normal_equations`' 21-tuple into the symmetric (6, 6) array `hessian`."""
     k = 0
@@ -147,7 +177,7 @@ def store_normal(upper, hessian):
             k += 1
 
 
-@njit(cache=True, inline="always", fastmath=_FAST)
+@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
 def normal_matrix(jacobian, residual, hessian, gradient):
     """J^T J (6, 6) and J^T r (6,) into arrays."""
     upper, g = normal_equations(jacobian, residual)
@@ -156,50 +186,39 @@ def normal_matrix(jacobian, residual, hessian, gradient):
         gradient[a] = g[a]
 
 
-@njit(cache=True, inline="always", fastmath=_FAST)
+@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
 def _ldlt_factor(h, scale, floor):
     """L D L^T of H + (scale - 1) diag(H) + floor I, H from `normal_equations`' 21-tuple, unrolled:
-    (True, (1/D_0..1/D_5, then L's strict lower triangle row by row)), or (False, zeros) unless
-    positive definite. t_ij below is L_ij D_j, so that six divisions do."""
-    zero = (0.0,) * 21
+    (whether positive definite, (1/D_0..1/D_5, then L's strict lower triangle row by row)); the
+    factor is meaningless unless positive definite. t_ij below is L_ij D_j, so that six
+    divisions do. No branch: the lane engine (`lockstep`) runs it on several scenes at once."""
     (h00, h01, h02, h03, h04, h05, h11, h12, h13, h14, h15, h22, h23, h24, h25, h33, h34, h35, h44, h45, h55) = h
     d0 = h00 * scale + floor
-    if not d0 > 0.0:
-        return False, zero
     i0 = 1.0 / d0
     l10, l20, l30, l40, l50 = h01 * i0, h02 * i0, h03 * i0, h04 * i0, h05 * i0
     d1 = h11 * scale + floor - l10 * h01
-    if not d1 > 0.0:
-        return False, zero
     i1 = 1.0 / d1
     t21, t31, t41, t51 = h12 - l20 * h01, h13 - l30 * h01, h14 - l40 * h01, h15 - l50 * h01
     l21, l31, l41, l51 = t21 * i1, t31 * i1, t41 * i1, t51 * i1
     d2 = h22 * scale + floor - l20 * h02 - l21 * t21
-    if not d2 > 0.0:
-        return False, zero
     i2 = 1.0 / d2
     t32, t42, t52 = h23 - l30 * h02 - l31 * t21, h24 - l40 * h02 - l41 * t21, h25 - l50 * h02 - l51 * t21
     l32, l42, l52 = t32 * i2, t42 * i2, t52 * i2
     d3 = h33 * scale + floor - l30 * h03 - l31 * t31 - l32 * t32
-    if not d3 > 0.0:
-        return False, zero
     i3 = 1.0 / d3
     t43, t53 = h34 - l40 * h03 - l41 * t31 - l42 * t32, h35 - l50 * h03 - l51 * t31 - l52 * t32
     l43, l53 = t43 * i3, t53 * i3
     d4 = h44 * scale + floor - l40 * h04 - l41 * t41 - l42 * t42 - l43 * t43
-    if not d4 > 0.0:
-        return False, zero
     i4 = 1.0 / d4
     t54 = h45 - l50 * h04 - l51 * t41 - l52 * t42 - l53 * t43
     l54 = t54 * i4
     d5 = h55 * scale + floor - l50 * h05 - l51 * t51 - l52 * t52 - l53 * t53 - l54 * t54
-    if not d5 > 0.0:
-        return False, zero
-    return True, (i0, i1, i2, i3, i4, 1.0 / d5, l10, l20, l21, l30, l31, l32, l40, l41, l42, l43, l50, l51, l52, l53,
-                  l54)
+    definite = (d0 > 0.0) & (d1 > 0.0) & (d2 > 0.0) & (d3 > 0.0) & (d4 > 0.0) & (d5 > 0.0)
+    return definite, (i0, i1, i2, i3, i4, 1.0 / d5, l10, l20, l21, l30, l31, l32, l40, l41, l42, l43, l50, l51, l52,
+                      l53, l54)
 
 
-@njit(cache=True, inline="always", fastmath=_FAST)
+@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
 def _ldlt_solve(f, g):
     """(L D L^T)^-1 g, a 6-tuple, from `_ldlt_factor`'s tuple."""
     i0, i1, i2, i3, i4, i5, l10, l20, l21, l30, l31, l32, l40, l41, l42, l43, l50, l51, l52, l53, l54 = f
@@ -218,23 +237,26 @@ def _ldlt_solve(f, g):
     return x0, x1, x2, x3, x4, x5
 
 
-@njit(cache=True, inline="always", fastmath=_FAST)
+@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
 def damped_step(h, g, scale):
-    """x = (H + (scale - 1) diag(H))^-1 g from `normal_equations`' H (21-tuple) and g (6-tuple);
-    (False, zeros) unless the damped matrix is positive definite."""
+    """x = (H + (scale - 1) diag(H))^-1 g from `normal_equations`' H (21-tuple) and g (6-tuple),
+    and whether the damped matrix is positive definite (x is meaningless unless it is)."""
     solved, factor = _ldlt_factor(h, scale, 1e-300)
-    if not solved:
-        return False, (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    return True, _ldlt_solve(factor, g)
+    return solved, _ldlt_solve(factor, g)
 
 
-@njit(cache=True, fastmath=_FAST)
+@njit(cache=True, inline="always", error_model="numpy")
+def upper_of(hessian):
+    """The symmetric (6, 6) array `hessian` as `normal_equations`' 21-tuple; `store_normal` reversed."""
+    return (hessian[0, 0], hessian[0, 1], hessian[0, 2], hessian[0, 3], hessian[0, 4], hessian[0, 5], hessian[1, 1],
+            hessian[1, 2], hessian[1, 3], hessian[1, 4], hessian[1, 5], hessian[2, 2], hessian[2, 3], hessian[2, 4],
+            hessian[2, 5], hessian[3, 3], hessian[3, 4], hessian[3, 5], hessian[4, 4], hessian[4, 5], hessian[5, 5])
+
+
+@njit(cache=True, fastmath=FAST, error_model="numpy")
 def inverse_normal(hessian, scale, out) -> bool:
     """out = scale * hessian^-1 for the (6, 6) normal matrix J^T J; False when it is singular."""
-    upper = (hessian[0, 0], hessian[0, 1], hessian[0, 2], hessian[0, 3], hessian[0, 4], hessian[0, 5], hessian[1, 1],
-             hessian[1, 2], hessian[1, 3], hessian[1, 4], hessian[1, 5], hessian[2, 2], hessian[2, 3], hessian[2, 4],
-             hessian[2, 5], hessian[3, 3], hessian[3, 4], hessian[3, 5], hessian[4, 4], hessian[4, 5], hessian[5, 5])
-    solved, factor = _ldlt_factor(upper, 1.0, 0.0)
+    solved, factor = _ldlt_factor(upper_of(hessian), 1.0, 0.0)
     if not solved:
         return False
     for c in range(6):
@@ -245,28 +267,41 @@ def inverse_normal(hessian, scale, out) -> bool:
     return True
 
 
-@njit(cache=True, inline="always", fastmath=_FAST)
-def rotate_left(omega0, omega1, omega2, rotation, out):
-    """out = C(omega) @ rotation, C(omega) the rotation about omega by 2 atan(|omega| / 2), from
-    the unit quaternion along (1, omega / 2). It agrees with exp([omega]x) to second order, which
-    is all a retraction for the refinement needs (its minima do not depend on it), and takes no
+@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
+def left_rotation(omega0, omega1, omega2):
+    """C(omega) (9-tuple, rows), the rotation about omega by 2 atan(|omega| / 2), from the unit
+    quaternion along (1, omega / 2). It agrees with exp([omega]x) to second order, which is all
+    a retraction for the refinement needs (its minima do not depend on it), and takes no
     trigonometric function."""
     h0, h1, h2 = 0.5 * omega0, 0.5 * omega1, 0.5 * omega2
     scale = 2.0 / (1.0 + h0 * h0 + h1 * h1 + h2 * h2)
-    e00 = 1.0 - scale * (h1 * h1 + h2 * h2)
-    e11 = 1.0 - scale * (h0 * h0 + h2 * h2)
-    e22 = 1.0 - scale * (h0 * h0 + h1 * h1)
     e01, e10 = scale * (h0 * h1 - h2), scale * (h0 * h1 + h2)
     e02, e20 = scale * (h0 * h2 + h1), scale * (h0 * h2 - h1)
     e12, e21 = scale * (h1 * h2 - h0), scale * (h1 * h2 + h0)
-    for j in range(3):
-        r0, r1, r2 = rotation[0, j], rotation[1, j], rotation[2, j]
-        out[0, j] = e00 * r0 + e01 * r1 + e02 * r2
-        out[1, j] = e10 * r0 + e11 * r1 + e12 * r2
-        out[2, j] = e20 * r0 + e21 * r1 + e22 * r2
+    return (1.0 - scale * (h1 * h1 + h2 * h2), e01, e02, e10, 1.0 - scale * (h0 * h0 + h2 * h2), e12, e20, e21,
+            1.0 - scale * (h0 * h0 + h1 * h1))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
+def multiply9(e, q):
+    """e @ q for two 9-tuples (rows)."""
+    return (e[0] * q[0] + e[1] * q[3] + e[2] * q[6], e[0] * q[1] + e[1] * q[4] + e[2] * q[7],
+            e[0] * q[2] + e[1] * q[5] + e[2] * q[8], e[3] * q[0] + e[4] * q[3] + e[5] * q[6],
+            e[3] * q[1] + e[4] * q[4] + e[5] * q[7], e[3] * q[2] + e[4] * q[5] + e[5] * q[8],
+            e[6] * q[0] + e[7] * q[3] + e[8] * q[6], e[6] * q[1] + e[7] * q[4] + e[8] * q[7],
+            e[6] * q[2] + e[7] * q[5] + e[8] * q[8])
+
+
+@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
+def rotate_left(omega0, omega1, omega2, rotation, out):
+    """out = C(omega) @ rotation, C from `left_rotation`."""
+    product = multiply9(left_rotation(omega0, omega1, omega2), rows9(rotation))
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = product[3 * i + j]
+
+
+@njit(cache=True, error_model="numpy")
 def workspace(starts):
     """The scratch arrays of `refine`, `refine_scene` and `_solve_scene`, made once per batch
     (a refinement allocates nothing) as views of six arrays, one per shape: an index gives
@@ -281,7 +316,7 @@ def workspace(starts):
             costs[1], vectors3[3:7], vectors3[2], vectors3[7:11], rotations[2 + starts:], vectors3[k:])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _copy_pose(rotation, position, rotation_out, position_out):
     for i in range(3):
         position_out[i] = position[i]
@@ -289,7 +324,7 @@ def _copy_pose(rotation, position, rotation_out, position_out):
             rotation_out[i, j] = rotation[i, j]
 
 
-@njit(cache=True, fastmath=_FAST)
+@njit(cache=True, fastmath=FAST, error_model="numpy")
 def refine(rotation, position, vertices_world, points, fx, fy, cx, cy, d, distorted, work, known_count,
            implausible, centre):
     """Levenberg-Marquardt from (rotation, position), in place. Returns the final sum of squared
@@ -302,24 +337,24 @@ def refine(rotation, position, vertices_world, points, fx, fy, cx, cy, d, distor
      known_rotation, known_position, known_cost, known_hessian) = work[:10]
     cost, front = evaluate(rotation, position, vertices_world, points, fx, fy, cx, cy, d, distorted, jacobian, residual)
     if not front or not math.isfinite(cost):
-        return np.inf, _NO_NORMAL
+        return np.inf, NO_NORMAL
     # Nielsen's damping rule: relative (Marquardt) damping that shrinks after a good step and
     # grows geometrically after each rejected one, kept from one iteration to the next.
-    damping, growth = _DAMPING_START, 2.0
+    damping, growth = DAMPING_START, 2.0
     upper, gradient = normal_equations(jacobian, residual)
     fresh = True
     for _ in range(MAX_ITERATIONS):
-        if cost < _EXACT_COST:
+        if cost < EXACT_COST:
             break
         if not fresh:
             upper, gradient = normal_equations(jacobian, residual)
             fresh = True
         diagonal = (upper[0], upper[6], upper[11], upper[15], upper[18], upper[20])
         accepted = converged = False
-        for _attempt in range(_ATTEMPTS):
+        for _attempt in range(ATTEMPTS):
             solved, step = damped_step(upper, gradient, 1.0 + damping)
             if not solved:
-                damping, growth = max(damping * growth, _DAMPING_REJECTED), 2.0 * growth
+                damping, growth = max(damping * growth, DAMPING_REJECTED), 2.0 * growth
                 continue
             # The damped model's decrease is g^T (H + D)^-1 g + step^T D step; below rounding
             # its first term says this is a minimum.
@@ -327,7 +362,7 @@ def refine(rotation, position, vertices_world, points, fx, fy, cx, cy, d, distor
             for i in range(6):
                 predicted += gradient[i] * step[i]
                 damping_term += diagonal[i] * step[i] * step[i]
-            if predicted <= (_CONVERGED_IMPLAUSIBLE if cost > implausible else _CONVERGED) * cost:
+            if predicted <= (CONVERGED_IMPLAUSIBLE if cost > implausible else CONVERGED) * cost:
                 converged = True
                 break
             rotate_left(-step[0], -step[1], -step[2], rotation, trial_rotation)
@@ -338,11 +373,11 @@ def refine(rotation, position, vertices_world, points, fx, fy, cx, cy, d, distor
             if trial_front and trial_cost < cost:
                 ratio = (cost - trial_cost) / (predicted + damping * damping_term)
                 excess = 2.0 * ratio - 1.0
-                damping = max(damping * max(1.0 / 3.0, 1.0 - excess * excess * excess), _DAMPING_FLOOR)
+                damping = max(damping * max(1.0 / 3.0, 1.0 - excess * excess * excess), DAMPING_FLOOR)
                 growth = 2.0
                 accepted = True
                 break
-            damping, growth = max(damping * growth, _DAMPING_REJECTED), 2.0 * growth
+            damping, growth = max(damping * growth, DAMPING_REJECTED), 2.0 * growth
         if converged or not accepted:
             break
         _copy_pose(trial_rotation, trial_position, rotation, position)
@@ -353,13 +388,13 @@ def refine(rotation, position, vertices_world, points, fx, fy, cx, cy, d, distor
         for k in range(known_count):
             if _explained(cost, rotation, position, known_rotation[k], known_position[k], known_cost[k],
                           known_hessian[k], centre):
-                return -1.0 - k, _NO_NORMAL
+                return -1.0 - k, NO_NORMAL
     if not fresh:
         upper, gradient = normal_equations(jacobian, residual)
     return cost, upper
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _distinct(rotation_a, position_a, rotation_b, position_b, rotation_tolerance, position_tolerance):
     """Whether two poses differ by more than the tolerances (radians, metres)."""
     trace = 0.0
@@ -372,45 +407,51 @@ def _distinct(rotation_a, position_a, rotation_b, position_b, rotation_tolerance
     return angle > rotation_tolerance or gap > position_tolerance
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _rows_dot(a, i, b, j):
-    """Entry (i, j) of a b^T."""
-    return a[i, 0] * b[j, 0] + a[i, 1] * b[j, 1] + a[i, 2] * b[j, 2]
+    """Entry (i, j) of a b^T, for two 9-tuples (rows)."""
+    return a[3 * i] * b[3 * j] + a[3 * i + 1] * b[3 * j + 1] + a[3 * i + 2] * b[3 * j + 2]
 
 
-@njit(cache=True, inline="always")
-def _explained(cost, rotation, position, known_rotation, known_position, known_cost, known_hessian, centre):
-    """Whether a pose (with sum of squares `cost`) lies in a known minimum's quadratic basin:
-    within _BASIN_POSITION of the minimum's distance to the luminaire's `centre`, within
-    _BASIN_ROTATION of it, and with `cost` the minimum's plus the Gauss-Newton quadratic form of
-    the offset, to _BASIN_FIT. A refinement from there would only converge to that minimum
-    again."""
-    offset3, offset4, offset5 = (position[0] - known_position[0], position[1] - known_position[1],
-                                 position[2] - known_position[2])
-    distance2 = ((known_position[0] - centre[0]) ** 2 + (known_position[1] - centre[1]) ** 2
-                 + (known_position[2] - centre[2]) ** 2)
-    if not offset3 * offset3 + offset4 * offset4 + offset5 * offset5 <= _BASIN_POSITION ** 2 * distance2:
-        return False
-    # The trace of M = rotation known_rotation^T is 1 + 2 cos(angle between them).
-    trace = _rows_dot(rotation, 0, known_rotation, 0) + _rows_dot(rotation, 1, known_rotation, 1) \
-        + _rows_dot(rotation, 2, known_rotation, 2)
-    if not trace >= _BASIN_TRACE:
-        return False
+@njit(cache=True, inline="always", error_model="numpy")
+def in_basin(cost, q, t, known_q, known_t, known_cost, known_upper, centre):
+    """Whether a pose (world_from_camera `q`, 9-tuple, and position `t`, with sum of squares
+    `cost`) lies in a known minimum's quadratic basin: within _BASIN_POSITION of the minimum's
+    distance to the luminaire's `centre`, within _BASIN_ROTATION of it, and with `cost` the
+    minimum's plus the Gauss-Newton quadratic form (`known_upper`, `normal_equations`' 21-tuple)
+    of the offset, to _BASIN_FIT. A refinement from there would only converge to that minimum
+    again. No branch, for the lane engine (`lockstep`)."""
+    offset3, offset4, offset5 = t[0] - known_t[0], t[1] - known_t[1], t[2] - known_t[2]
+    distance2 = (known_t[0] - centre[0]) ** 2 + (known_t[1] - centre[1]) ** 2 + (known_t[2] - centre[2]) ** 2
+    near = offset3 * offset3 + offset4 * offset4 + offset5 * offset5 <= _BASIN_POSITION ** 2 * distance2
+    # The trace of M = q known_q^T is 1 + 2 cos(angle between them).
+    trace = _rows_dot(q, 0, known_q, 0) + _rows_dot(q, 1, known_q, 1) + _rows_dot(q, 2, known_q, 2)
     # The rotation offset as 2 tan(angle / 2) along the axis, 2 vee(M - M^T) / (1 + trace): the
     # rotation vector to within 0.1 % inside the basin, and free of trigonometric functions.
-    factor = 2.0 / (1.0 + trace)
-    offset = (factor * (_rows_dot(rotation, 2, known_rotation, 1) - _rows_dot(rotation, 1, known_rotation, 2)),
-              factor * (_rows_dot(rotation, 0, known_rotation, 2) - _rows_dot(rotation, 2, known_rotation, 0)),
-              factor * (_rows_dot(rotation, 1, known_rotation, 0) - _rows_dot(rotation, 0, known_rotation, 1)),
-              offset3, offset4, offset5)
-    quadratic = 0.0
-    for i in range(6):
-        for j in range(6):
-            quadratic += offset[i] * known_hessian[i, j] * offset[j]
-    return abs(cost - known_cost - quadratic) <= _BASIN_FIT * quadratic + 1e-12 * (known_cost + quadratic)
+    factor = 2.0 / (1.0 + trace) if trace >= _BASIN_TRACE else 0.0
+    o = (factor * (_rows_dot(q, 2, known_q, 1) - _rows_dot(q, 1, known_q, 2)),
+         factor * (_rows_dot(q, 0, known_q, 2) - _rows_dot(q, 2, known_q, 0)),
+         factor * (_rows_dot(q, 1, known_q, 0) - _rows_dot(q, 0, known_q, 1)), offset3, offset4, offset5)
+    h = known_upper
+    quadratic = (h[0] * o[0] * o[0] + h[6] * o[1] * o[1] + h[11] * o[2] * o[2] + h[15] * o[3] * o[3]
+                 + h[18] * o[4] * o[4] + h[20] * o[5] * o[5]
+                 + 2.0 * (o[0] * (h[1] * o[1] + h[2] * o[2] + h[3] * o[3] + h[4] * o[4] + h[5] * o[5])
+                          + o[1] * (h[7] * o[2] + h[8] * o[3] + h[9] * o[4] + h[10] * o[5])
+                          + o[2] * (h[12] * o[3] + h[13] * o[4] + h[14] * o[5])
+                          + o[3] * (h[16] * o[4] + h[17] * o[5]) + o[4] * h[19] * o[5]))
+    fits = abs(cost - known_cost - quadratic) <= _BASIN_FIT * quadratic + 1e-12 * (known_cost + quadratic)
+    return near & (trace >= _BASIN_TRACE) & fits
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
+def _explained(cost, rotation, position, known_rotation, known_position, known_cost, known_hessian, centre):
+    """`in_basin` for poses as arrays and the known minimum's normal matrix as (6, 6)."""
+    return in_basin(cost, rows9(rotation), (position[0], position[1], position[2]), rows9(known_rotation),
+                    (known_position[0], known_position[1], known_position[2]), known_cost, upper_of(known_hessian),
+                    centre)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def _finite_pose(rotation, position) -> bool:
     for i in range(3):
         if not math.isfinite(position[i]):
@@ -421,8 +462,8 @@ def _finite_pose(rotation, position) -> bool:
     return True
 
 
-@njit(cache=True)
-def _nan_scene(rotation, position, alternative_rotation, alternative_position, covariance):
+@njit(cache=True, error_model="numpy")
+def nan_scene(rotation, position, alternative_rotation, alternative_position, covariance):
     for i in range(3):
         position[i] = alternative_position[i] = np.nan
         for j in range(3):
@@ -432,21 +473,12 @@ def _nan_scene(rotation, position, alternative_rotation, alternative_position, c
             covariance[i, j] = np.nan
 
 
-@njit(cache=True, inline="always")
-def refine_scene(start_rotation, start_position, starts, vertices_world, centre, points, fx, fy, cx, cy, d, distorted,
-                 sigma, limit, work, rotation, position, alternative_rotation, alternative_position, covariance):
-    """One scene: refine from each of the first `starts` starts (start_rotation (K, 3, 3),
-    start_position (K, 3)) in order of their sum of squares; a start that is not finite or has a
-    vertex behind the camera is skipped, as is one already in a found minimum's quadratic basin.
-    Keep the distinct minima in front of the camera; write the best and its covariance, and the
-    runner-up when it makes the scene "ambiguous" (its sum of squares within `limit`, pixels^2).
-    Returns the status code ("inconsistent" when the best's sum of squares exceeds `limit`) and
-    that sum of squares (NaN when no minimum was found)."""
-    (jacobian, residual, _, _, _, _, found_rotation, found_position, found_cost, found_hessian, current_rotation,
-     current_position, start_cost) = work[:13]
-    _nan_scene(rotation, position, alternative_rotation, alternative_position, covariance)
-    # Starts in order of their sum of squares: the best one usually lies in the best minimum's
-    # basin, and later ones are then often found to be in it already.
+@njit(cache=True, inline="always", error_model="numpy")
+def start_costs(start_rotation, start_position, starts, vertices_world, points, fx, fy, cx, cy, d, distorted, work,
+                start_cost):
+    """The sums of squares of the first `starts` starts into `start_cost`, +inf for a start that
+    is not finite or has a vertex behind the camera."""
+    jacobian, residual = work[0], work[1]
     for s in range(starts):
         start_cost[s] = np.inf
         if _finite_pose(start_rotation[s], start_position[s]):
@@ -454,38 +486,57 @@ def refine_scene(start_rotation, start_position, starts, vertices_world, centre,
                                    distorted, jacobian, residual, False)
             if front and math.isfinite(cost):
                 start_cost[s] = cost
-    count = 0
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def next_start(start_cost, starts, found_rotation, found_position, found_cost, found_hessian, count, start_rotation,
+               start_position, centre):
+    """The start to refine next, in order of their sums of squares, skipping one already in a
+    found minimum's quadratic basin; -1 when none is left. Marks it taken in `start_cost`."""
     for _ in range(starts):
         s = np.argmin(start_cost[:starts])
         cost = start_cost[s]
         if not cost < np.inf:
-            break
+            return -1
         start_cost[s] = np.inf
-        _copy_pose(start_rotation[s], start_position[s], current_rotation, current_position)
         known = False
         for k in range(count):
-            known = known or _explained(cost, current_rotation, current_position, found_rotation[k],
+            known = known or _explained(cost, start_rotation[s], start_position[s], found_rotation[k],
                                         found_position[k], found_cost[k], found_hessian[k], centre)
-        if known:
-            continue
-        cost, upper = refine(current_rotation, current_position, vertices_world, points, fx, fy, cx, cy, d, distorted,
-                             work, count, _IMPLAUSIBLE * limit, centre)
-        if not cost < np.inf or cost < 0.0:
-            continue
-        distance = math.sqrt((current_position[0] - centre[0]) ** 2 + (current_position[1] - centre[1]) ** 2
-                             + (current_position[2] - centre[2]) ** 2)
-        duplicate = -1
-        for k in range(count):
-            if not _distinct(current_rotation, current_position, found_rotation[k], found_position[k],
-                             _SAME_ROTATION, _SAME_POSITION * distance):
-                duplicate = k
-        if duplicate >= 0:
-            found_cost[duplicate] = min(found_cost[duplicate], cost)
-            continue
-        _copy_pose(current_rotation, current_position, found_rotation[count], found_position[count])
-        found_cost[count] = cost
-        store_normal(upper, found_hessian[count])
-        count += 1
+        if not known:
+            return s
+    return -1
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def record(cost, rotation, position, upper, found_rotation, found_position, found_cost, found_hessian, count, centre):
+    """Keep a refinement's minimum (sum of squares `cost`, normal matrix `upper`) among the
+    `count` found: a copy of a found one (to _SAME_ROTATION, _SAME_POSITION) only lowers its
+    sum of squares. Returns (the new count, the index kept, whether it is new)."""
+    distance = math.sqrt((position[0] - centre[0]) ** 2 + (position[1] - centre[1]) ** 2
+                         + (position[2] - centre[2]) ** 2)
+    duplicate = -1
+    for k in range(count):
+        if not _distinct(rotation, position, found_rotation[k], found_position[k], _SAME_ROTATION,
+                         _SAME_POSITION * distance):
+            duplicate = k
+    if duplicate >= 0:
+        found_cost[duplicate] = min(found_cost[duplicate], cost)
+        return count, duplicate, False
+    _copy_pose(rotation, position, found_rotation[count], found_position[count])
+    found_cost[count] = cost
+    store_normal(upper, found_hessian[count])
+    return count + 1, count, True
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def settle(found_rotation, found_position, found_cost, found_hessian, count, sigma, limit, rotation, position,
+           alternative_rotation, alternative_position, covariance):
+    """Write the best of the `count` minima found and its covariance, and the runner-up when it
+    makes the scene "ambiguous" (its sum of squares within `limit`, pixels^2). Returns the status
+    code ("inconsistent" when the best's sum of squares exceeds `limit`) and that sum of squares
+    (NaN when no minimum was found)."""
+    nan_scene(rotation, position, alternative_rotation, alternative_position, covariance)
     if count == 0:
         return status.DEGENERATE, np.nan
     best, alternative = 0, -1
@@ -508,8 +559,34 @@ def refine_scene(start_rotation, start_position, starts, vertices_world, centre,
     return status.OK, cost
 
 
-@njit(cache=True, inline="always")
-def _camera_terms(camera):
+@njit(cache=True, inline="always", error_model="numpy")
+def refine_scene(start_rotation, start_position, starts, vertices_world, centre, points, fx, fy, cx, cy, d, distorted,
+                 sigma, limit, work, rotation, position, alternative_rotation, alternative_position, covariance):
+    """One scene: refine from each of the first `starts` starts (start_rotation (K, 3, 3),
+    start_position (K, 3)) in the order of `next_start`, keep the distinct minima in front of the
+    camera (`record`), and `settle`. Returns what `settle` does."""
+    (_, _, _, _, _, _, found_rotation, found_position, found_cost, found_hessian, current_rotation,
+     current_position, start_cost) = work[:13]
+    start_costs(start_rotation, start_position, starts, vertices_world, points, fx, fy, cx, cy, d, distorted, work,
+                start_cost)
+    count = 0
+    while True:
+        s = next_start(start_cost, starts, found_rotation, found_position, found_cost, found_hessian, count,
+                       start_rotation, start_position, centre)
+        if s < 0:
+            break
+        _copy_pose(start_rotation[s], start_position[s], current_rotation, current_position)
+        cost, upper = refine(current_rotation, current_position, vertices_world, points, fx, fy, cx, cy, d, distorted,
+                             work, count, IMPLAUSIBLE * limit, centre)
+        if cost < np.inf and cost >= 0.0:
+            count, _, _ = record(cost, current_rotation, current_position, upper, found_rotation, found_position,
+                                 found_cost, found_hessian, count, centre)
+    return settle(found_rotation, found_position, found_cost, found_hessian, count, sigma, limit, rotation, position,
+                  alternative_rotation, alternative_position, covariance)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def unpack_camera(camera):
     """fx, fy, cx, cy, the 12 coefficients and whether any is non-zero, from `Camera.parameters`."""
     d = camera[4:16]
     distorted = False
@@ -518,10 +595,10 @@ def _camera_terms(camera):
     return camera[0], camera[1], camera[2], camera[3], d, distorted
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _ml_batch(start_rotation, start_position, vertices_world, points, camera, sigma, limit, rotation, position,
               alternative_rotation, alternative_position, covariance, codes):
-    fx, fy, cx, cy, d, distorted = _camera_terms(camera)
+    fx, fy, cx, cy, d, distorted = unpack_camera(camera)
     work = workspace(start_rotation.shape[1])
     centre = centroid(vertices_world)
     for n in range(start_rotation.shape[0]):
@@ -530,7 +607,8 @@ def _ml_batch(start_rotation, start_position, vertices_world, points, camera, si
                                    position[n], alternative_rotation[n], alternative_position[n], covariance[n])
 
 
-def _outputs(n: int):
+def empty_outputs(n: int):
+    """Rotation, position, alternative rotation and position, covariance and status codes for n scenes."""
     return (np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 6, 6)),
             np.empty(n, dtype=np.int8))
 
@@ -546,7 +624,7 @@ def maximum_likelihood(starts, points, camera, vertices_world, sigma_px: float, 
     (N, 6, 6), status codes (N,).
     """
     start_rotation, start_position = starts
-    outputs = _outputs(points.shape[0])
+    outputs = empty_outputs(points.shape[0])
     sigma = float(sigma_px)
     _ml_batch(
         np.ascontiguousarray(start_rotation), np.ascontiguousarray(start_position), vertices_world,
@@ -556,10 +634,10 @@ def maximum_likelihood(starts, points, camera, vertices_world, sigma_px: float, 
     return outputs
 
 
-_STARTS = 4
+STARTS = 4
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _relative_deviation(position, covariance, centre):
     """The position's standard deviation (root of the covariance's position trace) over the
     camera's distance to the luminaire's centre."""
@@ -568,15 +646,15 @@ def _relative_deviation(position, covariance, centre):
     return math.sqrt(spread / distance2)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _image_diagonal(points):
     """The longer diagonal of p1 p2 p3 p4, pixels."""
     return max(math.hypot(points[2, 0] - points[0, 0], points[2, 1] - points[0, 1]),
                math.hypot(points[3, 0] - points[1, 0], points[3, 1] - points[1, 1]))
 
 
-@njit(cache=True, inline="always")
-def _luminaire_terms(luminaire):
+@njit(cache=True, inline="always", error_model="numpy")
+def unpack_luminaire(luminaire):
     """The fields of `Luminaire.parameters`, and the projective map from the unit square to the
     luminaire's own frame that `planar.planar_branches` takes."""
     vertices_luminaire = luminaire[24:32].reshape(4, 2)
@@ -586,17 +664,15 @@ def _luminaire_terms(luminaire):
             luminaire[32], luminaire[33] != 0.0, luminaire[34], adjugate(square_to_quad(x, y)))
 
 
-@njit(cache=True, inline="always")
-def _solve_scene(points, camera_terms, luminaire_terms, centre, height, sigma, limit, max_reprojection, work, rotation,
-                 position, alternative_rotation, alternative_position, covariance):
-    """One scene of `solve_batch`, pixels `points` (4, 2) and camera height `height` (NaN when not
-    given); writes the outputs and returns (status code, reprojection RMS). Inlined into the
-    batch loop and the single-scene entry alike (as a call it measured 3-7 % slower on
-    batches); both give the same results to rounding."""
+@njit(cache=True, inline="always", error_model="numpy")
+def scene_starts(points, camera_terms, luminaire_terms, centre, height, work, start_rotation, start_position) -> bool:
+    """The four starts of one scene, pixels `points` (4, 2) and camera height `height` (NaN when
+    not given), into start_rotation (4, 3, 3) and start_position (4, 3), NaN for a start the
+    scene lacks; False when Section III's reconstruction fails."""
     fx, fy, cx, cy, d, distorted = camera_terms
     (vertices_world, order_normal_world, world_from_luminaire, vertices_luminaire, area, level, up,
      luminaire_from_square) = luminaire_terms
-    rays, normal, vertices, start_rotation, start_position = work[13:]
+    rays, normal, vertices = work[13:16]
     for i in range(4):
         u, v = (points[i, 0] - cx) / fx, (points[i, 1] - cy) / fy
         if distorted:
@@ -604,8 +680,7 @@ def _solve_scene(points, camera_terms, luminaire_terms, centre, height, sigma, l
         rays[i, 0], rays[i, 1], rays[i, 2] = u, v, 1.0
     reason, chirality = reconstruct_scene(rays, area, normal, vertices)
     if reason != REASON_NONE:
-        _nan_scene(rotation, position, alternative_rotation, alternative_position, covariance)
-        return status.DEGENERATE, np.nan
+        return False
     if not planar_branches(rays, vertices_luminaire, luminaire_from_square, world_from_luminaire, centre,
                            start_rotation, start_position):
         start_rotation[:2] = np.nan
@@ -617,10 +692,13 @@ def _solve_scene(points, camera_terms, luminaire_terms, centre, height, sigma, l
     else:
         height = height if math.isfinite(height) else start_position[2, 2]
         dh_plan_scene(vertices, vertices_world, height, start_rotation[3], start_position[3])
-    code, cost = refine_scene(start_rotation, start_position, _STARTS, vertices_world, centre, points, fx, fy, cx, cy, d,
-                              distorted, sigma, limit, work, rotation, position, alternative_rotation,
-                              alternative_position, covariance)
-    # assessment.assess's rules; every minimum is finite and in front by construction.
+    return True
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def assessed(code, cost, points, position, covariance, centre, max_reprojection):
+    """`settle`'s status with assessment.assess's rules (every minimum is finite and in front by
+    construction), and the reprojection RMS, pixels."""
     rms = math.sqrt(0.25 * cost)
     if code == status.OK and not rms <= max_reprojection * _image_diagonal(points):
         code = status.INCONSISTENT
@@ -629,47 +707,34 @@ def _solve_scene(points, camera_terms, luminaire_terms, centre, height, sigma, l
     return code, rms
 
 
-@njit(cache=True)
-def _solve_batch(points, camera, luminaire, heights, sigma, limit, max_reprojection, rotation, position,
-                 alternative_rotation, alternative_position, covariance, codes, rms):
-    camera_terms, luminaire_terms = _camera_terms(camera), _luminaire_terms(luminaire)
-    work = workspace(_STARTS)
-    centre = centroid(luminaire_terms[0])
-    for n in range(points.shape[0]):
-        height = heights[n] if heights.shape[0] > 0 else np.nan
-        codes[n], rms[n] = _solve_scene(points[n], camera_terms, luminaire_terms, centre, height, sigma, limit,
-                                        max_reprojection, work, rotation[n], position[n], alternative_rotation[n],
-                                        alternative_position[n], covariance[n])
+@njit(cache=True, inline="always", error_model="numpy")
+def _solve_scene(points, camera_terms, luminaire_terms, centre, height, sigma, limit, max_reprojection, work, rotation,
+                 position, alternative_rotation, alternative_position, covariance):
+    """One scene of `solve_one`, pixels `points` (4, 2) and camera height `height` (NaN when not
+    given): `scene_starts`, `refine_scene`, `assessed`; writes the outputs and returns (status
+    code, reprojection RMS). A batch (`lockstep.solve_batch`) runs the same steps with its
+    refinements in lockstep, and gives the same results to rounding."""
+    start_rotation, start_position = work[16:]
+    if not scene_starts(points, camera_terms, luminaire_terms, centre, height, work, start_rotation, start_position):
+        nan_scene(rotation, position, alternative_rotation, alternative_position, covariance)
+        return status.DEGENERATE, np.nan
+    fx, fy, cx, cy, d, distorted = camera_terms
+    code, cost = refine_scene(start_rotation, start_position, STARTS, luminaire_terms[0], centre, points, fx, fy, cx,
+                              cy, d, distorted, sigma, limit, work, rotation, position, alternative_rotation,
+                              alternative_position, covariance)
+    return assessed(code, cost, points, position, covariance, centre, max_reprojection)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _solve_one(points, camera, luminaire, height, sigma, limit, max_reprojection, poses, covariance):
-    luminaire_terms = _luminaire_terms(luminaire)
-    return _solve_scene(points[0], _camera_terms(camera), luminaire_terms, centroid(luminaire_terms[0]), height, sigma,
-                        limit, max_reprojection, workspace(_STARTS), poses[0:3], poses[3], poses[4:7], poses[7],
+    luminaire_terms = unpack_luminaire(luminaire)
+    return _solve_scene(points[0], unpack_camera(camera), luminaire_terms, centroid(luminaire_terms[0]), height, sigma,
+                        limit, max_reprojection, workspace(STARTS), poses[0:3], poses[3], poses[4:7], poses[7],
                         covariance)
 
 
-def solve_batch(points, camera, luminaire, heights, sigma_px: float, probability: float, max_reprojection: float):
-    """The whole maximum-likelihood solver in one compiled pass per scene: Section III's
-    reconstruction, the four starts (both branches of the planar ambiguity from the homography,
-    `planar.planar_branches`; absolute orientation; V-P4L: the basic algorithm for a level
-    luminaire, else V-P4L-DH 2D at `heights` or at the absolute pose's height where `heights`
-    is NaN), and `refine_scene`.
-
-    points: (N, 4, 2) pixels; heights: (N,) metres or NaN, or (0,) for none. Returns what
-    `maximum_likelihood` does and the reprojection RMS (N,) pixels, with `assessment.assess`'s
-    rules applied (max_reprojection: a fraction of the longer image diagonal).
-    """
-    outputs = _outputs(points.shape[0]) + (np.empty(points.shape[0]),)
-    sigma = float(sigma_px)
-    _solve_batch(np.ascontiguousarray(points), camera.parameters, luminaire.parameters, heights, sigma,
-                 chi_square_2dof(probability) * sigma * sigma, float(max_reprojection), *outputs)
-    return outputs
-
-
 def solve_one(points, camera, luminaire, height: float, sigma_px: float, probability: float, max_reprojection: float):
-    """`solve_batch` for one scene, points (1, 4, 2) pixels and camera height `height` (NaN when
+    """`lockstep.solve_batch` for one scene, points (1, 4, 2) pixels and camera height `height` (NaN when
     not given). Returns a `vp4l.SceneEstimate`; its rotation and position are read-only views of
     one (8, 3) array that also holds the alternative pose: a single call makes two arrays for
     its results, where a batch of one makes seven."""

@@ -1,0 +1,329 @@
+"""The maximum-likelihood solver on a batch: `ml`'s refinements of many scenes in lockstep.
+
+One refinement waits on itself: each Levenberg-Marquardt step needs the one before, and inside a
+step the divisions of L D L^T and the back substitution wait on each other. `LANES` refinements
+of different scenes have no such dependence, so `_step` advances all of them by one attempt in a
+loop over lanes that the compiler turns into SIMD instructions; every lane does the same work
+and keeps or drops its result by a mask. Between steps, `_advance` gives each lane that has
+finished the next start of its scene or the next scene, as `ml.refine_scene` would: a scene stays
+on one lane from its first start to its status, so its refinements run in the same order, with
+the same arithmetic, as a single call's (`ml.solve_one`).
+
+The lanes' state is one flat array, field f of lane l at f * LANES + l: with LANES a constant,
+the compiler sees that no lane's fields overlap another's.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .. import status
+from . import ml
+from .vec3 import centroid
+
+LANES = 32
+# Lane states. A refinement enters as _STARTING; its first step evaluates the start.
+_IDLE, _STARTING, _RUNNING, _FINISHED, _INVALID, _JOINED = 0, 1, 2, 3, 4, 5
+# Minima of its own scene a refinement can meet: one per start already refined.
+_KNOWN = ml.STARTS - 1
+
+# Fields of a lane.
+_ROTATION = 0  # 9, rows
+_POSITION = 9  # 3
+_COST = 12
+_UPPER = 13  # 21, J^T J as `ml.normal_equations` gives it
+_GRADIENT = 34  # 6
+_DAMPING = 40
+_GROWTH = 41
+_ATTEMPTS = 42
+_ITERATIONS = 43
+_PIXELS = 44  # 8: u, v of each vertex
+_STATE = 52
+_KNOWN_COUNT = 53
+_KNOWN_ROTATION = 54  # 9 per known minimum
+_KNOWN_POSITION = _KNOWN_ROTATION + 9 * _KNOWN  # 3 per known minimum
+_KNOWN_COST = _KNOWN_POSITION + 3 * _KNOWN
+_KNOWN_UPPER = _KNOWN_COST + _KNOWN  # 21 per known minimum
+_FIELDS = _KNOWN_UPPER + 21 * _KNOWN
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _get(lanes, field, lane):
+    return lanes[field * LANES + lane]
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _get3(lanes, field, lane):
+    return (lanes[field * LANES + lane], lanes[(field + 1) * LANES + lane], lanes[(field + 2) * LANES + lane])
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _get6(lanes, field, lane):
+    return _get3(lanes, field, lane) + _get3(lanes, field + 3, lane)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _get9(lanes, field, lane):
+    return _get3(lanes, field, lane) + _get3(lanes, field + 3, lane) + _get3(lanes, field + 6, lane)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _get21(lanes, field, lane):
+    return _get9(lanes, field, lane) + _get9(lanes, field + 9, lane) + _get3(lanes, field + 18, lane)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _put3(lanes, field, lane, values):
+    lanes[field * LANES + lane] = values[0]
+    lanes[(field + 1) * LANES + lane] = values[1]
+    lanes[(field + 2) * LANES + lane] = values[2]
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _put6(lanes, field, lane, values):
+    _put3(lanes, field, lane, values[0:3])
+    _put3(lanes, field + 3, lane, values[3:6])
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _put9(lanes, field, lane, values):
+    _put6(lanes, field, lane, values[0:6])
+    _put3(lanes, field + 6, lane, values[6:9])
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _put21(lanes, field, lane, values):
+    _put9(lanes, field, lane, values[0:9])
+    _put9(lanes, field + 9, lane, values[9:18])
+    _put3(lanes, field + 18, lane, values[18:21])
+
+
+@njit(cache=True, inline="always", fastmath=ml.FAST, error_model="numpy")
+def _with_vertex(sums, i, q, t, w, pixels, fx, fy, cx, cy, d, distorted):
+    """`_at_trial`'s sums with vertex i added."""
+    cost, front, upper, gradient = sums
+    ahead, ru, rv, x, y, iz, o0, o1, o2 = ml.project_vertex(q, t, w[3 * i], w[3 * i + 1], w[3 * i + 2], pixels[2 * i],
+                                                           pixels[2 * i + 1], fx, fy, cx, cy, d, distorted)
+    row_u, row_v = ml.vertex_rows(q, x, y, iz, o0, o1, o2, fx, fy, d, distorted)
+    upper, gradient = ml.accumulate(upper, gradient, row_u, ru)
+    upper, gradient = ml.accumulate(upper, gradient, row_v, rv)
+    return cost + (ru * ru + rv * rv), front & ahead, upper, gradient
+
+
+@njit(cache=True, inline="always", fastmath=ml.FAST, error_model="numpy")
+def _at_trial(q, t, w, pixels, fx, fy, cx, cy, d, distorted):
+    """`ml.evaluate` and `ml.normal_equations` on tuples (pose q, t; the world vertices `w` and
+    their pixels as 12- and 8-tuples): (sum of squares, all vertices in front, J^T J as a
+    21-tuple, J^T r). Unrolled by hand: a loop left inside the loop over lanes would stop its
+    vectorisation."""
+    sums = (0.0, True, ml.NO_NORMAL, (0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+    sums = _with_vertex(sums, 0, q, t, w, pixels, fx, fy, cx, cy, d, distorted)
+    sums = _with_vertex(sums, 1, q, t, w, pixels, fx, fy, cx, cy, d, distorted)
+    sums = _with_vertex(sums, 2, q, t, w, pixels, fx, fy, cx, cy, d, distorted)
+    return _with_vertex(sums, 3, q, t, w, pixels, fx, fy, cx, cy, d, distorted)
+
+
+@njit(cache=True, inline="always", fastmath=ml.FAST, error_model="numpy")
+def _known(lanes, lane, k, count, cost, q, t, centre):
+    """Whether the pose lies in the basin of the lane's known minimum k (`ml.in_basin`)."""
+    inside = ml.in_basin(cost, q, t, _get9(lanes, _KNOWN_ROTATION + 9 * k, lane),
+                         _get3(lanes, _KNOWN_POSITION + 3 * k, lane), _get(lanes, _KNOWN_COST + k, lane),
+                         _get21(lanes, _KNOWN_UPPER + 21 * k, lane), centre)
+    return inside & (k < count)
+
+
+@njit(cache=True, fastmath=ml.FAST, error_model="numpy")
+def _step(lanes, w, centre, fx, fy, cx, cy, d, distorted, implausible):
+    """One attempt of `ml.refine`'s loop on every lane: a damped step, its trial pose evaluated,
+    and the step kept or the damping raised, by `ml.refine`'s rules. A lane _STARTING evaluates
+    its start instead. A lane that stops says how in its state: _FINISHED (its pose, sum of
+    squares and normal matrix are the refinement's result), _INVALID (the start has a vertex
+    behind the camera or is not finite) or _JOINED + k (it entered known minimum k's basin).
+    Every lane computes everything and keeps what its state asks for: no branch, so that the
+    loop over lanes runs in SIMD instructions."""
+    for lane in range(LANES):
+        state = _get(lanes, _STATE, lane)
+        starting, running = state == _STARTING, state == _RUNNING
+        q, t, cost = _get9(lanes, _ROTATION, lane), _get3(lanes, _POSITION, lane), _get(lanes, _COST, lane)
+        upper, gradient = _get21(lanes, _UPPER, lane), _get6(lanes, _GRADIENT, lane)
+        damping, growth = _get(lanes, _DAMPING, lane), _get(lanes, _GROWTH, lane)
+        attempts, iterations = _get(lanes, _ATTEMPTS, lane), _get(lanes, _ITERATIONS, lane)
+        solved, step = ml.damped_step(upper, gradient, 1.0 + damping)
+        predicted = (gradient[0] * step[0] + gradient[1] * step[1] + gradient[2] * step[2] + gradient[3] * step[3]
+                     + gradient[4] * step[4] + gradient[5] * step[5])
+        damping_term = (upper[0] * step[0] * step[0] + upper[6] * step[1] * step[1] + upper[11] * step[2] * step[2]
+                        + upper[15] * step[3] * step[3] + upper[18] * step[4] * step[4]
+                        + upper[20] * step[5] * step[5])
+        tolerance = ml.CONVERGED_IMPLAUSIBLE if cost > implausible else ml.CONVERGED
+        converged = solved & (predicted <= tolerance * cost)
+        moved = ml.multiply9(ml.left_rotation(-step[0], -step[1], -step[2]), q)
+        trial_q = q if starting else moved
+        trial_t = t if starting else (t[0] - step[3], t[1] - step[4], t[2] - step[5])
+        pixels = _get6(lanes, _PIXELS, lane) + (_get(lanes, _PIXELS + 6, lane), _get(lanes, _PIXELS + 7, lane))
+        trial_cost, front, trial_upper, trial_gradient = _at_trial(trial_q, trial_t, w, pixels, fx, fy, cx, cy, d,
+                                                                   distorted)
+        accepted = running & solved & (not converged) & front & (trial_cost < cost)
+        ratio = (cost - trial_cost) / (predicted + damping * damping_term)
+        excess = 2.0 * ratio - 1.0
+        kept_damping = max(damping * max(1.0 / 3.0, 1.0 - excess * excess * excess), ml.DAMPING_FLOOR)
+        raised_damping = max(damping * growth, ml.DAMPING_REJECTED)
+        count = _get(lanes, _KNOWN_COUNT, lane)
+        joined = 2 if _known(lanes, lane, 2, count, trial_cost, trial_q, trial_t, centre) else -1
+        joined = 1 if _known(lanes, lane, 1, count, trial_cost, trial_q, trial_t, centre) else joined
+        joined = 0 if _known(lanes, lane, 0, count, trial_cost, trial_q, trial_t, centre) else joined
+        valid = front & math.isfinite(trial_cost)
+        finished_start = trial_cost < ml.EXACT_COST
+        last = (iterations + 1.0 == ml.MAX_ITERATIONS) | (trial_cost < ml.EXACT_COST)
+        out_of_attempts = attempts + 1.0 == ml.ATTEMPTS
+        stepped = running & (not converged)
+        rejected = stepped & (not accepted)
+        take = starting | accepted
+        if starting:
+            state = (_FINISHED if finished_start else _RUNNING) if valid else _INVALID
+        elif converged:
+            state = _FINISHED if running else state
+        elif accepted:
+            state = _JOINED + joined if joined >= 0 else (_FINISHED if last else _RUNNING)
+        elif rejected:
+            state = _FINISHED if out_of_attempts else _RUNNING
+        damping = ml.DAMPING_START if starting else (kept_damping if accepted else (raised_damping if rejected
+                                                                                    else damping))
+        growth = 2.0 if take else (2.0 * growth if rejected else growth)
+        attempts = 0.0 if take else (attempts + 1.0 if rejected else attempts)
+        iterations = 0.0 if starting else (iterations + 1.0 if accepted else iterations)
+        _put9(lanes, _ROTATION, lane, trial_q if take else q)
+        _put3(lanes, _POSITION, lane, trial_t if take else t)
+        lanes[_COST * LANES + lane] = trial_cost if take else cost
+        _put21(lanes, _UPPER, lane, trial_upper if take else upper)
+        _put6(lanes, _GRADIENT, lane, trial_gradient if take else gradient)
+        lanes[_DAMPING * LANES + lane] = damping
+        lanes[_GROWTH * LANES + lane] = growth
+        lanes[_ATTEMPTS * LANES + lane] = attempts
+        lanes[_ITERATIONS * LANES + lane] = iterations
+        lanes[_STATE * LANES + lane] = state
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _load(lanes, lane, rotation, position, points):
+    """Put a start on a lane, _STARTING."""
+    _put9(lanes, _ROTATION, lane, ml.rows9(rotation))
+    _put3(lanes, _POSITION, lane, (position[0], position[1], position[2]))
+    for i in range(4):
+        lanes[(_PIXELS + 2 * i) * LANES + lane] = points[i, 0]
+        lanes[(_PIXELS + 2 * i + 1) * LANES + lane] = points[i, 1]
+    lanes[_STATE * LANES + lane] = _STARTING
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _learn(lanes, lane, k, found_rotation, found_position, found_cost, upper):
+    """Copy found minimum k of the lane's scene into its known minima, for `_step`'s basin test."""
+    if k < _KNOWN:
+        _put9(lanes, _KNOWN_ROTATION + 9 * k, lane, ml.rows9(found_rotation[k]))
+        _put3(lanes, _KNOWN_POSITION + 3 * k, lane, (found_position[k, 0], found_position[k, 1], found_position[k, 2]))
+        lanes[(_KNOWN_COST + k) * LANES + lane] = found_cost[k]
+        _put21(lanes, _KNOWN_UPPER + 21 * k, lane, upper)
+
+
+@njit(cache=True, error_model="numpy")
+def _solve_lanes(points, camera, luminaire, heights, sigma, limit, max_reprojection, rotation, position,
+                 alternative_rotation, alternative_position, covariance, codes, rms):
+    camera_terms, luminaire_terms = ml.unpack_camera(camera), ml.unpack_luminaire(luminaire)
+    fx, fy, cx, cy, d, distorted = camera_terms
+    vertices_world = luminaire_terms[0]
+    w = ml.rows9(vertices_world[0:3]) + (vertices_world[3, 0], vertices_world[3, 1], vertices_world[3, 2])
+    centre = centroid(vertices_world)
+    implausible = ml.IMPLAUSIBLE * limit
+    # A tuple, not the array: the compiler cannot tell that an array does not overlap the lanes.
+    coefficients = (d[0], d[1], d[2], d[3], d[4], d[5], d[6], d[7], d[8], d[9], d[10], d[11])
+    work = ml.workspace(ml.STARTS)
+    lanes = np.zeros(_FIELDS * LANES)
+    # Each lane's scene: its index, starts and the minima found so far.
+    scene = np.full(LANES, -1)
+    start_rotation, start_position = np.empty((LANES, ml.STARTS, 3, 3)), np.empty((LANES, ml.STARTS, 3))
+    start_cost = np.empty((LANES, ml.STARTS))
+    found_rotation, found_position = np.empty((LANES, ml.STARTS, 3, 3)), np.empty((LANES, ml.STARTS, 3))
+    found_cost, found_hessian = np.empty((LANES, ml.STARTS)), np.empty((LANES, ml.STARTS, 6, 6))
+    count = np.zeros(LANES, dtype=np.int64)
+    current_rotation, current_position = work[10], work[11]
+    waiting = 0
+    busy = True
+    while busy:
+        busy = False
+        for lane in range(LANES):
+            state = lanes[_STATE * LANES + lane]
+            if state == _STARTING or state == _RUNNING:
+                busy = True
+                continue
+            if state == _FINISHED:
+                # `ml.refine_scene`'s loop body, after `ml.refine`.
+                for i in range(3):
+                    current_position[i] = lanes[(_POSITION + i) * LANES + lane]
+                    for j in range(3):
+                        current_rotation[i, j] = lanes[(_ROTATION + 3 * i + j) * LANES + lane]
+                upper = _get21(lanes, _UPPER, lane)
+                count[lane], k, new = ml.record(lanes[_COST * LANES + lane], current_rotation, current_position,
+                                                upper, found_rotation[lane], found_position[lane], found_cost[lane],
+                                                found_hessian[lane], count[lane], centre)
+                if new:
+                    _learn(lanes, lane, k, found_rotation[lane], found_position[lane], found_cost[lane], upper)
+                elif k < _KNOWN:
+                    lanes[(_KNOWN_COST + k) * LANES + lane] = found_cost[lane, k]
+                lanes[_KNOWN_COUNT * LANES + lane] = count[lane]
+            lanes[_STATE * LANES + lane] = _IDLE
+            while True:
+                n = scene[lane]
+                if n >= 0:
+                    s = ml.next_start(start_cost[lane], ml.STARTS, found_rotation[lane], found_position[lane],
+                                      found_cost[lane], found_hessian[lane], count[lane], start_rotation[lane],
+                                      start_position[lane], centre)
+                    if s >= 0:
+                        _load(lanes, lane, start_rotation[lane, s], start_position[lane, s], points[n])
+                        busy = True
+                        break
+                    code, cost = ml.settle(found_rotation[lane], found_position[lane], found_cost[lane],
+                                           found_hessian[lane], count[lane], sigma, limit, rotation[n], position[n],
+                                           alternative_rotation[n], alternative_position[n], covariance[n])
+                    codes[n], rms[n] = ml.assessed(code, cost, points[n], position[n], covariance[n], centre,
+                                                   max_reprojection)
+                    scene[lane] = -1
+                if waiting == points.shape[0]:
+                    break
+                n = waiting
+                waiting += 1
+                height = heights[n] if heights.shape[0] > 0 else np.nan
+                if not ml.scene_starts(points[n], camera_terms, luminaire_terms, centre, height, work,
+                                       start_rotation[lane], start_position[lane]):
+                    ml.nan_scene(rotation[n], position[n], alternative_rotation[n], alternative_position[n],
+                                 covariance[n])
+                    codes[n], rms[n] = status.DEGENERATE, np.nan
+                    continue
+                ml.start_costs(start_rotation[lane], start_position[lane], ml.STARTS, vertices_world, points[n], fx,
+                               fy, cx, cy, d, distorted, work, start_cost[lane])
+                count[lane] = 0
+                lanes[_KNOWN_COUNT * LANES + lane] = 0
+                scene[lane] = n
+        if busy:
+            _step(lanes, w, centre, fx, fy, cx, cy, coefficients, distorted, implausible)
+
+
+def solve_batch(points, camera, luminaire, heights, sigma_px: float, probability: float, max_reprojection: float):
+    """The whole maximum-likelihood solver on a batch, `ml.solve_one`'s steps for every scene:
+    Section III's reconstruction, the four starts (both branches of the planar ambiguity from
+    the homography, `planar.planar_branches`; absolute orientation; V-P4L: the basic algorithm
+    for a level luminaire, else V-P4L-DH 2D at `heights` or at the absolute pose's height where
+    `heights` is NaN), and the refinements from them, `LANES` scenes at a time.
+
+    points: (N, 4, 2) pixels; heights: (N,) metres or NaN, or (0,) for none. Returns rotation
+    (N, 3, 3), position (N, 3), alternative rotation and position (NaN unless "ambiguous"),
+    covariance (N, 6, 6), status codes (N,) and the reprojection RMS (N,) pixels, with
+    `assessment.assess`'s rules applied (max_reprojection: a fraction of the longer image
+    diagonal).
+    """
+    outputs = ml.empty_outputs(points.shape[0]) + (np.empty(points.shape[0]),)
+    sigma = float(sigma_px)
+    _solve_lanes(np.ascontiguousarray(points), camera.parameters, luminaire.parameters, heights, sigma,
+                 ml.chi_square_2dof(probability) * sigma * sigma, float(max_reprojection), *outputs)
+    return outputs

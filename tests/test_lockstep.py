@@ -1,0 +1,78 @@
+"""The batch solver's lanes (`solvers/lockstep.py`): a scene's result does not depend on which
+lane it ran on, on what ran beside it, or on the batch's size."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import vlcpose
+from vlcpose.sim import observe, random_scenes, table2_luminaire
+from vlcpose.solvers import lockstep
+
+_FIELDS = ("status", "reprojection_rms", "covariance")
+
+
+def _hard_batch(n, seed):
+    """Noisy scenes of a small tilted luminaire, where many are ambiguous or uncertain and
+    refinements meet known minima; the first scene degenerate (all four points equal)."""
+    lum = table2_luminaire(0.2, 40.0)
+    s = random_scenes(n, luminaire=lum, seed=seed)
+    pixels = observe(s.pixels, 4.0, 1, seed=seed + 1)
+    pixels[0] = pixels[0, 0]
+    return s.camera, lum, pixels
+
+
+def _assert_same_rows(a, b, rows_a, rows_b, context):
+    """Bit for bit: every lane runs the same instructions, so no rounding may differ."""
+    for name in _FIELDS:
+        np.testing.assert_array_equal(getattr(a, name)[rows_a], getattr(b, name)[rows_b], err_msg=context)
+    for pose in ("pose", "alternative"):
+        for field in ("rotation", "position"):
+            np.testing.assert_array_equal(getattr(getattr(a, pose), field)[rows_a],
+                                          getattr(getattr(b, pose), field)[rows_b], err_msg=context)
+
+
+def test_a_scene_gets_the_same_result_whatever_runs_beside_it():
+    camera, lum, pixels = _hard_batch(3 * lockstep.LANES + 5, seed=61)
+    whole = vlcpose.solve(pixels, camera, lum, sigma_px=4.0, check_mirror=False)
+    assert {"degenerate", "ambiguous", "ok", "uncertain"} <= set(whole.status)
+    order = np.random.default_rng(62).permutation(len(pixels))
+    shuffled = vlcpose.solve(pixels[order], camera, lum, sigma_px=4.0, check_mirror=False)
+    _assert_same_rows(whole, shuffled, order, slice(None), "shuffled batch")
+    start = 0
+    for size in (1, 2, lockstep.LANES - 1, lockstep.LANES, lockstep.LANES + 1, 7):
+        part = vlcpose.solve(pixels[start:start + size], camera, lum, sigma_px=4.0, check_mirror=False)
+        _assert_same_rows(whole, part, slice(start, start + size), slice(None), f"rows {start}..{start + size}")
+        start += size
+
+
+@settings(max_examples=15, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), repeats=st.integers(2, 3 * lockstep.LANES))
+def test_copies_of_one_scene_on_every_lane_agree(seed, repeats):
+    # The copies reach the lanes at different moments of the other lanes' refinements; a
+    # degenerate scene among them takes no lane.
+    camera, lum, pixels = _hard_batch(2, seed=seed)
+    batch = np.repeat(pixels[1:], repeats, axis=0)
+    batch[repeats // 2] = pixels[0]
+    copies = [i for i in range(repeats) if i != repeats // 2]
+    result = vlcpose.solve(batch, camera, lum, sigma_px=4.0, check_mirror=False)
+    assert result.status[repeats // 2] == "degenerate"
+    for i in copies[1:]:
+        _assert_same_rows(result, result, slice(copies[0], copies[0] + 1), slice(i, i + 1), f"seed {seed}, copy {i}")
+
+
+def test_the_batch_agrees_with_single_scenes_on_a_distorted_camera():
+    # The lens model runs inside the lanes too.
+    camera = vlcpose.Camera(800, 790, 330, 235, 640, 480, dist=(-0.2, 0.05, 0.001, -0.001, 0.0))
+    lum = table2_luminaire(0.4, 20.0)
+    s = random_scenes(40, camera=camera, luminaire=lum, seed=63)
+    pixels = observe(s.pixels, 1.0, 1, seed=64)
+    batch = vlcpose.solve(pixels, camera, lum, sigma_px=1.0)
+    assert batch.ok.mean() > 0.9
+    for i in range(len(pixels)):
+        one = vlcpose.solve(pixels[i], camera, lum, sigma_px=1.0)
+        assert one.status == batch.status[i], f"scene {i}"
+        np.testing.assert_allclose(one.pose.position, batch.pose.position[i], rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(one.pose.rotation, batch.pose.rotation[i], rtol=1e-12, atol=1e-12)
+        assert one.reprojection_rms == pytest.approx(batch.reprojection_rms[i], rel=1e-9, abs=1e-12)
