@@ -240,14 +240,13 @@ def test_a_start_in_a_minimums_basin_is_explained_and_the_other_branch_is_not():
         near_position = position + offset[3:]
         near_cost, _ = ml.evaluate(near_rotation, near_position, lum.vertices_world, pixels[i], c.fx, c.fy, c.cx,
                                    c.cy, c.coefficients, False, jacobian, residual)
-        explained_near += ml._explained(near_cost, near_rotation, near_position, rotation, position, cost, hessian,
-                                        centre)
+        minimum = (tuple(rotation.ravel()), tuple(position), cost, tuple(hessian[np.triu_indices(6)]))
+        explained_near += ml.in_basin(near_cost, tuple(near_rotation.ravel()), tuple(near_position), *minimum, centre)
         # The mirror pose behind the camera reprojects identically but is far away: never explained.
         half_turn = 2 * np.outer(lum.order_normal, lum.order_normal) - np.eye(3)
         mirror_rotation = half_turn @ rotation
         mirror_position = lum.center + half_turn @ (lum.center - position)
-        explained_mirror += ml._explained(cost, mirror_rotation, mirror_position, rotation, position, cost, hessian,
-                                          centre)
+        explained_mirror += ml.in_basin(cost, tuple(mirror_rotation.ravel()), tuple(mirror_position), *minimum, centre)
     assert explained_near == result.ok.sum() and explained_mirror == 0
 
 

@@ -4,13 +4,14 @@ One refinement waits on itself: each Levenberg-Marquardt step needs the one befo
 step the divisions of L D L^T and the back substitution wait on each other. `LANES` refinements
 of different scenes have no such dependence, so `_step` advances all of them by one attempt in a
 loop over lanes that the compiler turns into SIMD instructions; every lane does the same work
-and keeps or drops its result by a mask. Between steps, `_advance` gives each lane that has
-finished the next start of its scene or the next scene, as `ml.refine_scene` would: a scene stays
-on one lane from its first start to its status, so its refinements run in the same order, with
-the same arithmetic, as a single call's (`ml.solve_one`).
+and keeps or drops its result by a mask. Between steps, `_solve_lanes` gives each lane that has
+finished the next start of its scene or the next scene, with `ml.refine_scene`'s rules: a scene
+stays on one lane from its first start to its status, so its refinements run in the same order,
+with the same arithmetic, as a single call's (`ml.solve_one`).
 
 The lanes' state is one flat array, field f of lane l at f * LANES + l: with LANES a constant,
-the compiler sees that no lane's fields overlap another's.
+the compiler sees that no lane's fields overlap another's. Each lane's scene keeps its starts
+and minima in slot `lane` of `ml.scene_slots`' arrays.
 """
 
 from __future__ import annotations
@@ -207,23 +208,24 @@ def _step(lanes, w, centre, fx, fy, cx, cy, d, distorted, implausible):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _load(lanes, lane, rotation, position, points):
-    """Put a start on a lane, _STARTING."""
-    _put9(lanes, _ROTATION, lane, ml.rows9(rotation))
-    _put3(lanes, _POSITION, lane, (position[0], position[1], position[2]))
+def _load(lanes, lane, start_rotation, start_position, s, points, n):
+    """Put start s of the lane's scene (scene n of `points`) on the lane, _STARTING."""
+    _put9(lanes, _ROTATION, lane, ml.matrix_at(start_rotation, lane, s))
+    _put3(lanes, _POSITION, lane, ml.vector_at(start_position, lane, s))
     for i in range(4):
-        lanes[(_PIXELS + 2 * i) * LANES + lane] = points[i, 0]
-        lanes[(_PIXELS + 2 * i + 1) * LANES + lane] = points[i, 1]
+        lanes[(_PIXELS + 2 * i) * LANES + lane] = points[n, i, 0]
+        lanes[(_PIXELS + 2 * i + 1) * LANES + lane] = points[n, i, 1]
     lanes[_STATE * LANES + lane] = _STARTING
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _learn(lanes, lane, k, found_rotation, found_position, found_cost, upper):
+def _learn(lanes, lane, k, minima, upper):
     """Copy found minimum k of the lane's scene into its known minima, for `_step`'s basin test."""
+    _, found_rotation, found_position, found_cost, _ = minima
     if k < _KNOWN:
-        _put9(lanes, _KNOWN_ROTATION + 9 * k, lane, ml.rows9(found_rotation[k]))
-        _put3(lanes, _KNOWN_POSITION + 3 * k, lane, (found_position[k, 0], found_position[k, 1], found_position[k, 2]))
-        lanes[(_KNOWN_COST + k) * LANES + lane] = found_cost[k]
+        _put9(lanes, _KNOWN_ROTATION + 9 * k, lane, ml.matrix_at(found_rotation, lane, k))
+        _put3(lanes, _KNOWN_POSITION + 3 * k, lane, ml.vector_at(found_position, lane, k))
+        lanes[(_KNOWN_COST + k) * LANES + lane] = found_cost[lane, k]
         _put21(lanes, _KNOWN_UPPER + 21 * k, lane, upper)
 
 
@@ -238,16 +240,13 @@ def _solve_lanes(points, camera, luminaire, heights, sigma, limit, max_reproject
     implausible = ml.IMPLAUSIBLE * limit
     # A tuple, not the array: the compiler cannot tell that an array does not overlap the lanes.
     coefficients = (d[0], d[1], d[2], d[3], d[4], d[5], d[6], d[7], d[8], d[9], d[10], d[11])
-    work = ml.workspace(ml.STARTS)
+    work = ml.workspace()
     lanes = np.zeros(_FIELDS * LANES)
-    # Each lane's scene: its index, starts and the minima found so far.
+    # Each lane's scene: its index, starts and the minima found so far, one slot per lane.
     scene = np.full(LANES, -1)
     start_rotation, start_position = np.empty((LANES, ml.STARTS, 3, 3)), np.empty((LANES, ml.STARTS, 3))
-    start_cost = np.empty((LANES, ml.STARTS))
-    found_rotation, found_position = np.empty((LANES, ml.STARTS, 3, 3)), np.empty((LANES, ml.STARTS, 3))
-    found_cost, found_hessian = np.empty((LANES, ml.STARTS)), np.empty((LANES, ml.STARTS, 6, 6))
+    minima = ml.scene_slots(LANES, ml.STARTS)
     count = np.zeros(LANES, dtype=np.int64)
-    current_rotation, current_position = work[10], work[11]
     waiting = 0
     busy = True
     while busy:
@@ -259,34 +258,28 @@ def _solve_lanes(points, camera, luminaire, heights, sigma, limit, max_reproject
                 continue
             if state == _FINISHED:
                 # `ml.refine_scene`'s loop body, after `ml.refine`.
-                for i in range(3):
-                    current_position[i] = lanes[(_POSITION + i) * LANES + lane]
-                    for j in range(3):
-                        current_rotation[i, j] = lanes[(_ROTATION + 3 * i + j) * LANES + lane]
                 upper = _get21(lanes, _UPPER, lane)
-                count[lane], k, new = ml.record(lanes[_COST * LANES + lane], current_rotation, current_position,
-                                                upper, found_rotation[lane], found_position[lane], found_cost[lane],
-                                                found_hessian[lane], count[lane], centre)
+                count[lane], k, new = ml.record(lanes[_COST * LANES + lane], _get9(lanes, _ROTATION, lane),
+                                                _get3(lanes, _POSITION, lane), upper, minima, lane, count[lane],
+                                                centre)
                 if new:
-                    _learn(lanes, lane, k, found_rotation[lane], found_position[lane], found_cost[lane], upper)
+                    _learn(lanes, lane, k, minima, upper)
                 elif k < _KNOWN:
-                    lanes[(_KNOWN_COST + k) * LANES + lane] = found_cost[lane, k]
+                    lanes[(_KNOWN_COST + k) * LANES + lane] = minima[3][lane, k]
                 lanes[_KNOWN_COUNT * LANES + lane] = count[lane]
             lanes[_STATE * LANES + lane] = _IDLE
             while True:
                 n = scene[lane]
                 if n >= 0:
-                    s = ml.next_start(start_cost[lane], ml.STARTS, found_rotation[lane], found_position[lane],
-                                      found_cost[lane], found_hessian[lane], count[lane], start_rotation[lane],
-                                      start_position[lane], centre)
+                    s = ml.next_start(start_rotation, start_position, lane, ml.STARTS, minima, lane, count[lane],
+                                      centre)
                     if s >= 0:
-                        _load(lanes, lane, start_rotation[lane, s], start_position[lane, s], points[n])
+                        _load(lanes, lane, start_rotation, start_position, s, points, n)
                         busy = True
                         break
-                    code, cost = ml.settle(found_rotation[lane], found_position[lane], found_cost[lane],
-                                           found_hessian[lane], count[lane], sigma, limit, rotation[n], position[n],
-                                           alternative_rotation[n], alternative_position[n], covariance[n])
-                    codes[n], rms[n] = ml.assessed(code, cost, points[n], position[n], covariance[n], centre,
+                    code, cost = ml.settle(minima, lane, count[lane], sigma, limit, rotation, position,
+                                           alternative_rotation, alternative_position, covariance, n)
+                    codes[n], rms[n] = ml.assessed(code, cost, points, position, covariance, n, centre,
                                                    max_reprojection)
                     scene[lane] = -1
                 if waiting == points.shape[0]:
@@ -294,14 +287,13 @@ def _solve_lanes(points, camera, luminaire, heights, sigma, limit, max_reproject
                 n = waiting
                 waiting += 1
                 height = heights[n] if heights.shape[0] > 0 else np.nan
-                if not ml.scene_starts(points[n], camera_terms, luminaire_terms, centre, height, work,
-                                       start_rotation[lane], start_position[lane]):
-                    ml.nan_scene(rotation[n], position[n], alternative_rotation[n], alternative_position[n],
-                                 covariance[n])
+                if not ml.scene_starts(points, n, camera_terms, luminaire_terms, centre, height, work, start_rotation,
+                                       start_position, lane):
+                    ml.nan_scene(rotation, position, alternative_rotation, alternative_position, covariance, n)
                     codes[n], rms[n] = status.DEGENERATE, np.nan
                     continue
-                ml.start_costs(start_rotation[lane], start_position[lane], ml.STARTS, vertices_world, points[n], fx,
-                               fy, cx, cy, d, distorted, work, start_cost[lane])
+                ml.start_costs(start_rotation, start_position, lane, ml.STARTS, vertices_world, points, n, fx, fy, cx,
+                               cy, d, distorted, minima, lane)
                 count[lane] = 0
                 lanes[_KNOWN_COUNT * LANES + lane] = 0
                 scene[lane] = n

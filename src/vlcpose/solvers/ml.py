@@ -254,17 +254,24 @@ def upper_of(hessian):
 
 
 @njit(cache=True, fastmath=FAST, error_model="numpy")
-def inverse_normal(hessian, scale, out) -> bool:
-    """out = scale * hessian^-1 for the (6, 6) normal matrix J^T J; False when it is singular."""
-    solved, factor = _ldlt_factor(upper_of(hessian), 1.0, 0.0)
+def inverse_upper(upper, scale, out, n) -> bool:
+    """out[n] = scale * H^-1 for the normal matrix H = J^T J given as `normal_equations`'
+    21-tuple, out (N, 6, 6); False when H is singular."""
+    solved, factor = _ldlt_factor(upper, 1.0, 0.0)
     if not solved:
         return False
     for c in range(6):
         column = _ldlt_solve(factor, (1.0 if c == 0 else 0.0, 1.0 if c == 1 else 0.0, 1.0 if c == 2 else 0.0,
                                       1.0 if c == 3 else 0.0, 1.0 if c == 4 else 0.0, 1.0 if c == 5 else 0.0))
         for i in range(6):
-            out[i, c] = scale * column[i]
+            out[n, i, c] = scale * column[i]
     return True
+
+
+@njit(cache=True, error_model="numpy")
+def inverse_normal(hessian, scale, out) -> bool:
+    """out = scale * hessian^-1 for the (6, 6) normal matrix J^T J; False when it is singular."""
+    return inverse_upper(upper_of(hessian), scale, out[np.newaxis], 0)
 
 
 @njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
@@ -302,18 +309,29 @@ def rotate_left(omega0, omega1, omega2, rotation, out):
 
 
 @njit(cache=True, error_model="numpy")
-def workspace(starts):
-    """The scratch arrays of `refine`, `refine_scene` and `_solve_scene`, made once per batch
-    (a refinement allocates nothing) as views of six arrays, one per shape: an index gives
-    a view for free, where a reshape in compiled code costs about 45 ns."""
-    hessians, jacobians, residuals = np.empty((starts, 6, 6)), np.empty((2, 8, 6)), np.empty((2, 8))
-    rotations = np.empty((2 + 2 * starts, 3, 3))
-    vectors3 = np.empty((11 + 2 * starts, 3))
-    costs = np.empty((2, starts))
-    k = 11 + starts
-    return (jacobians[0], residuals[0], jacobians[1], residuals[1], rotations[0], vectors3[0],
-            rotations[2:2 + starts], vectors3[11:11 + starts], costs[0], hessians, rotations[1], vectors3[1],
-            costs[1], vectors3[3:7], vectors3[2], vectors3[7:11], rotations[2 + starts:], vectors3[k:])
+def workspace():
+    """The scratch arrays of `refine` and `scene_starts`, made once per batch (a refinement
+    allocates nothing): jacobian, residual, their trial copies, the trial pose, the current
+    pose, the rays, normal and camera-frame vertices of Section III, and the starts as the two
+    planar branches (2, 3, 3), (2, 3), the absolute-orientation pose and the V-P4L pose. Views of
+    a few arrays, one per shape: an index gives a view for free, where a reshape in compiled
+    code costs about 45 ns."""
+    jacobians, residuals = np.empty((2, 8, 6)), np.empty((2, 8))
+    rotations, vectors3 = np.empty((4, 3, 3)), np.empty((13, 3))
+    return (jacobians[0], residuals[0], jacobians[1], residuals[1], rotations[0], vectors3[0], rotations[1],
+            vectors3[1], vectors3[2:6], vectors3[6], vectors3[7:11], np.empty((2, 3, 3)), np.empty((2, 3)),
+            rotations[2], vectors3[11], rotations[3], vectors3[12])
+
+
+@njit(cache=True, error_model="numpy")
+def scene_slots(slots, starts):
+    """What a scene's refinements keep between them, for `slots` scenes at once (one per lane
+    in `lockstep`, one for a single scene): start_cost (S, K), the minima found as
+    found_rotation (S, K, 3, 3), found_position (S, K, 3), found_cost (S, K) and their normal
+    matrices found_hessian (S, K, 6, 6). The functions below index them in full and never take
+    a view of them: passing a view on costs two atomic reference-count updates."""
+    return (np.empty((slots, starts)), np.empty((slots, starts, 3, 3)), np.empty((slots, starts, 3)),
+            np.empty((slots, starts)), np.empty((slots, starts, 6, 6)))
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -325,16 +343,16 @@ def _copy_pose(rotation, position, rotation_out, position_out):
 
 
 @njit(cache=True, fastmath=FAST, error_model="numpy")
-def refine(rotation, position, vertices_world, points, fx, fy, cx, cy, d, distorted, work, known_count,
+def refine(rotation, position, vertices_world, points, fx, fy, cx, cy, d, distorted, work, minima, slot, known_count,
            implausible, centre):
     """Levenberg-Marquardt from (rotation, position), in place. Returns the final sum of squared
     residuals, +inf if the start has a vertex behind the camera or is not finite, -1 - k when
     the refinement entered the quadratic basin of minimum k of the `known_count` already found
-    (in `work`): it stops there rather than converge again to a known minimum. Minima whose sum
-    of squares exceeds `implausible` are located more loosely. Returns with it the normal
-    matrix J^T J at the final pose, as `normal_equations`' 21-tuple (zeros after +inf or -1 - k)."""
-    (jacobian, residual, trial_jacobian, trial_residual, trial_rotation, trial_position,
-     known_rotation, known_position, known_cost, known_hessian) = work[:10]
+    (slot `slot` of `scene_slots`' `minima`): it stops there rather than converge again to a
+    known minimum. Minima whose sum of squares exceeds `implausible` are located more loosely.
+    Returns with it the normal matrix J^T J at the final pose, as `normal_equations`' 21-tuple
+    (zeros after +inf or -1 - k)."""
+    jacobian, residual, trial_jacobian, trial_residual, trial_rotation, trial_position = work[:6]
     cost, front = evaluate(rotation, position, vertices_world, points, fx, fy, cx, cy, d, distorted, jacobian, residual)
     if not front or not math.isfinite(cost):
         return np.inf, NO_NORMAL
@@ -386,24 +404,22 @@ def refine(rotation, position, vertices_world, points, fx, fy, cx, cy, d, distor
         cost = trial_cost
         fresh = False
         for k in range(known_count):
-            if _explained(cost, rotation, position, known_rotation[k], known_position[k], known_cost[k],
-                          known_hessian[k], centre):
+            if known_basin(minima, slot, k, cost, rows9(rotation), (position[0], position[1], position[2]), centre):
                 return -1.0 - k, NO_NORMAL
     if not fresh:
         upper, gradient = normal_equations(jacobian, residual)
     return cost, upper
 
 
-@njit(cache=True, error_model="numpy")
-def _distinct(rotation_a, position_a, rotation_b, position_b, rotation_tolerance, position_tolerance):
-    """Whether two poses differ by more than the tolerances (radians, metres)."""
+@njit(cache=True, inline="always", error_model="numpy")
+def _distinct(q_a, t_a, q_b, t_b, rotation_tolerance, position_tolerance):
+    """Whether two poses (9-tuple rotations, 3-tuple positions) differ by more than the
+    tolerances (radians, metres)."""
     trace = 0.0
-    for i in range(3):
-        for j in range(3):
-            trace += rotation_a[i, j] * rotation_b[i, j]
+    for i in range(9):
+        trace += q_a[i] * q_b[i]
     angle = math.acos(min(1.0, max(-1.0, 0.5 * (trace - 1.0))))
-    gap = math.sqrt((position_a[0] - position_b[0]) ** 2 + (position_a[1] - position_b[1]) ** 2
-                    + (position_a[2] - position_b[2]) ** 2)
+    gap = math.sqrt((t_a[0] - t_b[0]) ** 2 + (t_a[1] - t_b[1]) ** 2 + (t_a[2] - t_b[2]) ** 2)
     return angle > rotation_tolerance or gap > position_tolerance
 
 
@@ -444,115 +460,175 @@ def in_basin(cost, q, t, known_q, known_t, known_cost, known_upper, centre):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _explained(cost, rotation, position, known_rotation, known_position, known_cost, known_hessian, centre):
-    """`in_basin` for poses as arrays and the known minimum's normal matrix as (6, 6)."""
-    return in_basin(cost, rows9(rotation), (position[0], position[1], position[2]), rows9(known_rotation),
-                    (known_position[0], known_position[1], known_position[2]), known_cost, upper_of(known_hessian),
-                    centre)
+def matrix_at(a, i, j):
+    """a[i, j] of an (S, K, 3, 3) array as a 9-tuple (rows), read without a view."""
+    return (a[i, j, 0, 0], a[i, j, 0, 1], a[i, j, 0, 2], a[i, j, 1, 0], a[i, j, 1, 1], a[i, j, 1, 2], a[i, j, 2, 0],
+            a[i, j, 2, 1], a[i, j, 2, 2])
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _finite_pose(rotation, position) -> bool:
-    for i in range(3):
-        if not math.isfinite(position[i]):
-            return False
-        for j in range(3):
-            if not math.isfinite(rotation[i, j]):
-                return False
-    return True
+def vector_at(a, i, j):
+    """a[i, j] of an (S, K, 3) array as a 3-tuple."""
+    return a[i, j, 0], a[i, j, 1], a[i, j, 2]
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def upper_at(a, i, j):
+    """a[i, j] of an (S, K, 6, 6) symmetric array as `normal_equations`' 21-tuple."""
+    return (a[i, j, 0, 0], a[i, j, 0, 1], a[i, j, 0, 2], a[i, j, 0, 3], a[i, j, 0, 4], a[i, j, 0, 5], a[i, j, 1, 1],
+            a[i, j, 1, 2], a[i, j, 1, 3], a[i, j, 1, 4], a[i, j, 1, 5], a[i, j, 2, 2], a[i, j, 2, 3], a[i, j, 2, 4],
+            a[i, j, 2, 5], a[i, j, 3, 3], a[i, j, 3, 4], a[i, j, 3, 5], a[i, j, 4, 4], a[i, j, 4, 5], a[i, j, 5, 5])
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def put_pose(rotation, position, i, j, q, t):
+    """rotation[i, j] = q (9-tuple), position[i, j] = t for (S, K, 3, 3) and (S, K, 3) arrays."""
+    for r in range(3):
+        position[i, j, r] = t[r]
+        for c in range(3):
+            rotation[i, j, r, c] = q[3 * r + c]
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def known_basin(minima, slot, k, cost, q, t, centre):
+    """`in_basin` for found minimum k of slot `slot` of `scene_slots`' `minima`."""
+    _, found_rotation, found_position, found_cost, found_hessian = minima
+    return in_basin(cost, q, t, matrix_at(found_rotation, slot, k), vector_at(found_position, slot, k),
+                    found_cost[slot, k], upper_at(found_hessian, slot, k), centre)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _finite(values) -> bool:
+    finite = True
+    for value in values:
+        finite = finite and math.isfinite(value)
+    return finite
 
 
 @njit(cache=True, error_model="numpy")
-def nan_scene(rotation, position, alternative_rotation, alternative_position, covariance):
+def nan_scene(rotation, position, alternative_rotation, alternative_position, covariance, n):
+    """NaN into scene n of the outputs (N, 3, 3), (N, 3), (N, 3, 3), (N, 3), (N, 6, 6)."""
     for i in range(3):
-        position[i] = alternative_position[i] = np.nan
+        position[n, i] = alternative_position[n, i] = np.nan
         for j in range(3):
-            rotation[i, j] = alternative_rotation[i, j] = np.nan
+            rotation[n, i, j] = alternative_rotation[n, i, j] = np.nan
     for i in range(6):
         for j in range(6):
-            covariance[i, j] = np.nan
+            covariance[n, i, j] = np.nan
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def start_costs(start_rotation, start_position, starts, vertices_world, points, fx, fy, cx, cy, d, distorted, work,
-                start_cost):
-    """The sums of squares of the first `starts` starts into `start_cost`, +inf for a start that
-    is not finite or has a vertex behind the camera."""
-    jacobian, residual = work[0], work[1]
+def pose_cost(q, t, vertices_world, points, n, fx, fy, cx, cy, d, distorted):
+    """`evaluate`'s (sum of squares, all vertices in front) without derivatives, for the pose
+    (q, t) as tuples and scene n of `points` (N, 4, 2)."""
+    cost = 0.0
+    for i in range(4):
+        front, ru, rv, _, _, _, _, _, _ = project_vertex(q, t, vertices_world[i, 0], vertices_world[i, 1],
+                                                         vertices_world[i, 2], points[n, i, 0], points[n, i, 1],
+                                                         fx, fy, cx, cy, d, distorted)
+        if not front:
+            return np.inf, False
+        cost += ru * ru + rv * rv
+    return cost, True
+
+
+@njit(cache=True, error_model="numpy")
+def start_costs(start_rotation, start_position, start_slot, starts, vertices_world, points, n, fx, fy, cx, cy, d,
+                distorted, minima, slot):
+    """The sums of squares of the first `starts` starts (start_rotation[start_slot, s],
+    start_position[start_slot, s]) for scene n of `points`, into `minima`' start_cost[slot],
+    +inf for a start that is not finite or has a vertex behind the camera."""
+    start_cost = minima[0]
     for s in range(starts):
-        start_cost[s] = np.inf
-        if _finite_pose(start_rotation[s], start_position[s]):
-            cost, front = evaluate(start_rotation[s], start_position[s], vertices_world, points, fx, fy, cx, cy, d,
-                                   distorted, jacobian, residual, False)
+        q, t = matrix_at(start_rotation, start_slot, s), vector_at(start_position, start_slot, s)
+        start_cost[slot, s] = np.inf
+        if _finite(q) and _finite(t):
+            cost, front = pose_cost(q, t, vertices_world, points, n, fx, fy, cx, cy, d, distorted)
             if front and math.isfinite(cost):
-                start_cost[s] = cost
+                start_cost[slot, s] = cost
 
 
-@njit(cache=True, inline="always", error_model="numpy")
-def next_start(start_cost, starts, found_rotation, found_position, found_cost, found_hessian, count, start_rotation,
-               start_position, centre):
-    """The start to refine next, in order of their sums of squares, skipping one already in a
-    found minimum's quadratic basin; -1 when none is left. Marks it taken in `start_cost`."""
+@njit(cache=True, error_model="numpy")
+def next_start(start_rotation, start_position, start_slot, starts, minima, slot, count, centre):
+    """The start to refine next, in order of their sums of squares (the first of equal ones),
+    skipping one already in a found minimum's quadratic basin; -1 when none is left. Marks it
+    taken in start_cost."""
+    start_cost = minima[0]
     for _ in range(starts):
-        s = np.argmin(start_cost[:starts])
-        cost = start_cost[s]
+        s = 0
+        for r in range(1, starts):
+            if start_cost[slot, r] < start_cost[slot, s]:
+                s = r
+        cost = start_cost[slot, s]
         if not cost < np.inf:
             return -1
-        start_cost[s] = np.inf
+        start_cost[slot, s] = np.inf
+        q, t = matrix_at(start_rotation, start_slot, s), vector_at(start_position, start_slot, s)
         known = False
         for k in range(count):
-            known = known or _explained(cost, start_rotation[s], start_position[s], found_rotation[k],
-                                        found_position[k], found_cost[k], found_hessian[k], centre)
+            known = known or known_basin(minima, slot, k, cost, q, t, centre)
         if not known:
             return s
     return -1
 
 
-@njit(cache=True, inline="always", error_model="numpy")
-def record(cost, rotation, position, upper, found_rotation, found_position, found_cost, found_hessian, count, centre):
-    """Keep a refinement's minimum (sum of squares `cost`, normal matrix `upper`) among the
-    `count` found: a copy of a found one (to _SAME_ROTATION, _SAME_POSITION) only lowers its
-    sum of squares. Returns (the new count, the index kept, whether it is new)."""
-    distance = math.sqrt((position[0] - centre[0]) ** 2 + (position[1] - centre[1]) ** 2
-                         + (position[2] - centre[2]) ** 2)
+@njit(cache=True, error_model="numpy")
+def record(cost, q, t, upper, minima, slot, count, centre):
+    """Keep a refinement's minimum (pose q, t as tuples, sum of squares `cost`, normal matrix
+    `upper`) among the `count` found in slot `slot` of `minima`: a copy of a found one (to
+    _SAME_ROTATION, _SAME_POSITION) only lowers its sum of squares. Returns (the new count,
+    the index kept, whether it is new)."""
+    _, found_rotation, found_position, found_cost, found_hessian = minima
+    distance = math.sqrt((t[0] - centre[0]) ** 2 + (t[1] - centre[1]) ** 2 + (t[2] - centre[2]) ** 2)
     duplicate = -1
     for k in range(count):
-        if not _distinct(rotation, position, found_rotation[k], found_position[k], _SAME_ROTATION,
-                         _SAME_POSITION * distance):
+        if not _distinct(q, t, matrix_at(found_rotation, slot, k), vector_at(found_position, slot, k),
+                         _SAME_ROTATION, _SAME_POSITION * distance):
             duplicate = k
     if duplicate >= 0:
-        found_cost[duplicate] = min(found_cost[duplicate], cost)
+        found_cost[slot, duplicate] = min(found_cost[slot, duplicate], cost)
         return count, duplicate, False
-    _copy_pose(rotation, position, found_rotation[count], found_position[count])
-    found_cost[count] = cost
-    store_normal(upper, found_hessian[count])
+    put_pose(found_rotation, found_position, slot, count, q, t)
+    found_cost[slot, count] = cost
+    k = 0
+    for a in range(6):
+        for b in range(a, 6):
+            found_hessian[slot, count, a, b] = found_hessian[slot, count, b, a] = upper[k]
+            k += 1
     return count + 1, count, True
 
 
-@njit(cache=True, inline="always", error_model="numpy")
-def settle(found_rotation, found_position, found_cost, found_hessian, count, sigma, limit, rotation, position,
-           alternative_rotation, alternative_position, covariance):
-    """Write the best of the `count` minima found and its covariance, and the runner-up when it
-    makes the scene "ambiguous" (its sum of squares within `limit`, pixels^2). Returns the status
-    code ("inconsistent" when the best's sum of squares exceeds `limit`) and that sum of squares
-    (NaN when no minimum was found)."""
-    nan_scene(rotation, position, alternative_rotation, alternative_position, covariance)
+@njit(cache=True, error_model="numpy")
+def settle(minima, slot, count, sigma, limit, rotation, position, alternative_rotation, alternative_position,
+           covariance, n):
+    """Write the best of the `count` minima found (slot `slot` of `minima`) and its covariance
+    into scene n of the outputs, and the runner-up when it makes the scene "ambiguous" (its sum
+    of squares within `limit`, pixels^2). Returns the status code ("inconsistent" when the
+    best's sum of squares exceeds `limit`) and that sum of squares (NaN when no minimum was
+    found)."""
+    _, found_rotation, found_position, found_cost, found_hessian = minima
+    nan_scene(rotation, position, alternative_rotation, alternative_position, covariance, n)
     if count == 0:
         return status.DEGENERATE, np.nan
     best, alternative = 0, -1
     for k in range(1, count):
-        if found_cost[k] < found_cost[best]:
+        if found_cost[slot, k] < found_cost[slot, best]:
             best = k
     for k in range(count):
-        if k != best and (alternative < 0 or found_cost[k] < found_cost[alternative]):
+        if k != best and (alternative < 0 or found_cost[slot, k] < found_cost[slot, alternative]):
             alternative = k
-    _copy_pose(found_rotation[best], found_position[best], rotation, position)
-    cost = found_cost[best]
-    if not inverse_normal(found_hessian[best], sigma * sigma, covariance):
+    for i in range(3):
+        position[n, i] = found_position[slot, best, i]
+        for j in range(3):
+            rotation[n, i, j] = found_rotation[slot, best, i, j]
+    cost = found_cost[slot, best]
+    if not inverse_upper(upper_at(found_hessian, slot, best), sigma * sigma, covariance, n):
         return status.DEGENERATE, cost
-    if alternative >= 0 and found_cost[alternative] <= limit:
-        _copy_pose(found_rotation[alternative], found_position[alternative], alternative_rotation,
-                   alternative_position)
+    if alternative >= 0 and found_cost[slot, alternative] <= limit:
+        for i in range(3):
+            alternative_position[n, i] = found_position[slot, alternative, i]
+            for j in range(3):
+                alternative_rotation[n, i, j] = found_rotation[slot, alternative, i, j]
         return status.AMBIGUOUS, cost
     if cost > limit:
         return status.INCONSISTENT, cost
@@ -560,29 +636,32 @@ def settle(found_rotation, found_position, found_cost, found_hessian, count, sig
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def refine_scene(start_rotation, start_position, starts, vertices_world, centre, points, fx, fy, cx, cy, d, distorted,
-                 sigma, limit, work, rotation, position, alternative_rotation, alternative_position, covariance):
-    """One scene: refine from each of the first `starts` starts (start_rotation (K, 3, 3),
-    start_position (K, 3)) in the order of `next_start`, keep the distinct minima in front of the
-    camera (`record`), and `settle`. Returns what `settle` does."""
-    (_, _, _, _, _, _, found_rotation, found_position, found_cost, found_hessian, current_rotation,
-     current_position, start_cost) = work[:13]
-    start_costs(start_rotation, start_position, starts, vertices_world, points, fx, fy, cx, cy, d, distorted, work,
-                start_cost)
+def refine_scene(start_rotation, start_position, start_slot, starts, vertices_world, centre, points, n, fx, fy, cx, cy,
+                 d, distorted, sigma, limit, work, minima, rotation, position, alternative_rotation,
+                 alternative_position, covariance):
+    """Scene n: refine from each of its first `starts` starts (start_rotation[start_slot],
+    start_position[start_slot]) in the order of `next_start`, keep the distinct minima in front
+    of the camera (`record`, in slot 0 of `minima`), and `settle` into scene n of the outputs.
+    Returns what `settle` does."""
+    current_rotation, current_position = work[6], work[7]
+    start_costs(start_rotation, start_position, start_slot, starts, vertices_world, points, n, fx, fy, cx, cy, d,
+                distorted, minima, 0)
     count = 0
     while True:
-        s = next_start(start_cost, starts, found_rotation, found_position, found_cost, found_hessian, count,
-                       start_rotation, start_position, centre)
+        s = next_start(start_rotation, start_position, start_slot, starts, minima, 0, count, centre)
         if s < 0:
             break
-        _copy_pose(start_rotation[s], start_position[s], current_rotation, current_position)
-        cost, upper = refine(current_rotation, current_position, vertices_world, points, fx, fy, cx, cy, d, distorted,
-                             work, count, IMPLAUSIBLE * limit, centre)
+        for i in range(3):
+            current_position[i] = start_position[start_slot, s, i]
+            for j in range(3):
+                current_rotation[i, j] = start_rotation[start_slot, s, i, j]
+        cost, upper = refine(current_rotation, current_position, vertices_world, points[n], fx, fy, cx, cy, d,
+                             distorted, work, minima, 0, count, IMPLAUSIBLE * limit, centre)
         if cost < np.inf and cost >= 0.0:
-            count, _, _ = record(cost, current_rotation, current_position, upper, found_rotation, found_position,
-                                 found_cost, found_hessian, count, centre)
-    return settle(found_rotation, found_position, found_cost, found_hessian, count, sigma, limit, rotation, position,
-                  alternative_rotation, alternative_position, covariance)
+            count, _, _ = record(cost, rows9(current_rotation), (current_position[0], current_position[1],
+                                                                 current_position[2]), upper, minima, 0, count, centre)
+    return settle(minima, 0, count, sigma, limit, rotation, position, alternative_rotation, alternative_position,
+                  covariance, n)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -599,12 +678,12 @@ def unpack_camera(camera):
 def _ml_batch(start_rotation, start_position, vertices_world, points, camera, sigma, limit, rotation, position,
               alternative_rotation, alternative_position, covariance, codes):
     fx, fy, cx, cy, d, distorted = unpack_camera(camera)
-    work = workspace(start_rotation.shape[1])
+    work, minima = workspace(), scene_slots(1, start_rotation.shape[1])
     centre = centroid(vertices_world)
     for n in range(start_rotation.shape[0]):
-        codes[n], _ = refine_scene(start_rotation[n], start_position[n], start_rotation.shape[1], vertices_world,
-                                   centre, points[n], fx, fy, cx, cy, d, distorted, sigma, limit, work, rotation[n],
-                                   position[n], alternative_rotation[n], alternative_position[n], covariance[n])
+        codes[n], _ = refine_scene(start_rotation, start_position, n, start_rotation.shape[1], vertices_world, centre,
+                                   points, n, fx, fy, cx, cy, d, distorted, sigma, limit, work, minima, rotation,
+                                   position, alternative_rotation, alternative_position, covariance)
 
 
 def empty_outputs(n: int):
@@ -638,22 +717,6 @@ STARTS = 4
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _relative_deviation(position, covariance, centre):
-    """The position's standard deviation (root of the covariance's position trace) over the
-    camera's distance to the luminaire's centre."""
-    spread = covariance[3, 3] + covariance[4, 4] + covariance[5, 5]
-    distance2 = (position[0] - centre[0]) ** 2 + (position[1] - centre[1]) ** 2 + (position[2] - centre[2]) ** 2
-    return math.sqrt(spread / distance2)
-
-
-@njit(cache=True, inline="always", error_model="numpy")
-def _image_diagonal(points):
-    """The longer diagonal of p1 p2 p3 p4, pixels."""
-    return max(math.hypot(points[2, 0] - points[0, 0], points[2, 1] - points[0, 1]),
-               math.hypot(points[3, 0] - points[1, 0], points[3, 1] - points[1, 1]))
-
-
-@njit(cache=True, inline="always", error_model="numpy")
 def unpack_luminaire(luminaire):
     """The fields of `Luminaire.parameters`, and the projective map from the unit square to the
     luminaire's own frame that `planar.planar_branches` takes."""
@@ -665,72 +728,88 @@ def unpack_luminaire(luminaire):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def scene_starts(points, camera_terms, luminaire_terms, centre, height, work, start_rotation, start_position) -> bool:
-    """The four starts of one scene, pixels `points` (4, 2) and camera height `height` (NaN when
-    not given), into start_rotation (4, 3, 3) and start_position (4, 3), NaN for a start the
-    scene lacks; False when Section III's reconstruction fails."""
+def scene_starts(points, n, camera_terms, luminaire_terms, centre, height, work, start_rotation, start_position,
+                 slot) -> bool:
+    """The four starts of scene n of `points` (N, 4, 2) pixels, camera height `height` (NaN when
+    not given), into start_rotation[slot] (S, 4, 3, 3) and start_position[slot] (S, 4, 3): both
+    planar branches, the absolute-orientation pose, V-P4L; NaN for a start the scene lacks.
+    False when Section III's reconstruction fails."""
     fx, fy, cx, cy, d, distorted = camera_terms
     (vertices_world, order_normal_world, world_from_luminaire, vertices_luminaire, area, level, up,
      luminaire_from_square) = luminaire_terms
-    rays, normal, vertices = work[13:16]
+    (rays, normal, vertices, branch_rotation, branch_position, absolute_rotation, absolute_position, vp4l_rotation,
+     vp4l_position) = work[8:]
     for i in range(4):
-        u, v = (points[i, 0] - cx) / fx, (points[i, 1] - cy) / fy
+        u, v = (points[n, i, 0] - cx) / fx, (points[n, i, 1] - cy) / fy
         if distorted:
             u, v = undistort(u, v, d)
         rays[i, 0], rays[i, 1], rays[i, 2] = u, v, 1.0
     reason, chirality = reconstruct_scene(rays, area, normal, vertices)
     if reason != REASON_NONE:
         return False
-    if not planar_branches(rays, vertices_luminaire, luminaire_from_square, world_from_luminaire, centre,
-                           start_rotation, start_position):
-        start_rotation[:2] = np.nan
-        start_position[:2] = np.nan
-    absolute_orientation(scale(normal, chirality), vertices, order_normal_world, vertices_world,
-                         start_rotation[2], start_position[2])
+    branches = planar_branches(rays, vertices_luminaire, luminaire_from_square, world_from_luminaire, centre,
+                               branch_rotation, branch_position)
+    absolute_orientation(scale(normal, chirality), vertices, order_normal_world, vertices_world, absolute_rotation,
+                         absolute_position)
     if level:
-        basic_scene(normal, vertices, chirality, vertices_world, up, height, start_rotation[3], start_position[3])
+        basic_scene(normal, vertices, chirality, vertices_world, up, height, vp4l_rotation, vp4l_position)
     else:
-        height = height if math.isfinite(height) else start_position[2, 2]
-        dh_plan_scene(vertices, vertices_world, height, start_rotation[3], start_position[3])
+        height = height if math.isfinite(height) else absolute_position[2]
+        dh_plan_scene(vertices, vertices_world, height, vp4l_rotation, vp4l_position)
+    if not branches:
+        branch_rotation[:] = np.nan
+        branch_position[:] = np.nan
+    put_pose(start_rotation, start_position, slot, 0, matrix_at(branch_rotation[np.newaxis], 0, 0),
+             vector_at(branch_position[np.newaxis], 0, 0))
+    put_pose(start_rotation, start_position, slot, 1, matrix_at(branch_rotation[np.newaxis], 0, 1),
+             vector_at(branch_position[np.newaxis], 0, 1))
+    put_pose(start_rotation, start_position, slot, 2, rows9(absolute_rotation),
+             (absolute_position[0], absolute_position[1], absolute_position[2]))
+    put_pose(start_rotation, start_position, slot, 3, rows9(vp4l_rotation),
+             (vp4l_position[0], vp4l_position[1], vp4l_position[2]))
     return True
 
 
-@njit(cache=True, inline="always", error_model="numpy")
-def assessed(code, cost, points, position, covariance, centre, max_reprojection):
-    """`settle`'s status with assessment.assess's rules (every minimum is finite and in front by
-    construction), and the reprojection RMS, pixels."""
+@njit(cache=True, error_model="numpy")
+def assessed(code, cost, points, position, covariance, n, centre, max_reprojection):
+    """`settle`'s status for scene n with assessment.assess's rules (every minimum is finite
+    and in front by construction), and the reprojection RMS, pixels."""
     rms = math.sqrt(0.25 * cost)
-    if code == status.OK and not rms <= max_reprojection * _image_diagonal(points):
+    diagonal = max(math.hypot(points[n, 2, 0] - points[n, 0, 0], points[n, 2, 1] - points[n, 0, 1]),
+                   math.hypot(points[n, 3, 0] - points[n, 1, 0], points[n, 3, 1] - points[n, 1, 1]))
+    if code == status.OK and not rms <= max_reprojection * diagonal:
         code = status.INCONSISTENT
-    if code == status.OK and not _relative_deviation(position, covariance, centre) <= MAX_RELATIVE_DEVIATION:
+    # The position's standard deviation (root of the covariance's position trace) over the
+    # camera's distance to the luminaire's centre.
+    spread = covariance[n, 3, 3] + covariance[n, 4, 4] + covariance[n, 5, 5]
+    distance2 = ((position[n, 0] - centre[0]) ** 2 + (position[n, 1] - centre[1]) ** 2
+                 + (position[n, 2] - centre[2]) ** 2)
+    if code == status.OK and not math.sqrt(spread / distance2) <= MAX_RELATIVE_DEVIATION:
         code = status.UNCERTAIN
     return code, rms
 
 
-@njit(cache=True, inline="always", error_model="numpy")
-def _solve_scene(points, camera_terms, luminaire_terms, centre, height, sigma, limit, max_reprojection, work, rotation,
-                 position, alternative_rotation, alternative_position, covariance):
-    """One scene of `solve_one`, pixels `points` (4, 2) and camera height `height` (NaN when not
-    given): `scene_starts`, `refine_scene`, `assessed`; writes the outputs and returns (status
-    code, reprojection RMS). A batch (`lockstep.solve_batch`) runs the same steps with its
-    refinements in lockstep, and gives the same results to rounding."""
-    start_rotation, start_position = work[16:]
-    if not scene_starts(points, camera_terms, luminaire_terms, centre, height, work, start_rotation, start_position):
-        nan_scene(rotation, position, alternative_rotation, alternative_position, covariance)
-        return status.DEGENERATE, np.nan
-    fx, fy, cx, cy, d, distorted = camera_terms
-    code, cost = refine_scene(start_rotation, start_position, STARTS, luminaire_terms[0], centre, points, fx, fy, cx,
-                              cy, d, distorted, sigma, limit, work, rotation, position, alternative_rotation,
-                              alternative_position, covariance)
-    return assessed(code, cost, points, position, covariance, centre, max_reprojection)
-
-
 @njit(cache=True, error_model="numpy")
 def _solve_one(points, camera, luminaire, height, sigma, limit, max_reprojection, poses, covariance):
-    luminaire_terms = unpack_luminaire(luminaire)
-    return _solve_scene(points[0], unpack_camera(camera), luminaire_terms, centroid(luminaire_terms[0]), height, sigma,
-                        limit, max_reprojection, workspace(STARTS), poses[0:3], poses[3], poses[4:7], poses[7],
-                        covariance)
+    """Scene 0 of `points` (1, 4, 2): `scene_starts`, `refine_scene`, `assessed`; writes the pose
+    and the alternative into poses (1, 8, 3), the covariance into (1, 6, 6), and returns (status
+    code, reprojection RMS). A batch (`lockstep.solve_batch`) runs the same steps with its
+    refinements in lockstep, and gives the same results to rounding."""
+    rotation, position, alternative_rotation, alternative_position = (poses[:, 0:3], poses[:, 3], poses[:, 4:7],
+                                                                      poses[:, 7])
+    camera_terms, luminaire_terms = unpack_camera(camera), unpack_luminaire(luminaire)
+    centre = centroid(luminaire_terms[0])
+    work, minima = workspace(), scene_slots(1, STARTS)
+    start_rotation, start_position = np.empty((1, STARTS, 3, 3)), np.empty((1, STARTS, 3))
+    if not scene_starts(points, 0, camera_terms, luminaire_terms, centre, height, work, start_rotation,
+                        start_position, 0):
+        nan_scene(rotation, position, alternative_rotation, alternative_position, covariance, 0)
+        return status.DEGENERATE, np.nan
+    fx, fy, cx, cy, d, distorted = camera_terms
+    code, cost = refine_scene(start_rotation, start_position, 0, STARTS, luminaire_terms[0], centre, points, 0, fx, fy,
+                              cx, cy, d, distorted, sigma, limit, work, minima, rotation, position,
+                              alternative_rotation, alternative_position, covariance)
+    return assessed(code, cost, points, position, covariance, 0, centre, max_reprojection)
 
 
 def solve_one(points, camera, luminaire, height: float, sigma_px: float, probability: float, max_reprojection: float):
@@ -738,11 +817,11 @@ def solve_one(points, camera, luminaire, height: float, sigma_px: float, probabi
     not given). Returns a `vp4l.SceneEstimate`; its rotation and position are read-only views of
     one (8, 3) array that also holds the alternative pose: a single call makes two arrays for
     its results, where a batch of one makes seven."""
-    poses, covariance = np.empty((8, 3)), np.empty((6, 6))
+    poses, covariance = np.empty((1, 8, 3)), np.empty((1, 6, 6))
     sigma = float(sigma_px)
     code, rms = _solve_one(points, camera.parameters, luminaire.parameters, height, sigma,
                            chi_square_2dof(probability) * sigma * sigma, max_reprojection, poses, covariance)
     poses.setflags(write=False)
     if code == status.AMBIGUOUS:
-        return SceneEstimate(poses[0:3], poses[3], code, covariance, poses[4:7], poses[7], rms)
-    return SceneEstimate(poses[0:3], poses[3], code, covariance, None, None, rms)
+        return SceneEstimate(poses[0, 0:3], poses[0, 3], code, covariance[0], poses[0, 4:7], poses[0, 7], rms)
+    return SceneEstimate(poses[0, 0:3], poses[0, 3], code, covariance[0], None, None, rms)
