@@ -167,14 +167,14 @@ def test_cost_only_evaluation_matches_the_full_one():
     s = random_scenes(20, seed=41)
     pixels = observe(s.pixels, 1.0, 1, seed=42)
     full_jacobian, full_residual = np.empty((8, 6)), np.empty(8)
-    residual = np.empty(8)
     for i in range(20):
         args = (s.poses.rotation[i], s.poses.position[i], s.luminaire.vertices_world, pixels[i], s.camera.fx,
                 s.camera.fy, s.camera.cx, s.camera.cy, s.camera.coefficients, False)
         cost, front = ml.evaluate(*args, full_jacobian, full_residual)
-        cost_only, front_only = ml.evaluate(*args, np.empty((8, 6)), residual, False)
-        assert cost_only == cost and front_only == front
-        np.testing.assert_array_equal(residual, full_residual)
+        cost_only, front_only = ml.pose_cost(tuple(s.poses.rotation[i].ravel()), tuple(s.poses.position[i]),
+                                             s.luminaire.vertices_world, pixels[i:i + 1], 0, *args[4:])
+        # Two compiled functions: the same sum to rounding (LLVM may contract it differently).
+        assert cost_only == pytest.approx(cost, rel=1e-12) and front_only == front
         assert cost == pytest.approx(np.sum(full_residual ** 2), rel=1e-12)
 
 

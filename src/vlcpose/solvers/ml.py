@@ -104,12 +104,11 @@ def vertex_rows(q, x, y, iz, o0, o1, o2, fx, fy, d, distorted):
 
 
 @njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
-def evaluate(rotation, position, vertices_world, points, fx, fy, cx, cy, d, distorted, jacobian, residual,
-             derivatives=True):
+def evaluate(rotation, position, vertices_world, points, fx, fy, cx, cy, d, distorted, jacobian, residual):
     """Residuals (8,) pixels, projected minus observed, u then v per vertex, and their Jacobian
-    (8, 6) with respect to (omega, t), left unwritten when `derivatives` is False; `distorted`
-    is False for an ideal pinhole, which skips the lens model. Returns (sum of squares, all
-    vertices in front)."""
+    (8, 6) with respect to (omega, t); `distorted` is False for an ideal pinhole, which skips the
+    lens model. Returns (sum of squares, all vertices in front); `pose_cost` is its sum of
+    squares alone."""
     q = rows9(rotation)
     cost = 0.0
     for i in range(4):
@@ -120,8 +119,6 @@ def evaluate(rotation, position, vertices_world, points, fx, fy, cx, cy, d, dist
             return np.inf, False
         residual[2 * i], residual[2 * i + 1] = ru, rv
         cost += ru * ru + rv * rv
-        if not derivatives:
-            continue
         row_u, row_v = vertex_rows(q, x, y, iz, o0, o1, o2, fx, fy, d, distorted)
         for k in range(6):
             jacobian[2 * i, k], jacobian[2 * i + 1, k] = row_u[k], row_v[k]
@@ -517,7 +514,7 @@ def nan_scene(rotation, position, alternative_rotation, alternative_position, co
             covariance[n, i, j] = np.nan
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(cache=True, fastmath=FAST, inline="always", error_model="numpy")
 def pose_cost(q, t, vertices_world, points, n, fx, fy, cx, cy, d, distorted):
     """`evaluate`'s (sum of squares, all vertices in front) without derivatives, for the pose
     (q, t) as tuples and scene n of `points` (N, 4, 2)."""
@@ -532,7 +529,7 @@ def pose_cost(q, t, vertices_world, points, n, fx, fy, cx, cy, d, distorted):
     return cost, True
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, fastmath=FAST, error_model="numpy")
 def start_costs(start_rotation, start_position, start_slot, starts, vertices_world, points, n, fx, fy, cx, cy, d,
                 distorted, minima, slot):
     """The sums of squares of the first `starts` starts (start_rotation[start_slot, s],
@@ -759,10 +756,9 @@ def scene_starts(points, n, camera_terms, luminaire_terms, centre, height, work,
     if not branches:
         branch_rotation[:] = np.nan
         branch_position[:] = np.nan
-    put_pose(start_rotation, start_position, slot, 0, matrix_at(branch_rotation[np.newaxis], 0, 0),
-             vector_at(branch_position[np.newaxis], 0, 0))
-    put_pose(start_rotation, start_position, slot, 1, matrix_at(branch_rotation[np.newaxis], 0, 1),
-             vector_at(branch_position[np.newaxis], 0, 1))
+    for b in range(2):
+        put_pose(start_rotation, start_position, slot, b, rows9(branch_rotation[b]),
+                 (branch_position[b, 0], branch_position[b, 1], branch_position[b, 2]))
     put_pose(start_rotation, start_position, slot, 2, rows9(absolute_rotation),
              (absolute_position[0], absolute_position[1], absolute_position[2]))
     put_pose(start_rotation, start_position, slot, 3, rows9(vp4l_rotation),
@@ -815,7 +811,7 @@ def _solve_one(points, camera, luminaire, height, sigma, limit, max_reprojection
 def solve_one(points, camera, luminaire, height: float, sigma_px: float, probability: float, max_reprojection: float):
     """`lockstep.solve_batch` for one scene, points (1, 4, 2) pixels and camera height `height` (NaN when
     not given). Returns a `vp4l.SceneEstimate`; its rotation and position are read-only views of
-    one (8, 3) array that also holds the alternative pose: a single call makes two arrays for
+    one (1, 8, 3) array that also holds the alternative pose: a single call makes two arrays for
     its results, where a batch of one makes seven."""
     poses, covariance = np.empty((1, 8, 3)), np.empty((1, 6, 6))
     sigma = float(sigma_px)
