@@ -153,11 +153,7 @@ def _step(lanes, w, centre, fx, fy, cx, cy, d, distorted, implausible):
         damping, growth = _get(lanes, _DAMPING, lane), _get(lanes, _GROWTH, lane)
         attempts, iterations = _get(lanes, _ATTEMPTS, lane), _get(lanes, _ITERATIONS, lane)
         solved, step = ml.damped_step(upper, gradient, 1.0 + damping)
-        predicted = (gradient[0] * step[0] + gradient[1] * step[1] + gradient[2] * step[2] + gradient[3] * step[3]
-                     + gradient[4] * step[4] + gradient[5] * step[5])
-        damping_term = (upper[0] * step[0] * step[0] + upper[6] * step[1] * step[1] + upper[11] * step[2] * step[2]
-                        + upper[15] * step[3] * step[3] + upper[18] * step[4] * step[4]
-                        + upper[20] * step[5] * step[5])
+        predicted, damping_term = ml.model_decrease(upper, gradient, step)
         tolerance = ml.CONVERGED_IMPLAUSIBLE if cost > implausible else ml.CONVERGED
         converged = solved & (predicted <= tolerance * cost)
         moved = ml.multiply9(ml.left_rotation(-step[0], -step[1], -step[2]), q)
@@ -167,23 +163,21 @@ def _step(lanes, w, centre, fx, fy, cx, cy, d, distorted, implausible):
         trial_cost, front, trial_upper, trial_gradient = _at_trial(trial_q, trial_t, w, pixels, fx, fy, cx, cy, d,
                                                                    distorted)
         accepted = running & solved & (not converged) & front & (trial_cost < cost)
-        ratio = (cost - trial_cost) / (predicted + damping * damping_term)
-        excess = 2.0 * ratio - 1.0
-        kept_damping = max(damping * max(1.0 / 3.0, 1.0 - excess * excess * excess), ml.DAMPING_FLOOR)
-        raised_damping = max(damping * growth, ml.DAMPING_REJECTED)
+        kept_damping = ml.damping_kept(damping, cost, trial_cost, predicted, damping_term)
+        raised_damping, raised_growth = ml.damping_raised(damping, growth)
         count = _get(lanes, _KNOWN_COUNT, lane)
         joined = 2 if _known(lanes, lane, 2, count, trial_cost, trial_q, trial_t, centre) else -1
         joined = 1 if _known(lanes, lane, 1, count, trial_cost, trial_q, trial_t, centre) else joined
         joined = 0 if _known(lanes, lane, 0, count, trial_cost, trial_q, trial_t, centre) else joined
         valid = front & math.isfinite(trial_cost)
-        finished_start = trial_cost < ml.EXACT_COST
-        last = (iterations + 1.0 == ml.MAX_ITERATIONS) | (trial_cost < ml.EXACT_COST)
+        exact = trial_cost < ml.EXACT_COST
+        last = (iterations + 1.0 == ml.MAX_ITERATIONS) | exact
         out_of_attempts = attempts + 1.0 == ml.ATTEMPTS
         stepped = running & (not converged)
         rejected = stepped & (not accepted)
         take = starting | accepted
         if starting:
-            state = (_FINISHED if finished_start else _RUNNING) if valid else _INVALID
+            state = (_FINISHED if exact else _RUNNING) if valid else _INVALID
         elif converged:
             state = _FINISHED if running else state
         elif accepted:
@@ -192,7 +186,7 @@ def _step(lanes, w, centre, fx, fy, cx, cy, d, distorted, implausible):
             state = _FINISHED if out_of_attempts else _RUNNING
         damping = ml.DAMPING_START if starting else (kept_damping if accepted else (raised_damping if rejected
                                                                                     else damping))
-        growth = 2.0 if take else (2.0 * growth if rejected else growth)
+        growth = 2.0 if take else (raised_growth if rejected else growth)
         attempts = 0.0 if take else (attempts + 1.0 if rejected else attempts)
         iterations = 0.0 if starting else (iterations + 1.0 if accepted else iterations)
         _put9(lanes, _ROTATION, lane, trial_q if take else q)

@@ -311,8 +311,8 @@ def workspace():
     allocates nothing): jacobian, residual, their trial copies, the trial pose, the current
     pose, the rays, normal and camera-frame vertices of Section III, and the starts as the two
     planar branches (2, 3, 3), (2, 3), the absolute-orientation pose and the V-P4L pose. Views of
-    a few arrays, one per shape: an index gives a view for free, where a reshape in compiled
-    code costs about 45 ns."""
+    a few arrays: an index gives a view for free, where a reshape in compiled code costs about
+    45 ns."""
     jacobians, residuals = np.empty((2, 8, 6)), np.empty((2, 8))
     rotations, vectors3 = np.empty((4, 3, 3)), np.empty((13, 3))
     return (jacobians[0], residuals[0], jacobians[1], residuals[1], rotations[0], vectors3[0], rotations[1],
@@ -337,6 +337,33 @@ def _copy_pose(rotation, position, rotation_out, position_out):
         position_out[i] = position[i]
         for j in range(3):
             rotation_out[i, j] = rotation[i, j]
+
+
+@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
+def model_decrease(upper, gradient, step):
+    """The two terms of the damped model's decrease g^T (H + D)^-1 g + step^T D step, for
+    H = `upper` (21-tuple) and D its damped diagonal: (g^T step, step^T diag(H) step)."""
+    # Unrolled: indexing a tuple by a loop variable would stop `lockstep`'s vectorisation.
+    predicted = (gradient[0] * step[0] + gradient[1] * step[1] + gradient[2] * step[2] + gradient[3] * step[3]
+                 + gradient[4] * step[4] + gradient[5] * step[5])
+    damping_term = (upper[0] * step[0] * step[0] + upper[6] * step[1] * step[1] + upper[11] * step[2] * step[2]
+                    + upper[15] * step[3] * step[3] + upper[18] * step[4] * step[4] + upper[20] * step[5] * step[5])
+    return predicted, damping_term
+
+
+@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
+def damping_kept(damping, cost, trial_cost, predicted, damping_term):
+    """Nielsen's rule after an accepted step: the damping shrinks by up to 3 as the gain ratio
+    nears 1 (the growth factor starts again at 2)."""
+    ratio = (cost - trial_cost) / (predicted + damping * damping_term)
+    excess = 2.0 * ratio - 1.0
+    return max(damping * max(1.0 / 3.0, 1.0 - excess * excess * excess), DAMPING_FLOOR)
+
+
+@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
+def damping_raised(damping, growth):
+    """Nielsen's rule after a rejected step: (damping, growth), both growing geometrically."""
+    return max(damping * growth, DAMPING_REJECTED), 2.0 * growth
 
 
 @njit(cache=True, fastmath=FAST, error_model="numpy")
@@ -364,19 +391,14 @@ def refine(rotation, position, vertices_world, points, fx, fy, cx, cy, d, distor
         if not fresh:
             upper, gradient = normal_equations(jacobian, residual)
             fresh = True
-        diagonal = (upper[0], upper[6], upper[11], upper[15], upper[18], upper[20])
         accepted = converged = False
         for _attempt in range(ATTEMPTS):
             solved, step = damped_step(upper, gradient, 1.0 + damping)
             if not solved:
-                damping, growth = max(damping * growth, DAMPING_REJECTED), 2.0 * growth
+                damping, growth = damping_raised(damping, growth)
                 continue
-            # The damped model's decrease is g^T (H + D)^-1 g + step^T D step; below rounding
-            # its first term says this is a minimum.
-            predicted = damping_term = 0.0
-            for i in range(6):
-                predicted += gradient[i] * step[i]
-                damping_term += diagonal[i] * step[i] * step[i]
+            # Below rounding, the model's first term says this is a minimum.
+            predicted, damping_term = model_decrease(upper, gradient, step)
             if predicted <= (CONVERGED_IMPLAUSIBLE if cost > implausible else CONVERGED) * cost:
                 converged = True
                 break
@@ -386,13 +408,10 @@ def refine(rotation, position, vertices_world, points, fx, fy, cx, cy, d, distor
             trial_cost, trial_front = evaluate(trial_rotation, trial_position, vertices_world, points,
                                                fx, fy, cx, cy, d, distorted, trial_jacobian, trial_residual)
             if trial_front and trial_cost < cost:
-                ratio = (cost - trial_cost) / (predicted + damping * damping_term)
-                excess = 2.0 * ratio - 1.0
-                damping = max(damping * max(1.0 / 3.0, 1.0 - excess * excess * excess), DAMPING_FLOOR)
-                growth = 2.0
+                damping, growth = damping_kept(damping, cost, trial_cost, predicted, damping_term), 2.0
                 accepted = True
                 break
-            damping, growth = max(damping * growth, DAMPING_REJECTED), 2.0 * growth
+            damping, growth = damping_raised(damping, growth)
         if converged or not accepted:
             break
         _copy_pose(trial_rotation, trial_position, rotation, position)
