@@ -19,11 +19,14 @@ def _branches(camera, pixels, luminaire):
     adjugate = planar.adjugate(planar.square_to_quad(tuple(model[:, 0]), tuple(model[:, 1])))
     n = len(rays)
     rotation, position = np.full((n, 2, 3, 3), np.nan), np.full((n, 2, 3), np.nan)
-    solved = np.array([
-        planar.planar_branches(np.ascontiguousarray(rays[i]), model, adjugate, luminaire.world_from_luminaire,
-                               tuple(luminaire.center), rotation[i], position[i])
-        for i in range(n)
-    ])
+    solved = np.zeros(n, dtype=bool)
+    model_rows = tuple(tuple(point) for point in model)
+    world_rows = tuple(tuple(r) for r in luminaire.world_from_luminaire)
+    for i in range(n):
+        solved[i], q0, t0, q1, t1 = planar.planar_branches(tuple(tuple(ray) for ray in rays[i]), model_rows, adjugate,
+                                                           world_rows, tuple(luminaire.center))
+        rotation[i] = np.reshape(q0, (3, 3)), np.reshape(q1, (3, 3))
+        position[i] = t0, t1
     return solved, rotation, position
 
 

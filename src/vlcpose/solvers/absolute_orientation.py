@@ -17,7 +17,7 @@ from numba import njit
 from .. import status
 from ..luminaire import Luminaire
 from .camera_frame import REASON_NONE
-from .vec3 import centroid, cross, dot, row, scale, sub, unit
+from .vec3 import centroid, column, cross, dot, row, rows4, scale, sub, unit, unit_pair
 
 
 @njit(cache=True, inline="always")
@@ -45,40 +45,47 @@ def _apply(m, v):
 
 
 @njit(cache=True)
-def absolute_orientation(normal_camera, vertices_camera, order_normal_world, vertices_world, rotation_out, position_out):
-    """world_from_camera (rotation_out) and camera centre (position_out) that carry the
-    camera-frame vertices (4, 3) with their order normal `normal_camera` onto the world vertices."""
+def absolute_orientation(normal_camera, vertices_camera, order_normal_world, vertices_world):
+    """world_from_camera (9-tuple, rows) and camera centre (3-tuple) that carry the camera-frame
+    vertices (four 3-tuples) with their order normal `normal_camera` onto the world vertices
+    (four 3-tuples)."""
     first = align(normal_camera, order_normal_world)
     centre_c = centroid(vertices_camera)
     centre_w = centroid(vertices_world)
     n = order_normal_world
     sin_sum = cos_sum = 0.0
     for i in range(4):
-        q = _apply(first, sub(row(vertices_camera, i), centre_c))
-        w = sub(row(vertices_world, i), centre_w)
+        q = _apply(first, sub(vertices_camera[i], centre_c))
+        w = sub(vertices_world[i], centre_w)
         sin_sum += dot(n, cross(q, w))
         cos_sum += dot(q, w)
-    angle = math.atan2(sin_sum, cos_sum)
-    # Rodrigues: the rotation by `angle` about the world normal, composed with `first`.
-    c, s = math.cos(angle), math.sin(angle)
+    # The in-plane angle's cosine and sine without the angle: atan2's, then cos and sin of it.
+    c, s = unit_pair(cos_sum, sin_sum)
+    # Rodrigues: the rotation by that angle about the world normal, composed with `first`.
     in_plane = (((1 - c) * n[0] * n[0] + c, (1 - c) * n[0] * n[1] - s * n[2], (1 - c) * n[0] * n[2] + s * n[1]),
                 ((1 - c) * n[1] * n[0] + s * n[2], (1 - c) * n[1] * n[1] + c, (1 - c) * n[1] * n[2] - s * n[0]),
                 ((1 - c) * n[2] * n[0] - s * n[1], (1 - c) * n[2] * n[1] + s * n[0], (1 - c) * n[2] * n[2] + c))
-    for i in range(3):
-        for j in range(3):
-            rotation_out[i, j] = in_plane[i][0] * first[0][j] + in_plane[i][1] * first[1][j] + in_plane[i][2] * first[2][j]
-    for k in range(3):
-        position_out[k] = centre_w[k] - (rotation_out[k, 0] * centre_c[0] + rotation_out[k, 1] * centre_c[1]
-                                         + rotation_out[k, 2] * centre_c[2])
+    q = (dot(in_plane[0], column(first, 0)), dot(in_plane[0], column(first, 1)), dot(in_plane[0], column(first, 2)),
+         dot(in_plane[1], column(first, 0)), dot(in_plane[1], column(first, 1)), dot(in_plane[1], column(first, 2)),
+         dot(in_plane[2], column(first, 0)), dot(in_plane[2], column(first, 1)), dot(in_plane[2], column(first, 2)))
+    position = (centre_w[0] - (q[0] * centre_c[0] + q[1] * centre_c[1] + q[2] * centre_c[2]),
+                centre_w[1] - (q[3] * centre_c[0] + q[4] * centre_c[1] + q[5] * centre_c[2]),
+                centre_w[2] - (q[6] * centre_c[0] + q[7] * centre_c[1] + q[8] * centre_c[2]))
+    return q, position
 
 
 @njit(cache=True)
 def _absolute_batch(normal, vertices, chirality, reason, order_normal_world, vertices_world, rotation, position):
+    world = rows4(vertices_world)
     for n in range(normal.shape[0]):
         if reason[n] != REASON_NONE:
             continue
         order_normal_camera = scale(row(normal, n), chirality[n])
-        absolute_orientation(order_normal_camera, vertices[n], order_normal_world, vertices_world, rotation[n], position[n])
+        q, t = absolute_orientation(order_normal_camera, rows4(vertices[n]), order_normal_world, world)
+        for i in range(3):
+            position[n, i] = t[i]
+            for j in range(3):
+                rotation[n, i, j] = q[3 * i + j]
 
 
 def absolute(frame, luminaire: Luminaire):

@@ -23,7 +23,7 @@ from numba import njit
 
 from .. import status
 from . import ml
-from .vec3 import centroid
+from .vec3 import centroid, rows4
 
 LANES = 32
 # Lane states. A refinement enters as _STARTING; its first step evaluates the start.
@@ -230,11 +230,10 @@ def _solve_lanes(points, camera, luminaire, heights, sigma, limit, max_reproject
     fx, fy, cx, cy, d, distorted = camera_terms
     vertices_world = luminaire_terms[0]
     w = ml.rows9(vertices_world[0:3]) + (vertices_world[3, 0], vertices_world[3, 1], vertices_world[3, 2])
-    centre = centroid(vertices_world)
+    centre = centroid(rows4(vertices_world))
     implausible = ml.IMPLAUSIBLE * limit
     # A tuple, not the array: the compiler cannot tell that an array does not overlap the lanes.
     coefficients = (d[0], d[1], d[2], d[3], d[4], d[5], d[6], d[7], d[8], d[9], d[10], d[11])
-    work = ml.workspace()
     lanes = np.zeros(_FIELDS * LANES)
     # Each lane's scene: its index, starts and the minima found so far, one slot per lane.
     scene = np.full(LANES, -1)
@@ -281,7 +280,7 @@ def _solve_lanes(points, camera, luminaire, heights, sigma, limit, max_reproject
                 n = waiting
                 waiting += 1
                 height = heights[n] if heights.shape[0] > 0 else np.nan
-                if not ml.scene_starts(points, n, camera_terms, luminaire_terms, centre, height, work, start_rotation,
+                if not ml.scene_starts(points, n, camera_terms, luminaire_terms, centre, height, start_rotation,
                                        start_position, lane):
                     ml.nan_scene(rotation, position, alternative_rotation, alternative_position, covariance, n)
                     codes[n], rms[n] = status.DEGENERATE, np.nan

@@ -22,7 +22,7 @@ from ..camera import distort, distort_jacobian, undistort
 from .absolute_orientation import absolute_orientation
 from .camera_frame import REASON_NONE, reconstruct_scene
 from .planar import adjugate, planar_branches, square_to_quad
-from .vec3 import centroid, scale
+from .vec3 import centroid, row, rows4, scale
 from .vp4l import SceneEstimate, basic_scene, dh_plan_scene
 
 MAX_ITERATIONS = 30
@@ -307,17 +307,14 @@ def rotate_left(omega0, omega1, omega2, rotation, out):
 
 @njit(cache=True, error_model="numpy")
 def workspace():
-    """The scratch arrays of `refine` and `scene_starts`, made once per batch (a refinement
-    allocates nothing): jacobian, residual, their trial copies, the trial pose, the current
-    pose, the rays, normal and camera-frame vertices of Section III, and the starts as the two
-    planar branches (2, 3, 3), (2, 3), the absolute-orientation pose and the V-P4L pose. Views of
-    a few arrays: an index gives a view for free, where a reshape in compiled code costs about
+    """The scratch arrays of `refine`, made once per batch (a refinement allocates nothing):
+    jacobian, residual, their trial copies, the trial pose and the current pose. Views of a
+    few arrays: an index gives a view for free, where a reshape in compiled code costs about
     45 ns."""
     jacobians, residuals = np.empty((2, 8, 6)), np.empty((2, 8))
-    rotations, vectors3 = np.empty((4, 3, 3)), np.empty((13, 3))
+    rotations, vectors3 = np.empty((2, 3, 3)), np.empty((2, 3))
     return (jacobians[0], residuals[0], jacobians[1], residuals[1], rotations[0], vectors3[0], rotations[1],
-            vectors3[1], vectors3[2:6], vectors3[6], vectors3[7:11], np.empty((2, 3, 3)), np.empty((2, 3)),
-            rotations[2], vectors3[11], rotations[3], vectors3[12])
+            vectors3[1])
 
 
 @njit(cache=True, error_model="numpy")
@@ -695,7 +692,7 @@ def _ml_batch(start_rotation, start_position, vertices_world, points, camera, si
               alternative_rotation, alternative_position, covariance, codes):
     fx, fy, cx, cy, d, distorted = unpack_camera(camera)
     work, minima = workspace(), scene_slots(1, start_rotation.shape[1])
-    centre = centroid(vertices_world)
+    centre = centroid(rows4(vertices_world))
     for n in range(start_rotation.shape[0]):
         codes[n], _ = refine_scene(start_rotation, start_position, n, start_rotation.shape[1], vertices_world, centre,
                                    points, n, fx, fy, cx, cy, d, distorted, sigma, limit, work, minima, rotation,
@@ -734,17 +731,31 @@ STARTS = 4
 
 @njit(cache=True, inline="always", error_model="numpy")
 def unpack_luminaire(luminaire):
-    """The fields of `Luminaire.parameters`, and the projective map from the unit square to the
-    luminaire's own frame that `planar.planar_branches` takes."""
+    """The fields of `Luminaire.parameters`: the world vertices (4, 3) as an array, the order
+    normal, world_from_luminaire (rows) and the vertices in the luminaire's frame as tuples,
+    the area, whether it is level, its up sign, and the projective map from the unit square to
+    the luminaire's own frame that `planar.planar_branches` takes."""
     vertices_luminaire = luminaire[24:32].reshape(4, 2)
     x = (vertices_luminaire[0, 0], vertices_luminaire[1, 0], vertices_luminaire[2, 0], vertices_luminaire[3, 0])
     y = (vertices_luminaire[0, 1], vertices_luminaire[1, 1], vertices_luminaire[2, 1], vertices_luminaire[3, 1])
-    return (luminaire[0:12].reshape(4, 3), luminaire[12:15], luminaire[15:24].reshape(3, 3), vertices_luminaire,
-            luminaire[32], luminaire[33] != 0.0, luminaire[34], adjugate(square_to_quad(x, y)))
+    world_from_luminaire = luminaire[15:24].reshape(3, 3)
+    return (luminaire[0:12].reshape(4, 3), (luminaire[12], luminaire[13], luminaire[14]),
+            (row(world_from_luminaire, 0), row(world_from_luminaire, 1), row(world_from_luminaire, 2)),
+            ((x[0], y[0]), (x[1], y[1]), (x[2], y[2]), (x[3], y[3])), luminaire[32], luminaire[33] != 0.0,
+            luminaire[34], adjugate(square_to_quad(x, y)))
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def scene_starts(points, n, camera_terms, luminaire_terms, centre, height, work, start_rotation, start_position,
+def _ray(points, n, i, fx, fy, cx, cy, d, distorted):
+    """The viewing ray (3-tuple, z = 1) of vertex i of scene n of `points` (N, 4, 2) pixels."""
+    u, v = (points[n, i, 0] - cx) / fx, (points[n, i, 1] - cy) / fy
+    if distorted:
+        u, v = undistort(u, v, d)
+    return u, v, 1.0
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def scene_starts(points, n, camera_terms, luminaire_terms, centre, height, start_rotation, start_position,
                  slot) -> bool:
     """The four starts of scene n of `points` (N, 4, 2) pixels, camera height `height` (NaN when
     not given), into start_rotation[slot] (S, 4, 3, 3) and start_position[slot] (S, 4, 3): both
@@ -753,35 +764,25 @@ def scene_starts(points, n, camera_terms, luminaire_terms, centre, height, work,
     fx, fy, cx, cy, d, distorted = camera_terms
     (vertices_world, order_normal_world, world_from_luminaire, vertices_luminaire, area, level, up,
      luminaire_from_square) = luminaire_terms
-    (rays, normal, vertices, branch_rotation, branch_position, absolute_rotation, absolute_position, vp4l_rotation,
-     vp4l_position) = work[8:]
-    for i in range(4):
-        u, v = (points[n, i, 0] - cx) / fx, (points[n, i, 1] - cy) / fy
-        if distorted:
-            u, v = undistort(u, v, d)
-        rays[i, 0], rays[i, 1], rays[i, 2] = u, v, 1.0
-    reason, chirality = reconstruct_scene(rays, area, normal, vertices)
+    rays = (_ray(points, n, 0, fx, fy, cx, cy, d, distorted), _ray(points, n, 1, fx, fy, cx, cy, d, distorted),
+            _ray(points, n, 2, fx, fy, cx, cy, d, distorted), _ray(points, n, 3, fx, fy, cx, cy, d, distorted))
+    reason, chirality, normal, vertices = reconstruct_scene(rays, area)
     if reason != REASON_NONE:
         return False
-    branches = planar_branches(rays, vertices_luminaire, luminaire_from_square, world_from_luminaire, centre,
-                               branch_rotation, branch_position)
-    absolute_orientation(scale(normal, chirality), vertices, order_normal_world, vertices_world, absolute_rotation,
-                         absolute_position)
+    world = rows4(vertices_world)
+    _, branch_rotation, branch_position, other_rotation, other_position = planar_branches(
+        rays, vertices_luminaire, luminaire_from_square, world_from_luminaire, centre)
+    absolute_rotation, absolute_position = absolute_orientation(scale(normal, chirality), vertices, order_normal_world,
+                                                                world)
     if level:
-        basic_scene(normal, vertices, chirality, vertices_world, up, height, vp4l_rotation, vp4l_position)
+        vp4l_rotation, vp4l_position = basic_scene(normal, vertices, chirality, world, up, height)
     else:
         height = height if math.isfinite(height) else absolute_position[2]
-        dh_plan_scene(vertices, vertices_world, height, vp4l_rotation, vp4l_position)
-    if not branches:
-        branch_rotation[:] = np.nan
-        branch_position[:] = np.nan
-    for b in range(2):
-        put_pose(start_rotation, start_position, slot, b, rows9(branch_rotation[b]),
-                 (branch_position[b, 0], branch_position[b, 1], branch_position[b, 2]))
-    put_pose(start_rotation, start_position, slot, 2, rows9(absolute_rotation),
-             (absolute_position[0], absolute_position[1], absolute_position[2]))
-    put_pose(start_rotation, start_position, slot, 3, rows9(vp4l_rotation),
-             (vp4l_position[0], vp4l_position[1], vp4l_position[2]))
+        vp4l_rotation, vp4l_position = dh_plan_scene(vertices, world, height)
+    put_pose(start_rotation, start_position, slot, 0, branch_rotation, branch_position)
+    put_pose(start_rotation, start_position, slot, 1, other_rotation, other_position)
+    put_pose(start_rotation, start_position, slot, 2, absolute_rotation, absolute_position)
+    put_pose(start_rotation, start_position, slot, 3, vp4l_rotation, vp4l_position)
     return True
 
 
@@ -813,11 +814,10 @@ def _solve_one(points, camera, luminaire, height, sigma, limit, max_reprojection
     rotation, position, alternative_rotation, alternative_position = (poses[:, 0:3], poses[:, 3], poses[:, 4:7],
                                                                       poses[:, 7])
     camera_terms, luminaire_terms = unpack_camera(camera), unpack_luminaire(luminaire)
-    centre = centroid(luminaire_terms[0])
+    centre = centroid(rows4(luminaire_terms[0]))
     work, minima = workspace(), scene_slots(1, STARTS)
     start_rotation, start_position = np.empty((1, STARTS, 3, 3)), np.empty((1, STARTS, 3))
-    if not scene_starts(points, 0, camera_terms, luminaire_terms, centre, height, work, start_rotation,
-                        start_position, 0):
+    if not scene_starts(points, 0, camera_terms, luminaire_terms, centre, height, start_rotation, start_position, 0):
         nan_scene(rotation, position, alternative_rotation, alternative_position, covariance, 0)
         return status.DEGENERATE, np.nan
     fx, fy, cx, cy, d, distorted = camera_terms

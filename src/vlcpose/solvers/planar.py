@@ -72,27 +72,26 @@ def _compose(a, b):
              a[2][0] * b[0][2] + a[2][1] * b[1][2] + a[2][2] * b[2][2]))
 
 
-@njit(cache=True)
-def _translation(rotation, model, rays):
-    """The camera-frame centre t that best fits P_i^c = R (q_i, 0) + t to the rays in the
-    algebraic sense (x_i z - x = 0, y_i z - y = 0 for each point, linear in t): the 3 x 3 normal
-    equations. NaN when singular."""
+@njit(cache=True, inline="always")
+def _translation(rotation, model, x, y):
+    """The camera-frame centre t that best fits P_i^c = R (q_i, 0) + t to the image points
+    (x_i, y_i) in the algebraic sense (x_i z - x = 0, y_i z - y = 0 for each point, linear in
+    t): the 3 x 3 normal equations. NaN when singular."""
     a00 = a01 = a02 = a11 = a12 = a22 = b0 = b1 = b2 = 0.0
     for i in range(4):
-        p0 = rotation[0][0] * model[i, 0] + rotation[0][1] * model[i, 1]
-        p1 = rotation[1][0] * model[i, 0] + rotation[1][1] * model[i, 1]
-        p2 = rotation[2][0] * model[i, 0] + rotation[2][1] * model[i, 1]
-        x, y = rays[i, 0] / rays[i, 2], rays[i, 1] / rays[i, 2]
+        p0 = rotation[0][0] * model[i][0] + rotation[0][1] * model[i][1]
+        p1 = rotation[1][0] * model[i][0] + rotation[1][1] * model[i][1]
+        p2 = rotation[2][0] * model[i][0] + rotation[2][1] * model[i][1]
         # Rows (-1, 0, x) and (0, -1, y) times t equal p0 - x p2 and p1 - y p2.
-        r0, r1 = p0 - x * p2, p1 - y * p2
+        r0, r1 = p0 - x[i] * p2, p1 - y[i] * p2
         a00 += 1.0
         a11 += 1.0
-        a02 -= x
-        a12 -= y
-        a22 += x * x + y * y
+        a02 -= x[i]
+        a12 -= y[i]
+        a22 += x[i] * x[i] + y[i] * y[i]
         b0 -= r0
         b1 -= r1
-        b2 += x * r0 + y * r1
+        b2 += x[i] * r0 + y[i] * r1
     # a01 = 0; solve the symmetric system by Cramer's rule (it is 3 x 3 and well scaled).
     det = a00 * (a11 * a22 - a12 * a12) - a01 * (a01 * a22 - a12 * a02) + a02 * (a01 * a12 - a11 * a02)
     if not abs(det) > 1e-300:
@@ -103,19 +102,53 @@ def _translation(rotation, model, rays):
     return t0, t1, t2
 
 
-@njit(cache=True)
-def planar_branches(rays, model, model_from_square, world_from_luminaire, centre, rotation_out, position_out):
-    """Write the two branches' world_from_camera rotations (2, 3, 3) and camera centres (2, 3).
+_NAN_POSE = ((np.nan,) * 9, (np.nan, np.nan, np.nan))
 
-    rays: (4, 3) viewing rays of P1..P4 (any positive scale); model: (4, 2) the vertices in the
-    luminaire frame; model_from_square: the `adjugate` of `square_to_quad` of the model points.
-    Returns False (outputs untouched) when the homography or its first-order part is singular.
+
+@njit(cache=True, inline="always")
+def _branch(sign, r00, r01, r10, r11, c0, c1, rv, model, x, y, world_from_luminaire, centre):
+    """One branch's world_from_camera rotation (9-tuple, rows) and camera centre (3-tuple)."""
+    first = (r00, r10, sign * c0)
+    second = (r01, r11, sign * c1)
+    third = cross(first, second)
+    # camera_from_luminaire = R_v R', columns first, second, third.
+    local = ((first[0], second[0], third[0]), (first[1], second[1], third[1]), (first[2], second[2], third[2]))
+    m = _compose(rv, local)
+    t = _translation(m, model, x, y)
+    # world_from_camera = world_from_luminaire (camera_from_luminaire)^T.
+    w = world_from_luminaire
+    q = (w[0][0] * m[0][0] + w[0][1] * m[0][1] + w[0][2] * m[0][2],
+         w[0][0] * m[1][0] + w[0][1] * m[1][1] + w[0][2] * m[1][2],
+         w[0][0] * m[2][0] + w[0][1] * m[2][1] + w[0][2] * m[2][2],
+         w[1][0] * m[0][0] + w[1][1] * m[0][1] + w[1][2] * m[0][2],
+         w[1][0] * m[1][0] + w[1][1] * m[1][1] + w[1][2] * m[1][2],
+         w[1][0] * m[2][0] + w[1][1] * m[2][1] + w[1][2] * m[2][2],
+         w[2][0] * m[0][0] + w[2][1] * m[0][1] + w[2][2] * m[0][2],
+         w[2][0] * m[1][0] + w[2][1] * m[1][1] + w[2][2] * m[1][2],
+         w[2][0] * m[2][0] + w[2][1] * m[2][1] + w[2][2] * m[2][2])
+    # The camera centre: P^c = 0 at P^w = centre - world_from_camera t.
+    position = (centre[0] - (q[0] * t[0] + q[1] * t[1] + q[2] * t[2]),
+                centre[1] - (q[3] * t[0] + q[4] * t[1] + q[5] * t[2]),
+                centre[2] - (q[6] * t[0] + q[7] * t[1] + q[8] * t[2]))
+    return q, position
+
+
+@njit(cache=True)
+def planar_branches(rays, model, model_from_square, world_from_luminaire, centre):
+    """The two branches' poses: (found, rotation 0, position 0, rotation 1, position 1), each
+    rotation world_from_camera as a 9-tuple of rows and each position the camera centre.
+
+    rays: four 3-tuples, the viewing rays of P1..P4 (any positive scale); model: four 2-tuples,
+    the vertices in the luminaire frame; model_from_square: the `adjugate` of `square_to_quad`
+    of the model points; world_from_luminaire: three row 3-tuples; centre: the luminaire's
+    centre in the world. found is False (and the poses NaN) when the homography or its
+    first-order part is singular.
     """
-    x = (rays[0, 0] / rays[0, 2], rays[1, 0] / rays[1, 2], rays[2, 0] / rays[2, 2], rays[3, 0] / rays[3, 2])
-    y = (rays[0, 1] / rays[0, 2], rays[1, 1] / rays[1, 2], rays[2, 1] / rays[2, 2], rays[3, 1] / rays[3, 2])
+    x = (rays[0][0] / rays[0][2], rays[1][0] / rays[1][2], rays[2][0] / rays[2][2], rays[3][0] / rays[3][2])
+    y = (rays[0][1] / rays[0][2], rays[1][1] / rays[1][2], rays[2][1] / rays[2][2], rays[3][1] / rays[3][2])
     h = _compose(square_to_quad(x, y), model_from_square)
     if not (math.isfinite(h[2][2]) and h[2][2] != 0.0):
-        return False
+        return False, _NAN_POSE[0], _NAN_POSE[1], _NAN_POSE[0], _NAN_POSE[1]
     # The image v of the model origin and the Jacobian J of the homography there.
     v0, v1 = h[0][2] / h[2][2], h[1][2] / h[2][2]
     j00, j01 = (h[0][0] - v0 * h[2][0]) / h[2][2], (h[0][1] - v0 * h[2][1]) / h[2][2]
@@ -131,7 +164,7 @@ def planar_branches(rays, model, model_from_square, world_from_luminaire, centre
     b10, b11 = rv[1][0] - v1 * rv[2][0], rv[1][1] - v1 * rv[2][1]
     det_b = b00 * b11 - b01 * b10
     if not abs(det_b) > 1e-300:
-        return False
+        return False, _NAN_POSE[0], _NAN_POSE[1], _NAN_POSE[0], _NAN_POSE[1]
     a00 = (b11 * j00 - b01 * j10) / det_b
     a01 = (b11 * j01 - b01 * j11) / det_b
     a10 = (-b10 * j00 + b00 * j10) / det_b
@@ -141,30 +174,13 @@ def planar_branches(rays, model, model_from_square, world_from_luminaire, centre
     det_a = a00 * a11 - a01 * a10
     gamma = math.sqrt(0.5 * (frobenius + math.sqrt(max(0.0, frobenius * frobenius - 4.0 * det_a * det_a))))
     if not gamma > 0.0:
-        return False
+        return False, _NAN_POSE[0], _NAN_POSE[1], _NAN_POSE[0], _NAN_POSE[1]
     r00, r01, r10, r11 = a00 / gamma, a01 / gamma, a10 / gamma, a11 / gamma
     # The third row (b0, b1) completes both columns to unit length, orthogonal to each other.
     c0 = math.sqrt(max(0.0, 1.0 - r00 * r00 - r10 * r10))
     c1 = math.sqrt(max(0.0, 1.0 - r01 * r01 - r11 * r11))
     if r00 * r01 + r10 * r11 > 0.0:
         c1 = -c1
-    for branch in range(2):
-        sign = 1.0 if branch == 0 else -1.0
-        first = (r00, r10, sign * c0)
-        second = (r01, r11, sign * c1)
-        third = cross(first, second)
-        # camera_from_luminaire = R_v R', columns first, second, third.
-        local = ((first[0], second[0], third[0]), (first[1], second[1], third[1]), (first[2], second[2], third[2]))
-        camera_from_luminaire = _compose(rv, local)
-        t = _translation(camera_from_luminaire, model, rays)
-        # world_from_camera = world_from_luminaire (camera_from_luminaire)^T.
-        for i in range(3):
-            for j in range(3):
-                rotation_out[branch, i, j] = (world_from_luminaire[i, 0] * camera_from_luminaire[j][0]
-                                              + world_from_luminaire[i, 1] * camera_from_luminaire[j][1]
-                                              + world_from_luminaire[i, 2] * camera_from_luminaire[j][2])
-        # The camera centre: P^c = 0 at P^w = centre - world_from_camera t.
-        for i in range(3):
-            position_out[branch, i] = centre[i] - (rotation_out[branch, i, 0] * t[0] + rotation_out[branch, i, 1] * t[1]
-                                                   + rotation_out[branch, i, 2] * t[2])
-    return True
+    q0, t0 = _branch(1.0, r00, r01, r10, r11, c0, c1, rv, model, x, y, world_from_luminaire, centre)
+    q1, t1 = _branch(-1.0, r00, r01, r10, r11, c0, c1, rv, model, x, y, world_from_luminaire, centre)
+    return True, q0, t0, q1, t1

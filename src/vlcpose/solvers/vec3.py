@@ -40,13 +40,35 @@ def unit(a):
 
 
 @njit(cache=True, inline="always")
+def unit_pair(c, s):
+    """(cos, sin) of the angle atan2(s, c), computed without it: (c, s) / |(c, s)|, and (1, 0)
+    for (0, 0) as atan2 gives; NaN stays NaN."""
+    n = math.hypot(c, s)
+    if n == 0.0:
+        return 1.0, 0.0
+    return c / n, s / n
+
+
+@njit(cache=True, inline="always")
+def column(m, j):
+    """Column j of a 3 x 3 matrix given as three row 3-tuples."""
+    return m[0][j], m[1][j], m[2][j]
+
+
+@njit(cache=True, inline="always")
 def row(array, i):
     return (array[i, 0], array[i, 1], array[i, 2])
 
 
 @njit(cache=True, inline="always")
+def rows4(array):
+    """The four rows of a (4, 3) array as 3-tuples: the form the scene kernels take points in."""
+    return row(array, 0), row(array, 1), row(array, 2), row(array, 3)
+
+
+@njit(cache=True, inline="always")
 def centroid(points):
-    """The mean of the four rows of points (4, 3)."""
-    return (0.25 * (points[0, 0] + points[1, 0] + points[2, 0] + points[3, 0]),
-            0.25 * (points[0, 1] + points[1, 1] + points[2, 1] + points[3, 1]),
-            0.25 * (points[0, 2] + points[1, 2] + points[2, 2] + points[3, 2]))
+    """The mean of four points (3-tuples)."""
+    return (0.25 * (points[0][0] + points[1][0] + points[2][0] + points[3][0]),
+            0.25 * (points[0][1] + points[1][1] + points[2][1] + points[3][1]),
+            0.25 * (points[0][2] + points[1][2] + points[2][2] + points[3][2]))

@@ -16,7 +16,7 @@ from numba import njit
 from .. import status
 from ..luminaire import Luminaire
 from .camera_frame import REASON_NONE, CameraFrameLuminaire
-from .vec3 import dot, row
+from .vec3 import dot, row, rows4, unit_pair
 
 
 class Estimate(NamedTuple):
@@ -51,23 +51,24 @@ class SceneEstimate(NamedTuple):
 
 
 @njit(cache=True, inline="always")
-def tilt_from_third_row(c):
-    """Eqs. (18) and (30): (phi, theta) from the third row (c1, c2, c3) of Ry(theta) Rx(phi).
+def tilt_rows(c):
+    """Eqs. (18), (20) and (30): the rows (a, b, c) of Ry(theta) Rx(phi) from an estimate of its
+    third row c = (c1, c2, c3).
 
     theta = -arcsin(c1) as the paper's first equation; phi = atan2(c2, c3), the ratio of the
     other two, which keeps the quadrant (the paper restricts phi to (-pi/2, pi/2); atan2 also
     covers a camera rolled past 90 degrees). c1 is clipped to [-1, 1] because the LLS estimate
-    of eq. (29) is not a unit vector under noise.
+    of eq. (29) is not a unit vector under noise. The rows need only the angles' sines and
+    cosines, which follow from c without the angles: sin theta = -c1, cos theta =
+    sqrt(1 - c1^2), (cos phi, sin phi) = (c3, c2) / |(c3, c2)| (docs/paper.md).
     """
-    theta = -math.asin(min(1.0, max(-1.0, c[0])))
-    phi = math.atan2(c[1], c[2])
-    return phi, theta
-
-
-@njit(cache=True, inline="always")
-def tilt_rows(phi, theta):
-    """Eq. (20): the rows (a, b, c) of Ry(theta) Rx(phi)."""
-    sp, cp, st, ct = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta)
+    st = -c[0]
+    if st > 1.0:
+        st = 1.0
+    elif st < -1.0:
+        st = -1.0
+    ct = math.sqrt(1.0 - st * st)
+    cp, sp = unit_pair(c[2], c[1])
     return (ct, st * sp, st * cp), (0.0, cp, -sp), (-st, ct * sp, ct * cp)
 
 
@@ -77,61 +78,73 @@ def yaw_and_plan_position(a, b, vertices_camera, vertices_world):
 
     Stacks all four vertices (eq. (26) names one pair, with inconsistent indices; the LLS over
     all four uses all the data). The normal equations of this 8 x 4 system have the closed form
-    of a 2D similarity fit, used here. Returns psi = atan2(sin, cos) of the estimate, t_x, t_y;
-    NaN where the fit is undefined.
+    of a 2D similarity fit, used here. vertices_camera, vertices_world: four 3-tuples. Returns
+    (cos psi, sin psi) of psi = atan2(sin, cos) of the estimate, t_x, t_y; NaN where the fit is
+    undefined.
     """
-    p = (row(vertices_camera, 0), row(vertices_camera, 1), row(vertices_camera, 2), row(vertices_camera, 3))
+    p = vertices_camera
     x = (dot(a, p[0]), dot(a, p[1]), dot(a, p[2]), dot(a, p[3]))
     y = (dot(b, p[0]), dot(b, p[1]), dot(b, p[2]), dot(b, p[3]))
     x_mean, y_mean = 0.25 * (x[0] + x[1] + x[2] + x[3]), 0.25 * (y[0] + y[1] + y[2] + y[3])
-    xw_mean = 0.25 * (vertices_world[0, 0] + vertices_world[1, 0] + vertices_world[2, 0] + vertices_world[3, 0])
-    yw_mean = 0.25 * (vertices_world[0, 1] + vertices_world[1, 1] + vertices_world[2, 1] + vertices_world[3, 1])
+    w = vertices_world
+    xw_mean = 0.25 * (w[0][0] + w[1][0] + w[2][0] + w[3][0])
+    yw_mean = 0.25 * (w[0][1] + w[1][1] + w[2][1] + w[3][1])
     spread = cos_sum = sin_sum = 0.0
     for i in range(4):
         dx, dy = x[i] - x_mean, y[i] - y_mean
-        dxw, dyw = vertices_world[i, 0] - xw_mean, vertices_world[i, 1] - yw_mean
+        dxw, dyw = w[i][0] - xw_mean, w[i][1] - yw_mean
         spread += dx * dx + dy * dy
         cos_sum += dx * dxw + dy * dyw
         sin_sum += dx * dyw - dy * dxw
     if not spread > 0.0:
-        return np.nan, np.nan, np.nan
+        return np.nan, np.nan, np.nan, np.nan
     cos_psi, sin_psi = cos_sum / spread, sin_sum / spread
     t_x = xw_mean - cos_psi * x_mean + sin_psi * y_mean
     t_y = yw_mean - sin_psi * x_mean - cos_psi * y_mean
-    return math.atan2(sin_psi, cos_psi), t_x, t_y
+    cz, sz = unit_pair(cos_psi, sin_psi)
+    return cz, sz, t_x, t_y
 
 
 @njit(cache=True, inline="always")
-def _write_pose(psi, a, b, c, t_x, t_y, t_z, rotation_out, position_out):
-    """Eq. (16): R_c^w = Rz(psi) @ [a; b; c], rows of eq. (20); and t_c^w = (t_x, t_y, t_z)."""
-    cz, sz = math.cos(psi), math.sin(psi)
-    for k in range(3):
-        rotation_out[0, k] = cz * a[k] - sz * b[k]
-        rotation_out[1, k] = sz * a[k] + cz * b[k]
-        rotation_out[2, k] = c[k]
-    position_out[0], position_out[1], position_out[2] = t_x, t_y, t_z
+def _pose(cz, sz, a, b, c, t_x, t_y, t_z):
+    """Eq. (16): R_c^w = Rz(psi) @ [a; b; c], rows of eq. (20), as a 9-tuple of rows, and
+    t_c^w = (t_x, t_y, t_z); cz, sz: cos psi, sin psi."""
+    return ((cz * a[0] - sz * b[0], cz * a[1] - sz * b[1], cz * a[2] - sz * b[2],
+             sz * a[0] + cz * b[0], sz * a[1] + cz * b[1], sz * a[2] + cz * b[2],
+             c[0], c[1], c[2]), (t_x, t_y, t_z))
+
+
+@njit(cache=True, inline="always")
+def write_pose(q, t, rotation_out, position_out):
+    """A pose as tuples (9-tuple rows, 3-tuple) into arrays (3, 3) and (3,)."""
+    for i in range(3):
+        position_out[i] = t[i]
+        for j in range(3):
+            rotation_out[i, j] = q[3 * i + j]
 
 
 @njit(cache=True)
-def basic_scene(normal, vertices_camera, chirality, vertices_world, up, t_z, rotation_out, position_out):
-    """One scene of eqs. (17)-(28); t_z by eq. (28) when it is NaN."""
+def basic_scene(normal, vertices_camera, chirality, vertices_world, up, t_z):
+    """One scene of eqs. (17)-(28); t_z by eq. (28) when it is NaN. vertices_camera,
+    vertices_world: four 3-tuples. Returns the pose (9-tuple rows, 3-tuple)."""
     s = chirality * up
-    phi, theta = tilt_from_third_row((s * normal[0], s * normal[1], s * normal[2]))
-    a, b, c = tilt_rows(phi, theta)
-    psi, t_x, t_y = yaw_and_plan_position(a, b, vertices_camera, vertices_world)
+    a, b, c = tilt_rows((s * normal[0], s * normal[1], s * normal[2]))
+    cz, sz, t_x, t_y = yaw_and_plan_position(a, b, vertices_camera, vertices_world)
     if math.isnan(t_z):
         # Eq. (28): the mean over the four vertices of z_i^w - c . P_i^c.
         t_z = 0.0
         for i in range(4):
-            t_z += 0.25 * (vertices_world[i, 2] - dot(c, row(vertices_camera, i)))
-    _write_pose(psi, a, b, c, t_x, t_y, t_z, rotation_out, position_out)
+            t_z += 0.25 * (vertices_world[i][2] - dot(c, vertices_camera[i]))
+    return _pose(cz, sz, a, b, c, t_x, t_y, t_z)
 
 
 @njit(cache=True)
 def _basic_batch(normal, vertices, chirality, reason, vertices_world, up, heights, rotation, position):
+    world = rows4(vertices_world)
     for n in range(normal.shape[0]):
         if reason[n] == REASON_NONE:
-            basic_scene(normal[n], vertices[n], chirality[n], vertices_world, up, heights[n], rotation[n], position[n])
+            q, t = basic_scene(row(normal, n), rows4(vertices[n]), chirality[n], world, up, heights[n])
+            write_pose(q, t, rotation[n], position[n])
 
 
 def _outputs(n: int):
@@ -184,16 +197,17 @@ def height_coefficients(vertices_camera, vertices_world):
 
     Solved by a QR factorisation of the 4 x 3 matrix of the P_i^c (Gram-Schmidt, twice for
     orthogonality): the normal equations would square its condition number, which is large
-    when the luminaire is small or seen obliquely. Returns g, h (3-tuples); NaN when singular.
+    when the luminaire is small or seen obliquely. vertices_camera, vertices_world: four 3-tuples.
+    Returns g, h (3-tuples); NaN when singular.
     """
     nan3 = (np.nan, np.nan, np.nan)
     v = vertices_camera
-    q0 = (v[0, 0], v[1, 0], v[2, 0], v[3, 0])
+    q0 = (v[0][0], v[1][0], v[2][0], v[3][0])
     r00 = math.sqrt(_dot4(q0, q0))
     if not r00 > 0.0:
         return nan3, nan3
     q0 = (q0[0] / r00, q0[1] / r00, q0[2] / r00, q0[3] / r00)
-    q1 = (v[0, 1], v[1, 1], v[2, 1], v[3, 1])
+    q1 = (v[0][1], v[1][1], v[2][1], v[3][1])
     r01 = _dot4(q0, q1)
     q1 = _minus4(q1, r01, q0)
     again = _dot4(q0, q1)
@@ -203,7 +217,7 @@ def height_coefficients(vertices_camera, vertices_world):
     if not r11 > 0.0:
         return nan3, nan3
     q1 = (q1[0] / r11, q1[1] / r11, q1[2] / r11, q1[3] / r11)
-    q2 = (v[0, 2], v[1, 2], v[2, 2], v[3, 2])
+    q2 = (v[0][2], v[1][2], v[2][2], v[3][2])
     r02, r12 = _dot4(q0, q2), _dot4(q1, q2)
     q2 = _minus4(_minus4(q2, r02, q0), r12, q1)
     again0, again1 = _dot4(q0, q2), _dot4(q1, q2)
@@ -214,7 +228,7 @@ def height_coefficients(vertices_camera, vertices_world):
     if not r22 > 0.0:
         return nan3, nan3
     q2 = (q2[0] / r22, q2[1] / r22, q2[2] / r22, q2[3] / r22)
-    z = (vertices_world[0, 2], vertices_world[1, 2], vertices_world[2, 2], vertices_world[3, 2])
+    z = (vertices_world[0][2], vertices_world[1][2], vertices_world[2][2], vertices_world[3][2])
     ones = (1.0, 1.0, 1.0, 1.0)
     # Back substitution of R x = Q^T b for b = z (giving g) and b = 1 (giving h).
     g2, h2 = _dot4(q2, z) / r22, _dot4(q2, ones) / r22
@@ -226,27 +240,28 @@ def height_coefficients(vertices_camera, vertices_world):
 
 @njit(cache=True, inline="always")
 def plan_at_height(g, h, t_z, vertices_camera, vertices_world):
-    """Eq. (30) then (20)-(26) at camera height t_z: (psi, t_x, t_y, a, b, c)."""
-    c_hat = (g[0] - t_z * h[0], g[1] - t_z * h[1], g[2] - t_z * h[2])
-    phi, theta = tilt_from_third_row(c_hat)
-    a, b, c = tilt_rows(phi, theta)
-    psi, t_x, t_y = yaw_and_plan_position(a, b, vertices_camera, vertices_world)
-    return psi, t_x, t_y, a, b, c
+    """Eq. (30) then (20)-(26) at camera height t_z: (cos psi, sin psi, t_x, t_y, a, b, c)."""
+    a, b, c = tilt_rows((g[0] - t_z * h[0], g[1] - t_z * h[1], g[2] - t_z * h[2]))
+    cz, sz, t_x, t_y = yaw_and_plan_position(a, b, vertices_camera, vertices_world)
+    return cz, sz, t_x, t_y, a, b, c
 
 
 @njit(cache=True)
-def dh_plan_scene(vertices_camera, vertices_world, t_z, rotation_out, position_out):
-    """One scene of eqs. (29)-(30), (20)-(26) at camera height t_z."""
+def dh_plan_scene(vertices_camera, vertices_world, t_z):
+    """One scene of eqs. (29)-(30), (20)-(26) at camera height t_z; vertices as four 3-tuples.
+    Returns the pose (9-tuple rows, 3-tuple)."""
     g, h = height_coefficients(vertices_camera, vertices_world)
-    psi, t_x, t_y, a, b, c = plan_at_height(g, h, t_z, vertices_camera, vertices_world)
-    _write_pose(psi, a, b, c, t_x, t_y, t_z, rotation_out, position_out)
+    cz, sz, t_x, t_y, a, b, c = plan_at_height(g, h, t_z, vertices_camera, vertices_world)
+    return _pose(cz, sz, a, b, c, t_x, t_y, t_z)
 
 
 @njit(cache=True)
 def _dh_plan_batch(vertices, reason, vertices_world, heights, rotation, position):
+    world = rows4(vertices_world)
     for n in range(vertices.shape[0]):
         if reason[n] == REASON_NONE:
-            dh_plan_scene(vertices[n], vertices_world, heights[n], rotation[n], position[n])
+            q, t = dh_plan_scene(rows4(vertices[n]), world, heights[n])
+            write_pose(q, t, rotation[n], position[n])
 
 
 def dh_plan(frame: CameraFrameLuminaire, luminaire: Luminaire, camera_height) -> Estimate:
@@ -265,9 +280,8 @@ def dh_plan(frame: CameraFrameLuminaire, luminaire: Luminaire, camera_height) ->
 @njit(cache=True)
 def normal_mismatch(normal_camera, normal_world, g, h, t_z, vertices_camera, vertices_world):
     """Eqs. (31)-(33): Delta G(t_z) = |n_LED^w - R_c^w(t_z) n_LED^c|; +inf where undefined."""
-    psi, _, _, a, b, c = plan_at_height(g, h, t_z, vertices_camera, vertices_world)
+    cz, sz, _, _, a, b, c = plan_at_height(g, h, t_z, vertices_camera, vertices_world)
     tilted = (dot(a, normal_camera), dot(b, normal_camera), dot(c, normal_camera))
-    cz, sz = math.cos(psi), math.sin(psi)
     dx = normal_world[0] - (cz * tilted[0] - sz * tilted[1])
     dy = normal_world[1] - (sz * tilted[0] + cz * tilted[1])
     dz = normal_world[2] - tilted[2]
@@ -278,10 +292,12 @@ def normal_mismatch(normal_camera, normal_world, g, h, t_z, vertices_camera, ver
 @njit(cache=True)
 def _dh_search_batch(normal, vertices, chirality, reason, vertices_world, order_normal_world,
                      grid, offsets, offset_counts, rotation, position, at_edge):
+    world = rows4(vertices_world)
     for n in range(normal.shape[0]):
         if reason[n] != REASON_NONE:
             continue
-        g, h = height_coefficients(vertices[n], vertices_world)
+        camera = rows4(vertices[n])
+        g, h = height_coefficients(camera, world)
         nc = row(normal, n)
         # Eq. (32)'s normal, on the camera's side: the one R_c^w maps n_LED^c to.
         nw = (order_normal_world[0] * chirality[n], order_normal_world[1] * chirality[n],
@@ -289,7 +305,7 @@ def _dh_search_batch(normal, vertices, chirality, reason, vertices_world, order_
         best, best_index, count = 0.0, 0, grid.size
         smallest = np.inf
         for j in range(grid.size):
-            value = normal_mismatch(nc, nw, g, h, grid[j], vertices[n], vertices_world)
+            value = normal_mismatch(nc, nw, g, h, grid[j], camera, world)
             if value < smallest:
                 smallest, best, best_index = value, grid[j], j
         # Eq. (36): each finer step searches strictly inside the previous best's neighbourhood.
@@ -298,12 +314,13 @@ def _dh_search_batch(normal, vertices, chirality, reason, vertices_world, order_
             smallest = np.inf
             for j in range(count):
                 candidate = centre + offsets[level, j]
-                value = normal_mismatch(nc, nw, g, h, candidate, vertices[n], vertices_world)
+                value = normal_mismatch(nc, nw, g, h, candidate, camera, world)
                 if value < smallest:
                     smallest, best, best_index = value, candidate, j
         at_edge[n] = best_index == 0 or best_index == count - 1
-        psi, t_x, t_y, a, b, c = plan_at_height(g, h, best, vertices[n], vertices_world)
-        _write_pose(psi, a, b, c, t_x, t_y, best, rotation[n], position[n])
+        cz, sz, t_x, t_y, a, b, c = plan_at_height(g, h, best, camera, world)
+        q, t = _pose(cz, sz, a, b, c, t_x, t_y, best)
+        write_pose(q, t, rotation[n], position[n])
 
 
 def search_grids(room_height: float, steps: tuple[float, ...]):
