@@ -172,7 +172,8 @@ def test_cost_only_evaluation_matches_the_full_one():
                 s.camera.fy, s.camera.cx, s.camera.cy, s.camera.coefficients, False)
         cost, front = ml.evaluate(*args, full_jacobian, full_residual)
         cost_only, front_only = ml.pose_cost(tuple(s.poses.rotation[i].ravel()), tuple(s.poses.position[i]),
-                                             s.luminaire.vertices_world, pixels[i:i + 1], 0, *args[4:])
+                                             tuple(s.luminaire.vertices_world.ravel()), tuple(pixels[i].ravel()),
+                                             *args[4:])
         # Two compiled functions: the same sum to rounding (LLVM may contract it differently).
         assert cost_only == pytest.approx(cost, rel=1e-12) and front_only == front
         assert cost == pytest.approx(np.sum(full_residual ** 2), rel=1e-12)

@@ -20,31 +20,40 @@ from .camera_frame import REASON_NONE
 from .vec3 import centroid, column, cross, dot, row, rows4, scale, sub, unit, unit_pair
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
+def _pick(condition, a, b):
+    """a if condition else b, for 3-tuples, element by element."""
+    return (a[0] if condition else b[0], a[1] if condition else b[1], a[2] if condition else b[2])
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def align(a, b):
-    """The minimal rotation taking unit vector a to unit vector b, as three row 3-tuples."""
+    """The minimal rotation taking unit vector a to unit vector b, as three row 3-tuples; for
+    antiparallel vectors, a half turn about an axis perpendicular to a. Both are computed and
+    one picked, with no branch (see `vec3.unit`)."""
     v = cross(a, b)
     c = dot(a, b)
-    if c < -1.0 + 1e-12:
-        # Antiparallel: a half turn about any axis perpendicular to a.
-        helper = (1.0, 0.0, 0.0) if abs(a[0]) < 0.9 else (0.0, 1.0, 0.0)
-        u = unit(cross(a, helper))[0]
-        return ((2.0 * u[0] * u[0] - 1.0, 2.0 * u[0] * u[1], 2.0 * u[0] * u[2]),
-                (2.0 * u[1] * u[0], 2.0 * u[1] * u[1] - 1.0, 2.0 * u[1] * u[2]),
-                (2.0 * u[2] * u[0], 2.0 * u[2] * u[1], 2.0 * u[2] * u[2] - 1.0))
+    helper = (1.0, 0.0, 0.0) if abs(a[0]) < 0.9 else (0.0, 1.0, 0.0)
+    u = unit(cross(a, helper))[0]
+    half_turn = ((2.0 * u[0] * u[0] - 1.0, 2.0 * u[0] * u[1], 2.0 * u[0] * u[2]),
+                 (2.0 * u[1] * u[0], 2.0 * u[1] * u[1] - 1.0, 2.0 * u[1] * u[2]),
+                 (2.0 * u[2] * u[0], 2.0 * u[2] * u[1], 2.0 * u[2] * u[2] - 1.0))
+    antiparallel = c < -1.0 + 1e-12
     k = 1.0 / (1.0 + c)
-    return ((1.0 - k * (v[1] * v[1] + v[2] * v[2]), -v[2] + k * v[0] * v[1], v[1] + k * v[0] * v[2]),
-            (v[2] + k * v[0] * v[1], 1.0 - k * (v[0] * v[0] + v[2] * v[2]), -v[0] + k * v[1] * v[2]),
-            (-v[1] + k * v[0] * v[2], v[0] + k * v[1] * v[2], 1.0 - k * (v[0] * v[0] + v[1] * v[1])))
+    minimal = ((1.0 - k * (v[1] * v[1] + v[2] * v[2]), -v[2] + k * v[0] * v[1], v[1] + k * v[0] * v[2]),
+               (v[2] + k * v[0] * v[1], 1.0 - k * (v[0] * v[0] + v[2] * v[2]), -v[0] + k * v[1] * v[2]),
+               (-v[1] + k * v[0] * v[2], v[0] + k * v[1] * v[2], 1.0 - k * (v[0] * v[0] + v[1] * v[1])))
+    return (_pick(antiparallel, half_turn[0], minimal[0]), _pick(antiparallel, half_turn[1], minimal[1]),
+            _pick(antiparallel, half_turn[2], minimal[2]))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _apply(m, v):
     """m v for m given as three row 3-tuples."""
     return dot(m[0], v), dot(m[1], v), dot(m[2], v)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always", error_model="numpy")
 def absolute_orientation(normal_camera, vertices_camera, order_normal_world, vertices_world):
     """world_from_camera (9-tuple, rows) and camera centre (3-tuple) that carry the camera-frame
     vertices (four 3-tuples) with their order normal `normal_camera` onto the world vertices
@@ -74,7 +83,7 @@ def absolute_orientation(normal_camera, vertices_camera, order_normal_world, ver
     return q, position
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _absolute_batch(normal, vertices, chirality, reason, order_normal_world, vertices_world, rotation, position):
     world = rows4(vertices_world)
     for n in range(normal.shape[0]):

@@ -59,68 +59,67 @@ class CameraFrameLuminaire:
     reason: np.ndarray
 
 
-_NAN3 = (np.nan, np.nan, np.nan)
-_NAN_VERTICES = (_NAN3, _NAN3, _NAN3, _NAN3)
-
-
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _turn(x, y, i, j, k):
     """The cross product of the image edges p_i p_j and p_j p_k (normalised coordinates)."""
     return (x[j] - x[i]) * (y[k] - y[j]) - (y[j] - y[i]) * (x[k] - x[j])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _convex(x, y) -> bool:
     """Consecutive turns of p1 p2 p3 p4 in the normalised image plane share one sign."""
     turns = (_turn(x, y, 0, 1, 2), _turn(x, y, 1, 2, 3), _turn(x, y, 2, 3, 0), _turn(x, y, 3, 0, 1))
-    positive = (turns[0] > 0) + (turns[1] > 0) + (turns[2] > 0) + (turns[3] > 0)
-    negative = (turns[0] < 0) + (turns[1] < 0) + (turns[2] < 0) + (turns[3] < 0)
-    return positive == 4 or negative == 4
+    return (((turns[0] > 0) & (turns[1] > 0) & (turns[2] > 0) & (turns[3] > 0))
+            | ((turns[0] < 0) & (turns[1] < 0) & (turns[2] < 0) & (turns[3] < 0)))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always", error_model="numpy")
 def reconstruct_scene(rays, area):
     """One scene of eqs. (3)-(12). rays: four 3-tuples, the viewing rays of p1..p4 (any
     positive scale). Returns (reason, chirality, normal_camera 3-tuple, vertices_camera four
-    3-tuples); NaN normal and vertices unless the reason is REASON_NONE."""
+    3-tuples); NaN normal and vertices unless the reason is REASON_NONE.
+
+    It computes every step whatever the scene and picks its outputs at the end, with no
+    branch, so that `lockstep` runs it on several scenes at once in SIMD instructions."""
     finite = True
     for i in range(4):
-        finite = finite and math.isfinite(rays[i][0]) and math.isfinite(rays[i][1]) and math.isfinite(rays[i][2])
-    if not finite:
-        return REASON_NON_FINITE, 1.0, _NAN3, _NAN_VERTICES
+        finite = finite & math.isfinite(rays[i][0]) & math.isfinite(rays[i][1]) & math.isfinite(rays[i][2])
     r = (unit(rays[0])[0], unit(rays[1])[0], unit(rays[2])[0], unit(rays[3])[0])
     # Eq. (4): normals of the lateral faces Pi_12, Pi_23, Pi_34, Pi_41.
     n12, s12 = unit(cross(r[0], r[1]))
     n23, s23 = unit(cross(r[1], r[2]))
     n34, s34 = unit(cross(r[2], r[3]))
     n41, s41 = unit(cross(r[3], r[0]))
-    if min(s12, s23, s34, s41) < _EPS_ANGLE:
-        return REASON_COINCIDENT, 1.0, _NAN3, _NAN_VERTICES
+    coincident = min(min(s12, s23), min(s34, s41)) < _EPS_ANGLE
     # Eq. (6): v_L34 . n_12 = 0 and v_L41 . n_23 = 0 with v_Lij = n_LED x n_ij.
     direction_12, sin_12 = unit(cross(n34, n12))
     direction_23, sin_23 = unit(cross(n41, n23))
     normal, sin_normal = unit(cross(direction_12, direction_23))
-    if sin_12 < _EPS_ANGLE or sin_23 < _EPS_ANGLE or sin_normal < _EPS_ANGLE:
-        return REASON_COLLINEAR, 1.0, _NAN3, _NAN_VERTICES
+    collinear = (sin_12 < _EPS_ANGLE) | (sin_23 < _EPS_ANGLE) | (sin_normal < _EPS_ANGLE)
     x = (rays[0][0] / rays[0][2], rays[1][0] / rays[1][2], rays[2][0] / rays[2][2], rays[3][0] / rays[3][2])
     y = (rays[0][1] / rays[0][2], rays[1][1] / rays[1][2], rays[2][1] / rays[2][2], rays[3][1] / rays[3][2])
-    if not _convex(x, y):
-        return REASON_NON_CONVEX, 1.0, _NAN3, _NAN_VERTICES
+    convex = _convex(x, y)
     # Eqs. (7)-(8) with the sign of (5): the plane n . x = d > 0 lies in front along every ray.
-    if dot(normal, r[0]) + dot(normal, r[1]) + dot(normal, r[2]) + dot(normal, r[3]) < 0:
-        normal = scale(normal, -1.0)
+    facing = dot(normal, r[0]) + dot(normal, r[1]) + dot(normal, r[2]) + dot(normal, r[3])
+    normal = scale(normal, -1.0 if facing < 0 else 1.0)
     c0, c1, c2, c3 = dot(normal, r[0]), dot(normal, r[1]), dot(normal, r[2]), dot(normal, r[3])
-    if min(c0, c1, c2, c3) < _EPS_GRAZING:
-        return REASON_HORIZON, 1.0, _NAN3, _NAN_VERTICES
+    horizon = min(min(c0, c1), min(c2, c3)) < _EPS_GRAZING
     # Eqs. (9)-(12): P_i^c on ray r_i and on the plane; the area S sets the distance.
     q = (scale(r[0], 1.0 / c0), scale(r[1], 1.0 / c1), scale(r[2], 1.0 / c2), scale(r[3], 1.0 / c3))
     signed_area = 0.5 * dot(cross(sub(q[2], q[0]), sub(q[3], q[1])), normal)
     distance = math.sqrt(area / abs(signed_area))
+    reason = (REASON_NON_FINITE if not finite else REASON_COINCIDENT if coincident else
+              REASON_COLLINEAR if collinear else REASON_NON_CONVEX if not convex else
+              REASON_HORIZON if horizon else REASON_NONE)
+    # Added to every output: NaN unless the scene is usable.
+    poison = 0.0 if reason == REASON_NONE else np.nan
+    distance += poison
     vertices = (scale(q[0], distance), scale(q[1], distance), scale(q[2], distance), scale(q[3], distance))
-    return REASON_NONE, 1.0 if signed_area >= 0 else -1.0, normal, vertices
+    normal = (normal[0] + poison, normal[1] + poison, normal[2] + poison)
+    return reason, 1.0 if signed_area >= 0 or reason != REASON_NONE else -1.0, normal, vertices
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _reconstruct_batch(rays, area, normal, vertices, chirality, reason):
     for n in range(rays.shape[0]):
         reason[n], chirality[n], normal_camera, vertices_camera = reconstruct_scene(rows4(rays[n]), area)

@@ -9,9 +9,13 @@ finished the next start of its scene or the next scene, with `ml.refine_scene`'s
 stays on one lane from its first start to its status, so its refinements run in the same order,
 with the same arithmetic, as a single call's (`ml.solve_one`).
 
-The lanes' state is one flat array, field f of lane l at f * LANES + l: with LANES a constant,
-the compiler sees that no lane's fields overlap another's. Each lane's scene keeps its starts
-and minima in slot `lane` of `ml.scene_slots`' arrays.
+The scenes' starts are computed the same way, `ml.BLOCK` scenes at a time (`ml.block_starts`):
+the functions behind `ml.starts_of` have no branch, so the loop over a block's scenes runs in
+SIMD instructions too.
+
+The lanes' state is one flat array of `soa` records, field f of lane l at f * LANES + l: with
+LANES a constant, the compiler sees that no lane's fields overlap another's. Each lane's scene
+keeps its starts and minima in slot `lane` of `ml.scene_slots`' arrays.
 """
 
 from __future__ import annotations
@@ -22,8 +26,7 @@ import numpy as np
 from numba import njit
 
 from .. import status
-from . import ml
-from .vec3 import centroid, rows4
+from . import ml, soa
 
 LANES = 32
 # Lane states. A refinement enters as _STARTING; its first step evaluates the start.
@@ -50,56 +53,49 @@ _KNOWN_COST = _KNOWN_POSITION + 3 * _KNOWN
 _KNOWN_UPPER = _KNOWN_COST + _KNOWN  # 21 per known minimum
 _FIELDS = _KNOWN_UPPER + 21 * _KNOWN
 
-
 @njit(cache=True, inline="always", error_model="numpy")
 def _get(lanes, field, lane):
-    return lanes[field * LANES + lane]
+    return soa.get(lanes, field, lane, LANES)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _get3(lanes, field, lane):
-    return (lanes[field * LANES + lane], lanes[(field + 1) * LANES + lane], lanes[(field + 2) * LANES + lane])
+    return soa.get3(lanes, field, lane, LANES)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _get6(lanes, field, lane):
-    return _get3(lanes, field, lane) + _get3(lanes, field + 3, lane)
+    return soa.get6(lanes, field, lane, LANES)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _get9(lanes, field, lane):
-    return _get3(lanes, field, lane) + _get3(lanes, field + 3, lane) + _get3(lanes, field + 6, lane)
+    return soa.get9(lanes, field, lane, LANES)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _get21(lanes, field, lane):
-    return _get9(lanes, field, lane) + _get9(lanes, field + 9, lane) + _get3(lanes, field + 18, lane)
+    return soa.get21(lanes, field, lane, LANES)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _put3(lanes, field, lane, values):
-    lanes[field * LANES + lane] = values[0]
-    lanes[(field + 1) * LANES + lane] = values[1]
-    lanes[(field + 2) * LANES + lane] = values[2]
+    soa.put3(lanes, field, lane, LANES, values)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _put6(lanes, field, lane, values):
-    _put3(lanes, field, lane, values[0:3])
-    _put3(lanes, field + 3, lane, values[3:6])
+    soa.put6(lanes, field, lane, LANES, values)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _put9(lanes, field, lane, values):
-    _put6(lanes, field, lane, values[0:6])
-    _put3(lanes, field + 6, lane, values[6:9])
+    soa.put9(lanes, field, lane, LANES, values)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _put21(lanes, field, lane, values):
-    _put9(lanes, field, lane, values[0:9])
-    _put9(lanes, field + 9, lane, values[9:18])
-    _put3(lanes, field + 18, lane, values[18:21])
+    soa.put21(lanes, field, lane, LANES, values)
 
 
 @njit(cache=True, inline="always", fastmath=ml.FAST, error_model="numpy")
@@ -226,20 +222,20 @@ def _learn(lanes, lane, k, minima, upper):
 @njit(cache=True, error_model="numpy")
 def _solve_lanes(points, camera, luminaire, heights, sigma, limit, max_reprojection, rotation, position,
                  alternative_rotation, alternative_position, covariance, codes, rms):
-    camera_terms, luminaire_terms = ml.unpack_camera(camera), ml.unpack_luminaire(luminaire)
-    fx, fy, cx, cy, d, distorted = camera_terms
-    vertices_world = luminaire_terms[0]
-    w = ml.rows9(vertices_world[0:3]) + (vertices_world[3, 0], vertices_world[3, 1], vertices_world[3, 2])
-    centre = centroid(rows4(vertices_world))
+    fx, fy, cx, cy, d, distorted = ml.unpack_camera(camera)
+    vertices_world, geometry = ml.unpack_luminaire(luminaire)
+    w = ml.world12(vertices_world)
+    centre = geometry[1]
     implausible = ml.IMPLAUSIBLE * limit
-    # A tuple, not the array: the compiler cannot tell that an array does not overlap the lanes.
-    coefficients = (d[0], d[1], d[2], d[3], d[4], d[5], d[6], d[7], d[8], d[9], d[10], d[11])
+    coefficients = ml.coefficient_tuple(d)
     lanes = np.zeros(_FIELDS * LANES)
     # Each lane's scene: its index, starts and the minima found so far, one slot per lane.
     scene = np.full(LANES, -1)
     start_rotation, start_position = np.empty((LANES, ml.STARTS, 3, 3)), np.empty((LANES, ml.STARTS, 3))
     minima = ml.scene_slots(LANES, ml.STARTS)
     count = np.zeros(LANES, dtype=np.int64)
+    # The scenes first.. of the batch, whose starts are computed a block at a time.
+    block, first = ml.empty_block(), 0
     waiting = 0
     busy = True
     while busy:
@@ -279,14 +275,14 @@ def _solve_lanes(points, camera, luminaire, heights, sigma, limit, max_reproject
                     break
                 n = waiting
                 waiting += 1
-                height = heights[n] if heights.shape[0] > 0 else np.nan
-                if not ml.scene_starts(points, n, camera_terms, luminaire_terms, centre, height, start_rotation,
-                                       start_position, lane):
+                if n == first + ml.BLOCK or n == 0:
+                    first = n
+                    ml.fill_block(block, points, heights, first)
+                    ml.block_starts(block, ml.BLOCK, geometry, w, fx, fy, cx, cy, coefficients, distorted)
+                if not ml.take_starts(block, n - first, start_rotation, start_position, minima, lane):
                     ml.nan_scene(rotation, position, alternative_rotation, alternative_position, covariance, n)
                     codes[n], rms[n] = status.DEGENERATE, np.nan
                     continue
-                ml.start_costs(start_rotation, start_position, lane, ml.STARTS, vertices_world, points, n, fx, fy, cx,
-                               cy, d, distorted, minima, lane)
                 count[lane] = 0
                 lanes[_KNOWN_COUNT * LANES + lane] = 0
                 scene[lane] = n

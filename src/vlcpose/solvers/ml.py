@@ -22,6 +22,7 @@ from ..camera import distort, distort_jacobian, undistort
 from .absolute_orientation import absolute_orientation
 from .camera_frame import REASON_NONE, reconstruct_scene
 from .planar import adjugate, planar_branches, square_to_quad
+from . import soa
 from .vec3 import centroid, row, rows4, scale
 from .vp4l import SceneEstimate, basic_scene, dh_plan_scene
 
@@ -38,6 +39,7 @@ FAST = {"contract", "reassoc", "arcp", "nsz"}
 # Two poses closer than this (radians, and metres relative to their distance) are one minimum.
 _SAME_ROTATION = 1e-5
 _SAME_POSITION = 1e-5
+_SAME_TRACE = 1.0 + 2.0 * math.cos(_SAME_ROTATION)
 # Stop when the step's predicted decrease is below this fraction of the cost (far below the
 # noise: the pose moves by about 1e-5 of its standard deviation), or the cost is exact.
 CONVERGED = 1e-10
@@ -425,15 +427,15 @@ def refine(rotation, position, vertices_world, points, fx, fy, cx, cy, d, distor
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _distinct(q_a, t_a, q_b, t_b, rotation_tolerance, position_tolerance):
-    """Whether two poses (9-tuple rotations, 3-tuple positions) differ by more than the
-    tolerances (radians, metres)."""
+def _distinct(q_a, t_a, q_b, t_b, position_tolerance):
+    """Whether two poses (9-tuple rotations, 3-tuple positions) differ by more than
+    _SAME_ROTATION or `position_tolerance` (metres): the rotation between them turns by more
+    than _SAME_ROTATION exactly when its trace is below _SAME_TRACE."""
     trace = 0.0
     for i in range(9):
         trace += q_a[i] * q_b[i]
-    angle = math.acos(min(1.0, max(-1.0, 0.5 * (trace - 1.0))))
     gap = math.sqrt((t_a[0] - t_b[0]) ** 2 + (t_a[1] - t_b[1]) ** 2 + (t_a[2] - t_b[2]) ** 2)
-    return angle > rotation_tolerance or gap > position_tolerance
+    return not trace >= _SAME_TRACE or gap > position_tolerance
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -510,14 +512,6 @@ def known_basin(minima, slot, k, cost, q, t, centre):
                     found_cost[slot, k], upper_at(found_hessian, slot, k), centre)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
-def _finite(values) -> bool:
-    finite = True
-    for value in values:
-        finite = finite and math.isfinite(value)
-    return finite
-
-
 @njit(cache=True, error_model="numpy")
 def nan_scene(rotation, position, alternative_rotation, alternative_position, covariance, n):
     """NaN into scene n of the outputs (N, 3, 3), (N, 3), (N, 3, 3), (N, 3), (N, 6, 6)."""
@@ -531,34 +525,52 @@ def nan_scene(rotation, position, alternative_rotation, alternative_position, co
 
 
 @njit(cache=True, fastmath=FAST, inline="always", error_model="numpy")
-def pose_cost(q, t, vertices_world, points, n, fx, fy, cx, cy, d, distorted):
+def _vertex_cost(sums, i, q, t, w, pixels, fx, fy, cx, cy, d, distorted):
+    """`pose_cost`'s sums with vertex i added."""
+    cost, front = sums
+    ahead, ru, rv, _, _, _, _, _, _ = project_vertex(q, t, w[3 * i], w[3 * i + 1], w[3 * i + 2], pixels[2 * i],
+                                                     pixels[2 * i + 1], fx, fy, cx, cy, d, distorted)
+    return cost + (ru * ru + rv * rv), front & ahead
+
+
+@njit(cache=True, fastmath=FAST, inline="always", error_model="numpy")
+def pose_cost(q, t, w, pixels, fx, fy, cx, cy, d, distorted):
     """`evaluate`'s (sum of squares, all vertices in front) without derivatives, for the pose
-    (q, t) as tuples and scene n of `points` (N, 4, 2)."""
-    cost = 0.0
-    for i in range(4):
-        front, ru, rv, _, _, _, _, _, _ = project_vertex(q, t, vertices_world[i, 0], vertices_world[i, 1],
-                                                         vertices_world[i, 2], points[n, i, 0], points[n, i, 1],
-                                                         fx, fy, cx, cy, d, distorted)
-        if not front:
-            return np.inf, False
-        cost += ru * ru + rv * rv
-    return cost, True
+    (q, t) as tuples, the world vertices `w` as a 12-tuple and their pixels as an 8-tuple.
+    Unrolled and without a branch, for `lockstep`'s SIMD lanes."""
+    sums = (0.0, True)
+    sums = _vertex_cost(sums, 0, q, t, w, pixels, fx, fy, cx, cy, d, distorted)
+    sums = _vertex_cost(sums, 1, q, t, w, pixels, fx, fy, cx, cy, d, distorted)
+    sums = _vertex_cost(sums, 2, q, t, w, pixels, fx, fy, cx, cy, d, distorted)
+    return _vertex_cost(sums, 3, q, t, w, pixels, fx, fy, cx, cy, d, distorted)
+
+
+@njit(cache=True, fastmath=FAST, inline="always", error_model="numpy")
+def start_cost(q, t, w, pixels, fx, fy, cx, cy, d, distorted):
+    """A start's sum of squares (`pose_cost`), +inf for a start that is not finite or has a
+    vertex behind the camera (a NaN in the pose gives a NaN sum)."""
+    cost, front = pose_cost(q, t, w, pixels, fx, fy, cx, cy, d, distorted)
+    return cost if front & math.isfinite(cost) else np.inf
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def scene_pixels(points, n):
+    """Scene n of `points` (N, 4, 2) as an 8-tuple, u then v of each vertex."""
+    return (points[n, 0, 0], points[n, 0, 1], points[n, 1, 0], points[n, 1, 1], points[n, 2, 0], points[n, 2, 1],
+            points[n, 3, 0], points[n, 3, 1])
 
 
 @njit(cache=True, fastmath=FAST, error_model="numpy")
-def start_costs(start_rotation, start_position, start_slot, starts, vertices_world, points, n, fx, fy, cx, cy, d,
-                distorted, minima, slot):
-    """The sums of squares of the first `starts` starts (start_rotation[start_slot, s],
-    start_position[start_slot, s]) for scene n of `points`, into `minima`' start_cost[slot],
-    +inf for a start that is not finite or has a vertex behind the camera."""
-    start_cost = minima[0]
+def start_costs(start_rotation, start_position, start_slot, starts, w, points, n, fx, fy, cx, cy, d, distorted,
+                minima, slot):
+    """The `start_cost`s of the first `starts` starts (start_rotation[start_slot, s],
+    start_position[start_slot, s]) for scene n of `points`, into `minima`' start_cost[slot];
+    w: the world vertices as a 12-tuple."""
+    pixels = scene_pixels(points, n)
     for s in range(starts):
-        q, t = matrix_at(start_rotation, start_slot, s), vector_at(start_position, start_slot, s)
-        start_cost[slot, s] = np.inf
-        if _finite(q) and _finite(t):
-            cost, front = pose_cost(q, t, vertices_world, points, n, fx, fy, cx, cy, d, distorted)
-            if front and math.isfinite(cost):
-                start_cost[slot, s] = cost
+        minima[0][slot, s] = start_cost(matrix_at(start_rotation, start_slot, s),
+                                        vector_at(start_position, start_slot, s), w, pixels, fx, fy, cx, cy, d,
+                                        distorted)
 
 
 @njit(cache=True, error_model="numpy")
@@ -596,7 +608,7 @@ def record(cost, q, t, upper, minima, slot, count, centre):
     duplicate = -1
     for k in range(count):
         if not _distinct(q, t, matrix_at(found_rotation, slot, k), vector_at(found_position, slot, k),
-                         _SAME_ROTATION, _SAME_POSITION * distance):
+                         _SAME_POSITION * distance):
             duplicate = k
     if duplicate >= 0:
         found_cost[slot, duplicate] = min(found_cost[slot, duplicate], cost)
@@ -657,8 +669,6 @@ def refine_scene(start_rotation, start_position, start_slot, starts, vertices_wo
     of the camera (`record`, in slot 0 of `minima`), and `settle` into scene n of the outputs.
     Returns what `settle` does."""
     current_rotation, current_position = work[6], work[7]
-    start_costs(start_rotation, start_position, start_slot, starts, vertices_world, points, n, fx, fy, cx, cy, d,
-                distorted, minima, 0)
     count = 0
     while True:
         s = next_start(start_rotation, start_position, start_slot, starts, minima, 0, count, centre)
@@ -693,7 +703,10 @@ def _ml_batch(start_rotation, start_position, vertices_world, points, camera, si
     fx, fy, cx, cy, d, distorted = unpack_camera(camera)
     work, minima = workspace(), scene_slots(1, start_rotation.shape[1])
     centre = centroid(rows4(vertices_world))
+    w = world12(vertices_world)
     for n in range(start_rotation.shape[0]):
+        start_costs(start_rotation, start_position, n, start_rotation.shape[1], w, points, n, fx, fy, cx, cy, d,
+                    distorted, minima, 0)
         codes[n], _ = refine_scene(start_rotation, start_position, n, start_rotation.shape[1], vertices_world, centre,
                                    points, n, fx, fy, cx, cy, d, distorted, sigma, limit, work, minima, rotation,
                                    position, alternative_rotation, alternative_position, covariance)
@@ -730,46 +743,51 @@ STARTS = 4
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def world12(vertices_world):
+    """The world vertices (4, 3) as a 12-tuple, x, y, z of each."""
+    return rows9(vertices_world[0:3]) + (vertices_world[3, 0], vertices_world[3, 1], vertices_world[3, 2])
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def unpack_luminaire(luminaire):
-    """The fields of `Luminaire.parameters`: the world vertices (4, 3) as an array, the order
-    normal, world_from_luminaire (rows) and the vertices in the luminaire's frame as tuples,
-    the area, whether it is level, its up sign, and the projective map from the unit square to
-    the luminaire's own frame that `planar.planar_branches` takes."""
+    """From `Luminaire.parameters`: the world vertices (4, 3), and what the starts need as a
+    tuple of tuples (`starts_of`' geometry): the world vertices as four 3-tuples and their
+    centre, the order normal, world_from_luminaire (rows), the vertices in the luminaire's own
+    frame, the area, whether it is level, its up sign, and the projective map from the unit
+    square to the luminaire's frame that `planar.planar_branches` takes."""
+    vertices_world = luminaire[0:12].reshape(4, 3)
     vertices_luminaire = luminaire[24:32].reshape(4, 2)
     x = (vertices_luminaire[0, 0], vertices_luminaire[1, 0], vertices_luminaire[2, 0], vertices_luminaire[3, 0])
     y = (vertices_luminaire[0, 1], vertices_luminaire[1, 1], vertices_luminaire[2, 1], vertices_luminaire[3, 1])
     world_from_luminaire = luminaire[15:24].reshape(3, 3)
-    return (luminaire[0:12].reshape(4, 3), (luminaire[12], luminaire[13], luminaire[14]),
-            (row(world_from_luminaire, 0), row(world_from_luminaire, 1), row(world_from_luminaire, 2)),
-            ((x[0], y[0]), (x[1], y[1]), (x[2], y[2]), (x[3], y[3])), luminaire[32], luminaire[33] != 0.0,
-            luminaire[34], adjugate(square_to_quad(x, y)))
-
-
-@njit(cache=True, inline="always", error_model="numpy")
-def _ray(points, n, i, fx, fy, cx, cy, d, distorted):
-    """The viewing ray (3-tuple, z = 1) of vertex i of scene n of `points` (N, 4, 2) pixels."""
-    u, v = (points[n, i, 0] - cx) / fx, (points[n, i, 1] - cy) / fy
-    if distorted:
-        u, v = undistort(u, v, d)
-    return u, v, 1.0
-
-
-@njit(cache=True, inline="always", error_model="numpy")
-def scene_starts(points, n, camera_terms, luminaire_terms, centre, height, start_rotation, start_position,
-                 slot) -> bool:
-    """The four starts of scene n of `points` (N, 4, 2) pixels, camera height `height` (NaN when
-    not given), into start_rotation[slot] (S, 4, 3, 3) and start_position[slot] (S, 4, 3): both
-    planar branches, the absolute-orientation pose, V-P4L; NaN for a start the scene lacks.
-    False when Section III's reconstruction fails."""
-    fx, fy, cx, cy, d, distorted = camera_terms
-    (vertices_world, order_normal_world, world_from_luminaire, vertices_luminaire, area, level, up,
-     luminaire_from_square) = luminaire_terms
-    rays = (_ray(points, n, 0, fx, fy, cx, cy, d, distorted), _ray(points, n, 1, fx, fy, cx, cy, d, distorted),
-            _ray(points, n, 2, fx, fy, cx, cy, d, distorted), _ray(points, n, 3, fx, fy, cx, cy, d, distorted))
-    reason, chirality, normal, vertices = reconstruct_scene(rays, area)
-    if reason != REASON_NONE:
-        return False
     world = rows4(vertices_world)
+    return vertices_world, (world, centroid(world), (luminaire[12], luminaire[13], luminaire[14]),
+                            (row(world_from_luminaire, 0), row(world_from_luminaire, 1), row(world_from_luminaire, 2)),
+                            ((x[0], y[0]), (x[1], y[1]), (x[2], y[2]), (x[3], y[3])), luminaire[32],
+                            luminaire[33] != 0.0, luminaire[34], adjugate(square_to_quad(x, y)))
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def ray(u, v, fx, fy, cx, cy, d, distorted):
+    """The viewing ray (3-tuple, z = 1) of pixel (u, v)."""
+    x, y = (u - cx) / fx, (v - cy) / fy
+    if distorted:
+        x, y = undistort(x, y, d)
+    return x, y, 1.0
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def starts_of(rays, height, geometry):
+    """Section III's reconstruction and the four starts of one scene from its rays (four
+    3-tuples), camera height `height` (NaN when not given) and `unpack_luminaire`'s geometry:
+    (reason, then rotation and position of both planar branches, of the absolute-orientation
+    pose and of V-P4L, as 9- and 3-tuples; NaN for a start the scene lacks). V-P4L is the basic
+    algorithm for a level luminaire, else V-P4L-DH 2D at `height` or, where that is NaN, at the
+    absolute pose's height. Tuples in and out and no branch: `lockstep` runs it on several
+    scenes at once."""
+    (world, centre, order_normal_world, world_from_luminaire, vertices_luminaire, area, level, up,
+     luminaire_from_square) = geometry
+    reason, chirality, normal, vertices = reconstruct_scene(rays, area)
     _, branch_rotation, branch_position, other_rotation, other_position = planar_branches(
         rays, vertices_luminaire, luminaire_from_square, world_from_luminaire, centre)
     absolute_rotation, absolute_position = absolute_orientation(scale(normal, chirality), vertices, order_normal_world,
@@ -777,13 +795,93 @@ def scene_starts(points, n, camera_terms, luminaire_terms, centre, height, start
     if level:
         vp4l_rotation, vp4l_position = basic_scene(normal, vertices, chirality, world, up, height)
     else:
-        height = height if math.isfinite(height) else absolute_position[2]
-        vp4l_rotation, vp4l_position = dh_plan_scene(vertices, world, height)
-    put_pose(start_rotation, start_position, slot, 0, branch_rotation, branch_position)
-    put_pose(start_rotation, start_position, slot, 1, other_rotation, other_position)
-    put_pose(start_rotation, start_position, slot, 2, absolute_rotation, absolute_position)
-    put_pose(start_rotation, start_position, slot, 3, vp4l_rotation, vp4l_position)
-    return True
+        vp4l_rotation, vp4l_position = dh_plan_scene(vertices, world, height if math.isfinite(height)
+                                                     else absolute_position[2])
+    return (reason, branch_rotation, branch_position, other_rotation, other_position, absolute_rotation,
+            absolute_position, vp4l_rotation, vp4l_position)
+
+
+# A block of BLOCK scenes whose starts `block_starts` computes at once, in `soa` records: the
+# fields of a scene.
+BLOCK = 32
+_BLOCK_PIXELS = 0  # 8: u, v of each vertex
+_BLOCK_HEIGHT = 8
+_BLOCK_RAYS = 9  # 12: x, y, z of each vertex's ray
+_BLOCK_REASON = 21
+_BLOCK_ROTATION = 22  # 9 per start
+_BLOCK_POSITION = _BLOCK_ROTATION + 9 * STARTS  # 3 per start
+_BLOCK_COST = _BLOCK_POSITION + 3 * STARTS  # 1 per start
+_BLOCK_FIELDS = _BLOCK_COST + STARTS
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def empty_block():
+    return np.empty(_BLOCK_FIELDS * BLOCK)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def fill_block(block, points, heights, first):
+    """The pixels and camera heights of scenes first.. of `points` (N, 4, 2) into a block, the
+    last scene repeated past the end of the batch; heights: (N,) metres or NaN, or (0,)."""
+    last = points.shape[0] - 1
+    for b in range(BLOCK):
+        n = min(first + b, last)
+        for i in range(4):
+            block[(_BLOCK_PIXELS + 2 * i) * BLOCK + b] = points[n, i, 0]
+            block[(_BLOCK_PIXELS + 2 * i + 1) * BLOCK + b] = points[n, i, 1]
+        block[_BLOCK_HEIGHT * BLOCK + b] = heights[n] if heights.shape[0] > 0 else np.nan
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _put_start(block, s, b, q, t, cost):
+    soa.put9(block, _BLOCK_ROTATION + 9 * s, b, BLOCK, q)
+    soa.put3(block, _BLOCK_POSITION + 3 * s, b, BLOCK, t)
+    block[(_BLOCK_COST + s) * BLOCK + b] = cost
+
+
+@njit(cache=True, error_model="numpy")
+def block_starts(block, count, geometry, w, fx, fy, cx, cy, coefficients, distorted):
+    """`starts_of` and `start_cost` for the first `count` scenes of a block at once (`fill_block`
+    gave their pixels and heights): the rays from the pixels in a loop of its own (undistortion
+    iterates), then the starts and their sums of squares in a loop with no branch, which the
+    compiler runs in SIMD instructions. w: the world vertices as a 12-tuple; coefficients: the
+    lens's 12 as a tuple. A single scene and a batch both take their starts from here, so the
+    starts are compiled once."""
+    for b in range(count):
+        for i in range(4):
+            r = ray(block[(_BLOCK_PIXELS + 2 * i) * BLOCK + b], block[(_BLOCK_PIXELS + 2 * i + 1) * BLOCK + b], fx, fy,
+                    cx, cy, coefficients, distorted)
+            soa.put3(block, _BLOCK_RAYS + 3 * i, b, BLOCK, r)
+    for b in range(count):
+        rays = (soa.get3(block, _BLOCK_RAYS, b, BLOCK), soa.get3(block, _BLOCK_RAYS + 3, b, BLOCK),
+                soa.get3(block, _BLOCK_RAYS + 6, b, BLOCK), soa.get3(block, _BLOCK_RAYS + 9, b, BLOCK))
+        pixels = soa.get6(block, _BLOCK_PIXELS, b, BLOCK) + (soa.get(block, _BLOCK_PIXELS + 6, b, BLOCK),
+                                                             soa.get(block, _BLOCK_PIXELS + 7, b, BLOCK))
+        reason, q0, t0, q1, t1, q2, t2, q3, t3 = starts_of(rays, soa.get(block, _BLOCK_HEIGHT, b, BLOCK), geometry)
+        block[_BLOCK_REASON * BLOCK + b] = reason
+        _put_start(block, 0, b, q0, t0, start_cost(q0, t0, w, pixels, fx, fy, cx, cy, coefficients, distorted))
+        _put_start(block, 1, b, q1, t1, start_cost(q1, t1, w, pixels, fx, fy, cx, cy, coefficients, distorted))
+        _put_start(block, 2, b, q2, t2, start_cost(q2, t2, w, pixels, fx, fy, cx, cy, coefficients, distorted))
+        _put_start(block, 3, b, q3, t3, start_cost(q3, t3, w, pixels, fx, fy, cx, cy, coefficients, distorted))
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def take_starts(block, b, start_rotation, start_position, minima, slot) -> bool:
+    """Scene b of a block: its starts into start_rotation[slot] (S, 4, 3, 3) and
+    start_position[slot] (S, 4, 3), their sums of squares into `minima`' start_cost[slot].
+    False when Section III's reconstruction failed."""
+    for s in range(STARTS):
+        put_pose(start_rotation, start_position, slot, s, soa.get9(block, _BLOCK_ROTATION + 9 * s, b, BLOCK),
+                 soa.get3(block, _BLOCK_POSITION + 3 * s, b, BLOCK))
+        minima[0][slot, s] = block[(_BLOCK_COST + s) * BLOCK + b]
+    return block[_BLOCK_REASON * BLOCK + b] == REASON_NONE
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def coefficient_tuple(d):
+    """The lens's 12 coefficients as a tuple: what `block_starts` and `lockstep`'s lanes take
+    (the compiler cannot tell that an array does not overlap the arrays they write)."""
+    return (d[0], d[1], d[2], d[3], d[4], d[5], d[6], d[7], d[8], d[9], d[10], d[11])
 
 
 @njit(cache=True, error_model="numpy")
@@ -791,8 +889,8 @@ def assessed(code, cost, points, position, covariance, n, centre, max_reprojecti
     """`settle`'s status for scene n with assessment.assess's rules (every minimum is finite
     and in front by construction), and the reprojection RMS, pixels."""
     rms = math.sqrt(0.25 * cost)
-    diagonal = max(math.hypot(points[n, 2, 0] - points[n, 0, 0], points[n, 2, 1] - points[n, 0, 1]),
-                   math.hypot(points[n, 3, 0] - points[n, 1, 0], points[n, 3, 1] - points[n, 1, 1]))
+    diagonal = math.sqrt(max((points[n, 2, 0] - points[n, 0, 0]) ** 2 + (points[n, 2, 1] - points[n, 0, 1]) ** 2,
+                             (points[n, 3, 0] - points[n, 1, 0]) ** 2 + (points[n, 3, 1] - points[n, 1, 1]) ** 2))
     if code == status.OK and not rms <= max_reprojection * diagonal:
         code = status.INCONSISTENT
     # The position's standard deviation (root of the covariance's position trace) over the
@@ -807,21 +905,26 @@ def assessed(code, cost, points, position, covariance, n, centre, max_reprojecti
 
 @njit(cache=True, error_model="numpy")
 def _solve_one(points, camera, luminaire, height, sigma, limit, max_reprojection, poses, covariance):
-    """Scene 0 of `points` (1, 4, 2): `scene_starts`, `refine_scene`, `assessed`; writes the pose
+    """Scene 0 of `points` (1, 4, 2): `block_starts`, `refine_scene`, `assessed`; writes the pose
     and the alternative into poses (1, 8, 3), the covariance into (1, 6, 6), and returns (status
     code, reprojection RMS). A batch (`lockstep.solve_batch`) runs the same steps with its
     refinements in lockstep, and gives the same results to rounding."""
     rotation, position, alternative_rotation, alternative_position = (poses[:, 0:3], poses[:, 3], poses[:, 4:7],
                                                                       poses[:, 7])
-    camera_terms, luminaire_terms = unpack_camera(camera), unpack_luminaire(luminaire)
-    centre = centroid(rows4(luminaire_terms[0]))
+    fx, fy, cx, cy, d, distorted = unpack_camera(camera)
+    vertices_world, geometry = unpack_luminaire(luminaire)
+    centre = geometry[1]
     work, minima = workspace(), scene_slots(1, STARTS)
     start_rotation, start_position = np.empty((1, STARTS, 3, 3)), np.empty((1, STARTS, 3))
-    if not scene_starts(points, 0, camera_terms, luminaire_terms, centre, height, start_rotation, start_position, 0):
+    block = empty_block()
+    fill_block(block, points, np.full(1, height), 0)
+    # points.shape[0] (1), not a literal 1: a literal would compile a second `block_starts`.
+    block_starts(block, points.shape[0], geometry, world12(vertices_world), fx, fy, cx, cy, coefficient_tuple(d),
+                 distorted)
+    if not take_starts(block, 0, start_rotation, start_position, minima, 0):
         nan_scene(rotation, position, alternative_rotation, alternative_position, covariance, 0)
         return status.DEGENERATE, np.nan
-    fx, fy, cx, cy, d, distorted = camera_terms
-    code, cost = refine_scene(start_rotation, start_position, 0, STARTS, luminaire_terms[0], centre, points, 0, fx, fy,
+    code, cost = refine_scene(start_rotation, start_position, 0, STARTS, vertices_world, centre, points, 0, fx, fy,
                               cx, cy, d, distorted, sigma, limit, work, minima, rotation, position,
                               alternative_rotation, alternative_position, covariance)
     return assessed(code, cost, points, position, covariance, 0, centre, max_reprojection)

@@ -24,12 +24,12 @@ from numba import njit
 from .vec3 import cross, unit
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _det2(a, b, c, d):
     return a * d - b * c
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always", error_model="numpy")
 def square_to_quad(x, y):
     """The homography (3 x 3 as three row tuples) taking the unit square's corners (0, 0),
     (1, 0), (1, 1), (0, 1) to the points (x[k], y[k]), k = 0..3; NaN rows when three of them
@@ -37,16 +37,15 @@ def square_to_quad(x, y):
     sx, sy = x[0] - x[1] + x[2] - x[3], y[0] - y[1] + y[2] - y[3]
     dx1, dx2, dy1, dy2 = x[1] - x[2], x[3] - x[2], y[1] - y[2], y[3] - y[2]
     det = _det2(dx1, dx2, dy1, dy2)
-    if det == 0.0:
-        nan = (np.nan, np.nan, np.nan)
-        return nan, nan, nan
+    # Added to every entry: NaN rows when det = 0, without a branch.
+    poison = np.nan if det == 0.0 else 0.0
     g, h = _det2(sx, dx2, sy, dy2) / det, _det2(dx1, sx, dy1, sy) / det
-    return ((x[1] - x[0] + g * x[1], x[3] - x[0] + h * x[3], x[0]),
-            (y[1] - y[0] + g * y[1], y[3] - y[0] + h * y[3], y[0]),
-            (g, h, 1.0))
+    return ((x[1] - x[0] + g * x[1] + poison, x[3] - x[0] + h * x[3] + poison, x[0] + poison),
+            (y[1] - y[0] + g * y[1] + poison, y[3] - y[0] + h * y[3] + poison, y[0] + poison),
+            (g + poison, h + poison, 1.0 + poison))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def adjugate(m):
     """The adjugate of a 3 x 3 matrix (row tuples): its inverse up to scale, which is all a
     homography needs."""
@@ -58,7 +57,7 @@ def adjugate(m):
              m[0][0] * m[1][1] - m[0][1] * m[1][0]))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _compose(a, b):
     """a @ b for 3 x 3 matrices as row tuples."""
     return ((a[0][0] * b[0][0] + a[0][1] * b[1][0] + a[0][2] * b[2][0],
@@ -72,7 +71,7 @@ def _compose(a, b):
              a[2][0] * b[0][2] + a[2][1] * b[1][2] + a[2][2] * b[2][2]))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _translation(rotation, model, x, y):
     """The camera-frame centre t that best fits P_i^c = R (q_i, 0) + t to the image points
     (x_i, y_i) in the algebraic sense (x_i z - x = 0, y_i z - y = 0 for each point, linear in
@@ -94,18 +93,14 @@ def _translation(rotation, model, x, y):
         b2 += x[i] * r0 + y[i] * r1
     # a01 = 0; solve the symmetric system by Cramer's rule (it is 3 x 3 and well scaled).
     det = a00 * (a11 * a22 - a12 * a12) - a01 * (a01 * a22 - a12 * a02) + a02 * (a01 * a12 - a11 * a02)
-    if not abs(det) > 1e-300:
-        return np.nan, np.nan, np.nan
+    det = det if abs(det) > 1e-300 else np.nan
     t0 = (b0 * (a11 * a22 - a12 * a12) - a01 * (b1 * a22 - a12 * b2) + a02 * (b1 * a12 - a11 * b2)) / det
     t1 = (a00 * (b1 * a22 - a12 * b2) - b0 * (a01 * a22 - a12 * a02) + a02 * (a01 * b2 - b1 * a02)) / det
     t2 = (a00 * (a11 * b2 - b1 * a12) - a01 * (a01 * b2 - b1 * a02) + b0 * (a01 * a12 - a11 * a02)) / det
     return t0, t1, t2
 
 
-_NAN_POSE = ((np.nan,) * 9, (np.nan, np.nan, np.nan))
-
-
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _branch(sign, r00, r01, r10, r11, c0, c1, rv, model, x, y, world_from_luminaire, centre):
     """One branch's world_from_camera rotation (9-tuple, rows) and camera centre (3-tuple)."""
     first = (r00, r10, sign * c0)
@@ -133,7 +128,7 @@ def _branch(sign, r00, r01, r10, r11, c0, c1, rv, model, x, y, world_from_lumina
     return q, position
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always", error_model="numpy")
 def planar_branches(rays, model, model_from_square, world_from_luminaire, centre):
     """The two branches' poses: (found, rotation 0, position 0, rotation 1, position 1), each
     rotation world_from_camera as a 9-tuple of rows and each position the camera centre.
@@ -147,8 +142,7 @@ def planar_branches(rays, model, model_from_square, world_from_luminaire, centre
     x = (rays[0][0] / rays[0][2], rays[1][0] / rays[1][2], rays[2][0] / rays[2][2], rays[3][0] / rays[3][2])
     y = (rays[0][1] / rays[0][2], rays[1][1] / rays[1][2], rays[2][1] / rays[2][2], rays[3][1] / rays[3][2])
     h = _compose(square_to_quad(x, y), model_from_square)
-    if not (math.isfinite(h[2][2]) and h[2][2] != 0.0):
-        return False, _NAN_POSE[0], _NAN_POSE[1], _NAN_POSE[0], _NAN_POSE[1]
+    found = math.isfinite(h[2][2]) & (h[2][2] != 0.0)
     # The image v of the model origin and the Jacobian J of the homography there.
     v0, v1 = h[0][2] / h[2][2], h[1][2] / h[2][2]
     j00, j01 = (h[0][0] - v0 * h[2][0]) / h[2][2], (h[0][1] - v0 * h[2][1]) / h[2][2]
@@ -163,8 +157,7 @@ def planar_branches(rays, model, model_from_square, world_from_luminaire, centre
     b00, b01 = rv[0][0] - v0 * rv[2][0], rv[0][1] - v0 * rv[2][1]
     b10, b11 = rv[1][0] - v1 * rv[2][0], rv[1][1] - v1 * rv[2][1]
     det_b = b00 * b11 - b01 * b10
-    if not abs(det_b) > 1e-300:
-        return False, _NAN_POSE[0], _NAN_POSE[1], _NAN_POSE[0], _NAN_POSE[1]
+    found = found & (abs(det_b) > 1e-300)
     a00 = (b11 * j00 - b01 * j10) / det_b
     a01 = (b11 * j01 - b01 * j11) / det_b
     a10 = (-b10 * j00 + b00 * j10) / det_b
@@ -173,14 +166,15 @@ def planar_branches(rays, model, model_from_square, world_from_luminaire, centre
     frobenius = a00 * a00 + a01 * a01 + a10 * a10 + a11 * a11
     det_a = a00 * a11 - a01 * a10
     gamma = math.sqrt(0.5 * (frobenius + math.sqrt(max(0.0, frobenius * frobenius - 4.0 * det_a * det_a))))
-    if not gamma > 0.0:
-        return False, _NAN_POSE[0], _NAN_POSE[1], _NAN_POSE[0], _NAN_POSE[1]
+    found = found & (gamma > 0.0)
+    # No branch: every step runs whatever the scene (see `vec3.unit`), and a scene without
+    # branches gets NaN poses.
+    gamma = gamma if found else np.nan
     r00, r01, r10, r11 = a00 / gamma, a01 / gamma, a10 / gamma, a11 / gamma
     # The third row (b0, b1) completes both columns to unit length, orthogonal to each other.
     c0 = math.sqrt(max(0.0, 1.0 - r00 * r00 - r10 * r10))
     c1 = math.sqrt(max(0.0, 1.0 - r01 * r01 - r11 * r11))
-    if r00 * r01 + r10 * r11 > 0.0:
-        c1 = -c1
+    c1 = -c1 if r00 * r01 + r10 * r11 > 0.0 else c1
     q0, t0 = _branch(1.0, r00, r01, r10, r11, c0, c1, rv, model, x, y, world_from_luminaire, centre)
     q1, t1 = _branch(-1.0, r00, r01, r10, r11, c0, c1, rv, model, x, y, world_from_luminaire, centre)
-    return True, q0, t0, q1, t1
+    return found, q0, t0, q1, t1

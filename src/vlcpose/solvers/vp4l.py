@@ -50,7 +50,7 @@ class SceneEstimate(NamedTuple):
     reprojection_rms: float | None = None
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def tilt_rows(c):
     """Eqs. (18), (20) and (30): the rows (a, b, c) of Ry(theta) Rx(phi) from an estimate of its
     third row c = (c1, c2, c3).
@@ -63,16 +63,13 @@ def tilt_rows(c):
     sqrt(1 - c1^2), (cos phi, sin phi) = (c3, c2) / |(c3, c2)| (docs/paper.md).
     """
     st = -c[0]
-    if st > 1.0:
-        st = 1.0
-    elif st < -1.0:
-        st = -1.0
+    st = 1.0 if st > 1.0 else (-1.0 if st < -1.0 else st)
     ct = math.sqrt(1.0 - st * st)
     cp, sp = unit_pair(c[2], c[1])
     return (ct, st * sp, st * cp), (0.0, cp, -sp), (-st, ct * sp, ct * cp)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always", error_model="numpy")
 def yaw_and_plan_position(a, b, vertices_camera, vertices_world):
     """Eqs. (21)-(26): the LLS estimate of x = (cos psi, sin psi, t_x, t_y).
 
@@ -96,8 +93,8 @@ def yaw_and_plan_position(a, b, vertices_camera, vertices_world):
         spread += dx * dx + dy * dy
         cos_sum += dx * dxw + dy * dyw
         sin_sum += dx * dyw - dy * dxw
-    if not spread > 0.0:
-        return np.nan, np.nan, np.nan, np.nan
+    # NaN where the fit is undefined, with no branch (see `vec3.unit`).
+    spread = spread if spread > 0.0 else np.nan
     cos_psi, sin_psi = cos_sum / spread, sin_sum / spread
     t_x = xw_mean - cos_psi * x_mean + sin_psi * y_mean
     t_y = yw_mean - sin_psi * x_mean - cos_psi * y_mean
@@ -105,7 +102,7 @@ def yaw_and_plan_position(a, b, vertices_camera, vertices_world):
     return cz, sz, t_x, t_y
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _pose(cz, sz, a, b, c, t_x, t_y, t_z):
     """Eq. (16): R_c^w = Rz(psi) @ [a; b; c], rows of eq. (20), as a 9-tuple of rows, and
     t_c^w = (t_x, t_y, t_z); cz, sz: cos psi, sin psi."""
@@ -114,7 +111,7 @@ def _pose(cz, sz, a, b, c, t_x, t_y, t_z):
              c[0], c[1], c[2]), (t_x, t_y, t_z))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def write_pose(q, t, rotation_out, position_out):
     """A pose as tuples (9-tuple rows, 3-tuple) into arrays (3, 3) and (3,)."""
     for i in range(3):
@@ -123,22 +120,21 @@ def write_pose(q, t, rotation_out, position_out):
             rotation_out[i, j] = q[3 * i + j]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always", error_model="numpy")
 def basic_scene(normal, vertices_camera, chirality, vertices_world, up, t_z):
     """One scene of eqs. (17)-(28); t_z by eq. (28) when it is NaN. vertices_camera,
     vertices_world: four 3-tuples. Returns the pose (9-tuple rows, 3-tuple)."""
     s = chirality * up
     a, b, c = tilt_rows((s * normal[0], s * normal[1], s * normal[2]))
     cz, sz, t_x, t_y = yaw_and_plan_position(a, b, vertices_camera, vertices_world)
-    if math.isnan(t_z):
-        # Eq. (28): the mean over the four vertices of z_i^w - c . P_i^c.
-        t_z = 0.0
-        for i in range(4):
-            t_z += 0.25 * (vertices_world[i][2] - dot(c, vertices_camera[i]))
-    return _pose(cz, sz, a, b, c, t_x, t_y, t_z)
+    # Eq. (28): the mean over the four vertices of z_i^w - c . P_i^c.
+    mean_height = 0.0
+    for i in range(4):
+        mean_height += 0.25 * (vertices_world[i][2] - dot(c, vertices_camera[i]))
+    return _pose(cz, sz, a, b, c, t_x, t_y, mean_height if math.isnan(t_z) else t_z)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _basic_batch(normal, vertices, chirality, reason, vertices_world, up, heights, rotation, position):
     world = rows4(vertices_world)
     for n in range(normal.shape[0]):
@@ -180,18 +176,18 @@ def basic(frame: CameraFrameLuminaire, luminaire: Luminaire, camera_height=None)
     return Estimate(rotation, position, codes)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _dot4(a, b):
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
 def _minus4(a, s, b):
     """a - s b for 4-tuples."""
     return a[0] - s * b[0], a[1] - s * b[1], a[2] - s * b[2], a[3] - s * b[3]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always", error_model="numpy")
 def height_coefficients(vertices_camera, vertices_world):
     """Eq. (29) as c(t_z) = g - t_z h: the LLS solution of c . P_i^c = z_i^w - t_z is linear in t_z.
 
@@ -200,12 +196,10 @@ def height_coefficients(vertices_camera, vertices_world):
     when the luminaire is small or seen obliquely. vertices_camera, vertices_world: four 3-tuples.
     Returns g, h (3-tuples); NaN when singular.
     """
-    nan3 = (np.nan, np.nan, np.nan)
+    # A singular factor gives NaN through `_divisor`, with no branch (see `vec3.unit`).
     v = vertices_camera
     q0 = (v[0][0], v[1][0], v[2][0], v[3][0])
-    r00 = math.sqrt(_dot4(q0, q0))
-    if not r00 > 0.0:
-        return nan3, nan3
+    r00 = _divisor(math.sqrt(_dot4(q0, q0)))
     q0 = (q0[0] / r00, q0[1] / r00, q0[2] / r00, q0[3] / r00)
     q1 = (v[0][1], v[1][1], v[2][1], v[3][1])
     r01 = _dot4(q0, q1)
@@ -213,9 +207,7 @@ def height_coefficients(vertices_camera, vertices_world):
     again = _dot4(q0, q1)
     r01 += again
     q1 = _minus4(q1, again, q0)
-    r11 = math.sqrt(_dot4(q1, q1))
-    if not r11 > 0.0:
-        return nan3, nan3
+    r11 = _divisor(math.sqrt(_dot4(q1, q1)))
     q1 = (q1[0] / r11, q1[1] / r11, q1[2] / r11, q1[3] / r11)
     q2 = (v[0][2], v[1][2], v[2][2], v[3][2])
     r02, r12 = _dot4(q0, q2), _dot4(q1, q2)
@@ -224,9 +216,7 @@ def height_coefficients(vertices_camera, vertices_world):
     r02 += again0
     r12 += again1
     q2 = _minus4(_minus4(q2, again0, q0), again1, q1)
-    r22 = math.sqrt(_dot4(q2, q2))
-    if not r22 > 0.0:
-        return nan3, nan3
+    r22 = _divisor(math.sqrt(_dot4(q2, q2)))
     q2 = (q2[0] / r22, q2[1] / r22, q2[2] / r22, q2[3] / r22)
     z = (vertices_world[0][2], vertices_world[1][2], vertices_world[2][2], vertices_world[3][2])
     ones = (1.0, 1.0, 1.0, 1.0)
@@ -238,7 +228,13 @@ def height_coefficients(vertices_camera, vertices_world):
     return (g0, g1, g2), (h0, h1, h2)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", error_model="numpy")
+def _divisor(r):
+    """A diagonal entry of R, NaN unless it is positive."""
+    return r if r > 0.0 else np.nan
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def plan_at_height(g, h, t_z, vertices_camera, vertices_world):
     """Eq. (30) then (20)-(26) at camera height t_z: (cos psi, sin psi, t_x, t_y, a, b, c)."""
     a, b, c = tilt_rows((g[0] - t_z * h[0], g[1] - t_z * h[1], g[2] - t_z * h[2]))
@@ -246,7 +242,7 @@ def plan_at_height(g, h, t_z, vertices_camera, vertices_world):
     return cz, sz, t_x, t_y, a, b, c
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always", error_model="numpy")
 def dh_plan_scene(vertices_camera, vertices_world, t_z):
     """One scene of eqs. (29)-(30), (20)-(26) at camera height t_z; vertices as four 3-tuples.
     Returns the pose (9-tuple rows, 3-tuple)."""
@@ -255,7 +251,7 @@ def dh_plan_scene(vertices_camera, vertices_world, t_z):
     return _pose(cz, sz, a, b, c, t_x, t_y, t_z)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _dh_plan_batch(vertices, reason, vertices_world, heights, rotation, position):
     world = rows4(vertices_world)
     for n in range(vertices.shape[0]):
@@ -277,7 +273,7 @@ def dh_plan(frame: CameraFrameLuminaire, luminaire: Luminaire, camera_height) ->
     return Estimate(rotation, position, np.full(n, status.OK, dtype=np.int8))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def normal_mismatch(normal_camera, normal_world, g, h, t_z, vertices_camera, vertices_world):
     """Eqs. (31)-(33): Delta G(t_z) = |n_LED^w - R_c^w(t_z) n_LED^c|; +inf where undefined."""
     cz, sz, _, _, a, b, c = plan_at_height(g, h, t_z, vertices_camera, vertices_world)
@@ -289,7 +285,7 @@ def normal_mismatch(normal_camera, normal_world, g, h, t_z, vertices_camera, ver
     return mismatch if math.isfinite(mismatch) else np.inf
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _dh_search_batch(normal, vertices, chirality, reason, vertices_world, order_normal_world,
                      grid, offsets, offset_counts, rotation, position, at_edge):
     world = rows4(vertices_world)
