@@ -691,8 +691,10 @@ def refine_scene(start_rotation, start_position, start_slot, starts, vertices_wo
 def unpack_camera(camera):
     """fx, fy, cx, cy, the 12 coefficients and whether any is non-zero, from `Camera.parameters`."""
     d = camera[4:16]
-    distorted = False
-    for k in range(12):
+    # Not `distorted = False` to start: the compiler would first type that as the literal False
+    # and compile every kernel it reaches twice, once for the literal and once for any bool.
+    distorted = d[0] != 0.0
+    for k in range(1, 12):
         distorted = distorted or d[k] != 0.0
     return camera[0], camera[1], camera[2], camera[3], d, distorted
 
