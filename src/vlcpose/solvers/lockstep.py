@@ -53,6 +53,7 @@ _KNOWN_COST = _KNOWN_POSITION + 3 * _KNOWN
 _KNOWN_UPPER = _KNOWN_COST + _KNOWN  # 21 per known minimum
 _FIELDS = _KNOWN_UPPER + 21 * _KNOWN
 
+
 @njit(cache=True, inline="always", error_model="numpy")
 def _get(lanes, field, lane):
     return soa.get(lanes, field, lane, LANES)
