@@ -9,8 +9,6 @@ Procrustes problem, both closed-form; the position follows from the centroids.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit
 
