@@ -667,7 +667,8 @@ def refine_scene(start_rotation, start_position, start_slot, starts, vertices_wo
     """Scene n: refine from each of its first `starts` starts (start_rotation[start_slot],
     start_position[start_slot]) in the order of `next_start`, keep the distinct minima in front
     of the camera (`record`, in slot 0 of `minima`), and `settle` into scene n of the outputs.
-    Returns what `settle` does."""
+    The starts' sums of squares must already be in `minima`' start_cost[0] (`start_costs`, or
+    `take_starts` from a block). Returns what `settle` does."""
     current_rotation, current_position = work[6], work[7]
     count = 0
     while True:
