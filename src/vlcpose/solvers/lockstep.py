@@ -47,7 +47,12 @@ _ITERATIONS = 43
 _PIXELS = 44  # 8: u, v of each vertex
 _STATE = 52
 _KNOWN_COUNT = 53
-_KNOWN_ROTATION = 54  # 9 per known minimum
+# The next attempt's damped step, solved at the end of the step before (see `_step`).
+_SOLVED = 54
+_STEP = 55  # 6
+_PREDICTED = 61
+_DAMPING_TERM = 62
+_KNOWN_ROTATION = 63  # 9 per known minimum
 _KNOWN_POSITION = _KNOWN_ROTATION + 9 * _KNOWN  # 3 per known minimum
 _KNOWN_COST = _KNOWN_POSITION + 3 * _KNOWN
 _KNOWN_UPPER = _KNOWN_COST + _KNOWN  # 21 per known minimum
@@ -133,13 +138,25 @@ def _known(lanes, lane, k, count, cost, q, t, centre):
     return inside & (k < count)
 
 
+@njit(cache=True, inline="always", fastmath=ml.FAST, error_model="numpy")
+def _next_attempt(upper, gradient, damping, cost, implausible):
+    """`ml.refine`'s attempt at a pose: the damped step, whether it is solved, the model's
+    decrease terms and whether they say the pose is a minimum."""
+    solved, step = ml.damped_step(upper, gradient, 1.0 + damping)
+    predicted, damping_term = ml.model_decrease(upper, gradient, step)
+    tolerance = ml.CONVERGED_IMPLAUSIBLE if cost > implausible else ml.CONVERGED
+    return solved, step, predicted, damping_term, solved & (predicted <= tolerance * cost)
+
+
 @njit(cache=True, fastmath=ml.FAST, error_model="numpy")
 def _step(lanes, w, centre, fx, fy, cx, cy, d, distorted, implausible):
-    """One attempt of `ml.refine`'s loop on every lane: a damped step, its trial pose evaluated,
-    and the step kept or the damping raised, by `ml.refine`'s rules. A lane _STARTING evaluates
-    its start instead. A lane that stops says how in its state: _FINISHED (its pose, sum of
-    squares and normal matrix are the refinement's result), _INVALID (the start has a vertex
-    behind the camera or is not finite) or _JOINED + k (it entered known minimum k's basin).
+    """One attempt of `ml.refine`'s loop on every lane: the damped step solved at the end of the
+    step before, its trial pose evaluated, and the step kept or the damping raised, by
+    `ml.refine`'s rules. A lane _STARTING evaluates its start instead. Each lane then solves
+    its next attempt's step, so that a lane at a minimum finishes now rather than spend a step
+    finding out. A lane that stops says how in its state: _FINISHED (its pose, sum of squares
+    and normal matrix are the refinement's result), _INVALID (the start has a vertex behind
+    the camera or is not finite) or _JOINED + k (it entered known minimum k's basin).
     Every lane computes everything and keeps what its state asks for: no branch, so that the
     loop over lanes runs in SIMD instructions."""
     for lane in range(LANES):
@@ -149,17 +166,15 @@ def _step(lanes, w, centre, fx, fy, cx, cy, d, distorted, implausible):
         upper, gradient = _get21(lanes, _UPPER, lane), _get6(lanes, _GRADIENT, lane)
         damping, growth = _get(lanes, _DAMPING, lane), _get(lanes, _GROWTH, lane)
         attempts, iterations = _get(lanes, _ATTEMPTS, lane), _get(lanes, _ITERATIONS, lane)
-        solved, step = ml.damped_step(upper, gradient, 1.0 + damping)
-        predicted, damping_term = ml.model_decrease(upper, gradient, step)
-        tolerance = ml.CONVERGED_IMPLAUSIBLE if cost > implausible else ml.CONVERGED
-        converged = solved & (predicted <= tolerance * cost)
+        solved, step = _get(lanes, _SOLVED, lane) != 0.0, _get6(lanes, _STEP, lane)
+        predicted, damping_term = _get(lanes, _PREDICTED, lane), _get(lanes, _DAMPING_TERM, lane)
         moved = ml.multiply9(ml.left_rotation(-step[0], -step[1], -step[2]), q)
         trial_q = q if starting else moved
         trial_t = t if starting else (t[0] - step[3], t[1] - step[4], t[2] - step[5])
         pixels = _get6(lanes, _PIXELS, lane) + (_get(lanes, _PIXELS + 6, lane), _get(lanes, _PIXELS + 7, lane))
         trial_cost, front, trial_upper, trial_gradient = _at_trial(trial_q, trial_t, w, pixels, fx, fy, cx, cy, d,
                                                                    distorted)
-        accepted = running & solved & (not converged) & front & (trial_cost < cost)
+        accepted = running & solved & front & (trial_cost < cost)
         kept_damping = ml.damping_kept(damping, cost, trial_cost, predicted, damping_term)
         raised_damping, raised_growth = ml.damping_raised(damping, growth)
         count = _get(lanes, _KNOWN_COUNT, lane)
@@ -170,13 +185,10 @@ def _step(lanes, w, centre, fx, fy, cx, cy, d, distorted, implausible):
         exact = trial_cost < ml.EXACT_COST
         last = (iterations + 1.0 == ml.MAX_ITERATIONS) | exact
         out_of_attempts = attempts + 1.0 == ml.ATTEMPTS
-        stepped = running & (not converged)
-        rejected = stepped & (not accepted)
+        rejected = running & (not accepted)
         take = starting | accepted
         if starting:
             state = (_FINISHED if exact else _RUNNING) if valid else _INVALID
-        elif converged:
-            state = _FINISHED if running else state
         elif accepted:
             state = _JOINED + joined if joined >= 0 else (_FINISHED if last else _RUNNING)
         elif rejected:
@@ -186,16 +198,24 @@ def _step(lanes, w, centre, fx, fy, cx, cy, d, distorted, implausible):
         growth = 2.0 if take else (raised_growth if rejected else growth)
         attempts = 0.0 if take else (attempts + 1.0 if rejected else attempts)
         iterations = 0.0 if starting else (iterations + 1.0 if accepted else iterations)
-        _put9(lanes, _ROTATION, lane, trial_q if take else q)
-        _put3(lanes, _POSITION, lane, trial_t if take else t)
-        lanes[_COST * LANES + lane] = trial_cost if take else cost
-        _put21(lanes, _UPPER, lane, trial_upper if take else upper)
-        _put6(lanes, _GRADIENT, lane, trial_gradient if take else gradient)
+        q, t, cost = (trial_q, trial_t, trial_cost) if take else (q, t, cost)
+        upper, gradient = (trial_upper, trial_gradient) if take else (upper, gradient)
+        solved, step, predicted, damping_term, converged = _next_attempt(upper, gradient, damping, cost, implausible)
+        state = _FINISHED if (state == _RUNNING) & converged else state
+        _put9(lanes, _ROTATION, lane, q)
+        _put3(lanes, _POSITION, lane, t)
+        lanes[_COST * LANES + lane] = cost
+        _put21(lanes, _UPPER, lane, upper)
+        _put6(lanes, _GRADIENT, lane, gradient)
         lanes[_DAMPING * LANES + lane] = damping
         lanes[_GROWTH * LANES + lane] = growth
         lanes[_ATTEMPTS * LANES + lane] = attempts
         lanes[_ITERATIONS * LANES + lane] = iterations
         lanes[_STATE * LANES + lane] = state
+        lanes[_SOLVED * LANES + lane] = 1.0 if solved else 0.0
+        _put6(lanes, _STEP, lane, step)
+        lanes[_PREDICTED * LANES + lane] = predicted
+        lanes[_DAMPING_TERM * LANES + lane] = damping_term
 
 
 @njit(cache=True, inline="always", error_model="numpy")
