@@ -13,9 +13,10 @@ The scenes' starts are computed the same way, `ml.BLOCK` scenes at a time (`ml.b
 the functions behind `ml.starts_of` have no branch, so the loop over a block's scenes runs in
 SIMD instructions too.
 
-The lanes' state is one flat array of `soa` records, field f of lane l at f * LANES + l: with
-LANES a constant, the compiler sees that no lane's fields overlap another's. Each lane's scene
-keeps its starts and minima in slot `lane` of `ml.scene_slots`' arrays.
+The lanes' state is one flat array of `soa` records, field f of lane l at f * _STRIDE + l: with
+_STRIDE a constant, the compiler sees that no lane's fields overlap another's. A lane's record
+begins with its scene's record (`ml.SCENE_FIELDS`: the starts and the minima found so far),
+which `_step` reads its known minima from, and goes on with the refinement's own fields.
 """
 
 from __future__ import annotations
@@ -29,79 +30,74 @@ from .. import status
 from . import ml, soa
 
 LANES = 32
+# Field f of lane l sits at f * _STRIDE + l: a stride of 40 doubles (5 cache lines) spreads a
+# lane's fields over every cache set, where 32 (4 lines) would crowd them into a quarter of them.
+_STRIDE = LANES + 8
 # Lane states. A refinement enters as _STARTING; its first step evaluates the start.
 _IDLE, _STARTING, _RUNNING, _FINISHED, _INVALID, _JOINED = 0, 1, 2, 3, 4, 5
-# Minima of its own scene a refinement can meet: one per start already refined.
-_KNOWN = ml.STARTS - 1
-
-# Fields of a lane.
-_ROTATION = 0  # 9, rows
-_POSITION = 9  # 3
-_COST = 12
-_UPPER = 13  # 21, J^T J as `ml.normal_equations` gives it
-_GRADIENT = 34  # 6
-_DAMPING = 40
-_GROWTH = 41
-_ATTEMPTS = 42
-_ITERATIONS = 43
-_PIXELS = 44  # 8: u, v of each vertex
-_STATE = 52
-_KNOWN_COUNT = 53
+# Fields of a lane, after its scene's record.
+_ROTATION = ml.SCENE_FIELDS  # 9, rows
+_POSITION = _ROTATION + 9  # 3
+_COST = _POSITION + 3
+_UPPER = _COST + 1  # 21, J^T J as `ml.normal_equations` gives it
+_GRADIENT = _UPPER + 21  # 6
+_DAMPING = _GRADIENT + 6
+_GROWTH = _DAMPING + 1
+_ATTEMPTS = _GROWTH + 1
+_ITERATIONS = _ATTEMPTS + 1
+_PIXELS = _ITERATIONS + 1  # 8: u, v of each vertex
+_STATE = _PIXELS + 8
 # The next attempt's damped step, solved at the end of the step before (see `_step`).
-_SOLVED = 54
-_STEP = 55  # 6
-_PREDICTED = 61
-_DAMPING_TERM = 62
-_KNOWN_ROTATION = 63  # 9 per known minimum
-_KNOWN_POSITION = _KNOWN_ROTATION + 9 * _KNOWN  # 3 per known minimum
-_KNOWN_COST = _KNOWN_POSITION + 3 * _KNOWN
-_KNOWN_UPPER = _KNOWN_COST + _KNOWN  # 21 per known minimum
-_FIELDS = _KNOWN_UPPER + 21 * _KNOWN
+_SOLVED = _STATE + 1
+_STEP = _SOLVED + 1  # 6
+_PREDICTED = _STEP + 6
+_DAMPING_TERM = _PREDICTED + 1
+_FIELDS = _DAMPING_TERM + 1
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _get(lanes, field, lane):
-    return soa.get(lanes, field, lane, LANES)
+    return soa.get(lanes, field, lane, _STRIDE)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _get3(lanes, field, lane):
-    return soa.get3(lanes, field, lane, LANES)
+    return soa.get3(lanes, field, lane, _STRIDE)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _get6(lanes, field, lane):
-    return soa.get6(lanes, field, lane, LANES)
+    return soa.get6(lanes, field, lane, _STRIDE)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _get9(lanes, field, lane):
-    return soa.get9(lanes, field, lane, LANES)
+    return soa.get9(lanes, field, lane, _STRIDE)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _get21(lanes, field, lane):
-    return soa.get21(lanes, field, lane, LANES)
+    return soa.get21(lanes, field, lane, _STRIDE)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _put3(lanes, field, lane, values):
-    soa.put3(lanes, field, lane, LANES, values)
+    soa.put3(lanes, field, lane, _STRIDE, values)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _put6(lanes, field, lane, values):
-    soa.put6(lanes, field, lane, LANES, values)
+    soa.put6(lanes, field, lane, _STRIDE, values)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _put9(lanes, field, lane, values):
-    soa.put9(lanes, field, lane, LANES, values)
+    soa.put9(lanes, field, lane, _STRIDE, values)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def _put21(lanes, field, lane, values):
-    soa.put21(lanes, field, lane, LANES, values)
+    soa.put21(lanes, field, lane, _STRIDE, values)
 
 
 @njit(cache=True, inline="always", fastmath=ml.FAST, error_model="numpy")
@@ -131,11 +127,8 @@ def _at_trial(q, t, w, pixels, fx, fy, cx, cy, d, distorted):
 
 @njit(cache=True, inline="always", fastmath=ml.FAST, error_model="numpy")
 def _known(lanes, lane, k, count, cost, q, t, centre):
-    """Whether the pose lies in the basin of the lane's known minimum k (`ml.in_basin`)."""
-    inside = ml.in_basin(cost, q, t, _get9(lanes, _KNOWN_ROTATION + 9 * k, lane),
-                         _get3(lanes, _KNOWN_POSITION + 3 * k, lane), _get(lanes, _KNOWN_COST + k, lane),
-                         _get21(lanes, _KNOWN_UPPER + 21 * k, lane), centre)
-    return inside & (k < count)
+    """Whether the pose lies in the basin of minimum k of the lane's scene (`ml.in_basin`)."""
+    return ml.known_basin(lanes, lane, _STRIDE, k, cost, q, t, centre) & (k < count)
 
 
 @njit(cache=True, inline="always", fastmath=ml.FAST, error_model="numpy")
@@ -177,7 +170,8 @@ def _step(lanes, w, centre, fx, fy, cx, cy, d, distorted, implausible):
         accepted = running & solved & front & (trial_cost < cost)
         kept_damping = ml.damping_kept(damping, cost, trial_cost, predicted, damping_term)
         raised_damping, raised_growth = ml.damping_raised(damping, growth)
-        count = _get(lanes, _KNOWN_COUNT, lane)
+        count = ml.found_count(lanes, lane, _STRIDE)
+        # A refinement can meet the minima of the starts refined before it: three at most.
         joined = 2 if _known(lanes, lane, 2, count, trial_cost, trial_q, trial_t, centre) else -1
         joined = 1 if _known(lanes, lane, 1, count, trial_cost, trial_q, trial_t, centre) else joined
         joined = 0 if _known(lanes, lane, 0, count, trial_cost, trial_q, trial_t, centre) else joined
@@ -204,40 +198,35 @@ def _step(lanes, w, centre, fx, fy, cx, cy, d, distorted, implausible):
         state = _FINISHED if (state == _RUNNING) & converged else state
         _put9(lanes, _ROTATION, lane, q)
         _put3(lanes, _POSITION, lane, t)
-        lanes[_COST * LANES + lane] = cost
+        lanes[_COST * _STRIDE + lane] = cost
         _put21(lanes, _UPPER, lane, upper)
         _put6(lanes, _GRADIENT, lane, gradient)
-        lanes[_DAMPING * LANES + lane] = damping
-        lanes[_GROWTH * LANES + lane] = growth
-        lanes[_ATTEMPTS * LANES + lane] = attempts
-        lanes[_ITERATIONS * LANES + lane] = iterations
-        lanes[_STATE * LANES + lane] = state
-        lanes[_SOLVED * LANES + lane] = 1.0 if solved else 0.0
+        lanes[_DAMPING * _STRIDE + lane] = damping
+        lanes[_GROWTH * _STRIDE + lane] = growth
+        lanes[_ATTEMPTS * _STRIDE + lane] = attempts
+        lanes[_ITERATIONS * _STRIDE + lane] = iterations
+        lanes[_STATE * _STRIDE + lane] = state
+        lanes[_SOLVED * _STRIDE + lane] = 1.0 if solved else 0.0
         _put6(lanes, _STEP, lane, step)
-        lanes[_PREDICTED * LANES + lane] = predicted
-        lanes[_DAMPING_TERM * LANES + lane] = damping_term
+        lanes[_PREDICTED * _STRIDE + lane] = predicted
+        lanes[_DAMPING_TERM * _STRIDE + lane] = damping_term
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _load(lanes, lane, start_rotation, start_position, s, points, n):
-    """Put start s of the lane's scene (scene n of `points`) on the lane, _STARTING."""
-    _put9(lanes, _ROTATION, lane, ml.matrix_at(start_rotation, lane, s))
-    _put3(lanes, _POSITION, lane, ml.vector_at(start_position, lane, s))
+def _load(lanes, lane, s):
+    """Put start s of the lane's scene on the lane, _STARTING."""
+    q, t = ml.start_pose(lanes, lane, _STRIDE, s)
+    _put9(lanes, _ROTATION, lane, q)
+    _put3(lanes, _POSITION, lane, t)
+    lanes[_STATE * _STRIDE + lane] = _STARTING
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _take_pixels(lanes, lane, points, n):
+    """Scene n of `points` onto the lane, for its refinements."""
     for i in range(4):
-        lanes[(_PIXELS + 2 * i) * LANES + lane] = points[n, i, 0]
-        lanes[(_PIXELS + 2 * i + 1) * LANES + lane] = points[n, i, 1]
-    lanes[_STATE * LANES + lane] = _STARTING
-
-
-@njit(cache=True, inline="always", error_model="numpy")
-def _learn(lanes, lane, k, minima, upper):
-    """Copy found minimum k of the lane's scene into its known minima, for `_step`'s basin test."""
-    _, found_rotation, found_position, found_cost, _ = minima
-    if k < _KNOWN:
-        _put9(lanes, _KNOWN_ROTATION + 9 * k, lane, ml.matrix_at(found_rotation, lane, k))
-        _put3(lanes, _KNOWN_POSITION + 3 * k, lane, ml.vector_at(found_position, lane, k))
-        lanes[(_KNOWN_COST + k) * LANES + lane] = found_cost[lane, k]
-        _put21(lanes, _KNOWN_UPPER + 21 * k, lane, upper)
+        lanes[(_PIXELS + 2 * i) * _STRIDE + lane] = points[n, i, 0]
+        lanes[(_PIXELS + 2 * i + 1) * _STRIDE + lane] = points[n, i, 1]
 
 
 @njit(cache=True, error_model="numpy")
@@ -249,12 +238,9 @@ def _solve_lanes(points, camera, luminaire, heights, sigma, limit, max_reproject
     centre = geometry[1]
     implausible = ml.IMPLAUSIBLE * limit
     coefficients = ml.coefficient_tuple(d)
-    lanes = np.zeros(_FIELDS * LANES)
-    # Each lane's scene: its index, starts and the minima found so far, one slot per lane.
+    lanes = np.zeros(_FIELDS * _STRIDE)
+    # Each lane's scene, -1 for none.
     scene = np.full(LANES, -1)
-    start_rotation, start_position = np.empty((LANES, ml.STARTS, 3, 3)), np.empty((LANES, ml.STARTS, 3))
-    minima = ml.scene_slots(LANES, ml.STARTS)
-    count = np.zeros(LANES, dtype=np.int64)
     # The scenes first.. of the batch, whose starts are computed a block at a time.
     block, first = ml.empty_block(), 0
     waiting = 0
@@ -262,33 +248,25 @@ def _solve_lanes(points, camera, luminaire, heights, sigma, limit, max_reproject
     while busy:
         busy = False
         for lane in range(LANES):
-            state = lanes[_STATE * LANES + lane]
+            state = lanes[_STATE * _STRIDE + lane]
             if state == _STARTING or state == _RUNNING:
                 busy = True
                 continue
             if state == _FINISHED:
                 # `ml.refine_scene`'s loop body, after `ml.refine`.
-                upper = _get21(lanes, _UPPER, lane)
-                count[lane], k, new = ml.record(lanes[_COST * LANES + lane], _get9(lanes, _ROTATION, lane),
-                                                _get3(lanes, _POSITION, lane), upper, minima, lane, count[lane],
-                                                centre)
-                if new:
-                    _learn(lanes, lane, k, minima, upper)
-                elif k < _KNOWN:
-                    lanes[(_KNOWN_COST + k) * LANES + lane] = minima[3][lane, k]
-                lanes[_KNOWN_COUNT * LANES + lane] = count[lane]
-            lanes[_STATE * LANES + lane] = _IDLE
+                ml.record(lanes, lane, _STRIDE, lanes[_COST * _STRIDE + lane], _get9(lanes, _ROTATION, lane),
+                          _get3(lanes, _POSITION, lane), _get21(lanes, _UPPER, lane), centre)
+            lanes[_STATE * _STRIDE + lane] = _IDLE
             while True:
                 n = scene[lane]
                 if n >= 0:
-                    s = ml.next_start(start_rotation, start_position, lane, ml.STARTS, minima, lane, count[lane],
-                                      centre)
+                    s = ml.next_start(lanes, lane, _STRIDE, centre)
                     if s >= 0:
-                        _load(lanes, lane, start_rotation, start_position, s, points, n)
+                        _load(lanes, lane, s)
                         busy = True
                         break
-                    code, cost = ml.settle(minima, lane, count[lane], sigma, limit, rotation, position,
-                                           alternative_rotation, alternative_position, covariance, n)
+                    code, cost = ml.settle(lanes, lane, _STRIDE, sigma, limit, rotation, position, alternative_rotation,
+                                           alternative_position, covariance, n)
                     codes[n], rms[n] = ml.assessed(code, cost, points, position, covariance, n, centre,
                                                    max_reprojection)
                     scene[lane] = -1
@@ -300,12 +278,11 @@ def _solve_lanes(points, camera, luminaire, heights, sigma, limit, max_reproject
                     first = n
                     ml.fill_block(block, points, heights, first)
                     ml.block_starts(block, ml.BLOCK, geometry, w, fx, fy, cx, cy, coefficients, distorted)
-                if not ml.take_starts(block, n - first, start_rotation, start_position, minima, lane):
+                if not ml.take_starts(block, n - first, lanes, lane, _STRIDE):
                     ml.nan_scene(rotation, position, alternative_rotation, alternative_position, covariance, n)
                     codes[n], rms[n] = status.DEGENERATE, np.nan
                     continue
-                count[lane] = 0
-                lanes[_KNOWN_COUNT * LANES + lane] = 0
+                _take_pixels(lanes, lane, points, n)
                 scene[lane] = n
         if busy:
             _step(lanes, w, centre, fx, fy, cx, cy, coefficients, distorted, implausible)

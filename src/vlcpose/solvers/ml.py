@@ -18,6 +18,7 @@ import numpy as np
 from numba import njit
 
 from .. import status
+from ..errors import ShapeError
 from ..camera import distort, distort_jacobian, undistort
 from .absolute_orientation import absolute_orientation
 from .camera_frame import REASON_NONE, reconstruct_scene
@@ -60,6 +61,22 @@ _BASIN_FIT = 0.25
 # luminaire is "uncertain": the reprojection is then far from linear over the error ellipsoid,
 # and at 4 px the poses past it include every one more than 5 times the Cramer-Rao bound off.
 MAX_RELATIVE_DEVIATION = 0.1
+
+# The starts a scene's refinements begin from: both planar branches, absolute orientation, V-P4L.
+STARTS = 4
+# A scene's record between its refinements, in the `soa` layout (field f of slot i at
+# f * stride + i): one slot for a single call, one per lane in `lockstep`, whose lanes keep
+# their own fields after these. Its starts (a start's cost is +inf once taken or when the start
+# is unusable) and the distinct minima its refinements reached.
+_START_ROTATION = 0  # 9 per start
+_START_POSITION = 9 * STARTS  # 3 per start
+_START_COST = 12 * STARTS
+_FOUND_ROTATION = 13 * STARTS  # 9 per minimum
+_FOUND_POSITION = 22 * STARTS  # 3 per minimum
+_FOUND_COST = 25 * STARTS
+_FOUND_UPPER = 26 * STARTS  # 21 per minimum: J^T J as `normal_equations` gives it
+_FOUND_COUNT = 47 * STARTS
+SCENE_FIELDS = _FOUND_COUNT + 1
 
 
 @functools.lru_cache(maxsize=16)
@@ -319,17 +336,6 @@ def workspace():
             vectors3[1])
 
 
-@njit(cache=True, error_model="numpy")
-def scene_slots(slots, starts):
-    """What a scene's refinements keep between them, for `slots` scenes at once (one per lane
-    in `lockstep`, one for a single scene): start_cost (S, K), the minima found as
-    found_rotation (S, K, 3, 3), found_position (S, K, 3), found_cost (S, K) and their normal
-    matrices found_hessian (S, K, 6, 6). The functions below index them in full and never take
-    a view of them: passing a view on costs two atomic reference-count updates."""
-    return (np.empty((slots, starts)), np.empty((slots, starts, 3, 3)), np.empty((slots, starts, 3)),
-            np.empty((slots, starts)), np.empty((slots, starts, 6, 6)))
-
-
 @njit(cache=True, inline="always", error_model="numpy")
 def _copy_pose(rotation, position, rotation_out, position_out):
     for i in range(3):
@@ -366,16 +372,17 @@ def damping_raised(damping, growth):
 
 
 @njit(cache=True, fastmath=FAST, error_model="numpy")
-def refine(rotation, position, vertices_world, points, fx, fy, cx, cy, d, distorted, work, minima, slot, known_count,
-           implausible, centre):
+def refine(rotation, position, vertices_world, points, fx, fy, cx, cy, d, distorted, work, scene, implausible,
+           centre):
     """Levenberg-Marquardt from (rotation, position), in place. Returns the final sum of squared
     residuals, +inf if the start has a vertex behind the camera or is not finite, -1 - k when
-    the refinement entered the quadratic basin of minimum k of the `known_count` already found
-    (slot `slot` of `scene_slots`' `minima`): it stops there rather than converge again to a
-    known minimum. Minima whose sum of squares exceeds `implausible` are located more loosely.
+    the refinement entered the quadratic basin of minimum k of those already found (in the
+    one-slot scene record `scene`): it stops there rather than converge again to a known
+    minimum. Minima whose sum of squares exceeds `implausible` are located more loosely.
     Returns with it the normal matrix J^T J at the final pose, as `normal_equations`' 21-tuple
     (zeros after +inf or -1 - k)."""
     jacobian, residual, trial_jacobian, trial_residual, trial_rotation, trial_position = work[:6]
+    known_count = found_count(scene, 0, 1)
     cost, front = evaluate(rotation, position, vertices_world, points, fx, fy, cx, cy, d, distorted, jacobian, residual)
     if not front or not math.isfinite(cost):
         return np.inf, NO_NORMAL
@@ -419,7 +426,7 @@ def refine(rotation, position, vertices_world, points, fx, fy, cx, cy, d, distor
         cost = trial_cost
         fresh = False
         for k in range(known_count):
-            if known_basin(minima, slot, k, cost, rows9(rotation), (position[0], position[1], position[2]), centre):
+            if known_basin(scene, 0, 1, k, cost, rows9(rotation), (position[0], position[1], position[2]), centre):
                 return -1.0 - k, NO_NORMAL
     if not fresh:
         upper, gradient = normal_equations(jacobian, residual)
@@ -475,41 +482,38 @@ def in_basin(cost, q, t, known_q, known_t, known_cost, known_upper, centre):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def matrix_at(a, i, j):
-    """a[i, j] of an (S, K, 3, 3) array as a 9-tuple (rows), read without a view."""
-    return (a[i, j, 0, 0], a[i, j, 0, 1], a[i, j, 0, 2], a[i, j, 1, 0], a[i, j, 1, 1], a[i, j, 1, 2], a[i, j, 2, 0],
-            a[i, j, 2, 1], a[i, j, 2, 2])
+def found_count(scene, slot, stride):
+    """How many minima the scene record in `slot` holds."""
+    return int(scene[_FOUND_COUNT * stride + slot])
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def vector_at(a, i, j):
-    """a[i, j] of an (S, K, 3) array as a 3-tuple."""
-    return a[i, j, 0], a[i, j, 1], a[i, j, 2]
+def found_minimum(scene, slot, stride, k):
+    """Minimum k of the scene record in `slot`: rotation (9-tuple), position, sum of squares
+    and normal matrix (`normal_equations`' 21-tuple)."""
+    return (soa.get9(scene, _FOUND_ROTATION + 9 * k, slot, stride), soa.get3(scene, _FOUND_POSITION + 3 * k, slot, stride),
+            soa.get(scene, _FOUND_COST + k, slot, stride), soa.get21(scene, _FOUND_UPPER + 21 * k, slot, stride))
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def upper_at(a, i, j):
-    """a[i, j] of an (S, K, 6, 6) symmetric array as `normal_equations`' 21-tuple."""
-    return (a[i, j, 0, 0], a[i, j, 0, 1], a[i, j, 0, 2], a[i, j, 0, 3], a[i, j, 0, 4], a[i, j, 0, 5], a[i, j, 1, 1],
-            a[i, j, 1, 2], a[i, j, 1, 3], a[i, j, 1, 4], a[i, j, 1, 5], a[i, j, 2, 2], a[i, j, 2, 3], a[i, j, 2, 4],
-            a[i, j, 2, 5], a[i, j, 3, 3], a[i, j, 3, 4], a[i, j, 3, 5], a[i, j, 4, 4], a[i, j, 4, 5], a[i, j, 5, 5])
+def start_pose(scene, slot, stride, s):
+    """Start s of the scene record in `slot`: rotation (9-tuple) and position."""
+    return soa.get9(scene, _START_ROTATION + 9 * s, slot, stride), soa.get3(scene, _START_POSITION + 3 * s, slot, stride)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def put_pose(rotation, position, i, j, q, t):
-    """rotation[i, j] = q (9-tuple), position[i, j] = t for (S, K, 3, 3) and (S, K, 3) arrays."""
-    for r in range(3):
-        position[i, j, r] = t[r]
-        for c in range(3):
-            rotation[i, j, r, c] = q[3 * r + c]
+def put_start(scene, slot, stride, s, q, t, cost):
+    """Start s of the scene record in `slot`: pose q (9-tuple), t, and its sum of squares."""
+    soa.put9(scene, _START_ROTATION + 9 * s, slot, stride, q)
+    soa.put3(scene, _START_POSITION + 3 * s, slot, stride, t)
+    scene[(_START_COST + s) * stride + slot] = cost
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def known_basin(minima, slot, k, cost, q, t, centre):
-    """`in_basin` for found minimum k of slot `slot` of `scene_slots`' `minima`."""
-    _, found_rotation, found_position, found_cost, found_hessian = minima
-    return in_basin(cost, q, t, matrix_at(found_rotation, slot, k), vector_at(found_position, slot, k),
-                    found_cost[slot, k], upper_at(found_hessian, slot, k), centre)
+def known_basin(scene, slot, stride, k, cost, q, t, centre):
+    """`in_basin` for minimum k of the scene record in `slot`."""
+    known_q, known_t, known_cost, known_upper = found_minimum(scene, slot, stride, k)
+    return in_basin(cost, q, t, known_q, known_t, known_cost, known_upper, centre)
 
 
 @njit(cache=True, error_model="numpy")
@@ -561,99 +565,104 @@ def scene_pixels(points, n):
 
 
 @njit(cache=True, fastmath=FAST, error_model="numpy")
-def start_costs(start_rotation, start_position, start_slot, starts, w, points, n, fx, fy, cx, cy, d, distorted,
-                minima, slot):
-    """The `start_cost`s of the first `starts` starts (start_rotation[start_slot, s],
-    start_position[start_slot, s]) for scene n of `points`, into `minima`' start_cost[slot];
-    w: the world vertices as a 12-tuple."""
+def given_starts(start_rotation, start_position, n, w, points, fx, fy, cx, cy, d, distorted, scene):
+    """The starts given for scene n (start_rotation[n] (K, 3, 3), start_position[n] (K, 3),
+    K <= STARTS) and their `start_cost`s into the one-slot scene record `scene`, emptied of
+    minima; w: the world vertices as a 12-tuple."""
     pixels = scene_pixels(points, n)
-    for s in range(starts):
-        minima[0][slot, s] = start_cost(matrix_at(start_rotation, start_slot, s),
-                                        vector_at(start_position, start_slot, s), w, pixels, fx, fy, cx, cy, d,
-                                        distorted)
+    for s in range(STARTS):
+        k = min(s, start_rotation.shape[1] - 1)
+        q = (start_rotation[n, k, 0, 0], start_rotation[n, k, 0, 1], start_rotation[n, k, 0, 2],
+             start_rotation[n, k, 1, 0], start_rotation[n, k, 1, 1], start_rotation[n, k, 1, 2],
+             start_rotation[n, k, 2, 0], start_rotation[n, k, 2, 1], start_rotation[n, k, 2, 2])
+        t = start_position[n, k, 0], start_position[n, k, 1], start_position[n, k, 2]
+        cost = start_cost(q, t, w, pixels, fx, fy, cx, cy, d, distorted)
+        put_start(scene, 0, 1, s, q, t, cost if s < start_rotation.shape[1] else np.inf)
+    scene[_FOUND_COUNT] = 0.0
 
 
 @njit(cache=True, error_model="numpy")
-def next_start(start_rotation, start_position, start_slot, starts, minima, slot, count, centre):
-    """The start to refine next, in order of their sums of squares (the first of equal ones),
-    skipping one already in a found minimum's quadratic basin; -1 when none is left. Marks it
-    taken in start_cost."""
-    start_cost = minima[0]
-    for _ in range(starts):
+def next_start(scene, slot, stride, centre):
+    """The start of the scene record in `slot` to refine next, in order of their sums of
+    squares (the first of equal ones), skipping one already in a found minimum's quadratic
+    basin; -1 when none is left. Marks it taken."""
+    count = found_count(scene, slot, stride)
+    for _ in range(STARTS):
         s = 0
-        for r in range(1, starts):
-            if start_cost[slot, r] < start_cost[slot, s]:
+        for r in range(1, STARTS):
+            if scene[(_START_COST + r) * stride + slot] < scene[(_START_COST + s) * stride + slot]:
                 s = r
-        cost = start_cost[slot, s]
+        cost = scene[(_START_COST + s) * stride + slot]
         if not cost < np.inf:
             return -1
-        start_cost[slot, s] = np.inf
-        q, t = matrix_at(start_rotation, start_slot, s), vector_at(start_position, start_slot, s)
+        scene[(_START_COST + s) * stride + slot] = np.inf
+        q, t = start_pose(scene, slot, stride, s)
         known = False
         for k in range(count):
-            known = known or known_basin(minima, slot, k, cost, q, t, centre)
+            known = known or known_basin(scene, slot, stride, k, cost, q, t, centre)
         if not known:
             return s
     return -1
 
 
 @njit(cache=True, error_model="numpy")
-def record(cost, q, t, upper, minima, slot, count, centre):
+def record(scene, slot, stride, cost, q, t, upper, centre):
     """Keep a refinement's minimum (pose q, t as tuples, sum of squares `cost`, normal matrix
-    `upper`) among the `count` found in slot `slot` of `minima`: a copy of a found one (to
-    _SAME_ROTATION, _SAME_POSITION) only lowers its sum of squares. Returns (the new count,
-    the index kept, whether it is new)."""
-    _, found_rotation, found_position, found_cost, found_hessian = minima
+    `upper`) in the scene record in `slot`: a copy of a found one (to _SAME_ROTATION,
+    _SAME_POSITION) only lowers its sum of squares."""
+    count = found_count(scene, slot, stride)
     distance = math.sqrt((t[0] - centre[0]) ** 2 + (t[1] - centre[1]) ** 2 + (t[2] - centre[2]) ** 2)
     duplicate = -1
     for k in range(count):
-        if not _distinct(q, t, matrix_at(found_rotation, slot, k), vector_at(found_position, slot, k),
-                         _SAME_POSITION * distance):
+        if not _distinct(q, t, soa.get9(scene, _FOUND_ROTATION + 9 * k, slot, stride),
+                         soa.get3(scene, _FOUND_POSITION + 3 * k, slot, stride), _SAME_POSITION * distance):
             duplicate = k
     if duplicate >= 0:
-        found_cost[slot, duplicate] = min(found_cost[slot, duplicate], cost)
-        return count, duplicate, False
-    put_pose(found_rotation, found_position, slot, count, q, t)
-    found_cost[slot, count] = cost
-    k = 0
-    for a in range(6):
-        for b in range(a, 6):
-            found_hessian[slot, count, a, b] = found_hessian[slot, count, b, a] = upper[k]
-            k += 1
-    return count + 1, count, True
+        field = (_FOUND_COST + duplicate) * stride + slot
+        scene[field] = min(scene[field], cost)
+        return
+    soa.put9(scene, _FOUND_ROTATION + 9 * count, slot, stride, q)
+    soa.put3(scene, _FOUND_POSITION + 3 * count, slot, stride, t)
+    scene[(_FOUND_COST + count) * stride + slot] = cost
+    soa.put21(scene, _FOUND_UPPER + 21 * count, slot, stride, upper)
+    scene[_FOUND_COUNT * stride + slot] = count + 1
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _put_output_pose(rotation, position, n, q, t):
+    for i in range(3):
+        position[n, i] = t[i]
+        for j in range(3):
+            rotation[n, i, j] = q[3 * i + j]
 
 
 @njit(cache=True, error_model="numpy")
-def settle(minima, slot, count, sigma, limit, rotation, position, alternative_rotation, alternative_position,
+def settle(scene, slot, stride, sigma, limit, rotation, position, alternative_rotation, alternative_position,
            covariance, n):
-    """Write the best of the `count` minima found (slot `slot` of `minima`) and its covariance
-    into scene n of the outputs, and the runner-up when it makes the scene "ambiguous" (its sum
-    of squares within `limit`, pixels^2). Returns the status code ("inconsistent" when the
-    best's sum of squares exceeds `limit`) and that sum of squares (NaN when no minimum was
-    found)."""
-    _, found_rotation, found_position, found_cost, found_hessian = minima
+    """Write the best minimum of the scene record in `slot` and its covariance into scene n of
+    the outputs, and the runner-up when it makes the scene "ambiguous" (its sum of squares
+    within `limit`, pixels^2). Returns the status code ("inconsistent" when the best's sum of
+    squares exceeds `limit`) and that sum of squares (NaN when no minimum was found)."""
     nan_scene(rotation, position, alternative_rotation, alternative_position, covariance, n)
+    count = found_count(scene, slot, stride)
     if count == 0:
         return status.DEGENERATE, np.nan
     best, alternative = 0, -1
     for k in range(1, count):
-        if found_cost[slot, k] < found_cost[slot, best]:
+        if scene[(_FOUND_COST + k) * stride + slot] < scene[(_FOUND_COST + best) * stride + slot]:
             best = k
     for k in range(count):
-        if k != best and (alternative < 0 or found_cost[slot, k] < found_cost[slot, alternative]):
+        if k != best and (alternative < 0 or scene[(_FOUND_COST + k) * stride + slot]
+                          < scene[(_FOUND_COST + alternative) * stride + slot]):
             alternative = k
-    for i in range(3):
-        position[n, i] = found_position[slot, best, i]
-        for j in range(3):
-            rotation[n, i, j] = found_rotation[slot, best, i, j]
-    cost = found_cost[slot, best]
-    if not inverse_upper(upper_at(found_hessian, slot, best), sigma * sigma, covariance, n):
+    q, t, cost, upper = found_minimum(scene, slot, stride, best)
+    _put_output_pose(rotation, position, n, q, t)
+    if not inverse_upper(upper, sigma * sigma, covariance, n):
         return status.DEGENERATE, cost
-    if alternative >= 0 and found_cost[slot, alternative] <= limit:
-        for i in range(3):
-            alternative_position[n, i] = found_position[slot, alternative, i]
-            for j in range(3):
-                alternative_rotation[n, i, j] = found_rotation[slot, alternative, i, j]
+    if alternative >= 0 and scene[(_FOUND_COST + alternative) * stride + slot] <= limit:
+        _put_output_pose(alternative_rotation, alternative_position, n,
+                         soa.get9(scene, _FOUND_ROTATION + 9 * alternative, slot, stride),
+                         soa.get3(scene, _FOUND_POSITION + 3 * alternative, slot, stride))
         return status.AMBIGUOUS, cost
     if cost > limit:
         return status.INCONSISTENT, cost
@@ -661,30 +670,27 @@ def settle(minima, slot, count, sigma, limit, rotation, position, alternative_ro
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def refine_scene(start_rotation, start_position, start_slot, starts, vertices_world, centre, points, n, fx, fy, cx, cy,
-                 d, distorted, sigma, limit, work, minima, rotation, position, alternative_rotation,
-                 alternative_position, covariance):
-    """Scene n: refine from each of its first `starts` starts (start_rotation[start_slot],
-    start_position[start_slot]) in the order of `next_start`, keep the distinct minima in front
-    of the camera (`record`, in slot 0 of `minima`), and `settle` into scene n of the outputs.
-    The starts' sums of squares must already be in `minima`' start_cost[0] (`start_costs`, or
-    `take_starts` from a block). Returns what `settle` does."""
+def refine_scene(scene, vertices_world, centre, points, n, fx, fy, cx, cy, d, distorted, sigma, limit, work, rotation,
+                 position, alternative_rotation, alternative_position, covariance):
+    """Scene n: refine from each start of the one-slot scene record `scene` in the order of
+    `next_start`, keep the distinct minima in front of the camera (`record`), and `settle`
+    into scene n of the outputs. Returns what `settle` does."""
     current_rotation, current_position = work[6], work[7]
-    count = 0
     while True:
-        s = next_start(start_rotation, start_position, start_slot, starts, minima, 0, count, centre)
+        s = next_start(scene, 0, 1, centre)
         if s < 0:
             break
+        q, t = start_pose(scene, 0, 1, s)
         for i in range(3):
-            current_position[i] = start_position[start_slot, s, i]
+            current_position[i] = t[i]
             for j in range(3):
-                current_rotation[i, j] = start_rotation[start_slot, s, i, j]
+                current_rotation[i, j] = q[3 * i + j]
         cost, upper = refine(current_rotation, current_position, vertices_world, points[n], fx, fy, cx, cy, d,
-                             distorted, work, minima, 0, count, IMPLAUSIBLE * limit, centre)
+                             distorted, work, scene, IMPLAUSIBLE * limit, centre)
         if cost < np.inf and cost >= 0.0:
-            count, _, _ = record(cost, rows9(current_rotation), (current_position[0], current_position[1],
-                                                                 current_position[2]), upper, minima, 0, count, centre)
-    return settle(minima, 0, count, sigma, limit, rotation, position, alternative_rotation, alternative_position,
+            record(scene, 0, 1, cost, rows9(current_rotation), (current_position[0], current_position[1],
+                                                                current_position[2]), upper, centre)
+    return settle(scene, 0, 1, sigma, limit, rotation, position, alternative_rotation, alternative_position,
                   covariance, n)
 
 
@@ -704,15 +710,14 @@ def unpack_camera(camera):
 def _ml_batch(start_rotation, start_position, vertices_world, points, camera, sigma, limit, rotation, position,
               alternative_rotation, alternative_position, covariance, codes):
     fx, fy, cx, cy, d, distorted = unpack_camera(camera)
-    work, minima = workspace(), scene_slots(1, start_rotation.shape[1])
+    work, scene = workspace(), np.empty(SCENE_FIELDS)
     centre = centroid(rows4(vertices_world))
     w = world12(vertices_world)
     for n in range(start_rotation.shape[0]):
-        start_costs(start_rotation, start_position, n, start_rotation.shape[1], w, points, n, fx, fy, cx, cy, d,
-                    distorted, minima, 0)
-        codes[n], _ = refine_scene(start_rotation, start_position, n, start_rotation.shape[1], vertices_world, centre,
-                                   points, n, fx, fy, cx, cy, d, distorted, sigma, limit, work, minima, rotation,
-                                   position, alternative_rotation, alternative_position, covariance)
+        given_starts(start_rotation, start_position, n, w, points, fx, fy, cx, cy, d, distorted, scene)
+        codes[n], _ = refine_scene(scene, vertices_world, centre, points, n, fx, fy, cx, cy, d, distorted, sigma,
+                                   limit, work, rotation, position, alternative_rotation, alternative_position,
+                                   covariance)
 
 
 def empty_outputs(n: int):
@@ -724,7 +729,8 @@ def empty_outputs(n: int):
 def maximum_likelihood(starts, points, camera, vertices_world, sigma_px: float, probability: float):
     """Refine every scene from each start given and keep the best pose in front of the camera.
 
-    starts: (rotations (N, K, 3, 3), positions (N, K, 3)), NaN for a start a scene lacks.
+    starts: (rotations (N, K, 3, 3), positions (N, K, 3)), 1 <= K <= STARTS, NaN for a start a
+    scene lacks.
     points: (N, 4, 2) pixels. A second, distinct minimum whose sum of squares is within the
     chi-square quantile (2 degrees of freedom, upper tail `probability`) at `sigma_px` makes the
     scene "ambiguous"; a best minimum beyond it makes it "inconsistent".
@@ -732,6 +738,8 @@ def maximum_likelihood(starts, points, camera, vertices_world, sigma_px: float, 
     (N, 6, 6), status codes (N,).
     """
     start_rotation, start_position = starts
+    if not 1 <= start_rotation.shape[1] <= STARTS:
+        raise ShapeError(f"starts: 1 to {STARTS} starts per scene, got {start_rotation.shape[1]}")
     outputs = empty_outputs(points.shape[0])
     sigma = float(sigma_px)
     _ml_batch(
@@ -741,8 +749,6 @@ def maximum_likelihood(starts, points, camera, vertices_world, sigma_px: float, 
     )
     return outputs
 
-
-STARTS = 4
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -869,14 +875,13 @@ def block_starts(block, count, geometry, w, fx, fy, cx, cy, coefficients, distor
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def take_starts(block, b, start_rotation, start_position, minima, slot) -> bool:
-    """Scene b of a block: its starts into start_rotation[slot] (S, 4, 3, 3) and
-    start_position[slot] (S, 4, 3), their sums of squares into `minima`' start_cost[slot].
-    False when Section III's reconstruction failed."""
+def take_starts(block, b, scene, slot, stride) -> bool:
+    """Scene b of a block: its starts and their sums of squares into the scene record in
+    `slot`, emptied of minima. False when Section III's reconstruction failed."""
     for s in range(STARTS):
-        put_pose(start_rotation, start_position, slot, s, soa.get9(block, _BLOCK_ROTATION + 9 * s, b, BLOCK),
-                 soa.get3(block, _BLOCK_POSITION + 3 * s, b, BLOCK))
-        minima[0][slot, s] = block[(_BLOCK_COST + s) * BLOCK + b]
+        put_start(scene, slot, stride, s, soa.get9(block, _BLOCK_ROTATION + 9 * s, b, BLOCK),
+                  soa.get3(block, _BLOCK_POSITION + 3 * s, b, BLOCK), block[(_BLOCK_COST + s) * BLOCK + b])
+    scene[_FOUND_COUNT * stride + slot] = 0.0
     return block[_BLOCK_REASON * BLOCK + b] == REASON_NONE
 
 
@@ -917,19 +922,17 @@ def _solve_one(points, camera, luminaire, height, sigma, limit, max_reprojection
     fx, fy, cx, cy, d, distorted = unpack_camera(camera)
     vertices_world, geometry = unpack_luminaire(luminaire)
     centre = geometry[1]
-    work, minima = workspace(), scene_slots(1, STARTS)
-    start_rotation, start_position = np.empty((1, STARTS, 3, 3)), np.empty((1, STARTS, 3))
+    work, scene = workspace(), np.empty(SCENE_FIELDS)
     block = empty_block()
     fill_block(block, points, np.full(1, height), 0)
     # points.shape[0] (1), not a literal 1: a literal would compile a second `block_starts`.
     block_starts(block, points.shape[0], geometry, world12(vertices_world), fx, fy, cx, cy, coefficient_tuple(d),
                  distorted)
-    if not take_starts(block, 0, start_rotation, start_position, minima, 0):
+    if not take_starts(block, 0, scene, 0, 1):
         nan_scene(rotation, position, alternative_rotation, alternative_position, covariance, 0)
         return status.DEGENERATE, np.nan
-    code, cost = refine_scene(start_rotation, start_position, 0, STARTS, vertices_world, centre, points, 0, fx, fy,
-                              cx, cy, d, distorted, sigma, limit, work, minima, rotation, position,
-                              alternative_rotation, alternative_position, covariance)
+    code, cost = refine_scene(scene, vertices_world, centre, points, 0, fx, fy, cx, cy, d, distorted, sigma, limit,
+                              work, rotation, position, alternative_rotation, alternative_position, covariance)
     return assessed(code, cost, points, position, covariance, 0, centre, max_reprojection)
 
 
