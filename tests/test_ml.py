@@ -97,6 +97,25 @@ def test_the_mirror_pose_behind_the_camera_is_rejected():
     assert result.ok.all() and position_error(result, s).max() < EXACT
 
 
+def test_refinement_from_several_starts_keeps_the_one_in_front_and_counts_its_starts():
+    s = random_scenes(20, seed=32)
+    n = s.luminaire.order_normal
+    half_turn = 2 * np.outer(n, n) - np.eye(3)
+    centre = s.luminaire.center
+    mirror_rotation = half_turn @ s.poses.rotation
+    mirror_position = centre + (centre - s.poses.position) @ half_turn.T
+    # The mirror first, then the truth: fewer starts than ml.STARTS, the unused ones never refined.
+    starts = (np.stack([mirror_rotation, s.poses.rotation], axis=1),
+              np.stack([mirror_position, s.poses.position], axis=1))
+    world = s.luminaire.vertices_world
+    _, position, _, _, _, codes = ml.maximum_likelihood(starts, s.pixels, s.camera, world, 1.0, 1e-6)
+    assert np.all(codes == vlcpose.status.OK)
+    assert np.linalg.norm(position - s.poses.position, axis=1).max() < EXACT
+    too_many = tuple(np.repeat(a[:, :1], ml.STARTS + 1, axis=1) for a in starts)
+    with pytest.raises(vlcpose.VlcposeError, match="starts"):
+        ml.maximum_likelihood(too_many, s.pixels, s.camera, world, 1.0, 1e-6)
+
+
 def test_ml_reaches_the_cramer_rao_bound_and_its_covariance_matches_the_scatter():
     lum = table2_luminaire(0.4, 20.0)
     s = random_scenes(4000, luminaire=lum, seed=32)
@@ -203,7 +222,8 @@ def test_ldlt_inverse_matches_numpy_and_refuses_a_singular_matrix():
         assert ml.inverse_normal(matrix, 2.5, out)
         np.testing.assert_allclose(out, 2.5 * np.linalg.inv(matrix), rtol=1e-9, atol=1e-12)
     rank_deficient = np.outer(np.arange(6.0), np.arange(6.0))
-    assert not ml.inverse_normal(rank_deficient, 1.0, np.empty((6, 6)))
+    refused = np.zeros((6, 6))
+    assert not ml.inverse_normal(rank_deficient, 1.0, refused) and np.isnan(refused).all()
 
 
 def test_the_step_retraction_is_a_rotation_that_agrees_with_the_exponential_to_second_order():

@@ -155,6 +155,7 @@ def _jacobian_row(c0, c1, c2, q, o0, o1, o2):
 
 
 NO_NORMAL = (0.0,) * 21
+_NO_ROTATION, _NO_POSITION = (math.nan,) * 9, (math.nan,) * 3
 
 
 @njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
@@ -272,9 +273,12 @@ def upper_of(hessian):
 @njit(cache=True, fastmath=FAST, error_model="numpy")
 def inverse_upper(upper, scale, out, n) -> bool:
     """out[n] = scale * H^-1 for the normal matrix H = J^T J given as `normal_equations`'
-    21-tuple, out (N, 6, 6); False when H is singular."""
+    21-tuple, out (N, 6, 6); False and NaN when H is singular."""
     solved, factor = _ldlt_factor(upper, 1.0, 0.0)
     if not solved:
+        for i in range(6):
+            for c in range(6):
+                out[n, i, c] = np.nan
         return False
     for c in range(6):
         column = _ldlt_solve(factor, (1.0 if c == 0 else 0.0, 1.0 if c == 1 else 0.0, 1.0 if c == 2 else 0.0,
@@ -286,7 +290,8 @@ def inverse_upper(upper, scale, out, n) -> bool:
 
 @njit(cache=True, error_model="numpy")
 def inverse_normal(hessian, scale, out) -> bool:
-    """out = scale * hessian^-1 for the (6, 6) normal matrix J^T J; False when it is singular."""
+    """out = scale * hessian^-1 for the (6, 6) normal matrix J^T J; False and NaN when it is
+    singular."""
     return inverse_upper(upper_of(hessian), scale, out[np.newaxis], 0)
 
 
@@ -491,14 +496,16 @@ def found_count(scene, slot, stride):
 def found_minimum(scene, slot, stride, k):
     """Minimum k of the scene record in `slot`: rotation (9-tuple), position, sum of squares
     and normal matrix (`normal_equations`' 21-tuple)."""
-    return (soa.get9(scene, _FOUND_ROTATION + 9 * k, slot, stride), soa.get3(scene, _FOUND_POSITION + 3 * k, slot, stride),
-            soa.get(scene, _FOUND_COST + k, slot, stride), soa.get21(scene, _FOUND_UPPER + 21 * k, slot, stride))
+    return (soa.get9(scene, _FOUND_ROTATION + 9 * k, slot, stride),
+            soa.get3(scene, _FOUND_POSITION + 3 * k, slot, stride), soa.get(scene, _FOUND_COST + k, slot, stride),
+            soa.get21(scene, _FOUND_UPPER + 21 * k, slot, stride))
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def start_pose(scene, slot, stride, s):
     """Start s of the scene record in `slot`: rotation (9-tuple) and position."""
-    return soa.get9(scene, _START_ROTATION + 9 * s, slot, stride), soa.get3(scene, _START_POSITION + 3 * s, slot, stride)
+    return (soa.get9(scene, _START_ROTATION + 9 * s, slot, stride),
+            soa.get3(scene, _START_POSITION + 3 * s, slot, stride))
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -643,9 +650,9 @@ def settle(scene, slot, stride, sigma, limit, rotation, position, alternative_ro
     the outputs, and the runner-up when it makes the scene "ambiguous" (its sum of squares
     within `limit`, pixels^2). Returns the status code ("inconsistent" when the best's sum of
     squares exceeds `limit`) and that sum of squares (NaN when no minimum was found)."""
-    nan_scene(rotation, position, alternative_rotation, alternative_position, covariance, n)
     count = found_count(scene, slot, stride)
     if count == 0:
+        nan_scene(rotation, position, alternative_rotation, alternative_position, covariance, n)
         return status.DEGENERATE, np.nan
     best, alternative = 0, -1
     for k in range(1, count):
@@ -657,12 +664,17 @@ def settle(scene, slot, stride, sigma, limit, rotation, position, alternative_ro
             alternative = k
     q, t, cost, upper = found_minimum(scene, slot, stride, best)
     _put_output_pose(rotation, position, n, q, t)
-    if not inverse_upper(upper, sigma * sigma, covariance, n):
-        return status.DEGENERATE, cost
-    if alternative >= 0 and scene[(_FOUND_COST + alternative) * stride + slot] <= limit:
+    definite = inverse_upper(upper, sigma * sigma, covariance, n)
+    ambiguous = definite and alternative >= 0 and scene[(_FOUND_COST + alternative) * stride + slot] <= limit
+    if ambiguous:
         _put_output_pose(alternative_rotation, alternative_position, n,
                          soa.get9(scene, _FOUND_ROTATION + 9 * alternative, slot, stride),
                          soa.get3(scene, _FOUND_POSITION + 3 * alternative, slot, stride))
+    else:
+        _put_output_pose(alternative_rotation, alternative_position, n, _NO_ROTATION, _NO_POSITION)
+    if not definite:
+        return status.DEGENERATE, cost
+    if ambiguous:
         return status.AMBIGUOUS, cost
     if cost > limit:
         return status.INCONSISTENT, cost
