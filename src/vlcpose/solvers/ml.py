@@ -255,6 +255,54 @@ def _ldlt_solve(f, g):
 
 
 @njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
+def _ldlt_inverse(f):
+    """(L D L^T)^-1 from `_ldlt_factor`'s tuple, as `normal_equations`' 21-tuple: M^T D^-1 M
+    with M = L^-1 (unit lower triangular, row by row), about 100 operations where six
+    `_ldlt_solve`s take 250."""
+    i0, i1, i2, i3, i4, i5, l10, l20, l21, l30, l31, l32, l40, l41, l42, l43, l50, l51, l52, l53, l54 = f
+    m10 = -l10
+    m21 = -l21
+    m20 = -(l20 + l21 * m10)
+    m32 = -l32
+    m31 = -(l31 + l32 * m21)
+    m30 = -(l30 + l31 * m10 + l32 * m20)
+    m43 = -l43
+    m42 = -(l42 + l43 * m32)
+    m41 = -(l41 + l42 * m21 + l43 * m31)
+    m40 = -(l40 + l41 * m10 + l42 * m20 + l43 * m30)
+    m54 = -l54
+    m53 = -(l53 + l54 * m43)
+    m52 = -(l52 + l53 * m32 + l54 * m42)
+    m51 = -(l51 + l52 * m21 + l53 * m31 + l54 * m41)
+    m50 = -(l50 + l51 * m10 + l52 * m20 + l53 * m30 + l54 * m40)
+    # Row k of M scaled by 1 / D_k: entry (a, b) of the inverse is sum over k >= b of M_ka w_kb.
+    w10, w20, w21, w30, w31, w32 = m10 * i1, m20 * i2, m21 * i2, m30 * i3, m31 * i3, m32 * i3
+    w40, w41, w42, w43 = m40 * i4, m41 * i4, m42 * i4, m43 * i4
+    w50, w51, w52, w53, w54 = m50 * i5, m51 * i5, m52 * i5, m53 * i5, m54 * i5
+    return (i0 + m10 * w10 + m20 * w20 + m30 * w30 + m40 * w40 + m50 * w50,
+            w10 + m20 * w21 + m30 * w31 + m40 * w41 + m50 * w51,
+            w20 + m30 * w32 + m40 * w42 + m50 * w52,
+            w30 + m40 * w43 + m50 * w53,
+            w40 + m50 * w54,
+            w50,
+            i1 + m21 * w21 + m31 * w31 + m41 * w41 + m51 * w51,
+            w21 + m31 * w32 + m41 * w42 + m51 * w52,
+            w31 + m41 * w43 + m51 * w53,
+            w41 + m51 * w54,
+            w51,
+            i2 + m32 * w32 + m42 * w42 + m52 * w52,
+            w32 + m42 * w43 + m52 * w53,
+            w42 + m52 * w54,
+            w52,
+            i3 + m43 * w43 + m53 * w53,
+            w43 + m53 * w54,
+            w53,
+            i4 + m54 * w54,
+            w54,
+            i5)
+
+
+@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
 def damped_step(h, g, scale):
     """x = (H + (scale - 1) diag(H))^-1 g from `normal_equations`' H (21-tuple) and g (6-tuple),
     and whether the damped matrix is positive definite (x is meaningless unless it is)."""
@@ -280,11 +328,12 @@ def inverse_upper(upper, scale, out, n) -> bool:
             for c in range(6):
                 out[n, i, c] = np.nan
         return False
-    for c in range(6):
-        column = _ldlt_solve(factor, (1.0 if c == 0 else 0.0, 1.0 if c == 1 else 0.0, 1.0 if c == 2 else 0.0,
-                                      1.0 if c == 3 else 0.0, 1.0 if c == 4 else 0.0, 1.0 if c == 5 else 0.0))
-        for i in range(6):
-            out[n, i, c] = scale * column[i]
+    inverse = _ldlt_inverse(factor)
+    k = 0
+    for a in range(6):
+        for b in range(a, 6):
+            out[n, a, b] = out[n, b, a] = scale * inverse[k]
+            k += 1
     return True
 
 
