@@ -76,16 +76,20 @@ def test_distortion_jacobian_matches_finite_differences():
         np.testing.assert_allclose(analytic, np.column_stack((dx, dy)), atol=1e-7)
 
 
-def test_the_mirror_pose_behind_the_camera_is_rejected():
-    # For a planar target the pose turned by a half turn H about the plane's normal and moved to
-    # t' = C + H (C - t) sees every vertex at -P^c: behind the camera, with identical ratios
-    # x/z, y/z, so the same pixels. A refinement that ignored cheirality could end there.
-    s = random_scenes(50, seed=31)
+def _mirror_pose(s):
+    """For a planar target, the pose turned by a half turn H about the plane's normal and moved
+    to t' = C + H (C - t): it sees every vertex at -P^c, behind the camera, with identical ratios
+    x/z, y/z, so the same pixels."""
     n = s.luminaire.order_normal
     half_turn = 2 * np.outer(n, n) - np.eye(3)
     centre = s.luminaire.center
-    mirror_rotation = half_turn @ s.poses.rotation
-    mirror_position = centre + (centre - s.poses.position) @ half_turn.T
+    return half_turn @ s.poses.rotation, centre + (centre - s.poses.position) @ half_turn.T
+
+
+def test_the_mirror_pose_behind_the_camera_is_rejected():
+    # A refinement that ignored cheirality could end at the mirror pose (`_mirror_pose`).
+    s = random_scenes(50, seed=31)
+    mirror_rotation, mirror_position = _mirror_pose(s)
     mirror = vlcpose.Pose(mirror_rotation, mirror_position)
     vertices = np.broadcast_to(s.luminaire.vertices_world, (50, 4, 3))
     np.testing.assert_allclose(mirror.world_to_camera(vertices), -s.poses.world_to_camera(vertices), atol=1e-12)
@@ -99,11 +103,7 @@ def test_the_mirror_pose_behind_the_camera_is_rejected():
 
 def test_refinement_from_several_starts_keeps_the_one_in_front_and_counts_its_starts():
     s = random_scenes(20, seed=32)
-    n = s.luminaire.order_normal
-    half_turn = 2 * np.outer(n, n) - np.eye(3)
-    centre = s.luminaire.center
-    mirror_rotation = half_turn @ s.poses.rotation
-    mirror_position = centre + (centre - s.poses.position) @ half_turn.T
+    mirror_rotation, mirror_position = _mirror_pose(s)
     # The mirror first, then the truth: fewer starts than ml.STARTS, the unused ones never refined.
     starts = (np.stack([mirror_rotation, s.poses.rotation], axis=1),
               np.stack([mirror_position, s.poses.position], axis=1))
