@@ -874,14 +874,12 @@ def starts_of(rays, height, geometry):
 # A block of BLOCK scenes whose starts `block_starts` computes at once, in `soa` records: the
 # fields of a scene.
 BLOCK = 32
-_BLOCK_PIXELS = 0  # 8: u, v of each vertex
-_BLOCK_HEIGHT = 8
-_BLOCK_RAYS = 9  # 12: x, y, z of each vertex's ray
-_BLOCK_REASON = 21
-_BLOCK_ROTATION = 22  # 9 per start
-_BLOCK_POSITION = _BLOCK_ROTATION + 9 * STARTS  # 3 per start
-_BLOCK_COST = _BLOCK_POSITION + 3 * STARTS  # 1 per start
-_BLOCK_FIELDS = _BLOCK_COST + STARTS
+# The starts first, laid out as in a scene record (`put_start`, `start_pose`).
+_BLOCK_PIXELS = _FOUND_ROTATION  # 8: u, v of each vertex
+_BLOCK_HEIGHT = _BLOCK_PIXELS + 8
+_BLOCK_RAYS = _BLOCK_HEIGHT + 1  # 12: x, y, z of each vertex's ray
+_BLOCK_REASON = _BLOCK_RAYS + 12
+_BLOCK_FIELDS = _BLOCK_REASON + 1
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -900,13 +898,6 @@ def fill_block(block, points, heights, first):
             block[(_BLOCK_PIXELS + 2 * i) * BLOCK + b] = points[n, i, 0]
             block[(_BLOCK_PIXELS + 2 * i + 1) * BLOCK + b] = points[n, i, 1]
         block[_BLOCK_HEIGHT * BLOCK + b] = heights[n] if heights.shape[0] > 0 else np.nan
-
-
-@njit(cache=True, inline="always", error_model="numpy")
-def _put_start(block, s, b, q, t, cost):
-    soa.put9(block, _BLOCK_ROTATION + 9 * s, b, BLOCK, q)
-    soa.put3(block, _BLOCK_POSITION + 3 * s, b, BLOCK, t)
-    block[(_BLOCK_COST + s) * BLOCK + b] = cost
 
 
 @njit(cache=True, error_model="numpy")
@@ -929,10 +920,10 @@ def block_starts(block, count, geometry, w, fx, fy, cx, cy, coefficients, distor
                                                              soa.get(block, _BLOCK_PIXELS + 7, b, BLOCK))
         reason, q0, t0, q1, t1, q2, t2, q3, t3 = starts_of(rays, soa.get(block, _BLOCK_HEIGHT, b, BLOCK), geometry)
         block[_BLOCK_REASON * BLOCK + b] = reason
-        _put_start(block, 0, b, q0, t0, start_cost(q0, t0, w, pixels, fx, fy, cx, cy, coefficients, distorted))
-        _put_start(block, 1, b, q1, t1, start_cost(q1, t1, w, pixels, fx, fy, cx, cy, coefficients, distorted))
-        _put_start(block, 2, b, q2, t2, start_cost(q2, t2, w, pixels, fx, fy, cx, cy, coefficients, distorted))
-        _put_start(block, 3, b, q3, t3, start_cost(q3, t3, w, pixels, fx, fy, cx, cy, coefficients, distorted))
+        put_start(block, b, BLOCK, 0, q0, t0, start_cost(q0, t0, w, pixels, fx, fy, cx, cy, coefficients, distorted))
+        put_start(block, b, BLOCK, 1, q1, t1, start_cost(q1, t1, w, pixels, fx, fy, cx, cy, coefficients, distorted))
+        put_start(block, b, BLOCK, 2, q2, t2, start_cost(q2, t2, w, pixels, fx, fy, cx, cy, coefficients, distorted))
+        put_start(block, b, BLOCK, 3, q3, t3, start_cost(q3, t3, w, pixels, fx, fy, cx, cy, coefficients, distorted))
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -940,8 +931,8 @@ def take_starts(block, b, scene, slot, stride) -> bool:
     """Scene b of a block: its starts and their sums of squares into the scene record in
     `slot`, emptied of minima. False when Section III's reconstruction failed."""
     for s in range(STARTS):
-        put_start(scene, slot, stride, s, soa.get9(block, _BLOCK_ROTATION + 9 * s, b, BLOCK),
-                  soa.get3(block, _BLOCK_POSITION + 3 * s, b, BLOCK), block[(_BLOCK_COST + s) * BLOCK + b])
+        q, t = start_pose(block, b, BLOCK, s)
+        put_start(scene, slot, stride, s, q, t, block[(_START_COST + s) * BLOCK + b])
     scene[_FOUND_COUNT * stride + slot] = 0.0
     return block[_BLOCK_REASON * BLOCK + b] == REASON_NONE
 
