@@ -131,16 +131,6 @@ def _known(lanes, lane, k, count, cost, q, t, centre):
     return ml.known_basin(lanes, lane, _STRIDE, k, cost, q, t, centre) & (k < count)
 
 
-@njit(cache=True, inline="always", fastmath=ml.FAST, error_model="numpy")
-def _next_attempt(upper, gradient, damping, cost, implausible):
-    """`ml.refine`'s attempt at a pose: the damped step, whether it is solved, the model's
-    decrease terms and whether they say the pose is a minimum."""
-    solved, step = ml.damped_step(upper, gradient, 1.0 + damping)
-    predicted, damping_term = ml.model_decrease(upper, gradient, step)
-    tolerance = ml.CONVERGED_IMPLAUSIBLE if cost > implausible else ml.CONVERGED
-    return solved, step, predicted, damping_term, solved & (predicted <= tolerance * cost)
-
-
 @njit(cache=True, fastmath=ml.FAST, error_model="numpy")
 def _step(lanes, w, centre, fx, fy, cx, cy, d, distorted, implausible):
     """One attempt of `ml.refine`'s loop on every lane: the damped step solved at the end of the
@@ -194,7 +184,7 @@ def _step(lanes, w, centre, fx, fy, cx, cy, d, distorted, implausible):
         iterations = 0.0 if starting else (iterations + 1.0 if accepted else iterations)
         q, t, cost = (trial_q, trial_t, trial_cost) if take else (q, t, cost)
         upper, gradient = (trial_upper, trial_gradient) if take else (upper, gradient)
-        solved, step, predicted, damping_term, converged = _next_attempt(upper, gradient, damping, cost, implausible)
+        solved, step, predicted, damping_term, converged = ml.attempt(upper, gradient, damping, cost, implausible)
         state = _FINISHED if (state == _RUNNING) & converged else state
         _put9(lanes, _ROTATION, lane, q)
         _put3(lanes, _POSITION, lane, t)

@@ -425,6 +425,19 @@ def damping_raised(damping, growth):
     return max(damping * growth, DAMPING_REJECTED), 2.0 * growth
 
 
+@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
+def attempt(upper, gradient, damping, cost, implausible):
+    """One attempt at a pose with sum of squares `cost`, normal matrix `upper` and gradient:
+    (whether the damped matrix is positive definite, the damped step, the model's decrease terms
+    (`model_decrease`), and whether the pose is a minimum: below rounding, the model's first
+    term says so; more loosely for a sum of squares above `implausible`). The step and the rest
+    are meaningless unless the first is true."""
+    solved, step = damped_step(upper, gradient, 1.0 + damping)
+    predicted, damping_term = model_decrease(upper, gradient, step)
+    tolerance = CONVERGED_IMPLAUSIBLE if cost > implausible else CONVERGED
+    return solved, step, predicted, damping_term, solved & (predicted <= tolerance * cost)
+
+
 @njit(cache=True, fastmath=FAST, error_model="numpy")
 def refine(rotation, position, vertices_world, points, fx, fy, cx, cy, d, distorted, work, scene, implausible,
            centre):
@@ -453,14 +466,11 @@ def refine(rotation, position, vertices_world, points, fx, fy, cx, cy, d, distor
             fresh = True
         accepted = converged = False
         for _attempt in range(ATTEMPTS):
-            solved, step = damped_step(upper, gradient, 1.0 + damping)
+            solved, step, predicted, damping_term, converged = attempt(upper, gradient, damping, cost, implausible)
             if not solved:
                 damping, growth = damping_raised(damping, growth)
                 continue
-            # Below rounding, the model's first term says this is a minimum.
-            predicted, damping_term = model_decrease(upper, gradient, step)
-            if predicted <= (CONVERGED_IMPLAUSIBLE if cost > implausible else CONVERGED) * cost:
-                converged = True
+            if converged:
                 break
             rotate_left(-step[0], -step[1], -step[2], rotation, trial_rotation)
             for k in range(3):
