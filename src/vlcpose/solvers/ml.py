@@ -638,9 +638,7 @@ def given_starts(start_rotation, start_position, n, w, points, fx, fy, cx, cy, d
     pixels = scene_pixels(points, n)
     for s in range(STARTS):
         k = min(s, start_rotation.shape[1] - 1)
-        q = (start_rotation[n, k, 0, 0], start_rotation[n, k, 0, 1], start_rotation[n, k, 0, 2],
-             start_rotation[n, k, 1, 0], start_rotation[n, k, 1, 1], start_rotation[n, k, 1, 2],
-             start_rotation[n, k, 2, 0], start_rotation[n, k, 2, 1], start_rotation[n, k, 2, 2])
+        q = rows9(start_rotation[n, k])
         t = start_position[n, k, 0], start_position[n, k, 1], start_position[n, k, 2]
         cost = start_cost(q, t, w, pixels, fx, fy, cx, cy, d, distorted)
         put_start(scene, 0, 1, s, q, t, cost if s < start_rotation.shape[1] else np.inf)
