@@ -52,7 +52,9 @@ _SOLVED = _STATE + 1
 _STEP = _SOLVED + 1  # 6
 _PREDICTED = _STEP + 6
 _DAMPING_TERM = _PREDICTED + 1
-_FIELDS = _DAMPING_TERM + 1
+# Whether the lane's last step was accepted, for `_joined`.
+_ACCEPTED = _DAMPING_TERM + 1
+_FIELDS = _ACCEPTED + 1
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -126,13 +128,20 @@ def _at_trial(q, t, w, pixels, fx, fy, cx, cy, d, distorted):
 
 
 @njit(cache=True, inline="always", fastmath=ml.FAST, error_model="numpy")
-def _known(lanes, lane, k, count, cost, q, t, centre):
-    """Whether the pose lies in the basin of minimum k of the lane's scene (`ml.in_basin`)."""
-    return ml.known_basin(lanes, lane, _STRIDE, k, cost, q, t, centre) & (k < count)
+def _joined(lanes, k, centre):
+    """_JOINED + k on every lane whose accepted step entered the basin of its scene's known
+    minimum k (`ml.in_basin`): a refinement can meet the minima of the starts refined before it.
+    A loop of its own over the lanes, run for the k that some lane has (`_step`'s `known`)."""
+    for lane in range(LANES):
+        count = ml.found_count(lanes, lane, _STRIDE)
+        q, t, cost = _get9(lanes, _ROTATION, lane), _get3(lanes, _POSITION, lane), _get(lanes, _COST, lane)
+        inside = ml.known_basin(lanes, lane, _STRIDE, k, cost, q, t, centre) & (k < count)
+        entered = (_get(lanes, _ACCEPTED, lane) != 0.0) & inside
+        lanes[_STATE * _STRIDE + lane] = _JOINED + k if entered else _get(lanes, _STATE, lane)
 
 
 @njit(cache=True, fastmath=ml.FAST, error_model="numpy")
-def _step(lanes, w, centre, fx, fy, cx, cy, d, distorted, implausible):
+def _step(lanes, w, centre, fx, fy, cx, cy, d, distorted, implausible, known):
     """One attempt of `ml.refine`'s loop on every lane: the damped step solved at the end of the
     step before, its trial pose evaluated, and the step kept or the damping raised, by
     `ml.refine`'s rules. A lane _STARTING evaluates its start instead. Each lane then solves
@@ -141,7 +150,8 @@ def _step(lanes, w, centre, fx, fy, cx, cy, d, distorted, implausible):
     and normal matrix are the refinement's result), _INVALID (the start has a vertex behind
     the camera or is not finite) or _JOINED + k (it entered known minimum k's basin).
     Every lane computes everything and keeps what its state asks for: no branch, so that the
-    loop over lanes runs in SIMD instructions."""
+    loop over lanes runs in SIMD instructions. `known`: the most minima any lane's scene has
+    found; the basin tests (`_joined`) run for those only, where most steps need one or none."""
     for lane in range(LANES):
         state = _get(lanes, _STATE, lane)
         starting, running = state == _STARTING, state == _RUNNING
@@ -160,11 +170,6 @@ def _step(lanes, w, centre, fx, fy, cx, cy, d, distorted, implausible):
         accepted = running & solved & front & (trial_cost < cost)
         kept_damping = ml.damping_kept(damping, cost, trial_cost, predicted, damping_term)
         raised_damping, raised_growth = ml.damping_raised(damping, growth)
-        count = ml.found_count(lanes, lane, _STRIDE)
-        # A refinement can meet the minima of the starts refined before it: three at most.
-        joined = 2 if _known(lanes, lane, 2, count, trial_cost, trial_q, trial_t, centre) else -1
-        joined = 1 if _known(lanes, lane, 1, count, trial_cost, trial_q, trial_t, centre) else joined
-        joined = 0 if _known(lanes, lane, 0, count, trial_cost, trial_q, trial_t, centre) else joined
         valid = front & math.isfinite(trial_cost)
         exact = trial_cost < ml.EXACT_COST
         last = (iterations + 1.0 == ml.MAX_ITERATIONS) | exact
@@ -174,7 +179,7 @@ def _step(lanes, w, centre, fx, fy, cx, cy, d, distorted, implausible):
         if starting:
             state = (_FINISHED if exact else _RUNNING) if valid else _INVALID
         elif accepted:
-            state = _JOINED + joined if joined >= 0 else (_FINISHED if last else _RUNNING)
+            state = _FINISHED if last else _RUNNING
         elif rejected:
             state = _FINISHED if out_of_attempts else _RUNNING
         damping = ml.DAMPING_START if starting else (kept_damping if accepted else (raised_damping if rejected
@@ -200,6 +205,16 @@ def _step(lanes, w, centre, fx, fy, cx, cy, d, distorted, implausible):
         _put6(lanes, _STEP, lane, step)
         lanes[_PREDICTED * _STRIDE + lane] = predicted
         lanes[_DAMPING_TERM * _STRIDE + lane] = damping_term
+        lanes[_ACCEPTED * _STRIDE + lane] = 1.0 if accepted else 0.0
+    # A refinement can meet the minima of the starts refined before it, three at most; minimum 0
+    # last, so that the first minimum whose basin the pose entered decides. Each k a constant,
+    # so that the compiler sees which fields `_joined` reads.
+    if known > 2:
+        _joined(lanes, 2, centre)
+    if known > 1:
+        _joined(lanes, 1, centre)
+    if known > 0:
+        _joined(lanes, 0, centre)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -237,10 +252,13 @@ def _solve_lanes(points, camera, luminaire, heights, sigma, limit, max_reproject
     busy = True
     while busy:
         busy = False
+        # The most minima any busy lane's scene has found.
+        known = 0
         for lane in range(LANES):
             state = lanes[_STATE * _STRIDE + lane]
             if state == _STARTING or state == _RUNNING:
                 busy = True
+                known = max(known, ml.found_count(lanes, lane, _STRIDE))
                 continue
             if state == _FINISHED:
                 # `ml.refine_scene`'s loop body, after `ml.refine`.
@@ -254,6 +272,7 @@ def _solve_lanes(points, camera, luminaire, heights, sigma, limit, max_reproject
                     if s >= 0:
                         _load(lanes, lane, s)
                         busy = True
+                        known = max(known, ml.found_count(lanes, lane, _STRIDE))
                         break
                     code, cost = ml.settle(lanes, lane, _STRIDE, sigma, limit, rotation, position, alternative_rotation,
                                            alternative_position, covariance, n)
@@ -275,7 +294,7 @@ def _solve_lanes(points, camera, luminaire, heights, sigma, limit, max_reproject
                 _take_pixels(lanes, lane, points, n)
                 scene[lane] = n
         if busy:
-            _step(lanes, w, centre, fx, fy, cx, cy, coefficients, distorted, implausible)
+            _step(lanes, w, centre, fx, fy, cx, cy, coefficients, distorted, implausible, known)
 
 
 def solve_batch(points, camera, luminaire, heights, sigma_px: float, probability: float, max_reprojection: float):
