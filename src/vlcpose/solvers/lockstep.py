@@ -274,9 +274,10 @@ def _solve_lanes(points, camera, luminaire, heights, sigma, limit, max_reproject
                         busy = True
                         known = max(known, ml.found_count(lanes, lane, _STRIDE))
                         break
-                    code, cost = ml.settle(lanes, lane, _STRIDE, sigma, limit, rotation, position, alternative_rotation,
-                                           alternative_position, covariance, n)
-                    codes[n], rms[n] = ml.assessed(code, cost, points, position, covariance, n, centre,
+                    result = ml.settle(lanes, lane, _STRIDE, limit)
+                    ml.put_scene(rotation, position, alternative_rotation, alternative_position, covariance, n, result,
+                                 sigma * sigma)
+                    codes[n], rms[n] = ml.assessed(result[0], result[1], points, position, covariance, n, centre,
                                                    max_reprojection)
                     scene[lane] = -1
                 if waiting == points.shape[0]:
@@ -288,7 +289,8 @@ def _solve_lanes(points, camera, luminaire, heights, sigma, limit, max_reproject
                     ml.fill_block(block, points, heights, first)
                     ml.block_starts(block, ml.BLOCK, geometry, w, fx, fy, cx, cy, coefficients, distorted)
                 if not ml.take_starts(block, n - first, lanes, lane, _STRIDE):
-                    ml.nan_scene(rotation, position, alternative_rotation, alternative_position, covariance, n)
+                    ml.put_scene(rotation, position, alternative_rotation, alternative_position, covariance, n,
+                                 ml.NO_SCENE, 1.0)
                     codes[n], rms[n] = status.DEGENERATE, np.nan
                     continue
                 _take_pixels(lanes, lane, points, n)

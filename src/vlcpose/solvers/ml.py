@@ -155,7 +155,7 @@ def _jacobian_row(c0, c1, c2, q, o0, o1, o2):
 
 
 NO_NORMAL = (0.0,) * 21
-_NO_ROTATION, _NO_POSITION = (math.nan,) * 9, (math.nan,) * 3
+_NO_ROTATION, _NO_POSITION, _NO_INVERSE = (math.nan,) * 9, (math.nan,) * 3, (math.nan,) * 21
 
 
 @njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
@@ -318,23 +318,31 @@ def upper_of(hessian):
             hessian[2, 5], hessian[3, 3], hessian[3, 4], hessian[3, 5], hessian[4, 4], hessian[4, 5], hessian[5, 5])
 
 
+@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
+def normal_inverse(upper):
+    """H^-1 for the normal matrix H = J^T J, both as `normal_equations`' 21-tuple, and whether H
+    is positive definite (NaN when it is not)."""
+    solved, factor = _ldlt_factor(upper, 1.0, 0.0)
+    return solved, _ldlt_inverse(factor) if solved else _NO_INVERSE
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def put_upper(upper, scale, out, n):
+    """out[n] = scale times the symmetric matrix given as `normal_equations`' 21-tuple, out (N, 6, 6)."""
+    k = 0
+    for a in range(6):
+        for b in range(a, 6):
+            out[n, a, b] = out[n, b, a] = scale * upper[k]
+            k += 1
+
+
 @njit(cache=True, fastmath=FAST, error_model="numpy")
 def inverse_upper(upper, scale, out, n) -> bool:
     """out[n] = scale * H^-1 for the normal matrix H = J^T J given as `normal_equations`'
     21-tuple, out (N, 6, 6); False and NaN when H is singular."""
-    solved, factor = _ldlt_factor(upper, 1.0, 0.0)
-    if not solved:
-        for i in range(6):
-            for c in range(6):
-                out[n, i, c] = np.nan
-        return False
-    inverse = _ldlt_inverse(factor)
-    k = 0
-    for a in range(6):
-        for b in range(a, 6):
-            out[n, a, b] = out[n, b, a] = scale * inverse[k]
-            k += 1
-    return True
+    solved, inverse = normal_inverse(upper)
+    put_upper(inverse, scale, out, n)
+    return solved
 
 
 @njit(cache=True, error_model="numpy")
@@ -583,15 +591,17 @@ def known_basin(scene, slot, stride, k, cost, q, t, centre):
 
 
 @njit(cache=True, error_model="numpy")
-def nan_scene(rotation, position, alternative_rotation, alternative_position, covariance, n):
-    """NaN into scene n of the outputs (N, 3, 3), (N, 3), (N, 3, 3), (N, 3), (N, 6, 6)."""
-    for i in range(3):
-        position[n, i] = alternative_position[n, i] = np.nan
-        for j in range(3):
-            rotation[n, i, j] = alternative_rotation[n, i, j] = np.nan
-    for i in range(6):
-        for j in range(6):
-            covariance[n, i, j] = np.nan
+def put_scene(rotation, position, alternative_rotation, alternative_position, covariance, n, result, scale):
+    """`settle`'s result into scene n of the outputs (N, 3, 3), (N, 3), (N, 3, 3), (N, 3) and
+    (N, 6, 6), the covariance times `scale`."""
+    _, _, q, t, alternative_q, alternative_t, inverse = result
+    _put_output_pose(rotation, position, n, q, t)
+    _put_output_pose(alternative_rotation, alternative_position, n, alternative_q, alternative_t)
+    put_upper(inverse, scale, covariance, n)
+
+
+# `settle`'s result for a scene without a pose.
+NO_SCENE = (status.DEGENERATE, math.nan, _NO_ROTATION, _NO_POSITION, _NO_ROTATION, _NO_POSITION, _NO_INVERSE)
 
 
 @njit(cache=True, fastmath=FAST, inline="always", error_model="numpy")
@@ -701,16 +711,16 @@ def _put_output_pose(rotation, position, n, q, t):
 
 
 @njit(cache=True, error_model="numpy")
-def settle(scene, slot, stride, sigma, limit, rotation, position, alternative_rotation, alternative_position,
-           covariance, n):
-    """Write the best minimum of the scene record in `slot` and its covariance into scene n of
-    the outputs, and the runner-up when it makes the scene "ambiguous" (its sum of squares
-    within `limit`, pixels^2). Returns the status code ("inconsistent" when the best's sum of
-    squares exceeds `limit`) and that sum of squares (NaN when no minimum was found)."""
+def settle(scene, slot, stride, limit):
+    """The best minimum of the scene record in `slot`, and the runner-up when it makes the scene
+    "ambiguous" (its sum of squares within `limit`, pixels^2): (status code ("inconsistent" when
+    the best's sum of squares exceeds `limit`), the best's sum of squares, its rotation (9-tuple)
+    and position, the alternative's (NaN unless "ambiguous"), and the inverse of the best's
+    normal matrix as `normal_equations`' 21-tuple (`put_scene` writes it); `NO_SCENE` when no
+    minimum was found."""
     count = found_count(scene, slot, stride)
     if count == 0:
-        nan_scene(rotation, position, alternative_rotation, alternative_position, covariance, n)
-        return status.DEGENERATE, np.nan
+        return NO_SCENE
     best, alternative = 0, -1
     for k in range(1, count):
         if scene[(_FOUND_COST + k) * stride + slot] < scene[(_FOUND_COST + best) * stride + slot]:
@@ -720,22 +730,20 @@ def settle(scene, slot, stride, sigma, limit, rotation, position, alternative_ro
                           < scene[(_FOUND_COST + alternative) * stride + slot]):
             alternative = k
     q, t, cost, upper = found_minimum(scene, slot, stride, best)
-    _put_output_pose(rotation, position, n, q, t)
-    definite = inverse_upper(upper, sigma * sigma, covariance, n)
+    definite, inverse = normal_inverse(upper)
     ambiguous = definite and alternative >= 0 and scene[(_FOUND_COST + alternative) * stride + slot] <= limit
+    alternative_q, alternative_t = _NO_ROTATION, _NO_POSITION
     if ambiguous:
-        _put_output_pose(alternative_rotation, alternative_position, n,
-                         soa.get9(scene, _FOUND_ROTATION + 9 * alternative, slot, stride),
-                         soa.get3(scene, _FOUND_POSITION + 3 * alternative, slot, stride))
-    else:
-        _put_output_pose(alternative_rotation, alternative_position, n, _NO_ROTATION, _NO_POSITION)
+        alternative_q = soa.get9(scene, _FOUND_ROTATION + 9 * alternative, slot, stride)
+        alternative_t = soa.get3(scene, _FOUND_POSITION + 3 * alternative, slot, stride)
+    code = status.OK
     if not definite:
-        return status.DEGENERATE, cost
-    if ambiguous:
-        return status.AMBIGUOUS, cost
-    if cost > limit:
-        return status.INCONSISTENT, cost
-    return status.OK, cost
+        code = status.DEGENERATE
+    elif ambiguous:
+        code = status.AMBIGUOUS
+    elif cost > limit:
+        code = status.INCONSISTENT
+    return code, cost, q, t, alternative_q, alternative_t, inverse
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -743,7 +751,7 @@ def refine_scene(scene, vertices_world, centre, points, n, fx, fy, cx, cy, d, di
                  position, alternative_rotation, alternative_position, covariance):
     """Scene n: refine from each start of the one-slot scene record `scene` in the order of
     `next_start`, keep the distinct minima in front of the camera (`record`), and `settle`
-    into scene n of the outputs. Returns what `settle` does."""
+    into scene n of the outputs (`put_scene`). Returns `settle`'s status code and sum of squares."""
     current_rotation, current_position = work[6], work[7]
     while True:
         s = next_start(scene, 0, 1, centre)
@@ -759,8 +767,9 @@ def refine_scene(scene, vertices_world, centre, points, n, fx, fy, cx, cy, d, di
         if cost < np.inf and cost >= 0.0:
             record(scene, 0, 1, cost, rows9(current_rotation), (current_position[0], current_position[1],
                                                                 current_position[2]), upper, centre)
-    return settle(scene, 0, 1, sigma, limit, rotation, position, alternative_rotation, alternative_position,
-                  covariance, n)
+    result = settle(scene, 0, 1, limit)
+    put_scene(rotation, position, alternative_rotation, alternative_position, covariance, n, result, sigma * sigma)
+    return result[0], result[1]
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -989,7 +998,7 @@ def _solve_one(points, camera, luminaire, height, sigma, limit, max_reprojection
     block_starts(block, points.shape[0], geometry, world12(vertices_world), fx, fy, cx, cy, coefficient_tuple(d),
                  distorted)
     if not take_starts(block, 0, scene, 0, 1):
-        nan_scene(rotation, position, alternative_rotation, alternative_position, covariance, 0)
+        put_scene(rotation, position, alternative_rotation, alternative_position, covariance, 0, NO_SCENE, 1.0)
         return status.DEGENERATE, np.nan
     code, cost = refine_scene(scene, vertices_world, centre, points, 0, fx, fy, cx, cy, d, distorted, sigma, limit,
                               work, rotation, position, alternative_rotation, alternative_position, covariance)
