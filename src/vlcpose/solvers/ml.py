@@ -524,16 +524,19 @@ def _rows_dot(a, i, b, j):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def in_basin(cost, q, t, known_q, known_t, known_cost, known_upper, centre):
-    """Whether a pose (world_from_camera `q`, 9-tuple, and position `t`, with sum of squares
-    `cost`) lies in a known minimum's quadratic basin: within _BASIN_POSITION of the minimum's
-    distance to the luminaire's `centre`, within _BASIN_ROTATION of it, and with `cost` the
-    minimum's plus the Gauss-Newton quadratic form (`known_upper`, `normal_equations`' 21-tuple)
-    of the offset, to _BASIN_FIT. A refinement from there would only converge to that minimum
-    again. No branch, for the lane engine (`lockstep`)."""
+def _near(t, known_t, centre):
+    """Whether position t is within a known minimum's position `known_t` by _BASIN_POSITION of
+    that minimum's distance to the luminaire's `centre`."""
     offset3, offset4, offset5 = t[0] - known_t[0], t[1] - known_t[1], t[2] - known_t[2]
     distance2 = (known_t[0] - centre[0]) ** 2 + (known_t[1] - centre[1]) ** 2 + (known_t[2] - centre[2]) ** 2
-    near = offset3 * offset3 + offset4 * offset4 + offset5 * offset5 <= _BASIN_POSITION ** 2 * distance2
+    return offset3 * offset3 + offset4 * offset4 + offset5 * offset5 <= _BASIN_POSITION ** 2 * distance2
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _fits(cost, q, t, known_q, known_t, known_cost, known_upper):
+    """Whether `cost` is a known minimum's plus the Gauss-Newton quadratic form (`known_upper`,
+    `normal_equations`' 21-tuple) of the pose's offset from it, to _BASIN_FIT, with the rotation
+    within _BASIN_ROTATION of the minimum's."""
     # The trace of M = q known_q^T is 1 + 2 cos(angle between them).
     trace = _rows_dot(q, 0, known_q, 0) + _rows_dot(q, 1, known_q, 1) + _rows_dot(q, 2, known_q, 2)
     # The rotation offset as 2 tan(angle / 2) along the axis, 2 vee(M - M^T) / (1 + trace): the
@@ -541,7 +544,8 @@ def in_basin(cost, q, t, known_q, known_t, known_cost, known_upper, centre):
     factor = 2.0 / (1.0 + trace) if trace >= _BASIN_TRACE else 0.0
     o = (factor * (_rows_dot(q, 2, known_q, 1) - _rows_dot(q, 1, known_q, 2)),
          factor * (_rows_dot(q, 0, known_q, 2) - _rows_dot(q, 2, known_q, 0)),
-         factor * (_rows_dot(q, 1, known_q, 0) - _rows_dot(q, 0, known_q, 1)), offset3, offset4, offset5)
+         factor * (_rows_dot(q, 1, known_q, 0) - _rows_dot(q, 0, known_q, 1)),
+         t[0] - known_t[0], t[1] - known_t[1], t[2] - known_t[2])
     h = known_upper
     quadratic = (h[0] * o[0] * o[0] + h[6] * o[1] * o[1] + h[11] * o[2] * o[2] + h[15] * o[3] * o[3]
                  + h[18] * o[4] * o[4] + h[20] * o[5] * o[5]
@@ -550,7 +554,16 @@ def in_basin(cost, q, t, known_q, known_t, known_cost, known_upper, centre):
                           + o[2] * (h[12] * o[3] + h[13] * o[4] + h[14] * o[5])
                           + o[3] * (h[16] * o[4] + h[17] * o[5]) + o[4] * h[19] * o[5]))
     fits = abs(cost - known_cost - quadratic) <= _BASIN_FIT * quadratic + 1e-12 * (known_cost + quadratic)
-    return near & (trace >= _BASIN_TRACE) & fits
+    return (trace >= _BASIN_TRACE) & fits
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def in_basin(cost, q, t, known_q, known_t, known_cost, known_upper, centre):
+    """Whether a pose (world_from_camera `q`, 9-tuple, and position `t`, with sum of squares
+    `cost`) lies in a known minimum's quadratic basin: `_near` it and `_fits` its quadratic model.
+    A refinement from there would only converge to that minimum again. No branch, for the lane
+    engine (`lockstep`)."""
+    return _near(t, known_t, centre) & _fits(cost, q, t, known_q, known_t, known_cost, known_upper)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -673,7 +686,12 @@ def next_start(scene, slot, stride, centre):
         q, t = start_pose(scene, slot, stride, s)
         known = False
         for k in range(count):
-            known = known or known_basin(scene, slot, stride, k, cost, q, t, centre)
+            # `known_basin` in its two parts: the minimum's rotation and normal matrix are read
+            # only when the start is near it.
+            known_t = soa.get3(scene, _FOUND_POSITION + 3 * k, slot, stride)
+            if not known and _near(t, known_t, centre):
+                known_q, _, known_cost, known_upper = found_minimum(scene, slot, stride, k)
+                known = _fits(cost, q, t, known_q, known_t, known_cost, known_upper)
         if not known:
             return s
     return -1
