@@ -185,12 +185,12 @@ def normal_equations(jacobian, residual):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def store_normal(upper, hessian):
-    """Write `normal_equations`' 21-tuple into the symmetric (6, 6) array `hessian`."""
+def put_upper(upper, scale, out, n):
+    """out[n] = scale times the symmetric matrix given as `normal_equations`' 21-tuple, out (N, 6, 6)."""
     k = 0
     for a in range(6):
         for b in range(a, 6):
-            hessian[a, b] = hessian[b, a] = upper[k]
+            out[n, a, b] = out[n, b, a] = scale * upper[k]
             k += 1
 
 
@@ -198,7 +198,7 @@ def store_normal(upper, hessian):
 def normal_matrix(jacobian, residual, hessian, gradient):
     """J^T J (6, 6) and J^T r (6,) into arrays."""
     upper, g = normal_equations(jacobian, residual)
-    store_normal(upper, hessian)
+    put_upper(upper, 1.0, hessian[np.newaxis], 0)
     for a in range(6):
         gradient[a] = g[a]
 
@@ -312,7 +312,7 @@ def damped_step(h, g, scale):
 
 @njit(cache=True, inline="always", error_model="numpy")
 def upper_of(hessian):
-    """The symmetric (6, 6) array `hessian` as `normal_equations`' 21-tuple; `store_normal` reversed."""
+    """The symmetric (6, 6) array `hessian` as `normal_equations`' 21-tuple; `put_upper` reversed."""
     return (hessian[0, 0], hessian[0, 1], hessian[0, 2], hessian[0, 3], hessian[0, 4], hessian[0, 5], hessian[1, 1],
             hessian[1, 2], hessian[1, 3], hessian[1, 4], hessian[1, 5], hessian[2, 2], hessian[2, 3], hessian[2, 4],
             hessian[2, 5], hessian[3, 3], hessian[3, 4], hessian[3, 5], hessian[4, 4], hessian[4, 5], hessian[5, 5])
@@ -326,30 +326,13 @@ def normal_inverse(upper):
     return solved, _ldlt_inverse(factor) if solved else _NO_INVERSE
 
 
-@njit(cache=True, inline="always", error_model="numpy")
-def put_upper(upper, scale, out, n):
-    """out[n] = scale times the symmetric matrix given as `normal_equations`' 21-tuple, out (N, 6, 6)."""
-    k = 0
-    for a in range(6):
-        for b in range(a, 6):
-            out[n, a, b] = out[n, b, a] = scale * upper[k]
-            k += 1
-
-
 @njit(cache=True, fastmath=FAST, error_model="numpy")
-def inverse_upper(upper, scale, out, n) -> bool:
-    """out[n] = scale * H^-1 for the normal matrix H = J^T J given as `normal_equations`'
-    21-tuple, out (N, 6, 6); False and NaN when H is singular."""
-    solved, inverse = normal_inverse(upper)
-    put_upper(inverse, scale, out, n)
-    return solved
-
-
-@njit(cache=True, error_model="numpy")
 def inverse_normal(hessian, scale, out) -> bool:
     """out = scale * hessian^-1 for the (6, 6) normal matrix J^T J; False and NaN when it is
     singular."""
-    return inverse_upper(upper_of(hessian), scale, out[np.newaxis], 0)
+    solved, inverse = normal_inverse(upper_of(hessian))
+    put_upper(inverse, scale, out[np.newaxis], 0)
+    return solved
 
 
 @njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
