@@ -7,7 +7,7 @@ from hypothesis import given
 import vlcpose
 from vlcpose import rotation as rot
 from vlcpose.sim import observe, random_scenes, table2_luminaire
-from vlcpose.solvers import ml
+from vlcpose.solvers import TEST_PROBABILITY, ml
 from vlcpose.uncertainty import position_rms
 
 from .conftest import position_error, rotation_error, scenes
@@ -290,3 +290,66 @@ def test_poses_whose_error_bars_exceed_a_tenth_of_the_distance_are_uncertain_and
     # At the Table II noise nothing is that uncertain.
     quiet = vlcpose.solve(observe(s.pixels, 0.45, 1, seed=57), s.camera, lum, sigma_px=0.45)
     assert not np.any(quiet.status == "uncertain")
+
+
+def _scene_record(pixels, camera, luminaire):
+    """The one-slot scene record of one scene, pixels (4, 2), holding its four starts and no
+    minimum, as `ml.solve_one` makes it."""
+    fx, fy, cx, cy, d, distorted = ml.unpack_camera(camera.parameters)
+    vertices_world, geometry = ml.unpack_luminaire(luminaire.parameters)
+    block = ml.empty_block()
+    ml.fill_block(block, pixels[np.newaxis], np.full(1, np.nan), 0)
+    ml.block_starts(block, 1, geometry, ml.world12(vertices_world), fx, fy, cx, cy, ml.coefficient_tuple(d),
+                    distorted)
+    scene = np.empty(ml.SCENE_FIELDS)
+    assert ml.take_starts(block, 0, scene, 0, 1)
+    return scene
+
+
+def _refine_from(q, t, pixels, camera, luminaire, scene, limit, screen):
+    """`ml.refine`'s sum of squares (or its codes) from the pose (9-tuple, 3-tuple) and its
+    pose, with the scene record given."""
+    c = camera
+    rotation, position = np.array(q).reshape(3, 3), np.array(t)
+    cost, _ = ml.refine(rotation, position, luminaire.vertices_world, pixels, c.fx, c.fy, c.cx, c.cy,
+                        c.coefficients, False, ml.workspace(), scene, ml.IMPLAUSIBLE * limit, screen,
+                        tuple(luminaire.center))
+    return cost, (rotation, position)
+
+
+def test_a_screened_start_leads_only_to_a_minimum_that_could_not_matter():
+    lum = table2_luminaire(0.4, 20.0)
+    sigma = 0.45
+    s = random_scenes(200, luminaire=lum, seed=58)
+    pixels = observe(s.pixels, sigma, 1, seed=59)
+    limit = ml.chi_square_2dof(TEST_PROBABILITY) * sigma * sigma
+    centre = tuple(lum.center)
+    screened = 0
+    for i in range(len(pixels)):
+        scene = _scene_record(pixels[i], s.camera, lum)
+        rotation, position = s.poses.rotation[i].copy(), s.poses.position[i].copy()
+        c = s.camera
+        best, upper = ml.refine(rotation, position, lum.vertices_world, pixels[i], c.fx, c.fy, c.cx, c.cy,
+                                c.coefficients, False, ml.workspace(), scene, ml.IMPLAUSIBLE * limit, np.inf,
+                                centre)
+        assert 0.0 <= best < limit, f"seed 58, scene {i}"
+        alone = scene.copy()
+        ml.record(scene, 0, 1, best, tuple(rotation.ravel()), tuple(position), upper, centre)
+        screen = ml.screen_cost(scene, 0, 1, limit)
+        assert screen == ml.SCREEN * max(limit, best)
+        for k in range(ml.STARTS):
+            q, t = ml.start_pose(scene, 0, 1, k)
+            if _refine_from(q, t, pixels[i], c, lum, scene, limit, screen)[0] < np.inf:
+                continue
+            # Screened out, or a start behind the camera: followed alone, it must reach no minimum
+            # but the best within the chi-square limit, and none below the best.
+            reached, (reached_rotation, reached_position) = _refine_from(q, t, pixels[i], c, lum, alone, limit,
+                                                                         np.inf)
+            if reached < np.inf:
+                screened += 1
+                same = (np.linalg.norm(reached_position - position) < 1e-6
+                        and np.abs(reached_rotation - rotation).max() < 1e-6)
+                assert reached > max(limit, best) or same, f"seed 58, scene {i}, start {k}"
+    # Most scenes' other planar branch is screened out at these tilts: the test must bite.
+    assert screened > 50
+

@@ -34,7 +34,7 @@ LANES = 32
 # lane's fields over every cache set, where 32 (4 lines) would crowd them into a quarter of them.
 _STRIDE = LANES + 8
 # Lane states. A refinement enters as _STARTING; its first step evaluates the start.
-_IDLE, _STARTING, _RUNNING, _FINISHED, _INVALID, _JOINED = 0, 1, 2, 3, 4, 5
+_IDLE, _STARTING, _RUNNING, _FINISHED, _INVALID, _SCREENED, _JOINED = 0, 1, 2, 3, 4, 5, 6
 # Fields of a lane, after its scene's record.
 _ROTATION = ml.SCENE_FIELDS  # 9, rows
 _POSITION = _ROTATION + 9  # 3
@@ -54,7 +54,9 @@ _PREDICTED = _STEP + 6
 _DAMPING_TERM = _PREDICTED + 1
 # Whether the lane's last step was accepted, for `_joined`.
 _ACCEPTED = _DAMPING_TERM + 1
-_FIELDS = _ACCEPTED + 1
+# The refinement's `ml.screen_cost`.
+_SCREEN = _ACCEPTED + 1
+_FIELDS = _SCREEN + 1
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -148,7 +150,8 @@ def _step(lanes, w, centre, fx, fy, cx, cy, d, distorted, implausible, known):
     its next attempt's step, so that a lane at a minimum finishes now rather than spend a step
     finding out. A lane that stops says how in its state: _FINISHED (its pose, sum of squares
     and normal matrix are the refinement's result), _INVALID (the start has a vertex behind
-    the camera or is not finite) or _JOINED + k (it entered known minimum k's basin).
+    the camera or is not finite), _SCREENED (`ml.attempt` screened the start out) or
+    _JOINED + k (it entered known minimum k's basin).
     Every lane computes everything and keeps what its state asks for: no branch, so that the
     loop over lanes runs in SIMD instructions. `known`: the most minima any lane's scene has
     found; the basin tests (`_joined`) run for those only, where most steps need one or none."""
@@ -189,8 +192,10 @@ def _step(lanes, w, centre, fx, fy, cx, cy, d, distorted, implausible, known):
         iterations = 0.0 if starting else (iterations + 1.0 if accepted else iterations)
         q, t, cost = (trial_q, trial_t, trial_cost) if take else (q, t, cost)
         upper, gradient = (trial_upper, trial_gradient) if take else (upper, gradient)
-        solved, step, predicted, damping_term, converged = ml.attempt(upper, gradient, damping, cost, implausible)
+        solved, step, predicted, damping_term, converged, hopeless = ml.attempt(
+            upper, gradient, damping, cost, implausible, _get(lanes, _SCREEN, lane))
         state = _FINISHED if (state == _RUNNING) & converged else state
+        state = _SCREENED if (state == _RUNNING) & starting & hopeless else state
         _put9(lanes, _ROTATION, lane, q)
         _put3(lanes, _POSITION, lane, t)
         lanes[_COST * _STRIDE + lane] = cost
@@ -218,11 +223,12 @@ def _step(lanes, w, centre, fx, fy, cx, cy, d, distorted, implausible, known):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _load(lanes, lane, s):
-    """Put start s of the lane's scene on the lane, _STARTING."""
+def _load(lanes, lane, s, limit):
+    """Put start s of the lane's scene on the lane, _STARTING, with its `ml.screen_cost`."""
     q, t = ml.start_pose(lanes, lane, _STRIDE, s)
     _put9(lanes, _ROTATION, lane, q)
     _put3(lanes, _POSITION, lane, t)
+    lanes[_SCREEN * _STRIDE + lane] = ml.screen_cost(lanes, lane, _STRIDE, limit)
     lanes[_STATE * _STRIDE + lane] = _STARTING
 
 
@@ -270,7 +276,7 @@ def _solve_lanes(points, camera, luminaire, heights, sigma, limit, max_reproject
                 if n >= 0:
                     s = ml.next_start(lanes, lane, _STRIDE, centre)
                     if s >= 0:
-                        _load(lanes, lane, s)
+                        _load(lanes, lane, s, limit)
                         busy = True
                         known = max(known, ml.found_count(lanes, lane, _STRIDE))
                         break

@@ -50,6 +50,18 @@ EXACT_COST = 1e-24
 # which Gauss-Newton, converging only linearly on large residuals, reaches in far fewer steps.
 CONVERGED_IMPLAUSIBLE = 1e-4
 IMPLAUSIBLE = 4.0
+# A start of a scene that has a minimum already is not refined when, at the start, the
+# Gauss-Newton model promises a decrease of at most SCREEN_DECREASE of the sum of squares and its
+# own minimum (the sum of squares less that decrease) exceeds SCREEN times the larger of the
+# chi-square limit and the best minimum found: the minimum it leads to could neither be the best
+# nor make the scene ambiguous. Measured on the bench_accuracy conditions (20,000 scenes each),
+# no start so screened would have reached a new minimum below 5.6 times that larger sum of
+# squares (some crawl into the best minimum's own basin, which is known). The same test after
+# later steps, or at 4 or 8 times, stopped refinements that went on past a saddle between the
+# two planar branches, where the model promises little, to a sum of squares tens of times lower,
+# some of them within the chi-square limit.
+SCREEN = 16.0
+SCREEN_DECREASE = 0.25
 # The quadratic model of a minimum is trusted within this rotation (radians) and this
 # fraction of the camera's distance to the luminaire.
 _BASIN_ROTATION = 0.1
@@ -417,28 +429,32 @@ def damping_raised(damping, growth):
 
 
 @njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
-def attempt(upper, gradient, damping, cost, implausible):
+def attempt(upper, gradient, damping, cost, implausible, screen):
     """One attempt at a pose with sum of squares `cost`, normal matrix `upper` and gradient:
     (whether the damped matrix is positive definite, the damped step, the model's decrease terms
-    (`model_decrease`), and whether the pose is a minimum: below rounding, the model's first
-    term says so; more loosely for a sum of squares above `implausible`). The step and the rest
-    are meaningless unless the first is true."""
+    (`model_decrease`), whether the pose is a minimum: below rounding, the model's first term
+    says so; more loosely for a sum of squares above `implausible`; and whether a start at this
+    pose is screened out (SCREEN; `screen` is `screen_cost`'s)). The step and the rest are
+    meaningless unless the first is true."""
     solved, step = damped_step(upper, gradient, 1.0 + damping)
     predicted, damping_term = model_decrease(upper, gradient, step)
     tolerance = CONVERGED_IMPLAUSIBLE if cost > implausible else CONVERGED
-    return solved, step, predicted, damping_term, solved & (predicted <= tolerance * cost)
+    # The model's decrease at the damped step: g^T step + damping step^T diag(J^T J) step.
+    decrease = predicted + damping * damping_term
+    hopeless = (decrease <= SCREEN_DECREASE * cost) & (cost - decrease > screen)
+    return solved, step, predicted, damping_term, solved & (predicted <= tolerance * cost), solved & hopeless
 
 
 @njit(cache=True, fastmath=FAST, error_model="numpy")
 def refine(rotation, position, vertices_world, points, fx, fy, cx, cy, d, distorted, work, scene, implausible,
-           centre):
+           screen, centre):
     """Levenberg-Marquardt from (rotation, position), in place. Returns the final sum of squared
-    residuals, +inf if the start has a vertex behind the camera or is not finite, -1 - k when
-    the refinement entered the quadratic basin of minimum k of those already found (in the
-    one-slot scene record `scene`): it stops there rather than converge again to a known
-    minimum. Minima whose sum of squares exceeds `implausible` are located more loosely.
-    Returns with it the normal matrix J^T J at the final pose, as `normal_equations`' 21-tuple
-    (zeros after +inf or -1 - k)."""
+    residuals, +inf if the start has a vertex behind the camera, is not finite or is screened out
+    (`attempt`; `screen` is `screen_cost`'s), -1 - k when the refinement entered the quadratic
+    basin of minimum k of those already found (in the one-slot scene record `scene`): it stops
+    there rather than converge again to a known minimum. Minima whose sum of squares exceeds
+    `implausible` are located more loosely. Returns with it the normal matrix J^T J at the final
+    pose, as `normal_equations`' 21-tuple (zeros after +inf or -1 - k)."""
     jacobian, residual, trial_jacobian, trial_residual, trial_rotation, trial_position = work[:6]
     known_count = found_count(scene, 0, 1)
     cost, front = evaluate(rotation, position, vertices_world, points, fx, fy, cx, cy, d, distorted, jacobian, residual)
@@ -449,20 +465,23 @@ def refine(rotation, position, vertices_world, points, fx, fy, cx, cy, d, distor
     damping, growth = DAMPING_START, 2.0
     upper, gradient = normal_equations(jacobian, residual)
     fresh = True
-    for _ in range(MAX_ITERATIONS):
+    for iteration in range(MAX_ITERATIONS):
         if cost < EXACT_COST:
             break
         if not fresh:
             upper, gradient = normal_equations(jacobian, residual)
             fresh = True
         accepted = converged = False
-        for _attempt in range(ATTEMPTS):
-            solved, step, predicted, damping_term, converged = attempt(upper, gradient, damping, cost, implausible)
+        for tried in range(ATTEMPTS):
+            solved, step, predicted, damping_term, converged, hopeless = attempt(upper, gradient, damping, cost,
+                                                                                 implausible, screen)
             if not solved:
                 damping, growth = damping_raised(damping, growth)
                 continue
             if converged:
                 break
+            if hopeless and iteration == 0 and tried == 0:
+                return np.inf, NO_NORMAL
             rotate_left(-step[0], -step[1], -step[2], rotation, trial_rotation)
             for k in range(3):
                 trial_position[k] = position[k] - step[3 + k]
@@ -562,6 +581,17 @@ def found_minimum(scene, slot, stride, k):
     return (soa.get9(scene, _FOUND_ROTATION + 9 * k, slot, stride),
             soa.get3(scene, _FOUND_POSITION + 3 * k, slot, stride), soa.get(scene, _FOUND_COST + k, slot, stride),
             soa.get21(scene, _FOUND_UPPER + 21 * k, slot, stride))
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def screen_cost(scene, slot, stride, limit):
+    """The model minimum past which the scene's next start is screened out (SCREEN): SCREEN
+    times the larger of `limit` and its best minimum's sum of squares; +inf before its first
+    minimum."""
+    best = np.inf
+    for k in range(found_count(scene, slot, stride)):
+        best = min(best, scene[(_FOUND_COST + k) * stride + slot])
+    return SCREEN * max(limit, best) if best < np.inf else np.inf
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -764,7 +794,7 @@ def refine_scene(scene, vertices_world, centre, points, n, fx, fy, cx, cy, d, di
             for j in range(3):
                 current_rotation[i, j] = q[3 * i + j]
         cost, upper = refine(current_rotation, current_position, vertices_world, points[n], fx, fy, cx, cy, d,
-                             distorted, work, scene, IMPLAUSIBLE * limit, centre)
+                             distorted, work, scene, IMPLAUSIBLE * limit, screen_cost(scene, 0, 1, limit), centre)
         if cost < np.inf and cost >= 0.0:
             record(scene, 0, 1, cost, rows9(current_rotation), (current_position[0], current_position[1],
                                                                 current_position[2]), upper, centre)
