@@ -6,7 +6,7 @@ from hypothesis import given
 
 import vlcpose
 from vlcpose import rotation as rot
-from vlcpose.sim import observe, random_scenes, table2_luminaire
+from vlcpose.sim import observe, random_scenes, table2_camera, table2_luminaire
 from vlcpose.solvers import TEST_PROBABILITY, ml
 from vlcpose.uncertainty import position_rms
 
@@ -353,3 +353,16 @@ def test_a_screened_start_leads_only_to_a_minimum_that_could_not_matter():
     # Most scenes' other planar branch is screened out at these tilts: the test must bite.
     assert screened > 50
 
+
+def test_a_refinement_past_a_saddle_is_followed_to_its_end_not_taken_for_a_second_minimum():
+    # bench_accuracy's "tilt 20 Y, 20 cm, 0.45 px", scene 708 of seed 7000. The other planar
+    # branch's refinement crawls to a saddle between the branches, leaves it, and reaches the
+    # best minimum's basin after 31 iterations; cut at 30, it stopped inside the chi-square limit
+    # and made the scene "ambiguous" with a pose that was no minimum.
+    lum = table2_luminaire(0.2, 20.0)
+    pixels = np.array([[489.16324812450114, 218.00036971826404], [435.9703033491927, 162.44904960288963],
+                       [189.80250297043395, 390.7190424415972], [231.7126931403165, 432.5841011013894]])
+    truth = np.array([0.535433427434473, 2.7098215955841214, 1.6588447984549646])
+    result = vlcpose.solve(pixels, table2_camera(), lum, sigma_px=2 / np.sqrt(20))
+    assert result.status == "ok"
+    assert np.linalg.norm(result.pose.position - truth) < 0.05

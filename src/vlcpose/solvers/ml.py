@@ -27,7 +27,11 @@ from . import soa
 from .vec3 import centroid, row, rows4, scale
 from .vp4l import SceneEstimate, basic_scene, dh_plan_scene
 
-MAX_ITERATIONS = 30
+# A refinement from one planar branch can crawl to a saddle between the branches, leave it and
+# descend to the other's minimum, in more than 30 iterations (bench_accuracy's 20 cm and 4 px
+# conditions): cut short, it left a pose that was no minimum within the chi-square limit, and the
+# scene was called "ambiguous".
+MAX_ITERATIONS = 100
 ATTEMPTS = 12
 DAMPING_START = 1e-6
 DAMPING_REJECTED = 1e-4
