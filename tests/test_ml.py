@@ -324,11 +324,11 @@ def test_a_screened_start_leads_only_to_a_minimum_that_could_not_matter():
     pixels = observe(s.pixels, sigma, 1, seed=59)
     limit = ml.chi_square_2dof(TEST_PROBABILITY) * sigma * sigma
     centre = tuple(lum.center)
+    c = s.camera
     screened = 0
     for i in range(len(pixels)):
-        scene = _scene_record(pixels[i], s.camera, lum)
+        scene = _scene_record(pixels[i], c, lum)
         rotation, position = s.poses.rotation[i].copy(), s.poses.position[i].copy()
-        c = s.camera
         best, upper = ml.refine(rotation, position, lum.vertices_world, pixels[i], c.fx, c.fy, c.cx, c.cy,
                                 c.coefficients, False, ml.workspace(), scene, ml.IMPLAUSIBLE * limit, np.inf,
                                 centre)
