@@ -150,7 +150,7 @@ def _step(lanes, w, centre, fx, fy, cx, cy, d, distorted, implausible, known):
     its next attempt's step, so that a lane at a minimum finishes now rather than spend a step
     finding out. A lane that stops says how in its state: _FINISHED (its pose, sum of squares
     and normal matrix are the refinement's result), _INVALID (the start has a vertex behind
-    the camera or is not finite), _SCREENED (`ml.attempt` screened the start out) or
+    the camera or is not finite), _SCREENED (`ml.screened_out`: the start is not refined) or
     _JOINED + k (it entered known minimum k's basin).
     Every lane computes everything and keeps what its state asks for: no branch, so that the
     loop over lanes runs in SIMD instructions. `known`: the most minima any lane's scene has
@@ -192,10 +192,10 @@ def _step(lanes, w, centre, fx, fy, cx, cy, d, distorted, implausible, known):
         iterations = 0.0 if starting else (iterations + 1.0 if accepted else iterations)
         q, t, cost = (trial_q, trial_t, trial_cost) if take else (q, t, cost)
         upper, gradient = (trial_upper, trial_gradient) if take else (upper, gradient)
-        solved, step, predicted, damping_term, converged, hopeless = ml.attempt(
-            upper, gradient, damping, cost, implausible, _get(lanes, _SCREEN, lane))
+        solved, step, predicted, damping_term, converged = ml.attempt(upper, gradient, damping, cost, implausible)
+        screened = solved & ml.screened_out(cost, predicted, damping, damping_term, _get(lanes, _SCREEN, lane))
         state = _FINISHED if (state == _RUNNING) & converged else state
-        state = _SCREENED if (state == _RUNNING) & starting & hopeless else state
+        state = _SCREENED if (state == _RUNNING) & starting & screened else state
         _put9(lanes, _ROTATION, lane, q)
         _put3(lanes, _POSITION, lane, t)
         lanes[_COST * _STRIDE + lane] = cost

@@ -433,20 +433,26 @@ def damping_raised(damping, growth):
 
 
 @njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
-def attempt(upper, gradient, damping, cost, implausible, screen):
+def attempt(upper, gradient, damping, cost, implausible):
     """One attempt at a pose with sum of squares `cost`, normal matrix `upper` and gradient:
     (whether the damped matrix is positive definite, the damped step, the model's decrease terms
-    (`model_decrease`), whether the pose is a minimum: below rounding, the model's first term
-    says so; more loosely for a sum of squares above `implausible`; and whether a start at this
-    pose is screened out (SCREEN; `screen` is `screen_cost`'s)). The step and the rest are
-    meaningless unless the first is true."""
+    (`model_decrease`), and whether the pose is a minimum: below rounding, the model's first
+    term says so; more loosely for a sum of squares above `implausible`). The step and the rest
+    are meaningless unless the first is true."""
     solved, step = damped_step(upper, gradient, 1.0 + damping)
     predicted, damping_term = model_decrease(upper, gradient, step)
     tolerance = CONVERGED_IMPLAUSIBLE if cost > implausible else CONVERGED
+    return solved, step, predicted, damping_term, solved & (predicted <= tolerance * cost)
+
+
+@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
+def screened_out(cost, predicted, damping, damping_term, screen):
+    """Whether a start with sum of squares `cost`, whose first attempt solved its damped step
+    with the decrease terms given (`attempt`), is not to be refined (SCREEN; `screen` is
+    `screen_cost`'s)."""
     # The model's decrease at the damped step: g^T step + damping step^T diag(J^T J) step.
     decrease = predicted + damping * damping_term
-    hopeless = (decrease <= SCREEN_DECREASE * cost) & (cost - decrease > screen)
-    return solved, step, predicted, damping_term, solved & (predicted <= tolerance * cost), solved & hopeless
+    return (decrease <= SCREEN_DECREASE * cost) & (cost - decrease > screen)
 
 
 @njit(cache=True, fastmath=FAST, error_model="numpy")
@@ -454,7 +460,7 @@ def refine(rotation, position, vertices_world, points, fx, fy, cx, cy, d, distor
            screen, centre):
     """Levenberg-Marquardt from (rotation, position), in place. Returns the final sum of squared
     residuals, +inf if the start has a vertex behind the camera, is not finite or is screened out
-    (`attempt`; `screen` is `screen_cost`'s), -1 - k when the refinement entered the quadratic
+    (`screened_out`; `screen` is `screen_cost`'s), -1 - k when the refinement entered the quadratic
     basin of minimum k of those already found (in the one-slot scene record `scene`): it stops
     there rather than converge again to a known minimum. Minima whose sum of squares exceeds
     `implausible` are located more loosely. Returns with it the normal matrix J^T J at the final
@@ -477,14 +483,13 @@ def refine(rotation, position, vertices_world, points, fx, fy, cx, cy, d, distor
             fresh = True
         accepted = converged = False
         for tried in range(ATTEMPTS):
-            solved, step, predicted, damping_term, converged, hopeless = attempt(upper, gradient, damping, cost,
-                                                                                 implausible, screen)
+            solved, step, predicted, damping_term, converged = attempt(upper, gradient, damping, cost, implausible)
             if not solved:
                 damping, growth = damping_raised(damping, growth)
                 continue
             if converged:
                 break
-            if hopeless and iteration == 0 and tried == 0:
+            if iteration == 0 and tried == 0 and screened_out(cost, predicted, damping, damping_term, screen):
                 return np.inf, NO_NORMAL
             rotate_left(-step[0], -step[1], -step[2], rotation, trial_rotation)
             for k in range(3):
