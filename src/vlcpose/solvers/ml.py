@@ -593,14 +593,24 @@ def found_minimum(scene, slot, stride, k):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def best_found(scene, slot, stride):
+    """Which minimum of the scene record in `slot` has the least sum of squares (the first of
+    equal ones); 0 when it has none."""
+    best = 0
+    for k in range(1, found_count(scene, slot, stride)):
+        if scene[(_FOUND_COST + k) * stride + slot] < scene[(_FOUND_COST + best) * stride + slot]:
+            best = k
+    return best
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def screen_cost(scene, slot, stride, limit):
     """The model minimum past which the scene's next start is screened out (SCREEN): SCREEN
     times the larger of `limit` and its best minimum's sum of squares; +inf before its first
     minimum."""
-    best = np.inf
-    for k in range(found_count(scene, slot, stride)):
-        best = min(best, scene[(_FOUND_COST + k) * stride + slot])
-    return SCREEN * max(limit, best) if best < np.inf else np.inf
+    if found_count(scene, slot, stride) == 0:
+        return np.inf
+    return SCREEN * max(limit, scene[(_FOUND_COST + best_found(scene, slot, stride)) * stride + slot])
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -761,10 +771,7 @@ def settle(scene, slot, stride, limit):
     count = found_count(scene, slot, stride)
     if count == 0:
         return NO_SCENE
-    best, alternative = 0, -1
-    for k in range(1, count):
-        if scene[(_FOUND_COST + k) * stride + slot] < scene[(_FOUND_COST + best) * stride + slot]:
-            best = k
+    best, alternative = best_found(scene, slot, stride), -1
     for k in range(count):
         if k != best and (alternative < 0 or scene[(_FOUND_COST + k) * stride + slot]
                           < scene[(_FOUND_COST + alternative) * stride + slot]):
