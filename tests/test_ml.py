@@ -297,12 +297,8 @@ def _scene_record(pixels, camera, luminaire):
     minimum, as `ml.solve_one` makes it."""
     fx, fy, cx, cy, d, distorted = ml.unpack_camera(camera.parameters)
     vertices_world, geometry = ml.unpack_luminaire(luminaire.parameters)
-    block = ml.empty_block()
-    ml.fill_block(block, pixels[np.newaxis], np.full(1, np.nan), 0)
-    ml.block_starts(block, 1, geometry, ml.world12(vertices_world), fx, fy, cx, cy, ml.coefficient_tuple(d),
-                    distorted)
     scene = np.empty(ml.SCENE_FIELDS)
-    assert ml.take_starts(block, 0, scene, 0, 1)
+    assert ml.scene_starts(pixels[np.newaxis], np.nan, geometry, vertices_world, fx, fy, cx, cy, d, distorted, scene)
     return scene
 
 

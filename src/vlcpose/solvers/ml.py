@@ -1027,9 +1027,23 @@ def assessed(code, cost, points, position, covariance, n, centre, max_reprojecti
     return code, rms
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def scene_starts(points, height, geometry, vertices_world, fx, fy, cx, cy, d, distorted, scene) -> bool:
+    """Scene 0 of `points` (1, 4, 2) pixels, camera height `height` (NaN when not given): its
+    starts and their sums of squares into the one-slot scene record `scene`, emptied of minima,
+    by `block_starts` as a batch's; `geometry` and `vertices_world` from `unpack_luminaire`, the
+    rest from `unpack_camera`. False when Section III's reconstruction failed."""
+    block = empty_block()
+    fill_block(block, points, np.full(1, height), 0)
+    # points.shape[0] (1), not a literal 1: a literal would compile a second `block_starts`.
+    block_starts(block, points.shape[0], geometry, world12(vertices_world), fx, fy, cx, cy, coefficient_tuple(d),
+                 distorted)
+    return take_starts(block, 0, scene, 0, 1)
+
+
 @njit(cache=True, error_model="numpy")
 def _solve_one(points, camera, luminaire, height, sigma, limit, max_reprojection, poses, covariance):
-    """Scene 0 of `points` (1, 4, 2): `block_starts`, `refine_scene`, `assessed`; writes the pose
+    """Scene 0 of `points` (1, 4, 2): `scene_starts`, `refine_scene`, `assessed`; writes the pose
     and the alternative into poses (1, 8, 3), the covariance into (1, 6, 6), and returns (status
     code, reprojection RMS). A batch (`lockstep.solve_batch`) runs the same steps with its
     refinements in lockstep, and gives the same results to rounding."""
@@ -1039,12 +1053,7 @@ def _solve_one(points, camera, luminaire, height, sigma, limit, max_reprojection
     vertices_world, geometry = unpack_luminaire(luminaire)
     centre = geometry[1]
     work, scene = workspace(), np.empty(SCENE_FIELDS)
-    block = empty_block()
-    fill_block(block, points, np.full(1, height), 0)
-    # points.shape[0] (1), not a literal 1: a literal would compile a second `block_starts`.
-    block_starts(block, points.shape[0], geometry, world12(vertices_world), fx, fy, cx, cy, coefficient_tuple(d),
-                 distorted)
-    if not take_starts(block, 0, scene, 0, 1):
+    if not scene_starts(points, height, geometry, vertices_world, fx, fy, cx, cy, d, distorted, scene):
         put_scene(rotation, position, alternative_rotation, alternative_position, covariance, 0, NO_SCENE, 1.0)
         return status.DEGENERATE, np.nan
     code, cost = refine_scene(scene, vertices_world, centre, points, 0, fx, fy, cx, cy, d, distorted, sigma, limit,
