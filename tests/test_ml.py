@@ -303,14 +303,14 @@ def _scene_record(pixels, camera, luminaire):
 
 
 def _refine_from(q, t, pixels, camera, luminaire, scene, limit, screen):
-    """`ml.refine`'s sum of squares (or its codes) from the pose (9-tuple, 3-tuple) and its
-    pose, with the scene record given."""
+    """`ml.refine` from the pose (9-tuple, 3-tuple) with the scene record given: its sum of
+    squares (or its codes), normal matrix and the pose it reached."""
     c = camera
     rotation, position = np.array(q).reshape(3, 3), np.array(t)
-    cost, _ = ml.refine(rotation, position, luminaire.vertices_world, pixels, c.fx, c.fy, c.cx, c.cy,
-                        c.coefficients, False, ml.workspace(), scene, ml.IMPLAUSIBLE * limit, screen,
-                        tuple(luminaire.center))
-    return cost, (rotation, position)
+    cost, upper = ml.refine(rotation, position, luminaire.vertices_world, pixels, c.fx, c.fy, c.cx, c.cy,
+                            c.coefficients, False, ml.workspace(), scene, ml.IMPLAUSIBLE * limit, screen,
+                            tuple(luminaire.center))
+    return cost, upper, (rotation, position)
 
 
 def test_a_screened_start_leads_only_to_a_minimum_that_could_not_matter():
@@ -324,10 +324,9 @@ def test_a_screened_start_leads_only_to_a_minimum_that_could_not_matter():
     screened = 0
     for i in range(len(pixels)):
         scene = _scene_record(pixels[i], c, lum)
-        rotation, position = s.poses.rotation[i].copy(), s.poses.position[i].copy()
-        best, upper = ml.refine(rotation, position, lum.vertices_world, pixels[i], c.fx, c.fy, c.cx, c.cy,
-                                c.coefficients, False, ml.workspace(), scene, ml.IMPLAUSIBLE * limit, np.inf,
-                                centre)
+        best, upper, (rotation, position) = _refine_from(tuple(s.poses.rotation[i].ravel()),
+                                                         tuple(s.poses.position[i]), pixels[i], c, lum, scene,
+                                                         limit, np.inf)
         assert 0.0 <= best < limit, f"seed 58, scene {i}"
         alone = scene.copy()
         ml.record(scene, 0, 1, best, tuple(rotation.ravel()), tuple(position), upper, centre)
@@ -339,8 +338,8 @@ def test_a_screened_start_leads_only_to_a_minimum_that_could_not_matter():
                 continue
             # Screened out, or a start behind the camera: followed alone, it must reach no minimum
             # but the best within the chi-square limit, and none below the best.
-            reached, (reached_rotation, reached_position) = _refine_from(q, t, pixels[i], c, lum, alone, limit,
-                                                                         np.inf)
+            reached, _, (reached_rotation, reached_position) = _refine_from(q, t, pixels[i], c, lum, alone, limit,
+                                                                            np.inf)
             if reached < np.inf:
                 screened += 1
                 same = (np.linalg.norm(reached_position - position) < 1e-6
