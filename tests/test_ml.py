@@ -361,3 +361,17 @@ def test_a_refinement_past_a_saddle_is_followed_to_its_end_not_taken_for_a_secon
     result = vlcpose.solve(pixels, table2_camera(), lum, sigma_px=2 / np.sqrt(20))
     assert result.status == "ok"
     assert np.linalg.norm(result.pose.position - truth) < 0.05
+
+
+def test_a_crawl_of_more_than_100_iterations_is_followed_to_its_end_too():
+    # bench_accuracy's "tilt 20 Y, 40 cm, 4.0 px", scene 3458 of seed 12000: a refinement needs
+    # more than 100 iterations past the saddle; cut at 100, its last pose lay inside the
+    # chi-square limit, 2.8 m from the best minimum, and the scene was called "ambiguous".
+    lum = table2_luminaire(0.4, 20.0)
+    pixels = np.array([[228.72451797415854, 172.46603699582934], [183.44780571209537, 231.13839679826023],
+                       [362.42499347437047, 371.0481128264334], [396.9961118758789, 309.62892660158275]])
+    single = vlcpose.solve(pixels, table2_camera(), lum, sigma_px=4.0)
+    batch = vlcpose.solve(np.stack([pixels] * 3), table2_camera(), lum, sigma_px=4.0)
+    assert single.status == "uncertain"
+    assert np.isnan(single.alternative.position).all()
+    assert list(batch.status) == ["uncertain"] * 3

@@ -29,9 +29,10 @@ from .vp4l import SceneEstimate, basic_scene, dh_plan_scene
 
 # A refinement from one planar branch can crawl to a saddle between the branches, leave it and
 # descend to the other's minimum, in more than 30 iterations (bench_accuracy's 20 cm and 4 px
-# conditions): cut short, it left a pose that was no minimum within the chi-square limit, and the
-# scene was called "ambiguous".
-MAX_ITERATIONS = 100
+# conditions), and at 4 px in more than 100: cut short, it left a pose that was no minimum within
+# the chi-square limit, and the scene was called "ambiguous". Only such crawls run long, so the
+# cap costs nothing elsewhere; 10,000 gave the same results as 1000 on 320,000 scenes.
+MAX_ITERATIONS = 1000
 ATTEMPTS = 12
 DAMPING_START = 1e-6
 DAMPING_REJECTED = 1e-4
