@@ -4,6 +4,11 @@ Frames, units and conventions: docs/conventions.md. The paper's equations, mappe
 docs/paper.md.
 """
 
+from .jit_cache import drop_stale_cache
+
+# Before any compiled function loads from the cache: see jit_cache.
+drop_stale_cache()
+
 from .camera import Camera
 from .errors import (
     CameraError,
