@@ -4,10 +4,10 @@ Frames, units and conventions: docs/conventions.md. The paper's equations, mappe
 docs/paper.md.
 """
 
-from .jit_cache import drop_stale_cache
+from . import jit_cache
 
 # Before any compiled function loads from the cache: see jit_cache.
-drop_stale_cache()
+jit_cache.drop_stale_cache()
 
 from .camera import Camera
 from .errors import (
