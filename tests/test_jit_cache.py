@@ -1,28 +1,46 @@
-"""The compiled solvers' cache is dropped when any source of the package changes (`jit_cache.py`)."""
+"""The compiled solvers' cache is dropped when any source of the package changes (`jit_cache.py`),
+wherever Numba keeps it."""
 
 import os
+import subprocess
+import sys
+
+import pytest
+from numba.core import config
 
 from vlcpose import jit_cache
 
 
+@pytest.fixture
+def in_tree(monkeypatch):
+    """Numba's cache beside the sources, whatever NUMBA_CACHE_DIR the tests run under."""
+    monkeypatch.setattr(config, "CACHE_DIR", "")
+
+
 def _package(tmp_path):
     package = tmp_path / "pkg"
-    (package / "solvers" / "__pycache__").mkdir(parents=True)
-    (package / "__pycache__").mkdir()
+    (package / "solvers").mkdir(parents=True)
     (package / "ml.py").write_text("MAX_ITERATIONS = 100\n")
     (package / "solvers" / "lockstep.py").write_text("from .. import ml\n")
     return package
 
 
 def _cache_files(package):
-    files = [package / "__pycache__" / "ml.refine-1.py311.nbi",
-             package / "solvers" / "__pycache__" / "lockstep._step-1.py311.nbc"]
+    """A cache file in each source folder's cache folder, where Numba would write it."""
+    files = [jit_cache.cache_folder(package / "ml.py") / "ml.refine-1.py311.nbi",
+             jit_cache.cache_folder(package / "solvers" / "lockstep.py") / "lockstep._step-1.py311.nbc"]
     for f in files:
         f.write_bytes(b"compiled")
     return files
 
 
-def test_a_cache_without_a_stamp_is_dropped_and_a_matching_one_kept(tmp_path):
+def test_without_numba_cache_dir_the_cache_is_beside_the_sources(tmp_path, in_tree):
+    package = _package(tmp_path)
+    assert jit_cache.cache_folder(package / "ml.py") == package / "__pycache__"
+    assert jit_cache.cache_folder(package / "solvers" / "lockstep.py") == package / "solvers" / "__pycache__"
+
+
+def test_a_cache_without_a_stamp_is_dropped_and_a_matching_one_kept(tmp_path, in_tree):
     package = _package(tmp_path)
     files = _cache_files(package)
     assert jit_cache.drop_stale_cache(package)
@@ -32,7 +50,7 @@ def test_a_cache_without_a_stamp_is_dropped_and_a_matching_one_kept(tmp_path):
     assert all(f.exists() for f in files)
 
 
-def test_an_edit_to_another_module_drops_the_cache_of_every_module(tmp_path):
+def test_an_edit_to_another_module_drops_the_cache_of_every_module(tmp_path, in_tree):
     package = _package(tmp_path)
     jit_cache.drop_stale_cache(package)
     files = _cache_files(package)
@@ -47,6 +65,23 @@ def test_an_edit_to_another_module_drops_the_cache_of_every_module(tmp_path):
     assert pyc.exists()
 
 
+def test_under_numba_cache_dir_the_cache_there_is_dropped_and_stamped(tmp_path, monkeypatch):
+    package = _package(tmp_path)
+    elsewhere = tmp_path / "numba-cache"
+    monkeypatch.setattr(config, "CACHE_DIR", str(elsewhere))
+    files = _cache_files(package)
+    assert all(elsewhere in f.parents for f in files)
+    # A file beside the sources is not Numba's cache while NUMBA_CACHE_DIR is set.
+    beside = package / "__pycache__" / "ml.refine-1.py311.nbi"
+    beside.parent.mkdir()
+    beside.write_bytes(b"compiled")
+    assert jit_cache.drop_stale_cache(package)
+    assert not any(f.exists() for f in files)
+    assert beside.exists()
+    assert (jit_cache.cache_folder(package / "ml.py") / jit_cache.STAMP).read_text() == jit_cache.sources_digest(package)
+    assert not (package / "__pycache__" / jit_cache.STAMP).exists()
+
+
 def test_the_digest_covers_file_names_and_contents(tmp_path):
     package = _package(tmp_path)
     before = jit_cache.sources_digest(package)
@@ -57,16 +92,47 @@ def test_the_digest_covers_file_names_and_contents(tmp_path):
     assert jit_cache.sources_digest(package) != renamed
 
 
-def test_a_package_folder_that_cannot_be_written_is_left_alone(tmp_path, monkeypatch):
-    package = _package(tmp_path)
-    files = _cache_files(package)
-    # The test runs as root on CI, where a chmod would not stop a write.
-    monkeypatch.setattr(jit_cache.os, "access", lambda path, mode: False)
-    assert not jit_cache.drop_stale_cache(package)
-    assert all(f.exists() for f in files)
-
-
 def test_the_installed_package_is_stamped_with_its_sources():
-    stamp = jit_cache.PACKAGE / "__pycache__" / jit_cache.STAMP
-    if os.access(jit_cache.PACKAGE, os.W_OK):
-        assert stamp.read_text() == jit_cache.sources_digest()
+    folder = jit_cache.cache_folder(jit_cache.PACKAGE / "__init__.py")
+    assert folder is not None
+    assert (folder / jit_cache.STAMP).read_text() == jit_cache.sources_digest()
+
+
+# A compiled function that inlines a constant of another module, run in a fresh process from the
+# package folder given: its value, after `jit_cache.drop_stale_cache` when asked.
+_PROGRAM = """
+import sys
+from pathlib import Path
+sys.path.insert(0, sys.argv[1])
+if sys.argv[2] == "drop":
+    from vlcpose import jit_cache
+    jit_cache.drop_stale_cache(Path(sys.argv[1]) / "inlining")
+from inlining.user import value
+print(value())
+"""
+
+
+@pytest.mark.parametrize("cache_dir", [None, "numba-cache"])
+def test_a_compiled_function_sees_an_edit_to_a_module_it_inlines_from(tmp_path, cache_dir):
+    package = tmp_path / "inlining"
+    package.mkdir()
+    (package / "__init__.py").write_text("")
+    (package / "constants.py").write_text("LIMIT = 1\n")
+    (package / "user.py").write_text("from numba import njit\n\nfrom .constants import LIMIT\n\n\n"
+                                     "@njit(cache=True)\ndef value():\n    return LIMIT\n")
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    # Same-sized edits within a second would otherwise load Python's stale bytecode.
+    env["PYTHONDONTWRITEBYTECODE"] = "1"
+    if cache_dir is not None:
+        env["NUMBA_CACHE_DIR"] = str(tmp_path / cache_dir)
+
+    def value(mode):
+        run = subprocess.run([sys.executable, "-c", _PROGRAM, str(tmp_path), mode], env=env, capture_output=True,
+                             text=True, check=True)
+        return run.stdout.strip()
+
+    assert value("drop") == "1"
+    (package / "constants.py").write_text("LIMIT = 2\n")
+    # Numba alone serves the code compiled with the old constant: why `jit_cache` exists.
+    assert value("keep") == "1"
+    assert value("drop") == "2"
