@@ -5,7 +5,8 @@ For each condition it prints, per method: RMS position and rotation error over t
 per-scene CRLB, median and 95th percentile position error, gross failures (position error
 above 5 times the scene's CRLB RMS and above 5 cm; for vlcpose, among poses whose .ok is true),
 the share vlcpose flags not ok, and microseconds per pose. "oracle" is the same ML refinement
-started at the true pose.
+started at the true pose. The "ml" row covers the poses it calls ok; "ml (every scene)" covers
+every scene, flagged ones too, as the rows of the other methods do: the like-for-like comparison.
 """
 
 from __future__ import annotations
@@ -186,6 +187,8 @@ def main():
         for method in ("ml", "absolute", "vp4l"):
             rotations, positions, seconds, ok = _ours(points, scenes, method, sigma)
             row(method, rotations, positions, seconds, ok if method == "ml" else None)
+            if method == "ml":
+                row("ml (every scene)", rotations, positions, seconds)
         for how in ("IPPE (world)", "IPPE (luminaire)", "IPPE + RefineLM", "SQPNP", "ITERATIVE"):
             row("OpenCV " + how, *_opencv(points, camera, luminaire, how))
         if poselib is not None:
