@@ -375,3 +375,44 @@ def test_a_crawl_of_more_than_100_iterations_is_followed_to_its_end_too():
     assert single.status == "uncertain"
     assert np.isnan(single.alternative.position).all()
     assert list(batch.status) == ["uncertain"] * 3
+
+
+def _edge_on(pixels, camera, luminaire):
+    """Which scenes Section III cannot reconstruct: for noise-free scenes of `random_scenes`,
+    those seen within 0.1 degree of edge-on."""
+    return np.flatnonzero(np.isnan(vlcpose.luminaire_in_camera(pixels, camera, luminaire).normal_camera).any(axis=1))
+
+
+def test_a_luminaire_seen_edge_on_gets_its_exact_pose_but_never_ok():
+    lum = table2_luminaire(0.4, 40.0)
+    s = random_scenes(20_000, luminaire=lum, seed=70)
+    edge = _edge_on(s.pixels, s.camera, lum)
+    assert len(edge) >= 10, "seed 70"
+    with pytest.raises(vlcpose.DegenerateGeometryError, match="edge-on"):
+        vlcpose.luminaire_in_camera(s.pixels[edge[0]], s.camera, lum)
+    result = vlcpose.solve(s.pixels[edge], s.camera, lum)
+    # A second minimum within the chi-square limit at 1 px makes a few of them ambiguous.
+    assert not result.ok.any()
+    assert set(result.status) <= {"edge-on", "ambiguous"} and np.mean(result.status == "edge-on") > 0.8
+    assert np.max(np.linalg.norm(result.pose.position - s.poses.position[edge], axis=1)) < EXACT
+    assert np.max(rot.angle_between(result.pose.rotation, s.poses.rotation[edge])) < EXACT
+    for k, i in enumerate(edge[:3]):
+        one = vlcpose.solve(s.pixels[i], s.camera, lum)
+        assert one.status == result.status[k]
+        np.testing.assert_allclose(one.pose.position, result.pose.position[k], rtol=1e-12, atol=1e-12)
+
+
+def test_edge_on_poses_under_the_table_ii_noise_are_within_the_bound():
+    # bench_accuracy's 40-degree condition: there Section III fails on 0.3 % of the scenes,
+    # which PoseLib solves at the bound, and so does "ml", flagging them.
+    lum = table2_luminaire(0.4, 40.0)
+    sigma = 0.45
+    s = random_scenes(10_000, luminaire=lum, seed=71)
+    pixels = observe(s.pixels, sigma, 1, seed=72)
+    result = vlcpose.solve(pixels, s.camera, lum, sigma_px=sigma)
+    edge = result.status == "edge-on"
+    assert edge.sum() >= 10, "seed 71"
+    assert np.isin(np.flatnonzero(edge), _edge_on(pixels, s.camera, lum)).all()
+    bound = position_rms(vlcpose.crlb(s.camera, lum, s.poses, sigma))
+    error = position_error(result, s)
+    assert np.all(error[edge] < 5 * bound[edge]), "seed 71"

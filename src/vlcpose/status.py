@@ -9,6 +9,7 @@ INCONSISTENT = 5
 AMBIGUOUS = 6
 MIRRORED = 7
 UNCERTAIN = 8
+EDGE_ON = 9
 
 NAMES = {
     OK: "ok",
@@ -20,6 +21,7 @@ NAMES = {
     AMBIGUOUS: "ambiguous",
     MIRRORED: "mirrored",
     UNCERTAIN: "uncertain",
+    EDGE_ON: "edge-on",
 }
 
 MEANINGS = {
@@ -36,4 +38,7 @@ MEANINGS = {
     " mirrored (check how P1..P4 were matched)",
     "uncertain": "(ml) the pose fits, but its position standard deviation exceeds a tenth of its distance to"
     " the luminaire: the first-order covariance, and so the pose's error bars, cannot be trusted there",
+    "edge-on": "(ml) the pose fits, but the luminaire is seen so near edge-on (a ray within 0.1 degree of its plane,"
+    " or an image quadrilateral that noise made non-convex) that Section III gives no start: the pose comes"
+    " from the homography's starts alone, which at high noise can miss the right minimum",
 }

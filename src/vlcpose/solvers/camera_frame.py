@@ -36,9 +36,10 @@ REASON_TEXT = {
 }
 
 _EPS_ANGLE = 1e-9
-# A vertex ray within 0.1 degree of the luminaire's plane: the view is edge-on, and the pose's
-# sensitivity to the pixels is unbounded for practical purposes (at 1 degree "ml" still finds
-# the pose at the Cramer-Rao bound, so the limit stays well below that).
+# A vertex ray within 0.1 degree of the luminaire's plane: the view is edge-on, and eq. (9)'s
+# depths, which divide by that angle, are not to be trusted. The pixels still fix the pose there
+# (at 0.45 px "ml" finds it near the Cramer-Rao bound from the homography's starts alone, and
+# says "edge-on": `ml.edge_on`).
 _EPS_GRAZING = 0.00175
 
 
