@@ -127,15 +127,14 @@ _REVERSED = [0, 3, 2, 1]
 
 
 def _mark_mirrored(codes, points, camera, luminaire, method, max_reprojection, options):
-    """Status "mirrored" for the doubtful scenes (not ok, not degenerate, not the basic method's
-    level mismatch, not merely uncertain or edge-on: those fit their points) that the maximum-likelihood
+    """Status "mirrored" for the doubtful scenes (not degenerate, not the basic method's level
+    mismatch, and not fitting their points: `status.FITTING`) that the maximum-likelihood
     solver, with its chi-square test, trusts with p2 and p4 swapped but cannot fit in the order
     given. The strict test is what makes this a diagnosis: the looser checks of the paper's
     estimators could accept either order."""
     if (codes == status.OK).all():
         return
-    doubtful = ((codes != status.OK) & (codes != status.DEGENERATE) & (codes != status.NOT_LEVEL)
-                & (codes != status.UNCERTAIN) & (codes != status.EDGE_ON))
+    doubtful = ~np.isin(codes, status.FITTING + (status.DEGENERATE, status.NOT_LEVEL))
     if not doubtful.any():
         return
     n = points.shape[0]
@@ -149,8 +148,7 @@ def _mark_mirrored(codes, points, camera, luminaire, method, max_reprojection, o
         given = solve(candidates[swapped], camera, luminaire, "ml", None, max_reprojection, check_mirror=False,
                       **{k: (v[swapped] if np.ndim(v) == 1 and np.shape(v)[0] == swapped.size else v)
                          for k, v in subset.items()}).status
-        given = ((given == status.NAMES[status.OK]) | (given == status.NAMES[status.UNCERTAIN])
-                 | (given == status.NAMES[status.EDGE_ON]))
+        given = np.isin(given, [status.NAMES[code] for code in status.FITTING])
         swapped[np.flatnonzero(swapped)[given]] = False
     codes[np.flatnonzero(doubtful)[swapped]] = status.MIRRORED
 

@@ -11,6 +11,9 @@ MIRRORED = 7
 UNCERTAIN = 8
 EDGE_ON = 9
 
+# The statuses whose pose fits its points, whether or not it is trusted.
+FITTING = (OK, UNCERTAIN, EDGE_ON)
+
 NAMES = {
     OK: "ok",
     DEGENERATE: "degenerate",

@@ -769,10 +769,9 @@ def settle(scene, slot, stride, limit):
     """The best minimum of the scene record in `slot`, and the runner-up when it makes the scene
     "ambiguous" (its sum of squares within `limit`, pixels^2): (status code ("inconsistent" when
     the best's sum of squares exceeds `limit`, else "edge-on" for a scene seen near edge-on),
-    the best's sum of squares, its rotation (9-tuple)
-    and position, the alternative's (NaN unless "ambiguous"), and the inverse of the best's
-    normal matrix as `normal_equations`' 21-tuple (`put_scene` writes it); `NO_SCENE` when no
-    minimum was found."""
+    the best's sum of squares, its rotation (9-tuple) and position, the alternative's (NaN
+    unless "ambiguous"), and the inverse of the best's normal matrix as `normal_equations`'
+    21-tuple (`put_scene` writes it); `NO_SCENE` when no minimum was found."""
     count = found_count(scene, slot, stride)
     if count == 0:
         return NO_SCENE
@@ -1019,8 +1018,9 @@ def take_starts(block, b, scene, slot, stride) -> bool:
         put_start(scene, slot, stride, s, q, t, block[(_START_COST + s) * BLOCK + b])
     scene[_FOUND_COUNT * stride + slot] = 0.0
     reason = block[_BLOCK_REASON * BLOCK + b]
-    scene[_EDGE_ON * stride + slot] = 1.0 if edge_on(reason) else 0.0
-    return (reason == REASON_NONE) | edge_on(reason)
+    edge = edge_on(reason)
+    scene[_EDGE_ON * stride + slot] = 1.0 if edge else 0.0
+    return (reason == REASON_NONE) | edge
 
 
 @njit(cache=True, inline="always", error_model="numpy")
