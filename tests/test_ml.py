@@ -404,7 +404,9 @@ def test_a_luminaire_seen_edge_on_gets_its_exact_pose_but_never_ok():
 
 def test_edge_on_poses_under_the_table_ii_noise_are_within_the_bound():
     # bench_accuracy's 40-degree condition: there Section III fails on 0.3 % of the scenes,
-    # which PoseLib solves at the bound, and so does "ml", flagging them.
+    # which PoseLib solves at the bound, and so does "ml", flagging them. From the planar
+    # branches alone, 9 of these 10,000 had no start with every vertex in front and no pose:
+    # P3P's starts give them one.
     lum = table2_luminaire(0.4, 40.0)
     sigma = 0.45
     s = random_scenes(10_000, luminaire=lum, seed=71)
@@ -412,6 +414,7 @@ def test_edge_on_poses_under_the_table_ii_noise_are_within_the_bound():
     result = vlcpose.solve(pixels, s.camera, lum, sigma_px=sigma)
     edge = result.status == "edge-on"
     assert edge.sum() >= 10, "seed 71"
+    assert not (result.status == "degenerate").any(), "seed 71"
     assert np.isin(np.flatnonzero(edge), _edge_on(pixels, s.camera, lum)).all()
     bound = position_rms(vlcpose.crlb(s.camera, lum, s.poses, sigma))
     error = position_error(result, s)

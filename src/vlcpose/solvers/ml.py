@@ -23,7 +23,7 @@ from ..camera import distort, distort_jacobian, undistort
 from .absolute_orientation import absolute_orientation
 from .camera_frame import REASON_HORIZON, REASON_NON_CONVEX, REASON_NONE, reconstruct_scene
 from .planar import adjugate, planar_branches, square_to_quad
-from . import soa
+from . import p3p, soa
 from .vec3 import centroid, row, rows4, scale
 from .vp4l import SceneEstimate, basic_scene, dh_plan_scene
 
@@ -994,6 +994,58 @@ def block_starts(block, count, geometry, w, fx, fy, cx, cy, coefficients, distor
         put_start(block, b, BLOCK, 1, q1, t1, start_cost(q1, t1, w, pixels, fx, fy, cx, cy, coefficients, distorted))
         put_start(block, b, BLOCK, 2, q2, t2, start_cost(q2, t2, w, pixels, fx, fy, cx, cy, coefficients, distorted))
         put_start(block, b, BLOCK, 3, q3, t3, start_cost(q3, t3, w, pixels, fx, fy, cx, cy, coefficients, distorted))
+    for b in range(count):
+        if edge_on(block[_BLOCK_REASON * BLOCK + b]):
+            _triple_starts(block, b, w, geometry[1], fx, fy, cx, cy, coefficients, distorted)
+
+
+# Vertex triples for P3P starts: each leaves one vertex out.
+_TRIPLES = ((1, 2, 3), (0, 2, 3), (0, 1, 3), (0, 1, 2))
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _apart(q_a, t_a, q_b, t_b, centre):
+    """Whether pose b lies outside the basin test's reach of pose a (`_near`, _BASIN_ROTATION):
+    a second start that could only descend to the first's minimum is no second start."""
+    trace = _rows_dot(q_a, 0, q_b, 0) + _rows_dot(q_a, 1, q_b, 1) + _rows_dot(q_a, 2, q_b, 2)
+    return not (_near(t_b, t_a, centre) and trace >= _BASIN_TRACE)
+
+
+@njit(cache=True, error_model="numpy")
+def _triple_starts(block, b, w, centre, fx, fy, cx, cy, coefficients, distorted):
+    """Starts 2 and 3 of block scene b, which Section III leaves empty for a scene seen edge-on
+    (`edge_on`), from P3P on each vertex triple (`p3p.poses`): the pose of least sum of squares
+    over all four points (`start_cost`), and the least of those apart from it (`_apart`). The
+    planar branches alone can both put a vertex behind the camera on such a view, or lead a
+    refinement at a high noise to the minimum at the luminaire's far end."""
+    rays = (soa.get3(block, _BLOCK_RAYS, b, BLOCK), soa.get3(block, _BLOCK_RAYS + 3, b, BLOCK),
+            soa.get3(block, _BLOCK_RAYS + 6, b, BLOCK), soa.get3(block, _BLOCK_RAYS + 9, b, BLOCK))
+    pixels = soa.get6(block, _BLOCK_PIXELS, b, BLOCK) + (soa.get(block, _BLOCK_PIXELS + 6, b, BLOCK),
+                                                         soa.get(block, _BLOCK_PIXELS + 7, b, BLOCK))
+    world = ((w[0], w[1], w[2]), (w[3], w[4], w[5]), (w[6], w[7], w[8]), (w[9], w[10], w[11]))
+    rotation, position = np.empty((4 * p3p.MAX_POSES, 3, 3)), np.empty((4 * p3p.MAX_POSES, 3))
+    costs = np.full(4 * p3p.MAX_POSES, np.inf)
+    count = 0
+    for triple in _TRIPLES:
+        i, j, k = triple
+        found = p3p.poses((rays[i], rays[j], rays[k]), (world[i], world[j], world[k]), rotation[count:],
+                          position[count:])
+        for m in range(count, count + found):
+            costs[m] = start_cost(rows9(rotation[m]), row(position, m), w, pixels, fx, fy, cx, cy, coefficients,
+                                  distorted)
+        count += found
+    best = np.argmin(costs[:count]) if count > 0 else 0
+    if count == 0 or not costs[best] < np.inf:
+        return
+    q, t = rows9(rotation[best]), row(position, best)
+    put_start(block, b, BLOCK, 2, q, t, costs[best])
+    second = -1
+    for m in range(count):
+        if costs[m] < np.inf and _apart(q, t, rows9(rotation[m]), row(position, m), centre) and (
+                second < 0 or costs[m] < costs[second]):
+            second = m
+    if second >= 0:
+        put_start(block, b, BLOCK, 3, rows9(rotation[second]), row(position, second), costs[second])
 
 
 @njit(cache=True, inline="always", error_model="numpy")
