@@ -1015,7 +1015,8 @@ def _apart(q_a, t_a, q_b, t_b, centre):
 def _triple_starts(block, b, w, centre, fx, fy, cx, cy, coefficients, distorted):
     """Starts 2 and 3 of block scene b, which Section III leaves empty for a scene seen edge-on
     (`edge_on`), from P3P on each vertex triple (`p3p.poses`): the pose of least sum of squares
-    over all four points (`start_cost`), and the least of those apart from it (`_apart`). The
+    over all four points (`start_cost`), and the least of the other solutions of its triple
+    apart from it (`_apart`), else the least of all those apart from it. The
     planar branches alone can both put a vertex behind the camera on such a view, or lead a
     refinement at a high noise to the minimum at the luminaire's far end."""
     rays = (soa.get3(block, _BLOCK_RAYS, b, BLOCK), soa.get3(block, _BLOCK_RAYS + 3, b, BLOCK),
@@ -1025,25 +1026,35 @@ def _triple_starts(block, b, w, centre, fx, fy, cx, cy, coefficients, distorted)
     world = ((w[0], w[1], w[2]), (w[3], w[4], w[5]), (w[6], w[7], w[8]), (w[9], w[10], w[11]))
     rotation, position = np.empty((4 * p3p.MAX_POSES, 3, 3)), np.empty((4 * p3p.MAX_POSES, 3))
     costs = np.full(4 * p3p.MAX_POSES, np.inf)
+    # Which triple each pose is of.
+    triples = np.empty(4 * p3p.MAX_POSES, np.int64)
     count = 0
-    for triple in _TRIPLES:
+    for index, triple in enumerate(_TRIPLES):
         i, j, k = triple
         found = p3p.poses((rays[i], rays[j], rays[k]), (world[i], world[j], world[k]), rotation[count:],
                           position[count:])
         for m in range(count, count + found):
             costs[m] = start_cost(rows9(rotation[m]), row(position, m), w, pixels, fx, fy, cx, cy, coefficients,
                                   distorted)
+            triples[m] = index
         count += found
     best = np.argmin(costs[:count]) if count > 0 else 0
     if count == 0 or not costs[best] < np.inf:
         return
     q, t = rows9(rotation[best]), row(position, best)
     put_start(block, b, BLOCK, 2, q, t, costs[best])
+    # The other solutions of the best pose's triple fit its three points as exactly: on an
+    # edge-on view, one lies at each end of the luminaire, and the one that fits the fourth point
+    # best can sit at the wrong end. The poses of the other triples near it are its copies.
     second = -1
-    for m in range(count):
-        if costs[m] < np.inf and _apart(q, t, rows9(rotation[m]), row(position, m), centre) and (
-                second < 0 or costs[m] < costs[second]):
-            second = m
+    for same in (True, False):
+        for m in range(count):
+            if second < 0 or costs[m] < costs[second]:
+                if (costs[m] < np.inf and (triples[m] == triples[best] or not same)
+                        and _apart(q, t, rows9(rotation[m]), row(position, m), centre)):
+                    second = m
+        if second >= 0:
+            break
     if second >= 0:
         put_start(block, b, BLOCK, 3, rows9(rotation[second]), row(position, second), costs[second])
 
