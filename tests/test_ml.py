@@ -383,7 +383,7 @@ def _edge_on(pixels, camera, luminaire):
     return np.flatnonzero(np.isnan(vlcpose.luminaire_in_camera(pixels, camera, luminaire).normal_camera).any(axis=1))
 
 
-def test_a_luminaire_seen_edge_on_gets_its_exact_pose_but_never_ok():
+def test_a_luminaire_seen_edge_on_gets_its_exact_pose():
     lum = table2_luminaire(0.4, 40.0)
     s = random_scenes(20_000, luminaire=lum, seed=70)
     edge = _edge_on(s.pixels, s.camera, lum)
@@ -392,8 +392,7 @@ def test_a_luminaire_seen_edge_on_gets_its_exact_pose_but_never_ok():
         vlcpose.luminaire_in_camera(s.pixels[edge[0]], s.camera, lum)
     result = vlcpose.solve(s.pixels[edge], s.camera, lum)
     # A second minimum within the chi-square limit at 1 px makes a few of them ambiguous.
-    assert not result.ok.any()
-    assert set(result.status) <= {"edge-on", "ambiguous"} and np.mean(result.status == "edge-on") > 0.8
+    assert set(result.status) <= {"ok", "ambiguous"} and result.ok.mean() > 0.8, "seed 70"
     assert np.max(np.linalg.norm(result.pose.position - s.poses.position[edge], axis=1)) < EXACT
     assert np.max(rot.angle_between(result.pose.rotation, s.poses.rotation[edge])) < EXACT
     for k, i in enumerate(edge[:3]):
@@ -404,18 +403,23 @@ def test_a_luminaire_seen_edge_on_gets_its_exact_pose_but_never_ok():
 
 def test_edge_on_poses_under_the_table_ii_noise_are_within_the_bound():
     # bench_accuracy's 40-degree condition: there Section III fails on 0.3 % of the scenes,
-    # which PoseLib solves at the bound, and so does "ml", flagging them. From the planar
-    # branches alone, 9 of these 10,000 had no start with every vertex in front and no pose:
-    # P3P's starts give them one.
+    # which PoseLib solves at the bound, and so does "ml". From the planar branches alone, 9 of
+    # these 10,000 had no start with every vertex in front and no pose: P3P's starts give them one.
     lum = table2_luminaire(0.4, 40.0)
     sigma = 0.45
     s = random_scenes(10_000, luminaire=lum, seed=71)
     pixels = observe(s.pixels, sigma, 1, seed=72)
     result = vlcpose.solve(pixels, s.camera, lum, sigma_px=sigma)
-    edge = result.status == "edge-on"
-    assert edge.sum() >= 10, "seed 71"
     assert not (result.status == "degenerate").any(), "seed 71"
-    assert np.isin(np.flatnonzero(edge), _edge_on(pixels, s.camera, lum)).all()
+    edge = _edge_on(pixels, s.camera, lum)
+    assert len(edge) >= 10, "seed 71"
+    assert result.ok[edge].mean() > 0.8, "seed 71"
     bound = position_rms(vlcpose.crlb(s.camera, lum, s.poses, sigma))
     error = position_error(result, s)
-    assert np.all(error[edge] < 5 * bound[edge]), "seed 71"
+    ok = edge[result.ok[edge]]
+    assert np.all(error[ok] < 3 * bound[ok]), "seed 71"
+    # An ambiguous one's best pose can be at the wrong end of the luminaire, its alternative at
+    # the right one.
+    ambiguous = edge[result.status[edge] == "ambiguous"]
+    alternative = np.linalg.norm(result.alternative.position[ambiguous] - s.poses.position[ambiguous], axis=1)
+    assert np.all(np.minimum(error[ambiguous], alternative) < 3 * bound[ambiguous]), "seed 71"

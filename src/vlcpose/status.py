@@ -9,10 +9,9 @@ INCONSISTENT = 5
 AMBIGUOUS = 6
 MIRRORED = 7
 UNCERTAIN = 8
-EDGE_ON = 9
 
 # The statuses whose pose fits its points, whether or not it is trusted.
-FITTING = (OK, UNCERTAIN, EDGE_ON)
+FITTING = (OK, UNCERTAIN)
 
 NAMES = {
     OK: "ok",
@@ -24,7 +23,6 @@ NAMES = {
     AMBIGUOUS: "ambiguous",
     MIRRORED: "mirrored",
     UNCERTAIN: "uncertain",
-    EDGE_ON: "edge-on",
 }
 
 MEANINGS = {
@@ -41,7 +39,4 @@ MEANINGS = {
     " mirrored (check how P1..P4 were matched)",
     "uncertain": "(ml) the pose fits, but its position standard deviation exceeds a tenth of its distance to"
     " the luminaire: the first-order covariance, and so the pose's error bars, cannot be trusted there",
-    "edge-on": "(ml) the pose fits, but the luminaire is seen so near edge-on (a ray within 0.1 degree of its plane,"
-    " or an image quadrilateral that noise made non-convex) that Section III gives no start: the pose comes"
-    " from the homography's starts alone, which at high noise can miss the right minimum",
 }

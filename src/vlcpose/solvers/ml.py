@@ -84,7 +84,7 @@ STARTS = 4
 # A scene's record between its refinements, in the `soa` layout (field f of slot i at
 # f * stride + i): one slot for a single call, one per lane in `lockstep`, whose lanes keep
 # their own fields after these. Its starts (a start's cost is +inf once taken or when the start
-# is unusable), the distinct minima its refinements reached, and whether it is seen edge-on.
+# is unusable) and the distinct minima its refinements reached.
 _START_ROTATION = 0  # 9 per start
 _START_POSITION = 9 * STARTS  # 3 per start
 _START_COST = 12 * STARTS
@@ -93,9 +93,7 @@ _FOUND_POSITION = 22 * STARTS  # 3 per minimum
 _FOUND_COST = 25 * STARTS
 _FOUND_UPPER = 26 * STARTS  # 21 per minimum: J^T J as `normal_equations` gives it
 _FOUND_COUNT = 47 * STARTS
-# 1.0 for a scene seen near edge-on (`edge_on`), whose best minimum is never ok.
-_EDGE_ON = _FOUND_COUNT + 1
-SCENE_FIELDS = _EDGE_ON + 1
+SCENE_FIELDS = _FOUND_COUNT + 1
 
 
 @functools.lru_cache(maxsize=16)
@@ -701,7 +699,6 @@ def given_starts(start_rotation, start_position, n, w, points, fx, fy, cx, cy, d
         cost = start_cost(q, t, w, pixels, fx, fy, cx, cy, d, distorted)
         put_start(scene, 0, 1, s, q, t, cost if s < start_rotation.shape[1] else np.inf)
     scene[_FOUND_COUNT] = 0.0
-    scene[_EDGE_ON] = 0.0
 
 
 @njit(cache=True, error_model="numpy")
@@ -768,8 +765,7 @@ def _put_output_pose(rotation, position, n, q, t):
 def settle(scene, slot, stride, limit):
     """The best minimum of the scene record in `slot`, and the runner-up when it makes the scene
     "ambiguous" (its sum of squares within `limit`, pixels^2): (status code ("inconsistent" when
-    the best's sum of squares exceeds `limit`, else "edge-on" for a scene seen near edge-on),
-    the best's sum of squares, its rotation (9-tuple) and position, the alternative's (NaN
+    the best's sum of squares exceeds `limit`), the best's sum of squares, its rotation (9-tuple) and position, the alternative's (NaN
     unless "ambiguous"), and the inverse of the best's normal matrix as `normal_equations`'
     21-tuple (`put_scene` writes it); `NO_SCENE` when no minimum was found."""
     count = found_count(scene, slot, stride)
@@ -794,8 +790,6 @@ def settle(scene, slot, stride, limit):
         code = status.AMBIGUOUS
     elif cost > limit:
         code = status.INCONSISTENT
-    elif scene[_EDGE_ON * stride + slot] != 0.0:
-        code = status.EDGE_ON
     return code, cost, q, t, alternative_q, alternative_t, inverse
 
 
@@ -1063,27 +1057,22 @@ def _triple_starts(block, b, w, centre, fx, fy, cx, cy, coefficients, distorted)
 def edge_on(reason):
     """Whether Section III failed only because the luminaire is seen near edge-on: a ray within
     0.1 degree of its plane, or an image quadrilateral so thin that noise made it non-convex.
-    The points still fix the pose there, and the homography gives the planar branches without
-    Section III; but with Section III's two starts missing, a refinement can settle at a high
-    noise in a wrong minimum with the right one unvisited (bench_accuracy's hardest
-    condition), so such a pose is never "ok"."""
+    The points still fix the pose there: the homography gives the planar branches without
+    Section III, and P3P its two other starts (`_triple_starts`)."""
     return (reason == REASON_HORIZON) | (reason == REASON_NON_CONVEX)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def take_starts(block, b, scene, slot, stride) -> bool:
     """Scene b of a block: its starts and their sums of squares into the scene record in
-    `slot`, emptied of minima, and whether it is seen edge-on (`edge_on`). False when the
-    points admit no pose: Section III found two of them coincident or all collinear, or a point
-    without a ray."""
+    `slot`, emptied of minima. False when the points admit no pose: Section III found two of
+    them coincident or all collinear, or a point without a ray."""
     for s in range(STARTS):
         q, t = start_pose(block, b, BLOCK, s)
         put_start(scene, slot, stride, s, q, t, block[(_START_COST + s) * BLOCK + b])
     scene[_FOUND_COUNT * stride + slot] = 0.0
     reason = block[_BLOCK_REASON * BLOCK + b]
-    edge = edge_on(reason)
-    scene[_EDGE_ON * stride + slot] = 1.0 if edge else 0.0
-    return (reason == REASON_NONE) | edge
+    return (reason == REASON_NONE) | edge_on(reason)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
