@@ -10,8 +10,9 @@ AMBIGUOUS = 6
 MIRRORED = 7
 UNCERTAIN = 8
 
-# The statuses whose pose fits its points, whether or not it is trusted.
-FITTING = (OK, UNCERTAIN)
+# The statuses whose pose fits its points, whether or not it is trusted: an ambiguous scene's
+# two poses both do.
+FITTING = (OK, UNCERTAIN, AMBIGUOUS)
 
 NAMES = {
     OK: "ok",
