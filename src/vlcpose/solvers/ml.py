@@ -765,9 +765,10 @@ def _put_output_pose(rotation, position, n, q, t):
 def settle(scene, slot, stride, limit):
     """The best minimum of the scene record in `slot`, and the runner-up when it makes the scene
     "ambiguous" (its sum of squares within `limit`, pixels^2): (status code ("inconsistent" when
-    the best's sum of squares exceeds `limit`), the best's sum of squares, its rotation (9-tuple) and position, the alternative's (NaN
-    unless "ambiguous"), and the inverse of the best's normal matrix as `normal_equations`'
-    21-tuple (`put_scene` writes it); `NO_SCENE` when no minimum was found."""
+    the best's sum of squares exceeds `limit`), the best's sum of squares, its rotation (9-tuple)
+    and position, the alternative's (NaN unless "ambiguous"), and the inverse of the best's
+    normal matrix as `normal_equations`' 21-tuple (`put_scene` writes it); `NO_SCENE` when no
+    minimum was found."""
     count = found_count(scene, slot, stride)
     if count == 0:
         return NO_SCENE
@@ -1005,14 +1006,27 @@ def _apart(q_a, t_a, q_b, t_b, centre):
     return not (_near(t_b, t_a, centre) and trace >= _BASIN_TRACE)
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _least_apart(q, t, rotation, position, costs, triples, count, triple, centre):
+    """Of the first `count` poses (rotation (K, 3, 3), position (K, 3), their `costs`, and
+    `triples` saying which triple each is of), the one of least cost that is `_apart` from
+    pose q, t, among those of `triple` (all for -1); -1 for none."""
+    least = -1
+    for m in range(count):
+        if (costs[m] < np.inf and (least < 0 or costs[m] < costs[least]) and (triple < 0 or triples[m] == triple)
+                and _apart(q, t, rows9(rotation[m]), row(position, m), centre)):
+            least = m
+    return least
+
+
 @njit(cache=True, error_model="numpy")
 def _triple_starts(block, b, w, centre, fx, fy, cx, cy, coefficients, distorted):
     """Starts 2 and 3 of block scene b, which Section III leaves empty for a scene seen edge-on
     (`edge_on`), from P3P on each vertex triple (`p3p.poses`): the pose of least sum of squares
     over all four points (`start_cost`), and the least of the other solutions of its triple
-    apart from it (`_apart`), else the least of all those apart from it. The
-    planar branches alone can both put a vertex behind the camera on such a view, or lead a
-    refinement at a high noise to the minimum at the luminaire's far end."""
+    apart from it (`_apart`), else the least of all those apart from it. The planar branches
+    alone can both put a vertex behind the camera on such a view, or lead a refinement at a high
+    noise to the minimum at the luminaire's far end."""
     rays = (soa.get3(block, _BLOCK_RAYS, b, BLOCK), soa.get3(block, _BLOCK_RAYS + 3, b, BLOCK),
             soa.get3(block, _BLOCK_RAYS + 6, b, BLOCK), soa.get3(block, _BLOCK_RAYS + 9, b, BLOCK))
     pixels = soa.get6(block, _BLOCK_PIXELS, b, BLOCK) + (soa.get(block, _BLOCK_PIXELS + 6, b, BLOCK),
@@ -1040,15 +1054,9 @@ def _triple_starts(block, b, w, centre, fx, fy, cx, cy, coefficients, distorted)
     # The other solutions of the best pose's triple fit its three points as exactly: on an
     # edge-on view, one lies at each end of the luminaire, and the one that fits the fourth point
     # best can sit at the wrong end. The poses of the other triples near it are its copies.
-    second = -1
-    for same in (True, False):
-        for m in range(count):
-            if second < 0 or costs[m] < costs[second]:
-                if (costs[m] < np.inf and (triples[m] == triples[best] or not same)
-                        and _apart(q, t, rows9(rotation[m]), row(position, m), centre)):
-                    second = m
-        if second >= 0:
-            break
+    second = _least_apart(q, t, rotation, position, costs, triples, count, triples[best], centre)
+    if second < 0:
+        second = _least_apart(q, t, rotation, position, costs, triples, count, -1, centre)
     if second >= 0:
         put_start(block, b, BLOCK, 3, rows9(rotation[second]), row(position, second), costs[second])
 

@@ -72,34 +72,47 @@ def _bisect(c, n, a, b):
     return 0.5 * (a + b)
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _derivative(c, n):
+    """The derivative of the degree-n polynomial c."""
+    out = np.empty(n)
+    for i in range(n):
+        out[i] = c[i] * (n - i)
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def _roots_between(c, n, low, high, critical, count, out):
+    """The real roots of the degree-n polynomial c in [low, high], ascending, into out, given the
+    `count` real roots of its derivative there (`critical`, ascending); returns how many. Between
+    consecutive ones the polynomial is monotone, so each interval holds at most one root, found
+    by bisection. A double root, where the polynomial only touches zero, is missed."""
+    found = 0
+    for k in range(count + 1):
+        a = low if k == 0 else critical[k - 1]
+        b = high if k == count else critical[k]
+        root = _bisect(c, n, a, b)
+        # A root at a shared end is found from both sides: keep it once.
+        if math.isfinite(root) and (found == 0 or root > out[found - 1]):
+            out[found] = root
+            found += 1
+    return found
+
+
 @njit(cache=True, error_model="numpy")
 def _roots_in(c, n, low, high, out):
     """The real roots of the degree-n polynomial c (n <= 4, c[0] != 0) in [low, high], ascending,
-    into out; returns how many. Between consecutive real roots of the derivative the polynomial
-    is monotone, so each such interval holds at most one root, found by bisection; the
-    derivative's roots come the same way, down to a linear polynomial. A double root where the
-    polynomial only touches zero is missed: for a start that is harmless."""
+    into out (room for n); returns how many: `_roots_between` the derivative's, found the same
+    way down to a linear polynomial."""
     if n == 1:
         root = -c[1] / c[0]
         if low <= root <= high:
             out[0] = root
             return 1
         return 0
-    derivative = np.empty(n)
-    for i in range(n):
-        derivative[i] = c[i] * (n - i)
-    critical = np.empty(n + 1)
-    count = _roots_in(derivative, n - 1, low, high, critical[1:])
-    critical[0] = low
-    critical[count + 1] = high
-    found = 0
-    for k in range(count + 1):
-        root = _bisect(c, n, critical[k], critical[k + 1])
-        # A root at a shared end is found from both sides: keep it once.
-        if math.isfinite(root) and (found == 0 or root > out[found - 1]):
-            out[found] = root
-            found += 1
-    return found
+    critical = np.empty(n - 1)
+    count = _roots_in(_derivative(c, n), n - 1, low, high, critical)
+    return _roots_between(c, n, low, high, critical, count, out)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -202,17 +215,17 @@ def poses(rays, points, rotation, position):
     bound = 0.0
     for i in range(1, degree + 1):
         bound = max(bound, abs(c[i] / c[0]))
+    # The candidates for u: the quartic's roots and, after them, its derivative's. A root where
+    # D(u) = 0 too is double, and noise can make the pair complex: the derivative's root there,
+    # polished below like the rest, catches it.
     candidates = np.empty(2 * degree)
-    count = _roots_in(c, degree, 0.0, 1.0 + bound, candidates)
-    # The quartic's roots are where D(u) = 0 too, and a root there is double: noise can make the
-    # pair complex. Its derivative's roots, polished below like the rest, catch it.
-    if degree > 1:
-        derivative = np.empty(degree)
-        for i in range(degree):
-            derivative[i] = c[i] * (degree - i)
-        count += _roots_in(derivative, degree - 1, 0.0, 1.0 + bound, candidates[count:])
+    critical = candidates[degree:]
+    count = _roots_in(_derivative(c, degree), degree - 1, 0.0, 1.0 + bound, critical) if degree > 1 else 0
+    roots = _roots_between(c, degree, 0.0, 1.0 + bound, critical, count, candidates)
+    candidates[roots:roots + count] = critical[:count].copy()
+    count += roots
     world = _frame(p1, p2, p3)
-    depths = np.empty((2 * 2 * degree, 3))
+    depths = np.empty((MAX_POSES, 3))
     found = 0
     for k in range(count):
         u = candidates[k]
