@@ -7,6 +7,10 @@ above 5 times the scene's CRLB RMS and above 5 cm; for vlcpose, among poses whos
 the share vlcpose flags not ok, and microseconds per pose. "oracle" is the same ML refinement
 started at the true pose. The "ml" row covers the poses it calls ok; "ml (every scene)" covers
 every scene, flagged ones too, as the rows of the other methods do: the like-for-like comparison.
+Under PoseLib's row, a line says in how many scenes ml's pose fits the points worse than
+PoseLib's (a sum of squared residuals higher by over a millionth of it), and in how many ml alone
+is grossly off, with the lower sum of squares there: the maximum-likelihood pose is the better
+fit, not the truth.
 """
 
 from __future__ import annotations
@@ -144,6 +148,23 @@ def _oracle(points, scenes, sigma):
     return rotation, position, (time.perf_counter() - start) / len(points)
 
 
+def _sum_of_squares(rotations, positions, points, camera, luminaire):
+    """Each scene's sum of squared reprojection residuals, pixels^2; +inf for a pose with a vertex
+    behind the camera, NaN for none."""
+    local = np.einsum("nji,nkj->nki", rotations, luminaire.vertices_world[None] - positions[:, None])
+    with np.errstate(invalid="ignore"):
+        total = np.sum((camera.project(local) - points) ** 2, axis=(1, 2))
+        in_front = np.where((local[..., 2] > 0).all(axis=1), total, np.inf)
+    return np.where(np.isfinite(positions).all(axis=1), in_front, np.nan)
+
+
+def _gross(positions, scenes, scene_bound):
+    """Position error above 5 times the scene's CRLB RMS bound and above 5 cm; no pose is one."""
+    error = np.linalg.norm(positions - scenes.poses.position, axis=1)
+    error = np.where(np.isfinite(error), error, np.inf)
+    return (error > 5 * scene_bound) & (error > 0.05)
+
+
 def _row(name, rotations, positions, seconds, scenes, scene_bound, bound_position, bound_rotation, ok=None):
     error = np.linalg.norm(positions - scenes.poses.position, axis=1)
     angle = rot.angle_between(rotations, scenes.poses.rotation)
@@ -151,7 +172,7 @@ def _row(name, rotations, positions, seconds, scenes, scene_bound, bound_positio
     error = np.where(failed, np.inf, error)
     angle = np.where(np.isfinite(angle), angle, np.pi)
     kept = np.ones(len(error), bool) if ok is None else ok
-    gross = (error > 5 * scene_bound) & (error > 0.05)
+    gross = _gross(positions, scenes, scene_bound)
     rms_position = np.sqrt(np.mean(np.minimum(error[kept], 1e3) ** 2))
     rms_rotation = np.sqrt(np.mean(angle[kept] ** 2))
     flagged = "" if ok is None else f"{1 - ok.mean():7.2%}"
@@ -189,10 +210,27 @@ def main():
             row(method, rotations, positions, seconds, ok if method == "ml" else None)
             if method == "ml":
                 row("ml (every scene)", rotations, positions, seconds)
+                ml_pose = rotations, positions
         for how in ("IPPE (world)", "IPPE (luminaire)", "IPPE + RefineLM", "SQPNP", "ITERATIVE"):
             row("OpenCV " + how, *_opencv(points, camera, luminaire, how))
         if poselib is not None:
-            row("PoseLib 2.0.5", *_poselib(points, camera, luminaire))
+            peer = _poselib(points, camera, luminaire)
+            row("PoseLib 2.0.5", *peer)
+            _against_peer(ml_pose, peer[:2], points, scenes, scene_position_bound)
+
+
+def _against_peer(ml_pose, peer_pose, points, scenes, scene_bound):
+    """Whether ml's pose ever fits the points worse than the peer's, and how the scenes where ml
+    alone fails grossly compare: maximum likelihood is the pose of least sum of squares."""
+    ml_cost = _sum_of_squares(*ml_pose, points, scenes.camera, scenes.luminaire)
+    peer_cost = _sum_of_squares(*peer_pose, points, scenes.camera, scenes.luminaire)
+    # Beyond the refinements' stopping slack (the same minimum reads up to 4e-8 apart).
+    worse = ~(ml_cost <= peer_cost * (1 + 1e-6))
+    only_ml = _gross(ml_pose[1], scenes, scene_bound) & ~_gross(peer_pose[1], scenes, scene_bound)
+    print(f"    ml's pose fits worse than PoseLib's (sum of squares, by over 1e-6 of it) in {int(worse.sum())}"
+          f" scenes; grossly off"
+          f" where PoseLib is not in {int(only_ml.sum())}, in {int((only_ml & ~worse).sum())} of them with the"
+          f" lower sum of squares")
 
 
 if __name__ == "__main__":
