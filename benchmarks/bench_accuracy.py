@@ -9,7 +9,7 @@ started at the true pose. The "ml" row covers the poses it calls ok; "ml (every 
 every scene, flagged ones too, as the rows of the other methods do: the like-for-like comparison.
 Under PoseLib's row, a line says in how many scenes ml's pose fits the points worse than
 PoseLib's (a sum of squared residuals higher by over a millionth of it), and in how many ml alone
-is grossly off, with the lower sum of squares there: the maximum-likelihood pose is the better
+is grossly off, with a sum of squares no higher there: the maximum-likelihood pose is the better
 fit, not the truth.
 """
 
@@ -26,7 +26,8 @@ import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
 import vlcpose  # noqa: E402
-from vlcpose import rotation as rot  # noqa: E402
+from vlcpose import rotation as rot, status  # noqa: E402
+from vlcpose.assessment import assess  # noqa: E402
 from vlcpose.sim import observe, random_scenes, table2_camera, table2_luminaire, table3_camera  # noqa: E402
 from vlcpose.solvers import ml  # noqa: E402
 from vlcpose.uncertainty import position_rms, rotation_rms  # noqa: E402
@@ -149,13 +150,11 @@ def _oracle(points, scenes, sigma):
 
 
 def _sum_of_squares(rotations, positions, points, camera, luminaire):
-    """Each scene's sum of squared reprojection residuals, pixels^2; +inf for a pose with a vertex
-    behind the camera, NaN for none."""
-    local = np.einsum("nji,nkj->nki", rotations, luminaire.vertices_world[None] - positions[:, None])
-    with np.errstate(invalid="ignore"):
-        total = np.sum((camera.project(local) - points) ** 2, axis=(1, 2))
-        in_front = np.where((local[..., 2] > 0).all(axis=1), total, np.inf)
-    return np.where(np.isfinite(positions).all(axis=1), in_front, np.nan)
+    """Each scene's sum of squared reprojection residuals, pixels^2, by the library's own
+    `assessment.assess`; +inf for a pose with a vertex behind the camera, NaN for none."""
+    codes = np.full(len(points), status.OK)
+    rms = assess(rotations.copy(), positions.copy(), codes, points, camera, luminaire.vertices_world, np.inf)
+    return np.where(codes == status.BEHIND_CAMERA, np.inf, 4 * rms**2)
 
 
 def _gross(positions, scenes, scene_bound):
@@ -229,8 +228,8 @@ def _against_peer(ml_pose, peer_pose, points, scenes, scene_bound):
     only_ml = _gross(ml_pose[1], scenes, scene_bound) & ~_gross(peer_pose[1], scenes, scene_bound)
     print(f"    ml's pose fits worse than PoseLib's (sum of squares, by over 1e-6 of it) in {int(worse.sum())}"
           f" scenes; grossly off"
-          f" where PoseLib is not in {int(only_ml.sum())}, in {int((only_ml & ~worse).sum())} of them with the"
-          f" lower sum of squares")
+          f" where PoseLib is not in {int(only_ml.sum())}, in {int((only_ml & ~worse).sum())} of them with a"
+          f" sum of squares no higher")
 
 
 if __name__ == "__main__":
