@@ -76,3 +76,21 @@ def test_the_batch_agrees_with_single_scenes_on_a_distorted_camera():
         np.testing.assert_allclose(one.pose.position, batch.pose.position[i], rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(one.pose.rotation, batch.pose.rotation[i], rtol=1e-12, atol=1e-12)
         assert one.reprojection_rms == pytest.approx(batch.reprojection_rms[i], rel=1e-9, abs=1e-12)
+
+
+
+def test_every_scene_of_a_large_hard_batch_agrees_with_its_single_call():
+    # bench_accuracy's hardest condition. Some refinements here run long enough for the other
+    # lanes to take a whole ring of blocks of new scenes, so their scene's starts are moved out
+    # of their block (`_free_block`) before it takes new ones; without the move, one scene of
+    # these ends elsewhere and another changes status.
+    lum = table2_luminaire(0.2, 40.0)
+    s = random_scenes(20_000, luminaire=lum, seed=11)
+    pixels = observe(s.pixels, 4.0, 20, seed=12)
+    sigma = 4.0 / np.sqrt(20)
+    batch = vlcpose.solve(pixels, s.camera, lum, sigma_px=sigma, check_mirror=False)
+    for i in range(len(pixels)):
+        one = vlcpose.solve(pixels[i], s.camera, lum, sigma_px=sigma, check_mirror=False)
+        assert one.status == batch.status[i], f"seed 11, scene {i}"
+        np.testing.assert_allclose(one.pose.position, batch.pose.position[i], rtol=0, atol=1e-9,
+                                   err_msg=f"seed 11, scene {i}")

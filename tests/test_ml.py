@@ -293,13 +293,14 @@ def test_poses_whose_error_bars_exceed_a_tenth_of_the_distance_are_uncertain_and
 
 
 def _scene_record(pixels, camera, luminaire):
-    """The one-slot scene record of one scene, pixels (4, 2), holding its four starts and no
-    minimum, as `ml.solve_one` makes it."""
+    """The one-slot scene record of one scene, pixels (4, 2), with no minimum, and the block
+    holding its four starts, as `ml.solve_one` makes them."""
     fx, fy, cx, cy, d, distorted = ml.unpack_camera(camera.parameters)
     vertices_world, geometry = ml.unpack_luminaire(luminaire.parameters)
-    scene = np.empty(ml.SCENE_FIELDS)
-    assert ml.scene_starts(pixels[np.newaxis], np.nan, geometry, vertices_world, fx, fy, cx, cy, d, distorted, scene)
-    return scene
+    scene, block = np.empty(ml.SCENE_FIELDS), ml.empty_block()
+    assert ml.scene_starts(pixels[np.newaxis], np.nan, geometry, vertices_world, fx, fy, cx, cy, d, distorted, block,
+                           scene)
+    return scene, block
 
 
 def _refine_from(q, t, pixels, camera, luminaire, scene, limit, screen):
@@ -323,7 +324,7 @@ def test_a_screened_start_leads_only_to_a_minimum_that_could_not_matter():
     c = s.camera
     screened = 0
     for i in range(len(pixels)):
-        scene = _scene_record(pixels[i], c, lum)
+        scene, block = _scene_record(pixels[i], c, lum)
         best, upper, (rotation, position) = _refine_from(tuple(s.poses.rotation[i].ravel()),
                                                          tuple(s.poses.position[i]), pixels[i], c, lum, scene,
                                                          limit, np.inf)
@@ -333,7 +334,7 @@ def test_a_screened_start_leads_only_to_a_minimum_that_could_not_matter():
         screen = ml.screen_cost(scene, 0, 1, limit)
         assert screen == ml.SCREEN * max(limit, best)
         for k in range(ml.STARTS):
-            q, t = ml.start_pose(scene, 0, 1, k)
+            q, t = ml.start_pose(block, 0, k)
             if _refine_from(q, t, pixels[i], c, lum, scene, limit, screen)[0] < np.inf:
                 continue
             # Screened out, or a start behind the camera: followed alone, it must reach no minimum

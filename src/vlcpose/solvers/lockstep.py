@@ -11,7 +11,9 @@ with the same arithmetic, as a single call's (`ml.solve_one`).
 
 The scenes' starts are computed the same way, `ml.BLOCK` scenes at a time (`ml.block_starts`):
 the functions behind `ml.starts_of` have no branch, so the loop over a block's scenes runs in
-SIMD instructions too.
+SIMD instructions too. A lane reads its scene's starts where they were computed, in a ring of
+_RING blocks, rather than copy them: the few scenes still on a lane when their block's turn
+comes round again have theirs moved to the ring's last block first, one place per lane.
 
 The lanes' state is one flat array of `soa` records, field f of lane l at f * _STRIDE + l: with
 _STRIDE a constant, the compiler sees that no lane's fields overlap another's. A lane's record
@@ -30,6 +32,11 @@ from .. import status
 from . import ml, soa
 
 LANES = 32
+# The blocks of starts the ring holds, before its last: 128 scenes, which about 1.5 % of the
+# scenes outlast on their lane at the Table II noise (298 of bench_solvers' 20,000 at tilt 0).
+_RING = 4
+# Each lane has a place in the ring's last block for its scene's moved starts (`_free_block`).
+assert LANES <= ml.BLOCK
 # Field f of lane l sits at f * _STRIDE + l: a stride of 40 doubles (5 cache lines) spreads a
 # lane's fields over every cache set, where 32 (4 lines) would crowd them into a quarter of them.
 _STRIDE = LANES + 8
@@ -223,13 +230,27 @@ def _step(lanes, w, centre, fx, fy, cx, cy, d, distorted, implausible, known):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _load(lanes, lane, s, limit):
-    """Put start s of the lane's scene on the lane, _STARTING, with its `ml.screen_cost`."""
-    q, t = ml.start_pose(lanes, lane, _STRIDE, s)
+def _load(lanes, lane, ring, s, limit):
+    """Put start s of the lane's scene (its starts in `ring`) on the lane, _STARTING, with its
+    `ml.screen_cost`."""
+    q, t = ml.start_pose(ring, ml.starts_at(lanes, lane, _STRIDE), s)
     _put9(lanes, _ROTATION, lane, q)
     _put3(lanes, _POSITION, lane, t)
     lanes[_SCREEN * _STRIDE + lane] = ml.screen_cost(lanes, lane, _STRIDE, limit)
     lanes[_STATE * _STRIDE + lane] = _STARTING
+
+
+@njit(cache=True, error_model="numpy")
+def _free_block(ring, r, lanes, scene):
+    """Move the starts of the scenes on lanes whose starts are in ring block r to their lanes'
+    places in the ring's last block, so that block r can take new scenes."""
+    start, spare = r * ml.BLOCK_FIELDS * ml.BLOCK, _RING * ml.BLOCK_FIELDS * ml.BLOCK
+    for lane in range(LANES):
+        at = ml.starts_at(lanes, lane, _STRIDE)
+        if scene[lane] >= 0 and start <= at < start + ml.BLOCK:
+            for field in range(ml.START_FIELDS):
+                ring[field * ml.BLOCK + spare + lane] = ring[field * ml.BLOCK + at]
+            ml.put_starts_at(lanes, lane, _STRIDE, spare + lane)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -252,8 +273,9 @@ def _solve_lanes(points, camera, luminaire, heights, sigma, limit, max_reproject
     lanes = np.zeros(_FIELDS * _STRIDE)
     # Each lane's scene, -1 for none.
     scene = np.full(LANES, -1)
-    # The scenes first.. of the batch, whose starts are computed a block at a time.
-    block, first = ml.empty_block(), 0
+    # The scenes first.. of the batch, whose starts are computed a block at a time, into block
+    # `r` of the ring.
+    ring, first, r = np.empty((_RING + 1) * ml.BLOCK_FIELDS * ml.BLOCK), 0, -1
     waiting = 0
     busy = True
     while busy:
@@ -274,9 +296,9 @@ def _solve_lanes(points, camera, luminaire, heights, sigma, limit, max_reproject
             while True:
                 n = scene[lane]
                 if n >= 0:
-                    s = ml.next_start(lanes, lane, _STRIDE, centre)
+                    s = ml.next_start(lanes, lane, _STRIDE, ring, centre)
                     if s >= 0:
-                        _load(lanes, lane, s, limit)
+                        _load(lanes, lane, ring, s, limit)
                         busy = True
                         known = max(known, ml.found_count(lanes, lane, _STRIDE))
                         break
@@ -291,10 +313,12 @@ def _solve_lanes(points, camera, luminaire, heights, sigma, limit, max_reproject
                 n = waiting
                 waiting += 1
                 if n == first + ml.BLOCK or n == 0:
-                    first = n
+                    first, r = n, (r + 1) % _RING
+                    _free_block(ring, r, lanes, scene)
+                    block = ring[r * ml.BLOCK_FIELDS * ml.BLOCK:(r + 1) * ml.BLOCK_FIELDS * ml.BLOCK]
                     ml.fill_block(block, points, heights, first)
                     ml.block_starts(block, ml.BLOCK, geometry, w, fx, fy, cx, cy, coefficients, distorted)
-                if not ml.take_starts(block, n - first, lanes, lane, _STRIDE):
+                if not ml.take_starts(ring, r * ml.BLOCK_FIELDS * ml.BLOCK + n - first, lanes, lane, _STRIDE):
                     ml.put_scene(rotation, position, alternative_rotation, alternative_position, covariance, n,
                                  ml.NO_SCENE, 1.0)
                     codes[n], rms[n] = status.DEGENERATE, np.nan

@@ -83,17 +83,28 @@ MAX_RELATIVE_DEVIATION = 0.1
 STARTS = 4
 # A scene's record between its refinements, in the `soa` layout (field f of slot i at
 # f * stride + i): one slot for a single call, one per lane in `lockstep`, whose lanes keep
-# their own fields after these. Its starts (a start's cost is +inf once taken or when the start
-# is unusable) and the distinct minima its refinements reached.
+# their own fields after these. The distinct minima its refinements reached, how many of its
+# starts `next_start` has taken, and where its starts are: in a block (`block_starts`), which
+# the record does not copy.
+_FOUND_ROTATION = 0  # 9 per minimum
+_FOUND_POSITION = 9 * STARTS  # 3 per minimum
+_FOUND_COST = 12 * STARTS
+_FOUND_UPPER = 13 * STARTS  # 21 per minimum: J^T J as `normal_equations` gives it
+_FOUND_COUNT = 34 * STARTS
+_TAKEN = _FOUND_COUNT + 1
+# The scene's starts are field f of them at f * BLOCK + this, in the array of blocks given.
+_STARTS_AT = _TAKEN + 1
+SCENE_FIELDS = _STARTS_AT + 1
+# A block of BLOCK scenes whose starts `block_starts` computes at once, in `soa` records (field
+# f of scene b at f * BLOCK + b); an array of blocks places block r's scene b at
+# r * BLOCK_FIELDS * BLOCK + b. A scene's starts, +inf the cost of one that is unusable, and
+# `start_order`.
+BLOCK = 32
 _START_ROTATION = 0  # 9 per start
 _START_POSITION = 9 * STARTS  # 3 per start
 _START_COST = 12 * STARTS
-_FOUND_ROTATION = 13 * STARTS  # 9 per minimum
-_FOUND_POSITION = 22 * STARTS  # 3 per minimum
-_FOUND_COST = 25 * STARTS
-_FOUND_UPPER = 26 * STARTS  # 21 per minimum: J^T J as `normal_equations` gives it
-_FOUND_COUNT = 47 * STARTS
-SCENE_FIELDS = _FOUND_COUNT + 1
+_START_ORDER = 13 * STARTS
+START_FIELDS = 14 * STARTS
 
 
 @functools.lru_cache(maxsize=16)
@@ -615,18 +626,18 @@ def screen_cost(scene, slot, stride, limit):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def start_pose(scene, slot, stride, s):
-    """Start s of the scene record in `slot`: rotation (9-tuple) and position."""
-    return (soa.get9(scene, _START_ROTATION + 9 * s, slot, stride),
-            soa.get3(scene, _START_POSITION + 3 * s, slot, stride))
+def start_pose(starts, at, s):
+    """Start s of the block scene at `at` (a scene record's `starts_at`): rotation (9-tuple)
+    and position."""
+    return soa.get9(starts, _START_ROTATION + 9 * s, at, BLOCK), soa.get3(starts, _START_POSITION + 3 * s, at, BLOCK)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def put_start(scene, slot, stride, s, q, t, cost):
-    """Start s of the scene record in `slot`: pose q (9-tuple), t, and its sum of squares."""
-    soa.put9(scene, _START_ROTATION + 9 * s, slot, stride, q)
-    soa.put3(scene, _START_POSITION + 3 * s, slot, stride, t)
-    scene[(_START_COST + s) * stride + slot] = cost
+def put_start(starts, at, s, q, t, cost):
+    """Start s of the block scene at `at`: pose q (9-tuple), t, and its sum of squares."""
+    soa.put9(starts, _START_ROTATION + 9 * s, at, BLOCK, q)
+    soa.put3(starts, _START_POSITION + 3 * s, at, BLOCK, t)
+    starts[(_START_COST + s) * BLOCK + at] = cost
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -686,51 +697,104 @@ def scene_pixels(points, n):
             points[n, 3, 0], points[n, 3, 1])
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def start_order(costs):
+    """Which start comes first, second, ... in the order of their sums of squares `costs` (a
+    4-tuple), the first of equal ones first. No branch, for `block_starts`' SIMD loop: the
+    order a scene's starts are refined in is fixed before its refinements, so that
+    `next_start` need not search for it."""
+    c0, c1, c2, c3 = costs
+    # The ranks of starts 1..3: how many come before each.
+    r1 = (c0 <= c1) + (c2 < c1) + (c3 < c1)
+    r2 = (c0 <= c2) + (c1 <= c2) + (c3 < c2)
+    r3 = (c0 <= c3) + (c1 <= c3) + (c2 <= c3)
+    # The start of rank k: the one of starts 1..3 with that rank, else start 0.
+    return ((r1 == 0) * 1 + (r2 == 0) * 2 + (r3 == 0) * 3, (r1 == 1) * 1 + (r2 == 1) * 2 + (r3 == 1) * 3,
+            (r1 == 2) * 1 + (r2 == 2) * 2 + (r3 == 2) * 3, (r1 == 3) * 1 + (r2 == 3) * 2 + (r3 == 3) * 3)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def put_order(starts, at, costs):
+    """The block scene at `at`'s `start_order`, from its starts' sums of squares `costs`."""
+    # Unrolled: indexing a tuple by a loop variable would stop `block_starts`' vectorisation.
+    o0, o1, o2, o3 = start_order(costs)
+    starts[_START_ORDER * BLOCK + at] = o0
+    starts[(_START_ORDER + 1) * BLOCK + at] = o1
+    starts[(_START_ORDER + 2) * BLOCK + at] = o2
+    starts[(_START_ORDER + 3) * BLOCK + at] = o3
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def starts_at(scene, slot, stride):
+    """Where the starts of the scene record in `slot` are: `start_pose`'s `at`."""
+    return int(scene[_STARTS_AT * stride + slot])
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def put_starts_at(scene, slot, stride, at):
+    """The starts of the scene record in `slot` are now those of the block scene at `at`."""
+    scene[_STARTS_AT * stride + slot] = at
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def with_starts_at(scene, slot, stride, at):
+    """The scene record in `slot` emptied of minima, with none of its starts taken, and its
+    starts those of the block scene at `at`."""
+    scene[_FOUND_COUNT * stride + slot] = 0.0
+    scene[_TAKEN * stride + slot] = 0.0
+    put_starts_at(scene, slot, stride, at)
+
+
 @njit(cache=True, fastmath=FAST, error_model="numpy")
-def given_starts(start_rotation, start_position, n, w, points, fx, fy, cx, cy, d, distorted, scene):
+def given_starts(start_rotation, start_position, n, w, points, fx, fy, cx, cy, d, distorted, block, scene):
     """The starts given for scene n (start_rotation[n] (K, 3, 3), start_position[n] (K, 3),
-    K <= STARTS) and their `start_cost`s into the one-slot scene record `scene`, emptied of
-    minima; w: the world vertices as a 12-tuple."""
+    K <= STARTS), their `start_cost`s and `start_order` into scene 0 of `block`, and the
+    one-slot scene record `scene` emptied of minima with those starts; w: the world vertices as
+    a 12-tuple."""
     pixels = scene_pixels(points, n)
     for s in range(STARTS):
         k = min(s, start_rotation.shape[1] - 1)
         q = rows9(start_rotation[n, k])
         t = start_position[n, k, 0], start_position[n, k, 1], start_position[n, k, 2]
         cost = start_cost(q, t, w, pixels, fx, fy, cx, cy, d, distorted)
-        put_start(scene, 0, 1, s, q, t, cost if s < start_rotation.shape[1] else np.inf)
-    scene[_FOUND_COUNT] = 0.0
+        put_start(block, 0, s, q, t, cost if s < start_rotation.shape[1] else np.inf)
+    put_order(block, 0, (block[_START_COST * BLOCK], block[(_START_COST + 1) * BLOCK],
+                         block[(_START_COST + 2) * BLOCK], block[(_START_COST + 3) * BLOCK]))
+    with_starts_at(scene, 0, 1, 0)
 
 
-@njit(cache=True, error_model="numpy")
-def next_start(scene, slot, stride, centre):
-    """The start of the scene record in `slot` to refine next, in order of their sums of
-    squares (the first of equal ones), skipping one already in a found minimum's quadratic
-    basin; -1 when none is left. Marks it taken."""
+@njit(cache=True, inline="always", error_model="numpy")
+def next_start(scene, slot, stride, starts, centre):
+    """The start of the scene record in `slot` to refine next (its starts in `starts`, an
+    array of blocks): the next one in their `start_order` that is usable and not already in a
+    found minimum's quadratic basin; -1 when none is left. Marks it taken."""
     count = found_count(scene, slot, stride)
-    for _ in range(STARTS):
-        s = 0
-        for r in range(1, STARTS):
-            if scene[(_START_COST + r) * stride + slot] < scene[(_START_COST + s) * stride + slot]:
-                s = r
-        cost = scene[(_START_COST + s) * stride + slot]
+    at = starts_at(scene, slot, stride)
+    for taken in range(int(scene[_TAKEN * stride + slot]), STARTS):
+        s = int(starts[(_START_ORDER + taken) * BLOCK + at])
+        cost = starts[(_START_COST + s) * BLOCK + at]
         if not cost < np.inf:
-            return -1
-        scene[(_START_COST + s) * stride + slot] = np.inf
-        q, t = start_pose(scene, slot, stride, s)
+            break
+        t = soa.get3(starts, _START_POSITION + 3 * s, at, BLOCK)
         known = False
         for k in range(count):
             # `known_basin` in its two parts: the minimum's rotation and normal matrix are read
             # only when the start is near it.
             known_t = soa.get3(scene, _FOUND_POSITION + 3 * k, slot, stride)
-            if not known and _near(t, known_t, centre):
+            if _near(t, known_t, centre):
                 known_q, _, known_cost, known_upper = found_minimum(scene, slot, stride, k)
-                known = _fits(cost, q, t, known_q, known_t, known_cost, known_upper)
+                known = _fits(cost, soa.get9(starts, _START_ROTATION + 9 * s, at, BLOCK), t, known_q, known_t,
+                              known_cost, known_upper)
+                if known:
+                    break
         if not known:
+            scene[_TAKEN * stride + slot] = taken + 1.0
             return s
+    scene[_TAKEN * stride + slot] = STARTS
     return -1
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy")
 def record(scene, slot, stride, cost, q, t, upper, centre):
     """Keep a refinement's minimum (pose q, t as tuples, sum of squares `cost`, normal matrix
     `upper`) in the scene record in `slot`: a copy of a found one (to _SAME_ROTATION,
@@ -761,7 +825,7 @@ def _put_output_pose(rotation, position, n, q, t):
             rotation[n, i, j] = q[3 * i + j]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy")
 def settle(scene, slot, stride, limit):
     """The best minimum of the scene record in `slot`, and the runner-up when it makes the scene
     "ambiguous" (its sum of squares within `limit`, pixels^2): (status code ("inconsistent" when
@@ -795,17 +859,18 @@ def settle(scene, slot, stride, limit):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def refine_scene(scene, vertices_world, centre, points, n, fx, fy, cx, cy, d, distorted, sigma, limit, work, rotation,
-                 position, alternative_rotation, alternative_position, covariance):
-    """Scene n: refine from each start of the one-slot scene record `scene` in the order of
-    `next_start`, keep the distinct minima in front of the camera (`record`), and `settle`
-    into scene n of the outputs (`put_scene`). Returns `settle`'s status code and sum of squares."""
+def refine_scene(scene, starts, vertices_world, centre, points, n, fx, fy, cx, cy, d, distorted, sigma, limit, work,
+                 rotation, position, alternative_rotation, alternative_position, covariance):
+    """Scene n: refine from each start of the one-slot scene record `scene` (its starts in the
+    block `starts`) in the order of `next_start`, keep the distinct minima in front of the camera
+    (`record`), and `settle` into scene n of the outputs (`put_scene`). Returns `settle`'s
+    status code and sum of squares."""
     current_rotation, current_position = work[6], work[7]
     while True:
-        s = next_start(scene, 0, 1, centre)
+        s = next_start(scene, 0, 1, starts, centre)
         if s < 0:
             break
-        q, t = start_pose(scene, 0, 1, s)
+        q, t = start_pose(starts, starts_at(scene, 0, 1), s)
         for i in range(3):
             current_position[i] = t[i]
             for j in range(3):
@@ -836,12 +901,12 @@ def unpack_camera(camera):
 def _ml_batch(start_rotation, start_position, vertices_world, points, camera, sigma, limit, rotation, position,
               alternative_rotation, alternative_position, covariance, codes):
     fx, fy, cx, cy, d, distorted = unpack_camera(camera)
-    work, scene = workspace(), np.empty(SCENE_FIELDS)
+    work, scene, block = workspace(), np.empty(SCENE_FIELDS), empty_block()
     centre = centroid(rows4(vertices_world))
     w = world12(vertices_world)
     for n in range(start_rotation.shape[0]):
-        given_starts(start_rotation, start_position, n, w, points, fx, fy, cx, cy, d, distorted, scene)
-        codes[n], _ = refine_scene(scene, vertices_world, centre, points, n, fx, fy, cx, cy, d, distorted, sigma,
+        given_starts(start_rotation, start_position, n, w, points, fx, fy, cx, cy, d, distorted, block, scene)
+        codes[n], _ = refine_scene(scene, block, vertices_world, centre, points, n, fx, fy, cx, cy, d, distorted, sigma,
                                    limit, work, rotation, position, alternative_rotation, alternative_position,
                                    covariance)
 
@@ -936,20 +1001,17 @@ def starts_of(rays, height, geometry):
             absolute_position, vp4l_rotation, vp4l_position)
 
 
-# A block of BLOCK scenes whose starts `block_starts` computes at once, in `soa` records: the
-# fields of a scene.
-BLOCK = 32
-# The starts first, laid out as in a scene record (`put_start`, `start_pose`).
-_BLOCK_PIXELS = _FOUND_ROTATION  # 8: u, v of each vertex
+# The starts first (`put_start`, `start_pose`), then what `block_starts` computes them from.
+_BLOCK_PIXELS = START_FIELDS  # 8: u, v of each vertex
 _BLOCK_HEIGHT = _BLOCK_PIXELS + 8
 _BLOCK_RAYS = _BLOCK_HEIGHT + 1  # 12: x, y, z of each vertex's ray
 _BLOCK_REASON = _BLOCK_RAYS + 12
-_BLOCK_FIELDS = _BLOCK_REASON + 1
+BLOCK_FIELDS = _BLOCK_REASON + 1
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def empty_block():
-    return np.empty(_BLOCK_FIELDS * BLOCK)
+    return np.empty(BLOCK_FIELDS * BLOCK)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -985,10 +1047,15 @@ def block_starts(block, count, geometry, w, fx, fy, cx, cy, coefficients, distor
                                                              soa.get(block, _BLOCK_PIXELS + 7, b, BLOCK))
         reason, q0, t0, q1, t1, q2, t2, q3, t3 = starts_of(rays, soa.get(block, _BLOCK_HEIGHT, b, BLOCK), geometry)
         block[_BLOCK_REASON * BLOCK + b] = reason
-        put_start(block, b, BLOCK, 0, q0, t0, start_cost(q0, t0, w, pixels, fx, fy, cx, cy, coefficients, distorted))
-        put_start(block, b, BLOCK, 1, q1, t1, start_cost(q1, t1, w, pixels, fx, fy, cx, cy, coefficients, distorted))
-        put_start(block, b, BLOCK, 2, q2, t2, start_cost(q2, t2, w, pixels, fx, fy, cx, cy, coefficients, distorted))
-        put_start(block, b, BLOCK, 3, q3, t3, start_cost(q3, t3, w, pixels, fx, fy, cx, cy, coefficients, distorted))
+        costs = (start_cost(q0, t0, w, pixels, fx, fy, cx, cy, coefficients, distorted),
+                 start_cost(q1, t1, w, pixels, fx, fy, cx, cy, coefficients, distorted),
+                 start_cost(q2, t2, w, pixels, fx, fy, cx, cy, coefficients, distorted),
+                 start_cost(q3, t3, w, pixels, fx, fy, cx, cy, coefficients, distorted))
+        put_start(block, b, 0, q0, t0, costs[0])
+        put_start(block, b, 1, q1, t1, costs[1])
+        put_start(block, b, 2, q2, t2, costs[2])
+        put_start(block, b, 3, q3, t3, costs[3])
+        put_order(block, b, costs)
     for b in range(count):
         if edge_on(block[_BLOCK_REASON * BLOCK + b]):
             _triple_starts(block, b, w, geometry[1], fx, fy, cx, cy, coefficients, distorted)
@@ -1050,7 +1117,7 @@ def _triple_starts(block, b, w, centre, fx, fy, cx, cy, coefficients, distorted)
     if count == 0 or not costs[best] < np.inf:
         return
     q, t = rows9(rotation[best]), row(position, best)
-    put_start(block, b, BLOCK, 2, q, t, costs[best])
+    put_start(block, b, 2, q, t, costs[best])
     # The other solutions of the best pose's triple fit its three points as exactly: on an
     # edge-on view, one lies at each end of the luminaire, and the one that fits the fourth point
     # best can sit at the wrong end. The poses of the other triples near it are its copies.
@@ -1058,7 +1125,9 @@ def _triple_starts(block, b, w, centre, fx, fy, cx, cy, coefficients, distorted)
     if second < 0:
         second = _least_apart(q, t, rotation, position, costs, triples, count, -1, centre)
     if second >= 0:
-        put_start(block, b, BLOCK, 3, rows9(rotation[second]), row(position, second), costs[second])
+        put_start(block, b, 3, rows9(rotation[second]), row(position, second), costs[second])
+    put_order(block, b, (block[_START_COST * BLOCK + b], block[(_START_COST + 1) * BLOCK + b],
+                          block[(_START_COST + 2) * BLOCK + b], block[(_START_COST + 3) * BLOCK + b]))
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -1071,15 +1140,12 @@ def edge_on(reason):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def take_starts(block, b, scene, slot, stride) -> bool:
-    """Scene b of a block: its starts and their sums of squares into the scene record in
-    `slot`, emptied of minima. False when the points admit no pose: Section III found two of
+def take_starts(starts, at, scene, slot, stride) -> bool:
+    """The block scene at `at` (in `starts`, an array of blocks) into the scene record in
+    `slot` (`with_starts_at`). False when the points admit no pose: Section III found two of
     them coincident or all collinear, or a point without a ray."""
-    for s in range(STARTS):
-        q, t = start_pose(block, b, BLOCK, s)
-        put_start(scene, slot, stride, s, q, t, block[(_START_COST + s) * BLOCK + b])
-    scene[_FOUND_COUNT * stride + slot] = 0.0
-    reason = block[_BLOCK_REASON * BLOCK + b]
+    with_starts_at(scene, slot, stride, at)
+    reason = starts[_BLOCK_REASON * BLOCK + at]
     return (reason == REASON_NONE) | edge_on(reason)
 
 
@@ -1110,12 +1176,12 @@ def assessed(code, cost, points, position, covariance, n, centre, max_reprojecti
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def scene_starts(points, height, geometry, vertices_world, fx, fy, cx, cy, d, distorted, scene) -> bool:
+def scene_starts(points, height, geometry, vertices_world, fx, fy, cx, cy, d, distorted, block, scene) -> bool:
     """Scene 0 of `points` (1, 4, 2) pixels, camera height `height` (NaN when not given): its
-    starts and their sums of squares into the one-slot scene record `scene`, emptied of minima,
-    by `block_starts` as a batch's; `geometry` and `vertices_world` from `unpack_luminaire`, the
-    rest from `unpack_camera`. False when the points admit no pose (`take_starts`)."""
-    block = empty_block()
+    starts and their sums of squares into scene 0 of `block` by `block_starts` as a batch's,
+    and the one-slot scene record `scene` emptied of minima with those starts; `geometry` and
+    `vertices_world` from `unpack_luminaire`, the rest from `unpack_camera`. False when the
+    points admit no pose (`take_starts`)."""
     fill_block(block, points, np.full(1, height), 0)
     # points.shape[0] (1), not a literal 1: a literal would compile a second `block_starts`.
     block_starts(block, points.shape[0], geometry, world12(vertices_world), fx, fy, cx, cy, coefficient_tuple(d),
@@ -1134,12 +1200,12 @@ def _solve_one(points, camera, luminaire, height, sigma, limit, max_reprojection
     fx, fy, cx, cy, d, distorted = unpack_camera(camera)
     vertices_world, geometry = unpack_luminaire(luminaire)
     centre = geometry[1]
-    work, scene = workspace(), np.empty(SCENE_FIELDS)
-    if not scene_starts(points, height, geometry, vertices_world, fx, fy, cx, cy, d, distorted, scene):
+    work, scene, block = workspace(), np.empty(SCENE_FIELDS), empty_block()
+    if not scene_starts(points, height, geometry, vertices_world, fx, fy, cx, cy, d, distorted, block, scene):
         put_scene(rotation, position, alternative_rotation, alternative_position, covariance, 0, NO_SCENE, 1.0)
         return status.DEGENERATE, np.nan
-    code, cost = refine_scene(scene, vertices_world, centre, points, 0, fx, fy, cx, cy, d, distorted, sigma, limit,
-                              work, rotation, position, alternative_rotation, alternative_position, covariance)
+    code, cost = refine_scene(scene, block, vertices_world, centre, points, 0, fx, fy, cx, cy, d, distorted, sigma,
+                              limit, work, rotation, position, alternative_rotation, alternative_position, covariance)
     return assessed(code, cost, points, position, covariance, 0, centre, max_reprojection)
 
 
