@@ -35,6 +35,8 @@ LANES = 32
 # The blocks of starts the ring holds, before its last: 128 scenes, which about 1.5 % of the
 # scenes outlast on their lane at the Table II noise (298 of bench_solvers' 20,000 at tilt 0).
 _RING = 4
+# The values a block of starts takes in the ring.
+_BLOCK_SIZE = ml.BLOCK_FIELDS * ml.BLOCK
 # Each lane has a place in the ring's last block for its scene's moved starts (`_free_block`).
 assert LANES <= ml.BLOCK
 # Field f of lane l sits at f * _STRIDE + l: a stride of 40 doubles (5 cache lines) spreads a
@@ -241,13 +243,13 @@ def _load(lanes, lane, ring, s, limit):
 
 
 @njit(cache=True, error_model="numpy")
-def _free_block(ring, r, lanes, scene):
-    """Move the starts of the scenes on lanes whose starts are in ring block r to their lanes'
-    places in the ring's last block, so that block r can take new scenes."""
-    start, spare = r * ml.BLOCK_FIELDS * ml.BLOCK, _RING * ml.BLOCK_FIELDS * ml.BLOCK
+def _free_block(ring, origin, lanes, scene):
+    """Move the starts of the scenes on lanes whose starts are in the ring's block at `origin`
+    to their lanes' places in the ring's last block, so that the block can take new scenes."""
+    spare = _RING * _BLOCK_SIZE
     for lane in range(LANES):
         at = ml.starts_at(lanes, lane, _STRIDE)
-        if scene[lane] >= 0 and start <= at < start + ml.BLOCK:
+        if scene[lane] >= 0 and origin <= at < origin + ml.BLOCK:
             for field in range(ml.START_FIELDS):
                 ring[field * ml.BLOCK + spare + lane] = ring[field * ml.BLOCK + at]
             ml.put_starts_at(lanes, lane, _STRIDE, spare + lane)
@@ -273,9 +275,9 @@ def _solve_lanes(points, camera, luminaire, heights, sigma, limit, max_reproject
     lanes = np.zeros(_FIELDS * _STRIDE)
     # Each lane's scene, -1 for none.
     scene = np.full(LANES, -1)
-    # The scenes first.. of the batch, whose starts are computed a block at a time, into block
-    # `r` of the ring.
-    ring, first, r = np.empty((_RING + 1) * ml.BLOCK_FIELDS * ml.BLOCK), 0, -1
+    # The scenes first.. of the batch, whose starts are computed a block at a time, into the
+    # ring's block r, at `origin` in it.
+    ring, first, r, origin = np.empty((_RING + 1) * _BLOCK_SIZE), 0, -1, 0
     waiting = 0
     busy = True
     while busy:
@@ -314,11 +316,12 @@ def _solve_lanes(points, camera, luminaire, heights, sigma, limit, max_reproject
                 waiting += 1
                 if n == first + ml.BLOCK or n == 0:
                     first, r = n, (r + 1) % _RING
-                    _free_block(ring, r, lanes, scene)
-                    block = ring[r * ml.BLOCK_FIELDS * ml.BLOCK:(r + 1) * ml.BLOCK_FIELDS * ml.BLOCK]
+                    origin = r * _BLOCK_SIZE
+                    _free_block(ring, origin, lanes, scene)
+                    block = ring[origin:origin + _BLOCK_SIZE]
                     ml.fill_block(block, points, heights, first)
                     ml.block_starts(block, ml.BLOCK, geometry, w, fx, fy, cx, cy, coefficients, distorted)
-                if not ml.take_starts(ring, r * ml.BLOCK_FIELDS * ml.BLOCK + n - first, lanes, lane, _STRIDE):
+                if not ml.take_starts(ring, origin + n - first, lanes, lane, _STRIDE):
                     ml.put_scene(rotation, position, alternative_rotation, alternative_position, covariance, n,
                                  ml.NO_SCENE, 1.0)
                     codes[n], rms[n] = status.DEGENERATE, np.nan
