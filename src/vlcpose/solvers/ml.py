@@ -714,6 +714,13 @@ def start_order(costs):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def start_costs(starts, at):
+    """The sums of squares of the block scene at `at`'s four starts, as a 4-tuple."""
+    return (starts[_START_COST * BLOCK + at], starts[(_START_COST + 1) * BLOCK + at],
+            starts[(_START_COST + 2) * BLOCK + at], starts[(_START_COST + 3) * BLOCK + at])
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def put_order(starts, at, costs):
     """The block scene at `at`'s `start_order`, from its starts' sums of squares `costs`."""
     # Unrolled: indexing a tuple by a loop variable would stop `block_starts`' vectorisation.
@@ -758,8 +765,7 @@ def given_starts(start_rotation, start_position, n, w, points, fx, fy, cx, cy, d
         t = start_position[n, k, 0], start_position[n, k, 1], start_position[n, k, 2]
         cost = start_cost(q, t, w, pixels, fx, fy, cx, cy, d, distorted)
         put_start(block, 0, s, q, t, cost if s < start_rotation.shape[1] else np.inf)
-    put_order(block, 0, (block[_START_COST * BLOCK], block[(_START_COST + 1) * BLOCK],
-                         block[(_START_COST + 2) * BLOCK], block[(_START_COST + 3) * BLOCK]))
+    put_order(block, 0, start_costs(block, 0))
     with_starts_at(scene, 0, 1, 0)
 
 
@@ -1126,8 +1132,7 @@ def _triple_starts(block, b, w, centre, fx, fy, cx, cy, coefficients, distorted)
         second = _least_apart(q, t, rotation, position, costs, triples, count, -1, centre)
     if second >= 0:
         put_start(block, b, 3, rows9(rotation[second]), row(position, second), costs[second])
-    put_order(block, b, (block[_START_COST * BLOCK + b], block[(_START_COST + 1) * BLOCK + b],
-                          block[(_START_COST + 2) * BLOCK + b], block[(_START_COST + 3) * BLOCK + b]))
+    put_order(block, b, start_costs(block, b))
 
 
 @njit(cache=True, inline="always", error_model="numpy")
