@@ -1,6 +1,10 @@
 """The batch solver's lanes (`solvers/lockstep.py`): a scene's result does not depend on which
 lane it ran on, on what ran beside it, or on the batch's size."""
 
+import os
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -94,3 +98,34 @@ def test_every_scene_of_a_large_hard_batch_agrees_with_its_single_call():
         assert one.status == batch.status[i], f"seed 11, scene {i}"
         np.testing.assert_allclose(one.pose.position, batch.pose.position[i], rtol=0, atol=1e-9,
                                    err_msg=f"seed 11, scene {i}")
+
+
+# A batch solved in a fresh process under the Numba cache folder given, its inputs and results
+# saved to the file given.
+_FRESH_PROCESS = """
+import sys
+import numpy as np
+import vlcpose
+from vlcpose.sim import observe, random_scenes, table2_luminaire
+lum = table2_luminaire(0.2, 40.0)
+s = random_scenes(2000, luminaire=lum, seed=71)
+pixels = observe(s.pixels, 4.0, 1, seed=72)
+r = vlcpose.solve(pixels, s.camera, lum, sigma_px=4.0, check_mirror=False)
+np.savez(sys.argv[1], pixels=pixels, rotation=r.pose.rotation, position=r.pose.position,
+         alternative=r.alternative.position, covariance=r.covariance, status=np.asarray(r.status).astype(str))
+"""
+
+
+def test_a_batch_has_the_same_bits_where_it_was_compiled_and_where_it_was_loaded_from_the_cache(tmp_path):
+    """`lockstep._load_step`: the process that compiles the batch solver and a later one that
+    loads it from Numba's cache run the same machine code."""
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba-cache"))
+    runs = {}
+    for name in ("compiled", "loaded"):
+        subprocess.run([sys.executable, "-c", _FRESH_PROCESS, str(tmp_path / name)], env=env, check=True)
+        runs[name] = np.load(tmp_path / f"{name}.npz")
+    compiled, loaded = runs["compiled"], runs["loaded"]
+    np.testing.assert_array_equal(compiled["pixels"], loaded["pixels"], err_msg="the inputs differ")
+    assert {"ok", "ambiguous"} <= set(compiled["status"])
+    for field in ("rotation", "position", "alternative", "covariance", "status"):
+        np.testing.assert_array_equal(compiled[field], loaded[field], err_msg=field)
