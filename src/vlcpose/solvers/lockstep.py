@@ -283,8 +283,9 @@ def _solve_lanes(points, camera, luminaire, heights, sigma, limit, max_reproject
     busy = True
     while busy:
         busy = False
-        # The most minima any busy lane's scene has found.
-        known = 0
+        # The most minima any busy lane's scene has found; an int64 from the start, where a literal
+        # 0 would have Numba compile `_step` a second time, for the literal.
+        known = np.int64(0)
         for lane in range(LANES):
             state = lanes[_STATE * _STRIDE + lane]
             if state == _STARTING or state == _RUNNING:
