@@ -100,18 +100,17 @@ def test_every_scene_of_a_large_hard_batch_agrees_with_its_single_call():
                                    err_msg=f"seed 11, scene {i}")
 
 
-# A batch solved in a fresh process under the Numba cache folder given, its inputs and results
-# saved to the file given.
+# `_hard_batch` solved in a fresh process (the tests' folder first argument) under the Numba
+# cache folder of its environment, its inputs and results saved to the file given second.
 _FRESH_PROCESS = """
 import sys
 import numpy as np
 import vlcpose
-from vlcpose.sim import observe, random_scenes, table2_luminaire
-lum = table2_luminaire(0.2, 40.0)
-s = random_scenes(2000, luminaire=lum, seed=71)
-pixels = observe(s.pixels, 4.0, 1, seed=72)
-r = vlcpose.solve(pixels, s.camera, lum, sigma_px=4.0, check_mirror=False)
-np.savez(sys.argv[1], pixels=pixels, rotation=r.pose.rotation, position=r.pose.position,
+sys.path.insert(0, sys.argv[1])
+from test_lockstep import _hard_batch
+camera, lum, pixels = _hard_batch(2000, seed=71)
+r = vlcpose.solve(pixels, camera, lum, sigma_px=4.0, check_mirror=False)
+np.savez(sys.argv[2], pixels=pixels, rotation=r.pose.rotation, position=r.pose.position,
          alternative=r.alternative.position, covariance=r.covariance, status=np.asarray(r.status).astype(str))
 """
 
@@ -122,7 +121,8 @@ def test_a_batch_has_the_same_bits_where_it_was_compiled_and_where_it_was_loaded
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba-cache"))
     runs = {}
     for name in ("compiled", "loaded"):
-        subprocess.run([sys.executable, "-c", _FRESH_PROCESS, str(tmp_path / name)], env=env, check=True)
+        subprocess.run([sys.executable, "-c", _FRESH_PROCESS, os.path.dirname(__file__), str(tmp_path / name)],
+                       env=env, check=True)
         runs[name] = np.load(tmp_path / f"{name}.npz")
     compiled, loaded = runs["compiled"], runs["loaded"]
     np.testing.assert_array_equal(compiled["pixels"], loaded["pixels"], err_msg="the inputs differ")
