@@ -143,7 +143,8 @@ def _at_trial(q, t, w, pixels, fx, fy, cx, cy, d, distorted):
 def _joined(lanes, k, centre):
     """_JOINED + k on every lane whose accepted step entered the basin of its scene's known
     minimum k (`ml.in_basin`): a refinement can meet the minima of the starts refined before it.
-    A loop of its own over the lanes, run for the k that some lane has (`_step`'s `known`)."""
+    A loop of its own over the lanes, run when some lane's scene has a minimum (`_step`'s
+    `known`)."""
     for lane in range(LANES):
         count = ml.found_count(lanes, lane, _STRIDE)
         q, t, cost = _get9(lanes, _ROTATION, lane), _get3(lanes, _POSITION, lane), _get(lanes, _COST, lane)
@@ -161,10 +162,10 @@ def _step(lanes, w, centre, fx, fy, cx, cy, d, distorted, implausible, known):
     finding out. A lane that stops says how in its state: _FINISHED (its pose, sum of squares
     and normal matrix are the refinement's result), _INVALID (the start has a vertex behind
     the camera or is not finite), _SCREENED (`ml.screened_out`: the start is not refined) or
-    _JOINED + k (it entered known minimum k's basin).
+    _JOINED (it entered the basin of its scene's first minimum).
     Every lane computes everything and keeps what its state asks for: no branch, so that the
     loop over lanes runs in SIMD instructions. `known`: the most minima any lane's scene has
-    found; the basin tests (`_joined`) run for those only, where most steps need one or none."""
+    found; the basin tests (`_joined`) run only when it is not 0."""
     for lane in range(LANES):
         state = _get(lanes, _STATE, lane)
         starting, running = state == _STARTING, state == _RUNNING
@@ -221,13 +222,8 @@ def _step(lanes, w, centre, fx, fy, cx, cy, d, distorted, implausible, known):
         lanes[_PREDICTED * _STRIDE + lane] = predicted
         lanes[_DAMPING_TERM * _STRIDE + lane] = damping_term
         lanes[_ACCEPTED * _STRIDE + lane] = 1.0 if accepted else 0.0
-    # A refinement can meet the minima of the starts refined before it, three at most; minimum 0
-    # last, so that the first minimum whose basin the pose entered decides. Each k a constant,
-    # so that the compiler sees which fields `_joined` reads.
-    if known > 2:
-        _joined(lanes, 2, centre)
-    if known > 1:
-        _joined(lanes, 1, centre)
+    # The first minimum's basin only, as `ml.refine`'s. k a constant, so that the compiler sees
+    # which fields `_joined` reads.
     if known > 0:
         _joined(lanes, 0, centre)
 

@@ -472,11 +472,11 @@ def refine(rotation, position, vertices_world, points, fx, fy, cx, cy, d, distor
            screen, centre):
     """Levenberg-Marquardt from (rotation, position), in place. Returns the final sum of squared
     residuals, +inf if the start has a vertex behind the camera, is not finite or is screened out
-    (`screened_out`; `screen` is `screen_cost`'s), -1 - k when the refinement entered the quadratic
-    basin of minimum k of those already found (in the one-slot scene record `scene`): it stops
-    there rather than converge again to a known minimum. Minima whose sum of squares exceeds
+    (`screened_out`; `screen` is `screen_cost`'s), -1 when the refinement entered the quadratic
+    basin of the first minimum found (in the one-slot scene record `scene`): it stops there
+    rather than converge again to a known minimum. Minima whose sum of squares exceeds
     `implausible` are located more loosely. Returns with it the normal matrix J^T J at the final
-    pose, as `normal_equations`' 21-tuple (zeros after +inf or -1 - k)."""
+    pose, as `normal_equations`' 21-tuple (zeros after +inf or -1)."""
     jacobian, residual, trial_jacobian, trial_residual, trial_rotation, trial_position = work[:6]
     known_count = found_count(scene, 0, 1)
     cost, front = evaluate(rotation, position, vertices_world, points, fx, fy, cx, cy, d, distorted, jacobian, residual)
@@ -520,9 +520,12 @@ def refine(rotation, position, vertices_world, points, fx, fy, cx, cy, d, distor
         residual, trial_residual = trial_residual, residual
         cost = trial_cost
         fresh = False
-        for k in range(known_count):
-            if known_basin(scene, 0, 1, k, cost, rows9(rotation), (position[0], position[1], position[2]), centre):
-                return -1.0 - k, NO_NORMAL
+        # The first minimum's basin only: the later minima are mostly the other planar branch's,
+        # and of 5,774 refinements that entered a known minimum's basin (20,000 scenes, 40 cm, 20
+        # degrees, 2 px), 6 entered another's.
+        if known_count > 0 and known_basin(scene, 0, 1, 0, cost, rows9(rotation), (position[0], position[1],
+                                                                                   position[2]), centre):
+            return -1.0, NO_NORMAL
     if not fresh:
         upper, gradient = normal_equations(jacobian, residual)
     return cost, upper
