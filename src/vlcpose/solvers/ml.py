@@ -25,7 +25,7 @@ from .camera_frame import REASON_HORIZON, REASON_NON_CONVEX, REASON_NONE, recons
 from .planar import adjugate, planar_branches, square_to_quad
 from . import p3p, soa
 from .vec3 import centroid, row, rows4, scale
-from .vp4l import SceneEstimate, basic_scene, dh_plan_scene
+from .vp4l import SceneEstimate, basic_row, dh_row, plan_pose
 
 # A refinement from one planar branch can crawl to a saddle between the branches, leave it and
 # descend to the other's minimum, in more than 30 iterations (bench_accuracy's 20 cm and 4 px
@@ -1001,11 +1001,12 @@ def starts_of(rays, height, geometry):
         rays, vertices_luminaire, luminaire_from_square, world_from_luminaire, centre)
     absolute_rotation, absolute_position = absolute_orientation(scale(normal, chirality), vertices, order_normal_world,
                                                                 world)
-    if level:
-        vp4l_rotation, vp4l_position = basic_scene(normal, vertices, chirality, world, up, height)
-    else:
-        vp4l_rotation, vp4l_position = dh_plan_scene(vertices, world, height if math.isfinite(height)
-                                                     else absolute_position[2])
+    # `vp4l.basic_scene` or `vp4l.dh_plan_scene`, as one `plan_pose` from the third row either
+    # estimates: written as a branch, the SIMD loop would compute both whole (measured: 47 cycles
+    # a scene more in `block_starts`, 20,000 scenes at 20 degrees).
+    dh_height = height if math.isfinite(height) else absolute_position[2]
+    third_row = basic_row(normal, chirality, up) if level else dh_row(vertices, world, dh_height)
+    vp4l_rotation, vp4l_position = plan_pose(third_row, vertices, world, height if level else dh_height)
     return (reason, branch_rotation, branch_position, other_rotation, other_position, absolute_rotation,
             absolute_position, vp4l_rotation, vp4l_position)
 

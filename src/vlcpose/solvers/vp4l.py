@@ -121,17 +121,31 @@ def write_pose(q, t, rotation_out, position_out):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def basic_scene(normal, vertices_camera, chirality, vertices_world, up, t_z):
-    """One scene of eqs. (17)-(28); t_z by eq. (28) when it is NaN. vertices_camera,
+def plan_pose(third_row, vertices_camera, vertices_world, t_z):
+    """Eqs. (18)-(28) from an estimate of R_c^w's third row (eq. (17)'s normal, or eq. (30)'s
+    c(t_z)): the pose at camera height t_z, or at eq. (28)'s where t_z is NaN. vertices_camera,
     vertices_world: four 3-tuples. Returns the pose (9-tuple rows, 3-tuple)."""
-    s = chirality * up
-    a, b, c = tilt_rows((s * normal[0], s * normal[1], s * normal[2]))
+    a, b, c = tilt_rows(third_row)
     cz, sz, t_x, t_y = yaw_and_plan_position(a, b, vertices_camera, vertices_world)
     # Eq. (28): the mean over the four vertices of z_i^w - c . P_i^c.
     mean_height = 0.0
     for i in range(4):
         mean_height += 0.25 * (vertices_world[i][2] - dot(c, vertices_camera[i]))
     return _pose(cz, sz, a, b, c, t_x, t_y, mean_height if math.isnan(t_z) else t_z)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def basic_row(normal, chirality, up):
+    """Eq. (17): R_c^w's third row, the luminaire's normal in the camera frame facing up."""
+    s = chirality * up
+    return s * normal[0], s * normal[1], s * normal[2]
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def basic_scene(normal, vertices_camera, chirality, vertices_world, up, t_z):
+    """One scene of eqs. (17)-(28); t_z by eq. (28) when it is NaN. vertices_camera,
+    vertices_world: four 3-tuples. Returns the pose (9-tuple rows, 3-tuple)."""
+    return plan_pose(basic_row(normal, chirality, up), vertices_camera, vertices_world, t_z)
 
 
 @njit(cache=True, error_model="numpy")
@@ -243,12 +257,17 @@ def plan_at_height(g, h, t_z, vertices_camera, vertices_world):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def dh_row(vertices_camera, vertices_world, t_z):
+    """Eqs. (29)-(30): the LLS estimate c(t_z) of R_c^w's third row at camera height t_z."""
+    g, h = height_coefficients(vertices_camera, vertices_world)
+    return g[0] - t_z * h[0], g[1] - t_z * h[1], g[2] - t_z * h[2]
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def dh_plan_scene(vertices_camera, vertices_world, t_z):
     """One scene of eqs. (29)-(30), (20)-(26) at camera height t_z; vertices as four 3-tuples.
     Returns the pose (9-tuple rows, 3-tuple)."""
-    g, h = height_coefficients(vertices_camera, vertices_world)
-    cz, sz, t_x, t_y, a, b, c = plan_at_height(g, h, t_z, vertices_camera, vertices_world)
-    return _pose(cz, sz, a, b, c, t_x, t_y, t_z)
+    return plan_pose(dh_row(vertices_camera, vertices_world, t_z), vertices_camera, vertices_world, t_z)
 
 
 @njit(cache=True, error_model="numpy")
