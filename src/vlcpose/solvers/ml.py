@@ -979,7 +979,8 @@ def unpack_luminaire(luminaire):
 @njit(cache=True, inline="always", error_model="numpy")
 def ray(u, v, fx, fy, cx, cy, d, distorted):
     """The viewing ray (3-tuple, z = 1) of pixel (u, v)."""
-    x, y = (u - cx) / fx, (v - cy) / fy
+    # The focal lengths' reciprocals, which the compiler computes once for a block's loop.
+    x, y = (u - cx) * (1.0 / fx), (v - cy) * (1.0 / fy)
     if distorted:
         x, y = undistort(x, y, d)
     return x, y, 1.0
@@ -1014,8 +1015,8 @@ def starts_of(rays, height, geometry):
 # The starts first (`put_start`, `start_pose`), then what `block_starts` computes them from.
 _BLOCK_PIXELS = START_FIELDS  # 8: u, v of each vertex
 _BLOCK_HEIGHT = _BLOCK_PIXELS + 8
-_BLOCK_RAYS = _BLOCK_HEIGHT + 1  # 12: x, y, z of each vertex's ray
-_BLOCK_REASON = _BLOCK_RAYS + 12
+_BLOCK_RAYS = _BLOCK_HEIGHT + 1  # 8: x, y of each vertex's ray (z = 1)
+_BLOCK_REASON = _BLOCK_RAYS + 8
 BLOCK_FIELDS = _BLOCK_REASON + 1
 
 
@@ -1037,6 +1038,17 @@ def fill_block(block, points, heights, first):
         block[_BLOCK_HEIGHT * BLOCK + b] = heights[n] if heights.shape[0] > 0 else np.nan
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _block_rays(block, b):
+    """Block scene b's four rays (3-tuples), with their z of 1 a constant the compiler sees: the
+    starts divide by it (`planar.planar_branches`, `camera_frame.reconstruct_scene`), and a
+    division by a constant 1 is no division."""
+    return ((block[_BLOCK_RAYS * BLOCK + b], block[(_BLOCK_RAYS + 1) * BLOCK + b], 1.0),
+            (block[(_BLOCK_RAYS + 2) * BLOCK + b], block[(_BLOCK_RAYS + 3) * BLOCK + b], 1.0),
+            (block[(_BLOCK_RAYS + 4) * BLOCK + b], block[(_BLOCK_RAYS + 5) * BLOCK + b], 1.0),
+            (block[(_BLOCK_RAYS + 6) * BLOCK + b], block[(_BLOCK_RAYS + 7) * BLOCK + b], 1.0))
+
+
 @njit(cache=True, error_model="numpy")
 def block_starts(block, count, geometry, w, fx, fy, cx, cy, coefficients, distorted):
     """`starts_of` and `start_cost` for the first `count` scenes of a block at once (`fill_block`
@@ -1049,10 +1061,10 @@ def block_starts(block, count, geometry, w, fx, fy, cx, cy, coefficients, distor
         for i in range(4):
             r = ray(block[(_BLOCK_PIXELS + 2 * i) * BLOCK + b], block[(_BLOCK_PIXELS + 2 * i + 1) * BLOCK + b], fx, fy,
                     cx, cy, coefficients, distorted)
-            soa.put3(block, _BLOCK_RAYS + 3 * i, b, BLOCK, r)
+            block[(_BLOCK_RAYS + 2 * i) * BLOCK + b] = r[0]
+            block[(_BLOCK_RAYS + 2 * i + 1) * BLOCK + b] = r[1]
     for b in range(count):
-        rays = (soa.get3(block, _BLOCK_RAYS, b, BLOCK), soa.get3(block, _BLOCK_RAYS + 3, b, BLOCK),
-                soa.get3(block, _BLOCK_RAYS + 6, b, BLOCK), soa.get3(block, _BLOCK_RAYS + 9, b, BLOCK))
+        rays = _block_rays(block, b)
         pixels = soa.get6(block, _BLOCK_PIXELS, b, BLOCK) + (soa.get(block, _BLOCK_PIXELS + 6, b, BLOCK),
                                                              soa.get(block, _BLOCK_PIXELS + 7, b, BLOCK))
         reason, q0, t0, q1, t1, q2, t2, q3, t3 = starts_of(rays, soa.get(block, _BLOCK_HEIGHT, b, BLOCK), geometry)
@@ -1104,8 +1116,7 @@ def _triple_starts(block, b, w, centre, fx, fy, cx, cy, coefficients, distorted)
     apart from it (`_apart`), else the least of all those apart from it. The planar branches
     alone can both put a vertex behind the camera on such a view, or lead a refinement at a high
     noise to the minimum at the luminaire's far end."""
-    rays = (soa.get3(block, _BLOCK_RAYS, b, BLOCK), soa.get3(block, _BLOCK_RAYS + 3, b, BLOCK),
-            soa.get3(block, _BLOCK_RAYS + 6, b, BLOCK), soa.get3(block, _BLOCK_RAYS + 9, b, BLOCK))
+    rays = _block_rays(block, b)
     pixels = soa.get6(block, _BLOCK_PIXELS, b, BLOCK) + (soa.get(block, _BLOCK_PIXELS + 6, b, BLOCK),
                                                          soa.get(block, _BLOCK_PIXELS + 7, b, BLOCK))
     world = ((w[0], w[1], w[2]), (w[3], w[4], w[5]), (w[6], w[7], w[8]), (w[9], w[10], w[11]))

@@ -39,7 +39,8 @@ def square_to_quad(x, y):
     det = _det2(dx1, dx2, dy1, dy2)
     # Added to every entry: NaN rows when det = 0, without a branch.
     poison = np.nan if det == 0.0 else 0.0
-    g, h = _det2(sx, dx2, sy, dy2) / det, _det2(dx1, sx, dy1, sy) / det
+    inverse = 1.0 / det
+    g, h = _det2(sx, dx2, sy, dy2) * inverse, _det2(dx1, sx, dy1, sy) * inverse
     return ((x[1] - x[0] + g * x[1] + poison, x[3] - x[0] + h * x[3] + poison, x[0] + poison),
             (y[1] - y[0] + g * y[1] + poison, y[3] - y[0] + h * y[3] + poison, y[0] + poison),
             (g + poison, h + poison, 1.0 + poison))
@@ -94,9 +95,10 @@ def _translation(rotation, model, x, y):
     # a01 = 0; solve the symmetric system by Cramer's rule (it is 3 x 3 and well scaled).
     det = a00 * (a11 * a22 - a12 * a12) - a01 * (a01 * a22 - a12 * a02) + a02 * (a01 * a12 - a11 * a02)
     det = det if abs(det) > 1e-300 else np.nan
-    t0 = (b0 * (a11 * a22 - a12 * a12) - a01 * (b1 * a22 - a12 * b2) + a02 * (b1 * a12 - a11 * b2)) / det
-    t1 = (a00 * (b1 * a22 - a12 * b2) - b0 * (a01 * a22 - a12 * a02) + a02 * (a01 * b2 - b1 * a02)) / det
-    t2 = (a00 * (a11 * b2 - b1 * a12) - a01 * (a01 * b2 - b1 * a02) + b0 * (a01 * a12 - a11 * a02)) / det
+    inverse = 1.0 / det
+    t0 = (b0 * (a11 * a22 - a12 * a12) - a01 * (b1 * a22 - a12 * b2) + a02 * (b1 * a12 - a11 * b2)) * inverse
+    t1 = (a00 * (b1 * a22 - a12 * b2) - b0 * (a01 * a22 - a12 * a02) + a02 * (a01 * b2 - b1 * a02)) * inverse
+    t2 = (a00 * (a11 * b2 - b1 * a12) - a01 * (a01 * b2 - b1 * a02) + b0 * (a01 * a12 - a11 * a02)) * inverse
     return t0, t1, t2
 
 
@@ -144,9 +146,11 @@ def planar_branches(rays, model, model_from_square, world_from_luminaire, centre
     h = _compose(square_to_quad(x, y), model_from_square)
     found = math.isfinite(h[2][2]) & (h[2][2] != 0.0)
     # The image v of the model origin and the Jacobian J of the homography there.
-    v0, v1 = h[0][2] / h[2][2], h[1][2] / h[2][2]
-    j00, j01 = (h[0][0] - v0 * h[2][0]) / h[2][2], (h[0][1] - v0 * h[2][1]) / h[2][2]
-    j10, j11 = (h[1][0] - v1 * h[2][0]) / h[2][2], (h[1][1] - v1 * h[2][1]) / h[2][2]
+    # Reciprocals rather than repeated divisions, as in `vec3.unit`.
+    inverse = 1.0 / h[2][2]
+    v0, v1 = h[0][2] * inverse, h[1][2] * inverse
+    j00, j01 = (h[0][0] - v0 * h[2][0]) * inverse, (h[0][1] - v0 * h[2][1]) * inverse
+    j10, j11 = (h[1][0] - v1 * h[2][0]) * inverse, (h[1][1] - v1 * h[2][1]) * inverse
     # R_v: the minimal rotation taking the optical axis to the ray through v.
     u, _ = unit((v0, v1, 1.0))
     k = 1.0 / (1.0 + u[2])
@@ -158,10 +162,11 @@ def planar_branches(rays, model, model_from_square, world_from_luminaire, centre
     b10, b11 = rv[1][0] - v1 * rv[2][0], rv[1][1] - v1 * rv[2][1]
     det_b = b00 * b11 - b01 * b10
     found = found & (abs(det_b) > 1e-300)
-    a00 = (b11 * j00 - b01 * j10) / det_b
-    a01 = (b11 * j01 - b01 * j11) / det_b
-    a10 = (-b10 * j00 + b00 * j10) / det_b
-    a11 = (-b10 * j01 + b00 * j11) / det_b
+    inverse_b = 1.0 / det_b
+    a00 = (b11 * j00 - b01 * j10) * inverse_b
+    a01 = (b11 * j01 - b01 * j11) * inverse_b
+    a10 = (-b10 * j00 + b00 * j10) * inverse_b
+    a11 = (-b10 * j01 + b00 * j11) * inverse_b
     # gamma = 1 / t_z, the larger singular value of A (a rotation's 2 x 2 block has it 1).
     frobenius = a00 * a00 + a01 * a01 + a10 * a10 + a11 * a11
     det_a = a00 * a11 - a01 * a10
@@ -170,7 +175,8 @@ def planar_branches(rays, model, model_from_square, world_from_luminaire, centre
     # No branch: every step runs whatever the scene (see `vec3.unit`), and a scene without
     # branches gets NaN poses.
     gamma = gamma if found else np.nan
-    r00, r01, r10, r11 = a00 / gamma, a01 / gamma, a10 / gamma, a11 / gamma
+    inverse_gamma = 1.0 / gamma
+    r00, r01, r10, r11 = a00 * inverse_gamma, a01 * inverse_gamma, a10 * inverse_gamma, a11 * inverse_gamma
     # The third row (b0, b1) completes both columns to unit length, orthogonal to each other.
     c0 = math.sqrt(max(0.0, 1.0 - r00 * r00 - r10 * r10))
     c1 = math.sqrt(max(0.0, 1.0 - r01 * r01 - r11 * r11))

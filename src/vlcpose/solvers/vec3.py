@@ -35,8 +35,10 @@ def unit(a):
     """(a / |a|, |a|); a zero vector stays zero. No branch, here and below: the kernels that
     use these run on several scenes at once in SIMD instructions (`lockstep`)."""
     n = norm(a)
-    divisor = n if n != 0.0 else 1.0
-    return (a[0] / divisor, a[1] / divisor, a[2] / divisor), n
+    # One division where three would do: in SIMD instructions the divider is what the starts
+    # wait on (`ml.block_starts`).
+    inverse = 1.0 / (n if n != 0.0 else 1.0)
+    return (a[0] * inverse, a[1] * inverse, a[2] * inverse), n
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -47,8 +49,8 @@ def unit_pair(c, s):
     # overflow.
     n = math.sqrt(c * c + s * s)
     zero = n == 0.0
-    divisor = 1.0 if zero else n
-    return (1.0 if zero else c / divisor), s / divisor
+    inverse = 1.0 / (1.0 if zero else n)
+    return (1.0 if zero else c * inverse), s * inverse
 
 
 @njit(cache=True, inline="always", error_model="numpy")

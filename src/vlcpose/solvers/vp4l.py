@@ -94,8 +94,8 @@ def yaw_and_plan_position(a, b, vertices_camera, vertices_world):
         cos_sum += dx * dxw + dy * dyw
         sin_sum += dx * dyw - dy * dxw
     # NaN where the fit is undefined, with no branch (see `vec3.unit`).
-    spread = spread if spread > 0.0 else np.nan
-    cos_psi, sin_psi = cos_sum / spread, sin_sum / spread
+    inverse = 1.0 / spread if spread > 0.0 else np.nan
+    cos_psi, sin_psi = cos_sum * inverse, sin_sum * inverse
     t_x = xw_mean - cos_psi * x_mean + sin_psi * y_mean
     t_y = yw_mean - sin_psi * x_mean - cos_psi * y_mean
     cz, sz = unit_pair(cos_psi, sin_psi)
@@ -196,6 +196,12 @@ def _dot4(a, b):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def _scale4(a, s):
+    """s a for a 4-tuple: a division's reciprocal applied, one division where four would do."""
+    return a[0] * s, a[1] * s, a[2] * s, a[3] * s
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def _minus4(a, s, b):
     """a - s b for 4-tuples."""
     return a[0] - s * b[0], a[1] - s * b[1], a[2] - s * b[2], a[3] - s * b[3]
@@ -214,7 +220,8 @@ def height_coefficients(vertices_camera, vertices_world):
     v = vertices_camera
     q0 = (v[0][0], v[1][0], v[2][0], v[3][0])
     r00 = _divisor(math.sqrt(_dot4(q0, q0)))
-    q0 = (q0[0] / r00, q0[1] / r00, q0[2] / r00, q0[3] / r00)
+    i00 = 1.0 / r00
+    q0 = _scale4(q0, i00)
     q1 = (v[0][1], v[1][1], v[2][1], v[3][1])
     r01 = _dot4(q0, q1)
     q1 = _minus4(q1, r01, q0)
@@ -222,7 +229,8 @@ def height_coefficients(vertices_camera, vertices_world):
     r01 += again
     q1 = _minus4(q1, again, q0)
     r11 = _divisor(math.sqrt(_dot4(q1, q1)))
-    q1 = (q1[0] / r11, q1[1] / r11, q1[2] / r11, q1[3] / r11)
+    i11 = 1.0 / r11
+    q1 = _scale4(q1, i11)
     q2 = (v[0][2], v[1][2], v[2][2], v[3][2])
     r02, r12 = _dot4(q0, q2), _dot4(q1, q2)
     q2 = _minus4(_minus4(q2, r02, q0), r12, q1)
@@ -231,14 +239,15 @@ def height_coefficients(vertices_camera, vertices_world):
     r12 += again1
     q2 = _minus4(_minus4(q2, again0, q0), again1, q1)
     r22 = _divisor(math.sqrt(_dot4(q2, q2)))
-    q2 = (q2[0] / r22, q2[1] / r22, q2[2] / r22, q2[3] / r22)
+    i22 = 1.0 / r22
+    q2 = _scale4(q2, i22)
     z = (vertices_world[0][2], vertices_world[1][2], vertices_world[2][2], vertices_world[3][2])
     ones = (1.0, 1.0, 1.0, 1.0)
     # Back substitution of R x = Q^T b for b = z (giving g) and b = 1 (giving h).
-    g2, h2 = _dot4(q2, z) / r22, _dot4(q2, ones) / r22
-    g1, h1 = (_dot4(q1, z) - r12 * g2) / r11, (_dot4(q1, ones) - r12 * h2) / r11
-    g0 = (_dot4(q0, z) - r01 * g1 - r02 * g2) / r00
-    h0 = (_dot4(q0, ones) - r01 * h1 - r02 * h2) / r00
+    g2, h2 = _dot4(q2, z) * i22, _dot4(q2, ones) * i22
+    g1, h1 = (_dot4(q1, z) - r12 * g2) * i11, (_dot4(q1, ones) - r12 * h2) * i11
+    g0 = (_dot4(q0, z) - r01 * g1 - r02 * g2) * i00
+    h0 = (_dot4(q0, ones) - r01 * h1 - r02 * h2) * i00
     return (g0, g1, g2), (h0, h1, h2)
 
 
