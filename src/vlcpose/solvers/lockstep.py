@@ -153,19 +153,9 @@ def _joined(lanes, k, centre):
         lanes[_STATE * _STRIDE + lane] = _JOINED + k if entered else _get(lanes, _STATE, lane)
 
 
-@njit(cache=True, fastmath=ml.FAST, error_model="numpy")
-def _step(lanes, w, centre, fx, fy, cx, cy, d, distorted, implausible, known):
-    """One attempt of `ml.refine`'s loop on every lane: the damped step solved at the end of the
-    step before, its trial pose evaluated, and the step kept or the damping raised, by
-    `ml.refine`'s rules. A lane _STARTING evaluates its start instead. Each lane then solves
-    its next attempt's step, so that a lane at a minimum finishes now rather than spend a step
-    finding out. A lane that stops says how in its state: _FINISHED (its pose, sum of squares
-    and normal matrix are the refinement's result), _INVALID (the start has a vertex behind
-    the camera or is not finite), _SCREENED (`ml.screened_out`: the start is not refined) or
-    _JOINED (it entered the basin of its scene's first minimum).
-    Every lane computes everything and keeps what its state asks for: no branch, so that the
-    loop over lanes runs in SIMD instructions. `known`: the most minima any lane's scene has
-    found; the basin tests (`_joined`) run only when it is not 0."""
+@njit(cache=True, inline="always", fastmath=ml.FAST, error_model="numpy")
+def _attempts(lanes, w, fx, fy, cx, cy, d, distorted, implausible):
+    """`_step`'s loop over the lanes."""
     for lane in range(LANES):
         state = _get(lanes, _STATE, lane)
         starting, running = state == _STARTING, state == _RUNNING
@@ -222,6 +212,28 @@ def _step(lanes, w, centre, fx, fy, cx, cy, d, distorted, implausible, known):
         lanes[_PREDICTED * _STRIDE + lane] = predicted
         lanes[_DAMPING_TERM * _STRIDE + lane] = damping_term
         lanes[_ACCEPTED * _STRIDE + lane] = 1.0 if accepted else 0.0
+
+
+@njit(cache=True, fastmath=ml.FAST, error_model="numpy")
+def _step(lanes, w, centre, fx, fy, cx, cy, d, distorted, implausible, known):
+    """One attempt of `ml.refine`'s loop on every lane: the damped step solved at the end of the
+    step before, its trial pose evaluated, and the step kept or the damping raised, by
+    `ml.refine`'s rules. A lane _STARTING evaluates its start instead. Each lane then solves
+    its next attempt's step, so that a lane at a minimum finishes now rather than spend a step
+    finding out. A lane that stops says how in its state: _FINISHED (its pose, sum of squares
+    and normal matrix are the refinement's result), _INVALID (the start has a vertex behind
+    the camera or is not finite), _SCREENED (`ml.screened_out`: the start is not refined) or
+    _JOINED (it entered the basin of its scene's first minimum).
+    Every lane computes everything and keeps what its state asks for: no branch, so that the
+    loop over lanes runs in SIMD instructions. `known`: the most minima any lane's scene has
+    found; the basin tests (`_joined`) run only when it is not 0."""
+    # The loop twice, for a lens without distortion and with: a loop with the test inside would
+    # compute the lens model at every vertex either way (measured: 4,506 against 4,250 cycles
+    # a step at tilt 20, 20,000 scenes).
+    if distorted:
+        _attempts(lanes, w, fx, fy, cx, cy, d, True, implausible)
+    else:
+        _attempts(lanes, w, fx, fy, cx, cy, d, False, implausible)
     # The first minimum's basin only, as `ml.refine`'s. k a constant, so that the compiler sees
     # which fields `_joined` reads.
     if known > 0:
