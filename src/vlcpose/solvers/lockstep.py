@@ -228,8 +228,8 @@ def _step(lanes, w, centre, fx, fy, cx, cy, d, distorted, implausible, known):
     loop over lanes runs in SIMD instructions. `known`: the most minima any lane's scene has
     found; the basin tests (`_joined`) run only when it is not 0."""
     # The loop twice, for a lens without distortion and with: a loop with the test inside would
-    # compute the lens model at every vertex either way (measured: 4,506 against 4,250 cycles
-    # a step at tilt 20, 20,000 scenes).
+    # compute the lens model at every vertex either way (measured at tilt 20, 20,000 scenes:
+    # 4,506 cycles a step so, 4,250 with the lens model left out of the code).
     if distorted:
         _attempts(lanes, w, fx, fy, cx, cy, d, True, implausible)
     else:

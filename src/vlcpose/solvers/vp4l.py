@@ -121,12 +121,20 @@ def write_pose(q, t, rotation_out, position_out):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def plan_pose(third_row, vertices_camera, vertices_world, t_z):
-    """Eqs. (18)-(28) from an estimate of R_c^w's third row (eq. (17)'s normal, or eq. (30)'s
-    c(t_z)): the pose at camera height t_z, or at eq. (28)'s where t_z is NaN. vertices_camera,
-    vertices_world: four 3-tuples. Returns the pose (9-tuple rows, 3-tuple)."""
+def plan_from_row(third_row, vertices_camera, vertices_world):
+    """Eqs. (18)-(26) from an estimate of R_c^w's third row (eq. (17)'s normal, or eq. (30)'s
+    c(t_z)): (cos psi, sin psi, t_x, t_y, a, b, c). vertices_camera, vertices_world: four
+    3-tuples."""
     a, b, c = tilt_rows(third_row)
     cz, sz, t_x, t_y = yaw_and_plan_position(a, b, vertices_camera, vertices_world)
+    return cz, sz, t_x, t_y, a, b, c
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def plan_pose(third_row, vertices_camera, vertices_world, t_z):
+    """`plan_from_row`'s pose at camera height t_z, or at eq. (28)'s where t_z is NaN.
+    Returns the pose (9-tuple rows, 3-tuple)."""
+    cz, sz, t_x, t_y, a, b, c = plan_from_row(third_row, vertices_camera, vertices_world)
     # Eq. (28): the mean over the four vertices of z_i^w - c . P_i^c.
     mean_height = 0.0
     for i in range(4):
@@ -258,18 +266,22 @@ def _divisor(r):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def row_at_height(g, h, t_z):
+    """Eq. (30): c(t_z) = g - t_z h, `height_coefficients`' estimate of R_c^w's third row."""
+    return g[0] - t_z * h[0], g[1] - t_z * h[1], g[2] - t_z * h[2]
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def plan_at_height(g, h, t_z, vertices_camera, vertices_world):
     """Eq. (30) then (20)-(26) at camera height t_z: (cos psi, sin psi, t_x, t_y, a, b, c)."""
-    a, b, c = tilt_rows((g[0] - t_z * h[0], g[1] - t_z * h[1], g[2] - t_z * h[2]))
-    cz, sz, t_x, t_y = yaw_and_plan_position(a, b, vertices_camera, vertices_world)
-    return cz, sz, t_x, t_y, a, b, c
+    return plan_from_row(row_at_height(g, h, t_z), vertices_camera, vertices_world)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def dh_row(vertices_camera, vertices_world, t_z):
     """Eqs. (29)-(30): the LLS estimate c(t_z) of R_c^w's third row at camera height t_z."""
     g, h = height_coefficients(vertices_camera, vertices_world)
-    return g[0] - t_z * h[0], g[1] - t_z * h[1], g[2] - t_z * h[2]
+    return row_at_height(g, h, t_z)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
