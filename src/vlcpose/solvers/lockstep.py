@@ -143,8 +143,7 @@ def _at_trial(q, t, w, pixels, fx, fy, cx, cy, d, distorted):
 def _joined(lanes, k, centre):
     """_JOINED + k on every lane whose accepted step entered the basin of its scene's known
     minimum k (`ml.in_basin`): a refinement can meet the minima of the starts refined before it.
-    A loop of its own over the lanes, run when some lane's scene has a minimum (`_step`'s
-    `known`)."""
+    A loop of its own over the lanes; a lane whose scene has no minimum k is left as it is."""
     for lane in range(LANES):
         count = ml.found_count(lanes, lane, _STRIDE)
         q, t, cost = _get9(lanes, _ROTATION, lane), _get3(lanes, _POSITION, lane), _get(lanes, _COST, lane)
@@ -215,7 +214,7 @@ def _attempts(lanes, w, fx, fy, cx, cy, d, distorted, implausible):
 
 
 @njit(cache=True, fastmath=ml.FAST, error_model="numpy")
-def _step(lanes, w, centre, fx, fy, cx, cy, d, distorted, implausible, known):
+def _step(lanes, w, centre, fx, fy, cx, cy, d, distorted, implausible):
     """One attempt of `ml.refine`'s loop on every lane: the damped step solved at the end of the
     step before, its trial pose evaluated, and the step kept or the damping raised, by
     `ml.refine`'s rules. A lane _STARTING evaluates its start instead. Each lane then solves
@@ -225,8 +224,7 @@ def _step(lanes, w, centre, fx, fy, cx, cy, d, distorted, implausible, known):
     the camera or is not finite), _SCREENED (`ml.screened_out`: the start is not refined) or
     _JOINED (it entered the basin of its scene's first minimum).
     Every lane computes everything and keeps what its state asks for: no branch, so that the
-    loop over lanes runs in SIMD instructions. `known`: the most minima any lane's scene has
-    found; the basin tests (`_joined`) run only when it is not 0."""
+    loop over lanes runs in SIMD instructions."""
     # The loop twice, for a lens without distortion and with: a loop with the test inside would
     # compute the lens model at every vertex either way (measured at tilt 20, 20,000 scenes:
     # 4,506 cycles a step so, 4,250 with the lens model left out of the code).
@@ -236,8 +234,7 @@ def _step(lanes, w, centre, fx, fy, cx, cy, d, distorted, implausible, known):
         _attempts(lanes, w, fx, fy, cx, cy, d, False, implausible)
     # The first minimum's basin only, as `ml.refine`'s. k a constant, so that the compiler sees
     # which fields `_joined` reads.
-    if known > 0:
-        _joined(lanes, 0, centre)
+    _joined(lanes, 0, centre)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -291,14 +288,10 @@ def _solve_lanes(points, camera, luminaire, heights, sigma, limit, max_reproject
     busy = True
     while busy:
         busy = False
-        # The most minima any busy lane's scene has found; an int64 from the start, where a literal
-        # 0 would have Numba compile `_step` a second time, for the literal.
-        known = np.int64(0)
         for lane in range(LANES):
             state = lanes[_STATE * _STRIDE + lane]
             if state == _STARTING or state == _RUNNING:
                 busy = True
-                known = max(known, ml.found_count(lanes, lane, _STRIDE))
                 continue
             if state == _FINISHED:
                 # `ml.refine_scene`'s loop body, after `ml.refine`.
@@ -312,7 +305,6 @@ def _solve_lanes(points, camera, luminaire, heights, sigma, limit, max_reproject
                     if s >= 0:
                         _load(lanes, lane, ring, s, limit)
                         busy = True
-                        known = max(known, ml.found_count(lanes, lane, _STRIDE))
                         break
                     result = ml.settle(lanes, lane, _STRIDE, limit)
                     ml.put_scene(rotation, position, alternative_rotation, alternative_position, covariance, n, result,
@@ -339,13 +331,13 @@ def _solve_lanes(points, camera, luminaire, heights, sigma, limit, max_reproject
                 _take_pixels(lanes, lane, points, n)
                 scene[lane] = n
         if busy:
-            _step(lanes, w, centre, fx, fy, cx, cy, coefficients, distorted, implausible, known)
+            _step(lanes, w, centre, fx, fy, cx, cy, coefficients, distorted, implausible)
 
 
 # `_step`'s arguments as `_solve_lanes` passes them.
 _STEP_SIGNATURE = (types.float64[::1], types.UniTuple(types.float64, 12), types.UniTuple(types.float64, 3),
                    types.float64, types.float64, types.float64, types.float64, types.UniTuple(types.float64, 12),
-                   types.boolean, types.float64, types.int64)
+                   types.boolean, types.float64)
 
 
 @functools.cache
