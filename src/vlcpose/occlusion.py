@@ -15,11 +15,14 @@ _ADJACENT_LINES = ((3, 0), (0, 1), (1, 2), (2, 3))
 @njit(cache=True)
 def all_visible(points) -> bool:
     """Whether every coordinate of points (N, 4, 2) is a finite pixel within +-MAX_PIXEL: the
-    common case, checked in one compiled pass (NumPy's reductions cost more on one scene)."""
-    for value in points.ravel():
-        if not abs(value) <= MAX_PIXEL:
-            return False
-    return True
+    common case, checked in one compiled pass (NumPy's reductions cost more on one scene).
+    Without an early exit, so that the loop runs in SIMD instructions: a batch is almost always
+    all visible, and the pass costs a fifth of one that can stop."""
+    values = points.ravel()
+    hidden = 0
+    for i in range(values.size):
+        hidden += not abs(values[i]) <= MAX_PIXEL
+    return hidden == 0
 
 
 def hidden_mask(points: np.ndarray) -> np.ndarray:
