@@ -269,21 +269,25 @@ def _take_pixels(lanes, lane, points, n):
         lanes[(_PIXELS + 2 * i + 1) * _STRIDE + lane] = points[n, i, 1]
 
 
-@njit(cache=True, error_model="numpy")
+# Without Numba's reference counting (`_nrt=False`, which the functions it calls inherit unless
+# they set their own): the bookkeeping's inlined helpers take `lanes` and `ring`, and where such
+# a helper has a loop or several exits, each call kept an atomic increment and decrement of the
+# arrays' counts (about 20 a scene, 15 % of the compiled code's time at tilt 20, sampled with
+# perf). The arrays come from `solve_batch`, which holds them for the whole call. Code compiled so
+# is shared with callers that count (`ml.solve_one` may load `block_starts` or `put_scene` as
+# compiled here): safe because none of these functions returns an array or keeps one.
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _solve_lanes(points, camera, luminaire, heights, sigma, limit, max_reprojection, rotation, position,
-                 alternative_rotation, alternative_position, covariance, codes, rms):
+                 alternative_rotation, alternative_position, covariance, codes, rms, lanes, scene, ring):
     fx, fy, cx, cy, d, distorted = ml.unpack_camera(camera)
     vertices_world, geometry = ml.unpack_luminaire(luminaire)
     w = ml.world12(vertices_world)
     centre = geometry[1]
     implausible = ml.IMPLAUSIBLE * limit
     coefficients = ml.coefficient_tuple(d)
-    lanes = np.zeros(_FIELDS * _STRIDE)
-    # Each lane's scene, -1 for none.
-    scene = np.full(LANES, -1)
     # The scenes first.. of the batch, whose starts are computed a block at a time, into the
     # ring's block r, at `origin` in it.
-    ring, first, r, origin = np.empty((_RING + 1) * _BLOCK_SIZE), 0, -1, 0
+    first, r, origin = 0, -1, 0
     waiting = 0
     busy = True
     while busy:
@@ -368,6 +372,10 @@ def solve_batch(points, camera, luminaire, heights, sigma_px: float, probability
     outputs = ml.empty_outputs(points.shape[0]) + (np.empty(points.shape[0]),)
     sigma = float(sigma_px)
     _load_step()
+    # The lanes' records (zeros: every lane _IDLE), each lane's scene (-1 for none) and the ring
+    # of blocks of starts.
+    lanes, scene, ring = np.zeros(_FIELDS * _STRIDE), np.full(LANES, -1), np.empty((_RING + 1) * _BLOCK_SIZE)
     _solve_lanes(np.ascontiguousarray(points), camera.parameters, luminaire.parameters, heights, sigma,
-                 ml.chi_square_2dof(probability) * sigma * sigma, float(max_reprojection), *outputs)
+                 ml.chi_square_2dof(probability) * sigma * sigma, float(max_reprojection), *outputs, lanes, scene,
+                 ring)
     return outputs

@@ -1108,7 +1108,9 @@ def _least_apart(q, t, rotation, position, costs, triples, count, triple, centre
     return least
 
 
-@njit(cache=True, error_model="numpy")
+# Its own reference counting (`_nrt=True`): it allocates, and `lockstep._solve_lanes`, which
+# calls it through `block_starts`, runs without.
+@njit(cache=True, error_model="numpy", _nrt=True)
 def _triple_starts(block, b, w, centre, fx, fy, cx, cy, coefficients, distorted):
     """Starts 2 and 3 of block scene b, which Section III leaves empty for a scene seen edge-on
     (`edge_on`), from P3P on each vertex triple (`p3p.poses`): the pose of least sum of squares
