@@ -17,12 +17,13 @@ def all_visible(points) -> bool:
     """Whether every coordinate of points (N, 4, 2) is a finite pixel within +-MAX_PIXEL: the
     common case, checked in one compiled pass (NumPy's reductions cost more on one scene).
     Without an early exit, so that the loop runs in SIMD instructions: a batch is almost always
-    all visible, and the pass costs a fifth of one that can stop."""
+    all visible, and the pass costs a quarter of one that can stop (23 against 90 us for
+    20,000 scenes)."""
     values = points.ravel()
-    hidden = 0
+    outside = 0
     for i in range(values.size):
-        hidden += not abs(values[i]) <= MAX_PIXEL
-    return hidden == 0
+        outside += not abs(values[i]) <= MAX_PIXEL
+    return outside == 0
 
 
 def hidden_mask(points: np.ndarray) -> np.ndarray:
