@@ -142,6 +142,9 @@ def _ours(points, scenes, method, sigma):
 
 def _oracle(points, scenes, sigma):
     truth = (scenes.poses.rotation[:, None].copy(), scenes.poses.position[:, None].copy())
+    # Compiled (or loaded from the cache) before the clock starts, as `_ours` does.
+    ml.maximum_likelihood((truth[0][:10], truth[1][:10]), points[:10], scenes.camera,
+                          scenes.luminaire.vertices_world, sigma, 1e-6)
     start = time.perf_counter()
     rotation, position, *_ = ml.maximum_likelihood(
         truth, points, scenes.camera, scenes.luminaire.vertices_world, sigma, 1e-6
