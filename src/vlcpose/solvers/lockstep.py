@@ -140,16 +140,17 @@ def _at_trial(q, t, w, pixels, fx, fy, cx, cy, d, distorted):
 
 
 @njit(cache=True, inline="always", fastmath=ml.FAST, error_model="numpy")
-def _joined(lanes, k, centre):
-    """_JOINED + k on every lane whose accepted step entered the basin of its scene's known
-    minimum k (`ml.in_basin`): a refinement can meet the minima of the starts refined before it.
-    A loop of its own over the lanes; a lane whose scene has no minimum k is left as it is."""
+def _joined(lanes, centre):
+    """_JOINED on every lane whose accepted step entered the basin of its scene's first minimum
+    (`ml.in_basin`), as `ml.refine` tests: a refinement can meet the minimum of the start refined
+    first. A loop of its own over the lanes; a lane whose scene has no minimum yet is left as it
+    is."""
     for lane in range(LANES):
         count = ml.found_count(lanes, lane, _STRIDE)
         q, t, cost = _get9(lanes, _ROTATION, lane), _get3(lanes, _POSITION, lane), _get(lanes, _COST, lane)
-        inside = ml.known_basin(lanes, lane, _STRIDE, k, cost, q, t, centre) & (k < count)
+        inside = ml.known_basin(lanes, lane, _STRIDE, 0, cost, q, t, centre) & (count > 0)
         entered = (_get(lanes, _ACCEPTED, lane) != 0.0) & inside
-        lanes[_STATE * _STRIDE + lane] = _JOINED + k if entered else _get(lanes, _STATE, lane)
+        lanes[_STATE * _STRIDE + lane] = _JOINED if entered else _get(lanes, _STATE, lane)
 
 
 @njit(cache=True, inline="always", fastmath=ml.FAST, error_model="numpy")
@@ -232,9 +233,7 @@ def _step(lanes, w, centre, fx, fy, cx, cy, d, distorted, implausible):
         _attempts(lanes, w, fx, fy, cx, cy, d, True, implausible)
     else:
         _attempts(lanes, w, fx, fy, cx, cy, d, False, implausible)
-    # The first minimum's basin only, as `ml.refine`'s. k a constant, so that the compiler sees
-    # which fields `_joined` reads.
-    _joined(lanes, 0, centre)
+    _joined(lanes, centre)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
