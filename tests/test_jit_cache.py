@@ -2,6 +2,7 @@
 wherever Numba keeps it."""
 
 import os
+import shutil
 import subprocess
 import sys
 
@@ -136,3 +137,36 @@ def test_a_compiled_function_sees_an_edit_to_a_module_it_inlines_from(tmp_path, 
     # Numba alone serves the code compiled with the old constant: why `jit_cache` exists.
     assert value("keep") == "1"
     assert value("drop") == "2"
+
+
+def test_under_numba_cache_dir_the_package_keeps_its_own_cache_beside_its_sources(tmp_path, monkeypatch):
+    # Where the build compiled it (`vlcpose.precompile`); other programs' files go where Numba puts them.
+    monkeypatch.setattr(config, "CACHE_DIR", str(tmp_path / "numba-cache"))
+    source = jit_cache.PACKAGE / "solvers" / "ml.py"
+    assert jit_cache.cache_folder(source) == source.parent / "__pycache__"
+    assert tmp_path in jit_cache.cache_folder(_package(tmp_path) / "ml.py").parents
+
+
+# A copy of the package without its cache compiles `occlusion.all_visible` (well under a second)
+# with the announcement's threshold given.
+_ANNOUNCED = """
+import sys
+import numpy as np
+sys.path.insert(0, sys.argv[1])
+from vlcpose import jit_cache
+jit_cache.ANNOUNCE_AFTER_SECONDS = float(sys.argv[2])
+from vlcpose.occlusion import all_visible
+all_visible(np.zeros((1, 4, 2)))
+# A second signature: compiled again, not announced again.
+all_visible(np.asfortranarray(np.zeros((2, 4, 2))))
+"""
+
+
+@pytest.mark.parametrize("threshold, lines", [(0.0, 1), (60.0, 0)])
+def test_a_compile_longer_than_the_threshold_is_announced_once(tmp_path, threshold, lines):
+    shutil.copytree(jit_cache.PACKAGE, tmp_path / "vlcpose", ignore=shutil.ignore_patterns("__pycache__"))
+    run = subprocess.run([sys.executable, "-c", _ANNOUNCED, str(tmp_path), str(threshold)], capture_output=True,
+                         text=True, check=True)
+    announced = [line for line in run.stderr.splitlines() if line.startswith("vlcpose: compiling")]
+    assert len(announced) == lines, run.stderr
+    assert all("occlusion.all_visible" in line for line in announced)

@@ -8,6 +8,7 @@ from . import jit_cache
 
 # Before any compiled function loads from the cache: see jit_cache.
 jit_cache.drop_stale_cache()
+jit_cache.announce_compiles()
 
 from .camera import Camera
 from .errors import (

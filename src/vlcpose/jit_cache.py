@@ -8,22 +8,57 @@ here: a changed iteration cap reached the single path only). An upgrade that cha
 and not others leaves the same trap. So the whole package's cache is dropped when any of its
 source files changes, by a digest of them all kept beside the cache.
 
-The cache is wherever Numba keeps it: under `NUMBA_CACHE_DIR` when that is set, else in each
-source folder's `__pycache__`, else (a package folder this process cannot write, as a system-wide
-install) in the user's cache folder. Numba's own locators say which, in Numba's own order.
+The package's compiled code is built with it (`precompile`, run by `pip install`) into each
+source folder's `__pycache__`, and is loaded from there whenever this process can write that
+folder, whatever `NUMBA_CACHE_DIR` says: a cache set for other programs must not hide the one
+the package was built with. Where the folder is read-only (a system-wide install), the cache is
+wherever Numba keeps it: under `NUMBA_CACHE_DIR` when that is set, else in the user's cache
+folder, compiled there on first use. Numba's own locators say which, in Numba's own order.
+
+A function compiled at run time (no cache, or one built for another CPU or Numba) can take a
+minute: `announce_compiles` says so on stderr.
 """
 
 from __future__ import annotations
 
 import hashlib
+import sys
+import threading
 from pathlib import Path
 
-from numba.core.caching import InTreeCacheLocator, UserProvidedCacheLocator, UserWideCacheLocator
+from numba.core import event
+from numba.core.caching import CacheImpl, InTreeCacheLocator, UserProvidedCacheLocator, UserWideCacheLocator
 
 PACKAGE = Path(__file__).resolve().parent
 STAMP = "vlcpose-sources.sha256"
-# The locators Numba tries for a function in a source file, in the order it tries them.
-_LOCATORS = (UserProvidedCacheLocator, InTreeCacheLocator, UserWideCacheLocator)
+# A compile that lasts longer than this is announced.
+ANNOUNCE_AFTER_SECONDS = 2.0
+# What the compiles that take long build, and about how long they take cold on a 2-core machine
+# (docs/performance.md, `benchmarks/bench_compile.py`); others are named by their function.
+_LONG_COMPILES = {
+    "vlcpose.solvers.ml._solve_one": ("the maximum-likelihood solver for one scene", 60),
+    "vlcpose.solvers.lockstep._step": ("the maximum-likelihood solver's batch step", 30),
+    "vlcpose.solvers.lockstep._solve_lanes": ("the maximum-likelihood solver for batches", 60),
+}
+
+
+class PackageCacheLocator(InTreeCacheLocator):
+    """Numba's in-tree locator for the package's own source files only: the cache beside them,
+    where `precompile` put it, when this process can write there."""
+
+    @classmethod
+    def from_function(cls, py_func, py_file):
+        if PACKAGE not in Path(py_file).resolve().parents:
+            return None
+        return super().from_function(py_func, py_file)
+
+
+# The locators Numba tries for a function in a source file, in the order it tries them. Numba
+# picks a function's locator when the function is decorated: `vlcpose/__init__` imports this
+# module before any module that compiles.
+_LOCATORS = (PackageCacheLocator, UserProvidedCacheLocator, InTreeCacheLocator, UserWideCacheLocator)
+if PackageCacheLocator not in CacheImpl._locator_classes:
+    CacheImpl._locator_classes.insert(0, PackageCacheLocator)
 
 
 def sources_digest(package: Path = PACKAGE) -> str:
@@ -70,3 +105,44 @@ def drop_stale_cache(package: Path = PACKAGE) -> bool:
                 path.unlink(missing_ok=True)
     stamp.write_text(digest)
     return True
+
+
+class _CompileAnnouncer(event.Listener):
+    """Writes one line on stderr for each of the package's compiles that runs longer than
+    ANNOUNCE_AFTER_SECONDS, once per function and process: a compile found in the cache raises
+    no event. Only the outermost compile counts: it includes the functions it calls."""
+
+    def __init__(self):
+        self._depth = 0
+        self._timer = None
+        self._announced = set()
+
+    def on_start(self, ev):
+        self._depth += 1
+        name = _qualified_name(ev.data["dispatcher"].py_func)
+        if self._depth == 1 and name.startswith("vlcpose.") and name not in self._announced:
+            self._announced.add(name)
+            self._timer = threading.Timer(ANNOUNCE_AFTER_SECONDS, _announce, (name,))
+            self._timer.daemon = True
+            self._timer.start()
+
+    def on_end(self, ev):
+        self._depth -= 1
+        if self._depth == 0 and self._timer is not None:
+            self._timer.cancel()
+            self._timer = None
+
+
+def _qualified_name(py_func) -> str:
+    return f"{py_func.__module__}.{py_func.__qualname__}"
+
+
+def _announce(name: str) -> None:
+    what, seconds = _LONG_COMPILES.get(name, (name.removeprefix("vlcpose."), None))
+    estimate = f"about {seconds} s" if seconds else "up to a minute"
+    print(f"vlcpose: compiling {what} for this machine ({estimate}, once: it is cached)", file=sys.stderr, flush=True)
+
+
+def announce_compiles() -> None:
+    """Have the package's long compiles announced on stderr (`_CompileAnnouncer`)."""
+    event.register("numba:compile", _CompileAnnouncer())
