@@ -3,23 +3,32 @@ PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+WHEELS := $(VENV)/wheels
+# The package is installed from a wheel built from these, as a user installs it, with its
+# solvers compiled by the build (setup.py): an edit to any of them builds it again.
+SOURCES := pyproject.toml setup.py $(shell find src -name '*.py')
 
 .PHONY: demo test bench clean
 
-$(STAMP): pyproject.toml
-	$(PYTHON) -m venv $(VENV)
+$(STAMP): $(SOURCES)
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
-	$(BIN)/pip install --quiet -e '.[test]'
+	rm -rf $(WHEELS)
+	@echo "building vlcpose and compiling its solvers (about 2 minutes on 2 cores)"
+	$(BIN)/pip wheel --quiet --no-deps --wheel-dir $(WHEELS) .
+	$(BIN)/pip install --quiet --force-reinstall --no-deps $(WHEELS)/vlcpose-*.whl
+	$(BIN)/pip install --quiet "$$(ls $(WHEELS)/vlcpose-*.whl)[test]"
 	touch $(STAMP)
 
 demo: $(STAMP)
 	$(BIN)/vlcpose demo
 
+# The wheel test installs the wheel built above in a fresh venv (tests/test_precompile.py).
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	VLCPOSE_WHEEL="$$(ls $(WHEELS)/vlcpose-*.whl)" $(BIN)/python -m pytest -q
 
 bench: $(STAMP)
-	$(BIN)/pip install --quiet -e '.[test,bench]'
+	$(BIN)/pip install --quiet "$$(ls $(WHEELS)/vlcpose-*.whl)[test,bench]"
 	$(BIN)/python benchmarks/bench_solvers.py
 	$(BIN)/python benchmarks/bench_accuracy.py
 	$(BIN)/python benchmarks/bench_vlc.py

@@ -2,6 +2,7 @@
 lane it ran on, on what ran beside it, or on the batch's size."""
 
 import os
+import shutil
 import subprocess
 import sys
 
@@ -12,6 +13,7 @@ from hypothesis import strategies as st
 
 import vlcpose
 from vlcpose.sim import observe, random_scenes, table2_luminaire
+from vlcpose import jit_cache
 from vlcpose.solvers import lockstep
 
 _FIELDS = ("status", "reprojection_rms", "covariance")
@@ -100,32 +102,40 @@ def test_every_scene_of_a_large_hard_batch_agrees_with_its_single_call():
                                    err_msg=f"seed 11, scene {i}")
 
 
-# `_hard_batch` solved in a fresh process (the tests' folder first argument) under the Numba
-# cache folder of its environment, its inputs and results saved to the file given second.
+# `_hard_batch` solved in a fresh process that imports vlcpose from the folder given first (the
+# tests' folder second), its inputs and results saved to the file given third.
 _FRESH_PROCESS = """
 import sys
 import numpy as np
+sys.path[:0] = sys.argv[1:3]
 import vlcpose
-sys.path.insert(0, sys.argv[1])
 from test_lockstep import _hard_batch
+assert vlcpose.__file__.startswith(sys.argv[1])
 camera, lum, pixels = _hard_batch(2000, seed=71)
 r = vlcpose.solve(pixels, camera, lum, sigma_px=4.0, check_mirror=False)
-np.savez(sys.argv[2], pixels=pixels, rotation=r.pose.rotation, position=r.pose.position,
+np.savez(sys.argv[3], pixels=pixels, rotation=r.pose.rotation, position=r.pose.position,
          alternative=r.alternative.position, covariance=r.covariance, status=np.asarray(r.status).astype(str))
 """
 
 
 def test_a_batch_has_the_same_bits_where_it_was_compiled_and_where_it_was_loaded_from_the_cache(tmp_path):
-    """`lockstep._load_step`: the process that compiles the batch solver and a later one that
-    loads it from Numba's cache run the same machine code."""
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba-cache"))
+    """`lockstep._load_step`: the process that compiles the batch solver's lanes and a later one
+    that loads them from the cache run the same machine code, and so does the package as
+    installed, whose build compiled them (`vlcpose.precompile`). The copy keeps the rest of the
+    installed cache, so only the lanes are compiled here."""
+    copy = tmp_path / "copy"
+    shutil.copytree(jit_cache.PACKAGE, copy / "vlcpose")
+    lanes = list((copy / "vlcpose" / "solvers" / "__pycache__").glob("lockstep.*.nb[ic]"))
+    assert lanes, "the installed package carries no compiled lanes"
+    for path in lanes:
+        path.unlink()
     runs = {}
-    for name in ("compiled", "loaded"):
-        subprocess.run([sys.executable, "-c", _FRESH_PROCESS, os.path.dirname(__file__), str(tmp_path / name)],
-                       env=env, check=True)
+    for name, package in (("compiled", copy), ("loaded", copy), ("installed", jit_cache.PACKAGE.parent)):
+        subprocess.run([sys.executable, "-c", _FRESH_PROCESS, str(package), os.path.dirname(__file__),
+                        str(tmp_path / name)], check=True)
         runs[name] = np.load(tmp_path / f"{name}.npz")
-    compiled, loaded = runs["compiled"], runs["loaded"]
-    np.testing.assert_array_equal(compiled["pixels"], loaded["pixels"], err_msg="the inputs differ")
-    assert {"ok", "ambiguous"} <= set(compiled["status"])
-    for field in ("rotation", "position", "alternative", "covariance", "status"):
-        np.testing.assert_array_equal(compiled[field], loaded[field], err_msg=field)
+    assert {"ok", "ambiguous"} <= set(runs["compiled"]["status"])
+    for name in ("loaded", "installed"):
+        np.testing.assert_array_equal(runs["compiled"]["pixels"], runs[name]["pixels"], err_msg="the inputs differ")
+        for field in ("rotation", "position", "alternative", "covariance", "status"):
+            np.testing.assert_array_equal(runs["compiled"][field], runs[name][field], err_msg=f"{name}: {field}")

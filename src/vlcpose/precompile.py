@@ -1,0 +1,109 @@
+"""The package's compiled code, built ahead of time, so that a first call loads machine code where
+it would compile for a minute: `pip install` runs this when it builds the package (setup.py),
+and `python -m vlcpose.precompile` does it for a source tree.
+
+Each task calls public entry points on a few seeded scenes, which compiles every function they
+reach, with the argument types a user's call gives them, into the cache beside the sources
+(`jit_cache`). The tasks run in processes of their own, one per core, in two rounds: the batch
+solver's lanes and the truth-started oracle call the starts and refinements that the
+single-scene solver compiles, so they come second and load them from the cache.
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+from . import sim
+from .camera import Camera
+from .solvers import SOLVERS, lockstep, ml
+from .solving import solve
+from .uncertainty import crlb
+
+_SCENES = 8
+_SIGMA_PX = 1.0
+
+
+def _scenes(camera=None, tilt_deg=20.0):
+    luminaire = sim.table2_luminaire(0.4, tilt_deg)
+    scenes = sim.random_scenes(_SCENES, camera=camera, luminaire=luminaire, seed=0)
+    return scenes, sim.observe(scenes.pixels, _SIGMA_PX, 1, seed=1)
+
+
+def _distorted_camera() -> Camera:
+    return Camera(800, 790, 330, 235, 640, 480, dist=(-0.2, 0.05, 0.001, -0.001, 0.0))
+
+
+def _one_scene() -> None:
+    """`solve` of one scene by the maximum-likelihood solver (`ml.solve_one`)."""
+    for camera in (None, _distorted_camera()):
+        scenes, pixels = _scenes(camera)
+        solve(pixels[0], scenes.camera, scenes.luminaire, sigma_px=_SIGMA_PX)
+        solve(pixels[0], scenes.camera, scenes.luminaire, sigma_px=_SIGMA_PX, camera_height=scenes.poses.position[0, 2])
+
+
+def _other_methods() -> None:
+    """The batch step of the lanes (the longest compile there, on its own so that it runs beside
+    `_one_scene`), every other method on one scene and on a batch, and the bound."""
+    lockstep._load_step()
+    scenes, pixels = _scenes()
+    level, level_pixels = _scenes(tilt_deg=0.0)
+    heights = scenes.poses.position[:, 2]
+    for name in SOLVERS:
+        if name == "ml":
+            continue
+        for points in (pixels, pixels[0]):
+            solve(points, scenes.camera, scenes.luminaire, method=name)
+        solve(level_pixels, level.camera, level.luminaire, method=name)
+    solve(pixels, scenes.camera, scenes.luminaire, method="vp4l-dh", camera_height=heights)
+    crlb(scenes.camera, scenes.luminaire, scenes.poses, _SIGMA_PX)
+
+
+def _batch() -> None:
+    """`solve` of a batch by the maximum-likelihood solver (`lockstep.solve_batch`)."""
+    for camera in (None, _distorted_camera()):
+        scenes, pixels = _scenes(camera)
+        solve(pixels, scenes.camera, scenes.luminaire, sigma_px=_SIGMA_PX)
+        solve(pixels, scenes.camera, scenes.luminaire, sigma_px=_SIGMA_PX, camera_height=scenes.poses.position[:, 2])
+
+
+def _oracle() -> None:
+    """The refinement from given starts (`ml.maximum_likelihood`: the benchmarks' oracle)."""
+    scenes, pixels = _scenes()
+    starts = (scenes.poses.rotation[:, None].copy(), scenes.poses.position[:, None].copy())
+    ml.maximum_likelihood(starts, pixels, scenes.camera, scenes.luminaire.vertices_world, _SIGMA_PX, 1e-6)
+
+
+TASKS = {"one-scene": _one_scene, "other-methods": _other_methods, "batch": _batch, "oracle": _oracle}
+ROUNDS = (("one-scene", "other-methods"), ("batch", "oracle"))
+
+
+def run_rounds(out=sys.stderr) -> None:
+    """Every task, each in a process of its own, the tasks of a round side by side; raises
+    `subprocess.CalledProcessError` for a task that failed."""
+    for tasks in ROUNDS:
+        started = time.perf_counter()
+        processes = {name: subprocess.Popen([sys.executable, "-m", "vlcpose.precompile", "--task", name]) for name in tasks}
+        for name, process in processes.items():
+            if process.wait() != 0:
+                raise subprocess.CalledProcessError(process.returncode, process.args)
+        print(f"vlcpose.precompile: {', '.join(tasks)} in {time.perf_counter() - started:.1f} s", file=out, flush=True)
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m vlcpose.precompile", description=__doc__.splitlines()[0])
+    parser.add_argument("--task", choices=sorted(TASKS), help="one task in this process (default: all, in rounds)")
+    args = parser.parse_args(argv)
+    if args.task is None:
+        run_rounds()
+    else:
+        TASKS[args.task]()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
