@@ -18,7 +18,9 @@ class BuildAndCompile(build_py):
         super().run()
         if self.editable_mode:
             return
-        env = dict(os.environ, PYTHONPATH=os.path.abspath(self.build_lib))
+        # pip's isolated build environment reaches its packages through PYTHONPATH too.
+        path = os.pathsep.join(filter(None, (os.path.abspath(self.build_lib), os.environ.get("PYTHONPATH"))))
+        env = dict(os.environ, PYTHONPATH=path)
         subprocess.run([sys.executable, "-m", "vlcpose.precompile"], env=env, check=True)
 
 
