@@ -6,6 +6,12 @@ integrated over each pixel's area. The LED at P1 (a spot on the panel's corner i
 is modulated by the chips, integrated over the exposure (vlc.channel.on_fraction). Then a
 Gaussian defocus blur, photon noise (Gaussian with the Poisson variance, exact to a fraction of
 a DN at these counts) and read noise, and quantisation to `bits`.
+
+Speed: the light is the background's alone outside the luminaire's bounding box (with room for
+the spots and the blur), so only that patch is modelled pixel by pixel, once per pose; blur and
+occluder are linear in the LED's level, so a frame only scales the blurred spot. The background
+pixels are drawn from their quantised distribution through a table (12 ms a full frame, against
+37 ms for a Gaussian draw, rounding and clipping).
 """
 
 from __future__ import annotations
@@ -22,10 +28,19 @@ from ..luminaire import Luminaire
 from ..pose import Pose
 from ..vlc.channel import on_fraction
 
+# Resolution of the background's sampling table: each output level's probability is exact to
+# 2^-16, far below what a capture of a few million pixels per frame could show.
+_TABLE_BITS = 16
+
 
 @njit(cache=True)
 def _erf_cdf(x):
     return 0.5 * (1.0 + math.erf(x / math.sqrt(2.0)))
+
+
+def _spot_radius(sigma: float) -> int:
+    """Pixels either side of a spot's centre that _add_spot touches."""
+    return int(math.ceil(5 * sigma)) + 1
 
 
 @njit(cache=True)
@@ -65,29 +80,65 @@ def _panel(camera: Camera, vertices_pixels_ideal: np.ndarray, region) -> np.ndar
     return np.clip(inside + 0.5, 0.0, 1.0)
 
 
+def _blur_radius(sigma: float) -> int:
+    """Half the width of the blur's kernel: it reaches four standard deviations."""
+    return int(math.ceil(4 * sigma))
+
+
 def _blur(image: np.ndarray, sigma: float) -> np.ndarray:
     if sigma <= 0:
         return image
     import cv2
 
-    return cv2.GaussianBlur(image, (0, 0), sigma, borderType=cv2.BORDER_REPLICATE)
+    size = 2 * _blur_radius(sigma) + 1
+    return cv2.GaussianBlur(image, (size, size), sigma, borderType=cv2.BORDER_REPLICATE)
 
 
-def _occlude(image: np.ndarray, occluder, region, level: float) -> np.ndarray:
+def _occluded(occluder, box) -> np.ndarray | None:
+    """Mask of the pixels of `box` (row0, row1, col0, col1) behind the polygon `occluder`, or None."""
     if occluder is None:
-        return image
+        return None
     import cv2
 
-    mask = np.zeros(image.shape, dtype=np.uint8)
-    polygon = np.round((np.asarray(occluder, float) - (region[2], region[0])) * 16).astype(np.int32)
+    mask = np.zeros((box[1] - box[0], box[3] - box[2]), dtype=np.uint8)
+    polygon = np.round((np.asarray(occluder, float) - (box[2], box[0])) * 16).astype(np.int32)
     cv2.fillPoly(mask, [polygon], 1, lineType=cv2.LINE_AA, shift=4)
-    return np.where(mask > 0, level, image)
+    return mask > 0
+
+
+def _patch(pixels: np.ndarray, margin: int, camera: Camera):
+    """(row0, row1, col0, col1): the box of the sensor within `margin` pixels of the points
+    (4, 2); empty when they lie off the sensor."""
+    low = np.floor(pixels.min(axis=0)).astype(int) - margin
+    high = np.ceil(pixels.max(axis=0)).astype(int) + margin + 1
+    r0, r1 = (int(np.clip(v, 0, camera.height)) for v in (low[1], high[1]))
+    c0, c1 = (int(np.clip(v, 0, camera.width)) for v in (low[0], high[0]))
+    return r0, max(r0, r1), c0, max(c0, c1)
+
+
+def _overlap(a, b):
+    """The intersection of two boxes (row0, row1, col0, col1), or None when it is empty."""
+    r0, r1, c0, c1 = max(a[0], b[0]), min(a[1], b[1]), max(a[2], b[2]), min(a[3], b[3])
+    return (r0, r1, c0, c1) if r1 > r0 and c1 > c0 else None
+
+
+def background_table(level: float, full_well: float, read_noise_dn: float, bits: int) -> np.ndarray:
+    """(2^16,) output values: indexed by a uniform 16-bit integer, the quantised pixel of a
+    uniform `level` (fraction of full scale) with the model's photon and read noise."""
+    scale = (1 << bits) - 1
+    mean = level * scale
+    sigma = scale * math.sqrt(level / full_well + (read_noise_dn / scale) ** 2)
+    # P(output <= k) for the rounding of a Gaussian, clipped to [0, scale].
+    cdf = np.array([_erf_cdf((k + 0.5 - mean) / sigma) for k in range(scale)] + [1.0])
+    u = (np.arange(1 << _TABLE_BITS) + 0.5) / (1 << _TABLE_BITS)
+    return np.searchsorted(cdf, u, side="right").astype(np.uint8 if bits == 8 else np.uint16)
 
 
 def render(camera: Camera, luminaire: Luminaire, poses: Pose, times, chips, chip_rate: float, *,
            mode: str = "leds", exposure: float | None = None, blur_px: float = 0.8, led_sigma_px: float = 1.2,
            led_peak: float = 0.8, panel_level: float = 0.55, background: float = 0.05, full_well: float = 4000.0,
-           read_noise_dn: float = 2.0, bits: int = 8, occluder=None, roi=None, seed: int = 0) -> Capture:
+           read_noise_dn: float = 2.0, bits: int = 8, occluder=None, roi=None, seed: int = 0,
+           progress=None) -> Capture:
     """Frames of `luminaire` seen from `poses` (one, or one per time) at `times` (T,) seconds.
 
     mode: "leds" (four point LEDs) or "panel" (a bright quadrilateral with the P1 LED on its
@@ -95,6 +146,7 @@ def render(camera: Camera, luminaire: Luminaire, poses: Pose, times, chips, chip
     noise); read_noise_dn: in output units; bits: 8 to 12. occluder: a polygon (K, 2) in pixels
     drawn in front at the background level. roi: (row0, row1, col0, col1): frames are that region
     and the capture carries a full key frame (the first pose, LED on) for the geometry.
+    progress: called as progress(done, total) as frames are made.
     """
     if mode not in ("leds", "panel"):
         raise OptionError(f"mode must be 'leds' or 'panel', got {mode!r}")
@@ -110,54 +162,66 @@ def render(camera: Camera, luminaire: Luminaire, poses: Pose, times, chips, chip
     full = (0, camera.height, 0, camera.width)
     region = full if roi is None else tuple(int(v) for v in roi)
     scale = (1 << bits) - 1
-    cache = {}
+    dtype = np.uint8 if bits == 8 else np.uint16
+    table = background_table(background, full_well, read_noise_dn, bits)
+    # Past this many pixels from a vertex, the light is the background's: the spots' and the
+    # panel's antialiased edge's reach, widened by the blur.
+    margin = max(_spot_radius(led_sigma_px), 5) + _blur_radius(blur_px) + 1
+    amplitude = led_peak * 2 * np.pi * led_sigma_px**2
 
-    def components(k, area):
-        key = (rotation[k].tobytes(), position[k].tobytes(), area)
-        if key not in cache:
-            pose = Pose(np.array(rotation[k]), np.array(position[k]))
-            vertices_camera = pose.world_to_camera(luminaire.vertices_world)
-            pixels = camera.project(vertices_camera)
-            ideal = np.stack((camera.fx * vertices_camera[:, 0] / vertices_camera[:, 2] + camera.cx,
-                              camera.fy * vertices_camera[:, 1] / vertices_camera[:, 2] + camera.cy), axis=-1)
-            height, width = area[1] - area[0], area[3] - area[2]
-            steady = np.full((height, width), background)
-            spot = np.zeros((height, width))
+    def light(k):
+        """(box, steady, spot): the light of pose k over the sensor's box around the luminaire,
+        blurred and occluded; steady includes the background, spot is the P1 LED fully on."""
+        pose = Pose(np.array(rotation[k]), np.array(position[k]))
+        vertices_camera = pose.world_to_camera(luminaire.vertices_world)
+        pixels = camera.project(vertices_camera)
+        box = _patch(pixels, margin, camera)
+        shape = (box[1] - box[0], box[3] - box[2])
+        steady = np.full(shape, background)
+        spot = np.zeros(shape)
+        if shape[0] and shape[1]:
             if mode == "panel":
-                # Coverage only over the panel's bounding box (with a margin for the distortion).
-                r0 = int(np.clip(np.floor(pixels[:, 1].min()) - 4, area[0], area[1]))
-                r1 = int(np.clip(np.ceil(pixels[:, 1].max()) + 5, area[0], area[1]))
-                c0 = int(np.clip(np.floor(pixels[:, 0].min()) - 4, area[2], area[3]))
-                c1 = int(np.clip(np.ceil(pixels[:, 0].max()) + 5, area[2], area[3]))
-                if r1 > r0 and c1 > c0:
-                    box = (r0, r1, c0, c1)
-                    steady[r0 - area[0]: r1 - area[0], c0 - area[2]: c1 - area[2]] += \
-                        panel_level * _panel(camera, ideal, box)
+                ideal = np.stack((camera.fx * vertices_camera[:, 0] / vertices_camera[:, 2] + camera.cx,
+                                  camera.fy * vertices_camera[:, 1] / vertices_camera[:, 2] + camera.cy), axis=-1)
+                steady += panel_level * _panel(camera, ideal, box)
             else:
                 for i in (1, 2, 3):
-                    _add_spot(steady, pixels[i, 0], pixels[i, 1], led_sigma_px, led_peak * 2 * np.pi * led_sigma_px**2,
-                              area[0], area[2])
-            _add_spot(spot, pixels[0, 0], pixels[0, 1], led_sigma_px, led_peak * 2 * np.pi * led_sigma_px**2,
-                      area[0], area[2])
-            cache[key] = (steady, spot)
-        return cache[key]
+                    _add_spot(steady, pixels[i, 0], pixels[i, 1], led_sigma_px, amplitude, box[0], box[2])
+            _add_spot(spot, pixels[0, 0], pixels[0, 1], led_sigma_px, amplitude, box[0], box[2])
+            steady, spot = _blur(steady, blur_px), _blur(spot, blur_px)
+            hidden = _occluded(occluder, box)
+            if hidden is not None:
+                steady[hidden], spot[hidden] = background, 0.0
+        return box, steady, spot
 
-    def expose(light, area):
-        light = _occlude(_blur(light, blur_px), occluder, area, background)
+    def expose(lit):
         # Photon noise at these counts is Gaussian to within a fraction of a DN: one draw serves
         # photon and read noise, with variance light / full_well + (read / scale)^2.
-        sigma = np.sqrt(np.clip(light, 0, None) / full_well + (read_noise_dn / scale) ** 2)
-        value = (light + sigma * rng.standard_normal(light.shape, dtype=np.float32)) * scale
-        return np.clip(np.rint(value), 0, scale).astype(np.uint8 if bits == 8 else np.uint16)
+        sigma = np.sqrt(np.clip(lit, 0, None) / full_well + (read_noise_dn / scale) ** 2)
+        value = (lit + sigma * rng.standard_normal(lit.shape, dtype=np.float32)) * scale
+        return np.clip(np.rint(value), 0, scale).astype(dtype)
 
-    frames = np.empty((times.size, region[1] - region[0], region[3] - region[2]),
-                      dtype=np.uint8 if bits == 8 else np.uint16)
+    def frame(area, box, steady, spot, level):
+        out = table[rng.integers(0, 1 << _TABLE_BITS, (area[1] - area[0], area[3] - area[2]), dtype=np.uint16)]
+        inside = _overlap(area, box)
+        if inside is not None:
+            sub = (slice(inside[0] - box[0], inside[1] - box[0]), slice(inside[2] - box[2], inside[3] - box[2]))
+            out[inside[0] - area[0]: inside[1] - area[0], inside[2] - area[2]: inside[3] - area[2]] = \
+                expose(steady[sub] + level * spot[sub])
+        return out
+
+    frames = np.empty((times.size, region[1] - region[0], region[3] - region[2]), dtype=dtype)
+    # One pose's light is kept while the poses repeat (a static camera: computed once).
+    last, lit = None, None
     for k in range(times.size):
-        steady, spot = components(k, region)
-        frames[k] = expose(steady + levels[k] * spot, region)
+        key = (rotation[k].tobytes(), position[k].tobytes())
+        if key != last:
+            last, lit = key, light(k)
+        frames[k] = frame(region, *lit, levels[k])
+        if progress:
+            progress(k + 1, times.size)
     key_frame = None
     if roi is not None:
-        steady, spot = components(0, full)
-        key_frame = expose(steady + spot, full)
+        key_frame = frame(full, *light(0), 1.0)
     return Capture(frames, times, camera, chip_rate, key_frame, None if roi is None else (region[0], region[2]),
                    Pose(np.array(rotation), np.array(position)), luminaire)
