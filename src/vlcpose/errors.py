@@ -35,3 +35,24 @@ class DegenerateGeometryError(VlcposeError):
 
 class OptionError(VlcposeError):
     """A solver was called with an unknown method or an invalid option."""
+
+
+class ArgumentError(VlcposeError):
+    """Bad or missing input blamed on named arguments. The message is a template: a `{field}`
+    given a value when raised is that value (`{path!r}`), any other field is an argument's name,
+    spelt by str() as Python's keyword (`name=`) and by `naming(names)` as the caller's
+    interface spells it (the command line: its flags)."""
+
+    def __init__(self, template: str, **values):
+        self.template, self.values = template, values
+        super().__init__(self.naming({}))
+
+    def naming(self, names: dict[str, str]) -> str:
+        return self.template.format_map(_Spelling(names, **self.values))
+
+
+class _Spelling(dict):
+    """A name without a spelling of its own reads as the Python keyword."""
+
+    def __missing__(self, name: str) -> str:
+        return f"{name}="

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .camera import Camera
-from .capture import Capture, CaptureError
+from .capture import Capture, CaptureArgumentError, CaptureError
 from .errors import VlcposeError
 from .luminaire import Luminaire
 from .solving import PoseResult, solve
@@ -34,7 +34,8 @@ class Located:
 
     frame_indices (M,) and times (M,) of those frames; result: the batch PoseResult (M);
     luminaire and luminaire_id as decoded; packets: every VLC frame decoded; points (M, 4, 2)
-    the image vertices used; mode "leds" or "panel"."""
+    the image vertices used; mode "leds" or "panel"; brightness (T,): the transmitter's summed
+    light in every frame of the capture, the samples decoded (NaN where no luminaire was found)."""
 
     frame_indices: np.ndarray
     times: np.ndarray
@@ -44,6 +45,7 @@ class Located:
     packets: list
     points: np.ndarray
     mode: str
+    brightness: np.ndarray
 
 
 def _mode(image: np.ndarray) -> str:
@@ -116,11 +118,13 @@ def locate(capture: Capture, camera: Camera | None = None, method: str = "ml", c
     if not isinstance(capture, Capture):
         raise CaptureError(f"capture must be a vlcpose Capture, got {type(capture).__name__}")
     camera = camera or capture.camera
-    if camera is None:
-        raise CaptureError("no camera: the capture carries none, pass camera=")
     chip_rate = chip_rate or capture.chip_rate
-    if not chip_rate:
-        raise CaptureError("no chip rate: the capture carries none, pass chip_rate=")
+    # Every missing value is named at once, so that one error tells all that must be passed.
+    missing = [name for name, value in (("camera", camera), ("chip_rate", chip_rate)) if not value]
+    if missing:
+        nouns = " and no ".join(name.replace("_", " ") for name in missing)
+        fields = " and ".join(f"{{{name}}}" for name in missing)
+        raise CaptureArgumentError(f"the capture carries no {nouns}: pass {fields}")
     frames, times = capture.frames, capture.times
     roi = capture.key_frame is not None
     origin = capture.roi_origin if roi else (0, 0)
@@ -165,8 +169,11 @@ def locate(capture: Capture, camera: Camera | None = None, method: str = "ml", c
         raise DetectionError(f"capture: {exc}") from exc
     packets: list[Packet] = decode(signal[transmitter, seen], times[seen], chip_rate)
     if not packets:
+        period = FRAME_CHIPS / chip_rate
         raise CaptureError("capture: the transmitting LED was found but no VLC frame decoded from it"
-                           f" ({times[-1] - times[0]:.2f} s of frames; one frame takes {FRAME_CHIPS / chip_rate:.2f} s)")
+                           f" ({times[-1] - times[0]:.2f} s of frames; at {chip_rate:g} chips/s a VLC frame takes"
+                           f" {period:.2f} s, and a capture holds a whole one wherever it starts only if it"
+                           f" lasts {2 * period:.2f} s)")
     keys = {(p.luminaire_id, p.luminaire.vertices_world.tobytes()) for p in packets}
     if len(keys) > 1:
         raise CaptureError("capture: the decoded VLC frames disagree; more than one transmitter in view?")
@@ -183,7 +190,8 @@ def locate(capture: Capture, camera: Camera | None = None, method: str = "ml", c
     points = np.stack([np.where(hidden[w][order][:, None], np.nan, vertices[w][order]) for w in windows])
     edge = None if lines[first] is None else np.stack([_lines_for(order, lines[w]) for w in windows])
     result = solve(points, camera, luminaire, method=method, edge_lines=edge, **options)
-    return Located(chosen, times[chosen], result, luminaire, luminaire_id, packets, result.points, mode)
+    return Located(chosen, times[chosen], result, luminaire, luminaire_id, packets, result.points, mode,
+                   signal[transmitter])
 
 
 def _direction(vertices, lines, hidden, transmitter, camera, luminaire, method, options) -> bool:
