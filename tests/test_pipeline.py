@@ -1,15 +1,12 @@
-"""Rendered captures through detection, tracking, decoding and solving (sim/render.py, vision/, pipeline.py, io.py)."""
+"""Rendered captures through detection, tracking, decoding and solving (vision/, pipeline.py)."""
 
-import json
-
-import cv2
 import numpy as np
 import pytest
 
 import vlcpose
 from vlcpose.capture import Capture, CaptureError
 from vlcpose.cli import main
-from vlcpose.io import load_camera, load_capture, save_capture
+from vlcpose.io import load_capture, save_capture
 from vlcpose.pipeline import locate
 from vlcpose.sim import look_at
 from vlcpose.sim.paper import experiment_luminaire, experiment_scenes
@@ -137,73 +134,9 @@ def test_no_luminaire_gives_a_clear_error_and_no_pose(tmp_path, capsys):
         locate(capture)
     path = tmp_path / "empty.npz"
     capture.save(path)
-    assert main(["locate", str(path)]) == 2
+    assert main(["locate", str(path), "--quiet"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("vlcpose: error:")
-
-
-def test_capture_files_round_trip(tmp_path):
-    capture, _, _ = _experiment_roi(24, seconds=0.2, width=64)
-    save_capture(capture, tmp_path / "c.npz")
-    loaded = load_capture(tmp_path / "c.npz")
-    np.testing.assert_array_equal(loaded.frames, capture.frames)
-    np.testing.assert_array_equal(loaded.key_frame, capture.key_frame)
-    assert loaded.camera == capture.camera and loaded.chip_rate == capture.chip_rate
-    np.testing.assert_array_equal(loaded.truth.position, capture.truth.position)
-    save_capture(capture, tmp_path / "frames")
-    folder = load_capture(tmp_path / "frames", fps=1500)
-    np.testing.assert_array_equal(folder.frames, capture.frames)
-    with pytest.raises(CaptureError, match="fps"):
-        load_capture(tmp_path / "frames")
-    with pytest.raises(CaptureError, match="does not exist"):
-        load_capture(tmp_path / "missing.npz")
-    (tmp_path / "bad.npz").write_bytes(b"not a zip")
-    with pytest.raises(CaptureError, match="not a vlcpose capture"):
-        load_capture(tmp_path / "bad.npz")
-    (tmp_path / "bad.avi").write_bytes(b"not a video")
-    with pytest.raises(CaptureError, match="video"):
-        load_capture(tmp_path / "bad.avi")
-
-
-def test_camera_files_including_opencv_calibration(tmp_path):
-    storage = cv2.FileStorage(str(tmp_path / "calibration.yml"), cv2.FILE_STORAGE_WRITE)
-    storage.write("image_width", 1920)
-    storage.write("image_height", 1200)
-    storage.write("camera_matrix", np.array([[1369.9, 0, 960.0], [0, 1369.9, 600.0], [0, 0, 1.0]]))
-    storage.write("distortion_coefficients", np.array([[-0.1, 0.02, 0.0, 0.0, 0.0]]))
-    storage.release()
-    camera = load_camera(tmp_path / "calibration.yml")
-    assert camera.fx == pytest.approx(1369.9) and camera.dist[0] == pytest.approx(-0.1) and camera.width == 1920
-    (tmp_path / "camera.json").write_text(json.dumps({"fx": 800, "fy": 810, "cx": 320, "cy": 240,
-                                                      "width": 640, "height": 480}))
-    assert load_camera(tmp_path / "camera.json").fy == 810
-    (tmp_path / "partial.json").write_text(json.dumps({"fx": 800, "fy": 810, "cx": 320, "cy": 240, "width": 640}))
-    with pytest.raises(CaptureError, match="height"):
-        load_camera(tmp_path / "partial.json")
-    with pytest.raises(CaptureError, match="does not exist"):
-        load_camera(tmp_path / "nope.yml")
-
-
-def test_locate_command_writes_poses(tmp_path, capsys):
-    capture, truth, _ = _experiment_roi(25, width=64)
-    capture.save(tmp_path / "c.npz")
-    for name in ("poses.csv", "poses.json"):
-        assert main(["locate", str(tmp_path / "c.npz"), "--sigma-px", "0.05", "--out", str(tmp_path / name)]) == 0
-    poses = json.loads((tmp_path / "poses.json").read_text())
-    assert poses["luminaire_id"] == 1 and poses["poses"][0]["status"] == "ok"
-    assert abs(poses["poses"][-1]["x"] - truth.position[0]) < 0.01
-    assert len((tmp_path / "poses.csv").read_text().splitlines()) == len(poses["poses"]) + 1
-    assert "decoded" in capsys.readouterr().out
-
-
-def test_render_command_writes_npz_and_png_folder(tmp_path, capsys):
-    assert main(["render", "--out", str(tmp_path / "c.npz"), "--seconds", "0.1"]) == 0
-    capture = load_capture(tmp_path / "c.npz")
-    assert capture.frames.shape == (150, 60, 1920) and capture.key_frame.shape == (1200, 1920)
-    assert capture.camera == vlcpose.sim.table3_camera() and capture.chip_rate == 600.0
-    assert main(["render", "--out", str(tmp_path / "frames"), "--seconds", "0.02"]) == 0
-    assert len(list((tmp_path / "frames").glob("*.png"))) == 30
-    assert "wrote" in capsys.readouterr().out
 
 
 def test_frames_without_the_luminaire_get_no_pose_and_the_rest_are_located():

@@ -1,6 +1,8 @@
 """A capture: camera frames with their times, and what is known of how they were taken.
 
-Saved as an `.npz` with the arrays below and the camera and ground truth as JSON text.
+Saved as an `.npz` with the arrays below and the camera and ground truth as JSON text, deflated
+at zlib's fastest level: the frames are mostly sensor noise, which the slower levels shrink by
+under a tenth at ten times the time (a full frame: 1.15 MB in 21 ms against 1.07 MB in 230 ms).
 """
 
 from __future__ import annotations
@@ -14,13 +16,21 @@ from pathlib import Path
 import numpy as np
 
 from .camera import Camera
-from .errors import VlcposeError
+from .errors import ArgumentError, VlcposeError
 from .luminaire import Luminaire
 from .pose import Pose
 
 
 class CaptureError(VlcposeError):
     """A capture or capture file that cannot be used: missing, unreadable or inconsistent."""
+
+
+class CaptureArgumentError(CaptureError, ArgumentError):
+    """What a capture lacks and its caller must give, named as an argument (see ArgumentError)."""
+
+
+# Frames read or written between two progress reports.
+_CHUNK = 16
 
 
 @dataclass(frozen=True, eq=False)
@@ -56,9 +66,10 @@ class Capture:
         object.__setattr__(self, "frames", frames)
         object.__setattr__(self, "times", times)
 
-    def save(self, path) -> None:
+    def save(self, path, progress=None) -> None:
+        """To the `.npz` file `path`; progress: called as progress(done, total) over the frames."""
         meta = {
-            "camera": None if self.camera is None else _camera_dict(self.camera),
+            "camera": None if self.camera is None else camera_to_dict(self.camera),
             "chip_rate": self.chip_rate,
             "roi_origin": None if self.roi_origin is None else list(map(int, self.roi_origin)),
             "luminaire": None if self.luminaire is None else self.luminaire.vertices_world.tolist(),
@@ -69,20 +80,30 @@ class Capture:
         if self.truth is not None:
             arrays["truth_rotation"] = self.truth.rotation
             arrays["truth_position"] = self.truth.position
-        np.savez_compressed(path, **arrays)
+        with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED, compresslevel=1) as archive:
+            for name, array in arrays.items():
+                with archive.open(f"{name}.npy", "w", force_zip64=True) as handle:
+                    _write_npy(handle, array, progress if name == "frames" else None)
 
     @classmethod
-    def load(cls, path) -> Capture:
+    def load(cls, path, progress=None) -> Capture:
+        """From an `.npz` file written by `save` (or by numpy.savez); progress as for `save`."""
         path = Path(path)
         if not path.is_file():
             raise CaptureError(f"capture file {str(path)!r} does not exist")
         try:
-            with np.load(path, allow_pickle=False) as data:
-                meta = json.loads(str(data["meta"]))
-                frames, times = data["frames"], data["times"]
-                key = data["key_frame"] if "key_frame" in data else None
-                truth = (Pose(data["truth_rotation"], data["truth_position"])
-                         if "truth_rotation" in data else None)
+            with zipfile.ZipFile(path) as archive:
+                names = set(archive.namelist())
+
+                def read(name, report=None):
+                    with archive.open(f"{name}.npy") as handle:
+                        return _read_npy(handle, report)
+
+                meta = json.loads(str(read("meta")))
+                frames, times = read("frames", progress), read("times")
+                key = read("key_frame") if "key_frame.npy" in names else None
+                truth = (Pose(read("truth_rotation"), read("truth_position"))
+                         if "truth_rotation.npy" in names else None)
         except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
             raise CaptureError(f"{str(path)!r} is not a vlcpose capture: {exc}") from exc
         if not isinstance(meta, dict):
@@ -93,7 +114,38 @@ class Capture:
         return cls(frames, times, camera, meta.get("chip_rate"), key, origin, truth, luminaire)
 
 
-def _camera_dict(camera: Camera) -> dict:
+def _write_npy(handle, array: np.ndarray, progress) -> None:
+    """`array` in numpy's .npy format, written a few frames at a time to report progress."""
+    array = np.asarray(array, order="C")  # (ascontiguousarray would make a 0-d array 1-d)
+    np.lib.format.write_array_header_1_0(handle, np.lib.format.header_data_from_array_1_0(array))
+    rows = array.reshape(array.shape[0] if array.ndim else 1, -1)
+    for start in range(0, rows.shape[0], _CHUNK):
+        handle.write(rows[start: start + _CHUNK].tobytes())
+        if progress:
+            progress(min(start + _CHUNK, rows.shape[0]), rows.shape[0])
+
+
+def _read_npy(handle, progress) -> np.ndarray:
+    """An array in numpy's .npy format (no Python objects), read a few frames at a time."""
+    version = np.lib.format.read_magic(handle)
+    header = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+    shape, fortran, dtype = header(handle)
+    if dtype.hasobject:
+        raise ValueError("it holds Python objects")
+    array = np.empty(int(np.prod(shape)), dtype)
+    data = memoryview(array.view(np.uint8))
+    rows = shape[0] if shape else 1
+    row_bytes = data.nbytes // rows if rows else 0
+    for start in range(0, rows, _CHUNK):
+        part = data[start * row_bytes: min(start + _CHUNK, rows) * row_bytes]
+        if handle.readinto(part) != part.nbytes:
+            raise EOFError("it ends early")
+        if progress:
+            progress(min(start + _CHUNK, rows), rows)
+    return array.reshape(shape, order="F" if fortran else "C")
+
+
+def camera_to_dict(camera: Camera) -> dict:
     return {"fx": camera.fx, "fy": camera.fy, "cx": camera.cx, "cy": camera.cy, "width": camera.width,
             "height": camera.height, "dist": None if camera.dist is None else list(camera.dist)}
 

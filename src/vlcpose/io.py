@@ -4,96 +4,204 @@ from __future__ import annotations
 
 import csv
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from .camera import Camera
-from .capture import Capture, CaptureError, camera_from_dict
+from .capture import Capture, CaptureArgumentError, CaptureError, camera_from_dict, camera_to_dict
 from .errors import VlcposeError
 
 IMAGE_SUFFIXES = (".png", ".tif", ".tiff", ".bmp", ".jpg", ".jpeg", ".pgm")
 VIDEO_SUFFIXES = (".avi", ".mp4", ".mkv", ".mov")
 
 
-def load_capture(path, fps: float | None = None) -> Capture:
-    """An `.npz` capture, a folder of images (sorted by name, `fps` required) or a video (its own
-    frame rate unless `fps` is given)."""
+def sidecar_path(path) -> Path:
+    """`<path>.json`: what `save_capture` writes beside a video or a folder of images, that they
+    cannot hold themselves (camera, chip rate, frame times, the key frame's file and origin)."""
+    path = Path(path)
+    return path.with_name(path.name + ".json")
+
+
+def load_capture(path, fps: float | None = None, progress=None) -> Capture:
+    """An `.npz` capture, a folder of images (sorted by name) or a video. The frame times are
+    `fps`'s when given, else those of the sidecar (`sidecar_path`) when there is one, else a
+    video's own frame rate; the sidecar also gives the camera, the chip rate and a key frame.
+    progress: called as progress(done, total) as frames are read."""
     path = Path(path)
     if not path.exists():
         raise CaptureError(f"input {str(path)!r} does not exist")
     if path.is_dir():
-        return _load_folder(path, fps)
-    if path.suffix.lower() == ".npz":
-        return Capture.load(path)
-    if path.suffix.lower() in VIDEO_SUFFIXES:
-        return _load_video(path, fps)
-    raise CaptureError(f"input {str(path)!r}: expected an .npz, a folder of images or a video ({', '.join(VIDEO_SUFFIXES)})")
+        frames, rate = _load_folder(path, progress), None
+    elif path.suffix.lower() == ".npz":
+        capture = Capture.load(path, progress)
+        if fps:
+            capture = replace(capture, times=np.arange(capture.frames.shape[0]) / float(fps))
+        return capture
+    elif path.suffix.lower() in VIDEO_SUFFIXES:
+        frames, rate = _load_video(path, progress)
+    else:
+        raise CaptureError(f"input {str(path)!r}: expected an .npz, a folder of images or a video"
+                           f" ({', '.join(VIDEO_SUFFIXES)})")
+    return _with_sidecar(frames, path, fps, rate)
 
 
-def _load_folder(path: Path, fps):
+def _with_sidecar(frames: np.ndarray, path: Path, fps, rate) -> Capture:
+    """The capture of `frames` read from `path`, with what its sidecar says; fps: the caller's
+    frame rate, rate: the video's own (None for a folder)."""
+    meta = _read_sidecar(path)
+    if fps:
+        times = np.arange(frames.shape[0]) / float(fps)
+    elif meta.get("times") is not None:
+        times = np.asarray(meta["times"], float)
+        if times.shape != frames.shape[:1]:
+            raise CaptureError(f"{str(sidecar_path(path))!r} lists {times.size} frame times for the"
+                               f" {frames.shape[0]} frames of {str(path)!r}")
+    elif rate and np.isfinite(rate) and rate > 0:
+        times = np.arange(frames.shape[0]) / float(rate)
+    else:
+        kind = "the images of folder" if path.is_dir() else "video"
+        raise CaptureArgumentError("{kind} {path!r} come with no frame rate (no {sidecar!r} beside them):"
+                                   " pass {fps}", kind=kind, path=str(path), sidecar=sidecar_path(path).name)
+    try:
+        camera = None if meta.get("camera") is None else camera_from_dict(meta["camera"])
+    except VlcposeError as exc:
+        raise CaptureError(f"{str(sidecar_path(path))!r}: {exc}") from exc
+    key_frame, origin = None, meta.get("roi_origin")
+    if meta.get("key_frame") is not None:
+        key_frame = _read_image(path.with_name(meta["key_frame"]))
+    return Capture(frames, times, camera, meta.get("chip_rate"), key_frame, None if origin is None else tuple(origin))
+
+
+def _read_sidecar(path: Path) -> dict:
+    sidecar = sidecar_path(path)
+    if not sidecar.is_file():
+        return {}
+    try:
+        meta = json.loads(sidecar.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise CaptureError(f"{str(sidecar)!r} is not valid JSON: {exc}") from exc
+    if not isinstance(meta, dict):
+        raise CaptureError(f"{str(sidecar)!r} must hold an object")
+    return meta
+
+
+def _read_image(path: Path) -> np.ndarray:
     import cv2
 
+    image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED) if path.is_file() else None
+    if image is None:
+        raise CaptureError(f"image {str(path)!r} cannot be read")
+    return image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+
+
+def _load_folder(path: Path, progress) -> np.ndarray:
     files = sorted(p for p in path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
     if not files:
         raise CaptureError(f"folder {str(path)!r} holds no images ({', '.join(IMAGE_SUFFIXES)})")
-    if not fps:
-        raise CaptureError("a folder of images needs the frame rate: pass --fps")
     frames = []
     for file in files:
-        image = cv2.imread(str(file), cv2.IMREAD_UNCHANGED)
-        if image is None:
-            raise CaptureError(f"image {str(file)!r} cannot be read")
-        frames.append(image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_BGR2GRAY))
+        frames.append(_read_image(file))
+        if progress:
+            progress(len(frames), len(files))
     if len({f.shape for f in frames}) > 1:
         raise CaptureError(f"images in {str(path)!r} differ in size")
-    return Capture(np.stack(frames), np.arange(len(frames)) / float(fps))
+    return np.stack(frames)
 
 
-def _load_video(path: Path, fps):
+def _load_video(path: Path, progress):
+    """(frames, the video's own frame rate)."""
     import cv2
 
     video = cv2.VideoCapture(str(path))
     if not video.isOpened():
         raise CaptureError(f"video {str(path)!r} cannot be opened (unsupported codec or not a video)")
-    rate = fps or video.get(cv2.CAP_PROP_FPS)
+    rate = video.get(cv2.CAP_PROP_FPS)
+    # The container's count is a hint (some formats do not keep it): the frames read decide.
+    expected = int(video.get(cv2.CAP_PROP_FRAME_COUNT))
     frames = []
     while True:
         ok, image = video.read()
         if not ok:
             break
         frames.append(image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_BGR2GRAY))
+        if progress:
+            progress(len(frames), max(expected, len(frames)))
     video.release()
     if not frames:
         raise CaptureError(f"video {str(path)!r} holds no readable frames")
-    if not rate or not np.isfinite(rate) or rate <= 0:
-        raise CaptureError(f"video {str(path)!r} does not state its frame rate: pass --fps")
-    return Capture(np.stack(frames), np.arange(len(frames)) / float(rate))
+    return np.stack(frames), rate
 
 
-def save_capture(capture: Capture, path) -> None:
-    """To an `.npz`, a folder of PNGs (a path without suffix) or a video (.avi, lossless FFV1 if
-    available, else MJPG)."""
+def output_kind(path) -> str:
+    """How `save_capture` writes to `path`: "npz" (an .npz), "folder" (a path without suffix: PNGs)
+    or "video" (a video suffix)."""
+    suffix = Path(path).suffix.lower()
+    if suffix == ".npz":
+        return "npz"
+    if suffix == "":
+        return "folder"
+    if suffix in VIDEO_SUFFIXES:
+        return "video"
+    raise CaptureError(f"output {str(path)!r}: expected .npz, a folder name or a video file ({', '.join(VIDEO_SUFFIXES)})")
+
+
+def save_capture(capture: Capture, path, progress=None) -> None:
+    """To an `.npz`, a folder of PNGs or a video (`output_kind`); a video is lossless FFV1: read back,
+    its frames are the same to the bit. Beside a folder or a video, `sidecar_path(path)` holds the
+    rest, and `<path>.key.png` a region-of-interest capture's key frame. progress: called as
+    progress(done, total) as frames are written."""
     import cv2
 
     path = Path(path)
-    if path.suffix.lower() == ".npz":
-        capture.save(path)
-    elif path.suffix == "":
+    kind = output_kind(path)
+    if kind == "npz":
+        capture.save(path, progress)
+        return
+    if kind == "folder":
         path.mkdir(parents=True, exist_ok=True)
         for k, frame in enumerate(capture.frames):
             cv2.imwrite(str(path / f"frame_{k:06d}.png"), frame)
-    elif path.suffix.lower() in VIDEO_SUFFIXES:
-        height, width = capture.frames.shape[1:]
-        rate = 1.0 / np.median(np.diff(capture.times)) if capture.times.size > 1 else 30.0
-        writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"FFV1"), rate, (width, height), False)
-        if not writer.isOpened():
-            writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), rate, (width, height), False)
-        for frame in capture.frames:
-            writer.write(np.clip(frame, 0, 255).astype(np.uint8))
-        writer.release()
+            if progress:
+                progress(k + 1, capture.frames.shape[0])
     else:
-        raise CaptureError(f"output {str(path)!r}: expected .npz, a folder name or a video file")
+        _write_video(capture, path, progress)
+    _write_sidecar(capture, path)
+
+
+def _write_video(capture: Capture, path: Path, progress) -> None:
+    import cv2
+
+    if capture.frames.dtype != np.uint8:
+        raise CaptureError(f"output {str(path)!r}: a video holds 8-bit frames, these are {capture.frames.dtype};"
+                           " save them to an .npz or a folder of PNGs")
+    height, width = capture.frames.shape[1:]
+    rate = 1.0 / np.median(np.diff(capture.times)) if capture.times.size > 1 else 30.0
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"FFV1"), rate, (width, height), False)
+    if not writer.isOpened():
+        # A lossy codec would change the LED's brightness from frame to frame: none is used.
+        raise CaptureError(f"output {str(path)!r}: this OpenCV cannot write lossless FFV1 video;"
+                           " save to an .npz or a folder of PNGs")
+    for k, frame in enumerate(capture.frames):
+        writer.write(frame)
+        if progress:
+            progress(k + 1, capture.frames.shape[0])
+    writer.release()
+
+
+def _write_sidecar(capture: Capture, path: Path) -> None:
+    import cv2
+
+    key_name = None
+    if capture.key_frame is not None:
+        key_name = path.name + ".key.png"
+        cv2.imwrite(str(path.with_name(key_name)), capture.key_frame)
+    meta = {"camera": None if capture.camera is None else camera_to_dict(capture.camera),
+            "chip_rate": capture.chip_rate, "times": capture.times.tolist(),
+            "roi_origin": None if capture.roi_origin is None else list(map(int, capture.roi_origin)),
+            "key_frame": key_name}
+    sidecar_path(path).write_text(json.dumps(meta))
 
 
 def load_camera(path) -> Camera:
@@ -171,31 +279,41 @@ def _from_opencv_fields(values: dict, path: Path) -> Camera:
         raise CaptureError(f"camera file {str(path)!r}: {exc}") from exc
 
 
-def write_poses(located, path) -> None:
-    """One row per frame: time, status, position, Euler angles, reprojection, covariance."""
-    path = Path(path)
+def pose_rows(located) -> list[dict]:
+    """One row per located frame, each column named with its unit: time in s, position in m,
+    Euler angles phi/theta/psi (Eq. 16) in degrees as the console prints them, reprojection in px,
+    and the 6 x 6 covariance over the world-frame rotation vector (rad) then the position (m),
+    as docs/conventions.md defines it."""
     result = located.result
-    phi, theta, psi = result.pose.euler()
+    angles = np.degrees(np.stack(result.pose.euler(), axis=-1))
     rows = []
     for i, k in enumerate(located.frame_indices):
-        row = {"frame": int(k), "time": float(located.times[i]), "status": str(result.status[i]),
-               "ok": bool(result.ok[i]), "x": float(result.pose.position[i, 0]), "y": float(result.pose.position[i, 1]),
-               "z": float(result.pose.position[i, 2]), "phi": float(phi[i]), "theta": float(theta[i]),
-               "psi": float(psi[i]), "reprojection_rms_px": float(result.reprojection_rms[i])}
+        row = {"frame": int(k), "time_s": float(located.times[i]), "status": str(result.status[i]),
+               "ok": bool(result.ok[i])}
+        row.update({f"{axis}_m": float(v) for axis, v in zip("xyz", result.pose.position[i])})
+        row.update({f"{name}_deg": float(v) for name, v in zip(("phi", "theta", "psi"), angles[i])})
+        row["reprojection_rms_px"] = float(result.reprojection_rms[i])
         if result.covariance is not None:
-            row["covariance"] = result.covariance[i].tolist()
+            row["covariance_rad_m"] = result.covariance[i].tolist()
         rows.append(row)
+    return rows
+
+
+def write_poses(located, path) -> None:
+    """`pose_rows` to a .csv (the covariance as a JSON array in its cell) or a .json (with the
+    decoded luminaire's vertices, m)."""
+    path = Path(path)
+    rows = pose_rows(located)
     if path.suffix.lower() == ".json":
         path.write_text(json.dumps({"luminaire_id": located.luminaire_id,
-                                    "luminaire": located.luminaire.vertices_world.tolist(), "poses": rows}, indent=1))
+                                    "luminaire_m": located.luminaire.vertices_world.tolist(), "poses": rows}, indent=1))
     elif path.suffix.lower() == ".csv":
         with open(path, "w", newline="") as handle:
-            fields = [f for f in rows[0] if f != "covariance"] + (["covariance"] if "covariance" in rows[0] else [])
-            writer = csv.DictWriter(handle, fieldnames=fields)
+            writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
             writer.writeheader()
             for row in rows:
-                if "covariance" in row:
-                    row = dict(row, covariance=json.dumps(row["covariance"]))
+                if "covariance_rad_m" in row:
+                    row = dict(row, covariance_rad_m=json.dumps(row["covariance_rad_m"]))
                 writer.writerow(row)
     else:
         raise CaptureError(f"poses output {str(path)!r}: expected .csv or .json")
