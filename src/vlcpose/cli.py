@@ -3,12 +3,15 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
+from pathlib import Path
 
 import numpy as np
 
 from . import rotation
-from .errors import VlcposeError
+from .errors import ArgumentError, VlcposeError
+from .progress import Progress
 from .sim import observe, orientation_errors, random_scenes, table2_luminaire
 from .solvers import SOLVERS
 from .solving import solve
@@ -51,15 +54,31 @@ def solvers_demo(args) -> int:
 
 
 def render_command(args) -> int:
-    """A synthetic capture of a bundled scene, to .npz, a PNG folder or a video."""
+    """A synthetic capture of a bundled scene, to .npz, a PNG folder or a video, with a sidecar
+    beside a folder or a video so that `locate` needs no other flag."""
     from .demo import default_capture
-    from .io import save_capture
+    from .io import output_kind, save_capture, sidecar_path
 
-    capture = default_capture(seed=args.seed, seconds=args.seconds, mode=args.mode, roi=not args.full_frames)
-    save_capture(capture, args.out)
-    print(f"wrote {capture.frames.shape[0]} frames of {capture.frames.shape[2]} x {capture.frames.shape[1]} px to"
-          f" {args.out} (chip rate {capture.chip_rate:g}/s)")
+    # A bad output path is refused before the rendering, not after it.
+    kind = output_kind(args.out)
+    with Progress("rendering", args.quiet) as progress:
+        capture = default_capture(seed=args.seed, seconds=args.seconds, mode=args.mode, roi=not args.full_frames,
+                                  progress=progress)
+    with Progress(f"writing {args.out}", args.quiet) as progress:
+        save_capture(capture, args.out, progress)
+    rate = 1.0 / (capture.times[1] - capture.times[0])
+    beside = "" if kind == "npz" else f", and beside it {sidecar_path(args.out)} (camera, chip rate, frame times)"
+    print(f"wrote {capture.frames.shape[0]} frames of {capture.frames.shape[2]} x {capture.frames.shape[1]} px at"
+          f" {rate:g} fps ({capture.frames.shape[0] / rate:.2f} s; chip rate {capture.chip_rate:g}/s) to {args.out}"
+          f" ({_size(args.out)}){beside}")
     return 0
+
+
+def _size(path) -> str:
+    """The size on disk of a file or a folder's files, in MB."""
+    path = Path(path)
+    files = path.rglob("*") if path.is_dir() else [path]
+    return f"{sum(f.stat().st_size for f in files if f.is_file()) / 1e6:.1f} MB"
 
 
 def locate_command(args) -> int:
@@ -67,18 +86,13 @@ def locate_command(args) -> int:
     from .io import load_camera, load_capture, write_poses
     from .pipeline import locate
 
-    capture = load_capture(args.input, fps=args.fps)
+    with Progress(f"reading {args.input}", args.quiet) as progress:
+        capture = load_capture(args.input, fps=args.fps, progress=progress)
     camera = load_camera(args.camera) if args.camera else None
-    total = capture.frames.shape[0]
-
-    def progress(done, total):
-        if total >= 2000:
-            print(f"\rgeometry: {done}/{total} frames", end="", file=sys.stderr, flush=True)
-
     options = {"sigma_px": args.sigma_px} if args.method == "ml" else {}
-    located = locate(capture, camera, method=args.method, chip_rate=args.chip_rate, progress=progress, **options)
-    if total >= 2000:
-        print(file=sys.stderr)
+    with Progress("finding the luminaire", args.quiet) as progress:
+        located = locate(capture, camera, method=args.method, chip_rate=args.chip_rate, progress=progress,
+                         **options)
     ok = located.result.ok
     print(f"luminaire {located.luminaire_id} decoded from {len(located.packets)} VLC frame(s):"
           f" {np.round(located.luminaire.vertices_world, 3).tolist()} m")
@@ -123,6 +137,36 @@ def reproduce_command(args) -> int:
     return 0
 
 
+# How the command line spells the arguments that library errors name (errors.ArgumentError).
+FLAGS = {"camera": "--camera", "chip_rate": "--chip-rate", "fps": "--fps", "seconds": "--seconds"}
+
+
+def _number(kind, minimum: float = 0.0, strict: bool = True):
+    """An argparse type: a finite number of `kind` above `minimum` (at least `minimum` when not
+    strict); argparse's error then names the flag."""
+    def parse(text: str):
+        try:
+            value = kind(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a{'n integer' if kind is int else ' number'},"
+                                             f" got {text!r}") from None
+        if not math.isfinite(value) or value < minimum or (strict and value == minimum):
+            raise argparse.ArgumentTypeError(f"must be {'above' if strict else 'at least'} {minimum:g}, got {text!r}")
+        return value
+
+    return parse
+
+
+POSITIVE, COUNT, NON_NEGATIVE = _number(float), _number(int), _number(float, strict=False)
+
+
+def _poses_file(text: str) -> str:
+    """An argparse type: a .csv or .json path, refused before the work rather than after it."""
+    if Path(text).suffix.lower() not in (".csv", ".json"):
+        raise argparse.ArgumentTypeError(f"expected poses.csv or poses.json, got {text!r}")
+    return text
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="vlcpose", description="Camera pose from one VLC luminaire (V-P4L).")
     commands = parser.add_subparsers(dest="command", required=True)
@@ -132,41 +176,56 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default="results/demo_scene.png", help="picture of the scene (default results/demo_scene.png)")
     p.set_defaults(run=demo)
 
-    p = commands.add_parser("render", help="render a synthetic capture (.npz, PNG folder or video)")
-    p.add_argument("--out", required=True, help="capture.npz, a folder name, or video.avi")
+    p = commands.add_parser("render", help="render a synthetic capture (.npz, PNG folder or video)",
+                            description="Render the bundled scene (the paper's experiment) as a camera would capture"
+                                        " it. Beside a folder or a video, OUT.json keeps the camera, the chip rate"
+                                        " and the frame times, so that `vlcpose locate OUT` needs no other flag.")
+    p.add_argument("--out", required=True,
+                   help="capture.npz, a folder name (PNGs) or a video (.avi, .mkv, .mp4, .mov: lossless FFV1)")
     p.add_argument("--mode", choices=("leds", "panel"), default="leds")
-    p.add_argument("--seconds", type=float, default=1.6)
-    p.add_argument("--full-frames", action="store_true", help="full frames at 165 fps instead of a 1920 x 60 ROI at 1500 fps")
+    p.add_argument("--seconds", type=POSITIVE,
+                   help="length of the capture: at least two VLC frames, 1.38 s (12.5 s with --full-frames), so"
+                        " that it holds a whole one (default 1.4 s, 12.5 s with --full-frames)")
+    p.add_argument("--full-frames", action="store_true",
+                   help="full frames at 165 fps (66 chips/s) instead of a 1920 x 60 ROI at 1500 fps (600 chips/s)")
     p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(run=render_command)
 
-    p = commands.add_parser("locate", help="poses from a capture: .npz, a folder of images or a video")
+    p = commands.add_parser("locate", help="poses from a capture: .npz, a folder of images or a video",
+                            description="Poses from a capture. An .npz from `vlcpose render` carries all it needs;"
+                                        " so does a folder or a video with the INPUT.json that render writes beside"
+                                        " it. Otherwise give --camera and --chip-rate (and --fps for a folder).")
     p.add_argument("input")
-    p.add_argument("--camera", help="camera file: JSON/YAML with fx, fy, cx, cy, width, height, dist, or OpenCV's calibration output")
-    p.add_argument("--chip-rate", type=float, help="VLC chips per second (default: the capture's)")
-    p.add_argument("--fps", type=float, help="frame rate of a folder of images (or to override a video's)")
+    p.add_argument("--camera", help="camera file: JSON/YAML with fx, fy, cx, cy, width, height, dist, or OpenCV's"
+                                    " calibration output (default: the capture's)")
+    p.add_argument("--chip-rate", type=POSITIVE, help="VLC chips per second (default: the capture's)")
+    p.add_argument("--fps", type=POSITIVE, help="frame rate, overriding the capture's frame times (needed for a"
+                                                " folder of images without INPUT.json)")
     p.add_argument("--method", default="ml", choices=sorted(SOLVERS))
-    p.add_argument("--sigma-px", type=float, default=0.1, help="corner noise for ml, pixels (default 0.1)")
-    p.add_argument("--out", help="poses.csv or poses.json")
+    p.add_argument("--sigma-px", type=POSITIVE, default=0.1, help="corner noise for ml, pixels (default 0.1)")
+    p.add_argument("--out", type=_poses_file,
+                   help="poses.csv or poses.json (columns named with their units: x_m, phi_deg, ...)")
+    p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(run=locate_command)
 
     p = commands.add_parser("solvers-demo", help="simulate one scene and solve it with every method")
     p.add_argument("--tilt", type=float, default=20.0, help="luminaire tilt about Y, degrees (default 20)")
-    p.add_argument("--width", type=float, default=0.4, help="luminaire width, metres (default 0.4)")
-    p.add_argument("--sigma", type=float, default=2.0, help="pixel noise per image (default 2)")
-    p.add_argument("--images", type=int, default=20, help="images averaged (default 20)")
+    p.add_argument("--width", type=POSITIVE, default=0.4, help="luminaire width, metres (default 0.4)")
+    p.add_argument("--sigma", type=NON_NEGATIVE, default=2.0, help="pixel noise per image (default 2)")
+    p.add_argument("--images", type=COUNT, default=20, help="images averaged (default 20)")
     p.add_argument("--seed", type=int, default=7)
     p.set_defaults(run=solvers_demo)
 
     p = commands.add_parser("simulate", help="Monte Carlo accuracy on the paper's Table II scenes")
     p.add_argument("--method", nargs="+", default=["ml", "vp4l"], choices=sorted(SOLVERS))
-    p.add_argument("--runs", type=int, default=1000)
+    p.add_argument("--runs", type=COUNT, default=1000)
     p.add_argument("--tilt", type=float, default=0.0, help="degrees")
     p.add_argument("--tilt-axis", type=float, nargs=3, default=(0.0, 1.0, 0.0))
-    p.add_argument("--width", type=float, default=0.4, help="metres")
-    p.add_argument("--sigma", type=float, default=2.0, help="pixels, per image")
-    p.add_argument("--images", type=int, default=20)
-    p.add_argument("--height-range", type=float, nargs=2, default=(0.0, 2.0), help="camera heights, metres")
+    p.add_argument("--width", type=POSITIVE, default=0.4, help="metres")
+    p.add_argument("--sigma", type=NON_NEGATIVE, default=2.0, help="pixels, per image")
+    p.add_argument("--images", type=COUNT, default=20)
+    p.add_argument("--height-range", type=NON_NEGATIVE, nargs=2, default=(0.0, 2.0), help="camera heights, metres")
     p.add_argument("--known-height", action="store_true", help="give the solvers the true camera height (2D)")
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(run=simulate)
@@ -175,10 +234,10 @@ def _parser() -> argparse.ArgumentParser:
 
     p = commands.add_parser("reproduce", help="regenerate the paper's Figs. 3-8 and 10 (plot, CSV, table)")
     p.add_argument("figures", nargs="+", choices=list(ALL) + ["all"])
-    p.add_argument("--runs", type=int, default=1000, help="Monte Carlo runs per point (default 1000)")
+    p.add_argument("--runs", type=COUNT, default=1000, help="Monte Carlo runs per point (default 1000)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default="results", help="output folder (default results/)")
-    p.add_argument("--height-range", type=float, nargs=2, default=(0.0, 2.0),
+    p.add_argument("--height-range", type=NON_NEGATIVE, nargs=2, default=(0.0, 2.0),
                    help="receiver heights, metres (default 0 2; the paper does not state them)")
     p.add_argument("--aim-offset", type=float, default=10.0,
                    help="largest angle between the optical axis and the luminaire, degrees (default 10)")
@@ -187,11 +246,16 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
-    args = _parser().parse_args(argv)
+    parser = _parser()
+    args = parser.parse_args(argv)
+    low, high = getattr(args, "height_range", (0, 0))
+    if low > high:
+        parser.error(f"argument --height-range: the lowest height comes first, got {low:g} {high:g}")
     try:
         return args.run(args)
     except VlcposeError as exc:
-        print(f"vlcpose: error: {exc}", file=sys.stderr)
+        message = exc.naming(FLAGS) if isinstance(exc, ArgumentError) else str(exc)
+        print(f"vlcpose: error: {message}", file=sys.stderr)
         return 2
 
 
