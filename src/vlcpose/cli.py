@@ -123,6 +123,14 @@ def reproduce_command(args) -> int:
     return 0
 
 
+def firmware_config_command(args) -> int:
+    """The lines to paste into the transmitter sketch for one luminaire of a site file."""
+    from .firmware import site_luminaire, sketch_config
+
+    print(sketch_config(site_luminaire(args.site, args.id), args.id))
+    return 0
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="vlcpose", description="Camera pose from one VLC luminaire (V-P4L).")
     commands = parser.add_subparsers(dest="command", required=True)
@@ -183,6 +191,12 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--aim-offset", type=float, default=10.0,
                    help="largest angle between the optical axis and the luminaire, degrees (default 10)")
     p.set_defaults(run=reproduce_command)
+
+    p = commands.add_parser("firmware-config", help="the transmitter sketch's lines for one luminaire of a site file")
+    p.add_argument("--site", required=True,
+                   help='site file, JSON: {"luminaires": [{"id": N, "vertices": [[x, y, z] x 4]}]}, metres, P1..P4')
+    p.add_argument("--id", type=int, required=True, help="the luminaire's id in the site file")
+    p.set_defaults(run=firmware_config_command)
     return parser
 
 
