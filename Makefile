@@ -27,5 +27,5 @@ bench: $(STAMP)
 clean:
 	rm -rf $(VENV) build src/*.egg-info .pytest_cache .hypothesis
 
-# The transmitter firmware: make firmware.
+# The transmitter firmware: make firmware, make firmware-test.
 include firmware/firmware.mk

@@ -1,7 +1,9 @@
 # The transmitter firmware for an Arduino Uno (ATmega328P, 16 MHz), built with the Arduino AVR core
-# from Debian's packages the way the Arduino IDE builds it (firmware/README.md). Included by the top-level Makefile; run from the repository root.
+# from Debian's packages the way the Arduino IDE builds it (firmware/README.md), and the simavr
+# harness its test runs it in. Included by the top-level Makefile; run from the repository root.
 #
 #   make firmware                 the sketch: ELF, HEX, flash and RAM use
+#   make firmware-test            runs it in simavr and checks the LED pin (tests/test_firmware.py)
 #   make firmware SKETCH=x.ino FIRMWARE_BUILD=dir   another copy of the sketch, into dir
 
 ARDUINO_AVR ?= /usr/share/arduino/hardware/arduino/avr
@@ -9,6 +11,7 @@ SKETCH ?= firmware/arduino/vlcpose_tx/vlcpose_tx.ino
 FIRMWARE_BUILD ?= build/firmware/vlcpose_tx
 # Every sketch links against one build of the core: it depends only on the board.
 CORE_BUILD := build/firmware/core
+PIN_TRACE := build/firmware/pin_trace
 
 # The Uno's build settings and the compiler flags of the core's platform.txt.
 BOARD := -mmcu=atmega328p -DF_CPU=16000000L -DARDUINO=10819 -DARDUINO_AVR_UNO -DARDUINO_ARCH_AVR \
@@ -29,7 +32,7 @@ CORE_SOURCES := $(wildcard $(CORE_DIR)/*.c $(CORE_DIR)/*.cpp $(CORE_DIR)/*.S)
 CORE_OBJECTS := $(patsubst $(CORE_DIR)/%,$(CORE_BUILD)/%.o,$(CORE_SOURCES))
 ELF := $(FIRMWARE_BUILD)/$(basename $(notdir $(SKETCH))).elf
 
-.PHONY: firmware firmware-build firmware-toolchain
+.PHONY: firmware firmware-build firmware-test firmware-toolchain
 
 firmware-toolchain:
 	@firmware/toolchain.sh
@@ -75,3 +78,12 @@ $(ELF): $(FIRMWARE_BUILD)/sketch.o $(FIRMWARE_BUILD)/vlc_frame.o $(CORE_BUILD)/c
 	avr-gcc $(STRICT) -Os -g -flto -fuse-linker-plugin -Wl,--gc-sections -mmcu=atmega328p -o $@ $^ -lm
 %.hex: %.elf
 	avr-objcopy -O ihex -R .eeprom $< $@
+
+$(PIN_TRACE): firmware/simavr/pin_trace.c
+	@mkdir -p $(@D)
+	cc -std=c99 $(STRICT) -O2 $< -o $@ -lsimavr
+
+# -s: the test prints the measured chip rate, jitter, flash and RAM at each rate.
+firmware-test: firmware $(STAMP)
+	@$(MAKE) --no-print-directory $(PIN_TRACE)
+	$(BIN)/python -m pytest -q -s tests/test_firmware.py
