@@ -15,9 +15,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from vlcpose import Luminaire, VlcposeError
+from vlcpose import Luminaire, SiteError, VlcposeError
 from vlcpose.cli import main
-from vlcpose.firmware import SiteError, site_luminaire, sketch_config
+from vlcpose.firmware import site_luminaire, sketch_config
 from vlcpose.vlc import FRAME_CHIPS, VlcError, decode, encode
 from vlcpose.vlc.channel import whole_frames
 
@@ -80,20 +80,19 @@ def test_firmware_config_prints_what_the_frame_carries(tmp_path):
     assert np.array_equal(encode(Luminaire(vertices_mm / 1000), 65535), encode(site_luminaire(site, 65535), 65535))
 
 
-@pytest.mark.parametrize("content, message", [
-    ("not json", "is not valid JSON"),
-    ('{"luminaire": []}', 'non-empty list "luminaires"'),
-    ('{"luminaires": [{"id": 1}]}', 'exactly "id" and "vertices"'),
-    ('{"luminaires": [{"id": 70000, "vertices": []}]}', r"id must be an integer in \[0, 65535\]"),
-    ('{"luminaires": [{"id": 1, "vertices": [[0, 0, 1], [0, 1, 1], [1, 1, 1]]}]}', r"luminaires\[0\]: vertices_world"),
-    ('{"luminaires": [{"id": 1, "vertices": [[0, 0, 1], [0, 1, 1], [1, 1, 1], [1, 0, 1]]},'
-     ' {"id": 1, "vertices": [[0, 0, 2], [0, 1, 2], [1, 1, 2], [1, 0, 2]]}]}', r"luminaires\[1\]: id 1 is already taken"),
-])
-def test_a_malformed_site_is_refused_by_name(tmp_path, content, message):
-    site = tmp_path / "site.json"
-    site.write_text(content)
-    with pytest.raises(SiteError, match=message):
-        site_luminaire(site, 1)
+def test_firmware_config_reads_a_yaml_site_and_names_what_it_lacks(tmp_path, capsys):
+    # The site reader is vlcpose.Site (tests/test_site.py has its malformed files).
+    site = tmp_path / "site.yaml"
+    site.write_text("luminaires:\n  - id: 9\n    vertices: " + json.dumps((np.array(TILTED_MM) / 1000).tolist())
+                    + "\nbeacons:\n  - {frequency: 2000, position: [0, 0, 3]}\n")
+    assert main(["firmware-config", "--site", str(site), "--id", "9"]) == 0
+    assert sketch_luminaire(capsys.readouterr().out)[0].tolist() == TILTED_MM
+    site.write_text("beacons:\n  - {frequency: 2000, position: [0, 0, 3]}\n")
+    with pytest.raises(SiteError, match="has no luminaires"):
+        site_luminaire(site, 9)
+    site.write_text("luminaires:\n  - {id: 1}\n")
+    assert main(["firmware-config", "--site", str(site), "--id", "1"]) == 2
+    assert r"luminaires[0] lacks vertices" in capsys.readouterr().err
 
 
 def test_firmware_config_refuses_what_the_frame_cannot_carry(tmp_path, capsys):

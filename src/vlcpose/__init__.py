@@ -20,10 +20,12 @@ from .errors import (
     OptionError,
     PoseError,
     ShapeError,
+    SiteError,
     VlcposeError,
 )
 from .luminaire import Luminaire
 from .pose import Pose
+from .site import Site
 from .solvers import SOLVERS
 from .solving import LuminaireInCamera, PoseResult, luminaire_in_camera, solve
 from .uncertainty import crlb
@@ -60,6 +62,8 @@ __all__ = [
     "PoseResult",
     "SOLVERS",
     "ShapeError",
+    "Site",
+    "SiteError",
     "VlcposeError",
     "crlb",
     "locate",

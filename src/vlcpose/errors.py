@@ -25,6 +25,10 @@ class PoseError(VlcposeError):
     """A rotation is not a rotation matrix, or a pose is otherwise malformed."""
 
 
+class SiteError(VlcposeError):
+    """A site (its luminaires and tone beacons) or a site file that is missing or malformed."""
+
+
 class OcclusionError(VlcposeError):
     """A hidden vertex cannot be recovered from the edge lines given."""
 

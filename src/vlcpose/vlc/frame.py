@@ -86,12 +86,18 @@ def quantise(luminaire: Luminaire):
     return p1, e2, e4
 
 
-def payload_bits(luminaire: Luminaire, luminaire_id: int = 0) -> np.ndarray:
-    """The 170 payload bits of a luminaire, (170,) uint8."""
+def checked_id(luminaire_id) -> int:
+    """`luminaire_id` as an int, if the frame's 16-bit field can carry it; else VlcError."""
     if isinstance(luminaire_id, bool) or not isinstance(luminaire_id, (int, np.integer)) or not 0 <= luminaire_id < 1 << 16:
         raise VlcError(f"luminaire_id must be an integer in [0, 65535], got {luminaire_id!r}")
+    return int(luminaire_id)
+
+
+def payload_bits(luminaire: Luminaire, luminaire_id: int = 0) -> np.ndarray:
+    """The 170 payload bits of a luminaire, (170,) uint8."""
+    luminaire_id = checked_id(luminaire_id)
     p1, e2, e4 = quantise(luminaire)
-    values = [VERSION, int(luminaire_id), *p1.tolist(), *e2.tolist(), *e4.tolist()]
+    values = [VERSION, luminaire_id, *p1.tolist(), *e2.tolist(), *e4.tolist()]
     bits = []
     for value, (_, width) in zip(values, FIELDS):
         bits += _to_bits(value & ((1 << width) - 1), width)
