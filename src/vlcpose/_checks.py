@@ -1,10 +1,11 @@
 """Argument checks shared by the public entry points; each raises an error of ours naming the argument."""
 
 import math
+from contextlib import contextmanager
 
 import numpy as np
 
-from .errors import NonFiniteError, ShapeError
+from .errors import NonFiniteError, ShapeError, VlcposeError
 
 
 _FLOAT = np.dtype(float)
@@ -47,3 +48,13 @@ def positive_scalar(value, name: str) -> float:
     if not math.isfinite(number) or number <= 0:
         raise NonFiniteError(f"{name} must be a finite positive number, got {value!r}")
     return number
+
+
+@contextmanager
+def prefixed(error: type[VlcposeError], where: str):
+    """Every error of ours raised within, raised again as `error` with "`where`: " before its
+    message: the place (a file, an entry of it) that the inner check cannot know."""
+    try:
+        yield
+    except VlcposeError as exc:
+        raise error(f"{where}: {exc}") from exc

@@ -11,14 +11,13 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
 
 import numpy as np
 
-from ._checks import finite, positive_scalar, trailing_shape
+from ._checks import finite, positive_scalar, prefixed, trailing_shape
 from ._files import parse_yaml_or_json, read_text
 from .errors import SiteError, VlcposeError
 from .luminaire import Luminaire
@@ -85,7 +84,7 @@ class Site:
         """The site of a mapping as a site file holds it: {"luminaires": [{"id", "vertices"}, ...],
         "beacons": [{"frequency", "position"}, ...]}, either list optional (or null). source:
         where the values come from (a file's path), named in errors."""
-        try:
+        with prefixed(SiteError, "site" if source is None else f"site {source!r}"):
             if not isinstance(values, Mapping):
                 raise SiteError(f"must hold a mapping with \"luminaires\" and/or \"beacons\", got {type(values).__name__}")
             unknown = sorted(map(str, set(values) - set(_ENTRY_KEYS)))
@@ -95,8 +94,6 @@ class Site:
             beacons = _entries(values, "beacons")
             return cls(luminaires, [f for f, _ in beacons], [p for _, p in beacons],
                        min_frequency_separation=min_frequency_separation)
-        except SiteError as exc:
-            raise SiteError(f"{'site' if source is None else f'site {source!r}'}: {exc}") from exc
 
     def to_dict(self) -> dict:
         """The mapping a site file holds, plain lists and numbers (json.dump and yaml.safe_dump
@@ -116,17 +113,6 @@ class Site:
         return (same_luminaires and np.array_equal(self.beacon_frequencies, other.beacon_frequencies)
                 and np.array_equal(self.beacon_positions, other.beacon_positions)
                 and self.min_frequency_separation == other.min_frequency_separation)
-
-
-@contextmanager
-def _entry(where: str):
-    """Any error of ours raised within, as a SiteError naming the entry `where`."""
-    try:
-        yield
-    except SiteError:
-        raise
-    except VlcposeError as exc:
-        raise SiteError(f"{where}: {exc}") from exc
 
 
 def _entries(values: Mapping, section: str) -> list[tuple]:
@@ -167,7 +153,7 @@ def _luminaires(values) -> Mapping[int, Luminaire]:
     for where, pair in named:
         if not (isinstance(pair, tuple | list) and len(pair) == 2):
             raise SiteError(f"{where} must be an (id, Luminaire) pair, got {pair!r}")
-        with _entry(where):
+        with prefixed(SiteError, where):
             luminaire_id = checked_id(pair[0])
             luminaire = pair[1] if isinstance(pair[1], Luminaire) else Luminaire(pair[1])
         if luminaire_id in luminaires:
@@ -187,7 +173,7 @@ def _beacons(frequencies, positions) -> tuple[np.ndarray, np.ndarray]:
                         f" {len(positions)}: they must hold one a beacon")
     checked_frequencies, checked_positions = np.empty(len(frequencies)), np.empty((len(positions), 3))
     for k, (frequency, position) in enumerate(zip(frequencies, positions)):
-        with _entry(f"beacons[{k}]"):
+        with prefixed(SiteError, f"beacons[{k}]"):
             checked_frequencies[k] = positive_scalar(frequency, "frequency")
             checked_positions[k] = finite(trailing_shape(position, "position", (3,), batch=False), "position")
     checked_frequencies.setflags(write=False)
