@@ -37,6 +37,14 @@ def test_from_matrix_round_trips_and_rejects_skew():
         (dict(height=2.5), "height"),
         (dict(dist=(0.1, 0.2, 0.3)), "dist"),
         (dict(dist=(0.1, np.nan, 0, 0)), "dist"),
+        (dict(width=[640]), "width"),
+        (dict(height="tall"), "height"),
+        (dict(row_time=-2e-5), "row_time must be a finite number of seconds >= 0"),
+        (dict(row_time=np.inf), "row_time"),
+        (dict(row_time=np.nan), "row_time"),
+        (dict(row_time="fast"), "row_time"),
+        (dict(row_time=True), "row_time"),
+        (dict(row_time=[2e-5]), "row_time"),
     ],
 )
 def test_bad_intrinsics_raise_naming_the_argument(kwargs, match):
@@ -44,6 +52,17 @@ def test_bad_intrinsics_raise_naming_the_argument(kwargs, match):
     args.update(kwargs)
     with pytest.raises(vlcpose.VlcposeError, match=match):
         vlcpose.Camera(**args)
+
+
+def test_row_time_defaults_to_a_global_shutter_and_is_kept():
+    assert vlcpose.Camera(800, 800, 320, 240, 640, 480).row_time == 0.0
+    phone = vlcpose.Camera(5620, 5620, 3855.5, 2175.5, 7712, 4352, None, 1 / 47540)
+    assert phone.row_time == 1 / 47540 and isinstance(phone.row_time, float)
+    K = np.array([[900.0, 0, 310], [0, 880, 250], [0, 0, 1]])
+    assert vlcpose.Camera.from_matrix(K, (640, 480), row_time=np.float32(3e-5)).row_time == pytest.approx(3e-5)
+    # Solvers take the camera as `parameters`, which the row time does not enter.
+    assert phone.parameters.shape == (16,)
+    assert phone != vlcpose.Camera(5620, 5620, 3855.5, 2175.5, 7712, 4352)
 
 
 @given(cameras(distorted=True), st.integers(0, 2**31 - 1))

@@ -24,7 +24,9 @@ class Camera:
 
     fx, fy: focal lengths in pixels; cx, cy: principal point in pixels (OpenCV's origin, the
     centre of the top-left pixel is (0, 0)); width, height: image size in pixels; dist: OpenCV
-    distortion coefficients (4, 5, 8 or 12 of them) or None for an ideal pinhole.
+    distortion coefficients (4, 5, 8 or 12 of them) or None for an ideal pinhole; row_time:
+    seconds between the readouts of consecutive sensor rows (a rolling shutter reads row r at
+    r * row_time after row 0), 0 for a global shutter.
     """
 
     fx: float
@@ -34,6 +36,7 @@ class Camera:
     width: int
     height: int
     dist: tuple[float, ...] | None = None
+    row_time: float = 0.0
 
     def __post_init__(self):
         for name in ("fx", "fy"):
@@ -45,9 +48,15 @@ class Camera:
             object.__setattr__(self, name, float(value))
         for name in ("width", "height"):
             value = getattr(self, name)
-            if isinstance(value, bool) or not float(value).is_integer() or value <= 0:
+            number = _number_or_nan(value)
+            if isinstance(value, bool) or not number.is_integer() or number <= 0:
                 raise CameraError(f"{name} must be a positive whole number of pixels, got {value!r}")
-            object.__setattr__(self, name, int(value))
+            object.__setattr__(self, name, int(number))
+        row_time = _number_or_nan(self.row_time)
+        if isinstance(self.row_time, bool) or not (np.isfinite(row_time) and row_time >= 0):
+            raise CameraError(f"row_time must be a finite number of seconds >= 0 (0 for a global shutter),"
+                              f" got {self.row_time!r}")
+        object.__setattr__(self, "row_time", row_time)
         if self.dist is not None:
             coefficients = as_float_array(self.dist, "dist").ravel()
             if coefficients.size not in _DIST_LENGTHS:
@@ -61,20 +70,14 @@ class Camera:
             object.__setattr__(self, "dist", None if not padded.any() else tuple(float(v) for v in padded))
 
     @classmethod
-    def from_matrix(cls, K, size, dist=None) -> Camera:
+    def from_matrix(cls, K, size, dist=None, row_time=0.0) -> Camera:
         """From OpenCV's 3x3 camera matrix `K` and `size` = (width, height) in pixels."""
-        matrix = as_float_array(K, "K")
-        if matrix.shape != (3, 3):
-            raise ShapeError(f"K must have shape (3, 3), got {matrix.shape}")
-        finite(matrix, "K")
-        pattern_ok = matrix[1, 0] == 0.0 and np.array_equal(matrix[2], (0.0, 0.0, 1.0))
-        if not pattern_ok or abs(matrix[0, 1]) > 1e-9 * abs(matrix[0, 0]):
-            raise CameraError(f"K must be [[fx, 0, cx], [0, fy, cy], [0, 0, 1]] (no skew), got {matrix.tolist()}")
+        fx, fy, cx, cy = intrinsics_from_matrix(K)
         try:
             width, height = size
         except (TypeError, ValueError) as exc:
             raise ShapeError(f"size must be (width, height), got {size!r}") from exc
-        return cls(matrix[0, 0], matrix[1, 1], matrix[0, 2], matrix[1, 2], width, height, dist)
+        return cls(fx, fy, cx, cy, width, height, dist, row_time)
 
     @classmethod
     def from_pixel_size(cls, f, dx, dy, u0, v0, width, height, dist=None) -> Camera:
@@ -133,6 +136,28 @@ class Camera:
         out = np.empty((flat.shape[0], 3))
         _rays_batch(flat, self.fx, self.fy, self.cx, self.cy, self.coefficients, self.dist is not None, out)
         return out.reshape(pix.shape[:-1] + (3,))
+
+
+def intrinsics_from_matrix(K, name: str = "K") -> tuple[float, float, float, float]:
+    """(fx, fy, cx, cy) of OpenCV's camera matrix [[fx, 0, cx], [0, fy, cy], [0, 0, 1]]; errors
+    name it `name` (a calibration file's field)."""
+    matrix = as_float_array(K, name)
+    if matrix.shape != (3, 3):
+        raise ShapeError(f"{name} must have shape (3, 3), got {matrix.shape}")
+    finite(matrix, name)
+    pattern_ok = matrix[1, 0] == 0.0 and np.array_equal(matrix[2], (0.0, 0.0, 1.0))
+    if not pattern_ok or abs(matrix[0, 1]) > 1e-9 * abs(matrix[0, 0]):
+        raise CameraError(f"{name} must be [[fx, 0, cx], [0, fy, cy], [0, 0, 1]] (no skew), got {matrix.tolist()}")
+    return float(matrix[0, 0]), float(matrix[1, 1]), float(matrix[0, 2]), float(matrix[1, 2])
+
+
+def _number_or_nan(value) -> float:
+    """float(value), or NaN where it has none (a list, None, text that is not a number), so that
+    one finiteness test refuses them all."""
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return np.nan
 
 
 @njit(cache=True, inline="always")
