@@ -3,13 +3,14 @@
 import csv
 import json
 import zipfile
+from dataclasses import replace
 
 import cv2
 import numpy as np
 import pytest
 
 import vlcpose
-from vlcpose.capture import Capture, CaptureError
+from vlcpose.capture import Capture, CaptureError, camera_to_dict
 from vlcpose.errors import ArgumentError
 from vlcpose.io import load_camera, load_capture, pose_rows, save_capture, sidecar_path, write_poses
 from vlcpose.pipeline import Located
@@ -113,6 +114,211 @@ def test_camera_files_including_opencv_calibration(tmp_path):
         load_camera(tmp_path / "partial.json")
     with pytest.raises(CaptureError, match="does not exist"):
         load_camera(tmp_path / "nope.yml")
+
+
+# One realistic file of each format, as the tool that writes it lays it out (values made up).
+OPENCV_YAML = """%YAML:1.0
+---
+calibration_time: "Tue 12 Mar 2024 10:02:11 CET"
+nframes: 25
+image_width: 1920
+image_height: 1200
+board_width: 9
+board_height: 6
+square_size: 2.5000000000000000e-02
+flags: 0
+camera_matrix: !!opencv-matrix
+   rows: 3
+   cols: 3
+   dt: d
+   data: [ 1.3699012345678901e+03, 0., 9.6012345678901234e+02, 0.,
+       1.3702345678901234e+03, 6.0198765432109876e+02, 0., 0., 1. ]
+distortion_coefficients: !!opencv-matrix
+   rows: 5
+   cols: 1
+   dt: d
+   data: [ -1.0123456789012345e-01, 2.3456789012345678e-02,
+       1.2345678901234567e-04, -2.3456789012345678e-04,
+       -3.4567890123456789e-03 ]
+avg_reprojection_error: 2.8901234567890123e-01
+"""
+
+ROS_YAML = """image_width: 640
+image_height: 480
+camera_name: narrow_stereo
+camera_matrix:
+  rows: 3
+  cols: 3
+  data: [612.4813, 0, 318.7702, 0, 613.0951, 241.1198, 0, 0, 1]
+distortion_model: plumb_bob
+distortion_coefficients:
+  rows: 1
+  cols: 5
+  data: [0.1182, -0.2411, 0.0013, -0.0021, 0]
+rectification_matrix:
+  rows: 3
+  cols: 3
+  data: [1, 0, 0, 0, 1, 0, 0, 0, 1]
+projection_matrix:
+  rows: 3
+  cols: 4
+  data: [619.8, 0, 317.4, 0, 0, 623.9, 242.2, 0, 0, 0, 1, 0]
+"""
+
+KALIBR_YAML = """cam0:
+  T_cam_imu:
+  - [0.0148655429818, -0.999880929698, 0.00414029679422, -0.0216401454975]
+  - [0.999557249008, 0.0149672133247, 0.025715529948, -0.064676986768]
+  - [-0.0257744366974, 0.00375618835797, 0.999660727178, 0.00981073058949]
+  - [0.0, 0.0, 0.0, 1.0]
+  cam_overlaps: [1]
+  camera_model: pinhole
+  distortion_coeffs: [-0.2811, 0.0791, 0.00021, 1.8e-05]
+  distortion_model: radtan
+  intrinsics: [461.12, 459.87, 366.03, 249.41]
+  resolution: [752, 480]
+  rostopic: /cam0/image_raw
+  timeshift_cam_imu: 0.0057
+cam1:
+  T_cn_cnm1:
+  - [0.999997, 0.002312, 0.000376, -0.110074]
+  - [-0.002317, 0.999898, 0.014090, 0.000399]
+  - [-0.000343, -0.014091, 0.999901, -0.000854]
+  - [0.0, 0.0, 0.0, 1.0]
+  cam_overlaps: [0]
+  camera_model: pinhole
+  distortion_coeffs: [-0.2790, 0.0733, -0.00011, -3.6e-05]
+  distortion_model: radtan
+  intrinsics: [458.43, 457.02, 381.17, 254.66]
+  resolution: [752, 480]
+  rostopic: /cam1/image_raw
+"""
+
+VLCPOSE_YAML = """# the Luxapose phone (issue 26): principal point at the image centre, row time 1/47,540 s
+fx: 5620
+fy: 5620
+cx: 3855.5
+cy: 2175.5
+width: 7712
+height: 4352
+dist: null
+row_time: 2.1034917963819942e-05
+"""
+
+
+@pytest.mark.parametrize("name, text, expected", [
+    ("calibration.yml", OPENCV_YAML, dict(fx=1369.9012345678901, fy=1370.2345678901234, cx=960.12345678901234,
+                                          cy=601.98765432109876, width=1920, height=1200, row_time=0.0,
+                                          dist=(-0.10123456789012345, 0.023456789012345678, 1.2345678901234567e-04,
+                                                -2.3456789012345678e-04, -3.4567890123456789e-03))),
+    ("camera_info.yaml", ROS_YAML, dict(fx=612.4813, fy=613.0951, cx=318.7702, cy=241.1198, width=640, height=480,
+                                        row_time=0.0, dist=(0.1182, -0.2411, 0.0013, -0.0021, 0.0))),
+    ("camchain.yaml", KALIBR_YAML, dict(fx=461.12, fy=459.87, cx=366.03, cy=249.41, width=752, height=480,
+                                        row_time=0.0, dist=(-0.2811, 0.0791, 0.00021, 1.8e-05))),
+    ("phone.yaml", VLCPOSE_YAML, dict(fx=5620.0, fy=5620.0, cx=3855.5, cy=2175.5, width=7712, height=4352,
+                                      row_time=1 / 47540, dist=None)),
+])
+def test_each_camera_file_format_lands_in_the_right_fields(tmp_path, name, text, expected):
+    (tmp_path / name).write_text(text)
+    camera = load_camera(tmp_path / name)
+    dist = expected.pop("dist")
+    for field, value in expected.items():
+        assert getattr(camera, field) == pytest.approx(value, rel=1e-15), field
+    if dist is None:
+        assert camera.dist is None
+    else:  # Camera keeps all 12 of OpenCV's coefficients, zero-padded
+        np.testing.assert_allclose(camera.dist, np.pad(dist, (0, 12 - len(dist))), rtol=1e-15)
+
+
+def test_a_row_time_added_to_another_format_is_read_and_names_pick_kalibr_cameras(tmp_path):
+    (tmp_path / "calibration.yml").write_text(OPENCV_YAML + "row_time: 1.5e-05\n")
+    assert load_camera(tmp_path / "calibration.yml").row_time == 1.5e-05
+    (tmp_path / "camera_info.yaml").write_text(ROS_YAML + "row_time: 2.0e-05\n")
+    assert load_camera(tmp_path / "camera_info.yaml").row_time == 2.0e-05
+    (tmp_path / "rational.yaml").write_text(ROS_YAML.replace("plumb_bob", "rational_polynomial")
+                                            .replace("cols: 5\n  data: [0.1182, -0.2411, 0.0013, -0.0021, 0]",
+                                                     "cols: 8\n  data: [0.1, -0.2, 0.001, -0.002, 0.01, 0.3, -0.1, 0.02]"))
+    assert load_camera(tmp_path / "rational.yaml").dist[:8] == pytest.approx((0.1, -0.2, 0.001, -0.002, 0.01, 0.3,
+                                                                               -0.1, 0.02))
+    (tmp_path / "camchain.yaml").write_text(KALIBR_YAML.replace("  rostopic: /cam1/image_raw",
+                                                                "  rostopic: /cam1/image_raw\n  row_time: 3.0e-05"))
+    cam1 = load_camera(tmp_path / "camchain.yaml", name="cam1")
+    assert (cam1.fx, cam1.cx, cam1.row_time) == (458.43, 381.17, 3.0e-05)
+    assert load_camera(tmp_path / "camchain.yaml").fx == 461.12  # cam0 unless named
+    # vlcpose's own JSON, and its writer's output, carry the row time too.
+    phone = vlcpose.Camera(5620, 5620, 3855.5, 2175.5, 7712, 4352, (0.01, 0, 0, 0), 1 / 47540)
+    (tmp_path / "phone.json").write_text(json.dumps(camera_to_dict(phone)))
+    assert load_camera(tmp_path / "phone.json") == phone
+
+
+def _ros(old: str, new: str) -> str:
+    assert old in ROS_YAML
+    return ROS_YAML.replace(old, new)
+
+
+def _kalibr(old: str, new: str) -> str:
+    assert old in KALIBR_YAML
+    return KALIBR_YAML.replace(old, new, 1)
+
+
+@pytest.mark.parametrize("name, text, options, message", [
+    ("info.yaml", _ros("plumb_bob", "equidistant"), {},
+     "distortion_model 'equidistant' is not supported: vlcpose reads plumb_bob and rational_polynomial"),
+    ("info.yaml", _ros("cols: 5\n  data: [0.1182, -0.2411, 0.0013, -0.0021, 0]",
+                       "cols: 4\n  data: [0.1182, -0.2411, 0.0013, -0.0021]"), {},
+     "distortion_coefficients must hold 5 numbers, got 4"),
+    ("info.yaml", _ros("318.7702, 0, 613.0951", "318.7702, 613.0951"), {},
+     "camera_matrix is declared 3 x 3 but holds 8 numbers"),
+    ("info.yaml", _ros("  rows: 3\n  cols: 3\n  data: [612.4813", "  rows: 3\n  cols: 3\n  values: [612.4813"), {},
+     "camera_matrix lacks data"),
+    ("info.yaml", _ros("612.4813, 0, 318.7702", "612.4813, 2.5, 318.7702"), {},
+     r"camera_matrix must be \[\[fx, 0, cx\], \[0, fy, cy\], \[0, 0, 1\]\] \(no skew\)"),
+    ("info.yaml", _ros("data: [0.1182, -0.2411", "data: [strong, -0.2411"), {}, "distortion_coefficients must hold numbers"),
+    ("info.yaml", _ros("image_height: 480\n", ""), {}, "lacks image_height"),
+    ("info.yaml", _ros("image_width: 640", "image_width: -640"), {}, "width must be a positive whole number"),
+    ("info.yaml", ROS_YAML, {"name": "cam1"}, r"name='cam1': the file holds one camera"),
+    ("chain.yaml", _kalibr("camera_model: pinhole", "camera_model: omni"), {},
+     "cam0: camera_model 'omni' is not supported: vlcpose reads Kalibr's pinhole camera with radtan distortion"),
+    ("chain.yaml", _kalibr("distortion_model: radtan", "distortion_model: equidistant"), {},
+     "cam0: distortion_model 'equidistant' is not supported"),
+    ("chain.yaml", _kalibr("[461.12, 459.87, 366.03, 249.41]", "[0.6, 461.12, 459.87, 366.03, 249.41]"), {},
+     "cam0: intrinsics must hold 4 numbers, got 5"),
+    ("chain.yaml", _kalibr("  resolution: [752, 480]\n", ""), {}, "cam0: lacks resolution"),
+    ("chain.yaml", _kalibr("resolution: [752, 480]", "resolution: [752.5, 480]"), {},
+     "cam0: width must be a positive whole number"),
+    ("chain.yaml", KALIBR_YAML, {"name": "cam2"}, "name='cam2': the camchain holds cam0, cam1"),
+    ("chain.yaml", "cam0: [461.12, 459.87, 366.03, 249.41]\n", {}, "cam0: must be a mapping of fields, got list"),
+    ("calibration.yml", OPENCV_YAML.replace("rows: 3\n   cols: 3\n   dt: d\n   data: [ 1.3699012345678901e+03, 0.,"
+                                            " 9.6012345678901234e+02, 0.,\n       1.3702345678901234e+03,"
+                                            " 6.0198765432109876e+02, 0., 0., 1. ]",
+                                            "rows: 2\n   cols: 2\n   dt: d\n   data: [ 1369.9, 0., 0., 1370.2 ]"), {},
+     "camera_matrix must hold 9 numbers, got 4"),
+    ("calibration.yml", OPENCV_YAML.replace("image_height: 1200\n", ""), {}, "lacks image_height"),
+    ("calibration.yml", "%YAML:1.0\n---\ncamera_matrix: [: :\n", {}, "cannot be parsed as YAML/JSON/XML"),
+    ("phone.yaml", VLCPOSE_YAML.replace("row_time: 2.1034917963819942e-05", "row_time: -2.1e-05"), {},
+     "row_time must be a finite number of seconds >= 0"),
+    ("phone.yaml", VLCPOSE_YAML.replace("row_time: 2.1034917963819942e-05", "row_time: fast"), {}, "row_time"),
+    ("phone.yaml", VLCPOSE_YAML.replace("height: 4352\n", ""), {}, "lacks height"),
+    ("phone.yaml", "fx: [5620\n", {}, "is not valid YAML: line 2, column 1"),
+    ("phone.yaml", "- 5620\n- 5620\n", {}, "must hold a mapping of fields, got list"),
+])
+def test_a_malformed_camera_file_is_refused_naming_the_file_and_the_field(tmp_path, name, text, options, message):
+    (tmp_path / name).write_text(text)
+    with pytest.raises(CaptureError, match=message) as error:
+        load_camera(tmp_path / name, **options)
+    assert str(error.value).startswith(f"camera file {str(tmp_path / name)!r}") and "\n" not in str(error.value)
+
+
+def test_the_sidecar_carries_the_row_time(tmp_path):
+    capture = _capture(frames=3)
+    capture = replace(capture, camera=replace(CAMERA, row_time=2.5e-5))
+    save_capture(capture, tmp_path / "frames")
+    assert load_capture(tmp_path / "frames").camera.row_time == 2.5e-5
+    # A sidecar written before row_time was a field reads as a global shutter.
+    meta = json.loads(sidecar_path(tmp_path / "frames").read_text())
+    del meta["camera"]["row_time"]
+    sidecar_path(tmp_path / "frames").write_text(json.dumps(meta))
+    assert load_capture(tmp_path / "frames").camera == CAMERA
 
 
 def test_pose_files_name_their_units(tmp_path):

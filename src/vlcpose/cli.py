@@ -205,8 +205,9 @@ def _parser() -> argparse.ArgumentParser:
                                         " so does a folder or a video with the INPUT.json that render writes beside"
                                         " it. Otherwise give --camera and --chip-rate (and --fps for a folder).")
     p.add_argument("input")
-    p.add_argument("--camera", help="camera file: JSON/YAML with fx, fy, cx, cy, width, height, dist, or OpenCV's"
-                                    " calibration output (default: the capture's)")
+    p.add_argument("--camera", help="camera file: JSON/YAML with fx, fy, cx, cy, width, height, dist, row_time;"
+                                    " OpenCV's calibration output; ROS camera_info; or a Kalibr camchain (its cam0)"
+                                    " (default: the capture's)")
     p.add_argument("--chip-rate", type=POSITIVE, help="VLC chips per second (default: the capture's)")
     p.add_argument("--fps", type=POSITIVE, help="frame rate, overriding the capture's frame times (needed for a"
                                                 " folder of images without INPUT.json)")
