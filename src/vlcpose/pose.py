@@ -94,6 +94,15 @@ class Pose:
         angles = rot.to_euler(self.rotation)
         return angles if self.is_batch else tuple(float(a) for a in angles)
 
+    def quaternion(self) -> np.ndarray:
+        """`rotation` (world_from_camera) as the unit quaternion (x, y, z, w), Hamilton's
+        convention, scalar last (ROS's geometry_msgs/Quaternion, scipy's as_quat): (4,), or
+        (N, 4) for a batch; w >= 0, of the two quaternions of a rotation. NaN for a NaN pose.
+        Taken from the largest of the four squared components (Shepperd's method), accurate for
+        any rotation, half turns included."""
+        q = rot.to_quaternion(self.rotation)
+        return np.concatenate((q[..., 1:], q[..., :1]), axis=-1)
+
     def world_to_camera(self, points_world) -> np.ndarray:
         """Camera-frame coordinates of world points.
 

@@ -31,6 +31,9 @@ _OPTIONS = {
     for name, solver in SOLVERS.items()
 }
 _OPTION_SETS = {name: frozenset(names) for name, names in _OPTIONS.items()}
+# Where each of ROS's pose covariance parameters (x, y, z, rotation about X, Y, Z) stands in ours
+# (rotation about X, Y, Z, then x, y, z).
+_ROS_ORDER = np.array([3, 4, 5, 0, 1, 2])
 # The alternative of a single scene that has none; read-only, so one instance serves every result.
 _NO_POSE = Pose._trusted(np.full((3, 3), np.nan), np.full(3, np.nan))
 
@@ -63,6 +66,16 @@ class PoseResult:
 
     def __len__(self) -> int:
         return len(self.pose)
+
+    def ros_covariance(self) -> np.ndarray | None:
+        """`covariance` in the order of ROS's geometry_msgs/PoseWithCovariance: the position
+        (x, y, z), m, then the rotation about the world's fixed X, Y and Z axes, rad. The same
+        small world-frame rotation as `covariance`'s, so its blocks only swap places
+        (docs/conventions.md, "Uncertainty"). (6, 6) or (N, 6, 6), row-major as the message's 36
+        numbers; None where `covariance` is."""
+        if self.covariance is None:
+            return None
+        return self.covariance[..., _ROS_ORDER, :][..., _ROS_ORDER]
 
     @classmethod
     def _trusted(cls, pose, reprojection_rms, ok, status, method, points, covariance, alternative) -> PoseResult:
