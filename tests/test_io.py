@@ -337,3 +337,30 @@ def test_pose_files_name_their_units(tmp_path):
     write_poses(located, tmp_path / "poses.json")
     saved = json.loads((tmp_path / "poses.json").read_text())
     assert saved["luminaire_id"] == 7 and saved["poses"][1]["y_m"] == pytest.approx(result.pose.position[1, 1])
+
+
+def test_pose_files_carry_the_quaternion_and_the_ros_covariance(tmp_path):
+    scenes = vlcpose.sim.random_scenes(3, seed=4)
+    result = vlcpose.solve(scenes.pixels, scenes.camera, scenes.luminaire, method="absolute")
+    # Without a covariance (not "ml"), the quaternion alone.
+    assert list(pose_rows(Located(np.arange(3), np.arange(3) / 10.0, result, scenes.luminaire, 7, [],
+                                  result.points, "leds", np.zeros(3)))[0])[11:] == ["qx", "qy", "qz", "qw"]
+    # As "ml" would report it: a covariance whose two blocks tell rotation from position.
+    covariance = np.stack([np.diag([1e-4, 2e-4, 3e-4, 4e-4, 5e-4, 6e-4]) + k * 1e-6 for k in range(3)])
+    result = replace(result, covariance=covariance)
+    located = Located(np.arange(3), np.arange(3) / 10.0, result, scenes.luminaire, 7, [], result.points, "leds",
+                      np.zeros(3))
+    rows = pose_rows(located)
+    assert list(rows[0])[11:] == ["qx", "qy", "qz", "qw", "covariance_rad_m", "ros_covariance_m_rad"]
+    write_poses(located, tmp_path / "poses.csv")
+    with open(tmp_path / "poses.csv", newline="") as handle:
+        table = list(csv.DictReader(handle))
+    write_poses(located, tmp_path / "poses.json")
+    saved = json.loads((tmp_path / "poses.json").read_text())["poses"]
+    for k in range(3):
+        quaternion = [float(table[k][f"q{axis}"]) for axis in "xyzw"]
+        np.testing.assert_allclose(quaternion, result.pose.quaternion()[k], rtol=1e-15)
+        np.testing.assert_array_equal([saved[k][f"q{axis}"] for axis in "xyzw"], result.pose.quaternion()[k])
+        for cell in (json.loads(table[k]["ros_covariance_m_rad"]), saved[k]["ros_covariance_m_rad"]):
+            np.testing.assert_array_equal(cell, result.ros_covariance()[k])
+        assert np.diag(json.loads(table[k]["ros_covariance_m_rad"]))[0] == pytest.approx(4e-4 + k * 1e-6)

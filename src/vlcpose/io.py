@@ -361,13 +361,19 @@ def _numbers(value, key: str, count: int | None = None) -> np.ndarray:
     if count is not None and numbers.size != count:
         raise CaptureError(f"{key} must hold {count} numbers, got {numbers.size}")
     return numbers
+# The columns that hold a 6 x 6 matrix (a JSON array in a CSV cell).
+_MATRIX_COLUMNS = ("covariance_rad_m", "ros_covariance_m_rad")
+
+
 def pose_rows(located) -> list[dict]:
     """One row per located frame, each column named with its unit: time in s, position in m,
     Euler angles phi/theta/psi (Eq. 16) in degrees as the console prints them, reprojection in px,
-    and the 6 x 6 covariance over the world-frame rotation vector (rad) then the position (m),
-    as docs/conventions.md defines it."""
+    the orientation as the quaternion qx, qy, qz, qw (`Pose.quaternion`), and for a method that
+    gives one, the 6 x 6 covariance over the world-frame rotation vector (rad) then the position
+    (m), as docs/conventions.md defines it, and the same in ROS's order (`ros_covariance`)."""
     result = located.result
     angles = np.degrees(np.stack(result.pose.euler(), axis=-1))
+    quaternions, ros_covariances = result.pose.quaternion(), result.ros_covariance()
     rows = []
     for i, k in enumerate(located.frame_indices):
         row = {"frame": int(k), "time_s": float(located.times[i]), "status": str(result.status[i]),
@@ -375,14 +381,16 @@ def pose_rows(located) -> list[dict]:
         row.update({f"{axis}_m": float(v) for axis, v in zip("xyz", result.pose.position[i])})
         row.update({f"{name}_deg": float(v) for name, v in zip(("phi", "theta", "psi"), angles[i])})
         row["reprojection_rms_px"] = float(result.reprojection_rms[i])
+        row.update({f"q{axis}": float(v) for axis, v in zip("xyzw", quaternions[i])})
         if result.covariance is not None:
             row["covariance_rad_m"] = result.covariance[i].tolist()
+            row["ros_covariance_m_rad"] = ros_covariances[i].tolist()
         rows.append(row)
     return rows
 
 
 def write_poses(located, path) -> None:
-    """`pose_rows` to a .csv (the covariance as a JSON array in its cell) or a .json (with the
+    """`pose_rows` to a .csv (each covariance as a JSON array in its cell) or a .json (with the
     decoded luminaire's vertices, m)."""
     path = Path(path)
     rows = pose_rows(located)
@@ -394,8 +402,6 @@ def write_poses(located, path) -> None:
             writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
             writer.writeheader()
             for row in rows:
-                if "covariance_rad_m" in row:
-                    row = dict(row, covariance_rad_m=json.dumps(row["covariance_rad_m"]))
-                writer.writerow(row)
+                writer.writerow({name: json.dumps(v) if name in _MATRIX_COLUMNS else v for name, v in row.items()})
     else:
         raise CaptureError(f"poses output {str(path)!r}: expected .csv or .json")
