@@ -39,6 +39,7 @@ def test_from_matrix_round_trips_and_rejects_skew():
         (dict(dist=(0.1, np.nan, 0, 0)), "dist"),
         (dict(width=[640]), "width"),
         (dict(height="tall"), "height"),
+        (dict(width=10**400), "width"),
         (dict(row_time=-2e-5), "row_time must be a finite number of seconds >= 0"),
         (dict(row_time=np.inf), "row_time"),
         (dict(row_time=np.nan), "row_time"),

@@ -156,7 +156,7 @@ def _number_or_nan(value) -> float:
     one finiteness test refuses them all."""
     try:
         return float(value)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         return np.nan
 
 
