@@ -25,19 +25,20 @@ def test_background_table_draws_the_rounded_clipped_gaussian():
         assert np.abs(drawn - expected).max() <= 2.0 / table.size, (level, bits)
 
 
-def test_background_is_the_same_drawn_by_table_or_pixel_by_pixel():
+def test_lit_pixels_and_the_background_have_the_model_noise():
     camera = vlcpose.Camera(400.0, 400.0, 199.5, 149.5, 400, 300)
     luminaire = vlcpose.Luminaire.rectangle(0.6, 0.5, (2.5, 2.5, 3.0))
     position = np.array([2.5, 2.5, 1.2])
     pose = vlcpose.Pose(look_at(position[None], luminaire.center[None], np.array([0.0]))[0], position)
-    frames = render(camera, luminaire, pose, np.arange(30) / 100.0, np.ones(412, np.uint8), 40.0, seed=5).frames
+    frames = render(camera, luminaire, pose, np.arange(30) / 100.0, np.ones(412, np.uint8), 40.0, mode="panel",
+                    seed=5).frames
     corners = camera.project(pose.world_to_camera(luminaire.vertices_world))
     low, high = corners.min(axis=0).astype(int), corners.max(axis=0).astype(int)
-    # Between the four LEDs the light is the background's, yet drawn pixel by pixel (inside the
-    # luminaire's box); the image's first rows are far from it, drawn from the table.
-    middle = frames[:, low[1] + 20: high[1] - 20, low[0] + 20: high[0] - 20].astype(float)
+    # Inside the panel the light is exposed pixel by pixel; the image's first rows are far from
+    # it, drawn from the background's table.
+    inside = frames[:, low[1] + 20: high[1] - 20, low[0] + 20: high[0] - 20].astype(float)
     far = frames[:, : low[1] - 30].astype(float)
-    assert middle.size > 100_000 and far.size > 100_000
-    mean, sigma = 0.05 * 255, 255 * math.sqrt(0.05 / 4000.0 + (2.0 / 255) ** 2)
-    for pixels in (middle, far):
-        assert abs(pixels.mean() - mean) < 0.03 and abs(pixels.std() - sigma) < 0.03
+    assert inside.size > 100_000 and far.size > 100_000
+    for pixels, level in ((inside, 0.05 + 0.55), (far, 0.05)):
+        mean, sigma = level * 255, 255 * math.sqrt(level / 4000.0 + (2.0 / 255) ** 2)
+        assert abs(pixels.mean() - mean) < 0.03 and abs(pixels.std() - sigma) < 0.03, level

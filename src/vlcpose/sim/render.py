@@ -8,10 +8,11 @@ Gaussian defocus blur, photon noise (Gaussian with the Poisson variance, exact t
 a DN at these counts) and read noise, and quantisation to `bits`.
 
 Speed: the light is the background's alone outside the luminaire's bounding box (with room for
-the spots and the blur), so only that patch is modelled pixel by pixel, once per pose; blur and
-occluder are linear in the LED's level, so a frame only scales the blurred spot. The background
-pixels are drawn from their quantised distribution through a table (12 ms a full frame, against
-37 ms for a Gaussian draw, rounding and clipping).
+the spots and the blur), so only that patch is modelled, once per pose, and of it only the pixels
+that some light reaches (the spots, the panel) are exposed pixel by pixel; blur and occluder are
+linear in the LED's level, so a frame only scales the blurred spot. Every other pixel is drawn
+from its quantised distribution through a table (12 ms a full frame, against 37 ms for a
+Gaussian draw, rounding and clipping).
 """
 
 from __future__ import annotations
@@ -28,6 +29,9 @@ from ..luminaire import Luminaire
 from ..pose import Pose
 from ..vlc.channel import on_fraction
 
+# Light below this fraction of full scale (a thousandth of a DN at 12 bits) is no light: such a
+# pixel is the background's and is drawn from the table.
+_DARK = 1e-7
 # Resolution of the background's sampling table: each output level's probability is exact to
 # 2^-16, far below what a capture of a few million pixels per frame could show.
 _TABLE_BITS = 16
@@ -116,12 +120,6 @@ def _patch(pixels: np.ndarray, margin: int, camera: Camera):
     return r0, max(r0, r1), c0, max(c0, c1)
 
 
-def _overlap(a, b):
-    """The intersection of two boxes (row0, row1, col0, col1), or None when it is empty."""
-    r0, r1, c0, c1 = max(a[0], b[0]), min(a[1], b[1]), max(a[2], b[2]), min(a[3], b[3])
-    return (r0, r1, c0, c1) if r1 > r0 and c1 > c0 else None
-
-
 def background_table(level: float, full_well: float, read_noise_dn: float, bits: int) -> np.ndarray:
     """(2^16,) output values: indexed by a uniform 16-bit integer, the quantised pixel of a
     uniform `level` (fraction of full scale) with the model's photon and read noise."""
@@ -170,8 +168,8 @@ def render(camera: Camera, luminaire: Luminaire, poses: Pose, times, chips, chip
     amplitude = led_peak * 2 * np.pi * led_sigma_px**2
 
     def light(k):
-        """(box, steady, spot): the light of pose k over the sensor's box around the luminaire,
-        blurred and occluded; steady includes the background, spot is the P1 LED fully on."""
+        """(rows, cols, steady, spot): the pixels that light of pose k reaches, blurred and
+        occluded; steady includes the background, spot is the P1 LED fully on."""
         pose = Pose(np.array(rotation[k]), np.array(position[k]))
         vertices_camera = pose.world_to_camera(luminaire.vertices_world)
         pixels = camera.project(vertices_camera)
@@ -192,7 +190,9 @@ def render(camera: Camera, luminaire: Luminaire, poses: Pose, times, chips, chip
             hidden = _occluded(occluder, box)
             if hidden is not None:
                 steady[hidden], spot[hidden] = background, 0.0
-        return box, steady, spot
+        reached = (np.abs(steady - background) > _DARK) | (spot > _DARK)
+        rows, cols = np.nonzero(reached)
+        return rows + box[0], cols + box[2], steady[reached], spot[reached]
 
     def expose(lit):
         # Photon noise at these counts is Gaussian to within a fraction of a DN: one draw serves
@@ -201,13 +201,10 @@ def render(camera: Camera, luminaire: Luminaire, poses: Pose, times, chips, chip
         value = (lit + sigma * rng.standard_normal(lit.shape, dtype=np.float32)) * scale
         return np.clip(np.rint(value), 0, scale).astype(dtype)
 
-    def frame(area, box, steady, spot, level):
+    def frame(area, rows, cols, steady, spot, level):
         out = table[rng.integers(0, 1 << _TABLE_BITS, (area[1] - area[0], area[3] - area[2]), dtype=np.uint16)]
-        inside = _overlap(area, box)
-        if inside is not None:
-            sub = (slice(inside[0] - box[0], inside[1] - box[0]), slice(inside[2] - box[2], inside[3] - box[2]))
-            out[inside[0] - area[0]: inside[1] - area[0], inside[2] - area[2]: inside[3] - area[2]] = \
-                expose(steady[sub] + level * spot[sub])
+        inside = (rows >= area[0]) & (rows < area[1]) & (cols >= area[2]) & (cols < area[3])
+        out[rows[inside] - area[0], cols[inside] - area[2]] = expose(steady[inside] + level * spot[inside])
         return out
 
     frames = np.empty((times.size, region[1] - region[0], region[3] - region[2]), dtype=dtype)
