@@ -23,9 +23,11 @@ $(STAMP): $(SOURCES)
 demo: $(STAMP)
 	$(BIN)/vlcpose demo
 
-# The wheel test installs the wheel built above in a fresh venv (tests/test_precompile.py).
+# The wheel test installs the wheel built above in a fresh venv (tests/test_precompile.py). The
+# tests run on every core; the slow ones (compiling, installing) wait in subprocesses, so
+# work-stealing keeps both cores busy.
 test: $(STAMP)
-	VLCPOSE_WHEEL="$$(ls $(WHEELS)/vlcpose-*.whl)" $(BIN)/python -m pytest -q
+	VLCPOSE_WHEEL="$$(ls $(WHEELS)/vlcpose-*.whl)" $(BIN)/python -m pytest -q -n auto --dist worksteal
 
 bench: $(STAMP)
 	$(BIN)/pip install --quiet "$$(ls $(WHEELS)/vlcpose-*.whl)[test,bench]"
