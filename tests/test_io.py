@@ -12,7 +12,7 @@ import pytest
 import vlcpose
 from vlcpose.capture import Capture, CaptureError, camera_to_dict
 from vlcpose.errors import ArgumentError
-from vlcpose.io import load_camera, load_capture, pose_rows, save_capture, sidecar_path, write_poses
+from vlcpose.io import _gathered, load_camera, load_capture, pose_rows, save_capture, sidecar_path, write_poses
 from vlcpose.pipeline import Located
 from vlcpose.sim import look_at
 from vlcpose.sim.render import render
@@ -364,3 +364,24 @@ def test_pose_files_carry_the_quaternion_and_the_ros_covariance(tmp_path):
         for cell in (json.loads(table[k]["ros_covariance_m_rad"]), saved[k]["ros_covariance_m_rad"]):
             np.testing.assert_array_equal(cell, result.ros_covariance()[k])
         assert np.diag(json.loads(table[k]["ros_covariance_m_rad"]))[0] == pytest.approx(4e-4 + k * 1e-6)
+
+
+@pytest.mark.parametrize("expected", [0, 2, 5, 9])
+def test_frames_are_gathered_whatever_count_the_container_gives(expected):
+    images = [np.full((3, 4), k, np.uint8) for k in range(5)]
+    frames = _gathered(iter(images), expected, None, "frames")
+    np.testing.assert_array_equal(frames, np.stack(images))
+
+
+def test_a_folder_of_images_that_differ_in_size_or_depth_is_refused(tmp_path):
+    for name, image in (("a.png", np.zeros((4, 6), np.uint8)), ("b.png", np.zeros((4, 6), np.uint16)),
+                        ("c.png", np.zeros((5, 6), np.uint8))):
+        folder = tmp_path / name
+        folder.mkdir()
+        cv2.imwrite(str(folder / "0.png"), np.zeros((4, 6), np.uint8))
+        cv2.imwrite(str(folder / "1.png"), image)
+        if name == "a.png":
+            assert load_capture(folder, fps=10.0).frames.shape == (2, 4, 6)
+        else:
+            with pytest.raises(CaptureError, match="differ in size or depth: frame 1"):
+                load_capture(folder, fps=10.0)

@@ -103,14 +103,7 @@ def _load_folder(path: Path, progress) -> np.ndarray:
     files = sorted(p for p in path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
     if not files:
         raise CaptureError(f"folder {str(path)!r} holds no images ({', '.join(IMAGE_SUFFIXES)})")
-    frames = []
-    for file in files:
-        frames.append(_read_image(file))
-        if progress:
-            progress(len(frames), len(files))
-    if len({f.shape for f in frames}) > 1:
-        raise CaptureError(f"images in {str(path)!r} differ in size")
-    return np.stack(frames)
+    return _gathered((_read_image(file) for file in files), len(files), progress, f"images in {str(path)!r}")
 
 
 def _load_video(path: Path, progress):
@@ -123,18 +116,41 @@ def _load_video(path: Path, progress):
     rate = video.get(cv2.CAP_PROP_FPS)
     # The container's count is a hint (some formats do not keep it): the frames read decide.
     expected = int(video.get(cv2.CAP_PROP_FRAME_COUNT))
-    frames = []
-    while True:
-        ok, image = video.read()
-        if not ok:
-            break
-        frames.append(image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_BGR2GRAY))
-        if progress:
-            progress(len(frames), max(expected, len(frames)))
-    video.release()
-    if not frames:
+
+    def images():
+        while True:
+            ok, image = video.read()
+            if not ok:
+                return
+            yield image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+
+    try:
+        frames = _gathered(images(), expected, progress, f"frames of video {str(path)!r}")
+    finally:
+        video.release()
+    if frames is None:
         raise CaptureError(f"video {str(path)!r} holds no readable frames")
-    return np.stack(frames), rate
+    return frames, rate
+
+
+def _gathered(images, expected: int, progress, where: str) -> np.ndarray | None:
+    """(T, H, W): the images, written into one array as they come, or None for none. Stacked
+    from a list, a full-frame capture (gigabytes) was held twice; `expected`, the count if
+    known, sizes the array, which grows by half when the count runs past it."""
+    frames, count = None, 0
+    for image in images:
+        if frames is None:
+            frames = np.empty((max(expected, 1),) + image.shape, image.dtype)
+        elif image.shape != frames.shape[1:] or image.dtype != frames.dtype:
+            raise CaptureError(f"{where} differ in size or depth: frame {count} is {image.shape} {image.dtype},"
+                               f" the first {frames.shape[1:]} {frames.dtype}")
+        if count == len(frames):
+            frames = np.concatenate((frames, np.empty((len(frames) // 2 + 1,) + frames.shape[1:], frames.dtype)))
+        frames[count] = image
+        count += 1
+        if progress:
+            progress(count, max(expected, count))
+    return None if frames is None else frames[:count]
 
 
 def output_kind(path) -> str:
