@@ -158,7 +158,7 @@ def _light(overview, zoom, capture: Capture, located: Located) -> None:
     overview.plot(times, light, lw=0.4, color="0.3")
     for packet in located.packets:
         overview.axvspan(packet.time, packet.time + period, color="tab:green", alpha=0.2)
-    overview.set_title(f"transmitter's light: {len(located.packets)} VLC frame(s) decoded (green)")
+    overview.set_title(f"transmitter's light:\n{len(located.packets)} VLC frame(s) decoded (green)")
     overview.set_xlabel("time (s)")
     overview.set_ylabel("summed brightness (DN)")
     chip_times, chips = chip_waveform(located, capture.chip_rate)
@@ -166,8 +166,8 @@ def _light(overview, zoom, capture: Capture, located: Located) -> None:
     low, high = np.nanpercentile(light[shown], (2, 98))
     zoom.plot(times[shown], light[shown], "o-", ms=3, lw=0.8, color="0.3", label="camera frames")
     zoom.plot(chip_times, low + chips * (high - low), color="tab:green", lw=1.5, label="decoded chips")
-    zoom.set_title(f"the first {CHIPS_SHOWN} chips of the first frame decoded: the start-of-frame delimiter,"
-                   f" then the version and the id, Manchester coded ({capture.chip_rate:g} chips/s, {ROI_RATE:g} fps)")
+    zoom.set_title(f"the first {CHIPS_SHOWN} chips of the first frame decoded: the start-of-frame delimiter,\n"
+                   f"then the version and the id, Manchester coded ({capture.chip_rate:g} chips/s, {ROI_RATE:g} fps)")
     zoom.set_xlabel("time (s)")
     zoom.legend(loc="upper right", fontsize=8)
 
