@@ -1,0 +1,232 @@
+"""Synthetic rolling-shutter photos of tone beacons: banded LED blobs in a dark room.
+
+Light model, in the sensor's frame (rows read one after another, `Camera.row_time` apart):
+each beacon is a disc of the apparent radius of an LED `led_diameter` across at its depth,
+defocused by a Gaussian of `blur_px`, with a faint wide Gaussian halo (`bloom`, lens scatter).
+Row r is exposed over [t0 + r row_time, t0 + r row_time + exposure], so all of a beacon's light
+that reaches row r is scaled by the fraction of that interval its 50 %-duty square wave is on:
+bands 1 / (f row_time) rows apart. Then photon noise (Gaussian with the Poisson variance), read
+noise, saturation (clipping at full scale), quantisation to 8 bits, hot pixels, an optional
+colour tint and JPEG compression. Other lamps are the same discs without modulation.
+
+Speed (as sim/render.py): the light is the background's alone outside the sources' boxes, so
+only those are modelled pixel by pixel; every other pixel is drawn from the background's
+quantised distribution through a table.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._checks import as_float_array, finite, positive_scalar
+from ..camera import Camera
+from ..errors import OptionError, ShapeError
+from ..pose import Pose
+from ..site import Site
+from .render import _TABLE_BITS, _blur, _blur_radius, background_table
+
+_SCALE = 255
+# Light below this (a thousandth of a DN) is no light: the pixel is the background's.
+_DARK = 1e-6
+# The halo is cut where it falls below a thousandth of its peak: exp(-x^2 / 2) = 1e-3.
+_HALO_REACH = 3.7
+
+# The public Luxapose rig (Kuo et al., MobiCom 2014) as issue 26 gives it.
+_LUXAPOSE_HEIGHT = 2.46
+_LUXAPOSE_RECTANGLE = (0.7112, 0.7366)
+_LUXAPOSE_TONES = (2000.0, 2500.0, 3000.0, 3500.0, 4000.0)
+
+
+@dataclass(frozen=True, eq=False)
+class PhotoTruth:
+    """What a rendered photo shows, in the returned image's pixels.
+
+    pixels: (B, 2) float, each beacon's true image centre (the projection of its position; NaN
+        behind the camera). in_view: (B,) bool, the centre in front of the camera and inside
+        the image. radius_px: (B,) float, each beacon's disc radius in pixels. lamp_pixels:
+        (L, 2) float, the other lamps' centres. start_time: s, t0 of row 0's exposure;
+        phases: (B,) in [0, 1), each square wave's phase in cycles at t = 0.
+    """
+
+    pixels: np.ndarray
+    in_view: np.ndarray
+    radius_px: np.ndarray
+    lamp_pixels: np.ndarray
+    start_time: float
+    phases: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class Photo:
+    """image: (H, W) or (H, W, 3) uint8 (colour in OpenCV's BGR order); camera: the camera of
+    `image` (for a portrait photo, `portrait_camera` of the sensor's); truth: PhotoTruth."""
+
+    image: np.ndarray
+    camera: Camera
+    truth: PhotoTruth
+
+
+def luxapose_rig() -> tuple[Site, Camera]:
+    """The Luxapose rig and phone: five beacons at 2.46 m, the corners of a 0.7112 x 0.7366 m
+    rectangle (x along the 0.7112 m side) and its centre, and the Nokia Lumia 1020's back camera
+    (7712 x 4352 px, f = 5620 px, principal point at the image centre, row_time 1/47,540 s).
+
+    The tones' placement is not published: 2000, 2500, 3000, 3500 Hz go round the corners from
+    (0, 0) and 4000 Hz is the centre's.
+    """
+    length, width = _LUXAPOSE_RECTANGLE
+    z = _LUXAPOSE_HEIGHT
+    positions = [(0.0, 0.0, z), (0.0, width, z), (length, width, z), (length, 0.0, z), (length / 2, width / 2, z)]
+    camera = Camera(5620.0, 5620.0, (7712 - 1) / 2, (4352 - 1) / 2, 7712, 4352, row_time=1 / 47_540)
+    return Site((), _LUXAPOSE_TONES, positions), camera
+
+
+def portrait_camera(camera: Camera) -> Camera:
+    """The camera of a photo turned to portrait: the sensor's image rotated 90 degrees clockwise,
+    so that sensor pixel (u, v) is portrait pixel (height - 1 - v, u) and sensor rows are
+    portrait columns, read from right to left. Radial distortion is unchanged by the turn; a
+    camera with tangential or thin-prism terms is refused (OptionError)."""
+    if camera.dist is not None and any(camera.coefficients[[2, 3, 8, 9, 10, 11]]):
+        raise OptionError("portrait: the camera's tangential or thin-prism distortion is not supported; "
+                          "give a camera with radial distortion only")
+    return Camera(camera.fy, camera.fx, camera.height - 1 - camera.cy, camera.cx, camera.height, camera.width,
+                  camera.dist, camera.row_time)
+
+
+def on_fraction(frequency: float, phase: float, starts: np.ndarray, exposure: float) -> np.ndarray:
+    """The fraction of [starts, starts + exposure] (s) that a 50 %-duty square wave of
+    `frequency` Hz is on; it is on while frac(frequency t + phase) < 1/2. starts: (R,) s."""
+    def on_time(t):
+        # Integral of the square wave from the cycle count 0 to t, in cycles.
+        cycles = frequency * t + phase
+        return 0.5 * np.floor(cycles) + np.minimum(cycles - np.floor(cycles), 0.5)
+
+    return (on_time(starts + exposure) - on_time(starts)) / (frequency * exposure)
+
+
+def _disc_light(shape, u, v, radius, level, blur_px, bloom, bloom_px):
+    """(rows, cols) float32 light of a disc centred at window pixel (u, v): antialiased by its
+    centre distance, blurred, plus a Gaussian halo of peak `bloom * level`."""
+    rows, cols = np.ogrid[: shape[0], : shape[1]]
+    distance = np.sqrt((cols - u) ** 2 + (rows - v) ** 2)
+    disc = level * np.clip(radius - distance + 0.5, 0.0, 1.0).astype(np.float32)
+    light = _blur(disc, blur_px)
+    if bloom > 0:
+        light += (bloom * level * np.exp(-0.5 * (distance / bloom_px) ** 2)).astype(np.float32)
+    return light
+
+
+def _source_light(camera, centre, radius, level, row_scale, blur_px, bloom, bloom_px):
+    """(rows, cols, light) of the pixels one source reaches; row_scale(rows) (n,) scales each
+    sensor row (its modulation), or None for a steady lamp."""
+    reach = radius + 1 + _blur_radius(blur_px) + (_HALO_REACH * bloom_px if bloom > 0 else 0.0)
+    r0, c0 = int(math.floor(centre[1] - reach)), int(math.floor(centre[0] - reach))
+    r1, c1 = int(math.ceil(centre[1] + reach)) + 1, int(math.ceil(centre[0] + reach)) + 1
+    # The window may stick out of the sensor: the light is made whole, then cut.
+    light = _disc_light((r1 - r0, c1 - c0), centre[0] - c0, centre[1] - r0, radius, level, blur_px, bloom, bloom_px)
+    if row_scale is not None:
+        light *= row_scale(np.arange(r0, r1))[:, None].astype(np.float32)
+    rr0, rr1, cc0, cc1 = max(r0, 0), min(r1, camera.height), max(c0, 0), min(c1, camera.width)
+    if rr0 >= rr1 or cc0 >= cc1:
+        return np.empty(0, np.int64), np.empty(0, np.int64), np.empty(0, np.float32)
+    light = light[rr0 - r0: rr1 - r0, cc0 - c0: cc1 - c0]
+    rows, cols = np.nonzero(light > _DARK)
+    return rows + rr0, cols + cc0, light[rows, cols]
+
+
+def render_photo(camera: Camera, site: Site, pose: Pose, *, exposure: float = 1 / 16_000,
+                 led_diameter: float = 0.022, led_level: float = 4.0, blur_px: float = 1.5, bloom: float = 0.01,
+                 bloom_px: float | None = None, background: float = 0.004, full_well: float = 4000.0,
+                 read_noise_dn: float = 1.5, hot_pixels: int = 0, other_lamps=None, lamp_diameter: float = 0.03,
+                 colour: bool = False, jpeg_quality: int | None = None, portrait: bool = False,
+                 seed: int = 0) -> Photo:
+    """A rolling-shutter photo of `site`'s beacons from `pose` (module docstring: the model).
+
+    camera: the sensor's camera (landscape; rows in readout order), `camera.row_time` > 0.
+    exposure: s. led_diameter, lamp_diameter: m. Levels are fractions of full scale: led_level is
+    a beacon's core while on for the whole exposure (above 1: a saturated core), background the
+    dark room's. blur_px: the defocus Gaussian's sigma; bloom: the halo's peak over the core's;
+    bloom_px: the halo's sigma (default twice the disc's radius). full_well: electrons at full
+    scale (photon noise); read_noise_dn: in DN. hot_pixels: how many pixels read full scale.
+    other_lamps: (L, 3) world metres, steady lamps (not beacons). colour: (H, W, 3) BGR with a
+    warm-white tint. jpeg_quality: None (no compression) or 1-100. portrait: the image turned 90
+    degrees clockwise (`portrait_camera`). seed: the noise, t0 and the beacons' phases.
+    """
+    if not camera.row_time > 0:
+        raise OptionError(f"camera: row_time must be positive for a rolling-shutter photo, got {camera.row_time}")
+    if not isinstance(site, Site) or site.beacon_frequencies.size == 0:
+        raise OptionError("site must be a vlcpose.Site with at least one beacon")
+    if not isinstance(pose, Pose) or pose.is_batch:
+        raise OptionError("pose must be one vlcpose.Pose (not a batch)")
+    exposure, led_diameter, lamp_diameter = (positive_scalar(v, n) for v, n in (
+        (exposure, "exposure"), (led_diameter, "led_diameter"), (lamp_diameter, "lamp_diameter")))
+    led_level, full_well = positive_scalar(led_level, "led_level"), positive_scalar(full_well, "full_well")
+    for value, name in ((blur_px, "blur_px"), (bloom, "bloom"), (background, "background"),
+                        (read_noise_dn, "read_noise_dn")):
+        if not (math.isfinite(value) and value >= 0):
+            raise OptionError(f"{name} must be a finite number >= 0, got {value!r}")
+    if jpeg_quality is not None and not (isinstance(jpeg_quality, int) and 1 <= jpeg_quality <= 100):
+        raise OptionError(f"jpeg_quality must be None or a whole number from 1 to 100, got {jpeg_quality!r}")
+    if not (isinstance(hot_pixels, int) and hot_pixels >= 0):
+        raise OptionError(f"hot_pixels must be a whole number >= 0, got {hot_pixels!r}")
+    lamps = np.empty((0, 3)) if other_lamps is None else finite(as_float_array(other_lamps, "other_lamps"),
+                                                                 "other_lamps")
+    if lamps.ndim != 2 or lamps.shape[1] != 3:
+        raise ShapeError(f"other_lamps must have shape (L, 3), got {lamps.shape}")
+    image_camera = portrait_camera(camera) if portrait else camera
+
+    rng = np.random.default_rng(seed)
+    start_time = float(rng.uniform(0.0, 1.0))
+    phases = rng.uniform(0.0, 1.0, site.beacon_frequencies.size)
+    beacons_camera = pose.world_to_camera(site.beacon_positions)
+    lamps_camera = pose.world_to_camera(lamps)
+    beacon_pixels, lamp_pixels = camera.project(beacons_camera), camera.project(lamps_camera)
+    radius = 0.5 * led_diameter * camera.fx / beacons_camera[:, 2]
+
+    pieces = []
+    for k, frequency in enumerate(site.beacon_frequencies):
+        if not np.isfinite(beacon_pixels[k]).all():
+            continue
+        def modulation(rows, frequency=frequency, phase=phases[k]):
+            return on_fraction(frequency, phase, start_time + rows * camera.row_time, exposure)
+        pieces.append(_source_light(camera, beacon_pixels[k], radius[k], led_level, modulation, blur_px, bloom,
+                                    bloom_px or 2 * radius[k]))
+    for k in range(lamps.shape[0]):
+        if np.isfinite(lamp_pixels[k]).all():
+            lamp_radius = 0.5 * lamp_diameter * camera.fx / lamps_camera[k, 2]
+            pieces.append(_source_light(camera, lamp_pixels[k], lamp_radius, led_level, None, blur_px, bloom,
+                                        bloom_px or 2 * lamp_radius))
+
+    table = background_table(background, full_well, read_noise_dn, 8)
+    image = table[rng.integers(0, 1 << _TABLE_BITS, (camera.height, camera.width), dtype=np.uint16)]
+    if pieces:
+        # Overlapping sources add: their pixels are summed by flat index before exposure.
+        index = np.concatenate([r * camera.width + c for r, c, _ in pieces])
+        light = np.concatenate([value for _, _, value in pieces])
+        index, where = np.unique(index, return_inverse=True)
+        light = np.bincount(where, weights=light).astype(np.float32) + np.float32(background)
+        sigma = np.sqrt(light / np.float32(full_well) + np.float32((read_noise_dn / _SCALE) ** 2))
+        value = (light + sigma * rng.standard_normal(light.shape, dtype=np.float32)) * _SCALE
+        image.reshape(-1)[index] = np.clip(np.rint(value), 0, _SCALE).astype(np.uint8)
+    if hot_pixels:
+        image.reshape(-1)[rng.integers(0, image.size, hot_pixels)] = _SCALE
+    if portrait:
+        image = np.ascontiguousarray(np.rot90(image, -1))
+        beacon_pixels = np.stack((camera.height - 1 - beacon_pixels[:, 1], beacon_pixels[:, 0]), axis=-1)
+        lamp_pixels = np.stack((camera.height - 1 - lamp_pixels[:, 1], lamp_pixels[:, 0]), axis=-1)
+    if colour:
+        # Warm white: the blue channel a little weaker, as a phosphor LED's through a Bayer filter.
+        image = np.stack([np.rint(image * gain).astype(np.uint8) for gain in (0.85, 1.0, 1.0)], axis=-1)
+    if jpeg_quality is not None:
+        import cv2
+
+        _, encoded = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, jpeg_quality])
+        image = cv2.imdecode(encoded, cv2.IMREAD_UNCHANGED)
+    in_view = (np.isfinite(beacon_pixels).all(axis=1) & (beacon_pixels[:, 0] >= -0.5)
+               & (beacon_pixels[:, 0] <= image_camera.width - 0.5) & (beacon_pixels[:, 1] >= -0.5)
+               & (beacon_pixels[:, 1] <= image_camera.height - 0.5))
+    truth = PhotoTruth(beacon_pixels, in_view, radius, lamp_pixels, start_time, phases)
+    return Photo(image, image_camera, truth)
