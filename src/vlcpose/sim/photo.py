@@ -24,9 +24,11 @@ import numpy as np
 from .._checks import as_float_array, finite, positive_scalar
 from ..camera import Camera
 from ..errors import OptionError, ShapeError
+from ..luminaire import Luminaire
 from ..pose import Pose
 from ..site import Site
 from .render import _TABLE_BITS, _blur, _blur_radius, background_table
+from .scenes import Scenes, random_scenes
 
 _SCALE = 255
 # Light below this (a thousandth of a DN) is no light: the pixel is the background's.
@@ -38,6 +40,8 @@ _HALO_REACH = 3.7
 _LUXAPOSE_HEIGHT = 2.46
 _LUXAPOSE_RECTANGLE = (0.7112, 0.7366)
 _LUXAPOSE_TONES = (2000.0, 2500.0, 3000.0, 3500.0, 4000.0)
+# The rig's centre: that of sim.scenes' 5 m x 5 m room, so that its poses reach any tilt.
+_LUXAPOSE_CENTRE = (2.5, 2.5)
 
 
 @dataclass(frozen=True, eq=False)
@@ -71,17 +75,32 @@ class Photo:
 
 def luxapose_rig() -> tuple[Site, Camera]:
     """The Luxapose rig and phone: five beacons at 2.46 m, the corners of a 0.7112 x 0.7366 m
-    rectangle (x along the 0.7112 m side) and its centre, and the Nokia Lumia 1020's back camera
-    (7712 x 4352 px, f = 5620 px, principal point at the image centre, row_time 1/47,540 s).
+    rectangle (x along the 0.7112 m side) centred at (2.5, 2.5) and its centre, and the Nokia
+    Lumia 1020's back camera (7712 x 4352 px, f = 5620 px, principal point at the image centre,
+    row_time 1/47,540 s).
 
     The tones' placement is not published: 2000, 2500, 3000, 3500 Hz go round the corners from
-    (0, 0) and 4000 Hz is the centre's.
+    the one nearest the origin (Luminaire.rectangle's P1..P4) and 4000 Hz is the centre's.
     """
-    length, width = _LUXAPOSE_RECTANGLE
-    z = _LUXAPOSE_HEIGHT
-    positions = [(0.0, 0.0, z), (0.0, width, z), (length, width, z), (length, 0.0, z), (length / 2, width / 2, z)]
+    corners = _rig_rectangle().vertices_world
+    positions = np.vstack((corners, corners.mean(axis=0)))
     camera = Camera(5620.0, 5620.0, (7712 - 1) / 2, (4352 - 1) / 2, 7712, 4352, row_time=1 / 47_540)
     return Site((), _LUXAPOSE_TONES, positions), camera
+
+
+def rig_scenes(n: int, camera: Camera, *, distance=(1.0, 4.0), max_tilt_deg: float = 30.0, seed: int = 0,
+               margin_px: float = 80.0) -> Scenes:
+    """`n` seeded poses of `camera` below the Luxapose rig that see all five beacons at least
+    `margin_px` inside the image (`sim.random_scenes`: the camera beneath the rectangle,
+    `distance` (low, high) m below its plane, seeing it within `max_tilt_deg` of straight up and
+    aimed at it within a third of that). Scenes.luminaire is the rectangle of the four corners."""
+    heights = (_LUXAPOSE_HEIGHT - distance[1], _LUXAPOSE_HEIGHT - distance[0])
+    return random_scenes(n, camera, _rig_rectangle(), seed=seed, height_range=heights,
+                         aim_offset_deg=max_tilt_deg / 3, margin_px=margin_px, max_view_deg=max_tilt_deg)
+
+
+def _rig_rectangle() -> Luminaire:
+    return Luminaire.rectangle(*_LUXAPOSE_RECTANGLE, (*_LUXAPOSE_CENTRE, _LUXAPOSE_HEIGHT))
 
 
 def portrait_camera(camera: Camera) -> Camera:
