@@ -33,6 +33,9 @@ _EDGE_LEVEL = 0.5
 # A disc's outline fits its circle to within this fraction of its radius (or a pixel), else it
 # is not one LED (two touching, a reflection's smear).
 _MAX_OUTLINE_RESIDUAL = 0.06
+# Nor is an outline whose best ellipse is flatter than this: two discs side by side make one
+# about 0.65 as wide as long; a single LED seen 40 degrees off its axis, 0.77.
+_MIN_AXIS_RATIO = 0.55
 # The profile of a row is the mean over this central fraction of its chord (its ends are blurred).
 _PROFILE_CHORD = 0.7
 _SATURATED = 250
@@ -46,7 +49,9 @@ _SPECK = 30
 # square wave) on a straight-line trend (what is left of the disc's shape).
 _HARMONICS = 3
 _GRID_PER_BIN = 20
-_MIN_PROFILE_ROWS = 12
+# Fewer rows leave the fit's nine parameters too few residuals to judge its own error by (a
+# blob 20 px across gave 3769 Hz for 3000 Hz with a sigma of 84 Hz).
+_MIN_PROFILE_ROWS = 24
 _MIN_EXPLAINED = 0.5
 
 
@@ -213,6 +218,12 @@ def _geometric_circle(u: np.ndarray, v: np.ndarray, start=None):
     return params if np.all(np.isfinite(params)) and params[2] > 0 else None
 
 
+def _axis_ratio(u: np.ndarray, v: np.ndarray) -> float:
+    """The minor over the major axis of the ellipse fitted to the outline points (n,)."""
+    axes = cv2.fitEllipse(np.column_stack((u, v)).astype(np.float32)[:, None, :])[1]
+    return float(min(axes) / max(axes)) if max(axes) > 0 else 0.0
+
+
 def _profile(window: np.ndarray, centre: np.ndarray, radius: float):
     """(first_row, profile (R,), chord (R,)): each row's mean over the central `_PROFILE_CHORD`
     of its chord across the disc, for the rows whose half chord is at least two pixels."""
@@ -260,7 +271,8 @@ def find_blobs(image, camera: Camera, *, readout_axis: int | None = None, min_fr
     min_frequency: Hz, the lowest tone expected; pieces less than one of its band periods apart
     are one blob. A region is rejected when its fitted radius is outside [min_radius_px,
     max_radius_px] ("too small", "too large"), its outline is not a circle to within 6 % of
-    its radius ("not a disc": two LEDs touching, a smear), or, with a rolling shutter, its
+    its radius or its best ellipse is flatter than 0.7 ("not a disc": two LEDs touching, a
+    smear), or, with a rolling shutter, its
     profile's band contrast is below min_band_contrast ("no bands": a steady lamp, a
     reflection of the room's light).
 
@@ -276,7 +288,9 @@ def find_blobs(image, camera: Camera, *, readout_axis: int | None = None, min_fr
     if readout_axis not in (None, 0, 1):
         raise OptionError(f"readout_axis must be 0, 1 or None, got {readout_axis!r}")
     min_frequency = positive_scalar(min_frequency, "min_frequency")
-    pooled = _pooled(grey)
+    # The 3 x 3 median of the block maxima drops specks (hot pixels), which would otherwise
+    # bridge the gap between two lights when the pieces are merged below.
+    pooled = cv2.medianBlur(_pooled(grey), 3)
     background = float(np.median(pooled[::4, ::4]))
     peak = float(pooled.max())
     if not peak > background:
@@ -342,7 +356,7 @@ def _blob(window: np.ndarray, box, image_shape, readout_axis: int, min_radius: f
         return "too small"
     if radius > max_radius:
         return "too large"
-    if residual > max(_MAX_OUTLINE_RESIDUAL * radius, 1.0):
+    if residual > max(_MAX_OUTLINE_RESIDUAL * radius, 1.0) or _axis_ratio(u, v) < _MIN_AXIS_RATIO:
         return "not a disc"
     first, profile, chord = _profile(window, centre, radius)
     rows, cols = np.indices(window.shape)
@@ -401,9 +415,12 @@ def measure_frequency(blob: Blob, row_time: float, *, frequency_range=None) -> T
     best = int(np.argmin(rss))
     if best in (0, grid.size - 1):
         return Tone(np.nan, np.nan, np.nan, 0.0, "at the range's edge")
+    if not np.isfinite(rss[best]):
+        return Tone(np.nan, np.nan, np.nan, 0.0, "no bands")
     a, b, c = rss[best - 1], rss[best], rss[best + 1]
     curvature = a - 2 * b + c
-    shift = 0.5 * (a - c) / curvature if curvature > 0 else 0.0
+    # A neighbour whose fit was singular (+inf) leaves the grid's point as it is.
+    shift = 0.5 * (a - c) / curvature if np.isfinite(curvature) and curvature > 0 else 0.0
     f = grid[best] + shift * (grid[1] - grid[0])
     fit_rss, sensitivity = _wave_fit(f, r, y, weight, trend)
     explained = 1.0 - fit_rss / trend_rss if trend_rss > 0 else 0.0
