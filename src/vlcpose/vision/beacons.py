@@ -271,10 +271,9 @@ def find_blobs(image, camera: Camera, *, readout_axis: int | None = None, min_fr
     min_frequency: Hz, the lowest tone expected; pieces less than one of its band periods apart
     are one blob. A region is rejected when its fitted radius is outside [min_radius_px,
     max_radius_px] ("too small", "too large"), its outline is not a circle to within 6 % of
-    its radius or its best ellipse is flatter than 0.7 ("not a disc": two LEDs touching, a
-    smear), or, with a rolling shutter, its
-    profile's band contrast is below min_band_contrast ("no bands": a steady lamp, a
-    reflection of the room's light).
+    its radius or its best ellipse is flatter than 0.55 ("not a disc": two LEDs touching, a
+    smear), or, with a rolling shutter, its profile's band contrast is below min_band_contrast
+    ("no bands": a steady lamp, a reflection of the room's light).
 
     The centre is the disc fitted by least squares to the blob's outline: in every lit sensor
     row, the two points where the row crosses half its own peak (so each row's outline holds
@@ -300,7 +299,7 @@ def find_blobs(image, camera: Camera, *, readout_axis: int | None = None, min_fr
     period = 1.0 / (min_frequency * camera.row_time) if camera.row_time > 0 else 0.0
     reach = int(math.ceil(min(period, 2 * max_radius_px) / _POOL)) + 1
     merged = cv2.dilate(mask, np.ones((reach, reach), np.uint8))
-    count, labels, stats, _ = cv2.connectedComponentsWithStats(merged, connectivity=8)
+    count, _, stats, _ = cv2.connectedComponentsWithStats(merged, connectivity=8)
     pixel_background = float(np.median(grey[::16, ::16]))
     height, width = grey.shape
     windows = []
