@@ -14,6 +14,7 @@ from __future__ import annotations
 import argparse
 import time
 
+import cv2
 import numpy as np
 
 from vlcpose.sim.photo import luxapose_rig, render_photo, rig_scenes
@@ -39,6 +40,8 @@ def main(argv=None) -> None:
     parser.add_argument("--photos", type=int, default=200)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
+    # The time per photo is one core's: OpenCV would otherwise spread its filters over all.
+    cv2.setNumThreads(1)
     site, camera = luxapose_rig()
     scenes = rig_scenes(args.photos, camera, seed=args.seed)
     beacons, correct, wrong, missed, times = 0, 0, 0, 0, []
@@ -90,7 +93,7 @@ def main(argv=None) -> None:
     normalised = errors / sigmas[:, None]
     print(f"error / sigma: RMS (u, v) {np.sqrt(np.mean(normalised**2, axis=0)).round(2).tolist()}, "
           f"within 3 sigma {np.mean(np.abs(normalised) <= 3):.1%}")
-    print(f"detection + tones per photo: median {1000 * np.median(times):.0f} ms, max {1000 * np.max(times):.0f} ms")
+    print(f"detection + tones per photo, one core: median {1000 * np.median(times):.0f} ms, max {1000 * np.max(times):.0f} ms")
     if failures:
         print("seeds of photos with a wrong, missing or unassigned blob:", sorted(set(failures)))
 

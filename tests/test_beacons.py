@@ -193,6 +193,7 @@ def test_assignment_reports_what_the_tones_cannot_decide():
 @pytest.mark.parametrize("call, name", [
     (lambda: find_blobs(np.zeros(100), small_camera()), "image"),
     (lambda: find_blobs(np.zeros((100, 100)), small_camera(), readout_axis=2), "readout_axis"),
+    (lambda: find_blobs(np.zeros((100, 100)), "phone"), "camera"),
     (lambda: find_blobs(np.zeros((100, 100)), small_camera(), min_frequency=0), "min_frequency"),
     (lambda: measure_frequency("blob", ROW_TIME), "blob"),
     (lambda: assign([[2000.0]], luxapose_rig()[0]), "measured_frequencies"),

@@ -120,6 +120,8 @@ def test_a_global_shutter_camera_or_a_site_without_beacons_is_refused():
     camera = vlcpose.Camera(500.0, 500.0, 319.5, 239.5, 640, 480)
     with pytest.raises(vlcpose.VlcposeError, match="row_time"):
         render_photo(camera, site, pose)
+    with pytest.raises(vlcpose.VlcposeError, match="camera"):
+        render_photo("phone", site, pose)
     lamps_only = vlcpose.Site([(1, vlcpose.Luminaire.rectangle(0.4, 0.4, (0, 0, 2)))])
     with pytest.raises(vlcpose.VlcposeError, match="site"):
         render_photo(small_camera(), lamps_only, pose)

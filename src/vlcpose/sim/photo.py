@@ -174,6 +174,8 @@ def render_photo(camera: Camera, site: Site, pose: Pose, *, exposure: float = 1 
     warm-white tint. jpeg_quality: None (no compression) or 1-100. portrait: the image turned 90
     degrees clockwise (`portrait_camera`). seed: the noise, t0 and the beacons' phases.
     """
+    if not isinstance(camera, Camera):
+        raise OptionError(f"camera must be a vlcpose.Camera, got {type(camera).__name__}")
     if not camera.row_time > 0:
         raise OptionError(f"camera: row_time must be positive for a rolling-shutter photo, got {camera.row_time}")
     if not isinstance(site, Site) or site.beacon_frequencies.size == 0:

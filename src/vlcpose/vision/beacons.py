@@ -284,6 +284,8 @@ def find_blobs(image, camera: Camera, *, readout_axis: int | None = None, min_fr
     Fast: regions are found on the 4 x 4 block maxima, then each is worked on in a small window.
     """
     grey = _grey(image)
+    if not isinstance(camera, Camera):
+        raise OptionError(f"camera must be a vlcpose.Camera, got {type(camera).__name__}")
     if readout_axis not in (None, 0, 1):
         raise OptionError(f"readout_axis must be 0, 1 or None, got {readout_axis!r}")
     min_frequency = positive_scalar(min_frequency, "min_frequency")
