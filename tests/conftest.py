@@ -6,6 +6,7 @@ from hypothesis import HealthCheck, settings
 from hypothesis import strategies as st
 
 import vlcpose
+from vlcpose import rotation as rot
 from vlcpose.sim import random_scenes
 
 settings.register_profile(
@@ -65,6 +66,23 @@ def scenes(draw, tilted=None, distorted=False, count=3):
     seed = draw(st.integers(0, 2**31 - 1))
     # Views within 15 degrees of edge-on are the curated grazing cases' business, not exactness's.
     return random_scenes(count, camera, luminaire, seed=seed, max_view_deg=75.0)
+
+
+def point_scene(rng, camera, count, coplanar):
+    """`count` world points seen by a random pose of `camera` at 1.5-5 m, inside its view, all
+    on one plane if `coplanar`: (rotation, position, world (K, 3), pixels (K, 2))."""
+    depth = rng.uniform(1.5, 5.0)
+    x, y = rng.uniform(-0.35, 0.35, (2, count)) * depth
+    z = np.full(count, depth) if coplanar else depth + rng.uniform(-0.5, 0.5, count)
+    camera_points = np.column_stack((x, y, z))
+    if coplanar:
+        # A plane tilted by up to 30 degrees about a random axis through its centre.
+        tilt = rot.from_rotvec(rng.normal(size=3) * 0.3)
+        camera_points = (camera_points - [0, 0, depth]) @ tilt.T + [0, 0, depth]
+    rotation = rot.from_rotvec(rng.normal(size=3))
+    position = rng.uniform(-3.0, 3.0, 3)
+    world = camera_points @ rotation.T + position
+    return rotation, position, np.ascontiguousarray(world), camera.project(camera_points)
 
 
 @pytest.fixture

@@ -1,5 +1,7 @@
 """The maximum-likelihood solver (solvers/ml.py) and absolute orientation (solvers/absolute_orientation.py)."""
 
+import math
+
 import numpy as np
 import pytest
 from hypothesis import given
@@ -7,7 +9,7 @@ from hypothesis import given
 import vlcpose
 from vlcpose import rotation as rot
 from vlcpose.sim import observe, random_scenes, table2_camera, table2_luminaire
-from vlcpose.solvers import TEST_PROBABILITY, ml
+from vlcpose.solvers import ml
 from vlcpose.uncertainty import position_rms
 
 from .conftest import position_error, rotation_error, scenes
@@ -33,47 +35,6 @@ def test_every_start_that_reaches_the_truth_is_exact(s):
         rotation, position, *_ = ml.maximum_likelihood(starts, s.pixels, s.camera, s.luminaire.vertices_world, 1.0, 1e-6)
         ok = np.isfinite(position).all(axis=1)
         assert np.linalg.norm(position - s.poses.position, axis=1)[ok].max(initial=0) < EXACT, f"seed {s.seed}"
-
-
-def _scene_arrays(s, i):
-    return (np.ascontiguousarray(s.poses.rotation[i]), np.ascontiguousarray(s.poses.position[i]),
-            s.luminaire.vertices_world, np.ascontiguousarray(s.pixels[i]))
-
-
-@given(scenes(distorted=True, count=1))
-def test_jacobian_matches_finite_differences(s):
-    rotation, position, world, pixels = _scene_arrays(s, 0)
-    c = s.camera
-    jacobian, residual = np.empty((8, 6)), np.empty(8)
-    ml.evaluate(rotation, position, world, pixels, c.fx, c.fy, c.cx, c.cy, c.coefficients, c.dist is not None,
-                jacobian, residual)
-    numeric = np.empty((8, 6))
-    h = 1e-6
-    for k in range(6):
-        results = []
-        for sign in (1, -1):
-            delta = np.zeros(6)
-            delta[k] = sign * h
-            r = rot.from_rotvec(delta[:3]) @ rotation
-            out = np.empty(8)
-            ml.evaluate(r, position + delta[3:], world, pixels, c.fx, c.fy, c.cx, c.cy, c.coefficients,
-                        c.dist is not None, np.empty((8, 6)), out)
-            results.append(out)
-        numeric[:, k] = (results[0] - results[1]) / (2 * h)
-    scale = np.abs(jacobian).max()
-    np.testing.assert_allclose(jacobian, numeric, atol=1e-6 * scale)
-
-
-def test_distortion_jacobian_matches_finite_differences():
-    from vlcpose.camera import distort, distort_jacobian
-
-    d = np.array([-0.25, 0.08, 0.001, -0.002, 0.01, 0.02, -0.01, 0.005, 0.001, -0.001, 0.002, 0.0005])
-    for x, y in ((0.1, -0.2), (0.35, 0.25), (-0.3, 0.05)):
-        analytic = np.array(distort_jacobian(x, y, d)).reshape(2, 2)
-        h = 1e-7
-        dx = (np.array(distort(x + h, y, d)) - np.array(distort(x - h, y, d))) / (2 * h)
-        dy = (np.array(distort(x, y + h, d)) - np.array(distort(x, y - h, d))) / (2 * h)
-        np.testing.assert_allclose(analytic, np.column_stack((dx, dy)), atol=1e-7)
 
 
 def _mirror_pose(s):
@@ -182,22 +143,6 @@ def test_single_calls_give_the_batch_rows_alternatives_included():
         assert not one.alternative.position.flags.writeable and not one.pose.rotation.flags.writeable
 
 
-def test_cost_only_evaluation_matches_the_full_one():
-    s = random_scenes(20, seed=41)
-    pixels = observe(s.pixels, 1.0, 1, seed=42)
-    full_jacobian, full_residual = np.empty((8, 6)), np.empty(8)
-    for i in range(20):
-        args = (s.poses.rotation[i], s.poses.position[i], s.luminaire.vertices_world, pixels[i], s.camera.fx,
-                s.camera.fy, s.camera.cx, s.camera.cy, s.camera.coefficients, False)
-        cost, front = ml.evaluate(*args, full_jacobian, full_residual)
-        cost_only, front_only = ml.pose_cost(tuple(s.poses.rotation[i].ravel()), tuple(s.poses.position[i]),
-                                             tuple(s.luminaire.vertices_world.ravel()), tuple(pixels[i].ravel()),
-                                             *args[4:])
-        # Two compiled functions: the same sum to rounding (LLVM may contract it differently).
-        assert cost_only == pytest.approx(cost, rel=1e-12) and front_only == front
-        assert cost == pytest.approx(np.sum(full_residual ** 2), rel=1e-12)
-
-
 def test_sigma_px_is_checked():
     s = random_scenes(2, seed=38)
     with pytest.raises(vlcpose.VlcposeError, match="sigma_px"):
@@ -211,64 +156,6 @@ def test_crlb_checks_its_arguments():
     with pytest.raises(vlcpose.VlcposeError, match="sigma_px"):
         vlcpose.crlb(s.camera, s.luminaire, s.poses, -1.0)
     assert vlcpose.crlb(s.camera, s.luminaire, s.poses[0], 1.0).shape == (6, 6)
-
-
-def test_ldlt_inverse_matches_numpy_and_refuses_a_singular_matrix():
-    rng = np.random.default_rng(51)
-    for _ in range(20):
-        a = rng.normal(size=(8, 6))
-        matrix = a.T @ a
-        out = np.empty((6, 6))
-        assert ml.inverse_normal(matrix, 2.5, out)
-        np.testing.assert_allclose(out, 2.5 * np.linalg.inv(matrix), rtol=1e-9, atol=1e-12)
-    rank_deficient = np.outer(np.arange(6.0), np.arange(6.0))
-    refused = np.zeros((6, 6))
-    assert not ml.inverse_normal(rank_deficient, 1.0, refused) and np.isnan(refused).all()
-
-
-def test_the_step_retraction_is_a_rotation_that_agrees_with_the_exponential_to_second_order():
-    rng = np.random.default_rng(52)
-    start = rot.from_rotvec(rng.normal(size=3))
-    for size in (1e-1, 1e-2, 1e-3):
-        omega = size * rng.normal(size=3)
-        out = np.empty((3, 3))
-        ml.rotate_left(*omega, start, out)
-        np.testing.assert_allclose(out @ out.T, np.eye(3), atol=1e-14)
-        exact = rot.from_rotvec(omega) @ start
-        # The difference is third order in |omega|.
-        assert np.abs(out - exact).max() < 0.1 * np.linalg.norm(omega) ** 3 + 1e-15
-
-
-def test_a_start_in_a_minimums_basin_is_explained_and_the_other_branch_is_not():
-    lum = table2_luminaire(0.4, 20.0)
-    s = random_scenes(50, luminaire=lum, seed=53)
-    pixels = observe(s.pixels, 0.45, 1, seed=54)
-    result = vlcpose.solve(pixels, s.camera, lum, sigma_px=0.45)
-    c = s.camera
-    centre = tuple(lum.center)
-    explained_near = explained_mirror = 0
-    for i in np.flatnonzero(result.ok):
-        rotation, position = result.pose.rotation[i].copy(), result.pose.position[i].copy()
-        jacobian, residual = np.empty((8, 6)), np.empty(8)
-        cost, _ = ml.evaluate(rotation, position, lum.vertices_world, pixels[i], c.fx, c.fy, c.cx, c.cy,
-                              c.coefficients, False, jacobian, residual)
-        hessian = jacobian.T @ jacobian
-        # A pose 2 standard deviations away along a random direction of the covariance.
-        rng = np.random.default_rng(i)
-        offset = np.linalg.cholesky(result.covariance[i]) @ rng.normal(size=6)
-        offset *= 2.0 / np.linalg.norm(np.linalg.solve(np.linalg.cholesky(result.covariance[i]), offset))
-        near_rotation = rot.from_rotvec(offset[:3]) @ rotation
-        near_position = position + offset[3:]
-        near_cost, _ = ml.evaluate(near_rotation, near_position, lum.vertices_world, pixels[i], c.fx, c.fy, c.cx,
-                                   c.cy, c.coefficients, False, jacobian, residual)
-        minimum = (tuple(rotation.ravel()), tuple(position), cost, tuple(hessian[np.triu_indices(6)]))
-        explained_near += ml.in_basin(near_cost, tuple(near_rotation.ravel()), tuple(near_position), *minimum, centre)
-        # The mirror pose behind the camera reprojects identically but is far away: never explained.
-        half_turn = 2 * np.outer(lum.order_normal, lum.order_normal) - np.eye(3)
-        mirror_rotation = half_turn @ rotation
-        mirror_position = lum.center + half_turn @ (lum.center - position)
-        explained_mirror += ml.in_basin(cost, tuple(mirror_rotation.ravel()), tuple(mirror_position), *minimum, centre)
-    assert explained_near == result.ok.sum() and explained_mirror == 0
 
 
 def test_poses_whose_error_bars_exceed_a_tenth_of_the_distance_are_uncertain_and_no_ok_pose_is_gross():
@@ -290,64 +177,6 @@ def test_poses_whose_error_bars_exceed_a_tenth_of_the_distance_are_uncertain_and
     # At the Table II noise nothing is that uncertain.
     quiet = vlcpose.solve(observe(s.pixels, 0.45, 1, seed=57), s.camera, lum, sigma_px=0.45)
     assert not np.any(quiet.status == "uncertain")
-
-
-def _scene_record(pixels, camera, luminaire):
-    """The one-slot scene record of one scene, pixels (4, 2), with no minimum, and the block
-    holding its four starts, as `ml.solve_one` makes them."""
-    fx, fy, cx, cy, d, distorted = ml.unpack_camera(camera.parameters)
-    vertices_world, geometry = ml.unpack_luminaire(luminaire.parameters)
-    scene, block = np.empty(ml.SCENE_FIELDS), ml.empty_block()
-    assert ml.scene_starts(pixels[np.newaxis], np.nan, geometry, vertices_world, fx, fy, cx, cy, d, distorted, block,
-                           scene)
-    return scene, block
-
-
-def _refine_from(q, t, pixels, camera, luminaire, scene, limit, screen):
-    """`ml.refine` from the pose (9-tuple, 3-tuple) with the scene record given: its sum of
-    squares (or its codes), normal matrix and the pose it reached."""
-    c = camera
-    rotation, position = np.array(q).reshape(3, 3), np.array(t)
-    cost, upper = ml.refine(rotation, position, luminaire.vertices_world, pixels, c.fx, c.fy, c.cx, c.cy,
-                            c.coefficients, False, ml.workspace(), scene, ml.IMPLAUSIBLE * limit, screen,
-                            tuple(luminaire.center))
-    return cost, upper, (rotation, position)
-
-
-def test_a_screened_start_leads_only_to_a_minimum_that_could_not_matter():
-    lum = table2_luminaire(0.4, 20.0)
-    sigma = 0.45
-    s = random_scenes(200, luminaire=lum, seed=58)
-    pixels = observe(s.pixels, sigma, 1, seed=59)
-    limit = ml.chi_square_2dof(TEST_PROBABILITY) * sigma * sigma
-    centre = tuple(lum.center)
-    c = s.camera
-    screened = 0
-    for i in range(len(pixels)):
-        scene, block = _scene_record(pixels[i], c, lum)
-        best, upper, (rotation, position) = _refine_from(tuple(s.poses.rotation[i].ravel()),
-                                                         tuple(s.poses.position[i]), pixels[i], c, lum, scene,
-                                                         limit, np.inf)
-        assert 0.0 <= best < limit, f"seed 58, scene {i}"
-        alone = scene.copy()
-        ml.record(scene, 0, 1, best, tuple(rotation.ravel()), tuple(position), upper, centre)
-        screen = ml.screen_cost(scene, 0, 1, limit)
-        assert screen == ml.SCREEN * max(limit, best)
-        for k in range(ml.STARTS):
-            q, t = ml.start_pose(block, 0, k)
-            if _refine_from(q, t, pixels[i], c, lum, scene, limit, screen)[0] < np.inf:
-                continue
-            # Screened out, or a start behind the camera: followed alone, it must reach no minimum
-            # but the best within the chi-square limit, and none below the best.
-            reached, _, (reached_rotation, reached_position) = _refine_from(q, t, pixels[i], c, lum, alone, limit,
-                                                                            np.inf)
-            if reached < np.inf:
-                screened += 1
-                same = (np.linalg.norm(reached_position - position) < 1e-6
-                        and np.abs(reached_rotation - rotation).max() < 1e-6)
-                assert reached > max(limit, best) or same, f"seed 58, scene {i}, start {k}"
-    # Most scenes' other planar branch is screened out at these tilts: the test must bite.
-    assert screened > 50
 
 
 def test_a_refinement_past_a_saddle_is_followed_to_its_end_not_taken_for_a_second_minimum():
@@ -378,49 +207,16 @@ def test_a_crawl_of_more_than_100_iterations_is_followed_to_its_end_too():
     assert list(batch.status) == ["uncertain"] * 3
 
 
-def _edge_on(pixels, camera, luminaire):
-    """Which scenes Section III cannot reconstruct: for noise-free scenes of `random_scenes`,
-    those seen within 0.1 degree of edge-on."""
-    return np.flatnonzero(np.isnan(vlcpose.luminaire_in_camera(pixels, camera, luminaire).normal_camera).any(axis=1))
 
 
-def test_a_luminaire_seen_edge_on_gets_its_exact_pose():
-    lum = table2_luminaire(0.4, 40.0)
-    s = random_scenes(20_000, luminaire=lum, seed=70)
-    edge = _edge_on(s.pixels, s.camera, lum)
-    assert len(edge) >= 10, "seed 70"
-    with pytest.raises(vlcpose.DegenerateGeometryError, match="edge-on"):
-        vlcpose.luminaire_in_camera(s.pixels[edge[0]], s.camera, lum)
-    result = vlcpose.solve(s.pixels[edge], s.camera, lum)
-    # A second minimum within the chi-square limit at 1 px makes a few of them ambiguous.
-    assert set(result.status) <= {"ok", "ambiguous"} and result.ok.mean() > 0.8, "seed 70"
-    assert np.max(np.linalg.norm(result.pose.position - s.poses.position[edge], axis=1)) < EXACT
-    assert np.max(rot.angle_between(result.pose.rotation, s.poses.rotation[edge])) < EXACT
-    for k, i in enumerate(edge[:3]):
-        one = vlcpose.solve(s.pixels[i], s.camera, lum)
-        assert one.status == result.status[k]
-        np.testing.assert_allclose(one.pose.position, result.pose.position[k], rtol=1e-12, atol=1e-12)
+def test_chi_square_quantiles_of_even_degrees_of_freedom_have_the_upper_tail_asked():
+    # For 2k degrees of freedom, P(X > q) is the Poisson probability of fewer than k events at
+    # mean q / 2.
+    def tail(q, dof):
+        return sum(np.exp(-q / 2) * (q / 2) ** j / math.factorial(j) for j in range(dof // 2))
 
-
-def test_edge_on_poses_under_the_table_ii_noise_are_within_the_bound():
-    # bench_accuracy's 40-degree condition: there Section III fails on 0.3 % of the scenes,
-    # which PoseLib solves at the bound, and so does "ml". From the planar branches alone, 9 of
-    # these 10,000 had no start with every vertex in front and no pose: P3P's starts give them one.
-    lum = table2_luminaire(0.4, 40.0)
-    sigma = 0.45
-    s = random_scenes(10_000, luminaire=lum, seed=71)
-    pixels = observe(s.pixels, sigma, 1, seed=72)
-    result = vlcpose.solve(pixels, s.camera, lum, sigma_px=sigma)
-    assert not (result.status == "degenerate").any(), "seed 71"
-    edge = _edge_on(pixels, s.camera, lum)
-    assert len(edge) >= 10, "seed 71"
-    assert result.ok[edge].mean() > 0.8, "seed 71"
-    bound = position_rms(vlcpose.crlb(s.camera, lum, s.poses, sigma))
-    error = position_error(result, s)
-    ok = edge[result.ok[edge]]
-    assert np.all(error[ok] < 3 * bound[ok]), "seed 71"
-    # An ambiguous one's best pose can be at the wrong end of the luminaire, its alternative at
-    # the right one.
-    ambiguous = edge[result.status[edge] == "ambiguous"]
-    alternative = np.linalg.norm(result.alternative.position[ambiguous] - s.poses.position[ambiguous], axis=1)
-    assert np.all(np.minimum(error[ambiguous], alternative) < 3 * bound[ambiguous]), "seed 71"
+    assert ml.chi_square_quantile(1e-6, 2) == -2.0 * np.log(1e-6)
+    for dof in range(4, 22, 2):
+        for probability in (1e-2, 1e-6, 1e-9):
+            assert tail(ml.chi_square_quantile(probability, dof), dof) == pytest.approx(probability, rel=1e-9)
+    assert ml.chi_square_quantile(1e-6, 0) == 0.0

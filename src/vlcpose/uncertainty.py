@@ -17,7 +17,8 @@ from .camera import Camera
 from .errors import CameraError, LuminaireError, PoseError
 from .luminaire import Luminaire
 from .pose import Pose
-from .solvers.ml import evaluate, inverse_normal, normal_matrix
+from .solvers.normal_equations import inverse_normal, normal_matrix
+from .solvers.refinement import evaluate
 
 
 @njit(cache=True)

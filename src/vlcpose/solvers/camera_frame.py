@@ -39,7 +39,7 @@ _EPS_ANGLE = 1e-9
 # A vertex ray within 0.1 degree of the luminaire's plane: the view is edge-on, and eq. (9)'s
 # depths, which divide by that angle, are not to be trusted. The pixels still fix the pose there
 # (at 0.45 px "ml" finds it near the Cramer-Rao bound from the homography's and P3P's starts:
-# `ml.edge_on`).
+# `luminaire_starts.edge_on`).
 _EPS_GRAZING = 0.00175
 
 

@@ -9,15 +9,16 @@ finished the next start of its scene or the next scene, with `ml.refine_scene`'s
 stays on one lane from its first start to its status, so its refinements run in the same order,
 with the same arithmetic, as a single call's (`ml.solve_one`).
 
-The scenes' starts are computed the same way, `ml.BLOCK` scenes at a time (`ml.block_starts`):
-the functions behind `ml.starts_of` have no branch, so the loop over a block's scenes runs in
-SIMD instructions too. A lane reads its scene's starts where they were computed, in a ring of
-_RING blocks, rather than copy them: the few scenes still on a lane when their block's turn
-comes round again have theirs moved to the ring's last block first, one place per lane.
+The scenes' starts are computed the same way, `starts.BLOCK` scenes at a time
+(`luminaire_starts.block_starts`): the functions behind `luminaire_starts.starts_of` have no
+branch, so the loop over a block's scenes runs in SIMD instructions too. A lane reads its
+scene's starts where they were computed, in a ring of _RING blocks, rather than copy them: the
+few scenes still on a lane when their block's turn comes round again have theirs moved to the
+ring's last block first, one place per lane.
 
 The lanes' state is one flat array of `soa` records, field f of lane l at f * _STRIDE + l: with
 _STRIDE a constant, the compiler sees that no lane's fields overlap another's. A lane's record
-begins with its scene's record (`ml.SCENE_FIELDS`: the starts and the minima found so far),
+begins with its scene's record (`minima.SCENE_FIELDS`: its starts taken and the minima found),
 which `_step` reads its known minima from, and goes on with the refinement's own fields.
 """
 
@@ -30,43 +31,40 @@ import numpy as np
 from numba import njit, types
 
 from .. import status
-from . import ml, soa
+from . import soa
+from .compiled import FAST
+from .luminaire_starts import (BLOCK_FIELDS, block_starts, coefficient_tuple, fill_block, take_starts, unpack_luminaire,
+                               world12)
+from .minima import (NO_SCENE, SCENE_FIELDS, found_count, known_basin, next_start, put_starts_at, record, screen_cost,
+                     settle, starts_at)
+from .ml import IMPLAUSIBLE, assessed, chi_square_quantile, empty_outputs, put_scene, unpack_camera
+from .normal_equations import NO_NORMAL, accumulate
+from .refinement import (ATTEMPTS, DAMPING_START, EXACT_COST, MAX_ITERATIONS, attempt, damping_kept, damping_raised,
+                         left_rotation, multiply9, project_vertex, screened_out, vertex_rows)
+from .starts import BLOCK, START_FIELDS, start_pose
 
 LANES = 32
 # The blocks of starts the ring holds, before its last: 128 scenes, which about 1.5 % of the
 # scenes outlast on their lane at the Table II noise (298 of bench_solvers' 20,000 at tilt 0).
 _RING = 4
 # The values a block of starts takes in the ring.
-_BLOCK_SIZE = ml.BLOCK_FIELDS * ml.BLOCK
+_BLOCK_SIZE = BLOCK_FIELDS * BLOCK
 # Each lane has a place in the ring's last block for its scene's moved starts (`_free_block`).
-assert LANES <= ml.BLOCK
+assert LANES <= BLOCK
 # Field f of lane l sits at f * _STRIDE + l: a stride of 40 doubles (5 cache lines) spreads a
 # lane's fields over every cache set, where 32 (4 lines) would crowd them into a quarter of them.
 _STRIDE = LANES + 8
 # Lane states. A refinement enters as _STARTING; its first step evaluates the start.
 _IDLE, _STARTING, _RUNNING, _FINISHED, _INVALID, _SCREENED, _JOINED = 0, 1, 2, 3, 4, 5, 6
-# Fields of a lane, after its scene's record.
-_ROTATION = ml.SCENE_FIELDS  # 9, rows
-_POSITION = _ROTATION + 9  # 3
-_COST = _POSITION + 3
-_UPPER = _COST + 1  # 21, J^T J as `ml.normal_equations` gives it
-_GRADIENT = _UPPER + 21  # 6
-_DAMPING = _GRADIENT + 6
-_GROWTH = _DAMPING + 1
-_ATTEMPTS = _GROWTH + 1
-_ITERATIONS = _ATTEMPTS + 1
-_PIXELS = _ITERATIONS + 1  # 8: u, v of each vertex
-_STATE = _PIXELS + 8
-# The next attempt's damped step, solved at the end of the step before (see `_step`).
-_SOLVED = _STATE + 1
-_STEP = _SOLVED + 1  # 6
-_PREDICTED = _STEP + 6
-_DAMPING_TERM = _PREDICTED + 1
-# Whether the lane's last step was accepted, for `_joined`.
-_ACCEPTED = _DAMPING_TERM + 1
-# The refinement's `ml.screen_cost`.
-_SCREEN = _ACCEPTED + 1
-_FIELDS = _SCREEN + 1
+# Fields of a lane, after its scene's record: its refinement's pose (rotation rows, position),
+# sum of squares, J^T J as `normal_equations` gives it, J^T r, damping, growth factor, attempts
+# and iterations so far, its scene's pixels (u, v of each vertex) and its state; the next
+# attempt's damped step, solved at the end of the step before (see `_step`): whether solved, the
+# step and its decrease terms; whether the lane's last step was accepted, for `_joined`; and the
+# refinement's `screen_cost`.
+(_ROTATION, _POSITION, _COST, _UPPER, _GRADIENT, _DAMPING, _GROWTH, _ATTEMPTS, _ITERATIONS, _PIXELS, _STATE, _SOLVED,
+ _STEP, _PREDICTED, _DAMPING_TERM, _ACCEPTED, _SCREEN, _FIELDS) = soa.layout(
+    9, 3, 1, 21, 6, 1, 1, 1, 1, 8, 1, 1, 6, 1, 1, 1, 1, first=SCENE_FIELDS)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -114,46 +112,47 @@ def _put21(lanes, field, lane, values):
     soa.put21(lanes, field, lane, _STRIDE, values)
 
 
-@njit(cache=True, inline="always", fastmath=ml.FAST, error_model="numpy")
+@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
 def _with_vertex(sums, i, q, t, w, pixels, fx, fy, cx, cy, d, distorted):
     """`_at_trial`'s sums with vertex i added."""
     cost, front, upper, gradient = sums
-    ahead, ru, rv, x, y, iz, o0, o1, o2 = ml.project_vertex(q, t, w[3 * i], w[3 * i + 1], w[3 * i + 2], pixels[2 * i],
-                                                           pixels[2 * i + 1], fx, fy, cx, cy, d, distorted)
-    row_u, row_v = ml.vertex_rows(q, x, y, iz, o0, o1, o2, fx, fy, d, distorted)
-    upper, gradient = ml.accumulate(upper, gradient, row_u, ru)
-    upper, gradient = ml.accumulate(upper, gradient, row_v, rv)
+    ahead, ru, rv, x, y, iz, o0, o1, o2 = project_vertex(q, t, w[3 * i], w[3 * i + 1], w[3 * i + 2], pixels[2 * i],
+                                                        pixels[2 * i + 1], fx, fy, cx, cy, d, distorted)
+    row_u, row_v = vertex_rows(q, x, y, iz, o0, o1, o2, fx, fy, d, distorted)
+    upper, gradient = accumulate(upper, gradient, row_u, ru)
+    upper, gradient = accumulate(upper, gradient, row_v, rv)
     return cost + (ru * ru + rv * rv), front & ahead, upper, gradient
 
 
-@njit(cache=True, inline="always", fastmath=ml.FAST, error_model="numpy")
+@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
 def _at_trial(q, t, w, pixels, fx, fy, cx, cy, d, distorted):
-    """`ml.evaluate` and `ml.normal_equations` on tuples (pose q, t; the world vertices `w` and
-    their pixels as 12- and 8-tuples): (sum of squares, all vertices in front, J^T J as a
-    21-tuple, J^T r). Unrolled by hand: a loop left inside the loop over lanes would stop its
-    vectorisation."""
-    sums = (0.0, True, ml.NO_NORMAL, (0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
+    """`refinement.evaluate` and `normal_equations.normal_equations` on tuples, for the four
+    vertices of a luminaire (pose q, t; the world vertices `w` and their pixels as 12- and
+    8-tuples): (sum of squares, all vertices in front, J^T J as a 21-tuple, J^T r). Unrolled by
+    hand: a loop left inside the loop over lanes would stop its vectorisation. The fixed-size
+    path of the refinement, for `solve`'s batch of four-point scenes, bench_solvers' "ml" rows."""
+    sums = (0.0, True, NO_NORMAL, (0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
     sums = _with_vertex(sums, 0, q, t, w, pixels, fx, fy, cx, cy, d, distorted)
     sums = _with_vertex(sums, 1, q, t, w, pixels, fx, fy, cx, cy, d, distorted)
     sums = _with_vertex(sums, 2, q, t, w, pixels, fx, fy, cx, cy, d, distorted)
     return _with_vertex(sums, 3, q, t, w, pixels, fx, fy, cx, cy, d, distorted)
 
 
-@njit(cache=True, inline="always", fastmath=ml.FAST, error_model="numpy")
+@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
 def _joined(lanes, centre):
     """_JOINED on every lane whose accepted step entered the basin of its scene's first minimum
-    (`ml.in_basin`), as `ml.refine` tests: a refinement can meet the minimum of the start refined
+    (`refinement.in_basin`), as `refinement.refine` tests: a refinement can meet the minimum of the start refined
     first. A loop of its own over the lanes; a lane whose scene has no minimum yet is left as it
     is."""
     for lane in range(LANES):
-        count = ml.found_count(lanes, lane, _STRIDE)
+        count = found_count(lanes, lane, _STRIDE)
         q, t, cost = _get9(lanes, _ROTATION, lane), _get3(lanes, _POSITION, lane), _get(lanes, _COST, lane)
-        inside = ml.known_basin(lanes, lane, _STRIDE, 0, cost, q, t, centre) & (count > 0)
+        inside = known_basin(lanes, lane, _STRIDE, 0, cost, q, t, centre) & (count > 0)
         entered = (_get(lanes, _ACCEPTED, lane) != 0.0) & inside
         lanes[_STATE * _STRIDE + lane] = _JOINED if entered else _get(lanes, _STATE, lane)
 
 
-@njit(cache=True, inline="always", fastmath=ml.FAST, error_model="numpy")
+@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
 def _attempts(lanes, w, fx, fy, cx, cy, d, distorted, implausible):
     """`_step`'s loop over the lanes."""
     for lane in range(LANES):
@@ -165,19 +164,19 @@ def _attempts(lanes, w, fx, fy, cx, cy, d, distorted, implausible):
         attempts, iterations = _get(lanes, _ATTEMPTS, lane), _get(lanes, _ITERATIONS, lane)
         solved, step = _get(lanes, _SOLVED, lane) != 0.0, _get6(lanes, _STEP, lane)
         predicted, damping_term = _get(lanes, _PREDICTED, lane), _get(lanes, _DAMPING_TERM, lane)
-        moved = ml.multiply9(ml.left_rotation(-step[0], -step[1], -step[2]), q)
+        moved = multiply9(left_rotation(-step[0], -step[1], -step[2]), q)
         trial_q = q if starting else moved
         trial_t = t if starting else (t[0] - step[3], t[1] - step[4], t[2] - step[5])
         pixels = _get6(lanes, _PIXELS, lane) + (_get(lanes, _PIXELS + 6, lane), _get(lanes, _PIXELS + 7, lane))
         trial_cost, front, trial_upper, trial_gradient = _at_trial(trial_q, trial_t, w, pixels, fx, fy, cx, cy, d,
                                                                    distorted)
         accepted = running & solved & front & (trial_cost < cost)
-        kept_damping = ml.damping_kept(damping, cost, trial_cost, predicted, damping_term)
-        raised_damping, raised_growth = ml.damping_raised(damping, growth)
+        kept_damping = damping_kept(damping, cost, trial_cost, predicted, damping_term)
+        raised_damping, raised_growth = damping_raised(damping, growth)
         valid = front & math.isfinite(trial_cost)
-        exact = trial_cost < ml.EXACT_COST
-        last = (iterations + 1.0 == ml.MAX_ITERATIONS) | exact
-        out_of_attempts = attempts + 1.0 == ml.ATTEMPTS
+        exact = trial_cost < EXACT_COST
+        last = (iterations + 1.0 == MAX_ITERATIONS) | exact
+        out_of_attempts = attempts + 1.0 == ATTEMPTS
         rejected = running & (not accepted)
         take = starting | accepted
         if starting:
@@ -186,15 +185,15 @@ def _attempts(lanes, w, fx, fy, cx, cy, d, distorted, implausible):
             state = _FINISHED if last else _RUNNING
         elif rejected:
             state = _FINISHED if out_of_attempts else _RUNNING
-        damping = ml.DAMPING_START if starting else (kept_damping if accepted else (raised_damping if rejected
+        damping = DAMPING_START if starting else (kept_damping if accepted else (raised_damping if rejected
                                                                                     else damping))
         growth = 2.0 if take else (raised_growth if rejected else growth)
         attempts = 0.0 if take else (attempts + 1.0 if rejected else attempts)
         iterations = 0.0 if starting else (iterations + 1.0 if accepted else iterations)
         q, t, cost = (trial_q, trial_t, trial_cost) if take else (q, t, cost)
         upper, gradient = (trial_upper, trial_gradient) if take else (upper, gradient)
-        solved, step, predicted, damping_term, converged = ml.attempt(upper, gradient, damping, cost, implausible)
-        screened = solved & ml.screened_out(cost, predicted, damping, damping_term, _get(lanes, _SCREEN, lane))
+        solved, step, predicted, damping_term, converged = attempt(upper, gradient, damping, cost, implausible)
+        screened = solved & screened_out(cost, predicted, damping, damping_term, _get(lanes, _SCREEN, lane))
         state = _FINISHED if (state == _RUNNING) & converged else state
         state = _SCREENED if (state == _RUNNING) & starting & screened else state
         _put9(lanes, _ROTATION, lane, q)
@@ -214,15 +213,15 @@ def _attempts(lanes, w, fx, fy, cx, cy, d, distorted, implausible):
         lanes[_ACCEPTED * _STRIDE + lane] = 1.0 if accepted else 0.0
 
 
-@njit(cache=True, fastmath=ml.FAST, error_model="numpy")
+@njit(cache=True, fastmath=FAST, error_model="numpy")
 def _step(lanes, w, centre, fx, fy, cx, cy, d, distorted, implausible):
-    """One attempt of `ml.refine`'s loop on every lane: the damped step solved at the end of the
-    step before, its trial pose evaluated, and the step kept or the damping raised, by
-    `ml.refine`'s rules. A lane _STARTING evaluates its start instead. Each lane then solves
+    """One attempt of `refinement.refine`'s loop on every lane: the damped step solved at the end
+    of the step before, its trial pose evaluated, and the step kept or the damping raised, by
+    its rules. A lane _STARTING evaluates its start instead. Each lane then solves
     its next attempt's step, so that a lane at a minimum finishes now rather than spend a step
     finding out. A lane that stops says how in its state: _FINISHED (its pose, sum of squares
     and normal matrix are the refinement's result), _INVALID (the start has a vertex behind
-    the camera or is not finite), _SCREENED (`ml.screened_out`: the start is not refined) or
+    the camera or is not finite), _SCREENED (`refinement.screened_out`: the start is not refined) or
     _JOINED (it entered the basin of its scene's first minimum).
     Every lane computes everything and keeps what its state asks for: no branch, so that the
     loop over lanes runs in SIMD instructions."""
@@ -239,11 +238,11 @@ def _step(lanes, w, centre, fx, fy, cx, cy, d, distorted, implausible):
 @njit(cache=True, inline="always", error_model="numpy")
 def _load(lanes, lane, ring, s, limit):
     """Put start s of the lane's scene (its starts in `ring`) on the lane, _STARTING, with its
-    `ml.screen_cost`."""
-    q, t = ml.start_pose(ring, ml.starts_at(lanes, lane, _STRIDE), s)
+    `minima.screen_cost`."""
+    q, t = start_pose(ring, starts_at(lanes, lane, _STRIDE), s)
     _put9(lanes, _ROTATION, lane, q)
     _put3(lanes, _POSITION, lane, t)
-    lanes[_SCREEN * _STRIDE + lane] = ml.screen_cost(lanes, lane, _STRIDE, limit)
+    lanes[_SCREEN * _STRIDE + lane] = screen_cost(lanes, lane, _STRIDE, limit)
     lanes[_STATE * _STRIDE + lane] = _STARTING
 
 
@@ -253,11 +252,11 @@ def _free_block(ring, origin, lanes, scene):
     to their lanes' places in the ring's last block, so that the block can take new scenes."""
     spare = _RING * _BLOCK_SIZE
     for lane in range(LANES):
-        at = ml.starts_at(lanes, lane, _STRIDE)
-        if scene[lane] >= 0 and origin <= at < origin + ml.BLOCK:
-            for field in range(ml.START_FIELDS):
-                ring[field * ml.BLOCK + spare + lane] = ring[field * ml.BLOCK + at]
-            ml.put_starts_at(lanes, lane, _STRIDE, spare + lane)
+        at = starts_at(lanes, lane, _STRIDE)
+        if scene[lane] >= 0 and origin <= at < origin + BLOCK:
+            for field in range(START_FIELDS):
+                ring[field * BLOCK + spare + lane] = ring[field * BLOCK + at]
+            put_starts_at(lanes, lane, _STRIDE, spare + lane)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -278,12 +277,12 @@ def _take_pixels(lanes, lane, points, n):
 @njit(cache=True, error_model="numpy", _nrt=False)
 def _solve_lanes(points, camera, luminaire, heights, sigma, limit, max_reprojection, rotation, position,
                  alternative_rotation, alternative_position, covariance, codes, rms, lanes, scene, ring):
-    fx, fy, cx, cy, d, distorted = ml.unpack_camera(camera)
-    vertices_world, geometry = ml.unpack_luminaire(luminaire)
-    w = ml.world12(vertices_world)
+    fx, fy, cx, cy, d, distorted = unpack_camera(camera)
+    vertices_world, geometry = unpack_luminaire(luminaire)
+    w = world12(vertices_world)
     centre = geometry[1]
-    implausible = ml.IMPLAUSIBLE * limit
-    coefficients = ml.coefficient_tuple(d)
+    implausible = IMPLAUSIBLE * limit
+    coefficients = coefficient_tuple(d)
     # The scenes first.. of the batch, whose starts are computed a block at a time, into the
     # ring's block r, at `origin` in it.
     first, r, origin = 0, -1, 0
@@ -297,38 +296,38 @@ def _solve_lanes(points, camera, luminaire, heights, sigma, limit, max_reproject
                 busy = True
                 continue
             if state == _FINISHED:
-                # `ml.refine_scene`'s loop body, after `ml.refine`.
-                ml.record(lanes, lane, _STRIDE, lanes[_COST * _STRIDE + lane], _get9(lanes, _ROTATION, lane),
-                          _get3(lanes, _POSITION, lane), _get21(lanes, _UPPER, lane), centre)
+                # `ml.refine_scene`'s loop body, after `refinement.refine`.
+                record(lanes, lane, _STRIDE, lanes[_COST * _STRIDE + lane], _get9(lanes, _ROTATION, lane),
+                       _get3(lanes, _POSITION, lane), _get21(lanes, _UPPER, lane), centre)
             lanes[_STATE * _STRIDE + lane] = _IDLE
             while True:
                 n = scene[lane]
                 if n >= 0:
-                    s = ml.next_start(lanes, lane, _STRIDE, ring, centre)
+                    s = next_start(lanes, lane, _STRIDE, ring, centre)
                     if s >= 0:
                         _load(lanes, lane, ring, s, limit)
                         busy = True
                         break
-                    result = ml.settle(lanes, lane, _STRIDE, limit)
-                    ml.put_scene(rotation, position, alternative_rotation, alternative_position, covariance, n, result,
-                                 sigma * sigma)
-                    codes[n], rms[n] = ml.assessed(result[0], result[1], points, position, covariance, n, centre,
-                                                   max_reprojection)
+                    result = settle(lanes, lane, _STRIDE, limit)
+                    put_scene(rotation, position, alternative_rotation, alternative_position, covariance, n, result,
+                              sigma * sigma)
+                    codes[n], rms[n] = assessed(result[0], result[1], points, position, covariance, n, centre,
+                                                max_reprojection)
                     scene[lane] = -1
                 if waiting == points.shape[0]:
                     break
                 n = waiting
                 waiting += 1
-                if n == first + ml.BLOCK or n == 0:
+                if n == first + BLOCK or n == 0:
                     first, r = n, (r + 1) % _RING
                     origin = r * _BLOCK_SIZE
                     _free_block(ring, origin, lanes, scene)
                     block = ring[origin:origin + _BLOCK_SIZE]
-                    ml.fill_block(block, points, heights, first)
-                    ml.block_starts(block, ml.BLOCK, geometry, w, fx, fy, cx, cy, coefficients, distorted)
-                if not ml.take_starts(ring, origin + n - first, lanes, lane, _STRIDE):
-                    ml.put_scene(rotation, position, alternative_rotation, alternative_position, covariance, n,
-                                 ml.NO_SCENE, 1.0)
+                    fill_block(block, points, heights, first)
+                    block_starts(block, BLOCK, geometry, w, fx, fy, cx, cy, coefficients, distorted)
+                if not take_starts(ring, origin + n - first, lanes, lane, _STRIDE):
+                    put_scene(rotation, position, alternative_rotation, alternative_position, covariance, n,
+                              NO_SCENE, 1.0)
                     codes[n], rms[n] = status.DEGENERATE, np.nan
                     continue
                 _take_pixels(lanes, lane, points, n)
@@ -368,13 +367,13 @@ def solve_batch(points, camera, luminaire, heights, sigma_px: float, probability
     `assessment.assess`'s rules applied (max_reprojection: a fraction of the longer image
     diagonal).
     """
-    outputs = ml.empty_outputs(points.shape[0]) + (np.empty(points.shape[0]),)
+    outputs = empty_outputs(points.shape[0]) + (np.empty(points.shape[0]),)
     sigma = float(sigma_px)
     _load_step()
     # The lanes' records (zeros: every lane _IDLE), each lane's scene (-1 for none) and the ring
     # of blocks of starts.
     lanes, scene, ring = np.zeros(_FIELDS * _STRIDE), np.full(LANES, -1), np.empty((_RING + 1) * _BLOCK_SIZE)
     _solve_lanes(np.ascontiguousarray(points), camera.parameters, luminaire.parameters, heights, sigma,
-                 ml.chi_square_2dof(probability) * sigma * sigma, float(max_reprojection), *outputs, lanes, scene,
+                 chi_square_quantile(probability, 2) * sigma * sigma, float(max_reprojection), *outputs, lanes, scene,
                  ring)
     return outputs

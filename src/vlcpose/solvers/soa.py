@@ -2,10 +2,20 @@
 
 With the stride a compile-time constant, the compiler sees that no record's fields overlap
 another's, and a loop over records that reads and writes them runs in SIMD instructions
-(`ml.block_starts`, `lockstep`'s lanes). Small tuples in and out, inlined.
+(`luminaire_starts.block_starts`, `lockstep`'s lanes). Small tuples in and out, inlined.
+
+A record's fields are declared once, by their sizes, in `layout`: the offsets follow from them.
 """
 
+import itertools
+
 from numba import njit
+
+
+def layout(*sizes, first=0):
+    """The offsets of consecutive fields of the sizes given, from `first`, then where the last
+    one ends: `A, B, END = layout(9, 3)` gives A = 0, B = 9, END = 12."""
+    return tuple(itertools.accumulate(sizes, initial=first))
 
 
 @njit(cache=True, inline="always", error_model="numpy")

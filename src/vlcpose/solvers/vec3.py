@@ -36,7 +36,7 @@ def unit(a):
     use these run on several scenes at once in SIMD instructions (`lockstep`)."""
     n = norm(a)
     # One division where three would do: in SIMD instructions the divider is what the starts
-    # wait on (`ml.block_starts`).
+    # wait on (`luminaire_starts.block_starts`).
     inverse = 1.0 / (n if n != 0.0 else 1.0)
     return (a[0] * inverse, a[1] * inverse, a[2] * inverse), n
 

@@ -1,0 +1,300 @@
+"""The starts of a luminaire: the poses the refinements of a scene of its four vertices begin
+from, computed BLOCK scenes at a time (`block_starts`) into a block of starts (`starts`).
+
+Four starts (`starts_of`): both branches of the planar two-fold ambiguity, decomposed from the
+homography of the luminaire (`planar.planar_branches`); Section III's camera-frame luminaire
+(eqs. (3)-(12)) aligned to the world by absolute orientation; and V-P4L (Section IV's basic
+algorithm, eqs. (17)-(28), for a level luminaire, else Section V's 2D localisation, eqs.
+(29)-(30)). Where Section III fails because the luminaire is seen near edge-on, the last two
+come from P3P on the vertex triples instead (`_triple_starts`). Each start's sum of squares over
+the four vertices fixes the order they are refined in (`starts.start_order`).
+
+Four points, unrolled, and no branch: the loop over a block's scenes runs in SIMD instructions,
+and a single scene runs the same arithmetic as a block of one.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ..camera import undistort
+from . import p3p, soa
+from .absolute_orientation import absolute_orientation
+from .camera_frame import REASON_HORIZON, REASON_NON_CONVEX, REASON_NONE, reconstruct_scene
+from .compiled import FAST
+from .minima import with_starts_at
+from .planar import adjugate, planar_branches, square_to_quad
+from .refinement import BASIN_TRACE, near, project_vertex, rows9, rows_dot
+from .starts import BLOCK, START_FIELDS, put_order, put_start, start_costs
+from .vec3 import centroid, row, rows4, scale
+from .vp4l import basic_row, dh_row, plan_pose
+
+# A block: the starts first (`starts`), then what `block_starts` computes them from: u, v of
+# each vertex, the camera height (NaN when not given), x, y of each vertex's ray (z = 1), and
+# Section III's reason (`camera_frame`).
+_BLOCK_PIXELS, _BLOCK_HEIGHT, _BLOCK_RAYS, _BLOCK_REASON, BLOCK_FIELDS = soa.layout(8, 1, 8, 1, first=START_FIELDS)
+# Vertex triples for P3P starts: each leaves one vertex out.
+_TRIPLES = ((1, 2, 3), (0, 2, 3), (0, 1, 3), (0, 1, 2))
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def world12(vertices_world):
+    """The world vertices (4, 3) as a 12-tuple, x, y, z of each."""
+    return rows9(vertices_world[0:3]) + (vertices_world[3, 0], vertices_world[3, 1], vertices_world[3, 2])
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def unpack_luminaire(luminaire):
+    """From `Luminaire.parameters`: the world vertices (4, 3), and what the starts need as a
+    tuple of tuples (`starts_of`' geometry): the world vertices as four 3-tuples and their
+    centre, the order normal, world_from_luminaire (rows), the vertices in the luminaire's own
+    frame, the area, whether it is level, its up sign, and the projective map from the unit
+    square to the luminaire's frame that `planar.planar_branches` takes."""
+    vertices_world = luminaire[0:12].reshape(4, 3)
+    vertices_luminaire = luminaire[24:32].reshape(4, 2)
+    x = (vertices_luminaire[0, 0], vertices_luminaire[1, 0], vertices_luminaire[2, 0], vertices_luminaire[3, 0])
+    y = (vertices_luminaire[0, 1], vertices_luminaire[1, 1], vertices_luminaire[2, 1], vertices_luminaire[3, 1])
+    world_from_luminaire = luminaire[15:24].reshape(3, 3)
+    world = rows4(vertices_world)
+    return vertices_world, (world, centroid(world), (luminaire[12], luminaire[13], luminaire[14]),
+                            (row(world_from_luminaire, 0), row(world_from_luminaire, 1), row(world_from_luminaire, 2)),
+                            ((x[0], y[0]), (x[1], y[1]), (x[2], y[2]), (x[3], y[3])), luminaire[32],
+                            luminaire[33] != 0.0, luminaire[34], adjugate(square_to_quad(x, y)))
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def ray(u, v, fx, fy, cx, cy, d, distorted):
+    """The viewing ray (3-tuple, z = 1) of pixel (u, v)."""
+    # The focal lengths' reciprocals, which the compiler computes once for a block's loop.
+    x, y = (u - cx) * (1.0 / fx), (v - cy) * (1.0 / fy)
+    if distorted:
+        x, y = undistort(x, y, d)
+    return x, y, 1.0
+
+
+@njit(cache=True, fastmath=FAST, inline="always", error_model="numpy")
+def _vertex_cost(sums, i, q, t, w, pixels, fx, fy, cx, cy, d, distorted):
+    """`pose_cost`'s sums with vertex i added."""
+    cost, front = sums
+    ahead, ru, rv, _, _, _, _, _, _ = project_vertex(q, t, w[3 * i], w[3 * i + 1], w[3 * i + 2], pixels[2 * i],
+                                                     pixels[2 * i + 1], fx, fy, cx, cy, d, distorted)
+    return cost + (ru * ru + rv * rv), front & ahead
+
+
+@njit(cache=True, fastmath=FAST, inline="always", error_model="numpy")
+def pose_cost(q, t, w, pixels, fx, fy, cx, cy, d, distorted):
+    """`evaluate`'s (sum of squares, all vertices in front) without derivatives, for the pose
+    (q, t) as tuples, the world vertices `w` as a 12-tuple and their pixels as an 8-tuple.
+    Four vertices, unrolled and without a branch, for `block_starts`' SIMD loop (which a loop
+    over K points would stop)."""
+    sums = (0.0, True)
+    sums = _vertex_cost(sums, 0, q, t, w, pixels, fx, fy, cx, cy, d, distorted)
+    sums = _vertex_cost(sums, 1, q, t, w, pixels, fx, fy, cx, cy, d, distorted)
+    sums = _vertex_cost(sums, 2, q, t, w, pixels, fx, fy, cx, cy, d, distorted)
+    return _vertex_cost(sums, 3, q, t, w, pixels, fx, fy, cx, cy, d, distorted)
+
+
+@njit(cache=True, fastmath=FAST, inline="always", error_model="numpy")
+def start_cost(q, t, w, pixels, fx, fy, cx, cy, d, distorted):
+    """A start's sum of squares (`pose_cost`), +inf for a start that is not finite or has a
+    vertex behind the camera (a NaN in the pose gives a NaN sum)."""
+    cost, front = pose_cost(q, t, w, pixels, fx, fy, cx, cy, d, distorted)
+    return cost if front & math.isfinite(cost) else np.inf
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def starts_of(rays, height, geometry):
+    """Section III's reconstruction and the four starts of one scene from its rays (four
+    3-tuples), camera height `height` (NaN when not given) and `unpack_luminaire`'s geometry:
+    (reason, then rotation and position of both planar branches, of the absolute-orientation
+    pose and of V-P4L, as 9- and 3-tuples; NaN for a start the scene lacks). V-P4L is the basic
+    algorithm for a level luminaire, else V-P4L-DH 2D at `height` or, where that is NaN, at the
+    absolute pose's height. Tuples in and out and no branch: `lockstep` runs it on several
+    scenes at once."""
+    (world, centre, order_normal_world, world_from_luminaire, vertices_luminaire, area, level, up,
+     luminaire_from_square) = geometry
+    reason, chirality, normal, vertices = reconstruct_scene(rays, area)
+    _, branch_rotation, branch_position, other_rotation, other_position = planar_branches(
+        rays, vertices_luminaire, luminaire_from_square, world_from_luminaire, centre)
+    absolute_rotation, absolute_position = absolute_orientation(scale(normal, chirality), vertices, order_normal_world,
+                                                                world)
+    # `vp4l.basic_scene` or `vp4l.dh_plan_scene`, as one `plan_pose` from the third row either
+    # estimates: written as a branch, the SIMD loop would compute both whole (measured: 47 cycles
+    # a scene more in `block_starts`, 20,000 scenes at 20 degrees).
+    dh_height = height if math.isfinite(height) else absolute_position[2]
+    third_row = basic_row(normal, chirality, up) if level else dh_row(vertices, world, dh_height)
+    vp4l_rotation, vp4l_position = plan_pose(third_row, vertices, world, height if level else dh_height)
+    return (reason, branch_rotation, branch_position, other_rotation, other_position, absolute_rotation,
+            absolute_position, vp4l_rotation, vp4l_position)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def empty_block():
+    return np.empty(BLOCK_FIELDS * BLOCK)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def fill_block(block, points, heights, first):
+    """The pixels and camera heights of scenes first.. of `points` (N, 4, 2) into a block, the
+    last scene repeated past the end of the batch; heights: (N,) metres or NaN, or (0,)."""
+    last = points.shape[0] - 1
+    for b in range(BLOCK):
+        n = min(first + b, last)
+        for i in range(4):
+            block[(_BLOCK_PIXELS + 2 * i) * BLOCK + b] = points[n, i, 0]
+            block[(_BLOCK_PIXELS + 2 * i + 1) * BLOCK + b] = points[n, i, 1]
+        block[_BLOCK_HEIGHT * BLOCK + b] = heights[n] if heights.shape[0] > 0 else np.nan
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _block_rays(block, b):
+    """Block scene b's four rays (3-tuples), with their z of 1 a constant the compiler sees: the
+    starts divide by it (`planar.planar_branches`, `camera_frame.reconstruct_scene`), and a
+    division by a constant 1 is no division."""
+    return ((block[_BLOCK_RAYS * BLOCK + b], block[(_BLOCK_RAYS + 1) * BLOCK + b], 1.0),
+            (block[(_BLOCK_RAYS + 2) * BLOCK + b], block[(_BLOCK_RAYS + 3) * BLOCK + b], 1.0),
+            (block[(_BLOCK_RAYS + 4) * BLOCK + b], block[(_BLOCK_RAYS + 5) * BLOCK + b], 1.0),
+            (block[(_BLOCK_RAYS + 6) * BLOCK + b], block[(_BLOCK_RAYS + 7) * BLOCK + b], 1.0))
+
+
+@njit(cache=True, error_model="numpy")
+def block_starts(block, count, geometry, w, fx, fy, cx, cy, coefficients, distorted):
+    """`starts_of` and `start_cost` for the first `count` scenes of a block at once (`fill_block`
+    gave their pixels and heights): the rays from the pixels in a loop of its own (undistortion
+    iterates), then the starts and their sums of squares in a loop with no branch, which the
+    compiler runs in SIMD instructions. w: the world vertices as a 12-tuple; coefficients: the
+    lens's 12 as a tuple. A single scene and a batch both take their starts from here, so the
+    starts are compiled once."""
+    for b in range(count):
+        for i in range(4):
+            r = ray(block[(_BLOCK_PIXELS + 2 * i) * BLOCK + b], block[(_BLOCK_PIXELS + 2 * i + 1) * BLOCK + b], fx, fy,
+                    cx, cy, coefficients, distorted)
+            block[(_BLOCK_RAYS + 2 * i) * BLOCK + b] = r[0]
+            block[(_BLOCK_RAYS + 2 * i + 1) * BLOCK + b] = r[1]
+    for b in range(count):
+        rays = _block_rays(block, b)
+        pixels = soa.get6(block, _BLOCK_PIXELS, b, BLOCK) + (soa.get(block, _BLOCK_PIXELS + 6, b, BLOCK),
+                                                             soa.get(block, _BLOCK_PIXELS + 7, b, BLOCK))
+        reason, q0, t0, q1, t1, q2, t2, q3, t3 = starts_of(rays, soa.get(block, _BLOCK_HEIGHT, b, BLOCK), geometry)
+        block[_BLOCK_REASON * BLOCK + b] = reason
+        costs = (start_cost(q0, t0, w, pixels, fx, fy, cx, cy, coefficients, distorted),
+                 start_cost(q1, t1, w, pixels, fx, fy, cx, cy, coefficients, distorted),
+                 start_cost(q2, t2, w, pixels, fx, fy, cx, cy, coefficients, distorted),
+                 start_cost(q3, t3, w, pixels, fx, fy, cx, cy, coefficients, distorted))
+        put_start(block, b, 0, q0, t0, costs[0])
+        put_start(block, b, 1, q1, t1, costs[1])
+        put_start(block, b, 2, q2, t2, costs[2])
+        put_start(block, b, 3, q3, t3, costs[3])
+        put_order(block, b, costs)
+    for b in range(count):
+        if edge_on(block[_BLOCK_REASON * BLOCK + b]):
+            _triple_starts(block, b, w, geometry[1], fx, fy, cx, cy, coefficients, distorted)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def apart(q_a, t_a, q_b, t_b, centre):
+    """Whether pose b lies outside the basin test's reach of pose a (`refinement.in_basin`'s
+    bounds on rotation and position): a second start that could only descend to the first's
+    minimum is no second start."""
+    trace = rows_dot(q_a, 0, q_b, 0) + rows_dot(q_a, 1, q_b, 1) + rows_dot(q_a, 2, q_b, 2)
+    return not (near(t_b, t_a, centre) and trace >= BASIN_TRACE)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _least_apart(q, t, rotation, position, costs, triples, count, triple, centre):
+    """Of the first `count` poses (rotation (K, 3, 3), position (K, 3), their `costs`, and
+    `triples` saying which triple each is of), the one of least cost that is `apart` from
+    pose q, t, among those of `triple` (all for -1); -1 for none."""
+    least = -1
+    for m in range(count):
+        if (costs[m] < np.inf and (least < 0 or costs[m] < costs[least]) and (triple < 0 or triples[m] == triple)
+                and apart(q, t, rows9(rotation[m]), row(position, m), centre)):
+            least = m
+    return least
+
+
+# Its own reference counting (`_nrt=True`): it allocates, and `lockstep._solve_lanes`, which
+# calls it through `block_starts`, runs without.
+@njit(cache=True, error_model="numpy", _nrt=True)
+def _triple_starts(block, b, w, centre, fx, fy, cx, cy, coefficients, distorted):
+    """Starts 2 and 3 of block scene b, which Section III leaves empty for a scene seen edge-on
+    (`edge_on`), from P3P on each vertex triple (`p3p.poses`): the pose of least sum of squares
+    over all four points (`start_cost`), and the least of the other solutions of its triple
+    apart from it (`apart`), else the least of all those apart from it. The planar branches
+    alone can both put a vertex behind the camera on such a view, or lead a refinement at a high
+    noise to the minimum at the luminaire's far end."""
+    rays = _block_rays(block, b)
+    pixels = soa.get6(block, _BLOCK_PIXELS, b, BLOCK) + (soa.get(block, _BLOCK_PIXELS + 6, b, BLOCK),
+                                                         soa.get(block, _BLOCK_PIXELS + 7, b, BLOCK))
+    world = ((w[0], w[1], w[2]), (w[3], w[4], w[5]), (w[6], w[7], w[8]), (w[9], w[10], w[11]))
+    rotation, position = np.empty((4 * p3p.MAX_POSES, 3, 3)), np.empty((4 * p3p.MAX_POSES, 3))
+    costs = np.full(4 * p3p.MAX_POSES, np.inf)
+    # Which triple each pose is of.
+    triples = np.empty(4 * p3p.MAX_POSES, np.int64)
+    count = 0
+    for index, triple in enumerate(_TRIPLES):
+        i, j, k = triple
+        found = p3p.poses((rays[i], rays[j], rays[k]), (world[i], world[j], world[k]), rotation[count:],
+                          position[count:])
+        for m in range(count, count + found):
+            costs[m] = start_cost(rows9(rotation[m]), row(position, m), w, pixels, fx, fy, cx, cy, coefficients,
+                                  distorted)
+            triples[m] = index
+        count += found
+    best = np.argmin(costs[:count]) if count > 0 else 0
+    if count == 0 or not costs[best] < np.inf:
+        return
+    q, t = rows9(rotation[best]), row(position, best)
+    put_start(block, b, 2, q, t, costs[best])
+    # The other solutions of the best pose's triple fit its three points as exactly: on an
+    # edge-on view, one lies at each end of the luminaire, and the one that fits the fourth point
+    # best can sit at the wrong end. The poses of the other triples near it are its copies.
+    second = _least_apart(q, t, rotation, position, costs, triples, count, triples[best], centre)
+    if second < 0:
+        second = _least_apart(q, t, rotation, position, costs, triples, count, -1, centre)
+    if second >= 0:
+        put_start(block, b, 3, rows9(rotation[second]), row(position, second), costs[second])
+    put_order(block, b, start_costs(block, b))
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def edge_on(reason):
+    """Whether Section III failed only because the luminaire is seen near edge-on: a ray within
+    0.1 degree of its plane, or an image quadrilateral so thin that noise made it non-convex.
+    The points still fix the pose there: the homography gives the planar branches without
+    Section III, and P3P its two other starts (`_triple_starts`)."""
+    return (reason == REASON_HORIZON) | (reason == REASON_NON_CONVEX)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def take_starts(starts, at, scene, slot, stride) -> bool:
+    """The block scene at `at` (in `starts`, an array of blocks) into the scene record in
+    `slot` (`with_starts_at`). False when the points admit no pose: Section III found two of
+    them coincident or all collinear, or a point without a ray."""
+    with_starts_at(scene, slot, stride, at)
+    reason = starts[_BLOCK_REASON * BLOCK + at]
+    return (reason == REASON_NONE) | edge_on(reason)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def coefficient_tuple(d):
+    """The lens's 12 coefficients as a tuple: what `block_starts` and `lockstep`'s lanes take
+    (the compiler cannot tell that an array does not overlap the arrays they write)."""
+    return (d[0], d[1], d[2], d[3], d[4], d[5], d[6], d[7], d[8], d[9], d[10], d[11])
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def scene_starts(points, height, geometry, vertices_world, fx, fy, cx, cy, d, distorted, block, scene) -> bool:
+    """Scene 0 of `points` (1, 4, 2) pixels, camera height `height` (NaN when not given): its
+    starts and their sums of squares into scene 0 of `block` by `block_starts` as a batch's,
+    and the one-slot scene record `scene` emptied of minima with those starts; `geometry` and
+    `vertices_world` from `unpack_luminaire`, the rest from `ml.unpack_camera`. False when the
+    points admit no pose (`take_starts`)."""
+    fill_block(block, points, np.full(1, height), 0)
+    # points.shape[0] (1), not a literal 1: a literal would compile a second `block_starts`.
+    block_starts(block, points.shape[0], geometry, world12(vertices_world), fx, fy, cx, cy, coefficient_tuple(d),
+                 distorted)
+    return take_starts(block, 0, scene, 0, 1)
