@@ -25,7 +25,7 @@ from .errors import (
 from .luminaire import Luminaire
 from .pose import Pose
 from .solvers import SOLVERS
-from .solving import LuminaireInCamera, PoseResult, luminaire_in_camera, solve
+from .solving import LuminaireInCamera, PoseResult, luminaire_in_camera, solve, solve_points
 from .uncertainty import crlb
 from . import sim, vlc  # noqa: E402  (subpackages used as vlcpose.sim..., vlcpose.vlc...)
 
@@ -66,4 +66,5 @@ __all__ = [
     "Capture",
     "luminaire_in_camera",
     "solve",
+    "solve_points",
 ]

@@ -39,6 +39,7 @@ _LONG_COMPILES = {
     "vlcpose.solvers.ml._solve_one": ("the maximum-likelihood solver for one scene", 60),
     "vlcpose.solvers.lockstep._step": ("the maximum-likelihood solver's batch step", 30),
     "vlcpose.solvers.lockstep._solve_lanes": ("the maximum-likelihood solver for batches", 60),
+    "vlcpose.solvers.points._solve_points": ("the maximum-likelihood solver for point sets", 60),
 }
 
 

@@ -4,9 +4,10 @@ and `python -m vlcpose.precompile` does it for a source tree.
 
 Each task calls public entry points on a few seeded scenes, which compiles every function they
 reach, with the argument types a user's call gives them, into the cache beside the sources
-(`jit_cache`). The tasks run in processes of their own, one per core, in two rounds: the batch
-solver's lanes and the truth-started oracle call the starts and refinements that the
-single-scene solver compiles, so they come second and load them from the cache.
+(`jit_cache`). The tasks run in processes of their own, side by side, in two rounds: the batch
+solver's lanes, the truth-started oracle and the point-set solver call the starts and the
+refinement that the single-scene solver compiles, so they come second and load them from the
+cache.
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ import numpy as np
 from . import sim
 from .camera import Camera
 from .solvers import SOLVERS, lockstep, ml
-from .solving import solve
+from .solving import solve, solve_points
 from .uncertainty import crlb
 
 _SCENES = 8
@@ -78,8 +79,17 @@ def _oracle() -> None:
     ml.maximum_likelihood(starts, pixels, scenes.camera, scenes.luminaire.vertices_world, _SIGMA_PX, 1e-6)
 
 
-TASKS = {"one-scene": _one_scene, "other-methods": _other_methods, "batch": _batch, "oracle": _oracle}
-ROUNDS = (("one-scene", "other-methods"), ("batch", "oracle"))
+def _points() -> None:
+    """`solve_points` of one scene and of a batch (`points._solve_points`, which both run)."""
+    for camera in (None, _distorted_camera()):
+        scenes, pixels = _scenes(camera)
+        solve_points(pixels, scenes.camera, scenes.luminaire.vertices_world, sigma_px=_SIGMA_PX)
+        solve_points(pixels[0], scenes.camera, scenes.luminaire.vertices_world, sigma_px=_SIGMA_PX)
+
+
+TASKS = {"one-scene": _one_scene, "other-methods": _other_methods, "batch": _batch, "oracle": _oracle,
+         "points": _points}
+ROUNDS = (("one-scene", "other-methods"), ("batch", "oracle", "points"))
 
 
 def run_rounds(out=sys.stderr) -> None:

@@ -1,4 +1,4 @@
-"""The public entry points `solve` and `luminaire_in_camera`, and the result they return."""
+"""The public entry points `solve`, `solve_points` and `luminaire_in_camera`, and the result they return."""
 
 from __future__ import annotations
 
@@ -8,15 +8,16 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import status
-from ._checks import positive_scalar, trailing_shape
+from ._checks import as_float_array, finite, positive_scalar, trailing_shape
 from .assessment import assess
 from .camera import Camera
-from .errors import CameraError, DegenerateGeometryError, LuminaireError, OptionError, ShapeError
+from .errors import CameraError, DegenerateGeometryError, LuminaireError, NonFiniteError, OptionError, ShapeError
 from .luminaire import Luminaire
 from .occlusion import all_visible, hidden_mask, recover_hidden
 from .pose import Pose
-from .solvers import SOLVERS, Estimate, Observation, SceneEstimate
+from .solvers import DEFAULT_SIGMA_PX, SOLVERS, TEST_PROBABILITY, Estimate, Observation, SceneEstimate
 from .solvers.camera_frame import REASON_NONE, REASON_TEXT
+from .solvers.points import solve_points as solve_point_batch
 
 DEFAULT_METHOD = "ml"
 DEFAULT_MAX_REPROJECTION = 0.1
@@ -273,3 +274,61 @@ def _scene_result(scene: SceneEstimate, observation: Observation, luminaire, met
         Pose._trusted(scene.rotation, scene.position, read_only=True), scene.reprojection_rms, code == status.OK,
         status.NAMES[code], method, observation.points[0], scene.covariance, alternative,
     )
+
+
+def _check_points(points, camera, world_points):
+    """points as (N, K, 2) and whether one scene was given, world_points as (K, 3)."""
+    if not isinstance(camera, Camera):
+        raise CameraError(f"camera must be a vlcpose.Camera, got {type(camera).__name__}")
+    world = as_float_array(world_points, "world_points")
+    if world.ndim != 2 or world.shape[1] != 3 or world.shape[0] < 3:
+        raise ShapeError(f"world_points must have shape (K, 3) with K >= 3, got {world.shape}")
+    finite(world, "world_points")
+    array = trailing_shape(points, "points", (world.shape[0], 2))
+    unseen = np.isnan(array)
+    if np.isinf(array).any() or (unseen.any(axis=-1) != unseen.all(axis=-1)).any():
+        raise NonFiniteError("points must be finite, or a row of NaN for a point not seen")
+    single = array.ndim == 2
+    batch = array[None] if single else array
+    if batch.shape[0] == 0:
+        raise ShapeError("points holds an empty batch (N = 0)")
+    return batch, single, world
+
+
+def solve_points(points, camera: Camera, world_points, sigma_px=DEFAULT_SIGMA_PX,
+                 max_reprojection: float = DEFAULT_MAX_REPROJECTION) -> PoseResult:
+    """The camera's pose from K >= 3 known points, by maximum likelihood as `solve`'s "ml" from a
+    luminaire's corners (`solvers/points.py`).
+
+    points: (K, 2) or (N, K, 2) float, pixels (u right, v down) of the points, a row of NaN for
+        a point not seen.
+    camera: the calibrated `Camera`.
+    world_points: (K, 3) float, metres: the points in the world, K >= 3, coplanar or not.
+    sigma_px: the pixel noise's standard deviation, for the covariance and the chi-square tests
+        ("ambiguous", "inconsistent": docs/conventions.md).
+    max_reprojection: a pose whose reprojection RMS exceeds this fraction of the diagonal of the
+        seen points' bounding box is "inconsistent".
+
+    Returns a `PoseResult` (method "ml") with covariance and alternative as `solve`'s. Three
+    points fit several poses exactly: a scene of three with more than one is "ambiguous". For one
+    scene, fewer than three points seen or points that admit no pose raise
+    `DegenerateGeometryError`; in a batch such a scene gets a NaN pose and status "degenerate".
+    """
+    batch, single, world = _check_points(points, camera, world_points)
+    sigma = positive_scalar(sigma_px, "sigma_px")
+    max_reprojection = positive_scalar(max_reprojection, "max_reprojection")
+    rotation, position, alt_rotation, alt_position, covariance, codes, rms = solve_point_batch(
+        batch, camera, world, sigma, TEST_PROBABILITY, max_reprojection)
+    if single:
+        code = int(codes[0])
+        if code == status.DEGENERATE:
+            raise DegenerateGeometryError("points: fewer than three points seen, or no pose puts them all in front"
+                                          " of the camera")
+        alternative = _NO_POSE
+        if code == status.AMBIGUOUS:
+            alternative = Pose._trusted(alt_rotation[0], alt_position[0])
+        return PoseResult._trusted(Pose._trusted(rotation[0], position[0]), float(rms[0]), code == status.OK,
+                                   status.NAMES[code], "ml", batch[0], covariance[0], alternative)
+    names = np.take(_STATUS_NAME_ROWS, codes, axis=0).view(_STATUS_NAMES.dtype).reshape(-1)
+    return PoseResult._trusted(Pose._trusted(rotation, position), rms, codes == status.OK, names, "ml", batch,
+                               covariance, Pose._trusted(alt_rotation, alt_position))
