@@ -16,6 +16,11 @@ scene's starts where they were computed, in a ring of _RING blocks, rather than 
 few scenes still on a lane when their block's turn comes round again have theirs moved to the
 ring's last block first, one place per lane.
 
+The lanes earn their place: on bench_solvers' scenes a pose takes 1.3 us of CPU here against
+4.1-4.3 us in the plain loop over the scenes calling `ml._solve_one`, which in parallel over
+this machine's 2 cores could reach at most 0.6 of the lanes' throughput on one
+(`benchmarks/bench_scheduler.py`, docs/performance.md).
+
 The lanes' state is one flat array of `soa` records, field f of lane l at f * _STRIDE + l: with
 _STRIDE a constant, the compiler sees that no lane's fields overlap another's. A lane's record
 begins with its scene's record (`minima.SCENE_FIELDS`: its starts taken and the minima found),
