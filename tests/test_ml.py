@@ -207,8 +207,6 @@ def test_a_crawl_of_more_than_100_iterations_is_followed_to_its_end_too():
     assert list(batch.status) == ["uncertain"] * 3
 
 
-
-
 def test_chi_square_quantiles_of_even_degrees_of_freedom_have_the_upper_tail_asked():
     # For 2k degrees of freedom, P(X > q) is the Poisson probability of fewer than k events at
     # mean q / 2.

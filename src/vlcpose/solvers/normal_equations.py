@@ -19,6 +19,7 @@ from .compiled import FAST
 NO_NORMAL = (0.0,) * 21
 NO_INVERSE = (math.nan,) * 21
 
+
 @njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
 def accumulate(upper, gradient, row, r):
     """`normal_equations`' tuples with one more row (6-tuple) of J and its residual r."""
