@@ -46,6 +46,7 @@ ENTRIES = {
     "vp4l-dh, height given": ("vlcpose.solve(pixels, tilted.camera, tilted.luminaire, method='vp4l-dh',"
                               " camera_height=tilted.poses.position[:, 2])"),
     "crlb": "vlcpose.crlb(tilted.camera, tilted.luminaire, tilted.poses, 1.0)",
+    "solve_points": "vlcpose.solve_points(pixels, tilted.camera, tilted.luminaire.vertices_world, sigma_px=1.0)",
 }
 
 

@@ -27,7 +27,7 @@ from .luminaire import Luminaire
 from .pose import Pose
 from .site import Site
 from .solvers import SOLVERS
-from .solving import LuminaireInCamera, PoseResult, luminaire_in_camera, solve
+from .solving import LuminaireInCamera, PoseResult, luminaire_in_camera, solve, solve_points
 from .uncertainty import crlb
 from . import sim, vlc  # noqa: E402  (subpackages used as vlcpose.sim..., vlcpose.vlc...)
 
@@ -70,4 +70,5 @@ __all__ = [
     "Capture",
     "luminaire_in_camera",
     "solve",
+    "solve_points",
 ]
