@@ -18,7 +18,8 @@ import cv2
 import numpy as np
 
 from vlcpose.sim.photo import luxapose_rig, render_photo, rig_scenes
-from vlcpose.vision.beacons import assign, find_blobs, measure_frequency
+from vlcpose.vision.beacons import assign, find_blobs
+from vlcpose.vision.tones import measure_frequency
 
 
 def photo_options(rng: np.random.Generator, beacons: np.ndarray) -> dict:

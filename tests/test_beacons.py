@@ -9,7 +9,8 @@ from hypothesis import strategies as st
 import vlcpose
 from vlcpose.sim import look_at
 from vlcpose.sim.photo import luxapose_rig, render_photo, rig_scenes
-from vlcpose.vision.beacons import ASSIGNMENT_MEANINGS, Blob, assign, find_blobs, measure_frequency
+from vlcpose.vision.beacons import ASSIGNMENT_MEANINGS, Blob, assign, find_blobs
+from vlcpose.vision.tones import measure_frequency
 
 ROW_TIME = 1 / 47_540
 NOISE_FREE = dict(read_noise_dn=0.0, full_well=1e12)
