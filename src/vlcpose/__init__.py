@@ -29,6 +29,7 @@ from .site import Site
 from .solvers import SOLVERS
 from .solving import LuminaireInCamera, PoseResult, luminaire_in_camera, solve
 from .uncertainty import crlb
+from .track import Track, TrackedPose, Tracker, track
 from . import sim, vlc  # noqa: E402  (subpackages used as vlcpose.sim..., vlcpose.vlc...)
 
 __version__ = "0.1.0"
@@ -64,10 +65,14 @@ __all__ = [
     "ShapeError",
     "Site",
     "SiteError",
+    "Track",
+    "TrackedPose",
+    "Tracker",
     "VlcposeError",
     "crlb",
     "locate",
     "Capture",
     "luminaire_in_camera",
     "solve",
+    "track",
 ]

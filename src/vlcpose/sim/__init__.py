@@ -1,4 +1,7 @@
-"""Simulation: the seeded scene generator shared by the tests, the benchmarks and the CLI."""
+"""Simulation: the seeded scene generator shared by the tests, the benchmarks and the CLI, and
+seeded motion (walking, a robot) recorded frame by frame with an IMU."""
+
+from .motion import Imu, Recording, record, solve_recording, tracking_luminaire
 
 from .scenes import (
     Scenes,
@@ -12,6 +15,11 @@ from .scenes import (
 )
 
 __all__ = [
+    "Imu",
+    "Recording",
+    "record",
+    "solve_recording",
+    "tracking_luminaire",
     "Scenes",
     "look_at",
     "observe",
