@@ -337,3 +337,53 @@ def test_bad_sequences_raise_naming_the_argument():
         track(times, result, gyro=np.zeros((2, 3)))
     with pytest.raises(OptionError, match="results"):
         track(times, frame_result(np.eye(3), np.zeros(3)))
+
+
+def test_pose_files_carry_the_filtered_columns(tmp_path):
+    import csv
+    import json
+
+    from vlcpose.io import pose_rows, write_poses
+    from vlcpose.pipeline import Located
+
+    times = np.arange(10) / RATE
+    rotations, positions = _walk(times)
+    result = batch_result(rotations, positions)
+    tracked = track(times, result)
+    located = Located(np.arange(10), times, result, vlcpose.sim.tracking_luminaire(), 7, [], result.points, "leds",
+                      np.zeros(10))
+    rows = pose_rows(located, tracked)
+    assert rows[0]["x_m"] == positions[0, 0] and rows[-1]["filtered_status"] == "tracked"
+    assert rows[-1]["filtered_x_m"] == pytest.approx(positions[-1, 0], abs=1e-9)
+    write_poses(located, tmp_path / "poses.csv", tracked)
+    with open(tmp_path / "poses.csv", newline="") as handle:
+        last = list(csv.DictReader(handle))[-1]
+    np.testing.assert_allclose(json.loads(last["filtered_covariance_rad_m"]), tracked.covariances[-1])
+    np.testing.assert_allclose(json.loads(last["filtered_ros_covariance_m_rad"])[0][0], tracked.covariances[-1, 3, 3])
+
+
+def test_locate_refuses_smooth_without_track(capsys):
+    from vlcpose.cli import main
+
+    with pytest.raises(SystemExit):
+        main(["locate", "c.npz", "--smooth"])
+    assert "--smooth: only with --track" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["locate", "c.npz", "--track", "--method", "vp4l"])
+    assert "--track: needs the poses' covariances" in capsys.readouterr().err
+
+
+def test_a_kept_state_resumes():
+    from dataclasses import replace
+
+    times = np.arange(20) / RATE
+    rotations, positions = _walk(times)
+    tracker = Tracker()
+    for k in range(10):
+        tracker.update(times[k], frame_result(rotations[k], positions[k] + 0.001 * k))
+    resumed = replace(tracker, state=tracker.state)
+    for k in range(10, 20):
+        first = tracker.update(times[k], frame_result(rotations[k], positions[k]))
+        again = resumed.update(times[k], frame_result(rotations[k], positions[k]))
+    np.testing.assert_array_equal(first.pose.position, again.pose.position)
+    np.testing.assert_array_equal(first.covariance, again.covariance)

@@ -20,7 +20,7 @@ the motion has ruled it out. A gyroscope (camera-frame angular velocity) and a g
 
 The Tracker holds its state (`Tracker.state`, a frozen `TrackState`): a caller in a live loop
 wants each frame's estimate back from `update`, not a state to thread through, and the frozen
-state can still be kept and restored (`Tracker.state = saved`) to replay frames.
+state can still be kept and resumed (`dataclasses.replace(tracker, state=saved)`) to replay frames.
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ from . import rotation as rot
 from ._checks import as_float_array, finite, positive_scalar
 from .errors import NonFiniteError, OptionError, ShapeError
 from .pose import Pose
-from .solving import PoseResult
+from .solving import _ROS_ORDER, PoseResult
 
 # Error-state layout: (omega, position, angular velocity, velocity), three numbers each.
 _POSE, _RATE = slice(0, 6), slice(6, 12)
@@ -120,6 +120,11 @@ class Track:
 
     def __len__(self) -> int:
         return self.times.size
+
+    def ros_covariances(self) -> np.ndarray:
+        """`covariances` in ROS's geometry_msgs/PoseWithCovariance order (position, then rotation
+        about the world's axes), as `PoseResult.ros_covariance`: (T, 6, 6)."""
+        return self.covariances[..., _ROS_ORDER, :][..., _ROS_ORDER]
 
 
 def chi_square_quantile_6(probability: float) -> float:
@@ -280,8 +285,8 @@ class Tracker:
     """A constant-velocity pose filter (this module's docstring; docs/tracking.md).
 
     angular_acceleration_density: rad^2/s^3, spectral density of the white angular acceleration
-        per world axis (default 4: a hand-held phone's sway and turns, docs/tracking.md).
-    acceleration_density: m^2/s^3, the same for the linear acceleration (default 4: a walker's
+        per world axis (default 1: a hand-held phone's sway and turns, docs/tracking.md).
+    acceleration_density: m^2/s^3, the same for the linear acceleration (default 1: a walker's
         step bob and sway).
     gyro_sigma: rad/s, 1-sigma error of each gyroscope axis reading, noise and bias together
         (default 0.03: a phone's 0.005 rad/s/sqrt(Hz) read at 30 Hz, plus a 0.01 rad/s bias).
@@ -291,6 +296,10 @@ class Tracker:
     prune_ratio: a hypothesis whose weight falls below this fraction of the best one's is dropped
         (default 1e-3: the motion makes it a thousand times less likely).
     max_hypotheses: at most this many are kept, the likeliest (default 4).
+    merge_distance: a hypothesis whose pose lies within this squared Mahalanobis distance of a
+        likelier one's, at the sum of their pose covariances, is the same hypothesis and is
+        dropped (default 2: well inside both; the chi-square median at 6 degrees of freedom
+        is 5.35).
     restart_after: s, poses rejected for longer than this restart the filter from the next pose
         (default 1: a filter that has lost the camera must not refuse every pose after).
     initial_velocity_sigma: m/s, and initial_angular_velocity_sigma: rad/s, the spread of the
@@ -299,21 +308,23 @@ class Tracker:
         other than "ml"); None: such results raise.
     """
 
-    angular_acceleration_density: float = 4.0
-    acceleration_density: float = 4.0
+    angular_acceleration_density: float = 1.0
+    acceleration_density: float = 1.0
     gyro_sigma: float = 0.03
     gravity_sigma: float = math.radians(1.0)
     gate_probability: float = 0.9999
     prune_ratio: float = 1e-3
     max_hypotheses: int = 4
+    merge_distance: float = 2.0
     restart_after: float = 1.0
     initial_velocity_sigma: float = 2.0
     initial_angular_velocity_sigma: float = 2.0
     pose_covariance: np.ndarray | None = None
-    state: TrackState = field(default_factory=TrackState, compare=False)
+    state: TrackState = field(default_factory=TrackState, compare=False, repr=False)
 
     def __post_init__(self):
         for name in ("angular_acceleration_density", "acceleration_density", "gyro_sigma", "gravity_sigma",
+                     "merge_distance",
                      "restart_after", "initial_velocity_sigma", "initial_angular_velocity_sigma"):
             object.__setattr__(self, name, positive_scalar(getattr(self, name), name))
         for name in ("gate_probability", "prune_ratio"):
@@ -353,25 +364,26 @@ class Tracker:
         dt = time - state.time
         noise = _process_noise(dt, self.angular_acceleration_density, self.acceleration_density)
         predicted = [_predict(h.motion, dt, noise) for h in state.hypotheses]
+        # The IMU first: its likelihood weighs the hypotheses too (gravity tells the two branches
+        # of an ambiguity apart by their tilt).
+        sensed = [self._imu(motion, frame, h.log_weight) for (motion, _), h in zip(predicted, state.hypotheses)]
         branches = []  # (parent, motion, log weight) for each hypothesis that a pose continues
         held = []  # each hypothesis that took no pose, with the likelihood it gave the poses
-        for parent, ((motion, _), hypothesis) in enumerate(zip(predicted, state.hypotheses)):
+        for parent, (motion, weight) in enumerate(sensed):
             likelihoods = []
             for rotation, position, covariance in zip(frame.rotations, frame.positions, frame.covariances):
                 innovation = _pose_innovation(motion, rotation, position, covariance)
                 likelihoods.append(innovation.log_likelihood)
                 if innovation.normalised_square <= self.gate:
-                    branches.append((parent, _corrected(motion, innovation),
-                                     hypothesis.log_weight + innovation.log_likelihood))
+                    branches.append((parent, _corrected(motion, innovation), weight + innovation.log_likelihood))
             if not any(b[0] == parent for b in branches):
-                held.append((parent, motion, hypothesis.log_weight + (max(likelihoods) if likelihoods else 0.0)))
+                held.append((parent, motion, weight + (max(likelihoods) if likelihoods else 0.0)))
         if frame.rotations.shape[0] and not branches:
             # No hypothesis takes any pose: an outlier, unless that has lasted too long.
             since = state.rejected_since if state.rejected_since is not None else time
             if time - since > self.restart_after:
                 return self._start(time, frame, "restarted")
-            kept = [(parent, motion, h.log_weight) for parent, ((motion, _), h)
-                    in enumerate(zip(predicted, state.hypotheses))]
+            kept = [(parent, motion, weight) for parent, (motion, weight) in enumerate(sensed)]
             return self._finish(time, kept, predicted, frame, since, "rejected")
         status = "tracked" if frame.rotations.shape[0] else "predicted"
         return self._finish(time, branches + held, predicted, frame, None, status)
@@ -384,32 +396,50 @@ class Tracker:
             full[_POSE, _POSE] = covariance
             full[_ANGULAR, _ANGULAR] = self.initial_angular_velocity_sigma**2 * np.eye(3)
             full[_VELOCITY, _VELOCITY] = self.initial_velocity_sigma**2 * np.eye(3)
-            motion = self._imu(Motion(rotation, position, np.zeros(3), np.zeros(3), full), frame)
-            hypotheses.append(Hypothesis(motion, 0.0))
+            hypotheses.append(self._imu(Motion(rotation, position, np.zeros(3), np.zeros(3), full), frame, 0.0))
+        best = max(weight for _, weight in hypotheses)
+        hypotheses = [Hypothesis(motion, weight - best) for motion, weight in hypotheses
+                      if weight - best >= math.log(self.prune_ratio)]
         count = len(hypotheses)
-        state = TrackState(time, tuple(hypotheses))
+        state = TrackState(time, tuple(sorted(hypotheses, key=lambda h: -h.log_weight)))
         return _Step(state, (-1,) * count, (None,) * count, (None,) * count,
                      "ambiguous" if count > 1 else status)
 
-    def _imu(self, motion: Motion, frame: _Frame) -> Motion:
-        if frame.gyro is not None:
-            motion = _corrected(motion, _gyro_innovation(motion, frame.gyro, self.gyro_sigma))
-        if frame.gravity is not None:
-            motion = _corrected(motion, _gravity_innovation(motion, frame.gravity, self.gravity_sigma))
-        return motion
+    def _imu(self, motion: Motion, frame: _Frame, log_weight: float) -> tuple[Motion, float]:
+        """The motion corrected by the frame's gyroscope and gravity readings, and `log_weight`
+        plus their log likelihood."""
+        for reading, innovation, sigma in ((frame.gyro, _gyro_innovation, self.gyro_sigma),
+                                           (frame.gravity, _gravity_innovation, self.gravity_sigma)):
+            if reading is not None:
+                measured = innovation(motion, reading, sigma)
+                motion, log_weight = _corrected(motion, measured), log_weight + measured.log_likelihood
+        return motion, log_weight
 
     def _finish(self, time, candidates, predicted, frame, rejected_since, status) -> _Step:
-        """Prune the candidates (parent, motion, log weight) and take the frame's IMU in."""
+        """Prune the candidates (parent, motion, log weight)."""
         candidates.sort(key=lambda c: -c[2])
         best = candidates[0][2]
-        survivors = [c for c in candidates if c[2] - best >= math.log(self.prune_ratio)][: self.max_hypotheses]
-        hypotheses = tuple(Hypothesis(self._imu(motion, frame), weight - best) for _, motion, weight in survivors)
+        survivors = []
+        for candidate in candidates:
+            if candidate[2] - best < math.log(self.prune_ratio) or len(survivors) == self.max_hypotheses:
+                break
+            # Two branches that have come to the same pose are one hypothesis: keep the likelier.
+            if not any(_same(candidate[1], kept[1], self.merge_distance) for kept in survivors):
+                survivors.append(candidate)
+        hypotheses = tuple(Hypothesis(motion, weight - best) for _, motion, weight in survivors)
         state = TrackState(time, hypotheses, rejected_since)
         parents = tuple(parent for parent, _, _ in survivors)
         if len(hypotheses) > 1:
             status = "ambiguous"
         return _Step(state, parents, tuple(predicted[p][0] for p in parents),
                      tuple(predicted[p][1] for p in parents), status)
+
+
+def _same(motion: Motion, other: Motion, distance: float) -> bool:
+    """Whether two motions' poses lie within squared Mahalanobis `distance` of each other."""
+    difference = np.concatenate((rot.to_rotvec(motion.rotation @ other.rotation.T), motion.position - other.position))
+    spread = motion.covariance[_POSE, _POSE] + other.covariance[_POSE, _POSE]
+    return float(difference @ np.linalg.solve(spread, difference)) < distance
 
 
 def _estimate(state: TrackState, status: str) -> TrackedPose:
