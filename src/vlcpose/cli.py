@@ -98,8 +98,16 @@ def locate_command(args) -> int:
           f" {np.round(located.luminaire.vertices_world, 3).tolist()} m")
     print(f"{located.frame_indices.size} poses, {int(ok.sum())} ok; last: {_format_pose(located.result.pose[-1])}"
           f" status {located.result.status[-1]}")
+    tracked = None
+    if args.track:
+        from .track import track
+
+        tracked = track(located.times, located.result, smooth=args.smooth)
+        kinds, counts = np.unique(tracked.status, return_counts=True)
+        print(f"{'smoothed' if args.smooth else 'filtered'}: last {_format_pose(tracked.poses[-1])};"
+              f" frames {', '.join(f'{n} {kind}' for kind, n in zip(kinds, counts))}")
     if args.out:
-        write_poses(located, args.out)
+        write_poses(located, args.out, tracked)
         print(f"wrote {args.out}")
     return 0
 
@@ -215,6 +223,13 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--sigma-px", type=POSITIVE, default=0.1, help="corner noise for ml, pixels (default 0.1)")
     p.add_argument("--out", type=_poses_file,
                    help="poses.csv or poses.json (columns named with their units: x_m, phi_deg, ...)")
+    p.add_argument("--track", action="store_true",
+                   help="run the tracker (vlcpose.Tracker, docs/tracking.md) over the located frames; the output"
+                        " keeps the per-frame columns and adds the filtered ones, named with the prefix"
+                        " filtered_ (filtered_x_m, ..., filtered_covariance_rad_m) and filtered_status (ml only)")
+    p.add_argument("--smooth", action="store_true",
+                   help="with --track: the RTS smoother's estimates (each from the whole capture) in the"
+                        " filtered_ columns instead of the filter's")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(run=locate_command)
 
@@ -264,6 +279,11 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
+    if getattr(args, "smooth", False) and not args.track:
+        parser.error("argument --smooth: only with --track")
+    if getattr(args, "track", False) and args.method != "ml":
+        parser.error(f"argument --track: needs the poses' covariances, which only --method ml gives"
+                     f" (got {args.method})")
     low, high = getattr(args, "height_range", (0, 0))
     if low > high:
         parser.error(f"argument --height-range: the lowest height comes first, got {low:g} {high:g}")

@@ -378,15 +378,42 @@ def _numbers(value, key: str, count: int | None = None) -> np.ndarray:
         raise CaptureError(f"{key} must hold {count} numbers, got {numbers.size}")
     return numbers
 # The columns that hold a 6 x 6 matrix (a JSON array in a CSV cell).
-_MATRIX_COLUMNS = ("covariance_rad_m", "ros_covariance_m_rad")
+_MATRIX_COLUMNS = ("covariance_rad_m", "ros_covariance_m_rad", "filtered_covariance_rad_m",
+                   "filtered_ros_covariance_m_rad")
 
 
-def pose_rows(located) -> list[dict]:
+def pose_rows(located, tracked=None) -> list[dict]:
     """One row per located frame, each column named with its unit: time in s, position in m,
     Euler angles phi/theta/psi (Eq. 16) in degrees as the console prints them, reprojection in px,
     the orientation as the quaternion qx, qy, qz, qw (`Pose.quaternion`), and for a method that
     gives one, the 6 x 6 covariance over the world-frame rotation vector (rad) then the position
-    (m), as docs/conventions.md defines it, and the same in ROS's order (`ros_covariance`)."""
+    (m), as docs/conventions.md defines it, and the same in ROS's order (`ros_covariance`).
+    tracked: a `vlcpose.track.Track` of the same frames; its estimates follow in the columns of
+    the same names prefixed "filtered_" (the filter's or the smoother's: `Track.smoothed`), with
+    its status per frame in `filtered_status`."""
+    rows = _frame_rows(located)
+    if tracked is not None:
+        for row, extra in zip(rows, _tracked_columns(tracked)):
+            row.update(extra)
+    return rows
+
+
+def _tracked_columns(tracked) -> list[dict]:
+    angles = np.degrees(np.stack(tracked.poses.euler(), axis=-1))
+    quaternions, ros_covariances = tracked.poses.quaternion(), tracked.ros_covariances()
+    columns = []
+    for i in range(len(tracked)):
+        row = {"filtered_status": str(tracked.status[i])}
+        row.update({f"filtered_{axis}_m": float(v) for axis, v in zip("xyz", tracked.poses.position[i])})
+        row.update({f"filtered_{name}_deg": float(v) for name, v in zip(("phi", "theta", "psi"), angles[i])})
+        row.update({f"filtered_q{axis}": float(v) for axis, v in zip("xyzw", quaternions[i])})
+        row["filtered_covariance_rad_m"] = tracked.covariances[i].tolist()
+        row["filtered_ros_covariance_m_rad"] = ros_covariances[i].tolist()
+        columns.append(row)
+    return columns
+
+
+def _frame_rows(located) -> list[dict]:
     result = located.result
     angles = np.degrees(np.stack(result.pose.euler(), axis=-1))
     quaternions, ros_covariances = result.pose.quaternion(), result.ros_covariance()
@@ -405,11 +432,11 @@ def pose_rows(located) -> list[dict]:
     return rows
 
 
-def write_poses(located, path) -> None:
-    """`pose_rows` to a .csv (each covariance as a JSON array in its cell) or a .json (with the
-    decoded luminaire's vertices, m)."""
+def write_poses(located, path, tracked=None) -> None:
+    """`pose_rows` (with the `tracked` estimates when given) to a .csv (each covariance as a JSON
+    array in its cell) or a .json (with the decoded luminaire's vertices, m)."""
     path = Path(path)
-    rows = pose_rows(located)
+    rows = pose_rows(located, tracked)
     if path.suffix.lower() == ".json":
         path.write_text(json.dumps({"luminaire_id": located.luminaire_id,
                                     "luminaire_m": located.luminaire.vertices_world.tolist(), "poses": rows}, indent=1))
