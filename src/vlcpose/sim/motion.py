@@ -126,19 +126,20 @@ def _walker(rng: np.random.Generator, luminaire: Luminaire, speed: tuple[float, 
 
 
 def _robot(rng: np.random.Generator, luminaire: Luminaire, speed: tuple[float, float]):
-    """A ground robot on a figure of eight under the luminaire, camera 25 cm up looking straight
-    up, its top towards the direction of travel (yaw turns both ways at the loops' ends)."""
+    """A ground robot on an ellipse under the luminaire, camera 25 cm up looking straight up, its
+    top towards the direction of travel: yaw turns of up to about 2 rad/s at the ellipse's ends,
+    the speed varying between `speed`'s ends as its axes' ratio makes it."""
     centre = luminaire.center
-    size = rng.uniform(0.35, 0.45)
-    # The eight's length per radian of its parameter is about 0.8 size on average.
-    rate = (speed[0] + speed[1]) / 2 / (0.8 * size)
-    start = rng.uniform(-np.pi, np.pi)
+    major = rng.uniform(0.5, 0.6)
+    minor = major * speed[0] / speed[1]
+    # The parameter's rate that makes the speed run from minor * rate to major * rate.
+    rate = speed[1] / major
+    start, turn = rng.uniform(-np.pi, np.pi), rng.choice((-1.0, 1.0))
 
     def at(t):
-        s = start + rate * t
-        position = np.stack((centre[0] + size * np.sin(s), centre[1] + size * np.sin(2 * s) / 2,
-                             0.25 + 0 * s), axis=-1)
-        heading = np.stack((np.cos(s), np.cos(2 * s), 0 * s), axis=-1)
+        s = start + turn * rate * t
+        position = np.stack((centre[0] + major * np.cos(s), centre[1] + minor * np.sin(s), 0.25 + 0 * s), axis=-1)
+        heading = turn * np.stack((-major * np.sin(s), minor * np.cos(s), 0 * s), axis=-1)
         forward = np.broadcast_to((0.0, 0.0, 1.0), position.shape)
         return oriented(forward, heading), position
 
@@ -146,17 +147,19 @@ def _robot(rng: np.random.Generator, luminaire: Luminaire, speed: tuple[float, f
 
 
 TRAJECTORIES = {"walking": _walker, "robot": _robot}
+SPEEDS = {"walking": (0.5, 1.5), "robot": (0.5, 0.8)}
 
 
 def record(kind: str, seconds: float = 60.0, rate: float = 30.0, seed: int = 0, sigma_px: float = 0.5,
            dropouts=(), camera: Camera | None = None, luminaire: Luminaire | None = None,
-           speed=(0.5, 1.5), imu: Imu | None = None, margin_px: float = 5.0) -> Recording:
+           speed=None, imu: Imu | None = None, margin_px: float = 5.0) -> Recording:
     """A seeded recording of trajectory `kind` ("walking" or "robot", `TRAJECTORIES`).
 
     seconds: its length; rate: frames per second (30-1500 Hz are the cameras in mind);
     sigma_px: pixel noise per coordinate; dropouts: ((start, end), ...) s, intervals with the
     luminaire out of view; camera (default Table II's), luminaire (default
-    `tracking_luminaire()`); speed: (slowest, fastest) m/s of a walker, the mean of a robot's;
+    `tracking_luminaire()`); speed: (slowest, fastest) m/s (default: a walker's 0.5-1.5, a
+    robot's 0.5-0.8);
     imu: the `Imu` (its defaults: a phone's).
     """
     if kind not in TRAJECTORIES:
@@ -166,6 +169,7 @@ def record(kind: str, seconds: float = 60.0, rate: float = 30.0, seed: int = 0, 
             raise OptionError(f"{name} must be a positive number, got {value!r}")
     if not (isinstance(sigma_px, (int, float)) and math.isfinite(sigma_px) and sigma_px >= 0):
         raise OptionError(f"sigma_px must be a non-negative number, got {sigma_px!r}")
+    speed = speed or SPEEDS[kind]
     if len(speed) != 2 or not 0 < speed[0] <= speed[1]:
         raise OptionError(f"speed must be (slowest, fastest) with 0 < slowest <= fastest, got {speed!r}")
     camera, luminaire, imu = camera or table2_camera(), luminaire or tracking_luminaire(), imu or Imu()
