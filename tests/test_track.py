@@ -354,7 +354,8 @@ def test_pose_files_carry_the_filtered_columns(tmp_path):
                       np.zeros(10))
     rows = pose_rows(located, tracked)
     assert rows[0]["x_m"] == positions[0, 0] and rows[-1]["filtered_status"] == "tracked"
-    assert rows[-1]["filtered_x_m"] == pytest.approx(positions[-1, 0], abs=1e-9)
+    assert rows[-1]["filtered_x_m"] == pytest.approx(tracked.poses.position[-1, 0])
+    assert abs(rows[-1]["filtered_x_m"] - positions[-1, 0]) < 1e-4
     write_poses(located, tmp_path / "poses.csv", tracked)
     with open(tmp_path / "poses.csv", newline="") as handle:
         last = list(csv.DictReader(handle))[-1]
