@@ -388,3 +388,21 @@ def test_a_kept_state_resumes():
         again = resumed.update(times[k], frame_result(rotations[k], positions[k]))
     np.testing.assert_array_equal(first.pose.position, again.pose.position)
     np.testing.assert_array_equal(first.covariance, again.covariance)
+
+
+def test_locate_track_writes_the_filtered_columns(tmp_path, capsys):
+    import csv
+
+    from vlcpose.cli import main
+
+    capture, poses = tmp_path / "cap.npz", tmp_path / "poses.csv"
+    assert main(["render", "--out", str(capture), "--quiet"]) == 0
+    assert main(["locate", str(capture), "--quiet", "--sigma-px", "0.05", "--track", "--smooth",
+                 "--out", str(poses)]) == 0
+    assert "smoothed: last position" in capsys.readouterr().out
+    with open(poses, newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    # The camera holds still: the smoothed pose agrees with every frame's to well under a millimetre.
+    assert {row["filtered_status"] for row in rows} == {"tracked"}
+    spread = [abs(float(row["filtered_x_m"]) - float(row["x_m"])) for row in rows]
+    assert max(spread) < 1e-3 and "filtered_ros_covariance_m_rad" in rows[0]
