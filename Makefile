@@ -14,7 +14,7 @@ $(STAMP): $(SOURCES)
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 	rm -rf $(WHEELS)
-	@echo "building vlcpose and compiling its solvers (about 3 minutes on 2 cores)"
+	@echo "building vlcpose and compiling its solvers (about 4 minutes on 2 cores)"
 	$(BIN)/pip wheel --quiet --no-deps --wheel-dir $(WHEELS) .
 	$(BIN)/pip install --quiet --force-reinstall --no-deps $(WHEELS)/vlcpose-*.whl
 	$(BIN)/pip install --quiet "$$(ls $(WHEELS)/vlcpose-*.whl)[test]"
