@@ -36,7 +36,7 @@ __version__ = "0.1.0"
 
 # Image work needs OpenCV; it is imported on first use so that `import vlcpose` stays light.
 _LAZY = {"locate": ("pipeline", "locate"), "Capture": ("capture", "Capture"), "vision": ("vision", None),
-         "io": ("io", None)}
+         "io": ("io", None), "locate_image": ("photos", "locate_image"), "PhotoPose": ("photos", "PhotoPose")}
 
 
 def __getattr__(name):
@@ -71,6 +71,8 @@ __all__ = [
     "VlcposeError",
     "crlb",
     "locate",
+    "locate_image",
+    "PhotoPose",
     "Capture",
     "luminaire_in_camera",
     "solve",

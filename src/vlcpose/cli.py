@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import sys
 from pathlib import Path
@@ -82,7 +83,9 @@ def _size(path) -> str:
 
 
 def locate_command(args) -> int:
-    """Poses from a capture file."""
+    """Poses from a capture file, or with --site the pose from a photo of tone beacons."""
+    if args.site:
+        return _locate_photo(args)
     from .io import load_camera, load_capture, write_poses
     from .pipeline import locate
 
@@ -108,6 +111,38 @@ def locate_command(args) -> int:
               f" frames {', '.join(f'{n} {kind}' for kind, n in zip(kinds, counts))}")
     if args.out:
         write_poses(located, args.out, tracked)
+        print(f"wrote {args.out}")
+    return 0
+
+
+def _locate_photo(args) -> int:
+    """The pose from one rolling-shutter photo of a site's tone beacons (`vlcpose.locate_image`)."""
+    from .io import load_camera, read_image
+    from .photos import locate_image
+    from .site import Site
+
+    if not args.camera:
+        raise ArgumentError("a photo needs its camera, with its row_time: give {camera}")
+    if args.out and Path(args.out).suffix.lower() != ".json":
+        raise ArgumentError("a photo's pose is written as JSON: {out} must end in .json, got {given!r}", given=args.out)
+    site = Site.load(args.site)
+    located = locate_image(read_image(Path(args.input)), load_camera(args.camera), site,
+                           calibration_px=args.calibration_px)
+    for k, blob in enumerate(located.blobs.blobs):
+        beacon = located.beacon[k]
+        assigned = f"beacon {beacon} ({site.beacon_frequencies[beacon]:g} Hz)" if beacon >= 0 else "not used"
+        print(f"blob at ({blob.centre[0]:.1f}, {blob.centre[1]:.1f}) px, sigma {blob.sigma_px:.2f} px:"
+              f" {located.tones[k].frequency:.0f} Hz measured, {located.assignment.status[k]}, {assigned}")
+    if located.result is None:
+        print(f"no pose: status {located.status} (fewer than three blobs could be assigned)")
+    else:
+        sigma = 100 * np.sqrt(np.diag(located.result.covariance)[3:])
+        print(f"pose: {_format_pose(located.result.pose)} status {located.status}; standard deviations"
+              f" ({sigma[0]:.2f}, {sigma[1]:.2f}, {sigma[2]:.2f}) cm at {located.sigma_px:.2f} px")
+    if located.alternative is not None:
+        print(f"alternative: {_format_pose(located.alternative)}")
+    if args.out:
+        Path(args.out).write_text(json.dumps(located.as_dict(site), indent=1))
         print(f"wrote {args.out}")
     return 0
 
@@ -154,7 +189,7 @@ def firmware_config_command(args) -> int:
 
 
 # How the command line spells the arguments that library errors name (errors.ArgumentError).
-FLAGS = {"camera": "--camera", "chip_rate": "--chip-rate", "fps": "--fps", "seconds": "--seconds"}
+FLAGS = {"camera": "--camera", "chip_rate": "--chip-rate", "fps": "--fps", "seconds": "--seconds", "out": "--out"}
 
 
 def _number(kind, minimum: float = 0.0, strict: bool = True):
@@ -230,6 +265,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--smooth", action="store_true",
                    help="with --track: the RTS smoother's estimates (each from the whole capture) in the"
                         " filtered_ columns instead of the filter's")
+    p.add_argument("--site", help="site file (YAML/JSON, vlcpose.Site): INPUT is then a rolling-shutter photo"
+                                  " (JPEG/PNG) of the site's tone beacons, and --camera must give its row_time")
+    p.add_argument("--calibration-px", type=NON_NEGATIVE, default=0.0,
+                   help="with --site: the camera's own pixel error, added in quadrature to each blob's (default 0)")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(run=locate_command)
 

@@ -73,7 +73,7 @@ def _with_sidecar(frames: np.ndarray, path: Path, fps, rate) -> Capture:
         raise CaptureError(f"{str(sidecar_path(path))!r}: {exc}") from exc
     key_frame, origin = None, meta.get("roi_origin")
     if meta.get("key_frame") is not None:
-        key_frame = _read_image(path.with_name(meta["key_frame"]))
+        key_frame = read_image(path.with_name(meta["key_frame"]))
     return Capture(frames, times, camera, meta.get("chip_rate"), key_frame, None if origin is None else tuple(origin))
 
 
@@ -90,7 +90,8 @@ def _read_sidecar(path: Path) -> dict:
     return meta
 
 
-def _read_image(path: Path) -> np.ndarray:
+def read_image(path: Path) -> np.ndarray:
+    """One image file as a grey (H, W) array of its own depth."""
     import cv2
 
     image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED) if path.is_file() else None
@@ -103,7 +104,7 @@ def _load_folder(path: Path, progress) -> np.ndarray:
     files = sorted(p for p in path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
     if not files:
         raise CaptureError(f"folder {str(path)!r} holds no images ({', '.join(IMAGE_SUFFIXES)})")
-    return _gathered((_read_image(file) for file in files), len(files), progress, f"images in {str(path)!r}")
+    return _gathered((read_image(file) for file in files), len(files), progress, f"images in {str(path)!r}")
 
 
 def _load_video(path: Path, progress):

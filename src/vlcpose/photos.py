@@ -1,0 +1,149 @@
+"""From one rolling-shutter photo of a site's tone beacons to the camera's pose.
+
+`locate_image` finds the beacons' blobs (`vision.beacons.find_blobs`), reads each one's tone from
+its bands (`vision.tones.measure_frequency`), assigns blobs to beacons by their tones
+(`vision.beacons.assign`), and solves the pose from every assignment the tones leave open
+(`solve_points`): the geometry decides between them, and where it cannot either (a symmetric
+layout whose tones do not tell two assignments apart) the result says "ambiguous" and carries
+both poses.
+
+Pixel noise: each blob's centre has its own standard error (`Blob.sigma_px`, from the fit of its
+outline); the solve takes their root mean square, with the camera's calibration error
+(`calibration_px`, e.g. an uncalibrated principal point) added in quadrature, as one sigma for
+all points.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .camera import Camera
+from .errors import DegenerateGeometryError, OptionError
+from .pose import Pose
+from .site import Site
+from .solving import PoseResult, solve_points
+from .vision.beacons import Assignment, BlobSet, assign, find_blobs
+from .vision.tones import Tone, measure_frequency
+
+# Statuses of a pose a solve can be trusted to have found, if not as "ok": an assignment whose
+# solve is "inconsistent" or "degenerate" does not fit the photo.
+_FITTING = ("ok", "ambiguous", "uncertain")
+# Assignments tried at most: each blob the tones leave open multiplies them by its candidates.
+MAX_ASSIGNMENTS = 256
+
+
+@dataclass(frozen=True, eq=False)
+class PhotoPose:
+    """What `locate_image` found.
+
+    status: "ok", or why not: a `solve_points` status of the chosen assignment, "ambiguous"
+        where two assignments fit (`alternative` is the other's pose), or "too-few-beacons"
+        where fewer than three blobs could be assigned.
+    ok: status == "ok".
+    result: the chosen assignment's `PoseResult` (pose, covariance, reprojection RMS), None
+        with "too-few-beacons".
+    alternative: the other assignment's pose when "ambiguous", else None.
+    blobs: the `BlobSet` found; tones: each blob's `Tone`; assignment: the tones' `Assignment`.
+    beacon: (K,) int, each blob's beacon in the chosen assignment (an index into the site's
+        beacons), -1 for a blob not used.
+    sigma_px: the pixel sigma the solve took.
+    """
+
+    status: str
+    result: PoseResult | None
+    alternative: Pose | None
+    blobs: BlobSet
+    tones: tuple[Tone, ...]
+    assignment: Assignment
+    beacon: np.ndarray
+    sigma_px: float
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+    def as_dict(self, site: Site) -> dict:
+        """The pose as `pose.json` holds it: position (m), rotation (world_from_camera),
+        covariance (6 x 6, docs/conventions.md), status, and each used beacon's frequency, the
+        frequency measured and its pixel."""
+        used = np.flatnonzero(self.beacon >= 0)
+        pose = None if self.result is None else self.result.pose
+        return {
+            "status": self.status,
+            "position": None if pose is None else pose.position.tolist(),
+            "rotation": None if pose is None else pose.rotation.tolist(),
+            "covariance": None if self.result is None else self.result.covariance.tolist(),
+            "alternative": None if self.alternative is None else {"position": self.alternative.position.tolist(),
+                                                                  "rotation": self.alternative.rotation.tolist()},
+            "sigma_px": self.sigma_px,
+            "beacons": [{"frequency": float(site.beacon_frequencies[self.beacon[k]]),
+                         "measured_frequency": float(self.tones[k].frequency),
+                         "pixel": self.blobs.blobs[k].centre.tolist()} for k in used],
+        }
+
+
+def locate_image(image, camera: Camera, site: Site, *, calibration_px: float = 0.0) -> PhotoPose:
+    """The camera's pose from one photo of `site`'s tone beacons.
+
+    image: (H, W) or (H, W, 3) uint8 (BGR), a rolling-shutter photo whose short exposure shows
+        each beacon as a banded blob; camera: its `Camera`, with `row_time` > 0; site: a `Site`
+        with at least three beacons; calibration_px: the camera's own error in pixels (added in
+        quadrature to the blobs' sigma).
+    """
+    if not isinstance(camera, Camera):
+        raise OptionError(f"camera must be a vlcpose.Camera, got {type(camera).__name__}")
+    if not camera.row_time > 0:
+        raise OptionError("camera.row_time must be > 0 (seconds between sensor rows) to read tones from a photo")
+    if not isinstance(site, Site) or site.beacon_frequencies.size < 3:
+        raise OptionError("site must be a vlcpose.Site with at least three beacons")
+    if not (math.isfinite(calibration_px) and calibration_px >= 0):
+        raise OptionError(f"calibration_px must be a finite number >= 0, got {calibration_px!r}")
+    blobs = find_blobs(image, camera)
+    tones = tuple(measure_frequency(blob, camera.row_time) for blob in blobs.blobs)
+    assignment = assign(np.array([t.frequency for t in tones], float), site,
+                        sigmas=np.array([t.sigma if math.isfinite(t.sigma) else 0.0 for t in tones]))
+    none = np.full(len(tones), -1)
+    fits = []
+    for beacon in _assignments(assignment):
+        used = np.flatnonzero(beacon >= 0)
+        if used.size < 3:
+            continue
+        sigma = float(np.sqrt(np.mean(blobs.sigma_px[used] ** 2) + calibration_px**2))
+        try:
+            result = solve_points(blobs.centres[used], camera, site.beacon_positions[beacon[used]], sigma_px=sigma)
+        except DegenerateGeometryError:
+            continue
+        if result.status in _FITTING:
+            fits.append((used.size, result.reprojection_rms, beacon, result, sigma))
+    if not fits:
+        return PhotoPose("too-few-beacons", None, None, blobs, tones, assignment, none, math.nan)
+    # An assignment that drops a blob fits wherever the whole one does: the most blobs win.
+    most = max(f[0] for f in fits)
+    best = sorted((f for f in fits if f[0] == most), key=lambda f: f[1])
+    _, _, beacon, result, sigma = best[0]
+    if len(best) > 1:
+        return PhotoPose("ambiguous", result, best[1][3].pose, blobs, tones, assignment, beacon, sigma)
+    alternative = result.alternative if result.status == "ambiguous" else None
+    return PhotoPose(result.status, result, alternative, blobs, tones, assignment, beacon, sigma)
+
+
+def _assignments(assignment: Assignment):
+    """Every assignment of blobs to beacons the tones allow, no beacon twice: a blob "assigned"
+    keeps its beacon, one "ambiguous" or "duplicate" takes each of its candidates or none, the
+    others none. (K,) int arrays, -1 for a blob not used; at most MAX_ASSIGNMENTS."""
+    options = []
+    for k, status in enumerate(assignment.status):
+        if status == "assigned":
+            options.append((int(assignment.beacon[k]),))
+        elif status in ("ambiguous", "duplicate"):
+            options.append(tuple(np.flatnonzero(assignment.candidates[k]).tolist()) + (-1,))
+        else:
+            options.append((-1,))
+    for choice in itertools.islice(itertools.product(*options), MAX_ASSIGNMENTS):
+        taken = [b for b in choice if b >= 0]
+        if len(taken) == len(set(taken)):
+            yield np.array(choice, dtype=int)
