@@ -36,9 +36,9 @@ ANNOUNCE_AFTER_SECONDS = 2.0
 # What the compiles that take long build, and about how long they take cold on a 2-core machine
 # (docs/performance.md, `benchmarks/bench_compile.py`); others are named by their function.
 _LONG_COMPILES = {
-    "vlcpose.solvers.ml._solve_one": ("the maximum-likelihood solver for one scene", 60),
+    "vlcpose.solvers.ml._solve_one": ("the maximum-likelihood solver for one scene", 120),
     "vlcpose.solvers.lockstep._step": ("the maximum-likelihood solver's batch step", 30),
-    "vlcpose.solvers.lockstep._solve_lanes": ("the maximum-likelihood solver for batches", 60),
+    "vlcpose.solvers.lockstep._solve_lanes": ("the maximum-likelihood solver for batches", 120),
     "vlcpose.solvers.points._solve_points": ("the maximum-likelihood solver for point sets", 60),
 }
 
