@@ -1,5 +1,5 @@
-"""The compiled solvers' cache is dropped when any source of the package changes (`jit_cache.py`),
-wherever Numba keeps it."""
+"""The compiled solvers' cache is dropped when any source that compiled code sees changes
+(`jit_cache.py`), wherever Numba keeps it."""
 
 import os
 import shutil
@@ -22,7 +22,8 @@ def _package(tmp_path):
     package = tmp_path / "pkg"
     (package / "solvers").mkdir(parents=True)
     (package / "ml.py").write_text("MAX_ITERATIONS = 100\n")
-    (package / "solvers" / "lockstep.py").write_text("from .. import ml\n")
+    (package / "solvers" / "lockstep.py").write_text("from numba import njit\n\nfrom .. import ml\n")
+    (package / "cli.py").write_text("from .solvers import lockstep\n")
     return package
 
 
@@ -83,13 +84,35 @@ def test_under_numba_cache_dir_the_cache_there_is_dropped_and_stamped(tmp_path, 
     assert not (package / "__pycache__" / jit_cache.STAMP).exists()
 
 
+def test_the_digest_covers_what_compiled_modules_import_and_no_more(tmp_path):
+    package = _package(tmp_path)
+    (package / "solvers" / "__init__.py").write_text("")
+    (package / "solvers" / "p3p.py").write_text("import numba\nfrom ..vision import detect\n")
+    (package / "vision").mkdir()
+    (package / "vision" / "detect.py").write_text("from pkg.vision.edges import LIMIT\n")
+    (package / "vision" / "edges.py").write_text("LIMIT = 3\n")
+    (package / "vision" / "unused.py").write_text("LIMIT = 4\n")
+    seen = {path.relative_to(package).as_posix() for path in jit_cache.compiled_sources(package)}
+    assert seen == {"ml.py", "solvers/lockstep.py", "solvers/p3p.py", "vision/detect.py", "vision/edges.py"}
+
+
+def test_an_edit_to_a_module_no_compiled_code_imports_keeps_the_cache(tmp_path, in_tree):
+    package = _package(tmp_path)
+    jit_cache.drop_stale_cache(package)
+    files = _cache_files(package)
+    (package / "cli.py").write_text("from .solvers import lockstep\nFLAGS = 1\n")
+    assert not jit_cache.drop_stale_cache(package)
+    assert all(f.exists() for f in files)
+
+
 def test_the_digest_covers_file_names_and_contents(tmp_path):
     package = _package(tmp_path)
     before = jit_cache.sources_digest(package)
-    (package / "ml.py").rename(package / "ml2.py")
+    lockstep = package / "solvers" / "lockstep.py"
+    lockstep.rename(lockstep.with_name("lockstep2.py"))
     renamed = jit_cache.sources_digest(package)
     assert renamed != before
-    (package / "ml2.py").write_text("MAX_ITERATIONS = 100 \n")
+    lockstep.with_name("lockstep2.py").write_text("from numba import njit\n\nfrom .. import ml \n")
     assert jit_cache.sources_digest(package) != renamed
 
 

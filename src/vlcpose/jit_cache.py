@@ -5,8 +5,11 @@ functions it calls or inlines from other modules, nor the constants it read from
 edit to `solvers/ml.py` alone, the batch solver in `solvers/lockstep.py` would load machine code
 compiled from the old `ml`, and a batch would disagree with a single call without a word (seen
 here: a changed iteration cap reached the single path only). An upgrade that changes some files
-and not others leaves the same trap. So the whole package's cache is dropped when any of its
-source files changes, by a digest of them all kept beside the cache.
+and not others leaves the same trap. So the whole package's cache is dropped when any source that
+compiled code can see changes: every module that imports Numba and every package module those
+import, transitively (`compiled_sources`), by a digest of them all kept beside the cache. An edit
+to the rest (the CLI, file formats, the tracker) keeps the cache: recompiling the solvers for it
+would cost minutes and change nothing.
 
 The package's compiled code is built with it (`precompile`, run by `pip install`) into each
 source folder's `__pycache__`, and is loaded from there whenever this process can write that
@@ -21,6 +24,7 @@ minute: `announce_compiles` says so on stderr.
 
 from __future__ import annotations
 
+import ast
 import hashlib
 import sys
 import threading
@@ -62,10 +66,49 @@ if PackageCacheLocator not in CacheImpl._locator_classes:
     CacheImpl._locator_classes.insert(0, PackageCacheLocator)
 
 
+def _imported_modules(source: Path, package: Path) -> set[Path]:
+    """The source files of `package` that `source` imports, relatively or by the package's name."""
+    found = set()
+    for node in ast.walk(ast.parse(source.read_bytes(), str(source))):
+        if isinstance(node, ast.Import):
+            for alias in node.names:
+                if alias.name.split(".")[0] == package.name:
+                    found.add(package.parent.joinpath(*alias.name.split(".")).with_suffix(".py"))
+        elif isinstance(node, ast.ImportFrom):
+            if node.level == 0:
+                if (node.module or "").split(".")[0] != package.name:
+                    continue
+                folder = package.parent.joinpath(*node.module.split("."))
+            else:
+                base = source.parent
+                for _ in range(node.level - 1):
+                    base = base.parent
+                folder = base.joinpath(*(node.module or "").split(".")) if node.module else base
+            found.add(folder.with_suffix(".py"))
+            # `from .pkg import name`: name is a module of pkg, or something pkg's __init__ defines.
+            for alias in node.names:
+                module = folder / f"{alias.name}.py"
+                found.add(module if module.is_file() else folder / "__init__.py")
+    return {path for path in found if path.is_file() and package in path.parents}
+
+
+def compiled_sources(package: Path = PACKAGE) -> list[Path]:
+    """The .py files under `package` that compiled code can see: those that import Numba, and the
+    package's modules they import, transitively; sorted."""
+    seen = {path for path in package.rglob("*.py") if b"numba" in path.read_bytes()}
+    todo = list(seen)
+    while todo:
+        for module in _imported_modules(todo.pop(), package):
+            if module not in seen:
+                seen.add(module)
+                todo.append(module)
+    return sorted(seen)
+
+
 def sources_digest(package: Path = PACKAGE) -> str:
-    """SHA-256 of every .py file under `package`, with its path, in a fixed order."""
+    """SHA-256 of the files of `compiled_sources`, each with its path, in a fixed order."""
     digest = hashlib.sha256()
-    for path in sorted(package.rglob("*.py")):
+    for path in compiled_sources(package):
         digest.update(path.relative_to(package).as_posix().encode())
         digest.update(b"\0")
         digest.update(path.read_bytes())
