@@ -28,14 +28,15 @@ from .compiled import FAST
 from .minima import with_starts_at
 from .planar import adjugate, planar_branches, square_to_quad
 from .refinement import BASIN_TRACE, near, project_vertex, rows9, rows_dot
-from .starts import BLOCK, START_FIELDS, put_order, put_start, start_costs
+from .starts import BLOCK, START_FIELDS, STARTS, cost_field, put_order, put_start, start_costs, start_pose
 from .vec3 import centroid, row, rows4, scale
 from .vp4l import basic_row, dh_row, plan_pose
 
 # A block: the starts first (`starts`), then what `block_starts` computes them from: u, v of
 # each vertex, the camera height (NaN when not given), x, y of each vertex's ray (z = 1), and
 # Section III's reason (`camera_frame`).
-_BLOCK_PIXELS, _BLOCK_HEIGHT, _BLOCK_RAYS, _BLOCK_REASON, BLOCK_FIELDS = soa.layout(8, 1, 8, 1, first=START_FIELDS)
+_BLOCK_PIXELS, _BLOCK_HEIGHT, _BLOCK_RAYS, _BLOCK_REASON, _BLOCK_CHIRALITY, _BLOCK_NORMAL, _BLOCK_VERTICES, \
+    BLOCK_FIELDS = soa.layout(8, 1, 8, 1, 1, 3, 12, first=START_FIELDS)
 # Vertex triples for P3P starts: each leaves one vertex out.
 _TRIPLES = ((1, 2, 3), (0, 2, 3), (0, 1, 3), (0, 1, 2))
 
@@ -106,32 +107,6 @@ def start_cost(q, t, w, pixels, fx, fy, cx, cy, d, distorted):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def starts_of(rays, height, geometry):
-    """Section III's reconstruction and the four starts of one scene from its rays (four
-    3-tuples), camera height `height` (NaN when not given) and `unpack_luminaire`'s geometry:
-    (reason, then rotation and position of both planar branches, of the absolute-orientation
-    pose and of V-P4L, as 9- and 3-tuples; NaN for a start the scene lacks). V-P4L is the basic
-    algorithm for a level luminaire, else V-P4L-DH 2D at `height` or, where that is NaN, at the
-    absolute pose's height. Tuples in and out and no branch: `lockstep` runs it on several
-    scenes at once."""
-    (world, centre, order_normal_world, world_from_luminaire, vertices_luminaire, area, level, up,
-     luminaire_from_square) = geometry
-    reason, chirality, normal, vertices = reconstruct_scene(rays, area)
-    _, branch_rotation, branch_position, other_rotation, other_position = planar_branches(
-        rays, vertices_luminaire, luminaire_from_square, world_from_luminaire, centre)
-    absolute_rotation, absolute_position = absolute_orientation(scale(normal, chirality), vertices, order_normal_world,
-                                                                world)
-    # `vp4l.basic_scene` or `vp4l.dh_plan_scene`, as one `plan_pose` from the third row either
-    # estimates: written as a branch, the SIMD loop would compute both whole (measured: 47 cycles
-    # a scene more in `block_starts`, 20,000 scenes at 20 degrees).
-    dh_height = height if math.isfinite(height) else absolute_position[2]
-    third_row = basic_row(normal, chirality, up) if level else dh_row(vertices, world, dh_height)
-    vp4l_rotation, vp4l_position = plan_pose(third_row, vertices, world, height if level else dh_height)
-    return (reason, branch_rotation, branch_position, other_rotation, other_position, absolute_rotation,
-            absolute_position, vp4l_rotation, vp4l_position)
-
-
-@njit(cache=True, inline="always", error_model="numpy")
 def empty_block():
     return np.empty(BLOCK_FIELDS * BLOCK)
 
@@ -160,35 +135,108 @@ def _block_rays(block, b):
             (block[(_BLOCK_RAYS + 6) * BLOCK + b], block[(_BLOCK_RAYS + 7) * BLOCK + b], 1.0))
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _block_pixels(block, b):
+    """Block scene b's pixels as an 8-tuple, u, v of each vertex."""
+    return soa.get6(block, _BLOCK_PIXELS, b, BLOCK) + (soa.get(block, _BLOCK_PIXELS + 6, b, BLOCK),
+                                                       soa.get(block, _BLOCK_PIXELS + 7, b, BLOCK))
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _block_vertices(block, b):
+    """Block scene b's camera-frame vertices (four 3-tuples) of Section III."""
+    return (soa.get3(block, _BLOCK_VERTICES, b, BLOCK), soa.get3(block, _BLOCK_VERTICES + 3, b, BLOCK),
+            soa.get3(block, _BLOCK_VERTICES + 6, b, BLOCK), soa.get3(block, _BLOCK_VERTICES + 9, b, BLOCK))
+
+
 @njit(cache=True, error_model="numpy")
-def block_starts(block, count, geometry, w, fx, fy, cx, cy, coefficients, distorted):
-    """`starts_of` and `start_cost` for the first `count` scenes of a block at once (`fill_block`
-    gave their pixels and heights): the rays from the pixels in a loop of its own (undistortion
-    iterates), then the starts and their sums of squares in a loop with no branch, which the
-    compiler runs in SIMD instructions. w: the world vertices as a 12-tuple; coefficients: the
-    lens's 12 as a tuple. A single scene and a batch both take their starts from here, so the
-    starts are compiled once."""
+def _rays_stage(block, count, fx, fy, cx, cy, coefficients, distorted):
+    """The rays of the first `count` scenes' pixels (undistortion iterates: a loop of its own)."""
     for b in range(count):
         for i in range(4):
             r = ray(block[(_BLOCK_PIXELS + 2 * i) * BLOCK + b], block[(_BLOCK_PIXELS + 2 * i + 1) * BLOCK + b], fx, fy,
                     cx, cy, coefficients, distorted)
             block[(_BLOCK_RAYS + 2 * i) * BLOCK + b] = r[0]
             block[(_BLOCK_RAYS + 2 * i + 1) * BLOCK + b] = r[1]
+
+
+@njit(cache=True, error_model="numpy")
+def _camera_frame_stage(block, count, area):
+    """Section III (eqs. (3)-(12)) of the first `count` scenes: the reason, chirality, normal
+    and camera-frame vertices."""
     for b in range(count):
-        rays = _block_rays(block, b)
-        pixels = soa.get6(block, _BLOCK_PIXELS, b, BLOCK) + (soa.get(block, _BLOCK_PIXELS + 6, b, BLOCK),
-                                                             soa.get(block, _BLOCK_PIXELS + 7, b, BLOCK))
-        reason, q0, t0, q1, t1, q2, t2, q3, t3 = starts_of(rays, soa.get(block, _BLOCK_HEIGHT, b, BLOCK), geometry)
+        reason, chirality, normal, vertices = reconstruct_scene(_block_rays(block, b), area)
         block[_BLOCK_REASON * BLOCK + b] = reason
-        costs = (start_cost(q0, t0, w, pixels, fx, fy, cx, cy, coefficients, distorted),
-                 start_cost(q1, t1, w, pixels, fx, fy, cx, cy, coefficients, distorted),
-                 start_cost(q2, t2, w, pixels, fx, fy, cx, cy, coefficients, distorted),
-                 start_cost(q3, t3, w, pixels, fx, fy, cx, cy, coefficients, distorted))
-        put_start(block, b, 0, q0, t0, costs[0])
-        put_start(block, b, 1, q1, t1, costs[1])
-        put_start(block, b, 2, q2, t2, costs[2])
-        put_start(block, b, 3, q3, t3, costs[3])
-        put_order(block, b, costs)
+        block[_BLOCK_CHIRALITY * BLOCK + b] = chirality
+        soa.put3(block, _BLOCK_NORMAL, b, BLOCK, normal)
+        soa.put3(block, _BLOCK_VERTICES, b, BLOCK, vertices[0])
+        soa.put3(block, _BLOCK_VERTICES + 3, b, BLOCK, vertices[1])
+        soa.put3(block, _BLOCK_VERTICES + 6, b, BLOCK, vertices[2])
+        soa.put3(block, _BLOCK_VERTICES + 9, b, BLOCK, vertices[3])
+
+
+@njit(cache=True, error_model="numpy")
+def _branch_stage(block, count, geometry):
+    """Starts 0 and 1 of the first `count` scenes: both planar branches of the homography."""
+    _, centre, _, world_from_luminaire, vertices_luminaire, _, _, _, luminaire_from_square = geometry
+    for b in range(count):
+        _, q0, t0, q1, t1 = planar_branches(_block_rays(block, b), vertices_luminaire, luminaire_from_square,
+                                            world_from_luminaire, centre)
+        put_start(block, b, 0, q0, t0, np.nan)
+        put_start(block, b, 1, q1, t1, np.nan)
+
+
+@njit(cache=True, error_model="numpy")
+def _aligned_stage(block, count, geometry):
+    """Starts 2 and 3 of the first `count` scenes from Section III's luminaire: aligned to the
+    world by absolute orientation, and V-P4L (the basic algorithm for a level luminaire, else
+    V-P4L-DH 2D at the scene's camera height or, where that is NaN, at the absolute pose's)."""
+    world, _, order_normal_world, _, _, _, level, up, _ = geometry
+    for b in range(count):
+        chirality = block[_BLOCK_CHIRALITY * BLOCK + b]
+        normal = soa.get3(block, _BLOCK_NORMAL, b, BLOCK)
+        vertices = _block_vertices(block, b)
+        height = block[_BLOCK_HEIGHT * BLOCK + b]
+        q2, t2 = absolute_orientation(scale(normal, chirality), vertices, order_normal_world, world)
+        # `vp4l.basic_scene` or `vp4l.dh_plan_scene`, as one `plan_pose` from the third row either
+        # estimates: written as a branch, the SIMD loop would compute both whole (measured: 47
+        # cycles a scene more in `block_starts`, 20,000 scenes at 20 degrees).
+        dh_height = height if math.isfinite(height) else t2[2]
+        third_row = basic_row(normal, chirality, up) if level else dh_row(vertices, world, dh_height)
+        q3, t3 = plan_pose(third_row, vertices, world, height if level else dh_height)
+        put_start(block, b, 2, q2, t2, np.nan)
+        put_start(block, b, 3, q3, t3, np.nan)
+
+
+@njit(cache=True, error_model="numpy")
+def _cost_stage(block, count, w, fx, fy, cx, cy, coefficients, distorted):
+    """The four starts' sums of squares (`start_cost`) of the first `count` scenes, and the
+    order they are refined in. The loop over the scenes is the inner one, so that it runs in
+    SIMD, and `start_cost` is compiled once, not once per start."""
+    for s in range(STARTS):
+        for b in range(count):
+            q, t = start_pose(block, b, s)
+            block[cost_field(s) * BLOCK + b] = start_cost(q, t, w, _block_pixels(block, b), fx, fy, cx, cy,
+                                                          coefficients, distorted)
+    for b in range(count):
+        put_order(block, b, start_costs(block, b))
+
+
+@njit(cache=True, error_model="numpy")
+def block_starts(block, count, geometry, w, fx, fy, cx, cy, coefficients, distorted):
+    """The four starts of the first `count` scenes of a block (`fill_block` gave their pixels
+    and heights) and their sums of squares: both planar branches of the homography
+    (`planar.planar_branches`); Section III's camera-frame luminaire (eqs. (3)-(12)) aligned to
+    the world by absolute orientation; and V-P4L. One stage at a time over the block, each a
+    loop with no branch that the compiler runs in SIMD instructions and compiles on its own
+    (one loop of them all took two thirds of the single-scene solver's compile). w: the world
+    vertices as a 12-tuple; coefficients: the lens's 12 as a tuple. A single scene and a batch
+    both take their starts from here, so the starts are compiled once."""
+    _rays_stage(block, count, fx, fy, cx, cy, coefficients, distorted)
+    _camera_frame_stage(block, count, geometry[5])
+    _branch_stage(block, count, geometry)
+    _aligned_stage(block, count, geometry)
+    _cost_stage(block, count, w, fx, fy, cx, cy, coefficients, distorted)
     for b in range(count):
         if edge_on(block[_BLOCK_REASON * BLOCK + b]):
             _triple_starts(block, b, w, geometry[1], fx, fy, cx, cy, coefficients, distorted)

@@ -38,6 +38,12 @@ def put_start(starts, at, s, q, t, cost):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
+def cost_field(s):
+    """The field of a block that holds the sum of squares of start s."""
+    return _START_COST + s
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def start_position(starts, at, s):
     """The position (3-tuple) of start s of the block scene at `at`."""
     return soa.get3(starts, _START_POSITION + 3 * s, at, BLOCK)
