@@ -10,14 +10,21 @@ SOURCES := pyproject.toml setup.py $(shell find src -name '*.py')
 
 .PHONY: demo test bench clean
 
+# What the build and the tests need (pyproject.toml's build requirements, dependencies and test
+# extra) goes into the venv first, so that the build runs in it: pip's isolated build
+# environment would install NumPy and Numba once more.
+REQUIREMENTS := import tomllib; p = tomllib.load(open("pyproject.toml", "rb")); \
+	print("\n".join(p["build-system"]["requires"] + p["project"]["dependencies"] + p["project"]["optional-dependencies"]["test"]))
+
 $(STAMP): $(SOURCES)
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/python -c '$(REQUIREMENTS)' > $(VENV)/requirements.txt
+	$(BIN)/pip install --quiet -r $(VENV)/requirements.txt
 	rm -rf $(WHEELS)
-	@echo "building vlcpose and compiling its solvers (about 4 minutes on 2 cores)"
-	$(BIN)/pip wheel --quiet --no-deps --wheel-dir $(WHEELS) .
+	@echo "building vlcpose and compiling its solvers (about 3 minutes on 2 cores)"
+	$(BIN)/pip wheel --quiet --no-deps --no-build-isolation --wheel-dir $(WHEELS) .
 	$(BIN)/pip install --quiet --force-reinstall --no-deps $(WHEELS)/vlcpose-*.whl
-	$(BIN)/pip install --quiet "$$(ls $(WHEELS)/vlcpose-*.whl)[test]"
 	touch $(STAMP)
 
 demo: $(STAMP)

@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 import vlcpose
 from vlcpose.sim import observe, random_scenes, table2_luminaire
 from vlcpose import jit_cache
+from vlcpose import precompile
 from vlcpose.solvers import lockstep
 
 _FIELDS = ("status", "reprojection_rms", "covariance")
@@ -102,40 +103,40 @@ def test_every_scene_of_a_large_hard_batch_agrees_with_its_single_call():
                                    err_msg=f"seed 11, scene {i}")
 
 
-# `_hard_batch` solved in a fresh process that imports vlcpose from the folder given first (the
-# tests' folder second), its inputs and results saved to the file given third.
+# The batch solver's `precompile.solve_reference` in a fresh process that imports vlcpose from
+# the folder given first, and the reference the compiling process kept, both saved to the file
+# given second.
 _FRESH_PROCESS = """
 import sys
 import numpy as np
-sys.path[:0] = sys.argv[1:3]
+sys.path.insert(0, sys.argv[1])
 import vlcpose
-from test_lockstep import _hard_batch
+from vlcpose import precompile
 assert vlcpose.__file__.startswith(sys.argv[1])
-camera, lum, pixels = _hard_batch(2000, seed=71)
-r = vlcpose.solve(pixels, camera, lum, sigma_px=4.0, check_mirror=False)
-np.savez(sys.argv[3], pixels=pixels, rotation=r.pose.rotation, position=r.pose.position,
-         alternative=r.alternative.position, covariance=r.covariance, status=np.asarray(r.status).astype(str))
+reference = precompile.reference_path()
+assert reference is not None and reference.is_file(), f"no {reference}: the lanes were not compiled by vlcpose.precompile"
+np.savez(sys.argv[2], **{f"loaded_{k}": v for k, v in precompile.solve_reference().items()},
+         **{f"compiled_{k}": v for k, v in np.load(reference).items()})
 """
 
 
 def test_a_batch_has_the_same_bits_where_it_was_compiled_and_where_it_was_loaded_from_the_cache(tmp_path):
-    """`lockstep._load_step`: the process that compiles the batch solver's lanes and a later one
-    that loads them from the cache run the same machine code, and so does the package as
-    installed, whose build compiled them (`vlcpose.precompile`). The copy keeps the rest of the
-    installed cache, so only the lanes are compiled here."""
-    copy = tmp_path / "copy"
-    shutil.copytree(jit_cache.PACKAGE, copy / "vlcpose")
-    lanes = list((copy / "vlcpose" / "solvers" / "__pycache__").glob("lockstep.*.nb[ic]"))
-    assert lanes, "the installed package carries no compiled lanes"
-    for path in lanes:
-        path.unlink()
-    runs = {}
-    for name, package in (("compiled", copy), ("loaded", copy), ("installed", jit_cache.PACKAGE.parent)):
-        subprocess.run([sys.executable, "-c", _FRESH_PROCESS, str(package), os.path.dirname(__file__),
-                        str(tmp_path / name)], check=True)
-        runs[name] = np.load(tmp_path / f"{name}.npz")
-    assert {"ok", "ambiguous"} <= set(runs["compiled"]["status"])
-    for name in ("loaded", "installed"):
-        np.testing.assert_array_equal(runs["compiled"]["pixels"], runs[name]["pixels"], err_msg="the inputs differ")
-        for field in ("rotation", "position", "alternative", "covariance", "status"):
-            np.testing.assert_array_equal(runs["compiled"][field], runs[name][field], err_msg=f"{name}: {field}")
+    """`lockstep._load_step`: the process that compiled the batch solver's lanes
+    (`vlcpose.precompile`, which kept its results on a hard batch) and a later one that loads
+    them from the cache run the same machine code. The installed package was compiled by its
+    build; a package without that reference (a source tree) is copied, and its lanes compiled in
+    the copy, the rest of its cache kept, as the build compiles them."""
+    package = jit_cache.PACKAGE.parent
+    if not (jit_cache.cache_folder(jit_cache.PACKAGE / "solvers" / "lockstep.py") / precompile.REFERENCE).is_file():
+        package = tmp_path / "copy"
+        shutil.copytree(jit_cache.PACKAGE, package / "vlcpose")
+        for path in (package / "vlcpose" / "solvers" / "__pycache__").glob("lockstep.*.nb[ic]"):
+            path.unlink()
+        env = dict(os.environ, PYTHONPATH=str(package), NUMBA_CACHE_DIR=str(tmp_path / "numba-cache"))
+        subprocess.run([sys.executable, "-m", "vlcpose.precompile", "--task", "batch"], env=env, check=True)
+    subprocess.run([sys.executable, "-c", _FRESH_PROCESS, str(package), str(tmp_path / "runs")], check=True)
+    runs = np.load(tmp_path / "runs.npz")
+    assert {"ok", "ambiguous"} <= set(runs["compiled_status"])
+    np.testing.assert_array_equal(runs["compiled_pixels"], runs["loaded_pixels"], err_msg="the inputs differ")
+    for field in ("rotation", "position", "alternative", "covariance", "status"):
+        np.testing.assert_array_equal(runs["compiled_" + field], runs["loaded_" + field], err_msg=field)

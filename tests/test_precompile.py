@@ -4,20 +4,23 @@ solvers' machine code, so that in a fresh venv `vlcpose demo` runs without compi
 import os
 import subprocess
 import sys
+import zipfile
 from pathlib import Path
 
 import pytest
 
+from vlcpose import precompile
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
-@pytest.fixture
-def wheel(tmp_path) -> Path:
+@pytest.fixture(scope="module")
+def wheel(tmp_path_factory) -> Path:
     """The wheel `make test` built (VLCPOSE_WHEEL), else one built here from the source tree."""
     given = os.environ.get("VLCPOSE_WHEEL")
     if given:
         return Path(given)
-    folder = tmp_path / "wheels"
+    folder = tmp_path_factory.mktemp("wheels")
     subprocess.run([sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", "--wheel-dir", str(folder),
                     str(ROOT)], check=True)
     return next(folder.glob("vlcpose-*.whl"))
@@ -39,3 +42,11 @@ def test_the_wheel_carries_compiled_solvers_and_runs_the_demo_in_a_fresh_venv_wi
     assert "status ok" in demo.stdout, demo.stdout
     assert "vlcpose: compiling" not in demo.stderr, demo.stderr
     assert (tmp_path / "results" / "demo_scene.png").stat().st_size > 0
+
+
+def test_the_wheel_carries_the_compiled_lanes_and_their_reference_results(wheel):
+    # What tests/test_lockstep.py checks a process that loads the lanes against.
+    names = zipfile.ZipFile(wheel).namelist()
+    cached = [n for n in names if n.startswith("vlcpose/solvers/__pycache__/lockstep.")]
+    assert any(n.endswith(".nbc") for n in cached), cached
+    assert f"vlcpose/solvers/__pycache__/{precompile.REFERENCE}" in cached, cached

@@ -128,8 +128,9 @@ def cache_folder(source: Path) -> Path | None:
 
 
 def drop_stale_cache(package: Path = PACKAGE) -> bool:
-    """Delete the Numba cache files (`*.nbi`, `*.nbc`) of every source folder under `package`
-    unless the digest stamped with them matches its sources, then stamp the current digest;
+    """Delete the Numba cache files (`*.nbi`, `*.nbc`, and `precompile`'s `*.reference.npz`) of
+    every source folder under `package` unless the digest stamped with them matches its sources,
+    then stamp the current digest;
     returns whether it deleted. The stamp is kept in the cache folder of the package's top
     folder; where Numba can write no cache, nothing is done."""
     sources = sorted(package.rglob("*.py"))
@@ -145,7 +146,8 @@ def drop_stale_cache(package: Path = PACKAGE) -> bool:
     for source in folders.values():
         cache = cache_folder(source)
         if cache is not None:
-            for path in cache.glob("*.nb[ic]"):
+            # Numba's files, and what `precompile` computed with them (`precompile.REFERENCE`).
+            for path in (*cache.glob("*.nb[ic]"), *cache.glob("*.reference.npz")):
                 path.unlink(missing_ok=True)
     stamp.write_text(digest)
     return True

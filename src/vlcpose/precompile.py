@@ -8,6 +8,10 @@ reach, with the argument types a user's call gives them, into the cache beside t
 solver's lanes, the truth-started oracle and the point-set solver call the starts and the
 refinement that the single-scene solver compiles, so they come second and load them from the
 cache.
+
+The process that compiles the batch solver's lanes also solves a hard seeded batch with them and
+keeps the results beside the cache (`REFERENCE`): every later process loads the lanes instead,
+and tests/test_lockstep.py checks that it gets these results to the bit.
 """
 
 from __future__ import annotations
@@ -16,11 +20,13 @@ import argparse
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
 from . import sim
 from .camera import Camera
+from .jit_cache import cache_folder
 from .solvers import SOLVERS, lockstep, ml
 from .solving import solve, solve_points
 from .uncertainty import crlb
@@ -64,12 +70,46 @@ def _other_methods() -> None:
     crlb(scenes.camera, scenes.luminaire, scenes.poses, _SIGMA_PX)
 
 
+# The batch solver's results on `reference_batch` as the process that compiled its lanes got
+# them, in the lanes' cache folder (`jit_cache.drop_stale_cache` drops it with them).
+REFERENCE = "lockstep.reference.npz"
+
+
+def reference_batch(n: int = 2000, seed: int = 71):
+    """A hard batch for the lanes: noisy scenes of a small tilted luminaire, many ambiguous or
+    uncertain, the first degenerate (all four points equal). Returns camera, luminaire, pixels."""
+    luminaire = sim.table2_luminaire(0.2, 40.0)
+    scenes = sim.random_scenes(n, luminaire=luminaire, seed=seed)
+    pixels = sim.observe(scenes.pixels, 4.0, 1, seed=seed + 1)
+    pixels[0] = pixels[0, 0]
+    return scenes.camera, luminaire, pixels
+
+
+def solve_reference() -> dict:
+    """The batch solver's results on `reference_batch`, with its pixels, as arrays by name."""
+    camera, luminaire, pixels = reference_batch()
+    result = solve(pixels, camera, luminaire, sigma_px=4.0, check_mirror=False)
+    return {"pixels": pixels, "rotation": result.pose.rotation, "position": result.pose.position,
+            "alternative": result.alternative.position, "covariance": result.covariance,
+            "status": np.asarray(result.status).astype(str)}
+
+
+def reference_path() -> Path | None:
+    """Where this package's `REFERENCE` is, or None where Numba keeps no cache."""
+    folder = cache_folder(Path(lockstep.__file__))
+    return None if folder is None else folder / REFERENCE
+
+
 def _batch() -> None:
-    """`solve` of a batch by the maximum-likelihood solver (`lockstep.solve_batch`)."""
+    """`solve` of a batch by the maximum-likelihood solver (`lockstep.solve_batch`), and the
+    `REFERENCE` of the lanes it compiled."""
     for camera in (None, _distorted_camera()):
         scenes, pixels = _scenes(camera)
         solve(pixels, scenes.camera, scenes.luminaire, sigma_px=_SIGMA_PX)
         solve(pixels, scenes.camera, scenes.luminaire, sigma_px=_SIGMA_PX, camera_height=scenes.poses.position[:, 2])
+    path = reference_path()
+    if path is not None:
+        np.savez(path, **solve_reference())
 
 
 def _oracle() -> None:
