@@ -57,6 +57,10 @@ def solvers_demo(args) -> int:
 def render_command(args) -> int:
     """A synthetic capture of a bundled scene, to .npz, a PNG folder or a video, with a sidecar
     beside a folder or a video so that `locate` needs no other flag."""
+    if args.site:
+        from .ceiling_cli import render_site_command
+
+        return render_site_command(args)
     from .demo import default_capture
     from .io import output_kind, save_capture, sidecar_path
 
@@ -84,8 +88,15 @@ def _size(path) -> str:
 
 def locate_command(args) -> int:
     """Poses from a capture file, or with --site the pose from a photo of tone beacons."""
-    if args.site:
+    from .ceiling_cli import is_site_capture, locate_site_command
+    from .io import IMAGE_SUFFIXES
+
+    # A photo of tone beacons is one image; a capture of several luminaires is any other input
+    # with --site, or one `render --site` wrote.
+    if args.site and Path(args.input).suffix.lower() in IMAGE_SUFFIXES:
         return _locate_photo(args)
+    if args.site or is_site_capture(args.input):
+        return locate_site_command(args)
     from .io import load_camera, load_capture, write_poses
     from .pipeline import locate
 
@@ -189,7 +200,8 @@ def firmware_config_command(args) -> int:
 
 
 # How the command line spells the arguments that library errors name (errors.ArgumentError).
-FLAGS = {"camera": "--camera", "chip_rate": "--chip-rate", "fps": "--fps", "seconds": "--seconds", "out": "--out"}
+FLAGS = {"camera": "--camera", "chip_rate": "--chip-rate", "fps": "--fps", "seconds": "--seconds", "out": "--out",
+         "site": "--site"}
 
 
 def _number(kind, minimum: float = 0.0, strict: bool = True):
@@ -240,6 +252,15 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--full-frames", action="store_true",
                    help="full frames at 165 fps (66 chips/s) instead of a 1920 x 60 ROI at 1500 fps (600 chips/s)")
     p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--site", help="site file (YAML/JSON, vlcpose.Site): render every luminaire of it as a panel,"
+                                  " each transmitter with its own id, phase and clock error (default: the bundled"
+                                  " scene); OUT.json beside OUT then holds the transmitters' truth")
+    p.add_argument("--camera", help="with --site: camera file (default: Table II's, 640 x 480)")
+    p.add_argument("--position", type=float, nargs=3, metavar=("X", "Y", "Z"),
+                   help="with --site: the camera's position, metres, looking straight up (default: 2.5 m below"
+                        " the luminaires' mean)")
+    p.add_argument("--clock-error", type=NON_NEGATIVE, default=0.02,
+                   help="with --site: each transmitter's clock is off by up to this fraction (default 0.02)")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(run=render_command)
 
@@ -265,8 +286,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--smooth", action="store_true",
                    help="with --track: the RTS smoother's estimates (each from the whole capture) in the"
                         " filtered_ columns instead of the filter's")
-    p.add_argument("--site", help="site file (YAML/JSON, vlcpose.Site): INPUT is then a rolling-shutter photo"
-                                  " (JPEG/PNG) of the site's tone beacons, and --camera must give its row_time")
+    p.add_argument("--site", help="site file (YAML/JSON, vlcpose.Site): for a photo (JPEG/PNG) INPUT, the pose from"
+                                  " the site's tone beacons (--camera must give its row_time); for a capture, the"
+                                  " pose from every luminaire in view, each decoded id checked against the site"
+                                  " (a capture that `render --site` wrote is read so without it)")
     p.add_argument("--calibration-px", type=NON_NEGATIVE, default=0.0,
                    help="with --site: the camera's own pixel error, added in quadrature to each blob's (default 0)")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
@@ -323,6 +346,10 @@ def main(argv=None) -> int:
     if getattr(args, "track", False) and args.method != "ml":
         parser.error(f"argument --track: needs the poses' covariances, which only --method ml gives"
                      f" (got {args.method})")
+    if args.command == "render" and not args.site:
+        given = [flag for flag, value in (("--camera", args.camera), ("--position", args.position)) if value is not None]
+        if given:
+            parser.error(f"argument {given[0]}: only with --site")
     low, high = getattr(args, "height_range", (0, 0))
     if low > high:
         parser.error(f"argument --height-range: the lowest height comes first, got {low:g} {high:g}")
