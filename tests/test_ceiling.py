@@ -1,0 +1,249 @@
+"""Several luminaires in view (issue 28): the site renderer, the every-panel detector, tracking
+and decoding each transmitter on its own, one pose from all of them, and the bound of a point set."""
+
+import functools
+import json
+
+import numpy as np
+import pytest
+
+import vlcpose
+from vlcpose import ceiling
+from vlcpose.capture import CaptureError
+from vlcpose.cli import main
+from vlcpose.point_bound import crlb_points
+from vlcpose.sim import look_at
+from vlcpose.sim.ceiling import ceiling_scenes, grid_site, luminaires_in_view, site_corners
+from vlcpose.sim.site_render import render_site
+from vlcpose.vision.luminaires import detect_panels
+from vlcpose.vlc import FRAME_CHIPS
+
+CAMERA = vlcpose.Camera(200.0, 200.0, 79.5, 59.5, 160, 120)
+FPS, CHIP_RATE = 1500.0, 600.0  # 2.5 frames a chip: a VLC frame in 0.69 s
+PERIOD = FRAME_CHIPS / CHIP_RATE
+# Two panels 1.2 m apart with ids that are not in sequence, seen together from below.
+TWO = vlcpose.Site([(7, vlcpose.Luminaire.rectangle(0.6, 0.6, (2.5, 2.5, 3.0))),
+                    (1234, vlcpose.Luminaire.rectangle(0.6, 0.6, (2.5, 3.7, 3.0)))])
+# Looking straight up, `look_at` turns the image's u along world Y: the two panels side by side.
+BELOW = np.array([2.5, 3.1, 0.4])
+
+
+def _up(position, roll=0.1, tilt=(0.0, 0.0)):
+    position = np.asarray(position, float)
+    axis = np.array([tilt[0], tilt[1], 1.0])
+    return vlcpose.Pose(look_at(position[None], (position + axis)[None], np.array([roll]))[0], position)
+
+
+@functools.lru_cache(maxsize=None)
+def _two_capture(seconds=0.75):
+    """TWO from BELOW, both frames starting early and overlapping in time (10 ms apart)."""
+    times = np.arange(int(seconds * FPS)) / FPS
+    return render_site(CAMERA, TWO, _up(BELOW), times, CHIP_RATE, rates=[CHIP_RATE * 1.015, CHIP_RATE * 0.985],
+                       starts=[0.01, 0.02], seed=5)
+
+
+def test_the_scene_sees_both_panels_whole():
+    view, _ = luminaires_in_view(CAMERA, TWO, _up(BELOW))
+    assert view.all()
+
+
+def test_two_luminaires_with_their_own_ids_give_one_pose_from_both():
+    rendered = _two_capture()
+    located = ceiling.locate_site(rendered.capture)
+    ids = sorted(t.luminaire_id for t in located.tracks if t.status == ceiling.USED)
+    assert ids == [7, 1234]
+    both = [k for k, used in enumerate(located.used) if used == (7, 1234)]
+    assert both, located.used[:3]
+    truth = rendered.capture.truth.position[located.frame_indices[both]]
+    error = np.linalg.norm(located.result.pose.position[both] - truth, axis=1)
+    assert located.ok[both].all()
+    assert error.max() < 0.01, error.max()
+    # Each luminaire was used from its own first decode on, not before.
+    decoded = {t.luminaire_id: t.decoded_at for t in located.tracks}
+    for k, used in enumerate(located.used):
+        for i in used:
+            assert located.times[k] >= decoded[i]
+    assert located.times[0] == pytest.approx(min(decoded.values()), abs=1 / FPS)
+
+
+def test_two_transmitters_whose_frames_overlap_in_time_both_decode():
+    rendered = _two_capture()
+    located = ceiling.locate_site(rendered.capture)
+    packets = {t.luminaire_id: t.packets[0] for t in located.tracks if t.packets}
+    spans = {i: (p.time, p.time + PERIOD) for i, p in packets.items()}
+    assert set(spans) == {7, 1234}
+    assert max(s[0] for s in spans.values()) < min(s[1] for s in spans.values())  # they overlap
+    for index, i in enumerate(rendered.ids):
+        assert packets[i].time == pytest.approx(rendered.starts[index], abs=2 / FPS)
+        np.testing.assert_allclose(packets[i].luminaire.vertices_world, TWO.luminaires[i].vertices_world, atol=1e-3)
+
+
+def test_a_decoded_id_not_in_the_site_is_left_out_with_a_status():
+    rendered = _two_capture()
+    only_seven = vlcpose.Site([(7, TWO.luminaires[7])])
+    located = ceiling.locate_site(rendered.capture, site=only_seven)
+    status = {t.luminaire_id: t.status for t in located.tracks}
+    assert status == {7: ceiling.USED, 1234: ceiling.NOT_IN_SITE}
+    assert all(1234 not in used for used in located.used)
+    # With no luminaire the site knows, no frame gets a pose: a status says why.
+    stranger = vlcpose.Site([(99, TWO.luminaires[7])])
+    located = ceiling.locate_site(rendered.capture, site=stranger)
+    assert not located.result.ok.any()
+    assert set(located.status) == {ceiling.UNKNOWN_LUMINAIRE}
+    assert np.isnan(located.result.pose.position).all()
+
+
+def test_a_luminaire_whose_vertices_disagree_with_the_site_is_not_used():
+    rendered = _two_capture()
+    moved = vlcpose.Site([(7, TWO.luminaires[7]),
+                          (1234, vlcpose.Luminaire.rectangle(0.6, 0.6, (2.5, 3.75, 3.0)))])
+    located = ceiling.locate_site(rendered.capture, site=moved)
+    assert {t.luminaire_id: t.status for t in located.tracks}[1234] == ceiling.DISAGREES
+    assert all(used == (7,) for used in located.used)
+
+
+def test_a_panel_cut_by_the_image_border_has_its_corners_recovered():
+    # Table II's camera under the grid, turned so that a panel's corner pokes out of the image.
+    site, camera = grid_site(), vlcpose.sim.table2_camera()
+    pose = _up((3.1, 2.9, 0.6), roll=0.3, tilt=(0.05, 0.0))
+    frame = render_site(camera, site, pose, np.zeros(1), CHIP_RATE, seed=2).capture.frames[0]
+    _, pixels = luminaires_in_view(camera, site, pose, margin_px=-np.inf)
+    truth = pixels[0].reshape(-1, 4, 2)
+    panels = detect_panels(frame)
+    assert len(panels) >= 3
+    outside = 0
+    for panel in panels:
+        known = np.isfinite(panel.corners[:, 0])
+        assert known.sum() >= 1
+        # The luminaire whose corners these are: the nearest truth, corner by corner.
+        distance = np.linalg.norm(truth[:, None, :, :] - panel.corners[None, known, None, :], axis=-1).min(axis=2)
+        nearest = int(np.argmin(distance.max(axis=1)))
+        assert distance[nearest].max() < 0.3, (nearest, distance[nearest])
+        off = (panel.corners[known] < 0).any(axis=1) | (panel.corners[known] > (639, 479)).any(axis=1)
+        outside += int(off.sum())
+        assert panel.recovered[known][off].all()
+    assert outside >= 1  # the scene holds a corner outside the image, recovered from its lines
+
+
+def test_a_panel_cut_by_the_border_is_used_once_decoded():
+    # The panel at y = 3.7 m reaches past the image border; its transmitter (P1, at its -X -Y
+    # corner) stays in view.
+    pose = _up((2.5, 2.75, 0.4), roll=0.0)
+    view, pixels = luminaires_in_view(CAMERA, TWO, pose)
+    assert view.tolist() == [[True, False]]
+    assert np.all((pixels[0, 4] > 3) & (pixels[0, 4] < (156, 116)))
+    times = np.arange(int(0.75 * FPS)) / FPS
+    rendered = render_site(CAMERA, TWO, pose, times, CHIP_RATE, starts=[0.02, 0.01], seed=6)
+    located = ceiling.locate_site(rendered.capture)
+    assert located.used[-1] == (7, 1234)
+    error = np.linalg.norm(located.result.pose.position[-1] - pose.position)
+    assert located.ok[-1] and error < 0.01, error
+
+
+def test_a_luminaire_leaving_and_reentering_the_view_is_decoded_again():
+    # The camera turns (over a tenth of a second, held still within each window of 16 frames) so
+    # that 1234 leaves the view for about half a second, then turns back.
+    times = np.arange(int(2.15 * FPS)) / FPS
+    window_times = (np.arange(times.size) // ceiling.WINDOW) * ceiling.WINDOW / FPS
+    turn = np.clip((window_times - 0.70) / 0.1, 0, 1) * np.clip((1.35 - window_times) / 0.1, 0, 1)
+    positions = np.broadcast_to(BELOW, (times.size, 3))
+    axes = np.column_stack((np.zeros(times.size), -0.45 * turn, np.ones(times.size)))
+    poses = vlcpose.Pose(look_at(positions, positions + axes, np.full(times.size, 0.1)), positions.copy())
+    view, pixels = luminaires_in_view(CAMERA, TWO, poses)
+    corners = pixels[:, 4:]
+    away = ~((corners >= 0) & (corners < (160, 120))).all(axis=-1).any(axis=1)  # no corner of 1234 in the image
+    assert view[:, 0].all() and away.any()
+    rendered = render_site(CAMERA, TWO, poses, times, CHIP_RATE, rates=[CHIP_RATE, CHIP_RATE], starts=[0.05, 0.02],
+                           seed=7)
+    located = ceiling.locate_site(rendered.capture)
+    assert [t.luminaire_id for t in located.tracks].count(7) == 1
+    tracks = [t for t in located.tracks if t.luminaire_id == 1234]
+    assert len(tracks) == 2, [(t.luminaire_id, t.status, t.windows[:2]) for t in located.tracks]
+    first, again = tracks
+    left, back = times[np.flatnonzero(away)[[0, -1]]]
+    assert first.decoded_at < left < back < again.decoded_at
+    used = dict(zip(located.frame_indices, located.used))
+    gone = [k for k in located.frame_indices if away[k]]
+    waiting = [k for k in located.frame_indices if back < times[k] < again.decoded_at]
+    after = [k for k in located.frame_indices if times[k] >= again.decoded_at]
+    assert gone and waiting and after
+    assert all(used[k] == (7,) for k in gone + waiting)
+    assert all(used[k] == (7, 1234) for k in after)
+    # Before 7 decodes, 1234 alone is turning out of view: once under three of its corners are
+    # seen, those frames have no pose ("degenerate"), never a wrong one.
+    with_seven = np.array([7 in u for u in located.used])
+    assert located.ok[with_seven].all()
+    assert set(located.status[~with_seven]) <= {"ok", "degenerate"}
+    error = np.linalg.norm(located.result.pose.position - poses.position[located.frame_indices], axis=1)
+    assert error[located.ok].max() < 0.02, error[located.ok].max()
+
+
+def test_a_capture_with_no_decodable_frame_is_refused_by_name():
+    times = np.arange(int(0.3 * FPS)) / FPS  # shorter than one VLC frame
+    rendered = render_site(CAMERA, TWO, _up(BELOW), times, CHIP_RATE, seed=8)
+    with pytest.raises(CaptureError, match="no luminaire's VLC frame decoded"):
+        ceiling.locate_site(rendered.capture)
+
+
+def test_bad_arguments_are_named():
+    capture = _two_capture().capture
+    with pytest.raises(vlcpose.VlcposeError, match="window"):
+        ceiling.locate_site(capture, window=2)
+    with pytest.raises(vlcpose.VlcposeError, match="site"):
+        ceiling.locate_site(capture, site={"luminaires": []})
+    with pytest.raises(vlcpose.VlcposeError, match="site"):
+        render_site(CAMERA, vlcpose.Site(beacon_frequencies=[2000.0], beacon_positions=[[0, 0, 3]]),
+                    _up(BELOW), np.zeros(1), CHIP_RATE)
+
+
+def test_the_bound_of_a_luminaires_corners_is_vlcpose_crlb():
+    scenes = vlcpose.sim.random_scenes(20, seed=11)
+    bound = crlb_points(scenes.camera, scenes.luminaire.vertices_world, scenes.poses, 0.7)
+    np.testing.assert_allclose(bound, vlcpose.crlb(scenes.camera, scenes.luminaire, scenes.poses, 0.7), rtol=1e-6,
+                               atol=1e-14)
+    distorted = vlcpose.Camera(800, 790, 330, 235, 640, 480, dist=(-0.2, 0.05, 0.001, -0.001, 0.0))
+    np.testing.assert_allclose(crlb_points(distorted, scenes.luminaire.vertices_world, scenes.poses, 0.7),
+                               vlcpose.crlb(distorted, scenes.luminaire, scenes.poses, 0.7), rtol=1e-4, atol=1e-14)
+
+
+@pytest.mark.parametrize("seed", [21, 22])
+def test_more_luminaires_in_view_shrink_the_error_to_their_bound(seed):
+    rms, bounds = [], []
+    for k in (1, 2, 4):
+        made = ceiling_scenes(150, in_view=k, seed=seed + k)
+        rng = np.random.default_rng(seed)
+        noisy = made.pixels + rng.normal(0, 0.5, made.pixels.shape)
+        result = vlcpose.solve_points(noisy, made.camera, made.world, sigma_px=0.5)
+        bound = crlb_points(made.camera, made.world, made.poses, 0.5, np.repeat(made.in_view, 4, axis=1))
+        error = np.linalg.norm(result.pose.position - made.poses.position, axis=1)[result.ok]
+        rms.append(np.sqrt(np.mean(error**2)))
+        bounds.append(np.sqrt(np.mean(np.trace(bound[result.ok][:, 3:, 3:], axis1=1, axis2=2))))
+        assert result.ok.mean() > 0.95, (seed, k, np.unique(result.status, return_counts=True))
+    assert rms[0] > rms[1] > rms[2], (seed, rms)
+    np.testing.assert_allclose(rms, bounds, rtol=0.25, err_msg=f"seed {seed}")
+
+
+def test_render_site_then_locate_on_the_command_line(tmp_path, capsys):
+    site = tmp_path / "grid.yaml"
+    site.write_text(json.dumps(TWO.to_dict()))
+    camera = tmp_path / "camera.json"
+    camera.write_text(json.dumps({"fx": 200, "fy": 200, "cx": 79.5, "cy": 59.5, "width": 160, "height": 120}))
+    out = tmp_path / "cap.npz"
+    assert main(["render", "--site", str(site), "--camera", str(camera), "--position", *map(str, BELOW),
+                 "--out", str(out), "--quiet"]) == 0
+    truth = json.loads((tmp_path / "cap.npz.json").read_text())["site_render"]
+    assert truth["ids"] == [7, 1234] and all(abs(r / CHIP_RATE - 1) <= 0.02 for r in truth["rates"])
+    capsys.readouterr()
+    poses = tmp_path / "poses.csv"
+    assert main(["locate", str(out), "--quiet", "--out", str(poses)]) == 0
+    printed = capsys.readouterr().out
+    assert "luminaire 7: used" in printed and "luminaire 1234: used" in printed
+    rows = poses.read_text().splitlines()
+    header = rows[0].split(",")
+    assert "luminaire_ids" in header and rows[-1].count("[7, 1234]") == 1
+
+
+def test_render_flags_that_need_a_site_are_refused(tmp_path, capsys):
+    with pytest.raises(SystemExit):
+        main(["render", "--position", "1", "2", "0.5", "--out", str(tmp_path / "a.npz")])
+    assert "--position: only with --site" in capsys.readouterr().err
