@@ -247,3 +247,11 @@ def test_render_flags_that_need_a_site_are_refused(tmp_path, capsys):
     with pytest.raises(SystemExit):
         main(["render", "--position", "1", "2", "0.5", "--out", str(tmp_path / "a.npz")])
     assert "--position: only with --site" in capsys.readouterr().err
+
+
+def test_a_site_capture_too_short_to_decode_is_refused_naming_seconds(tmp_path, capsys):
+    site = tmp_path / "two.json"
+    site.write_text(json.dumps(TWO.to_dict()))
+    assert main(["render", "--site", str(site), "--seconds", "0.5", "--out", str(tmp_path / "a.npz")]) == 2
+    error = capsys.readouterr().err
+    assert "--seconds must be at least 1.5" in error and not (tmp_path / "a.npz").exists()

@@ -23,11 +23,15 @@ SITE_RENDER_KEY = "site_render"
 
 
 def site_seconds(chip_rate: float, rate: float, clock_error: float) -> float:
-    """The shortest capture that holds a whole VLC frame of every transmitter in view wherever
-    its cycle starts, at the slowest clock: two frames and a camera frame, to a tenth of a second."""
+    """The shortest capture in which every transmitter in view is decoded and then used, wherever
+    its cycle starts: two frames at the slowest clock `locate_site` reckons with (the receiver's
+    2.5 %, or `clock_error` if more: it counts a frame as received that much late) and a camera
+    frame, to a tenth of a second."""
     from .vlc import FRAME_CHIPS
+    from .vlc.receiver import MAX_CLOCK_ERROR
 
-    return math.ceil(10 * (2 * FRAME_CHIPS / (chip_rate * (1 - clock_error)) + 1 / rate)) / 10
+    slowest = chip_rate * (1 - max(clock_error, MAX_CLOCK_ERROR))
+    return math.ceil(10 * (2 * FRAME_CHIPS / slowest + 1 / rate)) / 10
 
 
 def render_site_command(args) -> int:
@@ -52,9 +56,9 @@ def render_site_command(args) -> int:
     least = site_seconds(chip_rate, rate, args.clock_error)
     seconds = least if args.seconds is None else args.seconds
     if seconds < least:
-        raise ArgumentError("a site capture of {given:g} s may hold no whole VLC frame of a transmitter whose clock"
-                            " is {error:g} slow: {seconds} must be at least {least:g}", given=seconds,
-                            error=args.clock_error, least=least)
+        raise ArgumentError("a site capture of {given:g} s may end before a transmitter in view is decoded and its"
+                            " corners used (wherever its cycle starts, a whole VLC frame lies in two at the slowest"
+                            " clock): {seconds} must be at least {least:g}", given=seconds, least=least)
     times = np.arange(int(round(seconds * rate))) / rate
     roi = None if args.full_frames else transmitter_band(camera, site, pose)
     with Progress("rendering", args.quiet) as progress:
