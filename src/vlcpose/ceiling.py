@@ -55,11 +55,14 @@ UNKNOWN_LUMINAIRE = "unknown-luminaire"
 
 @dataclass(eq=False)
 class TrackReport:
-    """One tracked panel: windows (indices) it was seen in, its id and luminaire once decoded,
-    packets decoded, decoded_at (s, when its first frame was received; NaN if never), status."""
+    """One tracked panel: windows (indices) it was seen in with its corners (4, 2) in each, slot 0
+    the transmitter, in the image's counter-clockwise order; centre and size (pixels) where last
+    seen; its id and luminaire once decoded, packets decoded, decoded_at (s, when its first frame
+    was received; NaN if never) and status (USED, NOT_DECODED, NOT_IN_SITE, DISAGREES,
+    CONFLICTING)."""
 
     windows: list = field(default_factory=list)
-    corners: list = field(default_factory=list)  # (4, 2) per window, slot 0 the transmitter
+    corners: list = field(default_factory=list)
     centre: np.ndarray | None = None
     size: float = 0.0
     luminaire_id: int | None = None
@@ -67,7 +70,6 @@ class TrackReport:
     packets: list = field(default_factory=list)
     decoded_at: float = np.nan
     status: str = NOT_DECODED
-    _labelled: bool = False
 
 
 @dataclass(frozen=True, eq=False)
@@ -78,7 +80,8 @@ class CeilingLocated:
     pose where no luminaire was usable); used: per frame the tuple of luminaire ids whose corners
     it was solved from; status (M,): the pose's status, or NO_LUMINAIRE / UNKNOWN_LUMINAIRE where
     no decoded luminaire (or only ones the site does not know) was in view; luminaires: {id:
-    Luminaire} used; tracks: every `TrackReport`; window_frames: the frames of each window."""
+    Luminaire} used; tracks: every `TrackReport`; window: frames per geometry window (the whole
+    capture for a region of interest)."""
 
     frame_indices: np.ndarray
     times: np.ndarray
@@ -159,7 +162,10 @@ def _track(windows_panels, window_frames, frames, origin) -> list[TrackReport]:
                 track = TrackReport()
                 tracks.append(track)
             corners = _oriented(panel)
-            t = _transmitter(frames[window_frames[w]], Panel(corners, panel.recovered, panel.centre, panel.area,
+            span = window_frames[w]
+            # A window's frames are consecutive: a slice is a view, where an index array would
+            # copy the window's full frames once a panel.
+            t = _transmitter(frames[span[0]: span[-1] + 1], Panel(corners, panel.recovered, panel.centre, panel.area,
                                                               panel.box), origin)
             if t >= 0:
                 labelled = np.roll(corners, -t, axis=0)
@@ -189,7 +195,7 @@ def _decode_track(track: TrackReport, frames, times, window_frames, origin, chip
         if not (_SIGNAL_RADIUS <= r < rows - _SIGNAL_RADIUS and _SIGNAL_RADIUS <= c < cols - _SIGNAL_RADIUS):
             continue
         span = window_frames[w]
-        patch = frames[span, r - _SIGNAL_RADIUS: r + _SIGNAL_RADIUS + 1, c - _SIGNAL_RADIUS: c + _SIGNAL_RADIUS + 1]
+        patch = frames[span[0]: span[-1] + 1, r - _SIGNAL_RADIUS: r + _SIGNAL_RADIUS + 1, c - _SIGNAL_RADIUS: c + _SIGNAL_RADIUS + 1]
         samples.append(patch.reshape(patch.shape[0], -1).sum(axis=1, dtype=np.float64))
         stamps.append(times[span])
     if not samples:

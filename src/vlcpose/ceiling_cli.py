@@ -99,6 +99,13 @@ def locate_site_command(args) -> int:
     from .io import load_camera, load_capture
     from .site import Site
 
+    # Refused before the capture is read: the poses of several luminaires are solve_points's (ml),
+    # and the tracker is not run on them yet.
+    if args.method != "ml":
+        raise ArgumentError("a capture of several luminaires is solved by ml (solve_points): {method} cannot be"
+                            " {given!r}", given=args.method)
+    if args.track:
+        raise ArgumentError("{track} is not available for a capture of several luminaires yet")
     with Progress(f"reading {args.input}", args.quiet) as progress:
         capture = load_capture(args.input, fps=args.fps, progress=progress)
     camera = load_camera(args.camera) if args.camera else None
