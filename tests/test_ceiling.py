@@ -255,3 +255,29 @@ def test_a_site_capture_too_short_to_decode_is_refused_naming_seconds(tmp_path, 
     assert main(["render", "--site", str(site), "--seconds", "0.5", "--out", str(tmp_path / "a.npz")]) == 2
     error = capsys.readouterr().err
     assert "--seconds must be at least 1.5" in error and not (tmp_path / "a.npz").exists()
+
+
+def test_a_site_names_a_panel_whose_transmitter_is_out_of_view():
+    # 1234 numbered from its +X +Y corner: seen from here its transmitter lies past the border,
+    # two of its corners in view; 7 is whole and decodes.
+    far = vlcpose.Luminaire(TWO.luminaires[1234].vertices_world[[2, 3, 0, 1]])
+    site = vlcpose.Site([(7, TWO.luminaires[7]), (1234, far)])
+    pose = _up((2.5, 2.9, 0.4))
+    _, pixels = luminaires_in_view(CAMERA, site, pose, margin_px=-np.inf)
+    inside = ((pixels[0] >= 3) & (pixels[0] < (156, 116))).all(axis=1)
+    assert inside[:4].all() and not inside[4] and inside[4:].sum() == 2
+    times = np.arange(int(0.75 * FPS)) / FPS
+    rendered = render_site(CAMERA, site, pose, times, CHIP_RATE, starts=[0.02, 0.01], seed=9)
+    alone = ceiling.locate_site(rendered.capture)
+    assert {t.luminaire_id for t in alone.tracks} == {7, None}
+    assert set(alone.used) == {(7,)}
+    named = ceiling.locate_site(rendered.capture, site=site)
+    track = [t for t in named.tracks if t.luminaire_id == 1234]
+    assert len(track) == 1 and track[0].status == ceiling.IDENTIFIED
+    assert set(named.used) == {(7, 1234)}
+    error = np.linalg.norm(named.result.pose.position - pose.position, axis=1)
+    single = np.linalg.norm(alone.result.pose.position - pose.position, axis=1)
+    assert named.ok.all() and error.max() < 0.01, error.max()
+    # Its two corners add information: the reported uncertainty shrinks.
+    assert np.trace(named.result.covariance[-1][3:, 3:]) < np.trace(alone.result.covariance[-1][3:, 3:])
+    assert single.max() < 0.02

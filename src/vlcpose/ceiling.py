@@ -41,6 +41,11 @@ WINDOW = 16
 _SIGNAL_RADIUS = 3  # pixels either side of the transmitter summed into its brightness
 _STANDS_OUT = 3.0  # how many times the next corner's change the transmitter's must be
 _GATE = 0.5  # a panel continues a track if its centre moved less than this times the track's size
+# An undecoded panel is the site's luminaire whose projection (through the pose from the others)
+# its corners meet within this many pixels, if no other luminaire or numbering comes within
+# _MATCH_APART times as far.
+_MATCH_PX = 3.0
+_MATCH_APART = 3.0
 
 # A luminaire's status (`TrackReport.status`).
 USED = "used"
@@ -48,6 +53,7 @@ NOT_DECODED = "not-decoded"
 NOT_IN_SITE = "not-in-site"
 DISAGREES = "disagrees-with-site"
 CONFLICTING = "conflicting-frames"
+IDENTIFIED = "identified-by-site"
 # A frame's status when no solve was made (`CeilingLocated.status`); else the pose's.
 NO_LUMINAIRE = "no-luminaire"
 UNKNOWN_LUMINAIRE = "unknown-luminaire"
@@ -58,8 +64,8 @@ class TrackReport:
     """One tracked panel: windows (indices) it was seen in with its corners (4, 2) in each, slot 0
     the transmitter, in the image's counter-clockwise order; centre and size (pixels) where last
     seen; its id and luminaire once decoded, packets decoded, decoded_at (s, when its first frame
-    was received; NaN if never) and status (USED, NOT_DECODED, NOT_IN_SITE, DISAGREES,
-    CONFLICTING)."""
+    was received, or identified by the site; NaN if never) and status (USED, IDENTIFIED,
+    NOT_DECODED, NOT_IN_SITE, DISAGREES, CONFLICTING)."""
 
     windows: list = field(default_factory=list)
     corners: list = field(default_factory=list)
@@ -70,6 +76,8 @@ class TrackReport:
     packets: list = field(default_factory=list)
     decoded_at: float = np.nan
     status: str = NOT_DECODED
+    seen: list = field(default_factory=list)  # (window, corners counter-clockwise) of every window
+    last_seen: int = -2
 
 
 @dataclass(frozen=True, eq=False)
@@ -147,7 +155,7 @@ def _track(windows_panels, window_frames, frames, origin) -> list[TrackReport]:
     """Tracks of panels over windows, each window's corners relabelled with slot 0 the transmitter."""
     tracks: list[TrackReport] = []
     for w, panels in enumerate(windows_panels):
-        live = [t for t in tracks if t.windows and t.windows[-1] == w - 1]
+        live = [t for t in tracks if t.last_seen == w - 1]
         pairs = sorted(((np.linalg.norm(p.centre - t.centre), i, j) for i, p in enumerate(panels)
                         for j, t in enumerate(live)), key=lambda x: x[0])
         assigned, taken = {}, set()
@@ -174,13 +182,15 @@ def _track(windows_panels, window_frames, frames, origin) -> list[TrackReport]:
                 labelled = None if s < 0 else np.roll(corners, -s, axis=0)
             else:
                 labelled = None
-            track.centre, track.size = panel.centre, float(np.sqrt(panel.area))
+            track.centre, track.size, track.last_seen = panel.centre, float(np.sqrt(panel.area)), w
+            track.seen.append((w, corners))
             if labelled is None:
-                # Its corners cannot be named yet in this window: it is tracked, not used.
+                # Its corners cannot be numbered from its transmitter in this window: it is
+                # tracked, and used only if the site identifies it.
                 continue
             track.windows.append(w)
             track.corners.append(labelled)
-    return [t for t in tracks if t.windows]
+    return tracks
 
 
 def _decode_track(track: TrackReport, frames, times, window_frames, origin, chip_rate) -> None:
@@ -273,24 +283,86 @@ def locate_site(capture: Capture, camera: Camera | None = None, site: Site | Non
     for track in tracks:
         _decode_track(track, frames, times, window_frames, origin, chip_rate)
         _identify(track, site)
-    return _solve(tracks, window_frames, times, camera, sigma_px, window if not roi else count)
+    return _solve(tracks, window_frames, times, camera, sigma_px, window if not roi else count, site)
 
 
-def _solve(tracks, window_frames, times, camera, sigma_px, window) -> CeilingLocated:
-    usable = [t for t in tracks if t.status == USED]
-    luminaires = {}
-    for t in usable:
-        luminaires.setdefault(t.luminaire_id, t.luminaire)
-    ids = sorted(luminaires)
+def _p_order(luminaire: Luminaire) -> np.ndarray:
+    """The slots (counter-clockwise from the transmitter) of P1..P4."""
+    return np.arange(4) if _direction(luminaire) > 0 else (-np.arange(4)) % 4
+
+
+def _identify_by_site(tracks, site: Site, chosen, result, used, frame_window, times, camera) -> bool:
+    """Names each undecoded track after the site's luminaire that its corners fit, projected
+    through an ok pose of the same window from the luminaires decoded; True if any was named.
+    A track is named only if every window that fits one luminaire fits the same one."""
+    first_ok = {}
+    for m in np.flatnonzero(result.ok):
+        first_ok.setdefault(frame_window[chosen[m]], m)
+    named = False
+    for track in tracks:
+        if track.status != NOT_DECODED:
+            continue
+        matches = []
+        for w, ccw in track.seen:
+            m = first_ok.get(w)
+            if m is None:
+                continue
+            scores = []
+            for i, luminaire in site.luminaires.items():
+                if i in used[m]:
+                    continue
+                camera_points = result.pose[m].world_to_camera(luminaire.vertices_world)
+                if np.any(camera_points[:, 2] <= 0):
+                    continue
+                projected = camera.project(camera_points)
+                for shift in range(4):
+                    labelled = np.roll(ccw, -shift, axis=0)
+                    error = np.linalg.norm(labelled[_p_order(luminaire)] - projected, axis=1)
+                    if np.isfinite(error).any():
+                        scores.append((float(np.nanmax(error)), i, labelled))
+            scores.sort(key=lambda x: x[0])
+            if scores and scores[0][0] < _MATCH_PX and (len(scores) == 1 or scores[1][0] > _MATCH_APART * _MATCH_PX):
+                matches.append((w, scores[0][1], scores[0][2], times[chosen[m]]))
+        if matches and len({i for _, i, _, _ in matches}) == 1:
+            track.luminaire_id, track.status = matches[0][1], IDENTIFIED
+            track.luminaire = site.luminaires[track.luminaire_id]
+            track.windows = [w for w, _, _, _ in matches]
+            track.corners = [labelled for _, _, labelled, _ in matches]
+            track.decoded_at = float(min(t for _, _, _, t in matches))
+            named = True
+    return named
+
+
+def _solve(tracks, window_frames, times, camera, sigma_px, window, site=None) -> CeilingLocated:
+    frame_window = np.empty(times.size, int)
+    for w, span in enumerate(window_frames):
+        frame_window[span] = w
     decoded = [t.decoded_at for t in tracks if np.isfinite(t.decoded_at)]
     if not decoded:
         raise CaptureError(f"capture: no luminaire's VLC frame decoded in its {times.size} frames"
                            f" ({len(tracks)} panel(s) tracked): a capture must hold a whole VLC frame"
                            f" ({FRAME_CHIPS} chips) of a transmitter in view")
     chosen = np.flatnonzero(times >= min(decoded))
-    frame_window = np.empty(times.size, int)
-    for w, span in enumerate(window_frames):
-        frame_window[span] = w
+    result, used, unknown, luminaires = _solve_frames(tracks, chosen, frame_window, times, camera, sigma_px)
+    # A second pass names, through the first pass's poses, the panels whose transmitter never
+    # decoded, and adds their corners.
+    if site is not None and _identify_by_site(tracks, site, chosen, result, used, frame_window, times, camera):
+        result, used, unknown, luminaires = _solve_frames(tracks, chosen, frame_window, times, camera, sigma_px)
+    status = np.array(result.status, dtype=object)
+    empty = np.array([not u for u in used])
+    status[empty] = np.where(unknown[empty], UNKNOWN_LUMINAIRE, NO_LUMINAIRE)
+    return CeilingLocated(chosen, times[chosen], result, [tuple(sorted(u)) for u in used], status.astype(str),
+                          luminaires, tracks, window)
+
+
+def _solve_frames(tracks, chosen, frame_window, times, camera, sigma_px):
+    """solve_points on every chosen frame from the corners of the usable tracks in view then:
+    (result, used ids per frame, whether an unknown luminaire was in view, {id: Luminaire})."""
+    usable = [t for t in tracks if t.status in (USED, IDENTIFIED)]
+    luminaires = {}
+    for t in usable:
+        luminaires.setdefault(t.luminaire_id, t.luminaire)
+    ids = sorted(luminaires)
     world = np.concatenate([luminaires[i].vertices_world for i in ids]) if ids else np.zeros((3, 3))
     points = np.full((chosen.size, max(4 * len(ids), 3), 2), np.nan)
     used = [[] for _ in chosen]
@@ -303,18 +375,12 @@ def _solve(tracks, window_frames, times, camera, sigma_px, window) -> CeilingLoc
             corners = slots.get(frame_window[f])
             if corners is None or times[f] < t.decoded_at:
                 continue
-            if t.status != USED:
+            if t.status not in (USED, IDENTIFIED):
                 unknown[m] |= t.status in (NOT_IN_SITE, DISAGREES)
                 continue
             if t.luminaire_id in used[m]:
                 continue
-            order = np.arange(4) if _direction(t.luminaire) > 0 else (-np.arange(4)) % 4
             k = ids.index(t.luminaire_id)
-            points[m, 4 * k: 4 * k + 4] = corners[order]
+            points[m, 4 * k: 4 * k + 4] = corners[_p_order(t.luminaire)]
             used[m].append(t.luminaire_id)
-    result = solve_points(points, camera, world, sigma_px=sigma_px)
-    status = np.array(result.status, dtype=object)
-    empty = np.array([not u for u in used])
-    status[empty] = np.where(unknown[empty], UNKNOWN_LUMINAIRE, NO_LUMINAIRE)
-    return CeilingLocated(chosen, times[chosen], result, [tuple(sorted(u)) for u in used], status.astype(str),
-                          luminaires, tracks, window)
+    return solve_points(points, camera, world, sigma_px=sigma_px), used, unknown, luminaires

@@ -118,7 +118,7 @@ def locate_site_command(args) -> int:
         name = "?" if track.luminaire_id is None else track.luminaire_id
         when = "never decoded" if not np.isfinite(track.decoded_at) else f"decoded at {track.decoded_at - start:.2f} s"
         print(f"luminaire {name}: {track.status}, {when}, {len(track.packets)} VLC frame(s), seen in"
-              f" {len(track.windows)} window(s)")
+              f" {len(track.seen)} window(s)")
     ok = located.ok
     print(f"{located.frame_indices.size} poses from {located.times[0] - start:.2f} s, {int(ok.sum())} ok", end="")
     if ok.any():
