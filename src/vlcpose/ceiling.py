@@ -275,7 +275,7 @@ def locate_site(capture: Capture, camera: Camera | None = None, site: Site | Non
     window_frames = [np.arange(count)] if roi else [np.arange(s, min(s + window, count)) for s in starts]
     windows_panels = []
     for w, span in enumerate(window_frames):
-        image = capture.key_frame if roi else frames[span].max(axis=0)
+        image = capture.key_frame if roi else frames[span[0]: span[-1] + 1].max(axis=0)
         windows_panels.append(detect_panels(image))
         if progress:
             progress(int(span[-1]) + 1, count)
