@@ -281,3 +281,16 @@ def test_a_site_names_a_panel_whose_transmitter_is_out_of_view():
     # Its two corners add information: the reported uncertainty shrinks.
     assert np.trace(named.result.covariance[-1][3:, 3:]) < np.trace(alone.result.covariance[-1][3:, 3:])
     assert single.max() < 0.02
+
+
+@pytest.mark.parametrize("known", [[0, 1, 2, 3], [0, 3], [0, 1], [2, 3], [1, 2, 3], [3, 0, 1]])
+def test_the_corners_are_turned_one_way_whichever_of_them_are_known(known):
+    square = np.array([[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [0.0, 10.0]])  # counter-clockwise in (u, v)
+    for corners in (square, square[::-1]):
+        masked = np.full((4, 2), np.nan)
+        masked[known] = corners[known]
+        panel = ceiling.Panel(masked, np.zeros(4, bool), np.array([5.0, 4.0]), 100.0, (0, 10, 0, 10))
+        out = ceiling._oriented(panel) - (5.0, 5.0)
+        following = np.roll(out, -1, axis=0)
+        turn = out[:, 0] * following[:, 1] - out[:, 1] * following[:, 0]
+        assert np.nansum(turn) > 0, (known, corners.tolist())

@@ -133,11 +133,13 @@ def _transmitter(frames, panel: Panel, origin) -> int:
 def _oriented(panel: Panel) -> np.ndarray:
     """The panel's corners turned, if need be, to run counter-clockwise in (u, v) (positive
     shoelace area): one orientation for every window, whatever order the outline gave."""
-    corners = panel.corners
-    known = np.isfinite(corners[:, 0])
-    around = corners[known] - panel.centre
-    angle = np.unwrap(np.arctan2(around[:, 1], around[:, 0]))
-    return corners if known.sum() < 2 or angle[-1] > angle[0] else corners[::-1]
+    # The turn of each pair of known corners that are neighbours on the panel (slots k, k + 1,
+    # the last and the first included) about the region's centre: with four corners their sum is
+    # twice the shoelace area; with some unknown, the pairs that remain still tell the turn.
+    around = panel.corners - panel.centre
+    following = np.roll(around, -1, axis=0)
+    turn = np.nansum(around[:, 0] * following[:, 1] - around[:, 1] * following[:, 0])
+    return panel.corners if turn >= 0 else panel.corners[::-1]
 
 
 def _shift_to(previous: np.ndarray, current: np.ndarray) -> int:
