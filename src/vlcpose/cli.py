@@ -87,7 +87,8 @@ def _size(path) -> str:
 
 
 def locate_command(args) -> int:
-    """Poses from a capture file, or with --site the pose from a photo of tone beacons."""
+    """Poses from a capture file (of several luminaires: `ceiling_cli`), or with --site the pose
+    from a photo of tone beacons."""
     from .ceiling_cli import is_site_capture, locate_site_command
     from .io import IMAGE_SUFFIXES
 
