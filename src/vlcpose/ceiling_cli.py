@@ -116,7 +116,8 @@ def locate_site_command(args) -> int:
     start = capture.times[0]
     for track in located.tracks:
         name = "?" if track.luminaire_id is None else track.luminaire_id
-        when = "never decoded" if not np.isfinite(track.decoded_at) else f"decoded at {track.decoded_at - start:.2f} s"
+        verb = "named" if track.packets == [] and np.isfinite(track.decoded_at) else "decoded"
+        when = "never decoded" if not np.isfinite(track.decoded_at) else f"{verb} at {track.decoded_at - start:.2f} s"
         print(f"luminaire {name}: {track.status}, {when}, {len(track.packets)} VLC frame(s), seen in"
               f" {len(track.seen)} window(s)")
     ok = located.ok
