@@ -26,7 +26,11 @@ class Camera:
     centre of the top-left pixel is (0, 0)); width, height: image size in pixels; dist: OpenCV
     distortion coefficients (4, 5, 8 or 12 of them) or None for an ideal pinhole; row_time:
     seconds between the readouts of consecutive sensor rows (a rolling shutter reads row r at
-    r * row_time after row 0), 0 for a global shutter.
+    r * row_time after row 0), 0 for a global shutter; calibration_px: how well the calibration
+    is known, the standard deviation in pixels of a point's projection from the calibration's own
+    errors (e.g. a principal point taken as the image centre rather than calibrated), which a
+    photo's pose adds in quadrature to each point's own noise (`vlcpose.locate_image`); 0 for a
+    calibration whose errors are negligible beside the points'.
     """
 
     fx: float
@@ -37,6 +41,7 @@ class Camera:
     height: int
     dist: tuple[float, ...] | None = None
     row_time: float = 0.0
+    calibration_px: float = 0.0
 
     def __post_init__(self):
         for name in ("fx", "fy"):
@@ -57,6 +62,10 @@ class Camera:
             raise CameraError(f"row_time must be a finite number of seconds >= 0 (0 for a global shutter),"
                               f" got {self.row_time!r}")
         object.__setattr__(self, "row_time", row_time)
+        calibration_px = _number_or_nan(self.calibration_px)
+        if isinstance(self.calibration_px, bool) or not (np.isfinite(calibration_px) and calibration_px >= 0):
+            raise CameraError(f"calibration_px must be a finite number of pixels >= 0, got {self.calibration_px!r}")
+        object.__setattr__(self, "calibration_px", calibration_px)
         if self.dist is not None:
             coefficients = as_float_array(self.dist, "dist").ravel()
             if coefficients.size not in _DIST_LENGTHS:

@@ -148,15 +148,15 @@ def _read_npy(handle, progress) -> np.ndarray:
 def camera_to_dict(camera: Camera) -> dict:
     return {"fx": camera.fx, "fy": camera.fy, "cx": camera.cx, "cy": camera.cy, "width": camera.width,
             "height": camera.height, "dist": None if camera.dist is None else list(camera.dist),
-            "row_time": camera.row_time}
+            "row_time": camera.row_time, "calibration_px": camera.calibration_px}
 
 
 def camera_from_dict(values: dict) -> Camera:
-    """A Camera from {fx, fy, cx, cy, width, height, dist, row_time}; a missing field is named.
-    dist and row_time may be left out (no distortion; a global shutter, as files written before
-    row_time was a field)."""
+    """A Camera from {fx, fy, cx, cy, width, height, dist, row_time, calibration_px}; a missing
+    field is named. dist, row_time and calibration_px may be left out (no distortion; a global
+    shutter, as files written before row_time was a field; a calibration error of 0)."""
     missing = [k for k in ("fx", "fy", "cx", "cy", "width", "height") if k not in values]
     if missing:
         raise CaptureError(f"camera description lacks {', '.join(missing)}")
     return Camera(values["fx"], values["fy"], values["cx"], values["cy"], values["width"], values["height"],
-                  values.get("dist"), values.get("row_time", 0.0))
+                  values.get("dist"), values.get("row_time", 0.0), values.get("calibration_px", 0.0))

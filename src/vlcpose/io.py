@@ -227,7 +227,8 @@ def _write_sidecar(capture: Capture, path: Path) -> None:
 def load_camera(path, name: str | None = None) -> Camera:
     """A camera from a calibration file, its format told by its contents:
 
-    - vlcpose's own, JSON or YAML: {fx, fy, cx, cy, width, height, dist, row_time} (`camera_to_dict`);
+    - vlcpose's own, JSON or YAML: {fx, fy, cx, cy, width, height, dist, row_time, calibration_px}
+      (`camera_to_dict`);
     - OpenCV's calibration output: camera_matrix (or cameraMatrix, K), distortion_coefficients
       (or dist_coeffs, distCoeffs, D), image_width, image_height; in cv2.FileStorage's YAML
       (`%YAML:1.0`, `!!opencv-matrix`), XML or JSON, or as plain JSON/YAML;
@@ -242,9 +243,11 @@ def load_camera(path, name: str | None = None) -> Camera:
 
     Other camera or distortion models are refused by name. Pixel coordinates are OpenCV's in every
     format. The formats other than vlcpose's have no row time: a `row_time` key (seconds; in a
-    camchain, in the camera's own map) is read where added, else the camera has a global shutter.
+    camchain, in the camera's own map) is read where added, else the camera has a global shutter;
+    likewise `calibration_px` (`Camera.calibration_px`, pixels), else 0.
     Errors: CaptureError naming the file, the camera of a camchain, and the field, or for a value
-    that `Camera` refuses, the argument it became (fx, fy, cx, cy, width, height, dist, row_time).
+    that `Camera` refuses, the argument it became (fx, fy, cx, cy, width, height, dist, row_time,
+    calibration_px).
     """
     path = Path(path)
     text = read_text(path, CaptureError, "camera file")
@@ -334,7 +337,8 @@ def _pinhole(values: dict, matrix: np.ndarray, matrix_key: str, dist) -> Camera:
     """The camera of the camera matrix `matrix` (9 numbers, row by row) named `matrix_key`, the
     image_width, image_height and row_time of `values`, and distortion coefficients `dist`."""
     fx, fy, cx, cy = intrinsics_from_matrix(matrix.reshape(3, 3), matrix_key)
-    return Camera(fx, fy, cx, cy, values["image_width"], values["image_height"], dist, values.get("row_time", 0.0))
+    return Camera(fx, fy, cx, cy, values["image_width"], values["image_height"], dist, values.get("row_time", 0.0),
+                  values.get("calibration_px", 0.0))
 
 
 def _from_kalibr(values: dict, chain: list[str], name: str) -> Camera:
@@ -356,7 +360,7 @@ def _from_kalibr(values: dict, chain: list[str], name: str) -> Camera:
         fu, fv, pu, pv = _numbers(camera["intrinsics"], "intrinsics", 4)
         width, height = _numbers(camera["resolution"], "resolution", 2)
         return Camera(fu, fv, pu, pv, width, height, _numbers(camera["distortion_coeffs"], "distortion_coeffs", 4),
-                      camera.get("row_time", 0.0))
+                      camera.get("row_time", 0.0), camera.get("calibration_px", 0.0))
 
 
 def _numbers(value, key: str, count: int | None = None) -> np.ndarray:
