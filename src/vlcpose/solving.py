@@ -18,6 +18,7 @@ from .pose import Pose
 from .solvers import DEFAULT_SIGMA_PX, SOLVERS, TEST_PROBABILITY, Estimate, Observation, SceneEstimate
 from .solvers.camera_frame import REASON_NONE, REASON_TEXT
 from .solvers.points import solve_points as solve_point_batch
+from .weighted import point_sigmas, solve_weighted
 
 DEFAULT_METHOD = "ml"
 DEFAULT_MAX_REPROJECTION = 0.1
@@ -318,7 +319,9 @@ def solve_points(points, camera: Camera, world_points, sigma_px=DEFAULT_SIGMA_PX
     camera: the calibrated `Camera`.
     world_points: (K, 3) float, metres: the points in the world, K >= 3, coplanar or not.
     sigma_px: the pixel noise's standard deviation, for the covariance and the chi-square tests
-        ("ambiguous", "inconsistent": docs/conventions.md).
+        ("ambiguous", "inconsistent": docs/conventions.md); one number for all points, or (K,),
+        one per point (each point's u and v), for the weighted maximum-likelihood pose
+        (`vlcpose.weighted`: the core's solve, then its minima polished at these weights).
     max_reprojection: a pose whose reprojection RMS exceeds this fraction of the diagonal of the
         seen points' bounding box is "inconsistent".
 
@@ -328,10 +331,20 @@ def solve_points(points, camera: Camera, world_points, sigma_px=DEFAULT_SIGMA_PX
     `DegenerateGeometryError`; in a batch such a scene gets a NaN pose and status "degenerate".
     """
     batch, single, world = _check_points(points, camera, world_points)
-    sigma = positive_scalar(sigma_px, "sigma_px")
     max_reprojection = positive_scalar(max_reprojection, "max_reprojection")
-    rotation, position, alt_rotation, alt_position, covariance, codes, rms = solve_point_batch(
-        batch, camera, world, sigma, TEST_PROBABILITY, max_reprojection)
+    try:
+        sigmas = point_sigmas(sigma_px, world.shape[0])
+    except ValueError as exc:
+        raise OptionError(f"sigma_px {exc}") from None
+    if sigmas is None:
+        rotation, position, alt_rotation, alt_position, covariance, codes, rms = solve_point_batch(
+            batch, camera, world, positive_scalar(sigma_px, "sigma_px"), TEST_PROBABILITY, max_reprojection)
+    else:
+        def core(scenes, sigma):
+            return solve_point_batch(scenes, camera, world, sigma, TEST_PROBABILITY, max_reprojection)
+
+        rotation, position, alt_rotation, alt_position, covariance, codes, rms = solve_weighted(
+            batch, camera, world, sigmas, core, TEST_PROBABILITY, max_reprojection)
     if single:
         code = int(codes[0])
         if code == status.DEGENERATE:
