@@ -8,9 +8,11 @@ layout whose tones do not tell two assignments apart) the result says "ambiguous
 both poses.
 
 Pixel noise: each blob's centre has its own standard error (`Blob.sigma_px`, from the fit of its
-outline); the solve takes their root mean square, with the camera's calibration error
-(`calibration_px`, e.g. an uncalibrated principal point) added in quadrature, as one sigma for
-all points.
+outline: it grows for a small blob, a saturated one, smeared band edges, JPEG noise, an outline
+cut by the image's edge), and the camera its own (`Camera.calibration_px`, e.g. an uncalibrated
+principal point), added in quadrature to each. The solve weighs each blob by its own sigma
+(`solve_points` with sigma_px (K,), `vlcpose.weighted`), so a poor blob counts for less and the
+covariance is that of these noises.
 """
 
 from __future__ import annotations
@@ -50,7 +52,8 @@ class PhotoPose:
     blobs: the `BlobSet` found; tones: each blob's `Tone`; assignment: the tones' `Assignment`.
     beacon: (K,) int, each blob's beacon in the chosen assignment (an index into the site's
         beacons), -1 for a blob not used.
-    sigma_px: the pixel sigma the solve took.
+    sigma_px: (K,) each blob's pixel sigma as the solve took it (its own with the calibration's
+        in quadrature); calibration_px: the calibration's.
     """
 
     status: str
@@ -60,7 +63,8 @@ class PhotoPose:
     tones: tuple[Tone, ...]
     assignment: Assignment
     beacon: np.ndarray
-    sigma_px: float
+    sigma_px: np.ndarray
+    calibration_px: float
 
     @property
     def ok(self) -> bool:
@@ -68,8 +72,8 @@ class PhotoPose:
 
     def as_dict(self, site: Site) -> dict:
         """The pose as `pose.json` holds it: position (m), rotation (world_from_camera),
-        covariance (6 x 6, docs/conventions.md), status, and each used beacon's frequency, the
-        frequency measured and its pixel."""
+        covariance (6 x 6, docs/conventions.md), status, the calibration's pixel error, and each
+        used beacon's frequency, the frequency measured, its pixel and the pixel sigma taken."""
         used = np.flatnonzero(self.beacon >= 0)
         pose = None if self.result is None else self.result.pose
         return {
@@ -79,20 +83,21 @@ class PhotoPose:
             "covariance": None if self.result is None else self.result.covariance.tolist(),
             "alternative": None if self.alternative is None else {"position": self.alternative.position.tolist(),
                                                                   "rotation": self.alternative.rotation.tolist()},
-            "sigma_px": self.sigma_px,
+            "calibration_px": self.calibration_px,
             "beacons": [{"frequency": float(site.beacon_frequencies[self.beacon[k]]),
                          "measured_frequency": float(self.tones[k].frequency),
-                         "pixel": self.blobs.blobs[k].centre.tolist()} for k in used],
+                         "pixel": self.blobs.blobs[k].centre.tolist(),
+                         "sigma_px": float(self.sigma_px[k])} for k in used],
         }
 
 
-def locate_image(image, camera: Camera, site: Site, *, calibration_px: float = 0.0) -> PhotoPose:
+def locate_image(image, camera: Camera, site: Site, *, calibration_px: float | None = None) -> PhotoPose:
     """The camera's pose from one photo of `site`'s tone beacons.
 
     image: (H, W) or (H, W, 3) uint8 (BGR), a rolling-shutter photo whose short exposure shows
         each beacon as a banded blob; camera: its `Camera`, with `row_time` > 0; site: a `Site`
         with at least three beacons; calibration_px: the camera's own error in pixels (added in
-        quadrature to the blobs' sigma).
+        quadrature to each blob's sigma), by default `camera.calibration_px`.
     """
     if not isinstance(camera, Camera):
         raise OptionError(f"camera must be a vlcpose.Camera, got {type(camera).__name__}")
@@ -100,35 +105,44 @@ def locate_image(image, camera: Camera, site: Site, *, calibration_px: float = 0
         raise OptionError("camera.row_time must be > 0 (seconds between sensor rows) to read tones from a photo")
     if not isinstance(site, Site) or site.beacon_frequencies.size < 3:
         raise OptionError("site must be a vlcpose.Site with at least three beacons")
-    if not (math.isfinite(calibration_px) and calibration_px >= 0):
+    if calibration_px is None:
+        calibration_px = camera.calibration_px
+    try:
+        value = math.nan if isinstance(calibration_px, bool) else float(calibration_px)
+    except (TypeError, ValueError):
+        value = math.nan
+    if not (math.isfinite(value) and value >= 0):
         raise OptionError(f"calibration_px must be a finite number >= 0, got {calibration_px!r}")
+    calibration_px = value
     blobs = find_blobs(image, camera)
     tones = tuple(measure_frequency(blob, camera.row_time) for blob in blobs.blobs)
     assignment = assign(np.array([t.frequency for t in tones], float), site,
                         sigmas=np.array([t.sigma if math.isfinite(t.sigma) else 0.0 for t in tones]))
     none = np.full(len(tones), -1)
+    sigmas = np.sqrt(blobs.sigma_px**2 + calibration_px**2)
     fits = []
     for beacon in _assignments(assignment):
         used = np.flatnonzero(beacon >= 0)
         if used.size < 3:
             continue
-        sigma = float(np.sqrt(np.mean(blobs.sigma_px[used] ** 2) + calibration_px**2))
         try:
-            result = solve_points(blobs.centres[used], camera, site.beacon_positions[beacon[used]], sigma_px=sigma)
+            result = solve_points(blobs.centres[used], camera, site.beacon_positions[beacon[used]],
+                                  sigma_px=sigmas[used])
         except DegenerateGeometryError:
             continue
         if result.status in _FITTING:
-            fits.append((used.size, result.reprojection_rms, beacon, result, sigma))
+            fits.append((used.size, result.reprojection_rms, beacon, result))
     if not fits:
-        return PhotoPose("too-few-beacons", None, None, blobs, tones, assignment, none, math.nan)
+        return PhotoPose("too-few-beacons", None, None, blobs, tones, assignment, none, sigmas, calibration_px)
     # An assignment that drops a blob fits wherever the whole one does: the most blobs win.
     most = max(f[0] for f in fits)
     best = sorted((f for f in fits if f[0] == most), key=lambda f: f[1])
-    _, _, beacon, result, sigma = best[0]
+    _, _, beacon, result = best[0]
     if len(best) > 1:
-        return PhotoPose("ambiguous", result, best[1][3].pose, blobs, tones, assignment, beacon, sigma)
+        return PhotoPose("ambiguous", result, best[1][3].pose, blobs, tones, assignment, beacon, sigmas,
+                         calibration_px)
     alternative = result.alternative if result.status == "ambiguous" else None
-    return PhotoPose(result.status, result, alternative, blobs, tones, assignment, beacon, sigma)
+    return PhotoPose(result.status, result, alternative, blobs, tones, assignment, beacon, sigmas, calibration_px)
 
 
 def _assignments(assignment: Assignment):
