@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 from pathlib import Path
@@ -57,6 +56,10 @@ def solvers_demo(args) -> int:
 def render_command(args) -> int:
     """A synthetic capture of a bundled scene, to .npz, a PNG folder or a video, with a sidecar
     beside a folder or a video so that `locate` needs no other flag."""
+    if args.beacons:
+        from .photo_cli import render_beacons
+
+        return render_beacons(args)
     from .demo import default_capture
     from .io import output_kind, save_capture, sidecar_path
 
@@ -116,35 +119,10 @@ def locate_command(args) -> int:
 
 
 def _locate_photo(args) -> int:
-    """The pose from one rolling-shutter photo of a site's tone beacons (`vlcpose.locate_image`)."""
-    from .io import load_camera, read_image
-    from .photos import locate_image
-    from .site import Site
+    """Poses from rolling-shutter photos of a site's tone beacons (`vlcpose.locate_image`)."""
+    from .photo_cli import locate_photos
 
-    if not args.camera:
-        raise ArgumentError("a photo needs its camera, with its row_time: give {camera}")
-    if args.out and Path(args.out).suffix.lower() != ".json":
-        raise ArgumentError("a photo's pose is written as JSON: {out} must end in .json, got {given!r}", given=args.out)
-    site = Site.load(args.site)
-    located = locate_image(read_image(Path(args.input)), load_camera(args.camera), site,
-                           calibration_px=args.calibration_px)
-    for k, blob in enumerate(located.blobs.blobs):
-        beacon = located.beacon[k]
-        assigned = f"beacon {beacon} ({site.beacon_frequencies[beacon]:g} Hz)" if beacon >= 0 else "not used"
-        print(f"blob at ({blob.centre[0]:.1f}, {blob.centre[1]:.1f}) px, sigma {blob.sigma_px:.2f} px:"
-              f" {located.tones[k].frequency:.0f} Hz measured, {located.assignment.status[k]}, {assigned}")
-    if located.result is None:
-        print(f"no pose: status {located.status} (fewer than three blobs could be assigned)")
-    else:
-        sigma = 100 * np.sqrt(np.diag(located.result.covariance)[3:])
-        print(f"pose: {_format_pose(located.result.pose)} status {located.status}; standard deviations"
-              f" ({sigma[0]:.2f}, {sigma[1]:.2f}, {sigma[2]:.2f}) cm at {located.sigma_px:.2f} px")
-    if located.alternative is not None:
-        print(f"alternative: {_format_pose(located.alternative)}")
-    if args.out:
-        Path(args.out).write_text(json.dumps(located.as_dict(site), indent=1))
-        print(f"wrote {args.out}")
-    return 0
+    return locate_photos(args, _format_pose)
 
 
 def simulate(args) -> int:
@@ -189,7 +167,8 @@ def firmware_config_command(args) -> int:
 
 
 # How the command line spells the arguments that library errors name (errors.ArgumentError).
-FLAGS = {"camera": "--camera", "chip_rate": "--chip-rate", "fps": "--fps", "seconds": "--seconds", "out": "--out"}
+FLAGS = {"camera": "--camera", "chip_rate": "--chip-rate", "fps": "--fps", "seconds": "--seconds", "out": "--out",
+         "plot": "--plot", "photos": "--photos", "jpeg_quality": "--jpeg-quality"}
 
 
 def _number(kind, minimum: float = 0.0, strict: bool = True):
@@ -209,6 +188,14 @@ def _number(kind, minimum: float = 0.0, strict: bool = True):
 
 
 POSITIVE, COUNT, NON_NEGATIVE = _number(float), _number(int), _number(float, strict=False)
+
+
+def _quality(text: str) -> int:
+    """An argparse type: a JPEG quality, 1-100, or 0 for none."""
+    value = _number(int, strict=False)(text)
+    if value > 100:
+        raise argparse.ArgumentTypeError(f"must be 0 (PNG) or 1-100, got {text!r}")
+    return value
 
 
 def _poses_file(text: str) -> str:
@@ -241,6 +228,26 @@ def _parser() -> argparse.ArgumentParser:
                    help="full frames at 165 fps (66 chips/s) instead of a 1920 x 60 ROI at 1500 fps (600 chips/s)")
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    p.add_argument("--beacons", metavar="SITE",
+                   help="render rolling-shutter photos of this site file's tone beacons instead (--out photo.jpg,"
+                        " or a folder for --photos N), with OUT.camera.json and OUT.truth.json beside them")
+    photo = p.add_argument_group("with --beacons")
+    photo.add_argument("--camera", help="the sensor's camera file, with row_time (default the Lumia 1020's,"
+                                        " 7712 x 4352)")
+    photo.add_argument("--photos", type=COUNT, default=1, help="how many (default 1)")
+    photo.add_argument("--distance", type=POSITIVE, nargs=2, default=(1.5, 3.5), metavar=("LOW", "HIGH"),
+                       help="the camera's distance below the beacons, m (default 1.5 3.5)")
+    photo.add_argument("--tilt", type=NON_NEGATIVE, default=20.0,
+                       help="the beacons seen within this many degrees of straight up (default 20)")
+    photo.add_argument("--margin", type=NON_NEGATIVE, default=80.0,
+                       help="every beacon at least this far inside the image, px (default 80)")
+    photo.add_argument("--exposure", type=POSITIVE, default=1 / 16_000, help="s (default 1/16000)")
+    photo.add_argument("--jpeg-quality", type=_quality, default=90, help="1-100, 0 for PNG (default 90)")
+    photo.add_argument("--portrait", action="store_true", help="the photo turned to portrait (bands along columns)")
+    photo.add_argument("--colour", action="store_true", help="a colour photo (default grey)")
+    photo.add_argument("--lamps", type=_number(int, strict=False), default=0,
+                       help="steady lamps on the ceiling near the beacons (default 0)")
+    photo.add_argument("--hot-pixels", type=_number(int, strict=False), default=20, help="(default 20)")
     p.set_defaults(run=render_command)
 
     p = commands.add_parser("locate", help="poses from a capture: .npz, a folder of images or a video",
@@ -266,9 +273,14 @@ def _parser() -> argparse.ArgumentParser:
                    help="with --track: the RTS smoother's estimates (each from the whole capture) in the"
                         " filtered_ columns instead of the filter's")
     p.add_argument("--site", help="site file (YAML/JSON, vlcpose.Site): INPUT is then a rolling-shutter photo"
-                                  " (JPEG/PNG) of the site's tone beacons, and --camera must give its row_time")
-    p.add_argument("--calibration-px", type=NON_NEGATIVE, default=0.0,
-                   help="with --site: the camera's own pixel error, added in quadrature to each blob's (default 0)")
+                                  " (JPEG/PNG) of the site's tone beacons, a folder of them or a video (one pose"
+                                  " per frame, --out poses.csv|poses.json), and --camera must give its row_time")
+    p.add_argument("--calibration-px", type=NON_NEGATIVE,
+                   help="with --site: the camera's own pixel error, added in quadrature to each blob's (default"
+                        " the camera file's calibration_px, else 0)")
+    p.add_argument("--plot", metavar="FILE",
+                   help="with --site and one photo: draw it with each blob, its measured and assigned tone and the"
+                        " beacons reprojected through the pose (PNG, PDF, SVG: Matplotlib's formats)")
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(run=locate_command)
 

@@ -28,7 +28,7 @@ from ..luminaire import Luminaire
 from ..pose import Pose
 from ..site import Site
 from .render import _TABLE_BITS, _blur, _blur_radius, background_table
-from .scenes import Scenes, random_scenes
+from .scenes import Scenes, _perpendicular_turn, look_at, random_scenes
 
 _SCALE = 255
 # Light below this (a thousandth of a DN) is no light: the pixel is the background's.
@@ -99,6 +99,48 @@ def rig_scenes(n: int, camera: Camera, *, distance=(1.0, 4.0), max_tilt_deg: flo
                          aim_offset_deg=max_tilt_deg / 3, margin_px=margin_px, max_view_deg=max_tilt_deg)
 
 
+def beacon_scenes(n: int, camera: Camera, site: Site, *, distance=(1.0, 4.0), max_tilt_deg: float = 30.0,
+                  seed: int = 0, margin_px: float = 80.0) -> Pose:
+    """`n` seeded poses of `camera` below any site's beacons (on a ceiling, seen from below) that
+    see all of them at least `margin_px` inside the image: the camera `distance` (low, high) m
+    below their centre's height, placed so that it sees their centre within `max_tilt_deg` of
+    straight up, aimed at it within a third of that, with any roll. A batch `Pose`."""
+    if not isinstance(site, Site) or site.beacon_frequencies.size == 0:
+        raise OptionError("site must be a vlcpose.Site with at least one beacon")
+    if not (0 < distance[0] <= distance[1]) or not 0 <= max_tilt_deg < 90:
+        raise OptionError(f"distance must be 0 < low <= high m and max_tilt_deg in [0, 90), got {distance},"
+                          f" {max_tilt_deg}")
+    rng = np.random.default_rng(seed)
+    centre = site.beacon_positions.mean(axis=0)
+    rotations, positions, draws = [], [], 0
+    while sum(len(p) for p in positions) < n:
+        m = max(64, 2 * n)
+        draws += m
+        if draws > 1000 * n + 100_000:
+            raise OptionError("no camera pose in the given ranges sees all the beacons; widen them or lower"
+                              " margin_px")
+        below = rng.uniform(*distance, m)
+        # The sight line's angle from the vertical, uniform over the cap's solid angle.
+        tilt = np.arccos(1 - rng.uniform(0, 1, m) * (1 - np.cos(np.radians(max_tilt_deg))))
+        azimuth = rng.uniform(-np.pi, np.pi, m)
+        position = centre + np.column_stack((below * np.tan(tilt) * np.cos(azimuth),
+                                             below * np.tan(tilt) * np.sin(azimuth), -below))
+        aim = (centre - position) / np.linalg.norm(centre - position, axis=-1, keepdims=True)
+        axis = _perpendicular_turn(aim, np.radians(max_tilt_deg / 3) * rng.uniform(0, 1, m),
+                                   rng.uniform(-np.pi, np.pi, m))
+        rotation = look_at(position, position + axis, rng.uniform(-np.pi, np.pi, m))
+        beacons = Pose(rotation, position).world_to_camera(np.broadcast_to(site.beacon_positions,
+                                                                           (m,) + site.beacon_positions.shape))
+        pixels = camera.project(beacons)
+        inside = (np.all(beacons[..., 2] > 0, axis=1)
+                  & np.all((pixels[..., 0] >= margin_px) & (pixels[..., 0] <= camera.width - 1 - margin_px), axis=1)
+                  & np.all((pixels[..., 1] >= margin_px) & (pixels[..., 1] <= camera.height - 1 - margin_px), axis=1))
+        keep = np.flatnonzero(inside)
+        rotations.append(rotation[keep])
+        positions.append(position[keep])
+    return Pose(np.concatenate(rotations)[:n], np.concatenate(positions)[:n])
+
+
 def _rig_rectangle() -> Luminaire:
     return Luminaire.rectangle(*_LUXAPOSE_RECTANGLE, (*_LUXAPOSE_CENTRE, _LUXAPOSE_HEIGHT))
 
@@ -112,7 +154,7 @@ def portrait_camera(camera: Camera) -> Camera:
         raise OptionError("portrait: the camera's tangential or thin-prism distortion is not supported; "
                           "give a camera with radial distortion only")
     return Camera(camera.fy, camera.fx, camera.height - 1 - camera.cy, camera.cx, camera.height, camera.width,
-                  camera.dist, camera.row_time)
+                  camera.dist, camera.row_time, camera.calibration_px)
 
 
 def on_fraction(frequency: float, phase: float, starts: np.ndarray, exposure: float) -> np.ndarray:
