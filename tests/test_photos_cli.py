@@ -1,0 +1,158 @@
+"""The command line's photos (photo_cli.py, photo_plot.py): `vlcpose render --beacons SITE`,
+`vlcpose locate PHOTO --plot`, a folder of photos and a video given to `locate --site`; and a
+photo whose tones cannot tell two assignments apart."""
+
+import csv
+import json
+
+import cv2
+import numpy as np
+import pytest
+
+import vlcpose
+from vlcpose.capture import camera_to_dict
+from vlcpose.cli import main
+from vlcpose.io import load_camera
+from vlcpose.photos import locate_image
+from vlcpose.sim.photo import luxapose_rig, render_photo, rig_scenes
+
+
+@pytest.fixture
+def files(tmp_path):
+    """The rig's site file and a camera file of the Luxapose phone's focal length and row time
+    on a 1600 x 1600 crop (fast photos)."""
+    rig, phone = luxapose_rig()
+    camera = vlcpose.Camera(5620.0, 5620.0, 799.5, 799.5, 1600, 1600, row_time=phone.row_time)
+    site_file, camera_file = tmp_path / "rig.json", tmp_path / "crop.json"
+    site_file.write_text(json.dumps(rig.to_dict()))
+    camera_file.write_text(json.dumps(camera_to_dict(camera)))
+    return tmp_path, str(site_file), str(camera_file)
+
+
+def _render(files, out, *extra):
+    tmp_path, site_file, camera_file = files
+    return main(["render", "--beacons", site_file, "--camera", camera_file, "--out", str(tmp_path / out),
+                 "--distance", "2.5", "3.5", "--tilt", "8", "--margin", "40", "--seed", "5", *extra])
+
+
+def _within(position, truth, covariance, sds=4.0):
+    return (np.abs(np.asarray(position) - truth) < sds * np.sqrt(np.diag(np.asarray(covariance))[3:])).all()
+
+
+def test_render_beacons_then_locate_a_folder_of_photos(files, capsys):
+    tmp_path, site_file, _ = files
+    assert _render(files, "shots", "--photos", "3") == 0
+    assert sorted(p.name for p in (tmp_path / "shots").iterdir()) == ["0000.jpg", "0001.jpg", "0002.jpg"]
+    truth = json.loads((tmp_path / "shots.truth.json").read_text())["photos"]
+    assert [t["file"] for t in truth] == ["0000.jpg", "0001.jpg", "0002.jpg"]
+    for out in ("poses.csv", "poses.json"):
+        assert main(["locate", str(tmp_path / "shots"), "--camera", str(tmp_path / "shots.camera.json"),
+                     "--site", site_file, "--out", str(tmp_path / out)]) == 0
+    assert "3 frames: 3 ok" in capsys.readouterr().out
+    with open(tmp_path / "poses.csv", newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    poses = json.loads((tmp_path / "poses.json").read_text())["poses"]
+    assert len(rows) == len(poses) == 3
+    for row, pose, true in zip(rows, poses, truth):
+        assert row["file"] == pose["file"] == true["file"] and row["status"] == pose["status"] == "ok"
+        position = [float(row[f"{axis}_m"]) for axis in "xyz"]
+        np.testing.assert_allclose(position, [pose[f"{axis}_m"] for axis in "xyz"])
+        assert _within(position, true["position"], json.loads(row["covariance_rad_m"]))
+        assert len(pose["beacons"]) == 5 and "beacons" not in row
+
+
+def test_a_portrait_photo_rendered_and_located_from_the_command_line(files, capsys):
+    tmp_path, site_file, _ = files
+    assert _render(files, "tall.png", "--portrait", "--jpeg-quality", "0", "--colour", "--lamps", "1") == 0
+    camera = json.loads((tmp_path / "tall.png.camera.json").read_text())
+    image = cv2.imread(str(tmp_path / "tall.png"), cv2.IMREAD_UNCHANGED)
+    assert image.shape == (camera["height"], camera["width"], 3)
+    truth = json.loads((tmp_path / "tall.png.truth.json").read_text())["photos"][0]
+    assert main(["locate", str(tmp_path / "tall.png"), "--camera", str(tmp_path / "tall.png.camera.json"),
+                 "--site", site_file, "--out", str(tmp_path / "pose.json")]) == 0
+    pose = json.loads((tmp_path / "pose.json").read_text())
+    assert pose["status"] == "ok" and _within(pose["position"], truth["position"], pose["covariance"])
+
+
+def test_locate_a_photo_with_a_plot(files, capsys):
+    tmp_path, site_file, camera_file = files
+    assert _render(files, "one.jpg") == 0
+    plot = tmp_path / "one.png"
+    assert main(["locate", str(tmp_path / "one.jpg"), "--camera", camera_file, "--site", site_file,
+                 "--plot", str(plot)]) == 0
+    assert f"wrote {plot}" in capsys.readouterr().out
+    drawn = cv2.imread(str(plot))
+    assert drawn is not None and drawn.shape[0] > 500 and drawn.shape[1] > 500
+    # The photo's pixels are drawn: the figure is not a blank page.
+    assert drawn.std() > 10
+
+
+def test_a_video_gives_one_pose_per_frame(files, capsys):
+    tmp_path, site_file, camera_file = files
+    rig, _ = luxapose_rig()
+    camera = load_camera(camera_file)
+    scenes = rig_scenes(2, camera, distance=(2.5, 3.5), max_tilt_deg=8.0, margin_px=40.0, seed=2)
+    video = tmp_path / "walk.mkv"
+    writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"FFV1"), 2.0, (1600, 1600), False)
+    if not writer.isOpened():
+        pytest.skip("this OpenCV cannot write FFV1 video")
+    for k in range(2):
+        writer.write(render_photo(camera, rig, scenes.poses[k], seed=k).image)
+    writer.release()
+    out = tmp_path / "poses.json"
+    assert main(["locate", str(video), "--camera", camera_file, "--site", site_file, "--out", str(out)]) == 0
+    poses = json.loads(out.read_text())["poses"]
+    assert [p["frame"] for p in poses] == [0, 1] and all(p["status"] == "ok" for p in poses)
+    assert poses[1]["time_s"] > poses[0]["time_s"]
+    for pose, truth in zip(poses, scenes.poses.position):
+        assert _within([pose[f"{axis}_m"] for axis in "xyz"], truth, pose["covariance_rad_m"])
+
+
+def test_bad_photo_flags_are_named(files, capsys):
+    tmp_path, site_file, camera_file = files
+    assert _render(files, "one.jpg", "--photos", "2") == 2
+    assert "--photos" in capsys.readouterr().err
+    assert _render(files, "one.png") == 2
+    assert "--jpeg-quality" in capsys.readouterr().err
+    assert _render(files, "one.tif") == 2
+    assert "--out" in capsys.readouterr().err
+    (tmp_path / "folder").mkdir()
+    assert main(["locate", str(tmp_path / "folder"), "--camera", camera_file, "--site", site_file,
+                 "--plot", str(tmp_path / "p.png")]) == 2
+    assert "--plot" in capsys.readouterr().err
+    assert main(["locate", str(tmp_path / "folder"), "--camera", camera_file, "--site", site_file]) == 2
+    assert "holds no images" in capsys.readouterr().err
+    global_shutter = tmp_path / "global.json"
+    values = json.loads(open(camera_file).read())
+    values["row_time"] = 0.0
+    global_shutter.write_text(json.dumps(values))
+    assert main(["render", "--beacons", site_file, "--camera", str(global_shutter), "--out",
+                 str(tmp_path / "x.jpg")]) == 2
+    assert "--camera" in capsys.readouterr().err
+
+
+def test_tones_that_cannot_tell_two_assignments_apart_give_both_poses():
+    """The rectangle's corners in two pairs of tones 100 Hz apart, each pair on a diagonal:
+    the rectangle turned 180 degrees about its centre fits the photo as well, and the tones do
+    not rule it out. "ambiguous", never ok, with both poses: the true one and its turned
+    image (position mirrored through the centre's vertical), neither picked silently."""
+    rig, _ = luxapose_rig()
+    # P1..P4 go round the rectangle: P1 and P3 are one diagonal, P2 and P4 the other.
+    site = vlcpose.Site((), [2000.0, 3000.0, 2100.0, 3100.0, 4000.0], rig.beacon_positions)
+    camera = vlcpose.Camera(5620.0, 5620.0, 799.5, 799.5, 1600, 1600, row_time=1 / 47_540)
+    scenes = rig_scenes(3, camera, distance=(2.5, 3.5), max_tilt_deg=8.0, margin_px=40.0, seed=8)
+    centre = rig.beacon_positions[4]
+    for k in range(3):
+        truth = scenes.poses[k]
+        photo = render_photo(camera, site, truth, jpeg_quality=85, seed=20 + k)
+        located = locate_image(photo.image, photo.camera, site)
+        assert located.status == "ambiguous" and not located.ok, (k, located.status)
+        assert located.alternative is not None
+        turned = np.array([2 * centre[0] - truth.position[0], 2 * centre[1] - truth.position[1], truth.position[2]])
+        poses = [located.result.pose.position, located.alternative.position]
+        sigma = np.sqrt(np.diag(located.result.covariance)[3:])
+        # One of the two is the truth, the other its turned image, each within the error bars.
+        matches = sorted(((np.abs(a - truth.position) < 4 * sigma).all(), (np.abs(b - turned) < 4 * sigma).all())
+                         for a, b in (poses, poses[::-1]))
+        assert matches[-1] == (True, True), k
+        assert located.as_dict(site)["status"] == "ambiguous" and located.as_dict(site)["alternative"] is not None
