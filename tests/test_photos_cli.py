@@ -122,6 +122,8 @@ def test_bad_photo_flags_are_named(files, capsys):
     assert "--plot" in capsys.readouterr().err
     assert main(["locate", str(tmp_path / "folder"), "--camera", camera_file, "--site", site_file]) == 2
     assert "holds no images" in capsys.readouterr().err
+    assert main(["locate", str(tmp_path / "folder"), "--camera", camera_file, "--site", site_file, "--track"]) == 2
+    assert "--track" in capsys.readouterr().err
     global_shutter = tmp_path / "global.json"
     values = json.loads(open(camera_file).read())
     values["row_time"] = 0.0

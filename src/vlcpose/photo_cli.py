@@ -26,6 +26,9 @@ def locate_photos(args, format_pose) -> int:
 
     if not args.camera:
         raise ArgumentError("a photo needs its camera, with its row_time: give {camera}")
+    if args.track:
+        raise ArgumentError("{track} filters a capture's poses; photos located with --site are not tracked"
+                            " (vlcpose.track takes their PoseResults in Python)")
     source = Path(args.input)
     many = source.is_dir() or source.suffix.lower() in VIDEO_SUFFIXES
     out = Path(args.out) if args.out else None
@@ -84,8 +87,8 @@ def _print_photo(located, site, format_pose) -> None:
 
 def _frames(source: Path):
     """(index, file name or None, time in s or NaN, image) for each photo of a folder (sorted by
-    name) or each frame of a video, one at a time: a video of 32-megapixel frames does not fit
-    in memory whole."""
+    name) or each frame of a video (its time as OpenCV reports it), one at a time: a video of
+    32-megapixel frames does not fit in memory whole."""
     from .capture import CaptureError
     from .io import IMAGE_SUFFIXES, read_image
 
@@ -145,7 +148,7 @@ def photo_row(index: int, name, time: float, located, site) -> dict:
     nan3 = (math.nan,) * 3
     row.update({f"{axis}_m": float(v) for axis, v in zip("xyz", nan3 if pose is None else pose.position)})
     angles = nan3 if pose is None else np.degrees(pose.euler())
-    row.update({f"{name}_deg": float(v) for name, v in zip(("phi", "theta", "psi"), angles)})
+    row.update({f"{angle}_deg": float(v) for angle, v in zip(("phi", "theta", "psi"), angles)})
     row["reprojection_rms_px"] = math.nan if result is None else float(result.reprojection_rms)
     quaternion = (math.nan,) * 4 if pose is None else pose.quaternion()
     row.update({f"q{axis}": float(v) for axis, v in zip("xyzw", quaternion)})
