@@ -34,6 +34,9 @@ from .vision.tones import Tone, measure_frequency
 # Statuses of a pose a solve can be trusted to have found, if not as "ok": an assignment whose
 # solve is "inconsistent" or "degenerate" does not fit the photo.
 _FITTING = ("ok", "ambiguous", "uncertain")
+# A blob's sigma is taken as at least this: an outline that lies exactly on its circle (a
+# noise-free render) claims no error at all, and the solve's weights must stay finite.
+MIN_SIGMA_PX = 0.01
 # Assignments tried at most: each blob the tones leave open multiplies them by its candidates.
 MAX_ASSIGNMENTS = 256
 
@@ -119,7 +122,7 @@ def locate_image(image, camera: Camera, site: Site, *, calibration_px: float | N
     assignment = assign(np.array([t.frequency for t in tones], float), site,
                         sigmas=np.array([t.sigma if math.isfinite(t.sigma) else 0.0 for t in tones]))
     none = np.full(len(tones), -1)
-    sigmas = np.sqrt(blobs.sigma_px**2 + calibration_px**2)
+    sigmas = np.sqrt(np.maximum(blobs.sigma_px, MIN_SIGMA_PX) ** 2 + calibration_px**2)
     fits = []
     for beacon in _assignments(assignment):
         used = np.flatnonzero(beacon >= 0)
