@@ -127,3 +127,18 @@ def test_the_camera_file_states_its_calibration_and_the_photo_uses_it(tmp_path):
     assert spread[0] > 5 * spread[1]
     sigma = np.sqrt(np.diag(calibrated.result.covariance)[3:])
     assert (np.abs(calibrated.result.pose.position - pose.position) < 4 * sigma).all()
+
+
+def test_the_point_bound_is_the_luminaire_bound_on_its_corners():
+    """`weighted.point_crlb` on a luminaire's four vertices is `vlcpose.crlb`; each point's
+    sigma scales its share (all doubled: the bound four times)."""
+    from vlcpose.sim import random_scenes
+    from vlcpose.weighted import point_crlb
+
+    scenes = random_scenes(3, seed=12)
+    for k in range(3):
+        bound = vlcpose.crlb(scenes.camera, scenes.luminaire, scenes.poses[k], 0.7)
+        points = point_crlb(scenes.camera, scenes.luminaire.vertices_world, scenes.poses[k], 0.7)
+        np.testing.assert_allclose(points, bound, rtol=1e-6, atol=1e-14)
+        doubled = point_crlb(scenes.camera, scenes.luminaire.vertices_world, scenes.poses[k], np.full(4, 1.4))
+        np.testing.assert_allclose(doubled, 4 * bound, rtol=1e-6, atol=1e-14)
