@@ -142,3 +142,29 @@ def test_the_point_bound_is_the_luminaire_bound_on_its_corners():
         np.testing.assert_allclose(points, bound, rtol=1e-6, atol=1e-14)
         doubled = point_crlb(scenes.camera, scenes.luminaire.vertices_world, scenes.poses[k], np.full(4, 1.4))
         np.testing.assert_allclose(doubled, 4 * bound, rtol=1e-6, atol=1e-14)
+
+
+def test_an_uncalibrated_principal_point_is_inconsistent_unless_the_camera_file_says_so():
+    """Photos by the whole Lumia sensor whose principal point is 30 px right of and 20 px above
+    the image centre, located with the centre for it. With calibration_px 0 the blobs fit no
+    pose on most (the wide field does not let a turn of the camera absorb the shift) and the
+    photo says so ("inconsistent", with the best pose, not "too-few-beacons"), and none is a
+    silently wrong "ok"; with calibration_px 2 every pose is "ok" and within its error bars.
+    Grey photos without JPEG: fast to render at 32 megapixels."""
+    site, phone = luxapose_rig()
+    true = vlcpose.Camera(phone.fx, phone.fy, phone.cx + 30, phone.cy - 20, phone.width, phone.height,
+                          row_time=phone.row_time)
+    scenes = rig_scenes(4, true, distance=(1.5, 3.5), seed=4)
+    statuses = []
+    for k in range(4):
+        photo = render_photo(true, site, scenes.poses[k], seed=k)
+        for calibration in (0.0, 2.0):
+            located = locate_image(photo.image, phone, site, calibration_px=calibration)
+            assert located.result is not None, (k, calibration, located.status)
+            if calibration == 0.0:
+                statuses.append(located.status)
+                continue
+            omega = rot.to_rotvec(located.result.pose.rotation @ scenes.poses[k].rotation.T)
+            error = np.concatenate((omega, located.result.pose.position - scenes.poses[k].position))
+            assert located.ok and (np.abs(error) < 3 * np.sqrt(np.diag(located.result.covariance))).all(), k
+    assert "too-few-beacons" not in statuses and statuses.count("inconsistent") >= 2, statuses

@@ -46,8 +46,10 @@ class PhotoPose:
     """What `locate_image` found.
 
     status: "ok", or why not: a `solve_points` status of the chosen assignment, "ambiguous"
-        where two assignments fit (`alternative` is the other's pose), or "too-few-beacons"
-        where fewer than three blobs could be assigned.
+        where two assignments fit (`alternative` is the other's pose), "inconsistent" (or
+        "degenerate") where assignments of three or more blobs were solved and none fits (the
+        best of them is `result`), or "too-few-beacons" where fewer than three blobs could be
+        assigned.
     ok: status == "ok".
     result: the chosen assignment's `PoseResult` (pose, covariance, reprojection RMS), None
         with "too-few-beacons".
@@ -123,7 +125,7 @@ def locate_image(image, camera: Camera, site: Site, *, calibration_px: float | N
                         sigmas=np.array([t.sigma if math.isfinite(t.sigma) else 0.0 for t in tones]))
     none = np.full(len(tones), -1)
     sigmas = np.sqrt(np.maximum(blobs.sigma_px, MIN_SIGMA_PX) ** 2 + calibration_px**2)
-    fits = []
+    fits, misfits = [], []
     for beacon in _assignments(assignment):
         used = np.flatnonzero(beacon >= 0)
         if used.size < 3:
@@ -135,6 +137,15 @@ def locate_image(image, camera: Camera, site: Site, *, calibration_px: float | N
             continue
         if result.status in _FITTING:
             fits.append((used.size, result.reprojection_rms, beacon, result))
+        else:
+            misfits.append((used.size, result.reprojection_rms, beacon, result))
+    if not fits and misfits:
+        # Assignments were solved and none fits at the blobs' sigmas: say so with the best of
+        # them (the most blobs, then the lowest RMS), not as if the beacons were missing. A
+        # camera whose calibration is worse than its `calibration_px` says ends here.
+        most = max(f[0] for f in misfits)
+        _, _, beacon, result = min((f for f in misfits if f[0] == most), key=lambda f: f[1])
+        return PhotoPose(result.status, result, None, blobs, tones, assignment, beacon, sigmas, calibration_px)
     if not fits:
         return PhotoPose("too-few-beacons", None, None, blobs, tones, assignment, none, sigmas, calibration_px)
     # An assignment that drops a blob fits wherever the whole one does: the most blobs win.
