@@ -74,6 +74,25 @@ def test_a_portrait_photo_rendered_and_located_from_the_command_line(files, caps
     assert pose["status"] == "ok" and _within(pose["position"], truth["position"], pose["covariance"])
 
 
+def test_the_camera_files_calibration_is_used_unless_the_flag_says_otherwise(files, capsys):
+    tmp_path, site_file, camera_file = files
+    assert _render(files, "one.jpg") == 0
+    values = json.loads(open(camera_file).read())
+    values["calibration_px"] = 1.5
+    stated = tmp_path / "stated.json"
+    stated.write_text(json.dumps(values))
+    spreads = {}
+    for flags, expected in (([], 1.5), (["--calibration-px", "0"], 0.0)):
+        out = tmp_path / f"pose{len(flags)}.json"
+        assert main(["locate", str(tmp_path / "one.jpg"), "--camera", str(stated), "--site", site_file,
+                     "--out", str(out), *flags]) == 0
+        pose = json.loads(out.read_text())
+        assert pose["calibration_px"] == expected and pose["status"] == "ok"
+        assert all(b["sigma_px"] >= expected for b in pose["beacons"])
+        spreads[expected] = np.trace(np.array(pose["covariance"])[3:, 3:])
+    assert spreads[1.5] > 4 * spreads[0.0]
+
+
 def test_locate_a_photo_with_a_plot(files, capsys):
     tmp_path, site_file, camera_file = files
     assert _render(files, "one.jpg") == 0
@@ -116,6 +135,10 @@ def test_bad_photo_flags_are_named(files, capsys):
     assert "--jpeg-quality" in capsys.readouterr().err
     assert _render(files, "one.tif") == 2
     assert "--out" in capsys.readouterr().err
+    assert _render(files, "one.jpg", "--distance", "3", "2") == 2
+    assert "--distance" in capsys.readouterr().err
+    assert _render(files, "one.jpg", "--tilt", "90") == 2
+    assert "--tilt" in capsys.readouterr().err
     (tmp_path / "folder").mkdir()
     assert main(["locate", str(tmp_path / "folder"), "--camera", camera_file, "--site", site_file,
                  "--plot", str(tmp_path / "p.png")]) == 2

@@ -168,7 +168,8 @@ def firmware_config_command(args) -> int:
 
 # How the command line spells the arguments that library errors name (errors.ArgumentError).
 FLAGS = {"camera": "--camera", "chip_rate": "--chip-rate", "fps": "--fps", "seconds": "--seconds", "out": "--out",
-         "plot": "--plot", "photos": "--photos", "jpeg_quality": "--jpeg-quality", "track": "--track"}
+         "plot": "--plot", "photos": "--photos", "jpeg_quality": "--jpeg-quality", "track": "--track",
+         "distance": "--distance", "tilt": "--tilt"}
 
 
 def _number(kind, minimum: float = 0.0, strict: bool = True):

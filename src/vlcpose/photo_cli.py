@@ -197,6 +197,12 @@ def render_beacons(args) -> int:
     if not single and out.suffix:
         raise ArgumentError("{out} must be a photo (.jpg, .jpeg, .png) or a folder name (no suffix), got {given!r}",
                             given=args.out)
+    low, high = args.distance
+    if low > high:
+        raise ArgumentError("{distance}: the lower distance comes first, got {low:g} {high:g}", low=low, high=high)
+    if args.tilt >= 90:
+        raise ArgumentError("{tilt} must be below 90 degrees (the beacons seen from below), got {given:g}",
+                            given=args.tilt)
     site = Site.load(args.beacons)
     camera = load_camera(args.camera) if args.camera else luxapose_rig()[1]
     if not camera.row_time > 0:
