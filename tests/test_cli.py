@@ -37,7 +37,8 @@ def test_render_then_locate_needs_no_other_flag(tmp_path, capsys):
     poses = tmp_path / "poses.csv"
     assert main(["locate", str(video), "--quiet", "--sigma-px", "0.05", "--out", str(poses)]) == 0
     out, err = capsys.readouterr()
-    assert err == ""  # --quiet: no progress
+    # --quiet: no progress (a compile's announcement, where the solvers were not built, is no progress).
+    assert [line for line in err.splitlines() if not line.startswith("vlcpose: compiling")] == []
     with open(poses, newline="") as handle:
         rows = list(csv.DictReader(handle))
     truth = experiment_scenes(False, 1, 1).poses[4]
