@@ -372,9 +372,10 @@ def main(argv=None) -> int:
         parser.error(f"argument --track: needs the poses' covariances, which only --method ml gives"
                      f" (got {args.method})")
     if args.command == "render" and not args.site:
-        given = [flag for flag, value in (("--camera", args.camera), ("--position", args.position)) if value is not None]
-        if given:
-            parser.error(f"argument {given[0]}: only with --site")
+        if args.position is not None:
+            parser.error("argument --position: only with --site")
+        if args.camera is not None and not args.beacons:
+            parser.error("argument --camera: only with --site or --beacons")
     low, high = getattr(args, "height_range", (0, 0))
     if low > high:
         parser.error(f"argument --height-range: the lowest height comes first, got {low:g} {high:g}")
