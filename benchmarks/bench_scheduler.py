@@ -23,6 +23,7 @@ from numba import njit, prange
 import vlcpose
 from vlcpose.sim import observe, random_scenes, table2_luminaire
 from vlcpose.solvers import TEST_PROBABILITY, lockstep, ml
+from vlcpose.solvers.minima import UNBOUNDED
 from vlcpose.solving import DEFAULT_MAX_REPROJECTION
 
 SIGMA_PX = 2.0 / np.sqrt(20)
@@ -31,8 +32,8 @@ SIGMA_PX = 2.0 / np.sqrt(20)
 @njit(inline="always")
 def _scene(points, camera, luminaire, sigma, limit, max_reprojection, poses, covariance, codes, rms, n):
     """Scene n of points (N, 4, 2) by the single-scene solver into row n of the outputs."""
-    codes[n], rms[n] = ml._solve_one(points[n:n + 1], camera, luminaire, np.nan, sigma, limit, max_reprojection,
-                                     poses[n:n + 1], covariance[n:n + 1])
+    codes[n], rms[n] = ml._solve_one(points[n:n + 1], camera, luminaire, np.nan, ml.NO_PRIORS, sigma, limit,
+                                     max_reprojection, UNBOUNDED, poses[n:n + 1], covariance[n:n + 1])
 
 
 # Two functions, not one decorated twice: Numba's cache keys compiled code by the function, and

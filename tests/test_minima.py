@@ -12,8 +12,8 @@ def _scene_record(pixels, camera, luminaire):
     fx, fy, cx, cy, d, distorted = ml.unpack_camera(camera.parameters)
     vertices_world, geometry = luminaire_starts.unpack_luminaire(luminaire.parameters)
     scene, block = np.empty(minima.SCENE_FIELDS), luminaire_starts.empty_block()
-    assert luminaire_starts.scene_starts(pixels[np.newaxis], np.nan, geometry, vertices_world, fx, fy, cx, cy, d,
-                                         distorted, block, scene)
+    assert luminaire_starts.scene_starts(pixels[np.newaxis], np.nan, ml.NO_PRIORS, geometry, vertices_world, fx, fy,
+                                         cx, cy, d, distorted, block, scene)
     return scene, block
 
 
@@ -25,8 +25,8 @@ def _refine_from(q, t, pixels, camera, luminaire, scene, limit, screen):
     rotation, position = np.array(q).reshape(3, 3), np.array(t)
     known, minimum = minima.first_minimum(scene, 0, 1)
     cost, upper = refinement.refine(rotation, position, luminaire.vertices_world, pixels, c.fx, c.fy, c.cx, c.cy,
-                                    c.coefficients, False, refinement.workspace(8), ml.IMPLAUSIBLE * limit, screen,
-                                    known, minimum, tuple(luminaire.center))
+                                    c.coefficients, False, refinement.workspace(10), ml.IMPLAUSIBLE * limit, screen,
+                                    known, minimum, tuple(luminaire.center), refinement.NO_PRIOR)
     return cost, upper, (rotation, position)
 
 

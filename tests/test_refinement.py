@@ -118,8 +118,8 @@ def _refined(rotation, position, world, pixels, camera, rng):
     start_position = position + offset * distance * rng.normal(size=3) / np.sqrt(3)
     c = camera
     cost, _ = refinement.refine(start_rotation, start_position, world, np.ascontiguousarray(pixels), c.fx, c.fy, c.cx,
-                                c.cy, c.coefficients, c.dist is not None, refinement.workspace(2 * len(world)), np.inf,
-                                np.inf, False, _NO_MINIMUM, tuple(centre))
+                                c.cy, c.coefficients, c.dist is not None, refinement.workspace(2 * len(world) + refinement.PRIOR_ROWS),
+                                np.inf, np.inf, False, _NO_MINIMUM, tuple(centre), refinement.NO_PRIOR)
     return start_rotation, start_position, cost
 
 
@@ -163,8 +163,8 @@ def test_a_step_behind_the_camera_is_refused_and_a_start_behind_it_is_no_start()
     # A start that puts every point behind the camera: the camera turned half round.
     behind = np.ascontiguousarray(rotation @ rot.from_rotvec([0.0, np.pi, 0.0]))
     cost, upper = refinement.refine(behind, position.copy(), world, pixels, camera.fx, camera.fy, camera.cx, camera.cy,
-                                    camera.coefficients, False, refinement.workspace(10), np.inf, np.inf, False,
-                                    _NO_MINIMUM, tuple(world.mean(axis=0)))
+                                    camera.coefficients, False, refinement.workspace(12), np.inf, np.inf, False,
+                                    _NO_MINIMUM, tuple(world.mean(axis=0)), refinement.NO_PRIOR)
     assert cost == np.inf and not any(upper)
 
 

@@ -5,7 +5,7 @@ from contextlib import contextmanager
 
 import numpy as np
 
-from .errors import NonFiniteError, ShapeError, VlcposeError
+from .errors import NonFiniteError, OptionError, ShapeError, VlcposeError
 
 
 _FLOAT = np.dtype(float)
@@ -48,6 +48,21 @@ def positive_scalar(value, name: str) -> float:
     if not math.isfinite(number) or number <= 0:
         raise NonFiniteError(f"{name} must be a finite positive number, got {value!r}")
     return number
+
+
+# The gravity prior's standard deviation, radians: below a microradian its weight in the normal
+# equations would swamp the pixels' past what double precision keeps of them; above a radian the
+# direction is no Gaussian about its measurement (and tells the pose nothing a luminaire's image does not).
+GRAVITY_SIGMA_RANGE = (1e-6, 1.0)
+
+
+def gravity_sigma_of(value, name: str = "gravity_sigma") -> float:
+    """A gravity prior's standard deviation, radians, checked to lie in GRAVITY_SIGMA_RANGE."""
+    sigma = positive_scalar(value, name)
+    low, high = GRAVITY_SIGMA_RANGE
+    if not low <= sigma <= high:
+        raise OptionError(f"{name} must be between {low} and {high} radians, got {value!r}")
+    return sigma
 
 
 @contextmanager

@@ -9,6 +9,7 @@ INCONSISTENT = 5
 AMBIGUOUS = 6
 MIRRORED = 7
 UNCERTAIN = 8
+OUT_OF_BOUNDS = 9
 
 # The statuses whose pose fits its points, whether or not it is trusted: an ambiguous scene's
 # two poses both do.
@@ -24,6 +25,7 @@ NAMES = {
     AMBIGUOUS: "ambiguous",
     MIRRORED: "mirrored",
     UNCERTAIN: "uncertain",
+    OUT_OF_BOUNDS: "out-of-bounds",
 }
 
 MEANINGS = {
@@ -40,4 +42,6 @@ MEANINGS = {
     " mirrored (check how P1..P4 were matched)",
     "uncertain": "(ml) the pose fits, but its position standard deviation exceeds a tenth of its distance to"
     " the luminaire: the first-order covariance, and so the pose's error bars, cannot be trusted there",
+    "out-of-bounds": "(ml with bounds=) every minimum found puts the camera outside the bounds given; the pose"
+    " is the best of them",
 }

@@ -16,6 +16,7 @@ from .._checks import as_float_array, positive_scalar
 from ..camera import Camera
 from ..errors import OptionError
 from ..luminaire import Luminaire
+from ..priors import bounds_box, gravity_priors
 from . import absolute_orientation
 from . import lockstep, ml, vp4l
 from .camera_frame import CameraFrameLuminaire, reconstruct
@@ -113,7 +114,8 @@ def absolute(observation: Observation, luminaire: Luminaire) -> Estimate:
 
 
 def maximum_likelihood(
-    observation: Observation, luminaire: Luminaire, *, sigma_px=DEFAULT_SIGMA_PX, camera_height=None,
+    observation: Observation, luminaire: Luminaire, *, sigma_px=DEFAULT_SIGMA_PX, camera_height=None, gravity=None,
+    gravity_sigma=None, bounds=None,
 ) -> Estimate | SceneEstimate:
     """The maximum-likelihood pose: Levenberg-Marquardt on the reprojection error, started from
     both branches of the planar ambiguity (from the luminaire's homography), the
@@ -129,20 +131,29 @@ def maximum_likelihood(
     (status "ambiguous" when a second minimum is as plausible, "inconsistent" when the best is
     not plausible).
 
+    gravity, gravity_sigma: the direction of gravity (down) in the camera frame, (3,) or (N, 3)
+    unit, and its standard deviation in radians (`vlcpose.priors.gravity_priors`): the pose is
+    then the maximum a posteriori one, its covariance and its chi-square tests include the
+    prior's two degrees of freedom, and a gravity the image contradicts makes it "inconsistent".
+    bounds: ((xmin, ymin, zmin), (xmax, ymax, zmax)) metres, the box the camera is in: a minimum
+    outside never wins; when all are, the status is "out-of-bounds".
+
     For a single scene it returns a `SceneEstimate` (`ml.solve_one`), for a batch an `Estimate`.
     """
     if sigma_px is not DEFAULT_SIGMA_PX:
         sigma_px = positive_scalar(sigma_px, "sigma_px")
     n = observation.points.shape[0]
     heights = None if camera_height is None else _camera_height(camera_height, n)
+    priors = gravity_priors(gravity, gravity_sigma, n, sigma_px)
+    box = bounds_box(bounds)
     if observation.single:
         return ml.solve_one(observation.points, observation.camera, luminaire,
                             np.nan if heights is None else float(heights.reshape(-1)[0]), sigma_px, TEST_PROBABILITY,
-                            observation.max_reprojection)
+                            observation.max_reprojection, priors, box)
     heights = _NO_HEIGHTS if heights is None else np.ascontiguousarray(np.broadcast_to(heights, (n,)))
     rotation, position, alt_rotation, alt_position, covariance, codes, rms = lockstep.solve_batch(
         observation.points, observation.camera, luminaire, heights, sigma_px, TEST_PROBABILITY,
-        observation.max_reprojection,
+        observation.max_reprojection, priors, box,
     )
     return Estimate(rotation, position, codes, covariance, alt_rotation, alt_position, rms)
 

@@ -40,12 +40,13 @@ from . import soa
 from .compiled import FAST
 from .luminaire_starts import (BLOCK_FIELDS, block_starts, coefficient_tuple, fill_block, take_starts, unpack_luminaire,
                                world12)
-from .minima import (NO_SCENE, SCENE_FIELDS, found_count, known_basin, next_start, put_starts_at, record, screen_cost,
-                     settle, starts_at)
-from .ml import IMPLAUSIBLE, assessed, chi_square_quantile, empty_outputs, put_scene, unpack_camera
-from .normal_equations import NO_NORMAL, accumulate
+from .minima import (NO_SCENE, SCENE_FIELDS, UNBOUNDED, found_count, known_basin, next_start, put_starts_at, record,
+                     screen_cost, settle, starts_at)
+from .ml import IMPLAUSIBLE, NO_PRIORS, assessed, chi_square_quantile, empty_outputs, prior_dof, put_scene, unpack_camera
+from .normal_equations import NO_NORMAL, accumulate, accumulate_rotation
 from .refinement import (ATTEMPTS, DAMPING_START, EXACT_COST, MAX_ITERATIONS, attempt, damping_kept, damping_raised,
-                         left_rotation, multiply9, project_vertex, screened_out, vertex_rows)
+                         gravity_residual, left_rotation, multiply9, prior_of, project_vertex, screened_out,
+                         vertex_rows)
 from .starts import BLOCK, START_FIELDS, start_pose
 
 LANES = 32
@@ -65,11 +66,11 @@ _IDLE, _STARTING, _RUNNING, _FINISHED, _INVALID, _SCREENED, _JOINED = 0, 1, 2, 3
 # sum of squares, J^T J as `normal_equations` gives it, J^T r, damping, growth factor, attempts
 # and iterations so far, its scene's pixels (u, v of each vertex) and its state; the next
 # attempt's damped step, solved at the end of the step before (see `_step`): whether solved, the
-# step and its decrease terms; whether the lane's last step was accepted, for `_joined`; and the
-# refinement's `screen_cost`.
+# step and its decrease terms; whether the lane's last step was accepted, for `_joined`; the
+# refinement's `screen_cost`; and its scene's gravity prior (`refinement.prior_of`).
 (_ROTATION, _POSITION, _COST, _UPPER, _GRADIENT, _DAMPING, _GROWTH, _ATTEMPTS, _ITERATIONS, _PIXELS, _STATE, _SOLVED,
- _STEP, _PREDICTED, _DAMPING_TERM, _ACCEPTED, _SCREEN, _FIELDS) = soa.layout(
-    9, 3, 1, 21, 6, 1, 1, 1, 1, 8, 1, 1, 6, 1, 1, 1, 1, first=SCENE_FIELDS)
+ _STEP, _PREDICTED, _DAMPING_TERM, _ACCEPTED, _SCREEN, _PRIOR, _FIELDS) = soa.layout(
+    9, 3, 1, 21, 6, 1, 1, 1, 1, 8, 1, 1, 6, 1, 1, 1, 1, 4, first=SCENE_FIELDS)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -130,17 +131,22 @@ def _with_vertex(sums, i, q, t, w, pixels, fx, fy, cx, cy, d, distorted):
 
 
 @njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
-def _at_trial(q, t, w, pixels, fx, fy, cx, cy, d, distorted):
+def _at_trial(q, t, w, pixels, fx, fy, cx, cy, d, distorted, prior):
     """`refinement.evaluate` and `normal_equations.normal_equations` on tuples, for the four
     vertices of a luminaire (pose q, t; the world vertices `w` and their pixels as 12- and
-    8-tuples): (sum of squares, all vertices in front, J^T J as a 21-tuple, J^T r). Unrolled by
+    8-tuples) and the gravity prior's two rows (`refinement.gravity_residual`, exact zeros for
+    none): (sum of squares, all vertices in front, J^T J as a 21-tuple, J^T r). Unrolled by
     hand: a loop left inside the loop over lanes would stop its vectorisation. The fixed-size
     path of the refinement, for `solve`'s batch of four-point scenes, bench_solvers' "ml" rows."""
     sums = (0.0, True, NO_NORMAL, (0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
     sums = _with_vertex(sums, 0, q, t, w, pixels, fx, fy, cx, cy, d, distorted)
     sums = _with_vertex(sums, 1, q, t, w, pixels, fx, fy, cx, cy, d, distorted)
     sums = _with_vertex(sums, 2, q, t, w, pixels, fx, fy, cx, cy, d, distorted)
-    return _with_vertex(sums, 3, q, t, w, pixels, fx, fy, cx, cy, d, distorted)
+    cost, front, upper, gradient = _with_vertex(sums, 3, q, t, w, pixels, fx, fy, cx, cy, d, distorted)
+    r0, r1, row0, row1 = gravity_residual(q, prior)
+    upper, gradient = accumulate_rotation(upper, gradient, row0, r0)
+    upper, gradient = accumulate_rotation(upper, gradient, row1, r1)
+    return cost + (r0 * r0 + r1 * r1), front, upper, gradient
 
 
 @njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
@@ -173,8 +179,9 @@ def _attempts(lanes, w, fx, fy, cx, cy, d, distorted, implausible):
         trial_q = q if starting else moved
         trial_t = t if starting else (t[0] - step[3], t[1] - step[4], t[2] - step[5])
         pixels = _get6(lanes, _PIXELS, lane) + (_get(lanes, _PIXELS + 6, lane), _get(lanes, _PIXELS + 7, lane))
+        prior = _get3(lanes, _PRIOR, lane) + (_get(lanes, _PRIOR + 3, lane),)
         trial_cost, front, trial_upper, trial_gradient = _at_trial(trial_q, trial_t, w, pixels, fx, fy, cx, cy, d,
-                                                                   distorted)
+                                                                   distorted, prior)
         accepted = running & solved & front & (trial_cost < cost)
         kept_damping = damping_kept(damping, cost, trial_cost, predicted, damping_term)
         raised_damping, raised_growth = damping_raised(damping, growth)
@@ -265,11 +272,15 @@ def _free_block(ring, origin, lanes, scene):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def _take_pixels(lanes, lane, points, n):
-    """Scene n of `points` onto the lane, for its refinements."""
+def _take_pixels(lanes, lane, points, priors, n):
+    """Scene n of `points` and its gravity prior (`refinement.prior_of`) onto the lane, for its
+    refinements."""
     for i in range(4):
         lanes[(_PIXELS + 2 * i) * _STRIDE + lane] = points[n, i, 0]
         lanes[(_PIXELS + 2 * i + 1) * _STRIDE + lane] = points[n, i, 1]
+    prior = prior_of(priors, n)
+    _put3(lanes, _PRIOR, lane, prior[0:3])
+    lanes[(_PRIOR + 3) * _STRIDE + lane] = prior[3]
 
 
 # Without Numba's reference counting (`_nrt=False`, which the functions it calls inherit unless
@@ -280,7 +291,7 @@ def _take_pixels(lanes, lane, points, n):
 # is shared with callers that count (`ml.solve_one` may load `block_starts` or `put_scene` as
 # compiled here): safe because none of these functions returns an array or keeps one.
 @njit(cache=True, error_model="numpy", _nrt=False)
-def _solve_lanes(points, camera, luminaire, heights, sigma, limit, max_reprojection, rotation, position,
+def _solve_lanes(points, camera, luminaire, heights, priors, sigma, limit, max_reprojection, box, rotation, position,
                  alternative_rotation, alternative_position, covariance, codes, rms, lanes, scene, ring):
     fx, fy, cx, cy, d, distorted = unpack_camera(camera)
     vertices_world, geometry = unpack_luminaire(luminaire)
@@ -313,11 +324,11 @@ def _solve_lanes(points, camera, luminaire, heights, sigma, limit, max_reproject
                         _load(lanes, lane, ring, s, limit)
                         busy = True
                         break
-                    result = settle(lanes, lane, _STRIDE, limit)
+                    result = settle(lanes, lane, _STRIDE, limit, box)
                     put_scene(rotation, position, alternative_rotation, alternative_position, covariance, n, result,
                               sigma * sigma)
-                    codes[n], rms[n] = assessed(result[0], result[1], points, position, covariance, n, centre,
-                                                max_reprojection)
+                    codes[n], rms[n] = assessed(result[0], result[1], points, rotation, position, covariance, n,
+                                                centre, max_reprojection, prior_of(priors, n))
                     scene[lane] = -1
                 if waiting == points.shape[0]:
                     break
@@ -328,14 +339,14 @@ def _solve_lanes(points, camera, luminaire, heights, sigma, limit, max_reproject
                     origin = r * _BLOCK_SIZE
                     _free_block(ring, origin, lanes, scene)
                     block = ring[origin:origin + _BLOCK_SIZE]
-                    fill_block(block, points, heights, first)
+                    fill_block(block, points, heights, priors, first)
                     block_starts(block, BLOCK, geometry, w, fx, fy, cx, cy, coefficients, distorted)
                 if not take_starts(ring, origin + n - first, lanes, lane, _STRIDE):
                     put_scene(rotation, position, alternative_rotation, alternative_position, covariance, n,
                               NO_SCENE, 1.0)
                     codes[n], rms[n] = status.DEGENERATE, np.nan
                     continue
-                _take_pixels(lanes, lane, points, n)
+                _take_pixels(lanes, lane, points, priors, n)
                 scene[lane] = n
         if busy:
             _step(lanes, w, centre, fx, fy, cx, cy, coefficients, distorted, implausible)
@@ -359,14 +370,18 @@ def _load_step():
     _step.compile(_STEP_SIGNATURE)
 
 
-def solve_batch(points, camera, luminaire, heights, sigma_px: float, probability: float, max_reprojection: float):
+def solve_batch(points, camera, luminaire, heights, sigma_px: float, probability: float, max_reprojection: float,
+                priors=None, box=UNBOUNDED):
     """The whole maximum-likelihood solver on a batch, `ml.solve_one`'s steps for every scene:
     Section III's reconstruction, the four starts (both branches of the planar ambiguity from
     the homography, `planar.planar_branches`; absolute orientation; V-P4L: the basic algorithm
     for a level luminaire, else V-P4L-DH 2D at `heights` or at the absolute pose's height where
     `heights` is NaN), and the refinements from them, `LANES` scenes at a time.
 
-    points: (N, 4, 2) pixels; heights: (N,) metres or NaN, or (0,) for none. Returns rotation
+    points: (N, 4, 2) pixels; heights: (N,) metres or NaN, or (0,) for none; priors: (N, 4), each
+    scene's gravity prior (`refinement.prior_of`), or None for none: the poses are then the
+    maximum a posteriori ones and the chi-square tests count the prior's two degrees of freedom;
+    box: the position's bounds (`minima.inside`), which a minimum must be inside to win. Returns rotation
     (N, 3, 3), position (N, 3), alternative rotation and position (NaN unless "ambiguous"),
     covariance (N, 6, 6), status codes (N,) and the reprojection RMS (N,) pixels, with
     `assessment.assess`'s rules applied (max_reprojection: a fraction of the longer image
@@ -378,7 +393,8 @@ def solve_batch(points, camera, luminaire, heights, sigma_px: float, probability
     # The lanes' records (zeros: every lane _IDLE), each lane's scene (-1 for none) and the ring
     # of blocks of starts.
     lanes, scene, ring = np.zeros(_FIELDS * _STRIDE), np.full(LANES, -1), np.empty((_RING + 1) * _BLOCK_SIZE)
-    _solve_lanes(np.ascontiguousarray(points), camera.parameters, luminaire.parameters, heights, sigma,
-                 chi_square_quantile(probability, 2) * sigma * sigma, float(max_reprojection), *outputs, lanes, scene,
-                 ring)
+    priors = NO_PRIORS if priors is None else priors
+    _solve_lanes(np.ascontiguousarray(points), camera.parameters, luminaire.parameters, heights, priors, sigma,
+                 chi_square_quantile(probability, 2 + prior_dof(priors)) * sigma * sigma, float(max_reprojection), box,
+                 *outputs, lanes, scene, ring)
     return outputs

@@ -27,15 +27,16 @@ from .camera_frame import REASON_HORIZON, REASON_NON_CONVEX, REASON_NONE, recons
 from .compiled import FAST
 from .minima import with_starts_at
 from .planar import adjugate, planar_branches, square_to_quad
-from .refinement import BASIN_TRACE, near, project_vertex, rows9, rows_dot
+from .refinement import BASIN_TRACE, near, prior_cost, prior_of, project_vertex, rows9, rows_dot
 from .starts import BLOCK, START_FIELDS, put_order, put_start, start_costs
 from .vec3 import centroid, row, rows4, scale
 from .vp4l import basic_row, dh_row, plan_pose
 
 # A block: the starts first (`starts`), then what `block_starts` computes them from: u, v of
-# each vertex, the camera height (NaN when not given), x, y of each vertex's ray (z = 1), and
-# Section III's reason (`camera_frame`).
-_BLOCK_PIXELS, _BLOCK_HEIGHT, _BLOCK_RAYS, _BLOCK_REASON, BLOCK_FIELDS = soa.layout(8, 1, 8, 1, first=START_FIELDS)
+# each vertex, the camera height (NaN when not given), x, y of each vertex's ray (z = 1),
+# Section III's reason (`camera_frame`), and the scene's gravity prior (`refinement.prior_of`).
+_BLOCK_PIXELS, _BLOCK_HEIGHT, _BLOCK_RAYS, _BLOCK_REASON, _BLOCK_PRIOR, BLOCK_FIELDS = soa.layout(
+    8, 1, 8, 1, 4, first=START_FIELDS)
 # Vertex triples for P3P starts: each leaves one vertex out.
 _TRIPLES = ((1, 2, 3), (0, 2, 3), (0, 1, 3), (0, 1, 2))
 
@@ -98,11 +99,19 @@ def pose_cost(q, t, w, pixels, fx, fy, cx, cy, d, distorted):
 
 
 @njit(cache=True, fastmath=FAST, inline="always", error_model="numpy")
-def start_cost(q, t, w, pixels, fx, fy, cx, cy, d, distorted):
-    """A start's sum of squares (`pose_cost`), +inf for a start that is not finite or has a
-    vertex behind the camera (a NaN in the pose gives a NaN sum)."""
+def start_cost(q, t, w, pixels, fx, fy, cx, cy, d, distorted, prior):
+    """A start's sum of squares (`pose_cost`, plus the gravity prior's `refinement.prior_cost`,
+    as the refinement's cost), +inf for a start that is not finite or has a vertex behind the
+    camera (a NaN in the pose gives a NaN sum)."""
     cost, front = pose_cost(q, t, w, pixels, fx, fy, cx, cy, d, distorted)
+    cost += prior_cost(q, prior)
     return cost if front & math.isfinite(cost) else np.inf
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def block_prior(block, b):
+    """Block scene b's gravity prior, `refinement.gravity_residual`'s 4-tuple."""
+    return soa.get3(block, _BLOCK_PRIOR, b, BLOCK) + (soa.get(block, _BLOCK_PRIOR + 3, b, BLOCK),)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -137,9 +146,10 @@ def empty_block():
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def fill_block(block, points, heights, first):
-    """The pixels and camera heights of scenes first.. of `points` (N, 4, 2) into a block, the
-    last scene repeated past the end of the batch; heights: (N,) metres or NaN, or (0,)."""
+def fill_block(block, points, heights, priors, first):
+    """The pixels, camera heights and gravity priors of scenes first.. of `points` (N, 4, 2)
+    into a block, the last scene repeated past the end of the batch; heights: (N,) metres or
+    NaN, or (0,); priors: (N, 4) as `refinement.prior_of` reads them, or (0, 4)."""
     last = points.shape[0] - 1
     for b in range(BLOCK):
         n = min(first + b, last)
@@ -147,6 +157,9 @@ def fill_block(block, points, heights, first):
             block[(_BLOCK_PIXELS + 2 * i) * BLOCK + b] = points[n, i, 0]
             block[(_BLOCK_PIXELS + 2 * i + 1) * BLOCK + b] = points[n, i, 1]
         block[_BLOCK_HEIGHT * BLOCK + b] = heights[n] if heights.shape[0] > 0 else np.nan
+        prior = prior_of(priors, n)
+        soa.put3(block, _BLOCK_PRIOR, b, BLOCK, prior[0:3])
+        block[(_BLOCK_PRIOR + 3) * BLOCK + b] = prior[3]
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -180,10 +193,11 @@ def block_starts(block, count, geometry, w, fx, fy, cx, cy, coefficients, distor
                                                              soa.get(block, _BLOCK_PIXELS + 7, b, BLOCK))
         reason, q0, t0, q1, t1, q2, t2, q3, t3 = starts_of(rays, soa.get(block, _BLOCK_HEIGHT, b, BLOCK), geometry)
         block[_BLOCK_REASON * BLOCK + b] = reason
-        costs = (start_cost(q0, t0, w, pixels, fx, fy, cx, cy, coefficients, distorted),
-                 start_cost(q1, t1, w, pixels, fx, fy, cx, cy, coefficients, distorted),
-                 start_cost(q2, t2, w, pixels, fx, fy, cx, cy, coefficients, distorted),
-                 start_cost(q3, t3, w, pixels, fx, fy, cx, cy, coefficients, distorted))
+        prior = block_prior(block, b)
+        costs = (start_cost(q0, t0, w, pixels, fx, fy, cx, cy, coefficients, distorted, prior),
+                 start_cost(q1, t1, w, pixels, fx, fy, cx, cy, coefficients, distorted, prior),
+                 start_cost(q2, t2, w, pixels, fx, fy, cx, cy, coefficients, distorted, prior),
+                 start_cost(q3, t3, w, pixels, fx, fy, cx, cy, coefficients, distorted, prior))
         put_start(block, b, 0, q0, t0, costs[0])
         put_start(block, b, 1, q1, t1, costs[1])
         put_start(block, b, 2, q2, t2, costs[2])
@@ -241,7 +255,7 @@ def _triple_starts(block, b, w, centre, fx, fy, cx, cy, coefficients, distorted)
                           position[count:])
         for m in range(count, count + found):
             costs[m] = start_cost(rows9(rotation[m]), row(position, m), w, pixels, fx, fy, cx, cy, coefficients,
-                                  distorted)
+                                  distorted, block_prior(block, b))
             triples[m] = index
         count += found
     best = np.argmin(costs[:count]) if count > 0 else 0
@@ -287,13 +301,15 @@ def coefficient_tuple(d):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def scene_starts(points, height, geometry, vertices_world, fx, fy, cx, cy, d, distorted, block, scene) -> bool:
-    """Scene 0 of `points` (1, 4, 2) pixels, camera height `height` (NaN when not given): its
+def scene_starts(points, height, priors, geometry, vertices_world, fx, fy, cx, cy, d, distorted, block,
+                 scene) -> bool:
+    """Scene 0 of `points` (1, 4, 2) pixels, camera height `height` (NaN when not given) and
+    gravity prior `priors` ((1, 4) or (0, 4), `refinement.prior_of`): its
     starts and their sums of squares into scene 0 of `block` by `block_starts` as a batch's,
     and the one-slot scene record `scene` emptied of minima with those starts; `geometry` and
     `vertices_world` from `unpack_luminaire`, the rest from `ml.unpack_camera`. False when the
     points admit no pose (`take_starts`)."""
-    fill_block(block, points, np.full(1, height), 0)
+    fill_block(block, points, np.full(1, height), priors, 0)
     # points.shape[0] (1), not a literal 1: a literal would compile a second `block_starts`.
     block_starts(block, points.shape[0], geometry, world12(vertices_world), fx, fy, cx, cy, coefficient_tuple(d),
                  distorted)

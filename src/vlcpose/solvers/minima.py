@@ -175,20 +175,42 @@ def _distinct(q_a, t_a, q_b, t_b, position_tolerance):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def settle(scene, slot, stride, limit):
-    """The best minimum of the scene record in `slot`, and the runner-up when it makes the scene
-    "ambiguous" (its sum of squares within `limit`, pixels^2): (status code ("inconsistent" when
-    the best's sum of squares exceeds `limit`), the best's sum of squares, its rotation (9-tuple)
-    and position, the alternative's (NaN unless "ambiguous"), and the inverse of the best's
-    normal matrix as `normal_equations`' 21-tuple (`put_scene` writes it); `NO_SCENE` when no
-    minimum was found."""
+def inside(t, box):
+    """Whether position t (3-tuple) lies in box = (xmin, ymin, zmin, xmax, ymax, zmax), bounds
+    included; `UNBOUNDED` holds every finite position."""
+    return ((box[0] <= t[0]) & (t[0] <= box[3]) & (box[1] <= t[1]) & (t[1] <= box[4]) & (box[2] <= t[2])
+            & (t[2] <= box[5]))
+
+
+UNBOUNDED = (-np.inf, -np.inf, -np.inf, np.inf, np.inf, np.inf)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def settle(scene, slot, stride, limit, box):
+    """The best minimum of the scene record in `slot` among those whose position is `inside`
+    `box`, and the runner-up among those when it makes the scene "ambiguous" (its sum of squares
+    within `limit`, pixels^2): (status code ("inconsistent" when the best's sum of squares
+    exceeds `limit`), the best's sum of squares, its rotation (9-tuple) and position, the
+    alternative's (NaN unless "ambiguous"), and the inverse of the best's normal matrix as
+    `normal_equations`' 21-tuple (`put_scene` writes it); `NO_SCENE` when no minimum was found.
+    A minimum outside the box never wins: when every one is outside, the best of them comes
+    back as "out-of-bounds"."""
     count = found_count(scene, slot, stride)
     if count == 0:
         return NO_SCENE
-    best, alternative = best_found(scene, slot, stride), -1
+    # The first of equal ones, as `best_found`.
+    best, alternative = -1, -1
     for k in range(count):
-        if k != best and (alternative < 0 or scene[(_FOUND_COST + k) * stride + slot]
-                          < scene[(_FOUND_COST + alternative) * stride + slot]):
+        if inside(soa.get3(scene, _FOUND_POSITION + 3 * k, slot, stride), box) and (
+                best < 0 or scene[(_FOUND_COST + k) * stride + slot] < scene[(_FOUND_COST + best) * stride + slot]):
+            best = k
+    out_of_bounds = best < 0
+    if out_of_bounds:
+        best = best_found(scene, slot, stride)
+    for k in range(count):
+        if (k != best and not out_of_bounds and inside(soa.get3(scene, _FOUND_POSITION + 3 * k, slot, stride), box)
+                and (alternative < 0 or scene[(_FOUND_COST + k) * stride + slot]
+                     < scene[(_FOUND_COST + alternative) * stride + slot])):
             alternative = k
     q, t, cost, upper = found_minimum(scene, slot, stride, best)
     definite, inverse = normal_inverse(upper)
@@ -200,6 +222,8 @@ def settle(scene, slot, stride, limit):
     code = status.OK
     if not definite:
         code = status.DEGENERATE
+    elif out_of_bounds:
+        code = status.OUT_OF_BOUNDS
     elif ambiguous:
         code = status.AMBIGUOUS
     elif cost > limit:

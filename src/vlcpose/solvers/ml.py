@@ -24,10 +24,10 @@ from .. import status
 from ..errors import ShapeError
 from .compiled import FAST
 from .luminaire_starts import empty_block, scene_starts, start_cost, unpack_luminaire, world12
-from .minima import (NO_SCENE, SCENE_FIELDS, first_minimum, next_start, record, screen_cost, settle, starts_at,
-                     with_starts_at)
+from .minima import (NO_SCENE, SCENE_FIELDS, UNBOUNDED, first_minimum, next_start, record, screen_cost, settle,
+                     starts_at, with_starts_at)
 from .normal_equations import put_upper
-from .refinement import refine, rows9, workspace
+from .refinement import PRIOR_ROWS, prior_cost, prior_of, refine, rows9, workspace
 from .starts import STARTS, put_order, put_start, start_costs, start_pose
 from .vec3 import centroid, rows4
 from .vp4l import SceneEstimate
@@ -71,6 +71,16 @@ def chi_square_quantile(probability: float, dof: int) -> float:
     return 2.0 * high
 
 
+# No gravity prior, for any batch (`refinement.prior_of`); never written.
+NO_PRIORS = np.zeros((0, 4))
+
+
+def prior_dof(priors) -> int:
+    """The degrees of freedom the gravity prior adds to the chi-square tests: a direction's two,
+    or none."""
+    return 2 if priors.shape[0] > 0 else 0
+
+
 @njit(cache=True, inline="always", error_model="numpy")
 def unpack_camera(camera):
     """fx, fy, cx, cy, the 12 coefficients and whether any is non-zero, from `Camera.parameters`."""
@@ -85,11 +95,12 @@ def unpack_camera(camera):
 
 @njit(cache=True, inline="always", error_model="numpy")
 def refine_scene(scene, starts, vertices_world, centre, points, n, fx, fy, cx, cy, d, distorted, sigma, limit, work,
-                 rotation, position, alternative_rotation, alternative_position, covariance):
+                 rotation, position, alternative_rotation, alternative_position, covariance, prior, box):
     """Scene n: refine from each start of the one-slot scene record `scene` (its starts in the
-    block `starts`) in the order of `next_start`, keep the distinct minima in front of the camera
-    (`record`), and `settle` into scene n of the outputs (`put_scene`). Returns `settle`'s
-    status code and sum of squares."""
+    block `starts`) in the order of `next_start` with the scene's gravity `prior`
+    (`refinement.gravity_residual`), keep the distinct minima in front of the camera
+    (`record`), and `settle` into scene n of the outputs (`put_scene`), minima outside `box`
+    (`minima.inside`) never winning. Returns `settle`'s status code and sum of squares."""
     current_rotation, current_position = work[6], work[7]
     while True:
         s = next_start(scene, 0, 1, starts, centre)
@@ -106,11 +117,11 @@ def refine_scene(scene, starts, vertices_world, centre, points, n, fx, fy, cx, c
         known, minimum = first_minimum(scene, 0, 1)
         cost, upper = refine(current_rotation, current_position, vertices_world, points[n], fx, fy, cx, cy, d,
                              distorted, work, IMPLAUSIBLE * limit, screen_cost(scene, 0, 1, limit), known, minimum,
-                             centre)
+                             centre, prior)
         if cost < np.inf and cost >= 0.0:
             record(scene, 0, 1, cost, rows9(current_rotation), (current_position[0], current_position[1],
                                                                 current_position[2]), upper, centre)
-    result = settle(scene, 0, 1, limit)
+    result = settle(scene, 0, 1, limit, box)
     put_scene(rotation, position, alternative_rotation, alternative_position, covariance, n, result, sigma * sigma)
     return result[0], result[1]
 
@@ -157,45 +168,60 @@ def assessed_status(code, rms, diagonal, position, covariance, n, centre, max_re
     return code
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def pixel_cost(cost, rotation, n, prior):
+    """The points' share of the sum of squares `cost` of scene n's pose (rotation (N, 3, 3)),
+    the gravity prior's taken out: what the reprojection RMS is made of."""
+    return max(cost - prior_cost(rows9(rotation[n]), prior), 0.0)
+
+
 @njit(cache=True, error_model="numpy")
-def assessed(code, cost, points, position, covariance, n, centre, max_reprojection):
+def assessed(code, cost, points, rotation, position, covariance, n, centre, max_reprojection, prior):
     """`assessed_status` for scene n of a luminaire's four vertices, points (N, 4, 2), whose
-    image diagonal is the longer of its quadrilateral's; and the reprojection RMS, pixels."""
-    rms = math.sqrt(0.25 * cost)
+    image diagonal is the longer of its quadrilateral's; and the reprojection RMS, pixels (the
+    points' alone: `pixel_cost`)."""
+    rms = math.sqrt(0.25 * pixel_cost(cost, rotation, n, prior))
     diagonal = math.sqrt(max((points[n, 2, 0] - points[n, 0, 0]) ** 2 + (points[n, 2, 1] - points[n, 0, 1]) ** 2,
                              (points[n, 3, 0] - points[n, 1, 0]) ** 2 + (points[n, 3, 1] - points[n, 1, 1]) ** 2))
     return assessed_status(code, rms, diagonal, position, covariance, n, centre, max_reprojection), rms
 
 
 @njit(cache=True, error_model="numpy")
-def _solve_one(points, camera, luminaire, height, sigma, limit, max_reprojection, poses, covariance):
-    """Scene 0 of `points` (1, 4, 2): `scene_starts`, `refine_scene`, `assessed`; writes the pose
-    and the alternative into poses (1, 8, 3), the covariance into (1, 6, 6), and returns (status
-    code, reprojection RMS). A batch (`lockstep.solve_batch`) runs the same steps with its
+def _solve_one(points, camera, luminaire, height, priors, sigma, limit, max_reprojection, box, poses, covariance):
+    """Scene 0 of `points` (1, 4, 2), with the gravity prior `priors` ((1, 4) or (0, 4) for none,
+    `refinement.prior_of`) and the position's `box` (`minima.inside`): `scene_starts`,
+    `refine_scene`, `assessed`; writes the pose and the alternative into poses (1, 8, 3), the
+    covariance into (1, 6, 6), and returns (status code, reprojection RMS). A batch (`lockstep.solve_batch`) runs the same steps with its
     refinements in lockstep, and gives the same results to rounding."""
     rotation, position, alternative_rotation, alternative_position = (poses[:, 0:3], poses[:, 3], poses[:, 4:7],
                                                                       poses[:, 7])
     fx, fy, cx, cy, d, distorted = unpack_camera(camera)
     vertices_world, geometry = unpack_luminaire(luminaire)
     centre = geometry[1]
-    work, scene, block = workspace(2 * vertices_world.shape[0]), np.empty(SCENE_FIELDS), empty_block()
-    if not scene_starts(points, height, geometry, vertices_world, fx, fy, cx, cy, d, distorted, block, scene):
+    work, scene, block = workspace(2 * vertices_world.shape[0] + PRIOR_ROWS), np.empty(SCENE_FIELDS), empty_block()
+    prior = prior_of(priors, 0)
+    if not scene_starts(points, height, priors, geometry, vertices_world, fx, fy, cx, cy, d, distorted, block, scene):
         put_scene(rotation, position, alternative_rotation, alternative_position, covariance, 0, NO_SCENE, 1.0)
         return status.DEGENERATE, np.nan
     code, cost = refine_scene(scene, block, vertices_world, centre, points, 0, fx, fy, cx, cy, d, distorted, sigma,
-                              limit, work, rotation, position, alternative_rotation, alternative_position, covariance)
-    return assessed(code, cost, points, position, covariance, 0, centre, max_reprojection)
+                              limit, work, rotation, position, alternative_rotation, alternative_position, covariance,
+                              prior, box)
+    return assessed(code, cost, points, rotation, position, covariance, 0, centre, max_reprojection, prior)
 
 
-def solve_one(points, camera, luminaire, height: float, sigma_px: float, probability: float, max_reprojection: float):
+def solve_one(points, camera, luminaire, height: float, sigma_px: float, probability: float, max_reprojection: float,
+              priors=None, box=UNBOUNDED):
     """`lockstep.solve_batch` for one scene, points (1, 4, 2) pixels and camera height `height` (NaN when
-    not given). Returns a `vp4l.SceneEstimate`; its rotation and position are read-only views of
+    not given); priors (1, 4) (`refinement.prior_of`; None for none) and box (`minima.inside`)
+    as there. Returns a `vp4l.SceneEstimate`; its rotation and position are read-only views of
     one (1, 8, 3) array that also holds the alternative pose: a single call makes two arrays for
     its results, where a batch of one makes seven."""
     poses, covariance = np.empty((1, 8, 3)), np.empty((1, 6, 6))
     sigma = float(sigma_px)
-    code, rms = _solve_one(points, camera.parameters, luminaire.parameters, height, sigma,
-                           chi_square_quantile(probability, 2) * sigma * sigma, max_reprojection, poses, covariance)
+    priors = NO_PRIORS if priors is None else priors
+    code, rms = _solve_one(points, camera.parameters, luminaire.parameters, height, priors, sigma,
+                           chi_square_quantile(probability, 2 + prior_dof(priors)) * sigma * sigma, max_reprojection,
+                           box, poses, covariance)
     poses.setflags(write=False)
     if code == status.AMBIGUOUS:
         return SceneEstimate(poses[0, 0:3], poses[0, 3], code, covariance[0], poses[0, 4:7], poses[0, 7], rms)
@@ -210,7 +236,7 @@ def scene_pixels(points, n):
 
 
 @njit(cache=True, fastmath=FAST, error_model="numpy")
-def given_starts(start_rotation, start_position, n, w, points, fx, fy, cx, cy, d, distorted, block, scene):
+def given_starts(start_rotation, start_position, n, w, points, fx, fy, cx, cy, d, distorted, prior, block, scene):
     """The starts given for scene n (start_rotation[n] (K, 3, 3), start_position[n] (K, 3),
     K <= STARTS), their `start_cost`s and `start_order` into scene 0 of `block`, and the
     one-slot scene record `scene` emptied of minima with those starts; w: the world vertices as
@@ -220,28 +246,31 @@ def given_starts(start_rotation, start_position, n, w, points, fx, fy, cx, cy, d
         k = min(s, start_rotation.shape[1] - 1)
         q = rows9(start_rotation[n, k])
         t = start_position[n, k, 0], start_position[n, k, 1], start_position[n, k, 2]
-        cost = start_cost(q, t, w, pixels, fx, fy, cx, cy, d, distorted)
+        cost = start_cost(q, t, w, pixels, fx, fy, cx, cy, d, distorted, prior)
         put_start(block, 0, s, q, t, cost if s < start_rotation.shape[1] else np.inf)
     put_order(block, 0, start_costs(block, 0))
     with_starts_at(scene, 0, 1, 0)
 
 
 @njit(cache=True, error_model="numpy")
-def _ml_batch(start_rotation, start_position, vertices_world, points, camera, sigma, limit, rotation, position,
+def _ml_batch(start_rotation, start_position, vertices_world, points, camera, priors, sigma, limit, rotation, position,
               alternative_rotation, alternative_position, covariance, codes):
     fx, fy, cx, cy, d, distorted = unpack_camera(camera)
-    work, scene, block = workspace(2 * vertices_world.shape[0]), np.empty(SCENE_FIELDS), empty_block()
+    work, scene, block = workspace(2 * vertices_world.shape[0] + PRIOR_ROWS), np.empty(SCENE_FIELDS), empty_block()
     centre = centroid(rows4(vertices_world))
     w = world12(vertices_world)
     for n in range(start_rotation.shape[0]):
-        given_starts(start_rotation, start_position, n, w, points, fx, fy, cx, cy, d, distorted, block, scene)
+        prior = prior_of(priors, n)
+        given_starts(start_rotation, start_position, n, w, points, fx, fy, cx, cy, d, distorted, prior, block, scene)
         codes[n], _ = refine_scene(scene, block, vertices_world, centre, points, n, fx, fy, cx, cy, d, distorted, sigma,
                                    limit, work, rotation, position, alternative_rotation, alternative_position,
-                                   covariance)
+                                   covariance, prior, UNBOUNDED)
 
 
-def maximum_likelihood(starts, points, camera, vertices_world, sigma_px: float, probability: float):
-    """Refine every scene from each start given and keep the best pose in front of the camera.
+def maximum_likelihood(starts, points, camera, vertices_world, sigma_px: float, probability: float, priors=None):
+    """Refine every scene from each start given and keep the best pose in front of the camera:
+    the maximum a posteriori pose with the gravity prior `priors` (N, 4) (`refinement.prior_of`,
+    as `vlcpose.priors.gravity_priors` makes it; None for none).
 
     starts: (rotations (N, K, 3, 3), positions (N, K, 3)), 1 <= K <= STARTS, NaN for a start a
     scene lacks.
@@ -256,9 +285,10 @@ def maximum_likelihood(starts, points, camera, vertices_world, sigma_px: float, 
         raise ShapeError(f"starts: 1 to {STARTS} starts per scene, got {start_rotation.shape[1]}")
     outputs = empty_outputs(points.shape[0])
     sigma = float(sigma_px)
+    priors = NO_PRIORS if priors is None else np.ascontiguousarray(priors, dtype=float)
     _ml_batch(
         np.ascontiguousarray(start_rotation), np.ascontiguousarray(start_position), vertices_world,
-        np.ascontiguousarray(points), camera.parameters, sigma, chi_square_quantile(probability, 2) * sigma * sigma,
-        *outputs,
+        np.ascontiguousarray(points), camera.parameters, priors, sigma,
+        chi_square_quantile(probability, 2 + prior_dof(priors)) * sigma * sigma, *outputs,
     )
     return outputs

@@ -34,6 +34,19 @@ def accumulate(upper, gradient, row, r):
 
 
 @njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
+def accumulate_rotation(upper, gradient, row, r):
+    """`accumulate` for a row (3-tuple) that depends on the rotation alone (its position
+    columns are zero, as a prior on the orientation's): only the rotation block changes, in a
+    fifth of `accumulate`'s operations."""
+    (h00, h01, h02, h03, h04, h05, h11, h12, h13, h14, h15, h22, h23, h24, h25, h33, h34, h35, h44, h45, h55) = upper
+    g0, g1, g2, g3, g4, g5 = gradient
+    a0, a1, a2 = row
+    return ((h00 + a0 * a0, h01 + a0 * a1, h02 + a0 * a2, h03, h04, h05, h11 + a1 * a1, h12 + a1 * a2, h13, h14, h15,
+             h22 + a2 * a2, h23, h24, h25, h33, h34, h35, h44, h45, h55),
+            (g0 + a0 * r, g1 + a1 * r, g2 + a2 * r, g3, g4, g5))
+
+
+@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
 def normal_equations(jacobian, residual):
     """J^T J as its upper triangle row by row, a 21-tuple (h00, h01, ..., h05, h11, ..., h55),
     and J^T r, a 6-tuple, from jacobian (M, 6) and residual (M,)."""

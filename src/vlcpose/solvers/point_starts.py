@@ -23,7 +23,7 @@ from numba import njit
 from . import p3p
 from .luminaire_starts import apart, ray
 from .minima import with_starts_at
-from .refinement import evaluate, rows9
+from .refinement import evaluate, prior_cost, rows9
 from .starts import STARTS, put_order, put_start, start_costs, start_pose
 from .vec3 import row
 
@@ -54,11 +54,12 @@ def _apart_from_taken(block, taken, q, t, centre):
 
 
 @njit(cache=True, error_model="numpy")
-def point_starts(world, points, seen, count, fx, fy, cx, cy, d, distorted, centre, work, block, scene) -> bool:
+def point_starts(world, points, seen, count, fx, fy, cx, cy, d, distorted, centre, work, block, scene, prior) -> bool:
     """The starts of one scene into scene 0 of `block`, and the one-slot scene record `scene`
     emptied of minima with them. world: (K, 3) metres; points: (K, 2) pixels, NaN rows not seen;
     `seen`, `count` from `seen_points`; `centre` the seen points' centre; `work` from
-    `refinement.workspace(2 K)`. False when fewer than three points are seen or no P3P pose puts
+    `refinement.workspace`; `prior` the scene's gravity prior, whose cost the starts' sums of
+    squares include as the refinement's do. False when fewer than three points are seen or no P3P pose puts
     every point seen in front of the camera."""
     for s in range(STARTS):
         put_start(block, 0, s, _NO_ROTATION, _NO_POSITION, np.inf)
@@ -78,6 +79,7 @@ def point_starts(world, points, seen, count, fx, fy, cx, cy, d, distorted, centr
         for m in range(found, found + poses):
             cost, front = evaluate(rotation[m], position[m], world, points, fx, fy, cx, cy, d, distorted, work[0],
                                    work[1])
+            cost += prior_cost(rows9(rotation[m]), prior)
             costs[m] = cost if front and math.isfinite(cost) else np.inf
         found += poses
     taken = 0

@@ -17,10 +17,21 @@ subject to cheirality: every point seen in front of the camera (z > 0). A point 
 NaN row of `points` and is left out. For a planar target the mirror pose behind the camera
 reprojects the same pixels; a step that would put a point behind the camera is rejected like a
 step that raises the cost, so no refinement reaches it. `evaluate` gives the residuals, rows
-2i and 2i + 1 for point i, and their Jacobian. Extra residual blocks (a prior on the pose, such
-as the gravity direction an IMU measures) go after the points' rows of the same arrays
-(`workspace` is sized by rows) and add their squares to the cost: the normal equations and all
-that follows take whatever rows there are.
+2i and 2i + 1 for point i, and their Jacobian.
+
+The prior. An IMU at rest measures the direction of gravity (down) in the camera, g, to about a
+degree. The pose's own down direction in the camera is R^T (0, 0, -1); equivalently R g is
+(0, 0, -1) in the world. Two more residuals (`gravity_residual`, rows 2K and 2K + 1) make the
+cost the negative log posterior, the maximum a posteriori pose its minimum:
+
+    C(R, t) + k^2 |s(R g)|^2,   s(a, b, c) = 2 (a, b) / (1 - c),
+
+s the stereographic projection from the world's up, whose norm is 2 tan(theta / 2) for the
+angle theta between R g and down (theta to first order: the residual is the angle, per axis
+across the direction), and k = sigma_px / sigma_g, which puts the prior's angle in the pixels'
+units. k = 0 and g = 0 is no prior: its rows are exact zeros. The normal equations and all that
+follows take whatever rows there are (`workspace` is sized by rows), so the covariance
+sigma_px^2 (J^T J)^-1 includes the prior.
 
 The parametrisation (docs/conventions.md, "Uncertainty"): six parameters (omega, t), omega a
 small rotation in the world frame, R = exp([omega]x) R0, and t the camera position. So
@@ -174,9 +185,66 @@ def evaluate(rotation, position, world, points, fx, fy, cx, cy, d, distorted, ja
     return cost, True
 
 
+# The prior's rows after the points': a direction has two degrees of freedom.
+PRIOR_ROWS = 2
+# `gravity_residual` of no prior.
+NO_PRIOR = (0.0, 0.0, 0.0, 0.0)
+# The stereographic map divides by 1 - c, which vanishes only for a pose that turns the measured
+# down straight up, where the residual's norm tends to infinity: floored there, the residual stays
+# finite and huge, and no step is accepted towards it.
+_GRAVITY_FLOOR = 1e-12
+
+
+@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
+def gravity_residual(q, prior):
+    """The prior's two residuals k s(R g) for the pose with world_from_camera `q` (9-tuple, rows)
+    and their Jacobian rows with respect to omega (3-tuples: the position's columns are zero);
+    prior = (g0, g1, g2, k), g the measured down direction in the camera (unit) and k =
+    sigma_px / sigma_g; `NO_PRIOR` gives exact zeros. No branch, for the lane engine."""
+    g0, g1, g2, k = prior
+    # v = R g, the measured down in the world; a rotation omega moves it by omega x v.
+    a = q[0] * g0 + q[1] * g1 + q[2] * g2
+    b = q[3] * g0 + q[4] * g1 + q[5] * g2
+    c = q[6] * g0 + q[7] * g1 + q[8] * g2
+    d = max(1.0 - c, _GRAVITY_FLOOR)
+    s = 2.0 * k / d
+    r0, r1 = s * a, s * b
+    # d(r0) = s da + (r0 / d) dc, d(r1) = s db + (r1 / d) dc, with (da, db, dc) = omega x v.
+    e0, e1 = r0 / d, r1 / d
+    return r0, r1, (e0 * b, s * c - e0 * a, -s * b), (e1 * b - s * c, -e1 * a, s * a)
+
+
+@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
+def prior_cost(q, prior):
+    """The prior's share of the sum of squares at the pose with world_from_camera `q` (9-tuple)."""
+    r0, r1, _, _ = gravity_residual(q, prior)
+    return r0 * r0 + r1 * r1
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def prior_of(priors, n):
+    """Scene n's prior from priors (N, 4) (g0, g1, g2, k per scene), `NO_PRIOR` for (0, 4)."""
+    if priors.shape[0] == 0:
+        return NO_PRIOR
+    return priors[n, 0], priors[n, 1], priors[n, 2], priors[n, 3]
+
+
+@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
+def evaluate_prior(rotation, prior, jacobian, residual, row):
+    """`gravity_residual` into rows `row` and `row` + 1 of `residual` and `jacobian`; returns
+    their sum of squares."""
+    r0, r1, j0, j1 = gravity_residual(rows9(rotation), prior)
+    residual[row], residual[row + 1] = r0, r1
+    jacobian[row, 0], jacobian[row, 1], jacobian[row, 2] = j0
+    jacobian[row + 1, 0], jacobian[row + 1, 1], jacobian[row + 1, 2] = j1
+    for k in range(3, 6):
+        jacobian[row, k] = jacobian[row + 1, k] = 0.0
+    return r0 * r0 + r1 * r1
+
+
 @njit(cache=True, error_model="numpy")
 def workspace(rows):
-    """The scratch arrays of `refine` for `rows` residuals (2 per point, then any extra block's),
+    """The scratch arrays of `refine` for `rows` residuals (2 per point, then PRIOR_ROWS),
     made once per batch (a refinement allocates nothing): jacobian, residual, their trial
     copies, the trial pose and the current pose. Views of a few arrays: an index gives a view
     for free, where a reshape in compiled code costs about 45 ns."""
@@ -341,10 +409,11 @@ def in_basin(cost, q, t, known_q, known_t, known_cost, known_upper, centre):
 
 @njit(cache=True, fastmath=FAST, error_model="numpy")
 def refine(rotation, position, world, points, fx, fy, cx, cy, d, distorted, work, implausible, screen, known,
-           minimum, centre):
-    """Levenberg-Marquardt from (rotation, position), in place, on `evaluate`'s cost: world (K, 3),
-    points (K, 2), camera fx, fy, cx, cy, lens coefficients d and whether it distorts; `work`
-    from `workspace`. The stopping tests of the module's docstring, in order: `implausible` is
+           minimum, centre, prior):
+    """Levenberg-Marquardt from (rotation, position), in place, on `evaluate`'s cost plus the
+    gravity prior's (`gravity_residual`; `NO_PRIOR` for none): world (K, 3), points (K, 2),
+    camera fx, fy, cx, cy, lens coefficients d and whether it distorts; `work` from
+    `workspace(2 K + PRIOR_ROWS)`. The stopping tests of the module's docstring, in order: `implausible` is
     the sum of squares above which a minimum is located loosely, `screen` `screened_out`'s
     bound (+inf for none), and `minimum` the known minimum (rotation 9-tuple, position, sum of
     squares, normal matrix as `normal_equations`' 21-tuple) whose basin stops the refinement
@@ -355,7 +424,9 @@ def refine(rotation, position, world, points, fx, fy, cx, cy, d, distorted, work
     it the normal matrix J^T J at the final pose, as a 21-tuple (zeros after +inf or -1)."""
     jacobian, residual, trial_jacobian, trial_residual, trial_rotation, trial_position = work[:6]
     known_q, known_t, known_cost, known_upper = minimum
+    rows = 2 * world.shape[0]
     cost, front = evaluate(rotation, position, world, points, fx, fy, cx, cy, d, distorted, jacobian, residual)
+    cost += evaluate_prior(rotation, prior, jacobian, residual, rows)
     if not front or not math.isfinite(cost):
         return np.inf, NO_NORMAL
     damping, growth = DAMPING_START, 2.0
@@ -382,6 +453,7 @@ def refine(rotation, position, world, points, fx, fy, cx, cy, d, distorted, work
                 trial_position[k] = position[k] - step[3 + k]
             trial_cost, trial_front = evaluate(trial_rotation, trial_position, world, points, fx, fy, cx, cy, d,
                                                distorted, trial_jacobian, trial_residual)
+            trial_cost += evaluate_prior(trial_rotation, prior, trial_jacobian, trial_residual, rows)
             if trial_front and trial_cost < cost:
                 damping, growth = damping_kept(damping, cost, trial_cost, predicted, damping_term), 2.0
                 accepted = True
