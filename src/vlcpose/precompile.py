@@ -35,6 +35,11 @@ def _scenes(camera=None, tilt_deg=20.0):
     return scenes, sim.observe(scenes.pixels, _SIGMA_PX, 1, seed=1)
 
 
+def _down(scenes):
+    """The true camera-frame direction of gravity of each scene, R^T (0, 0, -1)."""
+    return -scenes.poses.rotation[:, 2, :]
+
+
 def _distorted_camera() -> Camera:
     return Camera(800, 790, 330, 235, 640, 480, dist=(-0.2, 0.05, 0.001, -0.001, 0.0))
 
@@ -45,6 +50,10 @@ def _one_scene() -> None:
         scenes, pixels = _scenes(camera)
         solve(pixels[0], scenes.camera, scenes.luminaire, sigma_px=_SIGMA_PX)
         solve(pixels[0], scenes.camera, scenes.luminaire, sigma_px=_SIGMA_PX, camera_height=scenes.poses.position[0, 2])
+        # The gravity prior and the bounds are values in the same compiled signature: calls
+        # with them must find the code the calls above compiled.
+        solve(pixels[0], scenes.camera, scenes.luminaire, sigma_px=_SIGMA_PX, gravity=_down(scenes)[0],
+              gravity_sigma=0.02, bounds=((0, 0, 0), (5, 5, 3)))
 
 
 def _other_methods() -> None:
@@ -62,6 +71,7 @@ def _other_methods() -> None:
         solve(level_pixels, level.camera, level.luminaire, method=name)
     solve(pixels, scenes.camera, scenes.luminaire, method="vp4l-dh", camera_height=heights)
     crlb(scenes.camera, scenes.luminaire, scenes.poses, _SIGMA_PX)
+    crlb(scenes.camera, scenes.luminaire, scenes.poses, _SIGMA_PX, gravity_sigma=0.02)
 
 
 def _batch() -> None:
@@ -70,6 +80,8 @@ def _batch() -> None:
         scenes, pixels = _scenes(camera)
         solve(pixels, scenes.camera, scenes.luminaire, sigma_px=_SIGMA_PX)
         solve(pixels, scenes.camera, scenes.luminaire, sigma_px=_SIGMA_PX, camera_height=scenes.poses.position[:, 2])
+        solve(pixels, scenes.camera, scenes.luminaire, sigma_px=_SIGMA_PX, gravity=_down(scenes), gravity_sigma=0.02,
+              bounds=((0, 0, 0), (5, 5, 3)))
 
 
 def _oracle() -> None:

@@ -15,6 +15,7 @@ from .errors import CameraError, DegenerateGeometryError, LuminaireError, NonFin
 from .luminaire import Luminaire
 from .occlusion import all_visible, hidden_mask, recover_hidden
 from .pose import Pose
+from .priors import bounds_box, gravity_priors
 from .solvers import DEFAULT_SIGMA_PX, SOLVERS, TEST_PROBABILITY, Estimate, Observation, SceneEstimate
 from .solvers.camera_frame import REASON_NONE, REASON_TEXT
 from .solvers.points import solve_points as solve_point_batch
@@ -155,19 +156,30 @@ def _mark_mirrored(codes, points, camera, luminaire, method, max_reprojection, o
     if not doubtful.any():
         return
     n = points.shape[0]
-    subset = {k: (np.asarray(v)[doubtful] if np.ndim(v) == 1 and np.shape(v)[0] == n else v)
-              for k, v in options.items() if k in _OPTIONS["ml"]}
+    subset = {k: (np.asarray(v)[doubtful] if _per_scene(k, v, n) else v) for k, v in options.items()
+              if k in _OPTIONS["ml"]}
     candidates = points[doubtful]
     swapped = solve(candidates[:, _REVERSED], camera, luminaire, "ml", None, max_reprojection,
                     check_mirror=False, **subset).ok
     if method != "ml" and swapped.any():
         # The given order must fail the same strict test, not only the method's looser one.
         given = solve(candidates[swapped], camera, luminaire, "ml", None, max_reprojection, check_mirror=False,
-                      **{k: (v[swapped] if np.ndim(v) == 1 and np.shape(v)[0] == swapped.size else v)
+                      **{k: (v[swapped] if _per_scene(k, v, swapped.size) else v)
                          for k, v in subset.items()}).status
         given = np.isin(given, [status.NAMES[code] for code in status.FITTING])
         swapped[np.flatnonzero(swapped)[given]] = False
     codes[np.flatnonzero(doubtful)[swapped]] = status.MIRRORED
+
+
+# The options that may give one value per scene, and the number of dimensions they then have:
+# (N,) heights, (N, 3) gravity directions (a (3,) gravity is every scene's).
+_PER_SCENE_NDIM = {"camera_height": 1, "gravity": 2}
+
+
+def _per_scene(name: str, value, n: int) -> bool:
+    """Whether option `name`'s `value` holds one entry per scene of a batch of n."""
+    ndim = _PER_SCENE_NDIM.get(name)
+    return ndim is not None and np.ndim(value) == ndim and np.shape(value)[0] == n
 
 
 def _check_options(method: str, options: dict):
@@ -212,7 +224,12 @@ def solve(
         the check cost more than the solve.
     options: the method's keywords: sigma_px (pixels; ml), camera_height (scalar or (N,),
         metres; ml, vp4l, vp4l-basic, vp4l-dh), room_height (metres) and steps (metres, coarse to
-        fine; vp4l, vp4l-dh).
+        fine; vp4l, vp4l-dh); for ml also gravity ((3,) or (N, 3), the unit direction of gravity,
+        down, in the camera frame, as an IMU at rest measures it) with gravity_sigma (radians,
+        its standard deviation per axis across the direction): the pose is then the maximum a
+        posteriori one, its covariance and chi-square tests include the prior; and bounds
+        (((xmin, ymin, zmin), (xmax, ymax, zmax)) metres, the box the camera is in): a minimum
+        outside never wins, and an ambiguous pair with one pose outside resolves to the other.
 
     For one scene, points that admit no pose raise `DegenerateGeometryError`; in a batch such a
     scene gets a NaN pose and status "degenerate". Any pose the solver doubts has `.ok` false.
@@ -309,7 +326,8 @@ def _check_points(points, camera, world_points):
 
 
 def solve_points(points, camera: Camera, world_points, sigma_px=DEFAULT_SIGMA_PX,
-                 max_reprojection: float = DEFAULT_MAX_REPROJECTION) -> PoseResult:
+                 max_reprojection: float = DEFAULT_MAX_REPROJECTION, gravity=None, gravity_sigma=None,
+                 bounds=None) -> PoseResult:
     """The camera's pose from K >= 3 known points, by maximum likelihood as `solve`'s "ml" from a
     luminaire's corners (`solvers/points.py`).
 
@@ -321,6 +339,7 @@ def solve_points(points, camera: Camera, world_points, sigma_px=DEFAULT_SIGMA_PX
         ("ambiguous", "inconsistent": docs/conventions.md).
     max_reprojection: a pose whose reprojection RMS exceeds this fraction of the diagonal of the
         seen points' bounding box is "inconsistent".
+    gravity, gravity_sigma, bounds: as `solve`'s for "ml".
 
     Returns a `PoseResult` (method "ml") with covariance and alternative as `solve`'s. Three
     points fit several poses exactly: a scene of three with more than one is "ambiguous". For one
@@ -330,8 +349,9 @@ def solve_points(points, camera: Camera, world_points, sigma_px=DEFAULT_SIGMA_PX
     batch, single, world = _check_points(points, camera, world_points)
     sigma = positive_scalar(sigma_px, "sigma_px")
     max_reprojection = positive_scalar(max_reprojection, "max_reprojection")
+    priors = gravity_priors(gravity, gravity_sigma, batch.shape[0], sigma)
     rotation, position, alt_rotation, alt_position, covariance, codes, rms = solve_point_batch(
-        batch, camera, world, sigma, TEST_PROBABILITY, max_reprojection)
+        batch, camera, world, sigma, TEST_PROBABILITY, max_reprojection, priors, bounds_box(bounds))
     if single:
         code = int(codes[0])
         if code == status.DEGENERATE:

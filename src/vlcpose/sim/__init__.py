@@ -5,6 +5,7 @@ from .motion import Imu, Recording, record, solve_recording, tracking_luminaire
 
 from .scenes import (
     Scenes,
+    gravity_readings,
     look_at,
     observe,
     orientation_errors,
@@ -21,6 +22,7 @@ __all__ = [
     "solve_recording",
     "tracking_luminaire",
     "Scenes",
+    "gravity_readings",
     "look_at",
     "observe",
     "orientation_errors",

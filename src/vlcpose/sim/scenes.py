@@ -143,6 +143,19 @@ def observe(pixels: np.ndarray, sigma_px: float, images: int = 1, seed: int = 0)
     return pixels + noise
 
 
+def gravity_readings(poses: Pose, sigma_rad: float, seed: int = 0) -> np.ndarray:
+    """What an IMU at rest would give `solve(gravity=)` for each pose: the camera-frame direction
+    of gravity, R^T (0, 0, -1), turned by a random rotation of `sigma_rad` per axis (so by
+    sigma_rad per axis across the direction, as `motion.Imu`'s readings), seeded. (N, 3) unit,
+    or (3,) for one pose."""
+    rotation = np.reshape(poses.rotation, (-1, 3, 3))
+    rng = np.random.default_rng(seed)
+    down = -rotation[:, 2, :]
+    if sigma_rad > 0:
+        down = (rot.from_rotvec(rng.normal(0.0, sigma_rad, (len(rotation), 3))) @ down[..., None])[..., 0]
+    return down if poses.is_batch else down[0]
+
+
 def orientation_errors(estimated: Pose, true: Pose) -> np.ndarray:
     """The paper's E_O = |Theta_true - Theta_est| for each Euler angle (phi, theta, psi), radians,
     wrapped to [0, pi]: (N, 3)."""
