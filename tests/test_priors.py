@@ -156,16 +156,28 @@ def _ambiguous_scenes(seed=36):
     return s, pixels, result, keep
 
 
+def _outside_by(position, box, deviation):
+    """How many of its standard deviations `position` is outside `box`, on its worst axis."""
+    low, high = np.asarray(box[0]), np.asarray(box[1])
+    return np.max(np.maximum(low - position, position - high) / deviation)
+
+
 def test_bounds_resolve_an_ambiguous_pair_to_the_pose_inside():
     s, pixels, result, keep = _ambiguous_scenes()
     print("seed 36")
+    tried = 0
     for i in keep:
         first, second = result.pose.position[i], result.alternative.position[i]
-        # A box around each pose of the pair that leaves the other out.
-        for inside, outside in ((first, second), (second, first)):
+        pair = vlcpose.Pose(np.stack((result.pose.rotation[i], result.alternative.rotation[i])),
+                            np.stack((first, second)))
+        deviation = np.sqrt(np.diagonal(vlcpose.crlb(s.camera, s.luminaire, pair, 2.0)[:, 3:, 3:], axis1=1, axis2=2))
+        # A box around each pose of the pair, its edges halfway to the other.
+        for inside, outside, spread in ((first, second, deviation[1]), (second, first, deviation[0])):
             half = 0.5 * np.abs(inside - outside) + 1e-12
             box = (inside - half, inside + half)
-            assert not np.all((box[0] <= outside) & (outside <= box[1]))
+            if _outside_by(outside, box, spread) <= 4.0:
+                continue  # within the margin of its own uncertainty (minima.BOUNDS_SIGMAS): not excluded
+            tried += 1
             one = vlcpose.solve(pixels[i], s.camera, s.luminaire, sigma_px=2.0, bounds=box)
             np.testing.assert_allclose(one.pose.position, inside, atol=1e-9, err_msg=f"scene {i}")
             # Ok when that pose passes the usual tests, as the uncertainty test may not.
@@ -175,6 +187,7 @@ def test_bounds_resolve_an_ambiguous_pair_to_the_pose_inside():
         far = ((10.0, 10.0, 10.0), (11.0, 11.0, 11.0))
         out = vlcpose.solve(pixels[i], s.camera, s.luminaire, sigma_px=2.0, bounds=far)
         assert out.status == "out-of-bounds" and not out.ok
+    assert tried >= 10
     # Bounds that hold every pose change nothing.
     room = vlcpose.solve(pixels, s.camera, s.luminaire, sigma_px=2.0, bounds=((-1e3,) * 3, (1e3,) * 3))
     assert (room.status == result.status).all()
@@ -182,7 +195,7 @@ def test_bounds_resolve_an_ambiguous_pair_to_the_pose_inside():
 
 
 def test_a_minimum_above_the_ceiling_never_wins():
-    # The hardest condition's ambiguous scenes whose first pose is above the 3 m ceiling.
+    # The hardest condition's scenes, whose ambiguous pairs can put a pose above the 3 m ceiling.
     seed = 7
     lum = table2_luminaire(0.2, 40.0)
     s = random_scenes(800, luminaire=lum, seed=seed)
@@ -192,9 +205,20 @@ def test_a_minimum_above_the_ceiling_never_wins():
     bounded = vlcpose.solve(pixels, s.camera, lum, sigma_px=4.0, bounds=room)
     above = plain.pose.position[:, 2] > 3.0
     print(f"seed {seed}: {above.sum()} first poses above the ceiling")
+    assert above.any()
     found = bounded.status != "out-of-bounds"
-    assert np.all(bounded.pose.position[found, 2] <= 3.0)
+    margin = 3.0 * np.sqrt(bounded.covariance[:, 5, 5])
+    assert np.all(bounded.pose.position[found, 2] <= 3.0 + margin[found])
     assert np.all(bounded.status[~found] == "out-of-bounds")
+    # Where the pose above the ceiling by more than the margin was one of an ambiguous pair and
+    # the other is inside, the other one is taken.
+    beyond = plain.pose.position[:, 2] > 3.0 + 3.0 * np.sqrt(plain.covariance[:, 5, 5])
+    other = plain.alternative.position
+    other_inside = np.all((other >= room[0]) & (other <= room[1]), axis=1)
+    resolved = beyond & (plain.status == "ambiguous") & other_inside
+    print(f"{resolved.sum()} resolved")
+    assert resolved.any()
+    np.testing.assert_allclose(bounded.pose.position[resolved], plain.alternative.position[resolved], atol=1e-9)
 
 
 @pytest.mark.parametrize("options, match", [

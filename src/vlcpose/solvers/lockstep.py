@@ -45,7 +45,7 @@ from .minima import (NO_SCENE, SCENE_FIELDS, UNBOUNDED, found_count, known_basin
 from .ml import IMPLAUSIBLE, NO_PRIORS, assessed, chi_square_quantile, empty_outputs, prior_dof, put_scene, unpack_camera
 from .normal_equations import NO_NORMAL, accumulate, accumulate_rotation
 from .refinement import (ATTEMPTS, DAMPING_START, EXACT_COST, MAX_ITERATIONS, attempt, damping_kept, damping_raised,
-                         gravity_residual, left_rotation, multiply9, prior_of, project_vertex, screened_out,
+                         gravity_residual, left_rotation, multiply9, prior_of, project_vertex, screened_start,
                          vertex_rows)
 from .starts import BLOCK, START_FIELDS, start_pose
 
@@ -135,7 +135,8 @@ def _at_trial(q, t, w, pixels, fx, fy, cx, cy, d, distorted, prior):
     """`refinement.evaluate` and `normal_equations.normal_equations` on tuples, for the four
     vertices of a luminaire (pose q, t; the world vertices `w` and their pixels as 12- and
     8-tuples) and the gravity prior's two rows (`refinement.gravity_residual`, exact zeros for
-    none): (sum of squares, all vertices in front, J^T J as a 21-tuple, J^T r). Unrolled by
+    none): (sum of squares, all vertices in front, J^T J as a 21-tuple, J^T r, then the same
+    three of the vertices alone, for `refinement.screened_start`). Unrolled by
     hand: a loop left inside the loop over lanes would stop its vectorisation. The fixed-size
     path of the refinement, for `solve`'s batch of four-point scenes, bench_solvers' "ml" rows."""
     sums = (0.0, True, NO_NORMAL, (0.0, 0.0, 0.0, 0.0, 0.0, 0.0))
@@ -144,9 +145,9 @@ def _at_trial(q, t, w, pixels, fx, fy, cx, cy, d, distorted, prior):
     sums = _with_vertex(sums, 2, q, t, w, pixels, fx, fy, cx, cy, d, distorted)
     cost, front, upper, gradient = _with_vertex(sums, 3, q, t, w, pixels, fx, fy, cx, cy, d, distorted)
     r0, r1, row0, row1 = gravity_residual(q, prior)
-    upper, gradient = accumulate_rotation(upper, gradient, row0, r0)
-    upper, gradient = accumulate_rotation(upper, gradient, row1, r1)
-    return cost + (r0 * r0 + r1 * r1), front, upper, gradient
+    joint_upper, joint_gradient = accumulate_rotation(upper, gradient, row0, r0)
+    joint_upper, joint_gradient = accumulate_rotation(joint_upper, joint_gradient, row1, r1)
+    return cost + (r0 * r0 + r1 * r1), front, joint_upper, joint_gradient, cost, upper, gradient
 
 
 @njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
@@ -180,8 +181,8 @@ def _attempts(lanes, w, fx, fy, cx, cy, d, distorted, implausible):
         trial_t = t if starting else (t[0] - step[3], t[1] - step[4], t[2] - step[5])
         pixels = _get6(lanes, _PIXELS, lane) + (_get(lanes, _PIXELS + 6, lane), _get(lanes, _PIXELS + 7, lane))
         prior = _get3(lanes, _PRIOR, lane) + (_get(lanes, _PRIOR + 3, lane),)
-        trial_cost, front, trial_upper, trial_gradient = _at_trial(trial_q, trial_t, w, pixels, fx, fy, cx, cy, d,
-                                                                   distorted, prior)
+        (trial_cost, front, trial_upper, trial_gradient, pixel_cost, pixel_upper,
+         pixel_gradient) = _at_trial(trial_q, trial_t, w, pixels, fx, fy, cx, cy, d, distorted, prior)
         accepted = running & solved & front & (trial_cost < cost)
         kept_damping = damping_kept(damping, cost, trial_cost, predicted, damping_term)
         raised_damping, raised_growth = damping_raised(damping, growth)
@@ -205,7 +206,9 @@ def _attempts(lanes, w, fx, fy, cx, cy, d, distorted, implausible):
         q, t, cost = (trial_q, trial_t, trial_cost) if take else (q, t, cost)
         upper, gradient = (trial_upper, trial_gradient) if take else (upper, gradient)
         solved, step, predicted, damping_term, converged = attempt(upper, gradient, damping, cost, implausible)
-        screened = solved & screened_out(cost, predicted, damping, damping_term, _get(lanes, _SCREEN, lane))
+        # A lane _STARTING evaluated its start: the trial's points' model is the start's.
+        screened = solved & screened_start(pixel_upper, pixel_gradient, pixel_cost, damping,
+                                           _get(lanes, _SCREEN, lane))
         state = _FINISHED if (state == _RUNNING) & converged else state
         state = _SCREENED if (state == _RUNNING) & starting & screened else state
         _put9(lanes, _ROTATION, lane, q)
@@ -233,7 +236,7 @@ def _step(lanes, w, centre, fx, fy, cx, cy, d, distorted, implausible):
     its next attempt's step, so that a lane at a minimum finishes now rather than spend a step
     finding out. A lane that stops says how in its state: _FINISHED (its pose, sum of squares
     and normal matrix are the refinement's result), _INVALID (the start has a vertex behind
-    the camera or is not finite), _SCREENED (`refinement.screened_out`: the start is not refined) or
+    the camera or is not finite), _SCREENED (`refinement.screened_start`: the start is not refined) or
     _JOINED (it entered the basin of its scene's first minimum).
     Every lane computes everything and keeps what its state asks for: no branch, so that the
     loop over lanes runs in SIMD instructions."""
@@ -324,7 +327,7 @@ def _solve_lanes(points, camera, luminaire, heights, priors, sigma, limit, max_r
                         _load(lanes, lane, ring, s, limit)
                         busy = True
                         break
-                    result = settle(lanes, lane, _STRIDE, limit, box)
+                    result = settle(lanes, lane, _STRIDE, limit, box, sigma * sigma)
                     put_scene(rotation, position, alternative_rotation, alternative_position, covariance, n, result,
                               sigma * sigma)
                     codes[n], rms[n] = assessed(result[0], result[1], points, rotation, position, covariance, n,

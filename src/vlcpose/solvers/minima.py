@@ -175,20 +175,38 @@ def _distinct(q_a, t_a, q_b, t_b, position_tolerance):
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def inside(t, box):
-    """Whether position t (3-tuple) lies in box = (xmin, ymin, zmin, xmax, ymax, zmax), bounds
-    included; `UNBOUNDED` holds every finite position."""
-    return ((box[0] <= t[0]) & (t[0] <= box[3]) & (box[1] <= t[1]) & (t[1] <= box[4]) & (box[2] <= t[2])
-            & (t[2] <= box[5]))
+def inside(t, box, margin):
+    """Whether position t (3-tuple) lies in box = (xmin, ymin, zmin, xmax, ymax, zmax) widened
+    by `margin` (3-tuple, metres) on each axis; `UNBOUNDED` holds every finite position."""
+    return ((box[0] - margin[0] <= t[0]) & (t[0] <= box[3] + margin[0]) & (box[1] - margin[1] <= t[1])
+            & (t[1] <= box[4] + margin[1]) & (box[2] - margin[2] <= t[2]) & (t[2] <= box[5] + margin[2]))
 
 
 UNBOUNDED = (-np.inf, -np.inf, -np.inf, np.inf, np.inf, np.inf)
+# A minimum is outside the bounds when its position is outside by more than this many of its own
+# standard deviations on an axis: the box bounds the true position, and a camera by a wall or on
+# the floor has estimates on both sides of it (the room as bounds on bench_priors' level scene,
+# cameras drawn down to the floor, made 1 % of the poses "out-of-bounds" without this margin).
+BOUNDS_SIGMAS = 3.0
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def settle(scene, slot, stride, limit, box):
-    """The best minimum of the scene record in `slot` among those whose position is `inside`
-    `box`, and the runner-up among those when it makes the scene "ambiguous" (its sum of squares
+def _found_inside(scene, slot, stride, k, box, scale):
+    """`inside` for minimum k of the scene record in `slot`, with a margin of BOUNDS_SIGMAS of its
+    position's standard deviations (`scale` is sigma_px^2; none where its normal matrix is
+    singular)."""
+    _, inverse = normal_inverse(soa.get21(scene, _FOUND_UPPER + 21 * k, slot, stride))
+    # The position's variances, the diagonal entries 15, 18 and 20 of the 21-tuple.
+    vx, vy, vz = scale * inverse[15], scale * inverse[18], scale * inverse[20]
+    margin = (BOUNDS_SIGMAS * math.sqrt(vx) if vx > 0.0 else 0.0, BOUNDS_SIGMAS * math.sqrt(vy) if vy > 0.0 else 0.0,
+              BOUNDS_SIGMAS * math.sqrt(vz) if vz > 0.0 else 0.0)
+    return inside(soa.get3(scene, _FOUND_POSITION + 3 * k, slot, stride), box, margin)
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def settle(scene, slot, stride, limit, box, scale):
+    """The best minimum of the scene record in `slot` among those whose position is inside `box`
+    (`_found_inside`, `scale` = sigma_px^2), and the runner-up among those when it makes the scene "ambiguous" (its sum of squares
     within `limit`, pixels^2): (status code ("inconsistent" when the best's sum of squares
     exceeds `limit`), the best's sum of squares, its rotation (9-tuple) and position, the
     alternative's (NaN unless "ambiguous"), and the inverse of the best's normal matrix as
@@ -201,14 +219,14 @@ def settle(scene, slot, stride, limit, box):
     # The first of equal ones, as `best_found`.
     best, alternative = -1, -1
     for k in range(count):
-        if inside(soa.get3(scene, _FOUND_POSITION + 3 * k, slot, stride), box) and (
+        if _found_inside(scene, slot, stride, k, box, scale) and (
                 best < 0 or scene[(_FOUND_COST + k) * stride + slot] < scene[(_FOUND_COST + best) * stride + slot]):
             best = k
     out_of_bounds = best < 0
     if out_of_bounds:
         best = best_found(scene, slot, stride)
     for k in range(count):
-        if (k != best and not out_of_bounds and inside(soa.get3(scene, _FOUND_POSITION + 3 * k, slot, stride), box)
+        if (k != best and not out_of_bounds and _found_inside(scene, slot, stride, k, box, scale)
                 and (alternative < 0 or scene[(_FOUND_COST + k) * stride + slot]
                      < scene[(_FOUND_COST + alternative) * stride + slot])):
             alternative = k

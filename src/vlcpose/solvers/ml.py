@@ -121,7 +121,7 @@ def refine_scene(scene, starts, vertices_world, centre, points, n, fx, fy, cx, c
         if cost < np.inf and cost >= 0.0:
             record(scene, 0, 1, cost, rows9(current_rotation), (current_position[0], current_position[1],
                                                                 current_position[2]), upper, centre)
-    result = settle(scene, 0, 1, limit, box)
+    result = settle(scene, 0, 1, limit, box, sigma * sigma)
     put_scene(rotation, position, alternative_rotation, alternative_position, covariance, n, result, sigma * sigma)
     return result[0], result[1]
 
@@ -275,8 +275,8 @@ def maximum_likelihood(starts, points, camera, vertices_world, sigma_px: float, 
     starts: (rotations (N, K, 3, 3), positions (N, K, 3)), 1 <= K <= STARTS, NaN for a start a
     scene lacks.
     points: (N, 4, 2) pixels. A second, distinct minimum whose sum of squares is within the
-    chi-square quantile (2 degrees of freedom, upper tail `probability`) at `sigma_px` makes the
-    scene "ambiguous"; a best minimum beyond it makes it "inconsistent".
+    chi-square quantile (2 degrees of freedom, 4 with a prior; upper tail `probability`) at
+    `sigma_px` makes the scene "ambiguous"; a best minimum beyond it makes it "inconsistent".
     Returns rotation, position, alternative rotation, alternative position, covariance
     (N, 6, 6), status codes (N,).
     """

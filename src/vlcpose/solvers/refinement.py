@@ -53,8 +53,8 @@ The stopping tests, as `refine` makes them:
 2. converged: the model's predicted decrease g^T x is at most CONVERGED of the cost (more
    loosely, CONVERGED_IMPLAUSIBLE, for a cost above `implausible`, a minimum no caller trusts);
 3. stuck or long: ATTEMPTS attempts in a row rejected, or MAX_ITERATIONS iterations;
-4. screened out, at the start's first attempt only (`screened_out`): the model promises too
-   little for the minimum it leads to to matter beside one already found;
+4. screened out, at the start's first attempt only (`screened_start`): the points' own model
+   promises too little for the minimum it leads to to matter beside one already found;
 5. joined: an accepted step entered the quadratic basin of a minimum already found (`in_basin`),
    from which the refinement could only reach that minimum again.
 """
@@ -97,6 +97,12 @@ CONVERGED_IMPLAUSIBLE = 1e-4
 # known). The same test after later steps, or at 4 or 8 times, stopped refinements that went on
 # past a saddle between the two planar branches, where the model promises little, to a sum of
 # squares tens of times lower, some of them within the chi-square limit.
+# With a gravity prior the test is made on the points' rows alone (`screened_start`): the prior
+# is no more than nearly linear in the rotation, so at a start on the wrong planar branch the
+# joint model promises a large decrease (turning the rotation to gravity) and no start would be
+# screened, each crawling to the known minimum instead (it doubled the cost of a batch on the
+# level Table II scene). The points' model minimum is a lower bound of the joint one, since the
+# prior adds a sum of squares: above the screen, no minimum near the start can matter either.
 SCREEN = 16.0
 SCREEN_DECREASE = 0.25
 # The quadratic model of a minimum is trusted within this rotation (radians) and this
@@ -355,6 +361,16 @@ def screened_out(cost, predicted, damping, damping_term, screen):
     return (decrease <= SCREEN_DECREASE * cost) & (cost - decrease > screen)
 
 
+@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
+def screened_start(pixel_upper, pixel_gradient, pixel_cost, damping, screen):
+    """`screened_out` for a start by the model of the points' rows alone (their normal matrix,
+    21-tuple, gradient and sum of squares): what the prior adds can only raise the minimum
+    (SCREEN's note). Without a prior it is the whole model."""
+    solved, step = damped_step(pixel_upper, pixel_gradient, 1.0 + damping)
+    predicted, damping_term = model_decrease(pixel_upper, pixel_gradient, step)
+    return solved & screened_out(pixel_cost, predicted, damping, damping_term, screen)
+
+
 @njit(cache=True, inline="always", error_model="numpy")
 def rows_dot(a, i, b, j):
     """Entry (i, j) of a b^T, for two 9-tuples (rows)."""
@@ -425,8 +441,8 @@ def refine(rotation, position, world, points, fx, fy, cx, cy, d, distorted, work
     jacobian, residual, trial_jacobian, trial_residual, trial_rotation, trial_position = work[:6]
     known_q, known_t, known_cost, known_upper = minimum
     rows = 2 * world.shape[0]
-    cost, front = evaluate(rotation, position, world, points, fx, fy, cx, cy, d, distorted, jacobian, residual)
-    cost += evaluate_prior(rotation, prior, jacobian, residual, rows)
+    pixel_cost, front = evaluate(rotation, position, world, points, fx, fy, cx, cy, d, distorted, jacobian, residual)
+    cost = pixel_cost + evaluate_prior(rotation, prior, jacobian, residual, rows)
     if not front or not math.isfinite(cost):
         return np.inf, NO_NORMAL
     damping, growth = DAMPING_START, 2.0
@@ -446,8 +462,10 @@ def refine(rotation, position, world, points, fx, fy, cx, cy, d, distorted, work
                 continue
             if converged:
                 break
-            if iteration == 0 and tried == 0 and screened_out(cost, predicted, damping, damping_term, screen):
-                return np.inf, NO_NORMAL
+            if iteration == 0 and tried == 0:
+                pixel_upper, pixel_gradient = normal_equations(jacobian[:rows], residual[:rows])
+                if screened_start(pixel_upper, pixel_gradient, pixel_cost, damping, screen):
+                    return np.inf, NO_NORMAL
             rotate_left(-step[0], -step[1], -step[2], rotation, trial_rotation)
             for k in range(3):
                 trial_position[k] = position[k] - step[3 + k]
