@@ -55,7 +55,9 @@ def gravity_priors(gravity, gravity_sigma, n: int, sigma_px: float) -> np.ndarra
 
 def bounds_box(bounds) -> tuple[float, ...]:
     """`bounds=` ((xmin, ymin, zmin), (xmax, ymax, zmax)), metres in the world, as the compiled
-    solvers' 6-tuple; `UNBOUNDED` for None. An infinite bound leaves that side open."""
+    solvers' 6-tuple; `UNBOUNDED` for None. An infinite bound leaves that side open. A minimum
+    counts as outside when it is outside by more than `minima.BOUNDS_SIGMAS` of its own
+    position's standard deviations."""
     if bounds is None:
         return UNBOUNDED
     try:

@@ -136,7 +136,8 @@ def maximum_likelihood(
     then the maximum a posteriori one, its covariance and its chi-square tests include the
     prior's two degrees of freedom, and a gravity the image contradicts makes it "inconsistent".
     bounds: ((xmin, ymin, zmin), (xmax, ymax, zmax)) metres, the box the camera is in: a minimum
-    outside never wins; when all are, the status is "out-of-bounds".
+    outside (by more than 3 of its standard deviations) never wins; when all are, the status is
+    "out-of-bounds".
 
     For a single scene it returns a `SceneEstimate` (`ml.solve_one`), for a batch an `Estimate`.
     """
