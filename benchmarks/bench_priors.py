@@ -88,8 +88,8 @@ class _Table:
         counts = "".join(f" {int(np.sum(status == s)) if status is not None else 0:4d}"
                          for s in ("ambiguous", "inconsistent", "uncertain", "out-of-bounds"))
         flagged = f"{np.mean(~ok):7.2%}" if status is not None else f"{'':7s}"
-        print(f"    {name:34s} {rms_position / self.position_bound:8.3f} {rms_position / self.position_bound_prior:7.3f}"
-              f" {rms_rotation / self.rotation_bound_prior:7.3f} {flagged} {counts if status is not None else ' ' * 20}"
+        print(f"    {name:34s} {rms_position / self.position_bound:8.3f}"
+              f" {rms_position / self.position_bound_prior:7.3f} {rms_rotation / self.rotation_bound_prior:7.3f} {flagged} {counts if status is not None else ' ' * 20}"
               f" {int(gross.sum()):5d} {relative[worst]:8.2f} {100 * error[worst]:8.2f} {1e6 * seconds:8.2f}")
 
 

@@ -117,9 +117,10 @@ def _refined(rotation, position, world, pixels, camera, rng):
     start_rotation = np.ascontiguousarray(rot.from_rotvec(offset * rng.normal(size=3) / np.sqrt(3)) @ rotation)
     start_position = position + offset * distance * rng.normal(size=3) / np.sqrt(3)
     c = camera
+    work = refinement.workspace(2 * len(world) + refinement.PRIOR_ROWS)
     cost, _ = refinement.refine(start_rotation, start_position, world, np.ascontiguousarray(pixels), c.fx, c.fy, c.cx,
-                                c.cy, c.coefficients, c.dist is not None, refinement.workspace(2 * len(world) + refinement.PRIOR_ROWS),
-                                np.inf, np.inf, False, _NO_MINIMUM, tuple(centre), refinement.NO_PRIOR)
+                                c.cy, c.coefficients, c.dist is not None, work, np.inf, np.inf, False, _NO_MINIMUM,
+                                tuple(centre), refinement.NO_PRIOR)
     return start_rotation, start_position, cost
 
 

@@ -42,7 +42,8 @@ from .luminaire_starts import (BLOCK_FIELDS, block_starts, coefficient_tuple, fi
                                world12)
 from .minima import (NO_SCENE, SCENE_FIELDS, UNBOUNDED, found_count, known_basin, next_start, put_starts_at, record,
                      screen_cost, settle, starts_at)
-from .ml import IMPLAUSIBLE, NO_PRIORS, assessed, chi_square_quantile, empty_outputs, prior_dof, put_scene, unpack_camera
+from .ml import (IMPLAUSIBLE, NO_PRIORS, assessed, chi_square_quantile, empty_outputs, prior_dof, put_scene,
+                 unpack_camera)
 from .normal_equations import NO_NORMAL, accumulate, accumulate_rotation
 from .refinement import (ATTEMPTS, DAMPING_START, EXACT_COST, MAX_ITERATIONS, attempt, damping_kept, damping_raised,
                          gravity_residual, left_rotation, multiply9, prior_of, project_vertex, screened_start,

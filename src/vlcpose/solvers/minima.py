@@ -198,7 +198,8 @@ def _found_inside(scene, slot, stride, k, box, scale):
     _, inverse = normal_inverse(soa.get21(scene, _FOUND_UPPER + 21 * k, slot, stride))
     # The position's variances, the diagonal entries 15, 18 and 20 of the 21-tuple.
     vx, vy, vz = scale * inverse[15], scale * inverse[18], scale * inverse[20]
-    margin = (BOUNDS_SIGMAS * math.sqrt(vx) if vx > 0.0 else 0.0, BOUNDS_SIGMAS * math.sqrt(vy) if vy > 0.0 else 0.0,
+    margin = (BOUNDS_SIGMAS * math.sqrt(vx) if vx > 0.0 else 0.0,
+              BOUNDS_SIGMAS * math.sqrt(vy) if vy > 0.0 else 0.0,
               BOUNDS_SIGMAS * math.sqrt(vz) if vz > 0.0 else 0.0)
     return inside(soa.get3(scene, _FOUND_POSITION + 3 * k, slot, stride), box, margin)
 

@@ -198,7 +198,8 @@ def _solve_one(points, camera, luminaire, height, priors, sigma, limit, max_repr
     fx, fy, cx, cy, d, distorted = unpack_camera(camera)
     vertices_world, geometry = unpack_luminaire(luminaire)
     centre = geometry[1]
-    work, scene, block = workspace(2 * vertices_world.shape[0] + PRIOR_ROWS), np.empty(SCENE_FIELDS), empty_block()
+    work = workspace(2 * vertices_world.shape[0] + PRIOR_ROWS)
+    scene, block = np.empty(SCENE_FIELDS), empty_block()
     prior = prior_of(priors, 0)
     if not scene_starts(points, height, priors, geometry, vertices_world, fx, fy, cx, cy, d, distorted, block, scene):
         put_scene(rotation, position, alternative_rotation, alternative_position, covariance, 0, NO_SCENE, 1.0)
@@ -256,7 +257,8 @@ def given_starts(start_rotation, start_position, n, w, points, fx, fy, cx, cy, d
 def _ml_batch(start_rotation, start_position, vertices_world, points, camera, priors, sigma, limit, rotation, position,
               alternative_rotation, alternative_position, covariance, codes):
     fx, fy, cx, cy, d, distorted = unpack_camera(camera)
-    work, scene, block = workspace(2 * vertices_world.shape[0] + PRIOR_ROWS), np.empty(SCENE_FIELDS), empty_block()
+    work = workspace(2 * vertices_world.shape[0] + PRIOR_ROWS)
+    scene, block = np.empty(SCENE_FIELDS), empty_block()
     centre = centroid(rows4(vertices_world))
     w = world12(vertices_world)
     for n in range(start_rotation.shape[0]):

@@ -95,6 +95,6 @@ def solve_points(points, camera, world, sigma_px: float, probability: float, max
     world.setflags(write=False)
     priors = NO_PRIORS if priors is None else priors
     _solve_points(np.require(points, float, ("C", "W")), camera.parameters, world, priors, sigma,
-                  chi_square_limits(world.shape[0], sigma, probability, prior_dof(priors)), float(max_reprojection), box,
-                  *outputs)
+                  chi_square_limits(world.shape[0], sigma, probability, prior_dof(priors)), float(max_reprojection),
+                  box, *outputs)
     return outputs
