@@ -277,3 +277,14 @@ def test_the_oracle_takes_the_prior():
     # One minimum, each refinement stopped within its tolerance: far below the pose's deviation.
     deviation = np.sqrt(np.diagonal(result.covariance[same], axis1=1, axis2=2)[:, 3:])
     assert np.all(np.abs(position[same] - result.pose.position[same]) < 1e-3 * deviation)
+
+
+def test_the_mirror_check_takes_each_scenes_gravity():
+    # The re-solve of doubtful scenes in the reversed order passes on their rows of an (N, 3)
+    # gravity.
+    s = random_scenes(5, seed=50)
+    reversed_order = s.pixels[:, [0, 3, 2, 1]]
+    result = vlcpose.solve(reversed_order, s.camera, s.luminaire, gravity=_down(s.poses), gravity_sigma=ONE_DEGREE)
+    assert (result.status == "mirrored").all()
+    one = vlcpose.solve(reversed_order[0], s.camera, s.luminaire, gravity=_down(s.poses)[0], gravity_sigma=ONE_DEGREE)
+    assert one.status == "mirrored"
