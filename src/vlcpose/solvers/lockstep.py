@@ -46,8 +46,8 @@ from .ml import (IMPLAUSIBLE, NO_PRIORS, assessed, chi_square_quantile, empty_ou
                  unpack_camera)
 from .normal_equations import NO_NORMAL, accumulate, accumulate_rotation
 from .refinement import (ATTEMPTS, DAMPING_START, EXACT_COST, MAX_ITERATIONS, attempt, damping_kept, damping_raised,
-                         gravity_residual, left_rotation, multiply9, prior_of, project_vertex, screened_start,
-                         vertex_rows)
+                         gravity_residual, left_rotation, multiply9, prior_of, project_vertex, screened_out,
+                         screened_start, vertex_rows)
 from .starts import BLOCK, START_FIELDS, start_pose
 
 LANES = 32
@@ -132,7 +132,7 @@ def _with_vertex(sums, i, q, t, w, pixels, fx, fy, cx, cy, d, distorted):
 
 
 @njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
-def _at_trial(q, t, w, pixels, fx, fy, cx, cy, d, distorted, prior):
+def _at_trial(q, t, w, pixels, fx, fy, cx, cy, d, distorted, prior, with_prior):
     """`refinement.evaluate` and `normal_equations.normal_equations` on tuples, for the four
     vertices of a luminaire (pose q, t; the world vertices `w` and their pixels as 12- and
     8-tuples) and the gravity prior's two rows (`refinement.gravity_residual`, exact zeros for
@@ -145,6 +145,8 @@ def _at_trial(q, t, w, pixels, fx, fy, cx, cy, d, distorted, prior):
     sums = _with_vertex(sums, 1, q, t, w, pixels, fx, fy, cx, cy, d, distorted)
     sums = _with_vertex(sums, 2, q, t, w, pixels, fx, fy, cx, cy, d, distorted)
     cost, front, upper, gradient = _with_vertex(sums, 3, q, t, w, pixels, fx, fy, cx, cy, d, distorted)
+    if not with_prior:
+        return cost, front, upper, gradient, cost, upper, gradient
     r0, r1, row0, row1 = gravity_residual(q, prior)
     joint_upper, joint_gradient = accumulate_rotation(upper, gradient, row0, r0)
     joint_upper, joint_gradient = accumulate_rotation(joint_upper, joint_gradient, row1, r1)
@@ -166,8 +168,9 @@ def _joined(lanes, centre):
 
 
 @njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
-def _attempts(lanes, w, fx, fy, cx, cy, d, distorted, implausible):
-    """`_step`'s loop over the lanes."""
+def _attempts(lanes, w, fx, fy, cx, cy, d, distorted, implausible, with_prior):
+    """`_step`'s loop over the lanes; `with_prior` (a constant) whether the lanes' scenes have a
+    gravity prior."""
     for lane in range(LANES):
         state = _get(lanes, _STATE, lane)
         starting, running = state == _STARTING, state == _RUNNING
@@ -183,7 +186,7 @@ def _attempts(lanes, w, fx, fy, cx, cy, d, distorted, implausible):
         pixels = _get6(lanes, _PIXELS, lane) + (_get(lanes, _PIXELS + 6, lane), _get(lanes, _PIXELS + 7, lane))
         prior = _get3(lanes, _PRIOR, lane) + (_get(lanes, _PRIOR + 3, lane),)
         (trial_cost, front, trial_upper, trial_gradient, pixel_cost, pixel_upper,
-         pixel_gradient) = _at_trial(trial_q, trial_t, w, pixels, fx, fy, cx, cy, d, distorted, prior)
+         pixel_gradient) = _at_trial(trial_q, trial_t, w, pixels, fx, fy, cx, cy, d, distorted, prior, with_prior)
         accepted = running & solved & front & (trial_cost < cost)
         kept_damping = damping_kept(damping, cost, trial_cost, predicted, damping_term)
         raised_damping, raised_growth = damping_raised(damping, growth)
@@ -207,9 +210,13 @@ def _attempts(lanes, w, fx, fy, cx, cy, d, distorted, implausible):
         q, t, cost = (trial_q, trial_t, trial_cost) if take else (q, t, cost)
         upper, gradient = (trial_upper, trial_gradient) if take else (upper, gradient)
         solved, step, predicted, damping_term, converged = attempt(upper, gradient, damping, cost, implausible)
-        # A lane _STARTING evaluated its start: the trial's points' model is the start's.
-        screened = solved & screened_start(pixel_upper, pixel_gradient, pixel_cost, damping,
-                                           _get(lanes, _SCREEN, lane))
+        # A lane _STARTING evaluated its start: the trial's points' model is the start's. Without
+        # a prior it is the whole model, whose step `attempt` has just solved.
+        screen = _get(lanes, _SCREEN, lane)
+        if with_prior:
+            screened = solved & screened_start(pixel_upper, pixel_gradient, pixel_cost, damping, screen)
+        else:
+            screened = solved & screened_out(cost, predicted, damping, damping_term, screen)
         state = _FINISHED if (state == _RUNNING) & converged else state
         state = _SCREENED if (state == _RUNNING) & starting & screened else state
         _put9(lanes, _ROTATION, lane, q)
@@ -230,7 +237,7 @@ def _attempts(lanes, w, fx, fy, cx, cy, d, distorted, implausible):
 
 
 @njit(cache=True, fastmath=FAST, error_model="numpy")
-def _step(lanes, w, centre, fx, fy, cx, cy, d, distorted, implausible):
+def _step(lanes, w, centre, fx, fy, cx, cy, d, distorted, implausible, with_prior):
     """One attempt of `refinement.refine`'s loop on every lane: the damped step solved at the end
     of the step before, its trial pose evaluated, and the step kept or the damping raised, by
     its rules. A lane _STARTING evaluates its start instead. Each lane then solves
@@ -243,11 +250,19 @@ def _step(lanes, w, centre, fx, fy, cx, cy, d, distorted, implausible):
     loop over lanes runs in SIMD instructions."""
     # The loop twice, for a lens without distortion and with: a loop with the test inside would
     # compute the lens model at every vertex either way (measured at tilt 20, 20,000 scenes:
-    # 4,506 cycles a step so, 4,250 with the lens model left out of the code).
-    if distorted:
-        _attempts(lanes, w, fx, fy, cx, cy, d, True, implausible)
+    # 4,506 cycles a step so, 4,250 with the lens model left out of the code). And for a batch
+    # without a gravity prior and with one: the prior's rows and the screening on the points'
+    # own model (`refinement.screened_start`, a second damped solve) cost a batch without a prior
+    # 15-18 % (measured against main on bench_priors' two conditions) when left in.
+    if with_prior:
+        if distorted:
+            _attempts(lanes, w, fx, fy, cx, cy, d, True, implausible, True)
+        else:
+            _attempts(lanes, w, fx, fy, cx, cy, d, False, implausible, True)
+    elif distorted:
+        _attempts(lanes, w, fx, fy, cx, cy, d, True, implausible, False)
     else:
-        _attempts(lanes, w, fx, fy, cx, cy, d, False, implausible)
+        _attempts(lanes, w, fx, fy, cx, cy, d, False, implausible, False)
     _joined(lanes, centre)
 
 
@@ -303,6 +318,7 @@ def _solve_lanes(points, camera, luminaire, heights, priors, sigma, limit, max_r
     centre = geometry[1]
     implausible = IMPLAUSIBLE * limit
     coefficients = coefficient_tuple(d)
+    with_prior = priors.shape[0] > 0
     # The scenes first.. of the batch, whose starts are computed a block at a time, into the
     # ring's block r, at `origin` in it.
     first, r, origin = 0, -1, 0
@@ -353,13 +369,13 @@ def _solve_lanes(points, camera, luminaire, heights, priors, sigma, limit, max_r
                 _take_pixels(lanes, lane, points, priors, n)
                 scene[lane] = n
         if busy:
-            _step(lanes, w, centre, fx, fy, cx, cy, coefficients, distorted, implausible)
+            _step(lanes, w, centre, fx, fy, cx, cy, coefficients, distorted, implausible, with_prior)
 
 
 # `_step`'s arguments as `_solve_lanes` passes them.
 _STEP_SIGNATURE = (types.float64[::1], types.UniTuple(types.float64, 12), types.UniTuple(types.float64, 3),
                    types.float64, types.float64, types.float64, types.float64, types.UniTuple(types.float64, 12),
-                   types.boolean, types.float64)
+                   types.boolean, types.float64, types.boolean)
 
 
 @functools.cache

@@ -195,13 +195,18 @@ def _found_inside(scene, slot, stride, k, box, scale):
     """`inside` for minimum k of the scene record in `slot`, with a margin of BOUNDS_SIGMAS of its
     position's standard deviations (`scale` is sigma_px^2; none where its normal matrix is
     singular)."""
+    t = soa.get3(scene, _FOUND_POSITION + 3 * k, slot, stride)
+    if inside(t, box, (0.0, 0.0, 0.0)):
+        # Inside without a margin (every minimum when there are no bounds): no inverse to take,
+        # which would cost a batch without bounds some 5 % (two minima a scene).
+        return True
     _, inverse = normal_inverse(soa.get21(scene, _FOUND_UPPER + 21 * k, slot, stride))
     # The position's variances, the diagonal entries 15, 18 and 20 of the 21-tuple.
     vx, vy, vz = scale * inverse[15], scale * inverse[18], scale * inverse[20]
     margin = (BOUNDS_SIGMAS * math.sqrt(vx) if vx > 0.0 else 0.0,
               BOUNDS_SIGMAS * math.sqrt(vy) if vy > 0.0 else 0.0,
               BOUNDS_SIGMAS * math.sqrt(vz) if vz > 0.0 else 0.0)
-    return inside(soa.get3(scene, _FOUND_POSITION + 3 * k, slot, stride), box, margin)
+    return inside(t, box, margin)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
