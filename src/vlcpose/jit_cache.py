@@ -41,7 +41,9 @@ ANNOUNCE_AFTER_SECONDS = 2.0
 # (docs/performance.md, `benchmarks/bench_compile.py`); others are named by their function.
 _LONG_COMPILES = {
     "vlcpose.solvers.ml._solve_one": ("the maximum-likelihood solver for one scene", 120),
-    "vlcpose.solvers.lockstep._step": ("the maximum-likelihood solver's batch step", 30),
+    # Four loops over the lanes since the gravity prior (lens or not, prior or not): 108 s cold on
+    # a 2-core machine at load 1, main's two 42 s.
+    "vlcpose.solvers.lockstep._step": ("the maximum-likelihood solver's batch step", 110),
     "vlcpose.solvers.lockstep._solve_lanes": ("the maximum-likelihood solver for batches", 120),
     "vlcpose.solvers.points._solve_points": ("the maximum-likelihood solver for point sets", 60),
 }
