@@ -5,9 +5,9 @@ and `python -m vlcpose.precompile` does it for a source tree.
 Each task calls public entry points on a few seeded scenes, which compiles every function they
 reach, with the argument types a user's call gives them, into the cache beside the sources
 (`jit_cache`). The tasks run in processes of their own, side by side, in two rounds: the batch
-solver's lanes, the truth-started oracle and the point-set solver call the starts and the
-refinement that the single-scene solver compiles, so they come second and load them from the
-cache.
+solver's lanes, the truth-started oracle and the point-set solver call the starts, the
+refinement and the batch step that the first round compiles, so they come second and load them
+from the cache.
 
 The process that compiles the batch solver's lanes also solves a hard seeded batch with them and
 keeps the results beside the cache (`REFERENCE`): every later process loads the lanes instead,
@@ -62,10 +62,14 @@ def _one_scene() -> None:
               gravity_sigma=0.02, bounds=((0, 0, 0), (5, 5, 3)))
 
 
-def _other_methods() -> None:
-    """The batch step of the lanes (the longest compile there, on its own so that it runs beside
-    `_one_scene`), every other method on one scene and on a batch, and the bound."""
+def _batch_step() -> None:
+    """The batch step of the lanes (`lockstep._step`: the longest compile of all, about as long as
+    `_one_scene`'s, so the two make the first round)."""
     lockstep._load_step()
+
+
+def _other_methods() -> None:
+    """Every other method on one scene and on a batch, and the bound."""
     scenes, pixels = _scenes()
     level, level_pixels = _scenes(tilt_deg=0.0)
     heights = scenes.poses.position[:, 2]
@@ -139,9 +143,11 @@ def _points() -> None:
         solve_points(pixels[0], scenes.camera, scenes.luminaire.vertices_world, sigma_px=_SIGMA_PX)
 
 
-TASKS = {"one-scene": _one_scene, "other-methods": _other_methods, "batch": _batch, "oracle": _oracle,
-         "points": _points}
-ROUNDS = (("one-scene", "other-methods"), ("batch", "oracle", "points"))
+TASKS = {"one-scene": _one_scene, "batch-step": _batch_step, "other-methods": _other_methods, "batch": _batch,
+         "oracle": _oracle, "points": _points}
+# The two longest compiles first, side by side; the rest share what they compiled, or nothing,
+# and fill the second round (measured: `docs/performance.md`).
+ROUNDS = (("one-scene", "batch-step"), ("batch", "oracle", "points", "other-methods"))
 
 
 def run_rounds(out=sys.stderr) -> None:
