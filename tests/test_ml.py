@@ -218,3 +218,15 @@ def test_chi_square_quantiles_of_even_degrees_of_freedom_have_the_upper_tail_ask
         for probability in (1e-2, 1e-6, 1e-9):
             assert tail(ml.chi_square_quantile(probability, dof), dof) == pytest.approx(probability, rel=1e-9)
     assert ml.chi_square_quantile(1e-6, 0) == 0.0
+
+
+def test_a_view_of_a_batch_runs_the_single_scene_code_the_build_compiled():
+    # The mirror check re-solves one scene of a batch in the reversed order: a strided view. It
+    # must reach the one compiled signature (contiguous), not compile a second at its first call.
+    s = random_scenes(5, seed=50)
+    view = s.pixels[:, [0, 3, 2, 1]][:, ::-1][0, ::-1]
+    assert not view.flags.c_contiguous
+    result = vlcpose.solve(view, s.camera, s.luminaire, check_mirror=False)
+    assert result.status == vlcpose.solve(np.ascontiguousarray(view), s.camera, s.luminaire, check_mirror=False).status
+    layouts = {str(signature[0]) for signature in ml._solve_one.signatures}
+    assert layouts == {"array(float64, 3d, C)"}, layouts

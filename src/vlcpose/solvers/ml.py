@@ -220,9 +220,11 @@ def solve_one(points, camera, luminaire, height: float, sigma_px: float, probabi
     poses, covariance = np.empty((1, 8, 3)), np.empty((1, 6, 6))
     sigma = float(sigma_px)
     priors = NO_PRIORS if priors is None else priors
-    code, rms = _solve_one(points, camera.parameters, luminaire.parameters, height, priors, sigma,
-                           chi_square_quantile(probability, 2 + prior_dof(priors)) * sigma * sigma, max_reprojection,
-                           box, poses, covariance)
+    # Contiguous, as the build compiled it (`precompile`): a view of a batch's scene (the mirror
+    # check's re-solve) would otherwise compile a second solver at its first call, for a minute.
+    limit = chi_square_quantile(probability, 2 + prior_dof(priors)) * sigma * sigma
+    code, rms = _solve_one(np.ascontiguousarray(points), camera.parameters, luminaire.parameters, height, priors, sigma,
+                           limit, max_reprojection, box, poses, covariance)
     poses.setflags(write=False)
     if code == status.AMBIGUOUS:
         return SceneEstimate(poses[0, 0:3], poses[0, 3], code, covariance[0], poses[0, 4:7], poses[0, 7], rms)
