@@ -1,6 +1,8 @@
 """Tone beacons in photos (vision/beacons.py): blobs, tones and assignment, exact, statistical,
 as properties, in degenerate photos, and on bad input."""
 
+import math
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -9,6 +11,7 @@ from hypothesis import strategies as st
 import vlcpose
 from vlcpose.sim import look_at
 from vlcpose.sim.photo import luxapose_rig, render_photo, rig_scenes
+from vlcpose.vision import beacons
 from vlcpose.vision.beacons import ASSIGNMENT_MEANINGS, Blob, assign, find_blobs
 from vlcpose.vision.tones import measure_frequency
 
@@ -220,3 +223,24 @@ def test_bad_row_time_or_frequency_range_is_named():
     assert tone.frequency == pytest.approx(3000.0, abs=4 * tone.sigma)
     # row_time from a photo of one known tone: the bands' cycles per row over the tone.
     assert tone.cycles_per_row / 3000.0 == pytest.approx(ROW_TIME, rel=0.02)
+
+
+def test_centre_error_across_the_rows_ignores_shifts_common_to_a_row():
+    """An outline whose rows' two ends move together (a band's brightness widens or narrows the
+    whole row) has its centre across the rows as exact as the ends' own, independent noise
+    allows: the fit's standard error of that coordinate follows the scatter of the centre over
+    seeded outlines, not the (ten times larger) scatter of the outline about its circle."""
+    centre, radius = np.array([50.3, 60.7]), 30.0
+    rows = np.arange(33, 89).astype(float)
+    half = np.sqrt(radius**2 - (rows - centre[1]) ** 2)
+    rng = np.random.default_rng(3)
+    errors, sigmas = [], []
+    for _ in range(300):
+        common = rng.normal(0.0, 0.3, rows.size)
+        left = centre[0] - half - common + rng.normal(0.0, 0.03, rows.size)
+        right = centre[0] + half + common + rng.normal(0.0, 0.03, rows.size)
+        fit = beacons._fit_circle(np.concatenate((left, right)), np.concatenate((rows, rows)))
+        errors.append(fit[0][0] - centre[0])
+        sigmas.append(math.sqrt(fit[2][0, 0]))
+    ratio = np.sqrt(np.mean(np.square(errors))) / np.sqrt(np.mean(np.square(sigmas)))
+    assert 0.75 < ratio < 1.33, ratio

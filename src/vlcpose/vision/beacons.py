@@ -52,7 +52,7 @@ class Blob:
     """One LED's blob in a photo.
 
     centre: (2,) float, pixels (u, v), the centre of the disc fitted to the blob's outline.
-    sigma_px: float, pixels, the standard error of each coordinate of `centre` (the larger of
+    sigma_px: float, pixels, the standard error of each coordinate of `centre` (the RMS of
         the two; model in `find_blobs`). radius_px: float, the fitted disc's radius.
     readout_axis: 0 when the sensor's rows are the image's rows (bands across v, a landscape
         photo), 1 when they are its columns (bands across u, a portrait photo).
@@ -149,7 +149,8 @@ def _fit_circle(u: np.ndarray, v: np.ndarray):
     """Geometric least-squares circle through outline points (n,), refitted once without the
     points off it by more than 4 robust standard deviations (a hot pixel or a glint in a row):
     (centre (2,), radius, covariance (3, 3) of (cu, cv, radius), residual RMS), or None when the
-    points admit none."""
+    points admit none. u runs along the sensor's rows, v across them (v whole rows); the
+    covariance is the independent-point one but for cu's variance, clustered by row (below)."""
     fit = _geometric_circle(u, v)
     if fit is None:
         return None
@@ -169,8 +170,28 @@ def _fit_circle(u: np.ndarray, v: np.ndarray):
     normal = jacobian.T @ jacobian
     if u.size < 6 or np.linalg.cond(normal) > 1e10:
         return None
+    inverse = np.linalg.inv(normal)
     variance = float(residual @ residual) / (u.size - 3)
-    return fit[:2], float(radius), variance * np.linalg.inv(normal), math.sqrt(float(np.mean(residual**2)))
+    covariance = variance * inverse
+    # Across the sensor's rows (u here), the fit's independent-point error overstates the
+    # centre's about tenfold: most of the outline's scatter is common to a row's two ends (its
+    # band's brightness, the blur from the rows above and below, a saturated row's wider
+    # outline), and a shift common to both ends moves the row's midpoint not at all. So that
+    # coordinate's variance is the sandwich estimate clustered by sensor row,
+    # A (sum_rows g g^T) A with A = (J^T J)^-1 and g a row's sum of J_i^T r_i, in which only the
+    # difference of a row's two ends counts (with the usual small-sample factors). Along the
+    # rows (v), those row-common shifts do move the centre, row by row as the independent model
+    # takes them; the same clustering applied to v overstates its error about 1.7-fold on the
+    # rendered photos (benchmarks/bench_photos.py), where the independent model comes within
+    # about 1.2-fold, so v keeps the independent model.
+    rows, index = np.unique(np.round(v).astype(np.int64), return_inverse=True)
+    sums = np.zeros((rows.size, 3))
+    np.add.at(sums, index, jacobian * residual[:, None])
+    if rows.size > 1:
+        clustered = inverse @ (sums.T @ sums) @ inverse
+        clustered *= rows.size / (rows.size - 1) * (u.size - 1) / (u.size - 3)
+        covariance[0, 0] = clustered[0, 0]
+    return fit[:2], float(radius), covariance, math.sqrt(float(np.mean(residual**2)))
 
 
 def _geometric_circle(u: np.ndarray, v: np.ndarray, start=None):
@@ -258,7 +279,9 @@ def find_blobs(image, camera: Camera, *, readout_axis: int | None = None, min_fr
     whatever its band's brightness). Its `sigma_px` is the standard error of that fit, from the
     scatter of the outline about the circle (photon and read noise, JPEG, the band edges'
     smear, the wider outline of saturated rows) and from how much of the outline the dark bands
-    and the image's edge hide; the larger of its two coordinates' errors.
+    and the image's edge hide; the RMS of its two coordinates' errors. Across the sensor's rows
+    only the part of the scatter that differs between a row's two ends counts (`_fit_circle`):
+    that error is about a tenth of the one along the rows.
     Fast: regions are found on the 4 x 4 block maxima, then each is worked on in a small window.
     """
     grey = _grey(image)
@@ -341,7 +364,11 @@ def _blob(window: np.ndarray, box, image_shape, readout_axis: int, min_radius: f
     rows, cols = np.indices(window.shape)
     disc = (rows - centre[1]) ** 2 + (cols - centre[0]) ** 2 <= radius**2
     saturated = float(np.mean(window[disc] >= saturation)) if disc.any() else 0.0
-    sigma = math.sqrt(max(covariance[0, 0], covariance[1, 1]))
+    # One sigma for both coordinates (the solve weighs a point alike in u and v): the RMS of the
+    # two coordinates' errors, so that the errors in units of it have an RMS of 1. Across the
+    # rows the error is about a tenth of that along them, so the larger of the two would
+    # overstate the centre's error by about sqrt(2) over both coordinates.
+    sigma = math.sqrt(0.5 * (covariance[0, 0] + covariance[1, 1]))
     origin_along, origin_across = (r0, c0) if readout_axis == 0 else (c0, r0)
     across, along = centre[0] + origin_across, centre[1] + origin_along
     image_centre = np.array([across, along]) if readout_axis == 0 else np.array([along, across])
