@@ -15,7 +15,9 @@ from vlcpose.point_bound import crlb_points
 from vlcpose.sim import look_at
 from vlcpose.sim.ceiling import ceiling_scenes, grid_site, luminaires_in_view, site_corners
 from vlcpose.sim.site_render import render_site
-from vlcpose.vision.luminaires import detect_panels
+from vlcpose.site import SiteError
+from vlcpose.vision import luminaires
+from vlcpose.vision.luminaires import detect_led_arrays, detect_luminaires, detect_panels
 from vlcpose.vlc import FRAME_CHIPS
 
 CAMERA = vlcpose.Camera(200.0, 200.0, 79.5, 59.5, 160, 120)
@@ -24,6 +26,8 @@ PERIOD = FRAME_CHIPS / CHIP_RATE
 # Two panels 1.2 m apart with ids that are not in sequence, seen together from below.
 TWO = vlcpose.Site([(7, vlcpose.Luminaire.rectangle(0.6, 0.6, (2.5, 2.5, 3.0))),
                     (1234, vlcpose.Luminaire.rectangle(0.6, 0.6, (2.5, 3.7, 3.0)))])
+# TWO's places, 1234 now a four-LED array (its transmitter the LED at P1).
+MIXED = vlcpose.Site(TWO.luminaires, kinds={1234: "leds"})
 # Looking straight up, `look_at` turns the image's u along world Y: the two panels side by side.
 BELOW = np.array([2.5, 3.1, 0.4])
 
@@ -294,3 +298,110 @@ def test_the_corners_are_turned_one_way_whichever_of_them_are_known(known):
         following = np.roll(out, -1, axis=0)
         turn = out[:, 0] * following[:, 1] - out[:, 1] * following[:, 0]
         assert np.nansum(turn) > 0, (known, corners.tolist())
+
+
+@functools.lru_cache(maxsize=None)
+def _mixed_capture():
+    """MIXED from BELOW: a panel and a four-LED array, their frames overlapping in time."""
+    times = np.arange(int(0.75 * FPS)) / FPS
+    return render_site(CAMERA, MIXED, _up(BELOW), times, CHIP_RATE, rates=[CHIP_RATE * 1.015, CHIP_RATE * 0.985],
+                       starts=[0.01, 0.02], seed=5)
+
+
+def test_a_four_led_array_is_found_beside_a_panel_at_its_leds():
+    rendered = _mixed_capture()
+    image = rendered.capture.frames[: ceiling.WINDOW].max(axis=0)
+    _, pixels = luminaires_in_view(CAMERA, MIXED, _up(BELOW))
+    truth = pixels[0].reshape(-1, 4, 2)
+    found = detect_luminaires(image)
+    assert [f.kind for f in found] == ["panel", "leds"]
+    array = found[1]
+    assert not array.recovered.any()
+    # Its corners are the LEDs' centroids, in the image's cyclic order from some LED.
+    shifts = [np.linalg.norm(np.roll(array.corners, -s, axis=0)[order] - truth[1], axis=1).max()
+              for s in range(4) for order in (np.arange(4), (-np.arange(4)) % 4)]
+    assert min(shifts) < 0.3, shifts
+    # The panel detector alone does not take the LEDs for panels.
+    assert [p.kind for p in detect_panels(image)] == ["panel"]
+
+
+def test_a_site_of_a_panel_and_a_four_led_array_gives_one_pose_from_both():
+    rendered = _mixed_capture()
+    pose = _up(BELOW)
+    for site in (None, MIXED):
+        located = ceiling.locate_site(rendered.capture, site=site)
+        kinds = {t.luminaire_id: (t.kind, t.status) for t in located.tracks}
+        assert kinds == {7: ("panel", ceiling.USED), 1234: ("leds", ceiling.USED)}, kinds
+        both = [k for k, used in enumerate(located.used) if used == (7, 1234)]
+        assert both and located.ok.all()
+        error = np.linalg.norm(located.result.pose.position - pose.position, axis=1)
+        assert error.max() < 0.01, error.max()
+        decoded = {t.luminaire_id: t.decoded_at for t in located.tracks}
+        for k, used in enumerate(located.used):
+            assert set(used) == {i for i, at in decoded.items() if located.times[k] >= at}
+    # The array's corners add to the panel's: the reported uncertainty shrinks once it is used.
+    first = located.used.index((7, 1234))
+    assert np.trace(located.result.covariance[first][3:, 3:]) < np.trace(located.result.covariance[0][3:, 3:])
+
+
+def test_a_luminaire_seen_as_another_kind_than_the_sites_is_not_used():
+    # TWO holds 1234 as a panel: the array that sends its id is not that luminaire.
+    located = ceiling.locate_site(_mixed_capture().capture, site=TWO)
+    status = {t.luminaire_id: t.status for t in located.tracks}
+    assert status == {7: ceiling.USED, 1234: ceiling.DISAGREES}
+    assert all(used == (7,) for used in located.used) and located.ok.all()
+
+
+def _window_image(site):
+    """The brightest image of one window from BELOW: every transmitter on in some frame of it."""
+    times = np.arange(ceiling.WINDOW) / FPS
+    return render_site(CAMERA, site, _up(BELOW), times, CHIP_RATE, seed=3).capture.frames.max(axis=0)
+
+
+def test_four_led_arrays_closer_than_their_diagonal_are_not_grouped():
+    # Two arrays 0.6 m wide (0.85 m across) with a 0.6 m gap: four LEDs across the gap make a
+    # square too, so no grouping is safe and none is made.
+    crowded = vlcpose.Site(TWO.luminaires, kinds={7: "leds", 1234: "leds"})
+    image = _window_image(crowded)
+    gray = image.astype(float)
+    background, bright = np.median(gray), gray.max()
+    assert luminaires._led_blobs(image, background, bright, 150.0).shape == (8, 2)  # every LED is seen
+    assert detect_led_arrays(image) == []
+    # Arrays 0.4 m wide (0.57 m across) at the same centres, 0.8 m apart: both are found.
+    small = [(i, vlcpose.Luminaire.rectangle(0.4, 0.4, lum.center)) for i, lum in TWO.luminaires.items()]
+    apart = vlcpose.Site(small, kinds={7: "leds", 1234: "leds"})
+    _, pixels = luminaires_in_view(CAMERA, apart, _up(BELOW))
+    found = detect_led_arrays(_window_image(apart))
+    assert len(found) == 2
+    for array, truth in zip(sorted(found, key=lambda a: a.centre[0]), pixels[0].reshape(2, 4, 2)):
+        np.testing.assert_allclose(array.centre, truth.mean(axis=0), atol=0.3)
+
+
+def test_a_site_files_luminaire_kind_is_read_checked_and_written_back(tmp_path):
+    entries = MIXED.to_dict()["luminaires"]
+    assert "kind" not in entries[0] and entries[1]["kind"] == "leds"  # a panel's entry as before kinds
+    path = tmp_path / "mixed.json"
+    path.write_text(json.dumps(MIXED.to_dict()))
+    assert vlcpose.Site.load(path) == MIXED and vlcpose.Site.load(path) != TWO
+    assert dict(TWO.kinds) == {7: "panel", 1234: "panel"}
+    entries[1]["kind"] = "led"
+    with pytest.raises(SiteError, match=r"luminaires\[1\]: kind must be 'panel' or 'leds', got 'led'"):
+        vlcpose.Site.from_dict({"luminaires": entries})
+    with pytest.raises(SiteError, match=r"kinds\[8\]: no luminaire"):
+        vlcpose.Site(TWO.luminaires, kinds={8: "leds"})
+
+
+def test_a_site_file_with_a_four_led_array_renders_and_locates_on_the_command_line(tmp_path, capsys):
+    site = tmp_path / "mixed.json"
+    site.write_text(json.dumps(MIXED.to_dict()))
+    camera = tmp_path / "camera.json"
+    camera.write_text(json.dumps({"fx": 200, "fy": 200, "cx": 79.5, "cy": 59.5, "width": 160, "height": 120}))
+    out = tmp_path / "cap.npz"
+    assert main(["render", "--site", str(site), "--camera", str(camera), "--position", *map(str, BELOW),
+                 "--out", str(out), "--quiet"]) == 0
+    truth = json.loads((tmp_path / "cap.npz.json").read_text())["site_render"]
+    assert vlcpose.Site.from_dict(truth["site"]) == MIXED
+    capsys.readouterr()
+    assert main(["locate", str(out), "--quiet", "--site", str(site)]) == 0
+    printed = capsys.readouterr().out
+    assert "luminaire 7: used" in printed and "luminaire 1234: used" in printed

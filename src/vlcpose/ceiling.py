@@ -1,11 +1,13 @@
-"""End to end with several luminaires in view: every panel found, tracked, decoded on its own,
+"""End to end with several luminaires in view: every luminaire found, tracked, decoded on its own,
 and one pose per frame from the corners of all those decoded (`locate_site`).
 
 Geometry: in each window of `window` frames (or on the key frame of a region-of-interest
-capture, whose camera is taken to be still) every panel is detected on the window's brightest
-image (`vision.luminaires.detect_panels`: corners from edge lines, also for a panel cut by the
-image border). Panels are tracked from window to window by their region's centre; a panel lost
-for a window ends its track (one that comes back starts a new track, decoded anew).
+capture, whose camera is taken to be still) every luminaire is detected on the window's brightest
+image (`vision.luminaires.detect_luminaires`: a panel's corners from edge lines, also for a panel
+cut by the image border; a four-LED array's from its four LEDs, grouped). Below, "panel" stands
+for either kind: an array is tracked, numbered and decoded as a panel is. Panels are tracked from
+window to window by their region's centre; a panel lost for a window ends its track (one that
+comes back starts a new track, decoded anew).
 
 The transmitter of a panel is the corner whose light changes most within a window (its LED at
 P1 is keyed on and off; the other corners are steady up to noise): the corners of each window
@@ -19,7 +21,8 @@ Each frame's pose is `solve_points` on the corners of every track in view whose 
 has been received by that frame's time (its last chip seen, at the slowest clock the receiver
 admits): the first fix waits for the first decode only, and each later decode adds its corners.
 With a site, a decoded id must be the site's and its broadcast vertices must agree with the
-site's (then the site's exact ones are used), else that luminaire is left out with a status.
+site's (then the site's exact ones are used) and it must have been detected as the kind the
+site gives it (panel or LED array), else that luminaire is left out with a status.
 """
 
 from __future__ import annotations
@@ -33,7 +36,7 @@ from .capture import Capture, CaptureArgumentError, CaptureError
 from .luminaire import Luminaire
 from .site import Site
 from .solving import PoseResult, solve_points
-from .vision.luminaires import Panel, detect_panels
+from .vision.luminaires import Panel, detect_luminaires
 from .vlc import FRAME_CHIPS, decode
 from .vlc.receiver import MAX_CLOCK_ERROR
 
@@ -78,6 +81,7 @@ class TrackReport:
     status: str = NOT_DECODED
     seen: list = field(default_factory=list)  # (window, corners counter-clockwise) of every window
     last_seen: int = -2
+    kind: str = "panel"  # as detected: "panel" or "leds" (a four-LED array)
 
 
 @dataclass(frozen=True, eq=False)
@@ -176,7 +180,7 @@ def _track(windows_panels, window_frames, frames, origin) -> list[TrackReport]:
             # A window's frames are consecutive: a slice is a view, where an index array would
             # copy the window's full frames once a panel.
             t = _transmitter(frames[span[0]: span[-1] + 1], Panel(corners, panel.recovered, panel.centre, panel.area,
-                                                              panel.box), origin)
+                                                              panel.box, panel.kind), origin)
             if t >= 0:
                 labelled = np.roll(corners, -t, axis=0)
             elif track.corners:
@@ -185,6 +189,7 @@ def _track(windows_panels, window_frames, frames, origin) -> list[TrackReport]:
             else:
                 labelled = None
             track.centre, track.size, track.last_seen = panel.centre, float(np.sqrt(panel.area)), w
+            track.kind = panel.kind
             track.seen.append((w, corners))
             if labelled is None:
                 # Its corners cannot be numbered from its transmitter in this window: it is
@@ -240,6 +245,11 @@ def _identify(track: TrackReport, site: Site | None) -> None:
     if np.abs(known.vertices_world - first.luminaire.vertices_world).max() > known.tolerance + 1e-3:
         track.status = DISAGREES
         return
+    # Seen as the other kind (a panel where the site has an array, or the reverse), the track is
+    # not the luminaire the site describes, whatever it sends.
+    if site.kinds[first.luminaire_id] != track.kind:
+        track.status = DISAGREES
+        return
     track.luminaire, track.status = known, USED
 
 
@@ -253,10 +263,10 @@ def _direction(luminaire: Luminaire) -> int:
 def locate_site(capture: Capture, camera: Camera | None = None, site: Site | None = None,
                 chip_rate: float | None = None, window: int = WINDOW, sigma_px: float = 0.1,
                 progress=None) -> CeilingLocated:
-    """Poses from a capture of several panel luminaires: see the module docstring. camera and
-    chip_rate default to the capture's; site: a `vlcpose.Site` the decoded ids are checked
-    against (and whose vertices are then used); window: frames per geometry window of a
-    full-frame capture; sigma_px: the corners' noise for `solve_points`."""
+    """Poses from a capture of several luminaires (panels and four-LED arrays): see the module
+    docstring. camera and chip_rate default to the capture's; site: a `vlcpose.Site` the decoded
+    ids are checked against (and whose vertices and kinds are then used); window: frames per
+    geometry window of a full-frame capture; sigma_px: the corners' noise for `solve_points`."""
     if not isinstance(capture, Capture):
         raise CaptureError(f"capture must be a vlcpose Capture, got {type(capture).__name__}")
     if site is not None and not isinstance(site, Site):
@@ -278,7 +288,7 @@ def locate_site(capture: Capture, camera: Camera | None = None, site: Site | Non
     windows_panels = []
     for w, span in enumerate(window_frames):
         image = capture.key_frame if roi else frames[span[0]: span[-1] + 1].max(axis=0)
-        windows_panels.append(detect_panels(image))
+        windows_panels.append(detect_luminaires(image))
         if progress:
             progress(int(span[-1]) + 1, count)
     tracks = _track(windows_panels, window_frames, frames, origin)
@@ -311,7 +321,8 @@ def _identify_by_site(tracks, site: Site, chosen, result, used, frame_window, ti
                 continue
             scores = []
             for i, luminaire in site.luminaires.items():
-                if i in used[m]:
+                # Only a luminaire of the kind the track was seen as can be the track's.
+                if i in used[m] or site.kinds[i] != track.kind:
                     continue
                 camera_points = result.pose[m].world_to_camera(luminaire.vertices_world)
                 if np.any(camera_points[:, 2] <= 0):
@@ -342,7 +353,7 @@ def _solve(tracks, window_frames, times, camera, sigma_px, window, site=None) ->
     decoded = [t.decoded_at for t in tracks if np.isfinite(t.decoded_at)]
     if not decoded:
         raise CaptureError(f"capture: no luminaire's VLC frame decoded in its {times.size} frames"
-                           f" ({len(tracks)} panel(s) tracked): a capture must hold a whole VLC frame"
+                           f" ({len(tracks)} luminaire(s) tracked): a capture must hold a whole VLC frame"
                            f" ({FRAME_CHIPS} chips) of a transmitter in view")
     chosen = np.flatnonzero(times >= min(decoded))
     result, used, unknown, luminaires = _solve_frames(tracks, chosen, frame_window, times, camera, sigma_px)

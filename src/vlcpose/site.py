@@ -3,6 +3,7 @@
     luminaires:            # optional: VLC luminaires, P1..P4 in broadcast order (docs/conventions.md)
       - id: 7
         vertices: [[0, 0, 2.46], [0, 0.7366, 2.46], [0.7112, 0.7366, 2.46], [0.7112, 0, 2.46]]
+        kind: leds         # optional: "panel" (the default) or "leds", four point LEDs at the vertices
     beacons:               # optional: point LEDs, each modulated with its own tone
       - frequency: 2000    # Hz
         position: [0.3556, 0.3683, 2.46]
@@ -31,6 +32,13 @@ from .vlc.frame import checked_id
 # deviations apart: closer ones such a camera cannot tell apart reliably.
 DEFAULT_MIN_FREQUENCY_SEPARATION = 100.0
 _ENTRY_KEYS = {"luminaires": ("id", "vertices"), "beacons": ("frequency", "position")}
+# Keys an entry may hold beyond _ENTRY_KEYS, with the value an absent one stands for: a site file
+# written before luminaires had kinds reads as it did (every luminaire a panel).
+_OPTIONAL_KEYS = {"luminaires": {"kind": "panel"}, "beacons": {}}
+# What a luminaire is made of: a bright panel with its transmitting LED at P1, or four point LEDs
+# at its vertices, the one at P1 the transmitter.
+PANEL, LEDS = "panel", "leds"
+KINDS = (PANEL, LEDS)
 
 
 @dataclass(frozen=True, eq=False)
@@ -42,6 +50,8 @@ class Site:
         for a Luminaire. An id is an integer in [0, 65535] (the VLC frame's 16-bit field).
     beacon_frequencies: (B,) float, Hz, each beacon's tone, finite and positive.
     beacon_positions: (B, 3) float, metres, world frame, each beacon's position.
+    kinds: {id: "panel" or "leds"}, read-only, one a luminaire in the luminaires' order: a bright
+        panel (`PANEL`, the default for an id not given) or four point LEDs at its vertices (`LEDS`).
     min_frequency_separation: Hz, how far apart two beacons' tones must be
         (`DEFAULT_MIN_FREQUENCY_SEPARATION`, 100 Hz: the least spacing a camera that sees each
         tone for about 1 ms tells apart reliably; see its comment). A camera that sees its tones
@@ -56,6 +66,7 @@ class Site:
     beacon_frequencies: np.ndarray = ()
     beacon_positions: np.ndarray = ()
     min_frequency_separation: float = field(default=DEFAULT_MIN_FREQUENCY_SEPARATION, kw_only=True)
+    kinds: Mapping[int, str] | None = field(default=None, kw_only=True)
 
     def __post_init__(self):
         try:
@@ -63,12 +74,14 @@ class Site:
         except VlcposeError as exc:
             raise SiteError(str(exc)) from exc
         luminaires = _luminaires(self.luminaires)
+        kinds = _kinds(self.kinds, luminaires)
         frequencies, positions = _beacons(self.beacon_frequencies, self.beacon_positions)
         if not luminaires and frequencies.size == 0:
             raise SiteError("a site needs at least one luminaire or beacon; it has neither")
         _check_separation(frequencies, separation)
         for name, value in (("luminaires", luminaires), ("beacon_frequencies", frequencies),
-                            ("beacon_positions", positions), ("min_frequency_separation", separation)):
+                            ("beacon_positions", positions), ("min_frequency_separation", separation),
+                            ("kinds", kinds)):
             object.__setattr__(self, name, value)
 
     @classmethod
@@ -92,24 +105,33 @@ class Site:
                 raise SiteError(f"unknown key(s) {', '.join(unknown)}: a site holds only luminaires and beacons")
             luminaires = _entries(values, "luminaires")
             beacons = _entries(values, "beacons")
-            return cls(luminaires, [f for f, _ in beacons], [p for _, p in beacons],
+            # Each kind checked by its entry first, so that an error names the entry as the file has it.
+            kinds = [_kind(kind, f"luminaires[{k}]") for k, (_, _, kind) in enumerate(luminaires)]
+            site = cls([(i, v) for i, v, _ in luminaires], [f for f, _ in beacons], [p for _, p in beacons],
                        min_frequency_separation=min_frequency_separation)
+            # The site keeps the entries' order (a repeated id is refused), so the kinds line up.
+            object.__setattr__(site, "kinds", MappingProxyType(dict(zip(site.luminaires, kinds))))
+            return site
 
     def to_dict(self) -> dict:
         """The mapping a site file holds, plain lists and numbers (json.dump and yaml.safe_dump
         write it as `load` reads it)."""
-        return {"luminaires": [{"id": k, "vertices": v.vertices_world.tolist()} for k, v in self.luminaires.items()],
+        # A panel's entry is written without its kind: the file reads as before kinds existed.
+        return {"luminaires": [{"id": k, "vertices": v.vertices_world.tolist(),
+                                **({} if self.kinds[k] == PANEL else {"kind": self.kinds[k]})}
+                               for k, v in self.luminaires.items()],
                 "beacons": [{"frequency": float(f), "position": p.tolist()}
                             for f, p in zip(self.beacon_frequencies, self.beacon_positions)]}
 
     def __eq__(self, other) -> bool:
-        """Equal ids with equal luminaires (vertices and tolerance), equal beacons in the same
+        """Equal ids with equal luminaires (vertices, tolerance and kind), equal beacons in the same
         order, and the same separation."""
         if not isinstance(other, Site):
             return NotImplemented
         same_luminaires = self.luminaires.keys() == other.luminaires.keys() and all(
             np.array_equal(v.vertices_world, other.luminaires[k].vertices_world)
-            and v.tolerance == other.luminaires[k].tolerance for k, v in self.luminaires.items())
+            and v.tolerance == other.luminaires[k].tolerance and self.kinds[k] == other.kinds[k]
+            for k, v in self.luminaires.items())
         return (same_luminaires and np.array_equal(self.beacon_frequencies, other.beacon_frequencies)
                 and np.array_equal(self.beacon_positions, other.beacon_positions)
                 and self.min_frequency_separation == other.min_frequency_separation)
@@ -117,13 +139,16 @@ class Site:
 
 def _entries(values: Mapping, section: str) -> list[tuple]:
     """The entries of `section` ("luminaires" or "beacons") of a site file, each the tuple of its
-    values in the order of `_ENTRY_KEYS`; an absent or null section has none."""
+    values in the order of `_ENTRY_KEYS` then `_OPTIONAL_KEYS` (an absent optional one its default);
+    an absent or null section has none."""
     entries = values.get(section)
     if entries is None:
         return []
     if not isinstance(entries, list):
         raise SiteError(f"{section} must be a list of entries, got {type(entries).__name__}")
     keys = _ENTRY_KEYS[section]
+    optional = _OPTIONAL_KEYS[section]
+    allowed = " and ".join(keys) + "".join(f" (optional: {key})" for key in optional)
     rows = []
     for k, entry in enumerate(entries):
         where = f"{section}[{k}]"
@@ -132,10 +157,10 @@ def _entries(values: Mapping, section: str) -> list[tuple]:
         missing = [key for key in keys if key not in entry]
         if missing:
             raise SiteError(f"{where} lacks {', '.join(missing)} (an entry holds {' and '.join(keys)})")
-        unknown = sorted(map(str, set(entry) - set(keys)))
+        unknown = sorted(map(str, set(entry) - set(keys) - set(optional)))
         if unknown:
-            raise SiteError(f"{where}: unknown key(s) {', '.join(unknown)} (an entry holds {' and '.join(keys)})")
-        rows.append(tuple(entry[key] for key in keys))
+            raise SiteError(f"{where}: unknown key(s) {', '.join(unknown)} (an entry holds {allowed})")
+        rows.append(tuple(entry[key] for key in keys) + tuple(entry.get(key, value) for key, value in optional.items()))
     return rows
 
 
@@ -160,6 +185,25 @@ def _luminaires(values) -> Mapping[int, Luminaire]:
             raise SiteError(f"{where}: id {luminaire_id} is already taken by an earlier luminaire")
         luminaires[luminaire_id] = luminaire
     return MappingProxyType(luminaires)
+
+
+def _kind(kind, where: str) -> str:
+    """`kind` checked to be one of KINDS; SiteError naming `where` (a luminaire's entry) if not."""
+    if not (isinstance(kind, str) and kind in KINDS):
+        raise SiteError(f"{where}: kind must be {' or '.join(map(repr, KINDS))}, got {kind!r}")
+    return kind
+
+
+def _kinds(kinds, luminaires: Mapping[int, Luminaire]) -> Mapping[int, str]:
+    """A read-only {id: kind} for every luminaire, PANEL for those `kinds` does not name."""
+    if kinds is None:
+        kinds = {}
+    if not isinstance(kinds, Mapping):
+        raise SiteError(f"kinds must be a mapping {{id: {' or '.join(map(repr, KINDS))}}}, got {type(kinds).__name__}")
+    strangers = [key for key in kinds if key not in luminaires]
+    if strangers:
+        raise SiteError(f"kinds[{strangers[0]!r}]: no luminaire of the site has that id")
+    return MappingProxyType({i: _kind(kinds.get(i, PANEL), f"kinds[{i!r}]") for i in luminaires})
 
 
 def _beacons(frequencies, positions) -> tuple[np.ndarray, np.ndarray]:

@@ -1,7 +1,9 @@
-"""Synthetic camera frames of a site: every panel luminaire in view, each with its own VLC stream.
+"""Synthetic camera frames of a site: every luminaire in view, each with its own VLC stream.
 
 The light model is `sim.render`'s (antialiased panels, a Gaussian spot for the transmitting LED
-at P1, defocus blur, photon and read noise, quantisation), reused piece by piece. What a site
+at P1, defocus blur, photon and read noise, quantisation), reused piece by piece. A luminaire
+the site gives the kind "leds" is drawn as `sim.render`'s mode "leds" draws one: four point LEDs
+(Gaussian spots) at its vertices, three steady and the one at P1 the transmitter. What a site
 adds: each luminaire's transmitter sends `vlc.encode(luminaire, id)` from a phase of its own
 (uniform over its cycle) at a rate of its own (the nominal chip rate off by a clock error
 uniform in +-`clock_error`), so the streams overlap in time with no common timing; luminaires
@@ -23,7 +25,7 @@ from ..camera import Camera
 from ..capture import Capture
 from ..errors import OptionError
 from ..pose import Pose
-from ..site import Site
+from ..site import LEDS, Site
 from ..vlc import FRAME_CHIPS, encode
 from ..vlc.channel import on_fraction
 from .render import _DARK, _TABLE_BITS, _add_spot, _blur, _blur_radius, _panel, _patch, _spot_radius, background_table
@@ -80,7 +82,7 @@ def render_site(camera: Camera, site: Site, poses: Pose, times, chip_rate: float
                 panel_level: float = 0.55, background: float = 0.05, full_well: float = 4000.0,
                 read_noise_dn: float = 2.0, bits: int = 8, roi=None, seed: int = 0, rates=None, starts=None,
                 progress=None) -> SiteCapture:
-    """Frames of every panel of `site` seen from `poses` (one, or one per time) at `times` (T,).
+    """Frames of every luminaire of `site` (panels, and four-LED arrays: `Site.kinds`) seen from `poses` (one, or one per time) at `times` (T,).
 
     clock_error: each transmitter's rate is chip_rate (1 + e), e uniform in +-clock_error (its
     own draw); rates, starts: (L,) to set the transmitters' rates and frame start times instead.
@@ -101,6 +103,7 @@ def render_site(camera: Camera, site: Site, poses: Pose, times, chip_rate: float
     rng = np.random.default_rng(seed)
     ids = np.array(list(site.luminaires), dtype=np.int64)
     luminaires = [site.luminaires[i] for i in ids]
+    arrays = [site.kinds[i] == LEDS for i in ids]
     if rates is None:
         rates = chip_rate * (1.0 + rng.uniform(-clock_error, clock_error, ids.size))
     if starts is None:
@@ -122,7 +125,7 @@ def render_site(camera: Camera, site: Site, poses: Pose, times, chip_rate: float
         background there, and each transmitter's spot fully on."""
         pose = Pose(np.array(rotation[k]), np.array(position[k]))
         flats, steadies, spot_parts = [], [], []
-        for lum in luminaires:
+        for lum, leds in zip(luminaires, arrays):
             vertices = pose.world_to_camera(lum.vertices_world)
             if np.any(vertices[:, 2] <= _MIN_DEPTH):
                 spot_parts.append(None)
@@ -135,7 +138,14 @@ def render_site(camera: Camera, site: Site, poses: Pose, times, chip_rate: float
                 continue
             ideal = np.stack((camera.fx * vertices[:, 0] / vertices[:, 2] + camera.cx,
                               camera.fy * vertices[:, 1] / vertices[:, 2] + camera.cy), axis=-1)
-            steady = _blur(panel_level * _panel(camera, ideal, box), blur_px)
+            if leds:
+                # An array's steady light is its three other LEDs; between them the ceiling is dark.
+                steady = np.zeros(shape)
+                for i in (1, 2, 3):
+                    _add_spot(steady, pixels[i, 0], pixels[i, 1], led_sigma_px, amplitude, box[0], box[2])
+                steady = _blur(steady, blur_px)
+            else:
+                steady = _blur(panel_level * _panel(camera, ideal, box), blur_px)
             spot = np.zeros(shape)
             _add_spot(spot, pixels[0, 0], pixels[0, 1], led_sigma_px, amplitude, box[0], box[2])
             spot = _blur(spot, blur_px)

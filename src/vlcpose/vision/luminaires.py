@@ -1,5 +1,5 @@
-"""Every panel luminaire in an image: corners from sub-pixel edge lines, also when the image
-border cuts a panel.
+"""Every luminaire in an image: panels, corners from sub-pixel edge lines, also when the image
+border cuts a panel; and four-LED arrays, corners the centroids of four point LEDs grouped.
 
 Each bright region (threshold half-way between the background and the brightest level) is
 outlined and its outline simplified to a polygon. Sides that run along the image border are the
@@ -9,6 +9,16 @@ a sub-pixel line. A corner is where two consecutive edges meet: on the outline w
 separates them, else (the border between them) outside the image, recovered from the two lines
 when they are far from parallel. Two consecutive edges that are near parallel are opposite
 edges with a whole edge out of view between them: the two corners of the missing edge are NaN.
+
+Four-LED arrays (`detect_led_arrays`): the small bright blobs (under a panel's least area) are
+the candidate LEDs, each at its intensity-weighted centroid. Four of them are one array when
+they lie closer to one another than any of them lies to another blob: each blob with its three
+nearest, taken as a group only if the group's widest span is shorter than the gap from it to the
+nearest blob outside (then every member finds the same group). Arrays must therefore lie
+farther apart than an array's widest span (its diagonal): in a grid with narrower gaps four LEDs
+across a gap form a quadrilateral too, so no grouping is safe, and no array is found there,
+never a wrong one. An array with a LED out of view, hidden, or dark
+for a whole window has three blobs and is dropped for that window.
 """
 
 from __future__ import annotations
@@ -18,7 +28,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from .detect import DetectionError, _BOX_MARGIN, _gray, _levels, _refine_edge
+from .detect import DetectionError, _BOX_MARGIN, _centroid, _gray, _levels, _refine_edge
 
 # A side whose two ends lie within this many pixels of one image border is the border's.
 _BORDER_PX = 2.5
@@ -30,6 +40,15 @@ _MIN_AREA_PX = 150.0
 _MIN_CORNER_DEG = 25.0
 # A corner recovered from the lines may lie at most this far outside the image, in image sizes.
 _OUTSIDE_LIMIT = 1.0
+# A point LED's blob is found above this fraction of the way from the background to the
+# brightest level: lower than a panel's half-way, as a blurred LED peaks below the level of a
+# panel with its transmitter on (as `detect.detect_leds` finds LEDs).
+_LED_THRESHOLD = 0.25
+# The least area of a LED's blob, pixels: a single noisy pixel is not a LED.
+_MIN_LED_AREA_PX = 2
+# An array's four LEDs make a quadrilateral whose every corner turns by more than this, degrees
+# from straight (three near collinear blobs are not an array's corners).
+_MIN_LED_TURN_DEG = 20.0
 
 
 @dataclass(frozen=True, eq=False)
@@ -37,13 +56,16 @@ class Panel:
     """One detected luminaire: corners (4, 2) pixels in the image's cyclic order (NaN for a corner
     that cannot be recovered), recovered (4,) bools (a corner not on the outline: outside the
     image or behind an occluder, placed where its two edge lines meet), centre (2,) the centroid
-    of the bright region, area in pixels, box (row0, row1, col0, col1) of the region."""
+    of the bright region, area in pixels, box (row0, row1, col0, col1) of the region; kind
+    "panel" or "leds". For an array, recovered is all False, centre the mean of its LEDs, area
+    that of their quadrilateral and box the LEDs' with `_BOX_MARGIN`."""
 
     corners: np.ndarray
     recovered: np.ndarray
     centre: np.ndarray
     area: float
     box: tuple
+    kind: str = "panel"  # "panel", or "leds" for a four-LED array (its corners the LEDs' centroids)
 
     @property
     def seen(self) -> int:
@@ -170,3 +192,75 @@ def detect_panels(image, min_area_px: float = _MIN_AREA_PX) -> list[Panel]:
         if panel is not None:
             panels.append(panel)
     return panels
+
+
+def _led_blobs(gray, background, bright, min_area_px) -> np.ndarray:
+    """(N, 2) sub-pixel centroids of the bright blobs smaller than a panel's least area."""
+    mask = (gray > background + _LED_THRESHOLD * (bright - background)).astype(np.uint8)
+    count, _, stats, centroids = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    area = stats[1:, cv2.CC_STAT_AREA]
+    chosen = 1 + np.flatnonzero((area >= _MIN_LED_AREA_PX) & (area < min_area_px))
+    points = []
+    for k in chosen:
+        try:
+            points.append(_centroid(gray, centroids[k], background))
+        except DetectionError:
+            continue  # no flux above the background: not a LED
+    return np.array(points, float).reshape(-1, 2)
+
+
+def _cyclic(points: np.ndarray) -> np.ndarray | None:
+    """The four points in cyclic order (by angle about their mean), or None when they do not make
+    a convex quadrilateral with every corner turning by more than _MIN_LED_TURN_DEG."""
+    around = points - points.mean(axis=0)
+    ordered = points[np.argsort(np.arctan2(around[:, 1], around[:, 0]))]
+    before, after = ordered - np.roll(ordered, 1, axis=0), np.roll(ordered, -1, axis=0) - ordered
+    cross = before[:, 0] * after[:, 1] - before[:, 1] * after[:, 0]
+    dot = np.sum(before * after, axis=1)
+    turn = np.degrees(np.arctan2(np.abs(cross), dot))
+    if not (np.all(cross > 0) or np.all(cross < 0)) or turn.min() <= _MIN_LED_TURN_DEG:
+        return None
+    return ordered
+
+
+def detect_led_arrays(image, min_area_px: float = _MIN_AREA_PX) -> list[Panel]:
+    """Every four-LED array in `image` (2-D or colour): a `Panel` of kind "leds" per group of four
+    blobs (smaller than `min_area_px`) that lie closer to one another than to any other blob and
+    make a convex quadrilateral (module docstring), largest first."""
+    gray = _gray(image)
+    background, bright = _levels(gray)
+    if bright - background <= 0:
+        return []
+    points = _led_blobs(gray, background, bright, min_area_px)
+    if points.shape[0] < 4:
+        return []
+    distance = np.linalg.norm(points[:, None] - points[None], axis=-1)
+    groups = set()
+    for i in range(points.shape[0]):
+        group = np.sort(np.argsort(distance[i], kind="stable")[:4])
+        inside = distance[np.ix_(group, group)]
+        rest = np.delete(distance[group], group, axis=1)
+        # Widest span within against the nearest blob without: a group that a fifth blob comes
+        # as near to could as well have been made with it.
+        if rest.size and rest.min() <= inside.max():
+            continue
+        groups.add(tuple(group.tolist()))
+    arrays = []
+    for group in groups:
+        corners = _cyclic(points[list(group)])
+        if corners is None:
+            continue
+        following = np.roll(corners, -1, axis=0)
+        area = 0.5 * abs(float(np.sum(corners[:, 0] * following[:, 1] - corners[:, 1] * following[:, 0])))
+        low, high = np.floor(corners.min(axis=0)).astype(int), np.ceil(corners.max(axis=0)).astype(int)
+        box = (max(0, low[1] - _BOX_MARGIN), min(gray.shape[0], high[1] + _BOX_MARGIN + 1),
+               max(0, low[0] - _BOX_MARGIN), min(gray.shape[1], high[0] + _BOX_MARGIN + 1))
+        arrays.append(Panel(corners, np.zeros(4, bool), corners.mean(axis=0), area, box, "leds"))
+    arrays.sort(key=lambda a: -a.area)
+    return arrays
+
+
+def detect_luminaires(image, min_area_px: float = _MIN_AREA_PX) -> list[Panel]:
+    """Every luminaire in `image`: the panels of `detect_panels` (largest first), then the
+    four-LED arrays of `detect_led_arrays`."""
+    return detect_panels(image, min_area_px) + detect_led_arrays(image, min_area_px)
