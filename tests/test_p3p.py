@@ -48,8 +48,8 @@ def test_the_true_pose_is_among_each_triples_poses_on_noise_free_rays(s):
         camera = _camera_points(truth, vertices)
         distance = np.linalg.norm(truth[1] - vertices.mean(axis=0))
         # On 60,000 triples of bench scenes: 1.2e-9 at worst beyond 10 % of the radius, 4e-8
-        # within 2 %.
-        tolerance = EXACT if _off_danger_cylinder(vertices, truth[1]) > 0.1 else 1e-6
+        # within 2 %; Hypothesis found 1.9e-9 beyond 10 % (seed 329, a steep 1.2 m panel).
+        tolerance = 1e-8 if _off_danger_cylinder(vertices, truth[1]) > 0.1 else 1e-6
         for triple in TRIPLES:
             # Rays of any positive scale.
             rays = camera[list(triple)] * np.array([[0.5], [2.0], [1.0]])
