@@ -227,15 +227,21 @@ def test_more_luminaires_in_view_shrink_the_error_to_their_bound(seed):
     np.testing.assert_allclose(rms, bounds, rtol=0.25, err_msg=f"seed {seed}")
 
 
-def test_render_site_then_locate_on_the_command_line(tmp_path, capsys):
-    site = tmp_path / "grid.yaml"
-    site.write_text(json.dumps(TWO.to_dict()))
+def _render_site_on_the_command_line(tmp_path, site_value, name):
+    """`vlcpose render --site` of `site_value` written to tmp_path/name, by a small camera below
+    it: (the site file, the capture, the truth its sidecar holds)."""
+    site = tmp_path / name
+    site.write_text(json.dumps(site_value.to_dict()))
     camera = tmp_path / "camera.json"
     camera.write_text(json.dumps({"fx": 200, "fy": 200, "cx": 79.5, "cy": 59.5, "width": 160, "height": 120}))
     out = tmp_path / "cap.npz"
     assert main(["render", "--site", str(site), "--camera", str(camera), "--position", *map(str, BELOW),
                  "--out", str(out), "--quiet"]) == 0
-    truth = json.loads((tmp_path / "cap.npz.json").read_text())["site_render"]
+    return site, out, json.loads((tmp_path / "cap.npz.json").read_text())["site_render"]
+
+
+def test_render_site_then_locate_on_the_command_line(tmp_path, capsys):
+    site, out, truth = _render_site_on_the_command_line(tmp_path, TWO, "grid.yaml")
     assert truth["ids"] == [7, 1234] and all(abs(r / CHIP_RATE - 1) <= 0.02 for r in truth["rates"])
     capsys.readouterr()
     poses = tmp_path / "poses.csv"
@@ -392,14 +398,7 @@ def test_a_site_files_luminaire_kind_is_read_checked_and_written_back(tmp_path):
 
 
 def test_a_site_file_with_a_four_led_array_renders_and_locates_on_the_command_line(tmp_path, capsys):
-    site = tmp_path / "mixed.json"
-    site.write_text(json.dumps(MIXED.to_dict()))
-    camera = tmp_path / "camera.json"
-    camera.write_text(json.dumps({"fx": 200, "fy": 200, "cx": 79.5, "cy": 59.5, "width": 160, "height": 120}))
-    out = tmp_path / "cap.npz"
-    assert main(["render", "--site", str(site), "--camera", str(camera), "--position", *map(str, BELOW),
-                 "--out", str(out), "--quiet"]) == 0
-    truth = json.loads((tmp_path / "cap.npz.json").read_text())["site_render"]
+    site, out, truth = _render_site_on_the_command_line(tmp_path, MIXED, "mixed.json")
     assert vlcpose.Site.from_dict(truth["site"]) == MIXED
     capsys.readouterr()
     assert main(["locate", str(out), "--quiet", "--site", str(site)]) == 0
