@@ -10,6 +10,7 @@ import numpy as np
 from numba import njit
 
 from ._checks import as_float_array, finite, positive_scalar
+from .compiled import INLINED
 from .errors import CameraError, ShapeError
 
 # OpenCV's coefficient vector lengths: (k1, k2, p1, p2[, k3[, k4, k5, k6[, s1, s2, s3, s4]]]).
@@ -169,7 +170,7 @@ def _number_or_nan(value) -> float:
         return np.nan
 
 
-@njit(cache=True, inline="always")
+@njit(**INLINED)
 def distort(x, y, d):
     """OpenCV's lens model on one normalised point (x, y); d: the 12 coefficients
     (k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3, s4). Returns (xd, yd)."""
@@ -181,7 +182,7 @@ def distort(x, y, d):
     return xd, yd
 
 
-@njit(cache=True, inline="always")
+@njit(**INLINED)
 def distort_jacobian(x, y, d):
     """The 2 x 2 derivative of `distort` at (x, y): (dxd/dx, dxd/dy, dyd/dx, dyd/dy)."""
     r2 = x * x + y * y
@@ -198,7 +199,7 @@ def distort_jacobian(x, y, d):
     return xx, xy, yx, yy
 
 
-@njit(cache=True, inline="always")
+@njit(**INLINED)
 def undistort(xd, yd, d):
     """Invert `distort` by Newton's method (OpenCV's undistortPoints takes a few fixed-point
     steps, which stop short of machine precision under strong distortion). NaN if it fails."""
@@ -221,7 +222,7 @@ def undistort(xd, yd, d):
     return np.nan, np.nan
 
 
-@njit(cache=True, inline="always")
+@njit(**INLINED)
 def project_point(p, fx, fy, cx, cy, d):
     """Pixel (u, v) of one camera-frame point p (3-tuple); NaN when p is not in front."""
     if not p[2] > 0:

@@ -26,6 +26,7 @@ import numpy as np
 
 from . import sim
 from .camera import Camera
+from .compiled import borrowing_array_returns
 from .jit_cache import cache_folder
 from .solvers import SOLVERS, lockstep, ml
 from .solving import solve, solve_points
@@ -170,6 +171,12 @@ def main(argv=None) -> int:
         run_rounds()
     else:
         TASKS[args.task]()
+        # Every helper this task compiled, checked where it was compiled: another process loads
+        # its callers from the cache without typing it.
+        wrong = borrowing_array_returns()
+        if wrong:
+            raise TypeError("helpers compiled without reference counting return arrays (give them COUNTING): "
+                            + "; ".join(wrong))
     return 0
 
 

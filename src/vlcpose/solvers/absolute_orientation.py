@@ -13,18 +13,19 @@ import numpy as np
 from numba import njit
 
 from .. import status
+from ..compiled import INLINED
 from ..luminaire import Luminaire
 from .camera_frame import REASON_NONE
 from .vec3 import centroid, column, cross, dot, row, rows4, scale, sub, unit, unit_pair
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def _pick(condition, a, b):
     """a if condition else b, for 3-tuples, element by element."""
     return (a[0] if condition else b[0], a[1] if condition else b[1], a[2] if condition else b[2])
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def align(a, b):
     """The minimal rotation taking unit vector a to unit vector b, as three row 3-tuples; for
     antiparallel vectors, a half turn about an axis perpendicular to a. Both are computed and
@@ -45,13 +46,13 @@ def align(a, b):
             _pick(antiparallel, half_turn[2], minimal[2]))
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def _apply(m, v):
     """m v for m given as three row 3-tuples."""
     return dot(m[0], v), dot(m[1], v), dot(m[2], v)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def absolute_orientation(normal_camera, vertices_camera, order_normal_world, vertices_world):
     """world_from_camera (9-tuple, rows) and camera centre (3-tuple) that carry the camera-frame
     vertices (four 3-tuples) with their order normal `normal_camera` onto the world vertices

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from ..compiled import INLINED
 from .vec3 import cross, dot, rows4, scale, sub, unit
 
 # Reasons a scene is degenerate, reported in the error message of a single scene.
@@ -60,13 +61,13 @@ class CameraFrameLuminaire:
     reason: np.ndarray
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def _turn(x, y, i, j, k):
     """The cross product of the image edges p_i p_j and p_j p_k (normalised coordinates)."""
     return (x[j] - x[i]) * (y[k] - y[j]) - (y[j] - y[i]) * (x[k] - x[j])
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def _convex(x, y) -> bool:
     """Consecutive turns of p1 p2 p3 p4 in the normalised image plane share one sign."""
     turns = (_turn(x, y, 0, 1, 2), _turn(x, y, 1, 2, 3), _turn(x, y, 2, 3, 0), _turn(x, y, 3, 0, 1))
@@ -74,7 +75,7 @@ def _convex(x, y) -> bool:
             | ((turns[0] < 0) & (turns[1] < 0) & (turns[2] < 0) & (turns[3] < 0)))
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def reconstruct_scene(rays, area):
     """One scene of eqs. (3)-(12). rays: four 3-tuples, the viewing rays of p1..p4 (any
     positive scale). Returns (reason, chirality, normal_camera 3-tuple, vertices_camera four

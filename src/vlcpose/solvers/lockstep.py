@@ -37,13 +37,12 @@ from numba import njit, types
 
 from .. import status
 from . import soa
-from .compiled import FAST
-from .luminaire_starts import (BLOCK_FIELDS, block_starts, coefficient_tuple, fill_block, take_starts, unpack_luminaire,
-                               world12)
+from ..compiled import FAST, INLINED, INLINED_FAST
+from .luminaire_starts import BLOCK_FIELDS, block_starts, fill_block, luminaire_geometry, take_starts
 from .minima import (NO_SCENE, SCENE_FIELDS, UNBOUNDED, found_count, known_basin, next_start, put_starts_at, record,
                      screen_cost, settle, starts_at)
-from .ml import (IMPLAUSIBLE, NO_PRIORS, assessed, chi_square_quantile, empty_outputs, prior_dof, put_scene,
-                 unpack_camera)
+from .ml import (IMPLAUSIBLE, NO_PRIORS, assessed, camera_model, chi_square_quantile, empty_outputs, prior_dof,
+                 put_scene)
 from .normal_equations import NO_NORMAL, accumulate, accumulate_rotation
 from .refinement import (ATTEMPTS, DAMPING_START, EXACT_COST, MAX_ITERATIONS, attempt, damping_kept, damping_raised,
                          gravity_residual, left_rotation, multiply9, prior_of, project_vertex, screened_out,
@@ -74,52 +73,52 @@ _IDLE, _STARTING, _RUNNING, _FINISHED, _INVALID, _SCREENED, _JOINED = 0, 1, 2, 3
     9, 3, 1, 21, 6, 1, 1, 1, 1, 8, 1, 1, 6, 1, 1, 1, 1, 4, first=SCENE_FIELDS)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def _get(lanes, field, lane):
     return soa.get(lanes, field, lane, _STRIDE)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def _get3(lanes, field, lane):
     return soa.get3(lanes, field, lane, _STRIDE)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def _get6(lanes, field, lane):
     return soa.get6(lanes, field, lane, _STRIDE)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def _get9(lanes, field, lane):
     return soa.get9(lanes, field, lane, _STRIDE)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def _get21(lanes, field, lane):
     return soa.get21(lanes, field, lane, _STRIDE)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def _put3(lanes, field, lane, values):
     soa.put3(lanes, field, lane, _STRIDE, values)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def _put6(lanes, field, lane, values):
     soa.put6(lanes, field, lane, _STRIDE, values)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def _put9(lanes, field, lane, values):
     soa.put9(lanes, field, lane, _STRIDE, values)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def _put21(lanes, field, lane, values):
     soa.put21(lanes, field, lane, _STRIDE, values)
 
 
-@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
+@njit(**INLINED_FAST)
 def _with_vertex(sums, i, q, t, w, pixels, fx, fy, cx, cy, d, distorted):
     """`_at_trial`'s sums with vertex i added."""
     cost, front, upper, gradient = sums
@@ -131,7 +130,7 @@ def _with_vertex(sums, i, q, t, w, pixels, fx, fy, cx, cy, d, distorted):
     return cost + (ru * ru + rv * rv), front & ahead, upper, gradient
 
 
-@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
+@njit(**INLINED_FAST)
 def _at_trial(q, t, w, pixels, fx, fy, cx, cy, d, distorted, prior, with_prior):
     """`refinement.evaluate` and `normal_equations.normal_equations` on tuples, for the four
     vertices of a luminaire (pose q, t; the world vertices `w` and their pixels as 12- and
@@ -153,7 +152,7 @@ def _at_trial(q, t, w, pixels, fx, fy, cx, cy, d, distorted, prior, with_prior):
     return cost + (r0 * r0 + r1 * r1), front, joint_upper, joint_gradient, cost, upper, gradient
 
 
-@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
+@njit(**INLINED_FAST)
 def _joined(lanes, centre):
     """_JOINED on every lane whose accepted step entered the basin of its scene's first minimum
     (`refinement.in_basin`), as `refinement.refine` tests: a refinement can meet the minimum of the start refined
@@ -167,7 +166,7 @@ def _joined(lanes, centre):
         lanes[_STATE * _STRIDE + lane] = _JOINED if entered else _get(lanes, _STATE, lane)
 
 
-@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
+@njit(**INLINED_FAST)
 def _attempts(lanes, w, fx, fy, cx, cy, d, distorted, implausible, with_prior):
     """`_step`'s loop over the lanes; `with_prior` (a constant) whether the lanes' scenes have a
     gravity prior."""
@@ -266,7 +265,7 @@ def _step(lanes, w, centre, fx, fy, cx, cy, d, distorted, implausible, with_prio
     _joined(lanes, centre)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def _load(lanes, lane, ring, s, limit):
     """Put start s of the lane's scene (its starts in `ring`) on the lane, _STARTING, with its
     `minima.screen_cost`."""
@@ -277,7 +276,7 @@ def _load(lanes, lane, ring, s, limit):
     lanes[_STATE * _STRIDE + lane] = _STARTING
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _free_block(ring, origin, lanes, scene):
     """Move the starts of the scenes on lanes whose starts are in the ring's block at `origin`
     to their lanes' places in the ring's last block, so that the block can take new scenes."""
@@ -290,7 +289,7 @@ def _free_block(ring, origin, lanes, scene):
             put_starts_at(lanes, lane, _STRIDE, spare + lane)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def _take_pixels(lanes, lane, points, priors, n):
     """Scene n of `points` and its gravity prior (`refinement.prior_of`) onto the lane, for its
     refinements."""
@@ -302,22 +301,22 @@ def _take_pixels(lanes, lane, points, priors, n):
     lanes[(_PRIOR + 3) * _STRIDE + lane] = prior[3]
 
 
-# Without Numba's reference counting (`_nrt=False`, which the functions it calls inherit unless
-# they set their own): the bookkeeping's inlined helpers take `lanes` and `ring`, and where such
-# a helper has a loop or several exits, each call kept an atomic increment and decrement of the
-# arrays' counts (about 20 a scene, 15 % of the compiled code's time at tilt 20, sampled with
-# perf). The arrays come from `solve_batch`, which holds them for the whole call. Code compiled so
-# is shared with callers that count (`ml.solve_one` may load `block_starts` or `put_scene` as
-# compiled here): safe because none of these functions returns an array or keeps one.
+# Without Numba's reference counting (`_nrt=False`), as its helpers (`compiled.INLINED`): they
+# take `lanes` and `ring`, and where such a helper has a loop or several exits, each call kept an
+# atomic increment and decrement of the arrays' counts (about 20 a scene, 15 % of the compiled
+# code's time at tilt 20, sampled with perf). The arrays come from `solve_batch`, which holds them
+# for the whole call. The kernels it calls state their own (`block_starts`, `put_scene` and
+# `assessed` do not count either; `compiled.borrowing_array_returns` checks them all).
 @njit(cache=True, error_model="numpy", _nrt=False)
 def _solve_lanes(points, camera, luminaire, heights, priors, sigma, limit, max_reprojection, box, rotation, position,
                  alternative_rotation, alternative_position, covariance, codes, rms, lanes, scene, ring):
-    fx, fy, cx, cy, d, distorted = unpack_camera(camera)
-    vertices_world, geometry = unpack_luminaire(luminaire)
-    w = world12(vertices_world)
+    # Neither returns an array, whose reference this kernel would keep (`compiled.INLINED`).
+    fx, fy, cx, cy, coefficients, distorted = camera_model(camera)
+    geometry = luminaire_geometry(luminaire)
+    world = geometry[0]
+    w = world[0] + world[1] + world[2] + world[3]
     centre = geometry[1]
     implausible = IMPLAUSIBLE * limit
-    coefficients = coefficient_tuple(d)
     with_prior = priors.shape[0] > 0
     # The scenes first.. of the batch, whose starts are computed a block at a time, into the
     # ring's block r, at `origin` in it.

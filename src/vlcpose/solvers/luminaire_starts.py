@@ -24,7 +24,7 @@ from ..camera import undistort
 from . import p3p, soa
 from .absolute_orientation import absolute_orientation
 from .camera_frame import REASON_HORIZON, REASON_NON_CONVEX, REASON_NONE, reconstruct_scene
-from .compiled import FAST
+from ..compiled import COUNTING, INLINED, INLINED_FAST
 from .minima import with_starts_at
 from .planar import adjugate, planar_branches, square_to_quad
 from .refinement import BASIN_TRACE, near, prior_cost, prior_of, project_vertex, rows9, rows_dot
@@ -41,32 +41,38 @@ _BLOCK_PIXELS, _BLOCK_HEIGHT, _BLOCK_RAYS, _BLOCK_REASON, _BLOCK_CHIRALITY, _BLO
 _TRIPLES = ((1, 2, 3), (0, 2, 3), (0, 1, 3), (0, 1, 2))
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def world12(vertices_world):
     """The world vertices (4, 3) as a 12-tuple, x, y, z of each."""
     return rows9(vertices_world[0:3]) + (vertices_world[3, 0], vertices_world[3, 1], vertices_world[3, 2])
 
 
-@njit(cache=True, inline="always", error_model="numpy")
-def unpack_luminaire(luminaire):
-    """From `Luminaire.parameters`: the world vertices (4, 3), and what the starts need as a
-    tuple of tuples (`starts_of`' geometry): the world vertices as four 3-tuples and their
-    centre, the order normal, world_from_luminaire (rows), the vertices in the luminaire's own
-    frame, the area, whether it is level, its up sign, and the projective map from the unit
-    square to the luminaire's frame that `planar.planar_branches` takes."""
+@njit(**INLINED)
+def luminaire_geometry(luminaire):
+    """What the starts need from `Luminaire.parameters`, as a tuple of tuples (`starts_of`'
+    geometry): the world vertices as four 3-tuples and their centre, the order normal,
+    world_from_luminaire (rows), the vertices in the luminaire's own frame, the area, whether it
+    is level, its up sign, and the projective map from the unit square to the luminaire's frame
+    that `planar.planar_branches` takes."""
     vertices_world = luminaire[0:12].reshape(4, 3)
     vertices_luminaire = luminaire[24:32].reshape(4, 2)
     x = (vertices_luminaire[0, 0], vertices_luminaire[1, 0], vertices_luminaire[2, 0], vertices_luminaire[3, 0])
     y = (vertices_luminaire[0, 1], vertices_luminaire[1, 1], vertices_luminaire[2, 1], vertices_luminaire[3, 1])
     world_from_luminaire = luminaire[15:24].reshape(3, 3)
     world = rows4(vertices_world)
-    return vertices_world, (world, centroid(world), (luminaire[12], luminaire[13], luminaire[14]),
-                            (row(world_from_luminaire, 0), row(world_from_luminaire, 1), row(world_from_luminaire, 2)),
-                            ((x[0], y[0]), (x[1], y[1]), (x[2], y[2]), (x[3], y[3])), luminaire[32],
-                            luminaire[33] != 0.0, luminaire[34], adjugate(square_to_quad(x, y)))
+    return (world, centroid(world), (luminaire[12], luminaire[13], luminaire[14]),
+            (row(world_from_luminaire, 0), row(world_from_luminaire, 1), row(world_from_luminaire, 2)),
+            ((x[0], y[0]), (x[1], y[1]), (x[2], y[2]), (x[3], y[3])), luminaire[32],
+            luminaire[33] != 0.0, luminaire[34], adjugate(square_to_quad(x, y)))
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**COUNTING)
+def unpack_luminaire(luminaire):
+    """From `Luminaire.parameters`: the world vertices (4, 3), and its `luminaire_geometry`."""
+    return luminaire[0:12].reshape(4, 3), luminaire_geometry(luminaire)
+
+
+@njit(**INLINED)
 def ray(u, v, fx, fy, cx, cy, d, distorted):
     """The viewing ray (3-tuple, z = 1) of pixel (u, v)."""
     # The focal lengths' reciprocals, which the compiler computes once for a block's loop.
@@ -76,7 +82,7 @@ def ray(u, v, fx, fy, cx, cy, d, distorted):
     return x, y, 1.0
 
 
-@njit(cache=True, fastmath=FAST, inline="always", error_model="numpy")
+@njit(**INLINED_FAST)
 def _vertex_cost(sums, i, q, t, w, pixels, fx, fy, cx, cy, d, distorted):
     """`pose_cost`'s sums with vertex i added."""
     cost, front = sums
@@ -85,7 +91,7 @@ def _vertex_cost(sums, i, q, t, w, pixels, fx, fy, cx, cy, d, distorted):
     return cost + (ru * ru + rv * rv), front & ahead
 
 
-@njit(cache=True, fastmath=FAST, inline="always", error_model="numpy")
+@njit(**INLINED_FAST)
 def pose_cost(q, t, w, pixels, fx, fy, cx, cy, d, distorted):
     """`evaluate`'s (sum of squares, all vertices in front) without derivatives, for the pose
     (q, t) as tuples, the world vertices `w` as a 12-tuple and their pixels as an 8-tuple.
@@ -98,7 +104,7 @@ def pose_cost(q, t, w, pixels, fx, fy, cx, cy, d, distorted):
     return _vertex_cost(sums, 3, q, t, w, pixels, fx, fy, cx, cy, d, distorted)
 
 
-@njit(cache=True, fastmath=FAST, inline="always", error_model="numpy")
+@njit(**INLINED_FAST)
 def start_cost(q, t, w, pixels, fx, fy, cx, cy, d, distorted, prior):
     """A start's sum of squares (`pose_cost`, plus the gravity prior's `refinement.prior_cost`,
     as the refinement's cost), +inf for a start that is not finite or has a vertex behind the
@@ -108,18 +114,18 @@ def start_cost(q, t, w, pixels, fx, fy, cx, cy, d, distorted, prior):
     return cost if front & math.isfinite(cost) else np.inf
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def block_prior(block, b):
     """Block scene b's gravity prior, `refinement.gravity_residual`'s 4-tuple."""
     return soa.get3(block, _BLOCK_PRIOR, b, BLOCK) + (soa.get(block, _BLOCK_PRIOR + 3, b, BLOCK),)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**COUNTING)
 def empty_block():
     return np.empty(BLOCK_FIELDS * BLOCK)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def fill_block(block, points, heights, priors, first):
     """The pixels, camera heights and gravity priors of scenes first.. of `points` (N, 4, 2)
     into a block, the last scene repeated past the end of the batch; heights: (N,) metres or
@@ -136,7 +142,7 @@ def fill_block(block, points, heights, priors, first):
         block[(_BLOCK_PRIOR + 3) * BLOCK + b] = prior[3]
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def _block_rays(block, b):
     """Block scene b's four rays (3-tuples), with their z of 1 a constant the compiler sees: the
     starts divide by it (`planar.planar_branches`, `camera_frame.reconstruct_scene`), and a
@@ -147,21 +153,21 @@ def _block_rays(block, b):
             (block[(_BLOCK_RAYS + 6) * BLOCK + b], block[(_BLOCK_RAYS + 7) * BLOCK + b], 1.0))
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def _block_pixels(block, b):
     """Block scene b's pixels as an 8-tuple, u, v of each vertex."""
     return soa.get6(block, _BLOCK_PIXELS, b, BLOCK) + (soa.get(block, _BLOCK_PIXELS + 6, b, BLOCK),
                                                        soa.get(block, _BLOCK_PIXELS + 7, b, BLOCK))
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def _block_vertices(block, b):
     """Block scene b's camera-frame vertices (four 3-tuples) of Section III."""
     return (soa.get3(block, _BLOCK_VERTICES, b, BLOCK), soa.get3(block, _BLOCK_VERTICES + 3, b, BLOCK),
             soa.get3(block, _BLOCK_VERTICES + 6, b, BLOCK), soa.get3(block, _BLOCK_VERTICES + 9, b, BLOCK))
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _rays_stage(block, count, fx, fy, cx, cy, coefficients, distorted):
     """The rays of the first `count` scenes' pixels (undistortion iterates: a loop of its own)."""
     for b in range(count):
@@ -172,7 +178,7 @@ def _rays_stage(block, count, fx, fy, cx, cy, coefficients, distorted):
             block[(_BLOCK_RAYS + 2 * i + 1) * BLOCK + b] = r[1]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _camera_frame_stage(block, count, area):
     """Section III (eqs. (3)-(12)) of the first `count` scenes: the reason, chirality, normal
     and camera-frame vertices."""
@@ -187,7 +193,7 @@ def _camera_frame_stage(block, count, area):
         soa.put3(block, _BLOCK_VERTICES + 9, b, BLOCK, vertices[3])
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _branch_stage(block, count, geometry):
     """Starts 0 and 1 of the first `count` scenes: both planar branches of the homography."""
     _, centre, _, world_from_luminaire, vertices_luminaire, _, _, _, luminaire_from_square = geometry
@@ -198,7 +204,7 @@ def _branch_stage(block, count, geometry):
         put_start(block, b, 1, q1, t1, np.nan)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _aligned_stage(block, count, geometry):
     """Starts 2 and 3 of the first `count` scenes from Section III's luminaire: aligned to the
     world by absolute orientation, and V-P4L (the basic algorithm for a level luminaire, else
@@ -220,7 +226,7 @@ def _aligned_stage(block, count, geometry):
         put_start(block, b, 3, q3, t3, np.nan)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _cost_stage(block, count, w, fx, fy, cx, cy, coefficients, distorted):
     """The four starts' sums of squares (`start_cost`) of the first `count` scenes, and the
     order they are refined in. The loop over the scenes is the inner one, so that it runs in
@@ -234,7 +240,7 @@ def _cost_stage(block, count, w, fx, fy, cx, cy, coefficients, distorted):
         put_order(block, b, start_costs(block, b))
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def block_starts(block, count, geometry, w, fx, fy, cx, cy, coefficients, distorted):
     """The four starts of the first `count` scenes of a block (`fill_block` gave their pixels
     and heights) and their sums of squares: both planar branches of the homography
@@ -254,7 +260,7 @@ def block_starts(block, count, geometry, w, fx, fy, cx, cy, coefficients, distor
             _triple_starts(block, b, w, geometry[1], fx, fy, cx, cy, coefficients, distorted)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def apart(q_a, t_a, q_b, t_b, centre):
     """Whether pose b lies outside the basin test's reach of pose a (`refinement.in_basin`'s
     bounds on rotation and position): a second start that could only descend to the first's
@@ -263,7 +269,7 @@ def apart(q_a, t_a, q_b, t_b, centre):
     return not (near(t_b, t_a, centre) and trace >= BASIN_TRACE)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def _least_apart(q, t, rotation, position, costs, triples, count, triple, centre):
     """Of the first `count` poses (rotation (K, 3, 3), position (K, 3), their `costs`, and
     `triples` saying which triple each is of), the one of least cost that is `apart` from
@@ -320,7 +326,7 @@ def _triple_starts(block, b, w, centre, fx, fy, cx, cy, coefficients, distorted)
     put_order(block, b, start_costs(block, b))
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def edge_on(reason):
     """Whether Section III failed only because the luminaire is seen near edge-on: a ray within
     0.1 degree of its plane, or an image quadrilateral so thin that noise made it non-convex.
@@ -329,7 +335,7 @@ def edge_on(reason):
     return (reason == REASON_HORIZON) | (reason == REASON_NON_CONVEX)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def take_starts(starts, at, scene, slot, stride) -> bool:
     """The block scene at `at` (in `starts`, an array of blocks) into the scene record in
     `slot` (`with_starts_at`). False when the points admit no pose: Section III found two of
@@ -339,14 +345,14 @@ def take_starts(starts, at, scene, slot, stride) -> bool:
     return (reason == REASON_NONE) | edge_on(reason)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def coefficient_tuple(d):
     """The lens's 12 coefficients as a tuple: what `block_starts` and `lockstep`'s lanes take
     (the compiler cannot tell that an array does not overlap the arrays they write)."""
     return (d[0], d[1], d[2], d[3], d[4], d[5], d[6], d[7], d[8], d[9], d[10], d[11])
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**COUNTING)
 def scene_starts(points, height, priors, geometry, vertices_world, fx, fy, cx, cy, d, distorted, block,
                  scene) -> bool:
     """Scene 0 of `points` (1, 4, 2) pixels, camera height `height` (NaN when not given) and

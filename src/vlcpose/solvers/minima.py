@@ -17,6 +17,7 @@ from numba import njit
 
 from .. import status
 from . import soa
+from ..compiled import INLINED
 from .normal_equations import NO_INVERSE, normal_inverse
 from .refinement import SCREEN, fits, in_basin, near
 from .starts import STARTS, cost_of_start, ordered_start, start_position, start_rotation
@@ -37,19 +38,19 @@ _NO_MINIMUM = (_NO_ROTATION, _NO_POSITION, math.nan, NO_INVERSE)
 NO_SCENE = (status.DEGENERATE, math.nan, _NO_ROTATION, _NO_POSITION, _NO_ROTATION, _NO_POSITION, NO_INVERSE)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def starts_at(scene, slot, stride):
     """Where the starts of the scene record in `slot` are: `starts.start_pose`'s `at`."""
     return int(scene[_STARTS_AT * stride + slot])
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def put_starts_at(scene, slot, stride, at):
     """The starts of the scene record in `slot` are now those of the block scene at `at`."""
     scene[_STARTS_AT * stride + slot] = at
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def with_starts_at(scene, slot, stride, at):
     """The scene record in `slot` emptied of minima, with none of its starts taken, and its
     starts those of the block scene at `at`."""
@@ -58,13 +59,13 @@ def with_starts_at(scene, slot, stride, at):
     put_starts_at(scene, slot, stride, at)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def found_count(scene, slot, stride):
     """How many minima the scene record in `slot` holds."""
     return int(scene[_FOUND_COUNT * stride + slot])
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def found_minimum(scene, slot, stride, k):
     """Minimum k of the scene record in `slot`: rotation (9-tuple), position, sum of squares
     and normal matrix (`normal_equations`' 21-tuple)."""
@@ -73,7 +74,7 @@ def found_minimum(scene, slot, stride, k):
             soa.get21(scene, _FOUND_UPPER + 21 * k, slot, stride))
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def first_minimum(scene, slot, stride):
     """Whether the scene record in `slot` holds a minimum, and its first (`found_minimum`; NaN
     when it has none): the one whose basin ends a refinement (`refinement.refine`)."""
@@ -81,7 +82,7 @@ def first_minimum(scene, slot, stride):
     return known, found_minimum(scene, slot, stride, 0) if known else _NO_MINIMUM
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def best_found(scene, slot, stride):
     """Which minimum of the scene record in `slot` has the least sum of squares (the first of
     equal ones); 0 when it has none."""
@@ -92,7 +93,7 @@ def best_found(scene, slot, stride):
     return best
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def screen_cost(scene, slot, stride, limit):
     """The model minimum past which the scene's next start is screened out (SCREEN): SCREEN
     times the larger of `limit` and its best minimum's sum of squares; +inf before its first
@@ -102,14 +103,14 @@ def screen_cost(scene, slot, stride, limit):
     return SCREEN * max(limit, scene[(_FOUND_COST + best_found(scene, slot, stride)) * stride + slot])
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def known_basin(scene, slot, stride, k, cost, q, t, centre):
     """`in_basin` for minimum k of the scene record in `slot`."""
     known_q, known_t, known_cost, known_upper = found_minimum(scene, slot, stride, k)
     return in_basin(cost, q, t, known_q, known_t, known_cost, known_upper, centre)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def next_start(scene, slot, stride, starts, centre):
     """The start of the scene record in `slot` to refine next (its starts in `starts`, an
     array of blocks): the next one in their `start_order` that is usable and not already in a
@@ -139,7 +140,7 @@ def next_start(scene, slot, stride, starts, centre):
     return -1
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def record(scene, slot, stride, cost, q, t, upper, centre):
     """Keep a refinement's minimum (pose q, t as tuples, sum of squares `cost`, normal matrix
     `upper`) in the scene record in `slot`: a copy of a found one (to _SAME_ROTATION,
@@ -162,7 +163,7 @@ def record(scene, slot, stride, cost, q, t, upper, centre):
     scene[_FOUND_COUNT * stride + slot] = count + 1
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def _distinct(q_a, t_a, q_b, t_b, position_tolerance):
     """Whether two poses (9-tuple rotations, 3-tuple positions) differ by more than
     _SAME_ROTATION or `position_tolerance` (metres): the rotation between them turns by more
@@ -174,7 +175,7 @@ def _distinct(q_a, t_a, q_b, t_b, position_tolerance):
     return not trace >= _SAME_TRACE or gap > position_tolerance
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def inside(t, box, margin):
     """Whether position t (3-tuple) lies in box = (xmin, ymin, zmin, xmax, ymax, zmax) widened
     by `margin` (3-tuple, metres) on each axis; `UNBOUNDED` holds every finite position."""
@@ -190,7 +191,7 @@ UNBOUNDED = (-np.inf, -np.inf, -np.inf, np.inf, np.inf, np.inf)
 BOUNDS_SIGMAS = 3.0
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def _found_inside(scene, slot, stride, k, box, scale):
     """`inside` for minimum k of the scene record in `slot`, with a margin of BOUNDS_SIGMAS of its
     position's standard deviations (`scale` is sigma_px^2; none where its normal matrix is
@@ -209,7 +210,7 @@ def _found_inside(scene, slot, stride, k, box, scale):
     return inside(t, box, margin)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def settle(scene, slot, stride, limit, box, scale):
     """The best minimum of the scene record in `slot` among those whose position is inside `box`
     (`_found_inside`, `scale` = sigma_px^2), and the runner-up among those when it makes the scene "ambiguous" (its sum of squares

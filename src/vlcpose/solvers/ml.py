@@ -22,8 +22,8 @@ from numba import njit
 
 from .. import status
 from ..errors import ShapeError
-from .compiled import FAST
-from .luminaire_starts import empty_block, scene_starts, start_cost, unpack_luminaire, world12
+from ..compiled import COUNTING, FAST, INLINED
+from .luminaire_starts import coefficient_tuple, empty_block, scene_starts, start_cost, unpack_luminaire, world12
 from .minima import (NO_SCENE, SCENE_FIELDS, UNBOUNDED, first_minimum, next_start, record, screen_cost, settle,
                      starts_at, with_starts_at)
 from .normal_equations import put_upper
@@ -81,19 +81,29 @@ def prior_dof(priors) -> int:
     return 2 if priors.shape[0] > 0 else 0
 
 
-@njit(cache=True, inline="always", error_model="numpy")
-def unpack_camera(camera):
-    """fx, fy, cx, cy, the 12 coefficients and whether any is non-zero, from `Camera.parameters`."""
+@njit(**INLINED)
+def camera_model(camera):
+    """fx, fy, cx, cy, the 12 coefficients as a tuple (`coefficient_tuple`) and whether any is
+    non-zero, from `Camera.parameters`: `unpack_camera` without an array, for a kernel that
+    does not count references (`lockstep._solve_lanes`)."""
     d = camera[4:16]
     # Not `distorted = False` to start: the compiler would first type that as the literal False
     # and compile every kernel it reaches twice, once for the literal and once for any bool.
     distorted = d[0] != 0.0
     for k in range(1, 12):
         distorted = distorted or d[k] != 0.0
-    return camera[0], camera[1], camera[2], camera[3], d, distorted
+    return camera[0], camera[1], camera[2], camera[3], coefficient_tuple(d), distorted
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**COUNTING)
+def unpack_camera(camera):
+    """fx, fy, cx, cy, the 12 coefficients (an array) and whether any is non-zero, from
+    `Camera.parameters`."""
+    fx, fy, cx, cy, _, distorted = camera_model(camera)
+    return fx, fy, cx, cy, camera[4:16], distorted
+
+
+@njit(**INLINED)
 def refine_scene(scene, starts, vertices_world, centre, points, n, fx, fy, cx, cy, d, distorted, sigma, limit, work,
                  rotation, position, alternative_rotation, alternative_position, covariance, prior, box):
     """Scene n: refine from each start of the one-slot scene record `scene` (its starts in the
@@ -126,7 +136,7 @@ def refine_scene(scene, starts, vertices_world, centre, points, n, fx, fy, cx, c
     return result[0], result[1]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def put_scene(rotation, position, alternative_rotation, alternative_position, covariance, n, result, scale):
     """`settle`'s result into scene n of the outputs (N, 3, 3), (N, 3), (N, 3, 3), (N, 3) and
     (N, 6, 6), the covariance times `scale`."""
@@ -136,7 +146,7 @@ def put_scene(rotation, position, alternative_rotation, alternative_position, co
     put_upper(inverse, scale, covariance, n)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def _put_output_pose(rotation, position, n, q, t):
     for i in range(3):
         position[n, i] = t[i]
@@ -150,7 +160,7 @@ def empty_outputs(n: int):
             np.empty(n, dtype=np.int8))
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def assessed_status(code, rms, diagonal, position, covariance, n, centre, max_reprojection):
     """`settle`'s status for scene n with assessment.assess's rules (every minimum is finite
     and in front by construction): "inconsistent" when the reprojection RMS `rms` exceeds
@@ -168,14 +178,14 @@ def assessed_status(code, rms, diagonal, position, covariance, n, centre, max_re
     return code
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def pixel_cost(cost, rotation, n, prior):
     """The points' share of the sum of squares `cost` of scene n's pose (rotation (N, 3, 3)),
     the gravity prior's taken out: what the reprojection RMS is made of."""
     return max(cost - prior_cost(rows9(rotation[n]), prior), 0.0)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def assessed(code, cost, points, rotation, position, covariance, n, centre, max_reprojection, prior):
     """`assessed_status` for scene n of a luminaire's four vertices, points (N, 4, 2), whose
     image diagonal is the longer of its quadrilateral's; and the reprojection RMS, pixels (the
@@ -231,7 +241,7 @@ def solve_one(points, camera, luminaire, height: float, sigma_px: float, probabi
     return SceneEstimate(poses[0, 0:3], poses[0, 3], code, covariance[0], None, None, rms)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def scene_pixels(points, n):
     """Scene n of `points` (N, 4, 2) as an 8-tuple, u then v of each vertex."""
     return (points[n, 0, 0], points[n, 0, 1], points[n, 1, 0], points[n, 1, 1], points[n, 2, 0], points[n, 2, 1],

@@ -14,13 +14,13 @@ import math
 import numpy as np
 from numba import njit
 
-from .compiled import FAST
+from ..compiled import FAST, INLINED, INLINED_FAST
 
 NO_NORMAL = (0.0,) * 21
 NO_INVERSE = (math.nan,) * 21
 
 
-@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
+@njit(**INLINED_FAST)
 def accumulate(upper, gradient, row, r):
     """`normal_equations`' tuples with one more row (6-tuple) of J and its residual r."""
     (h00, h01, h02, h03, h04, h05, h11, h12, h13, h14, h15, h22, h23, h24, h25, h33, h34, h35, h44, h45, h55) = upper
@@ -33,7 +33,7 @@ def accumulate(upper, gradient, row, r):
             (g0 + a0 * r, g1 + a1 * r, g2 + a2 * r, g3 + a3 * r, g4 + a4 * r, g5 + a5 * r))
 
 
-@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
+@njit(**INLINED_FAST)
 def accumulate_rotation(upper, gradient, row, r):
     """`accumulate` for a row (3-tuple) that depends on the rotation alone (its position
     columns are zero, as a prior on the orientation's): only the rotation block changes, in a
@@ -46,7 +46,7 @@ def accumulate_rotation(upper, gradient, row, r):
             (g0 + a0 * r, g1 + a1 * r, g2 + a2 * r, g3, g4, g5))
 
 
-@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
+@njit(**INLINED_FAST)
 def normal_equations(jacobian, residual):
     """J^T J as its upper triangle row by row, a 21-tuple (h00, h01, ..., h05, h11, ..., h55),
     and J^T r, a 6-tuple, from jacobian (M, 6) and residual (M,)."""
@@ -57,7 +57,7 @@ def normal_equations(jacobian, residual):
     return upper, gradient
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def put_upper(upper, scale, out, n):
     """out[n] = scale times the symmetric matrix given as `normal_equations`' 21-tuple, out (N, 6, 6)."""
     k = 0
@@ -67,7 +67,7 @@ def put_upper(upper, scale, out, n):
             k += 1
 
 
-@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
+@njit(**INLINED_FAST)
 def normal_matrix(jacobian, residual, hessian, gradient):
     """J^T J (6, 6) and J^T r (6,) into arrays."""
     upper, g = normal_equations(jacobian, residual)
@@ -76,7 +76,7 @@ def normal_matrix(jacobian, residual, hessian, gradient):
         gradient[a] = g[a]
 
 
-@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
+@njit(**INLINED_FAST)
 def _ldlt_factor(h, scale, floor):
     """L D L^T of H + (scale - 1) diag(H) + floor I, H from `normal_equations`' 21-tuple, unrolled:
     (whether positive definite, (1/D_0..1/D_5, then L's strict lower triangle row by row)); the
@@ -108,7 +108,7 @@ def _ldlt_factor(h, scale, floor):
                       l53, l54)
 
 
-@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
+@njit(**INLINED_FAST)
 def _ldlt_solve(f, g):
     """(L D L^T)^-1 g, a 6-tuple, from `_ldlt_factor`'s tuple."""
     i0, i1, i2, i3, i4, i5, l10, l20, l21, l30, l31, l32, l40, l41, l42, l43, l50, l51, l52, l53, l54 = f
@@ -127,7 +127,7 @@ def _ldlt_solve(f, g):
     return x0, x1, x2, x3, x4, x5
 
 
-@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
+@njit(**INLINED_FAST)
 def _ldlt_inverse(f):
     """(L D L^T)^-1 from `_ldlt_factor`'s tuple, as `normal_equations`' 21-tuple: M^T D^-1 M
     with M = L^-1 (unit lower triangular, row by row), about 100 operations where six
@@ -175,7 +175,7 @@ def _ldlt_inverse(f):
             i5)
 
 
-@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
+@njit(**INLINED_FAST)
 def damped_step(h, g, scale):
     """x = (H + (scale - 1) diag(H))^-1 g from `normal_equations`' H (21-tuple) and g (6-tuple),
     and whether the damped matrix is positive definite (x is meaningless unless it is)."""
@@ -183,7 +183,7 @@ def damped_step(h, g, scale):
     return solved, _ldlt_solve(factor, g)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def upper_of(hessian):
     """The symmetric (6, 6) array `hessian` as `normal_equations`' 21-tuple; `put_upper` reversed."""
     return (hessian[0, 0], hessian[0, 1], hessian[0, 2], hessian[0, 3], hessian[0, 4], hessian[0, 5], hessian[1, 1],
@@ -191,7 +191,7 @@ def upper_of(hessian):
             hessian[2, 5], hessian[3, 3], hessian[3, 4], hessian[3, 5], hessian[4, 4], hessian[4, 5], hessian[5, 5])
 
 
-@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
+@njit(**INLINED_FAST)
 def normal_inverse(upper):
     """H^-1 for the normal matrix H = J^T J, both as `normal_equations`' 21-tuple, and whether H
     is positive definite (NaN when it is not)."""

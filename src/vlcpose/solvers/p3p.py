@@ -27,6 +27,7 @@ import math
 import numpy as np
 from numba import njit
 
+from ..compiled import COUNTING, INLINED
 from .vec3 import cross, dot, scale, sub, unit
 
 # Most poses one triple gives: the quartic's real roots.
@@ -39,7 +40,7 @@ _FIT = 1e-10
 _SAME = 1e-7
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def _horner(c, n, x):
     """The polynomial c[0] x^n + ... + c[n] at x."""
     value = c[0]
@@ -72,7 +73,7 @@ def _bisect(c, n, a, b):
     return 0.5 * (a + b)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**COUNTING)
 def _derivative(c, n):
     """The derivative of the degree-n polynomial c."""
     out = np.empty(n)
@@ -115,7 +116,7 @@ def _roots_in(c, n, low, high, out):
     return _roots_between(c, n, low, high, critical, count, out)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**COUNTING)
 def _multiply(a, b):
     """The product of two polynomials (coefficient arrays, highest power first)."""
     out = np.zeros(a.shape[0] + b.shape[0] - 1)
@@ -143,7 +144,7 @@ def _quartic(c12, c13, c23, k1, k2):
     return quartic
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def _polish(l1, l2, l3, c12, c13, c23, d12, d13, d23):
     """Newton's method on the three distance equations in the depths."""
     for _ in range(_NEWTON):
@@ -165,7 +166,7 @@ def _polish(l1, l2, l3, c12, c13, c23, d12, d13, d23):
     return l1, l2, l3
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def _fits(l1, l2, l3, c12, c13, c23, d12, d13, d23):
     """Whether the depths solve the three distance equations, to _FIT of each distance squared."""
     f12 = l1 * l1 + l2 * l2 - 2.0 * c12 * l1 * l2 - d12 * d12
@@ -174,7 +175,7 @@ def _fits(l1, l2, l3, c12, c13, c23, d12, d13, d23):
     return abs(f12) <= _FIT * d12 * d12 and abs(f13) <= _FIT * d13 * d13 and abs(f23) <= _FIT * d23 * d23
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def _frame(a, b, c):
     """The orthonormal frame of triangle a, b, c (3-tuples) as its three axes: along b - a, then
     in the triangle's plane, then its normal."""

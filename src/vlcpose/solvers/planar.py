@@ -21,15 +21,16 @@ import math
 import numpy as np
 from numba import njit
 
+from ..compiled import INLINED
 from .vec3 import cross, unit
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def _det2(a, b, c, d):
     return a * d - b * c
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def square_to_quad(x, y):
     """The homography (3 x 3 as three row tuples) taking the unit square's corners (0, 0),
     (1, 0), (1, 1), (0, 1) to the points (x[k], y[k]), k = 0..3; NaN rows when three of them
@@ -46,7 +47,7 @@ def square_to_quad(x, y):
             (g + poison, h + poison, 1.0 + poison))
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def adjugate(m):
     """The adjugate of a 3 x 3 matrix (row tuples): its inverse up to scale, which is all a
     homography needs."""
@@ -58,7 +59,7 @@ def adjugate(m):
              m[0][0] * m[1][1] - m[0][1] * m[1][0]))
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def _compose(a, b):
     """a @ b for 3 x 3 matrices as row tuples."""
     return ((a[0][0] * b[0][0] + a[0][1] * b[1][0] + a[0][2] * b[2][0],
@@ -72,7 +73,7 @@ def _compose(a, b):
              a[2][0] * b[0][2] + a[2][1] * b[1][2] + a[2][2] * b[2][2]))
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def _translation(rotation, model, x, y):
     """The camera-frame centre t that best fits P_i^c = R (q_i, 0) + t to the image points
     (x_i, y_i) in the algebraic sense (x_i z - x = 0, y_i z - y = 0 for each point, linear in
@@ -102,7 +103,7 @@ def _translation(rotation, model, x, y):
     return t0, t1, t2
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def _branch(sign, r00, r01, r10, r11, c0, c1, rv, model, x, y, world_from_luminaire, centre):
     """One branch's world_from_camera rotation (9-tuple, rows) and camera centre (3-tuple)."""
     first = (r00, r10, sign * c0)
@@ -130,7 +131,7 @@ def _branch(sign, r00, r01, r10, r11, c0, c1, rv, model, x, y, world_from_lumina
     return q, position
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def planar_branches(rays, model, model_from_square, world_from_luminaire, centre):
     """The two branches' poses: (found, rotation 0, position 0, rotation 1, position 1), each
     rotation world_from_camera as a 9-tuple of rows and each position the camera centre.

@@ -21,6 +21,7 @@ import numpy as np
 from numba import njit
 
 from . import p3p
+from ..compiled import COUNTING, INLINED
 from .luminaire_starts import apart, ray
 from .minima import with_starts_at
 from .refinement import evaluate, prior_cost, rows9
@@ -31,7 +32,7 @@ TRIPLES = 4
 _NO_ROTATION, _NO_POSITION = (math.nan,) * 9, (math.nan,) * 3
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**COUNTING)
 def seen_points(points):
     """The rows of points (K, 2) that are not NaN, as an index array, and how many there are."""
     seen = np.empty(points.shape[0], np.int64)
@@ -43,7 +44,7 @@ def seen_points(points):
     return seen, count
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def _apart_from_taken(block, taken, q, t, centre):
     """Whether pose (q, t) is `apart` from every one of the first `taken` starts of scene 0."""
     for s in range(taken):

@@ -13,6 +13,7 @@ import numpy as np
 from numba import njit
 
 from .. import status
+from ..compiled import INLINED
 from .minima import NO_SCENE, SCENE_FIELDS, UNBOUNDED
 from .ml import (NO_PRIORS, assessed_status, chi_square_quantile, empty_outputs, pixel_cost, prior_dof, put_scene,
                  refine_scene, unpack_camera)
@@ -37,7 +38,7 @@ def chi_square_limits(count: int, sigma_px: float, probability: float, extra_dof
     return limits
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def _seen_extent(world, points, seen, count):
     """The centre of the seen points in the world (3-tuple) and the diagonal of their pixels'
     bounding box."""

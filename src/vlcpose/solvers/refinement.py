@@ -67,7 +67,7 @@ import numpy as np
 from numba import njit
 
 from ..camera import distort, distort_jacobian
-from .compiled import FAST
+from ..compiled import FAST, INLINED, INLINED_FAST
 from .normal_equations import NO_NORMAL, damped_step, normal_equations
 
 # A refinement from one planar branch can crawl to a saddle between the branches, leave it and
@@ -117,14 +117,14 @@ _BASIN_FIT = 0.25
 # 1. The cost.
 
 
-@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
+@njit(**INLINED_FAST)
 def rows9(rotation):
     """A (3, 3) array as the 9-tuple of its rows."""
     return (rotation[0, 0], rotation[0, 1], rotation[0, 2], rotation[1, 0], rotation[1, 1], rotation[1, 2],
             rotation[2, 0], rotation[2, 1], rotation[2, 2])
 
 
-@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
+@njit(**INLINED_FAST)
 def project_vertex(q, t, w0, w1, w2, u, v, fx, fy, cx, cy, d, distorted):
     """One vertex (w0, w1, w2) in the world, observed at pixel (u, v), for the pose with
     world_from_camera `q` (9-tuple, rows) and position `t`: (in front, residual u, residual v,
@@ -140,7 +140,7 @@ def project_vertex(q, t, w0, w1, w2, u, v, fx, fy, cx, cy, d, distorted):
     return front, fx * xd + cx - u, fy * yd + cy - v, x, y, iz, o0, o1, o2
 
 
-@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
+@njit(**INLINED_FAST)
 def _jacobian_row(c0, c1, c2, q, o0, o1, o2):
     """One Jacobian row from one row (c0, c1, c2) of A: b = A R^T; rotation columns b x (Pw - t),
     position -b."""
@@ -150,7 +150,7 @@ def _jacobian_row(c0, c1, c2, q, o0, o1, o2):
     return b1 * o2 - b2 * o1, b2 * o0 - b0 * o2, b0 * o1 - b1 * o0, -b0, -b1, -b2
 
 
-@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
+@njit(**INLINED_FAST)
 def vertex_rows(q, x, y, iz, o0, o1, o2, fx, fy, d, distorted):
     """The two Jacobian rows (6-tuples, d(u, v)/d(omega, t)) of `project_vertex`'s vertex:
     dPc/domega = R^T [Pw - t]x, dPc/dt = -R^T."""
@@ -163,7 +163,7 @@ def vertex_rows(q, x, y, iz, o0, o1, o2, fx, fy, d, distorted):
     return _jacobian_row(a00, a01, a02, q, o0, o1, o2), _jacobian_row(a10, a11, a12, q, o0, o1, o2)
 
 
-@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
+@njit(**INLINED_FAST)
 def evaluate(rotation, position, world, points, fx, fy, cx, cy, d, distorted, jacobian, residual):
     """The points' residuals, projected minus observed, pixels, into rows 2i (u) and 2i + 1 (v)
     of `residual` for point i, and their Jacobian with respect to (omega, t) into the same rows
@@ -201,7 +201,7 @@ NO_PRIOR = (0.0, 0.0, 0.0, 0.0)
 _GRAVITY_FLOOR = 1e-12
 
 
-@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
+@njit(**INLINED_FAST)
 def gravity_residual(q, prior):
     """The prior's two residuals k s(R g) for the pose with world_from_camera `q` (9-tuple, rows)
     and their Jacobian rows with respect to omega (3-tuples: the position's columns are zero);
@@ -220,14 +220,14 @@ def gravity_residual(q, prior):
     return r0, r1, (e0 * b, s * c - e0 * a, -s * b), (e1 * b - s * c, -e1 * a, s * a)
 
 
-@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
+@njit(**INLINED_FAST)
 def prior_cost(q, prior):
     """The prior's share of the sum of squares at the pose with world_from_camera `q` (9-tuple)."""
     r0, r1, _, _ = gravity_residual(q, prior)
     return r0 * r0 + r1 * r1
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def prior_of(priors, n):
     """Scene n's prior from priors (N, 4) (g0, g1, g2, k per scene), `NO_PRIOR` for (0, 4)."""
     if priors.shape[0] == 0:
@@ -235,7 +235,7 @@ def prior_of(priors, n):
     return priors[n, 0], priors[n, 1], priors[n, 2], priors[n, 3]
 
 
-@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
+@njit(**INLINED_FAST)
 def evaluate_prior(rotation, prior, jacobian, residual, row):
     """`gravity_residual` into rows `row` and `row` + 1 of `residual` and `jacobian`; returns
     their sum of squares."""
@@ -263,7 +263,7 @@ def workspace(rows):
 # 2. The parametrisation: a step's retraction.
 
 
-@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
+@njit(**INLINED_FAST)
 def left_rotation(omega0, omega1, omega2):
     """C(omega) (9-tuple, rows), the rotation about omega by 2 atan(|omega| / 2), from the unit
     quaternion along (1, omega / 2). It agrees with exp([omega]x) to second order, which is all
@@ -278,7 +278,7 @@ def left_rotation(omega0, omega1, omega2):
             1.0 - scale * (h0 * h0 + h1 * h1))
 
 
-@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
+@njit(**INLINED_FAST)
 def multiply9(e, q):
     """e @ q for two 9-tuples (rows)."""
     return (e[0] * q[0] + e[1] * q[3] + e[2] * q[6], e[0] * q[1] + e[1] * q[4] + e[2] * q[7],
@@ -288,7 +288,7 @@ def multiply9(e, q):
             e[6] * q[2] + e[7] * q[5] + e[8] * q[8])
 
 
-@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
+@njit(**INLINED_FAST)
 def rotate_left(omega0, omega1, omega2, rotation, out):
     """out = C(omega) @ rotation, C from `left_rotation`."""
     product = multiply9(left_rotation(omega0, omega1, omega2), rows9(rotation))
@@ -297,7 +297,7 @@ def rotate_left(omega0, omega1, omega2, rotation, out):
             out[i, j] = product[3 * i + j]
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def _copy_pose(rotation, position, rotation_out, position_out):
     for i in range(3):
         position_out[i] = position[i]
@@ -308,7 +308,7 @@ def _copy_pose(rotation, position, rotation_out, position_out):
 # 3. The damping.
 
 
-@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
+@njit(**INLINED_FAST)
 def model_decrease(upper, gradient, step):
     """The two terms of the damped model's decrease g^T (H + D)^-1 g + step^T D step, for
     H = `upper` (21-tuple) and D its damped diagonal: (g^T step, step^T diag(H) step)."""
@@ -320,7 +320,7 @@ def model_decrease(upper, gradient, step):
     return predicted, damping_term
 
 
-@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
+@njit(**INLINED_FAST)
 def damping_kept(damping, cost, trial_cost, predicted, damping_term):
     """Nielsen's rule after an accepted step: the damping shrinks by up to 3 as the gain ratio
     nears 1 (the growth factor starts again at 2)."""
@@ -329,13 +329,13 @@ def damping_kept(damping, cost, trial_cost, predicted, damping_term):
     return max(damping * max(1.0 / 3.0, 1.0 - excess * excess * excess), DAMPING_FLOOR)
 
 
-@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
+@njit(**INLINED_FAST)
 def damping_raised(damping, growth):
     """Nielsen's rule after a rejected step: (damping, growth), both growing geometrically."""
     return max(damping * growth, DAMPING_REJECTED), 2.0 * growth
 
 
-@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
+@njit(**INLINED_FAST)
 def attempt(upper, gradient, damping, cost, implausible):
     """One attempt at a pose with sum of squares `cost`, normal matrix `upper` and gradient:
     (whether the damped matrix is positive definite, the damped step, the model's decrease terms
@@ -351,7 +351,7 @@ def attempt(upper, gradient, damping, cost, implausible):
 # 4. The stopping tests that need more than the cost: screening and the basins of known minima.
 
 
-@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
+@njit(**INLINED_FAST)
 def screened_out(cost, predicted, damping, damping_term, screen):
     """Whether a start with sum of squares `cost`, whose first attempt solved its damped step
     with the decrease terms given (`attempt`), is not to be refined: the model's decrease there
@@ -361,7 +361,7 @@ def screened_out(cost, predicted, damping, damping_term, screen):
     return (decrease <= SCREEN_DECREASE * cost) & (cost - decrease > screen)
 
 
-@njit(cache=True, inline="always", fastmath=FAST, error_model="numpy")
+@njit(**INLINED_FAST)
 def screened_start(pixel_upper, pixel_gradient, pixel_cost, damping, screen):
     """`screened_out` for a start by the model of the points' rows alone (their normal matrix,
     21-tuple, gradient and sum of squares): what the prior adds can only raise the minimum
@@ -371,13 +371,13 @@ def screened_start(pixel_upper, pixel_gradient, pixel_cost, damping, screen):
     return solved & screened_out(pixel_cost, predicted, damping, damping_term, screen)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def rows_dot(a, i, b, j):
     """Entry (i, j) of a b^T, for two 9-tuples (rows)."""
     return a[3 * i] * b[3 * j] + a[3 * i + 1] * b[3 * j + 1] + a[3 * i + 2] * b[3 * j + 2]
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def near(t, known_t, centre):
     """Whether position t is within a known minimum's position `known_t` by _BASIN_POSITION of
     that minimum's distance to the target's `centre` (a luminaire's)."""
@@ -386,7 +386,7 @@ def near(t, known_t, centre):
     return offset3 * offset3 + offset4 * offset4 + offset5 * offset5 <= _BASIN_POSITION ** 2 * distance2
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def fits(cost, q, t, known_q, known_t, known_cost, known_upper):
     """Whether `cost` is a known minimum's plus the Gauss-Newton quadratic form (`known_upper`,
     `normal_equations`' 21-tuple) of the pose's offset from it, to _BASIN_FIT, with the rotation
@@ -411,7 +411,7 @@ def fits(cost, q, t, known_q, known_t, known_cost, known_upper):
     return (trace >= BASIN_TRACE) & fitted
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def in_basin(cost, q, t, known_q, known_t, known_cost, known_upper, centre):
     """Whether a pose (world_from_camera `q`, 9-tuple, and position `t`, with sum of squares
     `cost`) lies in a known minimum's quadratic basin: `near` it and `fits` its quadratic model.

@@ -11,6 +11,8 @@ import itertools
 
 from numba import njit
 
+from ..compiled import INLINED
+
 
 def layout(*sizes, first=0):
     """The offsets of consecutive fields of the sizes given, from `first`, then where the last
@@ -18,52 +20,52 @@ def layout(*sizes, first=0):
     return tuple(itertools.accumulate(sizes, initial=first))
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def get(a, field, i, stride):
     return a[field * stride + i]
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def get3(a, field, i, stride):
     return a[field * stride + i], a[(field + 1) * stride + i], a[(field + 2) * stride + i]
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def get6(a, field, i, stride):
     return get3(a, field, i, stride) + get3(a, field + 3, i, stride)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def get9(a, field, i, stride):
     return get3(a, field, i, stride) + get3(a, field + 3, i, stride) + get3(a, field + 6, i, stride)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def get21(a, field, i, stride):
     return get9(a, field, i, stride) + get9(a, field + 9, i, stride) + get3(a, field + 18, i, stride)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def put3(a, field, i, stride, values):
     a[field * stride + i] = values[0]
     a[(field + 1) * stride + i] = values[1]
     a[(field + 2) * stride + i] = values[2]
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def put6(a, field, i, stride, values):
     put3(a, field, i, stride, values[0:3])
     put3(a, field + 3, i, stride, values[3:6])
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def put9(a, field, i, stride, values):
     put3(a, field, i, stride, values[0:3])
     put3(a, field + 3, i, stride, values[3:6])
     put3(a, field + 6, i, stride, values[6:9])
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def put21(a, field, i, stride, values):
     put9(a, field, i, stride, values[0:9])
     put9(a, field + 9, i, stride, values[9:18])

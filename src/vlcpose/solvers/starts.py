@@ -12,6 +12,7 @@ from __future__ import annotations
 from numba import njit
 
 from . import soa
+from ..compiled import INLINED
 
 # The starts of a scene: for a luminaire, both planar branches, absolute orientation and V-P4L.
 STARTS = 4
@@ -22,14 +23,14 @@ _START_ROTATION, _START_POSITION, _START_COST, _START_ORDER, START_FIELDS = soa.
     9 * STARTS, 3 * STARTS, STARTS, STARTS)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def start_pose(starts, at, s):
     """Start s of the block scene at `at` (a scene record's `starts_at`): rotation (9-tuple)
     and position."""
     return start_rotation(starts, at, s), start_position(starts, at, s)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def put_start(starts, at, s, q, t, cost):
     """Start s of the block scene at `at`: pose q (9-tuple), t, and its sum of squares."""
     soa.put9(starts, _START_ROTATION + 9 * s, at, BLOCK, q)
@@ -37,37 +38,37 @@ def put_start(starts, at, s, q, t, cost):
     starts[(_START_COST + s) * BLOCK + at] = cost
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def cost_field(s):
     """The field of a block that holds the sum of squares of start s."""
     return _START_COST + s
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def start_position(starts, at, s):
     """The position (3-tuple) of start s of the block scene at `at`."""
     return soa.get3(starts, _START_POSITION + 3 * s, at, BLOCK)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def start_rotation(starts, at, s):
     """The rotation (9-tuple, rows) of start s of the block scene at `at`."""
     return soa.get9(starts, _START_ROTATION + 9 * s, at, BLOCK)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def cost_of_start(starts, at, s):
     """The sum of squares of start s of the block scene at `at` (+inf for an unusable one)."""
     return starts[(_START_COST + s) * BLOCK + at]
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def ordered_start(starts, at, k):
     """Which start of the block scene at `at` is refined k-th (`start_order`)."""
     return int(starts[(_START_ORDER + k) * BLOCK + at])
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def start_order(costs):
     """Which start comes first, second, ... in the order of their sums of squares `costs` (a
     4-tuple), the first of equal ones first. No branch, for `luminaire_starts.block_starts`'
@@ -83,14 +84,14 @@ def start_order(costs):
             (r1 == 2) * 1 + (r2 == 2) * 2 + (r3 == 2) * 3, (r1 == 3) * 1 + (r2 == 3) * 2 + (r3 == 3) * 3)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def start_costs(starts, at):
     """The sums of squares of the block scene at `at`'s four starts, as a 4-tuple."""
     return (starts[_START_COST * BLOCK + at], starts[(_START_COST + 1) * BLOCK + at],
             starts[(_START_COST + 2) * BLOCK + at], starts[(_START_COST + 3) * BLOCK + at])
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def put_order(starts, at, costs):
     """The block scene at `at`'s `start_order`, from its starts' sums of squares `costs`."""
     # Unrolled: indexing a tuple by a loop variable would stop `luminaire_starts.block_starts`'

@@ -4,33 +4,35 @@ import math
 
 from numba import njit
 
+from ..compiled import INLINED
 
-@njit(cache=True, inline="always", error_model="numpy")
+
+@njit(**INLINED)
 def dot(a, b):
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def cross(a, b):
     return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def sub(a, b):
     return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def scale(a, s):
     return (a[0] * s, a[1] * s, a[2] * s)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def norm(a):
     return math.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def unit(a):
     """(a / |a|, |a|); a zero vector stays zero. No branch, here and below: the kernels that
     use these run on several scenes at once in SIMD instructions (`lockstep`)."""
@@ -41,7 +43,7 @@ def unit(a):
     return (a[0] * inverse, a[1] * inverse, a[2] * inverse), n
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def unit_pair(c, s):
     """(cos, sin) of the angle atan2(s, c), computed without it: (c, s) / |(c, s)|, and (1, 0)
     for (0, 0) as atan2 gives; NaN stays NaN."""
@@ -53,24 +55,24 @@ def unit_pair(c, s):
     return (1.0 if zero else c * inverse), s * inverse
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def column(m, j):
     """Column j of a 3 x 3 matrix given as three row 3-tuples."""
     return m[0][j], m[1][j], m[2][j]
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def row(array, i):
     return (array[i, 0], array[i, 1], array[i, 2])
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def rows4(array):
     """The four rows of a (4, 3) array as 3-tuples: the form the scene kernels take points in."""
     return row(array, 0), row(array, 1), row(array, 2), row(array, 3)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def centroid(points):
     """The mean of four points (3-tuples)."""
     return (0.25 * (points[0][0] + points[1][0] + points[2][0] + points[3][0]),

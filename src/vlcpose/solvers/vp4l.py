@@ -14,6 +14,7 @@ import numpy as np
 from numba import njit
 
 from .. import status
+from ..compiled import INLINED
 from ..luminaire import Luminaire
 from .camera_frame import REASON_NONE, CameraFrameLuminaire
 from .vec3 import dot, row, rows4, unit_pair
@@ -50,7 +51,7 @@ class SceneEstimate(NamedTuple):
     reprojection_rms: float | None = None
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def tilt_rows(c):
     """Eqs. (18), (20) and (30): the rows (a, b, c) of Ry(theta) Rx(phi) from an estimate of its
     third row c = (c1, c2, c3).
@@ -69,7 +70,7 @@ def tilt_rows(c):
     return (ct, st * sp, st * cp), (0.0, cp, -sp), (-st, ct * sp, ct * cp)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def yaw_and_plan_position(a, b, vertices_camera, vertices_world):
     """Eqs. (21)-(26): the LLS estimate of x = (cos psi, sin psi, t_x, t_y).
 
@@ -102,7 +103,7 @@ def yaw_and_plan_position(a, b, vertices_camera, vertices_world):
     return cz, sz, t_x, t_y
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def _pose(cz, sz, a, b, c, t_x, t_y, t_z):
     """Eq. (16): R_c^w = Rz(psi) @ [a; b; c], rows of eq. (20), as a 9-tuple of rows, and
     t_c^w = (t_x, t_y, t_z); cz, sz: cos psi, sin psi."""
@@ -111,7 +112,7 @@ def _pose(cz, sz, a, b, c, t_x, t_y, t_z):
              c[0], c[1], c[2]), (t_x, t_y, t_z))
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def write_pose(q, t, rotation_out, position_out):
     """A pose as tuples (9-tuple rows, 3-tuple) into arrays (3, 3) and (3,)."""
     for i in range(3):
@@ -120,7 +121,7 @@ def write_pose(q, t, rotation_out, position_out):
             rotation_out[i, j] = q[3 * i + j]
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def plan_from_row(third_row, vertices_camera, vertices_world):
     """Eqs. (18)-(26) from an estimate of R_c^w's third row (eq. (17)'s normal, or eq. (30)'s
     c(t_z)): (cos psi, sin psi, t_x, t_y, a, b, c). vertices_camera, vertices_world: four
@@ -130,7 +131,7 @@ def plan_from_row(third_row, vertices_camera, vertices_world):
     return cz, sz, t_x, t_y, a, b, c
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def plan_pose(third_row, vertices_camera, vertices_world, t_z):
     """`plan_from_row`'s pose at camera height t_z, or at eq. (28)'s where t_z is NaN.
     Returns the pose (9-tuple rows, 3-tuple)."""
@@ -142,14 +143,14 @@ def plan_pose(third_row, vertices_camera, vertices_world, t_z):
     return _pose(cz, sz, a, b, c, t_x, t_y, mean_height if math.isnan(t_z) else t_z)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def basic_row(normal, chirality, up):
     """Eq. (17): R_c^w's third row, the luminaire's normal in the camera frame facing up."""
     s = chirality * up
     return s * normal[0], s * normal[1], s * normal[2]
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def basic_scene(normal, vertices_camera, chirality, vertices_world, up, t_z):
     """One scene of eqs. (17)-(28); t_z by eq. (28) when it is NaN. vertices_camera,
     vertices_world: four 3-tuples. Returns the pose (9-tuple rows, 3-tuple)."""
@@ -198,24 +199,24 @@ def basic(frame: CameraFrameLuminaire, luminaire: Luminaire, camera_height=None)
     return Estimate(rotation, position, codes)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def _dot4(a, b):
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3]
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def _scale4(a, s):
     """s a for a 4-tuple: a division's reciprocal applied, one division where four would do."""
     return a[0] * s, a[1] * s, a[2] * s, a[3] * s
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def _minus4(a, s, b):
     """a - s b for 4-tuples."""
     return a[0] - s * b[0], a[1] - s * b[1], a[2] - s * b[2], a[3] - s * b[3]
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def height_coefficients(vertices_camera, vertices_world):
     """Eq. (29) as c(t_z) = g - t_z h: the LLS solution of c . P_i^c = z_i^w - t_z is linear in t_z.
 
@@ -259,32 +260,32 @@ def height_coefficients(vertices_camera, vertices_world):
     return (g0, g1, g2), (h0, h1, h2)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def _divisor(r):
     """A diagonal entry of R, NaN unless it is positive."""
     return r if r > 0.0 else np.nan
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def row_at_height(g, h, t_z):
     """Eq. (30): c(t_z) = g - t_z h, `height_coefficients`' estimate of R_c^w's third row."""
     return g[0] - t_z * h[0], g[1] - t_z * h[1], g[2] - t_z * h[2]
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def plan_at_height(g, h, t_z, vertices_camera, vertices_world):
     """Eq. (30) then (20)-(26) at camera height t_z: (cos psi, sin psi, t_x, t_y, a, b, c)."""
     return plan_from_row(row_at_height(g, h, t_z), vertices_camera, vertices_world)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def dh_row(vertices_camera, vertices_world, t_z):
     """Eqs. (29)-(30): the LLS estimate c(t_z) of R_c^w's third row at camera height t_z."""
     g, h = height_coefficients(vertices_camera, vertices_world)
     return row_at_height(g, h, t_z)
 
 
-@njit(cache=True, inline="always", error_model="numpy")
+@njit(**INLINED)
 def dh_plan_scene(vertices_camera, vertices_world, t_z):
     """One scene of eqs. (29)-(30), (20)-(26) at camera height t_z; vertices as four 3-tuples.
     Returns the pose (9-tuple rows, 3-tuple)."""
