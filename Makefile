@@ -22,7 +22,7 @@ $(STAMP): $(SOURCES)
 	$(BIN)/python -c '$(REQUIREMENTS)' > $(VENV)/requirements.txt
 	$(BIN)/pip install --quiet -r $(VENV)/requirements.txt
 	rm -rf $(WHEELS)
-	@echo "building vlcpose and compiling its solvers (about 3 minutes on 2 cores)"
+	@echo "building vlcpose and compiling its solvers (about a minute on 2 cores)"
 	$(BIN)/pip wheel --quiet --no-deps --no-build-isolation --wheel-dir $(WHEELS) .
 	$(BIN)/pip install --quiet --force-reinstall --no-deps $(WHEELS)/vlcpose-*.whl
 	touch $(STAMP)

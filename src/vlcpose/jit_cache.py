@@ -40,12 +40,12 @@ ANNOUNCE_AFTER_SECONDS = 2.0
 # What the compiles that take long build, and about how long they take cold on a 2-core machine
 # (docs/performance.md, `benchmarks/bench_compile.py`); others are named by their function.
 _LONG_COMPILES = {
-    "vlcpose.solvers.ml._solve_one": ("the maximum-likelihood solver for one scene", 120),
-    # Four loops over the lanes since the gravity prior (lens or not, prior or not): 108 s cold on
-    # a 2-core machine at load 1, main's two 42 s.
-    "vlcpose.solvers.lockstep._step": ("the maximum-likelihood solver's batch step", 110),
-    "vlcpose.solvers.lockstep._solve_lanes": ("the maximum-likelihood solver for batches", 120),
-    "vlcpose.solvers.points._solve_points": ("the maximum-likelihood solver for point sets", 60),
+    "vlcpose.solvers.ml._solve_one": ("the maximum-likelihood solver for one scene", 45),
+    # A batch's first call compiles the step (four loops over the lanes: lens or not, prior or
+    # not), then the rest: 51 s for both.
+    "vlcpose.solvers.lockstep._step": ("the maximum-likelihood solver's batch step", 25),
+    "vlcpose.solvers.lockstep._solve_lanes": ("the maximum-likelihood solver for batches", 30),
+    "vlcpose.solvers.points._solve_points": ("the maximum-likelihood solver for point sets", 30),
 }
 
 

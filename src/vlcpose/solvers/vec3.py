@@ -1,4 +1,5 @@
-"""3-vectors as tuples inside compiled kernels: small pure functions Numba inlines."""
+"""3-vectors as tuples inside compiled kernels: small pure functions that LLVM inlines into
+them (`compiled.INLINED`)."""
 
 import math
 
