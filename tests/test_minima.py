@@ -10,10 +10,10 @@ def _scene_record(pixels, camera, luminaire):
     """The one-slot scene record of one scene, pixels (4, 2), with no minimum, and the block
     holding its four starts, as `ml.solve_one` makes them."""
     fx, fy, cx, cy, d, distorted = ml.unpack_camera(camera.parameters)
-    vertices_world, geometry = luminaire_starts.unpack_luminaire(luminaire.parameters)
+    geometry = luminaire_starts.luminaire_geometry(luminaire.parameters)
     scene, block = np.empty(minima.SCENE_FIELDS), luminaire_starts.empty_block()
-    assert luminaire_starts.scene_starts(pixels[np.newaxis], np.nan, ml.NO_PRIORS, geometry, vertices_world, fx, fy,
-                                         cx, cy, d, distorted, block, scene)
+    assert luminaire_starts.scene_starts(pixels[np.newaxis], np.nan, ml.NO_PRIORS, geometry, fx, fy, cx, cy, d,
+                                         distorted, block, scene)
     return scene, block
 
 

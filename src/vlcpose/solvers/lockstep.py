@@ -38,7 +38,7 @@ from numba import njit, types
 from .. import status
 from . import soa
 from ..compiled import FAST, INLINED, INLINED_FAST
-from .luminaire_starts import BLOCK_FIELDS, block_starts, fill_block, luminaire_geometry, take_starts
+from .luminaire_starts import BLOCK_FIELDS, block_starts, fill_block, luminaire_geometry, take_starts, world12
 from .minima import (NO_SCENE, SCENE_FIELDS, UNBOUNDED, found_count, known_basin, next_start, put_starts_at, record,
                      screen_cost, settle, starts_at)
 from .ml import (IMPLAUSIBLE, NO_PRIORS, assessed, camera_model, chi_square_quantile, empty_outputs, prior_dof,
@@ -313,8 +313,7 @@ def _solve_lanes(points, camera, luminaire, heights, priors, sigma, limit, max_r
     # Neither returns an array, whose reference this kernel would keep (`compiled.INLINED`).
     fx, fy, cx, cy, coefficients, distorted = camera_model(camera)
     geometry = luminaire_geometry(luminaire)
-    world = geometry[0]
-    w = world[0] + world[1] + world[2] + world[3]
+    w = world12(geometry[0])
     centre = geometry[1]
     implausible = IMPLAUSIBLE * limit
     with_prior = priors.shape[0] > 0

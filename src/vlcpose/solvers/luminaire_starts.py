@@ -42,9 +42,10 @@ _TRIPLES = ((1, 2, 3), (0, 2, 3), (0, 1, 3), (0, 1, 2))
 
 
 @njit(**INLINED)
-def world12(vertices_world):
-    """The world vertices (4, 3) as a 12-tuple, x, y, z of each."""
-    return rows9(vertices_world[0:3]) + (vertices_world[3, 0], vertices_world[3, 1], vertices_world[3, 2])
+def world12(world):
+    """The world vertices as a 12-tuple, x, y, z of each, from four 3-tuples (`vec3.rows4`, the
+    first of `luminaire_geometry`)."""
+    return world[0] + world[1] + world[2] + world[3]
 
 
 @njit(**INLINED)
@@ -353,16 +354,15 @@ def coefficient_tuple(d):
 
 
 @njit(**COUNTING)
-def scene_starts(points, height, priors, geometry, vertices_world, fx, fy, cx, cy, d, distorted, block,
-                 scene) -> bool:
+def scene_starts(points, height, priors, geometry, fx, fy, cx, cy, d, distorted, block, scene) -> bool:
     """Scene 0 of `points` (1, 4, 2) pixels, camera height `height` (NaN when not given) and
     gravity prior `priors` ((1, 4) or (0, 4), `refinement.prior_of`): its
     starts and their sums of squares into scene 0 of `block` by `block_starts` as a batch's,
-    and the one-slot scene record `scene` emptied of minima with those starts; `geometry` and
-    `vertices_world` from `unpack_luminaire`, the rest from `ml.unpack_camera`. False when the
-    points admit no pose (`take_starts`)."""
+    and the one-slot scene record `scene` emptied of minima with those starts; `geometry` from
+    `unpack_luminaire`, the rest from `ml.unpack_camera`. False when the points admit no pose
+    (`take_starts`)."""
     fill_block(block, points, np.full(1, height), priors, 0)
     # points.shape[0] (1), not a literal 1: a literal would compile a second `block_starts`.
-    block_starts(block, points.shape[0], geometry, world12(vertices_world), fx, fy, cx, cy, coefficient_tuple(d),
+    block_starts(block, points.shape[0], geometry, world12(geometry[0]), fx, fy, cx, cy, coefficient_tuple(d),
                  distorted)
     return take_starts(block, 0, scene, 0, 1)

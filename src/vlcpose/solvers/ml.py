@@ -211,7 +211,7 @@ def _solve_one(points, camera, luminaire, height, priors, sigma, limit, max_repr
     work = workspace(2 * vertices_world.shape[0] + PRIOR_ROWS)
     scene, block = np.empty(SCENE_FIELDS), empty_block()
     prior = prior_of(priors, 0)
-    if not scene_starts(points, height, priors, geometry, vertices_world, fx, fy, cx, cy, d, distorted, block, scene):
+    if not scene_starts(points, height, priors, geometry, fx, fy, cx, cy, d, distorted, block, scene):
         put_scene(rotation, position, alternative_rotation, alternative_position, covariance, 0, NO_SCENE, 1.0)
         return status.DEGENERATE, np.nan
     code, cost = refine_scene(scene, block, vertices_world, centre, points, 0, fx, fy, cx, cy, d, distorted, sigma,
@@ -271,8 +271,8 @@ def _ml_batch(start_rotation, start_position, vertices_world, points, camera, pr
     fx, fy, cx, cy, d, distorted = unpack_camera(camera)
     work = workspace(2 * vertices_world.shape[0] + PRIOR_ROWS)
     scene, block = np.empty(SCENE_FIELDS), empty_block()
-    centre = centroid(rows4(vertices_world))
-    w = world12(vertices_world)
+    world = rows4(vertices_world)
+    centre, w = centroid(world), world12(world)
     for n in range(start_rotation.shape[0]):
         prior = prior_of(priors, n)
         given_starts(start_rotation, start_position, n, w, points, fx, fy, cx, cy, d, distorted, prior, block, scene)
