@@ -18,6 +18,8 @@ Gaussian draw, rounding and clipping).
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numba import njit
@@ -132,6 +134,83 @@ def background_table(level: float, full_well: float, read_noise_dn: float, bits:
     return np.searchsorted(cdf, u, side="right").astype(np.uint8 if bits == 8 else np.uint16)
 
 
+
+@dataclass(frozen=True)
+class Sensor:
+    """The sensor both renderers model: levels are fractions of full scale, quantised to `bits`
+    (8 to 12); full_well: electrons at full scale (photon noise); read_noise_dn: in output units;
+    background: the uniform level of every pixel no light reaches."""
+
+    bits: int
+    background: float
+    full_well: float
+    read_noise_dn: float
+
+    def __post_init__(self):
+        if not 8 <= self.bits <= 12:
+            raise OptionError(f"bits must be between 8 and 12, got {self.bits}")
+
+    @property
+    def scale(self) -> int:
+        return (1 << self.bits) - 1
+
+    @property
+    def dtype(self):
+        return np.uint8 if self.bits == 8 else np.uint16
+
+    @cached_property
+    def table(self) -> np.ndarray:
+        return background_table(self.background, self.full_well, self.read_noise_dn, self.bits)
+
+    def background_frame(self, area, rng) -> np.ndarray:
+        """A frame of `area` (row0, row1, col0, col1) of background alone, drawn from `table`."""
+        return self.table[rng.integers(0, 1 << _TABLE_BITS, (area[1] - area[0], area[3] - area[2]), dtype=np.uint16)]
+
+    def expose(self, lit: np.ndarray, rng) -> np.ndarray:
+        """The output values of pixels lit to `lit` (fractions of full scale)."""
+        # Photon noise at these counts is Gaussian to within a fraction of a DN: one draw serves
+        # photon and read noise, with variance light / full_well + (read / scale)^2.
+        sigma = np.sqrt(np.clip(lit, 0, None) / self.full_well + (self.read_noise_dn / self.scale) ** 2)
+        value = (lit + sigma * rng.standard_normal(lit.shape, dtype=np.float32)) * self.scale
+        return np.clip(np.rint(value), 0, self.scale).astype(self.dtype)
+
+
+def timeline(poses: Pose, times, exposure: float | None):
+    """times (T,) as floats, the pose at each (rotation (T, 3, 3), position (T, 3): one pose
+    repeated, or one per time) and the exposure, by default half the median frame interval
+    (1 ms for a single frame)."""
+    times = np.asarray(times, dtype=float)
+    rotation = np.broadcast_to(poses.rotation, (times.size, 3, 3))
+    position = np.broadcast_to(poses.position, (times.size, 3))
+    exposure = 0.5 * np.median(np.diff(times)) if exposure is None and times.size > 1 else (exposure or 1e-3)
+    return times, rotation, position, exposure
+
+
+def light_margin(led_sigma_px: float, blur_px: float) -> int:
+    """Past this many pixels from a vertex, the light is the background's: the spots' and the
+    panel's antialiased edge's reach, widened by the blur."""
+    return max(_spot_radius(led_sigma_px), 5) + _blur_radius(blur_px) + 1
+
+
+def spot_amplitude(led_peak: float, led_sigma_px: float) -> float:
+    """The integral of an LED's Gaussian spot whose peak is `led_peak`."""
+    return led_peak * 2 * np.pi * led_sigma_px**2
+
+
+def frames_at(rotation, position, region, dtype, light, frame, levels, progress) -> np.ndarray:
+    """(T, rows, cols) frames of `region`: frame k is frame(region, *light(k), levels[k]), with
+    light(k) computed again only when the pose changes (a static camera: once)."""
+    frames = np.empty((rotation.shape[0], region[1] - region[0], region[3] - region[2]), dtype=dtype)
+    last, lit = None, None
+    for k in range(rotation.shape[0]):
+        key = (rotation[k].tobytes(), position[k].tobytes())
+        if key != last:
+            last, lit = key, light(k)
+        frames[k] = frame(region, *lit, levels[k])
+        if progress:
+            progress(k + 1, rotation.shape[0])
+    return frames
+
 def render(camera: Camera, luminaire: Luminaire, poses: Pose, times, chips, chip_rate: float, *,
            mode: str = "leds", exposure: float | None = None, blur_px: float = 0.8, led_sigma_px: float = 1.2,
            led_peak: float = 0.8, panel_level: float = 0.55, background: float = 0.05, full_well: float = 4000.0,
@@ -148,24 +227,15 @@ def render(camera: Camera, luminaire: Luminaire, poses: Pose, times, chips, chip
     """
     if mode not in ("leds", "panel"):
         raise OptionError(f"mode must be 'leds' or 'panel', got {mode!r}")
-    if not 8 <= bits <= 12:
-        raise OptionError(f"bits must be between 8 and 12, got {bits}")
-    times = np.asarray(times, dtype=float)
-    rotation = np.broadcast_to(poses.rotation, (times.size, 3, 3))
-    position = np.broadcast_to(poses.position, (times.size, 3))
-    exposure = 0.5 * np.median(np.diff(times)) if exposure is None and times.size > 1 else (exposure or 1e-3)
+    sensor = Sensor(bits, background, full_well, read_noise_dn)
+    times, rotation, position, exposure = timeline(poses, times, exposure)
     rng = np.random.default_rng(seed)
     start = -rng.uniform(0.0, len(chips) / chip_rate)
     levels = on_fraction(np.asarray(chips, np.uint8), chip_rate, start, times, exposure)
     full = (0, camera.height, 0, camera.width)
     region = full if roi is None else tuple(int(v) for v in roi)
-    scale = (1 << bits) - 1
-    dtype = np.uint8 if bits == 8 else np.uint16
-    table = background_table(background, full_well, read_noise_dn, bits)
-    # Past this many pixels from a vertex, the light is the background's: the spots' and the
-    # panel's antialiased edge's reach, widened by the blur.
-    margin = max(_spot_radius(led_sigma_px), 5) + _blur_radius(blur_px) + 1
-    amplitude = led_peak * 2 * np.pi * led_sigma_px**2
+    margin = light_margin(led_sigma_px, blur_px)
+    amplitude = spot_amplitude(led_peak, led_sigma_px)
 
     def light(k):
         """(rows, cols, steady, spot): the pixels that light of pose k reaches, blurred and
@@ -194,29 +264,13 @@ def render(camera: Camera, luminaire: Luminaire, poses: Pose, times, chips, chip
         rows, cols = np.nonzero(reached)
         return rows + box[0], cols + box[2], steady[reached], spot[reached]
 
-    def expose(lit):
-        # Photon noise at these counts is Gaussian to within a fraction of a DN: one draw serves
-        # photon and read noise, with variance light / full_well + (read / scale)^2.
-        sigma = np.sqrt(np.clip(lit, 0, None) / full_well + (read_noise_dn / scale) ** 2)
-        value = (lit + sigma * rng.standard_normal(lit.shape, dtype=np.float32)) * scale
-        return np.clip(np.rint(value), 0, scale).astype(dtype)
-
     def frame(area, rows, cols, steady, spot, level):
-        out = table[rng.integers(0, 1 << _TABLE_BITS, (area[1] - area[0], area[3] - area[2]), dtype=np.uint16)]
+        out = sensor.background_frame(area, rng)
         inside = (rows >= area[0]) & (rows < area[1]) & (cols >= area[2]) & (cols < area[3])
-        out[rows[inside] - area[0], cols[inside] - area[2]] = expose(steady[inside] + level * spot[inside])
+        out[rows[inside] - area[0], cols[inside] - area[2]] = sensor.expose(steady[inside] + level * spot[inside], rng)
         return out
 
-    frames = np.empty((times.size, region[1] - region[0], region[3] - region[2]), dtype=dtype)
-    # One pose's light is kept while the poses repeat (a static camera: computed once).
-    last, lit = None, None
-    for k in range(times.size):
-        key = (rotation[k].tobytes(), position[k].tobytes())
-        if key != last:
-            last, lit = key, light(k)
-        frames[k] = frame(region, *lit, levels[k])
-        if progress:
-            progress(k + 1, times.size)
+    frames = frames_at(rotation, position, region, sensor.dtype, light, frame, levels, progress)
     key_frame = None
     if roi is not None:
         key_frame = frame(full, *light(0), 1.0)

@@ -28,7 +28,8 @@ from ..pose import Pose
 from ..site import LEDS, Site
 from ..vlc import FRAME_CHIPS, encode
 from ..vlc.channel import on_fraction
-from .render import _DARK, _TABLE_BITS, _add_spot, _blur, _blur_radius, _panel, _patch, _spot_radius, background_table
+from .render import (_DARK, Sensor, _add_spot, _blur, _panel, _patch, frames_at, light_margin, spot_amplitude,
+                     timeline)
 
 # The nearest a vertex may be to the camera's plane (metres of depth) for its luminaire to be drawn.
 _MIN_DEPTH = 0.05
@@ -92,14 +93,10 @@ def render_site(camera: Camera, site: Site, poses: Pose, times, chip_rate: float
     """
     if not isinstance(site, Site) or not site.luminaires:
         raise OptionError("site must be a vlcpose.Site holding at least one luminaire")
-    if not 8 <= bits <= 12:
-        raise OptionError(f"bits must be between 8 and 12, got {bits}")
+    sensor = Sensor(bits, background, full_well, read_noise_dn)
     if not 0 <= clock_error < 0.5:
         raise OptionError(f"clock_error must be in [0, 0.5), got {clock_error}")
-    times = np.asarray(times, dtype=float)
-    rotation = np.broadcast_to(poses.rotation, (times.size, 3, 3))
-    position = np.broadcast_to(poses.position, (times.size, 3))
-    exposure = 0.5 * np.median(np.diff(times)) if exposure is None and times.size > 1 else (exposure or 1e-3)
+    times, rotation, position, exposure = timeline(poses, times, exposure)
     rng = np.random.default_rng(seed)
     ids = np.array(list(site.luminaires), dtype=np.int64)
     luminaires = [site.luminaires[i] for i in ids]
@@ -113,11 +110,8 @@ def render_site(camera: Camera, site: Site, poses: Pose, times, chip_rate: float
                        for lum, i, rate, start in zip(luminaires, ids, rates, starts)])
     full = (0, camera.height, 0, camera.width)
     region = full if roi is None else tuple(int(v) for v in roi)
-    scale = (1 << bits) - 1
-    dtype = np.uint8 if bits == 8 else np.uint16
-    table = background_table(background, full_well, read_noise_dn, bits)
-    margin = max(_spot_radius(led_sigma_px), 5) + _blur_radius(blur_px) + 1
-    amplitude = led_peak * 2 * np.pi * led_sigma_px**2
+    margin = light_margin(led_sigma_px, blur_px)
+    amplitude = spot_amplitude(led_peak, led_sigma_px)
 
     def light(k):
         """(flat (P,), steady (P,), spots [(positions, values)] per luminaire): the pixels that
@@ -164,14 +158,9 @@ def render_site(camera: Camera, site: Site, poses: Pose, times, chip_rate: float
         spots = [None if part is None else (np.searchsorted(unique, part[0]), part[1]) for part in spot_parts]
         return unique, steady, spots
 
-    def expose(lit):
-        sigma = np.sqrt(np.clip(lit, 0, None) / full_well + (read_noise_dn / scale) ** 2)
-        value = (lit + sigma * rng.standard_normal(lit.shape, dtype=np.float32)) * scale
-        return np.clip(np.rint(value), 0, scale).astype(dtype)
-
     def frame(area, flat, steady, spots, level):
-        height, width = area[1] - area[0], area[3] - area[2]
-        out = table[rng.integers(0, 1 << _TABLE_BITS, (height, width), dtype=np.uint16)]
+        width = area[3] - area[2]
+        out = sensor.background_frame(area, rng)
         lit = background + steady
         for l, spot in enumerate(spots):
             if spot is not None:
@@ -179,20 +168,12 @@ def render_site(camera: Camera, site: Site, poses: Pose, times, chip_rate: float
         rows, cols = np.divmod(flat, camera.width)
         inside = (rows >= area[0]) & (rows < area[1]) & (cols >= area[2]) & (cols < area[3])
         if inside.all():
-            out.reshape(-1)[(rows - area[0]) * width + cols - area[2]] = expose(lit)
+            out.reshape(-1)[(rows - area[0]) * width + cols - area[2]] = sensor.expose(lit, rng)
         else:
-            out[rows[inside] - area[0], cols[inside] - area[2]] = expose(lit[inside])
+            out[rows[inside] - area[0], cols[inside] - area[2]] = sensor.expose(lit[inside], rng)
         return out
 
-    frames = np.empty((times.size, region[1] - region[0], region[3] - region[2]), dtype=dtype)
-    last, lit = None, None
-    for k in range(times.size):
-        key = (rotation[k].tobytes(), position[k].tobytes())
-        if key != last:
-            last, lit = key, light(k)
-        frames[k] = frame(region, *lit, levels[:, k])
-        if progress:
-            progress(k + 1, times.size)
+    frames = frames_at(rotation, position, region, sensor.dtype, light, frame, levels.T, progress)
     key_frame = None if roi is None else frame(full, *light(0), np.ones(ids.size))
     capture = Capture(frames, times, camera, chip_rate, key_frame, None if roi is None else (region[0], region[2]),
                       Pose(np.array(rotation), np.array(position)))
