@@ -1,6 +1,6 @@
 """How the package's kernels are compiled: the floating-point flags of the maximum-likelihood
-solver's refinement (`refinement`, `normal_equations`, `lockstep`'s step), and the options of the
-small helpers every kernel calls.
+solver's refinement (`refinement`, `normal_equations`, `lockstep`'s step, the starts' costs), and
+the options of the small helpers every kernel calls.
 
 Every kernel also divides under NumPy's error model (`error_model="numpy"`): a division by zero
 gives an infinity or NaN, which the tests that follow it catch (`> 0.0`, `isfinite`), where
@@ -24,14 +24,15 @@ FAST = {"contract", "reassoc", "arcp", "nsz"}
 # unstated options of whichever kernel calls it first, and would give those to every other
 # kernel, so that a kernel's speed and last bits depended on what ran before it.
 #
-# Without fast-math flags but the refinement's arithmetic (`INLINED_FAST`, the helpers of
-# `refinement`, `normal_equations` and `lockstep`'s step): the flags travel with a helper's
-# instructions into each kernel that inlines it, and a kernel that another kernel calls
-# (`luminaire_starts.block_starts` in `lockstep._solve_lanes`) runs in a process as whichever
-# copy of it the process loaded first, its own or its caller's, each optimised on its own. With
-# reassociation allowed the copies rounded differently, and a batch's results depended on
-# whether the process had compiled the solver (tests/test_lockstep.py; measured: with every
-# helper FAST the batch differed in 41 % of its rotations' bits).
+# Without fast-math flags, but on the helpers that asked for them before (`INLINED_FAST`: the
+# arithmetic of `refinement`, `normal_equations`, `lockstep`'s step and the starts' costs in
+# `luminaire_starts`): the flags travel with a helper's instructions into each kernel that
+# inlines it, and a kernel that another kernel calls (`luminaire_starts.block_starts` in
+# `lockstep._solve_lanes`) runs in a process as whichever copy of it the process loaded first,
+# its own or its caller's, each optimised on its own. With reassociation allowed everywhere the
+# copies rounded differently, and a batch's results depended on whether the process had compiled
+# the solver (tests/test_lockstep.py; measured: with every helper FAST the batch differed in 41 %
+# of its rotations' bits).
 #
 # Without Numba's reference counting (`_nrt=False`): a helper borrows the arrays its caller holds
 # for the call, and counting them cost the batch solver's bookkeeping 15 % of its time
