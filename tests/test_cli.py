@@ -50,10 +50,13 @@ def test_render_then_locate_needs_no_other_flag(tmp_path, capsys):
     assert json.loads(last["covariance_rad_m"])[3][3] > 0
 
 
-def test_errors_name_the_flags(tmp_path, capsys):
+def test_errors_name_the_flags(tmp_path, capsys, monkeypatch):
     capture = _small_capture()
     save_capture(capture, tmp_path / "cap.avi")
     sidecar_path(tmp_path / "cap.avi").unlink()
+    # What is missing is told before the frames are read, not after.
+    monkeypatch.setattr(vlcpose.io, "_load_video", None)
+    monkeypatch.setattr(vlcpose.io, "_load_folder", None)
     assert main(["locate", str(tmp_path / "cap.avi"), "--quiet"]) == 2
     assert _error(capsys) == "the capture carries no camera and no chip rate: pass --camera and --chip-rate"
     camera = tmp_path / "camera.json"
@@ -63,7 +66,10 @@ def test_errors_name_the_flags(tmp_path, capsys):
     save_capture(capture, tmp_path / "frames")
     sidecar_path(tmp_path / "frames").unlink()
     assert main(["locate", str(tmp_path / "frames"), "--quiet"]) == 2
-    assert _error(capsys).endswith("pass --fps")
+    assert _error(capsys) == ("the capture carries no camera and no chip rate and no frame rate:"
+                              " pass --camera and --chip-rate and --fps")
+    assert main(["locate", str(tmp_path / "frames"), "--quiet", "--camera", str(camera), "--chip-rate", "66"]) == 2
+    assert _error(capsys) == "the capture carries no frame rate: pass --fps"
     for seconds, least, extra in (("3", "12.5", ["--full-frames"]), ("1", "1.38", [])):
         assert main(["render", "--out", str(tmp_path / "short.npz"), "--seconds", seconds, *extra]) == 2
         assert _error(capsys).endswith(f"--seconds must be at least {least}")

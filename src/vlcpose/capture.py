@@ -29,6 +29,19 @@ class CaptureArgumentError(CaptureError, ArgumentError):
     """What a capture lacks and its caller must give, named as an argument (see ArgumentError)."""
 
 
+# What the arguments that a capture may lack are called in its error.
+_NOUNS = {"camera": "camera", "chip_rate": "chip rate", "fps": "frame rate"}
+
+
+def require(**values) -> None:
+    """Raises CaptureArgumentError when any of `values` (camera=, chip_rate=, fps=) is missing
+    (None or 0), naming all the missing at once, so that one error tells all that must be passed."""
+    missing = [name for name, value in values.items() if not value]
+    if missing:
+        raise CaptureArgumentError(f"the capture carries no {' and no '.join(_NOUNS[name] for name in missing)}:"
+                                   f" pass {' and '.join(f'{{{name}}}' for name in missing)}")
+
+
 # Frames read or written between two progress reports.
 _CHUNK = 16
 

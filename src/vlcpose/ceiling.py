@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .camera import Camera
-from .capture import Capture, CaptureArgumentError, CaptureError
+from .capture import Capture, CaptureArgumentError, CaptureError, require
 from .luminaire import Luminaire
 from .site import Site
 from .solving import PoseResult, solve_points
@@ -273,10 +273,7 @@ def locate_site(capture: Capture, camera: Camera | None = None, site: Site | Non
         raise CaptureArgumentError("{site} must be a vlcpose.Site, got {kind}", kind=type(site).__name__)
     camera = camera or capture.camera
     chip_rate = chip_rate or capture.chip_rate
-    missing = [name for name, value in (("camera", camera), ("chip_rate", chip_rate)) if not value]
-    if missing:
-        raise CaptureArgumentError("the capture carries no " + " and no ".join(m.replace("_", " ") for m in missing)
-                                   + ": pass " + " and ".join(f"{{{m}}}" for m in missing))
+    require(camera=camera, chip_rate=chip_rate)
     if not (isinstance(window, int | np.integer) and window >= 8):
         raise CaptureArgumentError("{window} must be an integer of at least 8 frames, got {given!r}", given=window)
     frames, times = capture.frames, capture.times

@@ -105,12 +105,15 @@ def locate_command(args) -> int:
         return _locate_photo(args)
     if args.site or is_site_capture(args.input):
         return locate_site_command(args)
-    from .io import load_camera, load_capture, write_poses
+    from .io import load_camera, load_capture, require_to_locate, write_poses
     from .pipeline import locate
 
+    # What is wrong with the input or the camera file, or missing, is told before the frames
+    # are read (a minute for a long video), not after.
+    require_to_locate(args.input, args.camera, args.chip_rate, args.fps)
+    camera = load_camera(args.camera) if args.camera else None
     with Progress(f"reading {args.input}", args.quiet) as progress:
         capture = load_capture(args.input, fps=args.fps, progress=progress)
-    camera = load_camera(args.camera) if args.camera else None
     options = {"sigma_px": args.sigma_px} if args.method == "ml" else {}
     with Progress("finding the luminaire", args.quiet) as progress:
         located = locate(capture, camera, method=args.method, chip_rate=args.chip_rate, progress=progress,

@@ -13,7 +13,7 @@ import numpy as np
 from ._checks import prefixed
 from ._files import parse_yaml_or_json, read_text
 from .camera import Camera, intrinsics_from_matrix
-from .capture import Capture, CaptureArgumentError, CaptureError, camera_from_dict, camera_to_dict
+from .capture import Capture, CaptureArgumentError, CaptureError, camera_from_dict, camera_to_dict, require
 from .errors import VlcposeError
 
 IMAGE_SUFFIXES = (".png", ".tif", ".tiff", ".bmp", ".jpg", ".jpeg", ".pgm")
@@ -48,6 +48,24 @@ def load_capture(path, fps: float | None = None, progress=None) -> Capture:
         raise CaptureError(f"input {str(path)!r}: expected an .npz, a folder of images or a video"
                            f" ({', '.join(VIDEO_SUFFIXES)})")
     return _with_sidecar(frames, path, fps, rate)
+
+
+def require_to_locate(path, camera, chip_rate, fps) -> None:
+    """For a video or a folder of images: raises CaptureError when it cannot be read, and
+    CaptureArgumentError when neither the caller nor the sidecar gives what locating it needs
+    (the camera, the chip rate, and a folder's frame times: a video has its own rate). Called
+    before the frames are read, which takes a minute for a long video, so that the caller is not
+    told only after that."""
+    path = Path(path)
+    if path.is_dir():
+        _folder_images(path)
+    elif path.suffix.lower() in VIDEO_SUFFIXES and path.exists():
+        _open_video(path).release()
+    else:
+        return
+    meta = _read_sidecar(path)
+    require(camera=camera or meta.get("camera"), chip_rate=chip_rate or meta.get("chip_rate"),
+            fps=fps or meta.get("times") is not None or not path.is_dir())
 
 
 def _with_sidecar(frames: np.ndarray, path: Path, fps, rate) -> Capture:
@@ -100,20 +118,34 @@ def read_image(path: Path) -> np.ndarray:
     return image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
 
 
-def _load_folder(path: Path, progress) -> np.ndarray:
+def _folder_images(path: Path) -> list[Path]:
+    """The folder's images, sorted by name."""
     files = sorted(p for p in path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
     if not files:
         raise CaptureError(f"folder {str(path)!r} holds no images ({', '.join(IMAGE_SUFFIXES)})")
+    return files
+
+
+def _load_folder(path: Path, progress) -> np.ndarray:
+    files = _folder_images(path)
     return _gathered((read_image(file) for file in files), len(files), progress, f"images in {str(path)!r}")
+
+
+def _open_video(path: Path):
+    """An open cv2.VideoCapture of the video."""
+    import cv2
+
+    video = cv2.VideoCapture(str(path))
+    if not video.isOpened():
+        raise CaptureError(f"video {str(path)!r} cannot be opened (unsupported codec or not a video)")
+    return video
 
 
 def _load_video(path: Path, progress):
     """(frames, the video's own frame rate)."""
     import cv2
 
-    video = cv2.VideoCapture(str(path))
-    if not video.isOpened():
-        raise CaptureError(f"video {str(path)!r} cannot be opened (unsupported codec or not a video)")
+    video = _open_video(path)
     rate = video.get(cv2.CAP_PROP_FPS)
     # The container's count is a hint (some formats do not keep it): the frames read decide.
     expected = int(video.get(cv2.CAP_PROP_FRAME_COUNT))

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .camera import Camera
-from .capture import Capture, CaptureArgumentError, CaptureError
+from .capture import Capture, CaptureError, require
 from .errors import VlcposeError
 from .luminaire import Luminaire
 from .solving import PoseResult, solve
@@ -119,12 +119,7 @@ def locate(capture: Capture, camera: Camera | None = None, method: str = "ml", c
         raise CaptureError(f"capture must be a vlcpose Capture, got {type(capture).__name__}")
     camera = camera or capture.camera
     chip_rate = chip_rate or capture.chip_rate
-    # Every missing value is named at once, so that one error tells all that must be passed.
-    missing = [name for name, value in (("camera", camera), ("chip_rate", chip_rate)) if not value]
-    if missing:
-        nouns = " and no ".join(name.replace("_", " ") for name in missing)
-        fields = " and ".join(f"{{{name}}}" for name in missing)
-        raise CaptureArgumentError(f"the capture carries no {nouns}: pass {fields}")
+    require(camera=camera, chip_rate=chip_rate)
     frames, times = capture.frames, capture.times
     roi = capture.key_frame is not None
     origin = capture.roi_origin if roi else (0, 0)
