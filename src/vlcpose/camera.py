@@ -98,6 +98,39 @@ class Camera:
         f, dx, dy = (positive_scalar(v, n) for v, n in ((f, "f"), (dx, "dx"), (dy, "dy")))
         return cls(f / dx, f / dy, u0, v0, width, height, dist)
 
+    def turned(self, quarter_turns: int) -> Camera:
+        """The camera of its image turned by `quarter_turns` quarter turns clockwise (1, 2, 3 or a
+        negative count): turned once, image pixel (u, v) becomes (height - 1 - v, u), the
+        sensor's rows its columns read from right to left, as a phone held upright stores a
+        photo (and as EXIF orientation 6 asks a viewer to show one). The focal lengths swap,
+        the principal point turns with the pixels, `row_time` stays the sensor's. Radial
+        distortion is unchanged by a turn; a camera with tangential or thin-prism terms is
+        refused (CameraError). docs/conventions.md ("Photos"): which turn, and why the position
+        does not depend on it."""
+        if isinstance(quarter_turns, bool) or not isinstance(quarter_turns, int | np.integer):
+            raise CameraError(f"quarter_turns must be a whole number, got {quarter_turns!r}")
+        turns = int(quarter_turns) % 4
+        if turns and self.dist is not None and any(self.coefficients[[2, 3, 8, 9, 10, 11]]):
+            raise CameraError("a turned camera: tangential or thin-prism distortion is not supported; give a"
+                              " camera with radial distortion only")
+        camera = self
+        for _ in range(turns):
+            camera = Camera(camera.fy, camera.fx, camera.height - 1 - camera.cy, camera.cx, camera.height,
+                            camera.width, camera.dist, camera.row_time, camera.calibration_px)
+        return camera
+
+    def for_image(self, shape) -> Camera:
+        """The camera of an image of `shape` (H, W, ...): this one where it is width x height, the
+        camera turned a quarter clockwise (`turned(1)`) where it is height x width (a portrait
+        photo from a camera file of the landscape sensor); else CameraError naming both sizes."""
+        height, width = (int(n) for n in tuple(shape)[:2])
+        if (width, height) == (self.width, self.height):
+            return self
+        if (width, height) == (self.height, self.width):
+            return self.turned(1)
+        raise CameraError(f"the image is {width} x {height} px, the camera {self.width} x {self.height} px: it fits"
+                          " the camera in neither orientation (a photo scaled or cropped needs its own camera file)")
+
     @property
     def matrix(self) -> np.ndarray:
         """OpenCV's camera matrix K, (3, 3)."""

@@ -353,11 +353,14 @@ def _solve(tracks, window_frames, times, camera, sigma_px, window, site=None) ->
                            f" ({len(tracks)} luminaire(s) tracked): a capture must hold a whole VLC frame"
                            f" ({FRAME_CHIPS} chips) of a transmitter in view")
     chosen = np.flatnonzero(times >= min(decoded))
-    result, used, unknown, luminaires = _solve_frames(tracks, chosen, frame_window, times, camera, sigma_px)
+    position_sigma = 0.0 if site is None else site.position_sigma
+    result, used, unknown, luminaires = _solve_frames(tracks, chosen, frame_window, times, camera, sigma_px,
+                                                      position_sigma)
     # A second pass names, through the first pass's poses, the panels whose transmitter never
     # decoded, and adds their corners.
     if site is not None and _identify_by_site(tracks, site, chosen, result, used, frame_window, times, camera):
-        result, used, unknown, luminaires = _solve_frames(tracks, chosen, frame_window, times, camera, sigma_px)
+        result, used, unknown, luminaires = _solve_frames(tracks, chosen, frame_window, times, camera, sigma_px,
+                                                          position_sigma)
     status = np.array(result.status, dtype=object)
     empty = np.array([not u for u in used])
     status[empty] = np.where(unknown[empty], UNKNOWN_LUMINAIRE, NO_LUMINAIRE)
@@ -365,9 +368,10 @@ def _solve(tracks, window_frames, times, camera, sigma_px, window, site=None) ->
                           luminaires, tracks, window)
 
 
-def _solve_frames(tracks, chosen, frame_window, times, camera, sigma_px):
-    """solve_points on every chosen frame from the corners of the usable tracks in view then:
-    (result, used ids per frame, whether an unknown luminaire was in view, {id: Luminaire})."""
+def _solve_frames(tracks, chosen, frame_window, times, camera, sigma_px, position_sigma):
+    """solve_points on every chosen frame from the corners of the usable tracks in view then,
+    the vertices known to the site's position_sigma (m): (result, used ids per frame, whether an
+    unknown luminaire was in view, {id: Luminaire})."""
     usable = [t for t in tracks if t.status in (USED, IDENTIFIED)]
     luminaires = {}
     for t in usable:
@@ -393,4 +397,6 @@ def _solve_frames(tracks, chosen, frame_window, times, camera, sigma_px):
             k = ids.index(t.luminaire_id)
             points[m, 4 * k: 4 * k + 4] = corners[_p_order(t.luminaire)]
             used[m].append(t.luminaire_id)
-    return solve_points(points, camera, world, sigma_px=sigma_px), used, unknown, luminaires
+    world_sigma = position_sigma if position_sigma > 0 else None
+    return (solve_points(points, camera, world, sigma_px=sigma_px, world_sigma_m=world_sigma), used, unknown,
+            luminaires)

@@ -110,6 +110,8 @@ def locate_site_command(args) -> int:
         capture = load_capture(args.input, fps=args.fps, progress=progress)
     camera = load_camera(args.camera) if args.camera else None
     site = Site.load(args.site) if args.site else None
+    if site is not None and args.position_sigma is not None:
+        site = site.with_position_sigma(args.position_sigma)
     with Progress("finding the luminaires", args.quiet) as progress:
         located = locate_site(capture, camera, site, chip_rate=args.chip_rate, sigma_px=args.sigma_px,
                               progress=progress)

@@ -314,6 +314,9 @@ def _parser() -> argparse.ArgumentParser:
                                   " capture and a site of luminaires: the pose from every luminaire in view, each"
                                   " decoded id checked against the site (a capture that `render --site` wrote is"
                                   " read so without it)")
+    p.add_argument("--position-sigma", type=NON_NEGATIVE, metavar="M",
+                   help="with --site: the map's error, m, of every beacon and luminaire vertex (default the site"
+                        " file's position_sigma, else 0: an exact map)")
     p.add_argument("--calibration-px", type=NON_NEGATIVE,
                    help="with --site and photos: the camera's own pixel error, added in quadrature to each blob's"
                         " (default the camera file's calibration_px, else 0)")

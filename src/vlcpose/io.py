@@ -118,6 +118,31 @@ def read_image(path: Path) -> np.ndarray:
     return image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
 
 
+# EXIF orientation tag (0x0112) -> the quarter turns clockwise that show the stored pixels upright.
+_EXIF_ORIENTATION = 0x0112
+_EXIF_TURNS = {1: 0, 3: 2, 6: 1, 8: 3}
+
+
+def read_photo(path: Path) -> tuple[np.ndarray, int]:
+    """A photo file as its viewer shows it: (grey (H, W) array, quarter turns clockwise applied
+    to the stored pixels), the turns those of its EXIF orientation tag (0 without one). A
+    mirrored orientation (tags 2, 4, 5, 7) is refused: no pinhole camera takes a mirror image.
+    The camera of the stored pixels turned as many times is the photo's (`Camera.turned`)."""
+    from PIL import Image, UnidentifiedImageError
+
+    stored = read_image(path)
+    try:
+        with Image.open(path) as file:
+            tag = file.getexif().get(_EXIF_ORIENTATION, 1)
+    except (UnidentifiedImageError, OSError):
+        tag = 1
+    if tag not in _EXIF_TURNS:
+        raise CaptureError(f"image {str(path)!r}: EXIF orientation {tag} is a mirror image; only turns (1, 3, 6,"
+                           " 8) are supported")
+    turns = _EXIF_TURNS[tag]
+    return (np.ascontiguousarray(np.rot90(stored, -turns)) if turns else stored), turns
+
+
 def _folder_images(path: Path) -> list[Path]:
     """The folder's images, sorted by name."""
     files = sorted(p for p in path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)

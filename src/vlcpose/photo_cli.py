@@ -21,7 +21,7 @@ _MATRIX_COLUMNS = ("covariance_rad_m", "ros_covariance_m_rad")
 def locate_photos(args, format_pose) -> int:
     """One photo: its blobs, tones, beacons and pose in words, `--out pose.json`, `--plot FILE`.
     A folder of photos or a video: one pose per photo or frame, `--out poses.csv|poses.json`."""
-    from .io import IMAGE_SUFFIXES, VIDEO_SUFFIXES, load_camera, read_image
+    from .io import IMAGE_SUFFIXES, VIDEO_SUFFIXES, load_camera, read_photo
     from .site import Site
 
     if not args.camera:
@@ -44,21 +44,32 @@ def locate_photos(args, format_pose) -> int:
         raise ArgumentError("{input!r} is not a photo ({suffixes}), a folder of photos or a video ({videos})",
                             input=args.input, suffixes=", ".join(IMAGE_SUFFIXES), videos=", ".join(VIDEO_SUFFIXES))
     site = Site.load(args.site)
+    if args.position_sigma is not None:
+        site = site.with_position_sigma(args.position_sigma)
     camera = load_camera(args.camera)
     if many:
         return _locate_frames(source, camera, site, args, out, format_pose)
-    image = read_image(source)
-    located = _locate(image, camera, site, args.calibration_px)
-    _print_photo(located, site, format_pose)
+    image, turns = read_photo(source)
+    located = _locate(image, photo_camera(camera, image.shape, turns), site, args.calibration_px)
+    _print_photo(located, site, format_pose, camera)
     if out:
         out.write_text(json.dumps(located.as_dict(site), indent=1))
         print(f"wrote {out}")
     if args.plot:
         from .photo_plot import plot_photo
 
-        plot_photo(args.plot, image, camera, site, located)
+        plot_photo(args.plot, image, located.camera, site, located)
         print(f"wrote {args.plot}")
     return 0
+
+
+def photo_camera(camera, shape, turns: int):
+    """The camera of a photo shown `turns` quarter turns clockwise from its stored pixels (its
+    EXIF orientation): the camera file's, fitted to the stored pixels' size (`Camera.for_image`:
+    a portrait photo from a landscape sensor's file is turned a quarter clockwise), then turned
+    as the pixels were."""
+    stored = tuple(shape[:2]) if turns % 2 == 0 else (shape[1], shape[0])
+    return camera.for_image(stored).turned(turns)
 
 
 def _locate(image, camera, site, calibration_px):
@@ -67,14 +78,19 @@ def _locate(image, camera, site, calibration_px):
     return locate_image(image, camera, site, calibration_px=calibration_px)
 
 
-def _print_photo(located, site, format_pose) -> None:
+def _print_photo(located, site, format_pose, camera_file) -> None:
+    camera = located.camera
+    if (camera.width, camera.height) != (camera_file.width, camera_file.height):
+        print(f"photo {camera.width} x {camera.height} px, camera file {camera_file.width} x {camera_file.height}:"
+              " the camera turned a quarter clockwise to match (docs/conventions.md, \"Photos\")")
     for k, blob in enumerate(located.blobs.blobs):
         beacon = located.beacon[k]
         assigned = f"beacon {beacon} ({site.beacon_frequencies[beacon]:g} Hz)" if beacon >= 0 else "not used"
-        print(f"blob at ({blob.centre[0]:.1f}, {blob.centre[1]:.1f}) px, sigma {blob.sigma_px:.2f} px:"
-              f" {located.tones[k].frequency:.0f} Hz measured, {located.assignment.status[k]}, {assigned}")
+        print(f"blob at ({blob.centre[0]:.1f}, {blob.centre[1]:.1f}) px ({blob.estimator}), sigma"
+              f" {blob.sigma_px:.2f} px: {located.tones[k].frequency:.0f} Hz measured,"
+              f" {located.assignment.status[k]}, {assigned}")
     if located.result is None:
-        print(f"no pose: status {located.status} (fewer than three blobs could be assigned)")
+        print(f"no pose: status {located.status}")
     else:
         sigma = 100 * np.sqrt(np.diag(located.result.covariance)[3:])
         used = located.sigma_px[located.beacon >= 0]
@@ -83,6 +99,7 @@ def _print_photo(located, site, format_pose) -> None:
               f" (calibration {located.calibration_px:g} px)")
     if located.alternative is not None:
         print(f"alternative: {format_pose(located.alternative)}")
+    print(f"why: {located.reason}")
 
 
 def _frames(source: Path):
@@ -90,14 +107,15 @@ def _frames(source: Path):
     name) or each frame of a video (its time as OpenCV reports it), one at a time: a video of
     32-megapixel frames does not fit in memory whole."""
     from .capture import CaptureError
-    from .io import IMAGE_SUFFIXES, read_image
+    from .io import IMAGE_SUFFIXES, read_photo
 
     if source.is_dir():
         files = sorted(p for p in source.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
         if not files:
             raise CaptureError(f"folder {str(source)!r} holds no images ({', '.join(IMAGE_SUFFIXES)})")
         for index, file in enumerate(files):
-            yield index, file.name, math.nan, read_image(file)
+            image, turns = read_photo(file)
+            yield index, file.name, math.nan, image, turns
         return
     import cv2
 
@@ -110,7 +128,7 @@ def _frames(source: Path):
             ok, image = video.read()
             if not ok:
                 break
-            yield index, None, video.get(cv2.CAP_PROP_POS_MSEC) / 1000.0, image
+            yield index, None, video.get(cv2.CAP_PROP_POS_MSEC) / 1000.0, image, 0
             index += 1
     finally:
         video.release()
@@ -120,8 +138,8 @@ def _frames(source: Path):
 
 def _locate_frames(source, camera, site, args, out, format_pose) -> int:
     rows = []
-    for index, name, time, image in _frames(source):
-        located = _locate(image, camera, site, args.calibration_px)
+    for index, name, time, image, turns in _frames(source):
+        located = _locate(image, photo_camera(camera, np.shape(image), turns), site, args.calibration_px)
         row = photo_row(index, name, time, located, site)
         rows.append(row)
         where = name if name is not None else f"{time:.3f} s"
@@ -215,12 +233,12 @@ def render_beacons(args) -> int:
     quality = None if args.jpeg_quality == 0 else args.jpeg_quality
     if not single:
         out.mkdir(parents=True, exist_ok=True)
-    truths, photo_camera = [], camera
+    truths, written_camera = [], camera
     for k in range(args.photos):
         photo = render_photo(camera, site, poses[k], exposure=args.exposure,
                              portrait=args.portrait, colour=args.colour, hot_pixels=args.hot_pixels,
                              other_lamps=_lamps(site, args.lamps, args.seed + k), seed=args.seed + k)
-        photo_camera = photo.camera
+        written_camera = photo.camera
         name = out if single else out / f"{k:04d}{'.png' if quality is None else '.jpg'}"
         if not cv2.imwrite(str(name), photo.image, [cv2.IMWRITE_JPEG_QUALITY, quality or 95]):
             raise ArgumentError("{out}: cannot write {given!r}", given=str(name))
@@ -230,10 +248,10 @@ def render_beacons(args) -> int:
                                    for f, pixel, seen in zip(site.beacon_frequencies, photo.truth.pixels,
                                                              photo.truth.in_view)]})
     camera_file, truth_file = (out.with_name(out.name + suffix) for suffix in (".camera.json", ".truth.json"))
-    camera_file.write_text(json.dumps(camera_to_dict(photo_camera), indent=1))
+    camera_file.write_text(json.dumps(camera_to_dict(written_camera), indent=1))
     truth_file.write_text(json.dumps({"site": str(args.beacons), "seed": args.seed, "photos": truths}, indent=1))
-    print(f"wrote {args.photos} photo(s) of {site.beacon_frequencies.size} beacons, {photo_camera.width} x"
-          f" {photo_camera.height} px, to {out}; their camera {camera_file}, their truth {truth_file}")
+    print(f"wrote {args.photos} photo(s) of {site.beacon_frequencies.size} beacons, {written_camera.width} x"
+          f" {written_camera.height} px, to {out}; their camera {camera_file}, their truth {truth_file}")
     return 0
 
 

@@ -50,7 +50,7 @@ def plot_photo(path, image, camera, site, located) -> None:
                           textcoords="offset points")
     overview.set_xlim(-0.5, grey.shape[1] - 0.5)
     overview.set_ylim(grey.shape[0] - 0.5, -0.5)
-    overview.set_title(_title(located, site), fontsize=10)
+    overview.set_title(_title(located, site) + "\n" + located.reason, fontsize=9)
     overview.set_xlabel("u (px)")
     overview.set_ylabel("v (px)")
     for k, blob in enumerate(blobs):

@@ -7,6 +7,8 @@
     beacons:               # optional: point LEDs, each modulated with its own tone
       - frequency: 2000    # Hz
         position: [0.3556, 0.3683, 2.46]
+        position_sigma: 0.01   # optional: this beacon's own map error, m (overrides the top level's)
+    position_sigma: 0.003  # optional: the map's error, m, of every beacon and luminaire vertex
 """
 
 from __future__ import annotations
@@ -34,7 +36,9 @@ DEFAULT_MIN_FREQUENCY_SEPARATION = 100.0
 _ENTRY_KEYS = {"luminaires": ("id", "vertices"), "beacons": ("frequency", "position")}
 # Keys an entry may hold beyond _ENTRY_KEYS, with the value an absent one stands for: a site file
 # written before luminaires had kinds reads as it did (every luminaire a panel).
-_OPTIONAL_KEYS = {"luminaires": {"kind": "panel"}, "beacons": {}}
+_OPTIONAL_KEYS = {"luminaires": {"kind": "panel"}, "beacons": {"position_sigma": None}}
+# Keys of a site file beside its two lists.
+_TOP_KEYS = ("position_sigma",)
 # What a luminaire is made of: a bright panel with its transmitting LED at P1, or four point LEDs
 # at its vertices, the one at P1 the transmitter.
 PANEL, LEDS = "panel", "leds"
@@ -52,6 +56,13 @@ class Site:
     beacon_positions: (B, 3) float, metres, world frame, each beacon's position.
     kinds: {id: "panel" or "leds"}, read-only, one a luminaire in the luminaires' order: a bright
         panel (`PANEL`, the default for an id not given) or four point LEDs at its vertices (`LEDS`).
+    position_sigma: m, how well the map is known: the standard deviation of each coordinate of
+        every beacon's position and luminaire vertex (0, the default: a map taken as exact).
+    beacon_position_sigmas: (B,) m, each beacon's own, read-only; given as None (every beacon
+        `position_sigma`) or one value a beacon, None where the beacon takes `position_sigma`.
+        A pose weighs each point by its pixel noise with its position's error projected through
+        the pose (`solve_points(..., world_sigma_m=)`), so a tape-measured map gives honest
+        error bars rather than "inconsistent".
     min_frequency_separation: Hz, how far apart two beacons' tones must be
         (`DEFAULT_MIN_FREQUENCY_SEPARATION`, 100 Hz: the least spacing a camera that sees each
         tone for about 1 ms tells apart reliably; see its comment). A camera that sees its tones
@@ -67,21 +78,25 @@ class Site:
     beacon_positions: np.ndarray = ()
     min_frequency_separation: float = field(default=DEFAULT_MIN_FREQUENCY_SEPARATION, kw_only=True)
     kinds: Mapping[int, str] | None = field(default=None, kw_only=True)
+    position_sigma: float = field(default=0.0, kw_only=True)
+    beacon_position_sigmas: np.ndarray | None = field(default=None, kw_only=True)
 
     def __post_init__(self):
         try:
             separation = positive_scalar(self.min_frequency_separation, "min_frequency_separation")
         except VlcposeError as exc:
             raise SiteError(str(exc)) from exc
+        position_sigma = _sigma(self.position_sigma, "position_sigma")
         luminaires = _luminaires(self.luminaires)
         kinds = _kinds(self.kinds, luminaires)
         frequencies, positions = _beacons(self.beacon_frequencies, self.beacon_positions)
         if not luminaires and frequencies.size == 0:
             raise SiteError("a site needs at least one luminaire or beacon; it has neither")
         _check_separation(frequencies, separation)
+        sigmas = _beacon_sigmas(self.beacon_position_sigmas, frequencies.size, position_sigma)
         for name, value in (("luminaires", luminaires), ("beacon_frequencies", frequencies),
                             ("beacon_positions", positions), ("min_frequency_separation", separation),
-                            ("kinds", kinds)):
+                            ("kinds", kinds), ("position_sigma", position_sigma), ("beacon_position_sigmas", sigmas)):
             object.__setattr__(self, name, value)
 
     @classmethod
@@ -100,15 +115,20 @@ class Site:
         with prefixed(SiteError, "site" if source is None else f"site {source!r}"):
             if not isinstance(values, Mapping):
                 raise SiteError(f"must hold a mapping with \"luminaires\" and/or \"beacons\", got {type(values).__name__}")
-            unknown = sorted(map(str, set(values) - set(_ENTRY_KEYS)))
+            unknown = sorted(map(str, set(values) - set(_ENTRY_KEYS) - set(_TOP_KEYS)))
             if unknown:
-                raise SiteError(f"unknown key(s) {', '.join(unknown)}: a site holds only luminaires and beacons")
+                raise SiteError(f"unknown key(s) {', '.join(unknown)}: a site holds luminaires, beacons and"
+                                " (optional) position_sigma")
             luminaires = _entries(values, "luminaires")
             beacons = _entries(values, "beacons")
-            # Each kind checked by its entry first, so that an error names the entry as the file has it.
+            # Each kind and sigma checked by its entry first, so that an error names the entry as the
+            # file has it.
             kinds = [_kind(kind, f"luminaires[{k}]") for k, (_, _, kind) in enumerate(luminaires)]
-            site = cls([(i, v) for i, v, _ in luminaires], [f for f, _ in beacons], [p for _, p in beacons],
-                       min_frequency_separation=min_frequency_separation)
+            sigmas = [None if sigma is None else _sigma(sigma, f"beacons[{k}]: position_sigma")
+                      for k, (_, _, sigma) in enumerate(beacons)]
+            site = cls([(i, v) for i, v, _ in luminaires], [f for f, _, _ in beacons], [p for _, p, _ in beacons],
+                       min_frequency_separation=min_frequency_separation,
+                       position_sigma=values.get("position_sigma", 0.0), beacon_position_sigmas=sigmas)
             # The site keeps the entries' order (a repeated id is refused), so the kinds line up.
             object.__setattr__(site, "kinds", MappingProxyType(dict(zip(site.luminaires, kinds))))
             return site
@@ -116,12 +136,23 @@ class Site:
     def to_dict(self) -> dict:
         """The mapping a site file holds, plain lists and numbers (json.dump and yaml.safe_dump
         write it as `load` reads it)."""
-        # A panel's entry is written without its kind: the file reads as before kinds existed.
-        return {"luminaires": [{"id": k, "vertices": v.vertices_world.tolist(),
-                                **({} if self.kinds[k] == PANEL else {"kind": self.kinds[k]})}
-                               for k, v in self.luminaires.items()],
-                "beacons": [{"frequency": float(f), "position": p.tolist()}
-                            for f, p in zip(self.beacon_frequencies, self.beacon_positions)]}
+        # A panel's entry is written without its kind, an exact map without its sigmas: the file
+        # reads as before kinds and sigmas existed.
+        values = {"luminaires": [{"id": k, "vertices": v.vertices_world.tolist(),
+                                  **({} if self.kinds[k] == PANEL else {"kind": self.kinds[k]})}
+                                 for k, v in self.luminaires.items()],
+                  "beacons": [{"frequency": float(f), "position": p.tolist(),
+                               **({} if s == self.position_sigma else {"position_sigma": float(s)})}
+                              for f, p, s in zip(self.beacon_frequencies, self.beacon_positions,
+                                                 self.beacon_position_sigmas)]}
+        if self.position_sigma:
+            values["position_sigma"] = self.position_sigma
+        return values
+
+    def with_position_sigma(self, sigma: float) -> Site:
+        """This site with every beacon's and luminaire vertex's map error `sigma` (m)."""
+        return Site(self.luminaires, self.beacon_frequencies, self.beacon_positions,
+                    min_frequency_separation=self.min_frequency_separation, kinds=self.kinds, position_sigma=sigma)
 
     def __eq__(self, other) -> bool:
         """Equal ids with equal luminaires (vertices, tolerance and kind), equal beacons in the same
@@ -134,6 +165,8 @@ class Site:
             for k, v in self.luminaires.items())
         return (same_luminaires and np.array_equal(self.beacon_frequencies, other.beacon_frequencies)
                 and np.array_equal(self.beacon_positions, other.beacon_positions)
+                and np.array_equal(self.beacon_position_sigmas, other.beacon_position_sigmas)
+                and self.position_sigma == other.position_sigma
                 and self.min_frequency_separation == other.min_frequency_separation)
 
 
@@ -223,6 +256,35 @@ def _beacons(frequencies, positions) -> tuple[np.ndarray, np.ndarray]:
     checked_frequencies.setflags(write=False)
     checked_positions.setflags(write=False)
     return checked_frequencies, checked_positions
+
+
+def _sigma(value, name: str) -> float:
+    """A map error in metres: a finite number >= 0, else a SiteError naming it."""
+    number = float("nan")
+    if not isinstance(value, bool):
+        try:
+            number = float(value)
+        except (TypeError, ValueError):
+            pass
+    if not (np.isfinite(number) and number >= 0):
+        raise SiteError(f"{name} must be a finite number of metres >= 0, got {value!r}")
+    return number
+
+
+def _beacon_sigmas(values, count: int, default: float) -> np.ndarray:
+    """(B,) read-only map errors of the beacons: each one's own where given, else `default`."""
+    if values is None:
+        values = [None] * count
+    try:
+        values = list(values)
+    except TypeError:
+        raise SiteError("beacon_position_sigmas must be None or one value (or None) a beacon") from None
+    if len(values) != count:
+        raise SiteError(f"beacon_position_sigmas holds {len(values)} values for {count} beacons: one a beacon")
+    sigmas = np.array([default if v is None else _sigma(v, f"beacons[{k}]: position_sigma")
+                       for k, v in enumerate(values)], dtype=float).reshape(count)
+    sigmas.setflags(write=False)
+    return sigmas
 
 
 def _check_separation(frequencies: np.ndarray, separation: float) -> None:

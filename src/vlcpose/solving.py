@@ -326,9 +326,23 @@ def _check_points(points, camera, world_points):
     return batch, single, world
 
 
+def _world_sigmas(world_sigma_m, count: int) -> np.ndarray | None:
+    """world_sigma_m as (K,) metres >= 0, or None where it is None or all zero."""
+    if world_sigma_m is None:
+        return None
+    array = as_float_array(world_sigma_m, "world_sigma_m")
+    if array.ndim == 0:
+        array = np.full(count, float(array))
+    if array.shape != (count,):
+        raise ShapeError(f"world_sigma_m must be one number or one per point, ({count},), got shape {array.shape}")
+    if not (np.isfinite(array).all() and (array >= 0).all()):
+        raise OptionError(f"world_sigma_m must be finite metres >= 0, got {array.tolist()}")
+    return array if array.any() else None
+
+
 def solve_points(points, camera: Camera, world_points, sigma_px=DEFAULT_SIGMA_PX,
                  max_reprojection: float = DEFAULT_MAX_REPROJECTION, gravity=None, gravity_sigma=None,
-                 bounds=None) -> PoseResult:
+                 bounds=None, world_sigma_m=None) -> PoseResult:
     """The camera's pose from K >= 3 known points, by maximum likelihood as `solve`'s "ml" from a
     luminaire's corners (`solvers/points.py`).
 
@@ -343,6 +357,12 @@ def solve_points(points, camera: Camera, world_points, sigma_px=DEFAULT_SIGMA_PX
     max_reprojection: a pose whose reprojection RMS exceeds this fraction of the diagonal of the
         seen points' bounding box is "inconsistent".
     gravity, gravity_sigma, bounds: as `solve`'s for "ml".
+    world_sigma_m: how well the points' positions are known, m (the standard deviation of each
+        coordinate: a tape-measured map), one number or (K,); None or 0 for exact points. Each
+        point's pixel sigma then grows by its position's error projected through the pose,
+        sqrt(sigma_px^2 + (J_k sigma_w)^2) with J_k the projection's Jacobian in world metres,
+        the pose solved again at those sigmas until they settle (`vlcpose.weighted`); the
+        covariance and the tests are those of the combined noise.
 
     Returns a `PoseResult` (method "ml") with covariance and alternative as `solve`'s. Three
     points fit several poses exactly: a scene of three with more than one is "ambiguous". For one
@@ -355,6 +375,9 @@ def solve_points(points, camera: Camera, world_points, sigma_px=DEFAULT_SIGMA_PX
         sigmas = point_sigmas(sigma_px, world.shape[0])
     except ValueError as exc:
         raise OptionError(f"sigma_px {exc}") from None
+    world_sigmas = _world_sigmas(world_sigma_m, world.shape[0])
+    if world_sigmas is not None and sigmas is None:
+        sigmas = np.full(world.shape[0], positive_scalar(sigma_px, "sigma_px"))
     if sigmas is None:
         sigma = positive_scalar(sigma_px, "sigma_px")
         priors = gravity_priors(gravity, gravity_sigma, batch.shape[0], sigma)
@@ -363,14 +386,15 @@ def solve_points(points, camera: Camera, world_points, sigma_px=DEFAULT_SIGMA_PX
     else:
         # The weighted polish (`weighted.py`) refines without a prior: refused, not ignored.
         if gravity is not None or bounds is not None:
-            raise OptionError("sigma_px: one sigma per point does not take gravity= or bounds= (yet); give one"
-                              " sigma for all points with them")
+            what = "world_sigma_m" if world_sigmas is not None else "sigma_px: one sigma per point"
+            raise OptionError(f"{what} does not take gravity= or bounds= (yet); give one pixel sigma and exact"
+                              " points with them")
 
         def core(scenes, sigma):
             return solve_point_batch(scenes, camera, world, sigma, TEST_PROBABILITY, max_reprojection)
 
         rotation, position, alt_rotation, alt_position, covariance, codes, rms = solve_weighted(
-            batch, camera, world, sigmas, core, TEST_PROBABILITY, max_reprojection)
+            batch, camera, world, sigmas, core, TEST_PROBABILITY, max_reprojection, world_sigmas)
     if single:
         code = int(codes[0])
         if code == status.DEGENERATE:

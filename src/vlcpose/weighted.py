@@ -18,6 +18,13 @@ another pose. It is found here in two steps, the core left as it is:
    diagonal, and "uncertain" by `ml.MAX_RELATIVE_DEVIATION`. The covariance is
    (J^T W J)^-1, W = diag(1 / sigma_i^2): the Cramer-Rao bound's expression at the estimate.
 
+A map known to `world_sigma_m` (each point's position error, metres) adds to each point's
+pixel variance its position's error projected through the pose: J_k Sigma_w J_k^T, J_k the
+projection's 2 x 3 Jacobian in world coordinates, its mean over u and v taken (the solve weighs a
+point's two coordinates alike). The projection depends on the pose: the core runs at the largest
+of the sigmas so combined at its first pose, and each minimum is polished at the sigmas of its
+own pose until they settle (`_SIGMA_ROUNDS`).
+
 Batches are solved by the core as one batch, then polished scene by scene in Python (about a
 millisecond a scene).
 """
@@ -41,6 +48,9 @@ MAX_STEPS = 100
 # to the points' centre) are one: the alternative fell into the pose's own basin.
 _SAME_ROTATION = 1e-4
 _SAME_POSITION = 1e-4
+# Polishes at the sigmas of the map's error projected through the last pose: the projection
+# changes with the pose by the pose's error over its distance, a fraction of a percent.
+_SIGMA_ROUNDS = 3
 
 
 def point_sigmas(sigma_px, count: int) -> np.ndarray | None:
@@ -57,18 +67,24 @@ def point_sigmas(sigma_px, count: int) -> np.ndarray | None:
 
 
 def solve_weighted(batch: np.ndarray, camera, world: np.ndarray, sigmas: np.ndarray, core, probability: float,
-                   max_reprojection: float):
+                   max_reprojection: float, world_sigmas: np.ndarray | None = None):
     """The weighted maximum-likelihood pose of each scene of `batch` (N, K, 2) pixels, world
-    (K, 3) m, sigmas (K,) px; `core(batch, sigma)` is the core's solve at one sigma (the tuple
-    `solvers.points.solve_points` returns). Returns the same tuple, status codes included."""
-    rotation, position, alt_rotation, alt_position, covariance, codes, rms = core(batch, float(sigmas.max()))
+    (K, 3) m, sigmas (K,) px, world_sigmas (K,) m or None; `core(batch, sigma)` is the core's
+    solve at one sigma (the tuple `solvers.points.solve_points` returns). Returns the same tuple,
+    status codes included; the sigmas of each scene are those at its pose."""
+    result = core(batch, float(sigmas.max()))
+    if world_sigmas is not None:
+        largest = max(float(sigmas.max()), _largest_combined(result, batch, camera, world, sigmas, world_sigmas))
+        if largest > sigmas.max():
+            result = core(batch, largest)
+    rotation, position, alt_rotation, alt_position, covariance, codes, rms = result
     for n in range(batch.shape[0]):
         if codes[n] not in (status.OK, status.AMBIGUOUS, status.INCONSISTENT, status.UNCERTAIN):
             continue
         seen = ~np.isnan(batch[n, :, 0])
-        minima = [_polish(rotation[n], position[n], world, batch[n], camera, sigmas)]
+        minima = [_settled(rotation[n], position[n], world, batch[n], camera, sigmas, world_sigmas)]
         if codes[n] == status.AMBIGUOUS:
-            minima.append(_polish(alt_rotation[n], alt_position[n], world, batch[n], camera, sigmas))
+            minima.append(_settled(alt_rotation[n], alt_position[n], world, batch[n], camera, sigmas, world_sigmas))
         centre = world[seen].mean(axis=0)
         minima = _distinct(sorted(minima, key=lambda m: m[2]), centre)
         best = minima[0]
@@ -86,9 +102,47 @@ def solve_weighted(batch: np.ndarray, camera, world: np.ndarray, sigmas: np.ndar
     return rotation, position, alt_rotation, alt_position, covariance, codes, rms
 
 
+def combined_sigmas(rotation, position, world: np.ndarray, camera, sigmas: np.ndarray,
+                    world_sigmas: np.ndarray | None) -> np.ndarray:
+    """(K,) each point's pixel sigma with its position's error projected through the pose
+    (rotation world_from_camera, position): sqrt(sigma^2 + mean over u, v of J Sigma_w J^T)."""
+    if world_sigmas is None:
+        return sigmas
+    camera_points = (world - position) @ rotation
+    z = np.maximum(camera_points[:, 2], 1e-9)
+    x, y = camera_points[:, 0] / z, camera_points[:, 1] / z
+    # d(u, v) / d(camera point) = (f / z) [[1, 0, -x], [0, 1, -y]]; a rotation keeps an isotropic
+    # world error isotropic in the camera's frame.
+    fx, fy = camera.parameters[:2]
+    projected = 0.5 * world_sigmas**2 * ((fx / z) ** 2 * (1 + x**2) + (fy / z) ** 2 * (1 + y**2))
+    return np.sqrt(sigmas**2 + projected)
+
+
+def _largest_combined(result, batch, camera, world, sigmas, world_sigmas) -> float:
+    """The largest combined sigma over the scenes with a first pose."""
+    rotation, position, codes = result[0], result[1], result[5]
+    largest = 0.0
+    for n in range(batch.shape[0]):
+        if codes[n] != status.DEGENERATE and np.isfinite(position[n]).all():
+            largest = max(largest, float(combined_sigmas(rotation[n], position[n], world, camera, sigmas,
+                                                         world_sigmas).max()))
+    return largest
+
+
+def _settled(rotation, position, world, points, camera, sigmas, world_sigmas):
+    """`_polish` at the combined sigmas of its own pose, `_SIGMA_ROUNDS` times (once for exact
+    points), with those sigmas appended to what it returns."""
+    rounds = 1 if world_sigmas is None else _SIGMA_ROUNDS
+    for _ in range(rounds):
+        combined = combined_sigmas(rotation, position, world, camera, sigmas, world_sigmas)
+        minimum = _polish(rotation, position, world, points, camera, combined)
+        rotation, position = minimum[0], minimum[1]
+    return minimum + (combined,)
+
+
 def _assessed(minimum, seen_points, centre, max_reprojection) -> int:
     """The core's `ml.assessed_status` on a weighted minimum that fits."""
-    _, t, _, cov, rms = minimum
+    _, t, _, cov, rms, _ = minimum
     diagonal = math.hypot(*np.ptp(seen_points, axis=0))
     if not rms <= max_reprojection * diagonal:
         return status.INCONSISTENT

@@ -1,13 +1,24 @@
 """Synthetic rolling-shutter photos of tone beacons: banded LED blobs in a dark room.
 
-Light model, in the sensor's frame (rows read one after another, `Camera.row_time` apart):
-each beacon is a disc of the apparent radius of an LED `led_diameter` across at its depth,
-defocused by a Gaussian of `blur_px`, with a faint wide Gaussian halo (`bloom`, lens scatter).
-Row r is exposed over [t0 + r row_time, t0 + r row_time + exposure], so all of a beacon's light
-that reaches row r is scaled by the fraction of that interval its 50 %-duty square wave is on:
-bands 1 / (f row_time) rows apart. Then photon noise (Gaussian with the Poisson variance), read
-noise, saturation (clipping at full scale), quantisation to 8 bits, hot pixels, an optional
-colour tint and JPEG compression. Other lamps are the same discs without modulation.
+Light model, in the sensor's frame (rows read one after another, `Camera.row_time` apart), as
+the real photos of docs/photos.md show an LED ("What a real LED looks like"): each beacon is a
+disc of the apparent radius of an LED `led_diameter` across at its depth, defocused by a
+Gaussian of `blur_px`, in a glow (the lens's scatter of a bright source) that falls from
+`glow` of the disc's level at its edge by e every `glow_px` pixels. Row r is exposed over
+[t0 + r row_time, t0 + r row_time + exposure], so all of a beacon's light that reaches row r,
+core and glow alike, is scaled by the fraction of that interval its 50 %-duty square wave is
+on (and `off_level` of its light while off): bands 1 / (f row_time) rows apart across the whole
+blob, dimmer with the glow the further out. Then photon noise (Gaussian with the Poisson
+variance), read noise, saturation (clipping at full scale), quantisation to 8 bits, hot pixels,
+an optional colour tint and JPEG compression (4:2:0 for colour, as a phone's). Other lamps are
+the same discs without modulation.
+
+The defaults are the Luxapose rig's LEDs as the Lumia 1020 saw them from 2.4 m
+(`benchmarks/photo_profiles.py` prints the real and rendered profiles side by side): a core
+saturated some 30 px across (a 10.5 mm disc at 20 times full scale) in a glow of 1.3 times full
+scale at its edge falling by e every 11 px, 100-150 px across above the noise. A frosted bulb
+(the chandelier's) is a wider disc below full scale with a faint glow: led_diameter 0.1,
+led_level 0.6, glow 0.05.
 
 Speed (as sim/render.py): the light is the background's alone outside the sources' boxes, so
 only those are modelled pixel by pixel; every other pixel is drawn from the background's
@@ -33,8 +44,8 @@ from .scenes import Scenes, _perpendicular_turn, look_at, random_scenes
 _SCALE = 255
 # Light below this (a thousandth of a DN) is no light: the pixel is the background's.
 _DARK = 1e-6
-# The halo is cut where it falls below a thousandth of its peak: exp(-x^2 / 2) = 1e-3.
-_HALO_REACH = 3.7
+# The glow is cut where it falls below a ten-thousandth of its level at the disc's edge.
+_GLOW_REACH = 9.2
 
 # The public Luxapose rig (Kuo et al., MobiCom 2014) as issue 26 gives it.
 _LUXAPOSE_HEIGHT = 2.46
@@ -146,15 +157,10 @@ def _rig_rectangle() -> Luminaire:
 
 
 def portrait_camera(camera: Camera) -> Camera:
-    """The camera of a photo turned to portrait: the sensor's image rotated 90 degrees clockwise,
-    so that sensor pixel (u, v) is portrait pixel (height - 1 - v, u) and sensor rows are
-    portrait columns, read from right to left. Radial distortion is unchanged by the turn; a
-    camera with tangential or thin-prism terms is refused (OptionError)."""
-    if camera.dist is not None and any(camera.coefficients[[2, 3, 8, 9, 10, 11]]):
-        raise OptionError("portrait: the camera's tangential or thin-prism distortion is not supported; "
-                          "give a camera with radial distortion only")
-    return Camera(camera.fy, camera.fx, camera.height - 1 - camera.cy, camera.cx, camera.height, camera.width,
-                  camera.dist, camera.row_time, camera.calibration_px)
+    """The camera of a photo turned to portrait: `camera.turned(1)`, the sensor's image rotated
+    90 degrees clockwise, so that sensor pixel (u, v) is portrait pixel (height - 1 - v, u) and
+    sensor rows are portrait columns, read from right to left."""
+    return camera.turned(1)
 
 
 def on_fraction(frequency: float, phase: float, starts: np.ndarray, exposure: float) -> np.ndarray:
@@ -168,26 +174,27 @@ def on_fraction(frequency: float, phase: float, starts: np.ndarray, exposure: fl
     return (on_time(starts + exposure) - on_time(starts)) / (frequency * exposure)
 
 
-def _disc_light(shape, u, v, radius, level, blur_px, bloom, bloom_px):
+def _disc_light(shape, u, v, radius, level, blur_px, glow, glow_px):
     """(rows, cols) float32 light of a disc centred at window pixel (u, v): antialiased by its
-    centre distance, blurred, plus a Gaussian halo of peak `bloom * level`."""
+    centre distance, blurred, in a glow of `glow * level` at its edge falling by e every
+    `glow_px` pixels outward (its level inside the disc)."""
     rows, cols = np.ogrid[: shape[0], : shape[1]]
     distance = np.sqrt((cols - u) ** 2 + (rows - v) ** 2)
     disc = level * np.clip(radius - distance + 0.5, 0.0, 1.0).astype(np.float32)
     light = _blur(disc, blur_px)
-    if bloom > 0:
-        light += (bloom * level * np.exp(-0.5 * (distance / bloom_px) ** 2)).astype(np.float32)
+    if glow > 0:
+        light += (glow * level * np.exp(-np.maximum(distance - radius, 0.0) / glow_px)).astype(np.float32)
     return light
 
 
-def _source_light(camera, centre, radius, level, row_scale, blur_px, bloom, bloom_px):
+def _source_light(camera, centre, radius, level, row_scale, blur_px, glow, glow_px):
     """(rows, cols, light) of the pixels one source reaches; row_scale(rows) (n,) scales each
     sensor row (its modulation), or None for a steady lamp."""
-    reach = radius + 1 + _blur_radius(blur_px) + (_HALO_REACH * bloom_px if bloom > 0 else 0.0)
+    reach = radius + 1 + _blur_radius(blur_px) + (_GLOW_REACH * glow_px if glow > 0 else 0.0)
     r0, c0 = int(math.floor(centre[1] - reach)), int(math.floor(centre[0] - reach))
     r1, c1 = int(math.ceil(centre[1] + reach)) + 1, int(math.ceil(centre[0] + reach)) + 1
     # The window may stick out of the sensor: the light is made whole, then cut.
-    light = _disc_light((r1 - r0, c1 - c0), centre[0] - c0, centre[1] - r0, radius, level, blur_px, bloom, bloom_px)
+    light = _disc_light((r1 - r0, c1 - c0), centre[0] - c0, centre[1] - r0, radius, level, blur_px, glow, glow_px)
     if row_scale is not None:
         light *= row_scale(np.arange(r0, r1))[:, None].astype(np.float32)
     rr0, rr1, cc0, cc1 = max(r0, 0), min(r1, camera.height), max(c0, 0), min(c1, camera.width)
@@ -199,19 +206,21 @@ def _source_light(camera, centre, radius, level, row_scale, blur_px, bloom, bloo
 
 
 def render_photo(camera: Camera, site: Site, pose: Pose, *, exposure: float = 1 / 16_000,
-                 led_diameter: float = 0.022, led_level: float = 4.0, blur_px: float = 1.5, bloom: float = 0.01,
-                 bloom_px: float | None = None, background: float = 0.004, full_well: float = 4000.0,
-                 read_noise_dn: float = 1.5, hot_pixels: int = 0, other_lamps=None, lamp_diameter: float = 0.03,
-                 colour: bool = False, jpeg_quality: int | None = None, portrait: bool = False,
-                 seed: int = 0) -> Photo:
+                 led_diameter: float = 0.0105, led_level: float = 20.0, blur_px: float = 1.5, glow: float = 0.065,
+                 glow_px: float = 11.0, off_level: float = 0.001, background: float = 0.004,
+                 full_well: float = 4000.0, read_noise_dn: float = 1.5, hot_pixels: int = 0, other_lamps=None,
+                 lamp_diameter: float = 0.03, colour: bool = False, jpeg_quality: int | None = None,
+                 portrait: bool = False, seed: int = 0) -> Photo:
     """A rolling-shutter photo of `site`'s beacons from `pose` (module docstring: the model).
 
     camera: the sensor's camera (landscape; rows in readout order), `camera.row_time` > 0.
     exposure: s. led_diameter, lamp_diameter: m. Levels are fractions of full scale: led_level is
     a beacon's core while on for the whole exposure (above 1: a saturated core), background the
-    dark room's. blur_px: the defocus Gaussian's sigma; bloom: the halo's peak over the core's;
-    bloom_px: the halo's sigma (default twice the disc's radius). full_well: electrons at full
-    scale (photon noise); read_noise_dn: in DN. hot_pixels: how many pixels read full scale.
+    dark room's. blur_px: the defocus Gaussian's sigma; glow: the glow's level at the disc's
+    edge over the core's; glow_px: pixels over which it falls by e; off_level: the share of its
+    light an LED gives while off (the real rig's dark bands through its core read 0.1-0.2 % of
+    its light). full_well: electrons at full scale (photon noise); read_noise_dn: in DN.
+    hot_pixels: how many pixels read full scale.
     other_lamps: (L, 3) world metres, steady lamps (not beacons). colour: (H, W, 3) BGR with a
     warm-white tint. jpeg_quality: None (no compression) or 1-100. portrait: the image turned 90
     degrees clockwise (`portrait_camera`). seed: the noise, t0 and the beacons' phases.
@@ -227,10 +236,13 @@ def render_photo(camera: Camera, site: Site, pose: Pose, *, exposure: float = 1 
     exposure, led_diameter, lamp_diameter = (positive_scalar(v, n) for v, n in (
         (exposure, "exposure"), (led_diameter, "led_diameter"), (lamp_diameter, "lamp_diameter")))
     led_level, full_well = positive_scalar(led_level, "led_level"), positive_scalar(full_well, "full_well")
-    for value, name in ((blur_px, "blur_px"), (bloom, "bloom"), (background, "background"),
+    glow_px = positive_scalar(glow_px, "glow_px")
+    for value, name in ((blur_px, "blur_px"), (glow, "glow"), (background, "background"),
                         (read_noise_dn, "read_noise_dn")):
         if not (math.isfinite(value) and value >= 0):
             raise OptionError(f"{name} must be a finite number >= 0, got {value!r}")
+    if not (math.isfinite(off_level) and 0 <= off_level < 1):
+        raise OptionError(f"off_level must be a number in [0, 1), got {off_level!r}")
     if jpeg_quality is not None and not (isinstance(jpeg_quality, int) and 1 <= jpeg_quality <= 100):
         raise OptionError(f"jpeg_quality must be None or a whole number from 1 to 100, got {jpeg_quality!r}")
     if not (isinstance(hot_pixels, int) and hot_pixels >= 0):
@@ -254,14 +266,15 @@ def render_photo(camera: Camera, site: Site, pose: Pose, *, exposure: float = 1 
         if not np.isfinite(beacon_pixels[k]).all():
             continue
         def modulation(rows, frequency=frequency, phase=phases[k]):
-            return on_fraction(frequency, phase, start_time + rows * camera.row_time, exposure)
-        pieces.append(_source_light(camera, beacon_pixels[k], radius[k], led_level, modulation, blur_px, bloom,
-                                    bloom_px or 2 * radius[k]))
+            on = on_fraction(frequency, phase, start_time + rows * camera.row_time, exposure)
+            return off_level + (1.0 - off_level) * on
+        pieces.append(_source_light(camera, beacon_pixels[k], radius[k], led_level, modulation, blur_px, glow,
+                                    glow_px))
     for k in range(lamps.shape[0]):
         if np.isfinite(lamp_pixels[k]).all():
             lamp_radius = 0.5 * lamp_diameter * camera.fx / lamps_camera[k, 2]
-            pieces.append(_source_light(camera, lamp_pixels[k], lamp_radius, led_level, None, blur_px, bloom,
-                                        bloom_px or 2 * lamp_radius))
+            pieces.append(_source_light(camera, lamp_pixels[k], lamp_radius, led_level, None, blur_px, glow,
+                                        glow_px))
 
     table = background_table(background, full_well, read_noise_dn, 8)
     image = table[rng.integers(0, 1 << _TABLE_BITS, (camera.height, camera.width), dtype=np.uint16)]

@@ -1,13 +1,17 @@
 """Tone beacons in a rolling-shutter photo: the LED blobs, each one's tone from its bands, and
 which of a site's beacons each blob is.
 
-A beacon's blob is a disc of light crossed by bands: every sensor row is scaled by how long the
+A beacon's blob is the LED's light crossed by bands: every sensor row is scaled by how long the
 LED was on during that row's exposure, so bright and dark bands alternate `1 / (f row_time)`
-rows apart and cut the disc into pieces. The functions here take one photo at a time:
-`find_blobs` (pieces merged into discs, each disc's centre and its standard error, its profile
-along the sensor's rows), `tones.measure_frequency` (the tone of one blob's profile), `assign`
-(blobs to beacons from the tones alone; the geometry that breaks what the tones leave open
-needs a pose solve and is the caller's, from `Assignment.candidates`).
+rows apart across the whole of it, core and glow alike, and cut it into pieces. Real LEDs
+(docs/photos.md, "What a real LED looks like") are a saturated core some 25-35 px wide in a
+diffuse glow 100-200 px across, or an even disc (a frosted bulb), or an irregular patch (a
+defocused LED); a photo also holds windows, fixtures and reflections. The functions here take
+one photo at a time: `find_blobs` (pieces merged into blobs, each blob's centre and its
+standard error, its light per sensor row and its bands), `tones.measure_frequency` (the tone of
+one blob's bands), `assign` (blobs to beacons from the tones alone; the geometry that breaks
+what the tones leave open needs a pose solve and is the caller's, from
+`Assignment.candidates`).
 """
 
 from __future__ import annotations
@@ -22,56 +26,71 @@ from .._checks import as_float_array, positive_scalar
 from ..camera import Camera
 from ..errors import OptionError, ShapeError
 from ..site import Site
+from .blob_centre import core_centre, light_centroid, outline_centre
 from .detect import _POOL, _pooled
+from .tones import BandFit, fit_bands
 
-# A blob's pixels: above this fraction of the photo's peak over its background.
-_THRESHOLD = 0.25
-# A row of a blob is lit when its peak reaches this fraction of the blob's peak; its outline
-# is where the row crosses half its own peak (half the row's light, whatever its band).
-_LIT_ROW = 0.3
-_EDGE_LEVEL = 0.5
-# A disc's outline fits its circle to within this fraction of its radius (or a pixel), else it
-# is not one LED (two touching, a reflection's smear).
+# A blob is the pixels above the background by this many of the photo's noise standard
+# deviations (or these DN, for a photo whose dark pixels are all one value): low enough to hold
+# a glow's faint outskirts, whose bands are the blob's bands too.
+_SUPPORT_SIGMAS = 6.0
+_SUPPORT_DN = 4.0
+# ... and its brightest pixel this far above it: fainter light has too little signal for its
+# bands to be read (a wall lit by the room, the far glow of another light).
+_SEED_SIGMAS = 12.0
+_SEED_DN = 16.0
+# A blob's outline fits its circle to within this fraction of its radius (or a pixel), else
+# its outline is not a disc's and its centre is its light's centroid.
 _MAX_OUTLINE_RESIDUAL = 0.06
-# Nor is an outline whose best ellipse is flatter than this: two discs side by side make one
-# about 0.65 as wide as long; a single LED seen 40 degrees off its axis, 0.77.
-_MIN_AXIS_RATIO = 0.55
-# The profile of a row is the mean over this central fraction of its chord (its ends are blurred).
-_PROFILE_CHORD = 0.7
+# A region flatter than this (its second moments' minor over major axis) is not one LED: a
+# reflection's streak or a strip of window is far flatter, while a defocused LED's patch can be
+# 0.55 as wide as long (Luxapose's rig photos) and one seen 40 degrees off its axis 0.77.
+_MIN_AXIS_RATIO = 0.4
+# An outline flatter than this is not a disc's: its centre is its light's centroid.
+_MIN_OUTLINE_RATIO = 0.55
 _SATURATED = 250
-_GAUSS_NEWTON_STEPS = 6
-_OUTLIER_SIGMAS = 4.0
-_OUTLIER_FLOOR_PX = 2.5
 # A bright region of fewer lit pixels is a speck (a hot pixel, a glint): it does not vote on
 # which way the sensor's rows run.
 _SPECK = 30
+_VOTE_PX = 256
+_VOTE_PERIODS = 2.0
 
 
 @dataclass(frozen=True, eq=False)
 class Blob:
     """One LED's blob in a photo.
 
-    centre: (2,) float, pixels (u, v), the centre of the disc fitted to the blob's outline.
-    sigma_px: float, pixels, the standard error of each coordinate of `centre` (the RMS of
-        the two; model in `find_blobs`). radius_px: float, the fitted disc's radius.
+    centre: (2,) float, pixels (u, v). covariance: (2, 2) its covariance, pixels^2 (u, v).
+    sigma_px: float, pixels, the RMS of the two coordinates' standard errors (the one number a
+        point solver weighs both coordinates by). estimator: how `centre` was found, "outline"
+        (a circle fitted to the blob's outline: an even disc), "glow" (the centroid of its
+        light without its saturated core), "centroid" (of all its light: an irregular patch) or
+        "core" (of its saturated core); `find_blobs` says when each.
+    radius_px: float, the blob's radius: its outline circle's, or that of a disc of its area.
     readout_axis: 0 when the sensor's rows are the image's rows (bands across v, a landscape
         photo), 1 when they are its columns (bands across u, a portrait photo).
     first_row: the image coordinate along `readout_axis` (v, or u) of `profile[0]`.
-    profile: (R,) float, DN above the background: the mean of each sensor row over the central
-        part of its chord across the disc (the disc's shape divided out, the bands left).
-    chord_px: (R,) float, how many pixels each profile value averages (its weight).
-    band_contrast: float in [0, 1], (bright - dark) / (bright + dark) of the profile's rows.
-    saturated_fraction: float, the share of the disc's pixels at or above 250 DN.
-    touches_border: bool, the blob is cut by the image's edge (its outline there is not used).
+    profile: (R,) float, DN: each sensor row's mean light above the background over its chord
+        across the blob (the bands' wave times the blob's mean light in the row).
+        profile_noise: (R,) its standard deviations. chord_px: (R,) float, how many of the
+        blob's pixels each row holds (its chord's length).
+    bands: the `tones.BandFit` of the profile (frequency in cycles a row, contrast, the wave).
+    band_contrast: float in [0, 1], (bright - dark) / (bright + dark) of the fitted bands.
+    saturated_fraction: float, the share of the blob's pixels at or above 250 DN.
+    touches_border: bool, the blob is cut by the image's edge.
     """
 
     centre: np.ndarray
+    covariance: np.ndarray
     sigma_px: float
+    estimator: str
     radius_px: float
     readout_axis: int
     first_row: int
     profile: np.ndarray
+    profile_noise: np.ndarray
     chord_px: np.ndarray
+    bands: BandFit
     band_contrast: float
     saturated_fraction: float
     touches_border: bool
@@ -80,7 +99,9 @@ class Blob:
 @dataclass(frozen=True, eq=False)
 class Rejected:
     """A bright region that `find_blobs` did not take for a beacon: centre (2,) pixels (its
-    brightest-weighted centroid) and why ("too small", "too large", "not a disc", "no bands")."""
+    light's centroid) and why: "too small", "too large", "not a disc" (elongated: a streak, a
+    strip of window, two lights merged), "cut by the image's edge", "no bands" (steady light: a
+    lamp, a window, a reflection of the room)."""
 
     centre: np.ndarray
     reason: str
@@ -89,11 +110,13 @@ class Rejected:
 @dataclass(frozen=True, eq=False)
 class BlobSet:
     """The blobs of a photo and the regions rejected. centres (K, 2) and sigma_px (K,) are the
-    blobs' values stacked (what a point solver takes); readout_axis as `Blob`'s, for the photo."""
+    blobs' values stacked (what a point solver takes); readout_axis as `Blob`'s, for the photo;
+    noise_dn: the photo's dark pixels' noise standard deviation, DN."""
 
     blobs: tuple[Blob, ...]
     rejected: tuple[Rejected, ...]
     readout_axis: int
+    noise_dn: float = 0.0
 
     @property
     def centres(self) -> np.ndarray:
@@ -119,169 +142,72 @@ def _grey(image) -> np.ndarray:
     return array
 
 
-def _edges(window: np.ndarray, lit: np.ndarray, left_open: bool, right_open: bool):
-    """Sub-pixel outline points of the lit rows of `window` (rows are sensor rows, background
-    subtracted): where each row first and last crosses half its peak. Returns (u, v) arrays;
-    an end at an open side (the image's edge) is not an outline and is left out."""
-    rows = np.flatnonzero(lit)
-    values = window[rows]
-    level = (_EDGE_LEVEL * values.max(axis=1))[:, None]
-    above = values >= level
-    width = values.shape[1]
-    first = np.argmax(above, axis=1)
-    last = width - 1 - np.argmax(above[:, ::-1], axis=1)
-    points_u, points_v = [], []
-    for ends, step, open_side in ((first, -1, left_open), (last, 1, right_open)):
-        outside = ends + step
-        inner = (outside >= 0) & (outside < width)
-        if open_side:
-            inner &= (ends > 0) if step < 0 else (ends < width - 1)
-        k = np.flatnonzero(inner)
-        a, b = values[k, ends[k]], values[k, outside[k]]
-        # Linear interpolation of the crossing between the last pixel above and the first below.
-        fraction = (a - level[k, 0]) / np.maximum(a - b, 1e-6)
-        points_u.append(ends[k] + step * fraction)
-        points_v.append(rows[k].astype(float))
-    return np.concatenate(points_u), np.concatenate(points_v)
+def _level_and_noise(sample: np.ndarray) -> tuple[float, float]:
+    """(median, robust standard deviation floored at half a DN) of a sample of dark pixels."""
+    sample = sample.astype(np.float64).ravel()
+    level = float(np.median(sample))
+    return level, max(1.4826 * float(np.median(np.abs(sample - level))), 0.5)
 
 
-def _fit_circle(u: np.ndarray, v: np.ndarray):
-    """Geometric least-squares circle through outline points (n,), refitted once without the
-    points off it by more than 4 robust standard deviations (a hot pixel or a glint in a row):
-    (centre (2,), radius, covariance (3, 3) of (cu, cv, radius), residual RMS), or None when the
-    points admit none. u runs along the sensor's rows, v across them (v whole rows); the
-    covariance is the independent-point one but for cu's variance, clustered by row (below)."""
-    fit = _geometric_circle(u, v)
-    if fit is None:
-        return None
-    residual = np.hypot(u - fit[0], v - fit[1]) - fit[2]
-    spread = 1.4826 * np.median(np.abs(residual - np.median(residual)))
-    keep = np.abs(residual) <= max(_OUTLIER_SIGMAS * spread, _OUTLIER_FLOOR_PX)
-    if not keep.all():
-        fit = _geometric_circle(u[keep], v[keep], start=fit)
-        if fit is None:
-            return None
-    cu, cv, radius = fit
-    u, v = u[keep], v[keep]
-    du, dv = u - cu, v - cv
-    distance = np.maximum(np.hypot(du, dv), 1e-9)
-    residual = distance - radius
-    jacobian = np.column_stack((-du / distance, -dv / distance, -np.ones_like(u)))
-    normal = jacobian.T @ jacobian
-    if u.size < 6 or np.linalg.cond(normal) > 1e10:
-        return None
-    inverse = np.linalg.inv(normal)
-    variance = float(residual @ residual) / (u.size - 3)
-    covariance = variance * inverse
-    # Across the sensor's rows (u here), the fit's independent-point error overstates the
-    # centre's about tenfold: most of the outline's scatter is common to a row's two ends (its
-    # band's brightness, the blur from the rows above and below, a saturated row's wider
-    # outline), and a shift common to both ends moves the row's midpoint not at all. So that
-    # coordinate's variance is the sandwich estimate clustered by sensor row,
-    # A (sum_rows g g^T) A with A = (J^T J)^-1 and g a row's sum of J_i^T r_i, in which only the
-    # difference of a row's two ends counts (with the usual small-sample factors). Along the
-    # rows (v), those row-common shifts do move the centre, row by row as the independent model
-    # takes them; the same clustering applied to v overstates its error about 1.7-fold on the
-    # rendered photos (benchmarks/bench_photos.py), where the independent model comes within
-    # about 1.2-fold, so v keeps the independent model.
-    rows, index = np.unique(np.round(v).astype(np.int64), return_inverse=True)
-    sums = np.zeros((rows.size, 3))
-    np.add.at(sums, index, jacobian * residual[:, None])
-    if rows.size > 1:
-        clustered = inverse @ (sums.T @ sums) @ inverse
-        clustered *= rows.size / (rows.size - 1) * (u.size - 1) / (u.size - 3)
-        covariance[0, 0] = clustered[0, 0]
-    return fit[:2], float(radius), covariance, math.sqrt(float(np.mean(residual**2)))
-
-
-def _geometric_circle(u: np.ndarray, v: np.ndarray, start=None):
-    """(cu, cv, radius) minimising the points' distances to the circle by Gauss-Newton, from
-    `start` or from Kasa's algebraic fit; None for fewer than six points or no circle."""
-    if u.size < 6:
-        return None
-    if start is None:
-        design = np.column_stack((u, v, np.ones_like(u)))
-        solution, *_ = np.linalg.lstsq(design, u * u + v * v, rcond=None)
-        cu, cv = solution[0] / 2, solution[1] / 2
-        radius_sq = solution[2] + cu * cu + cv * cv
-        if not radius_sq > 0:
-            return None
-        start = (cu, cv, math.sqrt(radius_sq))
-    params = np.array(start, float)
-    for _ in range(_GAUSS_NEWTON_STEPS):
-        du, dv = u - params[0], v - params[1]
-        distance = np.maximum(np.hypot(du, dv), 1e-9)
-        jacobian = np.column_stack((-du / distance, -dv / distance, -np.ones_like(u)))
-        step, *_ = np.linalg.lstsq(jacobian, params[2] - distance, rcond=None)
-        params += step
-    return params if np.all(np.isfinite(params)) and params[2] > 0 else None
-
-
-def _axis_ratio(u: np.ndarray, v: np.ndarray) -> float:
-    """The minor over the major axis of the ellipse fitted to the outline points (n,)."""
-    axes = cv2.fitEllipse(np.column_stack((u, v)).astype(np.float32)[:, None, :])[1]
-    return float(min(axes) / max(axes)) if max(axes) > 0 else 0.0
-
-
-def _profile(window: np.ndarray, centre: np.ndarray, radius: float):
-    """(first_row, profile (R,), chord (R,)): each row's mean over the central `_PROFILE_CHORD`
-    of its chord across the disc, for the rows whose half chord is at least two pixels."""
-    rows = np.arange(window.shape[0])
-    half = np.sqrt(np.clip(radius**2 - (rows - centre[1]) ** 2, 0.0, None)) * _PROFILE_CHORD
-    cols = np.arange(window.shape[1])
-    inside = np.abs(cols[None, :] - centre[0]) <= half[:, None]
-    count = inside.sum(axis=1)
-    keep = np.flatnonzero((half >= 2) & (count > 0))
-    if keep.size == 0:
-        return 0, np.empty(0), np.empty(0)
-    keep = np.arange(keep[0], keep[-1] + 1)
-    profile = (window[keep] * inside[keep]).sum(axis=1) / np.maximum(count[keep], 1)
-    return int(keep[0]), profile, count[keep].astype(float)
-
-
-def _band_contrast(profile: np.ndarray) -> float:
-    if profile.size < 3:
-        return 0.0
-    bright, dark = np.percentile(profile, 95), max(np.percentile(profile, 5), 0.0)
-    return float((bright - dark) / (bright + dark)) if bright > 0 else 0.0
-
-
-def _readout_score(window: np.ndarray) -> np.ndarray:
-    """(2,): the total variation, over their peak, of the window's row means and of its column
-    means. A disc's shape alone rises and falls once (about 2); the bands add a rise and a fall
-    each to the means of the sensor's rows only. Specks (under `_SPECK` lit pixels) score 0."""
+def _readout_votes(window: np.ndarray, noise: float) -> np.ndarray:
+    """(2,): for the window's light summed along each axis, the share of its log's variance
+    about a smooth trend that its periodogram's highest peak holds, among frequencies of at
+    least `_VOTE_PERIODS` periods across the window and at most one a three rows (0 for a
+    profile too short): bands run across the sensor's rows only, and stand out as one strong
+    frequency; a blob's envelope, a fixture's or a window's edges do not (what a smooth trend
+    leaves of them spans a period or so). Specks (under `_SPECK` lit pixels) vote 0."""
+    votes = np.zeros(2)
     if (window > 0.5 * window.max()).sum() < _SPECK:
-        return np.zeros(2)
-    score = np.zeros(2)
+        return votes
     for axis in (0, 1):
-        means = window.mean(axis=1 - axis)
-        score[axis] = np.abs(np.diff(means)).sum() / max(float(means.max()), 1e-6)
-    return score
+        profile = np.maximum(window, 0.0).sum(axis=1 - axis)
+        rows = profile.size
+        if rows < 3 * _VOTE_PERIODS:
+            continue
+        level = np.log(np.maximum(profile, math.sqrt(window.shape[1 - axis]) * noise + 1e-6))
+        x = np.linspace(-1.0, 1.0, rows)
+        trend = np.column_stack([x**k for k in range(5)])
+        residual = level - trend @ np.linalg.lstsq(trend, level, rcond=None)[0]
+        power = np.abs(np.fft.rfft(residual, 4 * rows)) ** 2
+        frequency = np.fft.rfftfreq(4 * rows)
+        band = (frequency >= _VOTE_PERIODS / rows) & (frequency <= 1.0 / 3.0)
+        total = float(power[1:].sum())
+        votes[axis] = float(power[band].max()) / total if band.any() and total > 0 else 0.0
+    return votes
+
+
+# What `find_blobs(centre=...)` may be asked for.
+CENTRES = ("auto", "outline", "glow", "centroid", "core")
 
 
 def find_blobs(image, camera: Camera, *, readout_axis: int | None = None, min_frequency: float = 1000.0,
-               min_radius_px: float = 4.0, max_radius_px: float = 400.0, min_band_contrast: float = 0.3) -> BlobSet:
-    """The tone beacons' blobs of a photo, band pieces merged, lamps and specks rejected.
+               min_radius_px: float = 4.0, max_radius_px: float = 400.0, min_band_contrast: float = 0.3,
+               centre: str = "auto") -> BlobSet:
+    """The tone beacons' blobs of a photo, band pieces merged, lamps, windows and streaks rejected.
 
     image: (H, W) or (H, W, 3) (BGR) uint8, uint16 or float; camera: its camera (`row_time`
     sets how far apart the pieces of one blob may lie). readout_axis: 0 (sensor rows are image
     rows), 1 (image columns: a portrait photo) or None to tell from the bands (the axis whose
-    means vary most: `_readout_score`, summed over the photo's bright regions).
+    light is best explained by bands: `_readout_votes`, over the photo's bright regions).
     min_frequency: Hz, the lowest tone expected; pieces less than one of its band periods apart
-    are one blob. A region is rejected when its fitted radius is outside [min_radius_px,
-    max_radius_px] ("too small", "too large"), its outline is not a circle to within 6 % of
-    its radius or its best ellipse is flatter than 0.55 ("not a disc": two LEDs touching, a
-    smear), or, with a rolling shutter, its profile's band contrast is below min_band_contrast
-    ("no bands": a steady lamp, a reflection of the room's light).
+    along the readout are one blob.
 
-    The centre is the disc fitted by least squares to the blob's outline: in every lit sensor
-    row, the two points where the row crosses half its own peak (so each row's outline holds
-    whatever its band's brightness). Its `sigma_px` is the standard error of that fit, from the
-    scatter of the outline about the circle (photon and read noise, JPEG, the band edges'
-    smear, the wider outline of saturated rows) and from how much of the outline the dark bands
-    and the image's edge hide; the RMS of its two coordinates' errors. Across the sensor's rows
-    only the part of the scatter that differs between a row's two ends counts (`_fit_circle`):
-    that error is about a tenth of the one along the rows.
+    A blob is a connected region of pixels 6 noise standard deviations (at least 4 DN) above
+    the background, dark bands closed, whose brightest pixel is 12 (at least 16 DN) above it.
+    It is rejected when its radius (that of a disc of its area) is outside [min_radius_px,
+    max_radius_px] ("too small", "too large"), its second moments' axis ratio is below 0.4
+    ("not a disc": a streak, a strip of window, two lights merged), it reaches the image's
+    edge ("cut by the image's edge": its centre cannot be found), or, with a rolling shutter,
+    its row profile holds no bands of contrast min_band_contrast or more ("no bands": a steady
+    lamp, a window, a reflection of the room's light).
+
+    Its centre (`blob_centre`), centre="auto": where its outline is a circle (to 6 % of its
+    radius, axis ratio 0.55 or more: an even disc, a frosted bulb), that circle's centre
+    ("outline"); else, for a saturated core in a glow, the centroid of its light without the
+    core ("glow"), and for an unsaturated irregular patch that of all its light ("centroid").
+    Each estimator may be asked for by name, "core" (the centroid of the saturated core) too,
+    to compare them (docs/photos.md, "Centre estimators"); a blob the one asked for cannot
+    centre is rejected ("not a disc" for an outline that is none, "no core" without one).
     Fast: regions are found on the 4 x 4 block maxima, then each is worked on in a small window.
     """
     grey = _grey(image)
@@ -289,92 +215,205 @@ def find_blobs(image, camera: Camera, *, readout_axis: int | None = None, min_fr
         raise OptionError(f"camera must be a vlcpose.Camera, got {type(camera).__name__}")
     if readout_axis not in (None, 0, 1):
         raise OptionError(f"readout_axis must be 0, 1 or None, got {readout_axis!r}")
+    if centre not in CENTRES:
+        raise OptionError(f"centre must be one of {', '.join(CENTRES)}, got {centre!r}")
     min_frequency = positive_scalar(min_frequency, "min_frequency")
     # The 3 x 3 median of the block maxima drops specks (hot pixels), which would otherwise
     # bridge the gap between two lights when the pieces are merged below.
-    pooled = cv2.medianBlur(_pooled(grey), 3)
-    background = float(np.median(pooled[::4, ::4]))
-    peak = float(pooled.max())
-    if not peak > background:
-        return BlobSet((), (), 0 if readout_axis is None else readout_axis)
-    mask = (pooled > background + _THRESHOLD * (peak - background)).astype(np.uint8)
-    # One band period, in pooled pixels, closes the dark bands between the pieces of one blob.
+    pooled = cv2.medianBlur(_pooled(grey), 3).astype(np.float32)
+    pooled_background, pooled_noise = _level_and_noise(pooled[::4, ::4])
+    background, noise = _level_and_noise(grey[::16, ::16])
+    low = pooled_background + max(_SUPPORT_SIGMAS * pooled_noise, _SUPPORT_DN)
+    seed = pooled_background + max(_SEED_SIGMAS * pooled_noise, _SEED_DN)
+    if not pooled.max() >= seed:
+        return BlobSet((), (), 0 if readout_axis is None else readout_axis, noise)
+    mask = (pooled > low).astype(np.uint8)
     period = 1.0 / (min_frequency * camera.row_time) if camera.row_time > 0 else 0.0
     reach = int(math.ceil(min(period, 2 * max_radius_px) / _POOL)) + 1
-    merged = cv2.dilate(mask, np.ones((reach, reach), np.uint8))
-    count, _, stats, _ = cv2.connectedComponentsWithStats(merged, connectivity=8)
-    pixel_background = float(np.median(grey[::16, ::16]))
+    if readout_axis is None:
+        readout_axis = _tell_readout(grey, mask, pooled, seed, reach, noise)
+    # Pieces of one blob lie along the readout (one band period apart at most): closed along it.
+    line = np.ones((reach, 1) if readout_axis == 0 else (1, reach), np.uint8)
+    merged = cv2.dilate(cv2.morphologyEx(mask, cv2.MORPH_CLOSE, line), np.ones((3, 3), np.uint8))
+    count, labels, stats, _ = cv2.connectedComponentsWithStats(merged, connectivity=8)
     height, width = grey.shape
-    windows = []
+    banded = camera.row_time > 0
+    period_rows = max(period, 1.0)
+    blobs, rejected = [], []
     for k in range(1, count):
         x, y, w, h = stats[k, :4]
-        r0, c0 = max(0, (y - 1) * _POOL), max(0, (x - 1) * _POOL)
-        r1, c1 = min(height, (y + h + 1) * _POOL), min(width, (x + w + 1) * _POOL)
-        window = grey[r0:r1, c0:c1].astype(np.float32) - np.float32(pixel_background)
-        windows.append(((r0, r1, c0, c1), window))
-    if readout_axis is None:
-        scores = sum((_readout_score(window) for _, window in windows), np.zeros(2))
-        readout_axis = int(np.argmax(scores))
-    banded = camera.row_time > 0
-    blobs, rejected = [], []
-    for box, window in windows:
-        result = _blob(window, box, (height, width), readout_axis, min_radius_px, max_radius_px,
-                       _SATURATED - pixel_background)
-        if isinstance(result, str):
-            rejected.append(Rejected(_brightest_centroid(window, box), result))
-        elif banded and result.band_contrast < min_band_contrast:
-            rejected.append(Rejected(result.centre, "no bands"))
-        else:
-            blobs.append(result)
-    return BlobSet(tuple(blobs), tuple(rejected), readout_axis)
+        box = (y * _POOL, min(height, (y + h) * _POOL), x * _POOL, min(width, (x + w) * _POOL))
+        region = labels[y: y + h, x: x + w] == k
+        if not (pooled[y: y + h, x: x + w][region] >= seed).any():
+            continue
+        result = _blob(grey, box, region, readout_axis, background, noise, period_rows, banded,
+                       min_radius_px, max_radius_px, min_band_contrast, centre)
+        (rejected if isinstance(result, Rejected) else blobs).append(result)
+    return BlobSet(tuple(blobs), tuple(rejected), readout_axis, noise)
 
 
-def _brightest_centroid(window: np.ndarray, box) -> np.ndarray:
-    weight = np.clip(window, 0, None)
-    rows, cols = np.indices(window.shape)
-    total = max(float(weight.sum()), 1e-12)
-    return np.array([box[2] + (weight * cols).sum() / total, box[0] + (weight * rows).sum() / total])
+def _tell_readout(grey: np.ndarray, mask: np.ndarray, pooled: np.ndarray, seed: float, reach: int,
+                  noise: float) -> int:
+    """0 or 1: the axis along which the bright regions' light is best explained by bands
+    (`_readout_votes`, summed over the regions)."""
+    merged = cv2.dilate(mask, np.ones((reach, reach), np.uint8))
+    count, _, stats, _ = cv2.connectedComponentsWithStats(merged, connectivity=8)
+    votes = np.zeros(2)
+    for k in range(1, count):
+        x, y, w, h = stats[k, :4]
+        if pooled[y: y + h, x: x + w].max() < seed:
+            continue
+        # A window of at most _VOTE_PX about its brightest point: enough bands to tell the axis.
+        py, px = np.unravel_index(int(np.argmax(pooled[y: y + h, x: x + w])), (h, w))
+        cy, cx = (y + py) * _POOL, (x + px) * _POOL
+        half = _VOTE_PX // 2
+        window = grey[max(cy - half, y * _POOL): min(cy + half, (y + h) * _POOL),
+                      max(cx - half, x * _POOL): min(cx + half, (x + w) * _POOL)].astype(np.float32)
+        votes += _readout_votes(window - np.float32(np.median(window)), noise)
+    return int(np.argmax(votes))
 
 
-def _blob(window: np.ndarray, box, image_shape, readout_axis: int, min_radius: float, max_radius: float,
-          saturation: float):
-    """The Blob of one bright region's window (background subtracted; `saturation` is 250 DN
-    on that scale), or the reason it is none (a string)."""
+def _blob(grey, box, region, readout_axis, background, noise, period_rows, banded, min_radius, max_radius,
+          min_contrast, asked):
+    """The Blob of one bright region (its box in the photo and its pooled mask), or the Rejected
+    it is."""
     r0, r1, c0, c1 = box
-    open_sides = (c0 == 0, c1 == image_shape[1]) if readout_axis == 0 else (r0 == 0, r1 == image_shape[0])
+    window = grey[r0:r1, c0:c1].astype(np.float32)
+    inside = np.repeat(np.repeat(region, _POOL, axis=0), _POOL, axis=1)[: r1 - r0, : c1 - c0]
+    outside = window[~inside]
+    # The light's own background: the box's pixels outside the region, where there are enough
+    # (a lit wall behind a lamp), else the photo's.
+    local = float(np.median(outside)) if outside.size >= 64 else background
+    light = window - np.float32(local)
+    # Saturated pixels of the 3 x 3 median: a hot pixel is not a core.
+    saturated = cv2.medianBlur(window, 3) >= _SATURATED
     if readout_axis == 1:
-        window = window.T
-    # The outline is read on the 3 x 3 median, which keeps edges and drops hot pixels.
-    smooth = cv2.medianBlur(np.ascontiguousarray(window), 3)
-    if (smooth > 0.5 * smooth.max()).sum() < _SPECK:
-        return "too small"
-    lit = smooth.max(axis=1) >= _LIT_ROW * float(smooth.max())
-    u, v = _edges(smooth, lit, *open_sides)
-    fit = _fit_circle(u, v)
-    if fit is None:
-        return "too small"
-    centre, radius, covariance, residual = fit
+        light, inside, saturated = light.T, inside.T, saturated.T
+    light, inside, saturated = (np.ascontiguousarray(a) for a in (light, inside, saturated))
+    smooth = cv2.medianBlur(light, 3)
+    lit = (smooth > max(_SUPPORT_SIGMAS * noise, _SUPPORT_DN)) & inside
+    if lit.sum() < _SPECK:
+        return Rejected(_image_point(box, readout_axis, _peak(smooth)), "too small")
+    # The dark bands within the blob are closed along the readout (one band period of the
+    # lowest tone), so that its region does not depend on where its bands fall.
+    line = np.ones((int(period_rows) + 1, 1), np.uint8)
+    closed = cv2.morphologyEx(lit.astype(np.uint8), cv2.MORPH_CLOSE, line).astype(bool) & inside
+    support = _component_at(closed, _peak(np.where(closed, smooth, -np.inf)))
+    area = float(support.sum())
+    radius = math.sqrt(area / math.pi)
+    rows_used = np.flatnonzero(support.any(axis=1))
+    first, last = int(rows_used[0]), int(rows_used[-1]) + 1
+    centre_guess = _image_point(box, readout_axis, _peak(np.where(support, smooth, -np.inf)))
     if radius < min_radius:
-        return "too small"
+        return Rejected(centre_guess, "too small")
+    cut = _cut(support, box, grey.shape, readout_axis)
+    if not any(cut) and _moment_axis_ratio(support) < _MIN_AXIS_RATIO:
+        return Rejected(centre_guess, "not a disc")
     if radius > max_radius:
-        return "too large"
-    if residual > max(_MAX_OUTLINE_RESIDUAL * radius, 1.0) or _axis_ratio(u, v) < _MIN_AXIS_RATIO:
-        return "not a disc"
-    first, profile, chord = _profile(window, centre, radius)
-    rows, cols = np.indices(window.shape)
-    disc = (rows - centre[1]) ** 2 + (cols - centre[0]) ** 2 <= radius**2
-    saturated = float(np.mean(window[disc] >= saturation)) if disc.any() else 0.0
-    # One sigma for both coordinates (the solve weighs a point alike in u and v): the RMS of the
-    # two coordinates' errors, so that the errors in units of it have an RMS of 1. Across the
-    # rows the error is about a tenth of that along them, so the larger of the two would
-    # overstate the centre's error by about sqrt(2) over both coordinates.
-    sigma = math.sqrt(0.5 * (covariance[0, 0] + covariance[1, 1]))
-    origin_along, origin_across = (r0, c0) if readout_axis == 0 else (c0, r0)
-    across, along = centre[0] + origin_across, centre[1] + origin_along
-    image_centre = np.array([across, along]) if readout_axis == 0 else np.array([along, across])
-    cut = r0 == 0 or c0 == 0 or r1 == image_shape[0] or c1 == image_shape[1]
-    return Blob(image_centre, sigma, radius, readout_axis, first + origin_along, profile, chord,
-                _band_contrast(profile), saturated, bool(cut))
+        return Rejected(centre_guess, "too large")
+    variance = _pixel_variance(light, support & ~saturated, noise)
+    chord = support.sum(axis=1)[first:last].astype(float)
+    # Each row's mean over its chord: the bands' wave times the blob's mean light in the row,
+    # which for an even disc is flat and for a glow a smooth bell (the chords' lengths, which
+    # the dark bands would otherwise cut into the envelope, divided out).
+    profile = np.where(support, light, 0.0).sum(axis=1)[first:last] / chord
+    profile_noise = np.sqrt(np.where(support, variance, 0.0).sum(axis=1)[first:last]) / chord
+    if banded:
+        bands = fit_bands(profile, profile_noise)
+        if bands.reason or bands.contrast < min_contrast:
+            return Rejected(centre_guess, "no bands")
+    else:
+        bands = BandFit(math.nan, math.nan, 0.0, 0.0, np.ones(last - first), "a global shutter: no bands")
+    # A row's end at the image's edge is no outline; a circle fits the rest of it.
+    outline = outline_centre(np.where(support, smooth, 0.0), cut[2], cut[3]) if asked in ("auto", "outline") else None
+    is_disc = (outline is not None and outline[3] <= max(_MAX_OUTLINE_RESIDUAL * outline[1], 1.0)
+               and outline[4] >= _MIN_OUTLINE_RATIO and min_radius <= outline[1] <= max_radius)
+    estimator = asked
+    if asked == "auto":
+        estimator = "outline" if is_disc else "glow" if saturated[support].any() else "centroid"
+    period = 1.0 / bands.cycles_per_row if banded else period_rows
+    if estimator == "outline":
+        if not is_disc:
+            return Rejected(centre_guess, "not a disc")
+        centre, radius, covariance = outline[0], outline[1], outline[2]
+    elif estimator == "core":
+        found = core_centre(support[first:last], saturated[first:last], period)
+        if found is None:
+            return Rejected(centre_guess, "no core")
+        centre, covariance = found[0] + (0.0, first), found[1]
+    else:
+        wave = bands.wave if banded else None
+        found = light_centroid(light[first:last], support[first:last], saturated[first:last], wave, period, cut,
+                               without_core=estimator == "glow")
+        if found is None:
+            return Rejected(centre_guess, "cut by the image's edge")
+        centre, covariance = found[0] + (0.0, first), found[1]
+    centre_image = _image_point(box, readout_axis, centre)
+    if readout_axis == 1:
+        covariance = covariance[::-1, ::-1]
+    sigma = math.sqrt(0.5 * float(np.trace(covariance)))
+    along = r0 if readout_axis == 0 else c0
+    saturated_fraction = float(saturated[support].mean())
+    return Blob(centre_image, covariance, sigma, estimator, float(radius), readout_axis, first + along, profile,
+                profile_noise, chord, bands, bands.contrast, saturated_fraction, any(cut))
+
+
+def _peak(values: np.ndarray) -> np.ndarray:
+    """(c, r) of the largest value of a window (sensor rows as rows)."""
+    r, c = np.unravel_index(int(np.argmax(values)), values.shape)
+    return np.array([float(c), float(r)])
+
+
+def _image_point(box, readout_axis: int, point) -> np.ndarray:
+    """A window point (c along the sensor's rows, r across them) in the photo's pixels (u, v)."""
+    r0, _, c0, _ = box
+    c, r = point
+    return np.array([c0 + c, r0 + r]) if readout_axis == 0 else np.array([c0 + r, r0 + c])
+
+
+def _component_at(mask: np.ndarray, point) -> np.ndarray:
+    """The 8-connected component of `mask` holding window point (c, r)."""
+    _, labels = cv2.connectedComponents(mask.astype(np.uint8), connectivity=8)
+    return labels == labels[int(point[1]), int(point[0])]
+
+
+def _cut(support: np.ndarray, box, shape, readout_axis: int) -> tuple[bool, bool, bool, bool]:
+    """Whether the blob's region reaches the photo's edge at the window's (sensor frame) first
+    row, last row, first column, last column."""
+    r0, r1, c0, c1 = box
+    top, bottom, left, right = (r0 == 0, r1 == shape[0], c0 == 0, c1 == shape[1])
+    # In the sensor's frame of a portrait photo, rows are the image's columns.
+    edges = (top, bottom, left, right) if readout_axis == 0 else (left, right, top, bottom)
+    return (bool(edges[0] and support[0].any()), bool(edges[1] and support[-1].any()),
+            bool(edges[2] and support[:, 0].any()), bool(edges[3] and support[:, -1].any()))
+
+
+def _moment_axis_ratio(mask: np.ndarray) -> float:
+    """The minor over the major axis of the ellipse of the region's second moments."""
+    moments = cv2.moments(mask.astype(np.uint8), binaryImage=True)
+    if moments["m00"] <= 0:
+        return 0.0
+    a, b, c = moments["mu20"], moments["mu11"], moments["mu02"]
+    spread = math.sqrt(((a - c) / 2) ** 2 + b * b)
+    major, minor = (a + c) / 2 + spread, (a + c) / 2 - spread
+    return math.sqrt(max(minor, 0.0) / major) if major > 0 else 0.0
+
+
+def _pixel_variance(light: np.ndarray, unsaturated: np.ndarray, noise: float) -> np.ndarray:
+    """(R, C) each pixel's noise variance, DN^2: the dark pixels' noise^2 plus a gain times its
+    light (photon noise), the gain measured on the blob itself from the second differences along
+    the rows (which no band changes) of its unsaturated pixels, noise^2 at the least."""
+    second = light[:, 1:-1] - 0.5 * (light[:, :-2] + light[:, 2:])
+    usable = unsaturated[:, 1:-1] & unsaturated[:, :-2] & unsaturated[:, 2:]
+    level = light[:, 1:-1]
+    bright = usable & (level > 10 * noise)
+    gain = 0.0
+    if bright.sum() >= 50:
+        # A difference of a pixel and its two neighbours' mean has 1.5 times a pixel's variance,
+        # and the median of a squared normal deviate is 0.455 of its mean.
+        ratio = second[bright] ** 2 / (1.5 * 0.455 * level[bright])
+        gain = max(float(np.median(ratio)) - noise**2 / float(np.median(level[bright])), 0.0)
+    return noise**2 + gain * np.maximum(light, 0.0)
 
 
 # What each blob's assignment status means (`Assignment.status`).
