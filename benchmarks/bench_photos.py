@@ -47,7 +47,7 @@ class Tally:
         self.beacons = self.correct = self.tones_correct = self.wrong = self.missed = 0
         self.photos = self.wrong_photos = self.wrong_ok = 0
         self.statuses, self.failures = {}, set()
-        self.errors, self.sigmas, self.times = [], [], []
+        self.errors, self.sigmas, self.axis_sigmas, self.times, self.render_times = [], [], [], [], []
         # Per "ok" photo: the position error (3,), the reported covariance's position block,
         # the true pose's index and the beacons used (for the bound).
         self.ok = []
@@ -69,6 +69,7 @@ class Tally:
             matched.add(true)
             self.errors.append(blob.centre - truth.pixels[true])
             self.sigmas.append(blob.sigma_px)
+            self.axis_sigmas.append(np.sqrt(np.diag(blob.covariance)))
             self.tones_correct += tone_beacon == true
             if beacon == true:
                 self.correct += 1
@@ -100,8 +101,10 @@ class Tally:
         print(f"centroid error RMS (u, v): {rms[0]:.3f}, {rms[1]:.3f} px (both {measured:.3f}); per-blob sigma RMS"
               f" {np.sqrt(np.mean(sigmas**2)):.3f} px (median {np.median(sigmas):.3f})")
         normalised = errors / sigmas[:, None]
+        by_axis = errors / np.array(self.axis_sigmas)
         print(f"centroid error / sigma: RMS (u, v) {np.sqrt(np.mean(normalised**2, axis=0)).round(2).tolist()},"
-              f" within 3 sigma {np.mean(np.abs(normalised) <= 3):.1%}")
+              f" within 3 sigma {np.mean(np.abs(normalised) <= 3):.1%}; over each axis's own sd (the blob's"
+              f" covariance) {np.sqrt(np.mean(by_axis**2, axis=0)).round(2).tolist()}")
         if self.ok:
             position_errors, bounds, reported, axes = [], [], [], []
             for k, position, covariance, used in self.ok:
@@ -118,6 +121,7 @@ class Tally:
                   f" {1000 * spread:.3f} mm; error / reported sd, RMS per axis {np.sqrt(np.mean(axes**2, axis=0)).round(2).tolist()},"
                   f" within 3 sd {np.mean(np.abs(axes) <= 3):.1%}")
         times = np.array(self.times)
+        print(f"render_photo per 32-megapixel photo: median {1000 * np.median(self.render_times):.0f} ms")
         print(f"locate_image per 32-megapixel photo, one core: median {1000 * np.median(times):.0f} ms, 90th percentile"
               f" {1000 * np.percentile(times, 90):.0f} ms, max {1000 * np.max(times):.0f} ms;"
               f" over 1 s: {int(np.sum(times > 1.0))}")
@@ -148,7 +152,9 @@ def main(argv=None) -> None:
     for k in range(args.photos):
         seed = args.seed + k
         options = photo_options(np.random.default_rng(seed), site.beacon_positions)
+        start = time.perf_counter()
         photo = render_photo(camera, site, scenes.poses[k], seed=seed, **options)
+        tally.render_times.append(time.perf_counter() - start)
         start = time.perf_counter()
         located = locate_image(photo.image, photo.camera, site)
         tally.times.append(time.perf_counter() - start)

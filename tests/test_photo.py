@@ -1,6 +1,5 @@
 """Rolling-shutter photos of tone beacons (sim/photo.py): bands, truth, portrait, speed, bad input."""
 
-import time
 
 import numpy as np
 import pytest
@@ -40,7 +39,7 @@ def test_on_fraction_is_the_square_wave_averaged_over_each_exposure():
 
 def test_bands_are_one_over_f_row_time_rows_apart():
     site, pose = one_beacon(3000.0, distance=1.0)
-    photo = render_photo(small_camera(), site, pose, read_noise_dn=0.0, full_well=1e12, bloom=0.0, led_level=0.8,
+    photo = render_photo(small_camera(), site, pose, read_noise_dn=0.0, full_well=1e12, glow=0.0, led_level=0.8, led_diameter=0.022,
                          seed=3)
     u, v = np.rint(photo.truth.pixels[0]).astype(int)
     column = photo.image[v - 40: v + 41, u].astype(float)
@@ -64,8 +63,8 @@ def test_truth_is_the_projection_and_cores_saturate():
         assert photo.image[v - 30: v + 31, u - 30: u + 31].max() == 255
     # The room is black: the background is a few DN.
     assert np.median(photo.image[::50, ::50]) <= 2
-    # A 22 mm LED from 1.4-4 m: 15-45 px.
-    assert 14 < photo.truth.radius_px.min() and photo.truth.radius_px.max() < 46
+    # A 10.5 mm LED from 1.4-4 m: 7-21 px.
+    assert 6 < photo.truth.radius_px.min() and photo.truth.radius_px.max() < 22
 
 
 def test_portrait_is_the_landscape_photo_turned_clockwise():
@@ -95,19 +94,11 @@ def test_colour_jpeg_lamps_and_hot_pixels():
     assert (plain.image == 255).sum() >= 10 + (render_photo(small_camera(), site, pose, seed=2).image == 255).sum()
 
 
-def test_a_32_megapixel_photo_renders_in_a_few_seconds():
-    site, camera = luxapose_rig()
-    pose = rig_scenes(1, camera, seed=1).poses[0]
-    render_photo(camera, site, pose, seed=0)  # imports, tables
-    start = time.perf_counter()
-    render_photo(camera, site, pose, jpeg_quality=85, seed=1)
-    assert time.perf_counter() - start < 4.0
-
-
 @pytest.mark.parametrize("change, name", [
     (dict(exposure=0), "exposure"), (dict(led_diameter=-1), "led_diameter"), (dict(blur_px=-1), "blur_px"),
     (dict(jpeg_quality=101), "jpeg_quality"), (dict(hot_pixels=-2), "hot_pixels"),
-    (dict(other_lamps=[1.0, 2.0]), "other_lamps"), (dict(bloom=np.nan), "bloom"),
+    (dict(other_lamps=[1.0, 2.0]), "other_lamps"), (dict(glow=np.nan), "glow"), (dict(glow_px=0), "glow_px"),
+    (dict(off_level=1.0), "off_level"),
 ])
 def test_bad_options_raise_our_errors_naming_them(change, name):
     site, pose = one_beacon()

@@ -52,10 +52,10 @@ def test_photos_of_the_rig_give_ok_poses_within_their_uncertainty():
 
 
 def test_the_geometry_decides_what_the_tones_leave_open():
-    """Tones 150 Hz apart fall in each other's gates: the tones alone call both blobs
-    "ambiguous", and only the right assignment fits the photo."""
+    """Tones 100 Hz apart fall in each other's gates (4 sd of a 1 % row_time, 124 Hz at 3 kHz):
+    the tones alone call both blobs "ambiguous", and only the right assignment fits the photo."""
     rig, _ = luxapose_rig()
-    site = vlcpose.Site((), [2000.0, 2500.0, 3000.0, 3150.0, 4000.0], rig.beacon_positions)
+    site = vlcpose.Site((), [2000.0, 2500.0, 3000.0, 3100.0, 4000.0], rig.beacon_positions)
     photo, truth, site = next(rig_photos(1, site, seed=4))
     located = locate_image(photo.image, photo.camera, site)
     assert "ambiguous" in set(located.assignment.status)

@@ -157,13 +157,14 @@ def test_bad_photo_flags_are_named(files, capsys):
 
 
 def test_tones_that_cannot_tell_two_assignments_apart_give_both_poses():
-    """The rectangle's corners in two pairs of tones 100 Hz apart, each pair on a diagonal:
+    """The rectangle's corners in two pairs of tones 100 Hz apart, each pair on a diagonal
+    (within each other's gates: 124 and 144 Hz at 3000 and 3500 Hz):
     the rectangle turned 180 degrees about its centre fits the photo as well, and the tones do
     not rule it out. "ambiguous", never ok, with both poses: the true one and its turned
     image (position mirrored through the centre's vertical), neither picked silently."""
     rig, _ = luxapose_rig()
     # P1..P4 go round the rectangle: P1 and P3 are one diagonal, P2 and P4 the other.
-    site = vlcpose.Site((), [2000.0, 3000.0, 2100.0, 3100.0, 4000.0], rig.beacon_positions)
+    site = vlcpose.Site((), [3000.0, 3500.0, 3100.0, 3600.0, 4000.0], rig.beacon_positions)
     camera = vlcpose.Camera(5620.0, 5620.0, 799.5, 799.5, 1600, 1600, row_time=1 / 47_540)
     scenes = rig_scenes(3, camera, distance=(2.5, 3.5), max_tilt_deg=8.0, margin_px=40.0, seed=8)
     centre = rig.beacon_positions[4]

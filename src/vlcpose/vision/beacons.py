@@ -49,11 +49,9 @@ _MIN_AXIS_RATIO = 0.4
 # An outline flatter than this is not a disc's: its centre is its light's centroid.
 _MIN_OUTLINE_RATIO = 0.55
 _SATURATED = 250
-# A bright region of fewer lit pixels is a speck (a hot pixel, a glint): it does not vote on
-# which way the sensor's rows run.
+# A bright region of fewer lit pixels is a speck (a hot pixel, a glint).
 _SPECK = 30
-_VOTE_PX = 256
-_VOTE_PERIODS = 2.0
+_CORE_SHARE = 0.25
 
 
 @dataclass(frozen=True, eq=False)
@@ -149,46 +147,19 @@ def _level_and_noise(sample: np.ndarray) -> tuple[float, float]:
     return level, max(1.4826 * float(np.median(np.abs(sample - level))), 0.5)
 
 
-def _readout_votes(window: np.ndarray, noise: float) -> np.ndarray:
-    """(2,): for the window's light summed along each axis, the share of its log's variance
-    about a smooth trend that its periodogram's highest peak holds, among frequencies of at
-    least `_VOTE_PERIODS` periods across the window and at most one a three rows (0 for a
-    profile too short): bands run across the sensor's rows only, and stand out as one strong
-    frequency; a blob's envelope, a fixture's or a window's edges do not (what a smooth trend
-    leaves of them spans a period or so). Specks (under `_SPECK` lit pixels) vote 0."""
-    votes = np.zeros(2)
-    if (window > 0.5 * window.max()).sum() < _SPECK:
-        return votes
-    for axis in (0, 1):
-        profile = np.maximum(window, 0.0).sum(axis=1 - axis)
-        rows = profile.size
-        if rows < 3 * _VOTE_PERIODS:
-            continue
-        level = np.log(np.maximum(profile, math.sqrt(window.shape[1 - axis]) * noise + 1e-6))
-        x = np.linspace(-1.0, 1.0, rows)
-        trend = np.column_stack([x**k for k in range(5)])
-        residual = level - trend @ np.linalg.lstsq(trend, level, rcond=None)[0]
-        power = np.abs(np.fft.rfft(residual, 4 * rows)) ** 2
-        frequency = np.fft.rfftfreq(4 * rows)
-        band = (frequency >= _VOTE_PERIODS / rows) & (frequency <= 1.0 / 3.0)
-        total = float(power[1:].sum())
-        votes[axis] = float(power[band].max()) / total if band.any() and total > 0 else 0.0
-    return votes
-
-
 # What `find_blobs(centre=...)` may be asked for.
 CENTRES = ("auto", "outline", "glow", "centroid", "core")
 
 
 def find_blobs(image, camera: Camera, *, readout_axis: int | None = None, min_frequency: float = 1000.0,
-               min_radius_px: float = 4.0, max_radius_px: float = 400.0, min_band_contrast: float = 0.3,
+               min_radius_px: float = 4.0, max_radius_px: float = 400.0, min_band_contrast: float = 0.7,
                centre: str = "auto") -> BlobSet:
     """The tone beacons' blobs of a photo, band pieces merged, lamps, windows and streaks rejected.
 
     image: (H, W) or (H, W, 3) (BGR) uint8, uint16 or float; camera: its camera (`row_time`
     sets how far apart the pieces of one blob may lie). readout_axis: 0 (sensor rows are image
-    rows), 1 (image columns: a portrait photo) or None to tell from the bands (the axis whose
-    light is best explained by bands: `_readout_votes`, over the photo's bright regions).
+    rows), 1 (image columns: a portrait photo) or None to tell from the bands (the way that
+    gives the most blobs with bands, then the most contrast).
     min_frequency: Hz, the lowest tone expected; pieces less than one of its band periods apart
     along the readout are one blob.
 
@@ -197,9 +168,12 @@ def find_blobs(image, camera: Camera, *, readout_axis: int | None = None, min_fr
     It is rejected when its radius (that of a disc of its area) is outside [min_radius_px,
     max_radius_px] ("too small", "too large"), its second moments' axis ratio is below 0.4
     ("not a disc": a streak, a strip of window, two lights merged), it reaches the image's
-    edge ("cut by the image's edge": its centre cannot be found), or, with a rolling shutter,
-    its row profile holds no bands of contrast min_band_contrast or more ("no bands": a steady
-    lamp, a window, a reflection of the room's light).
+    edge so near its centre that what is left cannot centre it ("cut by the image's edge"), or,
+    with a rolling shutter, its row profile holds no bands of contrast min_band_contrast or more
+    ("no bands": a steady lamp, a window, a reflection of the room's light). A contrast of 0.7
+    is bands whose dark rows hold under a sixth of the bright rows' light: an exposure of up to
+    0.64 of a period (the real photos' beacons: 0.91-1.0); what a polynomial leaves of a steady
+    light's envelope fits a wave of 0.4-0.65.
 
     Its centre (`blob_centre`), centre="auto": where its outline is a circle (to 6 % of its
     radius, axis ratio 0.55 or more: an even disc, a frosted bulb), that circle's centre
@@ -230,15 +204,31 @@ def find_blobs(image, camera: Camera, *, readout_axis: int | None = None, min_fr
     mask = (pooled > low).astype(np.uint8)
     period = 1.0 / (min_frequency * camera.row_time) if camera.row_time > 0 else 0.0
     reach = int(math.ceil(min(period, 2 * max_radius_px) / _POOL)) + 1
-    if readout_axis is None:
-        readout_axis = _tell_readout(grey, mask, pooled, seed, reach, noise)
-    # Pieces of one blob lie along the readout (one band period apart at most): closed along it.
+    period_rows = max(period, 1.0)
+    settings = (grey, mask, pooled, seed, reach, background, noise, period_rows, camera.row_time > 0, min_radius_px,
+                max_radius_px, min_band_contrast, centre)
+    if readout_axis is not None:
+        blobs, rejected = _regions(readout_axis, *settings)
+    elif camera.row_time > 0:
+        # The sensor's rows are the way that gives the most blobs with bands (then the most
+        # contrast): across the wrong way, a blob's bands read as its shape and it is no disc.
+        found = [_regions(axis, *settings) for axis in (0, 1)]
+        readout_axis = max((0, 1), key=lambda a: (len(found[a][0]), sum(b.band_contrast for b in found[a][0])))
+        blobs, rejected = found[readout_axis]
+    else:
+        readout_axis = 0
+        blobs, rejected = _regions(readout_axis, *settings)
+    return BlobSet(tuple(blobs), tuple(rejected), readout_axis, noise)
+
+
+def _regions(readout_axis, grey, mask, pooled, seed, reach, background, noise, period_rows, banded, min_radius_px,
+             max_radius_px, min_band_contrast, centre):
+    """(blobs, rejected) of the bright regions of `mask` (pooled), their pieces closed along
+    `readout_axis` (one band period of the lowest tone apart at most)."""
     line = np.ones((reach, 1) if readout_axis == 0 else (1, reach), np.uint8)
     merged = cv2.dilate(cv2.morphologyEx(mask, cv2.MORPH_CLOSE, line), np.ones((3, 3), np.uint8))
     count, labels, stats, _ = cv2.connectedComponentsWithStats(merged, connectivity=8)
     height, width = grey.shape
-    banded = camera.row_time > 0
-    period_rows = max(period, 1.0)
     blobs, rejected = [], []
     for k in range(1, count):
         x, y, w, h = stats[k, :4]
@@ -246,37 +236,17 @@ def find_blobs(image, camera: Camera, *, readout_axis: int | None = None, min_fr
         region = labels[y: y + h, x: x + w] == k
         if not (pooled[y: y + h, x: x + w][region] >= seed).any():
             continue
-        result = _blob(grey, box, region, readout_axis, background, noise, period_rows, banded,
-                       min_radius_px, max_radius_px, min_band_contrast, centre)
-        (rejected if isinstance(result, Rejected) else blobs).append(result)
-    return BlobSet(tuple(blobs), tuple(rejected), readout_axis, noise)
+        for result in _region_blobs(grey, box, region, readout_axis, background, noise, period_rows, banded,
+                                    min_radius_px, max_radius_px, min_band_contrast, centre):
+            (rejected if isinstance(result, Rejected) else blobs).append(result)
+    return blobs, rejected
 
 
-def _tell_readout(grey: np.ndarray, mask: np.ndarray, pooled: np.ndarray, seed: float, reach: int,
-                  noise: float) -> int:
-    """0 or 1: the axis along which the bright regions' light is best explained by bands
-    (`_readout_votes`, summed over the regions)."""
-    merged = cv2.dilate(mask, np.ones((reach, reach), np.uint8))
-    count, _, stats, _ = cv2.connectedComponentsWithStats(merged, connectivity=8)
-    votes = np.zeros(2)
-    for k in range(1, count):
-        x, y, w, h = stats[k, :4]
-        if pooled[y: y + h, x: x + w].max() < seed:
-            continue
-        # A window of at most _VOTE_PX about its brightest point: enough bands to tell the axis.
-        py, px = np.unravel_index(int(np.argmax(pooled[y: y + h, x: x + w])), (h, w))
-        cy, cx = (y + py) * _POOL, (x + px) * _POOL
-        half = _VOTE_PX // 2
-        window = grey[max(cy - half, y * _POOL): min(cy + half, (y + h) * _POOL),
-                      max(cx - half, x * _POOL): min(cx + half, (x + w) * _POOL)].astype(np.float32)
-        votes += _readout_votes(window - np.float32(np.median(window)), noise)
-    return int(np.argmax(votes))
-
-
-def _blob(grey, box, region, readout_axis, background, noise, period_rows, banded, min_radius, max_radius,
-          min_contrast, asked):
-    """The Blob of one bright region (its box in the photo and its pooled mask), or the Rejected
-    it is."""
+def _region_blobs(grey, box, region, readout_axis, background, noise, period_rows, banded, min_radius, max_radius,
+                  min_contrast, asked) -> list:
+    """The Blob or Rejected of each light of one bright region (its box in the photo and its
+    pooled mask): a region of the pooled image can hold several lights whose glows touch (a
+    beacon beside a lamp), each its own blob at full resolution."""
     r0, r1, c0, c1 = box
     window = grey[r0:r1, c0:c1].astype(np.float32)
     inside = np.repeat(np.repeat(region, _POOL, axis=0), _POOL, axis=1)[: r1 - r0, : c1 - c0]
@@ -293,20 +263,66 @@ def _blob(grey, box, region, readout_axis, background, noise, period_rows, bande
     smooth = cv2.medianBlur(light, 3)
     lit = (smooth > max(_SUPPORT_SIGMAS * noise, _SUPPORT_DN)) & inside
     if lit.sum() < _SPECK:
-        return Rejected(_image_point(box, readout_axis, _peak(smooth)), "too small")
-    # The dark bands within the blob are closed along the readout (one band period of the
-    # lowest tone), so that its region does not depend on where its bands fall.
+        return [Rejected(_image_point(box, readout_axis, _peak(smooth)), "too small")]
+    # The dark bands within a blob are closed along the readout (one band period of the lowest
+    # tone), so that its region does not depend on where its bands fall.
     line = np.ones((int(period_rows) + 1, 1), np.uint8)
     closed = cv2.morphologyEx(lit.astype(np.uint8), cv2.MORPH_CLOSE, line).astype(bool) & inside
-    support = _component_at(closed, _peak(np.where(closed, smooth, -np.inf)))
+    seed = max(_SEED_SIGMAS * noise, _SEED_DN)
+    results = []
+    for support in _lights(closed, smooth, seed, line):
+        results.append(_blob(support, light, smooth, saturated, box, grey.shape, readout_axis, noise, period_rows,
+                             banded, min_radius, max_radius, min_contrast, asked))
+    return results or [Rejected(_image_point(box, readout_axis, _peak(smooth)), "too small")]
+
+
+def _lights(closed: np.ndarray, smooth: np.ndarray, seed: float, line: np.ndarray) -> list[np.ndarray]:
+    """The region of each light in a window's band-closed mask: its connected parts that reach
+    `seed`, each split between the cores it holds (its pixels at `seed` and a quarter of its
+    peak or more, closed along the readout, of `_SPECK` pixels or more), every pixel to the
+    nearest core: two lights whose faint glows touch are two blobs."""
+    count, labels = cv2.connectedComponents(closed.astype(np.uint8), connectivity=8)
+    parts = []
+    for k in range(1, count):
+        support = labels == k
+        # A core reaches a quarter of the part's peak too: a bulb's fainter halo beside it, or a
+        # glint in its glow, is not a light of its own.
+        level = max(seed, _CORE_SHARE * float(smooth[support].max()))
+        bright = cv2.morphologyEx((smooth >= level).astype(np.uint8), cv2.MORPH_CLOSE, line).astype(bool) & support
+        cores, core_labels, stats, _ = cv2.connectedComponentsWithStats(bright.astype(np.uint8), connectivity=8)
+        big = [j for j in range(1, cores) if stats[j, cv2.CC_STAT_AREA] >= _SPECK]
+        if len(big) <= 1:
+            if big or smooth[support].max() >= seed:
+                parts.append(support)
+            continue
+        # Each pixel to its nearest core: the distance transform's labels of the cores' pixels.
+        kept = np.isin(core_labels, big)
+        _, nearest = cv2.distanceTransformWithLabels((~kept).astype(np.uint8), cv2.DIST_L2, 5,
+                                                     labelType=cv2.DIST_LABEL_PIXEL)
+        pixel_core = np.zeros(nearest.max() + 1, np.int32)
+        rows, cols = np.nonzero(kept)
+        pixel_core[nearest[rows, cols]] = core_labels[rows, cols]
+        assigned = pixel_core[nearest]
+        parts.extend(support & (assigned == j) for j in big)
+    return parts
+
+
+def _blob(support, light, smooth, saturated, box, shape, readout_axis, noise, period_rows, banded, min_radius,
+          max_radius, min_contrast, asked):
+    """The Blob of one light (its region `support` in the window, sensor rows as rows), or the
+    Rejected it is."""
+    r0, _, c0, _ = box
     area = float(support.sum())
     radius = math.sqrt(area / math.pi)
     rows_used = np.flatnonzero(support.any(axis=1))
     first, last = int(rows_used[0]), int(rows_used[-1]) + 1
-    centre_guess = _image_point(box, readout_axis, _peak(np.where(support, smooth, -np.inf)))
+    weight = np.where(support, np.maximum(smooth, 0.0), 0.0)
+    rows, cols = np.indices(weight.shape)
+    centre_guess = _image_point(box, readout_axis, ((weight * cols).sum() / weight.sum(),
+                                                    (weight * rows).sum() / weight.sum()))
     if radius < min_radius:
         return Rejected(centre_guess, "too small")
-    cut = _cut(support, box, grey.shape, readout_axis)
+    cut = _cut(support, box, shape, readout_axis)
     if not any(cut) and _moment_axis_ratio(support) < _MIN_AXIS_RATIO:
         return Rejected(centre_guess, "not a disc")
     if radius > max_radius:
@@ -320,10 +336,14 @@ def _blob(grey, box, region, readout_axis, background, noise, period_rows, bande
     profile_noise = np.sqrt(np.where(support, variance, 0.0).sum(axis=1)[first:last]) / chord
     if banded:
         bands = fit_bands(profile, profile_noise)
+        if bands.reason == "too few rows":
+            return Rejected(centre_guess, "too small")
         if bands.reason or bands.contrast < min_contrast:
             return Rejected(centre_guess, "no bands")
     else:
-        bands = BandFit(math.nan, math.nan, 0.0, 0.0, np.ones(last - first), "a global shutter: no bands")
+        # A global shutter has no bands to require; the profile's fit is kept for a caller that
+        # knows better (`tones.measure_frequency` with a row_time).
+        bands = fit_bands(profile, profile_noise)
     # A row's end at the image's edge is no outline; a circle fits the rest of it.
     outline = outline_centre(np.where(support, smooth, 0.0), cut[2], cut[3]) if asked in ("auto", "outline") else None
     is_disc = (outline is not None and outline[3] <= max(_MAX_OUTLINE_RESIDUAL * outline[1], 1.0)
@@ -369,12 +389,6 @@ def _image_point(box, readout_axis: int, point) -> np.ndarray:
     r0, _, c0, _ = box
     c, r = point
     return np.array([c0 + c, r0 + r]) if readout_axis == 0 else np.array([c0 + r, r0 + c])
-
-
-def _component_at(mask: np.ndarray, point) -> np.ndarray:
-    """The 8-connected component of `mask` holding window point (c, r)."""
-    _, labels = cv2.connectedComponents(mask.astype(np.uint8), connectivity=8)
-    return labels == labels[int(point[1]), int(point[0])]
 
 
 def _cut(support: np.ndarray, box, shape, readout_axis: int) -> tuple[bool, bool, bool, bool]:

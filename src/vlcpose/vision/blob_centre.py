@@ -81,27 +81,32 @@ def light_centroid(light: np.ndarray, support: np.ndarray, saturated: np.ndarray
     about the whole's (JPEG's 8 x 8 blocks and the noise vary from block to block; a row-wise
     model of independent pixels misses the first); across the rows (r), that of blocks of 8
     columns, plus, for a blob without a saturated core, the band bias: how far the centroid of
-    the blob's envelope moves as the bands' phase slides over it (`_band_bias`)."""
+    its envelope moves as the bands' phase slides over it (`_band_bias`)."""
     base = np.where(support, np.maximum(light, 0.0), 0.0)
     rows, cols = np.indices(light.shape)
     weight = base
     centre = _centroid(weight, rows, cols)
     for _ in range(_CENTROID_ROUNDS):
-        weight = base * _window(centre, rows, cols, light.shape, cut)
+        inside, reach = _window(centre, rows, cols, light.shape, cut)
+        weight = base * inside
+        core = 0.0
         if without_core and saturated.any():
             distance = np.hypot(cols - centre[0], rows - centre[1])
             core = float(distance[saturated & support].max()) + 1.0
             rise = np.clip((distance - core) / max(period_rows, 1.0), 0.0, 1.0)
             weight = weight * (0.5 - 0.5 * np.cos(np.pi * rise))
-        if not weight.sum() > 0:
+        # An edge nearer the centre than the core and a band period beyond leaves no glow to weigh.
+        if reach < core + period_rows or not weight.sum() > 0:
             return None
         centre = _centroid(weight, rows, cols)
     var_c = _block_variance(weight, cols - centre[0], axis=0)
     var_r = _block_variance(weight, rows - centre[1], axis=1)
     if wave is not None and not (without_core and saturated.any()):
-        # A saturated core's blob is weighed without its core: what is left, the glow, is smooth
-        # and its band bias small beside the blocks' scatter (docs/photos.md, "Centre
-        # estimators"); a blob of unclipped light keeps all of its envelope in the centroid.
+        # Without its core, what is left of a saturated blob, the glow, is smooth: its band bias
+        # is small beside the blocks' scatter, which this estimate (from an envelope rebuilt
+        # across the dark bands of a ring) overstates some threefold on the rendered photos
+        # (docs/photos.md, "Centre estimators"). A blob of unclipped light keeps all of its
+        # envelope, whose band bias is the centroid's largest error.
         var_r += _band_bias(weight.sum(axis=1), wave, period_rows) ** 2
     return centre, np.diag([var_c, var_r])
 
@@ -125,18 +130,20 @@ def _centroid(weight: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndar
     return np.array([float((weight * cols).sum()) / total, float((weight * rows).sum()) / total])
 
 
-def _window(centre, rows, cols, shape, cut) -> np.ndarray:
-    """1 within the largest box symmetric about `centre` that the image's cut edges leave, 0
-    outside (all 1 where no edge cuts the window)."""
+def _window(centre, rows, cols, shape, cut):
+    """(inside (R, C) bool, reach): the largest box symmetric about `centre` that the image's
+    cut edges leave, and its half-width towards the nearest cut edge (inf where none cuts)."""
     inside = np.ones(shape, bool)
+    nearest = math.inf
     for axis, (low_cut, high_cut) in ((1, cut[:2]), (0, cut[2:])):
         if not (low_cut or high_cut):
             continue
         coordinate = rows if axis == 1 else cols
         position, size = centre[axis], shape[0] if axis == 1 else shape[1]
-        reach = min(position if low_cut else np.inf, size - 1 - position if high_cut else np.inf)
+        reach = min(position if low_cut else math.inf, size - 1 - position if high_cut else math.inf)
         inside &= np.abs(coordinate - position) <= max(reach, 0.0)
-    return inside
+        nearest = min(nearest, reach)
+    return inside, nearest
 
 
 def _block_variance(weight: np.ndarray, offset: np.ndarray, axis: int) -> float:
@@ -160,27 +167,23 @@ def _block_variance(weight: np.ndarray, offset: np.ndarray, axis: int) -> float:
 
 def _band_bias(row_light: np.ndarray, wave: np.ndarray, period_rows: float) -> float:
     """The RMS, over the bands' phase, of how far the bands move the centroid of the blob's
-    envelope. The envelope: a Gaussian (a quadratic in logs) fitted to the rows' light over the
-    wave where the wave is at least half its peak, weighed by that light; it is weighed by the
-    wave slid by each of `_PHASES` phases, and its centroid's shifts are averaged in squares.
-    (The envelope read off the rows directly carries the fitted wave's own errors, periodic
-    like the bands, into the estimate.)"""
+    envelope: the envelope is the rows' weighed light divided by the wave where the wave is at
+    least half its peak, interpolated across the dark bands between; it is then weighed by the
+    wave slid by each of `_PHASES` phases, and its centroid's shifts are averaged in squares."""
     rows = np.arange(row_light.size, dtype=float)
-    bright = (wave >= 0.5) & (row_light > 0)
-    if bright.sum() < 3:
+    bright = wave >= 0.5
+    if bright.sum() < 2:
         return float(row_light.size) / math.sqrt(12.0)
-    x = (rows - rows.mean()) / max(row_light.size, 1)
-    design = np.column_stack((np.ones_like(x), x, x * x))[bright]
-    scale = np.sqrt(row_light[bright])
-    coefficients = np.linalg.lstsq(design * scale[:, None], np.log(row_light[bright] / wave[bright]) * scale,
-                                   rcond=None)[0]
-    envelope = np.exp(np.column_stack((np.ones_like(x), x, x * x)) @ coefficients)
-    centre = float((envelope * rows).sum() / envelope.sum())
-    period_rows_index = rows < period_rows
+    envelope = np.interp(rows, rows[bright], row_light[bright] / wave[bright])
+    total = envelope.sum()
+    if not total > 0:
+        return float(row_light.size) / math.sqrt(12.0)
+    centre = float((envelope * rows).sum() / total)
+    one_period = rows < period_rows
     shifts = []
     for phase in np.arange(_PHASES) / _PHASES:
         # The wave is periodic: slid by a fraction of its period, read back onto the rows.
-        slid = np.interp((rows + phase * period_rows) % period_rows, rows[period_rows_index], wave[period_rows_index],
+        slid = np.interp((rows + phase * period_rows) % period_rows, rows[one_period], wave[one_period],
                          period=period_rows)
         weighed = envelope * slid
         shifts.append(float((weighed * rows).sum() / weighed.sum()) - centre)

@@ -29,11 +29,14 @@ _GRID_PER_BIN = 20
 # of the rows, and a band's peak is never more than a bin from the periodogram's.
 _SEGMENT_BINS = 1.5
 _CANDIDATES = 3
-# Fewer rows leave the fit's parameters too few residuals to judge its own error by.
-MIN_PROFILE_ROWS = 24
-# Bands cross a blob at least twice: a wave of fewer periods across it is what a polynomial
-# leaves of an envelope (a steady bulb's disc, a window's edge), not bands.
-MIN_PERIODS = 2.0
+# Fewer rows leave the fit's twelve parameters (the envelope's five, the wave's seven) too few
+# residuals to judge its own error by, and a wave fitted to what they leave is no tone.
+MIN_PROFILE_ROWS = 32
+# Bands cross a blob at least three times: a wave of fewer periods across it is what a
+# polynomial leaves of an envelope (a steady bulb's disc, a window's edge), or a tone the
+# envelope's polynomial trades with (measured on rendered 1 cm LEDs at 2 m: 2.3 periods across
+# gave tones 4-12 % off at 7 of their standard deviations, 3 periods 2-4 %).
+MIN_PERIODS = 3.0
 # A wave that explains less of the profile's variance about its envelope is not bands.
 MIN_EXPLAINED = 0.5
 # A row's light is floored at this many of its noise's standard deviations before its log is
@@ -51,7 +54,8 @@ class BandFit:
     standard error, both cycles a row); explained (the share of the profile's log-variance
     about its envelope the wave explains); contrast ((max - min) / (max + min) of the fitted
     wave, 0 to 1); wave: (R,) the fitted W(r), its maximum 1; reason: "" when fitted, else
-    why cycles_per_row is NaN ("too few rows", "no bands", "at the range's edge")."""
+    why cycles_per_row is NaN ("too few rows", "too few periods", "no bands", "at the range's
+    edge")."""
 
     cycles_per_row: float
     sigma: float
@@ -84,7 +88,8 @@ def fit_bands(profile, noise, *, low: float | None = None, high: float | None = 
 
     profile: (R,) float, each sensor row's light (DN above the background, summed over the
     blob); noise: (R,) float, each value's standard deviation (DN). low, high: cycles per row
-    searched; default from MIN_PERIODS periods across the profile to a period of three rows.
+    searched; default from one period across the profile to a period of three rows. A wave of
+    fewer than MIN_PERIODS periods across the profile is refused ("too few periods").
 
     Model: log max(profile, 2 noise) = a polynomial of degree ENVELOPE_DEGREE in the row (the
     envelope) + HARMONICS harmonics of f, fitted by least squares weighted by each log's
@@ -100,7 +105,9 @@ def fit_bands(profile, noise, *, low: float | None = None, high: float | None = 
     rows = values.size
     if rows < MIN_PROFILE_ROWS:
         return _no_bands(rows, "too few rows")
-    low = MIN_PERIODS / rows if low is None else low
+    # The search starts at one period across, so that a tone of too few periods is found as what
+    # it is and refused, rather than a spurious faster one taken in its place.
+    search_low = 1.0 / rows if low is None else low
     high = 1.0 / 3.0 if high is None else high
     floor = np.maximum(_LOG_FLOOR_SIGMAS * noise, 1e-6)
     level = np.maximum(values, floor)
@@ -112,6 +119,7 @@ def fit_bands(profile, noise, *, low: float | None = None, high: float | None = 
     envelope_residual = y - envelope @ np.linalg.lstsq(envelope, y, rcond=None)[0]
     envelope_rss = float(envelope_residual @ envelope_residual)
     step = 1.0 / (_GRID_PER_BIN * rows)
+    low = search_low
     candidates = _periodogram_peaks(envelope_residual, weight, low, high)
     segments = [_segment(c, low, high, rows, r, y, weight, envelope) for c in candidates]
     grid, rss = min(segments, key=lambda segment: float(segment[1].min()))
@@ -128,6 +136,8 @@ def fit_bands(profile, noise, *, low: float | None = None, high: float | None = 
     f = _refined(grid, rss, best)
     if f - low < step or high - f < step:
         return _no_bands(rows, "at the range's edge")
+    if f * rows < MIN_PERIODS:
+        return _no_bands(rows, "too few periods")
     fit_rss, sensitivity, wave = _wave_fit(f, r, y, weight, envelope)
     explained = 1.0 - fit_rss / envelope_rss if envelope_rss > 0 else 0.0
     if explained < MIN_EXPLAINED:
