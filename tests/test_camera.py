@@ -110,3 +110,26 @@ def test_parameters_hold_the_intrinsics_then_the_coefficients_read_only():
     np.testing.assert_array_equal(camera.parameters[:4], (800.0, 810.0, 320.0, 240.0))
     np.testing.assert_array_equal(camera.parameters[4:], camera.coefficients)
     assert camera.parameters.shape == (16,) and not camera.parameters.flags.writeable
+
+
+def test_a_quarter_turn_moves_the_principal_point_with_the_pixels_and_four_are_none():
+    camera = vlcpose.Camera(700.0, 710.0, 300.0, 200.0, 640, 480, dist=(0.1, -0.02, 0.0, 0.0, 0.001), row_time=1e-5)
+    turned = camera.turned(1)
+    assert (turned.width, turned.height, turned.fx, turned.fy) == (480, 640, 710.0, 700.0)
+    # Pixel (u, v) of the camera is (height - 1 - v, u) of the turned one.
+    point = np.array([0.3, -0.2, 2.0])
+    u, v = camera.project(point)
+    turned_point = np.array([-point[1], point[0], point[2]])
+    np.testing.assert_allclose(turned.project(turned_point), [camera.height - 1 - v, u], atol=1e-9)
+    assert camera.turned(4) == camera and camera.turned(2).turned(2) == camera
+    assert camera.turned(-1) == camera.turned(3) and turned.row_time == camera.row_time
+
+
+def test_for_image_fits_the_camera_to_a_photo_or_names_both_sizes():
+    camera = vlcpose.Camera(700.0, 700.0, 319.5, 239.5, 640, 480)
+    assert camera.for_image((480, 640)) is camera and camera.for_image((480, 640, 3)) is camera
+    assert camera.for_image((640, 480)) == camera.turned(1)
+    with pytest.raises(vlcpose.CameraError, match=r"320 x 240 px, the camera 640 x 480"):
+        camera.for_image((240, 320))
+    with pytest.raises(vlcpose.CameraError, match="tangential"):
+        vlcpose.Camera(700.0, 700.0, 319.5, 239.5, 640, 480, dist=(0.0, 0.0, 0.01, 0.0)).turned(1)

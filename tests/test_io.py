@@ -385,3 +385,35 @@ def test_a_folder_of_images_that_differ_in_size_or_depth_is_refused(tmp_path):
         else:
             with pytest.raises(CaptureError, match="differ in size or depth: frame 1"):
                 load_capture(folder, fps=10.0)
+
+
+@pytest.mark.parametrize("tag, turns", [(1, 0), (3, 2), (6, 1), (8, 3)])
+def test_a_photos_exif_orientation_is_honoured(tmp_path, tag, turns):
+    from PIL import Image
+
+    from vlcpose.io import read_photo
+
+    stored = np.zeros((60, 80), np.uint8)
+    stored[5, 7] = 255
+    exif = Image.Exif()
+    exif[0x0112] = tag
+    path = tmp_path / "photo.jpg"
+    Image.fromarray(stored).save(path, quality=100, exif=exif)
+    image, applied = read_photo(path)
+    assert applied == turns
+    expected = np.rot90(stored, -turns)
+    assert image.shape == expected.shape
+    assert np.unravel_index(np.argmax(image), image.shape) == np.unravel_index(np.argmax(expected), expected.shape)
+
+
+def test_a_mirrored_exif_orientation_is_refused(tmp_path):
+    from PIL import Image
+
+    from vlcpose.io import read_photo
+
+    exif = Image.Exif()
+    exif[0x0112] = 2
+    path = tmp_path / "mirror.jpg"
+    Image.fromarray(np.zeros((20, 30), np.uint8)).save(path, exif=exif)
+    with pytest.raises(CaptureError, match="mirror"):
+        read_photo(path)

@@ -106,3 +106,77 @@ def test_locate_a_photo_from_the_command_line(tmp_path, capsys):
     assert main(["locate", str(image), "--camera", str(camera_file), "--site", str(site_file),
                  "--out", str(tmp_path / "pose.csv")]) == 2
     assert "--out" in capsys.readouterr().err
+
+
+def test_a_portrait_photo_takes_the_landscape_camera_turned_and_the_same_position():
+    """A 1200 x 1600 photo with the 1600 x 1200 sensor's camera: the camera is turned a quarter
+    clockwise to match; the principal point at the image's centre, the two turns are one camera
+    (to the pixel) and the position is the same as with the portrait camera itself."""
+    rig, _ = luxapose_rig()
+    sensor = vlcpose.Camera(5620.0, 5620.0, 799.5, 599.5, 1600, 1200, row_time=rig_camera().row_time)
+    pose = rig_scenes(1, sensor, distance=(3.8, 4.5), max_tilt_deg=5.0, margin_px=60.0, seed=2).poses[0]
+    photo = render_photo(sensor, rig, pose, portrait=True, jpeg_quality=90, seed=2)
+    assert photo.image.shape == (1600, 1200)
+    with_sensor = locate_image(photo.image, sensor, rig)
+    with_portrait = locate_image(photo.image, photo.camera, rig)
+    assert with_sensor.camera == photo.camera == sensor.turned(1)
+    assert with_sensor.ok and with_portrait.ok
+    np.testing.assert_allclose(with_sensor.result.pose.position, with_portrait.result.pose.position, atol=1e-9)
+    assert _within(with_sensor.result, pose)
+    # Turned the other way (counter-clockwise) the camera differs by a pixel in its principal
+    # point only (the centre is (W - 1) / 2): a shift the position does not feel at this size.
+    other = locate_image(photo.image, sensor.turned(3), rig)
+    assert np.linalg.norm(other.result.pose.position - with_sensor.result.pose.position) < 1e-9 + 1e-3
+
+
+def _within(result, truth, sds=4.0):
+    sigma = np.sqrt(np.diag(result.covariance)[3:])
+    return bool((np.abs(result.pose.position - truth.position) < sds * sigma).all())
+
+
+def test_a_photo_that_fits_the_camera_in_neither_orientation_is_refused_naming_both_sizes():
+    photo, _, site = next(rig_photos(1))
+    with pytest.raises(vlcpose.CameraError, match=r"800 x 800 px, the camera 1600 x 1600"):
+        locate_image(cv2.resize(photo.image, (800, 800)), photo.camera, site)
+
+
+def bad_photo(**options):
+    photo, _, site = next(rig_photos(1))
+    rig, _ = luxapose_rig()
+    scenes = rig_scenes(1, rig_camera(), distance=(2.5, 4.0), max_tilt_deg=8.0, margin_px=40.0, seed=0)
+    return render_photo(rig_camera(), rig, scenes.poses[0], jpeg_quality=85, seed=0, **options), rig
+
+
+@pytest.mark.parametrize("what, make, words", [
+    # An exposure of a whole period of the lowest tone or more: no bands left.
+    ("a long exposure", lambda: bad_photo(exposure=1 / 1000), "no bands"),
+    # A frame washed out: the room as bright as the LEDs' cores.
+    ("an over-exposed frame", lambda: bad_photo(background=1.2), "no light"),
+    ("a photo of no LED", lambda: (np.full((1600, 1600), 3, np.uint8), luxapose_rig()[0]), "no light"),
+    ("a photo of another site", lambda: (bad_photo()[0], vlcpose.Site(
+        (), [6000.0, 6500.0, 7000.0, 7500.0, 8000.0], luxapose_rig()[0].beacon_positions)), "another site"),
+])
+def test_bad_photos_give_a_status_and_a_one_line_reason_never_an_ok_pose(what, make, words):
+    photo, site = make()
+    image = photo.image if hasattr(photo, "image") else photo
+    result = locate_image(image, rig_camera(), site)
+    assert not result.ok and result.status == "too-few-beacons" and result.result is None, what
+    assert words in result.reason and "\n" not in result.reason, (what, result.reason)
+
+
+def test_the_sites_map_error_makes_a_map_off_by_centimetres_consistent():
+    """Beacons placed 2 mm off where the site says (seeded): at the blobs' own sigmas the pose
+    is "inconsistent"; with the site's position_sigma of 2 mm it is ok, its error within its
+    (larger) error bars, and the blobs' sigmas carry the map's error projected."""
+    rig, _ = luxapose_rig()
+    rng = np.random.default_rng(5)
+    moved = vlcpose.Site((), rig.beacon_frequencies, rig.beacon_positions + rng.normal(0.0, 0.002, (5, 3)))
+    camera = rig_camera()
+    pose = rig_scenes(1, camera, distance=(2.5, 3.0), max_tilt_deg=8.0, margin_px=40.0, seed=6).poses[0]
+    photo = render_photo(camera, moved, pose, jpeg_quality=90, seed=6)
+    exact = locate_image(photo.image, camera, rig)
+    assert exact.status == "inconsistent" and "position_sigma" in exact.reason
+    honest = locate_image(photo.image, camera, rig.with_position_sigma(0.002))
+    assert honest.ok and _within(honest.result, pose, 3.0)
+    # 2 mm at 2.5-3 m is 3.7-4.5 px: the sigmas the solve took.
+    assert np.all((honest.sigma_px > 3.0) & (honest.sigma_px < 6.0)), honest.sigma_px

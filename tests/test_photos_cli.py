@@ -61,17 +61,52 @@ def test_render_beacons_then_locate_a_folder_of_photos(files, capsys):
         assert len(pose["beacons"]) == 5 and "beacons" not in row
 
 
-def test_a_portrait_photo_rendered_and_located_from_the_command_line(files, capsys):
-    tmp_path, site_file, _ = files
-    assert _render(files, "tall.png", "--portrait", "--jpeg-quality", "0", "--colour", "--lamps", "1") == 0
+def test_a_portrait_photo_rendered_and_located_from_the_command_line(tmp_path, capsys):
+    """A 1200 x 1600 sensor (not square, so that portrait and landscape differ): --portrait
+    writes a 1600 x 1200 photo and its turned camera; --lamps 3 steady lamps, each one in view
+    rejected for its lack of bands; --colour a BGR photo. The photo is located with the portrait camera file and
+    with the landscape sensor's, turned to match, to the same pose."""
+    rig, phone = luxapose_rig()
+    sensor = vlcpose.Camera(5620.0, 5620.0, 799.5, 599.5, 1600, 1200, row_time=phone.row_time)
+    site_file, sensor_file = tmp_path / "rig.json", tmp_path / "sensor.json"
+    site_file.write_text(json.dumps(rig.to_dict()))
+    sensor_file.write_text(json.dumps(camera_to_dict(sensor)))
+    assert main(["render", "--beacons", str(site_file), "--camera", str(sensor_file), "--out", str(tmp_path / "tall.png"),
+                 "--distance", "3.8", "4.5", "--tilt", "5", "--margin", "60", "--seed", "3", "--portrait",
+                 "--jpeg-quality", "0", "--colour", "--lamps", "3"]) == 0
     camera = json.loads((tmp_path / "tall.png.camera.json").read_text())
     image = cv2.imread(str(tmp_path / "tall.png"), cv2.IMREAD_UNCHANGED)
-    assert image.shape == (camera["height"], camera["width"], 3)
+    assert image.shape == (1600, 1200, 3) and (camera["width"], camera["height"]) == (1200, 1600)
+    found = vlcpose.vision.beacons.find_blobs(image, load_camera(tmp_path / "tall.png.camera.json"))
     truth = json.loads((tmp_path / "tall.png.truth.json").read_text())["photos"][0]
-    assert main(["locate", str(tmp_path / "tall.png"), "--camera", str(tmp_path / "tall.png.camera.json"),
-                 "--site", site_file, "--out", str(tmp_path / "pose.json")]) == 0
-    pose = json.loads((tmp_path / "pose.json").read_text())
-    assert pose["status"] == "ok" and _within(pose["position"], truth["position"], pose["covariance"])
+    lamps = sum(lamp["in_view"] for lamp in truth["lamps"])
+    assert found.readout_axis == 1 and len(found.blobs) == 5 and len(truth["lamps"]) == 3 and lamps >= 1
+    assert [r.reason for r in found.rejected].count("no bands") == lamps
+    positions = []
+    for camera_file in (tmp_path / "tall.png.camera.json", sensor_file):
+        capsys.readouterr()
+        assert main(["locate", str(tmp_path / "tall.png"), "--camera", str(camera_file), "--site", str(site_file),
+                     "--out", str(tmp_path / "pose.json")]) == 0
+        pose = json.loads((tmp_path / "pose.json").read_text())
+        assert pose["status"] == "ok" and _within(pose["position"], truth["position"], pose["covariance"])
+        positions.append(pose["position"])
+    assert "turned a quarter clockwise" in capsys.readouterr().out
+    np.testing.assert_allclose(positions[0], positions[1], atol=1e-9)
+
+
+def test_the_position_sigma_flag_widens_the_error_bars_by_the_maps_error(files, capsys):
+    tmp_path, site_file, camera_file = files
+    assert _render(files, "one.jpg") == 0
+    spreads = []
+    for extra in ((), ("--position-sigma", "0.002")):
+        assert main(["locate", str(tmp_path / "one.jpg"), "--camera", camera_file, "--site", site_file,
+                     "--out", str(tmp_path / "pose.json"), *extra]) == 0
+        pose = json.loads((tmp_path / "pose.json").read_text())
+        spreads.append(np.sqrt(np.trace(np.array(pose["covariance"])[3:, 3:])))
+        sigmas = [b["sigma_px"] for b in pose["beacons"]]
+    # 2 mm at 2.5-3.5 m is 3-4.5 px a beacon, against the blobs' own tenths of a pixel.
+    assert 3.0 < min(sigmas) and max(sigmas) < 5.0
+    assert spreads[1] > 5 * spreads[0]
 
 
 def test_the_camera_files_calibration_is_used_unless_the_flag_says_otherwise(files, capsys):

@@ -206,3 +206,27 @@ def test_a_site_written_to_yaml_or_json_reads_back_equal(tmp_path_factory, site)
     (folder / "site.json").write_text(json.dumps(site.to_dict()))
     for name in ("site.yaml", "site.json"):
         assert Site.load(folder / name, min_frequency_separation=site.min_frequency_separation) == site
+
+
+def test_a_maps_error_is_read_at_the_top_level_and_per_beacon_and_written_back(tmp_path):
+    path = tmp_path / "site.yaml"
+    path.write_text(yaml.safe_dump({"position_sigma": 0.003, "beacons": [
+        {"frequency": 2000, "position": [0, 0, 2.5]},
+        {"frequency": 2500, "position": [1, 0, 2.5], "position_sigma": 0.02}]}))
+    site = Site.load(path)
+    assert site.position_sigma == 0.003 and site.beacon_position_sigmas.tolist() == [0.003, 0.02]
+    assert Site.from_dict(site.to_dict()) == site
+    assert site.with_position_sigma(0.01).beacon_position_sigmas.tolist() == [0.01, 0.01]
+    # A site file without sigmas reads as an exact map and is written without them.
+    plain = Site((), [2000.0], [(0, 0, 2.5)])
+    assert plain.beacon_position_sigmas.tolist() == [0.0] and "position_sigma" not in plain.to_dict()
+
+
+@pytest.mark.parametrize("values, match", [
+    ({"position_sigma": -1, "beacons": [{"frequency": 2000, "position": [0, 0, 2]}]}, "position_sigma"),
+    ({"position_sigma": "a few mm", "beacons": [{"frequency": 2000, "position": [0, 0, 2]}]}, "position_sigma"),
+    ({"beacons": [{"frequency": 2000, "position": [0, 0, 2], "position_sigma": True}]}, r"beacons\[0\]"),
+])
+def test_a_bad_maps_error_is_refused_naming_it(values, match):
+    with pytest.raises(SiteError, match=match):
+        Site.from_dict(values)

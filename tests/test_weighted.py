@@ -168,3 +168,37 @@ def test_an_uncalibrated_principal_point_is_inconsistent_unless_the_camera_file_
             error = np.concatenate((omega, located.result.pose.position - scenes.poses[k].position))
             assert located.ok and (np.abs(error) < 3 * np.sqrt(np.diag(located.result.covariance))).all(), k
     assert "too-few-beacons" not in statuses and statuses.count("inconsistent") >= 2, statuses
+
+
+def test_a_map_known_to_world_sigma_m_gives_errors_within_the_combined_error_bars():
+    """Seeded Monte Carlo: world points moved by 5 mm (normal, each coordinate) from where the
+    solve is told they are, pixels with 0.2 px noise. With world_sigma_m = 0.005 the position's
+    errors over their reported sd have an RMS near 1 (measured 0.999 at this seed, 0.99-1.01 over
+    seeds 11-13; 0.9-1.1 allowed, some four standard errors of the RMS of 900); without it the
+    pose claims some 7.5 times too little."""
+    rng = np.random.default_rng(11)
+    honest, claimed = [], []
+    for _ in range(300):
+        _, position, world, pixels = point_scene(rng, CAMERA, 6, coplanar=False)
+        told = world + rng.normal(0.0, 0.005, world.shape)
+        noisy = pixels + rng.normal(0.0, 0.2, pixels.shape)
+        with_map = vlcpose.solve_points(noisy, CAMERA, told, sigma_px=0.2, world_sigma_m=0.005)
+        without = vlcpose.solve_points(noisy, CAMERA, told, sigma_px=0.2)
+        honest.append((with_map.pose.position - position) / np.sqrt(np.diag(with_map.covariance)[3:]))
+        claimed.append((without.pose.position - position) / np.sqrt(np.diag(without.covariance)[3:]))
+    ratio = np.sqrt(np.mean(np.square(honest)))
+    assert 0.9 < ratio < 1.1, ratio
+    assert np.sqrt(np.mean(np.square(claimed))) > 5 * ratio
+
+
+def test_world_sigma_m_of_zero_is_the_exact_map_and_bad_values_are_named():
+    _, _, world, pixels = _scene(4)
+    noisy = pixels + np.random.default_rng(5).normal(0, 0.3, pixels.shape)
+    exact = vlcpose.solve_points(noisy, CAMERA, world, sigma_px=0.3)
+    zero = vlcpose.solve_points(noisy, CAMERA, world, sigma_px=0.3, world_sigma_m=np.zeros(6))
+    np.testing.assert_array_equal(zero.pose.position, exact.pose.position)
+    for bad, match in ((-0.01, "world_sigma_m"), ([0.01, 0.02], "world_sigma_m"), (np.nan, "world_sigma_m")):
+        with pytest.raises(vlcpose.VlcposeError, match=match):
+            vlcpose.solve_points(noisy, CAMERA, world, sigma_px=0.3, world_sigma_m=bad)
+    with pytest.raises(vlcpose.OptionError, match="world_sigma_m"):
+        vlcpose.solve_points(noisy, CAMERA, world, sigma_px=0.3, world_sigma_m=0.01, bounds=((-9,) * 3, (9,) * 3))

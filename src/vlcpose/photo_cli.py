@@ -240,19 +240,26 @@ def render_beacons(args) -> int:
                              other_lamps=_lamps(site, args.lamps, args.seed + k), seed=args.seed + k)
         written_camera = photo.camera
         name = out if single else out / f"{k:04d}{'.png' if quality is None else '.jpg'}"
-        if not cv2.imwrite(str(name), photo.image, [cv2.IMWRITE_JPEG_QUALITY, quality or 95]):
+        if not cv2.imwrite(str(name), photo.image, [] if quality is None else [cv2.IMWRITE_JPEG_QUALITY, quality]):
             raise ArgumentError("{out}: cannot write {given!r}", given=str(name))
         truths.append({"file": name.name, "position": poses[k].position.tolist(),
                        "rotation": poses[k].rotation.tolist(),
                        "beacons": [{"frequency": float(f), "pixel": pixel.tolist(), "in_view": bool(seen)}
                                    for f, pixel, seen in zip(site.beacon_frequencies, photo.truth.pixels,
-                                                             photo.truth.in_view)]})
+                                                             photo.truth.in_view)],
+                       "lamps": [{"pixel": pixel.tolist(), "in_view": bool(_inside(pixel, written_camera))}
+                                 for pixel in photo.truth.lamp_pixels]})
     camera_file, truth_file = (out.with_name(out.name + suffix) for suffix in (".camera.json", ".truth.json"))
     camera_file.write_text(json.dumps(camera_to_dict(written_camera), indent=1))
     truth_file.write_text(json.dumps({"site": str(args.beacons), "seed": args.seed, "photos": truths}, indent=1))
     print(f"wrote {args.photos} photo(s) of {site.beacon_frequencies.size} beacons, {written_camera.width} x"
           f" {written_camera.height} px, to {out}; their camera {camera_file}, their truth {truth_file}")
     return 0
+
+
+def _inside(pixel, camera) -> bool:
+    return bool(np.isfinite(pixel).all() and -0.5 <= pixel[0] <= camera.width - 0.5
+                and -0.5 <= pixel[1] <= camera.height - 0.5)
 
 
 def _lamps(site, count: int, seed: int) -> np.ndarray:
