@@ -93,7 +93,7 @@ def leave_one_out(image, camera, site, located, centre: str, calibration_px: flo
             continue
         blob = found.blobs[int(np.argmin(distances))]
         points.append(blob.centre)
-        sigmas.append(np.hypot(max(blob.sigma_px, 0.01), calibration_px))
+        sigmas.append(np.hypot(np.maximum(np.sqrt(np.diag(blob.covariance)), 0.01), calibration_px))
         beacons.append(located.beacon[k])
     if len(points) < 4:
         return None, None
@@ -114,7 +114,7 @@ def leave_one_out(image, camera, site, located, centre: str, calibration_px: flo
         predicted, jacobian = _projection(camera, pose, world[k])
         own = combined_sigmas(pose.rotation, pose.position, world[k:k + 1], camera, sigmas[k:k + 1],
                               world_sigma[k:k + 1])[0]
-        spread = jacobian @ fit.covariance @ jacobian.T + own**2 * np.eye(2)
+        spread = jacobian @ fit.covariance @ jacobian.T + np.diag(own**2)
         normalised.append((predicted - points[k]) / np.sqrt(np.diag(spread)))
     return np.array(normalised), equal.reprojection_rms
 

@@ -103,7 +103,7 @@ def test_the_position_sigma_flag_widens_the_error_bars_by_the_maps_error(files, 
                      "--out", str(tmp_path / "pose.json"), *extra]) == 0
         pose = json.loads((tmp_path / "pose.json").read_text())
         spreads.append(np.sqrt(np.trace(np.array(pose["covariance"])[3:, 3:])))
-        sigmas = [b["sigma_px"] for b in pose["beacons"]]
+        sigmas = np.ravel([b["sigma_px"] for b in pose["beacons"]])
     # 2 mm at 2.5-3.5 m is 3-4.5 px a beacon, against the blobs' own tenths of a pixel.
     assert 3.0 < min(sigmas) and max(sigmas) < 5.0
     assert spreads[1] > 5 * spreads[0]
@@ -123,7 +123,7 @@ def test_the_camera_files_calibration_is_used_unless_the_flag_says_otherwise(fil
                      "--out", str(out), *flags]) == 0
         pose = json.loads(out.read_text())
         assert pose["calibration_px"] == expected and pose["status"] == "ok"
-        assert all(b["sigma_px"] >= expected for b in pose["beacons"])
+        assert all(min(b["sigma_px"]) >= expected for b in pose["beacons"])
         spreads[expected] = np.trace(np.array(pose["covariance"])[3:, 3:])
     assert spreads[1.5] > 4 * spreads[0.0]
 

@@ -120,7 +120,8 @@ def test_the_camera_file_states_its_calibration_and_the_photo_uses_it(tmp_path):
     calibrated = locate_image(photo.image, camera, site)
     perfect = locate_image(photo.image, camera, site, calibration_px=0.0)
     assert calibrated.calibration_px == 2.0 and perfect.calibration_px == 0.0
-    np.testing.assert_allclose(calibrated.sigma_px, np.hypot(calibrated.blobs.sigma_px, 2.0))
+    own = np.array([np.sqrt(np.diag(b.covariance)) for b in calibrated.blobs.blobs])
+    np.testing.assert_allclose(calibrated.sigma_px, np.hypot(own, 2.0))
     assert calibrated.ok and perfect.ok
     # 2 px of calibration error on blobs of about 0.15 px: the position's error bars an order wider.
     spread = [np.sqrt(np.trace(p.result.covariance[3:, 3:])) for p in (calibrated, perfect)]

@@ -11,7 +11,7 @@ Pixel noise: each blob's centre has its own standard error (`Blob.sigma_px`, fro
 outline: it grows for a small blob, a saturated one, smeared band edges, JPEG noise, an outline
 cut by the image's edge), and the camera its own (`Camera.calibration_px`, e.g. an uncalibrated
 principal point), added in quadrature to each. The solve weighs each blob by its own sigma
-(`solve_points` with sigma_px (K,), `vlcpose.weighted`), so a poor blob counts for less and the
+(`solve_points` with sigma_px (K, 2), `vlcpose.weighted`), so a poor blob counts for less and the
 covariance is that of these noises.
 """
 
@@ -58,9 +58,9 @@ class PhotoPose:
     blobs: the `BlobSet` found; tones: each blob's `Tone`; assignment: the tones' `Assignment`.
     beacon: (K,) int, each blob's beacon in the chosen assignment (an index into the site's
         beacons), -1 for a blob not used.
-    sigma_px: (K,) each blob's pixel sigma as the solve took it: its own, the calibration's and
-        (for a blob used) its beacon's map error projected through the pose, in quadrature;
-        calibration_px: the calibration's.
+    sigma_px: (K, 2) each blob's pixel sigma in u and v as the solve took it: its own (its
+        covariance's), the calibration's and (for a blob used) its beacon's map error projected
+        through the pose, in quadrature; calibration_px: the calibration's.
     camera: the camera of the image, the one given turned where the photo is (`Camera.for_image`).
     reason: one line on why the status is what it is (what was found, what is missing, what the
         residuals say against the sigmas), for a person reading the result.
@@ -100,7 +100,7 @@ class PhotoPose:
             "beacons": [{"frequency": float(site.beacon_frequencies[self.beacon[k]]),
                          "measured_frequency": float(self.tones[k].frequency),
                          "pixel": self.blobs.blobs[k].centre.tolist(),
-                         "sigma_px": float(self.sigma_px[k])} for k in used],
+                         "sigma_px": self.sigma_px[k].tolist()} for k in used],
         }
 
 
@@ -136,7 +136,10 @@ def locate_image(image, camera: Camera, site: Site, *, calibration_px: float | N
     assignment = assign(np.array([t.frequency for t in tones], float), site,
                         sigmas=np.array([t.sigma if math.isfinite(t.sigma) else 0.0 for t in tones]))
     none = np.full(len(tones), -1)
-    sigmas = np.sqrt(np.maximum(blobs.sigma_px, MIN_SIGMA_PX) ** 2 + calibration_px**2)
+    # Each coordinate at its own standard error: across the bands (u of a landscape photo) a
+    # centre is often far better known than along them.
+    own = np.array([np.sqrt(np.diag(b.covariance)) for b in blobs.blobs]).reshape(-1, 2)
+    sigmas = np.sqrt(np.maximum(own, MIN_SIGMA_PX) ** 2 + calibration_px**2)
     fits, misfits = [], []
     for beacon in _assignments(assignment):
         used = np.flatnonzero(beacon >= 0)

@@ -351,9 +351,10 @@ def solve_points(points, camera: Camera, world_points, sigma_px=DEFAULT_SIGMA_PX
     camera: the calibrated `Camera`.
     world_points: (K, 3) float, metres: the points in the world, K >= 3, coplanar or not.
     sigma_px: the pixel noise's standard deviation, for the covariance and the chi-square tests
-        ("ambiguous", "inconsistent": docs/conventions.md); one number for all points, or (K,),
-        one per point (each point's u and v), for the weighted maximum-likelihood pose
-        (`vlcpose.weighted`: the core's solve, then its minima polished at these weights).
+        ("ambiguous", "inconsistent": docs/conventions.md); one number for all points, (K,) one
+        per point (its u and v alike) or (K, 2) one per point and coordinate (u, v), for the
+        weighted maximum-likelihood pose (`vlcpose.weighted`: the core's solve, then its minima
+        polished at these weights).
     max_reprojection: a pose whose reprojection RMS exceeds this fraction of the diagonal of the
         seen points' bounding box is "inconsistent".
     gravity, gravity_sigma, bounds: as `solve`'s for "ml".

@@ -54,13 +54,14 @@ _SIGMA_ROUNDS = 3
 
 
 def point_sigmas(sigma_px, count: int) -> np.ndarray | None:
-    """sigma_px as (K,) positive floats, or None for one number (the core's own case).
+    """sigma_px as (K,) or (K, 2) positive floats, or None for one number (the core's own case).
     Raises ValueError with the reason for anything else (the caller names the argument)."""
     array = np.asarray(sigma_px, dtype=float)
     if array.ndim == 0:
         return None
-    if array.shape != (count,):
-        raise ValueError(f"must be one number or one per point, ({count},), got shape {array.shape}")
+    if array.shape not in ((count,), (count, 2)):
+        raise ValueError(f"must be one number, one per point ({count},) or one per point and coordinate"
+                         f" ({count}, 2), got shape {array.shape}")
     if not (np.isfinite(array).all() and (array > 0).all()):
         raise ValueError(f"must be finite and positive, got {array.tolist()}")
     return array
@@ -72,10 +73,10 @@ def solve_weighted(batch: np.ndarray, camera, world: np.ndarray, sigmas: np.ndar
     (K, 3) m, sigmas (K,) px, world_sigmas (K,) m or None; `core(batch, sigma)` is the core's
     solve at one sigma (the tuple `solvers.points.solve_points` returns). Returns the same tuple,
     status codes included; the sigmas of each scene are those at its pose."""
-    result = core(batch, float(sigmas.max()))
+    result = core(batch, float(np.max(sigmas)))
     if world_sigmas is not None:
-        largest = max(float(sigmas.max()), _largest_combined(result, batch, camera, world, sigmas, world_sigmas))
-        if largest > sigmas.max():
+        largest = max(float(np.max(sigmas)), _largest_combined(result, batch, camera, world, sigmas, world_sigmas))
+        if largest > np.max(sigmas):
             result = core(batch, largest)
     rotation, position, alt_rotation, alt_position, covariance, codes, rms = result
     for n in range(batch.shape[0]):
@@ -104,8 +105,9 @@ def solve_weighted(batch: np.ndarray, camera, world: np.ndarray, sigmas: np.ndar
 
 def combined_sigmas(rotation, position, world: np.ndarray, camera, sigmas: np.ndarray,
                     world_sigmas: np.ndarray | None) -> np.ndarray:
-    """(K,) each point's pixel sigma with its position's error projected through the pose
-    (rotation world_from_camera, position): sqrt(sigma^2 + mean over u, v of J Sigma_w J^T)."""
+    """Each point's pixel sigma with its position's error projected through the pose (rotation
+    world_from_camera, position): sqrt(sigma^2 + J Sigma_w J^T's diagonal), per coordinate for
+    sigmas (K, 2), its mean over u and v for sigmas (K,)."""
     if world_sigmas is None:
         return sigmas
     camera_points = (world - position) @ rotation
@@ -114,8 +116,16 @@ def combined_sigmas(rotation, position, world: np.ndarray, camera, sigmas: np.nd
     # d(u, v) / d(camera point) = (f / z) [[1, 0, -x], [0, 1, -y]]; a rotation keeps an isotropic
     # world error isotropic in the camera's frame.
     fx, fy = camera.parameters[:2]
-    projected = 0.5 * world_sigmas**2 * ((fx / z) ** 2 * (1 + x**2) + (fy / z) ** 2 * (1 + y**2))
+    projected = world_sigmas[:, None] ** 2 * np.column_stack(((fx / z) ** 2 * (1 + x**2), (fy / z) ** 2 * (1 + y**2)))
+    if sigmas.ndim == 1:
+        projected = projected.mean(axis=1)
     return np.sqrt(sigmas**2 + projected)
+
+
+def _weights(sigmas: np.ndarray) -> np.ndarray:
+    """(2K,) the residual rows' weights 1 / sigma: u then v of each point."""
+    sigmas = sigmas.reshape(sigmas.shape[0], -1)
+    return (1.0 / np.broadcast_to(sigmas, (sigmas.shape[0], 2))).ravel()
 
 
 def _largest_combined(result, batch, camera, world, sigmas, world_sigmas) -> float:
@@ -124,8 +134,8 @@ def _largest_combined(result, batch, camera, world, sigmas, world_sigmas) -> flo
     largest = 0.0
     for n in range(batch.shape[0]):
         if codes[n] != status.DEGENERATE and np.isfinite(position[n]).all():
-            largest = max(largest, float(combined_sigmas(rotation[n], position[n], world, camera, sigmas,
-                                                         world_sigmas).max()))
+            largest = max(largest, float(np.max(combined_sigmas(rotation[n], position[n], world, camera, sigmas,
+                                                                world_sigmas))))
     return largest
 
 
@@ -179,7 +189,7 @@ def _polish(rotation, position, world, points, camera, sigmas):
     """The weighted minimum from (rotation, position): (rotation, position, weighted sum of
     squares, covariance (J^T W J)^-1, reprojection RMS in pixels of the points seen)."""
     rotation, position = np.array(rotation, dtype=float), np.array(position, dtype=float)
-    weights = np.repeat(1.0 / sigmas, 2)
+    weights = _weights(sigmas)
     rows = weights.size
     jacobian, residual = np.empty((rows, 6)), np.empty(rows)
     trial_jacobian, trial_residual = np.empty((rows, 6)), np.empty(rows)
@@ -225,7 +235,7 @@ def point_crlb(camera, world_points, pose, sigma_px) -> np.ndarray:
     world = np.ascontiguousarray(world_points, dtype=float)
     sigmas = point_sigmas(sigma_px, world.shape[0])
     sigmas = np.full(world.shape[0], float(sigma_px)) if sigmas is None else sigmas
-    weights = np.repeat(1.0 / sigmas, 2)
+    weights = _weights(sigmas)
     jacobian, residual = np.empty((weights.size, 6)), np.empty(weights.size)
     anywhere = np.zeros((world.shape[0], 2))
     _, front = _weighted(np.ascontiguousarray(pose.rotation, dtype=float), np.array(pose.position, dtype=float), world,

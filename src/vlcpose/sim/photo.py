@@ -15,10 +15,12 @@ the same discs without modulation.
 
 The defaults are the Luxapose rig's LEDs as the Lumia 1020 saw them from 2.4 m
 (`benchmarks/photo_profiles.py` prints the real and rendered profiles side by side): a core
-saturated some 30 px across (a 10.5 mm disc at 20 times full scale) in a glow of 1.3 times full
-scale at its edge falling by e every 11 px, 100-150 px across above the noise. A frosted bulb
+saturated some 25-30 px across (a 9.5 mm disc at 20 times full scale) in a glow of 0.9 times
+full scale at its edge falling by e every 15 px (the real ones: 12-20), 120-160 px across above
+the noise, and dark pixels
+that vary by under a DN (read_noise_dn 0.8: the phone's own noise reduction smooths the rest). A frosted bulb
 (the chandelier's) is a wider disc below full scale with a faint glow: led_diameter 0.1,
-led_level 0.6, glow 0.05.
+led_level 0.6, glow 0.05, glow_px 6.
 
 Speed (as sim/render.py): the light is the background's alone outside the sources' boxes, so
 only those are modelled pixel by pixel; every other pixel is drawn from the background's
@@ -206,9 +208,9 @@ def _source_light(camera, centre, radius, level, row_scale, blur_px, glow, glow_
 
 
 def render_photo(camera: Camera, site: Site, pose: Pose, *, exposure: float = 1 / 16_000,
-                 led_diameter: float = 0.0105, led_level: float = 20.0, blur_px: float = 1.5, glow: float = 0.065,
-                 glow_px: float = 11.0, off_level: float = 0.001, background: float = 0.004,
-                 full_well: float = 4000.0, read_noise_dn: float = 1.5, hot_pixels: int = 0, other_lamps=None,
+                 led_diameter: float = 0.0095, led_level: float = 20.0, blur_px: float = 1.5, glow: float = 0.045,
+                 glow_px: float = 15.0, off_level: float = 0.001, background: float = 0.004,
+                 full_well: float = 4000.0, read_noise_dn: float = 0.8, hot_pixels: int = 0, other_lamps=None,
                  lamp_diameter: float = 0.03, colour: bool = False, jpeg_quality: int | None = None,
                  portrait: bool = False, seed: int = 0) -> Photo:
     """A rolling-shutter photo of `site`'s beacons from `pose` (module docstring: the model).

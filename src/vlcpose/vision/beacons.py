@@ -177,11 +177,11 @@ def find_blobs(image, camera: Camera, *, readout_axis: int | None = None, min_fr
 
     Its centre (`blob_centre`), centre="auto": where its outline is a circle (to 6 % of its
     radius, axis ratio 0.55 or more: an even disc, a frosted bulb), that circle's centre
-    ("outline"); else, for a saturated core in a glow, the centroid of its light without the
-    core ("glow"), and for an unsaturated irregular patch that of all its light ("centroid").
-    Each estimator may be asked for by name, "core" (the centroid of the saturated core) too,
-    to compare them (docs/photos.md, "Centre estimators"); a blob the one asked for cannot
-    centre is rejected ("not a disc" for an outline that is none, "no core" without one).
+    ("outline"); else (a saturated core in a glow, an irregular patch) the centroid of all its
+    light ("centroid"), with its noise's and its bands' bias in its covariance. The others may
+    be asked for by name to compare them (docs/photos.md, "Centre estimators"): "glow" (the
+    centroid without the saturated core) and "core" (the core's own); a blob the one asked for
+    cannot centre is rejected ("not a disc" for an outline that is none, "no core" without one).
     Fast: regions are found on the 4 x 4 block maxima, then each is worked on in a small window.
     """
     grey = _grey(image)
@@ -350,7 +350,7 @@ def _blob(support, light, smooth, saturated, box, shape, readout_axis, noise, pe
                and outline[4] >= _MIN_OUTLINE_RATIO and min_radius <= outline[1] <= max_radius)
     estimator = asked
     if asked == "auto":
-        estimator = "outline" if is_disc else "glow" if saturated[support].any() else "centroid"
+        estimator = "outline" if is_disc else "centroid"
     period = 1.0 / bands.cycles_per_row if banded else period_rows
     if estimator == "outline":
         if not is_disc:
@@ -363,8 +363,10 @@ def _blob(support, light, smooth, saturated, box, shape, readout_axis, noise, pe
         centre, covariance = found[0] + (0.0, first), found[1]
     else:
         wave = bands.wave if banded else None
+        # The window's first profile row and first column in the photo, in the sensor's frame.
+        origin = (first + (r0 if readout_axis == 0 else c0), c0 if readout_axis == 0 else r0)
         found = light_centroid(light[first:last], support[first:last], saturated[first:last], wave, period, cut,
-                               without_core=estimator == "glow")
+                               without_core=estimator == "glow", origin=origin)
         if found is None:
             return Rejected(centre_guess, "cut by the image's edge")
         centre, covariance = found[0] + (0.0, first), found[1]

@@ -38,8 +38,10 @@ _OUTLIER_FLOOR_PX = 2.5
 _PHASES = 16
 # A centroid's saturated-core weight and edge cut are centred on it: rounds to its fixed point.
 _CENTROID_ROUNDS = 4
-# JPEG codes blocks of 8 x 8 pixels: a centroid's error is judged by blocks of 8 lines.
-_BLOCK = 8
+# A colour JPEG (a phone's, 4:2:0) codes its colours over blocks of 16 x 16 pixels: a
+# centroid's error is judged by blocks of 16 lines on the photo's grid, whose errors are
+# independent of each other's as a row's pixels' are not.
+_BLOCK = 16
 
 
 def outline_centre(smooth: np.ndarray, left_open: bool, right_open: bool):
@@ -59,7 +61,7 @@ def outline_centre(smooth: np.ndarray, left_open: bool, right_open: bool):
 
 def light_centroid(light: np.ndarray, support: np.ndarray, saturated: np.ndarray, wave: np.ndarray | None,
                    period_rows: float, cut: tuple[bool, bool, bool, bool] = (False, False, False, False),
-                   without_core: bool = True):
+                   without_core: bool = True, origin: tuple[int, int] = (0, 0)):
     """The centroid of a blob's light: (centre (2,) as (c, r), covariance (2, 2) of (c, r)), or
     None where the image's edge leaves too little of the blob.
 
@@ -67,15 +69,18 @@ def light_centroid(light: np.ndarray, support: np.ndarray, saturated: np.ndarray
     blob's band-closed region; saturated: (R, C) bool, its pixels at full scale; wave: (R,) the
     bands' fitted wave W(r) (max 1) or None for no bands; period_rows: its period; cut: whether
     the window's first row, last row, first column, last column is the image's edge;
-    without_core: False keeps a saturated core in the centroid (for comparison: docs/photos.md).
+    without_core: False keeps a saturated core in the centroid (for comparison: docs/photos.md);
+    origin: the photo's (row, column) of the window's (0, 0), in the sensor's frame (the
+    JPEG's blocks are the photo's).
 
     A saturated core's light is clipped by a different amount in every band (its extent grows
     with the band's brightness), which moves its centroid with the bands' phase; the core is left
-    out, through a weight that rises from 0 at the farthest saturated pixel to 1 one band period
-    further out (a raised cosine: a step would put the bands' frequency into the weights). What
-    remains, the glow, is unclipped and smooth. The region is also kept symmetric about the
-    centre where the image's edge cuts it: a symmetric light keeps its centroid under a
-    symmetric cut. Both are centred on the centroid itself, iterated to its fixed point.
+    out with without_core, through a weight that rises from 0 at the farthest saturated pixel to 1
+    one band period further out (a raised cosine: a step would put the bands' frequency into the
+    weights); what remains, the glow, is unclipped and smooth. The region is kept to its part
+    symmetric about the centre, and within the largest box symmetric about it that the image's
+    edge leaves: a symmetric light keeps its centroid under a symmetric cut. All are centred on
+    the centroid itself, iterated to its fixed point.
 
     Covariance: across the sensor's rows (c), the scatter of the centroids of blocks of 8 rows
     about the whole's (JPEG's 8 x 8 blocks and the noise vary from block to block; a row-wise
@@ -86,21 +91,25 @@ def light_centroid(light: np.ndarray, support: np.ndarray, saturated: np.ndarray
     rows, cols = np.indices(light.shape)
     weight = base
     centre = _centroid(weight, rows, cols)
+    light_above = np.maximum(light, 0.0)
     for _ in range(_CENTROID_ROUNDS):
         inside, reach = _window(centre, rows, cols, light.shape, cut)
-        weight = base * inside
-        core = 0.0
+        # The region cut to what is symmetric about the centre: where a faint outskirt crosses
+        # the noise in its last bright band at the top or the bottom is the bands' and the
+        # noise's doing, a whole band of pixels at the blob's edge, far from its centre; and
+        # where a neighbouring light's glow takes its share of the pixels, the other side goes too.
+        weight = light_above * _symmetric(support, centre) * inside
+        distance = np.hypot(cols - centre[0], rows - centre[1])
+        core = float(distance[saturated & support].max()) + 1.0 if saturated.any() else 0.0
         if without_core and saturated.any():
-            distance = np.hypot(cols - centre[0], rows - centre[1])
-            core = float(distance[saturated & support].max()) + 1.0
             rise = np.clip((distance - core) / max(period_rows, 1.0), 0.0, 1.0)
             weight = weight * (0.5 - 0.5 * np.cos(np.pi * rise))
         # An edge nearer the centre than the core and a band period beyond leaves no glow to weigh.
         if reach < core + period_rows or not weight.sum() > 0:
             return None
         centre = _centroid(weight, rows, cols)
-    var_c = _block_variance(weight, cols - centre[0], axis=0)
-    var_r = _block_variance(weight, rows - centre[1], axis=1)
+    var_c = _block_variance(weight, cols - centre[0], axis=0, start=origin[0])
+    var_r = _block_variance(weight, rows - centre[1], axis=1, start=origin[1])
     if wave is not None and not (without_core and saturated.any()):
         # Without its core, what is left of a saturated blob, the glow, is smooth: its band bias
         # is small beside the blocks' scatter, which this estimate (from an envelope rebuilt
@@ -125,15 +134,31 @@ def core_centre(support: np.ndarray, saturated: np.ndarray, period_rows: float):
                             _block_variance(core, rows - centre[1], axis=1)])
 
 
+def _symmetric(region: np.ndarray, centre) -> np.ndarray:
+    """The part of the region whose point reflection about `centre` (c, r) is in it too."""
+    rows, cols = np.nonzero(region)
+    mirrored_rows = np.rint(2 * centre[1] - rows).astype(np.int64)
+    mirrored_cols = np.rint(2 * centre[0] - cols).astype(np.int64)
+    inside = ((mirrored_rows >= 0) & (mirrored_rows < region.shape[0]) & (mirrored_cols >= 0)
+              & (mirrored_cols < region.shape[1]))
+    keep = np.zeros(rows.size, bool)
+    keep[inside] = region[mirrored_rows[inside], mirrored_cols[inside]]
+    symmetric = np.zeros_like(region)
+    symmetric[rows[keep], cols[keep]] = True
+    return symmetric
+
+
 def _centroid(weight: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
     total = float(weight.sum())
     return np.array([float((weight * cols).sum()) / total, float((weight * rows).sum()) / total])
 
 
 def _window(centre, rows, cols, shape, cut):
-    """(inside (R, C) bool, reach): the largest box symmetric about `centre` that the image's
-    cut edges leave, and its half-width towards the nearest cut edge (inf where none cuts)."""
-    inside = np.ones(shape, bool)
+    """(weight (R, C) in [0, 1], reach): the largest box symmetric about `centre` that the
+    image's cut edges leave (its edge pixels weighed by the share of them inside, so that the
+    box moves smoothly with the centre), and its half-width towards the nearest cut edge (inf
+    where none cuts)."""
+    inside = np.ones(shape)
     nearest = math.inf
     for axis, (low_cut, high_cut) in ((1, cut[:2]), (0, cut[2:])):
         if not (low_cut or high_cut):
@@ -141,17 +166,19 @@ def _window(centre, rows, cols, shape, cut):
         coordinate = rows if axis == 1 else cols
         position, size = centre[axis], shape[0] if axis == 1 else shape[1]
         reach = min(position if low_cut else math.inf, size - 1 - position if high_cut else math.inf)
-        inside &= np.abs(coordinate - position) <= max(reach, 0.0)
+        inside = inside * np.clip(max(reach, 0.0) + 0.5 - np.abs(coordinate - position), 0.0, 1.0)
         nearest = min(nearest, reach)
     return inside, nearest
 
 
-def _block_variance(weight: np.ndarray, offset: np.ndarray, axis: int) -> float:
+def _block_variance(weight: np.ndarray, offset: np.ndarray, axis: int, start: int = 0) -> float:
     """The variance of a weighted centroid's coordinate (offset: each pixel's from the centroid)
     from the scatter of its blocks of `_BLOCK` lines along `axis` (0: blocks of rows, 1: of
-    columns): sum_b (W_b d_b)^2 / W^2 with d_b a block's centroid offset, times nb / (nb - 1)."""
+    columns), on the photo's grid of blocks (`start`: the photo's line of the window's first):
+    sum_b (W_b d_b)^2 / W^2 with d_b a block's centroid offset, times nb / (nb - 1)."""
     lines = weight.shape[0] if axis == 0 else weight.shape[1]
-    block = np.arange(lines) // _BLOCK
+    block = (np.arange(lines) + start) // _BLOCK
+    block -= block[0]
     block = block[:, None] if axis == 0 else block[None, :]
     block = np.broadcast_to(block, weight.shape).ravel()
     count = int(block.max()) + 1
