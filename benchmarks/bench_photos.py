@@ -23,6 +23,7 @@ import numpy as np
 
 from vlcpose.photos import locate_image
 from vlcpose.sim.photo import luxapose_rig, render_photo, rig_scenes
+from vlcpose.vision.beacons import CENTRES
 from vlcpose.weighted import point_crlb
 
 
@@ -140,12 +141,13 @@ def main(argv=None) -> None:
     parser.add_argument("--photos", type=int, default=1000)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--every", type=int, default=100, help="print the figures so far every this many photos")
+    parser.add_argument("--centre", default="auto", choices=CENTRES, help="the blobs' centre estimator (default auto)")
     args = parser.parse_args(argv)
     # The time per photo is one core's: OpenCV would otherwise spread its filters over all.
     cv2.setNumThreads(1)
     site, camera = luxapose_rig()
     scenes = rig_scenes(args.photos, camera, seed=args.seed)
-    print(f"{args.photos} photos of the Luxapose rig (7712 x 4352, JPEG 70-95), seeds {args.seed}.."
+    print(f"{args.photos} photos of the Luxapose rig (7712 x 4352, JPEG 70-95), centres {args.centre}, seeds {args.seed}.."
           f"{args.seed + args.photos - 1}, camera {2.46 - scenes.poses.position[:, 2].max():.2f}-"
           f"{2.46 - scenes.poses.position[:, 2].min():.2f} m below the rig")
     tally = Tally()
@@ -156,7 +158,7 @@ def main(argv=None) -> None:
         photo = render_photo(camera, site, scenes.poses[k], seed=seed, **options)
         tally.render_times.append(time.perf_counter() - start)
         start = time.perf_counter()
-        located = locate_image(photo.image, photo.camera, site)
+        located = locate_image(photo.image, photo.camera, site, centre=args.centre)
         tally.times.append(time.perf_counter() - start)
         tally.add(seed, k, photo, located)
         if (k + 1) % args.every == 0 and k + 1 < args.photos:

@@ -108,10 +108,11 @@ def _read_sidecar(path: Path) -> dict:
     return meta
 
 
-def read_image(path: Path) -> np.ndarray:
+def read_image(path) -> np.ndarray:
     """One image file as a grey (H, W) array of its own depth."""
     import cv2
 
+    path = Path(path)
     image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED) if path.is_file() else None
     if image is None:
         raise CaptureError(f"image {str(path)!r} cannot be read")
@@ -123,13 +124,14 @@ _EXIF_ORIENTATION = 0x0112
 _EXIF_TURNS = {1: 0, 3: 2, 6: 1, 8: 3}
 
 
-def read_photo(path: Path) -> tuple[np.ndarray, int]:
+def read_photo(path) -> tuple[np.ndarray, int]:
     """A photo file as its viewer shows it: (grey (H, W) array, quarter turns clockwise applied
     to the stored pixels), the turns those of its EXIF orientation tag (0 without one). A
     mirrored orientation (tags 2, 4, 5, 7) is refused: no pinhole camera takes a mirror image.
     The camera of the stored pixels turned as many times is the photo's (`Camera.turned`)."""
     from PIL import Image, UnidentifiedImageError
 
+    path = Path(path)
     stored = read_image(path)
     try:
         with Image.open(path) as file:

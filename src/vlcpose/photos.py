@@ -104,7 +104,8 @@ class PhotoPose:
         }
 
 
-def locate_image(image, camera: Camera, site: Site, *, calibration_px: float | None = None) -> PhotoPose:
+def locate_image(image, camera: Camera, site: Site, *, calibration_px: float | None = None,
+                 centre: str = "auto") -> PhotoPose:
     """The camera's pose from one photo of `site`'s tone beacons.
 
     image: (H, W) or (H, W, 3) uint8 (BGR), a rolling-shutter photo whose short exposure shows
@@ -113,7 +114,8 @@ def locate_image(image, camera: Camera, site: Site, *, calibration_px: float | N
         landscape sensor: the camera is turned to match, `Camera.for_image`); site: a `Site`
         with at least three beacons, its map error (`Site.beacon_position_sigmas`) projected
         into each blob's sigma; calibration_px: the camera's own error in pixels (added in
-        quadrature to each blob's sigma), by default `camera.calibration_px`.
+        quadrature to each blob's sigma), by default `camera.calibration_px`; centre: the blobs'
+        centre estimator (`find_blobs`'s; "auto" chooses one per blob).
     """
     if not isinstance(camera, Camera):
         raise OptionError(f"camera must be a vlcpose.Camera, got {type(camera).__name__}")
@@ -131,7 +133,7 @@ def locate_image(image, camera: Camera, site: Site, *, calibration_px: float | N
         raise OptionError(f"calibration_px must be a finite number >= 0, got {calibration_px!r}")
     calibration_px = value
     camera = camera.for_image(np.shape(image))
-    blobs = find_blobs(image, camera)
+    blobs = find_blobs(image, camera, centre=centre)
     tones = tuple(measure_frequency(blob, camera.row_time) for blob in blobs.blobs)
     assignment = assign(np.array([t.frequency for t in tones], float), site,
                         sigmas=np.array([t.sigma if math.isfinite(t.sigma) else 0.0 for t in tones]))
