@@ -97,6 +97,10 @@ class Tally:
         print(f"beacons in view {self.beacons}: assigned to their beacon {self.correct} ({self.correct / self.beacons:.2%}),"
               f" by the tones alone {self.tones_correct} ({self.tones_correct / self.beacons:.2%}); photos with a wrong"
               f" assignment {self.wrong_photos}, of them ok {self.wrong_ok}; blobs not found {self.missed}")
+        if not self.errors:
+            print("no blob of a beacon was centred: nothing more to report")
+            sys.stdout.flush()
+            return
         rms = np.sqrt(np.mean(errors**2, axis=0))
         measured = float(np.sqrt(np.mean(errors**2)))
         print(f"centroid error RMS (u, v): {rms[0]:.3f}, {rms[1]:.3f} px (both {measured:.3f}); per-blob sigma RMS"
