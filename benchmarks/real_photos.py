@@ -80,6 +80,30 @@ def photo_table(real: Path, sites: dict, camera_file: Path, calibration_px: floa
     return located_photos
 
 
+def tone_scatter(located: dict) -> None:
+    """Each beacon seen on two photos or more: its tones measured, their standard errors, and
+    their scatter about their weighted mean in units of those (chi-square over its degrees of
+    freedom, 1 for an honest sigma)."""
+    tones = {}
+    for name, (_, _, site, result) in located.items():
+        site_name = "chandelier0" if "chandelier" in name else "rig"
+        for k, beacon in enumerate(result.beacon):
+            if beacon >= 0:
+                tone = result.tones[k]
+                tones.setdefault((site_name, float(site.beacon_frequencies[beacon])), []).append(
+                    (tone.frequency, tone.sigma))
+    print("\n| beacon | tones measured (sd), Hz | chi-square / dof |")
+    print("|---|---|---|")
+    for (site_name, nominal), values in sorted(tones.items()):
+        if len(values) < 2:
+            continue
+        frequency, sigma = np.array(values).T
+        mean = np.sum(frequency / sigma**2) / np.sum(1 / sigma**2)
+        chi2 = float(np.sum(((frequency - mean) / sigma) ** 2)) / (len(values) - 1)
+        listed = ", ".join(f"{f:.0f} ({s:.0f})" for f, s in values)
+        print(f"| {site_name} {nominal:g} Hz | {listed} | {chi2:.1f} |")
+
+
 def leave_one_out(image, camera, site, located, centre: str, calibration_px: float):
     """(per-beacon error over its predicted sd, (L, 2)), (equal-weight fit RMS, px) for one
     estimator, on the blobs `located` assigned."""
@@ -152,6 +176,7 @@ def main(argv=None) -> int:
     print(f"map errors: rig {args.rig_sigma} m, chandelier {args.chandelier_sigma} m; calibration"
           f" {args.calibration_px} px\n")
     located = photo_table(args.real, sites, args.real / "lumia1020.json", args.calibration_px)
+    tone_scatter(located)
     print("\n| centre | photos | left-out beacons | RMS error / predicted sd (u, v) | equal-weight fit RMS, px |")
     print("|---|---|---|---|---|")
     for centre in CENTRES:
