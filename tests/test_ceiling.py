@@ -404,3 +404,16 @@ def test_a_site_file_with_a_four_led_array_renders_and_locates_on_the_command_li
     assert main(["locate", str(out), "--quiet", "--site", str(site)]) == 0
     printed = capsys.readouterr().out
     assert "luminaire 7: used" in printed and "luminaire 1234: used" in printed
+
+
+def test_a_sites_map_error_widens_the_poses_error_bars_by_its_projection():
+    """TWO with a 5 mm map error: each frame's pose weighs its corners at their pixel noise
+    with 5 mm projected through the pose (0.4 px at 2.6 m for this 200 px focal length, against
+    corners of 0.1 px): the position's sd grows, and the poses stay ok."""
+    rendered = _two_capture()
+    exact = ceiling.locate_site(rendered.capture, site=TWO, sigma_px=0.1)
+    known = ceiling.locate_site(rendered.capture, site=TWO.with_position_sigma(0.005), sigma_px=0.1)
+    both = [k for k, used in enumerate(known.used) if used == (7, 1234)]
+    assert both and known.ok[both].all()
+    spread = [np.sqrt(np.trace(r.result.covariance[both][:, 3:, 3:], axis1=1, axis2=2)) for r in (exact, known)]
+    assert np.all(spread[1] > 2 * spread[0]), (spread[1] / spread[0]).min()
