@@ -96,3 +96,35 @@ def position_error(result, scenes) -> np.ndarray:
 
 def rotation_error(result, scenes) -> np.ndarray:
     return vlcpose.rotation.angle_between(result.pose.rotation, scenes.poses.rotation)
+
+
+# A small full-frame capture that decodes: 160 x 120 px at 500 fps, 200 chips/s, 4.2 s (two VLC
+# frames): its poses come from 21 windows of 16 frames, each its own detection. Rendered once
+# per test process (1 s), for the command-line tests of locate's flags.
+SMALL_CAMERA = vlcpose.Camera(300.0, 300.0, 79.5, 59.5, 160, 120)
+SMALL_LUMINAIRE = vlcpose.Luminaire.rectangle(0.5, 0.4, (2.5, 2.5, 3.0))
+SMALL_POSITION = np.array([2.55, 2.46, 1.0])
+
+
+def small_pose() -> vlcpose.Pose:
+    from vlcpose.sim import look_at
+
+    return vlcpose.Pose(look_at(SMALL_POSITION[None], SMALL_LUMINAIRE.center[None], np.array([0.3]))[0],
+                        SMALL_POSITION)
+
+
+def small_capture(frames: int = 2100, seed: int = 2, **options):
+    """The capture above (or its first `frames`); options go to `render`."""
+    from vlcpose.sim.render import render
+    from vlcpose.vlc import encode
+
+    return render(SMALL_CAMERA, SMALL_LUMINAIRE, small_pose(), np.arange(frames) / 500.0,
+                  encode(SMALL_LUMINAIRE, 5), 200.0, seed=seed, **options)
+
+
+@pytest.fixture(scope="session")
+def small_capture_file(tmp_path_factory):
+    """The small full-frame capture as an .npz (it carries its camera and chip rate)."""
+    path = tmp_path_factory.mktemp("small") / "small.npz"
+    small_capture().save(path)
+    return path

@@ -13,6 +13,8 @@ from vlcpose import rotation as rot
 from vlcpose.errors import NonFiniteError, OptionError, ShapeError
 from vlcpose.track import Tracker, chi_square_quantile_6, nees, pose_errors, track
 
+from .conftest import SMALL_POSITION
+
 RATE = 30.0
 POSE_COVARIANCE = np.diag([1e-4] * 3 + [1e-4] * 3)
 
@@ -139,6 +141,73 @@ def test_nees_of_the_last_frame_is_chi_square(seed):
         last.append(nees(out.poses[-1:], out.covariances[-1:], Pose(rotations[-1:], positions[-1:]))[0])
     low, high = chi2.ppf([0.0005, 0.9995], 6 * runs) / runs
     assert low < np.mean(last) < high, f"seed {seed}: NEES mean {np.mean(last):.3f} outside [{low:.3f}, {high:.3f}]"
+
+
+def test_a_still_camera_is_averaged_by_the_filter_and_more_by_the_smoother_as_their_covariances_say():
+    # 30 still cameras, 50 independent frames each, under a still camera's model: at the middle
+    # frame the filter has averaged 26 frames, the smoother all 50 (each fits a line: the
+    # velocity is unknown at the start).
+    rng = np.random.default_rng(0)
+    tracker, runs, frames = Tracker(angular_acceleration_density=1e-8, acceleration_density=1e-8), 30, 50
+    covariance = np.diag([4e-4] * 3 + [1e-4] * 3)
+    times, middle = np.arange(frames) / RATE, frames // 2
+    squares, last_equal, nees_filter, nees_smoother, spread = [], [], [], [], []
+    for _ in range(runs):
+        rotation, position = rot.from_rotvec(rng.normal(0, 1, 3)), rng.uniform(0, 3, 3)
+        noisy = rot.from_rotvec(rng.multivariate_normal(np.zeros(3), covariance[:3, :3], frames)) @ rotation
+        measured = position + rng.multivariate_normal(np.zeros(3), covariance[3:, 3:], frames)
+        result = batch_result(noisy, measured, covariance)
+        filtered = track(times, result, tracker=tracker)
+        smoothed = track(times, result, tracker=tracker, smooth=True)
+        truth = Pose(rotation[None], position[None])
+        squares.append([np.sum((p - position) ** 2) for p in (measured[middle], filtered.poses.position[middle],
+                                                                smoothed.poses.position[middle])])
+        last_equal.append(np.array_equal(filtered.poses.position[-1], smoothed.poses.position[-1]))
+        nees_filter.append(nees(filtered.poses[middle: middle + 1], filtered.covariances[middle: middle + 1], truth)[0])
+        nees_smoother.append(nees(smoothed.poses[middle: middle + 1], smoothed.covariances[middle: middle + 1],
+                                  truth)[0])
+        spread.append(np.sqrt(np.trace(smoothed.covariances[middle, 3:, 3:])
+                              / np.trace(filtered.covariances[middle, 3:, 3:])))
+    frame, filter_error, smoother_error = np.sqrt(np.mean(squares, axis=0))
+    # Seed 0 (seeds 0-9 in brackets; each bound 10 % past the worst): the filter's error is 0.35
+    # of a frame's (0.33-0.43), the smoother's 0.12 (0.12-0.155), and the smoother's over the
+    # filter's 0.34 (0.33-0.45) where their covariances say 0.371.
+    assert filter_error < 0.48 * frame and smoother_error < 0.17 * frame
+    assert np.ptp(spread) < 1e-9 and 0.8 * spread[0] < smoother_error / filter_error < 1.25 * spread[0]
+    assert all(last_equal)
+    low, high = chi2.ppf([0.0005, 0.9995], 6 * runs) / runs
+    for name, values in (("filter", nees_filter), ("smoother", nees_smoother)):
+        assert low < np.mean(values) < high, f"{name}: NEES mean {np.mean(values):.2f} outside [{low:.2f}, {high:.2f}]"
+
+
+def test_a_pose_repeated_over_frames_is_one_measurement():
+    # Each of 12 poses repeated over 8 frames, as the pipeline repeats a window's detection: taken
+    # in once (measured), the track at those frames is the track of the 12 alone.
+    rng = np.random.default_rng(4)
+    covariance = np.diag([4e-4] * 3 + [1e-4] * 3)
+    times = np.arange(96) / RATE
+    rotations, positions = _walk(times[::8])
+    rotations = rot.from_rotvec(rng.multivariate_normal(np.zeros(3), covariance[:3, :3], 12)) @ rotations
+    positions = positions + rng.multivariate_normal(np.zeros(3), covariance[3:, 3:], 12)
+    copies = batch_result(np.repeat(rotations, 8, axis=0), np.repeat(positions, 8, axis=0), covariance)
+    first = np.arange(96) % 8 == 0
+    once = track(times, copies, measured=first)
+    alone = track(times[::8], batch_result(rotations, positions, covariance))
+    assert (once.status[first] == "tracked").all() and (once.status[~first] == "predicted").all()
+    np.testing.assert_allclose(once.poses.position[first], alone.poses.position, atol=1e-12)
+    # Eight short predictions of a turning rotation compose to one long one to first order (the
+    # left Jacobian's): the covariances agree to 1e-7 of 4e-4.
+    np.testing.assert_allclose(once.covariances[first], alone.covariances, rtol=1e-4, atol=1e-7)
+    # Every copy taken in, the covariance shrinks as if each brought news (to 0.59 of the trace
+    # the last pose taken in once leaves; seeds 0-4: 0.584-0.587), and the walk looks like
+    # stop-and-go: the first pose after each run of copies fails the gate (28-29 of 96 frames).
+    every = track(times, copies)
+    assert np.trace(every.covariances[-1]) < 0.65 * np.trace(once.covariances[-8])
+    assert (every.status == "rejected").sum() > 20
+    with pytest.raises(ShapeError, match="measured"):
+        track(times, copies, measured=first[1:])
+    with pytest.raises(ShapeError, match="measured"):
+        track(times, copies, measured=first.astype(int))
 
 
 @settings(max_examples=25, deadline=None)
@@ -390,19 +459,95 @@ def test_a_kept_state_resumes():
     np.testing.assert_array_equal(first.covariance, again.covariance)
 
 
-def test_locate_track_writes_the_filtered_columns(tmp_path, capsys):
+def _rows(path) -> list[dict]:
     import csv
 
+    with open(path, newline="") as handle:
+        return list(csv.DictReader(handle))
+
+
+def _positions(rows, prefix="") -> np.ndarray:
+    return np.array([[float(row[f"{prefix}{axis}_m"]) for axis in "xyz"] for row in rows])
+
+
+def _position_variances(rows, column) -> np.ndarray:
+    import json
+
+    return np.array([np.diag(json.loads(row[column]))[3:] for row in rows])
+
+
+def test_locate_track_takes_the_key_frame_of_a_region_of_interest_capture_in_once(tmp_path, capsys):
     from vlcpose.cli import main
 
-    capture, poses = tmp_path / "cap.npz", tmp_path / "poses.csv"
+    capture = tmp_path / "cap.npz"
     assert main(["render", "--out", str(capture), "--quiet"]) == 0
-    assert main(["locate", str(capture), "--quiet", "--sigma-px", "0.05", "--track", "--smooth",
-                 "--out", str(poses)]) == 0
-    assert "smoothed: last position" in capsys.readouterr().out
-    with open(poses, newline="") as handle:
-        rows = list(csv.DictReader(handle))
-    # The camera holds still: the smoothed pose agrees with every frame's to well under a millimetre.
-    assert {row["filtered_status"] for row in rows} == {"tracked"}
-    spread = [abs(float(row["filtered_x_m"]) - float(row["x_m"])) for row in rows]
-    assert max(spread) < 1e-3 and "filtered_ros_covariance_m_rad" in rows[0]
+    assert main(["locate", str(capture), "--quiet", "--track", "--out", str(tmp_path / "f.csv")]) == 0
+    assert main(["locate", str(capture), "--quiet", "--track", "--smooth", "--out", str(tmp_path / "s.csv")]) == 0
+    said = capsys.readouterr().out
+    filtered, smoothed = _rows(tmp_path / "f.csv"), _rows(tmp_path / "s.csv")
+    # Every pose is solved from the one key frame: one measurement, however many frames repeat
+    # it. The filter starts from it and then only predicts; its covariance never drops below
+    # the frame's (taking each of the ~2100 copies in shrank it 3.2 times, to 0.88 mm from 2.86).
+    assert [row["filtered_status"] for row in filtered] == ["tracked"] + ["predicted"] * (len(filtered) - 1)
+    np.testing.assert_array_equal(_positions(filtered, "filtered_"), _positions(filtered))
+    frame = _position_variances(filtered, "covariance_rad_m")
+    kept = _position_variances(filtered, "filtered_covariance_rad_m")
+    np.testing.assert_allclose(kept[0], frame[0], rtol=1e-9)
+    assert (kept[1:] > frame[1:]).all() and (np.diff(kept, axis=0) > 0).all()
+    # Nothing later to learn: the smoother gives the filter's estimates back.
+    np.testing.assert_allclose(_positions(smoothed, "filtered_"), _positions(filtered, "filtered_"), atol=1e-12)
+    np.testing.assert_allclose(_position_variances(smoothed, "filtered_covariance_rad_m"), kept, rtol=1e-9)
+    assert "filtered_ros_covariance_m_rad" in filtered[0]
+    assert "filtered from 1 detection(s)" in said and "smoothed from 1 detection(s)" in said
+
+
+def test_locate_track_and_smooth_differ_from_the_frames_as_their_covariances_say(small_capture_file, tmp_path,
+                                                                                capsys):
+    from vlcpose.cli import main
+    from vlcpose.io import load_capture
+    from vlcpose.pipeline import locate
+
+    # The corners' noise of this capture is about 0.02 px: at that sigma the frames' position
+    # NEES is 2.9, for 3 degrees of freedom (seeds 2-6: 2.5-2.9).
+    options = ["--quiet", "--sigma-px", "0.02", "--track"]
+    assert main(["locate", str(small_capture_file), *options, "--out", str(tmp_path / "f.csv")]) == 0
+    assert main(["locate", str(small_capture_file), *options, "--smooth", "--out", str(tmp_path / "s.csv")]) == 0
+    said = capsys.readouterr().out
+    # The first located frame of each window (seed 2's transmitter is decoded 21 windows before the end).
+    first = np.unique(locate(load_capture(small_capture_file), sigma_px=0.02).frame_indices // 16).size
+    filtered_rows, smoothed_rows = _rows(tmp_path / "f.csv"), _rows(tmp_path / "s.csv")
+    # Each window of 16 frames is one detection: taken in once, the frames between only predict.
+    assert sum(row["filtered_status"] == "tracked" for row in filtered_rows) == first == 21
+    assert {row["filtered_status"] for row in filtered_rows} == {"tracked", "predicted"}
+    frames, filtered = _positions(filtered_rows), _positions(filtered_rows, "filtered_")
+    smoothed = _positions(smoothed_rows, "filtered_")
+    # Seed 2 (seeds 2-6 in brackets): the filter moves off the frames' poses by up to 29 mm
+    # (7-29) and the smoother off the filter's by 34 mm (13-34).
+    assert np.abs(filtered - frames).max() > 3e-3 and np.abs(smoothed - filtered).max() > 3e-3
+    filter_variance = _position_variances(filtered_rows, "filtered_covariance_rad_m")
+    smoother_variance = _position_variances(smoothed_rows, "filtered_covariance_rad_m")
+    assert (smoother_variance <= filter_variance * (1 + 1e-9)).all()
+    np.testing.assert_allclose(smoother_variance[-1], filter_variance[-1], rtol=1e-9)
+    # Errors as the covariances say: the smoother's RMS error is 0.64 of the frames' (seeds 2-6:
+    # 0.62-0.65; the bound 10 % above). A still camera under the hand-held model's motion noise:
+    # both covariances are pessimistic, position NEES 1.5 and 2.4 (1.4-1.9, 2.2-2.8) for 3
+    # degrees of freedom, not the 13 and 25 (12-16, 25-33) that taking each window's pose in 16
+    # times gave, nor its ratio of 0.72 (0.72-0.79).
+    assert _rms(smoothed) < 0.71 * _rms(frames)
+    assert _position_nees(filtered_rows, filtered) < 3
+    assert _position_nees(smoothed_rows, smoothed) < 3
+    assert "filtered from 21 detection(s)" in said and "smoothed from 21 detection(s)" in said
+
+
+def _rms(positions) -> float:
+    return float(np.sqrt(np.mean(np.sum((positions - SMALL_POSITION) ** 2, axis=1))))
+
+
+def _position_nees(rows, positions) -> float:
+    """The mean over frames of the position's NEES (3 degrees of freedom) at the filtered_
+    covariance."""
+    import json
+
+    errors = positions - SMALL_POSITION
+    variances = np.array([np.array(json.loads(row["filtered_covariance_rad_m"]))[3:, 3:] for row in rows])
+    return float(np.mean(np.einsum("ni,ni->n", errors, np.linalg.solve(variances, errors[..., None])[..., 0])))

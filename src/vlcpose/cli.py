@@ -127,9 +127,12 @@ def locate_command(args) -> int:
     if args.track:
         from .track import track
 
-        tracked = track(located.times, located.result, smooth=args.smooth)
+        # The poses of one detection (a key frame, a window of frames) are one measurement.
+        measured = located.measured
+        tracked = track(located.times, located.result, smooth=args.smooth, measured=measured)
         kinds, counts = np.unique(tracked.status, return_counts=True)
-        print(f"{'smoothed' if args.smooth else 'filtered'}: last {_format_pose(tracked.poses[-1])};"
+        print(f"{'smoothed' if args.smooth else 'filtered'} from {int(measured.sum())} detection(s):"
+              f" last {_format_pose(tracked.poses[-1])};"
               f" frames {', '.join(f'{n} {kind}' for kind, n in zip(kinds, counts))}")
     if args.out:
         write_poses(located, args.out, tracked)
@@ -302,9 +305,11 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=_poses_file,
                    help="poses.csv or poses.json (columns named with their units: x_m, phi_deg, ...)")
     p.add_argument("--track", action="store_true",
-                   help="run the tracker (vlcpose.Tracker, docs/tracking.md) over the located frames; the output"
-                        " keeps the per-frame columns and adds the filtered ones, named with the prefix"
-                        " filtered_ (filtered_x_m, ..., filtered_covariance_rad_m) and filtered_status (ml only)")
+                   help="run the tracker (vlcpose.Tracker, docs/tracking.md) over the located frames, each"
+                        " detection taken in once (a region-of-interest capture's key frame; a window of 16 full"
+                        " frames), the frames between predicted; the output keeps the per-frame columns and adds"
+                        " the filtered ones, named with the prefix filtered_ (filtered_x_m, ...,"
+                        " filtered_covariance_rad_m) and filtered_status (ml only)")
     p.add_argument("--smooth", action="store_true",
                    help="with --track: the RTS smoother's estimates (each from the whole capture) in the"
                         " filtered_ columns instead of the filter's")

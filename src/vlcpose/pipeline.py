@@ -35,7 +35,11 @@ class Located:
     frame_indices (M,) and times (M,) of those frames; result: the batch PoseResult (M);
     luminaire and luminaire_id as decoded; packets: every VLC frame decoded; points (M, 4, 2)
     the image vertices used; mode "leds" or "panel"; brightness (T,): the transmitter's summed
-    light in every frame of the capture, the samples decoded (NaN where no luminaire was found)."""
+    light in every frame of the capture, the samples decoded (NaN where no luminaire was found);
+    detections (M,) int: the image each pose was solved from, 0 for every pose of a
+    region-of-interest capture (its key frame), else the window of `window` frames (None: each
+    pose from its own). The poses of one detection are one measurement, repeated: a filter must
+    take it in once (`measured`), not once a frame."""
 
     frame_indices: np.ndarray
     times: np.ndarray
@@ -46,6 +50,17 @@ class Located:
     points: np.ndarray
     mode: str
     brightness: np.ndarray
+    detections: np.ndarray | None = None
+
+    @property
+    def measured(self) -> np.ndarray:
+        """(M,) bool: the first pose of each detection, the ones that are measurements
+        (`vlcpose.track(..., measured=)`); the others repeat an earlier one's."""
+        if self.detections is None:
+            return np.ones(self.frame_indices.size, dtype=bool)
+        first = np.zeros(self.frame_indices.size, dtype=bool)
+        first[np.unique(self.detections, return_index=True)[1]] = True
+        return first
 
 
 def _mode(image: np.ndarray) -> str:
@@ -186,7 +201,7 @@ def locate(capture: Capture, camera: Camera | None = None, method: str = "ml", c
     edge = None if lines[first] is None else np.stack([_lines_for(order, lines[w]) for w in windows])
     result = solve(points, camera, luminaire, method=method, edge_lines=edge, **options)
     return Located(chosen, times[chosen], result, luminaire, luminaire_id, packets, result.points, mode,
-                   signal[transmitter])
+                   signal[transmitter], windows)
 
 
 def _direction(vertices, lines, hidden, transmitter, camera, luminaire, method, options) -> bool:

@@ -526,7 +526,7 @@ def _sequence(value, name: str, count: int):
 
 
 def track(times, results: PoseResult, gyro=None, gravity=None, smooth: bool = False,
-          tracker: Tracker | None = None) -> Track:
+          tracker: Tracker | None = None, measured=None) -> Track:
     """Filter (and with `smooth`, smooth) a whole recording.
 
     times: (T,) float, seconds, non-decreasing. results: the batch `PoseResult` of the T frames
@@ -535,7 +535,11 @@ def track(times, results: PoseResult, gyro=None, gravity=None, smooth: bool = Fa
     camera-frame direction of gravity (down), or None; a NaN row in either is a frame without
     that reading. smooth: the Rauch-Tung-Striebel smoother's estimates (each given every frame)
     instead of the filter's (each given the frames up to it). tracker: the settings (a fresh
-    `Tracker()` by default; its state is left as it was).
+    `Tracker()` by default; its state is left as it was). measured: (T,) bool, the frames whose
+    pose is a measurement, or None (all): a frame False only predicts, as for one without a pose.
+    A pose repeated over frames, as the pipeline's poses of one detection are
+    (`vlcpose.pipeline.Located.measured`), is one measurement: taken in at every frame, it would
+    shrink the covariance as if each copy were new information.
     """
     stamps = finite(as_float_array(times, "times"), "times")
     if stamps.ndim != 1 or stamps.size == 0:
@@ -547,10 +551,12 @@ def track(times, results: PoseResult, gyro=None, gravity=None, smooth: bool = Fa
     if len(results) != stamps.size:
         raise ShapeError(f"results holds {len(results)} frames but times {stamps.size}")
     settings = tracker or Tracker()
+    taken = _mask(measured, stamps.size)
     gyros, gravities = _sequence(gyro, "gyro", stamps.size), _sequence(gravity, "gravity", stamps.size)
     state, trail_of, statuses, counts, estimates = TrackState(), (), [], [], []
     for k, time in enumerate(stamps):
-        frame = _frame(_frame_result(results, k), gyros[k], gravities[k], settings.pose_covariance)
+        frame = _frame(_frame_result(results, k) if taken[k] else None, gyros[k], gravities[k],
+                       settings.pose_covariance)
         step = settings._step(state, float(time), frame)
         # Each hypothesis's trail: its frames back to where it started, for the smoother.
         trail_of = tuple((k, h.motion, step.predictions[i], step.transitions[i],
@@ -563,6 +569,16 @@ def track(times, results: PoseResult, gyro=None, gravity=None, smooth: bool = Fa
     if smooth and trail_of:
         estimates = _smoothed(estimates, trail_of[0])
     return _assemble(stamps, estimates, statuses, counts, smooth)
+
+
+def _mask(measured, count: int) -> np.ndarray:
+    if measured is None:
+        return np.ones(count, dtype=bool)
+    mask = np.asarray(measured)
+    if mask.dtype != bool or mask.shape != (count,):
+        raise ShapeError(f"measured must be a boolean array of shape ({count},) for {count} frames,"
+                         f" got {mask.dtype} {mask.shape}")
+    return mask
 
 
 def _frame_result(results: PoseResult, k: int) -> PoseResult:
