@@ -221,6 +221,8 @@ row_time: 2.1034917963819942e-05
 def test_each_camera_file_format_lands_in_the_right_fields(tmp_path, name, text, expected):
     (tmp_path / name).write_text(text)
     camera = load_camera(tmp_path / name)
+    # A copy: the parameters are shared by every run of the test in one process.
+    expected = dict(expected)
     dist = expected.pop("dist")
     for field, value in expected.items():
         assert getattr(camera, field) == pytest.approx(value, rel=1e-15), field
