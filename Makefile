@@ -8,7 +8,7 @@ WHEELS := $(VENV)/wheels
 # solvers compiled by the build (setup.py): an edit to any of them builds it again.
 SOURCES := pyproject.toml setup.py $(shell find src -name '*.py')
 
-.PHONY: demo test bench clean
+.PHONY: demo test test-all coverage mutation bench clean
 
 # What the build and the tests need (pyproject.toml's build requirements, dependencies and test
 # extra) goes into the venv first, so that the build runs in it: pip's isolated build
@@ -30,11 +30,33 @@ $(STAMP): $(SOURCES)
 demo: $(STAMP)
 	$(BIN)/vlcpose demo
 
-# The wheel test installs the wheel built above in a fresh venv (tests/test_precompile.py). The
-# tests run on every core; the slow ones (compiling, installing) wait in subprocesses, so
-# work-stealing keeps both cores busy.
+# The tests run on every core; the slow ones (compiling, installing) wait in subprocesses, so
+# work-stealing keeps both cores busy. `make test` is the fast tier a developer runs after each
+# change; `make test-all` (and .ci/run) adds the tests marked slow: long end-to-end runs, and the
+# wheel test, which installs the wheel built above in a fresh venv (tests/test_precompile.py).
+PYTEST := VLCPOSE_WHEEL="$$(ls $(WHEELS)/vlcpose-*.whl)" $(BIN)/python -m pytest -q -n auto --dist worksteal
+
 test: $(STAMP)
-	VLCPOSE_WHEEL="$$(ls $(WHEELS)/vlcpose-*.whl)" $(BIN)/python -m pytest -q -n auto --dist worksteal
+	$(PYTEST) -m "not slow"
+
+test-all: $(STAMP)
+	$(PYTEST)
+
+# The suite's measures (docs/testing.md), with the dev extra's tools: line coverage of the
+# pure-Python modules, and mutation testing of them (an hour or more on 2 cores).
+DEV := $(VENV)/.dev-installed
+DEV_REQUIREMENTS := import tomllib; print("\n".join(tomllib.load(open("pyproject.toml", "rb"))["project"]["optional-dependencies"]["dev"]))
+
+$(DEV): $(STAMP) pyproject.toml
+	$(BIN)/python -c '$(DEV_REQUIREMENTS)' > $(VENV)/dev-requirements.txt
+	$(BIN)/pip install --quiet -r $(VENV)/dev-requirements.txt
+	touch $(DEV)
+
+coverage: $(DEV)
+	$(BIN)/python tools/coverage.py
+
+mutation: $(DEV)
+	$(BIN)/python tools/mutation.py
 
 bench: $(STAMP)
 	$(BIN)/pip install --quiet "$$(ls $(WHEELS)/vlcpose-*.whl)[test,bench]"

@@ -29,6 +29,7 @@ def test_ellipsoid_is_the_three_sigma_surface():
     np.testing.assert_allclose(distance, 9.0, rtol=1e-9)
 
 
+@pytest.mark.slow
 def test_demo_prints_the_error_and_draws_its_figure(tmp_path, capsys):
     import matplotlib.image
 

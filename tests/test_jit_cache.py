@@ -136,6 +136,7 @@ print(value())
 """
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("cache_dir", [None, "numba-cache"])
 def test_a_compiled_function_sees_an_edit_to_a_module_it_inlines_from(tmp_path, cache_dir):
     package = tmp_path / "inlining"
@@ -185,6 +186,7 @@ all_visible(np.asfortranarray(np.zeros((2, 4, 2))))
 """
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("threshold, lines", [(0.0, 1), (60.0, 0)])
 def test_a_compile_longer_than_the_threshold_is_announced_once(tmp_path, threshold, lines):
     shutil.copytree(jit_cache.PACKAGE, tmp_path / "vlcpose", ignore=shutil.ignore_patterns("__pycache__"))

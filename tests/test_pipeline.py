@@ -64,6 +64,7 @@ def _full_frames(luminaire, poses, mode, seconds=2.1, occluder=None, seed=23):
     return render(SMALL, luminaire, poses, times, encode(luminaire, 9), 400.0, mode=mode, occluder=occluder, seed=seed)
 
 
+@pytest.mark.slow
 def test_full_frame_point_leds_static_and_through_a_video(tmp_path):
     lum = vlcpose.Luminaire.rectangle(0.5, 0.4, (2.5, 2.5, 3.0))
     truth = _below(lum)
@@ -78,6 +79,7 @@ def test_full_frame_point_leds_static_and_through_a_video(tmp_path):
     assert np.linalg.norm(from_video.result.pose.position - truth.position, axis=1).max() < 0.01
 
 
+@pytest.mark.slow
 def test_full_frame_panel_moving():
     n = 2100
     start = _below(PANEL, n=1)
@@ -92,6 +94,7 @@ def test_full_frame_panel_moving():
     assert error.max() < 0.01
 
 
+@pytest.mark.slow
 def test_occluded_corner_is_recovered_from_its_edges():
     truth = _below(PANEL)
     corners = SMALL.project(truth[0].world_to_camera(PANEL.vertices_world))
@@ -139,6 +142,7 @@ def test_no_luminaire_gives_a_clear_error_and_no_pose(tmp_path, capsys):
     assert len(err) == 1 and err[0].startswith("vlcpose: error:")
 
 
+@pytest.mark.slow
 def test_frames_without_the_luminaire_get_no_pose_and_the_rest_are_located():
     lum = vlcpose.Luminaire.rectangle(0.5, 0.4, (2.5, 2.5, 3.0))
     truth = _below(lum)

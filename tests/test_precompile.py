@@ -26,6 +26,7 @@ def wheel(tmp_path_factory) -> Path:
     return next(folder.glob("vlcpose-*.whl"))
 
 
+@pytest.mark.slow
 def test_the_wheel_carries_compiled_solvers_and_runs_the_demo_in_a_fresh_venv_without_compiling(wheel, tmp_path):
     venv = tmp_path / "venv"
     subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)

@@ -1,0 +1,140 @@
+"""Mutation testing of the pure-Python modules, one module at a time, with the tests that cover it
+(docs/testing.md).
+
+    .venv/bin/pip install -e '.[dev]'   # or: .venv/bin/pip install mutmut  (make test's venv)
+    .venv/bin/python tools/mutation.py [MODULE ...] [--work DIR] [--children N]
+
+For each module, a scratch copy of the repository (under --work, default .mutation/) gets a
+[tool.mutmut] section that mutates that module only and selects its tests, then `mutmut run`
+(mutmut 3: each mutant is a process forked from one that has imported the package and run the
+tests once, so the compiled solvers load once, not once a mutant). The solvers' machine code is
+compiled into the repository's source tree first (`python -m vlcpose.precompile`, a minute and a
+half, once) and copied with it; a mutated module that compiled code can see (`_checks.py`,
+`capture.py`) changes the package's source digest, so that module's run compiles again, once.
+Prints, per module, the mutants killed, survived, timed out and reached by no test, and writes
+them with every survivor's diff to DIR/summary.json and DIR/survivors.txt.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+# Each module and the tests that cover it (the photo path's tests, rewritten elsewhere, and the
+# tests that build wheels, compile in subprocesses or run the firmware simulator are left out:
+# they reach none of these modules' functions that the others do not).
+MODULES = {
+    "cli": ["test_cli.py", "test_track.py", "test_reproduce.py", "test_demo.py", "test_ceiling.py",
+            "test_robustness.py", "test_pipeline.py", "test_firmware.py::test_firmware_config_prints_what_the_frame_carries",
+            "test_firmware.py::test_firmware_config_reads_a_yaml_site_and_names_what_it_lacks",
+            "test_firmware.py::test_firmware_config_refuses_what_the_frame_cannot_carry"],
+    "ceiling_cli": ["test_ceiling.py", "test_cli.py"],
+    "io": ["test_io.py", "test_cli.py", "test_track.py", "test_robustness.py", "test_pipeline.py", "test_ceiling.py"],
+    "capture": ["test_io.py", "test_cli.py", "test_robustness.py", "test_pipeline.py"],
+    "_files": ["test_io.py", "test_site.py", "test_robustness.py"],
+    "site": ["test_site.py", "test_ceiling.py", "test_firmware.py::test_firmware_config_prints_what_the_frame_carries",
+             "test_firmware.py::test_firmware_config_reads_a_yaml_site_and_names_what_it_lacks",
+             "test_firmware.py::test_firmware_config_refuses_what_the_frame_cannot_carry"],
+    "ceiling": ["test_ceiling.py"],
+    "pipeline": ["test_pipeline.py", "test_cli.py", "test_track.py", "test_robustness.py", "test_demo.py"],
+    "track": ["test_track.py", "test_motion.py"],
+    "status": ["test_ml.py", "test_solving.py"],
+    "_checks": ["test_robustness.py", "test_solving.py", "test_camera.py", "test_pose.py", "test_luminaire.py",
+                "test_track.py"],
+}
+STATUS = {1: "killed", 3: "killed", 0: "survived", 5: "no tests", 33: "no tests", 36: "timeout", 24: "timeout",
+          -24: "timeout", 152: "timeout", 255: "timeout", None: "not checked"}
+
+
+def _precompiled(source: Path) -> None:
+    """The solvers compiled into `source`'s tree (their cache beside the sources), once."""
+    stamp = source / "src" / "vlcpose" / "__pycache__"
+    if not any(stamp.glob("*.nbi")):
+        env = dict(os.environ, PYTHONPATH=str(source / "src"))
+        subprocess.run([sys.executable, "-m", "vlcpose.precompile"], env=env, check=True)
+
+
+def _scratch(source: Path, work: Path, module: str) -> Path:
+    """A copy of the repository's tracked files (and the compiled cache) configured for `module`."""
+    target = work / module
+    shutil.rmtree(target, ignore_errors=True)
+    files = subprocess.run(["git", "ls-files"], cwd=source, capture_output=True, text=True, check=True).stdout.split()
+    for name in files:
+        (target / name).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(source / name, target / name)
+    for cache in (source / "src").rglob("__pycache__"):
+        shutil.copytree(cache, target / cache.relative_to(source), dirs_exist_ok=True)
+    selection = [f"tests/{name}" for name in MODULES[module]]
+    config = (f'\n[tool.mutmut]\nsource_paths = ["src/vlcpose"]\nonly_mutate = ["src/vlcpose/{module}.py"]\n'
+              f"pytest_add_cli_args_test_selection = {json.dumps(selection)}\n"
+              'pytest_add_cli_args = ["-p", "no:xdist", "-p", "no:cacheprovider"]\n')
+    with open(target / "pyproject.toml", "a") as handle:
+        handle.write(config)
+    return target
+
+
+def _results(target: Path, module: str) -> dict:
+    meta = json.loads((target / "mutants" / "src" / "vlcpose" / f"{module}.py.meta").read_text())
+    codes = meta["exit_code_by_key"]
+    counts: dict[str, int] = {}
+    for code in codes.values():
+        counts[STATUS.get(code, "suspicious")] = counts.get(STATUS.get(code, "suspicious"), 0) + 1
+    survivors = sorted(name for name, code in codes.items() if STATUS.get(code) in ("survived", "no tests"))
+    return {"total": len(codes), **counts, "survivors": survivors}
+
+
+def _diff(target: Path, name: str) -> str:
+    mutmut = Path(sys.executable).parent / "mutmut"
+    return subprocess.run([str(mutmut), "show", name], cwd=target, capture_output=True, text=True).stdout
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("modules", nargs="*", metavar="MODULE", help=f"of {', '.join(MODULES)} (default all)")
+    parser.add_argument("--source", type=Path, default=ROOT, help="the repository to mutate (default this one)")
+    parser.add_argument("--work", type=Path, default=ROOT / ".mutation", help="scratch folder (default .mutation/)")
+    parser.add_argument("--children", type=int, default=2, help="mutants run at once (default 2)")
+    args = parser.parse_args(argv)
+    unknown = set(args.modules) - set(MODULES)
+    if unknown:
+        parser.error(f"unknown module(s) {', '.join(sorted(unknown))}: choose from {', '.join(MODULES)}")
+    args.modules = args.modules or list(MODULES)
+    source = args.source.resolve()
+    tomllib.loads((source / "pyproject.toml").read_text())  # a broken config fails here, not per module
+    _precompiled(source)
+    args.work.mkdir(parents=True, exist_ok=True)
+    summary_path = args.work / "summary.json"
+    summary = json.loads(summary_path.read_text()) if summary_path.exists() else {}
+    mutmut = Path(sys.executable).parent / "mutmut"
+    env = dict(os.environ, CI="true")  # Hypothesis's derandomised profile: each run tries the same examples
+    for module in args.modules:
+        target = _scratch(source, args.work, module)
+        with open(target / "mutmut.log", "w") as log:
+            subprocess.run([str(mutmut), "run", "--max-children", str(args.children)], cwd=target, env=env,
+                           stdout=log, stderr=subprocess.STDOUT, check=False)
+        result = _results(target, module)
+        result["diffs"] = {name: _diff(target, name) for name in result["survivors"]}
+        summary[module] = result
+        summary_path.write_text(json.dumps(summary, indent=1))
+        killed = result.get("killed", 0) + result.get("timeout", 0)
+        print(f"{module:12s} {result['total']:4d} mutants: {killed} killed ({result.get('timeout', 0)} by timeout),"
+              f" {result.get('survived', 0)} survived, {result.get('no tests', 0)} reached by no test", flush=True)
+    with open(args.work / "survivors.txt", "w") as handle:
+        for module, result in summary.items():
+            for name in result["survivors"]:
+                handle.write(result["diffs"][name] + "\n")
+    total = sum(r["total"] for r in summary.values())
+    alive = sum(r.get("survived", 0) + r.get("no tests", 0) for r in summary.values())
+    print(f"all: {total} mutants, {alive} not killed ({alive / max(total, 1):.1%})")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
