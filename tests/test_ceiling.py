@@ -1,6 +1,7 @@
 """Several luminaires in view (issue 28): the site renderer, the every-panel detector, tracking
 and decoding each transmitter on its own, one pose from all of them, and the bound of a point set."""
 
+import csv
 import functools
 import json
 
@@ -227,16 +228,16 @@ def test_more_luminaires_in_view_shrink_the_error_to_their_bound(seed):
     np.testing.assert_allclose(rms, bounds, rtol=0.25, err_msg=f"seed {seed}")
 
 
-def _render_site_on_the_command_line(tmp_path, site_value, name):
+def _render_site_on_the_command_line(tmp_path, site_value, name, *extra):
     """`vlcpose render --site` of `site_value` written to tmp_path/name, by a small camera below
-    it: (the site file, the capture, the truth its sidecar holds)."""
+    it (extra: more flags): (the site file, the capture, the truth its sidecar holds)."""
     site = tmp_path / name
     site.write_text(json.dumps(site_value.to_dict()))
     camera = tmp_path / "camera.json"
     camera.write_text(json.dumps({"fx": 200, "fy": 200, "cx": 79.5, "cy": 59.5, "width": 160, "height": 120}))
     out = tmp_path / "cap.npz"
     assert main(["render", "--site", str(site), "--camera", str(camera), "--position", *map(str, BELOW),
-                 "--out", str(out), "--quiet"]) == 0
+                 "--out", str(out), "--quiet", *extra]) == 0
     return site, out, json.loads((tmp_path / "cap.npz.json").read_text())["site_render"]
 
 
@@ -248,9 +249,27 @@ def test_render_site_then_locate_on_the_command_line(tmp_path, capsys):
     assert main(["locate", str(out), "--quiet", "--out", str(poses)]) == 0
     printed = capsys.readouterr().out
     assert "luminaire 7: used" in printed and "luminaire 1234: used" in printed
-    rows = poses.read_text().splitlines()
-    header = rows[0].split(",")
-    assert "luminaire_ids" in header and rows[-1].count("[7, 1234]") == 1
+    with open(poses, newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    assert rows[-1]["luminaire_ids"] == "[7, 1234]"
+    # The camera is where --position put it and looks up as render sets it: the poses from both
+    # panels lie within 4 standard deviations of it, and --camera's 160 x 120 px image holds them.
+    both = [row for row in rows if row["luminaire_ids"] == "[7, 1234]" and row["ok"] == "True"]
+    assert len(both) > 50
+    for row in both:
+        sigma = np.sqrt(np.diag(json.loads(row["covariance_rad_m"]))[3:])
+        assert (np.abs([float(row[f"{axis}_m"]) for axis in "xyz"] - BELOW) < 4 * sigma + 1e-3).all(), row["frame"]
+    with np.load(out) as saved:
+        assert saved["frames"].shape[2] == 160 and saved["key_frame"].shape == (120, 160)
+
+
+def test_render_site_clock_error_bounds_each_transmitters_rate(tmp_path, capsys):
+    _, _, exact = _render_site_on_the_command_line(tmp_path, TWO, "grid.yaml", "--clock-error", "0")
+    assert exact["rates"] == [CHIP_RATE, CHIP_RATE] and "within 0 % of it" in capsys.readouterr().out
+    # Seed 1's draws within +-20 %: 0.5 % and 18.0 % off the chip rate (seeds 1-5: the larger 9.5-18.0 %).
+    _, _, loose = _render_site_on_the_command_line(tmp_path, TWO, "grid.yaml", "--clock-error", "0.2")
+    errors = np.abs(np.array(loose["rates"]) / CHIP_RATE - 1)
+    assert (errors <= 0.2).all() and errors.max() > 0.09
 
 
 def test_render_flags_that_need_a_site_are_refused(tmp_path, capsys):
@@ -401,6 +420,13 @@ def test_a_site_file_with_a_four_led_array_renders_and_locates_on_the_command_li
     site, out, truth = _render_site_on_the_command_line(tmp_path, MIXED, "mixed.json")
     assert vlcpose.Site.from_dict(truth["site"]) == MIXED
     capsys.readouterr()
-    assert main(["locate", str(out), "--quiet", "--site", str(site)]) == 0
+    assert main(["locate", str(out), "--quiet", "--site", str(site), "--out", str(tmp_path / "poses.csv")]) == 0
     printed = capsys.readouterr().out
     assert "luminaire 7: used" in printed and "luminaire 1234: used" in printed
+    with open(tmp_path / "poses.csv", newline="") as handle:
+        both = [row for row in csv.DictReader(handle) if row["luminaire_ids"] == "[7, 1234]" and row["ok"] == "True"]
+    # The array's LEDs and the panel's corners together place the camera where --position put it.
+    assert len(both) > 50
+    for row in both:
+        sigma = np.sqrt(np.diag(json.loads(row["covariance_rad_m"]))[3:])
+        assert (np.abs([float(row[f"{axis}_m"]) for axis in "xyz"] - BELOW) < 4 * sigma + 1e-3).all(), row["frame"]
