@@ -371,3 +371,25 @@ def test_render_beacons_exposure_quality_colour_and_hot_pixels_change_the_photo(
     _render_beacons(tmp_path, "q30.jpg", "--jpeg-quality", "30")
     _render_beacons(tmp_path, "q95.jpg", "--jpeg-quality", "95")
     assert (tmp_path / "q30.jpg").stat().st_size < 0.2 * (tmp_path / "q95.jpg").stat().st_size
+
+
+@pytest.mark.slow
+def test_render_mode_seed_and_seconds_make_the_capture_they_say(tmp_path, capsys):
+    from vlcpose.io import load_capture
+
+    for name, flags in (("panel", ["--mode", "panel", "--seed", "3", "--seconds", "1.5"]), ("leds", ["--seed", "3"]),
+                        ("reseeded", ["--seed", "4"])):
+        assert main(["render", "--out", str(tmp_path / f"{name}.npz"), "--quiet", *flags]) == 0
+    panel, leds, reseeded = (load_capture(tmp_path / f"{n}.npz") for n in ("panel", "leds", "reseeded"))
+    assert panel.frames.shape == (2250, 60, 1920) and leds.frames.shape == (2100, 60, 1920)
+    # The key frame of a panel is a bright quadrilateral; of the four-LED array, four spots
+    # (seed 3: 140 248 and 40 pixels above 30 % of full scale).
+    assert (panel.key_frame > 0.3 * 255).sum() > 1000 * (leds.key_frame > 0.3 * 255).sum()
+    # Another seed: the same scene, other sensor noise and another phase of the transmitter.
+    assert np.array_equal(leds.truth.position, reseeded.truth.position)
+    assert (leds.frames != reseeded.frames).mean() > 0.5
+    assert main(["locate", str(tmp_path / "panel.npz"), "--quiet", "--out", str(tmp_path / "panel.csv")]) == 0
+    rows = _poses(tmp_path / "panel.csv")
+    assert {row["status"] for row in rows} == {"ok"}
+    assert np.abs(_xyz(rows) - panel.truth.position[0]).max() < 0.005
+    capsys.readouterr()

@@ -33,11 +33,24 @@ def test_ellipsoid_is_the_three_sigma_surface():
 def test_demo_prints_the_error_and_draws_its_figure(tmp_path, capsys):
     import matplotlib.image
 
-    assert run_demo(out=tmp_path / "demo.png") == 0
+    from vlcpose.cli import main
+
+    assert main(["demo", "--out", str(tmp_path / "demo.png")]) == 0
     out = capsys.readouterr().out
     error_cm = float(re.search(r"error ([0-9.]+) cm", out).group(1))
     assert error_cm < 0.5
     assert matplotlib.image.imread(tmp_path / "demo.png").shape[:2] == (855, 1260)
+    # Another seed: the receiver at the same grid point, turned otherwise, and located as well.
+    assert main(["demo", "--seed", "2", "--out", str(tmp_path / "two.png")]) == 0
+    other = capsys.readouterr().out
+    assert (tmp_path / "two.png").is_file()
+
+    def truth(printed):
+        line = next(line for line in printed.splitlines() if line.startswith("true pose"))
+        return line.split("cm")[0], line.split("euler")[1]
+
+    assert truth(out)[0] == truth(other)[0] and truth(out)[1] != truth(other)[1]
+    assert float(re.search(r"error ([0-9.]+) cm", other).group(1)) < 0.5
 
 
 def test_chip_waveform_starts_with_the_delimiter_at_the_decoded_time():
