@@ -324,21 +324,34 @@ def test_the_sidecar_carries_the_row_time(tmp_path):
 
 
 def test_pose_files_name_their_units(tmp_path):
-    scenes = vlcpose.sim.random_scenes(3, seed=4)
-    result = vlcpose.solve(scenes.pixels, scenes.camera, scenes.luminaire, method="absolute")
-    located = Located(np.arange(3), np.arange(3) / 10.0, result, scenes.luminaire, 7, [], result.points, "leds",
-                      np.zeros(3))
+    # Poses built from known angles and places: the file must give those numbers back in the
+    # units its columns name (degrees, metres, seconds), not whatever the code computes.
+    angles = np.array([[10.0, -20.0, 30.0], [-45.0, 5.0, 170.0], [0.5, 60.0, -90.0]])
+    positions = np.array([[1.0, 2.0, 0.5], [1.25, 2.5, 0.75], [-0.5, 3.0, 1.0]])
+    rotations = np.stack([vlcpose.rotation.from_euler(*np.radians(a)) for a in angles])
+    luminaire = vlcpose.Luminaire.rectangle(0.6, 0.3, (1.0, 2.0, 3.0))
+    result = vlcpose.PoseResult(vlcpose.Pose(rotations, positions), np.array([0.25, 0.5, 0.75]), np.ones(3, bool),
+                                np.full(3, "ok"), "absolute", np.zeros((3, 4, 2)))
+    located = Located(np.array([4, 9, 16]), np.array([0.0, 0.5, 1.25]), result, luminaire, 7, [], result.points,
+                      "leds", np.zeros(3))
     rows = pose_rows(located)
     assert list(rows[0])[:11] == ["frame", "time_s", "status", "ok", "x_m", "y_m", "z_m", "phi_deg", "theta_deg",
                                   "psi_deg", "reprojection_rms_px"]
-    np.testing.assert_allclose([r["phi_deg"] for r in rows], np.degrees(result.pose.euler()[0]))
     write_poses(located, tmp_path / "poses.csv")
     with open(tmp_path / "poses.csv", newline="") as handle:
         table = list(csv.DictReader(handle))
-    assert float(table[2]["psi_deg"]) == pytest.approx(np.degrees(result.pose.euler()[2][2]))
     write_poses(located, tmp_path / "poses.json")
     saved = json.loads((tmp_path / "poses.json").read_text())
-    assert saved["luminaire_id"] == 7 and saved["poses"][1]["y_m"] == pytest.approx(result.pose.position[1, 1])
+    assert saved["luminaire_id"] == 7
+    np.testing.assert_allclose(saved["luminaire_m"], luminaire.vertices_world, rtol=1e-15)
+    for written in (rows, table, saved["poses"]):
+        assert [int(r["frame"]) for r in written] == [4, 9, 16]
+        np.testing.assert_allclose([float(r["time_s"]) for r in written], [0.0, 0.5, 1.25])
+        np.testing.assert_allclose([[float(r[f"{a}_m"]) for a in "xyz"] for r in written], positions, rtol=1e-15)
+        np.testing.assert_allclose([[float(r[f"{a}_deg"]) for a in ("phi", "theta", "psi")] for r in written], angles,
+                                   rtol=1e-12)
+        np.testing.assert_allclose([float(r["reprojection_rms_px"]) for r in written], [0.25, 0.5, 0.75])
+        assert [r["status"] for r in written] == ["ok"] * 3
 
 
 def test_pose_files_carry_the_quaternion_and_the_ros_covariance(tmp_path):

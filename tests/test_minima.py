@@ -48,7 +48,9 @@ def test_a_screened_start_leads_only_to_a_minimum_that_could_not_matter():
         alone = scene.copy()
         minima.record(scene, 0, 1, best, tuple(rotation.ravel()), tuple(position), upper, centre)
         screen = minima.screen_cost(scene, 0, 1, limit)
-        assert screen == refinement.SCREEN * max(limit, best)
+        # A start is followed while its cost stays below the screen: the screen lies above every
+        # cost that could still matter, the chi-square limit and the best minimum's.
+        assert np.isfinite(screen) and screen > max(limit, best), f"seed 58, scene {i}"
         for k in range(starts.STARTS):
             q, t = starts.start_pose(block, 0, k)
             if _refine_from(q, t, pixels[i], c, lum, scene, limit, screen)[0] < np.inf:
