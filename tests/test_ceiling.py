@@ -215,7 +215,7 @@ def test_the_bound_of_a_luminaires_corners_is_vlcpose_crlb():
 def test_more_luminaires_in_view_shrink_the_error_to_their_bound(seed):
     rms, bounds = [], []
     for k in (1, 2, 4):
-        made = ceiling_scenes(150, in_view=k, seed=seed + k)
+        made = ceiling_scenes(600, in_view=k, seed=seed + k)
         rng = np.random.default_rng(seed)
         noisy = made.pixels + rng.normal(0, 0.5, made.pixels.shape)
         result = vlcpose.solve_points(noisy, made.camera, made.world, sigma_px=0.5)
@@ -225,7 +225,10 @@ def test_more_luminaires_in_view_shrink_the_error_to_their_bound(seed):
         bounds.append(np.sqrt(np.mean(np.trace(bound[result.ok][:, 3:, 3:], axis1=1, axis2=2))))
         assert result.ok.mean() > 0.95, (seed, k, np.unique(result.status, return_counts=True))
     assert rms[0] > rms[1] > rms[2], (seed, rms)
-    np.testing.assert_allclose(rms, bounds, rtol=0.25, err_msg=f"seed {seed}")
+    # 600 scenes each: the RMS error is 0.95-1.04 of its bound over seeds 21-30 and 1, 2, 4 in
+    # view (seed 21: 1.014, 0.993, 0.954; seed 22: 1.017, 1.021, 0.996): 8 % holds them all and
+    # fails a 10 % change.
+    np.testing.assert_allclose(rms, bounds, rtol=0.08, err_msg=f"seed {seed}")
 
 
 def _render_site_on_the_command_line(tmp_path, site_value, name, *extra):

@@ -88,13 +88,20 @@ def test_a_walk_is_tracked_through_its_drop_out(walk):
     truth = walk.poses
     frame_error = np.linalg.norm(result.pose.position - truth.position, axis=1)[result.ok]
     error = np.linalg.norm(out.poses.position - truth.position, axis=1)
-    assert np.sqrt(np.mean(error[result.ok] ** 2)) < np.sqrt(np.mean(frame_error**2))
+    # Seed 4, against seeds 4-13 in brackets. One recording's frames are correlated, so seeds
+    # scatter by about the 10 % a regression would make; each bound is seed 4's figure moved by
+    # 9-10 %, which a 10 % regression crosses.
+    # The track's RMS error: 0.353 of the frames' (0.323-0.390).
+    frame_rms = np.sqrt(np.mean(frame_error**2))
+    assert np.sqrt(np.mean(error[result.ok] ** 2)) < 0.385 * frame_rms
     assert (out.status[~walk.visible] == "predicted").all()
-    # Within a second of the drop-out's end the error is back to the per-frame one.
+    # Within a second of the drop-out's end the error is back below the per-frame RMS: the worst
+    # 0.80 of it (0.70-0.97).
     back = (walk.times >= 16.0) & result.ok
-    assert error[back].max() < 3 * np.sqrt(np.mean(frame_error**2))
+    assert error[back].max() < 0.88 * frame_rms
+    # NEES 5.58 (4.75-5.65) for 6 degrees of freedom.
     scores = nees(out.poses, out.covariances, truth)
-    assert 3 < np.nanmean(scores) < 12, f"seed 4: NEES mean {np.nanmean(scores):.2f}"
+    assert 5.1 < np.nanmean(scores) < 6.1, f"seed 4: NEES mean {np.nanmean(scores):.2f}"
 
 
 def test_a_single_frame_result_updates_a_tracker(walk):

@@ -44,7 +44,10 @@ def test_roi_capture_of_the_experiment_locates_the_camera():
     assert located.mode == "leds" and located.luminaire_id == 1
     np.testing.assert_allclose(located.luminaire.vertices_world, luminaire.vertices_world, atol=1e-12)
     assert located.result.ok.all()
-    assert np.linalg.norm(located.result.pose.position - truth.position, axis=1).max() < 0.01
+    # Every pose is the key frame's, one draw of the corners' noise: 1.49 mm off (seeds 21-26:
+    # 0.49-2.12 mm). One capture cannot tell a 10 % loss of accuracy; bench_pipeline.py's Monte
+    # Carlo does.
+    assert np.linalg.norm(located.result.pose.position - truth.position, axis=1).max() < 0.0025
 
 
 def test_distortion_is_handled_end_to_end():
@@ -54,9 +57,11 @@ def test_distortion_is_handled_end_to_end():
     capture, truth, _ = _experiment_roi(22, camera=distorted)
     located = locate(capture, sigma_px=0.05)
     assert located.result.ok.all()
-    assert np.linalg.norm(located.result.pose.position - truth.position, axis=1).max() < 0.01
+    # Seed 22: 0.96 mm with the distortion modelled (seeds 22-27: 0.14-2.54 mm), 70.5 mm with it
+    # ignored (18.3-85.1 mm).
+    assert np.linalg.norm(located.result.pose.position - truth.position, axis=1).max() < 0.003
     ignored = locate(capture, camera, sigma_px=0.05)
-    assert np.linalg.norm(ignored.result.pose.position - truth.position, axis=1).max() > 0.02
+    assert np.linalg.norm(ignored.result.pose.position - truth.position, axis=1).max() > 0.015
 
 
 def _full_frames(luminaire, poses, mode, seconds=2.1, occluder=None, seed=23):

@@ -62,7 +62,7 @@ def test_the_prior_reaches_its_bound_and_its_covariance_is_honest():
     seed = 271
     print(f"seed {seed}")
     lum = table2_luminaire(0.2, 40.0)
-    s = random_scenes(600, luminaire=lum, seed=seed)
+    s = random_scenes(2400, luminaire=lum, seed=seed)
     sigma = 4.0
     pixels = observe(s.pixels, sigma, 1, seed=seed + 1)
     gravity = gravity_readings(s.poses, ONE_DEGREE, seed=seed + 2)
@@ -70,17 +70,20 @@ def test_the_prior_reaches_its_bound_and_its_covariance_is_honest():
     bound = vlcpose.crlb(s.camera, lum, s.poses, sigma, gravity_sigma=ONE_DEGREE)
     error = np.linalg.norm(result.pose.position - s.poses.position, axis=1)
     ratio = np.sqrt(np.mean(error**2) / np.mean(position_rms(bound) ** 2))
-    # The bench measures 1.0 over 1500 scenes (docs/robustness.md); 600 scenes' RMS of a
-    # heavy-tailed error scatters by some percent.
-    assert ratio < 1.15, f"position RMS {ratio:.3f} x the bound, seed {seed}"
-    assert np.mean(~result.ok) < 0.02, f"seed {seed}"
+    # Seed 271: 0.987 of the bound (seeds 271-290: 0.978-1.044); the band 0.93-1.09 holds them
+    # with 4 % to spare and fails a 10 % change either way.
+    assert 0.93 < ratio < 1.09, f"position RMS {ratio:.3f} x the bound, seed {seed}"
+    # Seed 271: one pose of 2400 not ok (seeds 271-290: at most one).
+    assert np.mean(~result.ok) < 0.002, f"seed {seed}"
     # Normalised estimation error squared over the ok poses: 6 on average for an honest
     # covariance (the first-order one, at the estimate).
     ok = result.ok
     omega = rot.to_rotvec(result.pose.rotation[ok] @ np.swapaxes(s.poses.rotation[ok], -1, -2))
     e = np.concatenate((omega, result.pose.position[ok] - s.poses.position[ok]), axis=1)
     nees = np.einsum("ni,nij,nj->n", e, np.linalg.inv(result.covariance[ok]), e)
-    assert 5.0 < nees.mean() < 7.0, f"NEES {nees.mean():.2f}, seed {seed}"
+    # Seed 271: 6.29 (seeds 271-290: 6.29-6.83; the first-order covariance is a little small
+    # at 4 px): 6.1-7.0 fails a covariance 10 % off either way.
+    assert 6.1 < nees.mean() < 7.0, f"NEES {nees.mean():.2f}, seed {seed}"
 
 
 def test_gravity_picks_the_true_pose_of_an_ambiguous_pair():

@@ -103,7 +103,7 @@ def test_search_grids_follow_equations_35_and_36():
 # --- Statistical tier: the paper's Table II set-up, 2 px noise averaged over 20 images. ---
 
 
-def _monte_carlo(width, tilt, method, runs=1000, seed=0, **options):
+def _monte_carlo(width, tilt, method, runs=4000, seed=0, **options):
     lum = table2_luminaire(width, tilt)
     s = random_scenes(runs, luminaire=lum, seed=seed)
     pixels = observe(s.pixels, 2.0, 20, seed=seed + 1)
@@ -114,25 +114,38 @@ def _monte_carlo(width, tilt, method, runs=1000, seed=0, **options):
 def test_vp4l_level_mean_error_is_in_the_range_of_fig_3a():
     result, s = _monte_carlo(0.40, 0.0, "vp4l")
     mean_cm = 100 * np.mean(position_error(result, s))
-    # Fig. 3(a), 3D localisation at tilt 0: about 10 cm.
-    assert 5.0 < mean_cm < 15.0, f"mean E_P {mean_cm:.2f} cm (seed 0)"
-    assert np.degrees(orientation_errors(result.pose, s.poses)).mean(axis=0).max() < 4.0
+    # Fig. 3(a), 3D localisation at tilt 0: about 10 cm. Seed 0, 4000 runs: 8.88 cm (seeds 0-9:
+    # 8.86-9.11); the band holds them with 4 % to spare and fails a 10 % change.
+    assert 8.4 < mean_cm < 9.5, f"mean E_P {mean_cm:.2f} cm (seed 0)"
+    # The worst axis's mean orientation error: 1.05 degrees (seeds 0-9: 1.05-1.08).
+    worst = np.degrees(orientation_errors(result.pose, s.poses)).mean(axis=0).max()
+    assert 0.95 < worst < 1.15, f"mean E_O {worst:.3f} deg (seed 0)"
 
 
-@pytest.mark.parametrize("tilt", [10.0, 20.0, 40.0])
-def test_vp4l_dh_stays_below_fig_3a_bound_when_tilted(tilt):
+# Seed 0, 4000 runs, against seeds 0-9: the mean error of the poses it trusts, 9.07 cm at 10
+# degrees (9.07-9.44), 9.47 at 20 (9.47-9.95), 10.26 at 40 (9.84-10.36); the share it trusts,
+# 0.986 (0.984-0.991), 0.970 (0.962-0.970), 0.866 (0.857-0.871). Each band holds every seed's
+# figure and fails a 10 % change of seed 0's.
+@pytest.mark.parametrize("tilt, error_band, ok_band", [(10.0, (8.6, 9.8), (0.975, 1.0)),
+                                                       (20.0, (9.0, 10.3), (0.95, 0.985)),
+                                                       (40.0, (9.4, 10.8), (0.83, 0.90))])
+def test_vp4l_dh_stays_below_fig_3a_bound_when_tilted(tilt, error_band, ok_band):
     result, s = _monte_carlo(0.40, tilt, "vp4l")
     errors = 100 * position_error(result, s)
-    # Fig. 3(a): V-P4L-DH below 17 cm at every tilt; we hold the poses it trusts to that.
-    assert np.mean(errors[result.ok]) < 17.0, f"tilt {tilt}: {np.mean(errors[result.ok]):.2f} cm (seed 0)"
-    # The share the search leaves unflagged falls with the tilt (measured 0.88 at 40 degrees).
-    assert result.ok.mean() > 0.85
+    mean_cm = np.mean(errors[result.ok])
+    # Fig. 3(a): V-P4L-DH below 17 cm at every tilt; we hold the poses it trusts to that and to
+    # our own figure.
+    assert mean_cm < 17.0 and error_band[0] < mean_cm < error_band[1], f"tilt {tilt}: {mean_cm:.2f} cm (seed 0)"
+    # The share the search leaves unflagged falls with the tilt.
+    assert ok_band[0] < result.ok.mean() <= ok_band[1], f"tilt {tilt}: ok {result.ok.mean():.3f} (seed 0)"
 
 
 def test_basic_on_tilted_luminaire_degrades_as_fig_3a():
     level, s0 = _monte_carlo(0.40, 0.0, "vp4l-basic")
     tilted, s40 = _monte_carlo(0.40, 40.0, "vp4l-basic")
-    assert np.nanmean(position_error(tilted, s40)) > 5 * np.nanmean(position_error(level, s0))
+    # Seed 0: 18.7 times the level error at 40 degrees (seeds 0-9: 18.3-18.8).
+    ratio = np.nanmean(position_error(tilted, s40)) / np.nanmean(position_error(level, s0))
+    assert 17.0 < ratio < 20.4, f"{ratio:.2f} (seed 0)"
 
 
 # --- Curated cases. ---
