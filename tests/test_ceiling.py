@@ -275,6 +275,16 @@ def test_render_site_clock_error_bounds_each_transmitters_rate(tmp_path, capsys)
     assert (errors <= 0.2).all() and errors.max() > 0.09
 
 
+@pytest.mark.slow
+def test_render_site_full_frames_are_whole_frames_at_165_fps(tmp_path, capsys):
+    _, out, truth = _render_site_on_the_command_line(tmp_path, TWO, "grid.yaml", "--full-frames")
+    with np.load(out) as saved:
+        assert saved["frames"].shape[1:] == (120, 160) and "key_frame" not in saved.files
+        np.testing.assert_allclose(np.diff(saved["times"]), 1 / 165.0)
+    assert all(abs(rate / 66.0 - 1) <= 0.02 for rate in truth["rates"])
+    assert "at 165 fps" in capsys.readouterr().out
+
+
 def test_render_flags_that_need_a_site_are_refused(tmp_path, capsys):
     with pytest.raises(SystemExit):
         main(["render", "--position", "1", "2", "0.5", "--out", str(tmp_path / "a.npz")])
