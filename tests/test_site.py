@@ -59,6 +59,8 @@ def test_yaml_and_json_files_agree_and_land_in_the_fields(tmp_path):
     assert site.min_frequency_separation == DEFAULT_MIN_FREQUENCY_SEPARATION
     with pytest.raises(ValueError):
         site.beacon_frequencies[0] = 1.0  # read-only
+    with pytest.raises(ValueError):
+        site.beacon_positions[0, 0] = 1.0  # read-only
     with pytest.raises(TypeError):
         site.luminaires[8] = site.luminaires[7]  # read-only
 
@@ -141,6 +143,8 @@ def test_the_frequency_separation_is_an_explicit_argument(tmp_path):
     with pytest.raises(SiteError, match="60 Hz apart, closer than min_frequency_separation = 100 Hz"):
         Site.load(path)
     assert Site.load(path, min_frequency_separation=50).min_frequency_separation == 50.0
+    # Exactly the separation apart is far enough.
+    assert Site.load(path, min_frequency_separation=60).min_frequency_separation == 60.0
     with pytest.raises(SiteError, match="60 Hz apart, closer than min_frequency_separation = 500 Hz"):
         Site.from_dict(yaml.safe_load(_beacons(2000, 2060)), min_frequency_separation=500)
     for bad in (0, -1, np.nan, "wide"):
