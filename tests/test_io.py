@@ -80,6 +80,49 @@ def test_npz_is_deflated_reports_progress_and_reads_numpy_own(tmp_path):
     assert load_capture(tmp_path / "numpy.npz").chip_rate == 200.0
 
 
+def test_a_region_of_interest_capture_reads_back_whole(tmp_path):
+    # Every field of a capture written by save: the key frame and its origin, the chip rate, the
+    # camera with its row time and calibration error, the truth and the luminaire.
+    camera = vlcpose.Camera(300.0, 301.0, 79.5, 59.5, 160, 120, row_time=2e-5, calibration_px=0.3)
+    rng = np.random.default_rng(3)
+    frames = rng.integers(0, 255, (6, 8, 160), dtype=np.uint8)
+    key = rng.integers(0, 255, (120, 160), dtype=np.uint8)
+    truth = vlcpose.Pose(np.broadcast_to(np.eye(3), (6, 3, 3)).copy(), np.tile([1.0, 2.0, 0.5], (6, 1)))
+    capture = Capture(frames, np.arange(6) / 1500.0, camera, 600.0, key, (40, 0), truth, LUMINAIRE)
+    capture.save(tmp_path / "roi.npz")
+    loaded = load_capture(tmp_path / "roi.npz")
+    np.testing.assert_array_equal(loaded.frames, frames)
+    np.testing.assert_array_equal(loaded.times, capture.times)
+    np.testing.assert_array_equal(loaded.key_frame, key)
+    assert loaded.roi_origin == (40, 0) and loaded.chip_rate == 600.0 and loaded.camera == camera
+    assert loaded.camera.calibration_px == 0.3 and loaded.camera.row_time == 2e-5
+    np.testing.assert_array_equal(loaded.truth.position, truth.position)
+    np.testing.assert_array_equal(loaded.luminaire.vertices_world, LUMINAIRE.vertices_world)
+    # numpy's own writer, with a Fortran-ordered array: read back in its order.
+    np.savez(tmp_path / "fortran.npz", frames=np.asfortranarray(frames), times=capture.times,
+             meta=np.array(json.dumps({"chip_rate": 600.0})))
+    np.testing.assert_array_equal(load_capture(tmp_path / "fortran.npz").frames, frames)
+
+
+def test_a_capture_checks_its_frames_and_times():
+    frames = np.zeros((3, 4, 5), np.uint8)
+    made = Capture(list(frames), [0, 1, 2])
+    assert isinstance(made.frames, np.ndarray) and made.frames.shape == (3, 4, 5)
+    assert made.times.dtype == np.float64
+    for bad, message in ((np.zeros((0, 4, 5), np.uint8), r"frames must have shape \(T, H, W\) with T >= 1, got \(0, 4, 5\)"),
+                         (np.zeros((4, 5), np.uint8), r"got \(4, 5\)")):
+        with pytest.raises(CaptureError, match=message):
+            Capture(bad, np.arange(len(bad)))
+    for times, message in (([0.0, 1.0], r"^times must be 3 finite seconds, got shape \(2,\)$"),
+                           ([0.0, np.nan, 2.0], r"^times must be 3 finite seconds, got shape \(3,\)$"),
+                           ([0.0, 1.0, 1.0], r"^times must be strictly increasing$")):
+        with pytest.raises(CaptureError, match=message):
+            Capture(frames, times)
+    with pytest.raises(CaptureError, match="^a region-of-interest capture needs both key_frame and roi_origin$"):
+        Capture(frames, [0, 1, 2], key_frame=np.zeros((8, 8), np.uint8))
+    assert Capture(frames[:1], [5.0]).times.tolist() == [5.0]
+
+
 def test_bad_outputs_and_inputs_are_refused(tmp_path):
     capture = _capture(frames=3)
     with pytest.raises(CaptureError, match="expected .npz"):

@@ -29,7 +29,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 # Each module and the tests that cover it (the photo path's tests, rewritten elsewhere, and the
 # tests that build wheels, compile in subprocesses or run the firmware simulator are left out:
-# they reach none of these modules' functions that the others do not).
+# they reach none of these modules' functions that the others do not), of the fast tier.
 MODULES = {
     "cli": ["test_cli.py", "test_track.py", "test_reproduce.py", "test_demo.py", "test_ceiling.py",
             "test_robustness.py", "test_pipeline.py", "test_firmware.py::test_firmware_config_prints_what_the_frame_carries",
@@ -38,7 +38,7 @@ MODULES = {
     "ceiling_cli": ["test_ceiling.py", "test_cli.py"],
     "io": ["test_io.py", "test_cli.py", "test_track.py", "test_robustness.py", "test_pipeline.py", "test_ceiling.py"],
     "capture": ["test_io.py", "test_cli.py", "test_robustness.py", "test_pipeline.py"],
-    "_files": ["test_io.py", "test_site.py", "test_robustness.py"],
+    "_files": ["test_files.py", "test_io.py", "test_site.py", "test_robustness.py"],
     "site": ["test_site.py", "test_ceiling.py", "test_firmware.py::test_firmware_config_prints_what_the_frame_carries",
              "test_firmware.py::test_firmware_config_reads_a_yaml_site_and_names_what_it_lacks",
              "test_firmware.py::test_firmware_config_refuses_what_the_frame_cannot_carry"],
@@ -46,9 +46,18 @@ MODULES = {
     "pipeline": ["test_pipeline.py", "test_cli.py", "test_track.py", "test_robustness.py", "test_demo.py"],
     "track": ["test_track.py", "test_motion.py"],
     "status": ["test_ml.py", "test_solving.py"],
-    "_checks": ["test_robustness.py", "test_solving.py", "test_camera.py", "test_pose.py", "test_luminaire.py",
-                "test_track.py"],
+    "_checks": ["test_checks.py", "test_robustness.py", "test_solving.py", "test_camera.py", "test_pose.py",
+                "test_luminaire.py", "test_track.py", "test_priors.py"],
 }
+# The fast tier only (make test's): a slow test would be run again for every mutant it reaches.
+# By name too, for a tree from before the marker (the baseline of docs/testing.md).
+SLOW = ["tests/test_precompile.py::test_the_wheel_carries_compiled_solvers_and_runs_the_demo_in_a_fresh_venv_without_"
+        "compiling", "tests/test_pipeline.py::test_full_frame_point_leds_static_and_through_a_video",
+        "tests/test_pipeline.py::test_full_frame_panel_moving",
+        "tests/test_pipeline.py::test_frames_without_the_luminaire_get_no_pose_and_the_rest_are_located",
+        "tests/test_pipeline.py::test_occluded_corner_is_recovered_from_its_edges",
+        "tests/test_cli.py::test_render_then_locate_needs_no_other_flag",
+        "tests/test_demo.py::test_demo_prints_the_error_and_draws_its_figure"]
 STATUS = {1: "killed", 3: "killed", 0: "survived", 5: "no tests", 33: "no tests", 36: "timeout", 24: "timeout",
           -24: "timeout", 152: "timeout", 255: "timeout", None: "not checked"}
 
@@ -74,7 +83,7 @@ def _scratch(source: Path, work: Path, module: str) -> Path:
     selection = [f"tests/{name}" for name in MODULES[module]]
     config = (f'\n[tool.mutmut]\nsource_paths = ["src/vlcpose"]\nonly_mutate = ["src/vlcpose/{module}.py"]\n'
               f"pytest_add_cli_args_test_selection = {json.dumps(selection)}\n"
-              'pytest_add_cli_args = ["-p", "no:xdist", "-p", "no:cacheprovider"]\n')
+              f"pytest_add_cli_args = {json.dumps(['-p', 'no:xdist', '-p', 'no:cacheprovider', '-m', 'not slow', *(a for t in SLOW for a in ('--deselect', t))])}\n")
     with open(target / "pyproject.toml", "a") as handle:
         handle.write(config)
     return target
