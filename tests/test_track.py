@@ -551,3 +551,71 @@ def _position_nees(rows, positions) -> float:
     errors = positions - SMALL_POSITION
     variances = np.array([np.array(json.loads(row["filtered_covariance_rad_m"]))[3:, 3:] for row in rows])
     return float(np.mean(np.einsum("ni,ni->n", errors, np.linalg.solve(variances, errors[..., None])[..., 0])))
+
+
+def test_a_waiting_frame_is_nan_and_the_start_takes_the_initial_spreads():
+    tracker = Tracker(initial_velocity_sigma=0.5, initial_angular_velocity_sigma=0.25)
+    waiting = tracker.update(0.0, None)
+    assert waiting.status == "waiting" and waiting.hypotheses == 0
+    assert waiting.pose.rotation.shape == (3, 3) and np.isnan(waiting.pose.rotation).all()
+    assert waiting.pose.position.shape == (3,) and np.isnan(waiting.pose.position).all()
+    assert waiting.covariance.shape == (6, 6) and np.isnan(waiting.covariance).all()
+    assert np.isnan(waiting.velocity).all() and np.isnan(waiting.angular_velocity).all()
+    started = tracker.update(0.1, frame_result(np.eye(3), np.ones(3)))
+    assert started.status == "tracked" and started.hypotheses == 1
+    full = tracker.state.hypotheses[0].motion.covariance
+    np.testing.assert_array_equal(full[:6, :6], POSE_COVARIANCE)
+    np.testing.assert_array_equal(full[6:9, 6:9], 0.25**2 * np.eye(3))
+    np.testing.assert_array_equal(full[9:, 9:], 0.5**2 * np.eye(3))
+    # Two frames at the same time are allowed (a time must not go back, it may stay).
+    assert tracker.update(0.1, frame_result(np.eye(3), np.ones(3))).status == "tracked"
+
+
+def test_a_result_without_covariance_takes_the_trackers_pose_covariance():
+    times = np.arange(5) / RATE
+    rotations, positions = _walk(times)
+    bare = batch_result(rotations, positions)
+    bare = PoseResult(bare.pose, bare.reprojection_rms, bare.ok, bare.status, "vp4l", bare.points, None, bare.alternative)
+    with pytest.raises(OptionError, match="give the Tracker a pose_covariance"):
+        track(times, bare)
+    given = track(times, bare, tracker=Tracker(pose_covariance=4 * POSE_COVARIANCE))
+    assert (given.status == "tracked").all()
+    np.testing.assert_array_equal(given.covariances[0], 4 * POSE_COVARIANCE)
+    with pytest.raises(OptionError, match="pose_covariance must be symmetric positive definite"):
+        Tracker(pose_covariance=np.diag([1.0, 1, 1, 1, 1, 0]))
+
+
+def test_gravity_alone_corrects_the_tilt_and_weighs_the_hypotheses():
+    # Poses every 10th frame, turned 2 degrees off the truth about X; gravity read every frame.
+    times = np.arange(60) / RATE
+    rotations, positions = constant_velocity(times, rot.from_euler(0.2, 0.1, 0.3), np.zeros(3), np.zeros(3),
+                                             np.zeros(3))
+    status = np.where(np.arange(60) % 10 == 0, "ok", "degenerate")
+    tilted = rot.from_rotvec((np.radians(2.0), 0.0, 0.0)) @ rotations
+    down = np.einsum("tji,j->ti", rotations, (0.0, 0.0, -1.0))
+    with_gravity = track(times, batch_result(tilted, positions, status=status), gravity=down)
+    without = track(times, batch_result(tilted, positions, status=status))
+    assert rot.angle_between(without.poses.rotation[-1], rotations[-1]) > np.radians(1.9)
+    assert rot.angle_between(with_gravity.poses.rotation[-1], rotations[-1]) < np.radians(0.5)
+    # An ambiguous start whose two poses differ in tilt: gravity, read with the first frame,
+    # picks the true one, whichever the result gives first.
+    tracker = Tracker()
+    wrong = Pose(rot.from_rotvec((0.35, 0.0, 0.0)) @ rotations[0], positions[0] + (0.0, 0.15, 0.0))
+    out = tracker.update(0.0, frame_result(wrong.rotation, wrong.position, status="ambiguous",
+                                           alternative=Pose(rotations[0], positions[0])), gravity=down[0])
+    assert out.hypotheses == 1 and rot.angle_between(out.pose.rotation, rotations[0]) < 1e-9
+
+
+def test_bad_readings_are_named_exactly():
+    times = np.arange(3) / RATE
+    rotations, positions = _walk(times)
+    result = batch_result(rotations, positions)
+    with pytest.raises(ShapeError, match=r"^gyro must be a numeric array, got str$"):
+        track(times, result, gyro="spin")
+    with pytest.raises(ShapeError, match=r"^gravity must have shape \(3, 3\) for 3 frames, got \(3, 2\)$"):
+        track(times, result, gravity=np.zeros((3, 2)))
+    tracker = Tracker()
+    with pytest.raises(ShapeError, match=r"^gyro must have shape \(3,\), got \(2,\)$"):
+        tracker.update(0.0, None, gyro=np.zeros(2))
+    with pytest.raises(ShapeError, match=r"^gravity must be a numeric array, got str$"):
+        tracker.update(0.0, None, gravity="down")
