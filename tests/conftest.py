@@ -113,12 +113,13 @@ def small_pose() -> vlcpose.Pose:
                         SMALL_POSITION)
 
 
-def small_capture(frames: int = 2100, seed: int = 2, **options):
-    """The capture above (or its first `frames`); options go to `render`."""
+def small_capture(frames: int = 2100, seed: int = 2, poses=None, **options):
+    """The capture above (or its first `frames`; poses: one per frame, default the still
+    `small_pose()`); options go to `render`."""
     from vlcpose.sim.render import render
     from vlcpose.vlc import encode
 
-    return render(SMALL_CAMERA, SMALL_LUMINAIRE, small_pose(), np.arange(frames) / 500.0,
+    return render(SMALL_CAMERA, SMALL_LUMINAIRE, small_pose() if poses is None else poses, np.arange(frames) / 500.0,
                   encode(SMALL_LUMINAIRE, 5), 200.0, seed=seed, **options)
 
 

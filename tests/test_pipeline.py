@@ -163,3 +163,27 @@ def test_frames_without_the_luminaire_get_no_pose_and_the_rest_are_located():
 def test_package_level_names():
     assert vlcpose.locate is locate and vlcpose.Capture is Capture
     assert vlcpose.vlc.encode is encode
+
+
+def test_a_small_moving_panel_with_a_hidden_corner_is_located_window_by_window():
+    # The fast tier's full-frame panel: 160 x 120 px, the camera sliding 3 cm over 4.2 s under a
+    # box that hides P3's corner (recovered from its two edges), each window of 16 frames its own
+    # detection, relabelled to the previous window's order.
+    from .conftest import SMALL_CAMERA, SMALL_LUMINAIRE, small_capture, small_pose
+
+    start, n = small_pose(), 2100
+    # Still within each window (the renderer lights a pose once), 0.2 mm on from one to the next.
+    path = start.position + (np.arange(n) // 16 / (n // 16))[:, None] * np.array([0.03, -0.02, 0.0])
+    truth = vlcpose.Pose(look_at(path, np.tile(SMALL_LUMINAIRE.center, (n, 1)), np.full(n, 0.3)), path)
+    corner = SMALL_CAMERA.project(start.world_to_camera(SMALL_LUMINAIRE.vertices_world))[2]
+    occluder = np.array([corner + (-6, -6), corner + (6, -6), corner + (6, 6), corner + (-6, 6)])
+    located = locate(small_capture(poses=truth, mode="panel", occluder=occluder), sigma_px=0.1)
+    assert located.mode == "panel" and located.luminaire_id == 5 and located.result.ok.mean() > 0.95
+    # P3's corner, hidden, is recovered where it lies.
+    seen = np.einsum("tij,kj->tki", np.swapaxes(truth.rotation, 1, 2), SMALL_LUMINAIRE.vertices_world)
+    seen -= np.einsum("tji,tj->ti", truth.rotation, truth.position)[:, None]
+    p3 = SMALL_CAMERA.project(seen[located.frame_indices, 2])
+    assert np.linalg.norm(located.points[:, 2] - p3, axis=1).max() < 0.5
+    np.testing.assert_array_equal(located.detections, located.frame_indices // 16)
+    error = np.linalg.norm(located.result.pose.position - truth.position[located.frame_indices], axis=1)
+    assert error.max() < 0.02, error.max()
