@@ -85,11 +85,24 @@ def test_errors_name_the_flags(tmp_path, capsys, monkeypatch):
     (["render", "--out", "c.npz", "--seconds", "0"], "argument --seconds: must be above 0"),
     (["simulate", "--runs", "0"], "argument --runs: must be above 0"),
     (["simulate", "--height-range", "2", "1"], "argument --height-range: the lowest height comes first"),
+    (["simulate", "--runs", "many"], "argument --runs: expected an integer, got 'many'"),
+    (["simulate", "--sigma", "loud"], "argument --sigma: expected a number, got 'loud'"),
+    (["simulate", "--sigma", "-1"], "argument --sigma: must be at least 0, got '-1'"),
+    (["render", "--out", "p.jpg", "--beacons", "s.yaml", "--jpeg-quality", "101"],
+     "argument --jpeg-quality: must be 0 (PNG) or 1-100, got '101'"),
+    (["render", "--out", "c.npz", "--camera", "cam.json"], "argument --camera: only with --site or --beacons"),
+    (["locate", "c.npz", "--smooth"], "argument --smooth: only with --track"),
 ])
 def test_bad_flag_values_are_refused_by_name(argv, message, capsys):
     with pytest.raises(SystemExit) as stop:
         main(argv)
     assert stop.value.code == 2 and message in capsys.readouterr().err
+
+
+def test_render_refuses_a_site_and_beacons_together(tmp_path, capsys):
+    assert main(["render", "--out", str(tmp_path / "c.npz"), "--site", "a.yaml", "--beacons", "b.yaml"]) == 2
+    assert _error(capsys) == ("--site renders a capture of a site's luminaires, --beacons photos of its tone"
+                              " beacons: give one of them")
 
 
 def test_render_refuses_an_unknown_output_before_rendering(tmp_path, capsys):

@@ -443,3 +443,44 @@ def test_a_folder_of_images_that_differ_in_size_or_depth_is_refused(tmp_path):
         else:
             with pytest.raises(CaptureError, match="differ in size or depth: frame 1"):
                 load_capture(folder, fps=10.0)
+
+
+def test_inputs_that_are_no_capture_are_refused_naming_what_is_wrong(tmp_path):
+    (tmp_path / "notes.txt").write_text("frames")
+    with pytest.raises(CaptureError, match=r"^input '.*notes.txt': expected an .npz, a folder of images or a video"
+                                           r" \(.avi, .mp4, .mkv, .mov\)$"):
+        load_capture(tmp_path / "notes.txt")
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(CaptureError, match=r"^folder '.*empty' holds no images \(.png"):
+        load_capture(tmp_path / "empty", fps=10.0)
+    folder = tmp_path / "frames"
+    save_capture(_capture(frames=3), folder)
+    (folder / "frame_000001.png").write_bytes(b"not a png")
+    with pytest.raises(CaptureError, match=r"^image '.*frame_000001.png' cannot be read$"):
+        load_capture(folder)
+    save_capture(_capture(frames=3), tmp_path / "ok")
+    sidecar_path(tmp_path / "ok").write_text("{not json")
+    with pytest.raises(CaptureError, match=r"^'.*ok.json' is not valid JSON: "):
+        load_capture(tmp_path / "ok")
+    sidecar_path(tmp_path / "ok").write_text("[1, 2]")
+    with pytest.raises(CaptureError, match=r"^'.*ok.json' must hold an object$"):
+        load_capture(tmp_path / "ok")
+    scenes = vlcpose.sim.random_scenes(2, seed=4)
+    result = vlcpose.solve(scenes.pixels, scenes.camera, scenes.luminaire, method="absolute")
+    located = Located(np.arange(2), np.arange(2) / 10.0, result, scenes.luminaire, 7, [], result.points, "leds",
+                      np.zeros(2))
+    with pytest.raises(CaptureError, match=r"^poses output '.*poses.txt': expected .csv or .json$"):
+        write_poses(located, tmp_path / "poses.txt")
+
+
+def test_a_folder_and_a_video_report_progress_and_fps_sets_the_times(tmp_path):
+    capture = _capture(frames=20)
+    for name in ("frames", "capture.mkv"):
+        written = []
+        save_capture(capture, tmp_path / name, progress=lambda done, total: written.append((done, total)))
+        assert written[-1] == (20, 20) and [d for d, _ in written] == sorted(d for d, _ in written)
+        read = []
+        loaded = load_capture(tmp_path / name, fps=50.0, progress=lambda done, total: read.append((done, total)))
+        assert read[-1] == (20, 20)
+        np.testing.assert_allclose(loaded.times, np.arange(20) / 50.0)
+        np.testing.assert_array_equal(loaded.frames, capture.frames)
