@@ -619,3 +619,35 @@ def test_bad_readings_are_named_exactly():
         tracker.update(0.0, None, gyro=np.zeros(2))
     with pytest.raises(ShapeError, match=r"^gravity must be a numeric array, got str$"):
         tracker.update(0.0, None, gravity="down")
+
+
+def test_one_gravity_reading_sets_the_tilt_variance_to_its_own():
+    # A rotation known to 0.1 rad, one gravity reading to 1 mrad: the tilt about the world's X
+    # and Y becomes the reading's (the posterior of 1e-2 and 1e-6 is 1e-6 to 1e-4), the turn
+    # about the vertical stays as it was.
+    rotation = rot.from_euler(0.2, -0.1, 0.7)
+    covariance = np.diag([1e-2] * 3 + [1e-4] * 3)
+    tracker = Tracker(gravity_sigma=1e-3)
+    tracker.update(0.0, frame_result(rotation, np.zeros(3), covariance=covariance),
+                   gravity=rotation.T @ (0.0, 0.0, -1.0))
+    tilt = tracker.state.hypotheses[0].motion.covariance[:3, :3]
+    expected = 1 / (1 / 1e-2 + 1 / 1e-6)
+    np.testing.assert_allclose(np.diag(tilt)[:2], expected, rtol=1e-6)
+    np.testing.assert_allclose(tilt[2, 2], 1e-2, rtol=1e-6)
+
+
+def test_the_rotation_jacobian_is_the_left_jacobian_of_so3():
+    from vlcpose.track import _rotation_jacobian
+
+    rng = np.random.default_rng(9)
+    for angle in (1e-8, 0.3, 1.0, 2.5):
+        turn = angle * rng.normal(size=3) / np.linalg.norm(rng.normal(size=3))
+        step = 1e-6 * rng.normal(size=3)
+        moved = rot.from_rotvec(turn + step) @ rot.from_rotvec(turn).T
+        np.testing.assert_allclose(rot.to_rotvec(moved), _rotation_jacobian(turn) @ step, rtol=0, atol=1e-11)
+
+
+def test_the_trackers_pose_covariance_is_kept_as_checked():
+    tracker = Tracker(pose_covariance=POSE_COVARIANCE.tolist())
+    assert isinstance(tracker.pose_covariance, np.ndarray) and tracker.pose_covariance.dtype == np.float64
+    np.testing.assert_array_equal(tracker.pose_covariance, POSE_COVARIANCE)
