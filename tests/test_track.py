@@ -651,3 +651,19 @@ def test_the_trackers_pose_covariance_is_kept_as_checked():
     tracker = Tracker(pose_covariance=POSE_COVARIANCE.tolist())
     assert isinstance(tracker.pose_covariance, np.ndarray) and tracker.pose_covariance.dtype == np.float64
     np.testing.assert_array_equal(tracker.pose_covariance, POSE_COVARIANCE)
+
+
+def test_reset_forgets_and_located_without_detections_measures_every_frame():
+    from vlcpose.pipeline import Located
+
+    tracker = Tracker()
+    tracker.update(0.0, frame_result(np.eye(3), np.zeros(3)))
+    tracker.reset()
+    assert tracker.state.hypotheses == () and tracker.update(5.0, None).status == "waiting"
+    result = batch_result(np.broadcast_to(np.eye(3), (3, 3, 3)), np.zeros((3, 3)))
+    located = Located(np.arange(3), np.arange(3) / RATE, result, vlcpose.sim.tracking_luminaire(), 7, [],
+                      result.points, "leds", np.zeros(3))
+    assert located.measured.tolist() == [True, True, True]
+    repeated = Located(np.arange(3), np.arange(3) / RATE, result, vlcpose.sim.tracking_luminaire(), 7, [],
+                       result.points, "leds", np.zeros(3), np.array([4, 4, 5]))
+    assert repeated.measured.tolist() == [True, False, True]
