@@ -217,6 +217,15 @@ def test_solvers_demo_solves_the_scene_its_flags_make_with_every_method(capsys):
     # The default scene (tilt 20, width 0.4, seed 7): basic V-P4L's level model fails.
     _, _, default_truth, tilted = _solvers_demo(capsys, "--sigma", "0")
     assert tilted["vp4l-basic"][1] == "not-level" and not np.allclose(default_truth, truth)
+    # Each error printed is the distance, in cm, between the position printed and the truth's
+    # (to the 0.1 mm the positions are printed to): basic V-P4L's is 82 cm.
+    assert main(["solvers-demo"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    true_position = np.array([float(v) for v in lines[2].split("(")[1].split(")")[0].split(",")])
+    for line in lines[3:]:
+        position = np.array([float(v) for v in line.split("position (")[1].split(")")[0].split(",")])
+        error = float(line.split("error")[1].split("cm")[0])
+        assert abs(error - 100 * np.linalg.norm(position - true_position)) < 0.03, line
 
 
 def test_solvers_demo_noise_is_sigma_over_the_root_of_the_images(capsys):

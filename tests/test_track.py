@@ -483,7 +483,8 @@ def test_locate_track_takes_the_key_frame_of_a_region_of_interest_capture_in_onc
     assert main(["render", "--out", str(capture), "--quiet"]) == 0
     assert main(["locate", str(capture), "--quiet", "--track", "--out", str(tmp_path / "f.csv")]) == 0
     assert main(["locate", str(capture), "--quiet", "--track", "--smooth", "--out", str(tmp_path / "s.csv")]) == 0
-    said = capsys.readouterr().out
+    said, progress = capsys.readouterr()
+    assert progress == ""  # --quiet: neither rendering, writing, reading nor finding says a word
     filtered, smoothed = _rows(tmp_path / "f.csv"), _rows(tmp_path / "s.csv")
     # Every pose is solved from the one key frame: one measurement, however many frames repeat
     # it. The filter starts from it and then only predicts; its covariance never drops below
