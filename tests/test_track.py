@@ -476,6 +476,7 @@ def _position_variances(rows, column) -> np.ndarray:
     return np.array([np.diag(json.loads(row[column]))[3:] for row in rows])
 
 
+@pytest.mark.slow
 def test_locate_track_takes_the_key_frame_of_a_region_of_interest_capture_in_once(tmp_path, capsys):
     from vlcpose.cli import main
 
