@@ -145,6 +145,11 @@ def test_no_luminaire_gives_a_clear_error_and_no_pose(tmp_path, capsys):
     assert main(["locate", str(path), "--quiet"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("vlcpose: error:")
+    # What the capture lacks is named before its frames are looked at.
+    for bare, lacking in ((Capture(frames, np.arange(40) / 100.0, SMALL), "chip rate"),
+                          (Capture(frames, np.arange(40) / 100.0, chip_rate=400.0), "camera")):
+        with pytest.raises(CaptureError, match=f"the capture carries no {lacking}"):
+            locate(bare)
 
 
 @pytest.mark.slow
