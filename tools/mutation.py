@@ -12,7 +12,9 @@ compiled into the repository's source tree first (`python -m vlcpose.precompile`
 half, once) and copied with it; a mutated module that compiled code can see (`_checks.py`,
 `capture.py`) changes the package's source digest, so that module's run compiles again, once.
 Prints, per module, the mutants killed, survived, timed out and reached by no test, and writes
-them with every survivor's diff to DIR/summary.json and DIR/survivors.txt.
+them with every survivor's diff to DIR/summary.json and DIR/survivors.txt. --sample N runs a
+seeded random sample of N mutants of each module instead of all (a module's thousand mutants
+take an hour on 2 cores; a sample of 150 gives its survival rate to about 3 %).
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import random
 import shutil
 import subprocess
 import sys
@@ -89,14 +92,25 @@ def _scratch(source: Path, work: Path, module: str) -> Path:
     return target
 
 
-def _results(target: Path, module: str) -> dict:
-    meta = json.loads((target / "mutants" / "src" / "vlcpose" / f"{module}.py.meta").read_text())
-    codes = meta["exit_code_by_key"]
+def _meta(target: Path, module: str) -> dict:
+    return json.loads((target / "mutants" / "src" / "vlcpose" / f"{module}.py.meta").read_text())
+
+
+def _run(mutmut: Path, target: Path, children: int, names=(), env=None) -> None:
+    with open(target / "mutmut.log", "a") as log:
+        subprocess.run([str(mutmut), "run", "--max-children", str(children), *names], cwd=target, env=env,
+                       stdout=log, stderr=subprocess.STDOUT, check=False)
+
+
+def _results(target: Path, module: str, sample=None) -> dict:
+    codes = _meta(target, module)["exit_code_by_key"]
+    if sample is not None:
+        codes = {name: codes[name] for name in sample}
     counts: dict[str, int] = {}
     for code in codes.values():
         counts[STATUS.get(code, "suspicious")] = counts.get(STATUS.get(code, "suspicious"), 0) + 1
     survivors = sorted(name for name, code in codes.items() if STATUS.get(code) in ("survived", "no tests"))
-    return {"total": len(codes), **counts, "survivors": survivors}
+    return {"total": len(codes), **counts, "survivors": survivors, "sampled": sample is not None}
 
 
 def _diff(target: Path, name: str) -> str:
@@ -110,6 +124,9 @@ def main(argv=None) -> int:
     parser.add_argument("--source", type=Path, default=ROOT, help="the repository to mutate (default this one)")
     parser.add_argument("--work", type=Path, default=ROOT / ".mutation", help="scratch folder (default .mutation/)")
     parser.add_argument("--children", type=int, default=2, help="mutants run at once (default 2)")
+    parser.add_argument("--sample", type=int, metavar="N",
+                        help="run a random sample of N of each module's mutants (--seed), not all")
+    parser.add_argument("--seed", type=int, default=0, help="the sample's seed (default 0)")
     args = parser.parse_args(argv)
     unknown = set(args.modules) - set(MODULES)
     if unknown:
@@ -125,15 +142,22 @@ def main(argv=None) -> int:
     env = dict(os.environ, CI="true")  # Hypothesis's derandomised profile: each run tries the same examples
     for module in args.modules:
         target = _scratch(source, args.work, module)
-        with open(target / "mutmut.log", "w") as log:
-            subprocess.run([str(mutmut), "run", "--max-children", str(args.children)], cwd=target, env=env,
-                           stdout=log, stderr=subprocess.STDOUT, check=False)
-        result = _results(target, module)
+        sample = None
+        if args.sample:
+            # A name that matches no mutant: mutmut makes the mutants and runs the tests once,
+            # then stops; the sample is drawn from the mutants it made.
+            _run(mutmut, target, args.children, ["none-such-mutant"], env)
+            names = sorted(_meta(target, module)["exit_code_by_key"])
+            sample = sorted(random.Random(f"{args.seed} {module}").sample(names, min(args.sample, len(names))))
+            _run(mutmut, target, args.children, sample, env)
+        else:
+            _run(mutmut, target, args.children, env=env)
+        result = _results(target, module, sample)
         result["diffs"] = {name: _diff(target, name) for name in result["survivors"]}
         summary[module] = result
         summary_path.write_text(json.dumps(summary, indent=1))
         killed = result.get("killed", 0) + result.get("timeout", 0)
-        print(f"{module:12s} {result['total']:4d} mutants: {killed} killed ({result.get('timeout', 0)} by timeout),"
+        print(f"{module:12s} {result['total']:4d} {'sampled ' if sample else ''}mutants: {killed} killed ({result.get('timeout', 0)} by timeout),"
               f" {result.get('survived', 0)} survived, {result.get('no tests', 0)} reached by no test", flush=True)
     with open(args.work / "survivors.txt", "w") as handle:
         for module, result in summary.items():
