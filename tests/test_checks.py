@@ -4,8 +4,15 @@ error naming the argument and what is wrong."""
 import numpy as np
 import pytest
 
-from vlcpose._checks import (GRAVITY_SIGMA_RANGE, as_float_array, finite, gravity_sigma_of, positive_scalar,
-                             prefixed, trailing_shape)
+from vlcpose._checks import (
+    GRAVITY_SIGMA_RANGE,
+    as_float_array,
+    finite,
+    gravity_sigma_of,
+    positive_scalar,
+    prefixed,
+    trailing_shape,
+)
 from vlcpose.errors import NonFiniteError, OptionError, ShapeError, SiteError
 
 

@@ -477,10 +477,11 @@ def test_a_folder_and_a_video_report_progress_and_fps_sets_the_times(tmp_path):
     capture = _capture(frames=20)
     for name in ("frames", "capture.mkv"):
         written = []
-        save_capture(capture, tmp_path / name, progress=lambda done, total: written.append((done, total)))
+        save_capture(capture, tmp_path / name, progress=lambda done, total, into=written: into.append((done, total)))
         assert written[-1] == (20, 20) and [d for d, _ in written] == sorted(d for d, _ in written)
         read = []
-        loaded = load_capture(tmp_path / name, fps=50.0, progress=lambda done, total: read.append((done, total)))
+        loaded = load_capture(tmp_path / name, fps=50.0,
+                              progress=lambda done, total, into=read: into.append((done, total)))
         assert read[-1] == (20, 20)
         np.testing.assert_allclose(loaded.times, np.arange(20) / 50.0)
         np.testing.assert_array_equal(loaded.frames, capture.frames)

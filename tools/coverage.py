@@ -15,7 +15,7 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from mutation import MODULES  # noqa: E402  (this folder's other tool: the same modules)
+from mutation import MODULES
 
 ROOT = Path(__file__).resolve().parent.parent
 

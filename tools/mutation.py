@@ -161,8 +161,7 @@ def main(argv=None) -> int:
               f" {result.get('survived', 0)} survived, {result.get('no tests', 0)} reached by no test", flush=True)
     with open(args.work / "survivors.txt", "w") as handle:
         for module, result in summary.items():
-            for name in result["survivors"]:
-                handle.write(result["diffs"][name] + "\n")
+            handle.writelines(result["diffs"][name] + "\n" for name in result["survivors"])
     total = sum(r["total"] for r in summary.values())
     alive = sum(r.get("survived", 0) + r.get("no tests", 0) for r in summary.values())
     print(f"all: {total} mutants, {alive} not killed ({alive / max(total, 1):.1%})")
