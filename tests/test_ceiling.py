@@ -266,6 +266,7 @@ def test_render_site_then_locate_on_the_command_line(tmp_path, capsys):
         assert saved["frames"].shape[2] == 160 and saved["key_frame"].shape == (120, 160)
 
 
+@pytest.mark.slow
 def test_render_site_clock_error_bounds_each_transmitters_rate(tmp_path, capsys):
     _, _, exact = _render_site_on_the_command_line(tmp_path, TWO, "grid.yaml", "--clock-error", "0")
     assert exact["rates"] == [CHIP_RATE, CHIP_RATE] and "within 0 % of it" in capsys.readouterr().out

@@ -104,6 +104,7 @@ def _column(rows, name="mean_position_error_cm") -> np.ndarray:
     return np.array([float(row[name]) for row in rows])
 
 
+@pytest.mark.slow
 def test_reproduce_writes_figures_3b_and_4_to_8_as_they_name(tmp_path, capsys):
     from vlcpose.reproduce import FIGURES
 
