@@ -64,6 +64,7 @@ def test_a_noise_free_photo_of_the_rig_gives_centres_and_tones():
     assert np.all(assignment.status == "assigned")
 
 
+@pytest.mark.slow
 def test_assignment_is_right_for_nearly_every_blob_of_200_noisy_photos():
     """Seeded: photo k has seed k; the rig 2.5-4 m above a 1600 x 1600 crop of the phone's
     sensor, JPEG 70-95, noise, 20 hot pixels."""

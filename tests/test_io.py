@@ -80,6 +80,49 @@ def test_npz_is_deflated_reports_progress_and_reads_numpy_own(tmp_path):
     assert load_capture(tmp_path / "numpy.npz").chip_rate == 200.0
 
 
+def test_a_region_of_interest_capture_reads_back_whole(tmp_path):
+    # Every field of a capture written by save: the key frame and its origin, the chip rate, the
+    # camera with its row time and calibration error, the truth and the luminaire.
+    camera = vlcpose.Camera(300.0, 301.0, 79.5, 59.5, 160, 120, row_time=2e-5, calibration_px=0.3)
+    rng = np.random.default_rng(3)
+    frames = rng.integers(0, 255, (6, 8, 160), dtype=np.uint8)
+    key = rng.integers(0, 255, (120, 160), dtype=np.uint8)
+    truth = vlcpose.Pose(np.broadcast_to(np.eye(3), (6, 3, 3)).copy(), np.tile([1.0, 2.0, 0.5], (6, 1)))
+    capture = Capture(frames, np.arange(6) / 1500.0, camera, 600.0, key, (40, 0), truth, LUMINAIRE)
+    capture.save(tmp_path / "roi.npz")
+    loaded = load_capture(tmp_path / "roi.npz")
+    np.testing.assert_array_equal(loaded.frames, frames)
+    np.testing.assert_array_equal(loaded.times, capture.times)
+    np.testing.assert_array_equal(loaded.key_frame, key)
+    assert loaded.roi_origin == (40, 0) and loaded.chip_rate == 600.0 and loaded.camera == camera
+    assert loaded.camera.calibration_px == 0.3 and loaded.camera.row_time == 2e-5
+    np.testing.assert_array_equal(loaded.truth.position, truth.position)
+    np.testing.assert_array_equal(loaded.luminaire.vertices_world, LUMINAIRE.vertices_world)
+    # numpy's own writer, with a Fortran-ordered array: read back in its order.
+    np.savez(tmp_path / "fortran.npz", frames=np.asfortranarray(frames), times=capture.times,
+             meta=np.array(json.dumps({"chip_rate": 600.0})))
+    np.testing.assert_array_equal(load_capture(tmp_path / "fortran.npz").frames, frames)
+
+
+def test_a_capture_checks_its_frames_and_times():
+    frames = np.zeros((3, 4, 5), np.uint8)
+    made = Capture(list(frames), [0, 1, 2])
+    assert isinstance(made.frames, np.ndarray) and made.frames.shape == (3, 4, 5)
+    assert made.times.dtype == np.float64
+    for bad, message in ((np.zeros((0, 4, 5), np.uint8), r"frames must have shape \(T, H, W\) with T >= 1, got \(0, 4, 5\)"),
+                         (np.zeros((4, 5), np.uint8), r"got \(4, 5\)")):
+        with pytest.raises(CaptureError, match=message):
+            Capture(bad, np.arange(len(bad)))
+    for times, message in (([0.0, 1.0], r"^times must be 3 finite seconds, got shape \(2,\)$"),
+                           ([0.0, np.nan, 2.0], r"^times must be 3 finite seconds, got shape \(3,\)$"),
+                           ([0.0, 1.0, 1.0], r"^times must be strictly increasing$")):
+        with pytest.raises(CaptureError, match=message):
+            Capture(frames, times)
+    with pytest.raises(CaptureError, match="^a region-of-interest capture needs both key_frame and roi_origin$"):
+        Capture(frames, [0, 1, 2], key_frame=np.zeros((8, 8), np.uint8))
+    assert Capture(frames[:1], [5.0]).times.tolist() == [5.0]
+
+
 def test_bad_outputs_and_inputs_are_refused(tmp_path):
     capture = _capture(frames=3)
     with pytest.raises(CaptureError, match="expected .npz"):
@@ -221,6 +264,8 @@ row_time: 2.1034917963819942e-05
 def test_each_camera_file_format_lands_in_the_right_fields(tmp_path, name, text, expected):
     (tmp_path / name).write_text(text)
     camera = load_camera(tmp_path / name)
+    # A copy: the parameters are shared by every run of the test in one process.
+    expected = dict(expected)
     dist = expected.pop("dist")
     for field, value in expected.items():
         assert getattr(camera, field) == pytest.approx(value, rel=1e-15), field
@@ -322,21 +367,34 @@ def test_the_sidecar_carries_the_row_time(tmp_path):
 
 
 def test_pose_files_name_their_units(tmp_path):
-    scenes = vlcpose.sim.random_scenes(3, seed=4)
-    result = vlcpose.solve(scenes.pixels, scenes.camera, scenes.luminaire, method="absolute")
-    located = Located(np.arange(3), np.arange(3) / 10.0, result, scenes.luminaire, 7, [], result.points, "leds",
-                      np.zeros(3))
+    # Poses built from known angles and places: the file must give those numbers back in the
+    # units its columns name (degrees, metres, seconds), not whatever the code computes.
+    angles = np.array([[10.0, -20.0, 30.0], [-45.0, 5.0, 170.0], [0.5, 60.0, -90.0]])
+    positions = np.array([[1.0, 2.0, 0.5], [1.25, 2.5, 0.75], [-0.5, 3.0, 1.0]])
+    rotations = np.stack([vlcpose.rotation.from_euler(*np.radians(a)) for a in angles])
+    luminaire = vlcpose.Luminaire.rectangle(0.6, 0.3, (1.0, 2.0, 3.0))
+    result = vlcpose.PoseResult(vlcpose.Pose(rotations, positions), np.array([0.25, 0.5, 0.75]), np.ones(3, bool),
+                                np.full(3, "ok"), "absolute", np.zeros((3, 4, 2)))
+    located = Located(np.array([4, 9, 16]), np.array([0.0, 0.5, 1.25]), result, luminaire, 7, [], result.points,
+                      "leds", np.zeros(3))
     rows = pose_rows(located)
     assert list(rows[0])[:11] == ["frame", "time_s", "status", "ok", "x_m", "y_m", "z_m", "phi_deg", "theta_deg",
                                   "psi_deg", "reprojection_rms_px"]
-    np.testing.assert_allclose([r["phi_deg"] for r in rows], np.degrees(result.pose.euler()[0]))
     write_poses(located, tmp_path / "poses.csv")
     with open(tmp_path / "poses.csv", newline="") as handle:
         table = list(csv.DictReader(handle))
-    assert float(table[2]["psi_deg"]) == pytest.approx(np.degrees(result.pose.euler()[2][2]))
     write_poses(located, tmp_path / "poses.json")
     saved = json.loads((tmp_path / "poses.json").read_text())
-    assert saved["luminaire_id"] == 7 and saved["poses"][1]["y_m"] == pytest.approx(result.pose.position[1, 1])
+    assert saved["luminaire_id"] == 7
+    np.testing.assert_allclose(saved["luminaire_m"], luminaire.vertices_world, rtol=1e-15)
+    for written in (rows, table, saved["poses"]):
+        assert [int(r["frame"]) for r in written] == [4, 9, 16]
+        np.testing.assert_allclose([float(r["time_s"]) for r in written], [0.0, 0.5, 1.25])
+        np.testing.assert_allclose([[float(r[f"{a}_m"]) for a in "xyz"] for r in written], positions, rtol=1e-15)
+        np.testing.assert_allclose([[float(r[f"{a}_deg"]) for a in ("phi", "theta", "psi")] for r in written], angles,
+                                   rtol=1e-12)
+        np.testing.assert_allclose([float(r["reprojection_rms_px"]) for r in written], [0.25, 0.5, 0.75])
+        assert [r["status"] for r in written] == ["ok"] * 3
 
 
 def test_pose_files_carry_the_quaternion_and_the_ros_covariance(tmp_path):
@@ -417,3 +475,45 @@ def test_a_mirrored_exif_orientation_is_refused(tmp_path):
     Image.fromarray(np.zeros((20, 30), np.uint8)).save(path, exif=exif)
     with pytest.raises(CaptureError, match="mirror"):
         read_photo(path)
+
+
+def test_inputs_that_are_no_capture_are_refused_naming_what_is_wrong(tmp_path):
+    (tmp_path / "notes.txt").write_text("frames")
+    with pytest.raises(CaptureError, match=r"^input '.*notes.txt': expected an .npz, a folder of images or a video"
+                                           r" \(.avi, .mp4, .mkv, .mov\)$"):
+        load_capture(tmp_path / "notes.txt")
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(CaptureError, match=r"^folder '.*empty' holds no images \(.png"):
+        load_capture(tmp_path / "empty", fps=10.0)
+    folder = tmp_path / "frames"
+    save_capture(_capture(frames=3), folder)
+    (folder / "frame_000001.png").write_bytes(b"not a png")
+    with pytest.raises(CaptureError, match=r"^image '.*frame_000001.png' cannot be read$"):
+        load_capture(folder)
+    save_capture(_capture(frames=3), tmp_path / "ok")
+    sidecar_path(tmp_path / "ok").write_text("{not json")
+    with pytest.raises(CaptureError, match=r"^'.*ok.json' is not valid JSON: "):
+        load_capture(tmp_path / "ok")
+    sidecar_path(tmp_path / "ok").write_text("[1, 2]")
+    with pytest.raises(CaptureError, match=r"^'.*ok.json' must hold an object$"):
+        load_capture(tmp_path / "ok")
+    scenes = vlcpose.sim.random_scenes(2, seed=4)
+    result = vlcpose.solve(scenes.pixels, scenes.camera, scenes.luminaire, method="absolute")
+    located = Located(np.arange(2), np.arange(2) / 10.0, result, scenes.luminaire, 7, [], result.points, "leds",
+                      np.zeros(2))
+    with pytest.raises(CaptureError, match=r"^poses output '.*poses.txt': expected .csv or .json$"):
+        write_poses(located, tmp_path / "poses.txt")
+
+
+def test_a_folder_and_a_video_report_progress_and_fps_sets_the_times(tmp_path):
+    capture = _capture(frames=20)
+    for name in ("frames", "capture.mkv"):
+        written = []
+        save_capture(capture, tmp_path / name, progress=lambda done, total, into=written: into.append((done, total)))
+        assert written[-1] == (20, 20) and [d for d, _ in written] == sorted(d for d, _ in written)
+        read = []
+        loaded = load_capture(tmp_path / name, fps=50.0,
+                              progress=lambda done, total, into=read: into.append((done, total)))
+        assert read[-1] == (20, 20)
+        np.testing.assert_allclose(loaded.times, np.arange(20) / 50.0)
+        np.testing.assert_array_equal(loaded.frames, capture.frames)

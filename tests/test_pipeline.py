@@ -44,7 +44,10 @@ def test_roi_capture_of_the_experiment_locates_the_camera():
     assert located.mode == "leds" and located.luminaire_id == 1
     np.testing.assert_allclose(located.luminaire.vertices_world, luminaire.vertices_world, atol=1e-12)
     assert located.result.ok.all()
-    assert np.linalg.norm(located.result.pose.position - truth.position, axis=1).max() < 0.01
+    # Every pose is the key frame's, one draw of the corners' noise: 1.49 mm off (seeds 21-26:
+    # 0.49-2.12 mm). One capture cannot tell a 10 % loss of accuracy; bench_pipeline.py's Monte
+    # Carlo does.
+    assert np.linalg.norm(located.result.pose.position - truth.position, axis=1).max() < 0.0025
 
 
 def test_distortion_is_handled_end_to_end():
@@ -54,9 +57,11 @@ def test_distortion_is_handled_end_to_end():
     capture, truth, _ = _experiment_roi(22, camera=distorted)
     located = locate(capture, sigma_px=0.05)
     assert located.result.ok.all()
-    assert np.linalg.norm(located.result.pose.position - truth.position, axis=1).max() < 0.01
+    # Seed 22: 0.96 mm with the distortion modelled (seeds 22-27: 0.14-2.54 mm), 70.5 mm with it
+    # ignored (18.3-85.1 mm).
+    assert np.linalg.norm(located.result.pose.position - truth.position, axis=1).max() < 0.003
     ignored = locate(capture, camera, sigma_px=0.05)
-    assert np.linalg.norm(ignored.result.pose.position - truth.position, axis=1).max() > 0.02
+    assert np.linalg.norm(ignored.result.pose.position - truth.position, axis=1).max() > 0.015
 
 
 def _full_frames(luminaire, poses, mode, seconds=2.1, occluder=None, seed=23):
@@ -64,6 +69,7 @@ def _full_frames(luminaire, poses, mode, seconds=2.1, occluder=None, seed=23):
     return render(SMALL, luminaire, poses, times, encode(luminaire, 9), 400.0, mode=mode, occluder=occluder, seed=seed)
 
 
+@pytest.mark.slow
 def test_full_frame_point_leds_static_and_through_a_video(tmp_path):
     lum = vlcpose.Luminaire.rectangle(0.5, 0.4, (2.5, 2.5, 3.0))
     truth = _below(lum)
@@ -78,6 +84,7 @@ def test_full_frame_point_leds_static_and_through_a_video(tmp_path):
     assert np.linalg.norm(from_video.result.pose.position - truth.position, axis=1).max() < 0.01
 
 
+@pytest.mark.slow
 def test_full_frame_panel_moving():
     n = 2100
     start = _below(PANEL, n=1)
@@ -92,6 +99,7 @@ def test_full_frame_panel_moving():
     assert error.max() < 0.01
 
 
+@pytest.mark.slow
 def test_occluded_corner_is_recovered_from_its_edges():
     truth = _below(PANEL)
     corners = SMALL.project(truth[0].world_to_camera(PANEL.vertices_world))
@@ -137,8 +145,14 @@ def test_no_luminaire_gives_a_clear_error_and_no_pose(tmp_path, capsys):
     assert main(["locate", str(path), "--quiet"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("vlcpose: error:")
+    # What the capture lacks is named before its frames are looked at.
+    for bare, lacking in ((Capture(frames, np.arange(40) / 100.0, SMALL), "chip rate"),
+                          (Capture(frames, np.arange(40) / 100.0, chip_rate=400.0), "camera")):
+        with pytest.raises(CaptureError, match=f"the capture carries no {lacking}"):
+            locate(bare)
 
 
+@pytest.mark.slow
 def test_frames_without_the_luminaire_get_no_pose_and_the_rest_are_located():
     lum = vlcpose.Luminaire.rectangle(0.5, 0.4, (2.5, 2.5, 3.0))
     truth = _below(lum)
@@ -154,3 +168,27 @@ def test_frames_without_the_luminaire_get_no_pose_and_the_rest_are_located():
 def test_package_level_names():
     assert vlcpose.locate is locate and vlcpose.Capture is Capture
     assert vlcpose.vlc.encode is encode
+
+
+def test_a_small_moving_panel_with_a_hidden_corner_is_located_window_by_window():
+    # The fast tier's full-frame panel: 160 x 120 px, the camera sliding 3 cm over 4.2 s under a
+    # box that hides P3's corner (recovered from its two edges), each window of 16 frames its own
+    # detection, relabelled to the previous window's order.
+    from .conftest import SMALL_CAMERA, SMALL_LUMINAIRE, small_capture, small_pose
+
+    start, n = small_pose(), 2100
+    # Still within each window (the renderer lights a pose once), 0.2 mm on from one to the next.
+    path = start.position + (np.arange(n) // 16 / (n // 16))[:, None] * np.array([0.03, -0.02, 0.0])
+    truth = vlcpose.Pose(look_at(path, np.tile(SMALL_LUMINAIRE.center, (n, 1)), np.full(n, 0.3)), path)
+    corner = SMALL_CAMERA.project(start.world_to_camera(SMALL_LUMINAIRE.vertices_world))[2]
+    occluder = np.array([corner + (-6, -6), corner + (6, -6), corner + (6, 6), corner + (-6, 6)])
+    located = locate(small_capture(poses=truth, mode="panel", occluder=occluder), sigma_px=0.1)
+    assert located.mode == "panel" and located.luminaire_id == 5 and located.result.ok.mean() > 0.95
+    # P3's corner, hidden, is recovered where it lies.
+    seen = np.einsum("tij,kj->tki", np.swapaxes(truth.rotation, 1, 2), SMALL_LUMINAIRE.vertices_world)
+    seen -= np.einsum("tji,tj->ti", truth.rotation, truth.position)[:, None]
+    p3 = SMALL_CAMERA.project(seen[located.frame_indices, 2])
+    assert np.linalg.norm(located.points[:, 2] - p3, axis=1).max() < 0.5
+    np.testing.assert_array_equal(located.detections, located.frame_indices // 16)
+    error = np.linalg.norm(located.result.pose.position - truth.position[located.frame_indices], axis=1)
+    assert error.max() < 0.02, error.max()
