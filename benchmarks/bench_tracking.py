@@ -21,7 +21,7 @@ from scipy.stats import chi2
 from vlcpose import Luminaire
 from vlcpose import rotation as rot
 from vlcpose.sim import record, solve_recording
-from vlcpose.track import Tracker, nees, track
+from vlcpose.tracking import Tracker, nees, track
 
 DROPOUT_SECONDS = 5.0
 # The recovery clock stops once the filtered position error has stayed within RECOVERED_RMS

@@ -9,7 +9,7 @@ import vlcpose
 from vlcpose import rotation as rot
 from vlcpose.errors import OptionError
 from vlcpose.sim import Imu, record, solve_recording
-from vlcpose.track import nees, track
+from vlcpose.tracking import nees, track
 
 
 @pytest.fixture(scope="module")

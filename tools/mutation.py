@@ -34,23 +34,23 @@ ROOT = Path(__file__).resolve().parent.parent
 # tests that build wheels, compile in subprocesses or run the firmware simulator are left out:
 # they reach none of these modules' functions that the others do not), of the fast tier.
 MODULES = {
-    "cli": ["test_cli.py", "test_track.py", "test_reproduce.py", "test_demo.py", "test_ceiling.py",
+    "cli": ["test_cli.py", "test_tracking.py", "test_reproduce.py", "test_demo.py", "test_ceiling.py",
             "test_robustness.py", "test_pipeline.py", "test_firmware.py::test_firmware_config_prints_what_the_frame_carries",
             "test_firmware.py::test_firmware_config_reads_a_yaml_site_and_names_what_it_lacks",
             "test_firmware.py::test_firmware_config_refuses_what_the_frame_cannot_carry"],
     "ceiling_cli": ["test_ceiling.py", "test_cli.py"],
-    "io": ["test_io.py", "test_cli.py", "test_track.py", "test_robustness.py", "test_pipeline.py", "test_ceiling.py"],
+    "io": ["test_io.py", "test_cli.py", "test_tracking.py", "test_robustness.py", "test_pipeline.py", "test_ceiling.py"],
     "capture": ["test_io.py", "test_cli.py", "test_robustness.py", "test_pipeline.py"],
     "_files": ["test_files.py", "test_io.py", "test_site.py", "test_robustness.py"],
     "site": ["test_site.py", "test_ceiling.py", "test_firmware.py::test_firmware_config_prints_what_the_frame_carries",
              "test_firmware.py::test_firmware_config_reads_a_yaml_site_and_names_what_it_lacks",
              "test_firmware.py::test_firmware_config_refuses_what_the_frame_cannot_carry"],
     "ceiling": ["test_ceiling.py"],
-    "pipeline": ["test_pipeline.py", "test_cli.py", "test_track.py", "test_robustness.py", "test_demo.py"],
-    "track": ["test_track.py", "test_motion.py"],
+    "pipeline": ["test_pipeline.py", "test_cli.py", "test_tracking.py", "test_robustness.py", "test_demo.py"],
+    "track": ["test_tracking.py", "test_motion.py"],
     "status": ["test_ml.py", "test_solving.py"],
     "_checks": ["test_checks.py", "test_robustness.py", "test_solving.py", "test_camera.py", "test_pose.py",
-                "test_luminaire.py", "test_track.py", "test_priors.py"],
+                "test_luminaire.py", "test_tracking.py", "test_priors.py"],
 }
 # The fast tier only (make test's): a slow test would be run again for every mutant it reaches.
 # By name too, for a tree from before the marker (the baseline of docs/testing.md).

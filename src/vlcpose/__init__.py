@@ -29,7 +29,7 @@ from .site import Site
 from .solvers import SOLVERS
 from .solving import LuminaireInCamera, PoseResult, luminaire_in_camera, solve, solve_points
 from .uncertainty import crlb
-from .track import Track, TrackedPose, Tracker, track
+from .tracking import Track, TrackedPose, Tracker, track
 from . import sim, vlc  # noqa: E402  (subpackages used as vlcpose.sim..., vlcpose.vlc...)
 
 __version__ = "0.1.0"

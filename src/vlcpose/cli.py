@@ -125,7 +125,7 @@ def locate_command(args) -> int:
           f" status {located.result.status[-1]}")
     tracked = None
     if args.track:
-        from .track import track
+        from .tracking import track
 
         # The poses of one detection (a key frame, a window of frames) are one measurement.
         measured = located.measured

@@ -452,7 +452,7 @@ def pose_rows(located, tracked=None) -> list[dict]:
     the orientation as the quaternion qx, qy, qz, qw (`Pose.quaternion`), and for a method that
     gives one, the 6 x 6 covariance over the world-frame rotation vector (rad) then the position
     (m), as docs/conventions.md defines it, and the same in ROS's order (`ros_covariance`).
-    tracked: a `vlcpose.track.Track` of the same frames; its estimates follow in the columns of
+    tracked: a `vlcpose.Track` of the same frames; its estimates follow in the columns of
     the same names prefixed "filtered_" (the filter's or the smoother's: `Track.smoothed`), with
     its status per frame in `filtered_status`."""
     rows = _frame_rows(located)

@@ -31,11 +31,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import rotation as rot
-from ._checks import as_float_array, finite, positive_scalar
-from .errors import NonFiniteError, OptionError, ShapeError
-from .pose import Pose
-from .solving import _ROS_ORDER, PoseResult
+from .. import rotation as rot
+from .._checks import as_float_array, finite, positive_scalar
+from ..errors import NonFiniteError, OptionError, ShapeError
+from ..pose import Pose
+from ..solving import _ROS_ORDER, PoseResult
 
 # Error-state layout: (omega, position, angular velocity, velocity), three numbers each.
 _POSE, _RATE = slice(0, 6), slice(6, 12)

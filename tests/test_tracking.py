@@ -11,7 +11,7 @@ import vlcpose
 from vlcpose import Pose, PoseResult
 from vlcpose import rotation as rot
 from vlcpose.errors import NonFiniteError, OptionError, ShapeError
-from vlcpose.track import Tracker, chi_square_quantile_6, nees, pose_errors, track
+from vlcpose.tracking import Tracker, chi_square_quantile_6, nees, pose_errors, track
 
 from .conftest import SMALL_POSITION
 
@@ -361,7 +361,13 @@ def test_nees_and_pose_errors():
 
 
 def test_exported():
+    import importlib
+
     assert vlcpose.track is track and vlcpose.Tracker is Tracker
+    assert vlcpose.Track is vlcpose.tracking.Track and vlcpose.TrackedPose is vlcpose.tracking.TrackedPose
+    # No module shadowed by the function: `vlcpose.track` is the function only.
+    with pytest.raises(ModuleNotFoundError):
+        importlib.import_module("vlcpose.track")
 
 
 @pytest.mark.parametrize("options, error, name", [
@@ -639,7 +645,7 @@ def test_one_gravity_reading_sets_the_tilt_variance_to_its_own():
 
 
 def test_the_rotation_jacobian_is_the_left_jacobian_of_so3():
-    from vlcpose.track import _rotation_jacobian
+    from vlcpose.tracking.bank import _rotation_jacobian
 
     rng = np.random.default_rng(9)
     for angle in (1e-8, 0.3, 1.0, 2.5):
