@@ -645,7 +645,7 @@ def test_one_gravity_reading_sets_the_tilt_variance_to_its_own():
 
 
 def test_the_rotation_jacobian_is_the_left_jacobian_of_so3():
-    from vlcpose.tracking.bank import _rotation_jacobian
+    from vlcpose.tracking.model import _rotation_jacobian
 
     rng = np.random.default_rng(9)
     for angle in (1e-8, 0.3, 1.0, 2.5):

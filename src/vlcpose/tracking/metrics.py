@@ -1,0 +1,44 @@
+"""Scores of estimates against a truth: pose errors, NEES, and the chi-square quantile of the gate."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .. import rotation as rot
+from ..pose import Pose
+
+
+def chi_square_quantile_6(probability: float) -> float:
+    """The `probability` quantile of the chi-square law with 6 degrees of freedom, whose upper
+    tail is exp(-x/2) (1 + x/2 + x^2/8) in closed form (no SciPy in the package)."""
+    low, high = 0.0, 1000.0
+    for _ in range(200):
+        middle = 0.5 * (low + high)
+        half = middle / 2
+        if math.exp(-half) * (1 + half + half * half / 2) > 1 - probability:
+            low = middle
+        else:
+            high = middle
+    return 0.5 * (low + high)
+
+
+
+def pose_errors(estimated: Pose, true: Pose) -> np.ndarray:
+    """The error of batch poses `estimated` against `true` in the covariance's parametrisation:
+    (N, 6), the world-frame rotation vector (rad) then the position error (m)."""
+    omega = rot.to_rotvec(estimated.rotation @ np.swapaxes(true.rotation, -1, -2))
+    return np.concatenate((omega, estimated.position - true.position), axis=-1)
+
+
+def nees(estimated: Pose, covariances: np.ndarray, true: Pose) -> np.ndarray:
+    """Normalised estimation error squared of each pose, (N,): e^T covariance^-1 e with e from
+    `pose_errors`; chi-square with 6 degrees of freedom when the covariance is honest. NaN where
+    a pose or a covariance is NaN."""
+    errors = pose_errors(estimated, true)
+    valid = np.isfinite(errors).all(axis=1) & np.isfinite(covariances).all(axis=(1, 2))
+    out = np.full(errors.shape[0], np.nan)
+    solved = np.linalg.solve(covariances[valid], errors[valid][..., None])[..., 0]
+    out[valid] = np.einsum("ni,ni->n", errors[valid], solved)
+    return out
