@@ -1,13 +1,27 @@
 """The tracker on seeded simulated motion: accuracy against the per-frame poses, consistency
-(NEES), recovery after drop-outs, divergence, and how long a wrong ambiguity branch lives.
+(NEES), ambiguity (how long wrong branches lived, how many frames were reported ambiguous),
+recovery after drop-outs, over one seed or many.
 
-Run: .venv/bin/python benchmarks/bench_tracking.py [--minutes 10] [--rate 30] [--seed 0]
+Run: .venv/bin/python benchmarks/bench_tracking.py [--minutes 2] [--rate 30] [--seed 7 | --seeds 0-9]
 
 Three recordings (vlcpose.sim.record) at `--rate` frames per second, `--minutes` each, with a 5 s
-drop-out every two minutes: a person walking with a phone (Table II camera, 60 x 20 cm panel,
-0.5 px), a ground robot (the same panel, 0.2 px), and a walker seeing a 40 x 20 cm panel tilted
-30 degrees at 1.5 px, where the solver finds a fifth of the frames ambiguous. Each is tracked by the filter with and without the
-IMU (gyroscope and gravity) and smoothed. Needs SciPy (the test extras) for the chi-square band.
+drop-out every two minutes (from the first minute): a person walking with a phone (Table II
+camera, 60 x 20 cm panel, 0.5 px), a ground robot (the same panel, 0.2 px), and a walker seeing a
+40 x 20 cm panel tilted 30 degrees at 1.5 px, where the solver finds about a quarter of the frames
+ambiguous. Each is tracked by the filter without and with the IMU (gyroscope and gravity), and
+smoothed with it; the ambiguous frames' second poses are taken at their own covariance
+(`vlcpose.sim.alternative_covariances`).
+
+Per tracker: the position RMS over the frames with a pose (the solver's "ok" or "ambiguous")
+where the tracker is confident (status neither "ambiguous" nor "lost": what it vouches for, as
+the per-frame RMS is over the solver's "ok" frames), the same over every frame with a pose
+(the likeliest hypothesis where it is ambiguous), the largest error where it is confident, the
+NEES mean over every frame from the start with its 95 % interval from blocks of 10 s, the frames
+reported "ambiguous", and the wrong branches: the longest run of frames with a second hypothesis
+alive, and the longest run where the reported pose was the wrong one (farther from the truth than
+the alternative). The checks of issue 38: RMS <= the per-frame "ok" RMS, max <= 6 times it, NEES
+mean <= 7.5. With --seeds, a table over the seeds ends the output: each figure at its worst seed.
+Needs SciPy (the test extras) for the chi-square band.
 """
 
 from __future__ import annotations
@@ -19,8 +33,7 @@ import numpy as np
 from scipy.stats import chi2
 
 from vlcpose import Luminaire
-from vlcpose import rotation as rot
-from vlcpose.sim import record, solve_recording
+from vlcpose.sim import alternative_covariances, record, solve_recording
 from vlcpose.tracking import Tracker, nees, track
 
 DROPOUT_SECONDS = 5.0
@@ -32,6 +45,12 @@ RECOVERED_RMS = 3.0
 # errors are correlated from frame to frame, so the chi-square band of T independent frames
 # (printed beside) is far too narrow for it.
 BLOCK_SECONDS = 10.0
+# Issue 38's bounds: a tracker's RMS at most the per-frame one, its max at most MAX_RATIO times
+# it, its NEES mean at most NEES_BOUND (6 degrees of freedom).
+MAX_RATIO = 6.0
+NEES_BOUND = 7.5
+TRACKERS = (("filter", False, False), ("filter+IMU", True, False), ("smoother+IMU", True, True))
+UNCONFIDENT = ("ambiguous", "lost", "waiting")
 
 
 def _recordings(minutes: float, rate: float, seed: int):
@@ -57,12 +76,11 @@ def _recovery(times, error, dropouts, threshold):
     SETTLED_SECONDS (NaN: never within the recording)."""
     out = []
     for _, end in dropouts:
-        after = np.flatnonzero(times >= end)
         recovered = np.nan
-        for k in after:
-            window = (times >= times[k]) & (times < times[k] + SETTLED_SECONDS)
+        for k in np.flatnonzero(times >= end):
             if times[k] + SETTLED_SECONDS > times[-1]:
                 break
+            window = (times >= times[k]) & (times < times[k] + SETTLED_SECONDS)
             if (error[window] < threshold).all():
                 recovered = times[k] - end
                 break
@@ -79,70 +97,122 @@ def _block_means(times, scores):
     return sums[counts > 0] / counts[counts > 0]
 
 
-def _spans(flags, times):
-    """Durations (s) of the runs of consecutive true `flags`."""
+def _longest(flags, times) -> float:
+    """The longest run of consecutive true `flags`, s."""
     edges = np.diff(np.concatenate(([0], flags.astype(int), [0])))
     starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
-    return np.array([times[e - 1] - times[s] + (times[1] - times[0]) for s, e in zip(starts, ends)])
+    step = times[1] - times[0]
+    return max((float(times[e - 1] - times[s] + step) for s, e in zip(starts, ends)), default=0.0)
 
 
-def _report(name, recording, result, dropouts):
+def _score(recording, result, out, frame_rms, dropouts) -> dict:
     truth = recording.poses
     solved = np.isin(result.status, ("ok", "ambiguous"))
-    per_frame = np.linalg.norm(result.pose.position - truth.position, axis=1)
-    frame_rms = _rms(per_frame[result.ok])
-    frame_nees = nees(result.pose[result.ok], result.covariance[result.ok], truth[result.ok])
-    print(f"\n== {name}: {len(recording)} frames at {1 / (recording.times[1] - recording.times[0]):g} Hz,"
-          f" {recording.visible.mean():.1%} in view; solver: {solved.mean():.1%} with a pose,"
-          f" {np.mean(result.status == 'ambiguous'):.2%} ambiguous, {np.mean(result.ok):.1%} ok")
-    print(f"   per-frame (ok frames): position RMS {100 * frame_rms:.2f} cm, rotation RMS"
-          f" {np.degrees(_rms(rot.angle_between(result.pose.rotation[result.ok], truth.rotation[result.ok]))):.3f} deg,"
-          f" NEES mean {np.nanmean(frame_nees):.2f}")
-    # Ambiguous frames whose first pose is the wrong branch: what a user of result.pose would get.
-    print(f"   per-frame, every frame with a pose (result.pose as given): position RMS"
-          f" {100 * _rms(per_frame[solved]):.2f} cm")
-    for label, imu, smooth in (("filter", False, False), ("filter+IMU", True, False), ("smoother+IMU", True, True)):
-        started = time.perf_counter()
-        out = track(recording.times, result, gyro=recording.gyro if imu else None,
-                    gravity=recording.gravity if imu else None, smooth=smooth)
-        seconds = time.perf_counter() - started
-        running = out.status != "waiting"
-        error = np.linalg.norm(out.poses.position - truth.position, axis=1)
-        angle = rot.angle_between(out.poses.rotation, truth.rotation)
-        scores = nees(out.poses[running], out.covariances[running], truth[running])
-        count = int(np.isfinite(scores).sum())
-        low, high = chi2.ppf([0.025, 0.975], 6 * count) / count
-        seen = running & solved
-        recovery = _recovery(recording.times, error, dropouts, RECOVERED_RMS * frame_rms)
-        blocks = _block_means(recording.times[running], scores)
-        slowest = np.nanmax(recovery) if np.isfinite(recovery).any() else float("nan")
-        multiple = _spans(out.hypotheses > 1, recording.times)
-        print(f"   {label:13s} position RMS {100 * _rms(error[seen]):.2f} cm (frames with a pose),"
-              f" {100 * _rms(error[running & ~solved]):.2f} cm (without), max {100 * np.nanmax(error[seen]):.1f} cm"
-              f" (frames with a pose);"
-              f" rotation RMS {np.degrees(_rms(angle[seen])):.3f} deg")
-        half = 1.96 * blocks.std(ddof=1) / np.sqrt(blocks.size)
-        print(f"   {'':13s} NEES mean {np.nanmean(scores):.2f} +- {half:.2f} (95 %, {blocks.size} blocks of"
-              f" {BLOCK_SECONDS:g} s; chi-square band for independent frames [{low:.2f}, {high:.2f}]), median"
-              f" {np.nanmedian(scores):.2f} (chi-square 6: 5.35);"
-              f" recovery after {len(dropouts)} drop-outs of {DROPOUT_SECONDS:g} s: max {slowest:.2f} s"
-              f" ({np.isnan(recovery).sum()} never);"
-              f" rejected {np.mean(out.status == 'rejected'):.2%}, restarts {int(np.sum(out.status == 'restarted'))};"
-              f" {seconds:.1f} s")
-        print(f"   {'':13s} two hypotheses alive: {multiple.size} times, longest {multiple.max(initial=0):.2f} s,"
-              f" total {multiple.sum():.2f} s")
+    running = out.status != "waiting"
+    confident = solved & ~np.isin(out.status, UNCONFIDENT)
+    error = np.linalg.norm(out.poses.position - truth.position, axis=1)
+    other = np.linalg.norm(out.alternatives.position - truth.position, axis=1)
+    scores = nees(out.poses[running], out.covariances[running], truth[running])
+    blocks = _block_means(recording.times[running], scores)
+    count = int(np.isfinite(scores).sum())
+    recovery = _recovery(recording.times, error, dropouts, RECOVERED_RMS * frame_rms)
+    return {
+        "rms": _rms(error[confident]), "rms_all": _rms(error[solved & running]),
+        "max": float(np.nanmax(error[confident])) if confident.any() else float("nan"),
+        "nees": float(np.nanmean(scores)), "half": float(1.96 * blocks.std(ddof=1) / np.sqrt(blocks.size)),
+        "blocks": blocks.size, "band": chi2.ppf([0.025, 0.975], 6 * count) / count,
+        "median": float(np.nanmedian(scores)), "ambiguous": int(np.sum(out.status == "ambiguous")),
+        "lost": int(np.sum(out.status == "lost")),
+        "branch": _longest(out.hypotheses > 1, recording.times), "branch_total": float(np.mean(out.hypotheses > 1)),
+        "wrong": _longest(other < error, recording.times),
+        "recovery": float(np.nanmax(recovery)) if np.isfinite(recovery).any() else float("nan"),
+        "restarts": int(np.sum(out.status == "restarted")),
+    }
+
+
+def _run(minutes, rate, seed, quiet=False) -> dict:
+    """Every recording and tracker at one seed: {(recording, tracker): score}, printed."""
+    table = {}
+    for name, recording, dropouts in _recordings(minutes, rate, seed):
+        result = solve_recording(recording)
+        second = alternative_covariances(recording, result)
+        truth = recording.poses
+        error = np.linalg.norm(result.pose.position - truth.position, axis=1)
+        frame_rms = _rms(error[result.ok])
+        frame_nees = nees(result.pose[result.ok], result.covariance[result.ok], truth[result.ok])
+        solved = np.isin(result.status, ("ok", "ambiguous"))
+        print(f"\n== seed {seed}, {name}: {len(recording)} frames at {rate:g} Hz, {recording.visible.mean():.1%} in"
+              f" view; solver: {solved.mean():.1%} with a pose, {np.mean(result.status == 'ambiguous'):.2%}"
+              f" ambiguous, {np.mean(result.ok):.1%} ok; per-frame (ok frames) position RMS {100 * frame_rms:.2f} cm,"
+              f" NEES mean {np.nanmean(frame_nees):.2f}; result.pose of every frame with one:"
+              f" {100 * _rms(error[solved]):.2f} cm")
+        table[name, "per-frame"] = {"rms": frame_rms, "nees": float(np.nanmean(frame_nees))}
+        for label, imu, smooth in TRACKERS:
+            started = time.perf_counter()
+            out = track(recording.times, result, gyro=recording.gyro if imu else None,
+                        gravity=recording.gravity if imu else None, smooth=smooth, alternative_covariances=second)
+            seconds = time.perf_counter() - started
+            s = _score(recording, result, out, frame_rms, dropouts)
+            s["pass"] = s["rms"] <= frame_rms and s["max"] <= MAX_RATIO * frame_rms and s["nees"] <= NEES_BOUND
+            s["frame_rms"] = frame_rms
+            table[name, label] = s
+            print(f"   {label:13s} RMS {100 * s['rms']:.2f} cm confident ({100 * s['rms_all']:.2f} every frame with a"
+                  f" pose), max {100 * s['max']:.1f} cm ({s['max'] / frame_rms:.1f} x per-frame); NEES mean"
+                  f" {s['nees']:.2f} +- {s['half']:.2f} (95 %, {s['blocks']} blocks of {BLOCK_SECONDS:g} s;"
+                  f" independent frames' band [{s['band'][0]:.2f}, {s['band'][1]:.2f}]), median {s['median']:.2f};"
+                  f" {s['ambiguous']} frames ambiguous, {s['lost']} lost; second branch alive longest"
+                  f" {s['branch']:.2f} s ({100 * s['branch_total']:.1f} % of frames), wrong branch reported longest"
+                  f" {s['wrong']:.2f} s; recovery after drop-outs max {s['recovery']:.2f} s; restarts"
+                  f" {s['restarts']}; {'PASS' if s['pass'] else 'FAIL'}; {seconds:.1f} s")
+    return table
+
+
+def _seeds(text: str) -> list[int]:
+    out = []
+    for part in text.split(","):
+        low, _, high = part.partition("-")
+        out += list(range(int(low), int(high or low) + 1))
+    return out
+
+
+def _summary(tables: dict) -> None:
+    """The table over seeds: each figure at its worst seed."""
+    seeds = sorted(tables)
+    names = [name for name, kind in tables[seeds[0]] if kind == "per-frame"]
+    print(f"\n## Over seeds {seeds[0]}-{seeds[-1]} ({len(seeds)} seeds): each figure at its worst seed"
+          f" (RMS and max as ratios to that seed's per-frame ok RMS)\n")
+    print("| recording | tracker | per-frame ok RMS (range) | RMS / per-frame (worst) | max / per-frame (worst) |"
+          " NEES mean (worst, +- its 95 % block interval) | frames ambiguous (most) | second branch alive"
+          " (longest) | wrong branch reported (longest) | seeds passing |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for name in names:
+        frame = [tables[s][name, "per-frame"]["rms"] for s in seeds]
+        for label, _, _ in TRACKERS:
+            rows = [tables[s][name, label] for s in seeds]
+            ratio = [r["rms"] / r["frame_rms"] for r in rows]
+            worst_nees = max(rows, key=lambda r: r["nees"])
+            print(f"| {name} | {label} | {100 * min(frame):.2f}-{100 * max(frame):.2f} cm | {max(ratio):.2f} |"
+                  f" {max(r['max'] / r['frame_rms'] for r in rows):.2f} | {worst_nees['nees']:.2f} +-"
+                  f" {worst_nees['half']:.2f} | {max(r['ambiguous'] for r in rows)} |"
+                  f" {max(r['branch'] for r in rows):.2f} s | {max(r['wrong'] for r in rows):.2f} s |"
+                  f" {sum(r['pass'] for r in rows)} of {len(rows)} |")
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--minutes", type=float, default=10.0)
+    parser.add_argument("--minutes", type=float, default=2.0)
     parser.add_argument("--rate", type=float, default=30.0)
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seed", type=int, default=None, help="one seed (default 0)")
+    parser.add_argument("--seeds", type=_seeds, default=None,
+                        help="several seeds, e.g. 0-9 or 0,3,5-7: each printed, then a table over them")
     args = parser.parse_args()
+    if args.seed is not None and args.seeds is not None:
+        parser.error("argument --seeds: not with --seed")
+    seeds = args.seeds or [0 if args.seed is None else args.seed]
     print(f"Tracker defaults: {Tracker()}")
-    for name, recording, dropouts in _recordings(args.minutes, args.rate, args.seed):
-        result = solve_recording(recording)
-        _report(name, recording, result, dropouts)
+    tables = {seed: _run(args.minutes, args.rate, seed) for seed in seeds}
+    if len(seeds) > 1:
+        _summary(tables)
 
 
 if __name__ == "__main__":

@@ -94,7 +94,7 @@ def test_a_walk_is_tracked_through_its_drop_out(walk):
     # The track's RMS error: 0.353 of the frames' (0.323-0.390).
     frame_rms = np.sqrt(np.mean(frame_error**2))
     assert np.sqrt(np.mean(error[result.ok] ** 2)) < 0.385 * frame_rms
-    assert (out.status[~walk.visible] == "predicted").all()
+    assert np.isin(out.status[~walk.visible], ("predicted", "lost")).all()
     # Within a second of the drop-out's end the error is back below the per-frame RMS: the worst
     # 0.80 of it (0.70-0.97).
     back = (walk.times >= 16.0) & result.ok

@@ -237,7 +237,10 @@ def test_a_long_drop_out_predicts_then_recovers():
     status = np.where((times >= 5) & (times < 15), "degenerate", "ok")
     out = track(times, batch_result(rotations, positions, status=status))
     gone = (times >= 5) & (times < 15)
-    assert (out.status[gone] == "predicted").all()
+    # Predicted, then "lost" from the frame the position's standard deviation passes lost_sigma.
+    spread = np.sqrt(np.linalg.eigvalsh(out.covariances[gone][:, 3:, 3:])[:, -1])
+    np.testing.assert_array_equal(out.status[gone], np.where(spread > Tracker().lost_sigma, "lost", "predicted"))
+    assert 0 < (out.status[gone] == "lost").sum() < gone.sum()
     assert (out.status[~gone] == "tracked").all()
     assert np.trace(out.covariances[np.flatnonzero(gone)[-1]]) > 100 * np.trace(out.covariances[10])
     back = np.flatnonzero(~gone & (times > 15))[5]
@@ -255,13 +258,30 @@ def test_an_outlier_frame_is_rejected():
     assert (np.delete(out.status, 60) == "tracked").all()
 
 
-def test_rejections_for_too_long_restart_the_filter():
+def test_a_track_the_frames_contradict_gives_way_to_one_born_from_them():
     times = np.arange(120) / RATE
     rotations, positions = _walk(times)
     measured = positions.copy()
     measured[60:] += (2.0, 0.0, 0.0)  # the camera teleported (a wrong luminaire id, say)
-    out = track(times, batch_result(rotations, measured), tracker=Tracker(restart_after=0.5))
+    out = track(times, batch_result(rotations, measured))
+    # The first pose beyond the gate is an outlier to the track; the next ones make the new line
+    # born from it the likelier within a few frames, and the old one is dropped.
+    assert out.status[60] == "rejected" and np.linalg.norm(out.poses.position[60] - positions[60]) < 0.01
+    followed = int(np.argmax(np.linalg.norm(out.poses.position - measured, axis=1)[60:] < 0.05))
+    assert 0 < followed <= 5 and (out.status[60 + followed:] != "rejected").all()
+    assert np.linalg.norm(out.poses.position[-1] - measured[-1]) < 1e-3 and out.hypotheses[-1] == 1
+
+
+def test_rejections_for_too_long_restart_the_filter():
+    times = np.arange(120) / RATE
+    rotations, positions = _walk(times)
+    measured = positions.copy()
+    measured[60:] += (2.0, 0.0, 0.0)
+    # One hypothesis only: the line born from the poses loses the one place to the old track, and
+    # the restart takes over.
+    out = track(times, batch_result(rotations, measured), tracker=Tracker(restart_after=0.5, max_hypotheses=1))
     assert "restarted" in out.status
+    assert (out.status[60:np.flatnonzero(out.status == "restarted")[0]] == "rejected").all()
     assert np.linalg.norm(out.poses.position[-1] - measured[-1]) < 1e-3
 
 
@@ -306,7 +326,9 @@ def test_an_ambiguous_start_keeps_both_until_the_motion_rules_one_out():
     # The smoother follows the surviving branch back to the first frame.
     smoothed = track(times, _ambiguous_results(first, second), smooth=True)
     assert np.linalg.norm(smoothed.poses.position - positions, axis=1).max() < 0.01
-    assert (smoothed.status[:settled] == "ambiguous").all()
+    # In hindsight the frames the filter found ambiguous took the surviving branch's pose.
+    assert (smoothed.status == "tracked").all()
+    assert (track(times, _ambiguous_results(first, second)).status[:settled] == "ambiguous").all()
 
 
 def _ambiguous_results(first: list[Pose], second: list[Pose]) -> PoseResult:

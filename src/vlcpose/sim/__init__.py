@@ -1,8 +1,7 @@
 """Simulation: the seeded scene generator shared by the tests, the benchmarks and the CLI, and
 seeded motion (walking, a robot) recorded frame by frame with an IMU."""
 
-from .motion import Imu, Recording, record, solve_recording, tracking_luminaire
-
+from .motion import Imu, Recording, alternative_covariances, record, solve_recording, tracking_luminaire
 from .scenes import (
     Scenes,
     gravity_readings,
@@ -18,6 +17,7 @@ from .scenes import (
 __all__ = [
     "Imu",
     "Recording",
+    "alternative_covariances",
     "record",
     "solve_recording",
     "tracking_luminaire",

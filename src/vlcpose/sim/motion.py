@@ -28,6 +28,7 @@ from ..errors import OptionError
 from ..luminaire import Luminaire
 from ..pose import Pose
 from ..solving import PoseResult, solve
+from ..uncertainty import crlb
 from .scenes import table2_camera, table2_luminaire
 
 _DOWN = np.array([0.0, 0.0, -1.0])
@@ -227,3 +228,18 @@ def solve_recording(recording: Recording, **options) -> PoseResult:
             alternative_positions[seen] = result.alternative.position
     return PoseResult(Pose(rotations, positions), rms, status == "ok", status, options.get("method", "ml"),
                       recording.pixels, covariances, Pose(alternative_rotations, alternative_positions))
+
+
+def alternative_covariances(recording: Recording, result: PoseResult) -> np.ndarray:
+    """The first-order covariance (`vlcpose.crlb`, the formula of `solve`'s own covariance) of each
+    ambiguous frame's `alternative` pose, at the recording's pixel noise: (T, 6, 6), NaN where a
+    frame has no alternative. `PoseResult.covariance` is the first pose's only; the tracker takes
+    these for the second (`vlcpose.track(..., alternative_covariances=)`)."""
+    out = np.full((len(recording), 6, 6), np.nan)
+    if result.alternative is None:
+        return out
+    ambiguous = np.flatnonzero((result.status == "ambiguous") & np.isfinite(result.alternative.position).all(axis=1))
+    if ambiguous.size:
+        out[ambiguous] = crlb(recording.camera, recording.luminaire, result.alternative[ambiguous],
+                              max(recording.sigma_px, 1e-3))
+    return out

@@ -12,10 +12,17 @@ acceleration of spectral densities `angular_acceleration_density`, rad^2/s^3, an
 `acceleration_density`, m^2/s^3).
 
 Each frame's pose is a measurement with its own 6 x 6 covariance, gated at the innovation's
-covariance by a chi-square test with 6 degrees of freedom. The two poses of an "ambiguous" frame
-each branch every hypothesis alive; a hypothesis is weighed by the likelihood of the measurements
-it took, and dropped once its weight falls below `prune_ratio` times the best one's, that is once
-the motion has ruled it out. A gyroscope (camera-frame angular velocity) and a gravity direction
+covariance by a chi-square test with 6 degrees of freedom. The bank of hypotheses is a
+multiple-hypothesis tracker: each hypothesis alive has a child for each pose of the frame inside
+its gate (an "ambiguous" frame has two) and one that takes none of them (the frame's poses are
+outliers for it, with probability `outlier_probability`, at the likelihood of a pose on the gate's
+edge). Children are weighed by the likelihood of all they took in (poses, gyroscope and gravity)
+and normalised into probabilities; one less likely than `prune_ratio` times the best is dropped,
+that is once the motion or the IMU has ruled it out; two come to the same pose merge. When every
+hypothesis refuses the frame's poses, a new one starts from them (`birth_probability`): the track
+follows the camera back rather than coasting on a branch the frames contradict. The estimate is
+the likeliest hypothesis; "ambiguous" while its probability is below `confidence`, its covariance
+taken over all of them. A gyroscope (camera-frame angular velocity) and a gravity direction
 (camera-frame unit vector, down) are optional extra measurements.
 
 The Tracker holds its state (`Tracker.state`, a frozen `TrackState`): a caller in a live loop
@@ -38,7 +45,7 @@ from ..solving import PoseResult
 from .inputs import _covariance, _Frame, _frame, _time
 from .metrics import chi_square_quantile_6
 from .model import _corrected, _gravity_innovation, _gyro_innovation, _pose_innovation, _predict, _process_noise
-from .state import _ANGULAR, _POSE, _VELOCITY, Hypothesis, Motion, TrackedPose, TrackState
+from .state import _ANGULAR, _POSE, _POSITION, _VELOCITY, Hypothesis, Motion, TrackedPose, TrackState
 
 
 @dataclass(frozen=True, eq=False)
@@ -55,8 +62,21 @@ class _Step:
 
 
 @dataclass(frozen=True, eq=False)
+class _Child:
+    """A candidate hypothesis: the one it came from (-1: born from the frame), its motion, log
+    weight, what it took and when its line was born."""
+
+    parent: int
+    motion: Motion
+    log_weight: float
+    took: str
+    born: float
+
+
+@dataclass(frozen=True, eq=False)
 class Tracker:
-    """A constant-velocity pose filter (this module's docstring; docs/tracking.md).
+    """A constant-velocity pose filter with a bank of hypotheses (this module's docstring;
+    docs/tracking.md).
 
     angular_acceleration_density: rad^2/s^3, spectral density of the white angular acceleration
         per world axis (default 1: a hand-held phone's sway and turns, docs/tracking.md).
@@ -66,13 +86,26 @@ class Tracker:
         (default 0.03: a phone's 0.005 rad/s/sqrt(Hz) read at 30 Hz, plus a 0.01 rad/s bias).
     gravity_sigma: rad, 1-sigma error of the gravity direction (default 1 degree).
     gate_probability: the chi-square gate (6 degrees of freedom) on each pose's innovation: a
-        pose beyond this quantile is rejected (default 0.9999, 29.6).
+        pose beyond this quantile is not taken (default 0.9999, 29.6).
+    outlier_probability: the prior probability that an "ok" frame's pose is not the camera's
+        within its covariance (a wrong minimum, a mismatched luminaire, the tail of a first-order
+        covariance): the weight of the child that takes none (default 0.02: 1.2-1.9 % of the "ok"
+        frames lie beyond the gate at 1.5 px on the tilted panel of docs/tracking.md).
+    ambiguous_outlier_probability: the same for an "ambiguous" frame, neither of whose poses may
+        be the camera's (default 0.1: 10-11 % of them, the nearer pose beyond the gate, there).
+    birth_probability: the prior probability that the camera is elsewhere than every hypothesis
+        says, given a frame whose poses all of them refuse: the weight of a new hypothesis started
+        from those poses (default 1e-3: one frame in a thousand).
+    confidence: the likeliest hypothesis's probability from which its pose is confident; below
+        it the status is "ambiguous" (default 0.95).
+    lost_sigma: m, a prediction whose position standard deviation (largest axis) exceeds this is
+        "lost" (default 0.5).
     prune_ratio: a hypothesis whose weight falls below this fraction of the best one's is dropped
         (default 1e-3: the motion makes it a thousand times less likely).
     max_hypotheses: at most this many are kept, the likeliest (default 4).
     merge_distance: a hypothesis whose pose lies within this squared Mahalanobis distance of a
-        likelier one's, at the sum of their pose covariances, is the same hypothesis and is
-        dropped (default 2: well inside both; the chi-square median at 6 degrees of freedom
+        likelier one's, at the sum of their pose covariances, is the same hypothesis and merges
+        into it (default 2: well inside both; the chi-square median at 6 degrees of freedom
         is 5.35).
     restart_after: s, poses rejected for longer than this restart the filter from the next pose
         (default 1: a filter that has lost the camera must not refuse every pose after).
@@ -87,6 +120,11 @@ class Tracker:
     gyro_sigma: float = 0.03
     gravity_sigma: float = math.radians(1.0)
     gate_probability: float = 0.9999
+    outlier_probability: float = 0.02
+    ambiguous_outlier_probability: float = 0.1
+    birth_probability: float = 1e-3
+    confidence: float = 0.95
+    lost_sigma: float = 0.5
     prune_ratio: float = 1e-3
     max_hypotheses: int = 4
     merge_distance: float = 2.0
@@ -98,10 +136,11 @@ class Tracker:
 
     def __post_init__(self):
         for name in ("angular_acceleration_density", "acceleration_density", "gyro_sigma", "gravity_sigma",
-                     "merge_distance",
+                     "merge_distance", "lost_sigma",
                      "restart_after", "initial_velocity_sigma", "initial_angular_velocity_sigma"):
             object.__setattr__(self, name, positive_scalar(getattr(self, name), name))
-        for name in ("gate_probability", "prune_ratio"):
+        for name in ("gate_probability", "prune_ratio", "outlier_probability",
+                     "ambiguous_outlier_probability", "birth_probability", "confidence"):
             value = positive_scalar(getattr(self, name), name)
             if value >= 1:
                 raise OptionError(f"{name} must lie between 0 and 1, got {value!r}")
@@ -112,17 +151,23 @@ class Tracker:
             object.__setattr__(self, "pose_covariance", _covariance(self.pose_covariance, "pose_covariance"))
         object.__setattr__(self, "gate", chi_square_quantile_6(self.gate_probability))
 
-    def update(self, time: float, result: PoseResult | None, gyro=None, gravity=None) -> TrackedPose:
+    def update(self, time: float, result: PoseResult | None, gyro=None, gravity=None,
+               alternative_covariance=None) -> TrackedPose:
         """Take one frame in and return its estimate.
 
         time: s, not before the previous frame's. result: the frame's single-scene `PoseResult`
         (its pose is taken when its status is "ok", both poses when "ambiguous"; any other
         status, a NaN pose or None: the frame only predicts). gyro: (3,) rad/s, the camera-frame
         angular velocity, or None. gravity: (3,) the camera-frame direction of gravity (down),
-        normalised here, or None.
+        normalised here, or None. alternative_covariance: (6, 6), the covariance of an ambiguous
+        result's `alternative` pose (`vlcpose.crlb(camera, luminaire, result.alternative,
+        sigma_px)`), or None: `result.covariance` is the first pose's only, so the second is then
+        taken at a bound of it (docs/tracking.md, "Ambiguity").
         """
         time = _time(time, self.state.time)
-        step = self._step(self.state, time, _frame(result, gyro, gravity, self.pose_covariance))
+        if alternative_covariance is not None:
+            alternative_covariance = _covariance(alternative_covariance, "alternative_covariance")
+        step = self._step(self.state, time, _frame(result, gyro, gravity, self.pose_covariance, alternative_covariance))
         object.__setattr__(self, "state", step.state)
         return _estimate(step.state, step.status)
 
@@ -141,29 +186,42 @@ class Tracker:
         # The IMU first: its likelihood weighs the hypotheses too (gravity tells the two branches
         # of an ambiguity apart by their tilt).
         sensed = [self._imu(motion, frame, h.log_weight) for (motion, _), h in zip(predicted, state.hypotheses)]
-        branches = []  # (parent, motion, log weight) for each hypothesis that a pose continues
-        held = []  # each hypothesis that took no pose, with the likelihood it gave the poses
-        for parent, (motion, weight) in enumerate(sensed):
-            likelihoods = []
+        poses = frame.rotations.shape[0]
+        if poses == 0:
+            children = [_Child(parent, motion, weight, "predicted", h.born)
+                        for parent, ((motion, weight), h) in enumerate(zip(sensed, state.hypotheses))]
+            return self._finish(time, children, predicted, frame, state.rejected_since)
+        children = []
+        outlier = self.ambiguous_outlier_probability if frame.doubtful else self.outlier_probability
+        taking = math.log((1 - outlier) / poses)
+        for parent, ((motion, weight), h) in enumerate(zip(sensed, state.hypotheses)):
+            edge = -math.inf
             for rotation, position, covariance in zip(frame.rotations, frame.positions, frame.covariances):
                 innovation = _pose_innovation(motion, rotation, position, covariance)
-                likelihoods.append(innovation.log_likelihood)
+                # The likelihood of a pose on the gate's edge: an outlier's, spread over the gate.
+                edge = max(edge, innovation.log_likelihood + 0.5 * (innovation.normalised_square - self.gate))
                 if innovation.normalised_square <= self.gate:
-                    branches.append((parent, _corrected(motion, innovation), weight + innovation.log_likelihood))
-            if not any(b[0] == parent for b in branches):
-                held.append((parent, motion, weight + (max(likelihoods) if likelihoods else 0.0)))
-        if frame.rotations.shape[0] and not branches:
-            # No hypothesis takes any pose: an outlier, unless that has lasted too long.
+                    children.append(_Child(parent, _corrected(motion, innovation),
+                                           weight + taking + innovation.log_likelihood, "tracked", h.born))
+            children.append(_Child(parent, motion, weight + math.log(outlier) + edge, "rejected",
+                                   h.born))
+        if not any(child.took == "tracked" for child in children):
+            # No hypothesis takes any pose: an outlier, or the camera is elsewhere than they say.
             since = state.rejected_since if state.rejected_since is not None else time
             if time - since > self.restart_after:
                 return self._start(time, frame, "restarted")
-            kept = [(parent, motion, weight) for parent, (motion, weight) in enumerate(sensed)]
-            return self._finish(time, kept, predicted, frame, since, "rejected")
-        status = "tracked" if frame.rotations.shape[0] else "predicted"
-        return self._finish(time, branches + held, predicted, frame, None, status)
+            # Against every hypothesis's refusal (the poses an outlier, at the gate's edge), a new
+            # one explains them as the camera's: the odds of the camera being elsewhere.
+            born = self._start(time, frame, "tracked").state.hypotheses
+            total = _log_sum([child.log_weight for child in children])
+            odds = math.log(self.birth_probability * (1 - outlier) / outlier)
+            children += [_Child(-1, h.motion, total + odds + h.log_weight, "started", time) for h in born]
+            return self._finish(time, children, predicted, frame, since)
+        return self._finish(time, children, predicted, frame, None)
 
     def _start(self, time: float, frame: _Frame, status: str) -> _Step:
-        """One hypothesis per pose of the frame, at rest within the initial spreads."""
+        """One hypothesis per pose of the frame, at rest within the initial spreads, weighed by the
+        IMU's likelihood."""
         hypotheses = []
         for rotation, position, covariance in zip(frame.rotations, frame.positions, frame.covariances):
             full = np.zeros((12, 12))
@@ -171,13 +229,14 @@ class Tracker:
             full[_ANGULAR, _ANGULAR] = self.initial_angular_velocity_sigma**2 * np.eye(3)
             full[_VELOCITY, _VELOCITY] = self.initial_velocity_sigma**2 * np.eye(3)
             hypotheses.append(self._imu(Motion(rotation, position, np.zeros(3), np.zeros(3), full), frame, 0.0))
-        best = max(weight for _, weight in hypotheses)
-        hypotheses = [Hypothesis(motion, weight - best) for motion, weight in hypotheses
-                      if weight - best >= math.log(self.prune_ratio)]
+        total = _log_sum([weight for _, weight in hypotheses])
+        hypotheses = sorted((Hypothesis(motion, weight - total, "started") for motion, weight in hypotheses),
+                            key=lambda h: -h.log_weight)
+        best = hypotheses[0].log_weight
+        hypotheses = [h for h in hypotheses if h.log_weight - best >= math.log(self.prune_ratio)]
         count = len(hypotheses)
-        state = TrackState(time, tuple(sorted(hypotheses, key=lambda h: -h.log_weight)))
-        return _Step(state, (-1,) * count, (None,) * count, (None,) * count,
-                     "ambiguous" if count > 1 else status)
+        state = TrackState(time, tuple(hypotheses))
+        return _Step(state, (-1,) * count, (None,) * count, (None,) * count, self._status(state, status))
 
     def _imu(self, motion: Motion, frame: _Frame, log_weight: float) -> tuple[Motion, float]:
         """The motion corrected by the frame's gyroscope and gravity readings, and `log_weight`
@@ -189,39 +248,82 @@ class Tracker:
                 motion, log_weight = _corrected(motion, measured), log_weight + measured.log_likelihood
         return motion, log_weight
 
-    def _finish(self, time, candidates, predicted, frame, rejected_since, status) -> _Step:
-        """Prune the candidates (parent, motion, log weight)."""
-        candidates.sort(key=lambda c: -c[2])
-        best = candidates[0][2]
-        survivors = []
-        for candidate in candidates:
-            if candidate[2] - best < math.log(self.prune_ratio) or len(survivors) == self.max_hypotheses:
-                break
-            # Two branches that have come to the same pose are one hypothesis: keep the likelier.
-            if not any(_same(candidate[1], kept[1], self.merge_distance) for kept in survivors):
-                survivors.append(candidate)
-        hypotheses = tuple(Hypothesis(motion, weight - best) for _, motion, weight in survivors)
+    def _finish(self, time, children: list[_Child], predicted, frame, rejected_since) -> _Step:
+        """Keep the likeliest children, merge those that have come to one pose, normalise."""
+        children.sort(key=lambda c: -c.log_weight)
+        best = children[0].log_weight
+        survivors: list[list] = []  # [child, log weight with the merged ones']
+        for child in children:
+            # A line born from a frame has restart_after to gather the evidence for it (its
+            # velocity unknown at first, its likelihood starts low), the others none.
+            if child.log_weight - best < math.log(self.prune_ratio) and time - child.born > self.restart_after:
+                continue
+            same = next((kept for kept in survivors if _same(child.motion, kept[0].motion, self.merge_distance)), None)
+            if same is not None:
+                same[1] = float(np.logaddexp(same[1], child.log_weight))
+            elif len(survivors) < self.max_hypotheses:
+                survivors.append([child, child.log_weight])
+        total = _log_sum([weight for _, weight in survivors])
+        hypotheses = tuple(Hypothesis(child.motion, weight - total, child.took, child.born)
+                           for child, weight in survivors)
+        leader = hypotheses[0].took
+        if leader != "rejected":
+            rejected_since = None
         state = TrackState(time, hypotheses, rejected_since)
-        parents = tuple(parent for parent, _, _ in survivors)
-        if len(hypotheses) > 1:
-            status = "ambiguous"
-        return _Step(state, parents, tuple(predicted[p][0] for p in parents),
-                     tuple(predicted[p][1] for p in parents), status)
+        parents = tuple(child.parent for child, _ in survivors)
+        return _Step(state, parents, tuple(predicted[p][0] if p >= 0 else None for p in parents),
+                     tuple(predicted[p][1] if p >= 0 else None for p in parents),
+                     self._status(state, {"started": "tracked"}.get(leader, leader)))
+
+    def _status(self, state: TrackState, took: str) -> str:
+        leader = state.hypotheses[0]
+        if math.exp(leader.log_weight) < self.confidence:
+            return "ambiguous"
+        if took in ("predicted", "rejected"):
+            spread = np.linalg.eigvalsh(leader.motion.covariance[_POSITION, _POSITION])[-1]
+            if spread > self.lost_sigma**2:
+                return "lost"
+        return took
+
+
+def _log_sum(log_weights) -> float:
+    return float(np.logaddexp.reduce(np.asarray(log_weights, dtype=float)))
 
 
 def _same(motion: Motion, other: Motion, distance: float) -> bool:
     """Whether two motions' poses lie within squared Mahalanobis `distance` of each other."""
-    difference = np.concatenate((rot.to_rotvec(motion.rotation @ other.rotation.T), motion.position - other.position))
+    difference = _pose_difference(motion, other)
     spread = motion.covariance[_POSE, _POSE] + other.covariance[_POSE, _POSE]
     return float(difference @ np.linalg.solve(spread, difference)) < distance
 
 
+def _pose_difference(motion: Motion, other: Motion) -> np.ndarray:
+    """motion's pose less other's, (6,): (rotation vector, position) as a pose error."""
+    return np.concatenate((rot.to_rotvec(motion.rotation @ other.rotation.T), motion.position - other.position))
+
+
+def _spread_covariance(state: TrackState) -> np.ndarray:
+    """The pose covariance about the likeliest hypothesis over all of them, each at its
+    probability: sum of p (P + d d^T), d its pose less the likeliest's, (6, 6)."""
+    leader = state.hypotheses[0].motion
+    covariance = np.zeros((6, 6))
+    for hypothesis in state.hypotheses:
+        difference = _pose_difference(hypothesis.motion, leader)
+        covariance += math.exp(hypothesis.log_weight) * (hypothesis.motion.covariance[_POSE, _POSE]
+                                                         + np.outer(difference, difference))
+    return covariance
+
+
 def _estimate(state: TrackState, status: str) -> TrackedPose:
+    nan = np.full(3, np.nan)
+    nowhere = Pose._trusted(np.full((3, 3), np.nan), nan.copy())
     if not state.hypotheses:
-        nan = np.full(3, np.nan)
-        return TrackedPose(Pose._trusted(np.full((3, 3), np.nan), nan.copy()), np.full((6, 6), np.nan), nan.copy(),
-                           nan.copy(), status, 0)
+        return TrackedPose(nowhere, np.full((6, 6), np.nan), nan.copy(), nan.copy(), status, 0, math.nan, nowhere)
     motion = state.hypotheses[0].motion
-    return TrackedPose(Pose._trusted(motion.rotation.copy(), motion.position.copy()),
-                       motion.covariance[_POSE, _POSE].copy(), motion.angular_velocity.copy(), motion.velocity.copy(),
-                       status, len(state.hypotheses))
+    alternative = nowhere
+    if len(state.hypotheses) > 1:
+        other = state.hypotheses[1].motion
+        alternative = Pose._trusted(other.rotation.copy(), other.position.copy())
+    return TrackedPose(Pose._trusted(motion.rotation.copy(), motion.position.copy()), _spread_covariance(state),
+                       motion.angular_velocity.copy(), motion.velocity.copy(), status, len(state.hypotheses),
+                       math.exp(state.hypotheses[0].log_weight), alternative)

@@ -25,6 +25,7 @@ class _Frame:
     covariances: np.ndarray
     gyro: np.ndarray | None
     gravity: np.ndarray | None
+    doubtful: bool = False
 
 
 
@@ -67,7 +68,20 @@ def _unit_or_none(value, name: str, normalise: bool):
     return vector
 
 
-def _frame(result, gyro, gravity, fallback_covariance) -> _Frame:
+def _alternative_bound(covariance: np.ndarray) -> np.ndarray:
+    """A covariance for an ambiguous frame's second pose when the caller gives none of its own:
+    `PoseResult.covariance` is the first pose's, whose error ellipsoid the second pose's does not
+    share (they differ in orientation, not much in size: at 1.5 px on the tilted panel of
+    docs/tracking.md, its own first-order covariance's trace is 1.0-1.9 times the first's). Any
+    covariance C is at most 2 diag(C_rotation, C_position) (the cross terms bounded), and each
+    block at most its largest eigenvalue times the identity; twice that again covers the size:
+    (6, 6), isotropic in rotation and in position."""
+    rotation = np.linalg.eigvalsh(covariance[:3, :3])[-1]
+    position = np.linalg.eigvalsh(covariance[3:, 3:])[-1]
+    return np.diag([4 * rotation] * 3 + [4 * position] * 3)
+
+
+def _frame(result, gyro, gravity, fallback_covariance, alternative_covariance=None) -> _Frame:
     if result is not None and not isinstance(result, PoseResult):
         raise OptionError(f"result must be a vlcpose.PoseResult or None, got {type(result).__name__}")
     if result is not None and result.pose.is_batch:
@@ -85,9 +99,12 @@ def _frame(result, gyro, gravity, fallback_covariance) -> _Frame:
         if np.isfinite(covariance).all():
             rotations = np.stack([p.rotation for p in poses])
             positions = np.stack([p.position for p in poses])
-            covariances = np.broadcast_to(covariance, (len(poses), 6, 6))
+            if alternative_covariance is None or not np.isfinite(alternative_covariance).all():
+                alternative_covariance = _alternative_bound(covariance)
+            covariances = np.stack([covariance, alternative_covariance][:len(poses)])
+    doubtful = result is not None and result.status != "ok"
     return _Frame(rotations, positions, covariances, _unit_or_none(gyro, "gyro", False),
-                  _unit_or_none(gravity, "gravity", True))
+                  _unit_or_none(gravity, "gravity", True), doubtful)
 
 
 def _sequence(value, name: str, count: int):
@@ -97,6 +114,16 @@ def _sequence(value, name: str, count: int):
     array = as_float_array(value, name)
     if array.shape != (count, 3):
         raise ShapeError(f"{name} must have shape ({count}, 3) for {count} frames, got {array.shape}")
+    return list(array)
+
+
+def _covariances_or_none(value, name: str, count: int):
+    """(T, 6, 6) covariances or None; a NaN one is a frame without it."""
+    if value is None:
+        return [None] * count
+    array = as_float_array(value, name)
+    if array.shape != (count, 6, 6):
+        raise ShapeError(f"{name} must have shape ({count}, 6, 6) for {count} frames, got {array.shape}")
     return list(array)
 
 

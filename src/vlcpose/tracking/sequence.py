@@ -2,20 +2,22 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .._checks import as_float_array, finite
 from ..errors import OptionError, ShapeError
 from ..pose import Pose
 from ..solving import PoseResult
-from .bank import Tracker
-from .inputs import _frame, _frame_result, _mask, _sequence
+from .bank import Tracker, _estimate
+from .inputs import _covariances_or_none, _frame, _frame_result, _mask, _sequence
 from .smoother import _smoothed
-from .state import _POSE, Track, TrackState
+from .state import Track, TrackedPose, TrackState
 
 
 def track(times, results: PoseResult, gyro=None, gravity=None, smooth: bool = False,
-          tracker: Tracker | None = None, measured=None) -> Track:
+          tracker: Tracker | None = None, measured=None, alternative_covariances=None) -> Track:
     """Filter (and with `smooth`, smooth) a whole recording.
 
     times: (T,) float, seconds, non-decreasing. results: the batch `PoseResult` of the T frames
@@ -28,7 +30,11 @@ def track(times, results: PoseResult, gyro=None, gravity=None, smooth: bool = Fa
     pose is a measurement, or None (all): a frame False only predicts, as for one without a pose.
     A pose repeated over frames, as the pipeline's poses of one detection are
     (`vlcpose.pipeline.Located.measured`), is one measurement: taken in at every frame, it would
-    shrink the covariance as if each copy were new information.
+    shrink the covariance as if each copy were new information. alternative_covariances: (T, 6, 6),
+    the covariance of each ambiguous frame's `alternative` pose (`vlcpose.crlb` at it, as
+    `vlcpose.sim.alternative_covariances` gives; NaN where there is none), or None: the results'
+    covariances are their first poses' only, so a second pose is then taken at a bound of the
+    first's (docs/tracking.md, "Ambiguity").
     """
     stamps = finite(as_float_array(times, "times"), "times")
     if stamps.ndim != 1 or stamps.size == 0:
@@ -42,33 +48,30 @@ def track(times, results: PoseResult, gyro=None, gravity=None, smooth: bool = Fa
     settings = tracker or Tracker()
     taken = _mask(measured, stamps.size)
     gyros, gravities = _sequence(gyro, "gyro", stamps.size), _sequence(gravity, "gravity", stamps.size)
-    state, trail_of, statuses, counts, estimates = TrackState(), (), [], [], []
+    alternatives = _covariances_or_none(alternative_covariances, "alternative_covariances", stamps.size)
+    state, trail_of, estimates = TrackState(), (), []
     for k, time in enumerate(stamps):
         frame = _frame(_frame_result(results, k) if taken[k] else None, gyros[k], gravities[k],
-                       settings.pose_covariance)
+                       settings.pose_covariance, alternatives[k])
         step = settings._step(state, float(time), frame)
         # Each hypothesis's trail: its frames back to where it started, for the smoother.
         trail_of = tuple((k, h.motion, step.predictions[i], step.transitions[i],
-                          trail_of[step.parents[i]] if step.parents[i] >= 0 else None)
+                          trail_of[step.parents[i]] if step.parents[i] >= 0 else None, h.took)
                          for i, h in enumerate(step.state.hypotheses))
         state = step.state
-        statuses.append(step.status)
-        counts.append(len(state.hypotheses))
-        estimates.append(state.hypotheses[0].motion if state.hypotheses else None)
+        estimates.append(_estimate(state, step.status))
     if smooth and trail_of:
-        estimates = _smoothed(estimates, trail_of[0])
-    return _assemble(stamps, estimates, statuses, counts, smooth)
+        estimates = _smoothed(estimates, trail_of[0], math.exp(state.hypotheses[0].log_weight) >= settings.confidence,
+                               settings.lost_sigma)
+    return _assemble(stamps, estimates, smooth)
 
 
+def _assemble(times, estimates: list[TrackedPose], smoothed: bool) -> Track:
+    def poses(pick):
+        return Pose._trusted(np.stack([pick(e).rotation for e in estimates]),
+                             np.stack([pick(e).position for e in estimates]))
 
-def _assemble(times, estimates, statuses, counts, smoothed) -> Track:
-    count = times.size
-    rotations, positions = np.full((count, 3, 3), np.nan), np.full((count, 3), np.nan)
-    covariances = np.full((count, 6, 6), np.nan)
-    angular, linear = np.full((count, 3), np.nan), np.full((count, 3), np.nan)
-    for k, motion in enumerate(estimates):
-        if motion is not None:
-            rotations[k], positions[k], covariances[k] = motion.rotation, motion.position, motion.covariance[_POSE, _POSE]
-            angular[k], linear[k] = motion.angular_velocity, motion.velocity
-    return Track(times, Pose._trusted(rotations, positions), covariances, angular, linear, np.array(statuses),
-                 np.array(counts), smoothed)
+    return Track(times, poses(lambda e: e.pose), np.stack([e.covariance for e in estimates]),
+                 np.stack([e.angular_velocity for e in estimates]), np.stack([e.velocity for e in estimates]),
+                 np.array([e.status for e in estimates]), np.array([e.hypotheses for e in estimates]), smoothed,
+                 np.array([e.probability for e in estimates]), poses(lambda e: e.alternative))

@@ -5,12 +5,22 @@ from __future__ import annotations
 import numpy as np
 
 from .. import rotation as rot
+from ..pose import Pose
 from .model import _inject, _symmetric
+from .state import _POSE, TrackedPose
 
 
-def _smoothed(estimates: list, trail) -> list:
-    """The RTS smoother along the likeliest hypothesis's trail, from its last frame back to where
-    it started; the frames before that start keep the filter's estimates."""
+def _smoothed(estimates: list[TrackedPose], trail, decided: bool, lost_sigma: float) -> list[TrackedPose]:
+    """The RTS smoother along the likeliest hypothesis's trail (nodes (frame, filtered motion,
+    prediction, transition, previous node, what it took)), from its last frame back to where it
+    started; the frames before that start keep the filter's estimates. Given every frame, that
+    hypothesis is the one the recording decided for (`decided`: its final probability reaches the
+    Tracker's confidence): its frames then take the status of what it did with them (a frame that
+    was "ambiguous" to the filter is "tracked" in hindsight, a prediction whose smoothed position
+    standard deviation exceeds `lost_sigma` is "lost") and its own covariance; otherwise the
+    filter's statuses stay, and each frame's covariance is the smoothed one plus the filter's
+    whole covariance where the filter had several hypotheses (the spread between them, which
+    hindsight did not settle, taken at its largest)."""
     nodes = []
     while trail is not None:
         nodes.append(trail)
@@ -18,10 +28,10 @@ def _smoothed(estimates: list, trail) -> list:
     nodes.reverse()
     out = list(estimates)
     later = nodes[-1][1]
-    out[nodes[-1][0]] = later
+    out[nodes[-1][0]] = _estimate_of(later, estimates[nodes[-1][0]], nodes[-1][5], decided, lost_sigma)
     for node, following in zip(reversed(nodes[:-1]), reversed(nodes[1:])):
-        _, filtered, _, _, _ = node
-        _, _, prediction, transition, _ = following
+        filtered = node[1]
+        prediction, transition = following[2], following[3]
         gain = np.linalg.solve(prediction.covariance, transition @ filtered.covariance).T
         error = np.concatenate((rot.to_rotvec(later.rotation @ prediction.rotation.T),
                                 later.position - prediction.position,
@@ -29,5 +39,20 @@ def _smoothed(estimates: list, trail) -> list:
                                 later.velocity - prediction.velocity))
         covariance = _symmetric(filtered.covariance + gain @ (later.covariance - prediction.covariance) @ gain.T)
         later = _inject(filtered, gain @ error, covariance)
-        out[node[0]] = later
+        out[node[0]] = _estimate_of(later, estimates[node[0]], node[5], decided, lost_sigma)
     return out
+
+
+def _estimate_of(motion, filtered: TrackedPose, took: str, decided: bool, lost_sigma: float) -> TrackedPose:
+    pose = Pose._trusted(motion.rotation.copy(), motion.position.copy())
+    covariance = motion.covariance[_POSE, _POSE].copy()
+    if not decided:
+        if filtered.hypotheses > 1:
+            covariance = covariance + filtered.covariance
+        status, probability = filtered.status, filtered.probability
+    else:
+        status, probability = {"started": "tracked"}.get(took, took), 1.0
+        if status in ("predicted", "rejected") and np.linalg.eigvalsh(covariance[3:, 3:])[-1] > lost_sigma**2:
+            status = "lost"
+    return TrackedPose(pose, covariance, motion.angular_velocity.copy(), motion.velocity.copy(), status,
+                       filtered.hypotheses, probability, filtered.alternative)

@@ -3,6 +3,7 @@ whole recording's (docs/tracking.md)."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -16,12 +17,18 @@ _OMEGA, _POSITION, _ANGULAR, _VELOCITY = slice(0, 3), slice(3, 6), slice(6, 9), 
 
 STATUSES = {
     "waiting": "no pose yet: the filter starts at the first frame with one; the pose is NaN",
-    "tracked": "the frame's pose was taken in, one hypothesis alive",
+    "tracked": "the frame's pose was taken in by the likeliest hypothesis, which leads the others clearly"
+               " (probability at least the Tracker's confidence)",
     "predicted": "the frame has no pose (out of view, not decoded, not ok): the motion model alone,"
                  " with the gyroscope and gravity when given",
-    "rejected": "the frame's pose failed the chi-square gate for every hypothesis: predicted only",
+    "rejected": "the likeliest hypothesis took none of the frame's poses (beyond its chi-square gate, or"
+                " less likely than an outlier): predicted only",
     "restarted": "poses were rejected for longer than restart_after: the filter started again from this one",
-    "ambiguous": "more than one hypothesis is alive after this frame; the pose is the likeliest one's",
+    "ambiguous": "no hypothesis leads clearly (the likeliest one's probability is below the Tracker's"
+                 " confidence): no confident pose; the pose is the likeliest one's, `alternative` the"
+                 " next one's, and the covariance spans both",
+    "lost": "predicted (or rejected) for so long that the position's standard deviation exceeds the"
+            " Tracker's lost_sigma: the pose is a guess; the next pose that passes the gate takes over",
 }
 
 
@@ -40,11 +47,15 @@ class Motion:
 
 @dataclass(frozen=True, eq=False)
 class Hypothesis:
-    """A `Motion` and its log weight (the log likelihood of the measurements it took, up to a
-    constant shared by all hypotheses)."""
+    """A `Motion`, its log weight (the log of its probability among the hypotheses alive: the
+    likelihood of all it took in, poses, IMU and outliers, normalised over the bank) and what it
+    did with the last frame (`took`: "tracked", "rejected", "predicted" or "started"); born: the
+    time (s) it started from a frame's pose (-inf: at the filter's start)."""
 
     motion: Motion
     log_weight: float
+    took: str = "tracked"
+    born: float = -math.inf
 
 
 @dataclass(frozen=True, eq=False)
@@ -62,7 +73,11 @@ class TrackState:
 class TrackedPose:
     """One frame's estimate: pose (single `Pose`, NaN while "waiting"); covariance (6, 6) over
     (omega, position) as `PoseResult.covariance`; angular_velocity (3,) rad/s and velocity (3,)
-    m/s, world frame; status (a key of `STATUSES`); hypotheses: how many are alive."""
+    m/s, world frame; status (a key of `STATUSES`); hypotheses: how many are alive;
+    probability: the likeliest hypothesis's (1 with one alive, NaN while waiting); alternative:
+    the next likeliest hypothesis's pose (single `Pose`, NaN with one alive). The covariance is
+    taken about `pose` over every hypothesis, each at its probability (the spread between them
+    counts), so that it is honest while they disagree."""
 
     pose: Pose
     covariance: np.ndarray
@@ -70,6 +85,8 @@ class TrackedPose:
     velocity: np.ndarray
     status: str
     hypotheses: int
+    probability: float = 1.0
+    alternative: Pose | None = None
 
 
 @dataclass(frozen=True, eq=False)
@@ -78,7 +95,9 @@ class Track:
     covariances (T, 6, 6) over (omega, position); angular_velocities (T, 3) rad/s and
     velocities (T, 3) m/s, world frame; status (T,) str (`STATUSES`); hypotheses (T,) int;
     smoothed: whether these are the RTS smoother's estimates (given every frame) or the filter's
-    (given the frames up to each one)."""
+    (given the frames up to each one); probabilities (T,): the likeliest hypothesis's
+    (`TrackedPose.probability`); alternatives: batch `Pose` of T, the next likeliest's (NaN
+    where one is alive)."""
 
     times: np.ndarray
     poses: Pose
@@ -88,6 +107,8 @@ class Track:
     status: np.ndarray
     hypotheses: np.ndarray
     smoothed: bool
+    probabilities: np.ndarray | None = None
+    alternatives: Pose | None = None
 
     def __len__(self) -> int:
         return self.times.size
