@@ -8,13 +8,13 @@ WHEELS := $(VENV)/wheels
 # solvers compiled by the build (setup.py): an edit to any of them builds it again.
 SOURCES := pyproject.toml setup.py $(shell find src -name '*.py')
 
-.PHONY: demo test bench clean
+.PHONY: demo test test-all bench clean
 
-# What the build and the tests need (pyproject.toml's build requirements, dependencies and test
-# extra) goes into the venv first, so that the build runs in it: pip's isolated build
+# What the build and the tests need (pyproject.toml's build requirements, dependencies, and test
+# and serve extras) goes into the venv first, so that the build runs in it: pip's isolated build
 # environment would install NumPy and Numba once more.
 REQUIREMENTS := import tomllib; p = tomllib.load(open("pyproject.toml", "rb")); \
-	print("\n".join(p["build-system"]["requires"] + p["project"]["dependencies"] + p["project"]["optional-dependencies"]["test"]))
+	print("\n".join(p["build-system"]["requires"] + p["project"]["dependencies"] + p["project"]["optional-dependencies"]["test"] + p["project"]["optional-dependencies"]["serve"]))
 
 $(STAMP): $(SOURCES)
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -32,9 +32,19 @@ demo: $(STAMP)
 
 # The wheel test installs the wheel built above in a fresh venv (tests/test_precompile.py). The
 # tests run on every core; the slow ones (compiling, installing) wait in subprocesses, so
-# work-stealing keeps both cores busy.
+# work-stealing keeps both cores busy. `make test` is the fast tier a developer runs after each
+# change; `make test-all` (and .ci/run) adds the tests marked slow: the service's page in headless
+# Chromium (installed by tests/service/chromium.sh when missing) and its load benchmark.
+PYTEST := VLCPOSE_WHEEL="$$(ls $(WHEELS)/vlcpose-*.whl)" $(BIN)/python -m pytest -q -n auto --dist worksteal
+
 test: $(STAMP)
-	VLCPOSE_WHEEL="$$(ls $(WHEELS)/vlcpose-*.whl)" $(BIN)/python -m pytest -q -n auto --dist worksteal
+	$(PYTEST) -m "not slow"
+
+# Without the browser (and root to install it) the page's test skips, saying why; where
+# VLCPOSE_REQUIRE_BROWSER is set (.ci/run) it fails instead.
+test-all: $(STAMP)
+	sh tests/service/chromium.sh || [ -z "$$VLCPOSE_REQUIRE_BROWSER" ]
+	$(PYTEST)
 
 bench: $(STAMP)
 	$(BIN)/pip install --quiet "$$(ls $(WHEELS)/vlcpose-*.whl)[test,bench]"

@@ -366,6 +366,10 @@ def _parser() -> argparse.ArgumentParser:
                         ' metres, P1..P4 (vlcpose.Site)')
     p.add_argument("--id", type=int, required=True, help="the luminaire's id in the site file")
     p.set_defaults(run=firmware_config_command)
+
+    from .service.command import add_parser as add_serve_parser
+
+    add_serve_parser(commands)
     return parser
 
 
