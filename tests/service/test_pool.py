@@ -84,6 +84,31 @@ def test_a_full_queue_answers_503_with_retry_after_at_once(service, lab):
         assert status == 200 and located["status"] == "ok"
 
 
+def test_a_request_whose_client_leaves_while_it_waits_leaves_the_queue_unsolved(service, lab):
+    photo = lab["photos"][5].read_bytes()
+    pid = ready_pid(service)
+    dropped = service.health()["dropped"]
+    os.kill(pid, signal.SIGSTOP)
+    try:
+        first, first_answer = in_background(service, photo)
+        wait_for(lambda: service.health()["busy"] == 1, "the first request in the solver process")
+        leaving = socket.create_connection((service.host, service.port), timeout=30)
+        leaving.sendall(f"POST /v1/locate HTTP/1.1\r\nHost: x\r\nContent-Type: image/jpeg\r\nContent-Length:"
+                        f" {len(photo)}\r\n\r\n".encode() + photo)
+        wait_for(lambda: service.health()["queued"] == 1, "the second request in the queue")
+        leaving.close()
+        health = wait_for(lambda: (h := service.health())["queued"] == 0 and h, "the left request out of the queue")
+        assert health["dropped"] == dropped + 1
+        # Its place is free at once: this one is queued, not refused.
+        second, second_answer = in_background(service, photo)
+        wait_for(lambda: service.health()["queued"] == 1, "the third request in the queue")
+    finally:
+        os.kill(pid, signal.SIGCONT)
+    first.join(60)
+    second.join(60)
+    assert first_answer[0][0] == second_answer[0][0] == 200
+
+
 def test_a_solver_process_that_dies_is_replaced_and_its_request_answered_500(service, lab):
     photo = lab["photos"][1].read_bytes()
     pid = ready_pid(service)

@@ -85,9 +85,19 @@ def create_app(settings: Settings, announce=None) -> FastAPI:
         # SQLite waits on the disk and on other processes' writes: in a thread, off the loop.
         return await asyncio.to_thread(call, *args) if store.persistent else call(*args)
 
-    async def submit(kind: str, payload: dict):
+    async def submit(kind: str, payload: dict, request: Request):
+        job = asyncio.ensure_future(pool.submit(kind, payload))
+        gone = asyncio.ensure_future(_disconnected(request))
         try:
-            reply = await pool.submit(kind, payload)
+            await asyncio.wait((job, gone), return_when=asyncio.FIRST_COMPLETED)
+        finally:
+            gone.cancel()
+        if not job.done():
+            # Its client went away: the request leaves the queue unsolved (or its answer is dropped).
+            job.cancel()
+            raise HTTPException(499, "the client closed the connection before the answer")
+        try:
+            reply = job.result()
         except Busy as busy:
             raise HTTPException(503, f"{busy.reason}: retry after {busy.retry_after} s",
                                 headers={"Retry-After": str(busy.retry_after)}) from None
@@ -130,7 +140,7 @@ def create_app(settings: Settings, announce=None) -> FastAPI:
         photo, name, camera_file, form_device = await _upload(request)
         received = time.perf_counter()
         device = _device(form_device if form_device is not None else device)
-        reply = await submit("locate", {"photo": photo, "name": name, "camera": camera_file})
+        reply = await submit("locate", {"photo": photo, "name": name, "camera": camera_file}, request)
         answer = reply.value
         entry = None
         if answer["position"] is not None:
@@ -142,9 +152,9 @@ def create_app(settings: Settings, announce=None) -> FastAPI:
 
     @app.post("/v1/solve", response_model=schema.SolveAnswer, responses=_REFUSALS,
               summary="The pose from known points (vlcpose.solve_points)")
-    async def solve(arguments: schema.SolveRequest):
+    async def solve(arguments: schema.SolveRequest, request: Request):
         began = time.perf_counter()
-        reply = await submit("solve", arguments.model_dump(exclude_none=True))
+        reply = await submit("solve", arguments.model_dump(exclude_none=True), request)
         return JSONResponse({**reply.value, "timings": {**reply.timings, "total_s": time.perf_counter() - began}})
 
     @app.get("/v1/feed", summary="Every new pose, live (server-sent events)",
@@ -177,6 +187,13 @@ async def _events(after: int, stored, store, changes):
         if time.monotonic() - quiet_since >= FEED_KEEPALIVE_S:
             yield ": keep-alive\n\n"
             quiet_since = time.monotonic()
+
+
+async def _disconnected(request: Request) -> None:
+    """Returns when the client closes the connection (the body has been read: the server's next
+    message is that)."""
+    while (await request.receive())["type"] != "http.disconnect":
+        pass
 
 
 class _Changes:

@@ -56,6 +56,7 @@ class _Job:
     payload: dict
     future: asyncio.Future
     queued: float
+    taken: bool = False
 
 
 class _Died(Exception):
@@ -134,7 +135,10 @@ class WorkerPool:
     def __init__(self, config: WorkerConfig, size: int, queue_size: int, timeout: float):
         self.config, self.size, self.queue_size, self.timeout = config, size, queue_size, timeout
         self._context = multiprocessing.get_context("spawn")
-        self._queue: asyncio.Queue[_Job] = asyncio.Queue(maxsize=queue_size)
+        # Unbounded: the bound is on the requests still waiting (`_waiting`), not on the jobs in
+        # the queue, some of which a client may have left.
+        self._queue: asyncio.Queue[_Job] = asyncio.Queue()
+        self._waiting = 0
         self._processes: list[_Process | None] = [None] * size
         self._current: list[_Job | None] = [None] * size
         # A thread per process blocks on its pipe; as many again start, stop and replace them.
@@ -142,7 +146,7 @@ class WorkerPool:
         self._runners: list[asyncio.Task] = []
         self._job_seconds = INITIAL_JOB_SECONDS
         self._closing = False
-        self.replaced = 0
+        self.replaced = self.dropped = 0
 
     async def start(self) -> None:
         loop = asyncio.get_running_loop()
@@ -168,24 +172,35 @@ class WorkerPool:
     async def submit(self, kind: str, payload: dict) -> Reply:
         if self._closing:
             raise Busy(self.retry_after(), "the service is stopping")
-        job = _Job(kind, payload, asyncio.get_running_loop().create_future(), time.perf_counter())
-        try:
-            self._queue.put_nowait(job)
-        except asyncio.QueueFull:
+        if self._waiting >= self.queue_size:
             raise Busy(self.retry_after(), f"all {self.size} solver processes are busy and {self.queue_size} requests"
-                                           " wait for them") from None
+                                           " wait for them")
+        job = _Job(kind, payload, asyncio.get_running_loop().create_future(), time.perf_counter())
+        job.future.add_done_callback(lambda _: self._left(job))
+        self._waiting += 1
+        self._queue.put_nowait(job)
         return await job.future
+
+    def _left(self, job: _Job) -> None:
+        """A job's future is done: cancelled while it waited (its request's client went away or
+        the task awaiting it was cancelled), it frees its place in the queue at once."""
+        if not job.taken:
+            job.taken = True
+            self._waiting -= 1
+            self.dropped += 1
 
     def retry_after(self) -> int:
         """Whole seconds until a request sent now would likely find room in the queue."""
-        waiting = self._queue.qsize() + sum(job is not None for job in self._current)
+        waiting = self._waiting + sum(job is not None for job in self._current)
         return max(1, math.ceil(self._job_seconds * waiting / self.size))
 
     async def _run(self, slot: int) -> None:
         while True:
             job = await self._queue.get()
-            if job.future.done():
+            if job.taken:
                 continue  # its client went away while it waited
+            job.taken = True
+            self._waiting -= 1
             while self._processes[slot] is None:
                 await self._replace(slot)
             process = self._processes[slot]
@@ -248,7 +263,7 @@ class WorkerPool:
     def status(self) -> dict:
         ready = [p for p in self._processes if p is not None and p.process.is_alive()]
         return {"workers": self.size, "ready": len(ready), "busy": sum(job is not None for job in self._current),
-                "queued": self._queue.qsize(),
+                "queued": self._waiting, "dropped": self.dropped,
                 "queue_size": self.queue_size, "replaced": self.replaced, "pids": [p.pid for p in ready]}
 
     async def close(self) -> None:
@@ -258,8 +273,11 @@ class WorkerPool:
         await asyncio.gather(*self._runners, return_exceptions=True)
         unfinished = [job for job in self._current if job is not None]
         while not self._queue.empty():
-            unfinished.append(self._queue.get_nowait())
+            job = self._queue.get_nowait()
+            if not job.taken:
+                unfinished.append(job)
         for job in unfinished:
+            job.taken = True
             if not job.future.done():
                 job.future.set_result(Reply(503, "the service stopped before this request was answered"))
         loop = asyncio.get_running_loop()

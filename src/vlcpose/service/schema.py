@@ -147,6 +147,7 @@ class Health(BaseModel):
     queued: int
     queue_size: int
     replaced: int = Field(description="solver processes replaced since the start (crashed or timed out)")
+    dropped: int = Field(description="requests dropped unsolved because their client went away while they waited")
     pids: list[int]
 
 
