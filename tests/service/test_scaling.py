@@ -4,6 +4,7 @@ writes nothing outside its temporary folder."""
 
 from __future__ import annotations
 
+import http.client
 import json
 import os
 import socket
@@ -40,8 +41,6 @@ def test_services_sharing_a_db_show_and_feed_each_others_poses_and_a_restart_kee
     health = first.health()
     assert health["workers"] == health["ready"] == 2 and len(set(health["pids"])) == 2
     assert health["store"] == "sqlite" and second.health()["workers"] == 1
-
-    import http.client
 
     feed = http.client.HTTPConnection(second.host, second.port, timeout=30)
     feed.request("GET", "/v1/feed")
@@ -95,7 +94,15 @@ def test_the_service_writes_only_in_its_temporary_folder(serve, lab, tmp_path):
                "world_points": [[2, 2, 3.5], [3, 2, 3.5], [3, 3, 3.5], [2, 3, 3.5]]}
     assert service.request("POST", "/v1/solve", json.dumps(request), {"Content-Type": "application/json"})[0] == 200
     assert list((folders["tmp"] / during[0]).iterdir()) == []
+    # Told to stop, it ends its open feeds rather than waiting for them, and cleans up.
+    feed = http.client.HTTPConnection(service.host, service.port, timeout=30)
+    feed.request("GET", "/v1/feed")
+    stream = feed.getresponse()
+    started = time.monotonic()
     assert service.stop() == 0
+    assert stream.read().startswith(b"retry: ") and time.monotonic() - started < 10
+    feed.close()
+    assert "Traceback" not in service.err.read_text()
     for name, folder in folders.items():
         assert list(folder.rglob("*")) == [], name
 

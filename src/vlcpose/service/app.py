@@ -12,7 +12,9 @@ import dataclasses
 import hmac
 import json
 import re
+import signal
 import tempfile
+import threading
 import time
 from contextlib import asynccontextmanager
 from pathlib import Path
@@ -32,12 +34,13 @@ STATIC = Path(__file__).resolve().parent / "static"
 # A device id: what a robot or a phone calls itself, short and printable.
 DEVICE_ID = re.compile(r"[A-Za-z0-9][A-Za-z0-9._:@-]{0,63}")
 # The feed: a store shared through a database is read this often (s) for the other processes'
-# poses; an idle stream carries a comment this often (s), so that proxies keep it open.
+# poses, and every feed looks this often whether the service is stopping; an idle stream carries
+# a comment this often (s), so that proxies keep it open.
 FEED_POLL_S, FEED_KEEPALIVE_S = 0.5, 15.0
 _JPEG, _PNG = b"\xff\xd8\xff", b"\x89PNG\r\n\x1a\n"
 # Paths a client may reach without the token: the page (which asks for it), its files, the
 # health check of a load balancer, and the API's description.
-_OPEN = ("/", "/healthz", "/openapi.json", "/docs", "/docs/oauth2-redirect")
+_OPEN = ("/", "/healthz", "/openapi.json")
 
 
 def from_environment() -> FastAPI:
@@ -64,6 +67,7 @@ def create_app(settings: Settings, announce=None) -> FastAPI:
     async def lifespan(app: FastAPI):
         try:
             await pool.start()
+            _end_feeds_on_stop(app.state.stopping)
             if announce is not None:
                 announce()
             yield
@@ -72,14 +76,19 @@ def create_app(settings: Settings, announce=None) -> FastAPI:
             store.close()
             folder.cleanup()
 
-    app = FastAPI(title="vlcpose", version=vlcpose.__version__, lifespan=lifespan, redoc_url=None,
+    app = FastAPI(title="vlcpose", version=vlcpose.__version__, lifespan=lifespan,
+                  # FastAPI's documentation pages load their scripts from a CDN: none here, the
+                  # schema is at /openapi.json.
+                  docs_url=None, redoc_url=None,
                   description="Camera poses from photos of a site's tone beacons, and from known points"
                               " (vlcpose.locate_image, vlcpose.solve_points); the devices' last poses and a live"
                               " feed of every new one. Frames and units: world Z up, metres, radians; rotation"
                               " world_from_camera (docs/conventions.md).")
     app.add_middleware(_Guard, token=settings.token, max_body=settings.max_body)
     app.add_exception_handler(RequestValidationError, _invalid)
-    app.state.pool, app.state.store = pool, store
+    # Set when the server is told to stop (`_end_feeds_on_stop`): the feeds end, so that the
+    # server's wait for its open connections does not last until a grace period (or forever).
+    app.state.pool, app.state.store, app.state.stopping = pool, store, threading.Event()
 
     async def stored(call, *args):
         # SQLite waits on the disk and on other processes' writes: in a thread, off the loop.
@@ -166,16 +175,17 @@ def create_app(settings: Settings, announce=None) -> FastAPI:
         if after is None:
             resumed = request.headers.get("last-event-id", "")
             after = int(resumed) if resumed.isdigit() else await stored(store.last_id)
-        return StreamingResponse(_events(after, stored, store, changes), media_type="text/event-stream",
+        return StreamingResponse(_events(after, stored, store, changes, app.state.stopping),
+                                 media_type="text/event-stream",
                                  headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"})
 
     return app
 
 
-async def _events(after: int, stored, store, changes):
+async def _events(after: int, stored, store, changes, stopping: threading.Event):
     last, quiet_since = after, time.monotonic()
     yield "retry: 2000\n\n"
-    while True:
+    while not stopping.is_set():
         records = await stored(store.since, last)
         for entry in records:
             last = entry["id"]
@@ -183,10 +193,30 @@ async def _events(after: int, stored, store, changes):
         if records:
             quiet_since = time.monotonic()
             continue
-        await changes.wait(FEED_POLL_S if store.persistent else FEED_KEEPALIVE_S)
+        await changes.wait(FEED_POLL_S)
         if time.monotonic() - quiet_since >= FEED_KEEPALIVE_S:
             yield ": keep-alive\n\n"
             quiet_since = time.monotonic()
+
+
+def _end_feeds_on_stop(stopping: threading.Event) -> None:
+    """Sets `stopping` on SIGINT and SIGTERM, then lets the server's own handlers (uvicorn's, in
+    place by the application's startup) stop it. Uvicorn waits for open connections before the
+    application hears of the stop, and a feed never ends by itself."""
+    if threading.current_thread() is not threading.main_thread():
+        return
+    for number in (signal.SIGINT, signal.SIGTERM):
+        previous = signal.getsignal(number)
+
+        def handler(signum, frame, previous=previous):
+            stopping.set()
+            if callable(previous):
+                previous(signum, frame)
+            elif previous == signal.SIG_DFL:
+                signal.signal(signum, signal.SIG_DFL)
+                signal.raise_signal(signum)
+
+        signal.signal(number, handler)
 
 
 async def _disconnected(request: Request) -> None:
