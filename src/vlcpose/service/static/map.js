@@ -121,7 +121,7 @@ function drawSite() {
     const group = element("g", {class: "beacon-group", "data-index": index}, base);
     element("circle", {cx: sx, cy: sy, r: 6, class: "beacon", "data-x": beacon.position[0],
                        "data-y": beacon.position[1]}, group);
-    element("text", {x: sx + 9, y: sy - 8, class: "beacon-label"}, group).textContent =
+    element("text", {x: sx + 9, y: sy + 4, class: "beacon-label"}, group).textContent =
       `b${index} ${beacon.frequency} Hz`;
   });
   element("g", {id: "devices-layer"}, svg);
@@ -183,9 +183,9 @@ function drawDevice(parent, name, device, view, radius) {
   element("circle", {cx: sx, cy: sy, r: radius, fill: colour,
                      class: last.status === "ok" ? "marker" : "marker doubtful",
                      "data-x": x, "data-y": y, "data-id": last.id, "data-status": last.status}, group);
-  // Below and left of the marker: a beacon's label is above and right of the beacon, and a camera
-  // is often right under one.
-  element("text", {x: sx - radius - 3, y: sy + radius + 10, "text-anchor": "end", class: "device-label",
+  // Above and left of the marker: a beacon's label is right of the beacon, and a camera is often
+  // right under one.
+  element("text", {x: sx - radius - 2, y: sy - radius - 1, "text-anchor": "end", class: "device-label",
                    fill: colour}, group).textContent =
     `${name || "(no device)"}${last.status === "ok" ? "" : ` (${last.status})`}`;
   group.addEventListener("click", () => { state.selected = name; drawZoom(); });
