@@ -6,8 +6,13 @@ Seeded: `--photos` photos of the Luxapose rig (its beacons, the phone's focal le
 time on a 1600 x 1600 crop of its sensor, 2.5-3.5 m below, within 8 degrees of straight up)
 rendered by `vlcpose render --beacons` with `--seed`, each located once by the library in this
 process (`vlcpose.io.read_photo`, `vlcpose.locate_image`): an answer of the service is right
-when its status, position, rotation and covariance are those, to the bit. The peer of the
-service's throughput is that library call's median time, times the solver processes.
+when its status, position, rotation and covariance are those, to the bit.
+
+The peer is the library itself in as many processes side by side as the service has solver
+processes, locating the same photos (`--peer` of them, before the load and after it, on a
+machine shared with others whose load moves in between): photos per second, and CPU seconds a
+photo. The service's CPU a request is that of its server process and its solver processes over
+the load (/proc), so that its overhead is told apart from what else the machine runs.
 
 1. Load: `--requests` photo requests (photo k % photos) from `--clients` clients at once, each on
    one kept-alive connection, as fast as answers come, stopping after `--max-seconds`. The clients
@@ -23,9 +28,11 @@ Every request is counted once: sent = answered (a status) + failed (no answer: l
 from __future__ import annotations
 
 import argparse
+import concurrent.futures
 import http.client
 import itertools
 import json
+import multiprocessing
 import os
 import signal
 import subprocess
@@ -60,19 +67,49 @@ def render(folder: Path, photos: int, seed: int) -> tuple[Path, Path, list[Path]
     return folder / "rig.json", folder / "shots.camera.json", sorted((folder / "shots").glob("*.jpg"))
 
 
-def expected_answers(site_file: Path, camera_file: Path, photos: list[Path]) -> tuple[list[dict], float]:
-    """The library's answer for each photo, and its median time a photo (s, second pass)."""
+def expected_answers(site_file: Path, camera_file: Path, photos: list[Path]) -> list[dict]:
+    """The library's answer for each photo."""
     site, camera = vlcpose.Site.load(site_file), load_camera(camera_file)
-    answers, times = [], []
-    for rounds in range(2):
-        for photo in photos:
-            started = time.perf_counter()
-            image, _ = read_photo(photo)
-            located = vlcpose.locate_image(image, camera, site)
-            times.append(time.perf_counter() - started)
-            if rounds == 0:
-                answers.append(json.loads(json.dumps(located.as_dict(site))))
-    return answers, float(np.median(times[len(photos):]))
+    return [json.loads(json.dumps(vlcpose.locate_image(read_photo(photo)[0], camera, site).as_dict(site)))
+            for photo in photos]
+
+
+_PEER = {}
+
+
+def _peer_start(site_file: str, camera_file: str, first_photo: str) -> None:
+    _PEER["site"], _PEER["camera"] = vlcpose.Site.load(site_file), load_camera(camera_file)
+    _peer_photo(first_photo)  # the first photo loads code the later ones reuse: not timed
+
+
+def _peer_photo(photo: str) -> float:
+    """CPU seconds of one photo located by the library (read, then locate_image)."""
+    started = time.process_time()
+    vlcpose.locate_image(read_photo(photo)[0], _PEER["camera"], _PEER["site"])
+    return time.process_time() - started
+
+
+def library_rate(site_file: Path, camera_file: Path, photos: list[Path], processes: int,
+                 count: int) -> tuple[float, float]:
+    """(photos per second, median CPU seconds a photo) of the library in `processes` processes
+    side by side, `count` photos in all."""
+    context = multiprocessing.get_context("spawn")
+    with concurrent.futures.ProcessPoolExecutor(processes, mp_context=context, initializer=_peer_start,
+                                                initargs=(str(site_file), str(camera_file), str(photos[0]))) as pool:
+        list(pool.map(_peer_photo, [str(photos[0])] * processes))  # every process started and warm
+        started = time.perf_counter()
+        cpu = list(pool.map(_peer_photo, [str(photos[k % len(photos)]) for k in range(count)]))
+        wall = time.perf_counter() - started
+    return count / wall, float(np.median(cpu))
+
+
+def cpu_seconds(pids) -> float:
+    """User and system CPU seconds of these processes so far (/proc/PID/stat)."""
+    total = 0
+    for pid in pids:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        total += int(fields[11]) + int(fields[12])
+    return total / os.sysconf("SC_CLK_TCK")
 
 
 def right(answer, expected: dict) -> bool:
@@ -198,7 +235,8 @@ def run(args) -> int:
     with tempfile.TemporaryDirectory(prefix="bench-service-") as folder:
         folder = Path(folder)
         site_file, camera_file, photo_files = render(folder, args.photos, args.seed)
-        expected, library_s = expected_answers(site_file, camera_file, photo_files)
+        expected = expected_answers(site_file, camera_file, photo_files)
+        peer_before = library_rate(site_file, camera_file, photo_files, workers, args.peer)
         photos = [p.read_bytes() for p in photo_files]
         server = Server(site_file, camera_file, workers, args.queue, folder)
         try:
@@ -207,23 +245,30 @@ def run(args) -> int:
             for k in range(2 * workers):
                 locate(warm, photos[k % len(photos)], "warm-up")
             warm.close()
+            pids = [server.process.pid] + json.loads(_get(server, "/healthz"))["pids"]
+            cpu_before = cpu_seconds(pids)
             results, wall = load(server, photos, expected, args.requests, args.clients, args.max_seconds)
+            cpu = cpu_seconds(pids) - cpu_before
             bursts = burst(server, photos, expected, burst_size)
             health = json.loads(_get(server, "/healthz"))
         finally:
             server.stop()
+        peer_after = library_rate(site_file, camera_file, photo_files, workers, args.peer)
     statuses = [r[1] for r in results]
     answered = [r for r in results if r[1] is not None]
     wrong = sum(1 for r in results if r[1] == 200 and not r[2])
     unsent = args.requests - len(results)
     rate = len(answered) / wall
-    peer = workers / library_s
+    peer = (peer_before[0] + peer_after[0]) / 2
+    peer_cpu = (peer_before[1] + peer_after[1]) / 2
     print(f"vlcpose serve on 127.0.0.1: {workers} solver processes, queue {args.queue}; {len(photos)} photos of the"
-          f" Luxapose rig, 1600 x 1600 px (seed {args.seed})")
-    print(f"library alone, one process: {1000 * library_s:.0f} ms a photo (median) -> {peer:.2f} photos/s on"
-          f" {workers} processes")
+          f" Luxapose rig, 1600 x 1600 px (seed {args.seed}); load average {os.getloadavg()[0]:.1f} at the end")
+    print(f"library alone, {workers} processes side by side, {args.peer} photos: {peer_before[0]:.2f} photos/s before"
+          f" the load, {peer_after[0]:.2f} after; {1000 * peer_cpu:.0f} ms of CPU a photo (median)")
     print(f"load: {len(results)} requests from {args.clients} clients in {wall:.1f} s: {rate:.2f} requests/s"
-          f" ({100 * rate / peer:.0f} % of the library's), latency {percentiles([r[3] for r in answered])}")
+          f" ({100 * rate / peer:.0f} % of the library's), latency {percentiles([r[3] for r in answered])};"
+          f" {1000 * cpu / max(len(answered), 1):.0f} ms of CPU a request in the service's processes"
+          f" ({100 * cpu / max(len(answered), 1) / peer_cpu:.0f} % of the library's)")
     print(f"load statuses: {counts(statuses)}; wrong answers {wrong}; lost {statuses.count(None)}"
           f"{f'; not sent within --max-seconds {unsent}' if unsent else ''}")
     burst_statuses = [r[0] for r in bursts]
@@ -260,6 +305,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--queue", type=int, default=16)
     p.add_argument("--burst", type=int, default=0, help="requests at once (default 3 x (queue + workers))")
     p.add_argument("--max-seconds", type=float, default=900.0, help="the load's time limit (default 900)")
+    p.add_argument("--peer", type=int, default=100, help="photos the library locates as the peer, before and after"
+                                                          " the load (default 100)")
     p.add_argument("--seed", type=int, default=0)
     return p
 
