@@ -111,7 +111,9 @@ def create_app(settings: Settings, announce=None) -> FastAPI:
             raise HTTPException(503, f"{busy.reason}: retry after {busy.retry_after} s",
                                 headers={"Retry-After": str(busy.retry_after)}) from None
         if reply.status != 200:
-            raise HTTPException(reply.status, reply.value)
+            # A 503 here is a stopping service's: another behind the same address may answer.
+            retry = {"Retry-After": "1"} if reply.status == 503 else None
+            raise HTTPException(reply.status, reply.value, headers=retry)
         return reply
 
     @app.get("/", include_in_schema=False)
