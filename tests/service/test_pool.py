@@ -144,22 +144,35 @@ def test_a_request_past_the_timeout_answers_504_and_its_process_is_replaced(serv
     assert post(service, photo)[0] == 200
 
 
-def test_a_body_over_the_limit_is_refused_as_it_comes(service):
-    status, _, answer = service.request("POST", "/v1/locate", bytes(150_000), {"Content-Type": "image/jpeg"})
-    assert status == 413 and "limit of 0.1 MB" in answer["detail"]
-    # Without Content-Length: counted as it comes.
+def _refused_body(service, headers: dict, body=None):
+    """The answer to a POST /v1/locate of these headers and body (an iterable of chunks)."""
     connection = http.client.HTTPConnection(service.host, service.port, timeout=30)
     try:
-        connection.request("POST", "/v1/locate", body=iter([bytes(10_000)] * 20),
-                           headers={"Content-Type": "image/jpeg", "Transfer-Encoding": "chunked"},
-                           encode_chunked=True)
+        connection.putrequest("POST", "/v1/locate")
+        for name, value in headers.items():
+            connection.putheader(name, value)
+        connection.endheaders()
+        for chunk in body or ():
+            connection.send(b"%x\r\n%s\r\n" % (len(chunk), chunk))
+        if body is not None:
+            connection.send(b"0\r\n\r\n")
         response = connection.getresponse()
-        chunked = json.loads(response.read())
+        return response.status, json.loads(response.read())
     finally:
         connection.close()
-    assert response.status == 413 and chunked == answer
-    # Under the limit, the next check.
-    assert service.request("POST", "/v1/locate", bytes(90_000), {"Content-Type": "image/jpeg"})[0] == 415
+
+
+def test_a_body_over_the_limit_is_refused_as_it_comes(service):
+    # Told by its Content-Length: refused before a byte of it is sent.
+    status, answer = _refused_body(service, {"Content-Type": "image/jpeg", "Content-Length": "100001"})
+    assert status == 413 and answer["detail"] == ("the body is larger than the service's limit of 0.1 MB (vlcpose"
+                                                  " serve --max-body-mb)")
+    # Without one: counted as it comes, the byte past the limit refused.
+    chunked = _refused_body(service, {"Content-Type": "image/jpeg", "Transfer-Encoding": "chunked"},
+                            [bytes(10_000)] * 10 + [bytes(1)])
+    assert chunked == (413, answer)
+    # At the limit, the next check.
+    assert service.request("POST", "/v1/locate", bytes(100_000), {"Content-Type": "image/jpeg"})[0] == 415
 
 
 def test_it_listens_where_told_and_nowhere_else(service):
