@@ -42,8 +42,12 @@ test: $(STAMP)
 
 # Without the browser (and root to install it) the page's test skips, saying why; where
 # VLCPOSE_REQUIRE_BROWSER is set (.ci/run) it fails instead.
+BROWSER := import tomllib; print("\n".join(tomllib.load(open("pyproject.toml", "rb"))["project"]["optional-dependencies"]["browser"]))
+
 test-all: $(STAMP)
 	sh tests/service/chromium.sh || [ -z "$$VLCPOSE_REQUIRE_BROWSER" ]
+	$(BIN)/python -c '$(BROWSER)' > $(VENV)/browser-requirements.txt
+	$(BIN)/pip install --quiet -r $(VENV)/browser-requirements.txt
 	$(PYTEST)
 
 bench: $(STAMP)

@@ -56,17 +56,23 @@ class Service:
     """`vlcpose serve ARGS` in its own process; `request` talks to it, `stop` ends it (SIGINT, as
     Ctrl-C does)."""
 
-    def __init__(self, args, folder: Path, env=None, cwd=None):
+    def __init__(self, args, folder: Path, env=None, cwd=None, wait=True):
         self.folder = folder
         stem = folder / f"serve-{uuid.uuid4().hex[:8]}"
         self.out, self.err = stem.with_suffix(".out"), stem.with_suffix(".err")
         with open(self.out, "w") as out, open(self.err, "w") as err:
             self.process = subprocess.Popen([sys.executable, "-m", "vlcpose.cli", "serve", "--port", "0", *args],
                                             stdout=out, stderr=err, env=env, cwd=cwd)
+        if wait:
+            self.wait()
+
+    def wait(self) -> Service:
+        """Returns once the service says where it listens (its solver processes ready)."""
         self.url = self._wait_for_url()
         host_port = self.url.split("//")[1].rstrip("/")
         self.host, port = host_port.rsplit(":", 1)
         self.port = int(port)
+        return self
 
     def _wait_for_url(self) -> str:
         deadline = time.monotonic() + START_TIMEOUT_S
@@ -116,8 +122,8 @@ def serve(tmp_path):
     """Starts services (`serve(args...)`) that are stopped after the test."""
     started = []
 
-    def start(*args, env=None, cwd=None) -> Service:
-        service = Service([str(a) for a in args], tmp_path, env=env, cwd=cwd)
+    def start(*args, env=None, cwd=None, wait=True) -> Service:
+        service = Service([str(a) for a in args], tmp_path, env=env, cwd=cwd, wait=wait)
         started.append(service)
         return service
 

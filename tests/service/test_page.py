@@ -39,7 +39,7 @@ def browser():
     try:
         from playwright.sync_api import sync_playwright
     except ImportError:
-        _unavailable("Playwright is not installed (the test extra: pip install 'vlcpose[test]')")
+        _unavailable("Playwright is not installed (pip install 'vlcpose[browser]'; make test-all installs it)")
     with sync_playwright() as playwright, tempfile.TemporaryDirectory() as profile:
         context = playwright.chromium.launch_persistent_context(profile, executable_path=CHROMIUM, headless=True,
                                                                 args=FLAGS, viewport={"width": 1400, "height": 860})

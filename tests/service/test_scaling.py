@@ -1,6 +1,6 @@
 """More than one process: services that share one --db (several behind a load balancer, or
 uvicorn's --workers) show every device and feed every pose, a restart keeps them; and a service
-writes nothing outside its temporary folder."""
+writes nothing outside its temporary folder. Slow tier: each test starts two to four services."""
 
 from __future__ import annotations
 
@@ -21,6 +21,8 @@ from vlcpose.io import load_camera, read_photo
 from .conftest import environment, multipart
 from .test_api import _read_event
 
+pytestmark = pytest.mark.slow
+
 
 def post(service, photo, device):
     status, _, answer = service.request("POST", f"/v1/locate?device={device}", photo.read_bytes(),
@@ -35,9 +37,10 @@ def listed(service) -> dict:
 
 def test_services_sharing_a_db_show_and_feed_each_others_poses_and_a_restart_keeps_them(serve, lab, tmp_path):
     db = tmp_path / "devices.db"
-    first = serve("--site", lab["site"], "--camera", lab["camera"], "--db", db, "--workers", 2)
+    first = serve("--site", lab["site"], "--camera", lab["camera"], "--db", db, "--workers", 2, wait=False)
     second = serve("--site", lab["site"], "--camera", lab["camera"], "--db", db, "--workers", 1,
-                   "--calibration-px", 1.5)
+                   "--calibration-px", 1.5).wait()
+    first.wait()
     health = first.health()
     assert health["workers"] == health["ready"] == 2 and len(set(health["pids"])) == 2
     assert health["store"] == "sqlite" and second.health()["workers"] == 1
@@ -113,7 +116,6 @@ def _free_port() -> int:
         return probe.getsockname()[1]
 
 
-@pytest.mark.slow
 def test_uvicorns_workers_share_the_devices_through_the_db(lab, tmp_path):
     port = _free_port()
     env = environment(VLCPOSE_SITE=lab["site"], VLCPOSE_CAMERA=lab["camera"], VLCPOSE_DB=str(tmp_path / "d.db"),
