@@ -1,6 +1,7 @@
 """Several luminaires in view (issue 28): the site renderer, the every-panel detector, tracking
 and decoding each transmitter on its own, one pose from all of them, and the bound of a point set."""
 
+import csv
 import functools
 import json
 
@@ -214,7 +215,7 @@ def test_the_bound_of_a_luminaires_corners_is_vlcpose_crlb():
 def test_more_luminaires_in_view_shrink_the_error_to_their_bound(seed):
     rms, bounds = [], []
     for k in (1, 2, 4):
-        made = ceiling_scenes(150, in_view=k, seed=seed + k)
+        made = ceiling_scenes(600, in_view=k, seed=seed + k)
         rng = np.random.default_rng(seed)
         noisy = made.pixels + rng.normal(0, 0.5, made.pixels.shape)
         result = vlcpose.solve_points(noisy, made.camera, made.world, sigma_px=0.5)
@@ -224,19 +225,22 @@ def test_more_luminaires_in_view_shrink_the_error_to_their_bound(seed):
         bounds.append(np.sqrt(np.mean(np.trace(bound[result.ok][:, 3:, 3:], axis1=1, axis2=2))))
         assert result.ok.mean() > 0.95, (seed, k, np.unique(result.status, return_counts=True))
     assert rms[0] > rms[1] > rms[2], (seed, rms)
-    np.testing.assert_allclose(rms, bounds, rtol=0.25, err_msg=f"seed {seed}")
+    # 600 scenes each: the RMS error is 0.95-1.04 of its bound over seeds 21-30 and 1, 2, 4 in
+    # view (seed 21: 1.014, 0.993, 0.954; seed 22: 1.017, 1.021, 0.996): 8 % holds them all and
+    # fails a 10 % change.
+    np.testing.assert_allclose(rms, bounds, rtol=0.08, err_msg=f"seed {seed}")
 
 
-def _render_site_on_the_command_line(tmp_path, site_value, name):
+def _render_site_on_the_command_line(tmp_path, site_value, name, *extra):
     """`vlcpose render --site` of `site_value` written to tmp_path/name, by a small camera below
-    it: (the site file, the capture, the truth its sidecar holds)."""
+    it (extra: more flags): (the site file, the capture, the truth its sidecar holds)."""
     site = tmp_path / name
     site.write_text(json.dumps(site_value.to_dict()))
     camera = tmp_path / "camera.json"
     camera.write_text(json.dumps({"fx": 200, "fy": 200, "cx": 79.5, "cy": 59.5, "width": 160, "height": 120}))
     out = tmp_path / "cap.npz"
     assert main(["render", "--site", str(site), "--camera", str(camera), "--position", *map(str, BELOW),
-                 "--out", str(out), "--quiet"]) == 0
+                 "--out", str(out), "--quiet", *extra]) == 0
     return site, out, json.loads((tmp_path / "cap.npz.json").read_text())["site_render"]
 
 
@@ -248,9 +252,38 @@ def test_render_site_then_locate_on_the_command_line(tmp_path, capsys):
     assert main(["locate", str(out), "--quiet", "--out", str(poses)]) == 0
     printed = capsys.readouterr().out
     assert "luminaire 7: used" in printed and "luminaire 1234: used" in printed
-    rows = poses.read_text().splitlines()
-    header = rows[0].split(",")
-    assert "luminaire_ids" in header and rows[-1].count("[7, 1234]") == 1
+    with open(poses, newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    assert rows[-1]["luminaire_ids"] == "[7, 1234]"
+    # The camera is where --position put it and looks up as render sets it: the poses from both
+    # panels lie within 4 standard deviations of it, and --camera's 160 x 120 px image holds them.
+    both = [row for row in rows if row["luminaire_ids"] == "[7, 1234]" and row["ok"] == "True"]
+    assert len(both) > 50
+    for row in both:
+        sigma = np.sqrt(np.diag(json.loads(row["covariance_rad_m"]))[3:])
+        assert (np.abs([float(row[f"{axis}_m"]) for axis in "xyz"] - BELOW) < 4 * sigma + 1e-3).all(), row["frame"]
+    with np.load(out) as saved:
+        assert saved["frames"].shape[2] == 160 and saved["key_frame"].shape == (120, 160)
+
+
+@pytest.mark.slow
+def test_render_site_clock_error_bounds_each_transmitters_rate(tmp_path, capsys):
+    _, _, exact = _render_site_on_the_command_line(tmp_path, TWO, "grid.yaml", "--clock-error", "0")
+    assert exact["rates"] == [CHIP_RATE, CHIP_RATE] and "within 0 % of it" in capsys.readouterr().out
+    # Seed 1's draws within +-20 %: 0.5 % and 18.0 % off the chip rate (seeds 1-5: the larger 9.5-18.0 %).
+    _, _, loose = _render_site_on_the_command_line(tmp_path, TWO, "grid.yaml", "--clock-error", "0.2")
+    errors = np.abs(np.array(loose["rates"]) / CHIP_RATE - 1)
+    assert (errors <= 0.2).all() and errors.max() > 0.09
+
+
+@pytest.mark.slow
+def test_render_site_full_frames_are_whole_frames_at_165_fps(tmp_path, capsys):
+    _, out, truth = _render_site_on_the_command_line(tmp_path, TWO, "grid.yaml", "--full-frames")
+    with np.load(out) as saved:
+        assert saved["frames"].shape[1:] == (120, 160) and "key_frame" not in saved.files
+        np.testing.assert_allclose(np.diff(saved["times"]), 1 / 165.0)
+    assert all(abs(rate / 66.0 - 1) <= 0.02 for rate in truth["rates"])
+    assert "at 165 fps" in capsys.readouterr().out
 
 
 def test_render_flags_that_need_a_site_are_refused(tmp_path, capsys):
@@ -401,6 +434,26 @@ def test_a_site_file_with_a_four_led_array_renders_and_locates_on_the_command_li
     site, out, truth = _render_site_on_the_command_line(tmp_path, MIXED, "mixed.json")
     assert vlcpose.Site.from_dict(truth["site"]) == MIXED
     capsys.readouterr()
-    assert main(["locate", str(out), "--quiet", "--site", str(site)]) == 0
+    assert main(["locate", str(out), "--quiet", "--site", str(site), "--out", str(tmp_path / "poses.csv")]) == 0
     printed = capsys.readouterr().out
     assert "luminaire 7: used" in printed and "luminaire 1234: used" in printed
+    with open(tmp_path / "poses.csv", newline="") as handle:
+        both = [row for row in csv.DictReader(handle) if row["luminaire_ids"] == "[7, 1234]" and row["ok"] == "True"]
+    # The array's LEDs and the panel's corners together place the camera where --position put it.
+    assert len(both) > 50
+    for row in both:
+        sigma = np.sqrt(np.diag(json.loads(row["covariance_rad_m"]))[3:])
+        assert (np.abs([float(row[f"{axis}_m"]) for axis in "xyz"] - BELOW) < 4 * sigma + 1e-3).all(), row["frame"]
+
+
+def test_a_sites_map_error_widens_the_poses_error_bars_by_its_projection():
+    """TWO with a 5 mm map error: each frame's pose weighs its corners at their pixel noise
+    with 5 mm projected through the pose (0.4 px at 2.6 m for this 200 px focal length, against
+    corners of 0.1 px): the position's sd grows, and the poses stay ok."""
+    rendered = _two_capture()
+    exact = ceiling.locate_site(rendered.capture, site=TWO, sigma_px=0.1)
+    known = ceiling.locate_site(rendered.capture, site=TWO.with_position_sigma(0.005), sigma_px=0.1)
+    both = [k for k, used in enumerate(known.used) if used == (7, 1234)]
+    assert both and known.ok[both].all()
+    spread = [np.sqrt(np.trace(r.result.covariance[both][:, 3:, 3:], axis1=1, axis2=2)) for r in (exact, known)]
+    assert np.all(spread[1] > 2 * spread[0]), (spread[1] / spread[0]).min()
