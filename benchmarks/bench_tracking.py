@@ -8,8 +8,8 @@ Three recordings (vlcpose.sim.record) at `--rate` frames per second, `--minutes`
 drop-out every two minutes (from the first minute): a person walking with a phone (Table II
 camera, 60 x 20 cm panel, 0.5 px), a ground robot (the same panel, 0.2 px), and a walker seeing a
 40 x 20 cm panel tilted 30 degrees at 1.5 px, where the solver finds about a quarter of the frames
-ambiguous. Each is tracked by the filter without and with the IMU (gyroscope and gravity), and
-smoothed with it; the ambiguous frames' second poses are taken at their own covariance
+ambiguous. Each is tracked by the filter and the smoother, without and with the IMU (gyroscope
+and gravity); the ambiguous frames' second poses are taken at their own covariance
 (`vlcpose.sim.alternative_covariances`).
 
 Per tracker: the position RMS over the frames with a pose (the solver's "ok" or "ambiguous")
@@ -49,7 +49,8 @@ BLOCK_SECONDS = 10.0
 # it, its NEES mean at most NEES_BOUND (6 degrees of freedom).
 MAX_RATIO = 6.0
 NEES_BOUND = 7.5
-TRACKERS = (("filter", False, False), ("filter+IMU", True, False), ("smoother+IMU", True, True))
+TRACKERS = (("filter", False, False), ("smoother", False, True), ("filter+IMU", True, False),
+            ("smoother+IMU", True, True))
 UNCONFIDENT = ("ambiguous", "lost", "waiting")
 
 

@@ -30,7 +30,8 @@ def _results(times, rotations, positions, ambiguous, rng=None, wrong_first=True)
         noise = rng.multivariate_normal(np.zeros(6), POSE_COVARIANCE, count)
         rotations = rot.from_rotvec(noise[:, :3]) @ rotations
         positions = positions + noise[:, 3:]
-    wrong_rotations, wrong_positions = rot.from_rotvec(np.broadcast_to(TURN, (count, 3))) @ rotations, positions + OFFSET
+    wrong_rotations = rot.from_rotvec(np.broadcast_to(TURN, (count, 3))) @ rotations
+    wrong_positions = positions + OFFSET
     swap = ambiguous & wrong_first
     first_r = np.where(swap[:, None, None], wrong_rotations, rotations)
     first_p = np.where(swap[:, None], wrong_positions, positions)
@@ -78,7 +79,8 @@ def test_a_wrong_branch_listed_first_dies_within_a_bounded_time(seed):
     rotations, positions = _walk(times)
     ambiguous = np.arange(times.size) % 4 != 0
     ambiguous[0] = True
-    out = track(times, _results(times, rotations, positions, ambiguous, rng), alternative_covariances=_second(times.size))
+    out = track(times, _results(times, rotations, positions, ambiguous, rng),
+                alternative_covariances=_second(times.size))
     error = np.linalg.norm(out.poses.position - positions, axis=1)
     confident = ~np.isin(out.status, ("ambiguous", "lost"))
     # 1 cm pose noise: a confident pose within 5 cm (the largest over seeds 0-9: 2.3-3.1 cm).
