@@ -517,8 +517,12 @@ def test_locate_track_takes_the_key_frame_of_a_region_of_interest_capture_in_onc
     filtered, smoothed = _rows(tmp_path / "f.csv"), _rows(tmp_path / "s.csv")
     # Every pose is solved from the one key frame: one measurement, however many frames repeat
     # it. The filter starts from it and then only predicts; its covariance never drops below
-    # the frame's (taking each of the ~2100 copies in shrank it 3.2 times, to 0.88 mm from 2.86).
-    assert [row["filtered_status"] for row in filtered] == ["tracked"] + ["predicted"] * (len(filtered) - 1)
+    # the frame's (taking each of the ~2100 copies in shrank it 3.2 times, to 0.88 mm from 2.86),
+    # and once its position spread passes lost_sigma the track says it is lost.
+    statuses = [row["filtered_status"] for row in filtered]
+    predicted = statuses.count("predicted")
+    lost = len(statuses) - 1 - predicted
+    assert 0 < predicted and statuses == ["tracked"] + ["predicted"] * predicted + ["lost"] * lost
     np.testing.assert_array_equal(_positions(filtered, "filtered_"), _positions(filtered))
     frame = _position_variances(filtered, "covariance_rad_m")
     kept = _position_variances(filtered, "filtered_covariance_rad_m")
