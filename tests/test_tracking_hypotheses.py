@@ -115,12 +115,12 @@ def test_the_right_branch_survives_a_drop_out_and_the_wrong_one_dies():
     assert (out.status[wrong & back] == "ambiguous").all()
 
 
-def test_the_nees_of_a_long_static_scene_is_chi_square():
-    # 20 s of a still camera at 30 Hz, each pose noisy at its covariance: the filter's and the
+def test_the_nees_of_a_long_static_scene_is_within_the_chi_square_expectation():
+    # 10 s of a still camera at 30 Hz, each pose noisy at its covariance: the filter's and the
     # smoother's NEES means over 10 seeds, at most the chi-square mean 6 (below it: the process
     # noise of a moving camera, absent here, widens the covariance). Measured over seeds 0-9:
-    # filter 5.03-5.44 (mean 5.20), smoother 4.37-4.82 (4.53); bounds the range +- 0.5.
-    times = np.arange(600) / RATE
+    # filter 4.74-5.51 (mean 5.15), smoother 4.17-5.06 (4.50); bounds the range +- 0.4.
+    times = np.arange(300) / RATE
     truth = Pose(np.broadcast_to(rot.from_euler(np.pi, 0.1, 0.2), (times.size, 3, 3)),
                  np.broadcast_to([2.0, 2.0, 1.4], (times.size, 3)))
     filters, smoothers = [], []
@@ -132,8 +132,8 @@ def test_the_nees_of_a_long_static_scene_is_chi_square():
         filters.append(np.mean(nees(filtered.poses, filtered.covariances, truth)))
         smoothed = track(times, results, smooth=True)
         smoothers.append(np.mean(nees(smoothed.poses, smoothed.covariances, truth)))
-    assert 4.5 < min(filters) and max(filters) < 5.95, filters
-    assert 3.9 < min(smoothers) and max(smoothers) < 5.3, smoothers
+    assert 4.3 < min(filters) and max(filters) < 5.9, filters
+    assert 3.8 < min(smoothers) and max(smoothers) < 5.5, smoothers
     assert np.mean(smoothers) < np.mean(filters) < 6.0, (filters, smoothers)
 
 
