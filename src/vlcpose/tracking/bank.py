@@ -107,8 +107,10 @@ class Tracker:
         likelier one's, at the sum of their pose covariances, is the same hypothesis and merges
         into it (default 2: well inside both; the chi-square median at 6 degrees of freedom
         is 5.35).
-    restart_after: s, poses rejected for longer than this restart the filter from the next pose
-        (default 1: a filter that has lost the camera must not refuse every pose after).
+    restart_after: s, a line born from refused poses is not pruned for this long (its velocity
+        is learnt meanwhile); poses rejected for longer, with no such line taking over (only
+        with max_hypotheses=1), restart the filter from the next pose (default 1: a filter that
+        has lost the camera must not refuse every pose after).
     initial_velocity_sigma: m/s, and initial_angular_velocity_sigma: rad/s, the spread of the
         velocities when the filter starts from one pose (default 2 and 2).
     pose_covariance: (6, 6), the covariance taken for a pose whose result carries none (a method
