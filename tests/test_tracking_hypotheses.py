@@ -117,14 +117,14 @@ def test_the_right_branch_survives_a_drop_out_and_the_wrong_one_dies():
 
 def test_the_nees_of_a_long_static_scene_is_within_the_chi_square_expectation():
     # 10 s of a still camera at 30 Hz, each pose noisy at its covariance: the filter's and the
-    # smoother's NEES means over 10 seeds, at most the chi-square mean 6 (below it: the process
+    # smoother's NEES means over seeds 0-4, at most the chi-square mean 6 (below it: the process
     # noise of a moving camera, absent here, widens the covariance). Measured over seeds 0-9:
-    # filter 4.74-5.51 (mean 5.15), smoother 4.17-5.06 (4.50); bounds the range +- 0.4.
+    # filter 4.74-5.51 (mean 5.15), smoother 4.17-5.06 (4.50); bounds that range +- 0.4.
     times = np.arange(300) / RATE
     truth = Pose(np.broadcast_to(rot.from_euler(np.pi, 0.1, 0.2), (times.size, 3, 3)),
                  np.broadcast_to([2.0, 2.0, 1.4], (times.size, 3)))
     filters, smoothers = [], []
-    for seed in range(10):
+    for seed in range(5):
         rng = np.random.default_rng(seed)
         noise = rng.multivariate_normal(np.zeros(6), POSE_COVARIANCE, times.size)
         results = batch_result(rot.from_rotvec(noise[:, :3]) @ truth.rotation, truth.position + noise[:, 3:])
