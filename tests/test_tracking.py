@@ -11,7 +11,7 @@ import vlcpose
 from vlcpose import Pose, PoseResult
 from vlcpose import rotation as rot
 from vlcpose.errors import NonFiniteError, OptionError, ShapeError
-from vlcpose.track import Tracker, chi_square_quantile_6, nees, pose_errors, track
+from vlcpose.tracking import Tracker, chi_square_quantile_6, nees, pose_errors, track
 
 from .conftest import SMALL_POSITION
 
@@ -237,7 +237,10 @@ def test_a_long_drop_out_predicts_then_recovers():
     status = np.where((times >= 5) & (times < 15), "degenerate", "ok")
     out = track(times, batch_result(rotations, positions, status=status))
     gone = (times >= 5) & (times < 15)
-    assert (out.status[gone] == "predicted").all()
+    # Predicted, then "lost" from the frame the position's standard deviation passes lost_sigma.
+    spread = np.sqrt(np.linalg.eigvalsh(out.covariances[gone][:, 3:, 3:])[:, -1])
+    np.testing.assert_array_equal(out.status[gone], np.where(spread > Tracker().lost_sigma, "lost", "predicted"))
+    assert 0 < (out.status[gone] == "lost").sum() < gone.sum()
     assert (out.status[~gone] == "tracked").all()
     assert np.trace(out.covariances[np.flatnonzero(gone)[-1]]) > 100 * np.trace(out.covariances[10])
     back = np.flatnonzero(~gone & (times > 15))[5]
@@ -255,13 +258,30 @@ def test_an_outlier_frame_is_rejected():
     assert (np.delete(out.status, 60) == "tracked").all()
 
 
-def test_rejections_for_too_long_restart_the_filter():
+def test_a_track_the_frames_contradict_gives_way_to_one_born_from_them():
     times = np.arange(120) / RATE
     rotations, positions = _walk(times)
     measured = positions.copy()
     measured[60:] += (2.0, 0.0, 0.0)  # the camera teleported (a wrong luminaire id, say)
-    out = track(times, batch_result(rotations, measured), tracker=Tracker(restart_after=0.5))
+    out = track(times, batch_result(rotations, measured))
+    # The first pose beyond the gate is an outlier to the track; the next ones make the new line
+    # born from it the likelier within a few frames, and the old one is dropped.
+    assert out.status[60] == "rejected" and np.linalg.norm(out.poses.position[60] - positions[60]) < 0.01
+    followed = int(np.argmax(np.linalg.norm(out.poses.position - measured, axis=1)[60:] < 0.05))
+    assert 0 < followed <= 5 and (out.status[60 + followed:] != "rejected").all()
+    assert np.linalg.norm(out.poses.position[-1] - measured[-1]) < 1e-3 and out.hypotheses[-1] == 1
+
+
+def test_rejections_for_too_long_restart_the_filter():
+    times = np.arange(120) / RATE
+    rotations, positions = _walk(times)
+    measured = positions.copy()
+    measured[60:] += (2.0, 0.0, 0.0)
+    # One hypothesis only: the line born from the poses loses the one place to the old track, and
+    # the restart takes over.
+    out = track(times, batch_result(rotations, measured), tracker=Tracker(restart_after=0.5, max_hypotheses=1))
     assert "restarted" in out.status
+    assert (out.status[60:np.flatnonzero(out.status == "restarted")[0]] == "rejected").all()
     assert np.linalg.norm(out.poses.position[-1] - measured[-1]) < 1e-3
 
 
@@ -306,7 +326,9 @@ def test_an_ambiguous_start_keeps_both_until_the_motion_rules_one_out():
     # The smoother follows the surviving branch back to the first frame.
     smoothed = track(times, _ambiguous_results(first, second), smooth=True)
     assert np.linalg.norm(smoothed.poses.position - positions, axis=1).max() < 0.01
-    assert (smoothed.status[:settled] == "ambiguous").all()
+    # In hindsight the frames the filter found ambiguous took the surviving branch's pose.
+    assert (smoothed.status == "tracked").all()
+    assert (track(times, _ambiguous_results(first, second)).status[:settled] == "ambiguous").all()
 
 
 def _ambiguous_results(first: list[Pose], second: list[Pose]) -> PoseResult:
@@ -361,7 +383,13 @@ def test_nees_and_pose_errors():
 
 
 def test_exported():
+    import importlib
+
     assert vlcpose.track is track and vlcpose.Tracker is Tracker
+    assert vlcpose.Track is vlcpose.tracking.Track and vlcpose.TrackedPose is vlcpose.tracking.TrackedPose
+    # No module shadowed by the function: `vlcpose.track` is the function only.
+    with pytest.raises(ModuleNotFoundError):
+        importlib.import_module("vlcpose.track")
 
 
 @pytest.mark.parametrize("options, error, name", [
@@ -489,8 +517,12 @@ def test_locate_track_takes_the_key_frame_of_a_region_of_interest_capture_in_onc
     filtered, smoothed = _rows(tmp_path / "f.csv"), _rows(tmp_path / "s.csv")
     # Every pose is solved from the one key frame: one measurement, however many frames repeat
     # it. The filter starts from it and then only predicts; its covariance never drops below
-    # the frame's (taking each of the ~2100 copies in shrank it 3.2 times, to 0.88 mm from 2.86).
-    assert [row["filtered_status"] for row in filtered] == ["tracked"] + ["predicted"] * (len(filtered) - 1)
+    # the frame's (taking each of the ~2100 copies in shrank it 3.2 times, to 0.88 mm from 2.86),
+    # and once its position spread passes lost_sigma the track says it is lost.
+    statuses = [row["filtered_status"] for row in filtered]
+    predicted = statuses.count("predicted")
+    lost = len(statuses) - 1 - predicted
+    assert 0 < predicted and statuses == ["tracked"] + ["predicted"] * predicted + ["lost"] * lost
     np.testing.assert_array_equal(_positions(filtered, "filtered_"), _positions(filtered))
     frame = _position_variances(filtered, "covariance_rad_m")
     kept = _position_variances(filtered, "filtered_covariance_rad_m")
@@ -639,7 +671,7 @@ def test_one_gravity_reading_sets_the_tilt_variance_to_its_own():
 
 
 def test_the_rotation_jacobian_is_the_left_jacobian_of_so3():
-    from vlcpose.track import _rotation_jacobian
+    from vlcpose.tracking.model import _rotation_jacobian
 
     rng = np.random.default_rng(9)
     for angle in (1e-8, 0.3, 1.0, 2.5):
