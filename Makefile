@@ -21,7 +21,9 @@ $(STAMP): $(SOURCES)
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/python -c '$(REQUIREMENTS)' > $(VENV)/requirements.txt
 	$(BIN)/pip install --quiet -r $(VENV)/requirements.txt
-	rm -rf $(WHEELS)
+	# setuptools' build/ keeps the files of earlier builds: a module moved or deleted since would
+	# stay in the wheel.
+	rm -rf $(WHEELS) build/lib.* build/bdist.*
 	@echo "building vlcpose and compiling its solvers (about a minute on 2 cores)"
 	$(BIN)/pip wheel --quiet --no-deps --no-build-isolation --wheel-dir $(WHEELS) .
 	$(BIN)/pip install --quiet --force-reinstall --no-deps $(WHEELS)/vlcpose-*.whl
