@@ -33,7 +33,7 @@ demo: $(STAMP)
 # The tests run on every core; the slow ones (compiling, installing) wait in subprocesses, so
 # work-stealing keeps both cores busy. `make test` is the fast tier a developer runs after each
 # change; `make test-all` (and .ci/run) adds the tests marked slow: long end-to-end runs, and the
-# wheel test, which installs the wheel built above in a fresh venv (tests/test_precompile.py).
+# wheel test, which installs the wheel built above in a fresh venv (tests/jit/test_precompile.py).
 PYTEST := VLCPOSE_WHEEL="$$(ls $(WHEELS)/vlcpose-*.whl)" $(BIN)/python -m pytest -q -n auto --dist worksteal
 
 test: $(STAMP)

@@ -26,11 +26,12 @@ import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
 import vlcpose  # noqa: E402
-from vlcpose import rotation as rot, status  # noqa: E402
-from vlcpose.assessment import assess  # noqa: E402
+from vlcpose.model import rotation as rot
+from vlcpose import status  # noqa: E402
+from vlcpose.estimation.assessment import assess  # noqa: E402
 from vlcpose.sim import observe, random_scenes, table2_camera, table2_luminaire, table3_camera  # noqa: E402
-from vlcpose.solvers import ml  # noqa: E402
-from vlcpose.uncertainty import position_rms, rotation_rms  # noqa: E402
+from vlcpose.solvers.optim import ml  # noqa: E402
+from vlcpose.estimation.bounds import position_rms, rotation_rms  # noqa: E402
 
 try:
     import poselib

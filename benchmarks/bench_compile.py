@@ -5,7 +5,7 @@ Run: .venv/bin/python benchmarks/bench_compile.py [--only NAME ...]
 Each entry point runs in a fresh process on a copy of the installed package without its cache,
 then again in another process once that call has cached it; the time is its first call's, the
 import excluded. The sum of the cold column is more than a build takes: entry points share
-callees, and the build compiles them once, two processes at a time (`vlcpose.precompile`).
+callees, and the build compiles them once, two processes at a time (`vlcpose.jit.precompile`).
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import tempfile
 from pathlib import Path
 
 import vlcpose
-from vlcpose import jit_cache
+from vlcpose.jit import cache as jit_cache
 
 _SETUP = """
 import sys, time
@@ -26,7 +26,7 @@ sys.path.insert(0, sys.argv[1])
 import numpy as np
 import vlcpose
 from vlcpose import sim
-from vlcpose.solvers import ml
+from vlcpose.solvers.optim import ml
 assert vlcpose.__file__.startswith(sys.argv[1])
 tilted = sim.random_scenes(8, luminaire=sim.table2_luminaire(0.4, 20.0), seed=0)
 level = sim.random_scenes(8, luminaire=sim.table2_luminaire(0.4, 0.0), seed=0)

@@ -21,10 +21,10 @@ import time
 import cv2
 import numpy as np
 
-from vlcpose.photos import locate_image
+from vlcpose.locating.photos import locate_image
 from vlcpose.sim.photo import luxapose_rig, render_photo, rig_scenes
 from vlcpose.vision.beacons import CENTRES
-from vlcpose.weighted import point_crlb
+from vlcpose.estimation.weighted import point_crlb
 
 
 def photo_options(rng: np.random.Generator, beacons: np.ndarray) -> dict:

@@ -11,7 +11,7 @@ import time
 import numpy as np
 
 import vlcpose
-from vlcpose.pipeline import _brightness, locate
+from vlcpose.locating.frames import _brightness, locate
 from vlcpose.sim import look_at, table3_camera
 from vlcpose.sim.paper import experiment_luminaire, experiment_scenes
 from vlcpose.sim.render import render

@@ -30,11 +30,12 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 
 import vlcpose  # noqa: E402
-from vlcpose import rotation as rot  # noqa: E402
-from vlcpose.priors import gravity_priors  # noqa: E402
+from vlcpose.model import rotation as rot  # noqa: E402
+from vlcpose.estimation.priors import gravity_priors  # noqa: E402
 from vlcpose.sim import gravity_readings, observe, random_scenes, table2_camera, table2_luminaire  # noqa: E402
-from vlcpose.solvers import TEST_PROBABILITY, ml  # noqa: E402
-from vlcpose.uncertainty import position_rms, rotation_rms  # noqa: E402
+from vlcpose.solvers import TEST_PROBABILITY
+from vlcpose.solvers.optim import ml  # noqa: E402
+from vlcpose.estimation.bounds import position_rms, rotation_rms  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_accuracy import _poselib, poselib  # noqa: E402

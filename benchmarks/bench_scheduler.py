@@ -22,9 +22,10 @@ from numba import njit, prange
 
 import vlcpose
 from vlcpose.sim import observe, random_scenes, table2_luminaire
-from vlcpose.solvers import TEST_PROBABILITY, lockstep, ml
-from vlcpose.solvers.minima import UNBOUNDED
-from vlcpose.solving import DEFAULT_MAX_REPROJECTION
+from vlcpose.solvers import TEST_PROBABILITY
+from vlcpose.solvers.optim import lockstep, ml
+from vlcpose.solvers.optim.minima import UNBOUNDED
+from vlcpose.estimation.solving import DEFAULT_MAX_REPROJECTION
 
 SIGMA_PX = 2.0 / np.sqrt(20)
 

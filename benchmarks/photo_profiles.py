@@ -21,9 +21,9 @@ from pathlib import Path
 import numpy as np
 
 import vlcpose
-from vlcpose.io import load_camera, read_photo
-from vlcpose.photo_cli import photo_camera
-from vlcpose.photos import locate_image
+from vlcpose.io.captures import load_camera, read_photo
+from vlcpose.cli.photos import photo_camera
+from vlcpose.locating.photos import locate_image
 from vlcpose.sim.photo import render_photo
 
 PHOTO = "luxapose/2014-02-27--18-16-34-97.jpg"

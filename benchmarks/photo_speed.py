@@ -22,9 +22,9 @@ from pathlib import Path
 import cv2
 
 import vlcpose
-from vlcpose.io import load_camera, read_photo
-from vlcpose.photo_cli import photo_camera
-from vlcpose.photos import locate_image
+from vlcpose.io.captures import load_camera, read_photo
+from vlcpose.cli.photos import photo_camera
+from vlcpose.locating.photos import locate_image
 
 PHOTOS = (("luxapose/small_blob.jpg", "rig"), ("luxapose/2014-02-27--18-16-34-97.jpg", "rig"),
           ("luxapose/2014-02-27--18-15-03-62.jpg", "rig"),

@@ -27,11 +27,11 @@ from pathlib import Path
 import numpy as np
 
 import vlcpose
-from vlcpose.io import load_camera, read_photo
-from vlcpose.photo_cli import photo_camera
-from vlcpose.photos import locate_image
+from vlcpose.io.captures import load_camera, read_photo
+from vlcpose.cli.photos import photo_camera
+from vlcpose.locating.photos import locate_image
 from vlcpose.vision.beacons import CENTRES, find_blobs
-from vlcpose.weighted import combined_sigmas
+from vlcpose.estimation.weighted import combined_sigmas
 
 PHOTOS = (("luxapose/small_blob.jpg", "rig"), ("luxapose/2014-02-27--18-16-34-97.jpg", "rig"),
           ("luxapose/2014-02-27--18-15-03-62.jpg", "rig"),

@@ -3,7 +3,7 @@
 # harness its test runs it in. Included by the top-level Makefile; run from the repository root.
 #
 #   make firmware                 the sketch: ELF, HEX, flash and RAM use
-#   make firmware-test            runs it in simavr and checks the LED pin (tests/test_firmware.py)
+#   make firmware-test            runs it in simavr and checks the LED pin (tests/vlc/test_firmware.py)
 #   make firmware SKETCH=x.ino FIRMWARE_BUILD=dir   another copy of the sketch, into dir
 
 ARDUINO_AVR ?= /usr/share/arduino/hardware/arduino/avr
@@ -86,4 +86,4 @@ $(PIN_TRACE): firmware/simavr/pin_trace.c
 # -s: the test prints the measured chip rate, jitter, flash and RAM at each rate.
 firmware-test: firmware $(STAMP)
 	@$(MAKE) --no-print-directory $(PIN_TRACE)
-	$(BIN)/python -m pytest -q -s tests/test_firmware.py
+	$(BIN)/python -m pytest -q -s tests/vlc/test_firmware.py

@@ -6,7 +6,7 @@ from hypothesis import HealthCheck, settings
 from hypothesis import strategies as st
 
 import vlcpose
-from vlcpose import rotation as rot
+from vlcpose.model import rotation as rot
 from vlcpose.sim import random_scenes
 
 settings.register_profile(
@@ -95,7 +95,7 @@ def position_error(result, scenes) -> np.ndarray:
 
 
 def rotation_error(result, scenes) -> np.ndarray:
-    return vlcpose.rotation.angle_between(result.pose.rotation, scenes.poses.rotation)
+    return vlcpose.model.rotation.angle_between(result.pose.rotation, scenes.poses.rotation)
 
 
 # A small full-frame capture that decodes: 160 x 120 px at 500 fps, 200 chips/s, 4.2 s (two VLC

@@ -4,7 +4,7 @@ error naming the argument and what is wrong."""
 import numpy as np
 import pytest
 
-from vlcpose._checks import (
+from vlcpose.checks import (
     GRAVITY_SIGMA_RANGE,
     as_float_array,
     finite,

@@ -8,7 +8,7 @@ For each module, a scratch copy of the repository (under --work, default .mutati
 [tool.mutmut] section that mutates that module only and selects its tests, then `mutmut run`
 (mutmut 3: each mutant is a process forked from one that has imported the package and run the
 tests once, so the compiled solvers load once, not once a mutant). The solvers' machine code is
-compiled into the repository's source tree first (`python -m vlcpose.precompile`, a minute and a
+compiled into the repository's source tree first (`python -m vlcpose.jit.precompile`, a minute and a
 half, once) and copied with it; a mutated module that compiled code can see (`_checks.py`,
 `capture.py`) changes the package's source digest, so that module's run compiles again, once.
 Prints, per module, the mutants killed, survived, timed out and reached by no test, and writes
@@ -54,13 +54,13 @@ MODULES = {
 }
 # The fast tier only (make test's): a slow test would be run again for every mutant it reaches.
 # By name too, for a tree from before the marker (the baseline of docs/testing.md).
-SLOW = ["tests/test_precompile.py::test_the_wheel_carries_compiled_solvers_and_runs_the_demo_in_a_fresh_venv_without_"
-        "compiling", "tests/test_pipeline.py::test_full_frame_point_leds_static_and_through_a_video",
-        "tests/test_pipeline.py::test_full_frame_panel_moving",
-        "tests/test_pipeline.py::test_frames_without_the_luminaire_get_no_pose_and_the_rest_are_located",
-        "tests/test_pipeline.py::test_occluded_corner_is_recovered_from_its_edges",
-        "tests/test_cli.py::test_render_then_locate_needs_no_other_flag",
-        "tests/test_demo.py::test_demo_prints_the_error_and_draws_its_figure"]
+SLOW = ["tests/jit/test_precompile.py::test_the_wheel_carries_compiled_solvers_and_runs_the_demo_in_a_fresh_venv_without_"
+        "compiling", "tests/locating/test_frames.py::test_full_frame_point_leds_static_and_through_a_video",
+        "tests/locating/test_frames.py::test_full_frame_panel_moving",
+        "tests/locating/test_frames.py::test_frames_without_the_luminaire_get_no_pose_and_the_rest_are_located",
+        "tests/locating/test_frames.py::test_occluded_corner_is_recovered_from_its_edges",
+        "tests/cli/test_cli.py::test_render_then_locate_needs_no_other_flag",
+        "tests/paper/test_demo.py::test_demo_prints_the_error_and_draws_its_figure"]
 STATUS = {1: "killed", 3: "killed", 0: "survived", 5: "no tests", 33: "no tests", 36: "timeout", 24: "timeout",
           -24: "timeout", 152: "timeout", 255: "timeout", None: "not checked"}
 
@@ -70,7 +70,7 @@ def _precompiled(source: Path) -> None:
     stamp = source / "src" / "vlcpose" / "__pycache__"
     if not any(stamp.glob("*.nbi")):
         env = dict(os.environ, PYTHONPATH=str(source / "src"))
-        subprocess.run([sys.executable, "-m", "vlcpose.precompile"], env=env, check=True)
+        subprocess.run([sys.executable, "-m", "vlcpose.jit.precompile"], env=env, check=True)
 
 
 def _scratch(source: Path, work: Path, module: str) -> Path:

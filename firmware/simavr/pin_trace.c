@@ -1,4 +1,4 @@
-/* Runs firmware for an Arduino Uno in simavr and prints its LED pin, for tests/test_firmware.py.
+/* Runs firmware for an Arduino Uno in simavr and prints its LED pin, for tests/vlc/test_firmware.py.
  *
  *   pin_trace FIRMWARE.elf SECONDS
  *

@@ -4,13 +4,17 @@ Frames, units and conventions: docs/conventions.md. The paper's equations, mappe
 docs/paper.md.
 """
 
-from . import jit_cache
+from . import _moved
 
-# Before any compiled function loads from the cache: see jit_cache.
-jit_cache.drop_stale_cache()
-jit_cache.announce_compiles()
+_moved.install()
 
-from .camera import Camera
+from .jit import cache as _jit_cache
+
+# Before any compiled function loads from the cache: see vlcpose.jit.cache.
+_jit_cache.drop_stale_cache()
+_jit_cache.announce_compiles()
+
+from .model.camera import Camera
 from .errors import (
     CameraError,
     DegenerateGeometryError,
@@ -23,20 +27,21 @@ from .errors import (
     SiteError,
     VlcposeError,
 )
-from .luminaire import Luminaire
-from .pose import Pose
-from .site import Site
+from .model.luminaire import Luminaire
+from .model.pose import Pose
+from .model.site import Site
 from .solvers import SOLVERS
-from .solving import LuminaireInCamera, PoseResult, luminaire_in_camera, solve, solve_points
-from .uncertainty import crlb
+from .estimation.solving import LuminaireInCamera, PoseResult, luminaire_in_camera, solve, solve_points
+from .estimation.bounds import crlb
 from .track import Track, TrackedPose, Tracker, track
 from . import sim, vlc  # noqa: E402  (subpackages used as vlcpose.sim..., vlcpose.vlc...)
 
 __version__ = "0.1.0"
 
 # Image work needs OpenCV; it is imported on first use so that `import vlcpose` stays light.
-_LAZY = {"locate": ("pipeline", "locate"), "Capture": ("capture", "Capture"), "vision": ("vision", None),
-         "io": ("io", None), "locate_image": ("photos", "locate_image"), "PhotoPose": ("photos", "PhotoPose")}
+_LAZY = {"locate": ("locating.frames", "locate"), "Capture": ("model.capture", "Capture"), "vision": ("vision", None),
+         "io": ("io", None), "locate_image": ("locating.photos", "locate_image"),
+         "PhotoPose": ("locating.photos", "PhotoPose")}
 
 
 def __getattr__(name):

@@ -1,5 +1,5 @@
 """Writes the shared VLC test vectors (run only when the frame format's version changes):
-.venv/bin/python tests/vectors/generate.py. Each vector is checked by tests/test_vlc.py (Python)
+.venv/bin/python tests/vectors/generate.py. Each vector is checked by tests/vlc/test_vlc.py (Python)
 and firmware/test_vectors.c (C)."""
 
 import json

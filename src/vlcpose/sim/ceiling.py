@@ -15,11 +15,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..camera import Camera
+from ..model.camera import Camera
 from ..errors import OptionError
-from ..luminaire import Luminaire
-from ..pose import Pose
-from ..site import Site
+from ..model.luminaire import Luminaire
+from ..model.pose import Pose
+from ..model.site import Site
 from .scenes import _perpendicular_turn, look_at, table3_camera
 
 ROOM = (5.0, 5.0, 3.0)

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import rotation as rot
-from ..lines import fit_line
-from ..luminaire import Luminaire
-from ..pose import Pose
+from ..model import rotation as rot
+from ..vision.lines import fit_line
+from ..model.luminaire import Luminaire
+from ..model.pose import Pose
 from .scenes import Scenes, table3_camera
 
 # Fig. 2: the visible share of each edge next to the hidden p2, and points sampled per image.

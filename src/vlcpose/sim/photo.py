@@ -34,12 +34,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._checks import as_float_array, finite, positive_scalar
-from ..camera import Camera
+from ..checks import as_float_array, finite, positive_scalar
+from ..model.camera import Camera
 from ..errors import OptionError, ShapeError
-from ..luminaire import Luminaire
-from ..pose import Pose
-from ..site import Site
+from ..model.luminaire import Luminaire
+from ..model.pose import Pose
+from ..model.site import Site
 from .render import _TABLE_BITS, _blur, _blur_radius, background_table
 from .scenes import Scenes, _perpendicular_turn, look_at, random_scenes
 

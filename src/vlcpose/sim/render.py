@@ -24,11 +24,11 @@ from functools import cached_property
 import numpy as np
 from numba import njit
 
-from ..camera import Camera
-from ..capture import Capture
+from ..model.camera import Camera
+from ..model.capture import Capture
 from ..errors import OptionError
-from ..luminaire import Luminaire
-from ..pose import Pose
+from ..model.luminaire import Luminaire
+from ..model.pose import Pose
 from ..vlc.channel import on_fraction
 
 # Light below this fraction of full scale (a thousandth of a DN at 12 bits) is no light: such a

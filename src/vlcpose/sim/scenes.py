@@ -14,11 +14,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import rotation as rot
-from ..camera import Camera
+from ..model import rotation as rot
+from ..model.camera import Camera
 from ..errors import OptionError
-from ..luminaire import Luminaire
-from ..pose import Pose
+from ..model.luminaire import Luminaire
+from ..model.pose import Pose
 
 ROOM = (5.0, 5.0, 3.0)
 

@@ -21,11 +21,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..camera import Camera
-from ..capture import Capture
+from ..model.camera import Camera
+from ..model.capture import Capture
 from ..errors import OptionError
-from ..pose import Pose
-from ..site import LEDS, Site
+from ..model.pose import Pose
+from ..model.site import LEDS, Site
 from ..vlc import FRAME_CHIPS, encode
 from ..vlc.channel import on_fraction
 from .render import (_DARK, Sensor, _add_spot, _blur, _panel, _patch, frames_at, light_margin, spot_amplitude,

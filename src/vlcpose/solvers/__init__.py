@@ -12,15 +12,16 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .._checks import as_float_array, positive_scalar
-from ..camera import Camera
+from ..checks import as_float_array, positive_scalar
+from ..model.camera import Camera
 from ..errors import OptionError
-from ..luminaire import Luminaire
-from ..priors import bounds_box, gravity_priors
-from . import absolute_orientation
-from . import lockstep, ml, vp4l
-from .camera_frame import CameraFrameLuminaire, reconstruct
-from .vp4l import Estimate, SceneEstimate
+from ..model.luminaire import Luminaire
+from ..estimation.priors import bounds_box, gravity_priors
+from .minimal import absolute_orientation
+from .optim import lockstep, ml
+from .minimal import vp4l
+from .minimal.camera_frame import CameraFrameLuminaire, reconstruct
+from .minimal.vp4l import Estimate, SceneEstimate
 
 DEFAULT_STEPS = (0.10, 0.01)
 DEFAULT_SIGMA_PX = 1.0
@@ -132,7 +133,7 @@ def maximum_likelihood(
     not plausible).
 
     gravity, gravity_sigma: the direction of gravity (down) in the camera frame, (3,) or (N, 3)
-    unit, and its standard deviation in radians (`vlcpose.priors.gravity_priors`): the pose is
+    unit, and its standard deviation in radians (`vlcpose.estimation.priors.gravity_priors`): the pose is
     then the maximum a posteriori one, its covariance and its chi-square tests include the
     prior's two degrees of freedom, and a gravity the image contradicts makes it "inconsistent".
     bounds: ((xmin, ymin, zmin), (xmax, ymax, zmax)) metres, the box the camera is in: a minimum

@@ -11,7 +11,7 @@ import itertools
 
 from numba import njit
 
-from ..compiled import INLINED
+from ..jit.flags import INLINED
 
 
 def layout(*sizes, first=0):

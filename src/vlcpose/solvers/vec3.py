@@ -5,7 +5,7 @@ import math
 
 from numba import njit
 
-from ..compiled import INLINED
+from ..jit.flags import INLINED
 
 
 @njit(**INLINED)

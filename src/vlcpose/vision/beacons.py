@@ -22,10 +22,10 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from .._checks import as_float_array, positive_scalar
-from ..camera import Camera
+from ..checks import as_float_array, positive_scalar
+from ..model.camera import Camera
 from ..errors import OptionError, ShapeError
-from ..site import Site
+from ..model.site import Site
 from .blob_centre import core_centre, light_centroid, outline_centre
 from .detect import _POOL, _pooled
 from .tones import BandFit, fit_bands

@@ -7,9 +7,9 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from .._checks import as_float_array
+from ..checks import as_float_array
 from ..errors import VlcposeError
-from ..lines import fit_line
+from .lines import fit_line
 
 # Edge refinement: profiles across each edge over its middle part, this far either side.
 _EDGE_SPAN = (0.12, 0.88)

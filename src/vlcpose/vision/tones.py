@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._checks import positive_scalar
+from ..checks import positive_scalar
 from ..errors import OptionError
 
 # The bands: a periodic wave of these harmonics (an exposure-smoothed square wave, clipped or

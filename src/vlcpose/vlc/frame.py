@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import VlcposeError
-from ..luminaire import Luminaire
+from ..model.luminaire import Luminaire
 from .manchester import encode_bits
 
 VERSION = 1

@@ -10,8 +10,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._checks import as_float_array, positive_scalar
-from ..luminaire import Luminaire
+from ..checks import as_float_array, positive_scalar
+from ..model.luminaire import Luminaire
 from .frame import FRAME_CHIPS, SFD, VlcError, crc_ok, parse
 from .manchester import soft_bits
 

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .._checks import as_float_array, positive_scalar
+from ..checks import as_float_array, positive_scalar
 from .channel import stream
 from .frame import VlcError
 from .receiver import Packet, decode

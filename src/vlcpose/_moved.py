@@ -1,0 +1,100 @@
+"""The modules that moved when the package was laid out by the pipeline's stages (issue 37), by
+their old names: `import vlcpose.pipeline` (or `from vlcpose.capture import Capture`) keeps
+working, giving the module at its new place (the same module object), with a DeprecationWarning
+naming that place. The map of the package: README.md, "The package"."""
+
+from __future__ import annotations
+
+import importlib
+import importlib.abc
+import importlib.machinery
+import importlib.util
+import sys
+import warnings
+
+# Old name -> new name, both under `vlcpose.`.
+MOVED = {
+    "_checks": "checks",
+    "_files": "model.documents",
+    "assessment": "estimation.assessment",
+    "baselines": "paper.baselines",
+    "baselines.ecarssr": "paper.baselines.ecarssr",
+    "baselines.p4l": "paper.baselines.p4l",
+    "camera": "model.camera",
+    "capture": "model.capture",
+    "ceiling": "locating.ceiling",
+    "ceiling_cli": "cli.site",
+    "compiled": "jit.flags",
+    "demo": "paper.demo",
+    "firmware": "vlc.firmware",
+    "jit_cache": "jit.cache",
+    "lines": "vision.lines",
+    "luminaire": "model.luminaire",
+    "occlusion": "estimation.occlusion",
+    "photo_cli": "cli.photos",
+    "photo_plot": "cli.photo_plot",
+    "photos": "locating.photos",
+    "pipeline": "locating.frames",
+    "point_bound": "estimation.point_bound",
+    "pose": "model.pose",
+    "precompile": "jit.precompile",
+    "priors": "estimation.priors",
+    "progress": "cli.progress",
+    "reproduce": "paper.reproduce",
+    "rotation": "model.rotation",
+    "site": "model.site",
+    "solvers.absolute_orientation": "solvers.minimal.absolute_orientation",
+    "solvers.camera_frame": "solvers.minimal.camera_frame",
+    "solvers.lockstep": "solvers.optim.lockstep",
+    "solvers.luminaire_starts": "solvers.optim.luminaire_starts",
+    "solvers.minima": "solvers.optim.minima",
+    "solvers.ml": "solvers.optim.ml",
+    "solvers.normal_equations": "solvers.optim.normal_equations",
+    "solvers.p3p": "solvers.minimal.p3p",
+    "solvers.planar": "solvers.minimal.planar",
+    "solvers.point_starts": "solvers.optim.point_starts",
+    "solvers.points": "solvers.optim.points",
+    "solvers.refinement": "solvers.optim.refinement",
+    "solvers.starts": "solvers.optim.starts",
+    "solvers.vp4l": "solvers.minimal.vp4l",
+    "solving": "estimation.solving",
+    "uncertainty": "estimation.bounds",
+    "weighted": "estimation.weighted",
+}
+
+
+class _Alias(importlib.abc.Loader):
+    """Loads an old name as the module at its new place."""
+
+    def __init__(self, new: str):
+        self.new = new
+
+    def create_module(self, spec):
+        return importlib.import_module(self.new)
+
+    def exec_module(self, module):
+        pass
+
+    def get_code(self, fullname):
+        # `python -m vlcpose.precompile`: runpy runs the new module's code as __main__.
+        spec = importlib.util.find_spec(self.new)
+        return spec.loader.get_code(self.new)
+
+
+class MovedFinder(importlib.abc.MetaPathFinder):
+    """Finds `vlcpose.<old>` for every old name of MOVED, and for no other name."""
+
+    def find_spec(self, fullname, path=None, target=None):
+        old = fullname.removeprefix("vlcpose.")
+        if not fullname.startswith("vlcpose.") or old not in MOVED:
+            return None
+        new = f"vlcpose.{MOVED[old]}"
+        warnings.warn(f"{fullname} moved to {new}", DeprecationWarning, stacklevel=2)
+        return importlib.machinery.ModuleSpec(fullname, _Alias(new))
+
+
+def install() -> None:
+    """Puts MovedFinder first among the import system's finders, once: an old package name must not
+    be found again under its new folder as a second copy of its modules."""
+    if not any(isinstance(finder, MovedFinder) for finder in sys.meta_path):
+        sys.meta_path.insert(0, MovedFinder())

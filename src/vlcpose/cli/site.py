@@ -1,0 +1,162 @@
+"""The command line's site captures: `vlcpose render --site SITE` and `vlcpose locate CAPTURE`
+of such a capture (or of any capture with `--site`), kept apart from cli.py's single-luminaire
+commands."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import ArgumentError
+from .progress import Progress
+
+# The default site capture's rates: full frames as the paper's camera gives them (165 fps), or
+# its 1500 fps region of interest, at 2.5 camera frames per chip as `vlcpose render`'s.
+ROI_RATE, FULL_RATE, SAMPLES_PER_CHIP = 1500.0, 165.0, 2.5
+# The default camera: Table II's (640 x 480, f = 800 px); the default position: this far below
+# the luminaires' mean, looking straight up, turned by ROLL so that no edge runs along a row.
+DEPTH, ROLL = 2.5, 0.3
+SITE_RENDER_KEY = "site_render"
+
+
+def site_seconds(chip_rate: float, rate: float, clock_error: float) -> float:
+    """The shortest capture in which every transmitter in view is decoded and then used, wherever
+    its cycle starts: two frames at the slowest clock `locate_site` reckons with (the receiver's
+    2.5 %, or `clock_error` if more: it counts a frame as received that much late) and a camera
+    frame, to a tenth of a second."""
+    from ..vlc import FRAME_CHIPS
+    from ..vlc.receiver import MAX_CLOCK_ERROR
+
+    slowest = chip_rate * (1 - max(clock_error, MAX_CLOCK_ERROR))
+    return math.ceil(10 * (2 * FRAME_CHIPS / slowest + 1 / rate)) / 10
+
+
+def render_site_command(args) -> int:
+    """A synthetic capture of every luminaire of a site file, with the truth in a sidecar."""
+    from ..io.captures import load_camera, output_kind, save_capture, sidecar_path
+    from ..model.pose import Pose
+    from ..sim import look_at, table2_camera
+    from ..sim.site_render import render_site, transmitter_band
+    from ..model.site import Site
+
+    kind = output_kind(args.out)
+    site = Site.load(args.site)
+    if not site.luminaires:
+        raise ArgumentError("{site} holds no luminaire to render: {path!r}", path=args.site)
+    camera = load_camera(args.camera) if args.camera else table2_camera()
+    centres = np.array([lum.center for lum in site.luminaires.values()])
+    position = (np.array(args.position, float) if args.position is not None
+                else centres.mean(axis=0) - (0.0, 0.0, DEPTH))
+    pose = Pose(look_at(position[None], position[None] + (0.0, 0.0, 1.0), np.array([ROLL]))[0], position)
+    rate = FULL_RATE if args.full_frames else ROI_RATE
+    chip_rate = rate / SAMPLES_PER_CHIP
+    least = site_seconds(chip_rate, rate, args.clock_error)
+    seconds = least if args.seconds is None else args.seconds
+    if seconds < least:
+        raise ArgumentError("a site capture of {given:g} s may end before a transmitter in view is decoded and its"
+                            " corners used (wherever its cycle starts, a whole VLC frame lies in two at the slowest"
+                            " clock): {seconds} must be at least {least:g}", given=seconds, least=least)
+    times = np.arange(int(round(seconds * rate))) / rate
+    roi = None if args.full_frames else transmitter_band(camera, site, pose)
+    with Progress("rendering", args.quiet) as progress:
+        rendered = render_site(camera, site, pose, times, chip_rate, clock_error=args.clock_error, roi=roi,
+                               seed=args.seed, progress=progress)
+    capture = rendered.capture
+    with Progress(f"writing {args.out}", args.quiet) as progress:
+        save_capture(capture, args.out, progress)
+    sidecar = sidecar_path(args.out)
+    meta = json.loads(sidecar.read_text()) if kind != "npz" else {}
+    meta[SITE_RENDER_KEY] = rendered.truth_dict()
+    sidecar.write_text(json.dumps(meta))
+    shape = capture.frames.shape
+    print(f"wrote {shape[0]} frames of {shape[2]} x {shape[1]} px at {rate:g} fps ({seconds:g} s; chip rate"
+          f" {chip_rate:g}/s, each transmitter within {100 * args.clock_error:g} % of it) of {len(site.luminaires)}"
+          f" luminaire(s) from {args.site} to {args.out}, and beside it {sidecar} (transmitters' ids, rates and"
+          f" phases)")
+    return 0
+
+
+def is_site_capture(path) -> bool:
+    """Whether `path` was written by `render --site` (its sidecar says so)."""
+    from ..io.captures import sidecar_path
+
+    sidecar = sidecar_path(path)
+    if not sidecar.is_file():
+        return False
+    try:
+        return SITE_RENDER_KEY in json.loads(sidecar.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError):
+        return False
+
+
+def locate_site_command(args) -> int:
+    """Poses from a capture of several luminaires (`vlcpose.locating.ceiling.locate_site`)."""
+    from ..locating.ceiling import locate_site
+    from .commands import _format_pose
+    from ..io.captures import load_camera, load_capture
+    from ..model.site import Site
+
+    # Refused before the capture is read: the poses of several luminaires are solve_points's (ml),
+    # and the tracker is not run on them yet.
+    if args.method != "ml":
+        raise ArgumentError("a capture of several luminaires is solved by ml (solve_points): {method} cannot be"
+                            " {given!r}", given=args.method)
+    if args.track:
+        raise ArgumentError("{track} is not available for a capture of several luminaires yet")
+    with Progress(f"reading {args.input}", args.quiet) as progress:
+        capture = load_capture(args.input, fps=args.fps, progress=progress)
+    camera = load_camera(args.camera) if args.camera else None
+    site = Site.load(args.site) if args.site else None
+    if site is not None and args.position_sigma is not None:
+        site = site.with_position_sigma(args.position_sigma)
+    with Progress("finding the luminaires", args.quiet) as progress:
+        located = locate_site(capture, camera, site, chip_rate=args.chip_rate, sigma_px=args.sigma_px,
+                              progress=progress)
+    start = capture.times[0]
+    for track in located.tracks:
+        name = "?" if track.luminaire_id is None else track.luminaire_id
+        verb = "named" if track.packets == [] and np.isfinite(track.decoded_at) else "decoded"
+        when = "never decoded" if not np.isfinite(track.decoded_at) else f"{verb} at {track.decoded_at - start:.2f} s"
+        print(f"luminaire {name}: {track.status}, {when}, {len(track.packets)} VLC frame(s), seen in"
+              f" {len(track.seen)} window(s)")
+    ok = located.ok
+    print(f"{located.frame_indices.size} poses from {located.times[0] - start:.2f} s, {int(ok.sum())} ok", end="")
+    if ok.any():
+        first = int(np.flatnonzero(ok)[0])
+        print(f"; first fix at {located.times[first] - start:.2f} s from luminaire(s) {list(located.used[first])}")
+    else:
+        print()
+    sets, counts = np.unique([",".join(map(str, u)) or "none" for u in located.used], return_counts=True)
+    print("luminaires used per frame: " + "; ".join(f"{{{s}}} in {n}" for s, n in zip(sets, counts)))
+    print(f"last: {_format_pose(located.result.pose[-1])} status {located.status[-1]} from"
+          f" luminaire(s) {list(located.used[-1])}")
+    if args.out:
+        write_site_poses(located, args.out)
+        print(f"wrote {args.out}")
+    return 0
+
+
+def write_site_poses(located, path) -> None:
+    """The poses of `locate_site` to .csv or .json, as `io.write_poses` writes one luminaire's,
+    with the frame's status and the ids it was solved from (`luminaire_ids`)."""
+    import csv
+
+    from ..io.captures import _MATRIX_COLUMNS, _frame_rows
+
+    rows = _frame_rows(located)
+    for row, status, ids in zip(rows, located.status, located.used):
+        row["status"], row["luminaire_ids"] = str(status), list(ids)
+    path = Path(path)
+    if path.suffix.lower() == ".json":
+        luminaires = {str(k): v.vertices_world.tolist() for k, v in located.luminaires.items()}
+        path.write_text(json.dumps({"luminaires_m": luminaires, "poses": rows}, indent=1))
+        return
+    with open(path, "w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({k: json.dumps(v) if k in _MATRIX_COLUMNS or k == "luminaire_ids" else v
+                             for k, v in row.items()})

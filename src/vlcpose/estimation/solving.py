@@ -1,0 +1,411 @@
+"""The public entry points `solve`, `solve_points` and `luminaire_in_camera`, and the result they return."""
+
+from __future__ import annotations
+
+import inspect
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import status
+from ..checks import as_float_array, finite, positive_scalar, trailing_shape
+from .assessment import assess
+from ..model.camera import Camera
+from ..errors import CameraError, DegenerateGeometryError, LuminaireError, NonFiniteError, OptionError, ShapeError
+from ..model.luminaire import Luminaire
+from .occlusion import all_visible, hidden_mask, recover_hidden
+from ..model.pose import Pose
+from .priors import bounds_box, gravity_priors
+from ..solvers import DEFAULT_SIGMA_PX, SOLVERS, TEST_PROBABILITY, Estimate, Observation, SceneEstimate
+from ..solvers.minimal.camera_frame import REASON_NONE, REASON_TEXT
+from ..solvers.optim.points import solve_points as solve_point_batch
+from .weighted import point_sigmas, solve_weighted
+
+DEFAULT_METHOD = "ml"
+DEFAULT_MAX_REPROJECTION = 0.1
+_STATUS_NAMES = np.array([status.NAMES[code] for code in range(max(status.NAMES) + 1)])
+# Each name as a row of its characters' code points: `np.take` of rows costs half of indexing
+# the array of names itself (measured: 63 against 113 us for 20,000 scenes).
+_STATUS_NAME_ROWS = _STATUS_NAMES.view(np.uint32).reshape(_STATUS_NAMES.size, -1)
+# The statuses `_mark_mirrored` leaves alone, as a table indexed by code.
+_NOT_DOUBTFUL = np.isin(np.arange(_STATUS_NAMES.size), status.FITTING + (status.DEGENERATE, status.NOT_LEVEL))
+_OPTIONS = {
+    name: tuple(p.name for p in inspect.signature(solver).parameters.values() if p.kind is p.KEYWORD_ONLY)
+    for name, solver in SOLVERS.items()
+}
+_OPTION_SETS = {name: frozenset(names) for name, names in _OPTIONS.items()}
+# Where each of ROS's pose covariance parameters (x, y, z, rotation about X, Y, Z) stands in ours
+# (rotation about X, Y, Z, then x, y, z).
+_ROS_ORDER = np.array([3, 4, 5, 0, 1, 2])
+# The alternative of a single scene that has none; read-only, so one instance serves every result.
+_NO_POSE = Pose._trusted(np.full((3, 3), np.nan), np.full(3, np.nan))
+
+
+@dataclass(frozen=True, eq=False)
+class PoseResult:
+    """What `solve` returns, for one scene or a batch of N.
+
+    pose: the estimated `Pose` (a NaN pose where status is "degenerate").
+    reprojection_rms: float or (N,), pixels: RMS distance between the image points and the
+        luminaire's vertices projected through `pose`.
+    ok: bool or (N,) bools: whether the pose is trustworthy (status "ok").
+    status: str or (N,) str: "ok" or why not (see `vlcpose.status.MEANINGS`).
+    method: the solver's name.
+    points: (4, 2) or (N, 4, 2) pixels the pose was fitted to, hidden vertices recovered.
+    covariance: (6, 6) or (N, 6, 6), the covariance of (rotation perturbation, position) at the
+        pixel sigma (docs/conventions.md, "Uncertainty"), for the maximum-likelihood method;
+        None for the others, whose estimates are not efficient.
+    alternative: for "ml", the second pose of an "ambiguous" scene (NaN where there is none).
+    """
+
+    pose: Pose
+    reprojection_rms: float | np.ndarray
+    ok: bool | np.ndarray
+    status: str | np.ndarray
+    method: str
+    points: np.ndarray
+    covariance: np.ndarray | None = None
+    alternative: Pose | None = None
+
+    def __len__(self) -> int:
+        return len(self.pose)
+
+    def ros_covariance(self) -> np.ndarray | None:
+        """`covariance` in the order of ROS's geometry_msgs/PoseWithCovariance: the position
+        (x, y, z), m, then the rotation about the world's fixed X, Y and Z axes, rad. The same
+        small world-frame rotation as `covariance`'s, so its blocks only swap places
+        (docs/conventions.md, "Uncertainty"). (6, 6) or (N, 6, 6), row-major as the message's 36
+        numbers; None where `covariance` is."""
+        if self.covariance is None:
+            return None
+        return self.covariance[..., _ROS_ORDER, :][..., _ROS_ORDER]
+
+    @classmethod
+    def _trusted(cls, pose, reprojection_rms, ok, status, method, points, covariance, alternative) -> PoseResult:
+        """A result of `solve`'s own making, set without the frozen dataclass's per-field
+        __setattr__ (which costs a tenth of a single-scene call)."""
+        result = object.__new__(cls)
+        fields = result.__dict__
+        fields["pose"], fields["reprojection_rms"], fields["ok"], fields["status"] = pose, reprojection_rms, ok, status
+        fields["method"], fields["points"], fields["covariance"], fields["alternative"] = (method, points, covariance,
+                                                                                           alternative)
+        return result
+
+
+@dataclass(frozen=True, eq=False)
+class LuminaireInCamera:
+    """Section III's result: normal_camera (3,) or (N, 3), unit, pointing away from the camera;
+    vertices_camera (4, 3) or (N, 4, 3), metres, P_1^c..P_4^c."""
+
+    normal_camera: np.ndarray
+    vertices_camera: np.ndarray
+
+
+def _check_inputs(points, camera, luminaire, edge_lines):
+    if not isinstance(camera, Camera):
+        raise CameraError(f"camera must be a vlcpose.Camera, got {type(camera).__name__}")
+    if not isinstance(luminaire, Luminaire):
+        raise LuminaireError(f"luminaire must be a vlcpose.Luminaire, got {type(luminaire).__name__}")
+    array = trailing_shape(points, "points", (4, 2))
+    single = array.ndim == 2
+    batch = array[None] if single else array
+    if batch.shape[0] == 0:
+        raise ShapeError("points holds an empty batch (N = 0)")
+    if edge_lines is not None and single:
+        edge_lines = trailing_shape(edge_lines, "edge_lines", (4, 3), batch=False)
+    if all_visible(np.ascontiguousarray(batch)):
+        return batch, single
+    return recover_hidden(batch, edge_lines, hidden_mask(batch)), single
+
+
+def _raise_degenerate(observation: Observation, frame=None):
+    """For one scene that has no pose: say why, from Section III's reconstruction (`frame`, or
+    made here) if it failed."""
+    reason = int((observation.reconstruct() if frame is None else frame).reason[0])
+    if reason != REASON_NONE:
+        raise DegenerateGeometryError(f"points: {REASON_TEXT[reason]}")
+    raise DegenerateGeometryError("points: the solver found no finite pose for these points")
+
+
+def luminaire_in_camera(points, camera: Camera, luminaire: Luminaire, edge_lines=None) -> LuminaireInCamera:
+    """Section III, eqs. (3)-(12): the luminaire's unit normal and vertices in the camera frame.
+
+    points: (4, 2) or (N, 4, 2) float, pixels of P1..P4 (a NaN row for a vertex hidden behind an
+    occluder, recovered from `edge_lines`, see `solve`). For one scene, degenerate points raise
+    `DegenerateGeometryError`; in a batch such scenes come back as NaN.
+    """
+    batch, single = _check_inputs(points, camera, luminaire, edge_lines)
+    observation = Observation(batch, camera, luminaire.area, DEFAULT_MAX_REPROJECTION)
+    frame = observation.reconstruct()
+    if single and frame.reason[0] != REASON_NONE:
+        _raise_degenerate(observation, frame)
+    if single:
+        return LuminaireInCamera(frame.normal_camera[0], frame.vertices_camera[0])
+    return LuminaireInCamera(frame.normal_camera, frame.vertices_camera)
+
+
+_REVERSED = [0, 3, 2, 1]
+
+
+def _mark_mirrored(codes, points, camera, luminaire, method, max_reprojection, options):
+    """Status "mirrored" for the doubtful scenes (not degenerate, not the basic method's level
+    mismatch, and not fitting their points: `status.FITTING`) that the maximum-likelihood
+    solver, with its chi-square test, trusts with p2 and p4 swapped but cannot fit in the order
+    given. The strict test is what makes this a diagnosis: the looser checks of the paper's
+    estimators could accept either order."""
+    doubtful = ~np.take(_NOT_DOUBTFUL, codes)
+    if not doubtful.any():
+        return
+    n = points.shape[0]
+    subset = {k: (np.asarray(v)[doubtful] if _per_scene(k, v, n) else v) for k, v in options.items()
+              if k in _OPTIONS["ml"]}
+    candidates = points[doubtful]
+    swapped = solve(candidates[:, _REVERSED], camera, luminaire, "ml", None, max_reprojection,
+                    check_mirror=False, **subset).ok
+    if method != "ml" and swapped.any():
+        # The given order must fail the same strict test, not only the method's looser one.
+        given = solve(candidates[swapped], camera, luminaire, "ml", None, max_reprojection, check_mirror=False,
+                      **{k: (v[swapped] if _per_scene(k, v, swapped.size) else v)
+                         for k, v in subset.items()}).status
+        given = np.isin(given, [status.NAMES[code] for code in status.FITTING])
+        swapped[np.flatnonzero(swapped)[given]] = False
+    codes[np.flatnonzero(doubtful)[swapped]] = status.MIRRORED
+
+
+# The options that may give one value per scene, and the number of dimensions they then have:
+# (N,) heights, (N, 3) gravity directions (a (3,) gravity is every scene's).
+_PER_SCENE_NDIM = {"camera_height": 1, "gravity": 2}
+
+
+def _per_scene(name: str, value, n: int) -> bool:
+    """Whether option `name`'s `value` holds one entry per scene of a batch of n."""
+    ndim = _PER_SCENE_NDIM.get(name)
+    return ndim is not None and np.ndim(value) == ndim and np.shape(value)[0] == n
+
+
+def _check_options(method: str, options: dict):
+    if method not in SOLVERS:
+        raise OptionError(f"method must be one of {sorted(SOLVERS)}, got {method!r}")
+    if options.keys() <= _OPTION_SETS[method]:
+        return
+    unknown = sorted(set(options) - _OPTION_SETS[method])
+    if unknown:
+        raise OptionError(f"method {method!r} takes options {list(_OPTIONS[method])}, not {unknown}")
+
+
+def solve(
+    points,
+    camera: Camera,
+    luminaire: Luminaire,
+    method: str = DEFAULT_METHOD,
+    edge_lines=None,
+    max_reprojection: float = DEFAULT_MAX_REPROJECTION,
+    check_mirror: bool | None = None,
+    **options,
+) -> PoseResult:
+    """The camera's pose from the image of one luminaire.
+
+    points: (4, 2) or (N, 4, 2) float, pixels (u right, v down) of P1..P4 in the luminaire's
+        broadcast order. A row of NaN marks a hidden vertex, recovered as the intersection of its
+        two adjacent lines in `edge_lines`.
+    camera: the calibrated `Camera`; luminaire: the decoded `Luminaire`.
+    method: a name in `vlcpose.SOLVERS`: "ml" (default: maximum likelihood, at the Cramer-Rao
+        bound), "absolute" (Section III plus absolute orientation), or the paper's "vp4l"
+        (Algorithm 1), "vp4l-basic" (Section IV), "vp4l-dh" (Section V).
+    edge_lines: (4, 3) or (N, 4, 3) float, image lines l12, l23, l34, l41 as (a, b, c) with
+        a u + b v + c = 0, needed only for hidden vertices.
+    max_reprojection: a pose whose reprojection RMS exceeds this fraction of the luminaire's
+        longer image diagonal gets status "inconsistent" (the V-P4L estimates are not
+        maximum-likelihood, so their residual has no chi-square law to test against; this
+        catches the height search of eqs. (34)-(36) settling in a wrong basin).
+    check_mirror: re-solve every doubtful scene by maximum likelihood with the order reversed
+        (p1, p4, p3, p2); if that one is trustworthy and the given order is not, the scene's
+        status becomes "mirrored" (a square luminaire cannot tell). Default: on for "ml", off
+        for the paper's methods, whose loose fits leave many scenes doubtful and would make
+        the check cost more than the solve.
+    options: the method's keywords: sigma_px (pixels; ml), camera_height (scalar or (N,),
+        metres; ml, vp4l, vp4l-basic, vp4l-dh), room_height (metres) and steps (metres, coarse to
+        fine; vp4l, vp4l-dh); for ml also gravity ((3,) or (N, 3), the unit direction of gravity,
+        down, in the camera frame, as an IMU at rest measures it) with gravity_sigma (radians,
+        its standard deviation per axis across the direction): the pose is then the maximum a
+        posteriori one, its covariance and chi-square tests include the prior; and bounds
+        (((xmin, ymin, zmin), (xmax, ymax, zmax)) metres, the box the camera is in): a minimum
+        outside never wins, and an ambiguous pair with one pose outside resolves to the other.
+
+    For one scene, points that admit no pose raise `DegenerateGeometryError`; in a batch such a
+    scene gets a NaN pose and status "degenerate". Any pose the solver doubts has `.ok` false.
+    """
+    _check_options(method, options)
+    if max_reprojection is not DEFAULT_MAX_REPROJECTION:
+        max_reprojection = positive_scalar(max_reprojection, "max_reprojection")
+    batch, single = _check_inputs(points, camera, luminaire, edge_lines)
+    observation = Observation(batch, camera, luminaire.area, max_reprojection, single)
+    estimate = SOLVERS[method](observation, luminaire, **options)
+    mirror = method == DEFAULT_METHOD if check_mirror is None else check_mirror
+    if single:
+        if not isinstance(estimate, SceneEstimate):
+            estimate = _first_scene(estimate, batch, camera, luminaire, max_reprojection)
+        return _scene_result(estimate, observation, luminaire, method, max_reprojection, mirror, options)
+
+    # Scenes Section III could not reconstruct carry a NaN pose, which assess marks degenerate.
+    codes = estimate.status
+    rotation, position = estimate.rotation, estimate.position
+    rms = estimate.reprojection_rms
+    if rms is None:
+        codes = codes.copy()
+        rms = assess(rotation, position, codes, batch, camera, luminaire.vertices_world, max_reprojection)
+    ok = codes == status.OK
+    if mirror and not ok.all():
+        codes = codes.copy()
+        _mark_mirrored(codes, batch, camera, luminaire, method, max_reprojection, options)
+        ok = codes == status.OK
+    alternative = None
+    if estimate.alternative_rotation is not None:
+        alternative = Pose._trusted(estimate.alternative_rotation, estimate.alternative_position)
+    names = np.take(_STATUS_NAME_ROWS, codes, axis=0).view(_STATUS_NAMES.dtype).reshape(-1)
+    return PoseResult._trusted(Pose._trusted(rotation, position), rms, ok, names, method, batch, estimate.covariance,
+                               alternative)
+
+
+def _first_scene(estimate: Estimate, points, camera, luminaire, max_reprojection) -> SceneEstimate:
+    """A one-row `Estimate` as a `SceneEstimate`, assessed (`assess`) if its solver did not."""
+    codes, rms = estimate.status, estimate.reprojection_rms
+    if rms is None:
+        codes = codes.copy()
+        rms = assess(estimate.rotation, estimate.position, codes, points, camera, luminaire.vertices_world,
+                     max_reprojection)
+    rotation, position = estimate.rotation[0], estimate.position[0]
+    rotation.setflags(write=False)
+    position.setflags(write=False)
+    ambiguous = codes[0] == status.AMBIGUOUS and estimate.alternative_rotation is not None
+    return SceneEstimate(rotation, position, int(codes[0]),
+                         None if estimate.covariance is None else estimate.covariance[0],
+                         estimate.alternative_rotation[0] if ambiguous else None,
+                         estimate.alternative_position[0] if ambiguous else None, float(rms[0]))
+
+
+def _scene_result(scene: SceneEstimate, observation: Observation, luminaire, method, max_reprojection, mirror,
+                  options) -> PoseResult:
+    """`solve`'s result for one scene: raises if it has no pose, checks the mirror order if
+    asked. A maximum-likelihood result (it has a covariance) always carries an alternative, the
+    shared NaN pose when the scene is not ambiguous."""
+    code = scene.status
+    if code == status.DEGENERATE:
+        _raise_degenerate(observation)
+    if code != status.OK and mirror:
+        codes = np.array([code], dtype=np.int8)
+        _mark_mirrored(codes, observation.points, observation.camera, luminaire, method, max_reprojection, options)
+        code = int(codes[0])
+    alternative = None
+    if scene.covariance is not None:
+        alternative = _NO_POSE
+        if scene.alternative_rotation is not None:
+            alternative = Pose._trusted(scene.alternative_rotation, scene.alternative_position, read_only=True)
+    return PoseResult._trusted(
+        Pose._trusted(scene.rotation, scene.position, read_only=True), scene.reprojection_rms, code == status.OK,
+        status.NAMES[code], method, observation.points[0], scene.covariance, alternative,
+    )
+
+
+def _check_points(points, camera, world_points):
+    """points as (N, K, 2) and whether one scene was given, world_points as (K, 3)."""
+    if not isinstance(camera, Camera):
+        raise CameraError(f"camera must be a vlcpose.Camera, got {type(camera).__name__}")
+    world = as_float_array(world_points, "world_points")
+    if world.ndim != 2 or world.shape[1] != 3 or world.shape[0] < 3:
+        raise ShapeError(f"world_points must have shape (K, 3) with K >= 3, got {world.shape}")
+    finite(world, "world_points")
+    array = trailing_shape(points, "points", (world.shape[0], 2))
+    unseen = np.isnan(array)
+    if np.isinf(array).any() or (unseen.any(axis=-1) != unseen.all(axis=-1)).any():
+        raise NonFiniteError("points must be finite, or a row of NaN for a point not seen")
+    single = array.ndim == 2
+    batch = array[None] if single else array
+    if batch.shape[0] == 0:
+        raise ShapeError("points holds an empty batch (N = 0)")
+    return batch, single, world
+
+
+def _world_sigmas(world_sigma_m, count: int) -> np.ndarray | None:
+    """world_sigma_m as (K,) metres >= 0, or None where it is None or all zero."""
+    if world_sigma_m is None:
+        return None
+    array = as_float_array(world_sigma_m, "world_sigma_m")
+    if array.ndim == 0:
+        array = np.full(count, float(array))
+    if array.shape != (count,):
+        raise ShapeError(f"world_sigma_m must be one number or one per point, ({count},), got shape {array.shape}")
+    if not (np.isfinite(array).all() and (array >= 0).all()):
+        raise OptionError(f"world_sigma_m must be finite metres >= 0, got {array.tolist()}")
+    return array if array.any() else None
+
+
+def solve_points(points, camera: Camera, world_points, sigma_px=DEFAULT_SIGMA_PX,
+                 max_reprojection: float = DEFAULT_MAX_REPROJECTION, gravity=None, gravity_sigma=None,
+                 bounds=None, world_sigma_m=None) -> PoseResult:
+    """The camera's pose from K >= 3 known points, by maximum likelihood as `solve`'s "ml" from a
+    luminaire's corners (`solvers/points.py`).
+
+    points: (K, 2) or (N, K, 2) float, pixels (u right, v down) of the points, a row of NaN for
+        a point not seen.
+    camera: the calibrated `Camera`.
+    world_points: (K, 3) float, metres: the points in the world, K >= 3, coplanar or not.
+    sigma_px: the pixel noise's standard deviation, for the covariance and the chi-square tests
+        ("ambiguous", "inconsistent": docs/conventions.md); one number for all points, (K,) one
+        per point (its u and v alike) or (K, 2) one per point and coordinate (u, v), for the
+        weighted maximum-likelihood pose (`vlcpose.estimation.weighted`: the core's solve, then its minima
+        polished at these weights).
+    max_reprojection: a pose whose reprojection RMS exceeds this fraction of the diagonal of the
+        seen points' bounding box is "inconsistent".
+    gravity, gravity_sigma, bounds: as `solve`'s for "ml".
+    world_sigma_m: how well the points' positions are known, m (the standard deviation of each
+        coordinate: a tape-measured map), one number or (K,); None or 0 for exact points. Each
+        point's pixel sigma then grows by its position's error projected through the pose,
+        sqrt(sigma_px^2 + (J_k sigma_w)^2) with J_k the projection's Jacobian in world metres,
+        the pose solved again at those sigmas until they settle (`vlcpose.estimation.weighted`); the
+        covariance and the tests are those of the combined noise.
+
+    Returns a `PoseResult` (method "ml") with covariance and alternative as `solve`'s. Three
+    points fit several poses exactly: a scene of three with more than one is "ambiguous". For one
+    scene, fewer than three points seen or points that admit no pose raise
+    `DegenerateGeometryError`; in a batch such a scene gets a NaN pose and status "degenerate".
+    """
+    batch, single, world = _check_points(points, camera, world_points)
+    max_reprojection = positive_scalar(max_reprojection, "max_reprojection")
+    try:
+        sigmas = point_sigmas(sigma_px, world.shape[0])
+    except ValueError as exc:
+        raise OptionError(f"sigma_px {exc}") from None
+    world_sigmas = _world_sigmas(world_sigma_m, world.shape[0])
+    if world_sigmas is not None and sigmas is None:
+        sigmas = np.full(world.shape[0], positive_scalar(sigma_px, "sigma_px"))
+    if sigmas is None:
+        sigma = positive_scalar(sigma_px, "sigma_px")
+        priors = gravity_priors(gravity, gravity_sigma, batch.shape[0], sigma)
+        rotation, position, alt_rotation, alt_position, covariance, codes, rms = solve_point_batch(
+            batch, camera, world, sigma, TEST_PROBABILITY, max_reprojection, priors, bounds_box(bounds))
+    else:
+        # The weighted polish (`weighted.py`) refines without a prior: refused, not ignored.
+        if gravity is not None or bounds is not None:
+            what = "world_sigma_m" if world_sigmas is not None else "sigma_px: one sigma per point"
+            raise OptionError(f"{what} does not take gravity= or bounds= (yet); give one pixel sigma and exact"
+                              " points with them")
+
+        def core(scenes, sigma):
+            return solve_point_batch(scenes, camera, world, sigma, TEST_PROBABILITY, max_reprojection)
+
+        rotation, position, alt_rotation, alt_position, covariance, codes, rms = solve_weighted(
+            batch, camera, world, sigmas, core, TEST_PROBABILITY, max_reprojection, world_sigmas)
+    if single:
+        code = int(codes[0])
+        if code == status.DEGENERATE:
+            raise DegenerateGeometryError("points: fewer than three points seen, or no pose puts them all in front"
+                                          " of the camera")
+        alternative = _NO_POSE
+        if code == status.AMBIGUOUS:
+            alternative = Pose._trusted(alt_rotation[0], alt_position[0])
+        return PoseResult._trusted(Pose._trusted(rotation[0], position[0]), float(rms[0]), code == status.OK,
+                                   status.NAMES[code], "ml", batch[0], covariance[0], alternative)
+    names = np.take(_STATUS_NAME_ROWS, codes, axis=0).view(_STATUS_NAMES.dtype).reshape(-1)
+    return PoseResult._trusted(Pose._trusted(rotation, position), rms, codes == status.OK, names, "ml", batch,
+                               covariance, Pose._trusted(alt_rotation, alt_position))

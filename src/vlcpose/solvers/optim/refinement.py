@@ -1,0 +1,492 @@
+"""The maximum-likelihood refinement of a camera pose to K known points: Levenberg-Marquardt.
+
+Every pose solver of vlcpose that refines (`ml`, for a luminaire's four vertices; a point set
+of any K >= 3 later) calls `refine` here; this module is the whole of the cost and its loop,
+in the order below.
+
+The cost. Point i (of K) is at P_i in the world, metres, and seen at pixel p_i. For the pose
+with world_from_camera R and camera centre t (eq. (2): P^w = R P^c + t), it lies at
+P^c_i = R^T (P_i - t) in the camera and projects to pi(P^c_i) = (fx xd + cx, fy yd + cy), where
+(xd, yd) is OpenCV's lens model (`camera.distort`) at (x / z, y / z) of P^c_i (the pixels of
+eq. (1)). With independent Gaussian noise of one standard deviation on every pixel coordinate,
+the maximum-likelihood pose minimises the sum of squares
+
+    C(R, t) = sum over the points seen of |pi(R^T (P_i - t)) - p_i|^2,
+
+subject to cheirality: every point seen in front of the camera (z > 0). A point not seen is a
+NaN row of `points` and is left out. For a planar target the mirror pose behind the camera
+reprojects the same pixels; a step that would put a point behind the camera is rejected like a
+step that raises the cost, so no refinement reaches it. `evaluate` gives the residuals, rows
+2i and 2i + 1 for point i, and their Jacobian.
+
+The prior. An IMU at rest measures the direction of gravity (down) in the camera, g, to about a
+degree. The pose's own down direction in the camera is R^T (0, 0, -1); equivalently R g is
+(0, 0, -1) in the world. Two more residuals (`gravity_residual`, rows 2K and 2K + 1) make the
+cost the negative log posterior, the maximum a posteriori pose its minimum:
+
+    C(R, t) + k^2 |s(R g)|^2,   s(a, b, c) = 2 (a, b) / (1 - c),
+
+s the stereographic projection from the world's up, whose norm is 2 tan(theta / 2) for the
+angle theta between R g and down (theta to first order: the residual is the angle, per axis
+across the direction), and k = sigma_px / sigma_g, which puts the prior's angle in the pixels'
+units. k = 0 and g = 0 is no prior: its rows are exact zeros. The normal equations and all that
+follows take whatever rows there are (`workspace` is sized by rows), so the covariance
+sigma_px^2 (J^T J)^-1 includes the prior.
+
+The parametrisation (docs/conventions.md, "Uncertainty"): six parameters (omega, t), omega a
+small rotation in the world frame, R = exp([omega]x) R0, and t the camera position. So
+dP^c/domega = R^T [P - t]x and dP^c/dt = -R^T (`vertex_rows`). A step is applied by a
+retraction that agrees with the exponential to second order (`left_rotation`). At the minimum,
+sigma^2 (J^T J)^-1 is the pose's covariance, and at the truth the Cramer-Rao bound
+(`uncertainty.crlb`), in the same parameters.
+
+The damping: Marquardt's relative damping with Nielsen's rule. Each attempt solves
+(H + lambda diag(H)) x = g for H = J^T J and g = J^T r (`normal_equations`) and tries the pose
+moved by -x. lambda starts at DAMPING_START; after an accepted step it shrinks by up to 3 as the
+gain ratio (actual over predicted decrease) nears 1, down to DAMPING_FLOOR (`damping_kept`);
+after a rejected attempt (the cost not lower, a point behind the camera, or the damped matrix
+not positive definite) it grows by a factor that doubles each time, to at least
+DAMPING_REJECTED (`damping_raised`).
+
+The stopping tests, as `refine` makes them:
+1. exact: the cost is below EXACT_COST (noise-free points);
+2. converged: the model's predicted decrease g^T x is at most CONVERGED of the cost (more
+   loosely, CONVERGED_IMPLAUSIBLE, for a cost above `implausible`, a minimum no caller trusts);
+3. stuck or long: ATTEMPTS attempts in a row rejected, or MAX_ITERATIONS iterations;
+4. screened out, at the start's first attempt only (`screened_start`): the points' own model
+   promises too little for the minimum it leads to to matter beside one already found;
+5. joined: an accepted step entered the quadratic basin of a minimum already found (`in_basin`),
+   from which the refinement could only reach that minimum again.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ...model.camera import distort, distort_jacobian
+from ...jit.flags import FAST, INLINED, INLINED_FAST
+from .normal_equations import NO_NORMAL, damped_step, normal_equations
+
+# A refinement from one planar branch can crawl to a saddle between the branches, leave it and
+# descend to the other's minimum, in more than 30 iterations (bench_accuracy's 20 cm and 4 px
+# conditions), and at 4 px in more than 100: cut short, it left a pose that was no minimum within
+# the chi-square limit, and the scene was called "ambiguous". Only such crawls run long, so the
+# cap costs nothing elsewhere; 10,000 gave the same results as 1000 on 320,000 scenes.
+MAX_ITERATIONS = 1000
+ATTEMPTS = 12
+DAMPING_START = 1e-6
+DAMPING_REJECTED = 1e-4
+DAMPING_FLOOR = 1e-12
+# Stop when the step's predicted decrease is below this fraction of the cost (far below the
+# noise: the pose moves by about 1e-5 of its standard deviation), or the cost is exact.
+CONVERGED = 1e-10
+EXACT_COST = 1e-24
+# A minimum whose sum of squares exceeds `implausible` (4 times the chi-square limit) is never
+# returned as ok nor makes a scene ambiguous: it is located to this looser fraction of its cost,
+# which Gauss-Newton, converging only linearly on large residuals, reaches in far fewer steps.
+CONVERGED_IMPLAUSIBLE = 1e-4
+# A start is screened out (`screened_out`) when, at the start, the Gauss-Newton model promises a
+# decrease of at most SCREEN_DECREASE of the sum of squares and its own minimum (the sum of squares
+# less that decrease) exceeds the caller's `screen` (`minima.screen_cost`: SCREEN times the
+# larger of the chi-square limit and the best minimum found). Measured on the bench_accuracy
+# conditions (20,000 scenes each), no start so screened would have reached a new minimum below
+# 5.6 times that larger sum of squares (some crawl into the best minimum's own basin, which is
+# known). The same test after later steps, or at 4 or 8 times, stopped refinements that went on
+# past a saddle between the two planar branches, where the model promises little, to a sum of
+# squares tens of times lower, some of them within the chi-square limit.
+# With a gravity prior the test is made on the points' rows alone (`screened_start`): the prior
+# is no more than nearly linear in the rotation, so at a start on the wrong planar branch the
+# joint model promises a large decrease (turning the rotation to gravity) and no start would be
+# screened, each crawling to the known minimum instead (it doubled the cost of a batch on the
+# level Table II scene). The points' model minimum is a lower bound of the joint one, since the
+# prior adds a sum of squares: above the screen, no minimum near the start can matter either.
+SCREEN = 16.0
+SCREEN_DECREASE = 0.25
+# The quadratic model of a minimum is trusted within this rotation (radians) and this
+# fraction of the camera's distance to the luminaire.
+_BASIN_ROTATION = 0.1
+_BASIN_POSITION = 0.1
+BASIN_TRACE = 1.0 + 2.0 * math.cos(_BASIN_ROTATION)
+# ... and its sum of squares is the quadratic model's to this fraction.
+_BASIN_FIT = 0.25
+
+
+# 1. The cost.
+
+
+@njit(**INLINED_FAST)
+def rows9(rotation):
+    """A (3, 3) array as the 9-tuple of its rows."""
+    return (rotation[0, 0], rotation[0, 1], rotation[0, 2], rotation[1, 0], rotation[1, 1], rotation[1, 2],
+            rotation[2, 0], rotation[2, 1], rotation[2, 2])
+
+
+@njit(**INLINED_FAST)
+def project_vertex(q, t, w0, w1, w2, u, v, fx, fy, cx, cy, d, distorted):
+    """One vertex (w0, w1, w2) in the world, observed at pixel (u, v), for the pose with
+    world_from_camera `q` (9-tuple, rows) and position `t`: (in front, residual u, residual v,
+    x, y, 1/z, Pw - t). Pc = R^T (Pw - t)."""
+    o0, o1, o2 = w0 - t[0], w1 - t[1], w2 - t[2]
+    p0 = q[0] * o0 + q[3] * o1 + q[6] * o2
+    p1 = q[1] * o0 + q[4] * o1 + q[7] * o2
+    p2 = q[2] * o0 + q[5] * o1 + q[8] * o2
+    front = p2 > 0.0
+    iz = 1.0 / p2 if front else 0.0
+    x, y = p0 * iz, p1 * iz
+    xd, yd = distort(x, y, d) if distorted else (x, y)
+    return front, fx * xd + cx - u, fy * yd + cy - v, x, y, iz, o0, o1, o2
+
+
+@njit(**INLINED_FAST)
+def _jacobian_row(c0, c1, c2, q, o0, o1, o2):
+    """One Jacobian row from one row (c0, c1, c2) of A: b = A R^T; rotation columns b x (Pw - t),
+    position -b."""
+    b0 = c0 * q[0] + c1 * q[1] + c2 * q[2]
+    b1 = c0 * q[3] + c1 * q[4] + c2 * q[5]
+    b2 = c0 * q[6] + c1 * q[7] + c2 * q[8]
+    return b1 * o2 - b2 * o1, b2 * o0 - b0 * o2, b0 * o1 - b1 * o0, -b0, -b1, -b2
+
+
+@njit(**INLINED_FAST)
+def vertex_rows(q, x, y, iz, o0, o1, o2, fx, fy, d, distorted):
+    """The two Jacobian rows (6-tuples, d(u, v)/d(omega, t)) of `project_vertex`'s vertex:
+    dPc/domega = R^T [Pw - t]x, dPc/dt = -R^T."""
+    jxx, jxy, jyx, jyy = distort_jacobian(x, y, d) if distorted else (1.0, 0.0, 0.0, 1.0)
+    # A = d(u, v)/dPc = diag(fx, fy) J_dist [[1/z, 0, -x/z], [0, 1/z, -y/z]].
+    a00, a01 = fx * jxx * iz, fx * jxy * iz
+    a02 = -(a00 * x + a01 * y)
+    a10, a11 = fy * jyx * iz, fy * jyy * iz
+    a12 = -(a10 * x + a11 * y)
+    return _jacobian_row(a00, a01, a02, q, o0, o1, o2), _jacobian_row(a10, a11, a12, q, o0, o1, o2)
+
+
+@njit(**INLINED_FAST)
+def evaluate(rotation, position, world, points, fx, fy, cx, cy, d, distorted, jacobian, residual):
+    """The points' residuals, projected minus observed, pixels, into rows 2i (u) and 2i + 1 (v)
+    of `residual` for point i, and their Jacobian with respect to (omega, t) into the same rows
+    of `jacobian` (rows, 6); zero rows for a point not seen. world: (K, 3) metres; points: (K, 2)
+    pixels, a NaN row for a point not seen; `distorted` False for an ideal pinhole, which skips
+    the lens model. Returns (sum of squares, every point seen in front of the camera)."""
+    q = rows9(rotation)
+    cost = 0.0
+    for i in range(world.shape[0]):
+        u, v = points[i, 0], points[i, 1]
+        if math.isnan(u) or math.isnan(v):
+            for k in range(6):
+                jacobian[2 * i, k] = jacobian[2 * i + 1, k] = 0.0
+            residual[2 * i] = residual[2 * i + 1] = 0.0
+            continue
+        front, ru, rv, x, y, iz, o0, o1, o2 = project_vertex(q, position, world[i, 0], world[i, 1], world[i, 2], u, v,
+                                                             fx, fy, cx, cy, d, distorted)
+        if not front:
+            return np.inf, False
+        residual[2 * i], residual[2 * i + 1] = ru, rv
+        cost += ru * ru + rv * rv
+        row_u, row_v = vertex_rows(q, x, y, iz, o0, o1, o2, fx, fy, d, distorted)
+        for k in range(6):
+            jacobian[2 * i, k], jacobian[2 * i + 1, k] = row_u[k], row_v[k]
+    return cost, True
+
+
+# The prior's rows after the points': a direction has two degrees of freedom.
+PRIOR_ROWS = 2
+# `gravity_residual` of no prior.
+NO_PRIOR = (0.0, 0.0, 0.0, 0.0)
+# The stereographic map divides by 1 - c, which vanishes only for a pose that turns the measured
+# down straight up, where the residual's norm tends to infinity: floored there, the residual stays
+# finite and huge, and no step is accepted towards it.
+_GRAVITY_FLOOR = 1e-12
+
+
+@njit(**INLINED_FAST)
+def gravity_residual(q, prior):
+    """The prior's two residuals k s(R g) for the pose with world_from_camera `q` (9-tuple, rows)
+    and their Jacobian rows with respect to omega (3-tuples: the position's columns are zero);
+    prior = (g0, g1, g2, k), g the measured down direction in the camera (unit) and k =
+    sigma_px / sigma_g; `NO_PRIOR` gives exact zeros. No branch, for the lane engine."""
+    g0, g1, g2, k = prior
+    # v = R g, the measured down in the world; a rotation omega moves it by omega x v.
+    a = q[0] * g0 + q[1] * g1 + q[2] * g2
+    b = q[3] * g0 + q[4] * g1 + q[5] * g2
+    c = q[6] * g0 + q[7] * g1 + q[8] * g2
+    d = max(1.0 - c, _GRAVITY_FLOOR)
+    s = 2.0 * k / d
+    r0, r1 = s * a, s * b
+    # d(r0) = s da + (r0 / d) dc, d(r1) = s db + (r1 / d) dc, with (da, db, dc) = omega x v.
+    e0, e1 = r0 / d, r1 / d
+    return r0, r1, (e0 * b, s * c - e0 * a, -s * b), (e1 * b - s * c, -e1 * a, s * a)
+
+
+@njit(**INLINED_FAST)
+def prior_cost(q, prior):
+    """The prior's share of the sum of squares at the pose with world_from_camera `q` (9-tuple)."""
+    r0, r1, _, _ = gravity_residual(q, prior)
+    return r0 * r0 + r1 * r1
+
+
+@njit(**INLINED)
+def prior_of(priors, n):
+    """Scene n's prior from priors (N, 4) (g0, g1, g2, k per scene), `NO_PRIOR` for (0, 4)."""
+    if priors.shape[0] == 0:
+        return NO_PRIOR
+    return priors[n, 0], priors[n, 1], priors[n, 2], priors[n, 3]
+
+
+@njit(**INLINED_FAST)
+def evaluate_prior(rotation, prior, jacobian, residual, row):
+    """`gravity_residual` into rows `row` and `row` + 1 of `residual` and `jacobian`; returns
+    their sum of squares."""
+    r0, r1, j0, j1 = gravity_residual(rows9(rotation), prior)
+    residual[row], residual[row + 1] = r0, r1
+    jacobian[row, 0], jacobian[row, 1], jacobian[row, 2] = j0
+    jacobian[row + 1, 0], jacobian[row + 1, 1], jacobian[row + 1, 2] = j1
+    for k in range(3, 6):
+        jacobian[row, k] = jacobian[row + 1, k] = 0.0
+    return r0 * r0 + r1 * r1
+
+
+@njit(cache=True, error_model="numpy")
+def workspace(rows):
+    """The scratch arrays of `refine` for `rows` residuals (2 per point, then PRIOR_ROWS),
+    made once per batch (a refinement allocates nothing): jacobian, residual, their trial
+    copies, the trial pose and the current pose. Views of a few arrays: an index gives a view
+    for free, where a reshape in compiled code costs about 45 ns."""
+    jacobians, residuals = np.empty((2, rows, 6)), np.empty((2, rows))
+    rotations, vectors3 = np.empty((2, 3, 3)), np.empty((2, 3))
+    return (jacobians[0], residuals[0], jacobians[1], residuals[1], rotations[0], vectors3[0], rotations[1],
+            vectors3[1])
+
+
+# 2. The parametrisation: a step's retraction.
+
+
+@njit(**INLINED_FAST)
+def left_rotation(omega0, omega1, omega2):
+    """C(omega) (9-tuple, rows), the rotation about omega by 2 atan(|omega| / 2), from the unit
+    quaternion along (1, omega / 2). It agrees with exp([omega]x) to second order, which is all
+    a retraction for the refinement needs (its minima do not depend on it), and takes no
+    trigonometric function."""
+    h0, h1, h2 = 0.5 * omega0, 0.5 * omega1, 0.5 * omega2
+    scale = 2.0 / (1.0 + h0 * h0 + h1 * h1 + h2 * h2)
+    e01, e10 = scale * (h0 * h1 - h2), scale * (h0 * h1 + h2)
+    e02, e20 = scale * (h0 * h2 + h1), scale * (h0 * h2 - h1)
+    e12, e21 = scale * (h1 * h2 - h0), scale * (h1 * h2 + h0)
+    return (1.0 - scale * (h1 * h1 + h2 * h2), e01, e02, e10, 1.0 - scale * (h0 * h0 + h2 * h2), e12, e20, e21,
+            1.0 - scale * (h0 * h0 + h1 * h1))
+
+
+@njit(**INLINED_FAST)
+def multiply9(e, q):
+    """e @ q for two 9-tuples (rows)."""
+    return (e[0] * q[0] + e[1] * q[3] + e[2] * q[6], e[0] * q[1] + e[1] * q[4] + e[2] * q[7],
+            e[0] * q[2] + e[1] * q[5] + e[2] * q[8], e[3] * q[0] + e[4] * q[3] + e[5] * q[6],
+            e[3] * q[1] + e[4] * q[4] + e[5] * q[7], e[3] * q[2] + e[4] * q[5] + e[5] * q[8],
+            e[6] * q[0] + e[7] * q[3] + e[8] * q[6], e[6] * q[1] + e[7] * q[4] + e[8] * q[7],
+            e[6] * q[2] + e[7] * q[5] + e[8] * q[8])
+
+
+@njit(**INLINED_FAST)
+def rotate_left(omega0, omega1, omega2, rotation, out):
+    """out = C(omega) @ rotation, C from `left_rotation`."""
+    product = multiply9(left_rotation(omega0, omega1, omega2), rows9(rotation))
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = product[3 * i + j]
+
+
+@njit(**INLINED)
+def _copy_pose(rotation, position, rotation_out, position_out):
+    for i in range(3):
+        position_out[i] = position[i]
+        for j in range(3):
+            rotation_out[i, j] = rotation[i, j]
+
+
+# 3. The damping.
+
+
+@njit(**INLINED_FAST)
+def model_decrease(upper, gradient, step):
+    """The two terms of the damped model's decrease g^T (H + D)^-1 g + step^T D step, for
+    H = `upper` (21-tuple) and D its damped diagonal: (g^T step, step^T diag(H) step)."""
+    # Unrolled: indexing a tuple by a loop variable would stop `lockstep`'s vectorisation.
+    predicted = (gradient[0] * step[0] + gradient[1] * step[1] + gradient[2] * step[2] + gradient[3] * step[3]
+                 + gradient[4] * step[4] + gradient[5] * step[5])
+    damping_term = (upper[0] * step[0] * step[0] + upper[6] * step[1] * step[1] + upper[11] * step[2] * step[2]
+                    + upper[15] * step[3] * step[3] + upper[18] * step[4] * step[4] + upper[20] * step[5] * step[5])
+    return predicted, damping_term
+
+
+@njit(**INLINED_FAST)
+def damping_kept(damping, cost, trial_cost, predicted, damping_term):
+    """Nielsen's rule after an accepted step: the damping shrinks by up to 3 as the gain ratio
+    nears 1 (the growth factor starts again at 2)."""
+    ratio = (cost - trial_cost) / (predicted + damping * damping_term)
+    excess = 2.0 * ratio - 1.0
+    return max(damping * max(1.0 / 3.0, 1.0 - excess * excess * excess), DAMPING_FLOOR)
+
+
+@njit(**INLINED_FAST)
+def damping_raised(damping, growth):
+    """Nielsen's rule after a rejected step: (damping, growth), both growing geometrically."""
+    return max(damping * growth, DAMPING_REJECTED), 2.0 * growth
+
+
+@njit(**INLINED_FAST)
+def attempt(upper, gradient, damping, cost, implausible):
+    """One attempt at a pose with sum of squares `cost`, normal matrix `upper` and gradient:
+    (whether the damped matrix is positive definite, the damped step, the model's decrease terms
+    (`model_decrease`), and whether the pose is a minimum: below rounding, the model's first
+    term says so; more loosely for a sum of squares above `implausible`). The step and the rest
+    are meaningless unless the first is true."""
+    solved, step = damped_step(upper, gradient, 1.0 + damping)
+    predicted, damping_term = model_decrease(upper, gradient, step)
+    tolerance = CONVERGED_IMPLAUSIBLE if cost > implausible else CONVERGED
+    return solved, step, predicted, damping_term, solved & (predicted <= tolerance * cost)
+
+
+# 4. The stopping tests that need more than the cost: screening and the basins of known minima.
+
+
+@njit(**INLINED_FAST)
+def screened_out(cost, predicted, damping, damping_term, screen):
+    """Whether a start with sum of squares `cost`, whose first attempt solved its damped step
+    with the decrease terms given (`attempt`), is not to be refined: the model's decrease there
+    is at most SCREEN_DECREASE of the cost and its minimum exceeds `screen` (SCREEN)."""
+    # The model's decrease at the damped step: g^T step + damping step^T diag(J^T J) step.
+    decrease = predicted + damping * damping_term
+    return (decrease <= SCREEN_DECREASE * cost) & (cost - decrease > screen)
+
+
+@njit(**INLINED_FAST)
+def screened_start(pixel_upper, pixel_gradient, pixel_cost, damping, screen):
+    """`screened_out` for a start by the model of the points' rows alone (their normal matrix,
+    21-tuple, gradient and sum of squares): what the prior adds can only raise the minimum
+    (SCREEN's note). Without a prior it is the whole model."""
+    solved, step = damped_step(pixel_upper, pixel_gradient, 1.0 + damping)
+    predicted, damping_term = model_decrease(pixel_upper, pixel_gradient, step)
+    return solved & screened_out(pixel_cost, predicted, damping, damping_term, screen)
+
+
+@njit(**INLINED)
+def rows_dot(a, i, b, j):
+    """Entry (i, j) of a b^T, for two 9-tuples (rows)."""
+    return a[3 * i] * b[3 * j] + a[3 * i + 1] * b[3 * j + 1] + a[3 * i + 2] * b[3 * j + 2]
+
+
+@njit(**INLINED)
+def near(t, known_t, centre):
+    """Whether position t is within a known minimum's position `known_t` by _BASIN_POSITION of
+    that minimum's distance to the target's `centre` (a luminaire's)."""
+    offset3, offset4, offset5 = t[0] - known_t[0], t[1] - known_t[1], t[2] - known_t[2]
+    distance2 = (known_t[0] - centre[0]) ** 2 + (known_t[1] - centre[1]) ** 2 + (known_t[2] - centre[2]) ** 2
+    return offset3 * offset3 + offset4 * offset4 + offset5 * offset5 <= _BASIN_POSITION ** 2 * distance2
+
+
+@njit(**INLINED)
+def fits(cost, q, t, known_q, known_t, known_cost, known_upper):
+    """Whether `cost` is a known minimum's plus the Gauss-Newton quadratic form (`known_upper`,
+    `normal_equations`' 21-tuple) of the pose's offset from it, to _BASIN_FIT, with the rotation
+    within _BASIN_ROTATION of the minimum's."""
+    # The trace of M = q known_q^T is 1 + 2 cos(angle between them).
+    trace = rows_dot(q, 0, known_q, 0) + rows_dot(q, 1, known_q, 1) + rows_dot(q, 2, known_q, 2)
+    # The rotation offset as 2 tan(angle / 2) along the axis, 2 vee(M - M^T) / (1 + trace): the
+    # rotation vector to within 0.1 % inside the basin, and free of trigonometric functions.
+    factor = 2.0 / (1.0 + trace) if trace >= BASIN_TRACE else 0.0
+    o = (factor * (rows_dot(q, 2, known_q, 1) - rows_dot(q, 1, known_q, 2)),
+         factor * (rows_dot(q, 0, known_q, 2) - rows_dot(q, 2, known_q, 0)),
+         factor * (rows_dot(q, 1, known_q, 0) - rows_dot(q, 0, known_q, 1)),
+         t[0] - known_t[0], t[1] - known_t[1], t[2] - known_t[2])
+    h = known_upper
+    quadratic = (h[0] * o[0] * o[0] + h[6] * o[1] * o[1] + h[11] * o[2] * o[2] + h[15] * o[3] * o[3]
+                 + h[18] * o[4] * o[4] + h[20] * o[5] * o[5]
+                 + 2.0 * (o[0] * (h[1] * o[1] + h[2] * o[2] + h[3] * o[3] + h[4] * o[4] + h[5] * o[5])
+                          + o[1] * (h[7] * o[2] + h[8] * o[3] + h[9] * o[4] + h[10] * o[5])
+                          + o[2] * (h[12] * o[3] + h[13] * o[4] + h[14] * o[5])
+                          + o[3] * (h[16] * o[4] + h[17] * o[5]) + o[4] * h[19] * o[5]))
+    fitted = abs(cost - known_cost - quadratic) <= _BASIN_FIT * quadratic + 1e-12 * (known_cost + quadratic)
+    return (trace >= BASIN_TRACE) & fitted
+
+
+@njit(**INLINED)
+def in_basin(cost, q, t, known_q, known_t, known_cost, known_upper, centre):
+    """Whether a pose (world_from_camera `q`, 9-tuple, and position `t`, with sum of squares
+    `cost`) lies in a known minimum's quadratic basin: `near` it and `fits` its quadratic model.
+    A refinement from there would only converge to that minimum again. No branch, for the lane
+    engine (`lockstep`)."""
+    return near(t, known_t, centre) & fits(cost, q, t, known_q, known_t, known_cost, known_upper)
+
+
+# 5. The loop.
+
+
+@njit(cache=True, fastmath=FAST, error_model="numpy")
+def refine(rotation, position, world, points, fx, fy, cx, cy, d, distorted, work, implausible, screen, known,
+           minimum, centre, prior):
+    """Levenberg-Marquardt from (rotation, position), in place, on `evaluate`'s cost plus the
+    gravity prior's (`gravity_residual`; `NO_PRIOR` for none): world (K, 3), points (K, 2),
+    camera fx, fy, cx, cy, lens coefficients d and whether it distorts; `work` from
+    `workspace(2 K + PRIOR_ROWS)`. The stopping tests of the module's docstring, in order: `implausible` is
+    the sum of squares above which a minimum is located loosely, `screen` `screened_out`'s
+    bound (+inf for none), and `minimum` the known minimum (rotation 9-tuple, position, sum of
+    squares, normal matrix as `normal_equations`' 21-tuple) whose basin stops the refinement
+    when `known`; `centre`, the target's centre, scales the basin's position tolerance.
+
+    Returns the final sum of squares: +inf if the start has a point behind the camera, is not
+    finite or is screened out, -1 when the refinement joined the known minimum's basin; and with
+    it the normal matrix J^T J at the final pose, as a 21-tuple (zeros after +inf or -1)."""
+    jacobian, residual, trial_jacobian, trial_residual, trial_rotation, trial_position = work[:6]
+    known_q, known_t, known_cost, known_upper = minimum
+    rows = 2 * world.shape[0]
+    pixel_cost, front = evaluate(rotation, position, world, points, fx, fy, cx, cy, d, distorted, jacobian, residual)
+    cost = pixel_cost + evaluate_prior(rotation, prior, jacobian, residual, rows)
+    if not front or not math.isfinite(cost):
+        return np.inf, NO_NORMAL
+    damping, growth = DAMPING_START, 2.0
+    upper, gradient = normal_equations(jacobian, residual)
+    fresh = True
+    for iteration in range(MAX_ITERATIONS):
+        if cost < EXACT_COST:
+            break
+        if not fresh:
+            upper, gradient = normal_equations(jacobian, residual)
+            fresh = True
+        accepted = converged = False
+        for tried in range(ATTEMPTS):
+            solved, step, predicted, damping_term, converged = attempt(upper, gradient, damping, cost, implausible)
+            if not solved:
+                damping, growth = damping_raised(damping, growth)
+                continue
+            if converged:
+                break
+            if iteration == 0 and tried == 0:
+                pixel_upper, pixel_gradient = normal_equations(jacobian[:rows], residual[:rows])
+                if screened_start(pixel_upper, pixel_gradient, pixel_cost, damping, screen):
+                    return np.inf, NO_NORMAL
+            rotate_left(-step[0], -step[1], -step[2], rotation, trial_rotation)
+            for k in range(3):
+                trial_position[k] = position[k] - step[3 + k]
+            trial_cost, trial_front = evaluate(trial_rotation, trial_position, world, points, fx, fy, cx, cy, d,
+                                               distorted, trial_jacobian, trial_residual)
+            trial_cost += evaluate_prior(trial_rotation, prior, trial_jacobian, trial_residual, rows)
+            if trial_front and trial_cost < cost:
+                damping, growth = damping_kept(damping, cost, trial_cost, predicted, damping_term), 2.0
+                accepted = True
+                break
+            damping, growth = damping_raised(damping, growth)
+        if converged or not accepted:
+            break
+        _copy_pose(trial_rotation, trial_position, rotation, position)
+        jacobian, trial_jacobian = trial_jacobian, jacobian
+        residual, trial_residual = trial_residual, residual
+        cost = trial_cost
+        fresh = False
+        if known and in_basin(cost, rows9(rotation), (position[0], position[1], position[2]), known_q, known_t,
+                              known_cost, known_upper, centre):
+            return -1.0, NO_NORMAL
+    if not fresh:
+        upper, gradient = normal_equations(jacobian, residual)
+    return cost, upper
