@@ -8,10 +8,9 @@ from . import _moved
 
 _moved.install()
 
+# Before any compiled function is decorated: Numba picks its cache locator then (vlcpose.jit.cache).
 from .jit import cache as _jit_cache
 
-# Before any compiled function loads from the cache: see vlcpose.jit.cache.
-_jit_cache.drop_stale_cache()
 _jit_cache.announce_compiles()
 
 from .model.camera import Camera
@@ -37,6 +36,10 @@ from .track import Track, TrackedPose, Tracker, track
 from . import sim, vlc  # noqa: E402  (subpackages used as vlcpose.sim..., vlcpose.vlc...)
 
 __version__ = "0.1.0"
+
+# After the imports above: the first function they compile takes Numba's compiler lock to set up
+# its target once, at import, which loads nothing. Reads and writes nothing itself.
+_jit_cache.check_before_first_compile()
 
 # Image work needs OpenCV; it is imported on first use so that `import vlcpose` stays light.
 _LAZY = {"locate": ("locating.frames", "locate"), "Capture": ("model.capture", "Capture"), "vision": ("vision", None),

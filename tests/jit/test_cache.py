@@ -1,5 +1,5 @@
 """The compiled solvers' cache is dropped when any source that compiled code sees changes
-(`jit_cache.py`), wherever Numba keeps it."""
+(`vlcpose/jit/cache.py`), wherever Numba keeps it, at the first compiled call and never at import."""
 
 import os
 import shutil
@@ -117,6 +117,11 @@ def test_the_digest_covers_file_names_and_contents(tmp_path):
 
 
 def test_the_installed_package_is_stamped_with_its_sources():
+    import numpy as np
+
+    from vlcpose.estimation.occlusion import all_visible
+
+    all_visible(np.zeros((1, 4, 2)))  # a compiled call: the check has run by now
     folder = jit_cache.cache_folder(jit_cache.PACKAGE / "__init__.py")
     assert folder is not None
     assert (folder / jit_cache.STAMP).read_text() == jit_cache.sources_digest()
@@ -195,3 +200,41 @@ def test_a_compile_longer_than_the_threshold_is_announced_once(tmp_path, thresho
     announced = [line for line in run.stderr.splitlines() if line.startswith("vlcpose: compiling")]
     assert len(announced) == lines, run.stderr
     assert all("occlusion.all_visible" in line for line in announced)
+
+
+# Imports every module of the package that `vlcpose` and the CLI import, then, when asked, makes
+# one compiled call.
+_IMPORT_THEN_CALL = """
+import sys
+sys.path.insert(0, sys.argv[1])
+import numpy as np
+import vlcpose, vlcpose.io, vlcpose.vision, vlcpose.cli, vlcpose.locating.ceiling, vlcpose.locating.photos
+assert vlcpose.__file__.startswith(sys.argv[1])
+if sys.argv[2] == "call":
+    from vlcpose.estimation.occlusion import all_visible
+    all_visible(np.zeros((1, 4, 2)))
+"""
+
+
+def test_importing_reads_and_writes_no_cache_file_and_the_first_compiled_call_drops_a_stale_cache(tmp_path):
+    package = tmp_path / "vlcpose"
+    shutil.copytree(jit_cache.PACKAGE, package)
+    stale = jit_cache.cache_folder(package / "solvers" / "optim" / "ml.py")
+    # A cache as an older version left it: a file of it, and a stamp of other sources.
+    (stale / "ml._solve_one-1.py311.nbi").write_bytes(b"old")
+    stamp = jit_cache.cache_folder(package / "__init__.py") / jit_cache.STAMP
+    stamp.write_text("an older version's digest")
+    before = sorted((p.relative_to(package), p.stat().st_mtime_ns) for p in package.rglob("*") if p.is_file()
+                    and p.suffix != ".pyc")
+
+    def run(mode):
+        subprocess.run([sys.executable, "-c", _IMPORT_THEN_CALL, str(tmp_path), mode], check=True,
+                       env=dict(os.environ, PYTHONDONTWRITEBYTECODE="1"))
+
+    run("import")
+    after = sorted((p.relative_to(package), p.stat().st_mtime_ns) for p in package.rglob("*") if p.is_file()
+                   and p.suffix != ".pyc")
+    assert after == before
+    run("call")
+    assert stamp.read_text() == jit_cache.sources_digest(package)
+    assert not (stale / "ml._solve_one-1.py311.nbi").exists()

@@ -18,6 +18,11 @@ the package was built with. Where the folder is read-only (a system-wide install
 wherever Numba keeps it: under `NUMBA_CACHE_DIR` when that is set, else in the user's cache
 folder, compiled there on first use. Numba's own locators say which, in Numba's own order.
 
+The check runs once per process, when Numba first takes its compiler lock, which it does before
+it loads any compiled function from a cache or compiles one (`check_before_first_compile`), and
+at the start of `python -m vlcpose.precompile`: importing the package reads and writes nothing,
+and a process that never calls compiled code (`vlcpose --help`) never pays for the digest.
+
 A function compiled at run time (no cache, or one built for another CPU or Numba) can take a
 minute: `announce_compiles` says so on stderr.
 """
@@ -153,6 +158,39 @@ def drop_stale_cache(package: Path = PACKAGE) -> bool:
                 path.unlink(missing_ok=True)
     stamp.write_text(digest)
     return True
+
+
+class _FirstCompileCheck(event.Listener):
+    """Runs `drop_stale_cache` the first time this process enters Numba's compiler lock: before a
+    compiled function is loaded from the cache or compiled, never at import."""
+
+    def __init__(self):
+        self._lock = threading.Lock()
+        self.done = False
+
+    def on_start(self, ev):
+        if self.done:
+            return
+        with self._lock:
+            if not self.done:
+                drop_stale_cache()
+                self.done = True
+
+    def on_end(self, ev):
+        pass
+
+
+_FIRST_COMPILE = _FirstCompileCheck()
+_CHECK_REGISTERED = False
+
+
+def check_before_first_compile() -> None:
+    """Have the cache checked against the sources (`drop_stale_cache`) before this process's first
+    compiled call, once; registering the check reads and writes nothing."""
+    global _CHECK_REGISTERED
+    if not _CHECK_REGISTERED:
+        event.register("numba:compiler_lock", _FIRST_COMPILE)
+        _CHECK_REGISTERED = True
 
 
 class _CompileAnnouncer(event.Listener):

@@ -27,7 +27,7 @@ import numpy as np
 from .. import sim
 from ..model.camera import Camera
 from .flags import borrowing_array_returns
-from .cache import cache_folder
+from .cache import cache_folder, drop_stale_cache
 from ..solvers import SOLVERS
 from ..solvers.optim import lockstep, ml
 from ..estimation.solving import solve, solve_points
@@ -169,6 +169,7 @@ def main(argv=None) -> int:
     parser.add_argument("--task", choices=sorted(TASKS), help="one task in this process (default: all, in rounds)")
     args = parser.parse_args(argv)
     if args.task is None:
+        drop_stale_cache()
         run_rounds()
     else:
         TASKS[args.task]()
