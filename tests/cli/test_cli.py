@@ -9,7 +9,7 @@ import pytest
 
 import vlcpose
 from vlcpose.cli.commands import main
-from vlcpose.io.captures import save_capture, sidecar_path
+from vlcpose.io import save_capture, sidecar_path
 from vlcpose.sim import look_at
 from vlcpose.sim.paper import experiment_scenes
 from vlcpose.sim.render import render
@@ -287,7 +287,7 @@ def test_locate_sigma_px_scales_the_covariance_and_leaves_the_pose(small_capture
 @pytest.mark.slow
 def test_locate_camera_chip_rate_and_fps_override_the_captures(small_capture_file, tmp_path, capsys):
     from vlcpose.model.capture import camera_to_dict
-    from vlcpose.io.captures import load_capture
+    from vlcpose.io import load_capture
 
     from ..conftest import SMALL_CAMERA
 
@@ -398,7 +398,7 @@ def test_render_beacons_exposure_quality_colour_and_hot_pixels_change_the_photo(
 
 @pytest.mark.slow
 def test_render_mode_seed_and_seconds_make_the_capture_they_say(tmp_path, capsys):
-    from vlcpose.io.captures import load_capture
+    from vlcpose.io import load_capture
 
     for name, flags in (("panel", ["--mode", "panel", "--seed", "3", "--seconds", "1.5"]), ("leds", ["--seed", "3"]),
                         ("reseeded", ["--seed", "4"])):

@@ -12,7 +12,7 @@ from hypothesis.extra import numpy as hnp
 import vlcpose
 from vlcpose.model.capture import Capture, CaptureError
 from vlcpose.cli.commands import main
-from vlcpose.io.captures import load_camera, load_capture
+from vlcpose.io import load_camera, load_capture
 from vlcpose.sim import table2_camera, table2_luminaire
 from vlcpose.vlc import decode, find_transmitter
 from vlcpose.vision import detect_leds, detect_luminaire

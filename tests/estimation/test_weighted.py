@@ -8,7 +8,7 @@ import pytest
 
 import vlcpose
 from vlcpose.model import rotation as rot
-from vlcpose.io.captures import load_camera
+from vlcpose.io import load_camera
 from vlcpose.locating.photos import locate_image
 from vlcpose.sim.photo import luxapose_rig, render_photo, rig_scenes
 

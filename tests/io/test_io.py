@@ -12,7 +12,8 @@ import pytest
 import vlcpose
 from vlcpose.model.capture import Capture, CaptureError, camera_to_dict
 from vlcpose.errors import ArgumentError
-from vlcpose.io.captures import _gathered, load_camera, load_capture, pose_rows, save_capture, sidecar_path, write_poses
+from vlcpose.io import load_camera, load_capture, pose_rows, save_capture, sidecar_path, write_poses
+from vlcpose.io.captures import _gathered
 from vlcpose.locating.frames import Located
 from vlcpose.sim import look_at
 from vlcpose.sim.render import render
@@ -449,7 +450,7 @@ def test_a_folder_of_images_that_differ_in_size_or_depth_is_refused(tmp_path):
 def test_a_photos_exif_orientation_is_honoured(tmp_path, tag, turns):
     from PIL import Image
 
-    from vlcpose.io.captures import read_photo
+    from vlcpose.io import read_photo
 
     stored = np.zeros((60, 80), np.uint8)
     stored[5, 7] = 255
@@ -467,7 +468,7 @@ def test_a_photos_exif_orientation_is_honoured(tmp_path, tag, turns):
 def test_a_mirrored_exif_orientation_is_refused(tmp_path):
     from PIL import Image
 
-    from vlcpose.io.captures import read_photo
+    from vlcpose.io import read_photo
 
     exif = Image.Exif()
     exif[0x0112] = 2

@@ -6,7 +6,7 @@ import pytest
 import vlcpose
 from vlcpose.model.capture import Capture, CaptureError
 from vlcpose.cli.commands import main
-from vlcpose.io.captures import load_capture, save_capture
+from vlcpose.io import load_capture, save_capture
 from vlcpose.locating.frames import locate
 from vlcpose.sim import look_at
 from vlcpose.sim.paper import experiment_luminaire, experiment_scenes

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import vlcpose
-from vlcpose.io.captures import load_camera, read_photo
+from vlcpose.io import load_camera, read_photo
 from vlcpose.cli.photos import photo_camera
 from vlcpose.locating.photos import locate_image
 

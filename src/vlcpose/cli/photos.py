@@ -13,15 +13,13 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ArgumentError
+from ..io.poses import photo_row, write_photo_poses
+from .format import format_pose
 
-# The columns of a pose file that hold a 6 x 6 matrix (a JSON array in a CSV cell).
-_MATRIX_COLUMNS = ("covariance_rad_m", "ros_covariance_m_rad")
-
-
-def locate_photos(args, format_pose) -> int:
+def locate_photos(args) -> int:
     """One photo: its blobs, tones, beacons and pose in words, `--out pose.json`, `--plot FILE`.
     A folder of photos or a video: one pose per photo or frame, `--out poses.csv|poses.json`."""
-    from ..io.captures import IMAGE_SUFFIXES, VIDEO_SUFFIXES, load_camera, read_photo
+    from ..io import IMAGE_SUFFIXES, VIDEO_SUFFIXES, load_camera, read_photo
     from ..model.site import Site
 
     if not args.camera:
@@ -48,10 +46,10 @@ def locate_photos(args, format_pose) -> int:
         site = site.with_position_sigma(args.position_sigma)
     camera = load_camera(args.camera)
     if many:
-        return _locate_frames(source, camera, site, args, out, format_pose)
+        return _locate_frames(source, camera, site, args, out)
     image, turns = read_photo(source)
     located = _locate(image, photo_camera(camera, image.shape, turns), site, args.calibration_px)
-    _print_photo(located, site, format_pose, camera)
+    _print_photo(located, site, camera)
     if out:
         out.write_text(json.dumps(located.as_dict(site), indent=1))
         print(f"wrote {out}")
@@ -78,7 +76,7 @@ def _locate(image, camera, site, calibration_px):
     return locate_image(image, camera, site, calibration_px=calibration_px)
 
 
-def _print_photo(located, site, format_pose, camera_file) -> None:
+def _print_photo(located, site, camera_file) -> None:
     camera = located.camera
     if (camera.width, camera.height) != (camera_file.width, camera_file.height):
         print(f"photo {camera.width} x {camera.height} px, camera file {camera_file.width} x {camera_file.height}:"
@@ -107,7 +105,7 @@ def _frames(source: Path):
     name) or each frame of a video (its time as OpenCV reports it), one at a time: a video of
     32-megapixel frames does not fit in memory whole."""
     from ..model.capture import CaptureError
-    from ..io.captures import IMAGE_SUFFIXES, read_photo
+    from ..io import IMAGE_SUFFIXES, read_photo
 
     if source.is_dir():
         files = sorted(p for p in source.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
@@ -136,7 +134,7 @@ def _frames(source: Path):
         raise CaptureError(f"video {str(source)!r} holds no readable frames")
 
 
-def _locate_frames(source, camera, site, args, out, format_pose) -> int:
+def _locate_frames(source, camera, site, args, out) -> int:
     rows = []
     for index, name, time, image, turns in _frames(source):
         located = _locate(image, photo_camera(camera, np.shape(image), turns), site, args.calibration_px)
@@ -154,44 +152,6 @@ def _locate_frames(source, camera, site, args, out, format_pose) -> int:
     return 0
 
 
-def photo_row(index: int, name, time: float, located, site) -> dict:
-    """One frame's row of a pose file, columns named with their units as `io.pose_rows`'s (NaN,
-    and no covariance, where the frame has no pose); `beacons` is pose.json's list (the JSON
-    file's rows keep it, a CSV's do not)."""
-    row = {"frame": index}
-    row.update({"file": name} if name is not None else {"time_s": time})
-    row.update({"status": located.status, "ok": located.ok, "beacons_used": int((located.beacon >= 0).sum())})
-    result = located.result
-    pose = None if result is None else result.pose
-    nan3 = (math.nan,) * 3
-    row.update({f"{axis}_m": float(v) for axis, v in zip("xyz", nan3 if pose is None else pose.position)})
-    angles = nan3 if pose is None else np.degrees(pose.euler())
-    row.update({f"{angle}_deg": float(v) for angle, v in zip(("phi", "theta", "psi"), angles)})
-    row["reprojection_rms_px"] = math.nan if result is None else float(result.reprojection_rms)
-    quaternion = (math.nan,) * 4 if pose is None else pose.quaternion()
-    row.update({f"q{axis}": float(v) for axis, v in zip("xyzw", quaternion)})
-    row["covariance_rad_m"] = None if result is None else result.covariance.tolist()
-    row["ros_covariance_m_rad"] = None if result is None else result.ros_covariance().tolist()
-    alternative = located.alternative
-    row.update({f"alternative_{axis}_m": float(v)
-                for axis, v in zip("xyz", nan3 if alternative is None else alternative.position)})
-    row["beacons"] = located.as_dict(site)["beacons"]
-    return row
-
-
-def write_photo_poses(rows: list[dict], path: Path) -> None:
-    """The frames' rows to a .json ({"poses": rows}) or a .csv (without each row's beacons)."""
-    if path.suffix.lower() == ".json":
-        path.write_text(json.dumps({"poses": rows}, indent=1))
-        return
-    names = [name for name in rows[0] if name != "beacons"]
-    with open(path, "w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=names, extrasaction="ignore")
-        writer.writeheader()
-        for row in rows:
-            writer.writerow({name: json.dumps(row[name]) if name in _MATRIX_COLUMNS else row[name] for name in names})
-
-
 def render_beacons(args) -> int:
     """`vlcpose render --beacons SITE --out OUT`: rendered photos of a site's tone beacons, with
     the camera file of the photos (OUT.camera.json, what `locate --camera` reads) and their truth
@@ -200,7 +160,7 @@ def render_beacons(args) -> int:
     import cv2
 
     from ..model.capture import camera_to_dict
-    from ..io.captures import load_camera
+    from ..io import load_camera
     from ..sim.photo import beacon_scenes, luxapose_rig, render_photo
     from ..model.site import Site
 

@@ -1,5 +1,5 @@
 """The command line's site captures: `vlcpose render --site SITE` and `vlcpose locate CAPTURE`
-of such a capture (or of any capture with `--site`), kept apart from cli.py's single-luminaire
+of such a capture (or of any capture with `--site`), the site side of the `render` and `locate`
 commands."""
 
 from __future__ import annotations
@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ArgumentError
+from .format import format_pose
 from .progress import Progress
 
 # The default site capture's rates: full frames as the paper's camera gives them (165 fps), or
@@ -36,7 +37,7 @@ def site_seconds(chip_rate: float, rate: float, clock_error: float) -> float:
 
 def render_site_command(args) -> int:
     """A synthetic capture of every luminaire of a site file, with the truth in a sidecar."""
-    from ..io.captures import load_camera, output_kind, save_capture, sidecar_path
+    from ..io import load_camera, output_kind, save_capture, sidecar_path
     from ..model.pose import Pose
     from ..sim import look_at, table2_camera
     from ..sim.site_render import render_site, transmitter_band
@@ -81,7 +82,7 @@ def render_site_command(args) -> int:
 
 def is_site_capture(path) -> bool:
     """Whether `path` was written by `render --site` (its sidecar says so)."""
-    from ..io.captures import sidecar_path
+    from ..io import sidecar_path
 
     sidecar = sidecar_path(path)
     if not sidecar.is_file():
@@ -95,8 +96,8 @@ def is_site_capture(path) -> bool:
 def locate_site_command(args) -> int:
     """Poses from a capture of several luminaires (`vlcpose.locating.ceiling.locate_site`)."""
     from ..locating.ceiling import locate_site
-    from .commands import _format_pose
-    from ..io.captures import load_camera, load_capture
+    from ..io import load_camera, load_capture
+    from ..io.poses import write_site_poses
     from ..model.site import Site
 
     # Refused before the capture is read: the poses of several luminaires are solve_points's (ml),
@@ -131,32 +132,9 @@ def locate_site_command(args) -> int:
         print()
     sets, counts = np.unique([",".join(map(str, u)) or "none" for u in located.used], return_counts=True)
     print("luminaires used per frame: " + "; ".join(f"{{{s}}} in {n}" for s, n in zip(sets, counts)))
-    print(f"last: {_format_pose(located.result.pose[-1])} status {located.status[-1]} from"
+    print(f"last: {format_pose(located.result.pose[-1])} status {located.status[-1]} from"
           f" luminaire(s) {list(located.used[-1])}")
     if args.out:
         write_site_poses(located, args.out)
         print(f"wrote {args.out}")
     return 0
-
-
-def write_site_poses(located, path) -> None:
-    """The poses of `locate_site` to .csv or .json, as `io.write_poses` writes one luminaire's,
-    with the frame's status and the ids it was solved from (`luminaire_ids`)."""
-    import csv
-
-    from ..io.captures import _MATRIX_COLUMNS, _frame_rows
-
-    rows = _frame_rows(located)
-    for row, status, ids in zip(rows, located.status, located.used):
-        row["status"], row["luminaire_ids"] = str(status), list(ids)
-    path = Path(path)
-    if path.suffix.lower() == ".json":
-        luminaires = {str(k): v.vertices_world.tolist() for k, v in located.luminaires.items()}
-        path.write_text(json.dumps({"luminaires_m": luminaires, "poses": rows}, indent=1))
-        return
-    with open(path, "w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=list(rows[0]))
-        writer.writeheader()
-        for row in rows:
-            writer.writerow({k: json.dumps(v) if k in _MATRIX_COLUMNS or k == "luminaire_ids" else v
-                             for k, v in row.items()})
