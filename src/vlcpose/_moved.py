@@ -42,6 +42,7 @@ MOVED = {
     "progress": "cli.progress",
     "reproduce": "paper.reproduce",
     "rotation": "model.rotation",
+    "service.command": "cli.serve",
     "site": "model.site",
     "solvers.absolute_orientation": "solvers.minimal.absolute_orientation",
     "solvers.camera_frame": "solvers.minimal.camera_frame",

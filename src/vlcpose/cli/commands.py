@@ -7,7 +7,7 @@ import argparse
 import sys
 
 from ..errors import ArgumentError, VlcposeError
-from . import demo, firmware_config, locate, render, reproduce, simulate, solvers_demo
+from . import demo, firmware_config, locate, render, reproduce, serve, simulate, solvers_demo
 
 # How the command line spells the arguments that library errors name (errors.ArgumentError).
 FLAGS = {"camera": "--camera", "chip_rate": "--chip-rate", "fps": "--fps", "seconds": "--seconds", "out": "--out",
@@ -15,7 +15,7 @@ FLAGS = {"camera": "--camera", "chip_rate": "--chip-rate", "fps": "--fps", "seco
          "jpeg_quality": "--jpeg-quality", "distance": "--distance", "tilt": "--tilt", "beacons": "--beacons"}
 
 # In the order `vlcpose --help` lists them.
-COMMANDS = (demo, render, locate, solvers_demo, simulate, reproduce, firmware_config)
+COMMANDS = (demo, render, locate, solvers_demo, simulate, reproduce, firmware_config, serve)
 
 
 def _parser() -> argparse.ArgumentParser:
