@@ -11,7 +11,8 @@ import time
 import numpy as np
 
 import vlcpose
-from vlcpose.locating.frames import _brightness, locate
+from vlcpose.association.transmitter import vertex_brightness
+from vlcpose.locating.frames import locate
 from vlcpose.sim import look_at, table3_camera
 from vlcpose.sim.paper import experiment_luminaire, experiment_scenes
 from vlcpose.sim.render import render
@@ -95,7 +96,7 @@ def throughput(seed):
         detect_leds(frame)
     detect_rate = full.frames.shape[0] / (time.perf_counter() - start)
     start = time.perf_counter()
-    _brightness(full.frames, scenes.pixels[4], (0, 0))
+    vertex_brightness(full.frames, scenes.pixels[4], (0, 0))
     read_rate = full.frames.shape[0] / (time.perf_counter() - start)
     panel = render(CAMERA, PANEL, _poses(PANEL, 1, seed)[0], np.arange(16) / 165.0, np.ones(412, np.uint8), 66.0,
                    mode="panel", seed=seed)

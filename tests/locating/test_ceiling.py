@@ -9,6 +9,8 @@ import numpy as np
 import pytest
 
 import vlcpose
+from vlcpose.association.order import oriented
+from vlcpose.vision.luminaires import Panel
 from vlcpose.locating import ceiling
 from vlcpose.model.capture import CaptureError
 from vlcpose.cli.commands import main
@@ -332,8 +334,8 @@ def test_the_corners_are_turned_one_way_whichever_of_them_are_known(known):
     for corners in (square, square[::-1]):
         masked = np.full((4, 2), np.nan)
         masked[known] = corners[known]
-        panel = ceiling.Panel(masked, np.zeros(4, bool), np.array([5.0, 4.0]), 100.0, (0, 10, 0, 10))
-        out = ceiling._oriented(panel) - (5.0, 5.0)
+        panel = Panel(masked, np.zeros(4, bool), np.array([5.0, 4.0]), 100.0, (0, 10, 0, 10))
+        out = oriented(panel) - (5.0, 5.0)
         following = np.roll(out, -1, axis=0)
         turn = out[:, 0] * following[:, 1] - out[:, 1] * following[:, 0]
         assert np.nansum(turn) > 0, (known, corners.tolist())

@@ -12,7 +12,8 @@ import vlcpose
 from vlcpose.sim import look_at
 from vlcpose.sim.photo import luxapose_rig, render_photo, rig_scenes
 from vlcpose.vision import blob_centre
-from vlcpose.vision.beacons import ASSIGNMENT_MEANINGS, Blob, assign, find_blobs
+from vlcpose.association.beacons import ASSIGNMENT_MEANINGS, assign
+from vlcpose.vision.beacons import Blob, find_blobs
 from vlcpose.vision.tones import measure_frequency
 
 ROW_TIME = 1 / 47_540

@@ -20,11 +20,12 @@ from ..model.capture import Capture, CaptureError, require
 from ..errors import VlcposeError
 from ..model.luminaire import Luminaire
 from ..estimation.solving import PoseResult, solve
+from ..association.order import cyclic, align, lines_for, reversed_is_better
+from ..association.transmitter import SIGNAL_RADIUS, vertex_brightness
 from ..vision.detect import DetectionError, detect_leds, detect_luminaire
 from ..vlc import FRAME_CHIPS, Packet, decode, find_transmitter
 from ..vlc.frame import VlcError
 
-_SIGNAL_RADIUS = 3  # pixels either side of a vertex summed into its brightness
 WINDOW = 16
 
 
@@ -87,40 +88,6 @@ def _detect(image: np.ndarray, mode: str):
     return leds[np.argsort(angle)], None, np.zeros(4, dtype=bool)
 
 
-def _cyclic(order_shift: int, reverse: bool) -> np.ndarray:
-    return (order_shift - np.arange(4)) % 4 if reverse else (order_shift + np.arange(4)) % 4
-
-
-def _align(previous: np.ndarray, current: np.ndarray) -> np.ndarray:
-    """The cyclic relabelling of `current` (4, 2) closest to `previous` (4, 2)."""
-    best = min(((s, r) for s in range(4) for r in (False, True)),
-               key=lambda sr: np.linalg.norm(current[_cyclic(*sr)] - previous))
-    return _cyclic(*best)
-
-
-def _lines_for(order: np.ndarray, lines):
-    """Edge lines l12, l23, l34, l41 for vertices relabelled by `order` (line k joins k, k + 1)."""
-    if lines is None:
-        return None
-    out = np.empty_like(lines)
-    for i in range(4):
-        a, b = order[i], order[(i + 1) % 4]
-        out[i] = lines[a] if (a + 1) % 4 == b else lines[b]
-    return out
-
-
-def _brightness(frames: np.ndarray, vertices: np.ndarray, origin) -> np.ndarray:
-    """(4, T) summed brightness around each vertex; NaN for a vertex outside the frames."""
-    rows, cols = frames.shape[1:]
-    out = np.full((4, frames.shape[0]), np.nan)
-    for k, (u, v) in enumerate(vertices - np.array(origin[::-1], float)):
-        c, r = int(round(u)), int(round(v))
-        if 0 <= r - _SIGNAL_RADIUS and r + _SIGNAL_RADIUS < rows and 0 <= c - _SIGNAL_RADIUS and c + _SIGNAL_RADIUS < cols:
-            window = frames[:, r - _SIGNAL_RADIUS: r + _SIGNAL_RADIUS + 1, c - _SIGNAL_RADIUS: c + _SIGNAL_RADIUS + 1]
-            out[k] = window.reshape(frames.shape[0], -1).sum(axis=1, dtype=np.float64)
-    return out
-
-
 def locate(capture: Capture, camera: Camera | None = None, method: str = "ml", chip_rate: float | None = None,
            mode: str | None = None, window: int = WINDOW, progress=None, **options) -> Located:
     """Poses from a capture: see the module docstring.
@@ -151,10 +118,10 @@ def locate(capture: Capture, camera: Camera | None = None, method: str = "ml", c
             # The luminaire is out of view or cut in this window: its frames get no pose.
             vertices.append(None), lines.append(None), hidden.append(None)
             continue
-        order = np.arange(4) if previous is None else _align(previous, points)
+        order = np.arange(4) if previous is None else align(previous, points)
         previous = points[order]
         vertices.append(points[order])
-        lines.append(_lines_for(order, edge_lines))
+        lines.append(lines_for(order, edge_lines))
         hidden.append(gone[order])
         if progress:
             progress(min((count + 1) * (window if not roi else frames.shape[0]), frames.shape[0]), frames.shape[0])
@@ -169,7 +136,7 @@ def locate(capture: Capture, camera: Camera | None = None, method: str = "ml", c
     signal = np.full((4, frames.shape[0]), np.nan)
     for w in valid:
         span = per_frame == w
-        signal[:, span] = _brightness(frames[span], vertices[w], origin)
+        signal[:, span] = vertex_brightness(frames[span], vertices[w], origin)
     inside = np.flatnonzero(np.all(np.isfinite(signal[:, seen]), axis=1) & ~hidden[first])
     if inside.size == 0:
         raise DetectionError("capture: no vertex of the luminaire lies inside the frames to read its light")
@@ -193,32 +160,14 @@ def locate(capture: Capture, camera: Camera | None = None, method: str = "ml", c
     chosen = np.flatnonzero(seen & (times >= decoded_at))
     if chosen.size == 0:
         chosen = np.flatnonzero(seen)[-1:]
-    direction = _direction(vertices[first], lines[first], hidden[first], transmitter, camera, luminaire, method,
+    direction = reversed_is_better(vertices[first], lines[first], hidden[first], transmitter, camera, luminaire, method,
                            options)
-    order = _cyclic(transmitter, direction)
+    order = cyclic(transmitter, direction)
     windows = per_frame[chosen]
     points = np.stack([np.where(hidden[w][order][:, None], np.nan, vertices[w][order]) for w in windows])
-    edge = None if lines[first] is None else np.stack([_lines_for(order, lines[w]) for w in windows])
+    edge = None if lines[first] is None else np.stack([lines_for(order, lines[w]) for w in windows])
     result = solve(points, camera, luminaire, method=method, edge_lines=edge, **options)
     return Located(chosen, times[chosen], result, luminaire, luminaire_id, packets, result.points, mode,
                    signal[transmitter], windows)
 
 
-def _direction(vertices, lines, hidden, transmitter, camera, luminaire, method, options) -> bool:
-    """Which way round the image cycle P2 follows P1: the correspondence whose pose is ok and on
-    the luminaire's lit side. The other direction is a mirrored correspondence, whose pose is
-    never ok for a rectangle that is not a square (tests/solvers/minimal/test_vp4l.py); for a square the lit side
-    decides. Returns True for the reversed direction."""
-    scores = []
-    for reverse in (False, True):
-        order = _cyclic(transmitter, reverse)
-        points = np.where(hidden[order][:, None], np.nan, vertices[order])
-        try:
-            result = solve(points, camera, luminaire, method=method, edge_lines=_lines_for(order, lines), **options)
-        except VlcposeError:
-            # A direction whose points admit no pose loses to the other.
-            scores.append((0, 0, -np.inf))
-            continue
-        lit = float(np.dot(result.pose.position - luminaire.center, luminaire.normal)) < 0
-        scores.append((int(result.ok), int(lit), -result.reprojection_rms))
-    return scores[1] > scores[0]

@@ -28,7 +28,8 @@ from ..errors import DegenerateGeometryError, OptionError
 from ..model.pose import Pose
 from ..model.site import Site
 from ..estimation.solving import PoseResult, solve_points
-from ..vision.beacons import Assignment, BlobSet, assign, find_blobs
+from ..association.beacons import Assignment, assign
+from ..vision.beacons import BlobSet, find_blobs
 from ..vision.tones import Tone, measure_frequency
 from ..estimation.weighted import combined_sigmas
 
