@@ -42,8 +42,10 @@ except ImportError:  # the bench extra installs it; without it the PoseLib colum
 def conditions():
     """(label, camera, luminaire, sigma_px after averaging, scene keywords)."""
     table2 = table2_camera()
-    out = [(f"tilt {t:2d} Y, 40 cm, 0.45 px", table2, table2_luminaire(0.4, t), 2 / np.sqrt(20), {})
-           for t in (0, 10, 20, 30, 40)]
+    out = [
+        (f"tilt {t:2d} Y, 40 cm, 0.45 px", table2, table2_luminaire(0.4, t), 2 / np.sqrt(20), {})
+        for t in (0, 10, 20, 30, 40)
+    ]
     out += [
         ("tilt 20 X, 40 cm, 0.45 px", table2, table2_luminaire(0.4, 20, (1, 0, 0)), 2 / np.sqrt(20), {}),
         ("tilt 40 XY, 40 cm, 0.45 px", table2, table2_luminaire(0.4, 40, (1, 1, 0)), 2 / np.sqrt(20), {}),
@@ -53,8 +55,15 @@ def conditions():
     out += [(f"tilt 20 Y, 40 cm, {s:.1f} px", table2, table2_luminaire(0.4, 20), s, {}) for s in (0.5, 1.0, 2.0, 4.0)]
     out.append(("hardest: 40 Y, 20 cm, 4 px", table2, table2_luminaire(0.2, 40), 4.0, {}))
     array = vlcpose.Luminaire(np.array([[0, 0, 175], [0, 40, 175], [40, 40, 175], [40, 0, 175]]) / 100)
-    out.append(("Table III camera, 40 cm array, 0.5 px", table3_camera(), array, 0.5,
-                dict(room=(0.5, 0.5, 1.75), height_range=(0.2, 0.35), aim_offset_deg=20.0)))
+    out.append(
+        (
+            "Table III camera, 40 cm array, 0.5 px",
+            table3_camera(),
+            array,
+            0.5,
+            dict(room=(0.5, 0.5, 1.75), height_range=(0.2, 0.35), aim_offset_deg=20.0),
+        )
+    )
     stretched = vlcpose.Camera(800, 880, 322, 236, 640, 480)
     out.append(("fx != fy camera, tilt 20, 1 px", stretched, table2_luminaire(0.4, 20), 1.0, {}))
     return out
@@ -71,6 +80,7 @@ def _luminaire_frame(luminaire):
 
 def _opencv_call(how, world, local, K, dist):
     """One solvePnP call for `how`; returns (rvec, tvec, solved in the luminaire's frame)."""
+
     def call(p):
         if how == "IPPE (world)":
             return cv2.solvePnP(world, p, K, dist, flags=cv2.SOLVEPNP_IPPE)[1:] + (False,)
@@ -81,6 +91,7 @@ def _opencv_call(how, world, local, K, dist):
             return cv2.solvePnPRefineLM(local, p, K, dist, rvec, tvec) + (True,)
         flag = {"SQPNP": cv2.SOLVEPNP_SQPNP, "ITERATIVE": cv2.SOLVEPNP_ITERATIVE}[how]
         return cv2.solvePnP(world, p, K, dist, flags=flag)[1:] + (False,)
+
     return call
 
 
@@ -117,8 +128,12 @@ def _opencv(points, camera, luminaire, how):
 
 
 def _poselib(points, camera, luminaire):
-    cam = {"model": "PINHOLE", "width": camera.width, "height": camera.height,
-           "params": [camera.fx, camera.fy, camera.cx, camera.cy]}
+    cam = {
+        "model": "PINHOLE",
+        "width": camera.width,
+        "height": camera.height,
+        "params": [camera.fx, camera.fy, camera.cx, camera.cy],
+    }
     world = np.ascontiguousarray(luminaire.vertices_world)
     inputs = [np.ascontiguousarray(p) for p in points]
     # All four points are inliers; a large threshold keeps RANSAC from rejecting any, and four
@@ -144,8 +159,9 @@ def _ours(points, scenes, method, sigma):
 def _oracle(points, scenes, sigma):
     truth = (scenes.poses.rotation[:, None].copy(), scenes.poses.position[:, None].copy())
     # Compiled (or loaded from the cache) before the clock starts, as `_ours` does.
-    ml.maximum_likelihood((truth[0][:10], truth[1][:10]), points[:10], scenes.camera,
-                          scenes.luminaire.vertices_world, sigma, 1e-6)
+    ml.maximum_likelihood(
+        (truth[0][:10], truth[1][:10]), points[:10], scenes.camera, scenes.luminaire.vertices_world, sigma, 1e-6
+    )
     start = time.perf_counter()
     rotation, position, *_ = ml.maximum_likelihood(
         truth, points, scenes.camera, scenes.luminaire.vertices_world, sigma, 1e-6
@@ -179,9 +195,11 @@ def _row(name, rotations, positions, seconds, scenes, scene_bound, bound_positio
     rms_position = np.sqrt(np.mean(np.minimum(error[kept], 1e3) ** 2))
     rms_rotation = np.sqrt(np.mean(angle[kept] ** 2))
     flagged = "" if ok is None else f"{1 - ok.mean():7.2%}"
-    print(f"    {name:18s} {rms_position / bound_position:8.3f} {rms_rotation / bound_rotation:8.3f}"
-          f" {100 * np.median(error[kept]):8.2f} {100 * np.percentile(error[kept], 95):8.2f}"
-          f" {int(np.sum(gross & kept)):6d} {flagged:>8s} {1e6 * seconds:9.2f}")
+    print(
+        f"    {name:18s} {rms_position / bound_position:8.3f} {rms_rotation / bound_rotation:8.3f}"
+        f" {100 * np.median(error[kept]):8.2f} {100 * np.percentile(error[kept], 95):8.2f}"
+        f" {int(np.sum(gross & kept)):6d} {flagged:>8s} {1e6 * seconds:9.2f}"
+    )
 
 
 def main():
@@ -201,8 +219,10 @@ def main():
         bound_position = np.sqrt(np.nanmean(scene_position_bound**2))
         bound_rotation = np.sqrt(np.nanmean(rotation_rms(bound) ** 2))
         print(f"\n{label}: CRLB RMS {100 * bound_position:.2f} cm, {np.degrees(bound_rotation):.3f} deg")
-        print(f"    {'method':18s} {'pos/CRLB':>8s} {'rot/CRLB':>8s} {'med cm':>8s} {'p95 cm':>8s}"
-              f" {'gross':>6s} {'flagged':>8s} {'us/pose':>9s}")
+        print(
+            f"    {'method':18s} {'pos/CRLB':>8s} {'rot/CRLB':>8s} {'med cm':>8s} {'p95 cm':>8s}"
+            f" {'gross':>6s} {'flagged':>8s} {'us/pose':>9s}"
+        )
 
         def row(name, rotations, positions, seconds, ok=None):
             _row(name, rotations, positions, seconds, scenes, scene_position_bound, bound_position, bound_rotation, ok)
@@ -230,10 +250,12 @@ def _against_peer(ml_pose, peer_pose, points, scenes, scene_bound):
     # Beyond the refinements' stopping slack (the same minimum reads up to 4e-8 apart).
     worse = ~(ml_cost <= peer_cost * (1 + 1e-6))
     only_ml = _gross(ml_pose[1], scenes, scene_bound) & ~_gross(peer_pose[1], scenes, scene_bound)
-    print(f"    ml's pose fits worse than PoseLib's (sum of squares, by over 1e-6 of it) in {int(worse.sum())}"
-          f" scenes; grossly off"
-          f" where PoseLib is not in {int(only_ml.sum())}, in {int((only_ml & ~worse).sum())} of them with a"
-          f" sum of squares no higher")
+    print(
+        f"    ml's pose fits worse than PoseLib's (sum of squares, by over 1e-6 of it) in {int(worse.sum())}"
+        f" scenes; grossly off"
+        f" where PoseLib is not in {int(only_ml.sum())}, in {int((only_ml & ~worse).sum())} of them with a"
+        f" sum of squares no higher"
+    )
 
 
 if __name__ == "__main__":

@@ -59,34 +59,51 @@ def accuracy(scenes: int, seed: int) -> list[dict]:
         position_error = np.linalg.norm(result.pose.position - made.poses.position, axis=1)
         angle_error = rotation.angle_between(result.pose.rotation, made.poses.rotation)
         statuses, counts = np.unique(result.status, return_counts=True)
-        rows.append({
-            "k": k, "n": len(made), "ok": int(ok.sum()),
-            "position_rms": float(np.sqrt(np.mean(position_error[ok] ** 2))),
-            "position_bound": float(np.sqrt(np.mean(position_rms(bound[ok]) ** 2))),
-            "rotation_rms": float(np.sqrt(np.mean(angle_error[ok] ** 2))),
-            "rotation_bound": float(np.sqrt(np.mean(rotation_rms(bound[ok]) ** 2))),
-            "not_ok": float(np.mean(~ok)), "statuses": dict(zip(statuses.tolist(), counts.tolist())),
-            "poses_per_s": len(made) / seconds,
-        })
+        rows.append(
+            {
+                "k": k,
+                "n": len(made),
+                "ok": int(ok.sum()),
+                "position_rms": float(np.sqrt(np.mean(position_error[ok] ** 2))),
+                "position_bound": float(np.sqrt(np.mean(position_rms(bound[ok]) ** 2))),
+                "rotation_rms": float(np.sqrt(np.mean(angle_error[ok] ** 2))),
+                "rotation_bound": float(np.sqrt(np.mean(rotation_rms(bound[ok]) ** 2))),
+                "not_ok": float(np.mean(~ok)),
+                "statuses": dict(zip(statuses.tolist(), counts.tolist())),
+                "poses_per_s": len(made) / seconds,
+            }
+        )
     return rows
 
 
 def print_accuracy(rows: list[dict], seed: int) -> None:
-    print(f"accuracy from points (seed {seed}; sigma {SIGMA_PX} px; RMS over the ok scenes, the bound's RMS over"
-          " the same scenes)")
-    print(f"{'in view':>7s} {'scenes':>6s} {'pos RMS (cm)':>12s} {'bound (cm)':>10s} {'ratio':>5s}"
-          f" {'rot RMS (deg)':>13s} {'bound (deg)':>11s} {'ratio':>5s} {'not ok':>7s}  statuses")
+    print(
+        f"accuracy from points (seed {seed}; sigma {SIGMA_PX} px; RMS over the ok scenes, the bound's RMS over"
+        " the same scenes)"
+    )
+    print(
+        f"{'in view':>7s} {'scenes':>6s} {'pos RMS (cm)':>12s} {'bound (cm)':>10s} {'ratio':>5s}"
+        f" {'rot RMS (deg)':>13s} {'bound (deg)':>11s} {'ratio':>5s} {'not ok':>7s}  statuses"
+    )
     for r in rows:
-        print(f"{r['k']:7d} {r['n']:6d} {100 * r['position_rms']:12.3f} {100 * r['position_bound']:10.3f}"
-              f" {r['position_rms'] / r['position_bound']:5.2f} {np.degrees(r['rotation_rms']):13.4f}"
-              f" {np.degrees(r['rotation_bound']):11.4f} {r['rotation_rms'] / r['rotation_bound']:5.2f}"
-              f" {r['not_ok']:7.2%}  {r['statuses']}")
+        print(
+            f"{r['k']:7d} {r['n']:6d} {100 * r['position_rms']:12.3f} {100 * r['position_bound']:10.3f}"
+            f" {r['position_rms'] / r['position_bound']:5.2f} {np.degrees(r['rotation_rms']):13.4f}"
+            f" {np.degrees(r['rotation_bound']):11.4f} {r['rotation_rms'] / r['rotation_bound']:5.2f}"
+            f" {r['not_ok']:7.2%}  {r['statuses']}"
+        )
 
 
 def _binned(camera: Camera, factor: int) -> Camera:
     """The camera's sensor read in factor x factor bins: the same field of view."""
-    return Camera(camera.fx / factor, camera.fy / factor, (camera.cx + 0.5) / factor - 0.5,
-                  (camera.cy + 0.5) / factor - 0.5, camera.width // factor, camera.height // factor)
+    return Camera(
+        camera.fx / factor,
+        camera.fy / factor,
+        (camera.cx + 0.5) / factor - 0.5,
+        (camera.cy + 0.5) / factor - 0.5,
+        camera.width // factor,
+        camera.height // factor,
+    )
 
 
 def _four_in_view(count: int, seed: int, cameras) -> list:
@@ -136,8 +153,16 @@ def locate_speed(frames: int, seed: int) -> tuple[float, int, int]:
     rate, chip_rate = 165.0, 66.0
     rng = np.random.default_rng(seed)
     periods = FRAME_CHIPS / (chip_rate * (1 + rng.uniform(-0.02, 0.02, len(site.luminaires))))
-    rendered = render_site(camera, site, pose, np.arange(frames) / rate, chip_rate, rates=FRAME_CHIPS / periods,
-                           starts=rng.uniform(0, 0.03, periods.size) * periods, seed=seed)
+    rendered = render_site(
+        camera,
+        site,
+        pose,
+        np.arange(frames) / rate,
+        chip_rate,
+        rates=FRAME_CHIPS / periods,
+        starts=rng.uniform(0, 0.03, periods.size) * periods,
+        seed=seed,
+    )
     started = time.perf_counter()
     located = locate_site(rendered.capture)
     seconds = time.perf_counter() - started
@@ -147,25 +172,39 @@ def locate_speed(frames: int, seed: int) -> tuple[float, int, int]:
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenes", type=int, default=2000, help="scenes per count of luminaires in view")
-    parser.add_argument("--captures", type=int, default=6, help="rendered captures per mode for the times to a"
-                                                                   " fix (0: skip the pipeline)")
-    parser.add_argument("--fps-frames", type=int, default=1100,
-                        help="Table III full frames for the speed of locate (2.3 MB each in memory)")
+    parser.add_argument(
+        "--captures",
+        type=int,
+        default=6,
+        help="rendered captures per mode for the times to a fix (0: skip the pipeline)",
+    )
+    parser.add_argument(
+        "--fps-frames",
+        type=int,
+        default=1100,
+        help="Table III full frames for the speed of locate (2.3 MB each in memory)",
+    )
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
     if args.scenes:
         print_accuracy(accuracy(args.scenes, args.seed), args.seed)
     if not args.captures:
         return
-    print(f"times from the capture's start (s), {args.captures} static cameras with 4 panels whole in view"
-          f" (seed {args.seed}; 480 x 300 binned Table III camera):")
+    print(
+        f"times from the capture's start (s), {args.captures} static cameras with 4 panels whole in view"
+        f" (seed {args.seed}; 480 x 300 binned Table III camera):"
+    )
     for mode, (first, every) in first_fixes(args.captures, args.seed).items():
-        print(f"  {mode}: first fix median {np.nanmedian(first):.2f}, max {np.nanmax(first):.2f};"
-              f" fix from all four median {np.nanmedian(every):.2f}, max {np.nanmax(every):.2f}"
-              f" ({int(np.isnan(every).sum())} of {every.size} captures without one)")
+        print(
+            f"  {mode}: first fix median {np.nanmedian(first):.2f}, max {np.nanmax(first):.2f};"
+            f" fix from all four median {np.nanmedian(every):.2f}, max {np.nanmax(every):.2f}"
+            f" ({int(np.isnan(every).sum())} of {every.size} captures without one)"
+        )
     fps, frames, used = locate_speed(args.fps_frames, args.seed)
-    print(f"locate_site, Table III full frames (1920 x 1200), 4 panels in view: {fps:.0f} frames/s over {frames}"
-          f" frames (the last frame's pose from {used} luminaires)")
+    print(
+        f"locate_site, Table III full frames (1920 x 1200), 4 panels in view: {fps:.0f} frames/s over {frames}"
+        f" frames (the last frame's pose from {used} luminaires)"
+    )
 
 
 if __name__ == "__main__":

@@ -37,14 +37,18 @@ started = time.perf_counter()
 ENTRIES = {
     "ml, one scene": "vlcpose.solve(pixels[0], tilted.camera, tilted.luminaire)",
     "ml, batch": "vlcpose.solve(pixels, tilted.camera, tilted.luminaire)",
-    "ml from given starts (oracle)": ("ml.maximum_likelihood((tilted.poses.rotation[:, None].copy(),"
-                                      " tilted.poses.position[:, None].copy()), pixels, tilted.camera,"
-                                      " tilted.luminaire.vertices_world, 1.0, 1e-6)"),
+    "ml from given starts (oracle)": (
+        "ml.maximum_likelihood((tilted.poses.rotation[:, None].copy(),"
+        " tilted.poses.position[:, None].copy()), pixels, tilted.camera,"
+        " tilted.luminaire.vertices_world, 1.0, 1e-6)"
+    ),
     "absolute": "vlcpose.solve(pixels, tilted.camera, tilted.luminaire, method='absolute')",
     "vp4l-basic": "vlcpose.solve(level.pixels, level.camera, level.luminaire, method='vp4l-basic')",
     "vp4l-dh, height searched": "vlcpose.solve(pixels, tilted.camera, tilted.luminaire, method='vp4l-dh')",
-    "vp4l-dh, height given": ("vlcpose.solve(pixels, tilted.camera, tilted.luminaire, method='vp4l-dh',"
-                              " camera_height=tilted.poses.position[:, 2])"),
+    "vp4l-dh, height given": (
+        "vlcpose.solve(pixels, tilted.camera, tilted.luminaire, method='vp4l-dh',"
+        " camera_height=tilted.poses.position[:, 2])"
+    ),
     "crlb": "vlcpose.crlb(tilted.camera, tilted.luminaire, tilted.poses, 1.0)",
     "solve_points": "vlcpose.solve_points(pixels, tilted.camera, tilted.luminaire.vertices_world, sigma_px=1.0)",
 }
@@ -52,8 +56,9 @@ ENTRIES = {
 
 def _first_call_seconds(package_parent: Path, call: str) -> float:
     program = _SETUP + call + "\nprint(time.perf_counter() - started)\n"
-    run = subprocess.run([sys.executable, "-c", program, str(package_parent)], capture_output=True, text=True,
-                         check=True)
+    run = subprocess.run(
+        [sys.executable, "-c", program, str(package_parent)], capture_output=True, text=True, check=True
+    )
     return float(run.stdout.split()[-1])
 
 

@@ -37,8 +37,13 @@ def photo_options(rng: np.random.Generator, beacons: np.ndarray) -> dict:
         lamp = beacons.mean(axis=0) + np.append(rng.uniform(-1.2, 1.2, 2), 0.0)
         if np.linalg.norm(beacons - lamp, axis=1).min() >= 0.2:
             lamps = np.vstack((lamps, lamp))
-    return dict(jpeg_quality=int(rng.integers(70, 96)), colour=bool(rng.integers(2)),
-                portrait=bool(rng.integers(2)), other_lamps=lamps.reshape(-1, 3), hot_pixels=20)
+    return dict(
+        jpeg_quality=int(rng.integers(70, 96)),
+        colour=bool(rng.integers(2)),
+        portrait=bool(rng.integers(2)),
+        other_lamps=lamps.reshape(-1, 3),
+        hot_pixels=20,
+    )
 
 
 class Tally:
@@ -88,28 +93,33 @@ class Tally:
             self.failures.add(seed)
             self.wrong_ok += located.ok
         if located.ok:
-            self.ok.append((k, located.result.pose.position, located.result.covariance[3:, 3:],
-                            site_indices(located)))
+            self.ok.append((k, located.result.pose.position, located.result.covariance[3:, 3:], site_indices(located)))
 
     def report(self, site, camera, scenes):
         errors, sigmas = np.array(self.errors), np.array(self.sigmas)
         print(f"{self.photos} photos: statuses {dict(sorted(self.statuses.items()))}")
-        print(f"beacons in view {self.beacons}: assigned to their beacon {self.correct} ({self.correct / self.beacons:.2%}),"
-              f" by the tones alone {self.tones_correct} ({self.tones_correct / self.beacons:.2%}); photos with a wrong"
-              f" assignment {self.wrong_photos}, of them ok {self.wrong_ok}; blobs not found {self.missed}")
+        print(
+            f"beacons in view {self.beacons}: assigned to their beacon {self.correct} ({self.correct / self.beacons:.2%}),"
+            f" by the tones alone {self.tones_correct} ({self.tones_correct / self.beacons:.2%}); photos with a wrong"
+            f" assignment {self.wrong_photos}, of them ok {self.wrong_ok}; blobs not found {self.missed}"
+        )
         if not self.errors:
             print("no blob of a beacon was centred: nothing more to report")
             sys.stdout.flush()
             return
         rms = np.sqrt(np.mean(errors**2, axis=0))
         measured = float(np.sqrt(np.mean(errors**2)))
-        print(f"centroid error RMS (u, v): {rms[0]:.3f}, {rms[1]:.3f} px (both {measured:.3f}); per-blob sigma RMS"
-              f" {np.sqrt(np.mean(sigmas**2)):.3f} px (median {np.median(sigmas):.3f})")
+        print(
+            f"centroid error RMS (u, v): {rms[0]:.3f}, {rms[1]:.3f} px (both {measured:.3f}); per-blob sigma RMS"
+            f" {np.sqrt(np.mean(sigmas**2)):.3f} px (median {np.median(sigmas):.3f})"
+        )
         normalised = errors / sigmas[:, None]
         by_axis = errors / np.array(self.axis_sigmas)
-        print(f"centroid error / sigma: RMS (u, v) {np.sqrt(np.mean(normalised**2, axis=0)).round(2).tolist()},"
-              f" within 3 sigma {np.mean(np.abs(normalised) <= 3):.1%}; over each axis's own sd (the blob's"
-              f" covariance) {np.sqrt(np.mean(by_axis**2, axis=0)).round(2).tolist()}")
+        print(
+            f"centroid error / sigma: RMS (u, v) {np.sqrt(np.mean(normalised**2, axis=0)).round(2).tolist()},"
+            f" within 3 sigma {np.mean(np.abs(normalised) <= 3):.1%}; over each axis's own sd (the blob's"
+            f" covariance) {np.sqrt(np.mean(by_axis**2, axis=0)).round(2).tolist()}"
+        )
         if self.ok:
             position_errors, bounds, reported, axes = [], [], [], []
             for k, position, covariance, used in self.ok:
@@ -121,15 +131,19 @@ class Tally:
                 axes.append(error / np.sqrt(np.diag(covariance)))
             actual, bound, spread = (float(np.sqrt(np.mean(v))) for v in (position_errors, bounds, reported))
             axes = np.array(axes)
-            print(f"ok photos {len(self.ok)}: position error RMS {1000 * actual:.3f} mm; the bound at the measured"
-                  f" centroid noise {1000 * bound:.3f} mm (ratio {actual / bound:.2f}); reported sd RMS"
-                  f" {1000 * spread:.3f} mm; error / reported sd, RMS per axis {np.sqrt(np.mean(axes**2, axis=0)).round(2).tolist()},"
-                  f" within 3 sd {np.mean(np.abs(axes) <= 3):.1%}")
+            print(
+                f"ok photos {len(self.ok)}: position error RMS {1000 * actual:.3f} mm; the bound at the measured"
+                f" centroid noise {1000 * bound:.3f} mm (ratio {actual / bound:.2f}); reported sd RMS"
+                f" {1000 * spread:.3f} mm; error / reported sd, RMS per axis {np.sqrt(np.mean(axes**2, axis=0)).round(2).tolist()},"
+                f" within 3 sd {np.mean(np.abs(axes) <= 3):.1%}"
+            )
         times = np.array(self.times)
         print(f"render_photo per 32-megapixel photo: median {1000 * np.median(self.render_times):.0f} ms")
-        print(f"locate_image per 32-megapixel photo, one core: median {1000 * np.median(times):.0f} ms, 90th percentile"
-              f" {1000 * np.percentile(times, 90):.0f} ms, max {1000 * np.max(times):.0f} ms;"
-              f" over 1 s: {int(np.sum(times > 1.0))}")
+        print(
+            f"locate_image per 32-megapixel photo, one core: median {1000 * np.median(times):.0f} ms, 90th percentile"
+            f" {1000 * np.percentile(times, 90):.0f} ms, max {1000 * np.max(times):.0f} ms;"
+            f" over 1 s: {int(np.sum(times > 1.0))}"
+        )
         if self.failures:
             print("seeds of photos with a wrong, missing or unused blob:", sorted(self.failures))
         sys.stdout.flush()
@@ -151,9 +165,11 @@ def main(argv=None) -> None:
     cv2.setNumThreads(1)
     site, camera = luxapose_rig()
     scenes = rig_scenes(args.photos, camera, seed=args.seed)
-    print(f"{args.photos} photos of the Luxapose rig (7712 x 4352, JPEG 70-95), centres {args.centre}, seeds {args.seed}.."
-          f"{args.seed + args.photos - 1}, camera {2.46 - scenes.poses.position[:, 2].max():.2f}-"
-          f"{2.46 - scenes.poses.position[:, 2].min():.2f} m below the rig")
+    print(
+        f"{args.photos} photos of the Luxapose rig (7712 x 4352, JPEG 70-95), centres {args.centre}, seeds {args.seed}.."
+        f"{args.seed + args.photos - 1}, camera {2.46 - scenes.poses.position[:, 2].max():.2f}-"
+        f"{2.46 - scenes.poses.position[:, 2].min():.2f} m below the rig"
+    )
     tally = Tally()
     for k in range(args.photos):
         seed = args.seed + k

@@ -47,10 +47,15 @@ ROOM = ((0.0, 0.0, 0.0), (5.0, 5.0, 3.0))
 
 def conditions():
     """(label, camera, luminaire, sigma_px after averaging 20 images)."""
-    return [("Table II, 20 cm tilted 40 deg about Y, 4 px over 20 images", table2_camera(),
-             table2_luminaire(0.2, 40.0), 4.0 / np.sqrt(20)),
-            ("Table II level, 40 cm, 2 px over 20 images", table2_camera(), table2_luminaire(0.4, 0.0),
-             2.0 / np.sqrt(20))]
+    return [
+        (
+            "Table II, 20 cm tilted 40 deg about Y, 4 px over 20 images",
+            table2_camera(),
+            table2_luminaire(0.2, 40.0),
+            4.0 / np.sqrt(20),
+        ),
+        ("Table II level, 40 cm, 2 px over 20 images", table2_camera(), table2_luminaire(0.4, 0.0), 2.0 / np.sqrt(20)),
+    ]
 
 
 def _timed(call):
@@ -68,10 +73,12 @@ class _Table:
         self.scenes = scenes
         self.scene_bound = position_rms(bound_prior)
         self.position_bound = np.sqrt(np.nanmean(position_rms(bound) ** 2))
-        self.position_bound_prior = np.sqrt(np.nanmean(self.scene_bound ** 2))
+        self.position_bound_prior = np.sqrt(np.nanmean(self.scene_bound**2))
         self.rotation_bound_prior = np.sqrt(np.nanmean(rotation_rms(bound_prior) ** 2))
-        print(f"    {'':34s} {'pos/CRLB':>8s} {'pos/+g':>7s} {'rot/+g':>7s} {'not ok':>7s} {'amb':>4s} {'inc':>4s}"
-              f" {'unc':>4s} {'oob':>4s} {'gross':>5s} {'worst/+g':>8s} {'worst cm':>8s} {'us/pose':>8s}")
+        print(
+            f"    {'':34s} {'pos/CRLB':>8s} {'pos/+g':>7s} {'rot/+g':>7s} {'not ok':>7s} {'amb':>4s} {'inc':>4s}"
+            f" {'unc':>4s} {'oob':>4s} {'gross':>5s} {'worst/+g':>8s} {'worst cm':>8s} {'us/pose':>8s}"
+        )
 
     def row(self, name, rotations, positions, seconds, status=None, only_ok=False):
         truth = self.scenes.poses
@@ -86,12 +93,16 @@ class _Table:
         relative = error / self.scene_bound
         gross = ok & (relative > 5) & (error > 0.05)
         worst = int(np.argmax(np.where(ok, relative, -np.inf)))
-        counts = "".join(f" {int(np.sum(status == s)) if status is not None else 0:4d}"
-                         for s in ("ambiguous", "inconsistent", "uncertain", "out-of-bounds"))
+        counts = "".join(
+            f" {int(np.sum(status == s)) if status is not None else 0:4d}"
+            for s in ("ambiguous", "inconsistent", "uncertain", "out-of-bounds")
+        )
         flagged = f"{np.mean(~ok):7.2%}" if status is not None else f"{'':7s}"
-        print(f"    {name:34s} {rms_position / self.position_bound:8.3f}"
-              f" {rms_position / self.position_bound_prior:7.3f} {rms_rotation / self.rotation_bound_prior:7.3f} {flagged} {counts if status is not None else ' ' * 20}"
-              f" {int(gross.sum()):5d} {relative[worst]:8.2f} {100 * error[worst]:8.2f} {1e6 * seconds:8.2f}")
+        print(
+            f"    {name:34s} {rms_position / self.position_bound:8.3f}"
+            f" {rms_position / self.position_bound_prior:7.3f} {rms_rotation / self.rotation_bound_prior:7.3f} {flagged} {counts if status is not None else ' ' * 20}"
+            f" {int(gross.sum()):5d} {relative[worst]:8.2f} {100 * error[worst]:8.2f} {1e6 * seconds:8.2f}"
+        )
 
 
 def _oracle(points, scenes, sigma, priors):
@@ -100,6 +111,7 @@ def _oracle(points, scenes, sigma, priors):
 
     def call():
         return ml.maximum_likelihood(truth, points, scenes.camera, vertices, sigma, TEST_PROBABILITY, priors)
+
     (rotation, position, *_), seconds = _timed(call)
     return rotation, position, seconds / len(points)
 
@@ -107,6 +119,7 @@ def _oracle(points, scenes, sigma, priors):
 def _solve(points, scenes, sigma, **options):
     def call():
         return vlcpose.solve(points, scenes.camera, scenes.luminaire, sigma_px=sigma, **options)
+
     result, seconds = _timed(call)
     return result, seconds / len(points)
 
@@ -118,30 +131,36 @@ def _condition(label, camera, luminaire, sigma, n, seed):
     prior = dict(gravity=gravity, gravity_sigma=GRAVITY_SIGMA)
     bound = vlcpose.crlb(camera, luminaire, scenes.poses, sigma)
     bound_prior = vlcpose.crlb(camera, luminaire, scenes.poses, sigma, gravity_sigma=GRAVITY_SIGMA)
-    print(f"\n{label}: {n} scenes, seed {seed}; CRLB RMS {100 * np.sqrt(np.mean(position_rms(bound) ** 2)):.2f} cm,"
-          f" with the 1-degree prior {100 * np.sqrt(np.mean(position_rms(bound_prior) ** 2)):.2f} cm")
+    print(
+        f"\n{label}: {n} scenes, seed {seed}; CRLB RMS {100 * np.sqrt(np.mean(position_rms(bound) ** 2)):.2f} cm,"
+        f" with the 1-degree prior {100 * np.sqrt(np.mean(position_rms(bound_prior) ** 2)):.2f} cm"
+    )
     table = _Table(scenes, bound, bound_prior)
     table.row("oracle (truth start)", *_oracle(points, scenes, sigma, None))
-    table.row("MAP oracle (truth start, gravity)", *_oracle(points, scenes, sigma,
-                                                            gravity_priors(gravity, GRAVITY_SIGMA, n, sigma)))
+    table.row(
+        "MAP oracle (truth start, gravity)",
+        *_oracle(points, scenes, sigma, gravity_priors(gravity, GRAVITY_SIGMA, n, sigma)),
+    )
     plain, seconds = _solve(points, scenes, sigma)
     table.row("ml, every scene", plain.pose.rotation, plain.pose.position, seconds, plain.status)
     table.row("ml, ok only", plain.pose.rotation, plain.pose.position, seconds, plain.status, only_ok=True)
     with_prior, seconds = _solve(points, scenes, sigma, **prior)
-    table.row("ml + gravity, every scene", with_prior.pose.rotation, with_prior.pose.position, seconds,
-              with_prior.status)
+    table.row(
+        "ml + gravity, every scene", with_prior.pose.rotation, with_prior.pose.position, seconds, with_prior.status
+    )
     bounded, seconds = _solve(points, scenes, sigma, **prior, bounds=ROOM)
-    table.row("ml + gravity + room, every scene", bounded.pose.rotation, bounded.pose.position, seconds,
-              bounded.status)
+    table.row("ml + gravity + room, every scene", bounded.pose.rotation, bounded.pose.position, seconds, bounded.status)
     room_only, seconds = _solve(points, scenes, sigma, bounds=ROOM)
     table.row("ml + room, every scene", room_only.pose.rotation, room_only.pose.position, seconds, room_only.status)
     if poselib is not None:
         table.row("PoseLib 2.0.5 (no prior)", *_poselib(points, camera, luminaire))
     above = plain.pose.position[:, 2] > ROOM[1][2]
-    print(f"    without the prior {int(np.sum(plain.status == 'ambiguous'))} scenes are ambiguous, {int(above.sum())}"
-          f" of them with the first pose above the ceiling; with it, of those ambiguous scenes"
-          f" {int(np.sum(with_prior.ok[plain.status == 'ambiguous']))} are ok, and the ok pose is the one nearer the"
-          f" truth of the pair in {_true_branch(plain, with_prior, scenes)}")
+    print(
+        f"    without the prior {int(np.sum(plain.status == 'ambiguous'))} scenes are ambiguous, {int(above.sum())}"
+        f" of them with the first pose above the ceiling; with it, of those ambiguous scenes"
+        f" {int(np.sum(with_prior.ok[plain.status == 'ambiguous']))} are ok, and the ok pose is the one nearer the"
+        f" truth of the pair in {_true_branch(plain, with_prior, scenes)}"
+    )
 
 
 def _true_branch(plain, with_prior, scenes):
@@ -152,8 +171,9 @@ def _true_branch(plain, with_prior, scenes):
     second = np.linalg.norm(plain.alternative.position - truth, axis=1)
     nearer = np.where((first <= second)[:, None], plain.pose.position, plain.alternative.position)
     farther = np.where((first <= second)[:, None], plain.alternative.position, plain.pose.position)
-    picked = (np.linalg.norm(with_prior.pose.position - nearer, axis=1)
-              < np.linalg.norm(with_prior.pose.position - farther, axis=1))
+    picked = np.linalg.norm(with_prior.pose.position - nearer, axis=1) < np.linalg.norm(
+        with_prior.pose.position - farther, axis=1
+    )
     return f"{int(np.sum(picked & ambiguous))} of {int(ambiguous.sum())}"
 
 
@@ -165,8 +185,10 @@ def _cost(conditions_, n, seed):
         gravity = gravity_readings(scenes.poses, GRAVITY_SIGMA, seed=seed + 502 + index)
         _, without = _solve(points, scenes, sigma)
         _, with_prior = _solve(points, scenes, sigma, gravity=gravity, gravity_sigma=GRAVITY_SIGMA)
-        print(f"    {label}: {1e6 * without:.2f} without the prior, {1e6 * with_prior:.2f} with it:"
-              f" {with_prior / without:.2f} x")
+        print(
+            f"    {label}: {1e6 * without:.2f} without the prior, {1e6 * with_prior:.2f} with it:"
+            f" {with_prior / without:.2f} x"
+        )
 
 
 def main():

@@ -33,8 +33,19 @@ SIGMA_PX = 2.0 / np.sqrt(20)
 @njit(inline="always")
 def _scene(points, camera, luminaire, sigma, limit, max_reprojection, poses, covariance, codes, rms, n):
     """Scene n of points (N, 4, 2) by the single-scene solver into row n of the outputs."""
-    codes[n], rms[n] = ml._solve_one(points[n:n + 1], camera, luminaire, np.nan, ml.NO_PRIORS, sigma, limit,
-                                     max_reprojection, UNBOUNDED, poses[n:n + 1], covariance[n:n + 1])
+    codes[n], rms[n] = ml._solve_one(
+        points[n : n + 1],
+        camera,
+        luminaire,
+        np.nan,
+        ml.NO_PRIORS,
+        sigma,
+        limit,
+        max_reprojection,
+        UNBOUNDED,
+        poses[n : n + 1],
+        covariance[n : n + 1],
+    )
 
 
 # Two functions, not one decorated twice: Numba's cache keys compiled code by the function, and
@@ -61,8 +72,9 @@ def _plain(loop, points, camera, luminaire):
 
 
 def _lockstep(points, camera, luminaire):
-    return lockstep.solve_batch(points, camera, luminaire, np.empty(0), SIGMA_PX, TEST_PROBABILITY,
-                                DEFAULT_MAX_REPROJECTION)
+    return lockstep.solve_batch(
+        points, camera, luminaire, np.empty(0), SIGMA_PX, TEST_PROBABILITY, DEFAULT_MAX_REPROJECTION
+    )
 
 
 def _same_as_single_calls(outputs, points, camera, luminaire, count: int) -> bool:
@@ -70,11 +82,15 @@ def _same_as_single_calls(outputs, points, camera, luminaire, count: int) -> boo
     path's (`ml.solve_one`, as `solve` calls it) to the bit."""
     poses, covariance, codes, _ = outputs
     for n in range(count):
-        one = ml.solve_one(points[n:n + 1], camera, luminaire, np.nan, SIGMA_PX, TEST_PROBABILITY,
-                           DEFAULT_MAX_REPROJECTION)
-        if (one.status != codes[n] or not np.array_equal(one.position, poses[n, 3], equal_nan=True)
-                or not np.array_equal(one.rotation, poses[n, 0:3], equal_nan=True)
-                or not np.array_equal(one.covariance, covariance[n], equal_nan=True)):
+        one = ml.solve_one(
+            points[n : n + 1], camera, luminaire, np.nan, SIGMA_PX, TEST_PROBABILITY, DEFAULT_MAX_REPROJECTION
+        )
+        if (
+            one.status != codes[n]
+            or not np.array_equal(one.position, poses[n, 3], equal_nan=True)
+            or not np.array_equal(one.rotation, poses[n, 0:3], equal_nan=True)
+            or not np.array_equal(one.covariance, covariance[n], equal_nan=True)
+        ):
             return False
     return True
 
@@ -85,9 +101,11 @@ def main():
     parser.add_argument("--repeats", type=int, default=7)
     parser.add_argument("--check", type=int, default=5_000, help="scenes compared with single calls")
     args = parser.parse_args()
-    runs = {"lockstep (1 thread)": _lockstep,
-            "plain loop, serial": lambda *a: _plain(_serial, *a),
-            "plain loop, prange": lambda *a: _plain(_parallel, *a)}
+    runs = {
+        "lockstep (1 thread)": _lockstep,
+        "plain loop, serial": lambda *a: _plain(_serial, *a),
+        "plain loop, prange": lambda *a: _plain(_parallel, *a),
+    }
     for label, tilt in (("level (tilt 0)", 0.0), ("tilted 20 deg", 20.0)):
         luminaire = table2_luminaire(0.4, tilt)
         scenes = random_scenes(args.batch, luminaire=luminaire, seed=1)
@@ -105,12 +123,17 @@ def main():
                 times[name].append(time.perf_counter() - start)
                 cpu[name].append(time.process_time() - start_cpu)
         for name, seconds in times.items():
-            print(f"{label:16s} {name:22s} {args.batch / np.median(seconds):12,.0f} poses/s,"
-                  f" {1e6 * np.median(cpu[name]) / args.batch:6.2f} us of CPU a pose (medians of {args.repeats})")
-        exact = _same_as_single_calls(_plain(_parallel, points, scenes.camera, luminaire), points, scenes.camera,
-                                      luminaire, args.check)
-        print(f"{label:16s} plain loop, prange: the single-scene path's results to the bit on the first"
-              f" {args.check} scenes: {exact}")
+            print(
+                f"{label:16s} {name:22s} {args.batch / np.median(seconds):12,.0f} poses/s,"
+                f" {1e6 * np.median(cpu[name]) / args.batch:6.2f} us of CPU a pose (medians of {args.repeats})"
+            )
+        exact = _same_as_single_calls(
+            _plain(_parallel, points, scenes.camera, luminaire), points, scenes.camera, luminaire, args.check
+        )
+        print(
+            f"{label:16s} plain loop, prange: the single-scene path's results to the bit on the first"
+            f" {args.check} scenes: {exact}"
+        )
     print(f"threading layer {numba.threading_layer()}, {numba.get_num_threads()} threads; vlcpose {vlcpose.__file__}")
 
 

@@ -56,12 +56,36 @@ def render(folder: Path, photos: int, seed: int) -> tuple[Path, Path, list[Path]
     """The rig's site file, the photos' camera file and the photos."""
     rig, phone = luxapose_rig()
     (folder / "rig.json").write_text(json.dumps(rig.to_dict()))
-    crop = {"fx": 5620.0, "fy": 5620.0, "cx": 799.5, "cy": 799.5, "width": 1600, "height": 1600,
-            "row_time": phone.row_time}
+    crop = {
+        "fx": 5620.0,
+        "fy": 5620.0,
+        "cx": 799.5,
+        "cy": 799.5,
+        "width": 1600,
+        "height": 1600,
+        "row_time": phone.row_time,
+    }
     (folder / "crop.json").write_text(json.dumps(crop))
-    argv = ["render", "--beacons", str(folder / "rig.json"), "--camera", str(folder / "crop.json"), "--out",
-            str(folder / "shots"), "--photos", str(photos), "--distance", "2.5", "3.5", "--tilt", "8", "--margin",
-            "40", "--seed", str(seed)]
+    argv = [
+        "render",
+        "--beacons",
+        str(folder / "rig.json"),
+        "--camera",
+        str(folder / "crop.json"),
+        "--out",
+        str(folder / "shots"),
+        "--photos",
+        str(photos),
+        "--distance",
+        "2.5",
+        "3.5",
+        "--tilt",
+        "8",
+        "--margin",
+        "40",
+        "--seed",
+        str(seed),
+    ]
     if main(argv) != 0:
         raise SystemExit("rendering failed")
     return folder / "rig.json", folder / "shots.camera.json", sorted((folder / "shots").glob("*.jpg"))
@@ -70,8 +94,10 @@ def render(folder: Path, photos: int, seed: int) -> tuple[Path, Path, list[Path]
 def expected_answers(site_file: Path, camera_file: Path, photos: list[Path]) -> list[dict]:
     """The library's answer for each photo."""
     site, camera = vlcpose.Site.load(site_file), load_camera(camera_file)
-    return [json.loads(json.dumps(vlcpose.locate_image(read_photo(photo)[0], camera, site).as_dict(site)))
-            for photo in photos]
+    return [
+        json.loads(json.dumps(vlcpose.locate_image(read_photo(photo)[0], camera, site).as_dict(site)))
+        for photo in photos
+    ]
 
 
 _PEER = {}
@@ -89,13 +115,18 @@ def _peer_photo(photo: str) -> float:
     return time.process_time() - started
 
 
-def library_rate(site_file: Path, camera_file: Path, photos: list[Path], processes: int,
-                 count: int) -> tuple[float, float]:
+def library_rate(
+    site_file: Path, camera_file: Path, photos: list[Path], processes: int, count: int
+) -> tuple[float, float]:
     """(photos per second, median CPU seconds a photo) of the library in `processes` processes
     side by side, `count` photos in all."""
     context = multiprocessing.get_context("spawn")
-    with concurrent.futures.ProcessPoolExecutor(processes, mp_context=context, initializer=_peer_start,
-                                                initargs=(str(site_file), str(camera_file), str(photos[0]))) as pool:
+    with concurrent.futures.ProcessPoolExecutor(
+        processes,
+        mp_context=context,
+        initializer=_peer_start,
+        initargs=(str(site_file), str(camera_file), str(photos[0])),
+    ) as pool:
         list(pool.map(_peer_photo, [str(photos[0])] * processes))  # every process started and warm
         started = time.perf_counter()
         cpu = list(pool.map(_peer_photo, [str(photos[k % len(photos)]) for k in range(count)]))
@@ -113,8 +144,9 @@ def cpu_seconds(pids) -> float:
 
 
 def right(answer, expected: dict) -> bool:
-    return isinstance(answer, dict) and all(answer.get(k) == expected[k]
-                                            for k in ("status", "position", "rotation", "covariance"))
+    return isinstance(answer, dict) and all(
+        answer.get(k) == expected[k] for k in ("status", "position", "rotation", "covariance")
+    )
 
 
 class Server:
@@ -122,9 +154,28 @@ class Server:
         self.out = folder / "serve.out"
         with open(self.out, "w") as out:
             self.process = subprocess.Popen(
-                [sys.executable, "-m", "vlcpose.cli", "serve", "--site", str(site_file), "--camera",
-                 str(camera_file), "--host", "127.0.0.1", "--port", "0", "--workers", str(workers), "--queue",
-                 str(queue), "--quiet"], stdout=out, stderr=subprocess.STDOUT)
+                [
+                    sys.executable,
+                    "-m",
+                    "vlcpose.cli",
+                    "serve",
+                    "--site",
+                    str(site_file),
+                    "--camera",
+                    str(camera_file),
+                    "--host",
+                    "127.0.0.1",
+                    "--port",
+                    "0",
+                    "--workers",
+                    str(workers),
+                    "--queue",
+                    str(queue),
+                    "--quiet",
+                ],
+                stdout=out,
+                stderr=subprocess.STDOUT,
+            )
         deadline = time.monotonic() + 180
         while time.monotonic() < deadline:
             lines = [line for line in self.out.read_text().splitlines() if line.startswith("vlcpose serve: http")]
@@ -154,8 +205,7 @@ def locate(connection, photo: bytes, device: str):
     got no answer at all (the connection failed): a lost request."""
     started = time.perf_counter()
     try:
-        connection.request("POST", f"/v1/locate?device={device}", body=photo,
-                           headers={"Content-Type": "image/jpeg"})
+        connection.request("POST", f"/v1/locate?device={device}", body=photo, headers={"Content-Type": "image/jpeg"})
         response = connection.getresponse()
         answer = json.loads(response.read())
         return response.status, answer, response.getheader("Retry-After"), time.perf_counter() - started
@@ -164,8 +214,9 @@ def locate(connection, photo: bytes, device: str):
         return None, f"{type(exc).__name__}: {exc}", None, time.perf_counter() - started
 
 
-def load(server: Server, photos: list[bytes], expected: list[dict], requests: int, clients: int,
-         max_seconds: float) -> tuple[list, float]:
+def load(
+    server: Server, photos: list[bytes], expected: list[dict], requests: int, clients: int, max_seconds: float
+) -> tuple[list, float]:
     """Each result: (photo index, status, right?, latency s)."""
     numbers = itertools.count()
     lock = threading.Lock()
@@ -230,8 +281,10 @@ def run(args) -> int:
     workers = args.workers or len(os.sched_getaffinity(0))
     burst_size = args.burst or 3 * (args.queue + workers)
     if args.clients > args.queue + workers:
-        raise SystemExit(f"--clients {args.clients} is more than the queue ({args.queue}) and the processes"
-                         f" ({workers}) hold: the load would be refused in part (503), which is the burst's test")
+        raise SystemExit(
+            f"--clients {args.clients} is more than the queue ({args.queue}) and the processes"
+            f" ({workers}) hold: the load would be refused in part (503), which is the burst's test"
+        )
     with tempfile.TemporaryDirectory(prefix="bench-service-") as folder:
         folder = Path(folder)
         site_file, camera_file, photo_files = render(folder, args.photos, args.seed)
@@ -261,28 +314,48 @@ def run(args) -> int:
     rate = len(answered) / wall
     peer = (peer_before[0] + peer_after[0]) / 2
     peer_cpu = (peer_before[1] + peer_after[1]) / 2
-    print(f"vlcpose serve on 127.0.0.1: {workers} solver processes, queue {args.queue}; {len(photos)} photos of the"
-          f" Luxapose rig, 1600 x 1600 px (seed {args.seed}); load average {os.getloadavg()[0]:.1f} at the end")
-    print(f"library alone, {workers} processes side by side, {args.peer} photos: {peer_before[0]:.2f} photos/s before"
-          f" the load, {peer_after[0]:.2f} after; {1000 * peer_cpu:.0f} ms of CPU a photo (median)")
-    print(f"load: {len(results)} requests from {args.clients} clients in {wall:.1f} s: {rate:.2f} requests/s"
-          f" ({100 * rate / peer:.0f} % of the library's), latency {percentiles([r[3] for r in answered])};"
-          f" {1000 * cpu / max(len(answered), 1):.0f} ms of CPU a request in the service's processes"
-          f" ({100 * cpu / max(len(answered), 1) / peer_cpu:.0f} % of the library's)")
-    print(f"load statuses: {counts(statuses)}; wrong answers {wrong}; lost {statuses.count(None)}"
-          f"{f'; not sent within --max-seconds {unsent}' if unsent else ''}")
+    print(
+        f"vlcpose serve on 127.0.0.1: {workers} solver processes, queue {args.queue}; {len(photos)} photos of the"
+        f" Luxapose rig, 1600 x 1600 px (seed {args.seed}); load average {os.getloadavg()[0]:.1f} at the end"
+    )
+    print(
+        f"library alone, {workers} processes side by side, {args.peer} photos: {peer_before[0]:.2f} photos/s before"
+        f" the load, {peer_after[0]:.2f} after; {1000 * peer_cpu:.0f} ms of CPU a photo (median)"
+    )
+    print(
+        f"load: {len(results)} requests from {args.clients} clients in {wall:.1f} s: {rate:.2f} requests/s"
+        f" ({100 * rate / peer:.0f} % of the library's), latency {percentiles([r[3] for r in answered])};"
+        f" {1000 * cpu / max(len(answered), 1):.0f} ms of CPU a request in the service's processes"
+        f" ({100 * cpu / max(len(answered), 1) / peer_cpu:.0f} % of the library's)"
+    )
+    print(
+        f"load statuses: {counts(statuses)}; wrong answers {wrong}; lost {statuses.count(None)}"
+        f"{f'; not sent within --max-seconds {unsent}' if unsent else ''}"
+    )
     burst_statuses = [r[0] for r in bursts]
     refused = [r for r in bursts if r[0] == 503]
-    print(f"burst: {burst_size} requests at once (queue {args.queue} + {workers} processes): {counts(burst_statuses)};"
-          f" 503 latency {percentiles([r[3] for r in refused])}, 200 latency"
-          f" {percentiles([r[3] for r in bursts if r[0] == 200])}")
+    print(
+        f"burst: {burst_size} requests at once (queue {args.queue} + {workers} processes): {counts(burst_statuses)};"
+        f" 503 latency {percentiles([r[3] for r in refused])}, 200 latency"
+        f" {percentiles([r[3] for r in bursts if r[0] == 200])}"
+    )
     missing_retry = sum(1 for r in refused if not (r[2] or "").isdigit())
     burst_wrong = sum(1 for r in bursts if r[0] == 200 and not r[1])
     lost = statuses.count(None) + burst_statuses.count(None)
-    print(f"burst: wrong answers {burst_wrong}; 503 without Retry-After {missing_retry}; lost"
-          f" {burst_statuses.count(None)}; solver processes replaced {health['replaced']}")
-    failed = (wrong or burst_wrong or lost or missing_retry or unsent or set(statuses) - {200}
-              or set(burst_statuses) - {200, 503} or not refused)
+    print(
+        f"burst: wrong answers {burst_wrong}; 503 without Retry-After {missing_retry}; lost"
+        f" {burst_statuses.count(None)}; solver processes replaced {health['replaced']}"
+    )
+    failed = (
+        wrong
+        or burst_wrong
+        or lost
+        or missing_retry
+        or unsent
+        or set(statuses) - {200}
+        or set(burst_statuses) - {200, 503}
+        or not refused
+    )
     print("PASS: every request answered, none wrong" if not failed else "FAIL")
     return 1 if failed else 0
 
@@ -305,8 +378,12 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--queue", type=int, default=16)
     p.add_argument("--burst", type=int, default=0, help="requests at once (default 3 x (queue + workers))")
     p.add_argument("--max-seconds", type=float, default=900.0, help="the load's time limit (default 900)")
-    p.add_argument("--peer", type=int, default=100, help="photos the library locates as the peer, before and after"
-                                                          " the load (default 100)")
+    p.add_argument(
+        "--peer",
+        type=int,
+        default=100,
+        help="photos the library locates as the peer, before and after the load (default 100)",
+    )
     p.add_argument("--seed", type=int, default=0)
     return p
 

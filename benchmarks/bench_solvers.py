@@ -54,8 +54,12 @@ def _opencv_per_call(pixels, camera, luminaire, flag, calls: int, repeats: int):
 
 
 def _poselib_per_call(pixels, camera, luminaire, calls: int, repeats: int):
-    cam = {"model": "PINHOLE", "width": camera.width, "height": camera.height,
-           "params": [camera.fx, camera.fy, camera.cx, camera.cy]}
+    cam = {
+        "model": "PINHOLE",
+        "width": camera.width,
+        "height": camera.height,
+        "params": [camera.fx, camera.fy, camera.cx, camera.cy],
+    }
     world = np.ascontiguousarray(luminaire.vertices_world)
     image_points = [np.ascontiguousarray(p) for p in pixels[:calls]]
     options = {"max_reproj_error": 1e3, "min_iterations": 4, "max_iterations": 4}
@@ -100,8 +104,12 @@ def _head_to_head(runs: dict, repeats: int) -> dict:
 def _targets(pixels, camera, luminaire, calls: int, repeats: int):
     """Issue 4's speed targets, PoseLib's Python loop against ml's batch and single calls,
     alternated (`_head_to_head`)."""
-    cam = {"model": "PINHOLE", "width": camera.width, "height": camera.height,
-           "params": [camera.fx, camera.fy, camera.cx, camera.cy]}
+    cam = {
+        "model": "PINHOLE",
+        "width": camera.width,
+        "height": camera.height,
+        "params": [camera.fx, camera.fy, camera.cx, camera.cy],
+    }
     world = np.ascontiguousarray(luminaire.vertices_world)
     image_points = [np.ascontiguousarray(p) for p in pixels[:calls]]
     options = {"max_reproj_error": 1e3, "min_iterations": 4, "max_iterations": 4}
@@ -118,8 +126,10 @@ def _targets(pixels, camera, luminaire, calls: int, repeats: int):
     def ml_batch():
         vlcpose.solve(batch, camera, luminaire, sigma_px=SIGMA_PX)
 
-    return _head_to_head({"PoseLib loop": (poselib_loop, calls), "ml single": (ml_single, calls),
-                          "ml batch": (ml_batch, len(batch))}, repeats)
+    return _head_to_head(
+        {"PoseLib loop": (poselib_loop, calls), "ml single": (ml_single, calls), "ml batch": (ml_batch, len(batch))},
+        repeats,
+    )
 
 
 def main():
@@ -161,36 +171,54 @@ def main():
             )
             error = 100 * np.nanmean(np.linalg.norm(result.pose.position - truth, axis=1))
             ours_per_pose[name] = seconds / args.batch
-            print(f"{label:16s} {name:28s} {args.batch / seconds:12,.0f} {1e6 * seconds / args.batch:9.3f} {error:12.2f}")
-        peers = [("OpenCV " + name, _opencv_per_call(pixels, scenes.camera, luminaire, flag, args.opencv_calls, args.repeats))
-                 for name, flag in (("SOLVEPNP_IPPE", cv2.SOLVEPNP_IPPE), ("SOLVEPNP_SQPNP", cv2.SOLVEPNP_SQPNP))]
+            print(
+                f"{label:16s} {name:28s} {args.batch / seconds:12,.0f} {1e6 * seconds / args.batch:9.3f} {error:12.2f}"
+            )
+        peers = [
+            (
+                "OpenCV " + name,
+                _opencv_per_call(pixels, scenes.camera, luminaire, flag, args.opencv_calls, args.repeats),
+            )
+            for name, flag in (("SOLVEPNP_IPPE", cv2.SOLVEPNP_IPPE), ("SOLVEPNP_SQPNP", cv2.SOLVEPNP_SQPNP))
+        ]
         if poselib is not None:
-            peers.append(("PoseLib 2.0.5", _poselib_per_call(pixels, scenes.camera, luminaire, args.opencv_calls, args.repeats)))
+            peers.append(
+                ("PoseLib 2.0.5", _poselib_per_call(pixels, scenes.camera, luminaire, args.opencv_calls, args.repeats))
+            )
         for peer, (per_call, positions) in peers:
             error = 100 * np.nanmean(np.linalg.norm(positions - truth[: len(positions)], axis=1))
-            print(f"{label:16s} {peer:28s} {1 / per_call:12,.0f} {1e6 * per_call:9.3f} {error:12.2f}"
-                  f"   (per call, {args.opencv_calls} calls)")
+            print(
+                f"{label:16s} {peer:28s} {1 / per_call:12,.0f} {1e6 * per_call:9.3f} {error:12.2f}"
+                f"   (per call, {args.opencv_calls} calls)"
+            )
             for name, ours in ours_per_pose.items():
                 print(f"{'':16s}   speed-up of {name} over {peer}: {per_call / ours:8.1f}x")
         singles = {}
         for method, options in (("ml", {"sigma_px": SIGMA_PX}), ("vp4l", {})):
-            singles[method] = _single_call(pixels, scenes.camera, luminaire, method, options, args.opencv_calls,
-                                           args.repeats)
-            print(f"{label:16s} {method + ' single (4, 2) calls':28s} {1 / singles[method]:12,.0f}"
-                  f" {1e6 * singles[method]:9.3f}")
+            singles[method] = _single_call(
+                pixels, scenes.camera, luminaire, method, options, args.opencv_calls, args.repeats
+            )
+            print(
+                f"{label:16s} {method + ' single (4, 2) calls':28s} {1 / singles[method]:12,.0f}"
+                f" {1e6 * singles[method]:9.3f}"
+            )
         if poselib is not None:
             head = _targets(pixels, scenes.camera, luminaire, args.opencv_calls, args.target_repeats)
             poselib_call, _ = head["PoseLib loop"]
             (single, single_ratio), (batch, batch_ratio) = head["ml single"], head["ml batch"]
-            print(f"{'':16s}   issue 4 targets, alternated {args.target_repeats} times (PoseLib {1e6 * poselib_call:.2f} us"
-                  f" per call, ml single {1e6 * single:.2f} us, ml batch of {4 * args.opencv_calls}"
-                  f" {1 / batch:,.0f} poses/s): ml batch 1,000,000 poses/s asked, and 10 x the PoseLib loop,"
-                  f" here {10 / poselib_call:,.0f}/s; ml batch is {1 / batch_ratio:.1f} x the PoseLib loop."
-                  f" ml single call / PoseLib call = {single_ratio:.2f} (at most 1 asked)")
-    print("E_P: mean position error against the truth on the same noisy points (OpenCV gets the"
-          " correspondences, as V-P4L gets them from VLC). IPPE fails on the level luminaire: its"
-          " object points share z = 3 m with the plane's normal facing -z in the camera, a case"
-          " IPPE mishandles in the world frame; timing is still per call.")
+            print(
+                f"{'':16s}   issue 4 targets, alternated {args.target_repeats} times (PoseLib {1e6 * poselib_call:.2f} us"
+                f" per call, ml single {1e6 * single:.2f} us, ml batch of {4 * args.opencv_calls}"
+                f" {1 / batch:,.0f} poses/s): ml batch 1,000,000 poses/s asked, and 10 x the PoseLib loop,"
+                f" here {10 / poselib_call:,.0f}/s; ml batch is {1 / batch_ratio:.1f} x the PoseLib loop."
+                f" ml single call / PoseLib call = {single_ratio:.2f} (at most 1 asked)"
+            )
+    print(
+        "E_P: mean position error against the truth on the same noisy points (OpenCV gets the"
+        " correspondences, as V-P4L gets them from VLC). IPPE fails on the level luminaire: its"
+        " object points share z = 3 m with the plane's normal facing -z in the camera, a case"
+        " IPPE mishandles in the world frame; timing is still per call."
+    )
 
 
 if __name__ == "__main__":

@@ -30,11 +30,23 @@ def success_rate(snr_db: float, samples_per_chip: float, streams: int, seed: int
         rng = np.random.default_rng(seed + k)
         clock_error = rng.uniform(-0.02, 0.02)
         chip_rate = SAMPLE_RATE / samples_per_chip
-        x, t, start = stream(chips, chip_rate, SAMPLE_RATE, 4.0, seed + k, snr_db=snr_db, clock_error=clock_error,
-                             exposure=rng.uniform(0.2, 1.0) / SAMPLE_RATE, drop_rate=0.01, drift=0.3)
+        x, t, start = stream(
+            chips,
+            chip_rate,
+            SAMPLE_RATE,
+            4.0,
+            seed + k,
+            snr_db=snr_db,
+            clock_error=clock_error,
+            exposure=rng.uniform(0.2, 1.0) / SAMPLE_RATE,
+            drop_rate=0.01,
+            drift=0.3,
+        )
         packets = decode(x, t, chip_rate)
-        wrong += sum(p.luminaire_id != 1 or not np.allclose(p.luminaire.vertices_world, LUMINAIRE.vertices_world)
-                     for p in packets)
+        wrong += sum(
+            p.luminaire_id != 1 or not np.allclose(p.luminaire.vertices_world, LUMINAIRE.vertices_world)
+            for p in packets
+        )
         got += len(packets)
         expected += whole_frames(start, chip_rate * (1 + clock_error), t)
     return min(got, expected) / max(expected, 1), wrong
@@ -71,16 +83,29 @@ def main():
         print(f"{snr:6d}  " + "  ".join(f"{100 * c:9.1f}%" for c in cells) + f"   {wrong}")
     start = time.perf_counter()
     passed, packets = false_accepts(args.windows, args.seed + 7)
-    print(f"false accepts over {args.windows:,} random {FRAME_BITS}-bit windows: CRC+version passed {passed},"
-          f" packets produced {packets}  ({time.perf_counter() - start:.1f} s)")
-    x, t, _ = stream(encode(LUMINAIRE, 1), 750.0, SAMPLE_RATE, 60.0, args.seed + 9, snr_db=10.0, clock_error=0.01,
-                     drop_rate=0.01, drift=0.3)
+    print(
+        f"false accepts over {args.windows:,} random {FRAME_BITS}-bit windows: CRC+version passed {passed},"
+        f" packets produced {packets}  ({time.perf_counter() - start:.1f} s)"
+    )
+    x, t, _ = stream(
+        encode(LUMINAIRE, 1),
+        750.0,
+        SAMPLE_RATE,
+        60.0,
+        args.seed + 9,
+        snr_db=10.0,
+        clock_error=0.01,
+        drop_rate=0.01,
+        drift=0.3,
+    )
     decode(x[:5000], t[:5000], 750.0)
     start = time.perf_counter()
     found = decode(x, t, 750.0)
     seconds = time.perf_counter() - start
-    print(f"decoding 60 s of a 1500 samples/s stream took {seconds:.3f} s: {60.0 / seconds:.0f} x real time"
-          f" ({len(found)} packets)")
+    print(
+        f"decoding 60 s of a 1500 samples/s stream took {seconds:.3f} s: {60.0 / seconds:.0f} x real time"
+        f" ({len(found)} packets)"
+    )
 
 
 if __name__ == "__main__":

@@ -38,14 +38,23 @@ def _cases(count: int):
     scenes = random_scenes(count, distorted, table2_luminaire(0.4, 20), seed=90_000)
     yield "distorted camera, tilt 20, 1 px", scenes, observe(scenes.pixels, 1.0, 1, seed=90_001), 1.0, {}
     scenes = random_scenes(count, table2_camera(), table2_luminaire(0.4, 20), seed=91_000)
-    yield ("camera height known, tilt 20, 0.45 px", scenes, observe(scenes.pixels, 0.45, 1, seed=91_001), 0.45,
-           {"camera_height": scenes.poses.position[:, 2]})
+    yield (
+        "camera height known, tilt 20, 0.45 px",
+        scenes,
+        observe(scenes.pixels, 0.45, 1, seed=91_001),
+        0.45,
+        {"camera_height": scenes.poses.position[:, 2]},
+    )
 
 
 def _result_arrays(result) -> dict:
-    return {"status": np.asarray(result.status).astype(str), "rotation": result.pose.rotation,
-            "position": result.pose.position, "alternative_position": result.alternative.position,
-            "covariance": result.covariance}
+    return {
+        "status": np.asarray(result.status).astype(str),
+        "rotation": result.pose.rotation,
+        "position": result.pose.position,
+        "alternative_position": result.alternative.position,
+        "covariance": result.covariance,
+    }
 
 
 def run(count: int) -> dict:
@@ -58,13 +67,15 @@ def run(count: int) -> dict:
         singles = []
         for i in range(len(points)):
             one = {k: (v[i] if np.ndim(v) == 1 and k == "camera_height" else v) for k, v in options.items()}
-            singles.append(_result_arrays(vlcpose.solve(points[i], scenes.camera, scenes.luminaire, sigma_px=sigma,
-                                                        **one)))
+            singles.append(
+                _result_arrays(vlcpose.solve(points[i], scenes.camera, scenes.luminaire, sigma_px=sigma, **one))
+            )
         for field in _FIELDS:
             out[f"{name}/single/{field}"] = np.stack([s[field] for s in singles])
         truth = (scenes.poses.rotation[:, None].copy(), scenes.poses.position[:, None].copy())
         rotation, position, _, _, covariance, codes = ml.maximum_likelihood(
-            truth, points, scenes.camera, scenes.luminaire.vertices_world, sigma, 1e-6)
+            truth, points, scenes.camera, scenes.luminaire.vertices_world, sigma, 1e-6
+        )
         out[f"{name}/oracle/status"] = codes.astype(str)
         out[f"{name}/oracle/rotation"], out[f"{name}/oracle/position"] = rotation, position
         out[f"{name}/oracle/covariance"] = covariance
@@ -104,8 +115,10 @@ def compare(before: dict, after: dict) -> bool:
                 gaps[field] = _relative(after[key][kept], before[key][kept], field)
         worst = max(gaps.values())
         same &= not statuses.any() and worst <= 1e-9
-        print(f"{run_name:60s} status mismatches {int(statuses.sum()):4d}  "
-              + "  ".join(f"{field} {gap:.1e}" for field, gap in gaps.items()))
+        print(
+            f"{run_name:60s} status mismatches {int(statuses.sum()):4d}  "
+            + "  ".join(f"{field} {gap:.1e}" for field, gap in gaps.items())
+        )
         for i in np.flatnonzero(statuses)[:5]:
             print(f"    scene {i}: {before[f'{run_name}/status'][i]} -> {after[f'{run_name}/status'][i]}")
     return same

@@ -25,12 +25,16 @@ def main(argv=None) -> None:
     parser.add_argument("--seed", type=int, default=4)
     args = parser.parse_args(argv)
     site, phone = luxapose_rig()
-    for name, width, height, distance, tilt, margin in (("whole sensor", 7712, 4352, (1.5, 3.5), 30, 80),
-                                                         ("1600 x 1600 crop", 1600, 1600, (2.5, 3.5), 8, 40)):
-        true = vlcpose.Camera(phone.fx, phone.fy, (width - 1) / 2 + 30, (height - 1) / 2 - 20, width, height,
-                              row_time=phone.row_time)
-        assumed = vlcpose.Camera(phone.fx, phone.fy, (width - 1) / 2, (height - 1) / 2, width, height,
-                                 row_time=phone.row_time)
+    for name, width, height, distance, tilt, margin in (
+        ("whole sensor", 7712, 4352, (1.5, 3.5), 30, 80),
+        ("1600 x 1600 crop", 1600, 1600, (2.5, 3.5), 8, 40),
+    ):
+        true = vlcpose.Camera(
+            phone.fx, phone.fy, (width - 1) / 2 + 30, (height - 1) / 2 - 20, width, height, row_time=phone.row_time
+        )
+        assumed = vlcpose.Camera(
+            phone.fx, phone.fy, (width - 1) / 2, (height - 1) / 2, width, height, row_time=phone.row_time
+        )
         scenes = rig_scenes(args.photos, true, distance=distance, max_tilt_deg=tilt, margin_px=margin, seed=args.seed)
         photos = [render_photo(true, site, scenes.poses[k], seed=k).image for k in range(args.photos)]
         for calibration in (0.0, 2.0):
@@ -43,8 +47,10 @@ def main(argv=None) -> None:
                 sd = np.sqrt(np.diag(located.result.covariance))
                 position = located.result.pose.position - scenes.poses[k].position
                 omega = rot.to_rotvec(located.result.pose.rotation @ scenes.poses[k].rotation.T)
-                cells.append(f"{located.status} (position {np.abs(position / sd[3:]).max():.1f} sd,"
-                             f" rotation {np.abs(omega / sd[:3]).max():.1f} sd)")
+                cells.append(
+                    f"{located.status} (position {np.abs(position / sd[3:]).max():.1f} sd,"
+                    f" rotation {np.abs(omega / sd[:3]).max():.1f} sd)"
+                )
             print(f"{name}, calibration_px {calibration:g}: " + "; ".join(cells))
 
 

@@ -33,7 +33,7 @@ _HALF = 90
 def sensor_window(image, centre, readout_axis):
     """The (2 * _HALF + 1)^2 window about `centre`, sensor rows as rows, as float."""
     u, v = np.rint(centre).astype(int)
-    window = image[v - _HALF: v + _HALF + 1, u - _HALF: u + _HALF + 1].astype(float)
+    window = image[v - _HALF : v + _HALF + 1, u - _HALF : u + _HALF + 1].astype(float)
     return window if readout_axis == 0 else window.T
 
 
@@ -49,11 +49,16 @@ def measures(window, blob):
     fall = (row > 10) & (row < 150)
     slope = np.polyfit(distance[fall], np.log(row[fall]), 1)[0] if fall.sum() > 4 else np.nan
     reach = float(distance[row > 4].max()) if (row > 4).any() else 0.0
-    middle = window[_HALF - 15: _HALF + 16, _HALF - 5: _HALF + 6].max(axis=1)
+    middle = window[_HALF - 15 : _HALF + 16, _HALF - 5 : _HALF + 6].max(axis=1)
     dark = float(np.min(middle))
-    return {"core px": core, "glow e-fold px": -1.0 / slope if slope < 0 else np.nan, "glow reach px": reach,
-            "dark band DN": dark, "band contrast": blob.band_contrast,
-            "saturated share": blob.saturated_fraction}
+    return {
+        "core px": core,
+        "glow e-fold px": -1.0 / slope if slope < 0 else np.nan,
+        "glow reach px": reach,
+        "dark band DN": dark,
+        "band contrast": blob.band_contrast,
+        "saturated share": blob.saturated_fraction,
+    }
 
 
 def main(argv=None) -> int:
@@ -86,18 +91,22 @@ def main(argv=None) -> int:
         if not other:
             continue
         j = other[0]
-        pairs.append((site.beacon_frequencies[beacon],
-                      sensor_window(image, real.blobs.blobs[k].centre, real.blobs.readout_axis), real.blobs.blobs[k],
-                      sensor_window(grey, rendered.blobs.blobs[j].centre, rendered.blobs.readout_axis),
-                      rendered.blobs.blobs[j]))
+        pairs.append(
+            (
+                site.beacon_frequencies[beacon],
+                sensor_window(image, real.blobs.blobs[k].centre, real.blobs.readout_axis),
+                real.blobs.blobs[k],
+                sensor_window(grey, rendered.blobs.blobs[j].centre, rendered.blobs.readout_axis),
+                rendered.blobs.blobs[j],
+            )
+        )
     names = list(measures(pairs[0][1], pairs[0][2]))
     print(f"{PHOTO}: real against rendered (the same camera and pose; render_photo's defaults)\n")
     print("| LED | " + " | ".join(names) + " |")
     print("|---|" + "---|" * len(names))
     for frequency, real_window, real_blob, rendered_window, rendered_blob in pairs:
         a, b = measures(real_window, real_blob), measures(rendered_window, rendered_blob)
-        print(f"| {frequency:g} Hz real / rendered | "
-              + " | ".join(f"{a[n]:.2f} / {b[n]:.2f}" for n in names) + " |")
+        print(f"| {frequency:g} Hz real / rendered | " + " | ".join(f"{a[n]:.2f} / {b[n]:.2f}" for n in names) + " |")
     _figure(pairs, args.out)
     print(f"\nwrote {args.out}")
     return 0

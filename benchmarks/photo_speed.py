@@ -26,10 +26,13 @@ from vlcpose.io import load_camera, read_photo
 from vlcpose.cli.photos import photo_camera
 from vlcpose.locating.photos import locate_image
 
-PHOTOS = (("luxapose/small_blob.jpg", "rig"), ("luxapose/2014-02-27--18-16-34-97.jpg", "rig"),
-          ("luxapose/2014-02-27--18-15-03-62.jpg", "rig"),
-          ("luxapose/chandelier0/2013-05-11--02-08-21-25.jpg", "chandelier0"),
-          ("luxapose/chandelier0/2013-05-11--01-25-07-75.jpg", "chandelier0"))
+PHOTOS = (
+    ("luxapose/small_blob.jpg", "rig"),
+    ("luxapose/2014-02-27--18-16-34-97.jpg", "rig"),
+    ("luxapose/2014-02-27--18-15-03-62.jpg", "rig"),
+    ("luxapose/chandelier0/2013-05-11--02-08-21-25.jpg", "chandelier0"),
+    ("luxapose/chandelier0/2013-05-11--01-25-07-75.jpg", "chandelier0"),
+)
 
 
 def main(argv=None) -> int:
@@ -60,15 +63,26 @@ def main(argv=None) -> int:
         located.append(statistics.median(times))
         print(f"| {Path(name).name} | {read:.2f} | {statistics.median(times):.2f} |")
     print(f"\nlocate_image, median over the photos: {statistics.median(located):.2f} s")
-    command = [sys.executable, "-m", "vlcpose.cli", "locate", str(args.real / PHOTOS[1][0]), "--camera",
-               str(args.real / "lumia1020.json"), "--site", str(args.real / "rig.json")]
+    command = [
+        sys.executable,
+        "-m",
+        "vlcpose.cli",
+        "locate",
+        str(args.real / PHOTOS[1][0]),
+        "--camera",
+        str(args.real / "lumia1020.json"),
+        "--site",
+        str(args.real / "rig.json"),
+    ]
     processes = []
     for _ in range(args.runs):
         start = time.perf_counter()
         subprocess.run(command, check=True, capture_output=True)
         processes.append(time.perf_counter() - start)
-    print(f"the whole `vlcpose locate {Path(PHOTOS[1][0]).name} ...` process: median"
-          f" {statistics.median(processes):.2f} s (min {min(processes):.2f}); load average {os.getloadavg()[0]:.2f}")
+    print(
+        f"the whole `vlcpose locate {Path(PHOTOS[1][0]).name} ...` process: median"
+        f" {statistics.median(processes):.2f} s (min {min(processes):.2f}); load average {os.getloadavg()[0]:.2f}"
+    )
     return 0
 
 

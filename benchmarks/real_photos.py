@@ -33,10 +33,13 @@ from vlcpose.locating.photos import locate_image
 from vlcpose.vision.beacons import CENTRES, find_blobs
 from vlcpose.estimation.weighted import combined_sigmas
 
-PHOTOS = (("luxapose/small_blob.jpg", "rig"), ("luxapose/2014-02-27--18-16-34-97.jpg", "rig"),
-          ("luxapose/2014-02-27--18-15-03-62.jpg", "rig"),
-          ("luxapose/chandelier0/2013-05-11--02-08-21-25.jpg", "chandelier0"),
-          ("luxapose/chandelier0/2013-05-11--01-25-07-75.jpg", "chandelier0"))
+PHOTOS = (
+    ("luxapose/small_blob.jpg", "rig"),
+    ("luxapose/2014-02-27--18-16-34-97.jpg", "rig"),
+    ("luxapose/2014-02-27--18-15-03-62.jpg", "rig"),
+    ("luxapose/chandelier0/2013-05-11--02-08-21-25.jpg", "chandelier0"),
+    ("luxapose/chandelier0/2013-05-11--01-25-07-75.jpg", "chandelier0"),
+)
 
 
 def site_with_sigma(path: Path, sigma: float) -> vlcpose.Site:
@@ -49,8 +52,10 @@ def site_with_sigma(path: Path, sigma: float) -> vlcpose.Site:
 def photo_table(real: Path, sites: dict, camera_file: Path, calibration_px: float):
     """Prints each photo's row; returns {photo: (image, camera, site, located)}."""
     located_photos = {}
-    print("| photo | blobs (rejected) | tones measured / nominal, Hz | status | position, m | sd, cm |"
-          " residuals, px | time, s |")
+    print(
+        "| photo | blobs (rejected) | tones measured / nominal, Hz | status | position, m | sd, cm |"
+        " residuals, px | time, s |"
+    )
     print("|---|---|---|---|---|---|---|---|")
     for name, site_name in PHOTOS:
         path = real / name
@@ -64,8 +69,9 @@ def photo_table(real: Path, sites: dict, camera_file: Path, calibration_px: floa
         located = locate_image(image, camera, site, calibration_px=calibration_px)
         seconds = time.perf_counter() - start
         used = np.flatnonzero(located.beacon >= 0)
-        tones = ", ".join(f"{located.tones[k].frequency:.0f}/{site.beacon_frequencies[located.beacon[k]]:.0f}"
-                          for k in used)
+        tones = ", ".join(
+            f"{located.tones[k].frequency:.0f}/{site.beacon_frequencies[located.beacon[k]]:.0f}" for k in used
+        )
         if located.result is None:
             position = sd = residuals = "-"
         else:
@@ -74,8 +80,10 @@ def photo_table(real: Path, sites: dict, camera_file: Path, calibration_px: floa
             sd = ", ".join(f"{100 * v:.1f}" for v in np.sqrt(np.diag(located.result.covariance)[3:]))
             projected = camera.project(pose.world_to_camera(site.beacon_positions[located.beacon[used]]))
             residuals = ", ".join(f"{v:.1f}" for v in np.hypot(*(projected - located.blobs.centres[used]).T))
-        print(f"| {Path(name).name} | {len(located.blobs.blobs)} ({len(located.blobs.rejected)}) | {tones} |"
-              f" {located.status} | {position} | {sd} | {residuals} | {seconds:.2f} |")
+        print(
+            f"| {Path(name).name} | {len(located.blobs.blobs)} ({len(located.blobs.rejected)}) | {tones} |"
+            f" {located.status} | {position} | {sd} | {residuals} | {seconds:.2f} |"
+        )
         located_photos[name] = (image, camera, site, located)
     return located_photos
 
@@ -91,7 +99,8 @@ def tone_scatter(located: dict) -> None:
             if beacon >= 0:
                 tone = result.tones[k]
                 tones.setdefault((site_name, float(site.beacon_frequencies[beacon])), []).append(
-                    (tone.frequency, tone.sigma))
+                    (tone.frequency, tone.sigma)
+                )
     print("\n| beacon | tones measured (sd), Hz | chi-square / dof |")
     print("|---|---|---|")
     for (site_name, nominal), values in sorted(tones.items()):
@@ -129,15 +138,17 @@ def leave_one_out(image, camera, site, located, centre: str, calibration_px: flo
     for k in range(len(points)):
         keep = np.arange(len(points)) != k
         try:
-            fit = vlcpose.solve_points(points[keep], camera, world[keep], sigma_px=sigmas[keep],
-                                       world_sigma_m=world_sigma[keep])
+            fit = vlcpose.solve_points(
+                points[keep], camera, world[keep], sigma_px=sigmas[keep], world_sigma_m=world_sigma[keep]
+            )
         except vlcpose.DegenerateGeometryError:
             continue
         poses = [fit.pose] + ([fit.alternative] if fit.status == "ambiguous" else [])
         pose = min(poses, key=lambda p: np.linalg.norm(p.position - whole.pose.position))
         predicted, jacobian = _projection(camera, pose, world[k])
-        own = combined_sigmas(pose.rotation, pose.position, world[k:k + 1], camera, sigmas[k:k + 1],
-                              world_sigma[k:k + 1])[0]
+        own = combined_sigmas(
+            pose.rotation, pose.position, world[k : k + 1], camera, sigmas[k : k + 1], world_sigma[k : k + 1]
+        )[0]
         spread = jacobian @ fit.covariance @ jacobian.T + np.diag(own**2)
         normalised.append((predicted - points[k]) / np.sqrt(np.diag(spread)))
     return np.array(normalised), equal.reprojection_rms
@@ -146,6 +157,7 @@ def leave_one_out(image, camera, site, located, centre: str, calibration_px: flo
 def _projection(camera, pose, point):
     """(pixel (2,), d pixel / d (rotation perturbation, position) (2, 6)) of a world point, by
     central differences on the pose's parametrisation (docs/conventions.md)."""
+
     def pixel(delta):
         angle = np.linalg.norm(delta[:3])
         axis = delta[:3] / angle if angle > 0 else np.zeros(3)
@@ -153,6 +165,7 @@ def _projection(camera, pose, point):
         turn = np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * k @ k
         moved = vlcpose.Pose(turn @ pose.rotation, pose.position + delta[3:])
         return camera.project(moved.world_to_camera(point[None]))[0]
+
     step = 1e-6
     columns = [(pixel(step * e) - pixel(-step * e)) / (2 * step) for e in np.eye(6)]
     return pixel(np.zeros(6)), np.array(columns).T
@@ -161,20 +174,29 @@ def _projection(camera, pose, point):
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     here = Path(__file__).resolve().parent
-    parser.add_argument("--real", type=Path, default=here.parent.parent / "shared" / "real",
-                        help="the folder of real photos (default ../shared/real beside the project)")
+    parser.add_argument(
+        "--real",
+        type=Path,
+        default=here.parent.parent / "shared" / "real",
+        help="the folder of real photos (default ../shared/real beside the project)",
+    )
     parser.add_argument("--rig-sigma", type=float, default=0.003, help="the rig's map error, m (default 0.003)")
-    parser.add_argument("--chandelier-sigma", type=float, default=0.03,
-                        help="the chandelier's map error, m (default 0.03)")
+    parser.add_argument(
+        "--chandelier-sigma", type=float, default=0.03, help="the chandelier's map error, m (default 0.03)"
+    )
     parser.add_argument("--calibration-px", type=float, default=0.0, help="the camera's own error, px (default 0)")
     args = parser.parse_args(argv)
     if not args.real.is_dir():
         print(f"no real photos at {args.real}: nothing to measure")
         return 1
-    sites = {"rig": site_with_sigma(args.real / "rig.json", args.rig_sigma),
-             "chandelier0": site_with_sigma(args.real / "chandelier0.json", args.chandelier_sigma)}
-    print(f"map errors: rig {args.rig_sigma} m, chandelier {args.chandelier_sigma} m; calibration"
-          f" {args.calibration_px} px\n")
+    sites = {
+        "rig": site_with_sigma(args.real / "rig.json", args.rig_sigma),
+        "chandelier0": site_with_sigma(args.real / "chandelier0.json", args.chandelier_sigma),
+    }
+    print(
+        f"map errors: rig {args.rig_sigma} m, chandelier {args.chandelier_sigma} m; calibration"
+        f" {args.calibration_px} px\n"
+    )
     located = photo_table(args.real, sites, args.real / "lumia1020.json", args.calibration_px)
     tone_scatter(located)
     print("\n| centre | photos | left-out beacons | RMS error / predicted sd (u, v) | equal-weight fit RMS, px |")

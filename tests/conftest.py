@@ -109,8 +109,7 @@ SMALL_POSITION = np.array([2.55, 2.46, 1.0])
 def small_pose() -> vlcpose.Pose:
     from vlcpose.sim import look_at
 
-    return vlcpose.Pose(look_at(SMALL_POSITION[None], SMALL_LUMINAIRE.center[None], np.array([0.3]))[0],
-                        SMALL_POSITION)
+    return vlcpose.Pose(look_at(SMALL_POSITION[None], SMALL_LUMINAIRE.center[None], np.array([0.3]))[0], SMALL_POSITION)
 
 
 def small_capture(frames: int = 2100, seed: int = 2, poses=None, **options):
@@ -119,8 +118,16 @@ def small_capture(frames: int = 2100, seed: int = 2, poses=None, **options):
     from vlcpose.sim.render import render
     from vlcpose.vlc import encode
 
-    return render(SMALL_CAMERA, SMALL_LUMINAIRE, small_pose() if poses is None else poses, np.arange(frames) / 500.0,
-                  encode(SMALL_LUMINAIRE, 5), 200.0, seed=seed, **options)
+    return render(
+        SMALL_CAMERA,
+        SMALL_LUMINAIRE,
+        small_pose() if poses is None else poses,
+        np.arange(frames) / 500.0,
+        encode(SMALL_LUMINAIRE, 5),
+        200.0,
+        seed=seed,
+        **options,
+    )
 
 
 @pytest.fixture(scope="session")

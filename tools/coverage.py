@@ -28,11 +28,29 @@ def main(argv=None) -> int:
     env = dict(os.environ, COVERAGE_FILE=str(data))
     if wheels:
         env["VLCPOSE_WHEEL"] = str(wheels[-1])
-    tests = subprocess.run([sys.executable, "-m", "pytest", "-q", "-n", "auto", "--dist", "worksteal",
-                            "--cov=vlcpose", "--cov-report=", "-p", "no:cacheprovider", *extra], cwd=ROOT, env=env)
+    tests = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pytest",
+            "-q",
+            "-n",
+            "auto",
+            "--dist",
+            "worksteal",
+            "--cov=vlcpose",
+            "--cov-report=",
+            "-p",
+            "no:cacheprovider",
+            *extra,
+        ],
+        cwd=ROOT,
+        env=env,
+    )
     include = ",".join(f"*/vlcpose/{module}.py" for module in MODULES)
-    report = subprocess.run([sys.executable, "-m", "coverage", "report", "--show-missing", f"--include={include}"],
-                            cwd=ROOT, env=env)
+    report = subprocess.run(
+        [sys.executable, "-m", "coverage", "report", "--show-missing", f"--include={include}"], cwd=ROOT, env=env
+    )
     return tests.returncode or report.returncode
 
 

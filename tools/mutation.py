@@ -34,35 +34,69 @@ ROOT = Path(__file__).resolve().parent.parent
 # tests that build wheels, compile in subprocesses or run the firmware simulator are left out:
 # they reach none of these modules' functions that the others do not), of the fast tier.
 MODULES = {
-    "cli": ["test_cli.py", "test_track.py", "test_reproduce.py", "test_demo.py", "test_ceiling.py",
-            "test_robustness.py", "test_pipeline.py", "test_firmware.py::test_firmware_config_prints_what_the_frame_carries",
-            "test_firmware.py::test_firmware_config_reads_a_yaml_site_and_names_what_it_lacks",
-            "test_firmware.py::test_firmware_config_refuses_what_the_frame_cannot_carry"],
+    "cli": [
+        "test_cli.py",
+        "test_track.py",
+        "test_reproduce.py",
+        "test_demo.py",
+        "test_ceiling.py",
+        "test_robustness.py",
+        "test_pipeline.py",
+        "test_firmware.py::test_firmware_config_prints_what_the_frame_carries",
+        "test_firmware.py::test_firmware_config_reads_a_yaml_site_and_names_what_it_lacks",
+        "test_firmware.py::test_firmware_config_refuses_what_the_frame_cannot_carry",
+    ],
     "ceiling_cli": ["test_ceiling.py", "test_cli.py"],
     "io": ["test_io.py", "test_cli.py", "test_track.py", "test_robustness.py", "test_pipeline.py", "test_ceiling.py"],
     "capture": ["test_io.py", "test_cli.py", "test_robustness.py", "test_pipeline.py"],
     "_files": ["test_files.py", "test_io.py", "test_site.py", "test_robustness.py"],
-    "site": ["test_site.py", "test_ceiling.py", "test_firmware.py::test_firmware_config_prints_what_the_frame_carries",
-             "test_firmware.py::test_firmware_config_reads_a_yaml_site_and_names_what_it_lacks",
-             "test_firmware.py::test_firmware_config_refuses_what_the_frame_cannot_carry"],
+    "site": [
+        "test_site.py",
+        "test_ceiling.py",
+        "test_firmware.py::test_firmware_config_prints_what_the_frame_carries",
+        "test_firmware.py::test_firmware_config_reads_a_yaml_site_and_names_what_it_lacks",
+        "test_firmware.py::test_firmware_config_refuses_what_the_frame_cannot_carry",
+    ],
     "ceiling": ["test_ceiling.py"],
     "pipeline": ["test_pipeline.py", "test_cli.py", "test_track.py", "test_robustness.py", "test_demo.py"],
     "track": ["test_track.py", "test_motion.py"],
     "status": ["test_ml.py", "test_solving.py"],
-    "_checks": ["test_checks.py", "test_robustness.py", "test_solving.py", "test_camera.py", "test_pose.py",
-                "test_luminaire.py", "test_track.py", "test_priors.py"],
+    "_checks": [
+        "test_checks.py",
+        "test_robustness.py",
+        "test_solving.py",
+        "test_camera.py",
+        "test_pose.py",
+        "test_luminaire.py",
+        "test_track.py",
+        "test_priors.py",
+    ],
 }
 # The fast tier only (make test's): a slow test would be run again for every mutant it reaches.
 # By name too, for a tree from before the marker (the baseline of docs/testing.md).
-SLOW = ["tests/jit/test_precompile.py::test_the_wheel_carries_compiled_solvers_and_runs_the_demo_in_a_fresh_venv_without_"
-        "compiling", "tests/locating/test_frames.py::test_full_frame_point_leds_static_and_through_a_video",
-        "tests/locating/test_frames.py::test_full_frame_panel_moving",
-        "tests/locating/test_frames.py::test_frames_without_the_luminaire_get_no_pose_and_the_rest_are_located",
-        "tests/locating/test_frames.py::test_occluded_corner_is_recovered_from_its_edges",
-        "tests/cli/test_cli.py::test_render_then_locate_needs_no_other_flag",
-        "tests/paper/test_demo.py::test_demo_prints_the_error_and_draws_its_figure"]
-STATUS = {1: "killed", 3: "killed", 0: "survived", 5: "no tests", 33: "no tests", 36: "timeout", 24: "timeout",
-          -24: "timeout", 152: "timeout", 255: "timeout", None: "not checked"}
+SLOW = [
+    "tests/jit/test_precompile.py::test_the_wheel_carries_compiled_solvers_and_runs_the_demo_in_a_fresh_venv_without_"
+    "compiling",
+    "tests/locating/test_frames.py::test_full_frame_point_leds_static_and_through_a_video",
+    "tests/locating/test_frames.py::test_full_frame_panel_moving",
+    "tests/locating/test_frames.py::test_frames_without_the_luminaire_get_no_pose_and_the_rest_are_located",
+    "tests/locating/test_frames.py::test_occluded_corner_is_recovered_from_its_edges",
+    "tests/cli/test_cli.py::test_render_then_locate_needs_no_other_flag",
+    "tests/paper/test_demo.py::test_demo_prints_the_error_and_draws_its_figure",
+]
+STATUS = {
+    1: "killed",
+    3: "killed",
+    0: "survived",
+    5: "no tests",
+    33: "no tests",
+    36: "timeout",
+    24: "timeout",
+    -24: "timeout",
+    152: "timeout",
+    255: "timeout",
+    None: "not checked",
+}
 
 
 def _precompiled(source: Path) -> None:
@@ -84,9 +118,11 @@ def _scratch(source: Path, work: Path, module: str) -> Path:
     for cache in (source / "src").rglob("__pycache__"):
         shutil.copytree(cache, target / cache.relative_to(source), dirs_exist_ok=True)
     selection = [f"tests/{name}" for name in MODULES[module]]
-    config = (f'\n[tool.mutmut]\nsource_paths = ["src/vlcpose"]\nonly_mutate = ["src/vlcpose/{module}.py"]\n'
-              f"pytest_add_cli_args_test_selection = {json.dumps(selection)}\n"
-              f"pytest_add_cli_args = {json.dumps(['-p', 'no:xdist', '-p', 'no:cacheprovider', '-m', 'not slow', *(a for t in SLOW for a in ('--deselect', t))])}\n")
+    config = (
+        f'\n[tool.mutmut]\nsource_paths = ["src/vlcpose"]\nonly_mutate = ["src/vlcpose/{module}.py"]\n'
+        f"pytest_add_cli_args_test_selection = {json.dumps(selection)}\n"
+        f"pytest_add_cli_args = {json.dumps(['-p', 'no:xdist', '-p', 'no:cacheprovider', '-m', 'not slow', *(a for t in SLOW for a in ('--deselect', t))])}\n"
+    )
     with open(target / "pyproject.toml", "a") as handle:
         handle.write(config)
     return target
@@ -98,8 +134,14 @@ def _meta(target: Path, module: str) -> dict:
 
 def _run(mutmut: Path, target: Path, children: int, names=(), env=None) -> None:
     with open(target / "mutmut.log", "a") as log:
-        subprocess.run([str(mutmut), "run", "--max-children", str(children), *names], cwd=target, env=env,
-                       stdout=log, stderr=subprocess.STDOUT, check=False)
+        subprocess.run(
+            [str(mutmut), "run", "--max-children", str(children), *names],
+            cwd=target,
+            env=env,
+            stdout=log,
+            stderr=subprocess.STDOUT,
+            check=False,
+        )
 
 
 def _results(target: Path, module: str, sample=None) -> dict:
@@ -124,8 +166,9 @@ def main(argv=None) -> int:
     parser.add_argument("--source", type=Path, default=ROOT, help="the repository to mutate (default this one)")
     parser.add_argument("--work", type=Path, default=ROOT / ".mutation", help="scratch folder (default .mutation/)")
     parser.add_argument("--children", type=int, default=2, help="mutants run at once (default 2)")
-    parser.add_argument("--sample", type=int, metavar="N",
-                        help="run a random sample of N of each module's mutants (--seed), not all")
+    parser.add_argument(
+        "--sample", type=int, metavar="N", help="run a random sample of N of each module's mutants (--seed), not all"
+    )
     parser.add_argument("--seed", type=int, default=0, help="the sample's seed (default 0)")
     args = parser.parse_args(argv)
     unknown = set(args.modules) - set(MODULES)
@@ -157,8 +200,11 @@ def main(argv=None) -> int:
         summary[module] = result
         summary_path.write_text(json.dumps(summary, indent=1))
         killed = result.get("killed", 0) + result.get("timeout", 0)
-        print(f"{module:12s} {result['total']:4d} {'sampled ' if sample else ''}mutants: {killed} killed ({result.get('timeout', 0)} by timeout),"
-              f" {result.get('survived', 0)} survived, {result.get('no tests', 0)} reached by no test", flush=True)
+        print(
+            f"{module:12s} {result['total']:4d} {'sampled ' if sample else ''}mutants: {killed} killed ({result.get('timeout', 0)} by timeout),"
+            f" {result.get('survived', 0)} survived, {result.get('no tests', 0)} reached by no test",
+            flush=True,
+        )
     with open(args.work / "survivors.txt", "w") as handle:
         for module, result in summary.items():
             handle.writelines(result["diffs"][name] + "\n" for name in result["survivors"])

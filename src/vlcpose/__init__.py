@@ -42,9 +42,14 @@ __version__ = "0.1.0"
 _jit_cache.check_before_first_compile()
 
 # Image work needs OpenCV; it is imported on first use so that `import vlcpose` stays light.
-_LAZY = {"locate": ("locating.frames", "locate"), "Capture": ("model.capture", "Capture"), "vision": ("vision", None),
-         "io": ("io", None), "locate_image": ("locating.photos", "locate_image"),
-         "PhotoPose": ("locating.photos", "PhotoPose")}
+_LAZY = {
+    "locate": ("locating.frames", "locate"),
+    "Capture": ("model.capture", "Capture"),
+    "vision": ("vision", None),
+    "io": ("io", None),
+    "locate_image": ("locating.photos", "locate_image"),
+    "PhotoPose": ("locating.photos", "PhotoPose"),
+}
 
 
 def __getattr__(name):
@@ -55,6 +60,7 @@ def __getattr__(name):
     module_name, attribute = _LAZY[name]
     module = importlib.import_module(f".{module_name}", __name__)
     return module if attribute is None else getattr(module, attribute)
+
 
 __all__ = [
     "Camera",

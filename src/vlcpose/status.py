@@ -36,8 +36,7 @@ MEANINGS = {
     "search-edge": "the height search of eqs. (34)-(36) found its minimum at an end of its range",
     "inconsistent": "the pose does not explain the image points: reprojection RMS above max_reprojection"
     " times the luminaire's image diagonal, or (ml) a residual beyond the chi-square bound at sigma_px",
-    "ambiguous": "(ml) a second, distinct pose fits the image points as well as the noise allows;"
-    " both are returned",
+    "ambiguous": "(ml) a second, distinct pose fits the image points as well as the noise allows; both are returned",
     "mirrored": "the points fit the luminaire only in the reversed order p1, p4, p3, p2: the vertex order is"
     " mirrored (check how P1..P4 were matched)",
     "uncertain": "(ml) the pose fits, but its position standard deviation exceeds a tenth of its distance to"

@@ -28,7 +28,7 @@ def _small_capture(frames=20):
 def _error(capsys) -> str:
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("vlcpose: error: "), err
-    return err[0][len("vlcpose: error: "):]
+    return err[0][len("vlcpose: error: ") :]
 
 
 @pytest.mark.slow
@@ -68,8 +68,9 @@ def test_errors_name_the_flags(tmp_path, capsys, monkeypatch):
     save_capture(capture, tmp_path / "frames")
     sidecar_path(tmp_path / "frames").unlink()
     assert main(["locate", str(tmp_path / "frames"), "--quiet"]) == 2
-    assert _error(capsys) == ("the capture carries no camera and no chip rate and no frame rate:"
-                              " pass --camera and --chip-rate and --fps")
+    assert _error(capsys) == (
+        "the capture carries no camera and no chip rate and no frame rate: pass --camera and --chip-rate and --fps"
+    )
     assert main(["locate", str(tmp_path / "frames"), "--quiet", "--camera", str(camera), "--chip-rate", "66"]) == 2
     assert _error(capsys) == "the capture carries no frame rate: pass --fps"
     for seconds, least, extra in (("3", "12.5", ["--full-frames"]), ("1", "1.38", [])):
@@ -78,21 +79,26 @@ def test_errors_name_the_flags(tmp_path, capsys, monkeypatch):
     assert not (tmp_path / "short.npz").exists()
 
 
-@pytest.mark.parametrize("argv, message", [
-    (["locate", "c.npz", "--chip-rate", "-5"], "argument --chip-rate: must be above 0"),
-    (["locate", "c.npz", "--fps", "nan"], "argument --fps: must be above 0"),
-    (["locate", "c.npz", "--out", "poses.txt"], "argument --out: expected poses.csv or poses.json"),
-    (["render", "--out", "c.npz", "--seconds", "0"], "argument --seconds: must be above 0"),
-    (["simulate", "--runs", "0"], "argument --runs: must be above 0"),
-    (["simulate", "--height-range", "2", "1"], "argument --height-range: the lowest height comes first"),
-    (["simulate", "--runs", "many"], "argument --runs: expected an integer, got 'many'"),
-    (["simulate", "--sigma", "loud"], "argument --sigma: expected a number, got 'loud'"),
-    (["simulate", "--sigma", "-1"], "argument --sigma: must be at least 0, got '-1'"),
-    (["render", "--out", "p.jpg", "--beacons", "s.yaml", "--jpeg-quality", "101"],
-     "argument --jpeg-quality: must be 0 (PNG) or 1-100, got '101'"),
-    (["render", "--out", "c.npz", "--camera", "cam.json"], "argument --camera: only with --site or --beacons"),
-    (["locate", "c.npz", "--smooth"], "argument --smooth: only with --track"),
-])
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["locate", "c.npz", "--chip-rate", "-5"], "argument --chip-rate: must be above 0"),
+        (["locate", "c.npz", "--fps", "nan"], "argument --fps: must be above 0"),
+        (["locate", "c.npz", "--out", "poses.txt"], "argument --out: expected poses.csv or poses.json"),
+        (["render", "--out", "c.npz", "--seconds", "0"], "argument --seconds: must be above 0"),
+        (["simulate", "--runs", "0"], "argument --runs: must be above 0"),
+        (["simulate", "--height-range", "2", "1"], "argument --height-range: the lowest height comes first"),
+        (["simulate", "--runs", "many"], "argument --runs: expected an integer, got 'many'"),
+        (["simulate", "--sigma", "loud"], "argument --sigma: expected a number, got 'loud'"),
+        (["simulate", "--sigma", "-1"], "argument --sigma: must be at least 0, got '-1'"),
+        (
+            ["render", "--out", "p.jpg", "--beacons", "s.yaml", "--jpeg-quality", "101"],
+            "argument --jpeg-quality: must be 0 (PNG) or 1-100, got '101'",
+        ),
+        (["render", "--out", "c.npz", "--camera", "cam.json"], "argument --camera: only with --site or --beacons"),
+        (["locate", "c.npz", "--smooth"], "argument --smooth: only with --track"),
+    ],
+)
 def test_bad_flag_values_are_refused_by_name(argv, message, capsys):
     with pytest.raises(SystemExit) as stop:
         main(argv)
@@ -101,8 +107,9 @@ def test_bad_flag_values_are_refused_by_name(argv, message, capsys):
 
 def test_render_refuses_a_site_and_beacons_together(tmp_path, capsys):
     assert main(["render", "--out", str(tmp_path / "c.npz"), "--site", "a.yaml", "--beacons", "b.yaml"]) == 2
-    assert _error(capsys) == ("--site renders a capture of a site's luminaires, --beacons photos of its tone"
-                              " beacons: give one of them")
+    assert _error(capsys) == (
+        "--site renders a capture of a site's luminaires, --beacons photos of its tone beacons: give one of them"
+    )
 
 
 def test_render_refuses_an_unknown_output_before_rendering(tmp_path, capsys):
@@ -135,8 +142,13 @@ def _simulate(capsys, *flags) -> tuple[str, dict]:
     table = {}
     for line in lines[2:-1]:
         name, mean, median, p95, euler, ok = line.split()
-        table[name] = (float(mean[:-1]), float(median[:-1]), float(p95[:-1]), [float(v) for v in euler.split("/")],
-                       float(ok[:-1]) / 100)
+        table[name] = (
+            float(mean[:-1]),
+            float(median[:-1]),
+            float(p95[:-1]),
+            [float(v) for v in euler.split("/")],
+            float(ok[:-1]) / 100,
+        )
     return lines[0], table
 
 
@@ -202,8 +214,9 @@ def _solvers_demo(capsys, *flags) -> tuple[str, np.ndarray, np.ndarray, dict]:
 def test_solvers_demo_solves_the_scene_its_flags_make_with_every_method(capsys):
     from vlcpose.sim import random_scenes, table2_luminaire
 
-    header, points, truth, methods = _solvers_demo(capsys, "--tilt", "0", "--width", "0.8", "--sigma", "0",
-                                                   "--seed", "3")
+    header, points, truth, methods = _solvers_demo(
+        capsys, "--tilt", "0", "--width", "0.8", "--sigma", "0", "--seed", "3"
+    )
     assert header.startswith("Table II scene: luminaire 1.20 m x 0.80 m at the ceiling centre, tilted 0 deg")
     scene = random_scenes(1, luminaire=table2_luminaire(width=0.8, tilt_deg=0.0), seed=3)
     # No noise: the points printed are the scene's own, and every method is exact on them (the
@@ -275,11 +288,24 @@ def test_locate_each_method_gives_its_own_poses_and_ml_alone_a_covariance(small_
 
 def test_locate_sigma_px_scales_the_covariance_and_leaves_the_pose(small_capture_file, tmp_path):
     for sigma in ("0.1", "0.3"):
-        assert main(["locate", str(small_capture_file), "--quiet", "--sigma-px", sigma,
-                     "--out", str(tmp_path / f"{sigma}.csv")]) == 0
+        assert (
+            main(
+                [
+                    "locate",
+                    str(small_capture_file),
+                    "--quiet",
+                    "--sigma-px",
+                    sigma,
+                    "--out",
+                    str(tmp_path / f"{sigma}.csv"),
+                ]
+            )
+            == 0
+        )
     low, high = _poses(tmp_path / "0.1.csv"), _poses(tmp_path / "0.3.csv")
-    ratio = (np.array([json.loads(row["covariance_rad_m"]) for row in high])
-             / np.array([json.loads(row["covariance_rad_m"]) for row in low]))
+    ratio = np.array([json.loads(row["covariance_rad_m"]) for row in high]) / np.array(
+        [json.loads(row["covariance_rad_m"]) for row in low]
+    )
     np.testing.assert_allclose(ratio, 9.0, rtol=1e-9)
     np.testing.assert_array_equal(_xyz(high), _xyz(low))
 
@@ -297,14 +323,40 @@ def test_locate_camera_chip_rate_and_fps_override_the_captures(small_capture_fil
     # luminaire, 2 m above it, by about 5 % of that.
     longer = dict(camera_to_dict(SMALL_CAMERA), fx=1.05 * SMALL_CAMERA.fx, fy=1.05 * SMALL_CAMERA.fy)
     (tmp_path / "longer.json").write_text(json.dumps(longer))
-    assert main(["locate", str(small_capture_file), "--quiet", "--camera", str(tmp_path / "longer.json"),
-                 "--out", str(tmp_path / "longer.csv")]) == 0
+    assert (
+        main(
+            [
+                "locate",
+                str(small_capture_file),
+                "--quiet",
+                "--camera",
+                str(tmp_path / "longer.json"),
+                "--out",
+                str(tmp_path / "longer.csv"),
+            ]
+        )
+        == 0
+    )
     drop = _xyz(own)[:, 2] - _xyz(_poses(tmp_path / "longer.csv"))[:, 2]
     assert 0.08 < drop.mean() < 0.12
     # Half the frame rate with half the chip rate: the same chips per frame, so the same poses at
     # twice the times. Half the frame rate alone: no VLC frame decodes.
-    assert main(["locate", str(small_capture_file), "--quiet", "--fps", "250", "--chip-rate", "100",
-                 "--out", str(tmp_path / "slow.csv")]) == 0
+    assert (
+        main(
+            [
+                "locate",
+                str(small_capture_file),
+                "--quiet",
+                "--fps",
+                "250",
+                "--chip-rate",
+                "100",
+                "--out",
+                str(tmp_path / "slow.csv"),
+            ]
+        )
+        == 0
+    )
     slow = _poses(tmp_path / "slow.csv")
     assert [row["frame"] for row in slow] == [row["frame"] for row in own]
     np.testing.assert_allclose([float(row["time_s"]) for row in slow], [int(row["frame"]) / 250 for row in own])
@@ -318,12 +370,29 @@ def test_locate_camera_chip_rate_and_fps_override_the_captures(small_capture_fil
     save_capture(load_capture(small_capture_file), tmp_path / "frames")
     sidecar_path(tmp_path / "frames").unlink()
     (tmp_path / "camera.json").write_text(json.dumps(camera_to_dict(SMALL_CAMERA)))
-    assert main(["locate", str(tmp_path / "frames"), "--quiet", "--camera", str(tmp_path / "camera.json"),
-                 "--chip-rate", "200", "--fps", "500", "--out", str(tmp_path / "folder.json")]) == 0
+    assert (
+        main(
+            [
+                "locate",
+                str(tmp_path / "frames"),
+                "--quiet",
+                "--camera",
+                str(tmp_path / "camera.json"),
+                "--chip-rate",
+                "200",
+                "--fps",
+                "500",
+                "--out",
+                str(tmp_path / "folder.json"),
+            ]
+        )
+        == 0
+    )
     saved = json.loads((tmp_path / "folder.json").read_text())
     assert saved["luminaire_id"] == 5 and len(saved["poses"]) == len(own)
-    np.testing.assert_allclose(saved["luminaire_m"], vlcpose.Luminaire.rectangle(0.5, 0.4, (2.5, 2.5, 3.0))
-                               .vertices_world, atol=1e-9)
+    np.testing.assert_allclose(
+        saved["luminaire_m"], vlcpose.Luminaire.rectangle(0.5, 0.4, (2.5, 2.5, 3.0)).vertices_world, atol=1e-9
+    )
     np.testing.assert_array_equal(_xyz(saved["poses"]), _xyz(own))
     assert [p["time_s"] for p in saved["poses"]] == [float(row["time_s"]) for row in own]
 
@@ -346,17 +415,36 @@ def beacon_files(tmp_path):
 
 
 def _render_beacons(tmp_path, out, *extra):
-    assert main(["render", "--beacons", str(tmp_path / "rig.json"), "--camera", str(tmp_path / "crop.json"),
-                 "--out", str(tmp_path / out), "--seed", "5", *extra]) == 0
+    assert (
+        main(
+            [
+                "render",
+                "--beacons",
+                str(tmp_path / "rig.json"),
+                "--camera",
+                str(tmp_path / "crop.json"),
+                "--out",
+                str(tmp_path / out),
+                "--seed",
+                "5",
+                *extra,
+            ]
+        )
+        == 0
+    )
     return json.loads((tmp_path / f"{out}.truth.json").read_text())["photos"]
 
 
 def test_render_beacons_places_each_camera_as_distance_tilt_and_margin_say(beacon_files, capsys):
     tmp_path, rig = beacon_files
-    truth = _render_beacons(tmp_path, "shots", "--photos", "3", "--distance", "2.9", "3.1", "--tilt", "6",
-                            "--margin", "90")
-    assert len(truth) == 3 and sorted(p.name for p in (tmp_path / "shots").iterdir()) == ["0000.jpg", "0001.jpg",
-                                                                                       "0002.jpg"]
+    truth = _render_beacons(
+        tmp_path, "shots", "--photos", "3", "--distance", "2.9", "3.1", "--tilt", "6", "--margin", "90"
+    )
+    assert len(truth) == 3 and sorted(p.name for p in (tmp_path / "shots").iterdir()) == [
+        "0000.jpg",
+        "0001.jpg",
+        "0002.jpg",
+    ]
     ceiling = rig.beacon_positions[:, 2].mean()
     for photo in truth:
         axis = np.array(photo["rotation"])[:, 2]
@@ -375,8 +463,13 @@ def test_render_beacons_exposure_quality_colour_and_hot_pixels_change_the_photo(
 
     tmp_path, _ = beacon_files
     photos = {}
-    for name, flags in (("plain", []), ("long", ["--exposure", "0.00025"]), ("cold", ["--hot-pixels", "0"]),
-                        ("hot", ["--hot-pixels", "300"]), ("colour", ["--colour"])):
+    for name, flags in (
+        ("plain", []),
+        ("long", ["--exposure", "0.00025"]),
+        ("cold", ["--hot-pixels", "0"]),
+        ("hot", ["--hot-pixels", "300"]),
+        ("colour", ["--colour"]),
+    ):
         _render_beacons(tmp_path, f"{name}.png", "--jpeg-quality", "0", *flags)
         photos[name] = cv2.imread(str(tmp_path / f"{name}.png"), cv2.IMREAD_UNCHANGED)
 
@@ -400,8 +493,11 @@ def test_render_beacons_exposure_quality_colour_and_hot_pixels_change_the_photo(
 def test_render_mode_seed_and_seconds_make_the_capture_they_say(tmp_path, capsys):
     from vlcpose.io import load_capture
 
-    for name, flags in (("panel", ["--mode", "panel", "--seed", "3", "--seconds", "1.5"]), ("leds", ["--seed", "3"]),
-                        ("reseeded", ["--seed", "4"])):
+    for name, flags in (
+        ("panel", ["--mode", "panel", "--seed", "3", "--seconds", "1.5"]),
+        ("leds", ["--seed", "3"]),
+        ("reseeded", ["--seed", "4"]),
+    ):
         assert main(["render", "--out", str(tmp_path / f"{name}.npz"), "--quiet", *flags]) == 0
     panel, leds, reseeded = (load_capture(tmp_path / f"{n}.npz") for n in ("panel", "leds", "reseeded"))
     assert panel.frames.shape == (2250, 60, 1920) and leds.frames.shape == (2100, 60, 1920)

@@ -31,8 +31,27 @@ def files(tmp_path):
 
 def _render(files, out, *extra):
     tmp_path, site_file, camera_file = files
-    return main(["render", "--beacons", site_file, "--camera", camera_file, "--out", str(tmp_path / out),
-                 "--distance", "2.5", "3.5", "--tilt", "8", "--margin", "40", "--seed", "5", *extra])
+    return main(
+        [
+            "render",
+            "--beacons",
+            site_file,
+            "--camera",
+            camera_file,
+            "--out",
+            str(tmp_path / out),
+            "--distance",
+            "2.5",
+            "3.5",
+            "--tilt",
+            "8",
+            "--margin",
+            "40",
+            "--seed",
+            "5",
+            *extra,
+        ]
+    )
 
 
 def _within(position, truth, covariance, sds=4.0):
@@ -46,8 +65,21 @@ def test_render_beacons_then_locate_a_folder_of_photos(files, capsys):
     truth = json.loads((tmp_path / "shots.truth.json").read_text())["photos"]
     assert [t["file"] for t in truth] == ["0000.jpg", "0001.jpg", "0002.jpg"]
     for out in ("poses.csv", "poses.json"):
-        assert main(["locate", str(tmp_path / "shots"), "--camera", str(tmp_path / "shots.camera.json"),
-                     "--site", site_file, "--out", str(tmp_path / out)]) == 0
+        assert (
+            main(
+                [
+                    "locate",
+                    str(tmp_path / "shots"),
+                    "--camera",
+                    str(tmp_path / "shots.camera.json"),
+                    "--site",
+                    site_file,
+                    "--out",
+                    str(tmp_path / out),
+                ]
+            )
+            == 0
+        )
     assert "3 frames: 3 ok" in capsys.readouterr().out
     with open(tmp_path / "poses.csv", newline="") as handle:
         rows = list(csv.DictReader(handle))
@@ -71,9 +103,35 @@ def test_a_portrait_photo_rendered_and_located_from_the_command_line(tmp_path, c
     site_file, sensor_file = tmp_path / "rig.json", tmp_path / "sensor.json"
     site_file.write_text(json.dumps(rig.to_dict()))
     sensor_file.write_text(json.dumps(camera_to_dict(sensor)))
-    assert main(["render", "--beacons", str(site_file), "--camera", str(sensor_file), "--out", str(tmp_path / "tall.png"),
-                 "--distance", "3.8", "4.5", "--tilt", "5", "--margin", "60", "--seed", "3", "--portrait",
-                 "--jpeg-quality", "0", "--colour", "--lamps", "3"]) == 0
+    assert (
+        main(
+            [
+                "render",
+                "--beacons",
+                str(site_file),
+                "--camera",
+                str(sensor_file),
+                "--out",
+                str(tmp_path / "tall.png"),
+                "--distance",
+                "3.8",
+                "4.5",
+                "--tilt",
+                "5",
+                "--margin",
+                "60",
+                "--seed",
+                "3",
+                "--portrait",
+                "--jpeg-quality",
+                "0",
+                "--colour",
+                "--lamps",
+                "3",
+            ]
+        )
+        == 0
+    )
     camera = json.loads((tmp_path / "tall.png.camera.json").read_text())
     image = cv2.imread(str(tmp_path / "tall.png"), cv2.IMREAD_UNCHANGED)
     assert image.shape == (1600, 1200, 3) and (camera["width"], camera["height"]) == (1200, 1600)
@@ -85,8 +143,21 @@ def test_a_portrait_photo_rendered_and_located_from_the_command_line(tmp_path, c
     positions = []
     for camera_file in (tmp_path / "tall.png.camera.json", sensor_file):
         capsys.readouterr()
-        assert main(["locate", str(tmp_path / "tall.png"), "--camera", str(camera_file), "--site", str(site_file),
-                     "--out", str(tmp_path / "pose.json")]) == 0
+        assert (
+            main(
+                [
+                    "locate",
+                    str(tmp_path / "tall.png"),
+                    "--camera",
+                    str(camera_file),
+                    "--site",
+                    str(site_file),
+                    "--out",
+                    str(tmp_path / "pose.json"),
+                ]
+            )
+            == 0
+        )
         pose = json.loads((tmp_path / "pose.json").read_text())
         assert pose["status"] == "ok" and _within(pose["position"], truth["position"], pose["covariance"])
         positions.append(pose["position"])
@@ -99,8 +170,22 @@ def test_the_position_sigma_flag_widens_the_error_bars_by_the_maps_error(files, 
     assert _render(files, "one.jpg") == 0
     spreads = []
     for extra in ((), ("--position-sigma", "0.002")):
-        assert main(["locate", str(tmp_path / "one.jpg"), "--camera", camera_file, "--site", site_file,
-                     "--out", str(tmp_path / "pose.json"), *extra]) == 0
+        assert (
+            main(
+                [
+                    "locate",
+                    str(tmp_path / "one.jpg"),
+                    "--camera",
+                    camera_file,
+                    "--site",
+                    site_file,
+                    "--out",
+                    str(tmp_path / "pose.json"),
+                    *extra,
+                ]
+            )
+            == 0
+        )
         pose = json.loads((tmp_path / "pose.json").read_text())
         spreads.append(np.sqrt(np.trace(np.array(pose["covariance"])[3:, 3:])))
         sigmas = np.ravel([b["sigma_px"] for b in pose["beacons"]])
@@ -119,8 +204,22 @@ def test_the_camera_files_calibration_is_used_unless_the_flag_says_otherwise(fil
     spreads = {}
     for flags, expected in (([], 1.5), (["--calibration-px", "0"], 0.0)):
         out = tmp_path / f"pose{len(flags)}.json"
-        assert main(["locate", str(tmp_path / "one.jpg"), "--camera", str(stated), "--site", site_file,
-                     "--out", str(out), *flags]) == 0
+        assert (
+            main(
+                [
+                    "locate",
+                    str(tmp_path / "one.jpg"),
+                    "--camera",
+                    str(stated),
+                    "--site",
+                    site_file,
+                    "--out",
+                    str(out),
+                    *flags,
+                ]
+            )
+            == 0
+        )
         pose = json.loads(out.read_text())
         assert pose["calibration_px"] == expected and pose["status"] == "ok"
         assert all(min(b["sigma_px"]) >= expected for b in pose["beacons"])
@@ -132,8 +231,10 @@ def test_locate_a_photo_with_a_plot(files, capsys):
     tmp_path, site_file, camera_file = files
     assert _render(files, "one.jpg") == 0
     plot = tmp_path / "one.png"
-    assert main(["locate", str(tmp_path / "one.jpg"), "--camera", camera_file, "--site", site_file,
-                 "--plot", str(plot)]) == 0
+    assert (
+        main(["locate", str(tmp_path / "one.jpg"), "--camera", camera_file, "--site", site_file, "--plot", str(plot)])
+        == 0
+    )
     assert f"wrote {plot}" in capsys.readouterr().out
     drawn = cv2.imread(str(plot))
     assert drawn is not None and drawn.shape[0] > 500 and drawn.shape[1] > 500
@@ -175,8 +276,21 @@ def test_bad_photo_flags_are_named(files, capsys):
     assert _render(files, "one.jpg", "--tilt", "90") == 2
     assert "--tilt" in capsys.readouterr().err
     (tmp_path / "folder").mkdir()
-    assert main(["locate", str(tmp_path / "folder"), "--camera", camera_file, "--site", site_file,
-                 "--plot", str(tmp_path / "p.png")]) == 2
+    assert (
+        main(
+            [
+                "locate",
+                str(tmp_path / "folder"),
+                "--camera",
+                camera_file,
+                "--site",
+                site_file,
+                "--plot",
+                str(tmp_path / "p.png"),
+            ]
+        )
+        == 2
+    )
     assert "--plot" in capsys.readouterr().err
     assert main(["locate", str(tmp_path / "folder"), "--camera", camera_file, "--site", site_file]) == 2
     assert "holds no images" in capsys.readouterr().err
@@ -186,8 +300,9 @@ def test_bad_photo_flags_are_named(files, capsys):
     values = json.loads(open(camera_file).read())
     values["row_time"] = 0.0
     global_shutter.write_text(json.dumps(values))
-    assert main(["render", "--beacons", site_file, "--camera", str(global_shutter), "--out",
-                 str(tmp_path / "x.jpg")]) == 2
+    assert (
+        main(["render", "--beacons", site_file, "--camera", str(global_shutter), "--out", str(tmp_path / "x.jpg")]) == 2
+    )
     assert "--camera" in capsys.readouterr().err
 
 
@@ -213,7 +328,9 @@ def test_tones_that_cannot_tell_two_assignments_apart_give_both_poses():
         poses = [located.result.pose.position, located.alternative.position]
         sigma = np.sqrt(np.diag(located.result.covariance)[3:])
         # One of the two is the truth, the other its turned image, each within the error bars.
-        matches = sorted(((np.abs(a - truth.position) < 4 * sigma).all(), (np.abs(b - turned) < 4 * sigma).all())
-                         for a, b in (poses, poses[::-1]))
+        matches = sorted(
+            ((np.abs(a - truth.position) < 4 * sigma).all(), (np.abs(b - turned) < 4 * sigma).all())
+            for a, b in (poses, poses[::-1])
+        )
         assert matches[-1] == (True, True), k
         assert located.as_dict(site)["status"] == "ambiguous" and located.as_dict(site)["alternative"] is not None

@@ -19,7 +19,9 @@ def _report(stream, quiet=False, total=95):
 
 def test_off_a_terminal_a_line_per_tenth():
     lines = _report(io.StringIO()).splitlines()
-    assert len(lines) == 10 and lines[0] == "reading: 10/95 frames (10%)" and lines[-1] == "reading: 95/95 frames (100%)"
+    assert (
+        len(lines) == 10 and lines[0] == "reading: 10/95 frames (10%)" and lines[-1] == "reading: 95/95 frames (100%)"
+    )
 
 
 def test_on_a_terminal_one_line_redrawn():

@@ -34,8 +34,9 @@ def test_a_perfect_gravity_changes_nothing_on_noise_free_scenes(s):
     assert prior.reprojection_rms.max() < 1e-6
     one = vlcpose.solve(s.pixels[0], s.camera, s.luminaire, gravity=_down(s.poses)[0], gravity_sigma=ONE_DEGREE)
     assert np.abs(one.pose.position - s.poses.position[0]).max() < EXACT, f"seed {s.seed}"
-    points = vlcpose.solve_points(s.pixels, s.camera, s.luminaire.vertices_world, gravity=_down(s.poses),
-                                  gravity_sigma=ONE_DEGREE)
+    points = vlcpose.solve_points(
+        s.pixels, s.camera, s.luminaire.vertices_world, gravity=_down(s.poses), gravity_sigma=ONE_DEGREE
+    )
     assert np.abs(points.pose.position - s.poses.position).max() < EXACT, f"seed {s.seed}"
 
 
@@ -52,8 +53,7 @@ def test_the_prior_only_adds_information_and_the_covariance_is_its_bound(s):
     result = vlcpose.solve(s.pixels, s.camera, s.luminaire, gravity=_down(s.poses), gravity_sigma=ONE_DEGREE)
     for i in range(len(s)):
         scale = np.abs(bound[i]).max()
-        np.testing.assert_allclose(result.covariance[i], bound[i], rtol=0, atol=1e-6 * scale,
-                                   err_msg=f"seed {s.seed}")
+        np.testing.assert_allclose(result.covariance[i], bound[i], rtol=0, atol=1e-6 * scale, err_msg=f"seed {s.seed}")
 
 
 def test_the_prior_reaches_its_bound_and_its_covariance_is_honest():
@@ -122,8 +122,9 @@ def test_a_gravity_the_image_contradicts_is_inconsistent():
     one = vlcpose.solve(pixels[0], s.camera, s.luminaire, sigma_px=0.45, gravity=wrong[0], gravity_sigma=ONE_DEGREE)
     assert one.status == "inconsistent"
     # The reprojection RMS is the pixels' alone, the prior's share taken out.
-    right = vlcpose.solve(pixels, s.camera, s.luminaire, sigma_px=0.45, gravity=_down(s.poses),
-                          gravity_sigma=ONE_DEGREE)
+    right = vlcpose.solve(
+        pixels, s.camera, s.luminaire, sigma_px=0.45, gravity=_down(s.poses), gravity_sigma=ONE_DEGREE
+    )
     assert np.all(right.reprojection_rms < 2.0)
 
 
@@ -139,8 +140,9 @@ def test_single_calls_with_a_prior_and_bounds_give_the_batch_rows():
         one = vlcpose.solve(pixels[i], s.camera, lum, **dict(options, gravity=gravity[i]))
         assert one.status == batch.status[i], f"scene {i}"
         np.testing.assert_allclose(one.pose.position, batch.pose.position[i], rtol=1e-12, atol=1e-12)
-        np.testing.assert_allclose(one.covariance, batch.covariance[i], rtol=0,
-                                   atol=1e-9 * np.abs(batch.covariance[i]).max())
+        np.testing.assert_allclose(
+            one.covariance, batch.covariance[i], rtol=0, atol=1e-9 * np.abs(batch.covariance[i]).max()
+        )
         assert one.reprojection_rms == pytest.approx(batch.reprojection_rms[i], rel=1e-9, abs=1e-12)
     # The point-set solver runs the same cost from other starts: the same minima.
     same = (points.status == batch.status) & batch.ok
@@ -171,8 +173,9 @@ def test_bounds_resolve_an_ambiguous_pair_to_the_pose_inside():
     tried = 0
     for i in keep:
         first, second = result.pose.position[i], result.alternative.position[i]
-        pair = vlcpose.Pose(np.stack((result.pose.rotation[i], result.alternative.rotation[i])),
-                            np.stack((first, second)))
+        pair = vlcpose.Pose(
+            np.stack((result.pose.rotation[i], result.alternative.rotation[i])), np.stack((first, second))
+        )
         deviation = np.sqrt(np.diagonal(vlcpose.crlb(s.camera, s.luminaire, pair, 2.0)[:, 3:, 3:], axis1=1, axis2=2))
         # A box around each pose of the pair, its edges halfway to the other.
         for inside, outside, spread in ((first, second, deviation[1]), (second, first, deviation[0])):
@@ -224,29 +227,34 @@ def test_a_minimum_above_the_ceiling_never_wins():
     np.testing.assert_allclose(bounded.pose.position[resolved], plain.alternative.position[resolved], atol=1e-9)
 
 
-@pytest.mark.parametrize("options, match", [
-    (dict(gravity=(0, 0, 1)), "gravity_sigma"),
-    (dict(gravity_sigma=0.01), "gravity"),
-    (dict(gravity=(0, 0, 9.81), gravity_sigma=0.01), "unit"),
-    (dict(gravity=(0, 0, 0), gravity_sigma=0.01), "unit"),
-    (dict(gravity=(np.nan, 0, 1), gravity_sigma=0.01), "finite"),
-    (dict(gravity=(0, 1), gravity_sigma=0.01), "shape"),
-    (dict(gravity=np.zeros((5, 3)) + (0, 0, 1), gravity_sigma=0.01), "shape"),
-    (dict(gravity="down", gravity_sigma=0.01), "gravity"),
-    (dict(gravity=(0, 0, 1), gravity_sigma=0.0), "gravity_sigma"),
-    (dict(gravity=(0, 0, 1), gravity_sigma=2.0), "gravity_sigma"),
-    (dict(gravity=(0, 0, 1), gravity_sigma=np.nan), "gravity_sigma"),
-    (dict(bounds=(0, 0, 0)), "bounds"),
-    (dict(bounds=((0, 0, 0), (5, 5))), "bounds"),
-    (dict(bounds=((0, 0, np.nan), (5, 5, 3))), "bounds"),
-    (dict(bounds=((0, 0, 3), (5, 5, 0))), "bounds"),
-    (dict(bounds="room"), "bounds"),
-])
+@pytest.mark.parametrize(
+    "options, match",
+    [
+        (dict(gravity=(0, 0, 1)), "gravity_sigma"),
+        (dict(gravity_sigma=0.01), "gravity"),
+        (dict(gravity=(0, 0, 9.81), gravity_sigma=0.01), "unit"),
+        (dict(gravity=(0, 0, 0), gravity_sigma=0.01), "unit"),
+        (dict(gravity=(np.nan, 0, 1), gravity_sigma=0.01), "finite"),
+        (dict(gravity=(0, 1), gravity_sigma=0.01), "shape"),
+        (dict(gravity=np.zeros((5, 3)) + (0, 0, 1), gravity_sigma=0.01), "shape"),
+        (dict(gravity="down", gravity_sigma=0.01), "gravity"),
+        (dict(gravity=(0, 0, 1), gravity_sigma=0.0), "gravity_sigma"),
+        (dict(gravity=(0, 0, 1), gravity_sigma=2.0), "gravity_sigma"),
+        (dict(gravity=(0, 0, 1), gravity_sigma=np.nan), "gravity_sigma"),
+        (dict(bounds=(0, 0, 0)), "bounds"),
+        (dict(bounds=((0, 0, 0), (5, 5))), "bounds"),
+        (dict(bounds=((0, 0, np.nan), (5, 5, 3))), "bounds"),
+        (dict(bounds=((0, 0, 3), (5, 5, 0))), "bounds"),
+        (dict(bounds="room"), "bounds"),
+    ],
+)
 def test_bad_priors_raise_naming_the_argument(options, match):
     s = random_scenes(2, seed=45)
-    for call in (lambda: vlcpose.solve(s.pixels, s.camera, s.luminaire, **options),
-                 lambda: vlcpose.solve(s.pixels[0], s.camera, s.luminaire, **options),
-                 lambda: vlcpose.solve_points(s.pixels, s.camera, s.luminaire.vertices_world, **options)):
+    for call in (
+        lambda: vlcpose.solve(s.pixels, s.camera, s.luminaire, **options),
+        lambda: vlcpose.solve(s.pixels[0], s.camera, s.luminaire, **options),
+        lambda: vlcpose.solve_points(s.pixels, s.camera, s.luminaire.vertices_world, **options),
+    ):
         with pytest.raises(vlcpose.VlcposeError, match=match):
             call()
     with pytest.raises(vlcpose.errors.OptionError):
@@ -272,8 +280,9 @@ def test_the_oracle_takes_the_prior():
     gravity = gravity_readings(s.poses, ONE_DEGREE, seed=49)
     priors = gravity_priors(gravity, ONE_DEGREE, len(s), 4.0)
     starts = (s.poses.rotation[:, None].copy(), s.poses.position[:, None].copy())
-    rotation, position, _, _, covariance, codes = ml.maximum_likelihood(starts, pixels, s.camera,
-                                                                        s.luminaire.vertices_world, 4.0, 1e-6, priors)
+    rotation, position, _, _, covariance, codes = ml.maximum_likelihood(
+        starts, pixels, s.camera, s.luminaire.vertices_world, 4.0, 1e-6, priors
+    )
     result = vlcpose.solve(pixels, s.camera, s.luminaire, sigma_px=4.0, gravity=gravity, gravity_sigma=ONE_DEGREE)
     same = result.ok & (codes == vlcpose.status.OK)
     assert same.mean() > 0.8
@@ -293,8 +302,9 @@ def test_the_mirror_check_takes_each_scenes_gravity():
     assert one.status == "mirrored"
 
 
-@pytest.mark.parametrize("options", [{"gravity": (0.0, 0.0, -1.0), "gravity_sigma": 0.02},
-                                     {"bounds": ((0, 0, 0), (5, 5, 3))}])
+@pytest.mark.parametrize(
+    "options", [{"gravity": (0.0, 0.0, -1.0), "gravity_sigma": 0.02}, {"bounds": ((0, 0, 0), (5, 5, 3))}]
+)
 def test_per_point_sigmas_refuse_a_prior_rather_than_drop_it(options):
     # The weighted polish refines without a prior: a prior given with it is refused, never ignored.
     s = random_scenes(1, seed=3)

@@ -33,8 +33,11 @@ def _check_result(result):
 
 
 @settings(max_examples=150)
-@given(hnp.arrays(np.float64, st.sampled_from([(4, 2), (3, 4, 2), (1, 4, 2)]), elements=floats),
-       st.sampled_from(sorted(vlcpose.SOLVERS)), st.sampled_from([LEVEL, TILTED]))
+@given(
+    hnp.arrays(np.float64, st.sampled_from([(4, 2), (3, 4, 2), (1, 4, 2)]), elements=floats),
+    st.sampled_from(sorted(vlcpose.SOLVERS)),
+    st.sampled_from([LEVEL, TILTED]),
+)
 def test_solve_on_arbitrary_points(points, method, luminaire):
     try:
         result = vlcpose.solve(points, CAMERA, luminaire, method=method)
@@ -44,8 +47,10 @@ def test_solve_on_arbitrary_points(points, method, luminaire):
 
 
 @settings(max_examples=150)
-@given(hnp.arrays(np.float64, st.sampled_from([(4, 2), (6, 4, 2)]), elements=pixels),
-       st.sampled_from(sorted(vlcpose.SOLVERS)))
+@given(
+    hnp.arrays(np.float64, st.sampled_from([(4, 2), (6, 4, 2)]), elements=pixels),
+    st.sampled_from(sorted(vlcpose.SOLVERS)),
+)
 def test_solve_on_arbitrary_finite_quadrilaterals(points, method):
     try:
         result = vlcpose.solve(points, CAMERA, TILTED, method=method)
@@ -76,8 +81,15 @@ def _check_in_camera(found):
     assert (found.vertices_camera.reshape(-1, 4, 3)[finite][..., 2] > 0).all()
 
 
-@given(st.one_of(st.none(), st.text(max_size=5), st.integers(), st.lists(st.integers(), max_size=9),
-                 hnp.arrays(np.float64, hnp.array_shapes(max_dims=3, max_side=5), elements=floats)))
+@given(
+    st.one_of(
+        st.none(),
+        st.text(max_size=5),
+        st.integers(),
+        st.lists(st.integers(), max_size=9),
+        hnp.arrays(np.float64, hnp.array_shapes(max_dims=3, max_side=5), elements=floats),
+    )
+)
 def test_any_bad_argument_raises_ours(value):
     # Each call raises an error of ours, or (for a value it can take) returns what it promises.
     checks = (
@@ -86,8 +98,10 @@ def test_any_bad_argument_raises_ours(value):
         (lambda: vlcpose.Pose(value, value), lambda _: pytest.fail("a pose from one array as rotation and position")),
         (lambda: CAMERA.project(value), lambda out: _check_projection(value, out, 2)),
         (lambda: CAMERA.rays(value), lambda out: _check_projection(value, out, 3)),
-        (lambda: vlcpose.Camera.from_matrix(value, (640, 480)),
-         lambda camera: (camera.fx > 0 and camera.fy > 0) or pytest.fail(f"{camera}")),
+        (
+            lambda: vlcpose.Camera.from_matrix(value, (640, 480)),
+            lambda camera: (camera.fx > 0 and camera.fy > 0) or pytest.fail(f"{camera}"),
+        ),
         (lambda: vlcpose.luminaire_in_camera(value, CAMERA, LEVEL), _check_in_camera),
         (lambda: vlcpose.solve(SQUARE, CAMERA, LEVEL, camera_height=value, method="vp4l-basic"), _check_result),
         (lambda: vlcpose.solve(SQUARE, CAMERA, LEVEL, edge_lines=value), _check_result),
@@ -124,9 +138,11 @@ def test_detectors_and_transmitter_search_raise_ours(image):
     def transmitter(index):
         assert isinstance(index, int) and 0 <= index < len(image)
 
-    for call, check in ((lambda: detect_leds(image), inside),
-                        (lambda: detect_luminaire(image), lambda found: inside(found.corners[~found.hidden])),
-                        (lambda: find_transmitter(image), transmitter)):
+    for call, check in (
+        (lambda: detect_leds(image), inside),
+        (lambda: detect_luminaire(image), lambda found: inside(found.corners[~found.hidden])),
+        (lambda: find_transmitter(image), transmitter),
+    ):
         try:
             returned = call()
         except vlcpose.VlcposeError:
@@ -145,9 +161,12 @@ def _npz_bytes(**arrays):
 def test_corrupted_capture_files_are_rejected(tmp_path_factory, noise, position):
     folder = tmp_path_factory.mktemp("fuzz")
     frames = np.arange(128, dtype=np.uint8).reshape(2, 8, 8)
-    good = _npz_bytes(frames=frames, times=np.array([0.0, 0.1]),
-                      meta=np.array(json.dumps({"camera": None, "chip_rate": 1.0, "roi_origin": None, "luminaire": None})))
-    corrupted = good[:position] + noise + good[position + len(noise):]
+    good = _npz_bytes(
+        frames=frames,
+        times=np.array([0.0, 0.1]),
+        meta=np.array(json.dumps({"camera": None, "chip_rate": 1.0, "roi_origin": None, "luminaire": None})),
+    )
+    corrupted = good[:position] + noise + good[position + len(noise) :]
     (folder / "capture.npz").write_bytes(corrupted)
     # The corrupted capture is refused, or, where the bytes changed only what no reader checks
     # (a zip header's date, say), read back as the capture written: never other frames.
@@ -177,8 +196,11 @@ def test_npz_with_wrong_contents_is_rejected(tmp_path):
         "no_meta.npz": dict(frames=np.zeros((2, 8, 8), np.uint8), times=np.array([0.0, 0.1])),
         "bad_times.npz": dict(frames=np.zeros((2, 8, 8), np.uint8), times=np.array([0.1, 0.0]), meta=np.array("{}")),
         "bad_meta.npz": dict(frames=np.zeros((2, 8, 8), np.uint8), times=np.array([0.0, 0.1]), meta=np.array("[1")),
-        "bad_camera.npz": dict(frames=np.zeros((2, 8, 8), np.uint8), times=np.array([0.0, 0.1]),
-                               meta=np.array(json.dumps({"camera": {"fx": -1}}))),
+        "bad_camera.npz": dict(
+            frames=np.zeros((2, 8, 8), np.uint8),
+            times=np.array([0.0, 0.1]),
+            meta=np.array(json.dumps({"camera": {"fx": -1}})),
+        ),
     }
     for name, arrays in cases.items():
         np.savez(tmp_path / name, **arrays)

@@ -108,8 +108,16 @@ def test_the_camera_file_states_its_calibration_and_the_photo_uses_it(tmp_path):
     sensor = vlcpose.Camera(5620.0, 5620.0, 799.5, 799.5, 1600, 1600, row_time=1 / 47_540)
     pose = rig_scenes(1, sensor, distance=(2.5, 3.5), max_tilt_deg=8.0, margin_px=40.0, seed=3).poses[0]
     photo = render_photo(sensor, site, pose, jpeg_quality=90, seed=3)
-    values = {"fx": 5620.0, "fy": 5620.0, "cx": 799.5, "cy": 799.5, "width": 1600, "height": 1600,
-              "row_time": 1 / 47_540, "calibration_px": 2.0}
+    values = {
+        "fx": 5620.0,
+        "fy": 5620.0,
+        "cx": 799.5,
+        "cy": 799.5,
+        "width": 1600,
+        "height": 1600,
+        "row_time": 1 / 47_540,
+        "calibration_px": 2.0,
+    }
     (tmp_path / "phone.json").write_text(json.dumps(values))
     camera = load_camera(tmp_path / "phone.json")
     assert camera.calibration_px == 2.0
@@ -153,8 +161,9 @@ def test_an_uncalibrated_principal_point_is_inconsistent_unless_the_camera_file_
     silently wrong "ok"; with calibration_px 2 every pose is "ok" and within its error bars.
     Grey photos without JPEG: fast to render at 32 megapixels."""
     site, phone = luxapose_rig()
-    true = vlcpose.Camera(phone.fx, phone.fy, phone.cx + 30, phone.cy - 20, phone.width, phone.height,
-                          row_time=phone.row_time)
+    true = vlcpose.Camera(
+        phone.fx, phone.fy, phone.cx + 30, phone.cy - 20, phone.width, phone.height, row_time=phone.row_time
+    )
     scenes = rig_scenes(4, true, distance=(1.5, 3.5), seed=4)
     statuses = []
     for k in range(4):

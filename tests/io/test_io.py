@@ -27,8 +27,7 @@ def _capture(frames=40, roi=None, seed=3):
     """A small noisy capture; with roi, a region of it plus the full key frame."""
     position = np.array([2.55, 2.46, 1.0])
     pose = vlcpose.Pose(look_at(position[None], LUMINAIRE.center[None], np.array([0.3]))[0], position)
-    return render(CAMERA, LUMINAIRE, pose, np.arange(frames) / 500.0, encode(LUMINAIRE, 5), 200.0, roi=roi,
-                  seed=seed)
+    return render(CAMERA, LUMINAIRE, pose, np.arange(frames) / 500.0, encode(LUMINAIRE, 5), 200.0, roi=roi, seed=seed)
 
 
 @pytest.mark.parametrize("suffix", [".mkv", ".avi"])
@@ -76,8 +75,12 @@ def test_npz_is_deflated_reports_progress_and_reads_numpy_own(tmp_path):
     np.testing.assert_array_equal(loaded.truth.position, capture.truth.position)
     assert loaded.camera == CAMERA and loaded.luminaire.vertices_world.tolist() == LUMINAIRE.vertices_world.tolist()
     # A capture numpy itself wrote (the format before this reader) still loads.
-    np.savez_compressed(tmp_path / "numpy.npz", frames=capture.frames, times=capture.times,
-                        meta=np.array(json.dumps({"chip_rate": 200.0})))
+    np.savez_compressed(
+        tmp_path / "numpy.npz",
+        frames=capture.frames,
+        times=capture.times,
+        meta=np.array(json.dumps({"chip_rate": 200.0})),
+    )
     assert load_capture(tmp_path / "numpy.npz").chip_rate == 200.0
 
 
@@ -100,8 +103,12 @@ def test_a_region_of_interest_capture_reads_back_whole(tmp_path):
     np.testing.assert_array_equal(loaded.truth.position, truth.position)
     np.testing.assert_array_equal(loaded.luminaire.vertices_world, LUMINAIRE.vertices_world)
     # numpy's own writer, with a Fortran-ordered array: read back in its order.
-    np.savez(tmp_path / "fortran.npz", frames=np.asfortranarray(frames), times=capture.times,
-             meta=np.array(json.dumps({"chip_rate": 600.0})))
+    np.savez(
+        tmp_path / "fortran.npz",
+        frames=np.asfortranarray(frames),
+        times=capture.times,
+        meta=np.array(json.dumps({"chip_rate": 600.0})),
+    )
     np.testing.assert_array_equal(load_capture(tmp_path / "fortran.npz").frames, frames)
 
 
@@ -110,13 +117,17 @@ def test_a_capture_checks_its_frames_and_times():
     made = Capture(list(frames), [0, 1, 2])
     assert isinstance(made.frames, np.ndarray) and made.frames.shape == (3, 4, 5)
     assert made.times.dtype == np.float64
-    for bad, message in ((np.zeros((0, 4, 5), np.uint8), r"frames must have shape \(T, H, W\) with T >= 1, got \(0, 4, 5\)"),
-                         (np.zeros((4, 5), np.uint8), r"got \(4, 5\)")):
+    for bad, message in (
+        (np.zeros((0, 4, 5), np.uint8), r"frames must have shape \(T, H, W\) with T >= 1, got \(0, 4, 5\)"),
+        (np.zeros((4, 5), np.uint8), r"got \(4, 5\)"),
+    ):
         with pytest.raises(CaptureError, match=message):
             Capture(bad, np.arange(len(bad)))
-    for times, message in (([0.0, 1.0], r"^times must be 3 finite seconds, got shape \(2,\)$"),
-                           ([0.0, np.nan, 2.0], r"^times must be 3 finite seconds, got shape \(3,\)$"),
-                           ([0.0, 1.0, 1.0], r"^times must be strictly increasing$")):
+    for times, message in (
+        ([0.0, 1.0], r"^times must be 3 finite seconds, got shape \(2,\)$"),
+        ([0.0, np.nan, 2.0], r"^times must be 3 finite seconds, got shape \(3,\)$"),
+        ([0.0, 1.0, 1.0], r"^times must be strictly increasing$"),
+    ):
         with pytest.raises(CaptureError, match=message):
             Capture(frames, times)
     with pytest.raises(CaptureError, match="^a region-of-interest capture needs both key_frame and roi_origin$"):
@@ -150,8 +161,9 @@ def test_camera_files_including_opencv_calibration(tmp_path):
     storage.release()
     camera = load_camera(tmp_path / "calibration.yml")
     assert camera.fx == pytest.approx(1369.9) and camera.dist[0] == pytest.approx(-0.1) and camera.width == 1920
-    (tmp_path / "camera.json").write_text(json.dumps({"fx": 800, "fy": 810, "cx": 320, "cy": 240,
-                                                      "width": 640, "height": 480}))
+    (tmp_path / "camera.json").write_text(
+        json.dumps({"fx": 800, "fy": 810, "cx": 320, "cy": 240, "width": 640, "height": 480})
+    )
     assert load_camera(tmp_path / "camera.json").fy == 810
     (tmp_path / "partial.json").write_text(json.dumps({"fx": 800, "fy": 810, "cx": 320, "cy": 240, "width": 640}))
     with pytest.raises(CaptureError, match="height"):
@@ -250,18 +262,64 @@ row_time: 2.1034917963819942e-05
 """
 
 
-@pytest.mark.parametrize("name, text, expected", [
-    ("calibration.yml", OPENCV_YAML, dict(fx=1369.9012345678901, fy=1370.2345678901234, cx=960.12345678901234,
-                                          cy=601.98765432109876, width=1920, height=1200, row_time=0.0,
-                                          dist=(-0.10123456789012345, 0.023456789012345678, 1.2345678901234567e-04,
-                                                -2.3456789012345678e-04, -3.4567890123456789e-03))),
-    ("camera_info.yaml", ROS_YAML, dict(fx=612.4813, fy=613.0951, cx=318.7702, cy=241.1198, width=640, height=480,
-                                        row_time=0.0, dist=(0.1182, -0.2411, 0.0013, -0.0021, 0.0))),
-    ("camchain.yaml", KALIBR_YAML, dict(fx=461.12, fy=459.87, cx=366.03, cy=249.41, width=752, height=480,
-                                        row_time=0.0, dist=(-0.2811, 0.0791, 0.00021, 1.8e-05))),
-    ("phone.yaml", VLCPOSE_YAML, dict(fx=5620.0, fy=5620.0, cx=3855.5, cy=2175.5, width=7712, height=4352,
-                                      row_time=1 / 47540, dist=None)),
-])
+@pytest.mark.parametrize(
+    "name, text, expected",
+    [
+        (
+            "calibration.yml",
+            OPENCV_YAML,
+            dict(
+                fx=1369.9012345678901,
+                fy=1370.2345678901234,
+                cx=960.12345678901234,
+                cy=601.98765432109876,
+                width=1920,
+                height=1200,
+                row_time=0.0,
+                dist=(
+                    -0.10123456789012345,
+                    0.023456789012345678,
+                    1.2345678901234567e-04,
+                    -2.3456789012345678e-04,
+                    -3.4567890123456789e-03,
+                ),
+            ),
+        ),
+        (
+            "camera_info.yaml",
+            ROS_YAML,
+            dict(
+                fx=612.4813,
+                fy=613.0951,
+                cx=318.7702,
+                cy=241.1198,
+                width=640,
+                height=480,
+                row_time=0.0,
+                dist=(0.1182, -0.2411, 0.0013, -0.0021, 0.0),
+            ),
+        ),
+        (
+            "camchain.yaml",
+            KALIBR_YAML,
+            dict(
+                fx=461.12,
+                fy=459.87,
+                cx=366.03,
+                cy=249.41,
+                width=752,
+                height=480,
+                row_time=0.0,
+                dist=(-0.2811, 0.0791, 0.00021, 1.8e-05),
+            ),
+        ),
+        (
+            "phone.yaml",
+            VLCPOSE_YAML,
+            dict(fx=5620.0, fy=5620.0, cx=3855.5, cy=2175.5, width=7712, height=4352, row_time=1 / 47540, dist=None),
+        ),
+    ],
+)
 def test_each_camera_file_format_lands_in_the_right_fields(tmp_path, name, text, expected):
     (tmp_path / name).write_text(text)
     camera = load_camera(tmp_path / name)
@@ -281,13 +339,18 @@ def test_a_row_time_added_to_another_format_is_read_and_names_pick_kalibr_camera
     assert load_camera(tmp_path / "calibration.yml").row_time == 1.5e-05
     (tmp_path / "camera_info.yaml").write_text(ROS_YAML + "row_time: 2.0e-05\n")
     assert load_camera(tmp_path / "camera_info.yaml").row_time == 2.0e-05
-    (tmp_path / "rational.yaml").write_text(ROS_YAML.replace("plumb_bob", "rational_polynomial")
-                                            .replace("cols: 5\n  data: [0.1182, -0.2411, 0.0013, -0.0021, 0]",
-                                                     "cols: 8\n  data: [0.1, -0.2, 0.001, -0.002, 0.01, 0.3, -0.1, 0.02]"))
-    assert load_camera(tmp_path / "rational.yaml").dist[:8] == pytest.approx((0.1, -0.2, 0.001, -0.002, 0.01, 0.3,
-                                                                               -0.1, 0.02))
-    (tmp_path / "camchain.yaml").write_text(KALIBR_YAML.replace("  rostopic: /cam1/image_raw",
-                                                                "  rostopic: /cam1/image_raw\n  row_time: 3.0e-05"))
+    (tmp_path / "rational.yaml").write_text(
+        ROS_YAML.replace("plumb_bob", "rational_polynomial").replace(
+            "cols: 5\n  data: [0.1182, -0.2411, 0.0013, -0.0021, 0]",
+            "cols: 8\n  data: [0.1, -0.2, 0.001, -0.002, 0.01, 0.3, -0.1, 0.02]",
+        )
+    )
+    assert load_camera(tmp_path / "rational.yaml").dist[:8] == pytest.approx(
+        (0.1, -0.2, 0.001, -0.002, 0.01, 0.3, -0.1, 0.02)
+    )
+    (tmp_path / "camchain.yaml").write_text(
+        KALIBR_YAML.replace("  rostopic: /cam1/image_raw", "  rostopic: /cam1/image_raw\n  row_time: 3.0e-05")
+    )
     cam1 = load_camera(tmp_path / "camchain.yaml", name="cam1")
     assert (cam1.fx, cam1.cx, cam1.row_time) == (458.43, 381.17, 3.0e-05)
     assert load_camera(tmp_path / "camchain.yaml").fx == 461.12  # cam0 unless named
@@ -307,47 +370,103 @@ def _kalibr(old: str, new: str) -> str:
     return KALIBR_YAML.replace(old, new, 1)
 
 
-@pytest.mark.parametrize("name, text, options, message", [
-    ("info.yaml", _ros("plumb_bob", "equidistant"), {},
-     "distortion_model 'equidistant' is not supported: vlcpose reads plumb_bob and rational_polynomial"),
-    ("info.yaml", _ros("cols: 5\n  data: [0.1182, -0.2411, 0.0013, -0.0021, 0]",
-                       "cols: 4\n  data: [0.1182, -0.2411, 0.0013, -0.0021]"), {},
-     "distortion_coefficients must hold 5 numbers, got 4"),
-    ("info.yaml", _ros("318.7702, 0, 613.0951", "318.7702, 613.0951"), {},
-     "camera_matrix is declared 3 x 3 but holds 8 numbers"),
-    ("info.yaml", _ros("  rows: 3\n  cols: 3\n  data: [612.4813", "  rows: 3\n  cols: 3\n  values: [612.4813"), {},
-     "camera_matrix lacks data"),
-    ("info.yaml", _ros("612.4813, 0, 318.7702", "612.4813, 2.5, 318.7702"), {},
-     r"camera_matrix must be \[\[fx, 0, cx\], \[0, fy, cy\], \[0, 0, 1\]\] \(no skew\)"),
-    ("info.yaml", _ros("data: [0.1182, -0.2411", "data: [strong, -0.2411"), {}, "distortion_coefficients must hold numbers"),
-    ("info.yaml", _ros("image_height: 480\n", ""), {}, "lacks image_height"),
-    ("info.yaml", _ros("image_width: 640", "image_width: -640"), {}, "width must be a positive whole number"),
-    ("info.yaml", ROS_YAML, {"name": "cam1"}, r"name='cam1': the file holds one camera"),
-    ("chain.yaml", _kalibr("camera_model: pinhole", "camera_model: omni"), {},
-     "cam0: camera_model 'omni' is not supported: vlcpose reads Kalibr's pinhole camera with radtan distortion"),
-    ("chain.yaml", _kalibr("distortion_model: radtan", "distortion_model: equidistant"), {},
-     "cam0: distortion_model 'equidistant' is not supported"),
-    ("chain.yaml", _kalibr("[461.12, 459.87, 366.03, 249.41]", "[0.6, 461.12, 459.87, 366.03, 249.41]"), {},
-     "cam0: intrinsics must hold 4 numbers, got 5"),
-    ("chain.yaml", _kalibr("  resolution: [752, 480]\n", ""), {}, "cam0: lacks resolution"),
-    ("chain.yaml", _kalibr("resolution: [752, 480]", "resolution: [752.5, 480]"), {},
-     "cam0: width must be a positive whole number"),
-    ("chain.yaml", KALIBR_YAML, {"name": "cam2"}, "name='cam2': the camchain holds cam0, cam1"),
-    ("chain.yaml", "cam0: [461.12, 459.87, 366.03, 249.41]\n", {}, "cam0: must be a mapping of fields, got list"),
-    ("calibration.yml", OPENCV_YAML.replace("rows: 3\n   cols: 3\n   dt: d\n   data: [ 1.3699012345678901e+03, 0.,"
-                                            " 9.6012345678901234e+02, 0.,\n       1.3702345678901234e+03,"
-                                            " 6.0198765432109876e+02, 0., 0., 1. ]",
-                                            "rows: 2\n   cols: 2\n   dt: d\n   data: [ 1369.9, 0., 0., 1370.2 ]"), {},
-     "camera_matrix must hold 9 numbers, got 4"),
-    ("calibration.yml", OPENCV_YAML.replace("image_height: 1200\n", ""), {}, "lacks image_height"),
-    ("calibration.yml", "%YAML:1.0\n---\ncamera_matrix: [: :\n", {}, "cannot be parsed as YAML/JSON/XML"),
-    ("phone.yaml", VLCPOSE_YAML.replace("row_time: 2.1034917963819942e-05", "row_time: -2.1e-05"), {},
-     "row_time must be a finite number of seconds >= 0"),
-    ("phone.yaml", VLCPOSE_YAML.replace("row_time: 2.1034917963819942e-05", "row_time: fast"), {}, "row_time"),
-    ("phone.yaml", VLCPOSE_YAML.replace("height: 4352\n", ""), {}, "lacks height"),
-    ("phone.yaml", "fx: [5620\n", {}, "is not valid YAML: line 2, column 1"),
-    ("phone.yaml", "- 5620\n- 5620\n", {}, "must hold a mapping of fields, got list"),
-])
+@pytest.mark.parametrize(
+    "name, text, options, message",
+    [
+        (
+            "info.yaml",
+            _ros("plumb_bob", "equidistant"),
+            {},
+            "distortion_model 'equidistant' is not supported: vlcpose reads plumb_bob and rational_polynomial",
+        ),
+        (
+            "info.yaml",
+            _ros(
+                "cols: 5\n  data: [0.1182, -0.2411, 0.0013, -0.0021, 0]",
+                "cols: 4\n  data: [0.1182, -0.2411, 0.0013, -0.0021]",
+            ),
+            {},
+            "distortion_coefficients must hold 5 numbers, got 4",
+        ),
+        (
+            "info.yaml",
+            _ros("318.7702, 0, 613.0951", "318.7702, 613.0951"),
+            {},
+            "camera_matrix is declared 3 x 3 but holds 8 numbers",
+        ),
+        (
+            "info.yaml",
+            _ros("  rows: 3\n  cols: 3\n  data: [612.4813", "  rows: 3\n  cols: 3\n  values: [612.4813"),
+            {},
+            "camera_matrix lacks data",
+        ),
+        (
+            "info.yaml",
+            _ros("612.4813, 0, 318.7702", "612.4813, 2.5, 318.7702"),
+            {},
+            r"camera_matrix must be \[\[fx, 0, cx\], \[0, fy, cy\], \[0, 0, 1\]\] \(no skew\)",
+        ),
+        (
+            "info.yaml",
+            _ros("data: [0.1182, -0.2411", "data: [strong, -0.2411"),
+            {},
+            "distortion_coefficients must hold numbers",
+        ),
+        ("info.yaml", _ros("image_height: 480\n", ""), {}, "lacks image_height"),
+        ("info.yaml", _ros("image_width: 640", "image_width: -640"), {}, "width must be a positive whole number"),
+        ("info.yaml", ROS_YAML, {"name": "cam1"}, r"name='cam1': the file holds one camera"),
+        (
+            "chain.yaml",
+            _kalibr("camera_model: pinhole", "camera_model: omni"),
+            {},
+            "cam0: camera_model 'omni' is not supported: vlcpose reads Kalibr's pinhole camera with radtan distortion",
+        ),
+        (
+            "chain.yaml",
+            _kalibr("distortion_model: radtan", "distortion_model: equidistant"),
+            {},
+            "cam0: distortion_model 'equidistant' is not supported",
+        ),
+        (
+            "chain.yaml",
+            _kalibr("[461.12, 459.87, 366.03, 249.41]", "[0.6, 461.12, 459.87, 366.03, 249.41]"),
+            {},
+            "cam0: intrinsics must hold 4 numbers, got 5",
+        ),
+        ("chain.yaml", _kalibr("  resolution: [752, 480]\n", ""), {}, "cam0: lacks resolution"),
+        (
+            "chain.yaml",
+            _kalibr("resolution: [752, 480]", "resolution: [752.5, 480]"),
+            {},
+            "cam0: width must be a positive whole number",
+        ),
+        ("chain.yaml", KALIBR_YAML, {"name": "cam2"}, "name='cam2': the camchain holds cam0, cam1"),
+        ("chain.yaml", "cam0: [461.12, 459.87, 366.03, 249.41]\n", {}, "cam0: must be a mapping of fields, got list"),
+        (
+            "calibration.yml",
+            OPENCV_YAML.replace(
+                "rows: 3\n   cols: 3\n   dt: d\n   data: [ 1.3699012345678901e+03, 0.,"
+                " 9.6012345678901234e+02, 0.,\n       1.3702345678901234e+03,"
+                " 6.0198765432109876e+02, 0., 0., 1. ]",
+                "rows: 2\n   cols: 2\n   dt: d\n   data: [ 1369.9, 0., 0., 1370.2 ]",
+            ),
+            {},
+            "camera_matrix must hold 9 numbers, got 4",
+        ),
+        ("calibration.yml", OPENCV_YAML.replace("image_height: 1200\n", ""), {}, "lacks image_height"),
+        ("calibration.yml", "%YAML:1.0\n---\ncamera_matrix: [: :\n", {}, "cannot be parsed as YAML/JSON/XML"),
+        (
+            "phone.yaml",
+            VLCPOSE_YAML.replace("row_time: 2.1034917963819942e-05", "row_time: -2.1e-05"),
+            {},
+            "row_time must be a finite number of seconds >= 0",
+        ),
+        ("phone.yaml", VLCPOSE_YAML.replace("row_time: 2.1034917963819942e-05", "row_time: fast"), {}, "row_time"),
+        ("phone.yaml", VLCPOSE_YAML.replace("height: 4352\n", ""), {}, "lacks height"),
+        ("phone.yaml", "fx: [5620\n", {}, "is not valid YAML: line 2, column 1"),
+        ("phone.yaml", "- 5620\n- 5620\n", {}, "must hold a mapping of fields, got list"),
+    ],
+)
 def test_a_malformed_camera_file_is_refused_naming_the_file_and_the_field(tmp_path, name, text, options, message):
     (tmp_path / name).write_text(text)
     with pytest.raises(CaptureError, match=message) as error:
@@ -374,13 +493,31 @@ def test_pose_files_name_their_units(tmp_path):
     positions = np.array([[1.0, 2.0, 0.5], [1.25, 2.5, 0.75], [-0.5, 3.0, 1.0]])
     rotations = np.stack([vlcpose.model.rotation.from_euler(*np.radians(a)) for a in angles])
     luminaire = vlcpose.Luminaire.rectangle(0.6, 0.3, (1.0, 2.0, 3.0))
-    result = vlcpose.PoseResult(vlcpose.Pose(rotations, positions), np.array([0.25, 0.5, 0.75]), np.ones(3, bool),
-                                np.full(3, "ok"), "absolute", np.zeros((3, 4, 2)))
-    located = Located(np.array([4, 9, 16]), np.array([0.0, 0.5, 1.25]), result, luminaire, 7, [], result.points,
-                      "leds", np.zeros(3))
+    result = vlcpose.PoseResult(
+        vlcpose.Pose(rotations, positions),
+        np.array([0.25, 0.5, 0.75]),
+        np.ones(3, bool),
+        np.full(3, "ok"),
+        "absolute",
+        np.zeros((3, 4, 2)),
+    )
+    located = Located(
+        np.array([4, 9, 16]), np.array([0.0, 0.5, 1.25]), result, luminaire, 7, [], result.points, "leds", np.zeros(3)
+    )
     rows = pose_rows(located)
-    assert list(rows[0])[:11] == ["frame", "time_s", "status", "ok", "x_m", "y_m", "z_m", "phi_deg", "theta_deg",
-                                  "psi_deg", "reprojection_rms_px"]
+    assert list(rows[0])[:11] == [
+        "frame",
+        "time_s",
+        "status",
+        "ok",
+        "x_m",
+        "y_m",
+        "z_m",
+        "phi_deg",
+        "theta_deg",
+        "psi_deg",
+        "reprojection_rms_px",
+    ]
     write_poses(located, tmp_path / "poses.csv")
     with open(tmp_path / "poses.csv", newline="") as handle:
         table = list(csv.DictReader(handle))
@@ -392,8 +529,9 @@ def test_pose_files_name_their_units(tmp_path):
         assert [int(r["frame"]) for r in written] == [4, 9, 16]
         np.testing.assert_allclose([float(r["time_s"]) for r in written], [0.0, 0.5, 1.25])
         np.testing.assert_allclose([[float(r[f"{a}_m"]) for a in "xyz"] for r in written], positions, rtol=1e-15)
-        np.testing.assert_allclose([[float(r[f"{a}_deg"]) for a in ("phi", "theta", "psi")] for r in written], angles,
-                                   rtol=1e-12)
+        np.testing.assert_allclose(
+            [[float(r[f"{a}_deg"]) for a in ("phi", "theta", "psi")] for r in written], angles, rtol=1e-12
+        )
         np.testing.assert_allclose([float(r["reprojection_rms_px"]) for r in written], [0.25, 0.5, 0.75])
         assert [r["status"] for r in written] == ["ok"] * 3
 
@@ -402,13 +540,19 @@ def test_pose_files_carry_the_quaternion_and_the_ros_covariance(tmp_path):
     scenes = vlcpose.sim.random_scenes(3, seed=4)
     result = vlcpose.solve(scenes.pixels, scenes.camera, scenes.luminaire, method="absolute")
     # Without a covariance (not "ml"), the quaternion alone.
-    assert list(pose_rows(Located(np.arange(3), np.arange(3) / 10.0, result, scenes.luminaire, 7, [],
-                                  result.points, "leds", np.zeros(3)))[0])[11:] == ["qx", "qy", "qz", "qw"]
+    assert list(
+        pose_rows(
+            Located(
+                np.arange(3), np.arange(3) / 10.0, result, scenes.luminaire, 7, [], result.points, "leds", np.zeros(3)
+            )
+        )[0]
+    )[11:] == ["qx", "qy", "qz", "qw"]
     # As "ml" would report it: a covariance whose two blocks tell rotation from position.
     covariance = np.stack([np.diag([1e-4, 2e-4, 3e-4, 4e-4, 5e-4, 6e-4]) + k * 1e-6 for k in range(3)])
     result = replace(result, covariance=covariance)
-    located = Located(np.arange(3), np.arange(3) / 10.0, result, scenes.luminaire, 7, [], result.points, "leds",
-                      np.zeros(3))
+    located = Located(
+        np.arange(3), np.arange(3) / 10.0, result, scenes.luminaire, 7, [], result.points, "leds", np.zeros(3)
+    )
     rows = pose_rows(located)
     assert list(rows[0])[11:] == ["qx", "qy", "qz", "qw", "covariance_rad_m", "ros_covariance_m_rad"]
     write_poses(located, tmp_path / "poses.csv")
@@ -433,8 +577,11 @@ def test_frames_are_gathered_whatever_count_the_container_gives(expected):
 
 
 def test_a_folder_of_images_that_differ_in_size_or_depth_is_refused(tmp_path):
-    for name, image in (("a.png", np.zeros((4, 6), np.uint8)), ("b.png", np.zeros((4, 6), np.uint16)),
-                        ("c.png", np.zeros((5, 6), np.uint8))):
+    for name, image in (
+        ("a.png", np.zeros((4, 6), np.uint8)),
+        ("b.png", np.zeros((4, 6), np.uint16)),
+        ("c.png", np.zeros((5, 6), np.uint8)),
+    ):
         folder = tmp_path / name
         folder.mkdir()
         cv2.imwrite(str(folder / "0.png"), np.zeros((4, 6), np.uint8))
@@ -480,8 +627,11 @@ def test_a_mirrored_exif_orientation_is_refused(tmp_path):
 
 def test_inputs_that_are_no_capture_are_refused_naming_what_is_wrong(tmp_path):
     (tmp_path / "notes.txt").write_text("frames")
-    with pytest.raises(CaptureError, match=r"^input '.*notes.txt': expected an .npz, a folder of images or a video"
-                                           r" \(.avi, .mp4, .mkv, .mov\)$"):
+    with pytest.raises(
+        CaptureError,
+        match=r"^input '.*notes.txt': expected an .npz, a folder of images or a video"
+        r" \(.avi, .mp4, .mkv, .mov\)$",
+    ):
         load_capture(tmp_path / "notes.txt")
     (tmp_path / "empty").mkdir()
     with pytest.raises(CaptureError, match=r"^folder '.*empty' holds no images \(.png"):
@@ -500,8 +650,9 @@ def test_inputs_that_are_no_capture_are_refused_naming_what_is_wrong(tmp_path):
         load_capture(tmp_path / "ok")
     scenes = vlcpose.sim.random_scenes(2, seed=4)
     result = vlcpose.solve(scenes.pixels, scenes.camera, scenes.luminaire, method="absolute")
-    located = Located(np.arange(2), np.arange(2) / 10.0, result, scenes.luminaire, 7, [], result.points, "leds",
-                      np.zeros(2))
+    located = Located(
+        np.arange(2), np.arange(2) / 10.0, result, scenes.luminaire, 7, [], result.points, "leds", np.zeros(2)
+    )
     with pytest.raises(CaptureError, match=r"^poses output '.*poses.txt': expected .csv or .json$"):
         write_poses(located, tmp_path / "poses.txt")
 
@@ -513,8 +664,9 @@ def test_a_folder_and_a_video_report_progress_and_fps_sets_the_times(tmp_path):
         save_capture(capture, tmp_path / name, progress=lambda done, total, into=written: into.append((done, total)))
         assert written[-1] == (20, 20) and [d for d, _ in written] == sorted(d for d, _ in written)
         read = []
-        loaded = load_capture(tmp_path / name, fps=50.0,
-                              progress=lambda done, total, into=read: into.append((done, total)))
+        loaded = load_capture(
+            tmp_path / name, fps=50.0, progress=lambda done, total, into=read: into.append((done, total))
+        )
         assert read[-1] == (20, 20)
         np.testing.assert_allclose(loaded.times, np.arange(20) / 50.0)
         np.testing.assert_array_equal(loaded.frames, capture.frames)

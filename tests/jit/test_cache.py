@@ -29,8 +29,10 @@ def _package(tmp_path):
 
 def _cache_files(package):
     """A cache file in each source folder's cache folder, where Numba would write it."""
-    files = [jit_cache.cache_folder(package / "ml.py") / "ml.refine-1.py311.nbi",
-             jit_cache.cache_folder(package / "solvers" / "lockstep.py") / "lockstep._step-1.py311.nbc"]
+    files = [
+        jit_cache.cache_folder(package / "ml.py") / "ml.refine-1.py311.nbi",
+        jit_cache.cache_folder(package / "solvers" / "lockstep.py") / "lockstep._step-1.py311.nbc",
+    ]
     for f in files:
         f.write_bytes(b"compiled")
     return files
@@ -80,7 +82,9 @@ def test_under_numba_cache_dir_the_cache_there_is_dropped_and_stamped(tmp_path, 
     assert jit_cache.drop_stale_cache(package)
     assert not any(f.exists() for f in files)
     assert beside.exists()
-    assert (jit_cache.cache_folder(package / "ml.py") / jit_cache.STAMP).read_text() == jit_cache.sources_digest(package)
+    assert (jit_cache.cache_folder(package / "ml.py") / jit_cache.STAMP).read_text() == jit_cache.sources_digest(
+        package
+    )
     assert not (package / "__pycache__" / jit_cache.STAMP).exists()
 
 
@@ -148,8 +152,10 @@ def test_a_compiled_function_sees_an_edit_to_a_module_it_inlines_from(tmp_path, 
     package.mkdir()
     (package / "__init__.py").write_text("")
     (package / "constants.py").write_text("LIMIT = 1\n")
-    (package / "user.py").write_text("from numba import njit\n\nfrom .constants import LIMIT\n\n\n"
-                                     "@njit(cache=True)\ndef value():\n    return LIMIT\n")
+    (package / "user.py").write_text(
+        "from numba import njit\n\nfrom .constants import LIMIT\n\n\n"
+        "@njit(cache=True)\ndef value():\n    return LIMIT\n"
+    )
     env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
     # Same-sized edits within a second would otherwise load Python's stale bytecode.
     env["PYTHONDONTWRITEBYTECODE"] = "1"
@@ -157,8 +163,9 @@ def test_a_compiled_function_sees_an_edit_to_a_module_it_inlines_from(tmp_path, 
         env["NUMBA_CACHE_DIR"] = str(tmp_path / cache_dir)
 
     def value(mode):
-        run = subprocess.run([sys.executable, "-c", _PROGRAM, str(tmp_path), mode], env=env, capture_output=True,
-                             text=True, check=True)
+        run = subprocess.run(
+            [sys.executable, "-c", _PROGRAM, str(tmp_path), mode], env=env, capture_output=True, text=True, check=True
+        )
         return run.stdout.strip()
 
     assert value("drop") == "1"
@@ -195,8 +202,9 @@ all_visible(np.asfortranarray(np.zeros((2, 4, 2))))
 @pytest.mark.parametrize("threshold, lines", [(0.0, 1), (60.0, 0)])
 def test_a_compile_longer_than_the_threshold_is_announced_once(tmp_path, threshold, lines):
     shutil.copytree(jit_cache.PACKAGE, tmp_path / "vlcpose", ignore=shutil.ignore_patterns("__pycache__"))
-    run = subprocess.run([sys.executable, "-c", _ANNOUNCED, str(tmp_path), str(threshold)], capture_output=True,
-                         text=True, check=True)
+    run = subprocess.run(
+        [sys.executable, "-c", _ANNOUNCED, str(tmp_path), str(threshold)], capture_output=True, text=True, check=True
+    )
     announced = [line for line in run.stderr.splitlines() if line.startswith("vlcpose: compiling")]
     assert len(announced) == lines, run.stderr
     assert all("occlusion.all_visible" in line for line in announced)
@@ -224,16 +232,21 @@ def test_importing_reads_and_writes_no_cache_file_and_the_first_compiled_call_dr
     (stale / "ml._solve_one-1.py311.nbi").write_bytes(b"old")
     stamp = jit_cache.cache_folder(package / "__init__.py") / jit_cache.STAMP
     stamp.write_text("an older version's digest")
-    before = sorted((p.relative_to(package), p.stat().st_mtime_ns) for p in package.rglob("*") if p.is_file()
-                    and p.suffix != ".pyc")
+    before = sorted(
+        (p.relative_to(package), p.stat().st_mtime_ns) for p in package.rglob("*") if p.is_file() and p.suffix != ".pyc"
+    )
 
     def run(mode):
-        subprocess.run([sys.executable, "-c", _IMPORT_THEN_CALL, str(tmp_path), mode], check=True,
-                       env=dict(os.environ, PYTHONDONTWRITEBYTECODE="1"))
+        subprocess.run(
+            [sys.executable, "-c", _IMPORT_THEN_CALL, str(tmp_path), mode],
+            check=True,
+            env=dict(os.environ, PYTHONDONTWRITEBYTECODE="1"),
+        )
 
     run("import")
-    after = sorted((p.relative_to(package), p.stat().st_mtime_ns) for p in package.rglob("*") if p.is_file()
-                   and p.suffix != ".pyc")
+    after = sorted(
+        (p.relative_to(package), p.stat().st_mtime_ns) for p in package.rglob("*") if p.is_file() and p.suffix != ".pyc"
+    )
     assert after == before
     run("call")
     assert stamp.read_text() == jit_cache.sources_digest(package)

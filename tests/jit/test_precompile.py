@@ -21,8 +21,10 @@ def wheel(tmp_path_factory) -> Path:
     if given:
         return Path(given)
     folder = tmp_path_factory.mktemp("wheels")
-    subprocess.run([sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", "--wheel-dir", str(folder),
-                    str(ROOT)], check=True)
+    subprocess.run(
+        [sys.executable, "-m", "pip", "wheel", "--quiet", "--no-deps", "--wheel-dir", str(folder), str(ROOT)],
+        check=True,
+    )
     return next(folder.glob("vlcpose-*.whl"))
 
 
@@ -32,13 +34,19 @@ def test_the_wheel_carries_compiled_solvers_and_runs_the_demo_in_a_fresh_venv_wi
     subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
     python = venv / "bin" / "python"
     subprocess.run([str(python), "-m", "pip", "install", "--quiet", str(wheel)], check=True)
-    where = subprocess.run([str(python), "-c", "import vlcpose; print(vlcpose.__file__)"], cwd=tmp_path,
-                           capture_output=True, text=True, check=True).stdout
+    where = subprocess.run(
+        [str(python), "-c", "import vlcpose; print(vlcpose.__file__)"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
     assert Path(where.strip()).is_relative_to(venv), where
     # An empty Numba cache of the user's own: the solvers' code must come with the package.
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "empty-cache"))
-    demo = subprocess.run([str(venv / "bin" / "vlcpose"), "demo"], cwd=tmp_path, env=env, capture_output=True,
-                          text=True)
+    demo = subprocess.run(
+        [str(venv / "bin" / "vlcpose"), "demo"], cwd=tmp_path, env=env, capture_output=True, text=True
+    )
     assert demo.returncode == 0, demo.stderr
     assert "status ok" in demo.stdout, demo.stdout
     assert "vlcpose: compiling" not in demo.stderr, demo.stderr

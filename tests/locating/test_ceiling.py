@@ -27,8 +27,12 @@ CAMERA = vlcpose.Camera(200.0, 200.0, 79.5, 59.5, 160, 120)
 FPS, CHIP_RATE = 1500.0, 600.0  # 2.5 frames a chip: a VLC frame in 0.69 s
 PERIOD = FRAME_CHIPS / CHIP_RATE
 # Two panels 1.2 m apart with ids that are not in sequence, seen together from below.
-TWO = vlcpose.Site([(7, vlcpose.Luminaire.rectangle(0.6, 0.6, (2.5, 2.5, 3.0))),
-                    (1234, vlcpose.Luminaire.rectangle(0.6, 0.6, (2.5, 3.7, 3.0)))])
+TWO = vlcpose.Site(
+    [
+        (7, vlcpose.Luminaire.rectangle(0.6, 0.6, (2.5, 2.5, 3.0))),
+        (1234, vlcpose.Luminaire.rectangle(0.6, 0.6, (2.5, 3.7, 3.0))),
+    ]
+)
 # TWO's places, 1234 now a four-LED array (its transmitter the LED at P1).
 MIXED = vlcpose.Site(TWO.luminaires, kinds={1234: "leds"})
 # Looking straight up, `look_at` turns the image's u along world Y: the two panels side by side.
@@ -45,8 +49,16 @@ def _up(position, roll=0.1, tilt=(0.0, 0.0)):
 def _two_capture(seconds=0.75):
     """TWO from BELOW, both frames starting early and overlapping in time (10 ms apart)."""
     times = np.arange(int(seconds * FPS)) / FPS
-    return render_site(CAMERA, TWO, _up(BELOW), times, CHIP_RATE, rates=[CHIP_RATE * 1.015, CHIP_RATE * 0.985],
-                       starts=[0.01, 0.02], seed=5)
+    return render_site(
+        CAMERA,
+        TWO,
+        _up(BELOW),
+        times,
+        CHIP_RATE,
+        rates=[CHIP_RATE * 1.015, CHIP_RATE * 0.985],
+        starts=[0.01, 0.02],
+        seed=5,
+    )
 
 
 def test_the_scene_sees_both_panels_whole():
@@ -102,8 +114,7 @@ def test_a_decoded_id_not_in_the_site_is_left_out_with_a_status():
 
 def test_a_luminaire_whose_vertices_disagree_with_the_site_is_not_used():
     rendered = _two_capture()
-    moved = vlcpose.Site([(7, TWO.luminaires[7]),
-                          (1234, vlcpose.Luminaire.rectangle(0.6, 0.6, (2.5, 3.75, 3.0)))])
+    moved = vlcpose.Site([(7, TWO.luminaires[7]), (1234, vlcpose.Luminaire.rectangle(0.6, 0.6, (2.5, 3.75, 3.0)))])
     located = ceiling.locate_site(rendered.capture, site=moved)
     assert {t.luminaire_id: t.status for t in located.tracks}[1234] == ceiling.DISAGREES
     assert all(used == (7,) for used in located.used)
@@ -160,8 +171,9 @@ def test_a_luminaire_leaving_and_reentering_the_view_is_decoded_again():
     corners = pixels[:, 4:]
     away = ~((corners >= 0) & (corners < (160, 120))).all(axis=-1).any(axis=1)  # no corner of 1234 in the image
     assert view[:, 0].all() and away.any()
-    rendered = render_site(CAMERA, TWO, poses, times, CHIP_RATE, rates=[CHIP_RATE, CHIP_RATE], starts=[0.05, 0.02],
-                           seed=7)
+    rendered = render_site(
+        CAMERA, TWO, poses, times, CHIP_RATE, rates=[CHIP_RATE, CHIP_RATE], starts=[0.05, 0.02], seed=7
+    )
     located = ceiling.locate_site(rendered.capture)
     assert [t.luminaire_id for t in located.tracks].count(7) == 1
     tracks = [t for t in located.tracks if t.luminaire_id == 1234]
@@ -199,18 +211,28 @@ def test_bad_arguments_are_named():
     with pytest.raises(vlcpose.VlcposeError, match="site"):
         ceiling.locate_site(capture, site={"luminaires": []})
     with pytest.raises(vlcpose.VlcposeError, match="site"):
-        render_site(CAMERA, vlcpose.Site(beacon_frequencies=[2000.0], beacon_positions=[[0, 0, 3]]),
-                    _up(BELOW), np.zeros(1), CHIP_RATE)
+        render_site(
+            CAMERA,
+            vlcpose.Site(beacon_frequencies=[2000.0], beacon_positions=[[0, 0, 3]]),
+            _up(BELOW),
+            np.zeros(1),
+            CHIP_RATE,
+        )
 
 
 def test_the_bound_of_a_luminaires_corners_is_vlcpose_crlb():
     scenes = vlcpose.sim.random_scenes(20, seed=11)
     bound = crlb_points(scenes.camera, scenes.luminaire.vertices_world, scenes.poses, 0.7)
-    np.testing.assert_allclose(bound, vlcpose.crlb(scenes.camera, scenes.luminaire, scenes.poses, 0.7), rtol=1e-6,
-                               atol=1e-14)
+    np.testing.assert_allclose(
+        bound, vlcpose.crlb(scenes.camera, scenes.luminaire, scenes.poses, 0.7), rtol=1e-6, atol=1e-14
+    )
     distorted = vlcpose.Camera(800, 790, 330, 235, 640, 480, dist=(-0.2, 0.05, 0.001, -0.001, 0.0))
-    np.testing.assert_allclose(crlb_points(distorted, scenes.luminaire.vertices_world, scenes.poses, 0.7),
-                               vlcpose.crlb(distorted, scenes.luminaire, scenes.poses, 0.7), rtol=1e-4, atol=1e-14)
+    np.testing.assert_allclose(
+        crlb_points(distorted, scenes.luminaire.vertices_world, scenes.poses, 0.7),
+        vlcpose.crlb(distorted, scenes.luminaire, scenes.poses, 0.7),
+        rtol=1e-4,
+        atol=1e-14,
+    )
 
 
 @pytest.mark.parametrize("seed", [21, 22])
@@ -241,8 +263,24 @@ def _render_site_on_the_command_line(tmp_path, site_value, name, *extra):
     camera = tmp_path / "camera.json"
     camera.write_text(json.dumps({"fx": 200, "fy": 200, "cx": 79.5, "cy": 59.5, "width": 160, "height": 120}))
     out = tmp_path / "cap.npz"
-    assert main(["render", "--site", str(site), "--camera", str(camera), "--position", *map(str, BELOW),
-                 "--out", str(out), "--quiet", *extra]) == 0
+    assert (
+        main(
+            [
+                "render",
+                "--site",
+                str(site),
+                "--camera",
+                str(camera),
+                "--position",
+                *map(str, BELOW),
+                "--out",
+                str(out),
+                "--quiet",
+                *extra,
+            ]
+        )
+        == 0
+    )
     return site, out, json.loads((tmp_path / "cap.npz.json").read_text())["site_render"]
 
 
@@ -345,8 +383,16 @@ def test_the_corners_are_turned_one_way_whichever_of_them_are_known(known):
 def _mixed_capture():
     """MIXED from BELOW: a panel and a four-LED array, their frames overlapping in time."""
     times = np.arange(int(0.75 * FPS)) / FPS
-    return render_site(CAMERA, MIXED, _up(BELOW), times, CHIP_RATE, rates=[CHIP_RATE * 1.015, CHIP_RATE * 0.985],
-                       starts=[0.01, 0.02], seed=5)
+    return render_site(
+        CAMERA,
+        MIXED,
+        _up(BELOW),
+        times,
+        CHIP_RATE,
+        rates=[CHIP_RATE * 1.015, CHIP_RATE * 0.985],
+        starts=[0.01, 0.02],
+        seed=5,
+    )
 
 
 def test_a_four_led_array_is_found_beside_a_panel_at_its_leds():
@@ -359,8 +405,11 @@ def test_a_four_led_array_is_found_beside_a_panel_at_its_leds():
     array = found[1]
     assert not array.recovered.any()
     # Its corners are the LEDs' centroids, in the image's cyclic order from some LED.
-    shifts = [np.linalg.norm(np.roll(array.corners, -s, axis=0)[order] - truth[1], axis=1).max()
-              for s in range(4) for order in (np.arange(4), (-np.arange(4)) % 4)]
+    shifts = [
+        np.linalg.norm(np.roll(array.corners, -s, axis=0)[order] - truth[1], axis=1).max()
+        for s in range(4)
+        for order in (np.arange(4), (-np.arange(4)) % 4)
+    ]
     assert min(shifts) < 0.3, shifts
     # The panel detector alone does not take the LEDs for panels.
     assert [p.kind for p in detect_panels(image)] == ["panel"]

@@ -33,8 +33,16 @@ def _experiment_roi(seed, seconds=1.6, camera=None, width=128):
     p1 = camera.project(pose.world_to_camera(luminaire.vertices_world))[0]
     row0, col0 = int(p1[1]) - 30, int(p1[0]) - width // 2
     times = np.arange(int(seconds * 1500)) / 1500
-    capture = render(camera, luminaire, pose, times, encode(luminaire, 1), 600.0,
-                     roi=(row0, row0 + 60, col0, col0 + width), seed=seed)
+    capture = render(
+        camera,
+        luminaire,
+        pose,
+        times,
+        encode(luminaire, 1),
+        600.0,
+        roi=(row0, row0 + 60, col0, col0 + width),
+        seed=seed,
+    )
     return capture, pose, luminaire
 
 
@@ -52,8 +60,9 @@ def test_roi_capture_of_the_experiment_locates_the_camera():
 
 def test_distortion_is_handled_end_to_end():
     camera = vlcpose.sim.table3_camera()
-    distorted = vlcpose.Camera(camera.fx, camera.fy, camera.cx, camera.cy, camera.width, camera.height,
-                               (-0.12, 0.03, 0.0005, -0.0004, 0.0))
+    distorted = vlcpose.Camera(
+        camera.fx, camera.fy, camera.cx, camera.cy, camera.width, camera.height, (-0.12, 0.03, 0.0005, -0.0004, 0.0)
+    )
     capture, truth, _ = _experiment_roi(22, camera=distorted)
     located = locate(capture, sigma_px=0.05)
     assert located.result.ok.all()
@@ -146,8 +155,10 @@ def test_no_luminaire_gives_a_clear_error_and_no_pose(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("vlcpose: error:")
     # What the capture lacks is named before its frames are looked at.
-    for bare, lacking in ((Capture(frames, np.arange(40) / 100.0, SMALL), "chip rate"),
-                          (Capture(frames, np.arange(40) / 100.0, chip_rate=400.0), "camera")):
+    for bare, lacking in (
+        (Capture(frames, np.arange(40) / 100.0, SMALL), "chip rate"),
+        (Capture(frames, np.arange(40) / 100.0, chip_rate=400.0), "camera"),
+    ):
         with pytest.raises(CaptureError, match=f"the capture carries no {lacking}"):
             locate(bare)
 

@@ -16,8 +16,9 @@ from vlcpose.sim.photo import luxapose_rig, render_photo, rig_scenes
 def rig_camera(row_time=None):
     """The Luxapose phone's focal length and row time on a 1600 x 1600 crop (fast photos)."""
     _, phone = luxapose_rig()
-    return vlcpose.Camera(5620.0, 5620.0, 799.5, 799.5, 1600, 1600,
-                          row_time=phone.row_time if row_time is None else row_time)
+    return vlcpose.Camera(
+        5620.0, 5620.0, 799.5, 799.5, 1600, 1600, row_time=phone.row_time if row_time is None else row_time
+    )
 
 
 def rig_photos(count, site=None, seed=0):
@@ -32,8 +33,9 @@ def rig_photos(count, site=None, seed=0):
 
 def true_beacons(photo, located):
     """Each blob's beacon in the truth: the one whose true pixel is nearest its centre."""
-    return np.array([int(np.argmin(np.linalg.norm(photo.truth.pixels - blob.centre, axis=1)))
-                     for blob in located.blobs.blobs])
+    return np.array(
+        [int(np.argmin(np.linalg.norm(photo.truth.pixels - blob.centre, axis=1))) for blob in located.blobs.blobs]
+    )
 
 
 def test_photos_of_the_rig_give_ok_poses_within_their_uncertainty():
@@ -103,8 +105,21 @@ def test_locate_a_photo_from_the_command_line(tmp_path, capsys):
     # Without the camera, or to a CSV, the command says which flag.
     assert main(["locate", str(image), "--site", str(site_file)]) == 2
     assert "--camera" in capsys.readouterr().err
-    assert main(["locate", str(image), "--camera", str(camera_file), "--site", str(site_file),
-                 "--out", str(tmp_path / "pose.csv")]) == 2
+    assert (
+        main(
+            [
+                "locate",
+                str(image),
+                "--camera",
+                str(camera_file),
+                "--site",
+                str(site_file),
+                "--out",
+                str(tmp_path / "pose.csv"),
+            ]
+        )
+        == 2
+    )
     assert "--out" in capsys.readouterr().err
 
 
@@ -147,15 +162,24 @@ def bad_photo(**options):
     return render_photo(rig_camera(), rig, scenes.poses[0], jpeg_quality=85, seed=0, **options), rig
 
 
-@pytest.mark.parametrize("what, make, words", [
-    # An exposure of a whole period of the lowest tone or more: no bands left.
-    ("a long exposure", lambda: bad_photo(exposure=1 / 1000), "no bands"),
-    # A frame washed out: the room as bright as the LEDs' cores.
-    ("an over-exposed frame", lambda: bad_photo(background=1.2), "no light"),
-    ("a photo of no LED", lambda: (np.full((1600, 1600), 3, np.uint8), luxapose_rig()[0]), "no light"),
-    ("a photo of another site", lambda: (bad_photo()[0], vlcpose.Site(
-        (), [6000.0, 6500.0, 7000.0, 7500.0, 8000.0], luxapose_rig()[0].beacon_positions)), "another site"),
-])
+@pytest.mark.parametrize(
+    "what, make, words",
+    [
+        # An exposure of a whole period of the lowest tone or more: no bands left.
+        ("a long exposure", lambda: bad_photo(exposure=1 / 1000), "no bands"),
+        # A frame washed out: the room as bright as the LEDs' cores.
+        ("an over-exposed frame", lambda: bad_photo(background=1.2), "no light"),
+        ("a photo of no LED", lambda: (np.full((1600, 1600), 3, np.uint8), luxapose_rig()[0]), "no light"),
+        (
+            "a photo of another site",
+            lambda: (
+                bad_photo()[0],
+                vlcpose.Site((), [6000.0, 6500.0, 7000.0, 7500.0, 8000.0], luxapose_rig()[0].beacon_positions),
+            ),
+            "another site",
+        ),
+    ],
+)
 def test_bad_photos_give_a_status_and_a_one_line_reason_never_an_ok_pose(what, make, words):
     photo, site = make()
     image = photo.image if hasattr(photo, "image") else photo

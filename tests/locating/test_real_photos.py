@@ -18,8 +18,9 @@ from vlcpose.cli.photos import photo_camera
 from vlcpose.locating.photos import locate_image
 
 REAL = Path(__file__).resolve().parents[3] / "shared" / "real"
-pytestmark = pytest.mark.skipif(not (REAL / "README.md").exists(),
-                                reason=f"the real photos are not here ({REAL}): they are not in the repository")
+pytestmark = pytest.mark.skipif(
+    not (REAL / "README.md").exists(), reason=f"the real photos are not here ({REAL}): they are not in the repository"
+)
 
 RIG_SIGMA, CHANDELIER_SIGMA = 0.003, 0.03
 
@@ -38,11 +39,14 @@ def used_tones(result, site):
     return {float(site.beacon_frequencies[b]): result.tones[k].frequency for k, b in enumerate(result.beacon) if b >= 0}
 
 
-@pytest.mark.parametrize("name, nominal", [
-    ("small_blob.jpg", (2000, 2500, 3000, 3500, 4000)),
-    ("2014-02-27--18-16-34-97.jpg", (2000, 3000, 3500, 4000)),
-    ("2014-02-27--18-15-03-62.jpg", (3000, 3500, 4000)),
-])
+@pytest.mark.parametrize(
+    "name, nominal",
+    [
+        ("small_blob.jpg", (2000, 2500, 3000, 3500, 4000)),
+        ("2014-02-27--18-16-34-97.jpg", (2000, 3000, 3500, 4000)),
+        ("2014-02-27--18-15-03-62.jpg", (3000, 3500, 4000)),
+    ],
+)
 def test_every_rig_led_in_view_is_found_with_its_tone(name, nominal):
     result, site = located(name, "rig", RIG_SIGMA)
     tones = used_tones(result, site)
@@ -54,10 +58,13 @@ def test_every_rig_led_in_view_is_found_with_its_tone(name, nominal):
     assert len(result.blobs.blobs) == len(nominal)
 
 
-@pytest.mark.parametrize("name, nominal", [
-    ("chandelier0/2013-05-11--02-08-21-25.jpg", (2000, 3000, 4000, 5000)),
-    ("chandelier0/2013-05-11--01-25-07-75.jpg", (2000, 4000, 5000)),
-])
+@pytest.mark.parametrize(
+    "name, nominal",
+    [
+        ("chandelier0/2013-05-11--02-08-21-25.jpg", (2000, 3000, 4000, 5000)),
+        ("chandelier0/2013-05-11--01-25-07-75.jpg", (2000, 4000, 5000)),
+    ],
+)
 def test_the_chandeliers_bulbs_are_found_and_its_window_and_fixtures_are_not(name, nominal):
     result, site = located(name, "chandelier0", CHANDELIER_SIGMA)
     tones = used_tones(result, site)

@@ -7,9 +7,7 @@ from hypothesis import strategies as st
 import vlcpose
 from vlcpose.model import rotation as rot
 
-angles = st.tuples(
-    st.floats(-np.pi, np.pi), st.floats(-np.pi / 2 + 1e-3, np.pi / 2 - 1e-3), st.floats(-np.pi, np.pi)
-)
+angles = st.tuples(st.floats(-np.pi, np.pi), st.floats(-np.pi / 2 + 1e-3, np.pi / 2 - 1e-3), st.floats(-np.pi, np.pi))
 
 
 @given(angles)
@@ -78,8 +76,11 @@ def _hamilton_matrix(q) -> np.ndarray:
     R = (w^2 - v.v) I + 2 v v^T + 2 w [v]x."""
     v, w = q[..., :3], q[..., 3]
     eye = np.broadcast_to(np.eye(3), v.shape[:-1] + (3, 3))
-    return ((w**2 - np.sum(v * v, axis=-1))[..., None, None] * eye + 2 * v[..., :, None] * v[..., None, :]
-            + 2 * w[..., None, None] * rot.cross_matrix(v))
+    return (
+        (w**2 - np.sum(v * v, axis=-1))[..., None, None] * eye
+        + 2 * v[..., :, None] * v[..., None, :]
+        + 2 * w[..., None, None] * rot.cross_matrix(v)
+    )
 
 
 def _check_quaternions(rotations):
@@ -107,11 +108,9 @@ def test_quaternion_reproduces_random_rotations_as_scipy_does(seed):
     np.testing.assert_array_equal(single, vlcpose.Pose(rotations, np.zeros((64, 3))).quaternion()[5])
 
 
-@pytest.mark.parametrize("angle", [0.0, 1e-12, 1e-6, 1.0, np.pi / 2, np.pi - 1e-6, np.pi - 1e-9, np.pi - 1e-12,
-                                   np.pi])
+@pytest.mark.parametrize("angle", [0.0, 1e-12, 1e-6, 1.0, np.pi / 2, np.pi - 1e-6, np.pi - 1e-9, np.pi - 1e-12, np.pi])
 def test_quaternion_is_accurate_near_no_turn_and_a_half_turn(angle):
-    axes = np.array([[1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0], [0.36, -0.48, 0.8], [-0.6, 0.0, -0.8],
-                     [1e-9, 0.6, -0.8]])
+    axes = np.array([[1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0], [0.36, -0.48, 0.8], [-0.6, 0.0, -0.8], [1e-9, 0.6, -0.8]])
     axes /= np.linalg.norm(axes, axis=1, keepdims=True)
     rotations = rot.from_rotvec(axes * angle)
     _check_quaternions(rotations)
@@ -121,8 +120,9 @@ def test_quaternion_is_accurate_near_no_turn_and_a_half_turn(angle):
 
 def test_quaternion_is_hamilton_scalar_last_and_nan_for_no_pose():
     quarter_about_z = rot.rot_z(np.pi / 2)
-    np.testing.assert_allclose(vlcpose.Pose(quarter_about_z, np.zeros(3)).quaternion(),
-                               [0, 0, np.sqrt(0.5), np.sqrt(0.5)], atol=1e-15)
+    np.testing.assert_allclose(
+        vlcpose.Pose(quarter_about_z, np.zeros(3)).quaternion(), [0, 0, np.sqrt(0.5), np.sqrt(0.5)], atol=1e-15
+    )
     batch = vlcpose.Pose(np.stack((np.eye(3), np.full((3, 3), np.nan))), np.array([[0.0, 0, 0], [np.nan] * 3]))
     q = batch.quaternion()
     np.testing.assert_array_equal(q[0], [0, 0, 0, 1])
@@ -132,8 +132,9 @@ def test_quaternion_is_hamilton_scalar_last_and_nan_for_no_pose():
 def _result(pose, covariance):
     """A PoseResult with the given pose and covariance (the rest does not matter here)."""
     shape = () if covariance is None or covariance.ndim == 2 else covariance.shape[:1]
-    return vlcpose.PoseResult(pose, np.zeros(shape), np.ones(shape, bool), np.full(shape, "ok"), "ml",
-                              np.zeros(shape + (4, 2)), covariance)
+    return vlcpose.PoseResult(
+        pose, np.zeros(shape), np.ones(shape, bool), np.full(shape, "ok"), "ml", np.zeros(shape + (4, 2)), covariance
+    )
 
 
 def test_ros_covariance_puts_position_first_then_rotation():

@@ -90,32 +90,59 @@ MALFORMED = [
     ("site.yaml", "beacons: {frequency: 1000, position: [0, 0, 3]}\n", "beacons must be a list of entries, got dict"),
     ("site.yaml", "beacons: [2000]\n", r"beacons\[0\] must be a mapping with frequency and position, got int"),
     ("site.yaml", "luminaires:\n  - {id: 1}\n", r"luminaires\[0\] lacks vertices"),
-    ("site.yaml", "beacons:\n  - {frequency: 1, position: [0, 0, 3], colour: red}\n",
-     r"beacons\[0\]: unknown key\(s\) colour"),
-    ("site.yaml", f"luminaires:\n  - {{id: 70000, vertices: {SQUARE}}}\n",
-     r"luminaires\[0\]: luminaire_id must be an integer in \[0, 65535\], got 70000"),
+    (
+        "site.yaml",
+        "beacons:\n  - {frequency: 1, position: [0, 0, 3], colour: red}\n",
+        r"beacons\[0\]: unknown key\(s\) colour",
+    ),
+    (
+        "site.yaml",
+        f"luminaires:\n  - {{id: 70000, vertices: {SQUARE}}}\n",
+        r"luminaires\[0\]: luminaire_id must be an integer in \[0, 65535\], got 70000",
+    ),
     ("site.yaml", f"luminaires:\n  - {{id: seven, vertices: {SQUARE}}}\n", r"luminaires\[0\]: luminaire_id"),
     ("site.yaml", f"luminaires:\n  - {{id: 7.0, vertices: {SQUARE}}}\n", r"luminaires\[0\]: luminaire_id"),
-    ("site.yaml", f"luminaires:\n  - {{id: 7, vertices: {SQUARE}}}\n  - {{id: 7, vertices: {SQUARE}}}\n",
-     r"luminaires\[1\]: id 7 is already taken"),
-    ("site.yaml", "luminaires:\n  - {id: 1, vertices: [[0, 0, 3], [0, 1, 3], [1, 1, 3]]}\n",
-     r"luminaires\[0\]: vertices_world must have shape \(4, 3\)"),
-    ("site.yaml", "luminaires:\n  - {id: 1, vertices: [[0, 0, 3], [0, 1, 3], [1, 1, 3], [2, 0, 3]]}\n",
-     r"luminaires\[0\]: vertices_world is not a parallelogram"),
-    ("site.yaml", "luminaires:\n  - {id: 1, vertices: [[0, 0, 3], [0, 1, 3], [1, 1, .nan], [1, 0, 3]]}\n",
-     r"luminaires\[0\]: vertices_world must be finite"),
+    (
+        "site.yaml",
+        f"luminaires:\n  - {{id: 7, vertices: {SQUARE}}}\n  - {{id: 7, vertices: {SQUARE}}}\n",
+        r"luminaires\[1\]: id 7 is already taken",
+    ),
+    (
+        "site.yaml",
+        "luminaires:\n  - {id: 1, vertices: [[0, 0, 3], [0, 1, 3], [1, 1, 3]]}\n",
+        r"luminaires\[0\]: vertices_world must have shape \(4, 3\)",
+    ),
+    (
+        "site.yaml",
+        "luminaires:\n  - {id: 1, vertices: [[0, 0, 3], [0, 1, 3], [1, 1, 3], [2, 0, 3]]}\n",
+        r"luminaires\[0\]: vertices_world is not a parallelogram",
+    ),
+    (
+        "site.yaml",
+        "luminaires:\n  - {id: 1, vertices: [[0, 0, 3], [0, 1, 3], [1, 1, .nan], [1, 0, 3]]}\n",
+        r"luminaires\[0\]: vertices_world must be finite",
+    ),
     ("site.yaml", _beacons(1000, ".nan"), r"beacons\[1\]: frequency must be a finite positive number, got nan"),
     ("site.yaml", _beacons(1000, ".inf"), r"beacons\[1\]: frequency must be a finite positive number, got inf"),
     ("site.yaml", _beacons(1000, -2000), r"beacons\[1\]: frequency must be a finite positive number, got -2000"),
     ("site.yaml", _beacons(1000, 0), r"beacons\[1\]: frequency must be a finite positive number, got 0"),
     ("site.yaml", _beacons(1000, "loud"), r"beacons\[1\]: frequency must be a number, got 'loud'"),
-    ("site.yaml", "beacons:\n  - {frequency: 1000, position: [0, 0, 3]}\n  - {frequency: 2000, position: [1, 2]}\n",
-     r"beacons\[1\]: position must have shape \(3,\), got \(2,\)"),
-    ("site.yaml", "beacons:\n  - {frequency: 1000, position: [0, 0, 3]}\n  - {frequency: 2000, position: [1, .inf, 3]}\n",
-     r"beacons\[1\]: position must be finite"),
+    (
+        "site.yaml",
+        "beacons:\n  - {frequency: 1000, position: [0, 0, 3]}\n  - {frequency: 2000, position: [1, 2]}\n",
+        r"beacons\[1\]: position must have shape \(3,\), got \(2,\)",
+    ),
+    (
+        "site.yaml",
+        "beacons:\n  - {frequency: 1000, position: [0, 0, 3]}\n  - {frequency: 2000, position: [1, .inf, 3]}\n",
+        r"beacons\[1\]: position must be finite",
+    ),
     ("site.yaml", _beacons(2000, 2500, 2000), r"beacons\[0\] and beacons\[2\] have the same frequency, 2000 Hz"),
-    ("site.yaml", _beacons(2000, 2500, 3000, 2550),
-     r"beacons\[1\] \(2500 Hz\) and beacons\[3\] \(2550 Hz\) are 50 Hz apart, closer than min_frequency_separation"),
+    (
+        "site.yaml",
+        _beacons(2000, 2500, 3000, 2550),
+        r"beacons\[1\] \(2500 Hz\) and beacons\[3\] \(2550 Hz\) are 50 Hz apart, closer than min_frequency_separation",
+    ),
 ]
 
 
@@ -167,8 +194,10 @@ def test_the_python_constructor_validates_and_names_its_entries():
         (dict(luminaires={1: np.zeros((4, 3))}), r"luminaires\[1\]: vertices_world: edge 1"),
         (dict(beacon_frequencies=[2000.0], beacon_positions=[]), "holds 1 values and beacon_positions 0"),
         (dict(beacon_frequencies=2000.0, beacon_positions=[[0, 0, 3]]), "must be sequences"),
-        (dict(beacon_frequencies=[2000.0, 2099.0], beacon_positions=np.zeros((2, 3))),
-         r"beacons\[0\] \(2000 Hz\) and beacons\[1\] \(2099 Hz\) are 99 Hz apart"),
+        (
+            dict(beacon_frequencies=[2000.0, 2099.0], beacon_positions=np.zeros((2, 3))),
+            r"beacons\[0\] \(2000 Hz\) and beacons\[1\] \(2099 Hz\) are 99 Hz apart",
+        ),
         (dict(beacon_frequencies=[np.inf], beacon_positions=[[0, 0, 3]]), r"beacons\[0\]: frequency"),
         (dict(beacon_frequencies=[1000.0], beacon_positions=[[0, 0, 3, 4]]), r"beacons\[0\]: position"),
         (dict(), "neither"),
@@ -192,15 +221,17 @@ def sites(draw):
     for luminaire_id in ids:
         center = (draw(coordinate), draw(coordinate), draw(st.floats(0.5, 10.0)))
         axis = (draw(st.floats(0.1, 1.0)), draw(st.floats(-1.0, 1.0)), draw(st.floats(-1.0, 1.0)))
-        luminaires[luminaire_id] = Luminaire.rectangle(draw(st.floats(0.1, 2.0)), draw(st.floats(0.1, 2.0)), center,
-                                                       draw(st.floats(-60.0, 60.0)), axis)
+        luminaires[luminaire_id] = Luminaire.rectangle(
+            draw(st.floats(0.1, 2.0)), draw(st.floats(0.1, 2.0)), center, draw(st.floats(-60.0, 60.0)), axis
+        )
     separation = draw(st.floats(1.0, 500.0))
     gaps = draw(st.lists(st.floats(separation * 1.001, 5000.0), min_size=0 if ids else 1, max_size=6))
     frequencies = draw(st.floats(1.0, 1e4)) + np.cumsum(gaps)
     order = draw(st.permutations(range(len(gaps))))
     positions = [[draw(coordinate), draw(coordinate), draw(coordinate)] for _ in gaps]
-    return Site(luminaires, frequencies[list(order)], np.array(positions).reshape(-1, 3),
-                min_frequency_separation=separation)
+    return Site(
+        luminaires, frequencies[list(order)], np.array(positions).reshape(-1, 3), min_frequency_separation=separation
+    )
 
 
 @given(sites())
@@ -214,9 +245,17 @@ def test_a_site_written_to_yaml_or_json_reads_back_equal(tmp_path_factory, site)
 
 def test_a_maps_error_is_read_at_the_top_level_and_per_beacon_and_written_back(tmp_path):
     path = tmp_path / "site.yaml"
-    path.write_text(yaml.safe_dump({"position_sigma": 0.003, "beacons": [
-        {"frequency": 2000, "position": [0, 0, 2.5]},
-        {"frequency": 2500, "position": [1, 0, 2.5], "position_sigma": 0.02}]}))
+    path.write_text(
+        yaml.safe_dump(
+            {
+                "position_sigma": 0.003,
+                "beacons": [
+                    {"frequency": 2000, "position": [0, 0, 2.5]},
+                    {"frequency": 2500, "position": [1, 0, 2.5], "position_sigma": 0.02},
+                ],
+            }
+        )
+    )
     site = Site.load(path)
     assert site.position_sigma == 0.003 and site.beacon_position_sigmas.tolist() == [0.003, 0.02]
     assert Site.from_dict(site.to_dict()) == site
@@ -226,11 +265,14 @@ def test_a_maps_error_is_read_at_the_top_level_and_per_beacon_and_written_back(t
     assert plain.beacon_position_sigmas.tolist() == [0.0] and "position_sigma" not in plain.to_dict()
 
 
-@pytest.mark.parametrize("values, match", [
-    ({"position_sigma": -1, "beacons": [{"frequency": 2000, "position": [0, 0, 2]}]}, "position_sigma"),
-    ({"position_sigma": "a few mm", "beacons": [{"frequency": 2000, "position": [0, 0, 2]}]}, "position_sigma"),
-    ({"beacons": [{"frequency": 2000, "position": [0, 0, 2], "position_sigma": True}]}, r"beacons\[0\]"),
-])
+@pytest.mark.parametrize(
+    "values, match",
+    [
+        ({"position_sigma": -1, "beacons": [{"frequency": 2000, "position": [0, 0, 2]}]}, "position_sigma"),
+        ({"position_sigma": "a few mm", "beacons": [{"frequency": 2000, "position": [0, 0, 2]}]}, "position_sigma"),
+        ({"beacons": [{"frequency": 2000, "position": [0, 0, 2], "position_sigma": True}]}, r"beacons\[0\]"),
+    ],
+)
 def test_a_bad_maps_error_is_refused_naming_it(values, match):
     with pytest.raises(SiteError, match=match):
         Site.from_dict(values)

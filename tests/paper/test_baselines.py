@@ -21,8 +21,13 @@ def test_ecarssr_degrades_with_tilt_and_model_error():
     errors = []
     for s in (s0, s20):
         model = EcaRssrModel()
-        positions = ecarssr_positions(received_power(s.poses, s.luminaire, model, 2),
-                                      observe(s.pixels, 2.0, 20, seed=3), s.camera, s.luminaire, model)
+        positions = ecarssr_positions(
+            received_power(s.poses, s.luminaire, model, 2),
+            observe(s.pixels, 2.0, 20, seed=3),
+            s.camera,
+            s.luminaire,
+            model,
+        )
         errors.append(np.nanmean(np.linalg.norm(positions - s.poses.position, axis=1)))
     # Paper: about 70 cm (same height) and over 100 cm (different heights); our reconstruction
     # gives 59 and 88 cm at seed 42. An algorithm that broke would leave this band.

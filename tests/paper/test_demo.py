@@ -54,8 +54,9 @@ def test_demo_prints_the_error_and_draws_its_figure(tmp_path, capsys):
 
 
 def test_chip_waveform_starts_with_the_delimiter_at_the_decoded_time():
-    located = SimpleNamespace(luminaire=experiment_luminaire(False), luminaire_id=1,
-                              packets=[SimpleNamespace(time=0.25)])
+    located = SimpleNamespace(
+        luminaire=experiment_luminaire(False), luminaire_id=1, packets=[SimpleNamespace(time=0.25)]
+    )
     times, chips = chip_waveform(located, 600.0, count=8)
     np.testing.assert_array_equal(chips[::2], SFD)
     np.testing.assert_allclose(times[::2], 0.25 + np.arange(8) / 600.0)

@@ -112,13 +112,17 @@ def test_reproduce_writes_figures_3b_and_4_to_8_as_they_name(tmp_path, capsys):
     assert main(["reproduce", *names, "--runs", "10", "--out", str(tmp_path)]) == 0
     assert capsys.readouterr().out.split() == [str(tmp_path / f"{n}.{e}") for n in names for e in ("png", "csv", "md")]
     figures = {name: _figure(tmp_path / f"{name}.csv") for name in names}
-    xs = {"fig3b": [0, 5, 10, 15, 20, 25, 30, 35, 40], "fig5": [20, 30, 40, 50, 60, 70, 80, 90, 100],
-          "fig7": [0, 0.5, 1, 1.5, 2, 2.5, 3, 3.5, 4]}
+    xs = {
+        "fig3b": [0, 5, 10, 15, 20, 25, 30, 35, 40],
+        "fig5": [20, 30, 40, 50, 60, 70, 80, 90, 100],
+        "fig7": [0, 0.5, 1, 1.5, 2, 2.5, 3, 3.5, 4],
+    }
     for name in names:
         assert list(figures[name]) == [label for label, _ in FIGURES[name].curves], name
         for rows in figures[name].values():
-            assert _column(rows, "x").tolist() == xs.get(name, xs[{"fig3a": "fig3b", "fig4": "fig3b", "fig6": "fig5",
-                                                                    "fig8": "fig7"}.get(name, name)])
+            assert _column(rows, "x").tolist() == xs.get(
+                name, xs[{"fig3a": "fig3b", "fig4": "fig3b", "fig6": "fig5", "fig8": "fig7"}.get(name, name)]
+            )
             assert {row["runs"] for row in rows} == {"10"}
         assert (tmp_path / f"{name}.png").read_bytes()[:4] == b"\x89PNG"
     # Figs. 4, 6, 8 are the orientation of the series Figs. 3(a), 5, 7 plot the position of: the

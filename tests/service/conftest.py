@@ -20,9 +20,10 @@ from vlcpose.sim.photo import luxapose_rig
 
 # The rig's beacons under a 3.5 m ceiling, two luminaires beside them (the map draws both kinds).
 CEILING_M = 3.5
-LUMINAIRES = [{"id": 7, "vertices": [[1.2, 1.5, 3.5], [1.2, 2.1, 3.5], [1.8, 2.1, 3.5], [1.8, 1.5, 3.5]]},
-              {"id": 8, "vertices": [[3.3, 2.9, 3.5], [3.3, 3.5, 3.5], [3.9, 3.5, 3.5], [3.9, 2.9, 3.5]],
-               "kind": "leds"}]
+LUMINAIRES = [
+    {"id": 7, "vertices": [[1.2, 1.5, 3.5], [1.2, 2.1, 3.5], [1.8, 2.1, 3.5], [1.8, 1.5, 3.5]]},
+    {"id": 8, "vertices": [[3.3, 2.9, 3.5], [3.3, 3.5, 3.5], [3.9, 3.5, 3.5], [3.9, 2.9, 3.5]], "kind": "leds"},
+]
 ROOM = (0.5, 0.5, 0.0, 4.5, 4.5, 3.6)
 PHOTOS = 6
 START_TIMEOUT_S = 120.0
@@ -41,15 +42,50 @@ def lab(tmp_path_factory) -> dict:
         beacon["position"][2] = CEILING_M
     site["luminaires"] = LUMINAIRES
     (folder / "lab.json").write_text(json.dumps(site))
-    crop = {"fx": 5620.0, "fy": 5620.0, "cx": 799.5, "cy": 799.5, "width": 1600, "height": 1600,
-            "row_time": phone.row_time}
+    crop = {
+        "fx": 5620.0,
+        "fy": 5620.0,
+        "cx": 799.5,
+        "cy": 799.5,
+        "width": 1600,
+        "height": 1600,
+        "row_time": phone.row_time,
+    }
     (folder / "crop.json").write_text(json.dumps(crop))
-    assert main(["render", "--beacons", str(folder / "lab.json"), "--camera", str(folder / "crop.json"),
-                 "--out", str(folder / "shots"), "--photos", str(PHOTOS), "--distance", "2.6", "3.2",
-                 "--tilt", "10", "--margin", "40", "--seed", "3"]) == 0
+    assert (
+        main(
+            [
+                "render",
+                "--beacons",
+                str(folder / "lab.json"),
+                "--camera",
+                str(folder / "crop.json"),
+                "--out",
+                str(folder / "shots"),
+                "--photos",
+                str(PHOTOS),
+                "--distance",
+                "2.6",
+                "3.2",
+                "--tilt",
+                "10",
+                "--margin",
+                "40",
+                "--seed",
+                "3",
+            ]
+        )
+        == 0
+    )
     truth = json.loads((folder / "shots.truth.json").read_text())["photos"]
-    return {"folder": folder, "site": str(folder / "lab.json"), "camera": str(folder / "shots.camera.json"),
-            "photos": sorted((folder / "shots").glob("*.jpg")), "truth": truth, "site_dict": site}
+    return {
+        "folder": folder,
+        "site": str(folder / "lab.json"),
+        "camera": str(folder / "shots.camera.json"),
+        "photos": sorted((folder / "shots").glob("*.jpg")),
+        "truth": truth,
+        "site_dict": site,
+    }
 
 
 class Service:
@@ -61,8 +97,13 @@ class Service:
         stem = folder / f"serve-{uuid.uuid4().hex[:8]}"
         self.out, self.err = stem.with_suffix(".out"), stem.with_suffix(".err")
         with open(self.out, "w") as out, open(self.err, "w") as err:
-            self.process = subprocess.Popen([sys.executable, "-m", "vlcpose.cli", "serve", "--port", "0", *args],
-                                            stdout=out, stderr=err, env=env, cwd=cwd)
+            self.process = subprocess.Popen(
+                [sys.executable, "-m", "vlcpose.cli", "serve", "--port", "0", *args],
+                stdout=out,
+                stderr=err,
+                env=env,
+                cwd=cwd,
+            )
         if wait:
             self.wait()
 
@@ -139,8 +180,10 @@ def multipart(fields: dict) -> tuple[bytes, str]:
     for name, value in fields.items():
         if isinstance(value, tuple):
             filename, content = value
-            head = f'Content-Disposition: form-data; name="{name}"; filename="{filename}"\r\n' \
-                   "Content-Type: application/octet-stream\r\n\r\n"
+            head = (
+                f'Content-Disposition: form-data; name="{name}"; filename="{filename}"\r\n'
+                "Content-Type: application/octet-stream\r\n\r\n"
+            )
         else:
             head, content = f'Content-Disposition: form-data; name="{name}"\r\n\r\n', value.encode()
         parts.append(f"--{boundary}\r\n".encode() + head.encode() + content + b"\r\n")
@@ -153,7 +196,7 @@ def listening_address(port: int) -> str:
         fields = line.split()
         address, local_port = fields[1].split(":")
         if int(local_port, 16) == port and fields[3] == "0A":
-            return ".".join(str(int(address[i:i + 2], 16)) for i in (6, 4, 2, 0))
+            return ".".join(str(int(address[i : i + 2], 16)) for i in (6, 4, 2, 0))
     raise AssertionError(f"nothing listens on port {port}")
 
 

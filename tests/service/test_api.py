@@ -22,8 +22,21 @@ TOKEN = "lab-secret-7"
 
 @pytest.fixture(scope="module")
 def service(lab, tmp_path_factory):
-    running = Service(["--site", lab["site"], "--camera", lab["camera"], "--token", TOKEN, "--workers", "1",
-                       "--bounds", *map(str, ROOM)], tmp_path_factory.mktemp("service"))
+    running = Service(
+        [
+            "--site",
+            lab["site"],
+            "--camera",
+            lab["camera"],
+            "--token",
+            TOKEN,
+            "--workers",
+            "1",
+            "--bounds",
+            *map(str, ROOM),
+        ],
+        tmp_path_factory.mktemp("service"),
+    )
     yield running
     running.stop()
 
@@ -58,17 +71,27 @@ def test_health_page_and_schema_are_open_and_describe_the_api(service):
     assert {"image/jpeg", "image/png", "multipart/form-data"} <= set(body)
     assert {"photo", "device", "camera"} <= set(body["multipart/form-data"]["schema"]["properties"])
     solve = schema["components"]["schemas"]["SolveRequest"]["properties"]
-    assert {"points", "world_points", "camera", "sigma_px", "gravity", "gravity_sigma", "bounds",
-            "world_sigma_m", "max_reprojection"} == set(solve)
+    assert {
+        "points",
+        "world_points",
+        "camera",
+        "sigma_px",
+        "gravity",
+        "gravity_sigma",
+        "bounds",
+        "world_sigma_m",
+        "max_reprojection",
+    } == set(solve)
     assert {"401", "413", "422", "503"} <= set(paths["/v1/locate"]["post"]["responses"])
 
 
-@pytest.mark.parametrize("method, path", [("GET", "/v1/site"), ("GET", "/v1/devices"), ("GET", "/v1/feed"),
-                                          ("POST", "/v1/locate"), ("POST", "/v1/solve")])
+@pytest.mark.parametrize(
+    "method, path",
+    [("GET", "/v1/site"), ("GET", "/v1/devices"), ("GET", "/v1/feed"), ("POST", "/v1/locate"), ("POST", "/v1/solve")],
+)
 def test_the_api_refuses_a_request_without_the_token(service, method, path):
     for token, words in ((None, "no bearer token"), ("not-it", "wrong bearer token")):
-        status, headers, answer = service.request(method, path, body=b"{}" if method == "POST" else None,
-                                                  token=token)
+        status, headers, answer = service.request(method, path, body=b"{}" if method == "POST" else None, token=token)
         assert status == 401 and headers["www-authenticate"] == "Bearer"
         assert one_line_refusal(answer).startswith(words)
 
@@ -108,8 +131,13 @@ def test_locate_takes_a_form_with_the_device_and_its_own_camera_file(service, la
     photo = lab["photos"][1]
     camera = dataclasses.replace(load_camera(lab["camera"]), calibration_px=2.0)
     text = "\n".join(f"{k}: {v}" for k, v in dataclasses.asdict(camera).items() if v is not None)
-    body, content_type = multipart({"photo": (photo.name, photo.read_bytes()), "device": "phone-own-camera",
-                                    "camera": ("phone.yaml", text.encode())})
+    body, content_type = multipart(
+        {
+            "photo": (photo.name, photo.read_bytes()),
+            "device": "phone-own-camera",
+            "camera": ("phone.yaml", text.encode()),
+        }
+    )
     status, _, answer = call(service, "POST", "/v1/locate", body, {"Content-Type": content_type})
     assert status == 200 and answer["device"] == "phone-own-camera"
     image, _ = read_photo(photo)
@@ -123,16 +151,45 @@ def test_locate_takes_a_form_with_the_device_and_its_own_camera_file(service, la
 
 
 def test_a_landscape_camera_file_takes_a_portrait_photo(service, lab, tmp_path):
-    landscape = {"fx": 4500.0, "fy": 4500.0, "cx": 799.5, "cy": 599.5, "width": 1600, "height": 1200,
-                 "row_time": 1 / 47_540}
+    landscape = {
+        "fx": 4500.0,
+        "fy": 4500.0,
+        "cx": 799.5,
+        "cy": 599.5,
+        "width": 1600,
+        "height": 1200,
+        "row_time": 1 / 47_540,
+    }
     (tmp_path / "landscape.json").write_text(json.dumps(landscape))
-    assert main(["render", "--beacons", lab["site"], "--camera", str(tmp_path / "landscape.json"), "--portrait",
-                 "--out", str(tmp_path / "portrait.jpg"), "--distance", "3.0", "3.2", "--tilt", "5", "--margin",
-                 "30", "--seed", "8"]) == 0
+    assert (
+        main(
+            [
+                "render",
+                "--beacons",
+                lab["site"],
+                "--camera",
+                str(tmp_path / "landscape.json"),
+                "--portrait",
+                "--out",
+                str(tmp_path / "portrait.jpg"),
+                "--distance",
+                "3.0",
+                "3.2",
+                "--tilt",
+                "5",
+                "--margin",
+                "30",
+                "--seed",
+                "8",
+            ]
+        )
+        == 0
+    )
     photo = (tmp_path / "portrait.jpg").read_bytes()
     assert cv2.imdecode(np.frombuffer(photo, np.uint8), cv2.IMREAD_GRAYSCALE).shape == (1600, 1200)
-    body, content_type = multipart({"photo": ("portrait.jpg", photo),
-                                    "camera": ("landscape.json", json.dumps(landscape).encode())})
+    body, content_type = multipart(
+        {"photo": ("portrait.jpg", photo), "camera": ("landscape.json", json.dumps(landscape).encode())}
+    )
     status, _, answer = call(service, "POST", "/v1/locate", body, {"Content-Type": content_type})
     assert status == 200 and answer["status"] == "ok", answer
     assert answer["camera"] == {"width": 1200, "height": 1600, "turns": 0}
@@ -221,12 +278,19 @@ def test_solve_answers_the_pose_result_of_solve_points_with_gravity_and_bounds(s
     pixels[2] = np.nan
     gravity = np.array([0.0, 0.0, 1.0])
     bounds = ((0.0, 0.0, 0.0), (5.0, 5.0, 3.6))
-    request = {"points": _nan_as_none(pixels), "world_points": world.tolist(), "sigma_px": 0.3,
-               "gravity": gravity.tolist(), "gravity_sigma": 0.05, "bounds": [list(b) for b in bounds]}
+    request = {
+        "points": _nan_as_none(pixels),
+        "world_points": world.tolist(),
+        "sigma_px": 0.3,
+        "gravity": gravity.tolist(),
+        "gravity_sigma": 0.05,
+        "bounds": [list(b) for b in bounds],
+    }
     status, _, answer = call(service, "POST", "/v1/solve", json.dumps(request), {"Content-Type": "application/json"})
     assert status == 200, answer
-    expected = vlcpose.solve_points(pixels, camera, world, sigma_px=0.3, gravity=gravity, gravity_sigma=0.05,
-                                    bounds=bounds)
+    expected = vlcpose.solve_points(
+        pixels, camera, world, sigma_px=0.3, gravity=gravity, gravity_sigma=0.05, bounds=bounds
+    )
     assert answer["status"] == expected.status and answer["ok"] == bool(expected.ok) and answer["method"] == "ml"
     np.testing.assert_allclose(answer["position"], expected.pose.position, rtol=0, atol=1e-12)
     np.testing.assert_allclose(answer["rotation"], expected.pose.rotation, rtol=0, atol=1e-12)
@@ -244,8 +308,12 @@ def test_solve_takes_a_batch_and_a_camera_of_its_own(service, lab):
     world, pixels = _scene(camera, count=4)
     batch = np.stack([pixels, pixels + 0.2, pixels[::-1]])
     fields = {k: v for k, v in dataclasses.asdict(camera).items() if v is not None}
-    request = {"points": batch.tolist(), "world_points": world.tolist(), "camera": fields,
-               "sigma_px": [0.3, 0.3, 0.4, 0.5]}
+    request = {
+        "points": batch.tolist(),
+        "world_points": world.tolist(),
+        "camera": fields,
+        "sigma_px": [0.3, 0.3, 0.4, 0.5],
+    }
     status, _, answer = call(service, "POST", "/v1/solve", json.dumps(request), {"Content-Type": "application/json"})
     assert status == 200, answer
     expected = vlcpose.solve_points(batch, camera, world, sigma_px=np.array([0.3, 0.3, 0.4, 0.5]))
@@ -261,7 +329,7 @@ def test_a_body_that_is_not_a_photo_is_refused_with_its_reason(service):
     assert status == 422 and "empty" in one_line_refusal(answer)
     body, content_type = multipart({"device": "no-photo"})
     status, _, answer = call(service, "POST", "/v1/locate", body, {"Content-Type": content_type})
-    assert status == 422 and "file part named \"photo\"" in one_line_refusal(answer)
+    assert status == 422 and 'file part named "photo"' in one_line_refusal(answer)
     truncated = b"\xff\xd8\xff\xe0" + bytes(100)
     status, _, answer = call(service, "POST", "/v1/locate", truncated, {"Content-Type": "image/jpeg"})
     assert status == 422 and one_line_refusal(answer) == "image 'the body' cannot be read"
@@ -283,15 +351,24 @@ def test_a_bad_camera_file_or_device_id_is_refused(service, lab):
     assert status == 422 and one_line_refusal(answer).startswith("device 'a b' is not a device id")
 
 
-@pytest.mark.parametrize("body, code, words", [
-    ('{"points": [[1, 2], ', 400, "malformed JSON: "),
-    ('{"world_points": [[0, 0, 0]]}', 422, "body.points: Field required"),
-    ('{"points": [[1, 2]], "world_points": [[0, 0, 3]], "sigma": 1}', 422, "body.sigma: Extra inputs"),
-    ('{"points": [[1, 2, 3], [1, 2, 3], [4, 5, 6]], "world_points": [[0, 0, 3], [1, 0, 3], [0, 1, 3]]}', 422,
-     "points must have shape"),
-    ('{"points": [[1, 2], [3, 4], [5, 6]], "world_points": [[0, 0, 3], [1, 0, 3], [0, 1, 3]], "sigma_px": -1}',
-     422, "sigma_px"),
-])
+@pytest.mark.parametrize(
+    "body, code, words",
+    [
+        ('{"points": [[1, 2], ', 400, "malformed JSON: "),
+        ('{"world_points": [[0, 0, 0]]}', 422, "body.points: Field required"),
+        ('{"points": [[1, 2]], "world_points": [[0, 0, 3]], "sigma": 1}', 422, "body.sigma: Extra inputs"),
+        (
+            '{"points": [[1, 2, 3], [1, 2, 3], [4, 5, 6]], "world_points": [[0, 0, 3], [1, 0, 3], [0, 1, 3]]}',
+            422,
+            "points must have shape",
+        ),
+        (
+            '{"points": [[1, 2], [3, 4], [5, 6]], "world_points": [[0, 0, 3], [1, 0, 3], [0, 1, 3]], "sigma_px": -1}',
+            422,
+            "sigma_px",
+        ),
+    ],
+)
 def test_bad_json_is_refused_with_its_reason(service, body, code, words):
     status, _, answer = call(service, "POST", "/v1/solve", body, {"Content-Type": "application/json"})
     assert status == code and words in one_line_refusal(answer), answer
@@ -307,8 +384,11 @@ def test_a_body_over_50_mb_is_refused_before_it_is_read(service):
     connection = http.client.HTTPConnection(service.host, service.port, timeout=30)
     try:
         connection.putrequest("POST", "/v1/locate")
-        for name, value in (("Authorization", f"Bearer {TOKEN}"), ("Content-Type", "image/jpeg"),
-                            ("Content-Length", "50000001")):
+        for name, value in (
+            ("Authorization", f"Bearer {TOKEN}"),
+            ("Content-Type", "image/jpeg"),
+            ("Content-Length", "50000001"),
+        ):
             connection.putheader(name, value)
         connection.endheaders()
         response = connection.getresponse()
@@ -316,8 +396,9 @@ def test_a_body_over_50_mb_is_refused_before_it_is_read(service):
     finally:
         connection.close()
     assert response.status == 413
-    assert one_line_refusal(answer) == ("the body is larger than the service's limit of 50 MB (vlcpose serve"
-                                        " --max-body-mb)")
+    assert one_line_refusal(answer) == (
+        "the body is larger than the service's limit of 50 MB (vlcpose serve --max-body-mb)"
+    )
     # 50 MB itself is within the limit: on to the next check.
     status, _, answer = call(service, "POST", "/v1/locate", bytes(50_000_000), {"Content-Type": "image/jpeg"})
     assert status == 415, answer

@@ -12,9 +12,27 @@ BENCH = Path(__file__).resolve().parents[2] / "benchmarks" / "bench_service.py"
 
 @pytest.mark.slow
 def test_the_load_benchmark_answers_every_request_right():
-    run = subprocess.run([sys.executable, str(BENCH), "--requests", "30", "--clients", "3", "--photos", "3",
-                          "--workers", "1", "--queue", "2", "--burst", "12"], capture_output=True, text=True,
-                         timeout=600)
+    run = subprocess.run(
+        [
+            sys.executable,
+            str(BENCH),
+            "--requests",
+            "30",
+            "--clients",
+            "3",
+            "--photos",
+            "3",
+            "--workers",
+            "1",
+            "--queue",
+            "2",
+            "--burst",
+            "12",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert run.returncode == 0, run.stdout + run.stderr
     lines = run.stdout.splitlines()
     assert "load statuses: 200: 30; wrong answers 0; lost 0" in lines

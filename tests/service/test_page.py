@@ -20,8 +20,15 @@ pytestmark = pytest.mark.slow
 
 CHROMIUM = os.environ.get("VLCPOSE_CHROMIUM", "/usr/bin/chromium")
 # Without the background-networking flags Chromium tries hosts this machine cannot reach.
-FLAGS = ["--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-background-networking",
-         "--disable-component-update", "--disable-sync"]
+FLAGS = [
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+]
 ARTEFACTS = Path(os.environ.get("VLCPOSE_ARTEFACTS", Path(__file__).resolve().parents[2] / "results" / "artefacts"))
 TOKEN = "map-token"
 
@@ -41,23 +48,39 @@ def browser():
     except ImportError:
         _unavailable("Playwright is not installed (pip install 'vlcpose[browser]'; make test-all installs it)")
     with sync_playwright() as playwright, tempfile.TemporaryDirectory() as profile:
-        context = playwright.chromium.launch_persistent_context(profile, executable_path=CHROMIUM, headless=True,
-                                                                args=FLAGS, viewport={"width": 1400, "height": 860})
+        context = playwright.chromium.launch_persistent_context(
+            profile, executable_path=CHROMIUM, headless=True, args=FLAGS, viewport={"width": 1400, "height": 860}
+        )
         yield context
         context.close()
 
 
 @pytest.fixture(scope="module")
 def service(lab, tmp_path_factory):
-    running = Service(["--site", lab["site"], "--camera", lab["camera"], "--token", TOKEN, "--workers", "2",
-                       "--bounds", *map(str, ROOM), "--quiet"], tmp_path_factory.mktemp("page"))
+    running = Service(
+        [
+            "--site",
+            lab["site"],
+            "--camera",
+            lab["camera"],
+            "--token",
+            TOKEN,
+            "--workers",
+            "2",
+            "--bounds",
+            *map(str, ROOM),
+            "--quiet",
+        ],
+        tmp_path_factory.mktemp("page"),
+    )
     yield running
     running.stop()
 
 
 def post(service, photo, device):
-    status, _, answer = service.request("POST", f"/v1/locate?device={device}", photo.read_bytes(),
-                                        {"Content-Type": "image/jpeg"}, token=TOKEN)
+    status, _, answer = service.request(
+        "POST", f"/v1/locate?device={device}", photo.read_bytes(), {"Content-Type": "image/jpeg"}, token=TOKEN
+    )
     assert status == 200 and answer["status"] == "ok", answer
     return answer
 
@@ -73,7 +96,7 @@ def world_of(page, lab, selector: str) -> tuple[np.ndarray, float]:
     beacons = np.array([b["position"][:2] for b in lab["site_dict"]["beacons"]])
     first = centre(page, '.beacon-group[data-index="0"] circle')
     last = centre(page, '.beacon-group[data-index="2"] circle')
-    scale = (last - first) / (beacons[2] - beacons[0]) * [1, -1]   # px per m; the screen's y runs down
+    scale = (last - first) / (beacons[2] - beacons[0]) * [1, -1]  # px per m; the screen's y runs down
     assert abs(scale[0] - scale[1]) < 0.02 * scale[0]
     screen = centre(page, selector)
     return beacons[0] + (screen - first) / scale * [1, -1], 1.0 / scale.mean()
@@ -82,10 +105,12 @@ def world_of(page, lab, selector: str) -> tuple[np.ndarray, float]:
 def assert_drawn_at(page, lab, device: str, answer: dict) -> None:
     marker = f'#map .device[data-device="{device}"] .marker'
     page.wait_for_selector(marker)
-    page.wait_for_function("([selector, id]) => document.querySelector(selector).dataset.id == id",
-                           arg=[marker, str(answer["id"])])
-    assert [float(page.get_attribute(marker, "data-x")), float(page.get_attribute(marker, "data-y"))] == \
-        answer["position"][:2]
+    page.wait_for_function(
+        "([selector, id]) => document.querySelector(selector).dataset.id == id", arg=[marker, str(answer["id"])]
+    )
+    assert [float(page.get_attribute(marker, "data-x")), float(page.get_attribute(marker, "data-y"))] == answer[
+        "position"
+    ][:2]
     drawn, metres_per_px = world_of(page, lab, marker)
     assert np.abs(drawn - answer["position"][:2]).max() < metres_per_px, (drawn, answer["position"])
     covariance = np.array(answer["covariance"])[3:5, 3:5]
@@ -118,12 +143,15 @@ def test_the_page_shows_the_site_and_every_located_camera_live(browser, service,
     # Dropped on the page, as a person drops a file.
     encoded = base64.b64encode(lab["photos"][4].read_bytes()).decode()
     with page.expect_response("**/v1/locate") as response:
-        page.evaluate("""(data) => {
+        page.evaluate(
+            """(data) => {
             const bytes = Uint8Array.from(atob(data), (c) => c.charCodeAt(0));
             const transfer = new DataTransfer();
             transfer.items.add(new File([bytes], "dropped.jpg", {type: "image/jpeg"}));
             document.dispatchEvent(new DragEvent("drop", {dataTransfer: transfer, bubbles: true}));
-        }""", encoded)
+        }""",
+            encoded,
+        )
     dropped = response.value.json()
     assert_drawn_at(page, lab, "browser", dropped)
     assert page.locator('#map .device[data-device="browser"] .trail-point').count() == 1

@@ -25,9 +25,28 @@ POSITION_SIGMA = 0.003
 
 @pytest.fixture(scope="module")
 def service(lab, tmp_path_factory):
-    running = Service(["--site", lab["site"], "--camera", lab["camera"], "--host", "127.0.0.2", "--workers", "1",
-                       "--queue", "1", "--timeout", str(TIMEOUT_S), "--max-body-mb", "0.1",
-                       "--position-sigma", str(POSITION_SIGMA), "--quiet"], tmp_path_factory.mktemp("pool"))
+    running = Service(
+        [
+            "--site",
+            lab["site"],
+            "--camera",
+            lab["camera"],
+            "--host",
+            "127.0.0.2",
+            "--workers",
+            "1",
+            "--queue",
+            "1",
+            "--timeout",
+            str(TIMEOUT_S),
+            "--max-body-mb",
+            "0.1",
+            "--position-sigma",
+            str(POSITION_SIGMA),
+            "--quiet",
+        ],
+        tmp_path_factory.mktemp("pool"),
+    )
     yield running
     running.stop()
 
@@ -93,8 +112,11 @@ def test_a_request_whose_client_leaves_while_it_waits_leaves_the_queue_unsolved(
         first, first_answer = in_background(service, photo)
         wait_for(lambda: service.health()["busy"] == 1, "the first request in the solver process")
         leaving = socket.create_connection((service.host, service.port), timeout=30)
-        leaving.sendall(f"POST /v1/locate HTTP/1.1\r\nHost: x\r\nContent-Type: image/jpeg\r\nContent-Length:"
-                        f" {len(photo)}\r\n\r\n".encode() + photo)
+        leaving.sendall(
+            f"POST /v1/locate HTTP/1.1\r\nHost: x\r\nContent-Type: image/jpeg\r\nContent-Length:"
+            f" {len(photo)}\r\n\r\n".encode()
+            + photo
+        )
         wait_for(lambda: service.health()["queued"] == 1, "the second request in the queue")
         leaving.close()
         health = wait_for(lambda: (h := service.health())["queued"] == 0 and h, "the left request out of the queue")
@@ -120,8 +142,9 @@ def test_a_solver_process_that_dies_is_replaced_and_its_request_answered_500(ser
     thread.join(60)
     status, _, answer = results[0]
     assert status == 500
-    assert answer["detail"].startswith(f"the solver process (pid {pid}) died while locating a photo (killed by"
-                                       " signal SIGKILL); it is being replaced")
+    assert answer["detail"].startswith(
+        f"the solver process (pid {pid}) died while locating a photo (killed by signal SIGKILL); it is being replaced"
+    )
     health = wait_for(lambda: (h := service.health())["ready"] == 1 and h, "a new solver process")
     assert health["pids"] != [pid] and health["replaced"] == replaced + 1
     status, _, answer = post(service, photo)
@@ -136,8 +159,9 @@ def test_a_request_past_the_timeout_answers_504_and_its_process_is_replaced(serv
     status, _, answer = post(service, photo)
     elapsed = time.monotonic() - started
     assert status == 504 and TIMEOUT_S <= elapsed < TIMEOUT_S + 3
-    assert answer["detail"].startswith("locating a photo took longer than the service's timeout of 4 s: its solver"
-                                       f" process (pid {pid}) was stopped")
+    assert answer["detail"].startswith(
+        f"locating a photo took longer than the service's timeout of 4 s: its solver process (pid {pid}) was stopped"
+    )
     wait_for(lambda: service.health()["pids"] not in ([], [pid]), "a new solver process")
     with pytest.raises(ProcessLookupError):
         os.kill(pid, 0)
@@ -165,11 +189,13 @@ def _refused_body(service, headers: dict, body=None):
 def test_a_body_over_the_limit_is_refused_as_it_comes(service):
     # Told by its Content-Length: refused before a byte of it is sent.
     status, answer = _refused_body(service, {"Content-Type": "image/jpeg", "Content-Length": "100001"})
-    assert status == 413 and answer["detail"] == ("the body is larger than the service's limit of 0.1 MB (vlcpose"
-                                                  " serve --max-body-mb)")
+    assert status == 413 and answer["detail"] == (
+        "the body is larger than the service's limit of 0.1 MB (vlcpose serve --max-body-mb)"
+    )
     # Without one: counted as it comes, the byte past the limit refused.
-    chunked = _refused_body(service, {"Content-Type": "image/jpeg", "Transfer-Encoding": "chunked"},
-                            [bytes(10_000)] * 10 + [bytes(1)])
+    chunked = _refused_body(
+        service, {"Content-Type": "image/jpeg", "Transfer-Encoding": "chunked"}, [bytes(10_000)] * 10 + [bytes(1)]
+    )
     assert chunked == (413, answer)
     # At the limit, the next check.
     assert service.request("POST", "/v1/locate", bytes(100_000), {"Content-Type": "image/jpeg"})[0] == 415

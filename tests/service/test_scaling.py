@@ -25,8 +25,9 @@ pytestmark = pytest.mark.slow
 
 
 def post(service, photo, device):
-    status, _, answer = service.request("POST", f"/v1/locate?device={device}", photo.read_bytes(),
-                                        {"Content-Type": "image/jpeg"})
+    status, _, answer = service.request(
+        "POST", f"/v1/locate?device={device}", photo.read_bytes(), {"Content-Type": "image/jpeg"}
+    )
     assert status == 200, answer
     return answer
 
@@ -38,8 +39,9 @@ def listed(service) -> dict:
 def test_services_sharing_a_db_show_and_feed_each_others_poses_and_a_restart_keeps_them(serve, lab, tmp_path):
     db = tmp_path / "devices.db"
     first = serve("--site", lab["site"], "--camera", lab["camera"], "--db", db, "--workers", 2, wait=False)
-    second = serve("--site", lab["site"], "--camera", lab["camera"], "--db", db, "--workers", 1,
-                   "--calibration-px", 1.5).wait()
+    second = serve(
+        "--site", lab["site"], "--camera", lab["camera"], "--db", db, "--workers", 1, "--calibration-px", 1.5
+    ).wait()
     first.wait()
     health = first.health()
     assert health["workers"] == health["ready"] == 2 and len(set(health["pids"])) == 2
@@ -77,8 +79,7 @@ def test_the_service_writes_only_in_its_temporary_folder(serve, lab, tmp_path):
     folders = {name: tmp_path / name for name in ("cwd", "home", "tmp")}
     for folder in folders.values():
         folder.mkdir()
-    env = environment(HOME=str(folders["home"]), TMPDIR=str(folders["tmp"]), XDG_CACHE_HOME="",
-                      MPLCONFIGDIR="")
+    env = environment(HOME=str(folders["home"]), TMPDIR=str(folders["tmp"]), XDG_CACHE_HOME="", MPLCONFIGDIR="")
     env = {k: v for k, v in env.items() if v != ""}
     service = serve("--site", lab["site"], "--camera", lab["camera"], "--workers", 1, env=env, cwd=folders["cwd"])
     during = sorted(p.name for p in folders["tmp"].iterdir())
@@ -86,15 +87,33 @@ def test_the_service_writes_only_in_its_temporary_folder(serve, lab, tmp_path):
     # A form over a megabyte, which the form parser spools to a file, and a camera file.
     photo = lab["photos"][0].read_bytes()
     padded = photo + bytes(1_500_000)
-    body, content_type = multipart({"photo": ("big.jpg", padded), "device": "sandboxed",
-                                    "camera": ("own.json", json.dumps({"fx": 5620.0, "fy": 5620.0, "cx": 799.5,
-                                                                       "cy": 799.5, "width": 1600, "height": 1600,
-                                                                       "row_time": 1 / 47_540}).encode())})
+    body, content_type = multipart(
+        {
+            "photo": ("big.jpg", padded),
+            "device": "sandboxed",
+            "camera": (
+                "own.json",
+                json.dumps(
+                    {
+                        "fx": 5620.0,
+                        "fy": 5620.0,
+                        "cx": 799.5,
+                        "cy": 799.5,
+                        "width": 1600,
+                        "height": 1600,
+                        "row_time": 1 / 47_540,
+                    }
+                ).encode(),
+            ),
+        }
+    )
     status, _, answer = service.request("POST", "/v1/locate", body, {"Content-Type": content_type})
     assert status == 200 and answer["status"] == "ok", answer
     assert service.request("POST", "/v1/locate", photo, {"Content-Type": "image/jpeg"})[0] == 200
-    request = {"points": [[100, 100], [900, 120], [880, 900], [120, 880]],
-               "world_points": [[2, 2, 3.5], [3, 2, 3.5], [3, 3, 3.5], [2, 3, 3.5]]}
+    request = {
+        "points": [[100, 100], [900, 120], [880, 900], [120, 880]],
+        "world_points": [[2, 2, 3.5], [3, 2, 3.5], [3, 3, 3.5], [2, 3, 3.5]],
+    }
     assert service.request("POST", "/v1/solve", json.dumps(request), {"Content-Type": "application/json"})[0] == 200
     assert list((folders["tmp"] / during[0]).iterdir()) == []
     # Told to stop, it ends its open feeds rather than waiting for them, and cleans up.
@@ -118,11 +137,32 @@ def _free_port() -> int:
 
 def test_uvicorns_workers_share_the_devices_through_the_db(lab, tmp_path):
     port = _free_port()
-    env = environment(VLCPOSE_SITE=lab["site"], VLCPOSE_CAMERA=lab["camera"], VLCPOSE_DB=str(tmp_path / "d.db"),
-                      VLCPOSE_WORKERS="1", VLCPOSE_TOKEN="shared-token")
-    server = subprocess.Popen([sys.executable, "-m", "uvicorn", "--factory", "vlcpose.service.app:from_environment",
-                               "--workers", "2", "--host", "127.0.0.1", "--port", str(port)], env=env,
-                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    env = environment(
+        VLCPOSE_SITE=lab["site"],
+        VLCPOSE_CAMERA=lab["camera"],
+        VLCPOSE_DB=str(tmp_path / "d.db"),
+        VLCPOSE_WORKERS="1",
+        VLCPOSE_TOKEN="shared-token",
+    )
+    server = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "uvicorn",
+            "--factory",
+            "vlcpose.service.app:from_environment",
+            "--workers",
+            "2",
+            "--host",
+            "127.0.0.1",
+            "--port",
+            str(port),
+        ],
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        text=True,
+    )
     try:
         from .conftest import Service
 
@@ -140,8 +180,13 @@ def test_uvicorns_workers_share_the_devices_through_the_db(lab, tmp_path):
         # Each request on a connection of its own, which either server process may take.
         positions = {}
         for k, photo in enumerate(lab["photos"]):
-            status, _, answer = client.request("POST", f"/v1/locate?device=w{k}", photo.read_bytes(),
-                                               {"Content-Type": "image/jpeg"}, token="shared-token")
+            status, _, answer = client.request(
+                "POST",
+                f"/v1/locate?device=w{k}",
+                photo.read_bytes(),
+                {"Content-Type": "image/jpeg"},
+                token="shared-token",
+            )
             assert status == 200
             positions[f"w{k}"] = answer["position"]
         for _ in range(12):

@@ -9,9 +9,14 @@ from vlcpose.service.store import KEEP, TRAIL, MemoryStore, SqliteStore
 
 
 def pose(k: int) -> dict:
-    return {"status": "ok" if k % 3 else "uncertain", "reason": f"photo {k}", "position": [k, 2.0 * k, 0.5],
-            "rotation": [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
-            "covariance": [[float(k == j) for j in range(6)] for _ in range(6)], "beacons": ["not kept"]}
+    return {
+        "status": "ok" if k % 3 else "uncertain",
+        "reason": f"photo {k}",
+        "position": [k, 2.0 * k, 0.5],
+        "rotation": [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+        "covariance": [[float(k == j) for j in range(6)] for _ in range(6)],
+        "beacons": ["not kept"],
+    }
 
 
 @pytest.fixture(params=["memory", "sqlite"])
@@ -25,8 +30,14 @@ def test_each_device_has_its_last_pose_and_its_trail_and_the_anonymous_none(stor
     records = [store.add("robot" if k % 2 else "phone", 100.0 + k, pose(k)) for k in range(7)]
     anonymous = store.add(None, 200.0, pose(99))
     assert [r["id"] for r in records + [anonymous]] == list(range(1, 9))
-    assert records[0] == {"id": 1, "device": "phone", "time": 100.0, "status": "uncertain", "reason": "photo 0",
-                          **{key: pose(0)[key] for key in ("position", "rotation", "covariance")}}
+    assert records[0] == {
+        "id": 1,
+        "device": "phone",
+        "time": 100.0,
+        "status": "uncertain",
+        "reason": "photo 0",
+        **{key: pose(0)[key] for key in ("position", "rotation", "covariance")},
+    }
     devices = store.devices()
     assert [d["device"] for d in devices] == ["phone", "robot"]
     phone, robot = devices

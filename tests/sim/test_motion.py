@@ -45,8 +45,9 @@ def test_a_robot_is_planar_and_looks_up():
 def test_the_true_angular_velocity_turns_one_frame_into_the_next():
     recording = record("walking", 5.0, 1500.0, seed=5)
     step = rot.to_rotvec(np.swapaxes(recording.poses.rotation[:-1], -1, -2) @ recording.poses.rotation[1:]) * 1500
-    np.testing.assert_allclose(step, 0.5 * (recording.angular_velocity[:-1] + recording.angular_velocity[1:]),
-                               atol=1e-3)
+    np.testing.assert_allclose(
+        step, 0.5 * (recording.angular_velocity[:-1] + recording.angular_velocity[1:]), atol=1e-3
+    )
 
 
 def test_the_imu_has_the_stated_noise():
@@ -74,9 +75,13 @@ def test_pixels_are_the_projection_and_drop_outs_are_empty(walk):
 
 
 def test_bad_options_raise_naming_them():
-    for kwargs, name in (({"kind": "bicycle"}, "kind"), ({"kind": "robot", "seconds": 0}, "seconds"),
-                         ({"kind": "robot", "rate": -30}, "rate"), ({"kind": "robot", "sigma_px": -1}, "sigma_px"),
-                         ({"kind": "robot", "speed": (1.0, 0.5)}, "speed")):
+    for kwargs, name in (
+        ({"kind": "bicycle"}, "kind"),
+        ({"kind": "robot", "seconds": 0}, "seconds"),
+        ({"kind": "robot", "rate": -30}, "rate"),
+        ({"kind": "robot", "sigma_px": -1}, "sigma_px"),
+        ({"kind": "robot", "speed": (1.0, 0.5)}, "speed"),
+    ):
         with pytest.raises(OptionError, match=name):
             record(**kwargs)
 

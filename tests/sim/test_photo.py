@@ -1,6 +1,5 @@
 """Rolling-shutter photos of tone beacons (sim/photo.py): bands, truth, portrait, speed, bad input."""
 
-
 import numpy as np
 import pytest
 
@@ -39,15 +38,24 @@ def test_on_fraction_is_the_square_wave_averaged_over_each_exposure():
 
 def test_bands_are_one_over_f_row_time_rows_apart():
     site, pose = one_beacon(3000.0, distance=1.0)
-    photo = render_photo(small_camera(), site, pose, read_noise_dn=0.0, full_well=1e12, glow=0.0, led_level=0.8, led_diameter=0.022,
-                         seed=3)
+    photo = render_photo(
+        small_camera(),
+        site,
+        pose,
+        read_noise_dn=0.0,
+        full_well=1e12,
+        glow=0.0,
+        led_level=0.8,
+        led_diameter=0.022,
+        seed=3,
+    )
     u, v = np.rint(photo.truth.pixels[0]).astype(int)
-    column = photo.image[v - 40: v + 41, u].astype(float)
+    column = photo.image[v - 40 : v + 41, u].astype(float)
     spectrum = np.abs(np.fft.rfft(column - column.mean(), 8192))
     period = 8192 / np.argmax(spectrum)
     assert period == pytest.approx(1 / (3000.0 * ROW_TIME), rel=0.02)
     # Across the bands (along a row) the light is the disc's alone: no bands.
-    row = photo.image[v, u - 20: u + 21].astype(float)
+    row = photo.image[v, u - 20 : u + 21].astype(float)
     assert row.std() < 0.1 * row.mean() or row.max() < 5
 
 
@@ -60,7 +68,7 @@ def test_truth_is_the_projection_and_cores_saturate():
     assert photo.truth.in_view.all()
     assert photo.image.shape == (4352, 7712) and photo.image.dtype == np.uint8
     for u, v in np.rint(expected).astype(int):
-        assert photo.image[v - 30: v + 31, u - 30: u + 31].max() == 255
+        assert photo.image[v - 30 : v + 31, u - 30 : u + 31].max() == 255
     # The room is black: the background is a few DN.
     assert np.median(photo.image[::50, ::50]) <= 2
     # A 10.5 mm LED from 1.4-4 m: 7-21 px.
@@ -83,23 +91,32 @@ def test_portrait_is_the_landscape_photo_turned_clockwise():
 
 def test_colour_jpeg_lamps_and_hot_pixels():
     site, pose = one_beacon(2000.0)
-    photo = render_photo(small_camera(), site, pose, colour=True, jpeg_quality=75, hot_pixels=10,
-                         other_lamps=[(0.1, 0.05, 2.0)], seed=2)
+    photo = render_photo(
+        small_camera(), site, pose, colour=True, jpeg_quality=75, hot_pixels=10, other_lamps=[(0.1, 0.05, 2.0)], seed=2
+    )
     assert photo.image.shape == (600, 800, 3) and photo.image.dtype == np.uint8
     lamp = np.rint(photo.truth.lamp_pixels[0]).astype(int)
     grey = photo.image[..., 1].astype(float)
-    core = grey[lamp[1] - 10: lamp[1] + 11, lamp[0] - 10: lamp[0] + 11]
+    core = grey[lamp[1] - 10 : lamp[1] + 11, lamp[0] - 10 : lamp[0] + 11]
     assert core.min() > 200  # a steady lamp: no dark bands
     plain = render_photo(small_camera(), site, pose, hot_pixels=10, seed=2)
     assert (plain.image == 255).sum() >= 10 + (render_photo(small_camera(), site, pose, seed=2).image == 255).sum()
 
 
-@pytest.mark.parametrize("change, name", [
-    (dict(exposure=0), "exposure"), (dict(led_diameter=-1), "led_diameter"), (dict(blur_px=-1), "blur_px"),
-    (dict(jpeg_quality=101), "jpeg_quality"), (dict(hot_pixels=-2), "hot_pixels"),
-    (dict(other_lamps=[1.0, 2.0]), "other_lamps"), (dict(glow=np.nan), "glow"), (dict(glow_px=0), "glow_px"),
-    (dict(off_level=1.0), "off_level"),
-])
+@pytest.mark.parametrize(
+    "change, name",
+    [
+        (dict(exposure=0), "exposure"),
+        (dict(led_diameter=-1), "led_diameter"),
+        (dict(blur_px=-1), "blur_px"),
+        (dict(jpeg_quality=101), "jpeg_quality"),
+        (dict(hot_pixels=-2), "hot_pixels"),
+        (dict(other_lamps=[1.0, 2.0]), "other_lamps"),
+        (dict(glow=np.nan), "glow"),
+        (dict(glow_px=0), "glow_px"),
+        (dict(off_level=1.0), "off_level"),
+    ],
+)
 def test_bad_options_raise_our_errors_naming_them(change, name):
     site, pose = one_beacon()
     with pytest.raises(vlcpose.VlcposeError, match=name):

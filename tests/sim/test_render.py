@@ -30,13 +30,14 @@ def test_lit_pixels_and_the_background_have_the_model_noise():
     luminaire = vlcpose.Luminaire.rectangle(0.6, 0.5, (2.5, 2.5, 3.0))
     position = np.array([2.5, 2.5, 1.2])
     pose = vlcpose.Pose(look_at(position[None], luminaire.center[None], np.array([0.0]))[0], position)
-    frames = render(camera, luminaire, pose, np.arange(30) / 100.0, np.ones(412, np.uint8), 40.0, mode="panel",
-                    seed=5).frames
+    frames = render(
+        camera, luminaire, pose, np.arange(30) / 100.0, np.ones(412, np.uint8), 40.0, mode="panel", seed=5
+    ).frames
     corners = camera.project(pose.world_to_camera(luminaire.vertices_world))
     low, high = corners.min(axis=0).astype(int), corners.max(axis=0).astype(int)
     # Inside the panel the light is exposed pixel by pixel; the image's first rows are far from
     # it, drawn from the background's table.
-    inside = frames[:, low[1] + 20: high[1] - 20, low[0] + 20: high[0] - 20].astype(float)
+    inside = frames[:, low[1] + 20 : high[1] - 20, low[0] + 20 : high[0] - 20].astype(float)
     far = frames[:, : low[1] - 30].astype(float)
     assert inside.size > 100_000 and far.size > 100_000
     for pixels, level in ((inside, 0.05 + 0.55), (far, 0.05)):

@@ -75,8 +75,9 @@ def test_assignment_is_right_for_nearly_every_blob_of_200_noisy_photos():
     blobs, correct, failures, normalised = 0, 0, [], []
     for seed in range(200):
         rng = np.random.default_rng(seed)
-        photo = render_photo(camera, site, scenes.poses[seed], jpeg_quality=int(rng.integers(70, 96)), hot_pixels=20,
-                             seed=seed)
+        photo = render_photo(
+            camera, site, scenes.poses[seed], jpeg_quality=int(rng.integers(70, 96)), hot_pixels=20, seed=seed
+        )
         found, _, assignment = read(photo, site, camera)
         blobs += 5
         right = 0
@@ -178,8 +179,9 @@ def test_two_touching_blobs_are_not_taken_for_one():
 
 def test_lamps_and_hot_pixels_are_rejected_and_beacons_kept():
     site, pose = beacons_above([3000.0], [(0.0, 0.0)], 2.0)
-    photo = render_photo(small_camera(), site, pose, other_lamps=[(0.05, 0.03, 2.0)], hot_pixels=30,
-                         jpeg_quality=70, colour=True, seed=4)
+    photo = render_photo(
+        small_camera(), site, pose, other_lamps=[(0.05, 0.03, 2.0)], hot_pixels=30, jpeg_quality=70, colour=True, seed=4
+    )
     found = find_blobs(photo.image, photo.camera)
     assert len(found.blobs) == 1
     # The lamp's glow, 140 px away, adds its light to the beacon's side nearest it: measured
@@ -207,7 +209,10 @@ def test_a_tiny_blob_has_no_tone_or_is_rejected():
         photo = render_photo(small_camera(), site, pose, led_diameter=diameter, glow=0.0, seed=1, **NOISE_FREE)
         found = find_blobs(photo.image, photo.camera)
         tones = [measure_frequency(b, ROW_TIME) for b in found.blobs]
-        assert [t.reason for t in tones] == ["too few rows"] or [r.reason for r in found.rejected] in (["too small"], ["no bands"])
+        assert [t.reason for t in tones] == ["too few rows"] or [r.reason for r in found.rejected] in (
+            ["too small"],
+            ["no bands"],
+        )
         assert all(np.isnan(t.frequency) for t in tones)
         assert found.blobs or found.rejected
 
@@ -223,18 +228,21 @@ def test_assignment_reports_what_the_tones_cannot_decide():
     assert np.isnan(result.gate[1]) and result.gate[0] == pytest.approx(4 * np.hypot(10, 20.1))
 
 
-@pytest.mark.parametrize("call, name", [
-    (lambda: find_blobs(np.zeros(100), small_camera()), "image"),
-    (lambda: find_blobs(np.zeros((100, 100)), small_camera(), readout_axis=2), "readout_axis"),
-    (lambda: find_blobs(np.zeros((100, 100)), "phone"), "camera"),
-    (lambda: find_blobs(np.zeros((100, 100)), small_camera(), min_frequency=0), "min_frequency"),
-    (lambda: measure_frequency("blob", ROW_TIME), "blob"),
-    (lambda: assign([[2000.0]], luxapose_rig()[0]), "measured_frequencies"),
-    (lambda: assign([2000.0], luxapose_rig()[0], sigmas=[1.0, 2.0]), "sigmas"),
-    (lambda: assign([-5.0], luxapose_rig()[0]), "measured_frequencies"),
-    (lambda: assign([2000.0], "site"), "site"),
-    (lambda: assign([2000.0], luxapose_rig()[0], tolerance_sigmas=0), "tolerance_sigmas"),
-])
+@pytest.mark.parametrize(
+    "call, name",
+    [
+        (lambda: find_blobs(np.zeros(100), small_camera()), "image"),
+        (lambda: find_blobs(np.zeros((100, 100)), small_camera(), readout_axis=2), "readout_axis"),
+        (lambda: find_blobs(np.zeros((100, 100)), "phone"), "camera"),
+        (lambda: find_blobs(np.zeros((100, 100)), small_camera(), min_frequency=0), "min_frequency"),
+        (lambda: measure_frequency("blob", ROW_TIME), "blob"),
+        (lambda: assign([[2000.0]], luxapose_rig()[0]), "measured_frequencies"),
+        (lambda: assign([2000.0], luxapose_rig()[0], sigmas=[1.0, 2.0]), "sigmas"),
+        (lambda: assign([-5.0], luxapose_rig()[0]), "measured_frequencies"),
+        (lambda: assign([2000.0], "site"), "site"),
+        (lambda: assign([2000.0], luxapose_rig()[0], tolerance_sigmas=0), "tolerance_sigmas"),
+    ],
+)
 def test_bad_input_raises_our_errors_naming_the_argument(call, name):
     with pytest.raises(vlcpose.VlcposeError, match=name):
         call()

@@ -45,8 +45,9 @@ def configured(text: str, vertices_mm=None, luminaire_id=None, rate=None) -> str
     """The sketch with the configuration lines a maker would change replaced."""
     if vertices_mm is not None:
         lines = sketch_config(Luminaire(np.array(vertices_mm) / 1000), luminaire_id)
-        text = re.sub(r"static constexpr int32_t VERTICES_MM.*\nstatic constexpr int32_t LUMINAIRE_ID.*",
-                      lambda _: lines, text)
+        text = re.sub(
+            r"static constexpr int32_t VERTICES_MM.*\nstatic constexpr int32_t LUMINAIRE_ID.*", lambda _: lines, text
+        )
     if rate is not None:
         text = re.sub(r"CHIP_RATE_HZ = \d+;", f"CHIP_RATE_HZ = {rate};", text)
     return text
@@ -62,8 +63,13 @@ def write_site(path: Path, luminaires) -> Path:
 
 def test_the_sketch_is_configured_as_firmware_config_prints_it(tmp_path, capsys):
     vertices_mm, luminaire_id = sketch_luminaire(SKETCH.read_text())
-    site = write_site(tmp_path / "site.json", [{"id": luminaire_id, "vertices": (vertices_mm / 1000).tolist()},
-                                               {"id": 9, "vertices": (np.array(TILTED_MM) / 1000).tolist()}])
+    site = write_site(
+        tmp_path / "site.json",
+        [
+            {"id": luminaire_id, "vertices": (vertices_mm / 1000).tolist()},
+            {"id": 9, "vertices": (np.array(TILTED_MM) / 1000).tolist()},
+        ],
+    )
     assert main(["firmware-config", "--site", str(site), "--id", str(luminaire_id)]) == 0
     lines = capsys.readouterr().out.strip()
     assert len(lines.splitlines()) == 2 and lines in SKETCH.read_text()
@@ -83,8 +89,11 @@ def test_firmware_config_prints_what_the_frame_carries(tmp_path):
 def test_firmware_config_reads_a_yaml_site_and_names_what_it_lacks(tmp_path, capsys):
     # The site reader is vlcpose.Site (tests/model/test_site.py has its malformed files).
     site = tmp_path / "site.yaml"
-    site.write_text("luminaires:\n  - id: 9\n    vertices: " + json.dumps((np.array(TILTED_MM) / 1000).tolist())
-                    + "\nbeacons:\n  - {frequency: 2000, position: [0, 0, 3]}\n")
+    site.write_text(
+        "luminaires:\n  - id: 9\n    vertices: "
+        + json.dumps((np.array(TILTED_MM) / 1000).tolist())
+        + "\nbeacons:\n  - {frequency: 2000, position: [0, 0, 3]}\n"
+    )
     assert main(["firmware-config", "--site", str(site), "--id", "9"]) == 0
     assert sketch_luminaire(capsys.readouterr().out)[0].tolist() == TILTED_MM
     site.write_text("beacons:\n  - {frequency: 2000, position: [0, 0, 3]}\n")
@@ -96,8 +105,9 @@ def test_firmware_config_reads_a_yaml_site_and_names_what_it_lacks(tmp_path, cap
 
 
 def test_firmware_config_refuses_what_the_frame_cannot_carry(tmp_path, capsys):
-    site = write_site(tmp_path / "site.json", [{"id": 2, "vertices": [[3000, 0, 3], [3000, 1, 3], [3001, 1, 3],
-                                                                      [3001, 0, 3]]}])
+    site = write_site(
+        tmp_path / "site.json", [{"id": 2, "vertices": [[3000, 0, 3], [3000, 1, 3], [3001, 1, 3], [3001, 0, 3]]}]
+    )
     with pytest.raises(VlcError, match="P1"):
         sketch_config(site_luminaire(site, 2), 2)
     assert main(["firmware-config", "--site", str(site), "--id", "3"]) == 2
@@ -141,8 +151,20 @@ def test_the_compile_time_check_agrees_with_encode(tmp_path):
         pytest.skip("no C++ compiler on this machine")
     (tmp_path / "checker.cpp").write_text(CHECKER)
     binary = tmp_path / "checker"
-    subprocess.run([compiler, "-std=c++11", "-Wall", "-Wextra", "-Werror", f"-I{ROOT / 'firmware'}",
-                    str(tmp_path / "checker.cpp"), "-o", str(binary)], check=True)
+    subprocess.run(
+        [
+            compiler,
+            "-std=c++11",
+            "-Wall",
+            "-Wextra",
+            "-Werror",
+            f"-I{ROOT / 'firmware'}",
+            str(tmp_path / "checker.cpp"),
+            "-o",
+            str(binary),
+        ],
+        check=True,
+    )
     rng = np.random.default_rng(3)
     cases = []
     for _ in range(3000):
@@ -161,8 +183,13 @@ def test_the_compile_time_check_agrees_with_encode(tmp_path):
     cases.append(np.array([[0, 0, 0], [0, 3, 0], [3, 3, 0], [3, 0, 0]]))  # edges 3 mm against a 2 mm tolerance
     cases.append(np.array([[0, 0, 0], [0, 2, 0], [2, 2, 0], [2, 0, 0]]))  # edges at the tolerance: refused
     skewed = np.array([[0, 0, 0], [0, 400, 0], [401, 400, 0], [400, 0, 0]])
-    run = subprocess.run([str(binary)], input="\n".join(" ".join(map(str, c.ravel())) for c in [*cases, skewed]),
-                         capture_output=True, text=True, check=True)
+    run = subprocess.run(
+        [str(binary)],
+        input="\n".join(" ".join(map(str, c.ravel())) for c in [*cases, skewed]),
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     verdicts = [line == "1" for line in run.stdout.split()]
     expected = [_encodable(c) for c in cases] + [False]
     assert len(verdicts) == len(expected)
@@ -180,17 +207,29 @@ def toolchain():
     run = subprocess.run([str(ROOT / "firmware" / "toolchain.sh")], capture_output=True, text=True)
     if run.returncode != 0:
         pytest.skip(run.stderr.strip().splitlines()[-1])
-    subprocess.run(["make", "-s", "--no-print-directory", "-C", str(ROOT), str(PIN_TRACE.relative_to(ROOT))],
-                   check=True)
+    subprocess.run(
+        ["make", "-s", "--no-print-directory", "-C", str(ROOT), str(PIN_TRACE.relative_to(ROOT))], check=True
+    )
 
 
 def build(text: str, folder: Path) -> subprocess.CompletedProcess:
     """`make firmware` for a copy of the sketch: its ELF is folder/build/vlcpose_tx.elf."""
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "vlcpose_tx.ino").write_text(text)
-    return subprocess.run(["make", "-s", "--no-print-directory", "-C", str(ROOT), "firmware",
-                           f"SKETCH={folder / 'vlcpose_tx.ino'}", f"FIRMWARE_BUILD={folder / 'build'}"],
-                          capture_output=True, text=True)
+    return subprocess.run(
+        [
+            "make",
+            "-s",
+            "--no-print-directory",
+            "-C",
+            str(ROOT),
+            "firmware",
+            f"SKETCH={folder / 'vlcpose_tx.ino'}",
+            f"FIRMWARE_BUILD={folder / 'build'}",
+        ],
+        capture_output=True,
+        text=True,
+    )
 
 
 def pin_trace(elf: Path, seconds: float):
@@ -265,17 +304,21 @@ def test_the_led_pin_carries_the_configured_frame(toolchain, tmp_path, rate):
     error = F_CPU / period / rate - 1.0
     jitter = np.abs(residual).max() / period
     flash, ram = re.search(r"flash (\d+) .* RAM (\d+) ", size).groups()
-    print(f"\n{rate} chips/s: period {period:.3f} cycles, rate error {error * 1e6:+.1f} ppm, edge jitter"
-          f" {np.abs(residual).max():.1f} cycles peak ({jitter:.1e} chip), {residual.std():.2f} rms;"
-          f" flash {flash} B, RAM {ram} B")
+    print(
+        f"\n{rate} chips/s: period {period:.3f} cycles, rate error {error * 1e6:+.1f} ppm, edge jitter"
+        f" {np.abs(residual).max():.1f} cycles peak ({jitter:.1e} chip), {residual.std():.2f} rms;"
+        f" flash {flash} B, RAM {ram} B"
+    )
     assert abs(error) < 1e-3
     # One instruction of simavr's timer granularity; an edge set by software in the ISR would
     # move by the interrupt latency and Timer0's ISR, tens of cycles.
     assert np.abs(residual).max() <= 4
-    expected = np.tile(frame, chips.size // FRAME_CHIPS + 1)[:chips.size]
+    expected = np.tile(frame, chips.size // FRAME_CHIPS + 1)[: chips.size]
     wrong = np.flatnonzero(chips != expected)
-    assert wrong.size == 0, (f"{wrong.size} chips differ from vlc.encode's, the first chip {wrong[0] % FRAME_CHIPS}"
-                             f" of frame {wrong[0] // FRAME_CHIPS}")
+    assert wrong.size == 0, (
+        f"{wrong.size} chips differ from vlc.encode's, the first chip {wrong[0] % FRAME_CHIPS}"
+        f" of frame {wrong[0] // FRAME_CHIPS}"
+    )
     assert chips.size >= 3 * FRAME_CHIPS
     # The pin goes on changing to the end: no stop after the last whole frame seen.
     assert end - cycles[-1] < 5 * period
@@ -290,15 +333,18 @@ def test_the_led_pin_carries_the_configured_frame(toolchain, tmp_path, rate):
         np.testing.assert_allclose(packet.luminaire.vertices_world, luminaire.vertices_world, atol=1e-12)
 
 
-@pytest.mark.parametrize("change, message", [
-    (([[0, 0, 1750], [0, 400, 1750], [400, 400, 1750], [400, 1, 1750]], 1), "must be 0 \\(a parallelogram"),
-    (([[2097152, 0, 0], [2097152, 400, 0], [2097552, 400, 0], [2097552, 0, 0]], 1), "P1 must be in"),
-    (([[0, 0, 0], [0, 8192, 0], [400, 8192, 0], [400, 0, 0]], 1), "P2 - P1 and P4 - P1 must be in"),
-    (([[0, 0, 0], [0, 8000, 0], [1, 8015, 0], [1, 15, 0]], 1), "a receiver would refuse"),
-    ((None, 65536), "LUMINAIRE_ID must be in \\[0, 65535\\]"),
-    ("CHIP_RATE_HZ = 244;", "CHIP_RATE_HZ too low"),
-    ("CHIP_RATE_HZ = 32100;", "CHIP_RATE_HZ too high"),
-])
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        (([[0, 0, 1750], [0, 400, 1750], [400, 400, 1750], [400, 1, 1750]], 1), "must be 0 \\(a parallelogram"),
+        (([[2097152, 0, 0], [2097152, 400, 0], [2097552, 400, 0], [2097552, 0, 0]], 1), "P1 must be in"),
+        (([[0, 0, 0], [0, 8192, 0], [400, 8192, 0], [400, 0, 0]], 1), "P2 - P1 and P4 - P1 must be in"),
+        (([[0, 0, 0], [0, 8000, 0], [1, 8015, 0], [1, 15, 0]], 1), "a receiver would refuse"),
+        ((None, 65536), "LUMINAIRE_ID must be in \\[0, 65535\\]"),
+        ("CHIP_RATE_HZ = 244;", "CHIP_RATE_HZ too low"),
+        ("CHIP_RATE_HZ = 32100;", "CHIP_RATE_HZ too high"),
+    ],
+)
 def test_a_configuration_the_frame_cannot_carry_does_not_build(toolchain, tmp_path, change, message):
     text = SKETCH.read_text()
     if isinstance(change, str):

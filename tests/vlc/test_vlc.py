@@ -110,9 +110,22 @@ def test_shared_vectors_in_c(tmp_path):
     if compiler is None:
         pytest.skip("no C compiler on this machine")
     binary = tmp_path / "test_vectors"
-    subprocess.run([compiler, "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-O2",
-                    str(ROOT / "firmware" / "vlc_frame.c"), str(ROOT / "firmware" / "test_vectors.c"),
-                    "-o", str(binary)], check=True)
+    subprocess.run(
+        [
+            compiler,
+            "-std=c99",
+            "-Wall",
+            "-Wextra",
+            "-Werror",
+            "-pedantic",
+            "-O2",
+            str(ROOT / "firmware" / "vlc_frame.c"),
+            str(ROOT / "firmware" / "test_vectors.c"),
+            "-o",
+            str(binary),
+        ],
+        check=True,
+    )
     run = subprocess.run([str(binary), *map(str, VECTORS)], capture_output=True, text=True)
     assert run.returncode == 0, run.stdout + run.stderr
     assert f"{len(VECTORS)} passed, 0 failed" in run.stdout
@@ -143,8 +156,18 @@ def test_decode_under_all_the_impairments(samples_per_chip, seed):
     rng = np.random.default_rng(100 + seed)
     clock_error = rng.uniform(-0.02, 0.02)
     chip_rate = 1500.0 / samples_per_chip
-    x, t, start = stream(encode(EXPERIMENT, 1), chip_rate, 1500.0, 4.0, seed, snr_db=10.0, clock_error=clock_error,
-                         exposure=rng.uniform(0.2, 1.0) / 1500.0, drop_rate=0.01, drift=0.3)
+    x, t, start = stream(
+        encode(EXPERIMENT, 1),
+        chip_rate,
+        1500.0,
+        4.0,
+        seed,
+        snr_db=10.0,
+        clock_error=clock_error,
+        exposure=rng.uniform(0.2, 1.0) / 1500.0,
+        drop_rate=0.01,
+        drift=0.3,
+    )
     packets = decode(x, t, chip_rate)
     assert len(packets) >= whole_frames(start, chip_rate * (1 + clock_error), t)
     for packet in packets:
@@ -208,8 +231,9 @@ def test_find_transmitter_picks_the_modulated_blob():
 def test_rolling_shutter_bands_decode():
     chips = encode(EXPERIMENT, 4)
     row_time, chip_rate = 10e-6, 30_000.0
-    images, times = rolling_shutter_frames(chips, chip_rate, row_time, 2000, 64, (0, 2000, 16, 48), 0.021, 8, seed=11,
-                                           snr_db=15.0)
+    images, times = rolling_shutter_frames(
+        chips, chip_rate, row_time, 2000, 64, (0, 2000, 16, 48), 0.021, 8, seed=11, snr_db=15.0
+    )
     # The bands: consecutive rows of one chip are alike, a chip boundary flips them.
     packets = decode_rolling_shutter(images, times, row_time, chip_rate)
     assert packets and all(p.luminaire_id == 4 for p in packets)

@@ -37,8 +37,9 @@ class Assignment:
     gate: np.ndarray
 
 
-def assign(measured_frequencies, site: Site, *, sigmas=None, tolerance_sigmas: float = 4.0,
-           relative_error: float = 0.01) -> Assignment:
+def assign(
+    measured_frequencies, site: Site, *, sigmas=None, tolerance_sigmas: float = 4.0, relative_error: float = 0.01
+) -> Assignment:
     """Each blob's beacon: the one site tone within its gate, reported, never guessed, when
     there are none, several, or another blob claims it.
 
@@ -71,7 +72,8 @@ def assign(measured_frequencies, site: Site, *, sigmas=None, tolerance_sigmas: f
     single = np.where(count == 1, np.argmax(candidates, axis=1), -1)
     claims = np.bincount(single[single >= 0], minlength=site.beacon_frequencies.size)
     duplicate = (single >= 0) & (claims[np.maximum(single, 0)] > 1)
-    status = np.select([~measured, count == 0, count > 1, duplicate], ["no-tone", "unknown-tone", "ambiguous",
-                                                                         "duplicate"], "assigned")
+    status = np.select(
+        [~measured, count == 0, count > 1, duplicate], ["no-tone", "unknown-tone", "ambiguous", "duplicate"], "assigned"
+    )
     beacon = np.where(status == "assigned", single, -1)
     return Assignment(beacon, status, candidates, np.where(measured, gate, np.nan))

@@ -20,8 +20,10 @@ def cyclic(order_shift: int, reverse: bool) -> np.ndarray:
 
 def align(previous: np.ndarray, current: np.ndarray) -> np.ndarray:
     """The cyclic relabelling of `current` (4, 2) closest to `previous` (4, 2)."""
-    best = min(((s, r) for s in range(4) for r in (False, True)),
-               key=lambda sr: np.linalg.norm(current[cyclic(*sr)] - previous))
+    best = min(
+        ((s, r) for s in range(4) for r in (False, True)),
+        key=lambda sr: np.linalg.norm(current[cyclic(*sr)] - previous),
+    )
     return cyclic(*best)
 
 

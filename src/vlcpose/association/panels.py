@@ -59,8 +59,10 @@ def track_panels(windows_panels, window_frames, frames, origin) -> list[TrackRep
     tracks: list[TrackReport] = []
     for w, panels in enumerate(windows_panels):
         live = [t for t in tracks if t.last_seen == w - 1]
-        pairs = sorted(((np.linalg.norm(p.centre - t.centre), i, j) for i, p in enumerate(panels)
-                        for j, t in enumerate(live)), key=lambda x: x[0])
+        pairs = sorted(
+            ((np.linalg.norm(p.centre - t.centre), i, j) for i, p in enumerate(panels) for j, t in enumerate(live)),
+            key=lambda x: x[0],
+        )
         assigned, taken = {}, set()
         for distance, i, j in pairs:
             if i in assigned or j in taken or distance > GATE * live[j].size:
@@ -76,8 +78,11 @@ def track_panels(windows_panels, window_frames, frames, origin) -> list[TrackRep
             span = window_frames[w]
             # A window's frames are consecutive: a slice is a view, where an index array would
             # copy the window's full frames once a panel.
-            t = transmitter_corner(frames[span[0]: span[-1] + 1], Panel(corners, panel.recovered, panel.centre, panel.area,
-                                                              panel.box, panel.kind), origin)
+            t = transmitter_corner(
+                frames[span[0] : span[-1] + 1],
+                Panel(corners, panel.recovered, panel.centre, panel.area, panel.box, panel.kind),
+                origin,
+            )
             if t >= 0:
                 labelled = np.roll(corners, -t, axis=0)
             elif track.corners:
@@ -109,7 +114,9 @@ def decode_track(track: TrackReport, frames, times, window_frames, origin, chip_
         if not (SIGNAL_RADIUS <= r < rows - SIGNAL_RADIUS and SIGNAL_RADIUS <= c < cols - SIGNAL_RADIUS):
             continue
         span = window_frames[w]
-        patch = frames[span[0]: span[-1] + 1, r - SIGNAL_RADIUS: r + SIGNAL_RADIUS + 1, c - SIGNAL_RADIUS: c + SIGNAL_RADIUS + 1]
+        patch = frames[
+            span[0] : span[-1] + 1, r - SIGNAL_RADIUS : r + SIGNAL_RADIUS + 1, c - SIGNAL_RADIUS : c + SIGNAL_RADIUS + 1
+        ]
         samples.append(patch.reshape(patch.shape[0], -1).sum(axis=1, dtype=np.float64))
         stamps.append(times[span])
     if not samples:

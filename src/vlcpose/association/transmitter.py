@@ -18,7 +18,7 @@ def vertex_brightness(frames: np.ndarray, vertices: np.ndarray, origin) -> np.nd
     for k, (u, v) in enumerate(vertices - np.array(origin[::-1], float)):
         c, r = int(round(u)), int(round(v))
         if 0 <= r - SIGNAL_RADIUS and r + SIGNAL_RADIUS < rows and 0 <= c - SIGNAL_RADIUS and c + SIGNAL_RADIUS < cols:
-            window = frames[:, r - SIGNAL_RADIUS: r + SIGNAL_RADIUS + 1, c - SIGNAL_RADIUS: c + SIGNAL_RADIUS + 1]
+            window = frames[:, r - SIGNAL_RADIUS : r + SIGNAL_RADIUS + 1, c - SIGNAL_RADIUS : c + SIGNAL_RADIUS + 1]
             out[k] = window.reshape(frames.shape[0], -1).sum(axis=1, dtype=np.float64)
     return out
 
@@ -29,7 +29,7 @@ def corner_spread(frames: np.ndarray, corner, origin) -> float:
     rows, cols = frames.shape[1:]
     if not (SIGNAL_RADIUS <= r < rows - SIGNAL_RADIUS and SIGNAL_RADIUS <= c < cols - SIGNAL_RADIUS):
         return np.nan
-    patch = frames[:, r - SIGNAL_RADIUS: r + SIGNAL_RADIUS + 1, c - SIGNAL_RADIUS: c + SIGNAL_RADIUS + 1]
+    patch = frames[:, r - SIGNAL_RADIUS : r + SIGNAL_RADIUS + 1, c - SIGNAL_RADIUS : c + SIGNAL_RADIUS + 1]
     total = patch.reshape(frames.shape[0], -1).sum(axis=1, dtype=np.float64)
     return float(total.max() - total.min())
 

@@ -10,12 +10,14 @@ from pathlib import Path
 def number(kind, minimum: float = 0.0, strict: bool = True):
     """An argparse type: a finite number of `kind` above `minimum` (at least `minimum` when not
     strict); argparse's error then names the flag."""
+
     def parse(text: str):
         try:
             value = kind(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"expected a{'n integer' if kind is int else ' number'},"
-                                             f" got {text!r}") from None
+            raise argparse.ArgumentTypeError(
+                f"expected a{'n integer' if kind is int else ' number'}, got {text!r}"
+            ) from None
         if not math.isfinite(value) or value < minimum or (strict and value == minimum):
             raise argparse.ArgumentTypeError(f"must be {'above' if strict else 'at least'} {minimum:g}, got {text!r}")
         return value

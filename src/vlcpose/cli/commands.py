@@ -10,9 +10,22 @@ from ..errors import ArgumentError, VlcposeError
 from . import demo, firmware_config, locate, render, reproduce, serve, simulate, solvers_demo
 
 # How the command line spells the arguments that library errors name (errors.ArgumentError).
-FLAGS = {"camera": "--camera", "chip_rate": "--chip-rate", "fps": "--fps", "seconds": "--seconds", "out": "--out",
-         "site": "--site", "method": "--method", "track": "--track", "plot": "--plot", "photos": "--photos",
-         "jpeg_quality": "--jpeg-quality", "distance": "--distance", "tilt": "--tilt", "beacons": "--beacons"}
+FLAGS = {
+    "camera": "--camera",
+    "chip_rate": "--chip-rate",
+    "fps": "--fps",
+    "seconds": "--seconds",
+    "out": "--out",
+    "site": "--site",
+    "method": "--method",
+    "track": "--track",
+    "plot": "--plot",
+    "photos": "--photos",
+    "jpeg_quality": "--jpeg-quality",
+    "distance": "--distance",
+    "tilt": "--tilt",
+    "beacons": "--beacons",
+}
 
 # In the order `vlcpose --help` lists them.
 COMMANDS = (demo, render, locate, solvers_demo, simulate, reproduce, firmware_config, serve)
@@ -32,8 +45,9 @@ def main(argv=None) -> int:
     if getattr(args, "smooth", False) and not args.track:
         parser.error("argument --smooth: only with --track")
     if getattr(args, "track", False) and args.method != "ml":
-        parser.error(f"argument --track: needs the poses' covariances, which only --method ml gives"
-                     f" (got {args.method})")
+        parser.error(
+            f"argument --track: needs the poses' covariances, which only --method ml gives (got {args.method})"
+        )
     if args.command == "render" and not args.site:
         if args.position is not None:
             parser.error("argument --position: only with --site")

@@ -15,45 +15,74 @@ from .arguments import NON_NEGATIVE, POSITIVE, poses_file
 
 def add_parser(commands) -> None:
     """The `locate` command's arguments."""
-    p = commands.add_parser("locate", help="poses from a capture: .npz, a folder of images or a video",
-                            description="Poses from a capture. An .npz from `vlcpose render` carries all it needs;"
-                                        " so does a folder or a video with the INPUT.json that render writes beside"
-                                        " it. Otherwise give --camera and --chip-rate (and --fps for a folder).")
+    p = commands.add_parser(
+        "locate",
+        help="poses from a capture: .npz, a folder of images or a video",
+        description="Poses from a capture. An .npz from `vlcpose render` carries all it needs;"
+        " so does a folder or a video with the INPUT.json that render writes beside"
+        " it. Otherwise give --camera and --chip-rate (and --fps for a folder).",
+    )
     p.add_argument("input")
-    p.add_argument("--camera", help="camera file: JSON/YAML with fx, fy, cx, cy, width, height, dist, row_time;"
-                                    " OpenCV's calibration output; ROS camera_info; or a Kalibr camchain (its cam0)"
-                                    " (default: the capture's)")
+    p.add_argument(
+        "--camera",
+        help="camera file: JSON/YAML with fx, fy, cx, cy, width, height, dist, row_time;"
+        " OpenCV's calibration output; ROS camera_info; or a Kalibr camchain (its cam0)"
+        " (default: the capture's)",
+    )
     p.add_argument("--chip-rate", type=POSITIVE, help="VLC chips per second (default: the capture's)")
-    p.add_argument("--fps", type=POSITIVE, help="frame rate, overriding the capture's frame times (needed for a"
-                                                " folder of images without INPUT.json)")
+    p.add_argument(
+        "--fps",
+        type=POSITIVE,
+        help="frame rate, overriding the capture's frame times (needed for a folder of images without INPUT.json)",
+    )
     p.add_argument("--method", default="ml", choices=sorted(SOLVERS))
     p.add_argument("--sigma-px", type=POSITIVE, default=0.1, help="corner noise for ml, pixels (default 0.1)")
-    p.add_argument("--out", type=poses_file,
-                   help="poses.csv or poses.json (columns named with their units: x_m, phi_deg, ...)")
-    p.add_argument("--track", action="store_true",
-                   help="run the tracker (vlcpose.Tracker, docs/tracking.md) over the located frames, each"
-                        " detection taken in once (a region-of-interest capture's key frame; a window of 16 full"
-                        " frames), the frames between predicted; the output keeps the per-frame columns and adds"
-                        " the filtered ones, named with the prefix filtered_ (filtered_x_m, ...,"
-                        " filtered_covariance_rad_m) and filtered_status (ml only)")
-    p.add_argument("--smooth", action="store_true",
-                   help="with --track: the RTS smoother's estimates (each from the whole capture) in the"
-                        " filtered_ columns instead of the filter's")
-    p.add_argument("--site", help="site file (YAML/JSON, vlcpose.Site). With a photo (JPEG/PNG) INPUT, or a folder or"
-                                  " video of them and a site of tone beacons only: the pose from the beacons (one"
-                                  " per frame, --out poses.csv|poses.json; --camera must give its row_time). With a"
-                                  " capture and a site of luminaires: the pose from every luminaire in view, each"
-                                  " decoded id checked against the site (a capture that `render --site` wrote is"
-                                  " read so without it)")
-    p.add_argument("--position-sigma", type=NON_NEGATIVE, metavar="M",
-                   help="with --site: the map's error, m, of every beacon and luminaire vertex (default the site"
-                        " file's position_sigma, else 0: an exact map)")
-    p.add_argument("--calibration-px", type=NON_NEGATIVE,
-                   help="with --site and photos: the camera's own pixel error, added in quadrature to each blob's"
-                        " (default the camera file's calibration_px, else 0)")
-    p.add_argument("--plot", metavar="FILE",
-                   help="with --site and one photo: draw it with each blob, its measured and assigned tone and the"
-                        " beacons reprojected through the pose (PNG, PDF, SVG: Matplotlib's formats)")
+    p.add_argument(
+        "--out", type=poses_file, help="poses.csv or poses.json (columns named with their units: x_m, phi_deg, ...)"
+    )
+    p.add_argument(
+        "--track",
+        action="store_true",
+        help="run the tracker (vlcpose.Tracker, docs/tracking.md) over the located frames, each"
+        " detection taken in once (a region-of-interest capture's key frame; a window of 16 full"
+        " frames), the frames between predicted; the output keeps the per-frame columns and adds"
+        " the filtered ones, named with the prefix filtered_ (filtered_x_m, ...,"
+        " filtered_covariance_rad_m) and filtered_status (ml only)",
+    )
+    p.add_argument(
+        "--smooth",
+        action="store_true",
+        help="with --track: the RTS smoother's estimates (each from the whole capture) in the"
+        " filtered_ columns instead of the filter's",
+    )
+    p.add_argument(
+        "--site",
+        help="site file (YAML/JSON, vlcpose.Site). With a photo (JPEG/PNG) INPUT, or a folder or"
+        " video of them and a site of tone beacons only: the pose from the beacons (one"
+        " per frame, --out poses.csv|poses.json; --camera must give its row_time). With a"
+        " capture and a site of luminaires: the pose from every luminaire in view, each"
+        " decoded id checked against the site (a capture that `render --site` wrote is"
+        " read so without it)",
+    )
+    p.add_argument(
+        "--position-sigma",
+        type=NON_NEGATIVE,
+        metavar="M",
+        help="with --site: the map's error, m, of every beacon and luminaire vertex (default the site"
+        " file's position_sigma, else 0: an exact map)",
+    )
+    p.add_argument(
+        "--calibration-px",
+        type=NON_NEGATIVE,
+        help="with --site and photos: the camera's own pixel error, added in quadrature to each blob's"
+        " (default the camera file's calibration_px, else 0)",
+    )
+    p.add_argument(
+        "--plot",
+        metavar="FILE",
+        help="with --site and one photo: draw it with each blob, its measured and assigned tone and the"
+        " beacons reprojected through the pose (PNG, PDF, SVG: Matplotlib's formats)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(run=run)
 
@@ -83,13 +112,16 @@ def run(args) -> int:
         capture = load_capture(args.input, fps=args.fps, progress=progress)
     options = {"sigma_px": args.sigma_px} if args.method == "ml" else {}
     with Progress("finding the luminaire", args.quiet) as progress:
-        located = locate(capture, camera, method=args.method, chip_rate=args.chip_rate, progress=progress,
-                         **options)
+        located = locate(capture, camera, method=args.method, chip_rate=args.chip_rate, progress=progress, **options)
     ok = located.result.ok
-    print(f"luminaire {located.luminaire_id} decoded from {len(located.packets)} VLC frame(s):"
-          f" {np.round(located.luminaire.vertices_world, 3).tolist()} m")
-    print(f"{located.frame_indices.size} poses, {int(ok.sum())} ok; last: {format_pose(located.result.pose[-1])}"
-          f" status {located.result.status[-1]}")
+    print(
+        f"luminaire {located.luminaire_id} decoded from {len(located.packets)} VLC frame(s):"
+        f" {np.round(located.luminaire.vertices_world, 3).tolist()} m"
+    )
+    print(
+        f"{located.frame_indices.size} poses, {int(ok.sum())} ok; last: {format_pose(located.result.pose[-1])}"
+        f" status {located.result.status[-1]}"
+    )
     tracked = None
     if args.track:
         from ..track import track
@@ -98,9 +130,11 @@ def run(args) -> int:
         measured = located.measured
         tracked = track(located.times, located.result, smooth=args.smooth, measured=measured)
         kinds, counts = np.unique(tracked.status, return_counts=True)
-        print(f"{'smoothed' if args.smooth else 'filtered'} from {int(measured.sum())} detection(s):"
-              f" last {format_pose(tracked.poses[-1])};"
-              f" frames {', '.join(f'{n} {kind}' for kind, n in zip(kinds, counts))}")
+        print(
+            f"{'smoothed' if args.smooth else 'filtered'} from {int(measured.sum())} detection(s):"
+            f" last {format_pose(tracked.poses[-1])};"
+            f" frames {', '.join(f'{n} {kind}' for kind, n in zip(kinds, counts))}"
+        )
     if args.out:
         write_poses(located, args.out, tracked)
         print(f"wrote {args.out}")

@@ -39,15 +39,22 @@ def plot_photo(path, image, camera, site, located) -> None:
     # bright band must not vanish in the decimation.
     h, w = (grey.shape[0] // step) * step, (grey.shape[1] // step) * step
     shown = grey[:h, :w].reshape(h // step, step, w // step, step).max(axis=(1, 3))
-    overview.imshow(shown, cmap="gray", extent=(-0.5, w - 0.5, h - 0.5, -0.5), interpolation="nearest",
-                    vmin=0, vmax=max(float(shown.max()), 1.0))
+    overview.imshow(
+        shown,
+        cmap="gray",
+        extent=(-0.5, w - 0.5, h - 0.5, -0.5),
+        interpolation="nearest",
+        vmin=0,
+        vmax=max(float(shown.max()), 1.0),
+    )
     for k, blob in enumerate(located.blobs.blobs):
         _mark_blob(overview, k, blob, located, site, label=True)
     _mark_beacons(overview, reprojected, alternative, site)
     for rejected in located.blobs.rejected:
         overview.plot(*rejected.centre, "x", color="tab:gray", ms=6)
-        overview.annotate(rejected.reason, rejected.centre, color="tab:gray", fontsize=7, xytext=(4, 4),
-                          textcoords="offset points")
+        overview.annotate(
+            rejected.reason, rejected.centre, color="tab:gray", fontsize=7, xytext=(4, 4), textcoords="offset points"
+        )
     overview.set_xlim(-0.5, grey.shape[1] - 0.5)
     overview.set_ylim(grey.shape[0] - 0.5, -0.5)
     overview.set_title(_title(located, site) + "\n" + located.reason, fontsize=9)
@@ -58,8 +65,9 @@ def plot_photo(path, image, camera, site, located) -> None:
         reach = 2.0 * blob.radius_px + 4
         u0, u1 = int(max(blob.centre[0] - reach, 0)), int(min(blob.centre[0] + reach + 1, grey.shape[1]))
         v0, v1 = int(max(blob.centre[1] - reach, 0)), int(min(blob.centre[1] + reach + 1, grey.shape[0]))
-        axis.imshow(grey[v0:v1, u0:u1], cmap="gray", extent=(u0 - 0.5, u1 - 0.5, v1 - 0.5, v0 - 0.5),
-                    interpolation="nearest")
+        axis.imshow(
+            grey[v0:v1, u0:u1], cmap="gray", extent=(u0 - 0.5, u1 - 0.5, v1 - 0.5, v0 - 0.5), interpolation="nearest"
+        )
         _mark_blob(axis, k, blob, located, site, label=False)
         _mark_beacons(axis, reprojected, alternative, site, labels=False)
         axis.set_xlim(u0 - 0.5, u1 - 0.5)
@@ -98,8 +106,14 @@ def _mark_blob(axis, k, blob, located, site, label: bool) -> None:
     axis.add_patch(Circle(blob.centre, blob.radius_px, fill=False, color=colour, lw=1))
     axis.plot(*blob.centre, ".", color=colour, ms=3)
     if label:
-        axis.annotate(_blob_label(k, located, site), blob.centre, color=colour, fontsize=8, xytext=(8, -8),
-                      textcoords="offset points")
+        axis.annotate(
+            _blob_label(k, located, site),
+            blob.centre,
+            color=colour,
+            fontsize=8,
+            xytext=(8, -8),
+            textcoords="offset points",
+        )
 
 
 def _mark_beacons(axis, reprojected, alternative, site, labels: bool = True) -> None:
@@ -110,8 +124,9 @@ def _mark_beacons(axis, reprojected, alternative, site, labels: bool = True) -> 
         if labels:
             for pixel, frequency in zip(pixels, site.beacon_frequencies):
                 if np.isfinite(pixel).all():
-                    axis.annotate(f"{frequency:g}", pixel, color=colour, fontsize=7, xytext=(-10, 8),
-                                  textcoords="offset points")
+                    axis.annotate(
+                        f"{frequency:g}", pixel, color=colour, fontsize=7, xytext=(-10, 8), textcoords="offset points"
+                    )
     if labels and (reprojected is not None or alternative is not None):
         axis.legend(loc="lower right", fontsize=8)
 
@@ -122,6 +137,8 @@ def _title(located, site) -> str:
     x, y, z = located.result.pose.position
     sigma = 100 * np.sqrt(np.diag(located.result.covariance)[3:])
     used = int((located.beacon >= 0).sum())
-    return (f"status {located.status}: position ({x:.3f}, {y:.3f}, {z:.3f}) m, sd ({sigma[0]:.2f}, {sigma[1]:.2f},"
-            f" {sigma[2]:.2f}) cm; {used} of {len(located.blobs.blobs)} blobs used,"
-            f" {site.beacon_frequencies.size} beacons")
+    return (
+        f"status {located.status}: position ({x:.3f}, {y:.3f}, {z:.3f}) m, sd ({sigma[0]:.2f}, {sigma[1]:.2f},"
+        f" {sigma[2]:.2f}) cm; {used} of {len(located.blobs.blobs)} blobs used,"
+        f" {site.beacon_frequencies.size} beacons"
+    )

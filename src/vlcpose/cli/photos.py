@@ -16,6 +16,7 @@ from ..errors import ArgumentError
 from ..io.poses import photo_row, write_photo_poses
 from .format import format_pose
 
+
 def locate_photos(args) -> int:
     """One photo: its blobs, tones, beacons and pose in words, `--out pose.json`, `--plot FILE`.
     A folder of photos or a video: one pose per photo or frame, `--out poses.csv|poses.json`."""
@@ -25,8 +26,10 @@ def locate_photos(args) -> int:
     if not args.camera:
         raise ArgumentError("a photo needs its camera, with its row_time: give {camera}")
     if args.track:
-        raise ArgumentError("{track} filters a capture's poses; photos located with --site are not tracked"
-                            " (vlcpose.track takes their PoseResults in Python)")
+        raise ArgumentError(
+            "{track} filters a capture's poses; photos located with --site are not tracked"
+            " (vlcpose.track takes their PoseResults in Python)"
+        )
     source = Path(args.input)
     many = source.is_dir() or source.suffix.lower() in VIDEO_SUFFIXES
     out = Path(args.out) if args.out else None
@@ -34,13 +37,20 @@ def locate_photos(args) -> int:
         if args.plot:
             raise ArgumentError("{plot} draws one photo; {input!r} is a folder or a video", input=args.input)
         if out and out.suffix.lower() not in (".csv", ".json"):
-            raise ArgumentError("the poses of a folder or a video are written as CSV or JSON: {out} must end in"
-                                " .csv or .json, got {given!r}", given=args.out)
+            raise ArgumentError(
+                "the poses of a folder or a video are written as CSV or JSON: {out} must end in"
+                " .csv or .json, got {given!r}",
+                given=args.out,
+            )
     elif out and out.suffix.lower() != ".json":
         raise ArgumentError("a photo's pose is written as JSON: {out} must end in .json, got {given!r}", given=args.out)
     elif source.suffix.lower() not in IMAGE_SUFFIXES and source.exists():
-        raise ArgumentError("{input!r} is not a photo ({suffixes}), a folder of photos or a video ({videos})",
-                            input=args.input, suffixes=", ".join(IMAGE_SUFFIXES), videos=", ".join(VIDEO_SUFFIXES))
+        raise ArgumentError(
+            "{input!r} is not a photo ({suffixes}), a folder of photos or a video ({videos})",
+            input=args.input,
+            suffixes=", ".join(IMAGE_SUFFIXES),
+            videos=", ".join(VIDEO_SUFFIXES),
+        )
     site = Site.load(args.site)
     if args.position_sigma is not None:
         site = site.with_position_sigma(args.position_sigma)
@@ -79,22 +89,28 @@ def _locate(image, camera, site, calibration_px):
 def _print_photo(located, site, camera_file) -> None:
     camera = located.camera
     if (camera.width, camera.height) != (camera_file.width, camera_file.height):
-        print(f"photo {camera.width} x {camera.height} px, camera file {camera_file.width} x {camera_file.height}:"
-              " the camera turned a quarter clockwise to match (docs/conventions.md, \"Photos\")")
+        print(
+            f"photo {camera.width} x {camera.height} px, camera file {camera_file.width} x {camera_file.height}:"
+            ' the camera turned a quarter clockwise to match (docs/conventions.md, "Photos")'
+        )
     for k, blob in enumerate(located.blobs.blobs):
         beacon = located.beacon[k]
         assigned = f"beacon {beacon} ({site.beacon_frequencies[beacon]:g} Hz)" if beacon >= 0 else "not used"
-        print(f"blob at ({blob.centre[0]:.1f}, {blob.centre[1]:.1f}) px ({blob.estimator}), sigma"
-              f" {blob.sigma_px:.2f} px: {located.tones[k].frequency:.0f} Hz measured,"
-              f" {located.assignment.status[k]}, {assigned}")
+        print(
+            f"blob at ({blob.centre[0]:.1f}, {blob.centre[1]:.1f}) px ({blob.estimator}), sigma"
+            f" {blob.sigma_px:.2f} px: {located.tones[k].frequency:.0f} Hz measured,"
+            f" {located.assignment.status[k]}, {assigned}"
+        )
     if located.result is None:
         print(f"no pose: status {located.status}")
     else:
         sigma = 100 * np.sqrt(np.diag(located.result.covariance)[3:])
         used = located.sigma_px[located.beacon >= 0]
-        print(f"pose: {format_pose(located.result.pose)} status {located.status}; standard deviations"
-              f" ({sigma[0]:.2f}, {sigma[1]:.2f}, {sigma[2]:.2f}) cm at {used.min():.2f}-{used.max():.2f} px"
-              f" (calibration {located.calibration_px:g} px)")
+        print(
+            f"pose: {format_pose(located.result.pose)} status {located.status}; standard deviations"
+            f" ({sigma[0]:.2f}, {sigma[1]:.2f}, {sigma[2]:.2f}) cm at {used.min():.2f}-{used.max():.2f} px"
+            f" (calibration {located.calibration_px:g} px)"
+        )
     if located.alternative is not None:
         print(f"alternative: {format_pose(located.alternative)}")
     print(f"why: {located.reason}")
@@ -167,27 +183,42 @@ def render_beacons(args) -> int:
     out = Path(args.out)
     single = out.suffix.lower() in (".jpg", ".jpeg", ".png")
     if single and (out.suffix.lower() == ".png") != (args.jpeg_quality == 0):
-        raise ArgumentError("{out} {given!r}: a .png photo is written with {jpeg_quality} 0 (no JPEG), a .jpg one"
-                            " with a quality of 1-100", given=args.out)
+        raise ArgumentError(
+            "{out} {given!r}: a .png photo is written with {jpeg_quality} 0 (no JPEG), a .jpg one"
+            " with a quality of 1-100",
+            given=args.out,
+        )
     if args.photos > 1 and single:
-        raise ArgumentError("{photos} above 1 writes a folder: {out} must be a folder name (no suffix), got {given!r}",
-                            given=args.out)
+        raise ArgumentError(
+            "{photos} above 1 writes a folder: {out} must be a folder name (no suffix), got {given!r}", given=args.out
+        )
     if not single and out.suffix:
-        raise ArgumentError("{out} must be a photo (.jpg, .jpeg, .png) or a folder name (no suffix), got {given!r}",
-                            given=args.out)
+        raise ArgumentError(
+            "{out} must be a photo (.jpg, .jpeg, .png) or a folder name (no suffix), got {given!r}", given=args.out
+        )
     low, high = args.distance
     if low > high:
         raise ArgumentError("{distance}: the lower distance comes first, got {low:g} {high:g}", low=low, high=high)
     if args.tilt >= 90:
-        raise ArgumentError("{tilt} must be below 90 degrees (the beacons seen from below), got {given:g}",
-                            given=args.tilt)
+        raise ArgumentError(
+            "{tilt} must be below 90 degrees (the beacons seen from below), got {given:g}", given=args.tilt
+        )
     site = Site.load(args.beacons)
     camera = load_camera(args.camera) if args.camera else luxapose_rig()[1]
     if not camera.row_time > 0:
-        raise ArgumentError("{camera} must give row_time > 0 (seconds between sensor rows) for a rolling-shutter"
-                            " photo, got {row_time}", row_time=camera.row_time)
-    poses = beacon_scenes(args.photos, camera, site, distance=tuple(args.distance), max_tilt_deg=args.tilt,
-                          seed=args.seed, margin_px=args.margin)
+        raise ArgumentError(
+            "{camera} must give row_time > 0 (seconds between sensor rows) for a rolling-shutter photo, got {row_time}",
+            row_time=camera.row_time,
+        )
+    poses = beacon_scenes(
+        args.photos,
+        camera,
+        site,
+        distance=tuple(args.distance),
+        max_tilt_deg=args.tilt,
+        seed=args.seed,
+        margin_px=args.margin,
+    )
     # JPEG's coding is the photo's last step (render_photo's model): done here, by the file's own
     # writer, once; 0 writes PNG, without it.
     quality = None if args.jpeg_quality == 0 else args.jpeg_quality
@@ -195,31 +226,50 @@ def render_beacons(args) -> int:
         out.mkdir(parents=True, exist_ok=True)
     truths, written_camera = [], camera
     for k in range(args.photos):
-        photo = render_photo(camera, site, poses[k], exposure=args.exposure,
-                             portrait=args.portrait, colour=args.colour, hot_pixels=args.hot_pixels,
-                             other_lamps=_lamps(site, args.lamps, args.seed + k), seed=args.seed + k)
+        photo = render_photo(
+            camera,
+            site,
+            poses[k],
+            exposure=args.exposure,
+            portrait=args.portrait,
+            colour=args.colour,
+            hot_pixels=args.hot_pixels,
+            other_lamps=_lamps(site, args.lamps, args.seed + k),
+            seed=args.seed + k,
+        )
         written_camera = photo.camera
         name = out if single else out / f"{k:04d}{'.png' if quality is None else '.jpg'}"
         if not cv2.imwrite(str(name), photo.image, [] if quality is None else [cv2.IMWRITE_JPEG_QUALITY, quality]):
             raise ArgumentError("{out}: cannot write {given!r}", given=str(name))
-        truths.append({"file": name.name, "position": poses[k].position.tolist(),
-                       "rotation": poses[k].rotation.tolist(),
-                       "beacons": [{"frequency": float(f), "pixel": pixel.tolist(), "in_view": bool(seen)}
-                                   for f, pixel, seen in zip(site.beacon_frequencies, photo.truth.pixels,
-                                                             photo.truth.in_view)],
-                       "lamps": [{"pixel": pixel.tolist(), "in_view": bool(_inside(pixel, written_camera))}
-                                 for pixel in photo.truth.lamp_pixels]})
+        truths.append(
+            {
+                "file": name.name,
+                "position": poses[k].position.tolist(),
+                "rotation": poses[k].rotation.tolist(),
+                "beacons": [
+                    {"frequency": float(f), "pixel": pixel.tolist(), "in_view": bool(seen)}
+                    for f, pixel, seen in zip(site.beacon_frequencies, photo.truth.pixels, photo.truth.in_view)
+                ],
+                "lamps": [
+                    {"pixel": pixel.tolist(), "in_view": bool(_inside(pixel, written_camera))}
+                    for pixel in photo.truth.lamp_pixels
+                ],
+            }
+        )
     camera_file, truth_file = (out.with_name(out.name + suffix) for suffix in (".camera.json", ".truth.json"))
     camera_file.write_text(json.dumps(camera_to_dict(written_camera), indent=1))
     truth_file.write_text(json.dumps({"site": str(args.beacons), "seed": args.seed, "photos": truths}, indent=1))
-    print(f"wrote {args.photos} photo(s) of {site.beacon_frequencies.size} beacons, {written_camera.width} x"
-          f" {written_camera.height} px, to {out}; their camera {camera_file}, their truth {truth_file}")
+    print(
+        f"wrote {args.photos} photo(s) of {site.beacon_frequencies.size} beacons, {written_camera.width} x"
+        f" {written_camera.height} px, to {out}; their camera {camera_file}, their truth {truth_file}"
+    )
     return 0
 
 
 def _inside(pixel, camera) -> bool:
-    return bool(np.isfinite(pixel).all() and -0.5 <= pixel[0] <= camera.width - 0.5
-                and -0.5 <= pixel[1] <= camera.height - 0.5)
+    return bool(
+        np.isfinite(pixel).all() and -0.5 <= pixel[0] <= camera.width - 0.5 and -0.5 <= pixel[1] <= camera.height - 0.5
+    )
 
 
 def _lamps(site, count: int, seed: int) -> np.ndarray:

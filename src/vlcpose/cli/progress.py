@@ -31,8 +31,9 @@ class Progress:
         if self._bar is None:
             from tqdm import tqdm
 
-            self._bar = tqdm(total=total, desc=self.label, unit=self.unit.rstrip("s"), file=self.stream,
-                             dynamic_ncols=True)
+            self._bar = tqdm(
+                total=total, desc=self.label, unit=self.unit.rstrip("s"), file=self.stream, dynamic_ncols=True
+            )
         # A video's frame count is a hint that the frames read may exceed.
         self._bar.total = total
         self._bar.update(done - self._bar.n)

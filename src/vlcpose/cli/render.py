@@ -11,47 +11,95 @@ from .arguments import COUNT, NON_NEGATIVE, POSITIVE, jpeg_quality, number
 
 def add_parser(commands) -> None:
     """The `render` command's arguments."""
-    p = commands.add_parser("render", help="render a synthetic capture (.npz, PNG folder or video)",
-                            description="Render the bundled scene (the paper's experiment) as a camera would capture"
-                                        " it. Beside a folder or a video, OUT.json keeps the camera, the chip rate"
-                                        " and the frame times, so that `vlcpose locate OUT` needs no other flag.")
-    p.add_argument("--out", required=True,
-                   help="capture.npz, a folder name (PNGs) or a video (.avi, .mkv, .mp4, .mov: lossless FFV1)")
+    p = commands.add_parser(
+        "render",
+        help="render a synthetic capture (.npz, PNG folder or video)",
+        description="Render the bundled scene (the paper's experiment) as a camera would capture"
+        " it. Beside a folder or a video, OUT.json keeps the camera, the chip rate"
+        " and the frame times, so that `vlcpose locate OUT` needs no other flag.",
+    )
+    p.add_argument(
+        "--out",
+        required=True,
+        help="capture.npz, a folder name (PNGs) or a video (.avi, .mkv, .mp4, .mov: lossless FFV1)",
+    )
     p.add_argument("--mode", choices=("leds", "panel"), default="leds")
-    p.add_argument("--seconds", type=POSITIVE,
-                   help="length of the capture: at least two VLC frames, 1.38 s (12.5 s with --full-frames), so"
-                        " that it holds a whole one (default 1.4 s, 12.5 s with --full-frames)")
-    p.add_argument("--full-frames", action="store_true",
-                   help="full frames at 165 fps (66 chips/s) instead of a 1920 x 60 ROI at 1500 fps (600 chips/s)")
+    p.add_argument(
+        "--seconds",
+        type=POSITIVE,
+        help="length of the capture: at least two VLC frames, 1.38 s (12.5 s with --full-frames), so"
+        " that it holds a whole one (default 1.4 s, 12.5 s with --full-frames)",
+    )
+    p.add_argument(
+        "--full-frames",
+        action="store_true",
+        help="full frames at 165 fps (66 chips/s) instead of a 1920 x 60 ROI at 1500 fps (600 chips/s)",
+    )
     p.add_argument("--seed", type=int, default=1)
-    p.add_argument("--site", help="site file (YAML/JSON, vlcpose.Site): render every luminaire of it as a panel,"
-                                  " each transmitter with its own id, phase and clock error (default: the bundled"
-                                  " scene); OUT.json beside OUT then holds the transmitters' truth")
-    p.add_argument("--camera", help="with --site: camera file (default: Table II's, 640 x 480); with --beacons: the"
-                                    " sensor's camera file, with row_time (default the Lumia 1020's, 7712 x 4352)")
-    p.add_argument("--position", type=float, nargs=3, metavar=("X", "Y", "Z"),
-                   help="with --site: the camera's position, metres, looking straight up (default: 2.5 m below"
-                        " the luminaires' mean)")
-    p.add_argument("--clock-error", type=NON_NEGATIVE, default=0.02,
-                   help="with --site: each transmitter's clock is off by up to this fraction (default 0.02)")
+    p.add_argument(
+        "--site",
+        help="site file (YAML/JSON, vlcpose.Site): render every luminaire of it as a panel,"
+        " each transmitter with its own id, phase and clock error (default: the bundled"
+        " scene); OUT.json beside OUT then holds the transmitters' truth",
+    )
+    p.add_argument(
+        "--camera",
+        help="with --site: camera file (default: Table II's, 640 x 480); with --beacons: the"
+        " sensor's camera file, with row_time (default the Lumia 1020's, 7712 x 4352)",
+    )
+    p.add_argument(
+        "--position",
+        type=float,
+        nargs=3,
+        metavar=("X", "Y", "Z"),
+        help="with --site: the camera's position, metres, looking straight up (default: 2.5 m below"
+        " the luminaires' mean)",
+    )
+    p.add_argument(
+        "--clock-error",
+        type=NON_NEGATIVE,
+        default=0.02,
+        help="with --site: each transmitter's clock is off by up to this fraction (default 0.02)",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
-    p.add_argument("--beacons", metavar="SITE",
-                   help="render rolling-shutter photos of this site file's tone beacons instead (--out photo.jpg,"
-                        " or a folder for --photos N), with OUT.camera.json and OUT.truth.json beside them")
+    p.add_argument(
+        "--beacons",
+        metavar="SITE",
+        help="render rolling-shutter photos of this site file's tone beacons instead (--out photo.jpg,"
+        " or a folder for --photos N), with OUT.camera.json and OUT.truth.json beside them",
+    )
     photo = p.add_argument_group("with --beacons")
     photo.add_argument("--photos", type=COUNT, default=1, help="how many (default 1)")
-    photo.add_argument("--distance", type=POSITIVE, nargs=2, default=(1.5, 3.5), metavar=("LOW", "HIGH"),
-                       help="the camera's distance below the beacons, m (default 1.5 3.5)")
-    photo.add_argument("--tilt", type=NON_NEGATIVE, default=20.0,
-                       help="the beacons seen within this many degrees of straight up (default 20)")
-    photo.add_argument("--margin", type=NON_NEGATIVE, default=80.0,
-                       help="every beacon at least this far inside the image, px (default 80)")
+    photo.add_argument(
+        "--distance",
+        type=POSITIVE,
+        nargs=2,
+        default=(1.5, 3.5),
+        metavar=("LOW", "HIGH"),
+        help="the camera's distance below the beacons, m (default 1.5 3.5)",
+    )
+    photo.add_argument(
+        "--tilt",
+        type=NON_NEGATIVE,
+        default=20.0,
+        help="the beacons seen within this many degrees of straight up (default 20)",
+    )
+    photo.add_argument(
+        "--margin",
+        type=NON_NEGATIVE,
+        default=80.0,
+        help="every beacon at least this far inside the image, px (default 80)",
+    )
     photo.add_argument("--exposure", type=POSITIVE, default=1 / 16_000, help="s (default 1/16000)")
     photo.add_argument("--jpeg-quality", type=jpeg_quality, default=90, help="1-100, 0 for PNG (default 90)")
     photo.add_argument("--portrait", action="store_true", help="the photo turned to portrait (bands along columns)")
     photo.add_argument("--colour", action="store_true", help="a colour photo (default grey)")
-    photo.add_argument("--lamps", type=number(int, strict=False), default=0,
-                       help="steady lamps on the ceiling near the beacons (default 0)")
+    photo.add_argument(
+        "--lamps",
+        type=number(int, strict=False),
+        default=0,
+        help="steady lamps on the ceiling near the beacons (default 0)",
+    )
     photo.add_argument("--hot-pixels", type=number(int, strict=False), default=20, help="(default 20)")
     p.set_defaults(run=run)
 
@@ -60,8 +108,9 @@ def run(args) -> int:
     """A synthetic capture of a bundled scene, to .npz, a PNG folder or a video, with a sidecar
     beside a folder or a video so that `locate` needs no other flag."""
     if args.site and args.beacons:
-        raise ArgumentError("{site} renders a capture of a site's luminaires, {beacons} photos of its tone beacons:"
-                            " give one of them")
+        raise ArgumentError(
+            "{site} renders a capture of a site's luminaires, {beacons} photos of its tone beacons: give one of them"
+        )
     if args.site:
         from .site import render_site_command
 
@@ -76,13 +125,16 @@ def run(args) -> int:
     # A bad output path is refused before the rendering, not after it.
     kind = output_kind(args.out)
     with Progress("rendering", args.quiet) as progress:
-        capture = default_capture(seed=args.seed, seconds=args.seconds, mode=args.mode, roi=not args.full_frames,
-                                  progress=progress)
+        capture = default_capture(
+            seed=args.seed, seconds=args.seconds, mode=args.mode, roi=not args.full_frames, progress=progress
+        )
     with Progress(f"writing {args.out}", args.quiet) as progress:
         save_capture(capture, args.out, progress)
     rate = 1.0 / (capture.times[1] - capture.times[0])
     beside = "" if kind == "npz" else f", and beside it {sidecar_path(args.out)} (camera, chip rate, frame times)"
-    print(f"wrote {capture.frames.shape[0]} frames of {capture.frames.shape[2]} x {capture.frames.shape[1]} px at"
-          f" {rate:g} fps ({capture.frames.shape[0] / rate:.2f} s; chip rate {capture.chip_rate:g}/s) to {args.out}"
-          f" ({size_on_disk(args.out)}){beside}")
+    print(
+        f"wrote {capture.frames.shape[0]} frames of {capture.frames.shape[2]} x {capture.frames.shape[1]} px at"
+        f" {rate:g} fps ({capture.frames.shape[0] / rate:.2f} s; chip rate {capture.chip_rate:g}/s) to {args.out}"
+        f" ({size_on_disk(args.out)}){beside}"
+    )
     return 0

@@ -13,10 +13,19 @@ def add_parser(commands) -> None:
     p.add_argument("--runs", type=COUNT, default=1000, help="Monte Carlo runs per point (default 1000)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default="results", help="output folder (default results/)")
-    p.add_argument("--height-range", type=NON_NEGATIVE, nargs=2, default=(0.0, 2.0),
-                   help="receiver heights, metres (default 0 2; the paper does not state them)")
-    p.add_argument("--aim-offset", type=float, default=10.0,
-                   help="largest angle between the optical axis and the luminaire, degrees (default 10)")
+    p.add_argument(
+        "--height-range",
+        type=NON_NEGATIVE,
+        nargs=2,
+        default=(0.0, 2.0),
+        help="receiver heights, metres (default 0 2; the paper does not state them)",
+    )
+    p.add_argument(
+        "--aim-offset",
+        type=float,
+        default=10.0,
+        help="largest angle between the optical axis and the luminaire, degrees (default 10)",
+    )
     p.set_defaults(run=run)
 
 

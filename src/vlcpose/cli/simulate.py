@@ -31,10 +31,14 @@ def run(args) -> int:
     luminaire = table2_luminaire(width=args.width, tilt_deg=args.tilt, tilt_axis=tuple(args.tilt_axis))
     scenes = random_scenes(args.runs, luminaire=luminaire, seed=args.seed, height_range=tuple(args.height_range))
     pixels = observe(scenes.pixels, args.sigma, args.images, seed=args.seed + 1)
-    print(f"{args.runs} runs, seed {args.seed}: width {args.width:g} m, tilt {args.tilt:g} deg about"
-          f" {tuple(args.tilt_axis)}, noise {args.sigma:g} px over {args.images} images, camera height"
-          f" {args.height_range[0]:g}-{args.height_range[1]:g} m")
-    print(f"{'method':24s} {'E_P mean':>9s} {'median':>8s} {'p95':>8s}  {'E_O mean phi/theta/psi (deg)':>29s}  {'ok':>6s}")
+    print(
+        f"{args.runs} runs, seed {args.seed}: width {args.width:g} m, tilt {args.tilt:g} deg about"
+        f" {tuple(args.tilt_axis)}, noise {args.sigma:g} px over {args.images} images, camera height"
+        f" {args.height_range[0]:g}-{args.height_range[1]:g} m"
+    )
+    print(
+        f"{'method':24s} {'E_P mean':>9s} {'median':>8s} {'p95':>8s}  {'E_O mean phi/theta/psi (deg)':>29s}  {'ok':>6s}"
+    )
     for name in args.method:
         options = {"camera_height": scenes.poses.position[:, 2]} if args.known_height else {}
         if name == "ml":
@@ -43,7 +47,9 @@ def run(args) -> int:
         error = 100 * np.linalg.norm(result.pose.position - scenes.poses.position, axis=1)
         euler = np.degrees(orientation_errors(result.pose, scenes.poses))
         mean_euler = "/".join(f"{v:.2f}" for v in np.nanmean(euler, axis=0))
-        print(f"{name:24s} {np.nanmean(error):8.2f}c {np.nanmedian(error):7.2f}c {np.nanpercentile(error, 95):7.2f}c"
-              f"  {mean_euler:>29s}  {np.mean(result.ok):6.1%}")
+        print(
+            f"{name:24s} {np.nanmean(error):8.2f}c {np.nanmedian(error):7.2f}c {np.nanpercentile(error, 95):7.2f}c"
+            f"  {mean_euler:>29s}  {np.mean(result.ok):6.1%}"
+        )
     print("E_P in cm over all runs (a degenerate run, NaN, is left out); ok = share of poses with status ok")
     return 0

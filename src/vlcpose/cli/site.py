@@ -49,22 +49,34 @@ def render_site_command(args) -> int:
         raise ArgumentError("{site} holds no luminaire to render: {path!r}", path=args.site)
     camera = load_camera(args.camera) if args.camera else table2_camera()
     centres = np.array([lum.center for lum in site.luminaires.values()])
-    position = (np.array(args.position, float) if args.position is not None
-                else centres.mean(axis=0) - (0.0, 0.0, DEPTH))
+    position = np.array(args.position, float) if args.position is not None else centres.mean(axis=0) - (0.0, 0.0, DEPTH)
     pose = Pose(look_at(position[None], position[None] + (0.0, 0.0, 1.0), np.array([ROLL]))[0], position)
     rate = FULL_RATE if args.full_frames else ROI_RATE
     chip_rate = rate / SAMPLES_PER_CHIP
     least = site_seconds(chip_rate, rate, args.clock_error)
     seconds = least if args.seconds is None else args.seconds
     if seconds < least:
-        raise ArgumentError("a site capture of {given:g} s may end before a transmitter in view is decoded and its"
-                            " corners used (wherever its cycle starts, a whole VLC frame lies in two at the slowest"
-                            " clock): {seconds} must be at least {least:g}", given=seconds, least=least)
+        raise ArgumentError(
+            "a site capture of {given:g} s may end before a transmitter in view is decoded and its"
+            " corners used (wherever its cycle starts, a whole VLC frame lies in two at the slowest"
+            " clock): {seconds} must be at least {least:g}",
+            given=seconds,
+            least=least,
+        )
     times = np.arange(int(round(seconds * rate))) / rate
     roi = None if args.full_frames else transmitter_band(camera, site, pose)
     with Progress("rendering", args.quiet) as progress:
-        rendered = render_site(camera, site, pose, times, chip_rate, clock_error=args.clock_error, roi=roi,
-                               seed=args.seed, progress=progress)
+        rendered = render_site(
+            camera,
+            site,
+            pose,
+            times,
+            chip_rate,
+            clock_error=args.clock_error,
+            roi=roi,
+            seed=args.seed,
+            progress=progress,
+        )
     capture = rendered.capture
     with Progress(f"writing {args.out}", args.quiet) as progress:
         save_capture(capture, args.out, progress)
@@ -73,10 +85,12 @@ def render_site_command(args) -> int:
     meta[SITE_RENDER_KEY] = rendered.truth_dict()
     sidecar.write_text(json.dumps(meta))
     shape = capture.frames.shape
-    print(f"wrote {shape[0]} frames of {shape[2]} x {shape[1]} px at {rate:g} fps ({seconds:g} s; chip rate"
-          f" {chip_rate:g}/s, each transmitter within {100 * args.clock_error:g} % of it) of {len(site.luminaires)}"
-          f" luminaire(s) from {args.site} to {args.out}, and beside it {sidecar} (transmitters' ids, rates and"
-          f" phases)")
+    print(
+        f"wrote {shape[0]} frames of {shape[2]} x {shape[1]} px at {rate:g} fps ({seconds:g} s; chip rate"
+        f" {chip_rate:g}/s, each transmitter within {100 * args.clock_error:g} % of it) of {len(site.luminaires)}"
+        f" luminaire(s) from {args.site} to {args.out}, and beside it {sidecar} (transmitters' ids, rates and"
+        f" phases)"
+    )
     return 0
 
 
@@ -103,8 +117,10 @@ def locate_site_command(args) -> int:
     # Refused before the capture is read: the poses of several luminaires are solve_points's (ml),
     # and the tracker is not run on them yet.
     if args.method != "ml":
-        raise ArgumentError("a capture of several luminaires is solved by ml (solve_points): {method} cannot be"
-                            " {given!r}", given=args.method)
+        raise ArgumentError(
+            "a capture of several luminaires is solved by ml (solve_points): {method} cannot be {given!r}",
+            given=args.method,
+        )
     if args.track:
         raise ArgumentError("{track} is not available for a capture of several luminaires yet")
     with Progress(f"reading {args.input}", args.quiet) as progress:
@@ -114,15 +130,18 @@ def locate_site_command(args) -> int:
     if site is not None and args.position_sigma is not None:
         site = site.with_position_sigma(args.position_sigma)
     with Progress("finding the luminaires", args.quiet) as progress:
-        located = locate_site(capture, camera, site, chip_rate=args.chip_rate, sigma_px=args.sigma_px,
-                              progress=progress)
+        located = locate_site(
+            capture, camera, site, chip_rate=args.chip_rate, sigma_px=args.sigma_px, progress=progress
+        )
     start = capture.times[0]
     for track in located.tracks:
         name = "?" if track.luminaire_id is None else track.luminaire_id
         verb = "named" if track.packets == [] and np.isfinite(track.decoded_at) else "decoded"
         when = "never decoded" if not np.isfinite(track.decoded_at) else f"{verb} at {track.decoded_at - start:.2f} s"
-        print(f"luminaire {name}: {track.status}, {when}, {len(track.packets)} VLC frame(s), seen in"
-              f" {len(track.seen)} window(s)")
+        print(
+            f"luminaire {name}: {track.status}, {when}, {len(track.packets)} VLC frame(s), seen in"
+            f" {len(track.seen)} window(s)"
+        )
     ok = located.ok
     print(f"{located.frame_indices.size} poses from {located.times[0] - start:.2f} s, {int(ok.sum())} ok", end="")
     if ok.any():
@@ -132,8 +151,10 @@ def locate_site_command(args) -> int:
         print()
     sets, counts = np.unique([",".join(map(str, u)) or "none" for u in located.used], return_counts=True)
     print("luminaires used per frame: " + "; ".join(f"{{{s}}} in {n}" for s, n in zip(sets, counts)))
-    print(f"last: {format_pose(located.result.pose[-1])} status {located.status[-1]} from"
-          f" luminaire(s) {list(located.used[-1])}")
+    print(
+        f"last: {format_pose(located.result.pose[-1])} status {located.status[-1]} from"
+        f" luminaire(s) {list(located.used[-1])}"
+    )
     if args.out:
         write_site_poses(located, args.out)
         print(f"wrote {args.out}")

@@ -29,8 +29,10 @@ def run(args) -> int:
     scenes = random_scenes(1, luminaire=luminaire, seed=args.seed)
     truth = scenes.poses[0]
     pixels = observe(scenes.pixels, args.sigma, args.images, seed=args.seed + 1)[0]
-    print(f"Table II scene: luminaire {1.2:.2f} m x {args.width:.2f} m at the ceiling centre, tilted"
-          f" {args.tilt:g} deg about Y; pixel noise {args.sigma:g} px averaged over {args.images} images (seed {args.seed})")
+    print(
+        f"Table II scene: luminaire {1.2:.2f} m x {args.width:.2f} m at the ceiling centre, tilted"
+        f" {args.tilt:g} deg about Y; pixel noise {args.sigma:g} px averaged over {args.images} images (seed {args.seed})"
+    )
     print(f"image points p1..p4 (px): {np.array2string(pixels, precision=2, separator=', ').replace(chr(10), '')}")
     print(f"{'truth':26s} {format_pose(truth)}")
     sigma_px = max(args.sigma, 1e-3) / np.sqrt(args.images)
@@ -41,6 +43,8 @@ def run(args) -> int:
         result = solve(pixels, scenes.camera, luminaire, method=name, **options)
         error_cm = 100 * np.linalg.norm(result.pose.position - truth.position)
         angle = np.degrees(rotation.angle_between(result.pose.rotation, truth.rotation))
-        print(f"{label:26s} {format_pose(result.pose)}   error {error_cm:6.2f} cm {angle:5.2f} deg"
-              f"   reproj {result.reprojection_rms:6.2f} px   status {result.status}")
+        print(
+            f"{label:26s} {format_pose(result.pose)}   error {error_cm:6.2f} cm {angle:5.2f} deg"
+            f"   reproj {result.reprojection_rms:6.2f} px   status {result.status}"
+        )
     return 0

@@ -26,8 +26,11 @@ def _assess_batch(rotation, position, vertices_world, points, fx, fy, cx, cy, d,
         behind = False
         squared = 0.0
         for i in range(4):
-            offset = (vertices_world[i, 0] - position[n, 0], vertices_world[i, 1] - position[n, 1],
-                      vertices_world[i, 2] - position[n, 2])
+            offset = (
+                vertices_world[i, 0] - position[n, 0],
+                vertices_world[i, 1] - position[n, 1],
+                vertices_world[i, 2] - position[n, 2],
+            )
             # Pc = R^T (Pw - t), eq. (2) inverted.
             pc = (
                 rotation[n, 0, 0] * offset[0] + rotation[n, 1, 0] * offset[1] + rotation[n, 2, 0] * offset[2],
@@ -58,7 +61,17 @@ def assess(rotation, position, codes, points, camera: Camera, vertices_world, ma
     """
     rms = np.empty(rotation.shape[0])
     _assess_batch(
-        rotation, position, np.ascontiguousarray(vertices_world), np.ascontiguousarray(points),
-        camera.fx, camera.fy, camera.cx, camera.cy, camera.coefficients, float(max_reprojection), codes, rms,
+        rotation,
+        position,
+        np.ascontiguousarray(vertices_world),
+        np.ascontiguousarray(points),
+        camera.fx,
+        camera.fy,
+        camera.cx,
+        camera.cy,
+        camera.coefficients,
+        float(max_reprojection),
+        codes,
+        rms,
     )
     return rms

@@ -30,8 +30,9 @@ def _crlb_batch(rotation, position, vertices_world, fx, fy, cx, cy, d, distorted
     hessian, gradient = np.empty((6, 6)), np.empty(6)
     anywhere = np.zeros((4, 2))
     for n in range(rotation.shape[0]):
-        _, front = evaluate(rotation[n], position[n], vertices_world, anywhere, fx, fy, cx, cy, d, distorted,
-                            jacobian, residual)
+        _, front = evaluate(
+            rotation[n], position[n], vertices_world, anywhere, fx, fy, cx, cy, d, distorted, jacobian, residual
+        )
         # The prior's rows at the true down direction, R^T (0, 0, -1): its Jacobian there.
         down = (-rotation[n, 2, 0], -rotation[n, 2, 1], -rotation[n, 2, 2], weight)
         evaluate_prior(rotation[n], down, jacobian, residual, 8)
@@ -59,8 +60,20 @@ def crlb(camera: Camera, luminaire: Luminaire, pose: Pose, sigma_px, gravity_sig
     rotation = np.ascontiguousarray(pose.rotation.reshape(-1, 3, 3))
     position = np.ascontiguousarray(pose.position.reshape(-1, 3))
     out = np.empty((rotation.shape[0], 6, 6))
-    _crlb_batch(rotation, position, luminaire.vertices_world, camera.fx, camera.fy, camera.cx, camera.cy,
-                camera.coefficients, camera.dist is not None, sigma, weight, out)
+    _crlb_batch(
+        rotation,
+        position,
+        luminaire.vertices_world,
+        camera.fx,
+        camera.fy,
+        camera.cx,
+        camera.cy,
+        camera.coefficients,
+        camera.dist is not None,
+        sigma,
+        weight,
+        out,
+    )
     return out if pose.is_batch else out[0]
 
 

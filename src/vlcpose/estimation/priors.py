@@ -45,8 +45,10 @@ def gravity_priors(gravity, gravity_sigma, n: int, sigma_px: float) -> np.ndarra
     norm = np.linalg.norm(down, axis=-1)
     if not np.all(np.abs(norm - 1.0) <= UNIT_TOLERANCE):
         worst = float(np.max(np.abs(norm - 1.0)))
-        raise OptionError(f"gravity must be a unit direction (within {UNIT_TOLERANCE}): normalise the accelerometer"
-                          f" reading; a norm is {1.0 + worst if np.max(norm) > 1 else 1.0 - worst:.6g}")
+        raise OptionError(
+            f"gravity must be a unit direction (within {UNIT_TOLERANCE}): normalise the accelerometer"
+            f" reading; a norm is {1.0 + worst if np.max(norm) > 1 else 1.0 - worst:.6g}"
+        )
     priors = np.empty((n, 4))
     priors[:, :3] = np.broadcast_to(down / norm[..., None], (n, 3))
     priors[:, 3] = sigma_px / sigma

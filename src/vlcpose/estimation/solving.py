@@ -87,8 +87,12 @@ class PoseResult:
         result = object.__new__(cls)
         fields = result.__dict__
         fields["pose"], fields["reprojection_rms"], fields["ok"], fields["status"] = pose, reprojection_rms, ok, status
-        fields["method"], fields["points"], fields["covariance"], fields["alternative"] = (method, points, covariance,
-                                                                                           alternative)
+        fields["method"], fields["points"], fields["covariance"], fields["alternative"] = (
+            method,
+            points,
+            covariance,
+            alternative,
+        )
         return result
 
 
@@ -157,16 +161,25 @@ def _mark_mirrored(codes, points, camera, luminaire, method, max_reprojection, o
     if not doubtful.any():
         return
     n = points.shape[0]
-    subset = {k: (np.asarray(v)[doubtful] if _per_scene(k, v, n) else v) for k, v in options.items()
-              if k in _OPTIONS["ml"]}
+    subset = {
+        k: (np.asarray(v)[doubtful] if _per_scene(k, v, n) else v) for k, v in options.items() if k in _OPTIONS["ml"]
+    }
     candidates = points[doubtful]
-    swapped = solve(candidates[:, _REVERSED], camera, luminaire, "ml", None, max_reprojection,
-                    check_mirror=False, **subset).ok
+    swapped = solve(
+        candidates[:, _REVERSED], camera, luminaire, "ml", None, max_reprojection, check_mirror=False, **subset
+    ).ok
     if method != "ml" and swapped.any():
         # The given order must fail the same strict test, not only the method's looser one.
-        given = solve(candidates[swapped], camera, luminaire, "ml", None, max_reprojection, check_mirror=False,
-                      **{k: (v[swapped] if _per_scene(k, v, swapped.size) else v)
-                         for k, v in subset.items()}).status
+        given = solve(
+            candidates[swapped],
+            camera,
+            luminaire,
+            "ml",
+            None,
+            max_reprojection,
+            check_mirror=False,
+            **{k: (v[swapped] if _per_scene(k, v, swapped.size) else v) for k, v in subset.items()},
+        ).status
         given = np.isin(given, [status.NAMES[code] for code in status.FITTING])
         swapped[np.flatnonzero(swapped)[given]] = False
     codes[np.flatnonzero(doubtful)[swapped]] = status.MIRRORED
@@ -263,8 +276,9 @@ def solve(
     if estimate.alternative_rotation is not None:
         alternative = Pose._trusted(estimate.alternative_rotation, estimate.alternative_position)
     names = np.take(_STATUS_NAME_ROWS, codes, axis=0).view(_STATUS_NAMES.dtype).reshape(-1)
-    return PoseResult._trusted(Pose._trusted(rotation, position), rms, ok, names, method, batch, estimate.covariance,
-                               alternative)
+    return PoseResult._trusted(
+        Pose._trusted(rotation, position), rms, ok, names, method, batch, estimate.covariance, alternative
+    )
 
 
 def _first_scene(estimate: Estimate, points, camera, luminaire, max_reprojection) -> SceneEstimate:
@@ -272,20 +286,27 @@ def _first_scene(estimate: Estimate, points, camera, luminaire, max_reprojection
     codes, rms = estimate.status, estimate.reprojection_rms
     if rms is None:
         codes = codes.copy()
-        rms = assess(estimate.rotation, estimate.position, codes, points, camera, luminaire.vertices_world,
-                     max_reprojection)
+        rms = assess(
+            estimate.rotation, estimate.position, codes, points, camera, luminaire.vertices_world, max_reprojection
+        )
     rotation, position = estimate.rotation[0], estimate.position[0]
     rotation.setflags(write=False)
     position.setflags(write=False)
     ambiguous = codes[0] == status.AMBIGUOUS and estimate.alternative_rotation is not None
-    return SceneEstimate(rotation, position, int(codes[0]),
-                         None if estimate.covariance is None else estimate.covariance[0],
-                         estimate.alternative_rotation[0] if ambiguous else None,
-                         estimate.alternative_position[0] if ambiguous else None, float(rms[0]))
+    return SceneEstimate(
+        rotation,
+        position,
+        int(codes[0]),
+        None if estimate.covariance is None else estimate.covariance[0],
+        estimate.alternative_rotation[0] if ambiguous else None,
+        estimate.alternative_position[0] if ambiguous else None,
+        float(rms[0]),
+    )
 
 
-def _scene_result(scene: SceneEstimate, observation: Observation, luminaire, method, max_reprojection, mirror,
-                  options) -> PoseResult:
+def _scene_result(
+    scene: SceneEstimate, observation: Observation, luminaire, method, max_reprojection, mirror, options
+) -> PoseResult:
     """`solve`'s result for one scene: raises if it has no pose, checks the mirror order if
     asked. A maximum-likelihood result (it has a covariance) always carries an alternative, the
     shared NaN pose when the scene is not ambiguous."""
@@ -302,8 +323,14 @@ def _scene_result(scene: SceneEstimate, observation: Observation, luminaire, met
         if scene.alternative_rotation is not None:
             alternative = Pose._trusted(scene.alternative_rotation, scene.alternative_position, read_only=True)
     return PoseResult._trusted(
-        Pose._trusted(scene.rotation, scene.position, read_only=True), scene.reprojection_rms, code == status.OK,
-        status.NAMES[code], method, observation.points[0], scene.covariance, alternative,
+        Pose._trusted(scene.rotation, scene.position, read_only=True),
+        scene.reprojection_rms,
+        code == status.OK,
+        status.NAMES[code],
+        method,
+        observation.points[0],
+        scene.covariance,
+        alternative,
     )
 
 
@@ -340,9 +367,17 @@ def _world_sigmas(world_sigma_m, count: int) -> np.ndarray | None:
     return array if array.any() else None
 
 
-def solve_points(points, camera: Camera, world_points, sigma_px=DEFAULT_SIGMA_PX,
-                 max_reprojection: float = DEFAULT_MAX_REPROJECTION, gravity=None, gravity_sigma=None,
-                 bounds=None, world_sigma_m=None) -> PoseResult:
+def solve_points(
+    points,
+    camera: Camera,
+    world_points,
+    sigma_px=DEFAULT_SIGMA_PX,
+    max_reprojection: float = DEFAULT_MAX_REPROJECTION,
+    gravity=None,
+    gravity_sigma=None,
+    bounds=None,
+    world_sigma_m=None,
+) -> PoseResult:
     """The camera's pose from K >= 3 known points, by maximum likelihood as `solve`'s "ml" from a
     luminaire's corners (`solvers/points.py`).
 
@@ -383,29 +418,49 @@ def solve_points(points, camera: Camera, world_points, sigma_px=DEFAULT_SIGMA_PX
         sigma = positive_scalar(sigma_px, "sigma_px")
         priors = gravity_priors(gravity, gravity_sigma, batch.shape[0], sigma)
         rotation, position, alt_rotation, alt_position, covariance, codes, rms = solve_point_batch(
-            batch, camera, world, sigma, TEST_PROBABILITY, max_reprojection, priors, bounds_box(bounds))
+            batch, camera, world, sigma, TEST_PROBABILITY, max_reprojection, priors, bounds_box(bounds)
+        )
     else:
         # The weighted polish (`weighted.py`) refines without a prior: refused, not ignored.
         if gravity is not None or bounds is not None:
             what = "world_sigma_m" if world_sigmas is not None else "sigma_px: one sigma per point"
-            raise OptionError(f"{what} does not take gravity= or bounds= (yet); give one pixel sigma and exact"
-                              " points with them")
+            raise OptionError(
+                f"{what} does not take gravity= or bounds= (yet); give one pixel sigma and exact points with them"
+            )
 
         def core(scenes, sigma):
             return solve_point_batch(scenes, camera, world, sigma, TEST_PROBABILITY, max_reprojection)
 
         rotation, position, alt_rotation, alt_position, covariance, codes, rms = solve_weighted(
-            batch, camera, world, sigmas, core, TEST_PROBABILITY, max_reprojection, world_sigmas)
+            batch, camera, world, sigmas, core, TEST_PROBABILITY, max_reprojection, world_sigmas
+        )
     if single:
         code = int(codes[0])
         if code == status.DEGENERATE:
-            raise DegenerateGeometryError("points: fewer than three points seen, or no pose puts them all in front"
-                                          " of the camera")
+            raise DegenerateGeometryError(
+                "points: fewer than three points seen, or no pose puts them all in front of the camera"
+            )
         alternative = _NO_POSE
         if code == status.AMBIGUOUS:
             alternative = Pose._trusted(alt_rotation[0], alt_position[0])
-        return PoseResult._trusted(Pose._trusted(rotation[0], position[0]), float(rms[0]), code == status.OK,
-                                   status.NAMES[code], "ml", batch[0], covariance[0], alternative)
+        return PoseResult._trusted(
+            Pose._trusted(rotation[0], position[0]),
+            float(rms[0]),
+            code == status.OK,
+            status.NAMES[code],
+            "ml",
+            batch[0],
+            covariance[0],
+            alternative,
+        )
     names = np.take(_STATUS_NAME_ROWS, codes, axis=0).view(_STATUS_NAMES.dtype).reshape(-1)
-    return PoseResult._trusted(Pose._trusted(rotation, position), rms, codes == status.OK, names, "ml", batch,
-                               covariance, Pose._trusted(alt_rotation, alt_position))
+    return PoseResult._trusted(
+        Pose._trusted(rotation, position),
+        rms,
+        codes == status.OK,
+        names,
+        "ml",
+        batch,
+        covariance,
+        Pose._trusted(alt_rotation, alt_position),
+    )

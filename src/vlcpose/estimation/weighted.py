@@ -60,15 +60,25 @@ def point_sigmas(sigma_px, count: int) -> np.ndarray | None:
     if array.ndim == 0:
         return None
     if array.shape not in ((count,), (count, 2)):
-        raise ValueError(f"must be one number, one per point ({count},) or one per point and coordinate"
-                         f" ({count}, 2), got shape {array.shape}")
+        raise ValueError(
+            f"must be one number, one per point ({count},) or one per point and coordinate"
+            f" ({count}, 2), got shape {array.shape}"
+        )
     if not (np.isfinite(array).all() and (array > 0).all()):
         raise ValueError(f"must be finite and positive, got {array.tolist()}")
     return array
 
 
-def solve_weighted(batch: np.ndarray, camera, world: np.ndarray, sigmas: np.ndarray, core, probability: float,
-                   max_reprojection: float, world_sigmas: np.ndarray | None = None):
+def solve_weighted(
+    batch: np.ndarray,
+    camera,
+    world: np.ndarray,
+    sigmas: np.ndarray,
+    core,
+    probability: float,
+    max_reprojection: float,
+    world_sigmas: np.ndarray | None = None,
+):
     """The weighted maximum-likelihood pose of each scene of `batch` (N, K, 2) pixels, world
     (K, 3) m, sigmas (K,) px, world_sigmas (K,) m or None; `core(batch, sigma)` is the core's
     solve at one sigma (the tuple `solvers.points.solve_points` returns). Returns the same tuple,
@@ -103,8 +113,9 @@ def solve_weighted(batch: np.ndarray, camera, world: np.ndarray, sigmas: np.ndar
     return rotation, position, alt_rotation, alt_position, covariance, codes, rms
 
 
-def combined_sigmas(rotation, position, world: np.ndarray, camera, sigmas: np.ndarray,
-                    world_sigmas: np.ndarray | None) -> np.ndarray:
+def combined_sigmas(
+    rotation, position, world: np.ndarray, camera, sigmas: np.ndarray, world_sigmas: np.ndarray | None
+) -> np.ndarray:
     """Each point's pixel sigma with its position's error projected through the pose (rotation
     world_from_camera, position): sqrt(sigma^2 + J Sigma_w J^T's diagonal), per coordinate for
     sigmas (K, 2), its mean over u and v for sigmas (K,)."""
@@ -134,8 +145,9 @@ def _largest_combined(result, batch, camera, world, sigmas, world_sigmas) -> flo
     largest = 0.0
     for n in range(batch.shape[0]):
         if codes[n] != status.DEGENERATE and np.isfinite(position[n]).all():
-            largest = max(largest, float(np.max(combined_sigmas(rotation[n], position[n], world, camera, sigmas,
-                                                                world_sigmas))))
+            largest = max(
+                largest, float(np.max(combined_sigmas(rotation[n], position[n], world, camera, sigmas, world_sigmas)))
+            )
     return largest
 
 
@@ -206,8 +218,9 @@ def _polish(rotation, position, world, points, camera, sigmas):
             break
         rotate_left(-step[0], -step[1], -step[2], rotation, trial_rotation)
         trial_position = position - step[3:]
-        trial_cost, front = _weighted(trial_rotation, trial_position, world, points, camera, weights,
-                                      trial_jacobian, trial_residual)
+        trial_cost, front = _weighted(
+            trial_rotation, trial_position, world, points, camera, weights, trial_jacobian, trial_residual
+        )
         if front and trial_cost < cost:
             rotation, position, cost = trial_rotation.copy(), trial_position, trial_cost
             jacobian, trial_jacobian = trial_jacobian, jacobian
@@ -238,8 +251,16 @@ def point_crlb(camera, world_points, pose, sigma_px) -> np.ndarray:
     weights = _weights(sigmas)
     jacobian, residual = np.empty((weights.size, 6)), np.empty(weights.size)
     anywhere = np.zeros((world.shape[0], 2))
-    _, front = _weighted(np.ascontiguousarray(pose.rotation, dtype=float), np.array(pose.position, dtype=float), world,
-                         anywhere, camera, weights, jacobian, residual)
+    _, front = _weighted(
+        np.ascontiguousarray(pose.rotation, dtype=float),
+        np.array(pose.position, dtype=float),
+        world,
+        anywhere,
+        camera,
+        weights,
+        jacobian,
+        residual,
+    )
     if not front:
         return np.full((6, 6), np.nan)
     return np.linalg.inv(jacobian.T @ jacobian)

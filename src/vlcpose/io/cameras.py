@@ -47,7 +47,9 @@ def load_camera(path, name: str | None = None) -> Camera:
     with prefixed(CaptureError, f"camera file {str(path)!r}"):
         if not isinstance(values, dict):
             raise CaptureError(f"must hold a mapping of fields, got {type(values).__name__}")
-        chain = sorted((k for k in values if isinstance(k, str) and re.fullmatch(r"cam\d+", k)), key=lambda k: int(k[3:]))
+        chain = sorted(
+            (k for k in values if isinstance(k, str) and re.fullmatch(r"cam\d+", k)), key=lambda k: int(k[3:])
+        )
         if chain:
             return _from_kalibr(values, chain, "cam0" if name is None else name)
         if name is not None:
@@ -96,8 +98,9 @@ _DIST_KEYS = ("distortion_coefficients", "dist_coeffs", "distCoeffs", "D")
 def _from_opencv_fields(values: dict) -> Camera:
     """A camera from the fields of OpenCV's calibration output."""
     matrix_key = next((k for k in _MATRIX_KEYS if values.get(k) is not None), None)
-    missing = ([] if matrix_key else ["camera_matrix"]) + [k for k in ("image_width", "image_height")
-                                                           if values.get(k) is None]
+    missing = ([] if matrix_key else ["camera_matrix"]) + [
+        k for k in ("image_width", "image_height") if values.get(k) is None
+    ]
     if missing:
         raise CaptureError(f"lacks {', '.join(missing)}")
     dist_key = next((k for k in _DIST_KEYS if values.get(k) is not None), None)
@@ -111,13 +114,17 @@ _ROS_DISTORTION = {"plumb_bob": 5, "rational_polynomial": 8}
 
 def _from_ros(values: dict) -> Camera:
     """A camera from the fields of a ROS camera_info YAML file."""
-    missing = [k for k in ("image_width", "image_height", "camera_matrix", "distortion_coefficients") if k not in values]
+    missing = [
+        k for k in ("image_width", "image_height", "camera_matrix", "distortion_coefficients") if k not in values
+    ]
     if missing:
         raise CaptureError(f"lacks {', '.join(missing)} (a ROS camera_info file, as its distortion_model says)")
     model = values["distortion_model"]
     if not isinstance(model, str) or model not in _ROS_DISTORTION:
-        raise CaptureError(f"distortion_model {model!r} is not supported: vlcpose reads"
-                           f" {' and '.join(_ROS_DISTORTION)} (OpenCV's own models)")
+        raise CaptureError(
+            f"distortion_model {model!r} is not supported: vlcpose reads"
+            f" {' and '.join(_ROS_DISTORTION)} (OpenCV's own models)"
+        )
     dist = _numbers(values["distortion_coefficients"], "distortion_coefficients", _ROS_DISTORTION[model])
     return _pinhole(values, _numbers(values["camera_matrix"], "camera_matrix", 9), "camera_matrix", dist)
 
@@ -126,8 +133,17 @@ def _pinhole(values: dict, matrix: np.ndarray, matrix_key: str, dist) -> Camera:
     """The camera of the camera matrix `matrix` (9 numbers, row by row) named `matrix_key`, the
     image_width, image_height and row_time of `values`, and distortion coefficients `dist`."""
     fx, fy, cx, cy = intrinsics_from_matrix(matrix.reshape(3, 3), matrix_key)
-    return Camera(fx, fy, cx, cy, values["image_width"], values["image_height"], dist, values.get("row_time", 0.0),
-                  values.get("calibration_px", 0.0))
+    return Camera(
+        fx,
+        fy,
+        cx,
+        cy,
+        values["image_width"],
+        values["image_height"],
+        dist,
+        values.get("row_time", 0.0),
+        values.get("calibration_px", 0.0),
+    )
 
 
 def _from_kalibr(values: dict, chain: list[str], name: str) -> Camera:
@@ -138,18 +154,32 @@ def _from_kalibr(values: dict, chain: list[str], name: str) -> Camera:
         camera = values[name]
         if not isinstance(camera, dict):
             raise CaptureError(f"must be a mapping of fields, got {type(camera).__name__}")
-        missing = [k for k in ("camera_model", "intrinsics", "distortion_model", "distortion_coeffs", "resolution")
-                   if k not in camera]
+        missing = [
+            k
+            for k in ("camera_model", "intrinsics", "distortion_model", "distortion_coeffs", "resolution")
+            if k not in camera
+        ]
         if missing:
             raise CaptureError(f"lacks {', '.join(missing)}")
         for key, supported in (("camera_model", "pinhole"), ("distortion_model", "radtan")):
             if camera[key] != supported:
-                raise CaptureError(f"{key} {camera[key]!r} is not supported: vlcpose reads Kalibr's pinhole camera"
-                                   " with radtan distortion (OpenCV's k1, k2, p1, p2)")
+                raise CaptureError(
+                    f"{key} {camera[key]!r} is not supported: vlcpose reads Kalibr's pinhole camera"
+                    " with radtan distortion (OpenCV's k1, k2, p1, p2)"
+                )
         fu, fv, pu, pv = _numbers(camera["intrinsics"], "intrinsics", 4)
         width, height = _numbers(camera["resolution"], "resolution", 2)
-        return Camera(fu, fv, pu, pv, width, height, _numbers(camera["distortion_coeffs"], "distortion_coeffs", 4),
-                      camera.get("row_time", 0.0), camera.get("calibration_px", 0.0))
+        return Camera(
+            fu,
+            fv,
+            pu,
+            pv,
+            width,
+            height,
+            _numbers(camera["distortion_coeffs"], "distortion_coeffs", 4),
+            camera.get("row_time", 0.0),
+            camera.get("calibration_px", 0.0),
+        )
 
 
 def _numbers(value, key: str, count: int | None = None) -> np.ndarray:
@@ -165,8 +195,9 @@ def _numbers(value, key: str, count: int | None = None) -> np.ndarray:
         numbers = np.asarray(value, dtype=float).ravel()
     except (TypeError, ValueError):
         raise CaptureError(f"{key} must hold numbers, got {value!r}") from None
-    if declared is not None and not (all(isinstance(n, int) for n in declared)
-                                     and declared[0] * declared[1] == numbers.size):
+    if declared is not None and not (
+        all(isinstance(n, int) for n in declared) and declared[0] * declared[1] == numbers.size
+    ):
         raise CaptureError(f"{key} is declared {declared[0]!r} x {declared[1]!r} but holds {numbers.size} numbers")
     if count is not None and numbers.size != count:
         raise CaptureError(f"{key} must hold {count} numbers, got {numbers.size}")

@@ -40,8 +40,9 @@ def load_capture(path, fps: float | None = None, progress=None) -> Capture:
     elif path.suffix.lower() in VIDEO_SUFFIXES:
         frames, rate = _load_video(path, progress)
     else:
-        raise CaptureError(f"input {str(path)!r}: expected an .npz, a folder of images or a video"
-                           f" ({', '.join(VIDEO_SUFFIXES)})")
+        raise CaptureError(
+            f"input {str(path)!r}: expected an .npz, a folder of images or a video ({', '.join(VIDEO_SUFFIXES)})"
+        )
     return _with_sidecar(frames, path, fps, rate)
 
 
@@ -59,8 +60,11 @@ def require_to_locate(path, camera, chip_rate, fps) -> None:
     else:
         return
     meta = _read_sidecar(path)
-    require(camera=camera or meta.get("camera"), chip_rate=chip_rate or meta.get("chip_rate"),
-            fps=fps or meta.get("times") is not None or not path.is_dir())
+    require(
+        camera=camera or meta.get("camera"),
+        chip_rate=chip_rate or meta.get("chip_rate"),
+        fps=fps or meta.get("times") is not None or not path.is_dir(),
+    )
 
 
 def _with_sidecar(frames: np.ndarray, path: Path, fps, rate) -> Capture:
@@ -72,14 +76,20 @@ def _with_sidecar(frames: np.ndarray, path: Path, fps, rate) -> Capture:
     elif meta.get("times") is not None:
         times = np.asarray(meta["times"], float)
         if times.shape != frames.shape[:1]:
-            raise CaptureError(f"{str(sidecar_path(path))!r} lists {times.size} frame times for the"
-                               f" {frames.shape[0]} frames of {str(path)!r}")
+            raise CaptureError(
+                f"{str(sidecar_path(path))!r} lists {times.size} frame times for the"
+                f" {frames.shape[0]} frames of {str(path)!r}"
+            )
     elif rate and np.isfinite(rate) and rate > 0:
         times = np.arange(frames.shape[0]) / float(rate)
     else:
         kind = "the images of folder" if path.is_dir() else "video"
-        raise CaptureArgumentError("{kind} {path!r} come with no frame rate (no {sidecar!r} beside them):"
-                                   " pass {fps}", kind=kind, path=str(path), sidecar=sidecar_path(path).name)
+        raise CaptureArgumentError(
+            "{kind} {path!r} come with no frame rate (no {sidecar!r} beside them): pass {fps}",
+            kind=kind,
+            path=str(path),
+            sidecar=sidecar_path(path).name,
+        )
     try:
         camera = None if meta.get("camera") is None else camera_from_dict(meta["camera"])
     except VlcposeError as exc:
@@ -134,8 +144,9 @@ def read_photo(path) -> tuple[np.ndarray, int]:
     except (UnidentifiedImageError, OSError):
         tag = 1
     if tag not in _EXIF_TURNS:
-        raise CaptureError(f"image {str(path)!r}: EXIF orientation {tag} is a mirror image; only turns (1, 3, 6,"
-                           " 8) are supported")
+        raise CaptureError(
+            f"image {str(path)!r}: EXIF orientation {tag} is a mirror image; only turns (1, 3, 6, 8) are supported"
+        )
     turns = _EXIF_TURNS[tag]
     return (np.ascontiguousarray(np.rot90(stored, -turns)) if turns else stored), turns
 
@@ -197,8 +208,10 @@ def _gathered(images, expected: int, progress, where: str) -> np.ndarray | None:
         if frames is None:
             frames = np.empty((max(expected, 1),) + image.shape, image.dtype)
         elif image.shape != frames.shape[1:] or image.dtype != frames.dtype:
-            raise CaptureError(f"{where} differ in size or depth: frame {count} is {image.shape} {image.dtype},"
-                               f" the first {frames.shape[1:]} {frames.dtype}")
+            raise CaptureError(
+                f"{where} differ in size or depth: frame {count} is {image.shape} {image.dtype},"
+                f" the first {frames.shape[1:]} {frames.dtype}"
+            )
         if count == len(frames):
             frames = np.concatenate((frames, np.empty((len(frames) // 2 + 1,) + frames.shape[1:], frames.dtype)))
         frames[count] = image
@@ -218,7 +231,9 @@ def output_kind(path) -> str:
         return "folder"
     if suffix in VIDEO_SUFFIXES:
         return "video"
-    raise CaptureError(f"output {str(path)!r}: expected .npz, a folder name or a video file ({', '.join(VIDEO_SUFFIXES)})")
+    raise CaptureError(
+        f"output {str(path)!r}: expected .npz, a folder name or a video file ({', '.join(VIDEO_SUFFIXES)})"
+    )
 
 
 def save_capture(capture: Capture, path, progress=None) -> None:
@@ -248,15 +263,18 @@ def _write_video(capture: Capture, path: Path, progress) -> None:
     import cv2
 
     if capture.frames.dtype != np.uint8:
-        raise CaptureError(f"output {str(path)!r}: a video holds 8-bit frames, these are {capture.frames.dtype};"
-                           " save them to an .npz or a folder of PNGs")
+        raise CaptureError(
+            f"output {str(path)!r}: a video holds 8-bit frames, these are {capture.frames.dtype};"
+            " save them to an .npz or a folder of PNGs"
+        )
     height, width = capture.frames.shape[1:]
     rate = 1.0 / np.median(np.diff(capture.times)) if capture.times.size > 1 else 30.0
     writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"FFV1"), rate, (width, height), False)
     if not writer.isOpened():
         # A lossy codec would change the LED's brightness from frame to frame: none is used.
-        raise CaptureError(f"output {str(path)!r}: this OpenCV cannot write lossless FFV1 video;"
-                           " save to an .npz or a folder of PNGs")
+        raise CaptureError(
+            f"output {str(path)!r}: this OpenCV cannot write lossless FFV1 video; save to an .npz or a folder of PNGs"
+        )
     for k, frame in enumerate(capture.frames):
         writer.write(frame)
         if progress:
@@ -271,8 +289,11 @@ def _write_sidecar(capture: Capture, path: Path) -> None:
     if capture.key_frame is not None:
         key_name = path.name + ".key.png"
         cv2.imwrite(str(path.with_name(key_name)), capture.key_frame)
-    meta = {"camera": None if capture.camera is None else camera_to_dict(capture.camera),
-            "chip_rate": capture.chip_rate, "times": capture.times.tolist(),
-            "roi_origin": None if capture.roi_origin is None else list(map(int, capture.roi_origin)),
-            "key_frame": key_name}
+    meta = {
+        "camera": None if capture.camera is None else camera_to_dict(capture.camera),
+        "chip_rate": capture.chip_rate,
+        "times": capture.times.tolist(),
+        "roi_origin": None if capture.roi_origin is None else list(map(int, capture.roi_origin)),
+        "key_frame": key_name,
+    }
     sidecar_path(path).write_text(json.dumps(meta))

@@ -14,8 +14,13 @@ import numpy as np
 from ..model.capture import CaptureError
 
 # The columns that hold a list (a JSON array in a CSV cell): the 6 x 6 matrices, a site frame's ids.
-_LIST_COLUMNS = ("covariance_rad_m", "ros_covariance_m_rad", "filtered_covariance_rad_m",
-                 "filtered_ros_covariance_m_rad", "luminaire_ids")
+_LIST_COLUMNS = (
+    "covariance_rad_m",
+    "ros_covariance_m_rad",
+    "filtered_covariance_rad_m",
+    "filtered_ros_covariance_m_rad",
+    "luminaire_ids",
+)
 
 
 def pose_rows(located, tracked=None) -> list[dict]:
@@ -55,8 +60,12 @@ def _frame_rows(located) -> list[dict]:
     quaternions, ros_covariances = result.pose.quaternion(), result.ros_covariance()
     rows = []
     for i, k in enumerate(located.frame_indices):
-        row = {"frame": int(k), "time_s": float(located.times[i]), "status": str(result.status[i]),
-               "ok": bool(result.ok[i])}
+        row = {
+            "frame": int(k),
+            "time_s": float(located.times[i]),
+            "status": str(result.status[i]),
+            "ok": bool(result.ok[i]),
+        }
         row.update({f"{axis}_m": float(v) for axis, v in zip("xyz", result.pose.position[i])})
         row.update({f"{name}_deg": float(v) for name, v in zip(("phi", "theta", "psi"), angles[i])})
         row["reprojection_rms_px"] = float(result.reprojection_rms[i])
@@ -105,8 +114,12 @@ def photo_row(index: int, name, time: float, located, site) -> dict:
     row["covariance_rad_m"] = None if result is None else result.covariance.tolist()
     row["ros_covariance_m_rad"] = None if result is None else result.ros_covariance().tolist()
     alternative = located.alternative
-    row.update({f"alternative_{axis}_m": float(v)
-                for axis, v in zip("xyz", nan3 if alternative is None else alternative.position)})
+    row.update(
+        {
+            f"alternative_{axis}_m": float(v)
+            for axis, v in zip("xyz", nan3 if alternative is None else alternative.position)
+        }
+    )
     row["beacons"] = located.as_dict(site)["beacons"]
     return row
 

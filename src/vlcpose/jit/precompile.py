@@ -60,8 +60,15 @@ def _one_scene() -> None:
         solve(pixels[0], scenes.camera, scenes.luminaire, sigma_px=_SIGMA_PX, camera_height=scenes.poses.position[0, 2])
         # The gravity prior and the bounds are values in the same compiled signature: calls
         # with them must find the code the calls above compiled.
-        solve(pixels[0], scenes.camera, scenes.luminaire, sigma_px=_SIGMA_PX, gravity=_down(scenes)[0],
-              gravity_sigma=0.02, bounds=((0, 0, 0), (5, 5, 3)))
+        solve(
+            pixels[0],
+            scenes.camera,
+            scenes.luminaire,
+            sigma_px=_SIGMA_PX,
+            gravity=_down(scenes)[0],
+            gravity_sigma=0.02,
+            bounds=((0, 0, 0), (5, 5, 3)),
+        )
 
 
 def _batch_step() -> None:
@@ -105,9 +112,14 @@ def solve_reference() -> dict:
     """The batch solver's results on `reference_batch`, with its pixels, as arrays by name."""
     camera, luminaire, pixels = reference_batch()
     result = solve(pixels, camera, luminaire, sigma_px=4.0, check_mirror=False)
-    return {"pixels": pixels, "rotation": result.pose.rotation, "position": result.pose.position,
-            "alternative": result.alternative.position, "covariance": result.covariance,
-            "status": np.asarray(result.status).astype(str)}
+    return {
+        "pixels": pixels,
+        "rotation": result.pose.rotation,
+        "position": result.pose.position,
+        "alternative": result.alternative.position,
+        "covariance": result.covariance,
+        "status": np.asarray(result.status).astype(str),
+    }
 
 
 def reference_path() -> Path | None:
@@ -123,8 +135,15 @@ def _batch() -> None:
         scenes, pixels = _scenes(camera)
         solve(pixels, scenes.camera, scenes.luminaire, sigma_px=_SIGMA_PX)
         solve(pixels, scenes.camera, scenes.luminaire, sigma_px=_SIGMA_PX, camera_height=scenes.poses.position[:, 2])
-        solve(pixels, scenes.camera, scenes.luminaire, sigma_px=_SIGMA_PX, gravity=_down(scenes), gravity_sigma=0.02,
-              bounds=((0, 0, 0), (5, 5, 3)))
+        solve(
+            pixels,
+            scenes.camera,
+            scenes.luminaire,
+            sigma_px=_SIGMA_PX,
+            gravity=_down(scenes),
+            gravity_sigma=0.02,
+            bounds=((0, 0, 0), (5, 5, 3)),
+        )
     path = reference_path()
     if path is not None:
         np.savez(path, **solve_reference())
@@ -145,8 +164,14 @@ def _points() -> None:
         solve_points(pixels[0], scenes.camera, scenes.luminaire.vertices_world, sigma_px=_SIGMA_PX)
 
 
-TASKS = {"one-scene": _one_scene, "batch-step": _batch_step, "other-methods": _other_methods, "batch": _batch,
-         "oracle": _oracle, "points": _points}
+TASKS = {
+    "one-scene": _one_scene,
+    "batch-step": _batch_step,
+    "other-methods": _other_methods,
+    "batch": _batch,
+    "oracle": _oracle,
+    "points": _points,
+}
 # The two longest compiles first, side by side; the rest share what they compiled, or nothing,
 # and fill the second round (measured: `docs/performance.md`).
 ROUNDS = (("one-scene", "batch-step"), ("batch", "oracle", "points", "other-methods"))
@@ -157,11 +182,15 @@ def run_rounds(out=sys.stderr) -> None:
     `subprocess.CalledProcessError` for a task that failed."""
     for tasks in ROUNDS:
         started = time.perf_counter()
-        processes = {name: subprocess.Popen([sys.executable, "-m", "vlcpose.jit.precompile", "--task", name]) for name in tasks}
+        processes = {
+            name: subprocess.Popen([sys.executable, "-m", "vlcpose.jit.precompile", "--task", name]) for name in tasks
+        }
         for name, process in processes.items():
             if process.wait() != 0:
                 raise subprocess.CalledProcessError(process.returncode, process.args)
-        print(f"vlcpose.jit.precompile: {', '.join(tasks)} in {time.perf_counter() - started:.1f} s", file=out, flush=True)
+        print(
+            f"vlcpose.jit.precompile: {', '.join(tasks)} in {time.perf_counter() - started:.1f} s", file=out, flush=True
+        )
 
 
 def main(argv=None) -> int:
@@ -177,8 +206,9 @@ def main(argv=None) -> int:
         # its callers from the cache without typing it.
         wrong = borrowing_array_returns()
         if wrong:
-            raise TypeError("helpers compiled without reference counting return arrays (give them COUNTING): "
-                            + "; ".join(wrong))
+            raise TypeError(
+                "helpers compiled without reference counting return arrays (give them COUNTING): " + "; ".join(wrong)
+            )
     return 0
 
 

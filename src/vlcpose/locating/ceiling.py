@@ -86,9 +86,15 @@ class CeilingLocated:
         return self.status == "ok"
 
 
-def locate_site(capture: Capture, camera: Camera | None = None, site: Site | None = None,
-                chip_rate: float | None = None, window: int = WINDOW, sigma_px: float = 0.1,
-                progress=None) -> CeilingLocated:
+def locate_site(
+    capture: Capture,
+    camera: Camera | None = None,
+    site: Site | None = None,
+    chip_rate: float | None = None,
+    window: int = WINDOW,
+    sigma_px: float = 0.1,
+    progress=None,
+) -> CeilingLocated:
     """Poses from a capture of several luminaires (panels and four-LED arrays): see the module
     docstring. camera and chip_rate default to the capture's; site: a `vlcpose.Site` the decoded
     ids are checked against (and whose vertices and kinds are then used); window: frames per
@@ -110,7 +116,7 @@ def locate_site(capture: Capture, camera: Camera | None = None, site: Site | Non
     window_frames = [np.arange(count)] if roi else [np.arange(s, min(s + window, count)) for s in starts]
     windows_panels = []
     for w, span in enumerate(window_frames):
-        image = capture.key_frame if roi else frames[span[0]: span[-1] + 1].max(axis=0)
+        image = capture.key_frame if roi else frames[span[0] : span[-1] + 1].max(axis=0)
         windows_panels.append(detect_luminaires(image))
         if progress:
             progress(int(span[-1]) + 1, count)
@@ -127,23 +133,28 @@ def _solve(tracks, window_frames, times, camera, sigma_px, window, site=None) ->
         frame_window[span] = w
     decoded = [t.decoded_at for t in tracks if np.isfinite(t.decoded_at)]
     if not decoded:
-        raise CaptureError(f"capture: no luminaire's VLC frame decoded in its {times.size} frames"
-                           f" ({len(tracks)} luminaire(s) tracked): a capture must hold a whole VLC frame"
-                           f" ({FRAME_CHIPS} chips) of a transmitter in view")
+        raise CaptureError(
+            f"capture: no luminaire's VLC frame decoded in its {times.size} frames"
+            f" ({len(tracks)} luminaire(s) tracked): a capture must hold a whole VLC frame"
+            f" ({FRAME_CHIPS} chips) of a transmitter in view"
+        )
     chosen = np.flatnonzero(times >= min(decoded))
     position_sigma = 0.0 if site is None else site.position_sigma
-    result, used, unknown, luminaires = _solve_frames(tracks, chosen, frame_window, times, camera, sigma_px,
-                                                      position_sigma)
+    result, used, unknown, luminaires = _solve_frames(
+        tracks, chosen, frame_window, times, camera, sigma_px, position_sigma
+    )
     # A second pass names, through the first pass's poses, the panels whose transmitter never
     # decoded, and adds their corners.
     if site is not None and identify_by_site(tracks, site, chosen, result, used, frame_window, times, camera):
-        result, used, unknown, luminaires = _solve_frames(tracks, chosen, frame_window, times, camera, sigma_px,
-                                                          position_sigma)
+        result, used, unknown, luminaires = _solve_frames(
+            tracks, chosen, frame_window, times, camera, sigma_px, position_sigma
+        )
     status = np.array(result.status, dtype=object)
     empty = np.array([not u for u in used])
     status[empty] = np.where(unknown[empty], UNKNOWN_LUMINAIRE, NO_LUMINAIRE)
-    return CeilingLocated(chosen, times[chosen], result, [tuple(sorted(u)) for u in used], status.astype(str),
-                          luminaires, tracks, window)
+    return CeilingLocated(
+        chosen, times[chosen], result, [tuple(sorted(u)) for u in used], status.astype(str), luminaires, tracks, window
+    )
 
 
 def _solve_frames(tracks, chosen, frame_window, times, camera, sigma_px, position_sigma):
@@ -173,8 +184,12 @@ def _solve_frames(tracks, chosen, frame_window, times, camera, sigma_px, positio
             if t.luminaire_id in used[m]:
                 continue
             k = ids.index(t.luminaire_id)
-            points[m, 4 * k: 4 * k + 4] = corners[p_order(t.luminaire)]
+            points[m, 4 * k : 4 * k + 4] = corners[p_order(t.luminaire)]
             used[m].append(t.luminaire_id)
     world_sigma = position_sigma if position_sigma > 0 else None
-    return (solve_points(points, camera, world, sigma_px=sigma_px, world_sigma_m=world_sigma), used, unknown,
-            luminaires)
+    return (
+        solve_points(points, camera, world, sigma_px=sigma_px, world_sigma_m=world_sigma),
+        used,
+        unknown,
+        luminaires,
+    )

@@ -65,7 +65,7 @@ class Located:
 
 
 def _mode(image: np.ndarray) -> str:
-    """"panel" when one bright region dominates, else "leds"."""
+    """ "panel" when one bright region dominates, else "leds"."""
     import cv2
 
     gray = image.astype(np.float32)
@@ -88,8 +88,16 @@ def _detect(image: np.ndarray, mode: str):
     return leds[np.argsort(angle)], None, np.zeros(4, dtype=bool)
 
 
-def locate(capture: Capture, camera: Camera | None = None, method: str = "ml", chip_rate: float | None = None,
-           mode: str | None = None, window: int = WINDOW, progress=None, **options) -> Located:
+def locate(
+    capture: Capture,
+    camera: Camera | None = None,
+    method: str = "ml",
+    chip_rate: float | None = None,
+    mode: str | None = None,
+    window: int = WINDOW,
+    progress=None,
+    **options,
+) -> Located:
     """Poses from a capture: see the module docstring.
 
     camera and chip_rate default to the capture's own; mode: "leds", "panel" or None (decided
@@ -109,7 +117,7 @@ def locate(capture: Capture, camera: Camera | None = None, method: str = "ml", c
     geometry = capture.key_frame[None] if roi else None
     vertices, lines, hidden, previous = [], [], [], None
     for count, start in enumerate(starts):
-        image = geometry[0] if roi else frames[start: start + window].max(axis=0)
+        image = geometry[0] if roi else frames[start : start + window].max(axis=0)
         try:
             # The kind of luminaire is decided on the first window that shows one.
             mode = mode or _mode(image)
@@ -147,10 +155,12 @@ def locate(capture: Capture, camera: Camera | None = None, method: str = "ml", c
     packets: list[Packet] = decode(signal[transmitter, seen], times[seen], chip_rate)
     if not packets:
         period = FRAME_CHIPS / chip_rate
-        raise CaptureError("capture: the transmitting LED was found but no VLC frame decoded from it"
-                           f" ({times[-1] - times[0]:.2f} s of frames; at {chip_rate:g} chips/s a VLC frame takes"
-                           f" {period:.2f} s, and a capture holds a whole one wherever it starts only if it"
-                           f" lasts {2 * period:.2f} s)")
+        raise CaptureError(
+            "capture: the transmitting LED was found but no VLC frame decoded from it"
+            f" ({times[-1] - times[0]:.2f} s of frames; at {chip_rate:g} chips/s a VLC frame takes"
+            f" {period:.2f} s, and a capture holds a whole one wherever it starts only if it"
+            f" lasts {2 * period:.2f} s)"
+        )
     keys = {(p.luminaire_id, p.luminaire.vertices_world.tobytes()) for p in packets}
     if len(keys) > 1:
         raise CaptureError("capture: the decoded VLC frames disagree; more than one transmitter in view?")
@@ -160,14 +170,23 @@ def locate(capture: Capture, camera: Camera | None = None, method: str = "ml", c
     chosen = np.flatnonzero(seen & (times >= decoded_at))
     if chosen.size == 0:
         chosen = np.flatnonzero(seen)[-1:]
-    direction = reversed_is_better(vertices[first], lines[first], hidden[first], transmitter, camera, luminaire, method,
-                           options)
+    direction = reversed_is_better(
+        vertices[first], lines[first], hidden[first], transmitter, camera, luminaire, method, options
+    )
     order = cyclic(transmitter, direction)
     windows = per_frame[chosen]
     points = np.stack([np.where(hidden[w][order][:, None], np.nan, vertices[w][order]) for w in windows])
     edge = None if lines[first] is None else np.stack([lines_for(order, lines[w]) for w in windows])
     result = solve(points, camera, luminaire, method=method, edge_lines=edge, **options)
-    return Located(chosen, times[chosen], result, luminaire, luminaire_id, packets, result.points, mode,
-                   signal[transmitter], windows)
-
-
+    return Located(
+        chosen,
+        times[chosen],
+        result,
+        luminaire,
+        luminaire_id,
+        packets,
+        result.points,
+        mode,
+        signal[transmitter],
+        windows,
+    )

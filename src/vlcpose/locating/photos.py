@@ -95,18 +95,25 @@ class PhotoPose:
             "position": None if pose is None else pose.position.tolist(),
             "rotation": None if pose is None else pose.rotation.tolist(),
             "covariance": None if self.result is None else self.result.covariance.tolist(),
-            "alternative": None if self.alternative is None else {"position": self.alternative.position.tolist(),
-                                                                  "rotation": self.alternative.rotation.tolist()},
+            "alternative": None
+            if self.alternative is None
+            else {"position": self.alternative.position.tolist(), "rotation": self.alternative.rotation.tolist()},
             "calibration_px": self.calibration_px,
-            "beacons": [{"frequency": float(site.beacon_frequencies[self.beacon[k]]),
-                         "measured_frequency": float(self.tones[k].frequency),
-                         "pixel": self.blobs.blobs[k].centre.tolist(),
-                         "sigma_px": self.sigma_px[k].tolist()} for k in used],
+            "beacons": [
+                {
+                    "frequency": float(site.beacon_frequencies[self.beacon[k]]),
+                    "measured_frequency": float(self.tones[k].frequency),
+                    "pixel": self.blobs.blobs[k].centre.tolist(),
+                    "sigma_px": self.sigma_px[k].tolist(),
+                }
+                for k in used
+            ],
         }
 
 
-def locate_image(image, camera: Camera, site: Site, *, calibration_px: float | None = None,
-                 centre: str = "auto") -> PhotoPose:
+def locate_image(
+    image, camera: Camera, site: Site, *, calibration_px: float | None = None, centre: str = "auto"
+) -> PhotoPose:
     """The camera's pose from one photo of `site`'s tone beacons.
 
     image: (H, W) or (H, W, 3) uint8 (BGR), a rolling-shutter photo whose short exposure shows
@@ -136,8 +143,11 @@ def locate_image(image, camera: Camera, site: Site, *, calibration_px: float | N
     camera = camera.for_image(np.shape(image))
     blobs = find_blobs(image, camera, centre=centre)
     tones = tuple(measure_frequency(blob, camera.row_time) for blob in blobs.blobs)
-    assignment = assign(np.array([t.frequency for t in tones], float), site,
-                        sigmas=np.array([t.sigma if math.isfinite(t.sigma) else 0.0 for t in tones]))
+    assignment = assign(
+        np.array([t.frequency for t in tones], float),
+        site,
+        sigmas=np.array([t.sigma if math.isfinite(t.sigma) else 0.0 for t in tones]),
+    )
     none = np.full(len(tones), -1)
     # Each coordinate at its own standard error: across the bands (u of a landscape photo) a
     # centre is often far better known than along them.
@@ -150,8 +160,13 @@ def locate_image(image, camera: Camera, site: Site, *, calibration_px: float | N
             continue
         world_sigmas = site.beacon_position_sigmas[beacon[used]]
         try:
-            result = solve_points(blobs.centres[used], camera, site.beacon_positions[beacon[used]],
-                                  sigma_px=sigmas[used], world_sigma_m=world_sigmas)
+            result = solve_points(
+                blobs.centres[used],
+                camera,
+                site.beacon_positions[beacon[used]],
+                sigma_px=sigmas[used],
+                world_sigma_m=world_sigmas,
+            )
         except DegenerateGeometryError:
             continue
         if result.status in _FITTING:
@@ -165,11 +180,33 @@ def locate_image(image, camera: Camera, site: Site, *, calibration_px: float | N
         most = max(f[0] for f in misfits)
         _, _, beacon, result = min((f for f in misfits if f[0] == most), key=lambda f: f[1])
         sigmas = _at_pose(sigmas, beacon, result, camera, site)
-        return PhotoPose(result.status, result, None, blobs, tones, assignment, beacon, sigmas, calibration_px,
-                         camera, _misfit_reason(result, beacon, sigmas, site, calibration_px))
+        return PhotoPose(
+            result.status,
+            result,
+            None,
+            blobs,
+            tones,
+            assignment,
+            beacon,
+            sigmas,
+            calibration_px,
+            camera,
+            _misfit_reason(result, beacon, sigmas, site, calibration_px),
+        )
     if not fits:
-        return PhotoPose("too-few-beacons", None, None, blobs, tones, assignment, none, sigmas, calibration_px,
-                         camera, _missing_reason(blobs, tones, assignment, site))
+        return PhotoPose(
+            "too-few-beacons",
+            None,
+            None,
+            blobs,
+            tones,
+            assignment,
+            none,
+            sigmas,
+            calibration_px,
+            camera,
+            _missing_reason(blobs, tones, assignment, site),
+        )
     # An assignment that drops a blob fits wherever the whole one does: the most blobs win.
     most = max(f[0] for f in fits)
     best = sorted((f for f in fits if f[0] == most), key=lambda f: f[1])
@@ -177,12 +214,34 @@ def locate_image(image, camera: Camera, site: Site, *, calibration_px: float | N
     sigmas = _at_pose(sigmas, beacon, result, camera, site)
     used = int((beacon >= 0).sum())
     if len(best) > 1:
-        return PhotoPose("ambiguous", result, best[1][3].pose, blobs, tones, assignment, beacon, sigmas,
-                         calibration_px, camera, f"{used} beacons whose tones fit two assignments to the site's"
-                         " beacons, each with a pose: the photo cannot tell them apart")
+        return PhotoPose(
+            "ambiguous",
+            result,
+            best[1][3].pose,
+            blobs,
+            tones,
+            assignment,
+            beacon,
+            sigmas,
+            calibration_px,
+            camera,
+            f"{used} beacons whose tones fit two assignments to the site's"
+            " beacons, each with a pose: the photo cannot tell them apart",
+        )
     alternative = result.alternative if result.status == "ambiguous" else None
-    return PhotoPose(result.status, result, alternative, blobs, tones, assignment, beacon, sigmas, calibration_px,
-                     camera, _fit_reason(result, used, camera))
+    return PhotoPose(
+        result.status,
+        result,
+        alternative,
+        blobs,
+        tones,
+        assignment,
+        beacon,
+        sigmas,
+        calibration_px,
+        camera,
+        _fit_reason(result, used, camera),
+    )
 
 
 def _fit_reason(result: PoseResult, used: int, camera: Camera) -> str:
@@ -192,20 +251,25 @@ def _fit_reason(result: PoseResult, used: int, camera: Camera) -> str:
         return f"{used} beacons fit two poses (as three points often do): the photo cannot tell them apart"
     sd = float(np.sqrt(np.trace(result.covariance[3:, 3:])))
     if result.status == "uncertain":
-        return (f"{used} beacons fit, but the position's standard deviation, {100 * sd:.1f} cm, is more than a"
-                " tenth of the distance to them: too few, too close together or too far for their sigmas")
+        return (
+            f"{used} beacons fit, but the position's standard deviation, {100 * sd:.1f} cm, is more than a"
+            " tenth of the distance to them: too few, too close together or too far for their sigmas"
+        )
     return f"{used} beacons, reprojection RMS {result.reprojection_rms:.2f} px, position sd {100 * sd:.1f} cm"
 
 
-def _misfit_reason(result: PoseResult, beacon: np.ndarray, sigmas: np.ndarray, site: Site,
-                   calibration_px: float) -> str:
+def _misfit_reason(
+    result: PoseResult, beacon: np.ndarray, sigmas: np.ndarray, site: Site, calibration_px: float
+) -> str:
     """The reason line where no assignment's pose fits the blobs at their sigmas."""
     used = np.flatnonzero(beacon >= 0)
     map_sigma = site.beacon_position_sigmas[beacon[used]]
-    return (f"the {used.size} beacons' residuals (RMS {result.reprojection_rms:.2f} px) are beyond their sigmas"
-            f" ({sigmas[used].min():.2f}-{sigmas[used].max():.2f} px): the map or the camera is less exact than"
-            f" the site's position_sigma ({map_sigma.max():g} m) and calibration_px ({calibration_px:g} px) say,"
-            " or a blob is not its beacon")
+    return (
+        f"the {used.size} beacons' residuals (RMS {result.reprojection_rms:.2f} px) are beyond their sigmas"
+        f" ({sigmas[used].min():.2f}-{sigmas[used].max():.2f} px): the map or the camera is less exact than"
+        f" the site's position_sigma ({map_sigma.max():g} m) and calibration_px ({calibration_px:g} px) say,"
+        " or a blob is not its beacon"
+    )
 
 
 def _missing_reason(blobs: BlobSet, tones, assignment: Assignment, site: Site) -> str:
@@ -218,14 +282,17 @@ def _missing_reason(blobs: BlobSet, tones, assignment: Assignment, site: Site) -
     parts = [f"{count} {reason}" for reason, count in sorted(rejected.items())]
     if "no bands" in rejected:
         parts[[r for r, _ in sorted(rejected.items())].index("no bands")] += (
-            " (steady light; from beacons, an exposure too long for their bands)")
+            " (steady light; from beacons, an exposure too long for their bands)"
+        )
     assigned = int((assignment.status == "assigned").sum())
     measured = [f"{t.frequency:.0f}" for t in tones if math.isfinite(t.frequency)]
     lines = [f"{len(blobs.blobs)} banded blobs, {assigned} of them assigned to the site's beacons (3 needed)"]
     if measured and assigned == 0:
         tones_text = ", ".join(f"{f:g}" for f in site.beacon_frequencies)
-        lines.append(f"their tones ({', '.join(measured)} Hz) are none of the site's ({tones_text} Hz): a photo of"
-                     " another site, or a camera file whose row_time is wrong")
+        lines.append(
+            f"their tones ({', '.join(measured)} Hz) are none of the site's ({tones_text} Hz): a photo of"
+            " another site, or a camera file whose row_time is wrong"
+        )
     if parts:
         lines.append("rejected: " + ", ".join(parts))
     return "; ".join(lines)
@@ -236,8 +303,14 @@ def _at_pose(sigmas: np.ndarray, beacon: np.ndarray, result: PoseResult, camera:
     the pose (what the solve weighed it by)."""
     used = np.flatnonzero(beacon >= 0)
     combined = sigmas.copy()
-    combined[used] = combined_sigmas(result.pose.rotation, result.pose.position, site.beacon_positions[beacon[used]],
-                                     camera, sigmas[used], site.beacon_position_sigmas[beacon[used]])
+    combined[used] = combined_sigmas(
+        result.pose.rotation,
+        result.pose.position,
+        site.beacon_positions[beacon[used]],
+        camera,
+        sigmas[used],
+        site.beacon_position_sigmas[beacon[used]],
+    )
     return combined
 
 

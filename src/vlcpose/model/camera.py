@@ -60,8 +60,9 @@ class Camera:
             object.__setattr__(self, name, int(number))
         row_time = _number_or_nan(self.row_time)
         if isinstance(self.row_time, bool) or not (np.isfinite(row_time) and row_time >= 0):
-            raise CameraError(f"row_time must be a finite number of seconds >= 0 (0 for a global shutter),"
-                              f" got {self.row_time!r}")
+            raise CameraError(
+                f"row_time must be a finite number of seconds >= 0 (0 for a global shutter), got {self.row_time!r}"
+            )
         object.__setattr__(self, "row_time", row_time)
         calibration_px = _number_or_nan(self.calibration_px)
         if isinstance(self.calibration_px, bool) or not (np.isfinite(calibration_px) and calibration_px >= 0):
@@ -111,12 +112,23 @@ class Camera:
             raise CameraError(f"quarter_turns must be a whole number, got {quarter_turns!r}")
         turns = int(quarter_turns) % 4
         if turns and self.dist is not None and any(self.coefficients[[2, 3, 8, 9, 10, 11]]):
-            raise CameraError("a turned camera: tangential or thin-prism distortion is not supported; give a"
-                              " camera with radial distortion only")
+            raise CameraError(
+                "a turned camera: tangential or thin-prism distortion is not supported; give a"
+                " camera with radial distortion only"
+            )
         camera = self
         for _ in range(turns):
-            camera = Camera(camera.fy, camera.fx, camera.height - 1 - camera.cy, camera.cx, camera.height,
-                            camera.width, camera.dist, camera.row_time, camera.calibration_px)
+            camera = Camera(
+                camera.fy,
+                camera.fx,
+                camera.height - 1 - camera.cy,
+                camera.cx,
+                camera.height,
+                camera.width,
+                camera.dist,
+                camera.row_time,
+                camera.calibration_px,
+            )
         return camera
 
     def for_image(self, shape) -> Camera:
@@ -128,8 +140,10 @@ class Camera:
             return self
         if (width, height) == (self.height, self.width):
             return self.turned(1)
-        raise CameraError(f"the image is {width} x {height} px, the camera {self.width} x {self.height} px: it fits"
-                          " the camera in neither orientation (a photo scaled or cropped needs its own camera file)")
+        raise CameraError(
+            f"the image is {width} x {height} px, the camera {self.width} x {self.height} px: it fits"
+            " the camera in neither orientation (a photo scaled or cropped needs its own camera file)"
+        )
 
     @property
     def matrix(self) -> np.ndarray:

@@ -38,8 +38,10 @@ def require(**values) -> None:
     (None or 0), naming all the missing at once, so that one error tells all that must be passed."""
     missing = [name for name, value in values.items() if not value]
     if missing:
-        raise CaptureArgumentError(f"the capture carries no {' and no '.join(_NOUNS[name] for name in missing)}:"
-                                   f" pass {' and '.join(f'{{{name}}}' for name in missing)}")
+        raise CaptureArgumentError(
+            f"the capture carries no {' and no '.join(_NOUNS[name] for name in missing)}:"
+            f" pass {' and '.join(f'{{{name}}}' for name in missing)}"
+        )
 
 
 # Frames read or written between two progress reports.
@@ -115,8 +117,7 @@ class Capture:
                 meta = json.loads(str(read("meta")))
                 frames, times = read("frames", progress), read("times")
                 key = read("key_frame") if "key_frame.npy" in names else None
-                truth = (Pose(read("truth_rotation"), read("truth_position"))
-                         if "truth_rotation.npy" in names else None)
+                truth = Pose(read("truth_rotation"), read("truth_position")) if "truth_rotation.npy" in names else None
         except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
             raise CaptureError(f"{str(path)!r} is not a vlcpose capture: {exc}") from exc
         if not isinstance(meta, dict):
@@ -133,7 +134,7 @@ def _write_npy(handle, array: np.ndarray, progress) -> None:
     np.lib.format.write_array_header_1_0(handle, np.lib.format.header_data_from_array_1_0(array))
     rows = array.reshape(array.shape[0] if array.ndim else 1, -1)
     for start in range(0, rows.shape[0], _CHUNK):
-        handle.write(rows[start: start + _CHUNK].tobytes())
+        handle.write(rows[start : start + _CHUNK].tobytes())
         if progress:
             progress(min(start + _CHUNK, rows.shape[0]), rows.shape[0])
 
@@ -150,7 +151,7 @@ def _read_npy(handle, progress) -> np.ndarray:
     rows = shape[0] if shape else 1
     row_bytes = data.nbytes // rows if rows else 0
     for start in range(0, rows, _CHUNK):
-        part = data[start * row_bytes: min(start + _CHUNK, rows) * row_bytes]
+        part = data[start * row_bytes : min(start + _CHUNK, rows) * row_bytes]
         if handle.readinto(part) != part.nbytes:
             raise EOFError("it ends early")
         if progress:
@@ -159,9 +160,17 @@ def _read_npy(handle, progress) -> np.ndarray:
 
 
 def camera_to_dict(camera: Camera) -> dict:
-    return {"fx": camera.fx, "fy": camera.fy, "cx": camera.cx, "cy": camera.cy, "width": camera.width,
-            "height": camera.height, "dist": None if camera.dist is None else list(camera.dist),
-            "row_time": camera.row_time, "calibration_px": camera.calibration_px}
+    return {
+        "fx": camera.fx,
+        "fy": camera.fy,
+        "cx": camera.cx,
+        "cy": camera.cy,
+        "width": camera.width,
+        "height": camera.height,
+        "dist": None if camera.dist is None else list(camera.dist),
+        "row_time": camera.row_time,
+        "calibration_px": camera.calibration_px,
+    }
 
 
 def camera_from_dict(values: dict) -> Camera:
@@ -171,5 +180,14 @@ def camera_from_dict(values: dict) -> Camera:
     missing = [k for k in ("fx", "fy", "cx", "cy", "width", "height") if k not in values]
     if missing:
         raise CaptureError(f"camera description lacks {', '.join(missing)}")
-    return Camera(values["fx"], values["fy"], values["cx"], values["cy"], values["width"], values["height"],
-                  values.get("dist"), values.get("row_time", 0.0), values.get("calibration_px", 0.0))
+    return Camera(
+        values["fx"],
+        values["fy"],
+        values["cx"],
+        values["cy"],
+        values["width"],
+        values["height"],
+        values.get("dist"),
+        values.get("row_time", 0.0),
+        values.get("calibration_px", 0.0),
+    )

@@ -144,9 +144,15 @@ class Luminaire:
         """(35,): the luminaire in one array as compiled solvers take it: vertices_world (4, 3),
         order_normal (3,), world_from_luminaire (3, 3), vertices_luminaire (4, 2), area,
         is_level (1 or 0), and `order_sign`."""
-        parameters = np.concatenate((self.vertices_world.ravel(), self.order_normal, self.world_from_luminaire.ravel(),
-                                     self.vertices_luminaire.ravel(),
-                                     (self.area, float(self.is_level), self.order_sign)))
+        parameters = np.concatenate(
+            (
+                self.vertices_world.ravel(),
+                self.order_normal,
+                self.world_from_luminaire.ravel(),
+                self.vertices_luminaire.ravel(),
+                (self.area, float(self.is_level), self.order_sign),
+            )
+        )
         parameters.setflags(write=False)
         return parameters
 

@@ -1,14 +1,14 @@
 """A site: the luminaires and tone beacons of an installation, world metres, and its YAML/JSON file.
 
-    luminaires:            # optional: VLC luminaires, P1..P4 in broadcast order (docs/conventions.md)
-      - id: 7
-        vertices: [[0, 0, 2.46], [0, 0.7366, 2.46], [0.7112, 0.7366, 2.46], [0.7112, 0, 2.46]]
-        kind: leds         # optional: "panel" (the default) or "leds", four point LEDs at the vertices
-    beacons:               # optional: point LEDs, each modulated with its own tone
-      - frequency: 2000    # Hz
-        position: [0.3556, 0.3683, 2.46]
-        position_sigma: 0.01   # optional: this beacon's own map error, m (overrides the top level's)
-    position_sigma: 0.003  # optional: the map's error, m, of every beacon and luminaire vertex
+luminaires:            # optional: VLC luminaires, P1..P4 in broadcast order (docs/conventions.md)
+  - id: 7
+    vertices: [[0, 0, 2.46], [0, 0.7366, 2.46], [0.7112, 0.7366, 2.46], [0.7112, 0, 2.46]]
+    kind: leds         # optional: "panel" (the default) or "leds", four point LEDs at the vertices
+beacons:               # optional: point LEDs, each modulated with its own tone
+  - frequency: 2000    # Hz
+    position: [0.3556, 0.3683, 2.46]
+    position_sigma: 0.01   # optional: this beacon's own map error, m (overrides the top level's)
+position_sigma: 0.003  # optional: the map's error, m, of every beacon and luminaire vertex
 """
 
 from __future__ import annotations
@@ -94,9 +94,15 @@ class Site:
             raise SiteError("a site needs at least one luminaire or beacon; it has neither")
         _check_separation(frequencies, separation)
         sigmas = _beacon_sigmas(self.beacon_position_sigmas, frequencies.size, position_sigma)
-        for name, value in (("luminaires", luminaires), ("beacon_frequencies", frequencies),
-                            ("beacon_positions", positions), ("min_frequency_separation", separation),
-                            ("kinds", kinds), ("position_sigma", position_sigma), ("beacon_position_sigmas", sigmas)):
+        for name, value in (
+            ("luminaires", luminaires),
+            ("beacon_frequencies", frequencies),
+            ("beacon_positions", positions),
+            ("min_frequency_separation", separation),
+            ("kinds", kinds),
+            ("position_sigma", position_sigma),
+            ("beacon_position_sigmas", sigmas),
+        ):
             object.__setattr__(self, name, value)
 
     @classmethod
@@ -107,28 +113,38 @@ class Site:
         return cls.from_dict(values, str(path), min_frequency_separation=min_frequency_separation)
 
     @classmethod
-    def from_dict(cls, values, source: str | None = None, *,
-                  min_frequency_separation: float = DEFAULT_MIN_FREQUENCY_SEPARATION) -> Site:
+    def from_dict(
+        cls, values, source: str | None = None, *, min_frequency_separation: float = DEFAULT_MIN_FREQUENCY_SEPARATION
+    ) -> Site:
         """The site of a mapping as a site file holds it: {"luminaires": [{"id", "vertices"}, ...],
         "beacons": [{"frequency", "position"}, ...]}, either list optional (or null). source:
         where the values come from (a file's path), named in errors."""
         with prefixed(SiteError, "site" if source is None else f"site {source!r}"):
             if not isinstance(values, Mapping):
-                raise SiteError(f"must hold a mapping with \"luminaires\" and/or \"beacons\", got {type(values).__name__}")
+                raise SiteError(f'must hold a mapping with "luminaires" and/or "beacons", got {type(values).__name__}')
             unknown = sorted(map(str, set(values) - set(_ENTRY_KEYS) - set(_TOP_KEYS)))
             if unknown:
-                raise SiteError(f"unknown key(s) {', '.join(unknown)}: a site holds luminaires, beacons and"
-                                " (optional) position_sigma")
+                raise SiteError(
+                    f"unknown key(s) {', '.join(unknown)}: a site holds luminaires, beacons and"
+                    " (optional) position_sigma"
+                )
             luminaires = _entries(values, "luminaires")
             beacons = _entries(values, "beacons")
             # Each kind and sigma checked by its entry first, so that an error names the entry as the
             # file has it.
             kinds = [_kind(kind, f"luminaires[{k}]") for k, (_, _, kind) in enumerate(luminaires)]
-            sigmas = [None if sigma is None else _sigma(sigma, f"beacons[{k}]: position_sigma")
-                      for k, (_, _, sigma) in enumerate(beacons)]
-            site = cls([(i, v) for i, v, _ in luminaires], [f for f, _, _ in beacons], [p for _, p, _ in beacons],
-                       min_frequency_separation=min_frequency_separation,
-                       position_sigma=values.get("position_sigma", 0.0), beacon_position_sigmas=sigmas)
+            sigmas = [
+                None if sigma is None else _sigma(sigma, f"beacons[{k}]: position_sigma")
+                for k, (_, _, sigma) in enumerate(beacons)
+            ]
+            site = cls(
+                [(i, v) for i, v, _ in luminaires],
+                [f for f, _, _ in beacons],
+                [p for _, p, _ in beacons],
+                min_frequency_separation=min_frequency_separation,
+                position_sigma=values.get("position_sigma", 0.0),
+                beacon_position_sigmas=sigmas,
+            )
             # The site keeps the entries' order (a repeated id is refused), so the kinds line up.
             object.__setattr__(site, "kinds", MappingProxyType(dict(zip(site.luminaires, kinds))))
             return site
@@ -138,21 +154,38 @@ class Site:
         write it as `load` reads it)."""
         # A panel's entry is written without its kind, an exact map without its sigmas: the file
         # reads as before kinds and sigmas existed.
-        values = {"luminaires": [{"id": k, "vertices": v.vertices_world.tolist(),
-                                  **({} if self.kinds[k] == PANEL else {"kind": self.kinds[k]})}
-                                 for k, v in self.luminaires.items()],
-                  "beacons": [{"frequency": float(f), "position": p.tolist(),
-                               **({} if s == self.position_sigma else {"position_sigma": float(s)})}
-                              for f, p, s in zip(self.beacon_frequencies, self.beacon_positions,
-                                                 self.beacon_position_sigmas)]}
+        values = {
+            "luminaires": [
+                {
+                    "id": k,
+                    "vertices": v.vertices_world.tolist(),
+                    **({} if self.kinds[k] == PANEL else {"kind": self.kinds[k]}),
+                }
+                for k, v in self.luminaires.items()
+            ],
+            "beacons": [
+                {
+                    "frequency": float(f),
+                    "position": p.tolist(),
+                    **({} if s == self.position_sigma else {"position_sigma": float(s)}),
+                }
+                for f, p, s in zip(self.beacon_frequencies, self.beacon_positions, self.beacon_position_sigmas)
+            ],
+        }
         if self.position_sigma:
             values["position_sigma"] = self.position_sigma
         return values
 
     def with_position_sigma(self, sigma: float) -> Site:
         """This site with every beacon's and luminaire vertex's map error `sigma` (m)."""
-        return Site(self.luminaires, self.beacon_frequencies, self.beacon_positions,
-                    min_frequency_separation=self.min_frequency_separation, kinds=self.kinds, position_sigma=sigma)
+        return Site(
+            self.luminaires,
+            self.beacon_frequencies,
+            self.beacon_positions,
+            min_frequency_separation=self.min_frequency_separation,
+            kinds=self.kinds,
+            position_sigma=sigma,
+        )
 
     def __eq__(self, other) -> bool:
         """Equal ids with equal luminaires (vertices, tolerance and kind), equal beacons in the same
@@ -161,13 +194,18 @@ class Site:
             return NotImplemented
         same_luminaires = self.luminaires.keys() == other.luminaires.keys() and all(
             np.array_equal(v.vertices_world, other.luminaires[k].vertices_world)
-            and v.tolerance == other.luminaires[k].tolerance and self.kinds[k] == other.kinds[k]
-            for k, v in self.luminaires.items())
-        return (same_luminaires and np.array_equal(self.beacon_frequencies, other.beacon_frequencies)
-                and np.array_equal(self.beacon_positions, other.beacon_positions)
-                and np.array_equal(self.beacon_position_sigmas, other.beacon_position_sigmas)
-                and self.position_sigma == other.position_sigma
-                and self.min_frequency_separation == other.min_frequency_separation)
+            and v.tolerance == other.luminaires[k].tolerance
+            and self.kinds[k] == other.kinds[k]
+            for k, v in self.luminaires.items()
+        )
+        return (
+            same_luminaires
+            and np.array_equal(self.beacon_frequencies, other.beacon_frequencies)
+            and np.array_equal(self.beacon_positions, other.beacon_positions)
+            and np.array_equal(self.beacon_position_sigmas, other.beacon_position_sigmas)
+            and self.position_sigma == other.position_sigma
+            and self.min_frequency_separation == other.min_frequency_separation
+        )
 
 
 def _entries(values: Mapping, section: str) -> list[tuple]:
@@ -205,8 +243,9 @@ def _luminaires(values) -> Mapping[int, Luminaire]:
         try:
             named = [(f"luminaires[{k}]", pair) for k, pair in enumerate(values)]
         except TypeError:
-            raise SiteError(f"luminaires must be a mapping {{id: Luminaire}} or (id, Luminaire) pairs,"
-                            f" got {type(values).__name__}") from None
+            raise SiteError(
+                f"luminaires must be a mapping {{id: Luminaire}} or (id, Luminaire) pairs, got {type(values).__name__}"
+            ) from None
     luminaires = {}
     for where, pair in named:
         if not (isinstance(pair, tuple | list) and len(pair) == 2):
@@ -246,8 +285,10 @@ def _beacons(frequencies, positions) -> tuple[np.ndarray, np.ndarray]:
     except TypeError:
         raise SiteError("beacon_frequencies and beacon_positions must be sequences, one value a beacon") from None
     if len(frequencies) != len(positions):
-        raise SiteError(f"beacon_frequencies holds {len(frequencies)} values and beacon_positions"
-                        f" {len(positions)}: they must hold one a beacon")
+        raise SiteError(
+            f"beacon_frequencies holds {len(frequencies)} values and beacon_positions"
+            f" {len(positions)}: they must hold one a beacon"
+        )
     checked_frequencies, checked_positions = np.empty(len(frequencies)), np.empty((len(positions), 3))
     for k, (frequency, position) in enumerate(zip(frequencies, positions)):
         with prefixed(SiteError, f"beacons[{k}]"):
@@ -281,8 +322,10 @@ def _beacon_sigmas(values, count: int, default: float) -> np.ndarray:
         raise SiteError("beacon_position_sigmas must be None or one value (or None) a beacon") from None
     if len(values) != count:
         raise SiteError(f"beacon_position_sigmas holds {len(values)} values for {count} beacons: one a beacon")
-    sigmas = np.array([default if v is None else _sigma(v, f"beacons[{k}]: position_sigma")
-                       for k, v in enumerate(values)], dtype=float).reshape(count)
+    sigmas = np.array(
+        [default if v is None else _sigma(v, f"beacons[{k}]: position_sigma") for k, v in enumerate(values)],
+        dtype=float,
+    ).reshape(count)
     sigmas.setflags(write=False)
     return sigmas
 
@@ -296,9 +339,11 @@ def _check_separation(frequencies: np.ndarray, separation: float) -> None:
     closest = int(np.argmin(gaps))
     if gaps[closest] >= separation:
         return
-    i, j = sorted(order[closest: closest + 2].tolist())
+    i, j = sorted(order[closest : closest + 2].tolist())
     if gaps[closest] == 0:
         raise SiteError(f"beacons[{i}] and beacons[{j}] have the same frequency, {frequencies[i]:g} Hz")
-    raise SiteError(f"beacons[{i}] ({frequencies[i]:g} Hz) and beacons[{j}] ({frequencies[j]:g} Hz) are"
-                    f" {gaps[closest]:g} Hz apart, closer than min_frequency_separation = {separation:g} Hz:"
-                    " a camera cannot tell their tones apart")
+    raise SiteError(
+        f"beacons[{i}] ({frequencies[i]:g} Hz) and beacons[{j}] ({frequencies[j]:g} Hz) are"
+        f" {gaps[closest]:g} Hz apart, closer than min_frequency_separation = {separation:g} Hz:"
+        " a camera cannot tell their tones apart"
+    )

@@ -42,8 +42,9 @@ def default_seconds(roi: bool) -> float:
     return math.ceil(10 * shortest_seconds(roi)) / 10
 
 
-def default_capture(seed: int = 1, seconds: float | None = None, mode: str = "leds", roi: bool = True,
-                    progress=None) -> Capture:
+def default_capture(
+    seed: int = 1, seconds: float | None = None, mode: str = "leds", roi: bool = True, progress=None
+) -> Capture:
     """The experiment's receiver at the centre of the grid, static. roi: 1920 x 60 rows around
     the transmitting LED at 1500 fps plus one full key frame (the paper's receiver); else full
     frames at 165 fps. seconds: at least `shortest_seconds(roi)` (default `default_seconds(roi)`);
@@ -51,10 +52,15 @@ def default_capture(seed: int = 1, seconds: float | None = None, mode: str = "le
     seconds = default_seconds(roi) if seconds is None else seconds
     least = shortest_seconds(roi)
     if not seconds >= least:
-        raise ArgumentError("a capture of {given:g} s cannot be decoded: at {rate:g} chips/s a VLC frame takes"
-                            " {period:.2f} s, and a whole one lies in the capture wherever the transmitter's cycle"
-                            " starts only if it spans two: {seconds} must be at least {least:g}",
-                            given=seconds, rate=chip_rate(roi), period=FRAME_CHIPS / chip_rate(roi), least=least)
+        raise ArgumentError(
+            "a capture of {given:g} s cannot be decoded: at {rate:g} chips/s a VLC frame takes"
+            " {period:.2f} s, and a whole one lies in the capture wherever the transmitter's cycle"
+            " starts only if it spans two: {seconds} must be at least {least:g}",
+            given=seconds,
+            rate=chip_rate(roi),
+            period=FRAME_CHIPS / chip_rate(roi),
+            least=least,
+        )
     scenes = experiment_scenes(False, 1, seed)
     luminaire = experiment_luminaire(False)
     pose = scenes.poses[RECEIVER]
@@ -65,28 +71,46 @@ def default_capture(seed: int = 1, seconds: float | None = None, mode: str = "le
         row = int(round(scenes.pixels[RECEIVER, 0, 1]))
         row0 = min(max(row - ROI_ROWS // 2, 0), scenes.camera.height - ROI_ROWS)
         region = (row0, row0 + ROI_ROWS, 0, scenes.camera.width)
-    return render(scenes.camera, luminaire, pose, times, encode(luminaire, 1), chip_rate(roi), mode=mode,
-                  roi=region, seed=seed, progress=progress)
+    return render(
+        scenes.camera,
+        luminaire,
+        pose,
+        times,
+        encode(luminaire, 1),
+        chip_rate(roi),
+        mode=mode,
+        roi=region,
+        seed=seed,
+        progress=progress,
+    )
 
 
 def run_demo(seed: int = 1, out: str | Path = "results/demo_scene.png") -> int:
     capture = default_capture(seed)
-    print(f"rendered the paper's experiment: {capture.frames.shape[0]} frames of {capture.frames.shape[2]} x"
-          f" {capture.frames.shape[1]} px at {ROI_RATE:g} fps plus a full key frame; chip rate {capture.chip_rate:g}/s")
+    print(
+        f"rendered the paper's experiment: {capture.frames.shape[0]} frames of {capture.frames.shape[2]} x"
+        f" {capture.frames.shape[1]} px at {ROI_RATE:g} fps plus a full key frame; chip rate {capture.chip_rate:g}/s"
+    )
     located = locate(capture, sigma_px=SIGMA_PX)
     truth = capture.truth[int(located.frame_indices[-1])]
     estimate = located.result.pose[-1]
-    print(f"decoded luminaire {located.luminaire_id}: {np.round(100 * located.luminaire.vertices_world, 1).tolist()} cm"
-          f" from {len(located.packets)} VLC frame(s), transmitter at P1")
+    print(
+        f"decoded luminaire {located.luminaire_id}: {np.round(100 * located.luminaire.vertices_world, 1).tolist()} cm"
+        f" from {len(located.packets)} VLC frame(s), transmitter at P1"
+    )
     for label, pose in (("true pose", truth), ("estimated", estimate)):
         phi, theta, psi = np.degrees(pose.euler())
         x, y, z = 100 * pose.position
-        print(f"{label:10s} position ({x:7.2f}, {y:7.2f}, {z:7.2f}) cm  euler ({phi:7.2f}, {theta:7.2f}, {psi:7.2f}) deg")
+        print(
+            f"{label:10s} position ({x:7.2f}, {y:7.2f}, {z:7.2f}) cm  euler ({phi:7.2f}, {theta:7.2f}, {psi:7.2f}) deg"
+        )
     error = 100 * np.linalg.norm(estimate.position - truth.position)
     angle = np.degrees(rot.angle_between(estimate.rotation, truth.rotation))
     sigma = 100 * np.sqrt(np.diag(located.result.covariance[-1])[3:])
-    print(f"error {error:.2f} cm, {angle:.3f} deg; status {located.result.status[-1]};"
-          f" reported standard deviations ({sigma[0]:.2f}, {sigma[1]:.2f}, {sigma[2]:.2f}) cm")
+    print(
+        f"error {error:.2f} cm, {angle:.3f} deg; status {located.result.status[-1]};"
+        f" reported standard deviations ({sigma[0]:.2f}, {sigma[1]:.2f}, {sigma[2]:.2f}) cm"
+    )
     picture(capture, located, truth, out)
     print(f"figure (key frame, transmitter's light and chips, scene, 3-sigma ellipsoid): {out}")
     return 0
@@ -140,12 +164,23 @@ def _key_frame(ax, capture: Capture, located: Located) -> None:
     # The LEDs are a few pixels wide: a brightness cap well under their peak keeps them visible.
     ax.imshow(image, cmap="gray", vmax=0.4 * float(image.max()), extent=(c0 - 0.5, c1 - 0.5, r1 - 0.5, r0 - 0.5))
     row = capture.roi_origin[0]
-    ax.axhspan(row - 0.5, row + capture.frames.shape[1] - 0.5, color="tab:orange", alpha=0.15,
-               label=f"rows read at {ROI_RATE:g} fps")
+    ax.axhspan(
+        row - 0.5,
+        row + capture.frames.shape[1] - 0.5,
+        color="tab:orange",
+        alpha=0.15,
+        label=f"rows read at {ROI_RATE:g} fps",
+    )
     for i, (u, v) in enumerate(points):
         ax.scatter(u, v, s=160, facecolors="none", edgecolors="red" if i == 0 else "tab:cyan", lw=1.5)
-        ax.annotate("P1, transmitting" if i == 0 else f"P{i + 1}", (u, v), xytext=(10, -10),
-                    textcoords="offset points", color="red" if i == 0 else "tab:cyan", fontsize=10)
+        ax.annotate(
+            "P1, transmitting" if i == 0 else f"P{i + 1}",
+            (u, v),
+            xytext=(10, -10),
+            textcoords="offset points",
+            color="red" if i == 0 else "tab:cyan",
+            fontsize=10,
+        )
     ax.set_title("key frame: detected vertices")
     ax.set_xlabel("u (px)")
     ax.set_ylabel("v (px)")
@@ -166,8 +201,10 @@ def _light(overview, zoom, capture: Capture, located: Located) -> None:
     low, high = np.nanpercentile(light[shown], (2, 98))
     zoom.plot(times[shown], light[shown], "o-", ms=3, lw=0.8, color="0.3", label="camera frames")
     zoom.plot(chip_times, low + chips * (high - low), color="tab:green", lw=1.5, label="decoded chips")
-    zoom.set_title(f"the first {CHIPS_SHOWN} chips of the first frame decoded: the start-of-frame delimiter,\n"
-                   f"then the version and the id, Manchester coded ({capture.chip_rate:g} chips/s, {ROI_RATE:g} fps)")
+    zoom.set_title(
+        f"the first {CHIPS_SHOWN} chips of the first frame decoded: the start-of-frame delimiter,\n"
+        f"then the version and the id, Manchester coded ({capture.chip_rate:g} chips/s, {ROI_RATE:g} fps)"
+    )
     zoom.set_xlabel("time (s)")
     zoom.legend(loc="upper right", fontsize=8)
 
@@ -181,8 +218,12 @@ def _scene(ax, located: Located, truth: Pose) -> None:
     # The two cameras are a millimetre apart: the truth is a ring around the estimate's dot.
     for pose, colour, label, size in ((truth, "green", "true camera", 90), (estimate, "blue", "estimated camera", 20)):
         c = 100 * pose.position
-        ax.scatter(*c, s=size, label=label, **({"facecolors": "none", "edgecolors": colour} if size > 20 else
-                                               {"color": colour}))
+        ax.scatter(
+            *c,
+            s=size,
+            label=label,
+            **({"facecolors": "none", "edgecolors": colour} if size > 20 else {"color": colour}),
+        )
         for axis, style in zip(pose.rotation.T, ("-", "--", ":")):
             end = c + 15 * axis
             ax.plot([c[0], end[0]], [c[1], end[1]], [c[2], end[2]], style, color=colour, lw=1)
@@ -212,5 +253,8 @@ def _ellipsoid(ax, located: Located, truth: Pose) -> None:
     ax.set_box_aspect(None, zoom=0.85)  # room for the z label
     ax.legend(loc="upper left", fontsize=8)
     three_sigma = 3e3 * np.sqrt(np.diag(located.result.covariance[-1])[3:])
-    ax.set_title("position, from the truth: 3-sigma ellipsoid\n(3 sigma = " +
-                 ", ".join(f"{v:.1f}" for v in three_sigma) + " mm in x, y, z)")
+    ax.set_title(
+        "position, from the truth: 3-sigma ellipsoid\n(3 sigma = "
+        + ", ".join(f"{v:.1f}" for v in three_sigma)
+        + " mm in x, y, z)"
+    )

@@ -47,8 +47,11 @@ def _summary(position, rotation_errors, runs) -> Point:
     finite = np.isfinite(position)
     if not finite.any():
         return Point(np.nan, (np.nan,) * 3, runs, runs)
-    angles = (np.nan,) * 3 if rotation_errors is None else tuple(
-        float(v) for v in np.degrees(rotation_errors[finite].mean(axis=0)))
+    angles = (
+        (np.nan,) * 3
+        if rotation_errors is None
+        else tuple(float(v) for v in np.degrees(rotation_errors[finite].mean(axis=0)))
+    )
     return Point(float(100 * position[finite].mean()), angles, int(np.sum(~finite)), runs)
 
 
@@ -57,7 +60,9 @@ def _pose_point(result, scenes) -> Point:
     return _summary(error, orientation_errors(result.pose, scenes.poses), len(scenes))
 
 
-def simulate_point(width, tilt, sigma_px, runs, seed, occluded=False, baselines=True, scene_options=None) -> dict[str, Point]:
+def simulate_point(
+    width, tilt, sigma_px, runs, seed, occluded=False, baselines=True, scene_options=None
+) -> dict[str, Point]:
     """Every curve at one condition of Table II. scene_options: keywords of
     `vlcpose.sim.random_scenes` (the receiver rule: height_range, aim_offset_deg, margin_px)."""
     luminaire = table2_luminaire(width, tilt)
@@ -99,32 +104,108 @@ class Figure:
 
 
 FIGURES = {
-    "fig3a": Figure("fig3a", "Fig. 3(a): E_P vs tilt, width 40 cm", "tilt angle (deg)", TILTS, "position",
-                    (("V-P4L-SH 2D", "tilt:V-P4L-SH 2D"), ("V-P4L-SH 3D", "tilt:V-P4L-SH 3D"),
-                     ("V-P4L-DH 2D", "tilt:V-P4L-DH 2D"), ("V-P4L-DH 3D", "tilt:V-P4L-DH 3D")), ("tilt",)),
-    "fig3b": Figure("fig3b", "Fig. 3(b): E_P vs tilt, p2 occluded", "tilt angle (deg)", TILTS, "position",
-                    (("V-P4L-SH 2D", "occluded:V-P4L-SH 2D"), ("V-P4L-SH 3D", "occluded:V-P4L-SH 3D"),
-                     ("V-P4L-DH 2D", "occluded:V-P4L-DH 2D"), ("V-P4L-DH 3D", "occluded:V-P4L-DH 3D")),
-                    ("occluded",)),
-    "fig4": Figure("fig4", "Fig. 4: E_O vs tilt, width 40 cm", "tilt angle (deg)", TILTS, "orientation",
-                   (("V-P4L-SH 2D", "tilt:V-P4L-SH 2D"), ("V-P4L-SH 3D", "tilt:V-P4L-SH 3D"),
-                    ("V-P4L-DH 2D", "tilt:V-P4L-DH 2D"), ("V-P4L-DH 3D", "tilt:V-P4L-DH 3D")), ("tilt",)),
-    "fig5": Figure("fig5", "Fig. 5: E_P vs width (DH: tilt 20 deg)", "width (cm)", WIDTHS, "position",
-                   (("SH: V-P4L", "width-SH:V-P4L-SH 3D"), ("SH: P4L", "width-SH:P4L"),
-                    ("SH: eCA-RSSR", "width-SH:eCA-RSSR"), ("DH: V-P4L", "width-DH:V-P4L-DH 3D"),
-                    ("DH: P4L", "width-DH:P4L"), ("DH: eCA-RSSR", "width-DH:eCA-RSSR")), ("width-SH", "width-DH")),
-    "fig6": Figure("fig6", "Fig. 6: E_O vs width (DH: tilt 20 deg)", "width (cm)", WIDTHS, "orientation",
-                   (("SH: V-P4L", "width-SH:V-P4L-SH 3D"), ("SH: P4L", "width-SH:P4L"),
-                    ("DH: V-P4L", "width-DH:V-P4L-DH 3D"), ("DH: P4L", "width-DH:P4L")), ("width-SH", "width-DH")),
-    "fig7": Figure("fig7", "Fig. 7: E_P vs image noise (width 40 cm; DH: tilt 20 deg)", "noise sigma_n (px)",
-                   NOISES, "position",
-                   (("SH: V-P4L", "noise-SH:V-P4L-SH 3D"), ("SH: P4L", "noise-SH:P4L"),
-                    ("SH: eCA-RSSR", "noise-SH:eCA-RSSR"), ("DH: V-P4L", "noise-DH:V-P4L-DH 3D"),
-                    ("DH: P4L", "noise-DH:P4L"), ("DH: eCA-RSSR", "noise-DH:eCA-RSSR")), ("noise-SH", "noise-DH")),
-    "fig8": Figure("fig8", "Fig. 8: E_O vs image noise (width 40 cm; DH: tilt 20 deg)", "noise sigma_n (px)",
-                   NOISES, "orientation",
-                   (("SH: V-P4L", "noise-SH:V-P4L-SH 3D"), ("SH: P4L", "noise-SH:P4L"),
-                    ("DH: V-P4L", "noise-DH:V-P4L-DH 3D"), ("DH: P4L", "noise-DH:P4L")), ("noise-SH", "noise-DH")),
+    "fig3a": Figure(
+        "fig3a",
+        "Fig. 3(a): E_P vs tilt, width 40 cm",
+        "tilt angle (deg)",
+        TILTS,
+        "position",
+        (
+            ("V-P4L-SH 2D", "tilt:V-P4L-SH 2D"),
+            ("V-P4L-SH 3D", "tilt:V-P4L-SH 3D"),
+            ("V-P4L-DH 2D", "tilt:V-P4L-DH 2D"),
+            ("V-P4L-DH 3D", "tilt:V-P4L-DH 3D"),
+        ),
+        ("tilt",),
+    ),
+    "fig3b": Figure(
+        "fig3b",
+        "Fig. 3(b): E_P vs tilt, p2 occluded",
+        "tilt angle (deg)",
+        TILTS,
+        "position",
+        (
+            ("V-P4L-SH 2D", "occluded:V-P4L-SH 2D"),
+            ("V-P4L-SH 3D", "occluded:V-P4L-SH 3D"),
+            ("V-P4L-DH 2D", "occluded:V-P4L-DH 2D"),
+            ("V-P4L-DH 3D", "occluded:V-P4L-DH 3D"),
+        ),
+        ("occluded",),
+    ),
+    "fig4": Figure(
+        "fig4",
+        "Fig. 4: E_O vs tilt, width 40 cm",
+        "tilt angle (deg)",
+        TILTS,
+        "orientation",
+        (
+            ("V-P4L-SH 2D", "tilt:V-P4L-SH 2D"),
+            ("V-P4L-SH 3D", "tilt:V-P4L-SH 3D"),
+            ("V-P4L-DH 2D", "tilt:V-P4L-DH 2D"),
+            ("V-P4L-DH 3D", "tilt:V-P4L-DH 3D"),
+        ),
+        ("tilt",),
+    ),
+    "fig5": Figure(
+        "fig5",
+        "Fig. 5: E_P vs width (DH: tilt 20 deg)",
+        "width (cm)",
+        WIDTHS,
+        "position",
+        (
+            ("SH: V-P4L", "width-SH:V-P4L-SH 3D"),
+            ("SH: P4L", "width-SH:P4L"),
+            ("SH: eCA-RSSR", "width-SH:eCA-RSSR"),
+            ("DH: V-P4L", "width-DH:V-P4L-DH 3D"),
+            ("DH: P4L", "width-DH:P4L"),
+            ("DH: eCA-RSSR", "width-DH:eCA-RSSR"),
+        ),
+        ("width-SH", "width-DH"),
+    ),
+    "fig6": Figure(
+        "fig6",
+        "Fig. 6: E_O vs width (DH: tilt 20 deg)",
+        "width (cm)",
+        WIDTHS,
+        "orientation",
+        (
+            ("SH: V-P4L", "width-SH:V-P4L-SH 3D"),
+            ("SH: P4L", "width-SH:P4L"),
+            ("DH: V-P4L", "width-DH:V-P4L-DH 3D"),
+            ("DH: P4L", "width-DH:P4L"),
+        ),
+        ("width-SH", "width-DH"),
+    ),
+    "fig7": Figure(
+        "fig7",
+        "Fig. 7: E_P vs image noise (width 40 cm; DH: tilt 20 deg)",
+        "noise sigma_n (px)",
+        NOISES,
+        "position",
+        (
+            ("SH: V-P4L", "noise-SH:V-P4L-SH 3D"),
+            ("SH: P4L", "noise-SH:P4L"),
+            ("SH: eCA-RSSR", "noise-SH:eCA-RSSR"),
+            ("DH: V-P4L", "noise-DH:V-P4L-DH 3D"),
+            ("DH: P4L", "noise-DH:P4L"),
+            ("DH: eCA-RSSR", "noise-DH:eCA-RSSR"),
+        ),
+        ("noise-SH", "noise-DH"),
+    ),
+    "fig8": Figure(
+        "fig8",
+        "Fig. 8: E_O vs image noise (width 40 cm; DH: tilt 20 deg)",
+        "noise sigma_n (px)",
+        NOISES,
+        "orientation",
+        (
+            ("SH: V-P4L", "noise-SH:V-P4L-SH 3D"),
+            ("SH: P4L", "noise-SH:P4L"),
+            ("DH: V-P4L", "noise-DH:V-P4L-DH 3D"),
+            ("DH: P4L", "noise-DH:P4L"),
+        ),
+        ("noise-SH", "noise-DH"),
+    ),
 }
 
 _SERIES = {
@@ -153,15 +234,18 @@ class _Progress:
             sys.stderr.flush()
 
 
-def simulate_series(names, runs: int, seed: int, progress: _Progress | None = None,
-                    scene_options=None) -> dict[str, list[Point]]:
+def simulate_series(
+    names, runs: int, seed: int, progress: _Progress | None = None, scene_options=None
+) -> dict[str, list[Point]]:
     """Every curve of the named series at each of its x values: {"series:curve": [Point per x]}."""
     out: dict[str, list[Point]] = {}
     for name in names:
         make, xs, baselines = _SERIES[name]
         for i, x in enumerate(xs):
             point_seed = seed + 100_000 * (list(_SERIES).index(name) + 1) + 1000 * i
-            point = simulate_point(runs=runs, seed=point_seed, baselines=baselines, scene_options=scene_options, **make(x))
+            point = simulate_point(
+                runs=runs, seed=point_seed, baselines=baselines, scene_options=scene_options, **make(x)
+            )
             for curve, point in point.items():
                 out.setdefault(f"{name}:{curve}", []).append(point)
             if progress:
@@ -186,18 +270,40 @@ def write_figure(figure: Figure, data: dict[str, list[Point]], out: Path):
     axes_names = ("X^c (phi)", "Y^c (theta)", "Z^c (psi)")
     with open(out / f"{figure.name}.csv", "w", newline="") as handle:
         writer = csv.writer(handle)
-        writer.writerow(["x", "curve", "mean_position_error_cm", "mean_orientation_error_phi_deg",
-                         "mean_orientation_error_theta_deg", "mean_orientation_error_psi_deg", "failures", "runs"])
+        writer.writerow(
+            [
+                "x",
+                "curve",
+                "mean_position_error_cm",
+                "mean_orientation_error_phi_deg",
+                "mean_orientation_error_theta_deg",
+                "mean_orientation_error_psi_deg",
+                "failures",
+                "runs",
+            ]
+        )
         for label, key in figure.curves:
             for x, p in zip(xs, data[key]):
-                writer.writerow([f"{x:g}", label, f"{p.position_cm:.4f}", *(f"{v:.4f}" for v in p.orientation_deg),
-                                 p.failures, p.runs])
+                writer.writerow(
+                    [
+                        f"{x:g}",
+                        label,
+                        f"{p.position_cm:.4f}",
+                        *(f"{v:.4f}" for v in p.orientation_deg),
+                        p.failures,
+                        p.runs,
+                    ]
+                )
     lines = [f"# {figure.title}", ""]
     panels = [None] if figure.metric == "position" else [0, 1, 2]
     for axis in panels:
         unit = "mean E_P (cm)" if axis is None else f"mean E_O about {axes_names[axis]} (deg)"
-        lines += [f"{unit}:", "", "| " + figure.x_label + " | " + " | ".join(label for label, _ in figure.curves) + " |",
-                  "|" + "---|" * (len(figure.curves) + 1)]
+        lines += [
+            f"{unit}:",
+            "",
+            "| " + figure.x_label + " | " + " | ".join(label for label, _ in figure.curves) + " |",
+            "|" + "---|" * (len(figure.curves) + 1),
+        ]
         for i, x in enumerate(xs):
             row = [f"{_values(data[key], figure.metric, axis)[i]:.2f}" for _, key in figure.curves]
             lines.append(f"| {x:g} | " + " | ".join(row) + " |")
@@ -230,8 +336,14 @@ def experiment(repeats: int, seed: int) -> dict[str, dict[str, np.ndarray]]:
         scenes = experiment_scenes(tilted, repeats, seed + (1 if tilted else 0))
         luminaire = surveyed(scenes.luminaire, seed + 10 + (1 if tilted else 0))
         points = observe(scenes.pixels, EXPERIMENT_SIGMA_PX, 1, seed=seed + 20 + (1 if tilted else 0))
-        result = solve(points, scenes.camera, luminaire, method=method, max_reprojection=1e9,
-                       **({"room_height": 1.75} if tilted else {}))
+        result = solve(
+            points,
+            scenes.camera,
+            luminaire,
+            method=method,
+            max_reprojection=1e9,
+            **({"room_height": 1.75} if tilted else {}),
+        )
         errors = 100 * np.linalg.norm(result.pose.position - scenes.poses.position, axis=1).reshape(repeats, 9)
         out[case] = {"truth": scenes.poses.position[:9], "estimate": result.pose.position[:9], "errors": errors}
     return out
@@ -246,23 +358,38 @@ def write_experiment(data, out: Path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    lines = ["# Fig. 10: experiment (Table III camera, 40 cm four-LED array at 175 cm, receivers at 27 cm)", "",
-             "| case | mean (cm) | max (cm) | min (cm) | paper mean / max / min (cm) | mean over all repetitions (cm) |",
-             "|---|---|---|---|---|---|"]
+    lines = [
+        "# Fig. 10: experiment (Table III camera, 40 cm four-LED array at 175 cm, receivers at 27 cm)",
+        "",
+        "| case | mean (cm) | max (cm) | min (cm) | paper mean / max / min (cm) | mean over all repetitions (cm) |",
+        "|---|---|---|---|---|---|",
+    ]
     with open(out / "fig10.csv", "w", newline="") as handle:
         writer = csv.writer(handle)
         writer.writerow(["case", "point", "true_x_cm", "true_y_cm", "estimated_x_cm", "estimated_y_cm", "error_cm"])
         for case, d in data.items():
             for k in range(9):
-                writer.writerow([case, k + 1, *(f"{100 * v:.3f}" for v in d["truth"][k, :2]),
-                                 *(f"{100 * v:.3f}" for v in d["estimate"][k, :2]), f"{d['errors'][0, k]:.3f}"])
+                writer.writerow(
+                    [
+                        case,
+                        k + 1,
+                        *(f"{100 * v:.3f}" for v in d["truth"][k, :2]),
+                        *(f"{100 * v:.3f}" for v in d["estimate"][k, :2]),
+                        f"{d['errors'][0, k]:.3f}",
+                    ]
+                )
             first = d["errors"][0]
             paper = " / ".join(f"{v:.2f}" for v in PAPER_FIG10[case])
-            lines.append(f"| {case} | {first.mean():.2f} | {first.max():.2f} | {first.min():.2f} | {paper} |"
-                         f" {d['errors'].mean():.2f} |")
+            lines.append(
+                f"| {case} | {first.mean():.2f} | {first.max():.2f} | {first.min():.2f} | {paper} |"
+                f" {d['errors'].mean():.2f} |"
+            )
     repeats = next(iter(data.values()))["errors"].shape[0]
-    lines += ["", f"The first three columns are one run of the nine points, as the paper's; the last is the mean"
-              f" over {repeats} repetitions of the nine."]
+    lines += [
+        "",
+        f"The first three columns are one run of the nine points, as the paper's; the last is the mean"
+        f" over {repeats} repetitions of the nine.",
+    ]
     (out / "fig10.md").write_text("\n".join(lines) + "\n")
     fig, axes = plt.subplots(1, 2, figsize=(10, 4.6))
     for ax, (case, d) in zip(axes, data.items()):

@@ -59,8 +59,13 @@ def create_app(settings: Settings, announce=None) -> FastAPI:
     store = open_store(settings.db)
     changes = _Changes()
     folder = tempfile.TemporaryDirectory(prefix="vlcpose-serve-")
-    config = WorkerConfig(str(Path(settings.site).resolve()), str(Path(settings.camera).resolve()), folder.name,
-                          settings.position_sigma, settings.calibration_px)
+    config = WorkerConfig(
+        str(Path(settings.site).resolve()),
+        str(Path(settings.camera).resolve()),
+        folder.name,
+        settings.position_sigma,
+        settings.calibration_px,
+    )
     pool = WorkerPool(config, settings.workers, settings.queue, settings.timeout)
 
     @asynccontextmanager
@@ -76,14 +81,19 @@ def create_app(settings: Settings, announce=None) -> FastAPI:
             store.close()
             folder.cleanup()
 
-    app = FastAPI(title="vlcpose", version=vlcpose.__version__, lifespan=lifespan,
-                  # FastAPI's documentation pages load their scripts from a CDN: none here, the
-                  # schema is at /openapi.json.
-                  docs_url=None, redoc_url=None,
-                  description="Camera poses from photos of a site's tone beacons, and from known points"
-                              " (vlcpose.locate_image, vlcpose.solve_points); the devices' last poses and a live"
-                              " feed of every new one. Frames and units: world Z up, metres, radians; rotation"
-                              " world_from_camera (docs/conventions.md).")
+    app = FastAPI(
+        title="vlcpose",
+        version=vlcpose.__version__,
+        lifespan=lifespan,
+        # FastAPI's documentation pages load their scripts from a CDN: none here, the
+        # schema is at /openapi.json.
+        docs_url=None,
+        redoc_url=None,
+        description="Camera poses from photos of a site's tone beacons, and from known points"
+        " (vlcpose.locate_image, vlcpose.solve_points); the devices' last poses and a live"
+        " feed of every new one. Frames and units: world Z up, metres, radians; rotation"
+        " world_from_camera (docs/conventions.md).",
+    )
     app.add_middleware(_Guard, token=settings.token, max_body=settings.max_body)
     app.add_exception_handler(RequestValidationError, _invalid)
     # Set when the server is told to stop (`_end_feeds_on_stop`): the feeds end, so that the
@@ -108,8 +118,9 @@ def create_app(settings: Settings, announce=None) -> FastAPI:
         try:
             reply = job.result()
         except Busy as busy:
-            raise HTTPException(503, f"{busy.reason}: retry after {busy.retry_after} s",
-                                headers={"Retry-After": str(busy.retry_after)}) from None
+            raise HTTPException(
+                503, f"{busy.reason}: retry after {busy.retry_after} s", headers={"Retry-After": str(busy.retry_after)}
+            ) from None
         if reply.status != 200:
             # A 503 here is a stopping service's: another behind the same address may answer.
             retry = {"Retry-After": "1"} if reply.status == 503 else None
@@ -126,8 +137,12 @@ def create_app(settings: Settings, announce=None) -> FastAPI:
     async def healthz():
         status = pool.status()
         state = "ok" if status["ready"] == status["workers"] else "degraded" if status["ready"] else "starting"
-        answer = {"status": state, "version": vlcpose.__version__, "store": "sqlite" if store.persistent else "memory",
-                  **status}
+        answer = {
+            "status": state,
+            "version": vlcpose.__version__,
+            "store": "sqlite" if store.persistent else "memory",
+            **status,
+        }
         return JSONResponse(answer, status_code=200 if status["ready"] else 503)
 
     bounds = _bounds(site, settings.bounds)
@@ -142,11 +157,19 @@ def create_app(settings: Settings, announce=None) -> FastAPI:
         last = await stored(store.last_id)
         return JSONResponse({"devices": await stored(store.devices), "last_id": last})
 
-    @app.post("/v1/locate", response_model=schema.LocateAnswer, openapi_extra=_LOCATE_BODY,
-              responses=_REFUSALS | {415: {"model": schema.Refusal, "description": "not a JPEG or PNG photo"}},
-              summary="The pose from a photo of the site's tone beacons")
-    async def locate(request: Request, device: str | None = Query(
-            None, description="the device that took the photo (its last pose is kept and fed live)")):
+    @app.post(
+        "/v1/locate",
+        response_model=schema.LocateAnswer,
+        openapi_extra=_LOCATE_BODY,
+        responses=_REFUSALS | {415: {"model": schema.Refusal, "description": "not a JPEG or PNG photo"}},
+        summary="The pose from a photo of the site's tone beacons",
+    )
+    async def locate(
+        request: Request,
+        device: str | None = Query(
+            None, description="the device that took the photo (its last pose is kept and fed live)"
+        ),
+    ):
         began = time.perf_counter()
         photo, name, camera_file, form_device = await _upload(request)
         received = time.perf_counter()
@@ -158,28 +181,46 @@ def create_app(settings: Settings, announce=None) -> FastAPI:
             entry = await stored(store.add, device, time.time(), answer)
             changes.notify()
         timings = {"receive_s": received - began, **reply.timings, "total_s": time.perf_counter() - began}
-        return JSONResponse({**answer, "device": device, "id": None if entry is None else entry["id"],
-                             "timings": timings})
+        return JSONResponse(
+            {**answer, "device": device, "id": None if entry is None else entry["id"], "timings": timings}
+        )
 
-    @app.post("/v1/solve", response_model=schema.SolveAnswer, responses=_REFUSALS,
-              summary="The pose from known points (vlcpose.solve_points)")
+    @app.post(
+        "/v1/solve",
+        response_model=schema.SolveAnswer,
+        responses=_REFUSALS,
+        summary="The pose from known points (vlcpose.solve_points)",
+    )
     async def solve(arguments: schema.SolveRequest, request: Request):
         began = time.perf_counter()
         reply = await submit("solve", arguments.model_dump(exclude_none=True), request)
         return JSONResponse({**reply.value, "timings": {**reply.timings, "total_s": time.perf_counter() - began}})
 
-    @app.get("/v1/feed", summary="Every new pose, live (server-sent events)",
-             response_class=StreamingResponse,
-             responses={200: {"content": {"text/event-stream": {}},
-                              "description": "`event: pose`, `id: N`, `data:` a pose record (as /v1/devices')"}})
-    async def feed(request: Request, after: int | None = Query(
-            None, description="start after this record id (default: the newest; also the Last-Event-ID header)")):
+    @app.get(
+        "/v1/feed",
+        summary="Every new pose, live (server-sent events)",
+        response_class=StreamingResponse,
+        responses={
+            200: {
+                "content": {"text/event-stream": {}},
+                "description": "`event: pose`, `id: N`, `data:` a pose record (as /v1/devices')",
+            }
+        },
+    )
+    async def feed(
+        request: Request,
+        after: int | None = Query(
+            None, description="start after this record id (default: the newest; also the Last-Event-ID header)"
+        ),
+    ):
         if after is None:
             resumed = request.headers.get("last-event-id", "")
             after = int(resumed) if resumed.isdigit() else await stored(store.last_id)
-        return StreamingResponse(_events(after, stored, store, changes, app.state.stopping),
-                                 media_type="text/event-stream",
-                                 headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"})
+        return StreamingResponse(
+            _events(after, stored, store, changes, app.state.stopping),
+            media_type="text/event-stream",
+            headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"},
+        )
 
     return app
 
@@ -256,7 +297,7 @@ async def _upload(request: Request):
         try:
             photo = form.get("photo")
             if photo is None or isinstance(photo, str):
-                raise HTTPException(422, "the form has no photo: send the image as a file part named \"photo\"")
+                raise HTTPException(422, 'the form has no photo: send the image as a file part named "photo"')
             content, name = await photo.read(), photo.filename or "photo"
             part = form.get("camera")
             if isinstance(part, str):
@@ -280,8 +321,11 @@ def _device(device: str | None) -> str | None:
     if device is None or device == "":
         return None
     if not DEVICE_ID.fullmatch(device):
-        raise HTTPException(422, f"device {device[:80]!r} is not a device id: 1-64 letters, digits and . _ : @ -,"
-                                 " starting with a letter or a digit")
+        raise HTTPException(
+            422,
+            f"device {device[:80]!r} is not a device id: 1-64 letters, digits and . _ : @ -,"
+            " starting with a letter or a digit",
+        )
     return device
 
 
@@ -312,8 +356,13 @@ async def _invalid(request: Request, exc: RequestValidationError) -> JSONRespons
         return JSONResponse({"detail": f"malformed JSON: {error} at character {first['loc'][-1]}"}, status_code=400)
     content_type = request.headers.get("content-type", "")
     if first.get("loc") == ("body",) and "json" not in content_type:
-        return JSONResponse({"detail": f"the body must be JSON (Content-Type: application/json), got"
-                                       f" {content_type or 'no Content-Type'}"}, status_code=415)
+        return JSONResponse(
+            {
+                "detail": f"the body must be JSON (Content-Type: application/json), got"
+                f" {content_type or 'no Content-Type'}"
+            },
+            status_code=415,
+        )
     where = ".".join(str(part) for part in first.get("loc", ()))
     more = f" (and {len(errors) - 1} more)" if len(errors) > 1 else ""
     return JSONResponse({"detail": f"{where}: {first.get('msg', 'invalid')}{more}"}, status_code=422)
@@ -336,9 +385,11 @@ class _Guard:
             scheme, _, credential = given.partition(" ")
             if scheme.lower() != "bearer" or not hmac.compare_digest(credential.strip().encode(), self.token.encode()):
                 reason = "wrong bearer token" if given else "no bearer token"
-                response = JSONResponse({"detail": f"{reason}: send the header Authorization: Bearer TOKEN (the"
-                                                   " service's --token)"}, status_code=401,
-                                        headers={"WWW-Authenticate": "Bearer"})
+                response = JSONResponse(
+                    {"detail": f"{reason}: send the header Authorization: Bearer TOKEN (the service's --token)"},
+                    status_code=401,
+                    headers={"WWW-Authenticate": "Bearer"},
+                )
                 return await response(scope, receive, send)
         length = headers.get("content-length", "")
         if length.isdigit() and int(length) > self.max_body:
@@ -375,12 +426,28 @@ _REFUSALS = {
     504: {"model": schema.Refusal, "description": "the request took longer than the service's --timeout"},
 }
 
-_LOCATE_BODY = {"requestBody": {"required": True, "content": {
-    "image/jpeg": {"schema": {"type": "string", "format": "binary"}},
-    "image/png": {"schema": {"type": "string", "format": "binary"}},
-    "multipart/form-data": {"schema": {"type": "object", "required": ["photo"], "properties": {
-        "photo": {"type": "string", "format": "binary", "description": "the photo, JPEG or PNG"},
-        "device": {"type": "string", "description": "the device that took it (instead of ?device=)"},
-        "camera": {"type": "string", "format": "binary",
-                   "description": "the device's camera file (any format vlcpose.io.load_camera reads), if not the"
-                                  " service's"}}}}}}}
+_LOCATE_BODY = {
+    "requestBody": {
+        "required": True,
+        "content": {
+            "image/jpeg": {"schema": {"type": "string", "format": "binary"}},
+            "image/png": {"schema": {"type": "string", "format": "binary"}},
+            "multipart/form-data": {
+                "schema": {
+                    "type": "object",
+                    "required": ["photo"],
+                    "properties": {
+                        "photo": {"type": "string", "format": "binary", "description": "the photo, JPEG or PNG"},
+                        "device": {"type": "string", "description": "the device that took it (instead of ?device=)"},
+                        "camera": {
+                            "type": "string",
+                            "format": "binary",
+                            "description": "the device's camera file (any format vlcpose.io.load_camera reads), if not the"
+                            " service's",
+                        },
+                    },
+                }
+            },
+        },
+    }
+}

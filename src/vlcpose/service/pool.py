@@ -153,16 +153,17 @@ class WorkerPool:
         for name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
             # One core per process (spawned processes take the environment as it is now).
             os.environ.setdefault(name, "1")
-        started = await asyncio.gather(*(loop.run_in_executor(self._threads, self._new_process)
-                                         for _ in range(self.size)), return_exceptions=True)
+        started = await asyncio.gather(
+            *(loop.run_in_executor(self._threads, self._new_process) for _ in range(self.size)), return_exceptions=True
+        )
         failed = [error for error in started if isinstance(error, BaseException)]
         if failed:
-            await asyncio.gather(*(loop.run_in_executor(self._threads, p.stop) for p in started
-                                   if isinstance(p, _Process)))
+            await asyncio.gather(
+                *(loop.run_in_executor(self._threads, p.stop) for p in started if isinstance(p, _Process))
+            )
             raise failed[0]
         self._processes = list(started)
-        self._runners = [asyncio.create_task(self._run(slot), name=f"vlcpose-pool-{slot}")
-                         for slot in range(self.size)]
+        self._runners = [asyncio.create_task(self._run(slot), name=f"vlcpose-pool-{slot}") for slot in range(self.size)]
 
     def _new_process(self) -> _Process:
         process = _Process(self._context, self.config)
@@ -173,8 +174,10 @@ class WorkerPool:
         if self._closing:
             raise Busy(self.retry_after(), "the service is stopping")
         if self._waiting >= self.queue_size:
-            raise Busy(self.retry_after(), f"all {self.size} solver processes are busy and {self.queue_size} requests"
-                                           " wait for them")
+            raise Busy(
+                self.retry_after(),
+                f"all {self.size} solver processes are busy and {self.queue_size} requests wait for them",
+            )
         job = _Job(kind, payload, asyncio.get_running_loop().create_future(), time.perf_counter())
         job.future.add_done_callback(lambda _: self._left(job))
         self._waiting += 1
@@ -212,8 +215,9 @@ class WorkerPool:
             elapsed = time.perf_counter() - started
             self._job_seconds += JOB_SECONDS_WEIGHT * (elapsed - self._job_seconds)
             if not job.future.done():
-                job.future.set_result(Reply(reply.status, reply.value, {"queue_s": started - job.queued,
-                                                                         **reply.timings}))
+                job.future.set_result(
+                    Reply(reply.status, reply.value, {"queue_s": started - job.queued, **reply.timings})
+                )
             if broken:
                 await self._replace(slot)
 
@@ -226,17 +230,23 @@ class WorkerPool:
             answer = await asyncio.wait_for(asyncio.shield(call), self.timeout)
         except _Died:
             how = await loop.run_in_executor(self._threads, process.how_it_ended)
-            return Reply(500, f"the solver process (pid {process.pid}) died while {what} ({how}); it is being"
-                              " replaced: the request was not answered, send it again if it did not cause the"
-                              " crash"), True
+            return Reply(
+                500,
+                f"the solver process (pid {process.pid}) died while {what} ({how}); it is being"
+                " replaced: the request was not answered, send it again if it did not cause the"
+                " crash",
+            ), True
         except TimeoutError:
             process.kill()
             try:
                 await call
             except _Died:
                 pass
-            return Reply(504, f"{what} took longer than the service's timeout of {self.timeout:g} s: its solver"
-                              f" process (pid {process.pid}) was stopped and is being replaced"), True
+            return Reply(
+                504,
+                f"{what} took longer than the service's timeout of {self.timeout:g} s: its solver"
+                f" process (pid {process.pid}) was stopped and is being replaced",
+            ), True
         except Exception as exc:  # the pipe itself failed (a message it cannot carry): answered, not lost
             process.kill()
             return Reply(500, f"the request could not be passed to a solver process: {type(exc).__name__}: {exc}"), True
@@ -262,9 +272,16 @@ class WorkerPool:
 
     def status(self) -> dict:
         ready = [p for p in self._processes if p is not None and p.process.is_alive()]
-        return {"workers": self.size, "ready": len(ready), "busy": sum(job is not None for job in self._current),
-                "queued": self._waiting, "dropped": self.dropped,
-                "queue_size": self.queue_size, "replaced": self.replaced, "pids": [p.pid for p in ready]}
+        return {
+            "workers": self.size,
+            "ready": len(ready),
+            "busy": sum(job is not None for job in self._current),
+            "queued": self._waiting,
+            "dropped": self.dropped,
+            "queue_size": self.queue_size,
+            "replaced": self.replaced,
+            "pids": [p.pid for p in ready],
+        }
 
     async def close(self) -> None:
         self._closing = True

@@ -33,17 +33,23 @@ class SolveRequest(BaseModel):
     model_config = ConfigDict(extra="forbid")
     points: list[Row] | list[list[Row]] = Field(
         description="(K, 2) pixels (u right, v down) of the K known points, or (N, K, 2) for a batch of N scenes;"
-                    " a row of nulls for a point not seen")
+        " a row of nulls for a point not seen"
+    )
     world_points: Matrix = Field(description="(K, 3) the points in the world, m, K >= 3")
     camera: CameraModel | None = Field(None, description="the camera (default: the service's camera file)")
     sigma_px: float | list[float] | Matrix | None = Field(
-        None, description="pixel noise: one number, (K,) one a point or (K, 2) one a point and coordinate")
+        None, description="pixel noise: one number, (K,) one a point or (K, 2) one a point and coordinate"
+    )
     max_reprojection: float | None = Field(
-        None, description="a pose whose reprojection RMS exceeds this fraction of the seen points' bounding box"
-                          " diagonal is inconsistent")
+        None,
+        description="a pose whose reprojection RMS exceeds this fraction of the seen points' bounding box"
+        " diagonal is inconsistent",
+    )
     gravity: list[float] | Matrix | None = Field(
-        None, description="(3,) or (N, 3) unit: the direction of gravity (down) in the camera frame, as an IMU"
-                          " at rest measures it")
+        None,
+        description="(3,) or (N, 3) unit: the direction of gravity (down) in the camera frame, as an IMU"
+        " at rest measures it",
+    )
     gravity_sigma: float | None = Field(None, description="gravity's standard deviation, rad")
     bounds: Matrix | None = Field(None, description="the room, [[xmin, ymin, zmin], [xmax, ymax, zmax]], m")
     world_sigma_m: float | list[float] | None = Field(None, description="the points' own position error, m")
@@ -58,7 +64,7 @@ class SolveAnswer(BaseModel):
     """A `PoseResult`: for a batch each field has the batch's leading axis N."""
 
     method: str
-    status: str | list[str] = Field(description="\"ok\" or why not (vlcpose.status.MEANINGS)")
+    status: str | list[str] = Field(description='"ok" or why not (vlcpose.status.MEANINGS)')
     ok: bool | list[bool]
     position: list = Field(description="(3,) or (N, 3), m")
     rotation: list = Field(description="(3, 3) or (N, 3, 3), world_from_camera")
@@ -88,7 +94,7 @@ class LocateAnswer(BaseModel):
     """`vlcpose locate PHOTO --out pose.json`'s pose, with the request's device, the id of the
     record the service keeps of it (null when it has no position) and timings (s)."""
 
-    status: str = Field(description="\"ok\", or why not: ambiguous, uncertain, inconsistent, too-few-beacons, ...")
+    status: str = Field(description='"ok", or why not: ambiguous, uncertain, inconsistent, too-few-beacons, ...')
     reason: str = Field(description="one line on why the status")
     position: list[float] | None = Field(description="m, world frame; null without a pose")
     rotation: Matrix | None = Field(description="world_from_camera")
@@ -127,8 +133,10 @@ class DevicesAnswer(BaseModel):
 class Bounds(BaseModel):
     min: list[float]
     max: list[float]
-    given: bool = Field(description="true for the room given to the service (--bounds), false for the site's"
-                                    " extent padded by half a metre")
+    given: bool = Field(
+        description="true for the room given to the service (--bounds), false for the site's"
+        " extent padded by half a metre"
+    )
 
 
 class SiteAnswer(BaseModel):

@@ -29,8 +29,12 @@ RECENT = 2000
 def record(number: int, device: str | None, time: float, pose: dict) -> dict:
     """The record of a located pose (`pose`: the locate answer's status, reason, position,
     rotation and covariance)."""
-    return {"id": number, "device": device, "time": time,
-            **{key: pose.get(key) for key in ("status", "reason", "position", "rotation", "covariance")}}
+    return {
+        "id": number,
+        "device": device,
+        "time": time,
+        **{key: pose.get(key) for key in ("status", "reason", "position", "rotation", "covariance")},
+    }
 
 
 def _device_entry(last: dict, trail: list) -> dict:
@@ -69,8 +73,10 @@ class MemoryStore:
     def devices(self) -> list[dict]:
         """Each device's last record with its trail (positions, oldest first), by device id."""
         with self._lock:
-            return [_device_entry(records[-1], [r["position"] for r in list(records)[-TRAIL:]])
-                    for _, records in sorted(self._devices.items())]
+            return [
+                _device_entry(records[-1], [r["position"] for r in list(records)[-TRAIL:]])
+                for _, records in sorted(self._devices.items())
+            ]
 
     def close(self) -> None:
         pass
@@ -109,10 +115,10 @@ class SqliteStore:
                 entry = record(0, device, time, pose)
                 # The row's id is the record's: the column holds the rest.
                 rest = json.dumps({key: value for key, value in entry.items() if key != "id"})
-                entry["id"] = self._db.execute("INSERT INTO poses (device, time, record) VALUES (?, ?, ?)",
-                                               (device, time, rest)).lastrowid
-                self._db.execute("DELETE FROM poses WHERE device IS ? AND id <= ?",
-                                 (device, self._oldest_kept(device)))
+                entry["id"] = self._db.execute(
+                    "INSERT INTO poses (device, time, record) VALUES (?, ?, ?)", (device, time, rest)
+                ).lastrowid
+                self._db.execute("DELETE FROM poses WHERE device IS ? AND id <= ?", (device, self._oldest_kept(device)))
                 self._db.execute("COMMIT")
             except BaseException:
                 self._db.execute("ROLLBACK")
@@ -121,14 +127,16 @@ class SqliteStore:
 
     def _oldest_kept(self, device: str | None) -> int:
         """The id below which `device`'s records go: all but its last KEEP (0 while it has fewer)."""
-        row = self._db.execute("SELECT id FROM poses WHERE device IS ? ORDER BY id DESC LIMIT 1 OFFSET ?",
-                               (device, KEEP)).fetchone()
+        row = self._db.execute(
+            "SELECT id FROM poses WHERE device IS ? ORDER BY id DESC LIMIT 1 OFFSET ?", (device, KEEP)
+        ).fetchone()
         return 0 if row is None else row[0]
 
     def since(self, after: int, limit: int = 500) -> list[dict]:
         with self._lock:
-            rows = self._db.execute("SELECT id, record FROM poses WHERE id > ? ORDER BY id LIMIT ?",
-                                    (after, limit)).fetchall()
+            rows = self._db.execute(
+                "SELECT id, record FROM poses WHERE id > ? ORDER BY id LIMIT ?", (after, limit)
+            ).fetchall()
         return [_row(number, text) for number, text in rows]
 
     def last_id(self) -> int:
@@ -138,12 +146,17 @@ class SqliteStore:
 
     def devices(self) -> list[dict]:
         with self._lock:
-            names = [name for (name,) in self._db.execute(
-                "SELECT DISTINCT device FROM poses WHERE device IS NOT NULL ORDER BY device")]
+            names = [
+                name
+                for (name,) in self._db.execute(
+                    "SELECT DISTINCT device FROM poses WHERE device IS NOT NULL ORDER BY device"
+                )
+            ]
             entries = []
             for name in names:
-                rows = self._db.execute("SELECT id, record FROM poses WHERE device = ? ORDER BY id DESC LIMIT ?",
-                                        (name, TRAIL)).fetchall()
+                rows = self._db.execute(
+                    "SELECT id, record FROM poses WHERE device = ? ORDER BY id DESC LIMIT ?", (name, TRAIL)
+                ).fetchall()
                 records = [_row(number, text) for number, text in reversed(rows)]
                 entries.append(_device_entry(records[-1], [r["position"] for r in records]))
         return entries

@@ -168,8 +168,9 @@ def result_json(result) -> dict:
         "reprojection_rms": _plain(result.reprojection_rms),
         "covariance": _plain(result.covariance),
         "ros_covariance": _plain(result.ros_covariance()),
-        "alternative": None if alternative is None else {"position": _plain(alternative.position),
-                                                         "rotation": _plain(alternative.rotation)},
+        "alternative": None
+        if alternative is None
+        else {"position": _plain(alternative.position), "rotation": _plain(alternative.rotation)},
         "points": _plain(result.points),
     }
 

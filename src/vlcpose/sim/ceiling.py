@@ -25,8 +25,15 @@ from .scenes import _perpendicular_turn, look_at, table3_camera
 ROOM = (5.0, 5.0, 3.0)
 
 
-def grid_site(rows: int = 3, columns: int = 3, size: float = 0.6, spacing: float = 1.2, height: float = 3.0,
-              centre=(ROOM[0] / 2, ROOM[1] / 2), first_id: int = 1) -> Site:
+def grid_site(
+    rows: int = 3,
+    columns: int = 3,
+    size: float = 0.6,
+    spacing: float = 1.2,
+    height: float = 3.0,
+    centre=(ROOM[0] / 2, ROOM[1] / 2),
+    first_id: int = 1,
+) -> Site:
     """A site of `rows` x `columns` square panels `size` metres wide, `spacing` apart centre to
     centre, level at `height`, centred on `centre` (x, y); ids from `first_id`, row by row along
     X then Y. Each panel's vertices are `Luminaire.rectangle`'s order (P1 at its -X -Y corner)."""
@@ -59,8 +66,13 @@ def luminaires_in_view(camera: Camera, site: Site, pose: Pose, margin_px: float 
     front = camera_points[..., 2] > 1e-6
     safe = np.where(front[..., None], camera_points, (0.0, 0.0, 1.0))
     pixels = np.where(front[..., None], camera.project(safe), np.nan)
-    inside = (front & (pixels[..., 0] >= margin_px) & (pixels[..., 0] <= camera.width - 1 - margin_px)
-              & (pixels[..., 1] >= margin_px) & (pixels[..., 1] <= camera.height - 1 - margin_px))
+    inside = (
+        front
+        & (pixels[..., 0] >= margin_px)
+        & (pixels[..., 0] <= camera.width - 1 - margin_px)
+        & (pixels[..., 1] >= margin_px)
+        & (pixels[..., 1] <= camera.height - 1 - margin_px)
+    )
     return inside.reshape(inside.shape[0], -1, 4).all(axis=-1), pixels
 
 
@@ -93,9 +105,17 @@ class CeilingScenes:
         return site_corners(self.site)[1]
 
 
-def ceiling_scenes(n: int, site: Site | None = None, camera: Camera | None = None, in_view: int | None = None,
-                   seed: int = 0, room=ROOM, height_range=(0.5, 1.5), tilt_deg: float = 20.0,
-                   margin_px: float = 5.0) -> CeilingScenes:
+def ceiling_scenes(
+    n: int,
+    site: Site | None = None,
+    camera: Camera | None = None,
+    in_view: int | None = None,
+    seed: int = 0,
+    room=ROOM,
+    height_range=(0.5, 1.5),
+    tilt_deg: float = 20.0,
+    margin_px: float = 5.0,
+) -> CeilingScenes:
     """`n` scenes of `site` (default `grid_site()`) seen by `camera` (default Table III's) by
     the module's rule; in_view: keep only those that see exactly that many luminaires whole
     (default: any number, at least one)."""

@@ -114,12 +114,21 @@ def _walker(rng: np.random.Generator, luminaire: Luminaire, speed: tuple[float, 
         position = centre + (radius + sway)[:, None] * radial
         position[:, 2] = height + bob
         # The user looks about the luminaire (within about 5 degrees of its centre).
-        glance = 0.15 * np.stack((np.sin(2 * np.pi * 0.11 * t + phases[2]), np.sin(2 * np.pi * 0.07 * t + phases[3]),
-                                  0 * t), axis=-1)
+        glance = 0.15 * np.stack(
+            (np.sin(2 * np.pi * 0.11 * t + phases[2]), np.sin(2 * np.pi * 0.07 * t + phases[3]), 0 * t), axis=-1
+        )
         rotation = oriented(centre + glance - position, heading)
         # The wrist's tremble about the camera's own axes, 2 and 1.5 degrees.
-        wobble = np.radians(np.stack((2.0 * np.sin(2 * np.pi * sway_rate * t + phases[4]),
-                                      1.5 * np.sin(2 * np.pi * step_rate * t + phases[5]), 0 * t), axis=-1))
+        wobble = np.radians(
+            np.stack(
+                (
+                    2.0 * np.sin(2 * np.pi * sway_rate * t + phases[4]),
+                    1.5 * np.sin(2 * np.pi * step_rate * t + phases[5]),
+                    0 * t,
+                ),
+                axis=-1,
+            )
+        )
         return rotation @ rot.from_rotvec(wobble), position
 
     return at
@@ -150,9 +159,19 @@ TRAJECTORIES = {"walking": _walker, "robot": _robot}
 SPEEDS = {"walking": (0.5, 1.5), "robot": (0.5, 0.8)}
 
 
-def record(kind: str, seconds: float = 60.0, rate: float = 30.0, seed: int = 0, sigma_px: float = 0.5,
-           dropouts=(), camera: Camera | None = None, luminaire: Luminaire | None = None,
-           speed=None, imu: Imu | None = None, margin_px: float = 5.0) -> Recording:
+def record(
+    kind: str,
+    seconds: float = 60.0,
+    rate: float = 30.0,
+    seed: int = 0,
+    sigma_px: float = 0.5,
+    dropouts=(),
+    camera: Camera | None = None,
+    luminaire: Luminaire | None = None,
+    speed=None,
+    imu: Imu | None = None,
+    margin_px: float = 5.0,
+) -> Recording:
     """A seeded recording of trajectory `kind` ("walking" or "robot", `TRAJECTORIES`).
 
     seconds: its length; rate: frames per second (30-1500 Hz are the cameras in mind);
@@ -184,9 +203,11 @@ def record(kind: str, seconds: float = 60.0, rate: float = 30.0, seed: int = 0, 
 
     vertices = poses.world_to_camera(np.broadcast_to(luminaire.vertices_world, (times.size, 4, 3)))
     clean = camera.project(vertices)
-    visible = (np.all(vertices[..., 2] > 0, axis=1)
-               & np.all((clean[..., 0] >= margin_px) & (clean[..., 0] <= camera.width - 1 - margin_px), axis=1)
-               & np.all((clean[..., 1] >= margin_px) & (clean[..., 1] <= camera.height - 1 - margin_px), axis=1))
+    visible = (
+        np.all(vertices[..., 2] > 0, axis=1)
+        & np.all((clean[..., 0] >= margin_px) & (clean[..., 0] <= camera.width - 1 - margin_px), axis=1)
+        & np.all((clean[..., 1] >= margin_px) & (clean[..., 1] <= camera.height - 1 - margin_px), axis=1)
+    )
     for interval in dropouts:
         start, end = interval
         visible &= ~((times >= start) & (times < end))
@@ -195,13 +216,15 @@ def record(kind: str, seconds: float = 60.0, rate: float = 30.0, seed: int = 0, 
 
     dt = 1.0 / rate
     bias = rng.normal(0.0, imu.gyro_bias_sigma, 3) + np.cumsum(
-        rng.normal(0.0, imu.gyro_bias_walk * math.sqrt(dt), (times.size, 3)), axis=0)
+        rng.normal(0.0, imu.gyro_bias_walk * math.sqrt(dt), (times.size, 3)), axis=0
+    )
     gyro = angular_velocity + bias + rng.normal(0.0, imu.gyro_noise_density * math.sqrt(rate), (times.size, 3))
-    down = (_DOWN @ poses.rotation)  # rotation.T @ down, row by row
+    down = _DOWN @ poses.rotation  # rotation.T @ down, row by row
     tilt = rot.from_rotvec(rng.normal(0.0, imu.gravity_sigma, (times.size, 3)))
     gravity = (tilt @ down[..., None])[..., 0]
-    return Recording(times, poses, camera, luminaire, pixels, visible, float(sigma_px), angular_velocity, gyro,
-                     gravity, imu, seed)
+    return Recording(
+        times, poses, camera, luminaire, pixels, visible, float(sigma_px), angular_velocity, gyro, gravity, imu, seed
+    )
 
 
 def solve_recording(recording: Recording, **options) -> PoseResult:
@@ -218,12 +241,24 @@ def solve_recording(recording: Recording, **options) -> PoseResult:
     status = np.full(count, "degenerate", dtype="<U16")
     if seen.size:
         result = solve(recording.pixels[seen], recording.camera, recording.luminaire, **options)
-        rotations[seen], positions[seen], rms[seen], status[seen] = (result.pose.rotation, result.pose.position,
-                                                                     result.reprojection_rms, result.status)
+        rotations[seen], positions[seen], rms[seen], status[seen] = (
+            result.pose.rotation,
+            result.pose.position,
+            result.reprojection_rms,
+            result.status,
+        )
         if result.covariance is not None:
             covariances[seen] = result.covariance
         if result.alternative is not None:
             alternative_rotations[seen] = result.alternative.rotation
             alternative_positions[seen] = result.alternative.position
-    return PoseResult(Pose(rotations, positions), rms, status == "ok", status, options.get("method", "ml"),
-                      recording.pixels, covariances, Pose(alternative_rotations, alternative_positions))
+    return PoseResult(
+        Pose(rotations, positions),
+        rms,
+        status == "ok",
+        status,
+        options.get("method", "ml"),
+        recording.pixels,
+        covariances,
+        Pose(alternative_rotations, alternative_positions),
+    )

@@ -85,8 +85,9 @@ def experiment_scenes(tilted: bool, repeats: int, seed: int) -> Scenes:
         poses = Pose(rotation[pending], position[pending])
         pixels = camera.project(poses.world_to_camera(np.broadcast_to(luminaire.vertices_world, (m, 4, 3))))
         margin = EXPERIMENT_MARGIN_PX
-        inside = np.all((pixels >= margin) & (pixels <= (camera.width - 1 - margin, camera.height - 1 - margin)),
-                        axis=(1, 2))
+        inside = np.all(
+            (pixels >= margin) & (pixels <= (camera.width - 1 - margin, camera.height - 1 - margin)), axis=(1, 2)
+        )
         pending = pending[~inside]
     poses = Pose(rotation, position)
     vertices = poses.world_to_camera(np.broadcast_to(luminaire.vertices_world, (n, 4, 3)))

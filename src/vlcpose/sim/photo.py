@@ -101,19 +101,36 @@ def luxapose_rig() -> tuple[Site, Camera]:
     return Site((), _LUXAPOSE_TONES, positions), camera
 
 
-def rig_scenes(n: int, camera: Camera, *, distance=(1.0, 4.0), max_tilt_deg: float = 30.0, seed: int = 0,
-               margin_px: float = 80.0) -> Scenes:
+def rig_scenes(
+    n: int, camera: Camera, *, distance=(1.0, 4.0), max_tilt_deg: float = 30.0, seed: int = 0, margin_px: float = 80.0
+) -> Scenes:
     """`n` seeded poses of `camera` below the Luxapose rig that see all five beacons at least
     `margin_px` inside the image (`sim.random_scenes`: the camera beneath the rectangle,
     `distance` (low, high) m below its plane, seeing it within `max_tilt_deg` of straight up and
     aimed at it within a third of that). Scenes.luminaire is the rectangle of the four corners."""
     heights = (_LUXAPOSE_HEIGHT - distance[1], _LUXAPOSE_HEIGHT - distance[0])
-    return random_scenes(n, camera, _rig_rectangle(), seed=seed, height_range=heights,
-                         aim_offset_deg=max_tilt_deg / 3, margin_px=margin_px, max_view_deg=max_tilt_deg)
+    return random_scenes(
+        n,
+        camera,
+        _rig_rectangle(),
+        seed=seed,
+        height_range=heights,
+        aim_offset_deg=max_tilt_deg / 3,
+        margin_px=margin_px,
+        max_view_deg=max_tilt_deg,
+    )
 
 
-def beacon_scenes(n: int, camera: Camera, site: Site, *, distance=(1.0, 4.0), max_tilt_deg: float = 30.0,
-                  seed: int = 0, margin_px: float = 80.0) -> Pose:
+def beacon_scenes(
+    n: int,
+    camera: Camera,
+    site: Site,
+    *,
+    distance=(1.0, 4.0),
+    max_tilt_deg: float = 30.0,
+    seed: int = 0,
+    margin_px: float = 80.0,
+) -> Pose:
     """`n` seeded poses of `camera` below any site's beacons (on a ceiling, seen from below) that
     see all of them at least `margin_px` inside the image: the camera `distance` (low, high) m
     below their centre's height, placed so that it sees their centre within `max_tilt_deg` of
@@ -121,8 +138,9 @@ def beacon_scenes(n: int, camera: Camera, site: Site, *, distance=(1.0, 4.0), ma
     if not isinstance(site, Site) or site.beacon_frequencies.size == 0:
         raise OptionError("site must be a vlcpose.Site with at least one beacon")
     if not (0 < distance[0] <= distance[1]) or not 0 <= max_tilt_deg < 90:
-        raise OptionError(f"distance must be 0 < low <= high m and max_tilt_deg in [0, 90), got {distance},"
-                          f" {max_tilt_deg}")
+        raise OptionError(
+            f"distance must be 0 < low <= high m and max_tilt_deg in [0, 90), got {distance}, {max_tilt_deg}"
+        )
     rng = np.random.default_rng(seed)
     centre = site.beacon_positions.mean(axis=0)
     rotations, positions, draws = [], [], 0
@@ -130,24 +148,28 @@ def beacon_scenes(n: int, camera: Camera, site: Site, *, distance=(1.0, 4.0), ma
         m = max(64, 2 * n)
         draws += m
         if draws > 1000 * n + 100_000:
-            raise OptionError("no camera pose in the given ranges sees all the beacons; widen them or lower"
-                              " margin_px")
+            raise OptionError("no camera pose in the given ranges sees all the beacons; widen them or lower margin_px")
         below = rng.uniform(*distance, m)
         # The sight line's angle from the vertical, uniform over the cap's solid angle.
         tilt = np.arccos(1 - rng.uniform(0, 1, m) * (1 - np.cos(np.radians(max_tilt_deg))))
         azimuth = rng.uniform(-np.pi, np.pi, m)
-        position = centre + np.column_stack((below * np.tan(tilt) * np.cos(azimuth),
-                                             below * np.tan(tilt) * np.sin(azimuth), -below))
+        position = centre + np.column_stack(
+            (below * np.tan(tilt) * np.cos(azimuth), below * np.tan(tilt) * np.sin(azimuth), -below)
+        )
         aim = (centre - position) / np.linalg.norm(centre - position, axis=-1, keepdims=True)
-        axis = _perpendicular_turn(aim, np.radians(max_tilt_deg / 3) * rng.uniform(0, 1, m),
-                                   rng.uniform(-np.pi, np.pi, m))
+        axis = _perpendicular_turn(
+            aim, np.radians(max_tilt_deg / 3) * rng.uniform(0, 1, m), rng.uniform(-np.pi, np.pi, m)
+        )
         rotation = look_at(position, position + axis, rng.uniform(-np.pi, np.pi, m))
-        beacons = Pose(rotation, position).world_to_camera(np.broadcast_to(site.beacon_positions,
-                                                                           (m,) + site.beacon_positions.shape))
+        beacons = Pose(rotation, position).world_to_camera(
+            np.broadcast_to(site.beacon_positions, (m,) + site.beacon_positions.shape)
+        )
         pixels = camera.project(beacons)
-        inside = (np.all(beacons[..., 2] > 0, axis=1)
-                  & np.all((pixels[..., 0] >= margin_px) & (pixels[..., 0] <= camera.width - 1 - margin_px), axis=1)
-                  & np.all((pixels[..., 1] >= margin_px) & (pixels[..., 1] <= camera.height - 1 - margin_px), axis=1))
+        inside = (
+            np.all(beacons[..., 2] > 0, axis=1)
+            & np.all((pixels[..., 0] >= margin_px) & (pixels[..., 0] <= camera.width - 1 - margin_px), axis=1)
+            & np.all((pixels[..., 1] >= margin_px) & (pixels[..., 1] <= camera.height - 1 - margin_px), axis=1)
+        )
         keep = np.flatnonzero(inside)
         rotations.append(rotation[keep])
         positions.append(position[keep])
@@ -168,6 +190,7 @@ def portrait_camera(camera: Camera) -> Camera:
 def on_fraction(frequency: float, phase: float, starts: np.ndarray, exposure: float) -> np.ndarray:
     """The fraction of [starts, starts + exposure] (s) that a 50 %-duty square wave of
     `frequency` Hz is on; it is on while frac(frequency t + phase) < 1/2. starts: (R,) s."""
+
     def on_time(t):
         # Integral of the square wave from the cycle count 0 to t, in cycles.
         cycles = frequency * t + phase
@@ -202,17 +225,34 @@ def _source_light(camera, centre, radius, level, row_scale, blur_px, glow, glow_
     rr0, rr1, cc0, cc1 = max(r0, 0), min(r1, camera.height), max(c0, 0), min(c1, camera.width)
     if rr0 >= rr1 or cc0 >= cc1:
         return np.empty(0, np.int64), np.empty(0, np.int64), np.empty(0, np.float32)
-    light = light[rr0 - r0: rr1 - r0, cc0 - c0: cc1 - c0]
+    light = light[rr0 - r0 : rr1 - r0, cc0 - c0 : cc1 - c0]
     rows, cols = np.nonzero(light > _DARK)
     return rows + rr0, cols + cc0, light[rows, cols]
 
 
-def render_photo(camera: Camera, site: Site, pose: Pose, *, exposure: float = 1 / 16_000,
-                 led_diameter: float = 0.0095, led_level: float = 20.0, blur_px: float = 1.5, glow: float = 0.045,
-                 glow_px: float = 15.0, off_level: float = 0.001, background: float = 0.004,
-                 full_well: float = 4000.0, read_noise_dn: float = 0.8, hot_pixels: int = 0, other_lamps=None,
-                 lamp_diameter: float = 0.03, colour: bool = False, jpeg_quality: int | None = None,
-                 portrait: bool = False, seed: int = 0) -> Photo:
+def render_photo(
+    camera: Camera,
+    site: Site,
+    pose: Pose,
+    *,
+    exposure: float = 1 / 16_000,
+    led_diameter: float = 0.0095,
+    led_level: float = 20.0,
+    blur_px: float = 1.5,
+    glow: float = 0.045,
+    glow_px: float = 15.0,
+    off_level: float = 0.001,
+    background: float = 0.004,
+    full_well: float = 4000.0,
+    read_noise_dn: float = 0.8,
+    hot_pixels: int = 0,
+    other_lamps=None,
+    lamp_diameter: float = 0.03,
+    colour: bool = False,
+    jpeg_quality: int | None = None,
+    portrait: bool = False,
+    seed: int = 0,
+) -> Photo:
     """A rolling-shutter photo of `site`'s beacons from `pose` (module docstring: the model).
 
     camera: the sensor's camera (landscape; rows in readout order), `camera.row_time` > 0.
@@ -235,12 +275,18 @@ def render_photo(camera: Camera, site: Site, pose: Pose, *, exposure: float = 1 
         raise OptionError("site must be a vlcpose.Site with at least one beacon")
     if not isinstance(pose, Pose) or pose.is_batch:
         raise OptionError("pose must be one vlcpose.Pose (not a batch)")
-    exposure, led_diameter, lamp_diameter = (positive_scalar(v, n) for v, n in (
-        (exposure, "exposure"), (led_diameter, "led_diameter"), (lamp_diameter, "lamp_diameter")))
+    exposure, led_diameter, lamp_diameter = (
+        positive_scalar(v, n)
+        for v, n in ((exposure, "exposure"), (led_diameter, "led_diameter"), (lamp_diameter, "lamp_diameter"))
+    )
     led_level, full_well = positive_scalar(led_level, "led_level"), positive_scalar(full_well, "full_well")
     glow_px = positive_scalar(glow_px, "glow_px")
-    for value, name in ((blur_px, "blur_px"), (glow, "glow"), (background, "background"),
-                        (read_noise_dn, "read_noise_dn")):
+    for value, name in (
+        (blur_px, "blur_px"),
+        (glow, "glow"),
+        (background, "background"),
+        (read_noise_dn, "read_noise_dn"),
+    ):
         if not (math.isfinite(value) and value >= 0):
             raise OptionError(f"{name} must be a finite number >= 0, got {value!r}")
     if not (math.isfinite(off_level) and 0 <= off_level < 1):
@@ -249,8 +295,9 @@ def render_photo(camera: Camera, site: Site, pose: Pose, *, exposure: float = 1 
         raise OptionError(f"jpeg_quality must be None or a whole number from 1 to 100, got {jpeg_quality!r}")
     if not (isinstance(hot_pixels, int) and hot_pixels >= 0):
         raise OptionError(f"hot_pixels must be a whole number >= 0, got {hot_pixels!r}")
-    lamps = np.empty((0, 3)) if other_lamps is None else finite(as_float_array(other_lamps, "other_lamps"),
-                                                                 "other_lamps")
+    lamps = (
+        np.empty((0, 3)) if other_lamps is None else finite(as_float_array(other_lamps, "other_lamps"), "other_lamps")
+    )
     if lamps.ndim != 2 or lamps.shape[1] != 3:
         raise ShapeError(f"other_lamps must have shape (L, 3), got {lamps.shape}")
     image_camera = portrait_camera(camera) if portrait else camera
@@ -267,16 +314,16 @@ def render_photo(camera: Camera, site: Site, pose: Pose, *, exposure: float = 1 
     for k, frequency in enumerate(site.beacon_frequencies):
         if not np.isfinite(beacon_pixels[k]).all():
             continue
+
         def modulation(rows, frequency=frequency, phase=phases[k]):
             on = on_fraction(frequency, phase, start_time + rows * camera.row_time, exposure)
             return off_level + (1.0 - off_level) * on
-        pieces.append(_source_light(camera, beacon_pixels[k], radius[k], led_level, modulation, blur_px, glow,
-                                    glow_px))
+
+        pieces.append(_source_light(camera, beacon_pixels[k], radius[k], led_level, modulation, blur_px, glow, glow_px))
     for k in range(lamps.shape[0]):
         if np.isfinite(lamp_pixels[k]).all():
             lamp_radius = 0.5 * lamp_diameter * camera.fx / lamps_camera[k, 2]
-            pieces.append(_source_light(camera, lamp_pixels[k], lamp_radius, led_level, None, blur_px, glow,
-                                        glow_px))
+            pieces.append(_source_light(camera, lamp_pixels[k], lamp_radius, led_level, None, blur_px, glow, glow_px))
 
     table = background_table(background, full_well, read_noise_dn, 8)
     image = table[rng.integers(0, 1 << _TABLE_BITS, (camera.height, camera.width), dtype=np.uint16)]
@@ -303,8 +350,12 @@ def render_photo(camera: Camera, site: Site, pose: Pose, *, exposure: float = 1 
 
         _, encoded = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, jpeg_quality])
         image = cv2.imdecode(encoded, cv2.IMREAD_UNCHANGED)
-    in_view = (np.isfinite(beacon_pixels).all(axis=1) & (beacon_pixels[:, 0] >= -0.5)
-               & (beacon_pixels[:, 0] <= image_camera.width - 0.5) & (beacon_pixels[:, 1] >= -0.5)
-               & (beacon_pixels[:, 1] <= image_camera.height - 0.5))
+    in_view = (
+        np.isfinite(beacon_pixels).all(axis=1)
+        & (beacon_pixels[:, 0] >= -0.5)
+        & (beacon_pixels[:, 0] <= image_camera.width - 0.5)
+        & (beacon_pixels[:, 1] >= -0.5)
+        & (beacon_pixels[:, 1] <= image_camera.height - 0.5)
+    )
     truth = PhotoTruth(beacon_pixels, in_view, radius, lamp_pixels, start_time, phases)
     return Photo(image, image_camera, truth)

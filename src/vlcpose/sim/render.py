@@ -134,7 +134,6 @@ def background_table(level: float, full_well: float, read_noise_dn: float, bits:
     return np.searchsorted(cdf, u, side="right").astype(np.uint8 if bits == 8 else np.uint16)
 
 
-
 @dataclass(frozen=True)
 class Sensor:
     """The sensor both renderers model: levels are fractions of full scale, quantised to `bits`
@@ -211,11 +210,30 @@ def frames_at(rotation, position, region, dtype, light, frame, levels, progress)
             progress(k + 1, rotation.shape[0])
     return frames
 
-def render(camera: Camera, luminaire: Luminaire, poses: Pose, times, chips, chip_rate: float, *,
-           mode: str = "leds", exposure: float | None = None, blur_px: float = 0.8, led_sigma_px: float = 1.2,
-           led_peak: float = 0.8, panel_level: float = 0.55, background: float = 0.05, full_well: float = 4000.0,
-           read_noise_dn: float = 2.0, bits: int = 8, occluder=None, roi=None, seed: int = 0,
-           progress=None) -> Capture:
+
+def render(
+    camera: Camera,
+    luminaire: Luminaire,
+    poses: Pose,
+    times,
+    chips,
+    chip_rate: float,
+    *,
+    mode: str = "leds",
+    exposure: float | None = None,
+    blur_px: float = 0.8,
+    led_sigma_px: float = 1.2,
+    led_peak: float = 0.8,
+    panel_level: float = 0.55,
+    background: float = 0.05,
+    full_well: float = 4000.0,
+    read_noise_dn: float = 2.0,
+    bits: int = 8,
+    occluder=None,
+    roi=None,
+    seed: int = 0,
+    progress=None,
+) -> Capture:
     """Frames of `luminaire` seen from `poses` (one, or one per time) at `times` (T,) seconds.
 
     mode: "leds" (four point LEDs) or "panel" (a bright quadrilateral with the P1 LED on its
@@ -249,8 +267,13 @@ def render(camera: Camera, luminaire: Luminaire, poses: Pose, times, chips, chip
         spot = np.zeros(shape)
         if shape[0] and shape[1]:
             if mode == "panel":
-                ideal = np.stack((camera.fx * vertices_camera[:, 0] / vertices_camera[:, 2] + camera.cx,
-                                  camera.fy * vertices_camera[:, 1] / vertices_camera[:, 2] + camera.cy), axis=-1)
+                ideal = np.stack(
+                    (
+                        camera.fx * vertices_camera[:, 0] / vertices_camera[:, 2] + camera.cx,
+                        camera.fy * vertices_camera[:, 1] / vertices_camera[:, 2] + camera.cy,
+                    ),
+                    axis=-1,
+                )
                 steady += panel_level * _panel(camera, ideal, box)
             else:
                 for i in (1, 2, 3):
@@ -274,5 +297,13 @@ def render(camera: Camera, luminaire: Luminaire, poses: Pose, times, chips, chip
     key_frame = None
     if roi is not None:
         key_frame = frame(full, *light(0), 1.0)
-    return Capture(frames, times, camera, chip_rate, key_frame, None if roi is None else (region[0], region[2]),
-                   Pose(np.array(rotation), np.array(position)), luminaire)
+    return Capture(
+        frames,
+        times,
+        camera,
+        chip_rate,
+        key_frame,
+        None if roi is None else (region[0], region[2]),
+        Pose(np.array(rotation), np.array(position)),
+        luminaire,
+    )

@@ -28,8 +28,7 @@ from ..model.pose import Pose
 from ..model.site import LEDS, Site
 from ..vlc import FRAME_CHIPS, encode
 from ..vlc.channel import on_fraction
-from .render import (_DARK, Sensor, _add_spot, _blur, _panel, _patch, frames_at, light_margin, spot_amplitude,
-                     timeline)
+from .render import _DARK, Sensor, _add_spot, _blur, _panel, _patch, frames_at, light_margin, spot_amplitude, timeline
 
 # The nearest a vertex may be to the camera's plane (metres of depth) for its luminaire to be drawn.
 _MIN_DEPTH = 0.05
@@ -51,8 +50,12 @@ class SiteCapture:
 
     def truth_dict(self) -> dict:
         """The transmitters' truth as JSON values (the render's sidecar)."""
-        return {"ids": self.ids.tolist(), "rates": self.rates.tolist(), "starts": self.starts.tolist(),
-                "site": self.site.to_dict()}
+        return {
+            "ids": self.ids.tolist(),
+            "rates": self.rates.tolist(),
+            "starts": self.starts.tolist(),
+            "site": self.site.to_dict(),
+        }
 
     def frame_starts(self, index: int, until: float) -> np.ndarray:
         """The times transmitter `index` began a frame, from its phase up to `until` seconds."""
@@ -78,11 +81,29 @@ def transmitter_band(camera: Camera, site: Site, pose: Pose, rows: int = 60) -> 
     return low, high, 0, camera.width
 
 
-def render_site(camera: Camera, site: Site, poses: Pose, times, chip_rate: float, *, clock_error: float = 0.02,
-                exposure: float | None = None, blur_px: float = 0.8, led_sigma_px: float = 1.2, led_peak: float = 0.8,
-                panel_level: float = 0.55, background: float = 0.05, full_well: float = 4000.0,
-                read_noise_dn: float = 2.0, bits: int = 8, roi=None, seed: int = 0, rates=None, starts=None,
-                progress=None) -> SiteCapture:
+def render_site(
+    camera: Camera,
+    site: Site,
+    poses: Pose,
+    times,
+    chip_rate: float,
+    *,
+    clock_error: float = 0.02,
+    exposure: float | None = None,
+    blur_px: float = 0.8,
+    led_sigma_px: float = 1.2,
+    led_peak: float = 0.8,
+    panel_level: float = 0.55,
+    background: float = 0.05,
+    full_well: float = 4000.0,
+    read_noise_dn: float = 2.0,
+    bits: int = 8,
+    roi=None,
+    seed: int = 0,
+    rates=None,
+    starts=None,
+    progress=None,
+) -> SiteCapture:
     """Frames of every luminaire of `site` (panels, and four-LED arrays: `Site.kinds`) seen from `poses` (one, or one per time) at `times` (T,).
 
     clock_error: each transmitter's rate is chip_rate (1 + e), e uniform in +-clock_error (its
@@ -106,8 +127,12 @@ def render_site(camera: Camera, site: Site, poses: Pose, times, chip_rate: float
     if starts is None:
         starts = -rng.uniform(0.0, FRAME_CHIPS / np.asarray(rates))
     rates, starts = np.asarray(rates, float).reshape(ids.size), np.asarray(starts, float).reshape(ids.size)
-    levels = np.stack([on_fraction(encode(lum, int(i)), rate, start, times, exposure)
-                       for lum, i, rate, start in zip(luminaires, ids, rates, starts)])
+    levels = np.stack(
+        [
+            on_fraction(encode(lum, int(i)), rate, start, times, exposure)
+            for lum, i, rate, start in zip(luminaires, ids, rates, starts)
+        ]
+    )
     full = (0, camera.height, 0, camera.width)
     region = full if roi is None else tuple(int(v) for v in roi)
     margin = light_margin(led_sigma_px, blur_px)
@@ -130,8 +155,13 @@ def render_site(camera: Camera, site: Site, poses: Pose, times, chip_rate: float
             if not (shape[0] and shape[1]):
                 spot_parts.append(None)
                 continue
-            ideal = np.stack((camera.fx * vertices[:, 0] / vertices[:, 2] + camera.cx,
-                              camera.fy * vertices[:, 1] / vertices[:, 2] + camera.cy), axis=-1)
+            ideal = np.stack(
+                (
+                    camera.fx * vertices[:, 0] / vertices[:, 2] + camera.cx,
+                    camera.fy * vertices[:, 1] / vertices[:, 2] + camera.cy,
+                ),
+                axis=-1,
+            )
             if leds:
                 # An array's steady light is its three other LEDs; between them the ceiling is dark.
                 steady = np.zeros(shape)
@@ -175,6 +205,13 @@ def render_site(camera: Camera, site: Site, poses: Pose, times, chip_rate: float
 
     frames = frames_at(rotation, position, region, sensor.dtype, light, frame, levels.T, progress)
     key_frame = None if roi is None else frame(full, *light(0), np.ones(ids.size))
-    capture = Capture(frames, times, camera, chip_rate, key_frame, None if roi is None else (region[0], region[2]),
-                      Pose(np.array(rotation), np.array(position)))
+    capture = Capture(
+        frames,
+        times,
+        camera,
+        chip_rate,
+        key_frame,
+        None if roi is None else (region[0], region[2]),
+        Pose(np.array(rotation), np.array(position)),
+    )
     return SiteCapture(capture, site, ids, rates, starts)

@@ -65,8 +65,10 @@ def _search_range(luminaire: Luminaire, room_height, steps) -> tuple[float, tupl
     if room_height is None:
         room_height = float(luminaire.vertices_world[:, 2].max())
         if room_height <= 0:
-            raise OptionError("room_height is needed: the luminaire is not above z = 0, so the default"
-                              " search range [0, highest vertex] is empty")
+            raise OptionError(
+                "room_height is needed: the luminaire is not above z = 0, so the default"
+                " search range [0, highest vertex] is empty"
+            )
     room_height = positive_scalar(room_height, "room_height")
     try:
         steps = tuple(positive_scalar(s, "steps") for s in steps)
@@ -115,8 +117,14 @@ def absolute(observation: Observation, luminaire: Luminaire) -> Estimate:
 
 
 def maximum_likelihood(
-    observation: Observation, luminaire: Luminaire, *, sigma_px=DEFAULT_SIGMA_PX, camera_height=None, gravity=None,
-    gravity_sigma=None, bounds=None,
+    observation: Observation,
+    luminaire: Luminaire,
+    *,
+    sigma_px=DEFAULT_SIGMA_PX,
+    camera_height=None,
+    gravity=None,
+    gravity_sigma=None,
+    bounds=None,
 ) -> Estimate | SceneEstimate:
     """The maximum-likelihood pose: Levenberg-Marquardt on the reprojection error, started from
     both branches of the planar ambiguity (from the luminaire's homography), the
@@ -149,13 +157,28 @@ def maximum_likelihood(
     priors = gravity_priors(gravity, gravity_sigma, n, sigma_px)
     box = bounds_box(bounds)
     if observation.single:
-        return ml.solve_one(observation.points, observation.camera, luminaire,
-                            np.nan if heights is None else float(heights.reshape(-1)[0]), sigma_px, TEST_PROBABILITY,
-                            observation.max_reprojection, priors, box)
+        return ml.solve_one(
+            observation.points,
+            observation.camera,
+            luminaire,
+            np.nan if heights is None else float(heights.reshape(-1)[0]),
+            sigma_px,
+            TEST_PROBABILITY,
+            observation.max_reprojection,
+            priors,
+            box,
+        )
     heights = _NO_HEIGHTS if heights is None else np.ascontiguousarray(np.broadcast_to(heights, (n,)))
     rotation, position, alt_rotation, alt_position, covariance, codes, rms = lockstep.solve_batch(
-        observation.points, observation.camera, luminaire, heights, sigma_px, TEST_PROBABILITY,
-        observation.max_reprojection, priors, box,
+        observation.points,
+        observation.camera,
+        luminaire,
+        heights,
+        sigma_px,
+        TEST_PROBABILITY,
+        observation.max_reprojection,
+        priors,
+        box,
     )
     return Estimate(rotation, position, codes, covariance, alt_rotation, alt_position, rms)
 

@@ -76,6 +76,8 @@ def rows4(array):
 @njit(**INLINED)
 def centroid(points):
     """The mean of four points (3-tuples)."""
-    return (0.25 * (points[0][0] + points[1][0] + points[2][0] + points[3][0]),
-            0.25 * (points[0][1] + points[1][1] + points[2][1] + points[3][1]),
-            0.25 * (points[0][2] + points[1][2] + points[2][2] + points[3][2]))
+    return (
+        0.25 * (points[0][0] + points[1][0] + points[2][0] + points[3][0]),
+        0.25 * (points[0][1] + points[1][1] + points[2][1] + points[3][1]),
+        0.25 * (points[0][2] + points[1][2] + points[2][2] + points[3][2]),
+    )

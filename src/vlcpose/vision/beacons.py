@@ -151,9 +151,17 @@ def _level_and_noise(sample: np.ndarray) -> tuple[float, float]:
 CENTRES = ("auto", "outline", "glow", "centroid", "core")
 
 
-def find_blobs(image, camera: Camera, *, readout_axis: int | None = None, min_frequency: float = 1000.0,
-               min_radius_px: float = 4.0, max_radius_px: float = 400.0, min_band_contrast: float = 0.7,
-               centre: str = "auto") -> BlobSet:
+def find_blobs(
+    image,
+    camera: Camera,
+    *,
+    readout_axis: int | None = None,
+    min_frequency: float = 1000.0,
+    min_radius_px: float = 4.0,
+    max_radius_px: float = 400.0,
+    min_band_contrast: float = 0.7,
+    centre: str = "auto",
+) -> BlobSet:
     """The tone beacons' blobs of a photo, band pieces merged, lamps, windows and streaks rejected.
 
     image: (H, W) or (H, W, 3) (BGR) uint8, uint16 or float; camera: its camera (`row_time`
@@ -205,8 +213,21 @@ def find_blobs(image, camera: Camera, *, readout_axis: int | None = None, min_fr
     period = 1.0 / (min_frequency * camera.row_time) if camera.row_time > 0 else 0.0
     reach = int(math.ceil(min(period, 2 * max_radius_px) / _POOL)) + 1
     period_rows = max(period, 1.0)
-    settings = (grey, mask, pooled, seed, reach, background, noise, period_rows, camera.row_time > 0, min_radius_px,
-                max_radius_px, min_band_contrast, centre)
+    settings = (
+        grey,
+        mask,
+        pooled,
+        seed,
+        reach,
+        background,
+        noise,
+        period_rows,
+        camera.row_time > 0,
+        min_radius_px,
+        max_radius_px,
+        min_band_contrast,
+        centre,
+    )
     if readout_axis is not None:
         blobs, rejected = _regions(readout_axis, *settings)
     elif camera.row_time > 0:
@@ -221,8 +242,22 @@ def find_blobs(image, camera: Camera, *, readout_axis: int | None = None, min_fr
     return BlobSet(tuple(blobs), tuple(rejected), readout_axis, noise)
 
 
-def _regions(readout_axis, grey, mask, pooled, seed, reach, background, noise, period_rows, banded, min_radius_px,
-             max_radius_px, min_band_contrast, centre):
+def _regions(
+    readout_axis,
+    grey,
+    mask,
+    pooled,
+    seed,
+    reach,
+    background,
+    noise,
+    period_rows,
+    banded,
+    min_radius_px,
+    max_radius_px,
+    min_band_contrast,
+    centre,
+):
     """(blobs, rejected) of the bright regions of `mask` (pooled), their pieces closed along
     `readout_axis` (one band period of the lowest tone apart at most)."""
     line = np.ones((reach, 1) if readout_axis == 0 else (1, reach), np.uint8)
@@ -233,17 +268,30 @@ def _regions(readout_axis, grey, mask, pooled, seed, reach, background, noise, p
     for k in range(1, count):
         x, y, w, h = stats[k, :4]
         box = (y * _POOL, min(height, (y + h) * _POOL), x * _POOL, min(width, (x + w) * _POOL))
-        region = labels[y: y + h, x: x + w] == k
-        if not (pooled[y: y + h, x: x + w][region] >= seed).any():
+        region = labels[y : y + h, x : x + w] == k
+        if not (pooled[y : y + h, x : x + w][region] >= seed).any():
             continue
-        for result in _region_blobs(grey, box, region, readout_axis, background, noise, period_rows, banded,
-                                    min_radius_px, max_radius_px, min_band_contrast, centre):
+        for result in _region_blobs(
+            grey,
+            box,
+            region,
+            readout_axis,
+            background,
+            noise,
+            period_rows,
+            banded,
+            min_radius_px,
+            max_radius_px,
+            min_band_contrast,
+            centre,
+        ):
             (rejected if isinstance(result, Rejected) else blobs).append(result)
     return blobs, rejected
 
 
-def _region_blobs(grey, box, region, readout_axis, background, noise, period_rows, banded, min_radius, max_radius,
-                  min_contrast, asked) -> list:
+def _region_blobs(
+    grey, box, region, readout_axis, background, noise, period_rows, banded, min_radius, max_radius, min_contrast, asked
+) -> list:
     """The Blob or Rejected of each light of one bright region (its box in the photo and its
     pooled mask): a region of the pooled image can hold several lights whose glows touch (a
     beacon beside a lamp), each its own blob at full resolution."""
@@ -271,8 +319,24 @@ def _region_blobs(grey, box, region, readout_axis, background, noise, period_row
     seed = max(_SEED_SIGMAS * noise, _SEED_DN)
     results = []
     for support in _lights(closed, smooth, seed, line):
-        results.append(_blob(support, light, smooth, saturated, box, grey.shape, readout_axis, noise, period_rows,
-                             banded, min_radius, max_radius, min_contrast, asked))
+        results.append(
+            _blob(
+                support,
+                light,
+                smooth,
+                saturated,
+                box,
+                grey.shape,
+                readout_axis,
+                noise,
+                period_rows,
+                banded,
+                min_radius,
+                max_radius,
+                min_contrast,
+                asked,
+            )
+        )
     return results or [Rejected(_image_point(box, readout_axis, _peak(smooth)), "too small")]
 
 
@@ -297,8 +361,9 @@ def _lights(closed: np.ndarray, smooth: np.ndarray, seed: float, line: np.ndarra
             continue
         # Each pixel to its nearest core: the distance transform's labels of the cores' pixels.
         kept = np.isin(core_labels, big)
-        _, nearest = cv2.distanceTransformWithLabels((~kept).astype(np.uint8), cv2.DIST_L2, 5,
-                                                     labelType=cv2.DIST_LABEL_PIXEL)
+        _, nearest = cv2.distanceTransformWithLabels(
+            (~kept).astype(np.uint8), cv2.DIST_L2, 5, labelType=cv2.DIST_LABEL_PIXEL
+        )
         pixel_core = np.zeros(nearest.max() + 1, np.int32)
         rows, cols = np.nonzero(kept)
         pixel_core[nearest[rows, cols]] = core_labels[rows, cols]
@@ -307,8 +372,22 @@ def _lights(closed: np.ndarray, smooth: np.ndarray, seed: float, line: np.ndarra
     return parts
 
 
-def _blob(support, light, smooth, saturated, box, shape, readout_axis, noise, period_rows, banded, min_radius,
-          max_radius, min_contrast, asked):
+def _blob(
+    support,
+    light,
+    smooth,
+    saturated,
+    box,
+    shape,
+    readout_axis,
+    noise,
+    period_rows,
+    banded,
+    min_radius,
+    max_radius,
+    min_contrast,
+    asked,
+):
     """The Blob of one light (its region `support` in the window, sensor rows as rows), or the
     Rejected it is."""
     r0, _, c0, _ = box
@@ -318,8 +397,9 @@ def _blob(support, light, smooth, saturated, box, shape, readout_axis, noise, pe
     first, last = int(rows_used[0]), int(rows_used[-1]) + 1
     weight = np.where(support, np.maximum(smooth, 0.0), 0.0)
     rows, cols = np.indices(weight.shape)
-    centre_guess = _image_point(box, readout_axis, ((weight * cols).sum() / weight.sum(),
-                                                    (weight * rows).sum() / weight.sum()))
+    centre_guess = _image_point(
+        box, readout_axis, ((weight * cols).sum() / weight.sum(), (weight * rows).sum() / weight.sum())
+    )
     if radius < min_radius:
         return Rejected(centre_guess, "too small")
     cut = _cut(support, box, shape, readout_axis)
@@ -346,8 +426,12 @@ def _blob(support, light, smooth, saturated, box, shape, readout_axis, noise, pe
         bands = fit_bands(profile, profile_noise)
     # A row's end at the image's edge is no outline; a circle fits the rest of it.
     outline = outline_centre(np.where(support, smooth, 0.0), cut[2], cut[3]) if asked in ("auto", "outline") else None
-    is_disc = (outline is not None and outline[3] <= max(_MAX_OUTLINE_RESIDUAL * outline[1], 1.0)
-               and outline[4] >= _MIN_OUTLINE_RATIO and min_radius <= outline[1] <= max_radius)
+    is_disc = (
+        outline is not None
+        and outline[3] <= max(_MAX_OUTLINE_RESIDUAL * outline[1], 1.0)
+        and outline[4] >= _MIN_OUTLINE_RATIO
+        and min_radius <= outline[1] <= max_radius
+    )
     estimator = asked
     if asked == "auto":
         estimator = "outline" if is_disc else "centroid"
@@ -365,8 +449,16 @@ def _blob(support, light, smooth, saturated, box, shape, readout_axis, noise, pe
         wave = bands.wave if banded else None
         # The window's first profile row and first column in the photo, in the sensor's frame.
         origin = (first + (r0 if readout_axis == 0 else c0), c0 if readout_axis == 0 else r0)
-        found = light_centroid(light[first:last], support[first:last], saturated[first:last], wave, period, cut,
-                               without_core=estimator == "glow", origin=origin)
+        found = light_centroid(
+            light[first:last],
+            support[first:last],
+            saturated[first:last],
+            wave,
+            period,
+            cut,
+            without_core=estimator == "glow",
+            origin=origin,
+        )
         if found is None:
             return Rejected(centre_guess, "cut by the image's edge")
         centre, covariance = found[0] + (0.0, first), found[1]
@@ -376,8 +468,22 @@ def _blob(support, light, smooth, saturated, box, shape, readout_axis, noise, pe
     sigma = math.sqrt(0.5 * float(np.trace(covariance)))
     along = r0 if readout_axis == 0 else c0
     saturated_fraction = float(saturated[support].mean())
-    return Blob(centre_image, covariance, sigma, estimator, float(radius), readout_axis, first + along, profile,
-                profile_noise, chord, bands, bands.contrast, saturated_fraction, any(cut))
+    return Blob(
+        centre_image,
+        covariance,
+        sigma,
+        estimator,
+        float(radius),
+        readout_axis,
+        first + along,
+        profile,
+        profile_noise,
+        chord,
+        bands,
+        bands.contrast,
+        saturated_fraction,
+        any(cut),
+    )
 
 
 def _peak(values: np.ndarray) -> np.ndarray:
@@ -400,8 +506,12 @@ def _cut(support: np.ndarray, box, shape, readout_axis: int) -> tuple[bool, bool
     top, bottom, left, right = (r0 == 0, r1 == shape[0], c0 == 0, c1 == shape[1])
     # In the sensor's frame of a portrait photo, rows are the image's columns.
     edges = (top, bottom, left, right) if readout_axis == 0 else (left, right, top, bottom)
-    return (bool(edges[0] and support[0].any()), bool(edges[1] and support[-1].any()),
-            bool(edges[2] and support[:, 0].any()), bool(edges[3] and support[:, -1].any()))
+    return (
+        bool(edges[0] and support[0].any()),
+        bool(edges[1] and support[-1].any()),
+        bool(edges[2] and support[:, 0].any()),
+        bool(edges[3] and support[:, -1].any()),
+    )
 
 
 def _moment_axis_ratio(mask: np.ndarray) -> float:
@@ -432,8 +542,6 @@ def _pixel_variance(light: np.ndarray, unsaturated: np.ndarray, noise: float) ->
     return noise**2 + gain * np.maximum(light, 0.0)
 
 
-
-
 def __getattr__(name: str):
     # The assignment of blobs to beacons moved to association (vlcpose.association.beacons);
     # `vlcpose.vision.beacons.assign` keeps working, with a DeprecationWarning.
@@ -442,7 +550,8 @@ def __getattr__(name: str):
 
         from ..association import beacons
 
-        warnings.warn(f"vlcpose.vision.beacons.{name} moved to vlcpose.association.beacons", DeprecationWarning,
-                      stacklevel=2)
+        warnings.warn(
+            f"vlcpose.vision.beacons.{name} moved to vlcpose.association.beacons", DeprecationWarning, stacklevel=2
+        )
         return getattr(beacons, name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

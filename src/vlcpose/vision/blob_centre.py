@@ -59,9 +59,16 @@ def outline_centre(smooth: np.ndarray, left_open: bool, right_open: bool):
     return centre, radius, covariance[:2, :2], residual, _axis_ratio(u, v)
 
 
-def light_centroid(light: np.ndarray, support: np.ndarray, saturated: np.ndarray, wave: np.ndarray | None,
-                   period_rows: float, cut: tuple[bool, bool, bool, bool] = (False, False, False, False),
-                   without_core: bool = True, origin: tuple[int, int] = (0, 0)):
+def light_centroid(
+    light: np.ndarray,
+    support: np.ndarray,
+    saturated: np.ndarray,
+    wave: np.ndarray | None,
+    period_rows: float,
+    cut: tuple[bool, bool, bool, bool] = (False, False, False, False),
+    without_core: bool = True,
+    origin: tuple[int, int] = (0, 0),
+):
     """The centroid of a blob's light: (centre (2,) as (c, r), covariance (2, 2) of (c, r)), or
     None where the image's edge leaves too little of the blob.
 
@@ -130,8 +137,9 @@ def core_centre(support: np.ndarray, saturated: np.ndarray, period_rows: float):
         return None
     rows, cols = np.indices(core.shape)
     centre = _centroid(core, rows, cols)
-    return centre, np.diag([_block_variance(core, cols - centre[0], axis=0),
-                            _block_variance(core, rows - centre[1], axis=1)])
+    return centre, np.diag(
+        [_block_variance(core, cols - centre[0], axis=0), _block_variance(core, rows - centre[1], axis=1)]
+    )
 
 
 def _symmetric(region: np.ndarray, centre) -> np.ndarray:
@@ -139,8 +147,12 @@ def _symmetric(region: np.ndarray, centre) -> np.ndarray:
     rows, cols = np.nonzero(region)
     mirrored_rows = np.rint(2 * centre[1] - rows).astype(np.int64)
     mirrored_cols = np.rint(2 * centre[0] - cols).astype(np.int64)
-    inside = ((mirrored_rows >= 0) & (mirrored_rows < region.shape[0]) & (mirrored_cols >= 0)
-              & (mirrored_cols < region.shape[1]))
+    inside = (
+        (mirrored_rows >= 0)
+        & (mirrored_rows < region.shape[0])
+        & (mirrored_cols >= 0)
+        & (mirrored_cols < region.shape[1])
+    )
     keep = np.zeros(rows.size, bool)
     keep[inside] = region[mirrored_rows[inside], mirrored_cols[inside]]
     symmetric = np.zeros_like(region)
@@ -210,8 +222,9 @@ def _band_bias(row_light: np.ndarray, wave: np.ndarray, period_rows: float) -> f
     shifts = []
     for phase in np.arange(_PHASES) / _PHASES:
         # The wave is periodic: slid by a fraction of its period, read back onto the rows.
-        slid = np.interp((rows + phase * period_rows) % period_rows, rows[one_period], wave[one_period],
-                         period=period_rows)
+        slid = np.interp(
+            (rows + phase * period_rows) % period_rows, rows[one_period], wave[one_period], period=period_rows
+        )
         weighed = envelope * slid
         shifts.append(float((weighed * rows).sum() / weighed.sum()) - centre)
     return math.sqrt(float(np.mean(np.square(shifts))))

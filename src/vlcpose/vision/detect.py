@@ -43,7 +43,9 @@ def _gray(image, name="image") -> np.ndarray:
     if array.dtype.kind not in "uif" or array.dtype.kind == "f" and array.dtype.itemsize > 8:
         array = as_float_array(image, name)
     if array.ndim not in (2, 3) or min(array.shape[:2]) < 8:
-        raise DetectionError(f"{name} must be a 2-D (or colour) image of at least 8 x 8 pixels, got shape {array.shape}")
+        raise DetectionError(
+            f"{name} must be a 2-D (or colour) image of at least 8 x 8 pixels, got shape {array.shape}"
+        )
     if array.dtype.kind == "f" and (not np.all(np.isfinite(array)) or np.abs(array).max() > 1e30):
         raise DetectionError(f"{name} must hold finite pixel values (below 1e30)")
     if array.ndim == 3:
@@ -100,8 +102,12 @@ def _centroid(gray: np.ndarray, start: np.ndarray, background: float) -> np.ndar
         total = patch.sum()
         if not total > 0:
             raise DetectionError("image: an LED blob has no flux above the background")
-        moved = np.array([(patch.sum(axis=0) * np.arange(c0, c1)).sum() / total,
-                          (patch.sum(axis=1) * np.arange(r0, r1)).sum() / total])
+        moved = np.array(
+            [
+                (patch.sum(axis=0) * np.arange(c0, c1)).sum() / total,
+                (patch.sum(axis=1) * np.arange(r0, r1)).sum() / total,
+            ]
+        )
         settled = np.abs(moved - centre).max() < 0.01 and (int(round(moved[0])), int(round(moved[1]))) == (c, r)
         centre = moved
         if settled:
@@ -110,8 +116,13 @@ def _centroid(gray: np.ndarray, start: np.ndarray, background: float) -> np.ndar
 
 
 def _bilinear(gray: np.ndarray, points: np.ndarray) -> np.ndarray:
-    return cv2.remap(gray, points[..., 0].astype(np.float32), points[..., 1].astype(np.float32),
-                     cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    return cv2.remap(
+        gray,
+        points[..., 0].astype(np.float32),
+        points[..., 1].astype(np.float32),
+        cv2.INTER_LINEAR,
+        borderMode=cv2.BORDER_REPLICATE,
+    )
 
 
 def _refine_edge(gray, a, b, inside_level, outside_level):
@@ -177,10 +188,14 @@ def detect_luminaire(image) -> LuminaireDetection:
     # Sub-pixel work on a float copy of the luminaire's bounding box only.
     x, y, w, h = cv2.boundingRect(contour)
     r0, c0 = max(0, y - _BOX_MARGIN), max(0, x - _BOX_MARGIN)
-    box = gray[r0: y + h + _BOX_MARGIN, c0: x + w + _BOX_MARGIN].astype(np.float32)
+    box = gray[r0 : y + h + _BOX_MARGIN, c0 : x + w + _BOX_MARGIN].astype(np.float32)
     offset = np.array([c0, r0], float)
-    lines = np.array([_refine_edge(box, polygon[i] - offset, polygon[(i + 1) % polygon.shape[0]] - offset, inside,
-                                   background) for i in keep])
+    lines = np.array(
+        [
+            _refine_edge(box, polygon[i] - offset, polygon[(i + 1) % polygon.shape[0]] - offset, inside, background)
+            for i in keep
+        ]
+    )
     # Back to full-image coordinates: a u + b v + c = 0 with u = u' + c0, v = v' + r0.
     lines[:, 2] -= lines[:, 0] * offset[0] + lines[:, 1] * offset[1]
     corners = []

@@ -145,7 +145,11 @@ def _corners(keep, lines, border, sides, shape):
 
     def corner(k):
         point = _meet(lines[k - 1], lines[k])
-        if _angle_deg(lines[k - 1], lines[k]) < _MIN_CORNER_DEG or point is None or np.any(np.abs(point - centre) > limit):
+        if (
+            _angle_deg(lines[k - 1], lines[k]) < _MIN_CORNER_DEG
+            or point is None
+            or np.any(np.abs(point - centre) > limit)
+        ):
             return None
         return point
 
@@ -253,8 +257,12 @@ def detect_led_arrays(image, min_area_px: float = _MIN_AREA_PX) -> list[Panel]:
         following = np.roll(corners, -1, axis=0)
         area = 0.5 * abs(float(np.sum(corners[:, 0] * following[:, 1] - corners[:, 1] * following[:, 0])))
         low, high = np.floor(corners.min(axis=0)).astype(int), np.ceil(corners.max(axis=0)).astype(int)
-        box = (max(0, low[1] - _BOX_MARGIN), min(gray.shape[0], high[1] + _BOX_MARGIN + 1),
-               max(0, low[0] - _BOX_MARGIN), min(gray.shape[1], high[0] + _BOX_MARGIN + 1))
+        box = (
+            max(0, low[1] - _BOX_MARGIN),
+            min(gray.shape[0], high[1] + _BOX_MARGIN + 1),
+            max(0, low[0] - _BOX_MARGIN),
+            min(gray.shape[1], high[0] + _BOX_MARGIN + 1),
+        )
         arrays.append(Panel(corners, np.zeros(4, bool), corners.mean(axis=0), area, box, "leds"))
     arrays.sort(key=lambda a: -a.area)
     return arrays

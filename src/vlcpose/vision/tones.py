@@ -190,8 +190,11 @@ def _periodogram_peaks(residual: np.ndarray, weight: np.ndarray, low: float, hig
     if inside.size == 0:
         return [0.5 * (low + high)]
     values = power[inside]
-    peaks = [k for k in range(values.size)
-             if (k == 0 or values[k] >= values[k - 1]) and (k == values.size - 1 or values[k] >= values[k + 1])]
+    peaks = [
+        k
+        for k in range(values.size)
+        if (k == 0 or values[k] >= values[k - 1]) and (k == values.size - 1 or values[k] >= values[k + 1])
+    ]
     peaks = sorted(peaks, key=lambda k: -values[k])[:_CANDIDATES]
     return [float(frequency[inside[k]]) for k in peaks]
 
@@ -244,7 +247,7 @@ def _grid_rss(grid: np.ndarray, r: np.ndarray, y: np.ndarray, weight: np.ndarray
 def _harmonic_amplitudes(f: float, r, y, weight, envelope) -> np.ndarray:
     """(H,) the amplitude of each harmonic of the weighted fit at `f` cycles a row."""
     design = _wave_design(f, r, weight, envelope)
-    coefficients = np.linalg.lstsq(design, y, rcond=None)[0][envelope.shape[1]:]
+    coefficients = np.linalg.lstsq(design, y, rcond=None)[0][envelope.shape[1] :]
     return np.hypot(coefficients[:HARMONICS], coefficients[HARMONICS:])
 
 
@@ -257,9 +260,10 @@ def _wave_fit(f: float, r: np.ndarray, y: np.ndarray, weight: np.ndarray, envelo
     residual = y - design @ coefficients
     harmonic = np.arange(1, HARMONICS + 1)
     phase = 2 * np.pi * f * harmonic[None, :] * r[:, None]
-    cosines, sines = coefficients[p: p + HARMONICS], coefficients[p + HARMONICS:]
+    cosines, sines = coefficients[p : p + HARMONICS], coefficients[p + HARMONICS :]
     wave = (cosines * np.cos(phase) + sines * np.sin(phase)).sum(axis=1)
-    derivative = (2 * np.pi * r[:, None] * harmonic[None, :]
-                  * (-cosines * np.sin(phase) + sines * np.cos(phase))).sum(axis=1) * weight
+    derivative = (2 * np.pi * r[:, None] * harmonic[None, :] * (-cosines * np.sin(phase) + sines * np.cos(phase))).sum(
+        axis=1
+    ) * weight
     projected = derivative - design @ np.linalg.lstsq(design, derivative, rcond=None)[0]
     return float(residual @ residual), float(np.linalg.norm(projected)), wave

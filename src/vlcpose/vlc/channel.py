@@ -38,9 +38,20 @@ def on_fraction(chips: np.ndarray, rate: float, start: float, times: np.ndarray,
     return (on_time(times + exposure) - on_time(times)) / exposure
 
 
-def stream(chips: np.ndarray, chip_rate: float, sample_rate: float, duration: float, seed: int,
-           snr_db: float = 20.0, clock_error: float = 0.0, exposure: float | None = None,
-           drop_rate: float = 0.0, drift: float = 0.0, amplitude: float = 1.0, ambient: float = 2.0):
+def stream(
+    chips: np.ndarray,
+    chip_rate: float,
+    sample_rate: float,
+    duration: float,
+    seed: int,
+    snr_db: float = 20.0,
+    clock_error: float = 0.0,
+    exposure: float | None = None,
+    drop_rate: float = 0.0,
+    drift: float = 0.0,
+    amplitude: float = 1.0,
+    ambient: float = 2.0,
+):
     """(samples (M,), sample_times (M,), start_time of the chip sequence) for `duration` seconds."""
     rng = np.random.default_rng(seed)
     rate = chip_rate * (1.0 + clock_error)

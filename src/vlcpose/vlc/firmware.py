@@ -25,8 +25,9 @@ def site_luminaire(site, luminaire_id: int) -> Luminaire:
     luminaires = Site.load(site).luminaires
     if luminaire_id not in luminaires:
         ids = ", ".join(map(str, sorted(luminaires)))
-        raise SiteError(f"luminaire_id {luminaire_id!r}: site {str(site)!r} has "
-                        + (f"only ids {ids}" if ids else "no luminaires"))
+        raise SiteError(
+            f"luminaire_id {luminaire_id!r}: site {str(site)!r} has " + (f"only ids {ids}" if ids else "no luminaires")
+        )
     return luminaires[luminaire_id]
 
 
@@ -36,5 +37,7 @@ def sketch_config(luminaire: Luminaire, luminaire_id: int) -> str:
     encode(luminaire, luminaire_id)  # raises with encode's own messages
     p1, e2, e4 = quantise(luminaire)
     vertices = ", ".join("{" + ", ".join(map(str, v.tolist())) + "}" for v in (p1, p1 + e2, p1 + e2 + e4, p1 + e4))
-    return (f"static constexpr int32_t VERTICES_MM[4][3] = {{{vertices}}};\n"
-            f"static constexpr int32_t LUMINAIRE_ID = {luminaire_id};")
+    return (
+        f"static constexpr int32_t VERTICES_MM[4][3] = {{{vertices}}};\n"
+        f"static constexpr int32_t LUMINAIRE_ID = {luminaire_id};"
+    )

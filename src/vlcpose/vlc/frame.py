@@ -16,8 +16,19 @@ from .manchester import encode_bits
 
 VERSION = 1
 SFD = np.array([1, 1, 1, 1, 0, 0, 0, 0], dtype=np.uint8)
-FIELDS = (("version", 4), ("luminaire_id", 16), ("p1", 22), ("p1", 22), ("p1", 22),
-          ("e2", 14), ("e2", 14), ("e2", 14), ("e4", 14), ("e4", 14), ("e4", 14))
+FIELDS = (
+    ("version", 4),
+    ("luminaire_id", 16),
+    ("p1", 22),
+    ("p1", 22),
+    ("p1", 22),
+    ("e2", 14),
+    ("e2", 14),
+    ("e2", 14),
+    ("e4", 14),
+    ("e4", 14),
+    ("e4", 14),
+)
 PAYLOAD_BITS = sum(width for _, width in FIELDS)
 CRC_BITS = 32
 FRAME_BITS = PAYLOAD_BITS + CRC_BITS
@@ -77,8 +88,10 @@ def quantise(luminaire: Luminaire):
     for name, values, width in (("P1", p1, 22), ("P2 - P1", e2, 14), ("P4 - P1", e4, 14)):
         limit = 1 << (width - 1)
         if np.any(values < -limit) or np.any(values >= limit):
-            raise VlcError(f"luminaire: {name} = {values.tolist()} mm does not fit in {width}-bit fields"
-                           f" (range +-{limit / 1000:g} m)")
+            raise VlcError(
+                f"luminaire: {name} = {values.tolist()} mm does not fit in {width}-bit fields"
+                f" (range +-{limit / 1000:g} m)"
+            )
     try:
         _decoded(p1, e2, e4)
     except VlcposeError as exc:
@@ -88,7 +101,11 @@ def quantise(luminaire: Luminaire):
 
 def checked_id(luminaire_id) -> int:
     """`luminaire_id` as an int, if the frame's 16-bit field can carry it; else VlcError."""
-    if isinstance(luminaire_id, bool) or not isinstance(luminaire_id, (int, np.integer)) or not 0 <= luminaire_id < 1 << 16:
+    if (
+        isinstance(luminaire_id, bool)
+        or not isinstance(luminaire_id, (int, np.integer))
+        or not 0 <= luminaire_id < 1 << 16
+    ):
         raise VlcError(f"luminaire_id must be an integer in [0, 65535], got {luminaire_id!r}")
     return int(luminaire_id)
 
@@ -146,7 +163,7 @@ def parse(bits: np.ndarray):
     not a valid luminaire (a CRC collision or a transmitter bug: never a luminaire from garbage)."""
     values, offset = [], 0
     for name, width in FIELDS:
-        field = bits[offset: offset + width]
+        field = bits[offset : offset + width]
         values.append(_unsigned(field) if name in _UNSIGNED else _signed(field))
         offset += width
     _, luminaire_id, *coordinates = values

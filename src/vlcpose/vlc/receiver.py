@@ -74,7 +74,7 @@ def _sfd_candidates(x, t, chip_rate):
         if taken[i]:
             continue
         starts.append(grid[i])
-        taken[max(0, i - spacing): i + spacing] = True
+        taken[max(0, i - spacing) : i + spacing] = True
     return np.sort(np.array(starts))
 
 
@@ -106,7 +106,7 @@ def _try_frame(x, t, start, rates):
     rate_grid = np.repeat(rates, _PHASES.size)
     starts = start + np.tile(_PHASES, rates.size) / rate_grid
     levels = _chip_levels(x, t, starts, rate_grid)
-    bits = (soft_bits(levels[:, SFD.size:]) > 0).astype(np.uint8)
+    bits = (soft_bits(levels[:, SFD.size :]) > 0).astype(np.uint8)
     good = np.flatnonzero(crc_ok(bits))
     if good.size == 0:
         return None
@@ -154,8 +154,9 @@ def find_transmitter(tracks) -> int:
     to its level.
     """
     series = [as_float_array(track, f"tracks[{k}]") for k, track in enumerate(tracks)]
-    if not series or any(s.ndim != 1 or s.size < 8 or not np.all(np.isfinite(s)) or np.abs(s).max() > 1e30
-                         for s in series):
+    if not series or any(
+        s.ndim != 1 or s.size < 8 or not np.all(np.isfinite(s)) or np.abs(s).max() > 1e30 for s in series
+    ):
         raise VlcError("tracks must be one or more finite 1-D brightness series (below 1e30) of at least 8 frames")
     score = np.array([np.std(np.diff(s)) / max(np.median(np.abs(s)), 1e-12) for s in series])
     order = np.argsort(-score)

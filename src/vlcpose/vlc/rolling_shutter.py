@@ -13,8 +13,20 @@ from .frame import VlcError
 from .receiver import Packet, decode
 
 
-def rolling_shutter_frames(chips, chip_rate, row_time, rows, cols, panel, frame_period, count, seed,
-                           snr_db=20.0, clock_error=0.0, background=0.2):
+def rolling_shutter_frames(
+    chips,
+    chip_rate,
+    row_time,
+    rows,
+    cols,
+    panel,
+    frame_period,
+    count,
+    seed,
+    snr_db=20.0,
+    clock_error=0.0,
+    background=0.2,
+):
     """Synthetic rolling-shutter images of a panel luminaire carrying `chips`.
 
     panel: (row0, row1, col0, col1), the panel's image rectangle. Row r of frame k is exposed at
@@ -24,9 +36,17 @@ def rolling_shutter_frames(chips, chip_rate, row_time, rows, cols, panel, frame_
     row0, row1, col0, col1 = panel
     row_times = (np.arange(count)[:, None] * frame_period + np.arange(rows)[None, :] * row_time).ravel()
     # One brightness per row from the channel model, exposure one row time.
-    samples, times, _ = stream(np.asarray(chips, dtype=np.uint8), chip_rate, 1.0 / row_time,
-                               row_times[-1] + 2 * row_time, seed, snr_db=snr_db, clock_error=clock_error,
-                               exposure=row_time, ambient=0.0)
+    samples, times, _ = stream(
+        np.asarray(chips, dtype=np.uint8),
+        chip_rate,
+        1.0 / row_time,
+        row_times[-1] + 2 * row_time,
+        seed,
+        snr_db=snr_db,
+        clock_error=clock_error,
+        exposure=row_time,
+        ambient=0.0,
+    )
     index = np.clip(np.searchsorted(times, row_times), 0, times.size - 1)
     levels = samples[index].reshape(count, rows)
     rng = np.random.default_rng(seed + 1)

@@ -23,8 +23,9 @@ def _branches(camera, pixels, luminaire):
     model_rows = tuple(tuple(point) for point in model)
     world_rows = tuple(tuple(r) for r in luminaire.world_from_luminaire)
     for i in range(n):
-        solved[i], q0, t0, q1, t1 = planar.planar_branches(tuple(tuple(ray) for ray in rays[i]), model_rows, adjugate,
-                                                           world_rows, tuple(luminaire.center))
+        solved[i], q0, t0, q1, t1 = planar.planar_branches(
+            tuple(tuple(ray) for ray in rays[i]), model_rows, adjugate, world_rows, tuple(luminaire.center)
+        )
         rotation[i] = np.reshape(q0, (3, 3)), np.reshape(q1, (3, 3))
         position[i] = t0, t1
     return solved, rotation, position

@@ -41,7 +41,9 @@ def test_dh_3d_finds_the_height_within_the_final_step(s):
     height_error = np.abs(result.pose.position[:, 2] - s.poses.position[:, 2])
     assert np.all(height_error[good] <= 0.01 + 1e-12), f"seed {s.seed}"
     # The returned pose is the 2D solution at the searched height (Algorithm 1, line 29).
-    at_height = vlcpose.solve(s.pixels, s.camera, s.luminaire, method="vp4l-dh", camera_height=result.pose.position[:, 2])
+    at_height = vlcpose.solve(
+        s.pixels, s.camera, s.luminaire, method="vp4l-dh", camera_height=result.pose.position[:, 2]
+    )
     np.testing.assert_allclose(at_height.pose.rotation, result.pose.rotation, atol=1e-12)
     np.testing.assert_allclose(at_height.pose.position, result.pose.position, atol=1e-12)
 
@@ -126,9 +128,10 @@ def test_vp4l_level_mean_error_is_in_the_range_of_fig_3a():
 # degrees (9.07-9.44), 9.47 at 20 (9.47-9.95), 10.26 at 40 (9.84-10.36); the share it trusts,
 # 0.986 (0.984-0.991), 0.970 (0.962-0.970), 0.866 (0.857-0.871). Each band holds every seed's
 # figure and fails a 10 % change of seed 0's.
-@pytest.mark.parametrize("tilt, error_band, ok_band", [(10.0, (8.6, 9.8), (0.975, 1.0)),
-                                                       (20.0, (9.0, 10.3), (0.95, 0.985)),
-                                                       (40.0, (9.4, 10.8), (0.83, 0.90))])
+@pytest.mark.parametrize(
+    "tilt, error_band, ok_band",
+    [(10.0, (8.6, 9.8), (0.975, 1.0)), (20.0, (9.0, 10.3), (0.95, 0.985)), (40.0, (9.4, 10.8), (0.83, 0.90))],
+)
 def test_vp4l_dh_stays_below_fig_3a_bound_when_tilted(tilt, error_band, ok_band):
     result, s = _monte_carlo(0.40, tilt, "vp4l")
     errors = 100 * position_error(result, s)
@@ -170,7 +173,10 @@ def test_grazing_view_is_degenerate_not_a_pose():
     lum = vlcpose.Luminaire.rectangle(1.2, 0.4, (2.5, 2.5, 3.0))
     camera = vlcpose.sim.table2_camera()
     # A camera level with the luminaire sees it as a line.
-    pose = vlcpose.Pose(vlcpose.sim.look_at(np.array([[0.0, 2.5, 3.0]]), np.array([[2.5, 2.5, 3.0]]), np.zeros(1))[0], np.array([0.0, 2.5, 3.0]))
+    pose = vlcpose.Pose(
+        vlcpose.sim.look_at(np.array([[0.0, 2.5, 3.0]]), np.array([[2.5, 2.5, 3.0]]), np.zeros(1))[0],
+        np.array([0.0, 2.5, 3.0]),
+    )
     pixels = camera.project(pose.world_to_camera(lum.vertices_world))
     with pytest.raises(vlcpose.DegenerateGeometryError):
         vlcpose.solve(pixels, camera, lum)

@@ -36,8 +36,9 @@ def _assert_same_rows(a, b, rows_a, rows_b, context):
         np.testing.assert_array_equal(getattr(a, name)[rows_a], getattr(b, name)[rows_b], err_msg=context)
     for pose in ("pose", "alternative"):
         for field in ("rotation", "position"):
-            np.testing.assert_array_equal(getattr(getattr(a, pose), field)[rows_a],
-                                          getattr(getattr(b, pose), field)[rows_b], err_msg=context)
+            np.testing.assert_array_equal(
+                getattr(getattr(a, pose), field)[rows_a], getattr(getattr(b, pose), field)[rows_b], err_msg=context
+            )
 
 
 def test_a_scene_gets_the_same_result_whatever_runs_beside_it():
@@ -49,7 +50,7 @@ def test_a_scene_gets_the_same_result_whatever_runs_beside_it():
     _assert_same_rows(whole, shuffled, order, slice(None), "shuffled batch")
     start = 0
     for size in (1, 2, lockstep.LANES - 1, lockstep.LANES, lockstep.LANES + 1, 7):
-        part = vlcpose.solve(pixels[start:start + size], camera, lum, sigma_px=4.0, check_mirror=False)
+        part = vlcpose.solve(pixels[start : start + size], camera, lum, sigma_px=4.0, check_mirror=False)
         _assert_same_rows(whole, part, slice(start, start + size), slice(None), f"rows {start}..{start + size}")
         start += size
 
@@ -85,7 +86,6 @@ def test_the_batch_agrees_with_single_scenes_on_a_distorted_camera():
         assert one.reprojection_rms == pytest.approx(batch.reprojection_rms[i], rel=1e-9, abs=1e-12)
 
 
-
 def test_every_scene_of_a_large_hard_batch_agrees_with_its_single_call():
     # bench_accuracy's hardest condition. Some refinements here run long enough for the other
     # lanes to take a whole ring of blocks of new scenes, so their scene's starts are moved out
@@ -99,8 +99,9 @@ def test_every_scene_of_a_large_hard_batch_agrees_with_its_single_call():
     for i in range(len(pixels)):
         one = vlcpose.solve(pixels[i], s.camera, lum, sigma_px=sigma, check_mirror=False)
         assert one.status == batch.status[i], f"seed 11, scene {i}"
-        np.testing.assert_allclose(one.pose.position, batch.pose.position[i], rtol=0, atol=1e-9,
-                                   err_msg=f"seed 11, scene {i}")
+        np.testing.assert_allclose(
+            one.pose.position, batch.pose.position[i], rtol=0, atol=1e-9, err_msg=f"seed 11, scene {i}"
+        )
 
 
 # The batch solver's `precompile.solve_reference` in a fresh process that imports vlcpose from
@@ -127,7 +128,9 @@ def test_a_batch_has_the_same_bits_where_it_was_compiled_and_where_it_was_loaded
     build; a package without that reference (a source tree) is copied, and its lanes compiled in
     the copy, the rest of its cache kept, as the build compiles them."""
     package = jit_cache.PACKAGE.parent
-    if not (jit_cache.cache_folder(jit_cache.PACKAGE / "solvers" / "optim" / "lockstep.py") / precompile.REFERENCE).is_file():
+    if not (
+        jit_cache.cache_folder(jit_cache.PACKAGE / "solvers" / "optim" / "lockstep.py") / precompile.REFERENCE
+    ).is_file():
         package = tmp_path / "copy"
         shutil.copytree(jit_cache.PACKAGE, package / "vlcpose")
         for path in (package / "vlcpose" / "solvers" / "optim" / "__pycache__").glob("lockstep.*.nb[ic]"):

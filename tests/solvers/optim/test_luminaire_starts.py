@@ -20,15 +20,29 @@ def test_cost_only_evaluation_matches_the_full_one():
     pixels = observe(s.pixels, 1.0, 1, seed=42)
     full_jacobian, full_residual = np.empty((8, 6)), np.empty(8)
     for i in range(20):
-        args = (s.poses.rotation[i], s.poses.position[i], s.luminaire.vertices_world, pixels[i], s.camera.fx,
-                s.camera.fy, s.camera.cx, s.camera.cy, s.camera.coefficients, False)
+        args = (
+            s.poses.rotation[i],
+            s.poses.position[i],
+            s.luminaire.vertices_world,
+            pixels[i],
+            s.camera.fx,
+            s.camera.fy,
+            s.camera.cx,
+            s.camera.cy,
+            s.camera.coefficients,
+            False,
+        )
         cost, front = refinement.evaluate(*args, full_jacobian, full_residual)
         cost_only, front_only = luminaire_starts.pose_cost(
-            tuple(s.poses.rotation[i].ravel()), tuple(s.poses.position[i]), tuple(s.luminaire.vertices_world.ravel()),
-            tuple(pixels[i].ravel()), *args[4:])
+            tuple(s.poses.rotation[i].ravel()),
+            tuple(s.poses.position[i]),
+            tuple(s.luminaire.vertices_world.ravel()),
+            tuple(pixels[i].ravel()),
+            *args[4:],
+        )
         # Two compiled functions: the same sum to rounding (LLVM may contract it differently).
         assert cost_only == pytest.approx(cost, rel=1e-12) and front_only == front
-        assert cost == pytest.approx(np.sum(full_residual ** 2), rel=1e-12)
+        assert cost == pytest.approx(np.sum(full_residual**2), rel=1e-12)
 
 
 def _edge_on(pixels, camera, luminaire):

@@ -13,8 +13,9 @@ def _scene_record(pixels, camera, luminaire):
     fx, fy, cx, cy, d, distorted = ml.unpack_camera(camera.parameters)
     geometry = luminaire_starts.luminaire_geometry(luminaire.parameters)
     scene, block = np.empty(minima.SCENE_FIELDS), luminaire_starts.empty_block()
-    assert luminaire_starts.scene_starts(pixels[np.newaxis], np.nan, ml.NO_PRIORS, geometry, fx, fy, cx, cy, d,
-                                         distorted, block, scene)
+    assert luminaire_starts.scene_starts(
+        pixels[np.newaxis], np.nan, ml.NO_PRIORS, geometry, fx, fy, cx, cy, d, distorted, block, scene
+    )
     return scene, block
 
 
@@ -25,9 +26,25 @@ def _refine_from(q, t, pixels, camera, luminaire, scene, limit, screen):
     c = camera
     rotation, position = np.array(q).reshape(3, 3), np.array(t)
     known, minimum = minima.first_minimum(scene, 0, 1)
-    cost, upper = refinement.refine(rotation, position, luminaire.vertices_world, pixels, c.fx, c.fy, c.cx, c.cy,
-                                    c.coefficients, False, refinement.workspace(10), ml.IMPLAUSIBLE * limit, screen,
-                                    known, minimum, tuple(luminaire.center), refinement.NO_PRIOR)
+    cost, upper = refinement.refine(
+        rotation,
+        position,
+        luminaire.vertices_world,
+        pixels,
+        c.fx,
+        c.fy,
+        c.cx,
+        c.cy,
+        c.coefficients,
+        False,
+        refinement.workspace(10),
+        ml.IMPLAUSIBLE * limit,
+        screen,
+        known,
+        minimum,
+        tuple(luminaire.center),
+        refinement.NO_PRIOR,
+    )
     return cost, upper, (rotation, position)
 
 
@@ -42,9 +59,9 @@ def test_a_screened_start_leads_only_to_a_minimum_that_could_not_matter():
     screened = 0
     for i in range(len(pixels)):
         scene, block = _scene_record(pixels[i], c, lum)
-        best, upper, (rotation, position) = _refine_from(tuple(s.poses.rotation[i].ravel()),
-                                                         tuple(s.poses.position[i]), pixels[i], c, lum, scene,
-                                                         limit, np.inf)
+        best, upper, (rotation, position) = _refine_from(
+            tuple(s.poses.rotation[i].ravel()), tuple(s.poses.position[i]), pixels[i], c, lum, scene, limit, np.inf
+        )
         assert 0.0 <= best < limit, f"seed 58, scene {i}"
         alone = scene.copy()
         minima.record(scene, 0, 1, best, tuple(rotation.ravel()), tuple(position), upper, centre)
@@ -58,12 +75,15 @@ def test_a_screened_start_leads_only_to_a_minimum_that_could_not_matter():
                 continue
             # Screened out, or a start behind the camera: followed alone, it must reach no minimum
             # but the best within the chi-square limit, and none below the best.
-            reached, _, (reached_rotation, reached_position) = _refine_from(q, t, pixels[i], c, lum, alone, limit,
-                                                                            np.inf)
+            reached, _, (reached_rotation, reached_position) = _refine_from(
+                q, t, pixels[i], c, lum, alone, limit, np.inf
+            )
             if reached < np.inf:
                 screened += 1
-                same = (np.linalg.norm(reached_position - position) < 1e-6
-                        and np.abs(reached_rotation - rotation).max() < 1e-6)
+                same = (
+                    np.linalg.norm(reached_position - position) < 1e-6
+                    and np.abs(reached_rotation - rotation).max() < 1e-6
+                )
                 assert reached > max(limit, best) or same, f"seed 58, scene {i}, start {k}"
     # Most scenes' other planar branch is screened out at these tilts: the test must bite.
     assert screened > 50

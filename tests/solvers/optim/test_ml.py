@@ -32,7 +32,9 @@ def test_every_start_that_reaches_the_truth_is_exact(s):
     paper = vlcpose.solve(s.pixels, s.camera, s.luminaire, method="vp4l")
     for start in (obs_result.pose, paper.pose, s.poses):
         starts = (start.rotation[:, None].copy(), start.position[:, None].copy())
-        rotation, position, *_ = ml.maximum_likelihood(starts, s.pixels, s.camera, s.luminaire.vertices_world, 1.0, 1e-6)
+        rotation, position, *_ = ml.maximum_likelihood(
+            starts, s.pixels, s.camera, s.luminaire.vertices_world, 1.0, 1e-6
+        )
         ok = np.isfinite(position).all(axis=1)
         assert np.linalg.norm(position - s.poses.position, axis=1)[ok].max(initial=0) < EXACT, f"seed {s.seed}"
 
@@ -55,7 +57,9 @@ def test_the_mirror_pose_behind_the_camera_is_rejected():
     vertices = np.broadcast_to(s.luminaire.vertices_world, (50, 4, 3))
     np.testing.assert_allclose(mirror.world_to_camera(vertices), -s.poses.world_to_camera(vertices), atol=1e-12)
     starts = (mirror_rotation[:, None].copy(), mirror_position[:, None].copy())
-    _, position, _, _, _, codes = ml.maximum_likelihood(starts, s.pixels, s.camera, s.luminaire.vertices_world, 1.0, 1e-6)
+    _, position, _, _, _, codes = ml.maximum_likelihood(
+        starts, s.pixels, s.camera, s.luminaire.vertices_world, 1.0, 1e-6
+    )
     assert np.all(codes == vlcpose.status.DEGENERATE) and np.isnan(position).all()
     # Among the real starts the solution in front wins.
     result = vlcpose.solve(s.pixels, s.camera, s.luminaire)
@@ -66,8 +70,10 @@ def test_refinement_from_several_starts_keeps_the_one_in_front_and_counts_its_st
     s = random_scenes(20, seed=32)
     mirror_rotation, mirror_position = _mirror_pose(s)
     # The mirror first, then the truth: fewer starts than ml.STARTS, the unused ones never refined.
-    starts = (np.stack([mirror_rotation, s.poses.rotation], axis=1),
-              np.stack([mirror_position, s.poses.position], axis=1))
+    starts = (
+        np.stack([mirror_rotation, s.poses.rotation], axis=1),
+        np.stack([mirror_position, s.poses.position], axis=1),
+    )
     world = s.luminaire.vertices_world
     _, position, _, _, _, codes = ml.maximum_likelihood(starts, s.pixels, s.camera, world, 1.0, 1e-6)
     assert np.all(codes == vlcpose.status.OK)
@@ -185,8 +191,14 @@ def test_a_refinement_past_a_saddle_is_followed_to_its_end_not_taken_for_a_secon
     # best minimum's basin after 31 iterations; cut at 30, it stopped inside the chi-square limit
     # and made the scene "ambiguous" with a pose that was no minimum.
     lum = table2_luminaire(0.2, 20.0)
-    pixels = np.array([[489.16324812450114, 218.00036971826404], [435.9703033491927, 162.44904960288963],
-                       [189.80250297043395, 390.7190424415972], [231.7126931403165, 432.5841011013894]])
+    pixels = np.array(
+        [
+            [489.16324812450114, 218.00036971826404],
+            [435.9703033491927, 162.44904960288963],
+            [189.80250297043395, 390.7190424415972],
+            [231.7126931403165, 432.5841011013894],
+        ]
+    )
     truth = np.array([0.535433427434473, 2.7098215955841214, 1.6588447984549646])
     result = vlcpose.solve(pixels, table2_camera(), lum, sigma_px=2 / np.sqrt(20))
     assert result.status == "ok"
@@ -198,8 +210,14 @@ def test_a_crawl_of_more_than_100_iterations_is_followed_to_its_end_too():
     # more than 100 iterations past the saddle; cut at 100, its last pose lay inside the
     # chi-square limit, 2.8 m from the best minimum, and the scene was called "ambiguous".
     lum = table2_luminaire(0.4, 20.0)
-    pixels = np.array([[228.72451797415854, 172.46603699582934], [183.44780571209537, 231.13839679826023],
-                       [362.42499347437047, 371.0481128264334], [396.9961118758789, 309.62892660158275]])
+    pixels = np.array(
+        [
+            [228.72451797415854, 172.46603699582934],
+            [183.44780571209537, 231.13839679826023],
+            [362.42499347437047, 371.0481128264334],
+            [396.9961118758789, 309.62892660158275],
+        ]
+    )
     single = vlcpose.solve(pixels, table2_camera(), lum, sigma_px=4.0)
     batch = vlcpose.solve(np.stack([pixels] * 3), table2_camera(), lum, sigma_px=4.0)
     assert single.status == "uncertain"

@@ -21,8 +21,12 @@ def _closest_error(result, rotation, position):
     errors = []
     for pose in (result.pose, result.alternative):
         if np.isfinite(pose.position).all():
-            errors.append((np.linalg.norm(pose.position - position) / max(1.0, np.linalg.norm(position)),
-                           float(rot.angle_between(pose.rotation, rotation))))
+            errors.append(
+                (
+                    np.linalg.norm(pose.position - position) / max(1.0, np.linalg.norm(position)),
+                    float(rot.angle_between(pose.rotation, rotation)),
+                )
+            )
     return min(errors)
 
 
@@ -107,8 +111,9 @@ def test_a_luminaires_corners_give_solves_pose_and_covariance():
     spread = np.sqrt(np.trace(corners.covariance[both][:, 3:, 3:], axis1=1, axis2=2))
     # Both stop within about 1e-5 of a standard deviation of the minimum.
     assert np.all(gap < 1e-4 * spread)
-    np.testing.assert_allclose(points.covariance[both], corners.covariance[both], rtol=1e-3,
-                               atol=1e-6 * np.abs(corners.covariance[both]).max())
+    np.testing.assert_allclose(
+        points.covariance[both], corners.covariance[both], rtol=1e-3, atol=1e-6 * np.abs(corners.covariance[both]).max()
+    )
 
 
 @pytest.mark.parametrize(

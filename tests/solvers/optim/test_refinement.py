@@ -20,8 +20,12 @@ _NO_MINIMUM = ((math.nan,) * 9, (math.nan,) * 3, math.nan, (math.nan,) * 21)
 
 
 def _scene_arrays(s, i):
-    return (np.ascontiguousarray(s.poses.rotation[i]), np.ascontiguousarray(s.poses.position[i]),
-            s.luminaire.vertices_world, np.ascontiguousarray(s.pixels[i]))
+    return (
+        np.ascontiguousarray(s.poses.rotation[i]),
+        np.ascontiguousarray(s.poses.position[i]),
+        s.luminaire.vertices_world,
+        np.ascontiguousarray(s.pixels[i]),
+    )
 
 
 @given(scenes(distorted=True, count=1))
@@ -29,8 +33,20 @@ def test_jacobian_matches_finite_differences(s):
     rotation, position, world, pixels = _scene_arrays(s, 0)
     c = s.camera
     jacobian, residual = np.empty((8, 6)), np.empty(8)
-    refinement.evaluate(rotation, position, world, pixels, c.fx, c.fy, c.cx, c.cy, c.coefficients, c.dist is not None,
-                        jacobian, residual)
+    refinement.evaluate(
+        rotation,
+        position,
+        world,
+        pixels,
+        c.fx,
+        c.fy,
+        c.cx,
+        c.cy,
+        c.coefficients,
+        c.dist is not None,
+        jacobian,
+        residual,
+    )
     numeric = np.empty((8, 6))
     h = 1e-6
     for k in range(6):
@@ -40,8 +56,20 @@ def test_jacobian_matches_finite_differences(s):
             delta[k] = sign * h
             r = rot.from_rotvec(delta[:3]) @ rotation
             out = np.empty(8)
-            refinement.evaluate(r, position + delta[3:], world, pixels, c.fx, c.fy, c.cx, c.cy, c.coefficients,
-                                c.dist is not None, np.empty((8, 6)), out)
+            refinement.evaluate(
+                r,
+                position + delta[3:],
+                world,
+                pixels,
+                c.fx,
+                c.fy,
+                c.cx,
+                c.cy,
+                c.coefficients,
+                c.dist is not None,
+                np.empty((8, 6)),
+                out,
+            )
             results.append(out)
         numeric[:, k] = (results[0] - results[1]) / (2 * h)
     scale = np.abs(jacobian).max()
@@ -84,8 +112,20 @@ def test_a_start_in_a_minimums_basin_is_explained_and_the_other_branch_is_not():
     for i in np.flatnonzero(result.ok):
         rotation, position = result.pose.rotation[i].copy(), result.pose.position[i].copy()
         jacobian, residual = np.empty((8, 6)), np.empty(8)
-        cost, _ = refinement.evaluate(rotation, position, lum.vertices_world, pixels[i], c.fx, c.fy, c.cx, c.cy,
-                                      c.coefficients, False, jacobian, residual)
+        cost, _ = refinement.evaluate(
+            rotation,
+            position,
+            lum.vertices_world,
+            pixels[i],
+            c.fx,
+            c.fy,
+            c.cx,
+            c.cy,
+            c.coefficients,
+            False,
+            jacobian,
+            residual,
+        )
         hessian = jacobian.T @ jacobian
         # A pose 2 standard deviations away along a random direction of the covariance.
         rng = np.random.default_rng(i)
@@ -93,17 +133,31 @@ def test_a_start_in_a_minimums_basin_is_explained_and_the_other_branch_is_not():
         offset *= 2.0 / np.linalg.norm(np.linalg.solve(np.linalg.cholesky(result.covariance[i]), offset))
         near_rotation = rot.from_rotvec(offset[:3]) @ rotation
         near_position = position + offset[3:]
-        near_cost, _ = refinement.evaluate(near_rotation, near_position, lum.vertices_world, pixels[i], c.fx, c.fy,
-                                           c.cx, c.cy, c.coefficients, False, jacobian, residual)
+        near_cost, _ = refinement.evaluate(
+            near_rotation,
+            near_position,
+            lum.vertices_world,
+            pixels[i],
+            c.fx,
+            c.fy,
+            c.cx,
+            c.cy,
+            c.coefficients,
+            False,
+            jacobian,
+            residual,
+        )
         minimum = (tuple(rotation.ravel()), tuple(position), cost, tuple(hessian[np.triu_indices(6)]))
-        explained_near += refinement.in_basin(near_cost, tuple(near_rotation.ravel()), tuple(near_position), *minimum,
-                                              centre)
+        explained_near += refinement.in_basin(
+            near_cost, tuple(near_rotation.ravel()), tuple(near_position), *minimum, centre
+        )
         # The mirror pose behind the camera reprojects identically but is far away: never explained.
         half_turn = 2 * np.outer(lum.order_normal, lum.order_normal) - np.eye(3)
         mirror_rotation = half_turn @ rotation
         mirror_position = lum.center + half_turn @ (lum.center - position)
-        explained_mirror += refinement.in_basin(cost, tuple(mirror_rotation.ravel()), tuple(mirror_position), *minimum,
-                                                centre)
+        explained_mirror += refinement.in_basin(
+            cost, tuple(mirror_rotation.ravel()), tuple(mirror_position), *minimum, centre
+        )
     assert explained_near == result.ok.sum() and explained_mirror == 0
 
 
@@ -118,9 +172,25 @@ def _refined(rotation, position, world, pixels, camera, rng):
     start_position = position + offset * distance * rng.normal(size=3) / np.sqrt(3)
     c = camera
     work = refinement.workspace(2 * len(world) + refinement.PRIOR_ROWS)
-    cost, _ = refinement.refine(start_rotation, start_position, world, np.ascontiguousarray(pixels), c.fx, c.fy, c.cx,
-                                c.cy, c.coefficients, c.dist is not None, work, np.inf, np.inf, False, _NO_MINIMUM,
-                                tuple(centre), refinement.NO_PRIOR)
+    cost, _ = refinement.refine(
+        start_rotation,
+        start_position,
+        world,
+        np.ascontiguousarray(pixels),
+        c.fx,
+        c.fy,
+        c.cx,
+        c.cy,
+        c.coefficients,
+        c.dist is not None,
+        work,
+        np.inf,
+        np.inf,
+        False,
+        _NO_MINIMUM,
+        tuple(centre),
+        refinement.NO_PRIOR,
+    )
     return start_rotation, start_position, cost
 
 
@@ -141,8 +211,14 @@ def test_k_point_refinement_is_exact_on_noise_free_points_for_3_4_5_and_8_points
                 for trial in range(5):
                     truth = point_scene(rng, camera, count, coplanar)
                     rotation, position, cost = _refined(*truth, camera, rng)
-                    _assert_exact(rotation, position, truth[0], truth[1], cost,
-                                  f"K {count}, coplanar {coplanar}, distorted {camera.dist is not None}, trial {trial}")
+                    _assert_exact(
+                        rotation,
+                        position,
+                        truth[0],
+                        truth[1],
+                        cost,
+                        f"K {count}, coplanar {coplanar}, distorted {camera.dist is not None}, trial {trial}",
+                    )
 
 
 def test_points_not_seen_are_left_out_even_behind_the_camera():
@@ -163,14 +239,35 @@ def test_a_step_behind_the_camera_is_refused_and_a_start_behind_it_is_no_start()
     rotation, position, world, pixels = point_scene(rng, camera, 5, coplanar=False)
     # A start that puts every point behind the camera: the camera turned half round.
     behind = np.ascontiguousarray(rotation @ rot.from_rotvec([0.0, np.pi, 0.0]))
-    cost, upper = refinement.refine(behind, position.copy(), world, pixels, camera.fx, camera.fy, camera.cx, camera.cy,
-                                    camera.coefficients, False, refinement.workspace(12), np.inf, np.inf, False,
-                                    _NO_MINIMUM, tuple(world.mean(axis=0)), refinement.NO_PRIOR)
+    cost, upper = refinement.refine(
+        behind,
+        position.copy(),
+        world,
+        pixels,
+        camera.fx,
+        camera.fy,
+        camera.cx,
+        camera.cy,
+        camera.coefficients,
+        False,
+        refinement.workspace(12),
+        np.inf,
+        np.inf,
+        False,
+        _NO_MINIMUM,
+        tuple(world.mean(axis=0)),
+        refinement.NO_PRIOR,
+    )
     assert cost == np.inf and not any(upper)
 
 
-@given(cameras(distorted=True), st.integers(3, 9), st.booleans(), st.integers(0, 2**31 - 1),
-       st.lists(st.integers(0, 8), max_size=3))
+@given(
+    cameras(distorted=True),
+    st.integers(3, 9),
+    st.booleans(),
+    st.integers(0, 2**31 - 1),
+    st.lists(st.integers(0, 8), max_size=3),
+)
 def test_refinement_is_exact_for_any_points_and_rows_not_seen_change_nothing(camera, count, coplanar, seed, unseen):
     # Property: from near the truth, the refinement reaches it exactly, for any K >= 3 points,
     # coplanar or not, and NaN rows added to them (points not seen) leave its result as it was
@@ -183,8 +280,9 @@ def test_refinement_is_exact_for_any_points_and_rows_not_seen_change_nothing(cam
     rows = sorted(set(u % (count + 1) for u in unseen))
     padded_world = np.insert(world, rows, rng.normal(size=(len(rows), 3)), axis=0)
     padded_pixels = np.insert(pixels, rows, np.nan, axis=0)
-    again_rotation, again_position, again_cost = _refined(rotation, position, padded_world, padded_pixels, camera,
-                                                          np.random.default_rng(seed + 1))
+    again_rotation, again_position, again_cost = _refined(
+        rotation, position, padded_world, padded_pixels, camera, np.random.default_rng(seed + 1)
+    )
     # The same start: the same draws of the start's offset, whatever the point count.
     np.testing.assert_allclose(again_position, refined_position, rtol=0, atol=1e-12 * np.linalg.norm(position) + 1e-12)
     np.testing.assert_allclose(again_rotation, refined_rotation, rtol=0, atol=1e-12)

@@ -60,8 +60,9 @@ def received_power(poses: Pose, luminaire: Luminaire, model: EcaRssrModel, seed:
     return power * (1.0 + deviation)
 
 
-def ecarssr_positions(power: np.ndarray, pixels: np.ndarray, camera: Camera, luminaire: Luminaire,
-                      model: EcaRssrModel) -> np.ndarray:
+def ecarssr_positions(
+    power: np.ndarray, pixels: np.ndarray, camera: Camera, luminaire: Luminaire, model: EcaRssrModel
+) -> np.ndarray:
     """Camera positions (N, 3) from the powers (N, 4) and the LEDs' pixels (N, 4, 2); NaN where
     the three strongest LEDs give no real solution."""
     rays = camera.rays(pixels)
@@ -91,8 +92,12 @@ def ecarssr_positions(power: np.ndarray, pixels: np.ndarray, camera: Camera, lum
 def _trilaterate(leds: np.ndarray, distances: np.ndarray, below: np.ndarray) -> np.ndarray:
     """Position from three spheres (N, 3, 3) centres and (N, 3) radii, on the `below` side."""
     a = 2 * (leds[:, 1:] - leds[:, :1])
-    b = (distances[:, :1] ** 2 - distances[:, 1:] ** 2
-         + np.sum(leds[:, 1:] ** 2, axis=-1) - np.sum(leds[:, :1] ** 2, axis=-1))
+    b = (
+        distances[:, :1] ** 2
+        - distances[:, 1:] ** 2
+        + np.sum(leds[:, 1:] ** 2, axis=-1)
+        - np.sum(leds[:, :1] ** 2, axis=-1)
+    )
     # Minimum-norm solution of the 2 x 3 system, then move along its null direction.
     normal = np.cross(a[:, 0], a[:, 1])
     normal /= np.linalg.norm(normal, axis=-1, keepdims=True)

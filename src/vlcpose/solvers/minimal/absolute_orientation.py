@@ -34,16 +34,23 @@ def align(a, b):
     c = dot(a, b)
     helper = (1.0, 0.0, 0.0) if abs(a[0]) < 0.9 else (0.0, 1.0, 0.0)
     u = unit(cross(a, helper))[0]
-    half_turn = ((2.0 * u[0] * u[0] - 1.0, 2.0 * u[0] * u[1], 2.0 * u[0] * u[2]),
-                 (2.0 * u[1] * u[0], 2.0 * u[1] * u[1] - 1.0, 2.0 * u[1] * u[2]),
-                 (2.0 * u[2] * u[0], 2.0 * u[2] * u[1], 2.0 * u[2] * u[2] - 1.0))
+    half_turn = (
+        (2.0 * u[0] * u[0] - 1.0, 2.0 * u[0] * u[1], 2.0 * u[0] * u[2]),
+        (2.0 * u[1] * u[0], 2.0 * u[1] * u[1] - 1.0, 2.0 * u[1] * u[2]),
+        (2.0 * u[2] * u[0], 2.0 * u[2] * u[1], 2.0 * u[2] * u[2] - 1.0),
+    )
     antiparallel = c < -1.0 + 1e-12
     k = 1.0 / (1.0 + c)
-    minimal = ((1.0 - k * (v[1] * v[1] + v[2] * v[2]), -v[2] + k * v[0] * v[1], v[1] + k * v[0] * v[2]),
-               (v[2] + k * v[0] * v[1], 1.0 - k * (v[0] * v[0] + v[2] * v[2]), -v[0] + k * v[1] * v[2]),
-               (-v[1] + k * v[0] * v[2], v[0] + k * v[1] * v[2], 1.0 - k * (v[0] * v[0] + v[1] * v[1])))
-    return (_pick(antiparallel, half_turn[0], minimal[0]), _pick(antiparallel, half_turn[1], minimal[1]),
-            _pick(antiparallel, half_turn[2], minimal[2]))
+    minimal = (
+        (1.0 - k * (v[1] * v[1] + v[2] * v[2]), -v[2] + k * v[0] * v[1], v[1] + k * v[0] * v[2]),
+        (v[2] + k * v[0] * v[1], 1.0 - k * (v[0] * v[0] + v[2] * v[2]), -v[0] + k * v[1] * v[2]),
+        (-v[1] + k * v[0] * v[2], v[0] + k * v[1] * v[2], 1.0 - k * (v[0] * v[0] + v[1] * v[1])),
+    )
+    return (
+        _pick(antiparallel, half_turn[0], minimal[0]),
+        _pick(antiparallel, half_turn[1], minimal[1]),
+        _pick(antiparallel, half_turn[2], minimal[2]),
+    )
 
 
 @njit(**INLINED)
@@ -70,15 +77,27 @@ def absolute_orientation(normal_camera, vertices_camera, order_normal_world, ver
     # The in-plane angle's cosine and sine without the angle: atan2's, then cos and sin of it.
     c, s = unit_pair(cos_sum, sin_sum)
     # Rodrigues: the rotation by that angle about the world normal, composed with `first`.
-    in_plane = (((1 - c) * n[0] * n[0] + c, (1 - c) * n[0] * n[1] - s * n[2], (1 - c) * n[0] * n[2] + s * n[1]),
-                ((1 - c) * n[1] * n[0] + s * n[2], (1 - c) * n[1] * n[1] + c, (1 - c) * n[1] * n[2] - s * n[0]),
-                ((1 - c) * n[2] * n[0] - s * n[1], (1 - c) * n[2] * n[1] + s * n[0], (1 - c) * n[2] * n[2] + c))
-    q = (dot(in_plane[0], column(first, 0)), dot(in_plane[0], column(first, 1)), dot(in_plane[0], column(first, 2)),
-         dot(in_plane[1], column(first, 0)), dot(in_plane[1], column(first, 1)), dot(in_plane[1], column(first, 2)),
-         dot(in_plane[2], column(first, 0)), dot(in_plane[2], column(first, 1)), dot(in_plane[2], column(first, 2)))
-    position = (centre_w[0] - (q[0] * centre_c[0] + q[1] * centre_c[1] + q[2] * centre_c[2]),
-                centre_w[1] - (q[3] * centre_c[0] + q[4] * centre_c[1] + q[5] * centre_c[2]),
-                centre_w[2] - (q[6] * centre_c[0] + q[7] * centre_c[1] + q[8] * centre_c[2]))
+    in_plane = (
+        ((1 - c) * n[0] * n[0] + c, (1 - c) * n[0] * n[1] - s * n[2], (1 - c) * n[0] * n[2] + s * n[1]),
+        ((1 - c) * n[1] * n[0] + s * n[2], (1 - c) * n[1] * n[1] + c, (1 - c) * n[1] * n[2] - s * n[0]),
+        ((1 - c) * n[2] * n[0] - s * n[1], (1 - c) * n[2] * n[1] + s * n[0], (1 - c) * n[2] * n[2] + c),
+    )
+    q = (
+        dot(in_plane[0], column(first, 0)),
+        dot(in_plane[0], column(first, 1)),
+        dot(in_plane[0], column(first, 2)),
+        dot(in_plane[1], column(first, 0)),
+        dot(in_plane[1], column(first, 1)),
+        dot(in_plane[1], column(first, 2)),
+        dot(in_plane[2], column(first, 0)),
+        dot(in_plane[2], column(first, 1)),
+        dot(in_plane[2], column(first, 2)),
+    )
+    position = (
+        centre_w[0] - (q[0] * centre_c[0] + q[1] * centre_c[1] + q[2] * centre_c[2]),
+        centre_w[1] - (q[3] * centre_c[0] + q[4] * centre_c[1] + q[5] * centre_c[2]),
+        centre_w[2] - (q[6] * centre_c[0] + q[7] * centre_c[1] + q[8] * centre_c[2]),
+    )
     return q, position
 
 
@@ -103,7 +122,13 @@ def absolute(frame, luminaire: Luminaire):
     rotation.fill(np.nan)
     position.fill(np.nan)
     _absolute_batch(
-        frame.normal_camera, frame.vertices_camera, frame.chirality, frame.reason,
-        luminaire.order_normal, luminaire.vertices_world, rotation, position,
+        frame.normal_camera,
+        frame.vertices_camera,
+        frame.chirality,
+        frame.reason,
+        luminaire.order_normal,
+        luminaire.vertices_world,
+        rotation,
+        position,
     )
     return rotation, position, np.full(n, status.OK, dtype=np.int8)

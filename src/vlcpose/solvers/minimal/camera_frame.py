@@ -71,8 +71,9 @@ def _turn(x, y, i, j, k):
 def _convex(x, y) -> bool:
     """Consecutive turns of p1 p2 p3 p4 in the normalised image plane share one sign."""
     turns = (_turn(x, y, 0, 1, 2), _turn(x, y, 1, 2, 3), _turn(x, y, 2, 3, 0), _turn(x, y, 3, 0, 1))
-    return (((turns[0] > 0) & (turns[1] > 0) & (turns[2] > 0) & (turns[3] > 0))
-            | ((turns[0] < 0) & (turns[1] < 0) & (turns[2] < 0) & (turns[3] < 0)))
+    return ((turns[0] > 0) & (turns[1] > 0) & (turns[2] > 0) & (turns[3] > 0)) | (
+        (turns[0] < 0) & (turns[1] < 0) & (turns[2] < 0) & (turns[3] < 0)
+    )
 
 
 @njit(**INLINED)
@@ -110,9 +111,19 @@ def reconstruct_scene(rays, area):
     q = (scale(r[0], 1.0 / c0), scale(r[1], 1.0 / c1), scale(r[2], 1.0 / c2), scale(r[3], 1.0 / c3))
     signed_area = 0.5 * dot(cross(sub(q[2], q[0]), sub(q[3], q[1])), normal)
     distance = math.sqrt(area / abs(signed_area))
-    reason = (REASON_NON_FINITE if not finite else REASON_COINCIDENT if coincident else
-              REASON_COLLINEAR if collinear else REASON_NON_CONVEX if not convex else
-              REASON_HORIZON if horizon else REASON_NONE)
+    reason = (
+        REASON_NON_FINITE
+        if not finite
+        else REASON_COINCIDENT
+        if coincident
+        else REASON_COLLINEAR
+        if collinear
+        else REASON_NON_CONVEX
+        if not convex
+        else REASON_HORIZON
+        if horizon
+        else REASON_NONE
+    )
     # Added to every output: NaN unless the scene is usable.
     poison = 0.0 if reason == REASON_NONE else np.nan
     distance += poison

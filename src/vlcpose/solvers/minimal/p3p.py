@@ -223,7 +223,7 @@ def poses(rays, points, rotation, position):
     critical = candidates[degree:]
     count = _roots_in(_derivative(c, degree), degree - 1, 0.0, 1.0 + bound, critical) if degree > 1 else 0
     roots = _roots_between(c, degree, 0.0, 1.0 + bound, critical, count, candidates)
-    candidates[roots:roots + count] = critical[:count].copy()
+    candidates[roots : roots + count] = critical[:count].copy()
     count += roots
     world = _frame(p1, p2, p3)
     depths = np.empty((MAX_POSES, 3))
@@ -243,8 +243,9 @@ def poses(rays, points, rotation, position):
                 continue
             known = False
             for m in range(found):
-                known |= (abs(depths[m, 0] - l1p) + abs(depths[m, 1] - l2p) + abs(depths[m, 2] - l3p)
-                          <= _SAME * (l1p + l2p + l3p))
+                known |= abs(depths[m, 0] - l1p) + abs(depths[m, 1] - l2p) + abs(depths[m, 2] - l3p) <= _SAME * (
+                    l1p + l2p + l3p
+                )
             if known or found == MAX_POSES:
                 continue
             depths[found, 0], depths[found, 1], depths[found, 2] = l1p, l2p, l3p

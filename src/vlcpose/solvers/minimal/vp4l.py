@@ -107,9 +107,20 @@ def yaw_and_plan_position(a, b, vertices_camera, vertices_world):
 def _pose(cz, sz, a, b, c, t_x, t_y, t_z):
     """Eq. (16): R_c^w = Rz(psi) @ [a; b; c], rows of eq. (20), as a 9-tuple of rows, and
     t_c^w = (t_x, t_y, t_z); cz, sz: cos psi, sin psi."""
-    return ((cz * a[0] - sz * b[0], cz * a[1] - sz * b[1], cz * a[2] - sz * b[2],
-             sz * a[0] + cz * b[0], sz * a[1] + cz * b[1], sz * a[2] + cz * b[2],
-             c[0], c[1], c[2]), (t_x, t_y, t_z))
+    return (
+        (
+            cz * a[0] - sz * b[0],
+            cz * a[1] - sz * b[1],
+            cz * a[2] - sz * b[2],
+            sz * a[0] + cz * b[0],
+            sz * a[1] + cz * b[1],
+            sz * a[2] + cz * b[2],
+            c[0],
+            c[1],
+            c[2],
+        ),
+        (t_x, t_y, t_z),
+    )
 
 
 @njit(**INLINED)
@@ -192,8 +203,15 @@ def basic(frame: CameraFrameLuminaire, luminaire: Luminaire, camera_height=None)
     n = frame.reason.shape[0]
     rotation, position = _outputs(n)
     _basic_batch(
-        frame.normal_camera, frame.vertices_camera, frame.chirality, frame.reason,
-        luminaire.vertices_world, luminaire.order_sign, _heights(camera_height, n), rotation, position,
+        frame.normal_camera,
+        frame.vertices_camera,
+        frame.chirality,
+        frame.reason,
+        luminaire.vertices_world,
+        luminaire.order_sign,
+        _heights(camera_height, n),
+        rotation,
+        position,
     )
     codes = np.full(n, status.OK if luminaire.is_level else status.NOT_LEVEL, dtype=np.int8)
     return Estimate(rotation, position, codes)
@@ -327,8 +345,20 @@ def normal_mismatch(normal_camera, normal_world, g, h, t_z, vertices_camera, ver
 
 
 @njit(cache=True, error_model="numpy")
-def _dh_search_batch(normal, vertices, chirality, reason, vertices_world, order_normal_world,
-                     grid, offsets, offset_counts, rotation, position, at_edge):
+def _dh_search_batch(
+    normal,
+    vertices,
+    chirality,
+    reason,
+    vertices_world,
+    order_normal_world,
+    grid,
+    offsets,
+    offset_counts,
+    rotation,
+    position,
+    at_edge,
+):
     world = rows4(vertices_world)
     for n in range(normal.shape[0]):
         if reason[n] != REASON_NONE:
@@ -337,8 +367,11 @@ def _dh_search_batch(normal, vertices, chirality, reason, vertices_world, order_
         g, h = height_coefficients(camera, world)
         nc = row(normal, n)
         # Eq. (32)'s normal, on the camera's side: the one R_c^w maps n_LED^c to.
-        nw = (order_normal_world[0] * chirality[n], order_normal_world[1] * chirality[n],
-              order_normal_world[2] * chirality[n])
+        nw = (
+            order_normal_world[0] * chirality[n],
+            order_normal_world[1] * chirality[n],
+            order_normal_world[2] * chirality[n],
+        )
         best, best_index, count = 0.0, 0, grid.size
         smallest = np.inf
         for j in range(grid.size):
@@ -395,8 +428,18 @@ def dh_search(frame: CameraFrameLuminaire, luminaire: Luminaire, room_height: fl
     rotation, position = _outputs(n)
     at_edge = np.zeros(n, dtype=np.bool_)
     _dh_search_batch(
-        frame.normal_camera, frame.vertices_camera, frame.chirality, frame.reason, luminaire.vertices_world,
-        luminaire.order_normal, grid, padded, counts, rotation, position, at_edge,
+        frame.normal_camera,
+        frame.vertices_camera,
+        frame.chirality,
+        frame.reason,
+        luminaire.vertices_world,
+        luminaire.order_normal,
+        grid,
+        padded,
+        counts,
+        rotation,
+        position,
+        at_edge,
     )
     codes = np.where(at_edge, status.SEARCH_EDGE, status.OK).astype(np.int8)
     return Estimate(rotation, position, codes)

@@ -39,14 +39,38 @@ from ... import status
 from .. import soa
 from ...jit.flags import FAST, INLINED, INLINED_FAST
 from .luminaire_starts import BLOCK_FIELDS, block_starts, fill_block, luminaire_geometry, take_starts, world12
-from .minima import (NO_SCENE, SCENE_FIELDS, UNBOUNDED, found_count, known_basin, next_start, put_starts_at, record,
-                     screen_cost, settle, starts_at)
-from .ml import (IMPLAUSIBLE, NO_PRIORS, assessed, camera_model, chi_square_quantile, empty_outputs, prior_dof,
-                 put_scene)
+from .minima import (
+    NO_SCENE,
+    SCENE_FIELDS,
+    UNBOUNDED,
+    found_count,
+    known_basin,
+    next_start,
+    put_starts_at,
+    record,
+    screen_cost,
+    settle,
+    starts_at,
+)
+from .ml import IMPLAUSIBLE, NO_PRIORS, assessed, camera_model, chi_square_quantile, empty_outputs, prior_dof, put_scene
 from .normal_equations import NO_NORMAL, accumulate, accumulate_rotation
-from .refinement import (ATTEMPTS, DAMPING_START, EXACT_COST, MAX_ITERATIONS, attempt, damping_kept, damping_raised,
-                         gravity_residual, left_rotation, multiply9, prior_of, project_vertex, screened_out,
-                         screened_start, vertex_rows)
+from .refinement import (
+    ATTEMPTS,
+    DAMPING_START,
+    EXACT_COST,
+    MAX_ITERATIONS,
+    attempt,
+    damping_kept,
+    damping_raised,
+    gravity_residual,
+    left_rotation,
+    multiply9,
+    prior_of,
+    project_vertex,
+    screened_out,
+    screened_start,
+    vertex_rows,
+)
 from .starts import BLOCK, START_FIELDS, start_pose
 
 LANES = 32
@@ -68,9 +92,27 @@ _IDLE, _STARTING, _RUNNING, _FINISHED, _INVALID, _SCREENED, _JOINED = 0, 1, 2, 3
 # attempt's damped step, solved at the end of the step before (see `_step`): whether solved, the
 # step and its decrease terms; whether the lane's last step was accepted, for `_joined`; the
 # refinement's `screen_cost`; and its scene's gravity prior (`refinement.prior_of`).
-(_ROTATION, _POSITION, _COST, _UPPER, _GRADIENT, _DAMPING, _GROWTH, _ATTEMPTS, _ITERATIONS, _PIXELS, _STATE, _SOLVED,
- _STEP, _PREDICTED, _DAMPING_TERM, _ACCEPTED, _SCREEN, _PRIOR, _FIELDS) = soa.layout(
-    9, 3, 1, 21, 6, 1, 1, 1, 1, 8, 1, 1, 6, 1, 1, 1, 1, 4, first=SCENE_FIELDS)
+(
+    _ROTATION,
+    _POSITION,
+    _COST,
+    _UPPER,
+    _GRADIENT,
+    _DAMPING,
+    _GROWTH,
+    _ATTEMPTS,
+    _ITERATIONS,
+    _PIXELS,
+    _STATE,
+    _SOLVED,
+    _STEP,
+    _PREDICTED,
+    _DAMPING_TERM,
+    _ACCEPTED,
+    _SCREEN,
+    _PRIOR,
+    _FIELDS,
+) = soa.layout(9, 3, 1, 21, 6, 1, 1, 1, 1, 8, 1, 1, 6, 1, 1, 1, 1, 4, first=SCENE_FIELDS)
 
 
 @njit(**INLINED)
@@ -122,8 +164,9 @@ def _put21(lanes, field, lane, values):
 def _with_vertex(sums, i, q, t, w, pixels, fx, fy, cx, cy, d, distorted):
     """`_at_trial`'s sums with vertex i added."""
     cost, front, upper, gradient = sums
-    ahead, ru, rv, x, y, iz, o0, o1, o2 = project_vertex(q, t, w[3 * i], w[3 * i + 1], w[3 * i + 2], pixels[2 * i],
-                                                        pixels[2 * i + 1], fx, fy, cx, cy, d, distorted)
+    ahead, ru, rv, x, y, iz, o0, o1, o2 = project_vertex(
+        q, t, w[3 * i], w[3 * i + 1], w[3 * i + 2], pixels[2 * i], pixels[2 * i + 1], fx, fy, cx, cy, d, distorted
+    )
     row_u, row_v = vertex_rows(q, x, y, iz, o0, o1, o2, fx, fy, d, distorted)
     upper, gradient = accumulate(upper, gradient, row_u, ru)
     upper, gradient = accumulate(upper, gradient, row_v, rv)
@@ -184,8 +227,9 @@ def _attempts(lanes, w, fx, fy, cx, cy, d, distorted, implausible, with_prior):
         trial_t = t if starting else (t[0] - step[3], t[1] - step[4], t[2] - step[5])
         pixels = _get6(lanes, _PIXELS, lane) + (_get(lanes, _PIXELS + 6, lane), _get(lanes, _PIXELS + 7, lane))
         prior = _get3(lanes, _PRIOR, lane) + (_get(lanes, _PRIOR + 3, lane),)
-        (trial_cost, front, trial_upper, trial_gradient, pixel_cost, pixel_upper,
-         pixel_gradient) = _at_trial(trial_q, trial_t, w, pixels, fx, fy, cx, cy, d, distorted, prior, with_prior)
+        (trial_cost, front, trial_upper, trial_gradient, pixel_cost, pixel_upper, pixel_gradient) = _at_trial(
+            trial_q, trial_t, w, pixels, fx, fy, cx, cy, d, distorted, prior, with_prior
+        )
         accepted = running & solved & front & (trial_cost < cost)
         kept_damping = damping_kept(damping, cost, trial_cost, predicted, damping_term)
         raised_damping, raised_growth = damping_raised(damping, growth)
@@ -201,8 +245,9 @@ def _attempts(lanes, w, fx, fy, cx, cy, d, distorted, implausible, with_prior):
             state = _FINISHED if last else _RUNNING
         elif rejected:
             state = _FINISHED if out_of_attempts else _RUNNING
-        damping = DAMPING_START if starting else (kept_damping if accepted else (raised_damping if rejected
-                                                                                    else damping))
+        damping = (
+            DAMPING_START if starting else (kept_damping if accepted else (raised_damping if rejected else damping))
+        )
         growth = 2.0 if take else (raised_growth if rejected else growth)
         attempts = 0.0 if take else (attempts + 1.0 if rejected else attempts)
         iterations = 0.0 if starting else (iterations + 1.0 if accepted else iterations)
@@ -308,8 +353,27 @@ def _take_pixels(lanes, lane, points, priors, n):
 # for the whole call. The kernels it calls state their own (`block_starts`, `put_scene` and
 # `assessed` do not count either; `compiled.borrowing_array_returns` checks them all).
 @njit(cache=True, error_model="numpy", _nrt=False)
-def _solve_lanes(points, camera, luminaire, heights, priors, sigma, limit, max_reprojection, box, rotation, position,
-                 alternative_rotation, alternative_position, covariance, codes, rms, lanes, scene, ring):
+def _solve_lanes(
+    points,
+    camera,
+    luminaire,
+    heights,
+    priors,
+    sigma,
+    limit,
+    max_reprojection,
+    box,
+    rotation,
+    position,
+    alternative_rotation,
+    alternative_position,
+    covariance,
+    codes,
+    rms,
+    lanes,
+    scene,
+    ring,
+):
     # Neither returns an array, whose reference this kernel would keep (`compiled.INLINED`).
     fx, fy, cx, cy, coefficients, distorted = camera_model(camera)
     geometry = luminaire_geometry(luminaire)
@@ -331,8 +395,16 @@ def _solve_lanes(points, camera, luminaire, heights, priors, sigma, limit, max_r
                 continue
             if state == _FINISHED:
                 # `ml.refine_scene`'s loop body, after `refinement.refine`.
-                record(lanes, lane, _STRIDE, lanes[_COST * _STRIDE + lane], _get9(lanes, _ROTATION, lane),
-                       _get3(lanes, _POSITION, lane), _get21(lanes, _UPPER, lane), centre)
+                record(
+                    lanes,
+                    lane,
+                    _STRIDE,
+                    lanes[_COST * _STRIDE + lane],
+                    _get9(lanes, _ROTATION, lane),
+                    _get3(lanes, _POSITION, lane),
+                    _get21(lanes, _UPPER, lane),
+                    centre,
+                )
             lanes[_STATE * _STRIDE + lane] = _IDLE
             while True:
                 n = scene[lane]
@@ -343,10 +415,28 @@ def _solve_lanes(points, camera, luminaire, heights, priors, sigma, limit, max_r
                         busy = True
                         break
                     result = settle(lanes, lane, _STRIDE, limit, box, sigma * sigma)
-                    put_scene(rotation, position, alternative_rotation, alternative_position, covariance, n, result,
-                              sigma * sigma)
-                    codes[n], rms[n] = assessed(result[0], result[1], points, rotation, position, covariance, n,
-                                                centre, max_reprojection, prior_of(priors, n))
+                    put_scene(
+                        rotation,
+                        position,
+                        alternative_rotation,
+                        alternative_position,
+                        covariance,
+                        n,
+                        result,
+                        sigma * sigma,
+                    )
+                    codes[n], rms[n] = assessed(
+                        result[0],
+                        result[1],
+                        points,
+                        rotation,
+                        position,
+                        covariance,
+                        n,
+                        centre,
+                        max_reprojection,
+                        prior_of(priors, n),
+                    )
                     scene[lane] = -1
                 if waiting == points.shape[0]:
                     break
@@ -356,12 +446,13 @@ def _solve_lanes(points, camera, luminaire, heights, priors, sigma, limit, max_r
                     first, r = n, (r + 1) % _RING
                     origin = r * _BLOCK_SIZE
                     _free_block(ring, origin, lanes, scene)
-                    block = ring[origin:origin + _BLOCK_SIZE]
+                    block = ring[origin : origin + _BLOCK_SIZE]
                     fill_block(block, points, heights, priors, first)
                     block_starts(block, BLOCK, geometry, w, fx, fy, cx, cy, coefficients, distorted)
                 if not take_starts(ring, origin + n - first, lanes, lane, _STRIDE):
-                    put_scene(rotation, position, alternative_rotation, alternative_position, covariance, n,
-                              NO_SCENE, 1.0)
+                    put_scene(
+                        rotation, position, alternative_rotation, alternative_position, covariance, n, NO_SCENE, 1.0
+                    )
                     codes[n], rms[n] = status.DEGENERATE, np.nan
                     continue
                 _take_pixels(lanes, lane, points, priors, n)
@@ -371,9 +462,19 @@ def _solve_lanes(points, camera, luminaire, heights, priors, sigma, limit, max_r
 
 
 # `_step`'s arguments as `_solve_lanes` passes them.
-_STEP_SIGNATURE = (types.float64[::1], types.UniTuple(types.float64, 12), types.UniTuple(types.float64, 3),
-                   types.float64, types.float64, types.float64, types.float64, types.UniTuple(types.float64, 12),
-                   types.boolean, types.float64, types.boolean)
+_STEP_SIGNATURE = (
+    types.float64[::1],
+    types.UniTuple(types.float64, 12),
+    types.UniTuple(types.float64, 3),
+    types.float64,
+    types.float64,
+    types.float64,
+    types.float64,
+    types.UniTuple(types.float64, 12),
+    types.boolean,
+    types.float64,
+    types.boolean,
+)
 
 
 @functools.cache
@@ -388,8 +489,17 @@ def _load_step():
     _step.compile(_STEP_SIGNATURE)
 
 
-def solve_batch(points, camera, luminaire, heights, sigma_px: float, probability: float, max_reprojection: float,
-                priors=None, box=UNBOUNDED):
+def solve_batch(
+    points,
+    camera,
+    luminaire,
+    heights,
+    sigma_px: float,
+    probability: float,
+    max_reprojection: float,
+    priors=None,
+    box=UNBOUNDED,
+):
     """The whole maximum-likelihood solver on a batch, `ml.solve_one`'s steps for every scene:
     Section III's reconstruction, the four starts (both branches of the planar ambiguity from
     the homography, `planar.planar_branches`; absolute orientation; V-P4L: the basic algorithm
@@ -412,7 +522,19 @@ def solve_batch(points, camera, luminaire, heights, sigma_px: float, probability
     # of blocks of starts.
     lanes, scene, ring = np.zeros(_FIELDS * _STRIDE), np.full(LANES, -1), np.empty((_RING + 1) * _BLOCK_SIZE)
     priors = NO_PRIORS if priors is None else priors
-    _solve_lanes(np.ascontiguousarray(points), camera.parameters, luminaire.parameters, heights, priors, sigma,
-                 chi_square_quantile(probability, 2 + prior_dof(priors)) * sigma * sigma, float(max_reprojection), box,
-                 *outputs, lanes, scene, ring)
+    _solve_lanes(
+        np.ascontiguousarray(points),
+        camera.parameters,
+        luminaire.parameters,
+        heights,
+        priors,
+        sigma,
+        chi_square_quantile(probability, 2 + prior_dof(priors)) * sigma * sigma,
+        float(max_reprojection),
+        box,
+        *outputs,
+        lanes,
+        scene,
+        ring,
+    )
     return outputs

@@ -36,8 +36,17 @@ from ..minimal.vp4l import basic_row, dh_row, plan_pose
 # A block: the starts first (`starts`), then what `block_starts` computes them from: u, v of
 # each vertex, the camera height (NaN when not given), x, y of each vertex's ray (z = 1),
 # Section III's reason (`camera_frame`), and the scene's gravity prior (`refinement.prior_of`).
-_BLOCK_PIXELS, _BLOCK_HEIGHT, _BLOCK_RAYS, _BLOCK_REASON, _BLOCK_CHIRALITY, _BLOCK_NORMAL, _BLOCK_VERTICES, \
-    _BLOCK_PRIOR, BLOCK_FIELDS = soa.layout(8, 1, 8, 1, 1, 3, 12, 4, first=START_FIELDS)
+(
+    _BLOCK_PIXELS,
+    _BLOCK_HEIGHT,
+    _BLOCK_RAYS,
+    _BLOCK_REASON,
+    _BLOCK_CHIRALITY,
+    _BLOCK_NORMAL,
+    _BLOCK_VERTICES,
+    _BLOCK_PRIOR,
+    BLOCK_FIELDS,
+) = soa.layout(8, 1, 8, 1, 1, 3, 12, 4, first=START_FIELDS)
 # Vertex triples for P3P starts: each leaves one vertex out.
 _TRIPLES = ((1, 2, 3), (0, 2, 3), (0, 1, 3), (0, 1, 2))
 
@@ -62,10 +71,17 @@ def luminaire_geometry(luminaire):
     y = (vertices_luminaire[0, 1], vertices_luminaire[1, 1], vertices_luminaire[2, 1], vertices_luminaire[3, 1])
     world_from_luminaire = luminaire[15:24].reshape(3, 3)
     world = rows4(vertices_world)
-    return (world, centroid(world), (luminaire[12], luminaire[13], luminaire[14]),
-            (row(world_from_luminaire, 0), row(world_from_luminaire, 1), row(world_from_luminaire, 2)),
-            ((x[0], y[0]), (x[1], y[1]), (x[2], y[2]), (x[3], y[3])), luminaire[32],
-            luminaire[33] != 0.0, luminaire[34], adjugate(square_to_quad(x, y)))
+    return (
+        world,
+        centroid(world),
+        (luminaire[12], luminaire[13], luminaire[14]),
+        (row(world_from_luminaire, 0), row(world_from_luminaire, 1), row(world_from_luminaire, 2)),
+        ((x[0], y[0]), (x[1], y[1]), (x[2], y[2]), (x[3], y[3])),
+        luminaire[32],
+        luminaire[33] != 0.0,
+        luminaire[34],
+        adjugate(square_to_quad(x, y)),
+    )
 
 
 @njit(**COUNTING)
@@ -88,8 +104,9 @@ def ray(u, v, fx, fy, cx, cy, d, distorted):
 def _vertex_cost(sums, i, q, t, w, pixels, fx, fy, cx, cy, d, distorted):
     """`pose_cost`'s sums with vertex i added."""
     cost, front = sums
-    ahead, ru, rv, _, _, _, _, _, _ = project_vertex(q, t, w[3 * i], w[3 * i + 1], w[3 * i + 2], pixels[2 * i],
-                                                     pixels[2 * i + 1], fx, fy, cx, cy, d, distorted)
+    ahead, ru, rv, _, _, _, _, _, _ = project_vertex(
+        q, t, w[3 * i], w[3 * i + 1], w[3 * i + 2], pixels[2 * i], pixels[2 * i + 1], fx, fy, cx, cy, d, distorted
+    )
     return cost + (ru * ru + rv * rv), front & ahead
 
 
@@ -149,24 +166,32 @@ def _block_rays(block, b):
     """Block scene b's four rays (3-tuples), with their z of 1 a constant the compiler sees: the
     starts divide by it (`planar.planar_branches`, `camera_frame.reconstruct_scene`), and a
     division by a constant 1 is no division."""
-    return ((block[_BLOCK_RAYS * BLOCK + b], block[(_BLOCK_RAYS + 1) * BLOCK + b], 1.0),
-            (block[(_BLOCK_RAYS + 2) * BLOCK + b], block[(_BLOCK_RAYS + 3) * BLOCK + b], 1.0),
-            (block[(_BLOCK_RAYS + 4) * BLOCK + b], block[(_BLOCK_RAYS + 5) * BLOCK + b], 1.0),
-            (block[(_BLOCK_RAYS + 6) * BLOCK + b], block[(_BLOCK_RAYS + 7) * BLOCK + b], 1.0))
+    return (
+        (block[_BLOCK_RAYS * BLOCK + b], block[(_BLOCK_RAYS + 1) * BLOCK + b], 1.0),
+        (block[(_BLOCK_RAYS + 2) * BLOCK + b], block[(_BLOCK_RAYS + 3) * BLOCK + b], 1.0),
+        (block[(_BLOCK_RAYS + 4) * BLOCK + b], block[(_BLOCK_RAYS + 5) * BLOCK + b], 1.0),
+        (block[(_BLOCK_RAYS + 6) * BLOCK + b], block[(_BLOCK_RAYS + 7) * BLOCK + b], 1.0),
+    )
 
 
 @njit(**INLINED)
 def _block_pixels(block, b):
     """Block scene b's pixels as an 8-tuple, u, v of each vertex."""
-    return soa.get6(block, _BLOCK_PIXELS, b, BLOCK) + (soa.get(block, _BLOCK_PIXELS + 6, b, BLOCK),
-                                                       soa.get(block, _BLOCK_PIXELS + 7, b, BLOCK))
+    return soa.get6(block, _BLOCK_PIXELS, b, BLOCK) + (
+        soa.get(block, _BLOCK_PIXELS + 6, b, BLOCK),
+        soa.get(block, _BLOCK_PIXELS + 7, b, BLOCK),
+    )
 
 
 @njit(**INLINED)
 def _block_vertices(block, b):
     """Block scene b's camera-frame vertices (four 3-tuples) of Section III."""
-    return (soa.get3(block, _BLOCK_VERTICES, b, BLOCK), soa.get3(block, _BLOCK_VERTICES + 3, b, BLOCK),
-            soa.get3(block, _BLOCK_VERTICES + 6, b, BLOCK), soa.get3(block, _BLOCK_VERTICES + 9, b, BLOCK))
+    return (
+        soa.get3(block, _BLOCK_VERTICES, b, BLOCK),
+        soa.get3(block, _BLOCK_VERTICES + 3, b, BLOCK),
+        soa.get3(block, _BLOCK_VERTICES + 6, b, BLOCK),
+        soa.get3(block, _BLOCK_VERTICES + 9, b, BLOCK),
+    )
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
@@ -174,8 +199,16 @@ def _rays_stage(block, count, fx, fy, cx, cy, coefficients, distorted):
     """The rays of the first `count` scenes' pixels (undistortion iterates: a loop of its own)."""
     for b in range(count):
         for i in range(4):
-            r = ray(block[(_BLOCK_PIXELS + 2 * i) * BLOCK + b], block[(_BLOCK_PIXELS + 2 * i + 1) * BLOCK + b], fx, fy,
-                    cx, cy, coefficients, distorted)
+            r = ray(
+                block[(_BLOCK_PIXELS + 2 * i) * BLOCK + b],
+                block[(_BLOCK_PIXELS + 2 * i + 1) * BLOCK + b],
+                fx,
+                fy,
+                cx,
+                cy,
+                coefficients,
+                distorted,
+            )
             block[(_BLOCK_RAYS + 2 * i) * BLOCK + b] = r[0]
             block[(_BLOCK_RAYS + 2 * i + 1) * BLOCK + b] = r[1]
 
@@ -200,8 +233,9 @@ def _branch_stage(block, count, geometry):
     """Starts 0 and 1 of the first `count` scenes: both planar branches of the homography."""
     _, centre, _, world_from_luminaire, vertices_luminaire, _, _, _, luminaire_from_square = geometry
     for b in range(count):
-        _, q0, t0, q1, t1 = planar_branches(_block_rays(block, b), vertices_luminaire, luminaire_from_square,
-                                            world_from_luminaire, centre)
+        _, q0, t0, q1, t1 = planar_branches(
+            _block_rays(block, b), vertices_luminaire, luminaire_from_square, world_from_luminaire, centre
+        )
         put_start(block, b, 0, q0, t0, np.nan)
         put_start(block, b, 1, q1, t1, np.nan)
 
@@ -236,8 +270,9 @@ def _cost_stage(block, count, w, fx, fy, cx, cy, coefficients, distorted):
     for s in range(STARTS):
         for b in range(count):
             q, t = start_pose(block, b, s)
-            block[cost_field(s) * BLOCK + b] = start_cost(q, t, w, _block_pixels(block, b), fx, fy, cx, cy,
-                                                          coefficients, distorted, block_prior(block, b))
+            block[cost_field(s) * BLOCK + b] = start_cost(
+                q, t, w, _block_pixels(block, b), fx, fy, cx, cy, coefficients, distorted, block_prior(block, b)
+            )
     for b in range(count):
         put_order(block, b, start_costs(block, b))
 
@@ -278,8 +313,12 @@ def _least_apart(q, t, rotation, position, costs, triples, count, triple, centre
     pose q, t, among those of `triple` (all for -1); -1 for none."""
     least = -1
     for m in range(count):
-        if (costs[m] < np.inf and (least < 0 or costs[m] < costs[least]) and (triple < 0 or triples[m] == triple)
-                and apart(q, t, rows9(rotation[m]), row(position, m), centre)):
+        if (
+            costs[m] < np.inf
+            and (least < 0 or costs[m] < costs[least])
+            and (triple < 0 or triples[m] == triple)
+            and apart(q, t, rows9(rotation[m]), row(position, m), centre)
+        ):
             least = m
     return least
 
@@ -295,8 +334,10 @@ def _triple_starts(block, b, w, centre, fx, fy, cx, cy, coefficients, distorted)
     alone can both put a vertex behind the camera on such a view, or lead a refinement at a high
     noise to the minimum at the luminaire's far end."""
     rays = _block_rays(block, b)
-    pixels = soa.get6(block, _BLOCK_PIXELS, b, BLOCK) + (soa.get(block, _BLOCK_PIXELS + 6, b, BLOCK),
-                                                         soa.get(block, _BLOCK_PIXELS + 7, b, BLOCK))
+    pixels = soa.get6(block, _BLOCK_PIXELS, b, BLOCK) + (
+        soa.get(block, _BLOCK_PIXELS + 6, b, BLOCK),
+        soa.get(block, _BLOCK_PIXELS + 7, b, BLOCK),
+    )
     world = ((w[0], w[1], w[2]), (w[3], w[4], w[5]), (w[6], w[7], w[8]), (w[9], w[10], w[11]))
     rotation, position = np.empty((4 * p3p.MAX_POSES, 3, 3)), np.empty((4 * p3p.MAX_POSES, 3))
     costs = np.full(4 * p3p.MAX_POSES, np.inf)
@@ -305,11 +346,23 @@ def _triple_starts(block, b, w, centre, fx, fy, cx, cy, coefficients, distorted)
     count = 0
     for index, triple in enumerate(_TRIPLES):
         i, j, k = triple
-        found = p3p.poses((rays[i], rays[j], rays[k]), (world[i], world[j], world[k]), rotation[count:],
-                          position[count:])
+        found = p3p.poses(
+            (rays[i], rays[j], rays[k]), (world[i], world[j], world[k]), rotation[count:], position[count:]
+        )
         for m in range(count, count + found):
-            costs[m] = start_cost(rows9(rotation[m]), row(position, m), w, pixels, fx, fy, cx, cy, coefficients,
-                                  distorted, block_prior(block, b))
+            costs[m] = start_cost(
+                rows9(rotation[m]),
+                row(position, m),
+                w,
+                pixels,
+                fx,
+                fy,
+                cx,
+                cy,
+                coefficients,
+                distorted,
+                block_prior(block, b),
+            )
             triples[m] = index
         count += found
     best = np.argmin(costs[:count]) if count > 0 else 0
@@ -364,6 +417,7 @@ def scene_starts(points, height, priors, geometry, fx, fy, cx, cy, d, distorted,
     (`take_starts`)."""
     fill_block(block, points, np.full(1, height), priors, 0)
     # points.shape[0] (1), not a literal 1: a literal would compile a second `block_starts`.
-    block_starts(block, points.shape[0], geometry, world12(geometry[0]), fx, fy, cx, cy, coefficient_tuple(d),
-                 distorted)
+    block_starts(
+        block, points.shape[0], geometry, world12(geometry[0]), fx, fy, cx, cy, coefficient_tuple(d), distorted
+    )
     return take_starts(block, 0, scene, 0, 1)

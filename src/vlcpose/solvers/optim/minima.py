@@ -25,8 +25,9 @@ from .starts import STARTS, cost_of_start, ordered_start, start_position, start_
 # The minima found (at most one per start: rotation rows, position, sum of squares, J^T J as
 # `normal_equations` gives it), how many, how many of the starts `next_start` has taken, and
 # where the starts are (`starts_at`).
-(_FOUND_ROTATION, _FOUND_POSITION, _FOUND_COST, _FOUND_UPPER, _FOUND_COUNT, _TAKEN, _STARTS_AT,
- SCENE_FIELDS) = soa.layout(9 * STARTS, 3 * STARTS, STARTS, 21 * STARTS, 1, 1, 1)
+(_FOUND_ROTATION, _FOUND_POSITION, _FOUND_COST, _FOUND_UPPER, _FOUND_COUNT, _TAKEN, _STARTS_AT, SCENE_FIELDS) = (
+    soa.layout(9 * STARTS, 3 * STARTS, STARTS, 21 * STARTS, 1, 1, 1)
+)
 # Two poses closer than this (radians, and metres relative to their distance) are one minimum.
 _SAME_ROTATION = 1e-5
 _SAME_POSITION = 1e-5
@@ -69,9 +70,12 @@ def found_count(scene, slot, stride):
 def found_minimum(scene, slot, stride, k):
     """Minimum k of the scene record in `slot`: rotation (9-tuple), position, sum of squares
     and normal matrix (`normal_equations`' 21-tuple)."""
-    return (soa.get9(scene, _FOUND_ROTATION + 9 * k, slot, stride),
-            soa.get3(scene, _FOUND_POSITION + 3 * k, slot, stride), soa.get(scene, _FOUND_COST + k, slot, stride),
-            soa.get21(scene, _FOUND_UPPER + 21 * k, slot, stride))
+    return (
+        soa.get9(scene, _FOUND_ROTATION + 9 * k, slot, stride),
+        soa.get3(scene, _FOUND_POSITION + 3 * k, slot, stride),
+        soa.get(scene, _FOUND_COST + k, slot, stride),
+        soa.get21(scene, _FOUND_UPPER + 21 * k, slot, stride),
+    )
 
 
 @njit(**INLINED)
@@ -149,8 +153,13 @@ def record(scene, slot, stride, cost, q, t, upper, centre):
     distance = math.sqrt((t[0] - centre[0]) ** 2 + (t[1] - centre[1]) ** 2 + (t[2] - centre[2]) ** 2)
     duplicate = -1
     for k in range(count):
-        if not _distinct(q, t, soa.get9(scene, _FOUND_ROTATION + 9 * k, slot, stride),
-                         soa.get3(scene, _FOUND_POSITION + 3 * k, slot, stride), _SAME_POSITION * distance):
+        if not _distinct(
+            q,
+            t,
+            soa.get9(scene, _FOUND_ROTATION + 9 * k, slot, stride),
+            soa.get3(scene, _FOUND_POSITION + 3 * k, slot, stride),
+            _SAME_POSITION * distance,
+        ):
             duplicate = k
     if duplicate >= 0:
         field = (_FOUND_COST + duplicate) * stride + slot
@@ -179,8 +188,14 @@ def _distinct(q_a, t_a, q_b, t_b, position_tolerance):
 def inside(t, box, margin):
     """Whether position t (3-tuple) lies in box = (xmin, ymin, zmin, xmax, ymax, zmax) widened
     by `margin` (3-tuple, metres) on each axis; `UNBOUNDED` holds every finite position."""
-    return ((box[0] - margin[0] <= t[0]) & (t[0] <= box[3] + margin[0]) & (box[1] - margin[1] <= t[1])
-            & (t[1] <= box[4] + margin[1]) & (box[2] - margin[2] <= t[2]) & (t[2] <= box[5] + margin[2]))
+    return (
+        (box[0] - margin[0] <= t[0])
+        & (t[0] <= box[3] + margin[0])
+        & (box[1] - margin[1] <= t[1])
+        & (t[1] <= box[4] + margin[1])
+        & (box[2] - margin[2] <= t[2])
+        & (t[2] <= box[5] + margin[2])
+    )
 
 
 UNBOUNDED = (-np.inf, -np.inf, -np.inf, np.inf, np.inf, np.inf)
@@ -204,9 +219,11 @@ def _found_inside(scene, slot, stride, k, box, scale):
     _, inverse = normal_inverse(soa.get21(scene, _FOUND_UPPER + 21 * k, slot, stride))
     # The position's variances, the diagonal entries 15, 18 and 20 of the 21-tuple.
     vx, vy, vz = scale * inverse[15], scale * inverse[18], scale * inverse[20]
-    margin = (BOUNDS_SIGMAS * math.sqrt(vx) if vx > 0.0 else 0.0,
-              BOUNDS_SIGMAS * math.sqrt(vy) if vy > 0.0 else 0.0,
-              BOUNDS_SIGMAS * math.sqrt(vz) if vz > 0.0 else 0.0)
+    margin = (
+        BOUNDS_SIGMAS * math.sqrt(vx) if vx > 0.0 else 0.0,
+        BOUNDS_SIGMAS * math.sqrt(vy) if vy > 0.0 else 0.0,
+        BOUNDS_SIGMAS * math.sqrt(vz) if vz > 0.0 else 0.0,
+    )
     return inside(t, box, margin)
 
 
@@ -227,15 +244,22 @@ def settle(scene, slot, stride, limit, box, scale):
     best, alternative = -1, -1
     for k in range(count):
         if _found_inside(scene, slot, stride, k, box, scale) and (
-                best < 0 or scene[(_FOUND_COST + k) * stride + slot] < scene[(_FOUND_COST + best) * stride + slot]):
+            best < 0 or scene[(_FOUND_COST + k) * stride + slot] < scene[(_FOUND_COST + best) * stride + slot]
+        ):
             best = k
     out_of_bounds = best < 0
     if out_of_bounds:
         best = best_found(scene, slot, stride)
     for k in range(count):
-        if (k != best and not out_of_bounds and _found_inside(scene, slot, stride, k, box, scale)
-                and (alternative < 0 or scene[(_FOUND_COST + k) * stride + slot]
-                     < scene[(_FOUND_COST + alternative) * stride + slot])):
+        if (
+            k != best
+            and not out_of_bounds
+            and _found_inside(scene, slot, stride, k, box, scale)
+            and (
+                alternative < 0
+                or scene[(_FOUND_COST + k) * stride + slot] < scene[(_FOUND_COST + alternative) * stride + slot]
+            )
+        ):
             alternative = k
     q, t, cost, upper = found_minimum(scene, slot, stride, best)
     definite, inverse = normal_inverse(upper)

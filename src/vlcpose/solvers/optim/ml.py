@@ -24,8 +24,18 @@ from ... import status
 from ...errors import ShapeError
 from ...jit.flags import COUNTING, FAST, INLINED
 from .luminaire_starts import coefficient_tuple, empty_block, scene_starts, start_cost, unpack_luminaire, world12
-from .minima import (NO_SCENE, SCENE_FIELDS, UNBOUNDED, first_minimum, next_start, record, screen_cost, settle,
-                     starts_at, with_starts_at)
+from .minima import (
+    NO_SCENE,
+    SCENE_FIELDS,
+    UNBOUNDED,
+    first_minimum,
+    next_start,
+    record,
+    screen_cost,
+    settle,
+    starts_at,
+    with_starts_at,
+)
 from .normal_equations import put_upper
 from .refinement import PRIOR_ROWS, prior_cost, prior_of, refine, rows9, workspace
 from .starts import STARTS, put_order, put_start, start_costs, start_pose
@@ -104,8 +114,30 @@ def unpack_camera(camera):
 
 
 @njit(**INLINED)
-def refine_scene(scene, starts, vertices_world, centre, points, n, fx, fy, cx, cy, d, distorted, sigma, limit, work,
-                 rotation, position, alternative_rotation, alternative_position, covariance, prior, box):
+def refine_scene(
+    scene,
+    starts,
+    vertices_world,
+    centre,
+    points,
+    n,
+    fx,
+    fy,
+    cx,
+    cy,
+    d,
+    distorted,
+    sigma,
+    limit,
+    work,
+    rotation,
+    position,
+    alternative_rotation,
+    alternative_position,
+    covariance,
+    prior,
+    box,
+):
     """Scene n: refine from each start of the one-slot scene record `scene` (its starts in the
     block `starts`) in the order of `next_start` with the scene's gravity `prior`
     (`refinement.gravity_residual`), keep the distinct minima in front of the camera
@@ -125,12 +157,36 @@ def refine_scene(scene, starts, vertices_world, centre, points, n, fx, fy, cx, c
         # other planar branch's, and of 5,774 refinements that entered a known minimum's basin
         # (20,000 scenes, 40 cm, 20 degrees, 2 px), 6 entered another's.
         known, minimum = first_minimum(scene, 0, 1)
-        cost, upper = refine(current_rotation, current_position, vertices_world, points[n], fx, fy, cx, cy, d,
-                             distorted, work, IMPLAUSIBLE * limit, screen_cost(scene, 0, 1, limit), known, minimum,
-                             centre, prior)
+        cost, upper = refine(
+            current_rotation,
+            current_position,
+            vertices_world,
+            points[n],
+            fx,
+            fy,
+            cx,
+            cy,
+            d,
+            distorted,
+            work,
+            IMPLAUSIBLE * limit,
+            screen_cost(scene, 0, 1, limit),
+            known,
+            minimum,
+            centre,
+            prior,
+        )
         if cost < np.inf and cost >= 0.0:
-            record(scene, 0, 1, cost, rows9(current_rotation), (current_position[0], current_position[1],
-                                                                current_position[2]), upper, centre)
+            record(
+                scene,
+                0,
+                1,
+                cost,
+                rows9(current_rotation),
+                (current_position[0], current_position[1], current_position[2]),
+                upper,
+                centre,
+            )
     result = settle(scene, 0, 1, limit, box, sigma * sigma)
     put_scene(rotation, position, alternative_rotation, alternative_position, covariance, n, result, sigma * sigma)
     return result[0], result[1]
@@ -156,8 +212,14 @@ def _put_output_pose(rotation, position, n, q, t):
 
 def empty_outputs(n: int):
     """Rotation, position, alternative rotation and position, covariance and status codes for n scenes."""
-    return (np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 3, 3)), np.empty((n, 3)), np.empty((n, 6, 6)),
-            np.empty(n, dtype=np.int8))
+    return (
+        np.empty((n, 3, 3)),
+        np.empty((n, 3)),
+        np.empty((n, 3, 3)),
+        np.empty((n, 3)),
+        np.empty((n, 6, 6)),
+        np.empty(n, dtype=np.int8),
+    )
 
 
 @njit(**INLINED)
@@ -171,8 +233,9 @@ def assessed_status(code, rms, diagonal, position, covariance, n, centre, max_re
     # The position's standard deviation (root of the covariance's position trace) over the
     # camera's distance to the target's centre.
     spread = covariance[n, 3, 3] + covariance[n, 4, 4] + covariance[n, 5, 5]
-    distance2 = ((position[n, 0] - centre[0]) ** 2 + (position[n, 1] - centre[1]) ** 2
-                 + (position[n, 2] - centre[2]) ** 2)
+    distance2 = (
+        (position[n, 0] - centre[0]) ** 2 + (position[n, 1] - centre[1]) ** 2 + (position[n, 2] - centre[2]) ** 2
+    )
     if code == status.OK and not math.sqrt(spread / distance2) <= MAX_RELATIVE_DEVIATION:
         code = status.UNCERTAIN
     return code
@@ -191,8 +254,12 @@ def assessed(code, cost, points, rotation, position, covariance, n, centre, max_
     image diagonal is the longer of its quadrilateral's; and the reprojection RMS, pixels (the
     points' alone: `pixel_cost`)."""
     rms = math.sqrt(0.25 * pixel_cost(cost, rotation, n, prior))
-    diagonal = math.sqrt(max((points[n, 2, 0] - points[n, 0, 0]) ** 2 + (points[n, 2, 1] - points[n, 0, 1]) ** 2,
-                             (points[n, 3, 0] - points[n, 1, 0]) ** 2 + (points[n, 3, 1] - points[n, 1, 1]) ** 2))
+    diagonal = math.sqrt(
+        max(
+            (points[n, 2, 0] - points[n, 0, 0]) ** 2 + (points[n, 2, 1] - points[n, 0, 1]) ** 2,
+            (points[n, 3, 0] - points[n, 1, 0]) ** 2 + (points[n, 3, 1] - points[n, 1, 1]) ** 2,
+        )
+    )
     return assessed_status(code, rms, diagonal, position, covariance, n, centre, max_reprojection), rms
 
 
@@ -203,8 +270,12 @@ def _solve_one(points, camera, luminaire, height, priors, sigma, limit, max_repr
     `refine_scene`, `assessed`; writes the pose and the alternative into poses (1, 8, 3), the
     covariance into (1, 6, 6), and returns (status code, reprojection RMS). A batch (`lockstep.solve_batch`) runs the same steps with its
     refinements in lockstep, and gives the same results to rounding."""
-    rotation, position, alternative_rotation, alternative_position = (poses[:, 0:3], poses[:, 3], poses[:, 4:7],
-                                                                      poses[:, 7])
+    rotation, position, alternative_rotation, alternative_position = (
+        poses[:, 0:3],
+        poses[:, 3],
+        poses[:, 4:7],
+        poses[:, 7],
+    )
     fx, fy, cx, cy, d, distorted = unpack_camera(camera)
     vertices_world, geometry = unpack_luminaire(luminaire)
     centre = geometry[1]
@@ -214,14 +285,44 @@ def _solve_one(points, camera, luminaire, height, priors, sigma, limit, max_repr
     if not scene_starts(points, height, priors, geometry, fx, fy, cx, cy, d, distorted, block, scene):
         put_scene(rotation, position, alternative_rotation, alternative_position, covariance, 0, NO_SCENE, 1.0)
         return status.DEGENERATE, np.nan
-    code, cost = refine_scene(scene, block, vertices_world, centre, points, 0, fx, fy, cx, cy, d, distorted, sigma,
-                              limit, work, rotation, position, alternative_rotation, alternative_position, covariance,
-                              prior, box)
+    code, cost = refine_scene(
+        scene,
+        block,
+        vertices_world,
+        centre,
+        points,
+        0,
+        fx,
+        fy,
+        cx,
+        cy,
+        d,
+        distorted,
+        sigma,
+        limit,
+        work,
+        rotation,
+        position,
+        alternative_rotation,
+        alternative_position,
+        covariance,
+        prior,
+        box,
+    )
     return assessed(code, cost, points, rotation, position, covariance, 0, centre, max_reprojection, prior)
 
 
-def solve_one(points, camera, luminaire, height: float, sigma_px: float, probability: float, max_reprojection: float,
-              priors=None, box=UNBOUNDED):
+def solve_one(
+    points,
+    camera,
+    luminaire,
+    height: float,
+    sigma_px: float,
+    probability: float,
+    max_reprojection: float,
+    priors=None,
+    box=UNBOUNDED,
+):
     """`lockstep.solve_batch` for one scene, points (1, 4, 2) pixels and camera height `height` (NaN when
     not given); priors (1, 4) (`refinement.prior_of`; None for none) and box (`minima.inside`)
     as there. Returns a `vp4l.SceneEstimate`; its rotation and position are read-only views of
@@ -233,8 +334,19 @@ def solve_one(points, camera, luminaire, height: float, sigma_px: float, probabi
     # Contiguous, as the build compiled it (`precompile`): a view of a batch's scene (the mirror
     # check's re-solve) would otherwise compile a second solver at its first call, for a minute.
     limit = chi_square_quantile(probability, 2 + prior_dof(priors)) * sigma * sigma
-    code, rms = _solve_one(np.ascontiguousarray(points), camera.parameters, luminaire.parameters, height, priors, sigma,
-                           limit, max_reprojection, box, poses, covariance)
+    code, rms = _solve_one(
+        np.ascontiguousarray(points),
+        camera.parameters,
+        luminaire.parameters,
+        height,
+        priors,
+        sigma,
+        limit,
+        max_reprojection,
+        box,
+        poses,
+        covariance,
+    )
     poses.setflags(write=False)
     if code == status.AMBIGUOUS:
         return SceneEstimate(poses[0, 0:3], poses[0, 3], code, covariance[0], poses[0, 4:7], poses[0, 7], rms)
@@ -244,8 +356,16 @@ def solve_one(points, camera, luminaire, height: float, sigma_px: float, probabi
 @njit(**INLINED)
 def scene_pixels(points, n):
     """Scene n of `points` (N, 4, 2) as an 8-tuple, u then v of each vertex."""
-    return (points[n, 0, 0], points[n, 0, 1], points[n, 1, 0], points[n, 1, 1], points[n, 2, 0], points[n, 2, 1],
-            points[n, 3, 0], points[n, 3, 1])
+    return (
+        points[n, 0, 0],
+        points[n, 0, 1],
+        points[n, 1, 0],
+        points[n, 1, 1],
+        points[n, 2, 0],
+        points[n, 2, 1],
+        points[n, 3, 0],
+        points[n, 3, 1],
+    )
 
 
 @njit(cache=True, fastmath=FAST, error_model="numpy")
@@ -266,8 +386,22 @@ def given_starts(start_rotation, start_position, n, w, points, fx, fy, cx, cy, d
 
 
 @njit(cache=True, error_model="numpy")
-def _ml_batch(start_rotation, start_position, vertices_world, points, camera, priors, sigma, limit, rotation, position,
-              alternative_rotation, alternative_position, covariance, codes):
+def _ml_batch(
+    start_rotation,
+    start_position,
+    vertices_world,
+    points,
+    camera,
+    priors,
+    sigma,
+    limit,
+    rotation,
+    position,
+    alternative_rotation,
+    alternative_position,
+    covariance,
+    codes,
+):
     fx, fy, cx, cy, d, distorted = unpack_camera(camera)
     work = workspace(2 * vertices_world.shape[0] + PRIOR_ROWS)
     scene, block = np.empty(SCENE_FIELDS), empty_block()
@@ -276,9 +410,30 @@ def _ml_batch(start_rotation, start_position, vertices_world, points, camera, pr
     for n in range(start_rotation.shape[0]):
         prior = prior_of(priors, n)
         given_starts(start_rotation, start_position, n, w, points, fx, fy, cx, cy, d, distorted, prior, block, scene)
-        codes[n], _ = refine_scene(scene, block, vertices_world, centre, points, n, fx, fy, cx, cy, d, distorted, sigma,
-                                   limit, work, rotation, position, alternative_rotation, alternative_position,
-                                   covariance, prior, UNBOUNDED)
+        codes[n], _ = refine_scene(
+            scene,
+            block,
+            vertices_world,
+            centre,
+            points,
+            n,
+            fx,
+            fy,
+            cx,
+            cy,
+            d,
+            distorted,
+            sigma,
+            limit,
+            work,
+            rotation,
+            position,
+            alternative_rotation,
+            alternative_position,
+            covariance,
+            prior,
+            UNBOUNDED,
+        )
 
 
 def maximum_likelihood(starts, points, camera, vertices_world, sigma_px: float, probability: float, priors=None):
@@ -301,8 +456,14 @@ def maximum_likelihood(starts, points, camera, vertices_world, sigma_px: float, 
     sigma = float(sigma_px)
     priors = NO_PRIORS if priors is None else np.ascontiguousarray(priors, dtype=float)
     _ml_batch(
-        np.ascontiguousarray(start_rotation), np.ascontiguousarray(start_position), vertices_world,
-        np.ascontiguousarray(points), camera.parameters, priors, sigma,
-        chi_square_quantile(probability, 2 + prior_dof(priors)) * sigma * sigma, *outputs,
+        np.ascontiguousarray(start_rotation),
+        np.ascontiguousarray(start_position),
+        vertices_world,
+        np.ascontiguousarray(points),
+        camera.parameters,
+        priors,
+        sigma,
+        chi_square_quantile(probability, 2 + prior_dof(priors)) * sigma * sigma,
+        *outputs,
     )
     return outputs

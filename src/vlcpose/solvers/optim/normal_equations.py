@@ -26,11 +26,32 @@ def accumulate(upper, gradient, row, r):
     (h00, h01, h02, h03, h04, h05, h11, h12, h13, h14, h15, h22, h23, h24, h25, h33, h34, h35, h44, h45, h55) = upper
     g0, g1, g2, g3, g4, g5 = gradient
     a0, a1, a2, a3, a4, a5 = row
-    return ((h00 + a0 * a0, h01 + a0 * a1, h02 + a0 * a2, h03 + a0 * a3, h04 + a0 * a4, h05 + a0 * a5,
-             h11 + a1 * a1, h12 + a1 * a2, h13 + a1 * a3, h14 + a1 * a4, h15 + a1 * a5,
-             h22 + a2 * a2, h23 + a2 * a3, h24 + a2 * a4, h25 + a2 * a5,
-             h33 + a3 * a3, h34 + a3 * a4, h35 + a3 * a5, h44 + a4 * a4, h45 + a4 * a5, h55 + a5 * a5),
-            (g0 + a0 * r, g1 + a1 * r, g2 + a2 * r, g3 + a3 * r, g4 + a4 * r, g5 + a5 * r))
+    return (
+        (
+            h00 + a0 * a0,
+            h01 + a0 * a1,
+            h02 + a0 * a2,
+            h03 + a0 * a3,
+            h04 + a0 * a4,
+            h05 + a0 * a5,
+            h11 + a1 * a1,
+            h12 + a1 * a2,
+            h13 + a1 * a3,
+            h14 + a1 * a4,
+            h15 + a1 * a5,
+            h22 + a2 * a2,
+            h23 + a2 * a3,
+            h24 + a2 * a4,
+            h25 + a2 * a5,
+            h33 + a3 * a3,
+            h34 + a3 * a4,
+            h35 + a3 * a5,
+            h44 + a4 * a4,
+            h45 + a4 * a5,
+            h55 + a5 * a5,
+        ),
+        (g0 + a0 * r, g1 + a1 * r, g2 + a2 * r, g3 + a3 * r, g4 + a4 * r, g5 + a5 * r),
+    )
 
 
 @njit(**INLINED_FAST)
@@ -41,9 +62,32 @@ def accumulate_rotation(upper, gradient, row, r):
     (h00, h01, h02, h03, h04, h05, h11, h12, h13, h14, h15, h22, h23, h24, h25, h33, h34, h35, h44, h45, h55) = upper
     g0, g1, g2, g3, g4, g5 = gradient
     a0, a1, a2 = row
-    return ((h00 + a0 * a0, h01 + a0 * a1, h02 + a0 * a2, h03, h04, h05, h11 + a1 * a1, h12 + a1 * a2, h13, h14, h15,
-             h22 + a2 * a2, h23, h24, h25, h33, h34, h35, h44, h45, h55),
-            (g0 + a0 * r, g1 + a1 * r, g2 + a2 * r, g3, g4, g5))
+    return (
+        (
+            h00 + a0 * a0,
+            h01 + a0 * a1,
+            h02 + a0 * a2,
+            h03,
+            h04,
+            h05,
+            h11 + a1 * a1,
+            h12 + a1 * a2,
+            h13,
+            h14,
+            h15,
+            h22 + a2 * a2,
+            h23,
+            h24,
+            h25,
+            h33,
+            h34,
+            h35,
+            h44,
+            h45,
+            h55,
+        ),
+        (g0 + a0 * r, g1 + a1 * r, g2 + a2 * r, g3, g4, g5),
+    )
 
 
 @njit(**INLINED_FAST)
@@ -52,8 +96,12 @@ def normal_equations(jacobian, residual):
     and J^T r, a 6-tuple, from jacobian (M, 6) and residual (M,)."""
     upper, gradient = NO_NORMAL, (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
     for k in range(jacobian.shape[0]):
-        upper, gradient = accumulate(upper, gradient, (jacobian[k, 0], jacobian[k, 1], jacobian[k, 2], jacobian[k, 3],
-                                                       jacobian[k, 4], jacobian[k, 5]), residual[k])
+        upper, gradient = accumulate(
+            upper,
+            gradient,
+            (jacobian[k, 0], jacobian[k, 1], jacobian[k, 2], jacobian[k, 3], jacobian[k, 4], jacobian[k, 5]),
+            residual[k],
+        )
     return upper, gradient
 
 
@@ -104,8 +152,29 @@ def _ldlt_factor(h, scale, floor):
     l54 = t54 * i4
     d5 = h55 * scale + floor - l50 * h05 - l51 * t51 - l52 * t52 - l53 * t53 - l54 * t54
     definite = (d0 > 0.0) & (d1 > 0.0) & (d2 > 0.0) & (d3 > 0.0) & (d4 > 0.0) & (d5 > 0.0)
-    return definite, (i0, i1, i2, i3, i4, 1.0 / d5, l10, l20, l21, l30, l31, l32, l40, l41, l42, l43, l50, l51, l52,
-                      l53, l54)
+    return definite, (
+        i0,
+        i1,
+        i2,
+        i3,
+        i4,
+        1.0 / d5,
+        l10,
+        l20,
+        l21,
+        l30,
+        l31,
+        l32,
+        l40,
+        l41,
+        l42,
+        l43,
+        l50,
+        l51,
+        l52,
+        l53,
+        l54,
+    )
 
 
 @njit(**INLINED_FAST)
@@ -152,27 +221,29 @@ def _ldlt_inverse(f):
     w10, w20, w21, w30, w31, w32 = m10 * i1, m20 * i2, m21 * i2, m30 * i3, m31 * i3, m32 * i3
     w40, w41, w42, w43 = m40 * i4, m41 * i4, m42 * i4, m43 * i4
     w50, w51, w52, w53, w54 = m50 * i5, m51 * i5, m52 * i5, m53 * i5, m54 * i5
-    return (i0 + m10 * w10 + m20 * w20 + m30 * w30 + m40 * w40 + m50 * w50,
-            w10 + m20 * w21 + m30 * w31 + m40 * w41 + m50 * w51,
-            w20 + m30 * w32 + m40 * w42 + m50 * w52,
-            w30 + m40 * w43 + m50 * w53,
-            w40 + m50 * w54,
-            w50,
-            i1 + m21 * w21 + m31 * w31 + m41 * w41 + m51 * w51,
-            w21 + m31 * w32 + m41 * w42 + m51 * w52,
-            w31 + m41 * w43 + m51 * w53,
-            w41 + m51 * w54,
-            w51,
-            i2 + m32 * w32 + m42 * w42 + m52 * w52,
-            w32 + m42 * w43 + m52 * w53,
-            w42 + m52 * w54,
-            w52,
-            i3 + m43 * w43 + m53 * w53,
-            w43 + m53 * w54,
-            w53,
-            i4 + m54 * w54,
-            w54,
-            i5)
+    return (
+        i0 + m10 * w10 + m20 * w20 + m30 * w30 + m40 * w40 + m50 * w50,
+        w10 + m20 * w21 + m30 * w31 + m40 * w41 + m50 * w51,
+        w20 + m30 * w32 + m40 * w42 + m50 * w52,
+        w30 + m40 * w43 + m50 * w53,
+        w40 + m50 * w54,
+        w50,
+        i1 + m21 * w21 + m31 * w31 + m41 * w41 + m51 * w51,
+        w21 + m31 * w32 + m41 * w42 + m51 * w52,
+        w31 + m41 * w43 + m51 * w53,
+        w41 + m51 * w54,
+        w51,
+        i2 + m32 * w32 + m42 * w42 + m52 * w52,
+        w32 + m42 * w43 + m52 * w53,
+        w42 + m52 * w54,
+        w52,
+        i3 + m43 * w43 + m53 * w53,
+        w43 + m53 * w54,
+        w53,
+        i4 + m54 * w54,
+        w54,
+        i5,
+    )
 
 
 @njit(**INLINED_FAST)
@@ -186,9 +257,29 @@ def damped_step(h, g, scale):
 @njit(**INLINED)
 def upper_of(hessian):
     """The symmetric (6, 6) array `hessian` as `normal_equations`' 21-tuple; `put_upper` reversed."""
-    return (hessian[0, 0], hessian[0, 1], hessian[0, 2], hessian[0, 3], hessian[0, 4], hessian[0, 5], hessian[1, 1],
-            hessian[1, 2], hessian[1, 3], hessian[1, 4], hessian[1, 5], hessian[2, 2], hessian[2, 3], hessian[2, 4],
-            hessian[2, 5], hessian[3, 3], hessian[3, 4], hessian[3, 5], hessian[4, 4], hessian[4, 5], hessian[5, 5])
+    return (
+        hessian[0, 0],
+        hessian[0, 1],
+        hessian[0, 2],
+        hessian[0, 3],
+        hessian[0, 4],
+        hessian[0, 5],
+        hessian[1, 1],
+        hessian[1, 2],
+        hessian[1, 3],
+        hessian[1, 4],
+        hessian[1, 5],
+        hessian[2, 2],
+        hessian[2, 3],
+        hessian[2, 4],
+        hessian[2, 5],
+        hessian[3, 3],
+        hessian[3, 4],
+        hessian[3, 5],
+        hessian[4, 4],
+        hessian[4, 5],
+        hessian[5, 5],
+    )
 
 
 @njit(**INLINED_FAST)
@@ -206,4 +297,3 @@ def inverse_normal(hessian, scale, out) -> bool:
     solved, inverse = normal_inverse(upper_of(hessian))
     put_upper(inverse, scale, out[np.newaxis], 0)
     return solved
-

@@ -73,13 +73,16 @@ def point_starts(world, points, seen, count, fx, fy, cx, cy, d, distorted, centr
     found = 0
     for i in range(1 if count == 3 else TRIPLES):
         a, b, c = seen[i % count], seen[(i + 1) % count], seen[(i + 1 + step) % count]
-        rays = (ray(points[a, 0], points[a, 1], fx, fy, cx, cy, d, distorted),
-                ray(points[b, 0], points[b, 1], fx, fy, cx, cy, d, distorted),
-                ray(points[c, 0], points[c, 1], fx, fy, cx, cy, d, distorted))
+        rays = (
+            ray(points[a, 0], points[a, 1], fx, fy, cx, cy, d, distorted),
+            ray(points[b, 0], points[b, 1], fx, fy, cx, cy, d, distorted),
+            ray(points[c, 0], points[c, 1], fx, fy, cx, cy, d, distorted),
+        )
         poses = p3p.poses(rays, (row(world, a), row(world, b), row(world, c)), rotation[found:], position[found:])
         for m in range(found, found + poses):
-            cost, front = evaluate(rotation[m], position[m], world, points, fx, fy, cx, cy, d, distorted, work[0],
-                                   work[1])
+            cost, front = evaluate(
+                rotation[m], position[m], world, points, fx, fy, cx, cy, d, distorted, work[0], work[1]
+            )
             cost += prior_cost(rows9(rotation[m]), prior)
             costs[m] = cost if front and math.isfinite(cost) else np.inf
         found += poses
@@ -87,8 +90,11 @@ def point_starts(world, points, seen, count, fx, fy, cx, cy, d, distorted, centr
     for s in range(STARTS):
         least = -1
         for m in range(found):
-            if (costs[m] < np.inf and (least < 0 or costs[m] < costs[least])
-                    and _apart_from_taken(block, taken, rows9(rotation[m]), row(position, m), centre)):
+            if (
+                costs[m] < np.inf
+                and (least < 0 or costs[m] < costs[least])
+                and _apart_from_taken(block, taken, rows9(rotation[m]), row(position, m), centre)
+            ):
                 least = m
         if least < 0:
             break

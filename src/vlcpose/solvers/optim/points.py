@@ -15,8 +15,17 @@ from numba import njit
 from ... import status
 from ...jit.flags import INLINED
 from .minima import NO_SCENE, SCENE_FIELDS, UNBOUNDED
-from .ml import (NO_PRIORS, assessed_status, chi_square_quantile, empty_outputs, pixel_cost, prior_dof, put_scene,
-                 refine_scene, unpack_camera)
+from .ml import (
+    NO_PRIORS,
+    assessed_status,
+    chi_square_quantile,
+    empty_outputs,
+    pixel_cost,
+    prior_dof,
+    put_scene,
+    refine_scene,
+    unpack_camera,
+)
 from .point_starts import point_starts, seen_points
 from .refinement import PRIOR_ROWS, prior_of, workspace
 from .starts import BLOCK, START_FIELDS
@@ -55,8 +64,23 @@ def _seen_extent(world, points, seen, count):
 
 
 @njit(cache=True, error_model="numpy")
-def _solve_points(points, camera, world, priors, sigma, limits, max_reprojection, box, rotation, position,
-                  alternative_rotation, alternative_position, covariance, codes, rms):
+def _solve_points(
+    points,
+    camera,
+    world,
+    priors,
+    sigma,
+    limits,
+    max_reprojection,
+    box,
+    rotation,
+    position,
+    alternative_rotation,
+    alternative_position,
+    covariance,
+    codes,
+    rms,
+):
     """Every scene of points (N, K, 2) pixels, world (K, 3) metres, with its gravity prior
     (`refinement.prior_of`) and the position's box (`minima.inside`), into row n of the
     outputs; limits: `chi_square_limits`."""
@@ -67,20 +91,43 @@ def _solve_points(points, camera, world, priors, sigma, limits, max_reprojection
         seen, count = seen_points(points[n])
         centre, diagonal = _seen_extent(world, points[n], seen, count)
         prior = prior_of(priors, n)
-        if not point_starts(world, points[n], seen, count, fx, fy, cx, cy, d, distorted, centre, work, block, scene,
-                            prior):
+        if not point_starts(
+            world, points[n], seen, count, fx, fy, cx, cy, d, distorted, centre, work, block, scene, prior
+        ):
             put_scene(rotation, position, alternative_rotation, alternative_position, covariance, n, NO_SCENE, 1.0)
             codes[n], rms[n] = status.DEGENERATE, np.nan
             continue
-        code, cost = refine_scene(scene, block, world, centre, points, n, fx, fy, cx, cy, d, distorted, sigma,
-                                  limits[count], work, rotation, position, alternative_rotation, alternative_position,
-                                  covariance, prior, box)
+        code, cost = refine_scene(
+            scene,
+            block,
+            world,
+            centre,
+            points,
+            n,
+            fx,
+            fy,
+            cx,
+            cy,
+            d,
+            distorted,
+            sigma,
+            limits[count],
+            work,
+            rotation,
+            position,
+            alternative_rotation,
+            alternative_position,
+            covariance,
+            prior,
+            box,
+        )
         rms[n] = math.sqrt(pixel_cost(cost, rotation, n, prior) / count)
         codes[n] = assessed_status(code, rms[n], diagonal, position, covariance, n, centre, max_reprojection)
 
 
-def solve_points(points, camera, world, sigma_px: float, probability: float, max_reprojection: float, priors=None,
-                 box=UNBOUNDED):
+def solve_points(
+    points, camera, world, sigma_px: float, probability: float, max_reprojection: float, priors=None, box=UNBOUNDED
+):
     """The maximum-likelihood pose of every scene (maximum a posteriori with `priors`, (N, 4) as
     `refinement.prior_of` reads them, None for none; a minimum outside `box` never wins, as in
     `minima.settle`): points (N, K, 2) pixels, NaN rows for points not seen; world (K, 3)
@@ -95,7 +142,15 @@ def solve_points(points, camera, world, sigma_px: float, probability: float, max
     world = np.array(world, dtype=float)
     world.setflags(write=False)
     priors = NO_PRIORS if priors is None else priors
-    _solve_points(np.require(points, float, ("C", "W")), camera.parameters, world, priors, sigma,
-                  chi_square_limits(world.shape[0], sigma, probability, prior_dof(priors)), float(max_reprojection),
-                  box, *outputs)
+    _solve_points(
+        np.require(points, float, ("C", "W")),
+        camera.parameters,
+        world,
+        priors,
+        sigma,
+        chi_square_limits(world.shape[0], sigma, probability, prior_dof(priors)),
+        float(max_reprojection),
+        box,
+        *outputs,
+    )
     return outputs

@@ -120,8 +120,17 @@ _BASIN_FIT = 0.25
 @njit(**INLINED_FAST)
 def rows9(rotation):
     """A (3, 3) array as the 9-tuple of its rows."""
-    return (rotation[0, 0], rotation[0, 1], rotation[0, 2], rotation[1, 0], rotation[1, 1], rotation[1, 2],
-            rotation[2, 0], rotation[2, 1], rotation[2, 2])
+    return (
+        rotation[0, 0],
+        rotation[0, 1],
+        rotation[0, 2],
+        rotation[1, 0],
+        rotation[1, 1],
+        rotation[1, 2],
+        rotation[2, 0],
+        rotation[2, 1],
+        rotation[2, 2],
+    )
 
 
 @njit(**INLINED_FAST)
@@ -179,8 +188,9 @@ def evaluate(rotation, position, world, points, fx, fy, cx, cy, d, distorted, ja
                 jacobian[2 * i, k] = jacobian[2 * i + 1, k] = 0.0
             residual[2 * i] = residual[2 * i + 1] = 0.0
             continue
-        front, ru, rv, x, y, iz, o0, o1, o2 = project_vertex(q, position, world[i, 0], world[i, 1], world[i, 2], u, v,
-                                                             fx, fy, cx, cy, d, distorted)
+        front, ru, rv, x, y, iz, o0, o1, o2 = project_vertex(
+            q, position, world[i, 0], world[i, 1], world[i, 2], u, v, fx, fy, cx, cy, d, distorted
+        )
         if not front:
             return np.inf, False
         residual[2 * i], residual[2 * i + 1] = ru, rv
@@ -256,8 +266,16 @@ def workspace(rows):
     for free, where a reshape in compiled code costs about 45 ns."""
     jacobians, residuals = np.empty((2, rows, 6)), np.empty((2, rows))
     rotations, vectors3 = np.empty((2, 3, 3)), np.empty((2, 3))
-    return (jacobians[0], residuals[0], jacobians[1], residuals[1], rotations[0], vectors3[0], rotations[1],
-            vectors3[1])
+    return (
+        jacobians[0],
+        residuals[0],
+        jacobians[1],
+        residuals[1],
+        rotations[0],
+        vectors3[0],
+        rotations[1],
+        vectors3[1],
+    )
 
 
 # 2. The parametrisation: a step's retraction.
@@ -274,18 +292,33 @@ def left_rotation(omega0, omega1, omega2):
     e01, e10 = scale * (h0 * h1 - h2), scale * (h0 * h1 + h2)
     e02, e20 = scale * (h0 * h2 + h1), scale * (h0 * h2 - h1)
     e12, e21 = scale * (h1 * h2 - h0), scale * (h1 * h2 + h0)
-    return (1.0 - scale * (h1 * h1 + h2 * h2), e01, e02, e10, 1.0 - scale * (h0 * h0 + h2 * h2), e12, e20, e21,
-            1.0 - scale * (h0 * h0 + h1 * h1))
+    return (
+        1.0 - scale * (h1 * h1 + h2 * h2),
+        e01,
+        e02,
+        e10,
+        1.0 - scale * (h0 * h0 + h2 * h2),
+        e12,
+        e20,
+        e21,
+        1.0 - scale * (h0 * h0 + h1 * h1),
+    )
 
 
 @njit(**INLINED_FAST)
 def multiply9(e, q):
     """e @ q for two 9-tuples (rows)."""
-    return (e[0] * q[0] + e[1] * q[3] + e[2] * q[6], e[0] * q[1] + e[1] * q[4] + e[2] * q[7],
-            e[0] * q[2] + e[1] * q[5] + e[2] * q[8], e[3] * q[0] + e[4] * q[3] + e[5] * q[6],
-            e[3] * q[1] + e[4] * q[4] + e[5] * q[7], e[3] * q[2] + e[4] * q[5] + e[5] * q[8],
-            e[6] * q[0] + e[7] * q[3] + e[8] * q[6], e[6] * q[1] + e[7] * q[4] + e[8] * q[7],
-            e[6] * q[2] + e[7] * q[5] + e[8] * q[8])
+    return (
+        e[0] * q[0] + e[1] * q[3] + e[2] * q[6],
+        e[0] * q[1] + e[1] * q[4] + e[2] * q[7],
+        e[0] * q[2] + e[1] * q[5] + e[2] * q[8],
+        e[3] * q[0] + e[4] * q[3] + e[5] * q[6],
+        e[3] * q[1] + e[4] * q[4] + e[5] * q[7],
+        e[3] * q[2] + e[4] * q[5] + e[5] * q[8],
+        e[6] * q[0] + e[7] * q[3] + e[8] * q[6],
+        e[6] * q[1] + e[7] * q[4] + e[8] * q[7],
+        e[6] * q[2] + e[7] * q[5] + e[8] * q[8],
+    )
 
 
 @njit(**INLINED_FAST)
@@ -313,10 +346,22 @@ def model_decrease(upper, gradient, step):
     """The two terms of the damped model's decrease g^T (H + D)^-1 g + step^T D step, for
     H = `upper` (21-tuple) and D its damped diagonal: (g^T step, step^T diag(H) step)."""
     # Unrolled: indexing a tuple by a loop variable would stop `lockstep`'s vectorisation.
-    predicted = (gradient[0] * step[0] + gradient[1] * step[1] + gradient[2] * step[2] + gradient[3] * step[3]
-                 + gradient[4] * step[4] + gradient[5] * step[5])
-    damping_term = (upper[0] * step[0] * step[0] + upper[6] * step[1] * step[1] + upper[11] * step[2] * step[2]
-                    + upper[15] * step[3] * step[3] + upper[18] * step[4] * step[4] + upper[20] * step[5] * step[5])
+    predicted = (
+        gradient[0] * step[0]
+        + gradient[1] * step[1]
+        + gradient[2] * step[2]
+        + gradient[3] * step[3]
+        + gradient[4] * step[4]
+        + gradient[5] * step[5]
+    )
+    damping_term = (
+        upper[0] * step[0] * step[0]
+        + upper[6] * step[1] * step[1]
+        + upper[11] * step[2] * step[2]
+        + upper[15] * step[3] * step[3]
+        + upper[18] * step[4] * step[4]
+        + upper[20] * step[5] * step[5]
+    )
     return predicted, damping_term
 
 
@@ -383,7 +428,7 @@ def near(t, known_t, centre):
     that minimum's distance to the target's `centre` (a luminaire's)."""
     offset3, offset4, offset5 = t[0] - known_t[0], t[1] - known_t[1], t[2] - known_t[2]
     distance2 = (known_t[0] - centre[0]) ** 2 + (known_t[1] - centre[1]) ** 2 + (known_t[2] - centre[2]) ** 2
-    return offset3 * offset3 + offset4 * offset4 + offset5 * offset5 <= _BASIN_POSITION ** 2 * distance2
+    return offset3 * offset3 + offset4 * offset4 + offset5 * offset5 <= _BASIN_POSITION**2 * distance2
 
 
 @njit(**INLINED)
@@ -396,17 +441,31 @@ def fits(cost, q, t, known_q, known_t, known_cost, known_upper):
     # The rotation offset as 2 tan(angle / 2) along the axis, 2 vee(M - M^T) / (1 + trace): the
     # rotation vector to within 0.1 % inside the basin, and free of trigonometric functions.
     factor = 2.0 / (1.0 + trace) if trace >= BASIN_TRACE else 0.0
-    o = (factor * (rows_dot(q, 2, known_q, 1) - rows_dot(q, 1, known_q, 2)),
-         factor * (rows_dot(q, 0, known_q, 2) - rows_dot(q, 2, known_q, 0)),
-         factor * (rows_dot(q, 1, known_q, 0) - rows_dot(q, 0, known_q, 1)),
-         t[0] - known_t[0], t[1] - known_t[1], t[2] - known_t[2])
+    o = (
+        factor * (rows_dot(q, 2, known_q, 1) - rows_dot(q, 1, known_q, 2)),
+        factor * (rows_dot(q, 0, known_q, 2) - rows_dot(q, 2, known_q, 0)),
+        factor * (rows_dot(q, 1, known_q, 0) - rows_dot(q, 0, known_q, 1)),
+        t[0] - known_t[0],
+        t[1] - known_t[1],
+        t[2] - known_t[2],
+    )
     h = known_upper
-    quadratic = (h[0] * o[0] * o[0] + h[6] * o[1] * o[1] + h[11] * o[2] * o[2] + h[15] * o[3] * o[3]
-                 + h[18] * o[4] * o[4] + h[20] * o[5] * o[5]
-                 + 2.0 * (o[0] * (h[1] * o[1] + h[2] * o[2] + h[3] * o[3] + h[4] * o[4] + h[5] * o[5])
-                          + o[1] * (h[7] * o[2] + h[8] * o[3] + h[9] * o[4] + h[10] * o[5])
-                          + o[2] * (h[12] * o[3] + h[13] * o[4] + h[14] * o[5])
-                          + o[3] * (h[16] * o[4] + h[17] * o[5]) + o[4] * h[19] * o[5]))
+    quadratic = (
+        h[0] * o[0] * o[0]
+        + h[6] * o[1] * o[1]
+        + h[11] * o[2] * o[2]
+        + h[15] * o[3] * o[3]
+        + h[18] * o[4] * o[4]
+        + h[20] * o[5] * o[5]
+        + 2.0
+        * (
+            o[0] * (h[1] * o[1] + h[2] * o[2] + h[3] * o[3] + h[4] * o[4] + h[5] * o[5])
+            + o[1] * (h[7] * o[2] + h[8] * o[3] + h[9] * o[4] + h[10] * o[5])
+            + o[2] * (h[12] * o[3] + h[13] * o[4] + h[14] * o[5])
+            + o[3] * (h[16] * o[4] + h[17] * o[5])
+            + o[4] * h[19] * o[5]
+        )
+    )
     fitted = abs(cost - known_cost - quadratic) <= _BASIN_FIT * quadratic + 1e-12 * (known_cost + quadratic)
     return (trace >= BASIN_TRACE) & fitted
 
@@ -424,8 +483,25 @@ def in_basin(cost, q, t, known_q, known_t, known_cost, known_upper, centre):
 
 
 @njit(cache=True, fastmath=FAST, error_model="numpy")
-def refine(rotation, position, world, points, fx, fy, cx, cy, d, distorted, work, implausible, screen, known,
-           minimum, centre, prior):
+def refine(
+    rotation,
+    position,
+    world,
+    points,
+    fx,
+    fy,
+    cx,
+    cy,
+    d,
+    distorted,
+    work,
+    implausible,
+    screen,
+    known,
+    minimum,
+    centre,
+    prior,
+):
     """Levenberg-Marquardt from (rotation, position), in place, on `evaluate`'s cost plus the
     gravity prior's (`gravity_residual`; `NO_PRIOR` for none): world (K, 3), points (K, 2),
     camera fx, fy, cx, cy, lens coefficients d and whether it distorts; `work` from
@@ -469,8 +545,20 @@ def refine(rotation, position, world, points, fx, fy, cx, cy, d, distorted, work
             rotate_left(-step[0], -step[1], -step[2], rotation, trial_rotation)
             for k in range(3):
                 trial_position[k] = position[k] - step[3 + k]
-            trial_cost, trial_front = evaluate(trial_rotation, trial_position, world, points, fx, fy, cx, cy, d,
-                                               distorted, trial_jacobian, trial_residual)
+            trial_cost, trial_front = evaluate(
+                trial_rotation,
+                trial_position,
+                world,
+                points,
+                fx,
+                fy,
+                cx,
+                cy,
+                d,
+                distorted,
+                trial_jacobian,
+                trial_residual,
+            )
             trial_cost += evaluate_prior(trial_rotation, prior, trial_jacobian, trial_residual, rows)
             if trial_front and trial_cost < cost:
                 damping, growth = damping_kept(damping, cost, trial_cost, predicted, damping_term), 2.0
@@ -484,8 +572,16 @@ def refine(rotation, position, world, points, fx, fy, cx, cy, d, distorted, work
         residual, trial_residual = trial_residual, residual
         cost = trial_cost
         fresh = False
-        if known and in_basin(cost, rows9(rotation), (position[0], position[1], position[2]), known_q, known_t,
-                              known_cost, known_upper, centre):
+        if known and in_basin(
+            cost,
+            rows9(rotation),
+            (position[0], position[1], position[2]),
+            known_q,
+            known_t,
+            known_cost,
+            known_upper,
+            centre,
+        ):
             return -1.0, NO_NORMAL
     if not fresh:
         upper, gradient = normal_equations(jacobian, residual)

@@ -20,7 +20,8 @@ BLOCK = 32
 # A scene's starts (rotation rows, position), their sums of squares (+inf for one that is
 # unusable), and `start_order`.
 _START_ROTATION, _START_POSITION, _START_COST, _START_ORDER, START_FIELDS = soa.layout(
-    9 * STARTS, 3 * STARTS, STARTS, STARTS)
+    9 * STARTS, 3 * STARTS, STARTS, STARTS
+)
 
 
 @njit(**INLINED)
@@ -80,15 +81,23 @@ def start_order(costs):
     r2 = (c0 <= c2) + (c1 <= c2) + (c3 < c2)
     r3 = (c0 <= c3) + (c1 <= c3) + (c2 <= c3)
     # The start of rank k: the one of starts 1..3 with that rank, else start 0.
-    return ((r1 == 0) * 1 + (r2 == 0) * 2 + (r3 == 0) * 3, (r1 == 1) * 1 + (r2 == 1) * 2 + (r3 == 1) * 3,
-            (r1 == 2) * 1 + (r2 == 2) * 2 + (r3 == 2) * 3, (r1 == 3) * 1 + (r2 == 3) * 2 + (r3 == 3) * 3)
+    return (
+        (r1 == 0) * 1 + (r2 == 0) * 2 + (r3 == 0) * 3,
+        (r1 == 1) * 1 + (r2 == 1) * 2 + (r3 == 1) * 3,
+        (r1 == 2) * 1 + (r2 == 2) * 2 + (r3 == 2) * 3,
+        (r1 == 3) * 1 + (r2 == 3) * 2 + (r3 == 3) * 3,
+    )
 
 
 @njit(**INLINED)
 def start_costs(starts, at):
     """The sums of squares of the block scene at `at`'s four starts, as a 4-tuple."""
-    return (starts[_START_COST * BLOCK + at], starts[(_START_COST + 1) * BLOCK + at],
-            starts[(_START_COST + 2) * BLOCK + at], starts[(_START_COST + 3) * BLOCK + at])
+    return (
+        starts[_START_COST * BLOCK + at],
+        starts[(_START_COST + 1) * BLOCK + at],
+        starts[(_START_COST + 2) * BLOCK + at],
+        starts[(_START_COST + 3) * BLOCK + at],
+    )
 
 
 @njit(**INLINED)
