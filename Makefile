@@ -8,7 +8,7 @@ WHEELS := $(VENV)/wheels
 # solvers compiled by the build (setup.py): an edit to any of them builds it again.
 SOURCES := pyproject.toml setup.py $(shell find src -name '*.py')
 
-.PHONY: demo test test-all coverage mutation bench clean
+.PHONY: demo test test-all lint coverage mutation bench clean
 
 # What the build and the tests need (pyproject.toml's build requirements, dependencies, and test
 # and serve extras) goes into the venv first, so that the build runs in it: pip's isolated build
@@ -50,6 +50,13 @@ test-all: $(STAMP)
 	$(BIN)/python -c '$(BROWSER)' > $(VENV)/browser-requirements.txt
 	$(BIN)/pip install --quiet -r $(VENV)/browser-requirements.txt
 	$(PYTEST)
+
+# The rules the tools keep (pyproject.toml's [tool.ruff] and [tool.mypy]): ruff's lint and its
+# format, one line length, and mypy on the package; .ci/run runs it.
+lint: $(STAMP)
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+	$(BIN)/mypy
 
 # The suite's measures (docs/testing.md), with the dev extra's tools: line coverage of the
 # pure-Python modules, and mutation testing of them (an hour or more on 2 cores).

@@ -26,12 +26,12 @@ import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
 import vlcpose  # noqa: E402
-from vlcpose.model import rotation as rot
 from vlcpose import status  # noqa: E402
 from vlcpose.estimation.assessment import assess  # noqa: E402
+from vlcpose.estimation.bounds import position_rms, rotation_rms  # noqa: E402
+from vlcpose.model import rotation as rot
 from vlcpose.sim import observe, random_scenes, table2_camera, table2_luminaire, table3_camera  # noqa: E402
 from vlcpose.solvers.optim import ml  # noqa: E402
-from vlcpose.estimation.bounds import position_rms, rotation_rms  # noqa: E402
 
 try:
     import poselib
@@ -224,8 +224,16 @@ def main():
             f" {'gross':>6s} {'flagged':>8s} {'us/pose':>9s}"
         )
 
-        def row(name, rotations, positions, seconds, ok=None):
-            _row(name, rotations, positions, seconds, scenes, scene_position_bound, bound_position, bound_rotation, ok)
+        def row(
+            name,
+            rotations,
+            positions,
+            seconds,
+            ok=None,
+            scenes=scenes,
+            bounds=(scene_position_bound, bound_position, bound_rotation),
+        ):
+            _row(name, rotations, positions, seconds, scenes, *bounds, ok)
 
         row("oracle (truth start)", *_oracle(points, scenes, sigma))
         for method in ("ml", "absolute", "vp4l"):

@@ -30,12 +30,12 @@ import time
 import numpy as np
 
 from vlcpose import Camera, solve_points
-from vlcpose.model import rotation
-from vlcpose.locating.ceiling import locate_site
+from vlcpose.estimation.bounds import position_rms, rotation_rms
 from vlcpose.estimation.point_bound import crlb_points
+from vlcpose.locating.ceiling import locate_site
+from vlcpose.model import rotation
 from vlcpose.sim.ceiling import ceiling_scenes, grid_site, luminaires_in_view
 from vlcpose.sim.site_render import render_site, transmitter_band
-from vlcpose.estimation.bounds import position_rms, rotation_rms
 from vlcpose.vlc import FRAME_CHIPS
 from vlcpose.vlc.receiver import MAX_CLOCK_ERROR
 

@@ -67,7 +67,7 @@ def main() -> None:
     parser.add_argument("--only", nargs="+", choices=sorted(ENTRIES), help="these entry points only")
     args = parser.parse_args()
     print(f"vlcpose {vlcpose.__version__}, Numba {__import__('numba').__version__}, Python {sys.version.split()[0]}")
-    print(f"| entry point | cold (s) | cached (s) |\n|---|---|---|")
+    print("| entry point | cold (s) | cached (s) |\n|---|---|---|")
     for name in args.only or ENTRIES:
         with tempfile.TemporaryDirectory() as folder:
             shutil.copytree(jit_cache.PACKAGE, Path(folder) / "vlcpose", ignore=shutil.ignore_patterns("__pycache__"))

@@ -21,10 +21,10 @@ import time
 import cv2
 import numpy as np
 
+from vlcpose.estimation.weighted import point_crlb
 from vlcpose.locating.photos import locate_image
 from vlcpose.sim.photo import luxapose_rig, render_photo, rig_scenes
 from vlcpose.vision.beacons import CENTRES
-from vlcpose.estimation.weighted import point_crlb
 
 
 def photo_options(rng: np.random.Generator, beacons: np.ndarray) -> dict:
@@ -99,7 +99,8 @@ class Tally:
         errors, sigmas = np.array(self.errors), np.array(self.sigmas)
         print(f"{self.photos} photos: statuses {dict(sorted(self.statuses.items()))}")
         print(
-            f"beacons in view {self.beacons}: assigned to their beacon {self.correct} ({self.correct / self.beacons:.2%}),"
+            f"beacons in view {self.beacons}: assigned to their beacon {self.correct}"
+            f" ({self.correct / self.beacons:.2%}),"
             f" by the tones alone {self.tones_correct} ({self.tones_correct / self.beacons:.2%}); photos with a wrong"
             f" assignment {self.wrong_photos}, of them ok {self.wrong_ok}; blobs not found {self.missed}"
         )
@@ -134,7 +135,8 @@ class Tally:
             print(
                 f"ok photos {len(self.ok)}: position error RMS {1000 * actual:.3f} mm; the bound at the measured"
                 f" centroid noise {1000 * bound:.3f} mm (ratio {actual / bound:.2f}); reported sd RMS"
-                f" {1000 * spread:.3f} mm; error / reported sd, RMS per axis {np.sqrt(np.mean(axes**2, axis=0)).round(2).tolist()},"
+                f" {1000 * spread:.3f} mm; error / reported sd, RMS per axis"
+                f" {np.sqrt(np.mean(axes**2, axis=0)).round(2).tolist()},"
                 f" within 3 sd {np.mean(np.abs(axes) <= 3):.1%}"
             )
         times = np.array(self.times)
@@ -166,7 +168,8 @@ def main(argv=None) -> None:
     site, camera = luxapose_rig()
     scenes = rig_scenes(args.photos, camera, seed=args.seed)
     print(
-        f"{args.photos} photos of the Luxapose rig (7712 x 4352, JPEG 70-95), centres {args.centre}, seeds {args.seed}.."
+        f"{args.photos} photos of the Luxapose rig (7712 x 4352, JPEG 70-95), centres {args.centre},"
+        f" seeds {args.seed}.."
         f"{args.seed + args.photos - 1}, camera {2.46 - scenes.poses.position[:, 2].max():.2f}-"
         f"{2.46 - scenes.poses.position[:, 2].min():.2f} m below the rig"
     )

@@ -30,12 +30,12 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 
 import vlcpose  # noqa: E402
-from vlcpose.model import rotation as rot  # noqa: E402
+from vlcpose.estimation.bounds import position_rms, rotation_rms  # noqa: E402
 from vlcpose.estimation.priors import gravity_priors  # noqa: E402
+from vlcpose.model import rotation as rot  # noqa: E402
 from vlcpose.sim import gravity_readings, observe, random_scenes, table2_camera, table2_luminaire  # noqa: E402
 from vlcpose.solvers import TEST_PROBABILITY
 from vlcpose.solvers.optim import ml  # noqa: E402
-from vlcpose.estimation.bounds import position_rms, rotation_rms  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_accuracy import _poselib, poselib  # noqa: E402
@@ -100,7 +100,9 @@ class _Table:
         flagged = f"{np.mean(~ok):7.2%}" if status is not None else f"{'':7s}"
         print(
             f"    {name:34s} {rms_position / self.position_bound:8.3f}"
-            f" {rms_position / self.position_bound_prior:7.3f} {rms_rotation / self.rotation_bound_prior:7.3f} {flagged} {counts if status is not None else ' ' * 20}"
+            f" {rms_position / self.position_bound_prior:7.3f}"
+            f" {rms_rotation / self.rotation_bound_prior:7.3f} {flagged}"
+            f" {counts if status is not None else ' ' * 20}"
             f" {int(gross.sum()):5d} {relative[worst]:8.2f} {100 * error[worst]:8.2f} {1e6 * seconds:8.2f}"
         )
 
@@ -197,7 +199,7 @@ def main():
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--timing-scenes", type=int, default=20_000)
     args = parser.parse_args()
-    print(f"gravity_sigma 1 degree; errors over the RMS Cramer-Rao bound without (CRLB) and with (+g) the prior")
+    print("gravity_sigma 1 degree; errors over the RMS Cramer-Rao bound without (CRLB) and with (+g) the prior")
     for index, (label, camera, luminaire, sigma) in enumerate(conditions()):
         _condition(label, camera, luminaire, sigma, args.scenes, args.seed + 1000 * index)
     _cost(conditions(), args.timing_scenes, args.seed)

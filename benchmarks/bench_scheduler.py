@@ -21,11 +21,11 @@ import numpy as np
 from numba import njit, prange
 
 import vlcpose
+from vlcpose.estimation.solving import DEFAULT_MAX_REPROJECTION
 from vlcpose.sim import observe, random_scenes, table2_luminaire
 from vlcpose.solvers import TEST_PROBABILITY
 from vlcpose.solvers.optim import lockstep, ml
 from vlcpose.solvers.optim.minima import UNBOUNDED
-from vlcpose.estimation.solving import DEFAULT_MAX_REPROJECTION
 
 SIGMA_PX = 2.0 / np.sqrt(20)
 

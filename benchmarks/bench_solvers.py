@@ -167,7 +167,10 @@ def main():
                 name = method + (" (3D search)" if method == "vp4l-dh" else "")
             result = vlcpose.solve(pixels, scenes.camera, luminaire, method=method, **options)
             seconds = _median_seconds(
-                lambda: vlcpose.solve(pixels, scenes.camera, luminaire, method=method, **options), args.repeats
+                lambda pixels=pixels, scenes=scenes, luminaire=luminaire, method=method, options=options: vlcpose.solve(
+                    pixels, scenes.camera, luminaire, method=method, **options
+                ),
+                args.repeats,
             )
             error = 100 * np.nanmean(np.linalg.norm(result.pose.position - truth, axis=1))
             ours_per_pose[name] = seconds / args.batch
@@ -207,7 +210,8 @@ def main():
             poselib_call, _ = head["PoseLib loop"]
             (single, single_ratio), (batch, batch_ratio) = head["ml single"], head["ml batch"]
             print(
-                f"{'':16s}   issue 4 targets, alternated {args.target_repeats} times (PoseLib {1e6 * poselib_call:.2f} us"
+                f"{'':16s}   issue 4 targets, alternated {args.target_repeats} times"
+                f" (PoseLib {1e6 * poselib_call:.2f} us"
                 f" per call, ml single {1e6 * single:.2f} us, ml batch of {4 * args.opencv_calls}"
                 f" {1 / batch:,.0f} poses/s): ml batch 1,000,000 poses/s asked, and 10 x the PoseLib loop,"
                 f" here {10 / poselib_call:,.0f}/s; ml batch is {1 / batch_ratio:.1f} x the PoseLib loop."

@@ -20,8 +20,9 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(__file__))
 
-import vlcpose  # noqa: E402
 from bench_accuracy import conditions  # noqa: E402
+
+import vlcpose  # noqa: E402
 from vlcpose.sim import observe, random_scenes, table2_camera, table2_luminaire  # noqa: E402
 from vlcpose.solvers.optim import ml  # noqa: E402
 

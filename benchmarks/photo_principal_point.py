@@ -14,8 +14,8 @@ import argparse
 import numpy as np
 
 import vlcpose
-from vlcpose.model import rotation as rot
 from vlcpose.locating.photos import locate_image
+from vlcpose.model import rotation as rot
 from vlcpose.sim.photo import luxapose_rig, render_photo, rig_scenes
 
 

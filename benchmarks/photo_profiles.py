@@ -21,8 +21,8 @@ from pathlib import Path
 import numpy as np
 
 import vlcpose
-from vlcpose.io import load_camera, read_photo
 from vlcpose.cli.photos import photo_camera
+from vlcpose.io import load_camera, read_photo
 from vlcpose.locating.photos import locate_image
 from vlcpose.sim.photo import render_photo
 

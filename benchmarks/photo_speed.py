@@ -22,8 +22,8 @@ from pathlib import Path
 import cv2
 
 import vlcpose
-from vlcpose.io import load_camera, read_photo
 from vlcpose.cli.photos import photo_camera
+from vlcpose.io import load_camera, read_photo
 from vlcpose.locating.photos import locate_image
 
 PHOTOS = (

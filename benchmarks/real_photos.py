@@ -27,11 +27,11 @@ from pathlib import Path
 import numpy as np
 
 import vlcpose
-from vlcpose.io import load_camera, read_photo
 from vlcpose.cli.photos import photo_camera
+from vlcpose.estimation.weighted import combined_sigmas
+from vlcpose.io import load_camera, read_photo
 from vlcpose.locating.photos import locate_image
 from vlcpose.vision.beacons import CENTRES, find_blobs
-from vlcpose.estimation.weighted import combined_sigmas
 
 PHOTOS = (
     ("luxapose/small_blob.jpg", "rig"),

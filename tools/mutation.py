@@ -84,6 +84,15 @@ SLOW = [
     "tests/cli/test_cli.py::test_render_then_locate_needs_no_other_flag",
     "tests/paper/test_demo.py::test_demo_prints_the_error_and_draws_its_figure",
 ]
+PYTEST_ARGS = [
+    "-p",
+    "no:xdist",
+    "-p",
+    "no:cacheprovider",
+    "-m",
+    "not slow",
+    *(a for t in SLOW for a in ("--deselect", t)),
+]
 STATUS = {
     1: "killed",
     3: "killed",
@@ -121,7 +130,7 @@ def _scratch(source: Path, work: Path, module: str) -> Path:
     config = (
         f'\n[tool.mutmut]\nsource_paths = ["src/vlcpose"]\nonly_mutate = ["src/vlcpose/{module}.py"]\n'
         f"pytest_add_cli_args_test_selection = {json.dumps(selection)}\n"
-        f"pytest_add_cli_args = {json.dumps(['-p', 'no:xdist', '-p', 'no:cacheprovider', '-m', 'not slow', *(a for t in SLOW for a in ('--deselect', t))])}\n"
+        f"pytest_add_cli_args = {json.dumps(PYTEST_ARGS)}\n"
     )
     with open(target / "pyproject.toml", "a") as handle:
         handle.write(config)
@@ -201,12 +210,13 @@ def main(argv=None) -> int:
         summary_path.write_text(json.dumps(summary, indent=1))
         killed = result.get("killed", 0) + result.get("timeout", 0)
         print(
-            f"{module:12s} {result['total']:4d} {'sampled ' if sample else ''}mutants: {killed} killed ({result.get('timeout', 0)} by timeout),"
+            f"{module:12s} {result['total']:4d} {'sampled ' if sample else ''}mutants: {killed} killed"
+            f" ({result.get('timeout', 0)} by timeout),"
             f" {result.get('survived', 0)} survived, {result.get('no tests', 0)} reached by no test",
             flush=True,
         )
     with open(args.work / "survivors.txt", "w") as handle:
-        for module, result in summary.items():
+        for result in summary.values():
             handle.writelines(result["diffs"][name] + "\n" for name in result["survivors"])
     total = sum(r["total"] for r in summary.values())
     alive = sum(r.get("survived", 0) + r.get("no tests", 0) for r in summary.values())

@@ -13,7 +13,7 @@ from .jit import cache as _jit_cache
 
 _jit_cache.announce_compiles()
 
-from .model.camera import Camera
+from . import sim, vlc  # subpackages used as vlcpose.sim..., vlcpose.vlc...
 from .errors import (
     CameraError,
     DegenerateGeometryError,
@@ -26,14 +26,14 @@ from .errors import (
     SiteError,
     VlcposeError,
 )
+from .estimation.bounds import crlb
+from .estimation.solving import LuminaireInCamera, PoseResult, luminaire_in_camera, solve, solve_points
+from .model.camera import Camera
 from .model.luminaire import Luminaire
 from .model.pose import Pose
 from .model.site import Site
 from .solvers import SOLVERS
-from .estimation.solving import LuminaireInCamera, PoseResult, luminaire_in_camera, solve, solve_points
-from .estimation.bounds import crlb
 from .track import Track, TrackedPose, Tracker, track
-from . import sim, vlc  # noqa: E402  (subpackages used as vlcpose.sim..., vlcpose.vlc...)
 
 __version__ = "0.1.0"
 
@@ -63,6 +63,8 @@ def __getattr__(name):
 
 
 __all__ = [
+    "sim",
+    "vlc",
     "Camera",
     "CameraError",
     "DegenerateGeometryError",

@@ -7,7 +7,6 @@ import numpy as np
 
 from .errors import NonFiniteError, OptionError, ShapeError, VlcposeError
 
-
 _FLOAT = np.dtype(float)
 
 

@@ -312,8 +312,8 @@ def test_locate_sigma_px_scales_the_covariance_and_leaves_the_pose(small_capture
 
 @pytest.mark.slow
 def test_locate_camera_chip_rate_and_fps_override_the_captures(small_capture_file, tmp_path, capsys):
-    from vlcpose.model.capture import camera_to_dict
     from vlcpose.io import load_capture
+    from vlcpose.model.capture import camera_to_dict
 
     from ..conftest import SMALL_CAMERA
 

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 import vlcpose
-from vlcpose.model.capture import camera_to_dict
 from vlcpose.cli.commands import main
 from vlcpose.io import load_camera
 from vlcpose.locating.photos import locate_image
+from vlcpose.model.capture import camera_to_dict
 from vlcpose.sim.photo import luxapose_rig, render_photo, rig_scenes
 
 

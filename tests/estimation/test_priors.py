@@ -6,11 +6,11 @@ import pytest
 from hypothesis import given
 
 import vlcpose
+from vlcpose.estimation.bounds import position_rms
+from vlcpose.estimation.priors import gravity_priors
 from vlcpose.model import rotation as rot
 from vlcpose.sim import gravity_readings, observe, random_scenes, table2_camera, table2_luminaire
-from vlcpose.estimation.priors import gravity_priors
 from vlcpose.solvers.optim import ml
-from vlcpose.estimation.bounds import position_rms
 
 from ..conftest import position_error, rotation_error, scenes
 

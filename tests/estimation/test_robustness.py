@@ -10,12 +10,12 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 import vlcpose
-from vlcpose.model.capture import Capture, CaptureError
 from vlcpose.cli.commands import main
 from vlcpose.io import load_camera, load_capture
+from vlcpose.model.capture import Capture, CaptureError
 from vlcpose.sim import table2_camera, table2_luminaire
-from vlcpose.vlc import decode, find_transmitter
 from vlcpose.vision import detect_leds, detect_luminaire
+from vlcpose.vlc import decode, find_transmitter
 
 CAMERA = table2_camera()
 LEVEL = table2_luminaire(0.4, 0.0)

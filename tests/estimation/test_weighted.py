@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 import vlcpose
-from vlcpose.model import rotation as rot
 from vlcpose.io import load_camera
 from vlcpose.locating.photos import locate_image
+from vlcpose.model import rotation as rot
 from vlcpose.sim.photo import luxapose_rig, render_photo, rig_scenes
 
 from ..conftest import point_scene
@@ -141,8 +141,8 @@ def test_the_camera_file_states_its_calibration_and_the_photo_uses_it(tmp_path):
 def test_the_point_bound_is_the_luminaire_bound_on_its_corners():
     """`weighted.point_crlb` on a luminaire's four vertices is `vlcpose.crlb`; each point's
     sigma scales its share (all doubled: the bound four times)."""
-    from vlcpose.sim import random_scenes
     from vlcpose.estimation.weighted import point_crlb
+    from vlcpose.sim import random_scenes
 
     scenes = random_scenes(3, seed=12)
     for k in range(3):

@@ -10,17 +10,16 @@ import pytest
 
 import vlcpose
 from vlcpose.association.order import oriented
-from vlcpose.vision.luminaires import Panel
-from vlcpose.locating import ceiling
-from vlcpose.model.capture import CaptureError
 from vlcpose.cli.commands import main
 from vlcpose.estimation.point_bound import crlb_points
-from vlcpose.sim import look_at
-from vlcpose.sim.ceiling import ceiling_scenes, grid_site, luminaires_in_view, site_corners
-from vlcpose.sim.site_render import render_site
+from vlcpose.locating import ceiling
+from vlcpose.model.capture import CaptureError
 from vlcpose.model.site import SiteError
+from vlcpose.sim import look_at
+from vlcpose.sim.ceiling import ceiling_scenes, grid_site, luminaires_in_view
+from vlcpose.sim.site_render import render_site
 from vlcpose.vision import luminaires
-from vlcpose.vision.luminaires import detect_led_arrays, detect_luminaires, detect_panels
+from vlcpose.vision.luminaires import Panel, detect_led_arrays, detect_luminaires, detect_panels
 from vlcpose.vlc import FRAME_CHIPS
 
 CAMERA = vlcpose.Camera(200.0, 200.0, 79.5, 59.5, 160, 120)
@@ -45,7 +44,7 @@ def _up(position, roll=0.1, tilt=(0.0, 0.0)):
     return vlcpose.Pose(look_at(position[None], (position + axis)[None], np.array([roll]))[0], position)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _two_capture(seconds=0.75):
     """TWO from BELOW, both frames starting early and overlapping in time (10 ms apart)."""
     times = np.arange(int(seconds * FPS)) / FPS
@@ -379,7 +378,7 @@ def test_the_corners_are_turned_one_way_whichever_of_them_are_known(known):
         assert np.nansum(turn) > 0, (known, corners.tolist())
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _mixed_capture():
     """MIXED from BELOW: a panel and a four-LED array, their frames overlapping in time."""
     times = np.arange(int(0.75 * FPS)) / FPS

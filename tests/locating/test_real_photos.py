@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 import vlcpose
-from vlcpose.io import load_camera, read_photo
 from vlcpose.cli.photos import photo_camera
+from vlcpose.io import load_camera, read_photo
 from vlcpose.locating.photos import locate_image
 
 REAL = Path(__file__).resolve().parents[3] / "shared" / "real"

@@ -3,8 +3,8 @@ YAML that does not parse, each named with its path and, for YAML, the line and c
 
 import pytest
 
-from vlcpose.model.documents import parse_yaml_or_json, read_text
 from vlcpose.errors import SiteError
+from vlcpose.model.documents import parse_yaml_or_json, read_text
 
 
 def test_a_missing_or_undecodable_file_is_named(tmp_path):

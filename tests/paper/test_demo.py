@@ -6,8 +6,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from vlcpose.paper.demo import chip_waveform, default_capture, ellipsoid, run_demo, shortest_seconds
 from vlcpose.errors import ArgumentError
+from vlcpose.paper.demo import chip_waveform, default_capture, ellipsoid, shortest_seconds
 from vlcpose.sim.paper import experiment_luminaire
 from vlcpose.vlc.frame import SFD
 

@@ -9,8 +9,8 @@ import vlcpose
 from vlcpose.cli.commands import main
 from vlcpose.paper.reproduce import experiment, simulate_point
 from vlcpose.sim import random_scenes
-from vlcpose.vision.lines import fit_line
 from vlcpose.sim.paper import experiment_scenes, occluded_observation
+from vlcpose.vision.lines import fit_line
 
 
 def test_points_at_fixed_seeds_match_the_paper_within_bands():

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import vlcpose
-from vlcpose.model import rotation as rot
 from vlcpose.errors import OptionError
+from vlcpose.model import rotation as rot
 from vlcpose.sim import Imu, record, solve_recording
 from vlcpose.track import nees, track
 

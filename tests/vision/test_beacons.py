@@ -9,10 +9,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import vlcpose
+from vlcpose.association.beacons import ASSIGNMENT_MEANINGS, assign
 from vlcpose.sim import look_at
 from vlcpose.sim.photo import luxapose_rig, render_photo, rig_scenes
 from vlcpose.vision import blob_centre
-from vlcpose.association.beacons import ASSIGNMENT_MEANINGS, assign
 from vlcpose.vision.beacons import Blob, find_blobs
 from vlcpose.vision.tones import measure_frequency
 

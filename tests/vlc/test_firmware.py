@@ -17,9 +17,9 @@ import pytest
 
 from vlcpose import Luminaire, SiteError, VlcposeError
 from vlcpose.cli.commands import main
-from vlcpose.vlc.firmware import site_luminaire, sketch_config
 from vlcpose.vlc import FRAME_CHIPS, VlcError, decode, encode
 from vlcpose.vlc.channel import whole_frames
+from vlcpose.vlc.firmware import site_luminaire, sketch_config
 
 ROOT = Path(__file__).resolve().parents[2]
 SKETCH = ROOT / "firmware" / "arduino" / "vlcpose_tx" / "vlcpose_tx.ino"

@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 
 from ..solvers import SOLVERS
+from .arguments import NON_NEGATIVE, POSITIVE, poses_file
 from .format import format_pose
 from .progress import Progress
-from .arguments import NON_NEGATIVE, POSITIVE, poses_file
 
 
 def add_parser(commands) -> None:

@@ -5,7 +5,6 @@ SITE` (such photos rendered, `vlcpose.sim.photo.render_photo`, with their camera
 
 from __future__ import annotations
 
-import csv
 import json
 import math
 from pathlib import Path
@@ -120,8 +119,8 @@ def _frames(source: Path):
     """(index, file name or None, time in s or NaN, image) for each photo of a folder (sorted by
     name) or each frame of a video (its time as OpenCV reports it), one at a time: a video of
     32-megapixel frames does not fit in memory whole."""
-    from ..model.capture import CaptureError
     from ..io import IMAGE_SUFFIXES, read_photo
+    from ..model.capture import CaptureError
 
     if source.is_dir():
         files = sorted(p for p in source.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
@@ -175,10 +174,10 @@ def render_beacons(args) -> int:
     for one, a folder of NNNN.jpg (NNNN.png with --jpeg-quality 0) for --photos N."""
     import cv2
 
-    from ..model.capture import camera_to_dict
     from ..io import load_camera
-    from ..sim.photo import beacon_scenes, luxapose_rig, render_photo
+    from ..model.capture import camera_to_dict
     from ..model.site import Site
+    from ..sim.photo import beacon_scenes, luxapose_rig, render_photo
 
     out = Path(args.out)
     single = out.suffix.lower() in (".jpg", ".jpeg", ".png")

@@ -4,9 +4,9 @@ luminaires; with --beacons, photos of its tone beacons)."""
 from __future__ import annotations
 
 from ..errors import ArgumentError
+from .arguments import COUNT, NON_NEGATIVE, POSITIVE, jpeg_quality, number
 from .format import size_on_disk
 from .progress import Progress
-from .arguments import COUNT, NON_NEGATIVE, POSITIVE, jpeg_quality, number
 
 
 def add_parser(commands) -> None:
@@ -119,8 +119,8 @@ def run(args) -> int:
         from .photos import render_beacons
 
         return render_beacons(args)
-    from ..paper.demo import default_capture
     from ..io import output_kind, save_capture, sidecar_path
+    from ..paper.demo import default_capture
 
     # A bad output path is refused before the rendering, not after it.
     kind = output_kind(args.out)

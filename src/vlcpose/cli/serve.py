@@ -4,14 +4,12 @@ and work without the `serve` extra."""
 
 from __future__ import annotations
 
-import argparse
 import math
 import os
 import socket
 import sys
 
 from ..errors import ArgumentError
-from .arguments import number
 from ..service.settings import (
     DEFAULT_HOST,
     DEFAULT_MAX_BODY_MB,
@@ -20,6 +18,7 @@ from ..service.settings import (
     DEFAULT_TIMEOUT_S,
     Settings,
 )
+from .arguments import number
 
 # Seconds the service waits, once told to stop, for open requests and feeds before it cancels them.
 GRACEFUL_SHUTDOWN_S = 3

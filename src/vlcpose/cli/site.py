@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import json
 import math
-from pathlib import Path
 
 import numpy as np
 
@@ -39,9 +38,9 @@ def render_site_command(args) -> int:
     """A synthetic capture of every luminaire of a site file, with the truth in a sidecar."""
     from ..io import load_camera, output_kind, save_capture, sidecar_path
     from ..model.pose import Pose
+    from ..model.site import Site
     from ..sim import look_at, table2_camera
     from ..sim.site_render import render_site, transmitter_band
-    from ..model.site import Site
 
     kind = output_kind(args.out)
     site = Site.load(args.site)
@@ -109,9 +108,9 @@ def is_site_capture(path) -> bool:
 
 def locate_site_command(args) -> int:
     """Poses from a capture of several luminaires (`vlcpose.locating.ceiling.locate_site`)."""
-    from ..locating.ceiling import locate_site
     from ..io import load_camera, load_capture
     from ..io.poses import write_site_poses
+    from ..locating.ceiling import locate_site
     from ..model.site import Site
 
     # Refused before the capture is read: the poses of several luminaires are solve_points's (ml),

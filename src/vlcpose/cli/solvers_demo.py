@@ -8,8 +8,8 @@ from ..estimation.solving import solve
 from ..model import rotation
 from ..sim import observe, random_scenes, table2_luminaire
 from ..solvers import SOLVERS
-from .format import format_pose
 from .arguments import COUNT, NON_NEGATIVE, POSITIVE
+from .format import format_pose
 
 
 def add_parser(commands) -> None:
@@ -31,7 +31,8 @@ def run(args) -> int:
     pixels = observe(scenes.pixels, args.sigma, args.images, seed=args.seed + 1)[0]
     print(
         f"Table II scene: luminaire {1.2:.2f} m x {args.width:.2f} m at the ceiling centre, tilted"
-        f" {args.tilt:g} deg about Y; pixel noise {args.sigma:g} px averaged over {args.images} images (seed {args.seed})"
+        f" {args.tilt:g} deg about Y; pixel noise {args.sigma:g} px averaged over {args.images} images"
+        f" (seed {args.seed})"
     )
     print(f"image points p1..p4 (px): {np.array2string(pixels, precision=2, separator=', ').replace(chr(10), '')}")
     print(f"{'truth':26s} {format_pose(truth)}")

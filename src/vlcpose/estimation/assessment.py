@@ -15,8 +15,8 @@ def _assess_batch(rotation, position, vertices_world, points, fx, fy, cx, cy, d,
         finite = True
         for k in range(3):
             finite = finite and math.isfinite(position[n, k])
-            for l in range(3):
-                finite = finite and math.isfinite(rotation[n, k, l])
+            for j in range(3):
+                finite = finite and math.isfinite(rotation[n, k, j])
         if not finite:
             rotation[n] = np.nan
             position[n] = np.nan

@@ -15,8 +15,8 @@ import numpy as np
 from numba import njit
 
 from ..checks import gravity_sigma_of, positive_scalar
-from ..model.camera import Camera
 from ..errors import CameraError, LuminaireError, PoseError
+from ..model.camera import Camera
 from ..model.luminaire import Luminaire
 from ..model.pose import Pose
 from ..solvers.optim.normal_equations import inverse_normal, normal_matrix
@@ -47,7 +47,8 @@ def crlb(camera: Camera, luminaire: Luminaire, pose: Pose, sigma_px, gravity_sig
     pose: the true `Pose`, one or a batch of N. sigma_px: pixel noise standard deviation per
     coordinate. gravity_sigma: radians, the standard deviation of a gravity prior (`solve`'s
     `gravity_sigma=`): the bound of the maximum a posteriori pose with it. Returns (6, 6) or
-    (N, 6, 6); NaN where a vertex is behind the camera or the pose is unobservable. The position RMS bound is `sqrt(trace(bound[..., 3:, 3:]))`.
+    (N, 6, 6); NaN where a vertex is behind the camera or the pose is unobservable. The position RMS bound
+    is `sqrt(trace(bound[..., 3:, 3:]))`.
     """
     if not isinstance(camera, Camera):
         raise CameraError(f"camera must be a vlcpose.Camera, got {type(camera).__name__}")

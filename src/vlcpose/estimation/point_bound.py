@@ -14,8 +14,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..checks import as_float_array, positive_scalar
-from ..model.camera import Camera
 from ..errors import CameraError, PoseError, ShapeError
+from ..model.camera import Camera
 from ..model.pose import Pose
 
 _STEP = 1e-6  # radians and metres: the central-difference step for a distorted camera

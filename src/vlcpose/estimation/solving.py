@@ -9,16 +9,16 @@ import numpy as np
 
 from .. import status
 from ..checks import as_float_array, finite, positive_scalar, trailing_shape
-from .assessment import assess
-from ..model.camera import Camera
 from ..errors import CameraError, DegenerateGeometryError, LuminaireError, NonFiniteError, OptionError, ShapeError
+from ..model.camera import Camera
 from ..model.luminaire import Luminaire
-from .occlusion import all_visible, hidden_mask, recover_hidden
 from ..model.pose import Pose
-from .priors import bounds_box, gravity_priors
 from ..solvers import DEFAULT_SIGMA_PX, SOLVERS, TEST_PROBABILITY, Estimate, Observation, SceneEstimate
 from ..solvers.minimal.camera_frame import REASON_NONE, REASON_TEXT
 from ..solvers.optim.points import solve_points as solve_point_batch
+from .assessment import assess
+from .occlusion import all_visible, hidden_mask, recover_hidden
+from .priors import bounds_box, gravity_priors
 from .weighted import point_sigmas, solve_weighted
 
 DEFAULT_METHOD = "ml"

@@ -25,13 +25,13 @@ from pathlib import Path
 import numpy as np
 
 from .. import sim
+from ..estimation.bounds import crlb
+from ..estimation.solving import solve, solve_points
 from ..model.camera import Camera
-from .flags import borrowing_array_returns
-from .cache import cache_folder, drop_stale_cache
 from ..solvers import SOLVERS
 from ..solvers.optim import lockstep, ml
-from ..estimation.solving import solve, solve_points
-from ..estimation.bounds import crlb
+from .cache import cache_folder, drop_stale_cache
+from .flags import borrowing_array_returns
 
 _SCENES = 8
 _SIGMA_PX = 1.0
@@ -185,7 +185,7 @@ def run_rounds(out=sys.stderr) -> None:
         processes = {
             name: subprocess.Popen([sys.executable, "-m", "vlcpose.jit.precompile", "--task", name]) for name in tasks
         }
-        for name, process in processes.items():
+        for process in processes.values():
             if process.wait() != 0:
                 raise subprocess.CalledProcessError(process.returncode, process.args)
         print(

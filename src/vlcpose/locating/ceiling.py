@@ -27,34 +27,28 @@ site gives it (panel or LED array), else that luminaire is left out with a statu
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
-from ..model.camera import Camera
-from ..model.capture import Capture, CaptureArgumentError, CaptureError, require
-from ..model.luminaire import Luminaire
-from ..model.site import Site
-from ..estimation.solving import PoseResult, solve_points
 from ..association.order import p_order
 from ..association.panels import (
-    CONFLICTING,
     DISAGREES,
     IDENTIFIED,
-    NOT_DECODED,
     NOT_IN_SITE,
     USED,
-    TrackReport,
     decode_track,
     identify,
     identify_by_site,
     track_panels,
 )
+from ..estimation.solving import PoseResult, solve_points
+from ..model.camera import Camera
+from ..model.capture import Capture, CaptureArgumentError, CaptureError, require
+from ..model.site import Site
 from ..vision.luminaires import detect_luminaires
+from ..vlc import FRAME_CHIPS
 from .frames import WINDOW
-from ..vlc import FRAME_CHIPS, decode
-from ..vlc.receiver import MAX_CLOCK_ERROR
-
 
 # A frame's status when no solve was made (`CeilingLocated.status`); else the pose's.
 NO_LUMINAIRE = "no-luminaire"
@@ -115,7 +109,7 @@ def locate_site(
     starts = [0] if roi else list(range(0, count, window))
     window_frames = [np.arange(count)] if roi else [np.arange(s, min(s + window, count)) for s in starts]
     windows_panels = []
-    for w, span in enumerate(window_frames):
+    for span in window_frames:
         image = capture.key_frame if roi else frames[span[0] : span[-1] + 1].max(axis=0)
         windows_panels.append(detect_luminaires(image))
         if progress:

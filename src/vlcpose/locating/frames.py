@@ -15,13 +15,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..association.order import align, cyclic, lines_for, reversed_is_better
+from ..association.transmitter import vertex_brightness
+from ..estimation.solving import PoseResult, solve
 from ..model.camera import Camera
 from ..model.capture import Capture, CaptureError, require
-from ..errors import VlcposeError
 from ..model.luminaire import Luminaire
-from ..estimation.solving import PoseResult, solve
-from ..association.order import cyclic, align, lines_for, reversed_is_better
-from ..association.transmitter import SIGNAL_RADIUS, vertex_brightness
 from ..vision.detect import DetectionError, detect_leds, detect_luminaire
 from ..vlc import FRAME_CHIPS, Packet, decode, find_transmitter
 from ..vlc.frame import VlcError

@@ -23,15 +23,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..model.camera import Camera
+from ..association.beacons import Assignment, assign
 from ..errors import DegenerateGeometryError, OptionError
+from ..estimation.solving import PoseResult, solve_points
+from ..estimation.weighted import combined_sigmas
+from ..model.camera import Camera
 from ..model.pose import Pose
 from ..model.site import Site
-from ..estimation.solving import PoseResult, solve_points
-from ..association.beacons import Assignment, assign
 from ..vision.beacons import BlobSet, find_blobs
 from ..vision.tones import Tone, measure_frequency
-from ..estimation.weighted import combined_sigmas
 
 # Statuses of a pose a solve can be trusted to have found, if not as "ok": an assignment whose
 # solve is "inconsistent" or "degenerate" does not fit the photo.

@@ -6,12 +6,11 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
-
 from numba import njit
 
 from ..checks import as_float_array, finite, positive_scalar
-from ..jit.flags import INLINED
 from ..errors import CameraError, ShapeError
+from ..jit.flags import INLINED
 
 # OpenCV's coefficient vector lengths: (k1, k2, p1, p2[, k3[, k4, k5, k6[, s1, s2, s3, s4]]]).
 _DIST_LENGTHS = (4, 5, 8, 12)

@@ -15,8 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .camera import Camera
 from ..errors import ArgumentError, VlcposeError
+from .camera import Camera
 from .luminaire import Luminaire
 from .pose import Pose
 

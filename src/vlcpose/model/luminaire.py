@@ -7,9 +7,9 @@ from functools import cached_property
 
 import numpy as np
 
-from . import rotation as rot
 from ..checks import finite, positive_scalar, trailing_shape
 from ..errors import LuminaireError
+from . import rotation as rot
 
 # Geometric tolerance: absolute metres, or this fraction of the longest diagonal if larger.
 # 2 mm absorbs the 1 mm coordinate resolution of the VLC broadcast (docs/conventions.md).

@@ -6,9 +6,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import rotation as rot
 from ..checks import as_float_array, finite
 from ..errors import PoseError, ShapeError
+from . import rotation as rot
 
 _ORTHONORMAL_TOLERANCE = 1e-6
 

@@ -8,10 +8,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..model import rotation as rot
-from ..model.capture import Capture
 from ..errors import ArgumentError
 from ..locating.frames import Located, locate
+from ..model import rotation as rot
+from ..model.capture import Capture
 from ..model.pose import Pose
 from ..sim.paper import experiment_luminaire, experiment_scenes
 from ..sim.render import render

@@ -16,10 +16,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .baselines import EcaRssrModel, ecarssr_positions, p4l_poses, received_power
+from ..estimation.solving import solve
 from ..sim import observe, orientation_errors, random_scenes, table2_luminaire
 from ..sim.paper import EXPERIMENT_SIGMA_PX, experiment_scenes, occluded_observation, surveyed
-from ..estimation.solving import solve
+from .baselines import EcaRssrModel, ecarssr_positions, p4l_poses, received_power
 
 SIGMA_PX = 2.0
 IMAGES = 20
@@ -246,8 +246,8 @@ def simulate_series(
             point = simulate_point(
                 runs=runs, seed=point_seed, baselines=baselines, scene_options=scene_options, **make(x)
             )
-            for curve, point in point.items():
-                out.setdefault(f"{name}:{curve}", []).append(point)
+            for curve, curve_point in point.items():
+                out.setdefault(f"{name}:{curve}", []).append(curve_point)
             if progress:
                 progress.step(f"{name} {x:g}")
     return out

@@ -442,7 +442,8 @@ _LOCATE_BODY = {
                         "camera": {
                             "type": "string",
                             "format": "binary",
-                            "description": "the device's camera file (any format vlcpose.io.load_camera reads), if not the"
+                            "description": "the device's camera file (any format vlcpose.io.load_camera reads),"
+                            " if not the"
                             " service's",
                         },
                     },

@@ -2,7 +2,6 @@
 seeded motion (walking, a robot) recorded frame by frame with an IMU."""
 
 from .motion import Imu, Recording, record, solve_recording, tracking_luminaire
-
 from .scenes import (
     Scenes,
     gravity_readings,

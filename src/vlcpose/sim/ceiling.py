@@ -15,8 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..model.camera import Camera
 from ..errors import OptionError
+from ..model.camera import Camera
 from ..model.luminaire import Luminaire
 from ..model.pose import Pose
 from ..model.site import Site

@@ -22,12 +22,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import OptionError
+from ..estimation.solving import PoseResult, solve
 from ..model import rotation as rot
 from ..model.camera import Camera
-from ..errors import OptionError
 from ..model.luminaire import Luminaire
 from ..model.pose import Pose
-from ..estimation.solving import PoseResult, solve
 from .scenes import table2_camera, table2_luminaire
 
 _DOWN = np.array([0.0, 0.0, -1.0])

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 
 from ..model import rotation as rot
-from ..vision.lines import fit_line
 from ..model.luminaire import Luminaire
 from ..model.pose import Pose
+from ..vision.lines import fit_line
 from .scenes import Scenes, table3_camera
 
 # Fig. 2: the visible share of each edge next to the hidden p2, and points sampled per image.

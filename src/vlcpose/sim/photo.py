@@ -35,8 +35,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..checks import as_float_array, finite, positive_scalar
-from ..model.camera import Camera
 from ..errors import OptionError, ShapeError
+from ..model.camera import Camera
 from ..model.luminaire import Luminaire
 from ..model.pose import Pose
 from ..model.site import Site

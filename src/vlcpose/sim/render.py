@@ -24,9 +24,9 @@ from functools import cached_property
 import numpy as np
 from numba import njit
 
+from ..errors import OptionError
 from ..model.camera import Camera
 from ..model.capture import Capture
-from ..errors import OptionError
 from ..model.luminaire import Luminaire
 from ..model.pose import Pose
 from ..vlc.channel import on_fraction

@@ -14,9 +14,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import OptionError
 from ..model import rotation as rot
 from ..model.camera import Camera
-from ..errors import OptionError
 from ..model.luminaire import Luminaire
 from ..model.pose import Pose
 

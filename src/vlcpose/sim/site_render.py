@@ -21,9 +21,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import OptionError
 from ..model.camera import Camera
 from ..model.capture import Capture
-from ..errors import OptionError
 from ..model.pose import Pose
 from ..model.site import LEDS, Site
 from ..vlc import FRAME_CHIPS, encode
@@ -104,7 +104,8 @@ def render_site(
     starts=None,
     progress=None,
 ) -> SiteCapture:
-    """Frames of every luminaire of `site` (panels, and four-LED arrays: `Site.kinds`) seen from `poses` (one, or one per time) at `times` (T,).
+    """Frames of every luminaire of `site` (panels, and four-LED arrays: `Site.kinds`) seen from `poses`
+    (one, or one per time) at `times` (T,).
 
     clock_error: each transmitter's rate is chip_rate (1 + e), e uniform in +-clock_error (its
     own draw); rates, starts: (L,) to set the transmitters' rates and frame start times instead.
@@ -192,9 +193,9 @@ def render_site(
         width = area[3] - area[2]
         out = sensor.background_frame(area, rng)
         lit = background + steady
-        for l, spot in enumerate(spots):
+        for k, spot in enumerate(spots):
             if spot is not None:
-                lit[spot[0]] += level[l] * spot[1]
+                lit[spot[0]] += level[k] * spot[1]
         rows, cols = np.divmod(flat, camera.width)
         inside = (rows >= area[0]) & (rows < area[1]) & (cols >= area[2]) & (cols < area[3])
         if inside.all():

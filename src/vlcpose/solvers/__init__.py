@@ -13,15 +13,14 @@ from typing import NamedTuple
 import numpy as np
 
 from ..checks import as_float_array, positive_scalar
-from ..model.camera import Camera
 from ..errors import OptionError
-from ..model.luminaire import Luminaire
 from ..estimation.priors import bounds_box, gravity_priors
-from .minimal import absolute_orientation
-from .optim import lockstep, ml
-from .minimal import vp4l
+from ..model.camera import Camera
+from ..model.luminaire import Luminaire
+from .minimal import absolute_orientation, vp4l
 from .minimal.camera_frame import CameraFrameLuminaire, reconstruct
 from .minimal.vp4l import Estimate, SceneEstimate
+from .optim import lockstep, ml
 
 DEFAULT_STEPS = (0.10, 0.01)
 DEFAULT_SIGMA_PX = 1.0

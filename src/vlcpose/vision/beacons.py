@@ -23,9 +23,8 @@ import cv2
 import numpy as np
 
 from ..checks import as_float_array, positive_scalar
-from ..model.camera import Camera
 from ..errors import OptionError, ShapeError
-from ..model.site import Site
+from ..model.camera import Camera
 from .blob_centre import core_centre, light_centroid, outline_centre
 from .detect import _POOL, _pooled
 from .tones import BandFit, fit_bands

@@ -12,9 +12,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import vlcpose
-from vlcpose.sim import observe, random_scenes, table2_luminaire
 from vlcpose.jit import cache as jit_cache
 from vlcpose.jit import precompile
+from vlcpose.sim import observe, random_scenes, table2_luminaire
 from vlcpose.solvers.optim import lockstep
 
 _FIELDS = ("status", "reprojection_rms", "covariance")
@@ -115,7 +115,9 @@ import vlcpose
 from vlcpose.jit import precompile
 assert vlcpose.__file__.startswith(sys.argv[1])
 reference = precompile.reference_path()
-assert reference is not None and reference.is_file(), f"no {reference}: the lanes were not compiled by vlcpose.jit.precompile"
+assert reference is not None and reference.is_file(), (
+    f"no {reference}: the lanes were not compiled by vlcpose.jit.precompile"
+)
 np.savez(sys.argv[2], **{f"loaded_{k}": v for k, v in precompile.solve_reference().items()},
          **{f"compiled_{k}": v for k, v in np.load(reference).items()})
 """

@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 
 import vlcpose
+from vlcpose.estimation.bounds import position_rms
 from vlcpose.model import rotation as rot
 from vlcpose.sim import observe, random_scenes, table2_luminaire
 from vlcpose.solvers.optim import luminaire_starts, refinement
-from vlcpose.estimation.bounds import position_rms
 
 from ...conftest import position_error
 

@@ -7,10 +7,10 @@ import pytest
 from hypothesis import given
 
 import vlcpose
+from vlcpose.estimation.bounds import position_rms
 from vlcpose.model import rotation as rot
 from vlcpose.sim import observe, random_scenes, table2_camera, table2_luminaire
 from vlcpose.solvers.optim import ml
-from vlcpose.estimation.bounds import position_rms
 
 from ...conftest import position_error, rotation_error, scenes
 

@@ -15,9 +15,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from ...estimation.solving import solve
 from ...model.camera import Camera
 from ...model.luminaire import Luminaire
-from ...estimation.solving import solve
 
 
 def p4l_poses(points: np.ndarray, camera: Camera, luminaire: Luminaire, seed: int, delta2_max: float = 0.10):

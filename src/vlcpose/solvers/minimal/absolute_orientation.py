@@ -15,8 +15,8 @@ from numba import njit
 from ... import status
 from ...jit.flags import INLINED
 from ...model.luminaire import Luminaire
-from .camera_frame import REASON_NONE
 from ..vec3 import centroid, column, cross, dot, row, rows4, scale, sub, unit, unit_pair
+from .camera_frame import REASON_NONE
 
 
 @njit(**INLINED)

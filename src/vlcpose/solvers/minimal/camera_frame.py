@@ -32,7 +32,8 @@ REASON_TEXT = {
     REASON_COINCIDENT: "two image points coincide",
     REASON_COLLINEAR: "the image points are collinear or the edge directions cannot be separated",
     REASON_NON_CONVEX: "the image quadrilateral p1 p2 p3 p4 is not convex (self-intersecting or a reflex corner)",
-    REASON_HORIZON: "the luminaire is seen edge-on (a ray within 0.1 degree of its plane) or its plane passes behind the camera",
+    REASON_HORIZON: "the luminaire is seen edge-on (a ray within 0.1 degree of its plane) or its plane passes behind"
+    " the camera",
     REASON_NON_FINITE: "an image point has no ray (undistortion failed or a hidden vertex could not be recovered)",
 }
 

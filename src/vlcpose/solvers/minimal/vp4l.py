@@ -16,8 +16,8 @@ from numba import njit
 from ... import status
 from ...jit.flags import INLINED
 from ...model.luminaire import Luminaire
-from .camera_frame import REASON_NONE, CameraFrameLuminaire
 from ..vec3 import dot, row, rows4, unit_pair
+from .camera_frame import REASON_NONE, CameraFrameLuminaire
 
 
 class Estimate(NamedTuple):

@@ -36,8 +36,8 @@ import numpy as np
 from numba import njit, types
 
 from ... import status
-from .. import soa
 from ...jit.flags import FAST, INLINED, INLINED_FAST
+from .. import soa
 from .luminaire_starts import BLOCK_FIELDS, block_starts, fill_block, luminaire_geometry, take_starts, world12
 from .minima import (
     NO_SCENE,

@@ -20,18 +20,18 @@ import math
 import numpy as np
 from numba import njit
 
+from ...jit.flags import COUNTING, INLINED, INLINED_FAST
 from ...model.camera import undistort
-from ..minimal import p3p
 from .. import soa
+from ..minimal import p3p
 from ..minimal.absolute_orientation import absolute_orientation
 from ..minimal.camera_frame import REASON_HORIZON, REASON_NON_CONVEX, REASON_NONE, reconstruct_scene
-from ...jit.flags import COUNTING, INLINED, INLINED_FAST
-from .minima import with_starts_at
 from ..minimal.planar import adjugate, planar_branches, square_to_quad
+from ..minimal.vp4l import basic_row, dh_row, plan_pose
+from ..vec3 import centroid, row, rows4, scale
+from .minima import with_starts_at
 from .refinement import BASIN_TRACE, near, prior_cost, prior_of, project_vertex, rows9, rows_dot
 from .starts import BLOCK, START_FIELDS, STARTS, cost_field, put_order, put_start, start_costs, start_pose
-from ..vec3 import centroid, row, rows4, scale
-from ..minimal.vp4l import basic_row, dh_row, plan_pose
 
 # A block: the starts first (`starts`), then what `block_starts` computes them from: u, v of
 # each vertex, the camera height (NaN when not given), x, y of each vertex's ray (z = 1),

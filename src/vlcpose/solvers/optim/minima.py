@@ -16,8 +16,8 @@ import numpy as np
 from numba import njit
 
 from ... import status
-from .. import soa
 from ...jit.flags import INLINED
+from .. import soa
 from .normal_equations import NO_INVERSE, normal_inverse
 from .refinement import SCREEN, fits, in_basin, near
 from .starts import STARTS, cost_of_start, ordered_start, start_position, start_rotation
@@ -230,7 +230,8 @@ def _found_inside(scene, slot, stride, k, box, scale):
 @njit(**INLINED)
 def settle(scene, slot, stride, limit, box, scale):
     """The best minimum of the scene record in `slot` among those whose position is inside `box`
-    (`_found_inside`, `scale` = sigma_px^2), and the runner-up among those when it makes the scene "ambiguous" (its sum of squares
+    (`_found_inside`, `scale` = sigma_px^2), and the runner-up among those when it makes the scene
+    "ambiguous" (its sum of squares
     within `limit`, pixels^2): (status code ("inconsistent" when the best's sum of squares
     exceeds `limit`), the best's sum of squares, its rotation (9-tuple) and position, the
     alternative's (NaN unless "ambiguous"), and the inverse of the best's normal matrix as

@@ -23,6 +23,8 @@ from numba import njit
 from ... import status
 from ...errors import ShapeError
 from ...jit.flags import COUNTING, FAST, INLINED
+from ..minimal.vp4l import SceneEstimate
+from ..vec3 import centroid, rows4
 from .luminaire_starts import coefficient_tuple, empty_block, scene_starts, start_cost, unpack_luminaire, world12
 from .minima import (
     NO_SCENE,
@@ -39,8 +41,6 @@ from .minima import (
 from .normal_equations import put_upper
 from .refinement import PRIOR_ROWS, prior_cost, prior_of, refine, rows9, workspace
 from .starts import STARTS, put_order, put_start, start_costs, start_pose
-from ..vec3 import centroid, rows4
-from ..minimal.vp4l import SceneEstimate
 
 # A minimum whose sum of squares exceeds IMPLAUSIBLE times the chi-square limit is never
 # returned as ok nor makes a scene ambiguous: `refinement.refine` locates it loosely.
@@ -268,7 +268,8 @@ def _solve_one(points, camera, luminaire, height, priors, sigma, limit, max_repr
     """Scene 0 of `points` (1, 4, 2), with the gravity prior `priors` ((1, 4) or (0, 4) for none,
     `refinement.prior_of`) and the position's `box` (`minima.inside`): `scene_starts`,
     `refine_scene`, `assessed`; writes the pose and the alternative into poses (1, 8, 3), the
-    covariance into (1, 6, 6), and returns (status code, reprojection RMS). A batch (`lockstep.solve_batch`) runs the same steps with its
+    covariance into (1, 6, 6), and returns (status code, reprojection RMS). A batch (`lockstep.solve_batch`)
+    runs the same steps with its
     refinements in lockstep, and gives the same results to rounding."""
     rotation, position, alternative_rotation, alternative_position = (
         poses[:, 0:3],

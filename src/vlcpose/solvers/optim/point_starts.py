@@ -20,13 +20,13 @@ import math
 import numpy as np
 from numba import njit
 
-from ..minimal import p3p
 from ...jit.flags import COUNTING, INLINED
+from ..minimal import p3p
+from ..vec3 import row
 from .luminaire_starts import apart, ray
 from .minima import with_starts_at
 from .refinement import evaluate, prior_cost, rows9
 from .starts import STARTS, put_order, put_start, start_costs, start_pose
-from ..vec3 import row
 
 TRIPLES = 4
 _NO_ROTATION, _NO_POSITION = (math.nan,) * 9, (math.nan,) * 3

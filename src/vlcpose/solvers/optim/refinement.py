@@ -66,8 +66,8 @@ import math
 import numpy as np
 from numba import njit
 
-from ...model.camera import distort, distort_jacobian
 from ...jit.flags import FAST, INLINED, INLINED_FAST
+from ...model.camera import distort, distort_jacobian
 from .normal_equations import NO_NORMAL, damped_step, normal_equations
 
 # A refinement from one planar branch can crawl to a saddle between the branches, leave it and

@@ -11,8 +11,8 @@ from __future__ import annotations
 
 from numba import njit
 
-from .. import soa
 from ...jit.flags import INLINED
+from .. import soa
 
 # The starts of a scene: for a luminaire, both planar branches, absolute orientation and V-P4L.
 STARTS = 4
