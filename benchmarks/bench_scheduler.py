@@ -24,7 +24,7 @@ import vlcpose
 from vlcpose.estimation.solving import DEFAULT_MAX_REPROJECTION
 from vlcpose.sim import observe, random_scenes, table2_luminaire
 from vlcpose.solvers import TEST_PROBABILITY
-from vlcpose.solvers.optim import lockstep, ml
+from vlcpose.solvers.optim import lockstep, ml, verdict
 from vlcpose.solvers.optim.minima import UNBOUNDED
 
 SIGMA_PX = 2.0 / np.sqrt(20)
@@ -38,7 +38,7 @@ def _scene(points, camera, luminaire, sigma, limit, max_reprojection, poses, cov
         camera,
         luminaire,
         np.nan,
-        ml.NO_PRIORS,
+        verdict.NO_PRIORS,
         sigma,
         limit,
         max_reprojection,
@@ -66,7 +66,7 @@ def _plain(loop, points, camera, luminaire):
     """The plain loop `loop` over the batch: (poses (N, 8, 3), covariance, codes, rms)."""
     n = points.shape[0]
     outputs = np.empty((n, 8, 3)), np.empty((n, 6, 6)), np.empty(n, np.int8), np.empty(n)
-    limit = ml.chi_square_quantile(TEST_PROBABILITY, 2) * SIGMA_PX**2
+    limit = verdict.chi_square_quantile(TEST_PROBABILITY, 2) * SIGMA_PX**2
     loop(points, camera.parameters, luminaire.parameters, SIGMA_PX, limit, DEFAULT_MAX_REPROJECTION, *outputs)
     return outputs
 

@@ -27,7 +27,8 @@ from .errors import (
     VlcposeError,
 )
 from .estimation.bounds import crlb
-from .estimation.solving import LuminaireInCamera, PoseResult, luminaire_in_camera, solve, solve_points
+from .estimation.result import LuminaireInCamera, PoseResult
+from .estimation.solving import luminaire_in_camera, solve, solve_points
 from .model.camera import Camera
 from .model.luminaire import Luminaire
 from .model.pose import Pose

@@ -7,7 +7,8 @@ import pytest
 
 import vlcpose
 from vlcpose.cli.commands import main
-from vlcpose.paper.reproduce import experiment, simulate_point
+from vlcpose.paper.fig10 import experiment
+from vlcpose.paper.reproduce import simulate_point
 from vlcpose.sim import random_scenes
 from vlcpose.sim.paper import experiment_scenes, occluded_observation
 from vlcpose.vision.lines import fit_line

@@ -13,7 +13,8 @@ from vlcpose.association.beacons import ASSIGNMENT_MEANINGS, assign
 from vlcpose.sim import look_at
 from vlcpose.sim.photo import luxapose_rig, render_photo, rig_scenes
 from vlcpose.vision import blob_centre
-from vlcpose.vision.beacons import Blob, find_blobs
+from vlcpose.vision.beacons import find_blobs
+from vlcpose.vision.blobs import Blob
 from vlcpose.vision.tones import measure_frequency
 
 ROW_TIME = 1 / 47_540

@@ -161,7 +161,7 @@ def identify_by_site(tracks, site: Site, chosen, result, used, frame_window, tim
     """Names each undecoded track after the site's luminaire that its corners fit, projected
     through an ok pose of the same window from the luminaires decoded; True if any was named.
     A track is named only if every window that fits one luminaire fits the same one."""
-    first_ok = {}
+    first_ok: dict[int, int] = {}
     for m in np.flatnonzero(result.ok):
         first_ok.setdefault(frame_window[chosen[m]], m)
     named = False

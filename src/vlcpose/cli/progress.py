@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import sys
+from typing import Any
 
 
 class Progress:
@@ -13,7 +14,7 @@ class Progress:
     def __init__(self, label: str, quiet: bool = False, stream=None, unit: str = "frames"):
         self.label, self.quiet, self.unit = label, quiet, unit
         self.stream = sys.stderr if stream is None else stream
-        self._bar = None
+        self._bar: Any = None  # a tqdm bar, made on the first update
         self._tenths = 0
 
     def __call__(self, done: int, total: int) -> None:

@@ -151,7 +151,7 @@ def run(args) -> int:
     from ..service.app import create_app
 
     settings = settings_of(args)
-    where = {}
+    where: dict[str, object] = {}
 
     def announce():
         print(

@@ -20,7 +20,7 @@ from ..model.camera import Camera
 from ..model.luminaire import Luminaire
 from ..model.pose import Pose
 from ..solvers.optim.normal_equations import inverse_normal, normal_matrix
-from ..solvers.optim.refinement import PRIOR_ROWS, evaluate, evaluate_prior
+from ..solvers.optim.residuals import PRIOR_ROWS, evaluate, evaluate_prior
 
 
 @njit(cache=True)

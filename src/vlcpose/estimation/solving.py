@@ -1,9 +1,8 @@
-"""The public entry points `solve`, `solve_points` and `luminaire_in_camera`, and the result they return."""
+"""The public entry points `solve`, `solve_points` and `luminaire_in_camera` (what they return: `result`)."""
 
 from __future__ import annotations
 
 import inspect
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -19,90 +18,21 @@ from ..solvers.optim.points import solve_points as solve_point_batch
 from .assessment import assess
 from .occlusion import all_visible, hidden_mask, recover_hidden
 from .priors import bounds_box, gravity_priors
+from .result import NO_POSE, STATUS_NAME_ROWS, STATUS_NAMES, LuminaireInCamera, PoseResult
+
+# The tracker (vlcpose/track.py, being rewritten by issue 38) reads the order here.
+from .result import ROS_ORDER as _ROS_ORDER  # noqa: F401
 from .weighted import point_sigmas, solve_weighted
 
 DEFAULT_METHOD = "ml"
 DEFAULT_MAX_REPROJECTION = 0.1
-_STATUS_NAMES = np.array([status.NAMES[code] for code in range(max(status.NAMES) + 1)])
-# Each name as a row of its characters' code points: `np.take` of rows costs half of indexing
-# the array of names itself (measured: 63 against 113 us for 20,000 scenes).
-_STATUS_NAME_ROWS = _STATUS_NAMES.view(np.uint32).reshape(_STATUS_NAMES.size, -1)
 # The statuses `_mark_mirrored` leaves alone, as a table indexed by code.
-_NOT_DOUBTFUL = np.isin(np.arange(_STATUS_NAMES.size), status.FITTING + (status.DEGENERATE, status.NOT_LEVEL))
+_NOT_DOUBTFUL = np.isin(np.arange(STATUS_NAMES.size), status.FITTING + (status.DEGENERATE, status.NOT_LEVEL))
 _OPTIONS = {
     name: tuple(p.name for p in inspect.signature(solver).parameters.values() if p.kind is p.KEYWORD_ONLY)
     for name, solver in SOLVERS.items()
 }
 _OPTION_SETS = {name: frozenset(names) for name, names in _OPTIONS.items()}
-# Where each of ROS's pose covariance parameters (x, y, z, rotation about X, Y, Z) stands in ours
-# (rotation about X, Y, Z, then x, y, z).
-_ROS_ORDER = np.array([3, 4, 5, 0, 1, 2])
-# The alternative of a single scene that has none; read-only, so one instance serves every result.
-_NO_POSE = Pose._trusted(np.full((3, 3), np.nan), np.full(3, np.nan))
-
-
-@dataclass(frozen=True, eq=False)
-class PoseResult:
-    """What `solve` returns, for one scene or a batch of N.
-
-    pose: the estimated `Pose` (a NaN pose where status is "degenerate").
-    reprojection_rms: float or (N,), pixels: RMS distance between the image points and the
-        luminaire's vertices projected through `pose`.
-    ok: bool or (N,) bools: whether the pose is trustworthy (status "ok").
-    status: str or (N,) str: "ok" or why not (see `vlcpose.status.MEANINGS`).
-    method: the solver's name.
-    points: (4, 2) or (N, 4, 2) pixels the pose was fitted to, hidden vertices recovered.
-    covariance: (6, 6) or (N, 6, 6), the covariance of (rotation perturbation, position) at the
-        pixel sigma (docs/conventions.md, "Uncertainty"), for the maximum-likelihood method;
-        None for the others, whose estimates are not efficient.
-    alternative: for "ml", the second pose of an "ambiguous" scene (NaN where there is none).
-    """
-
-    pose: Pose
-    reprojection_rms: float | np.ndarray
-    ok: bool | np.ndarray
-    status: str | np.ndarray
-    method: str
-    points: np.ndarray
-    covariance: np.ndarray | None = None
-    alternative: Pose | None = None
-
-    def __len__(self) -> int:
-        return len(self.pose)
-
-    def ros_covariance(self) -> np.ndarray | None:
-        """`covariance` in the order of ROS's geometry_msgs/PoseWithCovariance: the position
-        (x, y, z), m, then the rotation about the world's fixed X, Y and Z axes, rad. The same
-        small world-frame rotation as `covariance`'s, so its blocks only swap places
-        (docs/conventions.md, "Uncertainty"). (6, 6) or (N, 6, 6), row-major as the message's 36
-        numbers; None where `covariance` is."""
-        if self.covariance is None:
-            return None
-        return self.covariance[..., _ROS_ORDER, :][..., _ROS_ORDER]
-
-    @classmethod
-    def _trusted(cls, pose, reprojection_rms, ok, status, method, points, covariance, alternative) -> PoseResult:
-        """A result of `solve`'s own making, set without the frozen dataclass's per-field
-        __setattr__ (which costs a tenth of a single-scene call)."""
-        result = object.__new__(cls)
-        fields = result.__dict__
-        fields["pose"], fields["reprojection_rms"], fields["ok"], fields["status"] = pose, reprojection_rms, ok, status
-        fields["method"], fields["points"], fields["covariance"], fields["alternative"] = (
-            method,
-            points,
-            covariance,
-            alternative,
-        )
-        return result
-
-
-@dataclass(frozen=True, eq=False)
-class LuminaireInCamera:
-    """Section III's result: normal_camera (3,) or (N, 3), unit, pointing away from the camera;
-    vertices_camera (4, 3) or (N, 4, 3), metres, P_1^c..P_4^c."""
-
-    normal_camera: np.ndarray
-    vertices_camera: np.ndarray
 
 
 def _check_inputs(points, camera, luminaire, edge_lines):
@@ -275,7 +205,7 @@ def solve(
     alternative = None
     if estimate.alternative_rotation is not None:
         alternative = Pose._trusted(estimate.alternative_rotation, estimate.alternative_position)
-    names = np.take(_STATUS_NAME_ROWS, codes, axis=0).view(_STATUS_NAMES.dtype).reshape(-1)
+    names = np.take(STATUS_NAME_ROWS, codes, axis=0).view(STATUS_NAMES.dtype).reshape(-1)
     return PoseResult._trusted(
         Pose._trusted(rotation, position), rms, ok, names, method, batch, estimate.covariance, alternative
     )
@@ -319,7 +249,7 @@ def _scene_result(
         code = int(codes[0])
     alternative = None
     if scene.covariance is not None:
-        alternative = _NO_POSE
+        alternative = NO_POSE
         if scene.alternative_rotation is not None:
             alternative = Pose._trusted(scene.alternative_rotation, scene.alternative_position, read_only=True)
     return PoseResult._trusted(
@@ -440,7 +370,7 @@ def solve_points(
             raise DegenerateGeometryError(
                 "points: fewer than three points seen, or no pose puts them all in front of the camera"
             )
-        alternative = _NO_POSE
+        alternative = NO_POSE
         if code == status.AMBIGUOUS:
             alternative = Pose._trusted(alt_rotation[0], alt_position[0])
         return PoseResult._trusted(
@@ -453,7 +383,7 @@ def solve_points(
             covariance[0],
             alternative,
         )
-    names = np.take(_STATUS_NAME_ROWS, codes, axis=0).view(_STATUS_NAMES.dtype).reshape(-1)
+    names = np.take(STATUS_NAME_ROWS, codes, axis=0).view(STATUS_NAMES.dtype).reshape(-1)
     return PoseResult._trusted(
         Pose._trusted(rotation, position),
         rms,

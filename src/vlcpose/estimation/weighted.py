@@ -15,7 +15,7 @@ another pose. It is found here in two steps, the core left as it is:
    parametrisation of docs/conventions.md); then the core's tests on the weighted minima: the
    chi-square law of 2m - 6 degrees of freedom for m points seen ("inconsistent"; a second
    minimum within it: "ambiguous"), the reprojection RMS against the seen points' image
-   diagonal, and "uncertain" by `ml.MAX_RELATIVE_DEVIATION`. The covariance is
+   diagonal, and "uncertain" by `verdict.MAX_RELATIVE_DEVIATION`. The covariance is
    (J^T W J)^-1, W = diag(1 / sigma_i^2): the Cramer-Rao bound's expression at the estimate.
 
 A map known to `world_sigma_m` (each point's position error, metres) adds to each point's
@@ -36,9 +36,9 @@ import math
 import numpy as np
 
 from .. import status
-from ..solvers.optim.ml import MAX_RELATIVE_DEVIATION, chi_square_quantile
-from ..solvers.optim.points import _EXACT_FIT
-from ..solvers.optim.refinement import evaluate, rotate_left
+from ..solvers.optim.points import EXACT_FIT
+from ..solvers.optim.residuals import evaluate, rotate_left
+from ..solvers.optim.verdict import MAX_RELATIVE_DEVIATION, chi_square_quantile
 
 # The polish starts at the core's minimum, a few steps from the weighted one: it stops when the
 # step's predicted decrease falls below this fraction of the cost, or after MAX_STEPS.
@@ -102,7 +102,7 @@ def solve_weighted(
         rotation[n], position[n], covariance[n], rms[n] = best[0], best[1], best[3], best[4]
         alt_rotation[n], alt_position[n] = np.nan, np.nan
         count = int(seen.sum())
-        limit = max(chi_square_quantile(probability, 2 * count - 6), _EXACT_FIT)
+        limit = max(chi_square_quantile(probability, 2 * count - 6), EXACT_FIT)
         if codes[n] == status.INCONSISTENT or not best[2] <= limit:
             codes[n] = status.INCONSISTENT
         elif len(minima) > 1 and minima[1][2] <= limit:
@@ -163,7 +163,7 @@ def _settled(rotation, position, world, points, camera, sigmas, world_sigmas):
 
 
 def _assessed(minimum, seen_points, centre, max_reprojection) -> int:
-    """The core's `ml.assessed_status` on a weighted minimum that fits."""
+    """The core's `verdict.assessed_status` on a weighted minimum that fits."""
     _, t, _, cov, rms, _ = minimum
     diagonal = math.hypot(*np.ptp(seen_points, axis=0))
     if not rms <= max_reprojection * diagonal:

@@ -8,6 +8,7 @@ import csv
 import json
 import math
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -44,7 +45,7 @@ def _tracked_columns(tracked) -> list[dict]:
     quaternions, ros_covariances = tracked.poses.quaternion(), tracked.ros_covariances()
     columns = []
     for i in range(len(tracked)):
-        row = {"filtered_status": str(tracked.status[i])}
+        row: dict[str, Any] = {"filtered_status": str(tracked.status[i])}
         row.update({f"filtered_{axis}_m": float(v) for axis, v in zip("xyz", tracked.poses.position[i])})
         row.update({f"filtered_{name}_deg": float(v) for name, v in zip(("phi", "theta", "psi"), angles[i])})
         row.update({f"filtered_q{axis}": float(v) for axis, v in zip("xyzw", quaternions[i])})
@@ -60,7 +61,7 @@ def _frame_rows(located) -> list[dict]:
     quaternions, ros_covariances = result.pose.quaternion(), result.ros_covariance()
     rows = []
     for i, k in enumerate(located.frame_indices):
-        row = {
+        row: dict[str, Any] = {
             "frame": int(k),
             "time_s": float(located.times[i]),
             "status": str(result.status[i]),
@@ -99,7 +100,7 @@ def photo_row(index: int, name, time: float, located, site) -> dict:
     """One frame's row of a pose file, columns named with their units as `pose_rows`'s (NaN,
     and no covariance, where the frame has no pose); `beacons` is pose.json's list (the JSON
     file's rows keep it, a CSV's do not)."""
-    row = {"frame": index}
+    row: dict[str, Any] = {"frame": index}
     row.update({"file": name} if name is not None else {"time_s": time})
     row.update({"status": located.status, "ok": located.ok, "beacons_used": int((located.beacon >= 0).sum())})
     result = located.result

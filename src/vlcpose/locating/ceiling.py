@@ -42,7 +42,8 @@ from ..association.panels import (
     identify_by_site,
     track_panels,
 )
-from ..estimation.solving import PoseResult, solve_points
+from ..estimation.result import PoseResult
+from ..estimation.solving import solve_points
 from ..model.camera import Camera
 from ..model.capture import Capture, CaptureArgumentError, CaptureError, require
 from ..model.site import Site

@@ -17,7 +17,8 @@ import numpy as np
 
 from ..association.order import align, cyclic, lines_for, reversed_is_better
 from ..association.transmitter import vertex_brightness
-from ..estimation.solving import PoseResult, solve
+from ..estimation.result import PoseResult
+from ..estimation.solving import solve
 from ..model.camera import Camera
 from ..model.capture import Capture, CaptureError, require
 from ..model.luminaire import Luminaire
@@ -114,7 +115,10 @@ def locate(
     origin = capture.roi_origin if roi else (0, 0)
     starts = [0] if roi else list(range(0, frames.shape[0], window))
     geometry = capture.key_frame[None] if roi else None
-    vertices, lines, hidden, previous = [], [], [], None
+    vertices: list[np.ndarray] = []
+    lines: list[np.ndarray | None] = []
+    hidden: list[np.ndarray] = []
+    previous = None
     for count, start in enumerate(starts):
         image = geometry[0] if roi else frames[start : start + window].max(axis=0)
         try:

@@ -25,12 +25,14 @@ import numpy as np
 
 from ..association.beacons import Assignment, assign
 from ..errors import DegenerateGeometryError, OptionError
-from ..estimation.solving import PoseResult, solve_points
+from ..estimation.result import PoseResult
+from ..estimation.solving import solve_points
 from ..estimation.weighted import combined_sigmas
 from ..model.camera import Camera
 from ..model.pose import Pose
 from ..model.site import Site
-from ..vision.beacons import BlobSet, find_blobs
+from ..vision.beacons import find_blobs
+from ..vision.blobs import BlobSet
 from ..vision.tones import Tone, measure_frequency
 
 # Statuses of a pose a solve can be trusted to have found, if not as "ok": an assignment whose
@@ -276,7 +278,7 @@ def _missing_reason(blobs: BlobSet, tones, assignment: Assignment, site: Site) -
     """The reason line of "too-few-beacons": what the photo held instead."""
     if not blobs.blobs and not blobs.rejected:
         return "no light in the photo bright enough above its background to be a beacon"
-    rejected = {}
+    rejected: dict[str, int] = {}
     for region in blobs.rejected:
         rejected[region.reason] = rejected.get(region.reason, 0) + 1
     parts = [f"{count} {reason}" for reason, count in sorted(rejected.items())]

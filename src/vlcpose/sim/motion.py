@@ -23,7 +23,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import OptionError
-from ..estimation.solving import PoseResult, solve
+from ..estimation.result import PoseResult
+from ..estimation.solving import solve
 from ..model import rotation as rot
 from ..model.camera import Camera
 from ..model.luminaire import Luminaire

@@ -17,7 +17,7 @@ from ..errors import OptionError
 from ..estimation.priors import bounds_box, gravity_priors
 from ..model.camera import Camera
 from ..model.luminaire import Luminaire
-from .minimal import absolute_orientation, vp4l
+from .minimal import absolute_orientation, vp4l, vp4l_height
 from .minimal.camera_frame import CameraFrameLuminaire, reconstruct
 from .minimal.vp4l import Estimate, SceneEstimate
 from .optim import lockstep, ml
@@ -94,9 +94,9 @@ def vp4l_dh(
     the luminaire's highest vertex) with grid steps `steps` in metres."""
     heights = _camera_height(camera_height, observation.points.shape[0])
     if heights is not None:
-        return vp4l.dh_plan(observation.reconstruct(), luminaire, heights)
+        return vp4l_height.dh_plan(observation.reconstruct(), luminaire, heights)
     room_height, steps = _search_range(luminaire, room_height, steps)
-    return vp4l.dh_search(observation.reconstruct(), luminaire, room_height, steps)
+    return vp4l_height.dh_search(observation.reconstruct(), luminaire, room_height, steps)
 
 
 def vp4l_algorithm(

@@ -5,7 +5,7 @@ exposure, W(r), and the light of the whole blob, core and glow alike, is scaled 
 light is M(r) = W(r) m(r), the bands' wave times the blob's envelope m (its light per row when
 always on: a disc's chords, a glow's bell, the irregular outline of a defocused LED). In logs
 the two add, log M = log m + log W: a smooth envelope plus a periodic wave of `f row_time` cycles
-a row. `fit_bands` fits that sum to a blob's row profile (`beacons.Blob.profile`);
+a row. `fit_bands` fits that sum to a blob's row profile (`blobs.Blob.profile`);
 `measure_frequency` gives its tone in Hz.
 """
 
@@ -18,6 +18,7 @@ import numpy as np
 
 from ..checks import positive_scalar
 from ..errors import OptionError
+from .blobs import Blob
 
 # The bands: a periodic wave of these harmonics (an exposure-smoothed square wave, clipped or
 # not, in logs). The envelope: a polynomial of this degree in the row over the blob's rows.
@@ -152,17 +153,15 @@ def fit_bands(profile, noise, *, low: float | None = None, high: float | None = 
 def measure_frequency(blob, row_time: float, *, frequency_range=None) -> Tone:
     """The tone of a blob from the bands of its profile along the sensor's rows (`fit_bands`).
 
-    blob: a `beacons.Blob`; row_time: s between sensor rows (`Camera.row_time`).
+    blob: a `blobs.Blob`; row_time: s between sensor rows (`Camera.row_time`).
     frequency_range: (low, high) Hz searched; default from one band period across the profile
     to a period of three rows. NaN with a reason: "too few rows" (under MIN_PROFILE_ROWS),
     "no bands" (the wave explains under half the profile's variance about its envelope: a
     steady lamp, a window), "at the range's edge" (the best fit is at an end of the range).
     """
-    from .beacons import Blob
-
     row_time = positive_scalar(row_time, "row_time")
     if not isinstance(blob, Blob):
-        raise OptionError(f"blob must be a vlcpose.vision.beacons.Blob, got {type(blob).__name__}")
+        raise OptionError(f"blob must be a vlcpose.vision.blobs.Blob, got {type(blob).__name__}")
     low = high = None
     if frequency_range is not None:
         try:

@@ -6,7 +6,7 @@ from hypothesis import given
 
 import vlcpose
 from vlcpose.sim import observe, orientation_errors, random_scenes, table2_luminaire, table3_camera
-from vlcpose.solvers.minimal.vp4l import search_grids
+from vlcpose.solvers.minimal.vp4l_height import search_grids
 
 from ...conftest import position_error, rotation_error, scenes
 

@@ -15,7 +15,7 @@ import vlcpose
 from vlcpose.jit import cache as jit_cache
 from vlcpose.jit import precompile
 from vlcpose.sim import observe, random_scenes, table2_luminaire
-from vlcpose.solvers.optim import lockstep
+from vlcpose.solvers.optim import lanes
 
 _FIELDS = ("status", "reprojection_rms", "covariance")
 
@@ -42,21 +42,21 @@ def _assert_same_rows(a, b, rows_a, rows_b, context):
 
 
 def test_a_scene_gets_the_same_result_whatever_runs_beside_it():
-    camera, lum, pixels = _hard_batch(3 * lockstep.LANES + 5, seed=61)
+    camera, lum, pixels = _hard_batch(3 * lanes.LANES + 5, seed=61)
     whole = vlcpose.solve(pixels, camera, lum, sigma_px=4.0, check_mirror=False)
     assert {"degenerate", "ambiguous", "ok", "uncertain"} <= set(whole.status)
     order = np.random.default_rng(62).permutation(len(pixels))
     shuffled = vlcpose.solve(pixels[order], camera, lum, sigma_px=4.0, check_mirror=False)
     _assert_same_rows(whole, shuffled, order, slice(None), "shuffled batch")
     start = 0
-    for size in (1, 2, lockstep.LANES - 1, lockstep.LANES, lockstep.LANES + 1, 7):
+    for size in (1, 2, lanes.LANES - 1, lanes.LANES, lanes.LANES + 1, 7):
         part = vlcpose.solve(pixels[start : start + size], camera, lum, sigma_px=4.0, check_mirror=False)
         _assert_same_rows(whole, part, slice(start, start + size), slice(None), f"rows {start}..{start + size}")
         start += size
 
 
 @settings(max_examples=15, deadline=None)
-@given(seed=st.integers(0, 2**31 - 1), repeats=st.integers(2, 3 * lockstep.LANES))
+@given(seed=st.integers(0, 2**31 - 1), repeats=st.integers(2, 3 * lanes.LANES))
 def test_copies_of_one_scene_on_every_lane_agree(seed, repeats):
     # The copies reach the lanes at different moments of the other lanes' refinements; a
     # degenerate scene among them takes no lane.

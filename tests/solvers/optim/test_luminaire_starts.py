@@ -8,7 +8,7 @@ import vlcpose
 from vlcpose.estimation.bounds import position_rms
 from vlcpose.model import rotation as rot
 from vlcpose.sim import observe, random_scenes, table2_luminaire
-from vlcpose.solvers.optim import luminaire_starts, refinement
+from vlcpose.solvers.optim import luminaire_model, residuals
 
 from ...conftest import position_error
 
@@ -32,8 +32,8 @@ def test_cost_only_evaluation_matches_the_full_one():
             s.camera.coefficients,
             False,
         )
-        cost, front = refinement.evaluate(*args, full_jacobian, full_residual)
-        cost_only, front_only = luminaire_starts.pose_cost(
+        cost, front = residuals.evaluate(*args, full_jacobian, full_residual)
+        cost_only, front_only = luminaire_model.pose_cost(
             tuple(s.poses.rotation[i].ravel()),
             tuple(s.poses.position[i]),
             tuple(s.luminaire.vertices_world.ravel()),

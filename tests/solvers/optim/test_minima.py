@@ -4,17 +4,17 @@ import numpy as np
 
 from vlcpose.sim import observe, random_scenes, table2_luminaire
 from vlcpose.solvers import TEST_PROBABILITY
-from vlcpose.solvers.optim import luminaire_starts, minima, ml, refinement, starts
+from vlcpose.solvers.optim import luminaire_model, luminaire_starts, minima, ml, refinement, residuals, starts, verdict
 
 
 def _scene_record(pixels, camera, luminaire):
     """The one-slot scene record of one scene, pixels (4, 2), with no minimum, and the block
     holding its four starts, as `ml.solve_one` makes them."""
     fx, fy, cx, cy, d, distorted = ml.unpack_camera(camera.parameters)
-    geometry = luminaire_starts.luminaire_geometry(luminaire.parameters)
+    geometry = luminaire_model.luminaire_geometry(luminaire.parameters)
     scene, block = np.empty(minima.SCENE_FIELDS), luminaire_starts.empty_block()
     assert luminaire_starts.scene_starts(
-        pixels[np.newaxis], np.nan, ml.NO_PRIORS, geometry, fx, fy, cx, cy, d, distorted, block, scene
+        pixels[np.newaxis], np.nan, verdict.NO_PRIORS, geometry, fx, fy, cx, cy, d, distorted, block, scene
     )
     return scene, block
 
@@ -38,12 +38,12 @@ def _refine_from(q, t, pixels, camera, luminaire, scene, limit, screen):
         c.coefficients,
         False,
         refinement.workspace(10),
-        ml.IMPLAUSIBLE * limit,
+        verdict.IMPLAUSIBLE * limit,
         screen,
         known,
         minimum,
         tuple(luminaire.center),
-        refinement.NO_PRIOR,
+        residuals.NO_PRIOR,
     )
     return cost, upper, (rotation, position)
 
@@ -53,7 +53,7 @@ def test_a_screened_start_leads_only_to_a_minimum_that_could_not_matter():
     sigma = 0.45
     s = random_scenes(200, luminaire=lum, seed=58)
     pixels = observe(s.pixels, sigma, 1, seed=59)
-    limit = ml.chi_square_quantile(TEST_PROBABILITY, 2) * sigma * sigma
+    limit = verdict.chi_square_quantile(TEST_PROBABILITY, 2) * sigma * sigma
     centre = tuple(lum.center)
     c = s.camera
     screened = 0

@@ -10,7 +10,7 @@ import vlcpose
 from vlcpose.estimation.bounds import position_rms
 from vlcpose.model import rotation as rot
 from vlcpose.sim import observe, random_scenes, table2_camera, table2_luminaire
-from vlcpose.solvers.optim import ml
+from vlcpose.solvers.optim import ml, verdict
 
 from ...conftest import position_error, rotation_error, scenes
 
@@ -174,8 +174,8 @@ def test_poses_whose_error_bars_exceed_a_tenth_of_the_distance_are_uncertain_and
     relative = spread / np.linalg.norm(result.pose.position - lum.center, axis=1)
     uncertain = result.status == "uncertain"
     assert uncertain.any() and not result.ok[uncertain].any()
-    assert np.all(relative[uncertain] > ml.MAX_RELATIVE_DEVIATION)
-    assert np.all(relative[result.ok] <= ml.MAX_RELATIVE_DEVIATION)
+    assert np.all(relative[uncertain] > verdict.MAX_RELATIVE_DEVIATION)
+    assert np.all(relative[result.ok] <= verdict.MAX_RELATIVE_DEVIATION)
     # Gross failure as the issue defines it: beyond 5 times the scene's bound and beyond 5 cm.
     bound = position_rms(vlcpose.crlb(s.camera, lum, s.poses, sigma))
     error = position_error(result, s)
@@ -231,11 +231,11 @@ def test_chi_square_quantiles_of_even_degrees_of_freedom_have_the_upper_tail_ask
     def tail(q, dof):
         return sum(np.exp(-q / 2) * (q / 2) ** j / math.factorial(j) for j in range(dof // 2))
 
-    assert ml.chi_square_quantile(1e-6, 2) == -2.0 * np.log(1e-6)
+    assert verdict.chi_square_quantile(1e-6, 2) == -2.0 * np.log(1e-6)
     for dof in range(4, 22, 2):
         for probability in (1e-2, 1e-6, 1e-9):
-            assert tail(ml.chi_square_quantile(probability, dof), dof) == pytest.approx(probability, rel=1e-9)
-    assert ml.chi_square_quantile(1e-6, 0) == 0.0
+            assert tail(verdict.chi_square_quantile(probability, dof), dof) == pytest.approx(probability, rel=1e-9)
+    assert verdict.chi_square_quantile(1e-6, 0) == 0.0
 
 
 def test_a_view_of_a_batch_runs_the_single_scene_code_the_build_compiled():

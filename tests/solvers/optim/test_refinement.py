@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 import vlcpose
 from vlcpose.model import rotation as rot
 from vlcpose.sim import observe, random_scenes, table2_luminaire
-from vlcpose.solvers.optim import refinement
+from vlcpose.solvers.optim import basins, refinement, residuals
 
 from ...conftest import cameras, point_scene, scenes
 
@@ -33,7 +33,7 @@ def test_jacobian_matches_finite_differences(s):
     rotation, position, world, pixels = _scene_arrays(s, 0)
     c = s.camera
     jacobian, residual = np.empty((8, 6)), np.empty(8)
-    refinement.evaluate(
+    residuals.evaluate(
         rotation,
         position,
         world,
@@ -56,7 +56,7 @@ def test_jacobian_matches_finite_differences(s):
             delta[k] = sign * h
             r = rot.from_rotvec(delta[:3]) @ rotation
             out = np.empty(8)
-            refinement.evaluate(
+            residuals.evaluate(
                 r,
                 position + delta[3:],
                 world,
@@ -94,7 +94,7 @@ def test_the_step_retraction_is_a_rotation_that_agrees_with_the_exponential_to_s
     for size in (1e-1, 1e-2, 1e-3):
         omega = size * rng.normal(size=3)
         out = np.empty((3, 3))
-        refinement.rotate_left(*omega, start, out)
+        residuals.rotate_left(*omega, start, out)
         np.testing.assert_allclose(out @ out.T, np.eye(3), atol=1e-14)
         exact = rot.from_rotvec(omega) @ start
         # The difference is third order in |omega|.
@@ -112,7 +112,7 @@ def test_a_start_in_a_minimums_basin_is_explained_and_the_other_branch_is_not():
     for i in np.flatnonzero(result.ok):
         rotation, position = result.pose.rotation[i].copy(), result.pose.position[i].copy()
         jacobian, residual = np.empty((8, 6)), np.empty(8)
-        cost, _ = refinement.evaluate(
+        cost, _ = residuals.evaluate(
             rotation,
             position,
             lum.vertices_world,
@@ -133,7 +133,7 @@ def test_a_start_in_a_minimums_basin_is_explained_and_the_other_branch_is_not():
         offset *= 2.0 / np.linalg.norm(np.linalg.solve(np.linalg.cholesky(result.covariance[i]), offset))
         near_rotation = rot.from_rotvec(offset[:3]) @ rotation
         near_position = position + offset[3:]
-        near_cost, _ = refinement.evaluate(
+        near_cost, _ = residuals.evaluate(
             near_rotation,
             near_position,
             lum.vertices_world,
@@ -148,14 +148,14 @@ def test_a_start_in_a_minimums_basin_is_explained_and_the_other_branch_is_not():
             residual,
         )
         minimum = (tuple(rotation.ravel()), tuple(position), cost, tuple(hessian[np.triu_indices(6)]))
-        explained_near += refinement.in_basin(
+        explained_near += basins.in_basin(
             near_cost, tuple(near_rotation.ravel()), tuple(near_position), *minimum, centre
         )
         # The mirror pose behind the camera reprojects identically but is far away: never explained.
         half_turn = 2 * np.outer(lum.order_normal, lum.order_normal) - np.eye(3)
         mirror_rotation = half_turn @ rotation
         mirror_position = lum.center + half_turn @ (lum.center - position)
-        explained_mirror += refinement.in_basin(
+        explained_mirror += basins.in_basin(
             cost, tuple(mirror_rotation.ravel()), tuple(mirror_position), *minimum, centre
         )
     assert explained_near == result.ok.sum() and explained_mirror == 0
@@ -171,7 +171,7 @@ def _refined(rotation, position, world, pixels, camera, rng):
     start_rotation = np.ascontiguousarray(rot.from_rotvec(offset * rng.normal(size=3) / np.sqrt(3)) @ rotation)
     start_position = position + offset * distance * rng.normal(size=3) / np.sqrt(3)
     c = camera
-    work = refinement.workspace(2 * len(world) + refinement.PRIOR_ROWS)
+    work = refinement.workspace(2 * len(world) + residuals.PRIOR_ROWS)
     cost, _ = refinement.refine(
         start_rotation,
         start_position,
@@ -189,7 +189,7 @@ def _refined(rotation, position, world, pixels, camera, rng):
         False,
         _NO_MINIMUM,
         tuple(centre),
-        refinement.NO_PRIOR,
+        residuals.NO_PRIOR,
     )
     return start_rotation, start_position, cost
 
@@ -256,7 +256,7 @@ def test_a_step_behind_the_camera_is_refused_and_a_start_behind_it_is_no_start()
         False,
         _NO_MINIMUM,
         tuple(world.mean(axis=0)),
-        refinement.NO_PRIOR,
+        residuals.NO_PRIOR,
     )
     assert cost == np.inf and not any(upper)
 

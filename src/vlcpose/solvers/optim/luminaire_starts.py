@@ -20,17 +20,19 @@ import math
 import numpy as np
 from numba import njit
 
-from ...jit.flags import COUNTING, INLINED, INLINED_FAST
-from ...model.camera import undistort
+from ...jit.flags import COUNTING, INLINED
 from .. import soa
 from ..minimal import p3p
 from ..minimal.absolute_orientation import absolute_orientation
 from ..minimal.camera_frame import REASON_HORIZON, REASON_NON_CONVEX, REASON_NONE, reconstruct_scene
-from ..minimal.planar import adjugate, planar_branches, square_to_quad
-from ..minimal.vp4l import basic_row, dh_row, plan_pose
-from ..vec3 import centroid, row, rows4, scale
+from ..minimal.planar import planar_branches
+from ..minimal.vp4l import basic_row, plan_pose
+from ..minimal.vp4l_height import dh_row
+from ..vec3 import row, scale
+from .basins import BASIN_TRACE, near, rows_dot
+from .luminaire_model import _TRIPLES, ray, start_cost, world12
 from .minima import with_starts_at
-from .refinement import BASIN_TRACE, near, prior_cost, prior_of, project_vertex, rows9, rows_dot
+from .residuals import prior_of, rows9
 from .starts import BLOCK, START_FIELDS, STARTS, cost_field, put_order, put_start, start_costs, start_pose
 
 # A block: the starts first (`starts`), then what `block_starts` computes them from: u, v of
@@ -47,90 +49,6 @@ from .starts import BLOCK, START_FIELDS, STARTS, cost_field, put_order, put_star
     _BLOCK_PRIOR,
     BLOCK_FIELDS,
 ) = soa.layout(8, 1, 8, 1, 1, 3, 12, 4, first=START_FIELDS)
-# Vertex triples for P3P starts: each leaves one vertex out.
-_TRIPLES = ((1, 2, 3), (0, 2, 3), (0, 1, 3), (0, 1, 2))
-
-
-@njit(**INLINED)
-def world12(world):
-    """The world vertices as a 12-tuple, x, y, z of each, from four 3-tuples (`vec3.rows4`, the
-    first of `luminaire_geometry`)."""
-    return world[0] + world[1] + world[2] + world[3]
-
-
-@njit(**INLINED)
-def luminaire_geometry(luminaire):
-    """What the starts need from `Luminaire.parameters`, as a tuple of tuples (`starts_of`'
-    geometry): the world vertices as four 3-tuples and their centre, the order normal,
-    world_from_luminaire (rows), the vertices in the luminaire's own frame, the area, whether it
-    is level, its up sign, and the projective map from the unit square to the luminaire's frame
-    that `planar.planar_branches` takes."""
-    vertices_world = luminaire[0:12].reshape(4, 3)
-    vertices_luminaire = luminaire[24:32].reshape(4, 2)
-    x = (vertices_luminaire[0, 0], vertices_luminaire[1, 0], vertices_luminaire[2, 0], vertices_luminaire[3, 0])
-    y = (vertices_luminaire[0, 1], vertices_luminaire[1, 1], vertices_luminaire[2, 1], vertices_luminaire[3, 1])
-    world_from_luminaire = luminaire[15:24].reshape(3, 3)
-    world = rows4(vertices_world)
-    return (
-        world,
-        centroid(world),
-        (luminaire[12], luminaire[13], luminaire[14]),
-        (row(world_from_luminaire, 0), row(world_from_luminaire, 1), row(world_from_luminaire, 2)),
-        ((x[0], y[0]), (x[1], y[1]), (x[2], y[2]), (x[3], y[3])),
-        luminaire[32],
-        luminaire[33] != 0.0,
-        luminaire[34],
-        adjugate(square_to_quad(x, y)),
-    )
-
-
-@njit(**COUNTING)
-def unpack_luminaire(luminaire):
-    """From `Luminaire.parameters`: the world vertices (4, 3), and its `luminaire_geometry`."""
-    return luminaire[0:12].reshape(4, 3), luminaire_geometry(luminaire)
-
-
-@njit(**INLINED)
-def ray(u, v, fx, fy, cx, cy, d, distorted):
-    """The viewing ray (3-tuple, z = 1) of pixel (u, v)."""
-    # The focal lengths' reciprocals, which the compiler computes once for a block's loop.
-    x, y = (u - cx) * (1.0 / fx), (v - cy) * (1.0 / fy)
-    if distorted:
-        x, y = undistort(x, y, d)
-    return x, y, 1.0
-
-
-@njit(**INLINED_FAST)
-def _vertex_cost(sums, i, q, t, w, pixels, fx, fy, cx, cy, d, distorted):
-    """`pose_cost`'s sums with vertex i added."""
-    cost, front = sums
-    ahead, ru, rv, _, _, _, _, _, _ = project_vertex(
-        q, t, w[3 * i], w[3 * i + 1], w[3 * i + 2], pixels[2 * i], pixels[2 * i + 1], fx, fy, cx, cy, d, distorted
-    )
-    return cost + (ru * ru + rv * rv), front & ahead
-
-
-@njit(**INLINED_FAST)
-def pose_cost(q, t, w, pixels, fx, fy, cx, cy, d, distorted):
-    """`evaluate`'s (sum of squares, all vertices in front) without derivatives, for the pose
-    (q, t) as tuples, the world vertices `w` as a 12-tuple and their pixels as an 8-tuple.
-    Four vertices, unrolled and without a branch, for `block_starts`' SIMD loop (which a loop
-    over K points would stop)."""
-    sums = (0.0, True)
-    sums = _vertex_cost(sums, 0, q, t, w, pixels, fx, fy, cx, cy, d, distorted)
-    sums = _vertex_cost(sums, 1, q, t, w, pixels, fx, fy, cx, cy, d, distorted)
-    sums = _vertex_cost(sums, 2, q, t, w, pixels, fx, fy, cx, cy, d, distorted)
-    return _vertex_cost(sums, 3, q, t, w, pixels, fx, fy, cx, cy, d, distorted)
-
-
-@njit(**INLINED_FAST)
-def start_cost(q, t, w, pixels, fx, fy, cx, cy, d, distorted, prior):
-    """A start's sum of squares (`pose_cost`, plus the gravity prior's `refinement.prior_cost`,
-    as the refinement's cost), +inf for a start that is not finite or has a vertex behind the
-    camera (a NaN in the pose gives a NaN sum)."""
-    cost, front = pose_cost(q, t, w, pixels, fx, fy, cx, cy, d, distorted)
-    cost += prior_cost(q, prior)
-    return cost if front & math.isfinite(cost) else np.inf
 
 
 @njit(**INLINED)
@@ -299,7 +217,7 @@ def block_starts(block, count, geometry, w, fx, fy, cx, cy, coefficients, distor
 
 @njit(**INLINED)
 def apart(q_a, t_a, q_b, t_b, centre):
-    """Whether pose b lies outside the basin test's reach of pose a (`refinement.in_basin`'s
+    """Whether pose b lies outside the basin test's reach of pose a (`basins.in_basin`'s
     bounds on rotation and position): a second start that could only descend to the first's
     minimum is no second start."""
     trace = rows_dot(q_a, 0, q_b, 0) + rows_dot(q_a, 1, q_b, 1) + rows_dot(q_a, 2, q_b, 2)

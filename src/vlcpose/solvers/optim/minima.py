@@ -18,8 +18,9 @@ from numba import njit
 from ... import status
 from ...jit.flags import INLINED
 from .. import soa
+from .basins import fits, in_basin, near
 from .normal_equations import NO_INVERSE, normal_inverse
-from .refinement import SCREEN, fits, in_basin, near
+from .refinement import SCREEN
 from .starts import STARTS, cost_of_start, ordered_start, start_position, start_rotation
 
 # The minima found (at most one per start: rotation rows, position, sum of squares, J^T J as

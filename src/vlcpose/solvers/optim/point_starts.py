@@ -23,9 +23,10 @@ from numba import njit
 from ...jit.flags import COUNTING, INLINED
 from ..minimal import p3p
 from ..vec3 import row
-from .luminaire_starts import apart, ray
+from .luminaire_model import ray
+from .luminaire_starts import apart
 from .minima import with_starts_at
-from .refinement import evaluate, prior_cost, rows9
+from .residuals import evaluate, prior_cost, rows9
 from .starts import STARTS, put_order, put_start, start_costs, start_pose
 
 TRIPLES = 4

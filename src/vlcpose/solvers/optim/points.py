@@ -2,7 +2,7 @@
 scenes: the starts of a point set (`point_starts`), then a luminaire's steps, which take any K
 (`ml.refine_scene`: the refinements by `refinement.refine`, the minima, the ambiguity and
 consistency tests at the chi-square law of the 2m - 6 degrees of freedom of m points seen), and
-`ml.assessed_status`. A single scene is a batch of one: the same compiled code.
+`verdict.assessed_status`. A single scene is a batch of one: the same compiled code.
 """
 
 from __future__ import annotations
@@ -15,35 +15,27 @@ from numba import njit
 from ... import status
 from ...jit.flags import INLINED
 from .minima import NO_SCENE, SCENE_FIELDS, UNBOUNDED
-from .ml import (
-    NO_PRIORS,
-    assessed_status,
-    chi_square_quantile,
-    empty_outputs,
-    pixel_cost,
-    prior_dof,
-    put_scene,
-    refine_scene,
-    unpack_camera,
-)
+from .ml import empty_outputs, put_scene, refine_scene, unpack_camera
 from .point_starts import point_starts, seen_points
-from .refinement import PRIOR_ROWS, prior_of, workspace
+from .refinement import workspace
+from .residuals import PRIOR_ROWS, prior_of
 from .starts import BLOCK, START_FIELDS
+from .verdict import NO_PRIORS, assessed_status, chi_square_quantile, pixel_cost, prior_dof
 
 # The chi-square limit of three points, which have no degree of freedom left: every minimum fits
 # them exactly, to rounding, so this allowance (pixels^2 at 1 px) only admits those; a second
 # one makes the scene "ambiguous".
-_EXACT_FIT = 1e-12
+EXACT_FIT = 1e-12
 
 
 def chi_square_limits(count: int, sigma_px: float, probability: float, extra_dof: int = 0) -> np.ndarray:
     """The sum of squares past which a fit of m points seen is implausible, pixels^2, for m =
     0..count: the chi-square quantile of 2m - 6 degrees of freedom (and `extra_dof`, a prior's)
-    at upper tail `probability` times sigma_px^2 (`_EXACT_FIT` times it for none; NaN below
+    at upper tail `probability` times sigma_px^2 (`EXACT_FIT` times it for none; NaN below
     three points)."""
     limits = np.full(count + 1, np.nan)
     for m in range(3, count + 1):
-        limits[m] = max(chi_square_quantile(probability, 2 * m - 6 + extra_dof), _EXACT_FIT) * sigma_px * sigma_px
+        limits[m] = max(chi_square_quantile(probability, 2 * m - 6 + extra_dof), EXACT_FIT) * sigma_px * sigma_px
     return limits
 
 
