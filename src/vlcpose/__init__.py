@@ -15,8 +15,12 @@ _jit_cache.announce_compiles()
 
 from . import sim, vlc  # subpackages used as vlcpose.sim..., vlcpose.vlc...
 from .errors import (
+    ArgumentError,
     CameraError,
+    CaptureArgumentError,
+    CaptureError,
     DegenerateGeometryError,
+    DetectionError,
     LuminaireError,
     NonFiniteError,
     OcclusionError,
@@ -24,6 +28,7 @@ from .errors import (
     PoseError,
     ShapeError,
     SiteError,
+    VlcError,
     VlcposeError,
 )
 from .estimation.bounds import crlb
@@ -64,6 +69,11 @@ def __getattr__(name):
 
 
 __all__ = [
+    "ArgumentError",
+    "CaptureArgumentError",
+    "CaptureError",
+    "DetectionError",
+    "VlcError",
     "sim",
     "vlc",
     "Camera",

@@ -1,4 +1,5 @@
-"""The exceptions of vlcpose: every bad input raises a subclass of :class:`VlcposeError`."""
+"""The exceptions of vlcpose, every one of them here: every bad input raises a subclass of
+:class:`VlcposeError` (itself a ValueError)."""
 
 
 class VlcposeError(ValueError):
@@ -41,6 +42,14 @@ class OptionError(VlcposeError):
     """A solver was called with an unknown method or an invalid option."""
 
 
+class DetectionError(VlcposeError):
+    """No luminaire, or not the expected number of LEDs, in an image."""
+
+
+class VlcError(VlcposeError):
+    """A luminaire that the frame cannot carry, or a malformed VLC argument."""
+
+
 class ArgumentError(VlcposeError):
     """Bad or missing input blamed on named arguments. The message is a template: a `{field}`
     given a value when raised is that value (`{path!r}`), any other field is an argument's name,
@@ -60,3 +69,11 @@ class _Spelling(dict):
 
     def __missing__(self, name: str) -> str:
         return f"{name}="
+
+
+class CaptureError(VlcposeError):
+    """A capture or capture file that cannot be used: missing, unreadable or inconsistent."""
+
+
+class CaptureArgumentError(CaptureError, ArgumentError):
+    """What a capture lacks and its caller must give, named as an argument (see ArgumentError)."""

@@ -1,5 +1,111 @@
-"""The statuses a pose result can carry, as small integer codes inside the solvers."""
+"""Every status vlcpose reports, in one vocabulary: `Status`, whose values are the strings the
+results carry (a `Status` is a `str`: `result.status == Status.OK` and `== "ok"` agree), each with
+its meaning in `MEANINGS`; the groups say which result carries which (`SOLVE`, `PHOTO`, `FRAME`,
+`LUMINAIRE`, `ASSIGNMENT`, `TRACK`). The compiled solvers carry a solve's status as a small
+integer code (`OK` ... `OUT_OF_BOUNDS`), named by `NAMES`.
 
+>>> Status.UNCERTAIN == "uncertain"
+True
+>>> Status("too-few-beacons") in PHOTO
+True
+"""
+
+from enum import StrEnum
+
+
+class Status(StrEnum):
+    """A status of a solve, a photo, a ceiling's frame or luminaire, a blob's tone or a track's frame."""
+
+    # A solve's (`PoseResult.status`), and so a photo's or a ceiling frame's when a pose was solved.
+    OK = "ok"
+    DEGENERATE = "degenerate"
+    BEHIND_CAMERA = "behind-camera"
+    NOT_LEVEL = "not-level"
+    SEARCH_EDGE = "search-edge"
+    INCONSISTENT = "inconsistent"
+    AMBIGUOUS = "ambiguous"
+    MIRRORED = "mirrored"
+    UNCERTAIN = "uncertain"
+    OUT_OF_BOUNDS = "out-of-bounds"
+    # A photo's where no pose was solved (`PhotoPose.status`).
+    TOO_FEW_BEACONS = "too-few-beacons"
+    # A ceiling's frame where no solve was made (`CeilingLocated.status`).
+    NO_LUMINAIRE = "no-luminaire"
+    UNKNOWN_LUMINAIRE = "unknown-luminaire"
+    # A ceiling's luminaire (`TrackReport.status`).
+    USED = "used"
+    NOT_DECODED = "not-decoded"
+    NOT_IN_SITE = "not-in-site"
+    DISAGREES = "disagrees-with-site"
+    CONFLICTING = "conflicting-frames"
+    IDENTIFIED = "identified-by-site"
+    # A blob's assignment to a beacon (`Assignment.status`).
+    ASSIGNED = "assigned"
+    NO_TONE = "no-tone"
+    UNKNOWN_TONE = "unknown-tone"
+    DUPLICATE = "duplicate"
+    # A track's frame (`Track.status`, `TrackedPose.status`).
+    WAITING = "waiting"
+    TRACKED = "tracked"
+    PREDICTED = "predicted"
+    REJECTED = "rejected"
+    RESTARTED = "restarted"
+
+    @property
+    def meaning(self) -> str:
+        """What the status means (`MEANINGS`)."""
+        return MEANINGS[self]
+
+
+S = Status
+# Which result carries which statuses.
+SOLVE = (S.OK, S.DEGENERATE, S.BEHIND_CAMERA, S.NOT_LEVEL, S.SEARCH_EDGE, S.INCONSISTENT, S.AMBIGUOUS, S.MIRRORED,
+         S.UNCERTAIN, S.OUT_OF_BOUNDS)  # fmt: skip
+PHOTO = (*SOLVE, S.TOO_FEW_BEACONS)
+FRAME = (*SOLVE, S.NO_LUMINAIRE, S.UNKNOWN_LUMINAIRE)
+LUMINAIRE = (S.USED, S.NOT_DECODED, S.NOT_IN_SITE, S.DISAGREES, S.CONFLICTING, S.IDENTIFIED)
+ASSIGNMENT = (S.ASSIGNED, S.NO_TONE, S.UNKNOWN_TONE, S.AMBIGUOUS, S.DUPLICATE)
+TRACK = (S.WAITING, S.TRACKED, S.PREDICTED, S.REJECTED, S.RESTARTED, S.AMBIGUOUS)
+
+MEANINGS = {
+    S.OK: "a pose the solver trusts",
+    S.DEGENERATE: "the image points admit no pose; the pose is NaN",
+    S.BEHIND_CAMERA: "the pose puts a luminaire vertex on or behind the camera's plane",
+    S.NOT_LEVEL: "vp4l-basic was asked to solve a luminaire that is not level; its model does not hold",
+    S.SEARCH_EDGE: "the height search of eqs. (34)-(36) found its minimum at an end of its range",
+    S.INCONSISTENT: "the pose does not explain the image points: reprojection RMS above max_reprojection"
+    " times the luminaire's image diagonal, or (ml) a residual beyond the chi-square bound at sigma_px",
+    S.AMBIGUOUS: "two explanations fit as well as the noise allows. A solve's (ml): a second, distinct pose fits"
+    " the image points; both are returned. A blob's: two or more beacons' tones within the gate, the tone cannot"
+    " tell them apart. A track's frame: more than one hypothesis is alive after it; the pose is the likeliest one's",
+    S.MIRRORED: "the points fit the luminaire only in the reversed order p1, p4, p3, p2: the vertex order is"
+    " mirrored (check how P1..P4 were matched)",
+    S.UNCERTAIN: "(ml) the pose fits, but its position standard deviation exceeds a tenth of its distance to"
+    " the luminaire: the first-order covariance, and so the pose's error bars, cannot be trusted there",
+    S.OUT_OF_BOUNDS: "(ml with bounds=) every minimum found puts the camera outside the bounds given; the pose"
+    " is the best of them",
+    S.TOO_FEW_BEACONS: "fewer than three of the photo's blobs could be beacons: no pose",
+    S.NO_LUMINAIRE: "no decoded luminaire in view in the frame: no pose",
+    S.UNKNOWN_LUMINAIRE: "only luminaires the site does not hold (or disagrees with) in view: no pose",
+    S.USED: "decoded (and, with a site, the site's): its corners are used",
+    S.NOT_DECODED: "its transmitter's stream was never decoded (nor the site named it): not used",
+    S.NOT_IN_SITE: "its decoded id is not the site's: not used",
+    S.DISAGREES: "its broadcast vertices, or the kind it was seen as, disagree with the site's: not used",
+    S.CONFLICTING: "its frames decoded to different ids or vertices: not used",
+    S.IDENTIFIED: "not decoded, but its corners fit one of the site's luminaires through the others' pose: used",
+    S.ASSIGNED: "one beacon's tone within the gate, and no other blob's: `beacon` is it",
+    S.NO_TONE: "the blob's frequency is NaN (no bands measured): no beacon",
+    S.UNKNOWN_TONE: "no beacon's tone within the gate: a light of a tone the site does not hold",
+    S.DUPLICATE: "another blob's tone names the same one beacon: neither is taken",
+    S.WAITING: "no pose yet: the filter starts at the first frame with one; the pose is NaN",
+    S.TRACKED: "the frame's pose was taken in, one hypothesis alive",
+    S.PREDICTED: "the frame has no pose (out of view, not decoded, not ok): the motion model alone,"
+    " with the gyroscope and gravity when given",
+    S.REJECTED: "the frame's pose failed the chi-square gate for every hypothesis: predicted only",
+    S.RESTARTED: "poses were rejected for longer than restart_after: the filter started again from this one",
+}
+
+# A solve's statuses as the compiled solvers carry them.
 OK = 0
 DEGENERATE = 1
 BEHIND_CAMERA = 2
@@ -15,32 +121,5 @@ OUT_OF_BOUNDS = 9
 # two poses both do.
 FITTING = (OK, UNCERTAIN, AMBIGUOUS)
 
-NAMES = {
-    OK: "ok",
-    DEGENERATE: "degenerate",
-    BEHIND_CAMERA: "behind-camera",
-    NOT_LEVEL: "not-level",
-    SEARCH_EDGE: "search-edge",
-    INCONSISTENT: "inconsistent",
-    AMBIGUOUS: "ambiguous",
-    MIRRORED: "mirrored",
-    UNCERTAIN: "uncertain",
-    OUT_OF_BOUNDS: "out-of-bounds",
-}
-
-MEANINGS = {
-    "ok": "a pose the solver trusts",
-    "degenerate": "the image points admit no pose; the pose is NaN",
-    "behind-camera": "the pose puts a luminaire vertex on or behind the camera's plane",
-    "not-level": "vp4l-basic was asked to solve a luminaire that is not level; its model does not hold",
-    "search-edge": "the height search of eqs. (34)-(36) found its minimum at an end of its range",
-    "inconsistent": "the pose does not explain the image points: reprojection RMS above max_reprojection"
-    " times the luminaire's image diagonal, or (ml) a residual beyond the chi-square bound at sigma_px",
-    "ambiguous": "(ml) a second, distinct pose fits the image points as well as the noise allows; both are returned",
-    "mirrored": "the points fit the luminaire only in the reversed order p1, p4, p3, p2: the vertex order is"
-    " mirrored (check how P1..P4 were matched)",
-    "uncertain": "(ml) the pose fits, but its position standard deviation exceeds a tenth of its distance to"
-    " the luminaire: the first-order covariance, and so the pose's error bars, cannot be trusted there",
-    "out-of-bounds": "(ml with bounds=) every minimum found puts the camera outside the bounds given; the pose"
-    " is the best of them",
-}
+# Each code's name, as a plain str (the solvers' tables of names are NumPy strings).
+NAMES = {code: str(name.value) for code, name in enumerate(SOLVE)}

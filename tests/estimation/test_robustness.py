@@ -11,8 +11,9 @@ from hypothesis.extra import numpy as hnp
 
 import vlcpose
 from vlcpose.cli.commands import main
+from vlcpose.errors import CaptureError
 from vlcpose.io import load_camera, load_capture
-from vlcpose.model.capture import Capture, CaptureError
+from vlcpose.model.capture import Capture
 from vlcpose.sim import table2_camera, table2_luminaire
 from vlcpose.vision import detect_leds, detect_luminaire
 from vlcpose.vlc import decode, find_transmitter

@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 
 import vlcpose
-from vlcpose.errors import ArgumentError
+from vlcpose.errors import ArgumentError, CaptureError
 from vlcpose.io import load_camera, load_capture, pose_rows, save_capture, sidecar_path, write_poses
 from vlcpose.io.captures import _gathered
 from vlcpose.locating.frames import Located
-from vlcpose.model.capture import Capture, CaptureError, camera_to_dict
+from vlcpose.model.capture import Capture, camera_to_dict
 from vlcpose.sim import look_at
 from vlcpose.sim.render import render
 from vlcpose.vlc import encode

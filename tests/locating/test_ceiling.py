@@ -11,9 +11,9 @@ import pytest
 import vlcpose
 from vlcpose.association.order import oriented
 from vlcpose.cli.commands import main
+from vlcpose.errors import CaptureError
 from vlcpose.estimation.point_bound import crlb_points
 from vlcpose.locating import ceiling
-from vlcpose.model.capture import CaptureError
 from vlcpose.model.site import SiteError
 from vlcpose.sim import look_at
 from vlcpose.sim.ceiling import ceiling_scenes, grid_site, luminaires_in_view

@@ -5,9 +5,10 @@ import pytest
 
 import vlcpose
 from vlcpose.cli.commands import main
+from vlcpose.errors import CaptureError
 from vlcpose.io import load_capture, save_capture
 from vlcpose.locating.frames import locate
-from vlcpose.model.capture import Capture, CaptureError
+from vlcpose.model.capture import Capture
 from vlcpose.sim import look_at
 from vlcpose.sim.paper import experiment_luminaire, experiment_scenes
 from vlcpose.sim.render import render

@@ -17,7 +17,8 @@ import pytest
 
 from vlcpose import Luminaire, SiteError, VlcposeError
 from vlcpose.cli.commands import main
-from vlcpose.vlc import FRAME_CHIPS, VlcError, decode, encode
+from vlcpose.errors import VlcError
+from vlcpose.vlc import FRAME_CHIPS, decode, encode
 from vlcpose.vlc.channel import whole_frames
 from vlcpose.vlc.firmware import site_luminaire, sketch_config
 

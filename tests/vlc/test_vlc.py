@@ -11,16 +11,8 @@ from hypothesis import assume, given, reject
 from hypothesis import strategies as st
 
 import vlcpose
-from vlcpose.errors import LuminaireError
-from vlcpose.vlc import (
-    FRAME_CHIPS,
-    VlcError,
-    decode,
-    decode_rolling_shutter,
-    encode,
-    find_transmitter,
-    rolling_shutter_frames,
-)
+from vlcpose.errors import LuminaireError, VlcError
+from vlcpose.vlc import FRAME_CHIPS, decode, decode_rolling_shutter, encode, find_transmitter, rolling_shutter_frames
 from vlcpose.vlc.channel import stream, whole_frames
 from vlcpose.vlc.frame import FRAME_BITS, PAYLOAD_BITS, crc32c_bits, crc_ok, frame_bits, parse
 

@@ -10,15 +10,10 @@ import numpy as np
 from ..checks import as_float_array, positive_scalar
 from ..errors import OptionError, ShapeError
 from ..model.site import Site
+from ..status import ASSIGNMENT, MEANINGS
 
-# What each blob's assignment status means (`Assignment.status`).
-ASSIGNMENT_MEANINGS = {
-    "assigned": "one beacon's tone within the gate, and no other blob's: `beacon` is it",
-    "no-tone": "the blob's frequency is NaN (no bands measured): no beacon",
-    "unknown-tone": "no beacon's tone within the gate: a light of a tone the site does not hold",
-    "ambiguous": "two or more beacons' tones within the gate: the tone cannot tell them apart",
-    "duplicate": "another blob's tone names the same one beacon: neither is taken",
-}
+# What each blob's assignment status means (`Assignment.status`), from the one vocabulary.
+ASSIGNMENT_MEANINGS = {status: MEANINGS[status] for status in ASSIGNMENT}
 
 
 @dataclass(frozen=True, eq=False)

@@ -10,6 +10,7 @@ import numpy as np
 
 from ..model.luminaire import Luminaire
 from ..model.site import Site
+from ..status import Status
 from ..vision.luminaires import Panel
 from ..vlc import FRAME_CHIPS, decode
 from ..vlc.receiver import MAX_CLOCK_ERROR
@@ -23,13 +24,9 @@ GATE = 0.5  # a panel continues a track if its centre moved less than this times
 MATCH_PX = 3.0
 MATCH_APART = 3.0
 
-# A luminaire's status (`TrackReport.status`).
-USED = "used"
-NOT_DECODED = "not-decoded"
-NOT_IN_SITE = "not-in-site"
-DISAGREES = "disagrees-with-site"
-CONFLICTING = "conflicting-frames"
-IDENTIFIED = "identified-by-site"
+# A luminaire's status (`TrackReport.status`; their meanings: `vlcpose.status.MEANINGS`).
+USED, NOT_DECODED, NOT_IN_SITE = Status.USED, Status.NOT_DECODED, Status.NOT_IN_SITE
+DISAGREES, CONFLICTING, IDENTIFIED = Status.DISAGREES, Status.CONFLICTING, Status.IDENTIFIED
 
 
 @dataclass(eq=False)

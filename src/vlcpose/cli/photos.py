@@ -119,8 +119,8 @@ def _frames(source: Path):
     """(index, file name or None, time in s or NaN, image) for each photo of a folder (sorted by
     name) or each frame of a video (its time as OpenCV reports it), one at a time: a video of
     32-megapixel frames does not fit in memory whole."""
+    from ..errors import CaptureError
     from ..io import IMAGE_SUFFIXES, read_photo
-    from ..model.capture import CaptureError
 
     if source.is_dir():
         files = sorted(p for p in source.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)

@@ -8,8 +8,9 @@ from pathlib import Path
 import numpy as np
 
 from ..checks import prefixed
+from ..errors import CaptureError
 from ..model.camera import Camera, intrinsics_from_matrix
-from ..model.capture import CaptureError, camera_from_dict
+from ..model.capture import camera_from_dict
 from ..model.documents import parse_yaml_or_json, read_text
 
 

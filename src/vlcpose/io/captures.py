@@ -8,8 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import VlcposeError
-from ..model.capture import Capture, CaptureArgumentError, CaptureError, camera_from_dict, camera_to_dict, require
+from ..errors import CaptureArgumentError, CaptureError, VlcposeError
+from ..model.capture import Capture, camera_from_dict, camera_to_dict, require
 
 IMAGE_SUFFIXES = (".png", ".tif", ".tiff", ".bmp", ".jpg", ".jpeg", ".pgm")
 VIDEO_SUFFIXES = (".avi", ".mp4", ".mkv", ".mov")

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from ..model.capture import CaptureError
+from ..errors import CaptureError
 
 # The columns that hold a list (a JSON array in a CSV cell): the 6 x 6 matrices, a site frame's ids.
 _LIST_COLUMNS = (

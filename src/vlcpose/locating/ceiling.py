@@ -42,18 +42,19 @@ from ..association.panels import (
     identify_by_site,
     track_panels,
 )
+from ..errors import CaptureArgumentError, CaptureError
 from ..estimation.result import PoseResult
 from ..estimation.solving import solve_points
 from ..model.camera import Camera
-from ..model.capture import Capture, CaptureArgumentError, CaptureError, require
+from ..model.capture import Capture, require
 from ..model.site import Site
+from ..status import Status
 from ..vision.luminaires import detect_luminaires
 from ..vlc import FRAME_CHIPS
 from .frames import WINDOW
 
 # A frame's status when no solve was made (`CeilingLocated.status`); else the pose's.
-NO_LUMINAIRE = "no-luminaire"
-UNKNOWN_LUMINAIRE = "unknown-luminaire"
+NO_LUMINAIRE, UNKNOWN_LUMINAIRE = Status.NO_LUMINAIRE, Status.UNKNOWN_LUMINAIRE
 
 
 @dataclass(frozen=True, eq=False)

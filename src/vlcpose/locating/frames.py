@@ -17,14 +17,14 @@ import numpy as np
 
 from ..association.order import align, cyclic, lines_for, reversed_is_better
 from ..association.transmitter import vertex_brightness
+from ..errors import CaptureError, DetectionError, VlcError
 from ..estimation.result import PoseResult
 from ..estimation.solving import solve
 from ..model.camera import Camera
-from ..model.capture import Capture, CaptureError, require
+from ..model.capture import Capture, require
 from ..model.luminaire import Luminaire
-from ..vision.detect import DetectionError, detect_leds, detect_luminaire
+from ..vision.detect import detect_leds, detect_luminaire
 from ..vlc import FRAME_CHIPS, Packet, decode, find_transmitter
-from ..vlc.frame import VlcError
 
 WINDOW = 16
 

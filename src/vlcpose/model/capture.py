@@ -15,19 +15,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ArgumentError, VlcposeError
+from ..errors import CaptureArgumentError, CaptureError
 from .camera import Camera
 from .luminaire import Luminaire
 from .pose import Pose
-
-
-class CaptureError(VlcposeError):
-    """A capture or capture file that cannot be used: missing, unreadable or inconsistent."""
-
-
-class CaptureArgumentError(CaptureError, ArgumentError):
-    """What a capture lacks and its caller must give, named as an argument (see ArgumentError)."""
-
 
 # What the arguments that a capture may lack are called in its error.
 _NOUNS = {"camera": "camera", "chip_rate": "chip rate", "fps": "frame rate"}

@@ -8,7 +8,7 @@ import cv2
 import numpy as np
 
 from ..checks import as_float_array
-from ..errors import VlcposeError
+from ..errors import DetectionError
 from .lines import fit_line
 
 # Edge refinement: profiles across each edge over its middle part, this far either side.
@@ -19,10 +19,6 @@ _HIDDEN_PX = 3.0
 _SPOT_RADIUS = 4
 _POOL = 4
 _BOX_MARGIN = 12
-
-
-class DetectionError(VlcposeError):
-    """No luminaire, or not the expected number of LEDs, in an image."""
 
 
 @dataclass(frozen=True, eq=False)

@@ -28,7 +28,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from .detect import _BOX_MARGIN, DetectionError, _centroid, _gray, _levels, _refine_edge
+from ..errors import DetectionError
+from .detect import _BOX_MARGIN, _centroid, _gray, _levels, _refine_edge
 
 # A side whose two ends lie within this many pixels of one image border is the border's.
 _BORDER_PX = 2.5

@@ -1,6 +1,7 @@
 """The VLC link: frame format, transmitter chips, camera receiver (docs/vlc-frame.md)."""
 
-from .frame import FRAME_CHIPS, VlcError, encode
+from ..errors import VlcError
+from .frame import FRAME_CHIPS, encode
 from .receiver import Packet, decode, find_transmitter
 from .rolling_shutter import decode_rolling_shutter, rolling_shutter_frames
 

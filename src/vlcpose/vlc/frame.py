@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import VlcposeError
+from ..errors import VlcError, VlcposeError
 from ..model.luminaire import Luminaire
 from .manchester import encode_bits
 
@@ -34,10 +34,6 @@ CRC_BITS = 32
 FRAME_BITS = PAYLOAD_BITS + CRC_BITS
 FRAME_CHIPS = SFD.size + 2 * FRAME_BITS
 CRC_POLY = 0x1EDC6F41  # CRC-32C (Castagnoli), MSB-first, init and final xor 0xFFFFFFFF
-
-
-class VlcError(VlcposeError):
-    """A luminaire that the frame cannot carry, or a malformed VLC argument."""
 
 
 def _to_bits(value: int, width: int) -> list[int]:

@@ -11,8 +11,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..checks import as_float_array, positive_scalar
+from ..errors import VlcError
 from ..model.luminaire import Luminaire
-from .frame import FRAME_CHIPS, SFD, VlcError, crc_ok, parse
+from .frame import FRAME_CHIPS, SFD, crc_ok, parse
 from .manchester import soft_bits
 
 MAX_CLOCK_ERROR = 0.025

@@ -8,8 +8,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..checks import as_float_array, positive_scalar
+from ..errors import VlcError
 from .channel import stream
-from .frame import VlcError
 from .receiver import Packet, decode
 
 
