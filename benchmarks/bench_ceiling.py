@@ -30,8 +30,7 @@ import time
 import numpy as np
 
 from vlcpose import Camera, solve_points
-from vlcpose.estimation.bounds import position_rms, rotation_rms
-from vlcpose.estimation.point_bound import crlb_points
+from vlcpose.estimation.bounds import crlb_points, position_rms, rotation_rms
 from vlcpose.locating.ceiling import locate_site
 from vlcpose.model import rotation
 from vlcpose.sim.ceiling import ceiling_scenes, grid_site, luminaires_in_view

@@ -21,7 +21,7 @@ import time
 import cv2
 import numpy as np
 
-from vlcpose.estimation.weighted import point_crlb
+from vlcpose.estimation.bounds import point_crlb
 from vlcpose.locating.photos import locate_image
 from vlcpose.sim.photo import luxapose_rig, render_photo, rig_scenes
 from vlcpose.vision.beacons import CENTRES

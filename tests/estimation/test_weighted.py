@@ -141,7 +141,7 @@ def test_the_camera_file_states_its_calibration_and_the_photo_uses_it(tmp_path):
 def test_the_point_bound_is_the_luminaire_bound_on_its_corners():
     """`weighted.point_crlb` on a luminaire's four vertices is `vlcpose.crlb`; each point's
     sigma scales its share (all doubled: the bound four times)."""
-    from vlcpose.estimation.weighted import point_crlb
+    from vlcpose.estimation.bounds import point_crlb
     from vlcpose.sim import random_scenes
 
     scenes = random_scenes(3, seed=12)

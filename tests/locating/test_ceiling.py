@@ -12,7 +12,7 @@ import vlcpose
 from vlcpose.association.order import oriented
 from vlcpose.cli.commands import main
 from vlcpose.errors import CaptureError
-from vlcpose.estimation.point_bound import crlb_points
+from vlcpose.estimation.bounds import crlb_points
 from vlcpose.locating import ceiling
 from vlcpose.model.site import SiteError
 from vlcpose.sim import look_at

@@ -238,29 +238,3 @@ def _polish(rotation, position, world, points, camera, sigmas):
     except np.linalg.LinAlgError:
         covariance = np.full((6, 6), np.inf)
     return rotation, position, cost, covariance, rms
-
-
-def point_crlb(camera, world_points, pose, sigma_px) -> np.ndarray:
-    """The Cramer-Rao bound (J^T W J)^-1 on the covariance of (omega, position) for K known
-    points seen from the true `pose` (one `Pose`), W = diag(1 / sigma_i^2): sigma_px one number
-    or (K,). The points' counterpart of `uncertainty.crlb`; NaN where a point is behind the
-    camera."""
-    world = np.ascontiguousarray(world_points, dtype=float)
-    sigmas = point_sigmas(sigma_px, world.shape[0])
-    sigmas = np.full(world.shape[0], float(sigma_px)) if sigmas is None else sigmas
-    weights = _weights(sigmas)
-    jacobian, residual = np.empty((weights.size, 6)), np.empty(weights.size)
-    anywhere = np.zeros((world.shape[0], 2))
-    _, front = _weighted(
-        np.ascontiguousarray(pose.rotation, dtype=float),
-        np.array(pose.position, dtype=float),
-        world,
-        anywhere,
-        camera,
-        weights,
-        jacobian,
-        residual,
-    )
-    if not front:
-        return np.full((6, 6), np.nan)
-    return np.linalg.inv(jacobian.T @ jacobian)
