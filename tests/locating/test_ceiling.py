@@ -305,6 +305,30 @@ def test_render_site_then_locate_on_the_command_line(tmp_path, capsys):
         assert saved["frames"].shape[2] == 160 and saved["key_frame"].shape == (120, 160)
 
 
+def test_track_filters_a_site_captures_poses_each_measurement_once_and_smooth_changes_them(tmp_path, capsys):
+    _, out, _ = _render_site_on_the_command_line(tmp_path, TWO, "grid.yaml")
+    located = ceiling.locate_site(vlcpose.io.load_capture(out))
+    measured = located.measured
+    # A region of interest is one window: a measurement where the set of luminaires changes.
+    changes = 1 + sum(a != b for a, b in zip(located.used, located.used[1:]))
+    assert measured.sum() == changes and 1 < changes < measured.size
+    columns = {}
+    for flags in ([], ["--smooth"]):
+        poses = tmp_path / f"poses{len(flags)}.csv"
+        assert main(["locate", str(out), "--quiet", "--track", *flags, "--out", str(poses)]) == 0
+        with open(poses, newline="") as handle:
+            rows = list(csv.DictReader(handle))
+        assert "luminaire_ids" in rows[0] and "filtered_covariance_rad_m" in rows[0]
+        assert {row["filtered_status"] for row in rows} <= set(vlcpose.status.TRACK)
+        columns[bool(flags)] = np.array([float(row["filtered_x_m"]) for row in rows])
+    # Frames with a pose: the filter's estimate of the first one is its measurement, the
+    # smoother's is not (it has seen the later frames).
+    first = int(np.flatnonzero(located.ok)[0])
+    assert columns[False][first] == pytest.approx(located.result.pose.position[first, 0], abs=1e-9)
+    assert columns[True][first] != pytest.approx(columns[False][first], abs=1e-9)
+    assert "filtered from" in capsys.readouterr().out
+
+
 @pytest.mark.slow
 def test_render_site_clock_error_bounds_each_transmitters_rate(tmp_path, capsys):
     _, _, exact = _render_site_on_the_command_line(tmp_path, TWO, "grid.yaml", "--clock-error", "0")

@@ -45,7 +45,8 @@ def add_parser(commands) -> None:
         action="store_true",
         help="run the tracker (vlcpose.Tracker, docs/tracking.md) over the located frames, each"
         " detection taken in once (a region-of-interest capture's key frame; a window of 16 full"
-        " frames), the frames between predicted; the output keeps the per-frame columns and adds"
+        " frames; of a capture of several luminaires, each window with its set of luminaires),"
+        " the frames between predicted; the output keeps the per-frame columns and adds"
         " the filtered ones, named with the prefix filtered_ (filtered_x_m, ...,"
         " filtered_covariance_rad_m) and filtered_status (ml only)",
     )

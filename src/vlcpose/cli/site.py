@@ -113,15 +113,12 @@ def locate_site_command(args) -> int:
     from ..locating.ceiling import locate_site
     from ..model.site import Site
 
-    # Refused before the capture is read: the poses of several luminaires are solve_points's (ml),
-    # and the tracker is not run on them yet.
+    # Refused before the capture is read: the poses of several luminaires are solve_points's (ml).
     if args.method != "ml":
         raise ArgumentError(
             "a capture of several luminaires is solved by ml (solve_points): {method} cannot be {given!r}",
             given=args.method,
         )
-    if args.track:
-        raise ArgumentError("{track} is not available for a capture of several luminaires yet")
     with Progress(f"reading {args.input}", args.quiet) as progress:
         capture = load_capture(args.input, fps=args.fps, progress=progress)
     camera = load_camera(args.camera) if args.camera else None
@@ -154,7 +151,20 @@ def locate_site_command(args) -> int:
         f"last: {format_pose(located.result.pose[-1])} status {located.status[-1]} from"
         f" luminaire(s) {list(located.used[-1])}"
     )
+    tracked = None
+    if args.track:
+        from ..track import track
+
+        # The frames of one window and one set of luminaires repeat one measurement.
+        measured = located.measured
+        tracked = track(located.times, located.result, smooth=args.smooth, measured=measured)
+        kinds, counts = np.unique(tracked.status, return_counts=True)
+        print(
+            f"{'smoothed' if args.smooth else 'filtered'} from {int(measured.sum())} measurement(s):"
+            f" last {format_pose(tracked.poses[-1])};"
+            f" frames {', '.join(f'{n} {kind}' for kind, n in zip(kinds, counts))}"
+        )
     if args.out:
-        write_site_poses(located, args.out)
+        write_site_poses(located, args.out, tracked)
         print(f"wrote {args.out}")
     return 0

@@ -85,13 +85,17 @@ def write_poses(located, path, tracked=None) -> None:
     _write_rows(pose_rows(located, tracked), path, header)
 
 
-def write_site_poses(located, path) -> None:
+def write_site_poses(located, path, tracked=None) -> None:
     """The poses of `locate_site` to .csv or .json, as `write_poses` writes one luminaire's,
-    with the frame's status and the ids it was solved from (`luminaire_ids`); the JSON file
-    holds every luminaire's vertices (m) by id."""
+    with the frame's status and the ids it was solved from (`luminaire_ids`), and the `tracked`
+    estimates when given (the filtered_ columns of `pose_rows`); the JSON file holds every
+    luminaire's vertices (m) by id."""
     rows = _frame_rows(located)
     for row, status, ids in zip(rows, located.status, located.used):
         row["status"], row["luminaire_ids"] = str(status), list(ids)
+    if tracked is not None:
+        for row, extra in zip(rows, _tracked_columns(tracked)):
+            row.update(extra)
     header = {"luminaires_m": {str(k): v.vertices_world.tolist() for k, v in located.luminaires.items()}}
     _write_rows(rows, path, header)
 

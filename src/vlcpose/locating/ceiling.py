@@ -81,6 +81,14 @@ class CeilingLocated:
     def ok(self) -> np.ndarray:
         return self.status == "ok"
 
+    @property
+    def measured(self) -> np.ndarray:
+        """(M,) bool: the frames whose pose is a measurement (`vlcpose.track(..., measured=)`): the
+        first of each window with its set of luminaires. The other frames of that window are
+        solved from the same corners again, and repeat its pose."""
+        keys = list(zip((self.frame_indices // self.window).tolist(), map(tuple, self.used)))
+        return np.array([k == 0 or keys[k] != keys[k - 1] for k in range(len(keys))], dtype=bool)
+
 
 def locate_site(
     capture: Capture,
