@@ -13,8 +13,8 @@ from ..model.pose import Pose
 STATUS_NAMES = np.array([status.NAMES[code] for code in range(max(status.NAMES) + 1)])
 
 
-# Each name as a row of its characters' code points: `np.take` of rows costs half of indexing
-# the array of names itself (measured: 63 against 113 us for 20,000 scenes).
+# Each name as a row of its characters' code points: `np.take` of rows costs about half of
+# indexing the array of names itself (docs/performance.md, "Behind the comments" 1).
 STATUS_NAME_ROWS = STATUS_NAMES.view(np.uint32).reshape(STATUS_NAMES.size, -1)
 
 

@@ -47,7 +47,7 @@ ANNOUNCE_AFTER_SECONDS = 2.0
 _LONG_COMPILES = {
     "vlcpose.solvers.optim.ml._solve_one": ("the maximum-likelihood solver for one scene", 45),
     # A batch's first call compiles the step (four loops over the lanes: lens or not, prior or
-    # not), then the rest: 51 s for both.
+    # not), then the rest.
     "vlcpose.solvers.optim.lanes._step": ("the maximum-likelihood solver's batch step", 25),
     "vlcpose.solvers.optim.lockstep._solve_lanes": ("the maximum-likelihood solver for batches", 30),
     "vlcpose.solvers.optim.points._solve_points": ("the maximum-likelihood solver for point sets", 30),

@@ -17,8 +17,8 @@ FAST = {"contract", "reassoc", "arcp", "nsz"}
 # every kernel that calls it (`forceinline`: LLVM's alwaysinline), so the kernels' loops still run
 # in SIMD lanes with no call in them (`lockstep`). Numba's own inlining (`inline="always"`), used
 # before, typed and lowered the helper again at every call site, and again inside every helper
-# that inlined it: the batch step took 99 s of CPU to compile, 64 s of them in that pass, and
-# takes 22 s so; the build, 388 s of CPU before, about 100 now (`docs/performance.md`).
+# that inlined it, and made the batch step's compile and the build several times longer
+# (docs/performance.md, "Behind the comments" 10).
 #
 # Every option is stated, none inherited: Numba compiles a helper for a signature once, with the
 # unstated options of whichever kernel calls it first, and would give those to every other
@@ -31,12 +31,12 @@ FAST = {"contract", "reassoc", "arcp", "nsz"}
 # `lockstep._solve_lanes`) runs in a process as whichever copy of it the process loaded first,
 # its own or its caller's, each optimised on its own. With reassociation allowed everywhere the
 # copies rounded differently, and a batch's results depended on whether the process had compiled
-# the solver (tests/solvers/optim/test_lockstep.py; measured: with every helper FAST the batch differed in 41 %
-# of its rotations' bits).
+# the solver (tests/solvers/optim/test_lockstep.py; docs/performance.md, "Behind the comments" 11).
 #
 # Without Numba's reference counting (`_nrt=False`): a helper borrows the arrays its caller holds
-# for the call, and counting them cost the batch solver's bookkeeping 15 % of its time
-# (`lockstep._solve_lanes`). Safe only because such a helper returns no array and keeps none
+# for the call, and counting them cost the batch solver's bookkeeping a good share of its time
+# (`lockstep._solve_lanes`; docs/performance.md, "Behind the comments" 12). Safe only because such
+# a helper returns no array and keeps none
 # (`borrowing_array_returns`, run on everything the build compiles, checks every compiled
 # signature); one that allocates or returns an array counts (`COUNTING`), and a kernel that does
 # not count calls none that returns one (it would keep the reference it is given).

@@ -1,5 +1,5 @@
 """3-vectors as tuples inside compiled kernels: small pure functions that LLVM inlines into
-them (`compiled.INLINED`)."""
+them (`flags.INLINED`)."""
 
 import math
 

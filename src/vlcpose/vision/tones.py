@@ -35,8 +35,7 @@ _CANDIDATES = 3
 MIN_PROFILE_ROWS = 32
 # Bands cross a blob at least three times: a wave of fewer periods across it is what a
 # polynomial leaves of an envelope (a steady bulb's disc, a window's edge), or a tone the
-# envelope's polynomial trades with (measured on rendered 1 cm LEDs at 2 m: 2.3 periods across
-# gave tones 4-12 % off at 7 of their standard deviations, 3 periods 2-4 %).
+# envelope's polynomial trades with (docs/performance.md, "Behind the comments" 8).
 MIN_PERIODS = 3.0
 # A wave that explains less of the profile's variance about its envelope is not bands.
 MIN_EXPLAINED = 0.5

@@ -34,8 +34,8 @@ from .starts import BLOCK
 LANES = 32
 
 
-# The blocks of starts the ring holds, before its last: 128 scenes, which about 1.5 % of the
-# scenes outlast on their lane at the Table II noise (298 of bench_solvers' 20,000 at tilt 0).
+# The blocks of starts the ring holds, before its last: 128 scenes, which few scenes outlast on
+# their lane at the Table II noise (docs/performance.md, "Behind the comments" 2).
 _RING = 4
 
 
@@ -259,11 +259,10 @@ def _step(lanes, w, centre, fx, fy, cx, cy, d, distorted, implausible, with_prio
     Every lane computes everything and keeps what its state asks for: no branch, so that the
     loop over lanes runs in SIMD instructions."""
     # The loop twice, for a lens without distortion and with: a loop with the test inside would
-    # compute the lens model at every vertex either way (measured at tilt 20, 20,000 scenes:
-    # 4,506 cycles a step so, 4,250 with the lens model left out of the code). And for a batch
-    # without a gravity prior and with one: the prior's rows and the screening on the points'
-    # own model (`refinement.screened_start`, a second damped solve) cost a batch without a prior
-    # 15-18 % (measured against main on bench_priors' two conditions) when left in.
+    # compute the lens model at every vertex either way. And for a batch without a gravity prior
+    # and with one: the prior's rows and the screening on the points' own model
+    # (`refinement.screened_start`, a second damped solve) would cost a batch without a prior
+    # when left in (docs/performance.md, "Behind the comments" 3).
     if with_prior:
         if distorted:
             _attempts(lanes, w, fx, fy, cx, cy, d, True, implausible, True)

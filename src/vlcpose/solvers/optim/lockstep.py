@@ -118,12 +118,12 @@ def _take_pixels(lanes, lane, points, priors, n):
     lanes[(_PRIOR + 3) * _STRIDE + lane] = prior[3]
 
 
-# Without Numba's reference counting (`_nrt=False`), as its helpers (`compiled.INLINED`): they
+# Without Numba's reference counting (`_nrt=False`), as its helpers (`flags.INLINED`): they
 # take `lanes` and `ring`, and where such a helper has a loop or several exits, each call kept an
-# atomic increment and decrement of the arrays' counts (about 20 a scene, 15 % of the compiled
-# code's time at tilt 20, sampled with perf). The arrays come from `solve_batch`, which holds them
+# atomic increment and decrement of the arrays' counts (docs/performance.md, "Behind the comments"
+# 5). The arrays come from `solve_batch`, which holds them
 # for the whole call. The kernels it calls state their own (`block_starts`, `put_scene` and
-# `assessed` do not count either; `compiled.borrowing_array_returns` checks them all).
+# `assessed` do not count either; `flags.borrowing_array_returns` checks them all).
 @njit(cache=True, error_model="numpy", _nrt=False)
 def _solve_lanes(
     points,
@@ -146,7 +146,7 @@ def _solve_lanes(
     scene,
     ring,
 ):
-    # Neither returns an array, whose reference this kernel would keep (`compiled.INLINED`).
+    # Neither returns an array, whose reference this kernel would keep (`flags.INLINED`).
     fx, fy, cx, cy, coefficients, distorted = camera_model(camera)
     geometry = luminaire_geometry(luminaire)
     w = world12(geometry[0])

@@ -171,8 +171,8 @@ def _aligned_stage(block, count, geometry):
         height = block[_BLOCK_HEIGHT * BLOCK + b]
         q2, t2 = absolute_orientation(scale(normal, chirality), vertices, order_normal_world, world)
         # `vp4l.basic_scene` or `vp4l.dh_plan_scene`, as one `plan_pose` from the third row either
-        # estimates: written as a branch, the SIMD loop would compute both whole (measured: 47
-        # cycles a scene more in `block_starts`, 20,000 scenes at 20 degrees).
+        # estimates: written as a branch, the SIMD loop would compute both whole
+        # (docs/performance.md, "Behind the comments" 4).
         dh_height = height if math.isfinite(height) else t2[2]
         third_row = basic_row(normal, chirality, up) if level else dh_row(vertices, world, dh_height)
         q3, t3 = plan_pose(third_row, vertices, world, height if level else dh_height)

@@ -202,8 +202,7 @@ def inside(t, box, margin):
 UNBOUNDED = (-np.inf, -np.inf, -np.inf, np.inf, np.inf, np.inf)
 # A minimum is outside the bounds when its position is outside by more than this many of its own
 # standard deviations on an axis: the box bounds the true position, and a camera by a wall or on
-# the floor has estimates on both sides of it (the room as bounds on bench_priors' level scene,
-# cameras drawn down to the floor, made 1 % of the poses "out-of-bounds" without this margin).
+# the floor has estimates on both sides of it (docs/performance.md, "Behind the comments" 6).
 BOUNDS_SIGMAS = 3.0
 
 
@@ -214,8 +213,8 @@ def _found_inside(scene, slot, stride, k, box, scale):
     singular)."""
     t = soa.get3(scene, _FOUND_POSITION + 3 * k, slot, stride)
     if inside(t, box, (0.0, 0.0, 0.0)):
-        # Inside without a margin (every minimum when there are no bounds): no inverse to take,
-        # which would cost a batch without bounds some 5 % (two minima a scene).
+        # Inside without a margin (every minimum when there are no bounds): no inverse to take
+        # (docs/performance.md, "Behind the comments" 7).
         return True
     _, inverse = normal_inverse(soa.get21(scene, _FOUND_UPPER + 21 * k, slot, stride))
     # The position's variances, the diagonal entries 15, 18 and 20 of the 21-tuple.
