@@ -3,7 +3,21 @@
 
 
 class VlcposeError(ValueError):
-    """Base of every exception vlcpose raises for bad input or unusable geometry."""
+    """Base of every exception vlcpose raises for bad input or unusable geometry.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import vlcpose
+    >>> camera = vlcpose.Camera(fx=800, fy=800, cx=320, cy=240, width=640, height=480)
+    >>> luminaire = vlcpose.Luminaire.rectangle(1.2, 0.4, center=(2.5, 2.5, 3.0))
+    >>> points = np.array([[378.77, 74.18], [267.69, 74.34], [246.43, 414.35], [368.86, 419.65]])
+    >>> try:
+    ...     vlcpose.solve(points[:3], camera, luminaire)
+    ... except vlcpose.ShapeError as error:  # a VlcposeError, itself a ValueError
+    ...     print(error)
+    points must have shape (4, 2) or (N, 4, 2), got (3, 2)
+    """
 
 
 class ShapeError(VlcposeError):

@@ -58,6 +58,18 @@ def crlb(camera: Camera, luminaire: Luminaire, pose: Pose, sigma_px, gravity_sig
     `gravity_sigma=`): the bound of the maximum a posteriori pose with it. Returns (6, 6) or
     (N, 6, 6); NaN where a vertex is behind the camera or the pose is unobservable. The position RMS bound
     is `sqrt(trace(bound[..., 3:, 3:]))`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import vlcpose
+    >>> camera = vlcpose.Camera(fx=800, fy=800, cx=320, cy=240, width=640, height=480)
+    >>> luminaire = vlcpose.Luminaire.rectangle(1.2, 0.4, center=(2.5, 2.5, 3.0))
+    >>> points = np.array([[378.77, 74.18], [267.69, 74.34], [246.43, 414.35], [368.86, 419.65]])
+    >>> pose = vlcpose.solve(points, camera, luminaire, sigma_px=0.5).pose
+    >>> bound = vlcpose.crlb(camera, luminaire, pose, 0.5)  # (6, 6): rotation (rad), then position (m)
+    >>> np.round(100 * np.sqrt(np.diag(bound)[3:]), 1).tolist()
+    [3.3, 3.8, 1.6]
     """
     if not isinstance(camera, Camera):
         raise CameraError(f"camera must be a vlcpose.Camera, got {type(camera).__name__}")

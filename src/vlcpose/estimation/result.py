@@ -42,6 +42,20 @@ class PoseResult:
         pixel sigma (docs/conventions.md, "Uncertainty"), for the maximum-likelihood method;
         None for the others, whose estimates are not efficient.
     alternative: for "ml", the second pose of an "ambiguous" scene (NaN where there is none).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import vlcpose
+    >>> camera = vlcpose.Camera(fx=800, fy=800, cx=320, cy=240, width=640, height=480)
+    >>> luminaire = vlcpose.Luminaire.rectangle(1.2, 0.4, center=(2.5, 2.5, 3.0))
+    >>> points = np.array([[378.77, 74.18], [267.69, 74.34], [246.43, 414.35], [368.86, 419.65]])
+    >>> result = vlcpose.solve(points, camera, luminaire, sigma_px=0.5)
+    >>> result.status, result.ok, result.covariance.shape, result.ros_covariance().shape
+    ('ok', True, (6, 6), (6, 6))
+    >>> batch = vlcpose.solve(np.stack([points, points]), camera, luminaire, sigma_px=0.5)
+    >>> len(batch), batch.status.tolist(), batch.pose.position.shape
+    (2, ['ok', 'ok'], (2, 3))
     """
 
     pose: Pose
@@ -85,7 +99,19 @@ class PoseResult:
 @dataclass(frozen=True, eq=False)
 class LuminaireInCamera:
     """Section III's result: normal_camera (3,) or (N, 3), unit, pointing away from the camera;
-    vertices_camera (4, 3) or (N, 4, 3), metres, P_1^c..P_4^c."""
+    vertices_camera (4, 3) or (N, 4, 3), metres, P_1^c..P_4^c.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import vlcpose
+    >>> camera = vlcpose.Camera(fx=800, fy=800, cx=320, cy=240, width=640, height=480)
+    >>> luminaire = vlcpose.Luminaire.rectangle(1.2, 0.4, center=(2.5, 2.5, 3.0))
+    >>> points = np.array([[378.77, 74.18], [267.69, 74.34], [246.43, 414.35], [368.86, 419.65]])
+    >>> seen = vlcpose.luminaire_in_camera(points, camera, luminaire)
+    >>> seen.normal_camera.shape, seen.vertices_camera.shape
+    ((3,), (4, 3))
+    """
 
     normal_camera: np.ndarray
     vertices_camera: np.ndarray

@@ -67,6 +67,16 @@ def luminaire_in_camera(points, camera: Camera, luminaire: Luminaire, edge_lines
     points: (4, 2) or (N, 4, 2) float, pixels of P1..P4 (a NaN row for a vertex hidden behind an
     occluder, recovered from `edge_lines`, see `solve`). For one scene, degenerate points raise
     `DegenerateGeometryError`; in a batch such scenes come back as NaN.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import vlcpose
+    >>> camera = vlcpose.Camera(fx=800, fy=800, cx=320, cy=240, width=640, height=480)
+    >>> luminaire = vlcpose.Luminaire.rectangle(1.2, 0.4, center=(2.5, 2.5, 3.0))
+    >>> points = np.array([[378.77, 74.18], [267.69, 74.34], [246.43, 414.35], [368.86, 419.65]])
+    >>> vlcpose.luminaire_in_camera(points, camera, luminaire).vertices_camera.shape  # (4, 3), m
+    (4, 3)
     """
     batch, single = _check_inputs(points, camera, luminaire, edge_lines)
     observation = Observation(batch, camera, luminaire.area, DEFAULT_MAX_REPROJECTION)
@@ -177,6 +187,19 @@ def solve(
 
     For one scene, points that admit no pose raise `DegenerateGeometryError`; in a batch such a
     scene gets a NaN pose and status "degenerate". Any pose the solver doubts has `.ok` false.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import vlcpose
+    >>> camera = vlcpose.Camera(fx=800, fy=800, cx=320, cy=240, width=640, height=480)
+    >>> luminaire = vlcpose.Luminaire.rectangle(1.2, 0.4, center=(2.5, 2.5, 3.0))
+    >>> points = np.array([[378.77, 74.18], [267.69, 74.34], [246.43, 414.35], [368.86, 419.65]])
+    >>> result = vlcpose.solve(points, camera, luminaire, sigma_px=0.5)
+    >>> result.status, np.round(result.pose.position, 3).tolist()
+    ('ok', [3.126, 2.201, 0.359])
+    >>> np.round(100 * np.sqrt(np.diag(result.covariance)[3:]), 1).tolist()  # position sd, cm
+    [3.3, 3.8, 1.6]
     """
     _check_options(method, options)
     if max_reprojection is not DEFAULT_MAX_REPROJECTION:
@@ -334,6 +357,17 @@ def solve_points(
     points fit several poses exactly: a scene of three with more than one is "ambiguous". For one
     scene, fewer than three points seen or points that admit no pose raise
     `DegenerateGeometryError`; in a batch such a scene gets a NaN pose and status "degenerate".
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import vlcpose
+    >>> camera = vlcpose.Camera(fx=800, fy=800, cx=320, cy=240, width=640, height=480)
+    >>> luminaire = vlcpose.Luminaire.rectangle(1.2, 0.4, center=(2.5, 2.5, 3.0))
+    >>> points = np.array([[378.77, 74.18], [267.69, 74.34], [246.43, 414.35], [368.86, 419.65]])
+    >>> result = vlcpose.solve_points(points, camera, luminaire.vertices_world, sigma_px=0.5)
+    >>> result.status, np.round(result.pose.position, 3).tolist()
+    ('ok', [3.126, 2.201, 0.359])
     """
     batch, single, world = _check_points(points, camera, world_points)
     max_reprojection = positive_scalar(max_reprojection, "max_reprojection")

@@ -31,6 +31,14 @@ class Camera:
     errors (e.g. a principal point taken as the image centre rather than calibrated), which a
     photo's pose adds in quadrature to each point's own noise (`vlcpose.locate_image`); 0 for a
     calibration whose errors are negligible beside the points'.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import vlcpose
+    >>> camera = vlcpose.Camera(fx=800, fy=800, cx=320, cy=240, width=640, height=480)
+    >>> camera.project(np.array([[0.1, 0.0, 1.0]]))  # a camera-frame point, m -> pixels (N, 2)
+    array([[400., 240.]])
     """
 
     fx: float

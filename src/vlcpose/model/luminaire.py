@@ -25,6 +25,16 @@ class Luminaire:
     gives; P1 is the transmitting vertex and P1-P2-P3-P4 runs around the boundary.
     tolerance: how far, in metres, the vertices may be from a planar parallelogram (default: the
     larger of 2 mm and 0.2 % of the longest diagonal). Also decides `is_level`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import vlcpose
+    >>> luminaire = vlcpose.Luminaire.rectangle(1.2, 0.4, center=(2.5, 2.5, 3.0))
+    >>> luminaire.vertices_world.shape  # P1..P4, world metres
+    (4, 3)
+    >>> luminaire.center.tolist()
+    [2.5, 2.5, 3.0]
     """
 
     vertices_world: np.ndarray

@@ -21,6 +21,14 @@ class Pose:
     position: (3,) or (N, 3) float, metres, the camera centre in the world (t_c^w).
     A batch pose holds N poses; `pose[i]` is one of them. A NaN pose (both arrays NaN) is the
     value the solvers give a scene that has no pose; its result's `.ok` is false.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import vlcpose
+    >>> pose = vlcpose.Pose(np.eye(3), np.array([1.0, 2.0, 0.5]))  # rotation (3, 3), position (3,)
+    >>> pose.position.tolist(), pose.quaternion().tolist()  # (x, y, z, w) as ROS writes it
+    ([1.0, 2.0, 0.5], [0.0, 0.0, 0.0, 1.0])
     """
 
     rotation: np.ndarray

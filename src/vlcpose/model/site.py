@@ -71,6 +71,15 @@ class Site:
     A site holds at least one luminaire or beacon. Errors are `SiteError`s naming the entry as a
     site file does: `luminaires[k]` (the k-th pair, or the key k of a mapping) and `beacons[k]`
     (beacon_frequencies[k] at beacon_positions[k]).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import vlcpose
+    >>> luminaire = vlcpose.Luminaire.rectangle(1.2, 0.4, center=(2.5, 2.5, 3.0))
+    >>> site = vlcpose.Site(luminaires={7: luminaire}, beacon_frequencies=[2000.0], beacon_positions=[[0.0, 0.0, 2.46]])
+    >>> sorted(site.luminaires), site.beacon_positions.shape
+    ([7], (1, 3))
     """
 
     luminaires: Mapping[int, Luminaire] = ()
