@@ -8,9 +8,9 @@ from __future__ import annotations
 import importlib
 import importlib.abc
 import importlib.machinery
-import importlib.util
 import sys
 import warnings
+from types import FrameType
 
 # Old name -> new name, both under `vlcpose.`.
 MOVED = {
@@ -38,7 +38,6 @@ MOVED = {
     "point_bound": "estimation.bounds",
     "estimation.point_bound": "estimation.bounds",
     "pose": "model.pose",
-    "precompile": "jit.precompile",
     "priors": "estimation.priors",
     "progress": "cli.progress",
     "reproduce": "paper.reproduce",
@@ -77,10 +76,15 @@ class _Alias(importlib.abc.Loader):
     def exec_module(self, module):
         pass
 
-    def get_code(self, fullname):
-        # `python -m vlcpose.precompile`: runpy runs the new module's code as __main__.
-        spec = importlib.util.find_spec(self.new)
-        return spec.loader.get_code(self.new)
+
+def _importer() -> str:
+    """The name of the module whose import statement is being served: the first frame outside the
+    import system. The package's own modules not yet moved (the tracker, until issue 38) are not
+    warned about, so that `import vlcpose` warns of nothing."""
+    frame: FrameType | None = sys._getframe(2)
+    while frame is not None and "importlib" in frame.f_code.co_filename:
+        frame = frame.f_back
+    return "" if frame is None else str(frame.f_globals.get("__name__", ""))
 
 
 class MovedFinder(importlib.abc.MetaPathFinder):
@@ -91,7 +95,8 @@ class MovedFinder(importlib.abc.MetaPathFinder):
         if not fullname.startswith("vlcpose.") or old not in MOVED:
             return None
         new = f"vlcpose.{MOVED[old]}"
-        warnings.warn(f"{fullname} moved to {new}", DeprecationWarning, stacklevel=2)
+        if not _importer().startswith("vlcpose"):
+            warnings.warn(f"{fullname} moved to {new}", DeprecationWarning, stacklevel=2)
         return importlib.machinery.ModuleSpec(fullname, _Alias(new))
 
 

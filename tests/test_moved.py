@@ -1,0 +1,27 @@
+"""The names modules had before the package was laid out by stage still import (vlcpose._moved):
+the same module, with a DeprecationWarning naming its new place; importing vlcpose warns of
+nothing, and `python -m vlcpose.precompile` still runs the build's compile."""
+
+import importlib
+import subprocess
+import sys
+
+import pytest
+
+from vlcpose._moved import MOVED
+
+
+@pytest.mark.parametrize("old", sorted(MOVED))
+def test_an_old_name_imports_the_moved_module_with_a_warning(old):
+    new = importlib.import_module(f"vlcpose.{MOVED[old]}")
+    sys.modules.pop(f"vlcpose.{old}", None)
+    with pytest.warns(DeprecationWarning, match=f"vlcpose.{MOVED[old]}"):
+        moved = importlib.import_module(f"vlcpose.{old}")
+    assert moved is new
+
+
+def test_importing_the_package_warns_of_nothing_and_the_old_compile_command_runs():
+    code = "import vlcpose, vlcpose.io, vlcpose.cli, vlcpose.vision"
+    subprocess.run([sys.executable, "-W", "error::DeprecationWarning", "-c", code], check=True)
+    run = subprocess.run([sys.executable, "-m", "vlcpose.precompile", "--help"], capture_output=True, text=True)
+    assert run.returncode == 0 and "vlcpose.jit.precompile" in run.stdout, run.stderr
