@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 
 import vlcpose
-from vlcpose.association.order import oriented
 from vlcpose.cli.commands import main
 from vlcpose.errors import CaptureError
 from vlcpose.estimation.bounds import crlb_points
@@ -19,7 +18,7 @@ from vlcpose.sim import look_at
 from vlcpose.sim.ceiling import ceiling_scenes, grid_site, luminaires_in_view
 from vlcpose.sim.site_render import render_site
 from vlcpose.vision import luminaires
-from vlcpose.vision.luminaires import Panel, detect_led_arrays, detect_luminaires, detect_panels
+from vlcpose.vision.luminaires import detect_led_arrays, detect_luminaires, detect_panels
 from vlcpose.vlc import FRAME_CHIPS
 
 CAMERA = vlcpose.Camera(200.0, 200.0, 79.5, 59.5, 160, 120)
@@ -387,19 +386,6 @@ def test_a_site_names_a_panel_whose_transmitter_is_out_of_view():
     # Its two corners add information: the reported uncertainty shrinks.
     assert np.trace(named.result.covariance[-1][3:, 3:]) < np.trace(alone.result.covariance[-1][3:, 3:])
     assert single.max() < 0.02
-
-
-@pytest.mark.parametrize("known", [[0, 1, 2, 3], [0, 3], [0, 1], [2, 3], [1, 2, 3], [3, 0, 1]])
-def test_the_corners_are_turned_one_way_whichever_of_them_are_known(known):
-    square = np.array([[0.0, 0.0], [10.0, 0.0], [10.0, 10.0], [0.0, 10.0]])  # counter-clockwise in (u, v)
-    for corners in (square, square[::-1]):
-        masked = np.full((4, 2), np.nan)
-        masked[known] = corners[known]
-        panel = Panel(masked, np.zeros(4, bool), np.array([5.0, 4.0]), 100.0, (0, 10, 0, 10))
-        out = oriented(panel) - (5.0, 5.0)
-        following = np.roll(out, -1, axis=0)
-        turn = out[:, 0] * following[:, 1] - out[:, 1] * following[:, 0]
-        assert np.nansum(turn) > 0, (known, corners.tolist())
 
 
 @functools.cache

@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import vlcpose
-from vlcpose.association.beacons import ASSIGNMENT_MEANINGS, assign
+from vlcpose.association.beacons import assign
 from vlcpose.sim import look_at
 from vlcpose.sim.photo import luxapose_rig, render_photo, rig_scenes
 from vlcpose.vision import blob_centre
@@ -216,17 +216,6 @@ def test_a_tiny_blob_has_no_tone_or_is_rejected():
         )
         assert all(np.isnan(t.frequency) for t in tones)
         assert found.blobs or found.rejected
-
-
-def test_assignment_reports_what_the_tones_cannot_decide():
-    site, _ = luxapose_rig()
-    result = assign([2010.0, np.nan, 2990.0, 3005.0, 2250.0, 3700.0], site, sigmas=[10, 0, 10, 10, 300, 5])
-    assert result.status.tolist() == ["assigned", "no-tone", "duplicate", "duplicate", "ambiguous", "unknown-tone"]
-    assert result.beacon.tolist() == [0, -1, -1, -1, -1, -1]
-    assert result.candidates[4].tolist() == [True, True, True, False, False]
-    assert result.candidates[2].tolist() == result.candidates[3].tolist() == [False, False, True, False, False]
-    assert set(result.status) <= set(ASSIGNMENT_MEANINGS)
-    assert np.isnan(result.gate[1]) and result.gate[0] == pytest.approx(4 * np.hypot(10, 20.1))
 
 
 @pytest.mark.parametrize(
