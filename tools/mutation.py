@@ -37,7 +37,7 @@ ROOT = Path(__file__).resolve().parent.parent
 MODULES = {
     "cli/commands": [
         "cli/test_cli.py",
-        "test_track.py",
+        "tracking/test_tracking.py",
         "paper/test_reproduce.py",
         "paper/test_demo.py",
         "locating/test_ceiling.py",
@@ -49,7 +49,7 @@ MODULES = {
     ],
     "cli/locate": [
         "cli/test_cli.py",
-        "test_track.py",
+        "tracking/test_tracking.py",
         "paper/test_reproduce.py",
         "paper/test_demo.py",
         "locating/test_ceiling.py",
@@ -61,7 +61,7 @@ MODULES = {
     ],
     "cli/render": [
         "cli/test_cli.py",
-        "test_track.py",
+        "tracking/test_tracking.py",
         "paper/test_reproduce.py",
         "paper/test_demo.py",
         "locating/test_ceiling.py",
@@ -75,7 +75,7 @@ MODULES = {
     "io/captures": [
         "io/test_io.py",
         "cli/test_cli.py",
-        "test_track.py",
+        "tracking/test_tracking.py",
         "estimation/test_robustness.py",
         "locating/test_frames.py",
         "locating/test_ceiling.py",
@@ -83,7 +83,7 @@ MODULES = {
     "io/cameras": [
         "io/test_io.py",
         "cli/test_cli.py",
-        "test_track.py",
+        "tracking/test_tracking.py",
         "estimation/test_robustness.py",
         "locating/test_frames.py",
         "locating/test_ceiling.py",
@@ -91,7 +91,7 @@ MODULES = {
     "io/poses": [
         "io/test_io.py",
         "cli/test_cli.py",
-        "test_track.py",
+        "tracking/test_tracking.py",
         "estimation/test_robustness.py",
         "locating/test_frames.py",
         "locating/test_ceiling.py",
@@ -115,7 +115,7 @@ MODULES = {
     "locating/frames": [
         "locating/test_frames.py",
         "cli/test_cli.py",
-        "test_track.py",
+        "tracking/test_tracking.py",
         "estimation/test_robustness.py",
         "paper/test_demo.py",
     ],
@@ -125,7 +125,7 @@ MODULES = {
         "estimation/test_robustness.py",
         "locating/test_frames.py",
         "paper/test_demo.py",
-        "test_track.py",
+        "tracking/test_tracking.py",
     ],
     "association/transmitter": [
         "association/test_transmitter.py",
@@ -133,9 +133,15 @@ MODULES = {
         "estimation/test_robustness.py",
         "locating/test_frames.py",
         "paper/test_demo.py",
-        "test_track.py",
+        "tracking/test_tracking.py",
     ],
-    "track": ["test_track.py", "sim/test_motion.py"],
+    "tracking/bank": ["tracking/test_tracking.py", "tracking/test_tracking_hypotheses.py", "sim/test_motion.py"],
+    "tracking/inputs": ["tracking/test_tracking.py", "tracking/test_tracking_hypotheses.py", "sim/test_motion.py"],
+    "tracking/model": ["tracking/test_tracking.py", "tracking/test_tracking_hypotheses.py", "sim/test_motion.py"],
+    "tracking/sequence": ["tracking/test_tracking.py", "tracking/test_tracking_hypotheses.py", "sim/test_motion.py"],
+    "tracking/smoother": ["tracking/test_tracking.py", "tracking/test_tracking_hypotheses.py", "sim/test_motion.py"],
+    "tracking/state": ["tracking/test_tracking.py", "tracking/test_tracking_hypotheses.py", "sim/test_motion.py"],
+    "tracking/metrics": ["tracking/test_tracking.py", "tracking/test_tracking_hypotheses.py", "sim/test_motion.py"],
     "status": ["solvers/optim/test_ml.py", "estimation/test_solving.py"],
     "checks": [
         "test_checks.py",
@@ -144,7 +150,7 @@ MODULES = {
         "model/test_camera.py",
         "model/test_pose.py",
         "model/test_luminaire.py",
-        "test_track.py",
+        "tracking/test_tracking.py",
         "estimation/test_priors.py",
     ],
 }

@@ -39,7 +39,7 @@ from .model.luminaire import Luminaire
 from .model.pose import Pose
 from .model.site import Site
 from .solvers import SOLVERS
-from .track import Track, TrackedPose, Tracker, track
+from .tracking import Track, TrackedPose, Tracker, track
 
 __version__ = "0.1.0"
 

@@ -79,8 +79,8 @@ class _Alias(importlib.abc.Loader):
 
 def _importer() -> str:
     """The name of the module whose import statement is being served: the first frame outside the
-    import system. The package's own modules not yet moved (the tracker, until issue 38) are not
-    warned about, so that `import vlcpose` warns of nothing."""
+    import system. The package's own modules are not warned about (none imports an old name
+    today; one merged from a branch of before might), so that `import vlcpose` warns of nothing."""
     frame: FrameType | None = sys._getframe(2)
     while frame is not None and "importlib" in frame.f_code.co_filename:
         frame = frame.f_back

@@ -50,6 +50,7 @@ class Status(StrEnum):
     PREDICTED = "predicted"
     REJECTED = "rejected"
     RESTARTED = "restarted"
+    LOST = "lost"
 
     @property
     def meaning(self) -> str:
@@ -65,7 +66,7 @@ PHOTO = (*SOLVE, S.TOO_FEW_BEACONS)
 FRAME = (*SOLVE, S.NO_LUMINAIRE, S.UNKNOWN_LUMINAIRE)
 LUMINAIRE = (S.USED, S.NOT_DECODED, S.NOT_IN_SITE, S.DISAGREES, S.CONFLICTING, S.IDENTIFIED)
 ASSIGNMENT = (S.ASSIGNED, S.NO_TONE, S.UNKNOWN_TONE, S.AMBIGUOUS, S.DUPLICATE)
-TRACK = (S.WAITING, S.TRACKED, S.PREDICTED, S.REJECTED, S.RESTARTED, S.AMBIGUOUS)
+TRACK = (S.WAITING, S.TRACKED, S.PREDICTED, S.REJECTED, S.RESTARTED, S.AMBIGUOUS, S.LOST)
 
 MEANINGS = {
     S.OK: "a pose the solver trusts",
@@ -77,7 +78,9 @@ MEANINGS = {
     " times the luminaire's image diagonal, or (ml) a residual beyond the chi-square bound at sigma_px",
     S.AMBIGUOUS: "two explanations fit as well as the noise allows. A solve's (ml): a second, distinct pose fits"
     " the image points; both are returned. A blob's: two or more beacons' tones within the gate, the tone cannot"
-    " tell them apart. A track's frame: more than one hypothesis is alive after it; the pose is the likeliest one's",
+    " tell them apart. A track's frame: no hypothesis leads clearly (the likeliest one's probability is below the"
+    " Tracker's confidence): no confident pose; the pose is the likeliest one's, `alternative` the next one's, and"
+    " the covariance spans both",
     S.MIRRORED: "the points fit the luminaire only in the reversed order p1, p4, p3, p2: the vertex order is"
     " mirrored (check how P1..P4 were matched)",
     S.UNCERTAIN: "(ml) the pose fits, but its position standard deviation exceeds a tenth of its distance to"
@@ -98,11 +101,15 @@ MEANINGS = {
     S.UNKNOWN_TONE: "no beacon's tone within the gate: a light of a tone the site does not hold",
     S.DUPLICATE: "another blob's tone names the same one beacon: neither is taken",
     S.WAITING: "no pose yet: the filter starts at the first frame with one; the pose is NaN",
-    S.TRACKED: "the frame's pose was taken in, one hypothesis alive",
+    S.TRACKED: "the frame's pose was taken in by the likeliest hypothesis, which leads the others clearly"
+    " (probability at least the Tracker's confidence)",
     S.PREDICTED: "the frame has no pose (out of view, not decoded, not ok): the motion model alone,"
     " with the gyroscope and gravity when given",
-    S.REJECTED: "the frame's pose failed the chi-square gate for every hypothesis: predicted only",
+    S.REJECTED: "the likeliest hypothesis took none of the frame's poses (beyond its chi-square gate, or"
+    " less likely than an outlier): predicted only",
     S.RESTARTED: "poses were rejected for longer than restart_after: the filter started again from this one",
+    S.LOST: "predicted (or rejected) for so long that the position's standard deviation exceeds the"
+    " Tracker's lost_sigma: the pose is a guess; the next pose that passes the gate takes over",
 }
 
 # A solve's statuses as the compiled solvers carry them.

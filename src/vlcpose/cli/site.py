@@ -153,7 +153,7 @@ def locate_site_command(args) -> int:
     )
     tracked = None
     if args.track:
-        from ..track import track
+        from ..tracking import track
 
         # The frames of one window and one set of luminaires repeat one measurement.
         measured = located.measured

@@ -19,9 +19,6 @@ from .assessment import assess
 from .occlusion import all_visible, hidden_mask, recover_hidden
 from .priors import bounds_box, gravity_priors
 from .result import NO_POSE, STATUS_NAME_ROWS, STATUS_NAMES, LuminaireInCamera, PoseResult
-
-# The tracker (vlcpose/track.py, being rewritten by issue 38) reads the order here.
-from .result import ROS_ORDER as _ROS_ORDER  # noqa: F401
 from .weighted import point_sigmas, solve_weighted
 
 DEFAULT_METHOD = "ml"

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import OptionError
+from ..estimation.bounds import crlb
 from ..estimation.result import PoseResult
 from ..estimation.solving import solve
 from ..model import rotation as rot
@@ -263,3 +264,19 @@ def solve_recording(recording: Recording, **options) -> PoseResult:
         covariances,
         Pose(alternative_rotations, alternative_positions),
     )
+
+
+def alternative_covariances(recording: Recording, result: PoseResult) -> np.ndarray:
+    """The first-order covariance (`vlcpose.crlb`, the formula of `solve`'s own covariance) of each
+    ambiguous frame's `alternative` pose, at the recording's pixel noise: (T, 6, 6), NaN where a
+    frame has no alternative. `PoseResult.covariance` is the first pose's only; the tracker takes
+    these for the second (`vlcpose.track(..., alternative_covariances=)`)."""
+    out = np.full((len(recording), 6, 6), np.nan)
+    if result.alternative is None:
+        return out
+    ambiguous = np.flatnonzero((result.status == "ambiguous") & np.isfinite(result.alternative.position).all(axis=1))
+    if ambiguous.size:
+        out[ambiguous] = crlb(
+            recording.camera, recording.luminaire, result.alternative[ambiguous], max(recording.sigma_px, 1e-3)
+        )
+    return out

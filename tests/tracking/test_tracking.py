@@ -9,11 +9,11 @@ from scipy.stats import chi2
 
 import vlcpose
 from vlcpose import Pose, PoseResult
-from vlcpose import rotation as rot
 from vlcpose.errors import NonFiniteError, OptionError, ShapeError
-from vlcpose.track import Tracker, chi_square_quantile_6, nees, pose_errors, track
+from vlcpose.model import rotation as rot
+from vlcpose.tracking import Tracker, chi_square_quantile_6, nees, pose_errors, track
 
-from .conftest import SMALL_POSITION
+from ..conftest import SMALL_POSITION
 
 RATE = 30.0
 POSE_COVARIANCE = np.diag([1e-4] * 3 + [1e-4] * 3)
@@ -21,16 +21,24 @@ POSE_COVARIANCE = np.diag([1e-4] * 3 + [1e-4] * 3)
 
 def frame_result(rotation, position, covariance=POSE_COVARIANCE, status="ok", alternative=None) -> PoseResult:
     """One frame's result as `solve` gives it."""
-    return PoseResult(Pose(rotation, position), 0.0, status == "ok", status, "ml", np.zeros((4, 2)), covariance,
-                      alternative)
+    return PoseResult(
+        Pose(rotation, position), 0.0, status == "ok", status, "ml", np.zeros((4, 2)), covariance, alternative
+    )
 
 
 def batch_result(rotations, positions, covariance=POSE_COVARIANCE, status=None) -> PoseResult:
     count = positions.shape[0]
     status = np.full(count, "ok", dtype="<U16") if status is None else np.asarray(status, dtype="<U16")
-    return PoseResult(Pose(rotations, positions), np.zeros(count), status == "ok", status, "ml",
-                      np.zeros((count, 4, 2)), np.broadcast_to(covariance, (count, 6, 6)).copy(),
-                      Pose(np.full((count, 3, 3), np.nan), np.full((count, 3), np.nan)))
+    return PoseResult(
+        Pose(rotations, positions),
+        np.zeros(count),
+        status == "ok",
+        status,
+        "ml",
+        np.zeros((count, 4, 2)),
+        np.broadcast_to(covariance, (count, 6, 6)).copy(),
+        Pose(np.full((count, 3, 3), np.nan), np.full((count, 3), np.nan)),
+    )
 
 
 def constant_velocity(times, rotation0, position0, angular_velocity, velocity):
@@ -65,7 +73,7 @@ def _batch_least_squares(times, measured, covariance, tracker: Tracker):
 
     for k in range(count):
         row = np.zeros((3, 6 * count))
-        row[:, 6 * k: 6 * k + 3] = np.eye(3)
+        row[:, 6 * k : 6 * k + 3] = np.eye(3)
         add(row, measured[k], np.linalg.inv(covariance))
     row = np.zeros((3, 6 * count))
     row[:, 3:6] = np.eye(3)
@@ -73,19 +81,20 @@ def _batch_least_squares(times, measured, covariance, tracker: Tracker):
     for k in range(count - 1):
         dt = times[k + 1] - times[k]
         q = tracker.acceleration_density
-        noise = np.block([[q * dt**3 / 3 * np.eye(3), q * dt**2 / 2 * np.eye(3)],
-                          [q * dt**2 / 2 * np.eye(3), q * dt * np.eye(3)]])
+        noise = np.block(
+            [[q * dt**3 / 3 * np.eye(3), q * dt**2 / 2 * np.eye(3)], [q * dt**2 / 2 * np.eye(3), q * dt * np.eye(3)]]
+        )
         row = np.zeros((6, 6 * count))
         transition = np.block([[np.eye(3), dt * np.eye(3)], [np.zeros((3, 3)), np.eye(3)]])
-        row[:, 6 * (k + 1): 6 * (k + 2)] = np.eye(6)
-        row[:, 6 * k: 6 * (k + 1)] = -transition
+        row[:, 6 * (k + 1) : 6 * (k + 2)] = np.eye(6)
+        row[:, 6 * k : 6 * (k + 1)] = -transition
         add(row, np.zeros(6), np.linalg.inv(noise))
     a = np.concatenate(rows)
     b = np.concatenate(targets)
     information = np.zeros((a.shape[0], a.shape[0]))
     start = 0
     for w in weights:
-        information[start: start + w.shape[0], start: start + w.shape[0]] = w
+        information[start : start + w.shape[0], start : start + w.shape[0]] = w
         start += w.shape[0]
     solution = np.linalg.solve(a.T @ information @ a, a.T @ information @ b)
     return solution.reshape(count, 2, 3)
@@ -98,8 +107,9 @@ def test_rts_smoother_on_a_linear_case_is_batch_least_squares():
     positions = np.outer(times, (0.4, -0.3, 0.1)) + rng.normal(0, 0.01, (25, 3))
     covariance = np.diag([1e-6] * 3 + [1e-4] * 3)
     tracker = Tracker(acceleration_density=0.5)
-    out = track(times, batch_result(np.broadcast_to(np.eye(3), (25, 3, 3)), positions, covariance), smooth=True,
-                tracker=tracker)
+    out = track(
+        times, batch_result(np.broadcast_to(np.eye(3), (25, 3, 3)), positions, covariance), smooth=True, tracker=tracker
+    )
     expected = _batch_least_squares(times, positions, covariance[3:, 3:], tracker)
     assert out.smoothed
     np.testing.assert_allclose(out.poses.position, expected[:, 0], atol=1e-10)
@@ -160,14 +170,22 @@ def test_a_still_camera_is_averaged_by_the_filter_and_more_by_the_smoother_as_th
         filtered = track(times, result, tracker=tracker)
         smoothed = track(times, result, tracker=tracker, smooth=True)
         truth = Pose(rotation[None], position[None])
-        squares.append([np.sum((p - position) ** 2) for p in (measured[middle], filtered.poses.position[middle],
-                                                                smoothed.poses.position[middle])])
+        squares.append(
+            [
+                np.sum((p - position) ** 2)
+                for p in (measured[middle], filtered.poses.position[middle], smoothed.poses.position[middle])
+            ]
+        )
         last_equal.append(np.array_equal(filtered.poses.position[-1], smoothed.poses.position[-1]))
-        nees_filter.append(nees(filtered.poses[middle: middle + 1], filtered.covariances[middle: middle + 1], truth)[0])
-        nees_smoother.append(nees(smoothed.poses[middle: middle + 1], smoothed.covariances[middle: middle + 1],
-                                  truth)[0])
-        spread.append(np.sqrt(np.trace(smoothed.covariances[middle, 3:, 3:])
-                              / np.trace(filtered.covariances[middle, 3:, 3:])))
+        nees_filter.append(
+            nees(filtered.poses[middle : middle + 1], filtered.covariances[middle : middle + 1], truth)[0]
+        )
+        nees_smoother.append(
+            nees(smoothed.poses[middle : middle + 1], smoothed.covariances[middle : middle + 1], truth)[0]
+        )
+        spread.append(
+            np.sqrt(np.trace(smoothed.covariances[middle, 3:, 3:]) / np.trace(filtered.covariances[middle, 3:, 3:]))
+        )
     frame, filter_error, smoother_error = np.sqrt(np.mean(squares, axis=0))
     # Seed 0 (seeds 0-9 in brackets; each bound 10 % past the worst): the filter's error is 0.35
     # of a frame's (0.33-0.43), the smoother's 0.12 (0.12-0.155), and the smoother's over the
@@ -218,8 +236,9 @@ def test_a_static_camera_stays_put_and_its_covariance_stays_positive_definite(ro
     for k in range(60):
         out = tracker.update(k / RATE, frame_result(rotation, position))
         eigenvalues = np.linalg.eigvalsh(tracker.state.hypotheses[0].motion.covariance)
-        assert np.array_equal(tracker.state.hypotheses[0].motion.covariance,
-                              tracker.state.hypotheses[0].motion.covariance.T)
+        assert np.array_equal(
+            tracker.state.hypotheses[0].motion.covariance, tracker.state.hypotheses[0].motion.covariance.T
+        )
         assert eigenvalues.min() > 0
     assert np.abs(out.pose.position - position).max() < 1e-12
     assert rot.angle_between(out.pose.rotation, rotation) < 1e-12
@@ -227,8 +246,13 @@ def test_a_static_camera_stays_put_and_its_covariance_stays_positive_definite(ro
 
 
 def _walk(times):
-    return constant_velocity(times, rot.from_euler(np.pi, 0.1, 0.4), np.array([2.0, 2.0, 1.4]),
-                             np.array([0.0, 0.0, 0.5]), np.array([0.6, 0.0, 0.0]))
+    return constant_velocity(
+        times,
+        rot.from_euler(np.pi, 0.1, 0.4),
+        np.array([2.0, 2.0, 1.4]),
+        np.array([0.0, 0.0, 0.5]),
+        np.array([0.6, 0.0, 0.0]),
+    )
 
 
 def test_a_long_drop_out_predicts_then_recovers():
@@ -237,7 +261,10 @@ def test_a_long_drop_out_predicts_then_recovers():
     status = np.where((times >= 5) & (times < 15), "degenerate", "ok")
     out = track(times, batch_result(rotations, positions, status=status))
     gone = (times >= 5) & (times < 15)
-    assert (out.status[gone] == "predicted").all()
+    # Predicted, then "lost" from the frame the position's standard deviation passes lost_sigma.
+    spread = np.sqrt(np.linalg.eigvalsh(out.covariances[gone][:, 3:, 3:])[:, -1])
+    np.testing.assert_array_equal(out.status[gone], np.where(spread > Tracker().lost_sigma, "lost", "predicted"))
+    assert 0 < (out.status[gone] == "lost").sum() < gone.sum()
     assert (out.status[~gone] == "tracked").all()
     assert np.trace(out.covariances[np.flatnonzero(gone)[-1]]) > 100 * np.trace(out.covariances[10])
     back = np.flatnonzero(~gone & (times > 15))[5]
@@ -255,13 +282,30 @@ def test_an_outlier_frame_is_rejected():
     assert (np.delete(out.status, 60) == "tracked").all()
 
 
-def test_rejections_for_too_long_restart_the_filter():
+def test_a_track_the_frames_contradict_gives_way_to_one_born_from_them():
     times = np.arange(120) / RATE
     rotations, positions = _walk(times)
     measured = positions.copy()
     measured[60:] += (2.0, 0.0, 0.0)  # the camera teleported (a wrong luminaire id, say)
-    out = track(times, batch_result(rotations, measured), tracker=Tracker(restart_after=0.5))
+    out = track(times, batch_result(rotations, measured))
+    # The first pose beyond the gate is an outlier to the track; the next ones make the new line
+    # born from it the likelier within a few frames, and the old one is dropped.
+    assert out.status[60] == "rejected" and np.linalg.norm(out.poses.position[60] - positions[60]) < 0.01
+    followed = int(np.argmax(np.linalg.norm(out.poses.position - measured, axis=1)[60:] < 0.05))
+    assert 0 < followed <= 5 and (out.status[60 + followed :] != "rejected").all()
+    assert np.linalg.norm(out.poses.position[-1] - measured[-1]) < 1e-3 and out.hypotheses[-1] == 1
+
+
+def test_rejections_for_too_long_restart_the_filter():
+    times = np.arange(120) / RATE
+    rotations, positions = _walk(times)
+    measured = positions.copy()
+    measured[60:] += (2.0, 0.0, 0.0)
+    # One hypothesis only: the line born from the poses loses the one place to the old track, and
+    # the restart takes over.
+    out = track(times, batch_result(rotations, measured), tracker=Tracker(restart_after=0.5, max_hypotheses=1))
     assert "restarted" in out.status
+    assert (out.status[60 : np.flatnonzero(out.status == "restarted")[0]] == "rejected").all()
     assert np.linalg.norm(out.poses.position[-1] - measured[-1]) < 1e-3
 
 
@@ -275,8 +319,12 @@ def test_an_ambiguous_frame_is_resolved_by_the_motion():
             continue
         # The other branch of the planar ambiguity: a pose turned 20 degrees, 15 cm away, given first.
         wrong = Pose(rot.from_rotvec((0.35, 0.0, 0.0)) @ rotations[k], positions[k] + (0.0, 0.15, 0.0))
-        out = tracker.update(times[k], frame_result(wrong.rotation, wrong.position, status="ambiguous",
-                                                    alternative=Pose(rotations[k], positions[k])))
+        out = tracker.update(
+            times[k],
+            frame_result(
+                wrong.rotation, wrong.position, status="ambiguous", alternative=Pose(rotations[k], positions[k])
+            ),
+        )
         assert out.status == "tracked" and out.hypotheses == 1
         assert np.linalg.norm(out.pose.position - positions[k]) < 1e-3
 
@@ -289,12 +337,14 @@ def test_an_ambiguous_start_keeps_both_until_the_motion_rules_one_out():
     counts, first, second = [], [], []
     for k in range(60):
         # The wrong branch wanders a few centimetres frame to frame: no constant velocity holds it.
-        wrong = Pose(rot.from_rotvec((0.3, 0.0, 0.0)) @ rotations[k], positions[k] + (0.0, 0.2, 0.0)
-                     + rng.normal(0, 0.03, 3))
+        wrong = Pose(
+            rot.from_rotvec((0.3, 0.0, 0.0)) @ rotations[k], positions[k] + (0.0, 0.2, 0.0) + rng.normal(0, 0.03, 3)
+        )
         given_first = wrong if k % 2 else Pose(rotations[k], positions[k])
         other = Pose(rotations[k], positions[k]) if k % 2 else wrong
-        out = tracker.update(times[k], frame_result(given_first.rotation, given_first.position, status="ambiguous",
-                                                    alternative=other))
+        out = tracker.update(
+            times[k], frame_result(given_first.rotation, given_first.position, status="ambiguous", alternative=other)
+        )
         counts.append(out.hypotheses)
         first.append(given_first)
         second.append(other)
@@ -306,23 +356,34 @@ def test_an_ambiguous_start_keeps_both_until_the_motion_rules_one_out():
     # The smoother follows the surviving branch back to the first frame.
     smoothed = track(times, _ambiguous_results(first, second), smooth=True)
     assert np.linalg.norm(smoothed.poses.position - positions, axis=1).max() < 0.01
-    assert (smoothed.status[:settled] == "ambiguous").all()
+    # In hindsight the frames the filter found ambiguous took the surviving branch's pose.
+    assert (smoothed.status == "tracked").all()
+    assert (track(times, _ambiguous_results(first, second)).status[:settled] == "ambiguous").all()
 
 
 def _ambiguous_results(first: list[Pose], second: list[Pose]) -> PoseResult:
     count = len(first)
-    result = batch_result(np.stack([p.rotation for p in first]), np.stack([p.position for p in first]),
-                          status=["ambiguous"] * count)
-    return PoseResult(result.pose, result.reprojection_rms, result.ok, result.status, "ml", result.points,
-                      result.covariance, Pose(np.stack([p.rotation for p in second]),
-                                              np.stack([p.position for p in second])))
+    result = batch_result(
+        np.stack([p.rotation for p in first]), np.stack([p.position for p in first]), status=["ambiguous"] * count
+    )
+    return PoseResult(
+        result.pose,
+        result.reprojection_rms,
+        result.ok,
+        result.status,
+        "ml",
+        result.points,
+        result.covariance,
+        Pose(np.stack([p.rotation for p in second]), np.stack([p.position for p in second])),
+    )
 
 
 def test_rotation_through_a_half_turn():
     # A yaw of 1 rad/s from 3 rad: the rotation vector passes angle pi and wraps round.
     times = np.arange(90) / RATE
-    rotations, positions = constant_velocity(times, rot.rot_z(3.0) @ rot.rot_x(np.pi), np.zeros(3),
-                                             np.array([0.0, 0.0, 1.0]), np.zeros(3))
+    rotations, positions = constant_velocity(
+        times, rot.rot_z(3.0) @ rot.rot_x(np.pi), np.zeros(3), np.array([0.0, 0.0, 1.0]), np.zeros(3)
+    )
     out = track(times, batch_result(rotations, positions))
     assert (out.status == "tracked").all()
     assert rot.angle_between(out.poses.rotation, rotations).max() < 0.02
@@ -340,8 +401,9 @@ def test_frames_without_a_pose_before_the_first_wait():
 def test_gyro_and_gravity_are_taken_in():
     # Poses only every 10th frame; the gyroscope carries the rotation in between.
     times = np.arange(120) / RATE
-    rotations, positions = constant_velocity(times, rot.from_euler(0.2, 0.1, 0.3), np.zeros(3),
-                                             np.array([0.3, -0.5, 0.8]), np.zeros(3))
+    rotations, positions = constant_velocity(
+        times, rot.from_euler(0.2, 0.1, 0.3), np.zeros(3), np.array([0.3, -0.5, 0.8]), np.zeros(3)
+    )
     status = np.where(np.arange(120) % 10 == 0, "ok", "degenerate")
     rates = np.einsum("tji,j->ti", rotations, (0.3, -0.5, 0.8))
     down = np.einsum("tji,j->ti", rotations, (0.0, 0.0, -1.0))
@@ -361,17 +423,26 @@ def test_nees_and_pose_errors():
 
 
 def test_exported():
+    import importlib
+
     assert vlcpose.track is track and vlcpose.Tracker is Tracker
+    assert vlcpose.Track is vlcpose.tracking.Track and vlcpose.TrackedPose is vlcpose.tracking.TrackedPose
+    # No module shadowed by the function: `vlcpose.track` is the function only.
+    with pytest.raises(ModuleNotFoundError):
+        importlib.import_module("vlcpose.track")
 
 
-@pytest.mark.parametrize("options, error, name", [
-    ({"gate_probability": 1.5}, OptionError, "gate_probability"),
-    ({"prune_ratio": 0}, NonFiniteError, "prune_ratio"),
-    ({"acceleration_density": -1}, NonFiniteError, "acceleration_density"),
-    ({"max_hypotheses": 0}, OptionError, "max_hypotheses"),
-    ({"pose_covariance": np.eye(5)}, ShapeError, "pose_covariance"),
-    ({"pose_covariance": -np.eye(6)}, OptionError, "pose_covariance"),
-])
+@pytest.mark.parametrize(
+    "options, error, name",
+    [
+        ({"gate_probability": 1.5}, OptionError, "gate_probability"),
+        ({"prune_ratio": 0}, NonFiniteError, "prune_ratio"),
+        ({"acceleration_density": -1}, NonFiniteError, "acceleration_density"),
+        ({"max_hypotheses": 0}, OptionError, "max_hypotheses"),
+        ({"pose_covariance": np.eye(5)}, ShapeError, "pose_covariance"),
+        ({"pose_covariance": -np.eye(6)}, OptionError, "pose_covariance"),
+    ],
+)
 def test_bad_settings_raise_naming_them(options, error, name):
     with pytest.raises(error, match=name):
         Tracker(**options)
@@ -413,14 +484,15 @@ def test_pose_files_carry_the_filtered_columns(tmp_path):
     import json
 
     from vlcpose.io import pose_rows, write_poses
-    from vlcpose.pipeline import Located
+    from vlcpose.locating.frames import Located
 
     times = np.arange(10) / RATE
     rotations, positions = _walk(times)
     result = batch_result(rotations, positions)
     tracked = track(times, result)
-    located = Located(np.arange(10), times, result, vlcpose.sim.tracking_luminaire(), 7, [], result.points, "leds",
-                      np.zeros(10))
+    located = Located(
+        np.arange(10), times, result, vlcpose.sim.tracking_luminaire(), 7, [], result.points, "leds", np.zeros(10)
+    )
     rows = pose_rows(located, tracked)
     assert rows[0]["x_m"] == positions[0, 0] and rows[-1]["filtered_status"] == "tracked"
     assert rows[-1]["filtered_x_m"] == pytest.approx(tracked.poses.position[-1, 0])
@@ -489,8 +561,12 @@ def test_locate_track_takes_the_key_frame_of_a_region_of_interest_capture_in_onc
     filtered, smoothed = _rows(tmp_path / "f.csv"), _rows(tmp_path / "s.csv")
     # Every pose is solved from the one key frame: one measurement, however many frames repeat
     # it. The filter starts from it and then only predicts; its covariance never drops below
-    # the frame's (taking each of the ~2100 copies in shrank it 3.2 times, to 0.88 mm from 2.86).
-    assert [row["filtered_status"] for row in filtered] == ["tracked"] + ["predicted"] * (len(filtered) - 1)
+    # the frame's (taking each of the ~2100 copies in shrank it 3.2 times, to 0.88 mm from 2.86),
+    # and once its position spread passes lost_sigma the track says it is lost.
+    statuses = [row["filtered_status"] for row in filtered]
+    predicted = statuses.count("predicted")
+    lost = len(statuses) - 1 - predicted
+    assert 0 < predicted and statuses == ["tracked"] + ["predicted"] * predicted + ["lost"] * lost
     np.testing.assert_array_equal(_positions(filtered, "filtered_"), _positions(filtered))
     frame = _position_variances(filtered, "covariance_rad_m")
     kept = _position_variances(filtered, "filtered_covariance_rad_m")
@@ -503,11 +579,10 @@ def test_locate_track_takes_the_key_frame_of_a_region_of_interest_capture_in_onc
     assert "filtered from 1 detection(s)" in said and "smoothed from 1 detection(s)" in said
 
 
-def test_locate_track_and_smooth_differ_from_the_frames_as_their_covariances_say(small_capture_file, tmp_path,
-                                                                                capsys):
+def test_locate_track_and_smooth_differ_from_the_frames_as_their_covariances_say(small_capture_file, tmp_path, capsys):
     from vlcpose.cli import main
     from vlcpose.io import load_capture
-    from vlcpose.pipeline import locate
+    from vlcpose.locating.frames import locate
 
     # The corners' noise of this capture is about 0.02 px: at that sigma the frames' position
     # NEES is 2.9, for 3 degrees of freedom (seeds 2-6: 2.5-2.9).
@@ -577,7 +652,9 @@ def test_a_result_without_covariance_takes_the_trackers_pose_covariance():
     times = np.arange(5) / RATE
     rotations, positions = _walk(times)
     bare = batch_result(rotations, positions)
-    bare = PoseResult(bare.pose, bare.reprojection_rms, bare.ok, bare.status, "vp4l", bare.points, None, bare.alternative)
+    bare = PoseResult(
+        bare.pose, bare.reprojection_rms, bare.ok, bare.status, "vp4l", bare.points, None, bare.alternative
+    )
     with pytest.raises(OptionError, match="give the Tracker a pose_covariance"):
         track(times, bare)
     given = track(times, bare, tracker=Tracker(pose_covariance=4 * POSE_COVARIANCE))
@@ -590,8 +667,9 @@ def test_a_result_without_covariance_takes_the_trackers_pose_covariance():
 def test_gravity_alone_corrects_the_tilt_and_weighs_the_hypotheses():
     # Poses every 10th frame, turned 2 degrees off the truth about X; gravity read every frame.
     times = np.arange(60) / RATE
-    rotations, positions = constant_velocity(times, rot.from_euler(0.2, 0.1, 0.3), np.zeros(3), np.zeros(3),
-                                             np.zeros(3))
+    rotations, positions = constant_velocity(
+        times, rot.from_euler(0.2, 0.1, 0.3), np.zeros(3), np.zeros(3), np.zeros(3)
+    )
     status = np.where(np.arange(60) % 10 == 0, "ok", "degenerate")
     tilted = rot.from_rotvec((np.radians(2.0), 0.0, 0.0)) @ rotations
     down = np.einsum("tji,j->ti", rotations, (0.0, 0.0, -1.0))
@@ -603,8 +681,11 @@ def test_gravity_alone_corrects_the_tilt_and_weighs_the_hypotheses():
     # picks the true one, whichever the result gives first.
     tracker = Tracker()
     wrong = Pose(rot.from_rotvec((0.35, 0.0, 0.0)) @ rotations[0], positions[0] + (0.0, 0.15, 0.0))
-    out = tracker.update(0.0, frame_result(wrong.rotation, wrong.position, status="ambiguous",
-                                           alternative=Pose(rotations[0], positions[0])), gravity=down[0])
+    out = tracker.update(
+        0.0,
+        frame_result(wrong.rotation, wrong.position, status="ambiguous", alternative=Pose(rotations[0], positions[0])),
+        gravity=down[0],
+    )
     assert out.hypotheses == 1 and rot.angle_between(out.pose.rotation, rotations[0]) < 1e-9
 
 
@@ -630,8 +711,9 @@ def test_one_gravity_reading_sets_the_tilt_variance_to_its_own():
     rotation = rot.from_euler(0.2, -0.1, 0.7)
     covariance = np.diag([1e-2] * 3 + [1e-4] * 3)
     tracker = Tracker(gravity_sigma=1e-3)
-    tracker.update(0.0, frame_result(rotation, np.zeros(3), covariance=covariance),
-                   gravity=rotation.T @ (0.0, 0.0, -1.0))
+    tracker.update(
+        0.0, frame_result(rotation, np.zeros(3), covariance=covariance), gravity=rotation.T @ (0.0, 0.0, -1.0)
+    )
     tilt = tracker.state.hypotheses[0].motion.covariance[:3, :3]
     expected = 1 / (1 / 1e-2 + 1 / 1e-6)
     np.testing.assert_allclose(np.diag(tilt)[:2], expected, rtol=1e-6)
@@ -639,7 +721,7 @@ def test_one_gravity_reading_sets_the_tilt_variance_to_its_own():
 
 
 def test_the_rotation_jacobian_is_the_left_jacobian_of_so3():
-    from vlcpose.track import _rotation_jacobian
+    from vlcpose.tracking.model import _rotation_jacobian
 
     rng = np.random.default_rng(9)
     for angle in (1e-8, 0.3, 1.0, 2.5):
@@ -656,16 +738,35 @@ def test_the_trackers_pose_covariance_is_kept_as_checked():
 
 
 def test_reset_forgets_and_located_without_detections_measures_every_frame():
-    from vlcpose.pipeline import Located
+    from vlcpose.locating.frames import Located
 
     tracker = Tracker()
     tracker.update(0.0, frame_result(np.eye(3), np.zeros(3)))
     tracker.reset()
     assert tracker.state.hypotheses == () and tracker.update(5.0, None).status == "waiting"
     result = batch_result(np.broadcast_to(np.eye(3), (3, 3, 3)), np.zeros((3, 3)))
-    located = Located(np.arange(3), np.arange(3) / RATE, result, vlcpose.sim.tracking_luminaire(), 7, [],
-                      result.points, "leds", np.zeros(3))
+    located = Located(
+        np.arange(3),
+        np.arange(3) / RATE,
+        result,
+        vlcpose.sim.tracking_luminaire(),
+        7,
+        [],
+        result.points,
+        "leds",
+        np.zeros(3),
+    )
     assert located.measured.tolist() == [True, True, True]
-    repeated = Located(np.arange(3), np.arange(3) / RATE, result, vlcpose.sim.tracking_luminaire(), 7, [],
-                       result.points, "leds", np.zeros(3), np.array([4, 4, 5]))
+    repeated = Located(
+        np.arange(3),
+        np.arange(3) / RATE,
+        result,
+        vlcpose.sim.tracking_luminaire(),
+        7,
+        [],
+        result.points,
+        "leds",
+        np.zeros(3),
+        np.array([4, 4, 5]),
+    )
     assert repeated.measured.tolist() == [True, False, True]

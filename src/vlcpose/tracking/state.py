@@ -1,0 +1,107 @@
+"""The tracker's values: one hypothesis's motion, the bank between frames, one frame's estimate and a
+whole recording's (docs/tracking.md)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..estimation.result import ROS_ORDER as _ROS_ORDER
+from ..model.pose import Pose
+from ..status import MEANINGS, TRACK
+
+# Error-state layout: (omega, position, angular velocity, velocity), three numbers each.
+_POSE, _RATE = slice(0, 6), slice(6, 12)
+_OMEGA, _POSITION, _ANGULAR, _VELOCITY = slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12)
+
+# A track's statuses and their meanings, from the one vocabulary (`vlcpose.status`).
+STATUSES = {status: MEANINGS[status] for status in TRACK}
+
+
+@dataclass(frozen=True, eq=False)
+class Motion:
+    """One hypothesis's estimate: rotation (3, 3) world_from_camera; position (3,) m;
+    angular_velocity (3,) rad/s in the world frame; velocity (3,) m/s; covariance (12, 12) of the
+    error (omega, position, angular velocity, velocity)."""
+
+    rotation: np.ndarray
+    position: np.ndarray
+    angular_velocity: np.ndarray
+    velocity: np.ndarray
+    covariance: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class Hypothesis:
+    """A `Motion`, its log weight (the log of its probability among the hypotheses alive: the
+    likelihood of all it took in, poses, IMU and outliers, normalised over the bank) and what it
+    did with the last frame (`took`: "tracked", "rejected", "predicted" or "started"); born: the
+    time (s) it started from a frame's pose (-inf: at the filter's start)."""
+
+    motion: Motion
+    log_weight: float
+    took: str = "tracked"
+    born: float = -math.inf
+
+
+@dataclass(frozen=True, eq=False)
+class TrackState:
+    """The tracker between frames: time (s) of the last frame, None before the first; the live
+    hypotheses, likeliest first (empty before the first pose); rejected_since: the time of the
+    first of the current run of rejected poses, None when the last pose was taken in."""
+
+    time: float | None = None
+    hypotheses: tuple[Hypothesis, ...] = ()
+    rejected_since: float | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class TrackedPose:
+    """One frame's estimate: pose (single `Pose`, NaN while "waiting"); covariance (6, 6) over
+    (omega, position) as `PoseResult.covariance`; angular_velocity (3,) rad/s and velocity (3,)
+    m/s, world frame; status (a key of `STATUSES`); hypotheses: how many are alive;
+    probability: the likeliest hypothesis's (1 with one alive, NaN while waiting); alternative:
+    the next likeliest hypothesis's pose (single `Pose`, NaN with one alive). The covariance is
+    taken about `pose` over every hypothesis, each at its probability (the spread between them
+    counts), so that it is honest while they disagree."""
+
+    pose: Pose
+    covariance: np.ndarray
+    angular_velocity: np.ndarray
+    velocity: np.ndarray
+    status: str
+    hypotheses: int
+    probability: float = 1.0
+    alternative: Pose | None = None
+
+
+@dataclass(frozen=True, eq=False)
+class Track:
+    """A whole sequence's estimates: times (T,) s; poses (batch `Pose` of T, NaN while waiting);
+    covariances (T, 6, 6) over (omega, position); angular_velocities (T, 3) rad/s and
+    velocities (T, 3) m/s, world frame; status (T,) str (`STATUSES`); hypotheses (T,) int;
+    smoothed: whether these are the RTS smoother's estimates (given every frame) or the filter's
+    (given the frames up to each one); probabilities (T,): the likeliest hypothesis's
+    (`TrackedPose.probability`); alternatives: batch `Pose` of T, the next likeliest's (NaN
+    where one is alive)."""
+
+    times: np.ndarray
+    poses: Pose
+    covariances: np.ndarray
+    angular_velocities: np.ndarray
+    velocities: np.ndarray
+    status: np.ndarray
+    hypotheses: np.ndarray
+    smoothed: bool
+    probabilities: np.ndarray | None = None
+    alternatives: Pose | None = None
+
+    def __len__(self) -> int:
+        return self.times.size
+
+    def ros_covariances(self) -> np.ndarray:
+        """`covariances` in ROS's geometry_msgs/PoseWithCovariance order (position, then rotation
+        about the world's axes), as `PoseResult.ros_covariance`: (T, 6, 6)."""
+        return self.covariances[..., _ROS_ORDER, :][..., _ROS_ORDER]
