@@ -33,7 +33,8 @@ from .errors import (
 )
 from .estimation.bounds import crlb
 from .estimation.result import LuminaireInCamera, PoseResult
-from .estimation.solving import luminaire_in_camera, solve, solve_points
+from .estimation.solving import luminaire_in_camera, solve
+from .estimation.solving_points import solve_points
 from .model.camera import Camera
 from .model.luminaire import Luminaire
 from .model.pose import Pose

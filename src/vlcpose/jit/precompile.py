@@ -26,7 +26,8 @@ import numpy as np
 
 from .. import sim
 from ..estimation.bounds import crlb
-from ..estimation.solving import solve, solve_points
+from ..estimation.solving import solve
+from ..estimation.solving_points import solve_points
 from ..model.camera import Camera
 from ..solvers import SOLVERS
 from ..solvers.optim import lockstep, ml

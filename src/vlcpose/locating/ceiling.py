@@ -44,7 +44,7 @@ from ..association.panels import (
 )
 from ..errors import CaptureArgumentError, CaptureError
 from ..estimation.result import PoseResult
-from ..estimation.solving import solve_points
+from ..estimation.solving_points import solve_points
 from ..model.camera import Camera
 from ..model.capture import Capture, require
 from ..model.site import Site

@@ -26,7 +26,7 @@ import numpy as np
 from ..association.beacons import Assignment, assign
 from ..errors import DegenerateGeometryError, OptionError
 from ..estimation.result import PoseResult
-from ..estimation.solving import solve_points
+from ..estimation.solving_points import solve_points
 from ..estimation.weighted import combined_sigmas
 from ..model.camera import Camera
 from ..model.pose import Pose
