@@ -50,20 +50,22 @@ firmware-build: $(ELF:.elf=.hex)
 	      if (flash > flash_limit || ram > ram_limit) { \
 	        printf "firmware: over the limit (flash %d, RAM %d bytes)\n", flash_limit, ram_limit; exit 1 } }'
 
+# The tests build sketches in parallel (make test's workers), each against the one core: each
+# file of the core is written under a name of its own and renamed into place, so that a build
+# never links a core another is halfway through writing (seen on a fresh clone: core.a missing).
 $(CORE_BUILD)/%.c.o: $(CORE_DIR)/%.c
 	@mkdir -p $(@D)
-	avr-gcc -c $(AVR_CFLAGS) $< -o $@
+	avr-gcc -c $(AVR_CFLAGS) $< -o $@.$$$$ && mv -f $@.$$$$ $@
 # Debian's gcc-avr 5.4 defines DECIMAL_DIG for C99 only, not yet for C++11 as the GCC the core
 # expects does: WString.cpp needs it.
 $(CORE_BUILD)/%.cpp.o: $(CORE_DIR)/%.cpp
 	@mkdir -p $(@D)
-	avr-g++ -c $(AVR_CXXFLAGS) -fpermissive -DDECIMAL_DIG=__DECIMAL_DIG__ $< -o $@
+	avr-g++ -c $(AVR_CXXFLAGS) -fpermissive -DDECIMAL_DIG=__DECIMAL_DIG__ $< -o $@.$$$$ && mv -f $@.$$$$ $@
 $(CORE_BUILD)/%.S.o: $(CORE_DIR)/%.S
 	@mkdir -p $(@D)
-	avr-gcc -c -x assembler-with-cpp -flto $(AVR_COMMON) $< -o $@
+	avr-gcc -c -x assembler-with-cpp -flto $(AVR_COMMON) $< -o $@.$$$$ && mv -f $@.$$$$ $@
 $(CORE_BUILD)/core.a: $(CORE_OBJECTS)
-	rm -f $@
-	avr-gcc-ar rcs $@ $^
+	avr-gcc-ar rcs $@.$$$$ $^ && mv -f $@.$$$$ $@
 
 # What the Arduino builder makes of a sketch: Arduino.h first, then the sketch as written.
 $(FIRMWARE_BUILD)/sketch.cpp: $(SKETCH)

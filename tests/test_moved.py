@@ -25,3 +25,16 @@ def test_importing_the_package_warns_of_nothing_and_the_old_compile_command_runs
     subprocess.run([sys.executable, "-W", "error::DeprecationWarning", "-c", code], check=True)
     run = subprocess.run([sys.executable, "-m", "vlcpose.precompile", "--help"], capture_output=True, text=True)
     assert run.returncode == 0 and "vlcpose.jit.precompile" in run.stdout, run.stderr
+
+
+def test_a_moved_module_is_an_attribute_of_the_package_by_its_old_name_too():
+    import vlcpose
+    from vlcpose.model import rotation
+
+    # As a process that never imported the old name has it (another test here may have).
+    vars(vlcpose).pop("rotation", None)
+    sys.modules.pop("vlcpose.rotation", None)
+    with pytest.warns(DeprecationWarning, match="vlcpose.model.rotation"):
+        assert vlcpose.rotation is rotation
+    with pytest.raises(AttributeError, match="no_such_module"):
+        vlcpose.no_such_module  # noqa: B018

@@ -60,10 +60,17 @@ _LAZY = {
 
 
 def __getattr__(name):
-    if name not in _LAZY:
-        raise AttributeError(f"module 'vlcpose' has no attribute {name!r}")
     import importlib
 
+    if name not in _LAZY:
+        if name in _moved.MOVED:
+            # `vlcpose.rotation` and the other modules that moved, as attributes too, with the
+            # DeprecationWarning their import gives.
+            import warnings
+
+            warnings.warn(f"vlcpose.{name} moved to vlcpose.{_moved.MOVED[name]}", DeprecationWarning, stacklevel=2)
+            return importlib.import_module(f".{name}", __name__)
+        raise AttributeError(f"module 'vlcpose' has no attribute {name!r}")
     module_name, attribute = _LAZY[name]
     module = importlib.import_module(f".{module_name}", __name__)
     return module if attribute is None else getattr(module, attribute)

@@ -262,7 +262,7 @@ def _scene(camera, count=5, seed=4):
     """`count` world points 2.6-3.4 m above a camera looking up, and their pixels."""
     rng = np.random.default_rng(seed)
     world = np.column_stack((rng.uniform(2.2, 2.8, count), rng.uniform(2.2, 2.8, count), rng.uniform(3.3, 3.5, count)))
-    rotation = vlcpose.rotation.from_rotvec(np.array([0.03, -0.02, 0.4]))
+    rotation = vlcpose.model.rotation.from_rotvec(np.array([0.03, -0.02, 0.4]))
     position = np.array([2.45, 2.55, 0.5])
     pixels = camera.project((world - position) @ rotation)
     return world, pixels + rng.normal(0, 0.3, pixels.shape)
