@@ -17,7 +17,7 @@ def test_an_old_name_imports_the_moved_module_with_a_warning(old):
     sys.modules.pop(f"vlcpose.{old}", None)
     with pytest.warns(DeprecationWarning, match=f"vlcpose.{MOVED[old]}"):
         moved = importlib.import_module(f"vlcpose.{old}")
-    assert moved is new
+    assert moved is new and moved.__spec__.name == new.__name__
 
 
 def test_importing_the_package_warns_of_nothing_and_the_old_compile_command_runs():
@@ -38,3 +38,13 @@ def test_a_moved_module_is_an_attribute_of_the_package_by_its_old_name_too():
         assert vlcpose.rotation is rotation
     with pytest.raises(AttributeError, match="no_such_module"):
         vlcpose.no_such_module  # noqa: B018
+
+
+def test_names_imported_from_an_old_module_of_before_still_import():
+    import vlcpose
+
+    vars(vlcpose).pop("solving", None)
+    sys.modules.pop("vlcpose.solving", None)
+    with pytest.warns(DeprecationWarning):
+        from vlcpose.solving import PoseResult, solve, solve_points
+    assert (solve, solve_points, PoseResult) == (vlcpose.solve, vlcpose.solve_points, vlcpose.PoseResult)

@@ -71,10 +71,14 @@ class _Alias(importlib.abc.Loader):
         self.new = new
 
     def create_module(self, spec):
-        return importlib.import_module(self.new)
+        module = importlib.import_module(self.new)
+        self.spec = module.__spec__
+        return module
 
     def exec_module(self, module):
-        pass
+        # The import system gave the module the old name's spec: it keeps its own, so that its
+        # package and its relative imports stay what they are.
+        module.__spec__ = self.spec
 
 
 def _importer() -> str:

@@ -280,3 +280,13 @@ def _scene_result(
         scene.covariance,
         alternative,
     )
+
+
+def __getattr__(name: str):
+    # `solve_points` lives in solving_points (which imports this module); imported from here, as
+    # code of before imports it (`from vlcpose.solving import solve_points`), it is that one.
+    if name == "solve_points":
+        from .solving_points import solve_points
+
+        return solve_points
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
