@@ -49,8 +49,12 @@ BLOCK_SECONDS = 10.0
 # it, its NEES mean at most NEES_BOUND (6 degrees of freedom).
 MAX_RATIO = 6.0
 NEES_BOUND = 7.5
-TRACKERS = (("filter", False, False), ("smoother", False, True), ("filter+IMU", True, False),
-            ("smoother+IMU", True, True))
+TRACKERS = (
+    ("filter", False, False),
+    ("smoother", False, True),
+    ("filter+IMU", True, False),
+    ("smoother+IMU", True, True),
+)
 UNCONFIDENT = ("ambiguous", "lost", "waiting")
 
 
@@ -61,8 +65,11 @@ def _recordings(minutes: float, rate: float, seed: int):
     return [
         ("walking", record("walking", seconds, rate, seed, sigma_px=0.5, dropouts=dropouts), dropouts),
         ("robot", record("robot", seconds, rate, seed + 1, sigma_px=0.2, dropouts=dropouts), dropouts),
-        ("walking, small tilted panel", record("walking", seconds, rate, seed + 2, sigma_px=1.5, dropouts=dropouts,
-                                               luminaire=tilted), dropouts),
+        (
+            "walking, small tilted panel",
+            record("walking", seconds, rate, seed + 2, sigma_px=1.5, dropouts=dropouts, luminaire=tilted),
+            dropouts,
+        ),
     ]
 
 
@@ -118,13 +125,18 @@ def _score(recording, result, out, frame_rms, dropouts) -> dict:
     count = int(np.isfinite(scores).sum())
     recovery = _recovery(recording.times, error, dropouts, RECOVERED_RMS * frame_rms)
     return {
-        "rms": _rms(error[confident]), "rms_all": _rms(error[solved & running]),
+        "rms": _rms(error[confident]),
+        "rms_all": _rms(error[solved & running]),
         "max": float(np.nanmax(error[confident])) if confident.any() else float("nan"),
-        "nees": float(np.nanmean(scores)), "half": float(1.96 * blocks.std(ddof=1) / np.sqrt(blocks.size)),
-        "blocks": blocks.size, "band": chi2.ppf([0.025, 0.975], 6 * count) / count,
-        "median": float(np.nanmedian(scores)), "ambiguous": int(np.sum(out.status == "ambiguous")),
+        "nees": float(np.nanmean(scores)),
+        "half": float(1.96 * blocks.std(ddof=1) / np.sqrt(blocks.size)),
+        "blocks": blocks.size,
+        "band": chi2.ppf([0.025, 0.975], 6 * count) / count,
+        "median": float(np.nanmedian(scores)),
+        "ambiguous": int(np.sum(out.status == "ambiguous")),
         "lost": int(np.sum(out.status == "lost")),
-        "branch": _longest(out.hypotheses > 1, recording.times), "branch_total": float(np.mean(out.hypotheses > 1)),
+        "branch": _longest(out.hypotheses > 1, recording.times),
+        "branch_total": float(np.mean(out.hypotheses > 1)),
         "wrong": _longest(other < error, recording.times),
         "recovery": float(np.nanmax(recovery)) if np.isfinite(recovery).any() else float("nan"),
         "restarts": int(np.sum(out.status == "restarted")),
@@ -142,29 +154,39 @@ def _run(minutes, rate, seed, quiet=False) -> dict:
         frame_rms = _rms(error[result.ok])
         frame_nees = nees(result.pose[result.ok], result.covariance[result.ok], truth[result.ok])
         solved = np.isin(result.status, ("ok", "ambiguous"))
-        print(f"\n== seed {seed}, {name}: {len(recording)} frames at {rate:g} Hz, {recording.visible.mean():.1%} in"
-              f" view; solver: {solved.mean():.1%} with a pose, {np.mean(result.status == 'ambiguous'):.2%}"
-              f" ambiguous, {np.mean(result.ok):.1%} ok; per-frame (ok frames) position RMS {100 * frame_rms:.2f} cm,"
-              f" NEES mean {np.nanmean(frame_nees):.2f}; result.pose of every frame with one:"
-              f" {100 * _rms(error[solved]):.2f} cm")
+        print(
+            f"\n== seed {seed}, {name}: {len(recording)} frames at {rate:g} Hz, {recording.visible.mean():.1%} in"
+            f" view; solver: {solved.mean():.1%} with a pose, {np.mean(result.status == 'ambiguous'):.2%}"
+            f" ambiguous, {np.mean(result.ok):.1%} ok; per-frame (ok frames) position RMS {100 * frame_rms:.2f} cm,"
+            f" NEES mean {np.nanmean(frame_nees):.2f}; result.pose of every frame with one:"
+            f" {100 * _rms(error[solved]):.2f} cm"
+        )
         table[name, "per-frame"] = {"rms": frame_rms, "nees": float(np.nanmean(frame_nees))}
         for label, imu, smooth in TRACKERS:
             started = time.perf_counter()
-            out = track(recording.times, result, gyro=recording.gyro if imu else None,
-                        gravity=recording.gravity if imu else None, smooth=smooth, alternative_covariances=second)
+            out = track(
+                recording.times,
+                result,
+                gyro=recording.gyro if imu else None,
+                gravity=recording.gravity if imu else None,
+                smooth=smooth,
+                alternative_covariances=second,
+            )
             seconds = time.perf_counter() - started
             s = _score(recording, result, out, frame_rms, dropouts)
             s["pass"] = s["rms"] <= frame_rms and s["max"] <= MAX_RATIO * frame_rms and s["nees"] <= NEES_BOUND
             s["frame_rms"] = frame_rms
             table[name, label] = s
-            print(f"   {label:13s} RMS {100 * s['rms']:.2f} cm confident ({100 * s['rms_all']:.2f} every frame with a"
-                  f" pose), max {100 * s['max']:.1f} cm ({s['max'] / frame_rms:.1f} x per-frame); NEES mean"
-                  f" {s['nees']:.2f} +- {s['half']:.2f} (95 %, {s['blocks']} blocks of {BLOCK_SECONDS:g} s;"
-                  f" independent frames' band [{s['band'][0]:.2f}, {s['band'][1]:.2f}]), median {s['median']:.2f};"
-                  f" {s['ambiguous']} frames ambiguous, {s['lost']} lost; second branch alive longest"
-                  f" {s['branch']:.2f} s ({100 * s['branch_total']:.1f} % of frames), wrong branch reported longest"
-                  f" {s['wrong']:.2f} s; recovery after drop-outs max {s['recovery']:.2f} s; restarts"
-                  f" {s['restarts']}; {'PASS' if s['pass'] else 'FAIL'}; {seconds:.1f} s")
+            print(
+                f"   {label:13s} RMS {100 * s['rms']:.2f} cm confident ({100 * s['rms_all']:.2f} every frame with a"
+                f" pose), max {100 * s['max']:.1f} cm ({s['max'] / frame_rms:.1f} x per-frame); NEES mean"
+                f" {s['nees']:.2f} +- {s['half']:.2f} (95 %, {s['blocks']} blocks of {BLOCK_SECONDS:g} s;"
+                f" independent frames' band [{s['band'][0]:.2f}, {s['band'][1]:.2f}]), median {s['median']:.2f};"
+                f" {s['ambiguous']} frames ambiguous, {s['lost']} lost; second branch alive longest"
+                f" {s['branch']:.2f} s ({100 * s['branch_total']:.1f} % of frames), wrong branch reported longest"
+                f" {s['wrong']:.2f} s; recovery after drop-outs max {s['recovery']:.2f} s; restarts"
+                f" {s['restarts']}; {'PASS' if s['pass'] else 'FAIL'}; {seconds:.1f} s"
+            )
     return table
 
 
@@ -180,11 +202,15 @@ def _summary(tables: dict) -> None:
     """The table over seeds: each figure at its worst seed."""
     seeds = sorted(tables)
     names = [name for name, kind in tables[seeds[0]] if kind == "per-frame"]
-    print(f"\n## Over seeds {seeds[0]}-{seeds[-1]} ({len(seeds)} seeds): each figure at its worst seed"
-          f" (RMS and max as ratios to that seed's per-frame ok RMS)\n")
-    print("| recording | tracker | per-frame ok RMS (range) | RMS / per-frame (worst) | max / per-frame (worst) |"
-          " NEES mean (worst, +- its 95 % block interval) | frames ambiguous (most) | second branch alive"
-          " (longest) | wrong branch reported (longest) | seeds passing |")
+    print(
+        f"\n## Over seeds {seeds[0]}-{seeds[-1]} ({len(seeds)} seeds): each figure at its worst seed"
+        f" (RMS and max as ratios to that seed's per-frame ok RMS)\n"
+    )
+    print(
+        "| recording | tracker | per-frame ok RMS (range) | RMS / per-frame (worst) | max / per-frame (worst) |"
+        " NEES mean (worst, +- its 95 % block interval) | frames ambiguous (most) | second branch alive"
+        " (longest) | wrong branch reported (longest) | seeds passing |"
+    )
     print("|---|---|---|---|---|---|---|---|---|---|")
     for name in names:
         frame = [tables[s][name, "per-frame"]["rms"] for s in seeds]
@@ -192,11 +218,13 @@ def _summary(tables: dict) -> None:
             rows = [tables[s][name, label] for s in seeds]
             ratio = [r["rms"] / r["frame_rms"] for r in rows]
             worst_nees = max(rows, key=lambda r: r["nees"])
-            print(f"| {name} | {label} | {100 * min(frame):.2f}-{100 * max(frame):.2f} cm | {max(ratio):.2f} |"
-                  f" {max(r['max'] / r['frame_rms'] for r in rows):.2f} | {worst_nees['nees']:.2f} +-"
-                  f" {worst_nees['half']:.2f} | {max(r['ambiguous'] for r in rows)} |"
-                  f" {max(r['branch'] for r in rows):.2f} s | {max(r['wrong'] for r in rows):.2f} s |"
-                  f" {sum(r['pass'] for r in rows)} of {len(rows)} |")
+            print(
+                f"| {name} | {label} | {100 * min(frame):.2f}-{100 * max(frame):.2f} cm | {max(ratio):.2f} |"
+                f" {max(r['max'] / r['frame_rms'] for r in rows):.2f} | {worst_nees['nees']:.2f} +-"
+                f" {worst_nees['half']:.2f} | {max(r['ambiguous'] for r in rows)} |"
+                f" {max(r['branch'] for r in rows):.2f} s | {max(r['wrong'] for r in rows):.2f} s |"
+                f" {sum(r['pass'] for r in rows)} of {len(rows)} |"
+            )
 
 
 def main():
@@ -204,8 +232,12 @@ def main():
     parser.add_argument("--minutes", type=float, default=2.0)
     parser.add_argument("--rate", type=float, default=30.0)
     parser.add_argument("--seed", type=int, default=None, help="one seed (default 0)")
-    parser.add_argument("--seeds", type=_seeds, default=None,
-                        help="several seeds, e.g. 0-9 or 0,3,5-7: each printed, then a table over them")
+    parser.add_argument(
+        "--seeds",
+        type=_seeds,
+        default=None,
+        help="several seeds, e.g. 0-9 or 0,3,5-7: each printed, then a table over them",
+    )
     args = parser.parse_args()
     if args.seed is not None and args.seeds is not None:
         parser.error("argument --seeds: not with --seed")

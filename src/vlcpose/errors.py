@@ -1,8 +1,23 @@
-"""The exceptions of vlcpose: every bad input raises a subclass of :class:`VlcposeError`."""
+"""The exceptions of vlcpose, every one of them here: every bad input raises a subclass of
+:class:`VlcposeError` (itself a ValueError)."""
 
 
 class VlcposeError(ValueError):
-    """Base of every exception vlcpose raises for bad input or unusable geometry."""
+    """Base of every exception vlcpose raises for bad input or unusable geometry.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import vlcpose
+    >>> camera = vlcpose.Camera(fx=800, fy=800, cx=320, cy=240, width=640, height=480)
+    >>> luminaire = vlcpose.Luminaire.rectangle(1.2, 0.4, center=(2.5, 2.5, 3.0))
+    >>> points = np.array([[378.77, 74.18], [267.69, 74.34], [246.43, 414.35], [368.86, 419.65]])
+    >>> try:
+    ...     vlcpose.solve(points[:3], camera, luminaire)
+    ... except vlcpose.ShapeError as error:  # a VlcposeError, itself a ValueError
+    ...     print(error)
+    points must have shape (4, 2) or (N, 4, 2), got (3, 2)
+    """
 
 
 class ShapeError(VlcposeError):
@@ -41,6 +56,14 @@ class OptionError(VlcposeError):
     """A solver was called with an unknown method or an invalid option."""
 
 
+class DetectionError(VlcposeError):
+    """No luminaire, or not the expected number of LEDs, in an image."""
+
+
+class VlcError(VlcposeError):
+    """A luminaire that the frame cannot carry, or a malformed VLC argument."""
+
+
 class ArgumentError(VlcposeError):
     """Bad or missing input blamed on named arguments. The message is a template: a `{field}`
     given a value when raised is that value (`{path!r}`), any other field is an argument's name,
@@ -60,3 +83,11 @@ class _Spelling(dict):
 
     def __missing__(self, name: str) -> str:
         return f"{name}="
+
+
+class CaptureError(VlcposeError):
+    """A capture or capture file that cannot be used: missing, unreadable or inconsistent."""
+
+
+class CaptureArgumentError(CaptureError, ArgumentError):
+    """What a capture lacks and its caller must give, named as an argument (see ArgumentError)."""

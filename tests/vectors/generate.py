@@ -1,5 +1,5 @@
 """Writes the shared VLC test vectors (run only when the frame format's version changes):
-.venv/bin/python tests/vectors/generate.py. Each vector is checked by tests/test_vlc.py (Python)
+.venv/bin/python tests/vectors/generate.py. Each vector is checked by tests/vlc/test_vlc.py (Python)
 and firmware/test_vectors.c (C)."""
 
 import json
@@ -15,8 +15,17 @@ CASES = {
     "paper_experiment": (np.array([[0, 0, 1750], [0, 400, 1750], [400, 400, 1750], [400, 0, 1750]]), 1),
     "table2_level": (np.array([[1900, 2300, 3000], [1900, 2700, 3000], [3100, 2700, 3000], [3100, 2300, 3000]]), 0),
     "tilted_20deg": (None, 513),
-    "negative_far": (np.array([[-2097152, 2097151, -5], [-2097152, 2097151 - 8192, 8186],
-                               [-2097152 + 8191, 2097151 - 8192, 8186 + 3], [-2097152 + 8191, 2097151, -2]]), 65535),
+    "negative_far": (
+        np.array(
+            [
+                [-2097152, 2097151, -5],
+                [-2097152, 2097151 - 8192, 8186],
+                [-2097152 + 8191, 2097151 - 8192, 8186 + 3],
+                [-2097152 + 8191, 2097151, -2],
+            ]
+        ),
+        65535,
+    ),
 }
 
 

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import rotation as rot
-from ..lines import fit_line
-from ..luminaire import Luminaire
-from ..pose import Pose
+from ..model import rotation as rot
+from ..model.luminaire import Luminaire
+from ..model.pose import Pose
+from ..vision.lines import fit_line
 from .scenes import Scenes, table3_camera
 
 # Fig. 2: the visible share of each edge next to the hidden p2, and points sampled per image.
@@ -85,8 +85,9 @@ def experiment_scenes(tilted: bool, repeats: int, seed: int) -> Scenes:
         poses = Pose(rotation[pending], position[pending])
         pixels = camera.project(poses.world_to_camera(np.broadcast_to(luminaire.vertices_world, (m, 4, 3))))
         margin = EXPERIMENT_MARGIN_PX
-        inside = np.all((pixels >= margin) & (pixels <= (camera.width - 1 - margin, camera.height - 1 - margin)),
-                        axis=(1, 2))
+        inside = np.all(
+            (pixels >= margin) & (pixels <= (camera.width - 1 - margin, camera.height - 1 - margin)), axis=(1, 2)
+        )
         pending = pending[~inside]
     poses = Pose(rotation, position)
     vertices = poses.world_to_camera(np.broadcast_to(luminaire.vertices_world, (n, 4, 3)))

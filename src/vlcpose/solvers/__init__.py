@@ -12,15 +12,15 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .._checks import as_float_array, positive_scalar
-from ..camera import Camera
+from ..checks import as_float_array, positive_scalar
 from ..errors import OptionError
-from ..luminaire import Luminaire
-from ..priors import bounds_box, gravity_priors
-from . import absolute_orientation
-from . import lockstep, ml, vp4l
-from .camera_frame import CameraFrameLuminaire, reconstruct
-from .vp4l import Estimate, SceneEstimate
+from ..estimation.priors import bounds_box, gravity_priors
+from ..model.camera import Camera
+from ..model.luminaire import Luminaire
+from .minimal import absolute_orientation, vp4l, vp4l_height
+from .minimal.camera_frame import CameraFrameLuminaire, reconstruct
+from .minimal.vp4l import Estimate, SceneEstimate
+from .optim import lockstep, ml
 
 DEFAULT_STEPS = (0.10, 0.01)
 DEFAULT_SIGMA_PX = 1.0
@@ -64,8 +64,10 @@ def _search_range(luminaire: Luminaire, room_height, steps) -> tuple[float, tupl
     if room_height is None:
         room_height = float(luminaire.vertices_world[:, 2].max())
         if room_height <= 0:
-            raise OptionError("room_height is needed: the luminaire is not above z = 0, so the default"
-                              " search range [0, highest vertex] is empty")
+            raise OptionError(
+                "room_height is needed: the luminaire is not above z = 0, so the default"
+                " search range [0, highest vertex] is empty"
+            )
     room_height = positive_scalar(room_height, "room_height")
     try:
         steps = tuple(positive_scalar(s, "steps") for s in steps)
@@ -92,9 +94,9 @@ def vp4l_dh(
     the luminaire's highest vertex) with grid steps `steps` in metres."""
     heights = _camera_height(camera_height, observation.points.shape[0])
     if heights is not None:
-        return vp4l.dh_plan(observation.reconstruct(), luminaire, heights)
+        return vp4l_height.dh_plan(observation.reconstruct(), luminaire, heights)
     room_height, steps = _search_range(luminaire, room_height, steps)
-    return vp4l.dh_search(observation.reconstruct(), luminaire, room_height, steps)
+    return vp4l_height.dh_search(observation.reconstruct(), luminaire, room_height, steps)
 
 
 def vp4l_algorithm(
@@ -114,8 +116,14 @@ def absolute(observation: Observation, luminaire: Luminaire) -> Estimate:
 
 
 def maximum_likelihood(
-    observation: Observation, luminaire: Luminaire, *, sigma_px=DEFAULT_SIGMA_PX, camera_height=None, gravity=None,
-    gravity_sigma=None, bounds=None,
+    observation: Observation,
+    luminaire: Luminaire,
+    *,
+    sigma_px=DEFAULT_SIGMA_PX,
+    camera_height=None,
+    gravity=None,
+    gravity_sigma=None,
+    bounds=None,
 ) -> Estimate | SceneEstimate:
     """The maximum-likelihood pose: Levenberg-Marquardt on the reprojection error, started from
     both branches of the planar ambiguity (from the luminaire's homography), the
@@ -132,7 +140,7 @@ def maximum_likelihood(
     not plausible).
 
     gravity, gravity_sigma: the direction of gravity (down) in the camera frame, (3,) or (N, 3)
-    unit, and its standard deviation in radians (`vlcpose.priors.gravity_priors`): the pose is
+    unit, and its standard deviation in radians (`vlcpose.estimation.priors.gravity_priors`): the pose is
     then the maximum a posteriori one, its covariance and its chi-square tests include the
     prior's two degrees of freedom, and a gravity the image contradicts makes it "inconsistent".
     bounds: ((xmin, ymin, zmin), (xmax, ymax, zmax)) metres, the box the camera is in: a minimum
@@ -148,13 +156,28 @@ def maximum_likelihood(
     priors = gravity_priors(gravity, gravity_sigma, n, sigma_px)
     box = bounds_box(bounds)
     if observation.single:
-        return ml.solve_one(observation.points, observation.camera, luminaire,
-                            np.nan if heights is None else float(heights.reshape(-1)[0]), sigma_px, TEST_PROBABILITY,
-                            observation.max_reprojection, priors, box)
+        return ml.solve_one(
+            observation.points,
+            observation.camera,
+            luminaire,
+            np.nan if heights is None else float(heights.reshape(-1)[0]),
+            sigma_px,
+            TEST_PROBABILITY,
+            observation.max_reprojection,
+            priors,
+            box,
+        )
     heights = _NO_HEIGHTS if heights is None else np.ascontiguousarray(np.broadcast_to(heights, (n,)))
     rotation, position, alt_rotation, alt_position, covariance, codes, rms = lockstep.solve_batch(
-        observation.points, observation.camera, luminaire, heights, sigma_px, TEST_PROBABILITY,
-        observation.max_reprojection, priors, box,
+        observation.points,
+        observation.camera,
+        luminaire,
+        heights,
+        sigma_px,
+        TEST_PROBABILITY,
+        observation.max_reprojection,
+        priors,
+        box,
     )
     return Estimate(rotation, position, codes, covariance, alt_rotation, alt_position, rms)
 

@@ -16,5 +16,16 @@ from .metrics import chi_square_quantile_6, nees, pose_errors
 from .sequence import track
 from .state import STATUSES, Hypothesis, Motion, Track, TrackedPose, TrackState
 
-__all__ = ["STATUSES", "Hypothesis", "Motion", "Track", "TrackState", "TrackedPose", "Tracker", "chi_square_quantile_6",
-           "nees", "pose_errors", "track"]
+__all__ = [
+    "STATUSES",
+    "Hypothesis",
+    "Motion",
+    "Track",
+    "TrackState",
+    "TrackedPose",
+    "Tracker",
+    "chi_square_quantile_6",
+    "nees",
+    "pose_errors",
+    "track",
+]

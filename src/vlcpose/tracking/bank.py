@@ -37,11 +37,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .. import rotation as rot
-from .._checks import positive_scalar
+from ..checks import positive_scalar
 from ..errors import OptionError
-from ..pose import Pose
-from ..solving import PoseResult
+from ..estimation.result import PoseResult
+from ..model import rotation as rot
+from ..model.pose import Pose
 from .inputs import _covariance, _Frame, _frame, _time
 from .metrics import chi_square_quantile_6
 from .model import _corrected, _gravity_innovation, _gyro_innovation, _pose_innovation, _predict, _process_noise
@@ -137,12 +137,26 @@ class Tracker:
     state: TrackState = field(default_factory=TrackState, compare=False, repr=False)
 
     def __post_init__(self):
-        for name in ("angular_acceleration_density", "acceleration_density", "gyro_sigma", "gravity_sigma",
-                     "merge_distance", "lost_sigma",
-                     "restart_after", "initial_velocity_sigma", "initial_angular_velocity_sigma"):
+        for name in (
+            "angular_acceleration_density",
+            "acceleration_density",
+            "gyro_sigma",
+            "gravity_sigma",
+            "merge_distance",
+            "lost_sigma",
+            "restart_after",
+            "initial_velocity_sigma",
+            "initial_angular_velocity_sigma",
+        ):
             object.__setattr__(self, name, positive_scalar(getattr(self, name), name))
-        for name in ("gate_probability", "prune_ratio", "outlier_probability",
-                     "ambiguous_outlier_probability", "birth_probability", "confidence"):
+        for name in (
+            "gate_probability",
+            "prune_ratio",
+            "outlier_probability",
+            "ambiguous_outlier_probability",
+            "birth_probability",
+            "confidence",
+        ):
             value = positive_scalar(getattr(self, name), name)
             if value >= 1:
                 raise OptionError(f"{name} must lie between 0 and 1, got {value!r}")
@@ -153,8 +167,9 @@ class Tracker:
             object.__setattr__(self, "pose_covariance", _covariance(self.pose_covariance, "pose_covariance"))
         object.__setattr__(self, "gate", chi_square_quantile_6(self.gate_probability))
 
-    def update(self, time: float, result: PoseResult | None, gyro=None, gravity=None,
-               alternative_covariance=None) -> TrackedPose:
+    def update(
+        self, time: float, result: PoseResult | None, gyro=None, gravity=None, alternative_covariance=None
+    ) -> TrackedPose:
         """Take one frame in and return its estimate.
 
         time: s, not before the previous frame's. result: the frame's single-scene `PoseResult`
@@ -190,8 +205,10 @@ class Tracker:
         sensed = [self._imu(motion, frame, h.log_weight) for (motion, _), h in zip(predicted, state.hypotheses)]
         poses = frame.rotations.shape[0]
         if poses == 0:
-            children = [_Child(parent, motion, weight, "predicted", h.born)
-                        for parent, ((motion, weight), h) in enumerate(zip(sensed, state.hypotheses))]
+            children = [
+                _Child(parent, motion, weight, "predicted", h.born)
+                for parent, ((motion, weight), h) in enumerate(zip(sensed, state.hypotheses))
+            ]
             return self._finish(time, children, predicted, frame, state.rejected_since)
         children = []
         outlier = self.ambiguous_outlier_probability if frame.doubtful else self.outlier_probability
@@ -203,10 +220,16 @@ class Tracker:
                 # The likelihood of a pose on the gate's edge: an outlier's, spread over the gate.
                 edge = max(edge, innovation.log_likelihood + 0.5 * (innovation.normalised_square - self.gate))
                 if innovation.normalised_square <= self.gate:
-                    children.append(_Child(parent, _corrected(motion, innovation),
-                                           weight + taking + innovation.log_likelihood, "tracked", h.born))
-            children.append(_Child(parent, motion, weight + math.log(outlier) + edge, "rejected",
-                                   h.born))
+                    children.append(
+                        _Child(
+                            parent,
+                            _corrected(motion, innovation),
+                            weight + taking + innovation.log_likelihood,
+                            "tracked",
+                            h.born,
+                        )
+                    )
+            children.append(_Child(parent, motion, weight + math.log(outlier) + edge, "rejected", h.born))
         if not any(child.took == "tracked" for child in children):
             # No hypothesis takes any pose: an outlier, or the camera is elsewhere than they say.
             since = state.rejected_since if state.rejected_since is not None else time
@@ -232,8 +255,10 @@ class Tracker:
             full[_VELOCITY, _VELOCITY] = self.initial_velocity_sigma**2 * np.eye(3)
             hypotheses.append(self._imu(Motion(rotation, position, np.zeros(3), np.zeros(3), full), frame, 0.0))
         total = _log_sum([weight for _, weight in hypotheses])
-        hypotheses = sorted((Hypothesis(motion, weight - total, "started") for motion, weight in hypotheses),
-                            key=lambda h: -h.log_weight)
+        hypotheses = sorted(
+            (Hypothesis(motion, weight - total, "started") for motion, weight in hypotheses),
+            key=lambda h: -h.log_weight,
+        )
         best = hypotheses[0].log_weight
         hypotheses = [h for h in hypotheses if h.log_weight - best >= math.log(self.prune_ratio)]
         count = len(hypotheses)
@@ -243,8 +268,10 @@ class Tracker:
     def _imu(self, motion: Motion, frame: _Frame, log_weight: float) -> tuple[Motion, float]:
         """The motion corrected by the frame's gyroscope and gravity readings, and `log_weight`
         plus their log likelihood."""
-        for reading, innovation, sigma in ((frame.gyro, _gyro_innovation, self.gyro_sigma),
-                                           (frame.gravity, _gravity_innovation, self.gravity_sigma)):
+        for reading, innovation, sigma in (
+            (frame.gyro, _gyro_innovation, self.gyro_sigma),
+            (frame.gravity, _gravity_innovation, self.gravity_sigma),
+        ):
             if reading is not None:
                 measured = innovation(motion, reading, sigma)
                 motion, log_weight = _corrected(motion, measured), log_weight + measured.log_likelihood
@@ -266,16 +293,21 @@ class Tracker:
             elif len(survivors) < self.max_hypotheses:
                 survivors.append([child, child.log_weight])
         total = _log_sum([weight for _, weight in survivors])
-        hypotheses = tuple(Hypothesis(child.motion, weight - total, child.took, child.born)
-                           for child, weight in survivors)
+        hypotheses = tuple(
+            Hypothesis(child.motion, weight - total, child.took, child.born) for child, weight in survivors
+        )
         leader = hypotheses[0].took
         if leader != "rejected":
             rejected_since = None
         state = TrackState(time, hypotheses, rejected_since)
         parents = tuple(child.parent for child, _ in survivors)
-        return _Step(state, parents, tuple(predicted[p][0] if p >= 0 else None for p in parents),
-                     tuple(predicted[p][1] if p >= 0 else None for p in parents),
-                     self._status(state, {"started": "tracked"}.get(leader, leader)))
+        return _Step(
+            state,
+            parents,
+            tuple(predicted[p][0] if p >= 0 else None for p in parents),
+            tuple(predicted[p][1] if p >= 0 else None for p in parents),
+            self._status(state, {"started": "tracked"}.get(leader, leader)),
+        )
 
     def _status(self, state: TrackState, took: str) -> str:
         leader = state.hypotheses[0]
@@ -311,8 +343,9 @@ def _spread_covariance(state: TrackState) -> np.ndarray:
     covariance = np.zeros((6, 6))
     for hypothesis in state.hypotheses:
         difference = _pose_difference(hypothesis.motion, leader)
-        covariance += math.exp(hypothesis.log_weight) * (hypothesis.motion.covariance[_POSE, _POSE]
-                                                         + np.outer(difference, difference))
+        covariance += math.exp(hypothesis.log_weight) * (
+            hypothesis.motion.covariance[_POSE, _POSE] + np.outer(difference, difference)
+        )
     return covariance
 
 
@@ -326,6 +359,13 @@ def _estimate(state: TrackState, status: str) -> TrackedPose:
     if len(state.hypotheses) > 1:
         other = state.hypotheses[1].motion
         alternative = Pose._trusted(other.rotation.copy(), other.position.copy())
-    return TrackedPose(Pose._trusted(motion.rotation.copy(), motion.position.copy()), _spread_covariance(state),
-                       motion.angular_velocity.copy(), motion.velocity.copy(), status, len(state.hypotheses),
-                       math.exp(state.hypotheses[0].log_weight), alternative)
+    return TrackedPose(
+        Pose._trusted(motion.rotation.copy(), motion.position.copy()),
+        _spread_covariance(state),
+        motion.angular_velocity.copy(),
+        motion.velocity.copy(),
+        status,
+        len(state.hypotheses),
+        math.exp(state.hypotheses[0].log_weight),
+        alternative,
+    )

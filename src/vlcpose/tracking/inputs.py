@@ -8,9 +8,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._checks import as_float_array, finite
+from ..checks import as_float_array, finite
 from ..errors import NonFiniteError, OptionError, ShapeError
-from ..solving import PoseResult
+from ..estimation.result import PoseResult
 
 _MEASURING = ("ok", "ambiguous")
 
@@ -26,7 +26,6 @@ class _Frame:
     gyro: np.ndarray | None
     gravity: np.ndarray | None
     doubtful: bool = False
-
 
 
 def _time(time, previous: float | None) -> float:
@@ -90,8 +89,9 @@ def _frame(result, gyro, gravity, fallback_covariance, alternative_covariance=No
     if result is not None and result.status in _MEASURING and np.isfinite(result.pose.position).all():
         covariance = result.covariance if result.covariance is not None else fallback_covariance
         if covariance is None:
-            raise OptionError("result carries no covariance (a method other than \"ml\"): give the Tracker a"
-                              " pose_covariance")
+            raise OptionError(
+                'result carries no covariance (a method other than "ml"): give the Tracker a pose_covariance'
+            )
         poses = [result.pose]
         alternative = result.alternative
         if result.status == "ambiguous" and alternative is not None and np.isfinite(alternative.position).all():
@@ -101,10 +101,16 @@ def _frame(result, gyro, gravity, fallback_covariance, alternative_covariance=No
             positions = np.stack([p.position for p in poses])
             if alternative_covariance is None or not np.isfinite(alternative_covariance).all():
                 alternative_covariance = _alternative_bound(covariance)
-            covariances = np.stack([covariance, alternative_covariance][:len(poses)])
+            covariances = np.stack([covariance, alternative_covariance][: len(poses)])
     doubtful = result is not None and result.status != "ok"
-    return _Frame(rotations, positions, covariances, _unit_or_none(gyro, "gyro", False),
-                  _unit_or_none(gravity, "gravity", True), doubtful)
+    return _Frame(
+        rotations,
+        positions,
+        covariances,
+        _unit_or_none(gyro, "gyro", False),
+        _unit_or_none(gravity, "gravity", True),
+        doubtful,
+    )
 
 
 def _sequence(value, name: str, count: int):
@@ -132,13 +138,22 @@ def _mask(measured, count: int) -> np.ndarray:
         return np.ones(count, dtype=bool)
     mask = np.asarray(measured)
     if mask.dtype != bool or mask.shape != (count,):
-        raise ShapeError(f"measured must be a boolean array of shape ({count},) for {count} frames,"
-                         f" got {mask.dtype} {mask.shape}")
+        raise ShapeError(
+            f"measured must be a boolean array of shape ({count},) for {count} frames, got {mask.dtype} {mask.shape}"
+        )
     return mask
 
 
 def _frame_result(results: PoseResult, k: int) -> PoseResult:
     alternative = results.alternative[k] if results.alternative is not None else None
     covariance = results.covariance[k] if results.covariance is not None else None
-    return PoseResult._trusted(results.pose[k], float(results.reprojection_rms[k]), bool(results.ok[k]),
-                               str(results.status[k]), results.method, results.points[k], covariance, alternative)
+    return PoseResult._trusted(
+        results.pose[k],
+        float(results.reprojection_rms[k]),
+        bool(results.ok[k]),
+        str(results.status[k]),
+        results.method,
+        results.points[k],
+        covariance,
+        alternative,
+    )

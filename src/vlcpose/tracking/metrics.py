@@ -6,8 +6,8 @@ import math
 
 import numpy as np
 
-from .. import rotation as rot
-from ..pose import Pose
+from ..model import rotation as rot
+from ..model.pose import Pose
 
 
 def chi_square_quantile_6(probability: float) -> float:
@@ -22,7 +22,6 @@ def chi_square_quantile_6(probability: float) -> float:
         else:
             high = middle
     return 0.5 * (low + high)
-
 
 
 def pose_errors(estimated: Pose, true: Pose) -> np.ndarray:

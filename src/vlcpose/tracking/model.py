@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .. import rotation as rot
+from ..model import rotation as rot
 from .state import _ANGULAR, _OMEGA, _POSE, _POSITION, _VELOCITY, Motion
 
 _DOWN = np.array([0.0, 0.0, -1.0])
@@ -22,8 +22,7 @@ def _rotation_jacobian(rotvec: np.ndarray) -> np.ndarray:
     k = rot.cross_matrix(rotvec)
     if angle < 1e-6:
         return np.eye(3) + 0.5 * k + k @ k / 6.0
-    return (np.eye(3) + (1 - math.cos(angle)) / angle**2 * k
-            + (angle - math.sin(angle)) / angle**3 * (k @ k))
+    return np.eye(3) + (1 - math.cos(angle)) / angle**2 * k + (angle - math.sin(angle)) / angle**3 * (k @ k)
 
 
 def _transition(motion: Motion, dt: float) -> np.ndarray:
@@ -57,15 +56,25 @@ def _predict(motion: Motion, dt: float, noise: np.ndarray) -> tuple[Motion, np.n
     """The motion `dt` seconds on, and the transition used (for the smoother)."""
     transition = _transition(motion, dt)
     covariance = _symmetric(transition @ motion.covariance @ transition.T + noise)
-    moved = Motion(rot.from_rotvec(motion.angular_velocity * dt) @ motion.rotation,
-                   motion.position + motion.velocity * dt, motion.angular_velocity, motion.velocity, covariance)
+    moved = Motion(
+        rot.from_rotvec(motion.angular_velocity * dt) @ motion.rotation,
+        motion.position + motion.velocity * dt,
+        motion.angular_velocity,
+        motion.velocity,
+        covariance,
+    )
     return moved, transition
 
 
 def _inject(motion: Motion, error: np.ndarray, covariance: np.ndarray) -> Motion:
     """The motion corrected by the error-state estimate `error` (12,)."""
-    return Motion(rot.from_rotvec(error[_OMEGA]) @ motion.rotation, motion.position + error[_POSITION],
-                  motion.angular_velocity + error[_ANGULAR], motion.velocity + error[_VELOCITY], covariance)
+    return Motion(
+        rot.from_rotvec(error[_OMEGA]) @ motion.rotation,
+        motion.position + error[_POSITION],
+        motion.angular_velocity + error[_ANGULAR],
+        motion.velocity + error[_VELOCITY],
+        covariance,
+    )
 
 
 @dataclass(frozen=True, eq=False)

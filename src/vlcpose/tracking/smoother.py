@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .. import rotation as rot
-from ..pose import Pose
+from ..model import rotation as rot
+from ..model.pose import Pose
 from .model import _inject, _symmetric
 from .state import _POSE, TrackedPose
 
@@ -33,10 +33,14 @@ def _smoothed(estimates: list[TrackedPose], trail, decided: bool, lost_sigma: fl
         filtered = node[1]
         prediction, transition = following[2], following[3]
         gain = np.linalg.solve(prediction.covariance, transition @ filtered.covariance).T
-        error = np.concatenate((rot.to_rotvec(later.rotation @ prediction.rotation.T),
-                                later.position - prediction.position,
-                                later.angular_velocity - prediction.angular_velocity,
-                                later.velocity - prediction.velocity))
+        error = np.concatenate(
+            (
+                rot.to_rotvec(later.rotation @ prediction.rotation.T),
+                later.position - prediction.position,
+                later.angular_velocity - prediction.angular_velocity,
+                later.velocity - prediction.velocity,
+            )
+        )
         covariance = _symmetric(filtered.covariance + gain @ (later.covariance - prediction.covariance) @ gain.T)
         later = _inject(filtered, gain @ error, covariance)
         out[node[0]] = _estimate_of(later, estimates[node[0]], node[5], decided, lost_sigma)
@@ -54,5 +58,13 @@ def _estimate_of(motion, filtered: TrackedPose, took: str, decided: bool, lost_s
         status, probability = {"started": "tracked"}.get(took, took), 1.0
         if status in ("predicted", "rejected") and np.linalg.eigvalsh(covariance[3:, 3:])[-1] > lost_sigma**2:
             status = "lost"
-    return TrackedPose(pose, covariance, motion.angular_velocity.copy(), motion.velocity.copy(), status,
-                       filtered.hypotheses, probability, filtered.alternative)
+    return TrackedPose(
+        pose,
+        covariance,
+        motion.angular_velocity.copy(),
+        motion.velocity.copy(),
+        status,
+        filtered.hypotheses,
+        probability,
+        filtered.alternative,
+    )

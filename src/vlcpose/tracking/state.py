@@ -8,28 +8,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..pose import Pose
-from ..solving import _ROS_ORDER
+from ..estimation.result import ROS_ORDER as _ROS_ORDER
+from ..model.pose import Pose
+from ..status import MEANINGS, TRACK
 
 # Error-state layout: (omega, position, angular velocity, velocity), three numbers each.
 _POSE, _RATE = slice(0, 6), slice(6, 12)
 _OMEGA, _POSITION, _ANGULAR, _VELOCITY = slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 12)
 
-STATUSES = {
-    "waiting": "no pose yet: the filter starts at the first frame with one; the pose is NaN",
-    "tracked": "the frame's pose was taken in by the likeliest hypothesis, which leads the others clearly"
-               " (probability at least the Tracker's confidence)",
-    "predicted": "the frame has no pose (out of view, not decoded, not ok): the motion model alone,"
-                 " with the gyroscope and gravity when given",
-    "rejected": "the likeliest hypothesis took none of the frame's poses (beyond its chi-square gate, or"
-                " less likely than an outlier): predicted only",
-    "restarted": "poses were rejected for longer than restart_after: the filter started again from this one",
-    "ambiguous": "no hypothesis leads clearly (the likeliest one's probability is below the Tracker's"
-                 " confidence): no confident pose; the pose is the likeliest one's, `alternative` the"
-                 " next one's, and the covariance spans both",
-    "lost": "predicted (or rejected) for so long that the position's standard deviation exceeds the"
-            " Tracker's lost_sigma: the pose is a guess; the next pose that passes the gate takes over",
-}
+# A track's statuses and their meanings, from the one vocabulary (`vlcpose.status`).
+STATUSES = {status: MEANINGS[status] for status in TRACK}
 
 
 @dataclass(frozen=True, eq=False)

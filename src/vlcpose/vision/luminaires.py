@@ -28,7 +28,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from .detect import DetectionError, _BOX_MARGIN, _centroid, _gray, _levels, _refine_edge
+from ..errors import DetectionError
+from .detect import _BOX_MARGIN, _centroid, _gray, _levels, _refine_edge
 
 # A side whose two ends lie within this many pixels of one image border is the border's.
 _BORDER_PX = 2.5
@@ -145,7 +146,11 @@ def _corners(keep, lines, border, sides, shape):
 
     def corner(k):
         point = _meet(lines[k - 1], lines[k])
-        if _angle_deg(lines[k - 1], lines[k]) < _MIN_CORNER_DEG or point is None or np.any(np.abs(point - centre) > limit):
+        if (
+            _angle_deg(lines[k - 1], lines[k]) < _MIN_CORNER_DEG
+            or point is None
+            or np.any(np.abs(point - centre) > limit)
+        ):
             return None
         return point
 
@@ -253,8 +258,12 @@ def detect_led_arrays(image, min_area_px: float = _MIN_AREA_PX) -> list[Panel]:
         following = np.roll(corners, -1, axis=0)
         area = 0.5 * abs(float(np.sum(corners[:, 0] * following[:, 1] - corners[:, 1] * following[:, 0])))
         low, high = np.floor(corners.min(axis=0)).astype(int), np.ceil(corners.max(axis=0)).astype(int)
-        box = (max(0, low[1] - _BOX_MARGIN), min(gray.shape[0], high[1] + _BOX_MARGIN + 1),
-               max(0, low[0] - _BOX_MARGIN), min(gray.shape[1], high[0] + _BOX_MARGIN + 1))
+        box = (
+            max(0, low[1] - _BOX_MARGIN),
+            min(gray.shape[0], high[1] + _BOX_MARGIN + 1),
+            max(0, low[0] - _BOX_MARGIN),
+            min(gray.shape[1], high[0] + _BOX_MARGIN + 1),
+        )
         arrays.append(Panel(corners, np.zeros(4, bool), corners.mean(axis=0), area, box, "leds"))
     arrays.sort(key=lambda a: -a.area)
     return arrays

@@ -5,7 +5,7 @@ exposure, W(r), and the light of the whole blob, core and glow alike, is scaled 
 light is M(r) = W(r) m(r), the bands' wave times the blob's envelope m (its light per row when
 always on: a disc's chords, a glow's bell, the irregular outline of a defocused LED). In logs
 the two add, log M = log m + log W: a smooth envelope plus a periodic wave of `f row_time` cycles
-a row. `fit_bands` fits that sum to a blob's row profile (`beacons.Blob.profile`);
+a row. `fit_bands` fits that sum to a blob's row profile (`blobs.Blob.profile`);
 `measure_frequency` gives its tone in Hz.
 """
 
@@ -16,8 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._checks import positive_scalar
+from ..checks import positive_scalar
 from ..errors import OptionError
+from .blobs import Blob
 
 # The bands: a periodic wave of these harmonics (an exposure-smoothed square wave, clipped or
 # not, in logs). The envelope: a polynomial of this degree in the row over the blob's rows.
@@ -34,8 +35,7 @@ _CANDIDATES = 3
 MIN_PROFILE_ROWS = 32
 # Bands cross a blob at least three times: a wave of fewer periods across it is what a
 # polynomial leaves of an envelope (a steady bulb's disc, a window's edge), or a tone the
-# envelope's polynomial trades with (measured on rendered 1 cm LEDs at 2 m: 2.3 periods across
-# gave tones 4-12 % off at 7 of their standard deviations, 3 periods 2-4 %).
+# envelope's polynomial trades with (docs/performance.md, "Behind the comments" 8).
 MIN_PERIODS = 3.0
 # A wave that explains less of the profile's variance about its envelope is not bands.
 MIN_EXPLAINED = 0.5
@@ -152,17 +152,15 @@ def fit_bands(profile, noise, *, low: float | None = None, high: float | None = 
 def measure_frequency(blob, row_time: float, *, frequency_range=None) -> Tone:
     """The tone of a blob from the bands of its profile along the sensor's rows (`fit_bands`).
 
-    blob: a `beacons.Blob`; row_time: s between sensor rows (`Camera.row_time`).
+    blob: a `blobs.Blob`; row_time: s between sensor rows (`Camera.row_time`).
     frequency_range: (low, high) Hz searched; default from one band period across the profile
     to a period of three rows. NaN with a reason: "too few rows" (under MIN_PROFILE_ROWS),
     "no bands" (the wave explains under half the profile's variance about its envelope: a
     steady lamp, a window), "at the range's edge" (the best fit is at an end of the range).
     """
-    from .beacons import Blob
-
     row_time = positive_scalar(row_time, "row_time")
     if not isinstance(blob, Blob):
-        raise OptionError(f"blob must be a vlcpose.vision.beacons.Blob, got {type(blob).__name__}")
+        raise OptionError(f"blob must be a vlcpose.vision.blobs.Blob, got {type(blob).__name__}")
     low = high = None
     if frequency_range is not None:
         try:
@@ -190,8 +188,11 @@ def _periodogram_peaks(residual: np.ndarray, weight: np.ndarray, low: float, hig
     if inside.size == 0:
         return [0.5 * (low + high)]
     values = power[inside]
-    peaks = [k for k in range(values.size)
-             if (k == 0 or values[k] >= values[k - 1]) and (k == values.size - 1 or values[k] >= values[k + 1])]
+    peaks = [
+        k
+        for k in range(values.size)
+        if (k == 0 or values[k] >= values[k - 1]) and (k == values.size - 1 or values[k] >= values[k + 1])
+    ]
     peaks = sorted(peaks, key=lambda k: -values[k])[:_CANDIDATES]
     return [float(frequency[inside[k]]) for k in peaks]
 
@@ -244,7 +245,7 @@ def _grid_rss(grid: np.ndarray, r: np.ndarray, y: np.ndarray, weight: np.ndarray
 def _harmonic_amplitudes(f: float, r, y, weight, envelope) -> np.ndarray:
     """(H,) the amplitude of each harmonic of the weighted fit at `f` cycles a row."""
     design = _wave_design(f, r, weight, envelope)
-    coefficients = np.linalg.lstsq(design, y, rcond=None)[0][envelope.shape[1]:]
+    coefficients = np.linalg.lstsq(design, y, rcond=None)[0][envelope.shape[1] :]
     return np.hypot(coefficients[:HARMONICS], coefficients[HARMONICS:])
 
 
@@ -257,9 +258,10 @@ def _wave_fit(f: float, r: np.ndarray, y: np.ndarray, weight: np.ndarray, envelo
     residual = y - design @ coefficients
     harmonic = np.arange(1, HARMONICS + 1)
     phase = 2 * np.pi * f * harmonic[None, :] * r[:, None]
-    cosines, sines = coefficients[p: p + HARMONICS], coefficients[p + HARMONICS:]
+    cosines, sines = coefficients[p : p + HARMONICS], coefficients[p + HARMONICS :]
     wave = (cosines * np.cos(phase) + sines * np.sin(phase)).sum(axis=1)
-    derivative = (2 * np.pi * r[:, None] * harmonic[None, :]
-                  * (-cosines * np.sin(phase) + sines * np.cos(phase))).sum(axis=1) * weight
+    derivative = (2 * np.pi * r[:, None] * harmonic[None, :] * (-cosines * np.sin(phase) + sines * np.cos(phase))).sum(
+        axis=1
+    ) * weight
     projected = derivative - design @ np.linalg.lstsq(design, derivative, rcond=None)[0]
     return float(residual @ residual), float(np.linalg.norm(projected)), wave
