@@ -14,6 +14,24 @@ def format_pose(pose) -> str:
     return f"position ({x:8.4f}, {y:8.4f}, {z:8.4f}) m   euler phi/theta/psi ({phi:8.3f}, {theta:8.3f}, {psi:8.3f}) deg"
 
 
+def track_and_report(located, smooth: bool, unit: str):
+    """`--track`: the tracker run over a located capture's poses, its last pose and its frames'
+    statuses printed. `located.measured` marks the frames that are a measurement of their own
+    (the others repeat one: a key frame's window, a window of one set of luminaires); `unit`
+    names those measurements in the printed line. Returns the `Track`."""
+    from ..tracking import track
+
+    measured = located.measured
+    tracked = track(located.times, located.result, smooth=smooth, measured=measured)
+    kinds, counts = np.unique(tracked.status, return_counts=True)
+    print(
+        f"{'smoothed' if smooth else 'filtered'} from {int(measured.sum())} {unit}(s):"
+        f" last {format_pose(tracked.poses[-1])};"
+        f" frames {', '.join(f'{n} {kind}' for kind, n in zip(kinds, counts))}"
+    )
+    return tracked
+
+
 def size_on_disk(path) -> str:
     """The size on disk of a file or a folder's files, in MB."""
     path = Path(path)

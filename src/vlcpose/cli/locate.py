@@ -9,7 +9,7 @@ import numpy as np
 
 from ..solvers import SOLVERS
 from .arguments import NON_NEGATIVE, POSITIVE, poses_file
-from .format import format_pose
+from .format import format_pose, track_and_report
 from .progress import Progress
 
 
@@ -123,19 +123,7 @@ def run(args) -> int:
         f"{located.frame_indices.size} poses, {int(ok.sum())} ok; last: {format_pose(located.result.pose[-1])}"
         f" status {located.result.status[-1]}"
     )
-    tracked = None
-    if args.track:
-        from ..tracking import track
-
-        # The poses of one detection (a key frame, a window of frames) are one measurement.
-        measured = located.measured
-        tracked = track(located.times, located.result, smooth=args.smooth, measured=measured)
-        kinds, counts = np.unique(tracked.status, return_counts=True)
-        print(
-            f"{'smoothed' if args.smooth else 'filtered'} from {int(measured.sum())} detection(s):"
-            f" last {format_pose(tracked.poses[-1])};"
-            f" frames {', '.join(f'{n} {kind}' for kind, n in zip(kinds, counts))}"
-        )
+    tracked = track_and_report(located, args.smooth, "detection") if args.track else None
     if args.out:
         write_poses(located, args.out, tracked)
         print(f"wrote {args.out}")

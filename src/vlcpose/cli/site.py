@@ -10,7 +10,7 @@ import math
 import numpy as np
 
 from ..errors import ArgumentError
-from .format import format_pose
+from .format import format_pose, track_and_report
 from .progress import Progress
 
 # The default site capture's rates: full frames as the paper's camera gives them (165 fps), or
@@ -151,19 +151,7 @@ def locate_site_command(args) -> int:
         f"last: {format_pose(located.result.pose[-1])} status {located.status[-1]} from"
         f" luminaire(s) {list(located.used[-1])}"
     )
-    tracked = None
-    if args.track:
-        from ..tracking import track
-
-        # The frames of one window and one set of luminaires repeat one measurement.
-        measured = located.measured
-        tracked = track(located.times, located.result, smooth=args.smooth, measured=measured)
-        kinds, counts = np.unique(tracked.status, return_counts=True)
-        print(
-            f"{'smoothed' if args.smooth else 'filtered'} from {int(measured.sum())} measurement(s):"
-            f" last {format_pose(tracked.poses[-1])};"
-            f" frames {', '.join(f'{n} {kind}' for kind, n in zip(kinds, counts))}"
-        )
+    tracked = track_and_report(located, args.smooth, "measurement") if args.track else None
     if args.out:
         write_site_poses(located, args.out, tracked)
         print(f"wrote {args.out}")
