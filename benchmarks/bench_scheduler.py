@@ -26,6 +26,7 @@ from vlcpose.sim import observe, random_scenes, table2_luminaire
 from vlcpose.solvers import TEST_PROBABILITY
 from vlcpose.solvers.optim import lockstep, ml, verdict
 from vlcpose.solvers.optim.minima import UNBOUNDED
+from vlcpose.solvers.optim.options import DEFAULT_KERNEL
 
 SIGMA_PX = 2.0 / np.sqrt(20)
 
@@ -45,6 +46,7 @@ def _scene(points, camera, luminaire, sigma, limit, max_reprojection, poses, cov
         UNBOUNDED,
         poses[n : n + 1],
         covariance[n : n + 1],
+        DEFAULT_KERNEL,
     )
 
 

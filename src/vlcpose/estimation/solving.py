@@ -3,8 +3,6 @@ return: `result`)."""
 
 from __future__ import annotations
 
-import inspect
-
 import numpy as np
 
 from .. import status
@@ -17,17 +15,13 @@ from ..solvers import SOLVERS, Estimate, Observation, SceneEstimate
 from ..solvers.minimal.camera_frame import REASON_NONE, REASON_TEXT
 from .assessment import assess
 from .occlusion import all_visible, hidden_mask, recover_hidden
+from .options import DEFAULT_MAX_REPROJECTION, METHOD_OPTIONS, SolveOptions, merged
 from .result import NO_POSE, STATUS_NAME_ROWS, STATUS_NAMES, LuminaireInCamera, PoseResult
 
 DEFAULT_METHOD = "ml"
-DEFAULT_MAX_REPROJECTION = 0.1
 # The statuses `_mark_mirrored` leaves alone, as a table indexed by code.
 _NOT_DOUBTFUL = np.isin(np.arange(STATUS_NAMES.size), status.FITTING + (status.DEGENERATE, status.NOT_LEVEL))
-_OPTIONS = {
-    name: tuple(p.name for p in inspect.signature(solver).parameters.values() if p.kind is p.KEYWORD_ONLY)
-    for name, solver in SOLVERS.items()
-}
-_OPTION_SETS = {name: frozenset(names) for name, names in _OPTIONS.items()}
+_OPTION_SETS = {name: frozenset(names) for name, names in METHOD_OPTIONS.items()}
 
 
 def _check_inputs(points, camera, luminaire, edge_lines):
@@ -97,7 +91,9 @@ def _mark_mirrored(codes, points, camera, luminaire, method, max_reprojection, o
         return
     n = points.shape[0]
     subset = {
-        k: (np.asarray(v)[doubtful] if _per_scene(k, v, n) else v) for k, v in options.items() if k in _OPTIONS["ml"]
+        k: (np.asarray(v)[doubtful] if _per_scene(k, v, n) else v)
+        for k, v in options.items()
+        if k in _OPTION_SETS["ml"]
     }
     candidates = points[doubtful]
     swapped = solve(
@@ -138,7 +134,22 @@ def _check_options(method: str, options: dict):
         return
     unknown = sorted(set(options) - _OPTION_SETS[method])
     if unknown:
-        raise OptionError(f"method {method!r} takes options {list(_OPTIONS[method])}, not {unknown}")
+        raise OptionError(f"method {method!r} takes options {list(METHOD_OPTIONS[method])}, not {unknown}")
+
+
+def _solve_options(options: SolveOptions | None, keywords: dict, max_reprojection, check_mirror):
+    """A call's options (`merged`), with max_reprojection and check_mirror taken out: (the
+    method's options, max_reprojection, check_mirror)."""
+    given = merged(options, keywords)
+    for name, value, default in (
+        ("max_reprojection", max_reprojection, DEFAULT_MAX_REPROJECTION),
+        ("check_mirror", check_mirror, None),
+    ):
+        if value is not default and name in given:
+            raise OptionError(f"an option given twice, as a keyword and in options: {name}= and options.{name}")
+    max_reprojection = given.pop("max_reprojection", max_reprojection)
+    check_mirror = given.pop("check_mirror", check_mirror)
+    return given, max_reprojection, check_mirror
 
 
 def solve(
@@ -149,7 +160,9 @@ def solve(
     edge_lines=None,
     max_reprojection: float = DEFAULT_MAX_REPROJECTION,
     check_mirror: bool | None = None,
-    **options,
+    *,
+    options: SolveOptions | None = None,
+    **keywords,
 ) -> PoseResult:
     """The camera's pose from the image of one luminaire.
 
@@ -171,14 +184,17 @@ def solve(
         status becomes "mirrored" (a square luminaire cannot tell). Default: on for "ml", off
         for the paper's methods, whose loose fits leave many scenes doubtful and would make
         the check cost more than the solve.
-    options: the method's keywords: sigma_px (pixels; ml), camera_height (scalar or (N,),
+    options: a `SolveOptions`, the options below (and max_reprojection, check_mirror) as one value;
+        an option given both there and as a keyword raises `OptionError`.
+    keywords: the method's options (`METHOD_OPTIONS`): sigma_px (pixels; ml), camera_height (scalar or (N,),
         metres; ml, vp4l, vp4l-basic, vp4l-dh), room_height (metres) and steps (metres, coarse to
         fine; vp4l, vp4l-dh); for ml also gravity ((3,) or (N, 3), the unit direction of gravity,
         down, in the camera frame, as an IMU at rest measures it) with gravity_sigma (radians,
         its standard deviation per axis across the direction): the pose is then the maximum a
         posteriori one, its covariance and chi-square tests include the prior; and bounds
         (((xmin, ymin, zmin), (xmax, ymax, zmax)) metres, the box the camera is in): a minimum
-        outside never wins, and an ambiguous pair with one pose outside resolves to the other.
+        outside never wins, and an ambiguous pair with one pose outside resolves to the other;
+        refine (a `RefineOptions`, ml): the refinement's tunables.
 
     For one scene, points that admit no pose raise `DegenerateGeometryError`; in a batch such a
     scene gets a NaN pose and status "degenerate". Any pose the solver doubts has `.ok` false.
@@ -196,17 +212,20 @@ def solve(
     >>> np.round(100 * np.sqrt(np.diag(result.covariance)[3:]), 1).tolist()  # position sd, cm
     [3.3, 3.8, 1.6]
     """
-    _check_options(method, options)
+    given = keywords
+    if options is not None:
+        given, max_reprojection, check_mirror = _solve_options(options, keywords, max_reprojection, check_mirror)
+    _check_options(method, given)
     if max_reprojection is not DEFAULT_MAX_REPROJECTION:
         max_reprojection = positive_scalar(max_reprojection, "max_reprojection")
     batch, single = _check_inputs(points, camera, luminaire, edge_lines)
     observation = Observation(batch, camera, luminaire.area, max_reprojection, single)
-    estimate = SOLVERS[method](observation, luminaire, **options)
+    estimate = SOLVERS[method](observation, luminaire, **given)
     mirror = method == DEFAULT_METHOD if check_mirror is None else check_mirror
     if single:
         if not isinstance(estimate, SceneEstimate):
             estimate = _first_scene(estimate, batch, camera, luminaire, max_reprojection)
-        return _scene_result(estimate, observation, luminaire, method, max_reprojection, mirror, options)
+        return _scene_result(estimate, observation, luminaire, method, max_reprojection, mirror, given)
 
     # Scenes Section III could not reconstruct carry a NaN pose, which assess marks degenerate.
     codes = estimate.status
@@ -218,7 +237,7 @@ def solve(
     ok = codes == status.OK
     if mirror and not ok.all():
         codes = codes.copy()
-        _mark_mirrored(codes, batch, camera, luminaire, method, max_reprojection, options)
+        _mark_mirrored(codes, batch, camera, luminaire, method, max_reprojection, given)
         ok = codes == status.OK
     alternative = None
     if estimate.alternative_rotation is not None:
@@ -240,14 +259,15 @@ def _first_scene(estimate: Estimate, points, camera, luminaire, max_reprojection
     rotation, position = estimate.rotation[0], estimate.position[0]
     rotation.setflags(write=False)
     position.setflags(write=False)
-    ambiguous = codes[0] == status.AMBIGUOUS and estimate.alternative_rotation is not None
+    alternative_rotation, alternative_position = estimate.alternative_rotation, estimate.alternative_position
+    ambiguous = codes[0] == status.AMBIGUOUS and alternative_rotation is not None and alternative_position is not None
     return SceneEstimate(
         rotation,
         position,
         int(codes[0]),
         None if estimate.covariance is None else estimate.covariance[0],
-        estimate.alternative_rotation[0] if ambiguous else None,
-        estimate.alternative_position[0] if ambiguous else None,
+        alternative_rotation[0] if ambiguous and alternative_rotation is not None else None,
+        alternative_position[0] if ambiguous and alternative_position is not None else None,
         float(rms[0]),
     )
 
@@ -268,7 +288,7 @@ def _scene_result(
     alternative = None
     if scene.covariance is not None:
         alternative = NO_POSE
-        if scene.alternative_rotation is not None:
+        if scene.alternative_rotation is not None and scene.alternative_position is not None:
             alternative = Pose._trusted(scene.alternative_rotation, scene.alternative_position, read_only=True)
     return PoseResult._trusted(
         Pose._trusted(scene.rotation, scene.position, read_only=True),

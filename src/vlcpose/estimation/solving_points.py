@@ -10,11 +10,11 @@ from ..checks import as_float_array, finite, positive_scalar, trailing_shape
 from ..errors import CameraError, DegenerateGeometryError, NonFiniteError, OptionError, ShapeError
 from ..model.camera import Camera
 from ..model.pose import Pose
-from ..solvers import DEFAULT_SIGMA_PX, TEST_PROBABILITY
+from ..solvers import DEFAULT_REFINE, DEFAULT_SIGMA_PX
 from ..solvers.optim.points import solve_points as solve_point_batch
+from .options import DEFAULT_MAX_REPROJECTION, POINTS_OPTIONS, SolveOptions, merged
 from .priors import bounds_box, gravity_priors
 from .result import NO_POSE, STATUS_NAME_ROWS, STATUS_NAMES, PoseResult
-from .solving import DEFAULT_MAX_REPROJECTION
 from .weighted import point_sigmas, solve_weighted
 
 
@@ -61,6 +61,8 @@ def solve_points(
     gravity_sigma=None,
     bounds=None,
     world_sigma_m=None,
+    *,
+    options: SolveOptions | None = None,
 ) -> PoseResult:
     """The camera's pose from K >= 3 known points, by maximum likelihood as `solve`'s "ml" from a
     luminaire's corners (`solvers/points.py`).
@@ -83,6 +85,9 @@ def solve_points(
         sqrt(sigma_px^2 + (J_k sigma_w)^2) with J_k the projection's Jacobian in world metres,
         the pose solved again at those sigmas until they settle (`vlcpose.estimation.weighted`); the
         covariance and the tests are those of the combined noise.
+    options: a `SolveOptions` whose fields given are among sigma_px, max_reprojection, gravity,
+        gravity_sigma, bounds and refine (the refinement's tunables); an option given both there
+        and as a keyword raises `OptionError`.
 
     Returns a `PoseResult` (method "ml") with covariance and alternative as `solve`'s. Three
     points fit several poses exactly: a scene of three with more than one is "ambiguous". For one
@@ -100,6 +105,20 @@ def solve_points(
     >>> result.status, np.round(result.pose.position, 3).tolist()
     ('ok', [3.126, 2.201, 0.359])
     """
+    refine = DEFAULT_REFINE
+    if options is not None:
+        keywords = {"sigma_px": sigma_px, "max_reprojection": max_reprojection, "gravity": gravity}
+        keywords.update(gravity_sigma=gravity_sigma, bounds=bounds)
+        defaults = (DEFAULT_SIGMA_PX, DEFAULT_MAX_REPROJECTION, None, None, None)
+        given = merged(options, {k: v for (k, v), default in zip(keywords.items(), defaults) if v is not default})
+        others = sorted(set(given) - set(POINTS_OPTIONS))
+        if others:
+            raise OptionError(f"solve_points takes options {list(POINTS_OPTIONS)}, not {others}")
+        sigma_px = given.get("sigma_px", DEFAULT_SIGMA_PX)
+        max_reprojection = given.get("max_reprojection", DEFAULT_MAX_REPROJECTION)
+        gravity, gravity_sigma, bounds = given.get("gravity"), given.get("gravity_sigma"), given.get("bounds")
+        refine = given.get("refine", DEFAULT_REFINE)
+    probability = refine.test_probability
     batch, single, world = _check_points(points, camera, world_points)
     max_reprojection = positive_scalar(max_reprojection, "max_reprojection")
     try:
@@ -113,7 +132,7 @@ def solve_points(
         sigma = positive_scalar(sigma_px, "sigma_px")
         priors = gravity_priors(gravity, gravity_sigma, batch.shape[0], sigma)
         rotation, position, alt_rotation, alt_position, covariance, codes, rms = solve_point_batch(
-            batch, camera, world, sigma, TEST_PROBABILITY, max_reprojection, priors, bounds_box(bounds)
+            batch, camera, world, sigma, probability, max_reprojection, priors, bounds_box(bounds), refine
         )
     else:
         # The weighted polish (`weighted.py`) refines without a prior: refused, not ignored.
@@ -124,10 +143,10 @@ def solve_points(
             )
 
         def core(scenes, sigma):
-            return solve_point_batch(scenes, camera, world, sigma, TEST_PROBABILITY, max_reprojection)
+            return solve_point_batch(scenes, camera, world, sigma, probability, max_reprojection, options=refine)
 
         rotation, position, alt_rotation, alt_position, covariance, codes, rms = solve_weighted(
-            batch, camera, world, sigmas, core, TEST_PROBABILITY, max_reprojection, world_sigmas
+            batch, camera, world, sigmas, core, probability, max_reprojection, world_sigmas
         )
     if single:
         code = int(codes[0])

@@ -5,6 +5,7 @@ import numpy as np
 from vlcpose.sim import observe, random_scenes, table2_luminaire
 from vlcpose.solvers import TEST_PROBABILITY
 from vlcpose.solvers.optim import luminaire_model, luminaire_starts, minima, ml, refinement, residuals, starts, verdict
+from vlcpose.solvers.optim.options import DEFAULT_KERNEL
 
 
 def _scene_record(pixels, camera, luminaire):
@@ -44,6 +45,7 @@ def _refine_from(q, t, pixels, camera, luminaire, scene, limit, screen):
         minimum,
         tuple(luminaire.center),
         residuals.NO_PRIOR,
+        DEFAULT_KERNEL,
     )
     return cost, upper, (rotation, position)
 
@@ -65,7 +67,7 @@ def test_a_screened_start_leads_only_to_a_minimum_that_could_not_matter():
         assert 0.0 <= best < limit, f"seed 58, scene {i}"
         alone = scene.copy()
         minima.record(scene, 0, 1, best, tuple(rotation.ravel()), tuple(position), upper, centre)
-        screen = minima.screen_cost(scene, 0, 1, limit)
+        screen = minima.screen_cost(scene, 0, 1, limit, refinement.SCREEN)
         # A start is followed while its cost stays below the screen: the screen lies above every
         # cost that could still matter, the chi-square limit and the best minimum's.
         assert np.isfinite(screen) and screen > max(limit, best), f"seed 58, scene {i}"

@@ -12,6 +12,7 @@ import vlcpose
 from vlcpose.model import rotation as rot
 from vlcpose.sim import observe, random_scenes, table2_luminaire
 from vlcpose.solvers.optim import basins, refinement, residuals
+from vlcpose.solvers.optim.options import DEFAULT_KERNEL
 
 from ...conftest import cameras, point_scene, scenes
 
@@ -190,6 +191,7 @@ def _refined(rotation, position, world, pixels, camera, rng):
         _NO_MINIMUM,
         tuple(centre),
         residuals.NO_PRIOR,
+        DEFAULT_KERNEL,
     )
     return start_rotation, start_position, cost
 
@@ -257,6 +259,7 @@ def test_a_step_behind_the_camera_is_refused_and_a_start_behind_it_is_no_start()
         _NO_MINIMUM,
         tuple(world.mean(axis=0)),
         residuals.NO_PRIOR,
+        DEFAULT_KERNEL,
     )
     assert cost == np.inf and not any(upper)
 

@@ -18,10 +18,15 @@ from .minima import (
 )
 from .normal_equations import NO_NORMAL, accumulate, accumulate_rotation
 from .refinement import (
-    ATTEMPTS,
-    DAMPING_START,
-    EXACT_COST,
-    MAX_ITERATIONS,
+    AT_ATTEMPTS,
+    AT_CONVERGED,
+    AT_CONVERGED_IMPLAUSIBLE,
+    AT_DAMPING_FLOOR,
+    AT_DAMPING_REJECTED,
+    AT_DAMPING_START,
+    AT_EXACT_COST,
+    AT_ITERATIONS,
+    AT_SCREEN_DECREASE,
     attempt,
     damping_kept,
     damping_raised,
@@ -176,9 +181,12 @@ def _joined(lanes, centre):
 
 
 @njit(**INLINED_FAST)
-def _attempts(lanes, w, fx, fy, cx, cy, d, distorted, implausible, with_prior):
+def _attempts(lanes, w, fx, fy, cx, cy, d, distorted, implausible, with_prior, tuning):
     """`_step`'s loop over the lanes; `with_prior` (a constant) whether the lanes' scenes have a
-    gravity prior."""
+    gravity prior; `tuning` the refinement's tunables (`options.RefineOptions.kernel`)."""
+    least, floor = tuning[AT_DAMPING_REJECTED], tuning[AT_DAMPING_FLOOR]
+    converged_at, loosely = tuning[AT_CONVERGED], tuning[AT_CONVERGED_IMPLAUSIBLE]
+    iteration_cap, attempt_cap, fraction = tuning[AT_ITERATIONS], tuning[AT_ATTEMPTS], tuning[AT_SCREEN_DECREASE]
     for lane in range(LANES):
         state = _get(lanes, _STATE, lane)
         starting, running = state == _STARTING, state == _RUNNING
@@ -197,12 +205,12 @@ def _attempts(lanes, w, fx, fy, cx, cy, d, distorted, implausible, with_prior):
             trial_q, trial_t, w, pixels, fx, fy, cx, cy, d, distorted, prior, with_prior
         )
         accepted = running & solved & front & (trial_cost < cost)
-        kept_damping = damping_kept(damping, cost, trial_cost, predicted, damping_term)
-        raised_damping, raised_growth = damping_raised(damping, growth)
+        kept_damping = damping_kept(damping, cost, trial_cost, predicted, damping_term, floor)
+        raised_damping, raised_growth = damping_raised(damping, growth, least)
         valid = front & math.isfinite(trial_cost)
-        exact = trial_cost < EXACT_COST
-        last = (iterations + 1.0 == MAX_ITERATIONS) | exact
-        out_of_attempts = attempts + 1.0 == ATTEMPTS
+        exact = trial_cost < tuning[AT_EXACT_COST]
+        last = (iterations + 1.0 == iteration_cap) | exact
+        out_of_attempts = attempts + 1.0 == attempt_cap
         rejected = running & (not accepted)
         take = starting | accepted
         if starting:
@@ -212,21 +220,25 @@ def _attempts(lanes, w, fx, fy, cx, cy, d, distorted, implausible, with_prior):
         elif rejected:
             state = _FINISHED if out_of_attempts else _RUNNING
         damping = (
-            DAMPING_START if starting else (kept_damping if accepted else (raised_damping if rejected else damping))
+            tuning[AT_DAMPING_START]
+            if starting
+            else (kept_damping if accepted else (raised_damping if rejected else damping))
         )
         growth = 2.0 if take else (raised_growth if rejected else growth)
         attempts = 0.0 if take else (attempts + 1.0 if rejected else attempts)
         iterations = 0.0 if starting else (iterations + 1.0 if accepted else iterations)
         q, t, cost = (trial_q, trial_t, trial_cost) if take else (q, t, cost)
         upper, gradient = (trial_upper, trial_gradient) if take else (upper, gradient)
-        solved, step, predicted, damping_term, converged = attempt(upper, gradient, damping, cost, implausible)
+        solved, step, predicted, damping_term, converged = attempt(
+            upper, gradient, damping, cost, implausible, converged_at, loosely
+        )
         # A lane _STARTING evaluated its start: the trial's points' model is the start's. Without
         # a prior it is the whole model, whose step `attempt` has just solved.
         screen = _get(lanes, _SCREEN, lane)
         if with_prior:
-            screened = solved & screened_start(pixel_upper, pixel_gradient, pixel_cost, damping, screen)
+            screened = solved & screened_start(pixel_upper, pixel_gradient, pixel_cost, damping, screen, fraction)
         else:
-            screened = solved & screened_out(cost, predicted, damping, damping_term, screen)
+            screened = solved & screened_out(cost, predicted, damping, damping_term, screen, fraction)
         state = _FINISHED if (state == _RUNNING) & converged else state
         state = _SCREENED if (state == _RUNNING) & starting & screened else state
         _put9(lanes, _ROTATION, lane, q)
@@ -247,7 +259,7 @@ def _attempts(lanes, w, fx, fy, cx, cy, d, distorted, implausible, with_prior):
 
 
 @njit(cache=True, fastmath=FAST, error_model="numpy")
-def _step(lanes, w, centre, fx, fy, cx, cy, d, distorted, implausible, with_prior):
+def _step(lanes, w, centre, fx, fy, cx, cy, d, distorted, implausible, with_prior, tuning):
     """One attempt of `refinement.refine`'s loop on every lane: the damped step solved at the end
     of the step before, its trial pose evaluated, and the step kept or the damping raised, by
     its rules. A lane _STARTING evaluates its start instead. Each lane then solves
@@ -265,11 +277,11 @@ def _step(lanes, w, centre, fx, fy, cx, cy, d, distorted, implausible, with_prio
     # when left in (docs/performance.md, "Behind the comments" 3).
     if with_prior:
         if distorted:
-            _attempts(lanes, w, fx, fy, cx, cy, d, True, implausible, True)
+            _attempts(lanes, w, fx, fy, cx, cy, d, True, implausible, True, tuning)
         else:
-            _attempts(lanes, w, fx, fy, cx, cy, d, False, implausible, True)
+            _attempts(lanes, w, fx, fy, cx, cy, d, False, implausible, True, tuning)
     elif distorted:
-        _attempts(lanes, w, fx, fy, cx, cy, d, True, implausible, False)
+        _attempts(lanes, w, fx, fy, cx, cy, d, True, implausible, False, tuning)
     else:
-        _attempts(lanes, w, fx, fy, cx, cy, d, False, implausible, False)
+        _attempts(lanes, w, fx, fy, cx, cy, d, False, implausible, False, tuning)
     _joined(lanes, centre)

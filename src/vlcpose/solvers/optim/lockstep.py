@@ -16,10 +16,9 @@ scene's starts where they were computed, in a ring of _RING blocks, rather than 
 few scenes still on a lane when their block's turn comes round again have theirs moved to the
 ring's last block first, one place per lane.
 
-The lanes earn their place: on bench_solvers' scenes a pose takes 1.3 us of CPU here against
-4.1-4.3 us in the plain loop over the scenes calling `ml._solve_one`, which in parallel over
-this machine's 2 cores could reach at most 0.6 of the lanes' throughput on one
-(`benchmarks/bench_scheduler.py`, docs/performance.md).
+The lanes earn their place: on one core they solve a batch faster than the plain loop over the
+scenes calling `ml._solve_one` could on two (`benchmarks/bench_scheduler.py`;
+docs/performance.md, "Behind the comments" 13).
 
 The lanes' state is one flat array of `soa` records, field f of lane l at f * _STRIDE + l: with
 _STRIDE a constant, the compiler sees that no lane's fields overlap another's. A lane's record
@@ -74,22 +73,24 @@ from .minima import (
     starts_at,
 )
 from .ml import camera_model, empty_outputs, put_scene
+from .options import DEFAULT, DEFAULT_KERNEL, RefineOptions
+from .refinement import AT_IMPLAUSIBLE, AT_SCREEN
 from .residuals import prior_of
 from .starts import BLOCK, START_FIELDS, start_pose
-from .verdict import IMPLAUSIBLE, NO_PRIORS, assessed, chi_square_quantile, prior_dof
+from .verdict import NO_PRIORS, assessed, chi_square_quantile, prior_dof
 
 # Each lane has a place in the ring's last block for its scene's moved starts (`_free_block`).
 assert LANES <= BLOCK
 
 
 @njit(**INLINED)
-def _load(lanes, lane, ring, s, limit):
+def _load(lanes, lane, ring, s, limit, screen):
     """Put start s of the lane's scene (its starts in `ring`) on the lane, _STARTING, with its
-    `minima.screen_cost`."""
+    `minima.screen_cost` (`screen` times the larger of `limit` and its best minimum)."""
     q, t = start_pose(ring, starts_at(lanes, lane, _STRIDE), s)
     _put9(lanes, _ROTATION, lane, q)
     _put3(lanes, _POSITION, lane, t)
-    lanes[_SCREEN * _STRIDE + lane] = screen_cost(lanes, lane, _STRIDE, limit)
+    lanes[_SCREEN * _STRIDE + lane] = screen_cost(lanes, lane, _STRIDE, limit, screen)
     lanes[_STATE * _STRIDE + lane] = _STARTING
 
 
@@ -145,13 +146,15 @@ def _solve_lanes(
     lanes,
     scene,
     ring,
+    tuning,
 ):
     # Neither returns an array, whose reference this kernel would keep (`flags.INLINED`).
     fx, fy, cx, cy, coefficients, distorted = camera_model(camera)
     geometry = luminaire_geometry(luminaire)
     w = world12(geometry[0])
     centre = geometry[1]
-    implausible = IMPLAUSIBLE * limit
+    implausible = tuning[AT_IMPLAUSIBLE] * limit
+    screen = tuning[AT_SCREEN]
     with_prior = priors.shape[0] > 0
     # The scenes first.. of the batch, whose starts are computed a block at a time, into the
     # ring's block r, at `origin` in it.
@@ -183,7 +186,7 @@ def _solve_lanes(
                 if n >= 0:
                     s = next_start(lanes, lane, _STRIDE, ring, centre)
                     if s >= 0:
-                        _load(lanes, lane, ring, s, limit)
+                        _load(lanes, lane, ring, s, limit, screen)
                         busy = True
                         break
                     result = settle(lanes, lane, _STRIDE, limit, box, sigma * sigma)
@@ -230,7 +233,7 @@ def _solve_lanes(
                 _take_pixels(lanes, lane, points, priors, n)
                 scene[lane] = n
         if busy:
-            _step(lanes, w, centre, fx, fy, cx, cy, coefficients, distorted, implausible, with_prior)
+            _step(lanes, w, centre, fx, fy, cx, cy, coefficients, distorted, implausible, with_prior, tuning)
 
 
 # `_step`'s arguments as `_solve_lanes` passes them.
@@ -246,6 +249,7 @@ _STEP_SIGNATURE = (
     types.boolean,
     types.float64,
     types.boolean,
+    types.UniTuple(types.float64, len(DEFAULT_KERNEL)),
 )
 
 
@@ -256,7 +260,7 @@ def _load_step():
     code and optimises it again there, and a process runs the first copy it loaded. The process
     that compiles `_solve_lanes` compiles `_step` on its own first; a process that loads
     `_solve_lanes` from the cache would otherwise run the caller's copy, which spills more
-    registers (measured: 18 % more cycles in `_step`, 7 % in all) and rounds differently, so a
+    registers (docs/performance.md, "Behind the comments" 14) and rounds differently, so a
     batch's results would depend on whether the process compiled the solver."""
     _step.compile(_STEP_SIGNATURE)
 
@@ -271,6 +275,7 @@ def solve_batch(
     max_reprojection: float,
     priors=None,
     box=UNBOUNDED,
+    options: RefineOptions = DEFAULT,
 ):
     """The whole maximum-likelihood solver on a batch, `ml.solve_one`'s steps for every scene:
     Section III's reconstruction, the four starts (both branches of the planar ambiguity from
@@ -285,7 +290,8 @@ def solve_batch(
     (N, 3, 3), position (N, 3), alternative rotation and position (NaN unless "ambiguous"),
     covariance (N, 6, 6), status codes (N,) and the reprojection RMS (N,) pixels, with
     `assessment.assess`'s rules applied (max_reprojection: a fraction of the longer image
-    diagonal).
+    diagonal). options: the refinement's tunables (`options.RefineOptions`; `probability` is the
+    chi-square tests' own).
     """
     outputs = empty_outputs(points.shape[0]) + (np.empty(points.shape[0]),)
     sigma = float(sigma_px)
@@ -308,5 +314,6 @@ def solve_batch(
         lanes,
         scene,
         ring,
+        options.kernel(),
     )
     return outputs

@@ -20,7 +20,6 @@ from ...jit.flags import INLINED
 from .. import soa
 from .basins import fits, in_basin, near
 from .normal_equations import NO_INVERSE, normal_inverse
-from .refinement import SCREEN
 from .starts import STARTS, cost_of_start, ordered_start, start_position, start_rotation
 
 # The minima found (at most one per start: rotation rows, position, sum of squares, J^T J as
@@ -99,13 +98,13 @@ def best_found(scene, slot, stride):
 
 
 @njit(**INLINED)
-def screen_cost(scene, slot, stride, limit):
-    """The model minimum past which the scene's next start is screened out (SCREEN): SCREEN
+def screen_cost(scene, slot, stride, limit, screen):
+    """The model minimum past which the scene's next start is screened out: `screen` (SCREEN)
     times the larger of `limit` and its best minimum's sum of squares; +inf before its first
     minimum."""
     if found_count(scene, slot, stride) == 0:
         return np.inf
-    return SCREEN * max(limit, scene[(_FOUND_COST + best_found(scene, slot, stride)) * stride + slot])
+    return screen * max(limit, scene[(_FOUND_COST + best_found(scene, slot, stride)) * stride + slot])
 
 
 @njit(**INLINED)

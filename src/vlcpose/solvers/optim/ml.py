@@ -37,10 +37,11 @@ from .minima import (
     with_starts_at,
 )
 from .normal_equations import put_upper
-from .refinement import refine, workspace
+from .options import DEFAULT, RefineOptions
+from .refinement import AT_IMPLAUSIBLE, AT_SCREEN, refine, workspace
 from .residuals import PRIOR_ROWS, prior_of, rows9
 from .starts import STARTS, put_order, put_start, start_costs, start_pose
-from .verdict import IMPLAUSIBLE, NO_PRIORS, assessed, chi_square_quantile, prior_dof
+from .verdict import NO_PRIORS, assessed, chi_square_quantile, prior_dof
 
 
 @njit(**INLINED)
@@ -89,12 +90,14 @@ def refine_scene(
     covariance,
     prior,
     box,
+    tuning,
 ):
     """Scene n: refine from each start of the one-slot scene record `scene` (its starts in the
     block `starts`) in the order of `next_start` with the scene's gravity `prior`
     (`refinement.gravity_residual`), keep the distinct minima in front of the camera
     (`record`), and `settle` into scene n of the outputs (`put_scene`), minima outside `box`
-    (`minima.inside`) never winning. Returns `settle`'s status code and sum of squares."""
+    (`minima.inside`) never winning; `tuning`: the refinement's tunables
+    (`options.RefineOptions.kernel`). Returns `settle`'s status code and sum of squares."""
     current_rotation, current_position = work[6], work[7]
     while True:
         s = next_start(scene, 0, 1, starts, centre)
@@ -121,12 +124,13 @@ def refine_scene(
             d,
             distorted,
             work,
-            IMPLAUSIBLE * limit,
-            screen_cost(scene, 0, 1, limit),
+            tuning[AT_IMPLAUSIBLE] * limit,
+            screen_cost(scene, 0, 1, limit, tuning[AT_SCREEN]),
             known,
             minimum,
             centre,
             prior,
+            tuning,
         )
         if cost < np.inf and cost >= 0.0:
             record(
@@ -175,7 +179,9 @@ def empty_outputs(n: int):
 
 
 @njit(cache=True, error_model="numpy")
-def _solve_one(points, camera, luminaire, height, priors, sigma, limit, max_reprojection, box, poses, covariance):
+def _solve_one(
+    points, camera, luminaire, height, priors, sigma, limit, max_reprojection, box, poses, covariance, tuning
+):
     """Scene 0 of `points` (1, 4, 2), with the gravity prior `priors` ((1, 4) or (0, 4) for none,
     `refinement.prior_of`) and the position's `box` (`minima.inside`): `scene_starts`,
     `refine_scene`, `assessed`; writes the pose and the alternative into poses (1, 8, 3), the
@@ -220,6 +226,7 @@ def _solve_one(points, camera, luminaire, height, priors, sigma, limit, max_repr
         covariance,
         prior,
         box,
+        tuning,
     )
     return assessed(code, cost, points, rotation, position, covariance, 0, centre, max_reprojection, prior)
 
@@ -234,12 +241,14 @@ def solve_one(
     max_reprojection: float,
     priors=None,
     box=UNBOUNDED,
+    options: RefineOptions = DEFAULT,
 ):
     """`lockstep.solve_batch` for one scene, points (1, 4, 2) pixels and camera height `height` (NaN when
-    not given); priors (1, 4) (`refinement.prior_of`; None for none) and box (`minima.inside`)
-    as there. Returns a `vp4l.SceneEstimate`; its rotation and position are read-only views of
-    one (1, 8, 3) array that also holds the alternative pose: a single call makes two arrays for
-    its results, where a batch of one makes seven."""
+    not given); priors (1, 4) (`refinement.prior_of`; None for none), box (`minima.inside`)
+    and options (`options.RefineOptions`) as there. Returns a `vp4l.SceneEstimate`; its
+    rotation and position are read-only views of one (1, 8, 3) array that also holds the
+    alternative pose: a single call makes two arrays for its results, where a batch of one
+    makes seven."""
     poses, covariance = np.empty((1, 8, 3)), np.empty((1, 6, 6))
     sigma = float(sigma_px)
     priors = NO_PRIORS if priors is None else priors
@@ -258,6 +267,7 @@ def solve_one(
         box,
         poses,
         covariance,
+        options.kernel(),
     )
     poses.setflags(write=False)
     if code == status.AMBIGUOUS:
@@ -313,6 +323,7 @@ def _ml_batch(
     alternative_position,
     covariance,
     codes,
+    tuning,
 ):
     fx, fy, cx, cy, d, distorted = unpack_camera(camera)
     work = workspace(2 * vertices_world.shape[0] + PRIOR_ROWS)
@@ -345,10 +356,11 @@ def _ml_batch(
             covariance,
             prior,
             UNBOUNDED,
+            tuning,
         )
 
 
-def maximum_likelihood(starts, points, camera, vertices_world, sigma_px: float, probability: float, priors=None):
+def maximum_likelihood(starts, points, camera, vertices_world, sigma_px, probability, priors=None, options=DEFAULT):
     """Refine every scene from each start given and keep the best pose in front of the camera:
     the maximum a posteriori pose with the gravity prior `priors` (N, 4) (`refinement.prior_of`,
     as `vlcpose.estimation.priors.gravity_priors` makes it; None for none).
@@ -358,6 +370,7 @@ def maximum_likelihood(starts, points, camera, vertices_world, sigma_px: float, 
     points: (N, 4, 2) pixels. A second, distinct minimum whose sum of squares is within the
     chi-square quantile (2 degrees of freedom, 4 with a prior; upper tail `probability`) at
     `sigma_px` makes the scene "ambiguous"; a best minimum beyond it makes it "inconsistent".
+    options: the refinement's tunables (`options.RefineOptions`).
     Returns rotation, position, alternative rotation, alternative position, covariance
     (N, 6, 6), status codes (N,).
     """
@@ -377,5 +390,6 @@ def maximum_likelihood(starts, points, camera, vertices_world, sigma_px: float, 
         sigma,
         chi_square_quantile(probability, 2 + prior_dof(priors)) * sigma * sigma,
         *outputs,
+        options.kernel(),
     )
     return outputs

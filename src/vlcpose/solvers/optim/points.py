@@ -16,6 +16,7 @@ from ... import status
 from ...jit.flags import INLINED
 from .minima import NO_SCENE, SCENE_FIELDS, UNBOUNDED
 from .ml import empty_outputs, put_scene, refine_scene, unpack_camera
+from .options import DEFAULT, RefineOptions
 from .point_starts import point_starts, seen_points
 from .refinement import workspace
 from .residuals import PRIOR_ROWS, prior_of
@@ -72,6 +73,7 @@ def _solve_points(
     covariance,
     codes,
     rms,
+    tuning,
 ):
     """Every scene of points (N, K, 2) pixels, world (K, 3) metres, with its gravity prior
     (`refinement.prior_of`) and the position's box (`minima.inside`), into row n of the
@@ -112,20 +114,29 @@ def _solve_points(
             covariance,
             prior,
             box,
+            tuning,
         )
         rms[n] = math.sqrt(pixel_cost(cost, rotation, n, prior) / count)
         codes[n] = assessed_status(code, rms[n], diagonal, position, covariance, n, centre, max_reprojection)
 
 
 def solve_points(
-    points, camera, world, sigma_px: float, probability: float, max_reprojection: float, priors=None, box=UNBOUNDED
+    points,
+    camera,
+    world,
+    sigma_px: float,
+    probability: float,
+    max_reprojection: float,
+    priors=None,
+    box=UNBOUNDED,
+    options: RefineOptions = DEFAULT,
 ):
     """The maximum-likelihood pose of every scene (maximum a posteriori with `priors`, (N, 4) as
     `refinement.prior_of` reads them, None for none; a minimum outside `box` never wins, as in
     `minima.settle`): points (N, K, 2) pixels, NaN rows for points not seen; world (K, 3)
-    metres. Returns rotation (N, 3, 3), position (N, 3), alternative
-    rotation and position (NaN unless "ambiguous"), covariance (N, 6, 6), status codes (N,) and
-    the reprojection RMS (N,) pixels."""
+    metres; options: the refinement's tunables (`options.RefineOptions`). Returns rotation
+    (N, 3, 3), position (N, 3), alternative rotation and position (NaN unless "ambiguous"),
+    covariance (N, 6, 6), status codes (N,) and the reprojection RMS (N,) pixels."""
     outputs = empty_outputs(points.shape[0]) + (np.empty(points.shape[0]),)
     sigma = float(sigma_px)
     # The same array types whatever was given, so that one compiled signature serves every call:
@@ -144,5 +155,6 @@ def solve_points(
         float(max_reprojection),
         box,
         *outputs,
+        options.kernel(),
     )
     return outputs

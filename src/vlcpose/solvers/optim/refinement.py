@@ -112,6 +112,11 @@ CONVERGED_IMPLAUSIBLE = 1e-4
 SCREEN = 16.0
 SCREEN_DECREASE = 0.25
 
+# Where each tunable sits in the tuple the kernels take (`options.RefineOptions.kernel`), the
+# numbers above by default.
+AT_ITERATIONS, AT_ATTEMPTS, AT_DAMPING_START, AT_DAMPING_REJECTED, AT_DAMPING_FLOOR = 0, 1, 2, 3, 4
+AT_CONVERGED, AT_CONVERGED_IMPLAUSIBLE, AT_EXACT_COST, AT_IMPLAUSIBLE, AT_SCREEN, AT_SCREEN_DECREASE = range(5, 11)
+
 
 # 1. The cost.
 
@@ -175,30 +180,31 @@ def model_decrease(upper, gradient, step):
 
 
 @njit(**INLINED_FAST)
-def damping_kept(damping, cost, trial_cost, predicted, damping_term):
+def damping_kept(damping, cost, trial_cost, predicted, damping_term, floor):
     """Nielsen's rule after an accepted step: the damping shrinks by up to 3 as the gain ratio
-    nears 1 (the growth factor starts again at 2)."""
+    nears 1, to no less than `floor` (DAMPING_FLOOR; the growth factor starts again at 2)."""
     ratio = (cost - trial_cost) / (predicted + damping * damping_term)
     excess = 2.0 * ratio - 1.0
-    return max(damping * max(1.0 / 3.0, 1.0 - excess * excess * excess), DAMPING_FLOOR)
+    return max(damping * max(1.0 / 3.0, 1.0 - excess * excess * excess), floor)
 
 
 @njit(**INLINED_FAST)
-def damping_raised(damping, growth):
-    """Nielsen's rule after a rejected step: (damping, growth), both growing geometrically."""
-    return max(damping * growth, DAMPING_REJECTED), 2.0 * growth
+def damping_raised(damping, growth, least):
+    """Nielsen's rule after a rejected step: (damping, growth), both growing geometrically, the
+    damping to at least `least` (DAMPING_REJECTED)."""
+    return max(damping * growth, least), 2.0 * growth
 
 
 @njit(**INLINED_FAST)
-def attempt(upper, gradient, damping, cost, implausible):
+def attempt(upper, gradient, damping, cost, implausible, converged, converged_implausible):
     """One attempt at a pose with sum of squares `cost`, normal matrix `upper` and gradient:
     (whether the damped matrix is positive definite, the damped step, the model's decrease terms
     (`model_decrease`), and whether the pose is a minimum: below rounding, the model's first
-    term says so; more loosely for a sum of squares above `implausible`). The step and the rest
-    are meaningless unless the first is true."""
+    term says so, to `converged` (CONVERGED) of the cost, or `converged_implausible` for a sum of
+    squares above `implausible`). The step and the rest are meaningless unless the first is true."""
     solved, step = damped_step(upper, gradient, 1.0 + damping)
     predicted, damping_term = model_decrease(upper, gradient, step)
-    tolerance = CONVERGED_IMPLAUSIBLE if cost > implausible else CONVERGED
+    tolerance = converged_implausible if cost > implausible else converged
     return solved, step, predicted, damping_term, solved & (predicted <= tolerance * cost)
 
 
@@ -206,23 +212,23 @@ def attempt(upper, gradient, damping, cost, implausible):
 
 
 @njit(**INLINED_FAST)
-def screened_out(cost, predicted, damping, damping_term, screen):
+def screened_out(cost, predicted, damping, damping_term, screen, fraction):
     """Whether a start with sum of squares `cost`, whose first attempt solved its damped step
     with the decrease terms given (`attempt`), is not to be refined: the model's decrease there
-    is at most SCREEN_DECREASE of the cost and its minimum exceeds `screen` (SCREEN)."""
+    is at most `fraction` (SCREEN_DECREASE) of the cost and its minimum exceeds `screen` (SCREEN)."""
     # The model's decrease at the damped step: g^T step + damping step^T diag(J^T J) step.
     decrease = predicted + damping * damping_term
-    return (decrease <= SCREEN_DECREASE * cost) & (cost - decrease > screen)
+    return (decrease <= fraction * cost) & (cost - decrease > screen)
 
 
 @njit(**INLINED_FAST)
-def screened_start(pixel_upper, pixel_gradient, pixel_cost, damping, screen):
+def screened_start(pixel_upper, pixel_gradient, pixel_cost, damping, screen, fraction):
     """`screened_out` for a start by the model of the points' rows alone (their normal matrix,
     21-tuple, gradient and sum of squares): what the prior adds can only raise the minimum
     (SCREEN's note). Without a prior it is the whole model."""
     solved, step = damped_step(pixel_upper, pixel_gradient, 1.0 + damping)
     predicted, damping_term = model_decrease(pixel_upper, pixel_gradient, step)
-    return solved & screened_out(pixel_cost, predicted, damping, damping_term, screen)
+    return solved & screened_out(pixel_cost, predicted, damping, damping_term, screen, fraction)
 
 
 # 5. The loop.
@@ -247,6 +253,7 @@ def refine(
     minimum,
     centre,
     prior,
+    tuning,
 ):
     """Levenberg-Marquardt from (rotation, position), in place, on `evaluate`'s cost plus the
     gravity prior's (`gravity_residual`; `NO_PRIOR` for none): world (K, 3), points (K, 2),
@@ -255,7 +262,9 @@ def refine(
     the sum of squares above which a minimum is located loosely, `screen` `screened_out`'s
     bound (+inf for none), and `minimum` the known minimum (rotation 9-tuple, position, sum of
     squares, normal matrix as `normal_equations`' 21-tuple) whose basin stops the refinement
-    when `known`; `centre`, the target's centre, scales the basin's position tolerance.
+    when `known`; `centre`, the target's centre, scales the basin's position tolerance; `tuning`
+    the tunables (`options.RefineOptions.kernel`: the iterations, attempts, damping and
+    convergence tests; `implausible` and `screen` come already scaled).
 
     Returns the final sum of squares: +inf if the start has a point behind the camera, is not
     finite or is screened out, -1 when the refinement joined the known minimum's basin; and with
@@ -267,26 +276,30 @@ def refine(
     cost = pixel_cost + evaluate_prior(rotation, prior, jacobian, residual, rows)
     if not front or not math.isfinite(cost):
         return np.inf, NO_NORMAL
-    damping, growth = DAMPING_START, 2.0
+    least, floor = tuning[AT_DAMPING_REJECTED], tuning[AT_DAMPING_FLOOR]
+    converged_at, loosely = tuning[AT_CONVERGED], tuning[AT_CONVERGED_IMPLAUSIBLE]
+    damping, growth = tuning[AT_DAMPING_START], 2.0
     upper, gradient = normal_equations(jacobian, residual)
     fresh = True
-    for iteration in range(MAX_ITERATIONS):
-        if cost < EXACT_COST:
+    for iteration in range(int(tuning[AT_ITERATIONS])):
+        if cost < tuning[AT_EXACT_COST]:
             break
         if not fresh:
             upper, gradient = normal_equations(jacobian, residual)
             fresh = True
         accepted = converged = False
-        for tried in range(ATTEMPTS):
-            solved, step, predicted, damping_term, converged = attempt(upper, gradient, damping, cost, implausible)
+        for tried in range(int(tuning[AT_ATTEMPTS])):
+            solved, step, predicted, damping_term, converged = attempt(
+                upper, gradient, damping, cost, implausible, converged_at, loosely
+            )
             if not solved:
-                damping, growth = damping_raised(damping, growth)
+                damping, growth = damping_raised(damping, growth, least)
                 continue
             if converged:
                 break
             if iteration == 0 and tried == 0:
                 pixel_upper, pixel_gradient = normal_equations(jacobian[:rows], residual[:rows])
-                if screened_start(pixel_upper, pixel_gradient, pixel_cost, damping, screen):
+                if screened_start(pixel_upper, pixel_gradient, pixel_cost, damping, screen, tuning[AT_SCREEN_DECREASE]):
                     return np.inf, NO_NORMAL
             rotate_left(-step[0], -step[1], -step[2], rotation, trial_rotation)
             for k in range(3):
@@ -307,10 +320,10 @@ def refine(
             )
             trial_cost += evaluate_prior(trial_rotation, prior, trial_jacobian, trial_residual, rows)
             if trial_front and trial_cost < cost:
-                damping, growth = damping_kept(damping, cost, trial_cost, predicted, damping_term), 2.0
+                damping, growth = damping_kept(damping, cost, trial_cost, predicted, damping_term, floor), 2.0
                 accepted = True
                 break
-            damping, growth = damping_raised(damping, growth)
+            damping, growth = damping_raised(damping, growth, least)
         if converged or not accepted:
             break
         _copy_pose(trial_rotation, trial_position, rotation, position)
