@@ -23,8 +23,9 @@ def test_an_old_name_imports_the_moved_module_with_a_warning(old):
 def test_importing_the_package_warns_of_nothing_and_the_old_compile_command_runs():
     code = "import vlcpose, vlcpose.io, vlcpose.cli, vlcpose.vision"
     subprocess.run([sys.executable, "-W", "error::DeprecationWarning", "-c", code], check=True)
-    run = subprocess.run([sys.executable, "-m", "vlcpose.precompile", "--help"], capture_output=True, text=True)
-    assert run.returncode == 0 and "vlcpose.jit.precompile" in run.stdout, run.stderr
+    for module in ("vlcpose.precompile", "vlcpose.jit.precompile"):
+        run = subprocess.run([sys.executable, "-m", module, "--help"], capture_output=True, text=True)
+        assert run.returncode == 0 and "python -m vlcpose.precompile" in run.stdout, run.stderr
 
 
 def test_a_moved_module_is_an_attribute_of_the_package_by_its_old_name_too():

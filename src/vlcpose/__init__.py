@@ -32,6 +32,7 @@ from .errors import (
     VlcposeError,
 )
 from .estimation.bounds import crlb
+from .estimation.options import SolveOptions
 from .estimation.result import LuminaireInCamera, PoseResult
 from .estimation.solving import luminaire_in_camera, solve
 from .estimation.solving_points import solve_points
@@ -39,7 +40,7 @@ from .model.camera import Camera
 from .model.luminaire import Luminaire
 from .model.pose import Pose
 from .model.site import Site
-from .solvers import SOLVERS
+from .solvers import SOLVERS, RefineOptions
 from .tracking import Track, TrackedPose, Tracker, track
 
 __version__ = "0.1.0"
@@ -96,10 +97,12 @@ __all__ = [
     "Pose",
     "PoseError",
     "PoseResult",
+    "RefineOptions",
     "SOLVERS",
     "ShapeError",
     "Site",
     "SiteError",
+    "SolveOptions",
     "Track",
     "TrackedPose",
     "Tracker",

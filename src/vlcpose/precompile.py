@@ -1,6 +1,6 @@
 """The package's compiled code, built ahead of time, so that a first call loads machine code where
 it would compile for a minute: `pip install` runs this when it builds the package (setup.py),
-and `python -m vlcpose.jit.precompile` does it for a source tree.
+and `python -m vlcpose.precompile` (or `vlcpose.jit.precompile`, as before) does it for a source tree.
 
 Each task calls public entry points on a few seeded scenes, which compiles every function they
 reach, with the argument types a user's call gives them, into the cache beside the sources
@@ -24,15 +24,15 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import sim
-from ..estimation.bounds import crlb
-from ..estimation.solving import solve
-from ..estimation.solving_points import solve_points
-from ..model.camera import Camera
-from ..solvers import SOLVERS
-from ..solvers.optim import lockstep, ml
-from .cache import cache_folder, drop_stale_cache
-from .flags import borrowing_array_returns
+from . import sim
+from .estimation.bounds import crlb
+from .estimation.solving import solve
+from .estimation.solving_points import solve_points
+from .jit.cache import cache_folder, drop_stale_cache
+from .jit.flags import borrowing_array_returns
+from .model.camera import Camera
+from .solvers import SOLVERS
+from .solvers.optim import lockstep, ml
 
 _SCENES = 8
 _SIGMA_PX = 1.0
@@ -113,6 +113,8 @@ def solve_reference() -> dict:
     """The batch solver's results on `reference_batch`, with its pixels, as arrays by name."""
     camera, luminaire, pixels = reference_batch()
     result = solve(pixels, camera, luminaire, sigma_px=4.0, check_mirror=False)
+    if result.alternative is None:
+        raise AssertionError('"ml" gives every result an alternative pose (NaN where there is none)')
     return {
         "pixels": pixels,
         "rotation": result.pose.rotation,
@@ -184,18 +186,16 @@ def run_rounds(out=sys.stderr) -> None:
     for tasks in ROUNDS:
         started = time.perf_counter()
         processes = {
-            name: subprocess.Popen([sys.executable, "-m", "vlcpose.jit.precompile", "--task", name]) for name in tasks
+            name: subprocess.Popen([sys.executable, "-m", "vlcpose.precompile", "--task", name]) for name in tasks
         }
         for process in processes.values():
             if process.wait() != 0:
                 raise subprocess.CalledProcessError(process.returncode, process.args)
-        print(
-            f"vlcpose.jit.precompile: {', '.join(tasks)} in {time.perf_counter() - started:.1f} s", file=out, flush=True
-        )
+        print(f"vlcpose.precompile: {', '.join(tasks)} in {time.perf_counter() - started:.1f} s", file=out, flush=True)
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m vlcpose.jit.precompile", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="python -m vlcpose.precompile", description=__doc__.splitlines()[0])
     parser.add_argument("--task", choices=sorted(TASKS), help="one task in this process (default: all, in rounds)")
     args = parser.parse_args(argv)
     if args.task is None:

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from vlcpose.jit import precompile
+from vlcpose import precompile
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -17,8 +17,8 @@ def all_visible(points) -> bool:
     """Whether every coordinate of points (N, 4, 2) is a finite pixel within +-MAX_PIXEL: the
     common case, checked in one compiled pass (NumPy's reductions cost more on one scene).
     Without an early exit, so that the loop runs in SIMD instructions: a batch is almost always
-    all visible, and the pass costs a quarter of one that can stop (23 against 90 us for
-    20,000 scenes)."""
+    all visible, and the pass costs a quarter of one that can stop (docs/performance.md,
+    "Behind the comments" 15)."""
     values = points.ravel()
     outside = 0
     for i in range(values.size):

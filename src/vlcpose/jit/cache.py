@@ -83,7 +83,7 @@ def _imported_modules(source: Path, package: Path) -> set[Path]:
                     found.add(package.parent.joinpath(*alias.name.split(".")).with_suffix(".py"))
         elif isinstance(node, ast.ImportFrom):
             if node.level == 0:
-                if (node.module or "").split(".")[0] != package.name:
+                if node.module is None or node.module.split(".")[0] != package.name:
                     continue
                 folder = package.parent.joinpath(*node.module.split("."))
             else:

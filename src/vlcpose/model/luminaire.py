@@ -8,7 +8,7 @@ from functools import cached_property
 import numpy as np
 
 from ..checks import finite, positive_scalar, trailing_shape
-from ..errors import LuminaireError
+from ..errors import LuminaireError, VlcError
 from . import rotation as rot
 
 # Geometric tolerance: absolute metres, or this fraction of the longest diagonal if larger.
@@ -168,3 +168,18 @@ class Luminaire:
 
     def __repr__(self) -> str:
         return f"Luminaire(vertices_world={self.vertices_world.tolist()})"
+
+
+# The VLC frame's luminaire id field (docs/vlc-frame.md): the ids a site can key its luminaires by.
+ID_BITS = 16
+
+
+def checked_id(luminaire_id) -> int:
+    """`luminaire_id` as an int, if the frame's 16-bit field can carry it; else VlcError."""
+    if (
+        isinstance(luminaire_id, bool)
+        or not isinstance(luminaire_id, (int, np.integer))
+        or not 0 <= luminaire_id < 1 << ID_BITS
+    ):
+        raise VlcError(f"luminaire_id must be an integer in [0, {(1 << ID_BITS) - 1}], got {luminaire_id!r}")
+    return int(luminaire_id)

@@ -96,11 +96,11 @@ class Pose:
         tvec = -(camera_from_world @ self.position[..., None])[..., 0]
         return rot.to_rotvec(camera_from_world), tvec
 
-    def euler(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def euler(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | tuple[float, float, float]:
         """(phi, theta, psi) in radians with rotation = Rz(psi) @ Ry(theta) @ Rx(phi), eqs. (13)-(16):
         three floats, or three (N,) arrays for a batch."""
-        angles = rot.to_euler(self.rotation)
-        return angles if self.is_batch else tuple(float(a) for a in angles)
+        phi, theta, psi = rot.to_euler(self.rotation)
+        return (phi, theta, psi) if self.is_batch else (float(phi), float(theta), float(psi))
 
     def quaternion(self) -> np.ndarray:
         """`rotation` (world_from_camera) as the unit quaternion (x, y, z, w), Hamilton's

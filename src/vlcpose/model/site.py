@@ -22,9 +22,8 @@ import numpy as np
 
 from ..checks import finite, positive_scalar, prefixed, trailing_shape
 from ..errors import SiteError, VlcposeError
-from ..vlc.frame import checked_id
 from .documents import parse_yaml_or_json, read_text
-from .luminaire import Luminaire
+from .luminaire import Luminaire, checked_id
 
 # Hz. A blob about 50 rows tall, read one row every ~21 us (the Luxapose phone: 1/47,540 s),
 # shows its tone for T ~ 1 ms: a Fourier analysis of its bands has bins 1/T ~ 1 kHz apart. The

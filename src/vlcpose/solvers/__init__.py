@@ -14,19 +14,19 @@ import numpy as np
 
 from ..checks import as_float_array, positive_scalar
 from ..errors import OptionError
-from ..estimation.priors import bounds_box, gravity_priors
 from ..model.camera import Camera
 from ..model.luminaire import Luminaire
 from .minimal import absolute_orientation, vp4l, vp4l_height
 from .minimal.camera_frame import CameraFrameLuminaire, reconstruct
 from .minimal.vp4l import Estimate, SceneEstimate
 from .optim import lockstep, ml
+from .optim.options import DEFAULT as DEFAULT_REFINE
+from .optim.options import TEST_PROBABILITY as TEST_PROBABILITY
+from .optim.options import RefineOptions
+from .priors import bounds_box, gravity_priors
 
 DEFAULT_STEPS = (0.10, 0.01)
 DEFAULT_SIGMA_PX = 1.0
-# Upper-tail probability of the chi-square tests of "ml": a pose consistent with the noise is
-# called inconsistent, or a wrong branch taken for a clear one, at most this often.
-TEST_PROBABILITY = 1e-6
 _NO_HEIGHTS = np.empty(0)
 
 
@@ -124,6 +124,7 @@ def maximum_likelihood(
     gravity=None,
     gravity_sigma=None,
     bounds=None,
+    refine: RefineOptions = DEFAULT_REFINE,
 ) -> Estimate | SceneEstimate:
     """The maximum-likelihood pose: Levenberg-Marquardt on the reprojection error, started from
     both branches of the planar ambiguity (from the luminaire's homography), the
@@ -140,12 +141,13 @@ def maximum_likelihood(
     not plausible).
 
     gravity, gravity_sigma: the direction of gravity (down) in the camera frame, (3,) or (N, 3)
-    unit, and its standard deviation in radians (`vlcpose.estimation.priors.gravity_priors`): the pose is
+    unit, and its standard deviation in radians (`vlcpose.solvers.priors.gravity_priors`): the pose is
     then the maximum a posteriori one, its covariance and its chi-square tests include the
     prior's two degrees of freedom, and a gravity the image contradicts makes it "inconsistent".
     bounds: ((xmin, ymin, zmin), (xmax, ymax, zmax)) metres, the box the camera is in: a minimum
     outside (by more than 3 of its standard deviations) never wins; when all are, the status is
     "out-of-bounds".
+    refine: the refinement's tunables and the tests' probability (`RefineOptions`).
 
     For a single scene it returns a `SceneEstimate` (`ml.solve_one`), for a batch an `Estimate`.
     """
@@ -155,6 +157,8 @@ def maximum_likelihood(
     heights = None if camera_height is None else _camera_height(camera_height, n)
     priors = gravity_priors(gravity, gravity_sigma, n, sigma_px)
     box = bounds_box(bounds)
+    if not isinstance(refine, RefineOptions):
+        raise OptionError(f"refine must be a vlcpose.RefineOptions, got {type(refine).__name__}")
     if observation.single:
         return ml.solve_one(
             observation.points,
@@ -162,10 +166,11 @@ def maximum_likelihood(
             luminaire,
             np.nan if heights is None else float(heights.reshape(-1)[0]),
             sigma_px,
-            TEST_PROBABILITY,
+            refine.test_probability,
             observation.max_reprojection,
             priors,
             box,
+            refine,
         )
     heights = _NO_HEIGHTS if heights is None else np.ascontiguousarray(np.broadcast_to(heights, (n,)))
     rotation, position, alt_rotation, alt_position, covariance, codes, rms = lockstep.solve_batch(
@@ -174,18 +179,50 @@ def maximum_likelihood(
         luminaire,
         heights,
         sigma_px,
-        TEST_PROBABILITY,
+        refine.test_probability,
         observation.max_reprojection,
         priors,
         box,
+        refine,
     )
     return Estimate(rotation, position, codes, covariance, alt_rotation, alt_position, rms)
 
 
-SOLVERS = {
-    "ml": maximum_likelihood,
-    "absolute": absolute,
-    "vp4l": vp4l_algorithm,
-    "vp4l-basic": vp4l_basic,
-    "vp4l-dh": vp4l_dh,
-}
+class SolverTable(dict):
+    """The solvers by name, `vlcpose.solve`'s `method=`: each `solver(observation, luminaire,
+    **options) -> Estimate` (this module's docstring), the options it takes its keyword-only
+    parameters (`vlcpose.estimation.options.METHOD_OPTIONS`). A dict: iterate, index, test
+    membership.
+
+    "ml": maximum likelihood from four starts (covariance (6, 6), chi-square statuses);
+    "absolute": Section III plus absolute orientation; "vp4l": the paper's Algorithm 1;
+    "vp4l-basic": Section IV, a level luminaire; "vp4l-dh": Section V, a tilted one.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import vlcpose
+    >>> sorted(vlcpose.SOLVERS)
+    ['absolute', 'ml', 'vp4l', 'vp4l-basic', 'vp4l-dh']
+    >>> camera = vlcpose.Camera(fx=800, fy=800, cx=320, cy=240, width=640, height=480)
+    >>> luminaire = vlcpose.Luminaire.rectangle(1.2, 0.4, center=(2.5, 2.5, 3.0))
+    >>> points = np.array([[378.77, 74.18], [267.69, 74.34], [246.43, 414.35], [368.86, 419.65]])
+    >>> for method in vlcpose.SOLVERS:  # (4, 2) pixels in, a pose out: position (3,) metres
+    ...     print(method, np.round(vlcpose.solve(points, camera, luminaire, method).pose.position, 2).tolist())
+    ml [3.13, 2.2, 0.36]
+    absolute [3.13, 2.2, 0.36]
+    vp4l [3.13, 2.2, 0.36]
+    vp4l-basic [3.13, 2.2, 0.36]
+    vp4l-dh [3.13, 2.2, 0.36]
+    """
+
+
+SOLVERS = SolverTable(
+    {
+        "ml": maximum_likelihood,
+        "absolute": absolute,
+        "vp4l": vp4l_algorithm,
+        "vp4l-basic": vp4l_basic,
+        "vp4l-dh": vp4l_dh,
+    }
+)

@@ -1,7 +1,7 @@
 """What a camera knows besides its image: the direction of gravity an IMU measures, and the box
 (a room) it is in. The checks of `solve`'s and `solve_points`' `gravity=`, `gravity_sigma=` and
-`bounds=`, and their form for the compiled solvers (`solvers/refinement.py` states the prior's
-cost, `solvers/minima.py` the bounds' rule).
+`bounds=`, and their form for the compiled solvers (`optim/refinement.py` states the prior's
+cost, `optim/minima.py` the bounds' rule).
 
 Pure Python, imported by no compiled module: an edit here keeps the compiled cache (`jit_cache`).
 """
@@ -12,7 +12,7 @@ import numpy as np
 
 from ..checks import as_float_array, gravity_sigma_of
 from ..errors import OptionError
-from ..solvers.optim.minima import UNBOUNDED
+from .optim.minima import UNBOUNDED
 
 # How far from unit length a gravity direction may be: a reading normalised in single precision,
 # or to a few digits in a file, is within it; a raw accelerometer reading (9.8 m/s^2) is not.

@@ -148,12 +148,13 @@ def find_blobs(
 
 def __getattr__(name: str):
     # The assignment of blobs to beacons moved to association (vlcpose.association.beacons), the
-    # blobs' types to vision.blobs; their old names keep working, with a DeprecationWarning.
+    # blobs' types to vision.blobs; their old names keep working, with a DeprecationWarning. The
+    # later stage is looked up by name, as `_moved` does: an old name, not an import of vision's.
     if name in ("assign", "Assignment", "ASSIGNMENT_MEANINGS"):
+        import importlib
         import warnings
 
-        from ..association import beacons
-
+        beacons = importlib.import_module("vlcpose.association.beacons")
         warnings.warn(
             f"vlcpose.vision.beacons.{name} moved to vlcpose.association.beacons", DeprecationWarning, stacklevel=2
         )

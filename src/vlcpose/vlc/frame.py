@@ -11,7 +11,9 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import VlcError, VlcposeError
-from ..model.luminaire import Luminaire
+
+# `checked_id` is the model's (a site keys its luminaires by id): imported from here too, as before.
+from ..model.luminaire import Luminaire, checked_id
 from .manchester import encode_bits
 
 VERSION = 1
@@ -93,17 +95,6 @@ def quantise(luminaire: Luminaire):
     except VlcposeError as exc:
         raise VlcError(f"luminaire: a receiver would refuse it as broadcast (1 mm, default tolerance): {exc}") from exc
     return p1, e2, e4
-
-
-def checked_id(luminaire_id) -> int:
-    """`luminaire_id` as an int, if the frame's 16-bit field can carry it; else VlcError."""
-    if (
-        isinstance(luminaire_id, bool)
-        or not isinstance(luminaire_id, (int, np.integer))
-        or not 0 <= luminaire_id < 1 << 16
-    ):
-        raise VlcError(f"luminaire_id must be an integer in [0, 65535], got {luminaire_id!r}")
-    return int(luminaire_id)
 
 
 def payload_bits(luminaire: Luminaire, luminaire_id: int = 0) -> np.ndarray:

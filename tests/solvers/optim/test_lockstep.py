@@ -12,8 +12,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import vlcpose
+from vlcpose import precompile
 from vlcpose.jit import cache as jit_cache
-from vlcpose.jit import precompile
 from vlcpose.sim import observe, random_scenes, table2_luminaire
 from vlcpose.solvers.optim import lanes
 
@@ -112,7 +112,7 @@ import sys
 import numpy as np
 sys.path.insert(0, sys.argv[1])
 import vlcpose
-from vlcpose.jit import precompile
+from vlcpose import precompile
 assert vlcpose.__file__.startswith(sys.argv[1])
 reference = precompile.reference_path()
 assert reference is not None and reference.is_file(), (
