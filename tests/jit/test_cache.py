@@ -251,3 +251,27 @@ def test_importing_reads_and_writes_no_cache_file_and_the_first_compiled_call_dr
     run("call")
     assert stamp.read_text() == jit_cache.sources_digest(package)
     assert not (stale / "ml._solve_one-1.py311.nbi").exists()
+
+
+def test_importing_the_package_and_its_stages_writes_and_deletes_nothing(tmp_path):
+    """`import vlcpose` (and the stages a user imports by name) in a fresh process, with a fresh
+    NUMBA_CACHE_DIR: neither that folder nor the package's tree, its compiled cache included,
+    gains, loses or changes a file (the cache is checked at the first compiled call,
+    `check_before_first_compile`). A copy of the package, which no other test compiles into."""
+    shutil.copytree(jit_cache.PACKAGE, tmp_path / "vlcpose")
+    numba_cache = tmp_path / "numba-cache"
+    numba_cache.mkdir()
+
+    def tree():
+        return sorted(
+            (str(p), p.stat().st_mtime_ns, p.stat().st_size) for p in tmp_path.rglob("*") if p.suffix != ".pyc"
+        )
+
+    before = tree()
+    code = (
+        "import sys; sys.path.insert(0, sys.argv[1]); import vlcpose, vlcpose.io, vlcpose.vision, vlcpose.cli;"
+        " import vlcpose.solvers, vlcpose.tracking; assert vlcpose.__file__.startswith(sys.argv[1])"
+    )
+    env = dict(os.environ, PYTHONDONTWRITEBYTECODE="1", NUMBA_CACHE_DIR=str(numba_cache))
+    subprocess.run([sys.executable, "-c", code, str(tmp_path)], check=True, env=env)
+    assert tree() == before
