@@ -173,7 +173,7 @@ def test_each_rule_fails_when_broken(modules):
     ]
     within = [*modules, _parsed("vlcpose.solvers.optim.extra", "from .lanes import _STRIDE\n")]
     assert private_imports_across_packages(within) == []
-    long = [*modules, _parsed("vlcpose.io.extra", "x = 1\n" * MAX_LINES)]
+    long = [*modules, _parsed("vlcpose.io.extra", "x = 1\n" * (MAX_LINES + 1))]
     assert long_modules(long) == ["vlcpose.io.extra: 401 lines"]
     shadow = [*modules, _parsed("vlcpose.tracking.extra", "def smoother(track):\n    return track\n")]
     assert functions_named_like_modules(shadow) == ["vlcpose.tracking.extra.smoother"]
