@@ -42,6 +42,9 @@ def test_defaults_are_todays_numbers():
         refinement.SCREEN,
     )
     assert refine.implausible == verdict.IMPLAUSIBLE and refine.test_probability == 1e-6
+    # The tuple the kernels take by default is the defaults' own, field by field.
+    assert refine.kernel() == refinement.DEFAULT_TUNING
+    assert vlcpose.RefineOptions(max_iterations=7).kernel()[refinement.AT_ITERATIONS] == 7.0
     assert vlcpose.SolveOptions().given() == {}
 
 

@@ -73,8 +73,7 @@ from .minima import (
     starts_at,
 )
 from .ml import camera_model, empty_outputs, put_scene
-from .options import DEFAULT, DEFAULT_KERNEL, RefineOptions
-from .refinement import AT_IMPLAUSIBLE, AT_SCREEN
+from .refinement import AT_IMPLAUSIBLE, AT_SCREEN, DEFAULT_TUNING
 from .residuals import prior_of
 from .starts import BLOCK, START_FIELDS, start_pose
 from .verdict import NO_PRIORS, assessed, chi_square_quantile, prior_dof
@@ -249,7 +248,7 @@ _STEP_SIGNATURE = (
     types.boolean,
     types.float64,
     types.boolean,
-    types.UniTuple(types.float64, len(DEFAULT_KERNEL)),
+    types.UniTuple(types.float64, len(DEFAULT_TUNING)),
 )
 
 
@@ -275,7 +274,7 @@ def solve_batch(
     max_reprojection: float,
     priors=None,
     box=UNBOUNDED,
-    options: RefineOptions = DEFAULT,
+    options=None,
 ):
     """The whole maximum-likelihood solver on a batch, `ml.solve_one`'s steps for every scene:
     Section III's reconstruction, the four starts (both branches of the planar ambiguity from
@@ -290,7 +289,7 @@ def solve_batch(
     (N, 3, 3), position (N, 3), alternative rotation and position (NaN unless "ambiguous"),
     covariance (N, 6, 6), status codes (N,) and the reprojection RMS (N,) pixels, with
     `assessment.assess`'s rules applied (max_reprojection: a fraction of the longer image
-    diagonal). options: the refinement's tunables (`options.RefineOptions`; `probability` is the
+    diagonal). options: the refinement's tunables (`options.RefineOptions`, None for the defaults; `probability` is the
     chi-square tests' own).
     """
     outputs = empty_outputs(points.shape[0]) + (np.empty(points.shape[0]),)
@@ -314,6 +313,6 @@ def solve_batch(
         lanes,
         scene,
         ring,
-        options.kernel(),
+        DEFAULT_TUNING if options is None else options.kernel(),
     )
     return outputs

@@ -37,8 +37,7 @@ from .minima import (
     with_starts_at,
 )
 from .normal_equations import put_upper
-from .options import DEFAULT, RefineOptions
-from .refinement import AT_IMPLAUSIBLE, AT_SCREEN, refine, workspace
+from .refinement import AT_IMPLAUSIBLE, AT_SCREEN, DEFAULT_TUNING, refine, workspace
 from .residuals import PRIOR_ROWS, prior_of, rows9
 from .starts import STARTS, put_order, put_start, start_costs, start_pose
 from .verdict import NO_PRIORS, assessed, chi_square_quantile, prior_dof
@@ -241,11 +240,11 @@ def solve_one(
     max_reprojection: float,
     priors=None,
     box=UNBOUNDED,
-    options: RefineOptions = DEFAULT,
+    options=None,
 ):
     """`lockstep.solve_batch` for one scene, points (1, 4, 2) pixels and camera height `height` (NaN when
     not given); priors (1, 4) (`refinement.prior_of`; None for none), box (`minima.inside`)
-    and options (`options.RefineOptions`) as there. Returns a `vp4l.SceneEstimate`; its
+    and options (`options.RefineOptions`; None for the defaults) as there. Returns a `vp4l.SceneEstimate`; its
     rotation and position are read-only views of one (1, 8, 3) array that also holds the
     alternative pose: a single call makes two arrays for its results, where a batch of one
     makes seven."""
@@ -267,7 +266,7 @@ def solve_one(
         box,
         poses,
         covariance,
-        options.kernel(),
+        DEFAULT_TUNING if options is None else options.kernel(),
     )
     poses.setflags(write=False)
     if code == status.AMBIGUOUS:
@@ -360,7 +359,7 @@ def _ml_batch(
         )
 
 
-def maximum_likelihood(starts, points, camera, vertices_world, sigma_px, probability, priors=None, options=DEFAULT):
+def maximum_likelihood(starts, points, camera, vertices_world, sigma_px, probability, priors=None, options=None):
     """Refine every scene from each start given and keep the best pose in front of the camera:
     the maximum a posteriori pose with the gravity prior `priors` (N, 4) (`refinement.prior_of`,
     as `vlcpose.estimation.priors.gravity_priors` makes it; None for none).
@@ -370,7 +369,7 @@ def maximum_likelihood(starts, points, camera, vertices_world, sigma_px, probabi
     points: (N, 4, 2) pixels. A second, distinct minimum whose sum of squares is within the
     chi-square quantile (2 degrees of freedom, 4 with a prior; upper tail `probability`) at
     `sigma_px` makes the scene "ambiguous"; a best minimum beyond it makes it "inconsistent".
-    options: the refinement's tunables (`options.RefineOptions`).
+    options: the refinement's tunables (`options.RefineOptions`; None for the defaults).
     Returns rotation, position, alternative rotation, alternative position, covariance
     (N, 6, 6), status codes (N,).
     """
@@ -390,6 +389,6 @@ def maximum_likelihood(starts, points, camera, vertices_world, sigma_px, probabi
         sigma,
         chi_square_quantile(probability, 2 + prior_dof(priors)) * sigma * sigma,
         *outputs,
-        options.kernel(),
+        DEFAULT_TUNING if options is None else options.kernel(),
     )
     return outputs

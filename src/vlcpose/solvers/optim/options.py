@@ -91,13 +91,14 @@ class RefineOptions:
             if not getattr(self, name) < 1:
                 raise OptionError(f"RefineOptions.{name} must be below 1, got {getattr(self, name)!r}")
 
+        # Made once: a solve of one scene asks for it on every call.
+        object.__setattr__(self, "_kernel", _kernel_tuple(self))
+
     def kernel(self) -> tuple[float, ...]:
         """The tunables the compiled kernels read, as one tuple of floats indexed by `refinement`'s
         AT_ITERATIONS, AT_ATTEMPTS, ... (the test probability is not among them: it sets the
-        chi-square limit the kernels are given)."""
-        if self == DEFAULT:
-            return DEFAULT_KERNEL
-        return _kernel_tuple(self)
+        chi-square limit the kernels are given); `refinement.DEFAULT_TUNING` for the defaults."""
+        return self._kernel  # type: ignore[attr-defined]
 
 
 def _kernel_tuple(options: RefineOptions) -> tuple[float, ...]:
@@ -117,4 +118,4 @@ def _kernel_tuple(options: RefineOptions) -> tuple[float, ...]:
 
 
 DEFAULT = RefineOptions()
-DEFAULT_KERNEL = _kernel_tuple(DEFAULT)
+DEFAULT_KERNEL = refinement.DEFAULT_TUNING

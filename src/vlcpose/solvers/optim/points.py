@@ -16,9 +16,8 @@ from ... import status
 from ...jit.flags import INLINED
 from .minima import NO_SCENE, SCENE_FIELDS, UNBOUNDED
 from .ml import empty_outputs, put_scene, refine_scene, unpack_camera
-from .options import DEFAULT, RefineOptions
 from .point_starts import point_starts, seen_points
-from .refinement import workspace
+from .refinement import DEFAULT_TUNING, workspace
 from .residuals import PRIOR_ROWS, prior_of
 from .starts import BLOCK, START_FIELDS
 from .verdict import NO_PRIORS, assessed_status, chi_square_quantile, pixel_cost, prior_dof
@@ -129,12 +128,12 @@ def solve_points(
     max_reprojection: float,
     priors=None,
     box=UNBOUNDED,
-    options: RefineOptions = DEFAULT,
+    options=None,
 ):
     """The maximum-likelihood pose of every scene (maximum a posteriori with `priors`, (N, 4) as
     `refinement.prior_of` reads them, None for none; a minimum outside `box` never wins, as in
     `minima.settle`): points (N, K, 2) pixels, NaN rows for points not seen; world (K, 3)
-    metres; options: the refinement's tunables (`options.RefineOptions`). Returns rotation
+    metres; options: the refinement's tunables (`options.RefineOptions`; None for the defaults). Returns rotation
     (N, 3, 3), position (N, 3), alternative rotation and position (NaN unless "ambiguous"),
     covariance (N, 6, 6), status codes (N,) and the reprojection RMS (N,) pixels."""
     outputs = empty_outputs(points.shape[0]) + (np.empty(points.shape[0]),)
@@ -155,6 +154,6 @@ def solve_points(
         float(max_reprojection),
         box,
         *outputs,
-        options.kernel(),
+        DEFAULT_TUNING if options is None else options.kernel(),
     )
     return outputs

@@ -48,6 +48,9 @@ after a rejected attempt (the cost not lower, a point behind the camera, or the 
 not positive definite) it grows by a factor that doubles each time, to at least
 DAMPING_REJECTED (`damping_raised`).
 
+Every constant named here is a default of `options.RefineOptions` (`vlcpose.RefineOptions`),
+which a caller may set; the kernels take them as one tuple (`DEFAULT_TUNING`).
+
 The stopping tests, as `refine` makes them:
 1. exact: the cost is below EXACT_COST (noise-free points);
 2. converged: the model's predicted decrease g^T x is at most CONVERGED of the cost (more
@@ -75,6 +78,7 @@ from .residuals import (
     rotate_left,
     rows9,
 )
+from .verdict import IMPLAUSIBLE
 
 # A refinement from one planar branch can crawl to a saddle between the branches, leave it and
 # descend to the other's minimum, in more than 30 iterations (bench_accuracy's 20 cm and 4 px
@@ -116,6 +120,20 @@ SCREEN_DECREASE = 0.25
 # numbers above by default.
 AT_ITERATIONS, AT_ATTEMPTS, AT_DAMPING_START, AT_DAMPING_REJECTED, AT_DAMPING_FLOOR = 0, 1, 2, 3, 4
 AT_CONVERGED, AT_CONVERGED_IMPLAUSIBLE, AT_EXACT_COST, AT_IMPLAUSIBLE, AT_SCREEN, AT_SCREEN_DECREASE = range(5, 11)
+# The defaults as that tuple (`IMPLAUSIBLE` is the verdict's, in chi-square limits).
+DEFAULT_TUNING = (
+    float(MAX_ITERATIONS),
+    float(ATTEMPTS),
+    DAMPING_START,
+    DAMPING_REJECTED,
+    DAMPING_FLOOR,
+    CONVERGED,
+    CONVERGED_IMPLAUSIBLE,
+    EXACT_COST,
+    IMPLAUSIBLE,
+    SCREEN,
+    SCREEN_DECREASE,
+)
 
 
 # 1. The cost.
