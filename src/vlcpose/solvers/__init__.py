@@ -157,8 +157,12 @@ def maximum_likelihood(
     heights = None if camera_height is None else _camera_height(camera_height, n)
     priors = gravity_priors(gravity, gravity_sigma, n, sigma_px)
     box = bounds_box(bounds)
-    if not isinstance(refine, RefineOptions):
-        raise OptionError(f"refine must be a vlcpose.RefineOptions, got {type(refine).__name__}")
+    # The defaults (every call but a few) as None: the compiled solvers' own tuple, no lookup.
+    tuning = None
+    if refine is not DEFAULT_REFINE:
+        if not isinstance(refine, RefineOptions):
+            raise OptionError(f"refine must be a vlcpose.RefineOptions, got {type(refine).__name__}")
+        tuning = refine
     if observation.single:
         return ml.solve_one(
             observation.points,
@@ -170,7 +174,7 @@ def maximum_likelihood(
             observation.max_reprojection,
             priors,
             box,
-            refine,
+            tuning,
         )
     heights = _NO_HEIGHTS if heights is None else np.ascontiguousarray(np.broadcast_to(heights, (n,)))
     rotation, position, alt_rotation, alt_position, covariance, codes, rms = lockstep.solve_batch(
@@ -183,7 +187,7 @@ def maximum_likelihood(
         observation.max_reprojection,
         priors,
         box,
-        refine,
+        tuning,
     )
     return Estimate(rotation, position, codes, covariance, alt_rotation, alt_position, rms)
 
