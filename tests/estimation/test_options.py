@@ -144,9 +144,12 @@ CHANGED = {
     "exact_cost": 1e6,
     "implausible": 1e-3,
     "screen": 1e-3,
-    "screen_decrease": 0.999,
+    "screen_decrease": 1e-6,
     "test_probability": 0.5,
 }
+# Two tests whose change shows only on top of another: the loose location of implausible minima
+# (every minimum implausible), and the screen's decrease test (most starts screened out).
+BASE = {"converged_implausible": {"implausible": 1e-3}, "screen_decrease": {"screen": 1e-3}}
 
 
 def test_every_refine_field_is_listed():
@@ -156,13 +159,14 @@ def test_every_refine_field_is_listed():
 @pytest.mark.parametrize("field", sorted(CHANGED))
 def test_each_refine_option_reaches_the_batch_and_the_single_solver(noisy, field):
     scenes, pixels = noisy
-    refine = vlcpose.RefineOptions(**{field: CHANGED[field]})
+    base = BASE.get(field, {})
+    refine = vlcpose.RefineOptions(**base, **{field: CHANGED[field]})
 
     def solved(**keywords):
         return vlcpose.solve(pixels, scenes.camera, scenes.luminaire, sigma_px=2.0, check_mirror=False, **keywords)
 
-    default, changed = solved(), solved(refine=refine)
-    _same(default, solved(refine=vlcpose.RefineOptions()))
+    _same(solved(), solved(refine=vlcpose.RefineOptions()))
+    default, changed = solved(refine=vlcpose.RefineOptions(**base)), solved(refine=refine)
     differs = (default.status != changed.status) | np.any(default.pose.position != changed.pose.position, axis=1)
     assert differs.any(), field
     # The single scene's path (`ml.solve_one`) takes them too: the first scene the batch changed.
