@@ -40,7 +40,7 @@ from .model.luminaire import Luminaire
 from .model.pose import Pose
 from .model.site import Site
 from .solvers import SOLVERS
-from .tracking import Track, TrackedPose, Tracker, track
+from .tracking import Track, TrackedPose, Tracker, TrackerOptions, track
 
 __version__ = "0.1.0"
 
@@ -103,6 +103,7 @@ __all__ = [
     "Track",
     "TrackedPose",
     "Tracker",
+    "TrackerOptions",
     "VlcposeError",
     "crlb",
     "locate",

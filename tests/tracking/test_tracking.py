@@ -317,8 +317,9 @@ def test_an_ambiguous_frame_is_resolved_by_the_motion():
         if k < 60:
             out = tracker.update(times[k], frame_result(rotations[k], positions[k]))
             continue
-        # The other branch of the planar ambiguity: a pose turned 20 degrees, 15 cm away, given first.
-        wrong = Pose(rot.from_rotvec((0.35, 0.0, 0.0)) @ rotations[k], positions[k] + (0.0, 0.15, 0.0))
+        # The other branch of the planar ambiguity: a pose turned 20 degrees, 50 cm away (wells
+        # apart, beyond one_well_distance), given first.
+        wrong = Pose(rot.from_rotvec((0.35, 0.0, 0.0)) @ rotations[k], positions[k] + (0.0, 0.5, 0.0))
         out = tracker.update(
             times[k],
             frame_result(
@@ -336,9 +337,10 @@ def test_an_ambiguous_start_keeps_both_until_the_motion_rules_one_out():
     tracker = Tracker()
     counts, first, second = [], [], []
     for k in range(60):
-        # The wrong branch wanders a few centimetres frame to frame: no constant velocity holds it.
+        # The wrong branch, 50 cm off (beyond one_well_distance), wanders a few centimetres frame to
+        # frame: no constant velocity holds it.
         wrong = Pose(
-            rot.from_rotvec((0.3, 0.0, 0.0)) @ rotations[k], positions[k] + (0.0, 0.2, 0.0) + rng.normal(0, 0.03, 3)
+            rot.from_rotvec((0.3, 0.0, 0.0)) @ rotations[k], positions[k] + (0.0, 0.5, 0.0) + rng.normal(0, 0.03, 3)
         )
         given_first = wrong if k % 2 else Pose(rotations[k], positions[k])
         other = Pose(rotations[k], positions[k]) if k % 2 else wrong
@@ -680,7 +682,7 @@ def test_gravity_alone_corrects_the_tilt_and_weighs_the_hypotheses():
     # An ambiguous start whose two poses differ in tilt: gravity, read with the first frame,
     # picks the true one, whichever the result gives first.
     tracker = Tracker()
-    wrong = Pose(rot.from_rotvec((0.35, 0.0, 0.0)) @ rotations[0], positions[0] + (0.0, 0.15, 0.0))
+    wrong = Pose(rot.from_rotvec((0.35, 0.0, 0.0)) @ rotations[0], positions[0] + (0.0, 0.5, 0.0))
     out = tracker.update(
         0.0,
         frame_result(wrong.rotation, wrong.position, status="ambiguous", alternative=Pose(rotations[0], positions[0])),

@@ -220,7 +220,8 @@ def test_an_alternative_covariance_is_taken_for_the_second_pose():
         status="ambiguous",
         alternative=Pose(rot.from_rotvec(TURN) @ rotations[0], positions[0] + OFFSET),
     )
-    own = np.diag([1e-3] * 3 + [4e-3] * 3)
+    # Wells apart (squared Mahalanobis distance over 1000, beyond one_well_distance): two branches.
+    own = np.diag([2e-4] * 3 + [5e-4] * 3)
     given, bound = Tracker(), Tracker()
     given.update(0.0, result, alternative_covariance=own)
     bound.update(0.0, result)

@@ -4,6 +4,7 @@ Rauch-Tung-Striebel smoother.
 
 - `state`: the values (a hypothesis's `Motion`, the bank's `TrackState`, `TrackedPose`, `Track`);
 - `model`: the filter's prediction, measurements and update;
+- `options`: `TrackerOptions`, the settings;
 - `bank`: the `Tracker`, which keeps, weighs and prunes the hypotheses;
 - `inputs`: the checks of what a caller gives;
 - `smoother`: the RTS smoother;
@@ -13,6 +14,7 @@ Rauch-Tung-Striebel smoother.
 
 from .bank import Tracker
 from .metrics import chi_square_quantile_6, nees, pose_errors
+from .options import TrackerOptions
 from .sequence import track
 from .state import STATUSES, Hypothesis, Motion, Track, TrackedPose, TrackState
 
@@ -24,6 +26,7 @@ __all__ = [
     "TrackState",
     "TrackedPose",
     "Tracker",
+    "TrackerOptions",
     "chi_square_quantile_6",
     "nees",
     "pose_errors",

@@ -37,7 +37,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..checks import positive_scalar
 from ..errors import OptionError
 from ..estimation.result import PoseResult
 from ..model import rotation as rot
@@ -45,6 +44,7 @@ from ..model.pose import Pose
 from .inputs import _covariance, _Frame, _frame, _time
 from .metrics import chi_square_quantile_6
 from .model import _corrected, _gravity_innovation, _gyro_innovation, _pose_innovation, _predict, _process_noise
+from .options import SETTINGS, TrackerOptions, _options
 from .state import _ANGULAR, _POSE, _POSITION, _VELOCITY, Hypothesis, Motion, TrackedPose, TrackState
 
 
@@ -73,99 +73,61 @@ class _Child:
     born: float
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, init=False)
 class Tracker:
-    """A constant-velocity pose filter with a bank of hypotheses (this module's docstring;
-    docs/tracking.md).
+    """A constant-velocity pose filter with a bank of hypotheses (docs/tracking.md).
 
-    angular_acceleration_density: rad^2/s^3, spectral density of the white angular acceleration
-        per world axis (default 1: a hand-held phone's sway and turns, docs/tracking.md).
-    acceleration_density: m^2/s^3, the same for the linear acceleration (default 1: a walker's
-        step bob and sway).
-    gyro_sigma: rad/s, 1-sigma error of each gyroscope axis reading, noise and bias together
-        (default 0.03: a phone's 0.005 rad/s/sqrt(Hz) read at 30 Hz, plus a 0.01 rad/s bias).
-    gravity_sigma: rad, 1-sigma error of the gravity direction (default 1 degree).
-    gate_probability: the chi-square gate (6 degrees of freedom) on each pose's innovation: a
-        pose beyond this quantile is not taken (default 0.9999, 29.6).
-    outlier_probability: the prior probability that an "ok" frame's pose is not the camera's
-        within its covariance (a wrong minimum, a mismatched luminaire, the tail of a first-order
-        covariance): the weight of the child that takes none (default 0.02: 1.2-1.9 % of the "ok"
-        frames lie beyond the gate at 1.5 px on the tilted panel of docs/tracking.md).
-    ambiguous_outlier_probability: the same for an "ambiguous" frame, neither of whose poses may
-        be the camera's (default 0.1: 10-11 % of them, the nearer pose beyond the gate, there).
-    birth_probability: the prior probability that the camera is elsewhere than every hypothesis
-        says, given a frame whose poses all of them refuse: the weight of a new hypothesis started
-        from those poses (default 1e-3: one frame in a thousand).
-    confidence: the likeliest hypothesis's probability from which its pose is confident; below
-        it the status is "ambiguous" (default 0.95).
-    lost_sigma: m, a prediction whose position standard deviation (largest axis) exceeds this is
-        "lost" (default 0.5).
-    prune_ratio: a hypothesis whose weight falls below this fraction of the best one's is dropped
-        (default 1e-3: the motion makes it a thousand times less likely).
-    max_hypotheses: at most this many are kept, the likeliest (default 4).
-    merge_distance: a hypothesis whose pose lies within this squared Mahalanobis distance of a
-        likelier one's, at the sum of their pose covariances, is the same hypothesis and merges
-        into it (default 2: well inside both; the chi-square median at 6 degrees of freedom
-        is 5.35).
-    restart_after: s, a line born from refused poses is not pruned for this long (its velocity
-        is learnt meanwhile); poses rejected for longer, with no such line taking over (only
-        with max_hypotheses=1), restart the filter from the next pose (default 1: a filter that
-        has lost the camera must not refuse every pose after).
-    initial_velocity_sigma: m/s, and initial_angular_velocity_sigma: rad/s, the spread of the
-        velocities when the filter starts from one pose (default 2 and 2).
-    pose_covariance: (6, 6), the covariance taken for a pose whose result carries none (a method
-        other than "ml"); None: such results raise.
+    Parameters
+    ----------
+    options : TrackerOptions or None
+        The settings (None: `TrackerOptions()`, today's defaults).
+    state : TrackState or None
+        Where to resume from (None: a fresh tracker, waiting for its first pose).
+    **settings
+        Any field of `TrackerOptions` as a keyword (`Tracker(acceleration_density=0.5)`), instead
+        of `options`: a setting given both ways raises `vlcpose.OptionError`. Each setting reads
+        back as an attribute (`tracker.gyro_sigma`).
+
+    Attributes
+    ----------
+    options : TrackerOptions
+    state : TrackState
+        The frozen state after the last `update`: keep it (`saved = tracker.state`) and resume
+        (`dataclasses.replace(tracker, state=saved)`).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import vlcpose
+    >>> camera = vlcpose.Camera(fx=800, fy=800, cx=320, cy=240, width=640, height=480)
+    >>> luminaire = vlcpose.Luminaire.rectangle(1.2, 0.4, center=(2.5, 2.5, 3.0))
+    >>> points = np.array([[378.77, 74.18], [267.69, 74.34], [246.43, 414.35], [368.86, 419.65]])
+    >>> result = vlcpose.solve(points, camera, luminaire, sigma_px=0.5)
+    >>> tracker = vlcpose.Tracker(acceleration_density=0.5)
+    >>> first = tracker.update(0.0, result)
+    >>> second = tracker.update(1 / 30, result)
+    >>> second.status, second.hypotheses, second.covariance.shape, second.pose.position.shape
+    ('tracked', 1, (6, 6), (3,))
+    >>> bool(np.trace(second.covariance) < np.trace(first.covariance))
+    True
     """
 
-    angular_acceleration_density: float = 1.0
-    acceleration_density: float = 1.0
-    gyro_sigma: float = 0.03
-    gravity_sigma: float = math.radians(1.0)
-    gate_probability: float = 0.9999
-    outlier_probability: float = 0.02
-    ambiguous_outlier_probability: float = 0.1
-    birth_probability: float = 1e-3
-    confidence: float = 0.95
-    lost_sigma: float = 0.5
-    prune_ratio: float = 1e-3
-    max_hypotheses: int = 4
-    merge_distance: float = 2.0
-    restart_after: float = 1.0
-    initial_velocity_sigma: float = 2.0
-    initial_angular_velocity_sigma: float = 2.0
-    pose_covariance: np.ndarray | None = None
-    state: TrackState = field(default_factory=TrackState, compare=False, repr=False)
+    options: TrackerOptions
+    state: TrackState = field(compare=False, repr=False)
 
-    def __post_init__(self):
-        for name in (
-            "angular_acceleration_density",
-            "acceleration_density",
-            "gyro_sigma",
-            "gravity_sigma",
-            "merge_distance",
-            "lost_sigma",
-            "restart_after",
-            "initial_velocity_sigma",
-            "initial_angular_velocity_sigma",
-        ):
-            object.__setattr__(self, name, positive_scalar(getattr(self, name), name))
-        for name in (
-            "gate_probability",
-            "prune_ratio",
-            "outlier_probability",
-            "ambiguous_outlier_probability",
-            "birth_probability",
-            "confidence",
-        ):
-            value = positive_scalar(getattr(self, name), name)
-            if value >= 1:
-                raise OptionError(f"{name} must lie between 0 and 1, got {value!r}")
-            object.__setattr__(self, name, value)
-        if not isinstance(self.max_hypotheses, int) or self.max_hypotheses < 1:
-            raise OptionError(f"max_hypotheses must be a positive integer, got {self.max_hypotheses!r}")
-        if self.pose_covariance is not None:
-            object.__setattr__(self, "pose_covariance", _covariance(self.pose_covariance, "pose_covariance"))
-        object.__setattr__(self, "gate", chi_square_quantile_6(self.gate_probability))
+    def __init__(self, *, options: TrackerOptions | None = None, state: TrackState | None = None, **settings):
+        resolved = _options(options, settings)
+        object.__setattr__(self, "options", resolved)
+        object.__setattr__(self, "state", TrackState() if state is None else state)
+        if not isinstance(self.state, TrackState):
+            raise OptionError(f"state must be a vlcpose.tracking.TrackState, got {type(self.state).__name__}")
+        object.__setattr__(self, "gate", chi_square_quantile_6(resolved.gate_probability))
+
+    def __getattr__(self, name: str):
+        # Called only for what is not an attribute: each setting reads through to the options.
+        if name in SETTINGS:
+            return getattr(self.options, name)
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
 
     def update(
         self, time: float, result: PoseResult | None, gyro=None, gravity=None, alternative_covariance=None
@@ -184,7 +146,8 @@ class Tracker:
         time = _time(time, self.state.time)
         if alternative_covariance is not None:
             alternative_covariance = _covariance(alternative_covariance, "alternative_covariance")
-        step = self._step(self.state, time, _frame(result, gyro, gravity, self.pose_covariance, alternative_covariance))
+        frame = _frame(result, gyro, gravity, self.pose_covariance, alternative_covariance, self.one_well_distance)
+        step = self._step(self.state, time, frame)
         object.__setattr__(self, "state", step.state)
         return _estimate(step.state, step.status)
 

@@ -11,6 +11,7 @@ import numpy as np
 from ..checks import as_float_array, finite
 from ..errors import NonFiniteError, OptionError, ShapeError
 from ..estimation.result import PoseResult
+from ..model import rotation as rot
 
 _MEASURING = ("ok", "ambiguous")
 
@@ -80,7 +81,27 @@ def _alternative_bound(covariance: np.ndarray) -> np.ndarray:
     return np.diag([4 * rotation] * 3 + [4 * position] * 3)
 
 
-def _frame(result, gyro, gravity, fallback_covariance, alternative_covariance=None) -> _Frame:
+def _one_well(rotations: np.ndarray, positions: np.ndarray, covariances: np.ndarray, distance: float):
+    """An ambiguous frame's two poses, (2, 3, 3), (2, 3) and (2, 6, 6), as one measurement when they
+    lie within squared Mahalanobis `distance` of each other at the sum of their covariances: the
+    mixture of the two wells at equal weights, its mean (halfway, on the manifold) and its second
+    moment about it, (P1 + P2) / 2 + d d^T / 4 with d their difference; (1, ...) each. Farther
+    apart they come back as they are (two branches). Why (docs/tracking.md, "Two wells close
+    together"): where the two minima of the cost near each other, the cost between them is no
+    quadratic bowl and each minimum's first-order covariance is too small (on the tilted panel at
+    1.5 px, the nearer pose's NEES mean is 11-16 within 500, 6.5-7.5 beyond), while the mixture's
+    moment covers both (3-5). The weights are equal: the result carries neither well's cost, and
+    the solver reports the second only when its cost is within its consistency bound too."""
+    difference = np.concatenate((rot.to_rotvec(rotations[1] @ rotations[0].T), positions[1] - positions[0]))
+    if float(difference @ np.linalg.solve(covariances[0] + covariances[1], difference)) > distance:
+        return rotations, positions, covariances
+    half = 0.5 * difference
+    rotation = rot.from_rotvec(half[:3]) @ rotations[0]
+    covariance = 0.5 * (covariances[0] + covariances[1]) + np.outer(half, half)
+    return rotation[None], (positions[0] + half[3:])[None], covariance[None]
+
+
+def _frame(result, gyro, gravity, fallback_covariance, alternative_covariance=None, one_well=0.0) -> _Frame:
     if result is not None and not isinstance(result, PoseResult):
         raise OptionError(f"result must be a vlcpose.PoseResult or None, got {type(result).__name__}")
     if result is not None and result.pose.is_batch:
@@ -102,6 +123,8 @@ def _frame(result, gyro, gravity, fallback_covariance, alternative_covariance=No
             if alternative_covariance is None or not np.isfinite(alternative_covariance).all():
                 alternative_covariance = _alternative_bound(covariance)
             covariances = np.stack([covariance, alternative_covariance][: len(poses)])
+            if len(poses) == 2:
+                rotations, positions, covariances = _one_well(rotations, positions, covariances, one_well)
     doubtful = result is not None and result.status != "ok"
     return _Frame(
         rotations,

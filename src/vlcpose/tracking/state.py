@@ -59,13 +59,41 @@ class TrackState:
 
 @dataclass(frozen=True, eq=False)
 class TrackedPose:
-    """One frame's estimate: pose (single `Pose`, NaN while "waiting"); covariance (6, 6) over
-    (omega, position) as `PoseResult.covariance`; angular_velocity (3,) rad/s and velocity (3,)
-    m/s, world frame; status (a key of `STATUSES`); hypotheses: how many are alive;
-    probability: the likeliest hypothesis's (1 with one alive, NaN while waiting); alternative:
-    the next likeliest hypothesis's pose (single `Pose`, NaN with one alive). The covariance is
-    taken about `pose` over every hypothesis, each at its probability (the spread between them
-    counts), so that it is honest while they disagree."""
+    """One frame's estimate, as `Tracker.update` returns it.
+
+    Attributes
+    ----------
+    pose : Pose
+        Single pose, the likeliest hypothesis's (NaN while "waiting").
+    covariance : (6, 6) array
+        Over (omega, position), as `PoseResult.covariance`; taken about `pose` over every
+        hypothesis, each at its probability (the spread between them counts), so that it is
+        honest while they disagree.
+    angular_velocity, velocity : (3,) arrays
+        rad/s and m/s, world frame.
+    status : str
+        A key of `vlcpose.tracking.STATUSES` ("tracked", "ambiguous", "rejected", "predicted",
+        "lost", "restarted", "waiting").
+    hypotheses : int
+        How many are alive.
+    probability : float
+        The likeliest hypothesis's (1 with one alive, NaN while waiting).
+    alternative : Pose
+        Single pose, the next likeliest hypothesis's (NaN with one alive).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import vlcpose
+    >>> camera = vlcpose.Camera(fx=800, fy=800, cx=320, cy=240, width=640, height=480)
+    >>> luminaire = vlcpose.Luminaire.rectangle(1.2, 0.4, center=(2.5, 2.5, 3.0))
+    >>> points = np.array([[378.77, 74.18], [267.69, 74.34], [246.43, 414.35], [368.86, 419.65]])
+    >>> estimate = vlcpose.Tracker().update(0.0, vlcpose.solve(points, camera, luminaire, sigma_px=0.5))
+    >>> estimate.status, estimate.hypotheses, estimate.probability, estimate.covariance.shape
+    ('tracked', 1, 1.0, (6, 6))
+    >>> bool(np.isnan(estimate.alternative.position).all())
+    True
+    """
 
     pose: Pose
     covariance: np.ndarray
@@ -79,13 +107,44 @@ class TrackedPose:
 
 @dataclass(frozen=True, eq=False)
 class Track:
-    """A whole sequence's estimates: times (T,) s; poses (batch `Pose` of T, NaN while waiting);
-    covariances (T, 6, 6) over (omega, position); angular_velocities (T, 3) rad/s and
-    velocities (T, 3) m/s, world frame; status (T,) str (`STATUSES`); hypotheses (T,) int;
-    smoothed: whether these are the RTS smoother's estimates (given every frame) or the filter's
-    (given the frames up to each one); probabilities (T,): the likeliest hypothesis's
-    (`TrackedPose.probability`); alternatives: batch `Pose` of T, the next likeliest's (NaN
-    where one is alive)."""
+    """A whole recording's estimates, as `vlcpose.track` returns them (T frames).
+
+    Attributes
+    ----------
+    times : (T,) array
+        s.
+    poses : Pose
+        Batch of T (NaN while "waiting").
+    covariances : (T, 6, 6) array
+        Over (omega, position), as `TrackedPose.covariance`.
+    angular_velocities, velocities : (T, 3) arrays
+        rad/s and m/s, world frame.
+    status : (T,) array of str
+        `vlcpose.tracking.STATUSES`.
+    hypotheses : (T,) int array
+        How many were alive.
+    smoothed : bool
+        Whether these are the RTS smoother's estimates (each given every frame) or the filter's
+        (each given the frames up to it).
+    probabilities : (T,) array
+        The likeliest hypothesis's (`TrackedPose.probability`).
+    alternatives : Pose
+        Batch of T, the next likeliest's (NaN where one is alive).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import vlcpose
+    >>> camera = vlcpose.Camera(fx=800, fy=800, cx=320, cy=240, width=640, height=480)
+    >>> luminaire = vlcpose.Luminaire.rectangle(1.2, 0.4, center=(2.5, 2.5, 3.0))
+    >>> points = np.array([[378.77, 74.18], [267.69, 74.34], [246.43, 414.35], [368.86, 419.65]])
+    >>> results = vlcpose.solve(np.stack([points] * 3), camera, luminaire, sigma_px=0.5)
+    >>> out = vlcpose.track(np.arange(3) / 30, results)
+    >>> len(out), out.poses.position.shape, out.covariances.shape, out.ros_covariances().shape
+    (3, (3, 3), (3, 6, 6), (3, 6, 6))
+    >>> out.status.tolist(), out.smoothed
+    (['tracked', 'tracked', 'tracked'], False)
+    """
 
     times: np.ndarray
     poses: Pose
