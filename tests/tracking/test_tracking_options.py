@@ -1,0 +1,79 @@
+"""The tracker's settings as one value (`TrackerOptions`) and the two wells of an ambiguous frame
+taken as one measurement when they lie close (`one_well_distance`)."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from vlcpose import NonFiniteError, OptionError, Pose, Tracker, TrackerOptions, track
+from vlcpose.model import rotation as rot
+
+from .test_tracking import POSE_COVARIANCE, RATE, _walk, batch_result, frame_result
+
+
+def test_options_and_keywords_set_the_same_tracker():
+    times = np.arange(40) / RATE
+    rotations, positions = _walk(times)
+    results = batch_result(rotations, positions + np.random.default_rng(3).normal(0, 0.01, positions.shape))
+    by_keyword = track(times, results, tracker=Tracker(acceleration_density=0.1))
+    by_options = track(times, results, options=TrackerOptions(acceleration_density=0.1))
+    by_tracker = track(times, results, tracker=Tracker(options=TrackerOptions(acceleration_density=0.1)))
+    default = track(times, results)
+    np.testing.assert_array_equal(by_keyword.covariances, by_options.covariances)
+    np.testing.assert_array_equal(by_keyword.poses.position, by_tracker.poses.position)
+    # The setting is taken: a smaller acceleration density, a smaller covariance.
+    assert np.trace(by_options.covariances[-1]) < np.trace(default.covariances[-1])
+    assert Tracker(options=TrackerOptions(gyro_sigma=0.1)).gyro_sigma == 0.1
+    assert Tracker().options.lost_sigma == TrackerOptions().lost_sigma == 0.5
+
+
+def test_a_setting_given_twice_or_unknown_raises_naming_it():
+    with pytest.raises(OptionError, match="confidence"):
+        Tracker(options=TrackerOptions(confidence=0.9), confidence=0.8)
+    with pytest.raises(OptionError, match="acceleration_densty"):
+        Tracker(acceleration_densty=0.1)
+    with pytest.raises(OptionError, match="options"):
+        Tracker(options={"confidence": 0.9})
+    times = np.arange(2) / RATE
+    rotations, positions = _walk(times)
+    with pytest.raises(OptionError, match="options"):
+        track(times, batch_result(rotations, positions), tracker=Tracker(), options=TrackerOptions())
+    with pytest.raises(NonFiniteError, match="one_well_distance"):
+        TrackerOptions(one_well_distance=-1.0)
+
+
+def test_a_kept_state_resumes_with_its_options():
+    tracker = Tracker(options=TrackerOptions(acceleration_density=0.2))
+    rotations, positions = _walk(np.zeros(1))
+    tracker.update(0.0, frame_result(rotations[0], positions[0]))
+    resumed = replace(tracker, state=tracker.state)
+    assert resumed.options is tracker.options and resumed.state is tracker.state
+
+
+def _two_wells(offset: float):
+    """An ambiguous frame whose second pose lies `offset` m from the first (turned 1 degree)."""
+    rotations, positions = _walk(np.zeros(1))
+    second = Pose(rot.from_rotvec((np.radians(1.0), 0.0, 0.0)) @ rotations[0], positions[0] + (0.0, offset, 0.0))
+    return frame_result(rotations[0], positions[0], status="ambiguous", alternative=second), positions[0], second
+
+
+def test_two_close_wells_are_one_measurement_their_mixture():
+    # 5 cm apart at 1 cm each: squared Mahalanobis distance 12.5 + the turn's, within 500.
+    result, first, second = _two_wells(0.05)
+    merged = Tracker()
+    merged.update(0.0, result, alternative_covariance=POSE_COVARIANCE)
+    (only,) = merged.state.hypotheses
+    np.testing.assert_allclose(only.motion.position, 0.5 * (first + second.position), atol=1e-12)
+    assert rot.angle_between(only.motion.rotation, result.pose.rotation) == pytest.approx(np.radians(0.5), rel=1e-9)
+    half = 0.5 * np.concatenate((rot.to_rotvec(second.rotation @ result.pose.rotation.T), second.position - first))
+    np.testing.assert_allclose(only.motion.covariance[:6, :6], POSE_COVARIANCE + np.outer(half, half), atol=1e-12)
+    # Without the mechanism (a distance below theirs), two branches, each at its own well.
+    split = Tracker(one_well_distance=1.0)
+    split.update(0.0, result, alternative_covariance=POSE_COVARIANCE)
+    assert len(split.state.hypotheses) == 2
+    # Far apart (80 cm), two branches with the default.
+    far, _, _ = _two_wells(0.8)
+    apart = Tracker()
+    apart.update(0.0, far, alternative_covariance=POSE_COVARIANCE)
+    assert len(apart.state.hypotheses) == 2
