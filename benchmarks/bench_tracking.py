@@ -158,10 +158,18 @@ def _run(minutes, rate, seed, quiet=False) -> dict:
             f"\n== seed {seed}, {name}: {len(recording)} frames at {rate:g} Hz, {recording.visible.mean():.1%} in"
             f" view; solver: {solved.mean():.1%} with a pose, {np.mean(result.status == 'ambiguous'):.2%}"
             f" ambiguous, {np.mean(result.ok):.1%} ok; per-frame (ok frames) position RMS {100 * frame_rms:.2f} cm,"
+            f" max {100 * np.max(error[result.ok]):.1f} cm,"
             f" NEES mean {np.nanmean(frame_nees):.2f}; result.pose of every frame with one:"
             f" {100 * _rms(error[solved]):.2f} cm"
         )
-        table[name, "per-frame"] = {"rms": frame_rms, "nees": float(np.nanmean(frame_nees))}
+        frame_blocks = _block_means(recording.times[result.ok], frame_nees)
+        table[name, "per-frame"] = {
+            "rms": frame_rms,
+            "max": float(np.max(error[result.ok])),
+            "nees": float(np.nanmean(frame_nees)),
+            "half": float(1.96 * frame_blocks.std(ddof=1) / np.sqrt(frame_blocks.size)),
+            "ambiguous": int(np.sum(result.status == "ambiguous")),
+        }
         for label, imu, smooth in TRACKERS:
             started = time.perf_counter()
             out = track(
@@ -214,6 +222,15 @@ def _summary(tables: dict) -> None:
     print("|---|---|---|---|---|---|---|---|---|---|")
     for name in names:
         frame = [tables[s][name, "per-frame"]["rms"] for s in seeds]
+        # The solver's own "ok" frames against the same bounds: what the trackers are fed.
+        own = [tables[s][name, "per-frame"] for s in seeds]
+        worst_own = max(own, key=lambda r: r["nees"])
+        print(
+            f"| {name} | per-frame ok | {100 * min(frame):.2f}-{100 * max(frame):.2f} cm | 1.00 |"
+            f" {max(r['max'] / r['rms'] for r in own):.2f} | {worst_own['nees']:.2f} +- {worst_own['half']:.2f} |"
+            f" {max(r['ambiguous'] for r in own)} (solver) | - | - |"
+            f" {sum(r['max'] <= MAX_RATIO * r['rms'] and r['nees'] <= NEES_BOUND for r in own)} of {len(own)} |"
+        )
         for label, _, _ in TRACKERS:
             rows = [tables[s][name, label] for s in seeds]
             ratio = [r["rms"] / r["frame_rms"] for r in rows]
