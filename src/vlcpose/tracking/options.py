@@ -52,7 +52,7 @@ class TrackerOptions:
         rad, 1-sigma error of the gravity direction (1 degree).
     gate_probability : float
         The chi-square gate (6 degrees of freedom) on each pose's innovation: a pose beyond this
-        quantile is not taken (0.9999: 29.6).
+        quantile is not taken (0.9999: 27.9).
     outlier_probability : float
         Prior probability that an "ok" frame's pose is not the camera's within its covariance:
         the weight of the child that takes none (0.02: 1.2-1.9 % of the "ok" frames lie beyond
