@@ -429,6 +429,7 @@ def test_exported():
 
     assert vlcpose.track is track and vlcpose.Tracker is Tracker
     assert vlcpose.Track is vlcpose.tracking.Track and vlcpose.TrackedPose is vlcpose.tracking.TrackedPose
+    assert vlcpose.TrackerOptions is vlcpose.tracking.TrackerOptions and "TrackerOptions" in vlcpose.__all__
     # No module shadowed by the function: `vlcpose.track` is the function only.
     with pytest.raises(ModuleNotFoundError):
         importlib.import_module("vlcpose.track")
