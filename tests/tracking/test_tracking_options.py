@@ -6,8 +6,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from vlcpose import NonFiniteError, OptionError, Pose, Tracker, TrackerOptions, track
+from vlcpose import Luminaire, NonFiniteError, OptionError, Pose, Tracker, TrackerOptions, track
 from vlcpose.model import rotation as rot
+from vlcpose.sim import alternative_covariances, record, solve_recording
+from vlcpose.tracking import nees
 
 from .test_tracking import POSE_COVARIANCE, RATE, _walk, batch_result, frame_result
 
@@ -77,3 +79,25 @@ def test_two_close_wells_are_one_measurement_their_mixture():
     apart = Tracker()
     apart.update(0.0, far, alternative_covariance=POSE_COVARIANCE)
     assert len(apart.state.hypotheses) == 2
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_close_wells_as_one_measurement_keep_the_tilted_panel_more_honest(seed):
+    # docs/tracking.md's hard recording, 20 s: a walker under a 40 x 20 cm panel tilted 30
+    # degrees at 1.5 px, a fifth of the frames ambiguous. Measured over seeds 0-7, the filter's
+    # NEES mean: 7.5-8.8 with the close wells as one measurement, 8.1-25.1 as two branches (higher
+    # on every seed).
+    tilted = Luminaire.rectangle(0.4, 0.2, (2.5, 2.5, 3.0), 30.0, (0.0, 1.0, 0.0))
+    recording = record("walking", 20.0, 30, seed, sigma_px=1.5, luminaire=tilted)
+    results = solve_recording(recording)
+    second = alternative_covariances(recording, results)
+    means = []
+    for distance in (TrackerOptions().one_well_distance, 1.0):
+        out = track(
+            recording.times, results, alternative_covariances=second, options=TrackerOptions(one_well_distance=distance)
+        )
+        running = out.status != "waiting"
+        means.append(float(np.nanmean(nees(out.poses[running], out.covariances[running], recording.poses[running]))))
+    merged, split = means
+    assert merged < split, (seed, means)
+    assert merged < 9.5, (seed, means)
