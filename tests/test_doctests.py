@@ -8,9 +8,9 @@ import pytest
 import vlcpose
 from vlcpose import status
 
-# Exported names without an example yet: the tracker's (issue 38 rewrites it), the image paths
-# (an example would need a rendered capture or photo) and the subpackages.
-WITHOUT = {"Track", "TrackedPose", "Tracker", "track", "locate", "locate_image", "PhotoPose", "Capture", "sim", "vlc"}
+# Exported names without an example yet: the image paths (an example would need a rendered capture
+# or photo) and the subpackages.
+WITHOUT = {"locate", "locate_image", "PhotoPose", "Capture", "sim", "vlc"}
 
 
 def _run(obj, name) -> tuple[int, int]:
