@@ -56,6 +56,8 @@ _LAZY = {
     "io": ("io", None),
     "locate_image": ("locating.photos", "locate_image"),
     "PhotoPose": ("locating.photos", "PhotoPose"),
+    "Located": ("locating.located", "Located"),
+    "Locator": ("locating.locator", "Locator"),
 }
 
 
@@ -108,6 +110,8 @@ __all__ = [
     "locate",
     "locate_image",
     "PhotoPose",
+    "Located",
+    "Locator",
     "Capture",
     "luminaire_in_camera",
     "solve",

@@ -29,12 +29,13 @@ class Status(StrEnum):
     OUT_OF_BOUNDS = "out-of-bounds"
     # A photo's where no pose was solved (`PhotoPose.status`).
     TOO_FEW_BEACONS = "too-few-beacons"
-    # A ceiling's frame where no solve was made (`CeilingLocated.status`).
+    # A located frame's where no solve was made (`Located.status`, `FramePose.status`); NOT_DECODED
+    # is a luminaire's too.
     NO_LUMINAIRE = "no-luminaire"
     UNKNOWN_LUMINAIRE = "unknown-luminaire"
-    # A ceiling's luminaire (`TrackReport.status`).
-    USED = "used"
     NOT_DECODED = "not-decoded"
+    # A luminaire's (`TrackReport.status`).
+    USED = "used"
     NOT_IN_SITE = "not-in-site"
     DISAGREES = "disagrees-with-site"
     CONFLICTING = "conflicting-frames"
@@ -63,7 +64,7 @@ S = Status
 SOLVE = (S.OK, S.DEGENERATE, S.BEHIND_CAMERA, S.NOT_LEVEL, S.SEARCH_EDGE, S.INCONSISTENT, S.AMBIGUOUS, S.MIRRORED,
          S.UNCERTAIN, S.OUT_OF_BOUNDS)  # fmt: skip
 PHOTO = (*SOLVE, S.TOO_FEW_BEACONS)
-FRAME = (*SOLVE, S.NO_LUMINAIRE, S.UNKNOWN_LUMINAIRE)
+FRAME = (*SOLVE, S.NO_LUMINAIRE, S.UNKNOWN_LUMINAIRE, S.NOT_DECODED)
 LUMINAIRE = (S.USED, S.NOT_DECODED, S.NOT_IN_SITE, S.DISAGREES, S.CONFLICTING, S.IDENTIFIED)
 ASSIGNMENT = (S.ASSIGNED, S.NO_TONE, S.UNKNOWN_TONE, S.AMBIGUOUS, S.DUPLICATE)
 TRACK = (S.WAITING, S.TRACKED, S.PREDICTED, S.REJECTED, S.RESTARTED, S.AMBIGUOUS, S.LOST)
@@ -91,7 +92,9 @@ MEANINGS = {
     S.NO_LUMINAIRE: "no decoded luminaire in view in the frame: no pose",
     S.UNKNOWN_LUMINAIRE: "only luminaires the site does not hold (or disagrees with) in view: no pose",
     S.USED: "decoded (and, with a site, the site's): its corners are used",
-    S.NOT_DECODED: "its transmitter's stream was never decoded (nor the site named it): not used",
+    S.NOT_DECODED: "a luminaire's: its transmitter's stream was never decoded (nor the site named it): not used."
+    " A frame's: luminaires in view, but none whose first VLC frame was received by the frame's time (or no"
+    " window's geometry yet): no pose",
     S.NOT_IN_SITE: "its decoded id is not the site's: not used",
     S.DISAGREES: "its broadcast vertices, or the kind it was seen as, disagree with the site's: not used",
     S.CONFLICTING: "its frames decoded to different ids or vertices: not used",

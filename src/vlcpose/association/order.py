@@ -1,15 +1,13 @@
 """Vertex order and direction: which image vertex is which of P1..P4 once the transmitter is
 known. One luminaire's vertices follow its image's cyclic order from the transmitter
-(`cyclic`, `align`, `lines_for`), in the direction whose pose is trustworthy and on the lit
-side (`reversed_is_better`); a ceiling's panels run counter-clockwise in the image (`oriented`,
-`shift_to`) and P1..P4 follow the turn a camera on the lit side sees (`turn_of`, `p_order`)."""
+(`cyclic`, `align`, `lines_for`); a luminaire's corners run counter-clockwise in the image
+(`oriented`, `shift_to`) and P1..P4 follow the turn a camera on the luminaire's lit side sees
+(`turn_of`, `p_order`)."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..errors import VlcposeError
-from ..estimation.solving import solve
 from ..model.luminaire import Luminaire
 from ..vision.luminaires import Panel
 
@@ -19,11 +17,14 @@ def cyclic(order_shift: int, reverse: bool) -> np.ndarray:
 
 
 def align(previous: np.ndarray, current: np.ndarray) -> np.ndarray:
-    """The cyclic relabelling of `current` (4, 2) closest to `previous` (4, 2)."""
-    best = min(
-        ((s, r) for s in range(4) for r in (False, True)),
-        key=lambda sr: np.linalg.norm(current[cyclic(*sr)] - previous),
-    )
+    """The cyclic relabelling of `current` (4, 2) closest to `previous` (4, 2), over the vertices
+    known (not NaN) in both."""
+
+    def distance(sr) -> float:
+        d = np.linalg.norm(current[cyclic(*sr)] - previous, axis=1)
+        return float(np.nanmean(d)) if np.isfinite(d).any() else np.inf
+
+    best = min(((s, r) for s in range(4) for r in (False, True)), key=distance)
     return cyclic(*best)
 
 
@@ -36,26 +37,6 @@ def lines_for(order: np.ndarray, lines):
         a, b = order[i], order[(i + 1) % 4]
         out[i] = lines[a] if (a + 1) % 4 == b else lines[b]
     return out
-
-
-def reversed_is_better(vertices, lines, hidden, transmitter, camera, luminaire, method, options) -> bool:
-    """Which way round the image cycle P2 follows P1: the correspondence whose pose is ok and on
-    the luminaire's lit side. The other direction is a mirrored correspondence, whose pose is
-    never ok for a rectangle that is not a square (tests/solvers/minimal/test_vp4l.py); for a square the lit side
-    decides. Returns True for the reversed direction."""
-    scores = []
-    for reverse in (False, True):
-        order = cyclic(transmitter, reverse)
-        points = np.where(hidden[order][:, None], np.nan, vertices[order])
-        try:
-            result = solve(points, camera, luminaire, method=method, edge_lines=lines_for(order, lines), **options)
-        except VlcposeError:
-            # A direction whose points admit no pose loses to the other.
-            scores.append((0, 0, -np.inf))
-            continue
-        lit = float(np.dot(result.pose.position - luminaire.center, luminaire.normal)) < 0
-        scores.append((int(result.ok), int(lit), -result.reprojection_rms))
-    return scores[1] > scores[0]
 
 
 def oriented(panel: Panel) -> np.ndarray:

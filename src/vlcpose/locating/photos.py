@@ -34,6 +34,10 @@ from ..model.site import Site
 from ..vision.beacons import find_blobs
 from ..vision.blobs import BlobSet
 from ..vision.tones import Tone, measure_frequency
+from .located import FramePose, Located
+
+# `locate_image`'s result, under its older name.
+PhotoPose = Located
 
 # Statuses of a pose a solve can be trusted to have found, if not as "ok": an assignment whose
 # solve is "inconsistent" or "degenerate" does not fit the photo.
@@ -46,8 +50,8 @@ MAX_ASSIGNMENTS = 256
 
 
 @dataclass(frozen=True, eq=False)
-class PhotoPose:
-    """What `locate_image` found.
+class PhotoEvidence:
+    """What `locate_image` found in a photo (`Located.photo`; the `Located` answers its names).
 
     status: "ok", or why not: a `solve_points` status of the chosen assignment, "ambiguous"
         where two assignments fit (`alternative` is the other's pose), "inconsistent" (or
@@ -85,6 +89,11 @@ class PhotoPose:
     def ok(self) -> bool:
         return self.status == "ok"
 
+    def located(self) -> Located:
+        """The `Located` of one frame (frame_indices [0]) that carries this evidence."""
+        frame = FramePose(0, 0.0, self.status, self.result)
+        return Located.from_frames([frame], {}, [], 1, "beacons", photo=self)
+
     def as_dict(self, site: Site) -> dict:
         """The pose as `pose.json` holds it: position (m), rotation (world_from_camera),
         covariance (6 x 6, docs/conventions.md), status, the calibration's pixel error, and each
@@ -115,8 +124,11 @@ class PhotoPose:
 
 def locate_image(
     image, camera: Camera, site: Site, *, calibration_px: float | None = None, centre: str = "auto"
-) -> PhotoPose:
-    """The camera's pose from one photo of `site`'s tone beacons.
+) -> Located:
+    """The camera's pose from one photo of `site`'s tone beacons: a `Located` of one frame
+    (frame_indices [0], `result` a batch of one), with the photo's evidence (`Located.photo`:
+    `PhotoEvidence`) answered by its names (blobs, tones, assignment, beacon, sigma_px,
+    calibration_px, camera, alternative, reason, as_dict).
 
     image: (H, W) or (H, W, 3) uint8 (BGR), a rolling-shutter photo whose short exposure shows
         each beacon as a banded blob; camera: its `Camera`, with `row_time` > 0, of the image as
@@ -182,7 +194,7 @@ def locate_image(
         most = max(f[0] for f in misfits)
         _, _, beacon, result = min((f for f in misfits if f[0] == most), key=lambda f: f[1])
         sigmas = _at_pose(sigmas, beacon, result, camera, site)
-        return PhotoPose(
+        return PhotoEvidence(
             result.status,
             result,
             None,
@@ -194,9 +206,9 @@ def locate_image(
             calibration_px,
             camera,
             _misfit_reason(result, beacon, sigmas, site, calibration_px),
-        )
+        ).located()
     if not fits:
-        return PhotoPose(
+        return PhotoEvidence(
             "too-few-beacons",
             None,
             None,
@@ -208,7 +220,7 @@ def locate_image(
             calibration_px,
             camera,
             _missing_reason(blobs, tones, assignment, site),
-        )
+        ).located()
     # An assignment that drops a blob fits wherever the whole one does: the most blobs win.
     most = max(f[0] for f in fits)
     best = sorted((f for f in fits if f[0] == most), key=lambda f: f[1])
@@ -216,7 +228,7 @@ def locate_image(
     sigmas = _at_pose(sigmas, beacon, result, camera, site)
     used = int((beacon >= 0).sum())
     if len(best) > 1:
-        return PhotoPose(
+        return PhotoEvidence(
             "ambiguous",
             result,
             best[1][3].pose,
@@ -229,9 +241,9 @@ def locate_image(
             camera,
             f"{used} beacons whose tones fit two assignments to the site's"
             " beacons, each with a pose: the photo cannot tell them apart",
-        )
+        ).located()
     alternative = result.alternative if result.status == "ambiguous" else None
-    return PhotoPose(
+    return PhotoEvidence(
         result.status,
         result,
         alternative,
@@ -243,7 +255,7 @@ def locate_image(
         calibration_px,
         camera,
         _fit_reason(result, used, camera),
-    )
+    ).located()
 
 
 def _fit_reason(result: PoseResult, used: int, camera: Camera) -> str:

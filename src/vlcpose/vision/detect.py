@@ -94,6 +94,9 @@ def _centroid(gray: np.ndarray, start: np.ndarray, background: float) -> np.ndar
         c, r = int(round(centre[0])), int(round(centre[1]))
         r0, r1 = max(0, r - _SPOT_RADIUS), min(gray.shape[0], r + _SPOT_RADIUS + 1)
         c0, c1 = max(0, c - _SPOT_RADIUS), min(gray.shape[1], c + _SPOT_RADIUS + 1)
+        if r1 <= r0 or c1 <= c0:
+            # Noise pulled the centroid off the image: no LED there.
+            raise DetectionError("image: an LED blob's centroid left the image")
         patch = gray[r0:r1, c0:c1].astype(np.float64) - background
         total = patch.sum()
         if not total > 0:

@@ -1,0 +1,379 @@
+"""The one path from frames to poses, frame by frame: `Locator` (Section VI-C, for one luminaire
+or a ceiling of them: one luminaire is a site of one).
+
+Geometry: frames come in windows of `window`; on the brightest image of each window (a running
+maximum, so that every transmitter is seen lit) every luminaire is detected
+(`vision.luminaires.detect_luminaires`: panels, also cut by the image's border, and four-LED
+arrays) and tracked from window to window (`association.panels.continue_tracks`). A region of
+interest capture has its geometry from its full key frame once (the camera is taken to be
+still). A window that shows exactly one luminaire has it measured again as the paper does
+(`vision.detect.detect_luminaire`'s corners and edge lines, or `detect_leds`), for the paper's
+solve.
+
+The transmitter of a luminaire is the corner whose light changes most within a window
+(`association.transmitter.transmitter_of`); its light in each frame, read in a patch at that
+corner (no whole-frame work per frame besides the running maximum), is kept per track as a
+small 1-D series and decoded (`vlc.decode`) as samples arrive. P2 follows P1 in the image's
+cyclic order in the direction a camera on the luminaire's lit side sees P1 -> P2 -> P3 turn.
+
+A frame is solved from the luminaires in view whose first VLC frame was received by the frame's
+time (its last chip seen at the slowest clock admitted): with one, by `vlcpose.solve` (`method`,
+the edge lines: V-P4L); with several, by `solve_points` (ml) on all their corners. With a site,
+a decoded id must be the site's, its broadcast vertices agree with the site's (then the site's
+are used) and it must have been detected as the kind the site gives it; an undecoded luminaire
+is named by the site where its corners fit one of the site's through the others' pose.
+
+When a frame's pose is made, `geometry` says: "own-window" (default) from the frame's own
+window, so a window's frames are final when the window completes (the numbers of a file);
+"previous" from the latest completed window, so a frame is final the moment it arrives (a live
+camera's latency), its corners up to a window old.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..association.order import align, lines_for, p_order
+from ..association.panels import (
+    DISAGREES,
+    IDENTIFIED,
+    NOT_DECODED,
+    NOT_IN_SITE,
+    USED,
+    add_samples,
+    continue_tracks,
+    decode_new,
+    identify,
+    name_by_site,
+)
+from ..association.transmitter import SIGNAL_RADIUS, transmitter_of, vertex_brightness
+from ..checks import positive_scalar
+from ..errors import CaptureArgumentError, DetectionError, VlcposeError
+from ..estimation.result import PoseResult
+from ..estimation.solving import solve
+from ..estimation.solving_points import solve_points
+from ..model.camera import Camera
+from ..model.pose import Pose
+from ..model.site import Site
+from ..status import Status
+from ..vision.detect import detect_leds, detect_luminaire
+from ..vision.luminaires import detect_luminaires
+from .located import FramePose, Located
+
+WINDOW = 16
+GEOMETRIES = ("own-window", "previous")
+MODES = (None, "panel", "leds")
+# solve_points' pixel noise where several luminaires are solved together and none is given.
+POINTS_SIGMA_PX = 0.1
+# Frames of a region of interest whose corners' light is kept while its transmitter is sought.
+ROI_SEARCH_FRAMES = 1 << 16
+
+
+class View:
+    """One track as one window saw it: corners (4, 2) numbered from its transmitter (None where
+    not numbered), counter-clockwise ccw (4, 2), and for the paper's solve of a luminaire alone
+    in view its edge lines (4, 3) (line k joins slots k, k + 1; None without) and hidden (4,)."""
+
+    __slots__ = ("track", "corners", "ccw", "lines", "hidden")
+
+    def __init__(self, track, corners, ccw, lines=None, hidden=None):
+        self.track, self.corners, self.ccw, self.lines = track, corners, ccw, lines
+        self.hidden = np.zeros(4, bool) if hidden is None else hidden
+
+
+class Locator:
+    """Poses frame by frame: `push` each frame, `finish` at the end (see the module docstring).
+
+    camera: the `Camera`; site: a `vlcpose.Site` the decoded ids are checked against (None:
+    every decoded luminaire is used as broadcast); chip_rate: the transmitters' chips per second;
+    method: `vlcpose.solve`'s method for a luminaire alone in view; window: frames per geometry
+    window (at least 8); sigma_px: the corners' pixel noise (None: `vlcpose.solve`'s default
+    alone, 0.1 for several); roi_origin (row, col) and key_frame (H, W): a region of interest's
+    place in the full frame and the full frame its geometry is measured on; geometry:
+    "own-window" or "previous" (module docstring); mode: "panel", "leds" or None (both kinds);
+    options: to `vlcpose.solve`.
+
+    Holds at most `window` images (the current window's) and, per luminaire, its transmitter's
+    light as a 1-D series.
+
+    >>> import numpy as np, vlcpose
+    >>> camera = vlcpose.Camera(400.0, 400.0, 79.5, 59.5, 160, 120)
+    >>> locator = vlcpose.Locator(camera, chip_rate=400.0)
+    >>> dark = np.full((120, 160), 10, np.uint8)
+    >>> [f.status for f in locator.push(0, 0.0, dark)], [str(f.status) for f in locator.finish()]
+    ([], ['no-luminaire'])
+    """
+
+    def __init__(
+        self,
+        camera: Camera,
+        site: Site | None = None,
+        *,
+        chip_rate: float,
+        method: str = "ml",
+        window: int = WINDOW,
+        sigma_px: float | None = None,
+        roi_origin=(0, 0),
+        key_frame=None,
+        geometry: str = "own-window",
+        mode: str | None = None,
+        **options,
+    ):
+        if not isinstance(camera, Camera):
+            raise CaptureArgumentError("{camera} must be a vlcpose.Camera, got {kind}", kind=type(camera).__name__)
+        if site is not None and not isinstance(site, Site):
+            raise CaptureArgumentError("{site} must be a vlcpose.Site, got {kind}", kind=type(site).__name__)
+        if isinstance(window, bool) or not (isinstance(window, int | np.integer) and window >= 8):
+            raise CaptureArgumentError("{window} must be an integer of at least 8 frames, got {given!r}", given=window)
+        if geometry not in GEOMETRIES:
+            raise CaptureArgumentError("{geometry} must be one of {known}, got {given!r}", known=GEOMETRIES, given=geometry)
+        if mode not in MODES:
+            raise CaptureArgumentError("{mode} must be 'panel', 'leds' or None, got {given!r}", given=mode)
+        self.camera, self.site, self.method, self.window, self.geometry = camera, site, method, int(window), geometry
+        self.chip_rate = positive_scalar(chip_rate, "chip_rate")
+        self.mode, self.sigma_px, self.options = mode, sigma_px, options
+        self.origin = (int(roi_origin[0]), int(roi_origin[1]))
+        self.tracks: list = []
+        self._held: list = []  # (index, time, image) of the window being filled
+        self._maximum: np.ndarray | None = None
+        self._w = 0  # the window being filled
+        self._views: list[View] | None = None  # the latest completed window's
+        self._view_window = -1
+        self._cache: dict = {}
+        self._roi = key_frame is not None
+        if self._roi:
+            self._start_roi(np.asarray(key_frame))
+
+    # ----- frames in
+
+    def push(self, index: int, time: float, image) -> list[FramePose]:
+        """Take frame `index` at `time` (s), image (rows, cols) (the region of interest's for a
+        region of interest); return the frames' results that became final with it, in order."""
+        image = np.asarray(image)
+        if image.ndim != 2:
+            raise CaptureArgumentError("{image} must be a (rows, cols) gray frame, got shape {shape}", shape=image.shape)
+        out: list[FramePose] = []
+        if self._roi:
+            self._read_roi(index, time, image)
+        elif self._maximum is None:
+            self._maximum = image.copy()
+        else:
+            np.maximum(self._maximum, image, out=self._maximum)
+        self._held.append((int(index), float(time), image))
+        if self.geometry == "previous" and self._views is not None:
+            out.append(self._frame(int(index), float(time), self._view_window, self._views))
+        elif self.geometry == "previous":
+            out.append(FramePose(int(index), float(time), Status.NOT_DECODED, None))
+        if len(self._held) == self.window:
+            out += self._complete()
+        return out
+
+    def finish(self) -> list[FramePose]:
+        """Complete the last, partial window: its frames' results."""
+        return self._complete() if self._held else []
+
+    def located(self, frames, frame_count: int | None = None, window: int | None = None) -> Located:
+        """`Located` of `frames` (FramePose, in order) with what this locator found; frame_count:
+        the capture's frames, for the transmitter's `brightness` (T,) where one luminaire was used;
+        window: the `Located.window` to report (this locator's by default)."""
+        luminaires: dict = {}
+        for f in frames:
+            for i in f.used:
+                luminaires.setdefault(i, None)
+        found = {t.luminaire_id: t.luminaire for t in self.tracks if t.status in (USED, IDENTIFIED)}
+        luminaires = {i: found[i] for i in sorted(luminaires) if i in found}
+        kinds = {t.kind for t in self.tracks if t.luminaire_id in luminaires and t.status in (USED, IDENTIFIED)}
+        mode = kinds.pop() if len(kinds) == 1 else ("mixed" if kinds else None)
+        brightness = None
+        if frame_count is not None and len(luminaires) == 1:
+            track = next(t for t in self.tracks if t.luminaire_id in luminaires and t.status in (USED, IDENTIFIED))
+            brightness = np.full(frame_count, np.nan)
+            samples, _, where = track.light()
+            brightness[where] = samples
+        window = self.window if window is None else window
+        return Located.from_frames(frames, luminaires, self.tracks, window, mode, brightness)
+
+    # ----- geometry
+
+    def _detect(self, image) -> list:
+        panels = detect_luminaires(image)
+        return [p for p in panels if self.mode is None or p.kind == self.mode]
+
+    def _complete(self) -> list[FramePose]:
+        held, self._held = self._held, []
+        indices = np.array([h[0] for h in held])
+        times = np.array([h[1] for h in held])
+        w = self._w
+        self._w += 1
+        if self._roi:
+            views = self._roi_block(indices, times)
+            w = 0
+        else:
+            images = [h[2] for h in held]
+            maximum, self._maximum = self._maximum, None
+            panels = self._detect(maximum)
+            views = []
+            for track, labelled in continue_tracks(self.tracks, w, panels, lambda p: self._transmitter(images, p)):
+                if labelled is not None:
+                    add_samples(track, vertex_brightness(images, labelled[:1], self.origin)[0], times, indices)
+                views.append(View(track, labelled, track.seen[-1][1]))
+            if len(views) == 1 and views[0].corners is not None:
+                self._paper_geometry(views[0], maximum)
+        for view in views:
+            if decode_new(view.track, self.chip_rate) or view.track.status == NOT_DECODED:
+                identify(view.track, self.site)
+        if w != self._view_window:
+            self._cache = {}
+        frames = [self._frame(int(i), float(t), w, views) for i, t in zip(indices, times)]
+        if self.site is not None and self._name(w, views, frames):
+            self._cache = {}
+            frames = [self._frame(int(i), float(t), w, views) for i, t in zip(indices, times)]
+        self._views, self._view_window = views, w
+        return frames if self.geometry == "own-window" else []
+
+    def _transmitter(self, images, panel) -> int:
+        return transmitter_of(vertex_brightness(images, np.vstack([panel.corners, panel.centre]), self.origin))
+
+    def _paper_geometry(self, view: View, image) -> None:
+        """The corners (and edge lines) of a luminaire alone in view measured as the paper does,
+        numbered as the track's."""
+        try:
+            if view.track.kind == "panel":
+                found = detect_luminaire(image)
+                corners, lines, hidden = found.corners, found.edge_lines, found.hidden
+            else:
+                leds = detect_leds(image, 4)
+                angle = np.arctan2(leds[:, 1] - leds[:, 1].mean(), leds[:, 0] - leds[:, 0].mean())
+                corners, lines, hidden = leds[np.argsort(angle)], None, np.zeros(4, bool)
+        except DetectionError:
+            return
+        order = align(view.corners, corners)
+        if np.nanmax(np.linalg.norm(corners[order] - view.corners, axis=1)) > 0.25 * view.track.size:
+            return  # not the same luminaire's corners: keep the track's
+        view.corners, view.lines, view.hidden = corners[order], lines_for(order, lines), hidden[order]
+
+    def _name(self, w: int, views, frames) -> bool:
+        """Undecoded tracks of the window named by the site through the window's first ok pose."""
+        waiting = [v for v in views if v.track.status == NOT_DECODED]
+        first = next((f for f in frames if f.ok), None)
+        if not waiting or first is None:
+            return False
+        named = False
+        for view in waiting:
+            match = name_by_site(view.track, view.ccw, self.site, first.result.pose, first.used, self.camera)
+            if match is None:
+                continue
+            track = view.track
+            track.luminaire_id, track.status = match[0], IDENTIFIED
+            track.luminaire, track.decoded_at = self.site.luminaires[match[0]], first.time
+            if view.corners is None:
+                track.windows.append(w)
+                track.corners.append(match[1])
+            view.corners = match[1]
+            named = True
+        return named
+
+    # ----- a region of interest
+
+    def _start_roi(self, key_frame) -> None:
+        panels = self._detect(key_frame)
+        self._key_frame = key_frame
+        self._roi_views = []
+        for track, _ in continue_tracks(self.tracks, 0, panels, lambda p: -1):
+            ccw = track.seen[-1][1]
+            points = np.vstack([ccw, track.centre])
+            self._roi_views.append([View(track, None, ccw), points, []])
+
+    def _read_roi(self, index, time, image) -> None:
+        for view, points, light in self._roi_views:
+            if view.corners is None:
+                light.append((index, time, vertex_brightness(image[None], points, self.origin)[:, 0]))
+                if len(light) > ROI_SEARCH_FRAMES:
+                    del light[0]
+            else:
+                light.append(_patch_sum(image, view.corners[0], self.origin))
+
+    def _roi_block(self, indices, times) -> list:
+        views = []
+        for entry in self._roi_views:
+            view, _, light = entry
+            if view.corners is None:
+                series = np.array([values for _, _, values in light]).T  # (5, frames read)
+                t = transmitter_of(series)
+                if t >= 0:
+                    view.corners = np.roll(view.ccw, -t, axis=0)
+                    view.track.windows.append(0)
+                    view.track.corners.append(view.corners)
+                    read_at = np.array([time for _, time, _ in light])
+                    add_samples(view.track, series[t], read_at, np.array([index for index, _, _ in light]))
+                    entry[2] = []
+                    if len(self._roi_views) == 1:
+                        self._paper_geometry(view, self._key_frame)
+            else:
+                add_samples(view.track, np.array(light, float), times, indices)
+                entry[2] = []
+            views.append(view)
+        return views
+
+    # ----- solves
+
+    def _frame(self, index: int, time: float, w: int, views) -> FramePose:
+        usable: list[View] = []
+        unknown = waiting = False
+        for view in views:
+            track = view.track
+            if view.corners is None or not np.isfinite(track.decoded_at) or time < track.decoded_at:
+                waiting |= track.status in (NOT_DECODED, USED, IDENTIFIED)
+                continue
+            if track.status not in (USED, IDENTIFIED):
+                unknown |= track.status in (NOT_IN_SITE, DISAGREES)
+                continue
+            if all(v.track.luminaire_id != track.luminaire_id for v in usable):
+                usable.append(view)
+        if not usable:
+            status = Status.UNKNOWN_LUMINAIRE if unknown else Status.NOT_DECODED if waiting else Status.NO_LUMINAIRE
+            return FramePose(index, time, status, None, (), w if views else -1)
+        usable.sort(key=lambda v: v.track.luminaire_id)
+        used = tuple(v.track.luminaire_id for v in usable)
+        key = (w, used)
+        result = self._cache.get(key)
+        if result is None:
+            result = self._cache[key] = self._solve(usable)
+        return FramePose(index, time, result.status, result, used, w)
+
+    def _solve(self, usable) -> PoseResult:
+        if len(usable) == 1:
+            view = usable[0]
+            luminaire = view.track.luminaire
+            order = p_order(luminaire)
+            points = np.where(view.hidden[order][:, None], np.nan, view.corners[order])
+            options = dict(self.options)
+            if self.sigma_px is not None:
+                options["sigma_px"] = self.sigma_px
+            try:
+                return solve(
+                    points, self.camera, luminaire, method=self.method, edge_lines=lines_for(order, view.lines), **options
+                )
+            except VlcposeError:
+                return _degenerate(points)
+        points = np.concatenate([v.corners[p_order(v.track.luminaire)] for v in usable])
+        world = np.concatenate([v.track.luminaire.vertices_world for v in usable])
+        position_sigma = 0.0 if self.site is None else self.site.position_sigma
+        sigma = POINTS_SIGMA_PX if self.sigma_px is None else self.sigma_px
+        return solve_points(
+            points, self.camera, world, sigma_px=sigma, world_sigma_m=position_sigma if position_sigma > 0 else None
+        )
+
+
+def _patch_sum(image, corner, origin) -> float:
+    """The summed light in the patch at `corner` (u, v) full-frame pixels of a region's image."""
+    r, c = int(round(corner[1])) - origin[0], int(round(corner[0])) - origin[1]
+    rows, cols = image.shape
+    if not (SIGNAL_RADIUS <= r < rows - SIGNAL_RADIUS and SIGNAL_RADIUS <= c < cols - SIGNAL_RADIUS):
+        return np.nan
+    return float(image[r - SIGNAL_RADIUS : r + SIGNAL_RADIUS + 1, c - SIGNAL_RADIUS : c + SIGNAL_RADIUS + 1].sum())
+
+
+def _degenerate(points) -> PoseResult:
+    nan = Pose._trusted(np.full((3, 3), np.nan), np.full(3, np.nan))
+    return PoseResult(nan, np.nan, False, Status.DEGENERATE, "none", np.asarray(points, float))
