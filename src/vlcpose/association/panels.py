@@ -1,6 +1,6 @@
 """A capture's luminaires tracked from window to window (`continue_tracks`), each track's
 transmitter light kept as a small series and decoded on its own as samples arrive
-(`add_samples`, `decode_new`), its id checked against the site (`identify`), or, undecoded,
+(`add_samples`, `decode_due`, `decode_new`), its id checked against the site (`identify`), or, undecoded,
 named by the site through the others' pose (`name_by_site`)."""
 
 from __future__ import annotations
@@ -23,10 +23,11 @@ GATE = 0.5  # a panel continues a track if its centre moved less than this times
 # MATCH_APART times as far.
 MATCH_PX = 3.0
 MATCH_APART = 3.0
-# A decode is tried on the last this many VLC frames' worth of a track's light: every frame
-# that ended since the last try lies whole in it, and the work per try stays bounded however
-# long the capture.
-TRY_FRAMES = 2.5
+# A decode is tried once this many VLC frames of new light arrived since the last try (before
+# the first decode; after it, once a whole frame did), on the light since a frame before the
+# last try, and OVERLAP frames more for the receiver's detrending at the edge.
+RETRY = 0.5
+OVERLAP = 0.1
 
 # A luminaire's status (`TrackReport.status`; their meanings: `vlcpose.status.MEANINGS`).
 USED, NOT_DECODED, NOT_IN_SITE = Status.USED, Status.NOT_DECODED, Status.NOT_IN_SITE
@@ -119,15 +120,26 @@ def add_samples(track: TrackReport, samples: np.ndarray, times: np.ndarray, fram
         track.sample_frames.append(np.asarray(frames, int)[keep])
 
 
+def decode_due(track: TrackReport, chip_rate: float) -> bool:
+    """Whether a decode try of the track's light is due: half a VLC frame of new light since the
+    last try before the first decode (so the first fix waits at most that), a whole one after."""
+    if not track.samples:
+        return False
+    period = FRAME_CHIPS / chip_rate
+    wait = (1.0 if np.isfinite(track.decoded_at) else RETRY) * period
+    return bool(track.sample_times[-1][-1] - track.tried_until >= wait)
+
+
 def decode_new(track: TrackReport, chip_rate: float) -> bool:
-    """The packets that ended since the last try, decoded from the last `TRY_FRAMES` VLC frames
-    of the track's light and added to its packets; the first one sets decoded_at. True if a
-    packet was added."""
+    """The packets that ended since the last try added to the track's packets, decoded from its
+    light since a VLC frame (at the slowest clock admitted) before that try; the first one sets
+    decoded_at. True if a packet was added. Each stretch of light is decoded about once, so the
+    work per try stays bounded however long the capture."""
     if not track.samples or track.sample_times[-1][-1] <= track.tried_until:
         return False
     period = FRAME_CHIPS / chip_rate
-    since = track.sample_times[-1][-1] - TRY_FRAMES * period * (1 + MAX_CLOCK_ERROR)
-    # Only the chunks that reach into the last TRY_FRAMES periods are joined.
+    since = track.tried_until - period * (1 + MAX_CLOCK_ERROR) - OVERLAP * period
+    # Only the chunks that reach past `since` are joined.
     first = len(track.sample_times) - 1
     while first > 0 and track.sample_times[first - 1][-1] >= since:
         first -= 1

@@ -42,6 +42,7 @@ from ..association.panels import (
     USED,
     add_samples,
     continue_tracks,
+    decode_due,
     decode_new,
     identify,
     name_by_site,
@@ -139,7 +140,9 @@ class Locator:
         self._w = 0  # the window being filled
         self._views: list[View] | None = None  # the latest completed window's
         self._view_window = -1
-        self._cache: dict = {}
+        self._cache: dict = {}  # (window, ids) -> PoseResult
+        self._pending: list = []  # (index, time, window, views) of frames waiting for a decode try
+        self._due: list = []  # the tracks a decode was tried on at the last window
         self._roi = key_frame is not None
         if self._roi:
             self._start_roi(np.asarray(key_frame))
@@ -169,8 +172,10 @@ class Locator:
         return out
 
     def finish(self) -> list[FramePose]:
-        """Complete the last, partial window: its frames' results."""
-        return self._complete() if self._held else []
+        """Complete the last, partial window and try every luminaire's light not yet decoded:
+        the results of the frames still waiting."""
+        out = self._complete(last=True) if self._held else []
+        return out + self._release(force=True)
 
     def located(self, frames, frame_count: int | None = None, window: int | None = None) -> Located:
         """`Located` of `frames` (FramePose, in order) with what this locator found; frame_count:
@@ -199,7 +204,7 @@ class Locator:
         panels = detect_luminaires(image)
         return [p for p in panels if self.mode is None or p.kind == self.mode]
 
-    def _complete(self) -> list[FramePose]:
+    def _complete(self, last: bool = False) -> list[FramePose]:
         held, self._held = self._held, []
         indices = np.array([h[0] for h in held])
         times = np.array([h[1] for h in held])
@@ -219,17 +224,38 @@ class Locator:
                 views.append(View(track, labelled, track.seen[-1][1]))
             if len(views) == 1 and views[0].corners is not None:
                 self._paper_geometry(views[0], maximum)
-        for view in views:
-            if decode_new(view.track, self.chip_rate) or view.track.status == NOT_DECODED:
-                identify(view.track, self.site)
-        if w != self._view_window:
-            self._cache = {}
-        frames = [self._frame(int(i), float(t), w, views) for i, t in zip(indices, times)]
-        if self.site is not None and self._name(w, views, frames):
-            self._cache = {}
+        self._due = [v.track for v in views if decode_due(v.track, self.chip_rate)]
+        for track in self._due:
+            decode_new(track, self.chip_rate)
+            identify(track, self.site)
+        if self.site is not None and any(v.track.status == NOT_DECODED for v in views):
             frames = [self._frame(int(i), float(t), w, views) for i, t in zip(indices, times)]
+            self._name(w, views, frames)
         self._views, self._view_window = views, w
-        return frames if self.geometry == "own-window" else []
+        if self.geometry == "previous":
+            self._cache = {k: v for k, v in self._cache.items() if k[0] == w}
+            return []
+        self._pending += [(int(i), float(t), w, views) for i, t in zip(indices, times)]
+        return self._release(force=last)
+
+    def _release(self, force: bool = False) -> list[FramePose]:
+        """The waiting frames solved, once no luminaire in view waits for a decode try: a try was
+        made now, or every one in view is decoded or has no light to try."""
+        if not self._pending:
+            return []
+        if force:
+            for track in self.tracks:
+                if track.samples and track.sample_times[-1][-1] > track.tried_until:
+                    decode_new(track, self.chip_rate)
+                    identify(track, self.site)
+        views = self._pending[-1][3]
+        waiting = [v for v in views if not np.isfinite(v.track.decoded_at) and v.track.samples]
+        if not (force or self._due or not waiting):
+            return []
+        pending, self._pending = self._pending, []
+        out = [self._frame(i, t, w, v) for i, t, w, v in pending]
+        self._cache = {k: v for k, v in self._cache.items() if k[0] == pending[-1][2]}
+        return out
 
     def _transmitter(self, images, panel) -> int:
         return transmitter_of(vertex_brightness(images, np.vstack([panel.corners, panel.centre]), self.origin))
