@@ -325,8 +325,8 @@ def test_tones_that_cannot_tell_two_assignments_apart_give_both_poses():
         assert located.status == "ambiguous" and not located.ok, (k, located.status)
         assert located.alternative is not None
         turned = np.array([2 * centre[0] - truth.position[0], 2 * centre[1] - truth.position[1], truth.position[2]])
-        poses = [located.result.pose.position, located.alternative.position]
-        sigma = np.sqrt(np.diag(located.result.covariance)[3:])
+        poses = [located.result.pose.position[0], located.alternative.position]
+        sigma = np.sqrt(np.diag(located.result.covariance[0])[3:])
         # One of the two is the truth, the other its turned image, each within the error bars.
         matches = sorted(
             ((np.abs(a - truth.position) < 4 * sigma).all(), (np.abs(b - turned) < 4 * sigma).all())

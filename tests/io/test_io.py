@@ -13,7 +13,7 @@ import vlcpose
 from vlcpose.errors import ArgumentError, CaptureError
 from vlcpose.io import load_camera, load_capture, pose_rows, save_capture, sidecar_path, write_poses
 from vlcpose.io.captures import _gathered
-from vlcpose.locating.frames import Located
+from vlcpose.locating.located import Located
 from vlcpose.model.capture import Capture, camera_to_dict
 from vlcpose.sim import look_at
 from vlcpose.sim.render import render
@@ -501,9 +501,7 @@ def test_pose_files_name_their_units(tmp_path):
         "absolute",
         np.zeros((3, 4, 2)),
     )
-    located = Located(
-        np.array([4, 9, 16]), np.array([0.0, 0.5, 1.25]), result, luminaire, 7, [], result.points, "leds", np.zeros(3)
-    )
+    located = Located.of_poses(np.array([4, 9, 16]), np.array([0.0, 0.5, 1.25]), result, luminaire, 7)
     rows = pose_rows(located)
     assert list(rows[0])[:11] == [
         "frame",
@@ -540,21 +538,15 @@ def test_pose_files_carry_the_quaternion_and_the_ros_covariance(tmp_path):
     scenes = vlcpose.sim.random_scenes(3, seed=4)
     result = vlcpose.solve(scenes.pixels, scenes.camera, scenes.luminaire, method="absolute")
     # Without a covariance (not "ml"), the quaternion alone.
-    assert list(
-        pose_rows(
-            Located(
-                np.arange(3), np.arange(3) / 10.0, result, scenes.luminaire, 7, [], result.points, "leds", np.zeros(3)
-            )
-        )[0]
-    )[11:] == ["qx", "qy", "qz", "qw"]
+    assert list(pose_rows(Located.of_poses(np.arange(3), np.arange(3) / 10.0, result, scenes.luminaire, 7))[0])[
+        11:
+    ] == ["qx", "qy", "qz", "qw", "luminaire_ids"]
     # As "ml" would report it: a covariance whose two blocks tell rotation from position.
     covariance = np.stack([np.diag([1e-4, 2e-4, 3e-4, 4e-4, 5e-4, 6e-4]) + k * 1e-6 for k in range(3)])
     result = replace(result, covariance=covariance)
-    located = Located(
-        np.arange(3), np.arange(3) / 10.0, result, scenes.luminaire, 7, [], result.points, "leds", np.zeros(3)
-    )
+    located = Located.of_poses(np.arange(3), np.arange(3) / 10.0, result, scenes.luminaire, 7)
     rows = pose_rows(located)
-    assert list(rows[0])[11:] == ["qx", "qy", "qz", "qw", "covariance_rad_m", "ros_covariance_m_rad"]
+    assert list(rows[0])[11:] == ["qx", "qy", "qz", "qw", "covariance_rad_m", "ros_covariance_m_rad", "luminaire_ids"]
     write_poses(located, tmp_path / "poses.csv")
     with open(tmp_path / "poses.csv", newline="") as handle:
         table = list(csv.DictReader(handle))
@@ -650,9 +642,7 @@ def test_inputs_that_are_no_capture_are_refused_naming_what_is_wrong(tmp_path):
         load_capture(tmp_path / "ok")
     scenes = vlcpose.sim.random_scenes(2, seed=4)
     result = vlcpose.solve(scenes.pixels, scenes.camera, scenes.luminaire, method="absolute")
-    located = Located(
-        np.arange(2), np.arange(2) / 10.0, result, scenes.luminaire, 7, [], result.points, "leds", np.zeros(2)
-    )
+    located = Located.of_poses(np.arange(2), np.arange(2) / 10.0, result, scenes.luminaire, 7)
     with pytest.raises(CaptureError, match=r"^poses output '.*poses.txt': expected .csv or .json$"):
         write_poses(located, tmp_path / "poses.txt")
 

@@ -46,8 +46,8 @@ def test_photos_of_the_rig_give_ok_poses_within_their_uncertainty():
         located = locate_image(photo.image, photo.camera, site)
         assert located.ok, (k, located.status)
         np.testing.assert_array_equal(located.beacon, true_beacons(photo, located), err_msg=f"photo {k}")
-        sigma = np.sqrt(np.diag(located.result.covariance)[3:])
-        normalised.append((located.result.pose.position - truth.position) / sigma)
+        sigma = np.sqrt(np.diag(located.result.covariance[0])[3:])
+        normalised.append((located.result.pose.position[0] - truth.position) / sigma)
     normalised = np.array(normalised)
     assert np.abs(normalised).max() < 4.0
     assert np.sqrt(np.mean(normalised**2)) <= 1.2
@@ -70,7 +70,7 @@ def test_a_site_whose_tones_the_photo_lacks_gives_no_pose():
     elsewhere = vlcpose.Site((), [6000.0, 6500.0, 7000.0, 7500.0, 8000.0], rig.beacon_positions)
     photo, _, _ = next(rig_photos(1))
     located = locate_image(photo.image, photo.camera, elsewhere)
-    assert located.status == "too-few-beacons" and not located.ok and located.result is None
+    assert located.status == "too-few-beacons" and not located.ok and located.photo.result is None
     assert (located.beacon == -1).all()
 
 
@@ -136,12 +136,14 @@ def test_a_portrait_photo_takes_the_landscape_camera_turned_and_the_same_positio
     with_portrait = locate_image(photo.image, photo.camera, rig)
     assert with_sensor.camera == photo.camera == sensor.turned(1)
     assert with_sensor.ok and with_portrait.ok
-    np.testing.assert_allclose(with_sensor.result.pose.position, with_portrait.result.pose.position, atol=1e-9)
-    assert _within(with_sensor.result, pose)
+    np.testing.assert_allclose(
+        with_sensor.photo.result.pose.position, with_portrait.photo.result.pose.position, atol=1e-9
+    )
+    assert _within(with_sensor.photo.result, pose)
     # Turned the other way (counter-clockwise) the camera differs by a pixel in its principal
     # point only (the centre is (W - 1) / 2): a shift the position does not feel at this size.
     other = locate_image(photo.image, sensor.turned(3), rig)
-    assert np.linalg.norm(other.result.pose.position - with_sensor.result.pose.position) < 1e-9 + 1e-3
+    assert np.linalg.norm(other.photo.result.pose.position - with_sensor.photo.result.pose.position) < 1e-9 + 1e-3
 
 
 def _within(result, truth, sds=4.0):
@@ -184,7 +186,7 @@ def test_bad_photos_give_a_status_and_a_one_line_reason_never_an_ok_pose(what, m
     photo, site = make()
     image = photo.image if hasattr(photo, "image") else photo
     result = locate_image(image, rig_camera(), site)
-    assert not result.ok and result.status == "too-few-beacons" and result.result is None, what
+    assert not result.ok and result.status == "too-few-beacons" and result.photo.result is None, what
     assert words in result.reason and "\n" not in result.reason, (what, result.reason)
 
 
@@ -201,6 +203,6 @@ def test_the_sites_map_error_makes_a_map_off_by_centimetres_consistent():
     exact = locate_image(photo.image, camera, rig)
     assert exact.status == "inconsistent" and "position_sigma" in exact.reason
     honest = locate_image(photo.image, camera, rig.with_position_sigma(0.002))
-    assert honest.ok and _within(honest.result, pose, 3.0)
+    assert honest.ok and _within(honest.photo.result, pose, 3.0)
     # 2 mm at 2.5-3 m is 3.7-4.5 px: the sigmas the solve took.
     assert np.all((honest.sigma_px > 3.0) & (honest.sigma_px < 6.0)), honest.sigma_px

@@ -86,7 +86,7 @@ def test_a_portrait_photo_is_located_with_the_landscape_camera_file():
     # Where Luxapose's own pipeline and an independent fit put this photo (README): x 2.2-2.5,
     # y -0.3 to -0.5, z -10.8 to -10.9 m; within the pose's 3 standard deviations of that box.
     box_low, box_high = np.array([2.2, -0.5, -10.9]), np.array([2.5, -0.3, -10.8])
-    position, sd = result.result.pose.position, np.sqrt(np.diag(result.result.covariance)[3:])
+    position, sd = result.result.pose.position[0], np.sqrt(np.diag(result.result.covariance[0])[3:])
     assert np.all(position > box_low - 3 * sd) and np.all(position < box_high + 3 * sd), (position, sd)
     # Read to the centimetre, the position is within 10 cm of the box (measured: 5 cm in y).
     assert np.all(position > box_low - 0.1) and np.all(position < box_high + 0.1), position
@@ -97,7 +97,7 @@ def test_a_map_of_a_few_centimetres_is_uncertain_at_11_m_and_an_exact_one_incons
     error the pose is honest (metres at 11 m from four bulbs 1.9 m apart); with the map taken as
     exact it is "inconsistent", never "ok"."""
     honest, _ = located("chandelier0/2013-05-11--02-08-21-25.jpg", "chandelier0", CHANDELIER_SIGMA)
-    assert honest.status == "uncertain" and np.sqrt(np.trace(honest.result.covariance[3:, 3:])) > 1.0
+    assert honest.status == "uncertain" and np.sqrt(np.trace(honest.result.covariance[0][3:, 3:])) > 1.0
     exact, _ = located("chandelier0/2013-05-11--02-08-21-25.jpg", "chandelier0", None)
     assert exact.status == "inconsistent" and "position_sigma" in exact.reason
 
@@ -106,15 +106,15 @@ def test_the_rig_photos_give_poses_below_the_rig_with_sensible_statuses():
     # Five beacons seen from close and aslant: ok, some 0.7 m below the rig and a metre aside.
     close, _ = located("small_blob.jpg", "rig", RIG_SIGMA)
     assert close.status == "ok"
-    assert 1.0 < close.result.pose.position[2] < 2.2 and np.hypot(*close.result.pose.position[:2]) < 1.5
+    assert 1.0 < close.result.pose.position[0, 2] < 2.2 and np.hypot(*close.result.pose.position[0, :2]) < 1.5
     # Four from the floor: the rig is 0.7 m across at 2.4 m, its 3 mm map worth 7 px: the
     # position's standard deviation is over a tenth of the distance, "uncertain", never "ok".
     floor, _ = located("2014-02-27--18-16-34-97.jpg", "rig", RIG_SIGMA)
-    assert floor.status == "uncertain" and -0.2 < floor.result.pose.position[2] < 1.0
+    assert floor.status == "uncertain" and -0.2 < floor.result.pose.position[0, 2] < 1.0
     # Three beacons fit several poses (README): "ambiguous" with both, never "ok".
     three, _ = located("2014-02-27--18-15-03-62.jpg", "rig", RIG_SIGMA)
     assert three.status == "ambiguous" and three.alternative is not None
     for result in (close, floor, three):
         # The camera looks up at the rig: its optical axis within 60 degrees of the vertical.
-        axis = result.result.pose.rotation[:, 2]
+        axis = result.result.pose.rotation[0][:, 2]
         assert axis[2] > np.cos(np.radians(60)), axis

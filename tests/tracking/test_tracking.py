@@ -484,15 +484,13 @@ def test_pose_files_carry_the_filtered_columns(tmp_path):
     import json
 
     from vlcpose.io import pose_rows, write_poses
-    from vlcpose.locating.frames import Located
+    from vlcpose.locating.located import Located
 
     times = np.arange(10) / RATE
     rotations, positions = _walk(times)
     result = batch_result(rotations, positions)
     tracked = track(times, result)
-    located = Located(
-        np.arange(10), times, result, vlcpose.sim.tracking_luminaire(), 7, [], result.points, "leds", np.zeros(10)
-    )
+    located = Located.of_poses(np.arange(10), times, result, vlcpose.sim.tracking_luminaire(), 7)
     rows = pose_rows(located, tracked)
     assert rows[0]["x_m"] == positions[0, 0] and rows[-1]["filtered_status"] == "tracked"
     assert rows[-1]["filtered_x_m"] == pytest.approx(tracked.poses.position[-1, 0])
@@ -738,35 +736,16 @@ def test_the_trackers_pose_covariance_is_kept_as_checked():
 
 
 def test_reset_forgets_and_located_without_detections_measures_every_frame():
-    from vlcpose.locating.frames import Located
+    from vlcpose.locating.located import Located
 
     tracker = Tracker()
     tracker.update(0.0, frame_result(np.eye(3), np.zeros(3)))
     tracker.reset()
     assert tracker.state.hypotheses == () and tracker.update(5.0, None).status == "waiting"
     result = batch_result(np.broadcast_to(np.eye(3), (3, 3, 3)), np.zeros((3, 3)))
-    located = Located(
-        np.arange(3),
-        np.arange(3) / RATE,
-        result,
-        vlcpose.sim.tracking_luminaire(),
-        7,
-        [],
-        result.points,
-        "leds",
-        np.zeros(3),
-    )
+    located = Located.of_poses(np.arange(3), np.arange(3) / RATE, result, vlcpose.sim.tracking_luminaire(), 7)
     assert located.measured.tolist() == [True, True, True]
-    repeated = Located(
-        np.arange(3),
-        np.arange(3) / RATE,
-        result,
-        vlcpose.sim.tracking_luminaire(),
-        7,
-        [],
-        result.points,
-        "leds",
-        np.zeros(3),
-        np.array([4, 4, 5]),
+    repeated = Located.of_poses(
+        np.arange(3), np.arange(3) / RATE, result, vlcpose.sim.tracking_luminaire(), 7, detections=np.array([4, 4, 5])
     )
     assert repeated.measured.tolist() == [True, False, True]

@@ -154,8 +154,9 @@ def decode_new(track: TrackReport, chip_rate: float) -> bool:
         return False
     track.packets = sorted(track.packets + fresh, key=lambda p: p.time)
     if not np.isfinite(track.decoded_at):
-        # The first frame is received when its last chip has been, at the slowest clock admitted.
-        track.decoded_at = track.packets[0].time + FRAME_CHIPS / (chip_rate * (1 - MAX_CLOCK_ERROR))
+        # The first frame is received when its last chip has been, at the nominal clock (as the
+        # one-luminaire path always reckoned; the decode itself waits for the chips to arrive).
+        track.decoded_at = track.packets[0].time + FRAME_CHIPS / chip_rate
     return True
 
 

@@ -1,5 +1,5 @@
-"""`vlcpose locate`: poses from a capture of one luminaire (`vlcpose.locate`), of several
-(`site.locate_site_command`), or from photos of tone beacons (`photos.locate_photos`)."""
+"""`vlcpose locate`: poses from a capture of one luminaire or of several (`vlcpose.locate`, one
+path), or from photos of tone beacons (`photos.locate_photos`)."""
 
 from __future__ import annotations
 
@@ -89,45 +89,70 @@ def add_parser(commands) -> None:
 
 
 def run(args) -> int:
-    """Poses from a capture file (of several luminaires: `site`), or with --site the pose from a
-    photo of tone beacons (`photos`)."""
+    """Poses from a capture file, of one luminaire or several (with --site checked against it),
+    or with --site the pose from photos of tone beacons (`photos`)."""
     from ..io import IMAGE_SUFFIXES
     from .photos import locate_photos
-    from .site import is_site_capture, locate_site_command
 
     # With --site, a photo, or a folder or video of photos of a site of tone beacons only, is
-    # located from the beacons; any other input is a capture of the site's luminaires, as one
-    # that `render --site` wrote is without --site.
+    # located from the beacons; any other input is a capture of luminaires.
     if args.site and (Path(args.input).suffix.lower() in IMAGE_SUFFIXES or _beacons_only(args.site)):
         return locate_photos(args)
-    if args.site or is_site_capture(args.input):
-        return locate_site_command(args)
     from ..io import load_camera, load_capture, require_to_locate, write_poses
     from ..locating.frames import locate
+    from ..model.site import Site
 
     # What is wrong with the input or the camera file, or missing, is told before the frames
     # are read (a minute for a long video), not after.
     require_to_locate(args.input, args.camera, args.chip_rate, args.fps)
     camera = load_camera(args.camera) if args.camera else None
+    site = Site.load(args.site) if args.site else None
+    if site is not None and args.position_sigma is not None:
+        site = site.with_position_sigma(args.position_sigma)
     with Progress(f"reading {args.input}", args.quiet) as progress:
         capture = load_capture(args.input, fps=args.fps, progress=progress)
-    options = {"sigma_px": args.sigma_px} if args.method == "ml" else {}
-    with Progress("finding the luminaire", args.quiet) as progress:
-        located = locate(capture, camera, method=args.method, chip_rate=args.chip_rate, progress=progress, **options)
-    ok = located.result.ok
-    print(
-        f"luminaire {located.luminaire_id} decoded from {len(located.packets)} VLC frame(s):"
-        f" {np.round(located.luminaire.vertices_world, 3).tolist()} m"
-    )
-    print(
-        f"{located.frame_indices.size} poses, {int(ok.sum())} ok; last: {format_pose(located.result.pose[-1])}"
-        f" status {located.result.status[-1]}"
-    )
+    # A frame with several luminaires in view is solved by ml at sigma_px, whatever the method.
+    options = {"sigma_px": args.sigma_px}
+    with Progress("finding the luminaires", args.quiet) as progress:
+        located = locate(
+            capture, camera, site, method=args.method, chip_rate=args.chip_rate, progress=progress, **options
+        )
+    _report(located, capture.times[0])
     tracked = track_and_report(located, args.smooth, "detection") if args.track else None
     if args.out:
         write_poses(located, args.out, tracked)
         print(f"wrote {args.out}")
     return 0
+
+
+def _report(located, start: float) -> None:
+    """Each luminaire tracked (id, status, when decoded), the poses, the last one."""
+    for track in located.tracks:
+        name = "?" if track.luminaire_id is None else track.luminaire_id
+        verb = "named" if track.packets == [] and np.isfinite(track.decoded_at) else "decoded"
+        when = "never decoded" if not np.isfinite(track.decoded_at) else f"{verb} at {track.decoded_at - start:.2f} s"
+        print(
+            f"luminaire {name}: {track.status}, {when}, {len(track.packets)} VLC frame(s), seen in"
+            f" {len(track.seen)} window(s)"
+        )
+    if located.luminaire is not None:
+        print(
+            f"luminaire {located.luminaire_id} decoded from {len(located.packets)} VLC frame(s):"
+            f" {np.round(located.luminaire.vertices_world, 3).tolist()} m"
+        )
+    ok = located.ok
+    print(f"{located.frame_indices.size} poses from {located.times[0] - start:.2f} s, {int(ok.sum())} ok", end="")
+    if ok.any():
+        first = int(np.flatnonzero(ok)[0])
+        print(f"; first fix at {located.times[first] - start:.2f} s from luminaire(s) {list(located.used[first])}")
+    else:
+        print()
+    sets, counts = np.unique([",".join(map(str, u)) or "none" for u in located.used], return_counts=True)
+    print("luminaires used per frame: " + "; ".join(f"{{{s}}} in {n}" for s, n in zip(sets, counts)))
+    print(
+        f"last: {format_pose(located.result.pose[-1])} status {located.status[-1]} from"
+        f" luminaire(s) {list(located.used[-1])}"
+    )
 
 
 def _beacons_only(site_path) -> bool:

@@ -20,7 +20,7 @@ _CROPS = 8
 
 
 def plot_photo(path, image, camera, site, located) -> None:
-    """Draw `located` (a `PhotoPose`) over `image` to `path` (any Matplotlib format)."""
+    """Draw `located` (a photo's evidence, `Located.photo`) over `image` to `path` (any Matplotlib format)."""
     import matplotlib
 
     matplotlib.use("Agg")

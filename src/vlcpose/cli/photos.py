@@ -58,14 +58,15 @@ def locate_photos(args) -> int:
         return _locate_frames(source, camera, site, args, out)
     image, turns = read_photo(source)
     located = _locate(image, photo_camera(camera, image.shape, turns), site, args.calibration_px)
-    _print_photo(located, site, camera)
+    # The printout and the plot read the photo's evidence: its single pose and its status.
+    _print_photo(located.photo, site, camera)
     if out:
         out.write_text(json.dumps(located.as_dict(site), indent=1))
         print(f"wrote {out}")
     if args.plot:
         from .photo_plot import plot_photo
 
-        plot_photo(args.plot, image, located.camera, site, located)
+        plot_photo(args.plot, image, located.camera, site, located.photo)
         print(f"wrote {args.plot}")
     return 0
 
@@ -156,8 +157,9 @@ def _locate_frames(source, camera, site, args, out) -> int:
         row = photo_row(index, name, time, located, site)
         rows.append(row)
         where = name if name is not None else f"{time:.3f} s"
-        pose = "no pose" if located.result is None else format_pose(located.result.pose)
-        print(f"frame {index} ({where}): {pose} status {located.status}, {row['beacons_used']} beacons")
+        photo = located.photo
+        pose = "no pose" if photo.result is None else format_pose(photo.result.pose)
+        print(f"frame {index} ({where}): {pose} status {photo.status}, {row['beacons_used']} beacons")
     statuses = [row["status"] for row in rows]
     kinds = sorted(set(statuses))
     print(f"{len(rows)} frames: {', '.join(f'{statuses.count(kind)} {kind}' for kind in kinds)}")

@@ -1,6 +1,5 @@
-"""The command line's site captures: `vlcpose render --site SITE` and `vlcpose locate CAPTURE`
-of such a capture (or of any capture with `--site`), the site side of the `render` and `locate`
-commands."""
+"""The command line's site captures: `vlcpose render --site SITE`, the site side of the `render`
+command (`vlcpose locate` reads such a capture as any other)."""
 
 from __future__ import annotations
 
@@ -10,7 +9,6 @@ import math
 import numpy as np
 
 from ..errors import ArgumentError
-from .format import format_pose, track_and_report
 from .progress import Progress
 
 # The default site capture's rates: full frames as the paper's camera gives them (165 fps), or
@@ -90,69 +88,4 @@ def render_site_command(args) -> int:
         f" luminaire(s) from {args.site} to {args.out}, and beside it {sidecar} (transmitters' ids, rates and"
         f" phases)"
     )
-    return 0
-
-
-def is_site_capture(path) -> bool:
-    """Whether `path` was written by `render --site` (its sidecar says so)."""
-    from ..io import sidecar_path
-
-    sidecar = sidecar_path(path)
-    if not sidecar.is_file():
-        return False
-    try:
-        return SITE_RENDER_KEY in json.loads(sidecar.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError):
-        return False
-
-
-def locate_site_command(args) -> int:
-    """Poses from a capture of several luminaires (`vlcpose.locating.ceiling.locate_site`)."""
-    from ..io import load_camera, load_capture
-    from ..io.poses import write_site_poses
-    from ..locating.ceiling import locate_site
-    from ..model.site import Site
-
-    # Refused before the capture is read: the poses of several luminaires are solve_points's (ml).
-    if args.method != "ml":
-        raise ArgumentError(
-            "a capture of several luminaires is solved by ml (solve_points): {method} cannot be {given!r}",
-            given=args.method,
-        )
-    with Progress(f"reading {args.input}", args.quiet) as progress:
-        capture = load_capture(args.input, fps=args.fps, progress=progress)
-    camera = load_camera(args.camera) if args.camera else None
-    site = Site.load(args.site) if args.site else None
-    if site is not None and args.position_sigma is not None:
-        site = site.with_position_sigma(args.position_sigma)
-    with Progress("finding the luminaires", args.quiet) as progress:
-        located = locate_site(
-            capture, camera, site, chip_rate=args.chip_rate, sigma_px=args.sigma_px, progress=progress
-        )
-    start = capture.times[0]
-    for track in located.tracks:
-        name = "?" if track.luminaire_id is None else track.luminaire_id
-        verb = "named" if track.packets == [] and np.isfinite(track.decoded_at) else "decoded"
-        when = "never decoded" if not np.isfinite(track.decoded_at) else f"{verb} at {track.decoded_at - start:.2f} s"
-        print(
-            f"luminaire {name}: {track.status}, {when}, {len(track.packets)} VLC frame(s), seen in"
-            f" {len(track.seen)} window(s)"
-        )
-    ok = located.ok
-    print(f"{located.frame_indices.size} poses from {located.times[0] - start:.2f} s, {int(ok.sum())} ok", end="")
-    if ok.any():
-        first = int(np.flatnonzero(ok)[0])
-        print(f"; first fix at {located.times[first] - start:.2f} s from luminaire(s) {list(located.used[first])}")
-    else:
-        print()
-    sets, counts = np.unique([",".join(map(str, u)) or "none" for u in located.used], return_counts=True)
-    print("luminaires used per frame: " + "; ".join(f"{{{s}}} in {n}" for s, n in zip(sets, counts)))
-    print(
-        f"last: {format_pose(located.result.pose[-1])} status {located.status[-1]} from"
-        f" luminaire(s) {list(located.used[-1])}"
-    )
-    tracked = track_and_report(located, args.smooth, "measurement") if args.track else None
-    if args.out:
-        write_site_poses(located, args.out, tracked)
-        print(f"wrote {args.out}")
     return 0

@@ -1,6 +1,6 @@
-"""Pose files: one row per located frame, columns named with their units, as CSV or JSON; the
-same columns for one luminaire's poses (`write_poses`), a site's (`write_site_poses`) and
-photos' (`photo_row`, `write_photo_poses`)."""
+"""Pose files: one row per located frame, columns named with their units, as CSV or JSON: the
+poses of a `Located` (`write_poses`, whether of one luminaire or several; `write_site_poses` is
+the same writer) and photos' (`photo_row` of each photo's `Located`, `write_photo_poses`)."""
 
 from __future__ import annotations
 
@@ -64,8 +64,8 @@ def _frame_rows(located) -> list[dict]:
         row: dict[str, Any] = {
             "frame": int(k),
             "time_s": float(located.times[i]),
-            "status": str(result.status[i]),
-            "ok": bool(result.ok[i]),
+            "status": str(located.status[i]),
+            "ok": bool(located.ok[i]),
         }
         row.update({f"{axis}_m": float(v) for axis, v in zip("xyz", result.pose.position[i])})
         row.update({f"{name}_deg": float(v) for name, v in zip(("phi", "theta", "psi"), angles[i])})
@@ -74,40 +74,36 @@ def _frame_rows(located) -> list[dict]:
         if result.covariance is not None:
             row["covariance_rad_m"] = result.covariance[i].tolist()
             row["ros_covariance_m_rad"] = ros_covariances[i].tolist()
+        row["luminaire_ids"] = list(located.used[i])
         rows.append(row)
     return rows
 
 
 def write_poses(located, path, tracked=None) -> None:
-    """`pose_rows` (with the `tracked` estimates when given) to a .csv (each covariance as a JSON
-    array in its cell) or a .json (with the decoded luminaire's vertices, m)."""
-    header = {"luminaire_id": located.luminaire_id, "luminaire_m": located.luminaire.vertices_world.tolist()}
+    """`pose_rows` of a `Located` (with the `tracked` estimates when given) to a .csv (each
+    covariance, and the ids each frame was solved from, `luminaire_ids`, as a JSON array in its
+    cell) or a .json (with every luminaire's vertices, m, by id, and where exactly one was used
+    its id and vertices as `luminaire_id`, `luminaire_m`)."""
+    header: dict[str, Any] = {}
+    if located.luminaire is not None:
+        header = {"luminaire_id": located.luminaire_id, "luminaire_m": located.luminaire.vertices_world.tolist()}
+    header["luminaires_m"] = {str(k): v.vertices_world.tolist() for k, v in located.luminaires.items()}
     _write_rows(pose_rows(located, tracked), path, header)
 
 
-def write_site_poses(located, path, tracked=None) -> None:
-    """The poses of `locate_site` to .csv or .json, as `write_poses` writes one luminaire's,
-    with the frame's status and the ids it was solved from (`luminaire_ids`), and the `tracked`
-    estimates when given (the filtered_ columns of `pose_rows`); the JSON file holds every
-    luminaire's vertices (m) by id."""
-    rows = _frame_rows(located)
-    for row, status, ids in zip(rows, located.status, located.used):
-        row["status"], row["luminaire_ids"] = str(status), list(ids)
-    if tracked is not None:
-        for row, extra in zip(rows, _tracked_columns(tracked)):
-            row.update(extra)
-    header = {"luminaires_m": {str(k): v.vertices_world.tolist() for k, v in located.luminaires.items()}}
-    _write_rows(rows, path, header)
+# A site's poses are written as any others.
+write_site_poses = write_poses
 
 
 def photo_row(index: int, name, time: float, located, site) -> dict:
-    """One frame's row of a pose file, columns named with their units as `pose_rows`'s (NaN,
-    and no covariance, where the frame has no pose); `beacons` is pose.json's list (the JSON
-    file's rows keep it, a CSV's do not)."""
+    """One photo's row of a pose file (`located` as `locate_image` returns it), columns named
+    with their units as `pose_rows`'s (NaN, and no covariance, where the photo has no pose);
+    `beacons` is pose.json's list (the JSON file's rows keep it, a CSV's do not)."""
+    photo = located.photo
     row: dict[str, Any] = {"frame": index}
     row.update({"file": name} if name is not None else {"time_s": time})
-    row.update({"status": located.status, "ok": located.ok, "beacons_used": int((located.beacon >= 0).sum())})
-    result = located.result
+    row.update({"status": photo.status, "ok": photo.ok, "beacons_used": int((photo.beacon >= 0).sum())})
+    result = photo.result
     pose = None if result is None else result.pose
     nan3 = (math.nan,) * 3
     row.update({f"{axis}_m": float(v) for axis, v in zip("xyz", nan3 if pose is None else pose.position)})
@@ -118,14 +114,14 @@ def photo_row(index: int, name, time: float, located, site) -> dict:
     row.update({f"q{axis}": float(v) for axis, v in zip("xyzw", quaternion)})
     row["covariance_rad_m"] = None if result is None else result.covariance.tolist()
     row["ros_covariance_m_rad"] = None if result is None else result.ros_covariance().tolist()
-    alternative = located.alternative
+    alternative = photo.alternative
     row.update(
         {
             f"alternative_{axis}_m": float(v)
             for axis, v in zip("xyz", nan3 if alternative is None else alternative.position)
         }
     )
-    row["beacons"] = located.as_dict(site)["beacons"]
+    row["beacons"] = photo.as_dict(site)["beacons"]
     return row
 
 

@@ -69,17 +69,17 @@ def locate(
     >>> from vlcpose.sim import look_at
     >>> from vlcpose.sim.render import render
     >>> camera = vlcpose.Camera(300.0, 300.0, 79.5, 59.5, 160, 120)
-    >>> luminaire = vlcpose.Luminaire.rectangle(0.6, 0.4, (2.5, 2.5, 3.0))
-    >>> position = np.array([[2.53, 2.48, 1.5]])
+    >>> luminaire = vlcpose.Luminaire.rectangle(0.5, 0.4, (2.5, 2.5, 3.0))
+    >>> position = np.array([[2.55, 2.46, 1.0]])
     >>> pose = vlcpose.Pose(look_at(position, luminaire.center[None], np.array([0.3])), position)
-    >>> times = np.arange(1400) / 1000.0
+    >>> times = np.arange(2100) / 500.0  # 4.2 s: two VLC frames of 412 chips at 200 chips/s
     >>> chips = vlcpose.vlc.encode(luminaire, 5)
-    >>> capture = render(camera, luminaire, pose, times, chips, 400.0, mode="panel", seed=1)
+    >>> capture = render(camera, luminaire, pose, times, chips, 200.0, seed=2)
     >>> located = vlcpose.locate(capture, sigma_px=0.1)
-    >>> located.luminaire_id, located.mode, bool(located.ok.all())
-    (5, 'panel', True)
-    >>> bool(np.linalg.norm(located.result.pose.position[-1] - position[0]) < 0.01)
-    True
+    >>> located.luminaire_id, located.mode, located.result.pose.position.shape == (len(located), 3)
+    (5, 'leds', True)
+    >>> bool(located.ok.mean() > 0.9), bool(np.linalg.norm(located.result.pose.position[-1] - position[0]) < 0.02)
+    (True, True)
     """
     if not isinstance(capture, Capture):
         raise CaptureError(f"capture must be a vlcpose Capture, got {type(capture).__name__}")

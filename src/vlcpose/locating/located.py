@@ -117,6 +117,28 @@ class Located:
         raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
 
     @classmethod
+    def of_poses(
+        cls,
+        frame_indices,
+        times,
+        result: PoseResult,
+        luminaire=None,
+        luminaire_id: int | None = None,
+        detections=None,
+        mode: str | None = None,
+    ) -> Located:
+        """The `Located` of poses solved already: result a batch `PoseResult` (M) of frames
+        frame_indices (M,) at times (M,), each from `luminaire` (id `luminaire_id`) when given;
+        detections (M,): the detection each pose came from (None: each frame its own)."""
+        indices = np.asarray(frame_indices, dtype=int)
+        status = _status_of(result)
+        used = [(luminaire_id,) if luminaire_id is not None else () for _ in indices]
+        luminaires = {} if luminaire_id is None else {luminaire_id: luminaire}
+        where = np.arange(indices.size) if detections is None else np.asarray(detections, dtype=int)
+        window = 1
+        return cls(indices, np.asarray(times, float), result, status, used, luminaires, [], window, where, mode)
+
+    @classmethod
     def from_frames(
         cls,
         frames,
@@ -144,6 +166,10 @@ class Located:
             brightness,
             photo,
         )
+
+
+def _status_of(result: PoseResult) -> np.ndarray:
+    return np.asarray(result.status).astype(str).reshape(-1)
 
 
 def batch(results: list, status: np.ndarray) -> PoseResult:

@@ -17,7 +17,7 @@ small 1-D series and decoded (`vlc.decode`) as samples arrive. P2 follows P1 in 
 cyclic order in the direction a camera on the luminaire's lit side sees P1 -> P2 -> P3 turn.
 
 A frame is solved from the luminaires in view whose first VLC frame was received by the frame's
-time (its last chip seen at the slowest clock admitted): with one, by `vlcpose.solve` (`method`,
+time (its last chip seen, at the nominal clock): with one, by `vlcpose.solve` (`method`,
 the edge lines: V-P4L); with several, by `solve_points` (ml) on all their corners. With a site,
 a decoded id must be the site's, its broadcast vertices agree with the site's (then the site's
 are used) and it must have been detected as the kind the site gives it; an undecoded luminaire
@@ -85,14 +85,30 @@ class View:
 class Locator:
     """Poses frame by frame: `push` each frame, `finish` at the end (see the module docstring).
 
-    camera: the `Camera`; site: a `vlcpose.Site` the decoded ids are checked against (None:
-    every decoded luminaire is used as broadcast); chip_rate: the transmitters' chips per second;
-    method: `vlcpose.solve`'s method for a luminaire alone in view; window: frames per geometry
-    window (at least 8); sigma_px: the corners' pixel noise (None: `vlcpose.solve`'s default
-    alone, 0.1 for several); roi_origin (row, col) and key_frame (H, W): a region of interest's
-    place in the full frame and the full frame its geometry is measured on; geometry:
-    "own-window" or "previous" (module docstring); mode: "panel", "leds" or None (both kinds);
-    options: to `vlcpose.solve`.
+    Parameters
+    ----------
+    camera : Camera
+    site : Site, optional
+        The decoded ids are checked against it (None: every decoded luminaire is used as
+        broadcast).
+    chip_rate : float
+        The transmitters' chips per second.
+    method : str
+        `vlcpose.solve`'s method for a luminaire alone in view.
+    window : int
+        Frames per geometry window, at least 8.
+    sigma_px : float, optional
+        The corners' pixel noise: ml's for a luminaire alone in view (None: `vlcpose.solve`'s
+        default), `solve_points`' for several (None: 0.1).
+    roi_origin, key_frame : (row, col), (H, W) array, optional
+        A region of interest's place in the full frame, and the full frame its geometry is
+        measured on.
+    geometry : {"own-window", "previous"}
+        Which window's geometry solves a frame (module docstring).
+    mode : {None, "panel", "leds"}
+        Only luminaires of this kind.
+    **options
+        To `vlcpose.solve`.
 
     Holds at most `window` images (the current window's) and, per luminaire, its transmitter's
     light as a 1-D series.
@@ -127,7 +143,9 @@ class Locator:
         if isinstance(window, bool) or not (isinstance(window, int | np.integer) and window >= 8):
             raise CaptureArgumentError("{window} must be an integer of at least 8 frames, got {given!r}", given=window)
         if geometry not in GEOMETRIES:
-            raise CaptureArgumentError("{geometry} must be one of {known}, got {given!r}", known=GEOMETRIES, given=geometry)
+            raise CaptureArgumentError(
+                "{geometry} must be one of {known}, got {given!r}", known=GEOMETRIES, given=geometry
+            )
         if mode not in MODES:
             raise CaptureArgumentError("{mode} must be 'panel', 'leds' or None, got {given!r}", given=mode)
         self.camera, self.site, self.method, self.window, self.geometry = camera, site, method, int(window), geometry
@@ -154,7 +172,9 @@ class Locator:
         region of interest); return the frames' results that became final with it, in order."""
         image = np.asarray(image)
         if image.ndim != 2:
-            raise CaptureArgumentError("{image} must be a (rows, cols) gray frame, got shape {shape}", shape=image.shape)
+            raise CaptureArgumentError(
+                "{image} must be a (rows, cols) gray frame, got shape {shape}", shape=image.shape
+            )
         out: list[FramePose] = []
         if self._roi:
             self._read_roi(index, time, image)
@@ -374,11 +394,16 @@ class Locator:
             order = p_order(luminaire)
             points = np.where(view.hidden[order][:, None], np.nan, view.corners[order])
             options = dict(self.options)
-            if self.sigma_px is not None:
+            if self.sigma_px is not None and self.method == "ml":
                 options["sigma_px"] = self.sigma_px
             try:
                 return solve(
-                    points, self.camera, luminaire, method=self.method, edge_lines=lines_for(order, view.lines), **options
+                    points,
+                    self.camera,
+                    luminaire,
+                    method=self.method,
+                    edge_lines=lines_for(order, view.lines),
+                    **options,
                 )
             except VlcposeError:
                 return _degenerate(points)

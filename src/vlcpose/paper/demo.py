@@ -9,7 +9,8 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ArgumentError
-from ..locating.frames import Located, locate
+from ..locating.frames import locate
+from ..locating.located import Located
 from ..model import rotation as rot
 from ..model.capture import Capture
 from ..model.pose import Pose
