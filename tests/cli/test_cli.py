@@ -276,7 +276,8 @@ def test_locate_each_method_gives_its_own_poses_and_ml_alone_a_covariance(small_
         out = tmp_path / f"{method}.csv"
         assert main(["locate", str(small_capture_file), "--quiet", "--method", method, "--out", str(out)]) == 0
         rows = _poses(out)
-        assert len(rows) == 309 and {row["status"] for row in rows} == {"ok"}
+        # From the first decode on, received at the slowest clock admitted (3.634 s of 4.2).
+        assert len(rows) == 283 and {row["status"] for row in rows} == {"ok"}
         assert ("covariance_rad_m" in rows[0]) == (method == "ml")
         positions[method] = _xyz(rows)
         # Seed 2's worst frame: 12.5-13.0 mm from the truth whichever the method.

@@ -588,11 +588,11 @@ def test_locate_track_and_smooth_differ_from_the_frames_as_their_covariances_say
     assert main(["locate", str(small_capture_file), *options, "--out", str(tmp_path / "f.csv")]) == 0
     assert main(["locate", str(small_capture_file), *options, "--smooth", "--out", str(tmp_path / "s.csv")]) == 0
     said = capsys.readouterr().out
-    # The first located frame of each window (seed 2's transmitter is decoded 21 windows before the end).
+    # The first located frame of each window (seed 2's transmitter is decoded 19 windows before the end).
     first = np.unique(locate(load_capture(small_capture_file), sigma_px=0.02).frame_indices // 16).size
     filtered_rows, smoothed_rows = _rows(tmp_path / "f.csv"), _rows(tmp_path / "s.csv")
     # Each window of 16 frames is one detection: taken in once, the frames between only predict.
-    assert sum(row["filtered_status"] == "tracked" for row in filtered_rows) == first == 21
+    assert sum(row["filtered_status"] == "tracked" for row in filtered_rows) == first == 19
     assert {row["filtered_status"] for row in filtered_rows} == {"tracked", "predicted"}
     frames, filtered = _positions(filtered_rows), _positions(filtered_rows, "filtered_")
     smoothed = _positions(smoothed_rows, "filtered_")
@@ -611,7 +611,7 @@ def test_locate_track_and_smooth_differ_from_the_frames_as_their_covariances_say
     assert _rms(smoothed) < 0.71 * _rms(frames)
     assert _position_nees(filtered_rows, filtered) < 3
     assert _position_nees(smoothed_rows, smoothed) < 3
-    assert "filtered from 21 detection(s)" in said and "smoothed from 21 detection(s)" in said
+    assert "filtered from 19 detection(s)" in said and "smoothed from 19 detection(s)" in said
 
 
 def _rms(positions) -> float:

@@ -154,9 +154,9 @@ def decode_new(track: TrackReport, chip_rate: float) -> bool:
         return False
     track.packets = sorted(track.packets + fresh, key=lambda p: p.time)
     if not np.isfinite(track.decoded_at):
-        # The first frame is received when its last chip has been, at the nominal clock (as the
-        # one-luminaire path always reckoned; the decode itself waits for the chips to arrive).
-        track.decoded_at = track.packets[0].time + FRAME_CHIPS / chip_rate
+        # The first frame is received when its last chip has been, at the slowest clock admitted:
+        # no frame uses a luminaire before its broadcast can have arrived.
+        track.decoded_at = track.packets[0].time + FRAME_CHIPS / (chip_rate * (1 - MAX_CLOCK_ERROR))
     return True
 
 

@@ -17,7 +17,7 @@ small 1-D series and decoded (`vlc.decode`) as samples arrive. P2 follows P1 in 
 cyclic order in the direction a camera on the luminaire's lit side sees P1 -> P2 -> P3 turn.
 
 A frame is solved from the luminaires in view whose first VLC frame was received by the frame's
-time (its last chip seen, at the nominal clock): with one, by `vlcpose.solve` (`method`,
+time (its last chip seen, at the slowest clock admitted): with one, by `vlcpose.solve` (`method`,
 the edge lines: V-P4L); with several, by `solve_points` (ml) on all their corners. With a site,
 a decoded id must be the site's, its broadcast vertices agree with the site's (then the site's
 are used) and it must have been detected as the kind the site gives it; an undecoded luminaire
