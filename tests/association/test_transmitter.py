@@ -3,8 +3,7 @@ whose light changes, told from noise and from a panel's steady light."""
 
 import numpy as np
 
-from vlcpose.association.transmitter import SIGNAL_RADIUS, transmitter_corner, vertex_brightness
-from vlcpose.vision.luminaires import Panel
+from vlcpose.association.transmitter import SIGNAL_RADIUS, transmitter_of, vertex_brightness
 
 
 def _frames(flashing, steady=100.0, swing=60.0, count=12, seed=0):
@@ -30,7 +29,14 @@ def test_the_light_around_each_vertex_is_summed_and_nan_outside_the_frames():
 
 def test_the_transmitter_is_the_corner_whose_light_changes_and_none_when_all_are_steady():
     frames, corners = _frames(flashing=3)
-    panel = Panel(corners, np.zeros(4, bool), np.array([19.0, 19.0]), 484.0, (8, 30, 8, 30))
-    assert transmitter_corner(frames, panel, (0, 0)) == 3
+    points = np.vstack([corners, [19.0, 19.0]])  # the four corners, then the centre
+    assert transmitter_of(vertex_brightness(frames, points, (0, 0))) == 3
+    # Read from a list of images, patch by patch, the same.
+    assert transmitter_of(vertex_brightness(list(frames), points, (0, 0))) == 3
     steady, _ = _frames(flashing=3, swing=0.0)
-    assert transmitter_corner(steady, panel, (0, 0)) == -1
+    assert transmitter_of(vertex_brightness(steady, points, (0, 0))) == -1
+    # A corner unknown (NaN) is read as NaN and never chosen.
+    unknown = points.copy()
+    unknown[3] = np.nan
+    assert np.isnan(vertex_brightness(frames, unknown, (0, 0))[3]).all()
+    assert transmitter_of(vertex_brightness(frames, unknown, (0, 0))) == -1

@@ -9,13 +9,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..errors import DetectionError
 from ..model.luminaire import Luminaire
 from ..model.site import Site
 from ..status import Status
+from ..vision.detect import detect_leds, detect_luminaire
 from ..vision.luminaires import Panel
 from ..vlc import FRAME_CHIPS, decode
 from ..vlc.receiver import MAX_CLOCK_ERROR
-from .order import oriented, p_order, shift_to
+from .order import align, lines_for, oriented, p_order, shift_to
 
 GATE = 0.5  # a panel continues a track if its centre moved less than this times the track's size
 # An undecoded panel is the site's luminaire whose projection (through the pose from the others)
@@ -66,6 +68,38 @@ class TrackReport:
         if not self.samples:
             return np.zeros(0), np.zeros(0), np.zeros(0, int)
         return np.concatenate(self.samples), np.concatenate(self.sample_times), np.concatenate(self.sample_frames)
+
+
+class View:
+    """One track as one window saw it: corners (4, 2) numbered from its transmitter (None where
+    not numbered), counter-clockwise ccw (4, 2), and for the paper's solve of a luminaire alone
+    in view its edge lines (4, 3) (line k joins slots k, k + 1; None without) and hidden (4,)."""
+
+    __slots__ = ("track", "corners", "ccw", "lines", "hidden")
+
+    def __init__(self, track: TrackReport, corners, ccw, lines=None, hidden=None):
+        self.track, self.corners, self.ccw, self.lines = track, corners, ccw, lines
+        self.hidden = np.zeros(4, bool) if hidden is None else hidden
+
+
+def paper_geometry(view: View, image) -> None:
+    """The corners of a luminaire alone in `image` measured again as the paper does
+    (`detect_luminaire`'s corners and edge lines of a panel, `detect_leds`' of four LEDs),
+    numbered as the view's; the view is left as it is where they are not its luminaire's."""
+    try:
+        if view.track.kind == "panel":
+            found = detect_luminaire(image)
+            corners, lines, hidden = found.corners, found.edge_lines, found.hidden
+        else:
+            leds = detect_leds(image, 4)
+            angle = np.arctan2(leds[:, 1] - leds[:, 1].mean(), leds[:, 0] - leds[:, 0].mean())
+            corners, lines, hidden = leds[np.argsort(angle)], None, np.zeros(4, bool)
+    except DetectionError:
+        return
+    order = align(view.corners, corners)
+    if np.nanmax(np.linalg.norm(corners[order] - view.corners, axis=1)) > 0.25 * view.track.size:
+        return
+    view.corners, view.lines, view.hidden = corners[order], lines_for(order, lines), hidden[order]
 
 
 def continue_tracks(tracks: list, w: int, panels, transmitter) -> list:

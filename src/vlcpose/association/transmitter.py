@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..vision.luminaires import Panel
-
 SIGNAL_RADIUS = 3  # pixels either side of a vertex (or corner) summed into its light
 STANDS_OUT = 3.0  # how many times the next corner's change the transmitter's must be
 
@@ -50,8 +48,3 @@ def transmitter_of(light: np.ndarray) -> int:
     # so a luminaire with a single corner in view cannot make it stand out by itself.
     others = max(runner if np.isfinite(runner) else 0.0, floor if np.isfinite(floor) else 0.0, 1.0)
     return int(order[0]) if best > STANDS_OUT * others else -1
-
-
-def transmitter_corner(frames, panel: Panel, origin) -> int:
-    """The corner of `panel` whose light changes most over `frames`, if it stands out; else -1."""
-    return transmitter_of(vertex_brightness(frames, np.vstack([panel.corners, panel.centre]), origin))

@@ -33,23 +33,25 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..association.order import align, lines_for, p_order
+from ..association.order import lines_for, p_order
 from ..association.panels import (
     DISAGREES,
     IDENTIFIED,
     NOT_DECODED,
     NOT_IN_SITE,
     USED,
+    View,
     add_samples,
     continue_tracks,
     decode_due,
     decode_new,
     identify,
     name_by_site,
+    paper_geometry,
 )
 from ..association.transmitter import SIGNAL_RADIUS, transmitter_of, vertex_brightness
 from ..checks import positive_scalar
-from ..errors import CaptureArgumentError, DetectionError, VlcposeError
+from ..errors import CaptureArgumentError, VlcposeError
 from ..estimation.result import PoseResult
 from ..estimation.solving import solve
 from ..estimation.solving_points import solve_points
@@ -57,9 +59,9 @@ from ..model.camera import Camera
 from ..model.pose import Pose
 from ..model.site import Site
 from ..status import Status
-from ..vision.detect import detect_leds, detect_luminaire
 from ..vision.luminaires import detect_luminaires
 from .located import FramePose, Located
+from .roi import RegionOfInterest
 
 WINDOW = 16
 GEOMETRIES = ("own-window", "previous")
@@ -68,18 +70,6 @@ MODES = (None, "panel", "leds")
 POINTS_SIGMA_PX = 0.1
 # Frames of a region of interest whose corners' light is kept while its transmitter is sought.
 ROI_SEARCH_FRAMES = 1 << 16
-
-
-class View:
-    """One track as one window saw it: corners (4, 2) numbered from its transmitter (None where
-    not numbered), counter-clockwise ccw (4, 2), and for the paper's solve of a luminaire alone
-    in view its edge lines (4, 3) (line k joins slots k, k + 1; None without) and hidden (4,)."""
-
-    __slots__ = ("track", "corners", "ccw", "lines", "hidden")
-
-    def __init__(self, track, corners, ccw, lines=None, hidden=None):
-        self.track, self.corners, self.ccw, self.lines = track, corners, ccw, lines
-        self.hidden = np.zeros(4, bool) if hidden is None else hidden
 
 
 class Locator:
@@ -161,9 +151,7 @@ class Locator:
         self._cache: dict = {}  # (window, ids) -> PoseResult
         self._pending: list = []  # (index, time, window, views) of frames waiting for a decode try
         self._due: list = []  # the tracks a decode was tried on at the last window
-        self._roi = key_frame is not None
-        if self._roi:
-            self._start_roi(np.asarray(key_frame))
+        self._roi = None if key_frame is None else RegionOfInterest(np.asarray(key_frame), self)
 
     # ----- frames in
 
@@ -176,8 +164,8 @@ class Locator:
                 "{image} must be a (rows, cols) gray frame, got shape {shape}", shape=image.shape
             )
         out: list[FramePose] = []
-        if self._roi:
-            self._read_roi(index, time, image)
+        if self._roi is not None:
+            self._roi.read(int(index), float(time), image)
         elif self._maximum is None:
             self._maximum = image.copy()
         else:
@@ -191,11 +179,18 @@ class Locator:
             out += self._complete()
         return out
 
+    @property
+    def held(self) -> int:
+        """How many images the locator holds now (at most `window`: the window being filled)."""
+        return len(self._held)
+
     def finish(self) -> list[FramePose]:
         """Complete the last, partial window and try every luminaire's light not yet decoded:
         the results of the frames still waiting."""
-        out = self._complete(last=True) if self._held else []
-        return out + self._release(force=True)
+        if self._held:
+            return self._complete(last=True)
+        self._decode_rest()
+        return self._release(force=True)
 
     def located(self, frames, frame_count: int | None = None, window: int | None = None) -> Located:
         """`Located` of `frames` (FramePose, in order) with what this locator found; frame_count:
@@ -220,7 +215,8 @@ class Locator:
 
     # ----- geometry
 
-    def _detect(self, image) -> list:
+    def detect(self, image) -> list:
+        """The luminaires of `image` (of this locator's mode)."""
         panels = detect_luminaires(image)
         return [p for p in panels if self.mode is None or p.kind == self.mode]
 
@@ -230,20 +226,20 @@ class Locator:
         times = np.array([h[1] for h in held])
         w = self._w
         self._w += 1
-        if self._roi:
-            views = self._roi_block(indices, times)
+        if self._roi is not None:
+            views = self._roi.block(indices, times)
             w = 0
         else:
             images = [h[2] for h in held]
             maximum, self._maximum = self._maximum, None
-            panels = self._detect(maximum)
+            panels = self.detect(maximum)
             views = []
             for track, labelled in continue_tracks(self.tracks, w, panels, lambda p: self._transmitter(images, p)):
                 if labelled is not None:
                     add_samples(track, vertex_brightness(images, labelled[:1], self.origin)[0], times, indices)
                 views.append(View(track, labelled, track.seen[-1][1]))
             if len(views) == 1 and views[0].corners is not None:
-                self._paper_geometry(views[0], maximum)
+                paper_geometry(views[0], maximum)
         self._due = [v.track for v in views if decode_due(v.track, self.chip_rate)]
         for track in self._due:
             decode_new(track, self.chip_rate)
@@ -252,22 +248,26 @@ class Locator:
             frames = [self._frame(int(i), float(t), w, views) for i, t in zip(indices, times)]
             self._name(w, views, frames)
         self._views, self._view_window = views, w
+        if last:
+            self._decode_rest()
         if self.geometry == "previous":
             self._cache = {k: v for k, v in self._cache.items() if k[0] == w}
             return []
         self._pending += [(int(i), float(t), w, views) for i, t in zip(indices, times)]
         return self._release(force=last)
 
+    def _decode_rest(self) -> None:
+        """At the end: a decode tried on every track's light not tried yet."""
+        for track in self.tracks:
+            if track.samples and track.sample_times[-1][-1] > track.tried_until:
+                decode_new(track, self.chip_rate)
+                identify(track, self.site)
+
     def _release(self, force: bool = False) -> list[FramePose]:
         """The waiting frames solved, once no luminaire in view waits for a decode try: a try was
         made now, or every one in view is decoded or has no light to try."""
         if not self._pending:
             return []
-        if force:
-            for track in self.tracks:
-                if track.samples and track.sample_times[-1][-1] > track.tried_until:
-                    decode_new(track, self.chip_rate)
-                    identify(track, self.site)
         views = self._pending[-1][3]
         waiting = [v for v in views if not np.isfinite(v.track.decoded_at) and v.track.samples]
         if not (force or self._due or not waiting):
@@ -280,86 +280,27 @@ class Locator:
     def _transmitter(self, images, panel) -> int:
         return transmitter_of(vertex_brightness(images, np.vstack([panel.corners, panel.centre]), self.origin))
 
-    def _paper_geometry(self, view: View, image) -> None:
-        """The corners (and edge lines) of a luminaire alone in view measured as the paper does,
-        numbered as the track's."""
-        try:
-            if view.track.kind == "panel":
-                found = detect_luminaire(image)
-                corners, lines, hidden = found.corners, found.edge_lines, found.hidden
-            else:
-                leds = detect_leds(image, 4)
-                angle = np.arctan2(leds[:, 1] - leds[:, 1].mean(), leds[:, 0] - leds[:, 0].mean())
-                corners, lines, hidden = leds[np.argsort(angle)], None, np.zeros(4, bool)
-        except DetectionError:
-            return
-        order = align(view.corners, corners)
-        if np.nanmax(np.linalg.norm(corners[order] - view.corners, axis=1)) > 0.25 * view.track.size:
-            return  # not the same luminaire's corners: keep the track's
-        view.corners, view.lines, view.hidden = corners[order], lines_for(order, lines), hidden[order]
-
     def _name(self, w: int, views, frames) -> bool:
         """Undecoded tracks of the window named by the site through the window's first ok pose."""
+        site = self.site
         waiting = [v for v in views if v.track.status == NOT_DECODED]
-        first = next((f for f in frames if f.ok), None)
-        if not waiting or first is None:
+        first = next((f for f in frames if f.ok and f.result is not None), None)
+        if site is None or not waiting or first is None:
             return False
         named = False
         for view in waiting:
-            match = name_by_site(view.track, view.ccw, self.site, first.result.pose, first.used, self.camera)
+            match = name_by_site(view.track, view.ccw, site, first.result.pose, first.used, self.camera)
             if match is None:
                 continue
             track = view.track
             track.luminaire_id, track.status = match[0], IDENTIFIED
-            track.luminaire, track.decoded_at = self.site.luminaires[match[0]], first.time
+            track.luminaire, track.decoded_at = site.luminaires[match[0]], first.time
             if view.corners is None:
                 track.windows.append(w)
                 track.corners.append(match[1])
             view.corners = match[1]
             named = True
         return named
-
-    # ----- a region of interest
-
-    def _start_roi(self, key_frame) -> None:
-        panels = self._detect(key_frame)
-        self._key_frame = key_frame
-        self._roi_views = []
-        for track, _ in continue_tracks(self.tracks, 0, panels, lambda p: -1):
-            ccw = track.seen[-1][1]
-            points = np.vstack([ccw, track.centre])
-            self._roi_views.append([View(track, None, ccw), points, []])
-
-    def _read_roi(self, index, time, image) -> None:
-        for view, points, light in self._roi_views:
-            if view.corners is None:
-                light.append((index, time, vertex_brightness(image[None], points, self.origin)[:, 0]))
-                if len(light) > ROI_SEARCH_FRAMES:
-                    del light[0]
-            else:
-                light.append(_patch_sum(image, view.corners[0], self.origin))
-
-    def _roi_block(self, indices, times) -> list:
-        views = []
-        for entry in self._roi_views:
-            view, _, light = entry
-            if view.corners is None:
-                series = np.array([values for _, _, values in light]).T  # (5, frames read)
-                t = transmitter_of(series)
-                if t >= 0:
-                    view.corners = np.roll(view.ccw, -t, axis=0)
-                    view.track.windows.append(0)
-                    view.track.corners.append(view.corners)
-                    read_at = np.array([time for _, time, _ in light])
-                    add_samples(view.track, series[t], read_at, np.array([index for index, _, _ in light]))
-                    entry[2] = []
-                    if len(self._roi_views) == 1:
-                        self._paper_geometry(view, self._key_frame)
-            else:
-                add_samples(view.track, np.array(light, float), times, indices)
-                entry[2] = []
-            views.append(view)
-        return views
 
     # ----- solves
 
@@ -379,13 +320,14 @@ class Locator:
         if not usable:
             status = Status.UNKNOWN_LUMINAIRE if unknown else Status.NOT_DECODED if waiting else Status.NO_LUMINAIRE
             return FramePose(index, time, status, None, (), w if views else -1)
-        usable.sort(key=lambda v: v.track.luminaire_id)
-        used = tuple(v.track.luminaire_id for v in usable)
+        # A usable track is decoded or named: its id is known.
+        usable.sort(key=lambda v: v.track.luminaire_id or 0)
+        used = tuple(v.track.luminaire_id or 0 for v in usable)
         key = (w, used)
         result = self._cache.get(key)
         if result is None:
             result = self._cache[key] = self._solve(usable)
-        return FramePose(index, time, result.status, result, used, w)
+        return FramePose(index, time, str(result.status), result, used, w)
 
     def _solve(self, usable) -> PoseResult:
         if len(usable) == 1:
