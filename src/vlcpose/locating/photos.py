@@ -138,6 +138,18 @@ def locate_image(
         into each blob's sigma; calibration_px: the camera's own error in pixels (added in
         quadrature to each blob's sigma), by default `camera.calibration_px`; centre: the blobs'
         centre estimator (`find_blobs`'s; "auto" chooses one per blob).
+
+    >>> import numpy as np, vlcpose
+    >>> from vlcpose.sim.photo import luxapose_rig, render_photo, rig_scenes
+    >>> site, phone = luxapose_rig()
+    >>> camera = vlcpose.Camera(5620.0, 5620.0, 799.5, 799.5, 1600, 1600, row_time=phone.row_time)
+    >>> pose = rig_scenes(1, camera, distance=(2.5, 4.0), max_tilt_deg=8.0, margin_px=40.0).poses[0]
+    >>> photo = render_photo(camera, site, pose, seed=0)
+    >>> located = vlcpose.locate_image(photo.image, photo.camera, site)
+    >>> located.status.tolist(), located.frame_indices.tolist(), int((located.beacon >= 0).sum())
+    (['ok'], [0], 5)
+    >>> bool(np.linalg.norm(located.result.pose.position[0] - pose.position) < 0.02)
+    True
     """
     if not isinstance(camera, Camera):
         raise OptionError(f"camera must be a vlcpose.Camera, got {type(camera).__name__}")
