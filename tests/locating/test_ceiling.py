@@ -198,7 +198,7 @@ def test_a_luminaire_leaving_and_reentering_the_view_is_decoded_again():
 def test_a_capture_with_no_decodable_frame_is_refused_by_name():
     times = np.arange(int(0.3 * FPS)) / FPS  # shorter than one VLC frame
     rendered = render_site(CAMERA, TWO, _up(BELOW), times, CHIP_RATE, seed=8)
-    with pytest.raises(CaptureError, match="no luminaire's VLC frame decoded"):
+    with pytest.raises(CaptureError, match="no VLC frame decoded from its 2 luminaire"):
         ceiling.locate_site(rendered.capture)
 
 

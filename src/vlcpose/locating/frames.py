@@ -112,8 +112,8 @@ def locate(
     if not decoded:
         period = FRAME_CHIPS / chip_rate
         raise CaptureError(
-            f"capture: no luminaire's VLC frame decoded in its {count} frames ({len(locator.tracks)} luminaire(s)"
-            f" tracked, {times[-1] - times[0]:.2f} s of frames): at {chip_rate:g} chips/s a VLC frame takes"
+            f"capture: no VLC frame decoded from its {len(locator.tracks)} luminaire(s) tracked in its {count}"
+            f" frames ({times[-1] - times[0]:.2f} s of frames): at {chip_rate:g} chips/s a VLC frame takes"
             f" {period:.2f} s, and a capture holds a whole one ({FRAME_CHIPS} chips) of a transmitter in view"
             f" wherever it starts only if it lasts {2 * period:.2f} s"
         )
