@@ -132,10 +132,10 @@ def test_the_camera_file_states_its_calibration_and_the_photo_uses_it(tmp_path):
     np.testing.assert_allclose(calibrated.sigma_px, np.hypot(own, 2.0))
     assert calibrated.ok and perfect.ok
     # 2 px of calibration error on blobs of about 0.15 px: the position's error bars an order wider.
-    spread = [np.sqrt(np.trace(p.result.covariance[3:, 3:])) for p in (calibrated, perfect)]
+    spread = [np.sqrt(np.trace(p.photo.result.covariance[3:, 3:])) for p in (calibrated, perfect)]
     assert spread[0] > 5 * spread[1]
-    sigma = np.sqrt(np.diag(calibrated.result.covariance)[3:])
-    assert (np.abs(calibrated.result.pose.position - pose.position) < 4 * sigma).all()
+    sigma = np.sqrt(np.diag(calibrated.photo.result.covariance)[3:])
+    assert (np.abs(calibrated.photo.result.pose.position - pose.position) < 4 * sigma).all()
 
 
 def test_the_point_bound_is_the_luminaire_bound_on_its_corners():
@@ -170,13 +170,13 @@ def test_an_uncalibrated_principal_point_is_inconsistent_unless_the_camera_file_
         photo = render_photo(true, site, scenes.poses[k], seed=k)
         for calibration in (0.0, 2.0):
             located = locate_image(photo.image, phone, site, calibration_px=calibration)
-            assert located.result is not None, (k, calibration, located.status)
+            assert located.photo.result is not None, (k, calibration, located.status)
             if calibration == 0.0:
-                statuses.append(located.status)
+                statuses.append(located.photo.status)
                 continue
-            omega = rot.to_rotvec(located.result.pose.rotation @ scenes.poses[k].rotation.T)
-            error = np.concatenate((omega, located.result.pose.position - scenes.poses[k].position))
-            assert located.ok and (np.abs(error) < 3 * np.sqrt(np.diag(located.result.covariance))).all(), k
+            omega = rot.to_rotvec(located.photo.result.pose.rotation @ scenes.poses[k].rotation.T)
+            error = np.concatenate((omega, located.photo.result.pose.position - scenes.poses[k].position))
+            assert located.ok and (np.abs(error) < 3 * np.sqrt(np.diag(located.photo.result.covariance))).all(), k
     assert "too-few-beacons" not in statuses and statuses.count("inconsistent") >= 2, statuses
 
 
