@@ -8,9 +8,8 @@ import pytest
 import vlcpose
 from vlcpose import status
 
-# Exported names without an example yet: the image paths (an example would need a rendered capture
-# or photo) and the subpackages.
-WITHOUT = {"locate", "locate_image", "PhotoPose", "Capture", "sim", "vlc"}
+# Exported names without an example yet: `Capture` (issue 39 gives it one) and the subpackages.
+WITHOUT = {"Capture", "sim", "vlc"}
 
 
 def _run(obj, name) -> tuple[int, int]:

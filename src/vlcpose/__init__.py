@@ -57,6 +57,8 @@ _LAZY = {
     "io": ("io", None),
     "locate_image": ("locating.photos", "locate_image"),
     "PhotoPose": ("locating.photos", "PhotoPose"),
+    "Located": ("locating.located", "Located"),
+    "Locator": ("locating.locator", "Locator"),
 }
 
 
@@ -112,6 +114,8 @@ __all__ = [
     "locate",
     "locate_image",
     "PhotoPose",
+    "Located",
+    "Locator",
     "Capture",
     "luminaire_in_camera",
     "solve",
