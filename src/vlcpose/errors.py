@@ -91,3 +91,13 @@ class CaptureError(VlcposeError):
 
 class CaptureArgumentError(CaptureError, ArgumentError):
     """What a capture lacks and its caller must give, named as an argument (see ArgumentError)."""
+
+
+class SourceError(CaptureError):
+    """A stream of frames (a file read as it plays, a camera device, a network URL) that cannot be
+    opened or read; the message names the source."""
+
+
+class SourceTimeoutError(SourceError):
+    """A source delivered no frame within its read timeout: it stalled or was cut; the message
+    names the source, the timeout and the frames it had delivered."""

@@ -9,7 +9,8 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import CaptureArgumentError, CaptureError, VlcposeError
-from ..model.capture import Capture, camera_from_dict, camera_to_dict, require
+from ..model.capture import Capture, NpzWriter, camera_from_dict, camera_to_dict, require
+from .video import VideoWriter, video_count, video_frames, video_rate
 
 IMAGE_SUFFIXES = (".png", ".tif", ".tiff", ".bmp", ".jpg", ".jpeg", ".pgm")
 VIDEO_SUFFIXES = (".avi", ".mp4", ".mkv", ".mov")
@@ -56,7 +57,7 @@ def require_to_locate(path, camera, chip_rate, fps) -> None:
     if path.is_dir():
         _folder_images(path)
     elif path.suffix.lower() in VIDEO_SUFFIXES and path.exists():
-        _open_video(path).release()
+        video_rate(path)
     else:
         return
     meta = _read_sidecar(path)
@@ -90,6 +91,12 @@ def _with_sidecar(frames: np.ndarray, path: Path, fps, rate) -> Capture:
             path=str(path),
             sidecar=sidecar_path(path).name,
         )
+    return Capture(frames, times, *sidecar_info(path, meta))
+
+
+def sidecar_info(path: Path, meta: dict) -> tuple:
+    """(camera, chip_rate, key_frame, roi_origin) of a video's or folder's sidecar `meta` (each
+    None where it says nothing)."""
     try:
         camera = None if meta.get("camera") is None else camera_from_dict(meta["camera"])
     except VlcposeError as exc:
@@ -97,7 +104,7 @@ def _with_sidecar(frames: np.ndarray, path: Path, fps, rate) -> Capture:
     key_frame, origin = None, meta.get("roi_origin")
     if meta.get("key_frame") is not None:
         key_frame = read_image(path.with_name(meta["key_frame"]))
-    return Capture(frames, times, camera, meta.get("chip_rate"), key_frame, None if origin is None else tuple(origin))
+    return camera, meta.get("chip_rate"), key_frame, None if origin is None else (int(origin[0]), int(origin[1]))
 
 
 def _read_sidecar(path: Path) -> dict:
@@ -164,36 +171,11 @@ def _load_folder(path: Path, progress) -> np.ndarray:
     return _gathered((read_image(file) for file in files), len(files), progress, f"images in {str(path)!r}")
 
 
-def _open_video(path: Path):
-    """An open cv2.VideoCapture of the video."""
-    import cv2
-
-    video = cv2.VideoCapture(str(path))
-    if not video.isOpened():
-        raise CaptureError(f"video {str(path)!r} cannot be opened (unsupported codec or not a video)")
-    return video
-
-
 def _load_video(path: Path, progress):
     """(frames, the video's own frame rate)."""
-    import cv2
-
-    video = _open_video(path)
-    rate = video.get(cv2.CAP_PROP_FPS)
+    rate = video_rate(path)
     # The container's count is a hint (some formats do not keep it): the frames read decide.
-    expected = int(video.get(cv2.CAP_PROP_FRAME_COUNT))
-
-    def images():
-        while True:
-            ok, image = video.read()
-            if not ok:
-                return
-            yield image if image.ndim == 2 else cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
-
-    try:
-        frames = _gathered(images(), expected, progress, f"frames of video {str(path)!r}")
-    finally:
-        video.release()
+    frames = _gathered(video_frames(path), video_count(path), progress, f"frames of video {str(path)!r}")
     if frames is None:
         raise CaptureError(f"video {str(path)!r} holds no readable frames")
     return frames, rate
@@ -241,59 +223,99 @@ def save_capture(capture: Capture, path, progress=None) -> None:
     its frames are the same to the bit. Beside a folder or a video, `sidecar_path(path)` holds the
     rest, and `<path>.key.png` a region-of-interest capture's key frame. progress: called as
     progress(done, total) as frames are written."""
+    write_frames(
+        path,
+        iter(capture.frames),
+        capture.times,
+        lambda: capture.key_frame,
+        capture.frames.dtype,
+        dict(
+            camera=capture.camera,
+            chip_rate=capture.chip_rate,
+            roi_origin=capture.roi_origin,
+            truth=capture.truth,
+            luminaire=capture.luminaire,
+        ),
+        progress,
+    )
+
+
+def write_rendering(rendering, path, progress=None) -> int:
+    """A `sim.render.Rendering` written to `path` (as `save_capture` writes) as its frames are
+    made, holding none of them: memory does not grow with the capture's length. Returns the
+    frames written."""
+    fields = dict(
+        camera=rendering.camera,
+        chip_rate=rendering.chip_rate,
+        roi_origin=rendering.roi_origin,
+        truth=rendering.truth,
+        luminaire=rendering.luminaire,
+    )
+    return write_frames(path, rendering.frames, rendering.times, rendering.key_frame, rendering.dtype, fields, progress)
+
+
+def write_frames(path, frames, times, key_frame, dtype, fields: dict, progress=None) -> int:
+    """The frames (an iterator of (H, W) arrays, one per time of `times` (T,)) written one at a
+    time to `path` (`output_kind`), then `key_frame()` and `fields` (camera, chip_rate,
+    roi_origin, truth, luminaire); progress(done, total) per frame. Returns T."""
     import cv2
 
     path = Path(path)
     kind = output_kind(path)
+    times = np.asarray(times, float)
+    count = times.size
+    first = next(iter(frames), None)
+    if first is None:
+        raise CaptureError(f"output {str(path)!r}: no frames to write")
+
+    def each():
+        yield first
+        yield from frames
+
+    def report(done):
+        if progress:
+            progress(done, count)
+
     if kind == "npz":
-        capture.save(path, progress)
-        return
+        with NpzWriter(path, count, first.shape, first.dtype) as writer:
+            for image in each():
+                writer.write(image)
+                report(writer.written)
+            writer.finish(times, key_frame=key_frame(), **fields)
+        return count
     if kind == "folder":
         path.mkdir(parents=True, exist_ok=True)
-        for k, frame in enumerate(capture.frames):
-            cv2.imwrite(str(path / f"frame_{k:06d}.png"), frame)
-            if progress:
-                progress(k + 1, capture.frames.shape[0])
+        for k, image in enumerate(each()):
+            cv2.imwrite(str(path / f"frame_{k:06d}.png"), image)
+            report(k + 1)
     else:
-        _write_video(capture, path, progress)
-    _write_sidecar(capture, path)
+        if np.dtype(dtype) != np.uint8:
+            raise CaptureError(
+                f"output {str(path)!r}: a video holds 8-bit frames, these are {np.dtype(dtype)};"
+                " save them to an .npz or a folder of PNGs"
+            )
+        rate = 1.0 / np.median(np.diff(times)) if count > 1 else 30.0
+        with VideoWriter(path, first.shape, first.dtype, rate) as video:
+            for image in each():
+                video.write(image)
+                report(video.written)
+    _write_sidecar(path, times, key_frame(), fields)
+    return count
 
 
-def _write_video(capture: Capture, path: Path, progress) -> None:
-    import cv2
-
-    if capture.frames.dtype != np.uint8:
-        raise CaptureError(
-            f"output {str(path)!r}: a video holds 8-bit frames, these are {capture.frames.dtype};"
-            " save them to an .npz or a folder of PNGs"
-        )
-    height, width = capture.frames.shape[1:]
-    rate = 1.0 / np.median(np.diff(capture.times)) if capture.times.size > 1 else 30.0
-    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"FFV1"), rate, (width, height), False)
-    if not writer.isOpened():
-        # A lossy codec would change the LED's brightness from frame to frame: none is used.
-        raise CaptureError(
-            f"output {str(path)!r}: this OpenCV cannot write lossless FFV1 video; save to an .npz or a folder of PNGs"
-        )
-    for k, frame in enumerate(capture.frames):
-        writer.write(frame)
-        if progress:
-            progress(k + 1, capture.frames.shape[0])
-    writer.release()
-
-
-def _write_sidecar(capture: Capture, path: Path) -> None:
+def _write_sidecar(path: Path, times: np.ndarray, key_frame, fields: dict) -> None:
     import cv2
 
     key_name = None
-    if capture.key_frame is not None:
+    if key_frame is not None:
         key_name = path.name + ".key.png"
-        cv2.imwrite(str(path.with_name(key_name)), capture.key_frame)
+        cv2.imwrite(str(path.with_name(key_name)), key_frame)
+    camera, origin = fields.get("camera"), fields.get("roi_origin")
     meta = {
-        "camera": None if capture.camera is None else camera_to_dict(capture.camera),
-        "chip_rate": capture.chip_rate,
-        "times": capture.times.tolist(),
-        "roi_origin": None if capture.roi_origin is None else list(map(int, capture.roi_origin)),
+        "camera": None if camera is None else camera_to_dict(camera),
+        "chip_rate": fields.get("chip_rate"),
+        "times": times.tolist(),
+        "roi_origin": None if origin is None else list(map(int, origin)),
         "key_frame": key_name,
     }
     sidecar_path(path).write_text(json.dumps(meta))

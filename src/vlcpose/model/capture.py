@@ -74,22 +74,14 @@ class Capture:
 
     def save(self, path, progress=None) -> None:
         """To the `.npz` file `path`; progress: called as progress(done, total) over the frames."""
-        meta = {
-            "camera": None if self.camera is None else camera_to_dict(self.camera),
-            "chip_rate": self.chip_rate,
-            "roi_origin": None if self.roi_origin is None else list(map(int, self.roi_origin)),
-            "luminaire": None if self.luminaire is None else self.luminaire.vertices_world.tolist(),
-        }
-        arrays = {"frames": self.frames, "times": self.times, "meta": np.array(json.dumps(meta))}
-        if self.key_frame is not None:
-            arrays["key_frame"] = self.key_frame
-        if self.truth is not None:
-            arrays["truth_rotation"] = self.truth.rotation
-            arrays["truth_position"] = self.truth.position
-        with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED, compresslevel=1) as archive:
-            for name, array in arrays.items():
-                with archive.open(f"{name}.npy", "w", force_zip64=True) as handle:
-                    _write_npy(handle, array, progress if name == "frames" else None)
+        with NpzWriter(path, self.frames.shape[0], self.frames.shape[1:], self.frames.dtype) as writer:
+            for start in range(0, self.frames.shape[0], _CHUNK):
+                writer.write(self.frames[start : start + _CHUNK])
+                if progress:
+                    progress(writer.written, self.frames.shape[0])
+            writer.finish(
+                self.times, self.camera, self.chip_rate, self.key_frame, self.roi_origin, self.truth, self.luminaire
+            )
 
     @classmethod
     def load(cls, path, progress=None) -> Capture:
@@ -119,24 +111,144 @@ class Capture:
         return cls(frames, times, camera, meta.get("chip_rate"), key, origin, truth, luminaire)
 
 
-def _write_npy(handle, array: np.ndarray, progress) -> None:
-    """`array` in numpy's .npy format, written a few frames at a time to report progress."""
-    array = np.asarray(array, order="C")  # (ascontiguousarray would make a 0-d array 1-d)
-    np.lib.format.write_array_header_1_0(handle, np.lib.format.header_data_from_array_1_0(array))
-    rows = array.reshape(array.shape[0] if array.ndim else 1, -1)
-    for start in range(0, rows.shape[0], _CHUNK):
-        handle.write(rows[start : start + _CHUNK].tobytes())
-        if progress:
-            progress(min(start + _CHUNK, rows.shape[0]), rows.shape[0])
+class NpzWriter:
+    """A capture written to the `.npz` file `path` as its frames come, holding none of them:
+    `count` frames of `frame_shape` (H, W) and `dtype`, given to `write` in order (one (H, W) or
+    a (K, H, W) chunk at a time), then `finish` with the rest of the capture. Used as a context
+    manager; a write that stops before `finish` (an error, Ctrl-C) deletes the partial file, which
+    no reader could open."""
+
+    def __init__(self, path, count: int, frame_shape, dtype):
+        self.path, self.count = Path(path), int(count)
+        self.frame_shape, self.dtype = tuple(int(v) for v in frame_shape), np.dtype(dtype)
+        self.written = 0
+        self._archive = zipfile.ZipFile(self.path, "w", zipfile.ZIP_DEFLATED, compresslevel=1)
+        self._frames = self._archive.open("frames.npy", "w", force_zip64=True)
+        header = {"descr": np.lib.format.dtype_to_descr(self.dtype), "fortran_order": False}
+        np.lib.format.write_array_header_1_0(self._frames, header | {"shape": (self.count, *self.frame_shape)})
+
+    def write(self, frames: np.ndarray) -> None:
+        frames = np.asarray(frames)
+        chunk = frames.reshape((-1, *frames.shape[-2:])) if frames.ndim >= 2 else frames
+        if chunk.shape[1:] != self.frame_shape or chunk.dtype != self.dtype:
+            raise CaptureError(
+                f"{str(self.path)!r}: frame {self.written} is {chunk.shape[1:]} {chunk.dtype},"
+                f" the capture's {self.frame_shape} {self.dtype}"
+            )
+        if self.written + chunk.shape[0] > self.count:
+            raise CaptureError(f"{str(self.path)!r}: more than the {self.count} frames announced")
+        self._frames.write(np.ascontiguousarray(chunk).data)
+        self.written += chunk.shape[0]
+
+    def finish(self, times, camera=None, chip_rate=None, key_frame=None, roi_origin=None, truth=None, luminaire=None):
+        """The rest of the capture (as `Capture`'s fields), after the last frame."""
+        if self.written != self.count:
+            raise CaptureError(f"{str(self.path)!r}: {self.written} frames written of the {self.count} announced")
+        self._frames.close()
+        meta = {
+            "camera": None if camera is None else camera_to_dict(camera),
+            "chip_rate": chip_rate,
+            "roi_origin": None if roi_origin is None else list(map(int, roi_origin)),
+            "luminaire": None if luminaire is None else luminaire.vertices_world.tolist(),
+        }
+        arrays = {"times": np.asarray(times, float), "meta": np.array(json.dumps(meta))}
+        if key_frame is not None:
+            arrays["key_frame"] = key_frame
+        if truth is not None:
+            arrays["truth_rotation"], arrays["truth_position"] = truth.rotation, truth.position
+        for name, array in arrays.items():
+            with self._archive.open(f"{name}.npy", "w", force_zip64=True) as handle:
+                np.lib.format.write_array(handle, np.asarray(array, order="C"), allow_pickle=False)
+        self._archive.close()
+        self._archive = None
+
+    def __enter__(self) -> NpzWriter:
+        return self
+
+    def __exit__(self, kind, value, trace) -> None:
+        if self._archive is not None:
+            self._frames.close()
+            self._archive.close()
+            self.path.unlink(missing_ok=True)
 
 
-def _read_npy(handle, progress) -> np.ndarray:
-    """An array in numpy's .npy format (no Python objects), read a few frames at a time."""
+@dataclass(frozen=True, eq=False)
+class NpzHeader:
+    """What an `.npz` capture holds besides its frames, read without them: path; count (T) and
+    frame_shape (H, W) and dtype of the frames; the rest as `Capture`'s fields."""
+
+    path: Path
+    count: int
+    frame_shape: tuple[int, int]
+    dtype: np.dtype
+    times: np.ndarray
+    camera: Camera | None
+    chip_rate: float | None
+    key_frame: np.ndarray | None
+    roi_origin: tuple[int, int] | None
+    truth: Pose | None
+    luminaire: Luminaire | None
+
+
+def read_npz_header(path) -> NpzHeader:
+    """The `NpzHeader` of the capture file `path` (frames not read)."""
+    path = Path(path)
+    if not path.is_file():
+        raise CaptureError(f"capture file {str(path)!r} does not exist")
+    try:
+        with zipfile.ZipFile(path) as archive:
+            names = set(archive.namelist())
+
+            def read(name):
+                with archive.open(f"{name}.npy") as handle:
+                    return _read_npy(handle, None)
+
+            with archive.open("frames.npy") as handle:
+                shape, fortran, dtype = _npy_header(handle)
+            meta, times = json.loads(str(read("meta"))), read("times")
+            key = read("key_frame") if "key_frame.npy" in names else None
+            truth = Pose(read("truth_rotation"), read("truth_position")) if "truth_rotation.npy" in names else None
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
+        raise CaptureError(f"{str(path)!r} is not a vlcpose capture: {exc}") from exc
+    if not isinstance(meta, dict) or len(shape) != 3 or fortran:
+        raise CaptureError(f"{str(path)!r} is not a vlcpose capture: no (T, H, W) frames in C order and metadata")
+    camera = None if meta.get("camera") is None else camera_from_dict(meta["camera"])
+    luminaire = None if meta.get("luminaire") is None else Luminaire(np.array(meta["luminaire"]))
+    origin = None if meta.get("roi_origin") is None else (int(meta["roi_origin"][0]), int(meta["roi_origin"][1]))
+    return NpzHeader(
+        path, shape[0], (shape[1], shape[2]), dtype, times, camera, meta.get("chip_rate"), key, origin, truth, luminaire
+    )
+
+
+def iter_npz_frames(path):
+    """The frames (H, W) of the `.npz` capture `path`, read and inflated one at a time, each a
+    new array (the caller may keep it). Raises CaptureError where the file ends early."""
+    path = Path(path)
+    try:
+        with zipfile.ZipFile(path) as archive, archive.open("frames.npy") as handle:
+            shape, _, dtype = _npy_header(handle)
+            for index in range(shape[0]):
+                image = np.empty(shape[1:], dtype)
+                if handle.readinto(memoryview(image.view(np.uint8)).cast("B")) != image.nbytes:
+                    raise EOFError(f"it ends after {index} of its {shape[0]} frames")
+                yield image
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
+        raise CaptureError(f"capture file {str(path)!r} cannot be read: {exc}") from exc
+
+
+def _npy_header(handle):
+    """(shape, fortran_order, dtype) of an .npy stream, refusing Python objects."""
     version = np.lib.format.read_magic(handle)
     header = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
     shape, fortran, dtype = header(handle)
     if dtype.hasobject:
         raise ValueError("it holds Python objects")
+    return shape, fortran, dtype
+
+
+def _read_npy(handle, progress) -> np.ndarray:
+    """An array in numpy's .npy format (no Python objects), read a few frames at a time."""
+    shape, fortran, dtype = _npy_header(handle)
     array = np.empty(int(np.prod(shape)), dtype)
     data = memoryview(array.view(np.uint8))
     rows = shape[0] if shape else 1

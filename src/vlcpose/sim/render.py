@@ -18,6 +18,7 @@ Gaussian draw, rounding and clipping).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -196,22 +197,52 @@ def spot_amplitude(led_peak: float, led_sigma_px: float) -> float:
     return led_peak * 2 * np.pi * led_sigma_px**2
 
 
-def frames_at(rotation, position, region, dtype, light, frame, levels, progress) -> np.ndarray:
-    """(T, rows, cols) frames of `region`: frame k is frame(region, *light(k), levels[k]), with
-    light(k) computed again only when the pose changes (a static camera: once)."""
-    frames = np.empty((rotation.shape[0], region[1] - region[0], region[3] - region[2]), dtype=dtype)
+def frames_at(rotation, position, region, light, frame, levels) -> Iterator[np.ndarray]:
+    """The (rows, cols) frames of `region`, one at a time: frame k is frame(region, *light(k),
+    levels[k]), with light(k) computed again only when the pose changes (a static camera: once)."""
     last, lit = None, None
     for k in range(rotation.shape[0]):
         key = (rotation[k].tobytes(), position[k].tobytes())
         if key != last:
             last, lit = key, light(k)
-        frames[k] = frame(region, *lit, levels[k])
-        if progress:
-            progress(k + 1, rotation.shape[0])
-    return frames
+        yield frame(region, *lit, levels[k])
 
 
-def render(
+@dataclass(frozen=True, eq=False)
+class Rendering:
+    """A capture as it is rendered: all but its frames, known before them, and the frames made
+    one at a time, so that a writer holds none of them (`io.captures.write_rendering`).
+
+    times (T,) s; camera, chip_rate, roi_origin, truth, luminaire: the `Capture`'s; frame_shape
+    (rows, cols) and dtype of each frame; frames: an iterator of the T frames (once); key_frame:
+    called after the last frame, gives the full key frame of a region-of-interest capture (None
+    for full frames): it draws on the same random stream, after the frames."""
+
+    times: np.ndarray
+    camera: Camera
+    chip_rate: float
+    roi_origin: tuple[int, int] | None
+    truth: Pose
+    luminaire: Luminaire | None
+    frame_shape: tuple[int, int]
+    dtype: np.dtype
+    frames: Iterator[np.ndarray]
+    key_frame: Callable[[], np.ndarray | None]
+
+    def collect(self, progress=None) -> Capture:
+        """The `Capture` of every frame, in memory; progress: called as progress(done, total)."""
+        frames = np.empty((self.times.size, *self.frame_shape), dtype=self.dtype)
+        for k, image in enumerate(self.frames):
+            frames[k] = image
+            if progress:
+                progress(k + 1, self.times.size)
+        key = self.key_frame()
+        return Capture(
+            frames, self.times, self.camera, self.chip_rate, key, self.roi_origin, self.truth, self.luminaire
+        )
+
+
+def render_frames(
     camera: Camera,
     luminaire: Luminaire,
     poses: Pose,
@@ -232,16 +263,15 @@ def render(
     occluder=None,
     roi=None,
     seed: int = 0,
-    progress=None,
-) -> Capture:
-    """Frames of `luminaire` seen from `poses` (one, or one per time) at `times` (T,) seconds.
+) -> Rendering:
+    """The `Rendering` of `luminaire` seen from `poses` (one, or one per time) at `times` (T,)
+    seconds: its frames made as they are read (`render` collects them).
 
     mode: "leds" (four point LEDs) or "panel" (a bright quadrilateral with the P1 LED on its
     corner). Levels are fractions of full scale; full_well: electrons at full scale (photon
     noise); read_noise_dn: in output units; bits: 8 to 12. occluder: a polygon (K, 2) in pixels
     drawn in front at the background level. roi: (row0, row1, col0, col1): frames are that region
     and the capture carries a full key frame (the first pose, LED on) for the geometry.
-    progress: called as progress(done, total) as frames are made.
     """
     if mode not in ("leds", "panel"):
         raise OptionError(f"mode must be 'leds' or 'panel', got {mode!r}")
@@ -293,17 +323,25 @@ def render(
         out[rows[inside] - area[0], cols[inside] - area[2]] = sensor.expose(steady[inside] + level * spot[inside], rng)
         return out
 
-    frames = frames_at(rotation, position, region, sensor.dtype, light, frame, levels, progress)
-    key_frame = None
-    if roi is not None:
-        key_frame = frame(full, *light(0), 1.0)
-    return Capture(
-        frames,
+    return Rendering(
         times,
         camera,
         chip_rate,
-        key_frame,
         None if roi is None else (region[0], region[2]),
         Pose(np.array(rotation), np.array(position)),
         luminaire,
+        (region[1] - region[0], region[3] - region[2]),
+        np.dtype(sensor.dtype),
+        frames_at(rotation, position, region, light, frame, levels),
+        (lambda: None) if roi is None else (lambda: frame(full, *light(0), 1.0)),
     )
+
+
+def render(
+    camera: Camera, luminaire: Luminaire, poses: Pose, times, chips, chip_rate: float, *, progress=None, **options
+):
+    """Frames of `luminaire` seen from `poses` (one, or one per time) at `times` (T,) seconds, as
+    one `Capture` in memory; the options are `render_frames`'s (mode, exposure, blur_px,
+    led_sigma_px, led_peak, panel_level, background, full_well, read_noise_dn, bits, occluder,
+    roi, seed). progress: called as progress(done, total) as frames are made."""
+    return render_frames(camera, luminaire, poses, times, chips, chip_rate, **options).collect(progress)

@@ -28,7 +28,19 @@ from ..model.pose import Pose
 from ..model.site import LEDS, Site
 from ..vlc import FRAME_CHIPS, encode
 from ..vlc.channel import on_fraction
-from .render import _DARK, Sensor, _add_spot, _blur, _panel, _patch, frames_at, light_margin, spot_amplitude, timeline
+from .render import (
+    _DARK,
+    Rendering,
+    Sensor,
+    _add_spot,
+    _blur,
+    _panel,
+    _patch,
+    frames_at,
+    light_margin,
+    spot_amplitude,
+    timeline,
+)
 
 # The nearest a vertex may be to the camera's plane (metres of depth) for its luminaire to be drawn.
 _MIN_DEPTH = 0.05
@@ -64,6 +76,22 @@ class SiteCapture:
         return np.arange(first, until, period)
 
 
+@dataclass(frozen=True, eq=False)
+class SiteRendering:
+    """A capture of a site as it is rendered (`Rendering`: frames made one at a time) and its
+    transmitters' truth (as `SiteCapture`'s)."""
+
+    rendering: Rendering
+    site: Site
+    ids: np.ndarray
+    rates: np.ndarray
+    starts: np.ndarray
+
+    def collect(self, progress=None) -> SiteCapture:
+        """The `SiteCapture` of every frame, in memory; progress as `Rendering.collect`'s."""
+        return SiteCapture(self.rendering.collect(progress), self.site, self.ids, self.rates, self.starts)
+
+
 def transmitter_band(camera: Camera, site: Site, pose: Pose, rows: int = 60) -> tuple[int, int, int, int]:
     """(row0, row1, 0, width): the band of rows holding every transmitter (P1) in view from
     `pose`, widened to at least `rows`: a region of interest for `render_site`'s roi."""
@@ -81,7 +109,7 @@ def transmitter_band(camera: Camera, site: Site, pose: Pose, rows: int = 60) -> 
     return low, high, 0, camera.width
 
 
-def render_site(
+def render_site_frames(
     camera: Camera,
     site: Site,
     poses: Pose,
@@ -102,16 +130,16 @@ def render_site(
     seed: int = 0,
     rates=None,
     starts=None,
-    progress=None,
-) -> SiteCapture:
-    """Frames of every luminaire of `site` (panels, and four-LED arrays: `Site.kinds`) seen from `poses`
-    (one, or one per time) at `times` (T,).
+) -> SiteRendering:
+    """The frames, made as they are read (`render_site` collects them), of every luminaire of
+    `site` (panels, and four-LED arrays: `Site.kinds`) seen from `poses` (one, or one per time)
+    at `times` (T,).
 
     clock_error: each transmitter's rate is chip_rate (1 + e), e uniform in +-clock_error (its
     own draw); rates, starts: (L,) to set the transmitters' rates and frame start times instead.
     roi: (row0, row1, col0, col1): frames are that region, with a full key frame (the first
     pose, every transmitter on) for the geometry (`transmitter_band` gives one). Levels and noise
-    as `sim.render.render`; progress: called as progress(done, total).
+    as `sim.render.render`.
     """
     if not isinstance(site, Site) or not site.luminaires:
         raise OptionError("site must be a vlcpose.Site holding at least one luminaire")
@@ -204,15 +232,24 @@ def render_site(
             out[rows[inside] - area[0], cols[inside] - area[2]] = sensor.expose(lit[inside], rng)
         return out
 
-    frames = frames_at(rotation, position, region, sensor.dtype, light, frame, levels.T, progress)
-    key_frame = None if roi is None else frame(full, *light(0), np.ones(ids.size))
-    capture = Capture(
-        frames,
+    rendering = Rendering(
         times,
         camera,
         chip_rate,
-        key_frame,
         None if roi is None else (region[0], region[2]),
         Pose(np.array(rotation), np.array(position)),
+        None,
+        (region[1] - region[0], region[3] - region[2]),
+        np.dtype(sensor.dtype),
+        frames_at(rotation, position, region, light, frame, levels.T),
+        (lambda: None) if roi is None else (lambda: frame(full, *light(0), np.ones(ids.size))),
     )
-    return SiteCapture(capture, site, ids, rates, starts)
+    return SiteRendering(rendering, site, ids, rates, starts)
+
+
+def render_site(camera: Camera, site: Site, poses: Pose, times, chip_rate: float, *, progress=None, **options):
+    """Frames of every luminaire of `site` seen from `poses` at `times` (T,), as one `SiteCapture`
+    in memory; the options are `render_site_frames`'s (clock_error, exposure, blur_px,
+    led_sigma_px, led_peak, panel_level, background, full_well, read_noise_dn, bits, roi, seed,
+    rates, starts). progress: called as progress(done, total) as frames are made."""
+    return render_site_frames(camera, site, poses, times, chip_rate, **options).collect(progress)
