@@ -119,22 +119,20 @@ def run(args) -> int:
         from .photos import render_beacons
 
         return render_beacons(args)
-    from ..io import output_kind, save_capture, sidecar_path
-    from ..paper.demo import default_capture
+    from ..io import output_kind, sidecar_path, write_rendering
+    from ..paper.demo import default_rendering
 
     # A bad output path is refused before the rendering, not after it.
     kind = output_kind(args.out)
-    with Progress("rendering", args.quiet) as progress:
-        capture = default_capture(
-            seed=args.seed, seconds=args.seconds, mode=args.mode, roi=not args.full_frames, progress=progress
-        )
-    with Progress(f"writing {args.out}", args.quiet) as progress:
-        save_capture(capture, args.out, progress)
-    rate = 1.0 / (capture.times[1] - capture.times[0])
+    rendering = default_rendering(seed=args.seed, seconds=args.seconds, mode=args.mode, roi=not args.full_frames)
+    # Each frame is written as it is made: memory does not grow with the capture's length.
+    with Progress(f"rendering to {args.out}", args.quiet) as progress:
+        count = write_rendering(rendering, args.out, progress)
+    rate = 1.0 / (rendering.times[1] - rendering.times[0])
+    rows, cols = rendering.frame_shape
     beside = "" if kind == "npz" else f", and beside it {sidecar_path(args.out)} (camera, chip rate, frame times)"
     print(
-        f"wrote {capture.frames.shape[0]} frames of {capture.frames.shape[2]} x {capture.frames.shape[1]} px at"
-        f" {rate:g} fps ({capture.frames.shape[0] / rate:.2f} s; chip rate {capture.chip_rate:g}/s) to {args.out}"
-        f" ({size_on_disk(args.out)}){beside}"
+        f"wrote {count} frames of {cols} x {rows} px at {rate:g} fps ({count / rate:.2f} s;"
+        f" chip rate {rendering.chip_rate:g}/s) to {args.out} ({size_on_disk(args.out)}){beside}"
     )
     return 0

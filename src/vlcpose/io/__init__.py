@@ -12,6 +12,7 @@ from .captures import (
     require_to_locate,
     save_capture,
     sidecar_path,
+    write_rendering,
 )
 from .poses import pose_rows, write_poses
 
@@ -28,4 +29,5 @@ __all__ = [
     "save_capture",
     "sidecar_path",
     "write_poses",
+    "write_rendering",
 ]

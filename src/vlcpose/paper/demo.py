@@ -14,7 +14,7 @@ from ..model import rotation as rot
 from ..model.capture import Capture
 from ..model.pose import Pose
 from ..sim.paper import experiment_luminaire, experiment_scenes
-from ..sim.render import render
+from ..sim.render import Rendering, render_frames
 from ..vlc import FRAME_CHIPS, encode
 
 ROI_RATE, FULL_RATE = 1500.0, 165.0
@@ -49,6 +49,12 @@ def default_capture(
     the transmitting LED at 1500 fps plus one full key frame (the paper's receiver); else full
     frames at 165 fps. seconds: at least `shortest_seconds(roi)` (default `default_seconds(roi)`);
     progress: as for `render`."""
+    return default_rendering(seed, seconds, mode, roi).collect(progress)
+
+
+def default_rendering(seed: int = 1, seconds: float | None = None, mode: str = "leds", roi: bool = True) -> Rendering:
+    """`default_capture` as it renders (`sim.render.Rendering`): its frames made one at a time,
+    for a writer that holds none of them (`vlcpose render`)."""
     seconds = default_seconds(roi) if seconds is None else seconds
     least = shortest_seconds(roi)
     if not seconds >= least:
@@ -71,17 +77,8 @@ def default_capture(
         row = int(round(scenes.pixels[RECEIVER, 0, 1]))
         row0 = min(max(row - ROI_ROWS // 2, 0), scenes.camera.height - ROI_ROWS)
         region = (row0, row0 + ROI_ROWS, 0, scenes.camera.width)
-    return render(
-        scenes.camera,
-        luminaire,
-        pose,
-        times,
-        encode(luminaire, 1),
-        chip_rate(roi),
-        mode=mode,
-        roi=region,
-        seed=seed,
-        progress=progress,
+    return render_frames(
+        scenes.camera, luminaire, pose, times, encode(luminaire, 1), chip_rate(roi), mode=mode, roi=region, seed=seed
     )
 
 
