@@ -58,6 +58,7 @@ _LAZY = {
     "PhotoPose": ("locating.photos", "PhotoPose"),
     "Located": ("locating.located", "Located"),
     "Locator": ("locating.locator", "Locator"),
+    "stream": ("locating.stream", "stream"),
 }
 
 
@@ -108,6 +109,7 @@ __all__ = [
     "VlcposeError",
     "crlb",
     "locate",
+    "stream",
     "locate_image",
     "PhotoPose",
     "Located",

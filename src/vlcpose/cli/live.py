@@ -20,6 +20,19 @@ from .sink import PoseSink
 CONTROL_FLAGS = ("exposure", "gain", "width", "height")
 
 
+def poses_output(text: str) -> str:
+    """An argparse type: where `locate` writes its poses, refused before the work: poses.csv,
+    poses.json, poses.jsonl (JSON lines) or - (JSON lines on stdout)."""
+    import argparse
+    from pathlib import Path
+
+    if text != "-" and Path(text).suffix.lower() not in (".csv", ".json", ".jsonl"):
+        raise argparse.ArgumentTypeError(
+            f"expected poses.csv or poses.json (or poses.jsonl, or - for JSON lines on stdout), got {text!r}"
+        )
+    return text
+
+
 def add_arguments(p) -> None:
     """The stream's arguments of `vlcpose locate`."""
     group = p.add_argument_group("streams (vlcpose.stream; docs/streams.md)")
@@ -148,7 +161,10 @@ def run(args) -> int:
 def _describe(info, report) -> None:
     rate = "unknown" if info.fps is None else f"{info.fps:g}"
     read_back = ", ".join(f"{name} {value:g}" for name, value in info.controls.items())
-    print(f"source {info.name} ({info.kind}): {rate} fps" + (f"; camera reads back {read_back}" if read_back else ""), file=report)
+    print(
+        f"source {info.name} ({info.kind}): {rate} fps" + (f"; camera reads back {read_back}" if read_back else ""),
+        file=report,
+    )
 
 
 def _row(streamed) -> dict:
@@ -163,9 +179,9 @@ def _row(streamed) -> dict:
 def _summary(stream, source, stopped, poses) -> dict:
     """The keys a JSON pose file ends with: the luminaires used, how the run ended."""
     found = {t.luminaire_id: t.luminaire for t in stream.locator.tracks if np.isfinite(t.decoded_at)}
-    summary = {"luminaires_m": {str(k): v.vertices_world.tolist() for k, v in found.items() if v is not None}}
+    summary: dict = {"luminaires_m": {str(k): v.vertices_world.tolist() for k, v in found.items() if v is not None}}
     if len(found) == 1:
-        (identifier, luminaire), = found.items()
+        ((identifier, luminaire),) = found.items()
         summary |= {"luminaire_id": int(identifier), "luminaire_m": luminaire.vertices_world.tolist()}
     summary |= {"frames": stream.frames, "poses": poses, "dropped": source.dropped, "stopped": stopped}
     return summary

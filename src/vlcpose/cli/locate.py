@@ -8,7 +8,8 @@ from pathlib import Path
 import numpy as np
 
 from ..solvers import SOLVERS
-from .arguments import NON_NEGATIVE, POSITIVE, poses_file
+from . import live
+from .arguments import NON_NEGATIVE, POSITIVE
 from .format import format_pose, track_and_report
 from .progress import Progress
 
@@ -38,7 +39,10 @@ def add_parser(commands) -> None:
     p.add_argument("--method", default="ml", choices=sorted(SOLVERS))
     p.add_argument("--sigma-px", type=POSITIVE, default=0.1, help="corner noise for ml, pixels (default 0.1)")
     p.add_argument(
-        "--out", type=poses_file, help="poses.csv or poses.json (columns named with their units: x_m, phi_deg, ...)"
+        "--out",
+        type=live.poses_output,
+        help="poses.csv, poses.json, poses.jsonl or - (JSON lines on stdout): columns named with their units"
+        " (x_m, phi_deg, ...), each pose written as it is solved",
     )
     p.add_argument(
         "--track",
@@ -85,6 +89,7 @@ def add_parser(commands) -> None:
         " beacons reprojected through the pose (PNG, PDF, SVG: Matplotlib's formats)",
     )
     p.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    live.add_arguments(p)
     p.set_defaults(run=run)
 
 
@@ -98,10 +103,15 @@ def run(args) -> int:
     # With --site, a photo, or a folder or video of photos of a site of tone beacons only, is
     # located from the beacons; any other input is a capture of the site's luminaires, as one
     # that `render --site` wrote is without --site.
+    if args.live:
+        return live.run(args)
     if args.site and (Path(args.input).suffix.lower() in IMAGE_SUFFIXES or _beacons_only(args.site)):
         return locate_photos(args)
     if args.site or is_site_capture(args.input):
         return locate_site_command(args)
+    if not args.track:
+        # Frame by frame, each pose written as it is solved (cli/live.py).
+        return live.run(args)
     from ..io import load_camera, load_capture, require_to_locate, write_poses
     from ..locating.frames import locate
 

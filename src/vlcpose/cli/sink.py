@@ -10,11 +10,11 @@ closes it)."""
 from __future__ import annotations
 
 import csv
-import io
 import json
 import math
 import sys
 from pathlib import Path
+from typing import TextIO
 
 # Columns holding a list: a JSON array in a CSV cell.
 LIST_COLUMNS = ("covariance_rad_m", "ros_covariance_m_rad", "luminaire_ids")
@@ -42,7 +42,7 @@ class PoseSink:
         self.kind = "jsonl" if path == "-" else suffix.lstrip(".")
         if self.kind not in ("csv", "json", "jsonl"):
             raise ValueError(f"poses output {path!r}: expected -, .csv, .json or .jsonl")
-        self._handle: io.TextIOBase = sys.stdout if path == "-" else open(path, "w", newline="")  # noqa: SIM115
+        self._handle: TextIO = sys.stdout if path == "-" else open(path, "w", newline="")  # noqa: SIM115
         if self.kind == "json":
             self._handle.write('{"poses": [')
             self._handle.flush()

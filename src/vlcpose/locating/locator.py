@@ -126,7 +126,9 @@ class Locator:
         if isinstance(window, bool) or not (isinstance(window, int | np.integer) and window >= 8):
             raise CaptureArgumentError("{window} must be an integer of at least 8 frames, got {given!r}", given=window)
         if geometry not in GEOMETRIES:
-            raise CaptureArgumentError("{geometry} must be one of {known}, got {given!r}", known=GEOMETRIES, given=geometry)
+            raise CaptureArgumentError(
+                "{geometry} must be one of {known}, got {given!r}", known=GEOMETRIES, given=geometry
+            )
         if mode not in MODES:
             raise CaptureArgumentError("{mode} must be 'panel', 'leds' or None, got {given!r}", given=mode)
         self.camera, self.site, self.method, self.window, self.geometry = camera, site, method, int(window), geometry
@@ -151,7 +153,9 @@ class Locator:
         region of interest); return the frames' results that became final with it, in order."""
         image = np.asarray(image)
         if image.ndim != 2:
-            raise CaptureArgumentError("{image} must be a (rows, cols) gray frame, got shape {shape}", shape=image.shape)
+            raise CaptureArgumentError(
+                "{image} must be a (rows, cols) gray frame, got shape {shape}", shape=image.shape
+            )
         out: list[FramePose] = []
         if self._roi:
             self._read_roi(index, time, image)
@@ -352,7 +356,12 @@ class Locator:
                 options["sigma_px"] = self.sigma_px
             try:
                 return solve(
-                    points, self.camera, luminaire, method=self.method, edge_lines=lines_for(order, view.lines), **options
+                    points,
+                    self.camera,
+                    luminaire,
+                    method=self.method,
+                    edge_lines=lines_for(order, view.lines),
+                    **options,
                 )
             except VlcposeError:
                 return _degenerate(points)

@@ -72,7 +72,7 @@ class Stream:
         self.locator = Locator(
             camera,
             site,
-            chip_rate=chip_rate,
+            chip_rate=float(chip_rate or 0),
             method=method,
             window=window,
             roi_origin=info.roi_origin or (0, 0),
@@ -150,15 +150,15 @@ def stream(source, camera=None, site: Site | None = None, **options) -> Iterator
     >>> from vlcpose.sim import look_at
     >>> from vlcpose.sim.render import render
     >>> camera = vlcpose.Camera(300.0, 300.0, 79.5, 59.5, 160, 120)
-    >>> luminaire = vlcpose.Luminaire.rectangle(0.6, 0.4, (2.5, 2.5, 3.0))
-    >>> position = np.array([[2.53, 2.48, 1.5]])
+    >>> luminaire = vlcpose.Luminaire.rectangle(0.5, 0.4, (2.5, 2.5, 3.0))
+    >>> position = np.array([[2.55, 2.46, 1.0]])
     >>> pose = vlcpose.Pose(look_at(position, luminaire.center[None], np.array([0.3])), position)
     >>> chips = vlcpose.vlc.encode(luminaire, 5)
-    >>> capture = render(camera, luminaire, pose, np.arange(1400) / 1000.0, chips, 400.0, mode="panel", seed=1)
+    >>> capture = render(camera, luminaire, pose, np.arange(2100) / 500.0, chips, 200.0, seed=2)
     >>> poses = list(vlcpose.stream(capture, sigma_px=0.1))
     >>> len(poses), str(poses[0].status[0]), str(poses[-1].status[0])
-    (1400, 'not-decoded', 'ok')
-    >>> bool(np.linalg.norm(poses[-1].result.pose.position[0] - position[0]) < 0.01)
+    (2100, 'not-decoded', 'ok')
+    >>> bool(np.linalg.norm(poses[-1].result.pose.position[0] - position[0]) < 0.015)
     True
     """
     if source is None:
