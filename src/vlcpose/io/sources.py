@@ -309,6 +309,8 @@ def _file_source(path: Path, fps, options) -> Source:
             yield _video_time(path, index, fps, listed, rate), image
 
     known = fps or (_rate(np.asarray(listed, float)) if listed is not None else rate if rate > 0 else None)
+    # A sidecar's times count the frames written; a container's count is a hint (.mkv keeps none).
+    count = len(listed) if listed is not None else count
     info = SourceInfo(str(path), "video", False, known, count or None, camera, chip_rate, key_frame, origin)
     return Source(info, reader, **options)
 
