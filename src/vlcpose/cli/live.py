@@ -11,7 +11,8 @@ import sys
 import numpy as np
 
 from ..errors import CaptureError, SourceError
-from .arguments import NON_NEGATIVE, POSITIVE
+from ..io.sources import QUEUE
+from .arguments import COUNT, NON_NEGATIVE, POSITIVE
 from .format import format_pose
 from .progress import Progress
 from .sink import PoseSink
@@ -53,6 +54,13 @@ def add_arguments(p) -> None:
         help="seconds without a frame before the source is taken as stalled (default 10)",
     )
     group.add_argument(
+        "--queue",
+        type=COUNT,
+        default=QUEUE,
+        help=f"frames that may wait between the source and the locator (default {QUEUE}); past it a live source"
+        " drops its oldest frame (counted), as a camera's driver does",
+    )
+    group.add_argument(
         "--geometry",
         choices=("own-window", "previous"),
         help="a frame's corners from its own window (the default for a file: a window's poses when it"
@@ -87,9 +95,11 @@ def run(args) -> int:
     if not live:
         # What is wrong with the input or the camera file is told before any frame is read.
         require_to_locate(args.input, args.camera, args.chip_rate, args.fps)
+    source = open_source(
+        args.input, fps=args.fps, realtime=args.realtime, timeout=args.timeout, queue=args.queue, **controls
+    )
     camera = load_camera(args.camera) if args.camera else None
     site = Site.load(args.site) if getattr(args, "site", None) else None
-    source = open_source(args.input, fps=args.fps, realtime=args.realtime, timeout=args.timeout, **controls)
     report = sys.stderr if args.out == "-" else sys.stdout
     if live or source.info.controls:
         _describe(source.info, report)
@@ -143,7 +153,8 @@ def run(args) -> int:
     )
     if live or args.realtime:
         print(
-            f"{source.delivered} frames delivered, {source.dropped} dropped by the source's queue; latency"
+            f"{source.delivered} frames delivered, {source.dropped} dropped by the source's queue,"
+            f" {source.missed} missing from its times; latency"
             f" arrival -> pose median {1000 * np.median(latencies):.1f} ms",
             file=report,
         )
@@ -183,7 +194,13 @@ def _summary(stream, source, stopped, poses) -> dict:
     if len(found) == 1:
         ((identifier, luminaire),) = found.items()
         summary |= {"luminaire_id": int(identifier), "luminaire_m": luminaire.vertices_world.tolist()}
-    summary |= {"frames": stream.frames, "poses": poses, "dropped": source.dropped, "stopped": stopped}
+    summary |= {
+        "frames_read": stream.frames,
+        "poses_written": poses,
+        "dropped": source.dropped,
+        "missed": source.missed,
+        "stopped": stopped,
+    }
     return summary
 
 

@@ -70,7 +70,11 @@ def open_live(source, *, fps=None, controls=None, timeout=TIMEOUT, queue=QUEUE) 
         raise SourceError(f"source {name!r} cannot be opened (no such device or stream, or not a video)")
     read_back = _apply(video, controls)
     rate = video.get(cv2.CAP_PROP_FPS)
-    info = SourceInfo(name, "url" if url else "device", live=True, fps=rate if rate > 0 else None, controls=read_back)
+    # A device's driver drops frames its reader leaves (so do we: `live`); a stream over TCP waits
+    # for its reader, and one that loses frames (RTSP over UDP) shows it as gaps in its times.
+    info = SourceInfo(
+        name, "url" if url else "device", live=not url, fps=rate if rate > 0 else None, controls=read_back
+    )
     return Source(info, lambda: _frames(video), timeout=timeout, queue=queue)
 
 
@@ -83,14 +87,21 @@ def _apply(video, controls: dict) -> dict:
         video.set(cv2.CAP_PROP_AUTO_EXPOSURE, 1)
     for name, value in controls.items():
         video.set(getattr(cv2, CONTROLS[name]), float(value))
-    return {name: video.get(getattr(cv2, prop)) for name, prop in CONTROLS.items()}
+    # A backend answers -1 (or 0) for a control it does not have.
+    values = {name: video.get(getattr(cv2, prop)) for name, prop in CONTROLS.items()}
+    return {name: value for name, value in values.items() if value > 0}
 
 
 def _frames(video):
     """(capture time, grey image) pairs of an open capture until it ends."""
     import cv2
 
-    first_stamp = first_arrival = None
+    rate = video.get(cv2.CAP_PROP_FPS)
+    # Timestamps kept to the millisecond (Matroska's, most backends') cannot tell apart frames
+    # under 2 ms apart: such a stream is timed by its rate, frame k at k / rate.
+    counted = rate >= 500.0
+    first_stamp = first_arrival = last = None
+    index = 0
     try:
         while True:
             ok, image = video.read()
@@ -100,10 +111,16 @@ def _frames(video):
             stamp = video.get(cv2.CAP_PROP_POS_MSEC) / 1000.0
             if first_arrival is None:
                 first_stamp, first_arrival = stamp, arrival
-            # A backend without timestamps gives 0 (or stands still): the arrival is the time then.
-            seconds = stamp - first_stamp if stamp > first_stamp else arrival - first_arrival
+            if counted:
+                seconds = index / rate
+            else:
+                # A backend without timestamps gives 0 (or stands still): the arrival is the time then.
+                seconds = stamp - first_stamp if stamp > first_stamp else arrival - first_arrival
+                if last is not None and seconds <= last:
+                    seconds = last + (1.0 / rate if rate > 0 else 1e-6)
             if image.ndim == 3:
                 image = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+            last, index = seconds, index + 1
             yield seconds, image
     finally:
         video.release()

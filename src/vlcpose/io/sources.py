@@ -86,9 +86,10 @@ class Source:
     """Frames of one source (iterate it once: `Frame`s), read on a thread of its own.
 
     info: `SourceInfo`; delivered: frames handed to the caller; dropped: frames the reader dropped
-    because the caller fell behind a live source; status: "open" before and while reading,
-    "ended" once the source ran out, "stopped" if closed before, "timeout" or "error" after
-    those errors. Use it as a context manager, or close() it, to stop the reader.
+    because the caller fell behind a live source; missed: frames the source's own times skip
+    (a gap of over 1.5 frame intervals, where its frame rate is known: lost before us); status:
+    "open" before and while reading, "ended" once the source ran out, "stopped" if closed
+    before, "timeout" or "error" after those errors. Use it as a context manager, or close() it, to stop the reader.
 
     reader: a callable giving an iterator of (time, image) pairs, run on the reader's thread;
     realtime: play the frames at their own times (sleeping until each is due).
@@ -102,7 +103,7 @@ class Source:
         self.info = info
         self.realtime = bool(realtime)
         self.timeout = float(timeout)
-        self.delivered = self.dropped = 0
+        self.delivered = self.dropped = self.missed = 0
         self.status = "open"
         self._reader = reader
         self._queue: queues.Queue = queues.Queue(int(queue))
@@ -157,9 +158,14 @@ class Source:
     def _run(self) -> None:
         start, first = None, None
         try:
+            interval = 1.0 / self.info.fps if self.info.fps else None
+            previous = None
             for index, (stamp, image) in enumerate(self._reader()):
                 if self._stop.is_set():
                     return
+                if interval and previous is not None and stamp - previous > 1.5 * interval:
+                    self.missed += int(round((stamp - previous) / interval)) - 1
+                previous = stamp
                 if self.realtime:
                     if start is None:
                         start, first = time.monotonic(), stamp

@@ -1,0 +1,204 @@
+"""`vlcpose locate` through the stream: poses written as they are solved (JSON lines, CSV, JSON),
+--live on a file played in real time and on a stream served from 127.0.0.1, interrupted runs,
+a stalled source."""
+
+from __future__ import annotations
+
+import csv
+import functools
+import http.server
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from vlcpose.cli import main
+from vlcpose.io import save_capture
+from vlcpose.model.capture import camera_to_dict
+
+from ..conftest import SMALL_CAMERA
+
+
+@pytest.fixture(scope="module")
+def poses(small_capture_file) -> int:
+    """How many poses `vlcpose.locate` gives of the small capture (the command writes as many)."""
+    import vlcpose
+    from vlcpose.io import load_capture
+
+    return len(vlcpose.locate(load_capture(small_capture_file), sigma_px=0.1))
+
+
+def _lines(text: str) -> list[dict]:
+    return [json.loads(line) for line in text.splitlines() if line.strip()]
+
+
+def _camera_file(tmp_path):
+    path = tmp_path / "camera.json"
+    path.write_text(json.dumps(camera_to_dict(SMALL_CAMERA)))
+    return str(path)
+
+
+def test_out_dash_writes_json_lines_on_stdout_one_per_pose_with_its_time_and_latency(small_capture_file, capsys, poses):
+    assert main(["locate", str(small_capture_file), "--quiet", "--out", "-"]) == 0
+    out, err = capsys.readouterr()
+    rows = _lines(out)
+    assert len(rows) == poses and {row["status"] for row in rows} == {"ok"}
+    assert [row["frame"] for row in rows] == sorted(row["frame"] for row in rows)
+    assert all(row["latency_ms"] >= 0 and row["time_s"] == row["frame"] / 500.0 for row in rows)
+    assert rows[0]["luminaire_ids"] == [5] and len(rows[0]["covariance_rad_m"]) == 6
+    # The summary goes to stderr, leaving stdout to the poses.
+    assert f"{poses} poses, {poses} ok" in err
+
+
+def test_each_pose_file_kind_holds_the_same_poses(small_capture_file, tmp_path, capsys, poses):
+    for name in ("p.csv", "p.json", "p.jsonl"):
+        assert main(["locate", str(small_capture_file), "--quiet", "--out", str(tmp_path / name)]) == 0
+    with open(tmp_path / "p.csv", newline="") as handle:
+        table = list(csv.DictReader(handle))
+    document = json.loads((tmp_path / "p.json").read_text())
+    lines = _lines((tmp_path / "p.jsonl").read_text())
+    assert len(table) == len(document["poses"]) == len(lines) == poses
+    assert document["luminaire_id"] == 5 and document["stopped"] is None and document["poses_written"] == poses
+    for rows in (document["poses"], lines):
+        np.testing.assert_array_equal([r["x_m"] for r in rows], [float(r["x_m"]) for r in table])
+    capsys.readouterr()
+
+
+@pytest.fixture(scope="module")
+def fast_capture_file(tmp_path_factory):
+    """The small scene at 2000 fps and 800 chips/s: two VLC frames in 1.05 s, as a lossless video."""
+    from vlcpose.sim.render import render
+    from vlcpose.vlc import encode
+
+    from ..conftest import SMALL_LUMINAIRE, small_pose
+
+    capture = render(
+        SMALL_CAMERA, SMALL_LUMINAIRE, small_pose(), np.arange(2100) / 2000.0, encode(SMALL_LUMINAIRE, 5), 800.0, seed=2
+    )
+    path = tmp_path_factory.mktemp("fast") / "fast.mkv"
+    save_capture(capture, path)
+    return path
+
+
+def test_live_plays_a_file_in_real_time_and_locates_it(fast_capture_file, capsys):
+    started = time.monotonic()
+    # A queue for every frame: the locator may lag the camera's 2000 fps and catch up, dropping none.
+    argv = ["locate", "--live", str(fast_capture_file), "--realtime", "--queue", "4096", "--quiet", "--out", "-"]
+    assert main(argv) == 0
+    elapsed = time.monotonic() - started
+    out, err = capsys.readouterr()
+    rows = _lines(out)
+    # Played at its own rate: no sooner than its 1.05 s.
+    assert elapsed >= 2099 / 2000.0
+    assert rows and rows[-1]["status"] == "ok" and "2100 frames delivered, 0 dropped" in err and "latency" in err
+    assert "source " in err and "video" in err
+
+
+class _Quiet(http.server.SimpleHTTPRequestHandler):
+    def log_message(self, *args):
+        pass
+
+
+@pytest.fixture
+def server(fast_capture_file):
+    """An HTTP server on 127.0.0.1 serving the fast capture's folder."""
+    handler = functools.partial(_Quiet, directory=str(fast_capture_file.parent))
+    httpd = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
+    threading.Thread(target=httpd.serve_forever, daemon=True).start()
+    yield f"http://127.0.0.1:{httpd.server_address[1]}"
+    httpd.shutdown()
+
+
+def test_live_locates_a_stream_served_from_localhost_as_the_file(server, fast_capture_file, tmp_path, capsys):
+    url = f"{server}/{fast_capture_file.name}"
+    camera = _camera_file(tmp_path)
+    args = ["--camera", camera, "--chip-rate", "800", "--quiet", "--geometry", "own-window"]
+    assert main(["locate", "--live", url, *args, "--out", str(tmp_path / "net.jsonl")]) == 0
+    assert main(["locate", str(fast_capture_file), "--quiet", "--out", str(tmp_path / "file.jsonl")]) == 0
+    served, read = _lines((tmp_path / "net.jsonl").read_text()), _lines((tmp_path / "file.jsonl").read_text())
+    assert len(served) == len(read) > 0
+    # Lossless through HTTP and FFmpeg: the same poses.
+    np.testing.assert_array_equal([r["z_m"] for r in served], [r["z_m"] for r in read])
+    assert "source http://127.0.0.1" in capsys.readouterr().out
+
+
+def test_a_stalled_stream_times_out_naming_it(tmp_path, capsys):
+    # A server that accepts and then says nothing.
+    listener = socket.socket()
+    listener.bind(("127.0.0.1", 0))
+    listener.listen(1)
+    url = f"http://127.0.0.1:{listener.getsockname()[1]}/camera.mkv"
+    camera = _camera_file(tmp_path)
+    try:
+        assert main(["locate", "--live", url, "--camera", camera, "--chip-rate", "800", "--timeout", "0.5"]) == 2
+    finally:
+        listener.close()
+    err = capsys.readouterr().err
+    assert url in err and "vlcpose: error: " in err
+
+
+def _run_until_rows(argv, path, rows: int = 3, deadline: float = 120.0):
+    """A `vlcpose` subprocess, once `path` holds `rows` lines (or it ended)."""
+    process = subprocess.Popen([sys.executable, "-m", "vlcpose.cli", *argv], stderr=subprocess.PIPE, text=True)
+    end = time.monotonic() + deadline
+    while time.monotonic() < end and process.poll() is None:
+        if path.exists() and path.read_text().count("\n") >= rows:
+            break
+        time.sleep(0.05)
+    return process
+
+
+@pytest.mark.parametrize(("name", "stop"), [("p.json", signal.SIGTERM), ("p.csv", signal.SIGINT)])
+def test_an_interrupted_run_leaves_a_valid_pose_file_and_says_where_it_stopped(
+    small_capture_file, tmp_path, name, stop, poses
+):
+    out = tmp_path / name
+    process = _run_until_rows(["locate", str(small_capture_file), "--quiet", "--out", str(out)], out)
+    assert process.poll() is None, process.stderr.read()
+    process.send_signal(stop)
+    _, err = process.communicate(timeout=60)
+    assert process.returncode == 130 and "after" in err and f"poses written to {out}" in err
+    if name.endswith(".json"):
+        document = json.loads(out.read_text())
+        assert 0 < len(document["poses"]) < poses and document["stopped"] == "terminated (SIGTERM)"
+        assert document["poses_written"] == len(document["poses"])
+    else:
+        with open(out, newline="") as handle:
+            rows = list(csv.DictReader(handle))
+        assert 0 < len(rows) < poses and all(row["status"] == "ok" for row in rows)
+        assert "interrupted (Ctrl-C)" in err
+
+
+def test_a_killed_run_leaves_json_lines_of_whole_poses(small_capture_file, tmp_path, poses):
+    out = tmp_path / "p.jsonl"
+    process = _run_until_rows(["locate", str(small_capture_file), "--quiet", "--out", str(out)], out)
+    os.kill(process.pid, signal.SIGKILL)
+    process.communicate(timeout=60)
+    rows = _lines(out.read_text())
+    assert 0 < len(rows) < poses and all(row["status"] == "ok" for row in rows)
+
+
+def test_a_video_cut_short_is_located_up_to_its_cut_and_says_so(fast_capture_file, tmp_path, capsys):
+    cut = tmp_path / "cut.mkv"
+    data = fast_capture_file.read_bytes()
+    cut.write_bytes(data[: int(len(data) * 0.95)])
+    (tmp_path / "cut.mkv.json").write_text((fast_capture_file.parent / "fast.mkv.json").read_text())
+    assert main(["locate", str(cut), "--quiet", "--out", str(tmp_path / "cut.json")]) == 0
+    err = capsys.readouterr().err
+    assert "the source ended after" in err and "of the 2100 frames it announced" in err
+    assert len(json.loads((tmp_path / "cut.json").read_text())["poses"]) > 0
+
+
+def test_device_controls_need_live_and_a_missing_device_is_named(small_capture_file, tmp_path, capsys):
+    assert main(["locate", str(small_capture_file), "--exposure", "0.001"]) == 2
+    assert "only with --live" in capsys.readouterr().err
+    camera = _camera_file(tmp_path)
+    assert main(["locate", "--live", "/dev/video99", "--camera", camera, "--chip-rate", "66"]) == 2
+    assert "/dev/video99" in capsys.readouterr().err
