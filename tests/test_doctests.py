@@ -11,7 +11,7 @@ from vlcpose import status
 # Exported names without an example yet: the tracker's (issue 38 rewrites it), the image paths
 # (an example would need a rendered capture or photo), the subpackages, and the error classes
 # other than VlcposeError (its example shows how every one of them is caught).
-WITHOUT = {"Track", "TrackedPose", "Tracker", "track", "locate_image", "PhotoPose", "Capture", "sim", "vlc"}
+WITHOUT = {"Track", "TrackedPose", "Tracker", "track", "locate_image", "PhotoPose", "sim", "vlc"}
 WITHOUT |= {"SOLVERS"} | {name for name in vlcpose.__all__ if name.endswith("Error") and name != "VlcposeError"}
 
 

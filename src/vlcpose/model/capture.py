@@ -47,6 +47,22 @@ class Capture:
     `roi_origin` = (row, col) of the region in the full frame; the geometry is measured on the
     key frame and the VLC stream on the region. camera, chip_rate, truth (per-frame `Pose`) and
     luminaire are what the renderer knew; a real capture may lack them.
+
+    Saved to and loaded from an `.npz` (`save`, `load`); `io.sources.open_source` reads one frame
+    by frame instead, holding none but the frame in hand.
+
+    >>> import numpy as np, vlcpose, tempfile, os
+    >>> frames = np.zeros((3, 4, 5), np.uint8)
+    >>> capture = vlcpose.Capture(frames, [0.0, 0.01, 0.02], chip_rate=400.0)
+    >>> path = os.path.join(tempfile.mkdtemp(), "capture.npz")
+    >>> capture.save(path)
+    >>> back = vlcpose.Capture.load(path)
+    >>> back.frames.shape, back.times.tolist(), back.chip_rate
+    ((3, 4, 5), [0.0, 0.01, 0.02], 400.0)
+    >>> vlcpose.Capture(frames, [0.0, 0.02, 0.01])
+    Traceback (most recent call last):
+    ...
+    vlcpose.errors.CaptureError: times must be strictly increasing
     """
 
     frames: np.ndarray

@@ -1,0 +1,209 @@
+"""Streams (issue 39): frames per second of each stage of `vlcpose.stream` (read, detect, decode,
+solve) on Table III's full frames (1920 x 1200) with four panels in view and on the paper's
+1920 x 60 region of interest, the latency from a frame's arrival to its pose, and the peak memory
+and time of `vlcpose render` and `vlcpose locate` (child processes) on full-frame captures.
+
+Full frames: `sim.site_render.render_site_frames` of the 3 x 3 grid of panels (`sim.ceiling`)
+from a still camera that sees four whole, at 165 fps and 66 chips/s, each transmitter starting a
+VLC frame in the first 3 % of its cycle so that one decodes within the capture; the ROI: the
+bundled scene's (`paper.demo.default_rendering`), 1500 fps. Each is written to an .npz first (as
+it renders) and streamed from it: "read" is the source alone (inflating on its thread); the
+stages are the Locator's calls, timed where the locator calls them (detect: `detect_luminaires`
+and the paper's corner detectors; decode: the transmitter's light, its search and `vlc.decode`;
+solve: `vlcpose.solve` / `solve_points`); "stream" is the whole, read on one thread and located
+on the other. Latency: the same file played in real time (`realtime=True`) with geometry
+"previous" (each frame's pose made at its arrival), the median over the frames after the decode.
+
+    python benchmarks/bench_stream.py --seconds 8 --roi-seconds 4 --memory 12.5 60
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from vlcpose.io import write_rendering
+from vlcpose.io.sources import open_source
+from vlcpose.locating import locator as located_module
+from vlcpose.locating.stream import Stream
+from vlcpose.paper.demo import default_rendering
+from vlcpose.sim.ceiling import ceiling_scenes, grid_site, luminaires_in_view
+from vlcpose.sim.site_render import render_site_frames
+from vlcpose.vlc import FRAME_CHIPS
+
+STAGES = {
+    "detect": ("detect_luminaires", "detect_luminaire", "detect_leds"),
+    "decode": ("vertex_brightness", "add_samples", "decode_new", "transmitter_of", "identify", "name_by_site"),
+    "solve": ("solve", "solve_points"),
+}
+
+
+def four_panels(path: Path, seconds: float, seed: int, pose_seed: int | None = None) -> None:
+    """Full frames of four panels in view, written to `path` as they render; the camera's pose
+    drawn from pose_seed (default seed), the transmitters and the noise from seed."""
+    site, camera = grid_site(), ceiling_scenes(1, in_view=1).camera
+    draw = 0
+    while True:
+        scenes = ceiling_scenes(64, in_view=4, seed=(seed if pose_seed is None else pose_seed) + 1000 + draw)
+        chosen = [k for k in range(len(scenes)) if luminaires_in_view(camera, site, scenes.poses[k])[0].sum() == 4]
+        if chosen:
+            pose = scenes.poses[chosen[0]]
+            break
+        draw += 1
+    rate, chip_rate = 165.0, 66.0
+    rng = np.random.default_rng(seed)
+    periods = FRAME_CHIPS / (chip_rate * (1 + rng.uniform(-0.02, 0.02, len(site.luminaires))))
+    rendering = render_site_frames(
+        camera,
+        site,
+        pose,
+        np.arange(int(seconds * rate)) / rate,
+        chip_rate,
+        rates=FRAME_CHIPS / periods,
+        starts=rng.uniform(0, 0.03, periods.size) * periods,
+        seed=seed,
+    )
+    write_rendering(rendering.rendering, path)
+
+
+class StageClock:
+    """The seconds spent in the locator's calls of each stage (wrapped where it calls them)."""
+
+    def __init__(self):
+        self.seconds = dict.fromkeys(STAGES, 0.0)
+        self._saved = {}
+        for stage, names in STAGES.items():
+            for name in names:
+                if hasattr(located_module, name):
+                    original = getattr(located_module, name)
+                    self._saved[name] = original
+                    setattr(located_module, name, self._timed(stage, original))
+
+    def _timed(self, stage, function):
+        @functools.wraps(function)
+        def timed(*args, **kwargs):
+            started = time.perf_counter()
+            try:
+                return function(*args, **kwargs)
+            finally:
+                self.seconds[stage] += time.perf_counter() - started
+
+        return timed
+
+    def restore(self) -> None:
+        for name, original in self._saved.items():
+            setattr(located_module, name, original)
+
+
+def read_rate(path: Path) -> tuple[float, int]:
+    started, count = time.perf_counter(), 0
+    for _ in open_source(path):
+        count += 1
+    return count / (time.perf_counter() - started), count
+
+
+def stages(path: Path, sigma_px: float | None) -> dict:
+    """{stage: frames/s} of a stream of `path`, and the whole's."""
+    read, count = read_rate(path)
+    options = {} if sigma_px is None else {"sigma_px": sigma_px}
+    clock = StageClock()
+    try:
+        started = time.perf_counter()
+        run = Stream(path, **options)
+        decoded = ok = 0
+        for streamed in run:
+            decoded += streamed.decoded
+            ok += bool(streamed.frame.ok)
+        wall = time.perf_counter() - started
+    finally:
+        clock.restore()
+    rates = {"read": read}
+    rates |= {stage: count / seconds if seconds else float("inf") for stage, seconds in clock.seconds.items()}
+    rates["stream"] = count / wall
+    return {"rates": rates, "frames": count, "decoded": decoded, "ok": ok}
+
+
+def latency(path: Path, sigma_px: float | None) -> tuple[float, float, int, int]:
+    """(median, 90th percentile) seconds arrival -> pose, frames delivered, dropped; the file
+    played in real time, each frame solved at its arrival."""
+    options = {} if sigma_px is None else {"sigma_px": sigma_px}
+    run = Stream(path, realtime=True, geometry="previous", **options)
+    waits = [s.latency for s in run if s.decoded and s.frame.result is not None]
+    if not waits:
+        return float("nan"), float("nan"), run.source.delivered, run.source.dropped
+    return float(np.median(waits)), float(np.percentile(waits, 90)), run.source.delivered, run.source.dropped
+
+
+def peak(command: list[str]) -> tuple[float, float]:
+    """(peak RSS in MB, wall seconds) of a child process running `command`."""
+    probe = (
+        "import resource, subprocess, sys, time; t = time.perf_counter();"
+        " subprocess.run(sys.argv[1:], check=True, stdout=subprocess.DEVNULL);"
+        " print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss, time.perf_counter() - t)"
+    )
+    out = subprocess.run([sys.executable, "-c", probe, *command], check=True, capture_output=True, text=True).stdout
+    kilobytes, seconds = out.split()
+    return int(kilobytes) / 1024, float(seconds)
+
+
+def memory(seconds_list, folder: Path) -> list[tuple]:
+    vlcpose = [sys.executable, "-m", "vlcpose.cli"]
+    rows = []
+    for seconds in seconds_list:
+        video = folder / f"full_{seconds:g}.mkv"
+        render = peak([*vlcpose, "render", "--out", str(video), "--full-frames", "--seconds", str(seconds), "--quiet"])
+        locate = peak([*vlcpose, "locate", str(video), "--quiet", "--out", str(folder / "poses.csv")])
+        rows.append((seconds, render, locate, video.stat().st_size / 1e6))
+        video.unlink()
+    return rows
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=8.0, help="full-frame capture, s (default 8)")
+    parser.add_argument("--roi-seconds", type=float, default=4.0, help="ROI capture, s (default 4)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--memory", type=float, nargs="*", default=[], metavar="S", help="render and locate S-second full frames"
+    )
+    parser.add_argument("--no-latency", action="store_true")
+    args = parser.parse_args(argv)
+    with tempfile.TemporaryDirectory() as folder:
+        folder = Path(folder)
+        full, roi = folder / "four.npz", folder / "roi.npz"
+        started = time.perf_counter()
+        four_panels(full, args.seconds, args.seed)
+        write_rendering(default_rendering(seed=args.seed + 1, seconds=args.roi_seconds, roi=True), roi)
+        print(f"rendered the two captures in {time.perf_counter() - started:.0f} s (indicative: a shared machine)")
+        for label, path, sigma in (
+            ("full frames 1920 x 1200, 4 panels, 165 fps", full, None),
+            ("ROI 1920 x 60 + key frame, 1500 fps", roi, 0.05),
+        ):
+            got = stages(path, sigma)
+            rates = "  ".join(f"{k} {v:7.0f}" for k, v in got["rates"].items())
+            print(f"{label}: {got['frames']} frames, {got['decoded']} after the decode, {got['ok']} ok")
+            print(f"  frames/s  {rates}")
+            if not args.no_latency:
+                median, p90, delivered, dropped = latency(path, sigma)
+                print(
+                    f"  real time, geometry previous: latency arrival -> pose median {1000 * median:.2f} ms"
+                    f" (90 % {1000 * p90:.2f} ms); {delivered} frames delivered, {dropped} dropped"
+                )
+        for seconds, (render_mb, render_s), (locate_mb, locate_s), size in memory(args.memory, folder):
+            print(
+                f"full frames {seconds:g} s ({size:.0f} MB .mkv): render peak {render_mb:.0f} MB in {render_s:.0f} s;"
+                f" locate peak {locate_mb:.0f} MB in {locate_s:.0f} s"
+            )
+    print(f"peak RSS of this process: {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB")
+
+
+if __name__ == "__main__":
+    main()
