@@ -54,7 +54,7 @@ def test_out_dash_writes_json_lines_on_stdout_one_per_pose_with_its_time_and_lat
     assert all(row["latency_ms"] >= 0 and row["time_s"] == row["frame"] / 500.0 for row in rows)
     assert rows[0]["luminaire_ids"] == [5] and len(rows[0]["covariance_rad_m"]) == 6
     # The summary goes to stderr, leaving stdout to the poses.
-    assert f"{poses} poses, {poses} ok" in err
+    assert f"{poses} poses from " in err and f", {poses} ok; first fix at" in err
 
 
 def test_each_pose_file_kind_holds_the_same_poses(small_capture_file, tmp_path, capsys, poses):

@@ -484,15 +484,13 @@ def test_pose_files_carry_the_filtered_columns(tmp_path):
     import json
 
     from vlcpose.io import pose_rows, write_poses
-    from vlcpose.locating.frames import Located
+    from vlcpose.locating.located import Located
 
     times = np.arange(10) / RATE
     rotations, positions = _walk(times)
     result = batch_result(rotations, positions)
     tracked = track(times, result)
-    located = Located(
-        np.arange(10), times, result, vlcpose.sim.tracking_luminaire(), 7, [], result.points, "leds", np.zeros(10)
-    )
+    located = Located.of_poses(np.arange(10), times, result, vlcpose.sim.tracking_luminaire(), 7)
     rows = pose_rows(located, tracked)
     assert rows[0]["x_m"] == positions[0, 0] and rows[-1]["filtered_status"] == "tracked"
     assert rows[-1]["filtered_x_m"] == pytest.approx(tracked.poses.position[-1, 0])
@@ -590,11 +588,11 @@ def test_locate_track_and_smooth_differ_from_the_frames_as_their_covariances_say
     assert main(["locate", str(small_capture_file), *options, "--out", str(tmp_path / "f.csv")]) == 0
     assert main(["locate", str(small_capture_file), *options, "--smooth", "--out", str(tmp_path / "s.csv")]) == 0
     said = capsys.readouterr().out
-    # The first located frame of each window (seed 2's transmitter is decoded 21 windows before the end).
+    # The first located frame of each window (seed 2's transmitter is decoded 19 windows before the end).
     first = np.unique(locate(load_capture(small_capture_file), sigma_px=0.02).frame_indices // 16).size
     filtered_rows, smoothed_rows = _rows(tmp_path / "f.csv"), _rows(tmp_path / "s.csv")
     # Each window of 16 frames is one detection: taken in once, the frames between only predict.
-    assert sum(row["filtered_status"] == "tracked" for row in filtered_rows) == first == 21
+    assert sum(row["filtered_status"] == "tracked" for row in filtered_rows) == first == 19
     assert {row["filtered_status"] for row in filtered_rows} == {"tracked", "predicted"}
     frames, filtered = _positions(filtered_rows), _positions(filtered_rows, "filtered_")
     smoothed = _positions(smoothed_rows, "filtered_")
@@ -613,7 +611,7 @@ def test_locate_track_and_smooth_differ_from_the_frames_as_their_covariances_say
     assert _rms(smoothed) < 0.71 * _rms(frames)
     assert _position_nees(filtered_rows, filtered) < 3
     assert _position_nees(smoothed_rows, smoothed) < 3
-    assert "filtered from 21 detection(s)" in said and "smoothed from 21 detection(s)" in said
+    assert "filtered from 19 detection(s)" in said and "smoothed from 19 detection(s)" in said
 
 
 def _rms(positions) -> float:
@@ -738,35 +736,16 @@ def test_the_trackers_pose_covariance_is_kept_as_checked():
 
 
 def test_reset_forgets_and_located_without_detections_measures_every_frame():
-    from vlcpose.locating.frames import Located
+    from vlcpose.locating.located import Located
 
     tracker = Tracker()
     tracker.update(0.0, frame_result(np.eye(3), np.zeros(3)))
     tracker.reset()
     assert tracker.state.hypotheses == () and tracker.update(5.0, None).status == "waiting"
     result = batch_result(np.broadcast_to(np.eye(3), (3, 3, 3)), np.zeros((3, 3)))
-    located = Located(
-        np.arange(3),
-        np.arange(3) / RATE,
-        result,
-        vlcpose.sim.tracking_luminaire(),
-        7,
-        [],
-        result.points,
-        "leds",
-        np.zeros(3),
-    )
+    located = Located.of_poses(np.arange(3), np.arange(3) / RATE, result, vlcpose.sim.tracking_luminaire(), 7)
     assert located.measured.tolist() == [True, True, True]
-    repeated = Located(
-        np.arange(3),
-        np.arange(3) / RATE,
-        result,
-        vlcpose.sim.tracking_luminaire(),
-        7,
-        [],
-        result.points,
-        "leds",
-        np.zeros(3),
-        np.array([4, 4, 5]),
+    repeated = Located.of_poses(
+        np.arange(3), np.arange(3) / RATE, result, vlcpose.sim.tracking_luminaire(), 7, detections=np.array([4, 4, 5])
     )
     assert repeated.measured.tolist() == [True, False, True]

@@ -1,6 +1,6 @@
 """A capture's luminaires tracked from window to window (`continue_tracks`), each track's
 transmitter light kept as a small series and decoded on its own as samples arrive
-(`add_samples`, `decode_new`), its id checked against the site (`identify`), or, undecoded,
+(`add_samples`, `decode_due`, `decode_new`), its id checked against the site (`identify`), or, undecoded,
 named by the site through the others' pose (`name_by_site`)."""
 
 from __future__ import annotations
@@ -9,13 +9,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..errors import DetectionError
 from ..model.luminaire import Luminaire
 from ..model.site import Site
 from ..status import Status
+from ..vision.detect import detect_leds, detect_luminaire
 from ..vision.luminaires import Panel
 from ..vlc import FRAME_CHIPS, decode
 from ..vlc.receiver import MAX_CLOCK_ERROR
-from .order import oriented, p_order, shift_to
+from .order import align, lines_for, oriented, p_order, shift_to
 
 GATE = 0.5  # a panel continues a track if its centre moved less than this times the track's size
 # An undecoded panel is the site's luminaire whose projection (through the pose from the others)
@@ -23,10 +25,11 @@ GATE = 0.5  # a panel continues a track if its centre moved less than this times
 # MATCH_APART times as far.
 MATCH_PX = 3.0
 MATCH_APART = 3.0
-# A decode is tried on the last this many VLC frames' worth of a track's light: every frame
-# that ended since the last try lies whole in it, and the work per try stays bounded however
-# long the capture.
-TRY_FRAMES = 2.5
+# A decode is tried once this many VLC frames of new light arrived since the last try (before
+# the first decode; after it, once a whole frame did), on the light since a frame before the
+# last try, and OVERLAP frames more for the receiver's detrending at the edge.
+RETRY = 0.5
+OVERLAP = 0.1
 
 # A luminaire's status (`TrackReport.status`; their meanings: `vlcpose.status.MEANINGS`).
 USED, NOT_DECODED, NOT_IN_SITE = Status.USED, Status.NOT_DECODED, Status.NOT_IN_SITE
@@ -65,6 +68,38 @@ class TrackReport:
         if not self.samples:
             return np.zeros(0), np.zeros(0), np.zeros(0, int)
         return np.concatenate(self.samples), np.concatenate(self.sample_times), np.concatenate(self.sample_frames)
+
+
+class View:
+    """One track as one window saw it: corners (4, 2) numbered from its transmitter (None where
+    not numbered), counter-clockwise ccw (4, 2), and for the paper's solve of a luminaire alone
+    in view its edge lines (4, 3) (line k joins slots k, k + 1; None without) and hidden (4,)."""
+
+    __slots__ = ("track", "corners", "ccw", "lines", "hidden")
+
+    def __init__(self, track: TrackReport, corners, ccw, lines=None, hidden=None):
+        self.track, self.corners, self.ccw, self.lines = track, corners, ccw, lines
+        self.hidden = np.zeros(4, bool) if hidden is None else hidden
+
+
+def paper_geometry(view: View, image) -> None:
+    """The corners of a luminaire alone in `image` measured again as the paper does
+    (`detect_luminaire`'s corners and edge lines of a panel, `detect_leds`' of four LEDs),
+    numbered as the view's; the view is left as it is where they are not its luminaire's."""
+    try:
+        if view.track.kind == "panel":
+            found = detect_luminaire(image)
+            corners, lines, hidden = found.corners, found.edge_lines, found.hidden
+        else:
+            leds = detect_leds(image, 4)
+            angle = np.arctan2(leds[:, 1] - leds[:, 1].mean(), leds[:, 0] - leds[:, 0].mean())
+            corners, lines, hidden = leds[np.argsort(angle)], None, np.zeros(4, bool)
+    except DetectionError:
+        return
+    order = align(view.corners, corners)
+    if np.nanmax(np.linalg.norm(corners[order] - view.corners, axis=1)) > 0.25 * view.track.size:
+        return
+    view.corners, view.lines, view.hidden = corners[order], lines_for(order, lines), hidden[order]
 
 
 def continue_tracks(tracks: list, w: int, panels, transmitter) -> list:
@@ -119,15 +154,26 @@ def add_samples(track: TrackReport, samples: np.ndarray, times: np.ndarray, fram
         track.sample_frames.append(np.asarray(frames, int)[keep])
 
 
+def decode_due(track: TrackReport, chip_rate: float) -> bool:
+    """Whether a decode try of the track's light is due: half a VLC frame of new light since the
+    last try before the first decode (so the first fix waits at most that), a whole one after."""
+    if not track.samples:
+        return False
+    period = FRAME_CHIPS / chip_rate
+    wait = (1.0 if np.isfinite(track.decoded_at) else RETRY) * period
+    return bool(track.sample_times[-1][-1] - track.tried_until >= wait)
+
+
 def decode_new(track: TrackReport, chip_rate: float) -> bool:
-    """The packets that ended since the last try, decoded from the last `TRY_FRAMES` VLC frames
-    of the track's light and added to its packets; the first one sets decoded_at. True if a
-    packet was added."""
+    """The packets that ended since the last try added to the track's packets, decoded from its
+    light since a VLC frame (at the slowest clock admitted) before that try; the first one sets
+    decoded_at. True if a packet was added. Each stretch of light is decoded about once, so the
+    work per try stays bounded however long the capture."""
     if not track.samples or track.sample_times[-1][-1] <= track.tried_until:
         return False
     period = FRAME_CHIPS / chip_rate
-    since = track.sample_times[-1][-1] - TRY_FRAMES * period * (1 + MAX_CLOCK_ERROR)
-    # Only the chunks that reach into the last TRY_FRAMES periods are joined.
+    since = track.tried_until - period * (1 + MAX_CLOCK_ERROR) - OVERLAP * period
+    # Only the chunks that reach past `since` are joined.
     first = len(track.sample_times) - 1
     while first > 0 and track.sample_times[first - 1][-1] >= since:
         first -= 1
@@ -142,7 +188,8 @@ def decode_new(track: TrackReport, chip_rate: float) -> bool:
         return False
     track.packets = sorted(track.packets + fresh, key=lambda p: p.time)
     if not np.isfinite(track.decoded_at):
-        # The first frame is received when its last chip has been, at the slowest clock admitted.
+        # The first frame is received when its last chip has been, at the slowest clock admitted:
+        # no frame uses a luminaire before its broadcast can have arrived.
         track.decoded_at = track.packets[0].time + FRAME_CHIPS / (chip_rate * (1 - MAX_CLOCK_ERROR))
     return True
 

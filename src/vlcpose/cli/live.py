@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import signal
 import sys
+from collections import deque
 
 import numpy as np
 
@@ -19,6 +20,8 @@ from .sink import PoseSink
 
 # The camera controls --live passes to a device (io.live.CONTROLS; the frame rate is --fps).
 CONTROL_FLAGS = ("exposure", "gain", "width", "height")
+# The latest poses' latencies kept for the median the run reports (bounded: a stream may last hours).
+LATENCIES = 10_000
 
 
 def poses_output(text: str) -> str:
@@ -100,26 +103,28 @@ def run(args) -> int:
     )
     camera = load_camera(args.camera) if args.camera else None
     site = Site.load(args.site) if getattr(args, "site", None) else None
+    if site is not None and getattr(args, "position_sigma", None) is not None:
+        site = site.with_position_sigma(args.position_sigma)
     report = sys.stderr if args.out == "-" else sys.stdout
     if live or source.info.controls:
         _describe(source.info, report)
-    options = {"sigma_px": args.sigma_px} if args.method == "ml" else {}
+    # A frame with several luminaires in view is solved by ml at sigma_px, whatever the method.
+    options = {"sigma_px": args.sigma_px}
     geometry = args.geometry or ("previous" if live else "own-window")
     stream = Stream(source, camera, site, chip_rate=args.chip_rate, method=args.method, geometry=geometry, **options)
     sink = PoseSink(args.out) if args.out else None
     previous = signal.signal(signal.SIGTERM, _terminate)
-    last, poses, ok, stopped, failure = None, 0, 0, None, None
-    latencies: list[float] = []
+    tally, stopped, failure = Tally(), None, None
     count = source.info.count or 0
     try:
         with Progress(f"reading {args.input}", args.quiet or args.out == "-") as progress:
             for streamed in stream:
-                if progress and count:
+                if count:
                     progress(stream.frames, count)
+                tally.start = streamed.frame.time if tally.start is None else tally.start
                 if not streamed.decoded:
                     continue
-                last, poses, ok = streamed, poses + 1, ok + bool(streamed.frame.ok)
-                latencies.append(streamed.latency)
+                tally.add(streamed)
                 if sink is not None:
                     sink.write(_row(streamed))
     except KeyboardInterrupt:
@@ -130,32 +135,22 @@ def run(args) -> int:
         stopped, failure = f"the source failed: {exc}", exc
     finally:
         signal.signal(signal.SIGTERM, previous)
-        summary = _summary(stream, source, stopped, poses)
+        summary = _summary(stream, source, stopped, tally.poses)
         if sink is not None:
             sink.close(summary)
     if stopped is not None:
-        print(f"vlcpose: {_where(stream, source, stopped, poses, args.out)}", file=sys.stderr)
+        print(f"vlcpose: {_where(stream, source, stopped, tally.poses, args.out)}", file=sys.stderr)
         if failure is not None:
             raise failure
         return 130
-    if last is None:
+    if tally.last is None:
         raise _no_pose(stream, source)
-    located = last.located
-    if located.luminaire_id is not None:
-        print(
-            f"luminaire {located.luminaire_id} decoded from {len(located.packets)} VLC frame(s):"
-            f" {np.round(located.luminaire.vertices_world, 3).tolist()} m",
-            file=report,
-        )
-    print(
-        f"{poses} poses, {ok} ok; last: {format_pose(located.result.pose[-1])} status {located.result.status[-1]}",
-        file=report,
-    )
+    tally.report(stream.locator.tracks, report)
     if live or args.realtime:
         print(
             f"{source.delivered} frames delivered, {source.dropped} dropped by the source's queue,"
-            f" {source.missed} missing from its times; latency"
-            f" arrival -> pose median {1000 * np.median(latencies):.1f} ms",
+            f" {source.missed} missing from its times; latency arrival -> pose median"
+            f" {1000 * np.median(tally.latencies):.1f} ms (of the last {len(tally.latencies)} poses)",
             file=report,
         )
     if source.info.count and source.delivered < source.info.count:
@@ -167,6 +162,65 @@ def run(args) -> int:
     if args.out and args.out != "-":
         print(f"wrote {args.out}", file=report)
     return 0
+
+
+class Tally:
+    """What the run reports at its end, counted as the poses come (none of them kept): poses, ok,
+    the first fix, the luminaires used per frame, the last pose, the latest latencies."""
+
+    def __init__(self):
+        self.start: float | None = None
+        self.poses = self.ok = 0
+        self.first: tuple | None = None  # (time, used) of the first ok pose
+        self.sets: dict[str, int] = {}
+        self.last = None
+        self.first_time: float | None = None
+        self.latencies: deque = deque(maxlen=LATENCIES)
+
+    def add(self, streamed) -> None:
+        frame = streamed.frame
+        self.poses += 1
+        self.first_time = frame.time if self.first_time is None else self.first_time
+        if frame.ok:
+            self.ok += 1
+            self.first = self.first or (frame.time, frame.used)
+        key = ",".join(map(str, frame.used)) or "none"
+        self.sets[key] = self.sets.get(key, 0) + 1
+        self.last = streamed
+        self.latencies.append(streamed.latency)
+
+    def report(self, tracks, out) -> None:
+        """As `vlcpose locate` reports a capture: each luminaire tracked, the poses, the last."""
+        start = self.start or 0.0
+        for track in tracks:
+            name = "?" if track.luminaire_id is None else track.luminaire_id
+            verb = "named" if track.packets == [] and np.isfinite(track.decoded_at) else "decoded"
+            when = (
+                "never decoded" if not np.isfinite(track.decoded_at) else f"{verb} at {track.decoded_at - start:.2f} s"
+            )
+            print(
+                f"luminaire {name}: {track.status}, {when}, {len(track.packets)} VLC frame(s), seen in"
+                f" {len(track.seen)} window(s)",
+                file=out,
+            )
+        located = self.last.located
+        if located.luminaire is not None:
+            print(
+                f"luminaire {located.luminaire_id} decoded from {len(located.packets)} VLC frame(s):"
+                f" {np.round(located.luminaire.vertices_world, 3).tolist()} m",
+                file=out,
+            )
+        line = f"{self.poses} poses from {(self.first_time or start) - start:.2f} s, {self.ok} ok"
+        if self.first is not None:
+            line += f"; first fix at {self.first[0] - start:.2f} s from luminaire(s) {list(self.first[1])}"
+        print(line, file=out)
+        used = "; ".join(f"{{{key}}} in {n}" for key, n in sorted(self.sets.items()))
+        print(f"luminaires used per frame: {used}", file=out)
+        print(
+            f"last: {format_pose(located.result.pose[-1])} status {located.status[-1]} from"
+            f" luminaire(s) {list(self.last.frame.used)}",
+            file=out,
+        )
 
 
 def _describe(info, report) -> None:
