@@ -176,6 +176,8 @@ def main(argv=None) -> None:
     )
     parser.add_argument("--no-latency", action="store_true")
     args = parser.parse_args(argv)
+    # The compiled solvers first (cached after one run), so that no stage's time holds a compile.
+    subprocess.run([sys.executable, "-m", "vlcpose.precompile"], check=True, capture_output=True)
     with tempfile.TemporaryDirectory() as folder:
         folder = Path(folder)
         full, roi = folder / "four.npz", folder / "roi.npz"
