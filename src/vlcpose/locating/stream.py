@@ -14,6 +14,7 @@ from __future__ import annotations
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
+from functools import cached_property
 
 from ..errors import CaptureError
 from ..io.sources import QUEUE, TIMEOUT, Source, open_source
@@ -25,16 +26,21 @@ from .locator import WINDOW, Locator
 
 @dataclass(frozen=True, eq=False)
 class Streamed:
-    """One frame's outcome as the stream hands it out: located, the frame's `Located` (M = 1);
-    frame, its `FramePose`; arrival, when the source handed the frame over, and solved, when its
-    result was made (both `time.monotonic()` seconds); decoded: a luminaire had been decoded by
-    the frame's time (the frames `locate` returns)."""
+    """One frame's outcome as the stream hands it out: frame, its `FramePose`; arrival, when the
+    source handed the frame over, and solved, when its result was made (both `time.monotonic()`
+    seconds); decoded: a luminaire had been decoded by the frame's time (the frames `locate`
+    returns); located: the frame's `Located` (M = 1), made when first asked for (a stream of
+    thousands of frames a second need not build one per frame)."""
 
-    located: Located
     frame: FramePose
     arrival: float
     solved: float
     decoded: bool
+    locator: Locator
+
+    @cached_property
+    def located(self) -> Located:
+        return self.locator.located([self.frame])
 
     @property
     def latency(self) -> float:
@@ -99,8 +105,7 @@ class Stream:
             solved = time.monotonic()
             arrival = arrivals.pop(result.index, solved)
             self.frames += 1
-            located = self.locator.located([result])
-            yield Streamed(located, result, arrival, solved, result.time >= decoded)
+            yield Streamed(result, arrival, solved, result.time >= decoded, self.locator)
 
     def __enter__(self) -> Stream:
         return self
