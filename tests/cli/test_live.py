@@ -35,6 +35,10 @@ def poses(small_capture_file) -> int:
     return len(vlcpose.locate(load_capture(small_capture_file), sigma_px=0.1))
 
 
+# Frames of the fast capture below.
+FAST = 4000
+
+
 def _lines(text: str) -> list[dict]:
     return [json.loads(line) for line in text.splitlines() if line.strip()]
 
@@ -73,14 +77,15 @@ def test_each_pose_file_kind_holds_the_same_poses(small_capture_file, tmp_path, 
 
 @pytest.fixture(scope="module")
 def fast_capture_file(tmp_path_factory):
-    """The small scene at 2000 fps and 800 chips/s: two VLC frames in 1.05 s, as a lossless video."""
+    """The small scene at 2000 fps and 800 chips/s, 2 s: two VLC frames in its first 1.05 s, as a
+    lossless video."""
     from vlcpose.sim.render import render
     from vlcpose.vlc import encode
 
     from ..conftest import SMALL_LUMINAIRE, small_pose
 
     capture = render(
-        SMALL_CAMERA, SMALL_LUMINAIRE, small_pose(), np.arange(2100) / 2000.0, encode(SMALL_LUMINAIRE, 5), 800.0, seed=2
+        SMALL_CAMERA, SMALL_LUMINAIRE, small_pose(), np.arange(FAST) / 2000.0, encode(SMALL_LUMINAIRE, 5), 800.0, seed=2
     )
     path = tmp_path_factory.mktemp("fast") / "fast.mkv"
     save_capture(capture, path)
@@ -95,9 +100,9 @@ def test_live_plays_a_file_in_real_time_and_locates_it(fast_capture_file, capsys
     elapsed = time.monotonic() - started
     out, err = capsys.readouterr()
     rows = _lines(out)
-    # Played at its own rate: no sooner than its 1.05 s.
-    assert elapsed >= 2099 / 2000.0
-    assert rows and rows[-1]["status"] == "ok" and "2100 frames delivered, 0 dropped" in err and "latency" in err
+    # Played at its own rate: no sooner than its 2 s.
+    assert elapsed >= (FAST - 1) / 2000.0
+    assert rows and rows[-1]["status"] == "ok" and f"{FAST} frames delivered, 0 dropped" in err and "latency" in err
     assert "source " in err and "video" in err
 
 
@@ -156,33 +161,35 @@ def _run_until_rows(argv, path, rows: int = 3, deadline: float = 120.0):
 
 
 @pytest.mark.parametrize(("name", "stop"), [("p.json", signal.SIGTERM), ("p.csv", signal.SIGINT)])
-def test_an_interrupted_run_leaves_a_valid_pose_file_and_says_where_it_stopped(
-    small_capture_file, tmp_path, name, stop, poses
-):
+def test_an_interrupted_run_leaves_a_valid_pose_file_and_says_where_it_stopped(fast_capture_file, tmp_path, name, stop):
     out = tmp_path / name
-    process = _run_until_rows(["locate", str(small_capture_file), "--quiet", "--out", str(out)], out)
+    # Played at its own rate, the run lasts 2 s at least: the signal comes before its end.
+    argv = ["locate", str(fast_capture_file), "--realtime", "--queue", "8192", "--quiet", "--out", str(out)]
+    process = _run_until_rows(argv, out)
     assert process.poll() is None, process.stderr.read()
     process.send_signal(stop)
     _, err = process.communicate(timeout=60)
     assert process.returncode == 130 and "after" in err and f"poses written to {out}" in err
     if name.endswith(".json"):
         document = json.loads(out.read_text())
-        assert 0 < len(document["poses"]) < poses and document["stopped"] == "terminated (SIGTERM)"
-        assert document["poses_written"] == len(document["poses"])
+        rows = document["poses"]
+        assert document["stopped"] == "terminated (SIGTERM)" and document["poses_written"] == len(rows)
     else:
         with open(out, newline="") as handle:
             rows = list(csv.DictReader(handle))
-        assert 0 < len(rows) < poses and all(row["status"] == "ok" for row in rows)
         assert "interrupted (Ctrl-C)" in err
+    assert len(rows) >= 3 and all(row["status"] == "ok" for row in rows)
+    assert int(rows[-1]["frame"]) < FAST - 1
 
 
-def test_a_killed_run_leaves_json_lines_of_whole_poses(small_capture_file, tmp_path, poses):
+def test_a_killed_run_leaves_json_lines_of_whole_poses(fast_capture_file, tmp_path):
     out = tmp_path / "p.jsonl"
-    process = _run_until_rows(["locate", str(small_capture_file), "--quiet", "--out", str(out)], out)
+    argv = ["locate", str(fast_capture_file), "--realtime", "--queue", "8192", "--quiet", "--out", str(out)]
+    process = _run_until_rows(argv, out)
     os.kill(process.pid, signal.SIGKILL)
     process.communicate(timeout=60)
     rows = _lines(out.read_text())
-    assert 0 < len(rows) < poses and all(row["status"] == "ok" for row in rows)
+    assert len(rows) >= 3 and all(row["status"] == "ok" for row in rows) and rows[-1]["frame"] < FAST - 1
 
 
 def test_a_video_cut_short_is_located_up_to_its_cut_and_says_so(fast_capture_file, tmp_path, capsys):
@@ -192,7 +199,7 @@ def test_a_video_cut_short_is_located_up_to_its_cut_and_says_so(fast_capture_fil
     (tmp_path / "cut.mkv.json").write_text((fast_capture_file.parent / "fast.mkv.json").read_text())
     assert main(["locate", str(cut), "--quiet", "--out", str(tmp_path / "cut.json")]) == 0
     err = capsys.readouterr().err
-    assert "the source ended after" in err and "of the 2100 frames it announced" in err
+    assert "the source ended after" in err and f"of the {FAST} frames it announced" in err
     assert len(json.loads((tmp_path / "cut.json").read_text())["poses"]) > 0
 
 

@@ -135,7 +135,7 @@ def run(args) -> int:
         stopped, failure = f"the source failed: {exc}", exc
     finally:
         signal.signal(signal.SIGTERM, previous)
-        summary = _summary(stream, source, stopped, tally.poses)
+        summary = _summary(stream, source, stopped, tally.poses if sink is None else sink.rows)
         if sink is not None:
             sink.close(summary)
     if stopped is not None:
@@ -269,6 +269,13 @@ def _no_pose(stream, source) -> CaptureError:
     if not stream.locator.tracks:
         return CaptureError(f"{source.info.name}: no luminaire found in any of its {stream.frames} frames")
     rate = stream.locator.chip_rate
+    decoded = [t.decoded_at for t in stream.locator.tracks if np.isfinite(t.decoded_at)]
+    if decoded:
+        return CaptureError(
+            f"{source.info.name}: a luminaire was decoded ({min(decoded):.2f} s) only after the last of its"
+            f" {stream.frames} frames that could be solved (with geometry previous a frame is solved at its arrival"
+            " from the windows before it): a longer capture, or geometry own-window, gives poses"
+        )
     return CaptureError(
         f"{source.info.name}: no luminaire's VLC frame decoded in its {stream.frames} frames"
         f" ({len(stream.locator.tracks)} luminaire(s) tracked): at {rate:g} chips/s a VLC frame takes"
