@@ -28,6 +28,8 @@ from .errors import (
     PoseError,
     ShapeError,
     SiteError,
+    SourceError,
+    SourceTimeoutError,
     VlcError,
     VlcposeError,
 )
@@ -103,6 +105,8 @@ __all__ = [
     "ShapeError",
     "Site",
     "SiteError",
+    "SourceError",
+    "SourceTimeoutError",
     "Track",
     "TrackedPose",
     "Tracker",
