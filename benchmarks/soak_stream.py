@@ -74,22 +74,26 @@ def main(argv=None) -> None:
     parser.add_argument("--minutes", type=float, default=10.0)
     parser.add_argument("--roi", action="store_true", help="the 1500 fps region of interest instead of full frames")
     parser.add_argument("--files", type=int, default=2, help="captures of different seeds looped over (default 2)")
-    parser.add_argument("--seconds", type=float, default=7.0, help="each capture's length, s (default 7; ROI 1.4)")
+    parser.add_argument("--seconds", type=float, help="each capture's length, s (default 7; with --roi 1.4)")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
+    args.seconds = args.seconds or (1.4 if args.roi else 7.0)
     with tempfile.TemporaryDirectory() as folder:
         paths = []
         for k in range(args.files):
             path = Path(folder) / f"capture_{k}.npz"
             if args.roi:
-                write_rendering(default_rendering(seed=args.seed + k, seconds=max(args.seconds, 1.4), roi=True), path)
+                write_rendering(default_rendering(seed=args.seed + k, seconds=args.seconds, roi=True), path)
             else:
                 four_panels(path, args.seconds, args.seed + k, pose_seed=args.seed)
             paths.append(path)
         heads, reader = looping(paths, args.minutes)
         fps = 1.0 / float(np.median(np.diff(heads[0].times)))
-        source = Source(SourceInfo("soak", "frames", live=True, fps=fps), reader, realtime=True)
         head = heads[0]
+        info = SourceInfo(
+            "soak", "frames", True, fps, None, head.camera, head.chip_rate, head.key_frame, head.roi_origin
+        )
+        source = Source(info, reader, realtime=True)
         stream = Stream(
             source,
             head.camera,
