@@ -106,8 +106,10 @@ def main(argv=None) -> None:
         inside, counted, seen = 0, 0, set()
         # One pose for every file (their noise and transmitters differ).
         truth = heads[0].truth.position[0]
+        statuses: dict[str, int] = {}
         for streamed in stream:
             frame = streamed.frame
+            statuses[str(frame.status)] = statuses.get(str(frame.status), 0) + 1
             if frame.result is not None:
                 located += 1
                 key = (frame.detection, frame.used)
@@ -133,6 +135,7 @@ def main(argv=None) -> None:
             f" dropped {source.dropped}, located {located}; within the 95 % ellipsoid:"
             f" {inside}/{counted} = {inside / max(counted, 1):.3f} of the distinct detections' ok poses"
         )
+        print("frames by status: " + ", ".join(f"{name} {n}" for name, n in sorted(statuses.items())))
 
 
 if __name__ == "__main__":
