@@ -151,7 +151,14 @@ def test_a_stalled_stream_times_out_naming_it(tmp_path, capsys):
 
 def _run_until_rows(argv, path, rows: int = 3, deadline: float = 120.0):
     """A `vlcpose` subprocess, once `path` holds `rows` lines (or it ended)."""
-    process = subprocess.Popen([sys.executable, "-m", "vlcpose.cli", *argv], stderr=subprocess.PIPE, text=True)
+    # SIGINT as a terminal's Ctrl-C gives it: a test runner's worker may ignore it, and a child
+    # would inherit that (Python then installs no KeyboardInterrupt).
+    process = subprocess.Popen(
+        [sys.executable, "-m", "vlcpose.cli", *argv],
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
     end = time.monotonic() + deadline
     while time.monotonic() < end and process.poll() is None:
         if path.exists() and path.read_text().count("\n") >= rows:

@@ -277,8 +277,8 @@ def _no_pose(stream, source) -> CaptureError:
             " from the windows before it): a longer capture, or geometry own-window, gives poses"
         )
     return CaptureError(
-        f"{source.info.name}: no luminaire's VLC frame decoded in its {stream.frames} frames"
-        f" ({len(stream.locator.tracks)} luminaire(s) tracked): at {rate:g} chips/s a VLC frame takes"
-        f" {FRAME_CHIPS / rate:.2f} s, and a capture holds a whole one of a transmitter in view wherever it"
-        f" starts only if it lasts {2 * FRAME_CHIPS / rate:.2f} s"
+        f"{source.info.name}: no VLC frame decoded from its {len(stream.locator.tracks)} luminaire(s) tracked in"
+        f" its {stream.frames} frames: at {rate:g} chips/s a VLC frame takes {FRAME_CHIPS / rate:.2f} s, and a"
+        f" capture holds a whole one ({FRAME_CHIPS} chips) of a transmitter in view wherever it starts only if it"
+        f" lasts {2 * FRAME_CHIPS / rate:.2f} s"
     )
