@@ -149,8 +149,13 @@ def test_a_stalled_stream_times_out_naming_it(tmp_path, capsys):
     assert url in err and "vlcpose: error: " in err
 
 
-def _run_until_rows(argv, path, rows: int = 3, deadline: float = 120.0):
-    """A `vlcpose` subprocess, once `path` holds `rows` lines (or it ended)."""
+# The fast capture played in real time at half its rates (the same chips a frame): the run lasts
+# 4 s at least, its poses from 2.1 s on, so that a signal comes before its end.
+SLOWED = ["--realtime", "--fps", "1000", "--chip-rate", "400", "--queue", "8192"]
+
+
+def _run_until_rows(argv, path, rows: int = 4, deadline: float = 120.0):
+    """A `vlcpose` subprocess, once `path` holds `rows` lines (a CSV's header one of them), or it ended."""
     # SIGINT as a terminal's Ctrl-C gives it: a test runner's worker may ignore it, and a child
     # would inherit that (Python then installs no KeyboardInterrupt).
     process = subprocess.Popen(
@@ -170,8 +175,7 @@ def _run_until_rows(argv, path, rows: int = 3, deadline: float = 120.0):
 @pytest.mark.parametrize(("name", "stop"), [("p.json", signal.SIGTERM), ("p.csv", signal.SIGINT)])
 def test_an_interrupted_run_leaves_a_valid_pose_file_and_says_where_it_stopped(fast_capture_file, tmp_path, name, stop):
     out = tmp_path / name
-    # Played at its own rate, the run lasts 2 s at least: the signal comes before its end.
-    argv = ["locate", str(fast_capture_file), "--realtime", "--queue", "8192", "--quiet", "--out", str(out)]
+    argv = ["locate", str(fast_capture_file), *SLOWED, "--quiet", "--out", str(out)]
     process = _run_until_rows(argv, out)
     assert process.poll() is None, process.stderr.read()
     process.send_signal(stop)
@@ -191,7 +195,7 @@ def test_an_interrupted_run_leaves_a_valid_pose_file_and_says_where_it_stopped(f
 
 def test_a_killed_run_leaves_json_lines_of_whole_poses(fast_capture_file, tmp_path):
     out = tmp_path / "p.jsonl"
-    argv = ["locate", str(fast_capture_file), "--realtime", "--queue", "8192", "--quiet", "--out", str(out)]
+    argv = ["locate", str(fast_capture_file), *SLOWED, "--quiet", "--out", str(out)]
     process = _run_until_rows(argv, out)
     os.kill(process.pid, signal.SIGKILL)
     process.communicate(timeout=60)
