@@ -8,8 +8,8 @@ import pytest
 import vlcpose
 from vlcpose import status
 
-# Exported names without an example yet: `Capture` (issue 39 gives it one) and the subpackages.
-WITHOUT = {"Capture", "sim", "vlc"}
+# Exported names without an example of their own: the subpackages.
+WITHOUT = {"sim", "vlc"}
 
 
 def _run(obj, name) -> tuple[int, int]:

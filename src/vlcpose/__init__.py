@@ -28,6 +28,8 @@ from .errors import (
     PoseError,
     ShapeError,
     SiteError,
+    SourceError,
+    SourceTimeoutError,
     VlcError,
     VlcposeError,
 )
@@ -59,6 +61,7 @@ _LAZY = {
     "PhotoPose": ("locating.photos", "PhotoPose"),
     "Located": ("locating.located", "Located"),
     "Locator": ("locating.locator", "Locator"),
+    "stream": ("locating.stream", "stream"),
 }
 
 
@@ -105,6 +108,8 @@ __all__ = [
     "Site",
     "SiteError",
     "SolveOptions",
+    "SourceError",
+    "SourceTimeoutError",
     "Track",
     "TrackedPose",
     "Tracker",
@@ -112,6 +117,7 @@ __all__ = [
     "VlcposeError",
     "crlb",
     "locate",
+    "stream",
     "locate_image",
     "PhotoPose",
     "Located",

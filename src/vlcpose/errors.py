@@ -248,3 +248,31 @@ class CaptureArgumentError(CaptureError, ArgumentError):
     >>> isinstance(error, vlcpose.CaptureError), error.naming({"camera": "--camera FILE"})
     (True, 'the capture has no camera: give --camera FILE')
     """
+
+
+class SourceError(CaptureError):
+    """A stream of frames (a file read as it plays, a camera device, a network URL) that cannot be
+    opened or read; the message names the source.
+
+    Examples
+    --------
+    >>> import vlcpose
+    >>> from vlcpose.io.sources import open_source
+    >>> try:
+    ...     open_source("/no/such/capture.npz")
+    ... except vlcpose.SourceError as error:
+    ...     isinstance(error, vlcpose.CaptureError), "/no/such/capture.npz" in str(error)
+    (True, True)
+    """
+
+
+class SourceTimeoutError(SourceError):
+    """A source delivered no frame within its read timeout: it stalled or was cut; the message
+    names the source, the timeout and the frames it had delivered.
+
+    Examples
+    --------
+    >>> import vlcpose
+    >>> issubclass(vlcpose.SourceTimeoutError, vlcpose.SourceError)
+    True
+    """
