@@ -95,7 +95,9 @@ def light_centroid(
     columns, plus, for a blob without a saturated core, the band bias: how far the centroid of
     its envelope moves as the bands' phase slides over it (`_band_bias`)."""
     base = np.where(support, np.maximum(light, 0.0), 0.0)
-    rows, cols = np.indices(light.shape)
+    # Indexed, not unpacked: NumPy's stubs type an array's items as its scalars.
+    grid = np.indices(light.shape)
+    rows, cols = grid[0], grid[1]
     weight = base
     centre = _centroid(weight, rows, cols)
     light_above = np.maximum(light, 0.0)
@@ -135,7 +137,9 @@ def core_centre(support: np.ndarray, saturated: np.ndarray, period_rows: float):
     core = cv2.morphologyEx((saturated & support).astype(np.uint8), cv2.MORPH_CLOSE, line).astype(float)
     if not core.sum() > 0:
         return None
-    rows, cols = np.indices(core.shape)
+    # Indexed, not unpacked: NumPy's stubs type an array's items as its scalars.
+    grid = np.indices(core.shape)
+    rows, cols = grid[0], grid[1]
     centre = _centroid(core, rows, cols)
     return centre, np.diag(
         [_block_variance(core, cols - centre[0], axis=0), _block_variance(core, rows - centre[1], axis=1)]

@@ -197,13 +197,13 @@ def detect_luminaire(image) -> LuminaireDetection:
     )
     # Back to full-image coordinates: a u + b v + c = 0 with u = u' + c0, v = v' + r0.
     lines[:, 2] -= lines[:, 0] * offset[0] + lines[:, 1] * offset[1]
-    corners = []
+    meets = []
     for k in range(4):
         meet = np.cross(lines[k - 1], lines[k])
         if abs(meet[2]) < 1e-12:
             raise DetectionError("image: two adjacent edges of the luminaire are parallel")
-        corners.append(meet[:2] / meet[2])
-    corners = np.array(corners)
+        meets.append(meet[:2] / meet[2])
+    corners = np.array(meets)
     outline = contour[:, 0, :].astype(float)
     distance = np.min(np.linalg.norm(outline[None, :, :] - corners[:, None, :], axis=-1), axis=1)
     # Corner k starts edge k: reorder the lines so that line k runs from corner k to corner k + 1.

@@ -251,8 +251,8 @@ def detect_led_arrays(image, min_area_px: float = _MIN_AREA_PX) -> list[Panel]:
             continue
         groups.add(tuple(group.tolist()))
     arrays = []
-    for group in groups:
-        corners = _cyclic(points[list(group)])
+    for members in groups:
+        corners = _cyclic(points[list(members)])
         if corners is None:
             continue
         following = np.roll(corners, -1, axis=0)
