@@ -162,7 +162,7 @@ class WorkerPool:
                 *(loop.run_in_executor(self._threads, p.stop) for p in started if isinstance(p, _Process))
             )
             raise failed[0]
-        self._processes = list(started)
+        self._processes = [process for process in started if isinstance(process, _Process)]  # each, none failed
         self._runners = [asyncio.create_task(self._run(slot), name=f"vlcpose-pool-{slot}") for slot in range(self.size)]
 
     def _new_process(self) -> _Process:
@@ -204,9 +204,10 @@ class WorkerPool:
                 continue  # its client went away while it waited
             job.taken = True
             self._waiting -= 1
-            while self._processes[slot] is None:
-                await self._replace(slot)
             process = self._processes[slot]
+            while process is None:
+                await self._replace(slot)
+                process = self._processes[slot]
             self._current[slot] = job
             started = time.perf_counter()
             reply, broken = await self._call(process, job)

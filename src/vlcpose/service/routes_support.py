@@ -79,9 +79,8 @@ def _bounds(site, given) -> dict:
 
     if given is not None:
         return {"min": list(map(float, given[0])), "max": list(map(float, given[1])), "given": True}
-    points = [site.beacon_positions.reshape(-1, 3)]
-    points += [luminaire.vertices_world for luminaire in site.luminaires.values()]
-    points = np.vstack(points)
+    corners = [luminaire.vertices_world for luminaire in site.luminaires.values()]
+    points = np.vstack([site.beacon_positions.reshape(-1, 3), *corners])
     return {"min": (points.min(axis=0) - 0.5).tolist(), "max": (points.max(axis=0) + 0.5).tolist(), "given": False}
 
 

@@ -4,7 +4,9 @@ vlcpose.service.app:from_environment` (one VLCPOSE_ variable a flag, below)."""
 from __future__ import annotations
 
 import os
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 # The service's defaults, the flags' (vlcpose serve --help).
 DEFAULT_HOST, DEFAULT_PORT = "127.0.0.1", 8000
@@ -49,8 +51,8 @@ class Settings:
         return int(self.max_body_mb * 1e6)
 
 
-# Environment variable -> (setting, how its text reads).
-ENVIRONMENT = {
+# Environment variable -> (setting, how its text reads: each setting's own type, hence Any).
+ENVIRONMENT: dict[str, tuple[str, Callable[[str], Any]]] = {
     "VLCPOSE_SITE": ("site", str),
     "VLCPOSE_CAMERA": ("camera", str),
     "VLCPOSE_TOKEN": ("token", str),
