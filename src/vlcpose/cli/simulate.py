@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from ..estimation.solving import solve
@@ -40,7 +42,8 @@ def run(args) -> int:
         f"{'method':24s} {'E_P mean':>9s} {'median':>8s} {'p95':>8s}  {'E_O mean phi/theta/psi (deg)':>29s}  {'ok':>6s}"
     )
     for name in args.method:
-        options = {"camera_height": scenes.poses.position[:, 2]} if args.known_height else {}
+        # solve's keywords, each of its own type.
+        options: dict[str, Any] = {"camera_height": scenes.poses.position[:, 2]} if args.known_height else {}
         if name == "ml":
             options["sigma_px"] = max(args.sigma, 1e-3) / np.sqrt(args.images)
         result = solve(pixels, scenes.camera, luminaire, method=name, **options)

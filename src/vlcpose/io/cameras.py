@@ -104,6 +104,7 @@ def _from_opencv_fields(values: dict) -> Camera:
     ]
     if missing:
         raise CaptureError(f"lacks {', '.join(missing)}")
+    assert matrix_key is not None  # else `missing` names camera_matrix
     dist_key = next((k for k in _DIST_KEYS if values.get(k) is not None), None)
     dist = None if dist_key is None else _numbers(values[dist_key], dist_key)
     return _pinhole(values, _numbers(values[matrix_key], matrix_key, 9), matrix_key, dist)
@@ -177,7 +178,7 @@ def _from_kalibr(values: dict, chain: list[str], name: str) -> Camera:
             pv,
             width,
             height,
-            _numbers(camera["distortion_coeffs"], "distortion_coeffs", 4),
+            tuple(_numbers(camera["distortion_coeffs"], "distortion_coeffs", 4).tolist()),
             camera.get("row_time", 0.0),
             camera.get("calibration_px", 0.0),
         )

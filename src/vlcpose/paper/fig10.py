@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import csv
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -23,14 +24,8 @@ def experiment(repeats: int, seed: int) -> dict[str, dict[str, np.ndarray]]:
         scenes = experiment_scenes(tilted, repeats, seed + (1 if tilted else 0))
         luminaire = surveyed(scenes.luminaire, seed + 10 + (1 if tilted else 0))
         points = observe(scenes.pixels, EXPERIMENT_SIGMA_PX, 1, seed=seed + 20 + (1 if tilted else 0))
-        result = solve(
-            points,
-            scenes.camera,
-            luminaire,
-            method=method,
-            max_reprojection=1e9,
-            **({"room_height": 1.75} if tilted else {}),
-        )
+        options: dict[str, Any] = {"room_height": 1.75} if tilted else {}  # solve's keywords
+        result = solve(points, scenes.camera, luminaire, method=method, max_reprojection=1e9, **options)
         errors = 100 * np.linalg.norm(result.pose.position - scenes.poses.position, axis=1).reshape(repeats, 9)
         out[case] = {"truth": scenes.poses.position[:9], "estimate": result.pose.position[:9], "errors": errors}
     return out

@@ -48,11 +48,8 @@ def _summary(position, rotation_errors, runs) -> Point:
     finite = np.isfinite(position)
     if not finite.any():
         return Point(np.nan, (np.nan,) * 3, runs, runs)
-    angles = (
-        (np.nan,) * 3
-        if rotation_errors is None
-        else tuple(float(v) for v in np.degrees(rotation_errors[finite].mean(axis=0)))
-    )
+    mean = np.full(3, np.nan) if rotation_errors is None else np.degrees(rotation_errors[finite].mean(axis=0))
+    angles = (float(mean[0]), float(mean[1]), float(mean[2]))
     return Point(float(100 * position[finite].mean()), angles, int(np.sum(~finite)), runs)
 
 
@@ -257,6 +254,7 @@ def simulate_series(
 def _values(points: list[Point], metric: str, axis: int | None):
     if metric == "position":
         return [p.position_cm for p in points]
+    assert axis is not None  # an orientation figure has a panel per axis
     return [p.orientation_deg[axis] for p in points]
 
 
