@@ -13,12 +13,14 @@ position_sigma: 0.003  # optional: the map's error, m, of every beacon and lumin
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from dataclasses import dataclass, field
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass
 from pathlib import Path
 from types import MappingProxyType
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from ..checks import finite, positive_scalar, prefixed, trailing_shape
 from ..errors import SiteError, VlcposeError
@@ -35,7 +37,10 @@ DEFAULT_MIN_FREQUENCY_SEPARATION = 100.0
 _ENTRY_KEYS = {"luminaires": ("id", "vertices"), "beacons": ("frequency", "position")}
 # Keys an entry may hold beyond _ENTRY_KEYS, with the value an absent one stands for: a site file
 # written before luminaires had kinds reads as it did (every luminaire a panel).
-_OPTIONAL_KEYS = {"luminaires": {"kind": "panel"}, "beacons": {"position_sigma": None}}
+_OPTIONAL_KEYS: dict[str, dict[str, str | None]] = {
+    "luminaires": {"kind": "panel"},
+    "beacons": {"position_sigma": None},
+}
 # Keys of a site file beside its two lists.
 _TOP_KEYS = ("position_sigma",)
 # What a luminaire is made of: a bright panel with its transmitting LED at P1, or four point LEDs
@@ -44,7 +49,9 @@ PANEL, LEDS = "panel", "leds"
 KINDS = (PANEL, LEDS)
 
 
-@dataclass(frozen=True, eq=False)
+# Its own constructor: the fields hold what it stores (a read-only mapping, arrays, every kind and
+# sigma filled in), the constructor takes what a caller has (pairs, lists, None for the defaults).
+@dataclass(frozen=True, eq=False, init=False)
 class Site:
     """What is known of an installation: its VLC luminaires and its tone beacons.
 
@@ -81,34 +88,44 @@ class Site:
     ([7], (1, 3))
     """
 
-    luminaires: Mapping[int, Luminaire] = ()
-    beacon_frequencies: np.ndarray = ()
-    beacon_positions: np.ndarray = ()
-    min_frequency_separation: float = field(default=DEFAULT_MIN_FREQUENCY_SEPARATION, kw_only=True)
-    kinds: Mapping[int, str] | None = field(default=None, kw_only=True)
-    position_sigma: float = field(default=0.0, kw_only=True)
-    beacon_position_sigmas: np.ndarray | None = field(default=None, kw_only=True)
+    luminaires: Mapping[int, Luminaire]
+    beacon_frequencies: np.ndarray
+    beacon_positions: np.ndarray
+    min_frequency_separation: float
+    kinds: Mapping[int, str]
+    position_sigma: float
+    beacon_position_sigmas: np.ndarray
 
-    def __post_init__(self):
+    def __init__(
+        self,
+        luminaires: Mapping[int, Luminaire | ArrayLike] | Iterable[tuple[int, Luminaire | ArrayLike]] = (),
+        beacon_frequencies: ArrayLike = (),
+        beacon_positions: ArrayLike = (),
+        *,
+        min_frequency_separation: float = DEFAULT_MIN_FREQUENCY_SEPARATION,
+        kinds: Mapping[int, str] | None = None,
+        position_sigma: float = 0.0,
+        beacon_position_sigmas: Iterable[float | None] | None = None,
+    ) -> None:
         try:
-            separation = positive_scalar(self.min_frequency_separation, "min_frequency_separation")
+            separation = positive_scalar(min_frequency_separation, "min_frequency_separation")
         except VlcposeError as exc:
             raise SiteError(str(exc)) from exc
-        position_sigma = _sigma(self.position_sigma, "position_sigma")
-        luminaires = _luminaires(self.luminaires)
-        kinds = _kinds(self.kinds, luminaires)
-        frequencies, positions = _beacons(self.beacon_frequencies, self.beacon_positions)
-        if not luminaires and frequencies.size == 0:
+        checked_sigma = _sigma(position_sigma, "position_sigma")
+        checked = _luminaires(luminaires)
+        checked_kinds = _kinds(kinds, checked)
+        frequencies, positions = _beacons(beacon_frequencies, beacon_positions)
+        if not checked and frequencies.size == 0:
             raise SiteError("a site needs at least one luminaire or beacon; it has neither")
         _check_separation(frequencies, separation)
-        sigmas = _beacon_sigmas(self.beacon_position_sigmas, frequencies.size, position_sigma)
+        sigmas = _beacon_sigmas(beacon_position_sigmas, frequencies.size, checked_sigma)
         for name, value in (
-            ("luminaires", luminaires),
+            ("luminaires", checked),
             ("beacon_frequencies", frequencies),
             ("beacon_positions", positions),
             ("min_frequency_separation", separation),
-            ("kinds", kinds),
-            ("position_sigma", position_sigma),
+            ("kinds", checked_kinds),
+            ("position_sigma", checked_sigma),
             ("beacon_position_sigmas", sigmas),
         ):
             object.__setattr__(self, name, value)
@@ -162,7 +179,7 @@ class Site:
         write it as `load` reads it)."""
         # A panel's entry is written without its kind, an exact map without its sigmas: the file
         # reads as before kinds and sigmas existed.
-        values = {
+        values: dict[str, Any] = {
             "luminaires": [
                 {
                     "id": k,
