@@ -127,6 +127,7 @@ def continue_tracks(tracks: list, w: int, panels, transmitter) -> list:
             tracks.append(track)
         corners = oriented(panel)
         t = transmitter(Panel(corners, panel.recovered, panel.centre, panel.area, panel.box, panel.kind))
+        labelled: np.ndarray | None
         if t >= 0:
             labelled = np.roll(corners, -t, axis=0)
         elif track.corners:
@@ -214,7 +215,9 @@ def identify(track: TrackReport, site: Site | None) -> None:
         track.status = NOT_IN_SITE
         return
     # The broadcast is on a millimetre grid: it agrees with the site within its tolerance and that.
-    if np.abs(known.vertices_world - first.luminaire.vertices_world).max() > known.tolerance + 1e-3:
+    tolerance = known.tolerance
+    assert tolerance is not None  # a Luminaire fills its default in
+    if np.abs(known.vertices_world - first.luminaire.vertices_world).max() > tolerance + 1e-3:
         track.status = DISAGREES
         return
     # Seen as the other kind (a panel where the site has an array, or the reverse), the track is

@@ -86,6 +86,7 @@ def locate(
     camera = camera or capture.camera
     chip_rate = chip_rate or capture.chip_rate
     require(camera=camera, chip_rate=chip_rate)
+    assert camera is not None and chip_rate is not None  # else `require` raised
     roi = capture.key_frame is not None
     locator = Locator(
         camera,

@@ -100,12 +100,13 @@ class PhotoEvidence:
         used beacon's frequency, the frequency measured, its pixel and the pixel sigma taken."""
         used = np.flatnonzero(self.beacon >= 0)
         pose = None if self.result is None else self.result.pose
+        covariance = None if self.result is None else self.result.covariance
         return {
             "status": self.status,
             "reason": self.reason,
             "position": None if pose is None else pose.position.tolist(),
             "rotation": None if pose is None else pose.rotation.tolist(),
-            "covariance": None if self.result is None else self.result.covariance.tolist(),
+            "covariance": None if covariance is None else covariance.tolist(),
             "alternative": None
             if self.alternative is None
             else {"position": self.alternative.position.tolist(), "rotation": self.alternative.rotation.tolist()},
@@ -207,7 +208,7 @@ def locate_image(
         _, _, beacon, result = min((f for f in misfits if f[0] == most), key=lambda f: f[1])
         sigmas = _at_pose(sigmas, beacon, result, camera, site)
         return PhotoEvidence(
-            result.status,
+            _scene_status(result),
             result,
             None,
             blobs,
@@ -238,7 +239,7 @@ def locate_image(
     best = sorted((f for f in fits if f[0] == most), key=lambda f: f[1])
     _, _, beacon, result = best[0]
     sigmas = _at_pose(sigmas, beacon, result, camera, site)
-    used = int((beacon >= 0).sum())
+    count = int((beacon >= 0).sum())
     if len(best) > 1:
         return PhotoEvidence(
             "ambiguous",
@@ -251,12 +252,12 @@ def locate_image(
             sigmas,
             calibration_px,
             camera,
-            f"{used} beacons whose tones fit two assignments to the site's"
+            f"{count} beacons whose tones fit two assignments to the site's"
             " beacons, each with a pose: the photo cannot tell them apart",
         ).located()
     alternative = result.alternative if result.status == "ambiguous" else None
     return PhotoEvidence(
-        result.status,
+        _scene_status(result),
         result,
         alternative,
         blobs,
@@ -266,8 +267,14 @@ def locate_image(
         sigmas,
         calibration_px,
         camera,
-        _fit_reason(result, used, camera),
+        _fit_reason(result, count, camera),
     ).located()
+
+
+def _scene_status(result: PoseResult) -> str:
+    """The status of a one-scene result (a batch's is an array)."""
+    assert isinstance(result.status, str)
+    return result.status
 
 
 def _fit_reason(result: PoseResult, used: int, camera: Camera) -> str:
@@ -275,6 +282,7 @@ def _fit_reason(result: PoseResult, used: int, camera: Camera) -> str:
     uncertain."""
     if result.status == "ambiguous":
         return f"{used} beacons fit two poses (as three points often do): the photo cannot tell them apart"
+    assert result.covariance is not None  # solve_points gives every pose one
     sd = float(np.sqrt(np.trace(result.covariance[3:, 3:])))
     if result.status == "uncertain":
         return (
@@ -344,7 +352,7 @@ def _assignments(assignment: Assignment):
     """Every assignment of blobs to beacons the tones allow, no beacon twice: a blob "assigned"
     keeps its beacon, one "ambiguous" or "duplicate" takes each of its candidates or none, the
     others none. (K,) int arrays, -1 for a blob not used; at most MAX_ASSIGNMENTS."""
-    options = []
+    options: list[tuple[int, ...]] = []
     for k, status in enumerate(assignment.status):
         if status == "assigned":
             options.append((int(assignment.beacon[k]),))
