@@ -160,6 +160,7 @@ class Tracker:
             if frame.rotations.shape[0] == 0:
                 return _Step(TrackState(time), (), (), (), "waiting")
             return self._start(time, frame, "tracked")
+        assert state.time is not None  # set with the first hypotheses
         dt = time - state.time
         noise = _process_noise(dt, self.angular_acceleration_density, self.acceleration_density)
         predicted = [_predict(h.motion, dt, noise) for h in state.hypotheses]
@@ -210,16 +211,16 @@ class Tracker:
     def _start(self, time: float, frame: _Frame, status: str) -> _Step:
         """One hypothesis per pose of the frame, at rest within the initial spreads, weighed by the
         IMU's likelihood."""
-        hypotheses = []
+        weighed = []
         for rotation, position, covariance in zip(frame.rotations, frame.positions, frame.covariances):
             full = np.zeros((12, 12))
             full[_POSE, _POSE] = covariance
             full[_ANGULAR, _ANGULAR] = self.initial_angular_velocity_sigma**2 * np.eye(3)
             full[_VELOCITY, _VELOCITY] = self.initial_velocity_sigma**2 * np.eye(3)
-            hypotheses.append(self._imu(Motion(rotation, position, np.zeros(3), np.zeros(3), full), frame, 0.0))
-        total = _log_sum([weight for _, weight in hypotheses])
+            weighed.append(self._imu(Motion(rotation, position, np.zeros(3), np.zeros(3), full), frame, 0.0))
+        total = _log_sum([weight for _, weight in weighed])
         hypotheses = sorted(
-            (Hypothesis(motion, weight - total, "started") for motion, weight in hypotheses),
+            (Hypothesis(motion, weight - total, "started") for motion, weight in weighed),
             key=lambda h: -h.log_weight,
         )
         best = hypotheses[0].log_weight

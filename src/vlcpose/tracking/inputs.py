@@ -172,8 +172,9 @@ def _frame_result(results: PoseResult, k: int) -> PoseResult:
     covariance = results.covariance[k] if results.covariance is not None else None
     return PoseResult._trusted(
         results.pose[k],
-        float(results.reprojection_rms[k]),
-        bool(results.ok[k]),
+        # A batch's: arrays, as np.asarray leaves them.
+        float(np.asarray(results.reprojection_rms)[k]),
+        bool(np.asarray(results.ok)[k]),
         str(results.status[k]),
         results.method,
         results.points[k],

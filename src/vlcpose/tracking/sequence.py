@@ -102,7 +102,9 @@ def track(
     taken = _mask(measured, stamps.size)
     gyros, gravities = _sequence(gyro, "gyro", stamps.size), _sequence(gravity, "gravity", stamps.size)
     alternatives = _covariances_or_none(alternative_covariances, "alternative_covariances", stamps.size)
-    state, trail_of, estimates = TrackState(), (), []
+    # A node of a trail: (frame, motion, prediction, transition, previous node or None, took).
+    trail_of: tuple[tuple, ...] = ()
+    state, estimates = TrackState(), []
     for k, time in enumerate(stamps):
         frame = _frame(
             _frame_result(results, k) if taken[k] else None,
