@@ -93,6 +93,8 @@ def run_demo(seed: int = 1, out: str | Path = "results/demo_scene.png") -> int:
         f" {capture.frames.shape[1]} px at {ROI_RATE:g} fps plus a full key frame; chip rate {capture.chip_rate:g}/s"
     )
     located = locate(capture, sigma_px=SIGMA_PX)
+    # A rendered capture carries its true poses, and "ml" gives every pose a covariance.
+    assert capture.truth is not None and located.result.covariance is not None
     truth = capture.truth[int(located.frame_indices[-1])]
     estimate = located.result.pose[-1]
     print(
@@ -129,6 +131,7 @@ def chip_waveform(located: Located, chip_rate: float, count: int = CHIPS_SHOWN):
     """(times (2 count,), chips (2 count,)): the first `count` chips of the first decoded VLC frame
     as a step line, re-encoded from the decoded luminaire and id and placed at the time the
     receiver found its start."""
+    assert located.luminaire_id is not None  # the demo's luminaire is decoded
     chips = encode(located.luminaire, located.luminaire_id)[:count]
     start = located.packets[0].time + np.arange(count) / chip_rate
     return np.column_stack((start, start + 1 / chip_rate)).ravel(), np.repeat(chips, 2)
@@ -157,14 +160,16 @@ def picture(capture: Capture, located: Located, truth: Pose, out) -> None:
 
 
 def _key_frame(ax, capture: Capture, located: Located) -> None:
+    key_frame, roi_origin = capture.key_frame, capture.roi_origin
+    assert key_frame is not None and roi_origin is not None  # the demo reads a region of interest
     points = located.points[-1]
     low, high = np.floor(points.min(axis=0)) - 80, np.ceil(points.max(axis=0)) + 80
     c0, r0 = np.maximum(low, 0).astype(int)
-    c1, r1 = np.minimum(high, capture.key_frame.shape[::-1]).astype(int)
-    image = capture.key_frame[r0:r1, c0:c1]
+    c1, r1 = np.minimum(high, key_frame.shape[::-1]).astype(int)
+    image = key_frame[r0:r1, c0:c1]
     # The LEDs are a few pixels wide: a brightness cap well under their peak keeps them visible.
     ax.imshow(image, cmap="gray", vmax=0.4 * float(image.max()), extent=(c0 - 0.5, c1 - 0.5, r1 - 0.5, r0 - 0.5))
-    row = capture.roi_origin[0]
+    row = roi_origin[0]
     ax.axhspan(
         row - 0.5,
         row + capture.frames.shape[1] - 0.5,
@@ -189,22 +194,23 @@ def _key_frame(ax, capture: Capture, located: Located) -> None:
 
 
 def _light(overview, zoom, capture: Capture, located: Located) -> None:
-    times, light = capture.times, located.brightness
-    period = FRAME_CHIPS / capture.chip_rate
+    times, light, chip_rate = capture.times, located.brightness, capture.chip_rate
+    assert light is not None and chip_rate is not None  # a capture's, rendered at a chip rate
+    period = FRAME_CHIPS / chip_rate
     overview.plot(times, light, lw=0.4, color="0.3")
     for packet in located.packets:
         overview.axvspan(packet.time, packet.time + period, color="tab:green", alpha=0.2)
     overview.set_title(f"transmitter's light:\n{len(located.packets)} VLC frame(s) decoded (green)")
     overview.set_xlabel("time (s)")
     overview.set_ylabel("summed brightness (DN)")
-    chip_times, chips = chip_waveform(located, capture.chip_rate)
+    chip_times, chips = chip_waveform(located, chip_rate)
     shown = (times >= chip_times[0]) & (times <= chip_times[-1])
     low, high = np.nanpercentile(light[shown], (2, 98))
     zoom.plot(times[shown], light[shown], "o-", ms=3, lw=0.8, color="0.3", label="camera frames")
     zoom.plot(chip_times, low + chips * (high - low), color="tab:green", lw=1.5, label="decoded chips")
     zoom.set_title(
         f"the first {CHIPS_SHOWN} chips of the first frame decoded: the start-of-frame delimiter,\n"
-        f"then the version and the id, Manchester coded ({capture.chip_rate:g} chips/s, {ROI_RATE:g} fps)"
+        f"then the version and the id, Manchester coded ({chip_rate:g} chips/s, {ROI_RATE:g} fps)"
     )
     zoom.set_xlabel("time (s)")
     zoom.legend(loc="upper right", fontsize=8)
@@ -240,8 +246,10 @@ def _scene(ax, located: Located, truth: Pose) -> None:
 
 def _ellipsoid(ax, located: Located, truth: Pose) -> None:
     """The estimate and its 3-sigma ellipsoid, in mm from the true position."""
+    covariance = located.result.covariance
+    assert covariance is not None  # "ml" gives every pose one
     estimate = 1000 * (located.result.pose[-1].position - truth.position)
-    surface = ellipsoid(1e6 * located.result.covariance[-1][3:, 3:])  # m^2 to mm^2
+    surface = ellipsoid(1e6 * covariance[-1][3:, 3:])  # m^2 to mm^2
     ax.plot_wireframe(*(surface + estimate[:, None, None]), color="tab:blue", lw=0.4, alpha=0.5)
     ax.scatter(0, 0, 0, color="green", s=40, label="true position")
     ax.scatter(*estimate, color="blue", s=40, label="estimated position")
@@ -253,7 +261,7 @@ def _ellipsoid(ax, located: Located, truth: Pose) -> None:
     ax.set_zlabel("z (mm)")
     ax.set_box_aspect(None, zoom=0.85)  # room for the z label
     ax.legend(loc="upper left", fontsize=8)
-    three_sigma = 3e3 * np.sqrt(np.diag(located.result.covariance[-1])[3:])
+    three_sigma = 3e3 * np.sqrt(np.diag(covariance[-1])[3:])
     ax.set_title(
         "position, from the truth: 3-sigma ellipsoid\n(3 sigma = "
         + ", ".join(f"{v:.1f}" for v in three_sigma)
