@@ -87,7 +87,8 @@ def create_app(settings: Settings, announce=None) -> FastAPI:
         " world_from_camera (docs/conventions.md).",
     )
     app.add_middleware(_Guard, token=settings.token, max_body=settings.max_body)
-    app.add_exception_handler(RequestValidationError, _invalid)
+    # Starlette's stubs type a handler as taking any Exception; one for a subclass is what it runs.
+    app.add_exception_handler(RequestValidationError, _invalid)  # type: ignore[arg-type]
     # Set when the server is told to stop (`_end_feeds_on_stop`): the feeds end, so that the
     # server's wait for its open connections does not last until a grace period (or forever).
     app.state.pool, app.state.store, app.state.stopping = pool, store, threading.Event()

@@ -10,6 +10,7 @@ import hmac
 import re
 import signal
 import threading
+from typing import Any
 
 from fastapi import HTTPException
 from fastapi.responses import JSONResponse
@@ -138,7 +139,7 @@ def _too_large(limit: int) -> JSONResponse:
     return JSONResponse({"detail": _too_large_reason(limit)}, status_code=413)
 
 
-_REFUSALS = {
+_REFUSALS: dict[int | str, dict[str, Any]] = {
     400: {"model": schema.Refusal, "description": "malformed JSON or form"},
     401: {"model": schema.Refusal, "description": "no or wrong bearer token (--token)"},
     413: {"model": schema.Refusal, "description": "body over the limit (--max-body-mb)"},
