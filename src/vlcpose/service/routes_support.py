@@ -10,6 +10,7 @@ import hmac
 import re
 import signal
 import threading
+from typing import Any
 
 from fastapi import HTTPException
 from fastapi.responses import JSONResponse
@@ -79,9 +80,8 @@ def _bounds(site, given) -> dict:
 
     if given is not None:
         return {"min": list(map(float, given[0])), "max": list(map(float, given[1])), "given": True}
-    points = [site.beacon_positions.reshape(-1, 3)]
-    points += [luminaire.vertices_world for luminaire in site.luminaires.values()]
-    points = np.vstack(points)
+    corners = [luminaire.vertices_world for luminaire in site.luminaires.values()]
+    points = np.vstack([site.beacon_positions.reshape(-1, 3), *corners])
     return {"min": (points.min(axis=0) - 0.5).tolist(), "max": (points.max(axis=0) + 0.5).tolist(), "given": False}
 
 
@@ -139,7 +139,7 @@ def _too_large(limit: int) -> JSONResponse:
     return JSONResponse({"detail": _too_large_reason(limit)}, status_code=413)
 
 
-_REFUSALS = {
+_REFUSALS: dict[int | str, dict[str, Any]] = {
     400: {"model": schema.Refusal, "description": "malformed JSON or form"},
     401: {"model": schema.Refusal, "description": "no or wrong bearer token (--token)"},
     413: {"model": schema.Refusal, "description": "body over the limit (--max-body-mb)"},
