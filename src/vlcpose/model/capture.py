@@ -266,7 +266,7 @@ def _read_npy(handle, progress) -> np.ndarray:
     """An array in numpy's .npy format (no Python objects), read a few frames at a time."""
     shape, fortran, dtype = _npy_header(handle)
     array = np.empty(int(np.prod(shape)), dtype)
-    data = memoryview(array.view(np.uint8))
+    data = array.view(np.uint8).data
     rows = shape[0] if shape else 1
     row_bytes = data.nbytes // rows if rows else 0
     for start in range(0, rows, _CHUNK):
