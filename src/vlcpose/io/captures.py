@@ -168,7 +168,10 @@ def _folder_images(path: Path) -> list[Path]:
 
 def _load_folder(path: Path, progress) -> np.ndarray:
     files = _folder_images(path)
-    return _gathered((read_image(file) for file in files), len(files), progress, f"images in {str(path)!r}")
+    frames = _gathered((read_image(file) for file in files), len(files), progress, f"images in {str(path)!r}")
+    # _folder_images raises for a folder without images, and read_image returns or raises.
+    assert frames is not None
+    return frames
 
 
 def _load_video(path: Path, progress):
