@@ -76,7 +76,13 @@ def luminaires_in_view(camera: Camera, site: Site, pose: Pose, margin_px: float 
     return inside.reshape(inside.shape[0], -1, 4).all(axis=-1), pixels
 
 
-def upward_poses(rng: np.random.Generator, n: int, room=ROOM, height_range=(0.5, 1.5), tilt_deg: float = 20.0) -> Pose:
+def upward_poses(
+    rng: np.random.Generator,
+    n: int,
+    room: tuple[float, float, float] = ROOM,
+    height_range: tuple[float, float] = (0.5, 1.5),
+    tilt_deg: float = 20.0,
+) -> Pose:
     """`n` cameras drawn by the module's rule (position, tilt from straight up, roll)."""
     position = np.column_stack((rng.uniform(0, room[0], n), rng.uniform(0, room[1], n), rng.uniform(*height_range, n)))
     up = np.broadcast_to((0.0, 0.0, 1.0), (n, 3))
@@ -111,8 +117,8 @@ def ceiling_scenes(
     camera: Camera | None = None,
     in_view: int | None = None,
     seed: int = 0,
-    room=ROOM,
-    height_range=(0.5, 1.5),
+    room: tuple[float, float, float] = ROOM,
+    height_range: tuple[float, float] = (0.5, 1.5),
     tilt_deg: float = 20.0,
     margin_px: float = 5.0,
 ) -> CeilingScenes:
