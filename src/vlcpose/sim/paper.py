@@ -109,4 +109,6 @@ def surveyed(luminaire: Luminaire, seed: int) -> Luminaire:
     rng = np.random.default_rng(seed)
     v = luminaire.vertices_world + rng.normal(0.0, EXPERIMENT_SURVEY_M, (4, 3))
     v[3] = v[0] + v[2] - v[1]
+    # Luminaire.__post_init__ replaces a None tolerance by the default it resolves.
+    assert luminaire.tolerance is not None
     return Luminaire(v, tolerance=max(luminaire.tolerance, 10 * EXPERIMENT_SURVEY_M))
