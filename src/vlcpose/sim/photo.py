@@ -102,7 +102,13 @@ def luxapose_rig() -> tuple[Site, Camera]:
 
 
 def rig_scenes(
-    n: int, camera: Camera, *, distance=(1.0, 4.0), max_tilt_deg: float = 30.0, seed: int = 0, margin_px: float = 80.0
+    n: int,
+    camera: Camera,
+    *,
+    distance: tuple[float, float] = (1.0, 4.0),
+    max_tilt_deg: float = 30.0,
+    seed: int = 0,
+    margin_px: float = 80.0,
 ) -> Scenes:
     """`n` seeded poses of `camera` below the Luxapose rig that see all five beacons at least
     `margin_px` inside the image (`sim.random_scenes`: the camera beneath the rectangle,
@@ -126,7 +132,7 @@ def beacon_scenes(
     camera: Camera,
     site: Site,
     *,
-    distance=(1.0, 4.0),
+    distance: tuple[float, float] = (1.0, 4.0),
     max_tilt_deg: float = 30.0,
     seed: int = 0,
     margin_px: float = 80.0,
@@ -143,7 +149,9 @@ def beacon_scenes(
         )
     rng = np.random.default_rng(seed)
     centre = site.beacon_positions.mean(axis=0)
-    rotations, positions, draws = [], [], 0
+    rotations: list[np.ndarray] = []
+    positions: list[np.ndarray] = []
+    draws = 0
     while sum(len(p) for p in positions) < n:
         m = max(64, 2 * n)
         draws += m
@@ -334,8 +342,8 @@ def render_photo(
         index, where = np.unique(index, return_inverse=True)
         light = np.bincount(where, weights=light).astype(np.float32) + np.float32(background)
         sigma = np.sqrt(light / np.float32(full_well) + np.float32((read_noise_dn / _SCALE) ** 2))
-        value = (light + sigma * rng.standard_normal(light.shape, dtype=np.float32)) * _SCALE
-        image.reshape(-1)[index] = np.clip(np.rint(value), 0, _SCALE).astype(np.uint8)
+        exposed = (light + sigma * rng.standard_normal(light.shape, dtype=np.float32)) * _SCALE
+        image.reshape(-1)[index] = np.clip(np.rint(exposed), 0, _SCALE).astype(np.uint8)
     if hot_pixels:
         image.reshape(-1)[rng.integers(0, image.size, hot_pixels)] = _SCALE
     if portrait:
