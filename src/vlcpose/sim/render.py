@@ -21,6 +21,7 @@ import math
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from functools import cached_property
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -197,10 +198,18 @@ def spot_amplitude(led_peak: float, led_sigma_px: float) -> float:
     return led_peak * 2 * np.pi * led_sigma_px**2
 
 
-def frames_at(rotation, position, region, light, frame, levels) -> Iterator[np.ndarray]:
+def frames_at(
+    rotation: np.ndarray,
+    position: np.ndarray,
+    region: tuple[int, ...],
+    light: Callable[[int], tuple[Any, ...]],
+    frame: Callable[..., np.ndarray],
+    levels: np.ndarray,
+) -> Iterator[np.ndarray]:
     """The (rows, cols) frames of `region`, one at a time: frame k is frame(region, *light(k),
     levels[k]), with light(k) computed again only when the pose changes (a static camera: once)."""
-    last, lit = None, None
+    last: tuple[bytes, bytes] | None = None
+    lit: tuple[Any, ...] = ()
     for k in range(rotation.shape[0]):
         key = (rotation[k].tobytes(), position[k].tobytes())
         if key != last:
@@ -285,7 +294,7 @@ def render_frames(
     margin = light_margin(led_sigma_px, blur_px)
     amplitude = spot_amplitude(led_peak, led_sigma_px)
 
-    def light(k):
+    def light(k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(rows, cols, steady, spot): the pixels that light of pose k reaches, blurred and
         occluded; steady includes the background, spot is the P1 LED fully on."""
         pose = Pose(np.array(rotation[k]), np.array(position[k]))
