@@ -167,12 +167,14 @@ def render_site_frames(
     margin = light_margin(led_sigma_px, blur_px)
     amplitude = spot_amplitude(led_peak, led_sigma_px)
 
-    def light(k):
+    def light(k: int) -> tuple[np.ndarray, np.ndarray, list[tuple[np.ndarray, np.ndarray] | None]]:
         """(flat (P,), steady (P,), spots [(positions, values)] per luminaire): the pixels that
         light of pose k reaches, as flat full-frame indices, the steady light above the
         background there, and each transmitter's spot fully on."""
         pose = Pose(np.array(rotation[k]), np.array(position[k]))
-        flats, steadies, spot_parts = [], [], []
+        flats: list[np.ndarray] = []
+        steadies: list[np.ndarray] = []
+        spot_parts: list[tuple[np.ndarray, np.ndarray] | None] = []
         for lum, leds in zip(luminaires, arrays):
             vertices = pose.world_to_camera(lum.vertices_world)
             if np.any(vertices[:, 2] <= _MIN_DEPTH):
