@@ -102,29 +102,18 @@ class Capture:
     @classmethod
     def load(cls, path, progress=None) -> Capture:
         """From an `.npz` file written by `save` (or by numpy.savez); progress as for `save`."""
-        path = Path(path)
-        if not path.is_file():
-            raise CaptureError(f"capture file {str(path)!r} does not exist")
-        try:
-            with zipfile.ZipFile(path) as archive:
-                names = set(archive.namelist())
-
-                def read(name, report=None):
-                    with archive.open(f"{name}.npy") as handle:
-                        return _read_npy(handle, report)
-
-                meta = json.loads(str(read("meta")))
-                frames, times = read("frames", progress), read("times")
-                key = read("key_frame") if "key_frame.npy" in names else None
-                truth = Pose(read("truth_rotation"), read("truth_position")) if "truth_rotation.npy" in names else None
-        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
-            raise CaptureError(f"{str(path)!r} is not a vlcpose capture: {exc}") from exc
-        if not isinstance(meta, dict):
-            raise CaptureError(f"{str(path)!r} is not a vlcpose capture: its metadata is not an object")
-        camera = None if meta.get("camera") is None else camera_from_dict(meta["camera"])
-        luminaire = None if meta.get("luminaire") is None else Luminaire(np.array(meta["luminaire"]))
-        origin = None if meta.get("roi_origin") is None else tuple(meta["roi_origin"])
-        return cls(frames, times, camera, meta.get("chip_rate"), key, origin, truth, luminaire)
+        header, frames = _read_capture(path, frames_progress=progress)
+        assert frames is not None  # asked for
+        return cls(
+            frames,
+            header.times,
+            header.camera,
+            header.chip_rate,
+            header.key_frame,
+            header.roi_origin,
+            header.truth,
+            header.luminaire,
+        )
 
 
 class NpzWriter:
@@ -208,9 +197,16 @@ class NpzHeader:
 
 def read_npz_header(path) -> NpzHeader:
     """The `NpzHeader` of the capture file `path` (frames not read)."""
+    return _read_capture(path, frames_progress=None, with_frames=False)[0]
+
+
+def _read_capture(path, frames_progress, with_frames: bool = True) -> tuple[NpzHeader, np.ndarray | None]:
+    """The header of the capture file `path` and, with_frames, its (T, H, W) frames (read with
+    `frames_progress` as `Capture.save`'s progress); one reader for `Capture.load` and the stream."""
     path = Path(path)
     if not path.is_file():
         raise CaptureError(f"capture file {str(path)!r} does not exist")
+    frames = None
     try:
         with zipfile.ZipFile(path) as archive:
             names = set(archive.namelist())
@@ -221,19 +217,28 @@ def read_npz_header(path) -> NpzHeader:
 
             with archive.open("frames.npy") as handle:
                 shape, fortran, dtype = _npy_header(handle)
+            if with_frames:
+                with archive.open("frames.npy") as handle:
+                    frames = _read_npy(handle, frames_progress)
             meta, times = json.loads(str(read("meta"))), read("times")
             key = read("key_frame") if "key_frame.npy" in names else None
             truth = Pose(read("truth_rotation"), read("truth_position")) if "truth_rotation.npy" in names else None
     except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
         raise CaptureError(f"{str(path)!r} is not a vlcpose capture: {exc}") from exc
-    if not isinstance(meta, dict) or len(shape) != 3 or fortran:
+    if not isinstance(meta, dict):
+        raise CaptureError(f"{str(path)!r} is not a vlcpose capture: its metadata is not an object")
+    # Frames read whole may be in either order (numpy.savez keeps a Fortran array's); read one at
+    # a time, they must be (T, H, W) in C order.
+    if not with_frames and (len(shape) != 3 or fortran):
         raise CaptureError(f"{str(path)!r} is not a vlcpose capture: no (T, H, W) frames in C order and metadata")
     camera = None if meta.get("camera") is None else camera_from_dict(meta["camera"])
     luminaire = None if meta.get("luminaire") is None else Luminaire(np.array(meta["luminaire"]))
     origin = None if meta.get("roi_origin") is None else (int(meta["roi_origin"][0]), int(meta["roi_origin"][1]))
-    return NpzHeader(
-        path, shape[0], (shape[1], shape[2]), dtype, times, camera, meta.get("chip_rate"), key, origin, truth, luminaire
+    count, frame_shape = (shape[0], (shape[1], shape[2])) if len(shape) == 3 else (0, (0, 0))
+    header = NpzHeader(
+        path, count, frame_shape, dtype, times, camera, meta.get("chip_rate"), key, origin, truth, luminaire
     )
+    return header, frames
 
 
 def iter_npz_frames(path):
