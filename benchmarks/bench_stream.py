@@ -32,8 +32,10 @@ import numpy as np
 
 from vlcpose.io import write_rendering
 from vlcpose.io.sources import open_source
+from vlcpose.io.video import VideoWriter
 from vlcpose.locating import locator as located_module
 from vlcpose.locating.stream import Stream
+from vlcpose.model.capture import iter_npz_frames
 from vlcpose.paper.demo import default_rendering
 from vlcpose.sim.ceiling import ceiling_scenes, grid_site, luminaires_in_view
 from vlcpose.sim.site_render import render_site_frames
@@ -74,6 +76,16 @@ def four_panels(path: Path, seconds: float, seed: int, pose_seed: int | None = N
     write_rendering(rendering.rendering, path)
 
 
+def write_frames_of(capture: Path, video: Path) -> None:
+    """The frames of the .npz `capture` written to the FFV1 `video` as `vlcpose render` writes."""
+    frames = iter_npz_frames(capture)
+    first = next(frames)
+    with VideoWriter(video, first.shape, first.dtype, 165.0) as writer:
+        writer.write(first)
+        for image in frames:
+            writer.write(image)
+
+
 class StageClock:
     """The seconds spent in the locator's calls of each stage (wrapped where it calls them)."""
 
@@ -103,16 +115,27 @@ class StageClock:
             setattr(located_module, name, original)
 
 
-def read_rate(path: Path) -> tuple[float, int]:
-    started, count = time.perf_counter(), 0
-    for _ in open_source(path):
-        count += 1
-    return count / (time.perf_counter() - started), count
+def cpu_seconds() -> float:
+    """This process's CPU seconds so far, every thread's (FFmpeg's decoding threads included)."""
+    usage = resource.getrusage(resource.RUSAGE_SELF)
+    return usage.ru_utime + usage.ru_stime
+
+
+def read_rate(path: Path, limit: int | None = None) -> tuple[float, int, float]:
+    """(frames/s, frames, CPU ms a frame) of `path`'s source read alone (its first `limit` frames):
+    on a shared machine the CPU a frame is the figure that does not depend on the load."""
+    started, cpu, count = time.perf_counter(), cpu_seconds(), 0
+    with open_source(path) as source:
+        for _ in source:
+            count += 1
+            if limit is not None and count >= limit:
+                break
+    return count / (time.perf_counter() - started), count, 1000 * (cpu_seconds() - cpu) / max(count, 1)
 
 
 def stages(path: Path, sigma_px: float | None) -> dict:
     """{stage: frames/s} of a stream of `path`, and the whole's."""
-    read, count = read_rate(path)
+    read, count, read_cpu = read_rate(path)
     options = {} if sigma_px is None else {"sigma_px": sigma_px}
     clock = StageClock()
     try:
@@ -128,7 +151,7 @@ def stages(path: Path, sigma_px: float | None) -> dict:
     rates = {"read": read}
     rates |= {stage: count / seconds if seconds else float("inf") for stage, seconds in clock.seconds.items()}
     rates["stream"] = count / wall
-    return {"rates": rates, "frames": count, "decoded": decoded, "ok": ok}
+    return {"rates": rates, "frames": count, "decoded": decoded, "ok": ok, "read_cpu": read_cpu}
 
 
 def latency(path: Path, sigma_px: float | None) -> tuple[float, float, int, int]:
@@ -175,6 +198,9 @@ def main(argv=None) -> None:
         "--memory", type=float, nargs="*", default=[], metavar="S", help="render and locate S-second full frames"
     )
     parser.add_argument("--no-latency", action="store_true")
+    parser.add_argument(
+        "--video", action="store_true", help="also read the full frames as an FFV1 .mkv (`vlcpose render`'s video)"
+    )
     args = parser.parse_args(argv)
     # The compiled solvers first (cached after one run), so that no stage's time holds a compile.
     subprocess.run([sys.executable, "-m", "vlcpose.precompile"], check=True, capture_output=True)
@@ -193,12 +219,18 @@ def main(argv=None) -> None:
             rates = "  ".join(f"{k} {v:7.0f}" for k, v in got["rates"].items())
             print(f"{label}: {got['frames']} frames, {got['decoded']} after the decode, {got['ok']} ok")
             print(f"  frames/s  {rates}")
+            print(f"  read: {got['read_cpu']:.1f} ms of CPU a frame (every thread of the reader's)")
             if not args.no_latency:
                 median, p90, delivered, dropped = latency(path, sigma)
                 print(
                     f"  real time, geometry previous: latency arrival -> pose median {1000 * median:.2f} ms"
                     f" (90 % {1000 * p90:.2f} ms); {delivered} frames delivered, {dropped} dropped"
                 )
+        if args.video:
+            video = folder / "four.mkv"
+            write_frames_of(full, video)
+            rate, count, cpu = read_rate(video)
+            print(f"full frames as FFV1 .mkv: read {rate:.0f} frames/s, {cpu:.1f} ms of CPU a frame ({count} frames)")
         for seconds, (render_mb, render_s), (locate_mb, locate_s), size in memory(args.memory, folder):
             print(
                 f"full frames {seconds:g} s ({size:.0f} MB .mkv): render peak {render_mb:.0f} MB in {render_s:.0f} s;"
