@@ -92,6 +92,7 @@ def fast_capture_file(tmp_path_factory):
     return path
 
 
+@pytest.mark.slow
 def test_live_plays_a_file_in_real_time_and_locates_it(fast_capture_file, capsys):
     started = time.monotonic()
     # A queue for every frame: the locator may lag the camera's 2000 fps and catch up, dropping none.
@@ -121,6 +122,7 @@ def server(fast_capture_file):
     httpd.shutdown()
 
 
+@pytest.mark.slow
 def test_live_locates_a_stream_served_from_localhost_as_the_file(server, fast_capture_file, tmp_path, capsys):
     url = f"{server}/{fast_capture_file.name}"
     camera = _camera_file(tmp_path)
@@ -172,7 +174,9 @@ def _run_until_rows(argv, path, rows: int = 4, deadline: float = 120.0):
     return process
 
 
-@pytest.mark.parametrize(("name", "stop"), [("p.json", signal.SIGTERM), ("p.csv", signal.SIGINT)])
+@pytest.mark.parametrize(
+    ("name", "stop"), [pytest.param("p.json", signal.SIGTERM, marks=pytest.mark.slow), ("p.csv", signal.SIGINT)]
+)
 def test_an_interrupted_run_leaves_a_valid_pose_file_and_says_where_it_stopped(fast_capture_file, tmp_path, name, stop):
     out = tmp_path / name
     argv = ["locate", str(fast_capture_file), *SLOWED, "--quiet", "--out", str(out)]
@@ -203,6 +207,7 @@ def test_a_killed_run_leaves_json_lines_of_whole_poses(fast_capture_file, tmp_pa
     assert len(rows) >= 3 and all(row["status"] == "ok" for row in rows) and rows[-1]["frame"] < FAST - 1
 
 
+@pytest.mark.slow
 def test_a_video_cut_short_is_located_up_to_its_cut_and_says_so(fast_capture_file, tmp_path, capsys):
     cut = tmp_path / "cut.mkv"
     data = fast_capture_file.read_bytes()

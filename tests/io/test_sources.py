@@ -106,6 +106,7 @@ def test_a_video_cut_short_ends_at_its_last_whole_frame(capture, tmp_path):
     np.testing.assert_array_equal(images, capture.frames[: len(frames)])
 
 
+@pytest.mark.slow
 def test_render_writes_frame_by_frame_what_render_makes_in_memory(tmp_path):
     from vlcpose.paper.demo import default_capture, default_rendering
 
