@@ -1,8 +1,8 @@
 """A capture: camera frames with their times, and what is known of how they were taken.
 
 Saved as an `.npz` with the arrays below and the camera and ground truth as JSON text, deflated
-at zlib's fastest level: the frames are mostly sensor noise, which the slower levels shrink by
-under a tenth at ten times the time (a full frame: 1.15 MB in 21 ms against 1.07 MB in 230 ms).
+at zlib's fastest level: the frames are mostly sensor noise, which the slower levels shrink
+little at many times the time (docs/performance.md, "Behind the comments" 16).
 """
 
 from __future__ import annotations

@@ -11,8 +11,8 @@ Speed: the light is the background's alone outside the luminaire's bounding box 
 the spots and the blur), so only that patch is modelled, once per pose, and of it only the pixels
 that some light reaches (the spots, the panel) are exposed pixel by pixel; blur and occluder are
 linear in the LED's level, so a frame only scales the blurred spot. Every other pixel is drawn
-from its quantised distribution through a table (12 ms a full frame, against 37 ms for a
-Gaussian draw, rounding and clipping).
+from its quantised distribution through a table, a few times faster than a Gaussian draw,
+rounding and clipping (docs/performance.md, "Behind the comments" 17).
 """
 
 from __future__ import annotations
