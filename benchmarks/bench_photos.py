@@ -181,7 +181,7 @@ def main(argv=None) -> None:
         photo = render_photo(camera, site, scenes.poses[k], seed=seed, **options)
         tally.render_times.append(time.perf_counter() - start)
         start = time.perf_counter()
-        located = locate_image(photo.image, photo.camera, site, centre=args.centre)
+        located = locate_image(photo.image, photo.camera, site, centre=args.centre).photo
         tally.times.append(time.perf_counter() - start)
         tally.add(seed, k, photo, located)
         if (k + 1) % args.every == 0 and k + 1 < args.photos:

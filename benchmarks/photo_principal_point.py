@@ -40,7 +40,7 @@ def main(argv=None) -> None:
         for calibration in (0.0, 2.0):
             cells = []
             for k, image in enumerate(photos):
-                located = locate_image(image, assumed, site, calibration_px=calibration)
+                located = locate_image(image, assumed, site, calibration_px=calibration).photo
                 if located.result is None:
                     cells.append(located.status)
                     continue

@@ -74,14 +74,14 @@ def main(argv=None) -> int:
     image, turns = read_photo(path)
     camera = photo_camera(load_camera(args.real / "lumia1020.json"), image.shape, turns)
     site = vlcpose.Site.load(args.real / "rig.json").with_position_sigma(0.003)
-    real = locate_image(image, camera, site)
+    real = locate_image(image, camera, site).photo
     sensor = load_camera(args.real / "lumia1020.json")
     # The photo's camera is the sensor's turned a quarter clockwise: the sensor's pose is the
     # same camera centre with its axes turned back.
     turn = np.array([[0.0, 1.0, 0.0], [-1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
     pose = vlcpose.Pose(real.result.pose.rotation @ turn, real.result.pose.position)
     rendered_photo = render_photo(sensor, site, pose, colour=True, jpeg_quality=95, portrait=True, seed=1)
-    rendered = locate_image(rendered_photo.image, rendered_photo.camera, site)
+    rendered = locate_image(rendered_photo.image, rendered_photo.camera, site).photo
     grey = rendered_photo.image.mean(axis=2) if rendered_photo.image.ndim == 3 else rendered_photo.image
     pairs = []
     for k, beacon in enumerate(real.beacon):

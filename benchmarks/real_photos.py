@@ -66,7 +66,7 @@ def photo_table(real: Path, sites: dict, camera_file: Path, calibration_px: floa
         camera = photo_camera(load_camera(camera_file), image.shape, turns)
         site = sites[site_name]
         start = time.perf_counter()
-        located = locate_image(image, camera, site, calibration_px=calibration_px)
+        located = locate_image(image, camera, site, calibration_px=calibration_px).photo
         seconds = time.perf_counter() - start
         used = np.flatnonzero(located.beacon >= 0)
         tones = ", ".join(
