@@ -25,7 +25,7 @@ import numpy as np
 
 from ..errors import CaptureError, SourceError, SourceTimeoutError
 from ..model.camera import Camera
-from ..model.capture import Capture, iter_npz_frames, read_npz_header
+from ..model.capture import Capture, NpzHeader, iter_npz_frames, read_npz_header
 from ..model.luminaire import Luminaire
 from ..model.pose import Pose
 
@@ -242,19 +242,25 @@ def _times(count: int, fps, times) -> np.ndarray:
 
 def _capture_source(capture: Capture, fps, options) -> Source:
     times = _times(capture.frames.shape[0], fps, capture.times)
-    info = SourceInfo(
-        "capture",
-        "capture",
-        fps=fps or _rate(times),
-        count=capture.frames.shape[0],
-        camera=capture.camera,
-        chip_rate=capture.chip_rate,
-        key_frame=capture.key_frame,
-        roi_origin=capture.roi_origin,
-        truth=capture.truth,
-        luminaire=capture.luminaire,
-    )
+    info = _held_info("capture", "capture", fps, times, capture.frames.shape[0], capture)
     return Source(info, lambda: zip(times, capture.frames), **options)
+
+
+def _held_info(name: str, kind: str, fps, times: np.ndarray, count: int, held: Capture | NpzHeader) -> SourceInfo:
+    """The SourceInfo of `count` frames at `times` whose camera, chip rate, key frame, region,
+    truth and luminaire are those `held` (a capture in memory or a capture file's header) carries."""
+    return SourceInfo(
+        name,
+        kind,
+        fps=fps or _rate(times),
+        count=count,
+        camera=held.camera,
+        chip_rate=held.chip_rate,
+        key_frame=held.key_frame,
+        roi_origin=held.roi_origin,
+        truth=held.truth,
+        luminaire=held.luminaire,
+    )
 
 
 def _iterable_source(frames: Iterable, fps, options) -> Source:
@@ -283,18 +289,7 @@ def _file_source(path: Path, fps, options) -> Source:
     if path.suffix.lower() == ".npz":
         head = read_npz_header(path)
         times = _times(head.count, fps, head.times)
-        info = SourceInfo(
-            str(path),
-            "npz",
-            fps=fps or _rate(times),
-            count=head.count,
-            camera=head.camera,
-            chip_rate=head.chip_rate,
-            key_frame=head.key_frame,
-            roi_origin=head.roi_origin,
-            truth=head.truth,
-            luminaire=head.luminaire,
-        )
+        info = _held_info(str(path), "npz", fps, times, head.count, head)
         return Source(info, lambda: zip(times, iter_npz_frames(path)), **options)
     meta = _read_sidecar(path)
     camera, chip_rate, key_frame, origin = sidecar_info(path, meta)
