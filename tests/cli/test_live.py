@@ -174,9 +174,8 @@ def _run_until_rows(argv, path, rows: int = 4, deadline: float = 120.0):
     return process
 
 
-@pytest.mark.parametrize(
-    ("name", "stop"), [pytest.param("p.json", signal.SIGTERM, marks=pytest.mark.slow), ("p.csv", signal.SIGINT)]
-)
+@pytest.mark.slow
+@pytest.mark.parametrize(("name", "stop"), [("p.json", signal.SIGTERM), ("p.csv", signal.SIGINT)])
 def test_an_interrupted_run_leaves_a_valid_pose_file_and_says_where_it_stopped(fast_capture_file, tmp_path, name, stop):
     out = tmp_path / name
     argv = ["locate", str(fast_capture_file), *SLOWED, "--quiet", "--out", str(out)]
@@ -197,6 +196,7 @@ def test_an_interrupted_run_leaves_a_valid_pose_file_and_says_where_it_stopped(f
     assert int(rows[-1]["frame"]) < FAST - 1
 
 
+@pytest.mark.slow
 def test_a_killed_run_leaves_json_lines_of_whole_poses(fast_capture_file, tmp_path):
     out = tmp_path / "p.jsonl"
     argv = ["locate", str(fast_capture_file), *SLOWED, "--quiet", "--out", str(out)]
