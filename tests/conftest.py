@@ -2,7 +2,7 @@ import os
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, settings
+from hypothesis import HealthCheck, assume, settings
 from hypothesis import strategies as st
 
 import vlcpose
@@ -39,7 +39,22 @@ def cameras(draw, distorted=False):
             draw(st.floats(-0.002, 0.002)),
             draw(st.floats(-0.02, 0.02)),
         )
+        assume(_radially_invertible(dist, fx, fy, cx, cy, width, height))
     return vlcpose.Camera(fx, fy, cx, cy, width, height, dist)
+
+
+def _radially_invertible(dist, fx, fy, cx, cy, width, height) -> bool:
+    """Whether the radial distortion r (1 + k1 r^2 + k2 r^4 + k3 r^6) still rises where it reaches
+    the image's farthest corner: past its fold two rays share a pixel, and no solver can say which
+    one a corner there was (k1 = -0.25, k2 = -0.0625 at fx = 400 folds inside a 640 x 480 image)."""
+    k1, k2, _, _, k3 = dist
+    corners_x = (np.array([0.0, width - 1.0]) - cx) / fx
+    corners_y = (np.array([0.0, height - 1.0]) - cy) / fy
+    farthest = np.hypot(np.abs(corners_x).max(), np.abs(corners_y).max())
+    r = np.linspace(0.0, 3.0, 3001)
+    radial = r * (1 + k1 * r**2 + k2 * r**4 + k3 * r**6)
+    reached = np.flatnonzero(radial >= 1.05 * farthest)
+    return reached.size > 0 and bool(np.all(np.diff(radial[: reached[0] + 1]) > 0))
 
 
 @st.composite
