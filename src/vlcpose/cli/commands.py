@@ -25,6 +25,7 @@ FLAGS = {
     "distance": "--distance",
     "tilt": "--tilt",
     "beacons": "--beacons",
+    "codec": "--codec",
 }
 
 # In the order `vlcpose --help` lists them.

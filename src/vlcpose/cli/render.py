@@ -4,6 +4,8 @@ luminaires; with --beacons, photos of its tone beacons)."""
 from __future__ import annotations
 
 from ..errors import ArgumentError
+from ..io.captures import VIDEO_SUFFIXES
+from ..io.video import CODECS
 from .arguments import COUNT, NON_NEGATIVE, POSITIVE, jpeg_quality, number
 from .format import size_on_disk
 from .progress import Progress
@@ -21,7 +23,14 @@ def add_parser(commands) -> None:
     p.add_argument(
         "--out",
         required=True,
-        help="capture.npz, a folder name (PNGs) or a video (.avi, .mkv, .mp4, .mov: lossless FFV1)",
+        help="capture.npz, a folder name (PNGs) or a lossless video (.avi, .mov: MagicYUV; .mkv, .mp4: FFV1)",
+    )
+    p.add_argument(
+        "--codec",
+        choices=CODECS,
+        default="auto",
+        help="a video's lossless codec: magicyuv (a sixth of FFV1's CPU to write and to read, a file a tenth"
+        " larger; .avi, .mov), ffv1 (any video suffix) or auto, the cheapest the suffix takes (default)",
     )
     p.add_argument("--mode", choices=("leds", "panel"), default="leds")
     p.add_argument(
@@ -111,6 +120,10 @@ def run(args) -> int:
         raise ArgumentError(
             "{site} renders a capture of a site's luminaires, {beacons} photos of its tone beacons: give one of them"
         )
+    if args.codec != "auto" and (args.beacons or not args.out.lower().endswith(VIDEO_SUFFIXES)):
+        raise ArgumentError(
+            "{codec} chooses a video's codec: {out} must be a video ({suffixes})", suffixes=", ".join(VIDEO_SUFFIXES)
+        )
     if args.site:
         from .site import render_site_command
 
@@ -127,7 +140,7 @@ def run(args) -> int:
     rendering = default_rendering(seed=args.seed, seconds=args.seconds, mode=args.mode, roi=not args.full_frames)
     # Each frame is written as it is made: memory does not grow with the capture's length.
     with Progress(f"rendering to {args.out}", args.quiet) as progress:
-        count = write_rendering(rendering, args.out, progress)
+        count = write_rendering(rendering, args.out, progress, codec=args.codec)
     rate = 1.0 / (rendering.times[1] - rendering.times[0])
     rows, cols = rendering.frame_shape
     beside = "" if kind == "npz" else f", and beside it {sidecar_path(args.out)} (camera, chip rate, frame times)"

@@ -76,7 +76,7 @@ def render_site_command(args) -> int:
         )
     capture = rendered.capture
     with Progress(f"writing {args.out}", args.quiet) as progress:
-        save_capture(capture, args.out, progress)
+        save_capture(capture, args.out, progress, codec=args.codec)
     sidecar = sidecar_path(args.out)
     meta = json.loads(sidecar.read_text()) if kind != "npz" else {}
     meta[SITE_RENDER_KEY] = rendered.truth_dict()

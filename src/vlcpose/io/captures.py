@@ -221,11 +221,11 @@ def output_kind(path) -> str:
     )
 
 
-def save_capture(capture: Capture, path, progress=None) -> None:
-    """To an `.npz`, a folder of PNGs or a video (`output_kind`); a video is lossless FFV1: read back,
-    its frames are the same to the bit. Beside a folder or a video, `sidecar_path(path)` holds the
-    rest, and `<path>.key.png` a region-of-interest capture's key frame. progress: called as
-    progress(done, total) as frames are written."""
+def save_capture(capture: Capture, path, progress=None, codec: str = "auto") -> None:
+    """To an `.npz`, a folder of PNGs or a video (`output_kind`); a video is lossless (codec: one of
+    `io.video.CODECS`): read back, its frames are the same to the bit. Beside a folder or a video,
+    `sidecar_path(path)` holds the rest, and `<path>.key.png` a region-of-interest capture's key
+    frame. progress: called as progress(done, total) as frames are written."""
     write_frames(
         path,
         iter(capture.frames),
@@ -240,13 +240,14 @@ def save_capture(capture: Capture, path, progress=None) -> None:
             luminaire=capture.luminaire,
         ),
         progress,
+        codec,
     )
 
 
-def write_rendering(rendering, path, progress=None) -> int:
-    """A `sim.render.Rendering` written to `path` (as `save_capture` writes) as its frames are
-    made, holding none of them: memory does not grow with the capture's length. Returns the
-    frames written."""
+def write_rendering(rendering, path, progress=None, codec: str = "auto") -> int:
+    """A `sim.render.Rendering` written to `path` (as `save_capture` writes, a video with `codec`)
+    as its frames are made, holding none of them: memory does not grow with the capture's length.
+    Returns the frames written."""
     fields = dict(
         camera=rendering.camera,
         chip_rate=rendering.chip_rate,
@@ -254,13 +255,16 @@ def write_rendering(rendering, path, progress=None) -> int:
         truth=rendering.truth,
         luminaire=rendering.luminaire,
     )
-    return write_frames(path, rendering.frames, rendering.times, rendering.key_frame, rendering.dtype, fields, progress)
+    return write_frames(
+        path, rendering.frames, rendering.times, rendering.key_frame, rendering.dtype, fields, progress, codec
+    )
 
 
-def write_frames(path, frames, times, key_frame, dtype, fields: dict, progress=None) -> int:
+def write_frames(path, frames, times, key_frame, dtype, fields: dict, progress=None, codec: str = "auto") -> int:
     """The frames (an iterator of (H, W) arrays, one per time of `times` (T,)) written one at a
-    time to `path` (`output_kind`), then `key_frame()` and `fields` (camera, chip_rate,
-    roi_origin, truth, luminaire); progress(done, total) per frame. Returns T."""
+    time to `path` (`output_kind`; a video with `codec`, one of `io.video.CODECS`), then
+    `key_frame()` and `fields` (camera, chip_rate, roi_origin, truth, luminaire); progress(done,
+    total) per frame. Returns T."""
     import cv2
 
     path = Path(path)
@@ -298,7 +302,7 @@ def write_frames(path, frames, times, key_frame, dtype, fields: dict, progress=N
                 " save them to an .npz or a folder of PNGs"
             )
         rate = 1.0 / np.median(np.diff(times)) if count > 1 else 30.0
-        with VideoWriter(path, first.shape, first.dtype, rate) as video:
+        with VideoWriter(path, first.shape, first.dtype, rate, codec=codec) as video:
             for image in each():
                 video.write(image)
                 report(video.written)

@@ -1,9 +1,11 @@
-"""Lossless video through PyAV (FFmpeg's libraries): FFV1, grey, encoded on every core.
+"""Lossless video through PyAV (FFmpeg's libraries): MagicYUV or FFV1, grey, encoded on every core.
 
-OpenCV's writer passes FFmpeg no codec options, so its FFV1 runs on one thread; PyAV sets
-FFV1's version 3 with slices, which FFmpeg encodes in parallel (`threads`, 0 = one per core).
-FFV1 is lossless: a frame read back (`read_video`) is the frame written, to the bit; 8-bit frames
-are stored as FFmpeg's "gray", 9- to 16-bit ones as "gray16le" (OpenCV could write only 8).
+OpenCV's writer passes FFmpeg no codec options, so its FFV1 runs on one thread; PyAV sets the
+codec's options and its threads. Both codecs are lossless: a frame read back (`video_frames`) is
+the frame written, to the bit. MagicYUV costs a tenth of FFV1's CPU a frame, to write and to read,
+for a file a tenth larger (docs/performance.md, Streams), but writes 8-bit grey alone and goes
+into .avi, .mov and .nut (of these containers, as PyAV asks them, Matroska and MP4 take FFV1
+alone). FFV1 stores 8-bit frames as FFmpeg's "gray", 9- to 16-bit ones as "gray16le".
 """
 
 from __future__ import annotations
@@ -12,14 +14,20 @@ import queue
 import threading
 from fractions import Fraction
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 
 from ..errors import CaptureError
 
+# The lossless codecs a video is written with; "auto" is the cheapest the container and the
+# frames' depth take.
+CODECS = ("auto", "magicyuv", "ffv1")
 # FFV1 slices per frame: each is coded on its own, so up to this many threads share a frame.
 # More slices cost a little size (each starts its contexts afresh); 4 fills two cores.
 SLICES = 4
+# The fastest frame rate FFmpeg's AVI muxer keeps (a faster one fails at the second frame).
+AVI_RATE = 1000
 # Frames that may wait for the encoder: enough to even out the renderer's pace and the encoder's.
 QUEUED = 4
 
@@ -28,15 +36,41 @@ def _pixel_format(dtype) -> str:
     return "gray" if np.dtype(dtype) == np.uint8 else "gray16le"
 
 
-class VideoWriter:
-    """A lossless FFV1 video written frame by frame to `path` (.mkv, .avi, .mp4; FFmpeg's .mov
-    takes no FFV1): frames (H, W) = frame_shape of `dtype` (uint8 or uint16) at `rate` frames/s;
-    threads: FFV1's encoding threads (0: one per core). Frames are encoded on a thread of the
-    writer's own (PyAV releases the GIL while FFmpeg encodes), so that the caller makes the next
-    frame meanwhile; at most `QUEUED` wait. A context manager: the file is finished (closed
-    validly) on leaving it, an error or Ctrl-C included, and then holds every frame written."""
+def _takes(container, codec: str) -> bool:
+    return codec in container.supported_codecs
 
-    def __init__(self, path, frame_shape, dtype, rate: float, threads: int = 0):
+
+def choose_codec(container, codec: str, dtype) -> str:
+    """The codec ("magicyuv" or "ffv1") a video of `dtype` frames is written with into the open
+    PyAV output `container`, for the caller's `codec` (one of CODECS); CaptureError naming the
+    codec where the container or the depth cannot take it."""
+    if codec not in CODECS:
+        raise CaptureError(f"codec must be one of {', '.join(CODECS)}, got {codec!r}")
+    deep = np.dtype(dtype) != np.uint8
+    if codec == "auto":
+        return "magicyuv" if not deep and _takes(container, "magicyuv") else "ffv1"
+    if codec == "magicyuv" and deep:
+        raise CaptureError(
+            f"output {container.name!r}: codec 'magicyuv' writes 8-bit frames, these are {np.dtype(dtype)}: use 'ffv1'"
+        )
+    if not _takes(container, codec):
+        raise CaptureError(
+            f"output {container.name!r}: codec {codec!r} does not go into {container.format.name}"
+            f" (the file's suffix): use {', '.join(c for c in CODECS[1:] if _takes(container, c))}"
+        )
+    return codec
+
+
+class VideoWriter:
+    """A lossless video written frame by frame to `path` (.avi, .mov, .nut: MagicYUV; .mkv, .mp4:
+    FFV1): frames (H, W) = frame_shape of `dtype` (uint8 or uint16) at `rate` frames/s; codec: one
+    of CODECS ("auto": `choose_codec`'s), the one written is `.codec`; threads: the encoder's (0:
+    one per core). Frames are encoded on a thread of the writer's own (PyAV releases the GIL while
+    FFmpeg encodes), so that the caller makes the next frame meanwhile; at most `QUEUED` wait. A
+    context manager: the file is finished (closed validly) on leaving it, an error or Ctrl-C
+    included, and then holds every frame written. An .avi holds at most AVI_RATE frames/s."""
+
+    def __init__(self, path, frame_shape, dtype, rate: float, threads: int = 0, codec: str = "auto"):
         import av
 
         self.path = Path(path)
@@ -46,15 +80,29 @@ class VideoWriter:
         self.written = self._encoded = 0
         try:
             self._container = av.open(str(self.path), "w")
-            stream = self._container.add_stream(
-                "ffv1", rate=Fraction(rate).limit_denominator(1000), options={"level": "3", "slices": str(SLICES)}
-            )
         except (av.FFmpegError, ValueError) as exc:
+            raise CaptureError(f"output {str(self.path)!r}: this FFmpeg cannot write a video to it ({exc})") from exc
+        try:
+            # FFmpeg's AVI muxer caps the time base at 1/1000 s, and then two frames share a time.
+            if self._container.format.name == "avi" and rate > AVI_RATE:
+                raise CaptureError(
+                    f"output {str(self.path)!r}: an .avi holds at most {AVI_RATE} frames/s, these are {rate:g}:"
+                    " write a .mov, .mkv or .npz"
+                )
+            self.codec = choose_codec(self._container, codec, self.dtype)
+            # MagicYUV's left prediction: of its three, the smallest file and the cheapest to read.
+            options = {"level": "3", "slices": str(SLICES)} if self.codec == "ffv1" else {"pred": "left"}
+            added = self._container.add_stream(self.codec, rate=Fraction(rate).limit_denominator(1000), options=options)
+        except (av.FFmpegError, ValueError, CaptureError) as exc:
+            self._container.close()
             self.path.unlink(missing_ok=True)
-            raise CaptureError(f"output {str(self.path)!r}: this FFmpeg cannot write FFV1 to it ({exc})") from exc
+            if isinstance(exc, CaptureError):
+                raise
+            raise CaptureError(f"output {str(self.path)!r}: this FFmpeg cannot write {codec} to it ({exc})") from exc
+        stream = cast("av.VideoStream", added)  # a video codec's stream
         stream.height, stream.width = self.frame_shape
         stream.pix_fmt = _pixel_format(self.dtype)
-        stream.thread_type = "SLICE"
+        stream.thread_type = "SLICE"  # both codecs code slices of a frame in parallel
         stream.thread_count = int(threads)
         self._stream = stream
         self._queue: queue.Queue = queue.Queue(QUEUED)
