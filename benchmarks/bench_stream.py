@@ -15,6 +15,7 @@ on the other. Latency: the same file played in real time (`realtime=True`) with 
 "previous" (each frame's pose made at its arrival), the median over the frames after the decode.
 
     python benchmarks/bench_stream.py --seconds 8 --roi-seconds 4 --memory 12.5 60
+    python benchmarks/bench_stream.py --memory 12.5 60 --memory-only   # the peaks alone (some 11 GB of disk)
 """
 
 from __future__ import annotations
@@ -178,14 +179,28 @@ def peak(command: list[str]) -> tuple[float, float]:
 
 
 def memory(seconds_list, folder: Path) -> list[tuple]:
+    """(seconds, (render MB, s), (locate MB, s), MB on disk) of `vlcpose render --full-frames` to
+    an .avi (MagicYUV: the cheapest lossless codec to write and read, docs/performance.md) and
+    `vlcpose locate` of it, each a child process, for each length; each video is deleted after
+    (a 60 s one is some 11 GB)."""
     vlcpose = [sys.executable, "-m", "vlcpose.cli"]
     rows = []
     for seconds in seconds_list:
-        video = folder / f"full_{seconds:g}.mkv"
-        render = peak([*vlcpose, "render", "--out", str(video), "--full-frames", "--seconds", str(seconds), "--quiet"])
-        locate = peak([*vlcpose, "locate", str(video), "--quiet", "--out", str(folder / "poses.csv")])
-        rows.append((seconds, render, locate, video.stat().st_size / 1e6))
-        video.unlink()
+        video = folder / f"full_{seconds:g}.avi"
+        try:
+            render = peak(
+                [*vlcpose, "render", "--out", str(video), "--full-frames", "--seconds", str(seconds), "--quiet"]
+            )
+            size = video.stat().st_size / 1e6
+            locate = peak([*vlcpose, "locate", str(video), "--quiet", "--out", str(folder / "poses.csv")])
+        finally:
+            video.unlink(missing_ok=True)
+        rows.append((seconds, render, locate, size))
+        print(
+            f"full frames {seconds:g} s ({size:.0f} MB .avi): render peak {render[0]:.0f} MB in {render[1]:.0f} s;"
+            f" locate peak {locate[0]:.0f} MB in {locate[1]:.0f} s",
+            flush=True,
+        )
     return rows
 
 
@@ -197,6 +212,9 @@ def main(argv=None) -> None:
     parser.add_argument(
         "--memory", type=float, nargs="*", default=[], metavar="S", help="render and locate S-second full frames"
     )
+    parser.add_argument(
+        "--memory-only", action="store_true", help="with --memory: only the peak memory, not the stages"
+    )
     parser.add_argument("--no-latency", action="store_true")
     parser.add_argument(
         "--video", action="store_true", help="also read the full frames as an FFV1 .mkv (`vlcpose render`'s video)"
@@ -204,6 +222,10 @@ def main(argv=None) -> None:
     args = parser.parse_args(argv)
     # The compiled solvers first (cached after one run), so that no stage's time holds a compile.
     subprocess.run([sys.executable, "-m", "vlcpose.precompile"], check=True, capture_output=True)
+    if args.memory_only:
+        with tempfile.TemporaryDirectory() as folder:
+            memory(args.memory, Path(folder))
+        return
     with tempfile.TemporaryDirectory() as folder:
         folder = Path(folder)
         full, roi = folder / "four.npz", folder / "roi.npz"
@@ -231,11 +253,7 @@ def main(argv=None) -> None:
             write_frames_of(full, video)
             rate, count, cpu = read_rate(video)
             print(f"full frames as FFV1 .mkv: read {rate:.0f} frames/s, {cpu:.1f} ms of CPU a frame ({count} frames)")
-        for seconds, (render_mb, render_s), (locate_mb, locate_s), size in memory(args.memory, folder):
-            print(
-                f"full frames {seconds:g} s ({size:.0f} MB .mkv): render peak {render_mb:.0f} MB in {render_s:.0f} s;"
-                f" locate peak {locate_mb:.0f} MB in {locate_s:.0f} s"
-            )
+        memory(args.memory, folder)
     print(f"peak RSS of this process: {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB")
 
 
