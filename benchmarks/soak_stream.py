@@ -213,13 +213,14 @@ def main(argv=None) -> None:
             tally.dropped += source.dropped
             turn += 1
         most = peak_mb()
+        change = "no minute mark yet" if first_peak is None else f"{100 * (most / first_peak - 1):+.1f} % on minute 1's"
         inside = ", ".join(
             f"{dof} dof {tally.inside[dof]}/{tally.counted} = {tally.inside[dof] / max(tally.counted, 1):.3f}"
             for dof in CHI2_95
         )
         print(
             f"end ({(time.monotonic() - started) / 60:.1f} min, {turn} stream(s)): peak {most:.0f} MB"
-            f" ({100 * (most / (first_peak or most) - 1):+.1f} % on the first minute's); delivered {tally.delivered},"
+            f" ({change}); delivered {tally.delivered},"
             f" dropped {tally.dropped}, handed back {tally.handed} (lost {tally.delivered - tally.handed}),"
             f" with a pose {tally.posed}, ok {tally.ok}"
         )
