@@ -3,6 +3,7 @@
 recovery after drop-outs, over one seed or many.
 
 Run: .venv/bin/python benchmarks/bench_tracking.py [--minutes 2] [--rate 30] [--seed 7 | --seeds 0-9]
+[--recording tilted]
 
 Three recordings (vlcpose.sim.record) at `--rate` frames per second, `--minutes` each, with a 5 s
 drop-out every two minutes (from the first minute): a person walking with a phone (Table II
@@ -58,19 +59,22 @@ TRACKERS = (
 UNCONFIDENT = ("ambiguous", "lost", "waiting")
 
 
-def _recordings(minutes: float, rate: float, seed: int):
+# The recordings by the short name `--recording` takes.
+RECORDINGS = {"walking": "walking", "robot": "robot", "tilted": "walking, small tilted panel"}
+
+
+def _recordings(minutes: float, rate: float, seed: int, only=None):
+    """The recordings of one seed, [(name, recording, dropouts)]; `only`: one short name of
+    RECORDINGS (None: all three), each recording made only when asked for."""
     seconds = 60 * minutes
     dropouts = tuple((start, start + DROPOUT_SECONDS) for start in np.arange(60.0, seconds, 120.0))
     tilted = Luminaire.rectangle(0.4, 0.2, (2.5, 2.5, 3.0), 30.0, (0.0, 1.0, 0.0))
-    return [
-        ("walking", record("walking", seconds, rate, seed, sigma_px=0.5, dropouts=dropouts), dropouts),
-        ("robot", record("robot", seconds, rate, seed + 1, sigma_px=0.2, dropouts=dropouts), dropouts),
-        (
-            "walking, small tilted panel",
-            record("walking", seconds, rate, seed + 2, sigma_px=1.5, dropouts=dropouts, luminaire=tilted),
-            dropouts,
-        ),
-    ]
+    makers = {
+        "walking": lambda: record("walking", seconds, rate, seed, sigma_px=0.5, dropouts=dropouts),
+        "robot": lambda: record("robot", seconds, rate, seed + 1, sigma_px=0.2, dropouts=dropouts),
+        "tilted": lambda: record("walking", seconds, rate, seed + 2, sigma_px=1.5, dropouts=dropouts, luminaire=tilted),
+    }
+    return [(RECORDINGS[short], make(), dropouts) for short, make in makers.items() if only in (None, short)]
 
 
 def _rms(values) -> float:
@@ -143,10 +147,11 @@ def _score(recording, result, out, frame_rms, dropouts) -> dict:
     }
 
 
-def _run(minutes, rate, seed, quiet=False) -> dict:
-    """Every recording and tracker at one seed: {(recording, tracker): score}, printed."""
+def _run(minutes, rate, seed, only=None) -> dict:
+    """Every recording (or the one named `only`) and tracker at one seed: {(recording, tracker):
+    score}, printed."""
     table = {}
-    for name, recording, dropouts in _recordings(minutes, rate, seed):
+    for name, recording, dropouts in _recordings(minutes, rate, seed, only):
         result = solve_recording(recording)
         second = alternative_covariances(recording, result)
         truth = recording.poses
@@ -255,12 +260,15 @@ def main():
         default=None,
         help="several seeds, e.g. 0-9 or 0,3,5-7: each printed, then a table over them",
     )
+    parser.add_argument(
+        "--recording", choices=sorted(RECORDINGS), default=None, help="one recording only (default: all three)"
+    )
     args = parser.parse_args()
     if args.seed is not None and args.seeds is not None:
         parser.error("argument --seeds: not with --seed")
     seeds = args.seeds or [0 if args.seed is None else args.seed]
     print(f"Tracker defaults: {Tracker()}")
-    tables = {seed: _run(args.minutes, args.rate, seed) for seed in seeds}
+    tables = {seed: _run(args.minutes, args.rate, seed, args.recording) for seed in seeds}
     if len(seeds) > 1:
         _summary(tables)
 

@@ -41,7 +41,19 @@ class PoseResult:
     covariance: (6, 6) or (N, 6, 6), the covariance of (rotation perturbation, position) at the
         pixel sigma (docs/conventions.md, "Uncertainty"), for the maximum-likelihood method;
         None for the others, whose estimates are not efficient.
-    alternative: for "ml", the second pose of an "ambiguous" scene (NaN where there is none).
+    alternative: for "ml", the second pose of an "ambiguous" scene (NaN where there is none):
+        a second minimum within the chi-square bound, or, where the planar ambiguity's two wells
+        have merged into one valley, the other branch's pose that the data do not exclude
+        (docs/paper.md, "Two wells merged").
+    alternative_covariance: for "ml", (6, 6) or (N, 6, 6), the first-order covariance at the
+        alternative pose (the formula of `covariance`, `vlcpose.crlb`), NaN where there is none;
+        None for the other methods.
+    alternative_reprojection_rms: for "ml", float or (N,) pixels, the RMS of the alternative
+        pose's reprojection (NaN where there is none); None for the other methods.
+    alternative_likelihood: for "ml", float or (N,), the pixels' likelihood at the alternative
+        pose over theirs at `pose`, exp(-(C_alt - C) / (2 sigma_px^2)) with C the sums of squares
+        (4 RMS^2): 1 for two wells that fit equally, near 0 for one the pixels disfavour; NaN
+        where there is none; None for the other methods. The tracker weighs the two poses by it.
 
     Examples
     --------
@@ -66,6 +78,9 @@ class PoseResult:
     points: np.ndarray
     covariance: np.ndarray | None = None
     alternative: Pose | None = None
+    alternative_covariance: np.ndarray | None = None
+    alternative_reprojection_rms: float | np.ndarray | None = None
+    alternative_likelihood: float | np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.pose)
@@ -81,7 +96,20 @@ class PoseResult:
         return self.covariance[..., ROS_ORDER, :][..., ROS_ORDER]
 
     @classmethod
-    def _trusted(cls, pose, reprojection_rms, ok, status, method, points, covariance, alternative) -> PoseResult:
+    def _trusted(
+        cls,
+        pose,
+        reprojection_rms,
+        ok,
+        status,
+        method,
+        points,
+        covariance,
+        alternative,
+        alternative_covariance=None,
+        alternative_reprojection_rms=None,
+        alternative_likelihood=None,
+    ) -> PoseResult:
         """A result of `solve`'s own making, set without the frozen dataclass's per-field
         __setattr__ (which costs a tenth of a single-scene call)."""
         result = object.__new__(cls)
@@ -93,6 +121,9 @@ class PoseResult:
             covariance,
             alternative,
         )
+        fields["alternative_covariance"] = alternative_covariance
+        fields["alternative_reprojection_rms"] = alternative_reprojection_rms
+        fields["alternative_likelihood"] = alternative_likelihood
         return result
 
 

@@ -11,8 +11,9 @@ from ..errors import CameraError, DegenerateGeometryError, LuminaireError, Optio
 from ..model.camera import Camera
 from ..model.luminaire import Luminaire
 from ..model.pose import Pose
-from ..solvers import SOLVERS, Estimate, Observation, SceneEstimate
+from ..solvers import DEFAULT_SIGMA_PX, SOLVERS, Estimate, Observation, SceneEstimate
 from ..solvers.minimal.camera_frame import REASON_NONE, REASON_TEXT
+from .alternatives import alternatives, scene_alternatives
 from .assessment import assess
 from .occlusion import all_visible, hidden_mask, recover_hidden
 from .options import DEFAULT_MAX_REPROJECTION, METHOD_OPTIONS, SolveOptions, merged
@@ -239,12 +240,34 @@ def solve(
         codes = codes.copy()
         _mark_mirrored(codes, batch, camera, luminaire, method, max_reprojection, given)
         ok = codes == status.OK
-    alternative = None
+    alternative, second = None, (None, None, None)
     if estimate.alternative_rotation is not None:
         alternative = Pose._trusted(estimate.alternative_rotation, estimate.alternative_position)
+        if estimate.covariance is not None:
+            second = alternatives(
+                camera,
+                luminaire,
+                Pose._trusted(rotation, position),
+                alternative,
+                codes == status.AMBIGUOUS,
+                batch,
+                rms,
+                *_noise(given),
+            )
     names = np.take(STATUS_NAME_ROWS, codes, axis=0).view(STATUS_NAMES.dtype).reshape(-1)
     return PoseResult._trusted(
-        Pose._trusted(rotation, position), rms, ok, names, method, batch, estimate.covariance, alternative
+        Pose._trusted(rotation, position), rms, ok, names, method, batch, estimate.covariance, alternative, *second
+    )
+
+
+def _noise(options: dict):
+    """The pixel noise, the gravity direction and its prior's standard deviation (None, None for
+    no prior) of a call of "ml" with these options, as the solver takes them."""
+    gravity = options.get("gravity")
+    return (
+        float(options.get("sigma_px", DEFAULT_SIGMA_PX)),
+        gravity,
+        None if gravity is None else options.get("gravity_sigma"),
     )
 
 
@@ -285,11 +308,21 @@ def _scene_result(
         codes = np.array([code], dtype=np.int8)
         _mark_mirrored(codes, observation.points, observation.camera, luminaire, method, max_reprojection, options)
         code = int(codes[0])
-    alternative = None
+    alternative, second = None, (None, None, None)
     if scene.covariance is not None:
         alternative = NO_POSE
         if scene.alternative_rotation is not None and scene.alternative_position is not None:
             alternative = Pose._trusted(scene.alternative_rotation, scene.alternative_position, read_only=True)
+        second = scene_alternatives(
+            observation.camera,
+            luminaire,
+            Pose._trusted(scene.rotation, scene.position, read_only=True),
+            alternative,
+            code == status.AMBIGUOUS,
+            observation.points[0],
+            scene.reprojection_rms,
+            *_noise(options),
+        )
     return PoseResult._trusted(
         Pose._trusted(scene.rotation, scene.position, read_only=True),
         scene.reprojection_rms,
@@ -299,6 +332,7 @@ def _scene_result(
         observation.points[0],
         scene.covariance,
         alternative,
+        *second,
     )
 
 

@@ -240,6 +240,7 @@ def solve_recording(recording: Recording, **options) -> PoseResult:
     rotations, positions = np.full((count, 3, 3), np.nan), np.full((count, 3), np.nan)
     alternative_rotations, alternative_positions = rotations.copy(), positions.copy()
     covariances, rms = np.full((count, 6, 6), np.nan), np.full(count, np.nan)
+    alternative_covariances, alternative_rms, likelihoods = covariances.copy(), rms.copy(), rms.copy()
     status = np.full(count, "degenerate", dtype="<U16")
     if seen.size:
         result = solve(recording.pixels[seen], recording.camera, recording.luminaire, **options)
@@ -254,6 +255,10 @@ def solve_recording(recording: Recording, **options) -> PoseResult:
         if result.alternative is not None:
             alternative_rotations[seen] = result.alternative.rotation
             alternative_positions[seen] = result.alternative.position
+        if result.alternative_covariance is not None:
+            alternative_covariances[seen] = result.alternative_covariance
+            alternative_rms[seen] = result.alternative_reprojection_rms
+            likelihoods[seen] = result.alternative_likelihood
     return PoseResult(
         Pose(rotations, positions),
         rms,
@@ -263,6 +268,9 @@ def solve_recording(recording: Recording, **options) -> PoseResult:
         recording.pixels,
         covariances,
         Pose(alternative_rotations, alternative_positions),
+        alternative_covariances,
+        alternative_rms,
+        likelihoods,
     )
 
 

@@ -176,10 +176,13 @@ class Tracker:
             return self._finish(time, children, predicted, frame, state.rejected_since)
         children = []
         outlier = self.ambiguous_outlier_probability if frame.doubtful else self.outlier_probability
-        taking = math.log((1 - outlier) / poses)
+        # The poses share 1 - outlier by the pixels' weights of their wells (`inputs._well_weights`).
+        taking = math.log(1 - outlier) + _log_weights(frame)
         for parent, ((motion, weight), h) in enumerate(zip(sensed, state.hypotheses)):
             edge = -math.inf
-            for rotation, position, covariance in zip(frame.rotations, frame.positions, frame.covariances):
+            for j, (rotation, position, covariance) in enumerate(
+                zip(frame.rotations, frame.positions, frame.covariances)
+            ):
                 innovation = _pose_innovation(motion, rotation, position, covariance)
                 # The likelihood of a pose on the gate's edge: an outlier's, spread over the gate.
                 edge = max(edge, innovation.log_likelihood + 0.5 * (innovation.normalised_square - self.gate))
@@ -188,7 +191,7 @@ class Tracker:
                         _Child(
                             parent,
                             _corrected(motion, innovation),
-                            weight + taking + innovation.log_likelihood,
+                            weight + taking[j] + innovation.log_likelihood,
                             "tracked",
                             h.born,
                         )
@@ -212,12 +215,14 @@ class Tracker:
         """One hypothesis per pose of the frame, at rest within the initial spreads, weighed by the
         IMU's likelihood."""
         weighed = []
-        for rotation, position, covariance in zip(frame.rotations, frame.positions, frame.covariances):
+        for rotation, position, covariance, prior in zip(
+            frame.rotations, frame.positions, frame.covariances, _log_weights(frame)
+        ):
             full = np.zeros((12, 12))
             full[_POSE, _POSE] = covariance
             full[_ANGULAR, _ANGULAR] = self.initial_angular_velocity_sigma**2 * np.eye(3)
             full[_VELOCITY, _VELOCITY] = self.initial_velocity_sigma**2 * np.eye(3)
-            weighed.append(self._imu(Motion(rotation, position, np.zeros(3), np.zeros(3), full), frame, 0.0))
+            weighed.append(self._imu(Motion(rotation, position, np.zeros(3), np.zeros(3), full), frame, prior))
         total = _log_sum([weight for _, weight in weighed])
         hypotheses = sorted(
             (Hypothesis(motion, weight - total, "started") for motion, weight in weighed),
@@ -282,6 +287,15 @@ class Tracker:
             if spread > self.lost_sigma**2:
                 return "lost"
         return took
+
+
+def _log_weights(frame: _Frame) -> np.ndarray:
+    """The log probabilities (K,) of the frame's K poses by the pixels: the frame's own, equal
+    where it gives none."""
+    count = frame.rotations.shape[0]
+    if frame.log_weights is not None and frame.log_weights.shape[0] == count:
+        return frame.log_weights
+    return np.full(count, -math.log(count)) if count else np.zeros(0)
 
 
 def _log_sum(log_weights) -> float:

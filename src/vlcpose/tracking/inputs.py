@@ -19,7 +19,8 @@ _MEASURING = ("ok", "ambiguous")
 @dataclass(frozen=True, eq=False)
 class _Frame:
     """One frame's measurements, checked: poses (K, 3, 3) and (K, 3) with their covariances
-    (K, 6, 6), K = 0, 1 or 2 (an ambiguous frame's two); gyro (3,) or None; gravity (3,) or None."""
+    (K, 6, 6), K = 0, 1 or 2 (an ambiguous frame's two); gyro (3,) or None; gravity (3,) or None;
+    log_weights (K,): the log of the pixels' share of each pose (`_well_weights`); None: equal."""
 
     rotations: np.ndarray
     positions: np.ndarray
@@ -27,6 +28,7 @@ class _Frame:
     gyro: np.ndarray | None
     gravity: np.ndarray | None
     doubtful: bool = False
+    log_weights: np.ndarray | None = None
 
 
 def _time(time, previous: float | None) -> float:
@@ -81,7 +83,26 @@ def _alternative_bound(covariance: np.ndarray) -> np.ndarray:
     return np.diag([4 * rotation] * 3 + [4 * position] * 3)
 
 
-def _one_well(rotations: np.ndarray, positions: np.ndarray, covariances: np.ndarray, distance: float):
+def _well_weights(covariances: np.ndarray, likelihood, own: bool) -> np.ndarray:
+    """The probabilities (2,) of an ambiguous frame's two wells by the pixels alone: each well's
+    likelihood at its minimum times its volume, exp(-C_k / (2 sigma^2)) sqrt(det P_k) (the pixels'
+    likelihood integrated over a well taken as a Gaussian of covariance P_k, the Laplace
+    approximation), from the result's `alternative_likelihood` (the ratio of the first factors).
+    The volumes only when the second covariance is the solver's own (`own`), not a bound; equal
+    weights where the result gives no likelihood ratio (a result made elsewhere)."""
+    if likelihood is None or not np.isfinite(likelihood) or likelihood <= 0:
+        return np.array([0.5, 0.5])
+    ratio = float(likelihood)
+    if own:
+        signs, logs = np.linalg.slogdet(covariances)
+        if (signs > 0).all():
+            ratio *= math.exp(0.5 * (logs[1] - logs[0]))
+    return np.array([1.0, ratio]) / (1.0 + ratio)
+
+
+def _one_well(
+    rotations: np.ndarray, positions: np.ndarray, covariances: np.ndarray, distance: float, weights=(0.5, 0.5)
+):
     """An ambiguous frame's two poses, (2, 3, 3), (2, 3) and (2, 6, 6), as one measurement when they
     lie within squared Mahalanobis `distance` of each other at the sum of their covariances: the
     mixture of the two wells at equal weights, its mean (halfway, on the manifold) and its second
@@ -90,15 +111,16 @@ def _one_well(rotations: np.ndarray, positions: np.ndarray, covariances: np.ndar
     together"): where the two minima of the cost near each other, the cost between them is no
     quadratic bowl and each minimum's first-order covariance is too small (on the tilted panel at
     1.5 px, the nearer pose's NEES mean is 11-16 within 500, 6.5-7.5 beyond), while the mixture's
-    moment covers both (3-5). The weights are equal: the result carries neither well's cost, and
-    the solver reports the second only when its cost is within its consistency bound too."""
+    moment covers both (3-5). `weights` (2,): the wells' probabilities (`_well_weights`); the
+    mixture's mean is then w1 x1 + w2 x2 and its moment w1 P1 + w2 P2 + w1 w2 d d^T."""
     difference = np.concatenate((rot.to_rotvec(rotations[1] @ rotations[0].T), positions[1] - positions[0]))
     if float(difference @ np.linalg.solve(covariances[0] + covariances[1], difference)) > distance:
         return rotations, positions, covariances
-    half = 0.5 * difference
-    rotation = rot.from_rotvec(half[:3]) @ rotations[0]
-    covariance = 0.5 * (covariances[0] + covariances[1]) + np.outer(half, half)
-    return rotation[None], (positions[0] + half[3:])[None], covariance[None]
+    first, second = float(weights[0]), float(weights[1])
+    shift = second * difference
+    rotation = rot.from_rotvec(shift[:3]) @ rotations[0]
+    covariance = first * covariances[0] + second * covariances[1] + first * second * np.outer(difference, difference)
+    return rotation[None], (positions[0] + shift[3:])[None], covariance[None]
 
 
 def _frame(result, gyro, gravity, fallback_covariance, alternative_covariance=None, one_well=0.0) -> _Frame:
@@ -107,6 +129,7 @@ def _frame(result, gyro, gravity, fallback_covariance, alternative_covariance=No
     if result is not None and result.pose.is_batch:
         raise ShapeError(f"result must be one frame's PoseResult, got a batch of {len(result)}")
     rotations, positions, covariances = np.empty((0, 3, 3)), np.empty((0, 3)), np.empty((0, 6, 6))
+    log_weights = np.zeros(0)
     if result is not None and result.status in _MEASURING and np.isfinite(result.pose.position).all():
         covariance = result.covariance if result.covariance is not None else fallback_covariance
         if covariance is None:
@@ -121,10 +144,17 @@ def _frame(result, gyro, gravity, fallback_covariance, alternative_covariance=No
             rotations = np.stack([p.rotation for p in poses])
             positions = np.stack([p.position for p in poses])
             if alternative_covariance is None or not np.isfinite(alternative_covariance).all():
+                # The solver's own, where it gives one (vlcpose.crlb at the second pose).
+                alternative_covariance = result.alternative_covariance
+            own = alternative_covariance is not None and bool(np.isfinite(alternative_covariance).all())
+            if not own:
                 alternative_covariance = _alternative_bound(covariance)
             covariances = np.stack([covariance, alternative_covariance][: len(poses)])
+            log_weights = np.zeros(1)
             if len(poses) == 2:
-                rotations, positions, covariances = _one_well(rotations, positions, covariances, one_well)
+                weights = _well_weights(covariances, result.alternative_likelihood, own)
+                rotations, positions, covariances = _one_well(rotations, positions, covariances, one_well, weights)
+                log_weights = np.log(weights) if rotations.shape[0] == 2 else np.zeros(1)
     doubtful = result is not None and result.status != "ok"
     return _Frame(
         rotations,
@@ -133,6 +163,7 @@ def _frame(result, gyro, gravity, fallback_covariance, alternative_covariance=No
         _unit_or_none(gyro, "gyro", False),
         _unit_or_none(gravity, "gravity", True),
         doubtful,
+        log_weights,
     )
 
 
@@ -170,6 +201,13 @@ def _mask(measured, count: int) -> np.ndarray:
 def _frame_result(results: PoseResult, k: int) -> PoseResult:
     alternative = results.alternative[k] if results.alternative is not None else None
     covariance = results.covariance[k] if results.covariance is not None else None
+    second: tuple = (None, None, None)
+    if results.alternative_covariance is not None:
+        second = (
+            results.alternative_covariance[k],
+            float(np.asarray(results.alternative_reprojection_rms)[k]),
+            float(np.asarray(results.alternative_likelihood)[k]),
+        )
     return PoseResult._trusted(
         results.pose[k],
         # A batch's: arrays, as np.asarray leaves them.
@@ -180,4 +218,5 @@ def _frame_result(results: PoseResult, k: int) -> PoseResult:
         results.points[k],
         covariance,
         alternative,
+        *second,
     )

@@ -9,7 +9,7 @@ from hypothesis import given
 import vlcpose
 from vlcpose.estimation.bounds import position_rms
 from vlcpose.model import rotation as rot
-from vlcpose.sim import observe, random_scenes, table2_camera, table2_luminaire
+from vlcpose.sim import observe, random_scenes, record, table2_camera, table2_luminaire
 from vlcpose.solvers.optim import ml, verdict
 
 from ...conftest import position_error, rotation_error, scenes
@@ -126,6 +126,15 @@ def test_ambiguous_scene_carries_both_poses():
     assert np.isfinite(result.alternative.position[ambiguous]).all()
     gap = np.linalg.norm(result.alternative.position - result.pose.position, axis=1)
     assert np.all(gap[ambiguous] > 1e-3)
+    # Each well's figures: the second's covariance at it, its fit, and the pixels' likelihood
+    # ratio of the two (at most 1: the pose is the better well; 1 for a merged valley's far end).
+    assert np.isfinite(result.alternative_covariance[ambiguous]).all()
+    assert np.isnan(result.alternative_covariance[~ambiguous]).all()
+    ratio = np.exp(-2 * (result.alternative_reprojection_rms**2 - result.reprojection_rms**2) / 2.0**2)
+    own = ambiguous & (result.alternative_likelihood < 1)
+    assert own.any()
+    np.testing.assert_allclose(result.alternative_likelihood[own], ratio[own], rtol=1e-9)
+    assert np.all(result.alternative_likelihood[ambiguous] <= 1)
 
 
 def test_single_calls_give_the_batch_rows_alternatives_included():
@@ -248,3 +257,49 @@ def test_a_view_of_a_batch_runs_the_single_scene_code_the_build_compiled():
     assert result.status == vlcpose.solve(np.ascontiguousarray(view), s.camera, s.luminaire, check_mirror=False).status
     layouts = {str(signature[0]) for signature in ml._solve_one.signatures}
     assert layouts == {"array(float64, 3d, C)"}, layouts
+
+
+def _merged_scene():
+    """Noise-free pixels of a 40 x 20 cm panel tilted 30 degrees, seen from where the planar
+    ambiguity's two wells have merged into one valley (the first frame of the tracking
+    benchmark's tilted walk, recording seed 2): the truth is the only minimum, and the other
+    branch's start, about a metre away, fits within the chi-square bound at 1.5 px."""
+    tilted = vlcpose.Luminaire.rectangle(0.4, 0.2, (2.5, 2.5, 3.0), 30.0, (0.0, 1.0, 0.0))
+    recording = record("walking", 1.0, 30.0, 2, sigma_px=0.0, luminaire=tilted)
+    return recording.pixels[0], recording.camera, tilted, recording.poses[0]
+
+
+def test_merged_wells_make_a_noise_free_scene_ambiguous_with_both_poses():
+    pixels, camera, luminaire, truth = _merged_scene()
+    result = vlcpose.solve(pixels, camera, luminaire, sigma_px=1.5)
+    assert result.status == "ambiguous" and not result.ok
+    # The pose is the noise-free minimum, exact; the alternative the other end of the valley.
+    assert np.linalg.norm(result.pose.position - truth.position) < EXACT
+    assert np.linalg.norm(result.alternative.position - truth.position) > 0.5
+    # No minimum of its own: refined from the alternative, the solver descends to the truth.
+    starts = (result.alternative.rotation[None, None].copy(), result.alternative.position[None, None].copy())
+    _, position, *_ = ml.maximum_likelihood(starts, pixels[None], camera, luminaire.vertices_world, 1.5, 1e-6)
+    assert np.linalg.norm(position[0] - truth.position) < EXACT
+    # Both wells' figures: the second's covariance is the solver's formula at it, its fit within
+    # the chi-square bound, and a merged valley's ends weigh the same.
+    np.testing.assert_allclose(
+        result.alternative_covariance, vlcpose.crlb(camera, luminaire, result.alternative, 1.5), rtol=1e-9
+    )
+    limit = verdict.chi_square_quantile(1e-6, 2) * 1.5**2
+    assert 0 < 4 * result.alternative_reprojection_rms**2 <= limit
+    assert result.alternative_likelihood == 1.0
+    # The batch gives the single call's figures.
+    batch = vlcpose.solve(np.stack([pixels, pixels]), camera, luminaire, sigma_px=1.5)
+    assert batch.status.tolist() == ["ambiguous"] * 2
+    np.testing.assert_allclose(batch.alternative_covariance[1], result.alternative_covariance, rtol=1e-9)
+    np.testing.assert_allclose(batch.alternative.position[1], result.alternative.position, atol=1e-12)
+
+
+def test_merged_wells_are_told_apart_by_the_chi_square_bound():
+    # At 0.5 px the other end of the valley fits worse than the bound allows: the data exclude
+    # it, and the scene is ok with no alternative.
+    pixels, camera, luminaire, truth = _merged_scene()
+    result = vlcpose.solve(pixels, camera, luminaire, sigma_px=0.5)
+    assert result.status == "ok"
+    assert np.isnan(result.alternative.position).all() and np.isnan(result.alternative_covariance).all()
+    assert math.isnan(result.alternative_likelihood)

@@ -18,9 +18,10 @@ from numba import njit
 from ... import status
 from ...jit.flags import INLINED
 from .. import soa
-from .basins import fits, in_basin, near
+from .basins import BASIN_TRACE, fits, in_basin, near, rows_dot
 from .normal_equations import NO_INVERSE, normal_inverse
-from .starts import STARTS, cost_of_start, ordered_start, start_position, start_rotation
+from .starts import STARTS, cost_of_start, ordered_start, start_pose, start_position, start_rotation
+from .verdict import MAX_RELATIVE_DEVIATION
 
 # The minima found (at most one per start: rotation rows, position, sum of squares, J^T J as
 # `normal_equations` gives it), how many, how many of the starts `next_start` has taken, and
@@ -37,6 +38,9 @@ _NO_ROTATION, _NO_POSITION = (math.nan,) * 9, (math.nan,) * 3
 _NO_MINIMUM = (_NO_ROTATION, _NO_POSITION, math.nan, NO_INVERSE)
 # `settle`'s result for a scene without a pose.
 NO_SCENE = (status.DEGENERATE, math.nan, _NO_ROTATION, _NO_POSITION, _NO_ROTATION, _NO_POSITION, NO_INVERSE)
+# The starts that are the two branches of a planar target's two-fold ambiguity
+# (`luminaire_starts`: starts 0 and 1, from the homography).
+BRANCH_STARTS = 2
 
 
 @njit(**INLINED)
@@ -227,7 +231,7 @@ def _found_inside(scene, slot, stride, k, box, scale):
 
 
 @njit(**INLINED)
-def settle(scene, slot, stride, limit, box, scale):
+def settle(scene, slot, stride, limit, box, scale, starts, centre, branches):
     """The best minimum of the scene record in `slot` among those whose position is inside `box`
     (`_found_inside`, `scale` = sigma_px^2), and the runner-up among those when it makes the scene
     "ambiguous" (its sum of squares
@@ -236,7 +240,10 @@ def settle(scene, slot, stride, limit, box, scale):
     alternative's (NaN unless "ambiguous"), and the inverse of the best's normal matrix as
     `normal_equations`' 21-tuple (`put_scene` writes it); `NO_SCENE` when no minimum was found.
     A minimum outside the box never wins: when every one is outside, the best of them comes
-    back as "out-of-bounds"."""
+    back as "out-of-bounds". With `branches` (a luminaire's scene, whose starts 0 and 1 in
+    `starts`, an array of blocks, are the planar ambiguity's branches), a scene that no second
+    minimum makes ambiguous is "ambiguous" still when a branch start apart from the best
+    minimum fits within `limit` (`merged_branch`), that start its alternative."""
     count = found_count(scene, slot, stride)
     if count == 0:
         return NO_SCENE
@@ -268,6 +275,18 @@ def settle(scene, slot, stride, limit, box, scale):
     if ambiguous:
         alternative_q = soa.get9(scene, _FOUND_ROTATION + 9 * alternative, slot, stride)
         alternative_t = soa.get3(scene, _FOUND_POSITION + 3 * alternative, slot, stride)
+    if (
+        branches
+        and definite
+        and not ambiguous
+        and not out_of_bounds
+        and cost <= limit
+        and certain(t, inverse, scale, centre)
+    ):
+        branch = merged_branch(starts, starts_at(scene, slot, stride), q, t, limit, box, centre)
+        if branch >= 0:
+            ambiguous = True
+            alternative_q, alternative_t = start_pose(starts, starts_at(scene, slot, stride), branch)
     code = status.OK
     if not definite:
         code = status.DEGENERATE
@@ -278,3 +297,35 @@ def settle(scene, slot, stride, limit, box, scale):
     elif cost > limit:
         code = status.INCONSISTENT
     return code, cost, q, t, alternative_q, alternative_t, inverse
+
+
+@njit(**INLINED)
+def merged_branch(starts, at, q, t, limit, box, centre):
+    """Which planar branch start of the block scene at `at` (of the first BRANCH_STARTS) lies
+    apart from the best minimum (rotation q, 9-tuple, and position t: outside its basin's reach,
+    `basins.near` and `BASIN_TRACE`), inside `box`, with a sum of squares within `limit`, the
+    least such; -1 for none. Such a start was refined (a start within the limit is never screened
+    out) and reached no minimum of its own: it joined the best's basin, or a second minimum
+    within the limit would have made the scene ambiguous. The two wells of the planar ambiguity
+    have then merged into one valley, whose minimum lies at one end of it, and the data do not
+    exclude the other end, where the branch starts: the minimum's first-order covariance covers
+    neither the valley nor the camera's place in it (docs/paper.md, "Two wells merged")."""
+    least, least_cost = -1, np.inf
+    for s in range(BRANCH_STARTS):
+        cost = cost_of_start(starts, at, s)
+        branch_q, branch_t = start_pose(starts, at, s)
+        trace = rows_dot(q, 0, branch_q, 0) + rows_dot(q, 1, branch_q, 1) + rows_dot(q, 2, branch_q, 2)
+        is_apart = not (near(branch_t, t, centre) and trace >= BASIN_TRACE)
+        if cost <= limit and cost < least_cost and is_apart and inside(branch_t, box, (0.0, 0.0, 0.0)):
+            least, least_cost = s, cost
+    return least
+
+
+@njit(**INLINED)
+def certain(t, inverse, scale, centre):
+    """Whether a minimum at position t, with the inverse of its normal matrix `inverse` (the
+    21-tuple) and sigma_px^2 `scale`, would pass `verdict.assessed_status`'s test of its spread:
+    one that fails is "uncertain" whatever else `settle` finds, and stays so."""
+    spread = scale * (inverse[15] + inverse[18] + inverse[20])
+    distance2 = (t[0] - centre[0]) ** 2 + (t[1] - centre[1]) ** 2 + (t[2] - centre[2]) ** 2
+    return math.sqrt(spread / distance2) <= MAX_RELATIVE_DEVIATION

@@ -90,13 +90,15 @@ def refine_scene(
     prior,
     box,
     tuning,
+    branches,
 ):
     """Scene n: refine from each start of the one-slot scene record `scene` (its starts in the
     block `starts`) in the order of `next_start` with the scene's gravity `prior`
     (`refinement.gravity_residual`), keep the distinct minima in front of the camera
     (`record`), and `settle` into scene n of the outputs (`put_scene`), minima outside `box`
     (`minima.inside`) never winning; `tuning`: the refinement's tunables
-    (`options.RefineOptions.kernel`). Returns `settle`'s status code and sum of squares."""
+    (`options.RefineOptions.kernel`); `branches`: whether starts 0 and 1 are the planar
+    ambiguity's branches (`settle`). Returns `settle`'s status code and sum of squares."""
     current_rotation, current_position = work[6], work[7]
     while True:
         s = next_start(scene, 0, 1, starts, centre)
@@ -142,7 +144,7 @@ def refine_scene(
                 upper,
                 centre,
             )
-    result = settle(scene, 0, 1, limit, box, sigma * sigma)
+    result = settle(scene, 0, 1, limit, box, sigma * sigma, starts, centre, branches)
     put_scene(rotation, position, alternative_rotation, alternative_position, covariance, n, result, sigma * sigma)
     return result[0], result[1]
 
@@ -226,6 +228,7 @@ def _solve_one(
         prior,
         box,
         tuning,
+        True,
     )
     return assessed(code, cost, points, rotation, position, covariance, 0, centre, max_reprojection, prior)
 
@@ -356,6 +359,7 @@ def _ml_batch(
             prior,
             UNBOUNDED,
             tuning,
+            False,
         )
 
 

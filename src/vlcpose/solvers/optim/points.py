@@ -114,6 +114,7 @@ def _solve_points(
             prior,
             box,
             tuning,
+            False,
         )
         rms[n] = math.sqrt(pixel_cost(cost, rotation, n, prior) / count)
         codes[n] = assessed_status(code, rms[n], diagonal, position, covariance, n, centre, max_reprojection)
