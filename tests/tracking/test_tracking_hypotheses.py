@@ -234,3 +234,39 @@ def test_an_alternative_covariance_is_taken_for_the_second_pose():
         Tracker().update(0.0, result, alternative_covariance=-own)
     with pytest.raises(Exception, match="alternative_covariances"):
         track(np.zeros(1), batch_result(rotations, positions), alternative_covariances=np.zeros((2, 6, 6)))
+
+
+def test_the_pixels_likelihood_ratio_weighs_the_two_wells():
+    rotations, positions = _walk(np.zeros(1))
+    own = np.diag([2e-4] * 3 + [5e-4] * 3)
+
+    def weights(likelihood):
+        result = PoseResult(
+            Pose(rotations[0], positions[0]),
+            0.0,
+            False,
+            "ambiguous",
+            "ml",
+            np.zeros((4, 2)),
+            POSE_COVARIANCE,
+            Pose(rot.from_rotvec(TURN) @ rotations[0], positions[0] + OFFSET),
+            own,
+            1.0,
+            likelihood,
+        )
+        tracker = Tracker()
+        tracker.update(0.0, result)
+        near = [h for h in tracker.state.hypotheses if np.linalg.norm(h.motion.position - positions[0]) < 0.1]
+        far = [h for h in tracker.state.hypotheses if np.linalg.norm(h.motion.position - positions[0]) > 0.1]
+        # The result's own second covariance is taken when no other is given.
+        np.testing.assert_allclose(far[0].motion.covariance[:6, :6], own)
+        return np.exp(near[0].log_weight), np.exp(far[0].log_weight)
+
+    # Each well's weight is its pixels' likelihood times its volume, sqrt(det P) (docs/tracking.md).
+    volume = np.sqrt(np.linalg.det(own) / np.linalg.det(POSE_COVARIANCE))
+    for likelihood in (1.0, 0.05):
+        near, far = weights(likelihood)
+        np.testing.assert_allclose(far / near, likelihood * volume, rtol=1e-9)
+    # Without a ratio (a result made elsewhere) the two are weighed by their covariances only.
+    near, far = weights(float("nan"))
+    np.testing.assert_allclose(far / near, 1.0, rtol=1e-9)

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
 from ...jit.flags import INLINED
@@ -40,16 +41,10 @@ def near(t, known_t, centre):
 
 
 @njit(**INLINED)
-def fits(cost, q, t, known_q, known_t, known_cost, known_upper):
-    """Whether `cost` is a known minimum's plus the Gauss-Newton quadratic form (`known_upper`,
-    `normal_equations`' 21-tuple) of the pose's offset from it, to _BASIN_FIT, with the rotation
-    within _BASIN_ROTATION of the minimum's."""
-    # The trace of M = q known_q^T is 1 + 2 cos(angle between them).
-    trace = rows_dot(q, 0, known_q, 0) + rows_dot(q, 1, known_q, 1) + rows_dot(q, 2, known_q, 2)
-    # The rotation offset as 2 tan(angle / 2) along the axis, 2 vee(M - M^T) / (1 + trace): the
-    # rotation vector to within 0.1 % inside the basin, and free of trigonometric functions.
-    factor = 2.0 / (1.0 + trace) if trace >= BASIN_TRACE else 0.0
-    o = (
+def _offset(q, t, known_q, known_t, factor):
+    """The pose's offset from a known minimum's, (rotation, position) as a 6-tuple, the rotation
+    as `factor` times vee(M - M^T), M = q known_q^T."""
+    return (
         factor * (rows_dot(q, 2, known_q, 1) - rows_dot(q, 1, known_q, 2)),
         factor * (rows_dot(q, 0, known_q, 2) - rows_dot(q, 2, known_q, 0)),
         factor * (rows_dot(q, 1, known_q, 0) - rows_dot(q, 0, known_q, 1)),
@@ -57,8 +52,12 @@ def fits(cost, q, t, known_q, known_t, known_cost, known_upper):
         t[1] - known_t[1],
         t[2] - known_t[2],
     )
-    h = known_upper
-    quadratic = (
+
+
+@njit(**INLINED)
+def _quadratic(o, h):
+    """o^T H o for the 6-tuple o and H as `normal_equations`' 21-tuple (its upper triangle)."""
+    return (
         h[0] * o[0] * o[0]
         + h[6] * o[1] * o[1]
         + h[11] * o[2] * o[2]
@@ -74,8 +73,33 @@ def fits(cost, q, t, known_q, known_t, known_cost, known_upper):
             + o[4] * h[19] * o[5]
         )
     )
+
+
+@njit(**INLINED)
+def fits(cost, q, t, known_q, known_t, known_cost, known_upper):
+    """Whether `cost` is a known minimum's plus the Gauss-Newton quadratic form (`known_upper`,
+    `normal_equations`' 21-tuple) of the pose's offset from it, to _BASIN_FIT, with the rotation
+    within _BASIN_ROTATION of the minimum's."""
+    # The trace of M = q known_q^T is 1 + 2 cos(angle between them).
+    trace = rows_dot(q, 0, known_q, 0) + rows_dot(q, 1, known_q, 1) + rows_dot(q, 2, known_q, 2)
+    # The rotation offset as 2 tan(angle / 2) along the axis, 2 vee(M - M^T) / (1 + trace): the
+    # rotation vector to within 0.1 % inside the basin, and free of trigonometric functions.
+    factor = 2.0 / (1.0 + trace) if trace >= BASIN_TRACE else 0.0
+    quadratic = _quadratic(_offset(q, t, known_q, known_t, factor), known_upper)
     fitted = abs(cost - known_cost - quadratic) <= _BASIN_FIT * quadratic + 1e-12 * (known_cost + quadratic)
     return (trace >= BASIN_TRACE) & fitted
+
+
+@njit(**INLINED)
+def model_rise(q, t, known_q, known_t, known_upper):
+    """The rise of the sum of squares from a known minimum (pose known_q, known_t, normal matrix
+    `known_upper`) to the pose q, t that the minimum's Gauss-Newton quadratic model predicts,
+    pixels^2: the offset's quadratic form, the rotation offset as in `fits` (+inf for a half
+    turn)."""
+    trace = rows_dot(q, 0, known_q, 0) + rows_dot(q, 1, known_q, 1) + rows_dot(q, 2, known_q, 2)
+    if not trace > -1.0:
+        return np.inf
+    return _quadratic(_offset(q, t, known_q, known_t, 2.0 / (1.0 + trace)), known_upper)
 
 
 @njit(**INLINED)

@@ -188,7 +188,7 @@ def _solve_lanes(
                         _load(lanes, lane, ring, s, limit, screen)
                         busy = True
                         break
-                    result = settle(lanes, lane, _STRIDE, limit, box, sigma * sigma, ring, centre, True)
+                    result = settle(lanes, lane, _STRIDE, limit, box, sigma * sigma, ring, centre, not with_prior)
                     put_scene(
                         rotation,
                         position,

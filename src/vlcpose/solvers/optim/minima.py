@@ -18,7 +18,7 @@ from numba import njit
 from ... import status
 from ...jit.flags import INLINED
 from .. import soa
-from .basins import BASIN_TRACE, fits, in_basin, near, rows_dot
+from .basins import BASIN_TRACE, fits, in_basin, model_rise, near, rows_dot
 from .normal_equations import NO_INVERSE, normal_inverse
 from .starts import STARTS, cost_of_start, ordered_start, start_pose, start_position, start_rotation
 from .verdict import MAX_RELATIVE_DEVIATION
@@ -283,7 +283,7 @@ def settle(scene, slot, stride, limit, box, scale, starts, centre, branches):
         and cost <= limit
         and certain(t, inverse, scale, centre)
     ):
-        branch = merged_branch(starts, starts_at(scene, slot, stride), q, t, limit, box, centre)
+        branch = merged_branch(starts, starts_at(scene, slot, stride), q, t, upper, limit, box, centre)
         if branch >= 0:
             ambiguous = True
             alternative_q, alternative_t = start_pose(starts, starts_at(scene, slot, stride), branch)
@@ -300,23 +300,31 @@ def settle(scene, slot, stride, limit, box, scale, starts, centre, branches):
 
 
 @njit(**INLINED)
-def merged_branch(starts, at, q, t, limit, box, centre):
+def merged_branch(starts, at, q, t, upper, limit, box, centre):
     """Which planar branch start of the block scene at `at` (of the first BRANCH_STARTS) lies
-    apart from the best minimum (rotation q, 9-tuple, and position t: outside its basin's reach,
-    `basins.near` and `BASIN_TRACE`), inside `box`, with a sum of squares within `limit`, the
+    apart from the best minimum (rotation q, 9-tuple, position t and normal matrix `upper`:
+    outside its basin's reach, `basins.near` and `BASIN_TRACE`), inside `box`, with a sum of
+    squares within `limit` where the minimum's quadratic model puts it beyond (`model_rise`), the
     least such; -1 for none. Such a start was refined (a start within the limit is never screened
     out) and reached no minimum of its own: it joined the best's basin, or a second minimum
     within the limit would have made the scene ambiguous. The two wells of the planar ambiguity
     have then merged into one valley, whose minimum lies at one end of it, and the data do not
-    exclude the other end, where the branch starts: the minimum's first-order covariance covers
-    neither the valley nor the camera's place in it (docs/paper.md, "Two wells merged")."""
+    exclude the other end, where the branch starts, while the minimum's first-order covariance
+    (its quadratic model) does: it covers neither the valley nor the camera's place in it
+    (docs/paper.md, "Two wells merged")."""
     least, least_cost = -1, np.inf
     for s in range(BRANCH_STARTS):
         cost = cost_of_start(starts, at, s)
         branch_q, branch_t = start_pose(starts, at, s)
         trace = rows_dot(q, 0, branch_q, 0) + rows_dot(q, 1, branch_q, 1) + rows_dot(q, 2, branch_q, 2)
         is_apart = not (near(branch_t, t, centre) and trace >= BASIN_TRACE)
-        if cost <= limit and cost < least_cost and is_apart and inside(branch_t, box, (0.0, 0.0, 0.0)):
+        if (
+            cost <= limit
+            and cost < least_cost
+            and is_apart
+            and inside(branch_t, box, (0.0, 0.0, 0.0))
+            and model_rise(branch_q, branch_t, q, t, upper) > limit
+        ):
             least, least_cost = s, cost
     return least
 

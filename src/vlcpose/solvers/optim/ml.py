@@ -98,7 +98,8 @@ def refine_scene(
     (`record`), and `settle` into scene n of the outputs (`put_scene`), minima outside `box`
     (`minima.inside`) never winning; `tuning`: the refinement's tunables
     (`options.RefineOptions.kernel`); `branches`: whether starts 0 and 1 are the planar
-    ambiguity's branches (`settle`). Returns `settle`'s status code and sum of squares."""
+    ambiguity's branches, and no gravity prior fixes the tilt they differ in (`settle`). Returns
+    `settle`'s status code and sum of squares."""
     current_rotation, current_position = work[6], work[7]
     while True:
         s = next_start(scene, 0, 1, starts, centre)
@@ -228,7 +229,8 @@ def _solve_one(
         prior,
         box,
         tuning,
-        True,
+        # A gravity prior fixes the tilt the two branches differ in: their valley is not the MAP's.
+        priors.shape[0] == 0,
     )
     return assessed(code, cost, points, rotation, position, covariance, 0, centre, max_reprojection, prior)
 
