@@ -308,6 +308,7 @@ def _scene_result(
         codes = np.array([code], dtype=np.int8)
         _mark_mirrored(codes, observation.points, observation.camera, luminaire, method, max_reprojection, options)
         code = int(codes[0])
+    pose = Pose._trusted(scene.rotation, scene.position, read_only=True)
     alternative, second = None, (None, None, None)
     if scene.covariance is not None:
         alternative = NO_POSE
@@ -316,7 +317,7 @@ def _scene_result(
         second = scene_alternatives(
             observation.camera,
             luminaire,
-            Pose._trusted(scene.rotation, scene.position, read_only=True),
+            pose,
             alternative,
             code == status.AMBIGUOUS,
             observation.points[0],
@@ -324,7 +325,7 @@ def _scene_result(
             *_noise(options),
         )
     return PoseResult._trusted(
-        Pose._trusted(scene.rotation, scene.position, read_only=True),
+        pose,
         scene.reprojection_rms,
         code == status.OK,
         status.NAMES[code],
