@@ -513,3 +513,21 @@ def test_render_mode_seed_and_seconds_make_the_capture_they_say(tmp_path, capsys
     assert {row["status"] for row in rows} == {"ok"}
     assert np.abs(_xyz(rows) - panel.truth.position[0]).max() < 0.005
     capsys.readouterr()
+
+
+def test_track_streams_the_capture_and_filters_the_poses_locate_gives(small_capture_file, tmp_path, monkeypatch):
+    capture = vlcpose.io.load_capture(small_capture_file)
+    located = vlcpose.locate(capture, sigma_px=0.1)  # --sigma-px's default
+    expected = vlcpose.track(located.times, located.result, measured=located.measured)
+    # The command reads the file frame by frame (its memory that of a window): loading the whole
+    # capture is what it must not do.
+    monkeypatch.setattr(vlcpose.model.capture.Capture, "load", classmethod(lambda *_: pytest.fail("loaded whole")))
+    poses = tmp_path / "tracked.csv"
+    assert main(["locate", str(small_capture_file), "--quiet", "--track", "--out", str(poses)]) == 0
+    with open(poses, newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    assert [int(row["frame"]) for row in rows] == located.frame_indices.tolist()
+    assert located.ok.mean() > 0.9
+    filtered = np.array([[float(row[f"filtered_{axis}_m"]) for axis in "xyz"] for row in rows])
+    np.testing.assert_allclose(filtered, expected.poses.position, atol=1e-9)
+    assert [row["filtered_status"] for row in rows] == [str(s) for s in expected.status]

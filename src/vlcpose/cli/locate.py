@@ -108,8 +108,9 @@ def run(args) -> int:
     if not args.track:
         # Frame by frame, each pose written as it is solved (cli/live.py).
         return live.run(args)
-    from ..io import load_camera, load_capture, require_to_locate, write_poses
-    from ..locating.frames import locate
+    from ..io import load_camera, require_to_locate, write_poses
+    from ..locating.frames import collected
+    from ..locating.stream import Stream
     from ..model.site import Site
 
     # What is wrong with the input or the camera file, or missing, is told before the frames
@@ -119,16 +120,22 @@ def run(args) -> int:
     site = Site.load(args.site) if args.site else None
     if site is not None and args.position_sigma is not None:
         site = site.with_position_sigma(args.position_sigma)
-    with Progress(f"reading {args.input}", args.quiet) as progress:
-        capture = load_capture(args.input, fps=args.fps, progress=progress)
-    # A frame with several luminaires in view is solved by ml at sigma_px, whatever the method.
-    options = {"sigma_px": args.sigma_px}
-    with Progress("finding the luminaires", args.quiet) as progress:
-        located = locate(
-            capture, camera, site, method=args.method, chip_rate=args.chip_rate, progress=progress, **options
-        )
-    _report(located, capture.times[0])
-    tracked = track_and_report(located, args.smooth, "detection") if args.track else None
+    # The frames stream through as `locate` reads them (own-window geometry) and only their poses
+    # are kept for the tracker (the smoother needs them all): memory does not grow with the
+    # capture's images. A frame with several luminaires in view is solved by ml at sigma_px.
+    run = Stream(
+        args.input, camera, site, chip_rate=args.chip_rate, method=args.method, fps=args.fps, sigma_px=args.sigma_px
+    )
+    count = run.source.info.count or 0
+    with run, Progress(f"locating {args.input}", args.quiet) as progress:
+        results = []
+        for streamed in run:
+            results.append(streamed.frame)
+            if count and (run.frames % run.locator.window == 0 or run.frames == count):
+                progress(run.frames, count)
+    located = collected(run.locator, results, run.source.info.key_frame is not None)
+    _report(located, results[0].time)
+    tracked = track_and_report(located, args.smooth, "detection")
     if args.out:
         write_poses(located, args.out, tracked)
         print(f"wrote {args.out}")

@@ -11,7 +11,7 @@ from ..model.camera import Camera
 from ..model.capture import Capture, require
 from ..model.site import Site
 from ..vlc import FRAME_CHIPS
-from .located import Located
+from .located import FramePose, Located
 from .locator import WINDOW, Locator
 
 
@@ -107,14 +107,26 @@ def locate(
         if progress and ((k + 1) % locator.window == 0 or k + 1 == count):
             progress(k + 1, count)
     results += locator.finish()
+    return collected(locator, results, roi)
+
+
+def collected(locator: Locator, results: list[FramePose], roi: bool) -> Located:
+    """The `Located` of a whole capture from its `locator` and every frame's result in frame order
+    (`Locator.push`/`finish`, or a `vlcpose.stream` run to its end); roi: a region-of-interest
+    capture's (one window: its key frame's). Returns the frames from the first decode on
+    (`locate`'s Returns). DetectionError: no luminaire in any frame; CaptureError: none decoded.
+    Only poses are held: a capture of any length read frame by frame is located in the memory
+    of its window (`vlcpose locate --track`)."""
+    count = len(results)
     if not locator.tracks:
         raise DetectionError(f"capture: no luminaire found in any of its {count} frames")
     decoded = [t.decoded_at for t in locator.tracks if np.isfinite(t.decoded_at)]
     if not decoded:
-        period = FRAME_CHIPS / chip_rate
+        period = FRAME_CHIPS / locator.chip_rate
+        span = results[-1].time - results[0].time
         raise CaptureError(
             f"capture: no VLC frame decoded from its {len(locator.tracks)} luminaire(s) tracked in its {count}"
-            f" frames ({times[-1] - times[0]:.2f} s of frames): at {chip_rate:g} chips/s a VLC frame takes"
+            f" frames ({span:.2f} s of frames): at {locator.chip_rate:g} chips/s a VLC frame takes"
             f" {period:.2f} s, and a capture holds a whole one ({FRAME_CHIPS} chips) of a transmitter in view"
             f" wherever it starts only if it lasts {2 * period:.2f} s"
         )
