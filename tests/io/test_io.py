@@ -68,8 +68,10 @@ def test_npz_is_deflated_reports_progress_and_reads_numpy_own(tmp_path):
     capture.save(tmp_path / "c.npz", progress=lambda done, total: reports.append((done, total)))
     assert reports[-1] == (40, 40) and [d for d, _ in reports] == sorted(d for d, _ in reports)
     with zipfile.ZipFile(tmp_path / "c.npz") as archive:
-        frames = archive.getinfo("frames.npy")
-    assert frames.compress_type == zipfile.ZIP_DEFLATED and frames.compress_size < 0.7 * frames.file_size
+        chunks = [info for info in archive.infolist() if info.filename.startswith("frames_")]
+    # 40 frames of 160 x 120 bytes, in chunks of up to 2 MB: one chunk holds them all.
+    assert [c.filename for c in chunks] == ["frames_000000.npy"]
+    assert all(c.compress_type == zipfile.ZIP_DEFLATED and c.compress_size < 0.7 * c.file_size for c in chunks)
     loaded = load_capture(tmp_path / "c.npz")
     np.testing.assert_array_equal(loaded.frames, capture.frames)
     np.testing.assert_array_equal(loaded.truth.position, capture.truth.position)

@@ -3,8 +3,10 @@
 
 from __future__ import annotations
 
+import json
 import threading
 import weakref
+import zipfile
 
 import numpy as np
 import pytest
@@ -15,7 +17,8 @@ from vlcpose.io import load_capture, save_capture, sidecar_path, write_rendering
 from vlcpose.io.live import is_live
 from vlcpose.io.sources import Source, SourceInfo, open_source
 from vlcpose.io.video import VideoWriter, video_frames
-from vlcpose.model.capture import NpzWriter, iter_npz_frames, read_npz_header
+from vlcpose.model import capture_file
+from vlcpose.model.capture import NpzWriter, camera_to_dict, iter_npz_frames, read_npz_header
 
 from ..conftest import small_capture
 
@@ -58,6 +61,41 @@ def test_npz_header_and_frames_are_read_without_the_whole_array(capture, tmp_pat
     # Each frame is an array of its own, not a view of one holding them all.
     assert first.base is None and first.shape == (120, 160)
     np.testing.assert_array_equal(first, capture.frames[0])
+
+
+def test_a_capture_in_many_chunks_is_read_in_order_to_the_bit_on_several_threads(capture, tmp_path, monkeypatch):
+    # Three frames a chunk: 14 chunks, the last of one frame, inflated two at a time.
+    monkeypatch.setattr(capture_file, "CHUNK_BYTES", 3 * capture.frames[0].nbytes)
+    capture.save(tmp_path / "cap.npz")
+    with zipfile.ZipFile(tmp_path / "cap.npz") as archive:
+        chunks = sorted(n for n in archive.namelist() if n.startswith("frames_"))
+    assert chunks == [f"frames_{k:06d}.npy" for k in range(14)]
+    for threads in (1, 2):
+        frames = list(iter_npz_frames(tmp_path / "cap.npz", threads=threads))
+        assert all(f.base is None for f in frames)
+        np.testing.assert_array_equal(np.stack(frames), capture.frames)
+    np.testing.assert_array_equal(vlcpose.Capture.load(tmp_path / "cap.npz").frames, capture.frames)
+    _, times, images = _read(open_source(tmp_path / "cap.npz"))
+    np.testing.assert_array_equal(images, capture.frames)
+    np.testing.assert_array_equal(times, capture.times)
+    # A reader left after its first frame stops its threads (the test would hang otherwise).
+    reader = iter_npz_frames(tmp_path / "cap.npz", threads=2)
+    np.testing.assert_array_equal(next(reader), capture.frames[0])
+    reader.close()
+
+
+def test_a_capture_of_one_frames_array_as_numpy_writes_it_still_streams(capture, tmp_path):
+    # The layout before the chunks: the frames one (T, H, W) array, as numpy.savez writes it.
+    meta = {"camera": camera_to_dict(capture.camera), "chip_rate": capture.chip_rate}
+    np.savez_compressed(
+        tmp_path / "old.npz", frames=capture.frames, times=capture.times, meta=np.array(json.dumps(meta))
+    )
+    head = read_npz_header(tmp_path / "old.npz")
+    assert (head.count, head.frame_shape, head.camera) == (40, (120, 160), capture.camera)
+    _, times, images = _read(open_source(tmp_path / "old.npz"))
+    np.testing.assert_array_equal(images, capture.frames)
+    np.testing.assert_array_equal(times, capture.times)
+    assert len(list(vlcpose.stream(tmp_path / "old.npz"))) == 40
 
 
 def test_a_truncated_npz_raises_our_error_naming_it(capture, tmp_path):

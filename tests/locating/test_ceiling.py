@@ -13,6 +13,7 @@ from vlcpose.cli.commands import main
 from vlcpose.errors import CaptureError
 from vlcpose.estimation.bounds import crlb_points
 from vlcpose.locating import ceiling
+from vlcpose.model.capture import read_npz_header
 from vlcpose.model.site import SiteError
 from vlcpose.sim import look_at
 from vlcpose.sim.ceiling import ceiling_scenes, grid_site, luminaires_in_view
@@ -300,8 +301,8 @@ def test_render_site_then_locate_on_the_command_line(tmp_path, capsys):
     for row in both:
         sigma = np.sqrt(np.diag(json.loads(row["covariance_rad_m"]))[3:])
         assert (np.abs([float(row[f"{axis}_m"]) for axis in "xyz"] - BELOW) < 4 * sigma + 1e-3).all(), row["frame"]
-    with np.load(out) as saved:
-        assert saved["frames"].shape[2] == 160 and saved["key_frame"].shape == (120, 160)
+    head = read_npz_header(out)
+    assert head.frame_shape[1] == 160 and head.key_frame.shape == (120, 160)
 
 
 def test_track_filters_a_site_captures_poses_each_measurement_once_and_smooth_changes_them(tmp_path, capsys):
@@ -341,9 +342,9 @@ def test_render_site_clock_error_bounds_each_transmitters_rate(tmp_path, capsys)
 @pytest.mark.slow
 def test_render_site_full_frames_are_whole_frames_at_165_fps(tmp_path, capsys):
     _, out, truth = _render_site_on_the_command_line(tmp_path, TWO, "grid.yaml", "--full-frames")
-    with np.load(out) as saved:
-        assert saved["frames"].shape[1:] == (120, 160) and "key_frame" not in saved.files
-        np.testing.assert_allclose(np.diff(saved["times"]), 1 / 165.0)
+    head = read_npz_header(out)
+    assert head.frame_shape == (120, 160) and head.key_frame is None
+    np.testing.assert_allclose(np.diff(head.times), 1 / 165.0)
     assert all(abs(rate / 66.0 - 1) <= 0.02 for rate in truth["rates"])
     assert "at 165 fps" in capsys.readouterr().out
 

@@ -26,10 +26,11 @@ def _run(capture, **options):
     return locator, frames + locator.finish(), held
 
 
-def test_every_frame_gets_one_result_in_order_and_at_most_a_window_of_images_is_held(capture):
+def test_every_frame_gets_one_result_in_order_and_at_most_two_windows_of_images_are_held(capture):
     locator, frames, held = _run(capture)
     assert [f.index for f in frames] == list(range(capture.frames.shape[0]))
-    assert max(held) == locator.window - 1 and locator.held == 0
+    # The window being filled and the one being detected on the worker.
+    assert max(held) == 2 * locator.window - 1 and locator.held == 0
     assert {f.status for f in frames} <= set(FRAME)
     decoded = locator.tracks[0].decoded_at
     before = [f for f in frames if f.time < decoded]
@@ -37,6 +38,19 @@ def test_every_frame_gets_one_result_in_order_and_at_most_a_window_of_images_is_
     assert before and {f.status for f in before} == {Status.NOT_DECODED} and all(f.result is None for f in before)
     after = [f for f in frames if f.time >= decoded]
     assert np.mean([f.ok for f in after]) > 0.95 and {f.used for f in after} == {(5,)}
+
+
+def test_detecting_ahead_on_the_worker_gives_the_results_of_detecting_in_line(capture):
+    ahead, ahead_frames, _ = _run(capture)
+    inline, inline_frames, held = _run(capture, detect_ahead=False)
+    assert max(held) == inline.window - 1 and not inline.detect_ahead and ahead.detect_ahead
+    assert [f.index for f in ahead_frames] == [f.index for f in inline_frames]
+    assert [f.status for f in ahead_frames] == [f.status for f in inline_frames]
+    assert [f.detection for f in ahead_frames] == [f.detection for f in inline_frames]
+    for a, b in zip(ahead_frames, inline_frames):
+        if a.result is not None or b.result is not None:
+            np.testing.assert_array_equal(a.result.pose.position, b.result.pose.position)
+            np.testing.assert_array_equal(a.result.pose.rotation, b.result.pose.rotation)
 
 
 def test_locate_is_the_locator_collected_from_the_first_decode_on(capture):

@@ -27,9 +27,16 @@ When a frame's pose is made, `geometry` says: "own-window" (default) from the fr
 window, so a window's frames are final when the window completes (the numbers of a file);
 "previous" from the latest completed window, so a frame is final the moment it arrives (a live
 camera's latency), its corners up to a window old.
+
+With "own-window" a full-frame window's luminaires are detected on a worker thread while the
+next window's frames arrive (OpenCV releases the GIL: the two cores share the work); the rest of
+the window (tracks, light, decode, solves) follows in order when the next window completes, so
+the results are those of detecting in line, a window later.
 """
 
 from __future__ import annotations
+
+from concurrent.futures import Future, ThreadPoolExecutor
 
 import numpy as np
 
@@ -49,7 +56,7 @@ from ..association.panels import (
     name_by_site,
     paper_geometry,
 )
-from ..association.transmitter import SIGNAL_RADIUS, transmitter_of, vertex_brightness
+from ..association.transmitter import transmitter_of, vertex_brightness
 from ..checks import positive_scalar
 from ..errors import CaptureArgumentError, VlcposeError
 from ..estimation.result import PoseResult
@@ -68,8 +75,6 @@ GEOMETRIES = ("own-window", "previous")
 MODES = (None, "panel", "leds")
 # solve_points' pixel noise where several luminaires are solved together and none is given.
 POINTS_SIGMA_PX = 0.1
-# Frames of a region of interest whose corners' light is kept while its transmitter is sought.
-ROI_SEARCH_FRAMES = 1 << 16
 
 
 class Locator:
@@ -97,11 +102,14 @@ class Locator:
         Which window's geometry solves a frame (module docstring).
     mode : {None, "panel", "leds"}
         Only luminaires of this kind.
+    detect_ahead : bool
+        With "own-window", detect a full-frame window on a worker thread while the next one
+        arrives (module docstring); False: in line, on the caller's thread (the same results).
     **options
         To `vlcpose.solve`.
 
-    Holds at most `window` images (the current window's) and, per luminaire, its transmitter's
-    light as a 1-D series.
+    Holds at most 2 x `window` images (the window being filled and, with "own-window", the one
+    being detected) and, per luminaire, its transmitter's light as a 1-D series.
 
     >>> import numpy as np, vlcpose
     >>> camera = vlcpose.Camera(400.0, 400.0, 79.5, 59.5, 160, 120)
@@ -124,6 +132,7 @@ class Locator:
         key_frame=None,
         geometry: str = "own-window",
         mode: str | None = None,
+        detect_ahead: bool = True,
         **options,
     ):
         if not isinstance(camera, Camera):
@@ -141,6 +150,7 @@ class Locator:
         self.camera, self.site, self.method, self.window, self.geometry = camera, site, method, int(window), geometry
         self.chip_rate = positive_scalar(chip_rate, "chip_rate")
         self.mode, self.sigma_px, self.options = mode, sigma_px, options
+        self.detect_ahead = bool(detect_ahead) and geometry == "own-window" and key_frame is None
         self.origin = (int(roi_origin[0]), int(roi_origin[1]))
         self.tracks: list = []
         self._held: list = []  # (index, time, image) of the window being filled
@@ -152,6 +162,9 @@ class Locator:
         self._pending: list = []  # (index, time, window, views) of frames waiting for a decode try
         self._due: list = []  # the tracks a decode was tried on at the last window
         self._roi = None if key_frame is None else RegionOfInterest(np.asarray(key_frame), self)
+        # The completed window being detected on the worker: (held, maximum, future panels).
+        self._ahead: tuple[list, np.ndarray | None, Future] | None = None
+        self._worker: ThreadPoolExecutor | None = None
 
     # ----- frames in
 
@@ -181,16 +194,23 @@ class Locator:
 
     @property
     def held(self) -> int:
-        """How many images the locator holds now (at most `window`: the window being filled)."""
-        return len(self._held)
+        """How many images the locator holds now (at most 2 x `window`: the window being filled
+        and the one being detected)."""
+        return len(self._held) + (len(self._ahead[0]) if self._ahead is not None else 0)
 
     def finish(self) -> list[FramePose]:
         """Complete the last, partial window and try every luminaire's light not yet decoded:
         the results of the frames still waiting."""
-        if self._held:
-            return self._complete(last=True)
-        self._decode_rest()
-        return self._release(force=True)
+        try:
+            if self._held:
+                return self._complete(last=True)
+            out = self._detected()
+            self._decode_rest()
+            return out + self._release(force=True)
+        finally:
+            if self._worker is not None:
+                self._worker.shutdown(wait=False)
+                self._worker = None
 
     def located(self, frames, frame_count: int | None = None, window: int | None = None) -> Located:
         """`Located` of `frames` (FramePose, in order) with what this locator found; frame_count:
@@ -221,7 +241,30 @@ class Locator:
         return [p for p in panels if self.mode is None or p.kind == self.mode]
 
     def _complete(self, last: bool = False) -> list[FramePose]:
+        """The window just filled: detected on the worker (`detect_ahead`, not the last window),
+        else at once; the window detected before it completed first."""
         held, self._held = self._held, []
+        maximum, self._maximum = self._maximum, None
+        out = self._detected()
+        if self.detect_ahead and not last:
+            if self._worker is None:
+                self._worker = ThreadPoolExecutor(1, thread_name_prefix="vlcpose detect")
+            self._ahead = (held, maximum, self._worker.submit(self.detect, maximum))
+            return out
+        panels = None if self._roi is not None else self.detect(maximum)
+        return out + self._window(held, maximum, panels, last)
+
+    def _detected(self) -> list[FramePose]:
+        """The window detected on the worker, completed (its results); [] if none waits."""
+        if self._ahead is None:
+            return []
+        held, maximum, future = self._ahead
+        self._ahead = None
+        return self._window(held, maximum, future.result(), False)
+
+    def _window(self, held: list, maximum, panels, last: bool) -> list[FramePose]:
+        """A window's frames (index, time, image) held, their running maximum and the luminaires
+        detected on it (None: a region of interest), made into views: the results final now."""
         indices = np.array([h[0] for h in held])
         times = np.array([h[1] for h in held])
         w = self._w
@@ -231,8 +274,6 @@ class Locator:
             w = 0
         else:
             images = [h[2] for h in held]
-            maximum, self._maximum = self._maximum, None
-            panels = self.detect(maximum)
             views = []
             for track, labelled in continue_tracks(self.tracks, w, panels, lambda p: self._transmitter(images, p)):
                 if labelled is not None:
@@ -356,15 +397,6 @@ class Locator:
         return solve_points(
             points, self.camera, world, sigma_px=sigma, world_sigma_m=position_sigma if position_sigma > 0 else None
         )
-
-
-def _patch_sum(image, corner, origin) -> float:
-    """The summed light in the patch at `corner` (u, v) full-frame pixels of a region's image."""
-    r, c = int(round(corner[1])) - origin[0], int(round(corner[0])) - origin[1]
-    rows, cols = image.shape
-    if not (SIGNAL_RADIUS <= r < rows - SIGNAL_RADIUS and SIGNAL_RADIUS <= c < cols - SIGNAL_RADIUS):
-        return np.nan
-    return float(image[r - SIGNAL_RADIUS : r + SIGNAL_RADIUS + 1, c - SIGNAL_RADIUS : c + SIGNAL_RADIUS + 1].sum())
 
 
 def _degenerate(points) -> PoseResult:
