@@ -35,7 +35,7 @@ from vlcpose.io.sources import open_source
 from vlcpose.io.video import VideoWriter
 from vlcpose.locating import locator as located_module
 from vlcpose.locating.stream import Stream
-from vlcpose.model.capture import iter_npz_frames
+from vlcpose.model.capture import Capture, iter_npz_frames
 from vlcpose.paper.demo import default_rendering
 from vlcpose.sim.ceiling import ceiling_scenes, grid_site, luminaires_in_view
 from vlcpose.sim.site_render import render_site_frames
@@ -121,7 +121,7 @@ def cpu_seconds() -> float:
     return usage.ru_utime + usage.ru_stime
 
 
-def read_rate(path: Path, limit: int | None = None) -> tuple[float, int, float]:
+def read_rate(path, limit: int | None = None) -> tuple[float, int, float]:
     """(frames/s, frames, CPU ms a frame) of `path`'s source read alone (its first `limit` frames):
     on a shared machine the CPU a frame is the figure that does not depend on the load."""
     started, cpu, count = time.perf_counter(), cpu_seconds(), 0
@@ -133,8 +133,8 @@ def read_rate(path: Path, limit: int | None = None) -> tuple[float, int, float]:
     return count / (time.perf_counter() - started), count, 1000 * (cpu_seconds() - cpu) / max(count, 1)
 
 
-def stages(path: Path, sigma_px: float | None) -> dict:
-    """{stage: frames/s} of a stream of `path`, and the whole's."""
+def stages(path, sigma_px: float | None) -> dict:
+    """{stage: frames/s} of a stream of `path` (a file, or a `Capture` in memory), and the whole's."""
     read, count, read_cpu = read_rate(path)
     options = {} if sigma_px is None else {"sigma_px": sigma_px}
     clock = StageClock()
@@ -215,11 +215,20 @@ def main(argv=None) -> None:
             ("full frames 1920 x 1200, 4 panels, 165 fps", full, None),
             ("ROI 1920 x 60 + key frame, 1500 fps", roi, 0.05),
         ):
-            got = stages(path, sigma)
-            rates = "  ".join(f"{k} {v:7.0f}" for k, v in got["rates"].items())
-            print(f"{label}: {got['frames']} frames, {got['decoded']} after the decode, {got['ok']} ok")
-            print(f"  frames/s  {rates}")
-            print(f"  read: {got['read_cpu']:.1f} ms of CPU a frame (every thread of the reader's)")
+            # From the file (inflating as it streams), from the file stored without deflate, then
+            # from frames already in memory, as a camera's driver hands them over: the rate the
+            # locating allows.
+            held = Capture.load(path)
+            stored = folder / f"stored_{path.name}"
+            held.save(stored, deflate=False)
+            for origin, source in (("file", path), ("file stored", stored), ("raw, in memory", held)):
+                got = stages(source, sigma)
+                rates = "  ".join(f"{k} {v:7.0f}" for k, v in got["rates"].items())
+                print(f"{label}, {origin}: {got['frames']} frames, {got['decoded']} after the decode, {got['ok']} ok")
+                print(f"  frames/s  {rates}")
+                print(f"  read: {got['read_cpu']:.1f} ms of CPU a frame (every thread of the reader's)")
+            stored.unlink()
+            del held, source
             if not args.no_latency:
                 median, p90, delivered, dropped = latency(path, sigma)
                 print(

@@ -78,6 +78,12 @@ def test_a_capture_in_many_chunks_is_read_in_order_to_the_bit_on_several_threads
     _, times, images = _read(open_source(tmp_path / "cap.npz"))
     np.testing.assert_array_equal(images, capture.frames)
     np.testing.assert_array_equal(times, capture.times)
+    # Stored, not deflated: the same frames, every chunk uncompressed.
+    capture.save(tmp_path / "stored.npz", deflate=False)
+    with zipfile.ZipFile(tmp_path / "stored.npz") as archive:
+        kinds = {i.compress_type for i in archive.infolist() if i.filename.startswith("frames_")}
+    assert kinds == {zipfile.ZIP_STORED}
+    np.testing.assert_array_equal(np.stack(list(iter_npz_frames(tmp_path / "stored.npz"))), capture.frames)
     # A reader left after its first frame stops its threads (the test would hang otherwise).
     reader = iter_npz_frames(tmp_path / "cap.npz", threads=2)
     np.testing.assert_array_equal(next(reader), capture.frames[0])

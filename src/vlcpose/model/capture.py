@@ -83,9 +83,11 @@ class Capture:
         object.__setattr__(self, "frames", frames)
         object.__setattr__(self, "times", times)
 
-    def save(self, path, progress=None) -> None:
-        """To the `.npz` file `path`; progress: called as progress(done, total) over the frames."""
-        with NpzWriter(path, self.frames.shape[0], self.frames.shape[1:], self.frames.dtype) as writer:
+    def save(self, path, progress=None, deflate: bool = True) -> None:
+        """To the `.npz` file `path`; progress: called as progress(done, total) over the frames;
+        deflate: False stores the frames uncompressed (`NpzWriter`: read without inflating)."""
+        shape = self.frames.shape
+        with NpzWriter(path, shape[0], shape[1:], self.frames.dtype, deflate=deflate) as writer:
             for start in range(0, self.frames.shape[0], _CHUNK):
                 writer.write(self.frames[start : start + _CHUNK])
                 if progress:

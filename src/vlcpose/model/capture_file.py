@@ -51,14 +51,17 @@ class NpzWriter:
     `count` frames of `frame_shape` (H, W) and `dtype`, given to `write` in order (one (H, W) or
     a (K, H, W) chunk at a time), then `finish` with the rest of the capture. Used as a context
     manager; a write that stops before `finish` (an error, Ctrl-C) deletes the partial file, which
-    no reader could open."""
+    no reader could open. deflate: False stores the frames as they are, twice the size of noisy
+    frames deflated but read at the disk's (or the page cache's) speed, without inflating."""
 
-    def __init__(self, path, count: int, frame_shape, dtype):
+    def __init__(self, path, count: int, frame_shape, dtype, deflate: bool = True):
         self.path, self.count = Path(path), int(count)
         self.frame_shape, self.dtype = tuple(int(v) for v in frame_shape), np.dtype(dtype)
         self.written = 0
         self.chunk = chunk_frames(self.frame_shape, self.dtype)
         self._archive = zipfile.ZipFile(self.path, "w", zipfile.ZIP_DEFLATED, compresslevel=1)
+        # The frames' members stored or deflated; the small arrays after them always deflated.
+        self._frames_compression = zipfile.ZIP_DEFLATED if deflate else zipfile.ZIP_STORED
         self._frames = None  # the chunk member being written
 
     def _member(self):
@@ -67,7 +70,11 @@ class NpzWriter:
             if self._frames is not None:
                 self._frames.close()
             rows = min(self.chunk, self.count - self.written)
-            self._frames = self._archive.open(_chunk_name(self.written // self.chunk), "w", force_zip64=True)
+            name: str | zipfile.ZipInfo = _chunk_name(self.written // self.chunk)
+            if self._frames_compression == zipfile.ZIP_STORED:  # else the archive's own, level 1
+                name = zipfile.ZipInfo(str(name))
+                name.compress_type = zipfile.ZIP_STORED
+            self._frames = self._archive.open(name, "w", force_zip64=True)
             header = {"descr": np.lib.format.dtype_to_descr(self.dtype), "fortran_order": False}
             np.lib.format.write_array_header_1_0(self._frames, header | {"shape": (rows, *self.frame_shape)})
         return self._frames
