@@ -7,12 +7,15 @@ Full frames: `sim.site_render.render_site_frames` of the 3 x 3 grid of panels (`
 from a still camera that sees four whole, at 165 fps and 66 chips/s, each transmitter starting a
 VLC frame in the first 3 % of its cycle so that one decodes within the capture; the ROI: the
 bundled scene's (`paper.demo.default_rendering`), 1500 fps. Each is written to an .npz first (as
-it renders) and streamed from it: "read" is the source alone (inflating on its thread); the
-stages are the Locator's calls, timed where the locator calls them (detect: `detect_luminaires`
-and the paper's corner detectors; decode: the transmitter's light, its search and `vlc.decode`;
-solve: `vlcpose.solve` / `solve_points`); "stream" is the whole, read on one thread and located
-on the other. Latency: the same file played in real time (`realtime=True`) with geometry
-"previous" (each frame's pose made at its arrival), the median over the frames after the decode.
+it renders, its frames deflated) and streamed three ways: from that file, from a copy with the
+frames stored uncompressed, and from the frames held in memory (a camera's raw frames: no
+inflate). "read" is the source alone (inflating on its threads); the stages are the Locator's
+calls, timed where the locator calls them, on whichever thread (detect: `detect_luminaires` and
+the paper's corner detectors, on the Locator's worker thread for full frames; decode: the
+transmitter's light, its search and `vlc.decode`; solve: `vlcpose.solve` / `solve_points`);
+"stream" is the whole. Latency: the raw frames played in real time (`realtime=True`) with
+geometry "previous" (each frame's pose made at its arrival), the median over the frames after
+the decode.
 
     python benchmarks/bench_stream.py --seconds 8 --roi-seconds 4 --memory 12.5 60
 """
@@ -154,9 +157,10 @@ def stages(path, sigma_px: float | None) -> dict:
     return {"rates": rates, "frames": count, "decoded": decoded, "ok": ok, "read_cpu": read_cpu}
 
 
-def latency(path: Path, sigma_px: float | None) -> tuple[float, float, int, int]:
-    """(median, 90th percentile) seconds arrival -> pose, frames delivered, dropped; the file
-    played in real time, each frame solved at its arrival."""
+def latency(path, sigma_px: float | None) -> tuple[float, float, int, int]:
+    """(median, 90th percentile) seconds arrival -> pose, frames delivered, dropped; `path` (a
+    file or a `Capture` in memory: a camera's raw frames) played in real time, each frame solved
+    at its arrival (a window detected on the worker meanwhile: `Locator`'s detect_ahead)."""
     options = {} if sigma_px is None else {"sigma_px": sigma_px}
     run = Stream(path, realtime=True, geometry="previous", **options)
     waits = [s.latency for s in run if s.decoded and s.frame.result is not None]
@@ -228,13 +232,14 @@ def main(argv=None) -> None:
                 print(f"  frames/s  {rates}")
                 print(f"  read: {got['read_cpu']:.1f} ms of CPU a frame (every thread of the reader's)")
             stored.unlink()
-            del held, source
             if not args.no_latency:
-                median, p90, delivered, dropped = latency(path, sigma)
+                median, p90, delivered, dropped = latency(held, sigma)
                 print(
-                    f"  real time, geometry previous: latency arrival -> pose median {1000 * median:.2f} ms"
-                    f" (90 % {1000 * p90:.2f} ms); {delivered} frames delivered, {dropped} dropped"
+                    f"  raw frames played in real time, geometry previous: latency arrival -> pose median"
+                    f" {1000 * median:.2f} ms (90 % {1000 * p90:.2f} ms);"
+                    f" {delivered} frames delivered, {dropped} dropped"
                 )
+            del held, source
         if args.video:
             video = folder / "four.mkv"
             write_frames_of(full, video)

@@ -93,6 +93,37 @@ def test_previous_geometry_answers_each_frame_as_it_arrives_from_the_last_window
     assert compared > 100
 
 
+def test_previous_geometry_detecting_ahead_serves_each_window_as_detecting_in_line_does():
+    capture = small_capture(frames=3000)
+    runs = {}
+    for ahead in (False, True):
+        locator = Locator(
+            capture.camera, chip_rate=capture.chip_rate, sigma_px=0.1, geometry="previous", detect_ahead=ahead
+        )
+        answered, held = [], []
+        for k, image in enumerate(capture.frames):
+            out = locator.push(k, capture.times[k], image)
+            assert [f.index for f in out] == [k]
+            answered += out
+            held.append(locator.held)
+        assert locator.finish() == [] and locator.detect_ahead is ahead
+        runs[ahead] = answered, max(held)
+    (inline, inline_held), (ahead, ahead_held) = runs[False], runs[True]
+    window = locator.window
+    assert inline_held == window - 1 and window <= ahead_held <= 2 * window - 1
+    # A frame is solved from a window at most one older than in line, and from a given window
+    # the pose is the same either way.
+    by_window = {f.detection: f for f in inline if f.ok}
+    compared = 0
+    for f in ahead:
+        if f.ok:
+            assert f.index // window - 2 <= f.detection <= f.index // window - 1
+            if f.detection in by_window:
+                np.testing.assert_array_equal(f.result.pose.position, by_window[f.detection].result.pose.position)
+                compared += 1
+    assert compared > 500
+
+
 def test_frames_without_a_luminaire_say_so(capture):
     frames = capture.frames.copy()
     frames[:320] = np.median(frames[0])  # the first twenty windows: nothing in view

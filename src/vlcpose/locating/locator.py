@@ -102,9 +102,12 @@ class Locator:
         Which window's geometry solves a frame (module docstring).
     mode : {None, "panel", "leds"}
         Only luminaires of this kind.
-    detect_ahead : bool
-        With "own-window", detect a full-frame window on a worker thread while the next one
-        arrives (module docstring); False: in line, on the caller's thread (the same results).
+    detect_ahead : bool, optional
+        Detect a full-frame window on a worker thread while the next one arrives (module
+        docstring). None (default): with "own-window" (the results of detecting in line); False:
+        in line; True with "previous" too: a window's geometry serves the frames from the first
+        push after its detection ends, so that no frame waits for it (a live camera's latency;
+        which frames it serves then depends on the timing).
     **options
         To `vlcpose.solve`.
 
@@ -132,7 +135,7 @@ class Locator:
         key_frame=None,
         geometry: str = "own-window",
         mode: str | None = None,
-        detect_ahead: bool = True,
+        detect_ahead: bool | None = None,
         **options,
     ):
         if not isinstance(camera, Camera):
@@ -150,7 +153,8 @@ class Locator:
         self.camera, self.site, self.method, self.window, self.geometry = camera, site, method, int(window), geometry
         self.chip_rate = positive_scalar(chip_rate, "chip_rate")
         self.mode, self.sigma_px, self.options = mode, sigma_px, options
-        self.detect_ahead = bool(detect_ahead) and geometry == "own-window" and key_frame is None
+        ahead = geometry == "own-window" if detect_ahead is None else bool(detect_ahead)
+        self.detect_ahead = ahead and key_frame is None
         self.origin = (int(roi_origin[0]), int(roi_origin[1]))
         self.tracks: list = []
         self._held: list = []  # (index, time, image) of the window being filled
@@ -184,6 +188,8 @@ class Locator:
         else:
             np.maximum(self._maximum, image, out=self._maximum)
         self._held.append((int(index), float(time), image))
+        if self.geometry == "previous" and self._ahead is not None and self._ahead[2].done():
+            out += self._detected()  # the window detected meanwhile: its geometry for this frame on
         if self.geometry == "previous" and self._views is not None:
             out.append(self._frame(int(index), float(time), self._view_window, self._views))
         elif self.geometry == "previous":

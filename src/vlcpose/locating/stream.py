@@ -75,6 +75,8 @@ class Stream:
         camera = camera or info.camera
         chip_rate = chip_rate or info.chip_rate
         require(camera=camera, chip_rate=chip_rate)
+        # A live source's frames answered at arrival do not wait for a window's detection.
+        options.setdefault("detect_ahead", True if self.source.live and geometry == "previous" else None)
         self.locator = Locator(
             camera,
             site,
