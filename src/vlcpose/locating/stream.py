@@ -1,12 +1,13 @@
 """Poses as frames arrive: a source of frames (`io.sources`: a file read as it plays, a camera, a
 URL, a `Capture`, any iterable of frames) fed to the one `Locator`, one result per frame.
 
-The source is read on its own thread (inflating, decoding) while this one locates, so the two
-share the cores; between them at most the source's queue of frames waits, and the locator holds
-one window's images: memory does not grow with the stream's length. With geometry "previous" a
-frame's pose is made the moment it arrives, from the latest window's corners (a live camera's
-latency); with "own-window" (the default for files) a window's frames come when it completes,
-as `locate` makes them.
+The source is read on its own threads (inflating, decoding) while this one locates and the
+locator's worker detects, so that they share the cores; between them at most the source's queue
+of frames waits, and the locator holds two windows' images at most: memory does not grow with
+the stream's length. With geometry "previous" a frame's pose is made the moment it arrives, from
+the latest window's corners (a live camera's latency: for a live source the windows are detected
+on the worker meanwhile, `Locator`'s detect_ahead); with "own-window" (the default for files) a
+window's frames come when the window after it completes, as `locate` makes them.
 """
 
 from __future__ import annotations
