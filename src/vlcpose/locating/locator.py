@@ -28,10 +28,9 @@ window, so a window's frames are final when the window completes (the numbers of
 "previous" from the latest completed window, so a frame is final the moment it arrives (a live
 camera's latency), its corners up to a window old.
 
-With "own-window" a full-frame window's luminaires are detected on a worker thread while the
-next window's frames arrive (OpenCV releases the GIL: the two cores share the work); the rest of
-the window (tracks, light, decode, solves) follows in order when the next window completes, so
-the results are those of detecting in line, a window later.
+A full-frame window may be detected on a worker thread while the next one arrives (OpenCV
+releases the GIL), the rest of it (tracks, light, decode, solves) following in order when the next
+completes: with "own-window" (`detect_ahead`) the results are those of detecting in line.
 """
 
 from __future__ import annotations
@@ -103,16 +102,14 @@ class Locator:
     mode : {None, "panel", "leds"}
         Only luminaires of this kind.
     detect_ahead : bool, optional
-        Detect a full-frame window on a worker thread while the next one arrives (module
-        docstring). None (default): with "own-window" (the results of detecting in line); False:
-        in line; True with "previous" too: a window's geometry serves the frames from the first
-        push after its detection ends, so that no frame waits for it (a live camera's latency;
-        which frames it serves then depends on the timing).
+        Detect on the worker (module docstring); None: with "own-window" only. True with
+        "previous": a window serves the frames from the first push after its detection ends, so
+        that no frame waits for it (a live camera's; which frames it serves depends on timing).
     **options
         To `vlcpose.solve`.
 
-    Holds at most 2 x `window` images (the window being filled and, with "own-window", the one
-    being detected) and, per luminaire, its transmitter's light as a 1-D series.
+    Holds at most 2 x `window` images (the window being filled and the one being detected) and,
+    per luminaire, its transmitter's light as a 1-D series.
 
     >>> import numpy as np, vlcpose
     >>> camera = vlcpose.Camera(400.0, 400.0, 79.5, 59.5, 160, 120)
@@ -166,7 +163,6 @@ class Locator:
         self._pending: list = []  # (index, time, window, views) of frames waiting for a decode try
         self._due: list = []  # the tracks a decode was tried on at the last window
         self._roi = None if key_frame is None else RegionOfInterest(np.asarray(key_frame), self)
-        # The completed window being detected on the worker: (held, maximum, future panels).
         self._ahead: tuple[list, np.ndarray | None, Future] | None = None
         self._worker: ThreadPoolExecutor | None = None
 
@@ -200,8 +196,7 @@ class Locator:
 
     @property
     def held(self) -> int:
-        """How many images the locator holds now (at most 2 x `window`: the window being filled
-        and the one being detected)."""
+        """How many images the locator holds now (at most 2 x `window`)."""
         return len(self._held) + (len(self._ahead[0]) if self._ahead is not None else 0)
 
     def finish(self) -> list[FramePose]:
@@ -247,14 +242,12 @@ class Locator:
         return [p for p in panels if self.mode is None or p.kind == self.mode]
 
     def _complete(self, last: bool = False) -> list[FramePose]:
-        """The window just filled: detected on the worker (`detect_ahead`, not the last window),
-        else at once; the window detected before it completed first."""
+        """The window just filled, after the one detected on the worker before it."""
         held, self._held = self._held, []
         maximum, self._maximum = self._maximum, None
         out = self._detected()
         if self.detect_ahead and not last:
-            if self._worker is None:
-                self._worker = ThreadPoolExecutor(1, thread_name_prefix="vlcpose detect")
+            self._worker = self._worker or ThreadPoolExecutor(1, thread_name_prefix="vlcpose detect")
             self._ahead = (held, maximum, self._worker.submit(self.detect, maximum))
             return out
         panels = None if self._roi is not None else self.detect(maximum)
@@ -264,17 +257,13 @@ class Locator:
         """The window detected on the worker, completed (its results); [] if none waits."""
         if self._ahead is None:
             return []
-        held, maximum, future = self._ahead
-        self._ahead = None
+        (held, maximum, future), self._ahead = self._ahead, None
         return self._window(held, maximum, future.result(), False)
 
     def _window(self, held: list, maximum, panels, last: bool) -> list[FramePose]:
-        """A window's frames (index, time, image) held, their running maximum and the luminaires
-        detected on it (None: a region of interest), made into views: the results final now."""
-        indices = np.array([h[0] for h in held])
-        times = np.array([h[1] for h in held])
-        w = self._w
-        self._w += 1
+        """Window `held` (index, time, image), its maximum and panels (None: ROI): final results."""
+        indices, times = np.array([h[0] for h in held]), np.array([h[1] for h in held])
+        w, self._w = self._w, self._w + 1
         if self._roi is not None:
             views = self._roi.block(indices, times)
             w = 0
