@@ -26,10 +26,11 @@ def _run(capture, **options):
     return locator, frames + locator.finish(), held
 
 
-def test_every_frame_gets_one_result_in_order_and_at_most_a_window_of_images_is_held(capture):
+def test_every_frame_gets_one_result_in_order_and_at_most_two_windows_of_images_are_held(capture):
     locator, frames, held = _run(capture)
     assert [f.index for f in frames] == list(range(capture.frames.shape[0]))
-    assert max(held) == locator.window - 1 and locator.held == 0
+    # The window being filled and the one being detected on the worker.
+    assert max(held) == 2 * locator.window - 1 and locator.held == 0
     assert {f.status for f in frames} <= set(FRAME)
     decoded = locator.tracks[0].decoded_at
     before = [f for f in frames if f.time < decoded]
@@ -37,6 +38,19 @@ def test_every_frame_gets_one_result_in_order_and_at_most_a_window_of_images_is_
     assert before and {f.status for f in before} == {Status.NOT_DECODED} and all(f.result is None for f in before)
     after = [f for f in frames if f.time >= decoded]
     assert np.mean([f.ok for f in after]) > 0.95 and {f.used for f in after} == {(5,)}
+
+
+def test_detecting_ahead_on_the_worker_gives_the_results_of_detecting_in_line(capture):
+    ahead, ahead_frames, _ = _run(capture)
+    inline, inline_frames, held = _run(capture, detect_ahead=False)
+    assert max(held) == inline.window - 1 and not inline.detect_ahead and ahead.detect_ahead
+    assert [f.index for f in ahead_frames] == [f.index for f in inline_frames]
+    assert [f.status for f in ahead_frames] == [f.status for f in inline_frames]
+    assert [f.detection for f in ahead_frames] == [f.detection for f in inline_frames]
+    for a, b in zip(ahead_frames, inline_frames):
+        if a.result is not None or b.result is not None:
+            np.testing.assert_array_equal(a.result.pose.position, b.result.pose.position)
+            np.testing.assert_array_equal(a.result.pose.rotation, b.result.pose.rotation)
 
 
 def test_locate_is_the_locator_collected_from_the_first_decode_on(capture):
@@ -77,6 +91,37 @@ def test_previous_geometry_answers_each_frame_as_it_arrives_from_the_last_window
                 np.testing.assert_array_equal(f.result.pose.position, reference.result.pose.position)
                 compared += 1
     assert compared > 100
+
+
+def test_previous_geometry_detecting_ahead_serves_each_window_as_detecting_in_line_does():
+    capture = small_capture(frames=3000)
+    runs = {}
+    for ahead in (False, True):
+        locator = Locator(
+            capture.camera, chip_rate=capture.chip_rate, sigma_px=0.1, geometry="previous", detect_ahead=ahead
+        )
+        answered, held = [], []
+        for k, image in enumerate(capture.frames):
+            out = locator.push(k, capture.times[k], image)
+            assert [f.index for f in out] == [k]
+            answered += out
+            held.append(locator.held)
+        assert locator.finish() == [] and locator.detect_ahead is ahead
+        runs[ahead] = answered, max(held)
+    (inline, inline_held), (ahead, ahead_held) = runs[False], runs[True]
+    window = locator.window
+    assert inline_held == window - 1 and window <= ahead_held <= 2 * window - 1
+    # A frame is solved from a window at most one older than in line, and from a given window
+    # the pose is the same either way.
+    by_window = {f.detection: f for f in inline if f.ok}
+    compared = 0
+    for f in ahead:
+        if f.ok:
+            assert f.index // window - 2 <= f.detection <= f.index // window - 1
+            if f.detection in by_window:
+                np.testing.assert_array_equal(f.result.pose.position, by_window[f.detection].result.pose.position)
+                compared += 1
+    assert compared > 500
 
 
 def test_frames_without_a_luminaire_say_so(capture):
