@@ -268,6 +268,7 @@ def _xyz(rows) -> np.ndarray:
     return np.array([[float(row[f"{axis}_m"]) for axis in "xyz"] for row in rows])
 
 
+@pytest.mark.slow
 def test_locate_each_method_gives_its_own_poses_and_ml_alone_a_covariance(small_capture_file, tmp_path, capsys):
     from ..conftest import SMALL_POSITION
 

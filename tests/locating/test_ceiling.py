@@ -305,6 +305,7 @@ def test_render_site_then_locate_on_the_command_line(tmp_path, capsys):
     assert head.frame_shape[1] == 160 and head.key_frame.shape == (120, 160)
 
 
+@pytest.mark.slow
 def test_track_filters_a_site_captures_poses_each_measurement_once_and_smooth_changes_them(tmp_path, capsys):
     _, out, _ = _render_site_on_the_command_line(tmp_path, TWO, "grid.yaml")
     located = ceiling.locate_site(vlcpose.io.load_capture(out))

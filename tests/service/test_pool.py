@@ -151,6 +151,7 @@ def test_a_solver_process_that_dies_is_replaced_and_its_request_answered_500(ser
     assert status == 200 and answer["status"] == "ok"
 
 
+@pytest.mark.slow
 def test_a_request_past_the_timeout_answers_504_and_its_process_is_replaced(service, lab):
     photo = lab["photos"][2].read_bytes()
     pid = ready_pid(service)

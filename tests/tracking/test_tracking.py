@@ -135,6 +135,7 @@ def _model_truth(rng, count, dt, tracker: Tracker):
     return np.array(rotations), np.array(positions)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed", [11])
 def test_nees_of_the_last_frame_is_chi_square(seed):
     # One independent run per sample (frames of one run are correlated): the NEES of each run's
@@ -153,6 +154,7 @@ def test_nees_of_the_last_frame_is_chi_square(seed):
     assert low < np.mean(last) < high, f"seed {seed}: NEES mean {np.mean(last):.3f} outside [{low:.3f}, {high:.3f}]"
 
 
+@pytest.mark.slow
 def test_a_still_camera_is_averaged_by_the_filter_and_more_by_the_smoother_as_their_covariances_say():
     # 30 still cameras, 50 independent frames each, under a still camera's model: at the middle
     # frame the filter has averaged 26 frames, the smoother all 50 (each fits a line: the

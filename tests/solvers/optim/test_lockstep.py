@@ -86,6 +86,7 @@ def test_the_batch_agrees_with_single_scenes_on_a_distorted_camera():
         assert one.reprojection_rms == pytest.approx(batch.reprojection_rms[i], rel=1e-9, abs=1e-12)
 
 
+@pytest.mark.slow
 def test_every_scene_of_a_large_hard_batch_agrees_with_its_single_call():
     # bench_accuracy's hardest condition. Some refinements here run long enough for the other
     # lanes to take a whole ring of blocks of new scenes, so their scene's starts are moved out
