@@ -61,6 +61,7 @@ def test_out_dash_writes_json_lines_on_stdout_one_per_pose_with_its_time_and_lat
     assert f"{poses} poses from " in err and f", {poses} ok; first fix at" in err
 
 
+@pytest.mark.slow
 def test_each_pose_file_kind_holds_the_same_poses(small_capture_file, tmp_path, capsys, poses):
     for name in ("p.csv", "p.json", "p.jsonl"):
         assert main(["locate", str(small_capture_file), "--quiet", "--out", str(tmp_path / name)]) == 0

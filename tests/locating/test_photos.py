@@ -38,6 +38,7 @@ def true_beacons(photo, located):
     )
 
 
+@pytest.mark.slow
 def test_photos_of_the_rig_give_ok_poses_within_their_uncertainty():
     """Seeded: 20 photos; every blob assigned to its beacon, every pose ok, and the errors no
     larger than the reported standard deviations say (their RMS in units of sigma at most 1.2)."""

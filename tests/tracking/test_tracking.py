@@ -230,6 +230,7 @@ def test_a_pose_repeated_over_frames_is_one_measurement():
         track(times, copies, measured=first.astype(int))
 
 
+@pytest.mark.slow
 @settings(max_examples=25, deadline=None)
 @given(st.lists(st.floats(-3.0, 3.0), min_size=3, max_size=3), st.lists(st.floats(-5.0, 5.0), min_size=3, max_size=3))
 def test_a_static_camera_stays_put_and_its_covariance_stays_positive_definite(rotvec, position):
@@ -582,6 +583,7 @@ def test_locate_track_takes_the_key_frame_of_a_region_of_interest_capture_in_onc
     assert "filtered from 1 detection(s)" in said and "smoothed from 1 detection(s)" in said
 
 
+@pytest.mark.slow
 def test_locate_track_and_smooth_differ_from_the_frames_as_their_covariances_say(small_capture_file, tmp_path, capsys):
     from vlcpose.cli import main
     from vlcpose.io import load_capture

@@ -138,6 +138,7 @@ def test_the_right_branch_survives_a_drop_out_and_the_wrong_one_dies():
     assert (out.status[wrong & back] == "ambiguous").all()
 
 
+@pytest.mark.slow
 def test_the_nees_of_a_long_static_scene_is_within_the_chi_square_expectation():
     # 10 s of a still camera at 30 Hz, each pose noisy at its covariance: the filter's and the
     # smoother's NEES means over seeds 0-4, at most the chi-square mean 6 (below it: the process
