@@ -519,3 +519,49 @@ def test_a_sites_map_error_widens_the_poses_error_bars_by_its_projection():
     assert both and known.ok[both].all()
     spread = [np.sqrt(np.trace(r.result.covariance[both][:, 3:, 3:], axis1=1, axis2=2)) for r in (exact, known)]
     assert np.all(spread[1] > 2 * spread[0]), (spread[1] / spread[0]).min()
+
+
+def _t_factor(result, seen):
+    """(sigma_hat / 0.1)^2 nu / (nu - 2) of each result's fit (estimation/residual_noise.py)."""
+    dof = 2 * seen - 6
+    return seen * result.reprojection_rms**2 / dof / 0.1**2 * dof / (dof - 2)
+
+
+def test_several_luminaires_covariance_is_at_the_noise_their_residuals_show_unless_asked():
+    rendered = _two_capture()
+    own = vlcpose.locate(rendered.capture, site=TWO, sigma_px=0.1)
+    given = vlcpose.locate(rendered.capture, site=TWO, sigma_px=0.1, points_noise="sigma_px")
+    both = [k for k, used in enumerate(own.used) if used == (7, 1234)]
+    assert both and own.ok[both].all()
+    np.testing.assert_array_equal(own.result.pose.position, given.result.pose.position)
+    factor = _t_factor(own.result, 8)[both]
+    # The rendered corners' noise is a fraction of 0.1 px: the factor is far from 1.
+    assert np.all(factor < 0.5), factor.max()
+    np.testing.assert_allclose(own.result.covariance[both], given.result.covariance[both] * factor[:, None, None])
+    alone = [k for k, used in enumerate(own.used) if len(used) == 1]
+    np.testing.assert_array_equal(own.result.covariance[alone], given.result.covariance[alone])
+    with pytest.raises(CaptureError, match="points_noise= must be one of"):
+        vlcpose.locate(rendered.capture, site=TWO, points_noise="given")
+
+
+def test_locate_points_noise_states_the_covariance_at_sigma_px_on_the_command_line(tmp_path, capsys):
+    capture, site = tmp_path / "two.npz", tmp_path / "two.json"
+    _two_capture().capture.save(capture)
+    site.write_text(json.dumps(TWO.to_dict()))
+    rows = {}
+    for noise in ("residuals", "sigma_px"):
+        poses = tmp_path / f"{noise}.csv"
+        assert (
+            main(["locate", str(capture), "--site", str(site), "--quiet", "--out", str(poses), "--points-noise", noise])
+            == 0
+        )
+        with open(poses, newline="") as handle:
+            rows[noise] = [r for r in csv.DictReader(handle) if r["luminaire_ids"] == "[7, 1234]"]
+    assert len(rows["residuals"]) == len(rows["sigma_px"]) > 20
+    for own, given in zip(rows["residuals"], rows["sigma_px"]):
+        ratio = np.trace(json.loads(own["covariance_rad_m"])) / np.trace(json.loads(given["covariance_rad_m"]))
+        assert ratio < 0.5, own["frame"]
+    capsys.readouterr()
+    with pytest.raises(SystemExit):
+        main(["locate", str(capture), "--points-noise", "given"])
+    assert "--points-noise: invalid choice: 'given'" in capsys.readouterr().err

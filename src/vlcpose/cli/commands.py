@@ -26,6 +26,7 @@ FLAGS = {
     "tilt": "--tilt",
     "beacons": "--beacons",
     "codec": "--codec",
+    "points_noise": "--points-noise",
 }
 
 # In the order `vlcpose --help` lists them.

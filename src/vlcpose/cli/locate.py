@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..locating.views_pose import POINTS_NOISE
 from ..solvers import SOLVERS
 from . import live
 from .arguments import NON_NEGATIVE, POSITIVE
@@ -38,6 +39,13 @@ def add_parser(commands) -> None:
     )
     p.add_argument("--method", default="ml", choices=sorted(SOLVERS))
     p.add_argument("--sigma-px", type=POSITIVE, default=0.1, help="corner noise for ml, pixels (default 0.1)")
+    p.add_argument(
+        "--points-noise",
+        choices=POINTS_NOISE,
+        default="residuals",
+        help="the noise the covariance of a frame with several luminaires in view is stated at: the noise"
+        " their fit's residuals show (default; exact map positions) or --sigma-px",
+    )
     p.add_argument(
         "--out",
         type=live.poses_output,
@@ -124,7 +132,14 @@ def run(args) -> int:
     # are kept for the tracker (the smoother needs them all): memory does not grow with the
     # capture's images. A frame with several luminaires in view is solved by ml at sigma_px.
     run = Stream(
-        args.input, camera, site, chip_rate=args.chip_rate, method=args.method, fps=args.fps, sigma_px=args.sigma_px
+        args.input,
+        camera,
+        site,
+        chip_rate=args.chip_rate,
+        method=args.method,
+        fps=args.fps,
+        sigma_px=args.sigma_px,
+        points_noise=args.points_noise,
     )
     count = run.source.info.count or 0
     with run, Progress(f"locating {args.input}", args.quiet) as progress:

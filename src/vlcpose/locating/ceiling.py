@@ -11,7 +11,8 @@ from ..model.site import Site
 from ..status import Status
 from .frames import locate
 from .located import Located
-from .locator import POINTS_SIGMA_PX, WINDOW
+from .locator import WINDOW
+from .views_pose import POINTS_SIGMA_PX
 
 CeilingLocated = Located
 # A frame's status when no solve was made (`Located.status`); else the pose's.

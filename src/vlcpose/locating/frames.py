@@ -48,7 +48,7 @@ def locate(
     progress : callable, optional
         Called as progress(done, total) while frames are processed.
     **options
-        To `Locator` (sigma_px, geometry) and `vlcpose.solve`.
+        To `Locator` (sigma_px, points_noise, geometry) and `vlcpose.solve`.
 
     Returns
     -------

@@ -39,7 +39,6 @@ from concurrent.futures import Future, ThreadPoolExecutor
 
 import numpy as np
 
-from ..association.order import lines_for, p_order
 from ..association.panels import (
     DISAGREES,
     IDENTIFIED,
@@ -57,23 +56,18 @@ from ..association.panels import (
 )
 from ..association.transmitter import transmitter_of, vertex_brightness
 from ..checks import positive_scalar
-from ..errors import CaptureArgumentError, VlcposeError
-from ..estimation.result import PoseResult
-from ..estimation.solving import solve
-from ..estimation.solving_points import solve_points
+from ..errors import CaptureArgumentError
 from ..model.camera import Camera
-from ..model.pose import Pose
 from ..model.site import Site
 from ..status import Status
 from ..vision.luminaires import detect_luminaires
 from .located import FramePose, Located
 from .roi import RegionOfInterest
+from .views_pose import POINTS_NOISE, pose_of_views
 
 WINDOW = 16
 GEOMETRIES = ("own-window", "previous")
 MODES = (None, "panel", "leds")
-# solve_points' pixel noise where several luminaires are solved together and none is given.
-POINTS_SIGMA_PX = 0.1
 
 
 class Locator:
@@ -93,7 +87,12 @@ class Locator:
         Frames per geometry window, at least 8.
     sigma_px : float, optional
         The corners' pixel noise: ml's for a luminaire alone in view (None: `vlcpose.solve`'s
-        default), `solve_points`' for several (None: 0.1).
+        default), `solve_points`' for several (None: 0.1), whose statuses it tests.
+    points_noise : {"residuals", "sigma_px"}
+        The noise several luminaires' pose covariance is stated at: "residuals" (default), the
+        noise their fit's residuals show (2K - 6 degrees of freedom, `estimation.residual_noise`;
+        how sharp detected corners are depends on the image), with exact map positions; with a
+        site's position_sigma, or "sigma_px", at sigma_px.
     roi_origin, key_frame : (row, col), (H, W) array, optional
         A region of interest's place in the full frame, and the full frame its geometry is
         measured on.
@@ -133,6 +132,7 @@ class Locator:
         geometry: str = "own-window",
         mode: str | None = None,
         detect_ahead: bool | None = None,
+        points_noise: str = "residuals",
         **options,
     ):
         if not isinstance(camera, Camera):
@@ -145,11 +145,15 @@ class Locator:
             raise CaptureArgumentError(
                 "{geometry} must be one of {known}, got {given!r}", known=GEOMETRIES, given=geometry
             )
+        if points_noise not in POINTS_NOISE:
+            raise CaptureArgumentError(
+                "{points_noise} must be one of {known}, got {given!r}", known=POINTS_NOISE, given=points_noise
+            )
         if mode not in MODES:
             raise CaptureArgumentError("{mode} must be 'panel', 'leds' or None, got {given!r}", given=mode)
         self.camera, self.site, self.method, self.window, self.geometry = camera, site, method, int(window), geometry
         self.chip_rate = positive_scalar(chip_rate, "chip_rate")
-        self.mode, self.sigma_px, self.options = mode, sigma_px, options
+        self.mode, self.sigma_px, self.points_noise, self.options = mode, sigma_px, points_noise, options
         ahead = geometry == "own-window" if detect_ahead is None else bool(detect_ahead)
         self.detect_ahead = ahead and key_frame is None
         self.origin = (int(roi_origin[0]), int(roi_origin[1]))
@@ -362,38 +366,8 @@ class Locator:
         key = (w, used)
         result = self._cache.get(key)
         if result is None:
-            result = self._cache[key] = self._solve(usable)
+            position_sigma = 0.0 if self.site is None else self.site.position_sigma
+            result = self._cache[key] = pose_of_views(
+                usable, self.camera, self.method, self.sigma_px, self.points_noise, position_sigma, self.options
+            )
         return FramePose(index, time, str(result.status), result, used, w)
-
-    def _solve(self, usable) -> PoseResult:
-        if len(usable) == 1:
-            view = usable[0]
-            luminaire = view.track.luminaire
-            order = p_order(luminaire)
-            points = np.where(view.hidden[order][:, None], np.nan, view.corners[order])
-            options = dict(self.options)
-            if self.sigma_px is not None and self.method == "ml":
-                options["sigma_px"] = self.sigma_px
-            try:
-                return solve(
-                    points,
-                    self.camera,
-                    luminaire,
-                    method=self.method,
-                    edge_lines=lines_for(order, view.lines),
-                    **options,
-                )
-            except VlcposeError:
-                return _degenerate(points)
-        points = np.concatenate([v.corners[p_order(v.track.luminaire)] for v in usable])
-        world = np.concatenate([v.track.luminaire.vertices_world for v in usable])
-        position_sigma = 0.0 if self.site is None else self.site.position_sigma
-        sigma = POINTS_SIGMA_PX if self.sigma_px is None else self.sigma_px
-        return solve_points(
-            points, self.camera, world, sigma_px=sigma, world_sigma_m=position_sigma if position_sigma > 0 else None
-        )
-
-
-def _degenerate(points) -> PoseResult:
-    nan = Pose._trusted(np.full((3, 3), np.nan), np.full(3, np.nan))
-    return PoseResult(nan, np.nan, False, Status.DEGENERATE, "none", np.asarray(points, float))

@@ -133,7 +133,7 @@ def stream(source, camera=None, site: Site | None = None, **options) -> Iterator
     **options
         chip_rate (the source's own by default), method, window, mode, geometry ("own-window":
         a window's frames when it completes, as `locate`; "previous": each frame as it arrives,
-        from the latest window's corners), sigma_px and `vlcpose.solve`'s options (`Locator`);
+        from the latest window's corners), sigma_px, points_noise and `vlcpose.solve`'s options (`Locator`);
         fps, realtime (play a file at its own frame rate), timeout (s without a frame before
         `SourceTimeoutError`), queue (frames that may wait) for the source
         (`io.sources.open_source`).
