@@ -3,25 +3,24 @@ through the live path (`io.sources.Source`, live: the oldest frame dropped when 
 as a camera's driver drops them) and located frame by frame at its arrival
 (`locating.stream.Stream`, geometry "previous").
 
-Full frames (default): `--files` captures of four panels in view (bench_stream.py's), one camera
-pose, different noise and transmitters, looped through one stream, each pass's times continuing
-the last's. 165 fps of full frames is beyond this 2-core machine, so they are played at `--fps`
-(default 30: the frames keep their capture times, which the VLC decode needs; only the pace is
-slower). --roi: the bundled 1920 x 60 region of interest at its own 1,500 fps; a region of
-interest takes its geometry from its capture's one key frame, so each capture of a different
-seed (pose, noise, transmitter) is a stream of its own, played one after another in the same
-process for the whole time.
+Full frames (default): `--files` captures of four panels in view (bench_stream.py's), each of a
+camera pose, noise and transmitters of its own seed. 165 fps of full frames is beyond this
+2-core machine, so they are played at `--fps` (default 30: the frames keep their capture times,
+which the VLC decode needs; only the pace is slower). --roi: the bundled 1920 x 60 region of
+interest at its own 1,500 fps. Either way each capture is a stream of its own (a pose of its
+own: a new Locator, decoding afresh), played one after another in the same process, in turn,
+for the whole time.
 
 Printed each minute: the process's resident memory now and its peak so far, frames delivered by
 the source, dropped by its queue, and handed back by the stream (one result a frame: "lost" is
 delivered minus handed back, which must be 0), with a pose and ok. At the end: the peak at the end
 against the peak at the first minute, results by status, and the fraction of ok poses within the
-95 % ellipsoid of their reported covariance against the capture's truth: position alone
+95 % ellipsoid of their reported covariance against the capture's truth, and their mean NEES: position alone
 (chi-square, 3 degrees of freedom) and the whole pose (rotation perturbation and position, 6;
-docs/conventions.md, "Uncertainty"), counted once per detection (the frames of a window share its
-corners' pose; a region of interest's, once per capture: its key frame's). A full-frame
-capture's later passes show the same images again, in windows shifted by a few frames: its
-detections after the first pass are not independent of the first's.
+docs/conventions.md, "Uncertainty"), counted once per detection of a capture (the frames of a
+window share its corners' pose; a region of interest's, once per capture: its key frame's); a
+capture played again gives the same detections. One capture's detections share its pose and
+its corners' errors: the coverage is over `--files` independent poses.
 
     python benchmarks/soak_stream.py --minutes 10
     python benchmarks/soak_stream.py --minutes 10 --roi
@@ -78,6 +77,7 @@ class Tally:
     statuses: dict = field(default_factory=dict)
     counted: int = 0
     inside: dict = field(default_factory=lambda: dict.fromkeys(CHI2_95, 0))
+    nees: dict = field(default_factory=lambda: dict.fromkeys(CHI2_95, 0.0))
     seen: set = field(default_factory=set)
 
     def add(self, frame, truth, key) -> None:
@@ -95,8 +95,11 @@ class Tally:
         omega = Rotation.from_matrix(pose.rotation @ truth.rotation.T).as_rotvec()
         error = np.concatenate((omega, pose.position - truth.position))
         covariance = frame.result.covariance
-        self.inside[3] += float(error[3:] @ np.linalg.solve(covariance[3:, 3:], error[3:])) <= CHI2_95[3]
-        self.inside[6] += float(error @ np.linalg.solve(covariance, error)) <= CHI2_95[6]
+        scores = {3: float(error[3:] @ np.linalg.solve(covariance[3:, 3:], error[3:]))}
+        scores[6] = float(error @ np.linalg.solve(covariance, error))
+        for dof, score in scores.items():
+            self.inside[dof] += score <= CHI2_95[dof]
+            self.nees[dof] += score
         self.counted += 1
 
 
@@ -148,7 +151,7 @@ def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--minutes", type=float, default=10.0)
     parser.add_argument("--roi", action="store_true", help="the 1500 fps region of interest instead of full frames")
-    parser.add_argument("--files", type=int, help="captures of different seeds (default 2; with --roi 12)")
+    parser.add_argument("--files", type=int, help="captures of different seeds (default 6; with --roi 12)")
     parser.add_argument("--seconds", type=float, help="each capture's length, s (default 7; with --roi 2)")
     parser.add_argument("--fps", type=float, help="frames played a second (default 30; with --roi the capture's)")
     parser.add_argument(
@@ -161,7 +164,7 @@ def main(argv=None) -> None:
     # 2 s of ROI: its decode (a whole VLC frame, wherever the cycle starts, by 1.38 s) with room
     # for the frames the queue drops.
     args.seconds = args.seconds or (2.0 if args.roi else 7.0)
-    args.files = args.files or (12 if args.roi else 2)
+    args.files = args.files or (12 if args.roi else 6)
     with tempfile.TemporaryDirectory() as folder:
         paths, started = [], time.monotonic()
         for k in range(args.files):
@@ -169,14 +172,14 @@ def main(argv=None) -> None:
             if args.roi:
                 write_rendering(default_rendering(seed=args.seed + k, seconds=args.seconds, roi=True), path)
             else:
-                four_panels(path, args.seconds, args.seed + k, pose_seed=args.seed)
+                four_panels(path, args.seconds, args.seed + k)
             paths.append(path)
         heads = [read_npz_header(p) for p in paths]
         native = 1.0 / float(np.median(np.diff(heads[0].times)))
         fps = args.fps or (native if args.roi else 30.0)
         print(
             f"soak: {args.files} capture(s) of {args.seconds:g} s (rendered in {time.monotonic() - started:.0f} s),"
-            f" {'each its own stream, ' if args.roi else ''}looped for {args.minutes:g} min, played at {fps:g} fps"
+            f" each its own stream, in turn for {args.minutes:g} min, played at {fps:g} fps"
             f" (captured at {native:g} fps)",
             flush=True,
         )
@@ -187,21 +190,19 @@ def main(argv=None) -> None:
         end = started + 60.0 * args.minutes
         turn = 0
         while time.monotonic() < end:
-            # Full frames: one stream over every file, looped; ROI: one stream a capture, in turn.
-            group = [turn % len(paths)] if args.roi else list(range(len(paths)))
+            group = [turn % len(paths)]
             passes: list = []
             reader = paced([paths[k] for k in group], [heads[k] for k in group], end, fps, passes)
             head = heads[group[0]]
-            if args.roi:
-                reader = once(reader, head.times.size)
+            reader = once(reader, head.times.size)
             source = source_of(f"soak {turn}", head, fps, reader)
             stream = Stream(source, head.camera, chip_rate=head.chip_rate, geometry="previous", **options)
             for streamed in stream:
                 frame = streamed.frame
-                first, k, repeat = passes[bisect.bisect_right(passes, (frame.index, sys.maxsize, 0)) - 1]
+                first, k, _ = passes[bisect.bisect_right(passes, (frame.index, sys.maxsize, 0)) - 1]
                 truth = heads[group[k]].truth[int(frame.index - first)]
                 # A region of interest's poses all come from its capture's key frame: one pose a capture.
-                tally.add(frame, truth, (group[k],) if args.roi else (group[k], repeat, frame.detection))
+                tally.add(frame, truth, (group[k],) if args.roi else (group[k], frame.detection))
                 if time.monotonic() - started >= 60.0 * minute:
                     most = report(minute, tally, source)
                     first_peak = first_peak or most
@@ -224,7 +225,12 @@ def main(argv=None) -> None:
             f" dropped {tally.dropped}, handed back {tally.handed} (lost {tally.delivered - tally.handed}),"
             f" with a pose {tally.posed}, ok {tally.ok}"
         )
-        print(f"within the 95 % ellipsoid, of the distinct detections' ok poses: {inside} (expected 0.95)")
+        print(
+            f"within the 95 % ellipsoid, of the distinct detections' ok poses: {inside} (expected 0.95 at a known"
+            " sigma_px; at the residuals' noise of four panels, a t of 26 degrees of freedom: 0.94 and 0.93)"
+        )
+        means = ", ".join(f"{dof} dof {tally.nees[dof] / max(tally.counted, 1):.2f}" for dof in CHI2_95)
+        print(f"NEES mean: {means} (expected 3 and 6)")
         print("results by status: " + ", ".join(f"{name} {n}" for name, n in sorted(tally.statuses.items())))
 
 

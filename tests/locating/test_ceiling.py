@@ -544,6 +544,7 @@ def test_several_luminaires_covariance_is_at_the_noise_their_residuals_show_unle
         vlcpose.locate(rendered.capture, site=TWO, points_noise="given")
 
 
+@pytest.mark.slow
 def test_locate_points_noise_states_the_covariance_at_sigma_px_on_the_command_line(tmp_path, capsys):
     capture, site = tmp_path / "two.npz", tmp_path / "two.json"
     _two_capture().capture.save(capture)
