@@ -18,7 +18,8 @@ cyclic order in the direction a camera on the luminaire's lit side sees P1 -> P2
 
 A frame is solved from the luminaires in view whose first VLC frame was received by the frame's
 time (its last chip seen, at the slowest clock admitted): with one, by `vlcpose.solve` (`method`,
-the edge lines: V-P4L); with several, by `solve_points` (ml) on all their corners. With a site,
+the edge lines: V-P4L); with several, by `solve_points` (ml) on all their corners, its covariance
+at the noise their residuals show (`views_pose`, `points_noise`). With a site,
 a decoded id must be the site's, its broadcast vertices agree with the site's (then the site's
 are used) and it must have been detected as the kind the site gives it; an undecoded luminaire
 is named by the site where its corners fit one of the site's through the others' pose.
