@@ -167,13 +167,17 @@ class Tracker:
         # The IMU first: its likelihood weighs the hypotheses too (gravity tells the two branches
         # of an ambiguity apart by their tilt).
         sensed = [self._imu(motion, frame, h.log_weight) for (motion, _), h in zip(predicted, state.hypotheses)]
+        # An ambiguous frame the likeliest hypothesis cannot place makes the track doubt; only an
+        # "ok" frame taken in ends the doubt (`_finish`): a doubting track's prediction comes from
+        # frames it could not place, so it cannot place the next ones either.
+        doubting = state.doubting or self._cannot_place(sensed[0][0], frame)
         poses = frame.rotations.shape[0]
         if poses == 0:
             children = [
                 _Child(parent, motion, weight, "predicted", h.born)
                 for parent, ((motion, weight), h) in enumerate(zip(sensed, state.hypotheses))
             ]
-            return self._finish(time, children, predicted, frame, state.rejected_since)
+            return self._finish(time, children, predicted, frame, state.rejected_since, doubting)
         children = []
         outlier = self.ambiguous_outlier_probability if frame.doubtful else self.outlier_probability
         # The poses share 1 - outlier by the pixels' weights of their wells (`inputs._well_weights`).
@@ -208,8 +212,8 @@ class Tracker:
             total = _log_sum([child.log_weight for child in children])
             odds = math.log(self.birth_probability * (1 - outlier) / outlier)
             children += [_Child(-1, h.motion, total + odds + h.log_weight, "started", time) for h in born]
-            return self._finish(time, children, predicted, frame, since)
-        return self._finish(time, children, predicted, frame, None)
+            return self._finish(time, children, predicted, frame, since, doubting)
+        return self._finish(time, children, predicted, frame, None, doubting)
 
     def _start(self, time: float, frame: _Frame, status: str) -> _Step:
         """One hypothesis per pose of the frame, at rest within the initial spreads, weighed by the
@@ -231,7 +235,7 @@ class Tracker:
         best = hypotheses[0].log_weight
         hypotheses = [h for h in hypotheses if h.log_weight - best >= math.log(self.prune_ratio)]
         count = len(hypotheses)
-        state = TrackState(time, tuple(hypotheses))
+        state = TrackState(time, tuple(hypotheses), doubting=self._cannot_place(hypotheses[0].motion, frame))
         return _Step(state, (-1,) * count, (None,) * count, (None,) * count, self._status(state, status))
 
     def _imu(self, motion: Motion, frame: _Frame, log_weight: float) -> tuple[Motion, float]:
@@ -246,8 +250,20 @@ class Tracker:
                 motion, log_weight = _corrected(motion, measured), log_weight + measured.log_likelihood
         return motion, log_weight
 
-    def _finish(self, time, children: list[_Child], predicted, frame, rejected_since) -> _Step:
-        """Keep the likeliest children, merge those that have come to one pose, normalise."""
+    def _cannot_place(self, motion: Motion, frame: _Frame) -> bool:
+        """Whether both poses of an ambiguous frame lie inside `motion`'s gate (the test by which a
+        pose could be the camera's): the motion cannot tell which of them, or what between them, is
+        the camera, whether the frame is taken as two branches or as one measurement."""
+        if frame.ends is None:
+            return False
+        return all(
+            _pose_innovation(motion, rotation, position, covariance).normalised_square <= self.gate
+            for rotation, position, covariance in zip(*frame.ends)
+        )
+
+    def _finish(self, time, children: list[_Child], predicted, frame, rejected_since, doubting=False) -> _Step:
+        """Keep the likeliest children, merge those that have come to one pose, normalise; the
+        track stops `doubting` once its likeliest hypothesis has taken in an "ok" frame's pose."""
         children.sort(key=lambda c: -c.log_weight)
         best = children[0].log_weight
         survivors: list[list] = []  # [child, log weight with the merged ones']
@@ -268,7 +284,8 @@ class Tracker:
         leader = hypotheses[0].took
         if leader != "rejected":
             rejected_since = None
-        state = TrackState(time, hypotheses, rejected_since)
+        located = not frame.doubtful and frame.rotations.shape[0] > 0 and leader in ("tracked", "started")
+        state = TrackState(time, hypotheses, rejected_since, doubting and not located)
         parents = tuple(child.parent for child, _ in survivors)
         return _Step(
             state,
@@ -286,6 +303,8 @@ class Tracker:
             spread = np.linalg.eigvalsh(leader.motion.covariance[_POSITION, _POSITION])[-1]
             if spread > self.lost_sigma**2:
                 return "lost"
+        if state.doubting:
+            return "ambiguous"
         return took
 
 

@@ -20,7 +20,9 @@ _MEASURING = ("ok", "ambiguous")
 class _Frame:
     """One frame's measurements, checked: poses (K, 3, 3) and (K, 3) with their covariances
     (K, 6, 6), K = 0, 1 or 2 (an ambiguous frame's two); gyro (3,) or None; gravity (3,) or None;
-    log_weights (K,): the log of the pixels' share of each pose (`_well_weights`); None: equal."""
+    log_weights (K,): the log of the pixels' share of each pose (`_well_weights`); None: equal;
+    ends: an ambiguous frame's two poses as the solver gave them, (2, 3, 3), (2, 3) and (2, 6, 6),
+    also where they are taken as one measurement (`_one_well`); None for any other frame."""
 
     rotations: np.ndarray
     positions: np.ndarray
@@ -29,6 +31,7 @@ class _Frame:
     gravity: np.ndarray | None
     doubtful: bool = False
     log_weights: np.ndarray | None = None
+    ends: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
 
 
 def _time(time, previous: float | None) -> float:
@@ -130,6 +133,7 @@ def _frame(result, gyro, gravity, fallback_covariance, alternative_covariance=No
         raise ShapeError(f"result must be one frame's PoseResult, got a batch of {len(result)}")
     rotations, positions, covariances = np.empty((0, 3, 3)), np.empty((0, 3)), np.empty((0, 6, 6))
     log_weights = np.zeros(0)
+    ends = None
     if result is not None and result.status in _MEASURING and np.isfinite(result.pose.position).all():
         covariance = result.covariance if result.covariance is not None else fallback_covariance
         if covariance is None:
@@ -153,6 +157,7 @@ def _frame(result, gyro, gravity, fallback_covariance, alternative_covariance=No
             log_weights = np.zeros(1)
             if len(poses) == 2:
                 weights = _well_weights(covariances, result.alternative_likelihood, own)
+                ends = (rotations, positions, covariances)
                 rotations, positions, covariances = _one_well(rotations, positions, covariances, one_well, weights)
                 log_weights = np.log(weights) if rotations.shape[0] == 2 else np.zeros(1)
     doubtful = result is not None and result.status != "ok"
@@ -164,6 +169,7 @@ def _frame(result, gyro, gravity, fallback_covariance, alternative_covariance=No
         _unit_or_none(gravity, "gravity", True),
         doubtful,
         log_weights,
+        ends,
     )
 
 

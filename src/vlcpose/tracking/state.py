@@ -50,11 +50,15 @@ class Hypothesis:
 class TrackState:
     """The tracker between frames: time (s) of the last frame, None before the first; the live
     hypotheses, likeliest first (empty before the first pose); rejected_since: the time of the
-    first of the current run of rejected poses, None when the last pose was taken in."""
+    first of the current run of rejected poses, None when the last pose was taken in; doubting:
+    whether the track has lost its confidence on an ambiguous frame it could not place (both of
+    its poses inside the likeliest hypothesis's gate) and taken in no "ok" frame since
+    (docs/tracking.md, "The bank of hypotheses", item 5)."""
 
     time: float | None = None
     hypotheses: tuple[Hypothesis, ...] = ()
     rejected_since: float | None = None
+    doubting: bool = False
 
 
 @dataclass(frozen=True, eq=False)
