@@ -254,7 +254,7 @@ class Tracker:
         """Whether both poses of an ambiguous frame lie inside `motion`'s gate (the test by which a
         pose could be the camera's): the motion cannot tell which of them, or what between them, is
         the camera, whether the frame is taken as two branches or as one measurement."""
-        if frame.ends is None:
+        if frame.ends is None or not self.doubt_unplaced:
             return False
         return all(
             _pose_innovation(motion, rotation, position, covariance).normalised_square <= self.gate

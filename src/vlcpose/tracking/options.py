@@ -88,6 +88,11 @@ class TrackerOptions:
     pose_covariance : (6, 6) array or None
         The covariance taken for a pose whose result carries none (a method other than "ml");
         None: such results raise.
+    doubt_unplaced : bool
+        An "ambiguous" frame whose two poses both lie inside the likeliest hypothesis's gate (the
+        motion cannot tell which is the camera) makes the track "ambiguous" until it takes in an
+        "ok" frame (True, docs/tracking.md, "The bank of hypotheses", item 5); False: only the
+        likeliest hypothesis's probability sets "ambiguous".
 
     Raises
     ------
@@ -127,8 +132,11 @@ class TrackerOptions:
     initial_velocity_sigma: float = 2.0
     initial_angular_velocity_sigma: float = 2.0
     pose_covariance: np.ndarray | None = None
+    doubt_unplaced: bool = True
 
     def __post_init__(self):
+        if not isinstance(self.doubt_unplaced, bool):
+            raise OptionError(f"doubt_unplaced must be True or False, got {self.doubt_unplaced!r}")
         for name in _POSITIVE:
             object.__setattr__(self, name, positive_scalar(getattr(self, name), name))
         for name in _PROBABILITIES:

@@ -1,0 +1,95 @@
+"""A track that cannot place an ambiguous frame says so (`doubt_unplaced`, docs/tracking.md, "The
+bank of hypotheses", item 5): "ambiguous" from such a frame until an "ok" frame is taken in, and on
+a small tilted panel without an IMU its confident frames meet issue 38's bounds, which the filter
+without the doubt fails."""
+
+import numpy as np
+import pytest
+
+from vlcpose import Luminaire, OptionError, Pose, PoseResult, TrackerOptions, track
+from vlcpose.model import rotation as rot
+from vlcpose.sim import alternative_covariances, record, solve_recording
+
+from .test_tracking import POSE_COVARIANCE, RATE, _walk, batch_result
+
+UNCONFIDENT = ("ambiguous", "lost", "waiting")
+
+
+def _stretch(times, rotations, positions, ambiguous, gone, offset):
+    """ "ok" frames of the true pose; "ambiguous" where `ambiguous`, the second pose `offset` (3,) m
+    away and turned 1 degree; no pose where `gone`."""
+    status = np.where(gone, "degenerate", np.where(ambiguous, "ambiguous", "ok"))
+    base = batch_result(rotations, positions, status=status)
+    second_r = rot.from_rotvec(np.broadcast_to([0.0, 0.0, np.radians(1.0)], positions.shape)) @ rotations
+    second_p = np.where(ambiguous[:, None], positions + offset, np.nan)
+    second_r = np.where(ambiguous[:, None, None], second_r, np.nan)
+    return PoseResult(
+        base.pose, base.reprojection_rms, base.ok, status, "ml", base.points, base.covariance, Pose(second_r, second_p)
+    )
+
+
+def test_an_ambiguous_frame_the_track_cannot_place_makes_it_doubt_until_an_ok_frame():
+    # 1 s of ok frames, 0.5 s of ambiguous frames whose second pose lies 3 cm off (inside the gate
+    # of the 1 cm poses: the motion cannot tell which is the camera), 0.3 s without a pose, then ok.
+    times = np.arange(75) / RATE
+    rotations, positions = _walk(times)
+    ambiguous = (times >= 1.0) & (times < 1.5)
+    gone = (times >= 1.5) & (times < 1.8)
+    results = _stretch(times, rotations, positions, ambiguous, gone, np.array([0.03, 0.0, 0.0]))
+    second = np.broadcast_to(POSE_COVARIANCE, (times.size, 6, 6))
+    out = track(times, results, alternative_covariances=second)
+    back = times >= 1.8
+    assert (out.status[times < 1.0] == "tracked").all()
+    assert (out.status[ambiguous | gone] == "ambiguous").all()
+    assert (out.status[back] == "tracked").all()
+    # Without the doubt, the same frames are "tracked" (one hypothesis, probability 1) and
+    # "predicted": the flag is what made them "ambiguous".
+    plain = track(times, results, alternative_covariances=second, options=TrackerOptions(doubt_unplaced=False))
+    assert (plain.status[ambiguous] == "tracked").all() and (plain.status[gone] == "predicted").all()
+    # Statuses only: the poses and covariances are the same.
+    np.testing.assert_array_equal(out.poses.position, plain.poses.position)
+    np.testing.assert_array_equal(out.covariances, plain.covariances)
+
+
+def test_an_ambiguous_frame_the_track_can_place_leaves_it_confident():
+    # The second pose 80 cm off: far outside the gate, the motion places the frame.
+    times = np.arange(60) / RATE
+    rotations, positions = _walk(times)
+    ambiguous = times >= 1.0
+    results = _stretch(times, rotations, positions, ambiguous, np.zeros(times.size, bool), np.array([0.0, 0.8, 0.0]))
+    out = track(times, results, alternative_covariances=np.broadcast_to(POSE_COVARIANCE, (times.size, 6, 6)))
+    assert (out.status == "tracked").all()
+
+
+def test_doubt_unplaced_must_be_a_bool():
+    with pytest.raises(OptionError, match="doubt_unplaced"):
+        TrackerOptions(doubt_unplaced="yes")
+
+
+@pytest.mark.slow
+def test_on_a_small_tilted_panel_the_frames_the_filter_calls_confident_meet_issue_38s_bounds():
+    # 20 s walking under docs/tracking.md's tilted panel at 1.5 px, no IMU, seeds 0-4. Measured
+    # over seeds 0-9 (confident frames against the solver's ok frames): with the doubt, RMS
+    # 0.62-0.78 of the per-frame ok RMS and max 2.1-4.2 times it; without it, RMS 0.85-1.25 and
+    # max 4.0-8.7 times, above issue 38's bounds (RMS at most 1, max at most 6) on 7 of 10 seeds,
+    # seed 1 among them (1.21 and 8.7).
+    tilted = Luminaire.rectangle(0.4, 0.2, (2.5, 2.5, 3.0), 30.0, (0.0, 1.0, 0.0))
+    for seed in range(5):
+        recording = record("walking", 20.0, RATE, seed, sigma_px=1.5, luminaire=tilted)
+        result = solve_recording(recording)
+        second = alternative_covariances(recording, result)
+        frame_error = np.linalg.norm(result.pose.position - recording.poses.position, axis=1)
+        frame_rms = np.sqrt(np.mean(frame_error[result.ok] ** 2))
+        solved = np.isin(result.status, ("ok", "ambiguous"))
+        ratios = []
+        for doubt in (True, False):
+            out = track(
+                recording.times, result, alternative_covariances=second, options=TrackerOptions(doubt_unplaced=doubt)
+            )
+            error = np.linalg.norm(out.poses.position - recording.poses.position, axis=1)
+            confident = solved & ~np.isin(out.status, UNCONFIDENT)
+            ratios.append((np.sqrt(np.mean(error[confident] ** 2)) / frame_rms, error[confident].max() / frame_rms))
+        (rms, peak), (plain_rms, plain_peak) = ratios
+        assert rms <= 1.0 and peak <= 6.0, f"seed {seed}: RMS {rms:.2f}, max {peak:.2f} times the per-frame RMS"
+        if seed == 1:
+            assert plain_rms > 1.0 and plain_peak > 6.0, f"seed 1 without the doubt: {plain_rms:.2f}, {plain_peak:.2f}"
