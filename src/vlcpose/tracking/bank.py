@@ -21,9 +21,11 @@ and normalised into probabilities; one less likely than `prune_ratio` times the 
 that is once the motion or the IMU has ruled it out; two come to the same pose merge. When every
 hypothesis refuses the frame's poses, a new one starts from them (`birth_probability`): the track
 follows the camera back rather than coasting on a branch the frames contradict. The estimate is
-the likeliest hypothesis; "ambiguous" while its probability is below `confidence`, its covariance
-taken over all of them. A gyroscope (camera-frame angular velocity) and a gravity direction
-(camera-frame unit vector, down) are optional extra measurements.
+the likeliest hypothesis; "ambiguous" while its probability is below `confidence`, and from an
+ambiguous frame whose two poses both pass its gate (the track cannot place the frame) until an
+"ok" frame is taken in (`doubt_unplaced`); its covariance taken over all of them. A gyroscope
+(camera-frame angular velocity) and a gravity direction (camera-frame unit vector, down) are
+optional extra measurements.
 
 The Tracker holds its state (`Tracker.state`, a frozen `TrackState`): a caller in a live loop
 wants each frame's estimate back from `update`, not a state to thread through, and the frozen
