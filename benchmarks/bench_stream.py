@@ -45,10 +45,11 @@ from vlcpose.sim.ceiling import ceiling_scenes, grid_site, luminaires_in_view
 from vlcpose.sim.site_render import render_site_frames
 from vlcpose.vlc import FRAME_CHIPS
 
+# The locator's calls of each stage, by the names locating/locator.py calls them by.
 STAGES = {
-    "detect": ("detect_luminaires", "detect_luminaire", "detect_leds"),
+    "detect": ("detect_luminaires", "paper_geometry"),
     "decode": ("vertex_brightness", "add_samples", "decode_new", "transmitter_of", "identify", "name_by_site"),
-    "solve": ("solve", "solve_points"),
+    "solve": ("pose_of_views",),
 }
 
 
@@ -96,12 +97,15 @@ class StageClock:
     def __init__(self):
         self.seconds = dict.fromkeys(STAGES, 0.0)
         self._saved = {}
+        missing = [name for names in STAGES.values() for name in names if not hasattr(located_module, name)]
+        if missing:
+            # A stage whose calls were renamed would read as taking no time.
+            raise SystemExit(f"bench_stream: locating/locator.py no longer calls {missing}: update STAGES")
         for stage, names in STAGES.items():
             for name in names:
-                if hasattr(located_module, name):
-                    original = getattr(located_module, name)
-                    self._saved[name] = original
-                    setattr(located_module, name, self._timed(stage, original))
+                original = getattr(located_module, name)
+                self._saved[name] = original
+                setattr(located_module, name, self._timed(stage, original))
 
     def _timed(self, stage, function):
         @functools.wraps(function)
