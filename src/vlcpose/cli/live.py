@@ -109,7 +109,7 @@ def run(args) -> int:
     if live or source.info.controls:
         _describe(source.info, report)
     # A frame with several luminaires in view is solved by ml at sigma_px, whatever the method.
-    options = {"sigma_px": args.sigma_px, "points_noise": getattr(args, "points_noise", "residuals")}
+    options = {"sigma_px": args.sigma_px, "points_noise": args.points_noise}
     geometry = args.geometry or ("previous" if live else "own-window")
     stream = Stream(source, camera, site, chip_rate=args.chip_rate, method=args.method, geometry=geometry, **options)
     sink = PoseSink(args.out) if args.out else None
