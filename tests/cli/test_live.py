@@ -152,11 +152,12 @@ def test_a_stalled_stream_times_out_naming_it(tmp_path, capsys):
     assert url in err and "vlcpose: error: " in err
 
 
-# The fast capture played in real time at a quarter of its rates (the same chips a frame): the
-# run lasts 8 s at least, its poses from about 3.6 s on, so that a signal comes before its end. At
+# The fast capture played in real time at an eighth of its rates (the same chips a frame): the
+# run lasts 16 s at least, its poses from about 7 s on, so that a signal comes before its end. At
 # half its rates (4 s) a loaded machine's locator lagged the source by seconds and then caught up
-# with the last frames in one burst, ending before the signal came (.ci/run, Dec 24).
-SLOWED = ["--realtime", "--fps", "500", "--chip-rate", "200", "--queue", "8192"]
+# with the last frames in one burst, ending before the signal came (.ci/run, Dec 24); at a quarter
+# (8 s) that still happened once in four runs of the slow tier on two workers (Dec 24, 08:50).
+SLOWED = ["--realtime", "--fps", "250", "--chip-rate", "100", "--queue", "8192"]
 
 
 def _run_until_rows(argv, path, rows: int = 4, deadline: float = 120.0):
