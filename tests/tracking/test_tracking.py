@@ -1,6 +1,8 @@
 """The tracker: exact on noise-free constant-velocity motion, the smoother against batch least
 squares, consistency (NEES), its invariants, drop-outs, outliers, ambiguity, wrap-around, bad input."""
 
+import math
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -8,7 +10,7 @@ from hypothesis import strategies as st
 from scipy.stats import chi2
 
 import vlcpose
-from vlcpose import Pose, PoseResult
+from vlcpose import Pose, PoseResult, TrackerOptions
 from vlcpose.errors import NonFiniteError, OptionError, ShapeError
 from vlcpose.model import rotation as rot
 from vlcpose.tracking import Tracker, chi_square_quantile_6, nees, pose_errors, track
@@ -160,7 +162,9 @@ def test_a_still_camera_is_averaged_by_the_filter_and_more_by_the_smoother_as_th
     # frame the filter has averaged 26 frames, the smoother all 50 (each fits a line: the
     # velocity is unknown at the start).
     rng = np.random.default_rng(0)
-    tracker, runs, frames = Tracker(angular_acceleration_density=1e-8, acceleration_density=1e-8), 30, 50
+    # Gaussian poses (pose_dof inf): the linear filter whose covariance the data do not change.
+    tracker = Tracker(angular_acceleration_density=1e-8, acceleration_density=1e-8, pose_dof=math.inf)
+    runs, frames = 30, 50
     covariance = np.diag([4e-4] * 3 + [1e-4] * 3)
     times, middle = np.arange(frames) / RATE, frames // 2
     squares, last_equal, nees_filter, nees_smoother, spread = [], [], [], [], []
@@ -221,7 +225,9 @@ def test_a_pose_repeated_over_frames_is_one_measurement():
     # Every copy taken in, the covariance shrinks as if each brought news (to 0.59 of the trace
     # the last pose taken in once leaves; seeds 0-4: 0.584-0.587), and the walk looks like
     # stop-and-go: the first pose after each run of copies fails the gate (28-29 of 96 frames).
-    every = track(times, copies)
+    # (Gaussian poses, pose_dof inf: the heavy tails would widen each run's first pose, which the
+    # gate then takes.)
+    every = track(times, copies, options=TrackerOptions(pose_dof=math.inf))
     assert np.trace(every.covariances[-1]) < 0.65 * np.trace(once.covariances[-8])
     assert (every.status == "rejected").sum() > 20
     with pytest.raises(ShapeError, match="measured"):

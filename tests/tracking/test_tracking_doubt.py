@@ -38,10 +38,17 @@ def test_an_ambiguous_frame_the_track_cannot_place_makes_it_doubt_until_an_ok_fr
     results = _stretch(times, rotations, positions, ambiguous, gone, np.array([0.03, 0.0, 0.0]))
     second = np.broadcast_to(POSE_COVARIANCE, (times.size, 6, 6))
     out = track(times, results, alternative_covariances=second)
-    back = times >= 1.8
+    back = np.flatnonzero(times >= 1.8)
     assert (out.status[times < 1.0] == "tracked").all()
     assert (out.status[ambiguous | gone] == "ambiguous").all()
-    assert (out.status[back] == "tracked").all()
+    # Two ok frames end the doubt (doubt_ok_frames), one with doubt_ok_frames=1.
+    assert out.status[back[0]] == "ambiguous" and (out.status[back[1:]] == "tracked").all()
+    once = track(times, results, alternative_covariances=second, options=TrackerOptions(doubt_ok_frames=1))
+    assert (once.status[ambiguous | gone] == "ambiguous").all() and (once.status[back] == "tracked").all()
+    # The smoother's hindsight tells branches apart, not where the frames could not place the
+    # camera: those frames stay "ambiguous" in it too.
+    smoothed = track(times, results, alternative_covariances=second, smooth=True)
+    assert (smoothed.status[ambiguous | gone] == "ambiguous").all() and smoothed.status[back[1]] == "tracked"
     # Without the doubt, the same frames are "tracked" (one hypothesis, probability 1) and
     # "predicted": the flag is what made them "ambiguous".
     plain = track(times, results, alternative_covariances=second, options=TrackerOptions(doubt_unplaced=False))
@@ -64,6 +71,30 @@ def test_an_ambiguous_frame_the_track_can_place_leaves_it_confident():
 def test_doubt_unplaced_must_be_a_bool():
     with pytest.raises(OptionError, match="doubt_unplaced"):
         TrackerOptions(doubt_unplaced="yes")
+
+
+@pytest.mark.parametrize("value", [0, 1.5, True, "2"])
+def test_doubt_ok_frames_must_be_a_positive_integer(value):
+    with pytest.raises(OptionError, match="doubt_ok_frames"):
+        TrackerOptions(doubt_ok_frames=value)
+
+
+def test_a_valley_taken_as_one_measurement_makes_the_track_doubt():
+    # The second pose 3 cm off at the pose's own covariance: the two wells close (squared
+    # Mahalanobis 4.5 at the sum of their covariances), one measurement, their mixture. A valley's
+    # two ends: the track doubts, although a gate as tight as 1e-3 would refuse the second end.
+    times = np.arange(60) / RATE
+    rotations, positions = _walk(times)
+    ambiguous = (times >= 1.0) & (times < 1.3)
+    results = _stretch(times, rotations, positions, ambiguous, np.zeros(times.size, bool), np.array([0.03, 0, 0]))
+    second = np.broadcast_to(POSE_COVARIANCE, (times.size, 6, 6))
+    tight = TrackerOptions(gate_probability=1e-3)
+    out = track(times, results, alternative_covariances=second, options=tight)
+    assert (out.status[ambiguous] == "ambiguous").all()
+    # Taken as two branches (one_well_distance 1), the second end is refused by that gate: placed.
+    apart = TrackerOptions(gate_probability=1e-3, one_well_distance=1.0)
+    branches = track(times, results, alternative_covariances=second, options=apart)
+    assert (branches.status[ambiguous] != "ambiguous").all()
 
 
 @pytest.mark.slow

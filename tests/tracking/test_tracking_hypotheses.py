@@ -129,9 +129,11 @@ def test_the_right_branch_survives_a_drop_out_and_the_wrong_one_dies():
     out = track(times, results, alternative_covariances=_second(times.size))
     back = times >= 3.0
     assert np.isin(out.status[gone], ("predicted", "lost")).all()
-    decided = np.flatnonzero(back & ~ambiguous)[0]
+    # The first ok frame decides the branch, the second ends the doubt (doubt_ok_frames).
+    decided, confirmed = np.flatnonzero(back & ~ambiguous)[:2]
     assert out.hypotheses[np.flatnonzero(back)[0]] == 2
-    assert (out.hypotheses[decided:] == 1).all() and (out.status[decided:] == "tracked").all()
+    assert (out.hypotheses[decided:] == 1).all() and (out.status[confirmed:] == "tracked").all()
+    assert (out.status[decided:confirmed] == "ambiguous").all()
     assert np.linalg.norm(out.poses.position[decided:] - positions[decided:], axis=1).max() < 1e-3
     # Before it, the wrong branch may lead, but never as a confident pose.
     wrong = np.linalg.norm(out.poses.position - positions, axis=1) > 0.1

@@ -1,12 +1,13 @@
 """The tracker's settings as one value (`TrackerOptions`) and the two wells of an ambiguous frame
 taken as one measurement when they lie close (`one_well_distance`)."""
 
+import math
 from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from vlcpose import Luminaire, NonFiniteError, OptionError, Pose, Tracker, TrackerOptions, track
+from vlcpose import Luminaire, NonFiniteError, OptionError, Pose, ShapeError, Tracker, TrackerOptions, track
 from vlcpose.model import rotation as rot
 from vlcpose.sim import alternative_covariances, record, solve_recording
 from vlcpose.tracking import nees
@@ -101,3 +102,30 @@ def test_close_wells_as_one_measurement_keep_the_tilted_panel_more_honest(seed):
     merged, split = means
     assert merged < split, (seed, means)
     assert merged < 9.5, (seed, means)
+
+
+def _after_a_jump(offset, pose_dof):
+    """The tracker after 10 still frames and an 11th `offset` (3,) m away: its position covariance."""
+    tracker = Tracker(pose_dof=pose_dof)
+    rotation = rot.from_rotvec(np.array([np.pi, 0.0, 0.0]))
+    for k in range(10):
+        tracker.update(k / RATE, frame_result(rotation, np.array([2.0, 2.0, 1.4])))
+    tracker.update(10 / RATE, frame_result(rotation, np.array([2.0, 2.0, 1.4]) + offset))
+    return tracker.state.hypotheses[0].motion.covariance[3:6, 3:6]
+
+
+def test_a_pose_far_from_the_prediction_is_taken_at_the_student_t_covariance():
+    # 10 frames of 1 cm poses, then one 6 cm off along x: inside the gate (27.9) but its
+    # normalised square (about 12) past its 6 degrees of freedom, so with pose_dof 15 it is
+    # taken at (15 + r) / 21 times its covariance and leaves a wider posterior than a Gaussian's.
+    heavy, gaussian = _after_a_jump(np.array([0.06, 0, 0]), 15.0), _after_a_jump(np.array([0.06, 0, 0]), math.inf)
+    assert heavy[0, 0] > 1.05 * gaussian[0, 0]
+    # A pose where the prediction expects it (r below 6) is taken at its own covariance either way.
+    near, plain = _after_a_jump(np.array([0.03, 0, 0]), 15.0), _after_a_jump(np.array([0.03, 0, 0]), math.inf)
+    np.testing.assert_array_equal(near, plain)
+
+
+@pytest.mark.parametrize("value", [0.0, -3.0, math.nan, "many"])
+def test_pose_dof_must_be_positive(value):
+    with pytest.raises((OptionError, NonFiniteError, ShapeError), match="pose_dof"):
+        TrackerOptions(pose_dof=value)

@@ -169,17 +169,19 @@ class Tracker:
         # The IMU first: its likelihood weighs the hypotheses too (gravity tells the two branches
         # of an ambiguity apart by their tilt).
         sensed = [self._imu(motion, frame, h.log_weight) for (motion, _), h in zip(predicted, state.hypotheses)]
-        # An ambiguous frame the likeliest hypothesis cannot place makes the track doubt; only an
-        # "ok" frame taken in ends the doubt (`_finish`): a doubting track's prediction comes from
+        # An ambiguous frame the likeliest hypothesis cannot place makes the track doubt; only
+        # "ok" frames taken in end the doubt (`_finish`): a doubting track's prediction comes from
         # frames it could not place, so it cannot place the next ones either.
-        doubting = state.doubting or self._cannot_place(sensed[0][0], frame)
+        unplaced = self._cannot_place(sensed[0][0], frame)
+        doubting = state.doubting or unplaced
+        confirmed = 0 if unplaced else state.confirmed
         poses = frame.rotations.shape[0]
         if poses == 0:
             children = [
                 _Child(parent, motion, weight, "predicted", h.born)
                 for parent, ((motion, weight), h) in enumerate(zip(sensed, state.hypotheses))
             ]
-            return self._finish(time, children, predicted, frame, state.rejected_since, doubting)
+            return self._finish(time, children, predicted, frame, state.rejected_since, doubting, confirmed)
         children = []
         outlier = self.ambiguous_outlier_probability if frame.doubtful else self.outlier_probability
         # The poses share 1 - outlier by the pixels' weights of their wells (`inputs._well_weights`).
@@ -196,7 +198,7 @@ class Tracker:
                     children.append(
                         _Child(
                             parent,
-                            _corrected(motion, innovation),
+                            _corrected(motion, self._heavy_tailed(motion, innovation, rotation, position, covariance)),
                             weight + taking[j] + innovation.log_likelihood,
                             "tracked",
                             h.born,
@@ -214,8 +216,8 @@ class Tracker:
             total = _log_sum([child.log_weight for child in children])
             odds = math.log(self.birth_probability * (1 - outlier) / outlier)
             children += [_Child(-1, h.motion, total + odds + h.log_weight, "started", time) for h in born]
-            return self._finish(time, children, predicted, frame, since, doubting)
-        return self._finish(time, children, predicted, frame, None, doubting)
+            return self._finish(time, children, predicted, frame, since, doubting, confirmed)
+        return self._finish(time, children, predicted, frame, None, doubting, confirmed)
 
     def _start(self, time: float, frame: _Frame, status: str) -> _Step:
         """One hypothesis per pose of the frame, at rest within the initial spreads, weighed by the
@@ -252,20 +254,41 @@ class Tracker:
                 motion, log_weight = _corrected(motion, measured), log_weight + measured.log_likelihood
         return motion, log_weight
 
+    def _heavy_tailed(self, motion: Motion, innovation, rotation, position, covariance):
+        """The pose's innovation at the Student t's covariance given its normalised square r,
+        covariance (pose_dof + r) / (pose_dof + 6), where r exceeds its 6 degrees of freedom: the
+        frames' errors have heavier tails than a Gaussian (docs/tracking.md, "Heavy tails"), and a
+        pose far from where the motion puts it is likelier one of them. Never tighter than the
+        solver's covariance, a Cramer-Rao bound."""
+        square = innovation.normalised_square
+        if square <= 6.0 or math.isinf(self.pose_dof):
+            return innovation
+        factor = (self.pose_dof + square) / (self.pose_dof + 6.0)
+        return _pose_innovation(motion, rotation, position, factor * covariance)
+
     def _cannot_place(self, motion: Motion, frame: _Frame) -> bool:
-        """Whether both poses of an ambiguous frame lie inside `motion`'s gate (the test by which a
-        pose could be the camera's): the motion cannot tell which of them, or what between them, is
-        the camera, whether the frame is taken as two branches or as one measurement."""
+        """Whether the ambiguous frame is one `motion` cannot place: its two poses both inside the
+        gate (the test by which a pose could be the camera's), so that the motion cannot tell which
+        of them, or what between them, is the camera; or two close wells taken as one
+        measurement."""
         if frame.ends is None or not self.doubt_unplaced:
             return False
+        if frame.rotations.shape[0] == 1:
+            # Two close wells taken as one measurement: the ends of one valley, the camera
+            # anywhere along it, and the frames of a stretch of them share their bias (seed 5 of
+            # bench_tracking's tilted panel: 40 cm followed for half a second).
+            return True
         return all(
             _pose_innovation(motion, rotation, position, covariance).normalised_square <= self.gate
             for rotation, position, covariance in zip(*frame.ends)
         )
 
-    def _finish(self, time, children: list[_Child], predicted, frame, rejected_since, doubting=False) -> _Step:
+    def _finish(
+        self, time, children: list[_Child], predicted, frame, rejected_since, doubting=False, confirmed=0
+    ) -> _Step:
         """Keep the likeliest children, merge those that have come to one pose, normalise; the
-        track stops `doubting` once its likeliest hypothesis has taken in an "ok" frame's pose."""
+        track stops `doubting` once its likeliest hypothesis has taken in `doubt_ok_frames` "ok"
+        frames' poses since the last frame it could not place (`confirmed` before this one)."""
         children.sort(key=lambda c: -c.log_weight)
         best = children[0].log_weight
         survivors: list[list] = []  # [child, log weight with the merged ones']
@@ -287,7 +310,9 @@ class Tracker:
         if leader != "rejected":
             rejected_since = None
         located = not frame.doubtful and frame.rotations.shape[0] > 0 and leader in ("tracked", "started")
-        state = TrackState(time, hypotheses, rejected_since, doubting and not located)
+        confirmed += doubting and located
+        still = doubting and confirmed < self.doubt_ok_frames
+        state = TrackState(time, hypotheses, rejected_since, still, confirmed if still else 0)
         parents = tuple(child.parent for child, _ in survivors)
         return _Step(
             state,

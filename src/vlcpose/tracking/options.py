@@ -89,10 +89,21 @@ class TrackerOptions:
         The covariance taken for a pose whose result carries none (a method other than "ml");
         None: such results raise.
     doubt_unplaced : bool
-        An "ambiguous" frame whose two poses both lie inside the likeliest hypothesis's gate (the
-        motion cannot tell which is the camera) makes the track "ambiguous" until it takes in an
-        "ok" frame (True, docs/tracking.md, "The bank of hypotheses", item 5); False: only the
-        likeliest hypothesis's probability sets "ambiguous".
+        An "ambiguous" frame the track cannot place (its two poses both inside the likeliest
+        hypothesis's gate, or two ends of one valley taken as one measurement) makes the track
+        "ambiguous" until it takes in `doubt_ok_frames` "ok" frames (True, docs/tracking.md, "The
+        bank of hypotheses", item 5); False: only the likeliest hypothesis's probability sets
+        "ambiguous".
+    doubt_ok_frames : int
+        The "ok" frames, taken in after the last frame the track could not place, that end its
+        doubt (2: one "ok" frame is now and then a wrong well's, and the doubting track's
+        prediction, made of frames it could not place, agrees with it as readily).
+    pose_dof : float
+        The degrees of freedom of the Student t that a frame's pose error follows at its
+        covariance (its scale): a pose whose innovation's normalised square r exceeds its 6
+        degrees of freedom is taken at its covariance times (pose_dof + r) / (pose_dof + 6), the
+        t's covariance given r; never below its own covariance, which is a Cramer-Rao bound
+        (15: fitted to the frames' errors of docs/tracking.md's recordings; math.inf: Gaussian).
 
     Raises
     ------
@@ -133,10 +144,19 @@ class TrackerOptions:
     initial_angular_velocity_sigma: float = 2.0
     pose_covariance: np.ndarray | None = None
     doubt_unplaced: bool = True
+    doubt_ok_frames: int = 2
+    pose_dof: float = 15.0
 
     def __post_init__(self):
         if not isinstance(self.doubt_unplaced, bool):
             raise OptionError(f"doubt_unplaced must be True or False, got {self.doubt_unplaced!r}")
+        for name in ("max_hypotheses", "doubt_ok_frames"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise OptionError(f"{name} must be a positive integer, got {value!r}")
+        # math.inf (a Gaussian) is a valid number of degrees of freedom, unlike for the others.
+        dof = math.inf if self.pose_dof == math.inf else positive_scalar(self.pose_dof, "pose_dof")
+        object.__setattr__(self, "pose_dof", dof)
         for name in _POSITIVE:
             object.__setattr__(self, name, positive_scalar(getattr(self, name), name))
         for name in _PROBABILITIES:
@@ -144,8 +164,6 @@ class TrackerOptions:
             if value >= 1:
                 raise OptionError(f"{name} must lie between 0 and 1, got {value!r}")
             object.__setattr__(self, name, value)
-        if not isinstance(self.max_hypotheses, int) or self.max_hypotheses < 1:
-            raise OptionError(f"max_hypotheses must be a positive integer, got {self.max_hypotheses!r}")
         if self.pose_covariance is not None:
             object.__setattr__(self, "pose_covariance", _covariance(self.pose_covariance, "pose_covariance"))
 

@@ -104,7 +104,7 @@ def track(
     alternatives = _covariances_or_none(alternative_covariances, "alternative_covariances", stamps.size)
     # A node of a trail: (frame, motion, prediction, transition, previous node or None, took).
     trail_of: tuple[tuple, ...] = ()
-    state, estimates = TrackState(), []
+    state, estimates, doubted = TrackState(), [], []
     for k, time in enumerate(stamps):
         frame = _frame(
             _frame_result(results, k) if taken[k] else None,
@@ -129,10 +129,10 @@ def track(
         )
         state = step.state
         estimates.append(_estimate(state, step.status))
+        doubted.append(state.doubting)
     if smooth and trail_of:
-        estimates = _smoothed(
-            estimates, trail_of[0], math.exp(state.hypotheses[0].log_weight) >= settings.confidence, settings.lost_sigma
-        )
+        decided = math.exp(state.hypotheses[0].log_weight) >= settings.confidence
+        estimates = _smoothed(estimates, trail_of[0], decided, settings.lost_sigma, doubted)
     return _assemble(stamps, estimates, smooth)
 
 

@@ -10,14 +10,16 @@ from .model import _inject, _symmetric
 from .state import _POSE, TrackedPose
 
 
-def _smoothed(estimates: list[TrackedPose], trail, decided: bool, lost_sigma: float) -> list[TrackedPose]:
+def _smoothed(estimates: list[TrackedPose], trail, decided: bool, lost_sigma: float, doubted) -> list[TrackedPose]:
     """The RTS smoother along the likeliest hypothesis's trail (nodes (frame, filtered motion,
     prediction, transition, previous node, what it took)), from its last frame back to where it
     started; the frames before that start keep the filter's estimates. Given every frame, that
     hypothesis is the one the recording decided for (`decided`: its final probability reaches the
     Tracker's confidence): its frames then take the status of what it did with them (a frame that
     was "ambiguous" to the filter is "tracked" in hindsight, a prediction whose smoothed position
-    standard deviation exceeds `lost_sigma` is "lost") and its own covariance; otherwise the
+    standard deviation exceeds `lost_sigma` is "lost"; a frame in `doubted`, (T,) bool, where the
+    filter could not place the frames, stays "ambiguous": hindsight tells which branch, not where
+    along a valley the camera was) and its own covariance; otherwise the
     filter's statuses stay, and each frame's covariance is the smoothed one plus the filter's
     whole covariance where the filter had several hypotheses (the spread between them, which
     hindsight did not settle, taken at its largest)."""
@@ -28,7 +30,8 @@ def _smoothed(estimates: list[TrackedPose], trail, decided: bool, lost_sigma: fl
     nodes.reverse()
     out = list(estimates)
     later = nodes[-1][1]
-    out[nodes[-1][0]] = _estimate_of(later, estimates[nodes[-1][0]], nodes[-1][5], decided, lost_sigma)
+    last = nodes[-1][0]
+    out[last] = _estimate_of(later, estimates[last], nodes[-1][5], decided, lost_sigma, doubted[last])
     for node, following in zip(reversed(nodes[:-1]), reversed(nodes[1:])):
         filtered = node[1]
         prediction, transition = following[2], following[3]
@@ -43,11 +46,13 @@ def _smoothed(estimates: list[TrackedPose], trail, decided: bool, lost_sigma: fl
         )
         covariance = _symmetric(filtered.covariance + gain @ (later.covariance - prediction.covariance) @ gain.T)
         later = _inject(filtered, gain @ error, covariance)
-        out[node[0]] = _estimate_of(later, estimates[node[0]], node[5], decided, lost_sigma)
+        out[node[0]] = _estimate_of(later, estimates[node[0]], node[5], decided, lost_sigma, doubted[node[0]])
     return out
 
 
-def _estimate_of(motion, filtered: TrackedPose, took: str, decided: bool, lost_sigma: float) -> TrackedPose:
+def _estimate_of(
+    motion, filtered: TrackedPose, took: str, decided: bool, lost_sigma: float, doubted: bool
+) -> TrackedPose:
     pose = Pose._trusted(motion.rotation.copy(), motion.position.copy())
     covariance = motion.covariance[_POSE, _POSE].copy()
     if not decided:
@@ -58,6 +63,8 @@ def _estimate_of(motion, filtered: TrackedPose, took: str, decided: bool, lost_s
         status, probability = {"started": "tracked"}.get(took, took), 1.0
         if status in ("predicted", "rejected") and np.linalg.eigvalsh(covariance[3:, 3:])[-1] > lost_sigma**2:
             status = "lost"
+        elif doubted:
+            status = "ambiguous"
     return TrackedPose(
         pose,
         covariance,

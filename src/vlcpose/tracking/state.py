@@ -52,13 +52,15 @@ class TrackState:
     hypotheses, likeliest first (empty before the first pose); rejected_since: the time of the
     first of the current run of rejected poses, None when the last pose was taken in; doubting:
     whether the track has lost its confidence on an ambiguous frame it could not place (both of
-    its poses inside the likeliest hypothesis's gate) and taken in no "ok" frame since
+    its poses inside the likeliest hypothesis's gate, or one valley's two ends) and taken in
+    fewer than `TrackerOptions.doubt_ok_frames` "ok" frames since; confirmed: how many it has
     (docs/tracking.md, "The bank of hypotheses", item 5)."""
 
     time: float | None = None
     hypotheses: tuple[Hypothesis, ...] = ()
     rejected_since: float | None = None
     doubting: bool = False
+    confirmed: int = 0
 
 
 @dataclass(frozen=True, eq=False)
