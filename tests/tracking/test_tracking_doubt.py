@@ -13,14 +13,16 @@ from vlcpose.sim import alternative_covariances, record, solve_recording
 from .test_tracking import POSE_COVARIANCE, RATE, _walk, batch_result
 
 UNCONFIDENT = ("ambiguous", "lost", "waiting")
+YAW_1_DEGREE = (0.0, 0.0, np.radians(1.0))
 
 
-def _stretch(times, rotations, positions, ambiguous, gone, offset):
+def _stretch(times, rotations, positions, ambiguous, gone, offset, turn=YAW_1_DEGREE):
     """ "ok" frames of the true pose; "ambiguous" where `ambiguous`, the second pose `offset` (3,) m
-    away and turned 1 degree; no pose where `gone`."""
+    away and turned by the world-frame rotation vector `turn` (rad; 1 degree about the vertical);
+    no pose where `gone`."""
     status = np.where(gone, "degenerate", np.where(ambiguous, "ambiguous", "ok"))
     base = batch_result(rotations, positions, status=status)
-    second_r = rot.from_rotvec(np.broadcast_to([0.0, 0.0, np.radians(1.0)], positions.shape)) @ rotations
+    second_r = rot.from_rotvec(np.broadcast_to(turn, positions.shape)) @ rotations
     second_p = np.where(ambiguous[:, None], positions + offset, np.nan)
     second_r = np.where(ambiguous[:, None, None], second_r, np.nan)
     return PoseResult(
@@ -47,8 +49,19 @@ def test_an_ambiguous_frame_the_track_cannot_place_makes_it_doubt_until_an_ok_fr
     assert (once.status[ambiguous | gone] == "ambiguous").all() and (once.status[back] == "tracked").all()
     # The smoother's hindsight tells branches apart, not where the frames could not place the
     # camera: those frames stay "ambiguous" in it too.
+    # Nor do the later frames, which share the earlier ones' bias there, make the pose surer: the
+    # smoother keeps the filter's covariance on those frames.
     smoothed = track(times, results, alternative_covariances=second, smooth=True)
-    assert (smoothed.status[ambiguous | gone] == "ambiguous").all() and smoothed.status[back[1]] == "tracked"
+    doubted = ambiguous | gone
+    doubted[back[0]] = True
+    assert (smoothed.status[doubted] == "ambiguous").all() and smoothed.status[back[1]] == "tracked"
+    np.testing.assert_array_equal(smoothed.covariances[doubted], out.covariances[doubted])
+    # Elsewhere, before the last frame (the filter's own), hindsight narrows it.
+    others = ~doubted & (times < times[-1])
+    narrowed = np.trace(smoothed.covariances[others], axis1=1, axis2=2) < np.trace(
+        out.covariances[others], axis1=1, axis2=2
+    )
+    assert narrowed.all()
     # Without the doubt, the same frames are "tracked" (one hypothesis, probability 1) and
     # "predicted": the flag is what made them "ambiguous".
     plain = track(times, results, alternative_covariances=second, options=TrackerOptions(doubt_unplaced=False))
@@ -95,6 +108,26 @@ def test_a_valley_taken_as_one_measurement_makes_the_track_doubt():
     apart = TrackerOptions(gate_probability=1e-3, one_well_distance=1.0)
     branches = track(times, results, alternative_covariances=second, options=apart)
     assert (branches.status[ambiguous] != "ambiguous").all()
+
+
+def test_gravity_places_a_valley_whose_ends_differ_in_tilt():
+    # The valley's second end tilted 5 degrees (squared Mahalanobis about 45 from the first: still
+    # one measurement). Without an IMU the track doubts; with gravity readings the prediction's
+    # tilt rules that end out (on the rotation alone: 3 degrees of freedom) and places the frame.
+    times = np.arange(60) / RATE
+    rotations, positions = _walk(times)
+    ambiguous = (times >= 1.0) & (times < 1.3)
+    turn = (np.radians(5.0), 0.0, 0.0)
+    results = _stretch(times, rotations, positions, ambiguous, np.zeros(times.size, bool), np.array([0.03, 0, 0]), turn)
+    second = np.broadcast_to(POSE_COVARIANCE, (times.size, 6, 6))
+    gravity = np.einsum("nji,j->ni", rotations, [0.0, 0.0, -1.0])
+    blind = track(times, results, alternative_covariances=second)
+    sensed = track(times, results, alternative_covariances=second, gravity=gravity)
+    assert (blind.status[ambiguous] == "ambiguous").all()
+    assert (sensed.status[ambiguous] == "tracked").all()
+    # A tilt within the gravity's 1 degree: gravity cannot tell the ends apart, the track doubts.
+    level = _stretch(times, rotations, positions, ambiguous, np.zeros(times.size, bool), np.array([0.03, 0, 0]))
+    assert (track(times, level, alternative_covariances=second, gravity=gravity).status[ambiguous] == "ambiguous").all()
 
 
 @pytest.mark.slow

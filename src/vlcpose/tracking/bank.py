@@ -44,10 +44,10 @@ from ..estimation.result import PoseResult
 from ..model import rotation as rot
 from ..model.pose import Pose
 from .inputs import _covariance, _Frame, _frame, _time
-from .metrics import chi_square_quantile_6
+from .metrics import chi_square_quantile_3, chi_square_quantile_6
 from .model import _corrected, _gravity_innovation, _gyro_innovation, _pose_innovation, _predict, _process_noise
 from .options import SETTINGS, TrackerOptions, _options
-from .state import _ANGULAR, _POSE, _POSITION, _VELOCITY, Hypothesis, Motion, TrackedPose, TrackState
+from .state import _ANGULAR, _OMEGA, _POSE, _POSITION, _VELOCITY, Hypothesis, Motion, TrackedPose, TrackState
 
 
 @dataclass(frozen=True, eq=False)
@@ -124,6 +124,7 @@ class Tracker:
         if not isinstance(self.state, TrackState):
             raise OptionError(f"state must be a vlcpose.tracking.TrackState, got {type(self.state).__name__}")
         object.__setattr__(self, "gate", chi_square_quantile_6(resolved.gate_probability))
+        object.__setattr__(self, "rotation_gate", chi_square_quantile_3(resolved.gate_probability))
 
     def __getattr__(self, name: str):
         # Called only for what is not an attribute: each setting reads through to the options.
@@ -270,18 +271,31 @@ class Tracker:
         """Whether the ambiguous frame is one `motion` cannot place: its two poses both inside the
         gate (the test by which a pose could be the camera's), so that the motion cannot tell which
         of them, or what between them, is the camera; or two close wells taken as one
-        measurement."""
+        measurement, unless the frame's gravity reading has put one of them outside the gate on
+        the rotation alone."""
         if frame.ends is None or not self.doubt_unplaced:
             return False
         if frame.rotations.shape[0] == 1:
             # Two close wells taken as one measurement: the ends of one valley, the camera
             # anywhere along it, and the frames of a stretch of them share their bias (seed 5 of
-            # bench_tracking's tilted panel: 40 cm followed for half a second).
-            return True
+            # bench_tracking's tilted panel: 40 cm followed for half a second), so a prediction
+            # made of earlier frames cannot place it. Gravity can: it measures the tilt, in which
+            # the valley's ends differ, apart from the frames.
+            if frame.gravity is None:
+                return True
+            return all(self._tilt_fits(motion, rotation, covariance) for rotation, _, covariance in zip(*frame.ends))
         return all(
             _pose_innovation(motion, rotation, position, covariance).normalised_square <= self.gate
             for rotation, position, covariance in zip(*frame.ends)
         )
+
+    def _tilt_fits(self, motion: Motion, rotation: np.ndarray, covariance: np.ndarray) -> bool:
+        """Whether `rotation` lies inside `motion`'s gate on the rotation alone (3 degrees of
+        freedom, at `gate_probability`), the pose's rotation covariance the first block of
+        `covariance`."""
+        residual = rot.to_rotvec(rotation @ motion.rotation.T)
+        spread = motion.covariance[_OMEGA, _OMEGA] + covariance[_OMEGA, _OMEGA]
+        return float(residual @ np.linalg.solve(spread, residual)) <= self.rotation_gate
 
     def _finish(
         self, time, children: list[_Child], predicted, frame, rejected_since, doubting=False, confirmed=0

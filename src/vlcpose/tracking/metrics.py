@@ -13,11 +13,20 @@ from ..model.pose import Pose
 def chi_square_quantile_6(probability: float) -> float:
     """The `probability` quantile of the chi-square law with 6 degrees of freedom, whose upper
     tail is exp(-x/2) (1 + x/2 + x^2/8) in closed form (no SciPy in the package)."""
+    return _quantile(lambda x: math.exp(-x / 2) * (1 + x / 2 + x * x / 8), probability)
+
+
+def chi_square_quantile_3(probability: float) -> float:
+    """The same with 3 degrees of freedom, upper tail erfc(sqrt(x/2)) + sqrt(2x/pi) exp(-x/2)."""
+    return _quantile(lambda x: math.erfc(math.sqrt(x / 2)) + math.sqrt(2 * x / math.pi) * math.exp(-x / 2), probability)
+
+
+def _quantile(upper_tail, probability: float) -> float:
+    """Where the decreasing `upper_tail` falls to 1 - probability, by bisection."""
     low, high = 0.0, 1000.0
     for _ in range(200):
         middle = 0.5 * (low + high)
-        half = middle / 2
-        if math.exp(-half) * (1 + half + half * half / 2) > 1 - probability:
+        if upper_tail(middle) > 1 - probability:
             low = middle
         else:
             high = middle

@@ -17,12 +17,14 @@ def _smoothed(estimates: list[TrackedPose], trail, decided: bool, lost_sigma: fl
     hypothesis is the one the recording decided for (`decided`: its final probability reaches the
     Tracker's confidence): its frames then take the status of what it did with them (a frame that
     was "ambiguous" to the filter is "tracked" in hindsight, a prediction whose smoothed position
-    standard deviation exceeds `lost_sigma` is "lost"; a frame in `doubted`, (T,) bool, where the
-    filter could not place the frames, stays "ambiguous": hindsight tells which branch, not where
-    along a valley the camera was) and its own covariance; otherwise the
+    standard deviation exceeds `lost_sigma` is "lost") and its own covariance; otherwise the
     filter's statuses stay, and each frame's covariance is the smoothed one plus the filter's
     whole covariance where the filter had several hypotheses (the spread between them, which
-    hindsight did not settle, taken at its largest)."""
+    hindsight did not settle, taken at its largest). A frame in `doubted`, (T,) bool, where the
+    filter could not place the frames, keeps the filter's "ambiguous" and the filter's covariance
+    (with the smoothed pose): hindsight tells which branch, not where along a valley the camera
+    was, and the later frames there share the earlier ones' bias, so they bring no news of it
+    (docs/tracking.md, "Smoother")."""
     nodes = []
     while trail is not None:
         nodes.append(trail)
@@ -58,6 +60,8 @@ def _estimate_of(
     if not decided:
         if filtered.hypotheses > 1:
             covariance = covariance + filtered.covariance
+        elif doubted:
+            covariance = filtered.covariance.copy()
         status, probability = filtered.status, filtered.probability
     else:
         status, probability = {"started": "tracked"}.get(took, took), 1.0
@@ -65,6 +69,8 @@ def _estimate_of(
             status = "lost"
         elif doubted:
             status = "ambiguous"
+        if doubted:
+            covariance = filtered.covariance.copy()
     return TrackedPose(
         pose,
         covariance,
