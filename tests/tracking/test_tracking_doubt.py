@@ -134,9 +134,9 @@ def test_gravity_places_a_valley_whose_ends_differ_in_tilt():
 def test_on_a_small_tilted_panel_the_frames_the_filter_calls_confident_meet_issue_38s_bounds():
     # 20 s walking under docs/tracking.md's tilted panel at 1.5 px, no IMU, seeds 0-4. Measured
     # over seeds 0-9 (confident frames against the solver's ok frames): with the doubt, RMS
-    # 0.62-0.78 of the per-frame ok RMS and max 2.1-4.2 times it; without it, RMS 0.85-1.25 and
+    # 0.57-0.65 of the per-frame ok RMS and max 1.5-2.4 times it; without it, RMS 0.85-1.25 and
     # max 4.0-8.7 times, above issue 38's bounds (RMS at most 1, max at most 6) on 7 of 10 seeds,
-    # seed 1 among them (1.21 and 8.7).
+    # seed 1 among them (1.20 and 8.7).
     tilted = Luminaire.rectangle(0.4, 0.2, (2.5, 2.5, 3.0), 30.0, (0.0, 1.0, 0.0))
     for seed in range(5):
         recording = record("walking", 20.0, RATE, seed, sigma_px=1.5, luminaire=tilted)
