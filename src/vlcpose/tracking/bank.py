@@ -41,13 +41,31 @@ import numpy as np
 
 from ..errors import OptionError
 from ..estimation.result import PoseResult
-from ..model import rotation as rot
-from ..model.pose import Pose
 from .inputs import _covariance, _Frame, _frame, _time
 from .metrics import chi_square_quantile_3, chi_square_quantile_6
-from .model import _corrected, _gravity_innovation, _gyro_innovation, _pose_innovation, _predict, _process_noise
+from .model import (
+    _corrected,
+    _gravity_innovation,
+    _gyro_innovation,
+    _heavy_tailed,
+    _pose_innovation,
+    _predict,
+    _process_noise,
+    _rotation_square,
+)
 from .options import SETTINGS, TrackerOptions, _options
-from .state import _ANGULAR, _OMEGA, _POSE, _POSITION, _VELOCITY, Hypothesis, Motion, TrackedPose, TrackState
+from .state import (
+    _ANGULAR,
+    _POSE,
+    _POSITION,
+    _VELOCITY,
+    Hypothesis,
+    Motion,
+    TrackedPose,
+    TrackState,
+    _estimate,
+    _pose_difference,
+)
 
 
 @dataclass(frozen=True, eq=False)
@@ -199,7 +217,9 @@ class Tracker:
                     children.append(
                         _Child(
                             parent,
-                            _corrected(motion, self._heavy_tailed(motion, innovation, rotation, position, covariance)),
+                            _corrected(
+                                motion, _heavy_tailed(innovation, motion, rotation, position, covariance, self.pose_dof)
+                            ),
                             weight + taking[j] + innovation.log_likelihood,
                             "tracked",
                             h.born,
@@ -255,18 +275,6 @@ class Tracker:
                 motion, log_weight = _corrected(motion, measured), log_weight + measured.log_likelihood
         return motion, log_weight
 
-    def _heavy_tailed(self, motion: Motion, innovation, rotation, position, covariance):
-        """The pose's innovation at the Student t's covariance given its normalised square r,
-        covariance (pose_dof + r) / (pose_dof + 6), where r exceeds its 6 degrees of freedom: the
-        frames' errors have heavier tails than a Gaussian (docs/tracking.md, "Heavy tails"), and a
-        pose far from where the motion puts it is likelier one of them. Never tighter than the
-        solver's covariance, a Cramer-Rao bound."""
-        square = innovation.normalised_square
-        if square <= 6.0 or math.isinf(self.pose_dof):
-            return innovation
-        factor = (self.pose_dof + square) / (self.pose_dof + 6.0)
-        return _pose_innovation(motion, rotation, position, factor * covariance)
-
     def _cannot_place(self, motion: Motion, frame: _Frame) -> bool:
         """Whether the ambiguous frame is one `motion` cannot place: its two poses both inside the
         gate (the test by which a pose could be the camera's), so that the motion cannot tell which
@@ -283,19 +291,14 @@ class Tracker:
             # the valley's ends differ, apart from the frames.
             if frame.gravity is None:
                 return True
-            return all(self._tilt_fits(motion, rotation, covariance) for rotation, _, covariance in zip(*frame.ends))
+            return all(
+                _rotation_square(motion, rotation, covariance) <= self.rotation_gate
+                for rotation, _, covariance in zip(*frame.ends)
+            )
         return all(
             _pose_innovation(motion, rotation, position, covariance).normalised_square <= self.gate
             for rotation, position, covariance in zip(*frame.ends)
         )
-
-    def _tilt_fits(self, motion: Motion, rotation: np.ndarray, covariance: np.ndarray) -> bool:
-        """Whether `rotation` lies inside `motion`'s gate on the rotation alone (3 degrees of
-        freedom, at `gate_probability`), the pose's rotation covariance the first block of
-        `covariance`."""
-        residual = rot.to_rotvec(rotation @ motion.rotation.T)
-        spread = motion.covariance[_OMEGA, _OMEGA] + covariance[_OMEGA, _OMEGA]
-        return float(residual @ np.linalg.solve(spread, residual)) <= self.rotation_gate
 
     def _finish(
         self, time, children: list[_Child], predicted, frame, rejected_since, doubting=False, confirmed=0
@@ -367,43 +370,3 @@ def _same(motion: Motion, other: Motion, distance: float) -> bool:
     difference = _pose_difference(motion, other)
     spread = motion.covariance[_POSE, _POSE] + other.covariance[_POSE, _POSE]
     return float(difference @ np.linalg.solve(spread, difference)) < distance
-
-
-def _pose_difference(motion: Motion, other: Motion) -> np.ndarray:
-    """motion's pose less other's, (6,): (rotation vector, position) as a pose error."""
-    return np.concatenate((rot.to_rotvec(motion.rotation @ other.rotation.T), motion.position - other.position))
-
-
-def _spread_covariance(state: TrackState) -> np.ndarray:
-    """The pose covariance about the likeliest hypothesis over all of them, each at its
-    probability: sum of p (P + d d^T), d its pose less the likeliest's, (6, 6)."""
-    leader = state.hypotheses[0].motion
-    covariance = np.zeros((6, 6))
-    for hypothesis in state.hypotheses:
-        difference = _pose_difference(hypothesis.motion, leader)
-        covariance += math.exp(hypothesis.log_weight) * (
-            hypothesis.motion.covariance[_POSE, _POSE] + np.outer(difference, difference)
-        )
-    return covariance
-
-
-def _estimate(state: TrackState, status: str) -> TrackedPose:
-    nan = np.full(3, np.nan)
-    nowhere = Pose._trusted(np.full((3, 3), np.nan), nan.copy())
-    if not state.hypotheses:
-        return TrackedPose(nowhere, np.full((6, 6), np.nan), nan.copy(), nan.copy(), status, 0, math.nan, nowhere)
-    motion = state.hypotheses[0].motion
-    alternative = nowhere
-    if len(state.hypotheses) > 1:
-        other = state.hypotheses[1].motion
-        alternative = Pose._trusted(other.rotation.copy(), other.position.copy())
-    return TrackedPose(
-        Pose._trusted(motion.rotation.copy(), motion.position.copy()),
-        _spread_covariance(state),
-        motion.angular_velocity.copy(),
-        motion.velocity.copy(),
-        status,
-        len(state.hypotheses),
-        math.exp(state.hypotheses[0].log_weight),
-        alternative,
-    )

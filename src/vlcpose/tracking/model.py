@@ -107,6 +107,28 @@ def _pose_innovation(motion: Motion, rotation: np.ndarray, position: np.ndarray,
     return _Innovation(residual, jacobian, noise).with_prior(motion.covariance)
 
 
+def _heavy_tailed(
+    innovation: _Innovation, motion: Motion, rotation: np.ndarray, position: np.ndarray, noise: np.ndarray, dof: float
+) -> _Innovation:
+    """The pose's innovation at the Student t's covariance given its normalised square r,
+    (dof + r) / (dof + 6) times `noise`, where r exceeds its 6 degrees of freedom: the frames'
+    errors have heavier tails than a Gaussian (docs/tracking.md, "Heavy tails"), and a pose far
+    from where the motion puts it is likelier one of them. Never tighter than the solver's
+    covariance, a Cramer-Rao bound (`TrackerOptions.pose_dof`)."""
+    square = innovation.normalised_square
+    if square <= 6.0 or math.isinf(dof):
+        return innovation
+    return _pose_innovation(motion, rotation, position, (dof + square) / (dof + 6.0) * noise)
+
+
+def _rotation_square(motion: Motion, rotation: np.ndarray, noise: np.ndarray) -> float:
+    """The squared Mahalanobis distance of `rotation` from `motion`'s on the rotation alone (3
+    degrees of freedom), the pose's rotation covariance the first block of `noise` (6, 6)."""
+    residual = rot.to_rotvec(rotation @ motion.rotation.T)
+    spread = motion.covariance[_OMEGA, _OMEGA] + noise[_OMEGA, _OMEGA]
+    return float(residual @ np.linalg.solve(spread, residual))
+
+
 def _gyro_innovation(motion: Motion, rate_camera: np.ndarray, sigma: float) -> _Innovation:
     """The gyroscope reads rotation.T @ angular_velocity (camera frame)."""
     camera_from_world = motion.rotation.T

@@ -10,11 +10,11 @@ from ..checks import as_float_array, finite
 from ..errors import OptionError, ShapeError
 from ..estimation.result import PoseResult
 from ..model.pose import Pose
-from .bank import Tracker, _estimate
+from .bank import Tracker
 from .inputs import _covariances_or_none, _frame, _frame_result, _mask, _sequence
 from .options import TrackerOptions
 from .smoother import _smoothed
-from .state import Track, TrackedPose, TrackState
+from .state import Track, TrackedPose, TrackState, _estimate
 
 
 def track(

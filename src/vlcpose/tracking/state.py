@@ -1,4 +1,5 @@
-"""The tracker's values: one hypothesis's motion, the bank between frames, one frame's estimate and a
+"""The tracker's values: one hypothesis's motion, the bank between frames, one frame's estimate (and how a
+bank makes it: the likeliest hypothesis's pose, the covariance over them all) and a
 whole recording's (docs/tracking.md)."""
 
 from __future__ import annotations
@@ -9,6 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..estimation.result import ROS_ORDER as _ROS_ORDER
+from ..model import rotation as rot
 from ..model.pose import Pose
 from ..status import MEANINGS, TRACK
 
@@ -170,3 +172,43 @@ class Track:
         """`covariances` in ROS's geometry_msgs/PoseWithCovariance order (position, then rotation
         about the world's axes), as `PoseResult.ros_covariance`: (T, 6, 6)."""
         return self.covariances[..., _ROS_ORDER, :][..., _ROS_ORDER]
+
+
+def _pose_difference(motion: Motion, other: Motion) -> np.ndarray:
+    """motion's pose less other's, (6,): (rotation vector, position) as a pose error."""
+    return np.concatenate((rot.to_rotvec(motion.rotation @ other.rotation.T), motion.position - other.position))
+
+
+def _spread_covariance(state: TrackState) -> np.ndarray:
+    """The pose covariance about the likeliest hypothesis over all of them, each at its
+    probability: sum of p (P + d d^T), d its pose less the likeliest's, (6, 6)."""
+    leader = state.hypotheses[0].motion
+    covariance = np.zeros((6, 6))
+    for hypothesis in state.hypotheses:
+        difference = _pose_difference(hypothesis.motion, leader)
+        covariance += math.exp(hypothesis.log_weight) * (
+            hypothesis.motion.covariance[_POSE, _POSE] + np.outer(difference, difference)
+        )
+    return covariance
+
+
+def _estimate(state: TrackState, status: str) -> TrackedPose:
+    nan = np.full(3, np.nan)
+    nowhere = Pose._trusted(np.full((3, 3), np.nan), nan.copy())
+    if not state.hypotheses:
+        return TrackedPose(nowhere, np.full((6, 6), np.nan), nan.copy(), nan.copy(), status, 0, math.nan, nowhere)
+    motion = state.hypotheses[0].motion
+    alternative = nowhere
+    if len(state.hypotheses) > 1:
+        other = state.hypotheses[1].motion
+        alternative = Pose._trusted(other.rotation.copy(), other.position.copy())
+    return TrackedPose(
+        Pose._trusted(motion.rotation.copy(), motion.position.copy()),
+        _spread_covariance(state),
+        motion.angular_velocity.copy(),
+        motion.velocity.copy(),
+        status,
+        len(state.hypotheses),
+        math.exp(state.hypotheses[0].log_weight),
+        alternative,
+    )
