@@ -80,8 +80,9 @@ MEANINGS = {
     S.AMBIGUOUS: "two explanations fit as well as the noise allows. A solve's (ml): a second, distinct pose fits"
     " the image points; both are returned. A blob's: two or more beacons' tones within the gate, the tone cannot"
     " tell them apart. A track's frame: no hypothesis leads clearly (the likeliest one's probability is below the"
-    " Tracker's confidence), or since an ambiguous frame whose two poses both passed the track's gate no ok frame"
-    " has been taken in: no confident pose; the pose is the likeliest one's, `alternative` the next one's, and"
+    " Tracker's confidence), or since an ambiguous frame the track could not place (both poses inside its gate,"
+    " or a valley's two ends) too few ok frames have been taken in: no confident pose; the pose is the likeliest"
+    " one's, `alternative` the next one's, and"
     " the covariance spans both",
     S.MIRRORED: "the points fit the luminaire only in the reversed order p1, p4, p3, p2: the vertex order is"
     " mirrored (check how P1..P4 were matched)",

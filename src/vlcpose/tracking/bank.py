@@ -22,8 +22,9 @@ that is once the motion or the IMU has ruled it out; two come to the same pose m
 hypothesis refuses the frame's poses, a new one starts from them (`birth_probability`): the track
 follows the camera back rather than coasting on a branch the frames contradict. The estimate is
 the likeliest hypothesis; "ambiguous" while its probability is below `confidence`, and from an
-ambiguous frame whose two poses both pass its gate (the track cannot place the frame) until an
-"ok" frame is taken in (`doubt_unplaced`); its covariance taken over all of them. A gyroscope
+ambiguous frame the track cannot place (both poses inside its gate, or a valley's two ends) until
+`doubt_ok_frames` "ok" frames are taken in (`doubt_unplaced`); its covariance taken over all of
+them. A pose far from the prediction is taken at a Student t's wider covariance (`pose_dof`). A gyroscope
 (camera-frame angular velocity) and a gravity direction (camera-frame unit vector, down) are
 optional extra measurements.
 
