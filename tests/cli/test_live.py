@@ -20,6 +20,7 @@ import numpy as np
 import pytest
 
 from vlcpose.cli import main
+from vlcpose.cli.sink import signals_held
 from vlcpose.io import save_capture
 from vlcpose.model.capture import camera_to_dict
 
@@ -229,3 +230,23 @@ def test_device_controls_need_live_and_a_missing_device_is_named(small_capture_f
     camera = _camera_file(tmp_path)
     assert main(["locate", "--live", "/dev/video99", "--camera", camera, "--chip-rate", "66"]) == 2
     assert "/dev/video99" in capsys.readouterr().err
+
+
+def test_a_signal_during_a_row_waits_for_the_row_and_its_count():
+    # The pose file's row and the count that the JSON document's poses_written reports are written
+    # with SIGTERM and SIGINT held: a signal sent meanwhile reaches its handler once both are done.
+    caught = []
+    previous = signal.signal(signal.SIGTERM, lambda signum, frame: caught.append(signum))
+    try:
+        with signals_held():
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(0.05)
+            assert caught == []
+        assert caught == [signal.SIGTERM]
+        with pytest.raises(KeyboardInterrupt), signals_held():
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.05)
+            caught.append("still inside")
+        assert caught == [signal.SIGTERM, "still inside"]
+    finally:
+        signal.signal(signal.SIGTERM, previous)

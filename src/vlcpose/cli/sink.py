@@ -12,13 +12,43 @@ from __future__ import annotations
 import csv
 import json
 import math
+import signal
 import sys
+import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import TextIO
 
 # Columns holding a list: a JSON array in a CSV cell.
 LIST_COLUMNS = ("covariance_rad_m", "ros_covariance_m_rad", "luminaire_ids")
 SUFFIXES = (".csv", ".json", ".jsonl")
+
+
+@contextmanager
+def signals_held() -> Iterator[None]:
+    """SIGINT and SIGTERM held back, then handed to their handlers on leaving: a stop between a
+    row's text and its count left a JSON file whose `poses_written` was one short of its rows
+    (tests/cli/test_live.py, once in a slow tier on two workers), and one inside a row would cut
+    it in two. Handlers are Python's, run in the main thread whatever thread the signal reached
+    (masking it there would not do: the locator has a worker thread); elsewhere nothing is held."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught: list[int] = []
+    held = (signal.SIGINT, signal.SIGTERM)
+    previous = {number: signal.signal(number, lambda got, _: caught.append(got)) for number in held}
+    try:
+        yield
+    finally:
+        for number, handler in previous.items():
+            signal.signal(number, handler)
+        for got in caught:
+            handler = previous[signal.Signals(got)]
+            if callable(handler):
+                handler(got, None)
+            elif handler == signal.SIG_DFL:
+                signal.raise_signal(got)
 
 
 def _finite(value):
@@ -48,6 +78,10 @@ class PoseSink:
             self._handle.flush()
 
     def write(self, row: dict) -> None:
+        with signals_held():
+            self._write(row)
+
+    def _write(self, row: dict) -> None:
         if self.kind == "csv":
             if self._columns is None:
                 self._columns = list(row)
