@@ -237,6 +237,8 @@ def test_a_signal_during_a_row_waits_for_the_row_and_its_count():
     # with SIGTERM and SIGINT held: a signal sent meanwhile reaches its handler once both are done.
     caught = []
     previous = signal.signal(signal.SIGTERM, lambda signum, frame: caught.append(signum))
+    # Python's own SIGINT handler, which a test runner's worker may have replaced (xdist ignores it).
+    interrupt = signal.signal(signal.SIGINT, signal.default_int_handler)
     try:
         with signals_held():
             os.kill(os.getpid(), signal.SIGTERM)
@@ -250,3 +252,4 @@ def test_a_signal_during_a_row_waits_for_the_row_and_its_count():
         assert caught == [signal.SIGTERM, "still inside"]
     finally:
         signal.signal(signal.SIGTERM, previous)
+        signal.signal(signal.SIGINT, interrupt)
